@@ -1,0 +1,4 @@
+//! # fusion: the INS/MM integrated navigator
+//!
+//! Joins `ins-pdr` and `mm-gn`: accepted magnetic matches enter the INS error EKF as
+//! position measurements (the paper's eqs. 25-27).

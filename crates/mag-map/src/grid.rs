@@ -1,0 +1,276 @@
+//! The grid itself and its one interpolation routine.
+
+use serde::{Deserialize, Serialize};
+
+use crate::MapError;
+
+/// Support byte of a node that has no real data near it: `sample` refuses to use it.
+pub const SUPPORT_UNCOVERED: u8 = u8::MAX;
+
+/// Unit of the support byte: support `s < 255` means the nearest real survey sample is
+/// about `s * SUPPORT_UNIT_M` metres from the node (254 = that far or further).
+pub const SUPPORT_UNIT_M: f64 = 0.05;
+
+/// Largest number of nodes a map may have (about 2.1 GB of node data); guards against
+/// absurd sizes from corrupted headers or wrong units.
+pub const MAX_NODES: usize = 1 << 28;
+
+/// Value and gradient of the map at a point, from bilinear interpolation (eqs. 13-15).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// `[m_h, m_v]` in µT.
+    pub value: [f32; 2],
+    /// `grad[c] = [∂M_c/∂x, ∂M_c/∂y]` for channel `c` (0 = `m_h`, 1 = `m_v`), in µT/m.
+    pub grad: [[f32; 2]; 2],
+}
+
+/// A regular grid of `[m_h, m_v]` nodes with per-node support.
+///
+/// Node `(i, j)` sits at `(origin_x_m + i * resolution_m, origin_y_m + j * resolution_m)`;
+/// nodes are stored row by row (`index = j * width + i`). Memory: 8 bytes of value plus
+/// one support byte per node.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MagMap {
+    origin_x_m: f64,
+    origin_y_m: f64,
+    resolution_m: f64,
+    width: usize,
+    height: usize,
+    values_ut: Vec<[f32; 2]>,
+    support: Vec<u8>,
+}
+
+impl MagMap {
+    /// An all-uncovered map of `width × height` nodes. `width` and `height` must be at
+    /// least 2 (a bilinear cell needs four nodes) and the resolution positive and finite.
+    pub fn new(
+        origin_x_m: f64,
+        origin_y_m: f64,
+        resolution_m: f64,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, MapError> {
+        check_geometry(origin_x_m, origin_y_m, resolution_m, width, height)?;
+        let n = width * height;
+        Ok(Self {
+            origin_x_m,
+            origin_y_m,
+            resolution_m,
+            width,
+            height,
+            values_ut: vec![[0.0; 2]; n],
+            support: vec![SUPPORT_UNCOVERED; n],
+        })
+    }
+
+    /// A fully covered map whose node values come from `field(x_m, y_m)`; support is 0
+    /// (a real sample at every node). Useful for analytic fields and tests.
+    pub fn from_fn(
+        origin_x_m: f64,
+        origin_y_m: f64,
+        resolution_m: f64,
+        width: usize,
+        height: usize,
+        mut field: impl FnMut(f64, f64) -> [f32; 2],
+    ) -> Result<Self, MapError> {
+        let mut map = Self::new(origin_x_m, origin_y_m, resolution_m, width, height)?;
+        for j in 0..height {
+            for i in 0..width {
+                let (x, y) = map.node_position(i, j);
+                map.set_node(i, j, field(x, y), 0);
+            }
+        }
+        Ok(map)
+    }
+
+    /// Rebuild a map from its parts (used by the file loader); checks that sizes agree.
+    pub fn from_parts(
+        origin_x_m: f64,
+        origin_y_m: f64,
+        resolution_m: f64,
+        width: usize,
+        height: usize,
+        values_ut: Vec<[f32; 2]>,
+        support: Vec<u8>,
+    ) -> Result<Self, MapError> {
+        check_geometry(origin_x_m, origin_y_m, resolution_m, width, height)?;
+        let n = width * height;
+        if values_ut.len() != n || support.len() != n {
+            return Err(MapError::InvalidGeometry(format!(
+                "{width} x {height} nodes need {n} values and support bytes, got {} and {}",
+                values_ut.len(),
+                support.len()
+            )));
+        }
+        Ok(Self {
+            origin_x_m,
+            origin_y_m,
+            resolution_m,
+            width,
+            height,
+            values_ut,
+            support,
+        })
+    }
+
+    /// x of node column 0, metres.
+    pub fn origin_x_m(&self) -> f64 {
+        self.origin_x_m
+    }
+    /// y of node row 0, metres.
+    pub fn origin_y_m(&self) -> f64 {
+        self.origin_y_m
+    }
+    /// Node spacing, metres.
+    pub fn resolution_m(&self) -> f64 {
+        self.resolution_m
+    }
+    /// Number of node columns (along x).
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    /// Number of node rows (along y).
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    /// All node values, row by row.
+    pub fn values_ut(&self) -> &[[f32; 2]] {
+        &self.values_ut
+    }
+    /// All support bytes, row by row.
+    pub fn support(&self) -> &[u8] {
+        &self.support
+    }
+
+    /// Map-frame position of node `(i, j)`.
+    #[inline]
+    pub fn node_position(&self, i: usize, j: usize) -> (f64, f64) {
+        (
+            self.origin_x_m + i as f64 * self.resolution_m,
+            self.origin_y_m + j as f64 * self.resolution_m,
+        )
+    }
+
+    /// Value and support byte of node `(i, j)`, or `None` outside the grid.
+    #[inline]
+    pub fn node(&self, i: usize, j: usize) -> Option<([f32; 2], u8)> {
+        if i < self.width && j < self.height {
+            let k = j * self.width + i;
+            Some((self.values_ut[k], self.support[k]))
+        } else {
+            None
+        }
+    }
+
+    /// Whether node `(i, j)` exists and is covered.
+    #[inline]
+    pub fn is_covered(&self, i: usize, j: usize) -> bool {
+        matches!(self.node(i, j), Some((_, s)) if s != SUPPORT_UNCOVERED)
+    }
+
+    /// Set node `(i, j)`; out-of-grid indices are ignored.
+    #[inline]
+    pub fn set_node(&mut self, i: usize, j: usize, value_ut: [f32; 2], support: u8) {
+        if i < self.width && j < self.height {
+            let k = j * self.width + i;
+            self.values_ut[k] = value_ut;
+            self.support[k] = support;
+        }
+    }
+
+    /// Fraction of nodes that are covered.
+    pub fn covered_fraction(&self) -> f64 {
+        let covered = self
+            .support
+            .iter()
+            .filter(|&&s| s != SUPPORT_UNCOVERED)
+            .count();
+        covered as f64 / self.support.len() as f64
+    }
+
+    /// Map-frame extent `(x_min, y_min, x_max, y_max)` of the node lattice, metres.
+    pub fn extent_m(&self) -> (f64, f64, f64, f64) {
+        let (x1, y1) = self.node_position(self.width - 1, self.height - 1);
+        (self.origin_x_m, self.origin_y_m, x1, y1)
+    }
+
+    /// Bilinear value (eq. 13) and gradient (eqs. 14-15) at `(x_m, y_m)` from the four
+    /// surrounding nodes, or `None` if the point is outside the lattice, not finite, or
+    /// any of the four nodes is uncovered.
+    ///
+    /// This is the project's only interpolation routine.
+    #[inline]
+    pub fn sample(&self, x_m: f64, y_m: f64) -> Option<Sample> {
+        let inv_res = 1.0 / self.resolution_m;
+        let fx = (x_m - self.origin_x_m) * inv_res;
+        let fy = (y_m - self.origin_y_m) * inv_res;
+        let max_x = (self.width - 1) as f64;
+        let max_y = (self.height - 1) as f64;
+        // Also rejects NaN: every comparison with NaN is false.
+        if !(fx >= 0.0 && fy >= 0.0 && fx <= max_x && fy <= max_y) {
+            return None;
+        }
+        // Cell indices; a point on the last node line uses the last cell.
+        let i = (fx as usize).min(self.width - 2);
+        let j = (fy as usize).min(self.height - 2);
+        let k00 = j * self.width + i;
+        let k01 = k00 + self.width;
+        let support = &self.support;
+        if support[k00] == SUPPORT_UNCOVERED
+            || support[k00 + 1] == SUPPORT_UNCOVERED
+            || support[k01] == SUPPORT_UNCOVERED
+            || support[k01 + 1] == SUPPORT_UNCOVERED
+        {
+            return None;
+        }
+        // u, v: position inside the cell in [0, 1] (x - x0)/(x1 - x0), (y - y0)/(y1 - y0).
+        let u = (fx - i as f64) as f32;
+        let v = (fy - j as f64) as f32;
+        let inv_res = inv_res as f32;
+        let m00 = self.values_ut[k00];
+        let m10 = self.values_ut[k00 + 1];
+        let m01 = self.values_ut[k01];
+        let m11 = self.values_ut[k01 + 1];
+        let mut value = [0.0f32; 2];
+        let mut grad = [[0.0f32; 2]; 2];
+        for c in 0..2 {
+            let bottom = m00[c] + u * (m10[c] - m00[c]); // along y = y0
+            let top = m01[c] + u * (m11[c] - m01[c]); // along y = y1
+            value[c] = bottom + v * (top - bottom); // eq. 13
+            grad[c][0] = ((1.0 - v) * (m10[c] - m00[c]) + v * (m11[c] - m01[c])) * inv_res; // eq. 14
+            grad[c][1] = ((1.0 - u) * (m01[c] - m00[c]) + u * (m11[c] - m10[c])) * inv_res;
+            // eq. 15
+        }
+        Some(Sample { value, grad })
+    }
+}
+
+fn check_geometry(
+    origin_x_m: f64,
+    origin_y_m: f64,
+    resolution_m: f64,
+    width: usize,
+    height: usize,
+) -> Result<(), MapError> {
+    if !(resolution_m.is_finite() && resolution_m > 0.0) {
+        return Err(MapError::InvalidGeometry(format!(
+            "resolution must be positive and finite, got {resolution_m}"
+        )));
+    }
+    if !(origin_x_m.is_finite() && origin_y_m.is_finite()) {
+        return Err(MapError::InvalidGeometry(
+            "origin must be finite".to_string(),
+        ));
+    }
+    if width < 2 || height < 2 {
+        return Err(MapError::InvalidGeometry(format!(
+            "a map needs at least 2 x 2 nodes, got {width} x {height}"
+        )));
+    }
+    match width.checked_mul(height) {
+        Some(n) if n <= MAX_NODES => Ok(()),
+        _ => Err(MapError::InvalidGeometry(format!(
+            "{width} x {height} nodes exceed the limit of {MAX_NODES}"
+        ))),
+    }
+}

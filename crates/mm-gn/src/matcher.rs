@@ -1,0 +1,734 @@
+//! Gauss-Newton / Levenberg-Marquardt matching of a sequence against a map (eqs. 16-24).
+
+use mag_map::MagMap;
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+use crate::{MmError, Sequence};
+
+/// Settings of a [`Matcher`], with defaults chosen by the measurements in
+/// `docs/results.md` (section `mm-gn`) on synthetic fields with 0.4 µT noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MatcherConfig {
+    /// How many map levels to run coarse-to-fine, starting at level
+    /// `levels_used - 1` and ending at level 0 (full resolution); 1 = full resolution
+    /// only. Capped by the number of levels passed in. Default 4 (0.8 m down to 0.1 m
+    /// on a 0.1 m map).
+    pub levels_used: usize,
+    /// Iteration limit (GN/LM trial steps) on each coarse level. Default 8.
+    pub max_iterations_coarse: usize,
+    /// Iteration limit on the full-resolution level; not converging within it rejects
+    /// the match as [`RejectReason::NotConverged`]. Default 30.
+    pub max_iterations_fine: usize,
+    /// Estimate the rotation on the coarse levels too. When `false` (default) the coarse
+    /// levels only shift the sequence and `dphi` is estimated on level 0 alone: a
+    /// smoothed map says little about rotation, and letting it turn there was measured
+    /// to send many starts into wrong minima.
+    pub rotate_on_coarse: bool,
+    /// Converged when a step moves the newest point by less than this, metres.
+    /// Default 1e-3.
+    pub step_tolerance_m: f64,
+    /// ... and turns by less than this, radians. Default 1e-4.
+    pub step_tolerance_rad: f64,
+    /// Largest shift one step may make, in cells of the level being matched; longer
+    /// steps are scaled down (a GN step from a nearly flat patch can otherwise leave the
+    /// map). Default 10.
+    pub max_step_cells: f64,
+    /// Huber threshold on each channel's residual, µT; `None` = plain least squares
+    /// (eq. 17). Default `None`.
+    pub huber_delta_ut: Option<f64>,
+    /// Estimate an additive offset per channel jointly with the transform (`xi` gets
+    /// five parameters), so that a magnetometer reading a few µT off still matches.
+    /// Default `false`.
+    pub estimate_offset: bool,
+    /// Fewest usable (finite) points to attempt a match. Default 20.
+    pub min_points: usize,
+    /// Smallest fraction of the usable points that must fall on covered map cells at
+    /// the optimum. Default 0.8.
+    pub min_covered_fraction: f64,
+    /// Smallest RMS variation of the measured features about their mean along the
+    /// sequence, µT (both channels pooled); a flatter profile cannot locate anything.
+    /// Default 1.0.
+    pub min_profile_std_ut: f64,
+    /// Largest RMS residual at the optimum, µT. Default 1.0.
+    pub max_rms_residual_ut: f64,
+    /// Smallest fraction of the profile's variance (about its mean) that the map
+    /// explains at the optimum: `1 - SSR / SST`. Default 0.7.
+    pub min_explained_fraction: f64,
+    /// Largest standard deviation of the matched position (largest eigenvalue of the
+    /// position block of `σ² H⁻¹`), metres. Default 0.3.
+    pub max_position_sigma_m: f64,
+    /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.
+    pub min_rcond: f64,
+    /// Mahalanobis gate on the shift against the prior: squared distance
+    /// `t' (P_prior + Σ_t)⁻¹ t` above this rejects with [`RejectReason::JumpTooLarge`].
+    /// Default 13.82 (χ² with 2 degrees of freedom, 99.9 %).
+    pub gate_chi2: f64,
+    /// With [`MatcherConfig::estimate_offset`]: largest accepted offset magnitude per
+    /// channel, µT. Default 15.
+    pub max_offset_ut: f64,
+}
+
+impl Default for MatcherConfig {
+    fn default() -> Self {
+        Self {
+            levels_used: 4,
+            max_iterations_coarse: 8,
+            max_iterations_fine: 30,
+            rotate_on_coarse: false,
+            step_tolerance_m: 1e-3,
+            step_tolerance_rad: 1e-4,
+            max_step_cells: 10.0,
+            huber_delta_ut: None,
+            estimate_offset: false,
+            min_points: 20,
+            min_covered_fraction: 0.8,
+            min_profile_std_ut: 1.0,
+            max_rms_residual_ut: 1.0,
+            min_explained_fraction: 0.7,
+            max_position_sigma_m: 0.3,
+            min_rcond: 1e-6,
+            gate_chi2: 13.82,
+            max_offset_ut: 15.0,
+        }
+    }
+}
+
+impl MatcherConfig {
+    fn validate(&self) -> Result<(), MmError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let bad = |what: &str| Err(MmError::InvalidConfig(what.to_string()));
+        if self.levels_used == 0 {
+            return bad("levels_used must be at least 1");
+        }
+        if self.max_iterations_fine == 0 {
+            return bad("max_iterations_fine must be at least 1");
+        }
+        if !positive(self.step_tolerance_m) || !positive(self.step_tolerance_rad) {
+            return bad("step tolerances must be positive");
+        }
+        if !positive(self.max_step_cells) {
+            return bad("max_step_cells must be positive");
+        }
+        if let Some(d) = self.huber_delta_ut {
+            if !positive(d) {
+                return bad("huber_delta_ut must be positive");
+            }
+        }
+        if !(0.0..=1.0).contains(&self.min_covered_fraction) {
+            return bad("min_covered_fraction must be in [0, 1]");
+        }
+        if !(self.min_explained_fraction <= 1.0) {
+            return bad("min_explained_fraction must be at most 1");
+        }
+        if !(self.min_profile_std_ut >= 0.0)
+            || !positive(self.max_rms_residual_ut)
+            || !positive(self.max_position_sigma_m)
+            || !(self.min_rcond >= 0.0)
+            || !positive(self.gate_chi2)
+            || !positive(self.max_offset_ut)
+        {
+            return bad("thresholds must be finite and non-negative (limits positive)");
+        }
+        Ok(())
+    }
+}
+
+/// What the caller knows about the INS's own placement, for the jump gate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Prior {
+    /// Covariance of the INS horizontal position at the newest point, m².
+    pub position_cov_m2: [[f64; 2]; 2],
+    /// Standard deviation of the INS heading error, radians; `None` = no gate on `dphi`.
+    pub heading_sigma_rad: Option<f64>,
+}
+
+impl Prior {
+    /// An isotropic prior of `sigma_m` on each axis, no heading gate.
+    pub fn isotropic(sigma_m: f64) -> Self {
+        Self {
+            position_cov_m2: [[sigma_m * sigma_m, 0.0], [0.0, sigma_m * sigma_m]],
+            heading_sigma_rad: None,
+        }
+    }
+
+    fn validate(&self) -> Result<Matrix2<f64>, MmError> {
+        let c = self.position_cov_m2;
+        if !c.iter().flatten().all(|v| v.is_finite()) {
+            return Err(MmError::InvalidPrior("position covariance not finite"));
+        }
+        let scale = c[0][0].abs().max(c[1][1].abs()).max(f64::MIN_POSITIVE);
+        if (c[0][1] - c[1][0]).abs() > 1e-9 * scale {
+            return Err(MmError::InvalidPrior("position covariance not symmetric"));
+        }
+        if !(c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[1][0] > 0.0) {
+            return Err(MmError::InvalidPrior(
+                "position covariance not positive definite",
+            ));
+        }
+        if let Some(s) = self.heading_sigma_rad {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(MmError::InvalidPrior("heading sigma not positive"));
+            }
+        }
+        Ok(Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]))
+    }
+}
+
+/// Why a match was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum RejectReason {
+    /// Fewer than [`MatcherConfig::min_points`] finite points.
+    TooFewPoints,
+    /// Too small a fraction of the points on covered map cells.
+    TooFewCoveredPoints,
+    /// The measured profile hardly varies along the sequence: nothing to match.
+    FlatProfile,
+    /// Gauss-Newton did not meet its step tolerance within the iteration limit.
+    NotConverged,
+    /// `H` is singular or nearly so.
+    IllConditioned,
+    /// RMS residual at the optimum above [`MatcherConfig::max_rms_residual_ut`].
+    ResidualTooHigh,
+    /// The map explains too little of the profile's variation.
+    PoorFit,
+    /// The matched position is too uncertain (`σ² H⁻¹`).
+    Uncertain,
+    /// The estimated per-channel offset exceeds [`MatcherConfig::max_offset_ut`].
+    OffsetTooLarge,
+    /// The shift (or turn) is beyond what the INS uncertainty allows.
+    JumpTooLarge,
+}
+
+/// Outcome of a match.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Verdict {
+    /// Good enough to feed to the filter.
+    Accepted,
+    /// Not to be used, and why (the first failed check).
+    Rejected(RejectReason),
+}
+
+impl Verdict {
+    /// Whether the match was accepted.
+    pub fn is_accepted(&self) -> bool {
+        matches!(self, Verdict::Accepted)
+    }
+}
+
+/// Result of one match. Always filled in, also when rejected (then describing the last
+/// state of the solver).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Match {
+    /// `[p_x0, p_y0, dphi]` (m, m, rad), eq. 16: the sequence is turned by `dphi` about
+    /// [`Match::centre_m`] (its newest point), then shifted by `[p_x0, p_y0]`.
+    pub xi: [f64; 3],
+    /// Estimated additive offset `[b_h, b_v]` of the measured features, µT (zero unless
+    /// [`MatcherConfig::estimate_offset`]). The model is `M_k = M(P_k(ξ)) + b`.
+    pub offset_ut: [f64; 2],
+    /// Rotation centre: the newest INS point of the sequence, metres.
+    pub centre_m: [f64; 2],
+    /// The matched position of the newest point, `centre_m + [p_x0, p_y0]`, metres.
+    pub position_m: [f64; 2],
+    /// Time of the newest point, seconds (from [`Matcher::match_sequence`]; `None` from
+    /// [`Matcher::match_points`]).
+    pub t_s: Option<f64>,
+    /// Eq. 17 at the optimum (Huber-weighted when enabled) over the covered points, µT².
+    pub cost: f64,
+    /// RMS of the per-channel residuals at the optimum, µT.
+    pub rms_residual_ut: f64,
+    /// Accepted GN/LM steps, all levels together.
+    pub iterations: usize,
+    /// Passes over the sequence (cost evaluations, including refused LM trials).
+    pub evaluations: usize,
+    /// Covariance of `xi`, `σ² H⁻¹` with `σ²` from the residual (marginal over the
+    /// offsets when they are estimated). Units m², m·rad, rad².
+    pub covariance: Matrix3<f64>,
+    /// Covariance of [`Match::position_m`], m² (the shift block of `covariance`).
+    pub position_covariance_m2: Matrix2<f64>,
+    /// Fraction of the usable points on covered cells at the optimum.
+    pub covered_fraction: f64,
+    /// `1 - SSR / SST` at the optimum.
+    pub explained_fraction: f64,
+    /// RMS variation of the measured profile about its mean, µT.
+    pub profile_std_ut: f64,
+    /// Squared Mahalanobis distance of the shift against the prior, when one was given.
+    pub mahalanobis2: Option<f64>,
+    /// Accepted, or rejected with the first failed check.
+    pub verdict: Verdict,
+}
+
+impl Match {
+    /// Apply the matched transform (eq. 18 about [`Match::centre_m`]) to an INS point.
+    pub fn transform(&self, p_m: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.xi[2].sin_cos();
+        let rx = p_m[0] - self.centre_m[0];
+        let ry = p_m[1] - self.centre_m[1];
+        [
+            c * rx - s * ry + self.centre_m[0] + self.xi[0],
+            s * rx + c * ry + self.centre_m[1] + self.xi[1],
+        ]
+    }
+}
+
+/// Sums over the sequence at one parameter vector.
+#[derive(Debug, Clone, Copy)]
+struct Eval<const P: usize> {
+    h: SMatrix<f64, P, P>,
+    g: SVector<f64, P>,
+    /// Eq. 17 (robust when Huber), µT².
+    cost: f64,
+    /// Plain sum of squared residuals, µT².
+    ssr: f64,
+    /// Sum of squared deviations of the used measured features from their mean, µT².
+    sst: f64,
+    n_used: usize,
+}
+
+impl<const P: usize> Eval<P> {
+    fn mean_cost(&self) -> f64 {
+        if self.n_used == 0 {
+            f64::INFINITY
+        } else {
+            self.cost / self.n_used as f64
+        }
+    }
+}
+
+/// Gauss-Newton matcher with reusable buffers: after the first call with a given
+/// sequence length, matching allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Matcher {
+    config: MatcherConfig,
+    /// Usable points relative to the rotation centre, metres.
+    rel_m: Vec<[f64; 2]>,
+    /// Their features, µT.
+    feat_ut: Vec<[f64; 2]>,
+}
+
+impl Matcher {
+    /// A matcher; fails on an invalid configuration.
+    pub fn new(config: MatcherConfig) -> Result<Self, MmError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            rel_m: Vec::new(),
+            feat_ut: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MatcherConfig {
+        &self.config
+    }
+
+    /// Match a [`Sequence`] against `levels` (level 0 = full resolution, each next level
+    /// half the resolution; a single full-resolution map is `std::slice::from_ref(&map)`).
+    /// `prior`: the INS position uncertainty for the jump gate.
+    pub fn match_sequence(
+        &mut self,
+        levels: &[MagMap],
+        sequence: &Sequence,
+        prior: Option<&Prior>,
+    ) -> Result<Match, MmError> {
+        let centre = sequence.newest().map_or([0.0; 2], |p| p.position_m);
+        self.rel_m.clear();
+        self.feat_ut.clear();
+        self.rel_m.reserve(sequence.len());
+        self.feat_ut.reserve(sequence.len());
+        for p in sequence.iter() {
+            self.push_point(centre, p.position_m, p.feature_ut);
+        }
+        let mut m = self.run(levels, centre, prior)?;
+        m.t_s = sequence.newest().map(|p| p.t_s);
+        Ok(m)
+    }
+
+    /// Match raw points (INS positions, metres, oldest first) and their features (µT).
+    /// The last point is the rotation centre. Non-finite points are left out.
+    pub fn match_points(
+        &mut self,
+        levels: &[MagMap],
+        points_m: &[[f64; 2]],
+        features_ut: &[[f64; 2]],
+        prior: Option<&Prior>,
+    ) -> Result<Match, MmError> {
+        if points_m.len() != features_ut.len() {
+            return Err(MmError::LengthMismatch {
+                points: points_m.len(),
+                features: features_ut.len(),
+            });
+        }
+        let centre = points_m
+            .iter()
+            .rev()
+            .find(|p| p[0].is_finite() && p[1].is_finite())
+            .copied()
+            .unwrap_or([0.0; 2]);
+        self.rel_m.clear();
+        self.feat_ut.clear();
+        self.rel_m.reserve(points_m.len());
+        self.feat_ut.reserve(points_m.len());
+        for (p, f) in points_m.iter().zip(features_ut) {
+            self.push_point(centre, *p, *f);
+        }
+        self.run(levels, centre, prior)
+    }
+
+    fn push_point(&mut self, centre: [f64; 2], p: [f64; 2], f: [f64; 2]) {
+        let rel = [p[0] - centre[0], p[1] - centre[1]];
+        if rel.iter().chain(f.iter()).all(|v| v.is_finite()) {
+            self.rel_m.push(rel);
+            self.feat_ut.push(f);
+        }
+    }
+
+    fn run(
+        &self,
+        levels: &[MagMap],
+        centre: [f64; 2],
+        prior: Option<&Prior>,
+    ) -> Result<Match, MmError> {
+        if levels.is_empty() {
+            return Err(MmError::NoMapLevels);
+        }
+        let prior = match prior {
+            Some(p) => Some((p.validate()?, p.heading_sigma_rad)),
+            None => None,
+        };
+        if self.config.estimate_offset {
+            Ok(self.run_p::<5>(levels, centre, prior))
+        } else {
+            Ok(self.run_p::<3>(levels, centre, prior))
+        }
+    }
+
+    /// Coarse-to-fine GN/LM with `P` parameters (3: transform; 5: transform + offsets).
+    fn run_p<const P: usize>(
+        &self,
+        levels: &[MagMap],
+        centre: [f64; 2],
+        prior: Option<(Matrix2<f64>, Option<f64>)>,
+    ) -> Match {
+        let cfg = &self.config;
+        let n = self.rel_m.len();
+        let mut out = Match {
+            xi: [0.0; 3],
+            offset_ut: [0.0; 2],
+            centre_m: centre,
+            position_m: centre,
+            t_s: None,
+            cost: f64::NAN,
+            rms_residual_ut: f64::NAN,
+            iterations: 0,
+            evaluations: 0,
+            covariance: Matrix3::from_diagonal_element(f64::INFINITY),
+            position_covariance_m2: Matrix2::from_diagonal_element(f64::INFINITY),
+            covered_fraction: 0.0,
+            explained_fraction: 0.0,
+            profile_std_ut: self.profile_std_ut(),
+            mahalanobis2: None,
+            verdict: Verdict::Rejected(RejectReason::TooFewPoints),
+        };
+        if n < cfg.min_points.max(P) {
+            return out;
+        }
+        let needed = ((cfg.min_covered_fraction * n as f64).ceil() as usize).max(P);
+        let mut xi = SVector::<f64, P>::zeros();
+        let top = cfg.levels_used.min(levels.len()) - 1;
+        let mut converged = false;
+        let mut final_eval: Option<Eval<P>> = None;
+        for level in (0..=top).rev() {
+            let map = &levels[level];
+            let max_step_m = cfg.max_step_cells * map.resolution_m();
+            let mut cur = self.evaluate::<P>(map, centre, &xi);
+            out.evaluations += 1;
+            if cur.n_used < needed {
+                if level == 0 {
+                    final_eval = Some(cur);
+                }
+                continue; // too little coverage on this level: go finer
+            }
+            let max_it = if level == 0 {
+                cfg.max_iterations_fine
+            } else {
+                cfg.max_iterations_coarse
+            };
+            let mut lambda = 0.0f64;
+            let mut level_converged = false;
+            for _ in 0..max_it {
+                // Eq. 22 with Levenberg-Marquardt damping on the diagonal (Marquardt
+                // scaling keeps it independent of the units of the parameters).
+                let mut a = cur.h;
+                let mut g = cur.g;
+                for i in 0..P {
+                    a[(i, i)] += lambda * cur.h[(i, i)].max(1e-12);
+                }
+                if level > 0 && !cfg.rotate_on_coarse {
+                    // Freeze dphi: decouple its row and column.
+                    for i in 0..P {
+                        a[(2, i)] = 0.0;
+                        a[(i, 2)] = 0.0;
+                    }
+                    a[(2, 2)] = 1.0;
+                    g[2] = 0.0;
+                }
+                let Some(chol) = a.cholesky() else {
+                    break;
+                };
+                let mut step = chol.solve(&g);
+                let shift = step[0].hypot(step[1]);
+                if !shift.is_finite() || !step[2].is_finite() {
+                    break;
+                }
+                if shift > max_step_m {
+                    step *= max_step_m / shift;
+                }
+                let cand = xi + step;
+                let next = self.evaluate::<P>(map, centre, &cand);
+                out.evaluations += 1;
+                if next.n_used >= needed && next.mean_cost() <= cur.mean_cost() {
+                    xi = cand;
+                    cur = next;
+                    out.iterations += 1;
+                    lambda = if lambda < 1e-6 { 0.0 } else { lambda * 0.1 };
+                    if step[0].hypot(step[1]) < cfg.step_tolerance_m
+                        && step[2].abs() < cfg.step_tolerance_rad
+                    {
+                        level_converged = true;
+                        break;
+                    }
+                } else {
+                    // The GN step increased the cost: damp and retry from the same xi.
+                    lambda = if lambda == 0.0 { 1e-3 } else { lambda * 10.0 };
+                    if lambda > 1e6 {
+                        // No descent even for a tiny gradient step: a (kinked) minimum.
+                        level_converged = true;
+                        break;
+                    }
+                }
+            }
+            if level == 0 {
+                converged = level_converged;
+                final_eval = Some(cur);
+            }
+        }
+        let Some(fin) = final_eval else {
+            // Level 0 is always visited, so this cannot happen; reject defensively.
+            out.verdict = Verdict::Rejected(RejectReason::TooFewCoveredPoints);
+            return out;
+        };
+        self.fill_result(&mut out, &xi, &fin, n, converged, prior);
+        out
+    }
+
+    fn fill_result<const P: usize>(
+        &self,
+        out: &mut Match,
+        xi: &SVector<f64, P>,
+        fin: &Eval<P>,
+        n: usize,
+        converged: bool,
+        prior: Option<(Matrix2<f64>, Option<f64>)>,
+    ) {
+        let cfg = &self.config;
+        out.xi = [xi[0], xi[1], xi[2]];
+        if P == 5 {
+            out.offset_ut = [xi[3], xi[4]];
+        }
+        out.position_m = [out.centre_m[0] + xi[0], out.centre_m[1] + xi[1]];
+        out.covered_fraction = fin.n_used as f64 / n as f64;
+        out.cost = fin.cost;
+        let n_res = 2 * fin.n_used;
+        if fin.n_used > 0 {
+            out.rms_residual_ut = (fin.ssr / n_res as f64).sqrt();
+            out.explained_fraction = if fin.sst > 0.0 {
+                1.0 - fin.ssr / fin.sst
+            } else {
+                0.0
+            };
+        }
+        let reject = |out: &mut Match, r| out.verdict = Verdict::Rejected(r);
+        if fin.n_used < ((cfg.min_covered_fraction * n as f64).ceil() as usize).max(P) {
+            return reject(out, RejectReason::TooFewCoveredPoints);
+        }
+        if out.profile_std_ut < cfg.min_profile_std_ut {
+            return reject(out, RejectReason::FlatProfile);
+        }
+        // Conditioning of H, scaled to unit diagonal.
+        let mut scaled = fin.h;
+        let mut d = SVector::<f64, P>::zeros();
+        for i in 0..P {
+            let hii = fin.h[(i, i)];
+            if !(hii > 0.0 && hii.is_finite()) {
+                return reject(out, RejectReason::IllConditioned);
+            }
+            d[i] = 1.0 / hii.sqrt();
+        }
+        for i in 0..P {
+            for j in 0..P {
+                scaled[(i, j)] *= d[i] * d[j];
+            }
+        }
+        // Reciprocal condition number in the 1-norm, 1 / (|A|_1 |A^-1|_1).
+        let Some(scaled_inv) = scaled.cholesky().map(|c| c.inverse()) else {
+            return reject(out, RejectReason::IllConditioned);
+        };
+        let norm1 = |m: &SMatrix<f64, P, P>| {
+            m.column_iter()
+                .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+                .fold(0.0f64, f64::max)
+        };
+        let rcond = 1.0 / (norm1(&scaled) * norm1(&scaled_inv));
+        if !(rcond >= cfg.min_rcond) {
+            return reject(out, RejectReason::IllConditioned);
+        }
+        let Some(h_inv) = fin.h.try_inverse() else {
+            return reject(out, RejectReason::IllConditioned);
+        };
+        // σ² from the residual (plain SSR, also with Huber: conservative).
+        let dof = n_res.saturating_sub(P).max(1);
+        let sigma2 = fin.ssr / dof as f64;
+        let cov = h_inv * sigma2;
+        out.covariance = Matrix3::from_fn(|i, j| cov[(i, j)]);
+        out.position_covariance_m2 = Matrix2::from_fn(|i, j| cov[(i, j)]);
+        if !converged {
+            return reject(out, RejectReason::NotConverged);
+        }
+        if out.rms_residual_ut > cfg.max_rms_residual_ut {
+            return reject(out, RejectReason::ResidualTooHigh);
+        }
+        if out.explained_fraction < cfg.min_explained_fraction {
+            return reject(out, RejectReason::PoorFit);
+        }
+        let pos_sigma2_max = max_eigenvalue_2x2(&out.position_covariance_m2);
+        if !(pos_sigma2_max.sqrt() <= cfg.max_position_sigma_m) {
+            return reject(out, RejectReason::Uncertain);
+        }
+        if P == 5 && (xi[3].abs() > cfg.max_offset_ut || xi[4].abs() > cfg.max_offset_ut) {
+            return reject(out, RejectReason::OffsetTooLarge);
+        }
+        if let Some((p_cov, heading_sigma)) = prior {
+            let s = p_cov + out.position_covariance_m2;
+            let t = nalgebra::Vector2::new(xi[0], xi[1]);
+            let d2 = s
+                .try_inverse()
+                .map_or(f64::INFINITY, |s_inv| (t.transpose() * s_inv * t)[(0, 0)]);
+            out.mahalanobis2 = Some(d2);
+            if !(d2 <= cfg.gate_chi2) {
+                return reject(out, RejectReason::JumpTooLarge);
+            }
+            if let Some(sh) = heading_sigma {
+                let var = sh * sh + out.covariance[(2, 2)];
+                if xi[2] * xi[2] / var > 9.0 {
+                    return reject(out, RejectReason::JumpTooLarge);
+                }
+            }
+        }
+        out.verdict = Verdict::Accepted;
+    }
+
+    /// RMS deviation of all usable features from their mean, both channels pooled, µT.
+    fn profile_std_ut(&self) -> f64 {
+        let n = self.feat_ut.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let mut mean = [0.0; 2];
+        for f in &self.feat_ut {
+            mean[0] += f[0];
+            mean[1] += f[1];
+        }
+        mean[0] /= n as f64;
+        mean[1] /= n as f64;
+        let ss: f64 = self
+            .feat_ut
+            .iter()
+            .map(|f| (f[0] - mean[0]).powi(2) + (f[1] - mean[1]).powi(2))
+            .sum();
+        (ss / (2 * n) as f64).sqrt()
+    }
+
+    /// Residuals, `H` (eq. 23) and the right-hand side of eq. 22 at `xi`, over the points
+    /// on covered cells.
+    fn evaluate<const P: usize>(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: &SVector<f64, P>,
+    ) -> Eval<P> {
+        let (sin, cos) = xi[2].sin_cos();
+        // Shift plus centre: the transformed point in the map frame.
+        let cx = xi[0] + centre[0];
+        let cy = xi[1] + centre[1];
+        let huber = self.config.huber_delta_ut;
+        let mut e = Eval {
+            h: SMatrix::<f64, P, P>::zeros(),
+            g: SVector::<f64, P>::zeros(),
+            cost: 0.0,
+            ssr: 0.0,
+            sst: 0.0,
+            n_used: 0,
+        };
+        let mut sum_m = [0.0; 2];
+        let mut sum_m2 = [0.0; 2];
+        let mut j = SVector::<f64, P>::zeros();
+        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut) {
+            // Eq. 18 about the centre (rel = P_k - centre).
+            let qx = cos * rel[0] - sin * rel[1] + cx;
+            let qy = sin * rel[0] + cos * rel[1] + cy;
+            let Some(s) = map.sample(qx, qy) else {
+                continue;
+            };
+            // Eq. 24: dP/d(dphi) of the rotated relative point.
+            let dpx_dphi = -sin * rel[0] - cos * rel[1];
+            let dpy_dphi = cos * rel[0] - sin * rel[1];
+            for ch in 0..2 {
+                let gx = f64::from(s.grad[ch][0]);
+                let gy = f64::from(s.grad[ch][1]);
+                let offset = if P == 5 { xi[3 + ch] } else { 0.0 };
+                // Residual of eq. 17 (with the optional offset in the model).
+                let r = m[ch] - offset - f64::from(s.value[ch]);
+                // Row of ∇M_i · ∂P_k/∂ξ (eqs. 20-24), plus ∂/∂b_i = 1.
+                j[0] = gx;
+                j[1] = gy;
+                j[2] = gx * dpx_dphi + gy * dpy_dphi;
+                if P == 5 {
+                    j[3] = if ch == 0 { 1.0 } else { 0.0 };
+                    j[4] = if ch == 1 { 1.0 } else { 0.0 };
+                }
+                let (w, rho) = match huber {
+                    Some(delta) if r.abs() > delta => {
+                        (delta / r.abs(), 2.0 * delta * r.abs() - delta * delta)
+                    }
+                    _ => (1.0, r * r),
+                };
+                // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
+                e.h.syger(w, &j, &j, 1.0);
+                e.g.axpy(w * r, &j, 1.0);
+                e.cost += rho;
+                e.ssr += r * r;
+                sum_m[ch] += m[ch];
+                sum_m2[ch] += m[ch] * m[ch];
+            }
+            e.n_used += 1;
+        }
+        e.h.fill_upper_triangle_with_lower_triangle();
+        if e.n_used > 0 {
+            let k = e.n_used as f64;
+            for ch in 0..2 {
+                e.sst += (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);
+            }
+        }
+        e
+    }
+}
+
+/// Largest eigenvalue of a symmetric 2x2 matrix.
+fn max_eigenvalue_2x2(m: &Matrix2<f64>) -> f64 {
+    let a = m[(0, 0)];
+    let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
+    let d = m[(1, 1)];
+    0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt()
+}

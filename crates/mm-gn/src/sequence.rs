@@ -1,0 +1,396 @@
+//! The magnetic field sequence (MFS, eq. 12): INS positions and features resampled every
+//! 0.1 m of travelled distance, in a fixed-capacity sliding window.
+
+use serde::{Deserialize, Serialize};
+
+use crate::MmError;
+
+/// Settings of a [`Sequence`]. Defaults are the paper's: 0.1 m resampling, 7 m window,
+/// a match every 1 m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SequenceConfig {
+    /// Distance between resampled points along the travelled path, metres (default 0.1).
+    pub spacing_m: f64,
+    /// Travelled distance from the oldest to the newest point of a full window, metres
+    /// (default 7.0, the paper's sequence length). The window holds
+    /// `round(window_length_m / spacing_m) + 1` points.
+    pub window_length_m: f64,
+    /// Once the window is full, signal a trigger every this many metres (default 1.0).
+    pub trigger_every_m: f64,
+    /// A single step between two consecutive samples longer than this (metres) is taken
+    /// as a discontinuity of the INS track (a reset or an external correction that the
+    /// caller did not report with [`Sequence::shift`]): the window is cleared and restarts
+    /// at the new sample (default 2.0 m, far beyond a walking step between two
+    /// magnetometer samples).
+    pub max_step_m: f64,
+}
+
+impl Default for SequenceConfig {
+    fn default() -> Self {
+        Self {
+            spacing_m: 0.1,
+            window_length_m: 7.0,
+            trigger_every_m: 1.0,
+            max_step_m: 2.0,
+        }
+    }
+}
+
+impl SequenceConfig {
+    /// Check ranges; returns the window capacity in points and the trigger period in
+    /// points.
+    fn validate(&self) -> Result<(usize, usize), MmError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.spacing_m) {
+            return Err(MmError::InvalidConfig(format!(
+                "spacing_m must be positive, got {}",
+                self.spacing_m
+            )));
+        }
+        if !positive(self.window_length_m) || self.window_length_m < self.spacing_m {
+            return Err(MmError::InvalidConfig(format!(
+                "window_length_m must be at least spacing_m, got {}",
+                self.window_length_m
+            )));
+        }
+        if !positive(self.trigger_every_m) {
+            return Err(MmError::InvalidConfig(format!(
+                "trigger_every_m must be positive, got {}",
+                self.trigger_every_m
+            )));
+        }
+        if !(self.max_step_m > 0.0) {
+            return Err(MmError::InvalidConfig(format!(
+                "max_step_m must be positive, got {}",
+                self.max_step_m
+            )));
+        }
+        let intervals = (self.window_length_m / self.spacing_m).round();
+        if intervals > 1.0e6 {
+            return Err(MmError::InvalidConfig(
+                "window_length_m / spacing_m exceeds one million points".to_string(),
+            ));
+        }
+        let capacity = intervals as usize + 1;
+        let trigger = ((self.trigger_every_m / self.spacing_m).round() as usize).max(1);
+        Ok((capacity, trigger))
+    }
+}
+
+/// One resampled point of a sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SeqPoint {
+    /// Time the INS reached this point, seconds (interpolated by distance between the two
+    /// bracketing samples).
+    pub t_s: f64,
+    /// INS position `[x, y]` in the map frame, metres (`P_k`).
+    pub position_m: [f64; 2],
+    /// Feature `[m_h, m_v]`, µT (`M_k`).
+    pub feature_ut: [f64; 2],
+    /// INS horizontal position covariance at this point, m² (`[[xx, xy], [xy, yy]]`), when
+    /// the caller supplied it with [`Sequence::push_with_covariance`].
+    pub position_cov_m2: Option<[[f64; 2]; 2]>,
+}
+
+/// The last raw sample, kept to interpolate the next resampled point.
+#[derive(Debug, Clone, Copy)]
+struct RawSample {
+    t_s: f64,
+    position_m: [f64; 2],
+    feature_ut: [f64; 2],
+    cov: Option<[[f64; 2]; 2]>,
+    /// Travelled distance at this sample since the window (re)started, metres.
+    distance_m: f64,
+}
+
+/// A streaming magnetic field sequence builder (the paper's MFS, eq. 12).
+///
+/// Feed it every magnetometer sample with the INS position of that instant. It keeps
+/// points every [`SequenceConfig::spacing_m`] of *travelled distance* (the feature and the
+/// time are interpolated linearly in distance between the two bracketing samples), so
+/// standing still adds nothing. Storage is a ring buffer allocated once in
+/// [`Sequence::new`]; pushing never allocates.
+///
+/// [`Sequence::push`] returns `true` when a match should run: the first time the window is
+/// full, then every [`SequenceConfig::trigger_every_m`].
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    config: SequenceConfig,
+    points: Vec<SeqPoint>,
+    /// Index of the oldest point in `points`.
+    head: usize,
+    len: usize,
+    trigger_period: usize,
+    /// Points added since the last trigger (or since the window filled).
+    since_trigger: usize,
+    triggered_once: bool,
+    last: Option<RawSample>,
+    /// Travelled distance of the next resampled point, metres.
+    next_distance_m: f64,
+}
+
+impl Sequence {
+    /// An empty sequence; fails on an invalid configuration.
+    pub fn new(config: SequenceConfig) -> Result<Self, MmError> {
+        let (capacity, trigger_period) = config.validate()?;
+        let empty = SeqPoint {
+            t_s: 0.0,
+            position_m: [0.0; 2],
+            feature_ut: [0.0; 2],
+            position_cov_m2: None,
+        };
+        Ok(Self {
+            config,
+            points: vec![empty; capacity],
+            head: 0,
+            len: 0,
+            trigger_period,
+            since_trigger: 0,
+            triggered_once: false,
+            last: None,
+            next_distance_m: 0.0,
+        })
+    }
+
+    /// The configuration this sequence was built with.
+    pub fn config(&self) -> &SequenceConfig {
+        &self.config
+    }
+
+    /// Number of points a full window holds.
+    pub fn capacity(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Number of points held now.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no point is held.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether the window holds its full length.
+    pub fn is_full(&self) -> bool {
+        self.len == self.points.len()
+    }
+
+    /// Point `k`, counted from the oldest (0) to the newest (`len() - 1`).
+    pub fn get(&self, k: usize) -> Option<&SeqPoint> {
+        if k < self.len {
+            Some(&self.points[(self.head + k) % self.points.len()])
+        } else {
+            None
+        }
+    }
+
+    /// The newest point.
+    pub fn newest(&self) -> Option<&SeqPoint> {
+        self.len.checked_sub(1).and_then(|k| self.get(k))
+    }
+
+    /// The oldest point.
+    pub fn oldest(&self) -> Option<&SeqPoint> {
+        self.get(0)
+    }
+
+    /// Points from the oldest to the newest.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &SeqPoint> + '_ {
+        (0..self.len).map(move |k| &self.points[(self.head + k) % self.points.len()])
+    }
+
+    /// Time from the oldest to the newest point, seconds (0 when fewer than two points).
+    /// The INS drift accumulated over this span bounds how far the shape can be trusted.
+    pub fn time_span_s(&self) -> f64 {
+        match (self.oldest(), self.newest()) {
+            (Some(a), Some(b)) => b.t_s - a.t_s,
+            _ => 0.0,
+        }
+    }
+
+    /// Forget every point and the last raw sample.
+    pub fn clear(&mut self) {
+        self.head = 0;
+        self.len = 0;
+        self.since_trigger = 0;
+        self.triggered_once = false;
+        self.last = None;
+        self.next_distance_m = 0.0;
+    }
+
+    /// Move every stored point (and the last raw sample) by `delta_m`: call this when the
+    /// INS position is corrected by an external update, so that the shape of the window
+    /// stays continuous with the corrected track.
+    pub fn shift(&mut self, delta_m: [f64; 2]) {
+        if !(delta_m[0].is_finite() && delta_m[1].is_finite()) {
+            return;
+        }
+        for p in self.points.iter_mut() {
+            p.position_m[0] += delta_m[0];
+            p.position_m[1] += delta_m[1];
+        }
+        if let Some(raw) = self.last.as_mut() {
+            raw.position_m[0] += delta_m[0];
+            raw.position_m[1] += delta_m[1];
+        }
+    }
+
+    /// Add one magnetometer sample: time `t_s`, INS position `position_m` at that instant,
+    /// feature `[m_h, m_v]` in µT. Returns `Ok(true)` when a match should run now.
+    ///
+    /// Non-finite values and times earlier than the previous sample are refused with an
+    /// `Err` and leave the sequence unchanged.
+    pub fn push(
+        &mut self,
+        t_s: f64,
+        position_m: [f64; 2],
+        feature_ut: [f64; 2],
+    ) -> Result<bool, MmError> {
+        self.push_inner(t_s, position_m, feature_ut, None)
+    }
+
+    /// As [`Sequence::push`], with the INS horizontal position covariance (m²) at that
+    /// instant, interpolated onto the resampled points like the feature.
+    pub fn push_with_covariance(
+        &mut self,
+        t_s: f64,
+        position_m: [f64; 2],
+        feature_ut: [f64; 2],
+        position_cov_m2: [[f64; 2]; 2],
+    ) -> Result<bool, MmError> {
+        if !position_cov_m2.iter().flatten().all(|v| v.is_finite()) {
+            return Err(MmError::NonFiniteInput("position covariance"));
+        }
+        self.push_inner(t_s, position_m, feature_ut, Some(position_cov_m2))
+    }
+
+    fn push_inner(
+        &mut self,
+        t_s: f64,
+        position_m: [f64; 2],
+        feature_ut: [f64; 2],
+        cov: Option<[[f64; 2]; 2]>,
+    ) -> Result<bool, MmError> {
+        if !t_s.is_finite() {
+            return Err(MmError::NonFiniteInput("time"));
+        }
+        if !(position_m[0].is_finite() && position_m[1].is_finite()) {
+            return Err(MmError::NonFiniteInput("position"));
+        }
+        if !(feature_ut[0].is_finite() && feature_ut[1].is_finite()) {
+            return Err(MmError::NonFiniteInput("feature"));
+        }
+        let Some(prev) = self.last else {
+            self.start_at(t_s, position_m, feature_ut, cov);
+            return Ok(false);
+        };
+        if t_s < prev.t_s {
+            return Err(MmError::TimeWentBackwards {
+                t_s,
+                prev_t_s: prev.t_s,
+            });
+        }
+        let dx = position_m[0] - prev.position_m[0];
+        let dy = position_m[1] - prev.position_m[1];
+        let step_m = dx.hypot(dy);
+        if step_m > self.config.max_step_m {
+            self.clear();
+            self.start_at(t_s, position_m, feature_ut, cov);
+            return Ok(false);
+        }
+        let end_distance_m = prev.distance_m + step_m;
+        let mut trigger = false;
+        // Resample by distance: every point whose travelled distance falls in
+        // (prev.distance_m, end_distance_m] lies on this segment.
+        while step_m > 0.0 && self.next_distance_m <= end_distance_m {
+            let a = ((self.next_distance_m - prev.distance_m) / step_m).clamp(0.0, 1.0);
+            let lerp = |u: f64, v: f64| u + a * (v - u);
+            let point = SeqPoint {
+                t_s: lerp(prev.t_s, t_s),
+                position_m: [
+                    lerp(prev.position_m[0], position_m[0]),
+                    lerp(prev.position_m[1], position_m[1]),
+                ],
+                feature_ut: [
+                    lerp(prev.feature_ut[0], feature_ut[0]),
+                    lerp(prev.feature_ut[1], feature_ut[1]),
+                ],
+                position_cov_m2: match (prev.cov, cov) {
+                    (Some(c0), Some(c1)) => Some([
+                        [lerp(c0[0][0], c1[0][0]), lerp(c0[0][1], c1[0][1])],
+                        [lerp(c0[1][0], c1[1][0]), lerp(c0[1][1], c1[1][1])],
+                    ]),
+                    _ => None,
+                },
+            };
+            trigger |= self.add_point(point);
+            self.next_distance_m += self.config.spacing_m;
+        }
+        // Standing still (step 0) only refreshes the bracketing sample: the next point is
+        // then interpolated from the latest stationary sample, not an old one.
+        self.last = Some(RawSample {
+            t_s,
+            position_m,
+            feature_ut,
+            cov,
+            distance_m: end_distance_m,
+        });
+        Ok(trigger)
+    }
+
+    fn start_at(
+        &mut self,
+        t_s: f64,
+        position_m: [f64; 2],
+        feature_ut: [f64; 2],
+        cov: Option<[[f64; 2]; 2]>,
+    ) {
+        self.last = Some(RawSample {
+            t_s,
+            position_m,
+            feature_ut,
+            cov,
+            distance_m: 0.0,
+        });
+        self.next_distance_m = 0.0;
+        // The first sample is the first point (distance 0).
+        let point = SeqPoint {
+            t_s,
+            position_m,
+            feature_ut,
+            position_cov_m2: cov,
+        };
+        let _ = self.add_point(point);
+        self.next_distance_m = self.config.spacing_m;
+    }
+
+    /// Append to the ring; returns whether this point fires the trigger.
+    fn add_point(&mut self, point: SeqPoint) -> bool {
+        let cap = self.points.len();
+        if self.len < cap {
+            self.points[(self.head + self.len) % cap] = point;
+            self.len += 1;
+        } else {
+            self.points[self.head] = point;
+            self.head = (self.head + 1) % cap;
+        }
+        if self.len < cap {
+            return false;
+        }
+        if !self.triggered_once {
+            self.triggered_once = true;
+            self.since_trigger = 0;
+            return true;
+        }
+        self.since_trigger += 1;
+        if self.since_trigger >= self.trigger_period {
+            self.since_trigger = 0;
+            true
+        } else {
+            false
+        }
+    }
+}

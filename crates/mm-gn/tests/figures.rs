@@ -1,0 +1,201 @@
+//! The tables of docs/results.md (`## mm-gn`). Ignored by default; run with
+//! `cargo test -p mm-gn --release --test figures -- --ignored --nocapture`
+//! (`MM_GN_CASES_SCALE=5` for more cases).
+
+mod common;
+
+use std::collections::BTreeMap;
+
+use common::{make_case, Field, Source};
+use mag_map::MagMap;
+use mm_gn::{Matcher, MatcherConfig, Prior, Verdict};
+
+#[derive(Debug, Default)]
+struct Stats {
+    n: usize,
+    correct: usize,
+    accepted: usize,
+    reasons: BTreeMap<String, usize>,
+    iterations: usize,
+    evaluations: usize,
+    rms_accepted: Vec<f64>,
+}
+
+impl Stats {
+    fn line(&self, label: &str) -> String {
+        let pct = |k: usize| 100.0 * k as f64 / self.n as f64;
+        let reasons: Vec<String> = self
+            .reasons
+            .iter()
+            .map(|(k, v)| format!("{k}:{v}"))
+            .collect();
+        format!(
+            "| {label} | {} | {:.1} % | {:.1} % | {:.1} | {:.1} | {} |",
+            self.n,
+            pct(self.correct),
+            pct(self.accepted),
+            self.iterations as f64 / self.n as f64,
+            self.evaluations as f64 / self.n as f64,
+            reasons.join(" ")
+        )
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run(
+    fields: &[(Field, Vec<MagMap>)],
+    config: MatcherConfig,
+    n: usize,
+    shift_m: f64,
+    phi_deg: f64,
+    bias_ut: [f64; 2],
+    source: impl Fn(&mut rand_chacha::ChaCha8Rng) -> Source,
+    prior_sigma_m: f64,
+    seed: u64,
+) -> Stats {
+    let mut matcher = Matcher::new(config).unwrap();
+    let prior = Prior::isotropic(prior_sigma_m);
+    let mut st = Stats::default();
+    let mut rng = common::rng(seed);
+    for i in 0..n {
+        let (field, levels) = &fields[i % fields.len()];
+        let src = source(&mut rng);
+        let case = make_case(&mut rng, field, shift_m, phi_deg, 0.4, bias_ut, src);
+        let m = matcher
+            .match_sequence(levels, &case.sequence, Some(&prior))
+            .unwrap();
+        st.n += 1;
+        st.iterations += m.iterations;
+        st.evaluations += m.evaluations;
+        let newest = case.sequence.newest().unwrap().position_m;
+        let truth = case.truth(newest);
+        let err = (m.position_m[0] - truth[0]).hypot(m.position_m[1] - truth[1]);
+        let dphi_err = (m.xi[2] - case.phi_rad).abs().to_degrees();
+        match m.verdict {
+            Verdict::Accepted => {
+                st.accepted += 1;
+                st.rms_accepted.push(m.rms_residual_ut);
+                if matches!(src, Source::Field) && err < 0.1 && dphi_err < 1.0 {
+                    st.correct += 1;
+                }
+            }
+            Verdict::Rejected(r) => *st.reasons.entry(format!("{r:?}")).or_default() += 1,
+        }
+    }
+    st
+}
+
+fn fields() -> Vec<(Field, Vec<MagMap>)> {
+    (0..4)
+        .map(|s| {
+            let f = Field::random(1000 + s);
+            let map = f.map(0.1);
+            let levels = common::pyramid(&map, 5);
+            (f, levels)
+        })
+        .collect()
+}
+
+#[test]
+#[ignore]
+fn print_tables() {
+    let fields = fields();
+    let n = common::cases(400);
+    let base = MatcherConfig::default();
+    let fine_only = MatcherConfig {
+        levels_used: 1,
+        ..base
+    };
+    println!("| case | n | correct | accepted | iters | evals | rejections |");
+    println!("|---|---|---|---|---|---|---|");
+    for (label, cfg) in [("c2f", base), ("fine", fine_only)] {
+        let st = run(
+            &fields,
+            cfg,
+            n,
+            2.0,
+            10.0,
+            [0.0; 2],
+            |_| Source::Field,
+            2.0,
+            1,
+        );
+        println!("{}", st.line(&format!("±2 m ±10° {label}")));
+        let st = run(
+            &fields,
+            cfg,
+            n,
+            5.0,
+            10.0,
+            [0.0; 2],
+            |_| Source::Field,
+            3.0,
+            2,
+        );
+        println!("{}", st.line(&format!("±5 m ±10° {label}")));
+    }
+    use rand::Rng;
+    let elsewhere = |r: &mut rand_chacha::ChaCha8Rng| {
+        let a = r.random_range(0.0..std::f64::consts::TAU);
+        let d = r.random_range(8.0..15.0);
+        Source::Elsewhere([d * a.cos(), d * a.sin()])
+    };
+    let st = run(&fields, base, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 3);
+    println!("{}", st.line("elsewhere"));
+    let st = run(
+        &fields,
+        base,
+        n,
+        2.0,
+        10.0,
+        [0.0; 2],
+        |_| Source::Noise(0.5),
+        2.0,
+        4,
+    );
+    println!("{}", st.line("noise 0.5 µT"));
+    let st = run(
+        &fields,
+        base,
+        n,
+        2.0,
+        10.0,
+        [0.0; 2],
+        |_| Source::Noise(3.0),
+        2.0,
+        5,
+    );
+    println!("{}", st.line("noise 3 µT"));
+    let off = MatcherConfig {
+        estimate_offset: true,
+        ..base
+    };
+    for (label, cfg) in [("offset off", base), ("offset on", off)] {
+        let st = run(
+            &fields,
+            cfg,
+            n,
+            2.0,
+            10.0,
+            [5.0, 5.0],
+            |_| Source::Field,
+            2.0,
+            6,
+        );
+        println!("{}", st.line(&format!("bias +5 µT, {label}")));
+        let st = run(
+            &fields,
+            cfg,
+            n,
+            2.0,
+            10.0,
+            [0.0, 0.0],
+            |_| Source::Field,
+            2.0,
+            7,
+        );
+        println!("{}", st.line(&format!("no bias, {label}")));
+        let st = run(&fields, cfg, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 8);
+        println!("{}", st.line(&format!("elsewhere, {label}")));
+    }
+}

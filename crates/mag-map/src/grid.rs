@@ -29,7 +29,15 @@ pub struct Sample {
 /// Node `(i, j)` sits at `(origin_x_m + i * resolution_m, origin_y_m + j * resolution_m)`;
 /// nodes are stored row by row (`index = j * width + i`). Memory: 8 bytes of value plus
 /// one support byte per node.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+///
+/// Invariant kept by every constructor and by [`MagMap::set_node`]: a node is *covered*
+/// exactly when its support byte is not [`SUPPORT_UNCOVERED`], and then both of its values
+/// are finite; an uncovered node stores `NaN` in both channels. (Giving a node a non-finite
+/// value makes it uncovered.) [`MagMap::sample`] relies on this to look at the values only.
+///
+/// Equality compares geometry, support and the *bits* of the values, so two maps are equal
+/// exactly when they would be saved to identical files.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MagMap {
     origin_x_m: f64,
     origin_y_m: f64,
@@ -38,6 +46,32 @@ pub struct MagMap {
     height: usize,
     values_ut: Vec<[f32; 2]>,
     support: Vec<u8>,
+}
+
+/// Value stored in both channels of an uncovered node.
+const UNCOVERED_VALUE: [f32; 2] = [f32::NAN; 2];
+
+impl PartialEq for MagMap {
+    fn eq(&self, other: &Self) -> bool {
+        self.origin_x_m.to_bits() == other.origin_x_m.to_bits()
+            && self.origin_y_m.to_bits() == other.origin_y_m.to_bits()
+            && self.resolution_m.to_bits() == other.resolution_m.to_bits()
+            && self.width == other.width
+            && self.height == other.height
+            && self.support == other.support
+            && self.values_ut.len() == other.values_ut.len()
+            && self
+                .values_ut
+                .iter()
+                .zip(&other.values_ut)
+                .all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits())
+    }
+}
+
+/// Whether a node with this value and support byte counts as covered.
+#[inline]
+fn is_valid_covered(value_ut: [f32; 2], support: u8) -> bool {
+    support != SUPPORT_UNCOVERED && value_ut[0].is_finite() && value_ut[1].is_finite()
 }
 
 impl MagMap {
@@ -58,13 +92,14 @@ impl MagMap {
             resolution_m,
             width,
             height,
-            values_ut: vec![[0.0; 2]; n],
+            values_ut: vec![UNCOVERED_VALUE; n],
             support: vec![SUPPORT_UNCOVERED; n],
         })
     }
 
     /// A fully covered map whose node values come from `field(x_m, y_m)`; support is 0
-    /// (a real sample at every node). Useful for analytic fields and tests.
+    /// (a real sample at every node). Nodes where `field` is not finite stay uncovered.
+    /// Useful for analytic fields and tests.
     pub fn from_fn(
         origin_x_m: f64,
         origin_y_m: f64,
@@ -84,6 +119,8 @@ impl MagMap {
     }
 
     /// Rebuild a map from its parts (used by the file loader); checks that sizes agree.
+    /// Nodes with a non-finite value or support [`SUPPORT_UNCOVERED`] become uncovered
+    /// (value `NaN`, support [`SUPPORT_UNCOVERED`]).
     pub fn from_parts(
         origin_x_m: f64,
         origin_y_m: f64,
@@ -101,6 +138,14 @@ impl MagMap {
                 values_ut.len(),
                 support.len()
             )));
+        }
+        let mut values_ut = values_ut;
+        let mut support = support;
+        for (value, s) in values_ut.iter_mut().zip(support.iter_mut()) {
+            if !is_valid_covered(*value, *s) {
+                *value = UNCOVERED_VALUE;
+                *s = SUPPORT_UNCOVERED;
+            }
         }
         Ok(Self {
             origin_x_m,
@@ -133,7 +178,7 @@ impl MagMap {
     pub fn height(&self) -> usize {
         self.height
     }
-    /// All node values, row by row.
+    /// All node values, row by row (`NaN` at uncovered nodes).
     pub fn values_ut(&self) -> &[[f32; 2]] {
         &self.values_ut
     }
@@ -168,13 +213,19 @@ impl MagMap {
         matches!(self.node(i, j), Some((_, s)) if s != SUPPORT_UNCOVERED)
     }
 
-    /// Set node `(i, j)`; out-of-grid indices are ignored.
+    /// Set node `(i, j)`; out-of-grid indices are ignored. Support
+    /// [`SUPPORT_UNCOVERED`] or a non-finite value makes the node uncovered.
     #[inline]
     pub fn set_node(&mut self, i: usize, j: usize, value_ut: [f32; 2], support: u8) {
         if i < self.width && j < self.height {
             let k = j * self.width + i;
-            self.values_ut[k] = value_ut;
-            self.support[k] = support;
+            if is_valid_covered(value_ut, support) {
+                self.values_ut[k] = value_ut;
+                self.support[k] = support;
+            } else {
+                self.values_ut[k] = UNCOVERED_VALUE;
+                self.support[k] = SUPPORT_UNCOVERED;
+            }
         }
     }
 
@@ -196,7 +247,9 @@ impl MagMap {
 
     /// Bilinear value (eq. 13) and gradient (eqs. 14-15) at `(x_m, y_m)` from the four
     /// surrounding nodes, or `None` if the point is outside the lattice, not finite, or
-    /// any of the four nodes is uncovered.
+    /// any of the four nodes is uncovered. Points on the lattice's edges and corners are
+    /// inside; a point on an interior node line belongs to the cell above / to the right
+    /// (so its gradient is that cell's).
     ///
     /// This is the project's only interpolation routine.
     #[inline]
@@ -215,22 +268,20 @@ impl MagMap {
         let j = (fy as usize).min(self.height - 2);
         let k00 = j * self.width + i;
         let k01 = k00 + self.width;
-        let support = &self.support;
-        if support[k00] == SUPPORT_UNCOVERED
-            || support[k00 + 1] == SUPPORT_UNCOVERED
-            || support[k01] == SUPPORT_UNCOVERED
-            || support[k01 + 1] == SUPPORT_UNCOVERED
-        {
-            return None;
-        }
+        // Uncovered nodes hold NaN (see the type's invariant), so only the two value rows
+        // are touched: NaN in any of the four nodes makes the result NaN, checked below.
+        let (m00, m10) = match self.values_ut.get(k00..k00 + 2) {
+            Some(&[a, b]) => (a, b),
+            _ => return None,
+        };
+        let (m01, m11) = match self.values_ut.get(k01..k01 + 2) {
+            Some(&[a, b]) => (a, b),
+            _ => return None,
+        };
         // u, v: position inside the cell in [0, 1] (x - x0)/(x1 - x0), (y - y0)/(y1 - y0).
         let u = (fx - i as f64) as f32;
         let v = (fy - j as f64) as f32;
         let inv_res = inv_res as f32;
-        let m00 = self.values_ut[k00];
-        let m10 = self.values_ut[k00 + 1];
-        let m01 = self.values_ut[k01];
-        let m11 = self.values_ut[k01 + 1];
         let mut value = [0.0f32; 2];
         let mut grad = [[0.0f32; 2]; 2];
         for c in 0..2 {
@@ -241,11 +292,14 @@ impl MagMap {
             grad[c][1] = ((1.0 - u) * (m01[c] - m00[c]) + u * (m11[c] - m10[c])) * inv_res;
             // eq. 15
         }
+        if !(value[0].is_finite() && value[1].is_finite()) {
+            return None;
+        }
         Some(Sample { value, grad })
     }
 }
 
-fn check_geometry(
+pub(crate) fn check_geometry(
     origin_x_m: f64,
     origin_y_m: f64,
     resolution_m: f64,

@@ -1,0 +1,51 @@
+//! Throughput of `MagMap::sample` and of the survey gridder.
+//!
+//! Run with `cargo bench -p mag-map`.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use mag_map::MagMap;
+use rand::{Rng, SeedableRng};
+
+const N_POINTS: usize = 1 << 17;
+
+fn field(x: f64, y: f64) -> [f32; 2] {
+    [
+        (20.0 + 3.0 * (0.7 * x).sin() + 2.0 * (0.45 * y).cos()) as f32,
+        (-40.0 + 2.5 * (0.3 * x + 0.8 * y).sin()) as f32,
+    ]
+}
+
+fn bench_sample(c: &mut Criterion) {
+    // 1000 x 1000 nodes at 0.1 m: a 100 m x 100 m map, about 9 MB of node data.
+    let map = MagMap::from_fn(0.0, 0.0, 0.1, 1000, 1000, field).expect("valid geometry");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let (_, _, x1, y1) = map.extent_m();
+    let points: Vec<(f64, f64)> = (0..N_POINTS)
+        .map(|_| (rng.random_range(0.0..x1), rng.random_range(0.0..y1)))
+        .filter(|&(x, y)| map.sample(x, y).is_some())
+        .collect();
+    assert_eq!(points.len(), N_POINTS, "all points must be covered");
+
+    let mut group = c.benchmark_group("sample");
+    group.throughput(Throughput::Elements(points.len() as u64));
+    group.measurement_time(Duration::from_secs(4));
+    group.warm_up_time(Duration::from_secs(1));
+    group.bench_function("random_covered_1000x1000", |b| {
+        b.iter(|| {
+            let mut acc = 0.0f32;
+            for &(x, y) in &points {
+                if let Some(s) = map.sample(black_box(x), black_box(y)) {
+                    acc += s.value[0] + s.grad[1][1];
+                }
+            }
+            acc
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_sample);
+criterion_main!(benches);

@@ -1,0 +1,386 @@
+//! The map file format.
+//!
+//! A fixed 64-byte little-endian header, then a bincode 2 payload:
+//!
+//! | offset | size | field |
+//! |-------:|-----:|-------|
+//! | 0  | 8 | magic `b"MAGLOCMP"` |
+//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]) |
+//! | 12 | 4 | flags, `u32`, must be 0 (reserved) |
+//! | 16 | 8 | `origin_x_m`, `f64` |
+//! | 24 | 8 | `origin_y_m`, `f64` |
+//! | 32 | 8 | `resolution_m`, `f64` |
+//! | 40 | 4 | width (nodes), `u32` |
+//! | 44 | 4 | height (nodes), `u32` |
+//! | 48 | 8 | payload length in bytes, `u64` |
+//! | 56 | 8 | FNV-1a 64 checksum of bytes 0..56 followed by the payload |
+//! | 64 | payload length | bincode 2 (standard configuration) of metadata, node values, support bytes |
+//!
+//! The file ends with the payload; trailing bytes are an error. Loading validates, in
+//! order: magic, version, flags, geometry (against [`MAX_NODES`](crate::MAX_NODES)),
+//! payload length (against what that geometry can need), then reads the payload without
+//! trusting the claimed length for allocation, checks the checksum and only then decodes
+//! (with a byte limit). Every failure is a typed [`MapError`]; nothing panics.
+//!
+//! bincode is used only inside this module.
+
+use std::io::{self, Read, Write};
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::grid::{check_geometry, MAX_NODES};
+use crate::{MagMap, MapError};
+
+/// First eight bytes of every map file.
+pub const MAGIC: [u8; 8] = *b"MAGLOCMP";
+/// The format version this crate writes and the only one it reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// Size of the fixed header, bytes.
+pub const HEADER_LEN: usize = 64;
+/// Largest encoded metadata accepted, bytes.
+pub const MAX_METADATA_BYTES: usize = 64 * 1024;
+
+/// Largest payload any valid file can have: values and support of `MAX_NODES` nodes,
+/// metadata, and the length prefixes.
+const MAX_PAYLOAD_BYTES: usize = 9 * MAX_NODES + MAX_METADATA_BYTES + 64;
+
+/// Optional descriptive data stored with a map.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MapMetadata {
+    /// Short name of the map (building, floor, ...).
+    pub name: String,
+    /// Free text: what the map covers, how it was surveyed.
+    pub description: String,
+    /// Where the data came from (log names, survey id, ...).
+    pub source: String,
+    /// Creation time, seconds since the Unix epoch, if the writer recorded it.
+    pub created_unix_s: Option<u64>,
+}
+
+#[derive(Serialize)]
+struct PayloadRef<'a> {
+    metadata: &'a MapMetadata,
+    values_ut: &'a [[f32; 2]],
+    support: &'a [u8],
+}
+
+#[derive(Deserialize)]
+struct Payload {
+    metadata: MapMetadata,
+    values_ut: Vec<[f32; 2]>,
+    support: Vec<u8>,
+}
+
+fn bincode_config() -> impl bincode::config::Config {
+    bincode::config::standard().with_limit::<MAX_PAYLOAD_BYTES>()
+}
+
+/// FNV-1a, 64 bit. Every single-byte change of the input changes the hash (each step is
+/// a bijection of the state), and length changes are caught by the header.
+fn fnv1a64(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for part in parts {
+        for &b in *part {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Write `map` with empty metadata.
+pub fn save(map: &MagMap, writer: impl Write) -> Result<(), MapError> {
+    save_with_metadata(map, &MapMetadata::default(), writer)
+}
+
+/// Write `map` and `metadata`. Fails with [`MapError::InvalidInput`] if the metadata
+/// encodes to more than [`MAX_METADATA_BYTES`], and with [`MapError::Io`] on write errors.
+pub fn save_with_metadata(
+    map: &MagMap,
+    metadata: &MapMetadata,
+    mut writer: impl Write,
+) -> Result<(), MapError> {
+    let encode_err = |e: bincode::error::EncodeError| MapError::Corrupt(format!("encode: {e}"));
+    let meta_len = bincode::serde::encode_to_vec(metadata, bincode_config())
+        .map_err(encode_err)?
+        .len();
+    if meta_len > MAX_METADATA_BYTES {
+        return Err(MapError::InvalidInput(format!(
+            "metadata encodes to {meta_len} bytes, more than {MAX_METADATA_BYTES}"
+        )));
+    }
+    let payload = bincode::serde::encode_to_vec(
+        PayloadRef {
+            metadata,
+            values_ut: map.values_ut(),
+            support: map.support(),
+        },
+        bincode_config(),
+    )
+    .map_err(encode_err)?;
+    let (width, height) = match (u32::try_from(map.width()), u32::try_from(map.height())) {
+        (Ok(w), Ok(h)) => (w, h),
+        _ => {
+            return Err(MapError::InvalidGeometry(format!(
+                "{} x {} nodes do not fit the file header",
+                map.width(),
+                map.height()
+            )))
+        }
+    };
+    let mut header = [0u8; HEADER_LEN];
+    header[0..8].copy_from_slice(&MAGIC);
+    header[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    header[12..16].copy_from_slice(&0u32.to_le_bytes());
+    header[16..24].copy_from_slice(&map.origin_x_m().to_le_bytes());
+    header[24..32].copy_from_slice(&map.origin_y_m().to_le_bytes());
+    header[32..40].copy_from_slice(&map.resolution_m().to_le_bytes());
+    header[40..44].copy_from_slice(&width.to_le_bytes());
+    header[44..48].copy_from_slice(&height.to_le_bytes());
+    header[48..56].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+    let checksum = fnv1a64(&[&header[0..56], &payload]);
+    header[56..64].copy_from_slice(&checksum.to_le_bytes());
+    writer.write_all(&header)?;
+    writer.write_all(&payload)?;
+    writer.flush()?;
+    Ok(())
+}
+
+/// Read a map, discarding its metadata.
+pub fn load(reader: impl Read) -> Result<MagMap, MapError> {
+    load_with_metadata(reader).map(|(map, _)| map)
+}
+
+/// Read a map and its metadata. The reader must end where the file ends.
+pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata), MapError> {
+    let mut header = [0u8; HEADER_LEN];
+    let got = read_full(&mut reader, &mut header)?;
+    if got < MAGIC.len() {
+        return Err(if header[..got] == MAGIC[..got] {
+            MapError::Truncated
+        } else {
+            MapError::BadMagic
+        });
+    }
+    if header[0..8] != MAGIC {
+        return Err(MapError::BadMagic);
+    }
+    if got < HEADER_LEN {
+        return Err(MapError::Truncated);
+    }
+    let u32_at =
+        |o: usize| u32::from_le_bytes([header[o], header[o + 1], header[o + 2], header[o + 3]]);
+    let u64_at = |o: usize| {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(&header[o..o + 8]);
+        u64::from_le_bytes(b)
+    };
+    let version = u32_at(8);
+    if version != FORMAT_VERSION {
+        return Err(MapError::UnsupportedVersion {
+            found: version,
+            supported: FORMAT_VERSION,
+        });
+    }
+    let flags = u32_at(12);
+    if flags != 0 {
+        return Err(MapError::Corrupt(format!("unknown flags {flags:#x}")));
+    }
+    let origin_x_m = f64::from_bits(u64_at(16));
+    let origin_y_m = f64::from_bits(u64_at(24));
+    let resolution_m = f64::from_bits(u64_at(32));
+    let width = u32_at(40) as usize;
+    let height = u32_at(44) as usize;
+    check_geometry(origin_x_m, origin_y_m, resolution_m, width, height)
+        .map_err(|e| MapError::Corrupt(format!("header: {e}")))?;
+    let nodes = width * height;
+    let payload_len = u64_at(48);
+    let min_len = 9 * nodes as u64;
+    let max_len = min_len + (MAX_METADATA_BYTES + 64) as u64;
+    if payload_len < min_len || payload_len > max_len {
+        return Err(MapError::Corrupt(format!(
+            "payload length {payload_len} impossible for {width} x {height} nodes"
+        )));
+    }
+    let stored_checksum = u64_at(56);
+
+    // Read without trusting the claimed length for the allocation: the buffer grows
+    // only as bytes actually arrive.
+    let mut payload = Vec::with_capacity((payload_len as usize).min(1 << 20));
+    (&mut reader).take(payload_len).read_to_end(&mut payload)?;
+    if (payload.len() as u64) < payload_len {
+        return Err(MapError::Truncated);
+    }
+    let mut extra = [0u8; 1];
+    if read_full(&mut reader, &mut extra)? != 0 {
+        return Err(MapError::Corrupt(
+            "trailing bytes after the payload".to_string(),
+        ));
+    }
+    let computed = fnv1a64(&[&header[0..56], &payload]);
+    if computed != stored_checksum {
+        return Err(MapError::ChecksumMismatch {
+            stored: stored_checksum,
+            computed,
+        });
+    }
+
+    let (decoded, used): (Payload, usize) =
+        bincode::serde::decode_from_slice(&payload, bincode_config())
+            .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
+    if used != payload.len() {
+        return Err(MapError::Corrupt(format!(
+            "payload has {} unused bytes",
+            payload.len() - used
+        )));
+    }
+    let map = MagMap::from_parts(
+        origin_x_m,
+        origin_y_m,
+        resolution_m,
+        width,
+        height,
+        decoded.values_ut,
+        decoded.support,
+    )
+    .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
+    Ok((map, decoded.metadata))
+}
+
+/// [`save_with_metadata`] to a file at `path` (created or truncated).
+pub fn save_to_path(
+    map: &MagMap,
+    metadata: &MapMetadata,
+    path: impl AsRef<Path>,
+) -> Result<(), MapError> {
+    let file = std::fs::File::create(path)?;
+    save_with_metadata(map, metadata, io::BufWriter::new(file))
+}
+
+/// [`load_with_metadata`] from the file at `path`.
+pub fn load_from_path(path: impl AsRef<Path>) -> Result<(MagMap, MapMetadata), MapError> {
+    let file = std::fs::File::open(path)?;
+    load_with_metadata(io::BufReader::new(file))
+}
+
+/// Fill `buf` as far as the reader allows; returns the number of bytes read (less than
+/// `buf.len()` only at end of input).
+fn read_full(reader: &mut impl Read, buf: &mut [u8]) -> Result<usize, MapError> {
+    let mut got = 0;
+    while got < buf.len() {
+        match reader.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(MapError::Io(e)),
+        }
+    }
+    Ok(got)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small_map() -> MagMap {
+        let mut map =
+            MagMap::from_fn(1.5, -2.0, 0.1, 7, 5, |x, y| [x as f32, (y * 2.0) as f32]).unwrap();
+        map.set_node(3, 2, [0.0, 0.0], crate::SUPPORT_UNCOVERED);
+        map.set_node(4, 2, [7.0, 8.0], 17);
+        map
+    }
+
+    #[test]
+    fn round_trip_with_metadata() {
+        let map = small_map();
+        let meta = MapMetadata {
+            name: "lab".into(),
+            description: "synthetic".into(),
+            source: "unit test".into(),
+            created_unix_s: Some(1_700_000_000),
+        };
+        let mut bytes = Vec::new();
+        save_with_metadata(&map, &meta, &mut bytes).unwrap();
+        assert_eq!(&bytes[..8], b"MAGLOCMP");
+        let (back, meta_back) = load_with_metadata(bytes.as_slice()).unwrap();
+        assert_eq!(back, map);
+        assert_eq!(meta_back, meta);
+    }
+
+    #[test]
+    fn typed_errors() {
+        let mut bytes = Vec::new();
+        save(&small_map(), &mut bytes).unwrap();
+
+        let mut foreign = bytes.clone();
+        foreign[0] = b'X';
+        assert!(matches!(load(foreign.as_slice()), Err(MapError::BadMagic)));
+        assert!(matches!(load(&b"PK\x03"[..]), Err(MapError::BadMagic)));
+        assert!(matches!(load(&b"MAGL"[..]), Err(MapError::Truncated)));
+        assert!(matches!(load(&bytes[..40]), Err(MapError::Truncated)));
+        assert!(matches!(
+            load(&bytes[..bytes.len() - 1]),
+            Err(MapError::Truncated)
+        ));
+
+        let mut newer = bytes.clone();
+        newer[8..12].copy_from_slice(&2u32.to_le_bytes());
+        assert!(matches!(
+            load(newer.as_slice()),
+            Err(MapError::UnsupportedVersion {
+                found: 2,
+                supported: 1
+            })
+        ));
+
+        let mut flipped = bytes.clone();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x40;
+        assert!(matches!(
+            load(flipped.as_slice()),
+            Err(MapError::ChecksumMismatch { .. })
+        ));
+
+        let mut trailing = bytes.clone();
+        trailing.push(0);
+        assert!(matches!(
+            load(trailing.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+    }
+
+    #[test]
+    fn absurd_header_sizes_are_rejected_before_allocating() {
+        let mut bytes = Vec::new();
+        save(&small_map(), &mut bytes).unwrap();
+        // 65535 x 65535 nodes: over MAX_NODES.
+        let mut huge = bytes.clone();
+        huge[40..48].copy_from_slice(&[0xff, 0xff, 0, 0, 0xff, 0xff, 0, 0]);
+        assert!(matches!(load(huge.as_slice()), Err(MapError::Corrupt(_))));
+        // Plausible dims but a payload length of 2^60 bytes.
+        let mut long = bytes.clone();
+        long[48..56].copy_from_slice(&(1u64 << 60).to_le_bytes());
+        assert!(matches!(load(long.as_slice()), Err(MapError::Corrupt(_))));
+        // Largest legal geometry, a matching payload length, but no payload: the reader
+        // must report truncation without reserving gigabytes.
+        let mut big = bytes.clone();
+        big[40..44].copy_from_slice(&(1u32 << 14).to_le_bytes());
+        big[44..48].copy_from_slice(&(1u32 << 14).to_le_bytes());
+        big[48..56].copy_from_slice(&(9u64 << 28).to_le_bytes());
+        assert!(matches!(load(big.as_slice()), Err(MapError::Truncated)));
+    }
+
+    #[test]
+    fn checksum_sees_every_single_byte_change() {
+        let data = [1u8, 2, 3, 4, 5, 6, 7, 8];
+        let h = fnv1a64(&[&data]);
+        for k in 0..data.len() {
+            for bit in 0..8 {
+                let mut d = data;
+                d[k] ^= 1 << bit;
+                assert_ne!(fnv1a64(&[&d]), h);
+            }
+        }
+    }
+}

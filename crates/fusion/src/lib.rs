@@ -1,7 +1,49 @@
 //! # fusion: the INS/MM integrated navigator
 //!
-//! Joins `ins-pdr` and `mm-gn`: accepted magnetic matches enter the INS error EKF as
-//! position measurements (the paper's eqs. 25-27). [`metrics`] measures solutions
-//! against ground truth as `shared/docs/evaluation.md` defines it.
+//! Joins `ins-pdr` and `mm-gn` into the paper's integrated solution (section 2.4): the
+//! INS-based PDR gives the contour of the last 7 m walked, the Gauss-Newton matcher lays
+//! its magnetic profile onto the map, and accepted matches enter the INS error EKF as
+//! horizontal position measurements (eqs. 25-27) with the match covariance, behind a
+//! Mahalanobis gate.
+//!
+//! - [`Navigator`]: causal and streaming; `push` IMU and magnetometer samples in time
+//!   order, get the three solutions of the paper (`ins`, `mm`, `mm_ins`) at every IMU
+//!   epoch.
+//! - [`run`]: a whole log offline, into a [`Trajectory`]; [`RunErrors`] measures it
+//!   against ground truth with [`metrics`] (mean, RMS, max, p50/p75/p95, matching
+//!   success rate, false accepts).
+//! - [`NavigatorConfig`]: plain serde structs with the paper's defaults.
+//!
+//! ```no_run
+//! use fusion::{run, NavigatorConfig};
+//! use ins_pdr::{ImuSample, MagSample, PdrInit};
+//! # fn get() -> (mag_map::MagMap, Vec<ImuSample>, Vec<MagSample>) { unimplemented!() }
+//! let (map, imu, mag) = get();
+//! let init = PdrInit { pos_n_m: [2.0, 3.0, 0.0], heading_rad: 0.0, roll_pitch_rad: None };
+//! let traj = run(&map, &NavigatorConfig::default(), init, &imu, &mag).unwrap();
+//! println!("{} closed-loop points, {} matches", traj.mm_ins.len(), traj.events.len());
+//! ```
 
 pub mod metrics;
+mod navigator;
+mod runner;
+
+pub use navigator::{
+    IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator, NavigatorConfig, Solution,
+};
+pub use runner::{
+    initial_state, match_stats, merge_inputs, run, RunErrors, RunMetrics, Trajectory,
+};
+
+use thiserror::Error;
+
+/// Why the navigator stopped.
+#[derive(Debug, Error)]
+pub enum FusionError {
+    /// From the INS/PDR.
+    #[error("INS/PDR: {0}")]
+    Pdr(#[from] ins_pdr::InsPdrError),
+    /// From the matcher or sequence.
+    #[error("matching: {0}")]
+    Matching(#[from] mm_gn::MmError),
+}

@@ -1,0 +1,475 @@
+//! The streaming INS/MM navigator: the paper's three solutions in one causal pass.
+//!
+//! - `ins`: the INS-based PDR alone, never corrected by the map.
+//! - `mm` (open loop): the same uncorrected INS track, placed on the map by the latest
+//!   accepted match. Each new match starts from the placement the previous one predicts
+//!   (the INS track carried by the last accepted transform), so drift between matches is
+//!   all the matcher has to absorb.
+//! - `mm_ins` (closed loop, section 2.4): a second PDR whose EKF takes every accepted match
+//!   as a horizontal position measurement (eqs. 25-27) with the match covariance, behind a
+//!   Mahalanobis gate; its corrected track is both the output and the contour of the
+//!   next sequence.
+
+use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
+use mag_map::{MagMap, MapPyramid};
+use mm_gn::{Match, Matcher, MatcherConfig, Prior, RejectReason, Sequence, SequenceConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::FusionError;
+
+/// Settings of the INS/MM integration itself (the PDR, sequence and matcher have theirs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct IntegrationConfig {
+    /// Number of map pyramid levels used for coarse-to-fine matching (1 = full
+    /// resolution only). Default 3 (0.1, 0.2, 0.4 m).
+    pub pyramid_levels: usize,
+    /// Gate on the squared Mahalanobis distance of a match against the EKF's predicted
+    /// position (χ², 2 dof). Default: the 99 % point, 9.21.
+    pub gate_mahalanobis2: f64,
+    /// Lower bound on the standard deviation of a match position fed to the EKF, metres:
+    /// `σ² H⁻¹` is optimistic when residuals are correlated along the sequence. Default 0.3.
+    pub match_sigma_floor_m: f64,
+    /// Factor on the match covariance before it enters the EKF. Default 4.0 (the
+    /// 70 resampled points of a 7 m sequence are far from independent).
+    pub match_cov_scale: f64,
+    /// Lower bound on the prior position sigma given to the matcher's jump gate, metres.
+    /// Default 1.0.
+    pub prior_sigma_floor_m: f64,
+}
+
+impl Default for IntegrationConfig {
+    fn default() -> Self {
+        Self {
+            pyramid_levels: 3,
+            gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
+            match_sigma_floor_m: 0.3,
+            match_cov_scale: 4.0,
+            prior_sigma_floor_m: 1.0,
+        }
+    }
+}
+
+/// Everything the navigator needs to know, with the paper's defaults.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NavigatorConfig {
+    /// The INS-based PDR.
+    pub pdr: PdrConfig,
+    /// The magnetic field sequence (0.1 m spacing, 7 m, a match every 1 m).
+    pub sequence: SequenceConfig,
+    /// The Gauss-Newton matcher.
+    pub matcher: MatcherConfig,
+    /// How matches enter the filter.
+    pub integration: IntegrationConfig,
+}
+
+/// One input sample, in time order.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum NavInput {
+    /// Paired gyro and accelerometer.
+    Imu(ImuSample),
+    /// Magnetometer (calibrated or not: the PDR config's hard-iron bias is removed).
+    Mag(MagSample),
+}
+
+impl NavInput {
+    /// Time of the sample, seconds.
+    pub fn t_s(&self) -> f64 {
+        match self {
+            NavInput::Imu(s) => s.t_s,
+            NavInput::Mag(s) => s.t_s,
+        }
+    }
+}
+
+/// Which solution a match belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Solution {
+    /// INS alone.
+    Ins,
+    /// Open-loop matching.
+    Mm,
+    /// Closed-loop INS/MM.
+    MmIns,
+}
+
+/// What became of one attempted match.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MatchEvent {
+    /// Time of the newest sequence point, seconds.
+    pub t_s: f64,
+    /// Solution whose sequence was matched (`Mm` or `MmIns`).
+    pub solution: Solution,
+    /// Matched position of the newest point, metres.
+    pub position_m: [f64; 2],
+    /// Where the solution had the newest point before the match, metres.
+    pub predicted_m: [f64; 2],
+    /// Whether the match was used.
+    pub accepted: bool,
+    /// The matcher's rejection, if any.
+    pub reject: Option<RejectReason>,
+    /// Rejected by the EKF gate (closed loop) although the matcher accepted it.
+    pub gated: bool,
+    /// Gauss-Newton iterations.
+    pub iterations: usize,
+    /// RMS residual, µT.
+    pub rms_residual_ut: f64,
+}
+
+/// The three solutions at one IMU epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NavOutput {
+    /// Time, seconds.
+    pub t_s: f64,
+    /// INS-only position, metres.
+    pub ins_m: [f64; 2],
+    /// Open-loop matched position, metres (equals `ins_m` before the first accepted match).
+    pub mm_m: [f64; 2],
+    /// Closed-loop position, metres.
+    pub mm_ins_m: [f64; 2],
+    /// Closed-loop heading, rad (ENU, counter-clockwise from east).
+    pub heading_rad: f64,
+    /// Whether a match was accepted into the closed loop at this epoch.
+    pub matched: bool,
+}
+
+/// A rigid 2-D transform `p ↦ R(angle) p + shift`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rigid {
+    angle_rad: f64,
+    shift_m: [f64; 2],
+}
+
+impl Rigid {
+    const IDENTITY: Rigid = Rigid {
+        angle_rad: 0.0,
+        shift_m: [0.0, 0.0],
+    };
+
+    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.angle_rad.sin_cos();
+        [
+            c * p[0] - s * p[1] + self.shift_m[0],
+            s * p[0] + c * p[1] + self.shift_m[1],
+        ]
+    }
+
+    /// The transform of a match (eq. 18 about its centre) as a `Rigid`.
+    fn of_match(m: &Match) -> Rigid {
+        let (s, c) = m.xi[2].sin_cos();
+        let [cx, cy] = m.centre_m;
+        Rigid {
+            angle_rad: m.xi[2],
+            shift_m: [
+                cx + m.xi[0] - (c * cx - s * cy),
+                cy + m.xi[1] - (s * cx + c * cy),
+            ],
+        }
+    }
+
+    /// `self ∘ first`: apply `first`, then `self`.
+    fn after(&self, first: &Rigid) -> Rigid {
+        let t = self.apply(first.shift_m);
+        Rigid {
+            angle_rad: self.angle_rad + first.angle_rad,
+            shift_m: t,
+        }
+    }
+}
+
+/// Open-loop (`mm`) bookkeeping.
+#[derive(Debug, Clone)]
+struct OpenLoop {
+    sequence: Sequence,
+    /// Latest accepted placement of the INS track.
+    placement: Rigid,
+    /// Whether any match was accepted yet.
+    placed: bool,
+    /// INS horizontal position covariance when the placement was last updated, and the
+    /// match covariance then: the placement's uncertainty grows by the INS's since then.
+    ins_cov_at_placement: [[f64; 2]; 2],
+    match_cov_at_placement: [[f64; 2]; 2],
+    points_buf: Vec<[f64; 2]>,
+    features_buf: Vec<[f64; 2]>,
+}
+
+/// The streaming INS/MM navigator. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct Navigator {
+    config: NavigatorConfig,
+    levels: Vec<MagMap>,
+    ins: Pdr,
+    closed: Pdr,
+    closed_sequence: Sequence,
+    open: OpenLoop,
+    matcher: Matcher,
+    events: Vec<MatchEvent>,
+    last_ins: Option<NavState>,
+    last_closed: Option<NavState>,
+    matched_since_output: bool,
+}
+
+impl Navigator {
+    /// A navigator on `map`, starting at `init`.
+    pub fn new(map: &MagMap, config: NavigatorConfig, init: PdrInit) -> Result<Self, FusionError> {
+        let levels = MapPyramid::build(map, config.integration.pyramid_levels.max(1)).levels;
+        let ins = Pdr::new(config.pdr.clone(), init)?;
+        let closed = Pdr::new(config.pdr.clone(), init)?;
+        let matcher = Matcher::new(config.matcher)?;
+        let capacity =
+            (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
+        Ok(Self {
+            closed_sequence: Sequence::new(config.sequence)?,
+            open: OpenLoop {
+                sequence: Sequence::new(config.sequence)?,
+                placement: Rigid::IDENTITY,
+                placed: false,
+                ins_cov_at_placement: [[0.0; 2]; 2],
+                match_cov_at_placement: [[0.0; 2]; 2],
+                points_buf: Vec::with_capacity(capacity),
+                features_buf: Vec::with_capacity(capacity),
+            },
+            config,
+            levels,
+            ins,
+            closed,
+            matcher,
+            events: Vec::new(),
+            last_ins: None,
+            last_closed: None,
+            matched_since_output: false,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &NavigatorConfig {
+        &self.config
+    }
+
+    /// Every match attempted so far, both loops, in time order.
+    pub fn events(&self) -> &[MatchEvent] {
+        &self.events
+    }
+
+    /// The closed-loop PDR (for its state and covariance).
+    pub fn closed_loop(&self) -> &Pdr {
+        &self.closed
+    }
+
+    /// Takes one sample (time order). Returns the three solutions at each IMU epoch once
+    /// the PDR is aligned; `None` for magnetometer samples and during alignment.
+    pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
+        match input {
+            NavInput::Imu(s) => {
+                let a = self.ins.push_imu(s)?;
+                let b = self.closed.push_imu(s)?;
+                let (Some(a), Some(b)) = (a, b) else {
+                    return Ok(None);
+                };
+                self.last_ins = Some(a.state);
+                self.last_closed = Some(b.state);
+                let ins_m = [a.state.pos_n_m[0], a.state.pos_n_m[1]];
+                let mm_m = if self.open.placed {
+                    self.open.placement.apply(ins_m)
+                } else {
+                    ins_m
+                };
+                let matched = std::mem::take(&mut self.matched_since_output);
+                Ok(Some(NavOutput {
+                    t_s: s.t_s,
+                    ins_m,
+                    mm_m,
+                    mm_ins_m: [b.state.pos_n_m[0], b.state.pos_n_m[1]],
+                    heading_rad: b.state.heading_rad,
+                    matched,
+                }))
+            }
+            NavInput::Mag(m) => {
+                if let Some(out) = self.ins.push_mag(m)? {
+                    self.open_loop_mag(&out)?;
+                }
+                if let Some(out) = self.closed.push_mag(m)? {
+                    self.closed_loop_mag(&out)?;
+                }
+                Ok(None)
+            }
+        }
+    }
+
+    /// A prior for the matcher's jump gate from a horizontal covariance, floored.
+    fn prior_from(&self, cov_m2: [[f64; 2]; 2]) -> Prior {
+        let f = self.config.integration.prior_sigma_floor_m.powi(2);
+        let off = 0.5 * (cov_m2[0][1] + cov_m2[1][0]);
+        Prior {
+            position_cov_m2: [[cov_m2[0][0] + f, off], [off, cov_m2[1][1] + f]],
+            heading_sigma_rad: None,
+        }
+    }
+
+    /// R for the EKF from a match: scaled `σ² H⁻¹`, floored.
+    fn match_covariance(&self, m: &Match) -> [[f64; 2]; 2] {
+        let ic = &self.config.integration;
+        let c = m.position_covariance_m2;
+        let f = ic.match_sigma_floor_m.powi(2);
+        let off = 0.5 * (c[(0, 1)] + c[(1, 0)]) * ic.match_cov_scale;
+        [
+            [c[(0, 0)] * ic.match_cov_scale + f, off],
+            [off, c[(1, 1)] * ic.match_cov_scale + f],
+        ]
+    }
+
+    fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
+        let Some(state) = self.closed.state() else {
+            return Ok(());
+        };
+        let p = [out.pos_n_m[0], out.pos_n_m[1]];
+        let cov = horizontal(&state.pos_cov_m2);
+        let trigger =
+            match self
+                .closed_sequence
+                .push_with_covariance(out.t_s, p, out.feature_ut, cov)
+            {
+                Ok(t) => t,
+                // A sample the sequence cannot take (non-finite feature) is skipped.
+                Err(_) => return Ok(()),
+            };
+        if !trigger {
+            return Ok(());
+        }
+        let prior = self.prior_from(cov);
+        let m = self
+            .matcher
+            .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
+        let predicted = self.closed_sequence.newest().map_or(p, |q| q.position_m);
+        let mut event = MatchEvent {
+            t_s: m.t_s.unwrap_or(out.t_s),
+            solution: Solution::MmIns,
+            position_m: m.position_m,
+            predicted_m: predicted,
+            accepted: false,
+            reject: match m.verdict {
+                mm_gn::Verdict::Accepted => None,
+                mm_gn::Verdict::Rejected(r) => Some(r),
+            },
+            gated: false,
+            iterations: m.iterations,
+            rms_residual_ut: m.rms_residual_ut,
+        };
+        if m.verdict.is_accepted() {
+            // The measurement for the current epoch: the current INS position carried by
+            // the matched transform (the newest point is at most one spacing behind).
+            let now = [state.pos_n_m[0], state.pos_n_m[1]];
+            let z = m.transform(now);
+            let r = self.match_covariance(&m);
+            let before = now;
+            match self.closed.update_position_2d_gated(
+                z,
+                r,
+                self.config.integration.gate_mahalanobis2,
+            )? {
+                Some(_) => {
+                    event.accepted = true;
+                    self.matched_since_output = true;
+                    if let Some(after) = self.closed.state() {
+                        // Keep the sequence consistent with the corrected track.
+                        self.closed_sequence
+                            .shift([after.pos_n_m[0] - before[0], after.pos_n_m[1] - before[1]]);
+                    }
+                }
+                None => event.gated = true,
+            }
+        }
+        self.events.push(event);
+        Ok(())
+    }
+
+    fn open_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
+        let Some(state) = self.ins.state() else {
+            return Ok(());
+        };
+        let p = [out.pos_n_m[0], out.pos_n_m[1]];
+        let trigger = match self.open.sequence.push(out.t_s, p, out.feature_ut) {
+            Ok(t) => t,
+            Err(_) => return Ok(()),
+        };
+        if !trigger {
+            return Ok(());
+        }
+        // Place the raw INS sequence by the latest accepted transform, then match.
+        let placement = self.open.placement;
+        self.open.points_buf.clear();
+        self.open.features_buf.clear();
+        for q in self.open.sequence.iter() {
+            self.open.points_buf.push(placement.apply(q.position_m));
+            self.open.features_buf.push(q.feature_ut);
+        }
+        // Uncertainty of the placement now: the match's then plus the INS growth since
+        // (before the first match: the INS's own).
+        let c = horizontal(&state.pos_cov_m2);
+        let cov = if self.open.placed {
+            let c0 = self.open.ins_cov_at_placement;
+            let r = self.open.match_cov_at_placement;
+            [0, 1].map(|i| [0, 1].map(|j| c[i][j] - c0[i][j] + r[i][j]))
+        } else {
+            c
+        };
+        let prior = self.prior_from(cov);
+        let m = self.matcher.match_points(
+            &self.levels,
+            &self.open.points_buf,
+            &self.open.features_buf,
+            Some(&prior),
+        )?;
+        let predicted = self.open.points_buf.last().copied().unwrap_or(p);
+        let accepted = m.verdict.is_accepted();
+        if accepted {
+            self.open.placement = Rigid::of_match(&m).after(&placement);
+            self.open.placed = true;
+            self.open.ins_cov_at_placement = c;
+            self.open.match_cov_at_placement = self.match_covariance(&m);
+        }
+        let t = self.open.sequence.newest().map_or(out.t_s, |q| q.t_s);
+        self.events.push(MatchEvent {
+            t_s: t,
+            solution: Solution::Mm,
+            position_m: m.position_m,
+            predicted_m: predicted,
+            accepted,
+            reject: match m.verdict {
+                mm_gn::Verdict::Accepted => None,
+                mm_gn::Verdict::Rejected(r) => Some(r),
+            },
+            gated: false,
+            iterations: m.iterations,
+            rms_residual_ut: m.rms_residual_ut,
+        });
+        Ok(())
+    }
+}
+
+/// The horizontal block of a 3-D position covariance.
+fn horizontal(c: &[[f64; 3]; 3]) -> [[f64; 2]; 2] {
+    [[c[0][0], c[0][1]], [c[1][0], c[1][1]]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rigid_composition_matches_sequential_application() {
+        let a = Rigid {
+            angle_rad: 0.3,
+            shift_m: [1.0, -2.0],
+        };
+        let b = Rigid {
+            angle_rad: -0.1,
+            shift_m: [0.5, 4.0],
+        };
+        let p = [3.0, 7.0];
+        let seq = b.apply(a.apply(p));
+        let comp = b.after(&a).apply(p);
+        assert!((seq[0] - comp[0]).abs() < 1e-12 && (seq[1] - comp[1]).abs() < 1e-12);
+    }
+}

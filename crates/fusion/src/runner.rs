@@ -1,0 +1,226 @@
+//! Offline runs: a whole log through the [`Navigator`], then metrics against the truth.
+
+use std::time::Instant;
+
+use ins_pdr::{ImuSample, MagSample, PdrInit};
+use mag_map::MagMap;
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::{
+    track_errors, track_position_at, ErrorStats, MatchStats, SolutionStats, TrackPoint,
+    FALSE_ACCEPT_M,
+};
+use crate::navigator::{MatchEvent, NavInput, Navigator, NavigatorConfig, Solution};
+use crate::FusionError;
+
+/// The three solutions of one run, at every IMU epoch after alignment.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// INS alone.
+    pub ins: Vec<TrackPoint>,
+    /// Open-loop matching.
+    pub mm: Vec<TrackPoint>,
+    /// Closed-loop INS/MM.
+    pub mm_ins: Vec<TrackPoint>,
+    /// Closed-loop heading at each `mm_ins` point, rad.
+    pub mm_ins_heading_rad: Vec<f64>,
+    /// Every attempted match.
+    pub events: Vec<MatchEvent>,
+    /// Wall time of the whole pass (all three solutions, one thread), seconds.
+    pub processing_s: f64,
+    /// Time spanned by the input samples, seconds.
+    pub duration_s: f64,
+}
+
+/// Start of the walk from the ground truth, as `shared/docs/evaluation.md` gives it:
+/// position = the first truth point; heading = direction from the first truth point to
+/// the first later one at least `min_baseline_m` away (dense truth starts with the walker
+/// standing, and surveyed marks may repeat a position). `None` if the truth never moves.
+pub fn initial_state(truth: &[TrackPoint], min_baseline_m: f64) -> Option<PdrInit> {
+    let first = truth.first()?;
+    let second = truth
+        .iter()
+        .find(|p| (p.x_m - first.x_m).hypot(p.y_m - first.y_m) >= min_baseline_m)?;
+    Some(PdrInit {
+        pos_n_m: [first.x_m, first.y_m, 0.0],
+        heading_rad: (second.y_m - first.y_m).atan2(second.x_m - first.x_m),
+        roll_pitch_rad: None,
+    })
+}
+
+/// Merges time-sorted IMU and magnetometer samples into one time-ordered input stream
+/// (an IMU sample goes first on equal times).
+pub fn merge_inputs(imu: &[ImuSample], mag: &[MagSample]) -> Vec<NavInput> {
+    let mut out = Vec::with_capacity(imu.len() + mag.len());
+    let (mut i, mut j) = (0, 0);
+    while i < imu.len() || j < mag.len() {
+        let take_imu = match (imu.get(i), mag.get(j)) {
+            (Some(a), Some(b)) => a.t_s <= b.t_s,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        if take_imu {
+            out.push(NavInput::Imu(imu[i]));
+            i += 1;
+        } else {
+            out.push(NavInput::Mag(mag[j]));
+            j += 1;
+        }
+    }
+    out
+}
+
+/// Runs the navigator over a whole log (samples sorted by time).
+pub fn run(
+    map: &MagMap,
+    config: &NavigatorConfig,
+    init: PdrInit,
+    imu: &[ImuSample],
+    mag: &[MagSample],
+) -> Result<Trajectory, FusionError> {
+    let inputs = merge_inputs(imu, mag);
+    let started = Instant::now();
+    let mut nav = Navigator::new(map, config.clone(), init)?;
+    let mut traj = Trajectory::default();
+    for input in &inputs {
+        if let Some(out) = nav.push(input)? {
+            let t_s = out.t_s;
+            let point = |p: [f64; 2]| TrackPoint {
+                t_s,
+                x_m: p[0],
+                y_m: p[1],
+            };
+            traj.ins.push(point(out.ins_m));
+            traj.mm.push(point(out.mm_m));
+            traj.mm_ins.push(point(out.mm_ins_m));
+            traj.mm_ins_heading_rad.push(out.heading_rad);
+        }
+    }
+    traj.processing_s = started.elapsed().as_secs_f64();
+    traj.events = nav.events().to_vec();
+    traj.duration_s = match (inputs.first(), inputs.last()) {
+        (Some(a), Some(b)) => b.t_s() - a.t_s(),
+        _ => 0.0,
+    };
+    Ok(traj)
+}
+
+/// Metrics of the three solutions of one run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunMetrics {
+    /// INS alone.
+    pub ins: SolutionStats,
+    /// Open loop.
+    pub mm: SolutionStats,
+    /// Closed loop.
+    pub mm_ins: SolutionStats,
+}
+
+/// Per-point errors of one run, kept so that summaries over many runs pool the points.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunErrors {
+    /// INS errors at the truth instants, metres.
+    pub ins_m: Vec<f64>,
+    /// Open-loop errors, metres.
+    pub mm_m: Vec<f64>,
+    /// Closed-loop errors, metres.
+    pub mm_ins_m: Vec<f64>,
+    /// Open-loop match counts.
+    pub mm_matches: MatchStats,
+    /// Closed-loop match counts.
+    pub mm_ins_matches: MatchStats,
+}
+
+impl RunErrors {
+    /// Errors of `traj` against `truth`, with match counts and false accepts.
+    pub fn of(traj: &Trajectory, truth: &[TrackPoint]) -> Self {
+        Self {
+            ins_m: track_errors(&traj.ins, truth),
+            mm_m: track_errors(&traj.mm, truth),
+            mm_ins_m: track_errors(&traj.mm_ins, truth),
+            mm_matches: match_stats(&traj.events, Solution::Mm, truth),
+            mm_ins_matches: match_stats(&traj.events, Solution::MmIns, truth),
+        }
+    }
+
+    /// Pools another run's points and counts into this one.
+    pub fn extend(&mut self, other: &RunErrors) {
+        self.ins_m.extend_from_slice(&other.ins_m);
+        self.mm_m.extend_from_slice(&other.mm_m);
+        self.mm_ins_m.extend_from_slice(&other.mm_ins_m);
+        self.mm_matches.merge(&other.mm_matches);
+        self.mm_ins_matches.merge(&other.mm_ins_matches);
+    }
+
+    /// Summary statistics of the pooled points.
+    pub fn metrics(&self) -> RunMetrics {
+        RunMetrics {
+            ins: SolutionStats {
+                errors: ErrorStats::from_errors(&self.ins_m),
+                matching: None,
+            },
+            mm: SolutionStats {
+                errors: ErrorStats::from_errors(&self.mm_m),
+                matching: Some(self.mm_matches),
+            },
+            mm_ins: SolutionStats {
+                errors: ErrorStats::from_errors(&self.mm_ins_m),
+                matching: Some(self.mm_ins_matches),
+            },
+        }
+    }
+}
+
+/// Attempts, acceptances and false accepts (accepted > [`FALSE_ACCEPT_M`] from the truth
+/// interpolated at the match time; matches outside the truth's time span are not judged).
+pub fn match_stats(events: &[MatchEvent], solution: Solution, truth: &[TrackPoint]) -> MatchStats {
+    let mut s = MatchStats::default();
+    for e in events.iter().filter(|e| e.solution == solution) {
+        s.attempted += 1;
+        if e.accepted {
+            s.matches += 1;
+            if let Some(t) = track_position_at(truth, e.t_s) {
+                let err = (e.position_m[0] - t[0]).hypot(e.position_m[1] - t[1]);
+                if err > FALSE_ACCEPT_M {
+                    s.false_accepts += 1;
+                }
+            }
+        }
+    }
+    s.update_rate();
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_keeps_time_order() {
+        let imu: Vec<ImuSample> = (0..5)
+            .map(|k| ImuSample {
+                t_s: k as f64 * 0.01,
+                gyro_rad_s: [0.0; 3],
+                accel_m_s2: [0.0; 3],
+            })
+            .collect();
+        let mag: Vec<MagSample> = (0..3)
+            .map(|k| MagSample {
+                t_s: k as f64 * 0.02 + 0.005,
+                field_ut: [0.0; 3],
+            })
+            .collect();
+        let m = merge_inputs(&imu, &mag);
+        assert_eq!(m.len(), 8);
+        assert!(m.windows(2).all(|w| w[0].t_s() <= w[1].t_s()));
+    }
+
+    #[test]
+    fn initial_heading_skips_points_that_have_not_moved() {
+        let p = |t_s: f64, x_m: f64, y_m: f64| TrackPoint { t_s, x_m, y_m };
+        let truth = [p(0.0, 1.0, 1.0), p(1.0, 1.0, 1.0), p(2.0, 1.0, 3.0)];
+        let init = initial_state(&truth, 1.0).unwrap();
+        assert!((init.heading_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(initial_state(&truth[..2], 1.0).is_none());
+    }
+}

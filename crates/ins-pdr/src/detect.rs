@@ -1,0 +1,394 @@
+//! Motion-state detection: the static detector (eq. 4) and the step detector with the
+//! Weinberg step length.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::attitude::STANDARD_GRAVITY_M_S2;
+use crate::types::ImuSample;
+
+/// Capacity of the static detector's window, samples (2.5 s at 200 Hz).
+pub const STATIC_WINDOW_CAPACITY: usize = 512;
+
+/// Static detector settings (eq. 4).
+///
+/// The sigmas are the *per-sample* standard deviations of a still phone: sensor white
+/// noise at the sample rate plus the residual gyro bias, which the detector sees as
+/// rotation. For a mid-range phone at 100 Hz (gyro 0.01 °/s/√Hz → 0.1 °/s; residual bias
+/// up to 0.2 °/s; accel 200 µg/√Hz → 0.02 m/s²) plus hand tremor, the defaults are
+/// 0.5 °/s and 0.05 m/s². With correct sigmas the statistic of a still phone has mean
+/// ≈ 6 (3 gyro + 3 accel degrees of freedom); the default threshold 25 leaves room for
+/// tremor, while walking gives values in the thousands.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StaticConfig {
+    /// Window length W, seconds. Default 0.5.
+    pub window_s: f64,
+    /// Gyro sigma σ_ω, rad/s. Default 0.5 °/s.
+    pub gyro_sigma_rad_s: f64,
+    /// Accelerometer sigma σ_f, m/s². Default 0.05.
+    pub accel_sigma_m_s2: f64,
+    /// Threshold ε. Default 25.
+    pub threshold: f64,
+    /// Gravity magnitude, m/s². Default 9.80665.
+    pub gravity_m_s2: f64,
+}
+
+impl Default for StaticConfig {
+    fn default() -> Self {
+        Self {
+            window_s: 0.5,
+            gyro_sigma_rad_s: 0.5f64.to_radians(),
+            accel_sigma_m_s2: 0.05,
+            threshold: 25.0,
+            gravity_m_s2: STANDARD_GRAVITY_M_S2,
+        }
+    }
+}
+
+/// The static (stance) detector of eq. 4 over a sliding time window.
+///
+/// `T = (1/W) Σ_k ( |ω_k|² / σ_ω² + |f_k − g f̄/|f̄||² / σ_f² ) < ε`; the accelerometer term
+/// is squared (the generalised-likelihood-ratio form; the paper's typesetting drops the
+/// square). The window holds the samples of the last `window_s` seconds (at most
+/// [`STATIC_WINDOW_CAPACITY`]); it is not static until the window is full.
+#[derive(Debug, Clone)]
+pub struct StaticDetector {
+    cfg: StaticConfig,
+    t: [f64; STATIC_WINDOW_CAPACITY],
+    w: [Vector3<f64>; STATIC_WINDOW_CAPACITY],
+    f: [Vector3<f64>; STATIC_WINDOW_CAPACITY],
+    head: usize,
+    len: usize,
+    first_t_s: Option<f64>,
+    last_statistic: f64,
+}
+
+impl StaticDetector {
+    /// A detector with the given settings.
+    pub fn new(cfg: StaticConfig) -> Self {
+        Self {
+            cfg,
+            t: [0.0; STATIC_WINDOW_CAPACITY],
+            w: [Vector3::zeros(); STATIC_WINDOW_CAPACITY],
+            f: [Vector3::zeros(); STATIC_WINDOW_CAPACITY],
+            head: 0,
+            len: 0,
+            first_t_s: None,
+            last_statistic: f64::INFINITY,
+        }
+    }
+
+    /// Adds a sample; returns whether the window ending at it is static.
+    pub fn push(&mut self, s: &ImuSample) -> bool {
+        let cap = STATIC_WINDOW_CAPACITY;
+        if self.len == cap {
+            self.head = (self.head + 1) % cap;
+            self.len -= 1;
+        }
+        let i = (self.head + self.len) % cap;
+        self.t[i] = s.t_s;
+        self.w[i] = Vector3::from(s.gyro_rad_s);
+        self.f[i] = Vector3::from(s.accel_m_s2);
+        self.len += 1;
+        let first = *self.first_t_s.get_or_insert(s.t_s);
+        // Drop samples older than the window.
+        while self.len > 1 && s.t_s - self.t[(self.head + 1) % cap] >= self.cfg.window_s {
+            self.head = (self.head + 1) % cap;
+            self.len -= 1;
+        }
+        if s.t_s - first < self.cfg.window_s {
+            self.last_statistic = f64::INFINITY;
+            return false;
+        }
+        self.last_statistic = self.statistic();
+        self.last_statistic < self.cfg.threshold
+    }
+
+    fn statistic(&self) -> f64 {
+        let cap = STATIC_WINDOW_CAPACITY;
+        let mut sum_f = Vector3::zeros();
+        let mut sum_w2 = 0.0;
+        for k in 0..self.len {
+            let i = (self.head + k) % cap;
+            sum_f += self.f[i];
+            sum_w2 += self.w[i].norm_squared();
+        }
+        let nf = sum_f.norm();
+        if nf <= 0.0 {
+            return f64::INFINITY;
+        }
+        let g_b = sum_f * (self.cfg.gravity_m_s2 / nf);
+        let mut sum_f2 = 0.0;
+        for k in 0..self.len {
+            let i = (self.head + k) % cap;
+            sum_f2 += (self.f[i] - g_b).norm_squared();
+        }
+        // Eq. 4.
+        (sum_w2 / self.cfg.gyro_sigma_rad_s.powi(2) + sum_f2 / self.cfg.accel_sigma_m_s2.powi(2))
+            / self.len as f64
+    }
+
+    /// The statistic `T` of the last sample (∞ until the window is full).
+    pub fn last_statistic(&self) -> f64 {
+        self.last_statistic
+    }
+
+    /// Mean raw gyro over the current window, rad/s.
+    pub fn mean_gyro_rad_s(&self) -> Vector3<f64> {
+        let mut s = Vector3::zeros();
+        for k in 0..self.len {
+            s += self.w[(self.head + k) % STATIC_WINDOW_CAPACITY];
+        }
+        s / self.len.max(1) as f64
+    }
+
+    /// Number of samples in the window.
+    pub fn window_len(&self) -> usize {
+        self.len
+    }
+}
+
+/// Step detector and step-length settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StepConfig {
+    /// Cut-off of the low-pass filter on `|f| − g` (two cascaded first-order stages), Hz.
+    /// Default 4 Hz: keeps the step frequency (1.4-2.4 Hz), removes impact spikes.
+    pub lowpass_hz: f64,
+    /// The filtered signal must exceed this to arm a peak, m/s². Default 0.6.
+    pub min_peak_m_s2: f64,
+    /// Minimum peak-to-valley amplitude of a step, m/s². Default 1.0.
+    pub min_amplitude_m_s2: f64,
+    /// Minimum time between steps, s. Default 0.3 (at most 3.3 steps/s).
+    pub min_interval_s: f64,
+    /// Longest step: a step later than this after the previous one starts a new walk
+    /// (no step velocity from it), s. Default 1.5.
+    pub max_interval_s: f64,
+    /// Weinberg constant K of `SL = K (a_max − a_min)^¼`, m/(m/s²)^¼. Default 0.45
+    /// (calibrate per walker with [`weinberg_k_from_distance`]).
+    pub weinberg_k: f64,
+    /// Gravity magnitude, m/s².
+    pub gravity_m_s2: f64,
+}
+
+impl Default for StepConfig {
+    fn default() -> Self {
+        Self {
+            lowpass_hz: 4.0,
+            min_peak_m_s2: 0.6,
+            min_amplitude_m_s2: 1.0,
+            min_interval_s: 0.3,
+            max_interval_s: 1.5,
+            weinberg_k: 0.45,
+            gravity_m_s2: STANDARD_GRAVITY_M_S2,
+        }
+    }
+}
+
+/// A detected step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DetectedStep {
+    /// Time of the acceleration peak, s.
+    pub t_peak_s: f64,
+    /// Time the peak was confirmed (the current sample), s.
+    pub t_detect_s: f64,
+    /// Peak-to-valley amplitude `a_max − a_min` of the filtered norm, m/s².
+    pub amplitude_m_s2: f64,
+    /// Weinberg step length, m.
+    pub length_m: f64,
+    /// Time since the previous step's peak, s (`None` for the first step of a walk).
+    pub interval_s: Option<f64>,
+}
+
+/// Weinberg step length `SL = K (a_max − a_min)^¼`.
+pub fn weinberg_step_length(k: f64, amplitude_m_s2: f64) -> f64 {
+    k * amplitude_m_s2.max(0.0).powf(0.25)
+}
+
+/// Calibrates the Weinberg K from the amplitudes of the steps of a walk of known length:
+/// `K = D / Σ amplitude^¼`. `None` when there are no usable steps.
+pub fn weinberg_k_from_distance(amplitudes_m_s2: &[f64], distance_m: f64) -> Option<f64> {
+    let s: f64 = amplitudes_m_s2.iter().map(|a| a.max(0.0).powf(0.25)).sum();
+    (s > 0.0 && distance_m.is_finite() && distance_m > 0.0).then(|| distance_m / s)
+}
+
+/// Peak detection on the acceleration norm.
+///
+/// The norm `|f| − g` is independent of how the phone is held and almost blind to lateral
+/// sway (a horizontal acceleration `a` changes the norm by only `a²/2g`). It is low-pass
+/// filtered; a peak arms when the signal exceeds `min_peak_m_s2`, its maximum is tracked
+/// while the signal stays above zero, and it is confirmed when the signal falls back
+/// below zero, if the peak-to-valley amplitude (valley = minimum since the previous
+/// peak) reaches `min_amplitude_m_s2` and the previous step is at least
+/// `min_interval_s` earlier. Double humps of one step therefore give one step.
+#[derive(Debug, Clone)]
+pub struct StepDetector {
+    cfg: StepConfig,
+    lp1: f64,
+    lp2: f64,
+    last_t_s: Option<f64>,
+    armed: bool,
+    peak: f64,
+    peak_t_s: f64,
+    valley: f64,
+    last_step_t_s: Option<f64>,
+    last_filtered: f64,
+}
+
+impl StepDetector {
+    /// A detector with the given settings.
+    pub fn new(cfg: StepConfig) -> Self {
+        Self {
+            cfg,
+            lp1: 0.0,
+            lp2: 0.0,
+            last_t_s: None,
+            armed: false,
+            peak: f64::NEG_INFINITY,
+            peak_t_s: 0.0,
+            valley: 0.0,
+            last_step_t_s: None,
+            last_filtered: 0.0,
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &StepConfig {
+        &self.cfg
+    }
+
+    /// The filtered `|f| − g` of the last sample, m/s².
+    pub fn last_filtered_m_s2(&self) -> f64 {
+        self.last_filtered
+    }
+
+    /// Adds an accelerometer sample (body frame, m/s²) at `t_s`; returns a step when
+    /// one is confirmed at this sample.
+    pub fn push(&mut self, t_s: f64, accel_m_s2: &[f64; 3]) -> Option<DetectedStep> {
+        let a = Vector3::from(*accel_m_s2).norm() - self.cfg.gravity_m_s2;
+        if !a.is_finite() {
+            return None;
+        }
+        let x = match self.last_t_s {
+            None => {
+                self.lp1 = a;
+                self.lp2 = a;
+                a
+            }
+            Some(t0) => {
+                let dt = (t_s - t0).max(0.0);
+                let tau = 1.0 / (2.0 * std::f64::consts::PI * self.cfg.lowpass_hz);
+                let alpha = dt / (tau + dt);
+                self.lp1 += alpha * (a - self.lp1);
+                self.lp2 += alpha * (self.lp1 - self.lp2);
+                self.lp2
+            }
+        };
+        self.last_t_s = Some(t_s);
+        self.last_filtered = x;
+        let mut out = None;
+        if self.armed {
+            if x > self.peak {
+                self.peak = x;
+                self.peak_t_s = t_s;
+            }
+            if x < 0.0 {
+                self.armed = false;
+                let amplitude = self.peak - self.valley;
+                let interval = self.last_step_t_s.map(|t| self.peak_t_s - t);
+                let spaced = interval.is_none_or(|dt| dt >= self.cfg.min_interval_s);
+                if amplitude >= self.cfg.min_amplitude_m_s2 && spaced {
+                    let interval_s = interval.filter(|dt| *dt <= self.cfg.max_interval_s);
+                    out = Some(DetectedStep {
+                        t_peak_s: self.peak_t_s,
+                        t_detect_s: t_s,
+                        amplitude_m_s2: amplitude,
+                        length_m: weinberg_step_length(self.cfg.weinberg_k, amplitude),
+                        interval_s,
+                    });
+                    self.last_step_t_s = Some(self.peak_t_s);
+                    self.valley = x;
+                }
+                // Otherwise the peak was too small, or too soon after the last step
+                // (part of the same step): keep the valley and look for the next one.
+            }
+        } else {
+            self.valley = self.valley.min(x);
+            if x > self.cfg.min_peak_m_s2 {
+                self.armed = true;
+                self.peak = x;
+                self.peak_t_s = t_s;
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn still_phone_is_static_and_rotation_is_not() {
+        let g = STANDARD_GRAVITY_M_S2;
+        let mut d = StaticDetector::new(StaticConfig::default());
+        let mut any = false;
+        for k in 0..200 {
+            let s = ImuSample {
+                t_s: k as f64 * 0.01,
+                gyro_rad_s: [1e-3, -1e-3, 5e-4],
+                accel_m_s2: [0.01, 0.0, g],
+            };
+            any |= d.push(&s);
+        }
+        assert!(any && d.last_statistic() < 25.0);
+        let mut d = StaticDetector::new(StaticConfig::default());
+        for k in 0..200 {
+            let s = ImuSample {
+                t_s: k as f64 * 0.01,
+                gyro_rad_s: [0.0, 0.0, 0.3],
+                accel_m_s2: [0.0, 0.0, g],
+            };
+            assert!(!d.push(&s));
+        }
+    }
+
+    #[test]
+    fn counts_sinusoidal_steps_and_ignores_sway() {
+        let g = STANDARD_GRAVITY_M_S2;
+        let mut d = StepDetector::new(StepConfig::default());
+        let (f_step, n_steps) = (1.8, 50);
+        let mut count = 0;
+        let dur = n_steps as f64 / f_step;
+        let mut k = 0;
+        loop {
+            let t = k as f64 * 0.01;
+            if t > dur + 1.0 {
+                break;
+            }
+            k += 1;
+            let w = 2.0 * std::f64::consts::PI * f_step;
+            let vert = if t < dur {
+                2.5 * (w * t - 1.0).sin()
+            } else {
+                0.0
+            };
+            // Strong lateral sway at half the step frequency.
+            let lat = 1.5 * (0.5 * w * t).sin();
+            if d.push(t, &[lat, 0.3 * (w * t).cos(), g + vert]).is_some() {
+                count += 1;
+            }
+        }
+        assert!((count as i64 - n_steps as i64).abs() <= 1, "{count}");
+    }
+
+    #[test]
+    fn weinberg_calibration_round_trip() {
+        let amps = [3.0, 4.0, 5.0];
+        let k = weinberg_k_from_distance(&amps, 2.0).unwrap();
+        let d: f64 = amps.iter().map(|a| weinberg_step_length(k, *a)).sum();
+        assert!((d - 2.0).abs() < 1e-12);
+        assert!(weinberg_k_from_distance(&[], 2.0).is_none());
+    }
+}

@@ -1,0 +1,568 @@
+//! [`Pdr`]: the INS-based PDR over a sample stream (the paper's Figure 1, left half).
+//!
+//! Per IMU sample: mechanization (eq. 1) → EKF predict → static? ZUPT (eq. 5) + ZARU
+//! heading hold (eq. 6) : step? step-velocity update (eqs. 7-9). Per magnetometer sample:
+//! the feature `[m_h, m_v]` (eq. 10) at the current roll and pitch, with the INS position
+//! at that instant. External position fixes (magnetic matching, eqs. 25-27) come in
+//! through [`Pdr::update_position_2d`] / [`Pdr::update_position_3d`].
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::attitude::{heading_jacobian, roll_pitch_from_specific_force, STANDARD_GRAVITY_M_S2};
+use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
+use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, UpdateOutcome, ATT, POS, VEL};
+use crate::error::{check_finite, InsPdrError, Result};
+use crate::mag::field_feature;
+use crate::mech::Ins;
+use crate::types::{ImuSample, MagSample};
+use crate::updates::{self, StepFrame, StepVelocitySigmas};
+
+/// Settings of [`Pdr`]; every field has a documented default (`PdrConfig::default()`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PdrConfig {
+    /// IMU noise model of the EKF.
+    pub noise: ImuNoise,
+    /// Initial error-state standard deviations.
+    pub initial_sigmas: InitialSigmas,
+    /// Static detector (eq. 4).
+    pub static_detector: StaticConfig,
+    /// Step detector and Weinberg step length.
+    pub step: StepConfig,
+    /// Frame of the step-velocity constraint. Default: the level heading frame.
+    pub step_frame: StepFrame,
+    /// Step-velocity measurement sigmas.
+    pub step_sigmas: StepVelocitySigmas,
+    /// ZUPT velocity sigma, m/s. Default 0.02.
+    pub zupt_sigma_m_s: f64,
+    /// ZARU heading-hold sigma, rad. Default 0.2°.
+    pub heading_hold_sigma_rad: f64,
+    /// Also apply a zero-angular-rate update on the gyro bias while static (not in the
+    /// paper). Default false.
+    pub zero_rate_update: bool,
+    /// Zero-rate update sigma of the window-mean gyro, rad/s. Default 0.05 °/s.
+    pub zero_rate_sigma_rad_s: f64,
+    /// Interval between static updates (ZUPT, heading hold) while static, s. Default
+    /// 0.1: consecutive samples of a still phone are not independent measurements.
+    pub static_update_interval_s: f64,
+    /// Initial alignment window, s (when the caller gives no roll and pitch). Default 1.
+    pub align_window_s: f64,
+    /// Gravity magnitude, m/s². Default 9.80665.
+    pub gravity_m_s2: f64,
+    /// Hard-iron bias subtracted from magnetometer samples, µT. Default zero.
+    pub mag_bias_ut: [f64; 3],
+    /// Largest time a magnetometer sample may be ahead of or behind the last IMU epoch
+    /// for its position to be extrapolated with the INS velocity, s. Default 0.1.
+    pub mag_max_extrapolation_s: f64,
+}
+
+impl Default for PdrConfig {
+    fn default() -> Self {
+        Self {
+            noise: ImuNoise::default(),
+            initial_sigmas: InitialSigmas::default(),
+            static_detector: StaticConfig::default(),
+            step: StepConfig::default(),
+            step_frame: StepFrame::LevelHeading,
+            step_sigmas: StepVelocitySigmas::default(),
+            zupt_sigma_m_s: 0.02,
+            heading_hold_sigma_rad: 0.2f64.to_radians(),
+            zero_rate_update: false,
+            zero_rate_sigma_rad_s: 0.05f64.to_radians(),
+            static_update_interval_s: 0.1,
+            align_window_s: 1.0,
+            gravity_m_s2: STANDARD_GRAVITY_M_S2,
+            mag_bias_ut: [0.0; 3],
+            mag_max_extrapolation_s: 0.1,
+        }
+    }
+}
+
+/// Where and how the walk starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PdrInit {
+    /// Start position, ENU m.
+    pub pos_n_m: [f64; 3],
+    /// Start heading (of body +y, CCW from east), rad.
+    pub heading_rad: f64,
+    /// Start roll and pitch, rad; `None` = align from the mean specific force of the
+    /// first `align_window_s` seconds (the phone should be still or nearly so).
+    pub roll_pitch_rad: Option<[f64; 2]>,
+}
+
+/// The navigation state at one IMU epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NavState {
+    /// Time, s.
+    pub t_s: f64,
+    /// Position, ENU m.
+    pub pos_n_m: [f64; 3],
+    /// Velocity, ENU m/s.
+    pub vel_n_m_s: [f64; 3],
+    /// Roll, rad.
+    pub roll_rad: f64,
+    /// Pitch, rad.
+    pub pitch_rad: f64,
+    /// Heading of body +y, CCW from east, rad.
+    pub heading_rad: f64,
+    /// Position covariance, m².
+    pub pos_cov_m2: [[f64; 3]; 3],
+    /// Heading variance, rad².
+    pub heading_var_rad2: f64,
+    /// Gyro bias estimate, rad/s.
+    pub gyro_bias_rad_s: [f64; 3],
+    /// Accelerometer bias estimate, m/s².
+    pub accel_bias_m_s2: [f64; 3],
+}
+
+/// A step the PDR accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepOutput {
+    /// Time of the step's acceleration peak, s.
+    pub t_s: f64,
+    /// Weinberg step length, m.
+    pub length_m: f64,
+    /// Peak-to-valley amplitude, m/s².
+    pub amplitude_m_s2: f64,
+    /// Time since the previous accepted step, s (`None` for the first step of a walk).
+    pub interval_s: Option<f64>,
+    /// Whether the step velocity update ran (and its Mahalanobis², if so).
+    pub update_mahalanobis2: Option<f64>,
+}
+
+/// A finished static interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StaticInterval {
+    /// First static epoch, s.
+    pub start_s: f64,
+    /// First non-static epoch after it, s.
+    pub end_s: f64,
+}
+
+/// What [`Pdr::push_imu`] emits at each IMU epoch after alignment.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ImuOutput {
+    /// The state after all updates of this epoch.
+    pub state: NavState,
+    /// Whether the epoch is static.
+    pub is_static: bool,
+    /// A step accepted at this epoch.
+    pub step: Option<StepOutput>,
+    /// A static interval that ended at this epoch.
+    pub static_interval: Option<StaticInterval>,
+}
+
+/// What [`Pdr::push_mag`] emits for a magnetometer sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MagOutput {
+    /// Time, s.
+    pub t_s: f64,
+    /// Hard-iron-corrected field, µT, body frame.
+    pub field_b_ut: [f64; 3],
+    /// Feature `[m_h, m_v]`, µT (eq. 10).
+    pub feature_ut: [f64; 2],
+    /// INS position at the sample's instant, ENU m.
+    pub pos_n_m: [f64; 3],
+    /// Heading at the sample's instant, rad.
+    pub heading_rad: f64,
+}
+
+/// One sample of either kind, for [`Pdr::push`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Sample {
+    /// Paired gyro and accelerometer.
+    Imu(ImuSample),
+    /// Magnetometer.
+    Mag(MagSample),
+}
+
+/// What [`Pdr::push`] emits (both variants are plain `Copy` data, no allocation).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Output {
+    /// From an IMU sample.
+    Imu(ImuOutput),
+    /// From a magnetometer sample.
+    Mag(MagOutput),
+}
+
+/// χ² thresholds at 99 % for 1, 2 and 3 degrees of freedom: a gate for
+/// [`Pdr::position_mahalanobis2_2d`] and friends. `None` for other dof.
+pub fn chi2_99(dof: usize) -> Option<f64> {
+    match dof {
+        1 => Some(6.635),
+        2 => Some(9.210),
+        3 => Some(11.345),
+        _ => None,
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Aligning {
+    sum_f: Vector3<f64>,
+    n: usize,
+    t0_s: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct StaticRun {
+    start_s: f64,
+    heading_store_rad: f64,
+    last_update_s: f64,
+}
+
+/// The INS-based PDR: an [`Ins`], an [`ErrorEkf`], a [`StaticDetector`] and a
+/// [`StepDetector`] run over time-ordered samples. Allocation-free per sample.
+#[derive(Debug, Clone)]
+pub struct Pdr {
+    cfg: PdrConfig,
+    init: PdrInit,
+    aligning: Option<Aligning>,
+    nav: Option<(Ins, ErrorEkf)>,
+    static_det: StaticDetector,
+    step_det: StepDetector,
+    static_run: Option<StaticRun>,
+    last_step_peak_s: Option<f64>,
+    /// ∫ v dt and ∫ dt since the last accepted step.
+    v_int: Vector3<f64>,
+    t_int_s: f64,
+    suppress: Vec<(f64, f64)>,
+    step_updates: bool,
+    steps_accepted: usize,
+    steps_suppressed: usize,
+    last_imu_t_s: Option<f64>,
+}
+
+impl Pdr {
+    /// A PDR with the given settings and start.
+    pub fn new(cfg: PdrConfig, init: PdrInit) -> Result<Self> {
+        check_finite("start position", &init.pos_n_m)?;
+        check_finite("start heading", &[init.heading_rad])?;
+        let mut pdr = Self {
+            static_det: StaticDetector::new(cfg.static_detector),
+            step_det: StepDetector::new(cfg.step),
+            cfg,
+            init,
+            aligning: None,
+            nav: None,
+            static_run: None,
+            last_step_peak_s: None,
+            v_int: Vector3::zeros(),
+            t_int_s: 0.0,
+            suppress: Vec::new(),
+            step_updates: true,
+            steps_accepted: 0,
+            steps_suppressed: 0,
+            last_imu_t_s: None,
+        };
+        if let Some([r, p]) = init.roll_pitch_rad {
+            check_finite("start roll/pitch", &[r, p])?;
+            pdr.aligning = None;
+        } else {
+            pdr.aligning = Some(Aligning {
+                sum_f: Vector3::zeros(),
+                n: 0,
+                t0_s: f64::NAN,
+            });
+        }
+        Ok(pdr)
+    }
+
+    fn start_nav(&mut self, t_s: f64, roll: f64, pitch: f64) -> Result<()> {
+        let ins = Ins::new(
+            t_s,
+            self.init.pos_n_m,
+            [0.0; 3],
+            roll,
+            pitch,
+            self.init.heading_rad,
+        )?
+        .with_gravity(self.cfg.gravity_m_s2);
+        let ekf = ErrorEkf::from_sigmas(&self.cfg.initial_sigmas, self.cfg.noise)?;
+        self.nav = Some((ins, ekf));
+        Ok(())
+    }
+
+    /// Drops every step whose peak falls in `[t0_s, t1_s]` as if the detector had missed
+    /// it (the paper's step-detection-failure experiment). May be called any number of
+    /// times; intervals accumulate.
+    pub fn suppress_steps(&mut self, t0_s: f64, t1_s: f64) {
+        self.suppress.push((t0_s, t1_s));
+    }
+
+    /// Enables or disables step-velocity updates (steps are still reported).
+    pub fn set_step_updates(&mut self, enabled: bool) {
+        self.step_updates = enabled;
+    }
+
+    /// Number of steps accepted and suppressed so far.
+    pub fn step_counts(&self) -> (usize, usize) {
+        (self.steps_accepted, self.steps_suppressed)
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &PdrConfig {
+        &self.cfg
+    }
+
+    /// Sets the magnetometer hard-iron bias, µT.
+    pub fn set_mag_bias(&mut self, bias_ut: [f64; 3]) {
+        self.cfg.mag_bias_ut = bias_ut;
+    }
+
+    /// The mechanization state (`None` before alignment).
+    pub fn ins(&self) -> Option<&Ins> {
+        self.nav.as_ref().map(|(i, _)| i)
+    }
+
+    /// The filter (`None` before alignment).
+    pub fn ekf(&self) -> Option<&ErrorEkf> {
+        self.nav.as_ref().map(|(_, e)| e)
+    }
+
+    /// The current navigation state (`None` before alignment).
+    pub fn state(&self) -> Option<NavState> {
+        self.nav.as_ref().map(|(ins, ekf)| nav_state(ins, ekf))
+    }
+
+    /// Position covariance, m² (`None` before alignment).
+    pub fn position_covariance(&self) -> Option<[[f64; 3]; 3]> {
+        self.state().map(|s| s.pos_cov_m2)
+    }
+
+    /// Adds a sample of either kind.
+    pub fn push(&mut self, s: &Sample) -> Result<Option<Output>> {
+        Ok(match s {
+            Sample::Imu(i) => self.push_imu(i)?.map(Output::Imu),
+            Sample::Mag(m) => self.push_mag(m)?.map(Output::Mag),
+        })
+    }
+
+    /// Adds an IMU sample; returns the state after this epoch (`None` while aligning).
+    pub fn push_imu(&mut self, s: &ImuSample) -> Result<Option<ImuOutput>> {
+        if let Some(t0) = self.last_imu_t_s {
+            if !(s.t_s > t0) {
+                return Err(InsPdrError::NonMonotonicTime {
+                    t_s: s.t_s,
+                    prev_t_s: t0,
+                });
+            }
+        }
+        check_finite("IMU sample", &[s.t_s])?;
+        check_finite("IMU sample", &s.gyro_rad_s)?;
+        check_finite("IMU sample", &s.accel_m_s2)?;
+        self.last_imu_t_s = Some(s.t_s);
+        let is_static = self.static_det.push(s);
+        let step = self.step_det.push(s.t_s, &s.accel_m_s2);
+
+        if self.nav.is_none() {
+            match (self.aligning.as_mut(), self.init.roll_pitch_rad) {
+                (_, Some([r, p])) => {
+                    self.start_nav(s.t_s, r, p)?;
+                    return Ok(None);
+                }
+                (Some(a), None) => {
+                    if a.n == 0 {
+                        a.t0_s = s.t_s;
+                    }
+                    a.sum_f += Vector3::from(s.accel_m_s2);
+                    a.n += 1;
+                    if s.t_s - a.t0_s >= self.cfg.align_window_s {
+                        let mean = a.sum_f / a.n as f64;
+                        let (r, p) = roll_pitch_from_specific_force(
+                            &[mean.x, mean.y, mean.z],
+                            self.cfg.gravity_m_s2,
+                        )?;
+                        self.aligning = None;
+                        self.start_nav(s.t_s, r, p)?;
+                    }
+                    return Ok(None);
+                }
+                (None, None) => return Err(InsPdrError::NotAligned),
+            }
+        }
+        let cfg = &self.cfg;
+        let Some((ins, ekf)) = self.nav.as_mut() else {
+            return Err(InsPdrError::NotAligned);
+        };
+        let dt = ins.propagate(s)?;
+        ekf.predict(&ins.c_nb(), &ins.f_n_m_s2(), dt);
+        self.v_int += ins.vel_n_m_s() * dt;
+        self.t_int_s += dt;
+
+        let mut static_interval = None;
+        if is_static {
+            let run = self.static_run.get_or_insert(StaticRun {
+                start_s: s.t_s,
+                heading_store_rad: ins.heading_rad(),
+                last_update_s: f64::NEG_INFINITY,
+            });
+            if s.t_s - run.last_update_s >= cfg.static_update_interval_s {
+                run.last_update_s = s.t_s;
+                let store = run.heading_store_rad;
+                let o = updates::zupt(ins, ekf, cfg.zupt_sigma_m_s)?;
+                absorb(&mut self.v_int, self.t_int_s, &o);
+                let o = updates::heading_hold(ins, ekf, store, cfg.heading_hold_sigma_rad)?;
+                absorb(&mut self.v_int, self.t_int_s, &o);
+                if cfg.zero_rate_update {
+                    let w = self.static_det.mean_gyro_rad_s();
+                    let o = updates::zero_rate(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?;
+                    absorb(&mut self.v_int, self.t_int_s, &o);
+                }
+            }
+            // Standing: the next step starts a new walk.
+            self.last_step_peak_s = None;
+        } else if let Some(run) = self.static_run.take() {
+            static_interval = Some(StaticInterval {
+                start_s: run.start_s,
+                end_s: s.t_s,
+            });
+        }
+
+        let mut step_out = None;
+        if let Some(st) = step.filter(|_| !is_static) {
+            let suppressed = self
+                .suppress
+                .iter()
+                .any(|&(a, b)| st.t_peak_s >= a && st.t_peak_s <= b);
+            if suppressed {
+                self.steps_suppressed += 1;
+            } else {
+                self.steps_accepted += 1;
+                let interval = self
+                    .last_step_peak_s
+                    .map(|t| st.t_peak_s - t)
+                    .filter(|dt| *dt > 0.0 && *dt <= cfg.step.max_interval_s);
+                let mut d2 = None;
+                if let (Some(dt_step), true) = (interval, self.step_updates) {
+                    if self.t_int_s > 0.0 {
+                        let v_mean = self.v_int / self.t_int_s;
+                        let speed = st.length_m / dt_step;
+                        let o = updates::step_velocity(
+                            ins,
+                            ekf,
+                            &v_mean,
+                            speed,
+                            cfg.step_frame,
+                            &cfg.step_sigmas,
+                        )?;
+                        d2 = Some(o.mahalanobis2);
+                    }
+                }
+                self.last_step_peak_s = Some(st.t_peak_s);
+                step_out = Some(StepOutput {
+                    t_s: st.t_peak_s,
+                    length_m: st.length_m,
+                    amplitude_m_s2: st.amplitude_m_s2,
+                    interval_s: interval,
+                    update_mahalanobis2: d2,
+                });
+                self.v_int = Vector3::zeros();
+                self.t_int_s = 0.0;
+            }
+        }
+        Ok(Some(ImuOutput {
+            state: nav_state(ins, ekf),
+            is_static,
+            step: step_out,
+            static_interval,
+        }))
+    }
+
+    /// Adds a magnetometer sample; returns its feature and the INS position at its
+    /// instant (`None` before alignment). The position is the last IMU epoch's,
+    /// extrapolated with the INS velocity by at most `mag_max_extrapolation_s`.
+    pub fn push_mag(&mut self, m: &MagSample) -> Result<Option<MagOutput>> {
+        check_finite("magnetometer sample", &[m.t_s])?;
+        check_finite("magnetometer sample", &m.field_ut)?;
+        let Some((ins, _)) = self.nav.as_ref() else {
+            return Ok(None);
+        };
+        let b = self.cfg.mag_bias_ut;
+        let field = [
+            m.field_ut[0] - b[0],
+            m.field_ut[1] - b[1],
+            m.field_ut[2] - b[2],
+        ];
+        let (roll, pitch) = ins.roll_pitch_rad();
+        let lim = self.cfg.mag_max_extrapolation_s;
+        let dt = (m.t_s - ins.t_s()).clamp(-lim, lim);
+        let p = ins.pos_n_m() + ins.vel_n_m_s() * dt;
+        Ok(Some(MagOutput {
+            t_s: m.t_s,
+            field_b_ut: field,
+            feature_ut: field_feature(roll, pitch, &field),
+            pos_n_m: p.into(),
+            heading_rad: ins.heading_rad(),
+        }))
+    }
+
+    /// Squared Mahalanobis distance of a horizontal position fix (χ², 2 dof; compare
+    /// with [`chi2_99`]`(2)`).
+    pub fn position_mahalanobis2_2d(&self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
+        let (ins, ekf) = self.nav.as_ref().ok_or(InsPdrError::NotAligned)?;
+        updates::position2_mahalanobis2(ins, ekf, pos_m, cov_m2)
+    }
+
+    /// Horizontal position update (eqs. 25-27); returns the innovation's Mahalanobis².
+    pub fn update_position_2d(&mut self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let o = updates::position2(ins, ekf, pos_m, cov_m2)?;
+        absorb(&mut self.v_int, self.t_int_s, &o);
+        Ok(o.mahalanobis2)
+    }
+
+    /// Horizontal position update only if its Mahalanobis² is at most `max_mahalanobis2`;
+    /// returns `Ok(Some(d²))` when applied, `Ok(None)` when gated out.
+    pub fn update_position_2d_gated(
+        &mut self,
+        pos_m: [f64; 2],
+        cov_m2: [[f64; 2]; 2],
+        max_mahalanobis2: f64,
+    ) -> Result<Option<f64>> {
+        let d2 = self.position_mahalanobis2_2d(pos_m, cov_m2)?;
+        if d2 > max_mahalanobis2 {
+            return Ok(None);
+        }
+        self.update_position_2d(pos_m, cov_m2).map(Some)
+    }
+
+    /// 3-D position update (eqs. 25-27), `H = [I 0]`; returns the Mahalanobis².
+    pub fn update_position_3d(&mut self, pos_m: [f64; 3], cov_m2: [[f64; 3]; 3]) -> Result<f64> {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let o = updates::position3(ins, ekf, pos_m, cov_m2)?;
+        absorb(&mut self.v_int, self.t_int_s, &o);
+        Ok(o.mahalanobis2)
+    }
+}
+
+/// Keeps the step's velocity integral consistent with a velocity correction.
+fn absorb(v_int: &mut Vector3<f64>, t_int_s: f64, o: &UpdateOutcome) {
+    *v_int -= o.dx.fixed_rows::<3>(VEL.start) * t_int_s;
+}
+
+fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
+    let p = ekf.covariance();
+    let pp: Matrix3<f64> = p.fixed_view::<3, 3>(POS.start, POS.start).into_owned();
+    let c = ins.c_nb();
+    let h = heading_jacobian(&c);
+    let patt: Matrix3<f64> = p.fixed_view::<3, 3>(ATT.start, ATT.start).into_owned();
+    let (roll, pitch) = ins.roll_pitch_rad();
+    NavState {
+        t_s: ins.t_s(),
+        pos_n_m: ins.pos_n_m().into(),
+        vel_n_m_s: ins.vel_n_m_s().into(),
+        roll_rad: roll,
+        pitch_rad: pitch,
+        heading_rad: ins.heading_rad(),
+        pos_cov_m2: [
+            [pp[(0, 0)], pp[(0, 1)], pp[(0, 2)]],
+            [pp[(1, 0)], pp[(1, 1)], pp[(1, 2)]],
+            [pp[(2, 0)], pp[(2, 1)], pp[(2, 2)]],
+        ],
+        heading_var_rad2: (h * patt * h.transpose())[(0, 0)],
+        gyro_bias_rad_s: ins.bias_gyro_rad_s().into(),
+        accel_bias_m_s2: ins.bias_accel_m_s2().into(),
+    }
+}

@@ -1,0 +1,260 @@
+//! Measurement updates, each its own small function: ZUPT (eq. 5), ZARU as heading hold
+//! (eq. 6), zero angular rate, step velocity (eqs. 7-9) and external position (eqs.
+//! 25-27). Each builds `z`, `H`, `R`, runs [`ErrorEkf::update`] and injects the estimate
+//! into the [`Ins`] (error reset).
+
+use nalgebra::{Matrix2, Matrix3, RowVector3, SMatrix, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::attitude::{heading_jacobian, heading_of, skew, wrap_angle};
+use crate::ekf::{ErrorEkf, UpdateOutcome, ATT, BG, N_STATES, POS, VEL};
+use crate::error::{check_finite, InsPdrError, Result};
+use crate::mech::Ins;
+
+fn apply(ins: &mut Ins, out: Result<UpdateOutcome>) -> Result<UpdateOutcome> {
+    let out = out?;
+    ins.correct(&out.dx);
+    Ok(out)
+}
+
+/// ZUPT (eq. 5): `z = v̂_n − 0 = δv_n + n_v`, `H = [0 I 0 0 0]`.
+pub fn zupt(ins: &mut Ins, ekf: &mut ErrorEkf, sigma_m_s: f64) -> Result<UpdateOutcome> {
+    let z = ins.vel_n_m_s();
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    h.fixed_view_mut::<3, 3>(0, VEL.start)
+        .copy_from(&Matrix3::identity());
+    let r = Matrix3::identity() * sigma_m_s * sigma_m_s;
+    let out = ekf.update("ZUPT", &z, &h, &r);
+    apply(ins, out)
+}
+
+/// ZARU as a heading hold (eq. 6): `z = ψ̂_ins − ψ_store = (∂ψ/∂φ) φ + n_ψ`, with the
+/// heading design row from [`heading_jacobian`].
+pub fn heading_hold(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    heading_store_rad: f64,
+    sigma_rad: f64,
+) -> Result<UpdateOutcome> {
+    let c = ins.c_nb();
+    let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
+    let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
+    h.fixed_view_mut::<1, 3>(0, ATT.start)
+        .copy_from(&heading_jacobian(&c));
+    let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
+    let out = ekf.update("heading hold", &z, &h, &r);
+    apply(ins, out)
+}
+
+type Vector1 = nalgebra::Vector1<f64>;
+
+/// Zero angular rate: while static the bias-compensated rate `ω̃ − b̂_g` should be zero,
+/// `z = ω̃ − b̂_g = −δb_g + n`, `H = [0 0 0 −I 0]`. `gyro_mean_rad_s` is the mean raw gyro
+/// over the static window and `sigma_rad_s` its standard deviation.
+pub fn zero_rate(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    gyro_mean_rad_s: &Vector3<f64>,
+    sigma_rad_s: f64,
+) -> Result<UpdateOutcome> {
+    let z = gyro_mean_rad_s - ins.bias_gyro_rad_s();
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    h.fixed_view_mut::<3, 3>(0, BG.start)
+        .copy_from(&(-Matrix3::identity()));
+    let r = Matrix3::identity() * sigma_rad_s * sigma_rad_s;
+    let out = ekf.update("zero rate", &z, &h, &r);
+    apply(ins, out)
+}
+
+/// The frame in which the step-velocity constraint (eqs. 7-9) is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub enum StepFrame {
+    /// The level heading frame: the body frame with roll and pitch removed, axes
+    /// `[right, forward, up]` where forward is the heading of body +y. The constraint is
+    /// `[0, SL/Δt, 0]`: no lateral and no vertical velocity, whatever the phone's pitch
+    /// and roll. Right for a phone held in front, pitched up or down. The default.
+    #[default]
+    LevelHeading,
+    /// The body frame as in the paper (eqs. 7-9), walking along the given body axis
+    /// (unit vector; `[0, 1, 0]` for a phone held in front, the paper's `[1, 0, 0]`).
+    /// Only right when that axis is horizontal while walking.
+    Body {
+        /// Forward axis in the body frame.
+        forward_b: [f64; 3],
+    },
+}
+
+/// Standard deviations of the step-velocity measurement, m/s, in the chosen frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StepVelocitySigmas {
+    /// Along the walking direction. Default 0.15 m/s (step-length model error).
+    pub forward_m_s: f64,
+    /// Across the walking direction. Default 0.1 m/s (sway, phone yaw offset).
+    pub lateral_m_s: f64,
+    /// Vertical (the third axis). Default 0.05 m/s.
+    pub vertical_m_s: f64,
+}
+
+impl Default for StepVelocitySigmas {
+    fn default() -> Self {
+        Self {
+            forward_m_s: 0.15,
+            lateral_m_s: 0.1,
+            vertical_m_s: 0.05,
+        }
+    }
+}
+
+/// Step velocity update (eqs. 7-9). `v_mean_n_m_s` is the INS velocity averaged over the
+/// step (the paper's "computed velocity between the adjacent two steps"); the walking
+/// speed measurement is `SL/Δt`.
+///
+/// `LevelHeading` frame: with `u = [cos ψ, sin ψ, 0]` (forward), `r = [sin ψ, −cos ψ, 0]`
+/// (right) and `ψ` the heading of [`heading_of`],
+/// `z = [r·v̄, u·v̄ − SL/Δt, v̄_z]` and
+/// `H[VEL] = [rᵀ; uᵀ; e_zᵀ]`, `H[ATT] = [(u·v̄) h_ψ; −(r·v̄) h_ψ; 0]` where `h_ψ` is the
+/// heading design row of eq. 6.
+///
+/// `Body` frame (eq. 9): `z = ĉ_bn v̄ − (SL/Δt) e_fwd`, `H[VEL] = c_bn`,
+/// `H[ATT] = −c_bn (v̄×)`.
+pub fn step_velocity(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    v_mean_n_m_s: &Vector3<f64>,
+    speed_m_s: f64,
+    frame: StepFrame,
+    sigmas: &StepVelocitySigmas,
+) -> Result<UpdateOutcome> {
+    check_finite("step speed", &[speed_m_s])?;
+    let c = ins.c_nb();
+    let v = v_mean_n_m_s;
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    let z = match frame {
+        StepFrame::LevelHeading => {
+            let psi = heading_of(&c);
+            let (s, co) = psi.sin_cos();
+            let u = Vector3::new(co, s, 0.0);
+            let rt = Vector3::new(s, -co, 0.0);
+            let h_psi = heading_jacobian(&c);
+            h.fixed_view_mut::<1, 3>(0, VEL.start)
+                .copy_from(&rt.transpose());
+            h.fixed_view_mut::<1, 3>(1, VEL.start)
+                .copy_from(&u.transpose());
+            h.fixed_view_mut::<1, 3>(2, VEL.start)
+                .copy_from(&RowVector3::new(0.0, 0.0, 1.0));
+            h.fixed_view_mut::<1, 3>(0, ATT.start)
+                .copy_from(&(h_psi * u.dot(v)));
+            h.fixed_view_mut::<1, 3>(1, ATT.start)
+                .copy_from(&(h_psi * -rt.dot(v)));
+            Vector3::new(rt.dot(v), u.dot(v) - speed_m_s, v.z)
+        }
+        StepFrame::Body { forward_b } => {
+            check_finite("step forward axis", &forward_b)?;
+            let fwd = Vector3::from(forward_b);
+            let n = fwd.norm();
+            if n < 1e-9 {
+                return Err(InsPdrError::InvalidInput(
+                    "step forward axis is zero".into(),
+                ));
+            }
+            let c_bn = c.transpose();
+            h.fixed_view_mut::<3, 3>(0, VEL.start).copy_from(&c_bn);
+            h.fixed_view_mut::<3, 3>(0, ATT.start)
+                .copy_from(&(-c_bn * skew(v)));
+            c_bn * v - fwd * (speed_m_s / n)
+        }
+    };
+    let r = match frame {
+        StepFrame::LevelHeading => Matrix3::from_diagonal(&Vector3::new(
+            sigmas.lateral_m_s.powi(2),
+            sigmas.forward_m_s.powi(2),
+            sigmas.vertical_m_s.powi(2),
+        )),
+        StepFrame::Body { forward_b } => {
+            // Forward sigma along the axis, lateral across; vertical not separable in
+            // body axes, so the across-axis sigma applies to both other directions.
+            let u = Vector3::from(forward_b).normalize();
+            let pf = u * u.transpose();
+            pf * sigmas.forward_m_s.powi(2)
+                + (Matrix3::identity() - pf) * sigmas.lateral_m_s.powi(2)
+        }
+    };
+    let out = ekf.update("step velocity", &z, &h, &r);
+    apply(ins, out)
+}
+
+/// Design matrix of the horizontal position measurement (eq. 27, first two rows).
+fn h_pos2() -> SMatrix<f64, 2, N_STATES> {
+    let mut h = SMatrix::<f64, 2, N_STATES>::zeros();
+    h.fixed_view_mut::<2, 2>(0, POS.start)
+        .copy_from(&Matrix2::identity());
+    h
+}
+
+/// Design matrix of the 3-D position measurement `H = [I 0]` (eq. 27).
+fn h_pos3() -> SMatrix<f64, 3, N_STATES> {
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    h.fixed_view_mut::<3, 3>(0, POS.start)
+        .copy_from(&Matrix3::identity());
+    h
+}
+
+/// Squared Mahalanobis distance of a horizontal position measurement (gate statistic,
+/// χ² with 2 degrees of freedom).
+pub fn position2_mahalanobis2(
+    ins: &Ins,
+    ekf: &ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+) -> Result<f64> {
+    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
+    ekf.mahalanobis2(&z, &h_pos2(), &r)
+}
+
+fn pos2_misclosure(
+    ins: &Ins,
+    pos_m: [f64; 2],
+    cov: [[f64; 2]; 2],
+) -> Result<(Vector2<f64>, Matrix2<f64>)> {
+    check_finite("position measurement", &pos_m)?;
+    check_finite(
+        "position covariance",
+        &[cov[0][0], cov[0][1], cov[1][0], cov[1][1]],
+    )?;
+    let p = ins.pos_n_m();
+    // Eq. 25: δz = p̂_ins − p̃.
+    let z = Vector2::new(p.x - pos_m[0], p.y - pos_m[1]);
+    let r = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
+    Ok((z, 0.5 * (r + r.transpose())))
+}
+
+/// Horizontal position update (eqs. 25-27 with the first two rows of `H`): what
+/// magnetic matching feeds back. `cov_m2` is the measurement covariance, m².
+pub fn position2(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+) -> Result<UpdateOutcome> {
+    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
+    let out = ekf.update("position", &z, &h_pos2(), &r);
+    apply(ins, out)
+}
+
+/// 3-D position update (eqs. 25-27), `H = [I 0]`.
+pub fn position3(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    pos_m: [f64; 3],
+    cov_m2: [[f64; 3]; 3],
+) -> Result<UpdateOutcome> {
+    check_finite("position measurement", &pos_m)?;
+    for row in &cov_m2 {
+        check_finite("position covariance", row)?;
+    }
+    let z = ins.pos_n_m() - Vector3::from(pos_m);
+    let r = Matrix3::from_fn(|i, j| cov_m2[i][j]);
+    let out = ekf.update("position", &z, &h_pos3(), &(0.5 * (r + r.transpose())));
+    apply(ins, out)
+}

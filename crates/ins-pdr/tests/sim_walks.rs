@@ -1,0 +1,62 @@
+//! Walking tests on `sim` data with exact truth (issue 3, "Must show"). The printed
+//! figures of the same scenarios: `cargo test -p ins-pdr --test figures -- --ignored
+//! --nocapture`.
+
+mod common;
+
+use common::*;
+use ins_pdr::PdrConfig;
+use sim::GaitParams;
+
+#[test]
+fn static_60_s_velocity_and_gyro_bias() {
+    for seed in [1u64, 2, 3] {
+        let r = static_60s(seed, PdrConfig::default());
+        assert!(r.max_speed_m_s < 0.05, "seed {seed}: {r:?}");
+        for k in 0..3 {
+            let (e, t) = (r.gyro_bias_est_rad_s[k], r.gyro_bias_true_rad_s[k]);
+            assert!((e - t).abs() < 0.2 * t.abs(), "seed {seed} axis {k}: {r:?}");
+        }
+    }
+}
+
+#[test]
+fn straight_100_m_step_count_and_distance() {
+    let gait = GaitParams::default();
+    let k = calibrate_k(&gait, 100.0, 101);
+    for seed in [11u64, 12] {
+        let r = run_walk(&straight_100m_plan(), &gait, 100.0, seed, config_with_k(k));
+        let (n, nt) = (r.steps_detected as f64, r.steps_true as f64);
+        assert!((n - nt).abs() <= 0.02 * nt, "seed {seed}: {r:?}");
+        assert!((r.distance_m - 100.0).abs() < 3.0, "seed {seed}: {r:?}");
+    }
+}
+
+#[test]
+fn straight_walk_at_50_and_200_hz_with_a_different_gait() {
+    // Slower walker, phone pitched 30° and rolled 5°, calibrated at the same rate.
+    let gait = GaitParams {
+        speed_m_s: 1.0,
+        step_freq_hz: 1.7,
+        bounce_m: 0.02,
+        base_pitch_rad: 30f64.to_radians(),
+        base_roll_rad: 5f64.to_radians(),
+        ..GaitParams::default()
+    };
+    for rate in [50.0, 200.0] {
+        let k = calibrate_k(&gait, rate, 7);
+        let r = run_walk(&straight_100m_plan(), &gait, rate, 31, config_with_k(k));
+        let (n, nt) = (r.steps_detected as f64, r.steps_true as f64);
+        assert!((n - nt).abs() <= 0.02 * nt, "{rate} Hz: {r:?}");
+        assert!((r.distance_m - 100.0).abs() < 3.0, "{rate} Hz: {r:?}");
+    }
+}
+
+#[test]
+fn closed_loop_end_heading() {
+    let gait = GaitParams::default();
+    for seed in [21u64, 22] {
+        let r = run_walk(&loop_plan(), &gait, 100.0, seed, PdrConfig::default());
+        assert!(r.end_heading_error_deg.abs() < 5.0, "seed {seed}: {r:?}");
+    }
+}

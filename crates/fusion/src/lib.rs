@@ -12,6 +12,8 @@
 //! - [`run`]: a whole log offline, into a [`Trajectory`]; [`RunErrors`] measures it
 //!   against ground truth with [`metrics`] (mean, RMS, max, p50/p75/p95, matching
 //!   success rate, false accepts).
+//! - [`survey`]: survey walks to map samples (eq. 10 features, eq. 11 or distance
+//!   interpolation between marks), for `mag_map::build_map`.
 //! - [`NavigatorConfig`]: plain serde structs with the paper's defaults.
 //!
 //! ```no_run
@@ -27,6 +29,7 @@
 pub mod metrics;
 mod navigator;
 mod runner;
+pub mod survey;
 
 pub use navigator::{
     IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator, NavigatorConfig, Solution,

@@ -513,9 +513,10 @@ fn thin(samples: &[Pt], cell_m: f64, x0: f64, y0: f64) -> Vec<Pt> {
 }
 
 /// Snap points to an integer lattice (1 mm, or coarser for huge areas) about the box
-/// centre, merging points that land on the same lattice point. Returns the points at
-/// their snapped positions (so interpolation and triangulation see the same geometry)
-/// and their integer coordinates.
+/// centre for the exact triangulation, merging points that land on the same lattice
+/// point (mean position and value). Returns the merged points at their *unsnapped*
+/// positions, which interpolation uses (so a planar field stays exact), and their
+/// lattice coordinates, which only decide the triangulation's topology.
 fn snap_unique(
     points: &[Pt],
     xmin: f64,
@@ -542,17 +543,20 @@ fn snap_unique(
     while start < keyed.len() {
         let ip = keyed[start].0;
         let mut end = start;
-        let mut v = [0.0f64; 2];
+        let mut acc = [0.0f64; 4];
         while end < keyed.len() && keyed[end].0 == ip {
-            v[0] += keyed[end].1.v[0];
-            v[1] += keyed[end].1.v[1];
+            let p = keyed[end].1;
+            acc[0] += p.x;
+            acc[1] += p.y;
+            acc[2] += p.v[0];
+            acc[3] += p.v[1];
             end += 1;
         }
         let count = (end - start) as f64;
         verts.push(Pt {
-            x: cx + ip[0] as f64 * quantum,
-            y: cy + ip[1] as f64 * quantum,
-            v: [v[0] / count, v[1] / count],
+            x: acc[0] / count,
+            y: acc[1] / count,
+            v: [acc[2] / count, acc[3] / count],
         });
         ipts.push(ip);
         start = end;

@@ -48,6 +48,9 @@ pub struct MagMap {
     support: Vec<u8>,
 }
 
+/// How far outside the lattice, in cells, a point may be and still sample the edge.
+const EDGE_TOLERANCE: f64 = 1e-9;
+
 /// Value stored in both channels of an uncovered node.
 const UNCOVERED_VALUE: [f32; 2] = [f32::NAN; 2];
 
@@ -259,10 +262,18 @@ impl MagMap {
         let fy = (y_m - self.origin_y_m) * inv_res;
         let max_x = (self.width - 1) as f64;
         let max_y = (self.height - 1) as f64;
-        // Also rejects NaN: every comparison with NaN is false.
-        if !(fx >= 0.0 && fy >= 0.0 && fx <= max_x && fy <= max_y) {
+        // Also rejects NaN: every comparison with NaN is false. A point within
+        // EDGE_TOLERANCE cells of the lattice's edge is inside (so the position of an edge
+        // node, computed in floating point, always samples).
+        if !(fx >= -EDGE_TOLERANCE
+            && fy >= -EDGE_TOLERANCE
+            && fx <= max_x + EDGE_TOLERANCE
+            && fy <= max_y + EDGE_TOLERANCE)
+        {
             return None;
         }
+        let fx = fx.clamp(0.0, max_x);
+        let fy = fy.clamp(0.0, max_y);
         // Cell indices; a point on the last node line uses the last cell.
         let i = (fx as usize).min(self.width - 2);
         let j = (fy as usize).min(self.height - 2);

@@ -6,7 +6,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use mag_map::MagMap;
+use mag_map::{build_map, GridConfig, MagMap, SurveyPoint};
 use rand::{Rng, SeedableRng};
 
 const N_POINTS: usize = 1 << 17;
@@ -47,5 +47,39 @@ fn bench_sample(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_sample);
+/// A 100 m x 100 m walking survey: 101 lines 1 m apart, a sample every 5 cm with a few
+/// cm of lateral wobble (about 2e5 samples), gridded at 0.1 m (1e6 nodes).
+fn bench_build(c: &mut Criterion) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let tracks: Vec<Vec<SurveyPoint>> = (0..=100)
+        .map(|line| {
+            (0..=2000)
+                .map(|k| {
+                    let x_m = k as f64 * 0.05;
+                    let y_m =
+                        line as f64 + 0.05 * (0.3 * x_m).sin() + rng.random_range(-0.01..0.01);
+                    let v = field(x_m, y_m);
+                    SurveyPoint {
+                        x_m,
+                        y_m,
+                        value_ut: v,
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let samples: usize = tracks.iter().map(Vec::len).sum();
+    let config = GridConfig::default();
+    let mut group = c.benchmark_group("build");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(10));
+    group.warm_up_time(Duration::from_secs(1));
+    group.throughput(Throughput::Elements(samples as u64));
+    group.bench_function("survey_100m_x_100m_2e5_samples", |b| {
+        b.iter(|| build_map(black_box(&tracks), &config).expect("valid survey"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_sample, bench_build);
 criterion_main!(benches);

@@ -37,7 +37,12 @@ pub struct Sample {
 ///
 /// Equality compares geometry, support and the *bits* of the values, so two maps are equal
 /// exactly when they would be saved to identical files.
+///
+/// The serde implementations are plain field-by-field; deserialising goes through
+/// [`MagMap::from_parts`], so it checks sizes and restores the invariant. The map file
+/// format is in [`crate::file`].
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "MagMapFields")]
 pub struct MagMap {
     origin_x_m: f64,
     origin_y_m: f64,
@@ -46,6 +51,33 @@ pub struct MagMap {
     height: usize,
     values_ut: Vec<[f32; 2]>,
     support: Vec<u8>,
+}
+
+/// What serde reads before [`MagMap::from_parts`] validates it.
+#[derive(Deserialize)]
+struct MagMapFields {
+    origin_x_m: f64,
+    origin_y_m: f64,
+    resolution_m: f64,
+    width: usize,
+    height: usize,
+    values_ut: Vec<[f32; 2]>,
+    support: Vec<u8>,
+}
+
+impl TryFrom<MagMapFields> for MagMap {
+    type Error = MapError;
+    fn try_from(f: MagMapFields) -> Result<Self, MapError> {
+        MagMap::from_parts(
+            f.origin_x_m,
+            f.origin_y_m,
+            f.resolution_m,
+            f.width,
+            f.height,
+            f.values_ut,
+            f.support,
+        )
+    }
 }
 
 /// How far outside the lattice, in cells, a point may be and still sample the edge.

@@ -164,3 +164,13 @@ fn uncovered_map_samples_nothing() {
     assert!(map.sample(0.45, 0.45).is_none());
     assert_eq!(map.covered_fraction(), 0.0);
 }
+
+#[test]
+fn serde_deserialisation_validates() {
+    let map = MagMap::from_fn(0.0, 0.0, 0.5, 3, 2, |x, _| [x as f32, 1.0]).unwrap();
+    let json = serde_json::to_string(&map).unwrap();
+    let back: MagMap = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, map);
+    let bad = json.replace("\"width\":3", "\"width\":0");
+    assert!(serde_json::from_str::<MagMap>(&bad).is_err());
+}

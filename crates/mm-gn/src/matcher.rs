@@ -26,6 +26,25 @@ pub struct MatcherConfig {
     /// smoothed map says little about rotation, and letting it turn there was measured
     /// to send many starts into wrong minima.
     pub rotate_on_coarse: bool,
+    /// Coarse search before the descent: with a prior, the cost of pure shifts is
+    /// evaluated on a grid out to `search_sigmas` prior standard deviations (at most
+    /// `max_search_radius_m`) on the coarsest level, and the descent runs from the
+    /// `search_starts` cheapest cells (at most 8); the best result wins. 1 = no search,
+    /// start at the INS placement only (the paper's method). Default 4.
+    pub search_starts: usize,
+    /// Half-width of the search in prior standard deviations per axis. Default 2.
+    pub search_sigmas: f64,
+    /// Grid spacing of the search, metres. Default 1.0.
+    pub search_step_m: f64,
+    /// Largest search half-width, metres. Default 8.
+    pub max_search_radius_m: f64,
+    /// Two descents ending farther apart than this (metres) are distinct solutions.
+    /// Default 0.5.
+    pub distinct_m: f64,
+    /// Distinctiveness: when the search found a distinct solution, its mean cost must
+    /// be at least this multiple of the best one's, otherwise the match is
+    /// [`RejectReason::Ambiguous`]. Default 2.
+    pub min_runner_up_ratio: f64,
     /// Converged when a step moves the newest point by less than this, metres.
     /// Default 1e-3.
     pub step_tolerance_m: f64,
@@ -77,6 +96,12 @@ impl Default for MatcherConfig {
             max_iterations_coarse: 8,
             max_iterations_fine: 30,
             rotate_on_coarse: false,
+            search_starts: 4,
+            search_sigmas: 2.0,
+            search_step_m: 1.0,
+            max_search_radius_m: 8.0,
+            distinct_m: 0.5,
+            min_runner_up_ratio: 2.0,
             step_tolerance_m: 1e-3,
             step_tolerance_rad: 1e-4,
             max_step_cells: 10.0,
@@ -107,6 +132,17 @@ impl MatcherConfig {
         }
         if !positive(self.step_tolerance_m) || !positive(self.step_tolerance_rad) {
             return bad("step tolerances must be positive");
+        }
+        if self.search_starts == 0 {
+            return bad("search_starts must be at least 1");
+        }
+        if !(self.search_sigmas >= 0.0)
+            || !positive(self.search_step_m)
+            || !(self.max_search_radius_m >= 0.0)
+            || !(self.distinct_m >= 0.0)
+            || !(self.min_runner_up_ratio >= 0.0)
+        {
+            return bad("search settings must be non-negative (search_step_m positive)");
         }
         if !positive(self.max_step_cells) {
             return bad("max_step_cells must be positive");
@@ -193,6 +229,8 @@ pub enum RejectReason {
     ResidualTooHigh,
     /// The map explains too little of the profile's variation.
     PoorFit,
+    /// The search found another distinct solution almost as good as the best.
+    Ambiguous,
     /// The matched position is too uncertain (`σ² H⁻¹`).
     Uncertain,
     /// The estimated per-channel offset exceeds [`MatcherConfig::max_offset_ut`].
@@ -253,6 +291,9 @@ pub struct Match {
     pub explained_fraction: f64,
     /// RMS variation of the measured profile about its mean, µT.
     pub profile_std_ut: f64,
+    /// Mean cost of the best distinct runner-up solution over the best one's, when the
+    /// coarse search ran (infinite if every other start ended at the same place).
+    pub runner_up_cost_ratio: Option<f64>,
     /// Squared Mahalanobis distance of the shift against the prior, when one was given.
     pub mahalanobis2: Option<f64>,
     /// Accepted, or rejected with the first failed check.
@@ -292,6 +333,30 @@ impl<const P: usize> Eval<P> {
             f64::INFINITY
         } else {
             self.cost / self.n_used as f64
+        }
+    }
+}
+
+/// Most starting points tried by the coarse search.
+const MAX_STARTS: usize = 8;
+
+/// Result of one coarse-to-fine descent.
+#[derive(Debug, Clone, Copy)]
+struct Descent<const P: usize> {
+    xi: SVector<f64, P>,
+    /// Sums at `xi` on level 0.
+    eval: Option<Eval<P>>,
+    converged: bool,
+    iterations: usize,
+    evaluations: usize,
+}
+
+impl<const P: usize> Descent<P> {
+    /// Mean cost on level 0, infinite when too few points are covered.
+    fn final_mean_cost(&self, needed: usize) -> f64 {
+        match &self.eval {
+            Some(e) if e.n_used >= needed => e.mean_cost(),
+            _ => f64::INFINITY,
         }
     }
 }
@@ -428,6 +493,7 @@ impl Matcher {
             covered_fraction: 0.0,
             explained_fraction: 0.0,
             profile_std_ut: self.profile_std_ut(),
+            runner_up_cost_ratio: None,
             mahalanobis2: None,
             verdict: Verdict::Rejected(RejectReason::TooFewPoints),
         };
@@ -435,10 +501,74 @@ impl Matcher {
             return out;
         }
         let needed = ((cfg.min_covered_fraction * n as f64).ceil() as usize).max(P);
-        let mut xi = SVector::<f64, P>::zeros();
         let top = cfg.levels_used.min(levels.len()) - 1;
-        let mut converged = false;
-        let mut final_eval: Option<Eval<P>> = None;
+        // Starting shifts: the INS placement, or the best cells of a prior-sized search.
+        let mut starts = [([0.0f64; 2], f64::INFINITY); MAX_STARTS];
+        let n_starts =
+            self.search_starts(&levels[top], centre, prior, needed, &mut starts, &mut out);
+        let mut best: Option<Descent<P>> = None;
+        let mut runner_up_cost = f64::INFINITY;
+        for &(shift, _) in &starts[..n_starts] {
+            let mut xi0 = SVector::<f64, P>::zeros();
+            xi0[0] = shift[0];
+            xi0[1] = shift[1];
+            let d = self.descend::<P>(levels, top, centre, xi0, needed);
+            out.iterations += d.iterations;
+            out.evaluations += d.evaluations;
+            let cost = d.final_mean_cost(needed);
+            match &best {
+                Some(b) if b.final_mean_cost(needed) <= cost => {
+                    if (d.xi[0] - b.xi[0]).hypot(d.xi[1] - b.xi[1]) > cfg.distinct_m {
+                        runner_up_cost = runner_up_cost.min(cost);
+                    }
+                }
+                _ => {
+                    if let Some(b) = &best {
+                        if (d.xi[0] - b.xi[0]).hypot(d.xi[1] - b.xi[1]) > cfg.distinct_m {
+                            runner_up_cost = runner_up_cost.min(b.final_mean_cost(needed));
+                        }
+                    }
+                    best = Some(d);
+                }
+            }
+        }
+        let Some(Descent {
+            xi,
+            eval: Some(fin),
+            converged,
+            ..
+        }) = best
+        else {
+            // Level 0 is always evaluated, so this cannot happen; reject defensively.
+            out.verdict = Verdict::Rejected(RejectReason::TooFewCoveredPoints);
+            return out;
+        };
+        out.runner_up_cost_ratio = if n_starts > 1 {
+            Some(runner_up_cost / fin.mean_cost())
+        } else {
+            None
+        };
+        self.fill_result(&mut out, &xi, &fin, n, converged, prior);
+        out
+    }
+
+    /// Coarse-to-fine GN/LM from `xi` (levels `top` down to 0).
+    fn descend<const P: usize>(
+        &self,
+        levels: &[MagMap],
+        top: usize,
+        centre: [f64; 2],
+        mut xi: SVector<f64, P>,
+        needed: usize,
+    ) -> Descent<P> {
+        let cfg = &self.config;
+        let mut out = Descent {
+            xi,
+            eval: None,
+            converged: false,
+            iterations: 0,
+            evaluations: 0,
+        };
         for level in (0..=top).rev() {
             let map = &levels[level];
             let max_step_m = cfg.max_step_cells * map.resolution_m();
@@ -446,7 +576,7 @@ impl Matcher {
             out.evaluations += 1;
             if cur.n_used < needed {
                 if level == 0 {
-                    final_eval = Some(cur);
+                    out.eval = Some(cur);
                 }
                 continue; // too little coverage on this level: go finer
             }
@@ -510,17 +640,89 @@ impl Matcher {
                 }
             }
             if level == 0 {
-                converged = level_converged;
-                final_eval = Some(cur);
+                out.converged = level_converged;
+                out.eval = Some(cur);
             }
         }
-        let Some(fin) = final_eval else {
-            // Level 0 is always visited, so this cannot happen; reject defensively.
-            out.verdict = Verdict::Rejected(RejectReason::TooFewCoveredPoints);
-            return out;
-        };
-        self.fill_result(&mut out, &xi, &fin, n, converged, prior);
+        out.xi = xi;
         out
+    }
+
+    /// Fill `starts` with the starting shifts and return how many. Without a search (no
+    /// prior, or a prior narrower than one search step) the only start is the INS
+    /// placement. Otherwise the cost (translation only) is evaluated on a square grid of
+    /// shifts spaced [`MatcherConfig::search_step_m`] out to
+    /// [`MatcherConfig::search_sigmas`] prior standard deviations on the coarsest level,
+    /// and the [`MatcherConfig::search_starts`] cheapest cells are kept.
+    fn search_starts(
+        &self,
+        coarse: &MagMap,
+        centre: [f64; 2],
+        prior: Option<(Matrix2<f64>, Option<f64>)>,
+        needed: usize,
+        starts: &mut [([f64; 2], f64); MAX_STARTS],
+        out: &mut Match,
+    ) -> usize {
+        let cfg = &self.config;
+        starts[0] = ([0.0; 2], f64::INFINITY);
+        let Some((p_cov, _)) = prior else {
+            return 1;
+        };
+        let k = cfg.search_starts.clamp(1, MAX_STARTS);
+        if k < 2 {
+            return 1;
+        }
+        let half_x = (cfg.search_sigmas * p_cov[(0, 0)].sqrt()).min(cfg.max_search_radius_m);
+        let half_y = (cfg.search_sigmas * p_cov[(1, 1)].sqrt()).min(cfg.max_search_radius_m);
+        let nx = (half_x / cfg.search_step_m).floor() as i64;
+        let ny = (half_y / cfg.search_step_m).floor() as i64;
+        if nx < 1 && ny < 1 {
+            return 1;
+        }
+        let mut kept = 0usize;
+        for iy in -ny..=ny {
+            for ix in -nx..=nx {
+                let shift = [ix as f64 * cfg.search_step_m, iy as f64 * cfg.search_step_m];
+                let (cost, used) = self.mean_cost_at(coarse, centre, shift);
+                out.evaluations += 1;
+                if used < needed || !cost.is_finite() {
+                    continue;
+                }
+                // Insertion into the short sorted list of the cheapest cells.
+                if kept < k {
+                    kept += 1;
+                } else if cost >= starts[k - 1].1 {
+                    continue;
+                }
+                let mut pos = kept - 1;
+                while pos > 0 && starts[pos - 1].1 > cost {
+                    starts[pos] = starts[pos - 1];
+                    pos -= 1;
+                }
+                starts[pos] = (shift, cost);
+            }
+        }
+        kept.max(1)
+    }
+
+    /// Mean eq. 17 cost per covered point at a pure shift, and the covered count.
+    fn mean_cost_at(&self, map: &MagMap, centre: [f64; 2], shift: [f64; 2]) -> (f64, usize) {
+        let (ox, oy) = (centre[0] + shift[0], centre[1] + shift[1]);
+        let mut cost = 0.0;
+        let mut used = 0usize;
+        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut) {
+            if let Some(s) = map.sample(rel[0] + ox, rel[1] + oy) {
+                let r0 = m[0] - f64::from(s.value[0]);
+                let r1 = m[1] - f64::from(s.value[1]);
+                cost += r0 * r0 + r1 * r1;
+                used += 1;
+            }
+        }
+        if used == 0 {
+            (f64::INFINITY, 0)
+        } else {
+            (cost / used as f64, used)
+        }
     }
 
     fn fill_result<const P: usize>(
@@ -601,6 +803,11 @@ impl Matcher {
         }
         if out.explained_fraction < cfg.min_explained_fraction {
             return reject(out, RejectReason::PoorFit);
+        }
+        if let Some(ratio) = out.runner_up_cost_ratio {
+            if !(ratio >= cfg.min_runner_up_ratio) {
+                return reject(out, RejectReason::Ambiguous);
+            }
         }
         let pos_sigma2_max = max_eigenvalue_2x2(&out.position_covariance_m2);
         if !(pos_sigma2_max.sqrt() <= cfg.max_position_sigma_m) {

@@ -126,8 +126,9 @@ pub struct Sequence {
     since_trigger: usize,
     triggered_once: bool,
     last: Option<RawSample>,
-    /// Travelled distance of the next resampled point, metres.
-    next_distance_m: f64,
+    /// Index of the next resampled point since the window (re)started; its travelled
+    /// distance is `next_index * spacing_m` (no accumulated rounding).
+    next_index: u64,
 }
 
 impl Sequence {
@@ -149,7 +150,7 @@ impl Sequence {
             since_trigger: 0,
             triggered_once: false,
             last: None,
-            next_distance_m: 0.0,
+            next_index: 0,
         })
     }
 
@@ -218,7 +219,7 @@ impl Sequence {
         self.since_trigger = 0;
         self.triggered_once = false;
         self.last = None;
-        self.next_distance_m = 0.0;
+        self.next_index = 0;
     }
 
     /// Move every stored point (and the last raw sample) by `delta_m`: call this when the
@@ -305,8 +306,10 @@ impl Sequence {
         let mut trigger = false;
         // Resample by distance: every point whose travelled distance falls in
         // (prev.distance_m, end_distance_m] lies on this segment.
-        while step_m > 0.0 && self.next_distance_m <= end_distance_m {
-            let a = ((self.next_distance_m - prev.distance_m) / step_m).clamp(0.0, 1.0);
+        let spacing_m = self.config.spacing_m;
+        while step_m > 0.0 && self.next_index as f64 * spacing_m <= end_distance_m + 1e-9 {
+            let next_distance_m = self.next_index as f64 * spacing_m;
+            let a = ((next_distance_m - prev.distance_m) / step_m).clamp(0.0, 1.0);
             let lerp = |u: f64, v: f64| u + a * (v - u);
             let point = SeqPoint {
                 t_s: lerp(prev.t_s, t_s),
@@ -327,7 +330,7 @@ impl Sequence {
                 },
             };
             trigger |= self.add_point(point);
-            self.next_distance_m += self.config.spacing_m;
+            self.next_index += 1;
         }
         // Standing still (step 0) only refreshes the bracketing sample: the next point is
         // then interpolated from the latest stationary sample, not an old one.
@@ -355,7 +358,6 @@ impl Sequence {
             cov,
             distance_m: 0.0,
         });
-        self.next_distance_m = 0.0;
         // The first sample is the first point (distance 0).
         let point = SeqPoint {
             t_s,
@@ -364,7 +366,7 @@ impl Sequence {
             position_cov_m2: cov,
         };
         let _ = self.add_point(point);
-        self.next_distance_m = self.config.spacing_m;
+        self.next_index = 1;
     }
 
     /// Append to the ring; returns whether this point fires the trigger.

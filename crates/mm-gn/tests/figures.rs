@@ -14,6 +14,8 @@ use mm_gn::{Matcher, MatcherConfig, Prior, Verdict};
 struct Stats {
     n: usize,
     correct: usize,
+    position_ok: usize,
+    found_source: usize,
     accepted: usize,
     reasons: BTreeMap<String, usize>,
     iterations: usize,
@@ -30,9 +32,10 @@ impl Stats {
             .map(|(k, v)| format!("{k}:{v}"))
             .collect();
         format!(
-            "| {label} | {} | {:.1} % | {:.1} % | {:.1} | {:.1} | {} |",
+            "| {label} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} | {:.1} | {} |",
             self.n,
             pct(self.correct),
+            pct(self.position_ok),
             pct(self.accepted),
             self.iterations as f64 / self.n as f64,
             self.evaluations as f64 / self.n as f64,
@@ -75,8 +78,19 @@ fn run(
             Verdict::Accepted => {
                 st.accepted += 1;
                 st.rms_accepted.push(m.rms_residual_ut);
-                if matches!(src, Source::Field) && err < 0.1 && dphi_err < 1.0 {
-                    st.correct += 1;
+                if let Source::Elsewhere(o) = src {
+                    // Did it find the place the features really come from?
+                    let e = (m.position_m[0] - truth[0] - o[0])
+                        .hypot(m.position_m[1] - truth[1] - o[1]);
+                    if e < 0.3 {
+                        st.found_source += 1;
+                    }
+                }
+                if matches!(src, Source::Field) && err < 0.1 {
+                    st.position_ok += 1;
+                    if dphi_err < 1.0 {
+                        st.correct += 1;
+                    }
                 }
             }
             Verdict::Rejected(r) => *st.reasons.entry(format!("{r:?}")).or_default() += 1,
@@ -101,13 +115,21 @@ fn fields() -> Vec<(Field, Vec<MagMap>)> {
 fn print_tables() {
     let fields = fields();
     let n = common::cases(400);
-    let base = MatcherConfig::default();
+    // MM_GN_CFG: JSON overrides of the default config (for the threshold sweeps).
+    let base: MatcherConfig = match std::env::var("MM_GN_CFG") {
+        Ok(json) => serde_json::from_str(&json).unwrap(),
+        Err(_) => MatcherConfig::default(),
+    };
+    if std::env::var("MM_GN_SWEEP").is_ok() {
+        sweep(&fields, base, n);
+        return;
+    }
     let fine_only = MatcherConfig {
         levels_used: 1,
         ..base
     };
-    println!("| case | n | correct | accepted | iters | evals | rejections |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| case | n | < 0.1 m and < 1° | < 0.1 m | accepted | iterations | evaluations | rejections |");
+    println!("|---|---|---|---|---|---|---|---|");
     for (label, cfg) in [("c2f", base), ("fine", fine_only)] {
         let st = run(
             &fields,
@@ -197,5 +219,47 @@ fn print_tables() {
         println!("{}", st.line(&format!("no bias, {label}")));
         let st = run(&fields, cfg, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 8);
         println!("{}", st.line(&format!("elsewhere, {label}")));
+    }
+}
+
+/// Recovery (±2 m) against false accepts (elsewhere, offsets on and off) for a few
+/// residual thresholds.
+fn sweep(fields: &[(Field, Vec<MagMap>)], base: MatcherConfig, n: usize) {
+    use rand::Rng;
+    let elsewhere = |r: &mut rand_chacha::ChaCha8Rng| {
+        let a = r.random_range(0.0..std::f64::consts::TAU);
+        let d = r.random_range(8.0..15.0);
+        Source::Elsewhere([d * a.cos(), d * a.sin()])
+    };
+    println!("| offset | max_rms_residual_ut | min_explained_fraction | recovered ±2 m (< 0.1 m) | false accepts elsewhere |");
+    println!("|---|---|---|---|---|");
+    for offset in [false, true] {
+        for rms in [0.6, 0.8, 1.0] {
+            for expl in [0.7, 0.9] {
+                let cfg = MatcherConfig {
+                    estimate_offset: offset,
+                    max_rms_residual_ut: rms,
+                    min_explained_fraction: expl,
+                    ..base
+                };
+                let ok = run(
+                    fields,
+                    cfg,
+                    n,
+                    2.0,
+                    10.0,
+                    [0.0; 2],
+                    |_| Source::Field,
+                    2.0,
+                    1,
+                );
+                let bad = run(fields, cfg, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 3);
+                println!(
+                    "| {offset} | {rms} | {expl} | {:.1} % | {:.1} % |",
+                    100.0 * ok.position_ok as f64 / ok.n as f64,
+                    100.0 * bad.accepted as f64 / bad.n as f64
+                );
+            }
+        }
     }
 }

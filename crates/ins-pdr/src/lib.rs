@@ -61,4 +61,4 @@ pub use pdr::{
     StaticInterval, StepOutput,
 };
 pub use types::{ImuSample, MagSample, Vec3Sample};
-pub use updates::{StepFrame, StepVelocitySigmas};
+pub use updates::{StepFrame, StepVelocityAccumulator, StepVelocitySigmas};

@@ -11,12 +11,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::attitude::{heading_jacobian, roll_pitch_from_specific_force, STANDARD_GRAVITY_M_S2};
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
-use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, UpdateOutcome, ATT, POS, VEL};
+use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, ATT, POS};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mag::field_feature;
 use crate::mech::Ins;
 use crate::types::{ImuSample, MagSample};
-use crate::updates::{self, StepFrame, StepVelocitySigmas};
+use crate::updates::{self, StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
 
 /// Settings of [`Pdr`]; every field has a documented default (`PdrConfig::default()`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -224,9 +224,8 @@ pub struct Pdr {
     step_det: StepDetector,
     static_run: Option<StaticRun>,
     last_step_peak_s: Option<f64>,
-    /// ∫ v dt and ∫ dt since the last accepted step.
-    v_int: Vector3<f64>,
-    t_int_s: f64,
+    /// INS velocity over the current step, in the step-constraint frame.
+    step_acc: StepVelocityAccumulator,
     suppress: Vec<(f64, f64)>,
     step_updates: bool,
     steps_accepted: usize,
@@ -239,6 +238,7 @@ impl Pdr {
     pub fn new(cfg: PdrConfig, init: PdrInit) -> Result<Self> {
         check_finite("start position", &init.pos_n_m)?;
         check_finite("start heading", &[init.heading_rad])?;
+        let step_acc = StepVelocityAccumulator::new(cfg.step_frame);
         let mut pdr = Self {
             static_det: StaticDetector::new(cfg.static_detector),
             step_det: StepDetector::new(cfg.step),
@@ -248,8 +248,7 @@ impl Pdr {
             nav: None,
             static_run: None,
             last_step_peak_s: None,
-            v_int: Vector3::zeros(),
-            t_int_s: 0.0,
+            step_acc,
             suppress: Vec::new(),
             step_updates: true,
             steps_accepted: 0,
@@ -388,8 +387,7 @@ impl Pdr {
         };
         let dt = ins.propagate(s)?;
         ekf.predict(&ins.c_nb(), &ins.f_n_m_s2(), dt);
-        self.v_int += ins.vel_n_m_s() * dt;
-        self.t_int_s += dt;
+        self.step_acc.add(ins, dt);
 
         let mut static_interval = None;
         if is_static {
@@ -402,13 +400,13 @@ impl Pdr {
                 run.last_update_s = s.t_s;
                 let store = run.heading_store_rad;
                 let o = updates::zupt(ins, ekf, cfg.zupt_sigma_m_s)?;
-                absorb(&mut self.v_int, self.t_int_s, &o);
+                self.step_acc.absorb(&o.dx);
                 let o = updates::heading_hold(ins, ekf, store, cfg.heading_hold_sigma_rad)?;
-                absorb(&mut self.v_int, self.t_int_s, &o);
+                self.step_acc.absorb(&o.dx);
                 if cfg.zero_rate_update {
                     let w = self.static_det.mean_gyro_rad_s();
                     let o = updates::zero_rate(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?;
-                    absorb(&mut self.v_int, self.t_int_s, &o);
+                    self.step_acc.absorb(&o.dx);
                 }
             }
             // Standing: the next step starts a new walk.
@@ -436,15 +434,13 @@ impl Pdr {
                     .filter(|dt| *dt > 0.0 && *dt <= cfg.step.max_interval_s);
                 let mut d2 = None;
                 if let (Some(dt_step), true) = (interval, self.step_updates) {
-                    if self.t_int_s > 0.0 {
-                        let v_mean = self.v_int / self.t_int_s;
+                    if self.step_acc.duration_s() > 0.0 {
                         let speed = st.length_m / dt_step;
                         let o = updates::step_velocity(
                             ins,
                             ekf,
-                            &v_mean,
+                            &self.step_acc,
                             speed,
-                            cfg.step_frame,
                             &cfg.step_sigmas,
                         )?;
                         d2 = Some(o.mahalanobis2);
@@ -458,8 +454,7 @@ impl Pdr {
                     interval_s: interval,
                     update_mahalanobis2: d2,
                 });
-                self.v_int = Vector3::zeros();
-                self.t_int_s = 0.0;
+                self.step_acc.reset();
             }
         }
         Ok(Some(ImuOutput {
@@ -509,7 +504,7 @@ impl Pdr {
     pub fn update_position_2d(&mut self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position2(ins, ekf, pos_m, cov_m2)?;
-        absorb(&mut self.v_int, self.t_int_s, &o);
+        self.step_acc.absorb(&o.dx);
         Ok(o.mahalanobis2)
     }
 
@@ -532,14 +527,9 @@ impl Pdr {
     pub fn update_position_3d(&mut self, pos_m: [f64; 3], cov_m2: [[f64; 3]; 3]) -> Result<f64> {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position3(ins, ekf, pos_m, cov_m2)?;
-        absorb(&mut self.v_int, self.t_int_s, &o);
+        self.step_acc.absorb(&o.dx);
         Ok(o.mahalanobis2)
     }
-}
-
-/// Keeps the step's velocity integral consistent with a velocity correction.
-fn absorb(v_int: &mut Vector3<f64>, t_int_s: f64, o: &UpdateOutcome) {
-    *v_int -= o.dx.fixed_rows::<3>(VEL.start) * t_int_s;
 }
 
 fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {

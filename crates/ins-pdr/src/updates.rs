@@ -3,11 +3,11 @@
 //! 25-27). Each builds `z`, `H`, `R`, runs [`ErrorEkf::update`] and injects the estimate
 //! into the [`Ins`] (error reset).
 
-use nalgebra::{Matrix2, Matrix3, RowVector3, SMatrix, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, RowVector3, SMatrix, SVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::attitude::{heading_jacobian, heading_of, skew, wrap_angle};
-use crate::ekf::{ErrorEkf, UpdateOutcome, ATT, BG, N_STATES, POS, VEL};
+use crate::ekf::{ErrorEkf, StateVec, UpdateOutcome, ATT, BG, N_STATES, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mech::Ins;
 
@@ -106,49 +106,159 @@ impl Default for StepVelocitySigmas {
     }
 }
 
-/// Step velocity update (eqs. 7-9). `v_mean_n_m_s` is the INS velocity averaged over the
-/// step (the paper's "computed velocity between the adjacent two steps"); the walking
-/// speed measurement is `SL/Δt`.
+/// Accumulates the INS velocity in the step-constraint frame, and its design matrix,
+/// over one step: the paper's "computed velocity between the adjacent two steps".
 ///
-/// `LevelHeading` frame: with `u = [cos ψ, sin ψ, 0]` (forward), `r = [sin ψ, −cos ψ, 0]`
-/// (right) and `ψ` the heading of [`heading_of`],
-/// `z = [r·v̄, u·v̄ − SL/Δt, v̄_z]` and
-/// `H[VEL] = [rᵀ; uᵀ; e_zᵀ]`, `H[ATT] = [(u·v̄) h_ψ; −(r·v̄) h_ψ; 0]` where `h_ψ` is the
-/// heading design row of eq. 6.
-///
-/// `Body` frame (eq. 9): `z = ĉ_bn v̄ − (SL/Δt) e_fwd`, `H[VEL] = c_bn`,
-/// `H[ATT] = −c_bn (v̄×)`.
-pub fn step_velocity(
-    ins: &mut Ins,
-    ekf: &mut ErrorEkf,
-    v_mean_n_m_s: &Vector3<f64>,
-    speed_m_s: f64,
+/// At every epoch `k` the velocity is expressed in that epoch's constraint frame,
+/// `v_k^c = R_k v_k` (`R_k` = [right; forward; up] of the level heading frame, or `c_bn`),
+/// and the linearisation `δv_k^c = H_k [δv; ψ]` is taken at that epoch; both are averaged
+/// over the step. Averaging in the rotating frame keeps a turn within a step from showing
+/// up as lateral velocity, and averaging over the whole step removes the gait's forward
+/// surge, whose phase is locked to the step peaks. The errors `δv`, `ψ` are assumed
+/// constant over the step (they change slowly); corrections applied mid-step are removed
+/// from the running mean by [`StepVelocityAccumulator::absorb`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepVelocityAccumulator {
     frame: StepFrame,
-    sigmas: &StepVelocitySigmas,
-) -> Result<UpdateOutcome> {
-    check_finite("step speed", &[speed_m_s])?;
-    let c = ins.c_nb();
-    let v = v_mean_n_m_s;
-    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
-    let z = match frame {
+    v_int: Vector3<f64>,
+    /// ∫ H_k dt, columns VEL then ATT.
+    h_int: SMatrix<f64, 3, 6>,
+    t_int_s: f64,
+}
+
+impl StepVelocityAccumulator {
+    /// An empty accumulator for the given frame.
+    pub fn new(frame: StepFrame) -> Self {
+        Self {
+            frame,
+            v_int: Vector3::zeros(),
+            h_int: SMatrix::zeros(),
+            t_int_s: 0.0,
+        }
+    }
+
+    /// Adds the epoch that just ended, of length `dt_s`.
+    pub fn add(&mut self, ins: &Ins, dt_s: f64) {
+        let c = ins.c_nb();
+        let v = ins.vel_n_m_s();
+        let (v_c, h) = frame_velocity(self.frame, &c, &v);
+        self.v_int += v_c * dt_s;
+        self.h_int += h * dt_s;
+        self.t_int_s += dt_s;
+    }
+
+    /// Removes an injected correction `dx` from the running mean.
+    pub fn absorb(&mut self, dx: &StateVec) {
+        let mut e = SVector::<f64, 6>::zeros();
+        e.fixed_rows_mut::<3>(0)
+            .copy_from(&dx.fixed_rows::<3>(VEL.start));
+        e.fixed_rows_mut::<3>(3)
+            .copy_from(&dx.fixed_rows::<3>(ATT.start));
+        self.v_int -= self.h_int * e;
+    }
+
+    /// Starts a new step.
+    pub fn reset(&mut self) {
+        self.v_int = Vector3::zeros();
+        self.h_int = SMatrix::zeros();
+        self.t_int_s = 0.0;
+    }
+
+    /// Time accumulated, s.
+    pub fn duration_s(&self) -> f64 {
+        self.t_int_s
+    }
+
+    /// Mean velocity in the constraint frame, m/s (zero when empty).
+    pub fn mean_velocity_m_s(&self) -> Vector3<f64> {
+        if self.t_int_s > 0.0 {
+            self.v_int / self.t_int_s
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// The frame.
+    pub fn frame(&self) -> StepFrame {
+        self.frame
+    }
+}
+
+/// Velocity in the constraint frame and its design block `[∂/∂δv, ∂/∂ψ]` (3 x 6).
+///
+/// `LevelHeading`: with `u = [cos ψ, sin ψ, 0]` (forward), `r = [sin ψ, −cos ψ, 0]`
+/// (right), `ψ` the heading of [`heading_of`] and `h_ψ` the heading design row of eq. 6:
+/// `v^c = [r·v, u·v, v_z]`, `∂/∂δv = [rᵀ; uᵀ; e_zᵀ]`,
+/// `∂/∂ψ = [(u·v) h_ψ; −(r·v) h_ψ; 0]`.
+///
+/// `Body` (eq. 8): `v^c = ĉ_bn v`, `∂/∂δv = c_bn`, `∂/∂ψ = −c_bn (v×)`.
+fn frame_velocity(
+    frame: StepFrame,
+    c_nb: &Matrix3<f64>,
+    v: &Vector3<f64>,
+) -> (Vector3<f64>, SMatrix<f64, 3, 6>) {
+    let mut h = SMatrix::<f64, 3, 6>::zeros();
+    match frame {
         StepFrame::LevelHeading => {
-            let psi = heading_of(&c);
+            let psi = heading_of(c_nb);
             let (s, co) = psi.sin_cos();
             let u = Vector3::new(co, s, 0.0);
             let rt = Vector3::new(s, -co, 0.0);
-            let h_psi = heading_jacobian(&c);
-            h.fixed_view_mut::<1, 3>(0, VEL.start)
-                .copy_from(&rt.transpose());
-            h.fixed_view_mut::<1, 3>(1, VEL.start)
-                .copy_from(&u.transpose());
-            h.fixed_view_mut::<1, 3>(2, VEL.start)
+            let h_psi = heading_jacobian(c_nb);
+            h.fixed_view_mut::<1, 3>(0, 0).copy_from(&rt.transpose());
+            h.fixed_view_mut::<1, 3>(1, 0).copy_from(&u.transpose());
+            h.fixed_view_mut::<1, 3>(2, 0)
                 .copy_from(&RowVector3::new(0.0, 0.0, 1.0));
-            h.fixed_view_mut::<1, 3>(0, ATT.start)
+            h.fixed_view_mut::<1, 3>(0, 3)
                 .copy_from(&(h_psi * u.dot(v)));
-            h.fixed_view_mut::<1, 3>(1, ATT.start)
+            h.fixed_view_mut::<1, 3>(1, 3)
                 .copy_from(&(h_psi * -rt.dot(v)));
-            Vector3::new(rt.dot(v), u.dot(v) - speed_m_s, v.z)
+            (Vector3::new(rt.dot(v), u.dot(v), v.z), h)
         }
+        StepFrame::Body { .. } => {
+            let c_bn = c_nb.transpose();
+            h.fixed_view_mut::<3, 3>(0, 0).copy_from(&c_bn);
+            h.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-c_bn * skew(v)));
+            (c_bn * v, h)
+        }
+    }
+}
+
+/// Step velocity update (eqs. 7-9): the walking velocity `ṽ^c = SL/Δt · e_fwd` against
+/// the INS velocity averaged over the step in the constraint frame (`acc`):
+/// `z = v̄^c − ṽ^c = H̄ [δv; ψ] + n`, `H̄` the step mean of the per-epoch design blocks
+/// (see [`StepVelocityAccumulator`]). For `LevelHeading`, `e_fwd` is the second axis and
+/// the lateral (first) and vertical (third) components are constrained to zero; for
+/// `Body`, `e_fwd` is the configured body axis (eq. 7 with the paper's `[1, 0, 0]`).
+pub fn step_velocity(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    acc: &StepVelocityAccumulator,
+    speed_m_s: f64,
+    sigmas: &StepVelocitySigmas,
+) -> Result<UpdateOutcome> {
+    check_finite("step speed", &[speed_m_s])?;
+    if acc.t_int_s <= 0.0 {
+        return Err(InsPdrError::InvalidInput(
+            "step velocity: empty step".into(),
+        ));
+    }
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    let hm = acc.h_int / acc.t_int_s;
+    h.fixed_view_mut::<3, 3>(0, VEL.start)
+        .copy_from(&hm.fixed_columns::<3>(0));
+    h.fixed_view_mut::<3, 3>(0, ATT.start)
+        .copy_from(&hm.fixed_columns::<3>(3));
+    let v = acc.mean_velocity_m_s();
+    let (z, r) = match acc.frame {
+        StepFrame::LevelHeading => (
+            v - Vector3::new(0.0, speed_m_s, 0.0),
+            Matrix3::from_diagonal(&Vector3::new(
+                sigmas.lateral_m_s.powi(2),
+                sigmas.forward_m_s.powi(2),
+                sigmas.vertical_m_s.powi(2),
+            )),
+        ),
         StepFrame::Body { forward_b } => {
             check_finite("step forward axis", &forward_b)?;
             let fwd = Vector3::from(forward_b);
@@ -158,26 +268,13 @@ pub fn step_velocity(
                     "step forward axis is zero".into(),
                 ));
             }
-            let c_bn = c.transpose();
-            h.fixed_view_mut::<3, 3>(0, VEL.start).copy_from(&c_bn);
-            h.fixed_view_mut::<3, 3>(0, ATT.start)
-                .copy_from(&(-c_bn * skew(v)));
-            c_bn * v - fwd * (speed_m_s / n)
-        }
-    };
-    let r = match frame {
-        StepFrame::LevelHeading => Matrix3::from_diagonal(&Vector3::new(
-            sigmas.lateral_m_s.powi(2),
-            sigmas.forward_m_s.powi(2),
-            sigmas.vertical_m_s.powi(2),
-        )),
-        StepFrame::Body { forward_b } => {
-            // Forward sigma along the axis, lateral across; vertical not separable in
-            // body axes, so the across-axis sigma applies to both other directions.
-            let u = Vector3::from(forward_b).normalize();
+            let u = fwd / n;
             let pf = u * u.transpose();
-            pf * sigmas.forward_m_s.powi(2)
-                + (Matrix3::identity() - pf) * sigmas.lateral_m_s.powi(2)
+            // Forward sigma along the axis, the lateral one across it (body axes do not
+            // separate lateral from vertical).
+            let r = pf * sigmas.forward_m_s.powi(2)
+                + (Matrix3::identity() - pf) * sigmas.lateral_m_s.powi(2);
+            (v - u * speed_m_s, r)
         }
     };
     let out = ekf.update("step velocity", &z, &h, &r);

@@ -3,9 +3,9 @@
 //! 128 by default, `PROPTEST_CASES` overrides.
 
 use ins_pdr::attitude::c_nb_from_euler;
-use ins_pdr::updates::{self, StepFrame, StepVelocitySigmas};
+use ins_pdr::updates::{self, StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
 use ins_pdr::{
-    field_feature, fit_hard_iron, ErrorEkf, HardIronConfig, ImuNoise, InitialSigmas, Ins,
+    field_feature, fit_hard_iron, ErrorEkf, HardIronConfig, ImuNoise, ImuSample, InitialSigmas, Ins,
 };
 use nalgebra::{SymmetricEigen, UnitQuaternion, Vector3};
 use proptest::prelude::*;
@@ -69,7 +69,14 @@ proptest! {
                 4 => {
                     let v = Vector3::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), rng.random_range(-0.3..0.3));
                     let frame = if rng.random::<bool>() { StepFrame::LevelHeading } else { StepFrame::Body { forward_b: [0.0, 1.0, 0.0] } };
-                    updates::step_velocity(&mut ins, &mut ekf, &v, rng.random_range(0.0..2.0), frame, &StepVelocitySigmas::default()).unwrap();
+                    // A step of a few epochs of a moving INS.
+                    let mut moving = Ins::new(0.0, [0.0; 3], v.into(), 0.1, 0.2, rng.random_range(-3.0..3.0)).unwrap();
+                    let mut acc = StepVelocityAccumulator::new(frame);
+                    for k in 1..=5 {
+                        moving.propagate(&ImuSample { t_s: k as f64 * 0.1, gyro_rad_s: [0.0, 0.0, 0.3], accel_m_s2: [0.2, 0.1, 9.8] }).unwrap();
+                        acc.add(&moving, 0.1);
+                    }
+                    updates::step_velocity(&mut ins, &mut ekf, &acc, rng.random_range(0.0..2.0), &StepVelocitySigmas::default()).unwrap();
                 }
                 _ => {
                     let s: f64 = rng.random_range(1e-3..5.0);

@@ -1,1 +1,102 @@
-fn main() {}
+//! One match of a 70-point sequence on a 0.1 m map: coarse-to-fine on and off, with and
+//! without the prior-sized search. `cargo bench -p mm-gn`.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use common::{make_case, Field, Source};
+use criterion::{criterion_group, criterion_main, Criterion};
+use mm_gn::{Matcher, MatcherConfig, Prior};
+
+fn bench(c: &mut Criterion) {
+    let field = Field::random(1000);
+    let map = field.map(0.1);
+    let levels = common::pyramid(&map, 5);
+    let mut rng = common::rng(99);
+    // 70 points each (the first 70 of a 7 m window). Tracking: displaced by up to ±1 m
+    // and ±5° with a 0.3 m prior (too narrow for the search: one start). Search: ±2 m,
+    // ±10° with a 2 m prior (the default search runs).
+    let make = |rng: &mut rand_chacha::ChaCha8Rng, shift_m: f64, phi_deg: f64| {
+        (0..32)
+            .map(|_| {
+                let case = make_case(rng, &field, shift_m, phi_deg, 0.4, [0.0; 2], Source::Field);
+                let pts: Vec<[f64; 2]> =
+                    case.sequence.iter().skip(1).map(|p| p.position_m).collect();
+                let f: Vec<[f64; 2]> = case.sequence.iter().skip(1).map(|p| p.feature_ut).collect();
+                (pts, f)
+            })
+            .collect::<Vec<_>>()
+    };
+    let tracking = make(&mut rng, 1.0, 5.0);
+    let searching = make(&mut rng, 2.0, 10.0);
+    assert_eq!(tracking[0].0.len(), 70);
+    let base = MatcherConfig::default();
+    let fine_only = MatcherConfig {
+        levels_used: 1,
+        ..base
+    };
+    let variants = [
+        (
+            "tracking, coarse-to-fine (default)",
+            base,
+            &tracking,
+            Prior::isotropic(0.3),
+        ),
+        (
+            "tracking, level 0 only",
+            fine_only,
+            &tracking,
+            Prior::isotropic(0.3),
+        ),
+        (
+            "search ±4 m, coarse-to-fine (default)",
+            base,
+            &searching,
+            Prior::isotropic(2.0),
+        ),
+        (
+            "search ±4 m, level 0 only",
+            fine_only,
+            &searching,
+            Prior::isotropic(2.0),
+        ),
+    ];
+    let mut group = c.benchmark_group("match_70_points");
+    group
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(4));
+    for (name, cfg, cases, prior) in variants {
+        let mut matcher = Matcher::new(cfg).unwrap();
+        // Iterations and evaluations per match, reported beside the timing. (Accepted
+        // counts include the jump gate of the narrow tracking prior.)
+        let (mut it, mut ev, mut acc) = (0usize, 0usize, 0usize);
+        for (p, f) in cases.iter() {
+            let m = matcher.match_points(&levels, p, f, Some(&prior)).unwrap();
+            it += m.iterations;
+            ev += m.evaluations;
+            acc += usize::from(m.verdict.is_accepted());
+        }
+        eprintln!(
+            "{name}: {:.1} accepted GN/LM steps, {:.1} evaluations per match, {acc}/{} accepted",
+            it as f64 / cases.len() as f64,
+            ev as f64 / cases.len() as f64,
+            cases.len()
+        );
+        let mut k = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let (p, f) = &cases[k % cases.len()];
+                k += 1;
+                black_box(matcher.match_points(&levels, p, f, Some(&prior)).unwrap())
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

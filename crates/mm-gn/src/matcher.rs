@@ -337,6 +337,9 @@ impl<const P: usize> Eval<P> {
     }
 }
 
+/// Step (in cells of the level) below which a coarse level counts as converged.
+const COARSE_TOLERANCE_CELLS: f64 = 0.05;
+
 /// Most starting points tried by the coarse search.
 const MAX_STARTS: usize = 8;
 
@@ -623,8 +626,16 @@ impl Matcher {
                     cur = next;
                     out.iterations += 1;
                     lambda = if lambda < 1e-6 { 0.0 } else { lambda * 0.1 };
-                    if step[0].hypot(step[1]) < cfg.step_tolerance_m
-                        && step[2].abs() < cfg.step_tolerance_rad
+                    // Coarse levels only need to bring the shift within a fraction of
+                    // their cell; the final tolerance applies on level 0.
+                    let tol_m = if level == 0 {
+                        cfg.step_tolerance_m
+                    } else {
+                        cfg.step_tolerance_m
+                            .max(COARSE_TOLERANCE_CELLS * map.resolution_m())
+                    };
+                    if step[0].hypot(step[1]) < tol_m
+                        && (level > 0 || step[2].abs() < cfg.step_tolerance_rad)
                     {
                         level_converged = true;
                         break;
@@ -912,8 +923,13 @@ impl Matcher {
                     _ => (1.0, r * r),
                 };
                 // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
-                e.h.syger(w, &j, &j, 1.0);
-                e.g.axpy(w * r, &j, 1.0);
+                for a in 0..P {
+                    let wja = w * j[a];
+                    for b in 0..=a {
+                        e.h[(a, b)] += wja * j[b];
+                    }
+                    e.g[a] += wja * r;
+                }
                 e.cost += rho;
                 e.ssr += r * r;
                 sum_m[ch] += m[ch];

@@ -1,14 +1,562 @@
-//! `magloc`: the command-line program.
+//! `magloc`: indoor positioning from a smartphone's own sensors.
+//!
+//! Exit codes: 0 success, 1 runtime error (bad file, failed run), 2 usage error.
 
-use clap::Parser;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 
-/// Indoor positioning from a smartphone's own sensors: INS-based pedestrian dead
-/// reckoning whose drift is removed by matching the magnetic field against a map.
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use sensor_log::{Format, GeoReference, ReadOptions};
+
+mod dataset;
+mod pipeline;
+mod plot;
+mod progress;
+
+use dataset::{expand_logs, load_walk, MagCalibrations};
+use pipeline::{build_survey_map, make_report, run_test, table, PipelineConfig, Skipped};
+use progress::Progress;
+
+/// Indoor positioning from a smartphone's own sensors: an INS-based pedestrian dead
+/// reckoning whose drift is removed by matching the magnetic field against a map
+/// (Gauss-Newton matching of a 7 m field profile, after Kuang et al., Sensors 2018).
 #[derive(Debug, Parser)]
-#[command(name = "magloc", version, about)]
-struct Cli {}
+#[command(name = "magloc", version, about, long_about = None)]
+struct Cli {
+    /// No progress bars.
+    #[arg(long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
 
-fn main() -> anyhow::Result<()> {
-    let _cli = Cli::parse();
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Build, inspect or draw magnetic maps.
+    #[command(subcommand)]
+    Map(MapCommand),
+    /// Position one log on a map; writes the track as CSV (and GeoJSON).
+    Locate(LocateArgs),
+    /// Build a map from survey logs, position test logs on it, report errors against
+    /// their ground truth (the paper's Table 1).
+    Eval(EvalArgs),
+}
+
+#[derive(Debug, Subcommand)]
+enum MapCommand {
+    /// Grid survey walks (logs with waypoints) into a map file.
+    Build(MapBuildArgs),
+    /// Describe a map file.
+    Info {
+        /// The map file.
+        map: PathBuf,
+    },
+    /// Draw a map file as a heat map of the field magnitude (SVG or PNG by extension).
+    Render {
+        /// The map file.
+        map: PathBuf,
+        /// Output image, `.svg` or `.png`.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
+}
+
+/// Log formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FormatArg {
+    /// Indoor Location Competition path files.
+    Ilc,
+    /// GetSensorData logfiles (IPIN competitions).
+    Gsd,
+    /// The magloc CSV (docs/formats.md).
+    Csv,
+}
+
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Format {
+        match f {
+            FormatArg::Ilc => Format::Ilc,
+            FormatArg::Gsd => Format::Gsd,
+            FormatArg::Csv => Format::Csv,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct CommonLogArgs {
+    /// Format of the logs.
+    #[arg(long, value_enum)]
+    format: FormatArg,
+    /// Magnetometer calibration logs (the phone turned through many orientations),
+    /// matched to logs by phone model; only needed for uncalibrated magnetometers.
+    #[arg(long, value_name = "LOG")]
+    calibration: Vec<PathBuf>,
+    /// Configuration file (TOML or JSON); every field has a default.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct MapBuildArgs {
+    #[command(flatten)]
+    common: CommonLogArgs,
+    /// Grid resolution, metres.
+    #[arg(long, default_value_t = 0.1)]
+    resolution: f64,
+    /// Output map file.
+    #[arg(long, value_name = "MAP")]
+    out: PathBuf,
+    /// Survey logs (files or directories).
+    #[arg(required = true, value_name = "LOG")]
+    logs: Vec<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct LocateArgs {
+    #[command(flatten)]
+    common: CommonLogArgs,
+    /// The map file.
+    #[arg(long, value_name = "MAP")]
+    map: PathBuf,
+    /// Start as `x,y,heading_deg` (map frame, heading counter-clockwise from x); default:
+    /// from the log's own first waypoints.
+    #[arg(long, value_name = "X,Y,HEADING_DEG", allow_hyphen_values = true)]
+    init: Option<String>,
+    /// Output CSV: t_s, x_m, y_m, heading_deg, solution, matched.
+    #[arg(long, value_name = "TRAJ.csv")]
+    out: PathBuf,
+    /// Also write the closed-loop track as a GeoJSON LineString (map-frame metres, or
+    /// longitude/latitude for GetSensorData logs).
+    #[arg(long, value_name = "FILE")]
+    geojson: Option<PathBuf>,
+    /// Write all three solutions (ins, mm, mm_ins), not only mm_ins.
+    #[arg(long)]
+    all_solutions: bool,
+    /// The log to position.
+    #[arg(value_name = "LOG")]
+    log: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    common: CommonLogArgs,
+    /// Survey logs (files or directories).
+    #[arg(long, required = true, num_args = 1.., value_name = "LOG")]
+    survey: Vec<PathBuf>,
+    /// Test logs (files or directories).
+    #[arg(long, required = true, num_args = 1.., value_name = "LOG")]
+    test: Vec<PathBuf>,
+    /// Write the JSON report here.
+    #[arg(long, value_name = "REPORT")]
+    json: Option<PathBuf>,
+    /// Write plots here (SVG).
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // Help and version go to stdout with exit 0; usage errors exit 2.
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    // Safety net only: every error path returns a `Result`.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("magloc: internal error: {info}");
+    }));
+    let progress = Progress::new(!cli.quiet);
+    match std::panic::catch_unwind(|| dispatch(cli.command, progress)) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            eprintln!("magloc: error: {e:#}");
+            ExitCode::from(1)
+        }
+        Err(_) => ExitCode::from(1),
+    }
+}
+
+fn dispatch(command: Command, progress: Progress) -> Result<()> {
+    match command {
+        Command::Map(MapCommand::Build(a)) => map_build(a, progress),
+        Command::Map(MapCommand::Info { map }) => map_info(&map),
+        Command::Map(MapCommand::Render { map, out }) => map_render(&map, &out),
+        Command::Locate(a) => locate(a),
+        Command::Eval(a) => eval(a, progress),
+    }
+}
+
+fn load_config(path: &Option<PathBuf>) -> Result<PipelineConfig> {
+    match path {
+        Some(p) => PipelineConfig::from_path(p),
+        None => Ok(PipelineConfig::default()),
+    }
+}
+
+/// Reader options shared by every log of one call: GSD logs share the geo reference of
+/// the first survey landmark.
+fn read_options(format: Format, first_log: Option<&Path>) -> Result<ReadOptions> {
+    let mut opts = ReadOptions::default();
+    if format == Format::Gsd {
+        if let Some(p) = first_log {
+            opts.geo_reference = GeoReference::from_first_posi(p)?;
+        }
+    }
+    Ok(opts)
+}
+
+fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
+    let format = a.common.format.into();
+    let mut config = load_config(&a.common.config)?;
+    config.grid.resolution_m = a.resolution;
+    let logs = expand_logs(&a.logs, format)?;
+    let opts = read_options(format, logs.first().map(|p| p.as_path()))?;
+    let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
+    let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
+    warn_skipped(&survey.skipped);
+    let meta = mag_map::file::MapMetadata {
+        name: a
+            .out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        description: format!(
+            "{} survey walks ({} format), {} samples",
+            survey.used,
+            format.name(),
+            survey.build.samples_in
+        ),
+        source: logs
+            .iter()
+            .map(|p| pipeline::file_name(p))
+            .collect::<Vec<_>>()
+            .join(" "),
+        created_unix_s: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .ok()
+            .map(|d| d.as_secs()),
+    };
+    mag_map::file::save_to_path(&survey.map, &meta, &a.out)
+        .with_context(|| format!("{}: cannot write the map", a.out.display()))?;
+    println!(
+        "{}: {} x {} nodes at {} m, {:.1} % covered, from {} of {} survey walks",
+        a.out.display(),
+        survey.map.width(),
+        survey.map.height(),
+        survey.map.resolution_m(),
+        100.0 * survey.map.covered_fraction(),
+        survey.used,
+        logs.len()
+    );
     Ok(())
+}
+
+fn map_info(path: &Path) -> Result<()> {
+    let (map, meta) = mag_map::file::load_from_path(path)
+        .with_context(|| format!("{}: cannot read the map", path.display()))?;
+    let (x0, y0, x1, y1) = map.extent_m();
+    println!("map:        {}", path.display());
+    println!("name:       {}", meta.name);
+    if !meta.description.is_empty() {
+        println!("about:      {}", meta.description);
+    }
+    println!(
+        "nodes:      {} x {} at {} m",
+        map.width(),
+        map.height(),
+        map.resolution_m()
+    );
+    println!("extent:     x {x0:.2} .. {x1:.2} m, y {y0:.2} .. {y1:.2} m");
+    println!("covered:    {:.1} %", 100.0 * map.covered_fraction());
+    let covered: Vec<[f32; 2]> = map
+        .values_ut()
+        .iter()
+        .zip(map.support())
+        .filter(|(_, &s)| s != mag_map::SUPPORT_UNCOVERED)
+        .map(|(v, _)| *v)
+        .collect();
+    for (c, name) in ["m_h", "m_v"].iter().enumerate() {
+        let vals: Vec<f64> = covered.iter().map(|v| f64::from(v[c])).collect();
+        if vals.is_empty() {
+            continue;
+        }
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let std = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+        let (lo, hi) = vals
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        println!("{name}:        mean {mean:.2} µT, std {std:.2} µT, range {lo:.2} .. {hi:.2} µT");
+    }
+    Ok(())
+}
+
+fn map_render(path: &Path, out: &Path) -> Result<()> {
+    let (map, meta) = mag_map::file::load_from_path(path)
+        .with_context(|| format!("{}: cannot read the map", path.display()))?;
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "png" => plot::map_png(&map, out)?,
+        "svg" => plot::map_svg(&map, &[], &meta.name, false, out)?,
+        _ => bail!("{}: the output must end in .svg or .png", out.display()),
+    }
+    println!("{}", out.display());
+    Ok(())
+}
+
+fn parse_init(s: &str) -> Result<ins_pdr::PdrInit> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let nums: Vec<f64> = parts
+        .iter()
+        .map(|p| p.parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--init {s:?}: expected three numbers x,y,heading_deg"))?;
+    match nums[..] {
+        [x, y, h] if nums.iter().all(|v| v.is_finite()) => Ok(ins_pdr::PdrInit {
+            pos_n_m: [x, y, 0.0],
+            heading_rad: h.to_radians(),
+            roll_pitch_rad: None,
+        }),
+        _ => bail!("--init {s:?}: expected three finite numbers x,y,heading_deg"),
+    }
+}
+
+fn locate(a: LocateArgs) -> Result<()> {
+    let format: Format = a.common.format.into();
+    let config = load_config(&a.common.config)?;
+    let (map, _) = mag_map::file::load_from_path(&a.map)
+        .with_context(|| format!("{}: cannot read the map", a.map.display()))?;
+    let opts = read_options(format, Some(&a.log))?;
+    let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
+    let mut walk = load_walk(&a.log, format, &opts)?;
+    if let Some(w) = &walk.read_warnings {
+        eprintln!("magloc: warning: {w}");
+    }
+    let (bias, _) = calibrations.bias_for(&walk);
+    walk.remove_mag_bias(bias);
+    let init = match &a.init {
+        Some(s) => parse_init(s)?,
+        None => fusion::initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
+            format!(
+                "{}: no --init given and the log has no waypoints to start from",
+                a.log.display()
+            )
+        })?,
+    };
+    let mut nav_cfg = config.navigator.clone();
+    nav_cfg.pdr.mag_bias_ut = [0.0; 3];
+    let traj = fusion::run(&map, &nav_cfg, init, &walk.imu, &walk.mag)?;
+    let file = std::fs::File::create(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    writeln!(w, "t_s,x_m,y_m,heading_deg,solution,matched")?;
+    let matched_at: Vec<f64> = traj
+        .events
+        .iter()
+        .filter(|e| e.accepted && e.solution == fusion::Solution::MmIns)
+        .map(|e| e.t_s)
+        .collect();
+    let mut next_match = 0;
+    for (k, p) in traj.mm_ins.iter().enumerate() {
+        let mut matched = false;
+        while next_match < matched_at.len() && matched_at[next_match] <= p.t_s {
+            matched = true;
+            next_match += 1;
+        }
+        let h = traj.mm_ins_heading_rad[k].to_degrees();
+        writeln!(
+            w,
+            "{:.3},{:.3},{:.3},{:.2},mm_ins,{}",
+            p.t_s,
+            p.x_m,
+            p.y_m,
+            h,
+            u8::from(matched)
+        )?;
+    }
+    if a.all_solutions {
+        for (name, track) in [("ins", &traj.ins), ("mm", &traj.mm)] {
+            for p in track.iter() {
+                writeln!(w, "{:.3},{:.3},{:.3},,{name},0", p.t_s, p.x_m, p.y_m)?;
+            }
+        }
+    }
+    w.flush()?;
+    if let Some(path) = &a.geojson {
+        let coords: Vec<[f64; 2]> = traj
+            .mm_ins
+            .iter()
+            .map(|p| match &walk.meta.geo_reference {
+                Some(g) => {
+                    let (lat, lon) = g.to_geodetic(p.x_m, p.y_m);
+                    [lon, lat]
+                }
+                None => [p.x_m, p.y_m],
+            })
+            .collect();
+        let gj = serde_json::json!({
+            "type": "Feature",
+            "properties": {"solution": "mm_ins", "log": walk.name,
+                           "frame": if walk.meta.geo_reference.is_some() { "WGS-84" } else { "map metres" }},
+            "geometry": {"type": "LineString", "coordinates": coords},
+        });
+        std::fs::write(path, serde_json::to_string(&gj)?)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    let accepted = matched_at.len();
+    let attempted = traj
+        .events
+        .iter()
+        .filter(|e| e.solution == fusion::Solution::MmIns)
+        .count();
+    println!(
+        "{}: {} points, {accepted} of {attempted} matches accepted -> {}",
+        walk.name,
+        traj.mm_ins.len(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn warn_skipped(skipped: &[Skipped]) {
+    for s in skipped {
+        eprintln!("magloc: warning: skipped {}: {}", s.log, s.reason);
+    }
+}
+
+fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
+    let format: Format = a.common.format.into();
+    let config = load_config(&a.common.config)?;
+    let survey_logs = expand_logs(&a.survey, format)?;
+    let test_logs = expand_logs(&a.test, format)?;
+    let opts = read_options(format, survey_logs.first().map(|p| p.as_path()))?;
+    let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
+    let survey = build_survey_map(
+        &survey_logs,
+        format,
+        &opts,
+        &calibrations,
+        &config,
+        &progress,
+    )?;
+    warn_skipped(&survey.skipped);
+    let bar = progress.bar(test_logs.len() as u64, "test");
+    let mut runs = Vec::new();
+    let mut skipped = Vec::new();
+    for path in &test_logs {
+        bar.set_message(pipeline::file_name(path));
+        let result = load_walk(path, format, &opts).and_then(|w| {
+            if let Some(w) = &w.read_warnings {
+                bar.suspend(|| eprintln!("magloc: warning: {w}"));
+            }
+            run_test(w, &survey.map, &calibrations, &config)
+        });
+        match result {
+            Ok(r) => runs.push(r),
+            Err(e) => skipped.push(Skipped {
+                log: path.display().to_string(),
+                reason: format!("{e:#}"),
+            }),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    warn_skipped(&skipped);
+    if runs.is_empty() {
+        bail!(
+            "none of the {} test logs could be evaluated",
+            test_logs.len()
+        );
+    }
+    let report = make_report(
+        format,
+        survey_logs.len(),
+        test_logs.len(),
+        &survey,
+        &runs,
+        &skipped,
+    );
+    let title = format!(
+        "{} survey + {} test logs ({}), map {:.1} % covered",
+        survey.used,
+        runs.len(),
+        format.name(),
+        100.0 * report.map.covered_fraction
+    );
+    print!("{}", table(&title, &report.summary));
+    if let Some(path) = &a.json {
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("{}: cannot write the report", path.display()))?;
+    }
+    if let Some(dir) = &a.plots {
+        write_plots(dir, &survey.map, &runs, &title)?;
+    }
+    Ok(())
+}
+
+/// Per-walk track plots over the map and the pooled CEP curves.
+fn write_plots(
+    dir: &Path,
+    map: &mag_map::MagMap,
+    runs: &[pipeline::TestRun],
+    title: &str,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    for r in runs {
+        let t = &r.trajectory;
+        let series = [
+            plot::Series {
+                label: "truth",
+                color: plot::TRUTH,
+                points: &r.walk.truth,
+            },
+            plot::Series {
+                label: "INS",
+                color: plot::INS,
+                points: &t.ins,
+            },
+            plot::Series {
+                label: "MM",
+                color: plot::MM,
+                points: &t.mm,
+            },
+            plot::Series {
+                label: "MM/INS",
+                color: plot::MM_INS,
+                points: &t.mm_ins,
+            },
+        ];
+        let stem = Path::new(&r.walk.name)
+            .file_stem()
+            .map_or_else(|| r.walk.name.clone(), |s| s.to_string_lossy().into_owned());
+        plot::map_svg(
+            map,
+            &series,
+            &r.walk.name,
+            true,
+            &dir.join(format!("{stem}.svg")),
+        )?;
+    }
+    let mut pooled = fusion::RunErrors::default();
+    for r in runs {
+        pooled.extend(&r.errors);
+    }
+    plot::cep_svg(
+        &[
+            ("INS", plot::INS, &pooled.ins_m),
+            ("MM", plot::MM, &pooled.mm_m),
+            ("MM/INS", plot::MM_INS, &pooled.mm_ins_m),
+        ],
+        title,
+        &dir.join("cep.svg"),
+    )
 }

@@ -1,0 +1,160 @@
+//! Logs on disk to the inputs of the pipeline: paired IMU, magnetometer, truth, marks.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use fusion::metrics::TrackPoint;
+use ins_pdr::{fit_hard_iron, pair_imu, HardIronConfig, ImuSample, MagSample};
+use sensor_log::{list_logs, Format, Log, LogMeta, MagCalibration, PositionKind, ReadOptions};
+
+/// Largest gap between a gyro sample and the accelerometer samples used to pair it, s.
+const MAX_PAIR_GAP_S: f64 = 0.1;
+
+/// One walk, ready for the pipeline.
+#[derive(Debug, Clone)]
+pub struct Walk {
+    /// File name without directories.
+    pub name: String,
+    /// Header information.
+    pub meta: LogMeta,
+    /// Paired gyro + accelerometer samples.
+    pub imu: Vec<ImuSample>,
+    /// Magnetometer samples (µT, as the log has them; see `meta.mag_calibration`).
+    pub mag: Vec<MagSample>,
+    /// Ground truth: dense truth when the log has it, else its waypoints / landmarks.
+    pub truth: Vec<TrackPoint>,
+    /// Waypoints / landmarks only (survey marks).
+    pub marks: Vec<TrackPoint>,
+    /// The reader's summary when it skipped or repaired lines (file, lines, reasons).
+    pub read_warnings: Option<String>,
+}
+
+impl Walk {
+    /// Phone model, or "unknown".
+    pub fn phone(&self) -> &str {
+        self.meta.model.as_deref().unwrap_or("unknown")
+    }
+
+    /// Time span of the truth, seconds.
+    pub fn truth_duration_s(&self) -> f64 {
+        match (self.truth.first(), self.truth.last()) {
+            (Some(a), Some(b)) => b.t_s - a.t_s,
+            _ => 0.0,
+        }
+    }
+
+    /// Length of the truth polyline, metres.
+    pub fn truth_distance_m(&self) -> f64 {
+        self.truth
+            .windows(2)
+            .map(|w| (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m))
+            .sum()
+    }
+
+    /// Removes a hard-iron bias from every magnetometer sample.
+    pub fn remove_mag_bias(&mut self, bias_ut: [f64; 3]) {
+        for m in &mut self.mag {
+            for (v, b) in m.field_ut.iter_mut().zip(bias_ut) {
+                *v -= b;
+            }
+        }
+    }
+}
+
+/// Reads one log file.
+pub fn load_walk(path: &Path, format: Format, opts: &ReadOptions) -> Result<Walk> {
+    let log = Log::open(path, format, opts.clone())?;
+    let imu = pair_imu(&log.gyro, &log.accel, MAX_PAIR_GAP_S)
+        .with_context(|| format!("{}: pairing gyroscope and accelerometer", path.display()))?;
+    if imu.is_empty() {
+        bail!(
+            "{}: no gyroscope samples with accelerometer samples beside them",
+            path.display()
+        );
+    }
+    let point = |p: &sensor_log::PositionFix| TrackPoint {
+        t_s: p.t_s,
+        x_m: p.x_m,
+        y_m: p.y_m,
+    };
+    let marks: Vec<TrackPoint> = log
+        .positions
+        .iter()
+        .filter(|p| p.kind == PositionKind::Waypoint)
+        .map(point)
+        .collect();
+    let dense: Vec<TrackPoint> = log
+        .positions
+        .iter()
+        .filter(|p| p.kind == PositionKind::Truth)
+        .map(point)
+        .collect();
+    let truth = if dense.len() >= 2 {
+        dense
+    } else {
+        marks.clone()
+    };
+    let name = path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    Ok(Walk {
+        name,
+        read_warnings: (log.report.skipped() > 0).then(|| log.report.summary()),
+        meta: log.meta,
+        imu,
+        mag: log.mag,
+        truth,
+        marks,
+    })
+}
+
+/// Expands file and directory arguments into the sorted list of log files.
+pub fn expand_logs(args: &[PathBuf], format: Format) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for a in args {
+        out.extend(list_logs(a, format)?);
+    }
+    Ok(out)
+}
+
+/// Hard-iron biases by phone model, from calibration logs (the phone turned through
+/// many orientations).
+#[derive(Debug, Clone, Default)]
+pub struct MagCalibrations {
+    by_phone: BTreeMap<String, [f64; 3]>,
+}
+
+impl MagCalibrations {
+    /// Fits a sphere to each calibration log's magnetometer samples.
+    pub fn from_logs(paths: &[PathBuf], format: Format, opts: &ReadOptions) -> Result<Self> {
+        let mut by_phone = BTreeMap::new();
+        for p in paths {
+            let log = Log::open(p, format, opts.clone())?;
+            let samples: Vec<[f64; 3]> = log.mag.iter().map(|m| m.field_ut).collect();
+            let fit = fit_hard_iron(&samples, &HardIronConfig::default())
+                .with_context(|| format!("{}: magnetometer calibration", p.display()))?;
+            let phone = log.meta.model.clone().unwrap_or_else(|| "unknown".into());
+            by_phone.insert(phone, fit.bias_ut);
+        }
+        Ok(Self { by_phone })
+    }
+
+    /// Bias for `walk`'s phone: zero when the phone already calibrated its readings;
+    /// else the calibration log's, else a sphere fit on the walk itself when its
+    /// orientations allow one. The second value says where it came from.
+    pub fn bias_for(&self, walk: &Walk) -> ([f64; 3], &'static str) {
+        if walk.meta.mag_calibration == MagCalibration::PhoneCalibrated {
+            return ([0.0; 3], "phone");
+        }
+        if let Some(b) = self.by_phone.get(walk.phone()) {
+            return (*b, "calibration log");
+        }
+        let samples: Vec<[f64; 3]> = walk.mag.iter().map(|m| m.field_ut).collect();
+        match fit_hard_iron(&samples, &HardIronConfig::default()) {
+            Ok(fit) if fit.coverage >= 0.3 => (fit.bias_ut, "self-fit"),
+            _ => ([0.0; 3], "none"),
+        }
+    }
+}

@@ -1,0 +1,360 @@
+//! Survey logs to a map, test logs through the navigator, metrics into a report.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use fusion::metrics::SolutionStats;
+use fusion::survey::{survey_points, SurveyConfig};
+use fusion::{initial_state, run, NavigatorConfig, RunErrors, Trajectory};
+use mag_map::{build_map, BuildReport, GridConfig, MagMap};
+use sensor_log::{Format, ReadOptions};
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::{load_walk, MagCalibrations, Walk};
+use crate::progress::Progress;
+
+/// Everything configurable about one evaluation, loadable from TOML or JSON
+/// (`--config`); every field has a default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PipelineConfig {
+    /// The navigator (PDR, sequence, matcher, integration).
+    pub navigator: NavigatorConfig,
+    /// Gridding of the survey samples.
+    pub grid: GridConfig,
+    /// Survey sample positions.
+    pub survey: SurveyConfig,
+    /// Initial heading: from the first truth point to the first one at least this far,
+    /// metres.
+    pub init_baseline_m: f64,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            navigator: NavigatorConfig::default(),
+            grid: GridConfig::default(),
+            survey: SurveyConfig::default(),
+            init_baseline_m: 1.0,
+        }
+    }
+}
+
+impl PipelineConfig {
+    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file.
+    pub fn from_path(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read the configuration", path.display()))?;
+        let is_toml = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        if is_toml {
+            toml::from_str(&text)
+                .with_context(|| format!("{}: bad TOML configuration", path.display()))
+        } else {
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: bad JSON configuration", path.display()))
+        }
+    }
+}
+
+/// A walk that could not be used, and why.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Skipped {
+    /// Log file.
+    pub log: String,
+    /// One-line reason.
+    pub reason: String,
+}
+
+/// The map built from survey walks, and what went into it.
+#[derive(Debug, Clone)]
+pub struct SurveyMap {
+    /// The grid map.
+    pub map: MagMap,
+    /// Gridding report.
+    pub build: BuildReport,
+    /// Survey walks used.
+    pub used: usize,
+    /// Survey walks skipped.
+    pub skipped: Vec<Skipped>,
+}
+
+/// Reads survey logs and grids them into a map.
+pub fn build_survey_map(
+    paths: &[PathBuf],
+    format: Format,
+    opts: &ReadOptions,
+    calibrations: &MagCalibrations,
+    config: &PipelineConfig,
+    progress: &Progress,
+) -> Result<SurveyMap> {
+    let bar = progress.bar(paths.len() as u64, "survey");
+    let mut tracks = Vec::new();
+    let mut skipped = Vec::new();
+    for path in paths {
+        bar.set_message(file_name(path));
+        let walk = match load_walk(path, format, opts) {
+            Ok(w) => w,
+            Err(e) => {
+                skipped.push(Skipped {
+                    log: path.display().to_string(),
+                    reason: format!("{e:#}"),
+                });
+                bar.inc(1);
+                continue;
+            }
+        };
+        let mut walk = walk;
+        let (bias, _) = calibrations.bias_for(&walk);
+        walk.remove_mag_bias(bias);
+        let mut pdr_cfg = config.navigator.pdr.clone();
+        pdr_cfg.mag_bias_ut = [0.0; 3];
+        match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
+            Ok((points, _report)) => tracks.push(points),
+            Err(skip) => skipped.push(Skipped {
+                log: path.display().to_string(),
+                reason: skip.to_string(),
+            }),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let (map, build) =
+        build_map(&tracks, &config.grid).context("building the map from the survey walks")?;
+    Ok(SurveyMap {
+        map,
+        build,
+        used: tracks.len(),
+        skipped,
+    })
+}
+
+/// One evaluated test walk.
+#[derive(Debug, Clone)]
+pub struct TestRun {
+    /// The walk (samples and truth).
+    pub walk: Walk,
+    /// The three solutions.
+    pub trajectory: Trajectory,
+    /// Its errors.
+    pub errors: RunErrors,
+}
+
+/// Runs one test walk on `map`.
+pub fn run_test(
+    mut walk: Walk,
+    map: &MagMap,
+    calibrations: &MagCalibrations,
+    config: &PipelineConfig,
+) -> Result<TestRun> {
+    let (bias, _) = calibrations.bias_for(&walk);
+    walk.remove_mag_bias(bias);
+    let init = initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
+        format!(
+            "{}: the ground truth never moves {} m from its first point; no initial heading",
+            walk.name, config.init_baseline_m
+        )
+    })?;
+    let mut nav_cfg = config.navigator.clone();
+    nav_cfg.pdr.mag_bias_ut = [0.0; 3];
+    // Positioning starts at the first ground-truth instant.
+    let t0 = walk.truth[0].t_s;
+    let imu: Vec<_> = walk.imu.iter().copied().filter(|s| s.t_s >= t0).collect();
+    let mag: Vec<_> = walk.mag.iter().copied().filter(|s| s.t_s >= t0).collect();
+    let trajectory = run(map, &nav_cfg, init, &imu, &mag)
+        .with_context(|| format!("{}: navigation failed", walk.name))?;
+    let errors = RunErrors::of(&trajectory, &walk.truth);
+    Ok(TestRun {
+        walk,
+        trajectory,
+        errors,
+    })
+}
+
+/// Map part of the report.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MapSummary {
+    /// Nodes of the grid.
+    pub cells: usize,
+    /// Covered fraction of the nodes.
+    pub covered_fraction: f64,
+    /// Node spacing, metres.
+    pub resolution_m: f64,
+}
+
+/// Wall time of one solution.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct Timing {
+    /// Processing time, seconds, one thread.
+    pub seconds: f64,
+    /// Log duration / processing time.
+    pub realtime_factor: f64,
+}
+
+/// One test walk in the report.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TestReport {
+    /// Log name.
+    pub log: String,
+    /// Duration of the truth, seconds.
+    pub duration_s: f64,
+    /// Length of the truth path, metres.
+    pub distance_m: f64,
+    /// Metrics per solution.
+    pub solutions: BTreeMap<String, SolutionStats>,
+    /// Closed-loop matches rejected, by reason (`gate` = refused by the EKF gate).
+    pub rejections: BTreeMap<String, usize>,
+}
+
+/// The evaluation report of `shared/docs/architecture.md`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    /// Log format.
+    pub format: String,
+    /// Survey logs given.
+    pub survey_logs: usize,
+    /// Test logs given.
+    pub test_logs: usize,
+    /// The map.
+    pub map: MapSummary,
+    /// Pooled metrics per solution over all test walks.
+    pub summary: BTreeMap<String, SolutionStats>,
+    /// Processing time per solution.
+    pub timing: BTreeMap<String, Timing>,
+    /// Per test walk.
+    pub tests: Vec<TestReport>,
+    /// Logs that could not be used (added to the fixed format).
+    pub skipped: Vec<Skipped>,
+}
+
+/// Builds the report from the runs.
+pub fn make_report(
+    format: Format,
+    survey_logs: usize,
+    test_logs: usize,
+    map: &SurveyMap,
+    runs: &[TestRun],
+    skipped_tests: &[Skipped],
+) -> Report {
+    let mut pooled = RunErrors::default();
+    let mut tests = Vec::new();
+    let (mut seconds, mut duration) = (0.0, 0.0);
+    for r in runs {
+        pooled.extend(&r.errors);
+        seconds += r.trajectory.processing_s;
+        duration += r.trajectory.duration_s;
+        tests.push(TestReport {
+            log: r.walk.name.clone(),
+            duration_s: r.walk.truth_duration_s(),
+            distance_m: r.walk.truth_distance_m(),
+            solutions: solutions(&r.errors),
+            rejections: rejections(&r.trajectory),
+        });
+    }
+    let mut timing = BTreeMap::new();
+    timing.insert(
+        "mm_ins".to_string(),
+        Timing {
+            seconds,
+            realtime_factor: if seconds > 0.0 {
+                duration / seconds
+            } else {
+                0.0
+            },
+        },
+    );
+    let mut skipped = map.skipped.clone();
+    skipped.extend_from_slice(skipped_tests);
+    Report {
+        format: format.name().to_string(),
+        survey_logs,
+        test_logs,
+        map: MapSummary {
+            cells: map.map.width() * map.map.height(),
+            covered_fraction: map.map.covered_fraction(),
+            resolution_m: map.map.resolution_m(),
+        },
+        summary: solutions(&pooled),
+        timing,
+        tests,
+        skipped,
+    }
+}
+
+fn rejections(t: &Trajectory) -> BTreeMap<String, usize> {
+    let mut out = BTreeMap::new();
+    for e in t
+        .events
+        .iter()
+        .filter(|e| e.solution == fusion::Solution::MmIns)
+    {
+        let key = match (e.reject, e.gated) {
+            (Some(r), _) => format!("{r:?}"),
+            (None, true) => "gate".to_string(),
+            (None, false) => continue,
+        };
+        *out.entry(key).or_insert(0) += 1;
+    }
+    out
+}
+
+fn solutions(e: &RunErrors) -> BTreeMap<String, SolutionStats> {
+    let m = e.metrics();
+    BTreeMap::from([
+        ("ins".to_string(), m.ins),
+        ("mm".to_string(), m.mm),
+        ("mm_ins".to_string(), m.mm_ins),
+    ])
+}
+
+/// The paper's Table 1 layout: Max / Mean / RMS per solution, plus p75 and matching.
+pub fn table(title: &str, summary: &BTreeMap<String, SolutionStats>) -> String {
+    let mut s = format!(
+        "{title}\n{:<8} {:>7} {:>7} {:>7} {:>7} {:>9} {:>8}\n",
+        "", "Max", "Mean", "RMS", "p75", "success", "false+"
+    );
+    for key in ["ins", "mm", "mm_ins", "pf", "pdr_gait", "grid"] {
+        let Some(v) = summary.get(key) else { continue };
+        let e = &v.errors;
+        let (succ, fa) = match &v.matching {
+            Some(m) => (
+                format!("{:.1} %", 100.0 * m.match_success_rate),
+                format!("{}", m.false_accepts),
+            ),
+            None => (String::from("-"), String::from("-")),
+        };
+        s += &format!(
+            "{:<8} {:>7.2} {:>7.2} {:>7.2} {:>7.2} {:>9} {:>8}\n",
+            label(key),
+            e.max_m,
+            e.mean_m,
+            e.rms_m,
+            e.p75_m,
+            succ,
+            fa
+        );
+    }
+    s
+}
+
+fn label(key: &str) -> &str {
+    match key {
+        "ins" => "INS",
+        "mm" => "MM",
+        "mm_ins" => "MM/INS",
+        "pf" => "PF",
+        "pdr_gait" => "PDR",
+        "grid" => "grid",
+        other => other,
+    }
+}
+
+/// File name of a path, for messages.
+pub fn file_name(p: &std::path::Path) -> String {
+    p.file_name().map_or_else(
+        || p.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}

@@ -34,6 +34,12 @@ pub struct PdrConfig {
     pub step_frame: StepFrame,
     /// Step-velocity measurement sigmas.
     pub step_sigmas: StepVelocitySigmas,
+    /// Steps per step-velocity update. Default 2 (one stride, left + right): sway and
+    /// yaw wobble of the phone run at half the step frequency, so their mean over one
+    /// step alternates in sign from step to step while their mean over a stride is ~0;
+    /// fed once per step they act as correlated lateral noise that the heading/position
+    /// correlation turns into position jumps. 1 = every step, as in the paper.
+    pub steps_per_update: usize,
     /// ZUPT velocity sigma, m/s. Default 0.02.
     pub zupt_sigma_m_s: f64,
     /// ZARU heading-hold sigma, rad. Default 0.2°.
@@ -66,6 +72,7 @@ impl Default for PdrConfig {
             step: StepConfig::default(),
             step_frame: StepFrame::LevelHeading,
             step_sigmas: StepVelocitySigmas::default(),
+            steps_per_update: 2,
             zupt_sigma_m_s: 0.02,
             heading_hold_sigma_rad: 0.2f64.to_radians(),
             zero_rate_update: false,
@@ -127,7 +134,8 @@ pub struct StepOutput {
     pub amplitude_m_s2: f64,
     /// Time since the previous accepted step, s (`None` for the first step of a walk).
     pub interval_s: Option<f64>,
-    /// Whether the step velocity update ran (and its Mahalanobis², if so).
+    /// Mahalanobis² of the step velocity update that ran at this step (`None` when none
+    /// ran: first step of a walk, or mid-stride with `steps_per_update` > 1).
     pub update_mahalanobis2: Option<f64>,
 }
 
@@ -226,6 +234,8 @@ pub struct Pdr {
     last_step_peak_s: Option<f64>,
     /// INS velocity over the current step, in the step-constraint frame.
     step_acc: StepVelocityAccumulator,
+    /// Steps, summed length (m) and summed interval (s) of the current stride.
+    stride: (usize, f64, f64),
     suppress: Vec<(f64, f64)>,
     step_updates: bool,
     steps_accepted: usize,
@@ -249,6 +259,7 @@ impl Pdr {
             static_run: None,
             last_step_peak_s: None,
             step_acc,
+            stride: (0, 0.0, 0.0),
             suppress: Vec::new(),
             step_updates: true,
             steps_accepted: 0,
@@ -433,17 +444,31 @@ impl Pdr {
                     .map(|t| st.t_peak_s - t)
                     .filter(|dt| *dt > 0.0 && *dt <= cfg.step.max_interval_s);
                 let mut d2 = None;
-                if let (Some(dt_step), true) = (interval, self.step_updates) {
-                    if self.step_acc.duration_s() > 0.0 {
-                        let speed = st.length_m / dt_step;
-                        let o = updates::step_velocity(
-                            ins,
-                            ekf,
-                            &self.step_acc,
-                            speed,
-                            &cfg.step_sigmas,
-                        )?;
-                        d2 = Some(o.mahalanobis2);
+                match interval {
+                    // First step of a walk (or after a gap): start a new stride.
+                    None => {
+                        self.stride = (0, 0.0, 0.0);
+                        self.step_acc.reset();
+                    }
+                    Some(dt_step) => {
+                        self.stride.0 += 1;
+                        self.stride.1 += st.length_m;
+                        self.stride.2 += dt_step;
+                        if self.stride.0 >= cfg.steps_per_update.max(1) {
+                            if self.step_updates && self.step_acc.duration_s() > 0.0 {
+                                let speed = self.stride.1 / self.stride.2;
+                                let o = updates::step_velocity(
+                                    ins,
+                                    ekf,
+                                    &self.step_acc,
+                                    speed,
+                                    &cfg.step_sigmas,
+                                )?;
+                                d2 = Some(o.mahalanobis2);
+                            }
+                            self.stride = (0, 0.0, 0.0);
+                            self.step_acc.reset();
+                        }
                     }
                 }
                 self.last_step_peak_s = Some(st.t_peak_s);
@@ -454,7 +479,6 @@ impl Pdr {
                     interval_s: interval,
                     update_mahalanobis2: d2,
                 });
-                self.step_acc.reset();
             }
         }
         Ok(Some(ImuOutput {

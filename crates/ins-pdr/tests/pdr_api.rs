@@ -1,0 +1,240 @@
+//! The `Pdr` interface: external position updates and their gate, step suppression,
+//! magnetometer features with the INS position, static intervals, the body-frame step
+//! constraint, bad input.
+
+mod common;
+
+use common::*;
+use ins_pdr::{
+    chi2_99, ImuSample, InsPdrError, MagSample, Output, Pdr, PdrConfig, PdrInit, Sample, StepFrame,
+};
+use sim::{simulate_imu, simulate_walk, GaitParams, Leg};
+
+fn walk_kin() -> sim::Kinematics {
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [30.0, 0.0] },
+            Leg::Stand { duration_s: 4.0 },
+            Leg::Walk { to_m: [30.0, 20.0] },
+            Leg::Stand { duration_s: 2.0 },
+        ],
+    );
+    simulate_walk(&p, &GaitParams::default(), 100.0).unwrap()
+}
+
+#[test]
+fn position_update_moves_toward_the_fix_and_the_gate_rejects_outliers() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    run(&mut pdr, &imu[..2000]);
+    let before = pdr.state().unwrap();
+    let cov_before = pdr.position_covariance().unwrap();
+    let fix = [before.pos_n_m[0] + 0.5, before.pos_n_m[1] - 0.3];
+    let cov = [[0.04, 0.0], [0.0, 0.04]];
+    let d2 = pdr.position_mahalanobis2_2d(fix, cov).unwrap();
+    assert!(d2 > 0.0 && d2 < chi2_99(2).unwrap());
+    let applied = pdr
+        .update_position_2d_gated(fix, cov, chi2_99(2).unwrap())
+        .unwrap();
+    assert_eq!(applied, Some(d2));
+    let after = pdr.state().unwrap();
+    let moved = [
+        after.pos_n_m[0] - before.pos_n_m[0],
+        after.pos_n_m[1] - before.pos_n_m[1],
+    ];
+    assert!(moved[0] > 0.2 && moved[1] < -0.1, "{moved:?}");
+    assert!(after.pos_cov_m2[0][0] < cov_before[0][0] && after.pos_cov_m2[1][1] < cov_before[1][1]);
+    // A fix 50 m away is gated out and changes nothing.
+    let far = [after.pos_n_m[0] + 50.0, after.pos_n_m[1]];
+    assert_eq!(
+        pdr.update_position_2d_gated(far, cov, chi2_99(2).unwrap())
+            .unwrap(),
+        None
+    );
+    assert_eq!(pdr.state().unwrap().pos_n_m, after.pos_n_m);
+    // 3-D update and bad covariance.
+    pdr.update_position_3d(
+        after.pos_n_m,
+        [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.01]],
+    )
+    .unwrap();
+    assert!(pdr
+        .update_position_2d(fix, [[f64::NAN, 0.0], [0.0, 1.0]])
+        .is_err());
+    assert!(pdr
+        .update_position_2d(fix, [[-1.0, 0.0], [0.0, -1.0]])
+        .is_err());
+    // The run continues normally after the updates.
+    run(&mut pdr, &imu[2000..]);
+}
+
+#[test]
+fn suppressed_steps_are_counted_and_not_reported() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 4), 4).unwrap());
+    let mut all = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    let n_all = run(&mut all, &imu)
+        .iter()
+        .filter(|o| o.step.is_some())
+        .count();
+    let mut some = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    some.suppress_steps(8.0, 10.0);
+    some.suppress_steps(12.0, 13.0);
+    let out = run(&mut some, &imu);
+    let n_some = out.iter().filter(|o| o.step.is_some()).count();
+    let (acc, sup) = some.step_counts();
+    assert_eq!(acc, n_some);
+    assert_eq!(acc + sup, n_all);
+    assert!((4..=7).contains(&sup), "{sup} suppressed");
+    assert!(out
+        .iter()
+        .filter_map(|o| o.step)
+        .all(|s| !(8.0..=10.0).contains(&s.t_s) && !(12.0..=13.0).contains(&s.t_s)));
+}
+
+#[test]
+fn static_intervals_match_the_stands() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 5), 5).unwrap());
+    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    let out = run(&mut pdr, &imu);
+    let ivs: Vec<_> = out.iter().filter_map(|o| o.static_interval).collect();
+    // The start stand ends when walking starts; the middle stand (4 s, including the turn
+    // in place, which is not static) gives at least one interval inside it.
+    let walk_start = kin.samples.iter().find(|s| s.walking).unwrap().t_s;
+    assert!(ivs.len() >= 2, "{ivs:?}");
+    assert!(
+        (ivs[0].end_s - walk_start).abs() < 0.6,
+        "{ivs:?} vs {walk_start}"
+    );
+    let mid: Vec<_> = kin
+        .samples
+        .windows(2)
+        .filter(|w| w[0].walking && !w[1].walking)
+        .map(|w| w[1].t_s)
+        .collect();
+    assert!(
+        ivs[1..]
+            .iter()
+            .any(|iv| iv.start_s >= mid[0] && iv.end_s <= mid[0] + 4.6),
+        "{ivs:?} {mid:?}"
+    );
+}
+
+#[test]
+fn magnetometer_feature_and_position_at_its_instant() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 6), 6).unwrap());
+    let field = |_p: [f64; 3]| [5.0, 22.0, -40.0];
+    let mag = sim::simulate_mag(&kin, &field, &sim::MagErrors::perfect(50.0), 6).unwrap();
+    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    // Merge the streams in time order through `push`.
+    let mut samples: Vec<Sample> = imu.iter().map(|s| Sample::Imu(*s)).collect();
+    samples.extend(mag.iter().map(|m| {
+        Sample::Mag(MagSample {
+            t_s: m.t_s,
+            field_ut: m.field_ut,
+        })
+    }));
+    samples.sort_by(|a, b| {
+        let t = |s: &Sample| match s {
+            Sample::Imu(i) => i.t_s,
+            Sample::Mag(m) => m.t_s,
+        };
+        t(a).total_cmp(&t(b))
+    });
+    let mut n_mag = 0;
+    let mut last_imu = None;
+    for s in &samples {
+        match pdr.push(s).unwrap() {
+            Some(Output::Imu(o)) => last_imu = Some(o.state),
+            Some(Output::Mag(m)) => {
+                // The sample right after alignment comes before the first IMU output.
+                let Some(st) = last_imu else { continue };
+                n_mag += 1;
+                let horiz = (5.0f64 * 5.0 + 22.0 * 22.0).sqrt();
+                // Roll/pitch are estimated to within ~1°: the feature to within ~1 µT.
+                assert!((m.feature_ut[0] - horiz).abs() < 1.0, "{m:?}");
+                assert!((m.feature_ut[1] + 40.0).abs() < 1.0, "{m:?}");
+                let dt = m.t_s - st.t_s;
+                assert!((0.0..0.02).contains(&dt), "{dt}");
+                for k in 0..3 {
+                    let expect = st.pos_n_m[k] + st.vel_n_m_s[k] * dt;
+                    assert!((m.pos_n_m[k] - expect).abs() < 1e-9);
+                }
+            }
+            None => {}
+        }
+    }
+    assert!(n_mag > 1000);
+}
+
+#[test]
+fn body_frame_step_constraint_works_for_a_level_phone() {
+    let gait = GaitParams {
+        base_pitch_rad: 0.0,
+        ..GaitParams::default()
+    };
+    let k = calibrate_k(&gait, 100.0, 9);
+    let mut cfg = config_with_k(k);
+    cfg.step_frame = StepFrame::Body {
+        forward_b: [0.0, 1.0, 0.0],
+    };
+    let r = run_walk(&straight_100m_plan(), &gait, 100.0, 41, cfg);
+    assert!((r.distance_m - 100.0).abs() < 3.0, "{r:?}");
+    assert!(r.end_heading_error_deg.abs() < 3.0, "{r:?}");
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let init = PdrInit {
+        pos_n_m: [0.0; 3],
+        heading_rad: 0.0,
+        roll_pitch_rad: Some([0.0, 0.0]),
+    };
+    let mut pdr = Pdr::new(PdrConfig::default(), init).unwrap();
+    let s = |t: f64, f: [f64; 3]| ImuSample {
+        t_s: t,
+        gyro_rad_s: [0.0; 3],
+        accel_m_s2: f,
+    };
+    assert!(pdr.push_imu(&s(0.0, [0.0, 0.0, 9.8])).unwrap().is_none());
+    assert!(pdr.push_imu(&s(0.01, [0.0, 0.0, 9.8])).unwrap().is_some());
+    assert!(matches!(
+        pdr.push_imu(&s(0.01, [0.0, 0.0, 9.8])),
+        Err(InsPdrError::NonMonotonicTime { .. })
+    ));
+    assert!(pdr.push_imu(&s(0.02, [f64::NAN, 0.0, 9.8])).is_err());
+    assert!(pdr
+        .push_mag(&MagSample {
+            t_s: 0.02,
+            field_ut: [f64::INFINITY, 0.0, 0.0]
+        })
+        .is_err());
+    // Alignment on a free-falling phone fails cleanly.
+    let init = PdrInit {
+        roll_pitch_rad: None,
+        ..init
+    };
+    let mut pdr = Pdr::new(PdrConfig::default(), init).unwrap();
+    let mut res = Ok(None);
+    for k in 0..200 {
+        res = pdr.push_imu(&s(k as f64 * 0.01, [0.0, 0.0, 0.0]));
+        if res.is_err() {
+            break;
+        }
+    }
+    assert!(matches!(res, Err(InsPdrError::AlignmentFailed { .. })));
+    assert!(Pdr::new(
+        PdrConfig::default(),
+        PdrInit {
+            pos_n_m: [f64::NAN, 0.0, 0.0],
+            heading_rad: 0.0,
+            roll_pitch_rad: None
+        }
+    )
+    .is_err());
+}

@@ -16,6 +16,13 @@ pub struct MatcherConfig {
     /// only. Capped by the number of levels passed in. Default 4 (0.8 m down to 0.1 m
     /// on a 0.1 m map).
     pub levels_used: usize,
+    /// With a prior, the descent starts on the coarsest level whose cell is at most this
+    /// many prior standard deviations (largest axis), so that a well-known position is
+    /// not re-searched on coarse levels; after a coarse search the search step's half
+    /// stands in for the prior. Without a prior all `levels_used` levels run.
+    /// Default 0.5 (measured: with a 0.3 m prior, level 0 alone matched as often as four
+    /// levels with 40 % of the evaluations).
+    pub coarse_cell_per_prior_sigma: f64,
     /// Iteration limit (GN/LM trial steps) on each coarse level. Default 8.
     pub max_iterations_coarse: usize,
     /// Iteration limit on the full-resolution level; not converging within it rejects
@@ -93,6 +100,7 @@ impl Default for MatcherConfig {
     fn default() -> Self {
         Self {
             levels_used: 4,
+            coarse_cell_per_prior_sigma: 0.5,
             max_iterations_coarse: 8,
             max_iterations_fine: 30,
             rotate_on_coarse: false,
@@ -132,6 +140,9 @@ impl MatcherConfig {
         }
         if !positive(self.step_tolerance_m) || !positive(self.step_tolerance_rad) {
             return bad("step tolerances must be positive");
+        }
+        if !(self.coarse_cell_per_prior_sigma >= 0.0) {
+            return bad("coarse_cell_per_prior_sigma must be non-negative");
         }
         if self.search_starts == 0 {
             return bad("search_starts must be at least 1");
@@ -505,16 +516,40 @@ impl Matcher {
         }
         let needed = ((cfg.min_covered_fraction * n as f64).ceil() as usize).max(P);
         let top = cfg.levels_used.min(levels.len()) - 1;
-        // Starting shifts: the INS placement, or the best cells of a prior-sized search.
+        // Starting shifts: the INS placement, or the best cells of a prior-sized search
+        // (on the coarsest level, whose smoothing suits a coarse grid).
         let mut starts = [([0.0f64; 2], f64::INFINITY); MAX_STARTS];
         let n_starts =
             self.search_starts(&levels[top], centre, prior, needed, &mut starts, &mut out);
+        // The descent starts as coarse as the remaining uncertainty needs.
+        let top = match prior {
+            Some((p_cov, _)) => {
+                let sigma_m = if n_starts > 1 {
+                    0.5 * cfg.search_step_m
+                } else {
+                    p_cov[(0, 0)].max(p_cov[(1, 1)]).sqrt()
+                };
+                let max_cell_m = cfg.coarse_cell_per_prior_sigma * sigma_m;
+                (1..=top)
+                    .rev()
+                    .find(|&l| levels[l].resolution_m() <= max_cell_m)
+                    .unwrap_or(0)
+            }
+            None => top,
+        };
         let mut best: Option<Descent<P>> = None;
         let mut runner_up_cost = f64::INFINITY;
         for &(shift, _) in &starts[..n_starts] {
             let mut xi0 = SVector::<f64, P>::zeros();
             xi0[0] = shift[0];
             xi0[1] = shift[1];
+            if P == 5 {
+                // Start the offsets at the mean residual (their least-squares value).
+                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift);
+                xi0[3] = b[0];
+                xi0[4] = b[1];
+                out.evaluations += 1;
+            }
             let d = self.descend::<P>(levels, top, centre, xi0, needed);
             out.iterations += d.iterations;
             out.evaluations += d.evaluations;
@@ -694,7 +729,7 @@ impl Matcher {
         for iy in -ny..=ny {
             for ix in -nx..=nx {
                 let shift = [ix as f64 * cfg.search_step_m, iy as f64 * cfg.search_step_m];
-                let (cost, used) = self.mean_cost_at(coarse, centre, shift);
+                let (cost, used, _) = self.mean_cost_at(coarse, centre, shift);
                 out.evaluations += 1;
                 if used < needed || !cost.is_finite() {
                     continue;
@@ -716,24 +751,41 @@ impl Matcher {
         kept.max(1)
     }
 
-    /// Mean eq. 17 cost per covered point at a pure shift, and the covered count.
-    fn mean_cost_at(&self, map: &MagMap, centre: [f64; 2], shift: [f64; 2]) -> (f64, usize) {
+    /// Mean eq. 17 cost per covered point at a pure shift, the covered count and the
+    /// mean residual per channel. With [`MatcherConfig::estimate_offset`] the cost is
+    /// taken about the mean residual (the best offset for that shift), so that a biased
+    /// magnetometer does not mislead the search.
+    fn mean_cost_at(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        shift: [f64; 2],
+    ) -> (f64, usize, [f64; 2]) {
         let (ox, oy) = (centre[0] + shift[0], centre[1] + shift[1]);
-        let mut cost = 0.0;
+        let mut sum_r = [0.0f64; 2];
+        let mut sum_r2 = 0.0;
         let mut used = 0usize;
         for (rel, m) in self.rel_m.iter().zip(&self.feat_ut) {
             if let Some(s) = map.sample(rel[0] + ox, rel[1] + oy) {
                 let r0 = m[0] - f64::from(s.value[0]);
                 let r1 = m[1] - f64::from(s.value[1]);
-                cost += r0 * r0 + r1 * r1;
+                sum_r[0] += r0;
+                sum_r[1] += r1;
+                sum_r2 += r0 * r0 + r1 * r1;
                 used += 1;
             }
         }
         if used == 0 {
-            (f64::INFINITY, 0)
-        } else {
-            (cost / used as f64, used)
+            return (f64::INFINITY, 0, [0.0; 2]);
         }
+        let k = used as f64;
+        let mean_r = [sum_r[0] / k, sum_r[1] / k];
+        let cost = if self.config.estimate_offset {
+            sum_r2 - k * (mean_r[0] * mean_r[0] + mean_r[1] * mean_r[1])
+        } else {
+            sum_r2
+        };
+        (cost.max(0.0) / k, used, mean_r)
     }
 
     fn fill_result<const P: usize>(

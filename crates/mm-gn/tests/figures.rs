@@ -26,11 +26,17 @@ struct Stats {
 impl Stats {
     fn line(&self, label: &str) -> String {
         let pct = |k: usize| 100.0 * k as f64 / self.n as f64;
-        let reasons: Vec<String> = self
+        let mut reasons: Vec<String> = self
             .reasons
             .iter()
             .map(|(k, v)| format!("{k}:{v}"))
             .collect();
+        if self.found_source > 0 {
+            reasons.push(format!(
+                "(of the accepted: {} at the features' true source)",
+                self.found_source
+            ));
+        }
         format!(
             "| {label} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} | {:.1} | {} |",
             self.n,
@@ -135,6 +141,21 @@ fn print_tables() {
             &fields,
             cfg,
             n,
+            0.6,
+            5.0,
+            [0.0; 2],
+            |_| Source::Field,
+            0.3,
+            9,
+        );
+        println!(
+            "{}",
+            st.line(&format!("tracking ±0.6 m ±5° (prior 0.3 m) {label}"))
+        );
+        let st = run(
+            &fields,
+            cfg,
+            n,
             2.0,
             10.0,
             [0.0; 2],
@@ -156,14 +177,23 @@ fn print_tables() {
         );
         println!("{}", st.line(&format!("±5 m ±10° {label}")));
     }
-    use rand::Rng;
-    let elsewhere = |r: &mut rand_chacha::ChaCha8Rng| {
-        let a = r.random_range(0.0..std::f64::consts::TAU);
-        let d = r.random_range(8.0..15.0);
-        Source::Elsewhere([d * a.cos(), d * a.sin()])
-    };
     let st = run(&fields, base, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 3);
-    println!("{}", st.line("elsewhere"));
+    println!("{}", st.line("elsewhere 12-18 m (beyond the gate)"));
+    let st = run(
+        &fields,
+        base,
+        n,
+        2.0,
+        10.0,
+        [0.0; 2],
+        near_elsewhere,
+        2.0,
+        3,
+    );
+    println!(
+        "{}",
+        st.line("elsewhere 7-12 m (source within the gate's reach)")
+    );
     let st = run(
         &fields,
         base,
@@ -222,15 +252,27 @@ fn print_tables() {
     }
 }
 
+/// Features from 12-18 m away: the true source is beyond the jump gate (2 m prior,
+/// χ² 13.82 gives 7.4 m, plus up to 2.8 m INS displacement), so any accept is false.
+fn elsewhere(r: &mut rand_chacha::ChaCha8Rng) -> Source {
+    use rand::Rng;
+    let a = r.random_range(0.0..std::f64::consts::TAU);
+    let d = r.random_range(12.0..18.0);
+    Source::Elsewhere([d * a.cos(), d * a.sin()])
+}
+
+/// Features from 7-12 m away: the true source may be within the gate's reach, and an
+/// accept there is a correct localisation of the features.
+fn near_elsewhere(r: &mut rand_chacha::ChaCha8Rng) -> Source {
+    use rand::Rng;
+    let a = r.random_range(0.0..std::f64::consts::TAU);
+    let d = r.random_range(7.0..12.0);
+    Source::Elsewhere([d * a.cos(), d * a.sin()])
+}
+
 /// Recovery (±2 m) against false accepts (elsewhere, offsets on and off) for a few
 /// residual thresholds.
 fn sweep(fields: &[(Field, Vec<MagMap>)], base: MatcherConfig, n: usize) {
-    use rand::Rng;
-    let elsewhere = |r: &mut rand_chacha::ChaCha8Rng| {
-        let a = r.random_range(0.0..std::f64::consts::TAU);
-        let d = r.random_range(8.0..15.0);
-        Source::Elsewhere([d * a.cos(), d * a.sin()])
-    };
     println!("| offset | max_rms_residual_ut | min_explained_fraction | recovered ±2 m (< 0.1 m) | false accepts elsewhere |");
     println!("|---|---|---|---|---|");
     for offset in [false, true] {

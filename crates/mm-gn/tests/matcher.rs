@@ -168,15 +168,17 @@ fn coarse_to_fine_widens_the_basin_without_search() {
 fn rejects_sequences_from_elsewhere_and_noise() {
     let n = common::cases(200);
     let cfg = MatcherConfig::default();
+    // Features from 12-18 m away: their true source is beyond the jump gate (2 m prior:
+    // 7.4 m, plus up to 2.8 m of INS displacement), so any accept is false. (From 7-12 m,
+    // accepts happen and are at the features' true source: see docs/results.md.)
     let elsewhere = |r: &mut rand_chacha::ChaCha8Rng| {
         let a = r.random_range(0.0..std::f64::consts::TAU);
-        let d = r.random_range(8.0..15.0);
+        let d = r.random_range(12.0..18.0);
         Source::Elsewhere([d * a.cos(), d * a.sin()])
     };
     let t = tally(cfg, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 21, elsewhere);
-    // Issue target: >= 98 % rejected. Measured 98.0 % on 2000 cases, 97.5 % on these
-    // 200 (the accepted ones fit with a normal residual: look-alike places).
-    assert!(frac(t.accepted, t.n) <= 0.03, "elsewhere: {t:?}");
+    // Issue target: >= 98 % rejected.
+    assert!(frac(t.accepted, t.n) <= 0.02, "elsewhere: {t:?}");
     for std_ut in [0.5, 3.0] {
         let t = tally(cfg, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 22, |_| {
             Source::Noise(std_ut)

@@ -186,7 +186,7 @@ fn svg(e: &Experiment) -> String {
         .map(|s| [s.pos_n_m[0], s.pos_n_m[1]])
         .collect();
     let (x0, y0, scale, pad) = (-5.0, -10.0, 6.0, 20.0);
-    let (w, h) = (165.0 * scale + 2.0 * pad, 50.0 * scale + 2.0 * pad);
+    let (w, h) = (205.0 * scale + 2.0 * pad, 50.0 * scale + 2.0 * pad);
     let poly = |pts: &[[f64; 2]], color: &str| {
         let mut s = String::new();
         for p in pts.iter().step_by(10) {

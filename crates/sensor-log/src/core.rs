@@ -143,7 +143,7 @@ pub(crate) enum Next {
 
 impl<R: BufRead> Core<R> {
     pub(crate) fn new(inner: R, format: Format, opts: ReadOptions) -> Self {
-        let report = ReadReport::new(opts.path.clone(), format);
+        let report = ReadReport::new(opts.path.clone(), format, opts.max_warnings);
         Core {
             lines: LineReader::new(inner, opts.max_line_bytes),
             report,
@@ -198,8 +198,7 @@ impl<R: BufRead> Core<R> {
 
     pub(crate) fn skip(&mut self, reason: SkipReason, detail: &str) {
         let line = self.lines.line_no();
-        self.report
-            .skip(self.opts.max_warnings, line, reason, detail);
+        self.report.skip(line, reason, detail);
     }
 
     /// Queues a record for delivery, counting it and noting time going backwards.

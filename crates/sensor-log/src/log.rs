@@ -60,8 +60,12 @@ impl<R: BufRead> LogReader<R> {
     }
 }
 
-impl LogReader<BufReader<File>> {
-    /// Opens a file; `opts.path` is set to `path`.
+/// What [`LogReader::open`] reads from: the file, decompressed on the fly when it is
+/// gzip-compressed (detected by its magic bytes, whatever its name).
+pub type FileSource = Box<dyn BufRead + Send>;
+
+impl LogReader<FileSource> {
+    /// Opens a file (plain or gzip-compressed); `opts.path` is set to `path`.
     pub fn open(path: &Path, format: Format, mut opts: ReadOptions) -> Result<Self, Error> {
         let file = File::open(path).map_err(|source| Error::Io {
             path: path.to_owned(),
@@ -74,7 +78,23 @@ impl LogReader<BufReader<File>> {
             });
         }
         opts.path = path.to_owned();
-        LogReader::new(BufReader::with_capacity(1 << 16, file), format, opts)
+        let mut plain = BufReader::with_capacity(1 << 16, file);
+        let gzip = plain
+            .fill_buf()
+            .map_err(|source| Error::Io {
+                path: path.to_owned(),
+                source,
+            })?
+            .starts_with(&[0x1f, 0x8b]);
+        let source: FileSource = if gzip {
+            Box::new(BufReader::with_capacity(
+                1 << 16,
+                flate2::read::MultiGzDecoder::new(plain),
+            ))
+        } else {
+            Box::new(plain)
+        };
+        LogReader::new(source, format, opts)
     }
 }
 
@@ -160,7 +180,7 @@ impl Log {
                         crate::SkipReason::ConflictingWaypoint
                     };
                     let detail = format!("t = {} s ({}, {})", p.t_s, p.x_m, p.y_m);
-                    report.skip(usize::MAX, 0, reason, &detail);
+                    report.skip(0, reason, &detail);
                     continue;
                 }
                 last_wp = Some(p);
@@ -226,7 +246,8 @@ fn sort_dedup<T: PartialEq + Copy>(v: &mut Vec<T>, t: impl Fn(&T) -> f64) -> usi
 
 /// The log files a path stands for, sorted by file name: the file itself, or the
 /// regular files directly in a directory whose extension is `format`'s (`.txt` for ILC
-/// and GSD, `.csv` for CSV; case-insensitive), hidden files excluded. An ILC floor
+/// and GSD, `.csv` for CSV; case-insensitive; also with `.gz` after it), hidden files
+/// excluded. An ILC floor
 /// folder holding no such files but a `path_data_files/` folder stands for that folder.
 /// An empty result is an error.
 pub fn list_logs(path: &Path, format: Format) -> Result<Vec<PathBuf>, Error> {
@@ -270,9 +291,10 @@ fn logs_in(dir: &Path, format: Format) -> Result<Vec<PathBuf>, Error> {
         let p = entry.path();
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        let ext_ok = p
-            .extension()
-            .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case(format.extension()));
+        // `name.EXT` or `name.EXT.gz`, case-insensitive.
+        let lower = name.to_ascii_lowercase();
+        let lower = lower.strip_suffix(".gz").unwrap_or(&lower);
+        let ext_ok = lower.ends_with(&format!(".{}", format.extension()));
         if name.starts_with('.') || !ext_ok || !p.is_file() {
             continue;
         }

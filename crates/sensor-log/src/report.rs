@@ -65,7 +65,8 @@ impl fmt::Display for SkipReason {
 /// One skipped line or record.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Warning {
-    /// 1-based line number.
+    /// 1-based line number; 0 for what [`Log`](crate::Log) finds after reading (a
+    /// second waypoint at the same time that was not adjacent in the file).
     pub line: u64,
     /// Why.
     pub reason: SkipReason,
@@ -128,10 +129,13 @@ pub struct ReadReport {
     pub duplicates_dropped: u64,
     /// GSD: range of the sensor-minus-app clock offsets applied to `POSI` times, s.
     pub posi_clock_offset_s: Option<[f64; 2]>,
+    /// Most warnings listed (from the reader's options).
+    #[serde(skip)]
+    max_warnings: usize,
 }
 
 impl ReadReport {
-    pub(crate) fn new(path: PathBuf, format: Format) -> Self {
+    pub(crate) fn new(path: PathBuf, format: Format, max_warnings: usize) -> Self {
         ReadReport {
             path,
             format,
@@ -146,6 +150,7 @@ impl ReadReport {
             time_backwards: KindCounts::default(),
             duplicates_dropped: 0,
             posi_clock_offset_s: None,
+            max_warnings,
         }
     }
 
@@ -154,15 +159,9 @@ impl ReadReport {
         self.skipped_by_reason.values().sum()
     }
 
-    pub(crate) fn skip(
-        &mut self,
-        max_warnings: usize,
-        line: u64,
-        reason: SkipReason,
-        detail: &str,
-    ) {
+    pub(crate) fn skip(&mut self, line: u64, reason: SkipReason, detail: &str) {
         *self.skipped_by_reason.entry(reason).or_insert(0) += 1;
-        if self.warnings.len() < max_warnings {
+        if self.warnings.len() < self.max_warnings {
             self.warnings.push(Warning {
                 line,
                 reason,

@@ -30,6 +30,28 @@ W,5,1,1\nW,3,2,2\nW,5,9,9\nT,1,0,0\n";
 }
 
 #[test]
+fn log_level_warnings_respect_the_listing_limit() {
+    // Found by the fuzzer: same-time waypoints found after sorting were listed beyond
+    // `max_warnings`.
+    let mut text = String::from("# magloc-csv 1\nA,0,1,2,3\n");
+    for i in 0..40 {
+        text.push_str(&format!("W,{i},1,1\n"));
+    }
+    for i in 0..40 {
+        text.push_str(&format!("W,{i},2,2\n"));
+    }
+    let opts = ReadOptions {
+        max_warnings: 5,
+        ..Default::default()
+    };
+    let log = Log::read(text.as_bytes(), Format::Csv, opts).unwrap();
+    assert_eq!(log.report.warnings.len(), 5);
+    assert_eq!(log.report.skipped(), 40);
+    assert_eq!(log.report.warnings_not_listed, 35);
+    assert_eq!(log.positions.len(), 40);
+}
+
+#[test]
 fn format_detection() {
     assert_eq!(
         Format::detect(b"# magloc-csv 1\nA,0,1,2,3\n"),

@@ -383,3 +383,34 @@ fn built_map_survives_the_file_round_trip() {
     let back: MagMap = mag_map::file::load(bytes.as_slice()).unwrap();
     assert_eq!(back, map);
 }
+
+/// The survey of the gridding benchmark (benches/sample.rs), to print its report:
+/// `cargo test -p mag-map --release --test build -- --ignored --nocapture`.
+#[test]
+#[ignore = "prints figures for docs/results.md"]
+fn benchmark_survey_report() {
+    let tracks: Vec<Vec<SurveyPoint>> = (0..=100)
+        .map(|line| {
+            (0..=2000)
+                .map(|k| {
+                    let x_m = k as f64 * 0.05;
+                    let y_m = line as f64 + 0.05 * (0.3 * x_m).sin();
+                    let v = synthetic_field(x_m % 24.0, y_m % 20.0);
+                    SurveyPoint {
+                        x_m,
+                        y_m,
+                        value_ut: [v[0] as f32, v[1] as f32],
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    let (map, report) = build_map(&tracks, &GridConfig::default()).unwrap();
+    let elapsed = t0.elapsed();
+    println!(
+        "{report:#?}\nbuilt {} x {} nodes in {elapsed:?}",
+        map.width(),
+        map.height()
+    );
+}

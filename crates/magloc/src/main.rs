@@ -11,6 +11,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use sensor_log::{Format, GeoReference, ReadOptions};
 
 mod dataset;
+mod demo;
 mod pipeline;
 mod plot;
 mod progress;
@@ -34,6 +35,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Reproduce the paper's Table 1 on the synthetic buildings A, B and C of
+    /// `fixtures/`: build each map from its survey walks, run its test walks, print the
+    /// table, write `report.json` and SVG plots.
+    Demo(DemoArgs),
     /// Build, inspect or draw magnetic maps.
     #[command(subcommand)]
     Map(MapCommand),
@@ -140,6 +145,22 @@ struct LocateArgs {
 }
 
 #[derive(Debug, Args)]
+struct DemoArgs {
+    /// Output directory for report.json and the plots.
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    out: PathBuf,
+    /// The synthetic fixtures (default: fixtures/synthetic of this workspace).
+    #[arg(long, value_name = "DIR")]
+    fixtures: Option<PathBuf>,
+    /// Buildings to run.
+    #[arg(long, value_delimiter = ',', default_value = "A,B,C")]
+    buildings: Vec<String>,
+    /// Configuration file (TOML or JSON); every field has a default.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
 struct EvalArgs {
     #[command(flatten)]
     common: CommonLogArgs,
@@ -183,6 +204,7 @@ fn main() -> ExitCode {
 
 fn dispatch(command: Command, progress: Progress) -> Result<()> {
     match command {
+        Command::Demo(a) => run_demo(a, progress),
         Command::Map(MapCommand::Build(a)) => map_build(a, progress),
         Command::Map(MapCommand::Info { map }) => map_info(&map),
         Command::Map(MapCommand::Render { map, out }) => map_render(&map, &out),
@@ -498,17 +520,43 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             .with_context(|| format!("{}: cannot write the report", path.display()))?;
     }
     if let Some(dir) = &a.plots {
-        write_plots(dir, &survey.map, &runs, &title)?;
+        write_plots(dir, &survey.map, &runs, &title, "")?;
     }
     Ok(())
 }
 
-/// Per-walk track plots over the map and the pooled CEP curves.
+fn run_demo(a: DemoArgs, progress: Progress) -> Result<()> {
+    let fixtures = a.fixtures.clone().unwrap_or_else(demo::default_fixtures);
+    let config = load_config(&a.config)?;
+    let calibrations = demo::calibrations(&fixtures)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let mut reports = Vec::new();
+    for b in &a.buildings {
+        let dir = fixtures.join(b);
+        let run = demo::run_building(&dir, &calibrations, &config, &progress)?;
+        let title = format!("building {b}: {} test walks", run.runs.len());
+        write_plots(&a.out, &run.map, &run.runs, &title, &format!("{b}-"))?;
+        reports.push((b.clone(), run.report));
+    }
+    print!("{}", demo::table(&reports));
+    let report = demo::DemoReport {
+        buildings: reports.into_iter().collect(),
+    };
+    let path = a.out.join("report.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    println!("report and plots: {}", a.out.display());
+    Ok(())
+}
+
+/// Per-walk track plots over the map and the pooled CEP curves, file names prefixed.
 fn write_plots(
     dir: &Path,
     map: &mag_map::MagMap,
     runs: &[pipeline::TestRun],
     title: &str,
+    prefix: &str,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     for r in runs {
@@ -543,7 +591,7 @@ fn write_plots(
             &series,
             &r.walk.name,
             true,
-            &dir.join(format!("{stem}.svg")),
+            &dir.join(format!("{prefix}{stem}.svg")),
         )?;
     }
     let mut pooled = fusion::RunErrors::default();
@@ -557,6 +605,6 @@ fn write_plots(
             ("MM/INS", plot::MM_INS, &pooled.mm_ins_m),
         ],
         title,
-        &dir.join("cep.svg"),
+        &dir.join(format!("{prefix}cep.svg")),
     )
 }

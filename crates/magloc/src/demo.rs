@@ -1,0 +1,166 @@
+//! `magloc demo`: the paper's Table 1 on the committed synthetic buildings.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use sensor_log::{Format, ReadOptions};
+use serde::Serialize;
+
+use crate::dataset::{load_walk, MagCalibrations};
+use crate::pipeline::{build_survey_map, make_report, run_test, PipelineConfig, Report, TestRun};
+use crate::progress::Progress;
+
+/// `{"buildings": {"A": <report>, ...}}`.
+#[derive(Debug, Serialize)]
+pub struct DemoReport {
+    /// One evaluation report per building.
+    pub buildings: BTreeMap<String, Report>,
+}
+
+/// Where the synthetic fixtures are: `fixtures/synthetic` under the current directory,
+/// else beside this crate's sources (a `cargo run` from anywhere in the workspace).
+pub fn default_fixtures() -> PathBuf {
+    let here = PathBuf::from("fixtures/synthetic");
+    if here.is_dir() {
+        return here;
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
+}
+
+/// Files of `dir` whose names start with `prefix` and that are magloc CSV logs (plain
+/// or gzip), sorted.
+fn logs_with_prefix(dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot list", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            name.starts_with(prefix) && (name.ends_with(".csv") || name.ends_with(".csv.gz"))
+        })
+        .collect();
+    out.sort();
+    Ok(out)
+}
+
+/// One building: survey → map → test walks.
+pub struct BuildingRun {
+    /// Its report.
+    pub report: Report,
+    /// The map.
+    pub map: mag_map::MagMap,
+    /// The test runs.
+    pub runs: Vec<TestRun>,
+}
+
+/// Runs one building directory.
+pub fn run_building(
+    dir: &Path,
+    calibrations: &MagCalibrations,
+    config: &PipelineConfig,
+    progress: &Progress,
+) -> Result<BuildingRun> {
+    let survey = logs_with_prefix(dir, "survey")?;
+    let tests = logs_with_prefix(dir, "test")?;
+    if survey.is_empty() || tests.is_empty() {
+        bail!(
+            "{}: no survey-*.csv or test-*.csv logs (run `cargo xtask fixtures`)",
+            dir.display()
+        );
+    }
+    let opts = ReadOptions::default();
+    let map = build_survey_map(&survey, Format::Csv, &opts, calibrations, config, progress)?;
+    let mut runs = Vec::new();
+    let mut skipped = Vec::new();
+    for path in &tests {
+        match load_walk(path, Format::Csv, &opts)
+            .and_then(|w| run_test(w, &map.map, calibrations, config))
+        {
+            Ok(r) => runs.push(r),
+            Err(e) => skipped.push(crate::pipeline::Skipped {
+                log: path.display().to_string(),
+                reason: format!("{e:#}"),
+            }),
+        }
+    }
+    if runs.is_empty() {
+        bail!("{}: no test walk could be run", dir.display());
+    }
+    let report = make_report(
+        Format::Csv,
+        survey.len(),
+        tests.len(),
+        &map,
+        &runs,
+        &skipped,
+    );
+    Ok(BuildingRun {
+        report,
+        map: map.map,
+        runs,
+    })
+}
+
+/// Calibration logs of the fixtures (`calibration/*.csv[.gz]`).
+pub fn calibrations(fixtures: &Path) -> Result<MagCalibrations> {
+    let dir = fixtures.join("calibration");
+    let logs = if dir.is_dir() {
+        logs_with_prefix(&dir, "")?
+    } else {
+        Vec::new()
+    };
+    MagCalibrations::from_logs(&logs, Format::Csv, &ReadOptions::default())
+}
+
+/// The paper's Table 1: buildings side by side, Max / Mean / RMS per solution.
+pub fn table(runs: &[(String, Report)]) -> String {
+    let mut s = String::from("Position errors (m) of INS, MM and MM/INS, synthetic buildings (layout of the paper's Table 1)\n");
+    s += &format!("{:<8}", "");
+    for (name, _) in runs {
+        s += &format!(" | {:^23}", format!("building {name}"));
+    }
+    s += &format!("\n{:<8}", "");
+    for _ in runs {
+        s += &format!(" | {:>7}{:>8}{:>8}", "Max", "Mean", "RMS");
+    }
+    s += "\n";
+    for (key, label) in [("ins", "INS"), ("mm", "MM"), ("mm_ins", "MM/INS")] {
+        s += &format!("{label:<8}");
+        for (_, r) in runs {
+            let e = r.summary.get(key).map(|v| v.errors).unwrap_or_default();
+            s += &format!(" | {:>7.2}{:>8.2}{:>8.2}", e.max_m, e.mean_m, e.rms_m);
+        }
+        s += "\n";
+    }
+    for (key, label) in [("mm", "MM"), ("mm_ins", "MM/INS")] {
+        s += &format!("{:<8}", format!("{label} ok"));
+        for (_, r) in runs {
+            let m = r
+                .summary
+                .get(key)
+                .and_then(|v| v.matching)
+                .unwrap_or_default();
+            s += &format!(
+                " | {:>10.1} % of {:>5}{:>3}",
+                100.0 * m.match_success_rate,
+                m.attempted,
+                ""
+            );
+        }
+        s += "\n";
+    }
+    s += &format!("{:<8}", "false+");
+    for (_, r) in runs {
+        let m = r
+            .summary
+            .get("mm_ins")
+            .and_then(|v| v.matching)
+            .unwrap_or_default();
+        s += &format!(" | {:>23}", m.false_accepts);
+    }
+    s += "\n";
+    s
+}

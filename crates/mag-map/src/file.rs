@@ -17,7 +17,7 @@
 //! | 64 | payload length | bincode 2 (standard configuration) of metadata, node values, support bytes |
 //!
 //! The file ends with the payload; trailing bytes are an error. Loading validates, in
-//! order: magic, version, flags, geometry (against [`MAX_NODES`](crate::MAX_NODES)),
+//! order: magic, version, flags, geometry (against [`crate::MAX_NODES`]),
 //! payload length (against what that geometry can need), then reads the payload without
 //! trusting the claimed length for allocation, checks the checksum and only then decodes
 //! (with a byte limit). Every failure is a typed [`MapError`]; nothing panics.

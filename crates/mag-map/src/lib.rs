@@ -15,7 +15,7 @@
 //!   Delaunay triangulation between survey lines, and nothing farther than
 //!   [`GridConfig::max_extrapolation_m`] from real samples.
 //! - [`MapPyramid`] holds the map at halved resolutions for coarse-to-fine matching.
-//! - [`file`] reads and writes map files (magic, version, header, checksum).
+//! - [`mod@file`] reads and writes map files (magic, version, header, checksum).
 //!
 //! ```
 //! use mag_map::{build_map, file, GridConfig, MagMap, SurveyPoint};

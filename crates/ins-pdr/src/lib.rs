@@ -10,7 +10,8 @@
 //! 15-state error-state filter with named blocks [`POS`], [`VEL`], [`ATT`], [`BG`],
 //! [`BA`], eqs. 2-3), [`updates`] (ZUPT, ZARU heading hold, step velocity, position; one
 //! small function each), [`detect`] (static detector eq. 4, step detector, Weinberg step
-//! length), [`mag`] (hard-iron sphere fit, field feature) and [`pairing`] (gyro/accel
+//! length), [`mag`] (hard-iron sphere fit, optional soft-iron ellipsoid fit, field
+//! feature) and [`pairing`] (gyro/accel
 //! streams to IMU epochs). [`Pdr`] runs them all over a sample stream.
 //!
 //! Conventions: heading is the direction of body +y (the walking direction of a phone
@@ -53,7 +54,9 @@ pub use ekf::{
     ErrorEkf, ImuNoise, InitialSigmas, StateCov, StateVec, ATT, BA, BG, N_STATES, POS, VEL,
 };
 pub use error::{InsPdrError, Result};
-pub use mag::{field_feature, fit_hard_iron, HardIronConfig, HardIronFit};
+pub use mag::{
+    field_feature, fit_hard_iron, fit_soft_iron, HardIronConfig, HardIronFit, SoftIronFit,
+};
 pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{

@@ -172,6 +172,132 @@ pub fn fit_hard_iron(samples_ut: &[[f64; 3]], cfg: &HardIronConfig) -> Result<Ha
     })
 }
 
+/// Result of an ellipsoid (hard + soft iron) fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SoftIronFit {
+    /// Hard-iron bias (ellipsoid centre), µT.
+    pub bias_ut: [f64; 3],
+    /// Symmetric soft-iron correction, row-major: `m_cal = W (m_raw − b)` lies on a
+    /// sphere of radius `radius_ut` (W is scaled to unit determinant, so it changes the
+    /// shape and not the mean strength).
+    pub correction: [[f64; 3]; 3],
+    /// Radius of the corrected sphere, µT.
+    pub radius_ut: f64,
+    /// RMS of `|m_cal| − r`, µT.
+    pub rms_residual_ut: f64,
+    /// Orientation coverage as in [`HardIronFit::coverage`].
+    pub coverage: f64,
+    /// Number of samples used.
+    pub n_samples: usize,
+}
+
+impl SoftIronFit {
+    /// Corrects a raw reading.
+    pub fn apply(&self, raw_ut: &[f64; 3]) -> [f64; 3] {
+        let w = Matrix3::from_fn(|i, j| self.correction[i][j]);
+        (w * (Vector3::from(*raw_ut) - Vector3::from(self.bias_ut))).into()
+    }
+}
+
+/// Least-squares ellipsoid fit (hard and soft iron, the optional model of section 2.1):
+/// the general quadric `(m − b)ᵀ A (m − b) = 1` through the linear form
+/// `a x² + b y² + c z² + 2d xy + 2e xz + 2f yz + 2g x + 2h y + 2i z = 1` on centred and
+/// scaled data. Needs far better orientation coverage than the sphere fit (9 unknowns);
+/// `Err(CalibrationUndetermined)` for the same reasons as [`fit_hard_iron`] and when the
+/// quadric is not an ellipsoid.
+pub fn fit_soft_iron(samples_ut: &[[f64; 3]], cfg: &HardIronConfig) -> Result<SoftIronFit> {
+    // The sphere fit validates the data (count, finiteness, planarity) and gives the
+    // centring and scale.
+    let sphere = fit_hard_iron(samples_ut, cfg)?;
+    let n = samples_ut.len();
+    if n < 12 {
+        return Err(InsPdrError::CalibrationUndetermined(format!(
+            "{n} samples, need at least 12 for an ellipsoid"
+        )));
+    }
+    let c0 = Vector3::from(sphere.bias_ut);
+    let scale = sphere.radius_ut;
+    let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+    let mut aty = nalgebra::SVector::<f64, 9>::zeros();
+    for m in samples_ut {
+        let d = (Vector3::from(*m) - c0) / scale;
+        let row = nalgebra::SVector::<f64, 9>::from_column_slice(&[
+            d.x * d.x,
+            d.y * d.y,
+            d.z * d.z,
+            2.0 * d.x * d.y,
+            2.0 * d.x * d.z,
+            2.0 * d.y * d.z,
+            2.0 * d.x,
+            2.0 * d.y,
+            2.0 * d.z,
+        ]);
+        ata += row * row.transpose();
+        aty += row;
+    }
+    let eig = SymmetricEigen::new(ata);
+    if eig.eigenvalues.min() <= 1e-10 * eig.eigenvalues.max() {
+        return Err(InsPdrError::CalibrationUndetermined(
+            "ellipsoid fit singular: too few orientations".into(),
+        ));
+    }
+    let p = ata
+        .cholesky()
+        .map(|c| c.solve(&aty))
+        .ok_or_else(|| InsPdrError::CalibrationUndetermined("singular ellipsoid fit".into()))?;
+    let a = Matrix3::new(p[0], p[3], p[4], p[3], p[1], p[5], p[4], p[5], p[2]);
+    let g = Vector3::new(p[6], p[7], p[8]);
+    let a_inv = a
+        .try_inverse()
+        .ok_or_else(|| InsPdrError::CalibrationUndetermined("degenerate quadric".into()))?;
+    let centre = -(a_inv * g);
+    let k = 1.0 + centre.dot(&(a * centre));
+    let a_n = a / k;
+    let ea = SymmetricEigen::new(a_n);
+    if !(k > 0.0) || ea.eigenvalues.min() <= 0.0 {
+        return Err(InsPdrError::CalibrationUndetermined(
+            "fitted quadric is not an ellipsoid".into(),
+        ));
+    }
+    // W = A^½ / det(A)^⅙ (unit determinant), radius = det(A)^(-⅙) in scaled units.
+    let sqrt_diag = Matrix3::from_diagonal(&ea.eigenvalues.map(f64::sqrt));
+    let sqrt_a = ea.eigenvectors * sqrt_diag * ea.eigenvectors.transpose();
+    let det6 = ea.eigenvalues.product().powf(1.0 / 6.0);
+    let w = sqrt_a / det6;
+    let radius = scale / det6;
+    let bias = c0 + centre * scale;
+    let mut ss = 0.0;
+    let mut cal = Vec::with_capacity(n);
+    for m in samples_ut {
+        let v = w * (Vector3::from(*m) - bias);
+        ss += (v.norm() - radius).powi(2);
+        cal.push(v);
+    }
+    let dirs = directions26();
+    let cos35 = 35f64.to_radians().cos();
+    let mut hit = [false; 26];
+    for v in &cal {
+        let nv = v.norm();
+        if nv > 0.0 {
+            for (h, dir) in hit.iter_mut().zip(dirs.iter()) {
+                *h |= (v / nv).dot(dir) >= cos35;
+            }
+        }
+    }
+    Ok(SoftIronFit {
+        bias_ut: bias.into(),
+        correction: [
+            [w[(0, 0)], w[(0, 1)], w[(0, 2)]],
+            [w[(1, 0)], w[(1, 1)], w[(1, 2)]],
+            [w[(2, 0)], w[(2, 1)], w[(2, 2)]],
+        ],
+        radius_ut: radius,
+        rms_residual_ut: (ss / n as f64).sqrt(),
+        coverage: hit.iter().filter(|h| **h).count() as f64 / 26.0,
+        n_samples: n,
+    })
+}
+
 fn directions26() -> [Vector3<f64>; 26] {
     let mut out = [Vector3::zeros(); 26];
     let mut k = 0;
@@ -200,6 +326,36 @@ mod tests {
         let m_b = c.transpose() * m_n;
         let [mh, mv] = field_feature(0.0, 0.0, &m_b.into());
         assert!((mh - (500f64).sqrt()).abs() < 1e-9 && (mv + 40.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn ellipsoid_fit_recovers_bias_and_shape() {
+        // Soft iron S (symmetric, near identity) and hard iron b; samples at many
+        // orientations of a 45 µT field, noise-free.
+        let s_m = Matrix3::new(1.08, 0.04, -0.02, 0.04, 0.95, 0.03, -0.02, 0.03, 1.01);
+        let b = Vector3::new(12.0, -25.0, 7.0);
+        let f = Vector3::new(0.0, 20.0, -40.0);
+        let mut samples = Vec::new();
+        for i in 0..12 {
+            for j in 0..12 {
+                let c = c_nb_from_euler(i as f64 * 0.52, j as f64 * 0.55 - 3.0, i as f64 * 1.3);
+                samples.push((s_m * (c.transpose() * f) + b).into());
+            }
+        }
+        let fit = fit_soft_iron(&samples, &HardIronConfig::default()).unwrap();
+        assert!((Vector3::from(fit.bias_ut) - b).norm() < 1e-6, "{fit:?}");
+        assert!(fit.rms_residual_ut < 1e-6, "{fit:?}");
+        // W S is a rotation times a scalar: corrected magnitudes are all equal.
+        let mags: Vec<f64> = samples
+            .iter()
+            .map(|m| Vector3::from(fit.apply(m)).norm())
+            .collect();
+        let spread = mags.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            - mags.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(spread < 1e-6, "{spread}");
+        // The sphere fit on the same data leaves a visible residual.
+        let sphere = fit_hard_iron(&samples, &HardIronConfig::default()).unwrap();
+        assert!(sphere.rms_residual_ut > 0.5, "{sphere:?}");
     }
 
     #[test]

@@ -1,10 +1,17 @@
 //! [`Pdr`]: the INS-based PDR over a sample stream (the paper's Figure 1, left half).
 //!
 //! Per IMU sample: mechanization (eq. 1) → EKF predict → static? ZUPT (eq. 5) + ZARU
-//! heading hold (eq. 6) : step? step-velocity update (eqs. 7-9). Per magnetometer sample:
+//! heading hold (eq. 6) : step? step-velocity update (eqs. 7-9; by default once per
+//! stride of two steps, see [`PdrConfig::steps_per_update`]). Per magnetometer sample:
 //! the feature `[m_h, m_v]` (eq. 10) at the current roll and pitch, with the INS position
 //! at that instant. External position fixes (magnetic matching, eqs. 25-27) come in
-//! through [`Pdr::update_position_2d`] / [`Pdr::update_position_3d`].
+//! through [`Pdr::update_position_2d`] / [`Pdr::update_position_3d`], with
+//! [`Pdr::position_mahalanobis2_2d`] and [`chi2_99`] as the gate.
+//!
+//! Input: IMU samples at 50-200 Hz with jittery intervals (each epoch integrates its own
+//! `Δt`); pair separate gyro/accel streams first with [`crate::pair_imu`] /
+//! [`crate::ImuPairer`]. Gaps are integrated as one long epoch (no reset). Magnetometer
+//! samples are interleaved in time order.
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};

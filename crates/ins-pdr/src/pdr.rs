@@ -524,6 +524,45 @@ impl Pdr {
         }))
     }
 
+    /// Puts the walker at a known position and heading (e.g. the first ground-truth
+    /// point after an alignment phase), keeping roll, pitch, the bias estimates and
+    /// their covariance. The velocity turns with the heading; the position and heading
+    /// blocks of the covariance restart from [`PdrConfig::initial_sigmas`] with their
+    /// cross-covariances cleared; a running heading hold restarts at the new heading.
+    /// Before alignment, it changes the start instead.
+    pub fn reset_pose(&mut self, pos_n_m: [f64; 3], heading_rad: f64) -> Result<()> {
+        check_finite("reset position", &pos_n_m)?;
+        check_finite("reset heading", &[heading_rad])?;
+        let Some((ins, ekf)) = self.nav.as_mut() else {
+            self.init.pos_n_m = pos_n_m;
+            self.init.heading_rad = heading_rad;
+            return Ok(());
+        };
+        let (roll, pitch) = ins.roll_pitch_rad();
+        let dpsi = heading_rad - ins.heading_rad();
+        let vel = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), dpsi) * ins.vel_n_m_s();
+        let (bg, ba) = (ins.bias_gyro_rad_s(), ins.bias_accel_m_s2());
+        *ins = Ins::new(ins.t_s(), pos_n_m, vel.into(), roll, pitch, heading_rad)?
+            .with_gravity(self.cfg.gravity_m_s2)
+            .with_biases(bg.into(), ba.into());
+        let mut p = *ekf.covariance();
+        let sig = self.cfg.initial_sigmas;
+        let heading_index = ATT.start + 2;
+        for k in POS.clone().chain(std::iter::once(heading_index)) {
+            p.row_mut(k).fill(0.0);
+            p.column_mut(k).fill(0.0);
+        }
+        for k in POS.clone() {
+            p[(k, k)] = sig.pos_m * sig.pos_m;
+        }
+        p[(heading_index, heading_index)] = sig.heading_rad * sig.heading_rad;
+        ekf.set_covariance(p);
+        if let Some(run) = self.static_run.as_mut() {
+            run.heading_store_rad = heading_rad;
+        }
+        Ok(())
+    }
+
     /// Squared Mahalanobis distance of a horizontal position fix (χ², 2 dof; compare
     /// with [`chi2_99`]`(2)`).
     pub fn position_mahalanobis2_2d(&self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {

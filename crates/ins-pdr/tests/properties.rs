@@ -55,7 +55,7 @@ proptest! {
         let mut ins = Ins::new(0.0, [0.0; 3], [0.5, 0.2, 0.0], 0.1, 0.2, 0.3).unwrap();
         let mut ekf = ErrorEkf::from_sigmas(&InitialSigmas::default(), ImuNoise::default()).unwrap();
         for _ in 0..n_ops {
-            match rng.random_range(0..6) {
+            match rng.random_range(0..8) {
                 0 | 1 => {
                     let c = c_nb_from_euler(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-3.0..3.0));
                     let f = Vector3::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0), rng.random_range(5.0..15.0));
@@ -77,6 +77,14 @@ proptest! {
                         acc.add(&moving, 0.1);
                     }
                     updates::step_velocity(&mut ins, &mut ekf, &acc, rng.random_range(0.0..2.0), &StepVelocitySigmas::default()).unwrap();
+                }
+                5 => {
+                    let w = Vector3::new(rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01));
+                    updates::zero_rate(&mut ins, &mut ekf, &w, rng.random_range(1e-5..1e-2)).unwrap();
+                }
+                6 => {
+                    let s: f64 = rng.random_range(1e-3..5.0);
+                    updates::position3(&mut ins, &mut ekf, [rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0), rng.random_range(-3.0..3.0)], [[s * s, 0.0, 0.0], [0.0, s * s, 0.0], [0.0, 0.0, 4.0 * s * s]]).unwrap();
                 }
                 _ => {
                     let s: f64 = rng.random_range(1e-3..5.0);

@@ -184,9 +184,10 @@ impl<R: BufRead> IlcReader<R> {
         }
         if n > MAX_FIELDS {
             self.core
-                .skip(SkipReason::FieldCount, &text[..text.len().min(80)]);
+                .skip(SkipReason::FieldCount, text);
         }
-        let width = fields[0].len();
+        // Width of a timestamp, for cutting one off a run-together field.
+        let width = if all_digits(fields[0]) { fields[0].len() } else { 0 };
         let first_ms = parse_ms(fields[0]);
         if nt > 1 {
             self.core.report.split_lines += 1;
@@ -200,7 +201,12 @@ impl<R: BufRead> IlcReader<R> {
                     None => (fields.len(), None, None),
                     Some(&q) if q - 1 > p => {
                         let f = fields[q - 1];
-                        if f.len() >= width && width > 0 && all_digits(&f[f.len() - width..]) {
+                        // Byte test first: the cut then falls before ASCII digits,
+                        // on a char boundary.
+                        let tail_digits = width > 0
+                            && f.len() >= width
+                            && f.as_bytes()[f.len() - width..].iter().all(u8::is_ascii_digit);
+                        if tail_digits {
                             let cut = f.len() - width;
                             let glued = if cut > 0 { Some(&f[..cut]) } else { None };
                             (q - 1, glued, Some(&f[cut..]))

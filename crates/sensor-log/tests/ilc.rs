@@ -140,6 +140,21 @@ fn a_float_glued_to_the_next_timestamp_is_split() {
 }
 
 #[test]
+fn non_ascii_before_a_type_field_does_not_split_inside_a_char() {
+    // Found by fuzzing: a field ending in a multi-byte char before a `TYPE_` field.
+    let text = format!(
+        "{HEADER}1574559495401\tTYPE_ACCELEROMETER\t1\t2\t3\t3\n\
+1574559495402\tTYPE_ACCELEROMETER\t1\t2\t3\t杭州西溪银泰城\tTYPE_GYROSCOPE\t1\t2\t3\n\
+杭州\tTYPE_GYROSCOPE\t1\t2\t3\n"
+    );
+    let log = read(&text);
+    assert_eq!(log.accel.len(), 2);
+    assert!(log.gyro.is_empty());
+    assert_eq!(log.report.skipped_by_reason[&SkipReason::ImplausibleTimestamp], 1);
+    assert_eq!(log.report.skipped_by_reason[&SkipReason::BadNumber], 1);
+}
+
+#[test]
 fn an_implausible_recovered_timestamp_is_refused() {
     // The glued field ends in digits that are not a time near the line's own.
     let text = format!(

@@ -1,6 +1,7 @@
 //! The tables of docs/results.md (`## mm-gn`). Ignored by default; run with
 //! `cargo test -p mm-gn --release --test figures -- --ignored --nocapture`
-//! (`MM_GN_CASES_SCALE=5` for more cases).
+//! (`MM_GN_CASES_SCALE=5` for 2000 cases per row, `MM_GN_CFG='{"...": ...}'` to override
+//! the default config, `MM_GN_SWEEP=1` for the threshold sweep).
 
 mod common;
 
@@ -13,14 +14,22 @@ use mm_gn::{Matcher, MatcherConfig, Prior, Verdict};
 #[derive(Debug, Default)]
 struct Stats {
     n: usize,
+    /// Accepted, newest point < 0.1 m (0.2 m with a bias) and rotation < 1° from truth.
     correct: usize,
+    /// Accepted, newest point within the tolerance.
     position_ok: usize,
+    /// Accepted at the place the features really come from (`Source::Elsewhere`).
     found_source: usize,
     accepted: usize,
     reasons: BTreeMap<String, usize>,
     iterations: usize,
     evaluations: usize,
-    rms_accepted: Vec<f64>,
+    /// Accepted: rotation error over its reported standard deviation.
+    z_phi: Vec<f64>,
+    /// Accepted: reported standard deviation of the rotation, degrees.
+    sigma_phi_deg: Vec<f64>,
+    /// Accepted: squared Mahalanobis position error against the reported covariance.
+    z2_pos: Vec<f64>,
 }
 
 impl Stats {
@@ -50,206 +59,20 @@ impl Stats {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run(
-    fields: &[(Field, Vec<MagMap>)],
+struct Row {
+    label: &'static str,
     config: MatcherConfig,
-    n: usize,
     shift_m: f64,
     phi_deg: f64,
     bias_ut: [f64; 2],
-    source: impl Fn(&mut rand_chacha::ChaCha8Rng) -> Source,
+    source: fn(&mut rand_chacha::ChaCha8Rng) -> Source,
     prior_sigma_m: f64,
+    tol_m: f64,
     seed: u64,
-) -> Stats {
-    let mut matcher = Matcher::new(config).unwrap();
-    let prior = Prior::isotropic(prior_sigma_m);
-    let mut st = Stats::default();
-    let mut rng = common::rng(seed);
-    for i in 0..n {
-        let (field, levels) = &fields[i % fields.len()];
-        let src = source(&mut rng);
-        let case = make_case(&mut rng, field, shift_m, phi_deg, 0.4, bias_ut, src);
-        let m = matcher
-            .match_sequence(levels, &case.sequence, Some(&prior))
-            .unwrap();
-        st.n += 1;
-        st.iterations += m.iterations;
-        st.evaluations += m.evaluations;
-        let newest = case.sequence.newest().unwrap().position_m;
-        let truth = case.truth(newest);
-        let err = (m.position_m[0] - truth[0]).hypot(m.position_m[1] - truth[1]);
-        let dphi_err = (m.xi[2] - case.phi_rad).abs().to_degrees();
-        match m.verdict {
-            Verdict::Accepted => {
-                st.accepted += 1;
-                st.rms_accepted.push(m.rms_residual_ut);
-                if let Source::Elsewhere(o) = src {
-                    // Did it find the place the features really come from?
-                    let e = (m.position_m[0] - truth[0] - o[0])
-                        .hypot(m.position_m[1] - truth[1] - o[1]);
-                    if e < 0.3 {
-                        st.found_source += 1;
-                    }
-                }
-                if matches!(src, Source::Field) && err < 0.1 {
-                    st.position_ok += 1;
-                    if dphi_err < 1.0 {
-                        st.correct += 1;
-                    }
-                }
-            }
-            Verdict::Rejected(r) => *st.reasons.entry(format!("{r:?}")).or_default() += 1,
-        }
-    }
-    st
 }
 
-fn fields() -> Vec<(Field, Vec<MagMap>)> {
-    (0..4)
-        .map(|s| {
-            let f = Field::random(1000 + s);
-            let map = f.map(0.1);
-            let levels = common::pyramid(&map, 5);
-            (f, levels)
-        })
-        .collect()
-}
-
-#[test]
-#[ignore]
-fn print_tables() {
-    let fields = fields();
-    let n = common::cases(400);
-    // MM_GN_CFG: JSON overrides of the default config (for the threshold sweeps).
-    let base: MatcherConfig = match std::env::var("MM_GN_CFG") {
-        Ok(json) => serde_json::from_str(&json).unwrap(),
-        Err(_) => MatcherConfig::default(),
-    };
-    if std::env::var("MM_GN_SWEEP").is_ok() {
-        sweep(&fields, base, n);
-        return;
-    }
-    let fine_only = MatcherConfig {
-        levels_used: 1,
-        ..base
-    };
-    println!("| case | n | < 0.1 m and < 1° | < 0.1 m | accepted | iterations | evaluations | rejections |");
-    println!("|---|---|---|---|---|---|---|---|");
-    for (label, cfg) in [("c2f", base), ("fine", fine_only)] {
-        let st = run(
-            &fields,
-            cfg,
-            n,
-            0.6,
-            5.0,
-            [0.0; 2],
-            |_| Source::Field,
-            0.3,
-            9,
-        );
-        println!(
-            "{}",
-            st.line(&format!("tracking ±0.6 m ±5° (prior 0.3 m) {label}"))
-        );
-        let st = run(
-            &fields,
-            cfg,
-            n,
-            2.0,
-            10.0,
-            [0.0; 2],
-            |_| Source::Field,
-            2.0,
-            1,
-        );
-        println!("{}", st.line(&format!("±2 m ±10° {label}")));
-        let st = run(
-            &fields,
-            cfg,
-            n,
-            5.0,
-            10.0,
-            [0.0; 2],
-            |_| Source::Field,
-            3.0,
-            2,
-        );
-        println!("{}", st.line(&format!("±5 m ±10° {label}")));
-    }
-    let st = run(&fields, base, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 3);
-    println!("{}", st.line("elsewhere 12-18 m (beyond the gate)"));
-    let st = run(
-        &fields,
-        base,
-        n,
-        2.0,
-        10.0,
-        [0.0; 2],
-        near_elsewhere,
-        2.0,
-        3,
-    );
-    println!(
-        "{}",
-        st.line("elsewhere 7-12 m (source within the gate's reach)")
-    );
-    let st = run(
-        &fields,
-        base,
-        n,
-        2.0,
-        10.0,
-        [0.0; 2],
-        |_| Source::Noise(0.5),
-        2.0,
-        4,
-    );
-    println!("{}", st.line("noise 0.5 µT"));
-    let st = run(
-        &fields,
-        base,
-        n,
-        2.0,
-        10.0,
-        [0.0; 2],
-        |_| Source::Noise(3.0),
-        2.0,
-        5,
-    );
-    println!("{}", st.line("noise 3 µT"));
-    let off = MatcherConfig {
-        estimate_offset: true,
-        ..base
-    };
-    for (label, cfg) in [("offset off", base), ("offset on", off)] {
-        let st = run(
-            &fields,
-            cfg,
-            n,
-            2.0,
-            10.0,
-            [5.0, 5.0],
-            |_| Source::Field,
-            2.0,
-            6,
-        );
-        println!("{}", st.line(&format!("bias +5 µT, {label}")));
-        let st = run(
-            &fields,
-            cfg,
-            n,
-            2.0,
-            10.0,
-            [0.0, 0.0],
-            |_| Source::Field,
-            2.0,
-            7,
-        );
-        println!("{}", st.line(&format!("no bias, {label}")));
-        let st = run(&fields, cfg, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 8);
-        println!("{}", st.line(&format!("elsewhere, {label}")));
-    }
+fn field(_: &mut rand_chacha::ChaCha8Rng) -> Source {
+    Source::Field
 }
 
 /// Features from 12-18 m away: the true source is beyond the jump gate (2 m prior,
@@ -270,32 +93,327 @@ fn near_elsewhere(r: &mut rand_chacha::ChaCha8Rng) -> Source {
     Source::Elsewhere([d * a.cos(), d * a.sin()])
 }
 
-/// Recovery (±2 m) against false accepts (elsewhere, offsets on and off) for a few
+fn noise_05(_: &mut rand_chacha::ChaCha8Rng) -> Source {
+    Source::Noise(0.5)
+}
+
+fn noise_3(_: &mut rand_chacha::ChaCha8Rng) -> Source {
+    Source::Noise(3.0)
+}
+
+fn run(fields: &[(Field, Vec<MagMap>)], row: &Row, n: usize) -> Stats {
+    let mut matcher = Matcher::new(row.config).unwrap();
+    let prior = Prior::isotropic(row.prior_sigma_m);
+    let mut st = Stats::default();
+    let mut rng = common::rng(row.seed);
+    for i in 0..n {
+        let (field, levels) = &fields[i % fields.len()];
+        let src = (row.source)(&mut rng);
+        let case = make_case(
+            &mut rng,
+            field,
+            row.shift_m,
+            row.phi_deg,
+            0.4,
+            row.bias_ut,
+            src,
+        );
+        let m = matcher
+            .match_sequence(levels, &case.sequence, Some(&prior))
+            .unwrap();
+        st.n += 1;
+        st.iterations += m.iterations;
+        st.evaluations += m.evaluations;
+        let truth = case.truth(case.sequence.newest().unwrap().position_m);
+        let (ex, ey) = (m.position_m[0] - truth[0], m.position_m[1] - truth[1]);
+        let dphi = m.xi[2] - case.phi_rad;
+        match m.verdict {
+            Verdict::Accepted => {
+                st.accepted += 1;
+                if let Source::Elsewhere(o) = src {
+                    if (ex - o[0]).hypot(ey - o[1]) < 0.3 {
+                        st.found_source += 1;
+                    }
+                }
+                if matches!(src, Source::Field) {
+                    if ex.hypot(ey) < row.tol_m {
+                        st.position_ok += 1;
+                        if dphi.abs() < 1f64.to_radians() {
+                            st.correct += 1;
+                        }
+                    }
+                    let s = m.covariance[(2, 2)].sqrt();
+                    st.z_phi.push(dphi / s);
+                    st.sigma_phi_deg.push(s.to_degrees());
+                    let c = m.position_covariance_m2;
+                    if let Some(ci) = c.try_inverse() {
+                        let e = nalgebra::Vector2::new(ex, ey);
+                        st.z2_pos.push((e.transpose() * ci * e)[(0, 0)]);
+                    }
+                }
+            }
+            Verdict::Rejected(r) => *st.reasons.entry(format!("{r:?}")).or_default() += 1,
+        }
+    }
+    st
+}
+
+fn fields() -> Vec<(Field, Vec<MagMap>)> {
+    (0..4)
+        .map(|s| {
+            let f = Field::random(1000 + s);
+            let map = f.map(0.1);
+            let levels = common::pyramid(&map, 5);
+            (f, levels)
+        })
+        .collect()
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+#[test]
+#[ignore]
+fn print_tables() {
+    let fields = fields();
+    let n = common::cases(400);
+    // MM_GN_CFG: JSON overrides of the default config (for the threshold sweeps).
+    let base: MatcherConfig = match std::env::var("MM_GN_CFG") {
+        Ok(json) => serde_json::from_str(&json).unwrap(),
+        Err(_) => MatcherConfig::default(),
+    };
+    if std::env::var("MM_GN_SWEEP").is_ok() {
+        sweep(&fields, base, n);
+        return;
+    }
+    let single = MatcherConfig {
+        search_starts: 1,
+        ..base
+    };
+    let fine = MatcherConfig {
+        levels_used: 1,
+        ..single
+    };
+    let offset = MatcherConfig {
+        estimate_offset: true,
+        ..base
+    };
+    let huber = MatcherConfig {
+        huber_delta_ut: Some(1.0),
+        ..base
+    };
+    let row = |label, config, shift_m, phi_deg, source, prior_sigma_m, seed| Row {
+        label,
+        config,
+        shift_m,
+        phi_deg,
+        bias_ut: [0.0; 2],
+        source,
+        prior_sigma_m,
+        tol_m: 0.1,
+        seed,
+    };
+    let rows = [
+        row(
+            "tracking ±0.6 m ±5°, prior 0.3 m: default (no search: prior too narrow)",
+            base,
+            0.6,
+            5.0,
+            field as fn(&mut _) -> _,
+            0.3,
+            9,
+        ),
+        row(
+            "tracking ±0.6 m ±5°, prior 0.3 m: level 0 only",
+            fine,
+            0.6,
+            5.0,
+            field,
+            0.3,
+            9,
+        ),
+        row(
+            "±2 m ±10°, prior 2 m: default (pyramid + search)",
+            base,
+            2.0,
+            10.0,
+            field,
+            2.0,
+            1,
+        ),
+        row(
+            "±2 m ±10°, prior 2 m: pyramid, no search",
+            single,
+            2.0,
+            10.0,
+            field,
+            2.0,
+            1,
+        ),
+        row(
+            "±2 m ±10°, prior 2 m: level 0 only, no search",
+            fine,
+            2.0,
+            10.0,
+            field,
+            2.0,
+            1,
+        ),
+        row(
+            "±5 m ±10°, prior 3 m: default (pyramid + search)",
+            base,
+            5.0,
+            10.0,
+            field,
+            3.0,
+            2,
+        ),
+        row(
+            "±5 m ±10°, prior 3 m: pyramid, no search",
+            single,
+            5.0,
+            10.0,
+            field,
+            3.0,
+            2,
+        ),
+        row(
+            "±5 m ±10°, prior 3 m: level 0 only, no search",
+            fine,
+            5.0,
+            10.0,
+            field,
+            3.0,
+            2,
+        ),
+        row("±2 m ±10°: Huber 1 µT", huber, 2.0, 10.0, field, 2.0, 1),
+        row(
+            "elsewhere 12-18 m (beyond the gate): default",
+            base,
+            2.0,
+            10.0,
+            elsewhere,
+            2.0,
+            3,
+        ),
+        row(
+            "elsewhere 12-18 m: pyramid, no search",
+            single,
+            2.0,
+            10.0,
+            elsewhere,
+            2.0,
+            3,
+        ),
+        row(
+            "elsewhere 12-18 m: offsets on",
+            offset,
+            2.0,
+            10.0,
+            elsewhere,
+            2.0,
+            3,
+        ),
+        row(
+            "elsewhere 12-18 m: Huber 1 µT",
+            huber,
+            2.0,
+            10.0,
+            elsewhere,
+            2.0,
+            3,
+        ),
+        row(
+            "elsewhere 7-12 m (source may be within the gate)",
+            base,
+            2.0,
+            10.0,
+            near_elsewhere,
+            2.0,
+            4,
+        ),
+        row("pure noise 0.5 µT", base, 2.0, 10.0, noise_05, 2.0, 5),
+        row("pure noise 3 µT", base, 2.0, 10.0, noise_3, 2.0, 6),
+        row(
+            "pure noise 3 µT: offsets on",
+            offset,
+            2.0,
+            10.0,
+            noise_3,
+            2.0,
+            6,
+        ),
+    ];
+    println!("| case | n | < 0.1 m and < 1° | < 0.1 m | accepted | GN/LM steps | evaluations | rejections |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let mut st = run(&fields, r, n);
+        println!("{}", st.line(r.label));
+        if r.seed == 1 && r.label.contains("default") {
+            let rms_z =
+                (st.z_phi.iter().map(|z| z * z).sum::<f64>() / st.z_phi.len() as f64).sqrt();
+            let mean_z2 = st.z2_pos.iter().sum::<f64>() / st.z2_pos.len() as f64;
+            println!(
+                "|   calibration | | RMS of dphi error / reported sigma: {rms_z:.2}; mean squared Mahalanobis position error: {mean_z2:.2} (2 expected); reported sigma of dphi p50 {:.2}°, p90 {:.2}°, p99 {:.2}° | | | | | |",
+                percentile(&mut st.sigma_phi_deg, 0.5),
+                percentile(&mut st.sigma_phi_deg, 0.9),
+                percentile(&mut st.sigma_phi_deg, 0.99),
+            );
+        }
+    }
+    println!();
+    println!("| +5 µT bias on both channels, ±2 m ±10°, tolerance 0.2 m | n | < 0.2 m and < 1° | < 0.2 m | accepted | GN/LM steps | evaluations | rejections |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (label, cfg, bias) in [
+        ("bias +5 µT, offsets off", base, [5.0, 5.0]),
+        ("bias +5 µT, offsets on", offset, [5.0, 5.0]),
+        ("no bias, offsets off", base, [0.0, 0.0]),
+        ("no bias, offsets on", offset, [0.0, 0.0]),
+    ] {
+        let r = Row {
+            label,
+            config: cfg,
+            shift_m: 2.0,
+            phi_deg: 10.0,
+            bias_ut: bias,
+            source: field,
+            prior_sigma_m: 2.0,
+            tol_m: 0.2,
+            seed: 7,
+        };
+        println!("{}", run(&fields, &r, n).line(label));
+    }
+}
+
+/// Recovery (±2 m) against false accepts (features from 12-18 m away) for a few
 /// residual thresholds.
 fn sweep(fields: &[(Field, Vec<MagMap>)], base: MatcherConfig, n: usize) {
-    println!("| offset | max_rms_residual_ut | min_explained_fraction | recovered ±2 m (< 0.1 m) | false accepts elsewhere |");
+    println!("| offsets | max_rms_residual_ut | min_explained_fraction | recovered ±2 m (< 0.1 m) | false accepts |");
     println!("|---|---|---|---|---|");
     for offset in [false, true] {
-        for rms in [0.6, 0.8, 1.0] {
-            for expl in [0.7, 0.9] {
-                let cfg = MatcherConfig {
+        for rms in [0.6, 0.8, 1.0, 1.5] {
+            for expl in [0.5, 0.7, 0.9] {
+                let config = MatcherConfig {
                     estimate_offset: offset,
                     max_rms_residual_ut: rms,
                     min_explained_fraction: expl,
                     ..base
                 };
-                let ok = run(
-                    fields,
-                    cfg,
-                    n,
-                    2.0,
-                    10.0,
-                    [0.0; 2],
-                    |_| Source::Field,
-                    2.0,
-                    1,
-                );
-                let bad = run(fields, cfg, n, 2.0, 10.0, [0.0; 2], elsewhere, 2.0, 3);
+                let mk = |source, seed| Row {
+                    label: "",
+                    config,
+                    shift_m: 2.0,
+                    phi_deg: 10.0,
+                    bias_ut: [0.0; 2],
+                    source,
+                    prior_sigma_m: 2.0,
+                    tol_m: 0.1,
+                    seed,
+                };
+                let ok = run(fields, &mk(field, 1), n);
+                let bad = run(fields, &mk(elsewhere, 3), n);
                 println!(
                     "| {offset} | {rms} | {expl} | {:.1} % | {:.1} % |",
                     100.0 * ok.position_ok as f64 / ok.n as f64,

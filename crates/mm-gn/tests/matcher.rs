@@ -11,13 +11,14 @@ use mm_gn::{Matcher, MatcherConfig, MmError, Prior, RejectReason, Verdict};
 use proptest::prelude::*;
 use rand::Rng;
 
-/// Two synthetic buildings with their pyramids (built once per test binary).
+/// The four synthetic buildings of the figures (docs/results.md) with their pyramids,
+/// built once per test binary.
 fn fields() -> &'static [(Field, Vec<MagMap>)] {
     static F: OnceLock<Vec<(Field, Vec<MagMap>)>> = OnceLock::new();
     F.get_or_init(|| {
-        (0..2)
+        (0..4)
             .map(|s| {
-                let f = Field::random(7 + s);
+                let f = Field::random(1000 + s);
                 let map = f.map(0.1);
                 let levels = common::pyramid(&map, 5);
                 (f, levels)
@@ -86,6 +87,7 @@ fn tally(
         t.z2_position +=
             (c[(1, 1)] * ex * ex - 2.0 * c[(0, 1)] * ex * ey + c[(0, 0)] * ey * ey) / det;
     }
+    eprintln!("{t:?}");
     t
 }
 
@@ -107,14 +109,14 @@ fn recovers_shifts_of_2_m_and_turns_of_10_deg() {
         11,
         |_| Source::Field,
     );
-    // Issue target: < 0.1 m and < 1° in >= 99 %. Measured (docs/results.md): 99.4 % /
-    // 97.0 % on 2000 cases, 98 % / 93 % on this test's 200. The misses are statistical:
-    // the rotation of a 7 m, mostly straight profile at 0.4 µT noise has a median
-    // reported sigma of 0.36° (p90 0.64°), and the errors normalised by the reported
-    // covariance have unit RMS. So the floors below are the measured level, and the
-    // errors are checked against the reported covariance.
-    assert!(frac(t.position_ok, t.n) >= 0.97, "{t:?}");
-    assert!(frac(t.both_ok, t.n) >= 0.92, "{t:?}");
+    // Issue target: < 0.1 m and < 1° in >= 99 %. The position part is met (100 % here,
+    // 99.4 % on 2000 cases in docs/results.md); the rotation part is not (97 % here,
+    // 97.0 % on 2000): the rotation of a 7 m, mostly straight profile at 0.4 µT noise has
+    // a median reported sigma of 0.34° (p99 0.86°), and the errors normalised by that
+    // sigma have unit RMS, so the misses are the information limit, not the solver. The
+    // rotation is therefore also checked against the reported covariance.
+    assert!(frac(t.position_ok, t.n) >= 0.99, "{t:?}");
+    assert!(frac(t.both_ok, t.n) >= 0.95, "{t:?}");
     assert!(frac(t.rotation_within_3_sigma, t.accepted) >= 0.98, "{t:?}");
     // Covariance calibration: mean squared Mahalanobis position error ~ 2 (2 dof).
     let mean_z2 = t.z2_position / t.accepted as f64;
@@ -135,9 +137,8 @@ fn recovers_shifts_of_5_m_with_pyramid_and_search() {
         12,
         |_| Source::Field,
     );
-    // Issue target >= 95 %; measured 96.3 % on 2000 cases, 94 % on these 200.
-    assert!(frac(t.position_ok, t.n) >= 0.95, "{t:?}");
-    assert!(frac(t.both_ok, t.n) >= 0.92, "{t:?}");
+    // Issue target >= 95 % (< 0.1 m and < 1°).
+    assert!(frac(t.both_ok, t.n) >= 0.95, "{t:?}");
 }
 
 #[test]
@@ -461,14 +462,16 @@ fn huber_option_survives_outliers() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(
-        std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(64)
-    ))]
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(64),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     /// Noise-free features, small displacement: the transform is recovered closely.
     #[test]
-    fn recovers_small_transforms_exactly(seed in 0u64..1_000_000, which in 0usize..2) {
-        let (field, levels) = &fields()[which];
+    fn recovers_small_transforms_exactly(seed in 0u64..1_000_000, which in 0usize..4) {
+        let (field, levels) = &fields()[which % fields().len()];
         let mut rng = common::rng(seed);
         let case = make_case(&mut rng, field, 0.5, 3.0, 0.0, [0.0; 2], Source::Field);
         let mut m = Matcher::new(MatcherConfig::default()).unwrap();

@@ -149,9 +149,11 @@ fn invalid_configs_are_errors() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(
-        std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(64)
-    ))]
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(64),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     /// Whatever the speed profile and sample rate along a polyline, consecutive points
     /// are 0.1 m apart along the path, there are as many as the distance allows, and

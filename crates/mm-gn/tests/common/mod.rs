@@ -80,65 +80,9 @@ impl Field {
     }
 }
 
-/// Coarse levels for coarse-to-fine, level 0 = `map`. Temporary stand-in for
-/// `mag_map::MapPyramid` (not in mag-map yet): each coarser node sits on every other node
-/// of the finer level and averages its 3x3 neighbourhood with weights [1, 2, 1] ⊗ [1, 2, 1];
-/// a node is covered only if all its neighbours are.
+/// Coarse-to-fine levels of `map` (level 0 = `map`), from `mag_map::MapPyramid`.
 pub fn pyramid(map: &MagMap, levels: usize) -> Vec<MagMap> {
-    let mut out = vec![map.clone()];
-    while out.len() < levels {
-        let fine = out.last().unwrap();
-        if fine.width() < 4 || fine.height() < 4 {
-            break;
-        }
-        let w = fine.width().div_ceil(2);
-        let h = fine.height().div_ceil(2);
-        let mut values = Vec::with_capacity(w * h);
-        let mut support = Vec::with_capacity(w * h);
-        for j in 0..h {
-            for i in 0..w {
-                let mut acc = [0.0f64; 2];
-                let mut wsum = 0.0;
-                let mut covered = true;
-                for dj in -1i64..=1 {
-                    for di in -1i64..=1 {
-                        let (fi, fj) = (2 * i as i64 + di, 2 * j as i64 + dj);
-                        if fi < 0 || fj < 0 {
-                            continue;
-                        }
-                        let Some((v, s)) = fine.node(fi as usize, fj as usize) else {
-                            continue;
-                        };
-                        if s == mag_map::SUPPORT_UNCOVERED {
-                            covered = false;
-                        }
-                        let wt = ((2 - di.abs()) * (2 - dj.abs())) as f64;
-                        acc[0] += wt * f64::from(v[0]);
-                        acc[1] += wt * f64::from(v[1]);
-                        wsum += wt;
-                    }
-                }
-                values.push([(acc[0] / wsum) as f32, (acc[1] / wsum) as f32]);
-                support.push(if covered {
-                    0
-                } else {
-                    mag_map::SUPPORT_UNCOVERED
-                });
-            }
-        }
-        let next = MagMap::from_parts(
-            fine.origin_x_m(),
-            fine.origin_y_m(),
-            2.0 * fine.resolution_m(),
-            w,
-            h,
-            values,
-            support,
-        )
-        .unwrap();
-        out.push(next);
-    }
-    out
+    mag_map::MapPyramid::build(map, levels).levels
 }
 
 /// A walking-like track: `length_m` of smooth curve with occasional turns, one sample

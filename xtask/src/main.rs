@@ -1,13 +1,66 @@
 //! `cargo xtask <task>`: project tasks written in Rust.
+//!
+//! - `cargo xtask fixtures`: generate the synthetic buildings and their logs into
+//!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing.
+//! - `cargo xtask proptest`: the whole test suite in release with `PROPTEST_CASES=4096`.
 
-use clap::Parser;
+mod csvlog;
+mod fixtures;
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
 
 /// Project tasks.
 #[derive(Debug, Parser)]
-#[command(name = "xtask")]
-struct Cli {}
+#[command(name = "xtask", about = "magloc project tasks")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
 
-fn main() -> anyhow::Result<()> {
-    let _cli = Cli::parse();
-    Ok(())
+#[derive(Debug, Subcommand)]
+enum Task {
+    /// Generate the synthetic-building fixtures (fixtures/synthetic/).
+    Fixtures {
+        /// Regenerate in memory and compare byte for byte with the committed files;
+        /// exit non-zero on the first difference.
+        #[arg(long)]
+        check: bool,
+    },
+    /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.
+    Proptest {
+        /// Number of proptest cases.
+        #[arg(long, default_value_t = 4096)]
+        cases: u32,
+    },
+}
+
+/// The workspace root (xtask lives in `<root>/xtask`).
+fn workspace_root() -> PathBuf {
+    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    here.parent().map(PathBuf::from).unwrap_or(here)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let root = workspace_root();
+    match cli.task {
+        Task::Fixtures { check } => fixtures::run(&root, check),
+        Task::Proptest { cases } => {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let status = Command::new(cargo)
+                .current_dir(&root)
+                .args(["test", "--workspace", "--release"])
+                .env("PROPTEST_CASES", cases.to_string())
+                .status()
+                .context("running cargo test")?;
+            if !status.success() {
+                bail!("cargo test failed ({status})");
+            }
+            Ok(())
+        }
+    }
 }

@@ -28,14 +28,16 @@
 //! assert!((kin.walk.distance_m() - 10.0).abs() < 1e-9);
 //! ```
 
+pub mod building;
 mod path;
 mod sensors;
 mod walk;
 
+pub use building::{field_stats, Building, EarthField, FieldModel, FieldStats};
 pub use path::wrap;
 pub use sensors::{
-    simulate_imu, simulate_mag, simulate_walk, specific_force_b, ImuErrors, ImuStreams, Kinematics,
-    MagErrors, MagReading, Reading3, GRAVITY_M_S2,
+    simulate_imu, simulate_imu_on, simulate_mag, simulate_mag_on, simulate_walk, specific_force_b,
+    ImuErrors, ImuStreams, Kinematics, MagErrors, MagReading, Reading3, Trajectory, GRAVITY_M_S2,
 };
 pub use walk::{c_nb_from_euler, GaitParams, KinSample, Leg, StepEvent, Walk, WalkPlan};
 

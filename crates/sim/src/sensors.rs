@@ -156,9 +156,36 @@ impl ImuStreams {
     }
 }
 
+/// Anything that knows the phone's exact state at every instant of `[0, duration_s]`:
+/// a [`Walk`], or a motion of the phone in the hand (e.g. a calibration twirl).
+pub trait Trajectory {
+    /// Duration, seconds (the trajectory runs from t = 0).
+    fn duration_s(&self) -> f64;
+    /// Exact state at `t_s`.
+    fn state_at(&self, t_s: f64) -> KinSample;
+}
+
+impl Trajectory for Walk {
+    fn duration_s(&self) -> f64 {
+        Walk::duration_s(self)
+    }
+    fn state_at(&self, t_s: f64) -> KinSample {
+        Walk::state_at(self, t_s)
+    }
+}
+
 /// Simulates the gyroscope and accelerometer of a phone carried along `kin.walk`.
 pub fn simulate_imu(
     kin: &Kinematics,
+    errors: &ImuErrors,
+    seed: u64,
+) -> Result<ImuStreams, SimError> {
+    simulate_imu_on(&kin.walk, errors, seed)
+}
+
+/// Simulates the gyroscope and accelerometer of a phone moving along any [`Trajectory`].
+pub fn simulate_imu_on(
+    walk: &dyn Trajectory,
     errors: &ImuErrors,
     seed: u64,
 ) -> Result<ImuStreams, SimError> {
@@ -166,7 +193,6 @@ pub fn simulate_imu(
     if !(rate.is_finite() && rate > 0.0) {
         return Err(SimError::InvalidSensor(format!("IMU rate {rate} Hz")));
     }
-    let walk = &kin.walk;
     let dt = 1.0 / rate;
     let n = (walk.duration_s() * rate).floor() as usize + 1;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -286,13 +312,22 @@ pub fn simulate_mag(
     errors: &MagErrors,
     seed: u64,
 ) -> Result<Vec<MagReading>, SimError> {
+    simulate_mag_on(&kin.walk, field_n, errors, seed)
+}
+
+/// Simulates the magnetometer of a phone moving along any [`Trajectory`].
+pub fn simulate_mag_on(
+    walk: &dyn Trajectory,
+    field_n: &dyn Fn([f64; 3]) -> [f64; 3],
+    errors: &MagErrors,
+    seed: u64,
+) -> Result<Vec<MagReading>, SimError> {
     let rate = errors.rate_hz;
     if !(rate.is_finite() && rate > 0.0) {
         return Err(SimError::InvalidSensor(format!(
             "magnetometer rate {rate} Hz"
         )));
     }
-    let walk = &kin.walk;
     let n = (walk.duration_s() * rate).floor() as usize + 1;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let unit = Normal::new(0.0, 1.0).map_err(|e| SimError::InvalidSensor(e.to_string()))?;

@@ -519,7 +519,7 @@ pub(crate) fn mat_vec(a: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
 }
 
 /// Rotation vector of a rotation matrix (the inverse of the exponential map).
-fn so3_log(r: &[[f64; 3]; 3]) -> [f64; 3] {
+pub(crate) fn so3_log(r: &[[f64; 3]; 3]) -> [f64; 3] {
     let skew = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]];
     let sin2 = (skew[0] * skew[0] + skew[1] * skew[1] + skew[2] * skew[2]).sqrt(); // 2 sin(angle)
     let cos2 = r[0][0] + r[1][1] + r[2][2] - 1.0; // 2 cos(angle)

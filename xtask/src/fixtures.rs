@@ -1,0 +1,702 @@
+//! `cargo xtask fixtures`: the synthetic buildings, their survey, test and calibration
+//! logs, written to `fixtures/synthetic/` (or compared with what is there).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use sim::building::{
+    mark_times, survey_gait, Building, CalibrationMotion, FieldStats, PhoneProfile, TestPlan,
+    WALL_MARGIN_M,
+};
+use sim::{
+    simulate_imu, simulate_imu_on, simulate_mag, simulate_mag_on, simulate_walk, GaitParams, Walk,
+    WalkPlan,
+};
+
+use crate::csvlog::{self, Row};
+
+/// Version of the generator, written into every file; bump when the output changes.
+pub const GENERATOR: &str = "magloc-xtask-fixtures 1";
+/// Where the fixtures live, relative to the workspace root.
+pub const FIXTURE_DIR: &str = "fixtures/synthetic";
+/// Dense truth rate, Hz.
+const TRUTH_RATE_HZ: f64 = 10.0;
+/// Phone height over the floor for the field statistics, metres.
+const PHONE_HEIGHT_M: f64 = 1.2;
+/// Longest survey file, metres of survey line.
+const SURVEY_FILE_MAX_M: f64 = 260.0;
+
+/// IMU rate of the survey logs, Hz (a survey app logging at the phone's 50 Hz "game"
+/// rate; test and calibration logs use the phone's full 100 Hz).
+const SURVEY_IMU_RATE_HZ: f64 = 50.0;
+
+/// The test walks of each building: (length in metres, phone index). Sized so that all
+/// fixtures stay under the 8 MB the repository allows.
+fn test_walks(building: &str) -> Vec<(f64, usize)> {
+    match building {
+        "A" => vec![(200.0, 0), (200.0, 1)],
+        "B" => vec![(250.0, 0), (250.0, 1)],
+        _ => vec![(800.0, 0)],
+    }
+}
+
+/// splitmix64: independent seeds from a few integers.
+fn seed_of(parts: &[u64]) -> u64 {
+    let mut x = 0x6d61_676c_6f63_u64;
+    for &p in parts {
+        x ^= p.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = x;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        x = z ^ (z >> 31);
+    }
+    x
+}
+
+/// One generated file.
+#[derive(Debug)]
+pub struct OutFile {
+    pub rel_path: PathBuf,
+    pub bytes: Vec<u8>,
+}
+
+/// What a log is, for the manifest.
+#[derive(Debug, Clone, Serialize)]
+struct LogInfo {
+    file: String,
+    building: String,
+    role: String,
+    phone: String,
+    seed: u64,
+    duration_s: f64,
+    distance_m: f64,
+    truth_start_s: f64,
+    imu_samples: usize,
+    mag_samples: usize,
+    waypoints: usize,
+}
+
+/// `building.json`: everything about a building but the long list of sources (those are
+/// in `field.json.gz`, and `sim::Building::{office_a, lobby_b, mall_c}` rebuilds them).
+#[derive(Debug, Serialize)]
+struct BuildingJson<'a> {
+    generator: &'a str,
+    name: &'a str,
+    description: &'a str,
+    seed: u64,
+    extent: sim::building::Rect,
+    extent_area_m2: f64,
+    walkable: &'a sim::building::WalkableArea,
+    walkable_area_m2: f64,
+    portals_m: &'a [[f64; 2]],
+    ceiling_z_m: f64,
+    survey_spacing_m: f64,
+    earth_field: sim::EarthField,
+    earth_field_enu_ut: [f64; 3],
+    structure: &'a sim::building::StructureSpec,
+    sources: SourceCounts,
+    field_file: &'a str,
+    field_model: &'a str,
+    phone_height_m: f64,
+    wall_margin_m: f64,
+    stats: FieldStats,
+}
+
+#[derive(Debug, Serialize)]
+struct SourceCounts {
+    dipoles: usize,
+    rods: usize,
+}
+
+const FIELD_MODEL_DOC: &str = "B(p) = earth_field_enu_ut + sum over dipoles of 0.1 * (3 (m.r) r / |r|^5 - m / |r|^3) \
++ sum over rods of 0.1 * q * ((p - to) / |p - to|^3 - (p - from) / |p - from|^3), with r = p - pos, \
+m in A m^2, q = moment_per_m_a in A, positions in map metres (z up from the floor), B in uT (ENU)";
+
+#[derive(Debug, Serialize)]
+struct Manifest<'a> {
+    generator: &'a str,
+    truth_rate_hz: f64,
+    phones: &'a [PhoneProfile],
+    buildings: BTreeMap<String, BuildingSummary>,
+    logs: Vec<LogInfo>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct BuildingSummary {
+    walkable_area_m2: f64,
+    extent_area_m2: f64,
+    stats: FieldStats,
+    survey_files: usize,
+    survey_line_m: f64,
+    survey_duration_s: f64,
+    test_files: usize,
+    test_distance_m: Vec<f64>,
+    test_duration_s: Vec<f64>,
+}
+
+/// Everything the generator produces, in memory, plus a printable summary.
+pub struct Generated {
+    pub files: Vec<OutFile>,
+    pub summary: String,
+}
+
+fn r3(kind: char, t_s: f64, v: [f64; 3], decimals: usize) -> Row {
+    Row {
+        kind,
+        t_s,
+        values: v,
+        n: 3,
+        decimals: [decimals; 3],
+    }
+}
+
+/// Gzips `bytes` (deterministic: no file name or time in the header).
+fn gzip(bytes: &[u8]) -> Result<Vec<u8>> {
+    use std::io::Write as _;
+    let mut enc = flate2::GzBuilder::new()
+        .mtime(0)
+        .write(Vec::new(), flate2::Compression::best());
+    enc.write_all(bytes)?;
+    Ok(enc.finish()?)
+}
+
+fn vec3(v: [f64; 3], decimals: usize) -> String {
+    v.map(|x| format!("{x:.decimals$}")).join(",")
+}
+
+/// Simulates one walk with one phone and formats its log.
+#[allow(clippy::too_many_arguments)]
+fn walk_log(
+    building: &Building,
+    walk_name: &str,
+    role: &str,
+    plan: &WalkPlan,
+    gait: &GaitParams,
+    phone: &PhoneProfile,
+    seed: u64,
+    truth_start_s: f64,
+    waypoints: Vec<(f64, [f64; 2])>,
+) -> Result<(Vec<u8>, LogInfo)> {
+    let mut phone = phone.clone();
+    if role == "survey" {
+        phone.imu.rate_hz = SURVEY_IMU_RATE_HZ;
+    }
+    let phone = &phone;
+    let kin = simulate_walk(plan, gait, TRUTH_RATE_HZ).context("walk")?;
+    let imu = simulate_imu(&kin, &phone.imu, seed_of(&[seed, 1])).context("imu")?;
+    let field = |p: [f64; 3]| building.field_enu_ut(p);
+    let mag =
+        simulate_mag(&kin, &field, &phone.mag, seed_of(&[seed, 2])).context("magnetometer")?;
+    let walk = &kin.walk;
+    let n_truth = ((walk.duration_s() - truth_start_s) * TRUTH_RATE_HZ).floor() as usize + 1;
+    let truth: Vec<Row> = (0..n_truth)
+        .map(|k| {
+            let t = truth_start_s + k as f64 / TRUTH_RATE_HZ;
+            let s = walk.state_at(t);
+            Row {
+                kind: 'T',
+                t_s: t,
+                values: [s.pos_n_m[0], s.pos_n_m[1], sim::wrap(s.heading_rad)],
+                n: 3,
+                decimals: [
+                    csvlog::POS_DECIMALS,
+                    csvlog::POS_DECIMALS,
+                    csvlog::HEADING_DECIMALS,
+                ],
+            }
+        })
+        .collect();
+    let info = LogInfo {
+        file: String::new(),
+        building: building.name.clone(),
+        role: role.into(),
+        phone: phone.name.clone(),
+        seed,
+        duration_s: walk.duration_s(),
+        distance_m: walk.distance_m(),
+        truth_start_s,
+        imu_samples: imu.gyro.len(),
+        mag_samples: mag.len(),
+        waypoints: waypoints.len(),
+    };
+    let meta = metadata(
+        building.name.as_str(),
+        walk_name,
+        role,
+        phone,
+        seed,
+        &info,
+        gait,
+    );
+    let accel = imu
+        .accel
+        .iter()
+        .map(|r| r3('A', r.t_s, r.xyz, csvlog::ACCEL_DECIMALS))
+        .collect();
+    let gyro = imu
+        .gyro
+        .iter()
+        .map(|r| r3('G', r.t_s, r.xyz, csvlog::GYRO_DECIMALS))
+        .collect();
+    let magr = mag
+        .iter()
+        .map(|r| r3('M', r.t_s, r.field_ut, csvlog::MAG_DECIMALS))
+        .collect();
+    let wps = waypoints
+        .iter()
+        .map(|(t, p)| Row {
+            kind: 'W',
+            t_s: *t,
+            values: [p[0], p[1], 0.0],
+            n: 2,
+            decimals: [csvlog::POS_DECIMALS; 3],
+        })
+        .collect();
+    let text = csvlog::write_log(&meta, &[accel, gyro, magr, wps, truth])?;
+    Ok((text, info))
+}
+
+fn metadata(
+    building: &str,
+    walk_name: &str,
+    role: &str,
+    phone: &PhoneProfile,
+    seed: u64,
+    info: &LogInfo,
+    gait: &GaitParams,
+) -> Vec<(String, String)> {
+    let kv = |k: &str, v: String| (k.to_string(), v);
+    vec![
+        kv("building", building.into()),
+        kv("role", role.into()),
+        kv("walk", walk_name.into()),
+        kv("phone", phone.name.clone()),
+        kv("imu_rate_hz", format!("{}", phone.imu.rate_hz)),
+        kv("mag_rate_hz", format!("{}", phone.mag.rate_hz)),
+        kv("truth_rate_hz", format!("{TRUTH_RATE_HZ}")),
+        kv("seed", seed.to_string()),
+        kv("generator", GENERATOR.into()),
+        kv(
+            "source",
+            "synthetic (sim crate): exact truth, simulated sensors".into(),
+        ),
+        kv("duration_s", format!("{:.3}", info.duration_s)),
+        kv("distance_m", format!("{:.3}", info.distance_m)),
+        kv("truth_start_s", format!("{:.4}", info.truth_start_s)),
+        kv("phone_height_m", format!("{:.3}", gait.phone_height_m)),
+        kv("walk_speed_m_s", format!("{:.3}", gait.speed_m_s)),
+        kv("truth_hard_iron_ut", vec3(phone.mag.hard_iron_ut, 3)),
+        kv("truth_gyro_bias_rad_s", vec3(phone.imu.gyro_bias_rad_s, 6)),
+        kv("truth_accel_bias_m_s2", vec3(phone.imu.accel_bias_m_s2, 5)),
+    ]
+}
+
+/// A test walker: speed 1.1-1.35 m/s, step frequency to match, phone pitched 10-25°.
+fn test_gait(seed: u64) -> GaitParams {
+    let u = |k: u64| (seed_of(&[seed, k]) >> 11) as f64 / (1u64 << 53) as f64;
+    let speed = 1.1 + 0.25 * u(10);
+    GaitParams {
+        speed_m_s: speed,
+        step_freq_hz: 1.8 * (speed / 1.2).sqrt(),
+        base_pitch_rad: (10.0 + 15.0 * u(11)).to_radians(),
+        ..GaitParams::default()
+    }
+}
+
+/// Sparse landmarks of a test walk: the truth at the walk start, then every 5-10 s.
+fn landmarks(walk: &Walk, t0: f64, seed: u64) -> Vec<(f64, [f64; 2])> {
+    let mut out = Vec::new();
+    let mut t = t0;
+    let mut k = 0u64;
+    let end = walk.duration_s();
+    while t <= end {
+        let p = walk.state_at(t).pos_n_m;
+        out.push((t, [p[0], p[1]]));
+        let u = (seed_of(&[seed, 100 + k]) >> 11) as f64 / (1u64 << 53) as f64;
+        t += 5.0 + 5.0 * u;
+        k += 1;
+    }
+    out
+}
+
+fn json<T: Serialize>(v: &T) -> Result<Vec<u8>> {
+    let mut s = serde_json::to_string_pretty(v)?;
+    s.push('\n');
+    Ok(s.into_bytes())
+}
+
+/// Generates every fixture in memory.
+pub fn generate(progress: bool) -> Result<Generated> {
+    let buildings = Building::all();
+    let phones = PhoneProfile::fixtures();
+    let mut files = Vec::new();
+    let mut logs = Vec::new();
+    let mut summaries = BTreeMap::new();
+    let mut summary = String::new();
+
+    // Plan everything first so the progress bar knows the total.
+    struct Job<'a> {
+        building: &'a Building,
+        name: String,
+        role: &'static str,
+        plan: WalkPlan,
+        gait: GaitParams,
+        phone: usize,
+        seed: u64,
+        truth_start_s: f64,
+        marks: Option<Vec<sim::building::Mark>>,
+    }
+    let mut jobs = Vec::new();
+    for b in &buildings {
+        let surveys = b.survey_plans(SURVEY_FILE_MAX_M)?;
+        for (i, s) in surveys.into_iter().enumerate() {
+            jobs.push(Job {
+                building: b,
+                name: format!("survey-{:02}", i + 1),
+                role: "survey",
+                plan: s.plan,
+                gait: survey_gait(),
+                phone: 0,
+                seed: seed_of(&[b.seed, 1, i as u64]),
+                truth_start_s: 0.0,
+                marks: Some(s.marks),
+            });
+        }
+        for (i, (len, phone)) in test_walks(&b.name).into_iter().enumerate() {
+            let seed = seed_of(&[b.seed, 2, i as u64]);
+            let gait = test_gait(seed);
+            let TestPlan { plan, walk_start_s } = b.test_plan(len, &gait, seed)?;
+            jobs.push(Job {
+                building: b,
+                name: format!("test-{:02}", i + 1),
+                role: "test",
+                plan,
+                gait,
+                phone,
+                seed,
+                truth_start_s: walk_start_s,
+                marks: None,
+            });
+        }
+    }
+    let bar = if progress {
+        ProgressBar::new(jobs.len() as u64 + 2)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    for job in &jobs {
+        let b = job.building;
+        let phone = &phones[job.phone];
+        bar.set_message(format!("{} {} ({})", b.name, job.name, phone.name));
+        let walk = Walk::new(&job.plan, &job.gait)?;
+        let waypoints = match &job.marks {
+            Some(marks) => {
+                let times = mark_times(&walk, marks)?;
+                times
+                    .into_iter()
+                    .zip(marks)
+                    .map(|(t, m)| (t, m.pos_m))
+                    .collect()
+            }
+            None => landmarks(&walk, job.truth_start_s, job.seed),
+        };
+        if job.role == "survey" {
+            let n = (walk.duration_s() * 10.0) as usize;
+            for k in 0..=n {
+                let p = walk.state_at(k as f64 * 0.1).pos_n_m;
+                if !b.walkable.contains_with_margin([p[0], p[1]], 0.15) {
+                    bail!(
+                        "{} {}: survey walk leaves the walkable area at {p:?}",
+                        b.name,
+                        job.name
+                    );
+                }
+            }
+        }
+        let file_name = if job.role == "test" {
+            format!("{}-{}.csv.gz", job.name, phone.name)
+        } else {
+            format!("{}.csv.gz", job.name)
+        };
+        let (text, mut info) = walk_log(
+            b,
+            &job.name,
+            job.role,
+            &job.plan,
+            &job.gait,
+            phone,
+            job.seed,
+            job.truth_start_s,
+            waypoints,
+        )?;
+        let rel = PathBuf::from(&b.name).join(&file_name);
+        info.file = rel.to_string_lossy().replace('\\', "/");
+        logs.push(info);
+        files.push(OutFile {
+            rel_path: rel,
+            bytes: gzip(&text)?,
+        });
+        bar.inc(1);
+    }
+
+    // Calibration logs: one per phone, Earth's field only (outdoors, away from steel).
+    bar.set_message("calibration logs");
+    for (i, phone) in phones.iter().enumerate() {
+        let motion = CalibrationMotion::standard();
+        let seed = seed_of(&[0xCA11, i as u64]);
+        let imu = simulate_imu_on(&motion, &phone.imu, seed_of(&[seed, 1]))?;
+        let earth = sim::EarthField::standard().enu_ut();
+        let mag = simulate_mag_on(&motion, &|_| earth, &phone.mag, seed_of(&[seed, 2]))?;
+        let info = LogInfo {
+            file: format!("calibration/{}.csv.gz", phone.name),
+            building: "none".into(),
+            role: "calibration".into(),
+            phone: phone.name.clone(),
+            seed,
+            duration_s: motion.duration_s,
+            distance_m: 0.0,
+            truth_start_s: 0.0,
+            imu_samples: imu.gyro.len(),
+            mag_samples: mag.len(),
+            waypoints: 2,
+        };
+        let mut meta = metadata(
+            "none",
+            "calibration",
+            "calibration",
+            phone,
+            seed,
+            &info,
+            &GaitParams::default(),
+        );
+        meta.push((
+            "field".into(),
+            format!("Earth field only, ENU {} uT", vec3(earth, 3)),
+        ));
+        meta.push((
+            "motion".into(),
+            "standing; phone turned through many orientations in the hand".into(),
+        ));
+        let accel = imu
+            .accel
+            .iter()
+            .map(|r| r3('A', r.t_s, r.xyz, csvlog::ACCEL_DECIMALS))
+            .collect();
+        let gyro = imu
+            .gyro
+            .iter()
+            .map(|r| r3('G', r.t_s, r.xyz, csvlog::GYRO_DECIMALS))
+            .collect();
+        let magr = mag
+            .iter()
+            .map(|r| r3('M', r.t_s, r.field_ut, csvlog::MAG_DECIMALS))
+            .collect();
+        let p = motion.pos_m;
+        let wps = [0.0, motion.duration_s]
+            .map(|t| Row {
+                kind: 'W',
+                t_s: t,
+                values: [p[0], p[1], 0.0],
+                n: 2,
+                decimals: [csvlog::POS_DECIMALS; 3],
+            })
+            .to_vec();
+        let text = csvlog::write_log(&meta, &[accel, gyro, magr, wps])?;
+        files.push(OutFile {
+            rel_path: PathBuf::from(&info.file),
+            bytes: gzip(&text)?,
+        });
+        logs.push(info);
+    }
+    bar.inc(1);
+
+    bar.set_message("field statistics");
+    for b in &buildings {
+        let stats = sim::field_stats(b, PHONE_HEIGHT_M, 0.25, 200, seed_of(&[b.seed, 3]));
+        let extent = b.extent.size_m()[0] * b.extent.size_m()[1];
+        let walkable = b.walkable.area_m2();
+        files.push(OutFile {
+            rel_path: PathBuf::from(&b.name).join("building.json"),
+            bytes: json(&BuildingJson {
+                generator: GENERATOR,
+                name: &b.name,
+                description: &b.description,
+                seed: b.seed,
+                extent: b.extent,
+                extent_area_m2: extent,
+                walkable: &b.walkable,
+                walkable_area_m2: walkable,
+                portals_m: &b.portals_m,
+                ceiling_z_m: b.ceiling_z_m,
+                survey_spacing_m: b.survey_spacing_m,
+                earth_field: b.field.earth,
+                earth_field_enu_ut: b.field.earth.enu_ut(),
+                structure: &b.structure,
+                sources: SourceCounts {
+                    dipoles: b.field.dipoles.len(),
+                    rods: b.field.rods.len(),
+                },
+                field_file: "field.json.gz",
+                field_model: FIELD_MODEL_DOC,
+                phone_height_m: PHONE_HEIGHT_M,
+                wall_margin_m: WALL_MARGIN_M,
+                stats,
+            })?,
+        });
+        let mut field = serde_json::to_string(&b.field)?;
+        field.push('\n');
+        files.push(OutFile {
+            rel_path: PathBuf::from(&b.name).join("field.json.gz"),
+            bytes: gzip(field.as_bytes())?,
+        });
+        let mine: Vec<&LogInfo> = logs.iter().filter(|l| l.building == b.name).collect();
+        let surveys: Vec<&&LogInfo> = mine.iter().filter(|l| l.role == "survey").collect();
+        let tests: Vec<&&LogInfo> = mine.iter().filter(|l| l.role == "test").collect();
+        summaries.insert(
+            b.name.clone(),
+            BuildingSummary {
+                walkable_area_m2: walkable,
+                extent_area_m2: extent,
+                stats,
+                survey_files: surveys.len(),
+                survey_line_m: surveys.iter().map(|l| l.distance_m).sum(),
+                survey_duration_s: surveys.iter().map(|l| l.duration_s).sum(),
+                test_files: tests.len(),
+                test_distance_m: tests.iter().map(|l| l.distance_m).collect(),
+                test_duration_s: tests.iter().map(|l| l.duration_s).collect(),
+            },
+        );
+    }
+    bar.inc(1);
+    bar.finish_and_clear();
+
+    summary.push_str(
+        "building | extent m² | walkable m² | std |B| / m_h / m_v µT | corr length |B| / m_h / m_v m | grad rms |B| µT/m | survey m (s) | test walks m (s)\n",
+    );
+    for (name, s) in &summaries {
+        let st = &s.stats;
+        let tests: Vec<String> = s
+            .test_distance_m
+            .iter()
+            .zip(&s.test_duration_s)
+            .map(|(d, t)| format!("{d:.0} ({t:.0})"))
+            .collect();
+        summary.push_str(&format!(
+            "{name} | {:.0} | {:.0} | {:.2} / {:.2} / {:.2} | {:.2} / {:.2} / {:.2} | {:.1} | {:.0} ({:.0}) in {} files | {}\n",
+            s.extent_area_m2,
+            s.walkable_area_m2,
+            st.std_ut[0],
+            st.std_ut[1],
+            st.std_ut[2],
+            st.corr_length_m[0],
+            st.corr_length_m[1],
+            st.corr_length_m[2],
+            st.grad_rms_ut_m[0],
+            s.survey_line_m,
+            s.survey_duration_s,
+            s.survey_files,
+            tests.join(", "),
+        ));
+    }
+    files.push(OutFile {
+        rel_path: PathBuf::from("manifest.json"),
+        bytes: json(&Manifest {
+            generator: GENERATOR,
+            truth_rate_hz: TRUTH_RATE_HZ,
+            phones: &phones,
+            buildings: summaries,
+            logs,
+        })?,
+    });
+    files.sort_by(|a, b| a.rel_path.cmp(&b.rel_path));
+    Ok(Generated { files, summary })
+}
+
+/// All files currently under `dir`, relative paths, sorted.
+fn files_under(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in rd {
+            let p = e?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if let Ok(rel) = p.strip_prefix(dir) {
+                out.push(rel.to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// `cargo xtask fixtures [--check]`.
+pub fn run(root: &Path, check: bool) -> Result<()> {
+    let start = std::time::Instant::now();
+    let gen = generate(true)?;
+    let dir = root.join(FIXTURE_DIR);
+    let total: usize = gen.files.iter().map(|f| f.bytes.len()).sum();
+    if check {
+        for f in &gen.files {
+            let path = dir.join(&f.rel_path);
+            let on_disk =
+                std::fs::read(&path).with_context(|| format!("{} is missing", path.display()))?;
+            if on_disk != f.bytes {
+                bail!(
+                    "{} differs from what the generator makes (run `cargo xtask fixtures`)",
+                    path.display()
+                );
+            }
+        }
+        let made: Vec<&PathBuf> = gen.files.iter().map(|f| &f.rel_path).collect();
+        for p in files_under(&dir)? {
+            if !made.contains(&&p) {
+                bail!("{} is not made by the generator", dir.join(p).display());
+            }
+        }
+        println!(
+            "fixtures up to date: {} files, {:.2} MB, checked in {:.1} s",
+            gen.files.len(),
+            total as f64 / 1e6,
+            start.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
+    for p in files_under(&dir)? {
+        if !gen.files.iter().any(|f| f.rel_path == p) {
+            std::fs::remove_file(dir.join(&p))?;
+            println!("removed {}", dir.join(p).display());
+        }
+    }
+    for f in &gen.files {
+        let path = dir.join(&f.rel_path);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)?;
+        }
+        std::fs::write(&path, &f.bytes).with_context(|| format!("writing {}", path.display()))?;
+        println!(
+            "wrote {} ({:.1} kB)",
+            path.strip_prefix(root).unwrap_or(&path).display(),
+            f.bytes.len() as f64 / 1e3
+        );
+    }
+    println!("\n{}", gen.summary);
+    println!(
+        "{} files, {:.2} MB in {:.1} s",
+        gen.files.len(),
+        total as f64 / 1e6,
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -93,6 +93,89 @@ impl Default for PdrConfig {
     }
 }
 
+impl PdrConfig {
+    /// Checks that every sigma, rate, interval and window is finite and positive (the
+    /// Weinberg K and gravity too). [`Pdr::new`] calls it.
+    pub fn validate(&self) -> Result<()> {
+        let n = &self.noise;
+        let i = &self.initial_sigmas;
+        let st = &self.static_detector;
+        let sp = &self.step;
+        let ss = &self.step_sigmas;
+        let positive = [
+            ("noise.gyro_noise_rad_s_sqrt_hz", n.gyro_noise_rad_s_sqrt_hz),
+            ("noise.accel_noise_m_s2_sqrt_hz", n.accel_noise_m_s2_sqrt_hz),
+            (
+                "noise.gyro_bias_rw_rad_s_sqrt_s",
+                n.gyro_bias_rw_rad_s_sqrt_s,
+            ),
+            (
+                "noise.accel_bias_rw_m_s2_sqrt_s",
+                n.accel_bias_rw_m_s2_sqrt_s,
+            ),
+            ("initial_sigmas.pos_m", i.pos_m),
+            ("initial_sigmas.vel_m_s", i.vel_m_s),
+            ("initial_sigmas.roll_pitch_rad", i.roll_pitch_rad),
+            ("initial_sigmas.heading_rad", i.heading_rad),
+            ("initial_sigmas.gyro_bias_rad_s", i.gyro_bias_rad_s),
+            ("initial_sigmas.accel_bias_m_s2", i.accel_bias_m_s2),
+            ("static_detector.window_s", st.window_s),
+            ("static_detector.gyro_sigma_rad_s", st.gyro_sigma_rad_s),
+            ("static_detector.accel_sigma_m_s2", st.accel_sigma_m_s2),
+            ("static_detector.threshold", st.threshold),
+            ("static_detector.gravity_m_s2", st.gravity_m_s2),
+            ("step.lowpass_hz", sp.lowpass_hz),
+            ("step.min_interval_s", sp.min_interval_s),
+            ("step.max_interval_s", sp.max_interval_s),
+            ("step.weinberg_k", sp.weinberg_k),
+            ("step.gravity_m_s2", sp.gravity_m_s2),
+            ("step_sigmas.forward_m_s", ss.forward_m_s),
+            ("step_sigmas.lateral_m_s", ss.lateral_m_s),
+            ("step_sigmas.vertical_m_s", ss.vertical_m_s),
+            ("zupt_sigma_m_s", self.zupt_sigma_m_s),
+            ("heading_hold_sigma_rad", self.heading_hold_sigma_rad),
+            ("zero_rate_sigma_rad_s", self.zero_rate_sigma_rad_s),
+            ("gravity_m_s2", self.gravity_m_s2),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(InsPdrError::InvalidInput(format!(
+                    "config {name} = {v} must be finite and positive"
+                )));
+            }
+        }
+        let non_negative = [
+            ("step.min_peak_m_s2", sp.min_peak_m_s2),
+            ("step.min_amplitude_m_s2", sp.min_amplitude_m_s2),
+            ("static_update_interval_s", self.static_update_interval_s),
+            ("align_window_s", self.align_window_s),
+            ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(InsPdrError::InvalidInput(format!(
+                    "config {name} = {v} must be finite and non-negative"
+                )));
+            }
+        }
+        check_finite("config mag_bias_ut", &self.mag_bias_ut)?;
+        if self.steps_per_update == 0 {
+            return Err(InsPdrError::InvalidInput(
+                "config steps_per_update must be at least 1".into(),
+            ));
+        }
+        if let StepFrame::Body { forward_b } = self.step_frame {
+            check_finite("config step_frame forward axis", &forward_b)?;
+            if forward_b.iter().map(|v| v * v).sum::<f64>() < 1e-12 {
+                return Err(InsPdrError::InvalidInput(
+                    "config step_frame forward axis is zero".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Where and how the walk starts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PdrInit {
@@ -253,6 +336,7 @@ pub struct Pdr {
 impl Pdr {
     /// A PDR with the given settings and start.
     pub fn new(cfg: PdrConfig, init: PdrInit) -> Result<Self> {
+        cfg.validate()?;
         check_finite("start position", &init.pos_n_m)?;
         check_finite("start heading", &[init.heading_rad])?;
         let step_acc = StepVelocityAccumulator::new(cfg.step_frame);

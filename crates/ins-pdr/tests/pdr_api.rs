@@ -238,3 +238,33 @@ fn bad_input_is_an_error_not_a_panic() {
     )
     .is_err());
 }
+
+#[test]
+fn config_loads_from_json_with_defaults_and_is_validated() {
+    let cfg: PdrConfig = serde_json::from_str("{}").unwrap();
+    assert_eq!(cfg, PdrConfig::default());
+    let cfg: PdrConfig = serde_json::from_str(
+        r#"{"step": {"weinberg_k": 0.5}, "step_frame": {"Body": {"forward_b": [0, 1, 0]}}}"#,
+    )
+    .unwrap();
+    assert_eq!(cfg.step.weinberg_k, 0.5);
+    assert_eq!(
+        cfg.step.min_interval_s,
+        PdrConfig::default().step.min_interval_s
+    );
+    let back: PdrConfig = serde_json::from_str(&serde_json::to_string(&cfg).unwrap()).unwrap();
+    assert_eq!(back, cfg);
+    let init = PdrInit {
+        pos_n_m: [0.0; 3],
+        heading_rad: 0.0,
+        roll_pitch_rad: None,
+    };
+    let mut bad = PdrConfig::default();
+    bad.zupt_sigma_m_s = 0.0;
+    assert!(Pdr::new(bad, init).is_err());
+    let mut bad = PdrConfig::default();
+    bad.step_frame = StepFrame::Body {
+        forward_b: [0.0; 3],
+    };
+    assert!(Pdr::new(bad, init).is_err());
+}

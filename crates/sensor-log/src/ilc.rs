@@ -183,11 +183,14 @@ impl<R: BufRead> IlcReader<R> {
             return false;
         }
         if n > MAX_FIELDS {
-            self.core
-                .skip(SkipReason::FieldCount, text);
+            self.core.skip(SkipReason::FieldCount, text);
         }
         // Width of a timestamp, for cutting one off a run-together field.
-        let width = if all_digits(fields[0]) { fields[0].len() } else { 0 };
+        let width = if all_digits(fields[0]) {
+            fields[0].len()
+        } else {
+            0
+        };
         let first_ms = parse_ms(fields[0]);
         if nt > 1 {
             self.core.report.split_lines += 1;
@@ -205,7 +208,9 @@ impl<R: BufRead> IlcReader<R> {
                         // on a char boundary.
                         let tail_digits = width > 0
                             && f.len() >= width
-                            && f.as_bytes()[f.len() - width..].iter().all(u8::is_ascii_digit);
+                            && f.as_bytes()[f.len() - width..]
+                                .iter()
+                                .all(u8::is_ascii_digit);
                         if tail_digits {
                             let cut = f.len() - width;
                             let glued = if cut > 0 { Some(&f[..cut]) } else { None };

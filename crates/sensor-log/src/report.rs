@@ -178,7 +178,7 @@ impl ReadReport {
             *n += 1;
         } else if self.ignored_types.len() < MAX_TYPES {
             self.ignored_types
-                .insert(crate::record::truncate(ty, 40).to_owned(), 1);
+                .insert(crate::record::truncate(ty, 64).to_owned(), 1);
         } else {
             *self.ignored_types.entry("(other)".to_owned()).or_insert(0) += 1;
         }

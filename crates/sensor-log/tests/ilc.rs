@@ -150,7 +150,10 @@ fn non_ascii_before_a_type_field_does_not_split_inside_a_char() {
     let log = read(&text);
     assert_eq!(log.accel.len(), 2);
     assert!(log.gyro.is_empty());
-    assert_eq!(log.report.skipped_by_reason[&SkipReason::ImplausibleTimestamp], 1);
+    assert_eq!(
+        log.report.skipped_by_reason[&SkipReason::ImplausibleTimestamp],
+        1
+    );
     assert_eq!(log.report.skipped_by_reason[&SkipReason::BadNumber], 1);
 }
 

@@ -135,3 +135,32 @@ fn list_logs_sorts_by_name_and_filters_by_extension() {
         let _ = std::fs::remove_dir_all(p);
     }
 }
+
+#[test]
+fn gzip_compressed_logs_are_opened_and_listed() {
+    use std::io::Write;
+    let d = temp_dir("gz");
+    let text = "# magloc-csv 1\nA,0,1,2,3\nW,0,1,1\n";
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    enc.write_all(text.as_bytes()).unwrap();
+    std::fs::write(d.join("walk.csv.gz"), enc.finish().unwrap()).unwrap();
+    std::fs::write(d.join("plain.csv"), text).unwrap();
+    let files = list_logs(&d, Format::Csv).unwrap();
+    assert_eq!(files.len(), 2);
+    for f in &files {
+        let log = Log::open(f, Format::Csv, ReadOptions::default()).unwrap();
+        assert_eq!(
+            (log.accel.len(), log.positions.len()),
+            (1, 1),
+            "{}",
+            f.display()
+        );
+    }
+    // A truncated gzip stream is an error, not a panic.
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    enc.write_all(text.repeat(100).as_bytes()).unwrap();
+    let gz = enc.finish().unwrap();
+    std::fs::write(d.join("cut.csv.gz"), &gz[..gz.len() / 2]).unwrap();
+    assert!(Log::open(&d.join("cut.csv.gz"), Format::Csv, ReadOptions::default()).is_err());
+    let _ = std::fs::remove_dir_all(d);
+}

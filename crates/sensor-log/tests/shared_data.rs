@@ -27,6 +27,9 @@ struct Tally {
     backwards: [u64; 6],
     duplicates: u64,
     seconds: f64,
+    ignored: BTreeMap<String, u64>,
+    /// Per phone model: files, and summed accel/gyro/mag rates in Hz.
+    rates: BTreeMap<String, (usize, [f64; 3])>,
 }
 
 impl Tally {
@@ -41,6 +44,26 @@ impl Tally {
             *self.skipped.entry(r.to_string()).or_insert(0) += n;
         }
         self.split_lines += log.report.split_lines;
+        for (t, n) in &log.report.ignored_types {
+            *self.ignored.entry(t.clone()).or_insert(0) += n;
+        }
+        let rate = |t: Vec<f64>| {
+            if t.len() > 1 {
+                (t.len() - 1) as f64 / (t[t.len() - 1] - t[0])
+            } else {
+                0.0
+            }
+        };
+        let model = format!(
+            "{} {}",
+            log.meta.brand.as_deref().unwrap_or("?"),
+            log.meta.model.as_deref().unwrap_or("?")
+        );
+        let e = self.rates.entry(model).or_insert((0, [0.0; 3]));
+        e.0 += 1;
+        e.1[0] += rate(log.accel.iter().map(|s| s.t_s).collect());
+        e.1[1] += rate(log.gyro.iter().map(|s| s.t_s).collect());
+        e.1[2] += rate(log.mag.iter().map(|s| s.t_s).collect());
         self.duplicates += log.report.duplicates_dropped;
         self.seconds += dt;
     }
@@ -63,6 +86,18 @@ impl Tally {
             self.seconds,
             self.bytes as f64 / 1e6 / self.seconds.max(1e-9),
         );
+        if !self.ignored.is_empty() {
+            println!("  ignored types: {:?}", self.ignored);
+        }
+        for (m, (n, r)) in &self.rates {
+            let k = *n as f64;
+            println!(
+                "  {m}: {n} files, mean rates accel {:.1} Hz, gyro {:.1} Hz, mag {:.1} Hz",
+                r[0] / k,
+                r[1] / k,
+                r[2] / k
+            );
+        }
     }
 }
 
@@ -118,7 +153,35 @@ fn read_all_shared_data() {
             assert!(log.meta.t0_unix_ms.is_some());
         }
         tally.print(&format!("ILC {floor}"));
+        // How late waypoints are written: the newest sensor time already in the file
+        // when a waypoint line comes, minus the waypoint's own time.
+        let mut lags = Vec::new();
+        for f in &files {
+            let mut newest = f64::NEG_INFINITY;
+            for rec in sensor_log::LogReader::open(f, Format::Ilc, ReadOptions::default()).unwrap()
+            {
+                match rec.unwrap() {
+                    sensor_log::Record::Position(p) => lags.push(newest - p.t_s),
+                    r => newest = newest.max(r.t_s()),
+                }
+            }
+        }
+        lags.sort_by(f64::total_cmp);
+        let q = |p: f64| lags[((lags.len() - 1) as f64 * p) as usize];
+        println!("  waypoint written after newer sensor lines: lag median {:.2} s, p90 {:.2} s, max {:.2} s", q(0.5), q(0.9), q(1.0));
     }
+    // The complete published files: the other types are skipped without a warning.
+    let originals = list_logs(&dir.join("ilc-site1/F1/original"), Format::Ilc).unwrap();
+    let mut tally = Tally::default();
+    for f in &originals {
+        let start = Instant::now();
+        let log =
+            Log::open(f, Format::Ilc, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        tally.add(f, &log, start.elapsed().as_secs_f64());
+        check_log(&log, f);
+        assert_eq!(log.report.skipped(), 0, "{}", log.report.summary());
+    }
+    tally.print("ILC F1 original (complete files)");
     let files = list_logs(&dir.join("ipin2023-floor0"), Format::Gsd).unwrap();
     let geo = sensor_log::GeoReference::from_first_posi(&files[0])
         .unwrap()

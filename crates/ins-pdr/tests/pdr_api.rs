@@ -259,12 +259,16 @@ fn config_loads_from_json_with_defaults_and_is_validated() {
         heading_rad: 0.0,
         roll_pitch_rad: None,
     };
-    let mut bad = PdrConfig::default();
-    bad.zupt_sigma_m_s = 0.0;
+    let bad = PdrConfig {
+        zupt_sigma_m_s: 0.0,
+        ..PdrConfig::default()
+    };
     assert!(Pdr::new(bad, init).is_err());
-    let mut bad = PdrConfig::default();
-    bad.step_frame = StepFrame::Body {
-        forward_b: [0.0; 3],
+    let bad = PdrConfig {
+        step_frame: StepFrame::Body {
+            forward_b: [0.0; 3],
+        },
+        ..PdrConfig::default()
     };
     assert!(Pdr::new(bad, init).is_err());
 }

@@ -22,7 +22,7 @@
 //! # fn get() -> (mag_map::MagMap, Vec<ImuSample>, Vec<MagSample>) { unimplemented!() }
 //! let (map, imu, mag) = get();
 //! let init = PdrInit { pos_n_m: [2.0, 3.0, 0.0], heading_rad: 0.0, roll_pitch_rad: None };
-//! let traj = run(&map, &NavigatorConfig::default(), init, &imu, &mag).unwrap();
+//! let traj = run(&map, &NavigatorConfig::default(), init, 0.0, &imu, &mag).unwrap();
 //! println!("{} closed-loop points, {} matches", traj.mm_ins.len(), traj.events.len());
 //! ```
 

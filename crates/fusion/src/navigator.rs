@@ -257,6 +257,19 @@ impl Navigator {
         &self.closed
     }
 
+    /// Puts all solutions at a known position and heading (e.g. the first ground-truth
+    /// point after alignment): both PDRs are reset (keeping attitude and biases), the
+    /// sequences restart and the open-loop placement is forgotten.
+    pub fn reset_pose(&mut self, pos_n_m: [f64; 3], heading_rad: f64) -> Result<(), FusionError> {
+        self.ins.reset_pose(pos_n_m, heading_rad)?;
+        self.closed.reset_pose(pos_n_m, heading_rad)?;
+        self.closed_sequence.clear();
+        self.open.sequence.clear();
+        self.open.placement = Rigid::IDENTITY;
+        self.open.placed = false;
+        Ok(())
+    }
+
     /// Takes one sample (time order). Returns the three solutions at each IMU epoch once
     /// the PDR is aligned; `None` for magnetometer samples and during alignment.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {

@@ -70,11 +70,14 @@ pub fn merge_inputs(imu: &[ImuSample], mag: &[MagSample]) -> Vec<NavInput> {
     out
 }
 
-/// Runs the navigator over a whole log (samples sorted by time).
+/// Runs the navigator over a whole log (samples sorted by time). Samples before
+/// `start_s` only align the INS (attitude, biases); at `start_s` the walker is put at
+/// `init` and positioning starts.
 pub fn run(
     map: &MagMap,
     config: &NavigatorConfig,
     init: PdrInit,
+    start_s: f64,
     imu: &[ImuSample],
     mag: &[MagSample],
 ) -> Result<Trajectory, FusionError> {
@@ -82,8 +85,14 @@ pub fn run(
     let started = Instant::now();
     let mut nav = Navigator::new(map, config.clone(), init)?;
     let mut traj = Trajectory::default();
+    let mut positioning = false;
     for input in &inputs {
-        if let Some(out) = nav.push(input)? {
+        if !positioning && input.t_s() >= start_s {
+            nav.reset_pose(init.pos_n_m, init.heading_rad)?;
+            positioning = true;
+        }
+        let out = nav.push(input)?;
+        if let (true, Some(out)) = (positioning, out) {
             let t_s = out.t_s;
             let point = |p: [f64; 2]| TrackPoint {
                 t_s,
@@ -99,7 +108,7 @@ pub fn run(
     traj.processing_s = started.elapsed().as_secs_f64();
     traj.events = nav.events().to_vec();
     traj.duration_s = match (inputs.first(), inputs.last()) {
-        (Some(a), Some(b)) => b.t_s() - a.t_s(),
+        (Some(a), Some(b)) => b.t_s() - a.t_s().max(start_s),
         _ => 0.0,
     };
     Ok(traj)

@@ -127,10 +127,11 @@ pub struct MagCalibrations {
 }
 
 impl MagCalibrations {
-    /// Fits a sphere to each calibration log's magnetometer samples.
+    /// Fits a sphere to each calibration log's magnetometer samples (files or
+    /// directories of logs).
     pub fn from_logs(paths: &[PathBuf], format: Format, opts: &ReadOptions) -> Result<Self> {
         let mut by_phone = BTreeMap::new();
-        for p in paths {
+        for p in &expand_logs(paths, format)? {
             let log = Log::open(p, format, opts.clone())?;
             let samples: Vec<[f64; 3]> = log.mag.iter().map(|m| m.field_ut).collect();
             let fit = fit_hard_iron(&samples, &HardIronConfig::default())

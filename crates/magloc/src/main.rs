@@ -376,7 +376,12 @@ fn locate(a: LocateArgs) -> Result<()> {
     };
     let mut nav_cfg = config.navigator.clone();
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-    let traj = fusion::run(&map, &nav_cfg, init, &walk.imu, &walk.mag)?;
+    // With --init the walk starts with the log; else at its first waypoint.
+    let start_s = match (&a.init, walk.truth.first()) {
+        (None, Some(p)) => p.t_s,
+        _ => f64::NEG_INFINITY,
+    };
+    let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)?;
     let file = std::fs::File::create(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let mut w = std::io::BufWriter::new(file);

@@ -159,11 +159,9 @@ pub fn run_test(
     })?;
     let mut nav_cfg = config.navigator.clone();
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-    // Positioning starts at the first ground-truth instant.
+    // Positioning starts at the first ground-truth instant; what comes before aligns.
     let t0 = walk.truth[0].t_s;
-    let imu: Vec<_> = walk.imu.iter().copied().filter(|s| s.t_s >= t0).collect();
-    let mag: Vec<_> = walk.mag.iter().copied().filter(|s| s.t_s >= t0).collect();
-    let trajectory = run(map, &nav_cfg, init, &imu, &mag)
+    let trajectory = run(map, &nav_cfg, init, t0, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", walk.name))?;
     let errors = RunErrors::of(&trajectory, &walk.truth);
     Ok(TestRun {

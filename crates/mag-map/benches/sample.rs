@@ -31,12 +31,37 @@ fn bench_sample(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("sample");
     group.throughput(Throughput::Elements(points.len() as u64));
-    group.measurement_time(Duration::from_secs(4));
+    group.measurement_time(Duration::from_secs(3));
     group.warm_up_time(Duration::from_secs(1));
     group.bench_function("random_covered_1000x1000", |b| {
         b.iter(|| {
             let mut acc = 0.0f32;
             for &(x, y) in &points {
+                if let Some(s) = map.sample(black_box(x), black_box(y)) {
+                    acc += s.value[0] + s.grad[1][1];
+                }
+            }
+            acc
+        })
+    });
+    // The matcher's access pattern: 7 m sequences of points 0.1 m apart along a gently
+    // curving path, each sequence placed at random on the map.
+    let mut track_points = Vec::with_capacity(N_POINTS);
+    while track_points.len() < N_POINTS {
+        let (mut x, mut y) = (rng.random_range(10.0..90.0), rng.random_range(10.0..90.0));
+        let mut heading: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        for _ in 0..70 {
+            track_points.push((x, y));
+            heading += rng.random_range(-0.05..0.05);
+            x += 0.1 * heading.cos();
+            y += 0.1 * heading.sin();
+        }
+    }
+    track_points.truncate(N_POINTS);
+    group.bench_function("sequences_1000x1000", |b| {
+        b.iter(|| {
+            let mut acc = 0.0f32;
+            for &(x, y) in &track_points {
                 if let Some(s) = map.sample(black_box(x), black_box(y)) {
                     acc += s.value[0] + s.grad[1][1];
                 }

@@ -304,9 +304,8 @@ impl MagMap {
         {
             return None;
         }
-        let fx = fx.clamp(0.0, max_x);
-        let fy = fy.clamp(0.0, max_y);
-        // Cell indices; a point on the last node line uses the last cell.
+        // Cell indices (the cast saturates a tiny negative to 0); a point on the last node
+        // line uses the last cell.
         let i = (fx as usize).min(self.width - 2);
         let j = (fy as usize).min(self.height - 2);
         let k00 = j * self.width + i;
@@ -328,12 +327,14 @@ impl MagMap {
         let mut value = [0.0f32; 2];
         let mut grad = [[0.0f32; 2]; 2];
         for c in 0..2 {
-            let bottom = m00[c] + u * (m10[c] - m00[c]); // along y = y0
-            let top = m01[c] + u * (m11[c] - m01[c]); // along y = y1
-            value[c] = bottom + v * (top - bottom); // eq. 13
-            grad[c][0] = ((1.0 - v) * (m10[c] - m00[c]) + v * (m11[c] - m01[c])) * inv_res; // eq. 14
-            grad[c][1] = ((1.0 - u) * (m01[c] - m00[c]) + u * (m11[c] - m10[c])) * inv_res;
-            // eq. 15
+            let dx0 = m10[c] - m00[c]; // along y = y0
+            let dx1 = m11[c] - m01[c]; // along y = y1
+            let bottom = m00[c] + u * dx0;
+            let top = m01[c] + u * dx1;
+            let dy = top - bottom; // = (1 - u)(m01 - m00) + u (m11 - m10)
+            value[c] = bottom + v * dy; // eq. 13
+            grad[c][0] = (dx0 + v * (dx1 - dx0)) * inv_res; // eq. 14
+            grad[c][1] = dy * inv_res; // eq. 15
         }
         if !(value[0].is_finite() && value[1].is_finite()) {
             return None;

@@ -700,3 +700,69 @@ pub fn run(root: &Path, check: bool) -> Result<()> {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed logs of building A and the calibration logs read back cleanly with
+    /// `sensor-log`: no warnings, the streams the format promises, truth starting at
+    /// `truth_start_s`, waypoints on the floor plan.
+    #[test]
+    fn committed_logs_read_back_cleanly() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(FIXTURE_DIR);
+        let building = Building::office_a();
+        let mut paths: Vec<PathBuf> = files_under(&dir.join("A"))
+            .unwrap()
+            .into_iter()
+            .filter(|p| p.to_string_lossy().ends_with(".csv.gz"))
+            .map(|p| dir.join("A").join(p))
+            .collect();
+        paths.extend(
+            files_under(&dir.join("calibration"))
+                .unwrap()
+                .into_iter()
+                .map(|p| dir.join("calibration").join(p)),
+        );
+        assert!(paths.len() >= 10, "{paths:?}");
+        for path in paths {
+            let log = sensor_log::Log::open(
+                &path,
+                sensor_log::Format::Csv,
+                sensor_log::ReadOptions::default(),
+            )
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(
+                log.report.warnings.is_empty(),
+                "{}: {:?}",
+                path.display(),
+                log.report.warnings
+            );
+            let role = log.meta.get("role").unwrap_or_default().to_string();
+            assert!(
+                log.accel.len() > 1000 && log.gyro.len() == log.accel.len() && log.mag.len() > 500
+            );
+            assert_eq!(log.meta.get("generator"), Some(GENERATOR));
+            if role == "calibration" {
+                continue;
+            }
+            let t0: f64 = log.meta.get("truth_start_s").unwrap().parse().unwrap();
+            let truth: Vec<_> = log
+                .positions
+                .iter()
+                .filter(|p| p.kind == sensor_log::PositionKind::Truth)
+                .collect();
+            assert!((truth[0].t_s - t0).abs() < 1e-3, "{}", path.display());
+            for w in log.waypoints() {
+                assert!(
+                    building.walkable.contains([w.x_m, w.y_m]),
+                    "{}: {w:?}",
+                    path.display()
+                );
+            }
+            assert!(log.waypoints().count() > 10);
+        }
+    }
+}

@@ -38,10 +38,11 @@ pub struct Sample {
 /// Equality compares geometry, support and the *bits* of the values, so two maps are equal
 /// exactly when they would be saved to identical files.
 ///
-/// The serde implementations are plain field-by-field; deserialising goes through
+/// The serde implementations are field by field, with uncovered nodes' values written as
+/// `0.0` (formats like JSON have no NaN); deserialising goes through
 /// [`MagMap::from_parts`], so it checks sizes and restores the invariant. The map file
 /// format is in [`crate::file`].
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(try_from = "MagMapFields")]
 pub struct MagMap {
     origin_x_m: f64,
@@ -77,6 +78,36 @@ impl TryFrom<MagMapFields> for MagMap {
             f.values_ut,
             f.support,
         )
+    }
+}
+
+impl Serialize for MagMap {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+
+        /// Node values with uncovered nodes (NaN) written as zeros.
+        struct Values<'a>(&'a [[f32; 2]], &'a [u8]);
+        impl Serialize for Values<'_> {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                serializer.collect_seq(self.0.iter().zip(self.1).map(|(v, &s)| {
+                    if s == SUPPORT_UNCOVERED {
+                        [0.0f32; 2]
+                    } else {
+                        *v
+                    }
+                }))
+            }
+        }
+
+        let mut st = serializer.serialize_struct("MagMap", 7)?;
+        st.serialize_field("origin_x_m", &self.origin_x_m)?;
+        st.serialize_field("origin_y_m", &self.origin_y_m)?;
+        st.serialize_field("resolution_m", &self.resolution_m)?;
+        st.serialize_field("width", &self.width)?;
+        st.serialize_field("height", &self.height)?;
+        st.serialize_field("values_ut", &Values(&self.values_ut, &self.support))?;
+        st.serialize_field("support", &self.support)?;
+        st.end()
     }
 }
 

@@ -167,7 +167,8 @@ fn uncovered_map_samples_nothing() {
 
 #[test]
 fn serde_deserialisation_validates() {
-    let map = MagMap::from_fn(0.0, 0.0, 0.5, 3, 2, |x, _| [x as f32, 1.0]).unwrap();
+    let mut map = MagMap::from_fn(0.0, 0.0, 0.5, 3, 2, |x, _| [x as f32, 1.0]).unwrap();
+    map.set_node(1, 1, [0.0; 2], SUPPORT_UNCOVERED);
     let json = serde_json::to_string(&map).unwrap();
     let back: MagMap = serde_json::from_str(&json).unwrap();
     assert_eq!(back, map);

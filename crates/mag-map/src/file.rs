@@ -101,7 +101,8 @@ pub fn save_with_metadata(
     metadata: &MapMetadata,
     mut writer: impl Write,
 ) -> Result<(), MapError> {
-    let encode_err = |e: bincode::error::EncodeError| MapError::Corrupt(format!("encode: {e}"));
+    let encode_err =
+        |e: bincode::error::EncodeError| MapError::InvalidInput(format!("cannot encode map: {e}"));
     let meta_len = bincode::serde::encode_to_vec(metadata, bincode_config())
         .map_err(encode_err)?
         .len();

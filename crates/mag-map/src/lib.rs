@@ -18,7 +18,7 @@
 //! - [`mod@file`] reads and writes map files (magic, version, header, checksum).
 //!
 //! ```
-//! use mag_map::{build_map, file, GridConfig, MagMap, SurveyPoint};
+//! use mag_map::{build_map, file, GridConfig, MagMap, MapPyramid, SurveyPoint};
 //!
 //! // A planar field m_h = 20 + 3 x, m_v = -40 + 2 y sampled on the nodes of a 2 m x 1 m map.
 //! let field = |x: f64, y: f64| [(20.0 + 3.0 * x) as f32, (-40.0 + 2.0 * y) as f32];
@@ -45,6 +45,10 @@
 //! let s = built.sample(2.5, 1.5).unwrap(); // between two lines
 //! assert!((s.value[1] - (-40.0 + 2.0 * 1.5)).abs() < 1e-3);
 //! assert!(built.sample(2.5, 9.0).is_none()); // 5 m from the nearest line
+//!
+//! // Coarse-to-fine levels at 0.1, 0.2 and 0.4 m.
+//! let pyramid = MapPyramid::build(&built, 3);
+//! assert!((pyramid.coarsest().resolution_m() - 0.4).abs() < 1e-12);
 //!
 //! // Save and load.
 //! let mut bytes = Vec::new();

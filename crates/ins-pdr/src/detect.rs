@@ -16,9 +16,11 @@ pub const STATIC_WINDOW_CAPACITY: usize = 512;
 /// noise at the sample rate plus the residual gyro bias, which the detector sees as
 /// rotation. For a mid-range phone at 100 Hz (gyro 0.01 °/s/√Hz → 0.1 °/s; residual bias
 /// up to 0.2 °/s; accel 200 µg/√Hz → 0.02 m/s²) plus hand tremor, the defaults are
-/// 0.5 °/s and 0.05 m/s². With correct sigmas the statistic of a still phone has mean
-/// ≈ 6 (3 gyro + 3 accel degrees of freedom); the default threshold 25 leaves room for
-/// tremor, while walking gives values in the thousands.
+/// 0.5 °/s and 0.05 m/s². With correct sigmas the statistic of a phone lying still has
+/// mean ≈ 6 (3 gyro + 3 accel degrees of freedom). A phone held in the hand by a walker
+/// who stops is only quasi-static: in the IPIN 2023 floor-0 logs such stops give
+/// T ≈ 50-100, walking mostly T > 300 (thousands at cruise). The default threshold 80
+/// accepts hand-held stops; lower it (e.g. 25) for phones on a table or a tripod.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct StaticConfig {
@@ -28,7 +30,7 @@ pub struct StaticConfig {
     pub gyro_sigma_rad_s: f64,
     /// Accelerometer sigma σ_f, m/s². Default 0.05.
     pub accel_sigma_m_s2: f64,
-    /// Threshold ε. Default 25.
+    /// Threshold ε. Default 80.
     pub threshold: f64,
     /// Gravity magnitude, m/s². Default 9.80665.
     pub gravity_m_s2: f64,
@@ -40,7 +42,7 @@ impl Default for StaticConfig {
             window_s: 0.5,
             gyro_sigma_rad_s: 0.5f64.to_radians(),
             accel_sigma_m_s2: 0.05,
-            threshold: 25.0,
+            threshold: 80.0,
             gravity_m_s2: STANDARD_GRAVITY_M_S2,
         }
     }

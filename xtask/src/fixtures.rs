@@ -39,7 +39,7 @@ fn test_walks(building: &str) -> Vec<(f64, usize)> {
     match building {
         "A" => vec![(200.0, 0), (200.0, 1)],
         "B" => vec![(250.0, 0), (250.0, 1)],
-        _ => vec![(800.0, 0)],
+        _ => vec![(700.0, 0)],
     }
 }
 

@@ -582,7 +582,7 @@ impl Building {
             column_clearance_m: 0.6,
             moment_scale: 11.8,
         };
-        let mut c = Self::new(
+        Self::new(
             "C",
             "shopping mall: 76 m x 50 m floor, 8 m concourse, two 6 m cross concourses, central atrium",
             0xC,
@@ -598,10 +598,7 @@ impl Building {
                 ..EarthField::standard()
             },
             structure,
-        );
-        // The smoothest field (correlation length ~1.8 m): survey lines 1.5 m apart.
-        c.survey_spacing_m = 1.5;
-        c
+        )
     }
 
     /// The three buildings, A, B, C.

@@ -34,34 +34,40 @@ fn bench(c: &mut Criterion) {
     let searching = make(&mut rng, 2.0, 10.0);
     assert_eq!(tracking[0].0.len(), 70);
     let base = MatcherConfig::default();
-    let fine_only = MatcherConfig {
-        levels_used: 1,
+    let single = MatcherConfig {
+        search_starts: 1,
         ..base
     };
-    let variants = [
+    let fine_only = MatcherConfig {
+        levels_used: 1,
+        ..single
+    };
+    // (name, config, cases, prior). Without a prior all `levels_used` levels run, which
+    // is how coarse-to-fine on/off is compared on the same cases.
+    let variants: [(&str, MatcherConfig, &Vec<_>, Option<Prior>); 4] = [
         (
-            "tracking, coarse-to-fine (default)",
+            "tracking, default (prior 0.3 m: level 0, one start)",
             base,
             &tracking,
-            Prior::isotropic(0.3),
+            Some(Prior::isotropic(0.3)),
         ),
         (
-            "tracking, level 0 only",
+            "tracking, coarse-to-fine on (4 levels, no prior)",
+            single,
+            &tracking,
+            None,
+        ),
+        (
+            "tracking, coarse-to-fine off (level 0, no prior)",
             fine_only,
             &tracking,
-            Prior::isotropic(0.3),
+            None,
         ),
         (
-            "search ±4 m, coarse-to-fine (default)",
+            "search, default (prior 2 m: 9 x 9 grid + 4 descents)",
             base,
             &searching,
-            Prior::isotropic(2.0),
-        ),
-        (
-            "search ±4 m, level 0 only",
-            fine_only,
-            &searching,
-            Prior::isotropic(2.0),
+            Some(Prior::isotropic(2.0)),
         ),
     ];
     let mut group = c.benchmark_group("match_70_points");
@@ -75,7 +81,7 @@ fn bench(c: &mut Criterion) {
         // counts include the jump gate of the narrow tracking prior.)
         let (mut it, mut ev, mut acc) = (0usize, 0usize, 0usize);
         for (p, f) in cases.iter() {
-            let m = matcher.match_points(&levels, p, f, Some(&prior)).unwrap();
+            let m = matcher.match_points(&levels, p, f, prior.as_ref()).unwrap();
             it += m.iterations;
             ev += m.evaluations;
             acc += usize::from(m.verdict.is_accepted());
@@ -91,7 +97,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let (p, f) = &cases[k % cases.len()];
                 k += 1;
-                black_box(matcher.match_points(&levels, p, f, Some(&prior)).unwrap())
+                black_box(matcher.match_points(&levels, p, f, prior.as_ref()).unwrap())
             })
         });
     }

@@ -53,9 +53,11 @@ pub struct MatcherConfig {
     /// [`RejectReason::Ambiguous`]. Default 2.
     pub min_runner_up_ratio: f64,
     /// Converged when a step moves the newest point by less than this, metres.
-    /// Default 1e-3.
+    /// Default 5e-3, well below the statistical uncertainty of a match (a few cm):
+    /// measured against 1e-3, the same recovery with 5.1 instead of 6.7 evaluations.
     pub step_tolerance_m: f64,
-    /// ... and turns by less than this, radians. Default 1e-4.
+    /// ... and turns by less than this, radians. Default 5e-4 (0.03°, against a typical
+    /// rotation uncertainty of 0.3°).
     pub step_tolerance_rad: f64,
     /// Largest shift one step may make, in cells of the level being matched; longer
     /// steps are scaled down (a GN step from a nearly flat patch can otherwise leave the
@@ -110,8 +112,8 @@ impl Default for MatcherConfig {
             max_search_radius_m: 8.0,
             distinct_m: 0.5,
             min_runner_up_ratio: 2.0,
-            step_tolerance_m: 1e-3,
-            step_tolerance_rad: 1e-4,
+            step_tolerance_m: 5e-3,
+            step_tolerance_rad: 5e-4,
             max_step_cells: 10.0,
             huber_delta_ut: None,
             estimate_offset: false,
@@ -519,8 +521,7 @@ impl Matcher {
         // Starting shifts: the INS placement, or the best cells of a prior-sized search
         // (on the coarsest level, whose smoothing suits a coarse grid).
         let mut starts = [([0.0f64; 2], f64::INFINITY); MAX_STARTS];
-        let n_starts =
-            self.search_starts(&levels[top], centre, prior, needed, &mut starts, &mut out);
+        let n_starts = self.search_starts(&levels[top], centre, prior, &mut starts, &mut out);
         // The descent starts as coarse as the remaining uncertainty needs.
         let top = match prior {
             Some((p_cov, _)) => {
@@ -545,7 +546,7 @@ impl Matcher {
             xi0[1] = shift[1];
             if P == 5 {
                 // Start the offsets at the mean residual (their least-squares value).
-                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift);
+                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift, 1);
                 xi0[3] = b[0];
                 xi0[4] = b[1];
                 out.evaluations += 1;
@@ -705,7 +706,6 @@ impl Matcher {
         coarse: &MagMap,
         centre: [f64; 2],
         prior: Option<(Matrix2<f64>, Option<f64>)>,
-        needed: usize,
         starts: &mut [([f64; 2], f64); MAX_STARTS],
         out: &mut Match,
     ) -> usize {
@@ -729,9 +729,11 @@ impl Matcher {
         for iy in -ny..=ny {
             for ix in -nx..=nx {
                 let shift = [ix as f64 * cfg.search_step_m, iy as f64 * cfg.search_step_m];
-                let (cost, used, _) = self.mean_cost_at(coarse, centre, shift);
+                // Every other point: the coarse level is far smoother than the 0.1 m
+                // spacing of the points, and the grid only ranks starts.
+                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 2);
                 out.evaluations += 1;
-                if used < needed || !cost.is_finite() {
+                if covered < cfg.min_covered_fraction || !cost.is_finite() {
                     continue;
                 }
                 // Insertion into the short sorted list of the cheapest cells.
@@ -751,8 +753,8 @@ impl Matcher {
         kept.max(1)
     }
 
-    /// Mean eq. 17 cost per covered point at a pure shift, the covered count and the
-    /// mean residual per channel. With [`MatcherConfig::estimate_offset`] the cost is
+    /// Mean eq. 17 cost per covered point at a pure shift, over every `stride`-th point,
+    /// the covered fraction of those points and the mean residual per channel. With [`MatcherConfig::estimate_offset`] the cost is
     /// taken about the mean residual (the best offset for that shift), so that a biased
     /// magnetometer does not mislead the search.
     fn mean_cost_at(
@@ -760,12 +762,15 @@ impl Matcher {
         map: &MagMap,
         centre: [f64; 2],
         shift: [f64; 2],
-    ) -> (f64, usize, [f64; 2]) {
+        stride: usize,
+    ) -> (f64, f64, [f64; 2]) {
         let (ox, oy) = (centre[0] + shift[0], centre[1] + shift[1]);
         let mut sum_r = [0.0f64; 2];
         let mut sum_r2 = 0.0;
         let mut used = 0usize;
-        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut) {
+        let mut visited = 0usize;
+        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride.max(1)) {
+            visited += 1;
             if let Some(s) = map.sample(rel[0] + ox, rel[1] + oy) {
                 let r0 = m[0] - f64::from(s.value[0]);
                 let r1 = m[1] - f64::from(s.value[1]);
@@ -776,7 +781,7 @@ impl Matcher {
             }
         }
         if used == 0 {
-            return (f64::INFINITY, 0, [0.0; 2]);
+            return (f64::INFINITY, 0.0, [0.0; 2]);
         }
         let k = used as f64;
         let mean_r = [sum_r[0] / k, sum_r[1] / k];
@@ -785,7 +790,7 @@ impl Matcher {
         } else {
             sum_r2
         };
-        (cost.max(0.0) / k, used, mean_r)
+        (cost.max(0.0) / k, k / visited as f64, mean_r)
     }
 
     fn fill_result<const P: usize>(

@@ -46,8 +46,8 @@ use crate::{
 };
 
 /// Most tab-separated fields looked at in one line (a run-together line of two WiFi
-/// records has about 14).
-const MAX_FIELDS: usize = 64;
+/// records has 14, of two beacon records 20); the rest of a longer line is skipped.
+const MAX_FIELDS: usize = 32;
 /// A timestamp recovered from a run-together line must be this close to the line's
 /// first timestamp, ms.
 const MAX_SPLIT_JUMP_MS: i64 = 3_600_000;

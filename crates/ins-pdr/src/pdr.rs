@@ -307,6 +307,8 @@ struct Aligning {
 struct StaticRun {
     start_s: f64,
     heading_store_rad: f64,
+    /// Heading variance when the heading was stored, rad².
+    heading_var_store_rad2: f64,
     last_update_s: f64,
 }
 
@@ -493,9 +495,10 @@ impl Pdr {
 
         let mut static_interval = None;
         if is_static {
-            let run = self.static_run.get_or_insert(StaticRun {
+            let run = self.static_run.get_or_insert_with(|| StaticRun {
                 start_s: s.t_s,
                 heading_store_rad: ins.heading_rad(),
+                heading_var_store_rad2: heading_variance(ins, ekf),
                 last_update_s: f64::NEG_INFINITY,
             });
             if s.t_s - run.last_update_s >= cfg.static_update_interval_s {
@@ -514,6 +517,7 @@ impl Pdr {
             // Standing: the next step starts a new walk.
             self.last_step_peak_s = None;
         } else if let Some(run) = self.static_run.take() {
+            restore_heading_variance(ins, ekf, run.heading_var_store_rad2);
             static_interval = Some(StaticInterval {
                 start_s: run.start_s,
                 end_s: s.t_s,
@@ -643,6 +647,7 @@ impl Pdr {
         ekf.set_covariance(p);
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = heading_rad;
+            run.heading_var_store_rad2 = sig.heading_rad * sig.heading_rad;
         }
         Ok(())
     }
@@ -684,6 +689,39 @@ impl Pdr {
         self.step_acc.absorb(&o.dx);
         Ok(o.mahalanobis2)
     }
+}
+
+/// Variance of the heading, rad² (`h_ψ P_ATT h_ψᵀ`).
+fn heading_variance(ins: &Ins, ekf: &ErrorEkf) -> f64 {
+    let h = heading_jacobian(&ins.c_nb());
+    let patt: Matrix3<f64> = ekf
+        .covariance()
+        .fixed_view::<3, 3>(ATT.start, ATT.start)
+        .into_owned();
+    (h * patt * h.transpose())[(0, 0)]
+}
+
+/// The heading hold (eq. 6) compares with a *stored estimate*, whose error is the
+/// heading error at the start of the stand. Used as an absolute measurement (as the
+/// paper does) it collapses the heading variance to about the hold's sigma; that is
+/// what lets the filter read the heading drift of the stand as gyro bias, so it is kept
+/// during the stand. But the stand does not tell where the walker faces, so when it
+/// ends the heading variance is raised back to its value when the heading was stored,
+/// by adding `c v vᵀ` on the attitude block with `v = h_ψᵀ/|h_ψ|²` (a PSD addition that
+/// leaves the bias estimate and its variance in place).
+fn restore_heading_variance(ins: &Ins, ekf: &mut ErrorEkf, var_store_rad2: f64) {
+    let h = heading_jacobian(&ins.c_nb());
+    let n2 = h.norm_squared();
+    let missing = var_store_rad2 - heading_variance(ins, ekf);
+    if n2 <= 0.0 || !(missing > 0.0) {
+        return;
+    }
+    let v = h.transpose() / n2;
+    let mut p = *ekf.covariance();
+    let add = v * v.transpose() * missing;
+    let mut block = p.fixed_view_mut::<3, 3>(ATT.start, ATT.start);
+    block += add;
+    ekf.set_covariance(p);
 }
 
 fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {

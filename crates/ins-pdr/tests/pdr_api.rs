@@ -272,3 +272,26 @@ fn config_loads_from_json_with_defaults_and_is_validated() {
     };
     assert!(Pdr::new(bad, init).is_err());
 }
+
+#[test]
+fn a_stand_estimates_gyro_bias_but_does_not_make_heading_certain() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 8), 8).unwrap());
+    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    let out = run(&mut pdr, &imu);
+    // The middle stand: the last epoch before it, one inside it, the first after it.
+    let start = out
+        .windows(2)
+        .position(|w| w[0].state.t_s > 10.0 && !w[0].is_static && w[1].is_static)
+        .unwrap();
+    let end = start
+        + out[start..]
+            .iter()
+            .position(|o| o.static_interval.is_some())
+            .unwrap();
+    let before = out[start].state.heading_var_rad2;
+    let during = out[end - 1].state.heading_var_rad2;
+    let after = out[end].state.heading_var_rad2;
+    assert!(during < 0.1 * before, "{before} {during}");
+    assert!(after >= 0.99 * before, "{before} {after}");
+}

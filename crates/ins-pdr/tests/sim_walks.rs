@@ -60,3 +60,48 @@ fn closed_loop_end_heading() {
         assert!(r.end_heading_error_deg.abs() < 5.0, "seed {seed}: {r:?}");
     }
 }
+
+#[test]
+fn step_count_across_gaits_including_strong_sway() {
+    // Slow/short, fast/long, heavy sway and wobble, low bounce; 60 m straight walks.
+    let gaits = [
+        GaitParams {
+            speed_m_s: 0.8,
+            step_freq_hz: 1.5,
+            bounce_m: 0.018,
+            ..GaitParams::default()
+        },
+        GaitParams {
+            speed_m_s: 1.6,
+            step_freq_hz: 2.2,
+            bounce_m: 0.03,
+            ..GaitParams::default()
+        },
+        GaitParams {
+            sway_m: 0.06,
+            yaw_wobble_rad: 6f64.to_radians(),
+            roll_wobble_rad: 6f64.to_radians(),
+            pitch_wobble_rad: 4f64.to_radians(),
+            ..GaitParams::default()
+        },
+        GaitParams {
+            bounce_m: 0.012,
+            surge_m: 0.03,
+            base_pitch_rad: 45f64.to_radians(),
+            ..GaitParams::default()
+        },
+    ];
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            sim::Leg::Stand { duration_s: 3.0 },
+            sim::Leg::Walk { to_m: [0.0, 60.0] },
+            sim::Leg::Stand { duration_s: 2.0 },
+        ],
+    );
+    for (i, gait) in gaits.iter().enumerate() {
+        let r = run_walk(&p, gait, 100.0, 50 + i as u64, PdrConfig::default());
+        let (n, nt) = (r.steps_detected as f64, r.steps_true as f64);
+        assert!((n - nt).abs() <= (0.02 * nt).max(1.0), "gait {i}: {r:?}");
+    }
+}

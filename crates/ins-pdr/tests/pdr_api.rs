@@ -295,3 +295,29 @@ fn a_stand_estimates_gyro_bias_but_does_not_make_heading_certain() {
     assert!(during < 0.1 * before, "{before} {during}");
     assert!(after >= 0.99 * before, "{before} {after}");
 }
+
+#[test]
+fn reset_pose_moves_and_turns_the_walker_and_keeps_the_covariance_psd() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 9), 9).unwrap());
+    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    run(&mut pdr, &imu[..1500]);
+    let before = pdr.state().unwrap();
+    let speed = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1]).sqrt();
+    pdr.reset_pose([10.0, -4.0, 1.2], 2.0).unwrap();
+    let after = pdr.state().unwrap();
+    assert_eq!(after.pos_n_m, [10.0, -4.0, 1.2]);
+    assert!(wrap(after.heading_rad - 2.0).abs() < 1e-9);
+    assert!((speed(after.vel_n_m_s) - speed(before.vel_n_m_s)).abs() < 1e-9);
+    assert!((after.roll_rad - before.roll_rad).abs() < 1e-9);
+    let p = *pdr.ekf().unwrap().covariance();
+    let eig = nalgebra::SymmetricEigen::new(p);
+    assert!(eig.eigenvalues.min() >= -1e-12 * eig.eigenvalues.max());
+    let sig = PdrConfig::default().initial_sigmas;
+    assert!((after.pos_cov_m2[0][0] - sig.pos_m * sig.pos_m).abs() < 1e-12);
+    // Walking on from the new pose stays finite and moves.
+    let out = run(&mut pdr, &imu[1500..2500]);
+    let last = out.last().unwrap().state;
+    assert!(last.pos_n_m.iter().all(|v| v.is_finite()));
+    assert!(((last.pos_n_m[0] - 10.0).powi(2) + (last.pos_n_m[1] + 4.0).powi(2)).sqrt() > 3.0);
+}

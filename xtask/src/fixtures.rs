@@ -329,8 +329,8 @@ fn json<T: Serialize>(v: &T) -> Result<Vec<u8>> {
     Ok(s.into_bytes())
 }
 
-/// Generates every fixture in memory.
-pub fn generate(progress: bool) -> Result<Generated> {
+/// Generates every fixture in memory, test walks `test_scale` times their nominal length.
+pub fn generate(progress: bool, test_scale: f64) -> Result<Generated> {
     let buildings = Building::all();
     let phones = PhoneProfile::fixtures();
     let mut files = Vec::new();
@@ -369,7 +369,7 @@ pub fn generate(progress: bool) -> Result<Generated> {
         for (i, (len, phone)) in test_walks(&b.name).into_iter().enumerate() {
             let seed = seed_of(&[b.seed, 2, i as u64]);
             let gait = test_gait(seed);
-            let TestPlan { plan, walk_start_s } = b.test_plan(len, &gait, seed)?;
+            let TestPlan { plan, walk_start_s } = b.test_plan(len * test_scale, &gait, seed)?;
             jobs.push(Job {
                 building: b,
                 name: format!("test-{:02}", i + 1),
@@ -641,11 +641,15 @@ fn files_under(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// `cargo xtask fixtures [--check]`.
-pub fn run(root: &Path, check: bool) -> Result<()> {
+/// `cargo xtask fixtures [--check] [--out DIR] [--test-scale F]`.
+pub fn run(root: &Path, check: bool, out: Option<PathBuf>, test_scale: f64) -> Result<()> {
+    if !(test_scale.is_finite() && test_scale > 0.0) {
+        bail!("--test-scale must be positive, not {test_scale}");
+    }
     let start = std::time::Instant::now();
-    let gen = generate(true)?;
-    let dir = root.join(FIXTURE_DIR);
+    let gen = generate(true, test_scale)?;
+    let default_dir = out.is_none();
+    let dir = out.unwrap_or_else(|| root.join(FIXTURE_DIR));
     let total: usize = gen.files.iter().map(|f| f.bytes.len()).sum();
     if check {
         for f in &gen.files {
@@ -673,7 +677,7 @@ pub fn run(root: &Path, check: bool) -> Result<()> {
         );
         return Ok(());
     }
-    for p in files_under(&dir)? {
+    for p in files_under(&dir)?.into_iter().filter(|_| default_dir) {
         if !gen.files.iter().any(|f| f.rel_path == p) {
             std::fs::remove_file(dir.join(&p))?;
             println!("removed {}", dir.join(p).display());
@@ -763,6 +767,69 @@ mod tests {
                 );
             }
             assert!(log.waypoints().count() > 10);
+        }
+    }
+
+    /// The magnetometer in the committed logs is the true field of the building at the
+    /// true position plus the header's hard iron: `| m - hard_iron |` against `|B|` of
+    /// the field model at the truth position (linearly interpolated `T`, z = phone
+    /// height) differs only by noise, quantisation and the gait's few centimetres.
+    #[test]
+    fn committed_magnetometer_matches_the_field_model() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(FIXTURE_DIR)
+            .join("A");
+        let building = Building::office_a();
+        for name in ["survey-01.csv.gz", "test-02-midrange-2.csv.gz"] {
+            let log = sensor_log::Log::open(
+                &dir.join(name),
+                sensor_log::Format::Csv,
+                sensor_log::ReadOptions::default(),
+            )
+            .unwrap();
+            let hi: Vec<f64> = log
+                .meta
+                .get("truth_hard_iron_ut")
+                .unwrap()
+                .split(',')
+                .map(|x| x.parse().unwrap())
+                .collect();
+            let truth: Vec<_> = log
+                .positions
+                .iter()
+                .filter(|p| p.kind == sensor_log::PositionKind::Truth)
+                .collect();
+            let (mut sum2, mut n, mut spread) = (0.0, 0usize, 0.0f64);
+            let mut k = 0;
+            for m in &log.mag {
+                while k + 1 < truth.len() && truth[k + 1].t_s <= m.t_s {
+                    k += 1;
+                }
+                if k + 1 >= truth.len() || m.t_s < truth[k].t_s {
+                    continue;
+                }
+                let (a, b) = (truth[k], truth[k + 1]);
+                let u = (m.t_s - a.t_s) / (b.t_s - a.t_s);
+                let p = [
+                    a.x_m + u * (b.x_m - a.x_m),
+                    a.y_m + u * (b.y_m - a.y_m),
+                    PHONE_HEIGHT_M,
+                ];
+                let f = building.field_enu_ut(p);
+                let model = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+                let v = [0, 1, 2].map(|i| m.field_ut[i] - hi[i]);
+                let measured = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                sum2 += (measured - model).powi(2);
+                spread = spread.max((model - 43.8).abs());
+                n += 1;
+            }
+            let rms = (sum2 / n as f64).sqrt();
+            assert!(
+                n > 1000 && spread > 10.0,
+                "{name}: {n} samples, spread {spread}"
+            );
+            assert!(rms < 0.8, "{name}: |m| - |B| RMS {rms} uT over {n} samples");
         }
     }
 }

@@ -29,6 +29,14 @@ enum Task {
         /// exit non-zero on the first difference.
         #[arg(long)]
         check: bool,
+        /// Write to (or check) this directory instead of fixtures/synthetic/ (stale files
+        /// are removed only from the default directory).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Multiply every test walk length by this (for tuning experiments; the committed
+        /// fixtures use 1).
+        #[arg(long, default_value_t = 1.0)]
+        test_scale: f64,
     },
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.
     Proptest {
@@ -48,7 +56,11 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     let root = workspace_root();
     match cli.task {
-        Task::Fixtures { check } => fixtures::run(&root, check),
+        Task::Fixtures {
+            check,
+            out,
+            test_scale,
+        } => fixtures::run(&root, check, out, test_scale),
         Task::Proptest { cases } => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let status = Command::new(cargo)

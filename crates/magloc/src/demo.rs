@@ -118,17 +118,17 @@ pub fn calibrations(fixtures: &Path) -> Result<MagCalibrations> {
 /// The paper's Table 1: buildings side by side, Max / Mean / RMS per solution.
 pub fn table(runs: &[(String, Report)]) -> String {
     let mut s = String::from("Position errors (m) of INS, MM and MM/INS, synthetic buildings (layout of the paper's Table 1)\n");
-    s += &format!("{:<8}", "");
+    s += &format!("{:<10}", "");
     for (name, _) in runs {
         s += &format!(" | {:^23}", format!("building {name}"));
     }
-    s += &format!("\n{:<8}", "");
+    s += &format!("\n{:<10}", "");
     for _ in runs {
         s += &format!(" | {:>7}{:>8}{:>8}", "Max", "Mean", "RMS");
     }
     s += "\n";
     for (key, label) in [("ins", "INS"), ("mm", "MM"), ("mm_ins", "MM/INS")] {
-        s += &format!("{label:<8}");
+        s += &format!("{label:<10}");
         for (_, r) in runs {
             let e = r.summary.get(key).map(|v| v.errors).unwrap_or_default();
             s += &format!(" | {:>7.2}{:>8.2}{:>8.2}", e.max_m, e.mean_m, e.rms_m);
@@ -136,23 +136,19 @@ pub fn table(runs: &[(String, Report)]) -> String {
         s += "\n";
     }
     for (key, label) in [("mm", "MM"), ("mm_ins", "MM/INS")] {
-        s += &format!("{:<8}", format!("{label} ok"));
+        s += &format!("{:<10}", format!("{label} ok"));
         for (_, r) in runs {
             let m = r
                 .summary
                 .get(key)
                 .and_then(|v| v.matching)
                 .unwrap_or_default();
-            s += &format!(
-                " | {:>10.1} % of {:>5}{:>3}",
-                100.0 * m.match_success_rate,
-                m.attempted,
-                ""
-            );
+            let cell = format!("{:.1} % of {}", 100.0 * m.match_success_rate, m.attempted);
+            s += &format!(" | {cell:>23}");
         }
         s += "\n";
     }
-    s += &format!("{:<8}", "false+");
+    s += &format!("{:<10}", "false acc.");
     for (_, r) in runs {
         let m = r
             .summary

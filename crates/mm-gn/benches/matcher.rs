@@ -86,11 +86,23 @@ fn bench(c: &mut Criterion) {
             ev += m.evaluations;
             acc += usize::from(m.verdict.is_accepted());
         }
+        // CPU time of this thread per match (not wall time: on a shared machine the
+        // process is descheduled, which criterion's wall clock counts).
+        let reps = 4000;
+        let cpu0 = thread_cpu_s();
+        for r in 0..reps {
+            let (p, f) = &cases[r % cases.len()];
+            black_box(matcher.match_points(&levels, p, f, prior.as_ref()).unwrap());
+        }
+        let cpu_us = cpu0
+            .zip(thread_cpu_s())
+            .map(|(a, b)| (b - a) / reps as f64 * 1e6);
         eprintln!(
-            "{name}: {:.1} accepted GN/LM steps, {:.1} evaluations per match, {acc}/{} accepted",
+            "{name}: {:.1} accepted GN/LM steps, {:.1} evaluations per match, {acc}/{} accepted, thread CPU time {} per match",
             it as f64 / cases.len() as f64,
             ev as f64 / cases.len() as f64,
-            cases.len()
+            cases.len(),
+            cpu_us.map_or("n/a".to_string(), |us| format!("{us:.1} µs"))
         );
         let mut k = 0;
         group.bench_function(name, |b| {
@@ -102,6 +114,17 @@ fn bench(c: &mut Criterion) {
         });
     }
     group.finish();
+}
+
+/// User + system CPU time of the calling thread, seconds (Linux `/proc`, 100 ticks/s).
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let mut fields = rest.split_whitespace().skip(11);
+    let utime: f64 = fields.next()?.parse().ok()?;
+    let stime: f64 = fields.next()?.parse().ok()?;
+    Some((utime + stime) / 100.0)
 }
 
 criterion_group!(benches, bench);

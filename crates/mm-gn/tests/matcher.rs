@@ -485,3 +485,52 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn heading_gate_rejects_turns_the_prior_does_not_allow() {
+    let (field, levels) = &fields()[2];
+    let mut rng = common::rng(71);
+    let mut m = Matcher::new(MatcherConfig::default()).unwrap();
+    let tight = Prior {
+        position_cov_m2: [[1.0, 0.0], [0.0, 1.0]],
+        heading_sigma_rad: Some(1f64.to_radians()),
+    };
+    let loose = Prior {
+        heading_sigma_rad: Some(10f64.to_radians()),
+        ..tight
+    };
+    let (mut gated, mut passed) = (0, 0);
+    for _ in 0..10 {
+        // An 8° turn between the INS placement and the truth.
+        let case = make_case(&mut rng, field, 0.0, 0.0, 0.3, [0.0; 2], Source::Field);
+        let c = case.sequence.newest().unwrap().position_m;
+        let pts: Vec<[f64; 2]> = case
+            .sequence
+            .iter()
+            .map(|p| common::rotate_about(p.position_m, c, -8f64.to_radians()))
+            .collect();
+        let f: Vec<[f64; 2]> = case.sequence.iter().map(|p| p.feature_ut).collect();
+        let r = m.match_points(levels, &pts, &f, Some(&tight)).unwrap();
+        if r.verdict == Verdict::Rejected(RejectReason::JumpTooLarge) {
+            gated += 1;
+        }
+        let r = m.match_points(levels, &pts, &f, Some(&loose)).unwrap();
+        if r.verdict.is_accepted() && (r.xi[2] - 8f64.to_radians()).abs() < 1f64.to_radians() {
+            passed += 1;
+        }
+    }
+    assert!(gated >= 9 && passed >= 9, "gated {gated}, passed {passed}");
+}
+
+#[test]
+fn config_round_trips_through_json_with_defaults_for_missing_fields() {
+    let cfg = MatcherConfig::default();
+    let json = serde_json::to_string(&cfg).unwrap();
+    let back: MatcherConfig = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, cfg);
+    let partial: MatcherConfig = serde_json::from_str(r#"{"estimate_offset": true}"#).unwrap();
+    assert!(partial.estimate_offset);
+    assert_eq!(partial.levels_used, cfg.levels_used);
+    let seq: mm_gn::SequenceConfig = serde_json::from_str(r#"{"window_length_m": 5.0}"#).unwrap();
+    assert_eq!(seq.spacing_m, 0.1);
+}

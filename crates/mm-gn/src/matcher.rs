@@ -353,6 +353,9 @@ impl<const P: usize> Eval<P> {
 /// Step (in cells of the level) below which a coarse level counts as converged.
 const COARSE_TOLERANCE_CELLS: f64 = 0.05;
 
+/// Most search cells on either side of the INS placement, per axis.
+const MAX_SEARCH_HALF_CELLS: i64 = 32;
+
 /// Most starting points tried by the coarse search.
 const MAX_STARTS: usize = 8;
 
@@ -539,8 +542,9 @@ impl Matcher {
             None => top,
         };
         let mut best: Option<Descent<P>> = None;
-        let mut runner_up_cost = f64::INFINITY;
-        for &(shift, _) in &starts[..n_starts] {
+        // End shift and final mean cost of every descent, for the distinctiveness check.
+        let mut ends = [([0.0f64; 2], f64::INFINITY); MAX_STARTS];
+        for (k, &(shift, _)) in starts[..n_starts].iter().enumerate() {
             let mut xi0 = SVector::<f64, P>::zeros();
             xi0[0] = shift[0];
             xi0[1] = shift[1];
@@ -555,22 +559,22 @@ impl Matcher {
             out.iterations += d.iterations;
             out.evaluations += d.evaluations;
             let cost = d.final_mean_cost(needed);
-            match &best {
-                Some(b) if b.final_mean_cost(needed) <= cost => {
-                    if (d.xi[0] - b.xi[0]).hypot(d.xi[1] - b.xi[1]) > cfg.distinct_m {
-                        runner_up_cost = runner_up_cost.min(cost);
-                    }
-                }
-                _ => {
-                    if let Some(b) = &best {
-                        if (d.xi[0] - b.xi[0]).hypot(d.xi[1] - b.xi[1]) > cfg.distinct_m {
-                            runner_up_cost = runner_up_cost.min(b.final_mean_cost(needed));
-                        }
-                    }
-                    best = Some(d);
-                }
+            ends[k] = ([d.xi[0], d.xi[1]], cost);
+            if best
+                .as_ref()
+                .is_none_or(|b| cost < b.final_mean_cost(needed))
+            {
+                best = Some(d);
             }
         }
+        // The cheapest descent that ended away from the best one.
+        let runner_up_cost = best.as_ref().map_or(f64::INFINITY, |b| {
+            ends[..n_starts]
+                .iter()
+                .filter(|(t, _)| (t[0] - b.xi[0]).hypot(t[1] - b.xi[1]) > cfg.distinct_m)
+                .map(|&(_, c)| c)
+                .fold(f64::INFINITY, f64::min)
+        });
         let Some(Descent {
             xi,
             eval: Some(fin),
@@ -720,8 +724,9 @@ impl Matcher {
         }
         let half_x = (cfg.search_sigmas * p_cov[(0, 0)].sqrt()).min(cfg.max_search_radius_m);
         let half_y = (cfg.search_sigmas * p_cov[(1, 1)].sqrt()).min(cfg.max_search_radius_m);
-        let nx = (half_x / cfg.search_step_m).floor() as i64;
-        let ny = (half_y / cfg.search_step_m).floor() as i64;
+        // At most 2 * 32 + 1 cells per axis, whatever the configuration.
+        let nx = ((half_x / cfg.search_step_m).floor() as i64).min(MAX_SEARCH_HALF_CELLS);
+        let ny = ((half_y / cfg.search_step_m).floor() as i64).min(MAX_SEARCH_HALF_CELLS);
         if nx < 1 && ny < 1 {
             return 1;
         }

@@ -423,3 +423,55 @@ fn sweep(fields: &[(Field, Vec<MagMap>)], base: MatcherConfig, n: usize) {
         }
     }
 }
+
+/// A 3 m wide corridor: coverage only within 1.5 m of y = 20 m.
+#[test]
+#[ignore]
+fn print_corridor_table() {
+    let n = common::cases(400);
+    let fields: Vec<(Field, Vec<MagMap>)> = (0..4)
+        .map(|s| {
+            let f = Field::random(1000 + s);
+            let map = common::corridor_map(&f.map(0.1), 20.0, 1.5);
+            let levels = common::pyramid(&map, 5);
+            (f, levels)
+        })
+        .collect();
+    println!("| corridor 3 m wide, walk along it | n | < 0.1 m and < 1° | < 0.1 m | accepted | GN/LM steps | evaluations | rejections |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (label, shift_m, phi_deg, prior_m) in [
+        ("±0.5 m ±3°, prior 0.3 m", 0.5, 3.0, 0.3),
+        ("±1 m ±5°, prior 1 m", 1.0, 5.0, 1.0),
+        ("±2 m ±10°, prior 2 m", 2.0, 10.0, 2.0),
+    ] {
+        let mut matcher = Matcher::new(MatcherConfig::default()).unwrap();
+        let prior = Prior::isotropic(prior_m);
+        let mut rng = common::rng(77);
+        let mut st = Stats::default();
+        for i in 0..n {
+            let (field, levels) = &fields[i % fields.len()];
+            let case = common::make_corridor_case(&mut rng, field, 20.0, shift_m, phi_deg, 0.4);
+            let m = matcher
+                .match_sequence(levels, &case.sequence, Some(&prior))
+                .unwrap();
+            st.n += 1;
+            st.iterations += m.iterations;
+            st.evaluations += m.evaluations;
+            let truth = case.truth(case.sequence.newest().unwrap().position_m);
+            let err = (m.position_m[0] - truth[0]).hypot(m.position_m[1] - truth[1]);
+            match m.verdict {
+                Verdict::Accepted => {
+                    st.accepted += 1;
+                    if err < 0.1 {
+                        st.position_ok += 1;
+                        if (m.xi[2] - case.phi_rad).abs() < 1f64.to_radians() {
+                            st.correct += 1;
+                        }
+                    }
+                }
+                Verdict::Rejected(r) => *st.reasons.entry(format!("{r:?}")).or_default() += 1,
+            }
+        }
+        println!("{}", st.line(label));
+    }
+}

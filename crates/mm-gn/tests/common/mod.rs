@@ -217,3 +217,71 @@ pub fn cases(base: usize) -> usize {
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
+
+/// `map` with only the nodes within `half_width_m` of the line `y = y_m` covered: a
+/// corridor, as a real survey leaves it.
+pub fn corridor_map(map: &MagMap, y_m: f64, half_width_m: f64) -> MagMap {
+    let mut out = map.clone();
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            let (_, y) = map.node_position(i, j);
+            if (y - y_m).abs() > half_width_m {
+                let (v, _) = map.node(i, j).unwrap();
+                out.set_node(i, j, v, mag_map::SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    out
+}
+
+/// A 7.25 m walk along a corridor at `y_m` (lateral wobble of ±0.3 m), placed as an INS
+/// would (see [`make_case`]).
+pub fn make_corridor_case(
+    rng: &mut ChaCha8Rng,
+    field: &Field,
+    y_m: f64,
+    max_shift_m: f64,
+    max_phi_deg: f64,
+    noise_ut: f64,
+) -> Case {
+    let x0 = rng.random_range(8.0..MAP_SIZE_M - 16.0);
+    let dir = if rng.random::<bool>() { 1.0 } else { -1.0 };
+    let x0 = if dir > 0.0 { x0 } else { x0 + 7.25 };
+    let phase = rng.random_range(0.0..std::f64::consts::TAU);
+    let wobble = rng.random_range(0.0..0.3);
+    let n = (7.25f64 / 0.025).ceil() as usize + 1;
+    // Parameterised by x; the step along the path is close enough to 2.5 cm.
+    let track: Vec<[f64; 2]> = (0..n)
+        .map(|k| {
+            let s = k as f64 * 0.025;
+            [x0 + dir * s, y_m + wobble * (0.9 * s + phase).sin()]
+        })
+        .collect();
+    let noise = Normal::new(0.0, noise_ut.max(1e-12)).unwrap();
+    let shift_m = [
+        rng.random_range(-max_shift_m..=max_shift_m),
+        rng.random_range(-max_shift_m..=max_shift_m),
+    ];
+    let phi_rad = rng.random_range(-max_phi_deg..=max_phi_deg).to_radians();
+    let q = *track.last().unwrap();
+    let centre_m = [q[0] - shift_m[0], q[1] - shift_m[1]];
+    let mut sequence = Sequence::new(SequenceConfig::default()).unwrap();
+    for (k, p) in track.iter().enumerate() {
+        let m = field.eval(p[0], p[1]);
+        let feat = [m[0] + noise.sample(rng), m[1] + noise.sample(rng)];
+        let r = rotate_about(*p, q, -phi_rad);
+        sequence
+            .push(
+                k as f64 * 0.02,
+                [r[0] - shift_m[0], r[1] - shift_m[1]],
+                feat,
+            )
+            .unwrap();
+    }
+    Case {
+        sequence,
+        shift_m,
+        phi_rad,
+        centre_m,
+    }
+}

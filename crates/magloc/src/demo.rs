@@ -47,6 +47,7 @@ fn logs_with_prefix(dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
 }
 
 /// One building: survey → map → test walks.
+#[derive(Debug)]
 pub struct BuildingRun {
     /// Its report.
     pub report: Report,
@@ -127,7 +128,17 @@ pub fn table(runs: &[(String, Report)]) -> String {
         s += &format!(" | {:>7}{:>8}{:>8}", "Max", "Mean", "RMS");
     }
     s += "\n";
-    for (key, label) in [("ins", "INS"), ("mm", "MM"), ("mm_ins", "MM/INS")] {
+    for (key, label) in [
+        ("ins", "INS"),
+        ("mm", "MM"),
+        ("mm_ins", "MM/INS"),
+        ("pf", "PF"),
+        ("pdr_gait", "gait PDR"),
+        ("grid", "grid"),
+    ] {
+        if !runs.iter().any(|(_, r)| r.summary.contains_key(key)) {
+            continue;
+        }
         s += &format!("{label:<10}");
         for (_, r) in runs {
             let e = r.summary.get(key).map(|v| v.errors).unwrap_or_default();

@@ -10,15 +10,12 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use sensor_log::{Format, GeoReference, ReadOptions};
 
-mod dataset;
-mod demo;
-mod pipeline;
-mod plot;
-mod progress;
-
-use dataset::{expand_logs, load_walk, MagCalibrations};
-use pipeline::{build_survey_map, make_report, run_test, table, PipelineConfig, Skipped};
-use progress::Progress;
+use magloc::dataset::{expand_logs, load_walk, MagCalibrations};
+use magloc::pipeline::{
+    self, build_survey_map, make_report, run_test, table, PipelineConfig, Skipped,
+};
+use magloc::progress::Progress;
+use magloc::{demo, plot};
 
 /// Indoor positioning from a smartphone's own sensors: an INS-based pedestrian dead
 /// reckoning whose drift is removed by matching the magnetic field against a map
@@ -158,6 +155,9 @@ struct DemoArgs {
     /// Configuration file (TOML or JSON); every field has a default.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// Also run the baselines (particle filter, gait PDR, grid search).
+    #[arg(long)]
+    baselines: bool,
 }
 
 #[derive(Debug, Args)]
@@ -176,6 +176,9 @@ struct EvalArgs {
     /// Write plots here (SVG).
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
+    /// Also run the baselines (particle filter, gait PDR, grid search).
+    #[arg(long)]
+    baselines: bool,
 }
 
 fn main() -> ExitCode {
@@ -462,7 +465,8 @@ fn warn_skipped(skipped: &[Skipped]) {
 
 fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let format: Format = a.common.format.into();
-    let config = load_config(&a.common.config)?;
+    let mut config = load_config(&a.common.config)?;
+    config.run_baselines |= a.baselines;
     let survey_logs = expand_logs(&a.survey, format)?;
     let test_logs = expand_logs(&a.test, format)?;
     let opts = read_options(format, survey_logs.first().map(|p| p.as_path()))?;
@@ -532,7 +536,8 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
 
 fn run_demo(a: DemoArgs, progress: Progress) -> Result<()> {
     let fixtures = a.fixtures.clone().unwrap_or_else(demo::default_fixtures);
-    let config = load_config(&a.config)?;
+    let mut config = load_config(&a.config)?;
+    config.run_baselines |= a.baselines;
     let calibrations = demo::calibrations(&fixtures)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;

@@ -28,6 +28,11 @@ pub struct PipelineConfig {
     /// Initial heading: from the first truth point to the first one at least this far,
     /// metres.
     pub init_baseline_m: f64,
+    /// Also run the baselines (`pf`, `pdr_gait`, `grid`) on every test walk
+    /// (`--baselines`). Default `false`.
+    pub run_baselines: bool,
+    /// Settings of the baselines.
+    pub baselines: baselines::BaselinesConfig,
 }
 
 impl Default for PipelineConfig {
@@ -37,6 +42,8 @@ impl Default for PipelineConfig {
             grid: GridConfig::default(),
             survey: SurveyConfig::default(),
             init_baseline_m: 1.0,
+            run_baselines: false,
+            baselines: baselines::BaselinesConfig::default(),
         }
     }
 }
@@ -140,6 +147,8 @@ pub struct TestRun {
     pub trajectory: Trajectory,
     /// Its errors.
     pub errors: RunErrors,
+    /// The baselines and their errors, when run.
+    pub baselines: Option<(baselines::BaselineRun, baselines::BaselineErrors)>,
 }
 
 /// Runs one test walk on `map`.
@@ -164,10 +173,28 @@ pub fn run_test(
     let trajectory = run(map, &nav_cfg, init, t0, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", walk.name))?;
     let errors = RunErrors::of(&trajectory, &walk.truth);
+    let baselines = if config.run_baselines {
+        let b = baselines::run_baselines(
+            map,
+            &config.baselines,
+            &nav_cfg.pdr,
+            &nav_cfg.sequence,
+            init,
+            t0,
+            &walk.imu,
+            &walk.mag,
+        )
+        .with_context(|| format!("{}: baselines failed", walk.name))?;
+        let e = baselines::BaselineErrors::of(&b, &walk.truth);
+        Some((b, e))
+    } else {
+        None
+    };
     Ok(TestRun {
         walk,
         trajectory,
         errors,
+        baselines,
     })
 }
 
@@ -189,6 +216,10 @@ pub struct Timing {
     pub seconds: f64,
     /// Log duration / processing time.
     pub realtime_factor: f64,
+    /// Measurement updates in that time (match attempts of both loops; PF weight
+    /// updates; grid searches; gait steps).
+    #[serde(default)]
+    pub updates: usize,
 }
 
 /// One test walk in the report.
@@ -237,32 +268,57 @@ pub fn make_report(
     skipped_tests: &[Skipped],
 ) -> Report {
     let mut pooled = RunErrors::default();
+    let mut pooled_baselines: Option<baselines::BaselineErrors> = None;
+    // (seconds, duration, updates) per timed solution.
+    let mut times: BTreeMap<String, (f64, f64, usize)> = BTreeMap::new();
     let mut tests = Vec::new();
-    let (mut seconds, mut duration) = (0.0, 0.0);
     for r in runs {
         pooled.extend(&r.errors);
-        seconds += r.trajectory.processing_s;
-        duration += r.trajectory.duration_s;
+        let t = times.entry("mm_ins".to_string()).or_default();
+        t.0 += r.trajectory.processing_s;
+        t.1 += r.trajectory.duration_s;
+        t.2 += r.trajectory.events.len();
+        let mut sol = solutions(&r.errors);
+        if let Some((b, e)) = &r.baselines {
+            pooled_baselines.get_or_insert_with(Default::default).extend(e);
+            sol.extend(e.metrics().map(|(k, v)| (k.to_string(), v)));
+            for (k, track) in [("pf", &b.pf), ("pdr_gait", &b.pdr_gait), ("grid", &b.grid)] {
+                let t = times.entry(k.to_string()).or_default();
+                t.0 += track.processing_s;
+                t.1 += track.duration_s;
+                t.2 += track.updates;
+            }
+        }
         tests.push(TestReport {
             log: r.walk.name.clone(),
             duration_s: r.walk.truth_duration_s(),
             distance_m: r.walk.truth_distance_m(),
-            solutions: solutions(&r.errors),
+            solutions: sol,
             rejections: rejections(&r.trajectory),
         });
     }
-    let mut timing = BTreeMap::new();
-    timing.insert(
-        "mm_ins".to_string(),
-        Timing {
-            seconds,
-            realtime_factor: if seconds > 0.0 {
+    let timing = times
+        .into_iter()
+        .map(|(k, (seconds, duration, updates))| {
+            let realtime_factor = if seconds > 0.0 {
                 duration / seconds
             } else {
                 0.0
-            },
-        },
-    );
+            };
+            (
+                k,
+                Timing {
+                    seconds,
+                    realtime_factor,
+                    updates,
+                },
+            )
+        })
+        .collect();
+    let mut summary = solutions(&pooled);
+    if let Some(e) = &pooled_baselines {
+        summary.extend(e.metrics().map(|(k, v)| (k.to_string(), v)));
+    }
     let mut skipped = map.skipped.clone();
     skipped.extend_from_slice(skipped_tests);
     Report {
@@ -274,7 +330,7 @@ pub fn make_report(
             covered_fraction: map.map.covered_fraction(),
             resolution_m: map.map.resolution_m(),
         },
-        summary: solutions(&pooled),
+        summary,
         timing,
         tests,
         skipped,

@@ -1,0 +1,174 @@
+//! The `magloc` command line on a small synthetic fixture: the report has the fixed
+//! layout of `shared/docs/architecture.md`, and its numbers are the library's.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use magloc::dataset::{load_walk, MagCalibrations};
+use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
+use magloc::progress::Progress;
+use sensor_log::{Format, ReadOptions};
+use serde_json::Value;
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
+}
+
+fn first_with_prefix(dir: &Path, prefix: &str, n: usize) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(prefix))
+        .collect();
+    v.sort();
+    v.truncate(n);
+    v
+}
+
+#[test]
+fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
+    let a = fixtures().join("A");
+    let survey = first_with_prefix(&a, "survey", 3);
+    let test = first_with_prefix(&a, "test", 1);
+    assert_eq!(
+        (survey.len(), test.len()),
+        (3, 1),
+        "fixtures missing in {}",
+        a.display()
+    );
+    let calibration = fixtures().join("calibration");
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("report.json");
+
+    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
+        .args(["--quiet", "eval", "--format", "csv", "--calibration"])
+        .arg(&calibration)
+        .arg("--json")
+        .arg(&json)
+        .arg("--survey")
+        .args(&survey)
+        .arg("--test")
+        .args(&test)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "magloc eval failed: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("MM/INS"), "no table printed: {stdout}");
+
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["format"], "csv");
+    assert_eq!(report["survey_logs"], 3);
+    assert_eq!(report["test_logs"], 1);
+    for key in ["cells", "covered_fraction", "resolution_m"] {
+        assert!(report["map"][key].is_number(), "map.{key}");
+    }
+    for sol in ["ins", "mm", "mm_ins"] {
+        for key in [
+            "mean_m", "rms_m", "max_m", "p50_m", "p75_m", "p95_m", "n_points",
+        ] {
+            assert!(
+                report["summary"][sol][key].is_number(),
+                "summary.{sol}.{key}"
+            );
+        }
+    }
+    for key in ["match_success_rate", "matches"] {
+        assert!(report["summary"]["mm"][key].is_number(), "summary.mm.{key}");
+    }
+    assert!(report["timing"]["mm_ins"]["seconds"].is_number());
+    assert!(report["timing"]["mm_ins"]["realtime_factor"].is_number());
+    let t0 = &report["tests"][0];
+    assert!(t0["log"].as_str().unwrap().starts_with("test"));
+    assert!(t0["duration_s"].as_f64().unwrap() > 10.0);
+    assert!(t0["distance_m"].as_f64().unwrap() > 10.0);
+    assert!(t0["solutions"]["mm_ins"]["rms_m"].is_number());
+
+    // The same evaluation through the library.
+    let opts = ReadOptions::default();
+    let cal = MagCalibrations::from_logs(&[calibration], Format::Csv, &opts).unwrap();
+    let config = PipelineConfig::default();
+    let map = build_survey_map(
+        &survey,
+        Format::Csv,
+        &opts,
+        &cal,
+        &config,
+        &Progress::new(false),
+    )
+    .unwrap();
+    assert_eq!(report["map"]["cells"], map.map.width() * map.map.height());
+    let walk = load_walk(&test[0], Format::Csv, &opts).unwrap();
+    let run = run_test(walk, &map.map, &cal, &config).unwrap();
+    let lib = run.errors.metrics();
+    let close = |json: &Value, lib: f64, what: &str| {
+        let j = json.as_f64().unwrap();
+        assert!(
+            (j - lib).abs() <= 1e-9 * lib.abs().max(1.0),
+            "{what}: report {j} vs library {lib}"
+        );
+    };
+    close(
+        &report["summary"]["ins"]["rms_m"],
+        lib.ins.errors.rms_m,
+        "ins rms",
+    );
+    close(
+        &report["summary"]["mm"]["mean_m"],
+        lib.mm.errors.mean_m,
+        "mm mean",
+    );
+    close(
+        &report["summary"]["mm_ins"]["p75_m"],
+        lib.mm_ins.errors.p75_m,
+        "mm_ins p75",
+    );
+    close(
+        &report["summary"]["mm_ins"]["max_m"],
+        lib.mm_ins.errors.max_m,
+        "mm_ins max",
+    );
+    assert_eq!(
+        report["summary"]["mm_ins"]["matches"],
+        lib.mm_ins.matching.unwrap().matches,
+        "accepted matches"
+    );
+    assert_eq!(
+        report["summary"]["ins"]["n_points"],
+        lib.ins.errors.n_points
+    );
+}
+
+#[test]
+fn usage_errors_exit_2_and_bad_files_exit_1_without_panicking() {
+    let bin = env!("CARGO_BIN_EXE_magloc");
+    let out = Command::new(bin)
+        .args(["eval", "--format", "nonsense"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.csv");
+    std::fs::write(&empty, b"").unwrap();
+    let out = Command::new(bin)
+        .args(["--quiet", "map", "build", "--format", "csv", "--out"])
+        .arg(dir.path().join("m.magmap"))
+        .arg(&empty)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let out = Command::new(bin)
+        .args(["map", "info"])
+        .arg(&empty)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("empty.csv"),
+        "the error names the file: {stderr}"
+    );
+}

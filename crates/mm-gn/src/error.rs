@@ -34,7 +34,7 @@ pub enum MmError {
         /// Number of features.
         features: usize,
     },
-    /// The prior covariance is not finite, not symmetric or not positive definite.
+    /// The prior covariance is not finite, not symmetric or not positive semi-definite.
     #[error("invalid prior covariance: {0}")]
     InvalidPrior(&'static str),
 }

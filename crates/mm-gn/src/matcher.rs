@@ -187,7 +187,8 @@ impl MatcherConfig {
 /// What the caller knows about the INS's own placement, for the jump gate.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Prior {
-    /// Covariance of the INS horizontal position at the newest point, m².
+    /// Covariance of the INS horizontal position at the newest point, m² (symmetric,
+    /// positive semi-definite; zero is allowed).
     pub position_cov_m2: [[f64; 2]; 2],
     /// Standard deviation of the INS heading error, radians; `None` = no gate on `dphi`.
     pub heading_sigma_rad: Option<f64>,
@@ -211,9 +212,13 @@ impl Prior {
         if (c[0][1] - c[1][0]).abs() > 1e-9 * scale {
             return Err(MmError::InvalidPrior("position covariance not symmetric"));
         }
-        if !(c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[1][0] > 0.0) {
+        // Positive semi-definite is enough: the gate inverts prior + match covariance.
+        if !(c[0][0] >= 0.0
+            && c[1][1] >= 0.0
+            && c[0][0] * c[1][1] - c[0][1] * c[1][0] >= -1e-12 * scale * scale)
+        {
             return Err(MmError::InvalidPrior(
-                "position covariance not positive definite",
+                "position covariance not positive semi-definite",
             ));
         }
         if let Some(s) = self.heading_sigma_rad {

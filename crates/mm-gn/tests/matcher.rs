@@ -364,7 +364,10 @@ fn invalid_calls_are_errors() {
     ));
     for bad in [
         Prior::isotropic(f64::NAN),
-        Prior::isotropic(0.0),
+        Prior {
+            position_cov_m2: [[-1.0, 0.0], [0.0, 1.0]],
+            heading_sigma_rad: None,
+        },
         Prior {
             position_cov_m2: [[1.0, 0.5], [0.2, 1.0]],
             heading_sigma_rad: None,
@@ -379,6 +382,11 @@ fn invalid_calls_are_errors() {
             Err(MmError::InvalidPrior(_))
         ));
     }
+    // A zero prior is valid (an INS that claims to know its position exactly): the match
+    // may then only move within its own uncertainty.
+    assert!(m
+        .match_points(levels, &pts, &f, Some(&Prior::isotropic(0.0)))
+        .is_ok());
     for cfg in [
         MatcherConfig {
             levels_used: 0,

@@ -49,8 +49,8 @@ fn ilc_walks() {
         // order but in order among themselves.
         assert_eq!(r.time_backwards.total(), 0);
         // Calibrated = raw - bias to the printed precision for most samples (not all:
-        // over all of F1 and F2 1.7 % differ by more than 0.01 µT, the two streams being
-        // sampled separately by the logger).
+        // over all of F1 and F2 2.2 % differ by more than 0.01 µT on some axis; cause
+        // unknown, perhaps the logger samples the two streams separately).
         let mut same = 0;
         for (m, u) in log.mag.iter().zip(&log.mag_uncalibrated) {
             assert_eq!(m.t_s, u.t_s);
@@ -160,4 +160,33 @@ fn streaming_reader_delivers_the_same_records() {
         recs.len(),
         log.accel.len() + log.gyro.len() + log.mag.len() + log.positions.len()
     );
+}
+
+/// Lines split across tiny read buffers (and `\r\n` split between two reads) give the
+/// same log as one big buffer.
+#[test]
+fn tiny_read_buffers_give_the_same_log() {
+    let f = fixtures().join("ilc-site1-F1/path_data_files/5dd9e7c59191710006b57065.txt");
+    let bytes = std::fs::read(&f).unwrap();
+    let crlf: Vec<u8> = bytes
+        .iter()
+        .flat_map(|&b| {
+            if b == b'\n' {
+                vec![b'\r', b'\n']
+            } else {
+                vec![b]
+            }
+        })
+        .collect();
+    let whole = Log::read(&bytes[..], Format::Ilc, ReadOptions::default()).unwrap();
+    for cap in [1, 2, 3, 7, 64] {
+        for input in [&bytes, &crlf] {
+            let r = std::io::BufReader::with_capacity(cap, &input[..]);
+            let log = Log::read(r, Format::Ilc, ReadOptions::default()).unwrap();
+            assert_eq!(log.accel, whole.accel, "capacity {cap}");
+            assert_eq!(log.positions, whole.positions);
+            assert_eq!(log.report.lines, whole.report.lines);
+            assert_eq!(log.report.skipped(), 0);
+        }
+    }
 }

@@ -542,3 +542,62 @@ fn config_round_trips_through_json_with_defaults_for_missing_fields() {
     let seq: mm_gn::SequenceConfig = serde_json::from_str(r#"{"window_length_m": 5.0}"#).unwrap();
     assert_eq!(seq.spacing_m, 0.1);
 }
+
+#[test]
+fn tracking_with_a_narrow_prior_uses_level_0_and_recovers() {
+    // The common case in the loop: the INS is already corrected, prior 0.3 m.
+    let n = common::cases(200);
+    let t = tally(
+        MatcherConfig::default(),
+        n,
+        0.6,
+        5.0,
+        [0.0; 2],
+        0.3,
+        0.1,
+        81,
+        |_| Source::Field,
+    );
+    // Measured 99.3 % on 2000 cases (docs/results.md).
+    assert!(frac(t.position_ok, t.n) >= 0.98, "{t:?}");
+}
+
+#[test]
+fn streaming_walk_matches_at_every_trigger() {
+    let (field, levels) = &fields()[3];
+    let mut rng = common::rng(91);
+    let mut seq = mm_gn::Sequence::new(mm_gn::SequenceConfig::default()).unwrap();
+    let mut m = Matcher::new(MatcherConfig::default()).unwrap();
+    let track = common::walk(&mut rng, 20.0, 0.025, 12.0, 28.0);
+    let ins_error = [0.5, -0.3];
+    let noise = rand_distr::Normal::new(0.0, 0.4).unwrap();
+    let (mut triggers, mut good) = (0, 0);
+    for (k, p) in track.iter().enumerate() {
+        let f = field.eval(p[0], p[1]);
+        let feat = [
+            f[0] + rand_distr::Distribution::sample(&noise, &mut rng),
+            f[1] + rand_distr::Distribution::sample(&noise, &mut rng),
+        ];
+        let ins = [p[0] - ins_error[0], p[1] - ins_error[1]];
+        if seq.push(k as f64 * 0.02, ins, feat).unwrap() {
+            triggers += 1;
+            let r = m
+                .match_sequence(levels, &seq, Some(&Prior::isotropic(1.0)))
+                .unwrap();
+            let newest = seq.newest().unwrap();
+            let truth = [
+                newest.position_m[0] + ins_error[0],
+                newest.position_m[1] + ins_error[1],
+            ];
+            assert_eq!(r.t_s, Some(newest.t_s));
+            if r.verdict.is_accepted()
+                && (r.position_m[0] - truth[0]).hypot(r.position_m[1] - truth[1]) < 0.1
+            {
+                good += 1;
+            }
+        }
+    }
+    // Full at 7 m, then every metre up to 20 m.
+    assert!((13..=14).contains(&triggers), "{triggers} triggers");
+    assert!(good + 1 >= triggers, "{good} good of {triggers}");
+}

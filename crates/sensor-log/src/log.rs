@@ -113,8 +113,8 @@ impl<R: BufRead> Iterator for LogReader<R> {
 /// A whole log in memory, each stream sorted by time, for offline use.
 ///
 /// Loading sorts each stream stably by time (the file order is kept among equal
-/// times), drops exact duplicates (same time and values; counted in
-/// [`ReadReport::duplicates_dropped`]) and, among waypoints at the same time, keeps the
+/// times), drops exact duplicates (same time and values as one of the 8 records kept
+/// before it at that time; counted in [`ReadReport::duplicates_dropped`]) and, among waypoints at the same time, keeps the
 /// first (counted as `DuplicateWaypoint` / `ConflictingWaypoint` like the readers do).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Log {
@@ -223,8 +223,12 @@ impl Log {
     }
 }
 
-/// Stable sort by time, then removal of exact duplicates among equal times; returns the
-/// number removed.
+/// Records at the same time compared with each other for exact duplicates: bounded, so
+/// that a file of millions of records at one time costs linear time, not quadratic.
+const DEDUP_WINDOW: usize = 8;
+
+/// Stable sort by time, then removal of exact duplicates: a record equal to one of the
+/// [`DEDUP_WINDOW`] kept records before it at the same time; returns the number removed.
 fn sort_dedup<T: PartialEq + Copy>(v: &mut Vec<T>, t: impl Fn(&T) -> f64) -> usize {
     if v.windows(2).any(|w| t(&w[1]) < t(&w[0])) {
         v.sort_by(|a, b| t(a).total_cmp(&t(b)));
@@ -236,7 +240,8 @@ fn sort_dedup<T: PartialEq + Copy>(v: &mut Vec<T>, t: impl Fn(&T) -> f64) -> usi
         if out.last().is_none_or(|l| t(l) != t(x)) {
             run_start = out.len();
         }
-        if !out[run_start..].contains(x) {
+        let from = run_start.max(out.len().saturating_sub(DEDUP_WINDOW));
+        if !out[from..].contains(x) {
             out.push(*x);
         }
     }

@@ -30,6 +30,22 @@ W,5,1,1\nW,3,2,2\nW,5,9,9\nT,1,0,0\n";
 }
 
 #[test]
+fn many_records_at_one_time_cost_linear_time() {
+    // 100 000 distinct samples at t = 0 (a quadratic duplicate search would not finish),
+    // each followed by an exact duplicate.
+    let mut text = String::from("# magloc-csv 1\n");
+    for i in 0..100_000 {
+        let line = format!("G,0,{i},0,0\n");
+        text.push_str(&line);
+        text.push_str(&line);
+    }
+    let log = Log::read(text.as_bytes(), Format::Csv, ReadOptions::default()).unwrap();
+    assert_eq!(log.gyro.len(), 100_000);
+    assert_eq!(log.report.duplicates_dropped, 100_000);
+    assert_eq!(log.gyro[99_999].xyz[0], 99_999.0);
+}
+
+#[test]
 fn log_level_warnings_respect_the_listing_limit() {
     // Found by the fuzzer: same-time waypoints found after sorting were listed beyond
     // `max_warnings`.

@@ -335,25 +335,21 @@ impl MagMap {
         {
             return None;
         }
-        // Cell indices (the cast saturates a tiny negative to 0); a point on the last node
-        // line uses the last cell.
-        let i = (fx as usize).min(self.width - 2);
-        let j = (fy as usize).min(self.height - 2);
-        let k00 = j * self.width + i;
-        let k01 = k00 + self.width;
-        // Uncovered nodes hold NaN (see the type's invariant), so only the two value rows
-        // are touched: NaN in any of the four nodes makes the result NaN, checked below.
-        let (m00, m10) = match self.values_ut.get(k00..k00 + 2) {
-            Some(&[a, b]) => (a, b),
-            _ => return None,
-        };
-        let (m01, m11) = match self.values_ut.get(k01..k01 + 2) {
-            Some(&[a, b]) => (a, b),
-            _ => return None,
-        };
+        // Cell indices; a tiny negative truncates to 0, and a point on the last node line
+        // uses the last cell. (Signed integers: their conversions to and from f64 are
+        // single instructions, unlike usize's.)
+        let i = (fx as i64).min(self.width as i64 - 2);
+        let j = (fy as i64).min(self.height as i64 - 2);
         // u, v: position inside the cell in [0, 1] (x - x0)/(x1 - x0), (y - y0)/(y1 - y0).
         let u = (fx - i as f64) as f32;
         let v = (fy - j as f64) as f32;
+        let w = self.width;
+        let k00 = j as usize * w + i as usize;
+        // The cell's two value rows. Uncovered nodes hold NaN (see the type's invariant),
+        // so only values are read: NaN in any of the four nodes makes the result NaN,
+        // checked below.
+        let cell = self.values_ut.get(k00..k00 + w + 2)?;
+        let (m00, m10, m01, m11) = (cell[0], cell[1], cell[w], cell[w + 1]);
         let inv_res = inv_res as f32;
         let mut value = [0.0f32; 2];
         let mut grad = [[0.0f32; 2]; 2];

@@ -116,6 +116,24 @@ impl GaitPdr {
         self.suppress.push((t0_s, t1_s));
     }
 
+    /// Puts the walker at `pos_m` with heading `heading_rad` (e.g. the first ground-truth
+    /// point after alignment), keeping roll, pitch and the gyro bias. Before alignment
+    /// only the position and the initial heading change.
+    pub fn reset_pose(&mut self, pos_m: [f64; 2], heading_rad: f64) -> ins_pdr::Result<()> {
+        if !(pos_m.iter().all(|v| v.is_finite()) && heading_rad.is_finite()) {
+            return Err(InsPdrError::InvalidInput("reset pose not finite".into()));
+        }
+        self.pos_m = pos_m;
+        self.heading_sum = [0.0; 2];
+        self.init.heading_rad = heading_rad;
+        if let Some(q) = self.q_nb {
+            let c = q.to_rotation_matrix().into_inner();
+            let turn = heading_rad - heading_of(&c);
+            self.q_nb = Some(UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn) * q);
+        }
+        Ok(())
+    }
+
     /// Steps accepted and suppressed so far.
     pub fn step_counts(&self) -> (usize, usize) {
         self.steps

@@ -168,11 +168,24 @@ impl<R: BufRead> IlcReader<R> {
         let n = crate::core::split_into(text, '\t', &mut fields);
         let stored = n.min(MAX_FIELDS);
         let fields = &fields[..stored];
-        // Indices of the `TYPE_...` fields: each starts one record.
+        // Width of a timestamp, for cutting one off a run-together field.
+        let width = if all_digits(fields[0]) {
+            fields[0].len()
+        } else {
+            0
+        };
+        // Indices of the fields that start a record: field 1, and any later
+        // `TYPE_[A-Z0-9_]+` field right after a field ending in a timestamp (so that,
+        // say, a WiFi SSID "TYPE_X" is a value, not a record).
         let mut types = [0usize; MAX_FIELDS];
         let mut nt = 0;
         for (i, f) in fields.iter().enumerate().skip(1) {
-            if f.starts_with("TYPE_") {
+            let starts_record = if i == 1 {
+                f.starts_with("TYPE_")
+            } else {
+                is_type_token(f) && ends_in_digits(fields[i - 1], width)
+            };
+            if starts_record {
                 types[nt] = i;
                 nt += 1;
             }
@@ -185,12 +198,6 @@ impl<R: BufRead> IlcReader<R> {
         if n > MAX_FIELDS {
             self.core.skip(SkipReason::FieldCount, text);
         }
-        // Width of a timestamp, for cutting one off a run-together field.
-        let width = if all_digits(fields[0]) {
-            fields[0].len()
-        } else {
-            0
-        };
         let first_ms = parse_ms(fields[0]);
         if nt > 1 {
             self.core.report.split_lines += 1;
@@ -204,14 +211,9 @@ impl<R: BufRead> IlcReader<R> {
                     None => (fields.len(), None, None),
                     Some(&q) if q - 1 > p => {
                         let f = fields[q - 1];
-                        // Byte test first: the cut then falls before ASCII digits,
-                        // on a char boundary.
-                        let tail_digits = width > 0
-                            && f.len() >= width
-                            && f.as_bytes()[f.len() - width..]
-                                .iter()
-                                .all(u8::is_ascii_digit);
-                        if tail_digits {
+                        // Record starts are only detected after such a field; the
+                        // cut falls before ASCII digits, so on a char boundary.
+                        if ends_in_digits(f, width) {
                             let cut = f.len() - width;
                             let glued = if cut > 0 { Some(&f[..cut]) } else { None };
                             (q - 1, glued, Some(&f[cut..]))
@@ -395,6 +397,23 @@ impl<R: BufRead> Iterator for IlcReader<R> {
             }
         }
     }
+}
+
+/// `TYPE_` followed by at least one of `A-Z`, `0-9`, `_`.
+fn is_type_token(s: &str) -> bool {
+    s.len() > 5
+        && s.starts_with("TYPE_")
+        && s.bytes()
+            .all(|b| b.is_ascii_uppercase() || b.is_ascii_digit() || b == b'_')
+}
+
+/// The last `width` bytes of `s` are ASCII digits (`width > 0`).
+fn ends_in_digits(s: &str, width: usize) -> bool {
+    width > 0
+        && s.len() >= width
+        && s.as_bytes()[s.len() - width..]
+            .iter()
+            .all(u8::is_ascii_digit)
 }
 
 fn all_digits(s: &str) -> bool {

@@ -148,13 +148,26 @@ fn non_ascii_before_a_type_field_does_not_split_inside_a_char() {
 杭州\tTYPE_GYROSCOPE\t1\t2\t3\n"
     );
     let log = read(&text);
-    assert_eq!(log.accel.len(), 2);
+    // Not a record start (no timestamp before it): the accelerometer line has too many
+    // fields.
+    assert_eq!(log.accel.len(), 1);
     assert!(log.gyro.is_empty());
-    assert_eq!(
-        log.report.skipped_by_reason[&SkipReason::ImplausibleTimestamp],
-        1
-    );
+    assert_eq!(log.report.skipped_by_reason[&SkipReason::FieldCount], 1);
     assert_eq!(log.report.skipped_by_reason[&SkipReason::BadNumber], 1);
+}
+
+#[test]
+fn a_value_that_looks_like_a_type_is_not_a_record_start() {
+    // A WiFi network named `TYPE_X`, and a run-together line whose second half starts
+    // with a field `TYPE_...` not preceded by a timestamp.
+    let text = format!(
+        "{HEADER}1574559497191\tTYPE_WIFI\tTYPE_X\ta8:0c:ca:03:9d:d7\t-49\t2422\t1574559495450\n\
+1574559495401\tTYPE_ACCELEROMETER\t1\t2\t3\t3\n"
+    );
+    let log = read(&text);
+    assert_eq!(log.report.skipped(), 0, "{}", log.report.summary());
+    assert_eq!(log.report.split_lines, 0);
+    assert_eq!(log.report.ignored_types["TYPE_WIFI"], 1);
 }
 
 #[test]

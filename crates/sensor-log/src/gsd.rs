@@ -53,6 +53,8 @@ const MAX_PENDING_POSI: usize = 1024;
 struct PendingPosi {
     /// `offsets_seen` when the line was read.
     seen_at: u64,
+    /// Line number of the `POSI`.
+    line: u64,
     fix: PositionFix,
 }
 
@@ -276,8 +278,10 @@ impl<R: BufRead> GsdReader<R> {
         if self.pending.len() >= MAX_PENDING_POSI {
             self.resolve_front();
         }
+        let line = self.core.lines.line_no();
         self.pending.push_back(PendingPosi {
             seen_at: self.offsets_seen,
+            line,
             fix,
         });
         true
@@ -303,6 +307,13 @@ impl<R: BufRead> GsdReader<R> {
         let mut fix = p.fix;
         if let Some(c) = self.offset_estimate() {
             fix.t_s += c;
+            if !fix.t_s.is_finite() {
+                let detail = format!("POSI time {} s + clock offset {c} s", p.fix.t_s);
+                self.core
+                    .report
+                    .skip(p.line, SkipReason::NonFinite, &detail);
+                return;
+            }
             let r = self.core.report.posi_clock_offset_s.get_or_insert([c, c]);
             r[0] = r[0].min(c);
             r[1] = r[1].max(c);

@@ -146,7 +146,8 @@ impl<R: BufRead> IlcReader<R> {
                         self.meta.start_time = Some(value.to_owned());
                     }
                     if self.t0_ms.is_none() && self.core.report.records.total() == 0 {
-                        if let Ok(t0) = value.parse::<i64>() {
+                        // Same syntax as data timestamps, so `ms - t0` cannot overflow.
+                        if let Some(t0) = parse_ms(value) {
                             self.t0_ms = Some(t0);
                         }
                     }

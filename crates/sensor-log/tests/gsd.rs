@@ -115,6 +115,20 @@ fn posi_before_the_first_sensor_record_and_at_the_end_are_mapped() {
 }
 
 #[test]
+fn a_posi_time_that_overflows_on_mapping_is_skipped() {
+    let text = format!(
+        "{HEADER}ACCE;-1e308;1e308;1;2;3;3\nPOSI;1e308;1;49.46;11.11;0;100\nACCE;0.2;5.2;1;2;3;3\n"
+    );
+    let log = read(&text, ReadOptions::default());
+    assert!(log.positions.is_empty());
+    assert_eq!(log.report.skipped_by_reason[&SkipReason::NonFinite], 1);
+    assert_eq!(
+        log.report.warnings[0].line,
+        HEADER.lines().count() as u64 + 2
+    );
+}
+
+#[test]
 fn magn_with_the_headers_doubled_separator_is_accepted() {
     let text = format!(
         "{HEADER}MAGN;0.05;65093.54;-2.1;;-34.14;-45.42;0\nMAGN;0.07;65093.56;-2.2;-34.1;-45.4;0\n"

@@ -89,6 +89,16 @@ fn without_start_time_the_first_record_is_time_zero() {
 }
 
 #[test]
+fn an_absurd_start_time_is_ignored() {
+    // An i64-extreme startTime would overflow `ms - t0`; it is not a timestamp.
+    let text =
+        "#\tstartTime:-9223372036854775808\n1000000002000\tTYPE_ACCELEROMETER\t0\t0\t9.8\t3\n";
+    let log = read(text);
+    assert_eq!(log.accel[0].t_s, 0.0);
+    assert_eq!(log.meta.t0_unix_ms, Some(1000000002000));
+}
+
+#[test]
 fn other_types_are_skipped_and_counted() {
     let text = format!(
         "{HEADER}1574559497191\tTYPE_WIFI\tFMI\ta8:0c:ca:03:9d:d7\t-49\t2422\t1574559495450\n\

@@ -348,8 +348,10 @@ impl MagMap {
         // The cell's two value rows. Uncovered nodes hold NaN (see the type's invariant),
         // so only values are read: NaN in any of the four nodes makes the result NaN,
         // checked below.
-        let cell = self.values_ut.get(k00..k00 + w + 2)?;
-        let (m00, m10, m01, m11) = (cell[0], cell[1], cell[w], cell[w + 1]);
+        let (row0, row1) = self.values_ut.get(k00..)?.split_at_checked(w)?;
+        let (&[m00, m10, ..], &[m01, m11, ..]) = (row0, row1) else {
+            return None;
+        };
         let inv_res = inv_res as f32;
         let mut value = [0.0f32; 2];
         let mut grad = [[0.0f32; 2]; 2];

@@ -7,10 +7,10 @@
 //!
 //! | type | values | becomes |
 //! |---|---|---|
-//! | `TYPE_ACCELEROMETER` | x y z [accuracy], m/s² | [`Record::Accel`] |
-//! | `TYPE_GYROSCOPE` | x y z [accuracy], rad/s | [`Record::Gyro`] |
-//! | `TYPE_MAGNETIC_FIELD` | x y z [accuracy], µT, calibrated by Android | [`Record::Mag`] |
-//! | `TYPE_MAGNETIC_FIELD_UNCALIBRATED` | raw x y z, bias x y z [accuracy], µT | [`Record::MagUncalibrated`] (only with [`MagChoice::Uncalibrated`] or [`MagChoice::Both`]) |
+//! | `TYPE_ACCELEROMETER` | x y z \[accuracy\], m/s² | [`Record::Accel`] |
+//! | `TYPE_GYROSCOPE` | x y z \[accuracy\], rad/s | [`Record::Gyro`] |
+//! | `TYPE_MAGNETIC_FIELD` | x y z \[accuracy\], µT, calibrated by Android | [`Record::Mag`] |
+//! | `TYPE_MAGNETIC_FIELD_UNCALIBRATED` | raw x y z, bias x y z \[accuracy\], µT | [`Record::MagUncalibrated`] (only with [`MagChoice::Uncalibrated`] or [`MagChoice::Both`]) |
 //! | `TYPE_WAYPOINT` | x y, metres on the floor plan | [`Record::Position`] (waypoint) |
 //!
 //! Every other type (WiFi, beacons, rotation vector, uncalibrated accelerometer and

@@ -8,7 +8,14 @@
 //! [`LogMeta`] and a [`ReadReport`] of what was skipped, recovered or noticed, by line.
 //! [`Log`] loads a whole file into per-stream vectors sorted by time; [`list_logs`]
 //! turns a directory argument into the sorted list of its log files;
-//! [`GeoReference`] puts WGS-84 landmarks into a local East-North frame.
+//! [`GeoReference`] puts WGS-84 landmarks into a local East-North frame. Files may be
+//! gzip-compressed ([`LogReader::open`] detects it by the magic bytes).
+//!
+//! | format | fields, time base, defects handled |
+//! |---|---|
+//! | [`Format::Ilc`] | module [`ilc`] |
+//! | [`Format::Gsd`] | module [`gsd`] (with the POSI clock mapping) |
+//! | [`Format::Csv`] | module [`csv`], docs/formats.md |
 //!
 //! Times are seconds as `f64` on one clock per log ([`LogMeta::time_base`] says
 //! which); vectors are in the phone's body frame (Android axes); positions in metres in
@@ -39,11 +46,11 @@
 //! ```
 
 mod core;
-mod csv;
+pub mod csv;
 mod error;
 mod geo;
-mod gsd;
-mod ilc;
+pub mod gsd;
+pub mod ilc;
 mod log;
 mod record;
 mod report;

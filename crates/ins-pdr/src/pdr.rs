@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::attitude::{heading_jacobian, roll_pitch_from_specific_force, STANDARD_GRAVITY_M_S2};
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
-use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, ATT, POS};
+use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mag::field_feature;
 use crate::mech::Ins;
@@ -59,8 +59,41 @@ pub struct PdrConfig {
     /// Interval between static updates (ZUPT, heading hold) while static, s. Default
     /// 0.1: consecutive samples of a still phone are not independent measurements.
     pub static_update_interval_s: f64,
-    /// Initial alignment window, s (when the caller gives no roll and pitch). Default 1.
+    /// Initial alignment time, s (when the caller gives no roll and pitch): the gravity
+    /// direction is tracked by a gyro-stabilised low-pass of the specific force with
+    /// time constant `align_window_s / 3` and the INS starts `align_window_s` after the
+    /// first sample. Default 1 (a start after a short stand leaves the rest of the stand
+    /// to the static updates). The gyro keeps the estimate right while the phone turns,
+    /// and walking accelerations are damped; what remains is corrected by the tilt
+    /// updates (see `tilt_sigma_rad`) and, after an alignment phase, by the re-levelling
+    /// in [`Pdr::reset_pose`].
     pub align_window_s: f64,
+    /// Gate of the step velocity update, Mahalanobis² (3 dof). Above it the filter's
+    /// velocity is taken to be worse than its covariance says and `P_vel` is inflated
+    /// before the update (see [`updates::step_velocity_robust`]). Default 16.3 (χ² 99.9 %).
+    pub step_gate_mahalanobis2: f64,
+    /// When the phone is neither static nor stepping for this long, s, the walker is
+    /// taken to stand or shuffle and a zero-velocity pseudo-measurement with sigma
+    /// `no_step_sigma_m_s` is applied every `no_step_update_interval_s`, so that the
+    /// unaided INS cannot run away (the INS bridges a few missed steps, not a minute of a
+    /// calibration twirl or of hand-held fidgeting the static detector rejects). Default
+    /// 4 s: longer than five missed steps at 1.5 steps/s.
+    pub no_step_timeout_s: f64,
+    /// Time constant of the gyro-stabilised gravity tracker that aids the tilt, s.
+    /// Default 1.5: attenuates the walking accelerations at ~2 Hz twenty-fold.
+    pub tilt_tracker_tau_s: f64,
+    /// Sigma of the tilt update from that tracker, applied with every step velocity
+    /// update and when the pose is reset, rad. Default 3°. A phone in the hand has gyro
+    /// scale errors of ~1 %: a calibration twirl (tens of radians) or a minute of turning
+    /// would otherwise leave a tilt error of several degrees, which the step velocity
+    /// observes only weakly and which leaks `g·sin(error)` into the velocity.
+    pub tilt_sigma_rad: f64,
+    /// Re-level roll and pitch from the tracker in [`Pdr::reset_pose`]. Default true.
+    pub relevel_on_reset: bool,
+    /// Sigma of that pseudo-measurement, m/s. Default 0.3.
+    pub no_step_sigma_m_s: f64,
+    /// Interval between those pseudo-measurements, s. Default 0.5.
+    pub no_step_update_interval_s: f64,
     /// Gravity magnitude, m/s². Default 9.80665.
     pub gravity_m_s2: f64,
     /// Hard-iron bias subtracted from magnetometer samples, µT. Default zero.
@@ -86,6 +119,13 @@ impl Default for PdrConfig {
             zero_rate_sigma_rad_s: 0.05f64.to_radians(),
             static_update_interval_s: 0.1,
             align_window_s: 1.0,
+            step_gate_mahalanobis2: 16.27,
+            no_step_timeout_s: 4.0,
+            no_step_sigma_m_s: 0.3,
+            tilt_tracker_tau_s: 1.5,
+            tilt_sigma_rad: 3.0f64.to_radians(),
+            relevel_on_reset: true,
+            no_step_update_interval_s: 0.5,
             gravity_m_s2: STANDARD_GRAVITY_M_S2,
             mag_bias_ut: [0.0; 3],
             mag_max_extrapolation_s: 0.1,
@@ -136,6 +176,12 @@ impl PdrConfig {
             ("heading_hold_sigma_rad", self.heading_hold_sigma_rad),
             ("zero_rate_sigma_rad_s", self.zero_rate_sigma_rad_s),
             ("gravity_m_s2", self.gravity_m_s2),
+            ("step_gate_mahalanobis2", self.step_gate_mahalanobis2),
+            ("no_step_timeout_s", self.no_step_timeout_s),
+            ("no_step_sigma_m_s", self.no_step_sigma_m_s),
+            ("tilt_tracker_tau_s", self.tilt_tracker_tau_s),
+            ("tilt_sigma_rad", self.tilt_sigma_rad),
+            ("no_step_update_interval_s", self.no_step_update_interval_s),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -296,11 +342,37 @@ pub fn chi2_99(dof: usize) -> Option<f64> {
     }
 }
 
+/// Gyro-stabilised gravity tracker of the initial alignment.
 #[derive(Debug, Clone, Copy)]
 struct Aligning {
-    sum_f: Vector3<f64>,
-    n: usize,
+    /// Low-passed specific force in the current body frame, m/s² (zero before the first
+    /// sample).
+    g_b: Vector3<f64>,
+    /// Time of the first and of the last sample, s.
     t0_s: f64,
+    t_last_s: f64,
+    n: usize,
+}
+
+impl Aligning {
+    /// Adds a sample: rotates the estimate with the body (`ġ_b = −ω × g_b`), then pulls
+    /// it towards the measured specific force with time constant `tau_s`.
+    fn push(&mut self, s: &ImuSample, tau_s: f64) {
+        let f = Vector3::from(s.accel_m_s2);
+        if self.n == 0 {
+            self.t0_s = s.t_s;
+            self.g_b = f;
+        } else {
+            let dt = (s.t_s - self.t_last_s).max(0.0);
+            let w = Vector3::from(s.gyro_rad_s);
+            let rot = nalgebra::Rotation3::from_scaled_axis(-w * dt);
+            self.g_b = rot * self.g_b;
+            let alpha = dt / (tau_s + dt);
+            self.g_b += alpha * (f - self.g_b);
+        }
+        self.t_last_s = s.t_s;
+        self.n += 1;
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -333,6 +405,12 @@ pub struct Pdr {
     steps_accepted: usize,
     steps_suppressed: usize,
     last_imu_t_s: Option<f64>,
+    /// Last static epoch or accepted step peak, s.
+    last_constraint_s: f64,
+    /// Last no-step pseudo-measurement, s.
+    last_no_step_update_s: f64,
+    /// Gravity direction tracker (always running).
+    gravity: Aligning,
 }
 
 impl Pdr {
@@ -358,15 +436,24 @@ impl Pdr {
             steps_accepted: 0,
             steps_suppressed: 0,
             last_imu_t_s: None,
+            last_constraint_s: f64::NEG_INFINITY,
+            last_no_step_update_s: f64::NEG_INFINITY,
+            gravity: Aligning {
+                g_b: Vector3::zeros(),
+                t0_s: f64::NAN,
+                t_last_s: f64::NAN,
+                n: 0,
+            },
         };
         if let Some([r, p]) = init.roll_pitch_rad {
             check_finite("start roll/pitch", &[r, p])?;
             pdr.aligning = None;
         } else {
             pdr.aligning = Some(Aligning {
-                sum_f: Vector3::zeros(),
-                n: 0,
+                g_b: Vector3::zeros(),
                 t0_s: f64::NAN,
+                t_last_s: f64::NAN,
+                n: 0,
             });
         }
         Ok(pdr)
@@ -384,6 +471,7 @@ impl Pdr {
         .with_gravity(self.cfg.gravity_m_s2);
         let ekf = ErrorEkf::from_sigmas(&self.cfg.initial_sigmas, self.cfg.noise)?;
         self.nav = Some((ins, ekf));
+        self.last_constraint_s = t_s;
         Ok(())
     }
 
@@ -458,6 +546,7 @@ impl Pdr {
         self.last_imu_t_s = Some(s.t_s);
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);
+        self.gravity.push(s, self.cfg.tilt_tracker_tau_s);
 
         if self.nav.is_none() {
             match (self.aligning.as_mut(), self.init.roll_pitch_rad) {
@@ -466,15 +555,11 @@ impl Pdr {
                     return Ok(None);
                 }
                 (Some(a), None) => {
-                    if a.n == 0 {
-                        a.t0_s = s.t_s;
-                    }
-                    a.sum_f += Vector3::from(s.accel_m_s2);
-                    a.n += 1;
+                    a.push(s, self.cfg.align_window_s / 3.0);
                     if s.t_s - a.t0_s >= self.cfg.align_window_s {
-                        let mean = a.sum_f / a.n as f64;
+                        let g = a.g_b;
                         let (r, p) = roll_pitch_from_specific_force(
-                            &[mean.x, mean.y, mean.z],
+                            &[g.x, g.y, g.z],
                             self.cfg.gravity_m_s2,
                         )?;
                         self.aligning = None;
@@ -516,6 +601,7 @@ impl Pdr {
             }
             // Standing: the next step starts a new walk.
             self.last_step_peak_s = None;
+            self.last_constraint_s = s.t_s;
         } else if let Some(run) = self.static_run.take() {
             restore_heading_variance(ins, ekf, run.heading_var_store_rad2);
             static_interval = Some(StaticInterval {
@@ -552,14 +638,26 @@ impl Pdr {
                         if self.stride.0 >= cfg.steps_per_update.max(1) {
                             if self.step_updates && self.step_acc.duration_s() > 0.0 {
                                 let speed = self.stride.1 / self.stride.2;
-                                let o = updates::step_velocity(
+                                let (_, m2) = updates::step_velocity_robust(
                                     ins,
                                     ekf,
                                     &self.step_acc,
                                     speed,
                                     &cfg.step_sigmas,
+                                    cfg.step_gate_mahalanobis2,
                                 )?;
-                                d2 = Some(o.mahalanobis2);
+                                d2 = Some(m2);
+                                if self.gravity.t_last_s - self.gravity.t0_s
+                                    >= self.cfg.tilt_tracker_tau_s
+                                {
+                                    let o = updates::tilt(
+                                        ins,
+                                        ekf,
+                                        &self.gravity.g_b,
+                                        cfg.tilt_sigma_rad,
+                                    )?;
+                                    self.step_acc.absorb(&o.dx);
+                                }
                             }
                             self.stride = (0, 0.0, 0.0);
                             self.step_acc.reset();
@@ -567,6 +665,7 @@ impl Pdr {
                     }
                 }
                 self.last_step_peak_s = Some(st.t_peak_s);
+                self.last_constraint_s = self.last_constraint_s.max(st.t_peak_s);
                 step_out = Some(StepOutput {
                     t_s: st.t_peak_s,
                     length_m: st.length_m,
@@ -575,6 +674,26 @@ impl Pdr {
                     update_mahalanobis2: d2,
                 });
             }
+        }
+        if !is_static
+            && s.t_s - self.last_constraint_s >= cfg.no_step_timeout_s
+            && s.t_s - self.last_no_step_update_s >= cfg.no_step_update_interval_s
+        {
+            self.last_no_step_update_s = s.t_s;
+            // A pseudo-measurement, not an observation: it may slow the velocity down but
+            // must not teach attitude or biases (during a twirl or fidgeting they would
+            // absorb the hand's accelerations), so the velocity is decorrelated first and
+            // only the velocity is corrected.
+            let mut p = *ekf.covariance();
+            for k in VEL.clone() {
+                let d = p[(k, k)];
+                p.row_mut(k).fill(0.0);
+                p.column_mut(k).fill(0.0);
+                p[(k, k)] = d;
+            }
+            ekf.set_covariance(p);
+            let o = updates::zupt(ins, ekf, cfg.no_step_sigma_m_s)?;
+            self.step_acc.absorb(&o.dx);
         }
         Ok(Some(ImuOutput {
             state: nav_state(ins, ekf),
@@ -626,10 +745,25 @@ impl Pdr {
             self.init.heading_rad = heading_rad;
             return Ok(());
         };
-        let (roll, pitch) = ins.roll_pitch_rad();
+        let (mut roll, mut pitch) = ins.roll_pitch_rad();
+        let relevel = self.cfg.relevel_on_reset
+            && self.gravity.t_last_s - self.gravity.t0_s >= 3.0 * self.cfg.tilt_tracker_tau_s;
+        if relevel {
+            let g = self.gravity.g_b;
+            if let Ok((r, p)) =
+                roll_pitch_from_specific_force(&[g.x, g.y, g.z], self.cfg.gravity_m_s2)
+            {
+                (roll, pitch) = (r, p);
+            }
+        }
         let dpsi = heading_rad - ins.heading_rad();
         let vel = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), dpsi) * ins.vel_n_m_s();
-        let (bg, ba) = (ins.bias_gyro_rad_s(), ins.bias_accel_m_s2());
+        let (bg, mut ba) = (ins.bias_gyro_rad_s(), ins.bias_accel_m_s2());
+        if relevel {
+            // Tilt and horizontal accelerometer bias are estimated together (one hides the
+            // other); with a fresh tilt, the old bias estimate is meaningless.
+            ba = Vector3::zeros();
+        }
         *ins = Ins::new(ins.t_s(), pos_n_m, vel.into(), roll, pitch, heading_rad)?
             .with_gravity(self.cfg.gravity_m_s2)
             .with_biases(bg.into(), ba.into());
@@ -644,6 +778,19 @@ impl Pdr {
             p[(k, k)] = sig.pos_m * sig.pos_m;
         }
         p[(heading_index, heading_index)] = sig.heading_rad * sig.heading_rad;
+        if relevel {
+            // Fresh tilt: its errors are the tracker's, uncorrelated with the rest.
+            for k in ATT.start..heading_index {
+                p.row_mut(k).fill(0.0);
+                p.column_mut(k).fill(0.0);
+                p[(k, k)] = sig.roll_pitch_rad * sig.roll_pitch_rad;
+            }
+            for k in BA.clone() {
+                p.row_mut(k).fill(0.0);
+                p.column_mut(k).fill(0.0);
+                p[(k, k)] = sig.accel_bias_m_s2 * sig.accel_bias_m_s2;
+            }
+        }
         ekf.set_covariance(p);
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = heading_rad;

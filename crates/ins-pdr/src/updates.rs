@@ -66,6 +66,36 @@ pub fn zero_rate(
     apply(ins, out)
 }
 
+/// Tilt (roll and pitch) update from an independent gravity direction in the body frame,
+/// e.g. a gyro-stabilised low-pass of the specific force: `û = ĉ_bn e_z` against
+/// `ũ = g̃_b/|g̃_b|`, `z = û − ũ = −c_bn (e_z×) ψ + n`, `H = [0 0 −c_bn(e_z×) 0 0]`
+/// (rank 2: heading is not touched). `sigma_rad` is the per-axis sigma of the measured
+/// direction.
+pub fn tilt(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    gravity_b_m_s2: &Vector3<f64>,
+    sigma_rad: f64,
+) -> Result<UpdateOutcome> {
+    check_finite(
+        "tilt measurement",
+        &[gravity_b_m_s2.x, gravity_b_m_s2.y, gravity_b_m_s2.z],
+    )?;
+    let n = gravity_b_m_s2.norm();
+    if !(n > 0.0) {
+        return Err(InsPdrError::InvalidInput("tilt measurement is zero".into()));
+    }
+    let c_bn = ins.c_nb().transpose();
+    let e_z = Vector3::z();
+    let z = c_bn * e_z - gravity_b_m_s2 / n;
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    h.fixed_view_mut::<3, 3>(0, ATT.start)
+        .copy_from(&(-c_bn * skew(&e_z)));
+    let r = Matrix3::identity() * sigma_rad * sigma_rad;
+    let out = ekf.update("tilt", &z, &h, &r);
+    apply(ins, out)
+}
+
 /// The frame in which the step-velocity constraint (eqs. 7-9) is applied.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum StepFrame {
@@ -237,6 +267,46 @@ pub fn step_velocity(
     speed_m_s: f64,
     sigmas: &StepVelocitySigmas,
 ) -> Result<UpdateOutcome> {
+    let (z, h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
+    let out = ekf.update("step velocity", &z, &h, &r);
+    apply(ins, out)
+}
+
+/// [`step_velocity`] that first checks the innovation against the filter's own
+/// covariance: if its Mahalanobis² exceeds `max_mahalanobis2`, the filter's velocity is
+/// known to be worse than `P` says (a phone in the hand: lever arm, scale errors,
+/// unmodelled hand motion), so `P_vel` is inflated by `|z|² I` (a PSD addition: the
+/// velocity error is now believed to be of the size of the misclosure) before the
+/// update. One bad step then resets the velocity towards the step velocity instead of
+/// nudging it, and the position and attitude, whose cross-covariances are untouched, are
+/// not dragged by an overconfident gain. Returns the update and the Mahalanobis² before
+/// any inflation.
+pub fn step_velocity_robust(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    acc: &StepVelocityAccumulator,
+    speed_m_s: f64,
+    sigmas: &StepVelocitySigmas,
+    max_mahalanobis2: f64,
+) -> Result<(UpdateOutcome, f64)> {
+    let (z, h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
+    let d2 = ekf.mahalanobis2(&z, &h, &r)?;
+    if d2 > max_mahalanobis2 {
+        let mut p = *ekf.covariance();
+        let mut block = p.fixed_view_mut::<3, 3>(VEL.start, VEL.start);
+        block += Matrix3::identity() * z.norm_squared();
+        ekf.set_covariance(p);
+    }
+    let out = ekf.update("step velocity", &z, &h, &r);
+    Ok((apply(ins, out)?, d2))
+}
+
+/// `z`, `H`, `R` of the step velocity update (see [`step_velocity`]).
+fn step_velocity_misclosure(
+    acc: &StepVelocityAccumulator,
+    speed_m_s: f64,
+    sigmas: &StepVelocitySigmas,
+) -> Result<(Vector3<f64>, SMatrix<f64, 3, N_STATES>, Matrix3<f64>)> {
     check_finite("step speed", &[speed_m_s])?;
     if acc.t_int_s <= 0.0 {
         return Err(InsPdrError::InvalidInput(
@@ -277,8 +347,7 @@ pub fn step_velocity(
             (v - u * speed_m_s, r)
         }
     };
-    let out = ekf.update("step velocity", &z, &h, &r);
-    apply(ins, out)
+    Ok((z, h, r))
 }
 
 /// Design matrix of the horizontal position measurement (eq. 27, first two rows).

@@ -300,7 +300,21 @@ fn a_stand_estimates_gyro_bias_but_does_not_make_heading_certain() {
 fn reset_pose_moves_and_turns_the_walker_and_keeps_the_covariance_psd() {
     let kin = walk_kin();
     let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 9), 9).unwrap());
-    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    // Re-levelling off: the reset keeps roll and pitch exactly.
+    let cfg = PdrConfig {
+        relevel_on_reset: false,
+        ..PdrConfig::default()
+    };
+    // With it on (the default), roll and pitch come from the gravity tracker: close.
+    let mut relevelled = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    run(&mut relevelled, &imu[..1500]);
+    let b = relevelled.state().unwrap();
+    relevelled.reset_pose([10.0, -4.0, 1.2], 2.0).unwrap();
+    let a = relevelled.state().unwrap();
+    assert!((a.roll_rad - b.roll_rad).abs() < 2f64.to_radians());
+    assert!((a.pitch_rad - b.pitch_rad).abs() < 2f64.to_radians());
+    assert_eq!(a.accel_bias_m_s2, [0.0; 3]);
+    let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
     run(&mut pdr, &imu[..1500]);
     let before = pdr.state().unwrap();
     let speed = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1]).sqrt();

@@ -1,0 +1,234 @@
+//! Diagnostic: runs the INS-based PDR alone over a real log and prints the error at each
+//! ground-truth point. `cargo run --release -p ins-pdr --example real_diag -- gsd|ilc FILE [CSV_OUT]`.
+//! Minimal readers (the project's readers are in `sensor-log`, which depends on this
+//! crate); positioning starts at the first truth point, heading towards the first truth
+//! point at least 1 m away, as in `fusion::run`.
+
+use std::io::Write;
+
+use ins_pdr::{pair_imu, ImuSample, Pdr, PdrConfig, PdrInit, Vec3Sample};
+
+struct Log {
+    gyro: Vec<Vec3Sample>,
+    accel: Vec<Vec3Sample>,
+    truth: Vec<(f64, [f64; 2])>,
+}
+
+fn read_gsd(text: &str) -> Log {
+    let mut log = Log {
+        gyro: vec![],
+        accel: vec![],
+        truth: vec![],
+    };
+    let mut offsets: Vec<(f64, f64)> = vec![];
+    let mut posi: Vec<(f64, f64, f64)> = vec![];
+    for line in text.lines() {
+        let f: Vec<&str> = line.split(';').collect();
+        match f[0] {
+            "ACCE" | "GYRO" if f.len() >= 6 => {
+                let v: Vec<f64> = f[1..6].iter().filter_map(|s| s.parse().ok()).collect();
+                if v.len() < 5 {
+                    continue;
+                }
+                offsets.push((v[0], v[1] - v[0]));
+                let s = Vec3Sample {
+                    t_s: v[1],
+                    xyz: [v[2], v[3], v[4]],
+                };
+                let dst = if f[0] == "ACCE" {
+                    &mut log.accel
+                } else {
+                    &mut log.gyro
+                };
+                if dst.last().is_none_or(|p| p.t_s < s.t_s) {
+                    dst.push(s);
+                }
+            }
+            "POSI" if f.len() >= 5 => {
+                let t: f64 = f[1].parse().unwrap_or(f64::NAN);
+                let lat: f64 = f[3].parse().unwrap_or(f64::NAN);
+                let lon: f64 = f[4].parse().unwrap_or(f64::NAN);
+                posi.push((t, lat, lon));
+            }
+            _ => {}
+        }
+    }
+    let (lat0, lon0) = (posi[0].1, posi[0].2);
+    for (t, lat, lon) in posi {
+        // Clock offset: 90th percentile of sensor - app over the nearby records.
+        let i = offsets.partition_point(|o| o.0 < t);
+        let lo = i.saturating_sub(128);
+        let hi = (i + 128).min(offsets.len());
+        let mut w: Vec<f64> = offsets[lo..hi].iter().map(|o| o.1).collect();
+        w.sort_by(f64::total_cmp);
+        let c = w[(w.len() * 9 / 10).min(w.len() - 1)];
+        let r = 6_371_000.0;
+        let x = (lon - lon0).to_radians() * r * lat0.to_radians().cos();
+        let y = (lat - lat0).to_radians() * r;
+        log.truth.push((t + c, [x, y]));
+    }
+    log
+}
+
+fn read_ilc(text: &str) -> Log {
+    let mut log = Log {
+        gyro: vec![],
+        accel: vec![],
+        truth: vec![],
+    };
+    for line in text.lines() {
+        if line.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = line.split('\t').collect();
+        if f.len() < 4 {
+            continue;
+        }
+        let Ok(ms) = f[0].parse::<f64>() else {
+            continue;
+        };
+        let t = ms * 1e-3;
+        let v: Vec<f64> = f[2..].iter().filter_map(|s| s.parse().ok()).collect();
+        match f[1] {
+            "TYPE_ACCELEROMETER" | "TYPE_GYROSCOPE" if v.len() >= 3 => {
+                let s = Vec3Sample {
+                    t_s: t,
+                    xyz: [v[0], v[1], v[2]],
+                };
+                let dst = if f[1] == "TYPE_ACCELEROMETER" {
+                    &mut log.accel
+                } else {
+                    &mut log.gyro
+                };
+                if dst.last().is_none_or(|p| p.t_s < s.t_s) {
+                    dst.push(s);
+                }
+            }
+            "TYPE_WAYPOINT" if v.len() >= 2 && log.truth.last().is_none_or(|p| p.0 < t) => {
+                log.truth.push((t, [v[0], v[1]]));
+            }
+            _ => {}
+        }
+    }
+    log
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let text = std::fs::read_to_string(&args[2]).expect("read log");
+    let log = if args[1] == "gsd" {
+        read_gsd(&text)
+    } else {
+        read_ilc(&text)
+    };
+    let cfg: PdrConfig = match std::env::var("PDR_CONFIG") {
+        Ok(p) => serde_json::from_str(&std::fs::read_to_string(p).expect("config")).expect("json"),
+        Err(_) => PdrConfig::default(),
+    };
+    let imu: Vec<ImuSample> = pair_imu(&log.gyro, &log.accel, 0.1).expect("pair");
+    let (t0, p0) = log.truth[0];
+    let p1 = log
+        .truth
+        .iter()
+        .find(|p| (p.1[0] - p0[0]).hypot(p.1[1] - p0[1]) >= 1.0)
+        .expect("moving truth")
+        .1;
+    let heading = (p1[1] - p0[1]).atan2(p1[0] - p0[0]);
+    let init = PdrInit {
+        pos_n_m: [p0[0], p0[1], 0.0],
+        heading_rad: heading,
+        roll_pitch_rad: None,
+    };
+    let mut pdr = Pdr::new(cfg, init).expect("pdr");
+    let mut out = args
+        .get(3)
+        .map(|p| std::io::BufWriter::new(std::fs::File::create(p).expect("csv")));
+    if let Some(o) = out.as_mut() {
+        writeln!(o, "t,x,y,vx,vy,vz,heading,roll,pitch,static,step,sl,d2").ok();
+    }
+    let mut started = false;
+    let mut ti = 1;
+    let mut errs = vec![];
+    let mut prev: Option<(f64, [f64; 3])> = None;
+    for s in &imu {
+        if !started && s.t_s >= t0 {
+            pdr.reset_pose(init.pos_n_m, heading).expect("reset");
+            started = true;
+            if let Some(st) = pdr.state() {
+                eprintln!(
+                    "at start: bg {:?} ba {:?} v {:?} roll {:.1} pitch {:.1}",
+                    st.gyro_bias_rad_s,
+                    st.accel_bias_m_s2,
+                    st.vel_n_m_s,
+                    st.roll_rad.to_degrees(),
+                    st.pitch_rad.to_degrees()
+                );
+            }
+        }
+        let Some(o) = pdr.push_imu(s).expect("push") else {
+            continue;
+        };
+        if !started {
+            continue;
+        }
+        let st = o.state;
+        while ti < log.truth.len() && log.truth[ti].0 <= st.t_s {
+            let (tt, pt) = log.truth[ti];
+            let p = match prev {
+                Some((tp, pp)) if st.t_s > tp => {
+                    let a = (tt - tp) / (st.t_s - tp);
+                    [
+                        pp[0] + a * (st.pos_n_m[0] - pp[0]),
+                        pp[1] + a * (st.pos_n_m[1] - pp[1]),
+                    ]
+                }
+                _ => [st.pos_n_m[0], st.pos_n_m[1]],
+            };
+            let e = (p[0] - pt[0]).hypot(p[1] - pt[1]);
+            println!(
+                "truth {ti:3} t {tt:8.2} ({:6.1} s) truth [{:7.2},{:7.2}] ins [{:7.2},{:7.2}] err {e:6.2}",
+                tt - t0,
+                pt[0],
+                pt[1],
+                p[0],
+                p[1]
+            );
+            errs.push(e);
+            ti += 1;
+        }
+        prev = Some((st.t_s, st.pos_n_m));
+        if let Some(o2) = out.as_mut() {
+            let (sf, sl, d2) = match o.step {
+                Some(x) => (1, x.length_m, x.update_mahalanobis2.unwrap_or(-1.0)),
+                None => (0, 0.0, 0.0),
+            };
+            writeln!(
+                o2,
+                "{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{:.3},{:.2}",
+                st.t_s,
+                st.pos_n_m[0],
+                st.pos_n_m[1],
+                st.vel_n_m_s[0],
+                st.vel_n_m_s[1],
+                st.vel_n_m_s[2],
+                st.heading_rad,
+                st.roll_rad,
+                st.pitch_rad,
+                o.is_static as u8,
+                sf,
+                sl,
+                d2
+            )
+            .ok();
+        }
+    }
+    let n = errs.len().max(1) as f64;
+    let mean = errs.iter().sum::<f64>() / n;
+    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+    let (acc, sup) = pdr.step_counts();
+    println!(
+        "SUMMARY n {} mean {mean:.2} rms {rms:.2} max {:.2} steps {acc} (+{sup})",
+        errs.len(),
+        errs.iter().cloned().fold(0.0, f64::max)
+    );
+}

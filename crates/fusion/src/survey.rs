@@ -25,7 +25,7 @@ use mag_map::SurveyPoint;
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::TrackPoint;
-use crate::FusionError;
+use crate::{merge_inputs, FusionError, NavInput};
 
 /// How survey sample positions are interpolated between two marks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -238,33 +238,28 @@ fn features_along(
     let mut out = Vec::with_capacity(mag.len());
     let mut last_pos: Option<[f64; 2]> = None;
     let mut distance = 0.0;
-    let (mut i, mut j) = (0, 0);
-    while i < imu.len() || j < mag.len() {
-        let take_imu = match (imu.get(i), mag.get(j)) {
-            (Some(a), Some(b)) => a.t_s <= b.t_s,
-            (Some(_), None) => true,
-            _ => false,
-        };
-        if take_imu {
-            if let Some(o) = pdr.push_imu(&imu[i])? {
-                let p = [o.state.pos_n_m[0], o.state.pos_n_m[1]];
-                if let Some(q) = last_pos {
-                    distance += (p[0] - q[0]).hypot(p[1] - q[1]);
-                }
-                last_pos = Some(p);
-            }
-            i += 1;
-        } else {
-            if let Some(o) = pdr.push_mag(&mag[j])? {
-                if o.feature_ut.iter().all(|v| v.is_finite()) {
-                    out.push(FeatureSample {
-                        t_s: o.t_s,
-                        feature_ut: [o.feature_ut[0] as f32, o.feature_ut[1] as f32],
-                        distance_m: distance,
-                    });
+    for input in merge_inputs(imu, mag) {
+        match input {
+            NavInput::Imu(s) => {
+                if let Some(o) = pdr.push_imu(&s)? {
+                    let p = [o.state.pos_n_m[0], o.state.pos_n_m[1]];
+                    if let Some(q) = last_pos {
+                        distance += (p[0] - q[0]).hypot(p[1] - q[1]);
+                    }
+                    last_pos = Some(p);
                 }
             }
-            j += 1;
+            NavInput::Mag(m) => {
+                if let Some(o) = pdr.push_mag(&m)? {
+                    if o.feature_ut.iter().all(|v| v.is_finite()) {
+                        out.push(FeatureSample {
+                            t_s: o.t_s,
+                            feature_ut: [o.feature_ut[0] as f32, o.feature_ut[1] as f32],
+                            distance_m: distance,
+                        });
+                    }
+                }
+            }
         }
     }
     Ok(out)

@@ -15,18 +15,22 @@ pub const STATIC_WINDOW_CAPACITY: usize = 512;
 /// The sigmas are the *per-sample* standard deviations of a still phone: sensor white
 /// noise at the sample rate plus the residual gyro bias, which the detector sees as
 /// rotation. For a mid-range phone at 100 Hz (gyro 0.01 °/s/√Hz → 0.1 °/s; residual bias
-/// up to 0.2 °/s; accel 200 µg/√Hz → 0.02 m/s²) plus hand tremor, the defaults are
-/// 0.5 °/s and 0.05 m/s². With correct sigmas the statistic of a phone lying still has
-/// mean ≈ 6 (3 gyro + 3 accel degrees of freedom). A phone held in the hand by a walker
-/// who stops is only quasi-static: in the IPIN 2023 floor-0 logs such stops give
-/// T ≈ 50-100, walking mostly T > 300 (thousands at cruise). The default threshold 80
-/// accepts hand-held stops; lower it (e.g. 25) for phones on a table or a tripod.
+/// up to 0.2 °/s; accel 200 µg/√Hz → 0.02 m/s²) the sigmas would be 0.5 °/s and
+/// 0.05 m/s². But a phone held in the hand by a walker who stands is only
+/// quasi-static: in the IPIN 2023 floor-0 logs (two Samsung phones) a standing walker's
+/// phone shows a gyro rms of 0.07-0.12 rad/s (4-7 °/s of tremor) and an accelerometer
+/// norm sd of 0.05-0.2 m/s², walking 0.3-1 rad/s and 0.8-1.3 m/s² (ILC walks: up to
+/// 2 rad/s and 7 m/s²). With the default gyro sigma 1.5 °/s and accel sigma 0.05 m/s²,
+/// standing gives T ≈ 10-30, walking T > 300, and the threshold 80 sits between (at
+/// 0.5 °/s the tremor alone gives T > 100 and the stands were missed, so no ZUPT ran).
+/// Lower the threshold (e.g. 25) for phones on a table or a tripod.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct StaticConfig {
     /// Window length W, seconds. Default 0.5.
     pub window_s: f64,
-    /// Gyro sigma σ_ω, rad/s. Default 0.5 °/s.
+    /// Gyro sigma σ_ω, rad/s. Default 1.5 °/s (hand tremor, see above; a turn on the
+    /// spot at 17 °/s still gives T > 100).
     pub gyro_sigma_rad_s: f64,
     /// Accelerometer sigma σ_f, m/s². Default 0.05.
     pub accel_sigma_m_s2: f64,
@@ -40,7 +44,7 @@ impl Default for StaticConfig {
     fn default() -> Self {
         Self {
             window_s: 0.5,
-            gyro_sigma_rad_s: 0.5f64.to_radians(),
+            gyro_sigma_rad_s: 1.5f64.to_radians(),
             accel_sigma_m_s2: 0.05,
             threshold: 80.0,
             gravity_m_s2: STANDARD_GRAVITY_M_S2,

@@ -2,8 +2,11 @@
 //!
 //! - `cargo xtask fixtures`: generate the synthetic buildings and their logs into
 //!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing.
+//! - `cargo xtask aalto --data DIR --sensor NAME [--json FILE]`: map and matcher on the
+//!   Aalto magnetic data (simulated INS drift, no IMU in that set).
 //! - `cargo xtask proptest`: the whole test suite in release with `PROPTEST_CASES=4096`.
 
+mod aalto;
 mod csvlog;
 mod fixtures;
 
@@ -38,6 +41,9 @@ enum Task {
         #[arg(long, default_value_t = 1.0)]
         test_scale: f64,
     },
+    /// Map from Aalto sequences 1-4, match sequence 5; sequences 6-9 (changed field)
+    /// against a map of 1-5; over the Vicon track with a simulated INS drift.
+    Aalto(aalto::AaltoArgs),
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.
     Proptest {
         /// Number of proptest cases.
@@ -61,6 +67,7 @@ fn main() -> Result<()> {
             out,
             test_scale,
         } => fixtures::run(&root, check, out, test_scale),
+        Task::Aalto(args) => aalto::run(args),
         Task::Proptest { cases } => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let status = Command::new(cargo)

@@ -32,7 +32,8 @@ mod runner;
 pub mod survey;
 
 pub use navigator::{
-    IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator, NavigatorConfig, Solution,
+    InputReport, IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator, NavigatorConfig,
+    Solution, REPORTED_GAP_S,
 };
 pub use runner::{
     initial_state, match_stats, merge_inputs, run, RunErrors, RunMetrics, Trajectory,

@@ -138,6 +138,69 @@ pub struct MatchEvent {
     pub rms_residual_ut: f64,
 }
 
+/// Intervals between two accepted samples of one stream longer than this are counted as
+/// gaps in [`InputReport`], seconds.
+pub const REPORTED_GAP_S: f64 = 0.5;
+
+/// What the navigator saw of its input and what it skipped. A sample with a NaN or
+/// infinite time or value, or whose time is not after the previous accepted sample of
+/// its stream (duplicated, reversed, or a clock that jumped back), is skipped and
+/// counted; the run goes on. Gaps are counted, not skipped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct InputReport {
+    /// IMU samples given.
+    pub imu_samples: u64,
+    /// Magnetometer samples given.
+    pub mag_samples: u64,
+    /// IMU samples skipped: NaN or infinite time, gyro or accelerometer value.
+    pub imu_non_finite: u64,
+    /// IMU samples skipped: time not after the previous accepted IMU sample.
+    pub imu_time_not_increasing: u64,
+    /// Magnetometer samples skipped: NaN or infinite time or value.
+    pub mag_non_finite: u64,
+    /// Magnetometer samples skipped: time not after the previous accepted one.
+    pub mag_time_not_increasing: u64,
+    /// IMU intervals longer than [`REPORTED_GAP_S`].
+    pub imu_gaps: u64,
+    /// Longest IMU interval, seconds.
+    pub longest_imu_gap_s: f64,
+    /// Magnetometer intervals longer than [`REPORTED_GAP_S`].
+    pub mag_gaps: u64,
+    /// Longest magnetometer interval, seconds.
+    pub longest_mag_gap_s: f64,
+}
+
+impl InputReport {
+    /// Samples skipped, both streams.
+    pub fn skipped(&self) -> u64 {
+        self.imu_non_finite
+            + self.imu_time_not_increasing
+            + self.mag_non_finite
+            + self.mag_time_not_increasing
+    }
+
+    /// One line: what was seen, skipped and which gaps there were.
+    pub fn summary(&self) -> String {
+        format!(
+            "IMU {} samples ({} non-finite, {} out of time order skipped; {} gaps > {} s, \
+             longest {:.2} s), magnetometer {} samples ({} non-finite, {} out of time order \
+             skipped; {} gaps, longest {:.2} s)",
+            self.imu_samples,
+            self.imu_non_finite,
+            self.imu_time_not_increasing,
+            self.imu_gaps,
+            REPORTED_GAP_S,
+            self.longest_imu_gap_s,
+            self.mag_samples,
+            self.mag_non_finite,
+            self.mag_time_not_increasing,
+            self.mag_gaps,
+            self.longest_mag_gap_s
+        )
+    }
+}
+
 /// The three solutions at one IMU epoch.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NavOutput {
@@ -229,6 +292,9 @@ pub struct Navigator {
     last_ins: Option<NavState>,
     last_closed: Option<NavState>,
     matched_since_output: bool,
+    inputs: InputReport,
+    last_imu_t_s: Option<f64>,
+    last_mag_t_s: Option<f64>,
 }
 
 impl Navigator {
@@ -260,12 +326,20 @@ impl Navigator {
             last_ins: None,
             last_closed: None,
             matched_since_output: false,
+            inputs: InputReport::default(),
+            last_imu_t_s: None,
+            last_mag_t_s: None,
         })
     }
 
     /// The configuration in use.
     pub fn config(&self) -> &NavigatorConfig {
         &self.config
+    }
+
+    /// What was seen of the input so far, and what was skipped.
+    pub fn inputs(&self) -> &InputReport {
+        &self.inputs
     }
 
     /// Every match attempted so far, both loops, in time order.
@@ -292,8 +366,13 @@ impl Navigator {
     }
 
     /// Takes one sample (time order). Returns the three solutions at each IMU epoch once
-    /// the PDR is aligned; `None` for magnetometer samples and during alignment.
+    /// the PDR is aligned; `None` for magnetometer samples and during alignment. Samples
+    /// with NaN or infinite values, or not after the previous one of their stream, are
+    /// skipped and counted in [`Navigator::inputs`] (`Ok(None)`), not errors.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
+        if !self.admit(input) {
+            return Ok(None);
+        }
         match input {
             NavInput::Imu(s) => {
                 let a = self.ins.push_imu(s)?;
@@ -329,6 +408,60 @@ impl Navigator {
                 Ok(None)
             }
         }
+    }
+
+    /// Counts the sample; `false` when it is to be skipped.
+    fn admit(&mut self, input: &NavInput) -> bool {
+        let r = &mut self.inputs;
+        let (finite, t_s, last, non_finite, not_increasing, gaps, longest) = match input {
+            NavInput::Imu(s) => {
+                r.imu_samples += 1;
+                let finite = s.t_s.is_finite()
+                    && s.gyro_rad_s
+                        .iter()
+                        .chain(&s.accel_m_s2)
+                        .all(|v| v.is_finite());
+                (
+                    finite,
+                    s.t_s,
+                    &mut self.last_imu_t_s,
+                    &mut r.imu_non_finite,
+                    &mut r.imu_time_not_increasing,
+                    &mut r.imu_gaps,
+                    &mut r.longest_imu_gap_s,
+                )
+            }
+            NavInput::Mag(m) => {
+                r.mag_samples += 1;
+                let finite = m.t_s.is_finite() && m.field_ut.iter().all(|v| v.is_finite());
+                (
+                    finite,
+                    m.t_s,
+                    &mut self.last_mag_t_s,
+                    &mut r.mag_non_finite,
+                    &mut r.mag_time_not_increasing,
+                    &mut r.mag_gaps,
+                    &mut r.longest_mag_gap_s,
+                )
+            }
+        };
+        if !finite {
+            *non_finite += 1;
+            return false;
+        }
+        if let Some(t0) = *last {
+            if !(t_s > t0) {
+                *not_increasing += 1;
+                return false;
+            }
+            let gap = t_s - t0;
+            if gap > REPORTED_GAP_S {
+                *gaps += 1;
+            }
+            *longest = longest.max(gap);
+        }
+        *last = Some(t_s);
+        true
     }
 
     /// A prior for the matcher's jump gate from a horizontal covariance, floored.
@@ -490,6 +623,69 @@ fn horizontal(c: &[[f64; 3]; 3]) -> [[f64; 2]; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bad_samples_are_skipped_and_counted_not_errors() {
+        let map = MagMap::from_fn(-50.0, -50.0, 0.5, 201, 201, |x, y| {
+            [
+                (20.0 + (0.3 * x).sin()) as f32,
+                (-40.0 + (0.2 * y).cos()) as f32,
+            ]
+        })
+        .unwrap();
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: 0.0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut nav = Navigator::new(&map, NavigatorConfig::default(), init).unwrap();
+        let imu = |t_s: f64, a: f64| {
+            NavInput::Imu(ImuSample {
+                t_s,
+                gyro_rad_s: [0.0; 3],
+                accel_m_s2: [0.0, 0.0, a],
+            })
+        };
+        let mag = |t_s: f64, v: f64| {
+            NavInput::Mag(MagSample {
+                t_s,
+                field_ut: [0.0, 20.0, v],
+            })
+        };
+        let g = 9.80665;
+        let mut outputs = 0;
+        let inputs = [
+            imu(0.00, g),
+            imu(0.01, g),
+            mag(0.01, -40.0),
+            imu(0.02, f64::NAN),
+            mag(0.015, f64::INFINITY),
+            imu(0.02, g),
+            imu(0.02, g),
+            imu(0.015, g),
+            mag(0.012, -40.0),
+            mag(0.010, -40.0),
+            imu(f64::NAN, g),
+            imu(1.03, g),
+            mag(1.1, -40.0),
+            imu(1.04, g),
+        ];
+        for i in &inputs {
+            if nav.push(i).unwrap().is_some() {
+                outputs += 1;
+            }
+        }
+        let r = *nav.inputs();
+        assert_eq!((r.imu_samples, r.mag_samples), (9, 5));
+        assert_eq!((r.imu_non_finite, r.imu_time_not_increasing), (2, 2));
+        assert_eq!((r.mag_non_finite, r.mag_time_not_increasing), (1, 1));
+        assert_eq!(r.skipped(), 6);
+        assert_eq!((r.imu_gaps, r.mag_gaps), (1, 1));
+        assert!((r.longest_imu_gap_s - 1.01).abs() < 1e-9);
+        // Samples 0.01, 0.02, 1.03 and 1.04 were used (0.00 starts the INS).
+        assert_eq!(outputs, 4);
+        assert!(r.summary().contains("2 non-finite"));
+    }
 
     #[test]
     fn rigid_composition_matches_sequential_application() {

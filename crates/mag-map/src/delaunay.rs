@@ -344,6 +344,61 @@ mod tests {
         );
     }
 
+    fn hull_area2(points: &[[i64; 2]]) -> i128 {
+        // Andrew's monotone chain.
+        let mut p = points.to_vec();
+        p.sort_unstable();
+        let mut hull: Vec<[i64; 2]> = Vec::new();
+        for pass in 0..2 {
+            let start = hull.len();
+            for &q in &p {
+                while hull.len() >= start + 2
+                    && orient(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0
+                {
+                    hull.pop();
+                }
+                hull.push(q);
+            }
+            hull.pop();
+            if pass == 0 {
+                p.reverse();
+            }
+        }
+        (0..hull.len())
+            .map(|k| orient([0, 0], hull[k], hull[(k + 1) % hull.len()]))
+            .sum()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(128),
+            failure_persistence: None,
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+
+        /// Random subsets of a small lattice (collinear and cocircular everywhere): the
+        /// result is Delaunay, and its triangles tile the convex hull exactly (at this
+        /// scale no hull triangle is lost to the far-away enclosing triangle).
+        #[test]
+        fn lattice_subsets_are_triangulated(mask in proptest::collection::vec(proptest::bool::ANY, 64)) {
+            let points: Vec<[i64; 2]> = mask
+                .iter()
+                .enumerate()
+                .filter(|(_, &keep)| keep)
+                .map(|(k, _)| [(k % 8) as i64 * 7, (k / 8) as i64 * 5])
+                .collect();
+            let tris = triangulate(&points);
+            check_delaunay(&points, &tris);
+            let area2: i128 = tris
+                .iter()
+                .map(|t| orient(points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]))
+                .sum();
+            let hull2 = if points.len() >= 3 { hull_area2(&points) } else { 0 };
+            proptest::prop_assert!(area2 <= hull2, "overlap: {} > hull {}", area2, hull2);
+            proptest::prop_assert!(area2 == hull2, "tiled {} of hull {}", area2, hull2);
+        }
+    }
+
     #[test]
     fn degenerate_inputs_give_no_triangles() {
         assert!(triangulate(&[[0, 0], [1, 1]]).is_empty());

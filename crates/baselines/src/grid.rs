@@ -35,9 +35,13 @@ pub struct GridConfig {
     /// Smallest fraction of the points on covered cells for a candidate to count.
     /// Default 0.8 (as the GN matcher's `min_covered_fraction`).
     pub min_covered_fraction: f64,
-    /// Largest RMS residual (per channel) of an accepted match, µT. Default 1.0 (as the
-    /// GN matcher's `max_rms_residual_ut`).
+    /// Largest RMS residual (per channel) of an accepted match, µT. Default 3.0 (as the
+    /// navigator's GN matcher: gridded survey maps have 1-2 µT of interpolation error
+    /// where the field is steep).
     pub max_rms_residual_ut: f64,
+    /// Smallest fraction of the profile's variance the map explains at the optimum,
+    /// `1 − (SSR / covered) / (SST / n)`. Default 0.7 (as the GN matcher).
+    pub min_explained_fraction: f64,
     /// Refinement levels after the full scan: each divides the shift and rotation steps
     /// by 5 and scans one previous step either side of the best candidate (exhaustive,
     /// 11³ candidates a pass), re-centred while the best is on the window's edge.
@@ -53,7 +57,8 @@ impl Default for GridConfig {
             angle_range_rad: 3f64.to_radians(),
             angle_step_rad: 0.5f64.to_radians(),
             min_covered_fraction: 0.8,
-            max_rms_residual_ut: 1.0,
+            max_rms_residual_ut: 3.0,
+            min_explained_fraction: 0.7,
             refine_levels: 1,
         }
     }
@@ -70,7 +75,8 @@ impl GridConfig {
             && self.angle_step_rad > 0.0
             && self.angle_step_rad.is_finite()
             && (0.0..=1.0).contains(&self.min_covered_fraction)
-            && self.max_rms_residual_ut > 0.0;
+            && self.max_rms_residual_ut > 0.0
+            && self.min_explained_fraction <= 1.0;
         if ok {
             Ok(())
         } else {
@@ -102,7 +108,10 @@ pub struct GridMatch {
     /// The optimum lies on the edge of the shift or rotation range (the true minimum may
     /// be outside).
     pub on_edge: bool,
-    /// Covered enough and fits within `max_rms_residual_ut`, not on the edge.
+    /// Fraction of the profile's variance explained at the optimum.
+    pub explained_fraction: f64,
+    /// Covered enough, fits within `max_rms_residual_ut` and `min_explained_fraction`,
+    /// not on the edge.
     pub accepted: bool,
 }
 
@@ -234,6 +243,29 @@ impl GridSearch {
         ];
         let xi = [newest[0] - centre[0], newest[1] - centre[1], dphi];
         let rms = (mean / 2.0).sqrt();
+        // Variance of the measured profile about its mean, per point (both channels).
+        let (mut m0, mut m1, mut nf) = (0.0, 0.0, 0usize);
+        for f in features_ut
+            .iter()
+            .filter(|f| f[0].is_finite() && f[1].is_finite())
+        {
+            m0 += f[0];
+            m1 += f[1];
+            nf += 1;
+        }
+        let nf_f = nf.max(1) as f64;
+        let (m0, m1) = (m0 / nf_f, m1 / nf_f);
+        let sst_mean = features_ut
+            .iter()
+            .filter(|f| f[0].is_finite() && f[1].is_finite())
+            .map(|f| (f[0] - m0).powi(2) + (f[1] - m1).powi(2))
+            .sum::<f64>()
+            / nf_f;
+        let explained = if sst_mean > 0.0 {
+            1.0 - mean / sst_mean
+        } else {
+            0.0
+        };
         Ok(Some(GridMatch {
             xi,
             centre_m: centre,
@@ -243,7 +275,10 @@ impl GridSearch {
             covered_fraction: covered as f64 / n as f64,
             candidates,
             on_edge,
-            accepted: !on_edge && rms <= cfg.max_rms_residual_ut,
+            explained_fraction: explained,
+            accepted: !on_edge
+                && rms <= cfg.max_rms_residual_ut
+                && explained >= cfg.min_explained_fraction,
         }))
     }
 }

@@ -48,7 +48,7 @@ pub use gait_pdr::{GaitOutput, GaitPdr, GaitPdrConfig};
 pub use grid::{grid_search, GridConfig, GridMatch, GridSearch};
 pub use pf::{Particle, ParticleFilter, PfConfig, PfEstimate};
 pub use runner::{
-    run_baselines, run_gait, run_grid, run_pf, BaselineErrors, BaselineRun, BaselineTrack,
+    run_baselines, run_gait, run_grid, run_pdr, run_pf, BaselineErrors, BaselineRun, BaselineTrack,
     BaselinesConfig,
 };
 

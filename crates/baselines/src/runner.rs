@@ -72,6 +72,9 @@ pub struct BaselineRun {
     pub pdr_gait: BaselineTrack,
     /// Grid search, open loop.
     pub grid: BaselineTrack,
+    /// The INS/PDR alone (the track equals `fusion`'s `ins`), timed so that the cost of
+    /// each solution beyond its INS can be told apart.
+    pub pdr: BaselineTrack,
 }
 
 /// Per-point errors of the baselines of one run (pooled over runs like
@@ -197,6 +200,45 @@ pub fn run_pf(
                     }
                     anchor = p;
                     travel_m = 0.0;
+                }
+            }
+        }
+    }
+    track.processing_s = started.elapsed().as_secs_f64();
+    track.duration_s = duration_from(&inputs, start_s);
+    Ok(track)
+}
+
+/// The INS/PDR alone over a whole log, timed (the cost every solution here pays once,
+/// and the INS/MM navigator twice: its `ins` and `mm_ins` PDRs).
+pub fn run_pdr(
+    pdr: &PdrConfig,
+    init: PdrInit,
+    start_s: f64,
+    imu: &[ImuSample],
+    mag: &[MagSample],
+) -> Result<BaselineTrack, BaselineError> {
+    let inputs = merge_inputs(imu, mag);
+    let started = Instant::now();
+    let mut ins = Pdr::new(pdr.clone(), init)?;
+    let mut track = BaselineTrack::default();
+    let mut positioning = false;
+    for input in &inputs {
+        if !positioning && input.t_s() >= start_s {
+            ins.reset_pose(init.pos_n_m, init.heading_rad)?;
+            positioning = true;
+        }
+        match input {
+            NavInput::Imu(s) => {
+                if let (Some(out), true) = (ins.push_imu(s)?, positioning) {
+                    track
+                        .points
+                        .push(point(s.t_s, [out.state.pos_n_m[0], out.state.pos_n_m[1]]));
+                }
+            }
+            NavInput::Mag(m) => {
+                if ins.push_mag(m)?.is_some() && positioning {
+                    track.updates += 1;
                 }
             }
         }
@@ -369,7 +411,8 @@ pub fn run_grid(
     Ok(track)
 }
 
-/// All three baselines on one log, each its own timed pass.
+/// All three baselines (and a bare INS/PDR pass for timing) on one log, each its own
+/// timed pass.
 #[allow(clippy::too_many_arguments)]
 pub fn run_baselines(
     map: &MagMap,
@@ -385,6 +428,7 @@ pub fn run_baselines(
         pf: run_pf(map, &cfg.pf, pdr, init, start_s, imu, mag)?,
         pdr_gait: run_gait(&cfg.gait, init, start_s, imu)?,
         grid: run_grid(map, &cfg.grid, pdr, sequence, init, start_s, imu, mag)?,
+        pdr: run_pdr(pdr, init, start_s, imu, mag)?,
     })
 }
 

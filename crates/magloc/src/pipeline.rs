@@ -280,9 +280,17 @@ pub fn make_report(
         t.2 += r.trajectory.events.len();
         let mut sol = solutions(&r.errors);
         if let Some((b, e)) = &r.baselines {
-            pooled_baselines.get_or_insert_with(Default::default).extend(e);
+            pooled_baselines
+                .get_or_insert_with(Default::default)
+                .extend(e);
             sol.extend(e.metrics().map(|(k, v)| (k.to_string(), v)));
-            for (k, track) in [("pf", &b.pf), ("pdr_gait", &b.pdr_gait), ("grid", &b.grid)] {
+            let tracks = [
+                ("pf", &b.pf),
+                ("pdr_gait", &b.pdr_gait),
+                ("grid", &b.grid),
+                ("pdr", &b.pdr),
+            ];
+            for (k, track) in tracks {
                 let t = times.entry(k.to_string()).or_default();
                 t.0 += track.processing_s;
                 t.1 += track.duration_s;

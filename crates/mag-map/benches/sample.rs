@@ -5,7 +5,7 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 use mag_map::{build_map, GridConfig, MagMap, SurveyPoint};
 use rand::{Rng, SeedableRng};
 
@@ -96,8 +96,10 @@ fn bench_build(c: &mut Criterion) {
     let samples: usize = tracks.iter().map(Vec::len).sum();
     let config = GridConfig::default();
     let mut group = c.benchmark_group("build");
+    // Flat sampling: ten builds of ~0.3 s, so the whole bench stays well under a minute.
+    group.sampling_mode(SamplingMode::Flat);
     group.sample_size(10);
-    group.measurement_time(Duration::from_secs(10));
+    group.measurement_time(Duration::from_secs(4));
     group.warm_up_time(Duration::from_secs(1));
     group.throughput(Throughput::Elements(samples as u64));
     group.bench_function("survey_100m_x_100m_2e5_samples", |b| {

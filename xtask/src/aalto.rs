@@ -863,25 +863,25 @@ pub struct RunConfig {
 }
 
 /// The matcher configuration for this set, one for both sensors:
-/// `MatcherConfig::default()` with two documented changes (docs/results.md, `## Aalto`).
+/// `MatcherConfig::default()` with three documented changes (docs/results.md,
+/// `## Aalto`).
 ///
-/// - `max_rms_residual_ut` 1 → 5 µT. The field here varies far more than in a building
-///   at walking height (the robot carries the sensor a few cm above a floor with steel
-///   in it: 7-16 µT RMS along a sequence against 1-3 µT in the paper), and the survey's
-///   own repeatability is ~5 µT: each of sequences 1-4 against a map of the other three,
-///   at the Vicon positions, gives 4.97 µT (invensense) and 5.16 µT (nexus) RMS, both
+/// - `max_rms_residual_ut` 1 → 5 µT. The field here varies 7-16 µT RMS along a sequence
+///   and over short distances, and the survey's own repeatability is ~5 µT: each of
+///   sequences 1-4 against a map of the other three, at the Vicon positions, gives
+///   4.98 µT (invensense) and 5.16 µT (nexus) RMS, both
 ///   channels pooled (`survey_leave_one_out` in the report). A 1 µT limit rejects every
 ///   match, right or wrong. The relative checks (explained fraction, runner-up ratio,
 ///   position σ, jump gate) stay at their defaults.
 /// - `estimate_offset` on. The Nexus 5's calibrated field is offset per session: its
 ///   `m_v` reads +7 µT against the map of 1-4 on sequence 5 (up to ±3.8 µT between the
-///   survey sequences), while the MPU-9150's offsets stay within ±1.6 µT. The default
+///   survey sequences), while the MPU-9150's stay within ±1.8 µT. The default
 ///   `max_offset_ut` (15 µT) still rejects a session as far off as nexus sequence 8
 ///   (+35 µT).
 /// - `search_step_m` 1 → 0.25 m. The field's along-track autocorrelation falls to 0.5
-///   within 0.3-0.5 m here (survey sequences 1-4, `m_v`), several times faster than at
-///   walking height in a building; starts on a 1 m grid can lie 0.7 m from the truth,
-///   outside the basin of convergence. Measured: after one slightly wrong accepted match
+///   within 0.3-0.5 m here (survey sequences 1-4, `m_v`), a few times shorter than the
+///   correlation lengths of the project's synthetic buildings (1.2-1.7 m); starts on a
+///   1 m grid can lie 0.7 m from the truth, outside the basin of convergence. Measured: after one slightly wrong accepted match
 ///   the 1 m grid never recovered on invensense sequence 5 with a 3 % scale error (mm
 ///   RMS 0.33 m, 10/24 accepted); 0.25 m recovered (0.17 m, 20/24). The search covers
 ///   the same ±2 σ; it costs 289 instead of 25 coarse cost evaluations per match.

@@ -10,7 +10,8 @@
 //!
 //! Input: IMU samples at 50-200 Hz with jittery intervals (each epoch integrates its own
 //! `Δt`); pair separate gyro/accel streams first with [`crate::pair_imu`] /
-//! [`crate::ImuPairer`]. Gaps are integrated as one long epoch (no reset). Magnetometer
+//! [`crate::ImuPairer`]. Gaps longer than [`PdrConfig::max_imu_gap_s`] are bridged at
+//! constant horizontal velocity with grown variances (not integrated). Magnetometer
 //! samples are interleaved in time order.
 
 use nalgebra::{Matrix3, Vector3};
@@ -101,6 +102,16 @@ pub struct PdrConfig {
     /// Largest time a magnetometer sample may be ahead of or behind the last IMU epoch
     /// for its position to be extrapolated with the INS velocity, s. Default 0.1.
     pub mag_max_extrapolation_s: f64,
+    /// IMU intervals longer than this are gaps, s (default 0.5): the accelerations of
+    /// two samples that far apart say nothing about the motion between them, so the
+    /// state coasts at its horizontal velocity over the gap instead of integrating them,
+    /// and the position, velocity and heading variances grow by
+    /// `gap_speed_sigma_m_s` and `gap_turn_rate_sigma_rad_s` times the gap.
+    pub max_imu_gap_s: f64,
+    /// Walking-speed uncertainty over an IMU gap, m/s. Default 1.0.
+    pub gap_speed_sigma_m_s: f64,
+    /// Turn-rate uncertainty over an IMU gap, rad/s. Default 0.3.
+    pub gap_turn_rate_sigma_rad_s: f64,
 }
 
 impl Default for PdrConfig {
@@ -129,6 +140,9 @@ impl Default for PdrConfig {
             gravity_m_s2: STANDARD_GRAVITY_M_S2,
             mag_bias_ut: [0.0; 3],
             mag_max_extrapolation_s: 0.1,
+            max_imu_gap_s: 0.5,
+            gap_speed_sigma_m_s: 1.0,
+            gap_turn_rate_sigma_rad_s: 0.3,
         }
     }
 }
@@ -182,6 +196,9 @@ impl PdrConfig {
             ("tilt_tracker_tau_s", self.tilt_tracker_tau_s),
             ("tilt_sigma_rad", self.tilt_sigma_rad),
             ("no_step_update_interval_s", self.no_step_update_interval_s),
+            ("max_imu_gap_s", self.max_imu_gap_s),
+            ("gap_speed_sigma_m_s", self.gap_speed_sigma_m_s),
+            ("gap_turn_rate_sigma_rad_s", self.gap_turn_rate_sigma_rad_s),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -404,6 +421,8 @@ pub struct Pdr {
     step_updates: bool,
     steps_accepted: usize,
     steps_suppressed: usize,
+    /// IMU gaps bridged (intervals over `max_imu_gap_s`).
+    gaps_bridged: usize,
     last_imu_t_s: Option<f64>,
     /// Last static epoch or accepted step peak, s.
     last_constraint_s: f64,
@@ -435,6 +454,7 @@ impl Pdr {
             step_updates: true,
             steps_accepted: 0,
             steps_suppressed: 0,
+            gaps_bridged: 0,
             last_imu_t_s: None,
             last_constraint_s: f64::NEG_INFINITY,
             last_no_step_update_s: f64::NEG_INFINITY,
@@ -490,6 +510,11 @@ impl Pdr {
     /// Number of steps accepted and suppressed so far.
     pub fn step_counts(&self) -> (usize, usize) {
         (self.steps_accepted, self.steps_suppressed)
+    }
+
+    /// Number of IMU gaps (intervals over [`PdrConfig::max_imu_gap_s`]) bridged so far.
+    pub fn gaps_bridged(&self) -> usize {
+        self.gaps_bridged
     }
 
     /// The settings.
@@ -574,6 +599,15 @@ impl Pdr {
         let Some((ins, ekf)) = self.nav.as_mut() else {
             return Err(InsPdrError::NotAligned);
         };
+        let gap_s = s.t_s - ins.t_s();
+        if gap_s > cfg.max_imu_gap_s {
+            bridge_gap(ins, ekf, gap_s, cfg);
+            self.gaps_bridged += 1;
+            // The stride in progress is lost: the next step starts a new one.
+            self.last_step_peak_s = None;
+            self.stride = (0, 0.0, 0.0);
+            self.step_acc.reset();
+        }
         let dt = ins.propagate(s)?;
         ekf.predict(&ins.c_nb(), &ins.f_n_m_s2(), dt);
         self.step_acc.add(ins, dt);
@@ -838,6 +872,36 @@ impl Pdr {
     }
 }
 
+/// Integration time of the first epoch after a bridged gap, s.
+const GAP_EPOCH_S: f64 = 0.01;
+
+/// Coasts over an IMU gap of `gap_s` (> `max_imu_gap_s`): the position advances with the
+/// horizontal velocity up to `GAP_EPOCH_S` before the new sample, whose own epoch is then
+/// integrated normally (from that sample alone); vertical velocity is zeroed, attitude
+/// kept. Horizontal position, velocity and heading variances grow by the walking-speed
+/// and turn-rate uncertainties over the gap.
+fn bridge_gap(ins: &mut Ins, ekf: &mut ErrorEkf, gap_s: f64, cfg: &PdrConfig) {
+    let coast_s = gap_s - GAP_EPOCH_S;
+    let v = ins.vel_n_m_s();
+    let mut dx = crate::ekf::StateVec::zeros();
+    // `correct` subtracts the error: minus the displacement moves the state forward.
+    dx[POS.start] = -v.x * coast_s;
+    dx[POS.start + 1] = -v.y * coast_s;
+    dx[VEL.start + 2] = v.z;
+    ins.correct(&dx);
+    ins.set_time(ins.t_s() + coast_s);
+    let mut p = *ekf.covariance();
+    let dp = (cfg.gap_speed_sigma_m_s * gap_s).powi(2);
+    let dv = cfg.gap_speed_sigma_m_s.powi(2);
+    for k in 0..2 {
+        p[(POS.start + k, POS.start + k)] += dp;
+        p[(VEL.start + k, VEL.start + k)] += dv;
+    }
+    let heading = ATT.start + 2;
+    p[(heading, heading)] += (cfg.gap_turn_rate_sigma_rad_s * gap_s).powi(2);
+    ekf.set_covariance(p);
+}
+
 /// Variance of the heading, rad² (`h_ψ P_ATT h_ψᵀ`).
 fn heading_variance(ins: &Ins, ekf: &ErrorEkf) -> f64 {
     let h = heading_jacobian(&ins.c_nb());
@@ -893,5 +957,44 @@ fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
         heading_var_rad2: (h * patt * h.transpose())[(0, 0)],
         gyro_bias_rad_s: ins.bias_gyro_rad_s().into(),
         accel_bias_m_s2: ins.bias_accel_m_s2().into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn still(t_s: f64, accel_x_m_s2: f64) -> ImuSample {
+        ImuSample {
+            t_s,
+            gyro_rad_s: [0.0; 3],
+            accel_m_s2: [accel_x_m_s2, 0.0, STANDARD_GRAVITY_M_S2],
+        }
+    }
+
+    #[test]
+    fn an_imu_gap_is_bridged_not_integrated() {
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: 0.0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut pdr = Pdr::new(PdrConfig::default(), init).unwrap();
+        for k in 0..200 {
+            pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+        }
+        let before = pdr.state().unwrap();
+        // 3 s without samples, then one with a large acceleration: integrated as one
+        // epoch it would carry the walker ~11 m.
+        let out = pdr.push_imu(&still(1.99 + 3.0, 5.0)).unwrap().unwrap();
+        assert_eq!(pdr.gaps_bridged(), 1);
+        let moved = (out.state.pos_n_m[0] - before.pos_n_m[0]).hypot(out.state.pos_n_m[1]);
+        assert!(moved < 0.05, "moved {moved} m over the gap");
+        let grown = out.state.pos_cov_m2[0][0] - before.pos_cov_m2[0][0];
+        assert!(grown >= 0.9 * 9.0, "position variance grew by {grown} m²");
+        assert!(out.state.heading_var_rad2 > before.heading_var_rad2 + 0.5);
+        // Normal intervals are not gaps.
+        pdr.push_imu(&still(5.0, 0.0)).unwrap();
+        assert_eq!(pdr.gaps_bridged(), 1);
     }
 }

@@ -938,6 +938,10 @@ fn restore_heading_variance(ins: &Ins, ekf: &mut ErrorEkf, var_store_rad2: f64) 
 fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
     let p = ekf.covariance();
     let pp: Matrix3<f64> = p.fixed_view::<3, 3>(POS.start, POS.start).into_owned();
+    // Reported symmetric and with a relative 1e-9 diagonal jitter, so that a nearly
+    // singular block (position error almost all along-track) is PSD after round-off.
+    let jitter = 1e-9 * pp.diagonal().max().max(0.0);
+    let pp = 0.5 * (pp + pp.transpose()) + Matrix3::identity() * jitter;
     let c = ins.c_nb();
     let h = heading_jacobian(&c);
     let patt: Matrix3<f64> = p.fixed_view::<3, 3>(ATT.start, ATT.start).into_owned();

@@ -276,7 +276,8 @@ pub fn step_velocity(
 /// covariance: if its Mahalanobis² exceeds `max_mahalanobis2`, the filter's velocity is
 /// known to be worse than `P` says (a phone in the hand: lever arm, scale errors,
 /// unmodelled hand motion), so `P_vel` is inflated by `|z|² I` (a PSD addition: the
-/// velocity error is now believed to be of the size of the misclosure) before the
+/// velocity error is now believed to be of the size of the misclosure, at most 2 m/s)
+/// before the
 /// update. One bad step then resets the velocity towards the step velocity instead of
 /// nudging it, and the position and attitude, whose cross-covariances are untouched, are
 /// not dragged by an overconfident gain. Returns the update and the Mahalanobis² before
@@ -294,7 +295,9 @@ pub fn step_velocity_robust(
     if d2 > max_mahalanobis2 {
         let mut p = *ekf.covariance();
         let mut block = p.fixed_view_mut::<3, 3>(VEL.start, VEL.start);
-        block += Matrix3::identity() * z.norm_squared();
+        // Capped at (2 m/s)²: a walker is never off by more, and a larger jump in P
+        // costs precision in the Joseph update.
+        block += Matrix3::identity() * z.norm_squared().min(4.0);
         ekf.set_covariance(p);
     }
     let out = ekf.update("step velocity", &z, &h, &r);

@@ -296,6 +296,15 @@ pub struct StructureSpec {
     pub beam_transverse_am2: f64,
     /// Spacing of the transverse dipoles along columns and beams, metres.
     pub member_dipole_spacing_m: f64,
+    /// Secondary beams (joists) along x under the slab, this far apart in y, metres;
+    /// 0 = none. Their transverse magnetisation is coherent along 3 m pieces, so they give
+    /// elongated east-west anomalies.
+    pub joist_spacing_m: f64,
+    /// Height of the joists, metres (negative: under the floor).
+    pub joist_z_m: f64,
+    /// Coherent transverse moment per metre of a joist bay (σ per axis in the y-z plane),
+    /// A·m²/m.
+    pub joist_transverse_am2_m: f64,
     /// Slab reinforcement: grid spacing of its dipoles, metres (jittered by ±40 %).
     pub slab_spacing_m: f64,
     /// Depth range of the slab dipoles, metres (z below the floor, negative).
@@ -467,6 +476,9 @@ impl Building {
             beam_remanent_a: 8.0,
             beam_transverse_am2: 3.0,
             member_dipole_spacing_m: 0.5,
+            joist_spacing_m: 0.0,
+            joist_z_m: 0.0,
+            joist_transverse_am2_m: 0.0,
             slab_spacing_m: 0.8,
             slab_z_m: [-0.3, -0.05],
             slab_induced_am2: 1.0,
@@ -495,8 +507,8 @@ impl Building {
         )
     }
 
-    /// Building B: a 40 m x 20 m lobby, one open hall with three free-standing columns;
-    /// gentler field (anomaly std ~5-6 µT).
+    /// Building B: a 40 m x 20 m lobby, one open hall with three free-standing columns,
+    /// east-west joists every 1.5 m under the slab; gentler field (anomaly std ~5-6 µT).
     pub fn lobby_b() -> Self {
         let structure = StructureSpec {
             grid_x_m: vec![0.0, 10.0, 20.0, 30.0, 40.0],
@@ -511,17 +523,20 @@ impl Building {
             beam_remanent_a: 8.0,
             beam_transverse_am2: 4.0,
             member_dipole_spacing_m: 0.5,
+            joist_spacing_m: 1.5,
+            joist_z_m: -0.35,
+            joist_transverse_am2_m: 7.0,
             slab_spacing_m: 1.0,
             slab_z_m: [-0.45, -0.15],
             slab_induced_am2: 1.0,
-            slab_remanent_am2: 4.0,
+            slab_remanent_am2: 1.0,
             extra_count: 10,
             extra_moment_am2: [10.0, 50.0],
             extra_below_z_m: [-1.5, -0.6],
             extra_above_z_m: [0.2, 0.8],
             border_m: 3.0,
             column_clearance_m: 0.6,
-            moment_scale: 14.5,
+            moment_scale: 8.15,
         };
         Self::new(
             "B",
@@ -570,6 +585,9 @@ impl Building {
             beam_remanent_a: 6.0,
             beam_transverse_am2: 4.0,
             member_dipole_spacing_m: 0.6,
+            joist_spacing_m: 0.0,
+            joist_z_m: 0.0,
+            joist_transverse_am2_m: 0.0,
             slab_spacing_m: 1.2,
             slab_z_m: [-0.7, -0.3],
             slab_induced_am2: 1.0,
@@ -715,9 +733,47 @@ fn lay_sources(
             }
         }
     }
-    // Slab reinforcement.
     let (x0, y0) = (extent.min_m[0] - s.border_m, extent.min_m[1] - s.border_m);
     let (x1, y1) = (extent.max_m[0] + s.border_m, extent.max_m[1] + s.border_m);
+    // Joists (own random stream, so that the other sources do not depend on them).
+    if s.joist_spacing_m > 0.0 {
+        let mut jr = ChaCha8Rng::seed_from_u64(seed ^ 0x0001_5715);
+        let n_j = ((y1 - y0) / s.joist_spacing_m).floor() as usize;
+        // Pieces of JOIST_PIECE_M, each with its own coherent moment, staggered per row.
+        const JOIST_PIECE_M: f64 = 4.5;
+        for j in 0..=n_j {
+            let y = y0 + j as f64 * s.joist_spacing_m;
+            let mut xs: Vec<f64> = vec![x0];
+            let mut x = x0 + JOIST_PIECE_M * jr.random_range(0.3..1.0);
+            while x < x1 {
+                xs.push(x);
+                x += JOIST_PIECE_M;
+            }
+            xs.push(x1);
+            for w in xs.windows(2) {
+                let len = w[1] - w[0];
+                let m_t = [0.0, 1.0, 2.0].map(|k| {
+                    if k == 0.0 {
+                        0.0
+                    } else {
+                        ms * s.joist_transverse_am2_m * unit.sample(&mut jr)
+                    }
+                });
+                let n = (len / s.member_dipole_spacing_m).round().max(1.0) as usize;
+                let seg = len / n as f64;
+                for k in 0..n {
+                    let x = w[0] + (k as f64 + 0.5) * seg;
+                    // 20 % element-to-element variation on the coherent moment.
+                    let m = m_t.map(|c| c * seg * (1.0 + 0.2 * unit.sample(&mut jr)));
+                    dipoles.push(Dipole {
+                        pos_m: round3([x, y, s.joist_z_m], POS_STEP),
+                        moment_am2: round3(m, MOM_STEP),
+                    });
+                }
+            }
+        }
+    }
+    // Slab reinforcement.
     let sp = s.slab_spacing_m;
     let nx = ((x1 - x0) / sp).round() as usize;
     let ny = ((y1 - y0) / sp).round() as usize;
@@ -1491,14 +1547,14 @@ mod tests {
 
     /// The calibration bands of the synthetic buildings: spatial std of `|B|` at phone
     /// height within the target band (A 8-10, B 5-6, C 3-4 µT) and of `m_h`, `m_v` within
-    /// 25 % below / 15 % above it, correlation lengths within 0.5-2 m.
+    /// 10 % of it, correlation lengths within 0.5-2 m.
     #[test]
     fn buildings_have_the_target_field_statistics() {
         let bands = [("A", 8.0, 10.0), ("B", 5.0, 6.0), ("C", 3.0, 4.0)];
         for (b, (name, lo, hi)) in Building::all().iter().zip(bands) {
             assert_eq!(b.name, name);
-            let s = field_stats(b, 1.2, 0.5, 40, 99);
-            assert!(s.n_points > 500 && s.n_lines == 40, "{s:?}");
+            let s = field_stats(b, 1.2, 0.5, 100, 99);
+            assert!(s.n_points > 500 && s.n_lines == 100, "{s:?}");
             assert!(
                 (lo..=hi).contains(&s.std_ut[0]),
                 "{name}: |B| std {:?}",
@@ -1506,7 +1562,7 @@ mod tests {
             );
             for k in 1..3 {
                 assert!(
-                    (0.75 * lo..=1.15 * hi).contains(&s.std_ut[k]),
+                    (0.9 * lo..=1.1 * hi).contains(&s.std_ut[k]),
                     "{name}: std {:?}",
                     s.std_ut
                 );

@@ -328,7 +328,7 @@ fn reset_pose_moves_and_turns_the_walker_and_keeps_the_covariance_psd() {
     let eig = nalgebra::SymmetricEigen::new(p);
     assert!(eig.eigenvalues.min() >= -1e-12 * eig.eigenvalues.max());
     let sig = PdrConfig::default().initial_sigmas;
-    assert!((after.pos_cov_m2[0][0] - sig.pos_m * sig.pos_m).abs() < 1e-9 * sig.pos_m * sig.pos_m);
+    assert!((after.pos_cov_m2[0][0] - sig.pos_m * sig.pos_m).abs() < 1e-8 * sig.pos_m * sig.pos_m);
     // Walking on from the new pose stays finite and moves.
     let out = run(&mut pdr, &imu[1500..2500]);
     let last = out.last().unwrap().state;

@@ -1015,6 +1015,29 @@ pub fn run(args: AaltoArgs) -> Result<()> {
     );
     let mut tests = vec![test5.clone()];
     tests.extend(changed.iter().cloned());
+    // One thread, all five test sequences: as `timing` in architecture.md's report.
+    let mut timing = serde_json::Map::new();
+    for name in ["mm", "mm_ins"] {
+        let seconds: f64 = tests
+            .iter()
+            .filter_map(|t| t.diagnostics.get(name))
+            .map(|d| d.seconds)
+            .sum();
+        let attempts: usize = tests
+            .iter()
+            .filter_map(|t| t.diagnostics.get(name))
+            .map(|d| d.attempts.len())
+            .sum();
+        let duration_s: f64 = tests.iter().map(|t| t.duration_s).sum();
+        timing.insert(
+            name.to_string(),
+            serde_json::json!({
+                "seconds": seconds,
+                "realtime_factor": if seconds > 0.0 { duration_s / seconds } else { 0.0 },
+                "us_per_match": if attempts > 0 { 1e6 * seconds / attempts as f64 } else { 0.0 },
+            }),
+        );
+    }
     let report = serde_json::json!({
         "format": "aalto",
         "sensor": args.sensor,
@@ -1024,6 +1047,7 @@ pub fn run(args: AaltoArgs) -> Result<()> {
         "config": cfg,
         "survey_leave_one_out": survey_loo,
         "summary": summary,
+        "timing": timing,
         "tests": tests,
     });
     for (n, a) in &survey_loo {

@@ -138,14 +138,20 @@ pub struct MatchEvent {
     pub rms_residual_ut: f64,
 }
 
+/// A sample more than this before the previous accepted one of its stream means the
+/// clock jumped back (a reset or resynchronisation), seconds: the stream continues one
+/// sample interval after the previous time instead of losing every sample until the
+/// clock catches up. Smaller steps back are skipped as out of order.
+pub const CLOCK_JUMP_BACK_S: f64 = 1.0;
+
 /// Intervals between two accepted samples of one stream longer than this are counted as
 /// gaps in [`InputReport`], seconds.
 pub const REPORTED_GAP_S: f64 = 0.5;
 
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
 /// infinite time or value, or whose time is not after the previous accepted sample of
-/// its stream (duplicated, reversed, or a clock that jumped back), is skipped and
-/// counted; the run goes on. Gaps are counted, not skipped.
+/// its stream (duplicated or reversed), is skipped and counted; the run goes on. Gaps
+/// are counted, not skipped; backward clock jumps are counted and re-based.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct InputReport {
@@ -169,6 +175,11 @@ pub struct InputReport {
     pub mag_gaps: u64,
     /// Longest magnetometer interval, seconds.
     pub longest_mag_gap_s: f64,
+    /// Backward IMU clock jumps (more than [`CLOCK_JUMP_BACK_S`]): the stream's later
+    /// times are shifted to continue from the last one.
+    pub imu_clock_jumps_back: u64,
+    /// Backward magnetometer clock jumps.
+    pub mag_clock_jumps_back: u64,
 }
 
 impl InputReport {
@@ -184,19 +195,21 @@ impl InputReport {
     pub fn summary(&self) -> String {
         format!(
             "IMU {} samples ({} non-finite, {} out of time order skipped; {} gaps > {} s, \
-             longest {:.2} s), magnetometer {} samples ({} non-finite, {} out of time order \
-             skipped; {} gaps, longest {:.2} s)",
+             longest {:.2} s; {} clock jumps back), magnetometer {} samples ({} non-finite, \
+             {} out of time order skipped; {} gaps, longest {:.2} s; {} clock jumps back)",
             self.imu_samples,
             self.imu_non_finite,
             self.imu_time_not_increasing,
             self.imu_gaps,
             REPORTED_GAP_S,
             self.longest_imu_gap_s,
+            self.imu_clock_jumps_back,
             self.mag_samples,
             self.mag_non_finite,
             self.mag_time_not_increasing,
             self.mag_gaps,
-            self.longest_mag_gap_s
+            self.longest_mag_gap_s,
+            self.mag_clock_jumps_back
         )
     }
 }
@@ -293,8 +306,19 @@ pub struct Navigator {
     last_closed: Option<NavState>,
     matched_since_output: bool,
     inputs: InputReport,
-    last_imu_t_s: Option<f64>,
-    last_mag_t_s: Option<f64>,
+    imu_clock: StreamClock,
+    mag_clock: StreamClock,
+}
+
+/// Time bookkeeping of one input stream.
+#[derive(Debug, Clone, Copy, Default)]
+struct StreamClock {
+    /// Last accepted time, navigator clock, seconds.
+    last_s: Option<f64>,
+    /// Added to the stream's times after backward clock jumps, seconds.
+    offset_s: f64,
+    /// Last interval that was not a gap, seconds.
+    last_interval_s: f64,
 }
 
 impl Navigator {
@@ -327,8 +351,8 @@ impl Navigator {
             last_closed: None,
             matched_since_output: false,
             inputs: InputReport::default(),
-            last_imu_t_s: None,
-            last_mag_t_s: None,
+            imu_clock: StreamClock::default(),
+            mag_clock: StreamClock::default(),
         })
     }
 
@@ -370,10 +394,10 @@ impl Navigator {
     /// with NaN or infinite values, or not after the previous one of their stream, are
     /// skipped and counted in [`Navigator::inputs`] (`Ok(None)`), not errors.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
-        if !self.admit(input) {
+        let Some(admitted) = self.admit(input) else {
             return Ok(None);
-        }
-        match input {
+        };
+        match &admitted {
             NavInput::Imu(s) => {
                 let a = self.ins.push_imu(s)?;
                 let b = self.closed.push_imu(s)?;
@@ -410,10 +434,11 @@ impl Navigator {
         }
     }
 
-    /// Counts the sample; `false` when it is to be skipped.
-    fn admit(&mut self, input: &NavInput) -> bool {
+    /// Counts the sample; `None` when it is to be skipped, else the sample with its time
+    /// on the navigator's clock (equal to the sample's unless the clock jumped back).
+    fn admit(&mut self, input: &NavInput) -> Option<NavInput> {
         let r = &mut self.inputs;
-        let (finite, t_s, last, non_finite, not_increasing, gaps, longest) = match input {
+        let (finite, t_raw, clock, non_finite, not_increasing, gaps, longest, jumps) = match input {
             NavInput::Imu(s) => {
                 r.imu_samples += 1;
                 let finite = s.t_s.is_finite()
@@ -424,11 +449,12 @@ impl Navigator {
                 (
                     finite,
                     s.t_s,
-                    &mut self.last_imu_t_s,
+                    &mut self.imu_clock,
                     &mut r.imu_non_finite,
                     &mut r.imu_time_not_increasing,
                     &mut r.imu_gaps,
                     &mut r.longest_imu_gap_s,
+                    &mut r.imu_clock_jumps_back,
                 )
             }
             NavInput::Mag(m) => {
@@ -437,31 +463,44 @@ impl Navigator {
                 (
                     finite,
                     m.t_s,
-                    &mut self.last_mag_t_s,
+                    &mut self.mag_clock,
                     &mut r.mag_non_finite,
                     &mut r.mag_time_not_increasing,
                     &mut r.mag_gaps,
                     &mut r.longest_mag_gap_s,
+                    &mut r.mag_clock_jumps_back,
                 )
             }
         };
         if !finite {
             *non_finite += 1;
-            return false;
+            return None;
         }
-        if let Some(t0) = *last {
+        let mut t_s = t_raw + clock.offset_s;
+        if let Some(t0) = clock.last_s {
+            if t_s < t0 - CLOCK_JUMP_BACK_S {
+                // The clock jumped back: continue from the last time, one interval on.
+                clock.offset_s += t0 + clock.last_interval_s - t_s;
+                t_s = t_raw + clock.offset_s;
+                *jumps += 1;
+            }
             if !(t_s > t0) {
                 *not_increasing += 1;
-                return false;
+                return None;
             }
             let gap = t_s - t0;
             if gap > REPORTED_GAP_S {
                 *gaps += 1;
+            } else {
+                clock.last_interval_s = gap;
             }
             *longest = longest.max(gap);
         }
-        *last = Some(t_s);
-        true
+        clock.last_s = Some(t_s);
+        Some(match *input {
+            NavInput::Imu(s) => NavInput::Imu(ImuSample { t_s, ..s }),
+            NavInput::Mag(m) => NavInput::Mag(MagSample { t_s, ..m }),
+        })
     }
 
     /// A prior for the matcher's jump gate from a horizontal covariance, floored.
@@ -577,7 +616,11 @@ impl Navigator {
         let cov = if self.open.placed {
             let c0 = self.open.ins_cov_at_placement;
             let r = self.open.match_cov_at_placement;
-            [0, 1].map(|i| [0, 1].map(|j| c[i][j] - c0[i][j] + r[i][j]))
+            // The growth since the placement: a difference of two covariances, PSD only
+            // if the INS covariance grew in every direction (after a bridged IMU gap a
+            // step update can shrink one direction below its old value).
+            let growth = psd_part([0, 1].map(|i| [0, 1].map(|j| c[i][j] - c0[i][j])));
+            [0, 1].map(|i| [0, 1].map(|j| growth[i][j] + r[i][j]))
         } else {
             c
         };
@@ -613,6 +656,25 @@ impl Navigator {
         });
         Ok(())
     }
+}
+
+/// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
+/// to zero).
+fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    let (a, d) = (m[0][0], m[1][1]);
+    let b = 0.5 * (m[0][1] + m[1][0]);
+    let mean = 0.5 * (a + d);
+    let r = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+    let (hi, lo) = (mean + r, mean - r);
+    if !(lo < 0.0) {
+        return [[a, b], [b, d]];
+    }
+    if !(hi > 0.0) {
+        return [[0.0; 2]; 2];
+    }
+    // M − lo·I = (hi − lo) v vᵀ, so hi v vᵀ = hi / (hi − lo) (M − lo·I).
+    let k = hi / (hi - lo);
+    [[k * (a - lo), k * b], [k * b, k * (d - lo)]]
 }
 
 /// The horizontal block of a 3-D position covariance.
@@ -685,6 +747,53 @@ mod tests {
         // Samples 0.01, 0.02, 1.03 and 1.04 were used (0.00 starts the INS).
         assert_eq!(outputs, 4);
         assert!(r.summary().contains("2 non-finite"));
+    }
+
+    #[test]
+    fn a_clock_that_jumps_back_is_rebased_not_starved() {
+        let map = MagMap::from_fn(-50.0, -50.0, 0.5, 201, 201, |_, _| [20.0, -40.0]).unwrap();
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: 0.0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut nav = Navigator::new(&map, NavigatorConfig::default(), init).unwrap();
+        let imu = |t_s: f64| {
+            NavInput::Imu(ImuSample {
+                t_s,
+                gyro_rad_s: [0.0; 3],
+                accel_m_s2: [0.0, 0.0, 9.80665],
+            })
+        };
+        let mut times = Vec::new();
+        // 0.00 .. 1.99, then the clock restarts at 0.00.
+        for k in (0..200).chain(0..50) {
+            if let Some(out) = nav.push(&imu(k as f64 * 0.01)).unwrap() {
+                times.push(out.t_s);
+            }
+        }
+        let r = *nav.inputs();
+        assert_eq!(r.imu_clock_jumps_back, 1);
+        assert_eq!(r.skipped(), 0);
+        assert_eq!(times.len(), 249);
+        assert!(times.windows(2).all(|w| w[1] > w[0]));
+        assert!(
+            (times.last().unwrap() - 2.49).abs() < 1e-6,
+            "{:?}",
+            times.last()
+        );
+    }
+
+    #[test]
+    fn psd_part_clamps_negative_eigenvalues_only() {
+        let m = [[2.0, 0.5], [0.5, 1.0]];
+        assert_eq!(psd_part(m), m);
+        assert_eq!(psd_part([[-1.0, 0.0], [0.0, -2.0]]), [[0.0; 2]; 2]);
+        // Eigenvalues 3 and -1 along (1, 1) and (1, -1): keeps 3 · v vᵀ.
+        let p = psd_part([[1.0, 2.0], [2.0, 1.0]]);
+        for (got, want) in p.iter().flatten().zip([1.5, 1.5, 1.5, 1.5]) {
+            assert!((got - want).abs() < 1e-12, "{p:?}");
+        }
     }
 
     #[test]

@@ -53,7 +53,7 @@
 //! `min_rcond` (`IllConditioned`); the descent on level 0 did not meet its step tolerance
 //! (`NotConverged`); RMS residual above `max_rms_residual_ut` (`ResidualTooHigh`); the
 //! map explains under `min_explained_fraction` of the profile's variance (`PoorFit`); the
-//! search found a distinct solution (more than 0.5 m away) whose cost is within a factor
+//! search found a distinct solution (more than `distinct_m` away) whose cost is within a factor
 //! `min_runner_up_ratio` of the best (`Ambiguous`); position standard deviation from
 //! `σ² H⁻¹` above `max_position_sigma_m` (`Uncertain`); an estimated offset above
 //! `max_offset_ut` (`OffsetTooLarge`); and the Mahalanobis distance of the shift against

@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 use crate::{MmError, Sequence};
 
 /// Settings of a [`Matcher`], with defaults chosen by the measurements in
-/// `docs/results.md` (section `mm-gn`) on synthetic fields with 0.4 µT noise.
+/// `docs/results.md`: section `mm-gn` (synthetic fields with 0.4 µT noise) and, for the
+/// residual limit and the distinctiveness check, section `matching on real fields`
+/// (maps gridded from real walking surveys, ILC and IPIN).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct MatcherConfig {
@@ -46,7 +48,12 @@ pub struct MatcherConfig {
     /// Largest search half-width, metres. Default 8.
     pub max_search_radius_m: f64,
     /// Two descents ending farther apart than this (metres) are distinct solutions.
-    /// Default 0.5.
+    /// Default 2.0 (was 0.5): on maps gridded from real surveys, neighbouring minima
+    /// 0.5-2 m apart along a corridor are the rule (median runner-up cost ratio 1.2 on
+    /// the ILC and IPIN sets), and counting them as rivals rejected nearly every
+    /// correct match; a rival within 2 m cannot make a match more than about 2 m wrong.
+    /// Measured in `docs/results.md` (`matching on real fields`): IPIN recovery 4-6 %
+    /// -> 14-17 % with no false accepts; the synthetic buildings unchanged or better.
     pub distinct_m: f64,
     /// Distinctiveness: when the search found a distinct solution, its mean cost must
     /// be at least this multiple of the best one's, otherwise the match is
@@ -79,7 +86,13 @@ pub struct MatcherConfig {
     /// sequence, µT (both channels pooled); a flatter profile cannot locate anything.
     /// Default 1.0.
     pub min_profile_std_ut: f64,
-    /// Largest RMS residual at the optimum, µT. Default 1.0.
+    /// Largest RMS residual at the optimum, µT. Default 3.0 (was 1.0, chosen on exact
+    /// maps with 0.4 µT noise): against maps gridded from real walking surveys the RMS
+    /// residual at the *true* placement is 1.5-3.5 µT (IPIN, p10-p90) and 3-12 µT (ILC),
+    /// so 1 µT rejects every real match; with 3 µT the relative test
+    /// ([`MatcherConfig::min_explained_fraction`]) does most of the rejecting
+    /// (`docs/results.md`, `matching on real fields`). Prefer 1.0 on exact maps: there
+    /// it rejects 99 % of sequences from elsewhere, 3.0 about 95 %.
     pub max_rms_residual_ut: f64,
     /// Smallest fraction of the profile's variance (about its mean) that the map
     /// explains at the optimum: `1 - SSR / SST`. Default 0.7.
@@ -110,7 +123,7 @@ impl Default for MatcherConfig {
             search_sigmas: 2.0,
             search_step_m: 1.0,
             max_search_radius_m: 8.0,
-            distinct_m: 0.5,
+            distinct_m: 2.0,
             min_runner_up_ratio: 2.0,
             step_tolerance_m: 5e-3,
             step_tolerance_rad: 5e-4,
@@ -120,7 +133,7 @@ impl Default for MatcherConfig {
             min_points: 20,
             min_covered_fraction: 0.8,
             min_profile_std_ut: 1.0,
-            max_rms_residual_ut: 1.0,
+            max_rms_residual_ut: 3.0,
             min_explained_fraction: 0.7,
             max_position_sigma_m: 0.3,
             min_rcond: 1e-6,

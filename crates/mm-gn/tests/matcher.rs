@@ -168,7 +168,13 @@ fn coarse_to_fine_widens_the_basin_without_search() {
 #[test]
 fn rejects_sequences_from_elsewhere_and_noise() {
     let n = common::cases(200);
-    let cfg = MatcherConfig::default();
+    // On an exact map with 0.4 µT noise the residual limit can be tight (1 µT); the
+    // default (3 µT) is set for maps gridded from real surveys, where the residual at
+    // the true place is 1.5-3.5 µT (docs/results.md, `matching on real fields`).
+    let cfg = MatcherConfig {
+        max_rms_residual_ut: 1.0,
+        ..MatcherConfig::default()
+    };
     // Features from 12-18 m away: their true source is beyond the jump gate (2 m prior:
     // 7.4 m, plus up to 2.8 m of INS displacement), so any accept is false. (From 7-12 m,
     // accepts happen and are at the features' true source: see docs/results.md.)
@@ -180,6 +186,19 @@ fn rejects_sequences_from_elsewhere_and_noise() {
     let t = tally(cfg, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 21, elsewhere);
     // Issue target: >= 98 % rejected.
     assert!(frac(t.accepted, t.n) <= 0.02, "elsewhere: {t:?}");
+    // The real-map default (3 µT) still rejects the great majority here.
+    let t = tally(
+        MatcherConfig::default(),
+        n,
+        2.0,
+        10.0,
+        [0.0; 2],
+        2.0,
+        0.1,
+        21,
+        elsewhere,
+    );
+    assert!(frac(t.accepted, t.n) <= 0.08, "elsewhere, default: {t:?}");
     for std_ut in [0.5, 3.0] {
         let t = tally(cfg, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 22, |_| {
             Source::Noise(std_ut)
@@ -198,8 +217,12 @@ fn offset_option_recovers_a_biased_magnetometer() {
     let with = tally(on, n, 2.0, 10.0, [5.0, 5.0], 2.0, 0.2, 31, |_| {
         Source::Field
     });
+    // Exact map: the tight residual limit (see `rejects_sequences_from_elsewhere...`).
     let without = tally(
-        MatcherConfig::default(),
+        MatcherConfig {
+            max_rms_residual_ut: 1.0,
+            ..MatcherConfig::default()
+        },
         n,
         2.0,
         10.0,

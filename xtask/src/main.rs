@@ -4,9 +4,12 @@
 //!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing.
 //! - `cargo xtask aalto --data DIR --sensor NAME [--json FILE]`: map and matcher on the
 //!   Aalto magnetic data (simulated INS drift, no IMU in that set).
+//! - `cargo xtask bench`: every solution and baseline side by side (accuracy and cost),
+//!   tables into docs/results.md.
 //! - `cargo xtask proptest`: the whole test suite in release with `PROPTEST_CASES=4096`.
 
 mod aalto;
+mod bench;
 mod csvlog;
 mod fixtures;
 
@@ -44,6 +47,10 @@ enum Task {
     /// Map from Aalto sequences 1-4, match sequence 5; sequences 6-9 (changed field)
     /// against a map of 1-5; over the Vicon track with a simulated INS drift.
     Aalto(aalto::AaltoArgs),
+    /// Every solution (ins, mm, mm_ins) and baseline (pf, pdr_gait, grid) on the
+    /// synthetic buildings and an ILC floor: accuracy and cost in one table, PF particle
+    /// sweep; rewrites the `## baselines and bench` section of docs/results.md.
+    Bench(bench::BenchArgs),
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.
     Proptest {
         /// Number of proptest cases.
@@ -68,6 +75,7 @@ fn main() -> Result<()> {
             test_scale,
         } => fixtures::run(&root, check, out, test_scale),
         Task::Aalto(args) => aalto::run(args),
+        Task::Bench(args) => bench::run(&root, args),
         Task::Proptest { cases } => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let status = Command::new(cargo)

@@ -1,0 +1,376 @@
+//! `cargo xtask bench`: every solution side by side, in one run, on the same data with the
+//! same INS: `ins`, `mm`, `mm_ins` (the paper's) and the baselines `pf`, `pdr_gait`,
+//! `grid`, through the `magloc` command line (`demo --baselines` on the synthetic
+//! buildings, `eval --baselines` on an ILC floor split as shared/docs/evaluation.md
+//! defines it, when `../shared/data` is present). One `magloc` process at a time, each
+//! single-threaded. Then the particle count the PF needs to match MM/INS (a sweep on
+//! buildings A and B). Prints the tables and rewrites the `## baselines and bench`
+//! section of docs/results.md.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use serde_json::Value;
+
+/// Arguments of `cargo xtask bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// The shared data folder (skipped with a message when absent).
+    #[arg(long, default_value = "../shared/data")]
+    data: PathBuf,
+    /// Synthetic buildings to evaluate.
+    #[arg(long, value_delimiter = ',', default_value = "A,B,C")]
+    buildings: Vec<String>,
+    /// ILC floors to evaluate (every 5th file a test walk).
+    #[arg(long, value_delimiter = ',', default_value = "F1")]
+    ilc_floors: Vec<String>,
+    /// Particle counts of the sweep.
+    #[arg(long, value_delimiter = ',', default_value = "250,1000,4000,16000")]
+    particles: Vec<usize>,
+    /// Buildings of the sweep.
+    #[arg(long, value_delimiter = ',', default_value = "A,B")]
+    sweep_buildings: Vec<String>,
+    /// Print only; leave docs/results.md alone.
+    #[arg(long)]
+    no_write: bool,
+    /// Use this `magloc` binary instead of building `target/release/magloc`.
+    #[arg(long)]
+    magloc: Option<PathBuf>,
+    /// Write docs/results.md under this workspace root instead of this one.
+    #[arg(long)]
+    root: Option<PathBuf>,
+}
+
+/// The solutions in table order, with labels.
+const SOLUTIONS: [(&str, &str); 6] = [
+    ("ins", "INS"),
+    ("mm", "MM"),
+    ("mm_ins", "MM/INS"),
+    ("pf", "PF (1000)"),
+    ("pdr_gait", "gait PDR"),
+    ("grid", "grid"),
+];
+
+fn magloc_binary(root: &Path) -> Result<PathBuf> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(root)
+        .args(["build", "--release", "-p", "magloc", "--quiet"])
+        .status()
+        .context("building magloc")?;
+    if !status.success() {
+        bail!("building magloc failed ({status})");
+    }
+    Ok(root.join("target/release/magloc"))
+}
+
+fn run_magloc(magloc: &Path, root: &Path, args: &[String]) -> Result<()> {
+    let out = Command::new(magloc)
+        .current_dir(root)
+        .arg("--quiet")
+        .args(args)
+        .output()
+        .with_context(|| format!("running magloc {}", args.join(" ")))?;
+    if !out.status.success() {
+        bail!(
+            "magloc {} failed: {}",
+            args.first().map_or("", |s| s.as_str()),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(())
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: bad JSON", path.display()))
+}
+
+/// `magloc demo --baselines` on one building; its report.
+fn demo(magloc: &Path, root: &Path, work: &Path, b: &str, config: Option<&Path>) -> Result<Value> {
+    let out = work.join(match config {
+        Some(c) => format!(
+            "{b}-{}",
+            c.file_stem()
+                .map_or("cfg".into(), |s| s.to_string_lossy().into_owned())
+        ),
+        None => b.to_string(),
+    });
+    let mut args = vec![
+        "demo".to_string(),
+        "--baselines".into(),
+        "--buildings".into(),
+        b.into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    if let Some(c) = config {
+        args.push("--config".into());
+        args.push(c.display().to_string());
+    }
+    run_magloc(magloc, root, &args)?;
+    let report = read_json(&out.join("report.json"))?;
+    report["buildings"]
+        .get(b)
+        .cloned()
+        .with_context(|| format!("building {b} missing from the demo report"))
+}
+
+/// Files of an ILC floor, sorted, split: every 5th (index 4, 9, ...) a test walk.
+fn ilc_split(dir: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>)> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot list", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "txt"))
+        .collect();
+    files.sort();
+    let (mut survey, mut test) = (Vec::new(), Vec::new());
+    for (i, f) in files.into_iter().enumerate() {
+        if i % 5 == 4 {
+            test.push(f);
+        } else {
+            survey.push(f);
+        }
+    }
+    Ok((survey, test))
+}
+
+fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+fn cell(v: f64, digits: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.digits$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// One data set's rows of the main table, and its cost-ratio row.
+fn rows(name: &str, report: &Value, command: &str) -> (String, String) {
+    let mut s = String::new();
+    let t = &report["timing"];
+    for (key, label) in SOLUTIONS {
+        let Some(sol) = report["summary"].get(key) else {
+            continue;
+        };
+        // `ins` and `mm` come out of the same navigator pass as `mm_ins`.
+        let timing = match key {
+            "ins" | "mm" => None,
+            k => t.get(k),
+        };
+        let (secs, rtf, us) = match timing {
+            Some(tm) => {
+                let secs = num(&tm["seconds"]);
+                let updates = num(&tm["updates"]);
+                let us = if updates > 0.0 {
+                    1e6 * secs / updates
+                } else {
+                    f64::NAN
+                };
+                (
+                    cell(secs, 3),
+                    cell(num(&tm["realtime_factor"]), 0),
+                    cell(us, 0),
+                )
+            }
+            None => ("(in MM/INS)".into(), "".into(), "".into()),
+        };
+        let ok = sol
+            .get("match_success_rate")
+            .map(|r| format!("{:.0} %", 100.0 * num(r)))
+            .unwrap_or_default();
+        s += &format!(
+            "| {name} | {label} | {} | {} | {} | {ok} | {secs} | {rtf} | {us} |\n",
+            cell(num(&sol["mean_m"]), 2),
+            cell(num(&sol["rms_m"]), 2),
+            cell(num(&sol["p75_m"]), 2),
+        );
+    }
+    let sec = |k: &str| num(&t[k]["seconds"]);
+    let (pf, mi, pdr) = (sec("pf"), sec("mm_ins"), sec("pdr"));
+    let rms = |k: &str| num(&report["summary"][k]["rms_m"]);
+    let ratio = format!(
+        "| {name} | {} | {} | {} | {} | {} | {} | {} | `{command}` |\n",
+        cell(pf, 3),
+        cell(mi, 3),
+        cell(pdr, 3),
+        cell(pf / mi, 2),
+        cell((pf - pdr) / (mi - 2.0 * pdr), 2),
+        cell(rms("pf"), 2),
+        cell(rms("mm_ins"), 2),
+    );
+    (s, ratio)
+}
+
+/// Runs the bench (see the module docs).
+pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
+    let magloc = match &args.magloc {
+        Some(m) => m.clone(),
+        None => magloc_binary(root)?,
+    };
+    let root = args.root.as_deref().unwrap_or(root);
+    let work = root.join("target/bench");
+    std::fs::create_dir_all(&work).with_context(|| format!("{}: cannot create", work.display()))?;
+    let mut main_rows = String::new();
+    let mut ratio_rows = String::new();
+    let mut notes = Vec::new();
+    let mut pf1000: Vec<(String, Value)> = Vec::new();
+    for b in &args.buildings {
+        eprintln!("bench: building {b}");
+        let r = demo(&magloc, root, &work, b, None)?;
+        let (m, q) = rows(
+            &format!("synthetic {b}"),
+            &r,
+            &format!("magloc demo --baselines --buildings {b}"),
+        );
+        main_rows += &m;
+        ratio_rows += &q;
+        pf1000.push((b.clone(), r));
+    }
+    let data = if args.data.is_relative() {
+        root.join(&args.data)
+    } else {
+        args.data.clone()
+    };
+    for floor in &args.ilc_floors {
+        let dir = data.join("ilc-site1").join(floor).join("path_data_files");
+        if !dir.is_dir() {
+            let msg = format!("{}: absent, ILC {floor} skipped", dir.display());
+            eprintln!("bench: {msg}");
+            notes.push(msg);
+            continue;
+        }
+        let (survey, test) = ilc_split(&dir)?;
+        eprintln!(
+            "bench: ILC {floor} ({} survey, {} test walks)",
+            survey.len(),
+            test.len()
+        );
+        let json = work.join(format!("ilc-{floor}.json"));
+        let mut a = vec!["eval".to_string(), "--format".into(), "ilc".into()];
+        a.push("--survey".into());
+        a.extend(survey.iter().map(|p| p.display().to_string()));
+        a.push("--test".into());
+        a.extend(test.iter().map(|p| p.display().to_string()));
+        a.extend([
+            "--baselines".into(),
+            "--json".into(),
+            json.display().to_string(),
+        ]);
+        run_magloc(&magloc, root, &a)?;
+        let r = read_json(&json)?;
+        let command = format!(
+            "magloc eval --format ilc --survey <{} F{} files> --test <every 5th> --baselines",
+            survey.len(),
+            floor.trim_start_matches('F')
+        );
+        let (m, q) = rows(&format!("ILC {floor}"), &r, &command);
+        main_rows += &m;
+        ratio_rows += &q;
+    }
+    // Particle sweep.
+    let mut sweep_rows = String::new();
+    for b in &args.sweep_buildings {
+        for &n in &args.particles {
+            let r = match pf1000.iter().find(|(name, _)| name == b) {
+                Some((_, r)) if n == 1000 => r.clone(),
+                _ => {
+                    eprintln!("bench: building {b}, {n} particles");
+                    let cfg = work.join(format!("pf{n}.json"));
+                    std::fs::write(
+                        &cfg,
+                        format!("{{\"baselines\": {{\"pf\": {{\"particles\": {n}}}}}}}"),
+                    )
+                    .with_context(|| format!("{}: cannot write", cfg.display()))?;
+                    demo(&magloc, root, &work, b, Some(&cfg))?
+                }
+            };
+            let pf = &r["summary"]["pf"];
+            let mi = &r["summary"]["mm_ins"];
+            let t = &r["timing"];
+            sweep_rows += &format!(
+                "| {b} | {n} | {} | {} | {} | {} | {} | {} | {} |\n",
+                cell(num(&pf["mean_m"]), 2),
+                cell(num(&pf["rms_m"]), 2),
+                cell(num(&pf["p75_m"]), 2),
+                cell(num(&mi["rms_m"]), 2),
+                cell(num(&t["pf"]["seconds"]), 3),
+                cell(num(&t["mm_ins"]["seconds"]), 3),
+                cell(num(&t["pf"]["seconds"]) / num(&t["mm_ins"]["seconds"]), 2),
+            );
+        }
+    }
+    let mut md = String::from("## baselines and bench\n\n");
+    md += "`cargo xtask bench` (one `magloc` process at a time, each single-threaded, on a \
+           2-core machine shared with other jobs: times are noisy, ratios within a row are \
+           from the same run). Solutions: `ins`, `mm`, `mm_ins` of the paper; `pf` particle \
+           filter on single-point likelihood (1000 particles, update every 0.1 m, σ = 2 µT); \
+           `pdr_gait` step-and-heading PDR; `grid` exhaustive search of eq. 17 (±2 m, ±3°, \
+           0.1 m / 0.5° then refined) placing the INS track open loop like `mm`. Seconds = \
+           processing of all test walks; `ins` and `mm` come from the MM/INS pass (the \
+           navigator runs both loops, i.e. two INS/PDRs and two matchers); µs/update = \
+           seconds per match attempt (MM/INS), per weight update (PF), per grid search, \
+           per step (gait PDR).\n\n";
+    md += "| data | solution | mean m | RMS m | p75 m | match ok | seconds | real-time × | µs/update |\n";
+    md += "|---|---|---|---|---|---|---|---|---|\n";
+    md += &main_rows;
+    md += "\nCost pair by pair (same run). `PDR` = a bare INS/PDR pass over the same walks; \
+           `above INS` = (PF − PDR) / (MM/INS − 2·PDR), the cost of the filter against the \
+           cost of matching.\n\n";
+    md += "| data | PF s | MM/INS s | PDR s | PF / MM/INS | above INS | PF RMS m | MM/INS RMS m | command |\n";
+    md += "|---|---|---|---|---|---|---|---|---|\n";
+    md += &ratio_rows;
+    md += "\nParticle count sweep (`magloc demo --baselines --buildings B --config pfN.json` \
+           with `{\"baselines\": {\"pf\": {\"particles\": N}}}`):\n\n";
+    md += "| building | particles | PF mean m | PF RMS m | PF p75 m | MM/INS RMS m | PF s | MM/INS s | PF / MM/INS |\n";
+    md += "|---|---|---|---|---|---|---|---|---|\n";
+    md += &sweep_rows;
+    for n in &notes {
+        md += &format!("\n{n}\n");
+    }
+    println!("{md}");
+    if !args.no_write {
+        write_section(&root.join("docs/results.md"), &md)?;
+        eprintln!("bench: docs/results.md updated");
+    }
+    Ok(())
+}
+
+/// Replaces the `## baselines and bench` section of `path` (up to the next `## ` heading)
+/// with `md`, or appends it.
+fn write_section(path: &Path, md: &str) -> Result<()> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let head = "## baselines and bench\n";
+    let out = match text.find(head) {
+        Some(start) => {
+            let rest = &text[start + head.len()..];
+            let end = rest
+                .find("\n## ")
+                .map_or(text.len(), |i| start + head.len() + i + 1);
+            format!("{}{}{}", &text[..start], md.trim_end_matches('\n'), {
+                let tail = &text[end..];
+                if tail.is_empty() {
+                    "\n".to_string()
+                } else {
+                    format!("\n\n{tail}")
+                }
+            })
+        }
+        None => {
+            let sep = if text.ends_with("\n\n") || text.is_empty() {
+                ""
+            } else if text.ends_with('\n') {
+                "\n"
+            } else {
+                "\n\n"
+            };
+            format!("{text}{sep}{}\n", md.trim_end_matches('\n'))
+        }
+    };
+    std::fs::write(path, out).with_context(|| format!("{}: cannot write", path.display()))
+}

@@ -325,7 +325,7 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
     md += "| data | PF s | MM/INS s | PDR s | PF / MM/INS | above INS | PF RMS m | MM/INS RMS m | command |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";
     md += &ratio_rows;
-    md += "\nParticle count sweep (`magloc demo --baselines --buildings B --config pfN.json` \
+    md += "\nParticle count sweep (`magloc demo --baselines --buildings A` (and `B`) `--config pfN.json` \
            with `{\"baselines\": {\"pf\": {\"particles\": N}}}`):\n\n";
     md += "| building | particles | PF mean m | PF RMS m | PF p75 m | MM/INS RMS m | PF s | MM/INS s | PF / MM/INS |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";

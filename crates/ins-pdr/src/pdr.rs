@@ -373,14 +373,17 @@ struct Aligning {
 
 impl Aligning {
     /// Adds a sample: rotates the estimate with the body (`ġ_b = −ω × g_b`), then pulls
-    /// it towards the measured specific force with time constant `tau_s`.
-    fn push(&mut self, s: &ImuSample, tau_s: f64) {
+    /// it towards the measured specific force with time constant `tau_s`. Over an
+    /// interval longer than `max_gap_s` the gyro says nothing about the rotation: the
+    /// estimate is held (like the INS attitude over a bridged gap).
+    fn push(&mut self, s: &ImuSample, tau_s: f64, max_gap_s: f64) {
         let f = Vector3::from(s.accel_m_s2);
         if self.n == 0 {
             self.t0_s = s.t_s;
             self.g_b = f;
         } else {
             let dt = (s.t_s - self.t_last_s).max(0.0);
+            let dt = if dt > max_gap_s { 0.0 } else { dt };
             let w = Vector3::from(s.gyro_rad_s);
             let rot = nalgebra::Rotation3::from_scaled_axis(-w * dt);
             self.g_b = rot * self.g_b;
@@ -571,7 +574,8 @@ impl Pdr {
         self.last_imu_t_s = Some(s.t_s);
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);
-        self.gravity.push(s, self.cfg.tilt_tracker_tau_s);
+        self.gravity
+            .push(s, self.cfg.tilt_tracker_tau_s, self.cfg.max_imu_gap_s);
 
         if self.nav.is_none() {
             match (self.aligning.as_mut(), self.init.roll_pitch_rad) {
@@ -580,7 +584,7 @@ impl Pdr {
                     return Ok(None);
                 }
                 (Some(a), None) => {
-                    a.push(s, self.cfg.align_window_s / 3.0);
+                    a.push(s, self.cfg.align_window_s / 3.0, self.cfg.max_imu_gap_s);
                     if s.t_s - a.t0_s >= self.cfg.align_window_s {
                         let g = a.g_b;
                         let (r, p) = roll_pitch_from_specific_force(
@@ -878,8 +882,10 @@ const GAP_EPOCH_S: f64 = 0.01;
 /// Coasts over an IMU gap of `gap_s` (> `max_imu_gap_s`): the position advances with the
 /// horizontal velocity up to `GAP_EPOCH_S` before the new sample, whose own epoch is then
 /// integrated normally (from that sample alone); vertical velocity is zeroed, attitude
-/// kept. Horizontal position, velocity and heading variances grow by the walking-speed
-/// and turn-rate uncertainties over the gap.
+/// kept (turning it by the mean of the two bracketing gyro samples was tried and is
+/// worse: the sway of two single samples, times seconds, is a large heading error).
+/// Horizontal position, velocity and heading variances grow by the walking-speed and
+/// turn-rate uncertainties over the gap.
 fn bridge_gap(ins: &mut Ins, ekf: &mut ErrorEkf, gap_s: f64, cfg: &PdrConfig) {
     let coast_s = gap_s - GAP_EPOCH_S;
     let v = ins.vel_n_m_s();

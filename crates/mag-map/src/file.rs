@@ -65,7 +65,7 @@ struct PayloadRef<'a> {
     support: &'a [u8],
 }
 
-#[derive(Deserialize)]
+/// What the payload decodes to (field by field, see `decode_payload`).
 struct Payload {
     metadata: MapMetadata,
     values_ut: Vec<[f32; 2]>,
@@ -227,15 +227,7 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
         });
     }
 
-    let (decoded, used): (Payload, usize) =
-        bincode::serde::decode_from_slice(&payload, bincode_config())
-            .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
-    if used != payload.len() {
-        return Err(MapError::Corrupt(format!(
-            "payload has {} unused bytes",
-            payload.len() - used
-        )));
-    }
+    let decoded = decode_payload(&payload, nodes)?;
     let map = MagMap::from_parts(
         origin_x_m,
         origin_y_m,
@@ -247,6 +239,53 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
     )
     .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
     Ok((map, decoded.metadata))
+}
+
+/// Decodes the payload field by field (bincode writes a struct as its fields in order),
+/// so that no length claimed inside it can make the decoder allocate more than the bytes
+/// that are there: the metadata is decoded with a [`MAX_METADATA_BYTES`] limit, and each
+/// array's length prefix must equal the header's node count before the array is decoded
+/// (the payload length check guarantees the bytes for that many nodes were read).
+fn decode_payload(payload: &[u8], nodes: usize) -> Result<Payload, MapError> {
+    let corrupt = |what: &str, e: bincode::error::DecodeError| {
+        MapError::Corrupt(format!("payload {what}: {e}"))
+    };
+    let meta_config = bincode::config::standard().with_limit::<MAX_METADATA_BYTES>();
+    let (metadata, mut at): (MapMetadata, usize) =
+        bincode::serde::decode_from_slice(payload, meta_config)
+            .map_err(|e| corrupt("metadata", e))?;
+    let array_len = |at: usize, what: &str| -> Result<(), MapError> {
+        let (len, _): (u64, usize) =
+            bincode::serde::decode_from_slice(&payload[at..], bincode_config())
+                .map_err(|e| corrupt(what, e))?;
+        if len != nodes as u64 {
+            return Err(MapError::Corrupt(format!(
+                "payload has {len} {what} for {nodes} nodes"
+            )));
+        }
+        Ok(())
+    };
+    array_len(at, "values")?;
+    let (values_ut, used): (Vec<[f32; 2]>, usize) =
+        bincode::serde::decode_from_slice(&payload[at..], bincode_config())
+            .map_err(|e| corrupt("values", e))?;
+    at += used;
+    array_len(at, "support bytes")?;
+    let (support, used): (Vec<u8>, usize) =
+        bincode::serde::decode_from_slice(&payload[at..], bincode_config())
+            .map_err(|e| corrupt("support bytes", e))?;
+    at += used;
+    if at != payload.len() {
+        return Err(MapError::Corrupt(format!(
+            "payload has {} unused bytes",
+            payload.len() - at
+        )));
+    }
+    Ok(Payload {
+        metadata,
+        values_ut,
+        support,
+    })
 }
 
 /// [`save_with_metadata`] to a file at `path` (created or truncated).
@@ -370,6 +409,47 @@ mod tests {
         big[44..48].copy_from_slice(&(1u32 << 14).to_le_bytes());
         big[48..56].copy_from_slice(&(9u64 << 28).to_le_bytes());
         assert!(matches!(load(big.as_slice()), Err(MapError::Truncated)));
+    }
+
+    /// A payload whose metadata claims a 2 GB string, with a valid checksum (found by the
+    /// `map` fuzz target as an out-of-memory: the claim was within the whole-payload
+    /// decode limit and was allocated before the decoder ran out of bytes): refused by
+    /// the metadata limit. This test only sees the typed error; the allocation is what
+    /// the fuzz target's RSS limit checks.
+    #[test]
+    fn lengths_claimed_inside_the_payload_are_not_trusted() {
+        let mut bytes = Vec::new();
+        let meta = MapMetadata {
+            name: "seed".into(),
+            description: "x".into(),
+            ..MapMetadata::default()
+        };
+        save_with_metadata(&small_map(), &meta, &mut bytes).unwrap();
+        let fix_checksum = |b: &mut Vec<u8>| {
+            let sum = fnv1a64(&[&b[0..56], &b[HEADER_LEN..]]);
+            b[56..64].copy_from_slice(&sum.to_le_bytes());
+        };
+        // Payload: name (len 4, "seed"), description (len 1, "x"), ... Replace the
+        // description's one-byte length by bincode's u32 marker and 0x85858a99, keeping
+        // the file length (the header's payload length stays right).
+        let desc_len_at = HEADER_LEN + 1 + 4;
+        assert_eq!(bytes[desc_len_at], 1);
+        let mut huge = bytes.clone();
+        huge.splice(
+            desc_len_at..desc_len_at + 2,
+            [252u8, 0x99, 0x8a, 0x85, 0x85],
+        );
+        huge.truncate(bytes.len());
+        fix_checksum(&mut huge);
+        assert!(matches!(load(huge.as_slice()), Err(MapError::Corrupt(_))));
+        // A values array claiming more nodes than the header has.
+        let mut more = bytes.clone();
+        // name (5 bytes), description (2), source (1), created (1: None).
+        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1;
+        assert_eq!(usize::from(more[values_len_at]), 7 * 5);
+        more[values_len_at] = 7 * 5 + 1;
+        fix_checksum(&mut more);
+        assert!(matches!(load(more.as_slice()), Err(MapError::Corrupt(_))));
     }
 
     #[test]

@@ -7,11 +7,16 @@
 //! - `cargo xtask bench`: every solution and baseline side by side (accuracy and cost),
 //!   tables into docs/results.md.
 //! - `cargo xtask proptest`: the whole test suite in release with `PROPTEST_CASES=4096`.
+//! - `cargo xtask fuzz --time S`: every cargo-fuzz target of `fuzz/` for S seconds each.
+//! - `cargo xtask faults [--results docs/results.md]`: fault injection on the synthetic
+//!   buildings through the real pipeline, the fault table.
 
 mod aalto;
 mod bench;
 mod csvlog;
+mod faults;
 mod fixtures;
+mod fuzz;
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -47,6 +52,13 @@ enum Task {
     /// Map from Aalto sequences 1-4, match sequence 5; sequences 6-9 (changed field)
     /// against a map of 1-5; over the Vicon track with a simulated INS drift.
     Aalto(aalto::AaltoArgs),
+    /// Run every cargo-fuzz target of fuzz/ for a fixed time each (needs nightly and
+    /// cargo-fuzz); a table of executions and crashes at the end.
+    Fuzz(fuzz::FuzzArgs),
+    /// Inject sensor and map faults into the synthetic test walks, run them through the
+    /// pipeline and print the fault table (errors before / during / after, recovery,
+    /// false accepts).
+    Faults(faults::FaultsArgs),
     /// Every solution (ins, mm, mm_ins) and baseline (pf, pdr_gait, grid) on the
     /// synthetic buildings and an ILC floor: accuracy and cost in one table, PF particle
     /// sweep; rewrites the `## baselines and bench` section of docs/results.md.
@@ -75,6 +87,8 @@ fn main() -> Result<()> {
             test_scale,
         } => fixtures::run(&root, check, out, test_scale),
         Task::Aalto(args) => aalto::run(args),
+        Task::Fuzz(args) => fuzz::run(&root, args),
+        Task::Faults(args) => faults::run(&root, args),
         Task::Bench(args) => bench::run(&root, args),
         Task::Proptest { cases } => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());

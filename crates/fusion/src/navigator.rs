@@ -36,6 +36,20 @@ pub struct IntegrationConfig {
     /// Lower bound on the prior position sigma given to the matcher's jump gate, metres.
     /// Default 1.0.
     pub prior_sigma_floor_m: f64,
+    /// Extra standard deviation added (in quadrature, per axis) to the innovation
+    /// covariance for the gate only, metres: the EKF's position covariance shrinks to a
+    /// few centimetres after a run of matches, while single matches on a gridded map
+    /// scatter by a few decimetres with longer tails (accepted matches on synthetic
+    /// building A: p95 0.6 m), so a pure χ² gate can refuse good matches. Default 0:
+    /// with the robustness start of evaluation.md (2 m, 15° off) 0.5 m let false
+    /// matches through on building B.
+    pub gate_floor_m: f64,
+    /// Standard deviation of the initial position given from elsewhere (the first
+    /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
+    pub init_position_sigma_m: f64,
+    /// Standard deviation of the initial heading given from elsewhere, degrees. Default
+    /// 10 (evaluation.md's robustness run perturbs it by 15°).
+    pub init_heading_sigma_deg: f64,
 }
 
 impl Default for IntegrationConfig {
@@ -46,6 +60,9 @@ impl Default for IntegrationConfig {
             match_sigma_floor_m: 0.3,
             match_cov_scale: 4.0,
             prior_sigma_floor_m: 1.0,
+            gate_floor_m: 0.0,
+            init_position_sigma_m: 1.0,
+            init_heading_sigma_deg: 10.0,
         }
     }
 }
@@ -325,8 +342,11 @@ impl Navigator {
     /// A navigator on `map`, starting at `init`.
     pub fn new(map: &MagMap, config: NavigatorConfig, init: PdrInit) -> Result<Self, FusionError> {
         let levels = MapPyramid::build(map, config.integration.pyramid_levels.max(1)).levels;
-        let ins = Pdr::new(config.pdr.clone(), init)?;
-        let closed = Pdr::new(config.pdr.clone(), init)?;
+        let mut pdr_cfg = config.pdr.clone();
+        pdr_cfg.initial_sigmas.pos_m = config.integration.init_position_sigma_m;
+        pdr_cfg.initial_sigmas.heading_rad = config.integration.init_heading_sigma_deg.to_radians();
+        let ins = Pdr::new(pdr_cfg.clone(), init)?;
+        let closed = Pdr::new(pdr_cfg, init)?;
         let matcher = Matcher::new(config.matcher)?;
         let capacity =
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
@@ -569,12 +589,15 @@ impl Navigator {
             let z = m.transform(now);
             let r = self.match_covariance(&m);
             let before = now;
-            match self.closed.update_position_2d_gated(
-                z,
-                r,
-                self.config.integration.gate_mahalanobis2,
-            )? {
-                Some(_) => {
+            let floor = self.config.integration.gate_floor_m.powi(2);
+            let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
+            let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
+            let passed = d2 <= self.config.integration.gate_mahalanobis2;
+            if passed {
+                self.closed.update_position_2d(z, r)?;
+            }
+            match passed.then_some(()) {
+                Some(()) => {
                     event.accepted = true;
                     self.matched_since_output = true;
                     if let Some(after) = self.closed.state() {

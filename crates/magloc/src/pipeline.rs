@@ -33,6 +33,19 @@ pub struct PipelineConfig {
     pub run_baselines: bool,
     /// Settings of the baselines.
     pub baselines: baselines::BaselinesConfig,
+    /// Error added to the initial state given by the truth, for the robustness run of
+    /// `shared/docs/evaluation.md` (±15° and 2 m there). Default none.
+    pub init_error: InitError,
+}
+
+/// A deliberate error on the initial position and heading.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct InitError {
+    /// Added to the initial position, metres (map frame).
+    pub position_m: [f64; 2],
+    /// Added to the initial heading, degrees (counter-clockwise).
+    pub heading_deg: f64,
 }
 
 impl Default for PipelineConfig {
@@ -44,6 +57,7 @@ impl Default for PipelineConfig {
             init_baseline_m: 1.0,
             run_baselines: false,
             baselines: baselines::BaselinesConfig::default(),
+            init_error: InitError::default(),
         }
     }
 }
@@ -160,12 +174,15 @@ pub fn run_test(
 ) -> Result<TestRun> {
     let (bias, _) = calibrations.bias_for(&walk);
     walk.remove_mag_bias(bias);
-    let init = initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
+    let mut init = initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
         format!(
             "{}: the ground truth never moves {} m from its first point; no initial heading",
             walk.name, config.init_baseline_m
         )
     })?;
+    init.pos_n_m[0] += config.init_error.position_m[0];
+    init.pos_n_m[1] += config.init_error.position_m[1];
+    init.heading_rad += config.init_error.heading_deg.to_radians();
     let mut nav_cfg = config.navigator.clone();
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
     // Positioning starts at the first ground-truth instant; what comes before aligns.
@@ -235,6 +252,9 @@ pub struct TestReport {
     pub solutions: BTreeMap<String, SolutionStats>,
     /// Closed-loop matches rejected, by reason (`gate` = refused by the EKF gate).
     pub rejections: BTreeMap<String, usize>,
+    /// Errors of the accepted closed-loop match positions against the truth at the
+    /// match instants (what the filter was told), metres.
+    pub accepted_match_errors: fusion::metrics::ErrorStats,
 }
 
 /// The evaluation report of `shared/docs/architecture.md`.
@@ -303,6 +323,7 @@ pub fn make_report(
             distance_m: r.walk.truth_distance_m(),
             solutions: sol,
             rejections: rejections(&r.trajectory),
+            accepted_match_errors: accepted_match_errors(&r.trajectory, &r.walk.truth),
         });
     }
     let timing = times
@@ -343,6 +364,22 @@ pub fn make_report(
         tests,
         skipped,
     }
+}
+
+fn accepted_match_errors(
+    t: &Trajectory,
+    truth: &[fusion::metrics::TrackPoint],
+) -> fusion::metrics::ErrorStats {
+    let errors: Vec<f64> = t
+        .events
+        .iter()
+        .filter(|e| e.accepted && e.solution == fusion::Solution::MmIns)
+        .filter_map(|e| {
+            let p = fusion::metrics::track_position_at(truth, e.t_s)?;
+            Some((e.position_m[0] - p[0]).hypot(e.position_m[1] - p[1]))
+        })
+        .collect();
+    fusion::metrics::ErrorStats::from_errors(&errors)
 }
 
 fn rejections(t: &Trajectory) -> BTreeMap<String, usize> {

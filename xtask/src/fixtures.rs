@@ -19,7 +19,7 @@ use sim::{
 use crate::csvlog::{self, Row};
 
 /// Version of the generator, written into every file; bump when the output changes.
-pub const GENERATOR: &str = "magloc-xtask-fixtures 2";
+pub const GENERATOR: &str = "magloc-xtask-fixtures 3";
 /// Where the fixtures live, relative to the workspace root.
 pub const FIXTURE_DIR: &str = "fixtures/synthetic";
 /// Dense truth rate, Hz.

@@ -300,6 +300,8 @@ pub struct StructureSpec {
     /// 0 = none. Their transverse magnetisation is coherent along 3 m pieces, so they give
     /// elongated east-west anomalies.
     pub joist_spacing_m: f64,
+    /// Joists along y instead of x.
+    pub joists_along_y: bool,
     /// Height of the joists, metres (negative: under the floor).
     pub joist_z_m: f64,
     /// Coherent transverse moment per metre of a joist bay (σ per axis in the y-z plane),
@@ -432,9 +434,10 @@ impl Building {
         }
     }
 
-    /// Building A: an office floor of 30 m x 12 m, a 2 m corridor along its length with
-    /// five rooms off it; columns in the corridor walls; shallow slab steel. Steep
-    /// gradients (anomaly std ~8-10 µT).
+    /// Building A: an office floor of 30 m x 12 m, a 2 m corridor along its length (plan x
+    /// = magnetic north) with five rooms off it; columns in the corridor walls; shallow
+    /// slab steel and joists across the corridor every 1.2 m. Steep gradients (anomaly
+    /// std ~8-10 µT).
     pub fn office_a() -> Self {
         let rects = vec![
             Rect::new(0.0, 5.0, 30.0, 7.0), // corridor
@@ -470,26 +473,27 @@ impl Building {
             column_top_z_m: 6.0,
             column_axial_a: 30.0,
             column_remanent_a: 15.0,
-            column_transverse_am2: 4.0,
+            column_transverse_am2: 1.5,
             beam_z_m: vec![-0.35, 3.0],
             beam_axial_a: 12.0,
             beam_remanent_a: 8.0,
             beam_transverse_am2: 3.0,
             member_dipole_spacing_m: 0.5,
-            joist_spacing_m: 0.0,
-            joist_z_m: 0.0,
-            joist_transverse_am2_m: 0.0,
+            joist_spacing_m: 1.2,
+            joists_along_y: true,
+            joist_z_m: -0.3,
+            joist_transverse_am2_m: 8.0,
             slab_spacing_m: 0.8,
             slab_z_m: [-0.3, -0.05],
             slab_induced_am2: 1.0,
-            slab_remanent_am2: 4.5,
+            slab_remanent_am2: 1.5,
             extra_count: 8,
             extra_moment_am2: [10.0, 40.0],
             extra_below_z_m: [-1.0, -0.4],
             extra_above_z_m: [0.2, 0.6],
             border_m: 3.0,
             column_clearance_m: 0.6,
-            moment_scale: 13.0,
+            moment_scale: 8.8,
         };
         Self::new(
             "A",
@@ -502,7 +506,7 @@ impl Building {
                 holes: vec![],
             },
             portals,
-            EarthField::standard(),
+            EarthField { declination_deg: 90.0, ..EarthField::standard() },
             structure,
         )
     }
@@ -524,6 +528,7 @@ impl Building {
             beam_transverse_am2: 4.0,
             member_dipole_spacing_m: 0.5,
             joist_spacing_m: 1.5,
+            joists_along_y: false,
             joist_z_m: -0.35,
             joist_transverse_am2_m: 7.0,
             slab_spacing_m: 1.0,
@@ -586,6 +591,7 @@ impl Building {
             beam_transverse_am2: 4.0,
             member_dipole_spacing_m: 0.6,
             joist_spacing_m: 0.0,
+            joists_along_y: false,
             joist_z_m: 0.0,
             joist_transverse_am2_m: 0.0,
             slab_spacing_m: 1.2,
@@ -738,18 +744,25 @@ fn lay_sources(
     // Joists (own random stream, so that the other sources do not depend on them).
     if s.joist_spacing_m > 0.0 {
         let mut jr = ChaCha8Rng::seed_from_u64(seed ^ 0x0001_5715);
-        let n_j = ((y1 - y0) / s.joist_spacing_m).floor() as usize;
         // Pieces of JOIST_PIECE_M, each with its own coherent moment, staggered per row.
         const JOIST_PIECE_M: f64 = 4.5;
+        // Laid out along x; `swap` turns the layout by 90° (joists along y).
+        let swap = s.joists_along_y;
+        let (u0, u1, v0, v1) = if swap {
+            (y0, y1, x0, x1)
+        } else {
+            (x0, x1, y0, y1)
+        };
+        let n_j = ((v1 - v0) / s.joist_spacing_m).floor() as usize;
         for j in 0..=n_j {
-            let y = y0 + j as f64 * s.joist_spacing_m;
-            let mut xs: Vec<f64> = vec![x0];
-            let mut x = x0 + JOIST_PIECE_M * jr.random_range(0.3..1.0);
-            while x < x1 {
+            let y = v0 + j as f64 * s.joist_spacing_m;
+            let mut xs: Vec<f64> = vec![u0];
+            let mut x = u0 + JOIST_PIECE_M * jr.random_range(0.3..1.0);
+            while x < u1 {
                 xs.push(x);
                 x += JOIST_PIECE_M;
             }
-            xs.push(x1);
+            xs.push(u1);
             for w in xs.windows(2) {
                 let len = w[1] - w[0];
                 let m_t = [0.0, 1.0, 2.0].map(|k| {
@@ -764,9 +777,14 @@ fn lay_sources(
                 for k in 0..n {
                     let x = w[0] + (k as f64 + 0.5) * seg;
                     // 20 % element-to-element variation on the coherent moment.
-                    let m = m_t.map(|c| c * seg * (1.0 + 0.2 * unit.sample(&mut jr)));
+                    let mut m = m_t.map(|c| c * seg * (1.0 + 0.2 * unit.sample(&mut jr)));
+                    let mut pos = [x, y, s.joist_z_m];
+                    if swap {
+                        pos.swap(0, 1);
+                        m.swap(0, 1);
+                    }
                     dipoles.push(Dipole {
-                        pos_m: round3([x, y, s.joist_z_m], POS_STEP),
+                        pos_m: round3(pos, POS_STEP),
                         moment_am2: round3(m, MOM_STEP),
                     });
                 }

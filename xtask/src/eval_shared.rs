@@ -103,7 +103,7 @@ fn magloc_binary(root: &Path) -> Result<PathBuf> {
 }
 
 /// Runs everything and rewrites the docs/results.md section.
-pub fn run(root: &Path, data: &Path, data_arg: &Path) -> Result<()> {
+pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<()> {
     if !data.is_dir() {
         println!(
             "eval-shared: {} is absent; nothing to evaluate (skipped)",
@@ -227,7 +227,6 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path) -> Result<()> {
     }
     let _ = writeln!(md, "### Overview\n\n| split | INS mean | MM/INS mean | INS p75 | MM/INS p75 | p75 ratio | success | RT |\n|---|---|---|---|---|---|---|---|\n{rows}");
     let _ = writeln!(md, "{END}");
-    let results = root.join("docs/results.md");
     let old = std::fs::read_to_string(&results).unwrap_or_default();
     let new = match (old.find(BEGIN), old.find(END)) {
         (Some(a), Some(b)) if b > a => {
@@ -235,7 +234,7 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path) -> Result<()> {
         }
         _ => format!("{}\n\n{}\n", old.trim_end(), md.trim_end()),
     };
-    std::fs::write(&results, new)?;
+    std::fs::write(results, new)?;
     println!(
         "eval-shared: wrote {} and {}",
         results.display(),

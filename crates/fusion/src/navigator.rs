@@ -68,7 +68,7 @@ impl Default for IntegrationConfig {
 }
 
 /// Everything the navigator needs to know, with the paper's defaults.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct NavigatorConfig {
     /// The INS-based PDR.
@@ -79,27 +79,6 @@ pub struct NavigatorConfig {
     pub matcher: MatcherConfig,
     /// How matches enter the filter.
     pub integration: IntegrationConfig,
-}
-
-impl Default for NavigatorConfig {
-    /// The crates' defaults, except the matcher's residual limit: 3 µT instead of
-    /// `mm-gn`'s 1 µT. `mm-gn` chose 1 µT on exact maps with 0.4 µT noise; a map gridded
-    /// from survey lines 1 m apart has interpolation errors of 1-2 µT where the field is
-    /// steep (synthetic building A: 12 % of the matches accepted at 1 µT, 90 % at 3 µT,
-    /// no false accepts either way; `magloc demo --config` with
-    /// `{"navigator":{"matcher":{"max_rms_residual_ut":R}}}`), so the explained-fraction,
-    /// ambiguity, uncertainty and jump checks do the rejecting.
-    fn default() -> Self {
-        Self {
-            pdr: PdrConfig::default(),
-            sequence: SequenceConfig::default(),
-            matcher: MatcherConfig {
-                max_rms_residual_ut: 3.0,
-                ..MatcherConfig::default()
-            },
-            integration: IntegrationConfig::default(),
-        }
-    }
 }
 
 /// One input sample, in time order.

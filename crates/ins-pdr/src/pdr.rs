@@ -52,6 +52,11 @@ pub struct PdrConfig {
     pub zupt_sigma_m_s: f64,
     /// ZARU heading-hold sigma, rad. Default 0.2°.
     pub heading_hold_sigma_rad: f64,
+    /// The heading hold runs only while the static window's mean bias-compensated rate
+    /// is below this, rad/s; otherwise the stored heading follows the gyro. Default
+    /// 2 °/s: a standing walker's hand tremor (4-7 °/s rms, zero mean) averages to
+    /// ≲ 1 °/s over the window, a slow turn on the spot does not.
+    pub heading_hold_max_rate_rad_s: f64,
     /// Also apply a zero-angular-rate update on the gyro bias while static (not in the
     /// paper). Default false.
     pub zero_rate_update: bool,
@@ -126,6 +131,7 @@ impl Default for PdrConfig {
             steps_per_update: 2,
             zupt_sigma_m_s: 0.02,
             heading_hold_sigma_rad: 0.2f64.to_radians(),
+            heading_hold_max_rate_rad_s: 2.0f64.to_radians(),
             zero_rate_update: false,
             zero_rate_sigma_rad_s: 0.05f64.to_radians(),
             static_update_interval_s: 0.1,
@@ -188,6 +194,10 @@ impl PdrConfig {
             ("step_sigmas.vertical_m_s", ss.vertical_m_s),
             ("zupt_sigma_m_s", self.zupt_sigma_m_s),
             ("heading_hold_sigma_rad", self.heading_hold_sigma_rad),
+            (
+                "heading_hold_max_rate_rad_s",
+                self.heading_hold_max_rate_rad_s,
+            ),
             ("zero_rate_sigma_rad_s", self.zero_rate_sigma_rad_s),
             ("gravity_m_s2", self.gravity_m_s2),
             ("step_gate_mahalanobis2", self.step_gate_mahalanobis2),
@@ -629,8 +639,15 @@ impl Pdr {
                 let store = run.heading_store_rad;
                 let o = updates::zupt(ins, ekf, cfg.zupt_sigma_m_s)?;
                 self.step_acc.absorb(&o.dx);
-                let o = updates::heading_hold(ins, ekf, store, cfg.heading_hold_sigma_rad)?;
-                self.step_acc.absorb(&o.dx);
+                // The hold only while the window's mean rate is small: a hand-held phone
+                // at a stand passes the static test through its tremor, but may turn.
+                let w = self.static_det.mean_gyro_rad_s() - ins.bias_gyro_rad_s();
+                if w.norm() <= cfg.heading_hold_max_rate_rad_s {
+                    let o = updates::heading_hold(ins, ekf, store, cfg.heading_hold_sigma_rad)?;
+                    self.step_acc.absorb(&o.dx);
+                } else {
+                    run.heading_store_rad = ins.heading_rad();
+                }
                 if cfg.zero_rate_update {
                     let w = self.static_det.mean_gyro_rad_s();
                     let o = updates::zero_rate(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?;

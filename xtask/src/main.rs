@@ -2,6 +2,8 @@
 //!
 //! - `cargo xtask fixtures`: generate the synthetic buildings and their logs into
 //!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing.
+//! - `cargo xtask eval-shared [--data DIR]`: every real-data split through `magloc eval`,
+//!   tables into docs/results.md.
 //! - `cargo xtask aalto --data DIR --sensor NAME [--json FILE]`: map and matcher on the
 //!   Aalto magnetic data (simulated INS drift, no IMU in that set).
 //! - `cargo xtask bench`: every solution and baseline side by side (accuracy and cost),
@@ -14,6 +16,7 @@
 mod aalto;
 mod bench;
 mod csvlog;
+mod eval_shared;
 mod faults;
 mod fixtures;
 mod fuzz;
@@ -48,6 +51,17 @@ enum Task {
         /// fixtures use 1).
         #[arg(long, default_value_t = 1.0)]
         test_scale: f64,
+    },
+    /// Run every split of shared/docs/evaluation.md on the real data through `magloc
+    /// eval` and rewrite the real-data section of docs/results.md (skips when the data
+    /// is absent).
+    EvalShared {
+        /// The shared data folder.
+        #[arg(long, default_value = "../shared/data")]
+        data: PathBuf,
+        /// The markdown file whose real-data section is rewritten.
+        #[arg(long, default_value = "docs/results.md")]
+        results: PathBuf,
     },
     /// Map from Aalto sequences 1-4, match sequence 5; sequences 6-9 (changed field)
     /// against a map of 1-5; over the Vicon track with a simulated INS drift.
@@ -86,6 +100,19 @@ fn main() -> Result<()> {
             out,
             test_scale,
         } => fixtures::run(&root, check, out, test_scale),
+        Task::EvalShared { data, results } => {
+            let full = if data.is_relative() {
+                root.join(&data)
+            } else {
+                data.clone()
+            };
+            let results = if results.is_relative() {
+                root.join(results)
+            } else {
+                results
+            };
+            eval_shared::run(&root, &full, &data, &results)
+        }
         Task::Aalto(args) => aalto::run(args),
         Task::Fuzz(args) => fuzz::run(&root, args),
         Task::Faults(args) => faults::run(&root, args),

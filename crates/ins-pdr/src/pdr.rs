@@ -58,10 +58,18 @@ pub struct PdrConfig {
     /// ≲ 1 °/s over the window, a slow turn on the spot does not.
     pub heading_hold_max_rate_rad_s: f64,
     /// Also apply a zero-angular-rate update on the gyro bias while static (not in the
-    /// paper). Default false.
+    /// paper). Default true: the heading hold is skipped while a hand-held phone's
+    /// window rate exceeds `heading_hold_max_rate_rad_s`, so the stands of a walker
+    /// holding the phone would teach no gyro bias at all (IPIN 2023 floor 0, 20 logs:
+    /// mean INS error at landmarks 21.7 m without, 10.2 m with).
     pub zero_rate_update: bool,
-    /// Zero-rate update sigma of the window-mean gyro, rad/s. Default 0.05 °/s.
+    /// Zero-rate update sigma of the window-mean gyro, rad/s. Default 0.005 (0.3 °/s:
+    /// the window mean of a standing walker's hand tremor; 0.002 and 0.0175 were worse on
+    /// the real logs).
     pub zero_rate_sigma_rad_s: f64,
+    /// The zero-rate update runs only while the window's mean bias-compensated rate is
+    /// below this, rad/s (larger is a turn, not a bias). Default 5 °/s.
+    pub zero_rate_max_rate_rad_s: f64,
     /// Interval between static updates (ZUPT, heading hold) while static, s. Default
     /// 0.1: consecutive samples of a still phone are not independent measurements.
     pub static_update_interval_s: f64,
@@ -132,8 +140,9 @@ impl Default for PdrConfig {
             zupt_sigma_m_s: 0.02,
             heading_hold_sigma_rad: 0.2f64.to_radians(),
             heading_hold_max_rate_rad_s: 2.0f64.to_radians(),
-            zero_rate_update: false,
-            zero_rate_sigma_rad_s: 0.05f64.to_radians(),
+            zero_rate_update: true,
+            zero_rate_sigma_rad_s: 0.005,
+            zero_rate_max_rate_rad_s: 5.0f64.to_radians(),
             static_update_interval_s: 0.1,
             align_window_s: 1.0,
             step_gate_mahalanobis2: 16.27,
@@ -648,8 +657,10 @@ impl Pdr {
                 } else {
                     run.heading_store_rad = ins.heading_rad();
                 }
-                if cfg.zero_rate_update {
-                    let w = self.static_det.mean_gyro_rad_s();
+                let w = self.static_det.mean_gyro_rad_s();
+                if cfg.zero_rate_update
+                    && (w - ins.bias_gyro_rad_s()).norm() <= cfg.zero_rate_max_rate_rad_s
+                {
                     let o = updates::zero_rate(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?;
                     self.step_acc.absorb(&o.dx);
                 }

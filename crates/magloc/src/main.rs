@@ -17,11 +17,19 @@ use magloc::pipeline::{
 use magloc::progress::Progress;
 use magloc::{demo, plot};
 
+/// The exit codes, as `--help` shows them (docs/cli.md has the same table).
+const EXIT_CODES: &str = "Exit codes:
+  0  success
+  1  runtime error: a file that cannot be read or used, a run that failed; one line
+     `magloc: error: ...` names the file and the reason (logs skipped by `eval` or
+     `map build` are named in `magloc: warning: skipped ...` lines)
+  2  usage error: unknown command or option, bad option value";
+
 /// Indoor positioning from a smartphone's own sensors: an INS-based pedestrian dead
 /// reckoning whose drift is removed by matching the magnetic field against a map
 /// (Gauss-Newton matching of a 7 m field profile, after Kuang et al., Sensors 2018).
 #[derive(Debug, Parser)]
-#[command(name = "magloc", version, about, long_about = None)]
+#[command(name = "magloc", version, about, long_about = None, after_help = EXIT_CODES)]
 struct Cli {
     /// No progress bars.
     #[arg(long, global = true)]
@@ -384,7 +392,9 @@ fn locate(a: LocateArgs) -> Result<()> {
         (None, Some(p)) => p.t_s,
         _ => f64::NEG_INFINITY,
     };
-    let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)?;
+    let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)
+        .with_context(|| format!("{}: navigation failed", a.log.display()))?;
+    warn_inputs(&walk.name, &traj.inputs);
     let file = std::fs::File::create(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let mut w = std::io::BufWriter::new(file);
@@ -457,6 +467,14 @@ fn locate(a: LocateArgs) -> Result<()> {
     Ok(())
 }
 
+/// A warning when the navigator skipped samples or saw gaps.
+fn warn_inputs(log: &str, inputs: &fusion::InputReport) {
+    let jumps = inputs.imu_clock_jumps_back + inputs.mag_clock_jumps_back;
+    if inputs.skipped() > 0 || inputs.imu_gaps + inputs.mag_gaps > 0 || jumps > 0 {
+        eprintln!("magloc: warning: {log}: {}", inputs.summary());
+    }
+}
+
 fn warn_skipped(skipped: &[Skipped]) {
     for s in skipped {
         eprintln!("magloc: warning: skipped {}: {}", s.log, s.reason);
@@ -491,6 +509,9 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             }
             run_test(w, &survey.map, &calibrations, &config)
         });
+        if let Ok(r) = &result {
+            bar.suspend(|| warn_inputs(&r.walk.name, &r.trajectory.inputs));
+        }
         match result {
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(Skipped {

@@ -142,6 +142,18 @@ pub fn build_survey_map(
         bar.inc(1);
     }
     bar.finish_and_clear();
+    if tracks.is_empty() {
+        // One line that names every log and why it was not used.
+        let why: Vec<String> = skipped
+            .iter()
+            .map(|s| format!("{}: {}", s.log, s.reason))
+            .collect();
+        anyhow::bail!(
+            "none of the {} survey logs could be used ({})",
+            paths.len(),
+            why.join("; ")
+        );
+    }
     let (map, build) =
         build_map(&tracks, &config.grid).context("building the map from the survey walks")?;
     Ok(SurveyMap {
@@ -255,6 +267,10 @@ pub struct TestReport {
     /// Errors of the accepted closed-loop match positions against the truth at the
     /// match instants (what the filter was told), metres.
     pub accepted_match_errors: fusion::metrics::ErrorStats,
+    /// Samples the navigator saw and skipped (non-finite, out of time order), gaps and
+    /// clock jumps (added to the fixed format).
+    #[serde(default)]
+    pub inputs: fusion::InputReport,
 }
 
 /// The evaluation report of `shared/docs/architecture.md`.
@@ -324,6 +340,7 @@ pub fn make_report(
             solutions: sol,
             rejections: rejections(&r.trajectory),
             accepted_match_errors: accepted_match_errors(&r.trajectory, &r.walk.truth),
+            inputs: r.trajectory.inputs,
         });
     }
     let timing = times

@@ -29,6 +29,13 @@ pub struct FuzzArgs {
     /// Targets to run (default: all).
     #[arg(long, value_delimiter = ',')]
     targets: Vec<String>,
+    /// Also stop each target after this many executions (`-runs=N`).
+    #[arg(long)]
+    runs: Option<u64>,
+    /// Run the targets at the same time (one process each) instead of one after the
+    /// other.
+    #[arg(long)]
+    parallel: bool,
     /// Write the seed corpus of the `map` target into fuzz/corpus/map and exit.
     #[arg(long)]
     write_map_seeds: bool,
@@ -73,10 +80,26 @@ pub fn run(root: &Path, args: FuzzArgs) -> Result<()> {
         }
     }
     let mut outcomes = Vec::new();
-    for t in &targets {
-        outcomes.push(run_target(root, t, args.time)?);
+    if args.parallel {
+        let children: Vec<(String, std::process::Child)> = targets
+            .iter()
+            .map(|t| Ok((t.clone(), command(root, t, args.time, args.runs)?.spawn()?)))
+            .collect::<Result<_>>()?;
+        for (t, child) in children {
+            let out = child
+                .wait_with_output()
+                .with_context(|| format!("waiting for cargo fuzz run {t}"))?;
+            outcomes.push(outcome(&t, args.time, &out));
+        }
+    } else {
+        for t in &targets {
+            let out = command(root, t, args.time, args.runs)?
+                .output()
+                .with_context(|| format!("running cargo fuzz run {t}"))?;
+            outcomes.push(outcome(t, args.time, &out));
+        }
     }
-    println!("\n| target | seconds | executions | corpus | crashes |");
+    println!("\n| target | time limit s | executions | corpus | crashes |");
     println!("|---|---:|---:|---:|---:|");
     for o in &outcomes {
         println!(
@@ -102,7 +125,8 @@ pub fn run(root: &Path, args: FuzzArgs) -> Result<()> {
     Ok(())
 }
 
-fn run_target(root: &Path, target: &str, seconds: u64) -> Result<Outcome> {
+/// `cargo +nightly fuzz run T` with the scratch and seed corpora, output captured.
+fn command(root: &Path, target: &str, seconds: u64, runs: Option<u64>) -> Result<Command> {
     let scratch: PathBuf = root.join("target/fuzz-corpus").join(target);
     std::fs::create_dir_all(&scratch)
         .with_context(|| format!("{}: cannot create", scratch.display()))?;
@@ -114,11 +138,18 @@ fn run_target(root: &Path, target: &str, seconds: u64) -> Result<Outcome> {
         .arg(&seeds)
         .arg("--")
         .arg(format!("-max_total_time={seconds}"))
-        .arg("-print_final_stats=1");
-    eprintln!("fuzz {target}: {seconds} s");
-    let out = cmd
-        .output()
-        .with_context(|| format!("running cargo fuzz run {target}"))?;
+        .arg("-print_final_stats=1")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    if let Some(n) = runs {
+        cmd.arg(format!("-runs={n}"));
+    }
+    eprintln!("fuzz {target}: up to {seconds} s");
+    Ok(cmd)
+}
+
+/// Executions, corpus size and crash of one finished run, from libFuzzer's output.
+fn outcome(target: &str, seconds: u64, out: &std::process::Output) -> Outcome {
     let stderr = String::from_utf8_lossy(&out.stderr);
     let mut o = Outcome {
         target: target.to_string(),
@@ -140,11 +171,12 @@ fn run_target(root: &Path, target: &str, seconds: u64) -> Result<Outcome> {
     }
     if o.crashed {
         let tail: Vec<&str> = stderr.lines().rev().take(30).collect();
+        eprintln!("fuzz {target}: crashed");
         for l in tail.into_iter().rev() {
             eprintln!("  {l}");
         }
     }
-    Ok(o)
+    o
 }
 
 fn stat(line: &str, key: &str) -> Option<u64> {

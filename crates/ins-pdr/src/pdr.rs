@@ -61,7 +61,8 @@ pub struct PdrConfig {
     /// paper). Default true: the heading hold is skipped while a hand-held phone's
     /// window rate exceeds `heading_hold_max_rate_rad_s`, so the stands of a walker
     /// holding the phone would teach no gyro bias at all (IPIN 2023 floor 0, 20 logs:
-    /// mean INS error at landmarks 21.7 m without, 10.2 m with).
+    /// mean over the logs of the per-log mean INS error at the landmarks, 21.7 m
+    /// without, 10.2 m with).
     pub zero_rate_update: bool,
     /// Zero-rate update sigma of the window-mean gyro, rad/s. Default 0.005 (0.3 °/s:
     /// the window mean of a standing walker's hand tremor; 0.002 and 0.0175 were worse on
@@ -893,6 +894,20 @@ impl Pdr {
             return Ok(None);
         }
         self.update_position_2d(pos_m, cov_m2).map(Some)
+    }
+
+    /// Heading measurement (an external fix of the walking direction, e.g. the rotation
+    /// of a magnetic match): the same design row as the heading hold (eq. 6); returns the
+    /// innovation's Mahalanobis².
+    pub fn update_heading(&mut self, heading_rad: f64, sigma_rad: f64) -> Result<f64> {
+        check_finite("heading fix", &[heading_rad, sigma_rad])?;
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let o = updates::heading_hold(ins, ekf, heading_rad, sigma_rad.max(1e-6))?;
+        self.step_acc.absorb(&o.dx);
+        if let Some(run) = self.static_run.as_mut() {
+            run.heading_store_rad = ins.heading_rad();
+        }
+        Ok(o.mahalanobis2)
     }
 
     /// 3-D position update (eqs. 25-27), `H = [I 0]`; returns the Mahalanobis².

@@ -393,9 +393,18 @@ impl Navigator {
     /// with NaN or infinite values, or not after the previous one of their stream, are
     /// skipped and counted in [`Navigator::inputs`] (`Ok(None)`), not errors.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
+        let prev_imu_s = self.imu_clock.last_s;
         let Some(admitted) = self.admit(input) else {
             return Ok(None);
         };
+        if let (NavInput::Imu(s), Some(t0)) = (&admitted, prev_imu_s) {
+            if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
+                // The PDR bridges the gap at constant velocity: the track across it has
+                // no reliable shape, so both sequences start afresh after it.
+                self.closed_sequence.clear();
+                self.open.sequence.clear();
+            }
+        }
         match &admitted {
             NavInput::Imu(s) => {
                 let a = self.ins.push_imu(s)?;

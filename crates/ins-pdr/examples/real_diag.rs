@@ -126,6 +126,13 @@ fn main() {
         Err(_) => PdrConfig::default(),
     };
     let imu: Vec<ImuSample> = pair_imu(&log.gyro, &log.accel, 0.1).expect("pair");
+    let k_fit = ins_pdr::weinberg_k_from_walks(
+        &[ins_pdr::CalibrationWalk {
+            imu: &imu,
+            marks: &log.truth,
+        }],
+        &cfg.step,
+    );
     let (t0, p0) = log.truth[0];
     let p1 = log
         .truth
@@ -227,8 +234,9 @@ fn main() {
     let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
     let (acc, sup) = pdr.step_counts();
     println!(
-        "SUMMARY n {} mean {mean:.2} rms {rms:.2} max {:.2} steps {acc} (+{sup})",
+        "SUMMARY n {} mean {mean:.2} rms {rms:.2} max {:.2} steps {acc} (+{sup}) k_fit {:.3}",
         errs.len(),
-        errs.iter().cloned().fold(0.0, f64::max)
+        errs.iter().cloned().fold(0.0, f64::max),
+        k_fit.unwrap_or(f64::NAN)
     );
 }

@@ -219,6 +219,52 @@ pub fn weinberg_k_from_distance(amplitudes_m_s2: &[f64], distance_m: f64) -> Opt
     (s > 0.0 && distance_m.is_finite() && distance_m > 0.0).then(|| distance_m / s)
 }
 
+/// One survey walk for [`weinberg_k_from_walks`]: its IMU samples (time order) and its
+/// ground-truth marks `(t_s, [x_m, y_m])` (time order, e.g. waypoints or landmarks).
+#[derive(Debug, Clone, Copy)]
+pub struct CalibrationWalk<'a> {
+    /// IMU samples, time order.
+    pub imu: &'a [ImuSample],
+    /// Ground-truth marks, time order.
+    pub marks: &'a [(f64, [f64; 2])],
+}
+
+/// Weinberg K fitted on survey walks with ground-truth marks (legitimate for a test
+/// walk of the same phone and walker; never use the test walk's own truth): the steps
+/// the detector finds between each walk's first and last mark against the length of the
+/// polyline through the marks, pooled over the walks, `K = Σ D / Σ amplitude^¼`. The
+/// polyline is shorter than the walked path where the walker cuts no corners but
+/// detours between marks, so K is a lower bound there. `None` when no walk has both
+/// steps and a non-zero distance.
+pub fn weinberg_k_from_walks(walks: &[CalibrationWalk<'_>], cfg: &StepConfig) -> Option<f64> {
+    let (mut dist_m, mut sum_q) = (0.0, 0.0);
+    for w in walks {
+        let (Some(first), Some(last)) = (w.marks.first(), w.marks.last()) else {
+            continue;
+        };
+        let d: f64 = w
+            .marks
+            .windows(2)
+            .map(|p| (p[1].1[0] - p[0].1[0]).hypot(p[1].1[1] - p[0].1[1]))
+            .filter(|d| d.is_finite())
+            .sum();
+        let mut det = StepDetector::new(*cfg);
+        let mut q = 0.0;
+        for s in w.imu {
+            if let Some(st) = det.push(s.t_s, &s.accel_m_s2) {
+                if st.t_peak_s >= first.0 && st.t_peak_s <= last.0 {
+                    q += st.amplitude_m_s2.max(0.0).powf(0.25);
+                }
+            }
+        }
+        if d > 0.0 && q > 0.0 {
+            dist_m += d;
+            sum_q += q;
+        }
+    }
+    (sum_q > 0.0).then(|| dist_m / sum_q)
+}
+
 /// Peak detection on the acceleration norm.
 ///
 /// The norm `|f| − g` is independent of how the phone is held and almost blind to lateral
@@ -387,6 +433,59 @@ mod tests {
             }
         }
         assert!((count as i64 - n_steps as i64).abs() <= 1, "{count}");
+    }
+
+    #[test]
+    fn weinberg_k_from_walks_recovers_the_k_of_a_sinusoidal_walk() {
+        let g = STANDARD_GRAVITY_M_S2;
+        let (f_step, n_steps, amp) = (1.8, 40, 2.5);
+        let dur = n_steps as f64 / f_step;
+        let imu: Vec<ImuSample> = (0..((dur + 2.0) * 100.0) as usize)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                let w = 2.0 * std::f64::consts::PI * f_step;
+                let vert = if t > 0.5 && t < dur + 0.5 {
+                    amp * (w * (t - 0.5)).sin()
+                } else {
+                    0.0
+                };
+                ImuSample {
+                    t_s: t,
+                    gyro_rad_s: [0.0; 3],
+                    accel_m_s2: [0.0, 0.0, g + vert],
+                }
+            })
+            .collect();
+        let cfg = StepConfig::default();
+        // The detected amplitudes, to know what K the marks imply.
+        let mut det = StepDetector::new(cfg);
+        let q: f64 = imu
+            .iter()
+            .filter_map(|s| det.push(s.t_s, &s.accel_m_s2))
+            .map(|st| st.amplitude_m_s2.powf(0.25))
+            .sum();
+        let k_true = 0.5;
+        let d = k_true * q;
+        // An L-shaped walk of length d, marks spanning all steps.
+        let marks = [
+            (0.0, [0.0, 0.0]),
+            (dur * 0.5, [0.6 * d, 0.0]),
+            (dur + 2.0, [0.6 * d, 0.4 * d]),
+        ];
+        let walks = [CalibrationWalk {
+            imu: &imu,
+            marks: &marks,
+        }];
+        let k = weinberg_k_from_walks(&walks, &cfg).unwrap();
+        assert!((k - k_true).abs() < 1e-9, "{k}");
+        assert!(weinberg_k_from_walks(
+            &[CalibrationWalk {
+                imu: &imu,
+                marks: &[]
+            }],
+            &cfg
+        )
+        .is_none());
     }
 
     #[test]

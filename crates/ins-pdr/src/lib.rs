@@ -47,8 +47,8 @@ mod types;
 pub mod updates;
 
 pub use detect::{
-    weinberg_k_from_distance, weinberg_step_length, DetectedStep, StaticConfig, StaticDetector,
-    StepConfig, StepDetector,
+    weinberg_k_from_distance, weinberg_k_from_walks, weinberg_step_length, CalibrationWalk,
+    DetectedStep, StaticConfig, StaticDetector, StepConfig, StepDetector,
 };
 pub use ekf::{
     ErrorEkf, ImuNoise, InitialSigmas, StateCov, StateVec, ATT, BA, BG, N_STATES, POS, VEL,

@@ -295,14 +295,23 @@ fn metadata(
     ]
 }
 
-/// A test walker: speed 1.1-1.35 m/s, step frequency to match, phone pitched 10-25°.
+/// A test walker: speed 1.1-1.35 m/s, step frequency to match, phone pitched 10-25°;
+/// as real walkers, not the surveyor: a vertical bounce 0.8-1.25 times the default (the
+/// step-length model's K, calibrated on someone else, is then 5 % off either way), and
+/// the phone pointing 1-5° off the walking direction (either side), wandering by ±3°
+/// over 60-150 s (the paper keeps it under 10°).
 fn test_gait(seed: u64) -> GaitParams {
     let u = |k: u64| (seed_of(&[seed, k]) >> 11) as f64 / (1u64 << 53) as f64;
     let speed = 1.1 + 0.25 * u(10);
+    let side = if u(14) < 0.5 { -1.0 } else { 1.0 };
     GaitParams {
         speed_m_s: speed,
         step_freq_hz: 1.8 * (speed / 1.2).sqrt(),
         base_pitch_rad: (10.0 + 15.0 * u(11)).to_radians(),
+        bounce_m: GaitParams::default().bounce_m * (0.8 + 0.45 * u(12)),
+        yaw_offset_rad: side * (1.0 + 4.0 * u(13)).to_radians(),
+        yaw_offset_wander_rad: 3.0f64.to_radians(),
+        yaw_offset_period_s: 60.0 + 90.0 * u(15),
         ..GaitParams::default()
     }
 }

@@ -44,6 +44,10 @@ pub struct IntegrationConfig {
     /// with the robustness start of evaluation.md (2 m, 15° off) 0.5 m let false
     /// matches through on building B.
     pub gate_floor_m: f64,
+    /// Feed the rotation of each accepted match to the EKF as a heading fix. Default on.
+    pub heading_updates: bool,
+    /// Lower bound on the standard deviation of such a heading fix, degrees. Default 2.
+    pub heading_sigma_floor_deg: f64,
     /// Standard deviation of the initial position given from elsewhere (the first
     /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
     pub init_position_sigma_m: f64,
@@ -61,6 +65,8 @@ impl Default for IntegrationConfig {
             match_cov_scale: 4.0,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
+            heading_updates: true,
+            heading_sigma_floor_deg: 2.0,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
         }
@@ -582,19 +588,31 @@ impl Navigator {
             let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
             let passed = d2 <= self.config.integration.gate_mahalanobis2;
             if passed {
+                let heading_before = state.heading_rad;
                 self.closed.update_position_2d(z, r)?;
-            }
-            match passed.then_some(()) {
-                Some(()) => {
-                    event.accepted = true;
-                    self.matched_since_output = true;
-                    if let Some(after) = self.closed.state() {
-                        // Keep the sequence consistent with the corrected track.
-                        self.closed_sequence
-                            .shift([after.pos_n_m[0] - before[0], after.pos_n_m[1] - before[1]]);
-                    }
+                // The match's rotation as a heading fix (beyond the paper, which feeds
+                // back the position only): a phone pointing a few degrees off the walking
+                // direction otherwise keeps bending the track between fixes.
+                let ic = self.config.integration;
+                if ic.heading_updates {
+                    let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
+                        .sqrt()
+                        .max(ic.heading_sigma_floor_deg.to_radians());
+                    self.closed
+                        .update_heading(heading_before + m.xi[2], sigma)?;
                 }
-                None => event.gated = true,
+                event.accepted = true;
+                self.matched_since_output = true;
+                if let Some(after) = self.closed.state() {
+                    // Keep the sequence on the corrected track.
+                    self.closed_sequence.transform(
+                        before,
+                        after.heading_rad - heading_before,
+                        [after.pos_n_m[0] - before[0], after.pos_n_m[1] - before[1]],
+                    );
+                }
+            } else {
+                event.gated = true;
             }
         }
         self.events.push(event);

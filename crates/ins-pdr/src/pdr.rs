@@ -164,6 +164,22 @@ impl Default for PdrConfig {
 }
 
 impl PdrConfig {
+    /// The defaults with a gyro noise density of 0.003 rad/s/√Hz instead of 0.03 °/s/√Hz
+    /// (5.2e-4 rad/s/√Hz): a phone held in the hand has gyro scale and g-sensitivity
+    /// errors and tremor that the sensor's white noise does not describe; with the
+    /// tight default the filter trusts its attitude too much and the tilt and step
+    /// updates cannot pull a drifting roll back (IPIN trial 2 rep 2: roll +14° against
+    /// ~0°, the velocity 30° off the heading). On the real logs (`magloc eval`, INS,
+    /// `{"navigator":{"pdr":{"noise":{"gyro_noise_rad_s_sqrt_hz":0.003}}}}`): ILC F1 mean
+    /// 6.08 → 5.05 m, F2 7.13 → 5.90 m, IPIN mean 4.55 m on the 15 of 20 logs that run.
+    /// Not the default because the synthetic buildings, whose gyro is exactly white, get
+    /// slightly worse (see docs/results.md).
+    pub fn handheld_phone() -> Self {
+        let mut c = Self::default();
+        c.noise.gyro_noise_rad_s_sqrt_hz = 0.003;
+        c
+    }
+
     /// Checks that every sigma, rate, interval and window is finite and positive (the
     /// Weinberg K and gravity too). [`Pdr::new`] calls it.
     pub fn validate(&self) -> Result<()> {

@@ -239,6 +239,30 @@ impl Sequence {
         }
     }
 
+    /// Turn every stored point by `angle_rad` about `centre_m`, then move it by
+    /// `shift_m`: keeps the sequence on the track after an external correction of both
+    /// position and heading (see [`Sequence::shift`]).
+    pub fn transform(&mut self, centre_m: [f64; 2], angle_rad: f64, shift_m: [f64; 2]) {
+        let all = [centre_m[0], centre_m[1], angle_rad, shift_m[0], shift_m[1]];
+        if !all.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let (s, c) = angle_rad.sin_cos();
+        let apply = |p: [f64; 2]| {
+            let (rx, ry) = (p[0] - centre_m[0], p[1] - centre_m[1]);
+            [
+                centre_m[0] + c * rx - s * ry + shift_m[0],
+                centre_m[1] + s * rx + c * ry + shift_m[1],
+            ]
+        };
+        for p in self.points.iter_mut() {
+            p.position_m = apply(p.position_m);
+        }
+        if let Some(raw) = self.last.as_mut() {
+            raw.position_m = apply(raw.position_m);
+        }
+    }
+
     /// Add one magnetometer sample: time `t_s`, INS position `position_m` at that instant,
     /// feature `[m_h, m_v]` in µT. Returns `Ok(true)` when a match should run now.
     ///

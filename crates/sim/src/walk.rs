@@ -62,6 +62,12 @@ pub struct GaitParams {
     pub base_roll_rad: f64,
     /// Mean yaw of the phone relative to the walking direction, rad.
     pub yaw_offset_rad: f64,
+    /// Slow wander of that yaw offset (how a hand-held phone's pointing drifts from the
+    /// walking direction): amplitude, rad, of `sin(2 pi t / yaw_offset_period_s)`.
+    /// Default 0.
+    pub yaw_offset_wander_rad: f64,
+    /// Period of the yaw-offset wander, seconds. Default 90.
+    pub yaw_offset_period_s: f64,
     /// Height of the phone above the floor, metres.
     pub phone_height_m: f64,
     /// Radius of rounded corners between walking legs, metres.
@@ -85,6 +91,8 @@ impl Default for GaitParams {
             base_pitch_rad: 15.0f64.to_radians(),
             base_roll_rad: 0.0,
             yaw_offset_rad: 0.0,
+            yaw_offset_wander_rad: 0.0,
+            yaw_offset_period_s: 90.0,
             phone_height_m: 1.2,
             corner_radius_m: 0.6,
             turn_in_place_rad_s: 90.0f64.to_radians(),
@@ -360,7 +368,13 @@ impl Walk {
             b.pos[1] + s * surge - c * sway,
             g.phone_height_m + bounce,
         ];
-        let yaw = b.heading + g.yaw_offset_rad + g.yaw_wobble_rad * e * (PI * phi + 0.3).sin();
+        let wander = if g.yaw_offset_period_s > 0.0 {
+            g.yaw_offset_wander_rad * (2.0 * PI * t / g.yaw_offset_period_s).sin()
+        } else {
+            0.0
+        };
+        let yaw =
+            b.heading + g.yaw_offset_rad + wander + g.yaw_wobble_rad * e * (PI * phi + 0.3).sin();
         let pitch = g.base_pitch_rad + g.pitch_wobble_rad * e * (2.0 * PI * phi + 0.5).sin();
         let roll = g.base_roll_rad + g.roll_wobble_rad * e * (PI * phi + 1.0).sin();
         (pos, c_nb_from_euler(yaw, pitch, roll), b)

@@ -1,5 +1,6 @@
 //! Diagnostic: runs the INS-based PDR alone over a real log and prints the error at each
-//! ground-truth point. `cargo run --release -p ins-pdr --example real_diag -- gsd|ilc FILE [CSV_OUT]`.
+//! ground-truth point. `cargo run --release -p ins-pdr --example real_diag -- gsd|ilc FILE [CSV_OUT]`;
+//! `PDR_CONFIG=cfg.json` replaces `PdrConfig::default()` (JSON, every field optional).
 //! Minimal readers (the project's readers are in `sensor-log`, which depends on this
 //! crate); positioning starts at the first truth point, heading towards the first truth
 //! point at least 1 m away, as in `fusion::run`.

@@ -46,7 +46,11 @@ pub struct IntegrationConfig {
     pub gate_floor_m: f64,
     /// Feed the rotation of each accepted match to the EKF as a heading fix. Default on.
     pub heading_updates: bool,
-    /// Lower bound on the standard deviation of such a heading fix, degrees. Default 2.
+    /// Lower bound on the standard deviation of such a heading fix, degrees. Default 5
+    /// (measured: 2° is best on the synthetic buildings, but on IPIN 2023 floor 0 a
+    /// few accepted matches with a distorted INS contour then turned the track wrongly;
+    /// 5° keeps the synthetic MM/INS RMS within 0.05 m of that and gives the best IPIN
+    /// p75).
     pub heading_sigma_floor_deg: f64,
     /// Standard deviation of the initial position given from elsewhere (the first
     /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
@@ -66,7 +70,7 @@ impl Default for IntegrationConfig {
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
             heading_updates: true,
-            heading_sigma_floor_deg: 2.0,
+            heading_sigma_floor_deg: 5.0,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
         }
@@ -520,6 +524,9 @@ impl Navigator {
     /// A prior for the matcher's jump gate from a horizontal covariance, floored.
     fn prior_from(&self, cov_m2: [[f64; 2]; 2]) -> Prior {
         let f = self.config.integration.prior_sigma_floor_m.powi(2);
+        // The EKF's covariance can lose positive semi-definiteness by rounding after
+        // many updates; the matcher refuses such a prior.
+        let cov_m2 = psd_part(cov_m2);
         let off = 0.5 * (cov_m2[0][1] + cov_m2[1][0]);
         Prior {
             position_cov_m2: [[cov_m2[0][0] + f, off], [off, cov_m2[1][1] + f]],

@@ -81,14 +81,30 @@ pub fn run(root: &Path, args: FuzzArgs) -> Result<()> {
     }
     let mut outcomes = Vec::new();
     if args.parallel {
-        let children: Vec<(String, std::process::Child)> = targets
-            .iter()
-            .map(|t| Ok((t.clone(), command(root, t, args.time, args.runs)?.spawn()?)))
-            .collect::<Result<_>>()?;
-        for (t, child) in children {
-            let out = child
-                .wait_with_output()
+        // Each child writes to its own log file: a pipe read only after the previous
+        // child ended would fill up and stall the child writing to it.
+        let logs = root.join("target/fuzz-logs");
+        std::fs::create_dir_all(&logs)
+            .with_context(|| format!("{}: cannot create", logs.display()))?;
+        let mut children = Vec::new();
+        for t in &targets {
+            let log = logs.join(format!("{t}.log"));
+            let file = std::fs::File::create(&log)
+                .with_context(|| format!("{}: cannot create", log.display()))?;
+            let mut cmd = command(root, t, args.time, args.runs)?;
+            cmd.stdout(std::process::Stdio::null()).stderr(file);
+            children.push((t.clone(), log, cmd.spawn()?));
+        }
+        for (t, log, mut child) in children {
+            let status = child
+                .wait()
                 .with_context(|| format!("waiting for cargo fuzz run {t}"))?;
+            let stderr = std::fs::read(&log).unwrap_or_default();
+            let out = std::process::Output {
+                status,
+                stdout: Vec::new(),
+                stderr,
+            };
             outcomes.push(outcome(&t, args.time, &out));
         }
     } else {

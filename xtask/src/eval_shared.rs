@@ -363,12 +363,8 @@ fn aalto_section(dir: &Path, work: &Path) -> Result<String> {
             }
         };
         let s5 = best(&r["summary"]);
-        let ch = &r["changed"];
-        let chs = if ch["summary"].is_object() {
-            best(&ch["summary"])
-        } else {
-            best(ch)
-        };
+        // The changed-field sequences pooled: `summary.changed.pooled`.
+        let chs = best(&r["summary"]["changed"]["pooled"]);
         let pct = |v: &Value| {
             v.as_f64()
                 .map_or_else(|| "-".into(), |x| format!("{:.1} %", 100.0 * x))

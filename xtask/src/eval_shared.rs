@@ -227,7 +227,7 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
     }
     let _ = writeln!(md, "### Overview\n\n| split | INS mean | MM/INS mean | INS p75 | MM/INS p75 | p75 ratio | success | RT |\n|---|---|---|---|---|---|---|---|\n{rows}");
     let _ = writeln!(md, "{END}");
-    let old = std::fs::read_to_string(&results).unwrap_or_default();
+    let old = std::fs::read_to_string(results).unwrap_or_default();
     let new = match (old.find(BEGIN), old.find(END)) {
         (Some(a), Some(b)) if b > a => {
             format!("{}{}{}", &old[..a], md.trim_end(), &old[b + END.len()..])

@@ -360,54 +360,7 @@ const INS_SIGMA_PER_M: f64 = 0.1;
 /// accept in this small area (beside the standard [`FALSE_ACCEPT_M`]).
 const TIGHT_FALSE_ACCEPT_M: f64 = 0.5;
 
-/// A rigid 2-D transform `p ↦ R(angle) p + shift`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Rigid {
-    angle_rad: f64,
-    shift_m: [f64; 2],
-}
-
-impl Rigid {
-    const IDENTITY: Rigid = Rigid {
-        angle_rad: 0.0,
-        shift_m: [0.0, 0.0],
-    };
-
-    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.angle_rad.sin_cos();
-        [
-            c * p[0] - s * p[1] + self.shift_m[0],
-            s * p[0] + c * p[1] + self.shift_m[1],
-        ]
-    }
-
-    /// Turn by `angle_rad` about `centre_m`, then shift by `shift_m` (eq. 18 about the
-    /// centre).
-    fn about(centre_m: [f64; 2], shift_m: [f64; 2], angle_rad: f64) -> Rigid {
-        let (s, c) = angle_rad.sin_cos();
-        let [cx, cy] = centre_m;
-        Rigid {
-            angle_rad,
-            shift_m: [
-                cx + shift_m[0] - (c * cx - s * cy),
-                cy + shift_m[1] - (s * cx + c * cy),
-            ],
-        }
-    }
-
-    /// The transform of a match.
-    fn of_match(m: &Match) -> Rigid {
-        Rigid::about(m.centre_m, [m.xi[0], m.xi[1]], m.xi[2])
-    }
-
-    /// `self ∘ first`.
-    fn after(&self, first: &Rigid) -> Rigid {
-        Rigid {
-            angle_rad: self.angle_rad + first.angle_rad,
-            shift_m: self.apply(first.shift_m),
-        }
-    }
-}
+use mm_gn::Rigid2 as Rigid;
 
 /// One attempted match.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -518,7 +471,7 @@ impl Loop<'_> {
                 let t_newest = seq.newest().map_or(t_s[k], |q| q.t_s);
                 let mut attempt = self.attempt(&m, t_newest);
                 if attempt.accepted && !closed {
-                    placement = Rigid::of_match(&m).after(&placement);
+                    placement = m.rigid().after(&placement);
                     var_at_placement = self.match_var(&m);
                     dist_since_m = 0.0;
                 } else if attempt.accepted {
@@ -528,9 +481,8 @@ impl Loop<'_> {
                     if d2 <= self.ic.gate_mahalanobis2 {
                         let gain = p_var / (p_var + r_var);
                         let step = Rigid::about(
+                            [gain * m.xi[0], gain * m.xi[1], gain * m.xi[2]],
                             m.centre_m,
-                            [gain * m.xi[0], gain * m.xi[1]],
-                            gain * m.xi[2],
                         );
                         placement = step.after(&placement);
                         var_at_placement = (1.0 - gain) * p_var;
@@ -1323,7 +1275,7 @@ mod tests {
         let mut m: Match = some_match();
         m.centre_m = [3.0, 1.0];
         m.xi = [0.5, -0.2, 0.3];
-        let r = Rigid::of_match(&m);
+        let r = m.rigid();
         let c = r.apply(m.centre_m);
         assert!((c[0] - 3.5).abs() < 1e-12 && (c[1] - 0.8).abs() < 1e-12);
         let q = [4.0, 2.0];

@@ -279,47 +279,7 @@ pub fn run_gait(
     Ok(track)
 }
 
-/// A rigid 2-D transform `p ↦ R(angle) p + shift`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Rigid {
-    angle_rad: f64,
-    shift_m: [f64; 2],
-}
-
-impl Rigid {
-    const IDENTITY: Rigid = Rigid {
-        angle_rad: 0.0,
-        shift_m: [0.0, 0.0],
-    };
-
-    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.angle_rad.sin_cos();
-        [
-            c * p[0] - s * p[1] + self.shift_m[0],
-            s * p[0] + c * p[1] + self.shift_m[1],
-        ]
-    }
-
-    /// Rotation by `xi[2]` about `centre`, then the shift `xi[0..2]`.
-    fn about(xi: [f64; 3], centre: [f64; 2]) -> Rigid {
-        let (s, c) = xi[2].sin_cos();
-        Rigid {
-            angle_rad: xi[2],
-            shift_m: [
-                centre[0] + xi[0] - (c * centre[0] - s * centre[1]),
-                centre[1] + xi[1] - (s * centre[0] + c * centre[1]),
-            ],
-        }
-    }
-
-    /// `self ∘ first`.
-    fn after(&self, first: &Rigid) -> Rigid {
-        Rigid {
-            angle_rad: self.angle_rad + first.angle_rad,
-            shift_m: self.apply(first.shift_m),
-        }
-    }
-}
+use mm_gn::Rigid2 as Rigid;
 
 /// The grid search as a solution, open loop like `mm`: the uncorrected INS track placed by
 /// the latest accepted grid match; each search is centred on the placement the previous

@@ -12,7 +12,9 @@
 
 use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
 use mag_map::{MagMap, MapPyramid};
-use mm_gn::{Match, Matcher, MatcherConfig, Prior, RejectReason, Sequence, SequenceConfig};
+use mm_gn::{
+    Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, Sequence, SequenceConfig,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::FusionError;
@@ -235,50 +237,6 @@ pub struct NavOutput {
     pub heading_rad: f64,
     /// Whether a match was accepted into the closed loop at this epoch.
     pub matched: bool,
-}
-
-/// A rigid 2-D transform `p ↦ R(angle) p + shift`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Rigid {
-    angle_rad: f64,
-    shift_m: [f64; 2],
-}
-
-impl Rigid {
-    const IDENTITY: Rigid = Rigid {
-        angle_rad: 0.0,
-        shift_m: [0.0, 0.0],
-    };
-
-    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.angle_rad.sin_cos();
-        [
-            c * p[0] - s * p[1] + self.shift_m[0],
-            s * p[0] + c * p[1] + self.shift_m[1],
-        ]
-    }
-
-    /// The transform of a match (eq. 18 about its centre) as a `Rigid`.
-    fn of_match(m: &Match) -> Rigid {
-        let (s, c) = m.xi[2].sin_cos();
-        let [cx, cy] = m.centre_m;
-        Rigid {
-            angle_rad: m.xi[2],
-            shift_m: [
-                cx + m.xi[0] - (c * cx - s * cy),
-                cy + m.xi[1] - (s * cx + c * cy),
-            ],
-        }
-    }
-
-    /// `self ∘ first`: apply `first`, then `self`.
-    fn after(&self, first: &Rigid) -> Rigid {
-        let t = self.apply(first.shift_m);
-        Rigid {
-            angle_rad: self.angle_rad + first.angle_rad,
-            shift_m: t,
-        }
-    }
 }
 
 /// Open-loop (`mm`) bookkeeping.
@@ -670,7 +628,7 @@ impl Navigator {
         let predicted = self.open.points_buf.last().copied().unwrap_or(p);
         let accepted = m.verdict.is_accepted();
         if accepted {
-            self.open.placement = Rigid::of_match(&m).after(&placement);
+            self.open.placement = m.rigid().after(&placement);
             self.open.placed = true;
             self.open.ins_cov_at_placement = c;
             self.open.match_cov_at_placement = self.match_covariance(&m);

@@ -110,8 +110,10 @@
 
 mod error;
 mod matcher;
+mod rigid;
 mod sequence;
 
 pub use error::MmError;
 pub use matcher::{Match, Matcher, MatcherConfig, Prior, RejectReason, Verdict};
+pub use rigid::Rigid2;
 pub use sequence::{SeqPoint, Sequence, SequenceConfig};

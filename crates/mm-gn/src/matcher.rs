@@ -332,15 +332,14 @@ pub struct Match {
 }
 
 impl Match {
+    /// The matched transform (eq. 18 about [`Match::centre_m`]).
+    pub fn rigid(&self) -> crate::Rigid2 {
+        crate::Rigid2::about(self.xi, self.centre_m)
+    }
+
     /// Apply the matched transform (eq. 18 about [`Match::centre_m`]) to an INS point.
     pub fn transform(&self, p_m: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.xi[2].sin_cos();
-        let rx = p_m[0] - self.centre_m[0];
-        let ry = p_m[1] - self.centre_m[1];
-        [
-            c * rx - s * ry + self.centre_m[0] + self.xi[0],
-            s * rx + c * ry + self.centre_m[1] + self.xi[1],
-        ]
+        self.rigid().apply(p_m)
     }
 }
 

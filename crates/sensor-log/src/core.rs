@@ -315,3 +315,65 @@ pub(crate) fn split_into<'a>(s: &'a str, sep: char, out: &mut [&'a str]) -> usiz
 pub(crate) fn parse3(f: &[&str]) -> Option<[f64; 3]> {
     Some([parse_f64(f[0])?, parse_f64(f[1])?, parse_f64(f[2])?])
 }
+
+/// What one line-based format adds to [`Core`]: how it treats a line. The line loop
+/// ([`step`]) and the record iterator ([`next_record`]) are shared by every reader.
+pub(crate) trait LineFormat<R: BufRead> {
+    /// The shared reader state.
+    fn core(&mut self) -> &mut Core<R>;
+    /// Whether the header scan left a data line unread (cleared by the call).
+    fn take_line_pending(&mut self) -> bool;
+    /// Handles one line of text: `Some(produced)` for a data line (whether it yielded a
+    /// record), `None` for a blank, comment or metadata line.
+    fn handle_line(&mut self, text: &str) -> Option<bool>;
+    /// Called once at the end of input, before the final checks.
+    fn at_eof(&mut self) {}
+}
+
+/// Reads and handles one line; `Ok(false)` at the end of input.
+pub(crate) fn step<R: BufRead, F: LineFormat<R>>(r: &mut F) -> Result<bool, Error> {
+    if !r.take_line_pending() {
+        match r.core().read_line()? {
+            Next::Eof => {
+                r.at_eof();
+                return Ok(false);
+            }
+            Next::Skipped => {
+                r.core().check_leading(false)?;
+                return Ok(true);
+            }
+            Next::Line => {}
+        }
+    }
+    let produced = Core::with_line(r, |r: &mut F| r.core(), |r, text| r.handle_line(text));
+    if let Some(produced) = produced {
+        r.core().check_leading(produced)?;
+    }
+    Ok(true)
+}
+
+/// The next record of a reader, for its `Iterator::next`.
+pub(crate) fn next_record<R: BufRead, F: LineFormat<R>>(
+    r: &mut F,
+) -> Option<Result<Record, Error>> {
+    loop {
+        if let Some(rec) = r.core().pop() {
+            return Some(rec);
+        }
+        if r.core().done {
+            return None;
+        }
+        match step(r) {
+            Ok(true) => {}
+            Ok(false) => {
+                r.core().done = true;
+                if let Err(e) = r.core().end_check() {
+                    return r.core().fail(e);
+                }
+                // Records resolved at the end of input (GSD landmarks).
+                return r.core().pop();
+            }
+            Err(e) => return r.core().fail(e),
+        }
+    }
+}

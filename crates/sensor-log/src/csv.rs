@@ -9,7 +9,7 @@ use std::io::{BufRead, BufWriter, Write};
 
 use ins_pdr::{MagSample, Vec3Sample};
 
-use crate::core::{parse3, parse_f64, split_into, Core, Next};
+use crate::core::{next_record, parse3, parse_f64, split_into, Core, LineFormat, Next};
 use crate::report::SkipReason;
 use crate::{Error, Format, LogMeta, PositionFix, PositionKind, ReadOptions, ReadReport, Record};
 
@@ -223,37 +223,26 @@ impl<R: BufRead> CsvReader<R> {
         }
         true
     }
+}
 
-    fn step(&mut self) -> Result<bool, Error> {
-        if !self.line_pending {
-            match self.core.read_line()? {
-                Next::Eof => return Ok(false),
-                Next::Skipped => {
-                    self.core.check_leading(false)?;
-                    return Ok(true);
-                }
-                Next::Line => {}
-            }
+impl<R: BufRead> LineFormat<R> for CsvReader<R> {
+    fn core(&mut self) -> &mut Core<R> {
+        &mut self.core
+    }
+
+    fn take_line_pending(&mut self) -> bool {
+        std::mem::take(&mut self.line_pending)
+    }
+
+    fn handle_line(&mut self, text: &str) -> Option<bool> {
+        if text.trim().is_empty() {
+            None
+        } else if text.starts_with('#') {
+            self.metadata_line(text);
+            None
+        } else {
+            Some(self.data_line(text))
         }
-        self.line_pending = false;
-        let produced = Core::with_line(
-            self,
-            |r| &mut r.core,
-            |r, text| {
-                if text.trim().is_empty() {
-                    None
-                } else if text.starts_with('#') {
-                    r.metadata_line(text);
-                    None
-                } else {
-                    Some(r.data_line(text))
-                }
-            },
-        );
-        if let Some(produced) = produced {
-            self.core.check_leading(produced)?;
-        }
-        Ok(true)
     }
 }
 
@@ -261,25 +250,7 @@ impl<R: BufRead> Iterator for CsvReader<R> {
     type Item = Result<Record, Error>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            if let Some(r) = self.core.pop() {
-                return Some(r);
-            }
-            if self.core.done {
-                return None;
-            }
-            match self.step() {
-                Ok(true) => {}
-                Ok(false) => {
-                    self.core.done = true;
-                    if let Err(e) = self.core.end_check() {
-                        return self.core.fail(e);
-                    }
-                    return None;
-                }
-                Err(e) => return self.core.fail(e),
-            }
-        }
+        next_record(self)
     }
 }
 

@@ -37,7 +37,7 @@ use std::io::BufRead;
 
 use ins_pdr::{MagSample, Vec3Sample};
 
-use crate::core::{parse3, parse_f64, split_into, Core, Next};
+use crate::core::{next_record, parse3, parse_f64, split_into, Core, LineFormat, Next};
 use crate::report::SkipReason;
 use crate::{Error, Format, GeoReference, LogMeta, PositionFix, ReadOptions, ReadReport, Record};
 
@@ -320,40 +320,6 @@ impl<R: BufRead> GsdReader<R> {
         }
         self.core.emit(Record::Position(fix));
     }
-
-    fn step(&mut self) -> Result<bool, Error> {
-        if !self.line_pending {
-            match self.core.read_line()? {
-                Next::Eof => {
-                    while !self.pending.is_empty() {
-                        self.resolve_front();
-                    }
-                    return Ok(false);
-                }
-                Next::Skipped => {
-                    self.core.check_leading(false)?;
-                    return Ok(true);
-                }
-                Next::Line => {}
-            }
-        }
-        self.line_pending = false;
-        let produced = Core::with_line(
-            self,
-            |r| &mut r.core,
-            |r, text| {
-                if text.trim().is_empty() || text.starts_with('%') {
-                    None
-                } else {
-                    Some(r.data_line(text))
-                }
-            },
-        );
-        if let Some(produced) = produced {
-            self.core.check_leading(produced)?;
-        }
-        Ok(true)
-    }
 }
 
 /// A floor number written as an integer (or an integral float such as `0.0`).
@@ -366,32 +332,34 @@ fn parse_floor(s: &str) -> Option<i32> {
     (x.fract() == 0.0 && x.abs() < 1e6).then_some(x as i32)
 }
 
+impl<R: BufRead> LineFormat<R> for GsdReader<R> {
+    fn core(&mut self) -> &mut Core<R> {
+        &mut self.core
+    }
+
+    fn take_line_pending(&mut self) -> bool {
+        std::mem::take(&mut self.line_pending)
+    }
+
+    fn handle_line(&mut self, text: &str) -> Option<bool> {
+        if text.trim().is_empty() || text.starts_with('%') {
+            None
+        } else {
+            Some(self.data_line(text))
+        }
+    }
+
+    fn at_eof(&mut self) {
+        while !self.pending.is_empty() {
+            self.resolve_front();
+        }
+    }
+}
+
 impl<R: BufRead> Iterator for GsdReader<R> {
     type Item = Result<Record, Error>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            if let Some(r) = self.core.pop() {
-                return Some(r);
-            }
-            if self.core.done {
-                return None;
-            }
-            match self.step() {
-                Ok(true) => {}
-                Ok(false) => {
-                    self.core.done = true;
-                    if let Err(e) = self.core.end_check() {
-                        return self.core.fail(e);
-                    }
-                    // Records resolved at EOF.
-                    if let Some(r) = self.core.pop() {
-                        return Some(r);
-                    }
-                    return None;
-                }
-                Err(e) => return self.core.fail(e),
-            }
-        }
+        next_record(self)
     }
 }

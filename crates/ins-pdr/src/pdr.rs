@@ -882,6 +882,26 @@ impl Pdr {
         Ok(())
     }
 
+    /// Raises the horizontal position standard deviation to at least `sigma_m` per axis
+    /// by adding to the diagonal of the position block (the covariance stays positive
+    /// semi-definite; correlations with the other states are kept). For an integration
+    /// layer that has found the filter over-confident, e.g. when several mutually
+    /// consistent fixes all fail its gate.
+    pub fn inflate_position_sigma(&mut self, sigma_m: f64) -> Result<()> {
+        check_finite("position sigma", &[sigma_m])?;
+        let (_, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let mut p = *ekf.covariance();
+        let target = sigma_m * sigma_m;
+        for k in POS.start..POS.start + 2 {
+            let add = target - p[(k, k)];
+            if add > 0.0 {
+                p[(k, k)] += add;
+            }
+        }
+        ekf.set_covariance(p);
+        Ok(())
+    }
+
     /// Squared Mahalanobis distance of a horizontal position fix (χ², 2 dof; compare
     /// with [`chi2_99`]`(2)`).
     pub fn position_mahalanobis2_2d(&self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
@@ -1065,5 +1085,28 @@ mod tests {
         // Normal intervals are not gaps.
         pdr.push_imu(&still(5.0, 0.0)).unwrap();
         assert_eq!(pdr.gaps_bridged(), 1);
+    }
+
+    #[test]
+    fn inflating_the_position_sigma_raises_only_smaller_variances() {
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: 0.0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut pdr = Pdr::new(PdrConfig::default(), init).unwrap();
+        assert!(pdr.inflate_position_sigma(1.0).is_err(), "not aligned yet");
+        for k in 0..200 {
+            pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+        }
+        let before = pdr.state().unwrap().pos_cov_m2;
+        pdr.inflate_position_sigma(2.0).unwrap();
+        let after = pdr.state().unwrap().pos_cov_m2;
+        assert!((after[0][0] - 4.0).abs() < 1e-9 && (after[1][1] - 4.0).abs() < 1e-9);
+        assert_eq!(after[2][2], before[2][2], "vertical untouched");
+        // A smaller target changes nothing.
+        pdr.inflate_position_sigma(0.5).unwrap();
+        assert_eq!(pdr.state().unwrap().pos_cov_m2, after);
+        assert!(pdr.inflate_position_sigma(f64::NAN).is_err());
     }
 }

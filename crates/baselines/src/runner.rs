@@ -360,6 +360,7 @@ pub fn run_grid(
                     accepted,
                     reject: None,
                     gated: false,
+                    recovered: false,
                     iterations: 0,
                     rms_residual_ut: rms,
                 });

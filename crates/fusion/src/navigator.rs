@@ -54,6 +54,22 @@ pub struct IntegrationConfig {
     /// 5° keeps the synthetic MM/INS RMS within 0.05 m of that and gives the best IPIN
     /// p75).
     pub heading_sigma_floor_deg: f64,
+    /// Growth of the matcher's prior position sigma with the distance walked since the
+    /// last accepted closed-loop match, metres per metre (added in quadrature to the
+    /// EKF's own covariance). The EKF's covariance grows with its process noise, which
+    /// real phones' heading and step-length errors outrun (on IPIN 2023 the INS drifts
+    /// 0.2-0.3 m per metre walked after a turn), so after a run of rejections the
+    /// search would stay too narrow to find the walker again. Default 0.1.
+    pub prior_growth_per_m: f64,
+    /// Gate recovery: when this many matches in a row were accepted by the matcher but
+    /// refused by the EKF gate, and they agree on the correction (see
+    /// `gate_recovery_agree_m`), the filter is taken to be over-confident: its position
+    /// sigma is raised to the size of the correction and the newest match is applied.
+    /// 0 = never. Default 3.
+    pub gate_recovery_matches: usize,
+    /// How far the corrections (match minus filter position) of those gated matches may
+    /// lie from their mean, metres. Default 1.0.
+    pub gate_recovery_agree_m: f64,
     /// Standard deviation of the initial position given from elsewhere (the first
     /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
     pub init_position_sigma_m: f64,
@@ -73,6 +89,9 @@ impl Default for IntegrationConfig {
             gate_floor_m: 0.0,
             heading_updates: true,
             heading_sigma_floor_deg: 5.0,
+            prior_growth_per_m: 0.1,
+            gate_recovery_matches: 3,
+            gate_recovery_agree_m: 1.0,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
         }
@@ -140,6 +159,10 @@ pub struct MatchEvent {
     pub reject: Option<RejectReason>,
     /// Rejected by the EKF gate (closed loop) although the matcher accepted it.
     pub gated: bool,
+    /// Accepted by the gate recovery (closed loop): it failed the gate, but it and the
+    /// gated matches before it agreed on the correction.
+    #[serde(default)]
+    pub recovered: bool,
     /// Gauss-Newton iterations.
     pub iterations: usize,
     /// RMS residual, µT.
@@ -269,6 +292,15 @@ pub struct Navigator {
     last_ins: Option<NavState>,
     last_closed: Option<NavState>,
     matched_since_output: bool,
+    /// Whether matches are attempted (off during an alignment phase before the start).
+    matching: bool,
+    /// Distance walked (closed loop) since its last accepted match, metres, and the
+    /// position it was last measured from.
+    walked_since_match_m: f64,
+    last_closed_xy: Option<[f64; 2]>,
+    /// Corrections (match minus filter position, metres) of the gated matches since the
+    /// last accepted one, newest last.
+    gated_corrections: Vec<[f64; 2]>,
     inputs: InputReport,
     imu_clock: StreamClock,
     mag_clock: StreamClock,
@@ -317,6 +349,10 @@ impl Navigator {
             last_ins: None,
             last_closed: None,
             matched_since_output: false,
+            matching: true,
+            walked_since_match_m: 0.0,
+            last_closed_xy: None,
+            gated_corrections: Vec::new(),
             inputs: InputReport::default(),
             imu_clock: StreamClock::default(),
             mag_clock: StreamClock::default(),
@@ -353,7 +389,22 @@ impl Navigator {
         self.open.sequence.clear();
         self.open.placement = Rigid::IDENTITY;
         self.open.placed = false;
+        self.walked_since_match_m = 0.0;
+        self.last_closed_xy = None;
+        self.gated_corrections.clear();
         Ok(())
+    }
+
+    /// Switches matching on or off (on by default). Off, the magnetometer only feeds the
+    /// PDRs (e.g. during an alignment phase before the walker's start is known, when a
+    /// match would place a track that is about to be reset); no match is attempted and
+    /// the sequences restart when it is switched on again.
+    pub fn set_matching(&mut self, on: bool) {
+        if on && !self.matching {
+            self.closed_sequence.clear();
+            self.open.sequence.clear();
+        }
+        self.matching = on;
     }
 
     /// Takes one sample (time order). Returns the three solutions at each IMU epoch once
@@ -400,10 +451,14 @@ impl Navigator {
             }
             NavInput::Mag(m) => {
                 if let Some(out) = self.ins.push_mag(m)? {
-                    self.open_loop_mag(&out)?;
+                    if self.matching {
+                        self.open_loop_mag(&out)?;
+                    }
                 }
                 if let Some(out) = self.closed.push_mag(m)? {
-                    self.closed_loop_mag(&out)?;
+                    if self.matching {
+                        self.closed_loop_mag(&out)?;
+                    }
                 }
                 Ok(None)
             }
@@ -504,11 +559,35 @@ impl Navigator {
         ]
     }
 
+    /// Records the correction of a match the EKF gate refused; true when the last
+    /// [`IntegrationConfig::gate_recovery_matches`] such corrections (with no accepted
+    /// match between them) all lie within [`IntegrationConfig::gate_recovery_agree_m`]
+    /// of their mean.
+    fn gate_recovery(&mut self, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let n = ic.gate_recovery_matches;
+        if n == 0 {
+            return false;
+        }
+        if self.gated_corrections.len() >= n {
+            self.gated_corrections.remove(0);
+        }
+        self.gated_corrections.push(correction_m);
+        if self.gated_corrections.len() < n {
+            return false;
+        }
+        corrections_agree(&self.gated_corrections, ic.gate_recovery_agree_m)
+    }
+
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
         let Some(state) = self.closed.state() else {
             return Ok(());
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
+        if let Some(q) = self.last_closed_xy {
+            self.walked_since_match_m += (p[0] - q[0]).hypot(p[1] - q[1]);
+        }
+        self.last_closed_xy = Some(p);
         let cov = horizontal(&state.pos_cov_m2);
         let trigger =
             match self
@@ -522,7 +601,12 @@ impl Navigator {
         if !trigger {
             return Ok(());
         }
-        let prior = self.prior_from(cov);
+        let grown =
+            (self.config.integration.prior_growth_per_m * self.walked_since_match_m).powi(2);
+        let prior = self.prior_from([
+            [cov[0][0] + grown, cov[0][1]],
+            [cov[1][0], cov[1][1] + grown],
+        ]);
         let m = self
             .matcher
             .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
@@ -538,6 +622,7 @@ impl Navigator {
                 mm_gn::Verdict::Rejected(r) => Some(r),
             },
             gated: false,
+            recovered: false,
             iterations: m.iterations,
             rms_residual_ut: m.rms_residual_ut,
         };
@@ -552,7 +637,17 @@ impl Navigator {
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
             let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
             let passed = d2 <= self.config.integration.gate_mahalanobis2;
-            if passed {
+            let correction = [z[0] - now[0], z[1] - now[1]];
+            let recovered = !passed && self.gate_recovery(correction);
+            if recovered {
+                // The filter was over-confident: let it take the correction.
+                let size = correction[0].hypot(correction[1]);
+                self.closed.inflate_position_sigma(size)?;
+                event.recovered = true;
+            }
+            if passed || recovered {
+                self.gated_corrections.clear();
+                self.walked_since_match_m = 0.0;
                 let heading_before = state.heading_rad;
                 self.closed.update_position_2d(z, r)?;
                 // The match's rotation as a heading fix (beyond the paper, which feeds
@@ -645,11 +740,26 @@ impl Navigator {
                 mm_gn::Verdict::Rejected(r) => Some(r),
             },
             gated: false,
+            recovered: false,
             iterations: m.iterations,
             rms_residual_ut: m.rms_residual_ut,
         });
         Ok(())
     }
+}
+
+/// Whether every correction lies within `agree_m` of their mean (false when empty).
+fn corrections_agree(corrections_m: &[[f64; 2]], agree_m: f64) -> bool {
+    if corrections_m.is_empty() {
+        return false;
+    }
+    let k = corrections_m.len() as f64;
+    let mean = corrections_m
+        .iter()
+        .fold([0.0, 0.0], |a, c| [a[0] + c[0] / k, a[1] + c[1] / k]);
+    corrections_m
+        .iter()
+        .all(|c| (c[0] - mean[0]).hypot(c[1] - mean[1]) <= agree_m)
 }
 
 /// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
@@ -776,6 +886,21 @@ mod tests {
             "{:?}",
             times.last()
         );
+    }
+
+    #[test]
+    fn gate_recovery_needs_agreeing_corrections() {
+        assert!(!corrections_agree(&[], 1.0));
+        assert!(corrections_agree(
+            &[[3.0, 1.0], [3.5, 0.8], [2.9, 1.4]],
+            1.0
+        ));
+        // One correction 2 m away from the others breaks the agreement.
+        assert!(!corrections_agree(
+            &[[3.0, 1.0], [3.5, 0.8], [1.0, 1.0]],
+            1.0
+        ));
+        assert!(!corrections_agree(&[[0.0, 0.0], [f64::NAN, 0.0]], 1.0));
     }
 
     #[test]

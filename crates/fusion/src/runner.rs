@@ -89,9 +89,12 @@ pub fn run(
     let mut nav = Navigator::new(map, config.clone(), init)?;
     let mut traj = Trajectory::default();
     let mut positioning = false;
+    // Before the start the walker's position is unknown: no matching.
+    nav.set_matching(false);
     for input in &inputs {
         if !positioning && input.t_s() >= start_s {
             nav.reset_pose(init.pos_n_m, init.heading_rad)?;
+            nav.set_matching(true);
             positioning = true;
         }
         let out = nav.push(input)?;

@@ -5,9 +5,11 @@
 //! best (the paper's section 2.3.2, eqs. 12-24), and says whether the fit can be trusted.
 //!
 //! * [`Sequence`] (eq. 12) is fed every magnetometer sample with the INS position of that
-//!   instant. It keeps a point every 0.1 m of *travelled distance* (feature and time
-//!   interpolated by distance between the two bracketing samples; standing still adds
-//!   nothing), a sliding 7 m window in a ring buffer allocated once, and returns `true`
+//!   instant. It keeps a point every 0.1 m of *travelled distance* (position and time
+//!   interpolated by distance between the two bracketing samples, the feature averaged
+//!   over the 0.1 m around the point, [`FeatureFilter::BinMean`], or interpolated as in
+//!   the paper, [`FeatureFilter::Interpolate`]; standing still adds nothing), a sliding
+//!   7 m window in a ring buffer allocated once, and returns `true`
 //!   from [`Sequence::push`] when a match is due (window full, then every metre).
 //! * [`Matcher`] minimises eq. 17 by Gauss-Newton (eqs. 19-24) from the INS's own
 //!   placement (`xi = 0`), with Levenberg-Marquardt damping whenever a step would raise
@@ -82,12 +84,13 @@
 //! .unwrap();
 //! let pyramid = MapPyramid::build(&map, 4);
 //!
-//! // Walk an L: 4 m east, then 3.5 m north, a sample every 2.5 cm. The INS believes it is
-//! // 0.4 m west and 0.3 m north of where it really is.
+//! // Walk an L: 4 m east, then 3.55 m north, a sample every 2.5 cm (the point at 7.5 m is
+//! // complete when its 0.1 m averaging bin is). The INS believes it is 0.4 m west and
+//! // 0.3 m north of where it really is.
 //! let mut seq = Sequence::new(SequenceConfig::default()).unwrap();
 //! let ins_error = [-0.4, 0.3];
 //! let mut due = false;
-//! for k in 0..=300 {
+//! for k in 0..=302 {
 //!     let s = 0.025 * k as f64;
 //!     let truth = if s <= 4.0 { [8.0 + s, 8.0] } else { [12.0, 8.0 + (s - 4.0)] };
 //!     let ins = [truth[0] + ins_error[0], truth[1] + ins_error[1]];
@@ -116,4 +119,4 @@ mod sequence;
 pub use error::MmError;
 pub use matcher::{Match, Matcher, MatcherConfig, Prior, RejectReason, Verdict};
 pub use rigid::Rigid2;
-pub use sequence::{SeqPoint, Sequence, SequenceConfig};
+pub use sequence::{FeatureFilter, SeqPoint, Sequence, SequenceConfig};

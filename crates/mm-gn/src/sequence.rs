@@ -1,12 +1,40 @@
 //! The magnetic field sequence (MFS, eq. 12): INS positions and features resampled every
 //! 0.1 m of travelled distance, in a fixed-capacity sliding window.
+//!
+//! The paper interpolates the feature between the two samples that bracket each 0.1 m
+//! mark. A magnetometer at 50-100 Hz carried at walking speed gives 4-8 samples per
+//! 0.1 m, so that throws most of them away and leaves each point with the full
+//! per-sample noise. [`FeatureFilter::BinMean`] (the default, by measurement in
+//! docs/results.md, `## mm-gn`) instead averages the feature over the 0.1 m of path
+//! around each mark, which keeps the point at the mark and uses every sample.
 
 use serde::{Deserialize, Serialize};
 
 use crate::MmError;
 
-/// Settings of a [`Sequence`]. Defaults are the paper's: 0.1 m resampling, 7 m window,
-/// a match every 1 m.
+/// How the feature of a resampled point is formed from the magnetometer samples around
+/// its distance mark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureFilter {
+    /// The paper's: the feature at the mark, interpolated linearly in distance between
+    /// the two bracketing samples. Samples between marks are not used.
+    Interpolate,
+    /// A box filter over distance (anti-aliasing before the resampling): the mean of
+    /// the feature, taken as piecewise linear in distance between samples, over the
+    /// `spacing_m` of path centred on the mark. Every sample contributes, weighted by
+    /// the distance it covers; with `n` evenly spaced samples per spacing the noise
+    /// variance of a point drops to about `1 / n` of a sample's. Position, time and
+    /// covariance stay those at the exact mark. Each point is ready half a spacing of
+    /// travel after its mark; the first point of a window (distance 0) has nothing
+    /// before it and keeps the first sample's feature.
+    #[default]
+    BinMean,
+}
+
+/// Settings of a [`Sequence`]. Defaults are the paper's 0.1 m resampling, 7 m window and
+/// a match every 1 m, with the feature averaged over each 0.1 m ([`FeatureFilter::BinMean`];
+/// the paper's interpolation is [`FeatureFilter::Interpolate`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SequenceConfig {
@@ -24,6 +52,9 @@ pub struct SequenceConfig {
     /// at the new sample (default 2.0 m, far beyond a walking step between two
     /// magnetometer samples).
     pub max_step_m: f64,
+    /// How each point's feature is formed from the samples (default
+    /// [`FeatureFilter::BinMean`]).
+    pub feature_filter: FeatureFilter,
 }
 
 impl Default for SequenceConfig {
@@ -33,6 +64,7 @@ impl Default for SequenceConfig {
             window_length_m: 7.0,
             trigger_every_m: 1.0,
             max_step_m: 2.0,
+            feature_filter: FeatureFilter::BinMean,
         }
     }
 }
@@ -86,7 +118,8 @@ pub struct SeqPoint {
     pub t_s: f64,
     /// INS position `[x, y]` in the map frame, metres (`P_k`).
     pub position_m: [f64; 2],
-    /// Feature `[m_h, m_v]`, µT (`M_k`).
+    /// Feature `[m_h, m_v]`, µT (`M_k`): interpolated at the mark or averaged over the
+    /// spacing around it (see [`FeatureFilter`]).
     pub feature_ut: [f64; 2],
     /// INS horizontal position covariance at this point, m² (`[[xx, xy], [xy, yy]]`), when
     /// the caller supplied it with [`Sequence::push_with_covariance`].
@@ -104,11 +137,33 @@ struct RawSample {
     distance_m: f64,
 }
 
+/// [`FeatureFilter::BinMean`]: the running integral of the feature over the bin of the
+/// next point, `[(k - 1/2) spacing, (k + 1/2) spacing]` for point `k`.
+#[derive(Debug, Clone, Copy)]
+struct Bin {
+    /// Integral of the feature over the part of the bin travelled so far, µT·m.
+    integral_ut_m: [f64; 2],
+    /// Length of that part, metres.
+    length_m: f64,
+    /// The point at the bin's mark (feature interpolated there) once the track has
+    /// passed the mark.
+    pending: Option<SeqPoint>,
+}
+
+impl Bin {
+    const EMPTY: Self = Self {
+        integral_ut_m: [0.0; 2],
+        length_m: 0.0,
+        pending: None,
+    };
+}
+
 /// A streaming magnetic field sequence builder (the paper's MFS, eq. 12).
 ///
 /// Feed it every magnetometer sample with the INS position of that instant. It keeps
-/// points every [`SequenceConfig::spacing_m`] of *travelled distance* (the feature and the
-/// time are interpolated linearly in distance between the two bracketing samples), so
+/// points every [`SequenceConfig::spacing_m`] of *travelled distance* (position and time
+/// interpolated linearly in distance between the two bracketing samples, the feature
+/// averaged over the spacing around the mark or interpolated, see [`FeatureFilter`]), so
 /// standing still adds nothing. Storage is a ring buffer allocated once in
 /// [`Sequence::new`]; pushing never allocates.
 ///
@@ -129,6 +184,8 @@ pub struct Sequence {
     /// Index of the next resampled point since the window (re)started; its travelled
     /// distance is `next_index * spacing_m` (no accumulated rounding).
     next_index: u64,
+    /// [`FeatureFilter::BinMean`]: the bin of point `next_index`.
+    bin: Bin,
 }
 
 impl Sequence {
@@ -151,6 +208,7 @@ impl Sequence {
             triggered_once: false,
             last: None,
             next_index: 0,
+            bin: Bin::EMPTY,
         })
     }
 
@@ -220,6 +278,7 @@ impl Sequence {
         self.triggered_once = false;
         self.last = None;
         self.next_index = 0;
+        self.bin = Bin::EMPTY;
     }
 
     /// Move every stored point (and the last raw sample) by `delta_m`: call this when the
@@ -236,6 +295,10 @@ impl Sequence {
         if let Some(raw) = self.last.as_mut() {
             raw.position_m[0] += delta_m[0];
             raw.position_m[1] += delta_m[1];
+        }
+        if let Some(p) = self.bin.pending.as_mut() {
+            p.position_m[0] += delta_m[0];
+            p.position_m[1] += delta_m[1];
         }
     }
 
@@ -260,6 +323,9 @@ impl Sequence {
         }
         if let Some(raw) = self.last.as_mut() {
             raw.position_m = apply(raw.position_m);
+        }
+        if let Some(p) = self.bin.pending.as_mut() {
+            p.position_m = apply(p.position_m);
         }
     }
 
@@ -327,35 +393,23 @@ impl Sequence {
             return Ok(false);
         }
         let end_distance_m = prev.distance_m + step_m;
-        let mut trigger = false;
-        // Resample by distance: every point whose travelled distance falls in
-        // (prev.distance_m, end_distance_m] lies on this segment.
-        let spacing_m = self.config.spacing_m;
-        while step_m > 0.0 && self.next_index as f64 * spacing_m <= end_distance_m + 1e-9 {
-            let next_distance_m = self.next_index as f64 * spacing_m;
-            let a = ((next_distance_m - prev.distance_m) / step_m).clamp(0.0, 1.0);
-            let lerp = |u: f64, v: f64| u + a * (v - u);
-            let point = SeqPoint {
-                t_s: lerp(prev.t_s, t_s),
-                position_m: [
-                    lerp(prev.position_m[0], position_m[0]),
-                    lerp(prev.position_m[1], position_m[1]),
-                ],
-                feature_ut: [
-                    lerp(prev.feature_ut[0], feature_ut[0]),
-                    lerp(prev.feature_ut[1], feature_ut[1]),
-                ],
-                position_cov_m2: match (prev.cov, cov) {
-                    (Some(c0), Some(c1)) => Some([
-                        [lerp(c0[0][0], c1[0][0]), lerp(c0[0][1], c1[0][1])],
-                        [lerp(c0[1][0], c1[1][0]), lerp(c0[1][1], c1[1][1])],
-                    ]),
-                    _ => None,
-                },
+        // Standing still (step 0) adds nothing to either filter.
+        let trigger = if !(step_m > 0.0) {
+            false
+        } else {
+            let seg = Segment {
+                prev,
+                t_s,
+                position_m,
+                feature_ut,
+                cov,
+                step_m,
             };
-            trigger |= self.add_point(point);
-            self.next_index += 1;
-        }
+            match self.config.feature_filter {
+                FeatureFilter::Interpolate => self.interpolate_segment(&seg),
+                FeatureFilter::BinMean => self.bin_mean_segment(&seg),
+            }
+        };
         // Standing still (step 0) only refreshes the bracketing sample: the next point is
         // then interpolated from the latest stationary sample, not an old one.
         self.last = Some(RawSample {
@@ -366,6 +420,66 @@ impl Sequence {
             distance_m: end_distance_m,
         });
         Ok(trigger)
+    }
+
+    /// Resample the segment from `seg.prev` to the new sample at the paper's points:
+    /// every point whose travelled distance falls in `(prev.distance_m, end]`, feature
+    /// interpolated at the mark.
+    fn interpolate_segment(&mut self, seg: &Segment) -> bool {
+        let spacing_m = self.config.spacing_m;
+        let end_distance_m = seg.prev.distance_m + seg.step_m;
+        let mut trigger = false;
+        while self.next_index as f64 * spacing_m <= end_distance_m + DISTANCE_EPS_M {
+            let point = seg.point_at(self.next_index as f64 * spacing_m);
+            trigger |= self.add_point(point);
+            self.next_index += 1;
+        }
+        trigger
+    }
+
+    /// [`FeatureFilter::BinMean`] over the segment from `seg.prev` to the new sample:
+    /// integrate the (linear) feature into the current bin, record the bin's point when
+    /// the segment passes its mark, and emit the point with the bin's mean feature when
+    /// the segment reaches the bin's end (possibly several bins on a long segment).
+    fn bin_mean_segment(&mut self, seg: &Segment) -> bool {
+        let spacing_m = self.config.spacing_m;
+        let end_distance_m = seg.prev.distance_m + seg.step_m;
+        let mut done_m = seg.prev.distance_m;
+        let mut trigger = false;
+        loop {
+            let mark_m = self.next_index as f64 * spacing_m;
+            if self.bin.pending.is_none() && mark_m <= end_distance_m + DISTANCE_EPS_M {
+                self.bin.pending = Some(seg.point_at(mark_m));
+            }
+            let from_m = done_m.max(mark_m - 0.5 * spacing_m);
+            let bin_end_m = mark_m + 0.5 * spacing_m;
+            let to_m = bin_end_m.min(end_distance_m);
+            if to_m > from_m {
+                // Trapezoid = exact integral of the linear feature over [from, to].
+                let (fa, fb) = (seg.feature_at(from_m), seg.feature_at(to_m));
+                let w = 0.5 * (to_m - from_m);
+                self.bin.integral_ut_m[0] += w * (fa[0] + fb[0]);
+                self.bin.integral_ut_m[1] += w * (fa[1] + fb[1]);
+                self.bin.length_m += to_m - from_m;
+                done_m = to_m;
+            }
+            if bin_end_m > end_distance_m + DISTANCE_EPS_M {
+                break;
+            }
+            // The bin is complete (its mark lies before its end, so `pending` is set).
+            if let Some(mut point) = self.bin.pending.take() {
+                if self.bin.length_m > 0.0 {
+                    point.feature_ut = [
+                        self.bin.integral_ut_m[0] / self.bin.length_m,
+                        self.bin.integral_ut_m[1] / self.bin.length_m,
+                    ];
+                }
+                trigger |= self.add_point(point);
+            }
+            self.bin = Bin::EMPTY;
+            self.next_index += 1;
+        }
+        trigger
     }
 
     fn start_at(
@@ -391,6 +505,7 @@ impl Sequence {
         };
         let _ = self.add_point(point);
         self.next_index = 1;
+        self.bin = Bin::EMPTY;
     }
 
     /// Append to the ring; returns whether this point fires the trigger.
@@ -417,6 +532,56 @@ impl Sequence {
             true
         } else {
             false
+        }
+    }
+}
+
+/// Slack on distance comparisons, metres: a mark reached up to rounding is reached.
+const DISTANCE_EPS_M: f64 = 1e-9;
+
+/// One step of the INS track between two consecutive samples, along which position,
+/// time, feature and covariance are linear in travelled distance.
+struct Segment {
+    prev: RawSample,
+    t_s: f64,
+    position_m: [f64; 2],
+    feature_ut: [f64; 2],
+    cov: Option<[[f64; 2]; 2]>,
+    /// Length of the step, metres (positive).
+    step_m: f64,
+}
+
+impl Segment {
+    /// Fraction of the way along the segment at travelled distance `distance_m`.
+    fn fraction(&self, distance_m: f64) -> f64 {
+        ((distance_m - self.prev.distance_m) / self.step_m).clamp(0.0, 1.0)
+    }
+
+    fn feature_at(&self, distance_m: f64) -> [f64; 2] {
+        let a = self.fraction(distance_m);
+        let (f0, f1) = (self.prev.feature_ut, self.feature_ut);
+        [f0[0] + a * (f1[0] - f0[0]), f0[1] + a * (f1[1] - f0[1])]
+    }
+
+    /// The point at travelled distance `distance_m`, everything interpolated there.
+    fn point_at(&self, distance_m: f64) -> SeqPoint {
+        let a = self.fraction(distance_m);
+        let lerp = |u: f64, v: f64| u + a * (v - u);
+        let prev = &self.prev;
+        SeqPoint {
+            t_s: lerp(prev.t_s, self.t_s),
+            position_m: [
+                lerp(prev.position_m[0], self.position_m[0]),
+                lerp(prev.position_m[1], self.position_m[1]),
+            ],
+            feature_ut: self.feature_at(distance_m),
+            position_cov_m2: match (prev.cov, self.cov) {
+                (Some(c0), Some(c1)) => Some([
+                    [lerp(c0[0][0], c1[0][0]), lerp(c0[0][1], c1[0][1])],
+                    [lerp(c0[1][0], c1[1][0]), lerp(c0[1][1], c1[1][1])],
+                ]),
+                _ => None,
+            },
         }
     }
 }

@@ -355,8 +355,11 @@ fn print_tables() {
             let rms_z =
                 (st.z_phi.iter().map(|z| z * z).sum::<f64>() / st.z_phi.len() as f64).sqrt();
             let mean_z2 = st.z2_pos.iter().sum::<f64>() / st.z2_pos.len() as f64;
+            let within_3 =
+                st.z_phi.iter().filter(|z| z.abs() <= 3.0).count() as f64 / st.z_phi.len() as f64;
             println!(
-                "|   calibration | | RMS of dphi error / reported sigma: {rms_z:.2}; mean squared Mahalanobis position error: {mean_z2:.2} (2 expected); reported sigma of dphi p50 {:.2}°, p90 {:.2}°, p99 {:.2}° | | | | | |",
+                "|   calibration | | RMS of dphi error / reported sigma: {rms_z:.2} ({:.1} % within 3 sigma); mean squared Mahalanobis position error: {mean_z2:.2} (2 expected); reported sigma of dphi p50 {:.2}°, p90 {:.2}°, p99 {:.2}° | | | | | |",
+                100.0 * within_3,
                 percentile(&mut st.sigma_phi_deg, 0.5),
                 percentile(&mut st.sigma_phi_deg, 0.9),
                 percentile(&mut st.sigma_phi_deg, 0.99),

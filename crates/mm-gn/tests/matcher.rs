@@ -109,14 +109,13 @@ fn recovers_shifts_of_2_m_and_turns_of_10_deg() {
         11,
         |_| Source::Field,
     );
-    // Issue target: < 0.1 m and < 1° in >= 99 %. The position part is met (100 % here,
-    // 99.4 % on 2000 cases in docs/results.md); the rotation part is not (97 % here,
-    // 97.0 % on 2000): the rotation of a 7 m, mostly straight profile at 0.4 µT noise has
-    // a median reported sigma of 0.34° (p99 0.86°), and the errors normalised by that
-    // sigma have unit RMS, so the misses are the information limit, not the solver. The
-    // rotation is therefore also checked against the reported covariance.
-    assert!(frac(t.position_ok, t.n) >= 0.99, "{t:?}");
-    assert!(frac(t.both_ok, t.n) >= 0.95, "{t:?}");
+    // Issue target: < 0.1 m and < 1° in >= 99 %. Met since the sequence averages the
+    // feature over each 0.1 m (`FeatureFilter::BinMean`): 99.8 % on 2000 cases in
+    // docs/results.md (97.0 % with the paper's interpolation, which keeps one sample in
+    // four and leaves the rotation of a 7 m profile at 0.4 µT with a median sigma of
+    // 0.34° instead of 0.16°). The rotation is also checked against the reported
+    // covariance.
+    assert!(frac(t.both_ok, t.n) >= 0.99, "{t:?}");
     assert!(frac(t.rotation_within_3_sigma, t.accepted) >= 0.98, "{t:?}");
     // Covariance calibration: mean squared Mahalanobis position error ~ 2 (2 dof).
     let mean_z2 = t.z2_position / t.accepted as f64;

@@ -178,7 +178,7 @@ pub fn make_case(
     let phi_rad = rng.random_range(-max_phi_deg..=max_phi_deg).to_radians();
     let q = *track.last().unwrap();
     let centre_m = [q[0] - shift_m[0], q[1] - shift_m[1]];
-    let mut sequence = Sequence::new(SequenceConfig::default()).unwrap();
+    let mut sequence = Sequence::new(sequence_config()).unwrap();
     for (k, p) in track.iter().enumerate() {
         let m = match source {
             Source::Field => field.eval(p[0], p[1]),
@@ -202,6 +202,15 @@ pub fn make_case(
         shift_m,
         phi_rad,
         centre_m,
+    }
+}
+
+/// The sequence settings of every generated case: the defaults, or the JSON overrides
+/// in `MM_GN_SEQ` (e.g. `{"feature_filter":"interpolate"}`, for the figures).
+pub fn sequence_config() -> SequenceConfig {
+    match std::env::var("MM_GN_SEQ") {
+        Ok(json) => serde_json::from_str(&json).expect("MM_GN_SEQ: a SequenceConfig in JSON"),
+        Err(_) => SequenceConfig::default(),
     }
 }
 
@@ -265,7 +274,7 @@ pub fn make_corridor_case(
     let phi_rad = rng.random_range(-max_phi_deg..=max_phi_deg).to_radians();
     let q = *track.last().unwrap();
     let centre_m = [q[0] - shift_m[0], q[1] - shift_m[1]];
-    let mut sequence = Sequence::new(SequenceConfig::default()).unwrap();
+    let mut sequence = Sequence::new(sequence_config()).unwrap();
     for (k, p) in track.iter().enumerate() {
         let m = field.eval(p[0], p[1]);
         let feat = [m[0] + noise.sample(rng), m[1] + noise.sample(rng)];

@@ -32,34 +32,49 @@ fn samples() -> Vec<ImuSample> {
         .collect()
 }
 
-fn bench(c: &mut Criterion) {
-    let data = samples();
+/// An aligned PDR (alignment window consumed) and the rest of the walk, to be timed.
+fn aligned(data: &[ImuSample], cfg: PdrConfig) -> (Pdr, &[ImuSample]) {
     let init = PdrInit {
         pos_n_m: [0.0; 3],
         heading_rad: 0.0,
         roll_pitch_rad: None,
     };
-    // Aligned PDR (alignment window consumed), then the rest of the walk is timed.
-    let mut base = Pdr::new(PdrConfig::default(), init).expect("pdr");
+    let mut pdr = Pdr::new(cfg, init).expect("pdr");
     let mut k = 0;
-    while base.state().is_none() {
-        base.push_imu(&data[k]).expect("align");
+    while pdr.state().is_none() {
+        pdr.push_imu(&data[k]).expect("align");
         k += 1;
     }
-    let rest = &data[k..];
+    (pdr, &data[k..])
+}
+
+fn bench(c: &mut Criterion) {
+    let data = samples();
     let mut g = c.benchmark_group("ins_pdr");
-    g.throughput(Throughput::Elements(rest.len() as u64));
-    g.bench_function("push_imu_walk_100hz", |b| {
-        b.iter_batched_ref(
-            || base.clone(),
-            |pdr| {
-                for s in rest {
-                    std::hint::black_box(pdr.push_imu(s).expect("push"));
-                }
-            },
-            BatchSize::LargeInput,
-        )
-    });
+    // The default, and the covariance propagated at every epoch
+    // (`cov_interval_s = 0`, the code before the covariance interval existed).
+    let every_epoch = PdrConfig {
+        cov_interval_s: 0.0,
+        ..PdrConfig::default()
+    };
+    for (name, cfg) in [
+        ("push_imu_walk_100hz", PdrConfig::default()),
+        ("push_imu_walk_100hz_cov_every_epoch", every_epoch),
+    ] {
+        let (base, rest) = aligned(&data, cfg);
+        g.throughput(Throughput::Elements(rest.len() as u64));
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || base.clone(),
+                |pdr| {
+                    for s in rest {
+                        std::hint::black_box(pdr.push_imu(s).expect("push"));
+                    }
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
     g.finish();
 }
 

@@ -68,6 +68,13 @@ pub struct StaticDetector {
     len: usize,
     first_t_s: Option<f64>,
     last_statistic: f64,
+    /// Running sums over the window: `Σ f`, `Σ ω`, `Σ |f|²`, `Σ |ω|²` (recomputed from
+    /// the window every `STATIC_WINDOW_CAPACITY` samples, so round-off cannot build up).
+    sum_f: Vector3<f64>,
+    sum_w: Vector3<f64>,
+    sum_f2: f64,
+    sum_w2: f64,
+    pushes: usize,
 }
 
 impl StaticDetector {
@@ -82,6 +89,36 @@ impl StaticDetector {
             len: 0,
             first_t_s: None,
             last_statistic: f64::INFINITY,
+            sum_f: Vector3::zeros(),
+            sum_w: Vector3::zeros(),
+            sum_f2: 0.0,
+            sum_w2: 0.0,
+            pushes: 0,
+        }
+    }
+
+    fn drop_oldest(&mut self) {
+        let i = self.head;
+        self.sum_f -= self.f[i];
+        self.sum_w -= self.w[i];
+        self.sum_f2 -= self.f[i].norm_squared();
+        self.sum_w2 -= self.w[i].norm_squared();
+        self.head = (self.head + 1) % STATIC_WINDOW_CAPACITY;
+        self.len -= 1;
+    }
+
+    fn resum(&mut self) {
+        let cap = STATIC_WINDOW_CAPACITY;
+        self.sum_f = Vector3::zeros();
+        self.sum_w = Vector3::zeros();
+        self.sum_f2 = 0.0;
+        self.sum_w2 = 0.0;
+        for k in 0..self.len {
+            let i = (self.head + k) % cap;
+            self.sum_f += self.f[i];
+            self.sum_w += self.w[i];
+            self.sum_f2 += self.f[i].norm_squared();
+            self.sum_w2 += self.w[i].norm_squared();
         }
     }
 
@@ -89,19 +126,25 @@ impl StaticDetector {
     pub fn push(&mut self, s: &ImuSample) -> bool {
         let cap = STATIC_WINDOW_CAPACITY;
         if self.len == cap {
-            self.head = (self.head + 1) % cap;
-            self.len -= 1;
+            self.drop_oldest();
         }
         let i = (self.head + self.len) % cap;
         self.t[i] = s.t_s;
         self.w[i] = Vector3::from(s.gyro_rad_s);
         self.f[i] = Vector3::from(s.accel_m_s2);
         self.len += 1;
+        self.sum_f += self.f[i];
+        self.sum_w += self.w[i];
+        self.sum_f2 += self.f[i].norm_squared();
+        self.sum_w2 += self.w[i].norm_squared();
         let first = *self.first_t_s.get_or_insert(s.t_s);
         // Drop samples older than the window.
         while self.len > 1 && s.t_s - self.t[(self.head + 1) % cap] >= self.cfg.window_s {
-            self.head = (self.head + 1) % cap;
-            self.len -= 1;
+            self.drop_oldest();
+        }
+        self.pushes += 1;
+        if self.pushes % cap == 0 {
+            self.resum();
         }
         if s.t_s - first < self.cfg.window_s {
             self.last_statistic = f64::INFINITY;
@@ -111,28 +154,21 @@ impl StaticDetector {
         self.last_statistic < self.cfg.threshold
     }
 
+    /// Eq. 4 from the running sums: with `g_b = g Σf / |Σf|`,
+    /// `Σ |f_k − g_b|² = Σ |f_k|² − 2 g |Σf| + n g²` (O(1) per sample instead of two
+    /// passes over the window).
     fn statistic(&self) -> f64 {
-        let cap = STATIC_WINDOW_CAPACITY;
-        let mut sum_f = Vector3::zeros();
-        let mut sum_w2 = 0.0;
-        for k in 0..self.len {
-            let i = (self.head + k) % cap;
-            sum_f += self.f[i];
-            sum_w2 += self.w[i].norm_squared();
-        }
-        let nf = sum_f.norm();
+        let nf = self.sum_f.norm();
         if nf <= 0.0 {
             return f64::INFINITY;
         }
-        let g_b = sum_f * (self.cfg.gravity_m_s2 / nf);
-        let mut sum_f2 = 0.0;
-        for k in 0..self.len {
-            let i = (self.head + k) % cap;
-            sum_f2 += (self.f[i] - g_b).norm_squared();
-        }
+        let g = self.cfg.gravity_m_s2;
+        let n = self.len as f64;
+        let sum_f2 = (self.sum_f2 - 2.0 * g * nf + n * g * g).max(0.0);
+        let sum_w2 = self.sum_w2.max(0.0);
         // Eq. 4.
         (sum_w2 / self.cfg.gyro_sigma_rad_s.powi(2) + sum_f2 / self.cfg.accel_sigma_m_s2.powi(2))
-            / self.len as f64
+            / n
     }
 
     /// The statistic `T` of the last sample (∞ until the window is full).
@@ -142,11 +178,7 @@ impl StaticDetector {
 
     /// Mean raw gyro over the current window, rad/s.
     pub fn mean_gyro_rad_s(&self) -> Vector3<f64> {
-        let mut s = Vector3::zeros();
-        for k in 0..self.len {
-            s += self.w[(self.head + k) % STATIC_WINDOW_CAPACITY];
-        }
-        s / self.len.max(1) as f64
+        self.sum_w / self.len.max(1) as f64
     }
 
     /// Number of samples in the window.
@@ -380,6 +412,55 @@ impl StepDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Eq. 4 over the window by two passes, as written in the paper.
+    fn two_pass_statistic(d: &StaticDetector) -> f64 {
+        let idx = |k: usize| (d.head + k) % STATIC_WINDOW_CAPACITY;
+        let sum_f: Vector3<f64> = (0..d.len).map(|k| d.f[idx(k)]).sum();
+        let g_b = sum_f * (d.cfg.gravity_m_s2 / sum_f.norm());
+        let (mut sw, mut sf) = (0.0, 0.0);
+        for k in 0..d.len {
+            sw += d.w[idx(k)].norm_squared();
+            sf += (d.f[idx(k)] - g_b).norm_squared();
+        }
+        (sw / d.cfg.gyro_sigma_rad_s.powi(2) + sf / d.cfg.accel_sigma_m_s2.powi(2)) / d.len as f64
+    }
+
+    #[test]
+    fn running_sums_match_the_two_pass_statistic() {
+        // Jittery 200 Hz so the window length varies; long enough to wrap the ring
+        // and the re-summation many times; still and moving stretches alternate.
+        let g = STANDARD_GRAVITY_M_S2;
+        let mut d = StaticDetector::new(StaticConfig::default());
+        let mut t = 0.0;
+        for k in 0..5000 {
+            t += 0.005 * (1.0 + 0.3 * (k as f64 * 0.77).sin());
+            let moving = (k / 700) % 2 == 1;
+            let a = if moving { 2.0 } else { 0.02 };
+            let s = ImuSample {
+                t_s: t,
+                gyro_rad_s: [
+                    0.01 * (k as f64 * 0.3).sin(),
+                    a * 0.1 * (k as f64 * 0.11).cos(),
+                    0.002,
+                ],
+                accel_m_s2: [
+                    a * (k as f64 * 0.21).sin(),
+                    0.1,
+                    g + a * (k as f64 * 0.13).cos(),
+                ],
+            };
+            d.push(&s);
+            if t >= d.cfg.window_s + 0.01 {
+                let two = two_pass_statistic(&d);
+                let run = d.last_statistic();
+                assert!(
+                    (run - two).abs() <= 1e-9 * two.max(1.0),
+                    "sample {k}: running {run} vs two-pass {two}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn still_phone_is_static_and_rotation_is_not() {

@@ -18,8 +18,12 @@
 //!
 //! Discretisation: `Φ = I + F Δt` (first order), `Q = diag(0, N_a² Δt I, N_g² Δt I,
 //! q_bg² Δt I, q_ba² Δt I)`. [`ErrorEkf::predict`] computes `Φ P Φᵀ + Q` block-sparsely
-//! (about 1 500 flops instead of 7 000); [`transition_matrix`] gives the dense `Φ` for
-//! checking. Updates use the Joseph form `(I − K H) P (I − K H)ᵀ + K R Kᵀ` and return the
+//! on the upper block triangle (about 1 000 flops instead of 7 000);
+//! [`ErrorEkf::accumulate`] multiplies epoch transitions together instead (about 60
+//! flops) and [`ErrorEkf::flush`] propagates once over the interval, which the
+//! [`crate::Pdr`] uses to propagate the covariance at a lower rate than the
+//! mechanization (`PdrConfig::cov_interval_s`); [`transition_matrix`] gives the dense `Φ`
+//! for checking. Updates use the Joseph form `(I − K H) P (I − K H)ᵀ + K R Kᵀ` and return the
 //! error estimate, which the caller injects into the [`crate::Ins`] and thereby resets
 //! (the filter itself keeps no error mean: it is zero between updates).
 
@@ -121,6 +125,8 @@ pub struct UpdateOutcome {
 pub struct ErrorEkf {
     p: StateCov,
     noise: ImuNoise,
+    /// Transitions accumulated since `p` was last propagated.
+    pending: Transition,
 }
 
 /// Dense discrete transition matrix `Φ = I + F Δt` for attitude `c_nb` and
@@ -138,6 +144,146 @@ pub fn transition_matrix(c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt_s: f64) -> 
     phi
 }
 
+/// Product `Φ_N ⋯ Φ_1` of epoch transitions `Φ_k = I + F_k Δt_k`, kept in its 3 × 3
+/// blocks. Every `Φ_k` is block upper unitriangular with `Φ[POS,VEL] = Δt I`,
+/// `Φ[VEL,ATT] = (f_n×) Δt`, `Φ[VEL,BA] = −c_nb Δt`, `Φ[ATT,BG] = c_nb Δt`, and so is the
+/// product, with `Φ[POS,VEL] = (Σ Δt) I`, the blocks named below and `Φ[ATT,BA] = 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Transition {
+    /// `Σ Δt`, s: `Φ[POS,VEL]` over `I`, and the interval of the process noise.
+    dt_s: f64,
+    /// `Φ[POS,ATT]`, `Φ[POS,BG]`, `Φ[POS,BA]` (zero for a single epoch).
+    pos_att: Matrix3<f64>,
+    pos_bg: Matrix3<f64>,
+    pos_ba: Matrix3<f64>,
+    /// `Φ[VEL,ATT]`, `Φ[VEL,BG]` (zero for a single epoch), `Φ[VEL,BA]`.
+    vel_att: Matrix3<f64>,
+    vel_bg: Matrix3<f64>,
+    vel_ba: Matrix3<f64>,
+    /// `Φ[ATT,BG]`.
+    att_bg: Matrix3<f64>,
+    epochs: usize,
+}
+
+impl Default for Transition {
+    fn default() -> Self {
+        let z = Matrix3::zeros();
+        Self {
+            dt_s: 0.0,
+            pos_att: z,
+            pos_bg: z,
+            pos_ba: z,
+            vel_att: z,
+            vel_bg: z,
+            vel_ba: z,
+            att_bg: z,
+            epochs: 0,
+        }
+    }
+}
+
+impl Transition {
+    /// `self ← Φ self` with the epoch's `Φ = I + F Δt` (the newer transition on the left).
+    fn push(&mut self, c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt_s: f64) {
+        let a = skew(f_n) * dt_s; // Φ[VEL, ATT]
+        let cg = c_nb * dt_s; // Φ[ATT, BG]
+        if self.epochs > 0 {
+            // Row POS gains Δt × row VEL, row VEL gains Φ[VEL,ATT] × row ATT (old rows).
+            self.pos_att += self.vel_att * dt_s;
+            self.pos_bg += self.vel_bg * dt_s;
+            self.pos_ba += self.vel_ba * dt_s;
+            self.vel_bg += a * self.att_bg;
+        }
+        self.vel_att += a;
+        self.vel_ba -= cg; // −c_nb Δt
+        self.att_bg += cg;
+        self.dt_s += dt_s;
+        self.epochs += 1;
+    }
+
+    /// `P ← Φ (P + a Q) Φᵀ + (1 − a) Q` with `a = (N − 1) / 2N` (see
+    /// [`ErrorEkf::accumulate`]), in place: `M = Φ P` by block rows, then `M Φᵀ` by
+    /// block columns, each on the upper block triangle only, then mirrored.
+    fn propagate(&self, p: &mut StateCov, noise: &ImuNoise) {
+        let t = self.dt_s;
+        let q = [
+            (VEL.start, noise.accel_noise_m_s2_sqrt_hz.powi(2) * t),
+            (ATT.start, noise.gyro_noise_rad_s_sqrt_hz.powi(2) * t),
+            (BG.start, noise.gyro_bias_rw_rad_s_sqrt_s.powi(2) * t),
+            (BA.start, noise.accel_bias_rw_m_s2_sqrt_s.powi(2) * t),
+        ];
+        let n = self.epochs.max(1) as f64;
+        let a = (n - 1.0) / (2.0 * n);
+        if a > 0.0 {
+            for &(k0, qk) in &q {
+                for k in k0..k0 + 3 {
+                    p[(k, k)] += a * qk;
+                }
+            }
+        }
+        // Single epoch: the POS row has no ATT/BG/BA blocks, VEL no BG block.
+        let full = self.epochs > 1;
+        // Rows (M = Φ P), in the order POS, VEL, ATT so each reads the old rows below.
+        // POS: all columns.
+        let mut d0 = p.fixed_view::<3, 15>(VEL.start, 0) * t;
+        if full {
+            d0 += self.pos_att * p.fixed_view::<3, 15>(ATT.start, 0)
+                + self.pos_bg * p.fixed_view::<3, 15>(BG.start, 0)
+                + self.pos_ba * p.fixed_view::<3, 15>(BA.start, 0);
+        }
+        let mut r = p.fixed_view_mut::<3, 15>(POS.start, 0);
+        r += d0;
+        // VEL: columns from VEL on.
+        let mut d1 = self.vel_att * p.fixed_view::<3, 12>(ATT.start, VEL.start)
+            + self.vel_ba * p.fixed_view::<3, 12>(BA.start, VEL.start);
+        if full {
+            d1 += self.vel_bg * p.fixed_view::<3, 12>(BG.start, VEL.start);
+        }
+        let mut r = p.fixed_view_mut::<3, 12>(VEL.start, VEL.start);
+        r += d1;
+        // ATT: columns from ATT on.
+        let d2 = self.att_bg * p.fixed_view::<3, 9>(BG.start, ATT.start);
+        let mut r = p.fixed_view_mut::<3, 9>(ATT.start, ATT.start);
+        r += d2;
+        // Columns (P' = M Φᵀ), rows up to the diagonal block, order POS, VEL, ATT.
+        let mut e0 = p.fixed_view::<3, 3>(POS.start, VEL.start) * t;
+        if full {
+            e0 += p.fixed_view::<3, 3>(POS.start, ATT.start) * self.pos_att.transpose()
+                + p.fixed_view::<3, 3>(POS.start, BG.start) * self.pos_bg.transpose()
+                + p.fixed_view::<3, 3>(POS.start, BA.start) * self.pos_ba.transpose();
+        }
+        let mut c = p.fixed_view_mut::<3, 3>(POS.start, POS.start);
+        c += e0;
+        let mut e1 = p.fixed_view::<6, 3>(POS.start, ATT.start) * self.vel_att.transpose()
+            + p.fixed_view::<6, 3>(POS.start, BA.start) * self.vel_ba.transpose();
+        if full {
+            e1 += p.fixed_view::<6, 3>(POS.start, BG.start) * self.vel_bg.transpose();
+        }
+        let mut c = p.fixed_view_mut::<6, 3>(POS.start, VEL.start);
+        c += e1;
+        let e2 = p.fixed_view::<9, 3>(POS.start, BG.start) * self.att_bg.transpose();
+        let mut c = p.fixed_view_mut::<9, 3>(POS.start, ATT.start);
+        c += e2;
+        for &(k0, qk) in &q {
+            for k in k0..k0 + 3 {
+                p[(k, k)] += (1.0 - a) * qk;
+            }
+        }
+        // Mirror the upper triangle (the diagonal blocks symmetrised through it).
+        for j in 0..N_STATES {
+            for i in j + 1..N_STATES {
+                let v = if i / 3 == j / 3 {
+                    0.5 * (p[(i, j)] + p[(j, i)])
+                } else {
+                    p[(j, i)]
+                };
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+    }
+}
+
 impl ErrorEkf {
     /// A filter with covariance `p0` (symmetrised).
     pub fn new(p0: StateCov, noise: ImuNoise) -> Result<Self> {
@@ -149,6 +295,7 @@ impl ErrorEkf {
         Ok(Self {
             p: 0.5 * (p0 + p0.transpose()),
             noise,
+            pending: Transition::default(),
         })
     }
 
@@ -173,14 +320,18 @@ impl ErrorEkf {
         Self::new(p, noise)
     }
 
-    /// The covariance.
+    /// The covariance as of the last propagation: transitions accumulated since (see
+    /// [`ErrorEkf::accumulate`]) are not in it until [`ErrorEkf::flush`];
+    /// [`ErrorEkf::current_covariance`] gives the current one without flushing.
     pub fn covariance(&self) -> &StateCov {
         &self.p
     }
 
-    /// Replaces the covariance (symmetrised).
+    /// Replaces the covariance (symmetrised) as the covariance *now*: a pending
+    /// transition is dropped (flush before reading the covariance to modify it).
     pub fn set_covariance(&mut self, p: StateCov) {
         self.p = 0.5 * (p + p.transpose());
+        self.pending = Transition::default();
     }
 
     /// The noise model.
@@ -188,78 +339,71 @@ impl ErrorEkf {
         &self.noise
     }
 
-    /// Time update `P ← Φ P Φᵀ + Q` over `dt_s` (eq. 3), block-sparse.
+    /// Time update `P ← Φ P Φᵀ + Q` over `dt_s` (eq. 3), block-sparse, applied at once
+    /// (together with any transitions pending from [`ErrorEkf::accumulate`]).
     pub fn predict(&mut self, c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt_s: f64) {
-        let p = &self.p;
-        let a = skew(f_n) * dt_s; // Φ[VEL, ATT]
-        let cg = c_nb * dt_s; // Φ[ATT, BG]
-        let ca = -c_nb * dt_s; // Φ[VEL, BA]
-                               // M = Φ P (row blocks).
-        let mut m = *p;
-        let dr = p.fixed_rows::<3>(VEL.start) * dt_s;
-        let dv = a * p.fixed_rows::<3>(ATT.start) + ca * p.fixed_rows::<3>(BA.start);
-        let dpsi = cg * p.fixed_rows::<3>(BG.start);
-        {
-            let mut rows = m.fixed_rows_mut::<3>(POS.start);
-            rows += dr;
+        self.accumulate(c_nb, f_n, dt_s);
+        self.flush();
+    }
+
+    /// Multiplies the epoch's transition `Φ = I + F Δt` into the pending transition
+    /// without touching the covariance (about 60 flops); [`ErrorEkf::flush`] applies the
+    /// product. Propagating once over `N` epochs with `Φ_N ⋯ Φ_1` is exact for the
+    /// transition; the process noise `Q` of the interval (`Σ Δt` times the densities) is
+    /// split so that the fraction `(N − 1) / 2N`, the mean share of the interval it would
+    /// have been propagated over, goes in before the product and the rest after:
+    /// `P ← Φ (P + a Q) Φᵀ + (1 − a) Q`. `N = 1` is the plain `Φ P Φᵀ + Q`.
+    pub fn accumulate(&mut self, c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt_s: f64) {
+        self.pending.push(c_nb, f_n, dt_s);
+    }
+
+    /// Number of epochs accumulated since the covariance was last propagated.
+    pub fn pending_epochs(&self) -> usize {
+        self.pending.epochs
+    }
+
+    /// Time accumulated since the covariance was last propagated, s.
+    pub fn pending_s(&self) -> f64 {
+        self.pending.dt_s
+    }
+
+    /// Applies the pending transition to the covariance (no-op when none is pending).
+    pub fn flush(&mut self) {
+        if self.pending.epochs == 0 {
+            return;
         }
-        {
-            let mut rows = m.fixed_rows_mut::<3>(VEL.start);
-            rows += dv;
+        self.pending.propagate(&mut self.p, &self.noise);
+        self.pending = Transition::default();
+    }
+
+    /// The covariance with the pending transition applied (a copy; `covariance()` when
+    /// nothing is pending).
+    pub fn current_covariance(&self) -> StateCov {
+        let mut p = self.p;
+        if self.pending.epochs > 0 {
+            self.pending.propagate(&mut p, &self.noise);
         }
-        {
-            let mut rows = m.fixed_rows_mut::<3>(ATT.start);
-            rows += dpsi;
-        }
-        // P' = M Φᵀ (column blocks).
-        let mut out = m;
-        let dr = m.fixed_columns::<3>(VEL.start) * dt_s;
-        let dv = m.fixed_columns::<3>(ATT.start) * a.transpose()
-            + m.fixed_columns::<3>(BA.start) * ca.transpose();
-        let dpsi = m.fixed_columns::<3>(BG.start) * cg.transpose();
-        {
-            let mut cols = out.fixed_columns_mut::<3>(POS.start);
-            cols += dr;
-        }
-        {
-            let mut cols = out.fixed_columns_mut::<3>(VEL.start);
-            cols += dv;
-        }
-        {
-            let mut cols = out.fixed_columns_mut::<3>(ATT.start);
-            cols += dpsi;
-        }
-        // + Q.
-        let n = &self.noise;
-        let q = [
-            (VEL, n.accel_noise_m_s2_sqrt_hz.powi(2) * dt_s),
-            (ATT, n.gyro_noise_rad_s_sqrt_hz.powi(2) * dt_s),
-            (BG, n.gyro_bias_rw_rad_s_sqrt_s.powi(2) * dt_s),
-            (BA, n.accel_bias_rw_m_s2_sqrt_s.powi(2) * dt_s),
-        ];
-        for (r, qv) in q {
-            for i in r {
-                out[(i, i)] += qv;
-            }
-        }
-        self.p = 0.5 * (out + out.transpose());
+        p
     }
 
     /// Innovation covariance `S = H P Hᵀ + R` and the squared Mahalanobis distance of
-    /// `z` (the gate statistic, χ² with `M` degrees of freedom under the model).
+    /// `z` (the gate statistic, χ² with `M` degrees of freedom under the model), with
+    /// the current covariance (pending transitions included).
     pub fn mahalanobis2<const M: usize>(
         &self,
         z: &SVector<f64, M>,
         h: &SMatrix<f64, M, N_STATES>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<f64> {
-        let s = h * self.p * h.transpose() + r;
+        let p = self.current_covariance();
+        let s = h * p * h.transpose() + r;
         let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation("gate"))?;
         Ok(z.dot(&chol.solve(z)))
     }
 
     /// Measurement update with misclosure `z = h(x̂) − z̃ ≈ H δx + n`, `n ~ N(0, R)`
-    /// (eq. 3). Joseph-form covariance update. Returns the error estimate to inject.
+    /// (eq. 3). Joseph-form covariance update, after flushing any pending transition.
+    /// Returns the error estimate to inject.
     pub fn update<const M: usize>(
         &mut self,
         name: &'static str,
@@ -277,6 +421,7 @@ impl ErrorEkf {
                 "{name} update: measurement not finite"
             )));
         }
+        self.flush();
         let pht = self.p * h.transpose();
         let s = h * pht + r;
         let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation(name))?;
@@ -325,6 +470,77 @@ mod tests {
         }
         let err = (ekf.covariance() - dense).abs().max();
         assert!(err < 1e-15 * dense.abs().max().max(1.0) * 100.0, "{err}");
+    }
+
+    /// A dense, well-conditioned P from a few hundred predicts with turning attitude.
+    fn dense_p() -> ErrorEkf {
+        let mut ekf =
+            ErrorEkf::from_sigmas(&InitialSigmas::default(), ImuNoise::default()).unwrap();
+        for k in 0..300 {
+            let c = c_nb_from_euler(0.1, 0.2, 0.01 * k as f64);
+            ekf.predict(&c, &Vector3::new(0.3, -0.2, 9.9), 0.01);
+        }
+        ekf
+    }
+
+    /// Epoch `k` of a test sequence: attitude, specific force, interval.
+    fn epoch(k: usize) -> (Matrix3<f64>, Vector3<f64>, f64) {
+        let x = k as f64;
+        (
+            c_nb_from_euler(0.1 + 0.02 * x.sin(), -0.15, 0.3 + 0.05 * x),
+            Vector3::new(0.5 * x.cos(), -0.3 + 0.1 * x, 9.8 + 0.4 * (0.7 * x).sin()),
+            0.01 + 0.002 * (1.3 * x).sin(),
+        )
+    }
+
+    #[test]
+    fn accumulated_transition_equals_the_dense_product() {
+        let zero = ImuNoise {
+            gyro_noise_rad_s_sqrt_hz: 0.0,
+            accel_noise_m_s2_sqrt_hz: 0.0,
+            gyro_bias_rw_rad_s_sqrt_s: 0.0,
+            accel_bias_rw_m_s2_sqrt_s: 0.0,
+        };
+        let p0 = *dense_p().covariance();
+        let mut ekf = ErrorEkf::new(p0, zero).unwrap();
+        let mut phi = StateCov::identity();
+        for k in 0..7 {
+            let (c, f, dt) = epoch(k);
+            ekf.accumulate(&c, &f, dt);
+            phi = transition_matrix(&c, &f, dt) * phi;
+        }
+        assert_eq!(ekf.pending_epochs(), 7);
+        // Gates see the current covariance before the flush.
+        let current = ekf.current_covariance();
+        ekf.flush();
+        assert_eq!(ekf.pending_epochs(), 0);
+        let dense = phi * p0 * phi.transpose();
+        let scale = dense.abs().max();
+        assert!((ekf.covariance() - dense).abs().max() < 1e-13 * scale);
+        assert!((current - dense).abs().max() < 1e-13 * scale);
+    }
+
+    #[test]
+    fn accumulated_noise_is_close_to_per_epoch_propagation() {
+        let base = dense_p();
+        let (mut every, mut lazy) = (base.clone(), base.clone());
+        for k in 0..5 {
+            let (c, f, dt) = epoch(k);
+            every.predict(&c, &f, dt);
+            lazy.accumulate(&c, &f, dt);
+        }
+        lazy.flush();
+        let (a, b) = (every.covariance(), lazy.covariance());
+        // Relative to each entry's own scale (sqrt of its two variances).
+        let mut worst: f64 = 0.0;
+        for i in 0..N_STATES {
+            for j in 0..N_STATES {
+                let s = (a[(i, i)] * a[(j, j)]).sqrt();
+                worst = worst.max((a[(i, j)] - b[(i, j)]).abs() / s);
+            }
+        }
+        // 4e-9 when written; the process noise of 5 epochs is what differs.
+        assert!(worst < 1e-7, "worst relative difference {worst:e}");
     }
 
     #[test]

@@ -126,6 +126,15 @@ pub struct PdrConfig {
     pub gap_speed_sigma_m_s: f64,
     /// Turn-rate uncertainty over an IMU gap, rad/s. Default 0.3.
     pub gap_turn_rate_sigma_rad_s: f64,
+    /// Longest interval over which the EKF covariance is propagated in one go, s: the
+    /// epoch transitions are multiplied together ([`ErrorEkf::accumulate`]) and the
+    /// covariance is propagated when they span this much time, and always before a
+    /// measurement update, a gate, a covariance change or a pose reset, so that these
+    /// see the current covariance. The mechanization runs at every epoch regardless.
+    /// 0 = every epoch. Default 0.05 (5 epochs at 100 Hz; see docs/results.md,
+    /// `## ins-pdr`, for the cost and the unchanged accuracy). The covariance reported in
+    /// [`NavState`] is the one of the last propagation, at most this old.
+    pub cov_interval_s: f64,
 }
 
 impl Default for PdrConfig {
@@ -159,6 +168,7 @@ impl Default for PdrConfig {
             max_imu_gap_s: 0.5,
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
+            cov_interval_s: 0.05,
         }
     }
 }
@@ -249,6 +259,7 @@ impl PdrConfig {
             ("static_update_interval_s", self.static_update_interval_s),
             ("align_window_s", self.align_window_s),
             ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
+            ("cov_interval_s", self.cov_interval_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -302,9 +313,10 @@ pub struct NavState {
     pub pitch_rad: f64,
     /// Heading of body +y, CCW from east, rad.
     pub heading_rad: f64,
-    /// Position covariance, m².
+    /// Position covariance, m², as of the last covariance propagation (at most
+    /// [`PdrConfig::cov_interval_s`] old).
     pub pos_cov_m2: [[f64; 3]; 3],
-    /// Heading variance, rad².
+    /// Heading variance, rad², as of the last covariance propagation.
     pub heading_var_rad2: f64,
     /// Gyro bias estimate, rad/s.
     pub gyro_bias_rad_s: [f64; 3],
@@ -649,11 +661,18 @@ impl Pdr {
             self.step_acc.reset();
         }
         let dt = ins.propagate(s)?;
-        ekf.predict(&ins.c_nb(), &ins.f_n_m_s2(), dt);
+        ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
+        // Relative slack so that N epochs of dt reach an interval of N dt.
+        if ekf.pending_s() >= cfg.cov_interval_s * (1.0 - 1e-6) {
+            ekf.flush();
+        }
         self.step_acc.add(ins, dt);
 
         let mut static_interval = None;
         if is_static {
+            if self.static_run.is_none() {
+                ekf.flush();
+            }
             let run = self.static_run.get_or_insert_with(|| StaticRun {
                 start_s: s.t_s,
                 heading_store_rad: ins.heading_rad(),
@@ -686,6 +705,7 @@ impl Pdr {
             self.last_step_peak_s = None;
             self.last_constraint_s = s.t_s;
         } else if let Some(run) = self.static_run.take() {
+            ekf.flush();
             restore_heading_variance(ins, ekf, run.heading_var_store_rad2);
             static_interval = Some(StaticInterval {
                 start_s: run.start_s,
@@ -767,6 +787,7 @@ impl Pdr {
             // must not teach attitude or biases (during a twirl or fidgeting they would
             // absorb the hand's accelerations), so the velocity is decorrelated first and
             // only the velocity is corrected.
+            ekf.flush();
             let mut p = *ekf.covariance();
             for k in VEL.clone() {
                 let d = p[(k, k)];
@@ -850,6 +871,7 @@ impl Pdr {
         *ins = Ins::new(ins.t_s(), pos_n_m, vel.into(), roll, pitch, heading_rad)?
             .with_gravity(self.cfg.gravity_m_s2)
             .with_biases(bg.into(), ba.into());
+        ekf.flush();
         let mut p = *ekf.covariance();
         let sig = self.cfg.initial_sigmas;
         let heading_index = ATT.start + 2;
@@ -890,6 +912,7 @@ impl Pdr {
     pub fn inflate_position_sigma(&mut self, sigma_m: f64) -> Result<()> {
         check_finite("position sigma", &[sigma_m])?;
         let (_, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        ekf.flush();
         let mut p = *ekf.covariance();
         let target = sigma_m * sigma_m;
         for k in POS.start..POS.start + 2 {
@@ -975,6 +998,7 @@ fn bridge_gap(ins: &mut Ins, ekf: &mut ErrorEkf, gap_s: f64, cfg: &PdrConfig) {
     dx[VEL.start + 2] = v.z;
     ins.correct(&dx);
     ins.set_time(ins.t_s() + coast_s);
+    ekf.flush();
     let mut p = *ekf.covariance();
     let dp = (cfg.gap_speed_sigma_m_s * gap_s).powi(2);
     let dv = cfg.gap_speed_sigma_m_s.powi(2);
@@ -1013,6 +1037,7 @@ fn restore_heading_variance(ins: &Ins, ekf: &mut ErrorEkf, var_store_rad2: f64) 
         return;
     }
     let v = h.transpose() / n2;
+    ekf.flush();
     let mut p = *ekf.covariance();
     let add = v * v.transpose() * missing;
     let mut block = p.fixed_view_mut::<3, 3>(ATT.start, ATT.start);

@@ -291,6 +291,7 @@ pub fn step_velocity_robust(
     max_mahalanobis2: f64,
 ) -> Result<(UpdateOutcome, f64)> {
     let (z, h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
+    ekf.flush();
     let d2 = ekf.mahalanobis2(&z, &h, &r)?;
     if d2 > max_mahalanobis2 {
         let mut p = *ekf.covariance();

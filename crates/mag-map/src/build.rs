@@ -42,6 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::delaunay;
 use crate::grid::{MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};
+use crate::offsets::{self, TrackOffsets};
 use crate::{MagMap, MapError};
 
 /// One survey sample: map-frame position and the `[m_h, m_v]` feature (eq. 10).
@@ -79,6 +80,9 @@ pub struct GridConfig {
     /// Extra border around the samples' bounding box, metres. Default 1.5, so that the
     /// extrapolated band around the outermost samples fits on the grid.
     pub margin_m: f64,
+    /// Per-track feature offsets estimated where tracks overlap and subtracted before
+    /// gridding (off by default; see [`TrackOffsets`]).
+    pub track_offsets: TrackOffsets,
 }
 
 impl Default for GridConfig {
@@ -90,6 +94,7 @@ impl Default for GridConfig {
             lowpass_window_m: 0.2,
             thinning_cell_m: 0.1,
             margin_m: 1.5,
+            track_offsets: TrackOffsets::default(),
         }
     }
 }
@@ -98,7 +103,7 @@ impl GridConfig {
     /// Check every field's range.
     pub fn validate(&self) -> Result<(), MapError> {
         let max_extrapolation = 254.0 * SUPPORT_UNIT_M;
-        let checks: [(&str, f64, f64, f64); 6] = [
+        let checks: [(&str, f64, f64, f64); 7] = [
             ("resolution_m", self.resolution_m, 1e-3, 1e3),
             (
                 "max_extrapolation_m",
@@ -110,6 +115,7 @@ impl GridConfig {
             ("lowpass_window_m", self.lowpass_window_m, 0.0, 1e3),
             ("thinning_cell_m", self.thinning_cell_m, 1e-3, 1e3),
             ("margin_m", self.margin_m, 0.0, 1e3),
+            ("track_offsets.cell_m", self.track_offsets.cell_m, 1e-3, 1e3),
         ];
         for (name, value, lo, hi) in checks {
             if !(value.is_finite() && value >= lo && value <= hi) {
@@ -147,6 +153,13 @@ pub struct BuildReport {
     pub nodes_nearest: usize,
     /// `nodes_covered / nodes`.
     pub covered_fraction: f64,
+    /// The offset `[m_h, m_v]` subtracted from each track, µT, in input order (all zero
+    /// unless [`GridConfig::track_offsets`] is enabled).
+    #[serde(default)]
+    pub track_offsets_ut: Vec<[f32; 2]>,
+    /// Tracks that shared enough cells with others to get an offset.
+    #[serde(default)]
+    pub tracks_with_offset: usize,
 }
 
 /// A working point: position and feature in double precision.
@@ -174,6 +187,7 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
     let mut samples: Vec<Pt> = Vec::new();
     let mut track_buf: Vec<Pt> = Vec::new();
     let mut lowpass_buf = LowpassScratch::default();
+    let mut ranges = Vec::with_capacity(tracks.len());
     for track in tracks {
         let track = track.as_ref();
         samples_in += track.len();
@@ -193,12 +207,27 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
                 samples_rejected += 1;
             }
         }
+        let start = samples.len();
         lowpass_into(
             &track_buf,
             config.lowpass_window_m,
             &mut lowpass_buf,
             &mut samples,
         );
+        ranges.push(start..samples.len());
+    }
+    let (offsets, tracks_with_offset) = if config.track_offsets.enabled {
+        let positions: Vec<[f64; 2]> = samples.iter().map(|p| [p.x, p.y]).collect();
+        let values: Vec<[f64; 2]> = samples.iter().map(|p| p.v).collect();
+        offsets::estimate(&positions, &values, &ranges, &config.track_offsets)
+    } else {
+        (vec![[0.0; 2]; ranges.len()], 0)
+    };
+    for (r, o) in ranges.iter().zip(&offsets) {
+        for p in &mut samples[r.clone()] {
+            p.v[0] -= o[0];
+            p.v[1] -= o[1];
+        }
     }
     if samples.is_empty() {
         return Err(MapError::InvalidInput(
@@ -320,6 +349,8 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
         nodes_interpolated,
         nodes_nearest,
         covered_fraction: nodes_covered as f64 / n_nodes as f64,
+        track_offsets_ut: offsets.iter().map(|o| [o[0] as f32, o[1] as f32]).collect(),
+        tracks_with_offset,
     };
     Ok((map, report))
 }

@@ -61,11 +61,13 @@ mod delaunay;
 mod error;
 pub mod file;
 mod grid;
+mod offsets;
 mod pyramid;
 
 pub use build::{build_map, BuildReport, GridConfig, SurveyPoint};
 pub use error::MapError;
 pub use grid::{MagMap, Sample, MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};
+pub use offsets::TrackOffsets;
 pub use pyramid::MapPyramid;
 
 /// Number of feature channels stored per node: `m_h` and `m_v`.

@@ -1,0 +1,177 @@
+//! Per-track offsets (`GridConfig::track_offsets`): a crossing survey whose tracks carry
+//! injected constant offsets, gridded with and without the estimate.
+
+use mag_map::{build_map, GridConfig, MagMap, SurveyPoint, TrackOffsets};
+
+/// Smooth field: background plus Gaussian anomalies of 1.5-2 m and 2-4 µT.
+fn field(x: f64, y: f64) -> [f64; 2] {
+    const ANOMALIES: [(f64, f64, f64, f64, f64); 6] = [
+        (4.0, 5.0, 1.5, 4.0, -3.0),
+        (10.0, 12.0, 2.0, -3.0, 2.0),
+        (15.0, 4.0, 1.8, 3.0, 4.0),
+        (19.0, 15.0, 2.0, -2.5, -3.0),
+        (6.0, 16.0, 1.5, 3.5, 2.5),
+        (13.0, 8.0, 1.6, 2.0, -4.0),
+    ];
+    let mut m = [22.0, -38.0];
+    for (x0, y0, s, ah, av) in ANOMALIES {
+        let g = (-((x - x0).powi(2) + (y - y0).powi(2)) / (2.0 * s * s)).exp();
+        m[0] += ah * g;
+        m[1] += av * g;
+    }
+    m
+}
+
+/// A deterministic offset in [-3, 3] µT per track and channel.
+fn injected(t: usize) -> [f64; 2] {
+    let h = |k: usize| ((k as f64 * 0.618_034 + 0.123).fract() - 0.5) * 6.0;
+    [h(2 * t), h(2 * t + 1)]
+}
+
+/// Lines along x every 1 m and along y every 2 m over 20 m x 20 m, each its own track
+/// with its own offset.
+fn crossing_survey() -> Vec<Vec<SurveyPoint>> {
+    let mut tracks = Vec::new();
+    let line = |a: [f64; 2], b: [f64; 2], o: [f64; 2]| -> Vec<SurveyPoint> {
+        let n = 1000;
+        (0..=n)
+            .map(|k| {
+                let s = k as f64 / n as f64;
+                let (x_m, y_m) = (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]));
+                let v = field(x_m, y_m);
+                SurveyPoint {
+                    x_m,
+                    y_m,
+                    value_ut: [(v[0] + o[0]) as f32, (v[1] + o[1]) as f32],
+                }
+            })
+            .collect()
+    };
+    for j in 0..=20 {
+        let t = tracks.len();
+        tracks.push(line([0.0, j as f64], [20.0, j as f64], injected(t)));
+    }
+    for i in 0..=10 {
+        let t = tracks.len();
+        let x = 2.0 * i as f64;
+        tracks.push(line([x, 0.0], [x, 20.0], injected(t)));
+    }
+    tracks
+}
+
+/// RMS map error about its mean (the gauge leaves one constant free), µT, both channels,
+/// over the nodes of the interior.
+fn rms_about_mean(map: &MagMap) -> f64 {
+    let mut e = Vec::new();
+    for i in 0..=38 {
+        for j in 0..=38 {
+            let (x, y) = (1.0 + 0.47 * i as f64, 1.0 + 0.47 * j as f64);
+            let s = map.sample(x, y).expect("interior is covered");
+            let f = field(x, y);
+            e.push([f64::from(s.value[0]) - f[0], f64::from(s.value[1]) - f[1]]);
+        }
+    }
+    let n = e.len() as f64;
+    let mean = [
+        e.iter().map(|d| d[0]).sum::<f64>() / n,
+        e.iter().map(|d| d[1]).sum::<f64>() / n,
+    ];
+    let ss: f64 = e
+        .iter()
+        .map(|d| (d[0] - mean[0]).powi(2) + (d[1] - mean[1]).powi(2))
+        .sum();
+    (ss / (2.0 * n)).sqrt()
+}
+
+#[test]
+fn injected_track_offsets_are_removed() {
+    let tracks = crossing_survey();
+    let off = GridConfig::default();
+    let on = GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: true,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let (map_off, report_off) = build_map(&tracks, &off).unwrap();
+    let (map_on, report_on) = build_map(&tracks, &on).unwrap();
+    assert_eq!(report_off.tracks_with_offset, 0);
+    assert!(report_off.track_offsets_ut.iter().all(|o| *o == [0.0; 2]));
+    assert_eq!(report_on.tracks_with_offset, tracks.len());
+
+    // Estimated offsets equal the injected ones up to one constant per channel.
+    for c in 0..2 {
+        let d: Vec<f64> = report_on
+            .track_offsets_ut
+            .iter()
+            .enumerate()
+            .map(|(t, o)| f64::from(o[c]) - injected(t)[c])
+            .collect();
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let worst = d.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.3, "channel {c}: worst offset error {worst:.3} µT");
+    }
+
+    let (e_off, e_on) = (rms_about_mean(&map_off), rms_about_mean(&map_on));
+    assert!(
+        e_on < 0.25 * e_off && e_on < 0.4,
+        "map error about its mean: {e_off:.3} µT without, {e_on:.3} µT with offsets"
+    );
+}
+
+#[test]
+fn consistent_tracks_get_no_offsets() {
+    // Without injected offsets the estimate stays near zero: what is left is the
+    // estimator's resolution here (two crossing tracks sample different parts of a 1 m
+    // cell of a field with gradients up to about 2 µT/m).
+    let tracks: Vec<Vec<SurveyPoint>> = crossing_survey()
+        .into_iter()
+        .enumerate()
+        .map(|(t, tr)| {
+            let o = injected(t);
+            tr.into_iter()
+                .map(|p| SurveyPoint {
+                    value_ut: [
+                        (f64::from(p.value_ut[0]) - o[0]) as f32,
+                        (f64::from(p.value_ut[1]) - o[1]) as f32,
+                    ],
+                    ..p
+                })
+                .collect()
+        })
+        .collect();
+    let on = GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: true,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let (_, report) = build_map(&tracks, &on).unwrap();
+    let worst = report
+        .track_offsets_ut
+        .iter()
+        .flat_map(|o| o.iter().map(|v| v.abs()))
+        .fold(0.0f32, f32::max);
+    assert!(worst < 0.3, "offsets of consistent tracks up to {worst} µT");
+}
+
+#[test]
+fn old_configs_still_load() {
+    let cfg: GridConfig = serde_json::from_str(r#"{"resolution_m": 0.2}"#).unwrap();
+    assert!(!cfg.track_offsets.enabled);
+    let cfg: GridConfig =
+        serde_json::from_str(r#"{"track_offsets": {"enabled": true, "cell_m": 0.5}}"#).unwrap();
+    assert!(cfg.track_offsets.enabled);
+    assert_eq!(cfg.track_offsets.min_shared_cells, 5);
+    assert!(GridConfig {
+        track_offsets: TrackOffsets {
+            cell_m: 0.0,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    }
+    .validate()
+    .is_err());
+}

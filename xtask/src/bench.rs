@@ -41,6 +41,33 @@ pub struct BenchArgs {
     /// Write docs/results.md under this workspace root instead of this one.
     #[arg(long)]
     root: Option<PathBuf>,
+    /// The commit the `magloc` binary was built from, for the section's first line
+    /// (default: `git rev-parse --short HEAD` in the root, marked when the tree has
+    /// uncommitted changes).
+    #[arg(long)]
+    commit: Option<String>,
+}
+
+/// `git rev-parse --short HEAD` in `root`, with " + uncommitted changes" when tracked
+/// files differ from it; `None` outside a git checkout.
+fn git_commit(root: &Path) -> Option<String> {
+    let git = |args: &[&str]| {
+        Command::new("git")
+            .current_dir(root)
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let head = git(&["rev-parse", "--short", "HEAD"])?;
+    let dirty =
+        git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    Some(if dirty {
+        format!("{head} + uncommitted changes")
+    } else {
+        head
+    })
 }
 
 /// The solutions in table order, with labels.
@@ -214,6 +241,11 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
         None => magloc_binary(root)?,
     };
     let root = args.root.as_deref().unwrap_or(root);
+    let commit = args
+        .commit
+        .clone()
+        .or_else(|| git_commit(root))
+        .unwrap_or_else(|| "unknown commit".into());
     let work = root.join("target/bench");
     std::fs::create_dir_all(&work).with_context(|| format!("{}: cannot create", work.display()))?;
     let mut main_rows = String::new();
@@ -306,6 +338,10 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
         }
     }
     let mut md = String::from("## baselines and bench\n\n");
+    md += &format!(
+        "Figures below: `cargo xtask bench` with `magloc` built from {commit}. The section \
+         is rewritten by the command; the discussion is in `## baselines: findings`.\n\n"
+    );
     md += "`cargo xtask bench` (one `magloc` process at a time, each single-threaded, on a \
            2-core machine shared with other jobs: times are noisy, ratios within a row are \
            from the same run). Solutions: `ins`, `mm`, `mm_ins` of the paper; `pf` particle \

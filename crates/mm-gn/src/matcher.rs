@@ -92,7 +92,7 @@ pub struct MatcherConfig {
     /// so 1 µT rejects every real match; with 3 µT the relative test
     /// ([`MatcherConfig::min_explained_fraction`]) does most of the rejecting
     /// (`docs/results.md`, `matching on real fields`). Prefer 1.0 on exact maps: there
-    /// it rejects 99 % of sequences from elsewhere, 3.0 about 95 %.
+    /// it rejects 99.9 % of sequences from elsewhere, 3.0 about 93 % (`## mm-gn`).
     pub max_rms_residual_ut: f64,
     /// Smallest fraction of the profile's variance (about its mean) that the map
     /// explains at the optimum: `1 - SSR / SST`. Default 0.7.

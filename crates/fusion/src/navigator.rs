@@ -70,6 +70,32 @@ pub struct IntegrationConfig {
     /// How far the corrections (match minus filter position) of those gated matches may
     /// lie from their mean, metres. Default 1.0.
     pub gate_recovery_agree_m: f64,
+    /// Re-acquisition: after this many closed-loop match attempts in a row without an
+    /// accepted one, each attempt that fails also tries the sequence turned about its
+    /// newest point by multiples of `reacquire_step_deg` out to
+    /// `reacquire_span_deg` (a heading lost in an IMU gap during a turn, or a gyro that
+    /// clipped, leaves a track of the right shape pointing the wrong way, which the
+    /// Gauss-Newton basin of about ±10° cannot reach). The best accepted hypothesis is
+    /// used only if no other hypothesis placing the walker more than 2 m away comes
+    /// within `reacquire_ratio` of its cost; it then resets the closed loop's position
+    /// and heading (with the initial sigmas). Turns are tried only within 3 standard
+    /// deviations of the filter's own heading uncertainty, or out to the full span after
+    /// a bridged IMU gap (whose turn is lost, while the filter's heading sigma does not
+    /// show it for long): a filter that has reason to trust its heading is not searched
+    /// beyond it, since every extra hypothesis is a chance of a false match (measured:
+    /// the full span always gave false re-acquisitions on the `map-hole` and `wrong-map`
+    /// faults of `cargo xtask faults`). 0 = never. Default 10.
+    pub reacquire_after_rejections: usize,
+    /// Angle step of the re-acquisition hypotheses, degrees. Default 15.
+    pub reacquire_step_deg: f64,
+    /// Largest turn tried by re-acquisition, degrees (at most 180). Default 90.
+    pub reacquire_span_deg: f64,
+    /// Required cost ratio of the runner-up hypothesis over the best one. Default 1.5.
+    pub reacquire_ratio: f64,
+    /// A re-acquisition is used only when this many consecutive attempts found the same
+    /// hypothesis: turns within one step and corrections (match minus filter position)
+    /// within `gate_recovery_agree_m` of their mean. Default 2.
+    pub reacquire_confirmations: usize,
     /// Standard deviation of the initial position given from elsewhere (the first
     /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
     pub init_position_sigma_m: f64,
@@ -92,6 +118,11 @@ impl Default for IntegrationConfig {
             prior_growth_per_m: 0.1,
             gate_recovery_matches: 3,
             gate_recovery_agree_m: 1.0,
+            reacquire_after_rejections: 10,
+            reacquire_step_deg: 15.0,
+            reacquire_span_deg: 90.0,
+            reacquire_ratio: 1.5,
+            reacquire_confirmations: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
         }
@@ -301,6 +332,19 @@ pub struct Navigator {
     /// Corrections (match minus filter position, metres) of the gated matches since the
     /// last accepted one, newest last.
     gated_corrections: Vec<[f64; 2]>,
+    /// Closed-loop match attempts since the last accepted one.
+    attempts_since_match: usize,
+    /// Whether the closed loop's heading is suspect beyond what its covariance says: an
+    /// IMU gap was bridged since its last accepted match (the turn during the gap is
+    /// lost).
+    heading_suspect: bool,
+    /// Accepted closed-loop matches since the last bridged IMU gap.
+    accepted_since_gap: usize,
+    /// Unconfirmed re-acquisitions of the last attempts (turn rad, correction m).
+    reacquire_pending: Vec<(f64, [f64; 2])>,
+    /// Buffers of the re-acquisition hypotheses.
+    hyp_points: Vec<[f64; 2]>,
+    hyp_features: Vec<[f64; 2]>,
     inputs: InputReport,
     imu_clock: StreamClock,
     mag_clock: StreamClock,
@@ -353,6 +397,12 @@ impl Navigator {
             walked_since_match_m: 0.0,
             last_closed_xy: None,
             gated_corrections: Vec::new(),
+            attempts_since_match: 0,
+            reacquire_pending: Vec::new(),
+            heading_suspect: false,
+            accepted_since_gap: 0,
+            hyp_points: Vec::with_capacity(capacity),
+            hyp_features: Vec::with_capacity(capacity),
             inputs: InputReport::default(),
             imu_clock: StreamClock::default(),
             mag_clock: StreamClock::default(),
@@ -392,6 +442,9 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
+        self.attempts_since_match = 0;
+        self.reacquire_pending.clear();
+        self.heading_suspect = false;
         Ok(())
     }
 
@@ -422,6 +475,8 @@ impl Navigator {
                 // no reliable shape, so both sequences start afresh after it.
                 self.closed_sequence.clear();
                 self.open.sequence.clear();
+                self.heading_suspect = true;
+                self.accepted_since_gap = 0;
             }
         }
         match &admitted {
@@ -559,6 +614,66 @@ impl Navigator {
         ]
     }
 
+    /// The re-acquisition search of [`IntegrationConfig::reacquire_after_rejections`]:
+    /// the closed-loop sequence turned about its newest point by each hypothesis angle
+    /// (0 excluded: the plain match just failed), matched with `prior`. Returns the turn
+    /// and the match of the unambiguous best accepted hypothesis.
+    fn reacquire(
+        &mut self,
+        prior: &Prior,
+        span_deg: f64,
+    ) -> Result<Option<(f64, Match)>, FusionError> {
+        let ic = self.config.integration;
+        if !(ic.reacquire_step_deg > 0.0) || !(span_deg >= ic.reacquire_step_deg) {
+            return Ok(None);
+        }
+        let Some(centre) = self.closed_sequence.newest().map(|q| q.position_m) else {
+            return Ok(None);
+        };
+        let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
+        let mut best: Option<(f64, Match)> = None;
+        let mut found: Vec<(f64, [f64; 2])> = Vec::new();
+        for k in (-n..=n).filter(|&k| k != 0) {
+            let turn = (k as f64 * ic.reacquire_step_deg).to_radians();
+            if k == n && turn >= std::f64::consts::PI - 1e-9 {
+                // +180° is the -180° hypothesis again.
+                continue;
+            }
+            let (sn, cs) = turn.sin_cos();
+            self.hyp_points.clear();
+            self.hyp_features.clear();
+            for q in self.closed_sequence.iter() {
+                let d = [q.position_m[0] - centre[0], q.position_m[1] - centre[1]];
+                self.hyp_points.push([
+                    centre[0] + cs * d[0] - sn * d[1],
+                    centre[1] + sn * d[0] + cs * d[1],
+                ]);
+                self.hyp_features.push(q.feature_ut);
+            }
+            let m = self.matcher.match_points(
+                &self.levels,
+                &self.hyp_points,
+                &self.hyp_features,
+                Some(prior),
+            )?;
+            if !m.verdict.is_accepted() {
+                continue;
+            }
+            found.push((m.cost, m.position_m));
+            if best.as_ref().is_none_or(|(_, b)| m.cost < b.cost) {
+                best = Some((turn, m));
+            }
+        }
+        let Some((turn, m)) = best else {
+            return Ok(None);
+        };
+        let rival = found.iter().any(|(cost, p)| {
+            (p[0] - m.position_m[0]).hypot(p[1] - m.position_m[1]) > 2.0
+                && *cost < ic.reacquire_ratio * m.cost
+        });
+        Ok(if rival { None } else { Some((turn, m)) })
+    }
+
     /// Records the correction of a match the EKF gate refused; true when the last
     /// [`IntegrationConfig::gate_recovery_matches`] such corrections (with no accepted
     /// match between them) all lie within [`IntegrationConfig::gate_recovery_agree_m`]
@@ -607,9 +722,53 @@ impl Navigator {
             [cov[0][0] + grown, cov[0][1]],
             [cov[1][0], cov[1][1] + grown],
         ]);
-        let m = self
-            .matcher
-            .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
+        let mut m =
+            self.matcher
+                .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
+        self.attempts_since_match += 1;
+        let ic = self.config.integration;
+        // Turn of the sequence about its newest point before the match (re-acquisition).
+        let mut pre_turn_rad = 0.0;
+        if !m.verdict.is_accepted()
+            && ic.reacquire_after_rejections > 0
+            && self.attempts_since_match > ic.reacquire_after_rejections
+        {
+            let span_deg = if self.heading_suspect {
+                ic.reacquire_span_deg
+            } else {
+                ic.reacquire_span_deg
+                    .min(3.0 * state.heading_var_rad2.max(0.0).sqrt().to_degrees())
+            };
+            match self.reacquire(&prior, span_deg)? {
+                Some((turn, hm)) => {
+                    let now = [state.pos_n_m[0], state.pos_n_m[1]];
+                    let c = hm.centre_m;
+                    let (sn, cs) = turn.sin_cos();
+                    let d = [now[0] - c[0], now[1] - c[1]];
+                    let z =
+                        hm.transform([c[0] + cs * d[0] - sn * d[1], c[1] + sn * d[0] + cs * d[1]]);
+                    let need = ic.reacquire_confirmations.max(1);
+                    if self.reacquire_pending.len() >= need {
+                        self.reacquire_pending.remove(0);
+                    }
+                    self.reacquire_pending
+                        .push((turn, [z[0] - now[0], z[1] - now[1]]));
+                    let turns_agree = self.reacquire_pending.iter().all(|(t, _)| {
+                        (t - turn).abs() <= ic.reacquire_step_deg.to_radians() + 1e-9
+                    });
+                    let corrections: Vec<[f64; 2]> =
+                        self.reacquire_pending.iter().map(|(_, c)| *c).collect();
+                    if self.reacquire_pending.len() >= need
+                        && turns_agree
+                        && corrections_agree(&corrections, ic.gate_recovery_agree_m)
+                    {
+                        pre_turn_rad = turn;
+                        m = hm;
+                    }
+                }
+                None => self.reacquire_pending.clear(),
+            }
+        }
         let predicted = self.closed_sequence.newest().map_or(p, |q| q.position_m);
         let mut event = MatchEvent {
             t_s: m.t_s.unwrap_or(out.t_s),
@@ -630,7 +789,15 @@ impl Navigator {
             // The measurement for the current epoch: the current INS position carried by
             // the matched transform (the newest point is at most one spacing behind).
             let now = [state.pos_n_m[0], state.pos_n_m[1]];
-            let z = m.transform(now);
+            let reacquired = pre_turn_rad != 0.0;
+            let z = if reacquired {
+                let c = m.centre_m;
+                let (sn, cs) = pre_turn_rad.sin_cos();
+                let d = [now[0] - c[0], now[1] - c[1]];
+                m.transform([c[0] + cs * d[0] - sn * d[1], c[1] + sn * d[0] + cs * d[1]])
+            } else {
+                m.transform(now)
+            };
             let r = self.match_covariance(&m);
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
@@ -638,7 +805,30 @@ impl Navigator {
             let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
             let passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
-            let recovered = !passed && self.gate_recovery(correction);
+            let recovered = !passed && !reacquired && self.gate_recovery(correction);
+            if reacquired {
+                // Lost: start again from the re-acquired pose.
+                let heading = state.heading_rad + pre_turn_rad + m.xi[2];
+                self.closed
+                    .reset_pose([z[0], z[1], state.pos_n_m[2]], heading)?;
+                event.recovered = true;
+                event.accepted = true;
+                self.matched_since_output = true;
+                self.gated_corrections.clear();
+                self.walked_since_match_m = 0.0;
+                self.attempts_since_match = 0;
+                self.reacquire_pending.clear();
+                self.heading_suspect = false;
+                if let Some(after) = self.closed.state() {
+                    self.closed_sequence.transform(
+                        now,
+                        after.heading_rad - state.heading_rad,
+                        [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
+                    );
+                }
+                self.events.push(event);
+                return Ok(());
+            }
             if recovered {
                 // The filter was over-confident: let it take the correction.
                 let size = correction[0].hypot(correction[1]);
@@ -648,6 +838,14 @@ impl Navigator {
             if passed || recovered {
                 self.gated_corrections.clear();
                 self.walked_since_match_m = 0.0;
+                self.attempts_since_match = 0;
+                self.reacquire_pending.clear();
+                // Matches right after a gap may be false ones that fit the wrongly
+                // turned track locally: the heading stays suspect for a few.
+                self.accepted_since_gap += 1;
+                if self.accepted_since_gap >= SUSPECT_CLEARED_AFTER {
+                    self.heading_suspect = false;
+                }
                 let heading_before = state.heading_rad;
                 self.closed.update_position_2d(z, r)?;
                 // The match's rotation as a heading fix (beyond the paper, which feeds
@@ -761,6 +959,10 @@ fn corrections_agree(corrections_m: &[[f64; 2]], agree_m: f64) -> bool {
         .iter()
         .all(|c| (c[0] - mean[0]).hypot(c[1] - mean[1]) <= agree_m)
 }
+
+/// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted
+/// again (re-acquisition then searches only within the filter's heading sigma).
+const SUSPECT_CLEARED_AFTER: usize = 5;
 
 /// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
 /// to zero).

@@ -1,5 +1,6 @@
 //! One match of a 70-point sequence on a 0.1 m map: coarse-to-fine on and off, with and
-//! without the prior-sized search. `cargo bench -p mm-gn`.
+//! without the prior-sized search; and `Sequence::push` per magnetometer sample with each
+//! feature filter. `cargo bench -p mm-gn`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -8,8 +9,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use common::{make_case, Field, Source};
-use criterion::{criterion_group, criterion_main, Criterion};
-use mm_gn::{Matcher, MatcherConfig, Prior};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use mm_gn::{FeatureFilter, Matcher, MatcherConfig, Prior, Sequence, SequenceConfig};
 
 fn bench(c: &mut Criterion) {
     let field = Field::random(1000);
@@ -116,6 +117,43 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
+/// Feeding a 20 m walk (a sample every 2.5 cm, 801 samples) through a 7 m `Sequence`:
+/// the cost per magnetometer sample of each feature filter.
+fn bench_push(c: &mut Criterion) {
+    let field = Field::random(1000);
+    let mut rng = common::rng(7);
+    let track = common::walk(&mut rng, 20.0, 0.025, 10.0, 30.0);
+    let samples: Vec<([f64; 2], [f64; 2])> =
+        track.iter().map(|p| (*p, field.eval(p[0], p[1]))).collect();
+    let mut group = c.benchmark_group("sequence_push");
+    group
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(2))
+        .throughput(Throughput::Elements(samples.len() as u64));
+    for (name, feature_filter) in [
+        ("interpolate", FeatureFilter::Interpolate),
+        ("bin_mean", FeatureFilter::BinMean),
+    ] {
+        let mut seq = Sequence::new(SequenceConfig {
+            feature_filter,
+            ..Default::default()
+        })
+        .unwrap();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                seq.clear();
+                let mut triggers = 0;
+                for (k, (p, f)) in samples.iter().enumerate() {
+                    triggers += usize::from(seq.push(k as f64 * 0.02, *p, *f).unwrap());
+                }
+                black_box((triggers, seq.len()))
+            })
+        });
+    }
+    group.finish();
+}
+
 /// User + system CPU time of the calling thread, seconds (Linux `/proc`, 100 ticks/s).
 fn thread_cpu_s() -> Option<f64> {
     let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
@@ -127,5 +165,5 @@ fn thread_cpu_s() -> Option<f64> {
     Some((utime + stime) / 100.0)
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, bench_push);
 criterion_main!(benches);

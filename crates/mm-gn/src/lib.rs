@@ -36,6 +36,11 @@
 //!
 //! ## Beyond the paper, by measurement (docs/results.md, `## mm-gn`)
 //!
+//! * The sequence averages the feature over the 0.1 m around each point
+//!   ([`FeatureFilter::BinMean`]) instead of interpolating it at the point: with a sample
+//!   every 2.5 cm the paper's interpolation uses one sample in four. On the synthetic
+//!   fields (0.4 µT per sample) this took ±2 m / ±10° recovery to < 0.1 m and < 1° from
+//!   97.0 % to 99.8 % (median σ of the rotation 0.34° → 0.16°).
 //! * Coarse levels estimate the shift only; `dphi` is estimated on level 0 (a smoothed
 //!   map says little about rotation; letting it turn there sent many starts astray).
 //! * With a [`Prior`], the descent starts on the coarsest level whose cell is at most

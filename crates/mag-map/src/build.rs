@@ -157,6 +157,10 @@ pub struct BuildReport {
     /// unless [`GridConfig::track_offsets`] is enabled).
     #[serde(default)]
     pub track_offsets_ut: Vec<[f32; 2]>,
+    /// Amplitude `hypot(a, b)` of each track's heading terms `[m_h, m_v]`, µT (all zero
+    /// unless [`TrackOffsets::heading_terms`] is on).
+    #[serde(default)]
+    pub track_heading_amplitude_ut: Vec<[f32; 2]>,
     /// Tracks that shared enough cells with others to get an offset.
     #[serde(default)]
     pub tracks_with_offset: usize,
@@ -216,19 +220,19 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
         );
         ranges.push(start..samples.len());
     }
-    let (offsets, tracks_with_offset) = if config.track_offsets.enabled {
+    let (params, tracks_with_offset) = if config.track_offsets.enabled {
         let positions: Vec<[f64; 2]> = samples.iter().map(|p| [p.x, p.y]).collect();
-        let values: Vec<[f64; 2]> = samples.iter().map(|p| p.v).collect();
-        offsets::estimate(&positions, &values, &ranges, &config.track_offsets)
-    } else {
-        (vec![[0.0; 2]; ranges.len()], 0)
-    };
-    for (r, o) in ranges.iter().zip(&offsets) {
-        for p in &mut samples[r.clone()] {
-            p.v[0] -= o[0];
-            p.v[1] -= o[1];
+        let mut values: Vec<[f64; 2]> = samples.iter().map(|p| p.v).collect();
+        let (params, solved) =
+            offsets::estimate(&positions, &values, &ranges, &config.track_offsets);
+        offsets::apply(&positions, &mut values, &ranges, &params);
+        for (p, v) in samples.iter_mut().zip(values) {
+            p.v = v;
         }
-    }
+        (params, solved)
+    } else {
+        (vec![[[0.0; 3]; 2]; ranges.len()], 0)
+    };
     if samples.is_empty() {
         return Err(MapError::InvalidInput(
             "no usable survey samples (empty input or all non-finite)".to_string(),
@@ -349,7 +353,14 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
         nodes_interpolated,
         nodes_nearest,
         covered_fraction: nodes_covered as f64 / n_nodes as f64,
-        track_offsets_ut: offsets.iter().map(|o| [o[0] as f32, o[1] as f32]).collect(),
+        track_offsets_ut: params
+            .iter()
+            .map(|p| [p[0][0] as f32, p[1][0] as f32])
+            .collect(),
+        track_heading_amplitude_ut: params
+            .iter()
+            .map(|p| [p[0][1].hypot(p[0][2]) as f32, p[1][1].hypot(p[1][2]) as f32])
+            .collect(),
         tracks_with_offset,
     };
     Ok((map, report))

@@ -4,15 +4,24 @@
 //! Survey walks made on different days, phones or magnetometer calibrations disagree by a
 //! nearly constant offset per walk and channel. Gridded together, such walks make a
 //! patchwork: steps and false gradients wherever one walk's samples meet another's. The
-//! model here is `v(track t, cell c) = f(c) + o_t + noise` over square cells of
-//! [`TrackOffsets::cell_m`]: per track and cell the mean of its samples; `f` and `o`
-//! by least squares (Gauss-Seidel over the tracks: each track's offset is the weighted
-//! mean, over the cells it shares, of its value minus the mean of the *other* tracks
-//! there, weight `(n_c - 1) / n_c` for `n_c` tracks in the cell, which is the exact
-//! least-squares update). A track sharing fewer than
-//! [`TrackOffsets::min_shared_cells`] cells with others keeps offset 0. The overall level
-//! is not observable: the gauge puts the median offset of each connected group of
-//! tracks at zero, so a typical track is left unchanged.
+//! model here, over square cells of [`TrackOffsets::cell_m`], is
+//!
+//! `v(track t, cell c, heading ψ) = f(c) + o_t [+ a_t cos ψ + b_t sin ψ]`
+//!
+//! per channel, where `ψ` is the track's direction of travel (from its own positions) and
+//! the bracketed heading terms are optional ([`TrackOffsets::heading_terms`]). They are
+//! the first-order effect of a hard-iron (bias) error of the magnetometer in the phone's
+//! frame: held pointing along the walk, the phone turns the bias error with the heading,
+//! and `m_h` changes by its projection on the local horizontal field. The entries are the
+//! mean of a track's samples per cell (and, with heading terms, per 45° sector of
+//! heading); `f` and the track parameters are fitted by alternating least squares (each
+//! cell's `f` the mean of its entries' corrected values; each track's parameters a
+//! weighted least-squares fit of its entries' values minus `f`, with a small ridge on
+//! `a, b` so that a track walked in one direction only gets no heading terms). Only
+//! cells with at least two entries take part. A track with fewer than
+//! [`TrackOffsets::min_shared_cells`] shared cells keeps zero parameters. The overall level
+//! is not observable: the gauge puts the median `o` of each connected group of tracks at
+//! zero, so a typical track keeps its level.
 
 use serde::{Deserialize, Serialize};
 
@@ -23,12 +32,15 @@ pub struct TrackOffsets {
     /// Estimate one offset per track and channel and subtract it before gridding.
     /// Default `false`.
     pub enabled: bool,
+    /// Also estimate heading terms `a cos ψ + b sin ψ` per track and channel (`ψ` the
+    /// direction of travel). Default `false`.
+    pub heading_terms: bool,
     /// Side of the square cells in which tracks are compared, metres. Default 1.0.
     pub cell_m: f64,
-    /// A track needs at least this many cells shared with other tracks to get an offset.
-    /// Default 5.
+    /// A track needs at least this many cells shared with other entries to get
+    /// parameters. Default 5.
     pub min_shared_cells: usize,
-    /// Gauss-Seidel sweeps over the tracks. Default 100.
+    /// Alternating least-squares sweeps. Default 200.
     pub iterations: usize,
 }
 
@@ -36,134 +48,230 @@ impl Default for TrackOffsets {
     fn default() -> Self {
         Self {
             enabled: false,
+            heading_terms: false,
             cell_m: 1.0,
             min_shared_cells: 5,
-            iterations: 100,
+            iterations: 200,
         }
     }
 }
 
-/// One (cell, track) entry: the mean of the track's samples in the cell.
+/// Parameters of one track: per channel `[o, a, b]`, µT.
+pub(crate) type TrackParams = [[f64; 3]; 2];
+
+/// A usable sample keyed by (cell x, cell y, track, heading sector).
+#[derive(Debug, Clone, Copy)]
+struct Keyed {
+    key: (i64, i64, usize, u8),
+    sample: usize,
+    x: [f64; 3],
+}
+
+/// One entry: the mean of a track's samples in one cell (and heading sector).
 #[derive(Debug, Clone, Copy)]
 struct Entry {
     cell: usize,
     track: usize,
+    weight: f64,
+    /// Regressors `[1, cos ψ, sin ψ]` (means over the entry's samples).
+    x: [f64; 3],
     value: [f64; 2],
 }
 
-/// Offsets, one per track (`[0, 0]` for tracks without enough overlap), and the number of
-/// tracks that got one, from samples (`positions`, `values`) grouped by track:
-/// `tracks[t]` is the index range of track `t`.
+/// Direction of travel of every sample of a track, from the points about 0.5 m before and
+/// after it along the track (`None` while standing or on a track shorter than that).
+pub(crate) fn travel_directions(positions: &[[f64; 2]]) -> Vec<Option<f64>> {
+    const HALF_BASE_M: f64 = 0.5;
+    let n = positions.len();
+    let mut walked = Vec::with_capacity(n);
+    let mut d = 0.0;
+    for k in 0..n {
+        if k > 0 {
+            let (p, q) = (positions[k - 1], positions[k]);
+            d += (q[0] - p[0]).hypot(q[1] - p[1]);
+        }
+        walked.push(d);
+    }
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        while lo < k && walked[lo + 1] <= walked[k] - HALF_BASE_M {
+            lo += 1;
+        }
+        hi = hi.max(k);
+        while hi + 1 < n && walked[hi] < walked[k] + HALF_BASE_M {
+            hi += 1;
+        }
+        let (p, q) = (positions[lo], positions[hi]);
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        out.push((dx.hypot(dy) >= HALF_BASE_M).then(|| dy.atan2(dx)));
+    }
+    out
+}
+
+/// Heading regressors of every sample: `[1, cos ψ, sin ψ]`, the last known direction
+/// carried over standing samples (`[1, 0, 0]` before any), and whether the direction was
+/// measured there.
+fn regressors(positions: &[[f64; 2]]) -> Vec<([f64; 3], bool)> {
+    let mut last = [1.0, 0.0, 0.0];
+    travel_directions(positions)
+        .into_iter()
+        .map(|d| match d {
+            Some(psi) => {
+                last = [1.0, psi.cos(), psi.sin()];
+                (last, true)
+            }
+            None => (last, false),
+        })
+        .collect()
+}
+
+/// Per-track parameters (zero for tracks without enough overlap) and the number of tracks
+/// that got them, from samples (`positions`, `values`) grouped by track: `tracks[t]` is
+/// the index range of track `t`.
 pub(crate) fn estimate(
     positions: &[[f64; 2]],
     values: &[[f64; 2]],
     tracks: &[std::ops::Range<usize>],
     config: &TrackOffsets,
-) -> (Vec<[f64; 2]>, usize) {
+) -> (Vec<TrackParams>, usize) {
     let n_tracks = tracks.len();
-    let mut offsets = vec![[0.0f64; 2]; n_tracks];
+    let mut params: Vec<TrackParams> = vec![[[0.0; 3]; 2]; n_tracks];
     if !config.enabled || n_tracks < 2 || !(config.cell_m > 0.0) {
-        return (offsets, 0);
+        return (params, 0);
     }
-    // (cell key, track) -> mean value, by sorting.
+    let n_par = if config.heading_terms { 3 } else { 1 };
+    // (cell key, track, sector) per usable sample, sorted.
     let cell_of = |v: f64| (v / config.cell_m).floor() as i64;
-    let mut keyed: Vec<((i64, i64), usize, usize)> = Vec::new();
+    let mut keyed: Vec<Keyed> = Vec::new();
     for (t, r) in tracks.iter().enumerate() {
-        for k in r.clone() {
+        let regs = regressors(&positions[r.clone()]);
+        for (k, (x, measured)) in r.clone().zip(regs) {
+            if config.heading_terms && !measured {
+                continue;
+            }
+            let sector = if config.heading_terms {
+                let psi = x[2].atan2(x[1]);
+                ((psi + std::f64::consts::PI) / std::f64::consts::FRAC_PI_4).floor() as u8 % 8
+            } else {
+                0
+            };
             let p = positions[k];
-            keyed.push(((cell_of(p[0]), cell_of(p[1])), t, k));
+            keyed.push(Keyed {
+                key: (cell_of(p[0]), cell_of(p[1]), t, sector),
+                sample: k,
+                x,
+            });
         }
     }
-    keyed.sort_unstable();
+    keyed.sort_unstable_by_key(|k| (k.key, k.sample));
     let mut entries: Vec<Entry> = Vec::new();
     let mut cell = 0usize;
     let mut start = 0;
     while start < keyed.len() {
-        let (key, t, _) = keyed[start];
+        let key = keyed[start].key;
+        if start > 0 && (keyed[start - 1].key.0, keyed[start - 1].key.1) != (key.0, key.1) {
+            cell += 1;
+        }
         let mut end = start;
-        let mut acc = [0.0f64; 2];
-        while end < keyed.len() && keyed[end].0 == key && keyed[end].1 == t {
-            let v = values[keyed[end].2];
-            acc[0] += v[0];
-            acc[1] += v[1];
+        let (mut v, mut x) = ([0.0f64; 2], [0.0f64; 3]);
+        while end < keyed.len() && keyed[end].key == key {
+            let s = values[keyed[end].sample];
+            v[0] += s[0];
+            v[1] += s[1];
+            for (xi, ki) in x.iter_mut().zip(keyed[end].x) {
+                *xi += ki;
+            }
             end += 1;
         }
         let n = (end - start) as f64;
-        if let Some(last) = keyed.get(start.wrapping_sub(1)) {
-            if last.0 != key {
-                cell += 1;
-            }
-        }
         entries.push(Entry {
             cell,
-            track: t,
-            value: [acc[0] / n, acc[1] / n],
+            track: key.2,
+            weight: 1.0,
+            x: x.map(|xi| xi / n),
+            value: v.map(|vi| vi / n),
         });
         start = end;
     }
     let n_cells = cell + 1;
 
-    // Eligible tracks: enough cells shared with another track; then only cells that two
-    // eligible tracks share.
-    let mut tracks_in_cell = vec![0usize; n_cells];
+    // Eligible tracks: enough cells shared with another entry; then only cells with two
+    // or more entries of eligible tracks.
+    let mut per_cell = vec![0usize; n_cells];
     for e in &entries {
-        tracks_in_cell[e.cell] += 1;
+        per_cell[e.cell] += 1;
     }
     let mut shared = vec![0usize; n_tracks];
     for e in &entries {
-        if tracks_in_cell[e.cell] >= 2 {
+        if per_cell[e.cell] >= 2 {
             shared[e.track] += 1;
         }
     }
-    let eligible: Vec<bool> = shared
-        .iter()
-        .map(|&s| s >= config.min_shared_cells.max(1))
-        .collect();
-    entries.retain(|e| eligible[e.track]);
-    tracks_in_cell.iter_mut().for_each(|n| *n = 0);
+    let min_shared = config.min_shared_cells.max(1);
+    entries.retain(|e| shared[e.track] >= min_shared);
+    per_cell.iter_mut().for_each(|n| *n = 0);
     for e in &entries {
-        tracks_in_cell[e.cell] += 1;
+        per_cell[e.cell] += 1;
     }
-    entries.retain(|e| tracks_in_cell[e.cell] >= 2);
+    entries.retain(|e| per_cell[e.cell] >= 2);
     if entries.is_empty() {
-        return (offsets, 0);
-    }
-
-    // Per cell: sum of (value - offset) over its tracks. Per track: its entries.
-    let mut sum = vec![[0.0f64; 2]; n_cells];
-    for e in &entries {
-        sum[e.cell][0] += e.value[0];
-        sum[e.cell][1] += e.value[1];
+        return (params, 0);
     }
     let mut by_track: Vec<Vec<usize>> = vec![Vec::new(); n_tracks];
     for (i, e) in entries.iter().enumerate() {
         by_track[e.track].push(i);
     }
-    for _ in 0..config.iterations {
-        for t in 0..n_tracks {
-            if by_track[t].is_empty() {
+
+    // Alternating least squares.
+    let model = |p: &TrackParams, x: &[f64; 3], c: usize| -> f64 {
+        (0..n_par).map(|j| p[c][j] * x[j]).sum()
+    };
+    let mut f = vec![[0.0f64; 2]; n_cells];
+    let mut wsum = vec![0.0f64; n_cells];
+    for _ in 0..config.iterations.max(1) {
+        f.iter_mut().for_each(|v| *v = [0.0; 2]);
+        wsum.iter_mut().for_each(|v| *v = 0.0);
+        for e in &entries {
+            let p = &params[e.track];
+            for (c, fc) in f[e.cell].iter_mut().enumerate() {
+                *fc += e.weight * (e.value[c] - model(p, &e.x, c));
+            }
+            wsum[e.cell] += e.weight;
+        }
+        for (v, w) in f.iter_mut().zip(&wsum) {
+            v[0] /= w;
+            v[1] /= w;
+        }
+        for (t, idx) in by_track.iter().enumerate() {
+            if idx.is_empty() {
                 continue;
             }
-            let (mut num, mut den) = ([0.0f64; 2], 0.0f64);
-            for &i in &by_track[t] {
+            // Normal equations N θ = r per channel (N shared).
+            let mut nm = [[0.0f64; 3]; 3];
+            let mut rhs = [[0.0f64; 3]; 2];
+            let mut wt = 0.0;
+            for &i in idx {
                 let e = entries[i];
-                let n = tracks_in_cell[e.cell] as f64;
-                let w = (n - 1.0) / n;
-                for c in 0..2 {
-                    let own = e.value[c] - offsets[t][c];
-                    let others = (sum[e.cell][c] - own) / (n - 1.0);
-                    num[c] += w * (e.value[c] - others);
-                }
-                den += w;
-            }
-            let new = [num[0] / den, num[1] / den];
-            for &i in &by_track[t] {
-                let cell = entries[i].cell;
-                for c in 0..2 {
-                    sum[cell][c] -= new[c] - offsets[t][c];
+                wt += e.weight;
+                for (a, row) in nm.iter_mut().enumerate().take(n_par) {
+                    for (b, nab) in row.iter_mut().enumerate().take(n_par) {
+                        *nab += e.weight * e.x[a] * e.x[b];
+                    }
+                    for (c, r) in rhs.iter_mut().enumerate() {
+                        r[a] += e.weight * e.x[a] * (e.value[c] - f[e.cell][c]);
+                    }
                 }
             }
-            offsets[t] = new;
+            // Ridge on the heading terms: 10 % of the track's weight.
+            for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
+                row[a] += 0.1 * wt;
+            }
+            for c in 0..2 {
+                if let Some(sol) = solve(&nm, &rhs[c], n_par) {
+                    params[t][c] = sol;
+                }
+            }
         }
     }
 
@@ -178,11 +286,11 @@ pub(crate) fn estimate(
     }
     let mut first_in_cell = vec![usize::MAX; n_cells];
     for e in &entries {
-        let f = first_in_cell[e.cell];
-        if f == usize::MAX {
+        let first = first_in_cell[e.cell];
+        if first == usize::MAX {
             first_in_cell[e.cell] = e.track;
         } else {
-            let (a, b) = (root(&mut parent, f), root(&mut parent, e.track));
+            let (a, b) = (root(&mut parent, first), root(&mut parent, e.track));
             parent[a] = b;
         }
     }
@@ -193,7 +301,7 @@ pub(crate) fn estimate(
     }
     for members in groups.values() {
         for c in [0usize, 1] {
-            let mut v: Vec<f64> = members.iter().map(|&t| offsets[t][c]).collect();
+            let mut v: Vec<f64> = members.iter().map(|&t| params[t][c][0]).collect();
             v.sort_by(f64::total_cmp);
             let m = v.len();
             let median = if m % 2 == 1 {
@@ -202,16 +310,67 @@ pub(crate) fn estimate(
                 0.5 * (v[m / 2 - 1] + v[m / 2])
             };
             for &t in members {
-                offsets[t][c] -= median;
+                params[t][c][0] -= median;
             }
         }
     }
-    for t in 0..n_tracks {
-        if !solved[t] {
-            offsets[t] = [0.0; 2];
+    for (p, ok) in params.iter_mut().zip(&solved) {
+        if !ok {
+            *p = [[0.0; 3]; 2];
         }
     }
-    (offsets, solved.iter().filter(|s| **s).count())
+    (params, solved.iter().filter(|s| **s).count())
+}
+
+/// Subtracts each track's modelled offset from its samples' values.
+pub(crate) fn apply(
+    positions: &[[f64; 2]],
+    values: &mut [[f64; 2]],
+    tracks: &[std::ops::Range<usize>],
+    params: &[TrackParams],
+) {
+    for (r, p) in tracks.iter().zip(params) {
+        if *p == [[0.0; 3]; 2] {
+            continue;
+        }
+        let regs = regressors(&positions[r.clone()]);
+        for (k, (x, _)) in r.clone().zip(regs) {
+            for c in 0..2 {
+                values[k][c] -= p[c][0] * x[0] + p[c][1] * x[1] + p[c][2] * x[2];
+            }
+        }
+    }
+}
+
+/// Solves the leading `n x n` block of `a x = b` (symmetric, Cholesky); `None` when not
+/// positive definite.
+fn solve(a: &[[f64; 3]; 3], b: &[f64; 3], n: usize) -> Option<[f64; 3]> {
+    let mut l = [[0.0f64; 3]; 3];
+    for i in 0..n {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+            if i == j {
+                let d = a[i][i] - s;
+                if !(d > 1e-12) {
+                    return None;
+                }
+                l[i][i] = d.sqrt();
+            } else {
+                l[i][j] = (a[i][j] - s) / l[j][j];
+            }
+        }
+    }
+    let mut y = [0.0f64; 3];
+    for i in 0..n {
+        let s: f64 = (0..i).map(|k| l[i][k] * y[k]).sum();
+        y[i] = (b[i] - s) / l[i][i];
+    }
+    let mut x = [0.0f64; 3];
+    for i in (0..n).rev() {
+        let s: f64 = (i + 1..n).map(|k| l[k][i] * x[k]).sum();
+        x[i] = (y[i] - s) / l[i][i];
+    }
+    Some(x)
 }
 
 #[cfg(test)]
@@ -220,24 +379,42 @@ mod tests {
 
     type Samples = (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<std::ops::Range<usize>>);
 
-    /// Tracks crossing a common area, each with its own offset.
-    fn setup(offsets_ut: &[[f64; 2]]) -> Samples {
-        let field = |x: f64, y: f64| {
-            [
-                20.0 + 3.0 * (0.7 * x).sin() + y,
-                -30.0 + 2.0 * (0.5 * y).cos(),
-            ]
-        };
+    fn field(x: f64, y: f64) -> [f64; 2] {
+        [
+            20.0 + 3.0 * (0.7 * x).sin() + y,
+            -30.0 + 2.0 * (0.5 * y).cos(),
+        ]
+    }
+
+    /// Tracks through a common area, each with its own offset and heading terms (the
+    /// `m_h` channel only), walked out and back.
+    fn setup(truth: &[TrackParams]) -> Samples {
         let (mut pos, mut val, mut ranges) = (vec![], vec![], vec![]);
-        for (t, o) in offsets_ut.iter().enumerate() {
+        for (t, p) in truth.iter().enumerate() {
             let start = pos.len();
             let angle = t as f64 * 0.7;
-            for k in 0..400 {
-                let s = -10.0 + k as f64 * 0.05;
-                let p = [s * angle.cos(), s * angle.sin() + 0.3 * t as f64];
-                let f = field(p[0], p[1]);
-                pos.push(p);
-                val.push([f[0] + o[0], f[1] + o[1]]);
+            for k in 0..800 {
+                // Out along the line, then back 0.2 m beside it.
+                let (s, side, dir) = if k < 400 {
+                    (-10.0 + k as f64 * 0.05, 0.0, angle)
+                } else {
+                    (
+                        10.0 - (k - 400) as f64 * 0.05,
+                        0.2,
+                        angle + std::f64::consts::PI,
+                    )
+                };
+                let q = [
+                    s * angle.cos() - side * angle.sin(),
+                    s * angle.sin() + side * angle.cos() + 0.3 * t as f64,
+                ];
+                let f = field(q[0], q[1]);
+                let x = [1.0, dir.cos(), dir.sin()];
+                pos.push(q);
+                val.push([
+                    f[0] + p[0][0] * x[0] + p[0][1] * x[1] + p[0][2] * x[2],
+                    f[1] + p[1][0],
+                ]);
             }
             ranges.push(start..pos.len());
         }
@@ -246,18 +423,32 @@ mod tests {
 
     #[test]
     fn disabled_gives_zeros() {
-        let (p, v, r) = setup(&[[1.0, 2.0], [-1.0, 0.0], [0.0, 0.0]]);
+        let truth = [[[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]; 3];
+        let (p, v, r) = setup(&truth);
         let (o, n) = estimate(&p, &v, &r, &TrackOffsets::default());
         assert_eq!(n, 0);
-        assert!(o.iter().all(|x| *x == [0.0, 0.0]));
+        assert!(o.iter().all(|x| *x == [[0.0; 3]; 2]));
+    }
+
+    /// Largest error of the offsets `o` of channel `c` after removing the median.
+    fn relative_errors(est: &[TrackParams], truth: &[TrackParams], c: usize) -> f64 {
+        let mut d: Vec<f64> = est
+            .iter()
+            .zip(truth)
+            .map(|(e, t)| e[c][0] - t[c][0])
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len() / 2];
+        d.iter().map(|x| (x - median).abs()).fold(0.0, f64::max)
     }
 
     #[test]
     fn recovers_relative_offsets_of_crossing_lines() {
-        // Lines through a common centre, 0.3 m apart at each step: cells are shared
-        // near the centre only, so the field varies within a cell and the estimate is
-        // approximate.
-        let truth = [[0.0, 0.0], [3.0, -2.0], [-4.0, 1.0], [1.0, 5.0], [0.5, 0.5]];
+        let truth: Vec<TrackParams> =
+            [[0.0, 0.0], [3.0, -2.0], [-4.0, 1.0], [1.0, 5.0], [0.5, 0.5]]
+                .iter()
+                .map(|o| [[o[0], 0.0, 0.0], [o[1], 0.0, 0.0]])
+                .collect();
         let (p, v, r) = setup(&truth);
         let cfg = TrackOffsets {
             enabled: true,
@@ -267,14 +458,66 @@ mod tests {
         };
         let (o, n) = estimate(&p, &v, &r, &cfg);
         assert_eq!(n, truth.len());
-        // Relative offsets (gauge removed) within 0.5 µT.
         for c in 0..2 {
-            let mut d: Vec<f64> = (0..truth.len()).map(|t| o[t][c] - truth[t][c]).collect();
-            d.sort_by(f64::total_cmp);
-            let median = d[d.len() / 2];
-            for x in d {
-                assert!((x - median).abs() < 0.5, "channel {c}: {o:?}");
-            }
+            let worst = relative_errors(&o, &truth, c);
+            assert!(worst < 0.5, "channel {c}: {o:?}");
         }
+    }
+
+    #[test]
+    fn recovers_heading_terms() {
+        let truth: Vec<TrackParams> = (0..6)
+            .map(|t| {
+                let t = t as f64;
+                [
+                    [t - 2.0, 4.0 * (t * 1.3).cos(), 4.0 * (t * 1.3).sin()],
+                    [1.0 - t, 0.0, 0.0],
+                ]
+            })
+            .collect();
+        let (p, v, r) = setup(&truth);
+        let cfg = TrackOffsets {
+            enabled: true,
+            heading_terms: true,
+            cell_m: 0.5,
+            min_shared_cells: 1,
+            ..TrackOffsets::default()
+        };
+        let (o, n) = estimate(&p, &v, &r, &cfg);
+        assert_eq!(n, truth.len());
+        // Each track walks one line out and back: only the heading term along its line,
+        // `a cos θ + b sin θ`, is observable; the ridge shrinks it by about 10 %.
+        for (t, (e, p)) in o.iter().zip(&truth).enumerate() {
+            let th = t as f64 * 0.7;
+            let along = |q: &TrackParams| q[0][1] * th.cos() + q[0][2] * th.sin();
+            let (got, want) = (along(e), along(p));
+            assert!(
+                (got - want).abs() < 0.15 * want.abs() + 0.3,
+                "track {t}: heading term {got:.2} µT, injected {want:.2} µT"
+            );
+        }
+        // Without heading terms the constant model cannot absorb them.
+        let (o1, _) = estimate(
+            &p,
+            &v,
+            &r,
+            &TrackOffsets {
+                heading_terms: false,
+                ..cfg
+            },
+        );
+        assert!(o1.iter().all(|p| p[0][1] == 0.0 && p[0][2] == 0.0));
+    }
+
+    #[test]
+    fn directions_follow_the_track() {
+        let pts: Vec<[f64; 2]> = (0..100).map(|k| [0.05 * k as f64, 0.0]).collect();
+        let d = travel_directions(&pts);
+        assert!(d.iter().all(|x| x.is_some_and(|a| a.abs() < 1e-9)));
+        let back: Vec<[f64; 2]> = pts.iter().rev().copied().collect();
+        let d = travel_directions(&back);
+        assert!(d[50].is_some_and(|a| (a.abs() - std::f64::consts::PI).abs() < 1e-9));
+        let still = vec![[1.0, 1.0]; 20];
+        assert!(travel_directions(&still).iter().all(Option::is_none));
     }
 }

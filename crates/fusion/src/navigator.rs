@@ -787,7 +787,7 @@ impl Navigator {
         };
         if m.verdict.is_accepted() {
             // The measurement for the current epoch: the current INS position carried by
-            // the matched transform (the newest point is at most one spacing behind).
+            // the matched transform (the newest point is at most 1.5 spacings behind).
             let now = [state.pos_n_m[0], state.pos_n_m[1]];
             let reacquired = pre_turn_rad != 0.0;
             let z = if reacquired {

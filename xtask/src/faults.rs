@@ -52,6 +52,10 @@ pub struct FaultsArgs {
     /// Write every run's figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Pipeline configuration (TOML or JSON, as `magloc --config`); default: the
+    /// defaults.
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 /// One fault.
@@ -187,7 +191,10 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
     } else {
         args.fixtures.clone()
     };
-    let config = PipelineConfig::default();
+    let config = match &args.config {
+        Some(p) => PipelineConfig::from_path(p)?,
+        None => PipelineConfig::default(),
+    };
     let opts = ReadOptions::default();
     let calibrations =
         MagCalibrations::from_logs(&[fixtures.join("calibration")], Format::Csv, &opts)?;

@@ -21,7 +21,9 @@
 //! Environment: `MAGLOC_SHARED_DATA` (default `../shared/data` of the workspace),
 //! `REAL_MM_REPS` (perturbations per window, default 3), `REAL_MM_CFGS` (a JSON object
 //! `{"label": {partial MatcherConfig}, ...}` replacing the built-in list of configs),
-//! `REAL_MM_SETS` (comma-separated subset of `ilc-f1,ilc-f2,ipin-rep4,ipin-rep2`).
+//! `REAL_MM_SETS` (comma-separated subset of `ilc-f1,ilc-f2,ipin-rep4,ipin-rep2`),
+//! `REAL_MM_PIPELINE` (a partial `PipelineConfig`, JSON text or a TOML/JSON file, for the
+//! map and the truth placement: e.g. `{"grid":{"track_offsets":{"enabled":true}}}`).
 
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -466,6 +468,17 @@ fn configs() -> Vec<(String, MatcherConfig)> {
     v
 }
 
+/// `REAL_MM_PIPELINE`: a partial `PipelineConfig` as JSON text, or a TOML/JSON file.
+fn pipeline_config() -> PipelineConfig {
+    match std::env::var("REAL_MM_PIPELINE") {
+        Ok(s) if Path::new(&s).is_file() => {
+            PipelineConfig::from_path(Path::new(&s)).expect("REAL_MM_PIPELINE file")
+        }
+        Ok(s) => serde_json::from_str(&s).expect("REAL_MM_PIPELINE: a PipelineConfig as JSON"),
+        Err(_) => PipelineConfig::default(),
+    }
+}
+
 #[test]
 #[ignore = "needs ../shared/data; minutes; run with --release -- --ignored --nocapture"]
 fn matching_on_real_fields() {
@@ -481,7 +494,7 @@ fn matching_on_real_fields() {
     let only: Option<Vec<String>> = std::env::var("REAL_MM_SETS")
         .ok()
         .map(|s| s.split(',').map(str::to_string).collect());
-    let config = PipelineConfig::default();
+    let config = pipeline_config();
     let mut sets = Vec::new();
     for (name, format, survey, test) in splits(&data) {
         if only.as_ref().is_some_and(|o| !o.contains(&name)) {

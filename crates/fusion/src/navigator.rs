@@ -206,6 +206,13 @@ pub struct MatchEvent {
 /// clock catches up. Smaller steps back are skipped as out of order.
 pub const CLOCK_JUMP_BACK_S: f64 = 1.0;
 
+/// A gyro axis repeating exactly the same rate of at least this, rad/s, for
+/// [`GYRO_CLIP_RUN`] samples is taken to be clipped (a real rate of turn varies).
+pub const GYRO_CLIP_MIN_RAD_S: f64 = 0.3;
+
+/// Length of the run of identical large gyro rates that means clipping, samples.
+pub const GYRO_CLIP_RUN: usize = 10;
+
 /// Intervals between two accepted samples of one stream longer than this are counted as
 /// gaps in [`InputReport`], seconds.
 pub const REPORTED_GAP_S: f64 = 0.5;
@@ -242,6 +249,12 @@ pub struct InputReport {
     pub imu_clock_jumps_back: u64,
     /// Backward magnetometer clock jumps.
     pub mag_clock_jumps_back: u64,
+    /// IMU samples in runs of a gyro axis repeating exactly the same large rate (at
+    /// least [`GYRO_CLIP_MIN_RAD_S`] for [`GYRO_CLIP_RUN`] samples): a clipped gyro.
+    /// The samples are used (the clipped rate is the best there is), but the turn is
+    /// under-measured, so the closed loop's heading is treated as suspect (as after an
+    /// IMU gap) until matches confirm it.
+    pub gyro_clipped_samples: u64,
 }
 
 impl InputReport {
@@ -257,8 +270,9 @@ impl InputReport {
     pub fn summary(&self) -> String {
         format!(
             "IMU {} samples ({} non-finite, {} out of time order skipped; {} gaps > {} s, \
-             longest {:.2} s; {} clock jumps back), magnetometer {} samples ({} non-finite, \
-             {} out of time order skipped; {} gaps, longest {:.2} s; {} clock jumps back)",
+             longest {:.2} s; {} clock jumps back; {} clipped gyro), magnetometer {} samples \
+             ({} non-finite, {} out of time order skipped; {} gaps, longest {:.2} s; {} clock \
+             jumps back)",
             self.imu_samples,
             self.imu_non_finite,
             self.imu_time_not_increasing,
@@ -266,6 +280,7 @@ impl InputReport {
             REPORTED_GAP_S,
             self.longest_imu_gap_s,
             self.imu_clock_jumps_back,
+            self.gyro_clipped_samples,
             self.mag_samples,
             self.mag_non_finite,
             self.mag_time_not_increasing,
@@ -340,6 +355,11 @@ pub struct Navigator {
     heading_suspect: bool,
     /// Accepted closed-loop matches since the last bridged IMU gap.
     accepted_since_gap: usize,
+    /// Closed-loop position where the heading became suspect.
+    suspect_pivot_m: Option<[f64; 2]>,
+    /// Previous gyro sample and the length of the current run of identical large rates.
+    last_gyro_rad_s: [f64; 3],
+    gyro_repeat_run: usize,
     /// Unconfirmed re-acquisitions of the last attempts (turn rad, correction m).
     reacquire_pending: Vec<(f64, [f64; 2])>,
     /// Buffers of the re-acquisition hypotheses.
@@ -401,6 +421,9 @@ impl Navigator {
             reacquire_pending: Vec::new(),
             heading_suspect: false,
             accepted_since_gap: 0,
+            suspect_pivot_m: None,
+            last_gyro_rad_s: [0.0; 3],
+            gyro_repeat_run: 0,
             hyp_points: Vec::with_capacity(capacity),
             hyp_features: Vec::with_capacity(capacity),
             inputs: InputReport::default(),
@@ -475,12 +498,12 @@ impl Navigator {
                 // no reliable shape, so both sequences start afresh after it.
                 self.closed_sequence.clear();
                 self.open.sequence.clear();
-                self.heading_suspect = true;
-                self.accepted_since_gap = 0;
+                self.mark_heading_suspect();
             }
         }
         match &admitted {
             NavInput::Imu(s) => {
+                self.watch_gyro_clipping(s.gyro_rad_s);
                 let a = self.ins.push_imu(s)?;
                 let b = self.closed.push_imu(s)?;
                 let (Some(a), Some(b)) = (a, b) else {
@@ -614,22 +637,55 @@ impl Navigator {
         ]
     }
 
+    /// The closed loop's heading may be wrong by more than its covariance says (a gap
+    /// or clipping): re-acquisition may turn the track about where it happened.
+    fn mark_heading_suspect(&mut self) {
+        if !self.heading_suspect {
+            self.suspect_pivot_m = self.closed.state().map(|s| [s.pos_n_m[0], s.pos_n_m[1]]);
+        }
+        self.heading_suspect = true;
+        self.accepted_since_gap = 0;
+    }
+
+    /// Counts clipped gyro samples; a run of them makes the heading suspect.
+    fn watch_gyro_clipping(&mut self, gyro_rad_s: [f64; 3]) {
+        let repeated = (0..3).any(|k| {
+            gyro_rad_s[k].abs() >= GYRO_CLIP_MIN_RAD_S && gyro_rad_s[k] == self.last_gyro_rad_s[k]
+        });
+        self.last_gyro_rad_s = gyro_rad_s;
+        if !repeated {
+            self.gyro_repeat_run = 0;
+            return;
+        }
+        self.gyro_repeat_run += 1;
+        if self.gyro_repeat_run == GYRO_CLIP_RUN - 1 {
+            // The run's first samples count too.
+            self.inputs.gyro_clipped_samples += GYRO_CLIP_RUN as u64;
+            self.mark_heading_suspect();
+        } else if self.gyro_repeat_run > GYRO_CLIP_RUN - 1 {
+            self.inputs.gyro_clipped_samples += 1;
+        }
+    }
+
     /// The re-acquisition search of [`IntegrationConfig::reacquire_after_rejections`]:
-    /// the closed-loop sequence turned about its newest point by each hypothesis angle
-    /// (0 excluded: the plain match just failed), matched with `prior`. Returns the turn
-    /// and the match of the unambiguous best accepted hypothesis.
+    /// the closed-loop sequence turned about `pivot_m` (the newest point if `None`) by
+    /// each hypothesis angle (0 excluded: the plain match just failed), matched with
+    /// `prior`. Returns the turn, the pivot and the match of the unambiguous best
+    /// accepted hypothesis.
     fn reacquire(
         &mut self,
         prior: &Prior,
         span_deg: f64,
-    ) -> Result<Option<(f64, Match)>, FusionError> {
+        pivot_m: Option<[f64; 2]>,
+    ) -> Result<Option<(f64, [f64; 2], Match)>, FusionError> {
         let ic = self.config.integration;
         if !(ic.reacquire_step_deg > 0.0) || !(span_deg >= ic.reacquire_step_deg) {
             return Ok(None);
         }
-        let Some(centre) = self.closed_sequence.newest().map(|q| q.position_m) else {
+        let Some(newest) = self.closed_sequence.newest().map(|q| q.position_m) else {
             return Ok(None);
         };
+        let centre = pivot_m.unwrap_or(newest);
         let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
         let mut best: Option<(f64, Match)> = None;
         let mut found: Vec<(f64, [f64; 2])> = Vec::new();
@@ -639,15 +695,10 @@ impl Navigator {
                 // +180° is the -180° hypothesis again.
                 continue;
             }
-            let (sn, cs) = turn.sin_cos();
             self.hyp_points.clear();
             self.hyp_features.clear();
             for q in self.closed_sequence.iter() {
-                let d = [q.position_m[0] - centre[0], q.position_m[1] - centre[1]];
-                self.hyp_points.push([
-                    centre[0] + cs * d[0] - sn * d[1],
-                    centre[1] + sn * d[0] + cs * d[1],
-                ]);
+                self.hyp_points.push(turn_about(q.position_m, centre, turn));
                 self.hyp_features.push(q.feature_ut);
             }
             let m = self.matcher.match_points(
@@ -671,7 +722,7 @@ impl Navigator {
             (p[0] - m.position_m[0]).hypot(p[1] - m.position_m[1]) > 2.0
                 && *cost < ic.reacquire_ratio * m.cost
         });
-        Ok(if rival { None } else { Some((turn, m)) })
+        Ok(if rival { None } else { Some((turn, centre, m)) })
     }
 
     /// Records the correction of a match the EKF gate refused; true when the last
@@ -727,8 +778,9 @@ impl Navigator {
                 .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
         self.attempts_since_match += 1;
         let ic = self.config.integration;
-        // Turn of the sequence about its newest point before the match (re-acquisition).
+        // Turn of the sequence before the match (re-acquisition), and its pivot.
         let mut pre_turn_rad = 0.0;
+        let mut pre_turn_pivot = [0.0; 2];
         if !m.verdict.is_accepted()
             && ic.reacquire_after_rejections > 0
             && self.attempts_since_match > ic.reacquire_after_rejections
@@ -739,14 +791,17 @@ impl Navigator {
                 ic.reacquire_span_deg
                     .min(3.0 * state.heading_var_rad2.max(0.0).sqrt().to_degrees())
             };
-            match self.reacquire(&prior, span_deg)? {
-                Some((turn, hm)) => {
+            // After a gap or clipping the heading went wrong where it happened: the
+            // track since is turned about that point.
+            let pivot = if self.heading_suspect {
+                self.suspect_pivot_m
+            } else {
+                None
+            };
+            match self.reacquire(&prior, span_deg, pivot)? {
+                Some((turn, centre, hm)) => {
                     let now = [state.pos_n_m[0], state.pos_n_m[1]];
-                    let c = hm.centre_m;
-                    let (sn, cs) = turn.sin_cos();
-                    let d = [now[0] - c[0], now[1] - c[1]];
-                    let z =
-                        hm.transform([c[0] + cs * d[0] - sn * d[1], c[1] + sn * d[0] + cs * d[1]]);
+                    let z = hm.transform(turn_about(now, centre, turn));
                     let need = ic.reacquire_confirmations.max(1);
                     if self.reacquire_pending.len() >= need {
                         self.reacquire_pending.remove(0);
@@ -763,6 +818,7 @@ impl Navigator {
                         && corrections_agree(&corrections, ic.gate_recovery_agree_m)
                     {
                         pre_turn_rad = turn;
+                        pre_turn_pivot = centre;
                         m = hm;
                     }
                 }
@@ -791,10 +847,7 @@ impl Navigator {
             let now = [state.pos_n_m[0], state.pos_n_m[1]];
             let reacquired = pre_turn_rad != 0.0;
             let z = if reacquired {
-                let c = m.centre_m;
-                let (sn, cs) = pre_turn_rad.sin_cos();
-                let d = [now[0] - c[0], now[1] - c[1]];
-                m.transform([c[0] + cs * d[0] - sn * d[1], c[1] + sn * d[0] + cs * d[1]])
+                m.transform(turn_about(now, pre_turn_pivot, pre_turn_rad))
             } else {
                 m.transform(now)
             };
@@ -946,6 +999,16 @@ impl Navigator {
     }
 }
 
+/// `p` turned by `angle_rad` (counter-clockwise) about `centre`.
+fn turn_about(p: [f64; 2], centre: [f64; 2], angle_rad: f64) -> [f64; 2] {
+    let (sn, cs) = angle_rad.sin_cos();
+    let d = [p[0] - centre[0], p[1] - centre[1]];
+    [
+        centre[0] + cs * d[0] - sn * d[1],
+        centre[1] + sn * d[0] + cs * d[1],
+    ]
+}
+
 /// Whether every correction lies within `agree_m` of their mean (false when empty).
 fn corrections_agree(corrections_m: &[[f64; 2]], agree_m: f64) -> bool {
     if corrections_m.is_empty() {
@@ -1088,6 +1151,50 @@ mod tests {
             "{:?}",
             times.last()
         );
+    }
+
+    #[test]
+    fn a_clipped_gyro_is_counted_and_makes_the_heading_suspect() {
+        let map = MagMap::from_fn(-50.0, -50.0, 0.5, 201, 201, |x, y| {
+            [
+                (20.0 + (0.3 * x).sin()) as f32,
+                (-40.0 + (0.2 * y).cos()) as f32,
+            ]
+        })
+        .unwrap();
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: 0.0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut nav = Navigator::new(&map, NavigatorConfig::default(), init).unwrap();
+        let imu = |t_s: f64, wz: f64| {
+            NavInput::Imu(ImuSample {
+                t_s,
+                gyro_rad_s: [0.0, 0.0, wz],
+                accel_m_s2: [0.0, 0.0, 9.80665],
+            })
+        };
+        // A turn whose rate varies is not clipping.
+        for k in 0..100 {
+            nav.push(&imu(k as f64 * 0.01, 0.5 + 0.001 * k as f64))
+                .unwrap();
+        }
+        assert_eq!(nav.inputs().gyro_clipped_samples, 0);
+        assert!(!nav.heading_suspect);
+        // The same large rate 30 times in a row is.
+        for k in 100..130 {
+            nav.push(&imu(k as f64 * 0.01, 0.5)).unwrap();
+        }
+        assert_eq!(nav.inputs().gyro_clipped_samples, 30);
+        assert!(nav.heading_suspect && nav.suspect_pivot_m.is_some());
+    }
+
+    #[test]
+    fn turn_about_turns_about_the_centre() {
+        let p = turn_about([2.0, 1.0], [1.0, 1.0], std::f64::consts::FRAC_PI_2);
+        assert!((p[0] - 1.0).abs() < 1e-12 && (p[1] - 2.0).abs() < 1e-12);
+        assert_eq!(turn_about([3.0, 4.0], [3.0, 4.0], 1.0), [3.0, 4.0]);
     }
 
     #[test]

@@ -29,7 +29,15 @@
 //! - `ILC_MAG`: `android` (default: `TYPE_MAGNETIC_FIELD` as calibrated by the phone,
 //!   walk by walk) or `median` (the raw field minus one hard-iron bias for all walks of
 //!   the floor, the median of the phone's estimates over the survey walks);
-//! - `ILC_OFFSETS_OUT`: a file to write every survey walk's estimated offsets to (CSV).
+//! - `ILC_OFFSETS_OUT`: a file to write every survey walk's estimated offsets (and the
+//!   phone's own hard-iron estimate) to (CSV);
+//! - `ILC_PAIRS=1`: also the repeatability without gridding: pairs of samples at most
+//!   0.3 / 1 m apart (same walk on a later pass / other walks, by direction of travel) and
+//!   pairs of visits of identical waypoint coordinates;
+//! - `ILC_SHIFT_SEARCH=1`: a brute-force translation search of the |m| windows on the
+//!   |m| map, against windows placed at another window's place (chance);
+//! - `ILC_EVAL_ON=survey`: compare the survey walks themselves (in-sample; a check of the
+//!   gridding, not of repeatability).
 //!
 //! Printed per floor and variant (p10 / p50 / p90 over the windows with at least 10
 //! covered points): `|offset|`, the window's mean residual; `resid`, the RMS residual
@@ -57,6 +65,99 @@ struct WalkPoints {
     name: String,
     test: bool,
     points: Vec<SurveyPoint>,
+    /// The phone's hard-iron estimate (ILC `TYPE_MAGNETIC_FIELD_UNCALIBRATED`), µT.
+    android_bias_ut: Option<[f64; 3]>,
+    /// The field at each waypoint instant.
+    visits: Vec<Visit>,
+}
+
+/// |m| at a waypoint: mean over ±0.5 s of the waypoint's time, and the direction of
+/// travel (towards the next waypoint at least 1 m away, else from the previous one).
+#[derive(Clone, Copy, Serialize, Deserialize)]
+struct Visit {
+    x_m: f64,
+    y_m: f64,
+    norm_ut: f64,
+    dir_rad: f64,
+}
+
+fn visits_of(walk: &magloc::dataset::Walk) -> Vec<Visit> {
+    let marks = &walk.marks;
+    let mut out = Vec::new();
+    for (i, m) in marks.iter().enumerate() {
+        let away = |j: usize| {
+            let (dx, dy) = (marks[j].x_m - m.x_m, marks[j].y_m - m.y_m);
+            (dx.hypot(dy) > 1.0).then_some((dx, dy))
+        };
+        let dir = (i + 1..marks.len())
+            .find_map(away)
+            .map(|(dx, dy)| dy.atan2(dx))
+            .or_else(|| (0..i).rev().find_map(away).map(|(dx, dy)| (-dy).atan2(-dx)));
+        let Some(dir_rad) = dir else { continue };
+        let a = walk.mag.partition_point(|s| s.t_s < m.t_s - 0.5);
+        let b = walk.mag.partition_point(|s| s.t_s <= m.t_s + 0.5);
+        if b < a + 10 {
+            continue;
+        }
+        let norm_ut = walk.mag[a..b]
+            .iter()
+            .map(|s| s.field_ut.iter().map(|v| v * v).sum::<f64>().sqrt())
+            .sum::<f64>()
+            / (b - a) as f64;
+        out.push(Visit {
+            x_m: m.x_m,
+            y_m: m.y_m,
+            norm_ut,
+            dir_rad,
+        });
+    }
+    out
+}
+
+/// Pairs of waypoint visits at identical coordinates, by walk (same / other) and by the
+/// difference of their directions: count, median and p90 of the |m| difference, µT.
+fn waypoint_pairs(walks: &[WalkPoints], floor: &str) -> Vec<String> {
+    let mut by_place: std::collections::BTreeMap<(i64, i64), Vec<(usize, Visit)>> =
+        Default::default();
+    for (t, w) in walks.iter().enumerate() {
+        for v in &w.visits {
+            let key = ((v.x_m * 1e3).round() as i64, (v.y_m * 1e3).round() as i64);
+            by_place.entry(key).or_default().push((t, *v));
+        }
+    }
+    let mut bins: std::collections::BTreeMap<(&str, &str), Vec<f64>> = Default::default();
+    for vs in by_place.values() {
+        for (i, (ta, a)) in vs.iter().enumerate() {
+            for (tb, b) in &vs[i + 1..] {
+                let dd = ((a.dir_rad - b.dir_rad + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI)
+                    .abs()
+                    .to_degrees();
+                let walk = if ta == tb { "same walk" } else { "other walks" };
+                let dir = match dd {
+                    d if d < 45.0 => "same direction (< 45°)",
+                    d if d > 135.0 => "opposite (> 135°)",
+                    _ => "crossing",
+                };
+                bins.entry((walk, dir))
+                    .or_default()
+                    .push((a.norm_ut - b.norm_ut).abs());
+            }
+        }
+    }
+    bins.into_iter()
+        .map(|((walk, dir), mut v)| {
+            v.sort_by(f64::total_cmp);
+            let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+            format!(
+                "| waypoint visits, {walk}, {dir} | {floor} | |m| | pairs {} | median {:.1} | p90 {:.1} | | |",
+                v.len(),
+                q(0.5),
+                q(0.9)
+            )
+        })
+        .collect()
 }
 
 fn data_dir() -> PathBuf {
@@ -84,7 +185,7 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
     };
     let mag_mode = std::env::var("ILC_MAG").unwrap_or_else(|_| "android".into());
     let mut h = DefaultHasher::new();
-    serde_json::to_string(&(&config.navigator.pdr, &config.survey, shift_s, &mag_mode))?
+    serde_json::to_string(&(&config.navigator.pdr, &config.survey, shift_s, &mag_mode, 2))?
         .hash(&mut h);
     let cache_dir = std::env::var_os("ILC_CACHE")
         .map_or_else(|| PathBuf::from("/tmp/ilc_maps_cache"), PathBuf::from);
@@ -177,6 +278,8 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
         pdr.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr, &config.survey)? {
             Ok((points, _)) => out.push(WalkPoints {
+                android_bias_ut: android_bias[i],
+                visits: visits_of(&walk),
                 name: walk.name.clone(),
                 test: is_test(i, path),
                 points,
@@ -589,7 +692,7 @@ fn main() -> Result<()> {
             let mut f = std::fs::File::create(p)?;
             writeln!(
                 f,
-                "variant,floor,walk,offset_h_ut,offset_v_ut,heading_amp_h_ut,heading_amp_v_ut"
+                "variant,floor,walk,offset_h_ut,offset_v_ut,heading_amp_h_ut,heading_amp_v_ut,android_bias_ut"
             )?;
             Some(f)
         }
@@ -616,6 +719,7 @@ fn main() -> Result<()> {
             t0.elapsed().as_secs_f64()
         );
         if std::env::var("ILC_PAIRS").is_ok() {
+            rows.extend(waypoint_pairs(&walks, floor));
             for r_m in [0.3, 1.0] {
                 let kinds = pair_repeatability(&walks, r_m, 1000);
                 let names = [
@@ -650,9 +754,12 @@ fn main() -> Result<()> {
                     .zip(&report.track_offsets_ut)
                     .zip(&report.track_heading_amplitude_ut)
                 {
+                    let b = w.android_bias_ut.map_or_else(String::new, |b| {
+                        format!("{:.1} {:.1} {:.1}", b[0], b[1], b[2])
+                    });
                     writeln!(
                         f,
-                        "{label},{floor},{},{:.3},{:.3},{:.3},{:.3}",
+                        "{label},{floor},{},{:.3},{:.3},{:.3},{:.3},{b}",
                         w.name, o[0], o[1], a[0], a[1]
                     )?;
                 }

@@ -69,6 +69,8 @@ struct WalkPoints {
     android_bias_ut: Option<[f64; 3]>,
     /// The field at each waypoint instant.
     visits: Vec<Visit>,
+    /// Length (m) and duration (s) of every mark-to-mark segment.
+    segments: Vec<[f64; 2]>,
 }
 
 /// |m| at a waypoint: mean over ±0.5 s of the waypoint's time, and the direction of
@@ -185,7 +187,7 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
     };
     let mag_mode = std::env::var("ILC_MAG").unwrap_or_else(|_| "android".into());
     let mut h = DefaultHasher::new();
-    serde_json::to_string(&(&config.navigator.pdr, &config.survey, shift_s, &mag_mode, 2))?
+    serde_json::to_string(&(&config.navigator.pdr, &config.survey, shift_s, &mag_mode, 3))?
         .hash(&mut h);
     let cache_dir = std::env::var_os("ILC_CACHE")
         .map_or_else(|| PathBuf::from("/tmp/ilc_maps_cache"), PathBuf::from);
@@ -280,6 +282,14 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
             Ok((points, _)) => out.push(WalkPoints {
                 android_bias_ut: android_bias[i],
                 visits: visits_of(&walk),
+                segments: walk
+                    .marks
+                    .windows(2)
+                    .map(|w| {
+                        let l = (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m);
+                        [l, w[1].t_s - w[0].t_s]
+                    })
+                    .collect(),
                 name: walk.name.clone(),
                 test: is_test(i, path),
                 points,
@@ -719,6 +729,18 @@ fn main() -> Result<()> {
             t0.elapsed().as_secs_f64()
         );
         if std::env::var("ILC_PAIRS").is_ok() {
+            let seg: Vec<[f64; 2]> = walks
+                .iter()
+                .flat_map(|w| w.segments.iter().copied())
+                .filter(|s| s[1] > 0.0)
+                .collect();
+            rows.push(format!(
+                "| mark-to-mark segments: length m / duration s / speed m/s | {floor} | | {} | {} | {} | {} | |",
+                q3(seg.iter().map(|s| s[0]).collect()),
+                q3(seg.iter().map(|s| s[1]).collect()),
+                q3(seg.iter().map(|s| s[0] / s[1]).collect()),
+                seg.len()
+            ));
             rows.extend(waypoint_pairs(&walks, floor));
             for r_m in [0.3, 1.0] {
                 let kinds = pair_repeatability(&walks, r_m, 1000);

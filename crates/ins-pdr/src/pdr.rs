@@ -135,6 +135,17 @@ pub struct PdrConfig {
     /// `## ins-pdr`, for the cost and the unchanged accuracy). The covariance reported in
     /// [`NavState`] is the one of the last propagation, at most this old.
     pub cov_interval_s: f64,
+    /// Gain of the step-length scale adaptation from external position fixes
+    /// ([`Pdr::update_position_2d`]), 0 = off (the default; an experiment, see
+    /// docs/results.md `## baselines: findings`). After each fix the scale on the
+    /// step-velocity speed is multiplied by `1 + gain · c / d`, with `c` the fix's
+    /// correction along the walking direction and `d` the distance walked since the
+    /// previous fix (at least 0.5 m), and clamped to `step_scale_limits`: an integrator
+    /// that drives the mean along-track correction to zero, where a step-length model a
+    /// few % off would otherwise leave the track lagging behind the fixes.
+    pub step_scale_gain: f64,
+    /// Bounds of that scale. Default [0.8, 1.25].
+    pub step_scale_limits: [f64; 2],
 }
 
 impl Default for PdrConfig {
@@ -169,6 +180,8 @@ impl Default for PdrConfig {
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
             cov_interval_s: 0.05,
+            step_scale_gain: 0.0,
+            step_scale_limits: [0.8, 1.25],
         }
     }
 }
@@ -260,6 +273,7 @@ impl PdrConfig {
             ("align_window_s", self.align_window_s),
             ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
             ("cov_interval_s", self.cov_interval_s),
+            ("step_scale_gain", self.step_scale_gain),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -269,6 +283,12 @@ impl PdrConfig {
             }
         }
         check_finite("config mag_bias_ut", &self.mag_bias_ut)?;
+        let [lo, hi] = self.step_scale_limits;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= 1.0 && hi >= 1.0) {
+            return Err(InsPdrError::InvalidInput(format!(
+                "config step_scale_limits = [{lo}, {hi}] must bracket 1 and be positive"
+            )));
+        }
         if self.steps_per_update == 0 {
             return Err(InsPdrError::InvalidInput(
                 "config steps_per_update must be at least 1".into(),
@@ -479,6 +499,10 @@ pub struct Pdr {
     last_constraint_s: f64,
     /// Last no-step pseudo-measurement, s.
     last_no_step_update_s: f64,
+    /// Scale on the step-velocity speed (see `PdrConfig::step_scale_gain`).
+    step_scale: f64,
+    /// Horizontal distance travelled since the last position fix, m.
+    dist_since_fix_m: f64,
     /// Gravity direction tracker (always running).
     gravity: Aligning,
 }
@@ -509,6 +533,8 @@ impl Pdr {
             last_imu_t_s: None,
             last_constraint_s: f64::NEG_INFINITY,
             last_no_step_update_s: f64::NEG_INFINITY,
+            step_scale: 1.0,
+            dist_since_fix_m: 0.0,
             gravity: Aligning {
                 g_b: Vector3::zeros(),
                 t0_s: f64::NAN,
@@ -667,6 +693,8 @@ impl Pdr {
             ekf.flush();
         }
         self.step_acc.add(ins, dt);
+        let v = ins.vel_n_m_s();
+        self.dist_since_fix_m += v.x.hypot(v.y) * dt;
 
         let mut static_interval = None;
         if is_static {
@@ -740,7 +768,7 @@ impl Pdr {
                         self.stride.2 += dt_step;
                         if self.stride.0 >= cfg.steps_per_update.max(1) {
                             if self.step_updates && self.step_acc.duration_s() > 0.0 {
-                                let speed = self.stride.1 / self.stride.2;
+                                let speed = self.step_scale * self.stride.1 / self.stride.2;
                                 let (_, m2) = updates::step_velocity_robust(
                                     ins,
                                     ekf,
@@ -937,7 +965,23 @@ impl Pdr {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position2(ins, ekf, pos_m, cov_m2)?;
         self.step_acc.absorb(&o.dx);
+        let gain = self.cfg.step_scale_gain;
+        if gain > 0.0 {
+            // The correction is −δr (δr = estimate − truth); along the walking direction
+            // (body +y, heading CCW from east) it is positive when the track lagged.
+            let h = ins.heading_rad();
+            let along_m = -(o.dx[POS.start] * h.cos() + o.dx[POS.start + 1] * h.sin());
+            let rel = along_m / self.dist_since_fix_m.max(0.5);
+            let [lo, hi] = self.cfg.step_scale_limits;
+            self.step_scale = (self.step_scale * (1.0 + gain * rel)).clamp(lo, hi);
+        }
+        self.dist_since_fix_m = 0.0;
         Ok(o.mahalanobis2)
+    }
+
+    /// The scale on the step-velocity speed (1 unless `PdrConfig::step_scale_gain` > 0).
+    pub fn step_scale(&self) -> f64 {
+        self.step_scale
     }
 
     /// Horizontal position update only if its Mahalanobis² is at most `max_mahalanobis2`;

@@ -335,3 +335,51 @@ fn reset_pose_moves_and_turns_the_walker_and_keeps_the_covariance_psd() {
     assert!(last.pos_n_m.iter().all(|v| v.is_finite()));
     assert!(((last.pos_n_m[0] - 10.0).powi(2) + (last.pos_n_m[1] + 4.0).powi(2)).sqrt() > 3.0);
 }
+
+/// Step-scale adaptation (`PdrConfig::step_scale_gain`): with a Weinberg K 15 % short and
+/// truth fixes every ~1.2 m, the scale climbs toward the missing 15 % and the track lags
+/// the truth less between fixes; with the gain 0 the scale stays 1.
+#[test]
+fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [90.0, 0.0] },
+        ],
+    );
+    let gait = GaitParams::default();
+    let kin = simulate_walk(&p, &gait, 100.0).unwrap();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 4), 4).unwrap());
+    let k = 0.85 * calibrate_k(&gait, 100.0, 5);
+    let run_with = |gain: f64| {
+        let mut cfg = config_with_k(k);
+        cfg.step_scale_gain = gain;
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        let mut lag_sum = 0.0;
+        let mut n = 0;
+        for (i, s) in imu.iter().enumerate() {
+            pdr.push_imu(s).unwrap();
+            if i > 400 && i % 100 == 0 && pdr.state().is_some() {
+                let truth = kin.walk.state_at(s.t_s).pos_n_m;
+                let est = pdr.state().unwrap().pos_n_m;
+                // Along-track lag just before the fix (the walk is due east).
+                if i > imu.len() / 2 {
+                    lag_sum += truth[0] - est[0];
+                    n += 1;
+                }
+                pdr.update_position_2d([truth[0], truth[1]], [[0.04, 0.0], [0.0, 0.04]])
+                    .unwrap();
+            }
+        }
+        (pdr.step_scale(), lag_sum / n as f64)
+    };
+    let (scale0, lag0) = run_with(0.0);
+    let (scale, lag) = run_with(0.1);
+    assert_eq!(scale0, 1.0);
+    assert!(scale > 1.08 && scale < 1.25, "scale {scale}");
+    assert!(
+        lag < 0.5 * lag0,
+        "mean lag before a fix {lag} m vs {lag0} m without"
+    );
+}

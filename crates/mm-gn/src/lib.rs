@@ -59,10 +59,16 @@
 //! nothing to locate); `H` singular or with a reciprocal condition number under
 //! `min_rcond` (`IllConditioned`); the descent on level 0 did not meet its step tolerance
 //! (`NotConverged`); RMS residual above `max_rms_residual_ut` (`ResidualTooHigh`); the
-//! map explains under `min_explained_fraction` of the profile's variance (`PoorFit`); the
-//! search found a distinct solution (more than `distinct_m` away) whose cost is within a factor
-//! `min_runner_up_ratio` of the best (`Ambiguous`); position standard deviation from
-//! `σ² H⁻¹` above `max_position_sigma_m` (`Uncertain`); an estimated offset above
+//! map explains under `min_explained_fraction` of the profile's variance (`PoorFit`);
+//! optionally, a cost at the optimum above `max_cost_contrast` times the median cost 3 m
+//! around it (`LowContrast`, off by default); the search found a distinct solution (more
+//! than `distinct_m` away) whose cost is within a factor `min_runner_up_ratio` of the
+//! best (`Ambiguous`); position standard deviation from `σ² H⁻¹` above
+//! `max_position_sigma_m` (`Uncertain`); that standard deviation times the RMS residual
+//! (times the prior's standard deviation when it exceeds 1 m) above
+//! `max_sigma_residual_ut_m` (`LowSignificance`: a fit too loose for its residual; this
+//! is what rejects sequences from elsewhere without an absolute µT limit); an estimated
+//! offset above
 //! `max_offset_ut` (`OffsetTooLarge`); and the Mahalanobis distance of the shift against
 //! the prior (plus the match's own covariance) beyond `gate_chi2`, or `dphi` beyond 3 σ
 //! of the prior heading (`JumpTooLarge`). `σ²` is the residual variance

@@ -91,15 +91,45 @@ pub struct MatcherConfig {
     /// residual at the *true* placement is 1.5-3.5 µT (IPIN, p10-p90) and 3-12 µT (ILC),
     /// so 1 µT rejects every real match; with 3 µT the relative test
     /// ([`MatcherConfig::min_explained_fraction`]) does most of the rejecting
-    /// (`docs/results.md`, `matching on real fields`). Prefer 1.0 on exact maps: there
-    /// it rejects 99.9 % of sequences from elsewhere, 3.0 about 93 % (`## mm-gn`).
+    /// (`docs/results.md`, `matching on real fields`). On exact maps 1.0 alone rejects
+    /// 99.9 % of sequences from elsewhere, 3.0 alone about 93 %; with
+    /// [`MatcherConfig::max_sigma_residual_ut_m`] the default rejects 99 % (`## mm-gn`).
     pub max_rms_residual_ut: f64,
     /// Smallest fraction of the profile's variance (about its mean) that the map
     /// explains at the optimum: `1 - SSR / SST`. Default 0.7.
     pub min_explained_fraction: f64,
+    /// Optional contrast against the neighbourhood: largest ratio of the mean cost per
+    /// point at the optimum to the median mean cost of the same sequence (same rotation,
+    /// level 0) shifted by [`MatcherConfig::contrast_radius_m`] in 16 directions; above
+    /// it the match is [`RejectReason::LowContrast`]. Ring cells with under
+    /// `min_covered_fraction` covered points are left out; with fewer than 3 left the
+    /// check is skipped. `None` (default): not evaluated ([`Match::cost_contrast`]
+    /// `None`, no extra cost). Measured in `docs/results.md` (`## mm-gn`): on exact
+    /// maps sequences from elsewhere reach ratios of 0.01-0.19, true matches on the IPIN
+    /// survey maps 0.05-0.2 as well, so it separates less than
+    /// [`MatcherConfig::max_sigma_residual_ut_m`].
+    pub max_cost_contrast: Option<f64>,
+    /// Radius of the ring of shifts for [`MatcherConfig::max_cost_contrast`], metres.
+    /// Default 3 (beyond the correlation length of the synthetic and survey fields).
+    pub contrast_radius_m: f64,
     /// Largest standard deviation of the matched position (largest eigenvalue of the
     /// position block of `σ² H⁻¹`), metres. Default 0.3.
     pub max_position_sigma_m: f64,
+    /// Significance of the fit: largest product of that position standard deviation
+    /// (m) and the RMS residual (µT) with a prior of at most 1 m (or none); with a
+    /// wider prior (largest axis `s` metres) the limit is divided by `s`. Above it the
+    /// match is [`RejectReason::LowSignificance`]. Since
+    /// `σ ≈ residual / (map gradient · √n)`, the product is
+    /// `residual² / (gradient · √n)`: the higher the residual, the sharper the fit must
+    /// locate the sequence to be believed, whatever µT level the map's own error has;
+    /// and the wider the prior, the more placements the search tries, so the better a
+    /// chance fit gets and the more significant a fit must be (trials factor). A
+    /// sequence from elsewhere fits best where the field is smooth, with a residual of a
+    /// few µT (product 0.03-0.8 on the exact synthetic maps, median 0.2); a true match
+    /// is either close (exact maps, weak fields: small residual) or sharp (survey maps:
+    /// 1-3 µT on strong gradients, median 0.04 on IPIN). Default 0.24
+    /// (`docs/results.md`, `## mm-gn`).
+    pub max_sigma_residual_ut_m: f64,
     /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.
     pub min_rcond: f64,
     /// Mahalanobis gate on the shift against the prior: squared distance
@@ -135,6 +165,9 @@ impl Default for MatcherConfig {
             min_profile_std_ut: 1.0,
             max_rms_residual_ut: 3.0,
             min_explained_fraction: 0.7,
+            max_cost_contrast: None,
+            contrast_radius_m: 3.0,
+            max_sigma_residual_ut_m: 0.24,
             max_position_sigma_m: 0.3,
             min_rcond: 1e-6,
             gate_chi2: 13.82,
@@ -190,6 +223,9 @@ impl MatcherConfig {
             || !(self.min_rcond >= 0.0)
             || !positive(self.gate_chi2)
             || !positive(self.max_offset_ut)
+            || !self.max_cost_contrast.is_none_or(positive)
+            || !positive(self.contrast_radius_m)
+            || !positive(self.max_sigma_residual_ut_m)
         {
             return bad("thresholds must be finite and non-negative (limits positive)");
         }
@@ -260,10 +296,16 @@ pub enum RejectReason {
     ResidualTooHigh,
     /// The map explains too little of the profile's variation.
     PoorFit,
+    /// The optimum fits hardly better than the same sequence shifted a few metres
+    /// ([`MatcherConfig::max_cost_contrast`]).
+    LowContrast,
     /// The search found another distinct solution almost as good as the best.
     Ambiguous,
     /// The matched position is too uncertain (`σ² H⁻¹`).
     Uncertain,
+    /// Position standard deviation times RMS residual above
+    /// [`MatcherConfig::max_sigma_residual_ut_m`]: a fit too loose for its residual.
+    LowSignificance,
     /// The estimated per-channel offset exceeds [`MatcherConfig::max_offset_ut`].
     OffsetTooLarge,
     /// The shift (or turn) is beyond what the INS uncertainty allows.
@@ -322,6 +364,10 @@ pub struct Match {
     pub explained_fraction: f64,
     /// RMS variation of the measured profile about its mean, µT.
     pub profile_std_ut: f64,
+    /// Mean cost per point at the optimum over the median of the ring of shifted
+    /// placements ([`MatcherConfig::max_cost_contrast`]); `None` when that check is off,
+    /// was not reached (an earlier check failed) or too little of the ring is covered.
+    pub cost_contrast: Option<f64>,
     /// Mean cost of the best distinct runner-up solution over the best one's, when the
     /// coarse search ran (infinite if every other start ended at the same place).
     pub runner_up_cost_ratio: Option<f64>,
@@ -375,6 +421,12 @@ const MAX_SEARCH_HALF_CELLS: i64 = 32;
 
 /// Most starting points tried by the coarse search.
 const MAX_STARTS: usize = 8;
+
+/// Directions of the ring of shifted placements for the contrast check.
+const CONTRAST_DIRECTIONS: usize = 16;
+
+/// Fewest covered ring cells for the contrast check to apply.
+const CONTRAST_MIN_CELLS: usize = 3;
 
 /// Result of one coarse-to-fine descent.
 #[derive(Debug, Clone, Copy)]
@@ -530,6 +582,7 @@ impl Matcher {
             explained_fraction: 0.0,
             profile_std_ut: self.profile_std_ut(),
             runner_up_cost_ratio: None,
+            cost_contrast: None,
             mahalanobis2: None,
             verdict: Verdict::Rejected(RejectReason::TooFewPoints),
         };
@@ -567,7 +620,7 @@ impl Matcher {
             xi0[1] = shift[1];
             if P == 5 {
                 // Start the offsets at the mean residual (their least-squares value).
-                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift, 1);
+                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift, 0.0, 1);
                 xi0[3] = b[0];
                 xi0[4] = b[1];
                 out.evaluations += 1;
@@ -608,7 +661,7 @@ impl Matcher {
         } else {
             None
         };
-        self.fill_result(&mut out, &xi, &fin, n, converged, prior);
+        self.fill_result(&mut out, &levels[0], &xi, &fin, n, converged, prior);
         out
     }
 
@@ -753,7 +806,7 @@ impl Matcher {
                 let shift = [ix as f64 * cfg.search_step_m, iy as f64 * cfg.search_step_m];
                 // Every other point: the coarse level is far smoother than the 0.1 m
                 // spacing of the points, and the grid only ranks starts.
-                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 2);
+                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 0.0, 2);
                 out.evaluations += 1;
                 if covered < cfg.min_covered_fraction || !cost.is_finite() {
                     continue;
@@ -775,25 +828,36 @@ impl Matcher {
         kept.max(1)
     }
 
-    /// Mean eq. 17 cost per covered point at a pure shift, over every `stride`-th point,
-    /// the covered fraction of those points and the mean residual per channel. With [`MatcherConfig::estimate_offset`] the cost is
-    /// taken about the mean residual (the best offset for that shift), so that a biased
-    /// magnetometer does not mislead the search.
+    /// Mean plain eq. 17 cost per covered point (both channels) at a shift and a turn
+    /// `phi_rad` about the centre, over every `stride`-th point, the covered fraction of
+    /// those points and the mean residual per channel. With
+    /// [`MatcherConfig::estimate_offset`] the cost is taken about the mean residual (the
+    /// best offset for that placement), so that a biased magnetometer does not mislead
+    /// the search.
     fn mean_cost_at(
         &self,
         map: &MagMap,
         centre: [f64; 2],
         shift: [f64; 2],
+        phi_rad: f64,
         stride: usize,
     ) -> (f64, f64, [f64; 2]) {
         let (ox, oy) = (centre[0] + shift[0], centre[1] + shift[1]);
+        let (sin, cos) = if phi_rad == 0.0 {
+            (0.0, 1.0)
+        } else {
+            phi_rad.sin_cos()
+        };
         let mut sum_r = [0.0f64; 2];
         let mut sum_r2 = 0.0;
         let mut used = 0usize;
         let mut visited = 0usize;
         for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride.max(1)) {
             visited += 1;
-            if let Some(s) = map.sample(rel[0] + ox, rel[1] + oy) {
+            // Eq. 18 about the centre.
+            let qx = cos * rel[0] - sin * rel[1] + ox;
+            let qy = sin * rel[0] + cos * rel[1] + oy;
+            if let Some(s) = map.sample(qx, qy) {
                 let r0 = m[0] - f64::from(s.value[0]);
                 let r1 = m[1] - f64::from(s.value[1]);
                 sum_r[0] += r0;
@@ -815,9 +879,53 @@ impl Matcher {
         (cost.max(0.0) / k, k / visited as f64, mean_r)
     }
 
+    /// Mean cost per point at `xi` over the median mean cost of the ring of placements
+    /// shifted by [`MatcherConfig::contrast_radius_m`] (same turn), on `map`; `None`
+    /// with fewer than [`CONTRAST_MIN_CELLS`] sufficiently covered ring cells.
+    fn cost_contrast(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: [f64; 3],
+        best: f64,
+    ) -> Option<f64> {
+        let cfg = &self.config;
+        let mut costs = [0.0f64; CONTRAST_DIRECTIONS];
+        let mut kept = 0usize;
+        for k in 0..CONTRAST_DIRECTIONS {
+            let a = std::f64::consts::TAU * k as f64 / CONTRAST_DIRECTIONS as f64;
+            let shift = [
+                xi[0] + cfg.contrast_radius_m * a.cos(),
+                xi[1] + cfg.contrast_radius_m * a.sin(),
+            ];
+            let (cost, covered, _) = self.mean_cost_at(map, centre, shift, xi[2], 2);
+            if covered >= cfg.min_covered_fraction && cost.is_finite() {
+                costs[kept] = cost;
+                kept += 1;
+            }
+        }
+        if kept < CONTRAST_MIN_CELLS {
+            return None;
+        }
+        let costs = &mut costs[..kept];
+        costs.sort_unstable_by(f64::total_cmp);
+        let median = if kept % 2 == 1 {
+            costs[kept / 2]
+        } else {
+            0.5 * (costs[kept / 2 - 1] + costs[kept / 2])
+        };
+        if median > 0.0 {
+            Some(best / median)
+        } else {
+            Some(f64::INFINITY)
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn fill_result<const P: usize>(
         &self,
         out: &mut Match,
+        map0: &MagMap,
         xi: &SVector<f64, P>,
         fin: &Eval<P>,
         n: usize,
@@ -894,14 +1002,29 @@ impl Matcher {
         if out.explained_fraction < cfg.min_explained_fraction {
             return reject(out, RejectReason::PoorFit);
         }
+        if let Some(max_contrast) = cfg.max_cost_contrast {
+            out.evaluations += CONTRAST_DIRECTIONS;
+            let best = fin.ssr / fin.n_used as f64;
+            out.cost_contrast = self.cost_contrast(map0, out.centre_m, out.xi, best);
+            if out.cost_contrast.is_some_and(|c| !(c <= max_contrast)) {
+                return reject(out, RejectReason::LowContrast);
+            }
+        }
         if let Some(ratio) = out.runner_up_cost_ratio {
             if !(ratio >= cfg.min_runner_up_ratio) {
                 return reject(out, RejectReason::Ambiguous);
             }
         }
-        let pos_sigma2_max = max_eigenvalue_2x2(&out.position_covariance_m2);
-        if !(pos_sigma2_max.sqrt() <= cfg.max_position_sigma_m) {
+        let pos_sigma_m = max_eigenvalue_2x2(&out.position_covariance_m2).sqrt();
+        if !(pos_sigma_m <= cfg.max_position_sigma_m) {
             return reject(out, RejectReason::Uncertain);
+        }
+        // Trials factor: a prior wider than 1 m lets the search try more placements.
+        let prior_sigma_m = prior.map_or(1.0, |(p_cov, _)| {
+            max_eigenvalue_2x2(&p_cov).max(0.0).sqrt().max(1.0)
+        });
+        if !(pos_sigma_m * out.rms_residual_ut * prior_sigma_m <= cfg.max_sigma_residual_ut_m) {
+            return reject(out, RejectReason::LowSignificance);
         }
         if P == 5 && (xi[3].abs() > cfg.max_offset_ut || xi[4].abs() > cfg.max_offset_ut) {
             return reject(out, RejectReason::OffsetTooLarge);

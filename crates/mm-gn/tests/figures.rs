@@ -30,6 +30,8 @@ struct Stats {
     sigma_phi_deg: Vec<f64>,
     /// Accepted: squared Mahalanobis position error against the reported covariance.
     z2_pos: Vec<f64>,
+    /// Accepted: `Match::cost_contrast` (infinite when not evaluated).
+    contrast: Vec<f64>,
 }
 
 impl Stats {
@@ -106,6 +108,14 @@ fn run(fields: &[(Field, Vec<MagMap>)], row: &Row, n: usize) -> Stats {
     let prior = Prior::isotropic(row.prior_sigma_m);
     let mut st = Stats::default();
     let mut rng = common::rng(row.seed);
+    // MM_GN_DUMP=file.csv: append every match of every row.
+    let mut dump = std::env::var_os("MM_GN_DUMP").map(|p| {
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(p)
+            .unwrap()
+    });
     for i in 0..n {
         let (field, levels) = &fields[i % fields.len()];
         let src = (row.source)(&mut rng);
@@ -127,9 +137,30 @@ fn run(fields: &[(Field, Vec<MagMap>)], row: &Row, n: usize) -> Stats {
         let truth = case.truth(case.sequence.newest().unwrap().position_m);
         let (ex, ey) = (m.position_m[0] - truth[0], m.position_m[1] - truth[1]);
         let dphi = m.xi[2] - case.phi_rad;
+        if let Some(f) = dump.as_mut() {
+            use std::io::Write as _;
+            let c = m.position_covariance_m2;
+            writeln!(
+                f,
+                "{},{:?},{:?},{:.3},{:.3},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3}",
+                row.label.replace(',', ";"),
+                src,
+                m.verdict,
+                ex.hypot(ey),
+                m.rms_residual_ut,
+                m.explained_fraction,
+                m.cost_contrast.unwrap_or(f64::NAN),
+                m.runner_up_cost_ratio.unwrap_or(f64::NAN),
+                m.mahalanobis2.unwrap_or(f64::NAN),
+                c[(0, 0)].max(c[(1, 1)]).sqrt(),
+                m.profile_std_ut,
+            )
+            .unwrap();
+        }
         match m.verdict {
             Verdict::Accepted => {
                 st.accepted += 1;
+                st.contrast.push(m.cost_contrast.unwrap_or(f64::INFINITY));
                 if let Source::Elsewhere(o) = src {
                     if (ex - o[0]).hypot(ey - o[1]) < 0.3 {
                         st.found_source += 1;
@@ -351,6 +382,9 @@ fn print_tables() {
     for r in &rows {
         let mut st = run(&fields, r, n);
         println!("{}", st.line(r.label));
+        if std::env::var("MM_GN_CONTRAST").is_ok() && !st.contrast.is_empty() {
+            print_contrast(&mut st.contrast, st.n);
+        }
         if r.seed == 1 && r.label.contains("default") {
             let rms_z =
                 (st.z_phi.iter().map(|z| z * z).sum::<f64>() / st.z_phi.len() as f64).sqrt();
@@ -388,6 +422,29 @@ fn print_tables() {
         };
         println!("{}", run(&fields, &r, n).line(label));
     }
+}
+
+/// `MM_GN_CONTRAST=1`: distribution of `cost_contrast` over the accepted matches of a
+/// row, and how many of all `n` cases would stay accepted at a few limits.
+fn print_contrast(c: &mut [f64], n: usize) {
+    let q = |c: &mut [f64], p| percentile(c, p);
+    let counts: Vec<String> = [0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5]
+        .iter()
+        .map(|&t| {
+            let k = c.iter().filter(|&&v| v <= t).count();
+            format!("<= {t}: {:.1} %", 100.0 * k as f64 / n as f64)
+        })
+        .collect();
+    println!(
+        "|   cost_contrast of the accepted | p1 {:.3} p10 {:.3} p50 {:.3} p90 {:.3} p99 {:.3} max {:.3}; accepted {} |",
+        q(c, 0.01),
+        q(c, 0.1),
+        q(c, 0.5),
+        q(c, 0.9),
+        q(c, 0.99),
+        q(c, 1.0),
+        counts.join(", ")
+    );
 }
 
 /// Recovery (±2 m) against false accepts (features from 12-18 m away) for a few

@@ -167,13 +167,6 @@ fn coarse_to_fine_widens_the_basin_without_search() {
 #[test]
 fn rejects_sequences_from_elsewhere_and_noise() {
     let n = common::cases(200);
-    // On an exact map with 0.4 µT noise the residual limit can be tight (1 µT); the
-    // default (3 µT) is set for maps gridded from real surveys, where the residual at
-    // the true place is 1.5-3.5 µT (docs/results.md, `matching on real fields`).
-    let cfg = MatcherConfig {
-        max_rms_residual_ut: 1.0,
-        ..MatcherConfig::default()
-    };
     // Features from 12-18 m away: their true source is beyond the jump gate (2 m prior:
     // 7.4 m, plus up to 2.8 m of INS displacement), so any accept is false. (From 7-12 m,
     // accepts happen and are at the features' true source: see docs/results.md.)
@@ -182,10 +175,8 @@ fn rejects_sequences_from_elsewhere_and_noise() {
         let d = r.random_range(12.0..18.0);
         Source::Elsewhere([d * a.cos(), d * a.sin()])
     };
-    let t = tally(cfg, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 21, elsewhere);
-    // Issue target: >= 98 % rejected.
-    assert!(frac(t.accepted, t.n) <= 0.02, "elsewhere: {t:?}");
-    // The real-map default (3 µT) still rejects the great majority here.
+    // Issue target, >= 98 % rejected, at the default config (3 µT residual limit, set
+    // for maps gridded from real surveys): the significance test does it.
     let t = tally(
         MatcherConfig::default(),
         n,
@@ -197,11 +188,46 @@ fn rejects_sequences_from_elsewhere_and_noise() {
         21,
         elsewhere,
     );
-    assert!(frac(t.accepted, t.n) <= 0.08, "elsewhere, default: {t:?}");
+    assert!(frac(t.accepted, t.n) <= 0.02, "elsewhere, default: {t:?}");
+    // Without it the 3 µT limit lets several times as many through (6.8 % on 2000
+    // cases in docs/results.md), so the check is what meets the target.
+    let loose = tally(
+        MatcherConfig {
+            max_sigma_residual_ut_m: 1e9,
+            ..MatcherConfig::default()
+        },
+        n,
+        2.0,
+        10.0,
+        [0.0; 2],
+        2.0,
+        0.1,
+        21,
+        elsewhere,
+    );
+    assert!(
+        loose.accepted >= t.accepted + n / 50,
+        "without the significance test: {loose:?}"
+    );
+    // On an exact map the tight residual limit of 1 µT meets it too.
+    let tight = MatcherConfig {
+        max_rms_residual_ut: 1.0,
+        ..MatcherConfig::default()
+    };
+    let t = tally(tight, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 21, elsewhere);
+    assert!(frac(t.accepted, t.n) <= 0.02, "elsewhere, 1 µT: {t:?}");
     for std_ut in [0.5, 3.0] {
-        let t = tally(cfg, n, 2.0, 10.0, [0.0; 2], 2.0, 0.1, 22, |_| {
-            Source::Noise(std_ut)
-        });
+        let t = tally(
+            MatcherConfig::default(),
+            n,
+            2.0,
+            10.0,
+            [0.0; 2],
+            2.0,
+            0.1,
+            22,
+            |_| Source::Noise(std_ut),
+        );
         assert!(frac(t.accepted, t.n) <= 0.02, "noise {std_ut}: {t:?}");
     }
 }
@@ -622,4 +648,47 @@ fn streaming_walk_matches_at_every_trigger() {
     // Full at 7 m, then every metre up to 20 m.
     assert!((13..=14).contains(&triggers), "{triggers} triggers");
     assert!(good + 1 >= triggers, "{good} good of {triggers}");
+}
+
+#[test]
+fn contrast_option_reports_the_ratio_and_rejects_on_it() {
+    let (field, levels) = &fields()[1];
+    let prior = Prior::isotropic(2.0);
+    let mut off = Matcher::new(MatcherConfig::default()).unwrap();
+    let mut report = Matcher::new(MatcherConfig {
+        max_cost_contrast: Some(1e9),
+        ..MatcherConfig::default()
+    })
+    .unwrap();
+    let mut strict = Matcher::new(MatcherConfig {
+        max_cost_contrast: Some(1e-9),
+        ..MatcherConfig::default()
+    })
+    .unwrap();
+    let mut rng = common::rng(61);
+    let mut accepted = 0;
+    for _ in 0..20 {
+        let case = make_case(&mut rng, field, 2.0, 10.0, 0.4, [0.0; 2], Source::Field);
+        let a = off
+            .match_sequence(levels, &case.sequence, Some(&prior))
+            .unwrap();
+        let b = report
+            .match_sequence(levels, &case.sequence, Some(&prior))
+            .unwrap();
+        let c = strict
+            .match_sequence(levels, &case.sequence, Some(&prior))
+            .unwrap();
+        // Off by default: not evaluated, nothing else changes.
+        assert_eq!(a.cost_contrast, None);
+        assert_eq!(a.verdict, b.verdict);
+        assert_eq!(a.xi, b.xi);
+        if b.verdict.is_accepted() {
+            accepted += 1;
+            // A true match on an exact map fits far better than 3 m away.
+            let ratio = b.cost_contrast.expect("ring covered");
+            assert!(ratio > 0.0 && ratio < 0.02, "contrast {ratio}");
+            assert_eq!(c.verdict, Verdict::Rejected(RejectReason::LowContrast));
+        }
+    }
+    assert!(accepted >= 18, "accepted {accepted}");
 }

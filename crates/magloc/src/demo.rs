@@ -77,9 +77,10 @@ pub fn run_building(
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
     for path in &tests {
-        match load_walk(path, Format::Csv, &opts)
-            .and_then(|w| run_test(w, &map.map, calibrations, config))
-        {
+        match load_walk(path, Format::Csv, &opts).and_then(|w| {
+            let cfg = map.config_for(&w, config);
+            run_test(w, &map.map, calibrations, &cfg)
+        }) {
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(crate::pipeline::Skipped {
                 log: path.display().to_string(),

@@ -507,7 +507,8 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             if let Some(w) = &w.read_warnings {
                 bar.suspend(|| eprintln!("magloc: warning: {w}"));
             }
-            run_test(w, &survey.map, &calibrations, &config)
+            let cfg = survey.config_for(&w, &config);
+            run_test(w, &survey.map, &calibrations, &cfg)
         });
         if let Ok(r) = &result {
             bar.suspend(|| warn_inputs(&r.walk.name, &r.trajectory.inputs));

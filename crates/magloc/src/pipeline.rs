@@ -36,6 +36,11 @@ pub struct PipelineConfig {
     /// Error added to the initial state given by the truth, for the robustness run of
     /// `shared/docs/evaluation.md` (±15° and 2 m there). Default none.
     pub init_error: InitError,
+    /// Fit the Weinberg step-length constant per phone model on the survey walks (their
+    /// steps against the distance between their marks, `ins_pdr::weinberg_k_from_walks`)
+    /// and use it for test walks of the same model; walks of a model the survey does not
+    /// have keep `navigator.pdr.step.weinberg_k`. Default off (see docs/results.md).
+    pub step_k_from_survey: bool,
 }
 
 /// A deliberate error on the initial position and heading.
@@ -58,6 +63,7 @@ impl Default for PipelineConfig {
             run_baselines: false,
             baselines: baselines::BaselinesConfig::default(),
             init_error: InitError::default(),
+            step_k_from_survey: false,
         }
     }
 }
@@ -100,6 +106,23 @@ pub struct SurveyMap {
     pub used: usize,
     /// Survey walks skipped.
     pub skipped: Vec<Skipped>,
+    /// Weinberg K fitted per phone model on the survey walks (models with steps and a
+    /// marked distance only).
+    pub step_k_by_phone: BTreeMap<String, f64>,
+}
+
+impl SurveyMap {
+    /// The configuration for a test walk: `config`, with the survey's Weinberg K for the
+    /// walk's phone model when [`PipelineConfig::step_k_from_survey`] is on.
+    pub fn config_for(&self, walk: &Walk, config: &PipelineConfig) -> PipelineConfig {
+        let mut c = config.clone();
+        if config.step_k_from_survey {
+            if let Some(&k) = self.step_k_by_phone.get(walk.phone()) {
+                c.navigator.pdr.step.weinberg_k = k;
+            }
+        }
+        c
+    }
 }
 
 /// Reads survey logs and grids them into a map.
@@ -114,6 +137,9 @@ pub fn build_survey_map(
     let bar = progress.bar(paths.len() as u64, "survey");
     let mut tracks = Vec::new();
     let mut skipped = Vec::new();
+    // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
+    let mut step_walks: BTreeMap<String, Vec<(Vec<ins_pdr::ImuSample>, Vec<(f64, [f64; 2])>)>> =
+        BTreeMap::new();
     for path in paths {
         bar.set_message(file_name(path));
         let walk = match load_walk(path, format, opts) {
@@ -133,7 +159,16 @@ pub fn build_survey_map(
         let mut pdr_cfg = config.navigator.pdr.clone();
         pdr_cfg.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
-            Ok((points, _report)) => tracks.push(points),
+            Ok((points, _report)) => {
+                tracks.push(points);
+                if config.step_k_from_survey {
+                    let marks = walk.marks.iter().map(|m| (m.t_s, [m.x_m, m.y_m])).collect();
+                    step_walks
+                        .entry(walk.phone().to_string())
+                        .or_default()
+                        .push((std::mem::take(&mut walk.imu), marks));
+                }
+            }
             Err(skip) => skipped.push(Skipped {
                 log: path.display().to_string(),
                 reason: skip.to_string(),
@@ -156,11 +191,24 @@ pub fn build_survey_map(
     }
     let (map, build) =
         build_map(&tracks, &config.grid).context("building the map from the survey walks")?;
+    let step_k_by_phone = step_walks
+        .iter()
+        .filter_map(|(phone, walks)| {
+            let cw: Vec<ins_pdr::CalibrationWalk<'_>> = walks
+                .iter()
+                .map(|(imu, marks)| ins_pdr::CalibrationWalk { imu, marks })
+                .collect();
+            ins_pdr::weinberg_k_from_walks(&cw, &config.navigator.pdr.step)
+                .filter(|k| k.is_finite() && *k > 0.0)
+                .map(|k| (phone.clone(), k))
+        })
+        .collect();
     Ok(SurveyMap {
         map,
         build,
         used: tracks.len(),
         skipped,
+        step_k_by_phone,
     })
 }
 
@@ -236,6 +284,10 @@ pub struct MapSummary {
     pub covered_fraction: f64,
     /// Node spacing, metres.
     pub resolution_m: f64,
+    /// Weinberg K fitted per phone model on the survey walks, when
+    /// `step_k_from_survey` is on (absent otherwise).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub step_k_by_phone: BTreeMap<String, f64>,
 }
 
 /// Wall time of one solution.
@@ -375,6 +427,7 @@ pub fn make_report(
             cells: map.map.width() * map.map.height(),
             covered_fraction: map.map.covered_fraction(),
             resolution_m: map.map.resolution_m(),
+            step_k_by_phone: map.step_k_by_phone.clone(),
         },
         summary,
         timing,

@@ -125,6 +125,9 @@ impl SurveyMap {
     }
 }
 
+/// IMU samples and marks `(t_s, [x_m, y_m])` of one survey walk.
+type StepWalk = (Vec<ins_pdr::ImuSample>, Vec<(f64, [f64; 2])>);
+
 /// Reads survey logs and grids them into a map.
 pub fn build_survey_map(
     paths: &[PathBuf],
@@ -138,8 +141,7 @@ pub fn build_survey_map(
     let mut tracks = Vec::new();
     let mut skipped = Vec::new();
     // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
-    let mut step_walks: BTreeMap<String, Vec<(Vec<ins_pdr::ImuSample>, Vec<(f64, [f64; 2])>)>> =
-        BTreeMap::new();
+    let mut step_walks: BTreeMap<String, Vec<StepWalk>> = BTreeMap::new();
     for path in paths {
         bar.set_message(file_name(path));
         let walk = match load_walk(path, format, opts) {

@@ -219,6 +219,10 @@ fn print_tables() {
         sweep(&fields, base, n);
         return;
     }
+    if std::env::var("MM_GN_SIG_SWEEP").is_ok() {
+        significance_sweep(&fields, base, n);
+        return;
+    }
     let single = MatcherConfig {
         search_starts: 1,
         ..base
@@ -445,6 +449,63 @@ fn print_contrast(c: &mut [f64], n: usize) {
         q(c, 1.0),
         counts.join(", ")
     );
+}
+
+/// `MM_GN_SIG_SWEEP=1`: recovery and false accepts against
+/// `max_sigma_residual_ut_m` (1e9 = the test off).
+fn significance_sweep(fields: &[(Field, Vec<MagMap>)], base: MatcherConfig, n: usize) {
+    println!("| `max_sigma_residual_ut_m` | tracking ±0.6 m, prior 0.3 m | ±2 m, prior 2 m | ±5 m, prior 3 m | ±2 m, no search | elsewhere 12-18 m | elsewhere 12-18 m, offsets on | elsewhere 7-12 m (at the source) | bias +5 µT, offsets off |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for k in [0.12, 0.18, 0.24, 0.3, 0.5, 1e9] {
+        let config = MatcherConfig {
+            max_sigma_residual_ut_m: k,
+            ..base
+        };
+        let mk = |config, shift_m, source, prior_sigma_m, bias_ut, seed| Row {
+            label: "",
+            config,
+            shift_m,
+            phi_deg: if shift_m < 1.0 { 5.0 } else { 10.0 },
+            bias_ut,
+            source,
+            prior_sigma_m,
+            tol_m: 0.1,
+            seed,
+        };
+        let single = MatcherConfig {
+            search_starts: 1,
+            ..config
+        };
+        let offsets = MatcherConfig {
+            estimate_offset: true,
+            ..config
+        };
+        let pct = |k: usize, n: usize| format!("{:.1} %", 100.0 * k as f64 / n as f64);
+        let track = run(fields, &mk(config, 0.6, field, 0.3, [0.0; 2], 9), n);
+        let two = run(fields, &mk(config, 2.0, field, 2.0, [0.0; 2], 1), n);
+        let five = run(fields, &mk(config, 5.0, field, 3.0, [0.0; 2], 2), n);
+        let two_single = run(fields, &mk(single, 2.0, field, 2.0, [0.0; 2], 1), n);
+        let far = run(fields, &mk(config, 2.0, elsewhere, 2.0, [0.0; 2], 3), n);
+        let far_off = run(fields, &mk(offsets, 2.0, elsewhere, 2.0, [0.0; 2], 3), n);
+        let near = run(
+            fields,
+            &mk(config, 2.0, near_elsewhere, 2.0, [0.0; 2], 4),
+            n,
+        );
+        let bias = run(fields, &mk(config, 2.0, field, 2.0, [5.0; 2], 7), n);
+        println!(
+            "| {k} | {} | {} | {} | {} | {} | {} | {} ({}) | {} |",
+            pct(track.correct, n),
+            pct(two.correct, n),
+            pct(five.correct, n),
+            pct(two_single.correct, n),
+            pct(far.accepted, n),
+            pct(far_off.accepted, n),
+            pct(near.accepted, n),
+            near.found_source,
+            pct(bias.accepted, n),
+        );
+    }
 }
 
 /// Recovery (±2 m) against false accepts (features from 12-18 m away) for a few

@@ -164,6 +164,12 @@ pub struct BuildReport {
     /// Tracks that shared enough cells with others to get an offset.
     #[serde(default)]
     pub tracks_with_offset: usize,
+    /// Each track's RMS residual against the offset fit, µT (`None` where it got none).
+    #[serde(default)]
+    pub track_residual_ut: Vec<Option<f32>>,
+    /// Tracks left out for a residual above [`TrackOffsets::max_track_residual_ut`].
+    #[serde(default)]
+    pub tracks_dropped: usize,
 }
 
 /// A working point: position and feature in double precision.
@@ -220,18 +226,33 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
         );
         ranges.push(start..samples.len());
     }
-    let (params, tracks_with_offset) = if config.track_offsets.enabled {
+    let mut tracks_dropped = 0usize;
+    let (params, tracks_with_offset, residuals) = if config.track_offsets.enabled {
         let positions: Vec<[f64; 2]> = samples.iter().map(|p| [p.x, p.y]).collect();
         let mut values: Vec<[f64; 2]> = samples.iter().map(|p| p.v).collect();
-        let (params, solved) =
-            offsets::estimate(&positions, &values, &ranges, &config.track_offsets);
-        offsets::apply(&positions, &mut values, &ranges, &params);
+        let est = offsets::estimate(&positions, &values, &ranges, &config.track_offsets);
+        offsets::apply(&positions, &mut values, &ranges, &est.params);
         for (p, v) in samples.iter_mut().zip(values) {
             p.v = v;
         }
-        (params, solved)
+        if let Some(limit) = config.track_offsets.max_track_residual_ut {
+            let mut kept = Vec::with_capacity(samples.len());
+            for (r, res) in ranges.iter().zip(&est.residual_ut) {
+                if res.is_some_and(|x| x > limit) {
+                    tracks_dropped += 1;
+                } else {
+                    kept.extend_from_slice(&samples[r.clone()]);
+                }
+            }
+            samples = kept;
+        }
+        (est.params, est.solved, est.residual_ut)
     } else {
-        (vec![[[0.0; 3]; 2]; ranges.len()], 0)
+        (
+            vec![[[0.0; 3]; 2]; ranges.len()],
+            0,
+            vec![None; ranges.len()],
+        )
     };
     if samples.is_empty() {
         return Err(MapError::InvalidInput(
@@ -362,6 +383,8 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
             .map(|p| [p[0][1].hypot(p[0][2]) as f32, p[1][1].hypot(p[1][2]) as f32])
             .collect(),
         tracks_with_offset,
+        track_residual_ut: residuals.iter().map(|r| r.map(|x| x as f32)).collect(),
+        tracks_dropped,
     };
     Ok((map, report))
 }

@@ -42,6 +42,10 @@ pub struct TrackOffsets {
     pub min_shared_cells: usize,
     /// Alternating least-squares sweeps. Default 200.
     pub iterations: usize,
+    /// Leave out of the map every track whose RMS residual against the fit (its cell
+    /// entries minus the cell field and its own parameters, both channels) exceeds this,
+    /// µT. Default `None` (keep all).
+    pub max_track_residual_ut: Option<f64>,
 }
 
 impl Default for TrackOffsets {
@@ -52,6 +56,7 @@ impl Default for TrackOffsets {
             cell_m: 1.0,
             min_shared_cells: 5,
             iterations: 200,
+            max_track_residual_ut: None,
         }
     }
 }
@@ -126,19 +131,34 @@ fn regressors(positions: &[[f64; 2]]) -> Vec<([f64; 3], bool)> {
         .collect()
 }
 
-/// Per-track parameters (zero for tracks without enough overlap) and the number of tracks
-/// that got them, from samples (`positions`, `values`) grouped by track: `tracks[t]` is
-/// the index range of track `t`.
+/// What [`estimate`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Estimate {
+    /// Per track (zero for tracks without enough overlap).
+    pub params: Vec<TrackParams>,
+    /// Tracks that got parameters.
+    pub solved: usize,
+    /// Per track: RMS residual of its entries against the fit, µT (`None` when unsolved).
+    pub residual_ut: Vec<Option<f64>>,
+}
+
+/// Per-track parameters from samples (`positions`, `values`) grouped by track:
+/// `tracks[t]` is the index range of track `t`.
 pub(crate) fn estimate(
     positions: &[[f64; 2]],
     values: &[[f64; 2]],
     tracks: &[std::ops::Range<usize>],
     config: &TrackOffsets,
-) -> (Vec<TrackParams>, usize) {
+) -> Estimate {
     let n_tracks = tracks.len();
     let mut params: Vec<TrackParams> = vec![[[0.0; 3]; 2]; n_tracks];
+    let none = |params: Vec<TrackParams>| Estimate {
+        params,
+        solved: 0,
+        residual_ut: vec![None; n_tracks],
+    };
     if !config.enabled || n_tracks < 2 || !(config.cell_m > 0.0) {
-        return (params, 0);
+        return none(params);
     }
     let n_par = if config.heading_terms { 3 } else { 1 };
     // (cell key, track, sector) per usable sample, sorted.
@@ -216,7 +236,7 @@ pub(crate) fn estimate(
     }
     entries.retain(|e| per_cell[e.cell] >= 2);
     if entries.is_empty() {
-        return (params, 0);
+        return none(params);
     }
     let mut by_track: Vec<Vec<usize>> = vec![Vec::new(); n_tracks];
     for (i, e) in entries.iter().enumerate() {
@@ -275,6 +295,40 @@ pub(crate) fn estimate(
         }
     }
 
+    // Residuals against the final fit (the gauge below changes nothing of them).
+    f.iter_mut().for_each(|v| *v = [0.0; 2]);
+    wsum.iter_mut().for_each(|v| *v = 0.0);
+    for e in &entries {
+        let p = &params[e.track];
+        for (c, fc) in f[e.cell].iter_mut().enumerate() {
+            *fc += e.weight * (e.value[c] - model(p, &e.x, c));
+        }
+        wsum[e.cell] += e.weight;
+    }
+    for (v, w) in f.iter_mut().zip(&wsum) {
+        v[0] /= w;
+        v[1] /= w;
+    }
+    let residual_ut: Vec<Option<f64>> = by_track
+        .iter()
+        .enumerate()
+        .map(|(t, idx)| {
+            if idx.is_empty() {
+                return None;
+            }
+            let (mut ss, mut w) = (0.0, 0.0);
+            for &i in idx {
+                let e = entries[i];
+                for c in 0..2 {
+                    ss +=
+                        e.weight * (e.value[c] - f[e.cell][c] - model(&params[t], &e.x, c)).powi(2);
+                }
+                w += 2.0 * e.weight;
+            }
+            Some((ss / w).sqrt())
+        })
+        .collect();
+
     // Gauge: median offset zero within each connected group of tracks.
     let mut parent: Vec<usize> = (0..n_tracks).collect();
     fn root(parent: &mut [usize], mut i: usize) -> usize {
@@ -319,7 +373,11 @@ pub(crate) fn estimate(
             *p = [[0.0; 3]; 2];
         }
     }
-    (params, solved.iter().filter(|s| **s).count())
+    Estimate {
+        params,
+        solved: solved.iter().filter(|s| **s).count(),
+        residual_ut,
+    }
 }
 
 /// Subtracts each track's modelled offset from its samples' values.
@@ -425,7 +483,8 @@ mod tests {
     fn disabled_gives_zeros() {
         let truth = [[[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]; 3];
         let (p, v, r) = setup(&truth);
-        let (o, n) = estimate(&p, &v, &r, &TrackOffsets::default());
+        let est = estimate(&p, &v, &r, &TrackOffsets::default());
+        let (o, n) = (est.params, est.solved);
         assert_eq!(n, 0);
         assert!(o.iter().all(|x| *x == [[0.0; 3]; 2]));
     }
@@ -456,7 +515,8 @@ mod tests {
             min_shared_cells: 1,
             ..TrackOffsets::default()
         };
-        let (o, n) = estimate(&p, &v, &r, &cfg);
+        let est = estimate(&p, &v, &r, &cfg);
+        let (o, n) = (est.params, est.solved);
         assert_eq!(n, truth.len());
         for c in 0..2 {
             let worst = relative_errors(&o, &truth, c);
@@ -483,7 +543,8 @@ mod tests {
             min_shared_cells: 1,
             ..TrackOffsets::default()
         };
-        let (o, n) = estimate(&p, &v, &r, &cfg);
+        let est = estimate(&p, &v, &r, &cfg);
+        let (o, n) = (est.params, est.solved);
         assert_eq!(n, truth.len());
         // Each track walks one line out and back: only the heading term along its line,
         // `a cos θ + b sin θ`, is observable; the ridge shrinks it by about 10 %.
@@ -497,7 +558,7 @@ mod tests {
             );
         }
         // Without heading terms the constant model cannot absorb them.
-        let (o1, _) = estimate(
+        let o1 = estimate(
             &p,
             &v,
             &r,
@@ -505,7 +566,8 @@ mod tests {
                 heading_terms: false,
                 ..cfg
             },
-        );
+        )
+        .params;
         assert!(o1.iter().all(|p| p[0][1] == 0.0 && p[0][2] == 0.0));
     }
 

@@ -175,3 +175,108 @@ fn old_configs_still_load() {
     .validate()
     .is_err());
 }
+
+#[test]
+fn an_inconsistent_track_is_the_one_left_out() {
+    // The crossing survey plus one diagonal track whose values follow the field 3 m away
+    // (a mislabelled walk).
+    let mut tracks = crossing_survey();
+    let bad: Vec<SurveyPoint> = (0..=1000)
+        .map(|k| {
+            let s = 20.0 * k as f64 / 1000.0;
+            let v = field(s + 3.0, s - 3.0);
+            SurveyPoint {
+                x_m: s,
+                y_m: s,
+                value_ut: [v[0] as f32, v[1] as f32],
+            }
+        })
+        .collect();
+    tracks.push(bad);
+    let bad_index = tracks.len() - 1;
+    let with = |limit: Option<f64>| GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: true,
+            max_track_residual_ut: limit,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let (_, report) = build_map(&tracks, &with(None)).unwrap();
+    assert_eq!(report.tracks_dropped, 0);
+    let res: Vec<f32> = report
+        .track_residual_ut
+        .iter()
+        .map(|r| r.expect("every track overlaps"))
+        .collect();
+    let worst = (0..res.len())
+        .max_by(|&a, &b| res[a].total_cmp(&res[b]))
+        .unwrap();
+    assert_eq!(worst, bad_index, "residuals {res:?}");
+    // A limit between the consistent tracks' residuals and the bad one's drops exactly it.
+    let second = res
+        .iter()
+        .enumerate()
+        .filter(|(t, _)| *t != bad_index)
+        .map(|(_, r)| *r)
+        .fold(0.0f32, f32::max);
+    assert!(res[bad_index] > 1.5 * second, "residuals {res:?}");
+    let limit = f64::from(0.5 * (res[bad_index] + second));
+    let (_, report) = build_map(&tracks, &with(Some(limit))).unwrap();
+    assert_eq!(report.tracks_dropped, 1);
+    assert!(report.samples_in > 0);
+}
+
+#[test]
+fn heading_dependent_errors_are_removed_with_heading_terms() {
+    // Every track walks its line out and back 0.3 m beside it; its m_h carries
+    // o + a cos ψ + b sin ψ (a bias turning with the phone), its m_v a constant.
+    let mut tracks = Vec::new();
+    let mut line = |a: [f64; 2], b: [f64; 2]| {
+        let t = tracks.len();
+        let o = injected(t);
+        let amp = injected(t + 100);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = dx.hypot(dy);
+        let (ux, uy) = (dx / len, dy / len);
+        let mut pts = Vec::new();
+        for (from, to, side) in [(a, b, 0.0), (b, a, 0.3)] {
+            let psi = (to[1] - from[1]).atan2(to[0] - from[0]);
+            for k in 0..=1000 {
+                let s = k as f64 / 1000.0;
+                let x_m = from[0] + s * (to[0] - from[0]) - side * uy;
+                let y_m = from[1] + s * (to[1] - from[1]) + side * ux;
+                let v = field(x_m, y_m);
+                let e_h = o[0] + amp[0] * psi.cos() + amp[1] * psi.sin();
+                pts.push(SurveyPoint {
+                    x_m,
+                    y_m,
+                    value_ut: [(v[0] + e_h) as f32, (v[1] + o[1]) as f32],
+                });
+            }
+        }
+        tracks.push(pts);
+    };
+    for j in 0..=20 {
+        line([0.0, j as f64], [20.0, j as f64]);
+    }
+    for i in 0..=10 {
+        line([2.0 * i as f64, 0.0], [2.0 * i as f64, 20.0]);
+    }
+    let cfg = |heading_terms: bool| GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: true,
+            heading_terms,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let (map_const, _) = build_map(&tracks, &cfg(false)).unwrap();
+    let (map_heading, report) = build_map(&tracks, &cfg(true)).unwrap();
+    let (e_const, e_heading) = (rms_about_mean(&map_const), rms_about_mean(&map_heading));
+    assert!(
+        e_heading < 0.5 * e_const && e_heading < 0.5,
+        "map error about its mean: {e_const:.3} µT with offsets only, {e_heading:.3} µT with heading terms"
+    );
+    assert!(report.track_heading_amplitude_ut.iter().any(|a| a[0] > 1.0));
+}

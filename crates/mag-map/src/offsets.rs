@@ -319,9 +319,8 @@ pub(crate) fn estimate(
             let (mut ss, mut w) = (0.0, 0.0);
             for &i in idx {
                 let e = entries[i];
-                for c in 0..2 {
-                    ss +=
-                        e.weight * (e.value[c] - f[e.cell][c] - model(&params[t], &e.x, c)).powi(2);
+                for (c, fc) in f[e.cell].iter().enumerate() {
+                    ss += e.weight * (e.value[c] - fc - model(&params[t], &e.x, c)).powi(2);
                 }
                 w += 2.0 * e.weight;
             }

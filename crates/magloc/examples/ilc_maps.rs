@@ -702,7 +702,7 @@ fn main() -> Result<()> {
             let mut f = std::fs::File::create(p)?;
             writeln!(
                 f,
-                "variant,floor,walk,offset_h_ut,offset_v_ut,heading_amp_h_ut,heading_amp_v_ut,android_bias_ut"
+                "variant,floor,walk,offset_h_ut,offset_v_ut,heading_amp_h_ut,heading_amp_v_ut,residual_ut,android_bias_ut"
             )?;
             Some(f)
         }
@@ -771,17 +771,19 @@ fn main() -> Result<()> {
             let (map, report) = build_map(&tracks, grid)?;
             let (norm_map, _) = build_map(&ntracks, grid)?;
             if let Some(f) = offsets_out.as_mut() {
-                for ((w, o), a) in survey
+                for (((w, o), a), res) in survey
                     .iter()
                     .zip(&report.track_offsets_ut)
                     .zip(&report.track_heading_amplitude_ut)
+                    .zip(&report.track_residual_ut)
                 {
+                    let res = res.map_or_else(String::new, |x| format!("{x:.3}"));
                     let b = w.android_bias_ut.map_or_else(String::new, |b| {
                         format!("{:.1} {:.1} {:.1}", b[0], b[1], b[2])
                     });
                     writeln!(
                         f,
-                        "{label},{floor},{},{:.3},{:.3},{:.3},{:.3},{b}",
+                        "{label},{floor},{},{:.3},{:.3},{:.3},{:.3},{res},{b}",
                         w.name, o[0], o[1], a[0], a[1]
                     )?;
                 }

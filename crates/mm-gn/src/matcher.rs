@@ -127,8 +127,12 @@ pub struct MatcherConfig {
     /// sequence from elsewhere fits best where the field is smooth, with a residual of a
     /// few µT (product 0.03-0.8 on the exact synthetic maps, median 0.2); a true match
     /// is either close (exact maps, weak fields: small residual) or sharp (survey maps:
-    /// 1-3 µT on strong gradients, median 0.04 on IPIN). Default 0.24
-    /// (`docs/results.md`, `## mm-gn`).
+    /// 1-3 µT on strong gradients, median 0.04 on IPIN). Default 0.24, measured in
+    /// `docs/results.md` (`## mm-gn`, significance test): sequences from 12-18 m away
+    /// accepted 6.8 % -> 1.0 % on the exact maps with no recovery lost; IPIN recovery
+    /// -0.1 to -0.6 points, ILC false accepts down by a quarter to a half; the
+    /// navigator's MM/INS unchanged, but its open-loop MM on the weak-field synthetic
+    /// buildings loses matches (wide priors after rejections). `1e9`: off.
     pub max_sigma_residual_ut_m: f64,
     /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.
     pub min_rcond: f64,

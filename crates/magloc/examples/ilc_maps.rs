@@ -29,6 +29,8 @@
 //! - `ILC_MAG`: `android` (default: `TYPE_MAGNETIC_FIELD` as calibrated by the phone,
 //!   walk by walk) or `median` (the raw field minus one hard-iron bias for all walks of
 //!   the floor, the median of the phone's estimates over the survey walks);
+//! - `ILC_PLACEMENT=shape`: place the samples along the PDR track's shape between marks
+//!   instead of `survey_points`' straight lines (a prototype, see `shape_points`);
 //! - `ILC_OFFSETS_OUT`: a file to write every survey walk's estimated offsets (and the
 //!   phone's own hard-iron estimate) to (CSV);
 //! - `ILC_PAIRS=1`: also the repeatability without gridding: pairs of samples at most
@@ -186,9 +188,17 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
         Err(_) => 0.0,
     };
     let mag_mode = std::env::var("ILC_MAG").unwrap_or_else(|_| "android".into());
+    let placement = std::env::var("ILC_PLACEMENT").unwrap_or_else(|_| "survey".into());
     let mut h = DefaultHasher::new();
-    serde_json::to_string(&(&config.navigator.pdr, &config.survey, shift_s, &mag_mode, 3))?
-        .hash(&mut h);
+    serde_json::to_string(&(
+        &config.navigator.pdr,
+        &config.survey,
+        shift_s,
+        &mag_mode,
+        &placement,
+        3,
+    ))?
+    .hash(&mut h);
     let cache_dir = std::env::var_os("ILC_CACHE")
         .map_or_else(|| PathBuf::from("/tmp/ilc_maps_cache"), PathBuf::from);
     std::fs::create_dir_all(&cache_dir)?;
@@ -278,8 +288,15 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
         }
         let mut pdr = config.navigator.pdr.clone();
         pdr.mag_bias_ut = [0.0; 3];
-        match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr, &config.survey)? {
-            Ok((points, _)) => out.push(WalkPoints {
+        let placed = if placement == "shape" {
+            shape_points(&walk, &pdr)?
+        } else {
+            survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr, &config.survey)?
+                .map(|(p, _)| p)
+                .map_err(|e| e.to_string())
+        };
+        match placed {
+            Ok(points) => out.push(WalkPoints {
                 android_bias_ut: android_bias[i],
                 visits: visits_of(&walk),
                 segments: walk
@@ -299,6 +316,118 @@ fn floor_points(floor: &str, config: &PipelineConfig) -> Result<Vec<WalkPoints>>
     }
     std::fs::write(&cache, serde_json::to_string(&out)?)?;
     Ok(out)
+}
+
+/// Placement following the PDR track's *shape* between marks (`ILC_PLACEMENT=shape`): the
+/// PDR positions of each mark-to-mark segment mapped onto the segment by the similarity
+/// transform that takes the PDR positions at the two mark instants onto the two marks
+/// (rotation and scale about them; a curved or wandering walk stays curved). Segments
+/// between marks at the same place keep the samples there; a segment whose PDR chord is
+/// under 0.3 m or whose scale is outside [0.5, 2] falls back to time interpolation;
+/// faster than 3 m/s is dropped. A prototype for `fusion::survey`.
+fn shape_points(
+    walk: &magloc::dataset::Walk,
+    pdr_cfg: &ins_pdr::PdrConfig,
+) -> Result<Result<Vec<SurveyPoint>, String>> {
+    let marks = &walk.marks;
+    if marks.len() < 2 {
+        return Ok(Err(format!("{} marks", marks.len())));
+    }
+    let first = marks[0];
+    let heading = marks
+        .iter()
+        .find(|m| (m.x_m - first.x_m).hypot(m.y_m - first.y_m) > 0.5)
+        .map_or(0.0, |m| (m.y_m - first.y_m).atan2(m.x_m - first.x_m));
+    let init = ins_pdr::PdrInit {
+        pos_n_m: [first.x_m, first.y_m, 0.0],
+        heading_rad: heading,
+        roll_pitch_rad: None,
+    };
+    let mut pdr = ins_pdr::Pdr::new(pdr_cfg.clone(), init)?;
+    // (t, PDR position, feature) at every magnetometer sample.
+    let mut samples: Vec<(f64, [f64; 2], [f32; 2])> = Vec::new();
+    for input in fusion::merge_inputs(&walk.imu, &walk.mag) {
+        match input {
+            fusion::NavInput::Imu(s) => {
+                pdr.push_imu(&s)?;
+            }
+            fusion::NavInput::Mag(m) => {
+                if let Some(o) = pdr.push_mag(&m)? {
+                    if o.feature_ut.iter().all(|v| v.is_finite()) {
+                        samples.push((
+                            o.t_s,
+                            [o.pos_n_m[0], o.pos_n_m[1]],
+                            [o.feature_ut[0] as f32, o.feature_ut[1] as f32],
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    if samples.is_empty() {
+        return Ok(Err("no attitude".into()));
+    }
+    let pos_at = |t: f64| -> [f64; 2] {
+        let i = samples.partition_point(|s| s.0 <= t);
+        match (i.checked_sub(1).map(|k| samples[k]), samples.get(i)) {
+            (Some(a), Some(b)) if b.0 > a.0 => {
+                let u = (t - a.0) / (b.0 - a.0);
+                [
+                    a.1[0] + u * (b.1[0] - a.1[0]),
+                    a.1[1] + u * (b.1[1] - a.1[1]),
+                ]
+            }
+            (Some(a), _) => a.1,
+            (None, Some(b)) => b.1,
+            (None, None) => [0.0; 2],
+        }
+    };
+    let mut out = Vec::new();
+    for w in marks.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let dt = b.t_s - a.t_s;
+        if !(dt > 0.0) {
+            continue;
+        }
+        let lo = samples.partition_point(|s| s.0 < a.t_s);
+        let hi = samples.partition_point(|s| s.0 <= b.t_s);
+        let seg = &samples[lo..hi];
+        let chord = (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
+        if chord < 0.3 {
+            out.extend(seg.iter().map(|s| SurveyPoint {
+                x_m: a.x_m,
+                y_m: a.y_m,
+                value_ut: s.2,
+            }));
+            continue;
+        }
+        if chord / dt > 3.0 {
+            continue;
+        }
+        let (pa, pb) = (pos_at(a.t_s), pos_at(b.t_s));
+        // Complex numbers: z -> A + (z - Pa) * (B - A) / (Pb - Pa).
+        let (dpx, dpy) = (pb[0] - pa[0], pb[1] - pa[1]);
+        let d2 = dpx * dpx + dpy * dpy;
+        let (bx, by) = (b.x_m - a.x_m, b.y_m - a.y_m);
+        let scale = chord / d2.sqrt();
+        let shaped = d2.sqrt() >= 0.3 && (0.5..=2.0).contains(&scale);
+        let (kr, ki) = ((bx * dpx + by * dpy) / d2, (by * dpx - bx * dpy) / d2);
+        for s in seg {
+            let (x_m, y_m) = if shaped {
+                let (zx, zy) = (s.1[0] - pa[0], s.1[1] - pa[1]);
+                (a.x_m + kr * zx - ki * zy, a.y_m + ki * zx + kr * zy)
+            } else {
+                let u = (s.0 - a.t_s) / dt;
+                (a.x_m + u * bx, a.y_m + u * by)
+            };
+            out.push(SurveyPoint {
+                x_m,
+                y_m,
+                value_ut: s.2,
+            });
+        }
+    }
+    Ok(Ok(out))
 }
 
 /// A window's truth-placed positions and features.

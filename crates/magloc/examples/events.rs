@@ -1,7 +1,7 @@
 //! Diagnostic: every attempted match of every test walk, with the truth at its time.
 //!
 //! `cargo run --release -p magloc --example events -- FORMAT OUT.csv --survey A B .. --test C D ..`
-//! (optional `--config FILE`). Columns: log, solution, t_s, accepted, gated, reason,
+//! (optional `--config FILE`, `--calibration LOG..`). Columns: log, solution, t_s, accepted, gated, reason,
 //! residual, iterations, error of the predicted and of the matched newest point against
 //! the truth interpolated at `t_s` (NaN outside the truth's time span).
 
@@ -19,14 +19,16 @@ fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let format: Format = args[0].parse().map_err(|e| anyhow::anyhow!("{e}"))?;
     let out = PathBuf::from(&args[1]);
-    let (mut survey, mut test, mut cfg_path) = (Vec::new(), Vec::new(), None);
+    let (mut survey, mut test, mut cfg_path, mut cal_paths) =
+        (Vec::new(), Vec::new(), None, Vec::new());
     let mut mode = "";
     for a in &args[2..] {
         match a.as_str() {
-            "--survey" | "--test" | "--config" => mode = a,
+            "--survey" | "--test" | "--config" | "--calibration" => mode = a,
             _ => match mode {
                 "--survey" => survey.push(PathBuf::from(a)),
                 "--test" => test.push(PathBuf::from(a)),
+                "--calibration" => cal_paths.push(PathBuf::from(a)),
                 _ => cfg_path = Some(PathBuf::from(a)),
             },
         }
@@ -42,7 +44,7 @@ fn main() -> Result<()> {
         opts.geo_reference = GeoReference::from_first_posi(&survey[0])?;
     }
     let test = expand_logs(&test, format)?;
-    let cal = MagCalibrations::default();
+    let cal = MagCalibrations::from_logs(&cal_paths, format, &opts)?;
     let map = build_survey_map(&survey, format, &opts, &cal, &config, &Progress::new(false))?;
     let mut f = std::fs::File::create(&out).context("output")?;
     writeln!(f, "log,solution,t_s,accepted,gated,reason,residual_ut,iterations,pred_err_m,match_err_m,dx_m,dy_m")?;

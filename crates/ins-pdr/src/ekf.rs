@@ -63,7 +63,11 @@ pub struct ImuNoise {
     pub gyro_noise_rad_s_sqrt_hz: f64,
     /// Accelerometer velocity random walk, m/s²/√Hz. Default 600 µg/√Hz (datasheet ~200).
     pub accel_noise_m_s2_sqrt_hz: f64,
-    /// Gyro bias random walk, rad/s/√s. Default 2e-5 (≈ 0.07 °/s per hour^½).
+    /// Gyro bias random walk, rad/s/√s. Default 1e-4 (≈ 0.34 °/s per hour^½): a phone
+    /// gyro's bias wanders (temperature, hand-held), and with the 2e-5 of a steadier
+    /// sensor the filter's bias estimate froze after the first stops, so ZARU and the
+    /// matches could no longer correct it (IPIN 2023 INS-only mean 6.2 / 16.0 m with
+    /// 2e-5, 5.4 / 4.1 m with 1e-4; sweep in docs/results.md, `### Gyro bias random walk`).
     pub gyro_bias_rw_rad_s_sqrt_s: f64,
     /// Accelerometer bias random walk, m/s²/√s. Default 2e-4 m/s²/√s.
     pub accel_bias_rw_m_s2_sqrt_s: f64,
@@ -74,7 +78,7 @@ impl Default for ImuNoise {
         Self {
             gyro_noise_rad_s_sqrt_hz: 0.03f64.to_radians(),
             accel_noise_m_s2_sqrt_hz: 600e-6 * 9.80665,
-            gyro_bias_rw_rad_s_sqrt_s: 2e-5,
+            gyro_bias_rw_rad_s_sqrt_s: 1e-4,
             accel_bias_rw_m_s2_sqrt_s: 2e-4,
         }
     }
@@ -374,6 +378,18 @@ impl ErrorEkf {
         }
         self.pending.propagate(&mut self.p, &self.noise);
         self.pending = Transition::default();
+    }
+
+    /// Adds `var_m2` to both horizontal position variances (after flushing): a
+    /// process-noise term outside the IMU model, e.g. per distance walked.
+    pub fn add_horizontal_position_variance(&mut self, var_m2: f64) {
+        if !(var_m2.is_finite() && var_m2 > 0.0) {
+            return;
+        }
+        self.flush();
+        for k in POS.start..POS.start + 2 {
+            self.p[(k, k)] += var_m2;
+        }
     }
 
     /// The covariance with the pending transition applied (a copy; `covariance()` when

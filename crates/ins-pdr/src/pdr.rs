@@ -146,6 +146,13 @@ pub struct PdrConfig {
     pub step_scale_gain: f64,
     /// Bounds of that scale. Default [0.8, 1.25].
     pub step_scale_limits: [f64; 2],
+    /// Horizontal position random walk per distance walked, m/√m: `σ² · d` is added to
+    /// each horizontal position variance for a distance `d` travelled (at every
+    /// covariance propagation), for the PDR errors the INS model leaves out (step length
+    /// and walking direction), so that a long run of position fixes cannot shrink the
+    /// position covariance to centimetres and the filter keeps listening to them. 0 =
+    /// off (the default; an experiment, see docs/results.md `## baselines: findings`).
+    pub pos_noise_m_per_sqrt_m: f64,
 }
 
 impl Default for PdrConfig {
@@ -182,6 +189,7 @@ impl Default for PdrConfig {
             cov_interval_s: 0.05,
             step_scale_gain: 0.0,
             step_scale_limits: [0.8, 1.25],
+            pos_noise_m_per_sqrt_m: 0.0,
         }
     }
 }
@@ -274,6 +282,7 @@ impl PdrConfig {
             ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
             ("cov_interval_s", self.cov_interval_s),
             ("step_scale_gain", self.step_scale_gain),
+            ("pos_noise_m_per_sqrt_m", self.pos_noise_m_per_sqrt_m),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -503,6 +512,8 @@ pub struct Pdr {
     step_scale: f64,
     /// Horizontal distance travelled since the last position fix, m.
     dist_since_fix_m: f64,
+    /// Horizontal distance travelled since the last covariance propagation, m.
+    dist_since_flush_m: f64,
     /// Gravity direction tracker (always running).
     gravity: Aligning,
 }
@@ -535,6 +546,7 @@ impl Pdr {
             last_no_step_update_s: f64::NEG_INFINITY,
             step_scale: 1.0,
             dist_since_fix_m: 0.0,
+            dist_since_flush_m: 0.0,
             gravity: Aligning {
                 g_b: Vector3::zeros(),
                 t0_s: f64::NAN,
@@ -688,13 +700,20 @@ impl Pdr {
         }
         let dt = ins.propagate(s)?;
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
+        let v = ins.vel_n_m_s();
+        let moved_m = v.x.hypot(v.y) * dt;
+        self.dist_since_fix_m += moved_m;
+        self.dist_since_flush_m += moved_m;
         // Relative slack so that N epochs of dt reach an interval of N dt.
         if ekf.pending_s() >= cfg.cov_interval_s * (1.0 - 1e-6) {
             ekf.flush();
+            if cfg.pos_noise_m_per_sqrt_m > 0.0 {
+                let var = cfg.pos_noise_m_per_sqrt_m.powi(2) * self.dist_since_flush_m;
+                ekf.add_horizontal_position_variance(var);
+            }
+            self.dist_since_flush_m = 0.0;
         }
         self.step_acc.add(ins, dt);
-        let v = ins.vel_n_m_s();
-        self.dist_since_fix_m += v.x.hypot(v.y) * dt;
 
         let mut static_interval = None;
         if is_static {

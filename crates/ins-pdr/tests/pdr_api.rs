@@ -383,3 +383,38 @@ fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
         "mean lag before a fix {lag} m vs {lag0} m without"
     );
 }
+
+/// `PdrConfig::pos_noise_m_per_sqrt_m` adds `σ² d` to each horizontal position variance
+/// over a distance `d` walked, and nothing while standing.
+#[test]
+fn position_noise_grows_the_variance_with_distance_walked() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let sigma = 0.2;
+    let run_with = |s: f64| {
+        let mut cfg = PdrConfig::default();
+        cfg.pos_noise_m_per_sqrt_m = s;
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        // Through the first 30 m leg (3 s stand, ~25 s walk) into the 4 s stand, then
+        // 2.5 s more of that stand.
+        let out = run(&mut pdr, &imu[..2950]);
+        let walked = out.last().unwrap().state.pos_n_m[0] - out[0].state.pos_n_m[0];
+        let var_walk = pdr.position_covariance().unwrap();
+        run(&mut pdr, &imu[2950..3200]);
+        (walked, var_walk, pdr.position_covariance().unwrap())
+    };
+    let (walked, base, _) = run_with(0.0);
+    let (_, noisy, noisy_later) = run_with(sigma);
+    assert!(walked > 20.0, "walked {walked} m");
+    let added = noisy[0][0] - base[0][0];
+    // Updates shrink some of it again (step velocity does not see position, ZUPT
+    // neither, so most of it stays).
+    let expected = sigma * sigma * walked;
+    assert!(
+        added > 0.5 * expected && added < 1.2 * expected,
+        "added {added} vs {expected}"
+    );
+    assert!(noisy[1][1] - base[1][1] > 0.5 * expected);
+    // Standing adds (almost) nothing.
+    assert!(noisy_later[0][0] - noisy[0][0] < 0.05 * expected);
+}

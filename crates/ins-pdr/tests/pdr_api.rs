@@ -392,8 +392,10 @@ fn position_noise_grows_the_variance_with_distance_walked() {
     let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
     let sigma = 0.2;
     let run_with = |s: f64| {
-        let mut cfg = PdrConfig::default();
-        cfg.pos_noise_m_per_sqrt_m = s;
+        let cfg = PdrConfig {
+            pos_noise_m_per_sqrt_m: s,
+            ..PdrConfig::default()
+        };
         let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
         // Through the first 30 m leg (3 s stand, ~25 s walk) into the 4 s stand, then
         // 2.5 s more of that stand.

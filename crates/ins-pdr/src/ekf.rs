@@ -380,6 +380,18 @@ impl ErrorEkf {
         self.pending = Transition::default();
     }
 
+    /// Adds `var_m2` to both horizontal position variances (after flushing): a
+    /// process-noise term outside the IMU model, e.g. per distance walked.
+    pub fn add_horizontal_position_variance(&mut self, var_m2: f64) {
+        if !(var_m2.is_finite() && var_m2 > 0.0) {
+            return;
+        }
+        self.flush();
+        for k in POS.start..POS.start + 2 {
+            self.p[(k, k)] += var_m2;
+        }
+    }
+
     /// The covariance with the pending transition applied (a copy; `covariance()` when
     /// nothing is pending).
     pub fn current_covariance(&self) -> StateCov {

@@ -136,8 +136,11 @@ pub struct PdrConfig {
     /// [`NavState`] is the one of the last propagation, at most this old.
     pub cov_interval_s: f64,
     /// Gain of the step-length scale adaptation from external position fixes
-    /// ([`Pdr::update_position_2d`]), 0 = off (the default; an experiment, see
-    /// docs/results.md `## baselines: findings`). After each fix the scale on the
+    /// ([`Pdr::update_position_2d`]), 0 = off. Default 0.03 (with
+    /// `pos_noise_m_per_sqrt_m` 0.2: synthetic MM/INS RMS 0.42 / 0.35 / 0.30 →
+    /// 0.39 / 0.28 / 0.24 m, the real sets within ±5 %; docs/results.md
+    /// `## baselines: findings`). Without fixes (the INS alone) it does nothing. After
+    /// each fix the scale on the
     /// step-velocity speed is multiplied by `1 + gain · c / d`, with `c` the fix's
     /// correction along the walking direction and `d` the distance walked since the
     /// previous fix (at least 0.5 m), and clamped to `step_scale_limits`: an integrator
@@ -151,7 +154,7 @@ pub struct PdrConfig {
     /// covariance propagation), for the PDR errors the INS model leaves out (step length
     /// and walking direction), so that a long run of position fixes cannot shrink the
     /// position covariance to centimetres and the filter keeps listening to them. 0 =
-    /// off (the default; an experiment, see docs/results.md `## baselines: findings`).
+    /// off. Default 0.2 (see `step_scale_gain`).
     pub pos_noise_m_per_sqrt_m: f64,
 }
 
@@ -187,9 +190,9 @@ impl Default for PdrConfig {
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
             cov_interval_s: 0.05,
-            step_scale_gain: 0.0,
+            step_scale_gain: 0.03,
             step_scale_limits: [0.8, 1.25],
-            pos_noise_m_per_sqrt_m: 0.0,
+            pos_noise_m_per_sqrt_m: 0.2,
         }
     }
 }

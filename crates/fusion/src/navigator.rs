@@ -4,7 +4,10 @@
 //! - `mm` (open loop): the same uncorrected INS track, placed on the map by the latest
 //!   accepted match. Each new match starts from the placement the previous one predicts
 //!   (the INS track carried by the last accepted transform), so drift between matches is
-//!   all the matcher has to absorb.
+//!   all the matcher has to absorb. Beyond the paper, a match moves the placement only
+//!   through a χ² gate against the placement's own covariance, with a recovery when
+//!   gated matches agree on a placement (`IntegrationConfig::open_loop_gate`); there is
+//!   no filter: the track is the INS's, placed.
 //! - `mm_ins` (closed loop, section 2.4): a second PDR whose EKF takes every accepted match
 //!   as a horizontal position measurement (eqs. 25-27) with the match covariance, behind a
 //!   Mahalanobis gate; its corrected track is both the output and the contour of the
@@ -102,6 +105,37 @@ pub struct IntegrationConfig {
     /// Standard deviation of the initial heading given from elsewhere, degrees. Default
     /// 10 (evaluation.md's robustness run perturbs it by 15°).
     pub init_heading_sigma_deg: f64,
+    /// Gate the open loop (`mm`) like the closed loop (no EKF: the placement's
+    /// covariance stands in for the filter's). A match the matcher accepted moves the
+    /// placement only if the move of the newest point passes
+    /// [`IntegrationConfig::gate_mahalanobis2`] against the placement's covariance (the
+    /// previous match's, plus the INS's growth since, plus
+    /// [`IntegrationConfig::open_growth_per_m`]) plus the new match's; a refused match
+    /// counts towards a gate recovery ([`IntegrationConfig::open_gate_recovery_matches`]).
+    /// Without it the matcher's own jump gate, behind the 1 m floor of
+    /// [`IntegrationConfig::prior_sigma_floor_m`], let one false match move the placement
+    /// 4 m onto a wrong place where the next matches agreed with it, and the placement
+    /// never came back (synthetic building B, test-02). Default on; off is the open loop
+    /// of the paper.
+    pub open_loop_gate: bool,
+    /// Growth of the open loop's placement sigma with the distance walked since the
+    /// placement last moved, metres per metre (in quadrature, per axis), in both the
+    /// matcher's prior and the gate: the placement's rotation error turns the INS track
+    /// about the matched point, which the INS covariance does not contain, and the INS
+    /// covariance under-states real drift (see
+    /// [`IntegrationConfig::prior_growth_per_m`]). With `open_loop_gate` only. Default
+    /// 0.1 (measured in `docs/results.md`, `## magloc demo`: 0.05-0.1 alike, 0 or 0.2
+    /// worse).
+    pub open_growth_per_m: f64,
+    /// Open-loop gate recovery: when this many matches in a row (rejections between
+    /// them allowed, no moved placement) were refused by the open loop's gate and the
+    /// placements they propose put the newest INS point within
+    /// [`IntegrationConfig::gate_recovery_agree_m`] of their mean, the newest is taken.
+    /// Placements are compared rather than moves: the INS drifts on between the gated
+    /// matches, and with it the move each proposes. 0 = never. Default 2 (3 was a little
+    /// worse on the synthetic buildings, and the false match of building B had no
+    /// agreeing successor).
+    pub open_gate_recovery_matches: usize,
 }
 
 impl Default for IntegrationConfig {
@@ -125,6 +159,9 @@ impl Default for IntegrationConfig {
             reacquire_confirmations: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
+            open_loop_gate: true,
+            open_growth_per_m: 0.1,
+            open_gate_recovery_matches: 2,
         }
     }
 }
@@ -320,6 +357,14 @@ struct OpenLoop {
     /// match covariance then: the placement's uncertainty grows by the INS's since then.
     ins_cov_at_placement: [[f64; 2]; 2],
     match_cov_at_placement: [[f64; 2]; 2],
+    /// INS distance walked since the placement last moved, metres, and the INS position
+    /// it was last measured from.
+    walked_since_placement_m: f64,
+    last_xy: Option<[f64; 2]>,
+    /// Placements proposed by the gated matches since the placement last moved, newest
+    /// last, and a buffer for where they put the newest point.
+    gated_placements: Vec<Rigid>,
+    gated_points_buf: Vec<[f64; 2]>,
     points_buf: Vec<[f64; 2]>,
     features_buf: Vec<[f64; 2]>,
 }
@@ -393,6 +438,7 @@ impl Navigator {
         let matcher = Matcher::new(config.matcher)?;
         let capacity =
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
+        let open_recovery = config.integration.open_gate_recovery_matches;
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -401,6 +447,10 @@ impl Navigator {
                 placed: false,
                 ins_cov_at_placement: [[0.0; 2]; 2],
                 match_cov_at_placement: [[0.0; 2]; 2],
+                walked_since_placement_m: 0.0,
+                last_xy: None,
+                gated_placements: Vec::with_capacity(open_recovery),
+                gated_points_buf: Vec::with_capacity(open_recovery),
                 points_buf: Vec::with_capacity(capacity),
                 features_buf: Vec::with_capacity(capacity),
             },
@@ -462,6 +512,9 @@ impl Navigator {
         self.open.sequence.clear();
         self.open.placement = Rigid::IDENTITY;
         self.open.placed = false;
+        self.open.walked_since_placement_m = 0.0;
+        self.open.last_xy = None;
+        self.open.gated_placements.clear();
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
@@ -935,6 +988,11 @@ impl Navigator {
             return Ok(());
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
+        // A rigid placement keeps distances: the INS track's is the placed one's.
+        if let Some(q) = self.open.last_xy {
+            self.open.walked_since_placement_m += (p[0] - q[0]).hypot(p[1] - q[1]);
+        }
+        self.open.last_xy = Some(p);
         let trigger = match self.open.sequence.push(out.t_s, p, out.feature_ut) {
             Ok(t) => t,
             Err(_) => return Ok(()),
@@ -964,6 +1022,16 @@ impl Navigator {
         } else {
             c
         };
+        let ic = self.config.integration;
+        let cov = if ic.open_loop_gate {
+            let grown = (ic.open_growth_per_m * self.open.walked_since_placement_m).powi(2);
+            [
+                [cov[0][0] + grown, cov[0][1]],
+                [cov[1][0], cov[1][1] + grown],
+            ]
+        } else {
+            cov
+        };
         let prior = self.prior_from(cov);
         let m = self.matcher.match_points(
             &self.levels,
@@ -972,20 +1040,12 @@ impl Navigator {
             Some(&prior),
         )?;
         let predicted = self.open.points_buf.last().copied().unwrap_or(p);
-        let accepted = m.verdict.is_accepted();
-        if accepted {
-            self.open.placement = m.rigid().after(&placement);
-            self.open.placed = true;
-            self.open.ins_cov_at_placement = c;
-            self.open.match_cov_at_placement = self.match_covariance(&m);
-        }
-        let t = self.open.sequence.newest().map_or(out.t_s, |q| q.t_s);
-        self.events.push(MatchEvent {
-            t_s: t,
+        let mut event = MatchEvent {
+            t_s: self.open.sequence.newest().map_or(out.t_s, |q| q.t_s),
             solution: Solution::Mm,
             position_m: m.position_m,
             predicted_m: predicted,
-            accepted,
+            accepted: false,
             reject: match m.verdict {
                 mm_gn::Verdict::Accepted => None,
                 mm_gn::Verdict::Rejected(r) => Some(r),
@@ -994,8 +1054,91 @@ impl Navigator {
             recovered: false,
             iterations: m.iterations,
             rms_residual_ut: m.rms_residual_ut,
-        });
+        };
+        // The matcher's own jump gate is the last of its checks: a match it refused only
+        // for the jump is, for the open loop's gate, a gated match like any other.
+        let jumped = m.verdict == mm_gn::Verdict::Rejected(RejectReason::JumpTooLarge);
+        if m.verdict.is_accepted() || (ic.open_loop_gate && jumped) {
+            let r = self.match_covariance(&m);
+            let proposed = m.rigid().after(&placement);
+            let verdict = if ic.open_loop_gate {
+                let newest = self.open.sequence.newest().map_or(p, |q| q.position_m);
+                let s = psd_part(cov);
+                let s = [0, 1].map(|i| [0, 1].map(|j| s[i][j] + r[i][j]));
+                self.open
+                    .gate(proposed, predicted, m.position_m, newest, s, &ic)
+            } else {
+                OpenGate::Passed
+            };
+            match verdict {
+                OpenGate::Passed | OpenGate::Recovered => {
+                    self.open.placement = proposed;
+                    self.open.placed = true;
+                    self.open.ins_cov_at_placement = c;
+                    self.open.match_cov_at_placement = r;
+                    self.open.walked_since_placement_m = 0.0;
+                    self.open.gated_placements.clear();
+                    event.accepted = true;
+                    event.reject = None;
+                    event.recovered = verdict == OpenGate::Recovered;
+                }
+                OpenGate::Gated => event.gated = true,
+            }
+        }
+        self.events.push(event);
         Ok(())
+    }
+}
+
+/// What the open loop's gate made of a match the matcher accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OpenGate {
+    /// Inside the gate: the placement moves.
+    Passed,
+    /// Outside, but it and the gated matches before it agree: the placement moves.
+    Recovered,
+    /// Outside: the placement stays.
+    Gated,
+}
+
+impl OpenLoop {
+    /// The gate of [`IntegrationConfig::open_loop_gate`]: `proposed` is the placement
+    /// the match implies, which moves the newest point from `predicted_m` to
+    /// `matched_m`; `s_m2` is the covariance of that move (placement's plus match's);
+    /// `newest_ins_m` the newest point on the INS track, where the recovery compares
+    /// the gated placements. Records a gated placement for the recovery.
+    fn gate(
+        &mut self,
+        proposed: Rigid,
+        predicted_m: [f64; 2],
+        matched_m: [f64; 2],
+        newest_ins_m: [f64; 2],
+        s_m2: [[f64; 2]; 2],
+        ic: &IntegrationConfig,
+    ) -> OpenGate {
+        let moved = [matched_m[0] - predicted_m[0], matched_m[1] - predicted_m[1]];
+        if mahalanobis2(moved, s_m2) <= ic.gate_mahalanobis2 {
+            return OpenGate::Passed;
+        }
+        let n = ic.open_gate_recovery_matches;
+        if n == 0 {
+            return OpenGate::Gated;
+        }
+        if self.gated_placements.len() >= n {
+            self.gated_placements.remove(0);
+        }
+        self.gated_placements.push(proposed);
+        if self.gated_placements.len() < n {
+            return OpenGate::Gated;
+        }
+        self.gated_points_buf.clear();
+        self.gated_points_buf
+            .extend(self.gated_placements.iter().map(|t| t.apply(newest_ins_m)));
+        if corrections_agree(&self.gated_points_buf, ic.gate_recovery_agree_m) {
+            OpenGate::Recovered
+        } else {
+            OpenGate::Gated
+        }
     }
 }
 
@@ -1007,6 +1150,16 @@ fn turn_about(p: [f64; 2], centre: [f64; 2], angle_rad: f64) -> [f64; 2] {
         centre[0] + cs * d[0] - sn * d[1],
         centre[1] + sn * d[0] + cs * d[1],
     ]
+}
+
+/// `dᵀ S⁻¹ d` for a symmetric 2 x 2 `s`; infinite when `s` is not positive definite.
+fn mahalanobis2(d: [f64; 2], s: [[f64; 2]; 2]) -> f64 {
+    let off = 0.5 * (s[0][1] + s[1][0]);
+    let det = s[0][0] * s[1][1] - off * off;
+    if !(det > 0.0 && s[0][0] > 0.0) {
+        return f64::INFINITY;
+    }
+    (s[1][1] * d[0] * d[0] - 2.0 * off * d[0] * d[1] + s[0][0] * d[1] * d[1]) / det
 }
 
 /// Whether every correction lies within `agree_m` of their mean (false when empty).
@@ -1188,6 +1341,93 @@ mod tests {
         }
         assert_eq!(nav.inputs().gyro_clipped_samples, 30);
         assert!(nav.heading_suspect && nav.suspect_pivot_m.is_some());
+    }
+
+    fn open_loop() -> OpenLoop {
+        OpenLoop {
+            sequence: Sequence::new(SequenceConfig::default()).unwrap(),
+            placement: Rigid::IDENTITY,
+            placed: true,
+            ins_cov_at_placement: [[0.0; 2]; 2],
+            match_cov_at_placement: [[0.0; 2]; 2],
+            walked_since_placement_m: 0.0,
+            last_xy: None,
+            gated_placements: Vec::new(),
+            gated_points_buf: Vec::new(),
+            points_buf: Vec::new(),
+            features_buf: Vec::new(),
+        }
+    }
+
+    fn shift(x_m: f64, y_m: f64) -> Rigid {
+        Rigid {
+            angle_rad: 0.0,
+            shift_m: [x_m, y_m],
+        }
+    }
+
+    #[test]
+    fn open_gate_refuses_a_jump_until_gated_placements_agree() {
+        let ic = IntegrationConfig::default();
+        assert_eq!(ic.open_gate_recovery_matches, 2);
+        let mut ol = open_loop();
+        // Placement sigma 0.3 m, match 0.3 m per axis: 3σ of the move ≈ 1.3 m.
+        let s = [[0.18, 0.0], [0.0, 0.18]];
+        // The current placement is turned 0.3 rad too far about the origin.
+        let placement = Rigid {
+            angle_rad: 0.3,
+            shift_m: [0.0, 0.0],
+        };
+        let gate = |ol: &mut OpenLoop, t: Rigid, ins_m: [f64; 2]| {
+            ol.gate(t, placement.apply(ins_m), t.apply(ins_m), ins_m, s, &ic)
+        };
+        let q1 = [10.0, 5.0];
+        let near = Rigid {
+            angle_rad: 0.32,
+            shift_m: [0.1, -0.2],
+        };
+        assert_eq!(gate(&mut ol, near, q1), OpenGate::Passed);
+        // A jump of 3-4 m is refused, and so is a second one to a different place.
+        assert_eq!(gate(&mut ol, shift(-4.0, 0.0), q1), OpenGate::Gated);
+        assert_eq!(gate(&mut ol, shift(0.0, 4.0), q1), OpenGate::Gated);
+        // The same placement again 10 m further on: the move it proposes differs from
+        // the previous one's by 2.6 m (the current placement's rotation error grew), but
+        // the placements agree on where the walker is: taken.
+        let q2 = [20.0, 5.0];
+        let moved = |t: Rigid, q: [f64; 2]| {
+            let (a, b) = (t.apply(q), placement.apply(q));
+            [a[0] - b[0], a[1] - b[1]]
+        };
+        let (m1, m2) = (moved(shift(0.0, 4.0), q1), moved(shift(0.1, 4.1), q2));
+        assert!((m1[0] - m2[0]).hypot(m1[1] - m2[1]) > 2.0);
+        assert_eq!(gate(&mut ol, shift(0.1, 4.1), q2), OpenGate::Recovered);
+        // Recovery off: refused however often.
+        let ic0 = IntegrationConfig {
+            open_gate_recovery_matches: 0,
+            ..ic
+        };
+        let mut ol = open_loop();
+        for _ in 0..4 {
+            let t = shift(-4.0, 0.0);
+            assert_eq!(ol.gate(t, q1, t.apply(q1), q1, s, &ic0), OpenGate::Gated);
+        }
+    }
+
+    #[test]
+    fn mahalanobis2_of_a_2d_move() {
+        let d2 = mahalanobis2([2.0, 1.0], [[4.0, 0.0], [0.0, 1.0]]);
+        assert!((d2 - 2.0).abs() < 1e-12, "{d2}");
+        // Correlated: S = [[2, 1], [1, 2]], d = (1, 1): dᵀS⁻¹d = 2/3.
+        let d2 = mahalanobis2([1.0, 1.0], [[2.0, 1.0], [1.0, 2.0]]);
+        assert!((d2 - 2.0 / 3.0).abs() < 1e-12, "{d2}");
+        assert_eq!(
+            mahalanobis2([1.0, 0.0], [[1.0, 1.0], [1.0, 1.0]]),
+            f64::INFINITY
+        );
+        assert_eq!(
+            mahalanobis2([1.0, 0.0], [[f64::NAN, 0.0], [0.0, 1.0]]),
+            f64::INFINITY
+        );
     }
 
     #[test]

@@ -109,24 +109,23 @@ pub struct IntegrationConfig {
     /// covariance stands in for the filter's). A match the matcher accepted moves the
     /// placement only if the move of the newest point passes
     /// [`IntegrationConfig::gate_mahalanobis2`] against the placement's covariance (the
-    /// previous match's, plus the INS's growth since, plus
-    /// [`IntegrationConfig::open_growth_per_m`]) plus the new match's; a refused match
-    /// counts towards a gate recovery ([`IntegrationConfig::open_gate_recovery_matches`]).
+    /// previous match's plus the INS's growth since) plus the new match's; a refused
+    /// match, or one the matcher refused only for its own jump gate, counts towards a
+    /// gate recovery ([`IntegrationConfig::open_gate_recovery_matches`]).
     /// Without it the matcher's own jump gate, behind the 1 m floor of
     /// [`IntegrationConfig::prior_sigma_floor_m`], let one false match move the placement
     /// 4 m onto a wrong place where the next matches agreed with it, and the placement
     /// never came back (synthetic building B, test-02). Default on; off is the open loop
     /// of the paper.
     pub open_loop_gate: bool,
-    /// Growth of the open loop's placement sigma with the distance walked since the
-    /// placement last moved, metres per metre (in quadrature, per axis), in both the
-    /// matcher's prior and the gate: the placement's rotation error turns the INS track
-    /// about the matched point, which the INS covariance does not contain, and the INS
-    /// covariance under-states real drift (see
-    /// [`IntegrationConfig::prior_growth_per_m`]). With `open_loop_gate` only. Default
-    /// 0.1 (measured in `docs/results.md`, `## magloc demo`: 0.05-0.1 alike, 0 or 0.2
-    /// worse).
-    pub open_growth_per_m: f64,
+    /// Growth of the open loop's prior position sigma with the distance walked since
+    /// its placement last moved, metres per metre (in quadrature, per axis), as
+    /// [`IntegrationConfig::prior_growth_per_m`] for the closed loop: it widens the
+    /// matcher's search after a run of refused matches, not the gate (measured in
+    /// `docs/results.md`, `## magloc demo`: in the gate too it let a false match through
+    /// on building A with the robustness start). With `open_loop_gate` only. Default
+    /// 0.1.
+    pub open_prior_growth_per_m: f64,
     /// Open-loop gate recovery: when this many matches in a row (rejections between
     /// them allowed, no moved placement) were refused by the open loop's gate and the
     /// placements they propose put the newest INS point within
@@ -160,7 +159,7 @@ impl Default for IntegrationConfig {
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
             open_loop_gate: true,
-            open_growth_per_m: 0.1,
+            open_prior_growth_per_m: 0.1,
             open_gate_recovery_matches: 2,
         }
     }
@@ -1023,16 +1022,15 @@ impl Navigator {
             c
         };
         let ic = self.config.integration;
-        let cov = if ic.open_loop_gate {
-            let grown = (ic.open_growth_per_m * self.open.walked_since_placement_m).powi(2);
-            [
+        let prior = if ic.open_loop_gate {
+            let grown = (ic.open_prior_growth_per_m * self.open.walked_since_placement_m).powi(2);
+            self.prior_from([
                 [cov[0][0] + grown, cov[0][1]],
                 [cov[1][0], cov[1][1] + grown],
-            ]
+            ])
         } else {
-            cov
+            self.prior_from(cov)
         };
-        let prior = self.prior_from(cov);
         let m = self.matcher.match_points(
             &self.levels,
             &self.open.points_buf,

@@ -224,10 +224,12 @@ pub struct MatchEvent {
     pub accepted: bool,
     /// The matcher's rejection, if any.
     pub reject: Option<RejectReason>,
-    /// Rejected by the EKF gate (closed loop) although the matcher accepted it.
+    /// Rejected by the EKF gate (closed loop) or the placement gate (open loop, see
+    /// [`IntegrationConfig::open_loop_gate`]; there also a match the matcher refused
+    /// only for its jump, `reject` then `JumpTooLarge`) although the matcher accepted it.
     pub gated: bool,
-    /// Accepted by the gate recovery (closed loop): it failed the gate, but it and the
-    /// gated matches before it agreed on the correction.
+    /// Accepted by the gate recovery: it failed the gate, but it and the gated matches
+    /// before it agreed on the correction (closed loop) or on the placement (open loop).
     #[serde(default)]
     pub recovered: bool,
     /// Gauss-Newton iterations.

@@ -220,14 +220,20 @@ fn rows(name: &str, report: &Value, command: &str) -> (String, String) {
     }
     let sec = |k: &str| num(&t[k]["seconds"]);
     let (pf, mi, pdr) = (sec("pf"), sec("mm_ins"), sec("pdr"));
+    // The closed loop alone (one INS/PDR, as the PF has), when the report has it.
+    let only = t
+        .get("mm_ins_only")
+        .map_or(f64::NAN, |x| num(&x["seconds"]));
     let rms = |k: &str| num(&report["summary"][k]["rms_m"]);
     let ratio = format!(
-        "| {name} | {} | {} | {} | {} | {} | {} | {} | `{command}` |\n",
+        "| {name} | {} | {} | {} | {} | {} | {} | {} | {} | {} | `{command}` |\n",
         cell(pf, 3),
         cell(mi, 3),
+        cell(only, 3),
         cell(pdr, 3),
         cell(pf / mi, 2),
-        cell((pf - pdr) / (mi - 2.0 * pdr), 2),
+        cell(pf / only, 2),
+        cell((pf - pdr) / (only - pdr), 2),
         cell(rms("pf"), 2),
         cell(rms("mm_ins"), 2),
     );
@@ -355,11 +361,14 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
     md += "| data | solution | mean m | RMS m | p75 m | match ok | seconds | real-time × | µs/update |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";
     md += &main_rows;
-    md += "\nCost pair by pair (same run). `PDR` = a bare INS/PDR pass over the same walks; \
-           `above INS` = (PF − PDR) / (MM/INS − 2·PDR), the cost of the filter against the \
-           cost of matching.\n\n";
-    md += "| data | PF s | MM/INS s | PDR s | PF / MM/INS | above INS | PF RMS m | MM/INS RMS m | command |\n";
-    md += "|---|---|---|---|---|---|---|---|---|\n";
+    md += "\nCost pair by pair (same run). `MM/INS s` = the navigator's whole pass (all three \
+           solutions: two INS/PDRs, two matchers); `MM/INS only s` = a second pass with the \
+           closed loop alone (`integration.open_loop` off: one INS/PDR and its matcher, as \
+           the PF has one INS/PDR; timing `mm_ins_only` of the report); `PDR` = a bare \
+           INS/PDR pass over the same walks; `above INS` = (PF − PDR) / (MM/INS only − \
+           PDR), the cost of the filter against the cost of matching.\n\n";
+    md += "| data | PF s | MM/INS s | MM/INS only s | PDR s | PF / MM/INS | PF / MM/INS only | above INS | PF RMS m | MM/INS RMS m | command |\n";
+    md += "|---|---|---|---|---|---|---|---|---|---|---|\n";
     md += &ratio_rows;
     md += "\nParticle count sweep (`magloc demo --baselines --buildings A` (and `B`) `--config pfN.json` \
            with `{\"baselines\": {\"pf\": {\"particles\": N}}}`):\n\n";

@@ -135,6 +135,11 @@ pub struct IntegrationConfig {
     /// worse on the synthetic buildings, and the false match of building B had no
     /// agreeing successor).
     pub open_gate_recovery_matches: usize,
+    /// Run the `ins` / `mm` solutions (a second INS/PDR and the open-loop matcher) beside
+    /// `mm_ins`. Off, only the closed loop runs and the outputs' `ins_m` and `mm_m` are
+    /// NaN: for timing MM/INS alone against the baselines (each of which runs one
+    /// INS/PDR). Default on.
+    pub open_loop: bool,
 }
 
 impl Default for IntegrationConfig {
@@ -161,6 +166,7 @@ impl Default for IntegrationConfig {
             open_loop_gate: true,
             open_prior_growth_per_m: 0.1,
             open_gate_recovery_matches: 2,
+            open_loop: true,
         }
     }
 }
@@ -558,19 +564,33 @@ impl Navigator {
         match &admitted {
             NavInput::Imu(s) => {
                 self.watch_gyro_clipping(s.gyro_rad_s);
-                let a = self.ins.push_imu(s)?;
+                let open_loop = self.config.integration.open_loop;
+                let a = if open_loop {
+                    self.ins.push_imu(s)?
+                } else {
+                    None
+                };
                 let b = self.closed.push_imu(s)?;
-                let (Some(a), Some(b)) = (a, b) else {
+                let Some(b) = b else {
                     return Ok(None);
                 };
-                self.last_ins = Some(a.state);
-                self.last_closed = Some(b.state);
-                let ins_m = [a.state.pos_n_m[0], a.state.pos_n_m[1]];
-                let mm_m = if self.open.placed {
-                    self.open.placement.apply(ins_m)
-                } else {
-                    ins_m
+                let (ins_m, mm_m) = match a {
+                    Some(a) => {
+                        self.last_ins = Some(a.state);
+                        let ins_m = [a.state.pos_n_m[0], a.state.pos_n_m[1]];
+                        let mm_m = if self.open.placed {
+                            self.open.placement.apply(ins_m)
+                        } else {
+                            ins_m
+                        };
+                        (ins_m, mm_m)
+                    }
+                    // The open loop is aligning (same samples: same instant as the
+                    // closed loop) or switched off.
+                    None if open_loop => return Ok(None),
+                    None => ([f64::NAN; 2], [f64::NAN; 2]),
                 };
+                self.last_closed = Some(b.state);
                 let matched = std::mem::take(&mut self.matched_since_output);
                 Ok(Some(NavOutput {
                     t_s: s.t_s,
@@ -582,9 +602,11 @@ impl Navigator {
                 }))
             }
             NavInput::Mag(m) => {
-                if let Some(out) = self.ins.push_mag(m)? {
-                    if self.matching {
-                        self.open_loop_mag(&out)?;
+                if self.config.integration.open_loop {
+                    if let Some(out) = self.ins.push_mag(m)? {
+                        if self.matching {
+                            self.open_loop_mag(&out)?;
+                        }
                     }
                 }
                 if let Some(out) = self.closed.push_mag(m)? {

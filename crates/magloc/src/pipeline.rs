@@ -225,6 +225,10 @@ pub struct TestRun {
     pub errors: RunErrors,
     /// The baselines and their errors, when run.
     pub baselines: Option<(baselines::BaselineRun, baselines::BaselineErrors)>,
+    /// With the baselines: a second pass with the closed loop alone
+    /// (`integration.open_loop` off: one INS/PDR and its matcher, as each baseline has
+    /// one INS/PDR), for the cost comparison; its trajectory's errors are not used.
+    pub mm_ins_only: Option<fusion::Trajectory>,
 }
 
 /// Runs one test walk on `map`.
@@ -269,11 +273,22 @@ pub fn run_test(
     } else {
         None
     };
+    let mm_ins_only = if config.run_baselines {
+        let mut cfg = nav_cfg.clone();
+        cfg.integration.open_loop = false;
+        Some(
+            run(map, &cfg, init, t0, &walk.imu, &walk.mag)
+                .with_context(|| format!("{}: closed-loop-only pass failed", walk.name))?,
+        )
+    } else {
+        None
+    };
     Ok(TestRun {
         walk,
         trajectory,
         errors,
         baselines,
+        mm_ins_only,
     })
 }
 
@@ -340,7 +355,9 @@ pub struct Report {
     pub map: MapSummary,
     /// Pooled metrics per solution over all test walks.
     pub summary: BTreeMap<String, SolutionStats>,
-    /// Processing time per solution.
+    /// Processing time per solution: `mm_ins` is the navigator's whole pass (all three
+    /// solutions); with the baselines also `mm_ins_only` (the closed loop alone), `pf`,
+    /// `pdr_gait`, `grid` and `pdr` (a bare INS/PDR pass).
     pub timing: BTreeMap<String, Timing>,
     /// Per test walk.
     pub tests: Vec<TestReport>,
@@ -369,6 +386,12 @@ pub fn make_report(
         t.1 += r.trajectory.duration_s;
         t.2 += r.trajectory.events.len();
         let mut sol = solutions(&r.errors);
+        if let Some(only) = &r.mm_ins_only {
+            let t = times.entry("mm_ins_only".to_string()).or_default();
+            t.0 += only.processing_s;
+            t.1 += only.duration_s;
+            t.2 += only.events.len();
+        }
         if let Some((b, e)) = &r.baselines {
             pooled_baselines
                 .get_or_insert_with(Default::default)

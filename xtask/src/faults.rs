@@ -56,6 +56,11 @@ pub struct FaultsArgs {
     /// defaults.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Write every faulty run's closed-loop match attempts here, one CSV per fault and
+    /// walk (time, outcome, matched and predicted position, truth, filter error), for
+    /// diagnosis.
+    #[arg(long)]
+    events: Option<PathBuf>,
 }
 
 /// One fault.
@@ -392,6 +397,9 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
                         fig.sq = split(&err, ta_f, tb_f);
                         fig.recovery_m = recovery(&err, &clean_err, &walk.truth, tb_f);
                         count_matches(&traj, &walk.truth, &mut fig);
+                        if let Some(dir) = &args.events {
+                            write_events(dir, &fig, &traj, &walk.truth)?;
+                        }
                         let ins_only = Trajectory {
                             mm_ins: traj.ins.clone(),
                             ..Trajectory::default()
@@ -643,6 +651,47 @@ fn count_matches(traj: &Trajectory, truth: &[TrackPoint], fig: &mut RunFigures) 
             }
         }
     }
+}
+
+/// One CSV of the closed-loop match attempts of one faulty run (`--events`).
+fn write_events(
+    dir: &Path,
+    fig: &RunFigures,
+    traj: &Trajectory,
+    truth: &[TrackPoint],
+) -> Result<()> {
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut s = String::from(
+        "t_s,outcome,recovered,x_m,y_m,predicted_x_m,predicted_y_m,truth_x_m,truth_y_m,match_error_m,predicted_error_m\n",
+    );
+    for e in traj.events.iter().filter(|e| e.solution == Solution::MmIns) {
+        let outcome = match (e.accepted, e.gated, e.reject) {
+            (true, _, _) => "accepted".to_string(),
+            (_, true, _) => "gate".to_string(),
+            (_, _, Some(r)) => format!("{r:?}"),
+            _ => "other".to_string(),
+        };
+        let t = track_position_at(truth, e.t_s).unwrap_or([f64::NAN; 2]);
+        let err = |p: [f64; 2]| (p[0] - t[0]).hypot(p[1] - t[1]);
+        let _ = writeln!(
+            s,
+            "{:.2},{outcome},{},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2},{:.2}",
+            e.t_s,
+            e.recovered,
+            e.position_m[0],
+            e.position_m[1],
+            e.predicted_m[0],
+            e.predicted_m[1],
+            t[0],
+            t[1],
+            err(e.position_m),
+            err(e.predicted_m)
+        );
+    }
+    let name = format!("{}-{}.csv", fig.fault, fig.walk.replace(['/', '.'], "_"));
+    let p = dir.join(name);
+    std::fs::write(&p, s).with_context(|| format!("{}: cannot write", p.display()))
 }
 
 fn rms(v: (f64, usize)) -> String {

@@ -99,6 +99,14 @@ pub struct IntegrationConfig {
     /// hypothesis: turns within one step and corrections (match minus filter position)
     /// within `gate_recovery_agree_m` of their mean. Default 2.
     pub reacquire_confirmations: usize,
+    /// The first match the EKF gate passes after a bridged IMU gap or a clipped gyro is
+    /// applied at once only when its correction (match minus filter position) is at most
+    /// this, metres; a larger one waits for a second match agreeing with it within
+    /// [`IntegrationConfig::gate_recovery_agree_m`]: the covariance bridged over a gap is
+    /// wide, so the gate passes almost anything then (measured: a single false match 1 s
+    /// after a 5 s gap moved synthetic building B's test-01 12 m off, for good).
+    /// 0 = off. Default 2.
+    pub suspect_confirm_m: f64,
     /// Standard deviation of the initial position given from elsewhere (the first
     /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
     pub init_position_sigma_m: f64,
@@ -161,6 +169,7 @@ impl Default for IntegrationConfig {
             reacquire_span_deg: 90.0,
             reacquire_ratio: 1.5,
             reacquire_confirmations: 2,
+            suspect_confirm_m: 2.0,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
             open_loop_gate: true,
@@ -414,6 +423,9 @@ pub struct Navigator {
     gyro_repeat_run: usize,
     /// Unconfirmed re-acquisitions of the last attempts (turn rad, correction m).
     reacquire_pending: Vec<(f64, [f64; 2])>,
+    /// Correction (m) of a large first match after a gap or clipping, waiting for a
+    /// second one to confirm it ([`IntegrationConfig::suspect_confirm_m`]).
+    suspect_pending: Option<[f64; 2]>,
     /// Buffers of the re-acquisition hypotheses.
     hyp_points: Vec<[f64; 2]>,
     hyp_features: Vec<[f64; 2]>,
@@ -476,6 +488,7 @@ impl Navigator {
             gated_corrections: Vec::new(),
             attempts_since_match: 0,
             reacquire_pending: Vec::new(),
+            suspect_pending: None,
             heading_suspect: false,
             accepted_since_gap: 0,
             suspect_pivot_m: None,
@@ -527,6 +540,7 @@ impl Navigator {
         self.gated_corrections.clear();
         self.attempts_since_match = 0;
         self.reacquire_pending.clear();
+        self.suspect_pending = None;
         self.heading_suspect = false;
         Ok(())
     }
@@ -721,6 +735,7 @@ impl Navigator {
         }
         self.heading_suspect = true;
         self.accepted_since_gap = 0;
+        self.suspect_pending = None;
     }
 
     /// Counts clipped gyro samples; a run of them makes the heading suspect.
@@ -932,8 +947,26 @@ impl Navigator {
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
             let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
-            let passed = d2 <= self.config.integration.gate_mahalanobis2;
+            let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
+            if passed
+                && !reacquired
+                && self.heading_suspect
+                && self.accepted_since_gap == 0
+                && ic.suspect_confirm_m > 0.0
+                && correction[0].hypot(correction[1]) > ic.suspect_confirm_m
+            {
+                // The first match after a gap or clipping passes the gate easily (the
+                // bridged covariance is wide), so a large correction waits for a
+                // second match that agrees with it.
+                let confirmed = self.suspect_pending.is_some_and(|c| {
+                    (c[0] - correction[0]).hypot(c[1] - correction[1]) <= ic.gate_recovery_agree_m
+                });
+                if !confirmed {
+                    self.suspect_pending = Some(correction);
+                    passed = false;
+                }
+            }
             let recovered = !passed && !reacquired && self.gate_recovery(correction);
             if reacquired {
                 // Lost: start again from the re-acquired pose.

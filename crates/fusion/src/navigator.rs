@@ -107,6 +107,12 @@ pub struct IntegrationConfig {
     /// after a 5 s gap moved synthetic building B's test-01 12 m off, for good).
     /// 0 = off. Default 2.
     pub suspect_confirm_m: f64,
+    /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
+    /// failed attempts since the fault instead of
+    /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
+    /// so waiting lets the error outgrow the search). 0 = the same as without a fault.
+    /// Default 2.
+    pub reacquire_after_fault: usize,
     /// Standard deviation of the initial position given from elsewhere (the first
     /// landmark), metres; replaces the PDR's own initial position sigma. Default 1.0.
     pub init_position_sigma_m: f64,
@@ -170,6 +176,7 @@ impl Default for IntegrationConfig {
             reacquire_ratio: 1.5,
             reacquire_confirmations: 2,
             suspect_confirm_m: 2.0,
+            reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
             open_loop_gate: true,
@@ -422,7 +429,9 @@ pub struct Navigator {
     last_gyro_rad_s: [f64; 3],
     gyro_repeat_run: usize,
     /// Unconfirmed re-acquisitions of the last attempts (turn rad, correction m).
-    reacquire_pending: Vec<(f64, [f64; 2])>,
+    reacquire_pending: Vec<(Hypothesis, [f64; 2])>,
+    /// Closed-loop match attempts since the heading became suspect.
+    attempts_since_suspect: usize,
     /// Correction (m) of a large first match after a gap or clipping, waiting for a
     /// second one to confirm it ([`IntegrationConfig::suspect_confirm_m`]).
     suspect_pending: Option<[f64; 2]>,
@@ -488,6 +497,7 @@ impl Navigator {
             gated_corrections: Vec::new(),
             attempts_since_match: 0,
             reacquire_pending: Vec::new(),
+            attempts_since_suspect: 0,
             suspect_pending: None,
             heading_suspect: false,
             accepted_since_gap: 0,
@@ -736,6 +746,7 @@ impl Navigator {
         self.heading_suspect = true;
         self.accepted_since_gap = 0;
         self.suspect_pending = None;
+        self.attempts_since_suspect = 0;
     }
 
     /// Counts clipped gyro samples; a run of them makes the heading suspect.
@@ -761,14 +772,13 @@ impl Navigator {
     /// The re-acquisition search of [`IntegrationConfig::reacquire_after_rejections`]:
     /// the closed-loop sequence turned about `pivot_m` (the newest point if `None`) by
     /// each hypothesis angle (0 excluded: the plain match just failed), matched with
-    /// `prior`. Returns the turn, the pivot and the match of the unambiguous best
-    /// accepted hypothesis.
+    /// `prior`. Returns the unambiguous best accepted hypothesis and its match.
     fn reacquire(
         &mut self,
         prior: &Prior,
         span_deg: f64,
         pivot_m: Option<[f64; 2]>,
-    ) -> Result<Option<(f64, [f64; 2], Match)>, FusionError> {
+    ) -> Result<Option<(Hypothesis, Match)>, FusionError> {
         let ic = self.config.integration;
         if !(ic.reacquire_step_deg > 0.0) || !(span_deg >= ic.reacquire_step_deg) {
             return Ok(None);
@@ -776,20 +786,21 @@ impl Navigator {
         let Some(newest) = self.closed_sequence.newest().map(|q| q.position_m) else {
             return Ok(None);
         };
-        let centre = pivot_m.unwrap_or(newest);
+        let centre_m = pivot_m.unwrap_or(newest);
         let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
-        let mut best: Option<(f64, Match)> = None;
+        let mut best: Option<(Hypothesis, Match)> = None;
         let mut found: Vec<(f64, [f64; 2])> = Vec::new();
         for k in (-n..=n).filter(|&k| k != 0) {
-            let turn = (k as f64 * ic.reacquire_step_deg).to_radians();
-            if k == n && turn >= std::f64::consts::PI - 1e-9 {
+            let turn_rad = (k as f64 * ic.reacquire_step_deg).to_radians();
+            if k == n && turn_rad >= std::f64::consts::PI - 1e-9 {
                 // +180° is the -180° hypothesis again.
                 continue;
             }
+            let h = Hypothesis { turn_rad, centre_m };
             self.hyp_points.clear();
             self.hyp_features.clear();
             for q in self.closed_sequence.iter() {
-                self.hyp_points.push(turn_about(q.position_m, centre, turn));
+                self.hyp_points.push(h.apply(q.position_m));
                 self.hyp_features.push(q.feature_ut);
             }
             let m = self.matcher.match_points(
@@ -803,17 +814,17 @@ impl Navigator {
             }
             found.push((m.cost, m.position_m));
             if best.as_ref().is_none_or(|(_, b)| m.cost < b.cost) {
-                best = Some((turn, m));
+                best = Some((h, m));
             }
         }
-        let Some((turn, m)) = best else {
+        let Some((h, m)) = best else {
             return Ok(None);
         };
         let rival = found.iter().any(|(cost, p)| {
             (p[0] - m.position_m[0]).hypot(p[1] - m.position_m[1]) > 2.0
                 && *cost < ic.reacquire_ratio * m.cost
         });
-        Ok(if rival { None } else { Some((turn, centre, m)) })
+        Ok(if rival { None } else { Some((h, m)) })
     }
 
     /// Records the correction of a match the EKF gate refused; true when the last
@@ -869,12 +880,17 @@ impl Navigator {
                 .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
         self.attempts_since_match += 1;
         let ic = self.config.integration;
-        // Turn of the sequence before the match (re-acquisition), and its pivot.
-        let mut pre_turn_rad = 0.0;
-        let mut pre_turn_pivot = [0.0; 2];
+        // The hypothesis the sequence was matched under (re-acquisition).
+        let mut reacquired_by: Option<Hypothesis> = None;
+        if self.heading_suspect {
+            self.attempts_since_suspect += 1;
+        }
+        let after_fault = self.heading_suspect
+            && ic.reacquire_after_fault > 0
+            && self.attempts_since_suspect >= ic.reacquire_after_fault;
         if !m.verdict.is_accepted()
             && ic.reacquire_after_rejections > 0
-            && self.attempts_since_match > ic.reacquire_after_rejections
+            && (self.attempts_since_match > ic.reacquire_after_rejections || after_fault)
         {
             let span_deg = if self.heading_suspect {
                 ic.reacquire_span_deg
@@ -890,26 +906,27 @@ impl Navigator {
                 None
             };
             match self.reacquire(&prior, span_deg, pivot)? {
-                Some((turn, centre, hm)) => {
+                Some((h, hm)) => {
                     let now = [state.pos_n_m[0], state.pos_n_m[1]];
-                    let z = hm.transform(turn_about(now, centre, turn));
+                    let z = hm.transform(h.apply(now));
                     let need = ic.reacquire_confirmations.max(1);
                     if self.reacquire_pending.len() >= need {
                         self.reacquire_pending.remove(0);
                     }
                     self.reacquire_pending
-                        .push((turn, [z[0] - now[0], z[1] - now[1]]));
-                    let turns_agree = self.reacquire_pending.iter().all(|(t, _)| {
-                        (t - turn).abs() <= ic.reacquire_step_deg.to_radians() + 1e-9
-                    });
+                        .push((h, [z[0] - now[0], z[1] - now[1]]));
+                    let step_rad = ic.reacquire_step_deg.to_radians() + 1e-9;
+                    let agree = self
+                        .reacquire_pending
+                        .iter()
+                        .all(|(g, _)| (g.turn_rad - h.turn_rad).abs() <= step_rad);
                     let corrections: Vec<[f64; 2]> =
                         self.reacquire_pending.iter().map(|(_, c)| *c).collect();
                     if self.reacquire_pending.len() >= need
-                        && turns_agree
+                        && agree
                         && corrections_agree(&corrections, ic.gate_recovery_agree_m)
                     {
-                        pre_turn_rad = turn;
-                        pre_turn_pivot = centre;
+                        reacquired_by = Some(h);
                         m = hm;
                     }
                 }
@@ -936,11 +953,10 @@ impl Navigator {
             // The measurement for the current epoch: the current INS position carried by
             // the matched transform (the newest point is at most 1.5 spacings behind).
             let now = [state.pos_n_m[0], state.pos_n_m[1]];
-            let reacquired = pre_turn_rad != 0.0;
-            let z = if reacquired {
-                m.transform(turn_about(now, pre_turn_pivot, pre_turn_rad))
-            } else {
-                m.transform(now)
+            let reacquired = reacquired_by.is_some();
+            let z = match reacquired_by {
+                Some(h) => m.transform(h.apply(now)),
+                None => m.transform(now),
             };
             let r = self.match_covariance(&m);
             let before = now;
@@ -970,7 +986,8 @@ impl Navigator {
             let recovered = !passed && !reacquired && self.gate_recovery(correction);
             if reacquired {
                 // Lost: start again from the re-acquired pose.
-                let heading = state.heading_rad + pre_turn_rad + m.xi[2];
+                let turn_rad = reacquired_by.map_or(0.0, |h| h.turn_rad);
+                let heading = state.heading_rad + turn_rad + m.xi[2];
                 self.closed
                     .reset_pose([z[0], z[1], state.pos_n_m[2]], heading)?;
                 event.recovered = true;
@@ -1198,6 +1215,19 @@ impl OpenLoop {
 }
 
 /// `p` turned by `angle_rad` (counter-clockwise) about `centre`.
+/// A re-acquisition hypothesis: the track turned by `turn_rad` about `centre_m`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Hypothesis {
+    turn_rad: f64,
+    centre_m: [f64; 2],
+}
+
+impl Hypothesis {
+    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        turn_about(p, self.centre_m, self.turn_rad)
+    }
+}
+
 fn turn_about(p: [f64; 2], centre: [f64; 2], angle_rad: f64) -> [f64; 2] {
     let (sn, cs) = angle_rad.sin_cos();
     let d = [p[0] - centre[0], p[1] - centre[1]];

@@ -152,7 +152,11 @@ fn main() {
         .get(3)
         .map(|p| std::io::BufWriter::new(std::fs::File::create(p).expect("csv")));
     if let Some(o) = out.as_mut() {
-        writeln!(o, "t,x,y,vx,vy,vz,heading,roll,pitch,static,step,sl,d2").ok();
+        writeln!(
+            o,
+            "t,x,y,vx,vy,vz,heading,roll,pitch,static,step,sl,d2,bgz,wz_raw_n,wz_comp_n,hsd"
+        )
+        .ok();
     }
     let mut started = false;
     let mut ti = 1;
@@ -210,9 +214,15 @@ fn main() {
                 Some(x) => (1, x.length_m, x.update_mahalanobis2.unwrap_or(-1.0)),
                 None => (0, 0.0, 0.0),
             };
+            // Vertical (n-frame z) component of the raw and of the bias-compensated rate.
+            let c_nb = pdr.ins().map(|i| i.c_nb()).unwrap_or_default();
+            let w = nalgebra::Vector3::from(s.gyro_rad_s);
+            let bg = nalgebra::Vector3::from(st.gyro_bias_rad_s);
+            let wz_raw = (c_nb * w).z;
+            let wz_comp = (c_nb * (w - bg)).z;
             writeln!(
                 o2,
-                "{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{:.3},{:.2}",
+                "{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{:.3},{:.2},{:.6},{:.5},{:.5},{:.5}",
                 st.t_s,
                 st.pos_n_m[0],
                 st.pos_n_m[1],
@@ -225,7 +235,11 @@ fn main() {
                 o.is_static as u8,
                 sf,
                 sl,
-                d2
+                d2,
+                st.gyro_bias_rad_s[2],
+                wz_raw,
+                wz_comp,
+                st.heading_var_rad2.sqrt()
             )
             .ok();
         }

@@ -17,7 +17,9 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::attitude::{heading_jacobian, roll_pitch_from_specific_force, STANDARD_GRAVITY_M_S2};
+use crate::attitude::{
+    heading_jacobian, roll_pitch_from_specific_force, wrap_angle, STANDARD_GRAVITY_M_S2,
+};
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
 use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
@@ -71,6 +73,29 @@ pub struct PdrConfig {
     /// The zero-rate update runs only while the window's mean bias-compensated rate is
     /// below this, rad/s (larger is a turn, not a bias). Default 5 °/s.
     pub zero_rate_max_rate_rad_s: f64,
+    /// Magnetic heading hold at stands, sigma per update, rad; 0 = off (the default:
+    /// not better on the real logs, see docs/results.md `## ins-pdr on real logs`). At a
+    /// fixed position the field is fixed in the n-frame, so the change of the direction
+    /// of the horizontal field `atan2(f_n,y, f_n,x)` (the body field rotated with the
+    /// INS attitude) since the stand began is the change of the heading error over the
+    /// stand, whatever the phone does in the hand; the gyro alone cannot tell a slow
+    /// turn of the hand from a bias. A stand runs from a static epoch until the INS has
+    /// moved `mag_heading_hold_radius_m` away; every `mag_heading_hold_interval_s` a
+    /// heading hold (eq. 6 form) pulls the heading by that change. Hard-iron residuals
+    /// (the field is corrected with `mag_bias_ut` or upstream), soft iron and tilt
+    /// changes limit it.
+    pub mag_heading_hold_sigma_rad: f64,
+    /// Interval of those updates, s. Default 0.5.
+    pub mag_heading_hold_interval_s: f64,
+    /// The reference field direction is taken this long after the stand's first static
+    /// epoch, s (the ZUPTs re-level the tilt in the first moments of a stand, and a tilt
+    /// change moves the computed field direction). Default 1.
+    pub mag_heading_hold_settle_s: f64,
+    /// The stand ends when the INS position is this far from where it began, m.
+    /// Default 1.
+    pub mag_heading_hold_radius_m: f64,
+    /// Smallest horizontal field for a direction, µT. Default 5.
+    pub mag_heading_hold_min_horizontal_ut: f64,
     /// Interval between static updates (ZUPT, heading hold) while static, s. Default
     /// 0.1: consecutive samples of a still phone are not independent measurements.
     pub static_update_interval_s: f64,
@@ -174,6 +199,11 @@ impl Default for PdrConfig {
             zero_rate_update: true,
             zero_rate_sigma_rad_s: 0.005,
             zero_rate_max_rate_rad_s: 5.0f64.to_radians(),
+            mag_heading_hold_sigma_rad: 0.0,
+            mag_heading_hold_interval_s: 0.5,
+            mag_heading_hold_settle_s: 1.0,
+            mag_heading_hold_radius_m: 1.0,
+            mag_heading_hold_min_horizontal_ut: 5.0,
             static_update_interval_s: 0.1,
             align_window_s: 1.0,
             step_gate_mahalanobis2: 16.27,
@@ -267,6 +297,11 @@ impl PdrConfig {
             ("tilt_sigma_rad", self.tilt_sigma_rad),
             ("no_step_update_interval_s", self.no_step_update_interval_s),
             ("max_imu_gap_s", self.max_imu_gap_s),
+            (
+                "mag_heading_hold_interval_s",
+                self.mag_heading_hold_interval_s,
+            ),
+            ("mag_heading_hold_radius_m", self.mag_heading_hold_radius_m),
             ("gap_speed_sigma_m_s", self.gap_speed_sigma_m_s),
             ("gap_turn_rate_sigma_rad_s", self.gap_turn_rate_sigma_rad_s),
         ];
@@ -285,6 +320,15 @@ impl PdrConfig {
             ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
             ("cov_interval_s", self.cov_interval_s),
             ("step_scale_gain", self.step_scale_gain),
+            (
+                "mag_heading_hold_sigma_rad",
+                self.mag_heading_hold_sigma_rad,
+            ),
+            ("mag_heading_hold_settle_s", self.mag_heading_hold_settle_s),
+            (
+                "mag_heading_hold_min_horizontal_ut",
+                self.mag_heading_hold_min_horizontal_ut,
+            ),
             ("pos_noise_m_per_sqrt_m", self.pos_noise_m_per_sqrt_m),
         ];
         for (name, v) in non_negative {
@@ -519,6 +563,23 @@ pub struct Pdr {
     dist_since_flush_m: f64,
     /// Gravity direction tracker (always running).
     gravity: Aligning,
+    /// The stand in progress, for the magnetic heading hold.
+    stand: Option<Stand>,
+}
+
+/// A stand, for the magnetic heading hold.
+#[derive(Debug, Clone, Copy)]
+struct Stand {
+    /// First static epoch of the stand, s.
+    start_s: f64,
+    /// Horizontal INS position at the stand's start, m.
+    pos_m: [f64; 2],
+    /// Direction of the horizontal n-frame field of reference, rad (`None` until the
+    /// first magnetometer sample after `mag_heading_hold_settle_s`).
+    field_dir_rad: Option<f64>,
+    /// Heading variance at the stand's start, rad² (restored at its end).
+    heading_var_rad2: f64,
+    last_update_s: f64,
 }
 
 impl Pdr {
@@ -556,6 +617,7 @@ impl Pdr {
                 t_last_s: f64::NAN,
                 n: 0,
             },
+            stand: None,
         };
         if let Some([r, p]) = init.roll_pitch_rad {
             check_finite("start roll/pitch", &[r, p])?;
@@ -700,6 +762,7 @@ impl Pdr {
             self.last_step_peak_s = None;
             self.stride = (0, 0.0, 0.0);
             self.step_acc.reset();
+            self.stand = None;
         }
         let dt = ins.propagate(s)?;
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
@@ -718,10 +781,29 @@ impl Pdr {
         }
         self.step_acc.add(ins, dt);
 
+        // The stand ends when the INS has moved away from where it began.
+        if let Some(stand) = self.stand {
+            let p = ins.pos_n_m();
+            if (p.x - stand.pos_m[0]).hypot(p.y - stand.pos_m[1]) > cfg.mag_heading_hold_radius_m {
+                self.stand = None;
+                ekf.flush();
+                restore_heading_variance(ins, ekf, stand.heading_var_rad2);
+            }
+        }
         let mut static_interval = None;
         if is_static {
             if self.static_run.is_none() {
                 ekf.flush();
+            }
+            if self.stand.is_none() && cfg.mag_heading_hold_sigma_rad > 0.0 {
+                let p = ins.pos_n_m();
+                self.stand = Some(Stand {
+                    start_s: s.t_s,
+                    pos_m: [p.x, p.y],
+                    field_dir_rad: None,
+                    heading_var_rad2: heading_variance(ins, ekf),
+                    last_update_s: f64::NEG_INFINITY,
+                });
             }
             let run = self.static_run.get_or_insert_with(|| StaticRun {
                 start_s: s.t_s,
@@ -863,7 +945,7 @@ impl Pdr {
     pub fn push_mag(&mut self, m: &MagSample) -> Result<Option<MagOutput>> {
         check_finite("magnetometer sample", &[m.t_s])?;
         check_finite("magnetometer sample", &m.field_ut)?;
-        let Some((ins, _)) = self.nav.as_ref() else {
+        let Some((ins, ekf)) = self.nav.as_mut() else {
             return Ok(None);
         };
         let b = self.cfg.mag_bias_ut;
@@ -872,6 +954,35 @@ impl Pdr {
             m.field_ut[1] - b[1],
             m.field_ut[2] - b[2],
         ];
+        if let Some(stand) = self.stand.as_mut() {
+            let f_n = ins.c_nb() * Vector3::from(field);
+            if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
+                let dir = f_n.y.atan2(f_n.x);
+                match stand.field_dir_rad {
+                    None if m.t_s - stand.start_s >= self.cfg.mag_heading_hold_settle_s => {
+                        stand.field_dir_rad = Some(dir);
+                        stand.last_update_s = m.t_s;
+                    }
+                    Some(dir0)
+                        if m.t_s - stand.last_update_s >= self.cfg.mag_heading_hold_interval_s =>
+                    {
+                        stand.last_update_s = m.t_s;
+                        // A heading error rotates the computed field by the same angle:
+                        // the direction moved by the change of the heading error.
+                        let d = wrap_angle(dir - dir0);
+                        let target = ins.heading_rad() - d;
+                        let o = updates::heading_hold(
+                            ins,
+                            ekf,
+                            target,
+                            self.cfg.mag_heading_hold_sigma_rad,
+                        )?;
+                        self.step_acc.absorb(&o.dx);
+                    }
+                    _ => {}
+                }
+            }
+        }
         let (roll, pitch) = ins.roll_pitch_rad();
         let lim = self.cfg.mag_max_extrapolation_s;
         let dt = (m.t_s - ins.t_s()).clamp(-lim, lim);
@@ -947,6 +1058,8 @@ impl Pdr {
             }
         }
         ekf.set_covariance(p);
+        // A new heading: the field direction stored at the stand's start no longer fits.
+        self.stand = None;
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = heading_rad;
             run.heading_var_store_rad2 = sig.heading_rad * sig.heading_rad;
@@ -1150,6 +1263,51 @@ mod tests {
             gyro_rad_s: [0.0; 3],
             accel_m_s2: [accel_x_m_s2, 0.0, STANDARD_GRAVITY_M_S2],
         }
+    }
+
+    /// A still, level phone whose gyro has a z bias the filter does not know (no
+    /// zero-rate update, no gyro heading hold): the heading drifts unless the magnetic
+    /// heading hold sees that the field has not turned.
+    fn heading_error_after_biased_stand(mag_sigma_rad: f64) -> f64 {
+        let heading0 = 0.3;
+        let cfg = PdrConfig {
+            zero_rate_update: false,
+            heading_hold_sigma_rad: 100.0,
+            mag_heading_hold_sigma_rad: mag_sigma_rad,
+            ..PdrConfig::default()
+        };
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: heading0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut pdr = Pdr::new(cfg, init).unwrap();
+        let c_nb = crate::attitude::c_nb_from_euler(0.0, 0.0, heading0);
+        let field_b: [f64; 3] = (c_nb.transpose() * Vector3::new(20.0, 5.0, -40.0)).into();
+        let bias_z_rad_s = 0.5f64.to_radians();
+        for k in 0..3000 {
+            let t_s = k as f64 * 0.01;
+            let mut s = still(t_s, 0.0);
+            s.gyro_rad_s[2] = bias_z_rad_s;
+            pdr.push_imu(&s).unwrap();
+            if k % 2 == 1 {
+                pdr.push_mag(&MagSample {
+                    t_s: t_s + 0.005,
+                    field_ut: field_b,
+                })
+                .unwrap();
+            }
+        }
+        wrap_angle(pdr.state().unwrap().heading_rad - heading0).abs()
+    }
+
+    #[test]
+    fn the_magnetic_heading_hold_keeps_the_heading_of_a_stand() {
+        let off = heading_error_after_biased_stand(0.0);
+        let on = heading_error_after_biased_stand(0.05);
+        // 0.5 °/s for 30 s: ~15° without the hold.
+        assert!(off > 10f64.to_radians(), "without: {}°", off.to_degrees());
+        assert!(on < 1f64.to_radians(), "with: {}°", on.to_degrees());
     }
 
     #[test]

@@ -162,6 +162,20 @@ fn main() {
     let mut ti = 1;
     let mut errs = vec![];
     let mut prev: Option<(f64, [f64; 3])> = None;
+    // Stands: consecutive truth marks < 0.5 m apart and > 10 s apart, from 5 s after
+    // the first mark (past a turn on the spot) to 2 s before the second. Per stand:
+    // [static s, total s, ∫ raw vertical rate over static epochs, ∫ over all epochs,
+    // ∫ filter vertical bias].
+    let stands: Vec<(f64, f64)> = log
+        .truth
+        .windows(2)
+        .filter(|w| {
+            (w[1].1[0] - w[0].1[0]).hypot(w[1].1[1] - w[0].1[1]) < 0.5 && w[1].0 - w[0].0 > 10.0
+        })
+        .map(|w| (w[0].0 + 5.0, w[1].0 - 2.0))
+        .collect();
+    let mut stand_sums = vec![[0.0f64; 5]; stands.len()];
+    let mut last_t: Option<f64> = None;
     for s in &imu {
         if !started && s.t_s >= t0 {
             pdr.reset_pose(init.pos_n_m, heading).expect("reset");
@@ -184,6 +198,25 @@ fn main() {
             continue;
         }
         let st = o.state;
+        if let (Some(tp), Some(ins)) = (last_t, pdr.ins()) {
+            let dt = st.t_s - tp;
+            let c_nb = ins.c_nb();
+            let w = nalgebra::Vector3::from(s.gyro_rad_s);
+            let bg = nalgebra::Vector3::from(st.gyro_bias_rad_s);
+            for (k, &(a, b)) in stands.iter().enumerate() {
+                if st.t_s >= a && st.t_s <= b {
+                    let acc = &mut stand_sums[k];
+                    acc[1] += dt;
+                    acc[3] += (c_nb * w).z * dt;
+                    acc[4] += (c_nb * bg).z * dt;
+                    if o.is_static {
+                        acc[0] += dt;
+                        acc[2] += (c_nb * w).z * dt;
+                    }
+                }
+            }
+        }
+        last_t = Some(st.t_s);
         while ti < log.truth.len() && log.truth[ti].0 <= st.t_s {
             let (tt, pt) = log.truth[ti];
             let p = match prev {
@@ -243,6 +276,16 @@ fn main() {
             )
             .ok();
         }
+    }
+    for (&(a, _), acc) in stands.iter().zip(&stand_sums) {
+        let [ts, tt, is, ia, ib] = *acc;
+        println!(
+            "STAND t {a:9.1} {tt:5.1} s static {:4.2} vertical rate °/s: all epochs {:6.2} static epochs {:6.2} filter bias {:6.2}",
+            ts / tt.max(1e-9),
+            (ia / tt.max(1e-9)).to_degrees(),
+            (is / ts.max(1e-9)).to_degrees(),
+            (ib / tt.max(1e-9)).to_degrees()
+        );
     }
     let n = errs.len().max(1) as f64;
     let mean = errs.iter().sum::<f64>() / n;

@@ -1293,8 +1293,8 @@ fn horizontal(c: &[[f64; 3]; 3]) -> [[f64; 2]; 2] {
 mod tests {
     use super::*;
 
-    #[test]
-    fn bad_samples_are_skipped_and_counted_not_errors() {
+    /// A default navigator at the origin, heading east, on a smooth 100 m map.
+    fn navigator_on_a_sine_map() -> Navigator {
         let map = MagMap::from_fn(-50.0, -50.0, 0.5, 201, 201, |x, y| {
             [
                 (20.0 + (0.3 * x).sin()) as f32,
@@ -1307,7 +1307,12 @@ mod tests {
             heading_rad: 0.0,
             roll_pitch_rad: Some([0.0, 0.0]),
         };
-        let mut nav = Navigator::new(&map, NavigatorConfig::default(), init).unwrap();
+        Navigator::new(&map, NavigatorConfig::default(), init).unwrap()
+    }
+
+    #[test]
+    fn bad_samples_are_skipped_and_counted_not_errors() {
+        let mut nav = navigator_on_a_sine_map();
         let imu = |t_s: f64, a: f64| {
             NavInput::Imu(ImuSample {
                 t_s,
@@ -1393,19 +1398,7 @@ mod tests {
 
     #[test]
     fn a_clipped_gyro_is_counted_and_makes_the_heading_suspect() {
-        let map = MagMap::from_fn(-50.0, -50.0, 0.5, 201, 201, |x, y| {
-            [
-                (20.0 + (0.3 * x).sin()) as f32,
-                (-40.0 + (0.2 * y).cos()) as f32,
-            ]
-        })
-        .unwrap();
-        let init = PdrInit {
-            pos_n_m: [0.0; 3],
-            heading_rad: 0.0,
-            roll_pitch_rad: Some([0.0, 0.0]),
-        };
-        let mut nav = Navigator::new(&map, NavigatorConfig::default(), init).unwrap();
+        let mut nav = navigator_on_a_sine_map();
         let imu = |t_s: f64, wz: f64| {
             NavInput::Imu(ImuSample {
                 t_s,

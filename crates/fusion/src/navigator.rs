@@ -104,8 +104,10 @@ pub struct IntegrationConfig {
     /// this, metres; a larger one waits for a second match agreeing with it within
     /// [`IntegrationConfig::gate_recovery_agree_m`]: the covariance bridged over a gap is
     /// wide, so the gate passes almost anything then (measured: a single false match 1 s
-    /// after a 5 s gap moved synthetic building B's test-01 12 m off, for good).
-    /// 0 = off. Default 2.
+    /// after a 5 s gap moved synthetic building B's test-01 12 m off, for good). The
+    /// same holds for the first match after the start (the given start's covariance is
+    /// wide as well: the one false accept of the `wrong-map` fault was such a first
+    /// match, 4 m off). 0 = off. Default 2.
     pub suspect_confirm_m: f64,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
@@ -435,6 +437,9 @@ pub struct Navigator {
     /// Correction (m) of a large first match after a gap or clipping, waiting for a
     /// second one to confirm it ([`IntegrationConfig::suspect_confirm_m`]).
     suspect_pending: Option<[f64; 2]>,
+    /// Whether the closed loop accepted a match since the start (or the last pose reset
+    /// from outside): until then the filter's position is only the given start's.
+    matched_since_start: bool,
     /// Buffers of the re-acquisition hypotheses.
     hyp_points: Vec<[f64; 2]>,
     hyp_features: Vec<[f64; 2]>,
@@ -499,6 +504,7 @@ impl Navigator {
             reacquire_pending: Vec::new(),
             attempts_since_suspect: 0,
             suspect_pending: None,
+            matched_since_start: false,
             heading_suspect: false,
             accepted_since_gap: 0,
             suspect_pivot_m: None,
@@ -551,6 +557,7 @@ impl Navigator {
         self.attempts_since_match = 0;
         self.reacquire_pending.clear();
         self.suspect_pending = None;
+        self.matched_since_start = false;
         self.heading_suspect = false;
         Ok(())
     }
@@ -965,10 +972,13 @@ impl Navigator {
             let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
+            // The same for the first match after the start: the start's covariance is
+            // wide too (measured: the one false accept of the `wrong-map` fault).
+            let unconfirmed =
+                (self.heading_suspect && self.accepted_since_gap == 0) || !self.matched_since_start;
             if passed
                 && !reacquired
-                && self.heading_suspect
-                && self.accepted_since_gap == 0
+                && unconfirmed
                 && ic.suspect_confirm_m > 0.0
                 && correction[0].hypot(correction[1]) > ic.suspect_confirm_m
             {
@@ -992,6 +1002,7 @@ impl Navigator {
                     .reset_pose([z[0], z[1], state.pos_n_m[2]], heading)?;
                 event.recovered = true;
                 event.accepted = true;
+                self.matched_since_start = true;
                 self.matched_since_output = true;
                 self.gated_corrections.clear();
                 self.walked_since_match_m = 0.0;
@@ -1039,6 +1050,7 @@ impl Navigator {
                         .update_heading(heading_before + m.xi[2], sigma)?;
                 }
                 event.accepted = true;
+                self.matched_since_start = true;
                 self.matched_since_output = true;
                 if let Some(after) = self.closed.state() {
                     // Keep the sequence on the corrected track.

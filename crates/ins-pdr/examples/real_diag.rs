@@ -12,6 +12,8 @@ use ins_pdr::{pair_imu, ImuSample, Pdr, PdrConfig, PdrInit, Vec3Sample};
 struct Log {
     gyro: Vec<Vec3Sample>,
     accel: Vec<Vec3Sample>,
+    /// Magnetometer (GSD only; uncalibrated), µT.
+    mag: Vec<Vec3Sample>,
     truth: Vec<(f64, [f64; 2])>,
 }
 
@@ -19,6 +21,7 @@ fn read_gsd(text: &str) -> Log {
     let mut log = Log {
         gyro: vec![],
         accel: vec![],
+        mag: vec![],
         truth: vec![],
     };
     let mut offsets: Vec<(f64, f64)> = vec![];
@@ -26,6 +29,15 @@ fn read_gsd(text: &str) -> Log {
     for line in text.lines() {
         let f: Vec<&str> = line.split(';').collect();
         match f[0] {
+            "MAGN" if f.len() >= 6 => {
+                let v: Vec<f64> = f[1..6].iter().filter_map(|s| s.parse().ok()).collect();
+                if v.len() == 5 && log.mag.last().is_none_or(|p| p.t_s < v[1]) {
+                    log.mag.push(Vec3Sample {
+                        t_s: v[1],
+                        xyz: [v[2], v[3], v[4]],
+                    });
+                }
+            }
             "ACCE" | "GYRO" if f.len() >= 6 => {
                 let v: Vec<f64> = f[1..6].iter().filter_map(|s| s.parse().ok()).collect();
                 if v.len() < 5 {
@@ -75,6 +87,7 @@ fn read_ilc(text: &str) -> Log {
     let mut log = Log {
         gyro: vec![],
         accel: vec![],
+        mag: vec![],
         truth: vec![],
     };
     for line in text.lines() {
@@ -175,6 +188,10 @@ fn main() {
         .map(|w| (w[0].0 + 5.0, w[1].0 - 2.0))
         .collect();
     let mut stand_sums = vec![[0.0f64; 5]; stands.len()];
+    // Per stand: n-frame horizontal field direction (rad, unwrapped) at its first and
+    // last magnetometer sample.
+    let mut stand_field: Vec<Option<(f64, f64)>> = vec![None; stands.len()];
+    let mut mi = 0;
     let mut last_t: Option<f64> = None;
     for s in &imu {
         if !started && s.t_s >= t0 {
@@ -217,6 +234,26 @@ fn main() {
             }
         }
         last_t = Some(st.t_s);
+        while mi < log.mag.len() && log.mag[mi].t_s <= st.t_s {
+            let m = log.mag[mi];
+            mi += 1;
+            let Some(ins) = pdr.ins() else { continue };
+            let f_n = ins.c_nb() * nalgebra::Vector3::from(m.xyz);
+            let dir = f_n.y.atan2(f_n.x);
+            for (k, &(a, b)) in stands.iter().enumerate() {
+                if m.t_s >= a && m.t_s <= b {
+                    stand_field[k] = Some(match stand_field[k] {
+                        None => (dir, dir),
+                        Some((d0, d1)) => {
+                            let step = (dir - d1 + std::f64::consts::PI)
+                                .rem_euclid(std::f64::consts::TAU)
+                                - std::f64::consts::PI;
+                            (d0, d1 + step)
+                        }
+                    });
+                }
+            }
+        }
         while ti < log.truth.len() && log.truth[ti].0 <= st.t_s {
             let (tt, pt) = log.truth[ti];
             let p = match prev {
@@ -277,14 +314,16 @@ fn main() {
             .ok();
         }
     }
-    for (&(a, _), acc) in stands.iter().zip(&stand_sums) {
+    for ((&(a, _), acc), fd) in stands.iter().zip(&stand_sums).zip(&stand_field) {
         let [ts, tt, is, ia, ib] = *acc;
+        let field_deg = fd.map_or(f64::NAN, |(d0, d1)| (d1 - d0).to_degrees());
         println!(
-            "STAND t {a:9.1} {tt:5.1} s static {:4.2} vertical rate °/s: all epochs {:6.2} static epochs {:6.2} filter bias {:6.2}",
+            "STAND t {a:9.1} {tt:5.1} s static {:4.2} vertical rate °/s: all epochs {:6.2} static epochs {:6.2} filter bias {:6.2} field direction change {:6.1}°",
             ts / tt.max(1e-9),
             (ia / tt.max(1e-9)).to_degrees(),
             (is / ts.max(1e-9)).to_degrees(),
-            (ib / tt.max(1e-9)).to_degrees()
+            (ib / tt.max(1e-9)).to_degrees(),
+            field_deg
         );
     }
     let n = errs.len().max(1) as f64;

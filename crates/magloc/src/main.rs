@@ -470,7 +470,11 @@ fn locate(a: LocateArgs) -> Result<()> {
 /// A warning when the navigator skipped samples or saw gaps.
 fn warn_inputs(log: &str, inputs: &fusion::InputReport) {
     let jumps = inputs.imu_clock_jumps_back + inputs.mag_clock_jumps_back;
-    if inputs.skipped() > 0 || inputs.imu_gaps + inputs.mag_gaps > 0 || jumps > 0 {
+    if inputs.skipped() > 0
+        || inputs.imu_gaps + inputs.mag_gaps > 0
+        || jumps > 0
+        || inputs.gyro_clipped_samples > 0
+    {
         eprintln!("magloc: warning: {log}: {}", inputs.summary());
     }
 }

@@ -443,6 +443,8 @@ pub struct Navigator {
     /// Buffers of the re-acquisition hypotheses.
     hyp_points: Vec<[f64; 2]>,
     hyp_features: Vec<[f64; 2]>,
+    /// Cost and newest position of each accepted hypothesis of one search.
+    hyp_found: Vec<(f64, [f64; 2])>,
     inputs: InputReport,
     imu_clock: StreamClock,
     mag_clock: StreamClock,
@@ -512,6 +514,8 @@ impl Navigator {
             gyro_repeat_run: 0,
             hyp_points: Vec::with_capacity(capacity),
             hyp_features: Vec::with_capacity(capacity),
+            // ±180° in the default 15° steps; grows once for finer steps.
+            hyp_found: Vec::with_capacity(24),
             inputs: InputReport::default(),
             imu_clock: StreamClock::default(),
             mag_clock: StreamClock::default(),
@@ -796,7 +800,7 @@ impl Navigator {
         let centre_m = pivot_m.unwrap_or(newest);
         let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
         let mut best: Option<(Hypothesis, Match)> = None;
-        let mut found: Vec<(f64, [f64; 2])> = Vec::new();
+        self.hyp_found.clear();
         for k in (-n..=n).filter(|&k| k != 0) {
             let turn_rad = (k as f64 * ic.reacquire_step_deg).to_radians();
             if k == n && turn_rad >= std::f64::consts::PI - 1e-9 {
@@ -804,10 +808,11 @@ impl Navigator {
                 continue;
             }
             let h = Hypothesis { turn_rad, centre_m };
+            let turn = h.rigid();
             self.hyp_points.clear();
             self.hyp_features.clear();
             for q in self.closed_sequence.iter() {
-                self.hyp_points.push(h.apply(q.position_m));
+                self.hyp_points.push(turn.apply(q.position_m));
                 self.hyp_features.push(q.feature_ut);
             }
             let m = self.matcher.match_points(
@@ -819,7 +824,7 @@ impl Navigator {
             if !m.verdict.is_accepted() {
                 continue;
             }
-            found.push((m.cost, m.position_m));
+            self.hyp_found.push((m.cost, m.position_m));
             if best.as_ref().is_none_or(|(_, b)| m.cost < b.cost) {
                 best = Some((h, m));
             }
@@ -827,7 +832,7 @@ impl Navigator {
         let Some((h, m)) = best else {
             return Ok(None);
         };
-        let rival = found.iter().any(|(cost, p)| {
+        let rival = self.hyp_found.iter().any(|(cost, p)| {
             (p[0] - m.position_m[0]).hypot(p[1] - m.position_m[1]) > 2.0
                 && *cost < ic.reacquire_ratio * m.cost
         });
@@ -851,7 +856,10 @@ impl Navigator {
         if self.gated_corrections.len() < n {
             return false;
         }
-        corrections_agree(&self.gated_corrections, ic.gate_recovery_agree_m)
+        corrections_agree(
+            self.gated_corrections.iter().copied(),
+            ic.gate_recovery_agree_m,
+        )
     }
 
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
@@ -915,7 +923,7 @@ impl Navigator {
             match self.reacquire(&prior, span_deg, pivot)? {
                 Some((h, hm)) => {
                     let now = [state.pos_n_m[0], state.pos_n_m[1]];
-                    let z = hm.transform(h.apply(now));
+                    let z = hm.transform(h.rigid().apply(now));
                     let need = ic.reacquire_confirmations.max(1);
                     if self.reacquire_pending.len() >= need {
                         self.reacquire_pending.remove(0);
@@ -927,11 +935,10 @@ impl Navigator {
                         .reacquire_pending
                         .iter()
                         .all(|(g, _)| (g.turn_rad - h.turn_rad).abs() <= step_rad);
-                    let corrections: Vec<[f64; 2]> =
-                        self.reacquire_pending.iter().map(|(_, c)| *c).collect();
+                    let corrections = self.reacquire_pending.iter().map(|(_, c)| *c);
                     if self.reacquire_pending.len() >= need
                         && agree
-                        && corrections_agree(&corrections, ic.gate_recovery_agree_m)
+                        && corrections_agree(corrections, ic.gate_recovery_agree_m)
                     {
                         reacquired_by = Some(h);
                         m = hm;
@@ -962,7 +969,7 @@ impl Navigator {
             let now = [state.pos_n_m[0], state.pos_n_m[1]];
             let reacquired = reacquired_by.is_some();
             let z = match reacquired_by {
-                Some(h) => m.transform(h.apply(now)),
+                Some(h) => m.transform(h.rigid().apply(now)),
                 None => m.transform(now),
             };
             let r = self.match_covariance(&m);
@@ -1218,7 +1225,10 @@ impl OpenLoop {
         self.gated_points_buf.clear();
         self.gated_points_buf
             .extend(self.gated_placements.iter().map(|t| t.apply(newest_ins_m)));
-        if corrections_agree(&self.gated_points_buf, ic.gate_recovery_agree_m) {
+        if corrections_agree(
+            self.gated_points_buf.iter().copied(),
+            ic.gate_recovery_agree_m,
+        ) {
             OpenGate::Recovered
         } else {
             OpenGate::Gated
@@ -1226,7 +1236,6 @@ impl OpenLoop {
     }
 }
 
-/// `p` turned by `angle_rad` (counter-clockwise) about `centre`.
 /// A re-acquisition hypothesis: the track turned by `turn_rad` about `centre_m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Hypothesis {
@@ -1235,18 +1244,10 @@ struct Hypothesis {
 }
 
 impl Hypothesis {
-    fn apply(&self, p: [f64; 2]) -> [f64; 2] {
-        turn_about(p, self.centre_m, self.turn_rad)
+    /// The turn as a rigid transform (eq. 18 with no shift).
+    fn rigid(&self) -> Rigid {
+        Rigid::about([0.0, 0.0, self.turn_rad], self.centre_m)
     }
-}
-
-fn turn_about(p: [f64; 2], centre: [f64; 2], angle_rad: f64) -> [f64; 2] {
-    let (sn, cs) = angle_rad.sin_cos();
-    let d = [p[0] - centre[0], p[1] - centre[1]];
-    [
-        centre[0] + cs * d[0] - sn * d[1],
-        centre[1] + sn * d[0] + cs * d[1],
-    ]
 }
 
 /// `dᵀ S⁻¹ d` for a symmetric 2 x 2 `s`; infinite when `s` is not positive definite.
@@ -1260,16 +1261,20 @@ fn mahalanobis2(d: [f64; 2], s: [[f64; 2]; 2]) -> f64 {
 }
 
 /// Whether every correction lies within `agree_m` of their mean (false when empty).
-fn corrections_agree(corrections_m: &[[f64; 2]], agree_m: f64) -> bool {
-    if corrections_m.is_empty() {
+fn corrections_agree<I>(corrections_m: I, agree_m: f64) -> bool
+where
+    I: Iterator<Item = [f64; 2]> + Clone,
+{
+    let n = corrections_m.clone().count();
+    if n == 0 {
         return false;
     }
-    let k = corrections_m.len() as f64;
+    let k = n as f64;
     let mean = corrections_m
-        .iter()
+        .clone()
         .fold([0.0, 0.0], |a, c| [a[0] + c[0] / k, a[1] + c[1] / k]);
     corrections_m
-        .iter()
+        .into_iter()
         .all(|c| (c[0] - mean[0]).hypot(c[1] - mean[1]) <= agree_m)
 }
 
@@ -1521,25 +1526,37 @@ mod tests {
     }
 
     #[test]
-    fn turn_about_turns_about_the_centre() {
-        let p = turn_about([2.0, 1.0], [1.0, 1.0], std::f64::consts::FRAC_PI_2);
+    fn a_hypothesis_turns_about_its_centre() {
+        let h = Hypothesis {
+            turn_rad: std::f64::consts::FRAC_PI_2,
+            centre_m: [1.0, 1.0],
+        };
+        let p = h.rigid().apply([2.0, 1.0]);
         assert!((p[0] - 1.0).abs() < 1e-12 && (p[1] - 2.0).abs() < 1e-12);
-        assert_eq!(turn_about([3.0, 4.0], [3.0, 4.0], 1.0), [3.0, 4.0]);
+        let h = Hypothesis {
+            turn_rad: 1.0,
+            centre_m: [3.0, 4.0],
+        };
+        let c = h.rigid().apply([3.0, 4.0]);
+        assert!((c[0] - 3.0).abs() < 1e-12 && (c[1] - 4.0).abs() < 1e-12);
     }
 
     #[test]
     fn gate_recovery_needs_agreeing_corrections() {
-        assert!(!corrections_agree(&[], 1.0));
+        assert!(!corrections_agree([].into_iter(), 1.0));
         assert!(corrections_agree(
-            &[[3.0, 1.0], [3.5, 0.8], [2.9, 1.4]],
+            [[3.0, 1.0], [3.5, 0.8], [2.9, 1.4]].into_iter(),
             1.0
         ));
         // One correction 2 m away from the others breaks the agreement.
         assert!(!corrections_agree(
-            &[[3.0, 1.0], [3.5, 0.8], [1.0, 1.0]],
+            [[3.0, 1.0], [3.5, 0.8], [1.0, 1.0]].into_iter(),
             1.0
         ));
-        assert!(!corrections_agree(&[[0.0, 0.0], [f64::NAN, 0.0]], 1.0));
+        assert!(!corrections_agree(
+            [[0.0, 0.0], [f64::NAN, 0.0]].into_iter(),
+            1.0
+        ));
     }
 
     #[test]

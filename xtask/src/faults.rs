@@ -447,16 +447,7 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
 }
 
 fn logs(dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name().is_some_and(|n| {
-                n.to_string_lossy().starts_with(prefix) && n.to_string_lossy().contains(".csv")
-            })
-        })
-        .collect();
-    v.sort();
+    let v = magloc::demo::logs_with_prefix(dir, prefix)?;
     if v.is_empty() {
         bail!("{}: no {prefix}-*.csv logs", dir.display());
     }

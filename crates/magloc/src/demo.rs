@@ -28,9 +28,9 @@ pub fn default_fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
 }
 
-/// Files of `dir` whose names start with `prefix` and that are magloc CSV logs (plain
-/// or gzip), sorted.
-fn logs_with_prefix(dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
+/// Files of `dir` whose names start with `prefix` (`"survey"`, `"test"`) and that are
+/// magloc CSV logs (plain or gzip), sorted: a synthetic building's walks.
+pub fn logs_with_prefix(dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
     let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("{}: cannot list", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

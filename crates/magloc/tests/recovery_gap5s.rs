@@ -9,48 +9,17 @@
 //! still does not recover: the INS walks at twice the walker's speed for seconds after
 //! the bridge, and no rigid placement fits that track; see docs/results.md.)
 
+mod common;
+
 use fusion::metrics::{track_position_at, FALSE_ACCEPT_M};
 use fusion::Solution;
-use magloc::dataset::load_walk;
-use magloc::demo::{calibrations, default_fixtures};
-use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
-use magloc::progress::Progress;
-use sensor_log::{Format, ReadOptions};
+use magloc::pipeline::{run_test, PipelineConfig};
 
 #[test]
 fn no_false_match_is_taken_right_after_a_long_imu_gap() {
-    let fixtures = default_fixtures();
-    let dir = fixtures.join("B");
-    let cal = calibrations(&fixtures).unwrap();
-    let opts = ReadOptions::default();
+    let common::Fixture { map, cal, walk } = common::fixture("B", "test-01-midrange-1.csv.gz");
     let config = PipelineConfig::default();
-    let mut survey: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| {
-            p.file_name()
-                .unwrap()
-                .to_string_lossy()
-                .starts_with("survey")
-        })
-        .collect();
-    survey.sort();
-    let map = build_survey_map(
-        &survey,
-        Format::Csv,
-        &opts,
-        &cal,
-        &config,
-        &Progress::new(false),
-    )
-    .unwrap()
-    .map;
-    let walk = load_walk(&dir.join("test-01-midrange-1.csv.gz"), Format::Csv, &opts).unwrap();
-    let t0 = walk.truth.first().unwrap().t_s;
-    let t1 = walk.truth.last().unwrap().t_s;
-    let ta = t0 + 0.4 * (t1 - t0);
-    let mut faulty = walk.clone();
-    faulty.imu.retain(|s| !(s.t_s >= ta && s.t_s < ta + 5.0));
+    let (faulty, ta) = common::with_imu_gap(&walk, 5.0);
     let run = run_test(faulty, &map, &cal, &config).unwrap();
     assert_eq!(run.trajectory.inputs.imu_gaps, 1, "the gap is seen");
     let mut accepted = 0;

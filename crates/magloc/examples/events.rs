@@ -10,10 +10,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use fusion::metrics::track_position_at;
-use magloc::dataset::{expand_logs, load_walk, MagCalibrations};
+use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
 use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
 use magloc::progress::Progress;
-use sensor_log::{Format, GeoReference, ReadOptions};
+use sensor_log::Format;
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -38,11 +38,8 @@ fn main() -> Result<()> {
         None => PipelineConfig::default(),
     };
     let survey = expand_logs(&survey, format)?;
-    let mut opts = ReadOptions::default();
-    if format == Format::Gsd {
-        // One local frame for the whole run, as `magloc eval` does.
-        opts.geo_reference = GeoReference::from_first_posi(&survey[0])?;
-    }
+    // One local frame for the whole run, as `magloc eval` does.
+    let opts = read_options(format, survey.first().map(|p| p.as_path()))?;
     let test = expand_logs(&test, format)?;
     let cal = MagCalibrations::from_logs(&cal_paths, format, &opts)?;
     let map = build_survey_map(&survey, format, &opts, &cal, &config, &Progress::new(false))?;

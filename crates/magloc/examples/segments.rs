@@ -7,9 +7,9 @@
 use anyhow::Result;
 use fusion::metrics::track_position_at;
 use mag_map::MagMap;
-use magloc::dataset::{expand_logs, load_walk, MagCalibrations};
+use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
 use magloc::pipeline::{run_test, PipelineConfig};
-use sensor_log::{Format, GeoReference, ReadOptions};
+use sensor_log::Format;
 use std::path::PathBuf;
 
 fn main() -> Result<()> {
@@ -19,10 +19,7 @@ fn main() -> Result<()> {
         &args[1..].iter().map(PathBuf::from).collect::<Vec<_>>(),
         format,
     )?;
-    let mut opts = ReadOptions::default();
-    if format == Format::Gsd {
-        opts.geo_reference = GeoReference::from_first_posi(&logs[0])?;
-    }
+    let opts = read_options(format, logs.first().map(|p| p.as_path()))?;
     let map = MagMap::from_fn(-1000.0, -1000.0, 1.0, 3, 3, |_, _| [f32::NAN, f32::NAN])?;
     let cfg = PipelineConfig::default();
     for p in &logs {

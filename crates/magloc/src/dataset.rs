@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use fusion::metrics::TrackPoint;
 use ins_pdr::{fit_hard_iron, pair_imu, HardIronConfig, ImuSample, MagSample};
-use sensor_log::{list_logs, Format, Log, LogMeta, MagCalibration, PositionKind, ReadOptions};
+use sensor_log::{
+    list_logs, Format, GeoReference, Log, LogMeta, MagCalibration, PositionKind, ReadOptions,
+};
 
 /// Largest gap between a gyro sample and the accelerometer samples used to pair it, s.
 const MAX_PAIR_GAP_S: f64 = 0.1;
@@ -158,4 +160,16 @@ impl MagCalibrations {
             _ => ([0.0; 3], "none"),
         }
     }
+}
+
+/// Reader options shared by every log of one call: GSD logs share the geo reference of
+/// the first survey landmark (`first_log`, usually the first survey log).
+pub fn read_options(format: Format, first_log: Option<&Path>) -> Result<ReadOptions> {
+    let mut opts = ReadOptions::default();
+    if format == Format::Gsd {
+        if let Some(p) = first_log {
+            opts.geo_reference = GeoReference::from_first_posi(p)?;
+        }
+    }
+    Ok(opts)
 }

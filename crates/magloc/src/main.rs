@@ -8,9 +8,9 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use sensor_log::{Format, GeoReference, ReadOptions};
+use sensor_log::Format;
 
-use magloc::dataset::{expand_logs, load_walk, MagCalibrations};
+use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
 use magloc::pipeline::{
     self, build_survey_map, make_report, run_test, table, PipelineConfig, Skipped,
 };
@@ -229,18 +229,6 @@ fn load_config(path: &Option<PathBuf>) -> Result<PipelineConfig> {
         Some(p) => PipelineConfig::from_path(p),
         None => Ok(PipelineConfig::default()),
     }
-}
-
-/// Reader options shared by every log of one call: GSD logs share the geo reference of
-/// the first survey landmark.
-fn read_options(format: Format, first_log: Option<&Path>) -> Result<ReadOptions> {
-    let mut opts = ReadOptions::default();
-    if format == Format::Gsd {
-        if let Some(p) = first_log {
-            opts.geo_reference = GeoReference::from_first_posi(p)?;
-        }
-    }
-    Ok(opts)
 }
 
 fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {

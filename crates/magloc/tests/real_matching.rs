@@ -31,11 +31,11 @@ use std::path::{Path, PathBuf};
 
 use fusion::survey::survey_points;
 use mag_map::{MagMap, MapPyramid};
-use magloc::dataset::{load_walk, MagCalibrations};
+use magloc::dataset::{load_walk, read_options, MagCalibrations};
 use magloc::pipeline::{build_survey_map, PipelineConfig};
 use magloc::progress::Progress;
 use mm_gn::{Matcher, MatcherConfig, Prior, Sequence, Verdict};
-use sensor_log::{Format, GeoReference, ReadOptions};
+use sensor_log::Format;
 
 /// One 7 m window, truth-placed: positions (oldest first) and features.
 struct Window {
@@ -167,10 +167,7 @@ fn load_set(
     test: &[PathBuf],
     config: &PipelineConfig,
 ) -> Set {
-    let mut opts = ReadOptions::default();
-    if format == Format::Gsd {
-        opts.geo_reference = GeoReference::from_first_posi(&survey[0]).expect("geo reference");
-    }
+    let opts = read_options(format, survey.first().map(|p| p.as_path())).expect("geo reference");
     let calibrations = MagCalibrations::default();
     let map = build_survey_map(
         survey,

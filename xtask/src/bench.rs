@@ -80,19 +80,6 @@ const SOLUTIONS: [(&str, &str); 6] = [
     ("grid", "grid"),
 ];
 
-fn magloc_binary(root: &Path) -> Result<PathBuf> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
-        .current_dir(root)
-        .args(["build", "--release", "-p", "magloc", "--quiet"])
-        .status()
-        .context("building magloc")?;
-    if !status.success() {
-        bail!("building magloc failed ({status})");
-    }
-    Ok(root.join("target/release/magloc"))
-}
-
 fn run_magloc(magloc: &Path, root: &Path, args: &[String]) -> Result<()> {
     let out = Command::new(magloc)
         .current_dir(root)
@@ -244,7 +231,7 @@ fn rows(name: &str, report: &Value, command: &str) -> (String, String) {
 pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
     let magloc = match &args.magloc {
         Some(m) => m.clone(),
-        None => magloc_binary(root)?,
+        None => crate::eval_shared::magloc_binary(root)?,
     };
     let root = args.root.as_deref().unwrap_or(root);
     let commit = args

@@ -89,7 +89,8 @@ fn splits(data: &Path) -> Result<Vec<Split>> {
     Ok(out)
 }
 
-fn magloc_binary(root: &Path) -> Result<PathBuf> {
+/// Builds `magloc` (release) in `root` and returns the binary's path.
+pub(crate) fn magloc_binary(root: &Path) -> Result<PathBuf> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(root)

@@ -12,8 +12,8 @@ use sim::building::{
     WALL_MARGIN_M,
 };
 use sim::{
-    simulate_imu, simulate_imu_on, simulate_mag, simulate_mag_on, simulate_walk, GaitParams, Walk,
-    WalkPlan,
+    simulate_imu, simulate_imu_on, simulate_mag, simulate_mag_on, simulate_walk, GaitParams,
+    ImuStreams, MagReading, Walk, WalkPlan,
 };
 
 use crate::csvlog::{self, Row};
@@ -154,6 +154,23 @@ fn r3(kind: char, t_s: f64, v: [f64; 3], decimals: usize) -> Row {
     }
 }
 
+/// The accelerometer, gyro and magnetometer rows of a simulated log.
+fn sensor_rows(imu: &ImuStreams, mag: &[MagReading]) -> [Vec<Row>; 3] {
+    [
+        imu.accel
+            .iter()
+            .map(|r| r3('A', r.t_s, r.xyz, csvlog::ACCEL_DECIMALS))
+            .collect(),
+        imu.gyro
+            .iter()
+            .map(|r| r3('G', r.t_s, r.xyz, csvlog::GYRO_DECIMALS))
+            .collect(),
+        mag.iter()
+            .map(|r| r3('M', r.t_s, r.field_ut, csvlog::MAG_DECIMALS))
+            .collect(),
+    ]
+}
+
 /// Gzips `bytes` (deterministic: no file name or time in the header).
 fn gzip(bytes: &[u8]) -> Result<Vec<u8>> {
     use std::io::Write as _;
@@ -232,20 +249,7 @@ fn walk_log(
         &info,
         gait,
     );
-    let accel = imu
-        .accel
-        .iter()
-        .map(|r| r3('A', r.t_s, r.xyz, csvlog::ACCEL_DECIMALS))
-        .collect();
-    let gyro = imu
-        .gyro
-        .iter()
-        .map(|r| r3('G', r.t_s, r.xyz, csvlog::GYRO_DECIMALS))
-        .collect();
-    let magr = mag
-        .iter()
-        .map(|r| r3('M', r.t_s, r.field_ut, csvlog::MAG_DECIMALS))
-        .collect();
+    let [accel, gyro, magr] = sensor_rows(&imu, &mag);
     let wps = waypoints
         .iter()
         .map(|(t, p)| Row {
@@ -494,20 +498,7 @@ pub fn generate(progress: bool, test_scale: f64) -> Result<Generated> {
             "motion".into(),
             "standing; phone turned through many orientations in the hand".into(),
         ));
-        let accel = imu
-            .accel
-            .iter()
-            .map(|r| r3('A', r.t_s, r.xyz, csvlog::ACCEL_DECIMALS))
-            .collect();
-        let gyro = imu
-            .gyro
-            .iter()
-            .map(|r| r3('G', r.t_s, r.xyz, csvlog::GYRO_DECIMALS))
-            .collect();
-        let magr = mag
-            .iter()
-            .map(|r| r3('M', r.t_s, r.field_ut, csvlog::MAG_DECIMALS))
-            .collect();
+        let [accel, gyro, magr] = sensor_rows(&imu, &mag);
         let p = motion.pos_m;
         let wps = [0.0, motion.duration_s]
             .map(|t| Row {

@@ -244,25 +244,10 @@ pub(crate) fn estimate(
     }
 
     // Alternating least squares.
-    let model = |p: &TrackParams, x: &[f64; 3], c: usize| -> f64 {
-        (0..n_par).map(|j| p[c][j] * x[j]).sum()
-    };
     let mut f = vec![[0.0f64; 2]; n_cells];
     let mut wsum = vec![0.0f64; n_cells];
     for _ in 0..config.iterations.max(1) {
-        f.iter_mut().for_each(|v| *v = [0.0; 2]);
-        wsum.iter_mut().for_each(|v| *v = 0.0);
-        for e in &entries {
-            let p = &params[e.track];
-            for (c, fc) in f[e.cell].iter_mut().enumerate() {
-                *fc += e.weight * (e.value[c] - model(p, &e.x, c));
-            }
-            wsum[e.cell] += e.weight;
-        }
-        for (v, w) in f.iter_mut().zip(&wsum) {
-            v[0] /= w;
-            v[1] /= w;
-        }
+        cell_means(&entries, &params, n_par, &mut f, &mut wsum);
         for (t, idx) in by_track.iter().enumerate() {
             if idx.is_empty() {
                 continue;
@@ -296,19 +281,7 @@ pub(crate) fn estimate(
     }
 
     // Residuals against the final fit (the gauge below changes nothing of them).
-    f.iter_mut().for_each(|v| *v = [0.0; 2]);
-    wsum.iter_mut().for_each(|v| *v = 0.0);
-    for e in &entries {
-        let p = &params[e.track];
-        for (c, fc) in f[e.cell].iter_mut().enumerate() {
-            *fc += e.weight * (e.value[c] - model(p, &e.x, c));
-        }
-        wsum[e.cell] += e.weight;
-    }
-    for (v, w) in f.iter_mut().zip(&wsum) {
-        v[0] /= w;
-        v[1] /= w;
-    }
+    cell_means(&entries, &params, n_par, &mut f, &mut wsum);
     let residual_ut: Vec<Option<f64>> = by_track
         .iter()
         .enumerate()
@@ -320,7 +293,7 @@ pub(crate) fn estimate(
             for &i in idx {
                 let e = entries[i];
                 for (c, fc) in f[e.cell].iter().enumerate() {
-                    ss += e.weight * (e.value[c] - fc - model(&params[t], &e.x, c)).powi(2);
+                    ss += e.weight * (e.value[c] - fc - model(&params[t], &e.x, c, n_par)).powi(2);
                 }
                 w += 2.0 * e.weight;
             }
@@ -401,6 +374,35 @@ pub(crate) fn apply(
 
 /// Solves the leading `n x n` block of `a x = b` (symmetric, Cholesky); `None` when not
 /// positive definite.
+/// The track model `θ · x` of one channel (the first `n_par` regressors).
+fn model(p: &TrackParams, x: &[f64; 3], c: usize, n_par: usize) -> f64 {
+    (0..n_par).map(|j| p[c][j] * x[j]).sum()
+}
+
+/// The field of every cell: the weighted mean over its entries of value minus their
+/// track's model (`f`, with the weights summed in `wsum`; both overwritten).
+fn cell_means(
+    entries: &[Entry],
+    params: &[TrackParams],
+    n_par: usize,
+    f: &mut [[f64; 2]],
+    wsum: &mut [f64],
+) {
+    f.iter_mut().for_each(|v| *v = [0.0; 2]);
+    wsum.iter_mut().for_each(|v| *v = 0.0);
+    for e in entries {
+        let p = &params[e.track];
+        for (c, fc) in f[e.cell].iter_mut().enumerate() {
+            *fc += e.weight * (e.value[c] - model(p, &e.x, c, n_par));
+        }
+        wsum[e.cell] += e.weight;
+    }
+    for (v, w) in f.iter_mut().zip(wsum.iter()) {
+        v[0] /= w;
+        v[1] /= w;
+    }
+}
+
 fn solve(a: &[[f64; 3]; 3], b: &[f64; 3], n: usize) -> Option<[f64; 3]> {
     let mut l = [[0.0f64; 3]; 3];
     for i in 0..n {

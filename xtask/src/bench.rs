@@ -1,8 +1,10 @@
 //! `cargo xtask bench`: every solution side by side, in one run, on the same data with the
 //! same INS: `ins`, `mm`, `mm_ins` (the paper's) and the baselines `pf`, `pdr_gait`,
 //! `grid`, through the `magloc` command line (`demo --baselines` on the synthetic
-//! buildings, `eval --baselines` on an ILC floor split as shared/docs/evaluation.md
-//! defines it, when `../shared/data` is present). One `magloc` process at a time, each
+//! buildings, `eval --baselines` on each shared real set present under `../shared/data`,
+//! split as shared/docs/evaluation.md defines it: ILC F1 and F2, IPIN 2023 floor 0
+//! repetitions 1-3 → 4 and the cross-device 3, 4, 1 → 2, the splits of
+//! `cargo xtask eval-shared`). One `magloc` process at a time, each
 //! single-threaded. Then the particle count the PF needs to match MM/INS (a sweep on
 //! buildings A and B). Prints the tables and rewrites the `## baselines and bench`
 //! section of docs/results.md.
@@ -14,6 +16,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::Value;
 
+use crate::eval_shared::{splits, Split};
+
 /// Arguments of `cargo xtask bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -23,9 +27,14 @@ pub struct BenchArgs {
     /// Synthetic buildings to evaluate.
     #[arg(long, value_delimiter = ',', default_value = "A,B,C")]
     buildings: Vec<String>,
-    /// ILC floors to evaluate (every 5th file a test walk).
-    #[arg(long, value_delimiter = ',', default_value = "F1")]
-    ilc_floors: Vec<String>,
+    /// Real sets to evaluate, by the split ids of `cargo xtask eval-shared` (a set whose
+    /// directory is absent is skipped with a message; `--sets none` for none).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "ilc-f1,ilc-f2,ipin-rep4,ipin-rep2"
+    )]
+    sets: Vec<String>,
     /// Particle counts of the sweep.
     #[arg(long, value_delimiter = ',', default_value = "250,1000,4000,16000")]
     particles: Vec<usize>,
@@ -133,23 +142,38 @@ fn demo(magloc: &Path, root: &Path, work: &Path, b: &str, config: Option<&Path>)
         .with_context(|| format!("building {b} missing from the demo report"))
 }
 
-/// Files of an ILC floor, sorted, split: every 5th (index 4, 9, ...) a test walk.
-fn ilc_split(dir: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>)> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "txt"))
-        .collect();
-    files.sort();
-    let (mut survey, mut test) = (Vec::new(), Vec::new());
-    for (i, f) in files.into_iter().enumerate() {
-        if i % 5 == 4 {
-            test.push(f);
-        } else {
-            survey.push(f);
-        }
+/// The table's name of a real set (split id of `eval_shared::splits`).
+fn set_label(id: &str) -> String {
+    match id {
+        "ilc-f1" => "ILC F1".into(),
+        "ilc-f2" => "ILC F2".into(),
+        "ipin-rep4" => "IPIN rep 1-3 → 4".into(),
+        "ipin-rep2" => "IPIN rep 3,4,1 → 2".into(),
+        other => other.into(),
     }
-    Ok((survey, test))
+}
+
+/// `magloc eval --baselines` on one real split; its report and the command for the table.
+fn eval_split(magloc: &Path, root: &Path, work: &Path, s: &Split) -> Result<(Value, String)> {
+    let json = work.join(format!("{}.json", s.id));
+    let mut a = vec!["eval".to_string(), "--format".into(), s.format.into()];
+    a.push("--survey".into());
+    a.extend(s.survey.iter().map(|p| p.display().to_string()));
+    a.push("--test".into());
+    a.extend(s.test.iter().map(|p| p.display().to_string()));
+    a.extend([
+        "--baselines".into(),
+        "--json".into(),
+        json.display().to_string(),
+    ]);
+    run_magloc(magloc, root, &a)?;
+    let command = format!(
+        "magloc eval --format {} --survey <{} survey logs> --test <{} test logs> --baselines",
+        s.format,
+        s.survey.len(),
+        s.test.len()
+    );
+    Ok((read_json(&json)?, command))
 }
 
 fn num(v: &Value) -> f64 {
@@ -262,39 +286,25 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
     } else {
         args.data.clone()
     };
-    for floor in &args.ilc_floors {
-        let dir = data.join("ilc-site1").join(floor).join("path_data_files");
-        if !dir.is_dir() {
-            let msg = format!("{}: absent, ILC {floor} skipped", dir.display());
+    let present = if args.sets.iter().any(|x| x != "none") {
+        splits(&data)?
+    } else {
+        Vec::new()
+    };
+    for id in args.sets.iter().filter(|x| *x != "none") {
+        let Some(split) = present.iter().find(|s| &s.id == id) else {
+            let msg = format!("{id}: its data is absent under {}, skipped", data.display());
             eprintln!("bench: {msg}");
             notes.push(msg);
             continue;
-        }
-        let (survey, test) = ilc_split(&dir)?;
+        };
         eprintln!(
-            "bench: ILC {floor} ({} survey, {} test walks)",
-            survey.len(),
-            test.len()
+            "bench: {id} ({} survey, {} test logs)",
+            split.survey.len(),
+            split.test.len()
         );
-        let json = work.join(format!("ilc-{floor}.json"));
-        let mut a = vec!["eval".to_string(), "--format".into(), "ilc".into()];
-        a.push("--survey".into());
-        a.extend(survey.iter().map(|p| p.display().to_string()));
-        a.push("--test".into());
-        a.extend(test.iter().map(|p| p.display().to_string()));
-        a.extend([
-            "--baselines".into(),
-            "--json".into(),
-            json.display().to_string(),
-        ]);
-        run_magloc(&magloc, root, &a)?;
-        let r = read_json(&json)?;
-        let command = format!(
-            "magloc eval --format ilc --survey <{} F{} files> --test <every 5th> --baselines",
-            survey.len(),
-            floor.trim_start_matches('F')
-        );
-        let (m, q) = rows(&format!("ILC {floor}"), &r, &command);
+        let (r, command) = eval_split(&magloc, root, &work, split)?;
+        let (m, q) = rows(&set_label(id), &r, &command);
         main_rows += &m;
         ratio_rows += &q;
     }
@@ -344,7 +354,10 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
            processing of all test walks; `ins` and `mm` come from the MM/INS pass (the \
            navigator runs both loops, i.e. two INS/PDRs and two matchers); µs/update = \
            seconds per match attempt (MM/INS), per weight update (PF), per grid search, \
-           per step (gait PDR).\n\n";
+           per step (gait PDR). Real sets: the splits of shared/docs/evaluation.md as \
+           `cargo xtask eval-shared` builds them (ILC: files sorted, every 5th a test walk; \
+           IPIN 2023 floor 0: repetitions 1-3 survey, 4 test, and the cross-device 3, 4, 1 \
+           survey, 2 test).\n\n";
     md += "| data | solution | mean m | RMS m | p75 m | match ok | seconds | real-time × | µs/update |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";
     md += &main_rows;

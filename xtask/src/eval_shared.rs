@@ -19,14 +19,14 @@ const PLOTS_PER_SPLIT: usize = 1;
 
 /// One `magloc eval` call.
 #[derive(Debug)]
-struct Split {
+pub(crate) struct Split {
     /// Short id, used for file names.
-    id: String,
+    pub(crate) id: String,
     /// Human description.
-    title: String,
-    format: &'static str,
-    survey: Vec<PathBuf>,
-    test: Vec<PathBuf>,
+    pub(crate) title: String,
+    pub(crate) format: &'static str,
+    pub(crate) survey: Vec<PathBuf>,
+    pub(crate) test: Vec<PathBuf>,
 }
 
 fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>> {
@@ -40,7 +40,7 @@ fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>> {
 }
 
 /// The splits present under `data`.
-fn splits(data: &Path) -> Result<Vec<Split>> {
+pub(crate) fn splits(data: &Path) -> Result<Vec<Split>> {
     let mut out = Vec::new();
     for floor in ["F1", "F2"] {
         let dir = data.join("ilc-site1").join(floor).join("path_data_files");

@@ -74,7 +74,8 @@ enum Task {
     /// false accepts).
     Faults(faults::FaultsArgs),
     /// Every solution (ins, mm, mm_ins) and baseline (pf, pdr_gait, grid) on the
-    /// synthetic buildings and an ILC floor: accuracy and cost in one table, PF particle
+    /// synthetic buildings and the shared real sets present (ILC F1, F2, IPIN 2023 floor
+    /// 0 both splits): accuracy and cost in one table, PF particle
     /// sweep; rewrites the `## baselines and bench` section of docs/results.md.
     Bench(bench::BenchArgs),
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.

@@ -316,23 +316,68 @@ pub(crate) fn parse3(f: &[&str]) -> Option<[f64; 3]> {
     Some([parse_f64(f[0])?, parse_f64(f[1])?, parse_f64(f[2])?])
 }
 
-/// What one line-based format adds to [`Core`]: how it treats a line. The line loop
-/// ([`step`]) and the record iterator ([`next_record`]) are shared by every reader.
+/// What one line-based format adds to [`Core`]: how it treats a line. The header scan
+/// ([`read_header`]), the line loop ([`step`]) and the record iterator ([`next_record`])
+/// are shared by every reader.
 pub(crate) trait LineFormat<R: BufRead> {
+    /// First character of a header line: metadata (`#`, ILC and CSV) or comment (`%`,
+    /// GSD).
+    const HEADER_PREFIX: char;
     /// The shared reader state.
     fn core(&mut self) -> &mut Core<R>;
-    /// Whether the header scan left a data line unread (cleared by the call).
-    fn take_line_pending(&mut self) -> bool;
-    /// Handles one line of text: `Some(produced)` for a data line (whether it yielded a
-    /// record), `None` for a blank, comment or metadata line.
-    fn handle_line(&mut self, text: &str) -> Option<bool>;
+    /// Whether the header scan left a data line unread (set by [`read_header`], cleared
+    /// by [`step`]).
+    fn line_pending(&mut self) -> &mut bool;
+    /// Takes what it needs from a line starting with [`Self::HEADER_PREFIX`].
+    fn header_line(&mut self, text: &str);
+    /// Parses a data line; returns whether it produced a record.
+    fn data_line(&mut self, text: &str) -> bool;
+    /// A blank line or a header line (handled by [`Self::header_line`]): `true`;
+    /// otherwise `false`, the line untouched.
+    fn blank_or_header(&mut self, text: &str) -> bool {
+        if text.trim().is_empty() {
+            true
+        } else if text.starts_with(Self::HEADER_PREFIX) {
+            self.header_line(text);
+            true
+        } else {
+            false
+        }
+    }
+    /// Handles one line of text after the header: `Some(produced)` for a data line
+    /// (whether it yielded a record), `None` for a blank or header line. Default: header
+    /// lines are read anywhere in the file (ILC `#\tendTime` at the end).
+    fn handle_line(&mut self, text: &str) -> Option<bool> {
+        if self.blank_or_header(text) {
+            None
+        } else {
+            Some(self.data_line(text))
+        }
+    }
     /// Called once at the end of input, before the final checks.
     fn at_eof(&mut self) {}
 }
 
+/// Reads the blank and header lines at the top, up to the first data line, which is
+/// left for [`step`]; at the end of input (no data line), the end-of-input checks.
+pub(crate) fn read_header<R: BufRead, F: LineFormat<R>>(r: &mut F) -> Result<(), Error> {
+    loop {
+        match r.core().read_line()? {
+            Next::Eof => return r.core().end_check(),
+            Next::Skipped => continue,
+            Next::Line => {}
+        }
+        let header = Core::with_line(r, |r: &mut F| r.core(), |r, text| r.blank_or_header(text));
+        if !header {
+            *r.line_pending() = true;
+            return Ok(());
+        }
+    }
+}
+
 /// Reads and handles one line; `Ok(false)` at the end of input.
 pub(crate) fn step<R: BufRead, F: LineFormat<R>>(r: &mut F) -> Result<bool, Error> {
-    if !r.take_line_pending() {
+    if !std::mem::take(r.line_pending()) {
         match r.core().read_line()? {
             Next::Eof => {
                 r.at_eof();

@@ -9,7 +9,9 @@ use std::io::{BufRead, BufWriter, Write};
 
 use ins_pdr::{MagSample, Vec3Sample};
 
-use crate::core::{next_record, parse3, parse_f64, split_into, Core, LineFormat, Next};
+use crate::core::{
+    next_record, parse3, parse_f64, read_header, split_into, Core, LineFormat, Next,
+};
 use crate::report::SkipReason;
 use crate::{Error, Format, LogMeta, PositionFix, PositionKind, ReadOptions, ReadReport, Record};
 
@@ -68,34 +70,7 @@ impl<R: BufRead> CsvReader<R> {
             }
             return Err(r.core.wrong_format(format!("line 1 is not `{CSV_MAGIC}`")));
         }
-        loop {
-            match r.core.read_line()? {
-                Next::Eof => {
-                    r.core.end_check()?;
-                    break;
-                }
-                Next::Skipped => continue,
-                Next::Line => {}
-            }
-            let header = Core::with_line(
-                &mut r,
-                |r| &mut r.core,
-                |r, text| {
-                    if text.trim().is_empty() {
-                        true
-                    } else if text.starts_with('#') {
-                        r.metadata_line(text);
-                        true
-                    } else {
-                        false
-                    }
-                },
-            );
-            if !header {
-                r.line_pending = true;
-                break;
-            }
-        }
+        read_header(&mut r)?;
         Ok(r)
     }
 
@@ -113,8 +88,20 @@ impl<R: BufRead> CsvReader<R> {
     pub fn into_parts(self) -> (LogMeta, ReadReport) {
         (self.meta, self.core.report)
     }
+}
 
-    fn metadata_line(&mut self, text: &str) {
+impl<R: BufRead> LineFormat<R> for CsvReader<R> {
+    const HEADER_PREFIX: char = '#';
+
+    fn core(&mut self) -> &mut Core<R> {
+        &mut self.core
+    }
+
+    fn line_pending(&mut self) -> &mut bool {
+        &mut self.line_pending
+    }
+
+    fn header_line(&mut self, text: &str) {
         let body = text[1..].trim();
         let Some((key, value)) = body.split_once('=') else {
             self.core.skip(SkipReason::BadMetadata, text);
@@ -222,27 +209,6 @@ impl<R: BufRead> CsvReader<R> {
             }
         }
         true
-    }
-}
-
-impl<R: BufRead> LineFormat<R> for CsvReader<R> {
-    fn core(&mut self) -> &mut Core<R> {
-        &mut self.core
-    }
-
-    fn take_line_pending(&mut self) -> bool {
-        std::mem::take(&mut self.line_pending)
-    }
-
-    fn handle_line(&mut self, text: &str) -> Option<bool> {
-        if text.trim().is_empty() {
-            None
-        } else if text.starts_with('#') {
-            self.metadata_line(text);
-            None
-        } else {
-            Some(self.data_line(text))
-        }
     }
 }
 

@@ -37,7 +37,7 @@ use std::io::BufRead;
 
 use ins_pdr::{MagSample, Vec3Sample};
 
-use crate::core::{next_record, parse3, parse_f64, split_into, Core, LineFormat, Next};
+use crate::core::{next_record, parse3, parse_f64, read_header, split_into, Core, LineFormat};
 use crate::report::SkipReason;
 use crate::{Error, Format, GeoReference, LogMeta, PositionFix, ReadOptions, ReadReport, Record};
 
@@ -90,34 +90,7 @@ impl<R: BufRead> GsdReader<R> {
         r.meta.geo_reference = geo;
         r.meta.time_base =
             "GSD SensorTimestamp, s; POSI app time + local sensor-app clock offset".into();
-        loop {
-            match r.core.read_line()? {
-                Next::Eof => {
-                    r.core.end_check()?;
-                    break;
-                }
-                Next::Skipped => continue,
-                Next::Line => {}
-            }
-            let header = Core::with_line(
-                &mut r,
-                |r| &mut r.core,
-                |r, text| {
-                    if text.trim().is_empty() {
-                        true
-                    } else if text.starts_with('%') {
-                        r.comment_line(text);
-                        true
-                    } else {
-                        false
-                    }
-                },
-            );
-            if !header {
-                r.line_pending = true;
-                break;
-            }
-        }
+        read_header(&mut r)?;
         Ok(r)
     }
 
@@ -134,48 +107,6 @@ impl<R: BufRead> GsdReader<R> {
     /// Metadata and report, consuming the reader.
     pub fn into_parts(self) -> (LogMeta, ReadReport) {
         (self.meta, self.core.report)
-    }
-
-    fn comment_line(&mut self, text: &str) {
-        let body = text[1..].trim();
-        let Some((key, value)) = body.split_once(':') else {
-            return;
-        };
-        let key = key.trim();
-        if key.is_empty() || key.len() > 40 || key.contains('\'') {
-            return;
-        }
-        let value = value.trim();
-        match key {
-            "Manufacturer" => self.meta.brand = Some(value.to_owned()),
-            "Model" => self.meta.model = Some(value.to_owned()),
-            "Date of creation" => self.meta.start_time = Some(value.to_owned()),
-            _ => {}
-        }
-        self.meta.push_extra(key, value);
-    }
-
-    fn data_line(&mut self, text: &str) -> bool {
-        let mut f = [""; 16];
-        let n = split_into(text, ';', &mut f);
-        let tag = f[0];
-        match tag {
-            "ACCE" | "GYRO" | "MAGN" => self.sensor(tag, &f, n),
-            "POSI" => self.posi(&f, n),
-            _ => {
-                if !tag.is_empty()
-                    && tag.len() <= 8
-                    && tag.bytes().all(|b| b.is_ascii_alphanumeric())
-                    && n > 1
-                {
-                    self.core.report.ignore_type(tag);
-                    true
-                } else {
-                    self.core.skip(SkipReason::MissingType, text);
-                    false
-                }
-            }
-        }
     }
 
     fn sensor(&mut self, tag: &str, f: &[&str; 16], n: usize) -> bool {
@@ -333,16 +264,61 @@ fn parse_floor(s: &str) -> Option<i32> {
 }
 
 impl<R: BufRead> LineFormat<R> for GsdReader<R> {
+    const HEADER_PREFIX: char = '%';
+
     fn core(&mut self) -> &mut Core<R> {
         &mut self.core
     }
 
-    fn take_line_pending(&mut self) -> bool {
-        std::mem::take(&mut self.line_pending)
+    fn line_pending(&mut self) -> &mut bool {
+        &mut self.line_pending
     }
 
+    fn header_line(&mut self, text: &str) {
+        let body = text[1..].trim();
+        let Some((key, value)) = body.split_once(':') else {
+            return;
+        };
+        let key = key.trim();
+        if key.is_empty() || key.len() > 40 || key.contains('\'') {
+            return;
+        }
+        let value = value.trim();
+        match key {
+            "Manufacturer" => self.meta.brand = Some(value.to_owned()),
+            "Model" => self.meta.model = Some(value.to_owned()),
+            "Date of creation" => self.meta.start_time = Some(value.to_owned()),
+            _ => {}
+        }
+        self.meta.push_extra(key, value);
+    }
+
+    fn data_line(&mut self, text: &str) -> bool {
+        let mut f = [""; 16];
+        let n = split_into(text, ';', &mut f);
+        let tag = f[0];
+        match tag {
+            "ACCE" | "GYRO" | "MAGN" => self.sensor(tag, &f, n),
+            "POSI" => self.posi(&f, n),
+            _ => {
+                if !tag.is_empty()
+                    && tag.len() <= 8
+                    && tag.bytes().all(|b| b.is_ascii_alphanumeric())
+                    && n > 1
+                {
+                    self.core.report.ignore_type(tag);
+                    true
+                } else {
+                    self.core.skip(SkipReason::MissingType, text);
+                    false
+                }
+            }
+        }
+    }
+
+    /// `%` lines after the header are comments, not read (unlike ILC and CSV metadata).
     fn handle_line(&mut self, text: &str) -> Option<bool> {
-        if text.trim().is_empty() || text.starts_with('%') {
+        if text.trim().is_empty() || text.starts_with(Self::HEADER_PREFIX) {
             None
         } else {
             Some(self.data_line(text))

@@ -38,7 +38,7 @@ use std::io::BufRead;
 
 use ins_pdr::{MagSample, Vec3Sample};
 
-use crate::core::{next_record, parse_f64, Core, LineFormat, Next};
+use crate::core::{next_record, parse_f64, read_header, Core, LineFormat};
 use crate::report::SkipReason;
 use crate::{
     Error, Format, LogMeta, MagChoice, MagUncalibratedSample, PositionFix, ReadOptions, ReadReport,
@@ -74,34 +74,7 @@ impl<R: BufRead> IlcReader<R> {
             line_pending: false,
             last_waypoint: None,
         };
-        loop {
-            match r.core.read_line()? {
-                Next::Eof => {
-                    r.core.end_check()?;
-                    break;
-                }
-                Next::Skipped => continue,
-                Next::Line => {}
-            }
-            let header = Core::with_line(
-                &mut r,
-                |r| &mut r.core,
-                |r, text| {
-                    if text.trim().is_empty() {
-                        true
-                    } else if text.starts_with('#') {
-                        r.metadata_line(text);
-                        true
-                    } else {
-                        false
-                    }
-                },
-            );
-            if !header {
-                r.line_pending = true;
-                break;
-            }
-        }
+        read_header(&mut r)?;
         r.set_time_base();
         Ok(r)
     }
@@ -130,7 +103,97 @@ impl<R: BufRead> IlcReader<R> {
         };
     }
 
-    fn metadata_line(&mut self, text: &str) {
+    /// Turns one record's fields into a [`Record`]; returns whether one was emitted.
+    fn record(&mut self, ts: &str, ty: &str, vals: &[&str], nvals: usize) -> bool {
+        let choice = self.core.opts.ilc_mag;
+        let (needed, optional_accuracy) = match ty {
+            "TYPE_ACCELEROMETER" | "TYPE_GYROSCOPE" => (3, true),
+            "TYPE_MAGNETIC_FIELD" if choice != MagChoice::Uncalibrated => (3, true),
+            "TYPE_MAGNETIC_FIELD_UNCALIBRATED" if choice != MagChoice::Calibrated => (6, true),
+            "TYPE_WAYPOINT" => (2, false),
+            _ => {
+                self.core.report.ignore_type(ty);
+                // An ignored type is not a failure of the format.
+                return true;
+            }
+        };
+        if nvals != needed && !(optional_accuracy && nvals == needed + 1) {
+            let detail = format!("{ty} with {nvals} values");
+            self.core.skip(SkipReason::FieldCount, &detail);
+            return false;
+        }
+        let Some(ms) = parse_ms(ts) else {
+            self.core.skip(SkipReason::BadNumber, ts);
+            return false;
+        };
+        let t0 = *self.t0_ms.get_or_insert(ms);
+        if self.meta.t0_unix_ms.is_none() {
+            self.meta.t0_unix_ms = Some(t0);
+        }
+        let t_s = (ms - t0) as f64 / 1000.0;
+        let mut v = [0.0f64; 6];
+        for (i, s) in vals[..needed].iter().enumerate() {
+            match parse_f64(s) {
+                Some(x) => v[i] = x,
+                None => {
+                    self.core.skip(SkipReason::BadNumber, s);
+                    return false;
+                }
+            }
+        }
+        if ty == "TYPE_WAYPOINT" {
+            if !v[0].is_finite() || !v[1].is_finite() {
+                self.core.skip(SkipReason::NonFinite, ts);
+                return false;
+            }
+            if let Some((pms, px, py)) = self.last_waypoint {
+                if pms == ms {
+                    let reason = if px == v[0] && py == v[1] {
+                        SkipReason::DuplicateWaypoint
+                    } else {
+                        SkipReason::ConflictingWaypoint
+                    };
+                    let detail = format!("{ms} {} {}", v[0], v[1]);
+                    self.core.skip(reason, &detail);
+                    return false;
+                }
+            }
+            self.last_waypoint = Some((ms, v[0], v[1]));
+            self.core
+                .emit(Record::Position(PositionFix::waypoint(t_s, v[0], v[1])));
+            return true;
+        }
+        if !self.core.finite_ok(&v[..needed]) {
+            return false;
+        }
+        let xyz = [v[0], v[1], v[2]];
+        let rec = match ty {
+            "TYPE_ACCELEROMETER" => Record::Accel(Vec3Sample { t_s, xyz }),
+            "TYPE_GYROSCOPE" => Record::Gyro(Vec3Sample { t_s, xyz }),
+            "TYPE_MAGNETIC_FIELD" => Record::Mag(MagSample { t_s, field_ut: xyz }),
+            _ => Record::MagUncalibrated(MagUncalibratedSample {
+                t_s,
+                raw_ut: xyz,
+                bias_ut: [v[3], v[4], v[5]],
+            }),
+        };
+        self.core.emit(rec);
+        true
+    }
+}
+
+impl<R: BufRead> LineFormat<R> for IlcReader<R> {
+    const HEADER_PREFIX: char = '#';
+
+    fn core(&mut self) -> &mut Core<R> {
+        &mut self.core
+    }
+
+    fn line_pending(&mut self) -> &mut bool {
+        &mut self.line_pending
+    }
+
+    fn header_line(&mut self, text: &str) {
         for token in text[1..].split('\t') {
             let token = token.trim();
             if token.is_empty() {
@@ -261,105 +324,6 @@ impl<R: BufRead> IlcReader<R> {
             ts = next_ts;
         }
         produced
-    }
-
-    /// Turns one record's fields into a [`Record`]; returns whether one was emitted.
-    fn record(&mut self, ts: &str, ty: &str, vals: &[&str], nvals: usize) -> bool {
-        let choice = self.core.opts.ilc_mag;
-        let (needed, optional_accuracy) = match ty {
-            "TYPE_ACCELEROMETER" | "TYPE_GYROSCOPE" => (3, true),
-            "TYPE_MAGNETIC_FIELD" if choice != MagChoice::Uncalibrated => (3, true),
-            "TYPE_MAGNETIC_FIELD_UNCALIBRATED" if choice != MagChoice::Calibrated => (6, true),
-            "TYPE_WAYPOINT" => (2, false),
-            _ => {
-                self.core.report.ignore_type(ty);
-                // An ignored type is not a failure of the format.
-                return true;
-            }
-        };
-        if nvals != needed && !(optional_accuracy && nvals == needed + 1) {
-            let detail = format!("{ty} with {nvals} values");
-            self.core.skip(SkipReason::FieldCount, &detail);
-            return false;
-        }
-        let Some(ms) = parse_ms(ts) else {
-            self.core.skip(SkipReason::BadNumber, ts);
-            return false;
-        };
-        let t0 = *self.t0_ms.get_or_insert(ms);
-        if self.meta.t0_unix_ms.is_none() {
-            self.meta.t0_unix_ms = Some(t0);
-        }
-        let t_s = (ms - t0) as f64 / 1000.0;
-        let mut v = [0.0f64; 6];
-        for (i, s) in vals[..needed].iter().enumerate() {
-            match parse_f64(s) {
-                Some(x) => v[i] = x,
-                None => {
-                    self.core.skip(SkipReason::BadNumber, s);
-                    return false;
-                }
-            }
-        }
-        if ty == "TYPE_WAYPOINT" {
-            if !v[0].is_finite() || !v[1].is_finite() {
-                self.core.skip(SkipReason::NonFinite, ts);
-                return false;
-            }
-            if let Some((pms, px, py)) = self.last_waypoint {
-                if pms == ms {
-                    let reason = if px == v[0] && py == v[1] {
-                        SkipReason::DuplicateWaypoint
-                    } else {
-                        SkipReason::ConflictingWaypoint
-                    };
-                    let detail = format!("{ms} {} {}", v[0], v[1]);
-                    self.core.skip(reason, &detail);
-                    return false;
-                }
-            }
-            self.last_waypoint = Some((ms, v[0], v[1]));
-            self.core
-                .emit(Record::Position(PositionFix::waypoint(t_s, v[0], v[1])));
-            return true;
-        }
-        if !self.core.finite_ok(&v[..needed]) {
-            return false;
-        }
-        let xyz = [v[0], v[1], v[2]];
-        let rec = match ty {
-            "TYPE_ACCELEROMETER" => Record::Accel(Vec3Sample { t_s, xyz }),
-            "TYPE_GYROSCOPE" => Record::Gyro(Vec3Sample { t_s, xyz }),
-            "TYPE_MAGNETIC_FIELD" => Record::Mag(MagSample { t_s, field_ut: xyz }),
-            _ => Record::MagUncalibrated(MagUncalibratedSample {
-                t_s,
-                raw_ut: xyz,
-                bias_ut: [v[3], v[4], v[5]],
-            }),
-        };
-        self.core.emit(rec);
-        true
-    }
-}
-
-impl<R: BufRead> LineFormat<R> for IlcReader<R> {
-    fn core(&mut self) -> &mut Core<R> {
-        &mut self.core
-    }
-
-    fn take_line_pending(&mut self) -> bool {
-        std::mem::take(&mut self.line_pending)
-    }
-
-    fn handle_line(&mut self, text: &str) -> Option<bool> {
-        if text.trim().is_empty() {
-            None
-        } else if text.starts_with('#') {
-            self.metadata_line(text);
-            None
-        } else {
-            Some(self.data_line(text))
-        }
     }
 }
 

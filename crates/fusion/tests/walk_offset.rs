@@ -1,0 +1,185 @@
+//! The walk offset (`IntegrationConfig::walk_offset_sigma_ut`) end to end: a simulated
+//! walk over an exact synthetic map whose magnetometer reads the mapped field plus a
+//! constant vertical offset (a phone calibrated differently from the survey's). Tracked,
+//! the offset is found and subtracted, and the closed loop accepts more matches than
+//! without it; with no offset in the data the tracked value stays near zero.
+
+use fusion::{merge_inputs, IntegrationConfig, Navigator, NavigatorConfig, Solution};
+use ins_pdr::{pair_imu, MagSample, PdrInit, Vec3Sample};
+use mag_map::MagMap;
+use sim::{
+    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Leg, MagErrors, WalkPlan,
+};
+
+/// splitmix64 (no extra dev-dependency).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// A mid-latitude `[m_h, m_v]` plus Gaussian bumps 0.5-2.5 m wide over a 30 m square.
+struct Field {
+    bumps: Vec<([f64; 2], f64, [f64; 2])>,
+}
+
+impl Field {
+    fn new(seed: u64) -> Self {
+        let mut rng = Rng(seed);
+        let bumps = (0..400)
+            .map(|_| {
+                let w = rng.uniform(0.5, 2.5);
+                let a = 2.0 + 2.0 * w;
+                (
+                    [rng.uniform(-5.0, 35.0), rng.uniform(-5.0, 35.0)],
+                    1.0 / (2.0 * w * w),
+                    [a * rng.uniform(-1.0, 1.0), a * rng.uniform(-1.0, 1.0)],
+                )
+            })
+            .collect();
+        Self { bumps }
+    }
+
+    fn eval(&self, x: f64, y: f64) -> [f64; 2] {
+        let mut m = [25.0, -43.0];
+        for (c, k, a) in &self.bumps {
+            let d2 = (x - c[0]).powi(2) + (y - c[1]).powi(2);
+            if d2 * k < 12.0 {
+                let e = (-d2 * k).exp();
+                m[0] += a[0] * e;
+                m[1] += a[1] * e;
+            }
+        }
+        m
+    }
+}
+
+struct Outcome {
+    accepted: usize,
+    attempted: usize,
+    offset_ut: Option<[f64; 2]>,
+}
+
+/// Two laps of a 14 m x 14 m loop; the magnetometer reads the field plus `offset_v_ut`
+/// on its vertical (ENU up) component.
+fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
+    let field = Field::new(11);
+    let map = MagMap::from_fn(0.0, 0.0, 0.1, 301, 301, |x, y| {
+        let m = field.eval(x, y);
+        [m[0] as f32, m[1] as f32]
+    })
+    .unwrap();
+    let mut legs = vec![Leg::Stand { duration_s: 3.0 }];
+    for _ in 0..2 {
+        for p in [[22.0, 6.0], [22.0, 20.0], [8.0, 20.0], [8.0, 6.0]] {
+            legs.push(Leg::Walk { to_m: p });
+        }
+    }
+    let plan = WalkPlan {
+        start_m: [8.0, 6.0],
+        start_heading_rad: None,
+        legs,
+    };
+    let kin = simulate_walk(&plan, &GaitParams::default(), 100.0).unwrap();
+    let s = simulate_imu(&kin, &ImuErrors::midrange(100.0, 4), 4).unwrap();
+    let conv = |v: &Vec<sim::Reading3>| -> Vec<Vec3Sample> {
+        v.iter()
+            .map(|r| Vec3Sample {
+                t_s: r.t_s,
+                xyz: r.xyz,
+            })
+            .collect()
+    };
+    let imu = pair_imu(&conv(&s.gyro), &conv(&s.accel), 0.1).unwrap();
+    // ENU field whose [m_h, m_v] feature is the map's (horizontal part north), offset.
+    let field_n = |p: [f64; 3]| {
+        let m = field.eval(p[0], p[1]);
+        [0.0, m[0], m[1] + offset_v_ut]
+    };
+    let mag: Vec<MagSample> = simulate_mag(&kin, &field_n, &MagErrors::perfect(50.0), 5)
+        .unwrap()
+        .iter()
+        .map(|r| MagSample {
+            t_s: r.t_s,
+            field_ut: r.field_ut,
+        })
+        .collect();
+    let start_s = 2.0;
+    let init = PdrInit {
+        pos_n_m: [8.0, 6.0, 0.0],
+        heading_rad: 0.0,
+        roll_pitch_rad: None,
+    };
+    let config = NavigatorConfig {
+        integration,
+        ..NavigatorConfig::default()
+    };
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    nav.set_matching(false);
+    let mut started = false;
+    for input in &merge_inputs(&imu, &mag) {
+        if !started && input.t_s() >= start_s {
+            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
+            nav.set_matching(true);
+            started = true;
+        }
+        nav.push(input).unwrap();
+    }
+    let closed = nav
+        .events()
+        .iter()
+        .filter(|e| e.solution == Solution::MmIns);
+    Outcome {
+        accepted: closed.clone().filter(|e| e.accepted).count(),
+        attempted: closed.count(),
+        offset_ut: nav.walk_offset_ut(),
+    }
+}
+
+fn tracked() -> IntegrationConfig {
+    IntegrationConfig {
+        walk_offset_sigma_ut: [0.0, 2.0],
+        ..IntegrationConfig::default()
+    }
+}
+
+#[test]
+fn a_vertical_offset_is_tracked_and_subtracted() {
+    let offset = 1.5;
+    let off = run(offset, IntegrationConfig::default());
+    let on = run(offset, tracked());
+    eprintln!(
+        "accepted: off {} of {}, on {} of {}; offset {:?}",
+        off.accepted, off.attempted, on.accepted, on.attempted, on.offset_ut
+    );
+    assert_eq!(off.offset_ut, None);
+    let b = on.offset_ut.expect("tracked");
+    assert_eq!(b[0], 0.0, "m_h is not tracked");
+    assert!((b[1] - offset).abs() < 0.5, "tracked {b:?}");
+    assert!(
+        on.accepted > off.accepted,
+        "on {} vs off {}",
+        on.accepted,
+        off.accepted
+    );
+}
+
+#[test]
+fn without_an_offset_the_tracked_one_stays_small() {
+    let on = run(0.0, tracked());
+    let b = on.offset_ut.expect("tracked");
+    assert!(b[1].abs() < 0.3, "tracked {b:?}");
+    assert!(
+        on.accepted * 2 > on.attempted,
+        "{} of {}",
+        on.accepted,
+        on.attempted
+    );
+}

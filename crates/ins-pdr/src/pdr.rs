@@ -151,6 +151,37 @@ pub struct PdrConfig {
     pub gap_speed_sigma_m_s: f64,
     /// Turn-rate uncertainty over an IMU gap, rad/s. Default 0.3.
     pub gap_turn_rate_sigma_rad_s: f64,
+    /// Clipping detection: an accelerometer axis at `|a| ≥ clip_min_accel_m_s2` or a gyro
+    /// axis at `|ω| ≥ clip_min_gyro_rad_s` repeating exactly the same value for this
+    /// many consecutive samples is at its rail (a real signal that large varies from
+    /// sample to sample). 0 = off. Default 10 (as the navigator's gyro clipping; 5 already
+    /// kept the synthetic fault-free runs unchanged, 3 did not: 0.01 m/s² quantization
+    /// repeats at the peaks of the steps). Clipped samples are integrated as they are
+    /// (the rail is the best value there is), but the gravity tracker holds its pull
+    /// towards a clipped specific force and its rotation over a clipped gyro (a turn
+    /// about the vertical leaves the body-frame gravity unchanged); while clipping, the
+    /// step velocity updates correct the velocity alone ([`updates::step_velocity_only`]:
+    /// no attitude or bias learns from clipped samples) and no tilt update runs; when it
+    /// ends (`clip_clear_s` without a clipped sample) the covariance grows as after a gap
+    /// of its length (speed for a clipped accelerometer, turn for a clipped gyro, tilt
+    /// for both) and the tilt is re-levelled from the tracker.
+    pub clip_run: usize,
+    /// See `clip_run`, m/s². Default 1.1 g (a rail below that would clip a still phone).
+    pub clip_min_accel_m_s2: f64,
+    /// See `clip_run`, rad/s. Default 0.3.
+    pub clip_min_gyro_rad_s: f64,
+    /// Roll and pitch sigma added when a gyro clipping ends, rad (the tilt update from
+    /// the gravity tracker then re-levels the INS). Default 10°: a phone pitched 15°
+    /// whose gyro missed 50° of a turn about the vertical is 12° off in roll.
+    pub gyro_clip_tilt_sigma_rad: f64,
+    /// Clipping ends after this long without a clipped sample, s. Default 1 (an
+    /// accelerometer clipped at the peak of every step is one clipping).
+    pub clip_clear_s: f64,
+    /// Roll and pitch sigma added after a bridged IMU gap or a clipped IMU, rad: the
+    /// INS kept the tilt of the fault's first instant (or integrated a clipped gyro),
+    /// the gait's wobble moved on. The tilt update from the gravity tracker (held over
+    /// the fault) then re-levels it at once. Default 3°.
+    pub fault_tilt_sigma_rad: f64,
     /// Longest interval over which the EKF covariance is propagated in one go, s: the
     /// epoch transitions are multiplied together ([`ErrorEkf::accumulate`]) and the
     /// covariance is propagated when they span this much time, and always before a
@@ -219,6 +250,12 @@ impl Default for PdrConfig {
             max_imu_gap_s: 0.5,
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
+            fault_tilt_sigma_rad: 3.0f64.to_radians(),
+            clip_run: 10,
+            clip_min_accel_m_s2: 1.1 * STANDARD_GRAVITY_M_S2,
+            clip_min_gyro_rad_s: 0.3,
+            clip_clear_s: 1.0,
+            gyro_clip_tilt_sigma_rad: 10.0f64.to_radians(),
             cov_interval_s: 0.05,
             step_scale_gain: 0.03,
             step_scale_limits: [0.8, 1.25],
@@ -304,6 +341,11 @@ impl PdrConfig {
             ("mag_heading_hold_radius_m", self.mag_heading_hold_radius_m),
             ("gap_speed_sigma_m_s", self.gap_speed_sigma_m_s),
             ("gap_turn_rate_sigma_rad_s", self.gap_turn_rate_sigma_rad_s),
+            ("fault_tilt_sigma_rad", self.fault_tilt_sigma_rad),
+            ("clip_min_accel_m_s2", self.clip_min_accel_m_s2),
+            ("clip_min_gyro_rad_s", self.clip_min_gyro_rad_s),
+            ("clip_clear_s", self.clip_clear_s),
+            ("gyro_clip_tilt_sigma_rad", self.gyro_clip_tilt_sigma_rad),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -501,6 +543,12 @@ impl Aligning {
     /// interval longer than `max_gap_s` the gyro says nothing about the rotation: the
     /// estimate is held (like the INS attitude over a bridged gap).
     fn push(&mut self, s: &ImuSample, tau_s: f64, max_gap_s: f64) {
+        self.push_holding(s, tau_s, max_gap_s, Clipped::default());
+    }
+
+    /// [`Aligning::push`] that holds the rotation over a clipped gyro sample and the pull
+    /// towards the specific force over a clipped accelerometer sample.
+    fn push_holding(&mut self, s: &ImuSample, tau_s: f64, max_gap_s: f64, clipped: Clipped) {
         let f = Vector3::from(s.accel_m_s2);
         if self.n == 0 {
             self.t0_s = s.t_s;
@@ -508,14 +556,90 @@ impl Aligning {
         } else {
             let dt = (s.t_s - self.t_last_s).max(0.0);
             let dt = if dt > max_gap_s { 0.0 } else { dt };
-            let w = Vector3::from(s.gyro_rad_s);
-            let rot = nalgebra::Rotation3::from_scaled_axis(-w * dt);
-            self.g_b = rot * self.g_b;
-            let alpha = dt / (tau_s + dt);
-            self.g_b += alpha * (f - self.g_b);
+            if !clipped.gyro {
+                let w = Vector3::from(s.gyro_rad_s);
+                let rot = nalgebra::Rotation3::from_scaled_axis(-w * dt);
+                self.g_b = rot * self.g_b;
+            }
+            if !clipped.accel {
+                let alpha = dt / (tau_s + dt);
+                self.g_b += alpha * (f - self.g_b);
+            }
         }
         self.t_last_s = s.t_s;
         self.n += 1;
+    }
+}
+
+/// Which sensors of a sample are clipped.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Clipped {
+    accel: bool,
+    gyro: bool,
+}
+
+/// Runs of identical large values per axis (see [`PdrConfig::clip_run`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct ClipWatch {
+    last: [f64; 6],
+    run: [usize; 6],
+}
+
+impl ClipWatch {
+    fn push(&mut self, s: &ImuSample, cfg: &PdrConfig) -> Clipped {
+        let mut out = Clipped::default();
+        if cfg.clip_run == 0 {
+            return out;
+        }
+        for k in 0..6 {
+            let (v, min) = if k < 3 {
+                (s.accel_m_s2[k], cfg.clip_min_accel_m_s2)
+            } else {
+                (s.gyro_rad_s[k - 3], cfg.clip_min_gyro_rad_s)
+            };
+            self.run[k] = if v.abs() >= min && v == self.last[k] {
+                self.run[k] + 1
+            } else {
+                1
+            };
+            self.last[k] = v;
+            if self.run[k] >= cfg.clip_run {
+                if k < 3 {
+                    out.accel = true;
+                } else {
+                    out.gyro = true;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// A clipping episode of one sensor in progress.
+#[derive(Debug, Clone, Copy)]
+struct ClipEpisode {
+    start_s: f64,
+    last_clipped_s: f64,
+}
+
+impl ClipEpisode {
+    /// Records a sample of the sensor (clipped or not) into the episode slot; returns
+    /// the episode's length, s, when it ends at this sample.
+    fn track(slot: &mut Option<Self>, clipped: bool, t_s: f64, clear_s: f64) -> Option<f64> {
+        if clipped {
+            let ep = slot.get_or_insert(ClipEpisode {
+                start_s: t_s,
+                last_clipped_s: t_s,
+            });
+            ep.last_clipped_s = t_s;
+            return None;
+        }
+        let ep = (*slot)?;
+        if t_s - ep.last_clipped_s < clear_s {
+            return None;
+        }
+        *slot = None;
+        Some(ep.last_clipped_s - ep.start_s + clear_s)
     }
 }
 
@@ -550,6 +674,16 @@ pub struct Pdr {
     steps_suppressed: usize,
     /// IMU gaps bridged (intervals over `max_imu_gap_s`).
     gaps_bridged: usize,
+    clip_watch: ClipWatch,
+    accel_clip: Option<ClipEpisode>,
+    gyro_clip: Option<ClipEpisode>,
+    /// Whether the stride in progress has clipped samples.
+    stride_clipped: bool,
+    /// Speed of the last step velocity update, m/s, while walking (`None` once the
+    /// walker stands).
+    last_step_speed_m_s: Option<f64>,
+    /// IMU samples found clipped (accelerometer or gyro).
+    clipped_samples: usize,
     last_imu_t_s: Option<f64>,
     /// Last static epoch or accepted step peak, s.
     last_constraint_s: f64,
@@ -605,6 +739,12 @@ impl Pdr {
             steps_accepted: 0,
             steps_suppressed: 0,
             gaps_bridged: 0,
+            clip_watch: ClipWatch::default(),
+            accel_clip: None,
+            gyro_clip: None,
+            stride_clipped: false,
+            last_step_speed_m_s: None,
+            clipped_samples: 0,
             last_imu_t_s: None,
             last_constraint_s: f64::NEG_INFINITY,
             last_no_step_update_s: f64::NEG_INFINITY,
@@ -671,6 +811,11 @@ impl Pdr {
         self.gaps_bridged
     }
 
+    /// Number of IMU samples found clipped so far (see [`PdrConfig::clip_run`]).
+    pub fn clipped_samples(&self) -> usize {
+        self.clipped_samples
+    }
+
     /// The settings.
     pub fn config(&self) -> &PdrConfig {
         &self.cfg
@@ -725,8 +870,13 @@ impl Pdr {
         self.last_imu_t_s = Some(s.t_s);
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);
-        self.gravity
-            .push(s, self.cfg.tilt_tracker_tau_s, self.cfg.max_imu_gap_s);
+        let clipped = self.clip_watch.push(s, &self.cfg);
+        self.gravity.push_holding(
+            s,
+            self.cfg.tilt_tracker_tau_s,
+            self.cfg.max_imu_gap_s,
+            clipped,
+        );
 
         if self.nav.is_none() {
             match (self.aligning.as_mut(), self.init.roll_pitch_rad) {
@@ -757,12 +907,24 @@ impl Pdr {
         let gap_s = s.t_s - ins.t_s();
         if gap_s > cfg.max_imu_gap_s {
             bridge_gap(ins, ekf, gap_s, cfg);
+            let tracker_ready = self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s;
+            if tracker_ready {
+                // The INS kept the tilt of the gap's first instant, the tracker the mean
+                // tilt before the gap: nearer to the tilt at its end (the gait's wobble).
+                updates::tilt(ins, ekf, &self.gravity.g_b, cfg.tilt_sigma_rad)?;
+            }
             self.gaps_bridged += 1;
             // The stride in progress is lost: the next step starts a new one.
             self.last_step_peak_s = None;
             self.stride = (0, 0.0, 0.0);
             self.step_acc.reset();
             self.stand = None;
+            // The walker is taken to walk on through the gap (that is the bridge), so the
+            // no-step timeout counts from its end.
+            self.last_constraint_s = s.t_s;
+        }
+        if clipped.accel || clipped.gyro {
+            self.clipped_samples += 1;
         }
         let dt = ins.propagate(s)?;
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
@@ -780,6 +942,64 @@ impl Pdr {
             self.dist_since_flush_m = 0.0;
         }
         self.step_acc.add(ins, dt);
+        let accel_end =
+            ClipEpisode::track(&mut self.accel_clip, clipped.accel, s.t_s, cfg.clip_clear_s);
+        let gyro_end =
+            ClipEpisode::track(&mut self.gyro_clip, clipped.gyro, s.t_s, cfg.clip_clear_s);
+        if accel_end.is_some() || gyro_end.is_some() {
+            ekf.flush();
+            let walking = self.last_step_speed_m_s.is_some();
+            if let Some(speed) = self.last_step_speed_m_s {
+                // The velocity integrated through the clipping is not to be trusted, the
+                // steps are: the walker walks along the heading at the steps' speed.
+                let h = ins.heading_rad();
+                let v = ins.vel_n_m_s();
+                let mut dx = crate::ekf::StateVec::zeros();
+                dx[VEL.start] = v.x - speed * h.cos();
+                dx[VEL.start + 1] = v.y - speed * h.sin();
+                dx[VEL.start + 2] = v.z;
+                ins.correct(&dx);
+                // The stride's velocities so far are not; the next update compares the
+                // velocity since now.
+                self.step_acc.reset();
+            }
+            let mut p = *ekf.covariance();
+            if walking {
+                // A velocity from the steps alone: uncorrelated with the rest, as
+                // uncertain as the walking speed.
+                for k in VEL.clone() {
+                    let d = p[(k, k)];
+                    p.row_mut(k).fill(0.0);
+                    p.column_mut(k).fill(0.0);
+                    p[(k, k)] = if k < VEL.start + 2 {
+                        cfg.gap_speed_sigma_m_s.powi(2)
+                    } else {
+                        d
+                    };
+                }
+            }
+            if let Some(len_s) = accel_end {
+                grow_speed_variance(&mut p, len_s, cfg);
+                add_tilt_variance(&mut p, cfg.fault_tilt_sigma_rad);
+            }
+            if let Some(len_s) = gyro_end {
+                let v = ins.vel_n_m_s();
+                let sigma_rad = cfg.gap_turn_rate_sigma_rad_s * len_s;
+                add_turn_variance(&mut p, &v, sigma_rad);
+                // The clipped rates turned the INS about a wrong axis: its tilt may be
+                // off by a fraction of the missed turn.
+                add_tilt_variance(&mut p, cfg.gyro_clip_tilt_sigma_rad);
+            }
+            ekf.set_covariance(p);
+            if self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s {
+                let o = updates::tilt(ins, ekf, &self.gravity.g_b, cfg.tilt_sigma_rad)?;
+                self.step_acc.absorb(&o.dx);
+            }
+            self.stand = None;
+        }
+        // A stride with clipped samples is fed to the velocity alone.
+        self.stride_clipped |= self.accel_clip.is_some() || self.gyro_clip.is_some();
+        let clipping = self.stride_clipped;
 
         // The stand ends when the INS has moved away from where it began.
         if let Some(stand) = self.stand {
@@ -835,6 +1055,7 @@ impl Pdr {
             }
             // Standing: the next step starts a new walk.
             self.last_step_peak_s = None;
+            self.last_step_speed_m_s = None;
             self.last_constraint_s = s.t_s;
         } else if let Some(run) = self.static_run.take() {
             ekf.flush();
@@ -865,6 +1086,7 @@ impl Pdr {
                     None => {
                         self.stride = (0, 0.0, 0.0);
                         self.step_acc.reset();
+                        self.stride_clipped = self.accel_clip.is_some() || self.gyro_clip.is_some();
                     }
                     Some(dt_step) => {
                         self.stride.0 += 1;
@@ -873,7 +1095,13 @@ impl Pdr {
                         if self.stride.0 >= cfg.steps_per_update.max(1) {
                             if self.step_updates && self.step_acc.duration_s() > 0.0 {
                                 let speed = self.step_scale * self.stride.1 / self.stride.2;
-                                let (_, m2) = updates::step_velocity_robust(
+                                self.last_step_speed_m_s = Some(speed);
+                                let update = if clipping {
+                                    updates::step_velocity_only
+                                } else {
+                                    updates::step_velocity_robust
+                                };
+                                let (_, m2) = update(
                                     ins,
                                     ekf,
                                     &self.step_acc,
@@ -882,8 +1110,9 @@ impl Pdr {
                                     cfg.step_gate_mahalanobis2,
                                 )?;
                                 d2 = Some(m2);
-                                if self.gravity.t_last_s - self.gravity.t0_s
-                                    >= self.cfg.tilt_tracker_tau_s
+                                if !clipping
+                                    && self.gravity.t_last_s - self.gravity.t0_s
+                                        >= self.cfg.tilt_tracker_tau_s
                                 {
                                     let o = updates::tilt(
                                         ins,
@@ -896,6 +1125,7 @@ impl Pdr {
                             }
                             self.stride = (0, 0.0, 0.0);
                             self.step_acc.reset();
+                            self.stride_clipped = false;
                         }
                     }
                 }
@@ -915,6 +1145,7 @@ impl Pdr {
             && s.t_s - self.last_no_step_update_s >= cfg.no_step_update_interval_s
         {
             self.last_no_step_update_s = s.t_s;
+            self.last_step_speed_m_s = None;
             // A pseudo-measurement, not an observation: it may slow the velocity down but
             // must not teach attitude or biases (during a twirl or fidgeting they would
             // absorb the hand's accelerations), so the velocity is decorrelated first and
@@ -1179,15 +1410,42 @@ fn bridge_gap(ins: &mut Ins, ekf: &mut ErrorEkf, gap_s: f64, cfg: &PdrConfig) {
     ins.set_time(ins.t_s() + coast_s);
     ekf.flush();
     let mut p = *ekf.covariance();
-    let dp = (cfg.gap_speed_sigma_m_s * gap_s).powi(2);
+    grow_speed_variance(&mut p, gap_s, cfg);
+    add_turn_variance(&mut p, &v, cfg.gap_turn_rate_sigma_rad_s * gap_s);
+    add_tilt_variance(&mut p, cfg.fault_tilt_sigma_rad);
+    ekf.set_covariance(p);
+}
+
+/// Grows the horizontal position and velocity variances by the walking-speed
+/// uncertainty over `len_s` of coasting (`gap_speed_sigma_m_s`).
+fn grow_speed_variance(p: &mut crate::ekf::StateCov, len_s: f64, cfg: &PdrConfig) {
+    let dp = (cfg.gap_speed_sigma_m_s * len_s).powi(2);
     let dv = cfg.gap_speed_sigma_m_s.powi(2);
     for k in 0..2 {
         p[(POS.start + k, POS.start + k)] += dp;
         p[(VEL.start + k, VEL.start + k)] += dv;
     }
-    let heading = ATT.start + 2;
-    p[(heading, heading)] += (cfg.gap_turn_rate_sigma_rad_s * gap_s).powi(2);
-    ekf.set_covariance(p);
+}
+
+/// Adds the covariance of an unknown turn about the vertical of sigma `sigma_rad`: the
+/// attitude and the velocity `v_n` turn together, `δx = J δ` with `ψ = −δ e_z` (the
+/// attitude error convention `ĉ_nb = (I − ψ×) c_nb`) and `δv = δ e_z × v`. A turn the INS
+/// missed leaves heading and velocity consistent with each other, so the step velocity
+/// (measured in the heading frame) cannot mistake it for a heading error. (The position
+/// uncertainty of the coast is [`grow_speed_variance`]'s.)
+fn add_turn_variance(p: &mut crate::ekf::StateCov, v_n_m_s: &Vector3<f64>, sigma_rad: f64) {
+    let mut j = crate::ekf::StateVec::zeros();
+    j[VEL.start] = -v_n_m_s.y;
+    j[VEL.start + 1] = v_n_m_s.x;
+    j[ATT.start + 2] = -1.0;
+    *p += j * j.transpose() * (sigma_rad * sigma_rad);
+}
+
+/// Adds `sigma_rad²` to the roll and pitch (n-frame x, y attitude error) variances.
+fn add_tilt_variance(p: &mut crate::ekf::StateCov, sigma_rad: f64) {
+    for k in ATT.start..ATT.start + 2 {
+        p[(k, k)] += sigma_rad * sigma_rad;
+    }
 }
 
 /// Variance of the heading, rad² (`h_ψ P_ATT h_ψᵀ`).

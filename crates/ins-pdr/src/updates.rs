@@ -305,6 +305,43 @@ pub fn step_velocity_robust(
     Ok((apply(ins, out)?, d2))
 }
 
+/// [`step_velocity_robust`] on the velocity alone: the velocity is decorrelated from the
+/// other states and `H` keeps only its velocity columns, so the update moves neither
+/// attitude, biases nor position. For samples that cannot teach those (a clipped IMU):
+/// the steps still hold the speed. Returns the update and the Mahalanobis² (of the
+/// velocity-only update, before any inflation).
+pub fn step_velocity_only(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    acc: &StepVelocityAccumulator,
+    speed_m_s: f64,
+    sigmas: &StepVelocitySigmas,
+    max_mahalanobis2: f64,
+) -> Result<(UpdateOutcome, f64)> {
+    let (z, mut h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
+    h.fixed_view_mut::<3, 3>(0, ATT.start).fill(0.0);
+    ekf.flush();
+    let mut p = *ekf.covariance();
+    for k in VEL.clone() {
+        for j in 0..N_STATES {
+            if !VEL.contains(&j) {
+                p[(k, j)] = 0.0;
+                p[(j, k)] = 0.0;
+            }
+        }
+    }
+    ekf.set_covariance(p);
+    let d2 = ekf.mahalanobis2(&z, &h, &r)?;
+    if d2 > max_mahalanobis2 {
+        let mut p = *ekf.covariance();
+        let mut block = p.fixed_view_mut::<3, 3>(VEL.start, VEL.start);
+        block += Matrix3::identity() * z.norm_squared().min(4.0);
+        ekf.set_covariance(p);
+    }
+    let out = ekf.update("step velocity (velocity only)", &z, &h, &r);
+    Ok((apply(ins, out)?, d2))
+}
+
 /// `z`, `H`, `R` of the step velocity update (see [`step_velocity`]).
 fn step_velocity_misclosure(
     acc: &StepVelocityAccumulator,

@@ -93,6 +93,21 @@ pub struct IntegrationConfig {
     pub reacquire_step_deg: f64,
     /// Largest turn tried by re-acquisition, degrees (at most 180). Default 90.
     pub reacquire_span_deg: f64,
+    /// Throttle of a long re-acquisition: once the search has been due on
+    /// [`IntegrationConfig::reacquire_every_after`] attempts in a row without a match,
+    /// it runs only on every `reacquire_every`-th further attempt, and on the attempt
+    /// right after one that found a candidate (its confirmation, see
+    /// [`IntegrationConfig::reacquire_confirmations`], needs consecutive attempts). Not
+    /// while the heading is suspect after a bridged IMU gap or a clipped gyro: that is
+    /// the search's fault case, where every attempt searches. Where matching barely
+    /// works (ILC) the walker is lost most of the walk and each search costs up to 12
+    /// matches besides the plain one. 0 or 1 = every attempt.
+    pub reacquire_every: usize,
+    /// Attempts on which the search was due before [`IntegrationConfig::reacquire_every`]
+    /// applies. Defaults 4 and 5, by measurement (`docs/results.md`, "Re-acquisition
+    /// throttle"): on ILC F1 a third fewer matcher passes, no figure changed on the
+    /// synthetic buildings, IPIN, ILC or `cargo xtask faults`.
+    pub reacquire_every_after: usize,
     /// Required cost ratio of the runner-up hypothesis over the best one. Default 1.5.
     pub reacquire_ratio: f64,
     /// A re-acquisition is used only when this many consecutive attempts found the same
@@ -151,6 +166,22 @@ pub struct IntegrationConfig {
     /// worse on the synthetic buildings, and the false match of building B had no
     /// agreeing successor).
     pub open_gate_recovery_matches: usize,
+    /// Walk offset: prior standard deviation, µT, of an additive offset of
+    /// the walk's magnetic features against the map (a real phone's magnetometer and
+    /// Android's running calibration differ from the survey phones' by a few µT).
+    /// Tracked per channel (`m_h`, `m_v`) by a scalar Kalman filter from the mean
+    /// residual (feature − map) of every accepted closed-loop match, and subtracted from
+    /// the features the closed loop matches. Unlike the matcher's own per-window offset
+    /// (`MatcherConfig::estimate_offset`, two free parameters per 7 m window) it is
+    /// one slowly varying offset of the whole walk. Per channel `[m_h, m_v]`; 0 = that
+    /// channel not tracked. Default `[0, 0]` (off).
+    pub walk_offset_sigma_ut: [f64; 2],
+    /// Random walk of the walk offset, µT/√m walked (the offset's variance grows by its
+    /// square per metre). Default 0.2.
+    pub walk_offset_rw_ut_sqrt_m: f64,
+    /// Standard deviation of one match's mean residual about the walk offset, µT.
+    /// Default 1.0.
+    pub walk_offset_obs_sigma_ut: f64,
     /// A stand (no step for longer than this, s) restarts the closed loop's match
     /// sequence, and the sequence takes no sample until the next step. The INS heading jumps across a stand (a hand-held phone fidgets and
     /// turns while the walker waits; measured on IPIN 2023: median −9.5°, up to −38°),
@@ -184,6 +215,8 @@ impl Default for IntegrationConfig {
             reacquire_after_rejections: 10,
             reacquire_step_deg: 15.0,
             reacquire_span_deg: 90.0,
+            reacquire_every: 4,
+            reacquire_every_after: 5,
             reacquire_ratio: 1.5,
             reacquire_confirmations: 2,
             suspect_confirm_m: 2.0,
@@ -193,6 +226,9 @@ impl Default for IntegrationConfig {
             open_loop_gate: true,
             open_prior_growth_per_m: 0.1,
             open_gate_recovery_matches: 2,
+            walk_offset_sigma_ut: [0.0; 2],
+            walk_offset_rw_ut_sqrt_m: 0.2,
+            walk_offset_obs_sigma_ut: 1.0,
             restart_after_stand_s: 10.0,
             open_loop: true,
         }
@@ -429,6 +465,9 @@ pub struct Navigator {
     gated_corrections: Vec<[f64; 2]>,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
+    /// Attempts in a row on which re-acquisition was due (searched or throttled), since
+    /// the last accepted match or the last fault.
+    reacquire_run: usize,
     /// Whether the closed loop's heading is suspect beyond what its covariance says: an
     /// IMU gap was bridged since its last accepted match (the turn during the gap is
     /// lost).
@@ -454,6 +493,11 @@ pub struct Navigator {
     last_step_s: Option<f64>,
     /// Whether the closed loop's sequence was restarted for the current stand.
     in_stand: bool,
+    /// The walk offset of [`IntegrationConfig::walk_offset_sigma_ut`] (`None` when off)
+    /// and a buffer of offset-corrected features for the plain closed-loop match.
+    walk_offset: Option<WalkOffset>,
+    offset_features: Vec<[f64; 2]>,
+    offset_points: Vec<[f64; 2]>,
     /// Buffers of the re-acquisition hypotheses.
     hyp_points: Vec<[f64; 2]>,
     hyp_features: Vec<[f64; 2]>,
@@ -488,6 +532,7 @@ impl Navigator {
         let capacity =
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
         let open_recovery = config.integration.open_gate_recovery_matches;
+        let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -517,6 +562,7 @@ impl Navigator {
             last_closed_xy: None,
             gated_corrections: Vec::new(),
             attempts_since_match: 0,
+            reacquire_run: 0,
             reacquire_pending: Vec::new(),
             attempts_since_suspect: 0,
             suspect_pending: None,
@@ -528,6 +574,9 @@ impl Navigator {
             suspect_pivot_m: None,
             last_gyro_rad_s: [0.0; 3],
             gyro_repeat_run: 0,
+            walk_offset,
+            offset_features: Vec::with_capacity(capacity),
+            offset_points: Vec::with_capacity(capacity),
             hyp_points: Vec::with_capacity(capacity),
             hyp_features: Vec::with_capacity(capacity),
             // ±180° in the default 15° steps; grows once for finer steps.
@@ -575,6 +624,7 @@ impl Navigator {
         self.last_closed_xy = None;
         self.gated_corrections.clear();
         self.attempts_since_match = 0;
+        self.reacquire_run = 0;
         self.reacquire_pending.clear();
         self.suspect_pending = None;
         self.matched_since_start = false;
@@ -796,6 +846,7 @@ impl Navigator {
         self.accepted_since_gap = 0;
         self.suspect_pending = None;
         self.attempts_since_suspect = 0;
+        self.reacquire_run = 0;
     }
 
     /// Counts clipped gyro samples; a run of them makes the heading suspect.
@@ -836,6 +887,7 @@ impl Navigator {
             return Ok(None);
         };
         let centre_m = pivot_m.unwrap_or(newest);
+        let off = self.walk_offset.map_or([0.0; 2], |w| w.value_ut);
         let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
         let mut best: Option<(Hypothesis, Match)> = None;
         self.hyp_found.clear();
@@ -851,7 +903,8 @@ impl Navigator {
             self.hyp_features.clear();
             for q in self.closed_sequence.iter() {
                 self.hyp_points.push(turn.apply(q.position_m));
-                self.hyp_features.push(q.feature_ut);
+                self.hyp_features
+                    .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
             }
             let m = self.matcher.match_points(
                 &self.levels,
@@ -900,6 +953,66 @@ impl Navigator {
         )
     }
 
+    /// The closed-loop sequence matched with `prior`, its features less the walk offset
+    /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
+    fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
+        let Some(off) = self.walk_offset.map(|w| w.value_ut) else {
+            return Ok(self.matcher.match_sequence(
+                &self.levels,
+                &self.closed_sequence,
+                Some(prior),
+            )?);
+        };
+        self.offset_points.clear();
+        self.offset_features.clear();
+        for q in self.closed_sequence.iter() {
+            self.offset_points.push(q.position_m);
+            self.offset_features
+                .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
+        }
+        let mut m = self.matcher.match_points(
+            &self.levels,
+            &self.offset_points,
+            &self.offset_features,
+            Some(prior),
+        )?;
+        m.t_s = self.closed_sequence.newest().map(|q| q.t_s);
+        Ok(m)
+    }
+
+    /// Feeds the mean residual (raw feature − map, per channel, over the covered points)
+    /// of the closed-loop sequence laid on the map by `placement` to the walk offset.
+    fn observe_walk_offset(&mut self, placement: Rigid) {
+        let Some(map) = self.levels.first() else {
+            return;
+        };
+        if self.walk_offset.is_none() {
+            return;
+        }
+        let (mut sum_ut, mut n) = ([0.0; 2], 0usize);
+        for q in self.closed_sequence.iter() {
+            let p = placement.apply(q.position_m);
+            if let Some(s) = map.sample(p[0], p[1]) {
+                sum_ut[0] += q.feature_ut[0] - f64::from(s.value[0]);
+                sum_ut[1] += q.feature_ut[1] - f64::from(s.value[1]);
+                n += 1;
+            }
+        }
+        if n < MIN_OFFSET_POINTS {
+            return;
+        }
+        let mean_ut = [sum_ut[0] / n as f64, sum_ut[1] / n as f64];
+        if let Some(w) = self.walk_offset.as_mut() {
+            w.observe(mean_ut, self.config.integration.walk_offset_obs_sigma_ut);
+        }
+    }
+
+    /// The tracked walk offset `[m_h, m_v]`, µT, or `None` when it is not tracked
+    /// ([`IntegrationConfig::walk_offset_sigma_ut`] 0).
+    pub fn walk_offset_ut(&self) -> Option<[f64; 2]> {
+        self.walk_offset.map(|w| w.value_ut)
+    }
+
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
         let Some(state) = self.closed.state() else {
             return Ok(());
@@ -907,6 +1020,10 @@ impl Navigator {
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
         if let Some(q) = self.last_closed_xy {
             self.walked_since_match_m += (p[0] - q[0]).hypot(p[1] - q[1]);
+        }
+        if let (Some(q), Some(w)) = (self.last_closed_xy, self.walk_offset.as_mut()) {
+            let rw = self.config.integration.walk_offset_rw_ut_sqrt_m;
+            w.walk((p[0] - q[0]).hypot(p[1] - q[1]), rw);
         }
         self.last_closed_xy = Some(p);
         if self.in_stand {
@@ -932,9 +1049,7 @@ impl Navigator {
             [cov[0][0] + grown, cov[0][1]],
             [cov[1][0], cov[1][1] + grown],
         ]);
-        let mut m =
-            self.matcher
-                .match_sequence(&self.levels, &self.closed_sequence, Some(&prior))?;
+        let mut m = self.match_closed(&prior)?;
         self.attempts_since_match += 1;
         let ic = self.config.integration;
         // The hypothesis the sequence was matched under (re-acquisition).
@@ -945,10 +1060,16 @@ impl Navigator {
         let after_fault = self.heading_suspect
             && ic.reacquire_after_fault > 0
             && self.attempts_since_suspect >= ic.reacquire_after_fault;
-        if !m.verdict.is_accepted()
+        let due = !m.verdict.is_accepted()
             && ic.reacquire_after_rejections > 0
-            && (self.attempts_since_match > ic.reacquire_after_rejections || after_fault)
-        {
+            && (self.attempts_since_match > ic.reacquire_after_rejections || after_fault);
+        if due {
+            self.reacquire_run += 1;
+        }
+        // After a gap or clipping (the faults re-acquisition is for) every attempt searches.
+        let searching = self.heading_suspect
+            || reacquire_now(&ic, self.reacquire_run, !self.reacquire_pending.is_empty());
+        if due && searching {
             let span_deg = if self.heading_suspect {
                 ic.reacquire_span_deg
             } else {
@@ -1045,6 +1166,8 @@ impl Navigator {
             let recovered = !passed && !reacquired && self.gate_recovery(correction);
             if reacquired {
                 // Lost: start again from the re-acquired pose.
+                let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());
+                self.observe_walk_offset(m.rigid().after(&turned));
                 let turn_rad = reacquired_by.map_or(0.0, |h| h.turn_rad);
                 let heading = state.heading_rad + turn_rad + m.xi[2];
                 self.closed
@@ -1056,6 +1179,7 @@ impl Navigator {
                 self.gated_corrections.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
+                self.reacquire_run = 0;
                 self.reacquire_pending.clear();
                 self.heading_suspect = false;
                 if let Some(after) = self.closed.state() {
@@ -1075,9 +1199,11 @@ impl Navigator {
                 event.recovered = true;
             }
             if passed || recovered {
+                self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
+                self.reacquire_run = 0;
                 self.reacquire_pending.clear();
                 // Matches right after a gap may be false ones that fit the wrongly
                 // turned track locally: the heading stays suspect for a few.
@@ -1278,6 +1404,66 @@ impl OpenLoop {
     }
 }
 
+/// Fewest covered points of a sequence whose mean residual updates the walk offset.
+const MIN_OFFSET_POINTS: usize = 10;
+
+/// The walk offset of [`IntegrationConfig::walk_offset_sigma_ut`]: one scalar Kalman
+/// filter per channel; a channel with no prior stays at zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WalkOffset {
+    /// Estimate `[b_h, b_v]`, µT.
+    value_ut: [f64; 2],
+    /// Its variance per channel, µT².
+    var_ut2: [f64; 2],
+    /// Which channels are tracked.
+    on: [bool; 2],
+}
+
+impl WalkOffset {
+    /// Zero with the prior `sigma_ut` per channel; `None` when neither is positive (off).
+    fn new(sigma_ut: [f64; 2]) -> Option<Self> {
+        let on = sigma_ut.map(|s| s > 0.0 && s.is_finite());
+        (on[0] || on[1]).then_some(Self {
+            value_ut: [0.0; 2],
+            var_ut2: [0, 1].map(|c| {
+                if on[c] {
+                    sigma_ut[c] * sigma_ut[c]
+                } else {
+                    0.0
+                }
+            }),
+            on,
+        })
+    }
+
+    /// The random walk over `walked_m` metres at `rw_ut_sqrt_m` µT/√m.
+    fn walk(&mut self, walked_m: f64, rw_ut_sqrt_m: f64) {
+        let q = rw_ut_sqrt_m * rw_ut_sqrt_m * walked_m;
+        if q.is_finite() && q > 0.0 {
+            for c in 0..2 {
+                if self.on[c] {
+                    self.var_ut2[c] += q;
+                }
+            }
+        }
+    }
+
+    /// One observation `mean_ut` with standard deviation `sigma_ut` per channel.
+    fn observe(&mut self, mean_ut: [f64; 2], sigma_ut: f64) {
+        let r = sigma_ut * sigma_ut;
+        if !(mean_ut.iter().all(|v| v.is_finite()) && r > 0.0 && r.is_finite()) {
+            return;
+        }
+        for (c, y) in mean_ut.into_iter().enumerate() {
+            if self.on[c] {
+                let k = self.var_ut2[c] / (self.var_ut2[c] + r);
+                self.value_ut[c] += k * (y - self.value_ut[c]);
+                self.var_ut2[c] *= 1.0 - k;
+            }
+        }
+    }
+}
+
 /// A re-acquisition hypothesis: the track turned by `turn_rad` about `centre_m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Hypothesis {
@@ -1318,6 +1504,14 @@ where
     corrections_m
         .into_iter()
         .all(|c| (c[0] - mean[0]).hypot(c[1] - mean[1]) <= agree_m)
+}
+
+/// Whether the re-acquisition search runs on the `run`-th attempt in a row on which it
+/// is due ([`IntegrationConfig::reacquire_every`]); `pending`: the previous search found
+/// a candidate that waits for confirmation.
+fn reacquire_now(ic: &IntegrationConfig, run: usize, pending: bool) -> bool {
+    let k = ic.reacquire_every.max(1);
+    pending || run <= ic.reacquire_every_after || (run - ic.reacquire_every_after) % k == 0
 }
 
 /// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted
@@ -1548,6 +1742,56 @@ mod tests {
             let t = shift(-4.0, 0.0);
             assert_eq!(ol.gate(t, q1, t.apply(q1), q1, s, &ic0), OpenGate::Gated);
         }
+    }
+
+    #[test]
+    fn a_long_reacquisition_searches_every_kth_attempt_and_confirms_at_once() {
+        let ic = IntegrationConfig {
+            reacquire_every: 4,
+            reacquire_every_after: 10,
+            ..IntegrationConfig::default()
+        };
+        let runs: Vec<usize> = (1..=30).filter(|&r| reacquire_now(&ic, r, false)).collect();
+        assert_eq!(runs, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 14, 18, 22, 26, 30]);
+        // A candidate found on a throttled search is confirmed on the very next attempt.
+        assert!(reacquire_now(&ic, 15, true) && !reacquire_now(&ic, 15, false));
+        // 0 and 1: every attempt.
+        for k in [0, 1] {
+            let every = IntegrationConfig {
+                reacquire_every: k,
+                ..ic
+            };
+            assert!((1..=50).all(|r| reacquire_now(&every, r, false)));
+        }
+    }
+
+    #[test]
+    fn the_walk_offset_is_a_kalman_filter_per_tracked_channel() {
+        assert_eq!(WalkOffset::new([0.0, 0.0]), None);
+        assert_eq!(WalkOffset::new([f64::NAN, -1.0]), None);
+        let mut w = WalkOffset::new([0.0, 2.0]).unwrap();
+        // Prior 4 µT², observation 1 µT²: the first gain is 0.8.
+        w.observe([3.0, 1.0], 1.0);
+        assert!((w.value_ut[1] - 0.8).abs() < 1e-12, "{w:?}");
+        assert_eq!(w.value_ut[0], 0.0, "m_h is not tracked");
+        // n = 10 observations without a random walk: variance 1 / (1/4 + n) ...
+        for _ in 0..9 {
+            w.observe([3.0, 1.0], 1.0);
+        }
+        assert!((w.var_ut2[1] - 1.0 / 10.25).abs() < 1e-12, "{w:?}");
+        // ... and the mean of the prior's zero and the observations, weighted.
+        assert!((w.value_ut[1] - 10.0 / 10.25).abs() < 1e-12, "{w:?}");
+        assert_eq!((w.value_ut[0], w.var_ut2[0]), (0.0, 0.0));
+        // The random walk widens it again (tracked channels only); bad input is ignored.
+        let before = w;
+        w.walk(25.0, 0.2);
+        assert!((w.var_ut2[1] - before.var_ut2[1] - 1.0).abs() < 1e-12);
+        assert_eq!(w.var_ut2[0], 0.0);
+        let widened = w;
+        w.observe([0.0, f64::NAN], 1.0);
+        w.observe([0.0, 5.0], 0.0);
+        w.walk(f64::NAN, 0.2);
+        assert_eq!(w, widened);
     }
 
     #[test]

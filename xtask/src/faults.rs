@@ -154,7 +154,7 @@ impl Fault {
                 "a moving metal object: {amplitude_ut} µT raised-cosine bump over {width_m} m of the walk (not in the map)"
             ),
             Fault::MapHole { length_s, radius_m } => format!(
-                "map nodes within {radius_m} m of {length_s} s of the walk set uncovered"
+                "map nodes within {radius_m} m of {length_s} s of the walk set uncovered; the fault lasts until the walker last leaves the hole"
             ),
             Fault::WrongMap => {
                 "the whole walk on another building's map laid over this one's origin".into()
@@ -187,6 +187,8 @@ struct RunFigures {
     outcomes_after_start: std::collections::BTreeMap<String, usize>,
     /// INS-alone RMS error after the fault, m.
     ins_after_m: Option<f64>,
+    /// Distance walked after the fault's end, m.
+    after_m: f64,
 }
 
 /// Runs the task.
@@ -353,8 +355,20 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
                             .copied()
                             .collect();
                         punch_hole(&mut m, &pts, radius_m);
+                        // The hole is in the map, not in the walk: the fault lasts until
+                        // the walker leaves it for the last time (later passes through
+                        // the same corridors fall in it again).
+                        let last_in_hole_s = w
+                            .truth
+                            .iter()
+                            .filter(|p| {
+                                m.sample(p.x_m, p.y_m).is_none()
+                                    && map.sample(p.x_m, p.y_m).is_some()
+                            })
+                            .map(|p| p.t_s)
+                            .fold(ta + length_s, f64::max);
                         fault_map = Some(m);
-                        ta + length_s
+                        last_in_hole_s
                     }
                     Fault::WrongMap => {
                         fault_map = Some(relocated(other, map)?);
@@ -384,6 +398,8 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
                     wrong_gated: 0,
                     outcomes_after_start: Default::default(),
                     ins_after_m: None,
+                    after_m: distance_at(&walk.truth, f64::INFINITY)
+                        - distance_at(&walk.truth, tb_f),
                 };
                 match run_test(w, use_map, &calibrations, &config) {
                     Ok(r) => {
@@ -413,7 +429,7 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
             }
         }
     }
-    let table = table(&faults, &figures);
+    let table = table(&faults, &figures, config.navigator.sequence.window_length_m);
     print!("{table}");
     if let Some(p) = &args.json {
         std::fs::write(p, serde_json::to_string_pretty(&figures)?)
@@ -693,7 +709,7 @@ fn rms(v: (f64, usize)) -> String {
     }
 }
 
-fn table(faults: &[Fault], figs: &[RunFigures]) -> String {
+fn table(faults: &[Fault], figs: &[RunFigures], window_m: f64) -> String {
     let walks = figs
         .iter()
         .map(|f| f.walk.as_str())
@@ -732,15 +748,27 @@ fn table(faults: &[Fault], figs: &[RunFigures]) -> String {
             .sum();
         let recovery = if *f == Fault::WrongMap {
             "n/a".to_string()
-        } else if rows.iter().any(|r| r.completed && r.recovery_m.is_none()) {
-            let n = rows
-                .iter()
-                .filter(|r| r.completed && r.recovery_m.is_none())
-                .count();
-            format!("never ({n} walks)")
         } else {
+            // A walk that leaves the fault (a map hole) less than one match window
+            // before its end has no match to recover with: counted apart.
+            let unended = rows
+                .iter()
+                .filter(|r| r.completed && r.after_m < window_m)
+                .count();
+            let never = rows
+                .iter()
+                .filter(|r| r.completed && r.after_m >= window_m && r.recovery_m.is_none())
+                .count();
             let m = rows.iter().filter_map(|r| r.recovery_m).fold(0.0, f64::max);
-            format!("{m:.1}")
+            let mut text = if never > 0 {
+                format!("never ({never} walks)")
+            } else {
+                format!("{m:.1}")
+            };
+            if unended > 0 {
+                text += &format!("; {unended} walks end within {window_m} m of the fault's end");
+            }
+            text
         };
         let acc: usize = rows.iter().map(|r| r.accepted).sum();
         let fa: usize = rows.iter().map(|r| r.false_accepts).sum();

@@ -174,7 +174,9 @@ pub struct IntegrationConfig {
     /// the features the closed loop matches. Unlike the matcher's own per-window offset
     /// (`MatcherConfig::estimate_offset`, two free parameters per 7 m window) it is
     /// one slowly varying offset of the whole walk. Per channel `[m_h, m_v]`; 0 = that
-    /// channel not tracked. Default `[0, 0]` (off).
+    /// channel not tracked. Default `[0, 0]` (off: measured in `docs/results.md`, "Walk
+    /// offset", it did not improve IPIN 2023 or ILC and cost synthetic building B a
+    /// little).
     pub walk_offset_sigma_ut: [f64; 2],
     /// Random walk of the walk offset, µT/√m walked (the offset's variance grows by its
     /// square per metre). Default 0.2.
@@ -182,6 +184,12 @@ pub struct IntegrationConfig {
     /// Standard deviation of one match's mean residual about the walk offset, µT.
     /// Default 1.0.
     pub walk_offset_obs_sigma_ut: f64,
+    /// Dead zone of the walk offset, in standard deviations of its estimate: the
+    /// features are corrected by the estimate shrunk towards zero by this many sigmas
+    /// (none while it is within them), so that an offset the matches do not show
+    /// clearly changes nothing. Default 0 (measured: 2 left every real and synthetic
+    /// figure as without the tracker, since the accepted matches see a damped offset).
+    pub walk_offset_dead_zone_sigmas: f64,
     /// A stand (no step for longer than this, s) restarts the closed loop's match
     /// sequence, and the sequence takes no sample until the next step. The INS heading jumps across a stand (a hand-held phone fidgets and
     /// turns while the walker waits; measured on IPIN 2023: median −9.5°, up to −38°),
@@ -229,6 +237,7 @@ impl Default for IntegrationConfig {
             walk_offset_sigma_ut: [0.0; 2],
             walk_offset_rw_ut_sqrt_m: 0.2,
             walk_offset_obs_sigma_ut: 1.0,
+            walk_offset_dead_zone_sigmas: 0.0,
             restart_after_stand_s: 10.0,
             open_loop: true,
         }
@@ -887,7 +896,7 @@ impl Navigator {
             return Ok(None);
         };
         let centre_m = pivot_m.unwrap_or(newest);
-        let off = self.walk_offset.map_or([0.0; 2], |w| w.value_ut);
+        let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
         let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
         let mut best: Option<(Hypothesis, Match)> = None;
         self.hyp_found.clear();
@@ -956,7 +965,7 @@ impl Navigator {
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
     /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
     fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
-        let Some(off) = self.walk_offset.map(|w| w.value_ut) else {
+        let Some(off) = self.applied_walk_offset_ut() else {
             return Ok(self.matcher.match_sequence(
                 &self.levels,
                 &self.closed_sequence,
@@ -1011,6 +1020,13 @@ impl Navigator {
     /// ([`IntegrationConfig::walk_offset_sigma_ut`] 0).
     pub fn walk_offset_ut(&self) -> Option<[f64; 2]> {
         self.walk_offset.map(|w| w.value_ut)
+    }
+
+    /// The offset subtracted from the closed loop's features now, µT: the tracked one
+    /// through its dead zone ([`IntegrationConfig::walk_offset_dead_zone_sigmas`]).
+    pub fn applied_walk_offset_ut(&self) -> Option<[f64; 2]> {
+        let k = self.config.integration.walk_offset_dead_zone_sigmas;
+        self.walk_offset.map(|w| w.applied_ut(k))
     }
 
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
@@ -1448,6 +1464,17 @@ impl WalkOffset {
         }
     }
 
+    /// The estimate shrunk towards zero by `dead_zone_sigmas` of its standard deviation
+    /// per channel (zero within them).
+    fn applied_ut(&self, dead_zone_sigmas: f64) -> [f64; 2] {
+        let k = dead_zone_sigmas.max(0.0);
+        [0, 1].map(|c| {
+            let b = self.value_ut[c];
+            let zone = k * self.var_ut2[c].max(0.0).sqrt();
+            b.signum() * (b.abs() - zone).max(0.0)
+        })
+    }
+
     /// One observation `mean_ut` with standard deviation `sigma_ut` per channel.
     fn observe(&mut self, mean_ut: [f64; 2], sigma_ut: f64) {
         let r = sigma_ut * sigma_ut;
@@ -1792,6 +1819,20 @@ mod tests {
         w.observe([0.0, 5.0], 0.0);
         w.walk(f64::NAN, 0.2);
         assert_eq!(w, widened);
+    }
+
+    #[test]
+    fn the_applied_walk_offset_is_shrunk_by_its_dead_zone() {
+        let w = WalkOffset {
+            value_ut: [-1.0, 1.5],
+            var_ut2: [0.25, 0.25],
+            on: [true, true],
+        };
+        // sigma 0.5 µT: 2 sigmas take 1 µT off each channel, towards zero.
+        assert_eq!(w.applied_ut(2.0), [0.0, 0.5]);
+        assert_eq!(w.applied_ut(1.0), [-0.5, 1.0]);
+        assert_eq!(w.applied_ut(0.0), [-1.0, 1.5]);
+        assert_eq!(w.applied_ut(-3.0), [-1.0, 1.5]);
     }
 
     #[test]

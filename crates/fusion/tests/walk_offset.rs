@@ -65,6 +65,7 @@ struct Outcome {
     accepted: usize,
     attempted: usize,
     offset_ut: Option<[f64; 2]>,
+    applied_ut: Option<[f64; 2]>,
 }
 
 /// Two laps of a 14 m x 14 m loop; the magnetometer reads the field plus `offset_v_ut`
@@ -140,6 +141,7 @@ fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
         accepted: closed.clone().filter(|e| e.accepted).count(),
         attempted: closed.count(),
         offset_ut: nav.walk_offset_ut(),
+        applied_ut: nav.applied_walk_offset_ut(),
     }
 }
 
@@ -163,6 +165,8 @@ fn a_vertical_offset_is_tracked_and_subtracted() {
     let b = on.offset_ut.expect("tracked");
     assert_eq!(b[0], 0.0, "m_h is not tracked");
     assert!((b[1] - offset).abs() < 0.5, "tracked {b:?}");
+    // No dead zone by default: all of it is applied.
+    assert_eq!(on.applied_ut, on.offset_ut);
     assert!(
         on.accepted > off.accepted,
         "on {} vs off {}",
@@ -176,6 +180,15 @@ fn without_an_offset_the_tracked_one_stays_small() {
     let on = run(0.0, tracked());
     let b = on.offset_ut.expect("tracked");
     assert!(b[1].abs() < 0.3, "tracked {b:?}");
+    // With a dead zone of 2 sigmas none of it is applied.
+    let zoned = run(
+        0.0,
+        IntegrationConfig {
+            walk_offset_dead_zone_sigmas: 2.0,
+            ..tracked()
+        },
+    );
+    assert_eq!(zoned.applied_ut, Some([0.0, 0.0]), "{:?}", zoned.offset_ut);
     assert!(
         on.accepted * 2 > on.attempted,
         "{} of {}",

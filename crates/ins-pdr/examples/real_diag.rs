@@ -174,6 +174,12 @@ fn main() {
     let mut started = false;
     let mut ti = 1;
     let mut errs = vec![];
+    // INS position at each truth mark after the first: (mark index, [x, y]).
+    let mut ins_at_marks: Vec<(usize, [f64; 2])> = vec![];
+    // Unwrapped INS heading (rad) at each mark.
+    let mut heading_at_marks: Vec<(usize, f64)> = vec![];
+    let mut heading_unwrapped = 0.0f64;
+    let mut heading_last: Option<f64> = None;
     let mut prev: Option<(f64, [f64; 3])> = None;
     // Stands: consecutive truth marks < 0.5 m apart and > 10 s apart, from 5 s after
     // the first mark (past a turn on the spot) to 2 s before the second. Per stand:
@@ -188,6 +194,19 @@ fn main() {
         .map(|w| (w[0].0 + 5.0, w[1].0 - 2.0))
         .collect();
     let mut stand_sums = vec![[0.0f64; 5]; stands.len()];
+    // The same stands from 3 s before the first mark (the turn on arrival included) to
+    // 1 s after the second: [INS heading change (unwrapped), ∫ bias-compensated vertical
+    // rate where |rate| > 10 °/s (the turn), ∫ where slower] in rad.
+    let turn_windows: Vec<(f64, f64)> = log
+        .truth
+        .windows(2)
+        .filter(|w| {
+            (w[1].1[0] - w[0].1[0]).hypot(w[1].1[1] - w[0].1[1]) < 0.5 && w[1].0 - w[0].0 > 10.0
+        })
+        .map(|w| (w[0].0 - 3.0, w[1].0 + 1.0))
+        .collect();
+    let mut turn_sums = vec![[0.0f64; 3]; turn_windows.len()];
+    let mut turn_last_heading: Option<f64> = None;
     // Per stand: n-frame horizontal field direction (rad, unwrapped) at its first and
     // last magnetometer sample.
     let mut stand_field: Vec<Option<(f64, f64)>> = vec![None; stands.len()];
@@ -220,6 +239,23 @@ fn main() {
             let c_nb = ins.c_nb();
             let w = nalgebra::Vector3::from(s.gyro_rad_s);
             let bg = nalgebra::Vector3::from(st.gyro_bias_rad_s);
+            let wz_comp = (c_nb * (w - bg)).z;
+            for (k, &(a, b)) in turn_windows.iter().enumerate() {
+                if st.t_s >= a && st.t_s <= b {
+                    let acc = &mut turn_sums[k];
+                    if let Some(h0) = turn_last_heading {
+                        acc[0] += (st.heading_rad - h0 + std::f64::consts::PI)
+                            .rem_euclid(std::f64::consts::TAU)
+                            - std::f64::consts::PI;
+                    }
+                    if wz_comp.abs() > 10f64.to_radians() {
+                        acc[1] += wz_comp * dt;
+                    } else {
+                        acc[2] += wz_comp * dt;
+                    }
+                }
+            }
+            turn_last_heading = Some(st.heading_rad);
             for (k, &(a, b)) in stands.iter().enumerate() {
                 if st.t_s >= a && st.t_s <= b {
                     let acc = &mut stand_sums[k];
@@ -254,6 +290,12 @@ fn main() {
                 }
             }
         }
+        if let Some(h0) = heading_last {
+            heading_unwrapped += (st.heading_rad - h0 + std::f64::consts::PI)
+                .rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+        }
+        heading_last = Some(st.heading_rad);
         while ti < log.truth.len() && log.truth[ti].0 <= st.t_s {
             let (tt, pt) = log.truth[ti];
             let p = match prev {
@@ -276,6 +318,8 @@ fn main() {
                 p[1]
             );
             errs.push(e);
+            ins_at_marks.push((ti, p));
+            heading_at_marks.push((ti, heading_unwrapped));
             ti += 1;
         }
         prev = Some((st.t_s, st.pos_n_m));
@@ -324,6 +368,89 @@ fn main() {
             (is / ts.max(1e-9)).to_degrees(),
             (ib / tt.max(1e-9)).to_degrees(),
             field_deg
+        );
+    }
+    // Direction error of the INS track over the truth segment before and after each
+    // stand (marks i-1 → i, stand i → i+1, i+1 → i+2); the jump is the change across the
+    // stand.
+    let ins_at = |i: usize| {
+        if i == 0 {
+            Some(log.truth[0].1)
+        } else {
+            ins_at_marks.iter().find(|m| m.0 == i).map(|m| m.1)
+        }
+    };
+    let seg_err = |i: usize| -> Option<f64> {
+        let (a, b) = (log.truth.get(i)?.1, log.truth.get(i + 1)?.1);
+        let (pa, pb) = (ins_at(i)?, ins_at(i + 1)?);
+        if (b[0] - a[0]).hypot(b[1] - a[1]) < 2.0 {
+            return None;
+        }
+        let d = (pb[1] - pa[1]).atan2(pb[0] - pa[0]) - (b[1] - a[1]).atan2(b[0] - a[0]);
+        Some((d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI)
+    };
+    let seg_dir = |i: usize| -> Option<f64> {
+        let (a, b) = (log.truth.get(i)?.1, log.truth.get(i + 1)?.1);
+        Some((b[1] - a[1]).atan2(b[0] - a[0]))
+    };
+    // Corners: consecutive segments turning by more than 30°: the change of the direction
+    // error against the truth's turn (a gyro scale error makes it proportional).
+    for i in 1..log.truth.len().saturating_sub(1) {
+        if let (Some(d0), Some(d1), Some(e0), Some(e1)) =
+            (seg_dir(i - 1), seg_dir(i), seg_err(i - 1), seg_err(i))
+        {
+            let turn = (d1 - d0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            let (a, b) = (log.truth[i - 1].1, log.truth[i].1);
+            if turn.abs() > 30f64.to_radians()
+                && turn.abs() < 150f64.to_radians()
+                && (b[0] - a[0]).hypot(b[1] - a[1]) >= 2.0
+            {
+                println!(
+                    "CORNER t {:9.1} truth turn {:7.1}° jump {:6.1}°",
+                    log.truth[i].0,
+                    turn.to_degrees(),
+                    (e1 - e0).to_degrees()
+                );
+            }
+        }
+    }
+    for i in 1..log.truth.len().saturating_sub(2) {
+        let (a, b) = (log.truth[i], log.truth[i + 1]);
+        if (b.1[0] - a.1[0]).hypot(b.1[1] - a.1[1]) < 0.5 && b.0 - a.0 > 10.0 {
+            if let (Some(e0), Some(e1)) = (seg_err(i - 1), seg_err(i + 1)) {
+                let turn = match (seg_dir(i - 1), seg_dir(i + 1)) {
+                    (Some(d0), Some(d1)) => ((d1 - d0 + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI)
+                        .to_degrees(),
+                    _ => f64::NAN,
+                };
+                let ins_turn = match (
+                    heading_at_marks.iter().find(|m| m.0 == i),
+                    heading_at_marks.iter().find(|m| m.0 == i + 1),
+                ) {
+                    (Some(h0), Some(h1)) => (h1.1 - h0.1).to_degrees(),
+                    _ => f64::NAN,
+                };
+                println!(
+                    "JUMP t {:9.1} INS turn over the stand {ins_turn:7.1}° truth turn {turn:7.1}° direction error before {:6.1}° after {:6.1}° jump {:6.1}°",
+                    a.0,
+                    e0.to_degrees(),
+                    e1.to_degrees(),
+                    (e1 - e0).to_degrees()
+                );
+            }
+        }
+    }
+    for (&(a, _), acc) in turn_windows.iter().zip(&turn_sums) {
+        let [h, fast, slow] = acc.map(f64::to_degrees);
+        // The turn on the spot is a half turn (the truth segments are antiparallel).
+        let dev = h - 180f64.copysign(h);
+        println!(
+            "STANDTURN t {:9.1} INS heading change {h:7.1}° (off a half turn by {dev:6.1}°) = gyro in the turn {fast:7.1}° + slow gyro {slow:6.1}° + updates {:6.1}°",
+            a + 3.0,
+            h - fast - slow
         );
     }
     let n = errs.len().max(1) as f64;

@@ -96,6 +96,22 @@ pub struct PdrConfig {
     pub mag_heading_hold_radius_m: f64,
     /// Smallest horizontal field for a direction, µT. Default 5.
     pub mag_heading_hold_min_horizontal_ut: f64,
+    /// Stand bias update, sigma of the stand's mean vertical rate, rad/s; 0 = off (the
+    /// default). A stand is an interval without steps; when the walk resumes after one of
+    /// at least `stand_bias_min_s` (counted from `stand_bias_skip_s` after the last step
+    /// to `stand_bias_skip_s` before the new one, so the turn on arrival and the start
+    /// are left out), the mean raw gyro rate about the vertical over ALL its epochs (still
+    /// or fidgeting) is taken as the vertical gyro bias ([`updates::stand_vertical_rate`]):
+    /// the zero-rate updates see only the still windows, which a hand-held phone's
+    /// fidgets bias (docs/results.md, `### The INS heading at the IPIN stands`).
+    pub stand_bias_sigma_rad_s: f64,
+    /// See `stand_bias_sigma_rad_s`, s. Default 10.
+    pub stand_bias_min_s: f64,
+    /// See `stand_bias_sigma_rad_s`, s. Default 3.
+    pub stand_bias_skip_s: f64,
+    /// A stand whose mean vertical rate differs from the filter's by more than this is a
+    /// turn, not a bias, and is not used, rad/s. Default 1 °/s.
+    pub stand_bias_max_rate_rad_s: f64,
     /// Interval between static updates (ZUPT, heading hold) while static, s. Default
     /// 0.1: consecutive samples of a still phone are not independent measurements.
     pub static_update_interval_s: f64,
@@ -236,6 +252,10 @@ impl Default for PdrConfig {
             mag_heading_hold_radius_m: 1.0,
             mag_heading_hold_min_horizontal_ut: 5.0,
             static_update_interval_s: 0.1,
+            stand_bias_sigma_rad_s: 0.0,
+            stand_bias_min_s: 10.0,
+            stand_bias_skip_s: 3.0,
+            stand_bias_max_rate_rad_s: 1.0f64.to_radians(),
             align_window_s: 1.0,
             step_gate_mahalanobis2: 16.27,
             no_step_timeout_s: 4.0,
@@ -372,6 +392,10 @@ impl PdrConfig {
                 self.mag_heading_hold_min_horizontal_ut,
             ),
             ("pos_noise_m_per_sqrt_m", self.pos_noise_m_per_sqrt_m),
+            ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
+            ("stand_bias_min_s", self.stand_bias_min_s),
+            ("stand_bias_skip_s", self.stand_bias_skip_s),
+            ("stand_bias_max_rate_rad_s", self.stand_bias_max_rate_rad_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -699,6 +723,32 @@ pub struct Pdr {
     gravity: Aligning,
     /// The stand in progress, for the magnetic heading hold.
     stand: Option<Stand>,
+    /// Sums of the stand without steps in progress, for the stand bias update.
+    stand_bias: Option<StandBias>,
+    /// Last accepted step, s (any walk).
+    last_step_any_s: f64,
+}
+
+/// Sums over the epochs of a stand without steps, for the stand bias update: time, body
+/// up direction and raw vertical rate, with a snapshot `stand_bias_skip_s` old.
+#[derive(Debug, Clone, Copy, Default)]
+struct StandSums {
+    t_s: f64,
+    up_b: Vector3<f64>,
+    rate_rad_s: f64,
+    n: usize,
+    /// Summed epoch durations, s.
+    dur_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct StandBias {
+    now: StandSums,
+    /// Snapshots of `now`, the older at least `stand_bias_skip_s` old.
+    older: StandSums,
+    newer: StandSums,
+    /// Time of the first epoch summed, s.
+    start_s: f64,
 }
 
 /// A stand, for the magnetic heading hold.
@@ -758,6 +808,8 @@ impl Pdr {
                 n: 0,
             },
             stand: None,
+            stand_bias: None,
+            last_step_any_s: f64::NEG_INFINITY,
         };
         if let Some([r, p]) = init.roll_pitch_rad {
             check_finite("start roll/pitch", &[r, p])?;
@@ -1066,6 +1118,24 @@ impl Pdr {
             });
         }
 
+        if cfg.stand_bias_sigma_rad_s > 0.0 && s.t_s - self.last_step_any_s >= cfg.stand_bias_skip_s
+        {
+            let up_b = ins.c_nb().transpose() * Vector3::z();
+            let sb = self.stand_bias.get_or_insert(StandBias {
+                start_s: s.t_s,
+                ..StandBias::default()
+            });
+            sb.now.t_s = s.t_s;
+            // Time-weighted (phones deliver bursts).
+            sb.now.up_b += up_b * dt;
+            sb.now.rate_rad_s += up_b.dot(&Vector3::from(s.gyro_rad_s)) * dt;
+            sb.now.n += 1;
+            sb.now.dur_s += dt;
+            if s.t_s - sb.newer.t_s >= cfg.stand_bias_skip_s {
+                sb.older = sb.newer;
+                sb.newer = sb.now;
+            }
+        }
         let mut step_out = None;
         if let Some(st) = step.filter(|_| !is_static) {
             let suppressed = self
@@ -1076,6 +1146,27 @@ impl Pdr {
                 self.steps_suppressed += 1;
             } else {
                 self.steps_accepted += 1;
+                self.last_step_any_s = st.t_peak_s;
+                if let Some(sb) = self.stand_bias.take() {
+                    // `older` ends between one and two skips before now.
+                    let o = sb.older;
+                    if o.dur_s > 0.0 && o.t_s - sb.start_s >= cfg.stand_bias_min_s {
+                        let up = o.up_b / o.dur_s;
+                        let rate = o.rate_rad_s / o.dur_s;
+                        if (up.dot(&ins.bias_gyro_rad_s()) - rate).abs()
+                            <= cfg.stand_bias_max_rate_rad_s
+                        {
+                            let o = updates::stand_vertical_rate(
+                                ins,
+                                ekf,
+                                &up,
+                                rate,
+                                cfg.stand_bias_sigma_rad_s,
+                            )?;
+                            self.step_acc.absorb(&o.dx);
+                        }
+                    }
+                }
                 let interval = self
                     .last_step_peak_s
                     .map(|t| st.t_peak_s - t)

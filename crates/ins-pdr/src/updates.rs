@@ -66,6 +66,26 @@ pub fn zero_rate(
     apply(ins, out)
 }
 
+/// Zero net vertical rotation over a stand: the mean of the raw gyro along the body-frame
+/// up direction over the stand, `w̄ = mean(u_bᵀ ω̃)`, is the mean of `u_bᵀ b_g` if the
+/// walker's net rotation about the vertical is zero, so with `ū = mean(u_b)`:
+/// `z = ūᵀ b̂_g − w̄ = ūᵀ δb_g + n`, `H = [0 0 0 ūᵀ 0]`.
+pub fn stand_vertical_rate(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    mean_up_b: &Vector3<f64>,
+    mean_vertical_rate_rad_s: f64,
+    sigma_rad_s: f64,
+) -> Result<UpdateOutcome> {
+    let z = Vector1::new(mean_up_b.dot(&ins.bias_gyro_rad_s()) - mean_vertical_rate_rad_s);
+    let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
+    h.fixed_view_mut::<1, 3>(0, BG.start)
+        .copy_from(&mean_up_b.transpose());
+    let r = SMatrix::<f64, 1, 1>::new(sigma_rad_s * sigma_rad_s);
+    let out = ekf.update("stand vertical rate", &z, &h, &r);
+    apply(ins, out)
+}
+
 /// Tilt (roll and pitch) update from an independent gravity direction in the body frame,
 /// e.g. a gyro-stabilised low-pass of the specific force: `û = ĉ_bn e_z` against
 /// `ũ = g̃_b/|g̃_b|`, `z = û − ũ = −c_bn (e_z×) ψ + n`, `H = [0 0 −c_bn(e_z×) 0 0]`

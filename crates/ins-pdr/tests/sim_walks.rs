@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use ins_pdr::PdrConfig;
-use sim::GaitParams;
+use sim::{GaitParams, Leg};
 
 #[test]
 fn static_60_s_velocity_and_gyro_bias() {
@@ -104,4 +104,53 @@ fn step_count_across_gaits_including_strong_sway() {
         let (n, nt) = (r.steps_detected as f64, r.steps_true as f64);
         assert!((n - nt).abs() <= (0.02 * nt).max(1.0), "gait {i}: {r:?}");
     }
+}
+
+/// End heading error, degrees, of a walk with a stand in the middle on a phone whose
+/// vertical gyro bias (0.5 °/s) neither the zero-rate update nor the heading hold may
+/// learn (both off): only the stand bias update can.
+fn heading_error_after_a_stand(stand_bias_sigma_rad_s: f64) -> f64 {
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [15.0, 0.0] },
+            Leg::Stand { duration_s: 20.0 },
+            Leg::Walk { to_m: [30.0, 0.0] },
+            Leg::Stand { duration_s: 2.0 },
+        ],
+    );
+    let kin = sim::simulate_walk(&p, &GaitParams::default(), 100.0).unwrap();
+    let mut errors = phone(100.0, 41);
+    errors.gyro_bias_rad_s = [0.0, 0.0, 0.5f64.to_radians()];
+    let imu = imu_samples(&sim::simulate_imu(&kin, &errors, 41).unwrap());
+    let cfg = PdrConfig {
+        zero_rate_update: false,
+        heading_hold_sigma_rad: 10.0,
+        stand_bias_sigma_rad_s,
+        ..PdrConfig::default()
+    };
+    let mut pdr = ins_pdr::Pdr::new(cfg, init_from(&kin)).unwrap();
+    let out = run(&mut pdr, &imu);
+    let last = out.last().unwrap();
+    let truth = kin
+        .samples
+        .iter()
+        .min_by(|a, b| {
+            (a.t_s - last.state.t_s)
+                .abs()
+                .total_cmp(&(b.t_s - last.state.t_s).abs())
+        })
+        .unwrap();
+    wrap(last.state.heading_rad - heading_of(&truth.c_nb)).to_degrees()
+}
+
+#[test]
+fn the_stand_bias_update_learns_the_vertical_gyro_bias_of_a_stand() {
+    let off = heading_error_after_a_stand(0.0);
+    let on = heading_error_after_a_stand(0.001);
+    eprintln!("stand bias: heading error off {off:.1}°, on {on:.1}°");
+    // ~60 s at 0.5 °/s: tens of degrees unless the bias is learnt.
+    assert!(off.abs() > 10.0, "off: {off:.1}°");
+    assert!(on.abs() < 0.6 * off.abs(), "on {on:.1}° vs off {off:.1}°");
 }

@@ -477,6 +477,8 @@ pub struct Navigator {
     /// Attempts in a row on which re-acquisition was due (searched or throttled), since
     /// the last accepted match or the last fault.
     reacquire_run: usize,
+    /// Re-acquisition searches run so far.
+    reacquire_searches: u64,
     /// Whether the closed loop's heading is suspect beyond what its covariance says: an
     /// IMU gap was bridged since its last accepted match (the turn during the gap is
     /// lost).
@@ -572,6 +574,7 @@ impl Navigator {
             gated_corrections: Vec::new(),
             attempts_since_match: 0,
             reacquire_run: 0,
+            reacquire_searches: 0,
             reacquire_pending: Vec::new(),
             attempts_since_suspect: 0,
             suspect_pending: None,
@@ -609,6 +612,12 @@ impl Navigator {
     /// Every match attempted so far, both loops, in time order.
     pub fn events(&self) -> &[MatchEvent] {
         &self.events
+    }
+
+    /// Re-acquisition searches run so far by the closed loop (each tries the turned
+    /// hypotheses of [`IntegrationConfig::reacquire_after_rejections`]).
+    pub fn reacquire_searches(&self) -> u64 {
+        self.reacquire_searches
     }
 
     /// The closed-loop PDR (for its state and covariance).
@@ -1086,6 +1095,7 @@ impl Navigator {
         let searching = self.heading_suspect
             || reacquire_now(&ic, self.reacquire_run, !self.reacquire_pending.is_empty());
         if due && searching {
+            self.reacquire_searches += 1;
             let span_deg = if self.heading_suspect {
                 ic.reacquire_span_deg
             } else {

@@ -1,0 +1,95 @@
+//! The re-acquisition throttle (`IntegrationConfig::reacquire_every`) in the navigator: a
+//! simulated straight walk on a map with no gradient, where every closed-loop match is
+//! rejected, so the walker is lost from the 11th attempt on. With the search on every
+//! attempt it runs on each of them; throttled, on the first `reacquire_every_after` and
+//! then on every `reacquire_every`-th.
+
+use fusion::{merge_inputs, IntegrationConfig, Navigator, NavigatorConfig, Solution};
+use ins_pdr::{ImuSample, MagSample, PdrInit};
+use mag_map::MagMap;
+use sim::{
+    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Leg, MagErrors, WalkPlan,
+};
+
+/// (closed-loop attempts, re-acquisition searches) over a 50 m walk.
+fn lost_walk(integration: IntegrationConfig) -> (usize, u64) {
+    let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
+    let plan = WalkPlan {
+        start_m: [-25.0, 0.0],
+        start_heading_rad: Some(0.0),
+        legs: vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [25.0, 0.0] },
+        ],
+    };
+    let kin = simulate_walk(&plan, &GaitParams::default(), 100.0).unwrap();
+    let imu = simulate_imu(&kin, &ImuErrors::midrange(100.0, 2), 2).unwrap();
+    let imu: Vec<ImuSample> = imu
+        .gyro
+        .iter()
+        .zip(&imu.accel)
+        .map(|(g, a)| ImuSample {
+            t_s: g.t_s,
+            gyro_rad_s: g.xyz,
+            accel_m_s2: a.xyz,
+        })
+        .collect();
+    let mag: Vec<MagSample> = simulate_mag(&kin, &field_n, &MagErrors::perfect(50.0), 3)
+        .unwrap()
+        .iter()
+        .map(|m| MagSample {
+            t_s: m.t_s,
+            field_ut: m.field_ut,
+        })
+        .collect();
+    let map = MagMap::from_fn(-40.0, -20.0, 0.5, 161, 81, |_, _| [20.0, -40.0]).unwrap();
+    let init = PdrInit {
+        pos_n_m: [-25.0, 0.0, 0.0],
+        heading_rad: 0.0,
+        roll_pitch_rad: None,
+    };
+    let config = NavigatorConfig {
+        integration,
+        ..NavigatorConfig::default()
+    };
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    nav.set_matching(false);
+    let mut started = false;
+    for input in &merge_inputs(&imu, &mag) {
+        if !started && input.t_s() >= 2.0 {
+            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
+            nav.set_matching(true);
+            started = true;
+        }
+        nav.push(input).unwrap();
+    }
+    let closed: Vec<_> = nav
+        .events()
+        .iter()
+        .filter(|e| e.solution == Solution::MmIns)
+        .collect();
+    assert!(closed.iter().all(|e| !e.accepted), "a flat map matched");
+    (closed.len(), nav.reacquire_searches())
+}
+
+#[test]
+fn a_lost_walker_is_searched_for_on_every_kth_attempt() {
+    let every = IntegrationConfig {
+        reacquire_every: 1,
+        ..IntegrationConfig::default()
+    };
+    let (attempts, searches) = lost_walk(every);
+    assert!(attempts > 30, "{attempts} attempts");
+    let after = every.reacquire_after_rejections;
+    let due = attempts - after;
+    assert_eq!(searches as usize, due);
+    let throttled = IntegrationConfig::default();
+    assert_eq!(
+        (throttled.reacquire_every, throttled.reacquire_every_after),
+        (4, 5)
+    );
+    let (attempts_t, searches_t) = lost_walk(throttled);
+    assert_eq!(attempts_t, attempts, "the plain attempts are not throttled");
+    eprintln!("{attempts} attempts, {searches} searches, throttled {searches_t}");
+    assert_eq!(searches_t as usize, 5 + (due - 5) / 4);
+}

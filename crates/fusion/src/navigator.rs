@@ -64,6 +64,13 @@ pub struct IntegrationConfig {
     /// 0.2-0.3 m per metre walked after a turn), so after a run of rejections the
     /// search would stay too narrow to find the walker again. Default 0.1.
     pub prior_growth_per_m: f64,
+    /// Cap on that growth, metres (0 = none). Default 2: a lost closed loop's prior
+    /// otherwise grows until the matcher's coarse search covers its whole
+    /// `max_search_radius_m` (17 x 17 cells) on every attempt; measured
+    /// (`docs/results.md`, "Re-acquisition throttle"): ILC F1 a quarter fewer matcher
+    /// passes, ILC F2 better, `map-hole` recovered sooner, IPIN and the synthetic
+    /// buildings unchanged; 1 m cost the cross-device IPIN split 0.2 m.
+    pub prior_growth_max_m: f64,
     /// Gate recovery: when this many matches in a row were accepted by the matcher but
     /// refused by the EKF gate, and they agree on the correction (see
     /// `gate_recovery_agree_m`), the filter is taken to be over-confident: its position
@@ -218,6 +225,7 @@ impl Default for IntegrationConfig {
             heading_updates: true,
             heading_sigma_floor_deg: 5.0,
             prior_growth_per_m: 0.1,
+            prior_growth_max_m: 2.0,
             gate_recovery_matches: 3,
             gate_recovery_agree_m: 1.0,
             reacquire_after_rejections: 10,
@@ -1068,8 +1076,7 @@ impl Navigator {
         if !trigger {
             return Ok(());
         }
-        let grown =
-            (self.config.integration.prior_growth_per_m * self.walked_since_match_m).powi(2);
+        let grown = prior_growth_m(&self.config.integration, self.walked_since_match_m).powi(2);
         let prior = self.prior_from([
             [cov[0][0] + grown, cov[0][1]],
             [cov[1][0], cov[1][1] + grown],
@@ -1543,6 +1550,18 @@ where
         .all(|c| (c[0] - mean[0]).hypot(c[1] - mean[1]) <= agree_m)
 }
 
+/// The closed loop's prior growth after `walked_m` metres without an accepted match
+/// ([`IntegrationConfig::prior_growth_per_m`], capped at
+/// [`IntegrationConfig::prior_growth_max_m`]), metres.
+fn prior_growth_m(ic: &IntegrationConfig, walked_m: f64) -> f64 {
+    let grown_m = ic.prior_growth_per_m * walked_m;
+    if ic.prior_growth_max_m > 0.0 {
+        grown_m.min(ic.prior_growth_max_m)
+    } else {
+        grown_m
+    }
+}
+
 /// Whether the re-acquisition search runs on the `run`-th attempt in a row on which it
 /// is due ([`IntegrationConfig::reacquire_every`]); `pending`: the previous search found
 /// a candidate that waits for confirmation.
@@ -1843,6 +1862,19 @@ mod tests {
         assert_eq!(w.applied_ut(1.0), [-0.5, 1.0]);
         assert_eq!(w.applied_ut(0.0), [-1.0, 1.5]);
         assert_eq!(w.applied_ut(-3.0), [-1.0, 1.5]);
+    }
+
+    #[test]
+    fn the_prior_growth_is_capped() {
+        let ic = IntegrationConfig::default();
+        assert_eq!((ic.prior_growth_per_m, ic.prior_growth_max_m), (0.1, 2.0));
+        assert!((prior_growth_m(&ic, 5.0) - 0.5).abs() < 1e-12);
+        assert_eq!(prior_growth_m(&ic, 80.0), 2.0);
+        let uncapped = IntegrationConfig {
+            prior_growth_max_m: 0.0,
+            ..ic
+        };
+        assert!((prior_growth_m(&uncapped, 80.0) - 8.0).abs() < 1e-12);
     }
 
     #[test]

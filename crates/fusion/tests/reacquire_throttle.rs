@@ -4,12 +4,12 @@
 //! attempt it runs on each of them; throttled, on the first `reacquire_every_after` and
 //! then on every `reacquire_every`-th.
 
-use fusion::{merge_inputs, IntegrationConfig, Navigator, NavigatorConfig, Solution};
-use ins_pdr::{ImuSample, MagSample, PdrInit};
+mod common;
+
+use fusion::{IntegrationConfig, NavigatorConfig, Solution};
+use ins_pdr::PdrInit;
 use mag_map::MagMap;
-use sim::{
-    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Leg, MagErrors, WalkPlan,
-};
+use sim::{Leg, WalkPlan};
 
 /// (closed-loop attempts, re-acquisition searches) over a 50 m walk.
 fn lost_walk(integration: IntegrationConfig) -> (usize, u64) {
@@ -22,26 +22,6 @@ fn lost_walk(integration: IntegrationConfig) -> (usize, u64) {
             Leg::Walk { to_m: [25.0, 0.0] },
         ],
     };
-    let kin = simulate_walk(&plan, &GaitParams::default(), 100.0).unwrap();
-    let imu = simulate_imu(&kin, &ImuErrors::midrange(100.0, 2), 2).unwrap();
-    let imu: Vec<ImuSample> = imu
-        .gyro
-        .iter()
-        .zip(&imu.accel)
-        .map(|(g, a)| ImuSample {
-            t_s: g.t_s,
-            gyro_rad_s: g.xyz,
-            accel_m_s2: a.xyz,
-        })
-        .collect();
-    let mag: Vec<MagSample> = simulate_mag(&kin, &field_n, &MagErrors::perfect(50.0), 3)
-        .unwrap()
-        .iter()
-        .map(|m| MagSample {
-            t_s: m.t_s,
-            field_ut: m.field_ut,
-        })
-        .collect();
     let map = MagMap::from_fn(-40.0, -20.0, 0.5, 161, 81, |_, _| [20.0, -40.0]).unwrap();
     let init = PdrInit {
         pos_n_m: [-25.0, 0.0, 0.0],
@@ -52,17 +32,8 @@ fn lost_walk(integration: IntegrationConfig) -> (usize, u64) {
         integration,
         ..NavigatorConfig::default()
     };
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    nav.set_matching(false);
-    let mut started = false;
-    for input in &merge_inputs(&imu, &mag) {
-        if !started && input.t_s() >= 2.0 {
-            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
-            nav.set_matching(true);
-            started = true;
-        }
-        nav.push(input).unwrap();
-    }
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 2);
+    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
     let closed: Vec<_> = nav
         .events()
         .iter()

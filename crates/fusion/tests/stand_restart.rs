@@ -5,12 +5,12 @@
 //! without it (0), attempts go on every metre right after the stand, on windows that
 //! span it.
 
-use fusion::{merge_inputs, Navigator, NavigatorConfig, Solution};
-use ins_pdr::{ImuSample, MagSample, PdrInit};
+mod common;
+
+use fusion::{NavigatorConfig, Solution};
+use ins_pdr::PdrInit;
 use mag_map::MagMap;
-use sim::{
-    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Leg, MagErrors, WalkPlan,
-};
+use sim::{Leg, WalkPlan};
 
 const STAND_S: f64 = 15.0;
 
@@ -34,27 +34,7 @@ fn closed_attempts(restart_after_stand_s: f64) -> (Vec<f64>, f64) {
             Leg::Walk { to_m: [10.0, 0.0] },
         ],
     };
-    let gait = GaitParams::default();
-    let kin = simulate_walk(&plan, &gait, 100.0).unwrap();
-    let imu = simulate_imu(&kin, &ImuErrors::midrange(100.0, 3), 3).unwrap();
-    let mag = simulate_mag(&kin, &field_n, &MagErrors::perfect(50.0), 4).unwrap();
-    let imu: Vec<ImuSample> = imu
-        .gyro
-        .iter()
-        .zip(&imu.accel)
-        .map(|(g, a)| ImuSample {
-            t_s: g.t_s,
-            gyro_rad_s: g.xyz,
-            accel_m_s2: a.xyz,
-        })
-        .collect();
-    let mag: Vec<MagSample> = mag
-        .iter()
-        .map(|m| MagSample {
-            t_s: m.t_s,
-            field_ut: m.field_ut,
-        })
-        .collect();
+    let (kin, inputs) = common::simulated_inputs(&plan, &field_n, 3);
     let map = MagMap::from_fn(-60.0, -30.0, 0.1, 901, 601, |x, y| {
         let f = field_n([x, y, 0.0]);
         [f[1] as f32, f[2] as f32]
@@ -67,10 +47,7 @@ fn closed_attempts(restart_after_stand_s: f64) -> (Vec<f64>, f64) {
         heading_rad: 0.0,
         roll_pitch_rad: None,
     };
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    for input in merge_inputs(&imu, &mag) {
-        nav.push(&input).unwrap();
-    }
+    let nav = common::run_navigator(&map, config, init, &inputs, None);
     // The stand's end: the first instant after it at which the walker moves again.
     let stand_start_s = kin
         .samples

@@ -4,12 +4,12 @@
 //! the offset is found and subtracted, and the closed loop accepts more matches than
 //! without it; with no offset in the data the tracked value stays near zero.
 
-use fusion::{merge_inputs, IntegrationConfig, Navigator, NavigatorConfig, Solution};
-use ins_pdr::{pair_imu, MagSample, PdrInit, Vec3Sample};
+mod common;
+
+use fusion::{IntegrationConfig, NavigatorConfig, Solution};
+use ins_pdr::PdrInit;
 use mag_map::MagMap;
-use sim::{
-    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Leg, MagErrors, WalkPlan,
-};
+use sim::{Leg, WalkPlan};
 
 /// splitmix64 (no extra dev-dependency).
 struct Rng(u64);
@@ -88,31 +88,12 @@ fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
         start_heading_rad: None,
         legs,
     };
-    let kin = simulate_walk(&plan, &GaitParams::default(), 100.0).unwrap();
-    let s = simulate_imu(&kin, &ImuErrors::midrange(100.0, 4), 4).unwrap();
-    let conv = |v: &Vec<sim::Reading3>| -> Vec<Vec3Sample> {
-        v.iter()
-            .map(|r| Vec3Sample {
-                t_s: r.t_s,
-                xyz: r.xyz,
-            })
-            .collect()
-    };
-    let imu = pair_imu(&conv(&s.gyro), &conv(&s.accel), 0.1).unwrap();
     // ENU field whose [m_h, m_v] feature is the map's (horizontal part north), offset.
     let field_n = |p: [f64; 3]| {
         let m = field.eval(p[0], p[1]);
         [0.0, m[0], m[1] + offset_v_ut]
     };
-    let mag: Vec<MagSample> = simulate_mag(&kin, &field_n, &MagErrors::perfect(50.0), 5)
-        .unwrap()
-        .iter()
-        .map(|r| MagSample {
-            t_s: r.t_s,
-            field_ut: r.field_ut,
-        })
-        .collect();
-    let start_s = 2.0;
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 4);
     let init = PdrInit {
         pos_n_m: [8.0, 6.0, 0.0],
         heading_rad: 0.0,
@@ -122,17 +103,7 @@ fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
         integration,
         ..NavigatorConfig::default()
     };
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    nav.set_matching(false);
-    let mut started = false;
-    for input in &merge_inputs(&imu, &mag) {
-        if !started && input.t_s() >= start_s {
-            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
-            nav.set_matching(true);
-            started = true;
-        }
-        nav.push(input).unwrap();
-    }
+    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
     let closed = nav
         .events()
         .iter()

@@ -52,6 +52,19 @@ enum Command {
     /// Build a map from survey logs, position test logs on it, report errors against
     /// their ground truth (the paper's Table 1).
     Eval(EvalArgs),
+    /// Print the configuration every command runs with (all fields, defaults filled in),
+    /// as TOML or JSON: a starting point for `--config FILE`.
+    Config(ConfigArgs),
+}
+
+#[derive(Debug, Args)]
+struct ConfigArgs {
+    /// Configuration file to merge over the defaults (TOML or JSON, any subset of fields).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Print JSON instead of TOML.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -221,7 +234,19 @@ fn dispatch(command: Command, progress: Progress) -> Result<()> {
         Command::Map(MapCommand::Render { map, out }) => map_render(&map, &out),
         Command::Locate(a) => locate(a),
         Command::Eval(a) => eval(a, progress),
+        Command::Config(a) => print_config(a),
     }
+}
+
+fn print_config(a: ConfigArgs) -> Result<()> {
+    let config = load_config(&a.config)?;
+    let text = if a.json {
+        serde_json::to_string_pretty(&config)?
+    } else {
+        toml::to_string(&config).context("the configuration cannot be written as TOML")?
+    };
+    println!("{text}");
+    Ok(())
 }
 
 fn load_config(path: &Option<PathBuf>) -> Result<PipelineConfig> {

@@ -172,3 +172,52 @@ fn usage_errors_exit_2_and_bad_files_exit_1_without_panicking() {
         "the error names the file: {stderr}"
     );
 }
+
+#[test]
+fn config_prints_every_field_and_reads_back_unchanged() {
+    let bin = env!("CARGO_BIN_EXE_magloc");
+    let out = Command::new(bin).arg("config").output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let toml_text = String::from_utf8(out.stdout).unwrap();
+    let parsed: PipelineConfig = toml::from_str(&toml_text).unwrap();
+    assert_eq!(
+        parsed,
+        PipelineConfig::default(),
+        "TOML output is the defaults"
+    );
+    // A partial file merged over the defaults shows up in the JSON output.
+    let dir = tempfile::tempdir().unwrap();
+    let partial = dir.path().join("partial.json");
+    std::fs::write(
+        &partial,
+        r#"{"navigator":{"integration":{"restart_after_stand_s":0.0}}}"#,
+    )
+    .unwrap();
+    let out = Command::new(bin)
+        .args(["config", "--json", "--config"])
+        .arg(&partial)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: PipelineConfig = serde_json::from_slice(&out.stdout).unwrap();
+    let mut expected = PipelineConfig::default();
+    expected.navigator.integration.restart_after_stand_s = 0.0;
+    assert_eq!(json, expected);
+    // A bad file is a runtime error with the file named.
+    std::fs::write(&partial, "{").unwrap();
+    let out = Command::new(bin)
+        .args(["config", "--config"])
+        .arg(&partial)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("partial.json"));
+}

@@ -45,6 +45,7 @@ pub mod pairing;
 mod pdr;
 mod types;
 pub mod updates;
+pub mod walk_axis;
 
 pub use detect::{
     weinberg_k_from_distance, weinberg_k_from_walks, weinberg_step_length, CalibrationWalk,
@@ -65,3 +66,4 @@ pub use pdr::{
 };
 pub use types::{ImuSample, MagSample, Vec3Sample};
 pub use updates::{StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
+pub use walk_axis::{WalkAxis, WalkAxisConfig};

@@ -27,6 +27,7 @@ use crate::mag::field_feature;
 use crate::mech::Ins;
 use crate::types::{ImuSample, MagSample};
 use crate::updates::{self, StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
+use crate::walk_axis::{WalkAxis, WalkAxisConfig};
 
 /// Settings of [`Pdr`]; every field has a documented default (`PdrConfig::default()`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -228,6 +229,9 @@ pub struct PdrConfig {
     /// position covariance to centimetres and the filter keeps listening to them. 0 =
     /// off. Default 0.2 (see `step_scale_gain`).
     pub pos_noise_m_per_sqrt_m: f64,
+    /// Walking direction relative to the phone from the accelerometer's surge axis,
+    /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
+    pub walk_axis: WalkAxisConfig,
 }
 
 impl Default for PdrConfig {
@@ -280,6 +284,7 @@ impl Default for PdrConfig {
             step_scale_gain: 0.03,
             step_scale_limits: [0.8, 1.25],
             pos_noise_m_per_sqrt_m: 0.2,
+            walk_axis: WalkAxisConfig::default(),
         }
     }
 }
@@ -366,6 +371,12 @@ impl PdrConfig {
             ("clip_min_gyro_rad_s", self.clip_min_gyro_rad_s),
             ("clip_clear_s", self.clip_clear_s),
             ("gyro_clip_tilt_sigma_rad", self.gyro_clip_tilt_sigma_rad),
+            ("walk_axis.memory_strides", self.walk_axis.memory_strides),
+            ("walk_axis.min_axis_ratio", self.walk_axis.min_axis_ratio),
+            (
+                "walk_axis.max_misalignment_rad",
+                self.walk_axis.max_misalignment_rad,
+            ),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -396,6 +407,11 @@ impl PdrConfig {
             ("stand_bias_min_s", self.stand_bias_min_s),
             ("stand_bias_skip_s", self.stand_bias_skip_s),
             ("stand_bias_max_rate_rad_s", self.stand_bias_max_rate_rad_s),
+            ("walk_axis.restart_after_s", self.walk_axis.restart_after_s),
+            (
+                "walk_axis.unsettled_lateral_sigma_m_s",
+                self.walk_axis.unsettled_lateral_sigma_m_s,
+            ),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -690,6 +706,8 @@ pub struct Pdr {
     last_step_peak_s: Option<f64>,
     /// INS velocity over the current step, in the step-constraint frame.
     step_acc: StepVelocityAccumulator,
+    /// Walking direction relative to the phone (`PdrConfig::walk_axis`).
+    walk_axis: WalkAxis,
     /// Steps, summed length (m) and summed interval (s) of the current stride.
     stride: (usize, f64, f64),
     suppress: Vec<(f64, f64)>,
@@ -773,6 +791,7 @@ impl Pdr {
         check_finite("start position", &init.pos_n_m)?;
         check_finite("start heading", &[init.heading_rad])?;
         let step_acc = StepVelocityAccumulator::new(cfg.step_frame);
+        let walk_axis = WalkAxis::new(cfg.walk_axis);
         let mut pdr = Self {
             static_det: StaticDetector::new(cfg.static_detector),
             step_det: StepDetector::new(cfg.step),
@@ -783,6 +802,7 @@ impl Pdr {
             static_run: None,
             last_step_peak_s: None,
             step_acc,
+            walk_axis,
             stride: (0, 0.0, 0.0),
             suppress: Vec::new(),
             step_updates: true,
@@ -970,6 +990,7 @@ impl Pdr {
             self.last_step_peak_s = None;
             self.stride = (0, 0.0, 0.0);
             self.step_acc.reset();
+            self.walk_axis.clear_stride();
             self.stand = None;
             // The walker is taken to walk on through the gap (that is the bridge), so the
             // no-step timeout counts from its end.
@@ -994,6 +1015,10 @@ impl Pdr {
             self.dist_since_flush_m = 0.0;
         }
         self.step_acc.add(ins, dt);
+        if cfg.walk_axis.enabled {
+            self.walk_axis
+                .add(s.t_s, dt, ins.heading_rad(), &ins.f_n_m_s2());
+        }
         let accel_end =
             ClipEpisode::track(&mut self.accel_clip, clipped.accel, s.t_s, cfg.clip_clear_s);
         let gyro_end =
@@ -1004,7 +1029,7 @@ impl Pdr {
             if let Some(speed) = self.last_step_speed_m_s {
                 // The velocity integrated through the clipping is not to be trusted, the
                 // steps are: the walker walks along the heading at the steps' speed.
-                let h = ins.heading_rad();
+                let h = ins.heading_rad() + self.step_acc.walk_angle_rad();
                 let v = ins.vel_n_m_s();
                 let mut dx = crate::ekf::StateVec::zeros();
                 dx[VEL.start] = v.x - speed * h.cos();
@@ -1014,6 +1039,7 @@ impl Pdr {
                 // The stride's velocities so far are not; the next update compares the
                 // velocity since now.
                 self.step_acc.reset();
+                self.walk_axis.clear_stride();
             }
             let mut p = *ekf.covariance();
             if walking {
@@ -1146,6 +1172,10 @@ impl Pdr {
                 self.steps_suppressed += 1;
             } else {
                 self.steps_accepted += 1;
+                if st.t_peak_s - self.last_step_any_s >= cfg.walk_axis.restart_after_s {
+                    // A pause: the phone may have been turned in the hand.
+                    self.walk_axis.restart();
+                }
                 self.last_step_any_s = st.t_peak_s;
                 if let Some(sb) = self.stand_bias.take() {
                     // `older` ends between one and two skips before now.
@@ -1177,6 +1207,7 @@ impl Pdr {
                     None => {
                         self.stride = (0, 0.0, 0.0);
                         self.step_acc.reset();
+                        self.walk_axis.clear_stride();
                         self.stride_clipped = self.accel_clip.is_some() || self.gyro_clip.is_some();
                     }
                     Some(dt_step) => {
@@ -1187,17 +1218,33 @@ impl Pdr {
                             if self.step_updates && self.step_acc.duration_s() > 0.0 {
                                 let speed = self.step_scale * self.stride.1 / self.stride.2;
                                 self.last_step_speed_m_s = Some(speed);
+                                // The stride's walking axis is summed before the update
+                                // (it is the stride's own), and the update teaches no
+                                // attitude until the axis is settled after a stand.
+                                let mut axis_unsettled = false;
+                                if cfg.walk_axis.enabled && !clipping {
+                                    self.walk_axis.end_stride(self.stride.0);
+                                    self.step_acc
+                                        .set_walk_angle_rad(self.walk_axis.misalignment_rad());
+                                    axis_unsettled = !self.walk_axis.settled();
+                                }
                                 let update = if clipping {
                                     updates::step_velocity_only
                                 } else {
                                     updates::step_velocity_robust
                                 };
+                                let mut sigmas = cfg.step_sigmas;
+                                if axis_unsettled {
+                                    sigmas.lateral_m_s = sigmas
+                                        .lateral_m_s
+                                        .max(cfg.walk_axis.unsettled_lateral_sigma_m_s);
+                                }
                                 let (_, m2) = update(
                                     ins,
                                     ekf,
                                     &self.step_acc,
                                     speed,
-                                    &cfg.step_sigmas,
+                                    &sigmas,
                                     cfg.step_gate_mahalanobis2,
                                 )?;
                                 d2 = Some(m2);
@@ -1216,6 +1263,7 @@ impl Pdr {
                             }
                             self.stride = (0, 0.0, 0.0);
                             self.step_acc.reset();
+                            self.walk_axis.clear_stride();
                             self.stride_clipped = false;
                         }
                     }
@@ -1382,6 +1430,9 @@ impl Pdr {
         ekf.set_covariance(p);
         // A new heading: the field direction stored at the stand's start no longer fits.
         self.stand = None;
+        // The given heading is the walking direction: the misalignment starts afresh.
+        self.walk_axis.reset();
+        self.step_acc.set_walk_angle_rad(0.0);
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = heading_rad;
             run.heading_var_store_rad2 = sig.heading_rad * sig.heading_rad;
@@ -1426,7 +1477,7 @@ impl Pdr {
         if gain > 0.0 {
             // The correction is −δr (δr = estimate − truth); along the walking direction
             // (body +y, heading CCW from east) it is positive when the track lagged.
-            let h = ins.heading_rad();
+            let h = ins.heading_rad() + self.step_acc.walk_angle_rad();
             let along_m = -(o.dx[POS.start] * h.cos() + o.dx[POS.start + 1] * h.sin());
             let rel = along_m / self.dist_since_fix_m.max(0.5);
             let [lo, hi] = self.cfg.step_scale_limits;

@@ -174,6 +174,8 @@ pub struct StepVelocityAccumulator {
     /// ∫ H_k dt, columns VEL then ATT.
     h_int: SMatrix<f64, 3, 6>,
     t_int_s: f64,
+    /// Walking direction relative to the frame's forward axis, rad CCW (0 = along it).
+    walk_angle_rad: f64,
 }
 
 impl StepVelocityAccumulator {
@@ -184,7 +186,21 @@ impl StepVelocityAccumulator {
             v_int: Vector3::zeros(),
             h_int: SMatrix::zeros(),
             t_int_s: 0.0,
+            walk_angle_rad: 0.0,
         }
+    }
+
+    /// Sets the walking direction relative to the frame's forward axis, rad CCW about
+    /// up (the phone's misalignment, see [`crate::walk_axis`]); kept across strides.
+    /// The step velocity is then `SL/Δt · [−sin α, cos α, 0]` in the level heading frame
+    /// (the forward axis turned by `α` about body z in the body frame).
+    pub fn set_walk_angle_rad(&mut self, angle_rad: f64) {
+        self.walk_angle_rad = angle_rad;
+    }
+
+    /// See [`StepVelocityAccumulator::set_walk_angle_rad`].
+    pub fn walk_angle_rad(&self) -> f64 {
+        self.walk_angle_rad
     }
 
     /// Adds the epoch that just ended, of length `dt_s`.
@@ -368,7 +384,8 @@ fn step_velocity_misclosure(
     speed_m_s: f64,
     sigmas: &StepVelocitySigmas,
 ) -> Result<(Vector3<f64>, SMatrix<f64, 3, N_STATES>, Matrix3<f64>)> {
-    check_finite("step speed", &[speed_m_s])?;
+    check_finite("step speed", &[speed_m_s, acc.walk_angle_rad])?;
+    let (sa, ca) = acc.walk_angle_rad.sin_cos();
     if acc.t_int_s <= 0.0 {
         return Err(InsPdrError::InvalidInput(
             "step velocity: empty step".into(),
@@ -382,14 +399,14 @@ fn step_velocity_misclosure(
         .copy_from(&hm.fixed_columns::<3>(3));
     let v = acc.mean_velocity_m_s();
     let (z, r) = match acc.frame {
-        StepFrame::LevelHeading => (
-            v - Vector3::new(0.0, speed_m_s, 0.0),
-            Matrix3::from_diagonal(&Vector3::new(
-                sigmas.lateral_m_s.powi(2),
-                sigmas.forward_m_s.powi(2),
-                sigmas.vertical_m_s.powi(2),
-            )),
-        ),
+        // Eq. 9 with the walking direction turned by the misalignment (0 by default).
+        StepFrame::LevelHeading => (v - Vector3::new(-sa, ca, 0.0) * speed_m_s, {
+            // The forward and lateral sigmas along the turned axes.
+            let (d, l) = (Vector3::new(-sa, ca, 0.0), Vector3::new(ca, sa, 0.0));
+            d * d.transpose() * sigmas.forward_m_s.powi(2)
+                + l * l.transpose() * sigmas.lateral_m_s.powi(2)
+                + Vector3::z() * Vector3::z().transpose() * sigmas.vertical_m_s.powi(2)
+        }),
         StepFrame::Body { forward_b } => {
             check_finite("step forward axis", &forward_b)?;
             let fwd = Vector3::from(forward_b);
@@ -400,6 +417,7 @@ fn step_velocity_misclosure(
                 ));
             }
             let u = fwd / n;
+            let u = Vector3::new(ca * u.x - sa * u.y, sa * u.x + ca * u.y, u.z);
             let pf = u * u.transpose();
             // Forward sigma along the axis, the lateral one across it (body axes do not
             // separate lateral from vertical).

@@ -1,5 +1,6 @@
 //! Diagnostic: runs the INS-based PDR alone over a real log and prints the error at each
 //! ground-truth point. `cargo run --release -p ins-pdr --example real_diag -- gsd|ilc FILE [CSV_OUT]`;
+//! `WALK_AXIS_TRACE=1` prints the walking-axis estimate at every step update (AXIS lines).
 //! `PDR_CONFIG=cfg.json` replaces `PdrConfig::default()` (JSON, every field optional).
 //! Minimal readers (the project's readers are in `sensor-log`, which depends on this
 //! crate); positioning starts at the first truth point, heading towards the first truth
@@ -212,6 +213,8 @@ fn main() {
     let mut stand_field: Vec<Option<(f64, f64)>> = vec![None; stands.len()];
     let mut mi = 0;
     let mut last_t: Option<f64> = None;
+    // Per step update: time, raw walking-axis estimate and the misalignment applied, rad.
+    let mut axis_trace: Vec<(f64, Option<f64>, f64)> = Vec::new();
     for s in &imu {
         if !started && s.t_s >= t0 {
             pdr.reset_pose(init.pos_n_m, heading).expect("reset");
@@ -234,6 +237,10 @@ fn main() {
             continue;
         }
         let st = o.state;
+        if o.step.and_then(|s| s.update_mahalanobis2).is_some() {
+            let w = pdr.walk_axis();
+            axis_trace.push((st.t_s, w.estimate_rad(), w.misalignment_rad()));
+        }
         if let (Some(tp), Some(ins)) = (last_t, pdr.ins()) {
             let dt = st.t_s - tp;
             let c_nb = ins.c_nb();
@@ -393,6 +400,16 @@ fn main() {
         let (a, b) = (log.truth.get(i)?.1, log.truth.get(i + 1)?.1);
         Some((b[1] - a[1]).atan2(b[0] - a[0]))
     };
+    // Median walking-axis estimate (degrees) over the step updates in [t0, t1].
+    let median_axis = |t0: f64, t1: f64| {
+        let mut v: Vec<f64> = axis_trace
+            .iter()
+            .filter(|x| x.0 >= t0 && x.0 <= t1)
+            .filter_map(|x| x.1)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).map_or(f64::NAN, |x| x.to_degrees())
+    };
     // Corners: consecutive segments turning by more than 30°: the change of the direction
     // error against the truth's turn (a gyro scale error makes it proportional).
     for i in 1..log.truth.len().saturating_sub(1) {
@@ -406,8 +423,10 @@ fn main() {
                 && turn.abs() < 150f64.to_radians()
                 && (b[0] - a[0]).hypot(b[1] - a[1]) >= 2.0
             {
+                let axis_change = median_axis(log.truth[i].0, log.truth[i + 1].0)
+                    - median_axis(log.truth[i - 1].0, log.truth[i].0);
                 println!(
-                    "CORNER t {:9.1} truth turn {:7.1}° jump {:6.1}°",
+                    "CORNER t {:9.1} truth turn {:7.1}° axis change {axis_change:6.1}° jump {:6.1}°",
                     log.truth[i].0,
                     turn.to_degrees(),
                     (e1 - e0).to_degrees()
@@ -433,11 +452,14 @@ fn main() {
                     (Some(h0), Some(h1)) => (h1.1 - h0.1).to_degrees(),
                     _ => f64::NAN,
                 };
+                let ax0 = median_axis(log.truth[i - 1].0, a.0);
+                let ax1 = median_axis(b.0, log.truth.get(i + 2).map_or(f64::INFINITY, |x| x.0));
                 println!(
-                    "JUMP t {:9.1} INS turn over the stand {ins_turn:7.1}° truth turn {turn:7.1}° direction error before {:6.1}° after {:6.1}° jump {:6.1}°",
+                    "JUMP t {:9.1} INS turn over the stand {ins_turn:7.1}° truth turn {turn:7.1}° direction error before {:6.1}° after {:6.1}° axis before {ax0:6.1}° after {ax1:6.1}° change {:6.1}° jump {:6.1}°",
                     a.0,
                     e0.to_degrees(),
                     e1.to_degrees(),
+                    ax1 - ax0,
                     (e1 - e0).to_degrees()
                 );
             }
@@ -452,6 +474,15 @@ fn main() {
             a + 3.0,
             h - fast - slow
         );
+    }
+    if std::env::var_os("WALK_AXIS_TRACE").is_some() {
+        for (t, e, a) in &axis_trace {
+            println!(
+                "AXIS t {t:9.1} estimate {:6.1}° applied {:6.1}°",
+                e.map_or(f64::NAN, f64::to_degrees),
+                a.to_degrees()
+            );
+        }
     }
     let n = errs.len().max(1) as f64;
     let mean = errs.iter().sum::<f64>() / n;

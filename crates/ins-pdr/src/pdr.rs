@@ -888,6 +888,11 @@ impl Pdr {
         self.clipped_samples
     }
 
+    /// The walking-axis estimate (`PdrConfig::walk_axis`; nothing is summed while off).
+    pub fn walk_axis(&self) -> &WalkAxis {
+        &self.walk_axis
+    }
+
     /// The settings.
     pub fn config(&self) -> &PdrConfig {
         &self.cfg

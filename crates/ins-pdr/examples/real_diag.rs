@@ -161,6 +161,22 @@ fn main() {
         heading_rad: heading,
         roll_pitch_rad: None,
     };
+    // Hard iron from the magnetometer before the first truth point (the calibration
+    // twirl of the IPIN logs), for the FIELDPASS lines.
+    let pre: Vec<[f64; 3]> = log
+        .mag
+        .iter()
+        .filter(|m| m.t_s < t0)
+        .map(|m| m.xyz)
+        .collect();
+    let fit = ins_pdr::fit_hard_iron(&pre, &ins_pdr::HardIronConfig::default()).ok();
+    let hard_iron = fit.map_or([0.0; 3], |f| f.bias_ut);
+    eprintln!(
+        "hard iron {hard_iron:.1?} µT, radius {:.1} µT, rms residual {:.2} µT, from {} samples",
+        fit.map_or(f64::NAN, |f| f.radius_ut),
+        fit.map_or(f64::NAN, |f| f.rms_residual_ut),
+        pre.len()
+    );
     let mut pdr = Pdr::new(cfg, init).expect("pdr");
     let mut out = args
         .get(3)
@@ -215,6 +231,9 @@ fn main() {
     let mut last_t: Option<f64> = None;
     // Per step update: time, raw walking-axis estimate and the misalignment applied, rad.
     let mut axis_trace: Vec<(f64, Option<f64>, f64)> = Vec::new();
+    // Per magnetometer sample after the start: time and the direction of the
+    // hard-iron-corrected horizontal field in the n-frame (INS attitude), rad.
+    let mut mag_dirs: Vec<(f64, f64)> = Vec::new();
     for s in &imu {
         if !started && s.t_s >= t0 {
             pdr.reset_pose(init.pos_n_m, heading).expect("reset");
@@ -283,6 +302,11 @@ fn main() {
             let Some(ins) = pdr.ins() else { continue };
             let f_n = ins.c_nb() * nalgebra::Vector3::from(m.xyz);
             let dir = f_n.y.atan2(f_n.x);
+            let fc =
+                ins.c_nb() * (nalgebra::Vector3::from(m.xyz) - nalgebra::Vector3::from(hard_iron));
+            if fc.x.hypot(fc.y) >= 5.0 {
+                mag_dirs.push((m.t_s, fc.y.atan2(fc.x)));
+            }
             for (k, &(a, b)) in stands.iter().enumerate() {
                 if m.t_s >= a && m.t_s <= b {
                     stand_field[k] = Some(match stand_field[k] {
@@ -462,6 +486,51 @@ fn main() {
                     ax1 - ax0,
                     (e1 - e0).to_degrees()
                 );
+                // The walk back passes the same points: at a fixed point the field is
+                // fixed in the n-frame, so the change of the computed field direction
+                // between the passes (1 m bins of the distance from the stand, from
+                // 1.5 m, truth positions interpolated in time) is the change of the INS
+                // heading error across the stand.
+                if let Some(&c) = log.truth.get(i + 2) {
+                    let pre_seg = (log.truth[i - 1], a);
+                    let post_seg = (b, c);
+                    let bins = 40usize;
+                    let mut sums = vec![[0.0f64; 4]; bins];
+                    for &(t, dir) in &mag_dirs {
+                        for (k, seg) in [pre_seg, post_seg].iter().enumerate() {
+                            let ((ta, pa), (tb, pb)) = *seg;
+                            if t > ta && t < tb {
+                                let u = (t - ta) / (tb - ta);
+                                let p = [pa[0] + u * (pb[0] - pa[0]), pa[1] + u * (pb[1] - pa[1])];
+                                let d = (p[0] - a.1[0]).hypot(p[1] - a.1[1]);
+                                let bin = d.floor() as usize;
+                                if d >= 1.5 && bin < bins {
+                                    sums[bin][2 * k] += dir.cos();
+                                    sums[bin][2 * k + 1] += dir.sin();
+                                }
+                            }
+                        }
+                    }
+                    let mut deltas: Vec<f64> = sums
+                        .iter()
+                        .filter(|v| v[0].hypot(v[1]) > 0.0 && v[2].hypot(v[3]) > 0.0)
+                        .map(|v| {
+                            let d = v[3].atan2(v[2]) - v[1].atan2(v[0]);
+                            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                                - std::f64::consts::PI
+                        })
+                        .collect();
+                    deltas.sort_by(f64::total_cmp);
+                    if let Some(&m) = deltas.get(deltas.len() / 2) {
+                        println!(
+                            "FIELDPASS t {:9.1} bins {} field direction change (walk back - walk in, same points) median {:6.1}° jump {:6.1}°",
+                            a.0,
+                            deltas.len(),
+                            m.to_degrees(),
+                            (e1 - e0).to_degrees()
+                        );
+                    }
+                }
             }
         }
     }

@@ -211,6 +211,8 @@ fn main() {
         .map(|w| (w[0].0 + 5.0, w[1].0 - 2.0))
         .collect();
     let mut stand_sums = vec![[0.0f64; 5]; stands.len()];
+    // Unwrapped INS heading at the first and last epoch of each stand window, rad.
+    let mut stand_heading: Vec<Option<(f64, f64)>> = vec![None; stands.len()];
     // The same stands from 3 s before the first mark (the turn on arrival included) to
     // 1 s after the second: [INS heading change (unwrapped), ∫ bias-compensated vertical
     // rate where |rate| > 10 °/s (the turn), ∫ where slower] in rad.
@@ -327,6 +329,12 @@ fn main() {
                 - std::f64::consts::PI;
         }
         heading_last = Some(st.heading_rad);
+        for (k, &(a, b)) in stands.iter().enumerate() {
+            if st.t_s >= a && st.t_s <= b {
+                let h = &mut stand_heading[k];
+                *h = Some((h.map_or(heading_unwrapped, |x| x.0), heading_unwrapped));
+            }
+        }
         while ti < log.truth.len() && log.truth[ti].0 <= st.t_s {
             let (tt, pt) = log.truth[ti];
             let p = match prev {
@@ -389,11 +397,17 @@ fn main() {
             .ok();
         }
     }
-    for ((&(a, _), acc), fd) in stands.iter().zip(&stand_sums).zip(&stand_field) {
+    for (((&(a, _), acc), fd), hd) in stands
+        .iter()
+        .zip(&stand_sums)
+        .zip(&stand_field)
+        .zip(&stand_heading)
+    {
         let [ts, tt, is, ia, ib] = *acc;
         let field_deg = fd.map_or(f64::NAN, |(d0, d1)| (d1 - d0).to_degrees());
+        let heading_deg = hd.map_or(f64::NAN, |(h0, h1)| (h1 - h0).to_degrees());
         println!(
-            "STAND t {a:9.1} {tt:5.1} s static {:4.2} vertical rate °/s: all epochs {:6.2} static epochs {:6.2} filter bias {:6.2} field direction change {:6.1}°",
+            "STAND t {a:9.1} {tt:5.1} s static {:4.2} vertical rate °/s: all epochs {:6.2} static epochs {:6.2} filter bias {:6.2} INS heading change {heading_deg:6.1}° field direction change {:6.1}°",
             ts / tt.max(1e-9),
             (ia / tt.max(1e-9)).to_degrees(),
             (is / ts.max(1e-9)).to_degrees(),

@@ -10,8 +10,9 @@
 //!   no filter: the track is the INS's, placed.
 //! - `mm_ins` (closed loop, section 2.4): a second PDR whose EKF takes every accepted match
 //!   as a horizontal position measurement (eqs. 25-27) with the match covariance, behind a
-//!   Mahalanobis gate; its corrected track is both the output and the contour of the
-//!   next sequence.
+//!   Mahalanobis gate; its corrected track is the contour of the next sequence and,
+//!   with a share of each fix's remaining correction added
+//!   ([`IntegrationConfig::output_fix_share`]), the output.
 
 use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
 use mag_map::{MagMap, MapPyramid};
@@ -38,13 +39,6 @@ pub struct IntegrationConfig {
     /// Factor on the match covariance before it enters the EKF. Default 4.0 (the
     /// 70 resampled points of a 7 m sequence are far from independent).
     pub match_cov_scale: f64,
-    /// Residual-scaled floor of a closed-loop match's position sigma, metres per µT of
-    /// the match's RMS residual: the floor becomes `max(match_sigma_floor_m, this ×
-    /// rms_residual_ut)`. The scaled `σ² H⁻¹` of a 7 m match is a few centimetres, far
-    /// below the fixed floor, so every match gets nearly the same weight, while the
-    /// accepted matches' errors grow with their residual (synthetic building A, by
-    /// residual quartile: RMS 0.11, 0.23, 0.33, 0.41 m). 0 = off (the fixed floor only).
-    pub match_sigma_per_residual_m_per_ut: f64,
     /// Lower bound on the prior position sigma given to the matcher's jump gate, metres.
     /// Default 1.0.
     pub prior_sigma_floor_m: f64,
@@ -64,30 +58,6 @@ pub struct IntegrationConfig {
     /// 5° keeps the synthetic MM/INS RMS within 0.05 m of that and gives the best IPIN
     /// p75).
     pub heading_sigma_floor_deg: f64,
-    /// Feed the EKF the match's position consistent with the heading the EKF actually
-    /// takes, not the newest point's position under the match's own rotation. A match
-    /// turns its 7 m window about the newest point, so its shift and turn are strongly
-    /// correlated (the window's centroid lies 3.5 m back: a turn of the window moves it
-    /// sideways, and the shift compensates). The heading fix, floored at
-    /// [`IntegrationConfig::heading_sigma_floor_deg`], takes only a small part of the
-    /// turn, while the position fix took the newest point as if all of it were taken.
-    /// On, the heading fix is applied first, and the position fix is the shift
-    /// conditioned on the turn the filter adopted (`shift + g (turn_adopted − turn)`,
-    /// `g = C_shift,turn / C_turn,turn` from the match's covariance; R the conditional
-    /// covariance, floored as before). Default off.
-    pub turn_consistent_position: bool,
-    /// Wander of the walking direction against the phone's heading, degrees per √m
-    /// walked: a hand-held phone's pointing drifts from the walking direction (the gyro
-    /// sees the phone turn, the walker did not), which the EKF's heading, driven by the
-    /// gyro's noise only, does not expect, so its heading variance stays small and the
-    /// heading fixes hardly move it (measured on the synthetic buildings: the closed
-    /// loop's walking direction is 3-6° off, RMS, with an autocorrelation of 0.6-0.8
-    /// over 5 s, so the track drifts 7-13 cm sideways per metre between fixes). On, the
-    /// navigator keeps the heading variance the EKF would have with this random walk
-    /// (grown per metre walked, reduced by each heading fix) and gives each fix the
-    /// gain that variance implies, by lowering the fix's sigma when that gain exceeds
-    /// the EKF's own. 0 = off.
-    pub heading_wander_deg_per_sqrt_m: f64,
     /// Share of the closed-loop fix's remaining correction added to the `mm_ins`
     /// output (not to the filter): after an accepted fix the EKF has moved only part of
     /// the way to it (about half, by the gain), and its track at the match epochs is
@@ -98,22 +68,12 @@ pub struct IntegrationConfig {
     /// after the update), held until the next fix or for
     /// [`IntegrationConfig::output_fix_hold_m`] walked. The filter, the matches and
     /// their gating do not change. 0 = off (the output is the filter's position).
+    /// Default 0.5 (measured in `docs/results.md`, "Where the MM/INS error comes
+    /// from": synthetic MM/INS RMS 2-3 % and median 5-7 % lower, IPIN 2023, ILC and
+    /// `cargo xtask faults` unchanged).
     pub output_fix_share: f64,
     /// How far that output offset is held after its fix, metres walked. Default 2.
     pub output_fix_hold_m: f64,
-    /// Average each closed-loop position fix with up to this many previous accepted
-    /// ones, each carried to the current epoch by the closed loop's own dead-reckoned
-    /// displacement since (its track minus the corrections applied since). Consecutive
-    /// matches share 6 of their 7 m of data, so their errors are correlated (synthetic
-    /// buildings: lag-1 autocorrelation 0.7-0.8, about 0 after 5 matches) and the EKF,
-    /// which takes each as independent and only part of each, lags behind them (its own
-    /// error at the match epochs is 10-45 % larger than the matches'); the mean of the
-    /// last five carried matches is 20-25 % more accurate than one. 0 = off (the newest
-    /// match alone).
-    pub match_average_count: usize,
-    /// Oldest walked distance a fix may be carried over to enter that mean, metres.
-    /// Default 5.
-    pub match_average_max_m: f64,
     /// Growth of the matcher's prior position sigma with the distance walked since the
     /// last accepted closed-loop match, metres per metre (added in quadrature to the
     /// EKF's own covariance). The EKF's covariance grows with its process noise, which
@@ -277,17 +237,12 @@ impl Default for IntegrationConfig {
             gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
             match_sigma_floor_m: 0.3,
             match_cov_scale: 4.0,
-            match_sigma_per_residual_m_per_ut: 0.0,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
             heading_updates: true,
             heading_sigma_floor_deg: 5.0,
-            turn_consistent_position: false,
-            heading_wander_deg_per_sqrt_m: 0.0,
-            output_fix_share: 0.0,
+            output_fix_share: 0.5,
             output_fix_hold_m: 2.0,
-            match_average_count: 0,
-            match_average_max_m: 5.0,
             prior_growth_per_m: 0.1,
             prior_growth_max_m: 2.0,
             gate_recovery_matches: 3,
@@ -489,7 +444,8 @@ pub struct NavOutput {
     pub ins_m: [f64; 2],
     /// Open-loop matched position, metres (equals `ins_m` before the first accepted match).
     pub mm_m: [f64; 2],
-    /// Closed-loop position, metres.
+    /// Closed-loop position, metres: the filter's, plus
+    /// [`IntegrationConfig::output_fix_share`] of the last fix's remaining correction.
     pub mm_ins_m: [f64; 2],
     /// Closed-loop heading, rad (ENU, counter-clockwise from east).
     pub heading_rad: f64,
@@ -546,22 +502,9 @@ pub struct Navigator {
     gated_corrections: Vec<[f64; 2]>,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
-    /// Distance walked by the closed loop in all, metres, and the sum of all position
-    /// corrections applied to it, metres: a fix carried from then to now moves by the
-    /// track's displacement minus the corrections since.
-    closed_walked_m: f64,
-    closed_jumps_m: [f64; 2],
-    /// The closed loop's heading variance with the walking-direction wander
-    /// ([`IntegrationConfig::heading_wander_deg_per_sqrt_m`]), rad²; `None` until the
-    /// first heading fix (or after a reset).
-    wander_heading_var_rad2: Option<f64>,
     /// Offset of the `mm_ins` output from the filter's position
     /// ([`IntegrationConfig::output_fix_share`]), metres.
     output_offset_m: [f64; 2],
-    /// Accepted closed-loop fixes for [`IntegrationConfig::match_average_count`], oldest
-    /// first: the fix, the track's position then (before the update), the correction
-    /// sum then, and `closed_walked_m` then.
-    recent_fixes: Vec<RecentFix>,
     /// Attempts in a row on which re-acquisition was due (searched or throttled), since
     /// the last accepted match or the last fault.
     reacquire_run: usize,
@@ -660,11 +603,7 @@ impl Navigator {
             walked_since_match_m: 0.0,
             last_closed_xy: None,
             gated_corrections: Vec::new(),
-            closed_walked_m: 0.0,
-            closed_jumps_m: [0.0; 2],
-            wander_heading_var_rad2: None,
             output_offset_m: [0.0; 2],
-            recent_fixes: Vec::new(),
             attempts_since_match: 0,
             reacquire_run: 0,
             reacquire_searches: 0,
@@ -734,8 +673,6 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
-        self.recent_fixes.clear();
-        self.wander_heading_var_rad2 = None;
         self.output_offset_m = [0.0; 2];
         self.attempts_since_match = 0;
         self.reacquire_run = 0;
@@ -813,12 +750,12 @@ impl Navigator {
                 };
                 self.last_closed = Some(b.state);
                 let matched = std::mem::take(&mut self.matched_since_output);
-                let offset =
-                    if self.walked_since_match_m <= self.config.integration.output_fix_hold_m {
-                        self.output_offset_m
-                    } else {
-                        [0.0; 2]
-                    };
+                let ic = &self.config.integration;
+                let offset = if self.walked_since_match_m <= ic.output_fix_hold_m {
+                    self.output_offset_m
+                } else {
+                    [0.0; 2]
+                };
                 Ok(Some(NavOutput {
                     t_s: s.t_s,
                     ins_m,
@@ -931,106 +868,16 @@ impl Navigator {
         }
     }
 
-    /// R for the EKF from a match: scaled `σ² H⁻¹`, floored (with the residual-scaled
-    /// floor of [`IntegrationConfig::match_sigma_per_residual_m_per_ut`] when
-    /// `residual_floor`, i.e. for the closed loop).
-    fn match_covariance(&self, m: &Match, residual_floor: bool) -> [[f64; 2]; 2] {
+    /// R for the EKF from a match: scaled `σ² H⁻¹`, floored.
+    fn match_covariance(&self, m: &Match) -> [[f64; 2]; 2] {
         let ic = &self.config.integration;
         let c = m.position_covariance_m2;
-        let mut floor_m = ic.match_sigma_floor_m;
-        if residual_floor && m.rms_residual_ut.is_finite() {
-            floor_m = floor_m.max(ic.match_sigma_per_residual_m_per_ut * m.rms_residual_ut);
-        }
-        let f = floor_m.powi(2);
+        let f = ic.match_sigma_floor_m.powi(2);
         let off = 0.5 * (c[(0, 1)] + c[(1, 0)]) * ic.match_cov_scale;
         [
             [c[(0, 0)] * ic.match_cov_scale + f, off],
             [off, c[(1, 1)] * ic.match_cov_scale + f],
         ]
-    }
-
-    /// The match's fix of the position `now` if the window is turned by `adopted_rad`
-    /// instead of the match's own turn (see
-    /// [`IntegrationConfig::turn_consistent_position`]): the shift conditioned on that
-    /// turn, and its conditional covariance, scaled and floored as in
-    /// [`Navigator::match_covariance`].
-    fn turn_consistent_fix(
-        &self,
-        m: &Match,
-        now: [f64; 2],
-        adopted_rad: f64,
-    ) -> ([f64; 2], [[f64; 2]; 2]) {
-        let c = &m.covariance;
-        let c_tt = c[(2, 2)];
-        if !(c_tt.is_finite() && c_tt > 0.0) {
-            return (m.transform(now), self.match_covariance(m, true));
-        }
-        let g = [c[(0, 2)] / c_tt, c[(1, 2)] / c_tt];
-        let d_rad = adopted_rad - m.xi[2];
-        let mut cm = *m;
-        cm.xi = [m.xi[0] + g[0] * d_rad, m.xi[1] + g[1] * d_rad, adopted_rad];
-        for i in 0..2 {
-            for j in 0..2 {
-                cm.position_covariance_m2[(i, j)] = c[(i, j)] - g[i] * g[j] * c_tt;
-            }
-        }
-        (cm.transform(now), self.match_covariance(&cm, true))
-    }
-
-    /// The sigma to give a heading fix of sigma `sigma_rad` so that the EKF (heading
-    /// variance `ekf_var_rad2`) takes the gain it would with the walking-direction
-    /// wander of [`IntegrationConfig::heading_wander_deg_per_sqrt_m`], and that
-    /// variance updated for the fix. `sigma_rad` itself when off or when the EKF's own
-    /// gain is the larger.
-    fn wander_heading_sigma(&mut self, sigma_rad: f64, ekf_var_rad2: f64) -> f64 {
-        let ic = &self.config.integration;
-        if !(ic.heading_wander_deg_per_sqrt_m > 0.0 && ic.heading_updates) {
-            return sigma_rad;
-        }
-        let p = ekf_var_rad2.max(0.0);
-        let v = self.wander_heading_var_rad2.unwrap_or(p).max(p);
-        let r = sigma_rad * sigma_rad;
-        let gain = wander_gain(v, r);
-        self.wander_heading_var_rad2 = Some((1.0 - gain) * v);
-        if gain <= wander_gain(p, r) || p <= 0.0 {
-            return sigma_rad;
-        }
-        // p / (p + s²) = gain  ⇔  s² = p (1 − gain) / gain.
-        (p * (1.0 - gain) / gain).sqrt().max(1e-6)
-    }
-
-    /// The closed-loop fix `z_m` for the current position `now_m` averaged with the
-    /// recent accepted ones carried to now ([`IntegrationConfig::match_average_count`]),
-    /// and `z_m` stored among them. `z_m` itself when the average is off.
-    fn averaged_fix(&mut self, z_m: [f64; 2], now_m: [f64; 2]) -> [f64; 2] {
-        let ic = self.config.integration;
-        if ic.match_average_count == 0 {
-            return z_m;
-        }
-        let walked = self.closed_walked_m;
-        let jumps = self.closed_jumps_m;
-        self.recent_fixes
-            .retain(|f| walked - f.walked_m <= ic.match_average_max_m);
-        while self.recent_fixes.len() > ic.match_average_count {
-            self.recent_fixes.remove(0);
-        }
-        let mut sum = z_m;
-        for f in &self.recent_fixes {
-            let carried = f.carried_to(now_m, jumps);
-            sum[0] += carried[0];
-            sum[1] += carried[1];
-        }
-        let n = (self.recent_fixes.len() + 1) as f64;
-        if self.recent_fixes.len() == ic.match_average_count {
-            self.recent_fixes.remove(0);
-        }
-        self.recent_fixes.push(RecentFix {
-            z_m,
-            track_m: now_m,
-            jumps_m: jumps,
-            walked_m: walked,
-        });
-        [sum[0] / n, sum[1] / n]
     }
 
     /// Records a step of the closed loop's PDR; true once per stand, at the epoch when
@@ -1239,17 +1086,7 @@ impl Navigator {
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
         if let Some(q) = self.last_closed_xy {
-            let d_m = (p[0] - q[0]).hypot(p[1] - q[1]);
-            self.walked_since_match_m += d_m;
-            self.closed_walked_m += d_m;
-            if let Some(v) = self.wander_heading_var_rad2.as_mut() {
-                let q = self
-                    .config
-                    .integration
-                    .heading_wander_deg_per_sqrt_m
-                    .to_radians();
-                *v += q * q * d_m;
-            }
+            self.walked_since_match_m += (p[0] - q[0]).hypot(p[1] - q[1]);
         }
         if let (Some(q), Some(w)) = (self.last_closed_xy, self.walk_offset.as_mut()) {
             let rw = self.config.integration.walk_offset_rw_ut_sqrt_m;
@@ -1365,7 +1202,7 @@ impl Navigator {
                 Some(h) => m.transform(h.rigid().apply(now)),
                 None => m.transform(now),
             };
-            let r = self.match_covariance(&m, true);
+            let r = self.match_covariance(&m);
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
@@ -1402,8 +1239,6 @@ impl Navigator {
                 let heading = state.heading_rad + turn_rad + m.xi[2];
                 self.closed
                     .reset_pose([z[0], z[1], state.pos_n_m[2]], heading)?;
-                self.recent_fixes.clear();
-                self.wander_heading_var_rad2 = None;
                 self.output_offset_m = [0.0; 2];
                 event.recovered = true;
                 event.accepted = true;
@@ -1429,8 +1264,6 @@ impl Navigator {
                 // The filter was over-confident: let it take the correction.
                 let size = correction[0].hypot(correction[1]);
                 self.closed.inflate_position_sigma(size)?;
-                // The filter was off: the fixes before this one are not to be averaged.
-                self.recent_fixes.clear();
                 event.recovered = true;
             }
             if passed || recovered {
@@ -1447,42 +1280,24 @@ impl Navigator {
                     self.heading_suspect = false;
                 }
                 let heading_before = state.heading_rad;
-                let ic = self.config.integration;
+                self.closed.update_position_2d(z, r)?;
                 // The match's rotation as a heading fix (beyond the paper, which feeds
                 // back the position only): a phone pointing a few degrees off the walking
                 // direction otherwise keeps bending the track between fixes.
-                let heading_sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
-                    .sqrt()
-                    .max(ic.heading_sigma_floor_deg.to_radians());
-                let heading_sigma =
-                    self.wander_heading_sigma(heading_sigma, state.heading_var_rad2);
-                if ic.turn_consistent_position {
-                    if ic.heading_updates {
-                        self.closed
-                            .update_heading(heading_before + m.xi[2], heading_sigma)?;
-                    }
-                    let adopted_rad = self
-                        .closed
-                        .state()
-                        .map_or(0.0, |s| wrap_pi(s.heading_rad - heading_before));
-                    let (zc, rc) = self.turn_consistent_fix(&m, now, adopted_rad);
-                    let zc = self.averaged_fix(zc, now);
-                    self.closed.update_position_2d(zc, rc)?;
-                } else {
-                    let za = self.averaged_fix(z, now);
-                    self.closed.update_position_2d(za, r)?;
-                    if ic.heading_updates {
-                        self.closed
-                            .update_heading(heading_before + m.xi[2], heading_sigma)?;
-                    }
+                let ic = self.config.integration;
+                if ic.heading_updates {
+                    let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
+                        .sqrt()
+                        .max(ic.heading_sigma_floor_deg.to_radians());
+                    self.closed
+                        .update_heading(heading_before + m.xi[2], sigma)?;
                 }
                 event.accepted = true;
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 if let Some(after) = self.closed.state() {
-                    self.closed_jumps_m[0] += after.pos_n_m[0] - before[0];
-                    self.closed_jumps_m[1] += after.pos_n_m[1] - before[1];
-                    let share = ic.output_fix_share;
+                    // The output takes more of the fix than the filter did.
+                    let share = self.config.integration.output_fix_share;
                     self.output_offset_m = [
                         share * (z[0] - after.pos_n_m[0]),
                         share * (z[1] - after.pos_n_m[1]),
@@ -1577,7 +1392,7 @@ impl Navigator {
         // for the jump is, for the open loop's gate, a gated match like any other.
         let jumped = m.verdict == mm_gn::Verdict::Rejected(RejectReason::JumpTooLarge);
         if m.verdict.is_accepted() || (ic.open_loop_gate && jumped) {
-            let r = self.match_covariance(&m, false);
+            let r = self.match_covariance(&m);
             let proposed = m.rigid().after(&placement);
             let verdict = if ic.open_loop_gate {
                 let newest = self.open.sequence.newest().map_or(p, |q| q.position_m);
@@ -1749,45 +1564,6 @@ impl Hypothesis {
 }
 
 /// `dᵀ S⁻¹ d` for a symmetric 2 x 2 `s`; infinite when `s` is not positive definite.
-/// An accepted closed-loop fix kept for [`IntegrationConfig::match_average_count`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct RecentFix {
-    /// The fix, metres.
-    z_m: [f64; 2],
-    /// The closed loop's position when it was applied (before the update), metres.
-    track_m: [f64; 2],
-    /// The sum of the corrections applied before it, metres.
-    jumps_m: [f64; 2],
-    /// Distance the closed loop had walked then, metres.
-    walked_m: f64,
-}
-
-impl RecentFix {
-    /// The fix carried to the track position `now_m` (with the correction sum
-    /// `jumps_m`): moved by the dead-reckoned displacement since, the track's
-    /// displacement less the corrections applied in between.
-    fn carried_to(&self, now_m: [f64; 2], jumps_m: [f64; 2]) -> [f64; 2] {
-        [
-            self.z_m[0] + (now_m[0] - self.track_m[0]) - (jumps_m[0] - self.jumps_m[0]),
-            self.z_m[1] + (now_m[1] - self.track_m[1]) - (jumps_m[1] - self.jumps_m[1]),
-        ]
-    }
-}
-
-/// Scalar Kalman gain of a measurement of variance `r` on a state of variance `v`.
-fn wander_gain(v: f64, r: f64) -> f64 {
-    if v + r > 0.0 {
-        v / (v + r)
-    } else {
-        0.0
-    }
-}
-
-/// An angle wrapped to (−π, π], rad.
-fn wrap_pi(a_rad: f64) -> f64 {
-    a_rad.sin().atan2(a_rad.cos())
-}
-
 fn mahalanobis2(d: [f64; 2], s: [[f64; 2]; 2]) -> f64 {
     let off = 0.5 * (s[0][1] + s[1][0]);
     let det = s[0][0] * s[1][1] - off * off;

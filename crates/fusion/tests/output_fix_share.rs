@@ -1,4 +1,4 @@
-//! `IntegrationConfig::output_fix_share` end to end: a simulated walk over an exact
+//! `IntegrationConfig::output_fix_share` (default 0.5) end to end: a simulated walk over an exact
 //! synthetic map. The share moves only the `mm_ins` output towards each accepted fix:
 //! the closed loop itself (its matches, their verdicts and positions, its heading) is
 //! the same as without it, while the output right after each accepted fix is closer to
@@ -90,13 +90,20 @@ fn run(integration: IntegrationConfig) -> Run {
     }
 }
 
+fn off() -> IntegrationConfig {
+    IntegrationConfig {
+        output_fix_share: 0.0,
+        ..IntegrationConfig::default()
+    }
+}
+
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 #[test]
 fn the_share_moves_the_output_towards_each_fix_and_leaves_the_filter_alone() {
-    let off = run(IntegrationConfig::default());
+    let off = run(off());
     let on = run(IntegrationConfig {
         output_fix_share: 1.0,
         ..IntegrationConfig::default()
@@ -144,7 +151,7 @@ fn the_share_moves_the_output_towards_each_fix_and_leaves_the_filter_alone() {
 
 #[test]
 fn the_offset_is_dropped_beyond_the_hold_distance() {
-    let off = run(IntegrationConfig::default());
+    let off = run(off());
     // A hold of 0 m: the offset shows only while nothing was walked since the fix.
     let on = run(IntegrationConfig {
         output_fix_share: 1.0,

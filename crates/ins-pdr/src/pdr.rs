@@ -74,6 +74,20 @@ pub struct PdrConfig {
     /// The zero-rate update runs only while the window's mean bias-compensated rate is
     /// below this, rad/s (larger is a turn, not a bias). Default 5 °/s.
     pub zero_rate_max_rate_rad_s: f64,
+    /// Stand heading hold (not in the paper; default false: see docs/results.md
+    /// `## ins-pdr on real logs`). From the first static epoch after a walk to the next
+    /// accepted step, static or not, whenever the window's bias-compensated vertical rate
+    /// is below `heading_hold_max_rate_rad_s` (calm), the heading is set back to the one
+    /// stored at that first epoch (every `static_update_interval_s`), unless it is more
+    /// than `stand_hold_turn_rad` away: then the walker has turned on the spot and the
+    /// new heading is stored. A direct reset of the heading, no covariance change, so it
+    /// teaches no bias. Unlike the gyro heading hold, whose store is re-taken whenever
+    /// the static test drops out or the window rate is high, the store survives a
+    /// hand-held phone's fidgets: their quick part fails the static test and was
+    /// integrated, their slow return was held.
+    pub stand_hold: bool,
+    /// See `stand_hold`. Default 20°.
+    pub stand_hold_turn_rad: f64,
     /// Magnetic heading hold at stands, sigma per update, rad; 0 = off (the default:
     /// not better on the real logs, see docs/results.md `## ins-pdr on real logs`). At a
     /// fixed position the field is fixed in the n-frame, so the change of the direction
@@ -250,6 +264,8 @@ impl Default for PdrConfig {
             zero_rate_update: true,
             zero_rate_sigma_rad_s: 0.005,
             zero_rate_max_rate_rad_s: 5.0f64.to_radians(),
+            stand_hold: false,
+            stand_hold_turn_rad: 20.0f64.to_radians(),
             mag_heading_hold_sigma_rad: 0.0,
             mag_heading_hold_interval_s: 0.5,
             mag_heading_hold_settle_s: 1.0,
@@ -404,6 +420,7 @@ impl PdrConfig {
             ),
             ("pos_noise_m_per_sqrt_m", self.pos_noise_m_per_sqrt_m),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
+            ("stand_hold_turn_rad", self.stand_hold_turn_rad),
             ("stand_bias_min_s", self.stand_bias_min_s),
             ("stand_bias_skip_s", self.stand_bias_skip_s),
             ("stand_bias_max_rate_rad_s", self.stand_bias_max_rate_rad_s),
@@ -683,6 +700,13 @@ impl ClipEpisode {
     }
 }
 
+/// The stand heading hold in progress (`PdrConfig::stand_hold`).
+#[derive(Debug, Clone, Copy)]
+struct StandHold {
+    heading_store_rad: f64,
+    last_update_s: f64,
+}
+
 #[derive(Debug, Clone, Copy)]
 struct StaticRun {
     start_s: f64,
@@ -745,6 +769,8 @@ pub struct Pdr {
     stand_bias: Option<StandBias>,
     /// Last accepted step, s (any walk).
     last_step_any_s: f64,
+    /// The stand heading hold in progress.
+    stand_hold: Option<StandHold>,
 }
 
 /// Sums over the epochs of a stand without steps, for the stand bias update: time, body
@@ -828,6 +854,7 @@ impl Pdr {
                 n: 0,
             },
             stand: None,
+            stand_hold: None,
             stand_bias: None,
             last_step_any_s: f64::NEG_INFINITY,
         };
@@ -997,6 +1024,7 @@ impl Pdr {
             self.step_acc.reset();
             self.walk_axis.clear_stride();
             self.stand = None;
+            self.stand_hold = None;
             // The walker is taken to walk on through the gap (that is the bridge), so the
             // no-step timeout counts from its end.
             self.last_constraint_s = s.t_s;
@@ -1079,6 +1107,7 @@ impl Pdr {
                 self.step_acc.absorb(&o.dx);
             }
             self.stand = None;
+            self.stand_hold = None;
         }
         // A stride with clipped samples is fed to the velocity alone.
         self.stride_clipped |= self.accel_clip.is_some() || self.gyro_clip.is_some();
@@ -1149,6 +1178,34 @@ impl Pdr {
             });
         }
 
+        if cfg.stand_hold {
+            if is_static && self.stand_hold.is_none() {
+                self.stand_hold = Some(StandHold {
+                    heading_store_rad: ins.heading_rad(),
+                    last_update_s: f64::NEG_INFINITY,
+                });
+            }
+            let w = self.static_det.mean_gyro_rad_s() - ins.bias_gyro_rad_s();
+            let calm = (ins.c_nb() * w).z.abs() <= cfg.heading_hold_max_rate_rad_s;
+            if let Some(sh) = self.stand_hold.as_mut().filter(|_| calm) {
+                let off_rad = wrap_angle(ins.heading_rad() - sh.heading_store_rad);
+                if off_rad.abs() > cfg.stand_hold_turn_rad {
+                    // A turn on the spot: hold the new heading.
+                    sh.heading_store_rad = ins.heading_rad();
+                } else if s.t_s - sh.last_update_s >= cfg.static_update_interval_s {
+                    sh.last_update_s = s.t_s;
+                    // A rotation about the vertical by the heading's offset.
+                    let mut dx = crate::ekf::StateVec::zeros();
+                    dx[ATT.start + 2] = -off_rad;
+                    ins.correct(&dx);
+                    // The gyro heading hold keeps its own innovation (it teaches the
+                    // bias): its store turns with the heading.
+                    if let Some(run) = self.static_run.as_mut() {
+                        run.heading_store_rad = wrap_angle(run.heading_store_rad - off_rad);
+                    }
+                }
+            }
+        }
         if cfg.stand_bias_sigma_rad_s > 0.0 && s.t_s - self.last_step_any_s >= cfg.stand_bias_skip_s
         {
             let up_b = ins.c_nb().transpose() * Vector3::z();
@@ -1177,6 +1234,7 @@ impl Pdr {
                 self.steps_suppressed += 1;
             } else {
                 self.steps_accepted += 1;
+                self.stand_hold = None;
                 if st.t_peak_s - self.last_step_any_s >= cfg.walk_axis.restart_after_s {
                     // A pause: the phone may have been turned in the hand.
                     self.walk_axis.restart();
@@ -1435,6 +1493,7 @@ impl Pdr {
         ekf.set_covariance(p);
         // A new heading: the field direction stored at the stand's start no longer fits.
         self.stand = None;
+        self.stand_hold = None;
         // The given heading is the walking direction: the misalignment starts afresh.
         self.walk_axis.reset();
         self.step_acc.set_walk_angle_rad(0.0);
@@ -1713,6 +1772,54 @@ mod tests {
         // 0.5 °/s for 30 s: ~15° without the hold.
         assert!(off > 10f64.to_radians(), "without: {}°", off.to_degrees());
         assert!(on < 1f64.to_radians(), "with: {}°", on.to_degrees());
+    }
+
+    /// A still, level phone in a hand that fidgets three times: a quick turn of −10°
+    /// in 0.5 s, then a slow return at 1.25 °/s over 8 s. The phone ends where it
+    /// began; returns the INS heading error at the end.
+    fn heading_error_after_fidgety_stand(stand_hold: bool) -> f64 {
+        let heading0 = 0.3;
+        let cfg = PdrConfig {
+            stand_hold,
+            ..PdrConfig::default()
+        };
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad: heading0,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        let mut pdr = Pdr::new(cfg, init).unwrap();
+        let quick_rad_s = -20f64.to_radians();
+        let slow_rad_s = 1.25f64.to_radians();
+        let dt_s = 0.01;
+        let mut t_s = 0.0;
+        let mut push = |rate_rad_s: f64, dur_s: f64, t_s: &mut f64| {
+            for _ in 0..(dur_s / dt_s).round() as usize {
+                let mut s = still(*t_s, 0.0);
+                s.gyro_rad_s[2] = rate_rad_s;
+                pdr.push_imu(&s).unwrap();
+                *t_s += dt_s;
+            }
+        };
+        push(0.0, 5.0, &mut t_s);
+        for _ in 0..3 {
+            push(quick_rad_s, 0.5, &mut t_s);
+            push(slow_rad_s, 8.0, &mut t_s);
+            push(0.0, 3.0, &mut t_s);
+        }
+        wrap_angle(pdr.state().unwrap().heading_rad - heading0)
+    }
+
+    #[test]
+    fn the_stand_hold_keeps_the_heading_through_the_fidgets_of_a_stand() {
+        let off = heading_error_after_fidgety_stand(false);
+        let on = heading_error_after_fidgety_stand(true);
+        assert!(
+            off.abs() > 10f64.to_radians(),
+            "without: {}°",
+            off.to_degrees()
+        );
+        assert!(on.abs() < 1f64.to_radians(), "with: {}°", on.to_degrees());
     }
 
     #[test]

@@ -328,15 +328,7 @@ pub fn step_velocity_robust(
 ) -> Result<(UpdateOutcome, f64)> {
     let (z, h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
     ekf.flush();
-    let d2 = ekf.mahalanobis2(&z, &h, &r)?;
-    if d2 > max_mahalanobis2 {
-        let mut p = *ekf.covariance();
-        let mut block = p.fixed_view_mut::<3, 3>(VEL.start, VEL.start);
-        // Capped at (2 m/s)²: a walker is never off by more, and a larger jump in P
-        // costs precision in the Joseph update.
-        block += Matrix3::identity() * z.norm_squared().min(4.0);
-        ekf.set_covariance(p);
-    }
+    let d2 = inflate_velocity_on_outlier(ekf, &z, &h, &r, max_mahalanobis2)?;
     let out = ekf.update("step velocity", &z, &h, &r);
     Ok((apply(ins, out)?, d2))
 }
@@ -367,15 +359,32 @@ pub fn step_velocity_only(
         }
     }
     ekf.set_covariance(p);
-    let d2 = ekf.mahalanobis2(&z, &h, &r)?;
+    let d2 = inflate_velocity_on_outlier(ekf, &z, &h, &r, max_mahalanobis2)?;
+    let out = ekf.update("step velocity (velocity only)", &z, &h, &r);
+    Ok((apply(ins, out)?, d2))
+}
+
+/// The Mahalanobis² of a step velocity update; above `max_mahalanobis2` the velocity
+/// variance is first grown by the misclosure's square (the walker changed speed or
+/// direction faster than the filter believes), so the update takes it instead of
+/// pulling attitude and biases.
+fn inflate_velocity_on_outlier<const M: usize>(
+    ekf: &mut ErrorEkf,
+    z: &SVector<f64, M>,
+    h: &SMatrix<f64, M, N_STATES>,
+    r: &SMatrix<f64, M, M>,
+    max_mahalanobis2: f64,
+) -> Result<f64> {
+    let d2 = ekf.mahalanobis2(z, h, r)?;
     if d2 > max_mahalanobis2 {
         let mut p = *ekf.covariance();
         let mut block = p.fixed_view_mut::<3, 3>(VEL.start, VEL.start);
+        // Capped at (2 m/s)²: a walker is never off by more, and a larger jump in P
+        // costs precision in the Joseph update.
         block += Matrix3::identity() * z.norm_squared().min(4.0);
         ekf.set_covariance(p);
     }
-    let out = ekf.update("step velocity (velocity only)", &z, &h, &r);
-    Ok((apply(ins, out)?, d2))
+    Ok(d2)
 }
 
 /// `z`, `H`, `R` of the step velocity update (see [`step_velocity`]).

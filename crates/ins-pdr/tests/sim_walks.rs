@@ -133,15 +133,7 @@ fn heading_error_after_a_stand(stand_bias_sigma_rad_s: f64) -> f64 {
     let mut pdr = ins_pdr::Pdr::new(cfg, init_from(&kin)).unwrap();
     let out = run(&mut pdr, &imu);
     let last = out.last().unwrap();
-    let truth = kin
-        .samples
-        .iter()
-        .min_by(|a, b| {
-            (a.t_s - last.state.t_s)
-                .abs()
-                .total_cmp(&(b.t_s - last.state.t_s).abs())
-        })
-        .unwrap();
+    let truth = truth_at(&kin, last.state.t_s);
     wrap(last.state.heading_rad - heading_of(&truth.c_nb)).to_degrees()
 }
 

@@ -57,6 +57,14 @@ pub fn run(pdr: &mut Pdr, samples: &[ImuSample]) -> Vec<ImuOutput> {
     out
 }
 
+/// The truth sample of `kin` nearest to `t_s`.
+pub fn truth_at(kin: &Kinematics, t_s: f64) -> &sim::KinSample {
+    kin.samples
+        .iter()
+        .min_by(|a, b| (a.t_s - t_s).abs().total_cmp(&(b.t_s - t_s).abs()))
+        .expect("a walk has samples")
+}
+
 /// Heading of body +y of a row-major `c_nb`.
 pub fn heading_of(c: &[[f64; 3]; 3]) -> f64 {
     c[1][1].atan2(c[0][1])
@@ -162,15 +170,7 @@ pub fn run_walk(
     let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
     let out = run(&mut pdr, &imu);
     let last = out.last().unwrap();
-    let truth = kin
-        .samples
-        .iter()
-        .min_by(|a, b| {
-            (a.t_s - last.state.t_s)
-                .abs()
-                .total_cmp(&(b.t_s - last.state.t_s).abs())
-        })
-        .unwrap();
+    let truth = truth_at(&kin, last.state.t_s);
     let s0 = kin.samples[0].pos_n_m;
     let e = last.state.pos_n_m;
     let t = truth.pos_n_m;

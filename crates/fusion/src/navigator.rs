@@ -533,8 +533,6 @@ pub struct Navigator {
     matched_since_start: bool,
     /// Last step of the closed loop's PDR, s ([`IntegrationConfig::restart_after_stand_s`]).
     last_step_s: Option<f64>,
-    /// Whether the closed loop's sequence was restarted for the current stand.
-    in_stand: bool,
     /// The walk offset of [`IntegrationConfig::walk_offset_sigma_ut`] (`None` when off)
     /// and a buffer of offset-corrected features for the plain closed-loop match.
     walk_offset: Option<WalkOffset>,
@@ -612,7 +610,6 @@ impl Navigator {
             suspect_pending: None,
             matched_since_start: false,
             last_step_s: None,
-            in_stand: false,
             heading_suspect: false,
             accepted_since_gap: 0,
             suspect_pivot_m: None,
@@ -713,7 +710,6 @@ impl Navigator {
                 self.mark_heading_suspect();
                 // A gap is not a stand: the stand clock starts again at the next step.
                 self.last_step_s = None;
-                self.in_stand = false;
             }
         }
         match &admitted {
@@ -726,8 +722,8 @@ impl Navigator {
                     None
                 };
                 let b = self.closed.push_imu(s)?;
-                if self.stand_began(s.t_s, b.as_ref().and_then(|b| b.step).map(|st| st.t_s)) {
-                    self.closed_sequence.clear();
+                if b.as_ref().is_some_and(|b| b.step.is_some()) {
+                    self.last_step_s = Some(s.t_s);
                 }
                 let Some(b) = b else {
                     return Ok(None);
@@ -880,20 +876,11 @@ impl Navigator {
         ]
     }
 
-    /// Records a step of the closed loop's PDR; true once per stand, at the epoch when
-    /// no step has come for [`IntegrationConfig::restart_after_stand_s`].
-    fn stand_began(&mut self, t_s: f64, step_s: Option<f64>) -> bool {
-        if step_s.is_some() {
-            self.last_step_s = Some(t_s);
-            self.in_stand = false;
-            return false;
-        }
+    /// Whether the walker stands at `t_s`: no step of the closed loop's PDR for
+    /// [`IntegrationConfig::restart_after_stand_s`].
+    fn standing(&self, t_s: f64) -> bool {
         let limit_s = self.config.integration.restart_after_stand_s;
-        let began = limit_s > 0.0
-            && !self.in_stand
-            && self.last_step_s.is_some_and(|t0| t_s - t0 > limit_s);
-        self.in_stand |= began;
-        began
+        limit_s > 0.0 && self.last_step_s.is_some_and(|t0| t_s - t0 > limit_s)
     }
 
     /// The closed loop's heading may be wrong by more than its covariance says (a gap
@@ -1093,8 +1080,9 @@ impl Navigator {
             w.walk((p[0] - q[0]).hypot(p[1] - q[1]), rw);
         }
         self.last_closed_xy = Some(p);
-        if self.in_stand {
+        if self.standing(out.t_s) {
             // The walker stands: the sequence starts afresh at the next step.
+            self.closed_sequence.clear();
             return Ok(());
         }
         let cov = horizontal(&state.pos_cov_m2);

@@ -8,8 +8,6 @@ mod common;
 
 use fusion::{IntegrationConfig, MatchEvent, NavOutput, Navigator, NavigatorConfig, Solution};
 use ins_pdr::PdrInit;
-use mag_map::MagMap;
-use sim::{Leg, WalkPlan};
 
 /// A smooth field with structure at 1-4 m over a 30 m square.
 fn field(x: f64, y: f64) -> [f64; 2] {
@@ -28,20 +26,8 @@ struct Run {
 }
 
 fn run(integration: IntegrationConfig) -> Run {
-    let map = MagMap::from_fn(0.0, 0.0, 0.1, 301, 301, |x, y| {
-        let m = field(x, y);
-        [m[0] as f32, m[1] as f32]
-    })
-    .unwrap();
-    let mut legs = vec![Leg::Stand { duration_s: 3.0 }];
-    for p in [[22.0, 6.0], [22.0, 20.0], [8.0, 20.0], [8.0, 6.0]] {
-        legs.push(Leg::Walk { to_m: p });
-    }
-    let plan = WalkPlan {
-        start_m: [8.0, 6.0],
-        start_heading_rad: None,
-        legs,
-    };
+    let map = common::map_30m(field);
+    let plan = common::square_loop(1);
     let field_n = |p: [f64; 3]| {
         let m = field(p[0], p[1]);
         [0.0, m[0], m[1]]

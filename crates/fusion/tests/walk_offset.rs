@@ -8,8 +8,6 @@ mod common;
 
 use fusion::{IntegrationConfig, NavigatorConfig, Solution};
 use ins_pdr::PdrInit;
-use mag_map::MagMap;
-use sim::{Leg, WalkPlan};
 
 /// splitmix64 (no extra dev-dependency).
 struct Rng(u64);
@@ -72,22 +70,8 @@ struct Outcome {
 /// on its vertical (ENU up) component.
 fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
     let field = Field::new(11);
-    let map = MagMap::from_fn(0.0, 0.0, 0.1, 301, 301, |x, y| {
-        let m = field.eval(x, y);
-        [m[0] as f32, m[1] as f32]
-    })
-    .unwrap();
-    let mut legs = vec![Leg::Stand { duration_s: 3.0 }];
-    for _ in 0..2 {
-        for p in [[22.0, 6.0], [22.0, 20.0], [8.0, 20.0], [8.0, 6.0]] {
-            legs.push(Leg::Walk { to_m: p });
-        }
-    }
-    let plan = WalkPlan {
-        start_m: [8.0, 6.0],
-        start_heading_rad: None,
-        legs,
-    };
+    let map = common::map_30m(|x, y| field.eval(x, y));
+    let plan = common::square_loop(2);
     // ENU field whose [m_h, m_v] feature is the map's (horizontal part north), offset.
     let field_n = |p: [f64; 3]| {
         let m = field.eval(p[0], p[1]);

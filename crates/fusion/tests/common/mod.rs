@@ -7,9 +7,34 @@ use fusion::{merge_inputs, NavInput, Navigator, NavigatorConfig};
 use ins_pdr::{ImuSample, MagSample, PdrInit};
 use mag_map::MagMap;
 use sim::{
-    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Kinematics, MagErrors,
+    simulate_imu, simulate_mag, simulate_walk, GaitParams, ImuErrors, Kinematics, Leg, MagErrors,
     WalkPlan,
 };
+
+/// `laps` of a 14 m x 14 m loop from (8, 6) m after a 3 s stand, inside the 30 m
+/// square of [`map_30m`].
+pub fn square_loop(laps: usize) -> WalkPlan {
+    let mut legs = vec![Leg::Stand { duration_s: 3.0 }];
+    for _ in 0..laps {
+        for p in [[22.0, 6.0], [22.0, 20.0], [8.0, 20.0], [8.0, 6.0]] {
+            legs.push(Leg::Walk { to_m: p });
+        }
+    }
+    WalkPlan {
+        start_m: [8.0, 6.0],
+        start_heading_rad: None,
+        legs,
+    }
+}
+
+/// A 0.1 m map of `[m_h, m_v]` = `field(x, y)` over the square (0, 0)-(30, 30) m.
+pub fn map_30m(field: impl Fn(f64, f64) -> [f64; 2]) -> MagMap {
+    MagMap::from_fn(0.0, 0.0, 0.1, 301, 301, |x, y| {
+        let m = field(x, y);
+        [m[0] as f32, m[1] as f32]
+    })
+    .unwrap()
+}
 
 /// `plan` walked at the default gait and sampled at 100 Hz; a midrange IMU (seed `seed`)
 /// and a perfect 50 Hz magnetometer reading the ENU field `field_n` (seed `seed + 1`),

@@ -350,13 +350,6 @@ pub struct MatchEvent {
 /// clock catches up. Smaller steps back are skipped as out of order.
 pub const CLOCK_JUMP_BACK_S: f64 = 1.0;
 
-/// A gyro axis repeating exactly the same rate of at least this, rad/s, for
-/// [`GYRO_CLIP_RUN`] samples is taken to be clipped (a real rate of turn varies).
-pub const GYRO_CLIP_MIN_RAD_S: f64 = 0.3;
-
-/// Length of the run of identical large gyro rates that means clipping, samples.
-pub const GYRO_CLIP_RUN: usize = 10;
-
 /// Intervals between two accepted samples of one stream longer than this are counted as
 /// gaps in [`InputReport`], seconds.
 pub const REPORTED_GAP_S: f64 = 0.5;
@@ -393,8 +386,9 @@ pub struct InputReport {
     pub imu_clock_jumps_back: u64,
     /// Backward magnetometer clock jumps.
     pub mag_clock_jumps_back: u64,
-    /// IMU samples in runs of a gyro axis repeating exactly the same large rate (at
-    /// least [`GYRO_CLIP_MIN_RAD_S`] for [`GYRO_CLIP_RUN`] samples): a clipped gyro.
+    /// IMU samples in runs of a gyro axis repeating exactly the same large rate (the
+    /// closed loop's PDR flags them: `PdrConfig::clip_min_gyro_rad_s` for
+    /// `PdrConfig::clip_run` samples; the run's first samples count too): a clipped gyro.
     /// The samples are used (the clipped rate is the best there is), but the turn is
     /// under-measured, so the closed loop's heading is treated as suspect (as after an
     /// IMU gap) until matches confirm it.
@@ -518,9 +512,8 @@ pub struct Navigator {
     accepted_since_gap: usize,
     /// Closed-loop position where the heading became suspect.
     suspect_pivot_m: Option<[f64; 2]>,
-    /// Previous gyro sample and the length of the current run of identical large rates.
-    last_gyro_rad_s: [f64; 3],
-    gyro_repeat_run: usize,
+    /// Whether the closed loop's PDR flagged the last IMU sample as a clipped gyro one.
+    gyro_clipping: bool,
     /// Unconfirmed re-acquisitions of the last attempts (turn rad, correction m).
     reacquire_pending: Vec<(Hypothesis, [f64; 2])>,
     /// Closed-loop match attempts since the heading became suspect.
@@ -613,8 +606,7 @@ impl Navigator {
             heading_suspect: false,
             accepted_since_gap: 0,
             suspect_pivot_m: None,
-            last_gyro_rad_s: [0.0; 3],
-            gyro_repeat_run: 0,
+            gyro_clipping: false,
             walk_offset,
             offset_features: Vec::with_capacity(capacity),
             offset_points: Vec::with_capacity(capacity),
@@ -714,7 +706,6 @@ impl Navigator {
         }
         match &admitted {
             NavInput::Imu(s) => {
-                self.watch_gyro_clipping(s.gyro_rad_s);
                 let open_loop = self.config.integration.open_loop;
                 let a = if open_loop {
                     self.ins.push_imu(s)?
@@ -722,6 +713,7 @@ impl Navigator {
                     None
                 };
                 let b = self.closed.push_imu(s)?;
+                self.watch_gyro_clipping();
                 if b.as_ref().is_some_and(|b| b.step.is_some()) {
                     self.last_step_s = Some(s.t_s);
                 }
@@ -896,24 +888,18 @@ impl Navigator {
         self.reacquire_run = 0;
     }
 
-    /// Counts clipped gyro samples; a run of them makes the heading suspect.
-    fn watch_gyro_clipping(&mut self, gyro_rad_s: [f64; 3]) {
-        let repeated = (0..3).any(|k| {
-            gyro_rad_s[k].abs() >= GYRO_CLIP_MIN_RAD_S && gyro_rad_s[k] == self.last_gyro_rad_s[k]
-        });
-        self.last_gyro_rad_s = gyro_rad_s;
-        if !repeated {
-            self.gyro_repeat_run = 0;
-            return;
-        }
-        self.gyro_repeat_run += 1;
-        if self.gyro_repeat_run == GYRO_CLIP_RUN - 1 {
+    /// Counts the gyro samples the closed loop's PDR flags clipped; the start of a run
+    /// makes the heading suspect.
+    fn watch_gyro_clipping(&mut self) {
+        let clipped = self.closed.gyro_clipped();
+        if clipped && !self.gyro_clipping {
             // The run's first samples count too.
-            self.inputs.gyro_clipped_samples += GYRO_CLIP_RUN as u64;
+            self.inputs.gyro_clipped_samples += self.config.pdr.clip_run as u64;
             self.mark_heading_suspect();
-        } else if self.gyro_repeat_run > GYRO_CLIP_RUN - 1 {
+        } else if clipped {
             self.inputs.gyro_clipped_samples += 1;
         }
+        self.gyro_clipping = clipped;
     }
 
     /// The re-acquisition search of [`IntegrationConfig::reacquire_after_rejections`]:

@@ -741,6 +741,8 @@ pub struct Pdr {
     /// IMU gaps bridged (intervals over `max_imu_gap_s`).
     gaps_bridged: usize,
     clip_watch: ClipWatch,
+    /// Which sensors of the last IMU sample were flagged clipped.
+    last_clipped: Clipped,
     accel_clip: Option<ClipEpisode>,
     gyro_clip: Option<ClipEpisode>,
     /// Whether the stride in progress has clipped samples.
@@ -836,6 +838,7 @@ impl Pdr {
             steps_suppressed: 0,
             gaps_bridged: 0,
             clip_watch: ClipWatch::default(),
+            last_clipped: Clipped::default(),
             accel_clip: None,
             gyro_clip: None,
             stride_clipped: false,
@@ -915,6 +918,13 @@ impl Pdr {
         self.clipped_samples
     }
 
+    /// Whether the last IMU sample was flagged as a clipped gyro sample: an axis has
+    /// repeated the same rate of at least [`PdrConfig::clip_min_gyro_rad_s`] for
+    /// [`PdrConfig::clip_run`] samples (while aligning too).
+    pub fn gyro_clipped(&self) -> bool {
+        self.last_clipped.gyro
+    }
+
     /// The walking-axis estimate (`PdrConfig::walk_axis`; nothing is summed while off).
     pub fn walk_axis(&self) -> &WalkAxis {
         &self.walk_axis
@@ -975,6 +985,7 @@ impl Pdr {
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);
         let clipped = self.clip_watch.push(s, &self.cfg);
+        self.last_clipped = clipped;
         self.gravity.push_holding(
             s,
             self.cfg.tilt_tracker_tau_s,

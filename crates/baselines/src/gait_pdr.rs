@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 /// Settings of [`GaitPdr`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct GaitPdrConfig {
     /// Step detector and Weinberg K (same defaults as `ins-pdr`).
     pub step: StepConfig,

@@ -22,7 +22,7 @@ use crate::BaselineError;
 
 /// Settings of [`grid_search`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct GridConfig {
     /// Half-width of the shift search per axis, metres. Default 2.
     pub radius_m: f64,

@@ -33,7 +33,7 @@ use crate::BaselineError;
 
 /// Settings of [`ParticleFilter`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PfConfig {
     /// Number of particles. Default 1000.
     pub particles: usize,

@@ -18,7 +18,7 @@ use crate::{BaselineError, GaitPdr, GaitPdrConfig};
 
 /// Settings of all baselines (plain serde, documented defaults).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct BaselinesConfig {
     /// Particle filter.
     pub pf: PfConfig,

@@ -39,7 +39,7 @@ pub enum Interpolation {
 
 /// Settings of the survey pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SurveyConfig {
     /// Position interpolation between marks. Default: by distance (chosen by
     /// measurement; see docs/results.md).

@@ -25,7 +25,7 @@ pub const STATIC_WINDOW_CAPACITY: usize = 512;
 /// 0.5 °/s the tremor alone gives T > 100 and the stands were missed, so no ZUPT ran).
 /// Lower the threshold (e.g. 25) for phones on a table or a tripod.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StaticConfig {
     /// Window length W, seconds. Default 0.5.
     pub window_s: f64,
@@ -189,7 +189,7 @@ impl StaticDetector {
 
 /// Step detector and step-length settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StepConfig {
     /// Cut-off of the low-pass filter on `|f| − g` (two cascaded first-order stages), Hz.
     /// Default 4 Hz: keeps the step frequency (1.4-2.4 Hz), removes impact spikes.

@@ -57,7 +57,7 @@ pub type StateCov = SMatrix<f64, N_STATES, N_STATES>;
 /// noise inflated about 3x over the datasheet to cover what the model leaves out (scale
 /// factor, axis misalignment, vibration, sampling jitter).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ImuNoise {
     /// Gyro angle random walk, rad/s/√Hz. Default 0.03 °/s/√Hz (datasheet ~0.01).
     pub gyro_noise_rad_s_sqrt_hz: f64,
@@ -86,7 +86,7 @@ impl Default for ImuNoise {
 
 /// Initial standard deviations of the error state.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct InitialSigmas {
     /// Horizontal and vertical position, m. Default 0.1.
     pub pos_m: f64,

@@ -27,7 +27,7 @@ pub fn field_feature(roll_rad: f64, pitch_rad: f64, field_b_ut: &[f64; 3]) -> [f
 
 /// Settings of the hard-iron fit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct HardIronConfig {
     /// Fewest samples accepted. Default 20.
     pub min_samples: usize,

@@ -31,7 +31,7 @@ use crate::walk_axis::{WalkAxis, WalkAxisConfig};
 
 /// Settings of [`Pdr`]; every field has a documented default (`PdrConfig::default()`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PdrConfig {
     /// IMU noise model of the EKF.
     pub noise: ImuNoise,

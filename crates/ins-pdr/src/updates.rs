@@ -136,7 +136,7 @@ pub enum StepFrame {
 
 /// Standard deviations of the step-velocity measurement, m/s, in the chosen frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StepVelocitySigmas {
     /// Along the walking direction. Default 0.15 m/s (step-length model error).
     pub forward_m_s: f64,

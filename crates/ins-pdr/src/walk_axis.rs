@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 /// Settings of the walking-axis estimate ([`crate::PdrConfig::walk_axis`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct WalkAxisConfig {
     /// Use the estimate in the step velocity update. Default false.
     pub enabled: bool,

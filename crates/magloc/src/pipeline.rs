@@ -17,7 +17,7 @@ use crate::progress::Progress;
 /// Everything configurable about one evaluation, loadable from TOML or JSON
 /// (`--config`); every field has a default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
     /// The navigator (PDR, sequence, matcher, integration).
     pub navigator: NavigatorConfig,
@@ -45,7 +45,7 @@ pub struct PipelineConfig {
 
 /// A deliberate error on the initial position and heading.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct InitError {
     /// Added to the initial position, metres (map frame).
     pub position_m: [f64; 2],

@@ -221,3 +221,58 @@ fn config_prints_every_field_and_reads_back_unchanged() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("partial.json"));
 }
+
+#[test]
+fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
+    let bin = env!("CARGO_BIN_EXE_magloc");
+    let dir = tempfile::tempdir().unwrap();
+    // `[integration]` belongs under `[navigator]`: before, it was silently ignored.
+    let misplaced = dir.path().join("misplaced.toml");
+    std::fs::write(&misplaced, "[integration]\nopen_loop = false\n").unwrap();
+    // A misspelled key deep inside a JSON file.
+    let misspelled = dir.path().join("misspelled.json");
+    std::fs::write(
+        &misspelled,
+        r#"{"navigator":{"pdr":{"step":{"weinberg":0.5}}}}"#,
+    )
+    .unwrap();
+    let cases = [
+        (&misplaced, "misplaced.toml", "`integration`"),
+        (&misspelled, "misspelled.json", "`weinberg`"),
+    ];
+    for (path, file, key) in cases {
+        for command in [&["config"][..], &["demo", "--buildings", "A", "--out"][..]] {
+            let mut cmd = Command::new(bin);
+            cmd.arg("--quiet").args(command);
+            if command[0] == "demo" {
+                cmd.arg(dir.path().join("demo-out"));
+            }
+            let out = cmd.arg("--config").arg(path).output().unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{command:?} {file}: {stderr}");
+            assert!(!stderr.contains("panicked"), "{stderr}");
+            assert!(stderr.contains(file), "the error names the file: {stderr}");
+            assert!(
+                stderr.contains(&format!("unknown field {key}")),
+                "the error names the key: {stderr}"
+            );
+        }
+    }
+    // The same keys in their right places are accepted.
+    let right = dir.path().join("right.toml");
+    std::fs::write(&right, "[navigator.integration]\nopen_loop = false\n").unwrap();
+    let out = Command::new(bin)
+        .args(["config", "--json", "--config"])
+        .arg(&right)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let parsed: PipelineConfig = serde_json::from_slice(&out.stdout).unwrap();
+    let mut expected = PipelineConfig::default();
+    expected.navigator.integration.open_loop = false;
+    assert_eq!(parsed, expected);
+}

@@ -11,7 +11,7 @@ use crate::{MmError, Sequence};
 /// residual limit and the distinctiveness check, section `matching on real fields`
 /// (maps gridded from real walking surveys, ILC and IPIN).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct MatcherConfig {
     /// How many map levels to run coarse-to-fine, starting at level
     /// `levels_used - 1` and ending at level 0 (full resolution); 1 = full resolution

@@ -36,7 +36,7 @@ pub enum FeatureFilter {
 /// a match every 1 m, with the feature averaged over each 0.1 m ([`FeatureFilter::BinMean`];
 /// the paper's interpolation is [`FeatureFilter::Interpolate`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SequenceConfig {
     /// Distance between resampled points along the travelled path, metres (default 0.1).
     pub spacing_m: f64,

@@ -25,7 +25,7 @@ use crate::FusionError;
 
 /// Settings of the INS/MM integration itself (the PDR, sequence and matcher have theirs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct IntegrationConfig {
     /// Number of map pyramid levels used for coarse-to-fine matching (1 = full
     /// resolution only). Default 3 (0.1, 0.2, 0.4 m).
@@ -228,6 +228,17 @@ pub struct IntegrationConfig {
     /// NaN: for timing MM/INS alone against the baselines (each of which runs one
     /// INS/PDR). Default on.
     pub open_loop: bool,
+    /// Tracking with the paper's matcher: after this many closed-loop matches accepted
+    /// in a row, the next attempts run Gauss-Newton from the INS placement alone, on the
+    /// full-resolution map only (no search, no coarse levels: [`MatcherConfig`]
+    /// `search_starts` 1, `levels_used` 1, every fit check unchanged), as the filter then
+    /// knows where the walker is; the first rejection (or a suspect heading) brings the
+    /// search and the pyramid back. 0 = off (default). Measured with 3
+    /// (`docs/results.md`, "Tracking with the paper's matcher"): on the synthetic
+    /// buildings the same accuracy at about a third of the matching cost; on IPIN
+    /// rep 1-3 → 4 MM/INS mean 2.68 → 2.87 m (the search finds what the single start
+    /// misses), so it stays off.
+    pub tracking_after_accepted: usize,
 }
 
 impl Default for IntegrationConfig {
@@ -267,13 +278,14 @@ impl Default for IntegrationConfig {
             walk_offset_dead_zone_sigmas: 0.0,
             restart_after_stand_s: 10.0,
             open_loop: true,
+            tracking_after_accepted: 0,
         }
     }
 }
 
 /// Everything the navigator needs to know, with the paper's defaults.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NavigatorConfig {
     /// The INS-based PDR.
     pub pdr: PdrConfig,
@@ -481,6 +493,12 @@ pub struct Navigator {
     closed_sequence: Sequence,
     open: OpenLoop,
     matcher: Matcher,
+    /// The same matcher without the search ([`IntegrationConfig::track_without_search`]).
+    tracking_matcher: Matcher,
+    /// Closed-loop attempts accepted in a row.
+    accepted_in_row: usize,
+    /// Closed-loop attempts made with `tracking_matcher`.
+    tracking_attempts: u64,
     events: Vec<MatchEvent>,
     last_ins: Option<NavState>,
     last_closed: Option<NavState>,
@@ -562,6 +580,11 @@ impl Navigator {
         let ins = Pdr::new(pdr_cfg.clone(), init)?;
         let closed = Pdr::new(pdr_cfg, init)?;
         let matcher = Matcher::new(config.matcher)?;
+        let tracking_matcher = Matcher::new(MatcherConfig {
+            search_starts: 1,
+            levels_used: 1,
+            ..config.matcher
+        })?;
         let capacity =
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
         let open_recovery = config.integration.open_gate_recovery_matches;
@@ -586,6 +609,9 @@ impl Navigator {
             ins,
             closed,
             matcher,
+            tracking_matcher,
+            accepted_in_row: 0,
+            tracking_attempts: 0,
             events: Vec::new(),
             last_ins: None,
             last_closed: None,
@@ -639,6 +665,12 @@ impl Navigator {
     /// hypotheses of [`IntegrationConfig::reacquire_after_rejections`]).
     pub fn reacquire_searches(&self) -> u64 {
         self.reacquire_searches
+    }
+
+    /// Closed-loop attempts made with the paper's matcher so far
+    /// ([`IntegrationConfig::tracking_after_accepted`]).
+    pub fn tracking_attempts(&self) -> u64 {
+        self.tracking_attempts
     }
 
     /// The closed-loop PDR (for its state and covariance).
@@ -989,12 +1021,17 @@ impl Navigator {
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
     /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
     fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
-        let Some(off) = self.applied_walk_offset_ut() else {
-            return Ok(self.matcher.match_sequence(
-                &self.levels,
-                &self.closed_sequence,
-                Some(prior),
-            )?);
+        let after = self.config.integration.tracking_after_accepted;
+        let tracking = after > 0 && self.accepted_in_row >= after && !self.heading_suspect;
+        let offset = self.applied_walk_offset_ut();
+        self.tracking_attempts += u64::from(tracking);
+        let matcher = if tracking {
+            &mut self.tracking_matcher
+        } else {
+            &mut self.matcher
+        };
+        let Some(off) = offset else {
+            return Ok(matcher.match_sequence(&self.levels, &self.closed_sequence, Some(prior))?);
         };
         self.offset_points.clear();
         self.offset_features.clear();
@@ -1003,7 +1040,7 @@ impl Navigator {
             self.offset_features
                 .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
         }
-        let mut m = self.matcher.match_points(
+        let mut m = matcher.match_points(
             &self.levels,
             &self.offset_points,
             &self.offset_features,
@@ -1231,6 +1268,7 @@ impl Navigator {
                         [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
                     );
                 }
+                self.accepted_in_row += 1;
                 self.events.push(event);
                 return Ok(());
             }
@@ -1287,6 +1325,11 @@ impl Navigator {
                 event.gated = true;
             }
         }
+        self.accepted_in_row = if event.accepted {
+            self.accepted_in_row + 1
+        } else {
+            0
+        };
         self.events.push(event);
         Ok(())
     }

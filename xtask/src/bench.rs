@@ -41,6 +41,11 @@ pub struct BenchArgs {
     /// Buildings of the sweep.
     #[arg(long, value_delimiter = ',', default_value = "A,B")]
     sweep_buildings: Vec<String>,
+    /// `integration.tracking_after_accepted` of the tracking variant (the paper's matcher
+    /// after this many accepted matches in a row), run on every synthetic building beside
+    /// the defaults; 0 = no variant.
+    #[arg(long, default_value_t = 3)]
+    tracking_after: usize,
     /// Print only; leave docs/results.md alone.
     #[arg(long)]
     no_write: bool,
@@ -190,9 +195,19 @@ fn cell(v: f64, digits: usize) -> String {
 
 /// One data set's rows of the main table, and its cost-ratio row.
 fn rows(name: &str, report: &Value, command: &str) -> (String, String) {
+    rows_of(name, report, command, &SOLUTIONS)
+}
+
+/// [`rows`] for the given solutions of the report.
+fn rows_of(
+    name: &str,
+    report: &Value,
+    command: &str,
+    solutions: &[(&str, &str)],
+) -> (String, String) {
     let mut s = String::new();
     let t = &report["timing"];
-    for (key, label) in SOLUTIONS {
+    for &(key, label) in solutions {
         let Some(sol) = report["summary"].get(key) else {
             continue;
         };
@@ -281,6 +296,28 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
         ratio_rows += &q;
         pf1000.push((b.clone(), r));
     }
+    // The paper's matcher while tracking: same buildings, same PF, one more run each.
+    if args.tracking_after > 0 {
+        let n = args.tracking_after;
+        let cfg = work.join(format!("tracking{n}.json"));
+        std::fs::write(
+            &cfg,
+            format!("{{\"navigator\": {{\"integration\": {{\"tracking_after_accepted\": {n}}}}}}}"),
+        )
+        .with_context(|| format!("{}: cannot write", cfg.display()))?;
+        for b in &args.buildings {
+            eprintln!("bench: building {b}, tracking after {n} accepted matches");
+            let r = demo(&magloc, root, &work, b, Some(&cfg))?;
+            let (m, q) = rows_of(
+                &format!("synthetic {b}, tracking {n}"),
+                &r,
+                &format!("magloc demo --baselines --buildings {b} --config tracking{n}.json"),
+                &[("mm_ins", "MM/INS"), ("pf", "PF (1000)")],
+            );
+            main_rows += &m;
+            ratio_rows += &q;
+        }
+    }
     let data = if args.data.is_relative() {
         root.join(&args.data)
     } else {
@@ -357,7 +394,12 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
            per step (gait PDR). Real sets: the splits of shared/docs/evaluation.md as \
            `cargo xtask eval-shared` builds them (ILC: files sorted, every 5th a test walk; \
            IPIN 2023 floor 0: repetitions 1-3 survey, 4 test, and the cross-device 3, 4, 1 \
-           survey, 2 test).\n\n";
+           survey, 2 test). Rows `synthetic X, tracking N`: the same building with \
+           `{\"navigator\": {\"integration\": {\"tracking_after_accepted\": N}}}` \
+           (tracking3.json for N = 3): after N closed-loop matches accepted in a row the \
+           paper's matcher (one Gauss-Newton descent from the INS placement on the 0.1 m \
+           map, no search, no coarse levels) until a rejection; the PF run again beside \
+           it.\n\n";
     md += "| data | solution | mean m | RMS m | p75 m | match ok | seconds | real-time × | µs/update |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";
     md += &main_rows;

@@ -197,17 +197,7 @@ fn config_prints_every_field_and_reads_back_unchanged() {
         r#"{"navigator":{"integration":{"restart_after_stand_s":0.0}}}"#,
     )
     .unwrap();
-    let out = Command::new(bin)
-        .args(["config", "--json", "--config"])
-        .arg(&partial)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: PipelineConfig = serde_json::from_slice(&out.stdout).unwrap();
+    let json = config_json(bin, &partial);
     let mut expected = PipelineConfig::default();
     expected.navigator.integration.restart_after_stand_s = 0.0;
     assert_eq!(json, expected);
@@ -261,9 +251,18 @@ fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
     // The same keys in their right places are accepted.
     let right = dir.path().join("right.toml");
     std::fs::write(&right, "[navigator.integration]\nopen_loop = false\n").unwrap();
+    let parsed = config_json(bin, &right);
+    let mut expected = PipelineConfig::default();
+    expected.navigator.integration.open_loop = false;
+    assert_eq!(parsed, expected);
+}
+
+/// `magloc config --json --config FILE`: the configuration it prints (the command must
+/// succeed).
+fn config_json(bin: &str, file: &std::path::Path) -> PipelineConfig {
     let out = Command::new(bin)
         .args(["config", "--json", "--config"])
-        .arg(&right)
+        .arg(file)
         .output()
         .unwrap();
     assert!(
@@ -271,8 +270,5 @@ fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let parsed: PipelineConfig = serde_json::from_slice(&out.stdout).unwrap();
-    let mut expected = PipelineConfig::default();
-    expected.navigator.integration.open_loop = false;
-    assert_eq!(parsed, expected);
+    serde_json::from_slice(&out.stdout).unwrap()
 }

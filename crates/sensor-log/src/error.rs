@@ -38,7 +38,7 @@ pub enum Error {
         path: PathBuf,
     },
     /// The file is not in the format the caller asked for.
-    #[error("{}:{line}: not a {format} log ({reason}){hint}", path.display())]
+    #[error("{}:{line}: not {} log ({reason}){hint}", path.display(), with_article(*format))]
     WrongFormat {
         /// File being read.
         path: PathBuf,
@@ -110,6 +110,16 @@ impl Error {
     }
 }
 
+/// The format's short name for messages, upper case, with its article: "an ILC",
+/// "a GSD", "a CSV".
+fn with_article(format: Format) -> &'static str {
+    match format {
+        Format::Ilc => "an ILC",
+        Format::Gsd => "a GSD",
+        Format::Csv => "a CSV",
+    }
+}
+
 /// Formats the `"; this looks like ..."` hint for a detected format different from the
 /// one asked for.
 pub(crate) fn format_hint(asked: Format, detected: Option<Format>) -> String {
@@ -118,5 +128,28 @@ pub(crate) fn format_hint(asked: Format, detected: Option<Format>) -> String {
             format!("; this looks like {}; use --format {}", d.long_name(), d)
         }
         _ => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrong_format_names_the_format_with_its_article() {
+        let e = |format| {
+            Error::WrongFormat {
+                path: PathBuf::from("x.txt"),
+                line: 3,
+                format,
+                detected: None,
+                reason: "no record".into(),
+                hint: String::new(),
+            }
+            .to_string()
+        };
+        assert_eq!(e(Format::Ilc), "x.txt:3: not an ILC log (no record)");
+        assert_eq!(e(Format::Gsd), "x.txt:3: not a GSD log (no record)");
+        assert_eq!(e(Format::Csv), "x.txt:3: not a CSV log (no record)");
     }
 }

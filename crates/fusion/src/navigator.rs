@@ -356,6 +356,28 @@ pub struct MatchEvent {
     pub rms_residual_ut: f64,
 }
 
+impl MatchEvent {
+    /// The attempt of `solution` that ended in `m`, not (yet) used: accepted, gated and
+    /// recovered are set by the loop that decides.
+    fn attempt(t_s: f64, solution: Solution, m: &Match, predicted_m: [f64; 2]) -> Self {
+        Self {
+            t_s,
+            solution,
+            position_m: m.position_m,
+            predicted_m,
+            accepted: false,
+            reject: match m.verdict {
+                mm_gn::Verdict::Accepted => None,
+                mm_gn::Verdict::Rejected(r) => Some(r),
+            },
+            gated: false,
+            recovered: false,
+            iterations: m.iterations,
+            rms_residual_ut: m.rms_residual_ut,
+        }
+    }
+}
+
 /// A sample more than this before the previous accepted one of its stream means the
 /// clock jumped back (a reset or resynchronisation), seconds: the stream continues one
 /// sample interval after the previous time instead of losing every sample until the
@@ -1189,21 +1211,8 @@ impl Navigator {
             }
         }
         let predicted = self.closed_sequence.newest().map_or(p, |q| q.position_m);
-        let mut event = MatchEvent {
-            t_s: m.t_s.unwrap_or(out.t_s),
-            solution: Solution::MmIns,
-            position_m: m.position_m,
-            predicted_m: predicted,
-            accepted: false,
-            reject: match m.verdict {
-                mm_gn::Verdict::Accepted => None,
-                mm_gn::Verdict::Rejected(r) => Some(r),
-            },
-            gated: false,
-            recovered: false,
-            iterations: m.iterations,
-            rms_residual_ut: m.rms_residual_ut,
-        };
+        let mut event =
+            MatchEvent::attempt(m.t_s.unwrap_or(out.t_s), Solution::MmIns, &m, predicted);
         if m.verdict.is_accepted() {
             // The measurement for the current epoch: the current INS position carried by
             // the matched transform (the newest point is at most 1.5 spacings behind).
@@ -1390,21 +1399,8 @@ impl Navigator {
             Some(&prior),
         )?;
         let predicted = self.open.points_buf.last().copied().unwrap_or(p);
-        let mut event = MatchEvent {
-            t_s: self.open.sequence.newest().map_or(out.t_s, |q| q.t_s),
-            solution: Solution::Mm,
-            position_m: m.position_m,
-            predicted_m: predicted,
-            accepted: false,
-            reject: match m.verdict {
-                mm_gn::Verdict::Accepted => None,
-                mm_gn::Verdict::Rejected(r) => Some(r),
-            },
-            gated: false,
-            recovered: false,
-            iterations: m.iterations,
-            rms_residual_ut: m.rms_residual_ut,
-        };
+        let t_s = self.open.sequence.newest().map_or(out.t_s, |q| q.t_s);
+        let mut event = MatchEvent::attempt(t_s, Solution::Mm, &m, predicted);
         // The matcher's own jump gate is the last of its checks: a match it refused only
         // for the jump is, for the open loop's gate, a gated match like any other.
         let jumped = m.verdict == mm_gn::Verdict::Rejected(RejectReason::JumpTooLarge);

@@ -77,13 +77,45 @@ impl PipelineConfig {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
         if is_toml {
-            toml::from_str(&text)
-                .with_context(|| format!("{}: bad TOML configuration", path.display()))
+            // One line, as every `magloc: error:` is: the toml crate's own Display is a
+            // multi-line snippet with the offending line underlined.
+            toml::from_str(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "{}: bad TOML configuration: {}",
+                    path.display(),
+                    toml_error_line(&e, &text)
+                )
+            })
         } else {
             serde_json::from_str(&text)
                 .with_context(|| format!("{}: bad JSON configuration", path.display()))
         }
     }
+}
+
+/// `line L, column C: MESSAGE` for a TOML error in `text` (1-based, columns in
+/// characters; a message over several lines joined with `; `).
+fn toml_error_line(e: &toml::de::Error, text: &str) -> String {
+    let message = e
+        .message()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ");
+    let Some(span) = e.span() else {
+        return message;
+    };
+    // The span is a byte offset; step back to a character boundary if need be.
+    let mut start = span.start.min(text.len());
+    while !text.is_char_boundary(start) {
+        start -= 1;
+    }
+    let before = &text[..start];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = before[line_start..].chars().count() + 1;
+    format!("line {line}, column {column}: {message}")
 }
 
 /// A walk that could not be used, and why.

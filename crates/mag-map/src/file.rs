@@ -5,7 +5,7 @@
 //! | offset | size | field |
 //! |-------:|-----:|-------|
 //! | 0  | 8 | magic `b"MAGLOCMP"` |
-//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]) |
+//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]; version 1 is still read) |
 //! | 12 | 4 | flags, `u32`, must be 0 (reserved) |
 //! | 16 | 8 | `origin_x_m`, `f64` |
 //! | 24 | 8 | `origin_y_m`, `f64` |
@@ -14,7 +14,12 @@
 //! | 44 | 4 | height (nodes), `u32` |
 //! | 48 | 8 | payload length in bytes, `u64` |
 //! | 56 | 8 | FNV-1a 64 checksum of bytes 0..56 followed by the payload |
-//! | 64 | payload length | bincode 2 (standard configuration) of metadata, node values, support bytes |
+//! | 64 | payload length | bincode 2 (standard configuration) of metadata, geodetic origin (version 2 only), node values, support bytes |
+//!
+//! Version 2 added the optional [`GeoOrigin`]: the latitude/longitude of the origin of
+//! the local East-North frame the survey was placed in (surveys recorded in WGS-84, such
+//! as GetSensorData logs), so that logs located on the map later can be put in the same
+//! frame. Version 1 files have no such field and load with `geo_origin: None`.
 //!
 //! The file ends with the payload; trailing bytes are an error. Loading validates, in
 //! order: magic, version, flags, geometry (against [`crate::MAX_NODES`]),
@@ -23,6 +28,18 @@
 //! (with a byte limit). Every failure is a typed [`MapError`]; nothing panics.
 //!
 //! bincode is used only inside this module.
+//!
+//! ```
+//! use mag_map::file::{GeoOrigin, MapFile};
+//! use mag_map::MagMap;
+//!
+//! let map = MagMap::from_fn(0.0, 0.0, 0.5, 4, 3, |x, y| [x as f32, y as f32]).unwrap();
+//! let mut file = MapFile::new(map);
+//! file.geo_origin = Some(GeoOrigin::new(49.4613, 11.1110).unwrap());
+//! let mut bytes = Vec::new();
+//! file.save(&mut bytes).unwrap();
+//! assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
+//! ```
 
 use std::io::{self, Read, Write};
 use std::path::Path;
@@ -34,16 +51,26 @@ use crate::{MagMap, MapError};
 
 /// First eight bytes of every map file.
 pub const MAGIC: [u8; 8] = *b"MAGLOCMP";
-/// The format version this crate writes and the only one it reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version this crate writes. It reads this one and every one back to
+/// [`OLDEST_FORMAT_VERSION`].
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format version this crate reads (version 1: no [`GeoOrigin`]).
+pub const OLDEST_FORMAT_VERSION: u32 = 1;
 /// Size of the fixed header, bytes.
 pub const HEADER_LEN: usize = 64;
 /// Largest encoded metadata accepted, bytes.
 pub const MAX_METADATA_BYTES: usize = 64 * 1024;
 
+/// Largest encoded [`GeoOrigin`] field: the `Option` tag and two `f64`.
+const MAX_GEO_ORIGIN_BYTES: usize = 1 + 2 * 8;
+
+/// Bytes a payload can have beyond 9 per node: metadata, geodetic origin, and the two
+/// arrays' length prefixes (and slack).
+const MAX_PAYLOAD_EXTRA_BYTES: usize = MAX_METADATA_BYTES + MAX_GEO_ORIGIN_BYTES + 64;
+
 /// Largest payload any valid file can have: values and support of `MAX_NODES` nodes,
-/// metadata, and the length prefixes.
-const MAX_PAYLOAD_BYTES: usize = 9 * MAX_NODES + MAX_METADATA_BYTES + 64;
+/// metadata, geodetic origin and the length prefixes.
+const MAX_PAYLOAD_BYTES: usize = 9 * MAX_NODES + MAX_PAYLOAD_EXTRA_BYTES;
 
 /// Optional descriptive data stored with a map.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -58,9 +85,91 @@ pub struct MapMetadata {
     pub created_unix_s: Option<u64>,
 }
 
+/// The WGS-84 latitude and longitude of the origin of the local East-North frame a
+/// map's survey was placed in (x east, y north, metres, on the tangent plane at this
+/// point). Maps built from surveys given in map coordinates have none.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GeoOrigin {
+    /// Latitude, degrees, in [-90, 90].
+    pub lat_deg: f64,
+    /// Longitude, degrees, in [-180, 180].
+    pub lon_deg: f64,
+}
+
+impl GeoOrigin {
+    /// An origin; [`MapError::InvalidInput`] unless the latitude is in [-90, 90] and the
+    /// longitude in [-180, 180].
+    pub fn new(lat_deg: f64, lon_deg: f64) -> Result<Self, MapError> {
+        let g = GeoOrigin { lat_deg, lon_deg };
+        g.check().map_err(MapError::InvalidInput)?;
+        Ok(g)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if (-90.0..=90.0).contains(&self.lat_deg) && (-180.0..=180.0).contains(&self.lon_deg) {
+            Ok(())
+        } else {
+            Err(format!(
+                "geodetic origin out of range: latitude {}, longitude {}",
+                self.lat_deg, self.lon_deg
+            ))
+        }
+    }
+}
+
+/// Everything a map file holds: the map, its metadata and, for surveys placed from
+/// latitude/longitude, the geodetic origin of the map frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapFile {
+    /// The grid map.
+    pub map: MagMap,
+    /// Descriptive data.
+    pub metadata: MapMetadata,
+    /// Origin of the map frame on the WGS-84 ellipsoid, when the survey had one.
+    pub geo_origin: Option<GeoOrigin>,
+}
+
+impl MapFile {
+    /// `map` with empty metadata and no geodetic origin.
+    pub fn new(map: MagMap) -> Self {
+        MapFile {
+            map,
+            metadata: MapMetadata::default(),
+            geo_origin: None,
+        }
+    }
+
+    /// Writes the file (format [`FORMAT_VERSION`]). Fails with
+    /// [`MapError::InvalidInput`] if the metadata encodes to more than
+    /// [`MAX_METADATA_BYTES`] or the geodetic origin is out of range, and with
+    /// [`MapError::Io`] on write errors.
+    pub fn save(&self, writer: impl Write) -> Result<(), MapError> {
+        write_file(&self.map, &self.metadata, self.geo_origin.as_ref(), writer)
+    }
+
+    /// Reads a file of any supported version; the reader must end where the file ends.
+    pub fn load(reader: impl Read) -> Result<Self, MapError> {
+        read_file(reader)
+    }
+
+    /// [`MapFile::save`] to a file at `path` (created or truncated).
+    pub fn save_to_path(&self, path: impl AsRef<Path>) -> Result<(), MapError> {
+        let file = std::fs::File::create(path)?;
+        self.save(io::BufWriter::new(file))
+    }
+
+    /// [`MapFile::load`] from the file at `path`.
+    pub fn load_from_path(path: impl AsRef<Path>) -> Result<Self, MapError> {
+        let file = std::fs::File::open(path)?;
+        Self::load(io::BufReader::new(file))
+    }
+}
+
+/// The version 2 payload, as written (bincode writes a struct as its fields in order).
 #[derive(Serialize)]
 struct PayloadRef<'a> {
     metadata: &'a MapMetadata,
+    geo_origin: Option<&'a GeoOrigin>,
     values_ut: &'a [[f32; 2]],
     support: &'a [u8],
 }
@@ -68,6 +177,7 @@ struct PayloadRef<'a> {
 /// What the payload decodes to (field by field, see `decode_payload`).
 struct Payload {
     metadata: MapMetadata,
+    geo_origin: Option<GeoOrigin>,
     values_ut: Vec<[f32; 2]>,
     support: Vec<u8>,
 }
@@ -94,13 +204,26 @@ pub fn save(map: &MagMap, writer: impl Write) -> Result<(), MapError> {
     save_with_metadata(map, &MapMetadata::default(), writer)
 }
 
-/// Write `map` and `metadata`. Fails with [`MapError::InvalidInput`] if the metadata
-/// encodes to more than [`MAX_METADATA_BYTES`], and with [`MapError::Io`] on write errors.
+/// Write `map` and `metadata`, without a geodetic origin ([`MapFile::save`] writes
+/// one). Fails with [`MapError::InvalidInput`] if the metadata encodes to more than
+/// [`MAX_METADATA_BYTES`], and with [`MapError::Io`] on write errors.
 pub fn save_with_metadata(
     map: &MagMap,
     metadata: &MapMetadata,
+    writer: impl Write,
+) -> Result<(), MapError> {
+    write_file(map, metadata, None, writer)
+}
+
+fn write_file(
+    map: &MagMap,
+    metadata: &MapMetadata,
+    geo_origin: Option<&GeoOrigin>,
     mut writer: impl Write,
 ) -> Result<(), MapError> {
+    if let Some(g) = geo_origin {
+        g.check().map_err(MapError::InvalidInput)?;
+    }
     let encode_err =
         |e: bincode::error::EncodeError| MapError::InvalidInput(format!("cannot encode map: {e}"));
     let meta_len = bincode::serde::encode_to_vec(metadata, bincode_config())
@@ -114,6 +237,7 @@ pub fn save_with_metadata(
     let payload = bincode::serde::encode_to_vec(
         PayloadRef {
             metadata,
+            geo_origin,
             values_ut: map.values_ut(),
             support: map.support(),
         },
@@ -148,13 +272,18 @@ pub fn save_with_metadata(
     Ok(())
 }
 
-/// Read a map, discarding its metadata.
+/// Read a map, discarding its metadata and geodetic origin.
 pub fn load(reader: impl Read) -> Result<MagMap, MapError> {
-    load_with_metadata(reader).map(|(map, _)| map)
+    read_file(reader).map(|f| f.map)
 }
 
-/// Read a map and its metadata. The reader must end where the file ends.
-pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata), MapError> {
+/// Read a map and its metadata, discarding its geodetic origin ([`MapFile::load`] keeps
+/// it). The reader must end where the file ends.
+pub fn load_with_metadata(reader: impl Read) -> Result<(MagMap, MapMetadata), MapError> {
+    read_file(reader).map(|f| (f.map, f.metadata))
+}
+
+fn read_file(mut reader: impl Read) -> Result<MapFile, MapError> {
     let mut header = [0u8; HEADER_LEN];
     let got = read_full(&mut reader, &mut header)?;
     if got < MAGIC.len() {
@@ -178,7 +307,7 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
         u64::from_le_bytes(b)
     };
     let version = u32_at(8);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(MapError::UnsupportedVersion {
             found: version,
             supported: FORMAT_VERSION,
@@ -198,7 +327,7 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
     let nodes = width * height;
     let payload_len = u64_at(48);
     let min_len = 9 * nodes as u64;
-    let max_len = min_len + (MAX_METADATA_BYTES + 64) as u64;
+    let max_len = min_len + MAX_PAYLOAD_EXTRA_BYTES as u64;
     if payload_len < min_len || payload_len > max_len {
         return Err(MapError::Corrupt(format!(
             "payload length {payload_len} impossible for {width} x {height} nodes"
@@ -227,7 +356,7 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
         });
     }
 
-    let decoded = decode_payload(&payload, nodes)?;
+    let decoded = decode_payload(&payload, nodes, version)?;
     let map = MagMap::from_parts(
         origin_x_m,
         origin_y_m,
@@ -238,7 +367,11 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
         decoded.support,
     )
     .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
-    Ok((map, decoded.metadata))
+    Ok(MapFile {
+        map,
+        metadata: decoded.metadata,
+        geo_origin: decoded.geo_origin,
+    })
 }
 
 /// Decodes the payload field by field (bincode writes a struct as its fields in order),
@@ -246,7 +379,8 @@ pub fn load_with_metadata(mut reader: impl Read) -> Result<(MagMap, MapMetadata)
 /// that are there: the metadata is decoded with a [`MAX_METADATA_BYTES`] limit, and each
 /// array's length prefix must equal the header's node count before the array is decoded
 /// (the payload length check guarantees the bytes for that many nodes were read).
-fn decode_payload(payload: &[u8], nodes: usize) -> Result<Payload, MapError> {
+/// Version 1 payloads have no geodetic origin field.
+fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload, MapError> {
     let corrupt = |what: &str, e: bincode::error::DecodeError| {
         MapError::Corrupt(format!("payload {what}: {e}"))
     };
@@ -254,6 +388,20 @@ fn decode_payload(payload: &[u8], nodes: usize) -> Result<Payload, MapError> {
     let (metadata, mut at): (MapMetadata, usize) =
         bincode::serde::decode_from_slice(payload, meta_config)
             .map_err(|e| corrupt("metadata", e))?;
+    let geo_origin = if version >= 2 {
+        let geo_config = bincode::config::standard().with_limit::<MAX_GEO_ORIGIN_BYTES>();
+        let (geo, used): (Option<GeoOrigin>, usize) =
+            bincode::serde::decode_from_slice(&payload[at..], geo_config)
+                .map_err(|e| corrupt("geodetic origin", e))?;
+        if let Some(g) = &geo {
+            g.check()
+                .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
+        }
+        at += used;
+        geo
+    } else {
+        None
+    };
     let array_len = |at: usize, what: &str| -> Result<(), MapError> {
         let (len, _): (u64, usize) =
             bincode::serde::decode_from_slice(&payload[at..], bincode_config())
@@ -283,12 +431,14 @@ fn decode_payload(payload: &[u8], nodes: usize) -> Result<Payload, MapError> {
     }
     Ok(Payload {
         metadata,
+        geo_origin,
         values_ut,
         support,
     })
 }
 
-/// [`save_with_metadata`] to a file at `path` (created or truncated).
+/// [`save_with_metadata`] to a file at `path` (created or truncated); see
+/// [`MapFile::save_to_path`] for a file with a geodetic origin.
 pub fn save_to_path(
     map: &MagMap,
     metadata: &MapMetadata,
@@ -298,10 +448,10 @@ pub fn save_to_path(
     save_with_metadata(map, metadata, io::BufWriter::new(file))
 }
 
-/// [`load_with_metadata`] from the file at `path`.
+/// [`load_with_metadata`] from the file at `path`; see [`MapFile::load_from_path`] to
+/// keep the geodetic origin.
 pub fn load_from_path(path: impl AsRef<Path>) -> Result<(MagMap, MapMetadata), MapError> {
-    let file = std::fs::File::open(path)?;
-    load_with_metadata(io::BufReader::new(file))
+    MapFile::load_from_path(path).map(|f| (f.map, f.metadata))
 }
 
 /// Fill `buf` as far as the reader allows; returns the number of bytes read (less than
@@ -364,15 +514,17 @@ mod tests {
             Err(MapError::Truncated)
         ));
 
-        let mut newer = bytes.clone();
-        newer[8..12].copy_from_slice(&2u32.to_le_bytes());
-        assert!(matches!(
-            load(newer.as_slice()),
-            Err(MapError::UnsupportedVersion {
-                found: 2,
-                supported: 1
-            })
-        ));
+        for bad_version in [0u32, FORMAT_VERSION + 1] {
+            let mut other = bytes.clone();
+            other[8..12].copy_from_slice(&bad_version.to_le_bytes());
+            assert!(matches!(
+                load(other.as_slice()),
+                Err(MapError::UnsupportedVersion {
+                    found,
+                    supported: FORMAT_VERSION
+                }) if found == bad_version
+            ));
+        }
 
         let mut flipped = bytes.clone();
         let last = flipped.len() - 1;
@@ -444,12 +596,136 @@ mod tests {
         assert!(matches!(load(huge.as_slice()), Err(MapError::Corrupt(_))));
         // A values array claiming more nodes than the header has.
         let mut more = bytes.clone();
-        // name (5 bytes), description (2), source (1), created (1: None).
-        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1;
+        // name (5 bytes), description (2), source (1), created (1: None), geodetic
+        // origin (1: None).
+        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1 + 1;
         assert_eq!(usize::from(more[values_len_at]), 7 * 5);
         more[values_len_at] = 7 * 5 + 1;
         fix_checksum(&mut more);
         assert!(matches!(load(more.as_slice()), Err(MapError::Corrupt(_))));
+    }
+
+    fn fix_checksum(b: &mut [u8]) {
+        let sum = fnv1a64(&[&b[0..56], &b[HEADER_LEN..]]);
+        b[56..64].copy_from_slice(&sum.to_le_bytes());
+    }
+
+    #[test]
+    fn geo_origin_round_trips_and_old_entry_points_ignore_it() {
+        let file = MapFile {
+            map: small_map(),
+            metadata: MapMetadata {
+                name: "ipin".into(),
+                ..MapMetadata::default()
+            },
+            geo_origin: Some(GeoOrigin::new(49.461_316_433_032, 11.110_964_442_58).unwrap()),
+        };
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 2);
+        let back = MapFile::load(bytes.as_slice()).unwrap();
+        assert_eq!(back, file);
+        // Bit-exact: the frame origin must not move through a save.
+        let g = back.geo_origin.unwrap();
+        assert_eq!(g.lat_deg.to_bits(), 49.461_316_433_032f64.to_bits());
+        let (map, meta) = load_with_metadata(bytes.as_slice()).unwrap();
+        assert_eq!((map, meta), (file.map.clone(), file.metadata.clone()));
+        // The metadata-only writer stores no origin.
+        let mut plain = Vec::new();
+        save_with_metadata(&file.map, &file.metadata, &mut plain).unwrap();
+        assert_eq!(MapFile::load(plain.as_slice()).unwrap().geo_origin, None);
+    }
+
+    #[test]
+    fn geo_origins_out_of_range_are_refused_on_save_and_on_load() {
+        assert!(matches!(
+            GeoOrigin::new(90.5, 0.0),
+            Err(MapError::InvalidInput(_))
+        ));
+        assert!(matches!(
+            GeoOrigin::new(0.0, f64::NAN),
+            Err(MapError::InvalidInput(_))
+        ));
+        let mut file = MapFile::new(small_map());
+        file.geo_origin = Some(GeoOrigin {
+            lat_deg: 0.0,
+            lon_deg: 181.0,
+        });
+        assert!(matches!(
+            file.save(&mut Vec::new()),
+            Err(MapError::InvalidInput(_))
+        ));
+        // A stored latitude of 100 degrees, with a valid checksum.
+        file.geo_origin = Some(GeoOrigin::new(10.0, 20.0).unwrap());
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        // Empty metadata: 4 bytes (three empty strings, created None), then the origin.
+        let geo_at = HEADER_LEN + 4;
+        assert_eq!(bytes[geo_at], 1, "Some tag");
+        assert_eq!(&bytes[geo_at + 1..geo_at + 9], &10.0f64.to_le_bytes());
+        bytes[geo_at + 1..geo_at + 9].copy_from_slice(&100.0f64.to_le_bytes());
+        fix_checksum(&mut bytes);
+        assert!(matches!(
+            MapFile::load(bytes.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+    }
+
+    /// `tests/data/v1-small.magmap` was written by the format version 1 writer (before
+    /// the geodetic origin existed) from `small_map()` and the metadata below.
+    const V1_FILE: &[u8] = include_bytes!("../tests/data/v1-small.magmap");
+
+    #[test]
+    fn version_1_files_are_still_read_and_checked() {
+        assert_eq!(u32::from_le_bytes(V1_FILE[8..12].try_into().unwrap()), 1);
+        let file = MapFile::load(V1_FILE).unwrap();
+        assert_eq!(file.map, small_map());
+        assert_eq!(
+            file.metadata,
+            MapMetadata {
+                name: "v1".into(),
+                description: "written by format version 1".into(),
+                source: "mag-map 0.1 file.rs".into(),
+                created_unix_s: Some(1_700_000_000),
+            }
+        );
+        assert_eq!(file.geo_origin, None);
+        assert_eq!(load(V1_FILE).unwrap(), small_map());
+
+        // The checks apply to version 1 files as well.
+        let mut flipped = V1_FILE.to_vec();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x01;
+        assert!(matches!(
+            load(flipped.as_slice()),
+            Err(MapError::ChecksumMismatch { .. })
+        ));
+        assert!(matches!(
+            load(&V1_FILE[..V1_FILE.len() - 3]),
+            Err(MapError::Truncated)
+        ));
+        let mut trailing = V1_FILE.to_vec();
+        trailing.push(0);
+        assert!(matches!(
+            load(trailing.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+
+        // Saved again, it becomes a version 2 file with the same content.
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 2);
+        assert_eq!(bytes.len(), V1_FILE.len() + 1, "one byte: origin None");
+        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
+
+        // A version 2 payload under a version 1 header is corrupt, not misread.
+        let mut relabelled = bytes.clone();
+        relabelled[8..12].copy_from_slice(&1u32.to_le_bytes());
+        fix_checksum(&mut relabelled);
+        assert!(matches!(
+            load(relabelled.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
     }
 
     #[test]

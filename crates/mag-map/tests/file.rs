@@ -1,6 +1,6 @@
 //! Map files: bit-for-bit round trips, and every kind of byte-level damage is an `Err`.
 
-use mag_map::file::{self, MapMetadata};
+use mag_map::file::{self, GeoOrigin, MapFile, MapMetadata};
 use mag_map::{MagMap, MapError, SUPPORT_UNCOVERED};
 use proptest::prelude::*;
 
@@ -66,6 +66,19 @@ fn arb_metadata() -> impl Strategy<Value = MapMetadata> {
             source,
             created_unix_s,
         })
+}
+
+fn arb_geo_origin() -> impl Strategy<Value = Option<GeoOrigin>> {
+    proptest::option::of(
+        (-90.0f64..=90.0, -180.0f64..=180.0)
+            .prop_map(|(lat_deg, lon_deg)| GeoOrigin::new(lat_deg, lon_deg).unwrap()),
+    )
+}
+
+fn saved_file(file: &MapFile) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    file.save(&mut bytes).unwrap();
+    bytes
 }
 
 fn saved(map: &MagMap, meta: &MapMetadata) -> Vec<u8> {
@@ -145,15 +158,31 @@ proptest! {
         }
     }
 
+    /// The same with a geodetic origin (format version 2): it comes back bit for bit.
+    #[test]
+    fn geo_origin_round_trips_bit_for_bit(
+        map in arb_map(),
+        meta in arb_metadata(),
+        geo_origin in arb_geo_origin(),
+    ) {
+        let file = MapFile { map, metadata: meta, geo_origin };
+        let bytes = saved_file(&file);
+        let back = MapFile::load(bytes.as_slice()).unwrap();
+        prop_assert_eq!(&back.metadata, &file.metadata);
+        prop_assert_eq!(back.geo_origin, file.geo_origin);
+        prop_assert_eq!(saved_file(&back), bytes);
+    }
+
     /// Any single damage (bit flip, byte overwrite, truncation, insertion, removal) at
     /// any position makes loading fail with an error; it never panics or succeeds.
     #[test]
     fn damaged_files_are_rejected(
         map in arb_map(),
         meta in arb_metadata(),
+        geo_origin in arb_geo_origin(),
         damages in prop::collection::vec(arb_damage(), 1..4),
     ) {
-        let original = saved(&map, &meta);
+        let original = saved_file(&MapFile { map, metadata: meta, geo_origin });
         let mut bytes = original.clone();
         for d in &damages {
             if let Some(b) = apply(&bytes, d) {

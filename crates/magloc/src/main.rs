@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use sensor_log::Format;
+use sensor_log::{Format, GeoReference, ReadOptions};
 
 use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
 use magloc::pipeline::{
@@ -265,7 +265,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
     warn_skipped(&survey.skipped);
-    let meta = mag_map::file::MapMetadata {
+    let metadata = mag_map::file::MapMetadata {
         name: a
             .out
             .file_stem()
@@ -287,24 +287,42 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
             .ok()
             .map(|d| d.as_secs()),
     };
-    mag_map::file::save_to_path(&survey.map, &meta, &a.out)
+    let used = survey.used;
+    // The frame the survey was placed in (GSD: the first survey log's first POSI), so
+    // that `locate` can put its log in the same frame.
+    let file = mag_map::file::MapFile {
+        map: survey.map,
+        metadata,
+        geo_origin: opts.geo_reference.map(geo_origin),
+    };
+    file.save_to_path(&a.out)
         .with_context(|| format!("{}: cannot write the map", a.out.display()))?;
+    let map = &file.map;
     println!(
         "{}: {} x {} nodes at {} m, {:.1} % covered, from {} of {} survey walks",
         a.out.display(),
-        survey.map.width(),
-        survey.map.height(),
-        survey.map.resolution_m(),
-        100.0 * survey.map.covered_fraction(),
-        survey.used,
+        map.width(),
+        map.height(),
+        map.resolution_m(),
+        100.0 * map.covered_fraction(),
+        used,
         logs.len()
     );
     Ok(())
 }
 
+/// The map file's form of a log reader's geodetic reference.
+fn geo_origin(g: GeoReference) -> mag_map::file::GeoOrigin {
+    mag_map::file::GeoOrigin {
+        lat_deg: g.lat0_deg,
+        lon_deg: g.lon0_deg,
+    }
+}
+
 fn map_info(path: &Path) -> Result<()> {
-    let (map, meta) = mag_map::file::load_from_path(path)
+    let file = mag_map::file::MapFile::load_from_path(path)
         .with_context(|| format!("{}: cannot read the map", path.display()))?;
+    let (map, meta) = (&file.map, &file.metadata);
     let (x0, y0, x1, y1) = map.extent_m();
     println!("map:        {}", path.display());
     println!("name:       {}", meta.name);
@@ -319,6 +337,13 @@ fn map_info(path: &Path) -> Result<()> {
     );
     println!("extent:     x {x0:.2} .. {x1:.2} m, y {y0:.2} .. {y1:.2} m");
     println!("covered:    {:.1} %", 100.0 * map.covered_fraction());
+    match &file.geo_origin {
+        Some(g) => println!(
+            "geo origin: lat {:.9}°, lon {:.9}° (WGS-84; x east, y north of it)",
+            g.lat_deg, g.lon_deg
+        ),
+        None => println!("geo origin: none (map coordinates)"),
+    }
     let covered: Vec<[f32; 2]> = map
         .values_ut()
         .iter()
@@ -379,9 +404,31 @@ fn parse_init(s: &str) -> Result<ins_pdr::PdrInit> {
 fn locate(a: LocateArgs) -> Result<()> {
     let format: Format = a.common.format.into();
     let config = load_config(&a.common.config)?;
-    let (map, _) = mag_map::file::load_from_path(&a.map)
+    let file = mag_map::file::MapFile::load_from_path(&a.map)
         .with_context(|| format!("{}: cannot read the map", a.map.display()))?;
-    let opts = read_options(format, Some(&a.log))?;
+    let map = file.map;
+    // GSD logs go into the frame the map's survey was placed in; a map without one
+    // (format version 1, or built from ILC/CSV logs) leaves the log's own first POSI.
+    let opts = match (format, &file.geo_origin) {
+        (Format::Gsd, Some(g)) => ReadOptions {
+            geo_reference: Some(
+                GeoReference::new(g.lat_deg, g.lon_deg)
+                    .with_context(|| format!("{}: geodetic origin", a.map.display()))?,
+            ),
+            ..ReadOptions::default()
+        },
+        (Format::Gsd, None) => {
+            eprintln!(
+                "magloc: warning: {}: the map has no geodetic origin (built before format \
+                 version 2, or from non-GSD logs); {} is placed with its own first POSI as \
+                 origin, which is right only if the survey started at the same point",
+                a.map.display(),
+                a.log.display()
+            );
+            read_options(format, Some(&a.log))?
+        }
+        _ => read_options(format, Some(&a.log))?,
+    };
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let mut walk = load_walk(&a.log, format, &opts)?;
     if let Some(w) = &walk.read_warnings {

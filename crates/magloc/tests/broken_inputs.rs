@@ -153,8 +153,9 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
     // map info: a broken log is no map; nor is a truncated map or a map of a newer
     // format version.
     let good_map = std::fs::read(&map).unwrap();
+    let newer_version = mag_map::file::FORMAT_VERSION + 1;
     let mut newer = good_map.clone();
-    newer[8] = 2;
+    newer[8..12].copy_from_slice(&newer_version.to_le_bytes());
     let maps = write_all(
         &tmp.path().join("maps"),
         &[
@@ -169,7 +170,10 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
         check_refused(&out, &name, &format!("map info {name}"));
         if name == "newer.magmap" {
             let stderr = String::from_utf8_lossy(&out.stderr);
-            assert!(stderr.contains("version 2"), "says it is newer: {stderr}");
+            assert!(
+                stderr.contains(&format!("version {newer_version} is not supported")),
+                "says it is newer: {stderr}"
+            );
         }
     }
     // locate on a broken map names the map.

@@ -117,7 +117,9 @@ pub fn calibrations(fixtures: &Path) -> Result<MagCalibrations> {
     MagCalibrations::from_logs(&logs, Format::Csv, &ReadOptions::default())
 }
 
-/// The paper's Table 1: buildings side by side, Max / Mean / RMS per solution.
+/// The paper's Table 1: buildings side by side, Max / Mean / RMS per solution. `INS`,
+/// `MM` and `MM/INS` always have rows, `-` where a solution was not run
+/// (`navigator.integration.open_loop` off); the baselines' when one building has them.
 pub fn table(runs: &[(String, Report)]) -> String {
     let mut s = String::from("Position errors (m) of INS, MM and MM/INS, synthetic buildings (layout of the paper's Table 1)\n");
     s += &format!("{:<10}", "");
@@ -137,25 +139,32 @@ pub fn table(runs: &[(String, Report)]) -> String {
         ("pdr_gait", "gait PDR"),
         ("grid", "grid"),
     ] {
-        if !runs.iter().any(|(_, r)| r.summary.contains_key(key)) {
+        let navigator = matches!(key, "ins" | "mm" | "mm_ins");
+        if !navigator && !runs.iter().any(|(_, r)| r.summary.contains_key(key)) {
             continue;
         }
         s += &format!("{label:<10}");
         for (_, r) in runs {
-            let e = r.summary.get(key).map(|v| v.errors).unwrap_or_default();
-            s += &format!(" | {:>7.2}{:>8.2}{:>8.2}", e.max_m, e.mean_m, e.rms_m);
+            match r.summary.get(key) {
+                Some(v) => {
+                    let e = v.errors;
+                    s += &format!(" | {:>7.2}{:>8.2}{:>8.2}", e.max_m, e.mean_m, e.rms_m);
+                }
+                None => s += &format!(" | {:>7}{:>8}{:>8}", "-", "-", "-"),
+            }
         }
         s += "\n";
     }
     for (key, label) in [("mm", "MM"), ("mm_ins", "MM/INS")] {
         s += &format!("{:<10}", format!("{label} ok"));
         for (_, r) in runs {
-            let m = r
-                .summary
-                .get(key)
-                .and_then(|v| v.matching)
-                .unwrap_or_default();
-            let cell = format!("{:.1} % of {}", 100.0 * m.match_success_rate, m.attempted);
+            let cell = match r.summary.get(key) {
+                Some(v) => {
+                    let m = v.matching.unwrap_or_default();
+                    format!("{:.1} % of {}", 100.0 * m.match_success_rate, m.attempted)
+                }
+                None => "-".to_string(),
+            };
             s += &format!(" | {cell:>23}");
         }
         s += "\n";

@@ -253,6 +253,9 @@ pub struct TestRun {
     pub walk: Walk,
     /// The three solutions.
     pub trajectory: Trajectory,
+    /// Whether `ins` and `mm` were run beside `mm_ins` (`navigator.integration.open_loop`);
+    /// when not, their tracks are NaN and the report leaves them out.
+    pub open_loop: bool,
     /// Its errors.
     pub errors: RunErrors,
     /// The baselines and their errors, when run.
@@ -318,6 +321,7 @@ pub fn run_test(
     Ok(TestRun {
         walk,
         trajectory,
+        open_loop: nav_cfg.integration.open_loop,
         errors,
         baselines,
         mm_ins_only,
@@ -361,7 +365,8 @@ pub struct TestReport {
     pub duration_s: f64,
     /// Length of the truth path, metres.
     pub distance_m: f64,
-    /// Metrics per solution.
+    /// Metrics per solution (solutions not run are absent: `ins` and `mm` with
+    /// `navigator.integration.open_loop` off).
     pub solutions: BTreeMap<String, SolutionStats>,
     /// Closed-loop matches rejected, by reason (`gate` = refused by the EKF gate).
     pub rejections: BTreeMap<String, usize>,
@@ -385,7 +390,8 @@ pub struct Report {
     pub test_logs: usize,
     /// The map.
     pub map: MapSummary,
-    /// Pooled metrics per solution over all test walks.
+    /// Pooled metrics per solution over all test walks (solutions not run are absent:
+    /// `ins` and `mm` with `navigator.integration.open_loop` off).
     pub summary: BTreeMap<String, SolutionStats>,
     /// Processing time per solution: `mm_ins` is the navigator's whole pass (all three
     /// solutions); with the baselines also `mm_ins_only` (the closed loop alone), `pf`,
@@ -407,6 +413,7 @@ pub fn make_report(
     skipped_tests: &[Skipped],
 ) -> Report {
     let mut pooled = RunErrors::default();
+    let open_loop = runs.iter().any(|r| r.open_loop);
     let mut pooled_baselines: Option<baselines::BaselineErrors> = None;
     // (seconds, duration, updates) per timed solution.
     let mut times: BTreeMap<String, (f64, f64, usize)> = BTreeMap::new();
@@ -417,7 +424,7 @@ pub fn make_report(
         t.0 += r.trajectory.processing_s;
         t.1 += r.trajectory.duration_s;
         t.2 += r.trajectory.events.len();
-        let mut sol = solutions(&r.errors);
+        let mut sol = solutions(&r.errors, r.open_loop);
         if let Some(only) = &r.mm_ins_only {
             let t = times.entry("mm_ins_only".to_string()).or_default();
             t.0 += only.processing_s;
@@ -470,7 +477,7 @@ pub fn make_report(
             )
         })
         .collect();
-    let mut summary = solutions(&pooled);
+    let mut summary = solutions(&pooled, open_loop);
     if let Some(e) = &pooled_baselines {
         summary.extend(e.metrics().map(|(k, v)| (k.to_string(), v)));
     }
@@ -526,23 +533,41 @@ fn rejections(t: &Trajectory) -> BTreeMap<String, usize> {
     out
 }
 
-fn solutions(e: &RunErrors) -> BTreeMap<String, SolutionStats> {
+/// `mm_ins`, and `ins` and `mm` when the open loop ran.
+fn solutions(e: &RunErrors, open_loop: bool) -> BTreeMap<String, SolutionStats> {
     let m = e.metrics();
-    BTreeMap::from([
-        ("ins".to_string(), m.ins),
-        ("mm".to_string(), m.mm),
-        ("mm_ins".to_string(), m.mm_ins),
-    ])
+    let mut out = BTreeMap::from([("mm_ins".to_string(), m.mm_ins)]);
+    if open_loop {
+        out.insert("ins".to_string(), m.ins);
+        out.insert("mm".to_string(), m.mm);
+    }
+    out
 }
 
 /// The paper's Table 1 layout: Max / Mean / RMS per solution, plus p75 and matching.
+/// `INS`, `MM` and `MM/INS` always have a row, all `-` for a solution not run; the
+/// baselines' rows are there when they were run.
 pub fn table(title: &str, summary: &BTreeMap<String, SolutionStats>) -> String {
     let mut s = format!(
         "{title}\n{:<8} {:>7} {:>7} {:>7} {:>7} {:>9} {:>8}\n",
         "", "Max", "Mean", "RMS", "p75", "success", "false+"
     );
     for key in ["ins", "mm", "mm_ins", "pf", "pdr_gait", "grid"] {
-        let Some(v) = summary.get(key) else { continue };
+        let Some(v) = summary.get(key) else {
+            if matches!(key, "ins" | "mm" | "mm_ins") {
+                s += &format!(
+                    "{:<8} {:>7} {:>7} {:>7} {:>7} {:>9} {:>8}\n",
+                    label(key),
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    "-"
+                );
+            }
+            continue;
+        };
         let e = &v.errors;
         let (succ, fa) = match &v.matching {
             Some(m) => (

@@ -125,9 +125,9 @@ struct CommonLogArgs {
 struct MapBuildArgs {
     #[command(flatten)]
     common: CommonLogArgs,
-    /// Grid resolution, metres.
-    #[arg(long, default_value_t = 0.1)]
-    resolution: f64,
+    /// Grid resolution, metres [default: `grid.resolution_m` of --config, else 0.1].
+    #[arg(long, value_name = "M")]
+    resolution: Option<f64>,
     /// Output map file.
     #[arg(long, value_name = "MAP")]
     out: PathBuf,
@@ -259,7 +259,10 @@ fn load_config(path: &Option<PathBuf>) -> Result<PipelineConfig> {
 fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     let format = a.common.format.into();
     let mut config = load_config(&a.common.config)?;
-    config.grid.resolution_m = a.resolution;
+    // Given, --resolution wins over the configuration's `grid.resolution_m`.
+    if let Some(r) = a.resolution {
+        config.grid.resolution_m = r;
+    }
     let logs = expand_logs(&a.logs, format)?;
     let opts = read_options(format, logs.first().map(|p| p.as_path()))?;
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;

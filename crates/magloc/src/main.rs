@@ -145,8 +145,8 @@ struct LocateArgs {
     map: PathBuf,
     /// Start as `x,y,heading_deg` (map frame, heading counter-clockwise from x); default:
     /// from the log's own first waypoints.
-    #[arg(long, value_name = "X,Y,HEADING_DEG", allow_hyphen_values = true)]
-    init: Option<String>,
+    #[arg(long, value_name = "X,Y,HEADING_DEG", allow_hyphen_values = true, value_parser = parse_init)]
+    init: Option<ins_pdr::PdrInit>,
     /// Output CSV: t_s, x_m, y_m, heading_deg, solution, matched.
     #[arg(long, value_name = "TRAJ.csv")]
     out: PathBuf,
@@ -387,20 +387,24 @@ fn map_render(path: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn parse_init(s: &str) -> Result<ins_pdr::PdrInit> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let nums: Vec<f64> = parts
-        .iter()
-        .map(|p| p.parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("--init {s:?}: expected three numbers x,y,heading_deg"))?;
+/// `--init x,y,heading_deg`, as a clap value parser: a bad value is a usage error.
+fn parse_init(s: &str) -> std::result::Result<ins_pdr::PdrInit, String> {
+    const EXPECTED: &str = "expected three finite numbers x,y,heading_deg";
+    let nums = s
+        .split(',')
+        .map(|p| {
+            let p = p.trim();
+            p.parse::<f64>()
+                .map_err(|_| format!("{EXPECTED} ({p:?} is not a number)"))
+        })
+        .collect::<std::result::Result<Vec<f64>, String>>()?;
     match nums[..] {
         [x, y, h] if nums.iter().all(|v| v.is_finite()) => Ok(ins_pdr::PdrInit {
             pos_n_m: [x, y, 0.0],
             heading_rad: h.to_radians(),
             roll_pitch_rad: None,
         }),
-        _ => bail!("--init {s:?}: expected three finite numbers x,y,heading_deg"),
+        _ => Err(EXPECTED.to_string()),
     }
 }
 
@@ -439,8 +443,8 @@ fn locate(a: LocateArgs) -> Result<()> {
     }
     let (bias, _) = calibrations.bias_for(&walk);
     walk.remove_mag_bias(bias);
-    let init = match &a.init {
-        Some(s) => parse_init(s)?,
+    let init = match a.init {
+        Some(init) => init,
         None => fusion::initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
             format!(
                 "{}: no --init given and the log has no waypoints to start from",

@@ -69,3 +69,51 @@ fn map_build_takes_the_resolution_from_the_config_unless_the_option_is_given() {
         "--resolution wins over the config"
     );
 }
+
+#[test]
+fn a_bad_init_value_is_a_usage_error_with_the_expected_form() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("m.magmap");
+    built_resolution_m(&map, &[]);
+    let log = ipin_log();
+    let out_csv = dir.path().join("t.csv");
+    let locate = |init: &str| {
+        magloc(&[
+            "locate".as_ref(),
+            "--format".as_ref(),
+            "gsd".as_ref(),
+            "--map".as_ref(),
+            map.as_os_str(),
+            "--out".as_ref(),
+            out_csv.as_os_str(),
+            "--init".as_ref(),
+            init.as_ref(),
+            log.as_os_str(),
+        ])
+    };
+    for bad in ["7.7,10.4", "1,2,3,4", "1,x,90", "1,2,inf", "", "nan,0,0"] {
+        let out = locate(bad);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--init {bad:?}: {stderr}");
+        assert!(
+            stderr.contains("expected three finite numbers x,y,heading_deg")
+                && stderr.contains("--init"),
+            "--init {bad:?}: {stderr}"
+        );
+        assert!(!out_csv.exists(), "--init {bad:?} wrote a track");
+    }
+    // A good value, negative numbers included, runs.
+    let out = locate("-1.5,-2,90");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&out_csv).unwrap();
+    let first: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    let (x_m, y_m): (f64, f64) = (first[1].parse().unwrap(), first[2].parse().unwrap());
+    assert!(
+        (x_m + 1.5).hypot(y_m + 2.0) < 0.1,
+        "starts at ({x_m}, {y_m})"
+    );
+}

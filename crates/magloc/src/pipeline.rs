@@ -141,6 +141,10 @@ pub struct SurveyMap {
     /// Weinberg K fitted per phone model on the survey walks (models with steps and a
     /// marked distance only).
     pub step_k_by_phone: BTreeMap<String, f64>,
+    /// Where each read survey walk's hard-iron bias came from, with its phone model:
+    /// `(phone, source)`, the source as [`MagCalibrations::bias_for`] names it. See
+    /// [`calibration_warning`].
+    pub mag_bias: Vec<(String, &'static str)>,
 }
 
 impl SurveyMap {
@@ -174,6 +178,7 @@ pub fn build_survey_map(
     let mut skipped = Vec::new();
     // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
     let mut step_walks: BTreeMap<String, Vec<StepWalk>> = BTreeMap::new();
+    let mut mag_bias = Vec::new();
     for path in paths {
         bar.set_message(file_name(path));
         let walk = match load_walk(path, format, opts) {
@@ -188,7 +193,8 @@ pub fn build_survey_map(
             }
         };
         let mut walk = walk;
-        let (bias, _) = calibrations.bias_for(&walk);
+        let (bias, source) = calibrations.bias_for(&walk);
+        mag_bias.push((walk.phone().to_string(), source));
         walk.remove_mag_bias(bias);
         let mut pdr_cfg = config.navigator.pdr.clone();
         pdr_cfg.mag_bias_ut = [0.0; 3];
@@ -243,6 +249,7 @@ pub fn build_survey_map(
         used: tracks.len(),
         skipped,
         step_k_by_phone,
+        mag_bias,
     })
 }
 
@@ -253,6 +260,9 @@ pub struct TestRun {
     pub walk: Walk,
     /// The three solutions.
     pub trajectory: Trajectory,
+    /// Where the walk's hard-iron bias came from, as [`MagCalibrations::bias_for`] names
+    /// it (`"phone"`, `"calibration log"`, `"self-fit"`, `"none"`).
+    pub mag_bias_source: &'static str,
     /// Whether `ins` and `mm` were run beside `mm_ins` (`navigator.integration.open_loop`);
     /// when not, their tracks are NaN and the report leaves them out.
     pub open_loop: bool,
@@ -273,7 +283,7 @@ pub fn run_test(
     calibrations: &MagCalibrations,
     config: &PipelineConfig,
 ) -> Result<TestRun> {
-    let (bias, _) = calibrations.bias_for(&walk);
+    let (bias, mag_bias_source) = calibrations.bias_for(&walk);
     walk.remove_mag_bias(bias);
     let mut init = initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
         format!(
@@ -321,11 +331,67 @@ pub fn run_test(
     Ok(TestRun {
         walk,
         trajectory,
+        mag_bias_source,
         open_loop: nav_cfg.integration.open_loop,
         errors,
         baselines,
         mm_ins_only,
     })
+}
+
+/// The one warning of a run (`eval`, `map build`) whose survey or test walks have an
+/// uncalibrated magnetometer and no calibration log for their phone model, so that the
+/// hard-iron bias was fitted on the walk itself or not removed at all; `None` when every
+/// walk was calibrated (by the phone, or by a `--calibration` log). `runs` are the test
+/// walks (none for `map build`).
+pub fn calibration_warning(survey: &SurveyMap, runs: &[TestRun]) -> Option<String> {
+    let walks = survey
+        .mag_bias
+        .iter()
+        .map(|(phone, source)| (phone.as_str(), *source))
+        .chain(runs.iter().map(|r| (r.walk.phone(), r.mag_bias_source)));
+    uncalibrated_warning(walks)
+}
+
+/// [`calibration_warning`] for any walks, given as `(phone model, bias source)` with the
+/// source as [`MagCalibrations::bias_for`] names it (`locate`: one walk).
+pub fn uncalibrated_warning<'a>(
+    walks: impl IntoIterator<Item = (&'a str, &'static str)>,
+) -> Option<String> {
+    let mut total = 0;
+    let mut phones = std::collections::BTreeSet::new();
+    // Walks per source of the bias used instead.
+    let mut by_source: BTreeMap<&'static str, usize> = BTreeMap::new();
+    for (phone, source) in walks {
+        total += 1;
+        if !matches!(source, "phone" | "calibration log") {
+            phones.insert(phone);
+            *by_source.entry(source).or_default() += 1;
+        }
+    }
+    let uncalibrated: usize = by_source.values().sum();
+    if uncalibrated == 0 {
+        return None;
+    }
+    let instead: Vec<String> = by_source
+        .iter()
+        .map(|(&source, n)| {
+            let what = match source {
+                "self-fit" => "hard-iron bias fitted on the walk itself",
+                "none" => "no hard-iron bias removed (the walk's orientations allow no fit)",
+                other => other,
+            };
+            format!("{what} ({source}) for {n}")
+        })
+        .collect();
+    let phones: Vec<&str> = phones.into_iter().collect();
+    Some(format!(
+        "{uncalibrated} of {total} walks: uncalibrated magnetometer and no --calibration log \
+         for their phone model ({}): {}; positioning can be much worse than with \
+         --calibration",
+        phones.join(", "),
+        instead.join(", ")
+    ))
 }
 
 /// Map part of the report.

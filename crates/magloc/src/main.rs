@@ -546,9 +546,16 @@ fn warn_inputs(log: &str, inputs: &fusion::InputReport) {
     }
 }
 
+/// One `skipped LOG: reason` warning per log. The readers' errors already start with
+/// the file name (`LOG: empty file`), which is not repeated.
 fn warn_skipped(skipped: &[Skipped]) {
     for s in skipped {
-        eprintln!("magloc: warning: skipped {}: {}", s.log, s.reason);
+        let reason = s
+            .reason
+            .strip_prefix(s.log.as_str())
+            .and_then(|r| r.strip_prefix(": "))
+            .unwrap_or(&s.reason);
+        eprintln!("magloc: warning: skipped {}: {reason}", s.log);
     }
 }
 

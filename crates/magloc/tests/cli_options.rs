@@ -117,3 +117,33 @@ fn a_bad_init_value_is_a_usage_error_with_the_expected_form() {
         "starts at ({x_m}, {y_m})"
     );
 }
+
+#[test]
+fn a_skipped_survey_log_is_named_once_in_its_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.csv");
+    std::fs::write(&empty, b"").unwrap();
+    let synthetic = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic");
+    let survey = synthetic.join("A/survey-01.csv.gz");
+    let map = dir.path().join("m.magmap");
+    let out = magloc(&[
+        "map".as_ref(),
+        "build".as_ref(),
+        "--format".as_ref(),
+        "csv".as_ref(),
+        "--calibration".as_ref(),
+        synthetic.join("calibration").as_os_str(),
+        "--out".as_ref(),
+        map.as_os_str(),
+        empty.as_os_str(),
+        survey.as_os_str(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("magloc: warning: skipped "))
+        .unwrap_or_else(|| panic!("no skipped warning: {stderr}"));
+    let name = empty.display().to_string();
+    assert_eq!(line, format!("magloc: warning: skipped {name}: empty file"));
+}

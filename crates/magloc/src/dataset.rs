@@ -173,3 +173,17 @@ pub fn read_options(format: Format, first_log: Option<&Path>) -> Result<ReadOpti
     }
     Ok(opts)
 }
+
+/// [`read_options`] for a survey (`map build`, `eval`): GSD logs share the geo reference
+/// of the first `POSI` of the first of `survey_logs` that has one and can be read that
+/// far. A log that cannot is left to be skipped (with its reason) when it is read, rather
+/// than failing the whole run.
+pub fn survey_read_options(format: Format, survey_logs: &[PathBuf]) -> ReadOptions {
+    let mut opts = ReadOptions::default();
+    if format == Format::Gsd {
+        opts.geo_reference = survey_logs
+            .iter()
+            .find_map(|p| GeoReference::from_first_posi(p).ok().flatten());
+    }
+    opts
+}

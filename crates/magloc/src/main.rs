@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use sensor_log::{Format, GeoReference, ReadOptions};
 
-use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
+use magloc::dataset::{expand_logs, load_walk, read_options, survey_read_options, MagCalibrations};
 use magloc::pipeline::{
     self, build_survey_map, make_report, run_test, table, PipelineConfig, Skipped,
 };
@@ -264,7 +264,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
         config.grid.resolution_m = r;
     }
     let logs = expand_logs(&a.logs, format)?;
-    let opts = read_options(format, logs.first().map(|p| p.as_path()))?;
+    let opts = survey_read_options(format, &logs);
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
     warn_skipped(&survey.skipped);
@@ -565,7 +565,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     config.run_baselines |= a.baselines;
     let survey_logs = expand_logs(&a.survey, format)?;
     let test_logs = expand_logs(&a.test, format)?;
-    let opts = read_options(format, survey_logs.first().map(|p| p.as_path()))?;
+    let opts = survey_read_options(format, &survey_logs);
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(
         &survey_logs,

@@ -199,3 +199,28 @@ fn a_map_without_geo_origin_places_the_log_by_its_own_first_posi_with_a_warning(
     let (_, x_m, y_m) = first_row(&csv);
     assert!(x_m.hypot(y_m) < 0.05, "({x_m}, {y_m})");
 }
+
+#[test]
+fn an_unreadable_first_gsd_survey_log_is_skipped_and_the_next_one_gives_the_origin() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.txt");
+    std::fs::write(&empty, b"").unwrap();
+    let survey = fixture_log();
+    let map = dir.path().join("survey.magmap");
+    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
+        .args(["--quiet", "map", "build", "--format", "gsd", "--out"])
+        .arg(&map)
+        .arg(&empty)
+        .arg(&survey)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(&format!("skipped {}: empty file", empty.display())),
+        "{stderr}"
+    );
+    let file = mag_map::file::MapFile::load_from_path(&map).unwrap();
+    let g = file.geo_origin.expect("a geodetic origin");
+    assert_eq!((g.lat_deg, g.lon_deg), posi_lat_lon(&survey)[0]);
+}

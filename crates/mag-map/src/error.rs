@@ -12,19 +12,19 @@ pub enum MapError {
     #[error("invalid input: {0}")]
     InvalidInput(String),
     /// Reading or writing a map file failed.
-    #[error("map file I/O: {0}")]
+    #[error("map file I/O")]
     Io(#[from] std::io::Error),
     /// The data does not start with the map file magic bytes: not a map file.
     #[error("not a magloc map file (bad magic bytes)")]
     BadMagic,
     /// A map file of a format version this crate cannot read (usually a newer one).
     #[error(
-        "map file format version {found} is not supported (this build reads version {supported})"
+        "map file format version {found} is not supported (this build reads versions 1 to {supported})"
     )]
     UnsupportedVersion {
         /// Version in the file.
         found: u32,
-        /// The version this build reads.
+        /// The newest version this build reads (it reads every version from 1 on).
         supported: u32,
     },
     /// The map file ends before its header or payload does.

@@ -268,6 +268,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
     warn_skipped(&survey.skipped);
+    warn(pipeline::calibration_warning(&survey, &[]));
     let metadata = mag_map::file::MapMetadata {
         name: a
             .out
@@ -441,7 +442,8 @@ fn locate(a: LocateArgs) -> Result<()> {
     if let Some(w) = &walk.read_warnings {
         eprintln!("magloc: warning: {w}");
     }
-    let (bias, _) = calibrations.bias_for(&walk);
+    let (bias, source) = calibrations.bias_for(&walk);
+    warn(pipeline::uncalibrated_warning([(walk.phone(), source)]));
     walk.remove_mag_bias(bias);
     let init = match a.init {
         Some(init) => init,
@@ -490,7 +492,11 @@ fn locate(a: LocateArgs) -> Result<()> {
             u8::from(matched)
         )?;
     }
-    if a.all_solutions {
+    if a.all_solutions && !nav_cfg.integration.open_loop {
+        eprintln!(
+            "magloc: warning: --all-solutions: navigator.integration.open_loop is off, so only mm_ins is written"
+        );
+    } else if a.all_solutions {
         for (name, track) in [("ins", &traj.ins), ("mm", &traj.mm)] {
             for p in track.iter() {
                 writeln!(w, "{:.3},{:.3},{:.3},,{name},0", p.t_s, p.x_m, p.y_m)?;
@@ -548,6 +554,13 @@ fn warn_inputs(log: &str, inputs: &fusion::InputReport) {
 
 /// One `skipped LOG: reason` warning per log. The readers' errors already start with
 /// the file name (`LOG: empty file`), which is not repeated.
+/// Prints a warning, if any, as one `magloc: warning:` line.
+fn warn(message: Option<String>) {
+    if let Some(m) = message {
+        eprintln!("magloc: warning: {m}");
+    }
+}
+
 fn warn_skipped(skipped: &[Skipped]) {
     for s in skipped {
         let reason = s
@@ -608,6 +621,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             test_logs.len()
         );
     }
+    warn(pipeline::calibration_warning(&survey, &runs));
     let report = make_report(
         format,
         survey_logs.len(),
@@ -671,28 +685,20 @@ fn write_plots(
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     for r in runs {
         let t = &r.trajectory;
-        let series = [
-            plot::Series {
-                label: "truth",
-                color: plot::TRUTH,
-                points: &r.walk.truth,
-            },
-            plot::Series {
-                label: "INS",
-                color: plot::INS,
-                points: &t.ins,
-            },
-            plot::Series {
-                label: "MM",
-                color: plot::MM,
-                points: &t.mm,
-            },
-            plot::Series {
-                label: "MM/INS",
-                color: plot::MM_INS,
-                points: &t.mm_ins,
-            },
-        ];
+        let series: Vec<plot::Series> = [
+            ("truth", plot::TRUTH, &r.walk.truth, true),
+            ("INS", plot::INS, &t.ins, r.open_loop),
+            ("MM", plot::MM, &t.mm, r.open_loop),
+            ("MM/INS", plot::MM_INS, &t.mm_ins, true),
+        ]
+        .into_iter()
+        .filter(|s| s.3)
+        .map(|(label, color, points, _)| plot::Series {
+            label,
+            color,
+            points,
+        })
+        .collect();
         let stem = Path::new(&r.walk.name)
             .file_stem()
             .map_or_else(|| r.walk.name.clone(), |s| s.to_string_lossy().into_owned());
@@ -708,13 +714,16 @@ fn write_plots(
     for r in runs {
         pooled.extend(&r.errors);
     }
-    plot::cep_svg(
-        &[
-            ("INS", plot::INS, &pooled.ins_m),
-            ("MM", plot::MM, &pooled.mm_m),
-            ("MM/INS", plot::MM_INS, &pooled.mm_ins_m),
-        ],
-        title,
-        &dir.join(format!("{prefix}cep.svg")),
-    )
+    // Solutions that were not run (`open_loop` off) have no curve.
+    let open_loop = runs.iter().all(|r| r.open_loop);
+    let curves: Vec<_> = [
+        ("INS", plot::INS, &pooled.ins_m, open_loop),
+        ("MM", plot::MM, &pooled.mm_m, open_loop),
+        ("MM/INS", plot::MM_INS, &pooled.mm_ins_m, true),
+    ]
+    .into_iter()
+    .filter(|c| c.3)
+    .map(|(label, color, errors, _)| (label, color, errors.as_slice()))
+    .collect();
+    plot::cep_svg(&curves, title, &dir.join(format!("{prefix}cep.svg")))
 }

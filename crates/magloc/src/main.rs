@@ -563,12 +563,7 @@ fn warn(message: Option<String>) {
 
 fn warn_skipped(skipped: &[Skipped]) {
     for s in skipped {
-        let reason = s
-            .reason
-            .strip_prefix(s.log.as_str())
-            .and_then(|r| r.strip_prefix(": "))
-            .unwrap_or(&s.reason);
-        eprintln!("magloc: warning: skipped {}: {reason}", s.log);
+        eprintln!("magloc: warning: skipped {}", s.line());
     }
 }
 

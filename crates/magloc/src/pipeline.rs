@@ -127,6 +127,18 @@ pub struct Skipped {
     pub reason: String,
 }
 
+impl Skipped {
+    /// `LOG: reason`, naming the log once (a reader's error already starts with it).
+    pub fn line(&self) -> String {
+        let reason = self
+            .reason
+            .strip_prefix(self.log.as_str())
+            .and_then(|r| r.strip_prefix(": "))
+            .unwrap_or(&self.reason);
+        format!("{}: {reason}", self.log)
+    }
+}
+
 /// The map built from survey walks, and what went into it.
 #[derive(Debug, Clone)]
 pub struct SurveyMap {
@@ -219,10 +231,7 @@ pub fn build_survey_map(
     bar.finish_and_clear();
     if tracks.is_empty() {
         // One line that names every log and why it was not used.
-        let why: Vec<String> = skipped
-            .iter()
-            .map(|s| format!("{}: {}", s.log, s.reason))
-            .collect();
+        let why: Vec<String> = skipped.iter().map(Skipped::line).collect();
         anyhow::bail!(
             "none of the {} survey logs could be used ({})",
             paths.len(),

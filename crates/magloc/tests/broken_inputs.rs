@@ -5,16 +5,17 @@
 //! that never ends, absurd header sizes, empty files) are checked on the readers directly
 //! with generated streams, so that nothing large is written to disk.
 
+mod common;
+
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
+use common::{cli, eval, locate, map_build, synthetic_dir};
 use sensor_log::{Format, Log, ReadOptions};
 
 fn fixture(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures/synthetic")
-        .join(rel)
+    synthetic_dir().join(rel)
 }
 
 fn gunzip(path: &Path) -> Vec<u8> {
@@ -23,14 +24,6 @@ fn gunzip(path: &Path) -> Vec<u8> {
         .read_to_end(&mut out)
         .unwrap();
     out
-}
-
-fn magloc(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 /// No panic message, and the error line (if any) is one line naming `name`.
@@ -114,39 +107,19 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
     let survey = fixture("A/survey-01.csv.gz");
     let good_test = fixture("A/test-01-midrange-1.csv.gz");
     let calibration = fixture("calibration");
-    let os = |s: &str| std::ffi::OsString::from(s);
 
     // A map to locate on.
     let map = tmp.path().join("a.magmap");
-    let out = magloc(&[
-        &os("map"),
-        &os("build"),
-        &os("--format"),
-        &os("csv"),
-        &os("--calibration"),
-        calibration.as_os_str(),
-        &os("--out"),
-        map.as_os_str(),
-        survey.as_os_str(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    map_build("csv", &map)
+        .opt("--calibration", &calibration)
+        .arg(&survey)
+        .ok();
 
     // locate: every broken log is refused, naming it.
     for (p, (name, _)) in broken.iter().zip(&files) {
-        let out = magloc(&[
-            &os("locate"),
-            &os("--map"),
-            map.as_os_str(),
-            &os("--format"),
-            &os("csv"),
-            &os("--out"),
-            tmp.path().join("t.csv").as_os_str(),
-            p.as_os_str(),
-        ]);
+        let out = locate("csv", &map, tmp.path().join("t.csv"))
+            .arg(p)
+            .output();
         check_refused(&out, name, &format!("locate {name}"));
     }
 
@@ -166,7 +139,7 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
     );
     for p in broken.iter().chain(&maps) {
         let name = p.file_name().unwrap().to_string_lossy().into_owned();
-        let out = magloc(&[&os("map"), &os("info"), p.as_os_str()]);
+        let out = cli(&["map", "info"]).arg(p).output();
         check_refused(&out, &name, &format!("map info {name}"));
         if name == "newer.magmap" {
             let stderr = String::from_utf8_lossy(&out.stderr);
@@ -177,16 +150,9 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
         }
     }
     // locate on a broken map names the map.
-    let out = magloc(&[
-        &os("locate"),
-        &os("--map"),
-        maps[0].as_os_str(),
-        &os("--format"),
-        &os("csv"),
-        &os("--out"),
-        tmp.path().join("t.csv").as_os_str(),
-        good_test.as_os_str(),
-    ]);
+    let out = locate("csv", &maps[0], tmp.path().join("t.csv"))
+        .arg(&good_test)
+        .output();
     check_refused(&out, "truncated.magmap", "locate on a truncated map");
 
     // eval: a directory of broken test logs beside a good one: each broken one is
@@ -194,17 +160,11 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
     let mixed = tmp.path().join("mixed");
     write_all(&mixed, &files);
     std::fs::copy(&good_test, mixed.join("good.csv.gz")).unwrap();
-    let out = magloc(&[
-        &os("eval"),
-        &os("--format"),
-        &os("csv"),
-        &os("--calibration"),
-        calibration.as_os_str(),
-        &os("--survey"),
-        survey.as_os_str(),
-        &os("--test"),
-        mixed.as_os_str(),
-    ]);
+    let out = eval("csv")
+        .opt("--calibration", &calibration)
+        .opt("--survey", &survey)
+        .opt("--test", &mixed)
+        .output();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked at"), "{stderr}");
     assert!(
@@ -223,15 +183,10 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
         ("--test", survey.as_os_str(), "--survey"),
         ("--survey", good_test.as_os_str(), "--test"),
     ] {
-        let out = magloc(&[
-            &os("eval"),
-            &os("--format"),
-            &os("csv"),
-            &os(dir_role),
-            other,
-            &os(role),
-            broken_dir.as_os_str(),
-        ]);
+        let out = eval("csv")
+            .opt(dir_role, other)
+            .opt(role, &broken_dir)
+            .output();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!stderr.contains("panicked at"), "{stderr}");
         assert_eq!(out.status.code(), Some(1), "broken {role}: {stderr}");
@@ -245,18 +200,10 @@ fn broken_logs_are_refused_or_skipped_by_name_never_panicking() {
 
     // A wrong format flag: CSV logs read as GetSensorData or ILC.
     for format in ["gsd", "ilc"] {
-        let out = magloc(&[
-            &os("locate"),
-            &os("--map"),
-            map.as_os_str(),
-            &os("--format"),
-            &os(format),
-            &os("--init"),
-            &os("1,1,0"),
-            &os("--out"),
-            tmp.path().join("t.csv").as_os_str(),
-            good_test.as_os_str(),
-        ]);
+        let out = locate(format, &map, tmp.path().join("t.csv"))
+            .opt("--init", "1,1,0")
+            .arg(&good_test)
+            .output();
         check_refused(
             &out,
             "test-01-midrange-1.csv.gz",
@@ -329,10 +276,7 @@ fn input_limits_are_errors_not_out_of_memory() {
 
 #[test]
 fn help_documents_the_exit_codes() {
-    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .arg("--help")
-        .output()
-        .unwrap();
+    let out = cli(&["--help"]).without_quiet().output();
     assert_eq!(out.status.code(), Some(0));
     let help = String::from_utf8_lossy(&out.stdout);
     for needle in [

@@ -3,8 +3,9 @@
 //! 0.38 → 1.73 m, silently before); none with the calibration logs, none for logs the
 //! phone calibrated.
 
-use std::path::{Path, PathBuf};
+mod common;
 
+use common::{ilc_dir, synthetic_dir};
 use magloc::dataset::{load_walk, MagCalibrations};
 use magloc::demo;
 use magloc::pipeline::{
@@ -13,14 +14,10 @@ use magloc::pipeline::{
 use magloc::progress::Progress;
 use sensor_log::{Format, ReadOptions};
 
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
-}
-
 /// Building A (csv) through the pipeline with `calibrations`: (survey walks + test walks,
 /// the warning).
 fn building_a(calibrations: &MagCalibrations) -> (usize, Option<String>) {
-    let a = fixtures().join("A");
+    let a = synthetic_dir().join("A");
     let survey = demo::logs_with_prefix(&a, "survey").unwrap();
     let tests = demo::logs_with_prefix(&a, "test").unwrap();
     assert!(
@@ -74,7 +71,7 @@ fn building_a_without_calibration_logs_warns_once_naming_the_walks_and_the_fallb
 
 #[test]
 fn building_a_with_its_calibration_logs_has_no_warning() {
-    let calibrations = demo::calibrations(&fixtures()).unwrap();
+    let calibrations = demo::calibrations(&synthetic_dir()).unwrap();
     let (_, warning) = building_a(&calibrations);
     assert_eq!(warning, None);
 }
@@ -102,7 +99,7 @@ fn phone_calibrated_walks_have_no_warning_and_the_count_is_of_the_others() {
 
 #[test]
 fn ilc_logs_carry_the_phones_calibrated_field_and_have_no_warning() {
-    let dir = fixtures().join("../real/ilc-site1-F1/path_data_files");
+    let dir = ilc_dir();
     let logs = magloc::dataset::expand_logs(&[dir], Format::Ilc).unwrap();
     assert!(!logs.is_empty());
     let map = build_survey_map(

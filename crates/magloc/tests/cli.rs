@@ -1,59 +1,30 @@
 //! The `magloc` command line on a small synthetic fixture: the report has the fixed
 //! layout of `shared/docs/architecture.md`, and its numbers are the library's.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
+use common::{cli, eval, map_build, synthetic_calibration_dir, synthetic_walks};
 use magloc::dataset::{load_walk, MagCalibrations};
 use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
 use magloc::progress::Progress;
 use sensor_log::{Format, ReadOptions};
 use serde_json::Value;
 
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
-}
-
-fn first_with_prefix(dir: &Path, prefix: &str, n: usize) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(prefix))
-        .collect();
-    v.sort();
-    v.truncate(n);
-    v
-}
-
 #[test]
 fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
-    let a = fixtures().join("A");
-    let survey = first_with_prefix(&a, "survey", 3);
-    let test = first_with_prefix(&a, "test", 1);
-    assert_eq!(
-        (survey.len(), test.len()),
-        (3, 1),
-        "fixtures missing in {}",
-        a.display()
-    );
-    let calibration = fixtures().join("calibration");
+    // Three survey walks and one test walk (checked by `synthetic_walks`).
+    let (survey, test) = synthetic_walks("A", 3, 1);
+    let calibration = synthetic_calibration_dir();
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("report.json");
 
-    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .args(["--quiet", "eval", "--format", "csv", "--calibration"])
-        .arg(&calibration)
-        .arg("--json")
-        .arg(&json)
-        .arg("--survey")
-        .args(&survey)
-        .arg("--test")
-        .args(&test)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "magloc eval failed: {stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
+    // Succeeds without panicking (checked by `ok`).
+    let out = eval("csv")
+        .opt("--calibration", &calibration)
+        .opt("--json", &json)
+        .opts("--survey", &survey)
+        .opts("--test", &test)
+        .ok();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("MM/INS"), "no table printed: {stdout}");
 
@@ -142,29 +113,18 @@ fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
 
 #[test]
 fn usage_errors_exit_2_and_bad_files_exit_1_without_panicking() {
-    let bin = env!("CARGO_BIN_EXE_magloc");
-    let out = Command::new(bin)
-        .args(["eval", "--format", "nonsense"])
-        .output()
-        .unwrap();
+    let out = eval("nonsense").without_quiet().output();
     assert_eq!(out.status.code(), Some(2));
     let dir = tempfile::tempdir().unwrap();
     let empty = dir.path().join("empty.csv");
     std::fs::write(&empty, b"").unwrap();
-    let out = Command::new(bin)
-        .args(["--quiet", "map", "build", "--format", "csv", "--out"])
-        .arg(dir.path().join("m.magmap"))
+    let out = map_build("csv", dir.path().join("m.magmap"))
         .arg(&empty)
-        .output()
-        .unwrap();
+        .output();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
-    let out = Command::new(bin)
-        .args(["map", "info"])
-        .arg(&empty)
-        .output()
-        .unwrap();
+    let out = cli(&["map", "info"]).arg(&empty).without_quiet().output();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
@@ -175,13 +135,7 @@ fn usage_errors_exit_2_and_bad_files_exit_1_without_panicking() {
 
 #[test]
 fn config_prints_every_field_and_reads_back_unchanged() {
-    let bin = env!("CARGO_BIN_EXE_magloc");
-    let out = Command::new(bin).arg("config").output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = cli(&["config"]).without_quiet().ok();
     let toml_text = String::from_utf8(out.stdout).unwrap();
     let parsed: PipelineConfig = toml::from_str(&toml_text).unwrap();
     assert_eq!(
@@ -197,24 +151,22 @@ fn config_prints_every_field_and_reads_back_unchanged() {
         r#"{"navigator":{"integration":{"restart_after_stand_s":0.0}}}"#,
     )
     .unwrap();
-    let json = config_json(bin, &partial);
+    let json = config_json(&partial);
     let mut expected = PipelineConfig::default();
     expected.navigator.integration.restart_after_stand_s = 0.0;
     assert_eq!(json, expected);
     // A bad file is a runtime error with the file named.
     std::fs::write(&partial, "{").unwrap();
-    let out = Command::new(bin)
-        .args(["config", "--config"])
-        .arg(&partial)
-        .output()
-        .unwrap();
+    let out = cli(&["config"])
+        .opt("--config", &partial)
+        .without_quiet()
+        .output();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("partial.json"));
 }
 
 #[test]
 fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
-    let bin = env!("CARGO_BIN_EXE_magloc");
     let dir = tempfile::tempdir().unwrap();
     // `[integration]` belongs under `[navigator]`: before, it was silently ignored.
     let misplaced = dir.path().join("misplaced.toml");
@@ -232,12 +184,11 @@ fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
     ];
     for (path, file, key) in cases {
         for command in [&["config"][..], &["demo", "--buildings", "A", "--out"][..]] {
-            let mut cmd = Command::new(bin);
-            cmd.arg("--quiet").args(command);
+            let mut cmd = cli(command);
             if command[0] == "demo" {
-                cmd.arg(dir.path().join("demo-out"));
+                cmd = cmd.arg(dir.path().join("demo-out"));
             }
-            let out = cmd.arg("--config").arg(path).output().unwrap();
+            let out = cmd.opt("--config", path).output();
             let stderr = String::from_utf8_lossy(&out.stderr);
             assert_eq!(out.status.code(), Some(1), "{command:?} {file}: {stderr}");
             assert!(!stderr.contains("panicked"), "{stderr}");
@@ -251,7 +202,7 @@ fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
     // The same keys in their right places are accepted.
     let right = dir.path().join("right.toml");
     std::fs::write(&right, "[navigator.integration]\nopen_loop = false\n").unwrap();
-    let parsed = config_json(bin, &right);
+    let parsed = config_json(&right);
     let mut expected = PipelineConfig::default();
     expected.navigator.integration.open_loop = false;
     assert_eq!(parsed, expected);
@@ -259,16 +210,10 @@ fn unknown_or_misplaced_config_keys_are_errors_naming_the_file_and_the_key() {
 
 /// `magloc config --json --config FILE`: the configuration it prints (the command must
 /// succeed).
-fn config_json(bin: &str, file: &std::path::Path) -> PipelineConfig {
-    let out = Command::new(bin)
-        .args(["config", "--json", "--config"])
-        .arg(file)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+fn config_json(file: &std::path::Path) -> PipelineConfig {
+    let out = cli(&["config", "--json"])
+        .opt("--config", file)
+        .without_quiet()
+        .ok();
     serde_json::from_slice(&out.stdout).unwrap()
 }

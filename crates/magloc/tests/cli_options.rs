@@ -1,42 +1,16 @@
 //! Option handling of the `magloc` command line: which value wins when an option and the
 //! configuration file both give one, and bad option values as usage errors (exit 2).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn ipin_log() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(
-        "../../fixtures/real/ipin2023-floor0/IPIN2023_T3_TrainingTrial01_repetition01_first100s.txt",
-    )
-}
+use std::ffi::OsStr;
+use std::path::Path;
 
-fn magloc(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{ipin_log, locate, map_build, synthetic_dir};
 
 /// `map build` of the IPIN fixture into `out` with extra options; the map's resolution.
-fn built_resolution_m(out: &Path, extra: &[&std::ffi::OsStr]) -> f64 {
-    let log = ipin_log();
-    let mut args: Vec<&std::ffi::OsStr> = vec![
-        "map".as_ref(),
-        "build".as_ref(),
-        "--format".as_ref(),
-        "gsd".as_ref(),
-        "--out".as_ref(),
-        out.as_os_str(),
-    ];
-    args.extend_from_slice(extra);
-    args.push(log.as_os_str());
-    let run = magloc(&args);
-    assert!(
-        run.status.success(),
-        "map build {extra:?}: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+fn built_resolution_m(out: &Path, extra: &[&OsStr]) -> f64 {
+    map_build("gsd", out).args(extra).arg(ipin_log()).ok();
     mag_map::file::load(std::fs::File::open(out).unwrap())
         .unwrap()
         .resolution_m()
@@ -77,22 +51,14 @@ fn a_bad_init_value_is_a_usage_error_with_the_expected_form() {
     built_resolution_m(&map, &[]);
     let log = ipin_log();
     let out_csv = dir.path().join("t.csv");
-    let locate = |init: &str| {
-        magloc(&[
-            "locate".as_ref(),
-            "--format".as_ref(),
-            "gsd".as_ref(),
-            "--map".as_ref(),
-            map.as_os_str(),
-            "--out".as_ref(),
-            out_csv.as_os_str(),
-            "--init".as_ref(),
-            init.as_ref(),
-            log.as_os_str(),
-        ])
+    let locate_with_init = |init: &str| {
+        locate("gsd", &map, &out_csv)
+            .opt("--init", init)
+            .arg(&log)
+            .output()
     };
     for bad in ["7.7,10.4", "1,2,3,4", "1,x,90", "1,2,inf", "", "nan,0,0"] {
-        let out = locate(bad);
+        let out = locate_with_init(bad);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "--init {bad:?}: {stderr}");
         assert!(
@@ -103,7 +69,7 @@ fn a_bad_init_value_is_a_usage_error_with_the_expected_form() {
         assert!(!out_csv.exists(), "--init {bad:?} wrote a track");
     }
     // A good value, negative numbers included, runs.
-    let out = locate("-1.5,-2,90");
+    let out = locate_with_init("-1.5,-2,90");
     assert!(
         out.status.success(),
         "{}",
@@ -123,23 +89,16 @@ fn a_skipped_survey_log_is_named_once_in_its_warning() {
     let dir = tempfile::tempdir().unwrap();
     let empty = dir.path().join("empty.csv");
     std::fs::write(&empty, b"").unwrap();
-    let synthetic = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic");
+    let synthetic = synthetic_dir();
     let survey = synthetic.join("A/survey-01.csv.gz");
     let map = dir.path().join("m.magmap");
-    let out = magloc(&[
-        "map".as_ref(),
-        "build".as_ref(),
-        "--format".as_ref(),
-        "csv".as_ref(),
-        "--calibration".as_ref(),
-        synthetic.join("calibration").as_os_str(),
-        "--out".as_ref(),
-        map.as_os_str(),
-        empty.as_os_str(),
-        survey.as_os_str(),
-    ]);
+    // Succeeds (checked by `ok`), with the empty log skipped.
+    let out = map_build("csv", &map)
+        .opt("--calibration", synthetic.join("calibration"))
+        .arg(&empty)
+        .arg(&survey)
+        .ok();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
     let line = stderr
         .lines()
         .find(|l| l.starts_with("magloc: warning: skipped "))

@@ -4,36 +4,12 @@
 //! `navigator.integration.open_loop` off, `locate --all-solutions` says that only
 //! `mm_ins` is written and the plots hold no `NaN` paths for the solutions not run.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-use magloc::demo;
+use std::ffi::OsStr;
+use std::process::Output;
 
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
-}
-
-/// (three survey walks, one test walk) of building A.
-fn walks() -> (Vec<PathBuf>, PathBuf) {
-    let a = fixtures().join("A");
-    let survey = demo::logs_with_prefix(&a, "survey").unwrap();
-    let test = demo::logs_with_prefix(&a, "test").unwrap();
-    (survey[..3].to_vec(), test[0].clone())
-}
-
-fn run(args: &[&std::ffi::OsStr]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use common::{eval, locate, map_build, synthetic_calibration_dir, synthetic_walks};
 
 fn uncalibrated_lines(out: &Output) -> usize {
     String::from_utf8_lossy(&out.stderr)
@@ -44,57 +20,40 @@ fn uncalibrated_lines(out: &Output) -> usize {
 
 #[test]
 fn runs_without_calibration_warn_once_and_with_it_not_at_all() {
-    let (survey, test) = walks();
+    let (survey, test) = synthetic_walks("A", 3, 1);
+    let test = &test[0];
     let dir = tempfile::tempdir().unwrap();
-    let cal = fixtures().join("calibration");
+    let cal = synthetic_calibration_dir();
     let map = dir.path().join("A.magmap");
     let traj = dir.path().join("t.csv");
     for calibrated in [false, true] {
-        let mut cal_args: Vec<&std::ffi::OsStr> = Vec::new();
+        let mut cal_args: Vec<&OsStr> = Vec::new();
         if calibrated {
             cal_args.extend(["--calibration".as_ref(), cal.as_os_str()]);
         }
         let expected = usize::from(!calibrated);
         // map build
-        let mut a: Vec<&std::ffi::OsStr> = vec!["map".as_ref(), "build".as_ref()];
-        a.extend([
-            "--format".as_ref(),
-            "csv".as_ref(),
-            "--out".as_ref(),
-            map.as_os_str(),
-        ]);
-        a.extend(cal_args.iter().copied());
-        a.extend(survey.iter().map(|p| p.as_os_str()));
+        let out = map_build("csv", &map).args(&cal_args).args(&survey).ok();
         assert_eq!(
-            uncalibrated_lines(&run(&a)),
+            uncalibrated_lines(&out),
             expected,
             "map build, calibrated {calibrated}"
         );
         // locate
-        let mut a: Vec<&std::ffi::OsStr> =
-            vec!["locate".as_ref(), "--format".as_ref(), "csv".as_ref()];
-        a.extend([
-            "--map".as_ref(),
-            map.as_os_str(),
-            "--out".as_ref(),
-            traj.as_os_str(),
-        ]);
-        a.extend(cal_args.iter().copied());
-        a.push(test.as_os_str());
+        let out = locate("csv", &map, &traj).args(&cal_args).arg(test).ok();
         assert_eq!(
-            uncalibrated_lines(&run(&a)),
+            uncalibrated_lines(&out),
             expected,
             "locate, calibrated {calibrated}"
         );
         // eval
-        let mut a: Vec<&std::ffi::OsStr> =
-            vec!["eval".as_ref(), "--format".as_ref(), "csv".as_ref()];
-        a.extend(cal_args.iter().copied());
-        a.push("--survey".as_ref());
-        a.extend(survey.iter().map(|p| p.as_os_str()));
-        a.extend(["--test".as_ref(), test.as_os_str()]);
+        let out = eval("csv")
+            .args(&cal_args)
+            .opts("--survey", &survey)
+            .opt("--test", test)
+            .ok();
         assert_eq!(
-            uncalibrated_lines(&run(&a)),
+            uncalibrated_lines(&out),
             expected,
             "eval, calibrated {calibrated}"
         );
@@ -103,41 +62,24 @@ fn runs_without_calibration_warn_once_and_with_it_not_at_all() {
 
 #[test]
 fn with_the_open_loop_off_all_solutions_and_plots_hold_only_mm_ins() {
-    let (survey, test) = walks();
+    let (survey, test) = synthetic_walks("A", 3, 1);
+    let test = &test[0];
     let dir = tempfile::tempdir().unwrap();
-    let cal = fixtures().join("calibration");
+    let cal = synthetic_calibration_dir();
     let config = dir.path().join("closed.toml");
     std::fs::write(&config, "[navigator.integration]\nopen_loop = false\n").unwrap();
     let map = dir.path().join("A.magmap");
-    let mut a: Vec<&std::ffi::OsStr> = vec!["map".as_ref(), "build".as_ref()];
-    a.extend([
-        "--format".as_ref(),
-        "csv".as_ref(),
-        "--out".as_ref(),
-        map.as_os_str(),
-    ]);
-    a.extend(["--calibration".as_ref(), cal.as_os_str()]);
-    a.extend(survey.iter().map(|p| p.as_os_str()));
-    run(&a);
+    map_build("csv", &map)
+        .opt("--calibration", &cal)
+        .args(&survey)
+        .ok();
     let traj = dir.path().join("t.csv");
-    let common: Vec<&std::ffi::OsStr> = vec![
-        "--format".as_ref(),
-        "csv".as_ref(),
-        "--calibration".as_ref(),
-        cal.as_os_str(),
-        "--config".as_ref(),
-        config.as_os_str(),
-    ];
-    let mut a: Vec<&std::ffi::OsStr> = vec!["locate".as_ref()];
-    a.extend(common.iter().copied());
-    a.extend([
-        "--map".as_ref(),
-        map.as_os_str(),
-        "--out".as_ref(),
-        traj.as_os_str(),
-    ]);
-    a.extend(["--all-solutions".as_ref(), test.as_os_str()]);
-    let out = run(&a);
+    let out = locate("csv", &map, &traj)
+        .opt("--calibration", &cal)
+        .opt("--config", &config)
+        .arg("--all-solutions")
+        .arg(test)
+        .ok();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("--all-solutions: navigator.integration.open_loop is off"),
@@ -150,12 +92,13 @@ fn with_the_open_loop_off_all_solutions_and_plots_hold_only_mm_ins() {
     assert!(!csv.contains("NaN"));
     // eval --plots: no curve or path of the solutions not run.
     let plots = dir.path().join("plots");
-    let mut a: Vec<&std::ffi::OsStr> = vec!["eval".as_ref()];
-    a.extend(common.iter().copied());
-    a.extend(["--plots".as_ref(), plots.as_os_str(), "--survey".as_ref()]);
-    a.extend(survey.iter().map(|p| p.as_os_str()));
-    a.extend(["--test".as_ref(), test.as_os_str()]);
-    run(&a);
+    eval("csv")
+        .opt("--calibration", &cal)
+        .opt("--config", &config)
+        .opt("--plots", &plots)
+        .opts("--survey", &survey)
+        .opt("--test", test)
+        .ok();
     let mut svgs = 0;
     for entry in std::fs::read_dir(&plots).unwrap() {
         let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();

@@ -2,16 +2,13 @@
 //! place (line, column) and the reason, for TOML as for JSON: not the toml crate's
 //! multi-line snippet.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 
 /// `magloc config --config FILE`: it must fail with exit 1; its stderr.
 fn config_error(file: &Path) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .args(["--quiet", "config", "--config"])
-        .arg(file)
-        .output()
-        .unwrap();
+    let out = common::cli(&["config"]).opt("--config", file).output();
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     stderr

@@ -3,34 +3,18 @@
 //! that frame, also when the log's own first landmark is elsewhere (a trial starting at
 //! another point than the survey).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
+use std::path::{Path, PathBuf};
+
+use common::{cli, ipin_log, locate, map_build};
 use magloc::dataset::{load_walk, read_options};
 use sensor_log::Format;
-
-fn fixture_log() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(
-        "../../fixtures/real/ipin2023-floor0/IPIN2023_T3_TrainingTrial01_repetition01_first100s.txt",
-    )
-}
-
-fn magloc(args: &[&std::ffi::OsStr]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "magloc {args:?} failed: {stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    out
-}
 
 /// The fixture log without its first `POSI` line: its first landmark is the survey's
 /// second one, metres from the survey's first.
 fn write_log_without_first_posi(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(fixture_log()).unwrap();
+    let text = std::fs::read_to_string(ipin_log()).unwrap();
     let first_posi = text
         .lines()
         .position(|l| l.starts_with("POSI;"))
@@ -83,20 +67,12 @@ fn posi_lat_lon(path: &Path) -> Vec<(f64, f64)> {
 fn locate_puts_a_gsd_log_in_the_frame_of_the_maps_survey() {
     let dir = tempfile::tempdir().unwrap();
     let map = dir.path().join("survey.magmap");
-    let survey = fixture_log();
-    magloc(&[
-        "map".as_ref(),
-        "build".as_ref(),
-        "--format".as_ref(),
-        "gsd".as_ref(),
-        "--out".as_ref(),
-        map.as_os_str(),
-        survey.as_os_str(),
-    ]);
+    let survey = ipin_log();
+    map_build("gsd", &map).arg(&survey).ok();
     let posi = posi_lat_lon(&survey);
 
     // `map info` shows the survey's first POSI as the origin.
-    let info = magloc(&["map".as_ref(), "info".as_ref(), map.as_os_str()]);
+    let info = cli(&["map", "info"]).arg(&map).ok();
     let info = String::from_utf8_lossy(&info.stdout);
     let line = info
         .lines()
@@ -122,18 +98,10 @@ fn locate_puts_a_gsd_log_in_the_frame_of_the_maps_survey() {
 
     let csv = dir.path().join("track.csv");
     let geojson = dir.path().join("track.geojson");
-    let out = magloc(&[
-        "locate".as_ref(),
-        "--format".as_ref(),
-        "gsd".as_ref(),
-        "--map".as_ref(),
-        map.as_os_str(),
-        "--out".as_ref(),
-        csv.as_os_str(),
-        "--geojson".as_ref(),
-        geojson.as_os_str(),
-        trial.as_os_str(),
-    ]);
+    let out = locate("gsd", &map, &csv)
+        .opt("--geojson", &geojson)
+        .arg(&trial)
+        .ok();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("geodetic origin"), "{stderr}");
     let (t_s, x_m, y_m) = first_row(&csv);
@@ -162,35 +130,18 @@ fn locate_puts_a_gsd_log_in_the_frame_of_the_maps_survey() {
 fn a_map_without_geo_origin_places_the_log_by_its_own_first_posi_with_a_warning() {
     let dir = tempfile::tempdir().unwrap();
     let map = dir.path().join("survey.magmap");
-    let survey = fixture_log();
-    magloc(&[
-        "map".as_ref(),
-        "build".as_ref(),
-        "--format".as_ref(),
-        "gsd".as_ref(),
-        "--out".as_ref(),
-        map.as_os_str(),
-        survey.as_os_str(),
-    ]);
+    let survey = ipin_log();
+    map_build("gsd", &map).arg(&survey).ok();
     // The same map without the origin, as older files and ILC/CSV surveys have it.
     let (grid, meta) = mag_map::file::load_from_path(&map).unwrap();
     let plain = dir.path().join("plain.magmap");
     mag_map::file::save_to_path(&grid, &meta, &plain).unwrap();
-    let info = magloc(&["map".as_ref(), "info".as_ref(), plain.as_os_str()]);
+    let info = cli(&["map", "info"]).arg(&plain).ok();
     assert!(String::from_utf8_lossy(&info.stdout).contains("geo origin: none"));
 
     let trial = write_log_without_first_posi(dir.path());
     let csv = dir.path().join("track.csv");
-    let out = magloc(&[
-        "locate".as_ref(),
-        "--format".as_ref(),
-        "gsd".as_ref(),
-        "--map".as_ref(),
-        plain.as_os_str(),
-        "--out".as_ref(),
-        csv.as_os_str(),
-        trial.as_os_str(),
-    ]);
+    let out = locate("gsd", &plain, &csv).arg(&trial).ok();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("magloc: warning:") && stderr.contains("own first POSI"),
@@ -205,17 +156,11 @@ fn an_unreadable_first_gsd_survey_log_is_skipped_and_the_next_one_gives_the_orig
     let dir = tempfile::tempdir().unwrap();
     let empty = dir.path().join("empty.txt");
     std::fs::write(&empty, b"").unwrap();
-    let survey = fixture_log();
+    let survey = ipin_log();
     let map = dir.path().join("survey.magmap");
-    let out = Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .args(["--quiet", "map", "build", "--format", "gsd", "--out"])
-        .arg(&map)
-        .arg(&empty)
-        .arg(&survey)
-        .output()
-        .unwrap();
+    // Succeeds (checked by `ok`), with the empty log skipped.
+    let out = map_build("gsd", &map).arg(&empty).arg(&survey).ok();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
     assert!(
         stderr.contains(&format!("skipped {}: empty file", empty.display())),
         "{stderr}"

@@ -3,51 +3,31 @@
 //! report (`summary`, `tests[].solutions`), not zeros. With the default (open loop on)
 //! the report keeps its three keys.
 
-use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
+use std::collections::BTreeSet;
+
+use common::{eval, synthetic_calibration_dir, synthetic_dir, synthetic_walks};
 use magloc::demo;
 use magloc::pipeline::PipelineConfig;
 use magloc::progress::Progress;
 use serde_json::Value;
 
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
-}
-
 /// `magloc eval` on 3 survey and 1 test walks of building A, with `config` (a TOML
-/// text) if given: (stdout, the JSON report).
-fn eval(config: Option<&str>) -> (String, Value) {
-    let a = fixtures().join("A");
-    let survey = demo::logs_with_prefix(&a, "survey").unwrap();
-    let test = demo::logs_with_prefix(&a, "test").unwrap();
-    assert!(
-        survey.len() >= 3 && !test.is_empty(),
-        "fixtures missing in {}",
-        a.display()
-    );
+/// text) if given: (stdout, the JSON report). The run must succeed.
+fn eval_a(config: Option<&str>) -> (String, Value) {
+    let (survey, test) = synthetic_walks("A", 3, 1);
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("report.json");
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_magloc"));
-    cmd.args(["--quiet", "eval", "--format", "csv", "--calibration"])
-        .arg(fixtures().join("calibration"))
-        .arg("--json")
-        .arg(&json);
+    let mut cmd = eval("csv")
+        .opt("--calibration", synthetic_calibration_dir())
+        .opt("--json", &json);
     if let Some(text) = config {
         let file = dir.path().join("config.toml");
         std::fs::write(&file, text).unwrap();
-        cmd.arg("--config").arg(file);
+        cmd = cmd.opt("--config", file);
     }
-    let out = cmd
-        .arg("--survey")
-        .args(&survey[..3])
-        .arg("--test")
-        .args(&test[..1])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "magloc eval failed: {stderr}");
+    let out = cmd.opts("--survey", &survey).opts("--test", &test).ok();
     let report = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     (String::from_utf8(out.stdout).unwrap(), report)
 }
@@ -72,7 +52,7 @@ const OPEN_LOOP_OFF: &str = "[navigator.integration]\nopen_loop = false\n";
 
 #[test]
 fn eval_without_the_open_loop_shows_dashes_and_leaves_ins_and_mm_out_of_the_report() {
-    let (stdout, report) = eval(Some(OPEN_LOOP_OFF));
+    let (stdout, report) = eval_a(Some(OPEN_LOOP_OFF));
     for label in ["INS", "MM"] {
         let cells = row(&stdout, label);
         assert!(
@@ -94,7 +74,7 @@ fn eval_without_the_open_loop_shows_dashes_and_leaves_ins_and_mm_out_of_the_repo
 
 #[test]
 fn eval_with_the_open_loop_keeps_the_three_solutions() {
-    let (stdout, report) = eval(None);
+    let (stdout, report) = eval_a(None);
     for label in ["INS", "MM", "MM/INS"] {
         let cells = row(&stdout, label);
         assert!(
@@ -117,7 +97,7 @@ fn eval_with_the_open_loop_keeps_the_three_solutions() {
 
 #[test]
 fn the_demo_table_shows_dashes_for_solutions_not_run() {
-    let fixtures = fixtures();
+    let fixtures = synthetic_dir();
     let calibrations = demo::calibrations(&fixtures).unwrap();
     let mut config = PipelineConfig::default();
     config.navigator.integration.open_loop = false;

@@ -1,8 +1,8 @@
 //! Shared by the integration tests of `magloc`: the `magloc` binary run with its argument
-//! lists ([`magloc`], [`magloc_ok`], the [`Cli`] builders [`map_build`], [`locate`],
-//! [`eval`]), the committed fixtures' paths, and, for the fault-recovery tests, a
-//! synthetic building's survey map and one of its test walks with an IMU gap cut into it.
-//! Each test binary uses a part of it.
+//! lists (the [`Cli`] builders [`cli`], [`map_build`], [`locate`], [`eval`], run by
+//! [`Cli::output`] or [`Cli::ok`]), the committed fixtures' paths, and, for the
+//! fault-recovery tests, a synthetic building's survey map and one of its test walks with
+//! an IMU gap cut into it. Each test binary uses a part of it.
 
 #![allow(dead_code)]
 
@@ -57,29 +57,6 @@ pub fn synthetic_walks(
     survey.truncate(n_survey);
     test.truncate(n_test);
     (survey, test)
-}
-
-/// `magloc --quiet ARGS`: its output, whatever its exit status.
-pub fn magloc<S: AsRef<OsStr>>(args: impl IntoIterator<Item = S>) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magloc"))
-        .arg("--quiet")
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-/// `magloc --quiet ARGS`, which must succeed without panicking (stderr shown if not).
-pub fn magloc_ok<S: AsRef<OsStr>>(args: impl IntoIterator<Item = S>) -> Output {
-    let args: Vec<OsString> = args.into_iter().map(|a| a.as_ref().to_owned()).collect();
-    let out = magloc(&args);
-    assert_ok(&out, &args);
-    out
-}
-
-fn assert_ok(out: &Output, args: &[OsString]) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "magloc {args:?} failed: {stderr}");
-    assert!(!stderr.contains("panicked"), "magloc {args:?}: {stderr}");
 }
 
 /// A `magloc` command line, built option by option and run with `--quiet` (unless
@@ -160,7 +137,10 @@ impl Cli {
     /// Run it: it must succeed without panicking (stderr shown if not); its output.
     pub fn ok(&self) -> Output {
         let out = self.output();
-        assert_ok(&out, &self.args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let args = &self.args;
+        assert!(out.status.success(), "magloc {args:?} failed: {stderr}");
+        assert!(!stderr.contains("panicked"), "magloc {args:?}: {stderr}");
         out
     }
 }

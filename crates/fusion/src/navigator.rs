@@ -239,6 +239,21 @@ pub struct IntegrationConfig {
     /// rep 1-3 → 4 MM/INS mean 2.68 → 2.87 m (the search finds what the single start
     /// misses), so it stays off.
     pub tracking_after_accepted: usize,
+    /// Survey coverage as a walkable-area constraint (beyond the paper): at each
+    /// closed-loop match trigger, a position on an uncovered map cell more than
+    /// [`IntegrationConfig::coverage_min_m`] from the nearest covered node (searched within
+    /// [`IntegrationConfig::coverage_radius_m`]) gets a position update towards that node
+    /// with standard deviation `coverage_sigma · max(1 m, distance)`; not while the heading
+    /// is suspect (after an IMU gap or clipping, where it would fight the
+    /// re-acquisition). It assumes that the survey covered everywhere the walker goes: a
+    /// walker in a map hole or an unsurveyed room is pulled out (`docs/results.md`,
+    /// "Survey coverage as a walkable-area constraint": ILC MM/INS 0.85-0.91 × INS, but
+    /// the `map-hole` fault gets false accepts). 0 = off (default).
+    pub coverage_sigma: f64,
+    /// See [`IntegrationConfig::coverage_sigma`], metres. Default 0.5.
+    pub coverage_min_m: f64,
+    /// See [`IntegrationConfig::coverage_sigma`], metres. Default 5.
+    pub coverage_radius_m: f64,
 }
 
 impl Default for IntegrationConfig {
@@ -279,6 +294,9 @@ impl Default for IntegrationConfig {
             restart_after_stand_s: 10.0,
             open_loop: true,
             tracking_after_accepted: 0,
+            coverage_sigma: 0.0,
+            coverage_min_m: 0.5,
+            coverage_radius_m: 5.0,
         }
     }
 }
@@ -521,6 +539,8 @@ pub struct Navigator {
     accepted_in_row: usize,
     /// Closed-loop attempts made with `tracking_matcher`.
     tracking_attempts: u64,
+    /// Position updates of [`IntegrationConfig::coverage_sigma`].
+    coverage_updates: u64,
     events: Vec<MatchEvent>,
     last_ins: Option<NavState>,
     last_closed: Option<NavState>,
@@ -634,6 +654,7 @@ impl Navigator {
             tracking_matcher,
             accepted_in_row: 0,
             tracking_attempts: 0,
+            coverage_updates: 0,
             events: Vec::new(),
             last_ins: None,
             last_closed: None,
@@ -693,6 +714,11 @@ impl Navigator {
     /// ([`IntegrationConfig::tracking_after_accepted`]).
     pub fn tracking_attempts(&self) -> u64 {
         self.tracking_attempts
+    }
+
+    /// Walkable-area position updates made so far ([`IntegrationConfig::coverage_sigma`]).
+    pub fn coverage_updates(&self) -> u64 {
+        self.coverage_updates
     }
 
     /// The closed-loop PDR (for its state and covariance).
@@ -929,6 +955,29 @@ impl Navigator {
         limit_s > 0.0 && self.last_step_s.is_some_and(|t0| t_s - t0 > limit_s)
     }
 
+    /// [`IntegrationConfig::coverage_sigma`]: pulls the closed loop at `p` towards the
+    /// nearest covered map node when it has strayed off the covered area.
+    fn coverage_constraint(&mut self, p: [f64; 2]) -> Result<(), FusionError> {
+        let ic = self.config.integration;
+        if !(ic.coverage_sigma > 0.0) || self.heading_suspect {
+            return Ok(());
+        }
+        let Some(q) = self
+            .levels
+            .first()
+            .and_then(|map| nearest_covered(map, p, ic.coverage_radius_m))
+        else {
+            return Ok(());
+        };
+        let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+        if d > ic.coverage_min_m {
+            self.coverage_updates += 1;
+            let s2 = (ic.coverage_sigma * d.max(1.0)).powi(2);
+            self.closed.update_position_2d(q, [[s2, 0.0], [0.0, s2]])?;
+        }
+        Ok(())
+    }
+
     /// The closed loop's heading may be wrong by more than its covariance says (a gap
     /// or clipping): re-acquisition may turn the track about where it happened.
     fn mark_heading_suspect(&mut self) {
@@ -1143,6 +1192,7 @@ impl Navigator {
         if !trigger {
             return Ok(());
         }
+        self.coverage_constraint(p)?;
         let grown = prior_growth_m(&self.config.integration, self.walked_since_match_m).powi(2);
         let prior = self.prior_from([
             [cov[0][0] + grown, cov[0][1]],
@@ -1650,6 +1700,43 @@ fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
 /// The horizontal block of a 3-D position covariance.
 fn horizontal(c: &[[f64; 3]; 3]) -> [[f64; 2]; 2] {
     [[c[0][0], c[0][1]], [c[1][0], c[1][1]]]
+}
+
+/// The covered node of `map` nearest to `p` within `radius_m`, or `p` itself when it lies
+/// on a covered cell (map frame, metres).
+fn nearest_covered(map: &MagMap, p: [f64; 2], radius_m: f64) -> Option<[f64; 2]> {
+    if map.sample(p[0], p[1]).is_some() {
+        return Some(p);
+    }
+    let res = map.resolution_m();
+    let ci = ((p[0] - map.origin_x_m()) / res).round() as i64;
+    let cj = ((p[1] - map.origin_y_m()) / res).round() as i64;
+    // At most 1000 rings (100 m at 0.1 m), whatever the configuration says.
+    let rings = (radius_m / res).ceil().clamp(0.0, 1000.0) as i64;
+    let mut best: Option<([f64; 2], f64)> = None;
+    for ring in 1..=rings {
+        // Every node of a later ring is at least (ring - 1) cells away.
+        if best.is_some_and(|(_, d)| d <= (ring - 1) as f64 * res) {
+            break;
+        }
+        for dj in -ring..=ring {
+            // The ring's border only: its top and bottom rows whole, its sides' ends.
+            let step = if dj.abs() == ring { 1 } else { 2 * ring };
+            let mut di = -ring;
+            while di <= ring {
+                let (i, j) = (ci + di, cj + dj);
+                if i >= 0 && j >= 0 && map.is_covered(i as usize, j as usize) {
+                    let (x, y) = map.node_position(i as usize, j as usize);
+                    let d = (x - p[0]).hypot(y - p[1]);
+                    if best.is_none_or(|(_, b)| d < b) {
+                        best = Some(([x, y], d));
+                    }
+                }
+                di += step;
+            }
+        }
+    }
+    best.map(|(q, _)| q)
 }
 
 #[cfg(test)]

@@ -1,0 +1,92 @@
+//! Survey coverage as a walkable-area constraint (`IntegrationConfig::coverage_sigma`):
+//! two laps of a 14 m square on a map that is covered only within 1 m of the square's
+//! sides and carries a flat field (no match can be accepted), started with the heading
+//! 15° off. Without the constraint the closed loop wanders off the square; with it, the
+//! position is pulled back towards the covered band.
+
+mod common;
+
+use fusion::{IntegrationConfig, Navigator, NavigatorConfig};
+use ins_pdr::PdrInit;
+use mag_map::SUPPORT_UNCOVERED;
+
+const LOOP: [[f64; 2]; 4] = [[8.0, 6.0], [22.0, 6.0], [22.0, 20.0], [8.0, 20.0]];
+
+/// Distance from `p` to the square's sides, metres.
+fn off_loop_m(p: [f64; 2]) -> f64 {
+    (0..4)
+        .map(|k| {
+            let (a, b) = (LOOP[k], LOOP[(k + 1) % 4]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let t =
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The navigator after the walk, and the largest distance of its closed-loop position
+/// from the square over the second lap.
+fn walk(coverage_sigma: f64) -> (Navigator, f64) {
+    let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
+    let plan = common::square_loop(2);
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
+    let mut map = common::map_30m(|_, _| [20.0, -40.0]);
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            let (x, y) = map.node_position(i, j);
+            if off_loop_m([x, y]) > 1.0 {
+                map.set_node(i, j, [0.0, 0.0], SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    let config = NavigatorConfig {
+        integration: IntegrationConfig {
+            coverage_sigma,
+            ..IntegrationConfig::default()
+        },
+        ..NavigatorConfig::default()
+    };
+    let init = PdrInit {
+        pos_n_m: [8.0, 6.0, 0.0],
+        heading_rad: 15f64.to_radians(),
+        roll_pitch_rad: None,
+    };
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    let mut worst = 0.0f64;
+    let half = inputs.len() / 2;
+    for (k, input) in inputs.iter().enumerate() {
+        nav.push(input).unwrap();
+        if k > half {
+            if let Some(s) = nav.closed_loop().state() {
+                worst = worst.max(off_loop_m([s.pos_n_m[0], s.pos_n_m[1]]));
+            }
+        }
+    }
+    assert!(
+        nav.events().iter().all(|e| !e.accepted),
+        "a flat map matched"
+    );
+    (nav, worst)
+}
+
+#[test]
+fn the_coverage_constraint_keeps_a_drifting_walker_near_the_surveyed_band() {
+    let (off, worst_off) = walk(0.0);
+    assert_eq!(off.coverage_updates(), 0);
+    let (on, worst_on) = walk(1.0);
+    eprintln!(
+        "second lap, farthest from the square: {worst_off:.2} m without, {worst_on:.2} m with ({} updates)",
+        on.coverage_updates()
+    );
+    assert!(
+        worst_off > 2.5,
+        "the 15° heading error should take the walker off: {worst_off}"
+    );
+    assert!(
+        on.coverage_updates() > 5,
+        "{} updates",
+        on.coverage_updates()
+    );
+    assert!(worst_on < 0.6 * worst_off, "{worst_on} vs {worst_off}");
+}

@@ -242,13 +242,16 @@ pub struct IntegrationConfig {
     /// Survey coverage as a walkable-area constraint (beyond the paper): at each
     /// closed-loop match trigger, a position on an uncovered map cell more than
     /// [`IntegrationConfig::coverage_min_m`] from the nearest covered node (searched within
-    /// [`IntegrationConfig::coverage_radius_m`]) gets a position update towards that node
-    /// with standard deviation `coverage_sigma · max(1 m, distance)`; not while the heading
-    /// is suspect (after an IMU gap or clipping, where it would fight the
-    /// re-acquisition). It assumes that the survey covered everywhere the walker goes: a
-    /// walker in a map hole or an unsurveyed room is pulled out (`docs/results.md`,
-    /// "Survey coverage as a walkable-area constraint": ILC MM/INS 0.85-0.91 × INS, but
-    /// the `map-hole` fault gets false accepts). 0 = off (default).
+    /// [`IntegrationConfig::coverage_radius_m`]) gets a position update towards that node,
+    /// across the walking direction only, with standard deviation
+    /// `coverage_sigma · max(1 m, distance)`; not while the heading is suspect (after an
+    /// IMU gap or clipping, where it would fight the re-acquisition). It takes the survey's
+    /// coverage for the walkable area: a walker in a map hole or an unsurveyed room is
+    /// pulled towards the nearest covered cells, weakly the farther they are. Default 1,
+    /// measured in `docs/results.md` ("Survey coverage as a walkable-area constraint":
+    /// IPIN rep 1-3 → 4 MM/INS mean 2.68 → 2.28 m, ILC 1.03 / 0.98 → 0.85 / 0.93 × INS,
+    /// the synthetic buildings unchanged, the `map-hole` fault slower to recover but
+    /// without false accepts). 0 = off.
     pub coverage_sigma: f64,
     /// See [`IntegrationConfig::coverage_sigma`], metres. Default 0.5.
     pub coverage_min_m: f64,
@@ -294,7 +297,7 @@ impl Default for IntegrationConfig {
             restart_after_stand_s: 10.0,
             open_loop: true,
             tracking_after_accepted: 0,
-            coverage_sigma: 0.0,
+            coverage_sigma: 1.0,
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
         }
@@ -971,9 +974,25 @@ impl Navigator {
         };
         let d = (q[0] - p[0]).hypot(q[1] - p[1]);
         if d > ic.coverage_min_m {
-            self.coverage_updates += 1;
             let s2 = (ic.coverage_sigma * d.max(1.0)).powi(2);
-            self.closed.update_position_2d(q, [[s2, 0.0], [0.0, s2]])?;
+            let mut cov = [[s2, 0.0], [0.0, s2]];
+            // Across the walking direction only: the corridor says where the walker is
+            // across it, not how far along (a walker crossing an uncovered patch keeps
+            // going), so the along-track variance is left wide.
+            if let Some(st) = self.closed.state() {
+                let (vx, vy) = (st.vel_n_m_s[0], st.vel_n_m_s[1]);
+                let v = vx.hypot(vy);
+                if v > COVERAGE_MIN_SPEED_M_S {
+                    let (ux, uy) = (vx / v, vy / v);
+                    let along = COVERAGE_ALONG_VAR_M2;
+                    cov = [
+                        [along * ux * ux + s2 * uy * uy, (along - s2) * ux * uy],
+                        [(along - s2) * ux * uy, along * uy * uy + s2 * ux * ux],
+                    ];
+                }
+            }
+            self.coverage_updates += 1;
+            self.closed.update_position_2d(q, cov)?;
         }
         Ok(())
     }
@@ -1701,6 +1720,12 @@ fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
 fn horizontal(c: &[[f64; 3]; 3]) -> [[f64; 2]; 2] {
     [[c[0][0], c[0][1]], [c[1][0], c[1][1]]]
 }
+
+/// Below this closed-loop speed the walking direction is unknown and the coverage update
+/// ([`IntegrationConfig::coverage_sigma`]) is isotropic, m/s.
+const COVERAGE_MIN_SPEED_M_S: f64 = 0.2;
+/// Along-track variance of the coverage update, m² (in effect no information).
+const COVERAGE_ALONG_VAR_M2: f64 = 1e4;
 
 /// The covered node of `map` nearest to `p` within `radius_m`, or `p` itself when it lies
 /// on a covered cell (map frame, metres).

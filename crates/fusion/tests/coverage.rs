@@ -1,4 +1,4 @@
-//! Survey coverage as a walkable-area constraint (`IntegrationConfig::coverage_sigma`):
+//! Survey coverage as a walkable-area constraint (`IntegrationConfig::coverage_sigma`, on by default):
 //! two laps of a 14 m square on a map that is covered only within 1 m of the square's
 //! sides and carries a flat field (no match can be accepted), started with the heading
 //! 15° off. Without the constraint the closed loop wanders off the square; with it, the

@@ -236,7 +236,7 @@ pub struct IntegrationConfig {
     /// search and the pyramid back. 0 = off (default). Measured with 3
     /// (`docs/results.md`, "Tracking with the paper's matcher"): on the synthetic
     /// buildings the same accuracy at about a third of the matching cost; on IPIN
-    /// rep 1-3 → 4 MM/INS mean 2.68 → 2.87 m (the search finds what the single start
+    /// rep 1-3 → 4 MM/INS mean 2.68 → 2.87 m at 88b27fb (the search finds what the single start
     /// misses), so it stays off.
     pub tracking_after_accepted: usize,
     /// Survey coverage as a walkable-area constraint (beyond the paper): at each

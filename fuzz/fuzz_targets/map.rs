@@ -4,11 +4,12 @@
 //! Each input is loaded twice: as given (so the magic, version, length and checksum
 //! checks are exercised) and "repaired" (magic, version 1, flags 0, payload length and
 //! checksum made consistent with the bytes), so that mutations reach the geometry
-//! checks and the payload decoder behind the checksum.
+//! checks and the payload decoder behind the checksum. The repair is made for every
+//! format version the crate reads (1: no geodetic origin; 2: with it).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use mag_map::file::{load_with_metadata, save_with_metadata, FORMAT_VERSION, HEADER_LEN, MAGIC};
+use mag_map::file::{MapFile, FORMAT_VERSION, HEADER_LEN, MAGIC, OLDEST_FORMAT_VERSION};
 
 /// FNV-1a 64, as the file format defines its checksum (bytes 0..56, then the payload).
 fn fnv1a64(parts: &[&[u8]]) -> u64 {
@@ -23,9 +24,10 @@ fn fnv1a64(parts: &[&[u8]]) -> u64 {
 }
 
 fn check(data: &[u8]) {
-    let Ok((map, meta)) = load_with_metadata(data) else {
+    let Ok(file) = MapFile::load(data) else {
         return;
     };
+    let map = &file.map;
     // A loaded map is usable: sampling anywhere returns a value or None, and it
     // round-trips through the writer.
     let (x0, y0, x1, y1) = map.extent_m();
@@ -36,23 +38,24 @@ fn check(data: &[u8]) {
     }
     assert!((0.0..=1.0).contains(&map.covered_fraction()));
     let mut out = Vec::new();
-    save_with_metadata(&map, &meta, &mut out).expect("a loaded map can be saved");
-    let (back, meta_back) = load_with_metadata(out.as_slice()).expect("and loaded again");
-    assert!(back == map);
-    assert_eq!(meta_back, meta);
+    file.save(&mut out).expect("a loaded map can be saved");
+    let back = MapFile::load(out.as_slice()).expect("and loaded again");
+    assert!(back == file);
 }
 
 fuzz_target!(|data: &[u8]| {
     check(data);
     if data.len() >= HEADER_LEN {
-        let mut fixed = data.to_vec();
-        fixed[0..8].copy_from_slice(&MAGIC);
-        fixed[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
-        fixed[12..16].copy_from_slice(&0u32.to_le_bytes());
-        let payload_len = (data.len() - HEADER_LEN) as u64;
-        fixed[48..56].copy_from_slice(&payload_len.to_le_bytes());
-        let sum = fnv1a64(&[&fixed[0..56], &fixed[HEADER_LEN..]]);
-        fixed[56..64].copy_from_slice(&sum.to_le_bytes());
-        check(&fixed);
+        for version in OLDEST_FORMAT_VERSION..=FORMAT_VERSION {
+            let mut fixed = data.to_vec();
+            fixed[0..8].copy_from_slice(&MAGIC);
+            fixed[8..12].copy_from_slice(&version.to_le_bytes());
+            fixed[12..16].copy_from_slice(&0u32.to_le_bytes());
+            let payload_len = (data.len() - HEADER_LEN) as u64;
+            fixed[48..56].copy_from_slice(&payload_len.to_le_bytes());
+            let sum = fnv1a64(&[&fixed[0..56], &fixed[HEADER_LEN..]]);
+            fixed[56..64].copy_from_slice(&sum.to_le_bytes());
+            check(&fixed);
+        }
     }
 });

@@ -1,7 +1,5 @@
 import sys,math
-def rms(v): return math.sqrt(sum(x*x for x in v)/len(v)) if v else float('nan')
-def pct(v,q):
-    v=sorted(v); return v[int(q*(len(v)-1))] if v else float('nan')
+from diag import rms, pct
 for p in sys.argv[1:]:
     P=[];M=[];rej=0;D=[]
     for l in open(p):

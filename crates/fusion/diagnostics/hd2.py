@@ -1,6 +1,5 @@
-import os
 import sys,math
-exec(open(os.path.join(os.path.dirname(os.path.abspath(__file__)),'ana.py')).read().split('for name in')[0])
+from diag import D, load_track, load_truth, interp, rms, pct
 for name in sys.argv[1:]:
     tk=load_track(f'{D}/{name}.csv'); tr=load_truth(f'{D}/{name}.truth'); ts=[x[0] for x in tr]
     rows=[]

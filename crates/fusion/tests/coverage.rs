@@ -6,8 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, Navigator, NavigatorConfig};
-use ins_pdr::PdrInit;
+use fusion::{IntegrationConfig, Navigator};
 use mag_map::SUPPORT_UNCOVERED;
 
 const LOOP: [[f64; 2]; 4] = [[8.0, 6.0], [22.0, 6.0], [22.0, 20.0], [8.0, 20.0]];
@@ -40,18 +39,11 @@ fn walk(coverage_sigma: f64) -> (Navigator, f64) {
             }
         }
     }
-    let config = NavigatorConfig {
-        integration: IntegrationConfig {
-            coverage_sigma,
-            ..IntegrationConfig::default()
-        },
-        ..NavigatorConfig::default()
-    };
-    let init = PdrInit {
-        pos_n_m: [8.0, 6.0, 0.0],
-        heading_rad: 15f64.to_radians(),
-        roll_pitch_rad: None,
-    };
+    let config = common::with_integration(IntegrationConfig {
+        coverage_sigma,
+        ..IntegrationConfig::default()
+    });
+    let init = common::square_loop_start(15f64.to_radians());
     let mut nav = Navigator::new(&map, config, init).unwrap();
     let mut worst = 0.0f64;
     let half = inputs.len() / 2;

@@ -6,8 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, MatchEvent, NavOutput, Navigator, NavigatorConfig, Solution};
-use ins_pdr::PdrInit;
+use fusion::{IntegrationConfig, MatchEvent, NavOutput, Navigator, Solution};
 
 /// A smooth field with structure at 1-4 m over a 30 m square.
 fn field(x: f64, y: f64) -> [f64; 2] {
@@ -33,15 +32,8 @@ fn run(integration: IntegrationConfig) -> Run {
         [0.0, m[0], m[1]]
     };
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 5);
-    let init = PdrInit {
-        pos_n_m: [8.0, 6.0, 0.0],
-        heading_rad: 0.0,
-        roll_pitch_rad: None,
-    };
-    let config = NavigatorConfig {
-        integration,
-        ..NavigatorConfig::default()
-    };
+    let init = common::square_loop_start(0.0);
+    let config = common::with_integration(integration);
     let mut nav = Navigator::new(&map, config, init).unwrap();
     nav.set_matching(false);
     let mut started = false;

@@ -6,7 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, NavigatorConfig, Solution};
+use fusion::{IntegrationConfig, Solution};
 use ins_pdr::PdrInit;
 use mag_map::MagMap;
 use sim::{Leg, WalkPlan};
@@ -28,10 +28,7 @@ fn lost_walk(integration: IntegrationConfig) -> (usize, u64) {
         heading_rad: 0.0,
         roll_pitch_rad: None,
     };
-    let config = NavigatorConfig {
-        integration,
-        ..NavigatorConfig::default()
-    };
+    let config = common::with_integration(integration);
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 2);
     let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
     let closed: Vec<_> = nav

@@ -6,8 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, Navigator, NavigatorConfig, Solution};
-use ins_pdr::PdrInit;
+use fusion::{IntegrationConfig, Navigator, Solution};
 
 /// The field of the test, ENU µT (features `[m_h, m_v]` vary on a 2-5 m scale).
 fn field_n(p: [f64; 3]) -> [f64; 3] {
@@ -27,18 +26,11 @@ fn walk(tracking_after_accepted: usize) -> (Navigator, f64) {
         let f = field_n([x, y, 0.0]);
         [f[1], f[2]]
     });
-    let config = NavigatorConfig {
-        integration: IntegrationConfig {
-            tracking_after_accepted,
-            ..IntegrationConfig::default()
-        },
-        ..NavigatorConfig::default()
-    };
-    let init = PdrInit {
-        pos_n_m: [8.0, 6.0, 0.0],
-        heading_rad: 0.0,
-        roll_pitch_rad: None,
-    };
+    let config = common::with_integration(IntegrationConfig {
+        tracking_after_accepted,
+        ..IntegrationConfig::default()
+    });
+    let init = common::square_loop_start(0.0);
     let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
     let truth = |t_s: f64| {
         let k = kin

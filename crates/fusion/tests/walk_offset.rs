@@ -6,8 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, NavigatorConfig, Solution};
-use ins_pdr::PdrInit;
+use fusion::{IntegrationConfig, Solution};
 
 /// splitmix64 (no extra dev-dependency).
 struct Rng(u64);
@@ -78,15 +77,8 @@ fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
         [0.0, m[0], m[1] + offset_v_ut]
     };
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 4);
-    let init = PdrInit {
-        pos_n_m: [8.0, 6.0, 0.0],
-        heading_rad: 0.0,
-        roll_pitch_rad: None,
-    };
-    let config = NavigatorConfig {
-        integration,
-        ..NavigatorConfig::default()
-    };
+    let init = common::square_loop_start(0.0);
+    let config = common::with_integration(integration);
     let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
     let closed = nav
         .events()

@@ -3,7 +3,7 @@
 
 #![allow(dead_code)]
 
-use fusion::{merge_inputs, NavInput, Navigator, NavigatorConfig};
+use fusion::{merge_inputs, IntegrationConfig, NavInput, Navigator, NavigatorConfig};
 use ins_pdr::{ImuSample, MagSample, PdrInit};
 use mag_map::MagMap;
 use sim::{
@@ -24,6 +24,23 @@ pub fn square_loop(laps: usize) -> WalkPlan {
         start_m: [8.0, 6.0],
         start_heading_rad: None,
         legs,
+    }
+}
+
+/// The start of [`square_loop`], at `heading_rad` (0 = along its first side, east).
+pub fn square_loop_start(heading_rad: f64) -> PdrInit {
+    PdrInit {
+        pos_n_m: [8.0, 6.0, 0.0],
+        heading_rad,
+        roll_pitch_rad: None,
+    }
+}
+
+/// The default navigator with `integration`.
+pub fn with_integration(integration: IntegrationConfig) -> NavigatorConfig {
+    NavigatorConfig {
+        integration,
+        ..NavigatorConfig::default()
     }
 }
 

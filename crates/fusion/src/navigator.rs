@@ -968,10 +968,11 @@ impl Navigator {
         let Some(q) = self
             .levels
             .first()
-            .and_then(|map| nearest_covered(map, p, ic.coverage_radius_m))
+            .and_then(|map| map.nearest_covered(p[0], p[1], ic.coverage_radius_m))
         else {
             return Ok(());
         };
+        let q = [q.0, q.1];
         let d = (q[0] - p[0]).hypot(q[1] - p[1]);
         if d > ic.coverage_min_m {
             let s2 = (ic.coverage_sigma * d.max(1.0)).powi(2);
@@ -1726,43 +1727,6 @@ fn horizontal(c: &[[f64; 3]; 3]) -> [[f64; 2]; 2] {
 const COVERAGE_MIN_SPEED_M_S: f64 = 0.2;
 /// Along-track variance of the coverage update, m² (in effect no information).
 const COVERAGE_ALONG_VAR_M2: f64 = 1e4;
-
-/// The covered node of `map` nearest to `p` within `radius_m`, or `p` itself when it lies
-/// on a covered cell (map frame, metres).
-fn nearest_covered(map: &MagMap, p: [f64; 2], radius_m: f64) -> Option<[f64; 2]> {
-    if map.sample(p[0], p[1]).is_some() {
-        return Some(p);
-    }
-    let res = map.resolution_m();
-    let ci = ((p[0] - map.origin_x_m()) / res).round() as i64;
-    let cj = ((p[1] - map.origin_y_m()) / res).round() as i64;
-    // At most 1000 rings (100 m at 0.1 m), whatever the configuration says.
-    let rings = (radius_m / res).ceil().clamp(0.0, 1000.0) as i64;
-    let mut best: Option<([f64; 2], f64)> = None;
-    for ring in 1..=rings {
-        // Every node of a later ring is at least (ring - 1) cells away.
-        if best.is_some_and(|(_, d)| d <= (ring - 1) as f64 * res) {
-            break;
-        }
-        for dj in -ring..=ring {
-            // The ring's border only: its top and bottom rows whole, its sides' ends.
-            let step = if dj.abs() == ring { 1 } else { 2 * ring };
-            let mut di = -ring;
-            while di <= ring {
-                let (i, j) = (ci + di, cj + dj);
-                if i >= 0 && j >= 0 && map.is_covered(i as usize, j as usize) {
-                    let (x, y) = map.node_position(i as usize, j as usize);
-                    let d = (x - p[0]).hypot(y - p[1]);
-                    if best.is_none_or(|(_, b)| d < b) {
-                        best = Some(([x, y], d));
-                    }
-                }
-                di += step;
-            }
-        }
-    }
-    best.map(|(q, _)| q)
-}
 
 #[cfg(test)]
 mod tests {

@@ -305,6 +305,44 @@ impl MagMap {
         covered as f64 / self.support.len() as f64
     }
 
+    /// The covered node nearest to `(x_m, y_m)` within `radius_m` (at most 1000 cells),
+    /// as its map-frame position; the point itself when [`MagMap::sample`] has a value
+    /// there; `None` when no covered node is that close. Searches square rings of nodes
+    /// outwards from the nearest node and stops once no farther ring can hold a closer one.
+    pub fn nearest_covered(&self, x_m: f64, y_m: f64, radius_m: f64) -> Option<(f64, f64)> {
+        if self.sample(x_m, y_m).is_some() {
+            return Some((x_m, y_m));
+        }
+        let res = self.resolution_m;
+        let ci = ((x_m - self.origin_x_m) / res).round() as i64;
+        let cj = ((y_m - self.origin_y_m) / res).round() as i64;
+        let rings = (radius_m / res).ceil().clamp(0.0, 1000.0) as i64;
+        let mut best: Option<((f64, f64), f64)> = None;
+        for ring in 1..=rings {
+            // Every node of this ring is at least (ring - 1) cells away.
+            if best.is_some_and(|(_, d)| d <= (ring - 1) as f64 * res) {
+                break;
+            }
+            for dj in -ring..=ring {
+                // The ring's border only: its top and bottom rows whole, its sides' ends.
+                let step = if dj.abs() == ring { 1 } else { 2 * ring };
+                let mut di = -ring;
+                while di <= ring {
+                    let (i, j) = (ci + di, cj + dj);
+                    if i >= 0 && j >= 0 && self.is_covered(i as usize, j as usize) {
+                        let (x, y) = self.node_position(i as usize, j as usize);
+                        let d = (x - x_m).hypot(y - y_m);
+                        if best.is_none_or(|(_, b)| d < b) {
+                            best = Some(((x, y), d));
+                        }
+                    }
+                    di += step;
+                }
+            }
+        }
+        best.map(|(q, _)| q)
+    }
+
     /// Map-frame extent `(x_min, y_min, x_max, y_max)` of the node lattice, metres.
     pub fn extent_m(&self) -> (f64, f64, f64, f64) {
         let (x1, y1) = self.node_position(self.width - 1, self.height - 1);

@@ -175,3 +175,26 @@ fn serde_deserialisation_validates() {
     let bad = json.replace("\"width\":3", "\"width\":0");
     assert!(serde_json::from_str::<MagMap>(&bad).is_err());
 }
+
+/// `MagMap::nearest_covered`: on a map whose left half (x < 5 m) is uncovered, a point
+/// in the covered half is itself, a point in the uncovered half finds the covered node
+/// straight across the border, and one farther than the radius finds nothing.
+#[test]
+fn nearest_covered_finds_the_closest_covered_node_within_the_radius() {
+    let mut map = MagMap::from_fn(0.0, 0.0, 0.1, 101, 51, |x, y| [x as f32, y as f32]).unwrap();
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            if map.node_position(i, j).0 < 5.0 - 1e-9 {
+                map.set_node(i, j, [0.0, 0.0], SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    assert_eq!(map.nearest_covered(7.23, 2.0, 1.0), Some((7.23, 2.0)));
+    let (x, y) = map.nearest_covered(4.0, 2.04, 2.0).unwrap();
+    assert!(
+        (x - 5.0).abs() < 1e-9 && (y - 2.0).abs() < 1e-9,
+        "({x}, {y})"
+    );
+    assert_eq!(map.nearest_covered(1.0, 2.0, 2.0), None);
+    assert_eq!(map.nearest_covered(1.0, 2.0, f64::NAN), None);
+}

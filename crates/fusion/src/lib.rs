@@ -33,7 +33,7 @@ pub mod survey;
 
 pub use navigator::{
     InputReport, IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator, NavigatorConfig,
-    Solution, REPORTED_GAP_S,
+    Solution, CLOCK_JUMP_BACK_S, REPORTED_GAP_S,
 };
 pub use runner::{
     initial_state, match_stats, merge_inputs, run, RunErrors, RunMetrics, Trajectory,

@@ -536,10 +536,8 @@ pub struct Navigator {
     closed_sequence: Sequence,
     open: OpenLoop,
     matcher: Matcher,
-    /// The same matcher without the search ([`IntegrationConfig::track_without_search`]).
+    /// The paper's matcher, for tracking ([`IntegrationConfig::tracking_after_accepted`]).
     tracking_matcher: Matcher,
-    /// Closed-loop attempts accepted in a row.
-    accepted_in_row: usize,
     /// Closed-loop attempts made with `tracking_matcher`.
     tracking_attempts: u64,
     /// Position updates of [`IntegrationConfig::coverage_sigma`].
@@ -655,7 +653,6 @@ impl Navigator {
             closed,
             matcher,
             tracking_matcher,
-            accepted_in_row: 0,
             tracking_attempts: 0,
             coverage_updates: 0,
             events: Vec::new(),
@@ -1109,11 +1106,22 @@ impl Navigator {
         )
     }
 
+    /// Whether the last `n` closed-loop attempts were all accepted.
+    fn last_closed_accepted(&self, n: usize) -> bool {
+        let mut recent = self
+            .events
+            .iter()
+            .rev()
+            .filter(|e| e.solution == Solution::MmIns)
+            .take(n);
+        recent.clone().count() == n && recent.all(|e| e.accepted)
+    }
+
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
     /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
     fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
         let after = self.config.integration.tracking_after_accepted;
-        let tracking = after > 0 && self.accepted_in_row >= after && !self.heading_suspect;
+        let tracking = after > 0 && !self.heading_suspect && self.last_closed_accepted(after);
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
         let matcher = if tracking {
@@ -1347,7 +1355,6 @@ impl Navigator {
                         [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
                     );
                 }
-                self.accepted_in_row += 1;
                 self.events.push(event);
                 return Ok(());
             }
@@ -1404,11 +1411,6 @@ impl Navigator {
                 event.gated = true;
             }
         }
-        self.accepted_in_row = if event.accepted {
-            self.accepted_in_row + 1
-        } else {
-            0
-        };
         self.events.push(event);
         Ok(())
     }

@@ -1732,6 +1732,16 @@ fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
 mod tests {
     use super::*;
 
+    /// A level PDR at the origin, heading `heading_rad`, with `cfg`.
+    fn level_pdr(cfg: PdrConfig, heading_rad: f64) -> Pdr {
+        let init = PdrInit {
+            pos_n_m: [0.0; 3],
+            heading_rad,
+            roll_pitch_rad: Some([0.0, 0.0]),
+        };
+        Pdr::new(cfg, init).unwrap()
+    }
+
     fn still(t_s: f64, accel_x_m_s2: f64) -> ImuSample {
         ImuSample {
             t_s,
@@ -1751,12 +1761,7 @@ mod tests {
             mag_heading_hold_sigma_rad: mag_sigma_rad,
             ..PdrConfig::default()
         };
-        let init = PdrInit {
-            pos_n_m: [0.0; 3],
-            heading_rad: heading0,
-            roll_pitch_rad: Some([0.0, 0.0]),
-        };
-        let mut pdr = Pdr::new(cfg, init).unwrap();
+        let mut pdr = level_pdr(cfg, heading0);
         let c_nb = crate::attitude::c_nb_from_euler(0.0, 0.0, heading0);
         let field_b: [f64; 3] = (c_nb.transpose() * Vector3::new(20.0, 5.0, -40.0)).into();
         let bias_z_rad_s = 0.5f64.to_radians();
@@ -1794,12 +1799,7 @@ mod tests {
             stand_hold,
             ..PdrConfig::default()
         };
-        let init = PdrInit {
-            pos_n_m: [0.0; 3],
-            heading_rad: heading0,
-            roll_pitch_rad: Some([0.0, 0.0]),
-        };
-        let mut pdr = Pdr::new(cfg, init).unwrap();
+        let mut pdr = level_pdr(cfg, heading0);
         let quick_rad_s = -20f64.to_radians();
         let slow_rad_s = 1.25f64.to_radians();
         let dt_s = 0.01;
@@ -1835,12 +1835,7 @@ mod tests {
 
     #[test]
     fn an_imu_gap_is_bridged_not_integrated() {
-        let init = PdrInit {
-            pos_n_m: [0.0; 3],
-            heading_rad: 0.0,
-            roll_pitch_rad: Some([0.0, 0.0]),
-        };
-        let mut pdr = Pdr::new(PdrConfig::default(), init).unwrap();
+        let mut pdr = level_pdr(PdrConfig::default(), 0.0);
         for k in 0..200 {
             pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
         }
@@ -1861,12 +1856,7 @@ mod tests {
 
     #[test]
     fn inflating_the_position_sigma_raises_only_smaller_variances() {
-        let init = PdrInit {
-            pos_n_m: [0.0; 3],
-            heading_rad: 0.0,
-            roll_pitch_rad: Some([0.0, 0.0]),
-        };
-        let mut pdr = Pdr::new(PdrConfig::default(), init).unwrap();
+        let mut pdr = level_pdr(PdrConfig::default(), 0.0);
         assert!(pdr.inflate_position_sigma(1.0).is_err(), "not aligned yet");
         for k in 0..200 {
             pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();

@@ -29,7 +29,7 @@ pub(crate) struct Split {
     pub(crate) test: Vec<PathBuf>,
 }
 
-fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>> {
+pub(crate) fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("{}: cannot list", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

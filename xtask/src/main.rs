@@ -12,10 +12,13 @@
 //! - `cargo xtask fuzz --time S`: every cargo-fuzz target of `fuzz/` for S seconds each.
 //! - `cargo xtask faults [--results docs/results.md]`: fault injection on the synthetic
 //!   buildings through the real pipeline, the fault table.
+//! - `cargo xtask cv [--config FILE]... [--jobs N]`: cross-validated evaluation of the
+//!   real shared sets (ILC F1/F2 5 folds, IPIN leave one repetition out), per config.
 
 mod aalto;
 mod bench;
 mod csvlog;
+mod cv;
 mod eval_shared;
 mod faults;
 mod fixtures;
@@ -78,6 +81,10 @@ enum Task {
     /// 0 both splits): accuracy and cost in one table, PF particle
     /// sweep; rewrites the `## baselines and bench` section of docs/results.md.
     Bench(bench::BenchArgs),
+    /// Cross-validated evaluation of the real shared sets: ILC site 1 F1 and F2 in 5
+    /// folds, IPIN 2023 floor 0 leave one repetition out; the defaults and every
+    /// `--config` on every fold, markdown tables on stdout.
+    Cv(cv::CvArgs),
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.
     Proptest {
         /// Number of proptest cases.
@@ -118,6 +125,7 @@ fn main() -> Result<()> {
         Task::Fuzz(args) => fuzz::run(&root, args),
         Task::Faults(args) => faults::run(&root, args),
         Task::Bench(args) => bench::run(&root, args),
+        Task::Cv(args) => cv::run(&root, args),
         Task::Proptest { cases } => {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let status = Command::new(cargo)

@@ -1,0 +1,775 @@
+//! `cargo xtask cv`: cross-validated evaluation of the real shared sets, so that a
+//! default can be judged on every fold instead of on the single split of
+//! `cargo xtask eval-shared`.
+//!
+//! - ILC site 1 F1 and F2: the path files sorted by name; fold k = 0..4 tests the files
+//!   with index % 5 == k on a map of the others (fold 4 is eval-shared's split).
+//! - IPIN 2023 floor 0: leave one repetition out; fold R = 1..4 tests the files
+//!   `*repetition0R.txt` on a map of the other three repetitions.
+//!
+//! Every fold of every set runs through `magloc eval --json` once per configuration (the
+//! defaults always first, then every `--config FILE`); `--jobs N` runs N `magloc`
+//! processes at once. The tables go to stdout as markdown, progress to stderr, and
+//! `--json OUT` writes the same figures machine-readable.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::eval_shared::{magloc_binary, sorted_files};
+
+/// A walk counts as "worse" when its MM/INS mean exceeds its INS mean by more than this
+/// fraction.
+const WORSE_FRACTION: f64 = 0.10;
+
+/// Number of ILC folds.
+const ILC_FOLDS: usize = 5;
+
+/// The set families `--folds` selects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FoldFamily {
+    /// ILC site 1 F1 and F2, 5 folds each.
+    Ilc,
+    /// IPIN 2023 floor 0, leave one repetition out (4 folds).
+    Ipin,
+}
+
+/// `cargo xtask cv` arguments.
+#[derive(Debug, clap::Args)]
+pub struct CvArgs {
+    /// The shared data folder (relative paths are taken from the workspace root).
+    #[arg(long, default_value = "../shared/data")]
+    data: PathBuf,
+    /// A configuration file for `magloc eval --config` (repeatable); the defaults are
+    /// always run too, as the first column.
+    #[arg(long)]
+    config: Vec<PathBuf>,
+    /// Write every figure here as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Which sets to cross-validate.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [FoldFamily::Ilc, FoldFamily::Ipin])]
+    folds: Vec<FoldFamily>,
+    /// Number of `magloc` processes run at once.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Use this `magloc` binary instead of building `target/release/magloc`.
+    #[arg(long)]
+    magloc: Option<PathBuf>,
+}
+
+/// One fold: indices into the set's sorted file list.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct Fold {
+    pub(crate) label: String,
+    pub(crate) survey: Vec<usize>,
+    pub(crate) test: Vec<usize>,
+}
+
+/// `k` folds of `n` files: fold `j` tests the files with index % k == j on a map of the
+/// others.
+pub(crate) fn modulo_folds(n: usize, k: usize) -> Vec<Fold> {
+    (0..k)
+        .map(|j| {
+            let (test, survey): (Vec<usize>, Vec<usize>) = (0..n).partition(|i| i % k == j);
+            Fold {
+                label: format!("k={j}"),
+                survey,
+                test,
+            }
+        })
+        .collect()
+}
+
+/// The repetition number `R` of an IPIN file name `..._repetition0R.txt`.
+pub(crate) fn repetition_of(name: &str) -> Option<u32> {
+    let rest = &name[name.rfind("repetition")? + "repetition".len()..];
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().ok()
+}
+
+/// Leave one repetition out: one fold per repetition present (ascending), testing that
+/// repetition's files on a map of the other repetitions. Names without a repetition are
+/// in no fold.
+pub(crate) fn repetition_folds(names: &[String]) -> Vec<Fold> {
+    let reps: Vec<Option<u32>> = names.iter().map(|n| repetition_of(n)).collect();
+    let mut present: Vec<u32> = reps.iter().flatten().copied().collect();
+    present.sort_unstable();
+    present.dedup();
+    present
+        .into_iter()
+        .map(|r| {
+            let mut fold = Fold {
+                label: format!("rep {r}"),
+                survey: Vec::new(),
+                test: Vec::new(),
+            };
+            for (i, rep) in reps.iter().enumerate() {
+                match rep {
+                    Some(x) if *x == r => fold.test.push(i),
+                    Some(_) => fold.survey.push(i),
+                    None => {}
+                }
+            }
+            fold
+        })
+        .collect()
+}
+
+/// One cross-validated set.
+#[derive(Debug)]
+struct Set {
+    name: &'static str,
+    format: &'static str,
+    files: Vec<PathBuf>,
+    folds: Vec<Fold>,
+}
+
+fn sets(data: &Path, families: &[FoldFamily]) -> Result<Vec<Set>> {
+    let mut out = Vec::new();
+    if families.contains(&FoldFamily::Ilc) {
+        for (name, floor) in [("ILC F1", "F1"), ("ILC F2", "F2")] {
+            let dir = data.join("ilc-site1").join(floor).join("path_data_files");
+            if !dir.is_dir() {
+                eprintln!("cv: {name}: {} is absent (skipped)", dir.display());
+                continue;
+            }
+            let files = sorted_files(&dir, "txt")?;
+            let folds = modulo_folds(files.len(), ILC_FOLDS);
+            out.push(Set {
+                name,
+                format: "ilc",
+                files,
+                folds,
+            });
+        }
+    }
+    if families.contains(&FoldFamily::Ipin) {
+        let dir = data.join("ipin2023-floor0");
+        if dir.is_dir() {
+            let files = sorted_files(&dir, "txt")?;
+            let names: Vec<String> = files
+                .iter()
+                .map(|p| {
+                    p.file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default()
+                })
+                .collect();
+            let folds = repetition_folds(&names);
+            out.push(Set {
+                name: "IPIN",
+                format: "gsd",
+                files,
+                folds,
+            });
+        } else {
+            eprintln!("cv: IPIN: {} is absent (skipped)", dir.display());
+        }
+    }
+    // A set with fewer than two folds (or an empty one) cannot be cross-validated.
+    out.retain(|s| {
+        let ok = s.folds.len() >= 2
+            && s.folds
+                .iter()
+                .all(|f| !f.survey.is_empty() && !f.test.is_empty());
+        if !ok {
+            eprintln!(
+                "cv: {}: {} files do not make at least two non-empty folds (skipped)",
+                s.name,
+                s.files.len()
+            );
+        }
+        ok
+    });
+    Ok(out)
+}
+
+/// One test walk of one fold.
+#[derive(Debug, Clone, Serialize)]
+struct Walk {
+    log: String,
+    distance_m: Option<f64>,
+    ins_mean_m: Option<f64>,
+    mm_ins_mean_m: Option<f64>,
+}
+
+/// The figures of one `magloc eval` report.
+#[derive(Debug, Clone, Serialize)]
+struct FoldResult {
+    fold: String,
+    n_survey: usize,
+    n_test: usize,
+    ins_mean_m: Option<f64>,
+    ins_p75_m: Option<f64>,
+    mm_ins_mean_m: Option<f64>,
+    mm_ins_p75_m: Option<f64>,
+    mm_ins_false_accepts: u64,
+    mm_false_accepts: u64,
+    skipped_logs: usize,
+    walks: Vec<Walk>,
+}
+
+fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
+    let sum = &report["summary"];
+    let walks = report["tests"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|t| Walk {
+            log: t["log"].as_str().unwrap_or("?").to_string(),
+            distance_m: t["distance_m"].as_f64(),
+            ins_mean_m: t["solutions"]["ins"]["mean_m"].as_f64(),
+            mm_ins_mean_m: t["solutions"]["mm_ins"]["mean_m"].as_f64(),
+        })
+        .collect();
+    FoldResult {
+        fold: fold.label.clone(),
+        n_survey: fold.survey.len(),
+        n_test: fold.test.len(),
+        ins_mean_m: sum["ins"]["mean_m"].as_f64(),
+        ins_p75_m: sum["ins"]["p75_m"].as_f64(),
+        mm_ins_mean_m: sum["mm_ins"]["mean_m"].as_f64(),
+        mm_ins_p75_m: sum["mm_ins"]["p75_m"].as_f64(),
+        mm_ins_false_accepts: sum["mm_ins"]["false_accepts"].as_u64().unwrap_or(0),
+        mm_false_accepts: sum["mm"]["false_accepts"].as_u64().unwrap_or(0),
+        skipped_logs: report["skipped"].as_array().map_or(0, Vec::len),
+        walks,
+    }
+}
+
+/// Mean of the finite values (NaN when there are none).
+fn mean(xs: impl IntoIterator<Item = Option<f64>>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in xs.into_iter().flatten().filter(|x| x.is_finite()) {
+        s += x;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
+/// Sample standard deviation of the finite values (NaN with fewer than two).
+fn std_dev(xs: &[Option<f64>]) -> f64 {
+    let v: Vec<f64> = xs
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.len() < 2 {
+        return f64::NAN;
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// One set under one configuration, over all its folds.
+#[derive(Debug, Clone, Serialize)]
+struct SetStats {
+    set: String,
+    config: String,
+    /// Mean over folds of the fold's INS mean error.
+    ins_mean_m: f64,
+    /// Mean over folds of the fold's MM/INS mean error.
+    mm_ins_mean_m: f64,
+    /// `mm_ins_mean_m / ins_mean_m`.
+    mm_ins_over_ins: f64,
+    /// Mean over folds of the fold's MM/INS p75.
+    mm_ins_p75_m: f64,
+    /// Sample standard deviation of the folds' MM/INS means.
+    mm_ins_mean_fold_sd_m: f64,
+    /// The folds' MM/INS means, in fold order.
+    fold_mm_ins_mean_m: Vec<Option<f64>>,
+    /// Test walks over all folds (each walk once).
+    walks: usize,
+    /// Mean over walks of the per-walk INS mean error.
+    pooled_ins_walk_mean_m: f64,
+    /// Mean over walks of the per-walk MM/INS mean error.
+    pooled_mm_ins_walk_mean_m: f64,
+    /// Walks whose MM/INS mean exceeds their INS mean by more than 10 %.
+    walks_worse_than_ins: usize,
+    mm_ins_false_accepts: u64,
+    mm_false_accepts: u64,
+    skipped_logs: usize,
+    folds: Vec<FoldResult>,
+}
+
+fn set_stats(set: &str, config: &str, folds: Vec<FoldResult>) -> SetStats {
+    let fold_mm: Vec<Option<f64>> = folds.iter().map(|f| f.mm_ins_mean_m).collect();
+    let ins = mean(folds.iter().map(|f| f.ins_mean_m));
+    let mm_ins = mean(fold_mm.iter().copied());
+    let walks: Vec<&Walk> = folds.iter().flat_map(|f| &f.walks).collect();
+    let worse = walks
+        .iter()
+        .filter(|w| match (w.ins_mean_m, w.mm_ins_mean_m) {
+            (Some(i), Some(m)) => m > i * (1.0 + WORSE_FRACTION),
+            _ => false,
+        })
+        .count();
+    SetStats {
+        set: set.to_string(),
+        config: config.to_string(),
+        ins_mean_m: ins,
+        mm_ins_mean_m: mm_ins,
+        mm_ins_over_ins: mm_ins / ins,
+        mm_ins_p75_m: mean(folds.iter().map(|f| f.mm_ins_p75_m)),
+        mm_ins_mean_fold_sd_m: std_dev(&fold_mm),
+        fold_mm_ins_mean_m: fold_mm,
+        walks: walks.len(),
+        pooled_ins_walk_mean_m: mean(walks.iter().map(|w| w.ins_mean_m)),
+        pooled_mm_ins_walk_mean_m: mean(walks.iter().map(|w| w.mm_ins_mean_m)),
+        walks_worse_than_ins: worse,
+        mm_ins_false_accepts: folds.iter().map(|f| f.mm_ins_false_accepts).sum(),
+        mm_false_accepts: folds.iter().map(|f| f.mm_false_accepts).sum(),
+        skipped_logs: folds.iter().map(|f| f.skipped_logs).sum(),
+        folds,
+    }
+}
+
+/// The per-config line: sum over sets and the difference to the defaults.
+#[derive(Debug, Clone, Serialize)]
+struct ConfigTotal {
+    config: String,
+    /// Sum over sets of the cross-validated MM/INS means.
+    sum_mm_ins_mean_m: f64,
+    /// Per set (same order as `sets`): MM/INS mean minus the defaults'.
+    delta_to_defaults_m: Vec<f64>,
+    delta_sum_to_defaults_m: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct CvReport {
+    data: String,
+    configs: Vec<String>,
+    sets: Vec<String>,
+    /// `stats[set][config]`.
+    stats: Vec<Vec<SetStats>>,
+    totals: Vec<ConfigTotal>,
+}
+
+fn totals(sets: &[String], configs: &[String], stats: &[Vec<SetStats>]) -> Vec<ConfigTotal> {
+    let sum = |c: usize| stats.iter().map(|s| s[c].mm_ins_mean_m).sum::<f64>();
+    configs
+        .iter()
+        .enumerate()
+        .map(|(c, name)| ConfigTotal {
+            config: name.clone(),
+            sum_mm_ins_mean_m: sum(c),
+            delta_to_defaults_m: (0..sets.len())
+                .map(|s| stats[s][c].mm_ins_mean_m - stats[s][0].mm_ins_mean_m)
+                .collect(),
+            delta_sum_to_defaults_m: sum(c) - sum(0),
+        })
+        .collect()
+}
+
+fn cell(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "-".into()
+    }
+}
+
+fn signed(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:+.2}")
+    } else {
+        "-".into()
+    }
+}
+
+fn markdown(r: &CvReport) -> String {
+    let mut md = String::new();
+    for (s, per_config) in r.sets.iter().zip(&r.stats) {
+        let folds: Vec<&str> = per_config
+            .first()
+            .map(|c| c.folds.iter().map(|f| f.fold.as_str()).collect())
+            .unwrap_or_default();
+        let _ = writeln!(
+            md,
+            "### {s} ({} folds: {})\n\n\
+             | config | INS mean | MM/INS mean | ÷ INS | MM/INS p75 | fold SD | per-fold MM/INS mean | walks | walk-mean INS | walk-mean MM/INS | worse > 10 % | false acc. |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|",
+            folds.len(),
+            folds.join(", ")
+        );
+        for st in per_config {
+            let per_fold: Vec<String> = st
+                .fold_mm_ins_mean_m
+                .iter()
+                .map(|x| cell(x.unwrap_or(f64::NAN), 2))
+                .collect();
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                st.config,
+                cell(st.ins_mean_m, 2),
+                cell(st.mm_ins_mean_m, 2),
+                cell(st.mm_ins_over_ins, 3),
+                cell(st.mm_ins_p75_m, 2),
+                cell(st.mm_ins_mean_fold_sd_m, 2),
+                per_fold.join(" / "),
+                st.walks,
+                cell(st.pooled_ins_walk_mean_m, 2),
+                cell(st.pooled_mm_ins_walk_mean_m, 2),
+                st.walks_worse_than_ins,
+                st.mm_ins_false_accepts,
+            );
+        }
+        let skipped: usize = per_config.iter().map(|c| c.skipped_logs).sum();
+        if skipped > 0 {
+            let _ = writeln!(
+                md,
+                "\n{skipped} log(s) skipped by `magloc eval` (summed over configs and folds)."
+            );
+        }
+        md.push('\n');
+    }
+    let _ = write!(md, "### Totals\n\n| config | Σ MM/INS mean |");
+    for s in &r.sets {
+        let _ = write!(md, " Δ {s} |");
+    }
+    let _ = write!(md, " Δ Σ |\n|---|---|");
+    for _ in &r.sets {
+        md += "---|";
+    }
+    md += "---|\n";
+    for t in &r.totals {
+        let _ = write!(md, "| {} | {} |", t.config, cell(t.sum_mm_ins_mean_m, 2));
+        for d in &t.delta_to_defaults_m {
+            let _ = write!(md, " {} |", signed(*d));
+        }
+        let _ = writeln!(md, " {} |", signed(t.delta_sum_to_defaults_m));
+    }
+    md
+}
+
+/// One `magloc eval` run to do.
+#[derive(Debug)]
+struct Task {
+    set: usize,
+    fold: usize,
+    config: usize,
+}
+
+fn run_one(
+    magloc: &Path,
+    set: &Set,
+    fold: &Fold,
+    config: Option<&Path>,
+    json: &Path,
+) -> Result<Value> {
+    let mut cmd = Command::new(magloc);
+    cmd.args(["eval", "--quiet", "--format", set.format, "--survey"])
+        .args(fold.survey.iter().map(|&i| &set.files[i]))
+        .arg("--test")
+        .args(fold.test.iter().map(|&i| &set.files[i]));
+    if let Some(c) = config {
+        cmd.arg("--config").arg(c);
+    }
+    cmd.arg("--json").arg(json);
+    let out = cmd
+        .output()
+        .with_context(|| format!("running {}", magloc.display()))?;
+    if !out.status.success() {
+        bail!(
+            "magloc eval failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let report: Value = serde_json::from_slice(
+        &std::fs::read(json).with_context(|| format!("{}: cannot read", json.display()))?,
+    )
+    .with_context(|| format!("{}: bad report", json.display()))?;
+    let _ = std::fs::remove_file(json);
+    Ok(report)
+}
+
+/// Runs every fold of every set under every configuration; prints the tables.
+pub fn run(root: &Path, args: CvArgs) -> Result<()> {
+    let data = if args.data.is_relative() {
+        root.join(&args.data)
+    } else {
+        args.data.clone()
+    };
+    if !data.is_dir() {
+        println!(
+            "cv: {} is absent; nothing to evaluate (skipped)",
+            data.display()
+        );
+        return Ok(());
+    }
+    let sets = sets(&data, &args.folds)?;
+    if sets.is_empty() {
+        println!(
+            "cv: no shared set under {}; nothing to evaluate (skipped)",
+            data.display()
+        );
+        return Ok(());
+    }
+    let mut configs: Vec<Option<PathBuf>> = vec![None];
+    for c in &args.config {
+        if !c.is_file() {
+            bail!("{}: no such config file", c.display());
+        }
+        configs.push(Some(std::path::absolute(c)?));
+    }
+    let names: Vec<String> = std::iter::once("defaults".to_string())
+        .chain(args.config.iter().map(|c| c.display().to_string()))
+        .collect();
+    let magloc = match &args.magloc {
+        Some(m) => m.clone(),
+        None => magloc_binary(root)?,
+    };
+    let work = root.join("target/cv").join(std::process::id().to_string());
+    std::fs::create_dir_all(&work).with_context(|| format!("{}: cannot create", work.display()))?;
+
+    let mut tasks = Vec::new();
+    for (si, s) in sets.iter().enumerate() {
+        for fi in 0..s.folds.len() {
+            for ci in 0..configs.len() {
+                tasks.push(Task {
+                    set: si,
+                    fold: fi,
+                    config: ci,
+                });
+            }
+        }
+    }
+    let n = tasks.len();
+    let results: Mutex<Vec<Option<Result<Value>>>> = Mutex::new((0..n).map(|_| None).collect());
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let start = Instant::now();
+    eprintln!(
+        "cv: {n} runs ({} sets × folds × {} configs), {} at once",
+        sets.len(),
+        configs.len(),
+        args.jobs.max(1)
+    );
+    std::thread::scope(|scope| {
+        for _ in 0..args.jobs.max(1) {
+            scope.spawn(|| loop {
+                if failed.load(Ordering::Relaxed) {
+                    break;
+                }
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(t) = tasks.get(i) else { break };
+                let (s, fold) = (&sets[t.set], &sets[t.set].folds[t.fold]);
+                let json = work.join(format!("{i}.json"));
+                let t0 = Instant::now();
+                let r = run_one(&magloc, s, fold, configs[t.config].as_deref(), &json)
+                    .with_context(|| {
+                        format!("{} fold {} config {}", s.name, fold.label, names[t.config])
+                    });
+                if r.is_err() {
+                    failed.store(true, Ordering::Relaxed);
+                }
+                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                eprintln!(
+                    "cv: [{k}/{n}] {} fold {}/{} ({}), config {}: {} ({:.1} s, {:.0} s total)",
+                    s.name,
+                    t.fold + 1,
+                    s.folds.len(),
+                    fold.label,
+                    names[t.config],
+                    if r.is_ok() { "ok" } else { "FAILED" },
+                    t0.elapsed().as_secs_f64(),
+                    start.elapsed().as_secs_f64()
+                );
+                if let Ok(mut v) = results.lock() {
+                    v[i] = Some(r);
+                }
+            });
+        }
+    });
+    let _ = std::fs::remove_dir(&work);
+    let results = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
+    let mut reports: Vec<Value> = Vec::with_capacity(n);
+    for r in results {
+        match r {
+            Some(Ok(v)) => reports.push(v),
+            Some(Err(e)) => return Err(e),
+            None => bail!("a run was not done (an earlier run failed)"),
+        }
+    }
+
+    let mut stats = Vec::new();
+    for (si, s) in sets.iter().enumerate() {
+        let mut per_config = Vec::new();
+        for (ci, name) in names.iter().enumerate() {
+            let folds: Vec<FoldResult> = tasks
+                .iter()
+                .zip(&reports)
+                .filter(|(t, _)| t.set == si && t.config == ci)
+                .map(|(t, r)| fold_result(&s.folds[t.fold], r))
+                .collect();
+            per_config.push(set_stats(s.name, name, folds));
+        }
+        stats.push(per_config);
+    }
+    let set_names: Vec<String> = sets.iter().map(|s| s.name.to_string()).collect();
+    let report = CvReport {
+        data: data.display().to_string(),
+        totals: totals(&set_names, &names, &stats),
+        configs: names,
+        sets: set_names,
+        stats,
+    };
+    eprintln!("cv: done in {:.0} s", start.elapsed().as_secs_f64());
+    print!("{}", markdown(&report));
+    if let Some(out) = &args.json {
+        std::fs::write(out, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("{}: cannot write", out.display()))?;
+        eprintln!("cv: wrote {}", out.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every index in 0..n is tested by exactly one fold, and in each fold it is either
+    /// a survey or a test file, never both, never neither.
+    fn assert_partition(folds: &[Fold], n: usize) {
+        let mut tested = vec![0usize; n];
+        for f in folds {
+            for &i in &f.test {
+                tested[i] += 1;
+                assert!(!f.survey.contains(&i), "{i} both survey and test");
+            }
+            let mut all: Vec<usize> = f.survey.iter().chain(&f.test).copied().collect();
+            all.sort_unstable();
+            assert_eq!(all, (0..n).collect::<Vec<_>>(), "fold {}", f.label);
+        }
+        assert!(tested.iter().all(|&c| c == 1), "{tested:?}");
+    }
+
+    #[test]
+    fn modulo_folds_partition_and_match_eval_shared() {
+        for n in [5, 7, 21, 106] {
+            let folds = modulo_folds(n, 5);
+            assert_eq!(folds.len(), 5);
+            assert_partition(&folds, n);
+            for (k, f) in folds.iter().enumerate() {
+                assert!(f.test.iter().all(|i| i % 5 == k));
+            }
+            // Fold 4 is eval-shared's split: every 5th file, index 4, 9, ...
+            let every_5th: Vec<usize> = (0..n).skip(4).step_by(5).collect();
+            assert_eq!(folds[4].test, every_5th);
+        }
+    }
+
+    #[test]
+    fn repetition_folds_leave_one_repetition_out() {
+        let mut names = Vec::new();
+        for trial in 1..=5 {
+            for rep in 1..=4 {
+                names.push(format!(
+                    "IPIN2023_T3_TrainingTrial0{trial}_repetition0{rep}.txt"
+                ));
+            }
+        }
+        names.sort();
+        let folds = repetition_folds(&names);
+        assert_eq!(folds.len(), 4);
+        assert_partition(&folds, names.len());
+        for (r, f) in (1..=4).zip(&folds) {
+            assert_eq!(f.test.len(), 5);
+            assert!(f
+                .test
+                .iter()
+                .all(|&i| names[i].ends_with(&format!("repetition0{r}.txt"))));
+            assert!(f
+                .survey
+                .iter()
+                .all(|&i| !names[i].ends_with(&format!("repetition0{r}.txt"))));
+        }
+    }
+
+    #[test]
+    fn repetition_parsing() {
+        assert_eq!(
+            repetition_of("IPIN2023_T3_TrainingTrial01_repetition03.txt"),
+            Some(3)
+        );
+        assert_eq!(repetition_of("x_repetition12.txt"), Some(12));
+        assert_eq!(repetition_of("notes.txt"), None);
+        // A file without a repetition is in no fold.
+        let names = vec![
+            "a_repetition01.txt".into(),
+            "readme.txt".into(),
+            "b_repetition02.txt".into(),
+        ];
+        let folds = repetition_folds(&names);
+        assert_eq!(folds.len(), 2);
+        assert!(folds
+            .iter()
+            .all(|f| !f.test.contains(&1) && !f.survey.contains(&1)));
+    }
+
+    fn report(walks: &[(f64, f64)], fa: u64) -> Value {
+        let tests: Vec<Value> = walks
+            .iter()
+            .enumerate()
+            .map(|(i, (ins, mi))| {
+                serde_json::json!({"log": format!("w{i}"), "distance_m": 10.0,
+                    "solutions": {"ins": {"mean_m": ins}, "mm_ins": {"mean_m": mi}}})
+            })
+            .collect();
+        let ins = walks.iter().map(|w| w.0).sum::<f64>() / walks.len() as f64;
+        let mi = walks.iter().map(|w| w.1).sum::<f64>() / walks.len() as f64;
+        serde_json::json!({
+            "summary": {"ins": {"mean_m": ins, "p75_m": ins}, "mm_ins": {"mean_m": mi, "p75_m": 2.0 * mi, "false_accepts": fa}, "mm": {"false_accepts": 1}},
+            "tests": tests, "skipped": []
+        })
+    }
+
+    #[test]
+    fn stats_pool_walks_and_average_folds() {
+        let folds = modulo_folds(3, 2);
+        let r0 = report(&[(4.0, 2.0), (2.0, 3.0)], 1);
+        let r1 = report(&[(6.0, 6.5)], 2);
+        let st = set_stats(
+            "S",
+            "defaults",
+            vec![fold_result(&folds[0], &r0), fold_result(&folds[1], &r1)],
+        );
+        assert_eq!(st.walks, 3);
+        // Fold means 2.5 and 6.5 → 4.5; INS 3 and 6 → 4.5.
+        assert!((st.mm_ins_mean_m - 4.5).abs() < 1e-12);
+        assert!((st.ins_mean_m - 4.5).abs() < 1e-12);
+        assert!((st.mm_ins_p75_m - 9.0).abs() < 1e-12);
+        // Walk means: MM/INS (2 + 3 + 6.5) / 3, INS 12 / 3.
+        assert!((st.pooled_mm_ins_walk_mean_m - 11.5 / 3.0).abs() < 1e-12);
+        assert!((st.pooled_ins_walk_mean_m - 4.0).abs() < 1e-12);
+        // 3 > 2.2 is worse; 6.5 < 6.6 is not.
+        assert_eq!(st.walks_worse_than_ins, 1);
+        assert_eq!(st.mm_ins_false_accepts, 3);
+        assert_eq!(st.mm_false_accepts, 2);
+        let sets = vec!["S".to_string()];
+        let configs = vec!["defaults".to_string(), "c".to_string()];
+        let mut other = st.clone();
+        other.mm_ins_mean_m = 5.0;
+        let t = totals(&sets, &configs, &[vec![st, other]]);
+        assert!((t[1].delta_sum_to_defaults_m - 0.5).abs() < 1e-12);
+        assert!(t[0].delta_to_defaults_m[0].abs() < 1e-12);
+    }
+}

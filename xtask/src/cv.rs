@@ -345,7 +345,16 @@ struct ConfigTotal {
     sum_mm_ins_mean_m: f64,
     /// Per set (same order as `sets`): MM/INS mean minus the defaults'.
     delta_to_defaults_m: Vec<f64>,
+    /// Per set: standard error of the per-fold paired differences to the defaults
+    /// (SD over folds / sqrt(folds)).
+    delta_se_m: Vec<f64>,
     delta_sum_to_defaults_m: f64,
+    /// The per-set standard errors combined as independent: sqrt(Σ SE²).
+    delta_sum_se_m: f64,
+    /// Per set: test walks whose MM/INS mean is more than 10 % better / worse than
+    /// under the defaults.
+    walks_better_than_defaults: Vec<usize>,
+    walks_worse_than_defaults: Vec<usize>,
 }
 
 #[derive(Debug, Serialize)]
@@ -358,18 +367,63 @@ struct CvReport {
     totals: Vec<ConfigTotal>,
 }
 
+/// Standard error of the per-fold paired differences of `a` to `b` (NaN with fewer
+/// than two folds).
+fn paired_se(a: &SetStats, b: &SetStats) -> f64 {
+    let d: Vec<Option<f64>> = a
+        .fold_mm_ins_mean_m
+        .iter()
+        .zip(&b.fold_mm_ins_mean_m)
+        .map(|(x, y)| Some((*x)? - (*y)?))
+        .collect();
+    std_dev(&d) / (d.len() as f64).sqrt()
+}
+
+/// Walks of `a` more than 10 % better and worse than the same walk in `b` (by log name).
+fn walk_changes(a: &SetStats, b: &SetStats) -> (usize, usize) {
+    let base: std::collections::HashMap<&str, f64> = b
+        .folds
+        .iter()
+        .flat_map(|f| &f.walks)
+        .filter_map(|w| Some((w.log.as_str(), w.mm_ins_mean_m?)))
+        .collect();
+    let (mut better, mut worse) = (0, 0);
+    for w in a.folds.iter().flat_map(|f| &f.walks) {
+        if let (Some(m), Some(&d)) = (w.mm_ins_mean_m, base.get(w.log.as_str())) {
+            if m < d * (1.0 - WORSE_FRACTION) {
+                better += 1;
+            } else if m > d * (1.0 + WORSE_FRACTION) {
+                worse += 1;
+            }
+        }
+    }
+    (better, worse)
+}
+
 fn totals(sets: &[String], configs: &[String], stats: &[Vec<SetStats>]) -> Vec<ConfigTotal> {
     let sum = |c: usize| stats.iter().map(|s| s[c].mm_ins_mean_m).sum::<f64>();
     configs
         .iter()
         .enumerate()
-        .map(|(c, name)| ConfigTotal {
-            config: name.clone(),
-            sum_mm_ins_mean_m: sum(c),
-            delta_to_defaults_m: (0..sets.len())
-                .map(|s| stats[s][c].mm_ins_mean_m - stats[s][0].mm_ins_mean_m)
-                .collect(),
-            delta_sum_to_defaults_m: sum(c) - sum(0),
+        .map(|(c, name)| {
+            let se: Vec<f64> = (0..sets.len())
+                .map(|s| paired_se(&stats[s][c], &stats[s][0]))
+                .collect();
+            let changes: Vec<(usize, usize)> = (0..sets.len())
+                .map(|s| walk_changes(&stats[s][c], &stats[s][0]))
+                .collect();
+            ConfigTotal {
+                config: name.clone(),
+                sum_mm_ins_mean_m: sum(c),
+                delta_to_defaults_m: (0..sets.len())
+                    .map(|s| stats[s][c].mm_ins_mean_m - stats[s][0].mm_ins_mean_m)
+                    .collect(),
+                delta_sum_to_defaults_m: sum(c) - sum(0),
+                delta_sum_se_m: se.iter().map(|x| x * x).sum::<f64>().sqrt(),
+                delta_se_m: se,
+                walks_better_than_defaults: changes.iter().map(|x| x.0).collect(),
+                walks_worse_than_defaults: changes.iter().map(|x| x.1).collect(),
+            }
         })
         .collect()
 }
@@ -437,7 +491,12 @@ fn markdown(r: &CvReport) -> String {
         }
         md.push('\n');
     }
-    let _ = write!(md, "### Totals\n\n| config | Σ MM/INS mean |");
+    let _ = write!(
+        md,
+        "### Totals\n\nΔ = MM/INS mean minus the defaults' ± the standard error of the per-fold \
+         paired differences; (b/w) = walks more than 10 % better / worse than under the defaults.\n\n\
+         | config | Σ MM/INS mean |"
+    );
     for s in &r.sets {
         let _ = write!(md, " Δ {s} |");
     }
@@ -448,10 +507,22 @@ fn markdown(r: &CvReport) -> String {
     md += "---|\n";
     for t in &r.totals {
         let _ = write!(md, "| {} | {} |", t.config, cell(t.sum_mm_ins_mean_m, 2));
-        for d in &t.delta_to_defaults_m {
-            let _ = write!(md, " {} |", signed(*d));
+        for (s, d) in t.delta_to_defaults_m.iter().enumerate() {
+            let _ = write!(
+                md,
+                " {} ± {} ({}/{}) |",
+                signed(*d),
+                cell(t.delta_se_m[s], 2),
+                t.walks_better_than_defaults[s],
+                t.walks_worse_than_defaults[s]
+            );
         }
-        let _ = writeln!(md, " {} |", signed(t.delta_sum_to_defaults_m));
+        let _ = writeln!(
+            md,
+            " {} ± {} |",
+            signed(t.delta_sum_to_defaults_m),
+            cell(t.delta_sum_se_m, 2)
+        );
     }
     md
 }
@@ -556,7 +627,8 @@ pub fn run(root: &Path, args: CvArgs) -> Result<()> {
     let failed = AtomicBool::new(false);
     let start = Instant::now();
     eprintln!(
-        "cv: {n} runs ({} sets × folds × {} configs), {} at once",
+        "cv: {n} runs ({} folds over {} sets, × {} configs), {} at once",
+        sets.iter().map(|s| s.folds.len()).sum::<usize>(),
         sets.len(),
         configs.len(),
         args.jobs.max(1)
@@ -766,10 +838,24 @@ mod tests {
         assert_eq!(st.mm_false_accepts, 2);
         let sets = vec!["S".to_string()];
         let configs = vec!["defaults".to_string(), "c".to_string()];
-        let mut other = st.clone();
-        other.mm_ins_mean_m = 5.0;
+        // The other config: walk 0 10 % better than under the defaults, walk 1 within
+        // 10 %, walk 2 worse; fold means 2.3 and 8.0 against 2.5 and 6.5.
+        let o0 = report(&[(4.0, 1.5), (2.0, 3.1)], 0);
+        let o1 = report(&[(6.0, 8.0)], 0);
+        let other = set_stats(
+            "S",
+            "c",
+            vec![fold_result(&folds[0], &o0), fold_result(&folds[1], &o1)],
+        );
         let t = totals(&sets, &configs, &[vec![st, other]]);
-        assert!((t[1].delta_sum_to_defaults_m - 0.5).abs() < 1e-12);
+        assert!((t[1].delta_to_defaults_m[0] - 0.65).abs() < 1e-12);
+        assert!((t[1].delta_sum_to_defaults_m - 0.65).abs() < 1e-12);
+        // Paired per-fold differences -0.2 and +1.5: SE = |1.7| / 2.
+        assert!((t[1].delta_se_m[0] - 0.85).abs() < 1e-12);
+        assert_eq!(t[1].walks_better_than_defaults, vec![1]);
+        assert_eq!(t[1].walks_worse_than_defaults, vec![1]);
         assert!(t[0].delta_to_defaults_m[0].abs() < 1e-12);
+        assert!(t[0].delta_se_m[0].abs() < 1e-12);
+        assert_eq!(t[0].walks_worse_than_defaults, vec![0]);
     }
 }

@@ -1,6 +1,6 @@
 //! Gauss-Newton / Levenberg-Marquardt matching of a sequence against a map (eqs. 16-24).
 
-use mag_map::MagMap;
+use mag_map::{MagMap, Sample};
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -416,6 +416,9 @@ impl<const P: usize> Eval<P> {
         }
     }
 }
+
+/// Points sampled ahead of the sums in [`Matcher::evaluate`] (a stack buffer).
+const EVAL_CHUNK: usize = 32;
 
 /// Step (in cells of the level) below which a coarse level counts as converged.
 const COARSE_TOLERANCE_CELLS: f64 = 0.05;
@@ -1098,50 +1101,64 @@ impl Matcher {
         let mut sum_m = [0.0; 2];
         let mut sum_m2 = [0.0; 2];
         let mut j = SVector::<f64, P>::zeros();
-        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut) {
-            // Eq. 18 about the centre (rel = P_k - centre).
-            let qx = cos * rel[0] - sin * rel[1] + cx;
-            let qy = sin * rel[0] + cos * rel[1] + cy;
-            let Some(s) = map.sample(qx, qy) else {
-                continue;
-            };
-            // Eq. 24: dP/d(dphi) of the rotated relative point.
-            let dpx_dphi = -sin * rel[0] - cos * rel[1];
-            let dpy_dphi = cos * rel[0] - sin * rel[1];
-            for ch in 0..2 {
-                let gx = f64::from(s.grad[ch][0]);
-                let gy = f64::from(s.grad[ch][1]);
-                let offset = if P == 5 { xi[3 + ch] } else { 0.0 };
-                // Residual of eq. 17 (with the optional offset in the model).
-                let r = m[ch] - offset - f64::from(s.value[ch]);
-                // Row of ∇M_i · ∂P_k/∂ξ (eqs. 20-24), plus ∂/∂b_i = 1.
-                j[0] = gx;
-                j[1] = gy;
-                j[2] = gx * dpx_dphi + gy * dpy_dphi;
-                if P == 5 {
-                    j[3] = if ch == 0 { 1.0 } else { 0.0 };
-                    j[4] = if ch == 1 { 1.0 } else { 0.0 };
-                }
-                let (w, rho) = match huber {
-                    Some(delta) if r.abs() > delta => {
-                        (delta / r.abs(), 2.0 * delta * r.abs() - delta * delta)
-                    }
-                    _ => (1.0, r * r),
-                };
-                // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
-                for a in 0..P {
-                    let wja = w * j[a];
-                    for b in 0..=a {
-                        e.h[(a, b)] += wja * j[b];
-                    }
-                    e.g[a] += wja * r;
-                }
-                e.cost += rho;
-                e.ssr += r * r;
-                sum_m[ch] += m[ch];
-                sum_m2[ch] += m[ch] * m[ch];
+        // Two passes per chunk of points: the map samples first, then the sums. The sums
+        // are the same, in the same order, as in one pass; but no accumulator has to
+        // survive a call to `MagMap::sample` (which the compiler does not inline), so
+        // they stay in registers instead of being spilled and reloaded at every point.
+        let mut samples = [None::<Sample>; EVAL_CHUNK];
+        for (rels, feats) in self
+            .rel_m
+            .chunks(EVAL_CHUNK)
+            .zip(self.feat_ut.chunks(EVAL_CHUNK))
+        {
+            for (rel, slot) in rels.iter().zip(samples.iter_mut()) {
+                // Eq. 18 about the centre (rel = P_k - centre).
+                let qx = cos * rel[0] - sin * rel[1] + cx;
+                let qy = sin * rel[0] + cos * rel[1] + cy;
+                *slot = map.sample(qx, qy);
             }
-            e.n_used += 1;
+            for ((rel, m), s) in rels.iter().zip(feats).zip(&samples) {
+                let Some(s) = s else {
+                    continue;
+                };
+                // Eq. 24: dP/d(dphi) of the rotated relative point.
+                let dpx_dphi = -sin * rel[0] - cos * rel[1];
+                let dpy_dphi = cos * rel[0] - sin * rel[1];
+                for ch in 0..2 {
+                    let gx = f64::from(s.grad[ch][0]);
+                    let gy = f64::from(s.grad[ch][1]);
+                    let offset = if P == 5 { xi[3 + ch] } else { 0.0 };
+                    // Residual of eq. 17 (with the optional offset in the model).
+                    let r = m[ch] - offset - f64::from(s.value[ch]);
+                    // Row of ∇M_i · ∂P_k/∂ξ (eqs. 20-24), plus ∂/∂b_i = 1.
+                    j[0] = gx;
+                    j[1] = gy;
+                    j[2] = gx * dpx_dphi + gy * dpy_dphi;
+                    if P == 5 {
+                        j[3] = if ch == 0 { 1.0 } else { 0.0 };
+                        j[4] = if ch == 1 { 1.0 } else { 0.0 };
+                    }
+                    let (w, rho) = match huber {
+                        Some(delta) if r.abs() > delta => {
+                            (delta / r.abs(), 2.0 * delta * r.abs() - delta * delta)
+                        }
+                        _ => (1.0, r * r),
+                    };
+                    // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
+                    for a in 0..P {
+                        let wja = w * j[a];
+                        for b in 0..=a {
+                            e.h[(a, b)] += wja * j[b];
+                        }
+                        e.g[a] += wja * r;
+                    }
+                    e.cost += rho;
+                    e.ssr += r * r;
+                    sum_m[ch] += m[ch];
+                    sum_m2[ch] += m[ch] * m[ch];
+                }
+                e.n_used += 1;
+            }
         }
         e.h.fill_upper_triangle_with_lower_triangle();
         if e.n_used > 0 {

@@ -199,6 +199,7 @@ struct Walk {
     distance_m: Option<f64>,
     ins_mean_m: Option<f64>,
     mm_ins_mean_m: Option<f64>,
+    mm_ins_false_accepts: u64,
 }
 
 /// The figures of one `magloc eval` report.
@@ -228,6 +229,9 @@ fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
             distance_m: t["distance_m"].as_f64(),
             ins_mean_m: t["solutions"]["ins"]["mean_m"].as_f64(),
             mm_ins_mean_m: t["solutions"]["mm_ins"]["mean_m"].as_f64(),
+            mm_ins_false_accepts: t["solutions"]["mm_ins"]["false_accepts"]
+                .as_u64()
+                .unwrap_or(0),
         })
         .collect();
     FoldResult {
@@ -803,7 +807,7 @@ mod tests {
             .enumerate()
             .map(|(i, (ins, mi))| {
                 serde_json::json!({"log": format!("w{i}"), "distance_m": 10.0,
-                    "solutions": {"ins": {"mean_m": ins}, "mm_ins": {"mean_m": mi}}})
+                    "solutions": {"ins": {"mean_m": ins}, "mm_ins": {"mean_m": mi, "false_accepts": i}}})
             })
             .collect();
         let ins = walks.iter().map(|w| w.0).sum::<f64>() / walks.len() as f64;
@@ -836,6 +840,12 @@ mod tests {
         assert_eq!(st.walks_worse_than_ins, 1);
         assert_eq!(st.mm_ins_false_accepts, 3);
         assert_eq!(st.mm_false_accepts, 2);
+        let per_walk: Vec<u64> = st
+            .folds
+            .iter()
+            .flat_map(|f| f.walks.iter().map(|w| w.mm_ins_false_accepts))
+            .collect();
+        assert_eq!(per_walk, vec![0, 1, 0]);
         let sets = vec!["S".to_string()];
         let configs = vec!["defaults".to_string(), "c".to_string()];
         // The other config: walk 0 10 % better than under the defaults, walk 1 within

@@ -56,6 +56,7 @@
 //! assert_eq!(file::load(bytes.as_slice()).unwrap(), built);
 //! ```
 
+mod axis;
 mod build;
 mod delaunay;
 mod error;
@@ -64,6 +65,7 @@ mod grid;
 mod offsets;
 mod pyramid;
 
+pub use axis::CoverageAxis;
 pub use build::{build_map, BuildReport, GridConfig, SurveyPoint};
 pub use error::MapError;
 pub use grid::{MagMap, Sample, MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};

@@ -341,6 +341,14 @@ fn map_info(path: &Path) -> Result<()> {
     );
     println!("extent:     x {x0:.2} .. {x1:.2} m, y {y0:.2} .. {y1:.2} m");
     println!("covered:    {:.1} %", 100.0 * map.covered_fraction());
+    match map.coverage_axis() {
+        Some(a) => println!(
+            "axis:       {:.1}° (+ k·90°, CCW from +x; strength {:.2}) of the covered area's edges",
+            a.axis_rad.to_degrees(),
+            a.strength
+        ),
+        None => println!("axis:       none (no edge of the covered area)"),
+    }
     match &file.geo_origin {
         Some(g) => println!(
             "geo origin: lat {:.9}°, lon {:.9}° (WGS-84; x east, y north of it)",

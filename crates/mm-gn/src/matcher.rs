@@ -1085,6 +1085,22 @@ impl Matcher {
         centre: [f64; 2],
         xi: &SVector<f64, P>,
     ) -> Eval<P> {
+        // Plain least squares compiled on its own: no per-residual branch, and the unit
+        // weight multiplies vanish (`1.0 * x == x` exactly: the same sums).
+        if self.config.huber_delta_ut.is_some() {
+            self.evaluate_loss::<P, true>(map, centre, xi)
+        } else {
+            self.evaluate_loss::<P, false>(map, centre, xi)
+        }
+    }
+
+    /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss.
+    fn evaluate_loss<const P: usize, const HUBER: bool>(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: &SVector<f64, P>,
+    ) -> Eval<P> {
         let (sin, cos) = xi[2].sin_cos();
         // Shift plus centre: the transformed point in the map frame.
         let cx = xi[0] + centre[0];
@@ -1139,7 +1155,7 @@ impl Matcher {
                         j[4] = if ch == 1 { 1.0 } else { 0.0 };
                     }
                     let (w, rho) = match huber {
-                        Some(delta) if r.abs() > delta => {
+                        Some(delta) if HUBER && r.abs() > delta => {
                             (delta / r.abs(), 2.0 * delta * r.abs() - delta * delta)
                         }
                         _ => (1.0, r * r),

@@ -801,6 +801,57 @@ mod tests {
             .all(|f| !f.test.contains(&1) && !f.survey.contains(&1)));
     }
 
+    /// A data folder with fake (empty) log files: ILC F1 with 7 walks, F2 with 1 (too
+    /// few to fold), IPIN with 2 trials × 3 repetitions and a readme.
+    #[test]
+    fn sets_from_a_data_tree() {
+        let root = std::env::temp_dir().join(format!("xtask-cv-test-{}", std::process::id()));
+        let f1 = root.join("ilc-site1/F1/path_data_files");
+        let f2 = root.join("ilc-site1/F2/path_data_files");
+        let ipin = root.join("ipin2023-floor0");
+        for d in [&f1, &f2, &ipin] {
+            std::fs::create_dir_all(d).unwrap();
+        }
+        for i in 0..7 {
+            std::fs::write(f1.join(format!("w{i}.txt")), "").unwrap();
+        }
+        std::fs::write(f1.join("notes.md"), "").unwrap();
+        std::fs::write(f2.join("w0.txt"), "").unwrap();
+        for t in 1..=2 {
+            for r in 1..=3 {
+                std::fs::write(ipin.join(format!("T{t}_repetition0{r}.txt")), "").unwrap();
+            }
+        }
+        std::fs::write(ipin.join("readme.txt"), "").unwrap();
+        let all = sets(&root, &[FoldFamily::Ilc, FoldFamily::Ipin]).unwrap();
+        let only_ipin = sets(&root, &[FoldFamily::Ipin]).unwrap();
+        let _ = std::fs::remove_dir_all(&root);
+        let names: Vec<&str> = all.iter().map(|s| s.name).collect();
+        assert_eq!(names, ["ILC F1", "IPIN"]);
+        assert_eq!(all[0].files.len(), 7);
+        assert_eq!(all[0].folds.len(), 5);
+        assert_partition(&all[0].folds, 7);
+        assert_eq!(all[1].format, "gsd");
+        assert_eq!(all[1].folds.len(), 3);
+        for f in &all[1].folds {
+            assert_eq!((f.test.len(), f.survey.len()), (2, 4));
+        }
+        assert_eq!(only_ipin.len(), 1);
+    }
+
+    #[test]
+    fn absent_data_is_skipped() {
+        let args = CvArgs {
+            data: PathBuf::from("/nonexistent/magloc-shared-data"),
+            config: Vec::new(),
+            json: None,
+            folds: vec![FoldFamily::Ilc, FoldFamily::Ipin],
+            jobs: 1,
+            magloc: Some(PathBuf::from("/nonexistent/magloc")),
+        };
+        assert!(run(Path::new("."), args).is_ok());
+    }
+
     fn report(walks: &[(f64, f64)], fa: u64) -> Value {
         let tests: Vec<Value> = walks
             .iter()

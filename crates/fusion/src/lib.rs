@@ -26,6 +26,7 @@
 //! println!("{} closed-loop points, {} matches", traj.mm_ins.len(), traj.events.len());
 //! ```
 
+mod axis_hold;
 pub mod metrics;
 mod navigator;
 mod runner;

@@ -21,6 +21,7 @@ use mm_gn::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::axis_hold::AxisHold;
 use crate::FusionError;
 
 /// Settings of the INS/MM integration itself (the PDR, sequence and matcher have theirs).
@@ -257,6 +258,36 @@ pub struct IntegrationConfig {
     pub coverage_min_m: f64,
     /// See [`IntegrationConfig::coverage_sigma`], metres. Default 5.
     pub coverage_radius_m: f64,
+    /// Heading hold on the building's dominant axis (beyond the paper; heuristic drift
+    /// elimination, [`crate::axis_hold`]): at a closed-loop step, when the last
+    /// [`IntegrationConfig::axis_hold_steps`] steps were straight (within
+    /// [`IntegrationConfig::axis_hold_straight_deg`] of their mean) and that mean lies
+    /// within [`IntegrationConfig::axis_hold_capture_deg`] of `axis + k·90°`, a heading
+    /// update (eq. 6 form) with this standard deviation, degrees, pulls the heading onto
+    /// that direction; only once the closed loop has walked
+    /// [`IntegrationConfig::axis_hold_after_m`] since its last accepted match (the
+    /// matches' heading fixes come first). The axis is [`IntegrationConfig::axis_deg`], or
+    /// the map's [`mag_map::MagMap::coverage_axis`] when its strength is at least
+    /// [`IntegrationConfig::axis_hold_min_strength`]. Default 5; 0 = off. It assumes
+    /// corridors along the building's walls: a walker crossing an open area straight at
+    /// less than the capture angle off them is turned towards them.
+    pub axis_hold_sigma_deg: f64,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 25 (35 was worse
+    /// on the real sets; it must stay below 45).
+    pub axis_hold_capture_deg: f64,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`]. Default 5.
+    pub axis_hold_steps: usize,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 5.
+    pub axis_hold_straight_deg: f64,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`], metres. Default 7 (one sequence:
+    /// with 0 the synthetic lobby B, where test walkers cross open areas, lost 0.1 m RMS).
+    pub axis_hold_after_m: f64,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`]. Default 0.3 (a round covered area
+    /// has about 0.1, the real maps 0.39-0.63).
+    pub axis_hold_min_strength: f64,
+    /// The building's axis, degrees CCW from map +x (any of its four directions); `None`
+    /// (default): the map's coverage axis.
+    pub axis_deg: Option<f64>,
 }
 
 impl Default for IntegrationConfig {
@@ -300,6 +331,13 @@ impl Default for IntegrationConfig {
             coverage_sigma: 1.0,
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
+            axis_hold_sigma_deg: 5.0,
+            axis_hold_capture_deg: 25.0,
+            axis_hold_steps: 5,
+            axis_hold_straight_deg: 5.0,
+            axis_hold_after_m: 7.0,
+            axis_hold_min_strength: 0.3,
+            axis_deg: None,
         }
     }
 }
@@ -600,6 +638,10 @@ pub struct Navigator {
     inputs: InputReport,
     imu_clock: StreamClock,
     mag_clock: StreamClock,
+    /// [`IntegrationConfig::axis_hold_sigma_deg`] (`None` when off or the map has no
+    /// axis) and its updates so far.
+    axis_hold: Option<AxisHold>,
+    axis_hold_updates: u64,
 }
 
 /// Time bookkeeping of one input stream.
@@ -632,6 +674,17 @@ impl Navigator {
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
         let open_recovery = config.integration.open_gate_recovery_matches;
         let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
+        let ic = &config.integration;
+        let axis_hold = (ic.axis_hold_sigma_deg > 0.0)
+            .then(|| match ic.axis_deg {
+                Some(deg) => Some(deg.to_radians()),
+                None => map
+                    .coverage_axis()
+                    .filter(|a| a.strength >= ic.axis_hold_min_strength)
+                    .map(|a| a.axis_rad),
+            })
+            .flatten()
+            .map(AxisHold::new);
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -686,6 +739,8 @@ impl Navigator {
             inputs: InputReport::default(),
             imu_clock: StreamClock::default(),
             mag_clock: StreamClock::default(),
+            axis_hold,
+            axis_hold_updates: 0,
         })
     }
 
@@ -749,6 +804,9 @@ impl Navigator {
         self.suspect_pending = None;
         self.matched_since_start = false;
         self.heading_suspect = false;
+        if let Some(hold) = self.axis_hold.as_mut() {
+            hold.clear();
+        }
         Ok(())
     }
 
@@ -796,6 +854,7 @@ impl Navigator {
                 self.watch_gyro_clipping();
                 if b.as_ref().is_some_and(|b| b.step.is_some()) {
                     self.last_step_s = Some(s.t_s);
+                    self.axis_hold_step()?;
                 }
                 let Some(b) = b else {
                     return Ok(None);
@@ -950,6 +1009,27 @@ impl Navigator {
 
     /// Whether the walker stands at `t_s`: no step of the closed loop's PDR for
     /// [`IntegrationConfig::restart_after_stand_s`].
+    /// [`IntegrationConfig::axis_hold_sigma_deg`] at a closed-loop step.
+    fn axis_hold_step(&mut self) -> Result<(), FusionError> {
+        let ic = self.config.integration;
+        let (Some(hold), Some(st)) = (self.axis_hold.as_mut(), self.closed.state()) else {
+            return Ok(());
+        };
+        if let Some(target_rad) = hold.on_step(st.heading_rad, &ic) {
+            if self.walked_since_match_m >= ic.axis_hold_after_m {
+                self.closed
+                    .update_heading(target_rad, ic.axis_hold_sigma_deg.to_radians())?;
+                self.axis_hold_updates += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] so far.
+    pub fn axis_hold_updates(&self) -> u64 {
+        self.axis_hold_updates
+    }
+
     fn standing(&self, t_s: f64) -> bool {
         let limit_s = self.config.integration.restart_after_stand_s;
         limit_s > 0.0 && self.last_step_s.is_some_and(|t0| t_s - t0 > limit_s)

@@ -39,8 +39,11 @@ fn walk(coverage_sigma: f64) -> (Navigator, f64) {
             }
         }
     }
+    // The axis hold would also keep this square walk on its sides: off, to see the
+    // constraint alone.
     let config = common::with_integration(IntegrationConfig {
         coverage_sigma,
+        axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     });
     let init = common::square_loop_start(15f64.to_radians());

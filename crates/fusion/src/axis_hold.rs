@@ -1,0 +1,127 @@
+//! Heading hold on the building's dominant axis ([`crate::IntegrationConfig::axis_hold_sigma_deg`],
+//! beyond the paper): heuristic drift elimination (Borenstein et al. 2009) with the axis
+//! taken from the survey map's covered area ([`mag_map::MagMap::coverage_axis`]). When the
+//! last few steps were straight and their mean heading lies within the capture angle of
+//! `axis + k·90°`, the walker is taken to follow a corridor along that direction and the
+//! heading is pulled towards it.
+
+use std::collections::VecDeque;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use crate::IntegrationConfig;
+
+/// `a` wrapped into [-π, π).
+fn wrap_pi(a: f64) -> f64 {
+    (a + PI).rem_euclid(2.0 * PI) - PI
+}
+
+/// The step headings of the closed loop and the axis they are held to.
+#[derive(Debug, Clone)]
+pub(crate) struct AxisHold {
+    /// The building's axis, rad (any of its four directions).
+    axis_rad: f64,
+    /// Headings at the last steps, rad, oldest first.
+    recent_rad: VecDeque<f64>,
+}
+
+impl AxisHold {
+    pub(crate) fn new(axis_rad: f64) -> Self {
+        AxisHold {
+            axis_rad,
+            recent_rad: VecDeque::new(),
+        }
+    }
+
+    /// Forgets the recent steps (a pose reset).
+    pub(crate) fn clear(&mut self) {
+        self.recent_rad.clear();
+    }
+
+    /// Takes the heading at a step, rad; returns the heading to hold, rad, when the last
+    /// [`IntegrationConfig::axis_hold_steps`] steps (this one included) all lie within
+    /// [`IntegrationConfig::axis_hold_straight_deg`] of their mean and that mean within
+    /// [`IntegrationConfig::axis_hold_capture_deg`] of an axis direction: this heading
+    /// turned by the mean's offset from that direction.
+    pub(crate) fn on_step(&mut self, heading_rad: f64, ic: &IntegrationConfig) -> Option<f64> {
+        let n = ic.axis_hold_steps.max(1);
+        self.recent_rad.push_back(heading_rad);
+        while self.recent_rad.len() > n {
+            self.recent_rad.pop_front();
+        }
+        if self.recent_rad.len() < n {
+            return None;
+        }
+        let first = self.recent_rad[0];
+        let mean = first
+            + self
+                .recent_rad
+                .iter()
+                .map(|&h| wrap_pi(h - first))
+                .sum::<f64>()
+                / n as f64;
+        let straight = ic.axis_hold_straight_deg.to_radians();
+        if self
+            .recent_rad
+            .iter()
+            .any(|&h| wrap_pi(h - mean).abs() > straight)
+        {
+            return None;
+        }
+        // Offset of the mean from the nearest of the four axis directions.
+        let off = (mean - self.axis_rad + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0;
+        (off.abs() < ic.axis_hold_capture_deg.to_radians()).then_some(heading_rad - off)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steps(hold: &mut AxisHold, headings_deg: &[f64]) -> Option<f64> {
+        let ic = IntegrationConfig::default();
+        let mut last = None;
+        for h in headings_deg {
+            last = hold.on_step(h.to_radians(), &ic);
+        }
+        last.map(f64::to_degrees)
+    }
+
+    #[test]
+    fn straight_steps_near_an_axis_direction_are_held_to_it() {
+        // Axis 20°: the directions are 20, 110, 200 and 290°.
+        let mut hold = AxisHold::new(20f64.to_radians());
+        let target = steps(&mut hold, &[118.0, 119.0, 120.0, 121.0, 122.0]).unwrap();
+        assert!((target - 112.0).abs() < 1e-9, "{target}");
+        // Across the ±180° seam: 196-204° ≡ -164..-156°, mean 200°, on the axis.
+        let target = steps(&mut hold, &[196.0, -162.0, 200.0, -158.0, 204.0]).unwrap();
+        assert!(
+            (wrap_pi((target - 204.0).to_radians())).abs() < 1e-9,
+            "{target}"
+        );
+    }
+
+    #[test]
+    fn turns_few_steps_and_headings_outside_the_capture_are_not_held() {
+        let mut hold = AxisHold::new(0.0);
+        assert_eq!(steps(&mut hold, &[3.0, 3.0, 3.0, 3.0]), None, "four steps");
+        let mut hold = AxisHold::new(0.0);
+        assert_eq!(
+            steps(&mut hold, &[0.0, 4.0, 8.0, 12.0, 16.0]),
+            None,
+            "a turn"
+        );
+        let mut hold = AxisHold::new(0.0);
+        assert_eq!(
+            steps(&mut hold, &[40.0; 5]),
+            None,
+            "40° off every direction"
+        );
+        let mut hold = AxisHold::new(0.0);
+        assert!(
+            steps(&mut hold, &[24.0; 5]).is_some(),
+            "24° is inside the capture"
+        );
+        hold.clear();
+        assert_eq!(steps(&mut hold, &[24.0]), None, "cleared");
+    }
+}

@@ -1,0 +1,113 @@
+//! Heading hold on the building's dominant axis (`IntegrationConfig::axis_hold_sigma_deg`,
+//! on by default): two laps of a 14 m square, axis-aligned, on a map covered only within
+//! 1 m of the square's sides (so its coverage axis is 0°) and carrying a flat field (no
+//! match is ever accepted), started with the heading 15° off and the walkable-area
+//! constraint off. Without the hold the closed loop's track stays turned by the start's
+//! error; with it, straight stretches are turned back onto the square's directions.
+
+mod common;
+
+use fusion::{IntegrationConfig, Navigator};
+use mag_map::SUPPORT_UNCOVERED;
+
+const LOOP: [[f64; 2]; 4] = [[8.0, 6.0], [22.0, 6.0], [22.0, 20.0], [8.0, 20.0]];
+
+/// Distance from `p` to the square's sides, metres.
+fn off_loop_m(p: [f64; 2]) -> f64 {
+    (0..4)
+        .map(|k| {
+            let (a, b) = (LOOP[k], LOOP[(k + 1) % 4]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let t =
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The navigator after the walk with `integration`, and the median over the second lap
+/// of the closed loop's heading offset from the nearest of the square's directions,
+/// degrees (the turns at the corners are a small part of the lap).
+fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
+    let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
+    let plan = common::square_loop(2);
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
+    let mut map = common::map_30m(|_, _| [20.0, -40.0]);
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            let (x, y) = map.node_position(i, j);
+            if off_loop_m([x, y]) > 1.0 {
+                map.set_node(i, j, [0.0, 0.0], SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    let axis = map.coverage_axis().unwrap();
+    let err_deg = (axis.axis_rad.to_degrees() + 45.0).rem_euclid(90.0) - 45.0;
+    assert!(err_deg.abs() < 1.0, "coverage axis {err_deg}°");
+    let config = common::with_integration(IntegrationConfig {
+        coverage_sigma: 0.0,
+        ..integration
+    });
+    let init = common::square_loop_start(15f64.to_radians());
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    let mut offsets_deg = Vec::new();
+    let half = inputs.len() / 2;
+    for (k, input) in inputs.iter().enumerate() {
+        nav.push(input).unwrap();
+        if k > half {
+            if let Some(s) = nav.closed_loop().state() {
+                let h = s.heading_rad.to_degrees();
+                offsets_deg.push(((h + 45.0).rem_euclid(90.0) - 45.0).abs());
+            }
+        }
+    }
+    offsets_deg.sort_by(f64::total_cmp);
+    let median = offsets_deg[offsets_deg.len() / 2];
+    assert!(
+        nav.events().iter().all(|e| !e.accepted),
+        "a flat map matched"
+    );
+    (nav, median)
+}
+
+#[test]
+fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
+    let off = IntegrationConfig {
+        axis_hold_sigma_deg: 0.0,
+        ..IntegrationConfig::default()
+    };
+    let (nav_off, worst_off) = walk(off);
+    assert_eq!(nav_off.axis_hold_updates(), 0);
+    let (nav_on, worst_on) = walk(IntegrationConfig::default());
+    eprintln!(
+        "second lap, median heading offset from the square's directions: {worst_off:.2}° without, {worst_on:.2}° with ({} updates)",
+        nav_on.axis_hold_updates()
+    );
+    assert!(
+        worst_off > 10.0,
+        "the 15° start error should stay: {worst_off}"
+    );
+    assert!(
+        nav_on.axis_hold_updates() > 10,
+        "{} updates",
+        nav_on.axis_hold_updates()
+    );
+    assert!(worst_on < 0.4 * worst_off, "{worst_on}° vs {worst_off}°");
+}
+
+#[test]
+fn an_axis_outside_the_capture_changes_nothing() {
+    // The square's sides are 45° off an axis of 45°: never within the 25° capture.
+    let at_45 = IntegrationConfig {
+        axis_deg: Some(45.0),
+        ..IntegrationConfig::default()
+    };
+    let (nav, worst) = walk(at_45);
+    assert_eq!(nav.axis_hold_updates(), 0);
+    let off = IntegrationConfig {
+        axis_hold_sigma_deg: 0.0,
+        ..IntegrationConfig::default()
+    };
+    let (_, worst_off) = walk(off);
+    assert_eq!(worst, worst_off);
+}

@@ -1,5 +1,5 @@
 //! Heading hold on the building's dominant axis (`IntegrationConfig::axis_hold_sigma_deg`,
-//! on by default): two laps of a 14 m square, axis-aligned, on a map covered only within
+//! off by default, 5° here): two laps of a 14 m square, axis-aligned, on a map covered only within
 //! 1 m of the square's sides (so its coverage axis is 0°) and carrying a flat field (no
 //! match is ever accepted), started with the heading 15° off and the walkable-area
 //! constraint off. Without the hold the closed loop's track stays turned by the start's
@@ -70,6 +70,14 @@ fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
     (nav, median)
 }
 
+/// The hold at its measured setting.
+fn on() -> IntegrationConfig {
+    IntegrationConfig {
+        axis_hold_sigma_deg: 5.0,
+        ..IntegrationConfig::default()
+    }
+}
+
 #[test]
 fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
     let off = IntegrationConfig {
@@ -78,7 +86,7 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
     };
     let (nav_off, worst_off) = walk(off);
     assert_eq!(nav_off.axis_hold_updates(), 0);
-    let (nav_on, worst_on) = walk(IntegrationConfig::default());
+    let (nav_on, worst_on) = walk(on());
     eprintln!(
         "second lap, median heading offset from the square's directions: {worst_off:.2}° without, {worst_on:.2}° with ({} updates)",
         nav_on.axis_hold_updates()
@@ -93,6 +101,18 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
         nav_on.axis_hold_updates()
     );
     assert!(worst_on < 0.4 * worst_off, "{worst_on}° vs {worst_off}°");
+    // The corridor test (the square's covered band is 2 m wide) holds only while the
+    // track is on the band: fewer updates, since the 15° start takes it off.
+    let (nav_corridor, _) = walk(IntegrationConfig {
+        axis_hold_max_half_width_m: 3.0,
+        ..on()
+    });
+    assert!(
+        nav_corridor.axis_hold_updates() < nav_on.axis_hold_updates(),
+        "{} updates in the corridor, {} without the test",
+        nav_corridor.axis_hold_updates(),
+        nav_on.axis_hold_updates()
+    );
 }
 
 #[test]
@@ -100,7 +120,7 @@ fn an_axis_outside_the_capture_changes_nothing() {
     // The square's sides are 45° off an axis of 45°: never within the 25° capture.
     let at_45 = IntegrationConfig {
         axis_deg: Some(45.0),
-        ..IntegrationConfig::default()
+        ..on()
     };
     let (nav, worst) = walk(at_45);
     assert_eq!(nav.axis_hold_updates(), 0);

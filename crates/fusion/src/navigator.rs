@@ -14,6 +14,7 @@
 //!   with a share of each fix's remaining correction added
 //!   ([`IntegrationConfig::output_fix_share`]), the output.
 
+use ins_pdr::ekf::POS;
 use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
 use mag_map::{MagMap, MapPyramid};
 use mm_gn::{
@@ -1309,7 +1310,9 @@ impl Navigator {
     }
 
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
-        let Some(state) = self.closed.state() else {
+        // The full state (`Pdr::state`) is needed only when a match is due; every other
+        // sample only needs to know that the sequence would take its covariance.
+        let Some(cov_finite) = position_covariance_finite(&self.closed) else {
             return Ok(());
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
@@ -1326,19 +1329,23 @@ impl Navigator {
             self.closed_sequence.clear();
             return Ok(());
         }
-        let cov = horizontal(&state.pos_cov_m2);
-        let trigger =
-            match self
-                .closed_sequence
-                .push_with_covariance(out.t_s, p, out.feature_ut, cov)
-            {
-                Ok(t) => t,
-                // A sample the sequence cannot take (non-finite feature) is skipped.
-                Err(_) => return Ok(()),
-            };
+        // A sample the sequence cannot take (a non-finite feature or position covariance)
+        // is skipped. The points' covariances are not used, so none is stored.
+        if !cov_finite {
+            return Ok(());
+        }
+        let trigger = match self.closed_sequence.push(out.t_s, p, out.feature_ut) {
+            Ok(t) => t,
+            Err(_) => return Ok(()),
+        };
         if !trigger {
             return Ok(());
         }
+        // Nothing has changed the PDR since the sample: the state of that instant.
+        let Some(state) = self.closed.state() else {
+            return Ok(());
+        };
+        let cov = horizontal(&state.pos_cov_m2);
         self.coverage_constraint(p)?;
         let grown = prior_growth_m(&self.config.integration, self.walked_since_match_m).powi(2);
         let prior = self.prior_from([
@@ -1535,9 +1542,9 @@ impl Navigator {
     }
 
     fn open_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
-        let Some(state) = self.ins.state() else {
+        if self.ins.ekf().is_none() {
             return Ok(());
-        };
+        }
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
         // A rigid placement keeps distances: the INS track's is the placed one's.
         if let Some(q) = self.open.last_xy {
@@ -1551,6 +1558,10 @@ impl Navigator {
         if !trigger {
             return Ok(());
         }
+        // The full state only when a match is due (the sequence does not touch the INS).
+        let Some(state) = self.ins.state() else {
+            return Ok(());
+        };
         // Place the raw INS sequence by the latest accepted transform, then match.
         let placement = self.open.placement;
         self.open.points_buf.clear();
@@ -1836,6 +1847,28 @@ fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
     // M − lo·I = (hi − lo) v vᵀ, so hi v vᵀ = hi / (hi − lo) (M − lo·I).
     let k = hi / (hi - lo);
     [[k * (a - lo), k * b], [k * b, k * (d - lo)]]
+}
+
+/// Whether the horizontal position covariance of [`Pdr::state`] is finite (what a
+/// sequence point's covariance must be), mostly without forming the state; `None` before
+/// alignment. The state reports `(P + Pᵀ) / 2 + jitter · I`, `jitter = 1e-9 · max(diag, 0)`,
+/// of the filter's 3 x 3 position block `P`: finite whenever every entry of `P` is at most
+/// 1e300 in magnitude. Beyond that (never in practice) the state itself is checked.
+fn position_covariance_finite(pdr: &Pdr) -> Option<bool> {
+    let p = pdr.ekf()?.covariance();
+    let bounded = POS
+        .into_iter()
+        .all(|i| POS.into_iter().all(|j| p[(i, j)].abs() <= 1e300));
+    if bounded {
+        return Some(true);
+    }
+    let state = pdr.state()?;
+    Some(
+        horizontal(&state.pos_cov_m2)
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite()),
+    )
 }
 
 /// The horizontal block of a 3-D position covariance.

@@ -87,7 +87,14 @@ pub fn run(
     let inputs = merge_inputs(imu, mag);
     let started = Instant::now();
     let mut nav = Navigator::new(map, config.clone(), init)?;
-    let mut traj = Trajectory::default();
+    // At most one output per IMU sample: reserved once, not regrown along the walk.
+    let mut traj = Trajectory {
+        ins: Vec::with_capacity(imu.len()),
+        mm: Vec::with_capacity(imu.len()),
+        mm_ins: Vec::with_capacity(imu.len()),
+        mm_ins_heading_rad: Vec::with_capacity(imu.len()),
+        ..Trajectory::default()
+    };
     let mut positioning = false;
     // Before the start the walker's position is unknown: no matching.
     nav.set_matching(false);

@@ -269,15 +269,13 @@ pub struct IntegrationConfig {
     /// [`IntegrationConfig::axis_hold_after_m`] since its last accepted match (the
     /// matches' heading fixes come first). The axis is [`IntegrationConfig::axis_deg`], or
     /// the map's [`mag_map::MagMap::coverage_axis`] when its strength is at least
-    /// [`IntegrationConfig::axis_hold_min_strength`]. 0 = off (default); 5 is the
-    /// measured setting. It assumes corridors along the building's walls: a walker
-    /// crossing an open area straight at less than the capture angle off them is turned
-    /// towards them. Measured in `docs/results.md` ("Heading hold on the building's
-    /// axis"): over every fold of `cargo xtask cv` MM/INS mean ILC F1 6.60 → 6.24, F2
-    /// 6.52 → 5.19, IPIN 2.53 → 2.17 m; but on the synthetic test walks, which wander
-    /// freely, `xtask faults` gets false accepts (`map-hole` 3, `wrong-map` 2,
-    /// `saturated-imu` 1, none without), so it is off until a corridor test keeps those
-    /// without losing the real sets' gain.
+    /// [`IntegrationConfig::axis_hold_min_strength`], and only in a corridor of the
+    /// covered area ([`IntegrationConfig::axis_hold_max_width_m`]) and not while the
+    /// heading is suspect (after an IMU gap or clipping, where re-acquisition turns it).
+    /// Default 5; 0 = off. Measured in `docs/results.md` ("Heading hold on the
+    /// building's axis"): over every fold of `cargo xtask cv` MM/INS mean ILC F1 6.60 →
+    /// 6.09, F2 6.52 → 5.44, IPIN 2.53 → 2.23 m; the synthetic buildings and
+    /// `xtask faults` unchanged. It assumes corridors along the building's walls.
     pub axis_hold_sigma_deg: f64,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 25 (35 was worse
     /// on the real sets; it must stay below 45).
@@ -289,12 +287,13 @@ pub struct IntegrationConfig {
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], metres. Default 7 (one sequence:
     /// with 0 the synthetic lobby B, where test walkers cross open areas, lost 0.1 m RMS).
     pub axis_hold_after_m: f64,
-    /// Only in a corridor of the covered area: the covered cells end, across the held
-    /// direction, within this distance on both sides of the position, metres; 0 (default)
-    /// = anywhere. 3 m keeps the synthetic buildings and `xtask faults` as they are
-    /// without the hold but also removes most of its gain on the real sets (drifted
-    /// positions are off the covered area).
-    pub axis_hold_max_half_width_m: f64,
+    /// Only in a corridor of the covered area: the covered band across the held
+    /// direction, at the position or at the covered node nearest to it, is at most this
+    /// wide, metres; 0 = anywhere. Default 6 (a corridor of 3 m plus the map's 1.5 m
+    /// extrapolation on each side). Without it (0) the synthetic test walks, which
+    /// cross open covered areas, got false accepts in `xtask faults`; 4-7 m all keep
+    /// them out, and 5-7 m keep the real sets' gain (`docs/results.md`).
+    pub axis_hold_max_width_m: f64,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`]. Default 0.3 (a round covered area
     /// has about 0.1, the real maps 0.39-0.63).
     pub axis_hold_min_strength: f64,
@@ -344,13 +343,13 @@ impl Default for IntegrationConfig {
             coverage_sigma: 1.0,
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
-            axis_hold_sigma_deg: 0.0,
+            axis_hold_sigma_deg: 5.0,
             axis_hold_capture_deg: 25.0,
             axis_hold_steps: 5,
             axis_hold_straight_deg: 5.0,
             axis_hold_after_m: 7.0,
             axis_hold_min_strength: 0.3,
-            axis_hold_max_half_width_m: 0.0,
+            axis_hold_max_width_m: 6.0,
             axis_deg: None,
         }
     }
@@ -1032,8 +1031,9 @@ impl Navigator {
         if let Some(target_rad) = hold.on_step(st.heading_rad, &ic) {
             let p = [st.pos_n_m[0], st.pos_n_m[1]];
             if self.walked_since_match_m >= ic.axis_hold_after_m
-                && (ic.axis_hold_max_half_width_m <= 0.0
-                    || self.in_corridor(p, target_rad, ic.axis_hold_max_half_width_m))
+                && !self.heading_suspect
+                && (ic.axis_hold_max_width_m <= 0.0
+                    || self.in_corridor(p, target_rad, ic.axis_hold_max_width_m))
             {
                 self.closed
                     .update_heading(target_rad, ic.axis_hold_sigma_deg.to_radians())?;
@@ -1043,26 +1043,32 @@ impl Navigator {
         Ok(())
     }
 
-    /// Whether `p` lies in a corridor of the covered map area running along `dir_rad`:
-    /// the covered area ends, across that direction, within `max_half_width_m` on both
-    /// sides of `p` (sampled every 0.25 m). An open covered area (a surveyed lobby) or a
-    /// position off the map is not a corridor.
-    fn in_corridor(&self, p: [f64; 2], dir_rad: f64, max_half_width_m: f64) -> bool {
+    /// Whether `p` is in a corridor of the covered map area running along `dir_rad`: at
+    /// `p`, or at the covered node nearest to it (within
+    /// [`IntegrationConfig::coverage_radius_m`]) when `p` is off the covered area, the
+    /// covered band across `dir_rad` (sampled every 0.25 m) is at most `max_width_m`
+    /// wide. An open covered area (a surveyed lobby) is not a corridor, nor is a
+    /// position with no covered node near.
+    fn in_corridor(&self, p: [f64; 2], dir_rad: f64, max_width_m: f64) -> bool {
+        const STEP_M: f64 = 0.25;
         let Some(map) = self.levels.first() else {
             return false;
         };
-        let covered = |x: f64, y: f64| map.sample(x, y).is_some();
-        if !covered(p[0], p[1]) {
+        let Some(q) = map.nearest_covered(p[0], p[1], self.config.integration.coverage_radius_m)
+        else {
             return false;
+        };
+        let covered = |d: f64| {
+            map.sample(q.0 - d * dir_rad.sin(), q.1 + d * dir_rad.cos())
+                .is_some()
+        };
+        let steps = (max_width_m / STEP_M).ceil() as usize;
+        // Covered extent on each side of q, in steps; None when it reaches max_width.
+        let extent = |side: f64| (1..=steps).find(|&k| !covered(side * STEP_M * k as f64));
+        match (extent(1.0), extent(-1.0)) {
+            (Some(a), Some(b)) => ((a + b - 1) as f64) * STEP_M <= max_width_m,
+            _ => false,
         }
-        let (nx, ny) = (-dir_rad.sin(), dir_rad.cos());
-        let steps = (max_half_width_m / 0.25).ceil() as usize;
-        [1.0, -1.0].iter().all(|side| {
-            (1..=steps).any(|k| {
-                let d = side * 0.25 * k as f64;
-                !covered(p[0] + d * nx, p[1] + d * ny)
-            })
-        })
     }
 
     /// Heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] so far.

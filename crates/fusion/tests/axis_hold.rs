@@ -1,5 +1,5 @@
 //! Heading hold on the building's dominant axis (`IntegrationConfig::axis_hold_sigma_deg`,
-//! off by default, 5° here): two laps of a 14 m square, axis-aligned, on a map covered only within
+//! on by default; here with the corridor test off, the square's band being narrow anyway): two laps of a 14 m square, axis-aligned, on a map covered only within
 //! 1 m of the square's sides (so its coverage axis is 0°) and carrying a flat field (no
 //! match is ever accepted), started with the heading 15° off and the walkable-area
 //! constraint off. Without the hold the closed loop's track stays turned by the start's
@@ -25,10 +25,11 @@ fn off_loop_m(p: [f64; 2]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// The navigator after the walk with `integration`, and the median over the second lap
+/// The navigator after the walk with `integration` on a map covered within `band_m` of
+/// the square's sides, and the median over the second lap
 /// of the closed loop's heading offset from the nearest of the square's directions,
 /// degrees (the turns at the corners are a small part of the lap).
-fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
+fn walk(integration: IntegrationConfig, band_m: f64) -> (Navigator, f64) {
     let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
     let plan = common::square_loop(2);
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
@@ -36,7 +37,7 @@ fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
     for j in 0..map.height() {
         for i in 0..map.width() {
             let (x, y) = map.node_position(i, j);
-            if off_loop_m([x, y]) > 1.0 {
+            if off_loop_m([x, y]) > band_m {
                 map.set_node(i, j, [0.0, 0.0], SUPPORT_UNCOVERED);
             }
         }
@@ -70,12 +71,9 @@ fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
     (nav, median)
 }
 
-/// The hold at its measured setting.
+/// The hold at its defaults.
 fn on() -> IntegrationConfig {
-    IntegrationConfig {
-        axis_hold_sigma_deg: 5.0,
-        ..IntegrationConfig::default()
-    }
+    IntegrationConfig::default()
 }
 
 #[test]
@@ -84,9 +82,9 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     };
-    let (nav_off, worst_off) = walk(off);
+    let (nav_off, worst_off) = walk(off, 1.0);
     assert_eq!(nav_off.axis_hold_updates(), 0);
-    let (nav_on, worst_on) = walk(on());
+    let (nav_on, worst_on) = walk(on(), 1.0);
     eprintln!(
         "second lap, median heading offset from the square's directions: {worst_off:.2}° without, {worst_on:.2}° with ({} updates)",
         nav_on.axis_hold_updates()
@@ -101,18 +99,16 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
         nav_on.axis_hold_updates()
     );
     assert!(worst_on < 0.4 * worst_off, "{worst_on}° vs {worst_off}°");
-    // The corridor test (the square's covered band is 2 m wide) holds only while the
-    // track is on the band: fewer updates, since the 15° start takes it off.
-    let (nav_corridor, _) = walk(IntegrationConfig {
-        axis_hold_max_half_width_m: 3.0,
+    // On a map covered everywhere the walker is in an open area, not a corridor: no
+    // hold (unless the corridor test is off).
+    let (open, _) = walk(on(), 30.0);
+    assert_eq!(open.axis_hold_updates(), 0);
+    let anywhere = IntegrationConfig {
+        axis_hold_max_width_m: 0.0,
         ..on()
-    });
-    assert!(
-        nav_corridor.axis_hold_updates() < nav_on.axis_hold_updates(),
-        "{} updates in the corridor, {} without the test",
-        nav_corridor.axis_hold_updates(),
-        nav_on.axis_hold_updates()
-    );
+    };
+    let (open_anywhere, _) = walk(anywhere, 30.0);
+    assert!(open_anywhere.axis_hold_updates() > 10);
 }
 
 #[test]
@@ -122,12 +118,12 @@ fn an_axis_outside_the_capture_changes_nothing() {
         axis_deg: Some(45.0),
         ..on()
     };
-    let (nav, worst) = walk(at_45);
+    let (nav, worst) = walk(at_45, 1.0);
     assert_eq!(nav.axis_hold_updates(), 0);
     let off = IntegrationConfig {
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     };
-    let (_, worst_off) = walk(off);
+    let (_, worst_off) = walk(off, 1.0);
     assert_eq!(worst, worst_off);
 }

@@ -265,16 +265,15 @@ pub struct IntegrationConfig {
     /// [`IntegrationConfig::axis_hold_straight_deg`] of their mean) and that mean lies
     /// within [`IntegrationConfig::axis_hold_capture_deg`] of `axis + k·90°`, a heading
     /// update (eq. 6 form) with this standard deviation, degrees, pulls the heading onto
-    /// that direction; only once the closed loop has walked
-    /// [`IntegrationConfig::axis_hold_after_m`] since its last accepted match (the
-    /// matches' heading fixes come first). The axis is [`IntegrationConfig::axis_deg`], or
+    /// that direction, once the closed loop has walked
+    /// [`IntegrationConfig::axis_hold_after_m`] since its last accepted match. The axis is [`IntegrationConfig::axis_deg`], or
     /// the map's [`mag_map::MagMap::coverage_axis`] when its strength is at least
     /// [`IntegrationConfig::axis_hold_min_strength`], and only in a corridor of the
     /// covered area ([`IntegrationConfig::axis_hold_max_width_m`]) and not while the
     /// heading is suspect (after an IMU gap or clipping, where re-acquisition turns it).
     /// Default 5; 0 = off. Measured in `docs/results.md` ("Heading hold on the
     /// building's axis"): over every fold of `cargo xtask cv` MM/INS mean ILC F1 6.60 →
-    /// 6.09, F2 6.52 → 5.44, IPIN 2.53 → 2.23 m; the synthetic buildings and
+    /// 6.07, F2 6.52 → 5.20, IPIN 2.53 → 2.07 m; the synthetic buildings and
     /// `xtask faults` unchanged. It assumes corridors along the building's walls.
     pub axis_hold_sigma_deg: f64,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 25 (35 was worse
@@ -284,8 +283,10 @@ pub struct IntegrationConfig {
     pub axis_hold_steps: usize,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 5.
     pub axis_hold_straight_deg: f64,
-    /// See [`IntegrationConfig::axis_hold_sigma_deg`], metres. Default 7 (one sequence:
-    /// with 0 the synthetic lobby B, where test walkers cross open areas, lost 0.1 m RMS).
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`], metres. Default 0 (before the
+    /// corridor test, 7 m, one sequence, kept the synthetic lobby B, whose test walkers
+    /// cross open areas, from losing 0.1 m RMS; with it, 0 is as good there and better
+    /// on the real sets).
     pub axis_hold_after_m: f64,
     /// Only in a corridor of the covered area: the covered band across the held
     /// direction, at the position or at the covered node nearest to it, is at most this
@@ -347,7 +348,7 @@ impl Default for IntegrationConfig {
             axis_hold_capture_deg: 25.0,
             axis_hold_steps: 5,
             axis_hold_straight_deg: 5.0,
-            axis_hold_after_m: 7.0,
+            axis_hold_after_m: 0.0,
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
             axis_deg: None,

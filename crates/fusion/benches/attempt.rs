@@ -2,7 +2,7 @@
 //! that completes a metre of the 7 m sequence, with everything it triggers (sequence
 //! point, walkable-area check, prior, match, EKF position and heading updates, the
 //! sequence moved onto the corrected track). Beside it, for scale, the same navigator's
-//! plain magnetometer and IMU samples. `cargo bench -p fusion`.
+//! INS/PDR alone over the same samples. `cargo bench -p fusion`.
 //!
 //! The walk: two laps of a 14 m square on a 30 m map of a smooth field, simulated with a
 //! midrange IMU (`tests/common`), closed loop only (`open_loop` off, as the PF baseline
@@ -164,6 +164,26 @@ fn bench(c: &mut Criterion) {
                 )
             });
         }
+        // The same period through the closed loop's INS/PDR alone (what the PF pays too).
+        group.bench_function(format!("{name}: one trigger period, bare INS/PDR"), |b| {
+            b.iter_batched(
+                || case.after.closed_loop().clone(),
+                |mut pdr| {
+                    for input in stretch {
+                        match input {
+                            NavInput::Imu(s) => {
+                                black_box(pdr.push_imu(s).unwrap());
+                            }
+                            NavInput::Mag(m) => {
+                                black_box(pdr.push_mag(m).unwrap());
+                            }
+                        }
+                    }
+                    pdr
+                },
+                BatchSize::PerIteration,
+            )
+        });
     }
     group.finish();
 }

@@ -342,11 +342,19 @@ fn map_info(path: &Path) -> Result<()> {
     println!("extent:     x {x0:.2} .. {x1:.2} m, y {y0:.2} .. {y1:.2} m");
     println!("covered:    {:.1} %", 100.0 * map.covered_fraction());
     match map.coverage_axis() {
-        Some(a) => println!(
-            "axis:       {:.1}° (+ k·90°, CCW from +x; strength {:.2}) of the covered area's edges",
-            a.axis_rad.to_degrees(),
-            a.strength
-        ),
+        Some(a) => {
+            // In [0, 90) also after rounding to 0.1°.
+            let deg = a.axis_rad.to_degrees();
+            let deg = if deg >= 89.95 {
+                (deg - 90.0).max(0.0)
+            } else {
+                deg
+            };
+            println!(
+                "axis:       {deg:.1}° (+ k·90°, CCW from +x; strength {:.2}) of the covered area's edges",
+                a.strength
+            )
+        }
         None => println!("axis:       none (no edge of the covered area)"),
     }
     match &file.geo_origin {

@@ -8,22 +8,6 @@
 mod common;
 
 use fusion::{IntegrationConfig, Navigator};
-use mag_map::SUPPORT_UNCOVERED;
-
-const LOOP: [[f64; 2]; 4] = [[8.0, 6.0], [22.0, 6.0], [22.0, 20.0], [8.0, 20.0]];
-
-/// Distance from `p` to the square's sides, metres.
-fn off_loop_m(p: [f64; 2]) -> f64 {
-    (0..4)
-        .map(|k| {
-            let (a, b) = (LOOP[k], LOOP[(k + 1) % 4]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let t =
-                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
-            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
-        })
-        .fold(f64::INFINITY, f64::min)
-}
 
 /// The navigator after the walk with `integration` on a map covered within `band_m` of
 /// the square's sides, and the median over the second lap
@@ -33,15 +17,7 @@ fn walk(integration: IntegrationConfig, band_m: f64) -> (Navigator, f64) {
     let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
     let plan = common::square_loop(2);
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
-    let mut map = common::map_30m(|_, _| [20.0, -40.0]);
-    for j in 0..map.height() {
-        for i in 0..map.width() {
-            let (x, y) = map.node_position(i, j);
-            if off_loop_m([x, y]) > band_m {
-                map.set_node(i, j, [0.0, 0.0], SUPPORT_UNCOVERED);
-            }
-        }
-    }
+    let map = common::flat_band_map(band_m);
     let axis = map.coverage_axis().unwrap();
     let err_deg = (axis.axis_rad.to_degrees() + 45.0).rem_euclid(90.0) - 45.0;
     assert!(err_deg.abs() < 1.0, "coverage axis {err_deg}°");

@@ -36,6 +36,37 @@ pub fn square_loop_start(heading_rad: f64) -> PdrInit {
     }
 }
 
+/// Corners of [`square_loop`]'s square, metres.
+pub const SQUARE: [[f64; 2]; 4] = [[8.0, 6.0], [22.0, 6.0], [22.0, 20.0], [8.0, 20.0]];
+
+/// Distance from `p` to the sides of [`SQUARE`], metres.
+pub fn off_square_m(p: [f64; 2]) -> f64 {
+    (0..4)
+        .map(|k| {
+            let (a, b) = (SQUARE[k], SQUARE[(k + 1) % 4]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let t =
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// [`map_30m`] with a flat field `[20, -40]` µT (no match can be accepted), covered only
+/// within `band_m` of the sides of [`SQUARE`].
+pub fn flat_band_map(band_m: f64) -> MagMap {
+    let mut map = map_30m(|_, _| [20.0, -40.0]);
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            let (x, y) = map.node_position(i, j);
+            if off_square_m([x, y]) > band_m {
+                map.set_node(i, j, [0.0, 0.0], mag_map::SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    map
+}
+
 /// The default navigator with `integration`.
 pub fn with_integration(integration: IntegrationConfig) -> NavigatorConfig {
     NavigatorConfig {

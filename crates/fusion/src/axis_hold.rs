@@ -1,9 +1,9 @@
 //! Heading hold on the building's dominant axis ([`crate::IntegrationConfig::axis_hold_sigma_deg`],
 //! beyond the paper): heuristic drift elimination (Borenstein et al. 2009) with the axis
-//! taken from the survey map's covered area ([`mag_map::MagMap::coverage_axis`]). When the
-//! last few steps were straight and their mean heading lies within the capture angle of
-//! `axis + k·90°`, the walker is taken to follow a corridor along that direction and the
-//! heading is pulled towards it.
+//! taken from the survey map's covered area ([`mag_map::MagMap::coverage_axes`]: one per
+//! wing of the building). When the last few steps were straight and their mean heading
+//! lies within the capture angle of `axis + k·90°` of the nearest axis, the walker is
+//! taken to follow a corridor along that direction and the heading is pulled towards it.
 
 use std::collections::VecDeque;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -15,21 +15,22 @@ fn wrap_pi(a: f64) -> f64 {
     (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
-/// The step headings of the closed loop and the axis they are held to.
+/// The step headings of the closed loop and the axes they are held to.
 #[derive(Debug, Clone)]
 pub(crate) struct AxisHold {
-    /// The building's axis, rad (any of its four directions).
-    axis_rad: f64,
+    /// The building's axes, rad (any of each one's four directions); not empty.
+    axes_rad: Vec<f64>,
     /// Headings at the last steps, rad, oldest first.
     recent_rad: VecDeque<f64>,
 }
 
 impl AxisHold {
-    pub(crate) fn new(axis_rad: f64) -> Self {
-        AxisHold {
-            axis_rad,
+    /// `None` when `axes_rad` is empty.
+    pub(crate) fn new(axes_rad: Vec<f64>) -> Option<Self> {
+        (!axes_rad.is_empty()).then(|| AxisHold {
+            axes_rad,
             recent_rad: VecDeque::new(),
-        }
+        })
     }
 
     /// Forgets the recent steps (a pose reset).
@@ -40,8 +41,8 @@ impl AxisHold {
     /// Takes the heading at a step, rad; returns the heading to hold, rad, when the last
     /// [`IntegrationConfig::axis_hold_steps`] steps (this one included) all lie within
     /// [`IntegrationConfig::axis_hold_straight_deg`] of their mean and that mean within
-    /// [`IntegrationConfig::axis_hold_capture_deg`] of an axis direction: this heading
-    /// turned by the mean's offset from that direction.
+    /// [`IntegrationConfig::axis_hold_capture_deg`] of the nearest axis direction: this
+    /// heading turned by the mean's offset from that direction.
     pub(crate) fn on_step(&mut self, heading_rad: f64, ic: &IntegrationConfig) -> Option<f64> {
         let n = ic.axis_hold_steps.max(1);
         self.recent_rad.push_back(heading_rad);
@@ -67,8 +68,12 @@ impl AxisHold {
         {
             return None;
         }
-        // Offset of the mean from the nearest of the four axis directions.
-        let off = (mean - self.axis_rad + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0;
+        // Offset of the mean from the nearest of the axes' directions.
+        let off = self
+            .axes_rad
+            .iter()
+            .map(|&a| (mean - a + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0)
+            .min_by(|a, b| a.abs().total_cmp(&b.abs()))?;
         (off.abs() < ic.axis_hold_capture_deg.to_radians()).then_some(heading_rad - off)
     }
 }
@@ -89,7 +94,7 @@ mod tests {
     #[test]
     fn straight_steps_near_an_axis_direction_are_held_to_it() {
         // Axis 20°: the directions are 20, 110, 200 and 290°.
-        let mut hold = AxisHold::new(20f64.to_radians());
+        let mut hold = AxisHold::new(vec![20f64.to_radians()]).unwrap();
         let target = steps(&mut hold, &[118.0, 119.0, 120.0, 121.0, 122.0]).unwrap();
         assert!((target - 112.0).abs() < 1e-9, "{target}");
         // Across the ±180° seam: 196-204° ≡ -164..-156°, mean 200°, on the axis.
@@ -101,22 +106,32 @@ mod tests {
     }
 
     #[test]
+    fn the_nearest_of_two_axes_is_held() {
+        let mut hold = AxisHold::new(vec![0.0, 30f64.to_radians()]).unwrap();
+        let to_30 = steps(&mut hold, &[24.0; 5]).unwrap();
+        assert!((to_30 - 30.0).abs() < 1e-9, "{to_30}");
+        let to_0 = steps(&mut hold, &[12.0; 5]).unwrap();
+        assert!(to_0.abs() < 1e-9, "{to_0}");
+        assert!(AxisHold::new(Vec::new()).is_none());
+    }
+
+    #[test]
     fn turns_few_steps_and_headings_outside_the_capture_are_not_held() {
-        let mut hold = AxisHold::new(0.0);
+        let mut hold = AxisHold::new(vec![0.0]).unwrap();
         assert_eq!(steps(&mut hold, &[3.0, 3.0, 3.0, 3.0]), None, "four steps");
-        let mut hold = AxisHold::new(0.0);
+        let mut hold = AxisHold::new(vec![0.0]).unwrap();
         assert_eq!(
             steps(&mut hold, &[0.0, 4.0, 8.0, 12.0, 16.0]),
             None,
             "a turn"
         );
-        let mut hold = AxisHold::new(0.0);
+        let mut hold = AxisHold::new(vec![0.0]).unwrap();
         assert_eq!(
             steps(&mut hold, &[40.0; 5]),
             None,
             "40° off every direction"
         );
-        let mut hold = AxisHold::new(0.0);
+        let mut hold = AxisHold::new(vec![0.0]).unwrap();
         assert!(
             steps(&mut hold, &[24.0; 5]).is_some(),
             "24° is inside the capture"

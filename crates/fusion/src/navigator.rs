@@ -259,16 +259,17 @@ pub struct IntegrationConfig {
     pub coverage_min_m: f64,
     /// See [`IntegrationConfig::coverage_sigma`], metres. Default 5.
     pub coverage_radius_m: f64,
-    /// Heading hold on the building's dominant axis (beyond the paper; heuristic drift
+    /// Heading hold on the building's axes (beyond the paper; heuristic drift
     /// elimination, [`crate::axis_hold`]): at a closed-loop step, when the last
     /// [`IntegrationConfig::axis_hold_steps`] steps were straight (within
     /// [`IntegrationConfig::axis_hold_straight_deg`] of their mean) and that mean lies
-    /// within [`IntegrationConfig::axis_hold_capture_deg`] of `axis + k·90°`, a heading
-    /// update (eq. 6 form) with this standard deviation, degrees, pulls the heading onto
-    /// that direction, once the closed loop has walked
-    /// [`IntegrationConfig::axis_hold_after_m`] since its last accepted match. The axis is [`IntegrationConfig::axis_deg`], or
-    /// the map's [`mag_map::MagMap::coverage_axis`] when its strength is at least
-    /// [`IntegrationConfig::axis_hold_min_strength`], and only in a corridor of the
+    /// within [`IntegrationConfig::axis_hold_capture_deg`] of `axis + k·90°` for the
+    /// nearest axis, a heading update (eq. 6 form) with this standard deviation, degrees,
+    /// pulls the heading onto that direction, once the closed loop has walked
+    /// [`IntegrationConfig::axis_hold_after_m`] since its last accepted match. The axes
+    /// are [`IntegrationConfig::axis_deg`], or the map's
+    /// [`mag_map::MagMap::coverage_axes`] (one per wing of the building) of at least
+    /// [`IntegrationConfig::axis_hold_min_strength`]; the hold acts only in a corridor of the
     /// covered area ([`IntegrationConfig::axis_hold_max_width_m`]) and not while the
     /// heading is suspect (after an IMU gap or clipping, where re-acquisition turns it).
     /// Default 5; 0 = off. Measured in `docs/results.md` ("Heading hold on the
@@ -295,11 +296,13 @@ pub struct IntegrationConfig {
     /// cross open covered areas, got false accepts in `xtask faults`; 4-7 m all keep
     /// them out, and 5-7 m keep the real sets' gain (`docs/results.md`).
     pub axis_hold_max_width_m: f64,
-    /// See [`IntegrationConfig::axis_hold_sigma_deg`]. Default 0.3 (a round covered area
-    /// has about 0.1, the real maps 0.39-0.63).
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`]: the smallest share of the covered
+    /// area's edges within ±10° of an axis ([`mag_map::CoverageAxis::strength`] of
+    /// [`mag_map::MagMap::coverage_axes`]). Default 0.3 (edges in every direction give
+    /// about 0.22; the eval-shared maps 0.51-0.62, the synthetic ones 0.7).
     pub axis_hold_min_strength: f64,
     /// The building's axis, degrees CCW from map +x (any of its four directions); `None`
-    /// (default): the map's coverage axis.
+    /// (default): the map's coverage axes.
     pub axis_deg: Option<f64>,
 }
 
@@ -689,16 +692,19 @@ impl Navigator {
         let open_recovery = config.integration.open_gate_recovery_matches;
         let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
         let ic = &config.integration;
-        let axis_hold = (ic.axis_hold_sigma_deg > 0.0)
-            .then(|| match ic.axis_deg {
-                Some(deg) => Some(deg.to_radians()),
+        let axis_hold = if ic.axis_hold_sigma_deg > 0.0 {
+            AxisHold::new(match ic.axis_deg {
+                Some(deg) => vec![deg.to_radians()],
                 None => map
-                    .coverage_axis()
+                    .coverage_axes()
+                    .iter()
                     .filter(|a| a.strength >= ic.axis_hold_min_strength)
-                    .map(|a| a.axis_rad),
+                    .map(|a| a.axis_rad)
+                    .collect(),
             })
-            .flatten()
-            .map(AxisHold::new);
+        } else {
+            None
+        };
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {

@@ -23,13 +23,25 @@ pub struct CoverageAxis {
     pub strength: f64,
 }
 
+/// Bins of the edge-orientation histogram over 90°, one per degree.
+const BINS: usize = 90;
+
+/// A peak of [`MagMap::coverage_axes`] takes the edges within this many degrees of it.
+const PEAK_HALF_WIDTH_DEG: usize = 10;
+
+/// Edge orientations of the covered area: the exact 4θ sums and a 1° histogram, each
+/// weighted by the gradient's magnitude.
+struct Edges {
+    c4: f64,
+    s4: f64,
+    total: f64,
+    histogram: [f64; BINS],
+}
+
 impl MagMap {
-    /// The dominant axis of the covered area: the coverage mask is averaged over
-    /// 0.5 m cells, its gradient taken with a Sobel operator, and the gradient
-    /// orientations modulo 90° averaged as unit vectors of four times the angle, each
-    /// weighted by the gradient's magnitude. `None` when the map has no edge of its
-    /// covered area (nothing or everything covered).
-    pub fn coverage_axis(&self) -> Option<CoverageAxis> {
+    /// The coverage mask averaged over 0.5 m cells and its Sobel gradient, as
+    /// orientations modulo 90°; `None` when the map has no edge of its covered area.
+    fn coverage_edges(&self) -> Option<Edges> {
         let k = ((CELL_M / self.resolution_m()).round() as usize).max(1);
         let (w, h) = (self.width().div_ceil(k), self.height().div_ceil(k));
         if w < 3 || h < 3 {
@@ -46,7 +58,12 @@ impl MagMap {
         let per_cell = (k * k) as f64;
         frac.iter_mut().for_each(|f| *f /= per_cell);
         let at = |i: usize, j: usize| frac[j * w + i];
-        let (mut c4, mut s4, mut total) = (0.0, 0.0, 0.0);
+        let mut e = Edges {
+            c4: 0.0,
+            s4: 0.0,
+            total: 0.0,
+            histogram: [0.0; BINS],
+        };
         for j in 1..h - 1 {
             for i in 1..w - 1 {
                 let gx = (at(i + 1, j - 1) + 2.0 * at(i + 1, j) + at(i + 1, j + 1))
@@ -60,18 +77,79 @@ impl MagMap {
                 // cos 2θ, sin 2θ of the gradient, then cos 4θ, sin 4θ.
                 let (c2, s2) = ((gx * gx - gy * gy) / g2, 2.0 * gx * gy / g2);
                 let g = g2.sqrt();
-                c4 += g * (c2 * c2 - s2 * s2);
-                s4 += g * 2.0 * s2 * c2;
-                total += g;
+                let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
+                e.c4 += g * c4;
+                e.s4 += g * s4;
+                e.total += g;
+                let deg = (s4.atan2(c4) / 4.0).rem_euclid(FRAC_PI_2).to_degrees();
+                e.histogram[(deg as usize).min(BINS - 1)] += g;
             }
         }
-        if total <= 0.0 {
-            return None;
-        }
+        (e.total > 0.0).then_some(e)
+    }
+
+    /// The dominant axis of the covered area: the coverage mask is averaged over
+    /// 0.5 m cells, its gradient taken with a Sobel operator, and the gradient
+    /// orientations modulo 90° averaged as unit vectors of four times the angle, each
+    /// weighted by the gradient's magnitude. `None` when the map has no edge of its
+    /// covered area (nothing or everything covered).
+    pub fn coverage_axis(&self) -> Option<CoverageAxis> {
+        let e = self.coverage_edges()?;
         Some(CoverageAxis {
-            axis_rad: (s4.atan2(c4) / 4.0).rem_euclid(FRAC_PI_2),
-            strength: c4.hypot(s4) / total,
+            axis_rad: (e.s4.atan2(e.c4) / 4.0).rem_euclid(FRAC_PI_2),
+            strength: e.c4.hypot(e.s4) / e.total,
         })
+    }
+
+    /// Every axis of the covered area, strongest first: the peaks of the edges'
+    /// orientation histogram modulo 90° (1° bins, smoothed over ±2°) that reach half
+    /// the highest one, each refined to the 4θ mean of the edges within ±10° of it, or,
+    /// when there is only one, to the mean over all edges ([`MagMap::coverage_axis`]'s
+    /// direction). A building with wings at two angles has two. Here `strength` is the share of all
+    /// edge weight within ±10° of the peak (about 0.22 for edges in every direction).
+    pub fn coverage_axes(&self) -> Vec<CoverageAxis> {
+        let Some(e) = self.coverage_edges() else {
+            return Vec::new();
+        };
+        let bin = |i: isize| e.histogram[i.rem_euclid(BINS as isize) as usize];
+        let smooth: Vec<f64> = (0..BINS as isize)
+            .map(|i| {
+                (-2isize..=2)
+                    .map(|d| (3 - d.abs()) as f64 * bin(i + d))
+                    .sum::<f64>()
+                    / 9.0
+            })
+            .collect();
+        let top = smooth.iter().cloned().fold(0.0, f64::max);
+        let at = |i: isize| smooth[i.rem_euclid(BINS as isize) as usize];
+        let mut axes: Vec<CoverageAxis> = (0..BINS as isize)
+            .filter(|&i| {
+                let v = at(i);
+                v >= 0.5 * top && v > at(i - 1) && v >= at(i + 1)
+            })
+            .map(|i| {
+                let half = PEAK_HALF_WIDTH_DEG as isize;
+                let (mut c4, mut s4, mut mass) = (0.0, 0.0, 0.0);
+                for d in -half..=half {
+                    let w = bin(i + d);
+                    let a = 4.0 * ((i + d) as f64 + 0.5).to_radians();
+                    c4 += w * a.cos();
+                    s4 += w * a.sin();
+                    mass += w;
+                }
+                CoverageAxis {
+                    axis_rad: (s4.atan2(c4) / 4.0).rem_euclid(FRAC_PI_2),
+                    strength: mass / e.total,
+                }
+            })
+            .collect();
+        axes.sort_by(|a, b| b.strength.total_cmp(&a.strength));
+        if let [only] = axes.as_mut_slice() {
+            // One wing: the mean over all edges, as `coverage_axis`, which the window's
+            // truncation would bias towards the heavier side of an asymmetric peak.
+            only.axis_rad = (e.s4.atan2(e.c4) / 4.0).rem_euclid(FRAC_PI_2);
+        }
+        axes
     }
 }
 
@@ -117,6 +195,37 @@ mod tests {
     }
 
     #[test]
+    fn each_wing_of_a_building_is_an_axis() {
+        // One cross at 0° in the left half, one at 30° in the right half.
+        let left = corridors(0.0);
+        let right = corridors(30f64.to_radians());
+        let (res, n) = (0.1, 600);
+        let mut m = MagMap::new(0.0, 0.0, res, 2 * n, n).unwrap();
+        for j in 0..n {
+            for i in 0..n {
+                if left.is_covered(i, j) {
+                    m.set_node(i, j, [20.0, -30.0], 1);
+                }
+                if right.is_covered(i, j) {
+                    m.set_node(n + i, j, [20.0, -30.0], 1);
+                }
+            }
+        }
+        let axes = m.coverage_axes();
+        let mut deg: Vec<f64> = axes.iter().map(|a| a.axis_rad.to_degrees()).collect();
+        deg.sort_by(f64::total_cmp);
+        assert_eq!(deg.len(), 2, "{deg:?}");
+        assert!(deg[0].min(90.0 - deg[0]) < 1.5, "{deg:?}");
+        assert!((deg[1] - 30.0).abs() < 1.5, "{deg:?}");
+        assert!(axes.iter().all(|a| a.strength > 0.35), "{axes:?}");
+        // One cross alone: one peak, at its angle.
+        let one = right.coverage_axes();
+        assert_eq!(one.len(), 1, "{one:?}");
+        assert!((one[0].axis_rad.to_degrees() - 30.0).abs() < 1.0, "{one:?}");
+        assert!(one[0].strength > 0.7, "{one:?}");
+    }
+
+    #[test]
     fn a_round_covered_area_has_no_strong_axis() {
         let (res, n) = (0.1, 400);
         let mut m = MagMap::new(0.0, 0.0, res, n, n).unwrap();
@@ -130,7 +239,13 @@ mod tests {
         }
         let a = m.coverage_axis().unwrap();
         assert!(a.strength < 0.15, "strength {:.2}", a.strength);
+        assert!(
+            m.coverage_axes().iter().all(|a| a.strength < 0.3),
+            "{:?}",
+            m.coverage_axes()
+        );
         let empty = MagMap::new(0.0, 0.0, res, n, n).unwrap();
         assert_eq!(empty.coverage_axis(), None);
+        assert!(empty.coverage_axes().is_empty());
     }
 }

@@ -341,21 +341,36 @@ fn map_info(path: &Path) -> Result<()> {
     );
     println!("extent:     x {x0:.2} .. {x1:.2} m, y {y0:.2} .. {y1:.2} m");
     println!("covered:    {:.1} %", 100.0 * map.covered_fraction());
-    match map.coverage_axis() {
-        Some(a) => {
-            // In [0, 90) also after rounding to 0.1°.
-            let deg = a.axis_rad.to_degrees();
-            let deg = if deg >= 89.95 {
-                (deg - 90.0).max(0.0)
-            } else {
-                deg
-            };
-            println!(
-                "axis:       {deg:.1}° (+ k·90°, CCW from +x; strength {:.2}) of the covered area's edges",
-                a.strength
-            )
+    // Degrees in [0, 90) also after rounding to 0.1°.
+    let axis_deg = |rad: f64| {
+        let deg = rad.to_degrees();
+        if deg >= 89.95 {
+            (deg - 90.0).max(0.0)
+        } else {
+            deg
         }
+    };
+    match map.coverage_axis() {
+        Some(a) => println!(
+            "axis:       {:.1}° (+ k·90°, CCW from +x; strength {:.2}) of the covered area's edges",
+            axis_deg(a.axis_rad),
+            a.strength
+        ),
         None => println!("axis:       none (no edge of the covered area)"),
+    }
+    let axes: Vec<String> = map
+        .coverage_axes()
+        .iter()
+        .map(|a| {
+            format!(
+                "{:.1}° ({:.0} % of the edges within ±10°)",
+                axis_deg(a.axis_rad),
+                100.0 * a.strength
+            )
+        })
+        .collect();
+    if !axes.is_empty() {
+        println!("axes:       {}", axes.join(", "));
     }
     match &file.geo_origin {
         Some(g) => println!(

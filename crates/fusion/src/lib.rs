@@ -33,8 +33,8 @@ mod runner;
 pub mod survey;
 
 pub use navigator::{
-    InputReport, IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator, NavigatorConfig,
-    Solution, CLOCK_JUMP_BACK_S, REPORTED_GAP_S,
+    AidReport, InputReport, IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator,
+    NavigatorConfig, Solution, CLOCK_JUMP_BACK_S, REPORTED_GAP_S,
 };
 pub use runner::{
     initial_state, match_stats, merge_inputs, run, RunErrors, RunMetrics, Trajectory,

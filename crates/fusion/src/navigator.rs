@@ -464,6 +464,22 @@ pub const CLOCK_JUMP_BACK_S: f64 = 1.0;
 /// gaps in [`InputReport`], seconds.
 pub const REPORTED_GAP_S: f64 = 0.5;
 
+/// How often the closed loop used each aid beyond the paper's matches.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AidReport {
+    /// Position updates of the walkable-area constraint
+    /// ([`IntegrationConfig::coverage_sigma`]).
+    pub coverage_updates: u64,
+    /// Heading updates of the axis hold ([`IntegrationConfig::axis_hold_sigma_deg`]).
+    pub axis_hold_updates: u64,
+    /// Re-acquisition searches.
+    pub reacquire_searches: u64,
+    /// Attempts with the tracking matcher
+    /// ([`IntegrationConfig::tracking_after_accepted`]).
+    pub tracking_attempts: u64,
+}
+
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
 /// infinite time or value, or whose time is not after the previous accepted sample of
 /// its stream (duplicated or reversed), is skipped and counted; the run goes on. Gaps
@@ -1081,6 +1097,16 @@ impl Navigator {
     /// Heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] so far.
     pub fn axis_hold_updates(&self) -> u64 {
         self.axis_hold_updates
+    }
+
+    /// Every aid's count so far.
+    pub fn aids(&self) -> AidReport {
+        AidReport {
+            coverage_updates: self.coverage_updates,
+            axis_hold_updates: self.axis_hold_updates,
+            reacquire_searches: self.reacquire_searches,
+            tracking_attempts: self.tracking_attempts,
+        }
     }
 
     fn standing(&self, t_s: f64) -> bool {

@@ -10,7 +10,9 @@ use crate::metrics::{
     track_errors, track_position_at, ErrorStats, MatchStats, SolutionStats, TrackPoint,
     FALSE_ACCEPT_M,
 };
-use crate::navigator::{InputReport, MatchEvent, NavInput, Navigator, NavigatorConfig, Solution};
+use crate::navigator::{
+    AidReport, InputReport, MatchEvent, NavInput, Navigator, NavigatorConfig, Solution,
+};
 use crate::FusionError;
 
 /// The three solutions of one run, at every IMU epoch after alignment.
@@ -33,6 +35,9 @@ pub struct Trajectory {
     /// What the navigator saw of the input and skipped.
     #[serde(default)]
     pub inputs: InputReport,
+    /// How often the closed loop used each aid beyond the matches.
+    #[serde(default)]
+    pub aids: AidReport,
 }
 
 /// Start of the walk from the ground truth, as `shared/docs/evaluation.md` gives it:
@@ -121,6 +126,7 @@ pub fn run(
     traj.processing_s = started.elapsed().as_secs_f64();
     traj.events = nav.events().to_vec();
     traj.inputs = *nav.inputs();
+    traj.aids = nav.aids();
     traj.duration_s = match (inputs.first(), inputs.last()) {
         (Some(a), Some(b)) => b.t_s() - a.t_s().max(start_s),
         _ => 0.0,

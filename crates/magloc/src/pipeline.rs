@@ -452,6 +452,11 @@ pub struct TestReport {
     /// clock jumps (added to the fixed format).
     #[serde(default)]
     pub inputs: fusion::InputReport,
+    /// How often the closed loop used each aid beyond the matches: the walkable-area
+    /// constraint, the axis hold, re-acquisition searches, tracking attempts (added to
+    /// the fixed format).
+    #[serde(default)]
+    pub aids: fusion::AidReport,
 }
 
 /// The evaluation report of `shared/docs/architecture.md`.
@@ -532,6 +537,7 @@ pub fn make_report(
             rejections: rejections(&r.trajectory),
             accepted_match_errors: accepted_match_errors(&r.trajectory, &r.walk.truth),
             inputs: r.trajectory.inputs,
+            aids: r.trajectory.aids,
         });
     }
     let timing = times

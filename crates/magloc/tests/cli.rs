@@ -55,6 +55,14 @@ fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
     assert!(t0["duration_s"].as_f64().unwrap() > 10.0);
     assert!(t0["distance_m"].as_f64().unwrap() > 10.0);
     assert!(t0["solutions"]["mm_ins"]["rms_m"].is_number());
+    for key in [
+        "coverage_updates",
+        "axis_hold_updates",
+        "reacquire_searches",
+        "tracking_attempts",
+    ] {
+        assert!(t0["aids"][key].is_u64(), "tests[0].aids.{key}");
+    }
 
     // The same evaluation through the library.
     let opts = ReadOptions::default();

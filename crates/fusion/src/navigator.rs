@@ -274,8 +274,9 @@ pub struct IntegrationConfig {
     /// heading is suspect (after an IMU gap or clipping, where re-acquisition turns it).
     /// Default 5; 0 = off. Measured in `docs/results.md` ("Heading hold on the
     /// building's axis"): over every fold of `cargo xtask cv` MM/INS mean ILC F1 6.60 →
-    /// 6.07, F2 6.52 → 5.20, IPIN 2.53 → 2.07 m; the synthetic buildings and
-    /// `xtask faults` unchanged. It assumes corridors along the building's walls.
+    /// 6.07, F2 6.52 → 5.20, IPIN 2.53 → 2.07 m; the synthetic buildings unchanged,
+    /// `xtask faults` still without false accepts (`map-hole` recovers sooner). It
+    /// assumes corridors along the building's walls.
     pub axis_hold_sigma_deg: f64,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 25 (35 was worse
     /// on the real sets; it must stay below 45).

@@ -260,7 +260,7 @@ pub struct IntegrationConfig {
     /// See [`IntegrationConfig::coverage_sigma`], metres. Default 5.
     pub coverage_radius_m: f64,
     /// Heading hold on the building's axes (beyond the paper; heuristic drift
-    /// elimination, [`crate::axis_hold`]): at a closed-loop step, when the last
+    /// elimination, Borenstein et al. 2009): at a closed-loop step, when the last
     /// [`IntegrationConfig::axis_hold_steps`] steps were straight (within
     /// [`IntegrationConfig::axis_hold_straight_deg`] of their mean) and that mean lies
     /// within [`IntegrationConfig::axis_hold_capture_deg`] of `axis + k·90°` for the

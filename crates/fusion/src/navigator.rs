@@ -1054,7 +1054,9 @@ impl Navigator {
         };
         if let Some(target_rad) = hold.on_step(st.heading_rad, &ic) {
             let p = [st.pos_n_m[0], st.pos_n_m[1]];
-            if self.walked_since_match_m >= ic.axis_hold_after_m
+            // Not before the start (matching off): the pose is not known yet.
+            if self.matching
+                && self.walked_since_match_m >= ic.axis_hold_after_m
                 && !self.heading_suspect
                 && (ic.axis_hold_max_width_m <= 0.0
                     || self.in_corridor(p, target_rad, ic.axis_hold_max_width_m))

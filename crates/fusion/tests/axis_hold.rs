@@ -10,10 +10,10 @@ mod common;
 use fusion::{IntegrationConfig, Navigator};
 
 /// The navigator after the walk with `integration` on a map covered within `band_m` of
-/// the square's sides, and the median over the second lap
+/// the square's sides (and matching switched off unless `matching`), and the median over the second lap
 /// of the closed loop's heading offset from the nearest of the square's directions,
 /// degrees (the turns at the corners are a small part of the lap).
-fn walk(integration: IntegrationConfig, band_m: f64) -> (Navigator, f64) {
+fn walk(integration: IntegrationConfig, band_m: f64, matching: bool) -> (Navigator, f64) {
     let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
     let plan = common::square_loop(2);
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
@@ -27,6 +27,7 @@ fn walk(integration: IntegrationConfig, band_m: f64) -> (Navigator, f64) {
     });
     let init = common::square_loop_start(15f64.to_radians());
     let mut nav = Navigator::new(&map, config, init).unwrap();
+    nav.set_matching(matching);
     let mut offsets_deg = Vec::new();
     let half = inputs.len() / 2;
     for (k, input) in inputs.iter().enumerate() {
@@ -58,9 +59,9 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     };
-    let (nav_off, worst_off) = walk(off, 1.0);
+    let (nav_off, worst_off) = walk(off, 1.0, true);
     assert_eq!(nav_off.axis_hold_updates(), 0);
-    let (nav_on, worst_on) = walk(on(), 1.0);
+    let (nav_on, worst_on) = walk(on(), 1.0, true);
     eprintln!(
         "second lap, median heading offset from the square's directions: {worst_off:.2}° without, {worst_on:.2}° with ({} updates)",
         nav_on.axis_hold_updates()
@@ -77,14 +78,18 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
     assert!(worst_on < 0.4 * worst_off, "{worst_on}° vs {worst_off}°");
     // On a map covered everywhere the walker is in an open area, not a corridor: no
     // hold (unless the corridor test is off).
-    let (open, _) = walk(on(), 30.0);
+    let (open, _) = walk(on(), 30.0, true);
     assert_eq!(open.axis_hold_updates(), 0);
     let anywhere = IntegrationConfig {
         axis_hold_max_width_m: 0.0,
         ..on()
     };
-    let (open_anywhere, _) = walk(anywhere, 30.0);
+    let (open_anywhere, _) = walk(anywhere, 30.0, true);
     assert!(open_anywhere.axis_hold_updates() > 10);
+    // Before the start (matching off, as `fusion::run` does until the first truth
+    // instant) the pose is not known: no hold.
+    let (before_start, _) = walk(on(), 1.0, false);
+    assert_eq!(before_start.axis_hold_updates(), 0);
 }
 
 #[test]
@@ -94,12 +99,12 @@ fn an_axis_outside_the_capture_changes_nothing() {
         axis_deg: Some(45.0),
         ..on()
     };
-    let (nav, worst) = walk(at_45, 1.0);
+    let (nav, worst) = walk(at_45, 1.0, true);
     assert_eq!(nav.axis_hold_updates(), 0);
     let off = IntegrationConfig {
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     };
-    let (_, worst_off) = walk(off, 1.0);
+    let (_, worst_off) = walk(off, 1.0, true);
     assert_eq!(worst, worst_off);
 }

@@ -26,6 +26,10 @@ pub struct CoverageAxis {
 /// Bins of the edge-orientation histogram over 90°, one per degree.
 const BINS: usize = 90;
 
+/// Peaks of [`MagMap::coverage_axes`] closer than this to a stronger one are dropped,
+/// degrees.
+const MIN_SEPARATION_DEG: f64 = 15.0;
+
 /// A peak of [`MagMap::coverage_axes`] takes the edges within this many degrees of it.
 const PEAK_HALF_WIDTH_DEG: usize = 10;
 
@@ -103,7 +107,8 @@ impl MagMap {
 
     /// Every axis of the covered area, strongest first: the peaks of the edges'
     /// orientation histogram modulo 90° (1° bins, smoothed over ±2°) that reach half
-    /// the highest one, each refined to the 4θ mean of the edges within ±10° of it, or,
+    /// the highest one and lie at least 15° from a stronger one, each refined to the 4θ
+    /// mean of the edges within ±10° of it, or,
     /// when there is only one, to the mean over all edges ([`MagMap::coverage_axis`]'s
     /// direction). A building with wings at two angles has two. Here `strength` is the share of all
     /// edge weight within ±10° of the peak (about 0.22 for edges in every direction).
@@ -144,6 +149,18 @@ impl MagMap {
             })
             .collect();
         axes.sort_by(|a, b| b.strength.total_cmp(&a.strength));
+        // A peak within MIN_SEPARATION_DEG of a stronger one is the same axis's spread.
+        let mut kept: Vec<CoverageAxis> = Vec::with_capacity(axes.len());
+        for a in axes {
+            let apart = |b: &CoverageAxis| {
+                let d = (a.axis_rad - b.axis_rad).rem_euclid(FRAC_PI_2);
+                d.min(FRAC_PI_2 - d).to_degrees() >= MIN_SEPARATION_DEG
+            };
+            if kept.iter().all(apart) {
+                kept.push(a);
+            }
+        }
+        let mut axes = kept;
         if let [only] = axes.as_mut_slice() {
             // One wing: the mean over all edges, as `coverage_axis`, which the window's
             // truncation would bias towards the heavier side of an asymmetric peak.
@@ -194,11 +211,10 @@ mod tests {
         }
     }
 
-    #[test]
-    fn each_wing_of_a_building_is_an_axis() {
-        // One cross at 0° in the left half, one at 30° in the right half.
-        let left = corridors(0.0);
-        let right = corridors(30f64.to_radians());
+    /// Crosses of corridors at `left_rad` and `right_rad` side by side.
+    fn two_wings(left_rad: f64, right_rad: f64) -> MagMap {
+        let left = corridors(left_rad);
+        let right = corridors(right_rad);
         let (res, n) = (0.1, 600);
         let mut m = MagMap::new(0.0, 0.0, res, 2 * n, n).unwrap();
         for j in 0..n {
@@ -211,6 +227,13 @@ mod tests {
                 }
             }
         }
+        m
+    }
+
+    #[test]
+    fn each_wing_of_a_building_is_an_axis() {
+        // One cross at 0° in the left half, one at 30° in the right half.
+        let m = two_wings(0.0, 30f64.to_radians());
         let axes = m.coverage_axes();
         let mut deg: Vec<f64> = axes.iter().map(|a| a.axis_rad.to_degrees()).collect();
         deg.sort_by(f64::total_cmp);
@@ -218,8 +241,11 @@ mod tests {
         assert!(deg[0].min(90.0 - deg[0]) < 1.5, "{deg:?}");
         assert!((deg[1] - 30.0).abs() < 1.5, "{deg:?}");
         assert!(axes.iter().all(|a| a.strength > 0.35), "{axes:?}");
+        // Wings 8° apart are one axis.
+        let close = two_wings(0.0, 8f64.to_radians()).coverage_axes();
+        assert_eq!(close.len(), 1, "{close:?}");
         // One cross alone: one peak, at its angle.
-        let one = right.coverage_axes();
+        let one = corridors(30f64.to_radians()).coverage_axes();
         assert_eq!(one.len(), 1, "{one:?}");
         assert!((one[0].axis_rad.to_degrees() - 30.0).abs() < 1.0, "{one:?}");
         assert!(one[0].strength > 0.7, "{one:?}");

@@ -323,6 +323,15 @@ fn geo_origin(g: GeoReference) -> mag_map::file::GeoOrigin {
     }
 }
 
+/// An axis direction in [0, 90) degrees, also after rounding to 0.1° (89.97° is 0.0°).
+fn axis_display_deg(deg: f64) -> f64 {
+    if deg >= 89.95 {
+        (deg - 90.0).max(0.0)
+    } else {
+        deg
+    }
+}
+
 fn map_info(path: &Path) -> Result<()> {
     let file = mag_map::file::MapFile::load_from_path(path)
         .with_context(|| format!("{}: cannot read the map", path.display()))?;
@@ -341,19 +350,10 @@ fn map_info(path: &Path) -> Result<()> {
     );
     println!("extent:     x {x0:.2} .. {x1:.2} m, y {y0:.2} .. {y1:.2} m");
     println!("covered:    {:.1} %", 100.0 * map.covered_fraction());
-    // Degrees in [0, 90) also after rounding to 0.1°.
-    let axis_deg = |rad: f64| {
-        let deg = rad.to_degrees();
-        if deg >= 89.95 {
-            (deg - 90.0).max(0.0)
-        } else {
-            deg
-        }
-    };
     match map.coverage_axis() {
         Some(a) => println!(
             "axis:       {:.1}° (+ k·90°, CCW from +x; strength {:.2}) of the covered area's edges",
-            axis_deg(a.axis_rad),
+            axis_display_deg(a.axis_rad.to_degrees()),
             a.strength
         ),
         None => println!("axis:       none (no edge of the covered area)"),
@@ -364,7 +364,7 @@ fn map_info(path: &Path) -> Result<()> {
         .map(|a| {
             format!(
                 "{:.1}° ({:.0} % of the edges within ±10°)",
-                axis_deg(a.axis_rad),
+                axis_display_deg(a.axis_rad.to_degrees()),
                 100.0 * a.strength
             )
         })
@@ -656,12 +656,25 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         &runs,
         &skipped,
     );
+    let ic = &config.navigator.integration;
+    let held: Vec<String> = report
+        .map
+        .axes
+        .iter()
+        .filter(|a| ic.axis_hold_sigma_deg > 0.0 && a.edge_share >= ic.axis_hold_min_strength)
+        .map(|a| format!("{:.1}°", axis_display_deg(a.axis_deg)))
+        .collect();
     let title = format!(
-        "{} survey + {} test logs ({}), map {:.1} % covered",
+        "{} survey + {} test logs ({}), map {:.1} % covered{}",
         survey.used,
         runs.len(),
         format.name(),
-        100.0 * report.map.covered_fraction
+        100.0 * report.map.covered_fraction,
+        if held.is_empty() {
+            String::new()
+        } else {
+            format!(", building axis {}", held.join(", "))
+        }
     );
     print!("{}", table(&title, &report.summary));
     if let Some(path) = &a.json {

@@ -416,6 +416,19 @@ pub struct MapSummary {
     /// `step_k_from_survey` is on (absent otherwise).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub step_k_by_phone: BTreeMap<String, f64>,
+    /// The covered area's axes ([`mag_map::MagMap::coverage_axes`]), strongest first
+    /// (added to the fixed format).
+    #[serde(default)]
+    pub axes: Vec<MapAxis>,
+}
+
+/// One axis of the covered area in the report.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MapAxis {
+    /// Direction, degrees CCW from map +x, in [0, 90) (walls along it and across it).
+    pub axis_deg: f64,
+    /// Share of the covered area's edges within ±10° of it.
+    pub edge_share: f64,
 }
 
 /// Wall time of one solution.
@@ -573,6 +586,15 @@ pub fn make_report(
             covered_fraction: map.map.covered_fraction(),
             resolution_m: map.map.resolution_m(),
             step_k_by_phone: map.step_k_by_phone.clone(),
+            axes: map
+                .map
+                .coverage_axes()
+                .iter()
+                .map(|a| MapAxis {
+                    axis_deg: a.axis_rad.to_degrees(),
+                    edge_share: a.strength,
+                })
+                .collect(),
         },
         summary,
         timing,

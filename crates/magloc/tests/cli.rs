@@ -35,6 +35,12 @@ fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
     for key in ["cells", "covered_fraction", "resolution_m"] {
         assert!(report["map"][key].is_number(), "map.{key}");
     }
+    // The synthetic survey lines run along x: one axis, at 0° (or just under 90°).
+    let axes = report["map"]["axes"].as_array().unwrap();
+    assert_eq!(axes.len(), 1, "{axes:?}");
+    let deg = axes[0]["axis_deg"].as_f64().unwrap();
+    assert!(deg.min(90.0 - deg) < 2.0, "axis {deg}°");
+    assert!(stdout.contains("building axis"), "{stdout}");
     for sol in ["ins", "mm", "mm_ins"] {
         for key in [
             "mean_m", "rms_m", "max_m", "p50_m", "p75_m", "p95_m", "n_points",

@@ -307,6 +307,26 @@ pub struct IntegrationConfig {
     pub axis_deg: Option<f64>,
 }
 
+impl IntegrationConfig {
+    /// The axes the heading hold of [`IntegrationConfig::axis_hold_sigma_deg`] uses on
+    /// `map`, rad: [`IntegrationConfig::axis_deg`], else the map's coverage axes of at
+    /// least [`IntegrationConfig::axis_hold_min_strength`]; none when the hold is off.
+    pub fn held_axes_rad(&self, map: &MagMap) -> Vec<f64> {
+        if !(self.axis_hold_sigma_deg > 0.0) {
+            return Vec::new();
+        }
+        match self.axis_deg {
+            Some(deg) => vec![deg.to_radians()],
+            None => map
+                .coverage_axes()
+                .iter()
+                .filter(|a| a.strength >= self.axis_hold_min_strength)
+                .map(|a| a.axis_rad)
+                .collect(),
+        }
+    }
+}
+
 impl Default for IntegrationConfig {
     fn default() -> Self {
         Self {
@@ -708,20 +728,7 @@ impl Navigator {
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
         let open_recovery = config.integration.open_gate_recovery_matches;
         let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
-        let ic = &config.integration;
-        let axis_hold = if ic.axis_hold_sigma_deg > 0.0 {
-            AxisHold::new(match ic.axis_deg {
-                Some(deg) => vec![deg.to_radians()],
-                None => map
-                    .coverage_axes()
-                    .iter()
-                    .filter(|a| a.strength >= ic.axis_hold_min_strength)
-                    .map(|a| a.axis_rad)
-                    .collect(),
-            })
-        } else {
-            None
-        };
+        let axis_hold = AxisHold::new(config.integration.held_axes_rad(map));
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -1044,8 +1051,6 @@ impl Navigator {
         ]
     }
 
-    /// Whether the walker stands at `t_s`: no step of the closed loop's PDR for
-    /// [`IntegrationConfig::restart_after_stand_s`].
     /// [`IntegrationConfig::axis_hold_sigma_deg`] at a closed-loop step.
     fn axis_hold_step(&mut self) -> Result<(), FusionError> {
         let ic = self.config.integration;
@@ -1112,6 +1117,8 @@ impl Navigator {
         }
     }
 
+    /// Whether the walker stands at `t_s`: no step of the closed loop's PDR for
+    /// [`IntegrationConfig::restart_after_stand_s`].
     fn standing(&self, t_s: f64) -> bool {
         let limit_s = self.config.integration.restart_after_stand_s;
         limit_s > 0.0 && self.last_step_s.is_some_and(|t0| t_s - t0 > limit_s)

@@ -1,6 +1,6 @@
-//! The dominant axis of a map's covered area: the direction (modulo 90°) that the edges
-//! of the surveyed corridors and rooms follow, for a heading aid in rectilinear
-//! buildings (heuristic drift elimination).
+//! The axes of a map's covered area: the directions (modulo 90°) that the edges of the
+//! surveyed corridors and rooms follow, for a heading aid in rectilinear buildings
+//! (heuristic drift elimination).
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -11,15 +11,17 @@ use crate::MagMap;
 /// its own orientation.
 const CELL_M: f64 = 0.5;
 
-/// The dominant axis of a map's covered area, from [`MagMap::coverage_axis`].
+/// An axis of a map's covered area, from [`MagMap::coverage_axis`] or
+/// [`MagMap::coverage_axes`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoverageAxis {
     /// Direction of the axis, CCW from map +x, rad, in [0, π/2): the building's walls
     /// (and so its corridors) run along `axis_rad + k·π/2`.
     pub axis_rad: f64,
-    /// How strongly the edges agree on it, in [0, 1]: the mean resultant length of the
-    /// edge orientations modulo 90° (1: every edge along the axis or across it; about 0:
-    /// no preferred direction).
+    /// How strongly the edges agree on it, in [0, 1]. From [`MagMap::coverage_axis`]: the
+    /// mean resultant length of the edge orientations modulo 90° (1: every edge along the
+    /// axis or across it; about 0: no preferred direction). From
+    /// [`MagMap::coverage_axes`]: the share of the edge weight within ±10° of the axis.
     pub strength: f64,
 }
 
@@ -32,6 +34,11 @@ const MIN_SEPARATION_DEG: f64 = 15.0;
 
 /// A peak of [`MagMap::coverage_axes`] takes the edges within this many degrees of it.
 const PEAK_HALF_WIDTH_DEG: usize = 10;
+
+/// The direction modulo 90° whose 4θ unit vector is `(c4, s4)`, rad in [0, π/2).
+fn axis_of(c4: f64, s4: f64) -> f64 {
+    (s4.atan2(c4) / 4.0).rem_euclid(FRAC_PI_2)
+}
 
 /// Edge orientations of the covered area: the exact 4θ sums and a 1° histogram, each
 /// weighted by the gradient's magnitude.
@@ -85,7 +92,7 @@ impl MagMap {
                 e.c4 += g * c4;
                 e.s4 += g * s4;
                 e.total += g;
-                let deg = (s4.atan2(c4) / 4.0).rem_euclid(FRAC_PI_2).to_degrees();
+                let deg = axis_of(c4, s4).to_degrees();
                 e.histogram[(deg as usize).min(BINS - 1)] += g;
             }
         }
@@ -100,7 +107,7 @@ impl MagMap {
     pub fn coverage_axis(&self) -> Option<CoverageAxis> {
         let e = self.coverage_edges()?;
         Some(CoverageAxis {
-            axis_rad: (e.s4.atan2(e.c4) / 4.0).rem_euclid(FRAC_PI_2),
+            axis_rad: axis_of(e.c4, e.s4),
             strength: e.c4.hypot(e.s4) / e.total,
         })
     }
@@ -108,10 +115,10 @@ impl MagMap {
     /// Every axis of the covered area, strongest first: the peaks of the edges'
     /// orientation histogram modulo 90° (1° bins, smoothed over ±2°) that reach half
     /// the highest one and lie at least 15° from a stronger one, each refined to the 4θ
-    /// mean of the edges within ±10° of it, or,
-    /// when there is only one, to the mean over all edges ([`MagMap::coverage_axis`]'s
-    /// direction). A building with wings at two angles has two. Here `strength` is the share of all
-    /// edge weight within ±10° of the peak (about 0.22 for edges in every direction).
+    /// mean of the edges within ±10° of it, or, when there is only one, to the mean over
+    /// all edges ([`MagMap::coverage_axis`]'s direction). A building with wings at two
+    /// angles has two. Here `strength` is the share of all edge weight within ±10° of
+    /// the peak (about 0.22 for edges in every direction).
     pub fn coverage_axes(&self) -> Vec<CoverageAxis> {
         let Some(e) = self.coverage_edges() else {
             return Vec::new();
@@ -127,7 +134,7 @@ impl MagMap {
             .collect();
         let top = smooth.iter().cloned().fold(0.0, f64::max);
         let at = |i: isize| smooth[i.rem_euclid(BINS as isize) as usize];
-        let mut axes: Vec<CoverageAxis> = (0..BINS as isize)
+        let mut peaks: Vec<CoverageAxis> = (0..BINS as isize)
             .filter(|&i| {
                 let v = at(i);
                 v >= 0.5 * top && v > at(i - 1) && v >= at(i + 1)
@@ -143,28 +150,27 @@ impl MagMap {
                     mass += w;
                 }
                 CoverageAxis {
-                    axis_rad: (s4.atan2(c4) / 4.0).rem_euclid(FRAC_PI_2),
+                    axis_rad: axis_of(c4, s4),
                     strength: mass / e.total,
                 }
             })
             .collect();
-        axes.sort_by(|a, b| b.strength.total_cmp(&a.strength));
+        peaks.sort_by(|a, b| b.strength.total_cmp(&a.strength));
         // A peak within MIN_SEPARATION_DEG of a stronger one is the same axis's spread.
-        let mut kept: Vec<CoverageAxis> = Vec::with_capacity(axes.len());
-        for a in axes {
+        let mut axes: Vec<CoverageAxis> = Vec::with_capacity(peaks.len());
+        for a in peaks {
             let apart = |b: &CoverageAxis| {
                 let d = (a.axis_rad - b.axis_rad).rem_euclid(FRAC_PI_2);
                 d.min(FRAC_PI_2 - d).to_degrees() >= MIN_SEPARATION_DEG
             };
-            if kept.iter().all(apart) {
-                kept.push(a);
+            if axes.iter().all(apart) {
+                axes.push(a);
             }
         }
-        let mut axes = kept;
         if let [only] = axes.as_mut_slice() {
             // One wing: the mean over all edges, as `coverage_axis`, which the window's
             // truncation would bias towards the heavier side of an asymmetric peak.
-            only.axis_rad = (e.s4.atan2(e.c4) / 4.0).rem_euclid(FRAC_PI_2);
+            only.axis_rad = axis_of(e.c4, e.s4);
         }
         axes
     }

@@ -656,13 +656,12 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         &runs,
         &skipped,
     );
-    let ic = &config.navigator.integration;
-    let held: Vec<String> = report
-        .map
-        .axes
+    let held: Vec<String> = config
+        .navigator
+        .integration
+        .held_axes_rad(&survey.map)
         .iter()
-        .filter(|a| ic.axis_hold_sigma_deg > 0.0 && a.edge_share >= ic.axis_hold_min_strength)
-        .map(|a| format!("{:.1}°", axis_display_deg(a.axis_deg)))
+        .map(|a| format!("{:.1}°", axis_display_deg(a.to_degrees())))
         .collect();
     let title = format!(
         "{} survey + {} test logs ({}), map {:.1} % covered{}",

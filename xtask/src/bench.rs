@@ -16,7 +16,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde_json::Value;
 
-use crate::eval_shared::{splits, Split};
+use crate::eval_shared::{read_json, splits, Split};
 
 /// Arguments of `cargo xtask bench`.
 #[derive(Debug, Args)]
@@ -109,12 +109,6 @@ fn run_magloc(magloc: &Path, root: &Path, args: &[String]) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn read_json(path: &Path) -> Result<Value> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: bad JSON", path.display()))
 }
 
 /// `magloc demo --baselines` on one building; its report.

@@ -23,7 +23,7 @@ use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::eval_shared::{magloc_binary, sorted_files};
+use crate::eval_shared::{magloc_binary, read_json, sorted_files};
 
 /// A walk counts as "worse" when its MM/INS mean exceeds its INS mean by more than this
 /// fraction.
@@ -565,10 +565,7 @@ fn run_one(
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
-    let report: Value = serde_json::from_slice(
-        &std::fs::read(json).with_context(|| format!("{}: cannot read", json.display()))?,
-    )
-    .with_context(|| format!("{}: bad report", json.display()))?;
+    let report = read_json(json)?;
     let _ = std::fs::remove_file(json);
     Ok(report)
 }

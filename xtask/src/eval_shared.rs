@@ -89,6 +89,13 @@ pub(crate) fn splits(data: &Path) -> Result<Vec<Split>> {
     Ok(out)
 }
 
+/// A JSON file (a `magloc` report), with the file named in the error.
+pub(crate) fn read_json(path: &Path) -> Result<Value> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: bad JSON", path.display()))
+}
+
 /// Builds `magloc` (release) in `root` and returns the binary's path.
 pub(crate) fn magloc_binary(root: &Path) -> Result<PathBuf> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -159,8 +166,7 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
                 String::from_utf8_lossy(&out.stderr)
             );
         }
-        let report: Value = serde_json::from_slice(&std::fs::read(&json)?)
-            .with_context(|| format!("{}: bad report", json.display()))?;
+        let report = read_json(&json)?;
         let _ = writeln!(
             md,
             "### {}\n\n`magloc eval --format {} --survey <{} logs> --test <{} logs>`; map {:.1} % covered of {} cells.\n",
@@ -355,7 +361,7 @@ fn aalto_section(dir: &Path, work: &Path) -> Result<String> {
             );
             continue;
         }
-        let r: Value = serde_json::from_slice(&std::fs::read(&json)?)?;
+        let r = read_json(&json)?;
         let best = |v: &Value| -> Value {
             if v["mm_ins"].is_null() {
                 v["mm"].clone()

@@ -6,7 +6,8 @@ Input: the JSON lines of `cargo run --release -p magloc --example ilc_heading --
 tracks every 0.1 s). Per walk and solution (ins, mm_ins):
   - mean error as evaluated (truth points after the first);
   - the best rotation about the start point (angle, residual mean error);
-  - the best rotation + scale about the start point (angle, scale, residual mean error);
+  - the best rotation + scale about the start point (angle, scale, residual mean error),
+    and the best scale alone;
   - the angle between the truth-derived initial heading (first truth point to the first
     one >= 1 m away, as the pipeline does) and the walker's walking direction over the
     first 5 / 10 m of truth (chord from the start to the truth point at that arc length,
@@ -145,6 +146,7 @@ def analyse(w, sol):
     e = mean_err(1.0, pairs)
     th, e_rot = best_rotation(pairs)
     th_s, s, e_rs = best_rotation_scale(pairs, th)
+    e_scale = min(mean_err(k / 100, pairs) for k in range(50, 201))
     # The rotation fitted on the first 15 m of truth only (the start heading's share).
     early = []
     acc = 0.0
@@ -167,6 +169,7 @@ def analyse(w, sol):
         "sum": e * len(pairs),
         "rot_sum": e_rot * len(pairs),
         "rs_sum": e_rs * len(pairs),
+        "scale_sum": e_scale * len(pairs),
     }
     # The track's own direction over the first 5 / 10 m of truth, against the truth's.
     track = w[sol]
@@ -238,8 +241,10 @@ def summary(rows, label, long_m):
             pe = sum(r["sum"] for r in sel) / n
             pr = sum(r["rot_sum"] for r in sel) / n
             ps = sum(r["rs_sum"] for r in sel) / n
+            pc = sum(r["scale_sum"] for r in sel) / n
             print(f"  point-weighted mean ({sub}, {len(sel)} walks): {pe:.2f} m; rotated {pr:.2f} m "
-                  f"({pr / pe:.2f} x); rot+scale {ps:.2f} m ({ps / pe:.2f} x)")
+                  f"({pr / pe:.2f} x); scaled {pc:.2f} m ({pc / pe:.2f} x); "
+                  f"rot+scale {ps:.2f} m ({ps / pe:.2f} x)")
     # Correlation of the init-heading error with the best rotation of the INS.
     xs, ys = [], []
     for r in rows:

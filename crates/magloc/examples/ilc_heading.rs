@@ -60,20 +60,11 @@ fn main() -> Result<()> {
         let dir = data.join("ilc-site1").join(floor).join("path_data_files");
         let files = expand_logs(&[dir], format)?;
         for k in 0..FOLDS {
-            let (test, survey): (Vec<_>, Vec<_>) = files
-                .iter()
-                .enumerate()
-                .partition(|(i, _)| i % FOLDS == k);
+            let (test, survey): (Vec<_>, Vec<_>) =
+                files.iter().enumerate().partition(|(i, _)| i % FOLDS == k);
             let survey: Vec<PathBuf> = survey.into_iter().map(|(_, p)| p.clone()).collect();
             let opts = survey_read_options(format, &survey);
-            let map = build_survey_map(
-                &survey,
-                format,
-                &opts,
-                &calibrations,
-                &config,
-                &progress,
-            )?;
+            let map = build_survey_map(&survey, format, &opts, &calibrations, &config, &progress)?;
             for (_, path) in test {
                 let Ok(w) = load_walk(path, format, &opts) else {
                     continue;

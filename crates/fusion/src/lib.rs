@@ -31,6 +31,7 @@ pub mod metrics;
 mod navigator;
 mod runner;
 pub mod survey;
+mod walk_calib;
 
 pub use navigator::{
     AidReport, InputReport, IntegrationConfig, MatchEvent, NavInput, NavOutput, Navigator,

@@ -23,6 +23,7 @@ use mm_gn::{
 use serde::{Deserialize, Serialize};
 
 use crate::axis_hold::AxisHold;
+use crate::walk_calib::WalkCalib;
 use crate::FusionError;
 
 /// Settings of the INS/MM integration itself (the PDR, sequence and matcher have theirs).
@@ -216,6 +217,29 @@ pub struct IntegrationConfig {
     /// clearly changes nothing. Default 0 (measured: 2 left every real and synthetic
     /// figure as without the tracker, since the accepted matches see a damped offset).
     pub walk_offset_dead_zone_sigmas: f64,
+    /// Walk hard-iron calibration (beyond the paper; `crate::walk_calib`): prior
+    /// standard deviation, µT, of each body-frame component of a residual hard-iron bias
+    /// of the walk's magnetometer (what the phone's own calibration left, which turns
+    /// with the phone and so makes `m_h`'s error heading-dependent). Estimated by a
+    /// 3-state Kalman filter from the residuals (feature − map, through the Jacobian of
+    /// eq. 10 at each sample's attitude and field) of the accepted closed-loop matches
+    /// and removed from the closed loop's magnetometer (`Pdr::set_mag_bias`, on top of
+    /// the PDR's configured bias). 0 = off (default).
+    pub walk_calib_sigma_ut: f64,
+    /// Random walk of that bias, µT/√m walked, per component. Default 0.05.
+    pub walk_calib_rw_ut_sqrt_m: f64,
+    /// Standard deviation of the residual of one correlation length of a matched
+    /// sequence ([`IntegrationConfig::walk_calib_corr_m`]) about the bias model, µT.
+    /// Default 1.0.
+    pub walk_calib_obs_sigma_ut: f64,
+    /// The sequence points within this length, metres, count as one observation (the
+    /// map-vs-walk residual is correlated along the walk). Default 1.0.
+    pub walk_calib_corr_m: f64,
+    /// Largest bias applied per component, µT (the estimate is clamped). Default 5.
+    pub walk_calib_max_ut: f64,
+    /// Dead zone of the applied bias, in standard deviations of its estimate per
+    /// component (as [`IntegrationConfig::walk_offset_dead_zone_sigmas`]). Default 0.
+    pub walk_calib_dead_zone_sigmas: f64,
     /// A stand (no step for longer than this, s) restarts the closed loop's match
     /// sequence, and the sequence takes no sample until the next step. The INS heading jumps across a stand (a hand-held phone fidgets and
     /// turns while the walker waits; measured on IPIN 2023: median −9.5°, up to −38°),
@@ -362,6 +386,12 @@ impl Default for IntegrationConfig {
             walk_offset_rw_ut_sqrt_m: 0.2,
             walk_offset_obs_sigma_ut: 1.0,
             walk_offset_dead_zone_sigmas: 0.0,
+            walk_calib_sigma_ut: 0.0,
+            walk_calib_rw_ut_sqrt_m: 0.05,
+            walk_calib_obs_sigma_ut: 1.0,
+            walk_calib_corr_m: 1.0,
+            walk_calib_max_ut: 5.0,
+            walk_calib_dead_zone_sigmas: 0.0,
             restart_after_stand_s: 10.0,
             open_loop: true,
             tracking_after_accepted: 0,
@@ -682,6 +712,9 @@ pub struct Navigator {
     /// The walk offset of [`IntegrationConfig::walk_offset_sigma_ut`] (`None` when off)
     /// and a buffer of offset-corrected features for the plain closed-loop match.
     walk_offset: Option<WalkOffset>,
+    /// The walk hard-iron calibration of [`IntegrationConfig::walk_calib_sigma_ut`]
+    /// (`None` when off).
+    walk_calib: Option<WalkCalib>,
     offset_features: Vec<[f64; 2]>,
     offset_points: Vec<[f64; 2]>,
     /// Buffers of the re-acquisition hypotheses.
@@ -728,6 +761,7 @@ impl Navigator {
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
         let open_recovery = config.integration.open_gate_recovery_matches;
         let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
+        let walk_calib = WalkCalib::new(&config.integration);
         let axis_hold = AxisHold::new(config.integration.held_axes_rad(map));
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
@@ -774,6 +808,7 @@ impl Navigator {
             suspect_pivot_m: None,
             gyro_clipping: false,
             walk_offset,
+            walk_calib,
             offset_features: Vec::with_capacity(capacity),
             offset_points: Vec::with_capacity(capacity),
             hyp_points: Vec::with_capacity(capacity),
@@ -948,6 +983,7 @@ impl Navigator {
                     }
                 }
                 if let Some(out) = self.closed.push_mag(m)? {
+                    self.record_walk_calib(&out);
                     if self.matching {
                         self.closed_loop_mag(&out)?;
                     }
@@ -1321,6 +1357,7 @@ impl Navigator {
     /// Feeds the mean residual (raw feature − map, per channel, over the covered points)
     /// of the closed-loop sequence laid on the map by `placement` to the walk offset.
     fn observe_walk_offset(&mut self, placement: Rigid) {
+        self.observe_walk_calib(placement);
         let Some(map) = self.levels.first() else {
             return;
         };
@@ -1356,6 +1393,45 @@ impl Navigator {
     pub fn applied_walk_offset_ut(&self) -> Option<[f64; 2]> {
         let k = self.config.integration.walk_offset_dead_zone_sigmas;
         self.walk_offset.map(|w| w.applied_ut(k))
+    }
+
+    /// [`IntegrationConfig::walk_calib_sigma_ut`]: records a closed-loop magnetometer
+    /// output with the attitude it was computed with.
+    fn record_walk_calib(&mut self, out: &MagOutput) {
+        let (Some(c), Some(ins)) = (self.walk_calib.as_mut(), self.closed.ins()) else {
+            return;
+        };
+        let (roll, pitch) = ins.roll_pitch_rad();
+        c.record(out, roll, pitch, &self.config.integration);
+    }
+
+    /// [`IntegrationConfig::walk_calib_sigma_ut`]: an accepted closed-loop match laid the
+    /// sequence on the map by `placement`; the updated bias goes to the closed loop's PDR.
+    fn observe_walk_calib(&mut self, placement: Rigid) {
+        let (Some(c), Some(map)) = (self.walk_calib.as_mut(), self.levels.first()) else {
+            return;
+        };
+        let ic = &self.config.integration;
+        let spacing_m = self.config.sequence.spacing_m;
+        if let Some(b) = c.observe(&self.closed_sequence, placement, map, ic, spacing_m) {
+            let base = self.config.pdr.mag_bias_ut;
+            self.closed
+                .set_mag_bias([base[0] + b[0], base[1] + b[1], base[2] + b[2]]);
+        }
+    }
+
+    /// The walk hard-iron bias estimate `[b_x, b_y, b_z]`, µT (body frame), and the part
+    /// applied to the closed loop now; `None` when off
+    /// ([`IntegrationConfig::walk_calib_sigma_ut`] 0).
+    pub fn walk_calib_ut(&self) -> Option<([f64; 3], [f64; 3])> {
+        self.walk_calib
+            .as_ref()
+            .map(|c| (c.estimate_ut(), c.applied_ut()))
+    }
+
+    /// Accepted closed-loop matches that updated the walk hard-iron bias.
+    pub fn walk_calib_observations(&self) -> u64 {
+        self.walk_calib.as_ref().map_or(0, |c| c.observations())
     }
 
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {

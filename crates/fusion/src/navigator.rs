@@ -240,6 +240,9 @@ pub struct IntegrationConfig {
     /// Dead zone of the applied bias, in standard deviations of its estimate per
     /// component (as [`IntegrationConfig::walk_offset_dead_zone_sigmas`]). Default 0.
     pub walk_calib_dead_zone_sigmas: f64,
+    /// Gate on an accepted match's observation of the bias: the χ² (3 dof) of its score
+    /// against the estimate; larger is left out. 0 = no gate. Default 11.34 (99 %).
+    pub walk_calib_gate_chi2: f64,
     /// A stand (no step for longer than this, s) restarts the closed loop's match
     /// sequence, and the sequence takes no sample until the next step. The INS heading jumps across a stand (a hand-held phone fidgets and
     /// turns while the walker waits; measured on IPIN 2023: median −9.5°, up to −38°),
@@ -392,6 +395,7 @@ impl Default for IntegrationConfig {
             walk_calib_corr_m: 1.0,
             walk_calib_max_ut: 5.0,
             walk_calib_dead_zone_sigmas: 0.0,
+            walk_calib_gate_chi2: 11.34,
             restart_after_stand_s: 10.0,
             open_loop: true,
             tracking_after_accepted: 0,
@@ -1407,7 +1411,12 @@ impl Navigator {
 
     /// [`IntegrationConfig::walk_calib_sigma_ut`]: an accepted closed-loop match laid the
     /// sequence on the map by `placement`; the updated bias goes to the closed loop's PDR.
+    /// Not while the heading is suspect (after an IMU gap or clipping): the matches then
+    /// may fit a wrongly turned track, and the attitude itself may be off.
     fn observe_walk_calib(&mut self, placement: Rigid) {
+        if self.heading_suspect {
+            return;
+        }
         let (Some(c), Some(map)) = (self.walk_calib.as_mut(), self.levels.first()) else {
             return;
         };
@@ -1429,9 +1438,12 @@ impl Navigator {
             .map(|c| (c.estimate_ut(), c.applied_ut()))
     }
 
-    /// Accepted closed-loop matches that updated the walk hard-iron bias.
-    pub fn walk_calib_observations(&self) -> u64 {
-        self.walk_calib.as_ref().map_or(0, |c| c.observations())
+    /// Accepted closed-loop matches that updated the walk hard-iron bias, and those its
+    /// gate left out ([`IntegrationConfig::walk_calib_gate_chi2`]).
+    pub fn walk_calib_observations(&self) -> (u64, u64) {
+        self.walk_calib
+            .as_ref()
+            .map_or((0, 0), |c| (c.observations(), c.gated()))
     }
 
     fn closed_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {

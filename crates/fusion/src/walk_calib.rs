@@ -57,6 +57,8 @@ pub(crate) struct WalkCalib {
     /// Sequence points up to this time have been observed.
     observed_until_s: f64,
     observations: u64,
+    /// Observations refused by the gate.
+    gated: u64,
 }
 
 /// `∂[m_h, m_v]/∂m_b` of eq. 10 at the corrected body-frame field `m_b`.
@@ -85,6 +87,7 @@ impl WalkCalib {
             last_xy: None,
             observed_until_s: f64::NEG_INFINITY,
             observations: 0,
+            gated: 0,
         })
     }
 
@@ -172,9 +175,21 @@ impl WalkCalib {
         // The points of one correlation length count as one observation.
         let per_point = (spacing_m / ic.walk_calib_corr_m.max(spacing_m)).max(0.0);
         let w = per_point / ic.walk_calib_obs_sigma_ut.max(1e-3).powi(2);
-        let info = self.p_ut2.try_inverse()? + h * w;
+        // Score test of the observation against the estimate: y (scaled) has covariance
+        // H + H P H about zero when the model holds; a sequence whose residuals the bias
+        // does not explain (a wrong placement, a disturbed field) is left out.
+        let (hw, yw) = (h * w, y * w);
+        if ic.walk_calib_gate_chi2 > 0.0 {
+            let s = hw + hw * self.p_ut2 * hw + Matrix3::identity() * 1e-9;
+            let d2 = yw.dot(&(s.try_inverse()? * yw));
+            if !(d2 <= ic.walk_calib_gate_chi2) {
+                self.gated += 1;
+                return None;
+            }
+        }
+        let info = self.p_ut2.try_inverse()? + hw;
         let p_new = info.try_inverse()?;
-        let b_new = self.b_ut + p_new * y * w;
+        let b_new = self.b_ut + p_new * yw;
         if !b_new.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -201,6 +216,11 @@ impl WalkCalib {
     /// The bias applied now, µT (relative to the configured one).
     pub(crate) fn applied_ut(&self) -> [f64; 3] {
         self.applied_ut
+    }
+
+    /// Observations refused by [`IntegrationConfig::walk_calib_gate_chi2`].
+    pub(crate) fn gated(&self) -> u64 {
+        self.gated
     }
 
     /// Accepted matches that updated the estimate.

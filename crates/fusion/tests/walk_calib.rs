@@ -1,0 +1,160 @@
+//! The walk hard-iron calibration (`IntegrationConfig::walk_calib_sigma_ut`) end to end:
+//! a simulated walk over an exact synthetic map whose magnetometer reads the field plus a
+//! constant body-frame hard-iron bias (what a phone's own calibration leaves). The
+//! estimate finds the bias, the closed loop's features are corrected with it and it
+//! accepts more matches than without; with no bias in the data the estimate stays small.
+
+mod common;
+
+use fusion::{IntegrationConfig, NavInput, Solution};
+
+/// splitmix64 (no extra dev-dependency).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// A mid-latitude `[m_h, m_v]` plus Gaussian bumps 0.5-2.5 m wide over a 30 m square.
+struct Field {
+    bumps: Vec<([f64; 2], f64, [f64; 2])>,
+}
+
+impl Field {
+    fn new(seed: u64) -> Self {
+        let mut rng = Rng(seed);
+        let bumps = (0..400)
+            .map(|_| {
+                let w = rng.uniform(0.5, 2.5);
+                let a = 2.0 + 2.0 * w;
+                (
+                    [rng.uniform(-5.0, 35.0), rng.uniform(-5.0, 35.0)],
+                    1.0 / (2.0 * w * w),
+                    [a * rng.uniform(-1.0, 1.0), a * rng.uniform(-1.0, 1.0)],
+                )
+            })
+            .collect();
+        Self { bumps }
+    }
+
+    fn eval(&self, x: f64, y: f64) -> [f64; 2] {
+        let mut m = [25.0, -43.0];
+        for (c, k, a) in &self.bumps {
+            let d2 = (x - c[0]).powi(2) + (y - c[1]).powi(2);
+            if d2 * k < 12.0 {
+                let e = (-d2 * k).exp();
+                m[0] += a[0] * e;
+                m[1] += a[1] * e;
+            }
+        }
+        m
+    }
+}
+
+struct Outcome {
+    accepted: usize,
+    attempted: usize,
+    calib_ut: Option<([f64; 3], [f64; 3])>,
+}
+
+/// Three laps of a 14 m x 14 m loop; the magnetometer reads the field plus `bias_b_ut`
+/// in the body frame.
+fn run(bias_b_ut: [f64; 3], integration: IntegrationConfig) -> Outcome {
+    let field = Field::new(11);
+    let map = common::map_30m(|x, y| field.eval(x, y));
+    let plan = common::square_loop(3);
+    // ENU field whose [m_h, m_v] feature is the map's (horizontal part north).
+    let field_n = |p: [f64; 3]| {
+        let m = field.eval(p[0], p[1]);
+        [0.0, m[0], m[1]]
+    };
+    let (_, mut inputs) = common::simulated_inputs(&plan, &field_n, 4);
+    for input in &mut inputs {
+        if let NavInput::Mag(m) = input {
+            for (v, b) in m.field_ut.iter_mut().zip(bias_b_ut) {
+                *v += b;
+            }
+        }
+    }
+    let init = common::square_loop_start(0.0);
+    let config = common::with_integration(integration);
+    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
+    let closed = nav
+        .events()
+        .iter()
+        .filter(|e| e.solution == Solution::MmIns);
+    Outcome {
+        accepted: closed.clone().filter(|e| e.accepted).count(),
+        attempted: closed.count(),
+        calib_ut: nav.walk_calib_ut(),
+    }
+}
+
+fn calibrated() -> IntegrationConfig {
+    IntegrationConfig {
+        walk_calib_sigma_ut: 3.0,
+        ..IntegrationConfig::default()
+    }
+}
+
+#[test]
+fn a_body_frame_hard_iron_bias_is_estimated_and_removed() {
+    let bias = [2.0, -1.5, 1.0];
+    let off = run(bias, IntegrationConfig::default());
+    let on = run(bias, calibrated());
+    eprintln!(
+        "accepted: off {} of {}, on {} of {}; estimate {:?}",
+        off.accepted, off.attempted, on.accepted, on.attempted, on.calib_ut
+    );
+    assert_eq!(off.calib_ut, None);
+    let (estimate, applied) = on.calib_ut.expect("estimated");
+    for k in 0..3 {
+        assert!(
+            (estimate[k] - bias[k]).abs() < 0.5,
+            "component {k}: estimate {estimate:?}, bias {bias:?}"
+        );
+    }
+    // No dead zone by default, within the clamp: all of it is applied.
+    assert_eq!(applied, estimate);
+    assert!(
+        on.accepted > off.accepted,
+        "on {} vs off {}",
+        on.accepted,
+        off.accepted
+    );
+}
+
+#[test]
+fn without_a_bias_the_estimate_stays_small_and_the_clamp_holds() {
+    let on = run([0.0; 3], calibrated());
+    let (estimate, _) = on.calib_ut.expect("estimated");
+    let norm = estimate.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(norm < 0.4, "estimate {estimate:?}");
+    assert!(
+        on.accepted * 2 > on.attempted,
+        "{} of {}",
+        on.accepted,
+        on.attempted
+    );
+    // A bias beyond the clamp: the applied one stops at it.
+    let clamped = run(
+        [4.0, 0.0, 0.0],
+        IntegrationConfig {
+            walk_calib_max_ut: 1.0,
+            ..calibrated()
+        },
+    );
+    let (estimate, applied) = clamped.calib_ut.expect("estimated");
+    assert!(
+        applied.iter().all(|v| v.abs() <= 1.0),
+        "applied {applied:?}"
+    );
+    assert!(estimate[0] > 1.0, "estimate {estimate:?}");
+}

@@ -158,3 +158,28 @@ fn without_a_bias_the_estimate_stays_small_and_the_clamp_holds() {
     );
     assert!(estimate[0] > 1.0, "estimate {estimate:?}");
 }
+
+#[test]
+fn a_large_bias_is_found_too() {
+    // 5.4 µT: without the estimate the closed loop accepts almost nothing.
+    let bias = [4.0, -3.0, 2.0];
+    let off = run(bias, IntegrationConfig::default());
+    let on = run(bias, calibrated());
+    eprintln!(
+        "accepted: off {} of {}, on {} of {}; estimate {:?}",
+        off.accepted, off.attempted, on.accepted, on.attempted, on.calib_ut
+    );
+    let (estimate, _) = on.calib_ut.expect("estimated");
+    for k in 0..3 {
+        assert!(
+            (estimate[k] - bias[k]).abs() < 0.5,
+            "component {k}: estimate {estimate:?}, bias {bias:?}"
+        );
+    }
+    assert!(
+        on.accepted >= 4 * off.accepted.max(1),
+        "on {} vs off {}",
+        on.accepted,
+        off.accepted
+    );
+}

@@ -23,8 +23,10 @@
 //! `PoorFit`) and RMS residual, for the raw features, `b` fitted on the whole walk
 //! (in-sample), `b` fitted on the first half of the placed track and tested on the
 //! windows of the second half (out of sample, what an online estimate could get), the
-//! same with only the two horizontal components of `b`, and for comparison a constant
-//! `[m_h, m_v]` offset fitted on the first half. Per walk: the three `b` fits.
+//! same with only the two horizontal components of `b`, for comparison a constant
+//! `[m_h, m_v]` offset fitted on the first half, and causal fits: `b` from the 15, 30 or
+//! 60 m of placed track before each window (against the raw features of the same
+//! windows). Per walk: the three `b` fits.
 //!
 //! Environment: `MAGLOC_SHARED_DATA` (default `../shared/data` of the workspace),
 //! `WALK_BIAS_PRIOR_UT` (prior sigma of each component of `b`, µT; default 10).

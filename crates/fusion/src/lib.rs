@@ -15,6 +15,10 @@
 //! - [`survey`]: survey walks to map samples (eq. 10 features, eq. 11 or distance
 //!   interpolation between marks), for `mag_map::build_map`.
 //! - [`NavigatorConfig`]: plain serde structs with the paper's defaults.
+//! - Beyond the paper, aids of the closed loop, each a field of [`IntegrationConfig`]:
+//!   heading fixes from the matches' rotation, the walkable-area constraint
+//!   (`coverage_sigma`), a heading hold on the building's axes (`axis_hold_*`), and
+//!   point-wise field updates while tracking (`field_sigma_ut`).
 //!
 //! ```no_run
 //! use fusion::{run, NavigatorConfig};
@@ -27,6 +31,7 @@
 //! ```
 
 mod axis_hold;
+mod field_update;
 pub mod metrics;
 mod navigator;
 mod runner;

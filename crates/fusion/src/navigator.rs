@@ -23,6 +23,7 @@ use mm_gn::{
 use serde::{Deserialize, Serialize};
 
 use crate::axis_hold::AxisHold;
+use crate::field_update;
 use crate::FusionError;
 
 /// Settings of the INS/MM integration itself (the PDR, sequence and matcher have theirs).
@@ -305,6 +306,27 @@ pub struct IntegrationConfig {
     /// The building's axis, degrees CCW from map +x (any of its four directions); `None`
     /// (default): the map's coverage axes.
     pub axis_deg: Option<f64>,
+    /// Field updates while tracking (beyond the paper; `fusion::field_update`): once the
+    /// closed loop is locked (its last [`IntegrationConfig::field_after_accepted`]
+    /// matches accepted, the heading not suspect, the position sigma at most
+    /// [`IntegrationConfig::field_max_sigma_m`]), new points of its sequence are also
+    /// EKF measurements: the map's `[m_h, m_v]` at the filter's position against the
+    /// point's feature (less the walk offset), linearised over the position covariance
+    /// by sigma points. This is the standard deviation of one point's feature about the
+    /// map, µT (the nonlinearity's share is added to it); 0 = off.
+    pub field_sigma_ut: f64,
+    /// See [`IntegrationConfig::field_sigma_ut`]: accepted closed-loop matches in a row
+    /// that lock the closed loop. Default 2.
+    pub field_after_accepted: usize,
+    /// See [`IntegrationConfig::field_sigma_ut`]: largest horizontal position sigma
+    /// (root of the trace of its covariance) for an update, metres. Default 0.5.
+    pub field_max_sigma_m: f64,
+    /// See [`IntegrationConfig::field_sigma_ut`]: one update every this many new
+    /// sequence points (0.1 m apart). Default 2.
+    pub field_every_points: usize,
+    /// See [`IntegrationConfig::field_sigma_ut`]: gate of one update's innovation
+    /// (Mahalanobis², 2 dof). Default χ²₂ 99 %.
+    pub field_gate_mahalanobis2: f64,
 }
 
 impl IntegrationConfig {
@@ -376,6 +398,11 @@ impl Default for IntegrationConfig {
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
             axis_deg: None,
+            field_sigma_ut: 0.0,
+            field_after_accepted: 2,
+            field_max_sigma_m: 0.5,
+            field_every_points: 2,
+            field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
         }
     }
 }
@@ -499,6 +526,8 @@ pub struct AidReport {
     /// Attempts with the tracking matcher
     /// ([`IntegrationConfig::tracking_after_accepted`]).
     pub tracking_attempts: u64,
+    /// Field updates while tracking ([`IntegrationConfig::field_sigma_ut`]).
+    pub field_updates: u64,
 }
 
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
@@ -696,6 +725,11 @@ pub struct Navigator {
     /// axis) and its updates so far.
     axis_hold: Option<AxisHold>,
     axis_hold_updates: u64,
+    /// [`IntegrationConfig::field_sigma_ut`]: time of the newest sequence point seen,
+    /// points seen, and updates applied.
+    field_last_t_s: Option<f64>,
+    field_points: u64,
+    field_updates: u64,
 }
 
 /// Time bookkeeping of one input stream.
@@ -785,6 +819,9 @@ impl Navigator {
             mag_clock: StreamClock::default(),
             axis_hold,
             axis_hold_updates: 0,
+            field_last_t_s: None,
+            field_points: 0,
+            field_updates: 0,
         })
     }
 
@@ -1114,6 +1151,7 @@ impl Navigator {
             axis_hold_updates: self.axis_hold_updates,
             reacquire_searches: self.reacquire_searches,
             tracking_attempts: self.tracking_attempts,
+            field_updates: self.field_updates,
         }
     }
 
@@ -1320,6 +1358,73 @@ impl Navigator {
 
     /// Feeds the mean residual (raw feature − map, per channel, over the covered points)
     /// of the closed-loop sequence laid on the map by `placement` to the walk offset.
+    /// [`IntegrationConfig::field_sigma_ut`]: the newest sequence point, when it is new,
+    /// due and the closed loop locked, as a measurement of the filter's position; the
+    /// sequence follows the correction.
+    fn field_update(&mut self) -> Result<(), FusionError> {
+        let ic = self.config.integration;
+        if !(ic.field_sigma_ut > 0.0) {
+            return Ok(());
+        }
+        let Some(q) = self.closed_sequence.newest().copied() else {
+            return Ok(());
+        };
+        if self.field_last_t_s == Some(q.t_s) {
+            return Ok(());
+        }
+        self.field_last_t_s = Some(q.t_s);
+        self.field_points += 1;
+        if self.field_points % ic.field_every_points.max(1) as u64 != 0
+            || self.heading_suspect
+            || !self.last_closed_accepted(ic.field_after_accepted.max(1))
+        {
+            return Ok(());
+        }
+        let Some(before) = self.closed.state() else {
+            return Ok(());
+        };
+        let cov = horizontal(&before.pos_cov_m2);
+        if !(cov[0][0] + cov[1][1] <= ic.field_max_sigma_m.powi(2)) {
+            return Ok(());
+        }
+        let Some(lin) = self
+            .levels
+            .first()
+            .and_then(|map| field_update::linearise(map, q.position_m, cov))
+        else {
+            return Ok(());
+        };
+        let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+        // δz = h(x̂) − z̃: the map at the estimate minus the measured feature.
+        let misclosure = [
+            lin.value_ut[0] - (q.feature_ut[0] - off[0]),
+            lin.value_ut[1] - (q.feature_ut[1] - off[1]),
+        ];
+        let var = ic.field_sigma_ut.powi(2);
+        let n = lin.nonlinear_var_ut2;
+        let r = [[var + n[0][0], n[0][1]], [n[1][0], var + n[1][1]]];
+        let applied = self.closed.update_position_linear_2d(
+            misclosure,
+            lin.jacobian,
+            r,
+            ic.field_gate_mahalanobis2,
+        )?;
+        if applied.is_none() {
+            return Ok(());
+        }
+        self.field_updates += 1;
+        if let Some(after) = self.closed.state() {
+            // Keep the sequence on the corrected track.
+            let now = [before.pos_n_m[0], before.pos_n_m[1]];
+            self.closed_sequence.transform(
+                now,
+                after.heading_rad - before.heading_rad,
+                [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
+            );
+        }
+        Ok(())
+    }
+
     fn observe_walk_offset(&mut self, placement: Rigid) {
         let Some(map) = self.levels.first() else {
             return;
@@ -1387,10 +1492,12 @@ impl Navigator {
             Ok(t) => t,
             Err(_) => return Ok(()),
         };
+        self.field_update()?;
         if !trigger {
             return Ok(());
         }
-        // Nothing has changed the PDR since the sample: the state of that instant.
+        // Only a field update has changed the PDR since the sample (and then the
+        // sequence followed it): the state of that instant.
         let Some(state) = self.closed.state() else {
             return Ok(());
         };
@@ -1881,7 +1988,7 @@ const SUSPECT_CLEARED_AFTER: usize = 5;
 
 /// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
 /// to zero).
-fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+pub(crate) fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
     let (a, d) = (m[0][0], m[1][1]);
     let b = 0.5 * (m[0][1] + m[1][0]);
     let mean = 0.5 * (a + d);

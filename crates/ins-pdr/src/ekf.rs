@@ -445,8 +445,12 @@ impl ErrorEkf {
         let k = chol.solve(&pht.transpose()).transpose();
         let dx = k * z;
         let mahalanobis2 = z.dot(&chol.solve(z));
-        let a = StateCov::identity() - k * h;
-        let p = a * self.p * a.transpose() + k * r * k.transpose();
+        // Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ, expanded so that it costs O(n² M)
+        // instead of two n×n×n products: P − K (HP) − (HP)ᵀ Kᵀ + K S Kᵀ, with
+        // HP = (P Hᵀ)ᵀ and S = H P Hᵀ + R (the same terms, summed in another order).
+        let kpht = k * pht.transpose();
+        let ksk = (k * s) * k.transpose();
+        let p = self.p - kpht - kpht.transpose() + ksk;
         self.p = 0.5 * (p + p.transpose());
         Ok(UpdateOutcome { dx, mahalanobis2 })
     }

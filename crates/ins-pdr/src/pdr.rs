@@ -1547,19 +1547,48 @@ impl Pdr {
     pub fn update_position_2d(&mut self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position2(ins, ekf, pos_m, cov_m2)?;
-        self.step_acc.absorb(&o.dx);
+        self.after_position_fix(&o.dx);
+        Ok(o.mahalanobis2)
+    }
+
+    /// A measurement linear in the horizontal position error, gated: misclosure
+    /// `z = h(x̂) − z̃ ≈ G δr_xy + n` with `g[i] = [∂h_i/∂x, ∂h_i/∂y]` and covariance
+    /// `cov` (e.g. a magnetic map's value at the estimated position minus the measured
+    /// feature, with the map's gradient). Returns `Ok(Some(d²))` when applied, `Ok(None)`
+    /// when the innovation's Mahalanobis² exceeds `max_mahalanobis2`. Like a position fix
+    /// it feeds the step-length scale of [`PdrConfig::step_scale_gain`].
+    pub fn update_position_linear_2d(
+        &mut self,
+        misclosure: [f64; 2],
+        g: [[f64; 2]; 2],
+        cov: [[f64; 2]; 2],
+        max_mahalanobis2: f64,
+    ) -> Result<Option<f64>> {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let Some(o) = updates::position2_linear(ins, ekf, misclosure, g, cov, max_mahalanobis2)?
+        else {
+            return Ok(None);
+        };
+        self.after_position_fix(&o.dx);
+        Ok(Some(o.mahalanobis2))
+    }
+
+    /// Bookkeeping after a position update that injected `dx`: the step accumulator
+    /// absorbs it, and the step-length scale of [`PdrConfig::step_scale_gain`] takes its
+    /// along-track part over the distance walked since the previous fix.
+    fn after_position_fix(&mut self, dx: &crate::ekf::StateVec) {
+        self.step_acc.absorb(dx);
         let gain = self.cfg.step_scale_gain;
-        if gain > 0.0 {
+        if let (true, Some((ins, _))) = (gain > 0.0, self.nav.as_ref()) {
             // The correction is −δr (δr = estimate − truth); along the walking direction
             // (body +y, heading CCW from east) it is positive when the track lagged.
             let h = ins.heading_rad() + self.step_acc.walk_angle_rad();
-            let along_m = -(o.dx[POS.start] * h.cos() + o.dx[POS.start + 1] * h.sin());
+            let along_m = -(dx[POS.start] * h.cos() + dx[POS.start + 1] * h.sin());
             let rel = along_m / self.dist_since_fix_m.max(0.5);
             let [lo, hi] = self.cfg.step_scale_limits;
             self.step_scale = (self.step_scale * (1.0 + gain * rel)).clamp(lo, hi);
         }
         self.dist_since_fix_m = 0.0;
-        Ok(o.mahalanobis2)
     }
 
     /// The scale on the step-velocity speed (1 unless `PdrConfig::step_scale_gain` > 0).

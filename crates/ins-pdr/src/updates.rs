@@ -496,6 +496,33 @@ pub fn position2(
     apply(ins, out)
 }
 
+/// A measurement linear in the horizontal position error: misclosure
+/// `z = h(x̂) − z̃ ≈ G δr_xy + n`, `n ~ N(0, R)`, with `g[i] = [∂h_i/∂x, ∂h_i/∂y]`
+/// (e.g. a map value at the estimated position against the measured one, with the map's
+/// gradient). Returns `None`, without updating, when the innovation's Mahalanobis²
+/// exceeds `max_mahalanobis2`.
+pub fn position2_linear(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    misclosure: [f64; 2],
+    g: [[f64; 2]; 2],
+    cov: [[f64; 2]; 2],
+    max_mahalanobis2: f64,
+) -> Result<Option<UpdateOutcome>> {
+    check_finite("linear position measurement", &misclosure)?;
+    let z = Vector2::new(misclosure[0], misclosure[1]);
+    let mut h = SMatrix::<f64, 2, N_STATES>::zeros();
+    h.fixed_view_mut::<2, 2>(0, POS.start)
+        .copy_from(&Matrix2::new(g[0][0], g[0][1], g[1][0], g[1][1]));
+    let r = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
+    let r = 0.5 * (r + r.transpose());
+    if ekf.mahalanobis2(&z, &h, &r)? > max_mahalanobis2 {
+        return Ok(None);
+    }
+    let out = ekf.update("linear position", &z, &h, &r);
+    apply(ins, out).map(Some)
+}
+
 /// 3-D position update (eqs. 25-27), `H = [I 0]`.
 pub fn position3(
     ins: &mut Ins,

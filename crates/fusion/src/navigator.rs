@@ -313,10 +313,15 @@ pub struct IntegrationConfig {
     /// EKF measurements: the map's `[m_h, m_v]` at the filter's position against the
     /// point's feature (less the walk offset), linearised over the position covariance
     /// by sigma points. This is the standard deviation of one point's feature about the
-    /// map, µT (the nonlinearity's share is added to it); 0 = off.
+    /// map, µT (the nonlinearity's share is added to it); 0 = off. Default 2 (measured in
+    /// `docs/results.md`, "Field updates while tracking": synthetic MM/INS RMS A / B / C
+    /// 0.38 / 0.27 / 0.23 → 0.27 / 0.27 / 0.20 m, the real sets unchanged within their
+    /// noise, no false accept in the faults; 1-1.5 µT or every point make the filter
+    /// over-confident, and building B worse).
     pub field_sigma_ut: f64,
     /// See [`IntegrationConfig::field_sigma_ut`]: accepted closed-loop matches in a row
-    /// that lock the closed loop. Default 2.
+    /// that lock the closed loop. Default 3 (2 gave one false accept in the `map-hole`
+    /// fault, through a gate recovery).
     pub field_after_accepted: usize,
     /// See [`IntegrationConfig::field_sigma_ut`]: largest horizontal position sigma
     /// (root of the trace of its covariance) for an update, metres. Default 0.5.
@@ -398,8 +403,8 @@ impl Default for IntegrationConfig {
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
             axis_deg: None,
-            field_sigma_ut: 0.0,
-            field_after_accepted: 2,
+            field_sigma_ut: 2.0,
+            field_after_accepted: 3,
             field_max_sigma_m: 0.5,
             field_every_points: 2,
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),

@@ -1,7 +1,7 @@
 //! Field updates while tracking (`IntegrationConfig::field_sigma_ut`): a simulated walk of
 //! two laps of a 14 m square on a map whose field is the simulation's, with a step length
 //! 8 % off the PDR's model so that the track drifts along between the matches. With the
-//! updates on, the closed loop is corrected between its 7 m matches too: its track is
+//! updates on (the default), the closed loop is corrected between its 7 m matches too: its track is
 //! closer to the truth, and off they never run.
 
 mod common;
@@ -79,11 +79,12 @@ fn walk(integration: IntegrationConfig) -> Outcome {
 
 #[test]
 fn field_updates_correct_the_track_between_matches() {
-    let off = walk(IntegrationConfig::default());
-    let on = walk(IntegrationConfig {
-        field_sigma_ut: 1.5,
+    let off = walk(IntegrationConfig {
+        field_sigma_ut: 0.0,
         ..IntegrationConfig::default()
     });
+    // On by default.
+    let on = walk(IntegrationConfig::default());
     eprintln!(
         "closed-loop RMS after the first fix: off {:.3} m ({} accepted), on {:.3} m ({} accepted, {} field updates)",
         off.rms_m,

@@ -359,6 +359,16 @@ pub struct IntegrationConfig {
     /// See [`IntegrationConfig::field_sigma_ut`]: gate of one update's innovation
     /// (Mahalanobis², 2 dof). Default χ²₂ 99 %.
     pub field_gate_mahalanobis2: f64,
+    /// While the closed loop is field-locked (the condition of the field updates of
+    /// [`IntegrationConfig::field_sigma_ut`]: the heading not suspect, the last
+    /// [`IntegrationConfig::field_after_accepted`] closed-loop matches accepted), only
+    /// every this many-th trigger runs a match attempt; the others only apply the
+    /// walkable-area constraint ([`IntegrationConfig::coverage_sigma`]). The count
+    /// starts afresh whenever the lock is lost. Saves matching work while the field
+    /// updates keep the track; with them off the closed loop simply gets fewer fixes.
+    /// Default 1 (every trigger; measured in `docs/results.md`, "Fewer matches while
+    /// field-locked").
+    pub field_match_every: usize,
 }
 
 impl IntegrationConfig {
@@ -442,6 +452,7 @@ impl Default for IntegrationConfig {
             field_max_sigma_m: 0.5,
             field_every_points: 2,
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
+            field_match_every: 1,
         }
     }
 }
@@ -567,6 +578,9 @@ pub struct AidReport {
     pub tracking_attempts: u64,
     /// Field updates while tracking ([`IntegrationConfig::field_sigma_ut`]).
     pub field_updates: u64,
+    /// Closed-loop triggers without a match attempt while field-locked
+    /// ([`IntegrationConfig::field_match_every`]).
+    pub field_skipped_attempts: u64,
 }
 
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
@@ -772,6 +786,10 @@ pub struct Navigator {
     field_last_t_s: Option<f64>,
     field_points: u64,
     field_updates: u64,
+    /// [`IntegrationConfig::field_match_every`]: triggers since the closed loop became
+    /// field-locked, and the triggers that skipped their attempt.
+    locked_triggers: u64,
+    field_skipped_attempts: u64,
 }
 
 /// Time bookkeeping of one input stream.
@@ -866,6 +884,8 @@ impl Navigator {
             field_last_t_s: None,
             field_points: 0,
             field_updates: 0,
+            locked_triggers: 0,
+            field_skipped_attempts: 0,
         })
     }
 
@@ -896,6 +916,12 @@ impl Navigator {
         self.tracking_attempts
     }
 
+    /// Closed-loop triggers that skipped their match attempt while field-locked
+    /// ([`IntegrationConfig::field_match_every`]).
+    pub fn field_skipped_attempts(&self) -> u64 {
+        self.field_skipped_attempts
+    }
+
     /// Walkable-area position updates made so far ([`IntegrationConfig::coverage_sigma`]).
     pub fn coverage_updates(&self) -> u64 {
         self.coverage_updates
@@ -924,6 +950,7 @@ impl Navigator {
         self.gated_corrections.clear();
         self.output_offset_m = [0.0; 2];
         self.attempts_since_match = 0;
+        self.locked_triggers = 0;
         self.reacquire_run = 0;
         self.reacquire_pending.clear();
         self.suspect_pending = None;
@@ -1197,6 +1224,7 @@ impl Navigator {
             reacquire_searches: self.reacquire_searches,
             tracking_attempts: self.tracking_attempts,
             field_updates: self.field_updates,
+            field_skipped_attempts: self.field_skipped_attempts,
         }
     }
 
@@ -1356,6 +1384,23 @@ impl Navigator {
             self.gated_corrections.iter().copied(),
             ic.gate_recovery_agree_m,
         )
+    }
+
+    /// [`IntegrationConfig::field_match_every`]: whether this trigger skips its match
+    /// attempt, the closed loop being field-locked and the trigger not the N-th.
+    fn skip_locked_attempt(&mut self) -> bool {
+        let ic = self.config.integration;
+        let every = ic.field_match_every.max(1) as u64;
+        let locked =
+            !self.heading_suspect && self.last_closed_accepted(ic.field_after_accepted.max(1));
+        if !locked {
+            self.locked_triggers = 0;
+            return false;
+        }
+        self.locked_triggers += 1;
+        let skip = self.locked_triggers % every != 0;
+        self.field_skipped_attempts += u64::from(skip);
+        skip
     }
 
     /// Whether the last `n` closed-loop attempts were all accepted.
@@ -1596,6 +1641,9 @@ impl Navigator {
         };
         let cov = horizontal(&state.pos_cov_m2);
         self.coverage_constraint(p)?;
+        if self.skip_locked_attempt() {
+            return Ok(());
+        }
         let grown = prior_growth_m(&self.config.integration, self.walked_since_match_m).powi(2);
         let prior = self.prior_from([
             [cov[0][0] + grown, cov[0][1]],

@@ -369,6 +369,11 @@ pub struct IntegrationConfig {
     /// Default 1 (every trigger; measured in `docs/results.md`, "Fewer matches while
     /// field-locked").
     pub field_match_every: usize,
+    /// See [`IntegrationConfig::field_match_every`]: attempts are skipped only while the
+    /// last accepted closed-loop match corrected the filter's position by at most this
+    /// much, metres (the field updates kept the track between the matches); 0 = no
+    /// limit. Default 0.
+    pub field_match_max_correction_m: f64,
 }
 
 impl IntegrationConfig {
@@ -453,6 +458,7 @@ impl Default for IntegrationConfig {
             field_every_points: 2,
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
             field_match_every: 1,
+            field_match_max_correction_m: 0.0,
         }
     }
 }
@@ -790,6 +796,8 @@ pub struct Navigator {
     /// field-locked, and the triggers that skipped their attempt.
     locked_triggers: u64,
     field_skipped_attempts: u64,
+    /// Size of the last accepted closed-loop match's position correction, m.
+    last_correction_m: f64,
 }
 
 /// Time bookkeeping of one input stream.
@@ -886,6 +894,7 @@ impl Navigator {
             field_updates: 0,
             locked_triggers: 0,
             field_skipped_attempts: 0,
+            last_correction_m: 0.0,
         })
     }
 
@@ -1391,8 +1400,11 @@ impl Navigator {
     fn skip_locked_attempt(&mut self) -> bool {
         let ic = self.config.integration;
         let every = ic.field_match_every.max(1) as u64;
-        let locked =
-            !self.heading_suspect && self.last_closed_accepted(ic.field_after_accepted.max(1));
+        let small = !(ic.field_match_max_correction_m > 0.0)
+            || self.last_correction_m <= ic.field_match_max_correction_m;
+        let locked = small
+            && !self.heading_suspect
+            && self.last_closed_accepted(ic.field_after_accepted.max(1));
         if !locked {
             self.locked_triggers = 0;
             return false;
@@ -1788,6 +1800,7 @@ impl Navigator {
                 event.recovered = true;
             }
             if passed || recovered {
+                self.last_correction_m = correction[0].hypot(correction[1]);
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
                 self.walked_since_match_m = 0.0;

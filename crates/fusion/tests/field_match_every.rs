@@ -3,7 +3,8 @@
 //! with a step length 8 % off the PDR's model. With 3, only every third trigger of a
 //! locked run (the last three closed-loop matches accepted) makes an attempt: two
 //! triggers are skipped for each locked attempt, the walk's triggers stay the same, and
-//! the field updates keep the track about as close to the truth.
+//! the field updates keep the track about as close to the truth. With a limit on the
+//! last accepted match's correction (`field_match_max_correction_m`) fewer are skipped.
 
 mod common;
 
@@ -21,7 +22,7 @@ fn field_n(p: [f64; 3]) -> [f64; 3] {
 
 /// The navigator after the walk, and the RMS horizontal error of its closed-loop
 /// outputs after the first accepted match, m.
-fn walk(field_match_every: usize) -> (Navigator, f64) {
+fn walk(field_match_every: usize, field_match_max_correction_m: f64) -> (Navigator, f64) {
     let plan = common::square_loop(2);
     let (kin, inputs) = common::simulated_inputs(&plan, &field_n, 5);
     let map = common::map_30m(|x, y| {
@@ -30,6 +31,7 @@ fn walk(field_match_every: usize) -> (Navigator, f64) {
     });
     let mut config = common::with_integration(IntegrationConfig {
         field_match_every,
+        field_match_max_correction_m,
         ..IntegrationConfig::default()
     });
     // The walker's strides are 8 % longer than the PDR's step-length model says.
@@ -77,10 +79,10 @@ fn closed(nav: &Navigator) -> Vec<bool> {
 
 #[test]
 fn locked_runs_attempt_every_third_trigger_and_track_as_well() {
-    let (every, rms_every) = walk(1);
+    let (every, rms_every) = walk(1, 0.0);
     assert_eq!(every.field_skipped_attempts(), 0);
     assert_eq!(every.aids().field_skipped_attempts, 0);
-    let (third, rms_third) = walk(3);
+    let (third, rms_third) = walk(3, 0.0);
     let (a1, a3) = (closed(&every), closed(&third));
     let after = IntegrationConfig::default().field_after_accepted;
     // Attempts made while locked: those after `after` accepted ones in a row.
@@ -118,4 +120,22 @@ fn locked_runs_attempt_every_third_trigger_and_track_as_well() {
         rms_third <= 1.25 * rms_every + 0.05,
         "{rms_third:.3} vs {rms_every:.3}"
     );
+}
+
+#[test]
+fn a_correction_limit_skips_only_after_small_corrections() {
+    let (free, _) = walk(3, 0.0);
+    let (limited, rms_limited) = walk(3, 0.1);
+    let (none, _) = walk(3, 1e-9);
+    eprintln!(
+        "skipped: no limit {}, 0.1 m {}, 1e-9 m {}; RMS with 0.1 m {rms_limited:.3} m",
+        free.field_skipped_attempts(),
+        limited.field_skipped_attempts(),
+        none.field_skipped_attempts()
+    );
+    // No accepted match corrects the filter by less than a nanometre.
+    assert_eq!(none.field_skipped_attempts(), 0);
+    assert!(limited.field_skipped_attempts() > 0);
+    assert!(limited.field_skipped_attempts() < free.field_skipped_attempts());
+    assert!(rms_limited < 0.5, "{rms_limited:.3}");
 }

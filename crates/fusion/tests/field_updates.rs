@@ -83,8 +83,12 @@ fn field_updates_correct_the_track_between_matches() {
         field_sigma_ut: 0.0,
         ..IntegrationConfig::default()
     });
-    // On by default.
-    let on = walk(IntegrationConfig::default());
+    // On by default; every trigger matched (`field_match_every` 1) so that the
+    // accepted matches compare one to one.
+    let on = walk(IntegrationConfig {
+        field_match_every: 1,
+        ..IntegrationConfig::default()
+    });
     eprintln!(
         "closed-loop RMS after the first fix: off {:.3} m ({} accepted), on {:.3} m ({} accepted, {} field updates)",
         off.rms_m,

@@ -78,7 +78,12 @@ fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
     };
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 4);
     let init = common::square_loop_start(0.0);
-    let config = common::with_integration(integration);
+    // Every trigger matched (`field_match_every` 1): the accepted matches of two runs
+    // compare one to one.
+    let config = common::with_integration(IntegrationConfig {
+        field_match_every: 1,
+        ..integration
+    });
     let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
     let closed = nav
         .events()

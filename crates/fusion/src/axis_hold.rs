@@ -33,6 +33,15 @@ impl AxisHold {
         })
     }
 
+    /// A hold whose axes are given at each step ([`AxisHold::on_step_with`]): the local
+    /// axes of [`crate::IntegrationConfig::axis_local_radius_m`].
+    pub(crate) fn local() -> Self {
+        AxisHold {
+            axes_rad: Vec::new(),
+            recent_rad: VecDeque::new(),
+        }
+    }
+
     /// Forgets the recent steps (a pose reset).
     pub(crate) fn clear(&mut self) {
         self.recent_rad.clear();
@@ -44,6 +53,26 @@ impl AxisHold {
     /// [`IntegrationConfig::axis_hold_capture_deg`] of the nearest axis direction: this
     /// heading turned by the mean's offset from that direction.
     pub(crate) fn on_step(&mut self, heading_rad: f64, ic: &IntegrationConfig) -> Option<f64> {
+        let mean = self.straight_mean(heading_rad, ic)?;
+        hold_target(heading_rad, mean, &self.axes_rad, ic)
+    }
+
+    /// [`AxisHold::on_step`] with the axes `axes` (e.g. where the walker is), not the
+    /// hold's own; `axes` is only asked for when the last steps were straight.
+    pub(crate) fn on_step_with(
+        &mut self,
+        heading_rad: f64,
+        ic: &IntegrationConfig,
+        axes: impl FnOnce() -> Vec<f64>,
+    ) -> Option<f64> {
+        let mean = self.straight_mean(heading_rad, ic)?;
+        hold_target(heading_rad, mean, &axes(), ic)
+    }
+
+    /// Takes the heading at a step; the mean heading of the last
+    /// [`IntegrationConfig::axis_hold_steps`] steps when they all lie within
+    /// [`IntegrationConfig::axis_hold_straight_deg`] of it.
+    fn straight_mean(&mut self, heading_rad: f64, ic: &IntegrationConfig) -> Option<f64> {
         let n = ic.axis_hold_steps.max(1);
         self.recent_rad.push_back(heading_rad);
         while self.recent_rad.len() > n {
@@ -61,21 +90,28 @@ impl AxisHold {
                 .sum::<f64>()
                 / n as f64;
         let straight = ic.axis_hold_straight_deg.to_radians();
-        if self
+        (!self
             .recent_rad
             .iter()
-            .any(|&h| wrap_pi(h - mean).abs() > straight)
-        {
-            return None;
-        }
-        // Offset of the mean from the nearest of the axes' directions.
-        let off = self
-            .axes_rad
-            .iter()
-            .map(|&a| (mean - a + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0)
-            .min_by(|a, b| a.abs().total_cmp(&b.abs()))?;
-        (off.abs() < ic.axis_hold_capture_deg.to_radians()).then_some(heading_rad - off)
+            .any(|&h| wrap_pi(h - mean).abs() > straight))
+        .then_some(mean)
     }
+}
+
+/// The heading to hold after a straight run of mean heading `mean_rad` ending at
+/// `heading_rad`: turned by the mean's offset from the nearest direction of `axes_rad`,
+/// when that is within [`IntegrationConfig::axis_hold_capture_deg`].
+fn hold_target(
+    heading_rad: f64,
+    mean_rad: f64,
+    axes_rad: &[f64],
+    ic: &IntegrationConfig,
+) -> Option<f64> {
+    let off = axes_rad
+        .iter()
+        .map(|&a| (mean_rad - a + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0)
+        .min_by(|a, b| a.abs().total_cmp(&b.abs()))?;
+    (off.abs() < ic.axis_hold_capture_deg.to_radians()).then_some(heading_rad - off)
 }
 
 #[cfg(test)]

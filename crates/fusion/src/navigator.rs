@@ -16,7 +16,7 @@
 
 use ins_pdr::ekf::POS;
 use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
-use mag_map::{MagMap, MapPyramid};
+use mag_map::{LocalAxes, MagMap, MapPyramid};
 use mm_gn::{
     Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, Sequence, SequenceConfig,
 };
@@ -96,7 +96,10 @@ pub struct IntegrationConfig {
     /// refused by the EKF gate, and they agree on the correction (see
     /// `gate_recovery_agree_m`), the filter is taken to be over-confident: its position
     /// sigma is raised to the size of the correction and the newest match is applied.
-    /// 0 = never. Default 3.
+    /// 0 = never. Default 4 (3 until session 6: with the local axes it let three
+    /// consecutive matches 3.6-3.9 m off, which share most of their 7 m of data, override
+    /// a filter 0.7 m from the truth in the `map-hole` fault; 4 changes no fault's
+    /// recovery and no synthetic figure, and costs IPIN 0.08 ± 0.04 m over the folds).
     pub gate_recovery_matches: usize,
     /// How far the corrections (match minus filter position) of those gated matches may
     /// lie from their mean, metres. Default 1.0.
@@ -333,6 +336,24 @@ pub struct IntegrationConfig {
     /// The building's axis, degrees CCW from map +x (any of its four directions); `None`
     /// (default): the map's coverage axes.
     pub axis_deg: Option<f64>,
+    /// Local axes for the hold of [`IntegrationConfig::axis_hold_sigma_deg`]: > 0, the
+    /// covered area's own axis near the walker decides which axis is held (the edges
+    /// within this many metres of the covered node nearest to the position,
+    /// [`mag_map::MagMap::local_axes`], when their strength reaches
+    /// [`IntegrationConfig::axis_hold_min_strength`]; else nothing is held): a building
+    /// axis ([`IntegrationConfig::held_axes_rad`]) only where the local one agrees with it
+    /// within [`IntegrationConfig::axis_local_agree_deg`], and where none does, the local
+    /// axis itself if its strength reaches [`IntegrationConfig::axis_local_own_strength`]
+    /// (a corridor that does not follow the building's axes). 0 = the building's axes
+    /// everywhere (as with an explicit [`IntegrationConfig::axis_deg`]). Default 5 (`docs/results.md`, "Local axes": 14 cv folds MM/INS mean
+    /// Σ 13.35 → 12.27 m with `gate_recovery_matches` 4).
+    pub axis_local_radius_m: f64,
+    /// See [`IntegrationConfig::axis_local_radius_m`], degrees. Default 10.
+    pub axis_local_agree_deg: f64,
+    /// See [`IntegrationConfig::axis_local_radius_m`]. Default 0.6 (the mean resultant
+    /// length of the edge orientations modulo 90°: about 1 in a corridor or at a
+    /// right-angled junction).
+    pub axis_local_own_strength: f64,
     /// Field updates while tracking (beyond the paper; `fusion::field_update`): once the
     /// closed loop is locked (its last [`IntegrationConfig::field_after_accepted`]
     /// matches accepted, the heading not suspect, the position sigma at most
@@ -396,7 +417,7 @@ impl Default for IntegrationConfig {
             output_fix_hold_m: 2.0,
             prior_growth_per_m: 0.1,
             prior_growth_max_m: 2.0,
-            gate_recovery_matches: 3,
+            gate_recovery_matches: 4,
             gate_recovery_agree_m: 1.0,
             reacquire_after_rejections: 10,
             reacquire_step_deg: 15.0,
@@ -437,6 +458,9 @@ impl Default for IntegrationConfig {
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
             axis_deg: None,
+            axis_local_radius_m: 5.0,
+            axis_local_agree_deg: 10.0,
+            axis_local_own_strength: 0.6,
             field_sigma_ut: 2.0,
             field_after_accepted: 3,
             field_max_sigma_m: 0.5,
@@ -766,6 +790,10 @@ pub struct Navigator {
     /// [`IntegrationConfig::axis_hold_sigma_deg`] (`None` when off or the map has no
     /// axis) and its updates so far.
     axis_hold: Option<AxisHold>,
+    /// [`IntegrationConfig::axis_local_radius_m`]: the map's local axes, and the
+    /// building's.
+    local_axes: Option<LocalAxes>,
+    global_axes_rad: Vec<f64>,
     axis_hold_updates: u64,
     /// [`IntegrationConfig::field_sigma_ut`]: time of the newest sequence point seen,
     /// points seen, and updates applied.
@@ -805,7 +833,18 @@ impl Navigator {
         let open_recovery = config.integration.open_gate_recovery_matches;
         let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
         let walk_calib = WalkCalib::new(&config.integration);
-        let axis_hold = AxisHold::new(config.integration.held_axes_rad(map));
+        let ic = config.integration;
+        let global_axes_rad = ic.held_axes_rad(map);
+        let local =
+            ic.axis_hold_sigma_deg > 0.0 && ic.axis_local_radius_m > 0.0 && ic.axis_deg.is_none();
+        let (axis_hold, local_axes) = if local {
+            (
+                Some(AxisHold::local()),
+                Some(map.local_axes(ic.axis_local_radius_m)),
+            )
+        } else {
+            (AxisHold::new(global_axes_rad.clone()), None)
+        };
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -862,6 +901,8 @@ impl Navigator {
             imu_clock: StreamClock::default(),
             mag_clock: StreamClock::default(),
             axis_hold,
+            local_axes,
+            global_axes_rad,
             axis_hold_updates: 0,
             field_last_t_s: None,
             field_points: 0,
@@ -1139,7 +1180,16 @@ impl Navigator {
         let (Some(hold), Some(st)) = (self.axis_hold.as_mut(), self.closed.state()) else {
             return Ok(());
         };
-        if let Some(target_rad) = hold.on_step(st.heading_rad, &ic) {
+        let target = match (&self.local_axes, self.levels.first()) {
+            (Some(local), Some(map)) => hold.on_step_with(st.heading_rad, &ic, || {
+                let here = map
+                    .nearest_covered(st.pos_n_m[0], st.pos_n_m[1], ic.coverage_radius_m)
+                    .and_then(|q| local.at(q.0, q.1));
+                local_hold_axes(&ic, &self.global_axes_rad, here)
+            }),
+            _ => hold.on_step(st.heading_rad, &ic),
+        };
+        if let Some(target_rad) = target {
             let p = [st.pos_n_m[0], st.pos_n_m[1]];
             // Not before the start (matching off): the pose is not known yet.
             if self.matching
@@ -2028,6 +2078,34 @@ impl Hypothesis {
 }
 
 /// `dᵀ S⁻¹ d` for a symmetric 2 x 2 `s`; infinite when `s` is not positive definite.
+/// The axes the hold may use where the local axis is `here`
+/// ([`IntegrationConfig::axis_local_radius_m`]): the building's axes `global_rad` that
+/// agree with it, else the local axis itself when it is strong; none without a local
+/// axis.
+fn local_hold_axes(
+    ic: &IntegrationConfig,
+    global_rad: &[f64],
+    here: Option<mag_map::CoverageAxis>,
+) -> Vec<f64> {
+    let Some(a) = here.filter(|a| a.strength >= ic.axis_hold_min_strength) else {
+        return Vec::new();
+    };
+    let agree = ic.axis_local_agree_deg.to_radians();
+    let kept: Vec<f64> = global_rad
+        .iter()
+        .copied()
+        .filter(|g| {
+            let d = (a.axis_rad - g).rem_euclid(std::f64::consts::FRAC_PI_2);
+            d.min(std::f64::consts::FRAC_PI_2 - d) <= agree
+        })
+        .collect();
+    if kept.is_empty() && a.strength >= ic.axis_local_own_strength {
+        vec![a.axis_rad]
+    } else {
+        kept
+    }
+}
+
 fn mahalanobis2(d: [f64; 2], s: [[f64; 2]; 2]) -> f64 {
     let off = 0.5 * (s[0][1] + s[1][0]);
     let det = s[0][0] * s[1][1] - off * off;
@@ -2408,6 +2486,39 @@ mod tests {
             ..ic
         };
         assert!((prior_growth_m(&uncapped, 80.0) - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn local_axes_pick_the_agreeing_building_axis_or_their_own() {
+        let ic = IntegrationConfig::default();
+        let global = [0.0, 45f64.to_radians()];
+        let axis = |deg: f64, strength: f64| {
+            Some(mag_map::CoverageAxis {
+                axis_rad: deg.to_radians(),
+                strength,
+            })
+        };
+        let deg = |v: Vec<f64>| v.into_iter().map(f64::to_degrees).collect::<Vec<_>>();
+        // A corridor along the building: its axis (within 10°, across the 90° seam too).
+        assert_eq!(
+            deg(local_hold_axes(&ic, &global, axis(4.0, 0.9))),
+            vec![0.0]
+        );
+        assert_eq!(
+            deg(local_hold_axes(&ic, &global, axis(87.0, 0.9))),
+            vec![0.0]
+        );
+        assert_eq!(
+            deg(local_hold_axes(&ic, &global, axis(50.0, 0.9))),
+            vec![45.0]
+        );
+        // A strong corridor at another angle: its own axis; a weak one: nothing.
+        let own = deg(local_hold_axes(&ic, &global, axis(25.0, 0.9)));
+        assert!(own.len() == 1 && (own[0] - 25.0).abs() < 1e-9, "{own:?}");
+        assert!(local_hold_axes(&ic, &global, axis(25.0, 0.5)).is_empty());
+        // No edges nearby, or too few in agreement: nothing.
+        assert!(local_hold_axes(&ic, &global, None).is_empty());
+        assert!(local_hold_axes(&ic, &global, axis(2.0, 0.2)).is_empty());
     }
 
     #[test]

@@ -77,15 +77,33 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
     );
     assert!(worst_on < 0.4 * worst_off, "{worst_on}° vs {worst_off}°");
     // On a map covered everywhere the walker is in an open area, not a corridor: no
-    // hold (unless the corridor test is off).
+    // hold (with the building's axis, unless the corridor test is off; with the local
+    // axes, which see no edge there, not even then).
     let (open, _) = walk(on(), 30.0, true);
     assert_eq!(open.axis_hold_updates(), 0);
     let anywhere = IntegrationConfig {
         axis_hold_max_width_m: 0.0,
         ..on()
     };
-    let (open_anywhere, _) = walk(anywhere, 30.0, true);
+    let (open_local, _) = walk(anywhere, 30.0, true);
+    assert_eq!(open_local.axis_hold_updates(), 0);
+    let anywhere_global = IntegrationConfig {
+        axis_local_radius_m: 0.0,
+        ..anywhere
+    };
+    let (open_anywhere, _) = walk(anywhere_global, 30.0, true);
     assert!(open_anywhere.axis_hold_updates() > 10);
+    // The building's axis alone (no local axes) holds the band walk too.
+    let global = IntegrationConfig {
+        axis_local_radius_m: 0.0,
+        ..on()
+    };
+    let (nav_global, worst_global) = walk(global, 1.0, true);
+    assert!(nav_global.axis_hold_updates() > 10);
+    assert!(
+        worst_global < 0.4 * worst_off,
+        "{worst_global}° vs {worst_off}°"
+    );
     // Before the start (matching off, as `fusion::run` does until the first truth
     // instant) the pose is not known: no hold.
     let (before_start, _) = walk(on(), 1.0, false);
@@ -94,7 +112,8 @@ fn the_axis_hold_turns_a_drifting_walker_back_onto_the_corridors() {
 
 #[test]
 fn an_axis_outside_the_capture_changes_nothing() {
-    // The square's sides are 45° off an axis of 45°: never within the 25° capture.
+    // The square's sides are 45° off an axis of 45°: never within the 25° capture (an
+    // explicit axis also turns the local axes off).
     let at_45 = IntegrationConfig {
         axis_deg: Some(45.0),
         ..on()

@@ -49,10 +49,57 @@ struct Edges {
     histogram: [f64; BINS],
 }
 
+/// The edges of the covered area on the 0.5 m cells: per cell the gradient magnitude `g`
+/// of the averaged coverage mask and its orientation as `(cos 4θ, sin 4θ)`.
+struct EdgeCells {
+    /// Cells across and along, and their side, metres.
+    w: usize,
+    h: usize,
+    cell_m: f64,
+    /// `[cos 4θ, sin 4θ, g]` per cell, row-major (zero off the edges).
+    cells: Vec<[f64; 3]>,
+}
+
+/// Local axes of a map's covered area ([`MagMap::local_axes`]): per 0.5 m cell, the edge
+/// orientations modulo 90° within a radius around it.
+#[derive(Debug, Clone)]
+pub struct LocalAxes {
+    origin_x_m: f64,
+    origin_y_m: f64,
+    cell_m: f64,
+    w: usize,
+    h: usize,
+    /// `[Σ g cos 4θ, Σ g sin 4θ, Σ g]` over the window of each cell.
+    sums: Vec<[f64; 3]>,
+}
+
+impl LocalAxes {
+    /// The local axis at `(x_m, y_m)`: the mean orientation modulo 90° of the covered
+    /// area's edges within the radius, with `strength` their mean resultant length (1:
+    /// every edge along or across it, as in a corridor or at a right-angled junction);
+    /// `None` off the map or without an edge nearby.
+    pub fn at(&self, x_m: f64, y_m: f64) -> Option<CoverageAxis> {
+        let fi = (x_m - self.origin_x_m) / self.cell_m;
+        let fj = (y_m - self.origin_y_m) / self.cell_m;
+        if !(fi >= 0.0 && fj >= 0.0) {
+            return None;
+        }
+        let (i, j) = (fi as usize, fj as usize);
+        if i >= self.w || j >= self.h {
+            return None;
+        }
+        let [c4, s4, g] = self.sums[j * self.w + i];
+        (g > 1e-9).then(|| CoverageAxis {
+            axis_rad: axis_of(c4, s4),
+            strength: c4.hypot(s4) / g,
+        })
+    }
+}
+
 impl MagMap {
-    /// The coverage mask averaged over 0.5 m cells and its Sobel gradient, as
-    /// orientations modulo 90°; `None` when the map has no edge of its covered area.
-    fn coverage_edges(&self) -> Option<Edges> {
+    /// The coverage mask averaged over 0.5 m cells and its Sobel gradient per cell;
+    /// `None` when the map is too small for it.
+    fn edge_cells(&self) -> Option<EdgeCells> {
         let k = ((CELL_M / self.resolution_m()).round() as usize).max(1);
         let (w, h) = (self.width().div_ceil(k), self.height().div_ceil(k));
         if w < 3 || h < 3 {
@@ -69,12 +116,7 @@ impl MagMap {
         let per_cell = (k * k) as f64;
         frac.iter_mut().for_each(|f| *f /= per_cell);
         let at = |i: usize, j: usize| frac[j * w + i];
-        let mut e = Edges {
-            c4: 0.0,
-            s4: 0.0,
-            total: 0.0,
-            histogram: [0.0; BINS],
-        };
+        let mut cells = vec![[0.0; 3]; w * h];
         for j in 1..h - 1 {
             for i in 1..w - 1 {
                 let gx = (at(i + 1, j - 1) + 2.0 * at(i + 1, j) + at(i + 1, j + 1))
@@ -89,14 +131,90 @@ impl MagMap {
                 let (c2, s2) = ((gx * gx - gy * gy) / g2, 2.0 * gx * gy / g2);
                 let g = g2.sqrt();
                 let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
-                e.c4 += g * c4;
-                e.s4 += g * s4;
-                e.total += g;
-                let deg = axis_of(c4, s4).to_degrees();
-                e.histogram[(deg as usize).min(BINS - 1)] += g;
+                cells[j * w + i] = [c4, s4, g];
             }
         }
+        Some(EdgeCells {
+            w,
+            h,
+            cell_m: k as f64 * self.resolution_m(),
+            cells,
+        })
+    }
+
+    /// The edges of [`MagMap::edge_cells`] as orientations modulo 90°; `None` when the map
+    /// has no edge of its covered area.
+    fn coverage_edges(&self) -> Option<Edges> {
+        let cells = self.edge_cells()?;
+        let mut e = Edges {
+            c4: 0.0,
+            s4: 0.0,
+            total: 0.0,
+            histogram: [0.0; BINS],
+        };
+        for &[c4, s4, g] in &cells.cells {
+            if g <= 0.0 {
+                continue;
+            }
+            e.c4 += g * c4;
+            e.s4 += g * s4;
+            e.total += g;
+            let deg = axis_of(c4, s4).to_degrees();
+            e.histogram[(deg as usize).min(BINS - 1)] += g;
+        }
         (e.total > 0.0).then_some(e)
+    }
+
+    /// The covered area's axes near every place: for each 0.5 m cell the edges (as in
+    /// [`MagMap::coverage_axis`]) within a square window of half-side `radius_m` around
+    /// it, summed as 4θ vectors. For buildings whose corridors do not all follow one
+    /// or two directions; see [`LocalAxes::at`]. Empty (every query `None`) for a map
+    /// too small to have edges.
+    pub fn local_axes(&self, radius_m: f64) -> LocalAxes {
+        let Some(e) = self.edge_cells() else {
+            return LocalAxes {
+                origin_x_m: self.origin_x_m(),
+                origin_y_m: self.origin_y_m(),
+                cell_m: 1.0,
+                w: 0,
+                h: 0,
+                sums: Vec::new(),
+            };
+        };
+        let (w, h) = (e.w, e.h);
+        // Summed-area table, one row and column of zeros in front.
+        let mut sat = vec![[0.0f64; 3]; (w + 1) * (h + 1)];
+        for j in 0..h {
+            for i in 0..w {
+                let [c4, s4, g] = e.cells[j * w + i];
+                let c = [g * c4, g * s4, g];
+                let (a, b, d) = (
+                    sat[j * (w + 1) + i + 1],
+                    sat[(j + 1) * (w + 1) + i],
+                    sat[j * (w + 1) + i],
+                );
+                sat[(j + 1) * (w + 1) + i + 1] = std::array::from_fn(|k| c[k] + a[k] + b[k] - d[k]);
+            }
+        }
+        let r = (radius_m.max(0.0) / e.cell_m).round() as usize;
+        let mut sums = vec![[0.0; 3]; w * h];
+        for j in 0..h {
+            let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(h));
+            for i in 0..w {
+                let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(w));
+                let s = |ii: usize, jj: usize| sat[jj * (w + 1) + ii];
+                let (p, q, u, v) = (s(i1, j1), s(i0, j1), s(i1, j0), s(i0, j0));
+                sums[j * w + i] = std::array::from_fn(|k| p[k] - q[k] - u[k] + v[k]);
+            }
+        }
+        LocalAxes {
+            origin_x_m: self.origin_x_m() - 0.5 * self.resolution_m(),
+            origin_y_m: self.origin_y_m() - 0.5 * self.resolution_m(),
+            cell_m: e.cell_m,
+            w,
+            h,
+            sums,
+        }
     }
 
     /// The dominant axis of the covered area: the coverage mask is averaged over
@@ -200,6 +318,51 @@ mod tests {
             }
         }
         m
+    }
+
+    /// A 0.1 m map of 60 m × 30 m covered along a 3 m corridor at 0° on the left half
+    /// and one at 30° on the right half.
+    fn two_corridors() -> MagMap {
+        let (res, w, h) = (0.1, 600, 300);
+        let mut m = MagMap::new(0.0, 0.0, res, w, h).unwrap();
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        for j in 0..h {
+            for i in 0..w {
+                let (x, y) = (i as f64 * res, j as f64 * res);
+                let left = x > 2.0 && x < 26.0 && (y - 15.0).abs() < 1.5;
+                let (dx, dy) = (x - 34.0, y - 8.0);
+                let (along, across) = (dx * c + dy * s, -dx * s + dy * c);
+                let right = x > 30.0 && along > 0.0 && along < 28.0 && across.abs() < 1.5;
+                if left || right {
+                    m.set_node(i, j, [20.0, -30.0], 1);
+                }
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn local_axes_follow_each_corridor() {
+        let m = two_corridors();
+        let local = m.local_axes(5.0);
+        let deg = |a: CoverageAxis| a.axis_rad.to_degrees();
+        let left = local.at(14.0, 15.0).unwrap();
+        assert!(deg(left).min(90.0 - deg(left)) < 2.0, "{left:?}");
+        assert!(left.strength > 0.8, "{left:?}");
+        // Halfway along the 30° corridor.
+        let p = (
+            34.0 + 14.0 * 30f64.to_radians().cos(),
+            8.0 + 14.0 * 30f64.to_radians().sin(),
+        );
+        let right = local.at(p.0, p.1).unwrap();
+        assert!((deg(right) - 30.0).abs() < 3.0, "{right:?}");
+        assert!(right.strength > 0.8, "{right:?}");
+        // No edge within 5 m, or off the map.
+        assert!(local.at(14.0, 3.0).is_none());
+        assert!(local.at(-1.0, 15.0).is_none() && local.at(14.0, 40.0).is_none());
+        // The global axis sits between the two.
+        let global = m.coverage_axis().unwrap();
+        assert!(deg(global) > 3.0 && deg(global) < 27.0, "{global:?}");
     }
 
     #[test]

@@ -65,7 +65,7 @@ mod grid;
 mod offsets;
 mod pyramid;
 
-pub use axis::CoverageAxis;
+pub use axis::{CoverageAxis, LocalAxes};
 pub use build::{build_map, BuildReport, GridConfig, SurveyPoint};
 pub use error::MapError;
 pub use grid::{MagMap, Sample, MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};

@@ -19,9 +19,15 @@
 //! weighted least-squares fit of its entries' values minus `f`, with a small ridge on
 //! `a, b` so that a track walked in one direction only gets no heading terms). Only
 //! cells with at least two entries take part. A track with fewer than
-//! [`TrackOffsets::min_shared_cells`] shared cells keeps zero parameters. The overall level
-//! is not observable: the gauge puts the median `o` of each connected group of tracks at
-//! zero, so a typical track keeps its level.
+//! [`TrackOffsets::min_shared_cells`] cells shared with *another* track keeps zero
+//! parameters: its own passes in other directions do not count, since the two passes of
+//! a line walked out and back lie side by side, and across a gradient they differ without
+//! any bias (on the synthetic surveys this alone fitted heading terms of up to 2.4 µT).
+//! The overall level is not observable: the gauge puts the median `o` of each connected
+//! group of tracks at zero, so a typical track keeps its level. Finally
+//! ([`TrackOffsets::shrinkage`]) every parameter is shrunk towards zero by what the data
+//! support: by `τ² / (τ² + s²)`, `s²` its variance from the track's residuals, `τ²` the
+//! spread of the parameters over all tracks beyond their errors.
 
 use serde::{Deserialize, Serialize};
 
@@ -37,7 +43,7 @@ pub struct TrackOffsets {
     pub heading_terms: bool,
     /// Side of the square cells in which tracks are compared, metres. Default 1.0.
     pub cell_m: f64,
-    /// A track needs at least this many cells shared with other entries to get
+    /// A track needs at least this many cells shared with other tracks to get
     /// parameters. Default 5.
     pub min_shared_cells: usize,
     /// Alternating least-squares sweeps. Default 200.
@@ -46,6 +52,15 @@ pub struct TrackOffsets {
     /// entries minus the cell field and its own parameters, both channels) exceeds this,
     /// µT. Default `None` (keep all).
     pub max_track_residual_ut: Option<f64>,
+    /// Shrink every estimated parameter towards zero by what the data support (an
+    /// empirical-Bayes estimate): each track's offset (and, separately, its heading terms)
+    /// is multiplied by `τ² / (τ² + s²)`, where `s²` is the parameter's variance from the
+    /// track's own fit residuals (corrected for the cell means the track itself takes part
+    /// in, and inflated for the residuals' correlation along the track) and `τ²` the
+    /// spread of the true parameters, estimated over all tracks as the mean square
+    /// estimate minus the mean `s²` (zero when the estimates are no larger than their
+    /// errors: then nothing is applied). Default `true`.
+    pub shrinkage: bool,
 }
 
 impl Default for TrackOffsets {
@@ -57,6 +72,7 @@ impl Default for TrackOffsets {
             min_shared_cells: 5,
             iterations: 200,
             max_track_residual_ut: None,
+            shrinkage: true,
         }
     }
 }
@@ -77,6 +93,8 @@ struct Keyed {
 struct Entry {
     cell: usize,
     track: usize,
+    /// Index of the entry's first sample (orders a track's entries in time).
+    first_sample: usize,
     weight: f64,
     /// Regressors `[1, cos ψ, sin ψ]` (means over the entry's samples).
     x: [f64; 3],
@@ -208,6 +226,7 @@ pub(crate) fn estimate(
         entries.push(Entry {
             cell,
             track: key.2,
+            first_sample: keyed[start].sample,
             weight: 1.0,
             x: x.map(|xi| xi / n),
             value: v.map(|vi| vi / n),
@@ -216,18 +235,26 @@ pub(crate) fn estimate(
     }
     let n_cells = cell + 1;
 
-    // Eligible tracks: enough cells shared with another entry; then only cells with two
-    // or more entries of eligible tracks.
-    let mut per_cell = vec![0usize; n_cells];
-    for e in &entries {
-        per_cell[e.cell] += 1;
+    // Eligible tracks: enough cells shared with another track (a track's own entries of
+    // other heading sectors do not count: one walk out and back along a line compares
+    // the line's two sides, not two walks); then only cells with two or more entries of
+    // eligible tracks.
+    let mut tracks_in_cell = vec![0usize; n_cells];
+    for (i, e) in entries.iter().enumerate() {
+        // Entries are sorted by cell, then track: count each track once per cell.
+        if i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track {
+            tracks_in_cell[e.cell] += 1;
+        }
     }
     let mut shared = vec![0usize; n_tracks];
-    for e in &entries {
-        if per_cell[e.cell] >= 2 {
+    for (i, e) in entries.iter().enumerate() {
+        let first_of_track_in_cell =
+            i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track;
+        if first_of_track_in_cell && tracks_in_cell[e.cell] >= 2 {
             shared[e.track] += 1;
         }
     }
+    let mut per_cell = vec![0usize; n_cells];
     let min_shared = config.min_shared_cells.max(1);
     entries.retain(|e| shared[e.track] >= min_shared);
     per_cell.iter_mut().for_each(|n| *n = 0);
@@ -301,6 +328,16 @@ pub(crate) fn estimate(
         })
         .collect();
 
+    let variances: Vec<Option<TrackParams>> = if config.shrinkage {
+        by_track
+            .iter()
+            .enumerate()
+            .map(|(t, idx)| param_variances(&entries, idx, &params[t], &f, &wsum, n_par))
+            .collect()
+    } else {
+        vec![None; n_tracks]
+    };
+
     // Gauge: median offset zero within each connected group of tracks.
     let mut parent: Vec<usize> = (0..n_tracks).collect();
     fn root(parent: &mut [usize], mut i: usize) -> usize {
@@ -345,10 +382,127 @@ pub(crate) fn estimate(
             *p = [[0.0; 3]; 2];
         }
     }
+    if config.shrinkage {
+        shrink(&mut params, &variances, n_par);
+    }
     Estimate {
         params,
         solved: solved.iter().filter(|s| **s).count(),
         residual_ut,
+    }
+}
+
+/// Variances `s²` of one track's parameters `[o, a, b]` per channel, µT² (`None` for a
+/// track without entries). From the track's residuals against the fit: each squared
+/// residual divided by `1 − w / W` (the share of its cell's mean the entry does not
+/// make itself, which the residual lacks), the variance inflated by `(1 + ρ) / (1 − ρ)`
+/// for the lag-one correlation `ρ` of the residuals in walking order (neighbouring cells
+/// of a walk share its position errors), times the diagonal of the inverse of the
+/// normal matrix built with the same `1 − w / W` weights and the fit's ridge.
+fn param_variances(
+    entries: &[Entry],
+    idx: &[usize],
+    p: &TrackParams,
+    f: &[[f64; 2]],
+    wsum: &[f64],
+    n_par: usize,
+) -> Option<TrackParams> {
+    if idx.is_empty() {
+        return None;
+    }
+    let mut order = idx.to_vec();
+    order.sort_by_key(|&i| entries[i].first_sample);
+    let keep = |e: &Entry| (1.0 - e.weight / wsum[e.cell]).max(0.05);
+    let mut nm = [[0.0f64; 3]; 3];
+    let mut wt = 0.0;
+    for &i in &order {
+        let e = &entries[i];
+        let k = keep(e);
+        wt += e.weight;
+        for (a, row) in nm.iter_mut().enumerate().take(n_par) {
+            for (b, nab) in row.iter_mut().enumerate().take(n_par) {
+                *nab += k * e.weight * e.x[a] * e.x[b];
+            }
+        }
+    }
+    for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
+        row[a] += 0.1 * wt;
+    }
+    let mut inv_diag = [0.0f64; 3];
+    for (j, d) in inv_diag.iter_mut().enumerate().take(n_par) {
+        let mut unit = [0.0f64; 3];
+        unit[j] = 1.0;
+        *d = solve(&nm, &unit, n_par)?[j];
+    }
+    let dof = (order.len() as f64 - n_par as f64).max(1.0);
+    let mut out: TrackParams = [[0.0; 3]; 2];
+    for (c, row) in out.iter_mut().enumerate() {
+        let r: Vec<f64> = order
+            .iter()
+            .map(|&i| {
+                let e = &entries[i];
+                e.value[c] - f[e.cell][c] - model(p, &e.x, c, n_par)
+            })
+            .collect();
+        let ss: f64 = r.iter().map(|x| x * x).sum();
+        let sigma2 = order
+            .iter()
+            .zip(&r)
+            .map(|(&i, x)| entries[i].weight * x * x / keep(&entries[i]))
+            .sum::<f64>()
+            / dof;
+        let lag1: f64 = r.windows(2).map(|w| w[0] * w[1]).sum();
+        let rho = if ss > 0.0 {
+            (lag1 / ss).clamp(0.0, 0.95)
+        } else {
+            0.0
+        };
+        let inflation = (1.0 + rho) / (1.0 - rho);
+        for j in 0..n_par {
+            row[j] = sigma2 * inflation * inv_diag[j];
+        }
+    }
+    Some(out)
+}
+
+/// Empirical-Bayes shrinkage of the solved tracks' parameters (see
+/// [`TrackOffsets::shrinkage`]): per channel, the offsets and the heading terms
+/// separately.
+fn shrink(params: &mut [TrackParams], variances: &[Option<TrackParams>], n_par: usize) {
+    let solved: Vec<usize> = (0..params.len())
+        .filter(|&t| variances[t].is_some())
+        .collect();
+    if solved.is_empty() {
+        return;
+    }
+    let groups: &[&[usize]] = if n_par > 1 { &[&[0], &[1, 2]] } else { &[&[0]] };
+    for c in 0..2 {
+        for js in groups {
+            // s² of track t for this group: the mean over its parameters.
+            let s2 = |t: usize| -> f64 {
+                let v = variances[t].map_or(0.0, |v| js.iter().map(|&j| v[c][j]).sum::<f64>());
+                v / js.len() as f64
+            };
+            let n = (solved.len() * js.len()) as f64;
+            let mean_sq: f64 = solved
+                .iter()
+                .map(|&t| js.iter().map(|&j| params[t][c][j].powi(2)).sum::<f64>())
+                .sum::<f64>()
+                / n;
+            let mean_s2: f64 = solved.iter().map(|&t| s2(t)).sum::<f64>() / solved.len() as f64;
+            let tau2 = (mean_sq - mean_s2).max(0.0);
+            for &t in &solved {
+                let s = s2(t);
+                let factor = if tau2 + s > 0.0 {
+                    tau2 / (tau2 + s)
+                } else {
+                    1.0
+                };
+                for &j in js.iter() {
+                    params[t][c][j] *= factor;
+                }
+            }
+        }
     }
 }
 

@@ -280,3 +280,141 @@ fn heading_dependent_errors_are_removed_with_heading_terms() {
     );
     assert!(report.track_heading_amplitude_ut.iter().any(|a| a[0] > 1.0));
 }
+
+/// The crossing survey without injected offsets but with an error of about 1 µT that
+/// wanders along each track (a slow sinusoid of its own phase and wavelength per track
+/// and channel): the fitted offsets are then noise.
+fn noisy_consistent_survey() -> Vec<Vec<SurveyPoint>> {
+    crossing_survey()
+        .into_iter()
+        .enumerate()
+        .map(|(t, tr)| {
+            let o = injected(t);
+            let ph = injected(t + 50);
+            let n = tr.len() as f64;
+            tr.into_iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let s = k as f64 / n;
+                    let e = [
+                        (std::f64::consts::TAU * (1.3 + 0.2 * ph[0]) * s + ph[1]).sin(),
+                        (std::f64::consts::TAU * (1.7 + 0.2 * ph[1]) * s + ph[0]).cos(),
+                    ];
+                    SurveyPoint {
+                        value_ut: [
+                            (f64::from(p.value_ut[0]) - o[0] + e[0]) as f32,
+                            (f64::from(p.value_ut[1]) - o[1] + e[1]) as f32,
+                        ],
+                        ..p
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn worst_offset(report: &mag_map::BuildReport) -> f32 {
+    report
+        .track_offsets_ut
+        .iter()
+        .flat_map(|o| o.iter().map(|v| v.abs()))
+        .fold(0.0f32, f32::max)
+}
+
+#[test]
+fn offsets_of_noise_are_shrunk_and_real_ones_kept() {
+    let cfg = |shrinkage: bool| GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: true,
+            shrinkage,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let tracks = noisy_consistent_survey();
+    let (_, raw) = build_map(&tracks, &cfg(false)).unwrap();
+    let (_, shrunk) = build_map(&tracks, &cfg(true)).unwrap();
+    let (w_raw, w_shrunk) = (worst_offset(&raw), worst_offset(&shrunk));
+    eprintln!("noise: worst |o| {w_raw} µT raw, {w_shrunk} µT shrunk");
+    assert!(w_raw > 0.2, "the noise should produce offsets: {w_raw} µT");
+    assert!(
+        w_shrunk < 0.3 * w_raw,
+        "worst offset {w_raw:.3} µT raw, {w_shrunk:.3} µT shrunk"
+    );
+
+    // The same noise on top of injected ±3 µT offsets: these are kept (up to the gauge's
+    // constant), within about the noise's own effect.
+    let with_offsets: Vec<Vec<SurveyPoint>> = tracks
+        .into_iter()
+        .enumerate()
+        .map(|(t, tr)| {
+            let o = injected(t);
+            tr.into_iter()
+                .map(|p| SurveyPoint {
+                    value_ut: [
+                        (f64::from(p.value_ut[0]) + o[0]) as f32,
+                        (f64::from(p.value_ut[1]) + o[1]) as f32,
+                    ],
+                    ..p
+                })
+                .collect()
+        })
+        .collect();
+    let (_, report) = build_map(&with_offsets, &cfg(true)).unwrap();
+    for c in 0..2 {
+        let d: Vec<f64> = report
+            .track_offsets_ut
+            .iter()
+            .enumerate()
+            .map(|(t, o)| f64::from(o[c]) - injected(t)[c])
+            .collect();
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let worst = d.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.8, "channel {c}: worst offset error {worst:.3} µT");
+    }
+}
+
+#[test]
+fn a_track_compared_only_with_itself_gets_no_parameters() {
+    // Parallel lines 4 m apart that never meet, each walked out and back 0.6 m beside
+    // itself across a strong cross-track gradient, without any error: the two passes of
+    // a line differ by the gradient, not by a heading-dependent bias, so nothing may be
+    // fitted (before the fix every line got heading terms of about 1 µT).
+    let tracks: Vec<Vec<SurveyPoint>> = (0..5)
+        .map(|j| {
+            let y0 = 4.0 * j as f64;
+            let mut pts = Vec::new();
+            for (from, to, side) in [(0.0, 20.0, 0.0), (20.0, 0.0, 0.6)] {
+                for k in 0..=1000 {
+                    let x_m = from + (to - from) * k as f64 / 1000.0;
+                    let y_m = y0 + side;
+                    let v = field(x_m, y_m);
+                    let v = [v[0] + 2.0 * y_m, v[1] - 1.5 * y_m];
+                    pts.push(SurveyPoint {
+                        x_m,
+                        y_m,
+                        value_ut: [v[0] as f32, v[1] as f32],
+                    });
+                }
+            }
+            pts
+        })
+        .collect();
+    let cfg = GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: true,
+            heading_terms: true,
+            shrinkage: false,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let (map_on, report) = build_map(&tracks, &cfg).unwrap();
+    let (map_off, _) = build_map(&tracks, &GridConfig::default()).unwrap();
+    assert_eq!(report.tracks_with_offset, 0);
+    assert!(report
+        .track_heading_amplitude_ut
+        .iter()
+        .all(|a| *a == [0.0; 2]));
+    assert_eq!(map_on, map_off);
+}

@@ -81,7 +81,7 @@ pub struct GridConfig {
     /// extrapolated band around the outermost samples fits on the grid.
     pub margin_m: f64,
     /// Per-track feature offsets estimated where tracks overlap and subtracted before
-    /// gridding (off by default; see [`TrackOffsets`]).
+    /// gridding (on by default, with heading terms and shrinkage; see [`TrackOffsets`]).
     pub track_offsets: TrackOffsets,
 }
 
@@ -154,7 +154,7 @@ pub struct BuildReport {
     /// `nodes_covered / nodes`.
     pub covered_fraction: f64,
     /// The offset `[m_h, m_v]` subtracted from each track, µT, in input order (all zero
-    /// unless [`GridConfig::track_offsets`] is enabled).
+    /// when [`GridConfig::track_offsets`] is disabled).
     #[serde(default)]
     pub track_offsets_ut: Vec<[f32; 2]>,
     /// Amplitude `hypot(a, b)` of each track's heading terms `[m_h, m_v]`, µT (all zero

@@ -36,10 +36,16 @@ use serde::{Deserialize, Serialize};
 #[serde(default, deny_unknown_fields)]
 pub struct TrackOffsets {
     /// Estimate one offset per track and channel and subtract it before gridding.
-    /// Default `false`.
+    /// Default `true` (with [`heading_terms`](Self::heading_terms) and
+    /// [`shrinkage`](Self::shrinkage)): on the 14 folds of `xtask cv` the MM/INS mean goes
+    /// ILC F1 6.07 → 5.63 m, F2 5.21 → 5.19, IPIN 2.06 → 2.06 (p75 2.99 → 2.91), the
+    /// false accepts 12 / 24 / 1 → 8 / 10 / 0; the synthetic maps do not change (their
+    /// tracks carry no offsets and get none). `docs/results.md`, `### Track offsets by
+    /// default`.
     pub enabled: bool,
     /// Also estimate heading terms `a cos ψ + b sin ψ` per track and channel (`ψ` the
-    /// direction of travel). Default `false`.
+    /// direction of travel). Default `true` (the map's agreement with the held-out IPIN
+    /// walks, `m_h` R² 0.15 → 0.35 with the offsets alone / with heading terms).
     pub heading_terms: bool,
     /// Side of the square cells in which tracks are compared, metres. Default 1.0.
     pub cell_m: f64,
@@ -66,8 +72,8 @@ pub struct TrackOffsets {
 impl Default for TrackOffsets {
     fn default() -> Self {
         Self {
-            enabled: false,
-            heading_terms: false,
+            enabled: true,
+            heading_terms: true,
             cell_m: 1.0,
             min_shared_cells: 5,
             iterations: 200,
@@ -638,7 +644,11 @@ mod tests {
     fn disabled_gives_zeros() {
         let truth = [[[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]; 3];
         let (p, v, r) = setup(&truth);
-        let est = estimate(&p, &v, &r, &TrackOffsets::default());
+        let off = TrackOffsets {
+            enabled: false,
+            ..TrackOffsets::default()
+        };
+        let est = estimate(&p, &v, &r, &off);
         let (o, n) = (est.params, est.solved);
         assert_eq!(n, 0);
         assert!(o.iter().all(|x| *x == [[0.0; 3]; 2]));

@@ -2,7 +2,8 @@
 //! extrapolation limit and support bytes, input errors.
 
 use mag_map::{
-    build_map, GridConfig, MagMap, MapError, SurveyPoint, SUPPORT_UNCOVERED, SUPPORT_UNIT_M,
+    build_map, GridConfig, MagMap, MapError, SurveyPoint, TrackOffsets, SUPPORT_UNCOVERED,
+    SUPPORT_UNIT_M,
 };
 use proptest::prelude::*;
 
@@ -354,7 +355,14 @@ proptest! {
         (tracks, coef, length, ys, slope) in arb_planar_survey(),
         (fx, fy) in (0.0..1.0f64, 0.0..1.0f64),
     ) {
-        let config = GridConfig { lowpass_window_m: 0.0, ..GridConfig::default() };
+        // The interpolant alone: with track offsets (on by default) neighbouring lines of
+        // separate tracks through one 1 m cell differ by the gradient across them, which
+        // the offset estimate takes for an offset (`TrackOffsets`, docs/results.md).
+        let config = GridConfig {
+            lowpass_window_m: 0.0,
+            track_offsets: TrackOffsets { enabled: false, ..TrackOffsets::default() },
+            ..GridConfig::default()
+        };
         let (map, _) = build_map(&tracks, &config).unwrap();
         // A point well inside: 0.4 m from the line ends, 0.25 m inside the outer lines
         // (whose y at x is y0 + slope x, +- 0.035 m of wobble and jitter).

@@ -22,6 +22,17 @@ fn field(x: f64, y: f64) -> [f64; 2] {
     m
 }
 
+/// The gridding without track offsets (they are on by default).
+fn without_offsets() -> GridConfig {
+    GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: false,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    }
+}
+
 /// A deterministic offset in [-3, 3] µT per track and channel.
 fn injected(t: usize) -> [f64; 2] {
     let h = |k: usize| ((k as f64 * 0.618_034 + 0.123).fract() - 0.5) * 6.0;
@@ -86,10 +97,11 @@ fn rms_about_mean(map: &MagMap) -> f64 {
 #[test]
 fn injected_track_offsets_are_removed() {
     let tracks = crossing_survey();
-    let off = GridConfig::default();
+    let off = without_offsets();
     let on = GridConfig {
         track_offsets: TrackOffsets {
             enabled: true,
+            heading_terms: false,
             ..TrackOffsets::default()
         },
         ..GridConfig::default()
@@ -144,6 +156,7 @@ fn consistent_tracks_get_no_offsets() {
     let on = GridConfig {
         track_offsets: TrackOffsets {
             enabled: true,
+            heading_terms: false,
             ..TrackOffsets::default()
         },
         ..GridConfig::default()
@@ -159,7 +172,13 @@ fn consistent_tracks_get_no_offsets() {
 
 #[test]
 fn old_configs_still_load() {
+    // A config without the section takes the defaults (on, with heading terms and
+    // shrinkage); one written before `shrinkage` existed loads with it on.
     let cfg: GridConfig = serde_json::from_str(r#"{"resolution_m": 0.2}"#).unwrap();
+    assert_eq!(cfg.track_offsets, TrackOffsets::default());
+    assert!(cfg.track_offsets.enabled && cfg.track_offsets.heading_terms);
+    assert!(cfg.track_offsets.shrinkage);
+    let cfg: GridConfig = serde_json::from_str(r#"{"track_offsets": {"enabled": false}}"#).unwrap();
     assert!(!cfg.track_offsets.enabled);
     let cfg: GridConfig =
         serde_json::from_str(r#"{"track_offsets": {"enabled": true, "cell_m": 0.5}}"#).unwrap();
@@ -197,6 +216,7 @@ fn an_inconsistent_track_is_the_one_left_out() {
     let with = |limit: Option<f64>| GridConfig {
         track_offsets: TrackOffsets {
             enabled: true,
+            heading_terms: false,
             max_track_residual_ut: limit,
             ..TrackOffsets::default()
         },
@@ -323,9 +343,12 @@ fn worst_offset(report: &mag_map::BuildReport) -> f32 {
 
 #[test]
 fn offsets_of_noise_are_shrunk_and_real_ones_kept() {
+    // Constant offsets only: on these one-way lines a heading term is collinear with
+    // the offset and would take a share of it.
     let cfg = |shrinkage: bool| GridConfig {
         track_offsets: TrackOffsets {
             enabled: true,
+            heading_terms: false,
             shrinkage,
             ..TrackOffsets::default()
         },
@@ -410,7 +433,7 @@ fn a_track_compared_only_with_itself_gets_no_parameters() {
         ..GridConfig::default()
     };
     let (map_on, report) = build_map(&tracks, &cfg).unwrap();
-    let (map_off, _) = build_map(&tracks, &GridConfig::default()).unwrap();
+    let (map_off, _) = build_map(&tracks, &without_offsets()).unwrap();
     assert_eq!(report.tracks_with_offset, 0);
     assert!(report
         .track_heading_amplitude_ut

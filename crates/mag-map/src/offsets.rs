@@ -67,6 +67,16 @@ pub struct TrackOffsets {
     /// estimate minus the mean `s²` (zero when the estimates are no larger than their
     /// errors: then nothing is applied). Default `true`.
     pub shrinkage: bool,
+    /// Compare a cell's entries at one point: each entry's value is carried along its own
+    /// piece of track (by the slope of its samples) to the point nearest to all the
+    /// entries' pieces, and entries passing farther than this from it are left out,
+    /// metres (`None`: compare the entries' plain means wherever they lie in the cell).
+    /// Without it, two walks side by side through a cell differ by the gradient across
+    /// them, which the fit takes for an offset (with 0.25 m the planar-field test of the
+    /// gridding passes with offsets on; without, it fails). Default `None`: on the 14 cv
+    /// folds 0.25 / 0.5 / 2 m gave an MM/INS Σ of 13.24 / 12.97 / 13.19 m against 12.89 m
+    /// without, and more false accepts (ILC F2 26 / 14 / 20 against 10).
+    pub max_lateral_m: Option<f64>,
 }
 
 impl Default for TrackOffsets {
@@ -79,6 +89,7 @@ impl Default for TrackOffsets {
             iterations: 200,
             max_track_residual_ut: None,
             shrinkage: true,
+            max_lateral_m: None,
         }
     }
 }
@@ -101,10 +112,130 @@ struct Entry {
     track: usize,
     /// Index of the entry's first sample (orders a track's entries in time).
     first_sample: usize,
+    /// The entry's samples as a line through the cell.
+    chord: Chord,
     weight: f64,
     /// Regressors `[1, cos ψ, sin ψ]` (means over the entry's samples).
     x: [f64; 3],
     value: [f64; 2],
+}
+
+/// An entry's samples as a straight piece of track: centroid, unit direction (principal
+/// axis of the positions), half extent along it, and the values' slope along it per
+/// channel (µT/m).
+#[derive(Debug, Clone, Copy)]
+struct Chord {
+    centroid: [f64; 2],
+    dir: [f64; 2],
+    half_m: f64,
+    slope: [f64; 2],
+}
+
+fn chord_of(
+    samples: impl Iterator<Item = usize> + Clone,
+    positions: &[[f64; 2]],
+    values: &[[f64; 2]],
+    mean: [f64; 2],
+) -> Chord {
+    let (mut c, mut n) = ([0.0f64; 2], 0.0);
+    for k in samples.clone() {
+        c[0] += positions[k][0];
+        c[1] += positions[k][1];
+        n += 1.0;
+    }
+    c = c.map(|v| v / n);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for k in samples.clone() {
+        let (dx, dy) = (positions[k][0] - c[0], positions[k][1] - c[1]);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let dir = [angle.cos(), angle.sin()];
+    let (mut ss, mut half) = (0.0, 0.0f64);
+    let mut sv = [0.0f64; 2];
+    for k in samples {
+        let s = (positions[k][0] - c[0]) * dir[0] + (positions[k][1] - c[1]) * dir[1];
+        ss += s * s;
+        half = half.max(s.abs());
+        sv[0] += s * (values[k][0] - mean[0]);
+        sv[1] += s * (values[k][1] - mean[1]);
+    }
+    let slope = if ss > 1e-6 {
+        sv.map(|v| v / ss)
+    } else {
+        [0.0; 2]
+    };
+    Chord {
+        centroid: c,
+        dir,
+        half_m: half,
+        slope,
+    }
+}
+
+/// Brings the entries of every cell to one point (see [`TrackOffsets::max_lateral_m`]):
+/// the point nearest to all their chords in the least-squares sense (their centroids'
+/// mean when the chords are parallel); each entry's value is moved along its own chord to
+/// the foot of that point, by its slope; entries whose chord passes farther than
+/// `limit_m` from the point, or whose foot lies more than `limit_m` beyond the chord's
+/// ends, are dropped.
+fn align_in_cells(entries: &mut Vec<Entry>, limit_m: f64) {
+    let mut keep = vec![true; entries.len()];
+    let mut lo = 0;
+    while lo < entries.len() {
+        let mut hi = lo;
+        while hi < entries.len() && entries[hi].cell == entries[lo].cell {
+            hi += 1;
+        }
+        // Σ (I − u uᵀ) P = Σ (I − u uᵀ) c.
+        let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+        let mut mean = [0.0f64; 2];
+        for e in &entries[lo..hi] {
+            let (u, c) = (e.chord.dir, e.chord.centroid);
+            let m = [
+                [1.0 - u[0] * u[0], -u[0] * u[1]],
+                [-u[0] * u[1], 1.0 - u[1] * u[1]],
+            ];
+            for i in 0..2 {
+                for j in 0..2 {
+                    a[i][j] += m[i][j];
+                }
+                b[i] += m[i][0] * c[0] + m[i][1] * c[1];
+                mean[i] += c[i] / (hi - lo) as f64;
+            }
+        }
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let trace = a[0][0] + a[1][1];
+        // Well conditioned: the smaller eigenvalue is a fair share of the trace.
+        let p = if det > 0.05 * trace * trace {
+            [
+                (a[1][1] * b[0] - a[0][1] * b[1]) / det,
+                (a[0][0] * b[1] - a[1][0] * b[0]) / det,
+            ]
+        } else {
+            mean
+        };
+        for (i, e) in entries[lo..hi].iter_mut().enumerate() {
+            let (u, c) = (e.chord.dir, e.chord.centroid);
+            let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+            let along = dx * u[0] + dy * u[1];
+            let lateral = (dx * u[1] - dy * u[0]).abs();
+            if lateral > limit_m || along.abs() > e.chord.half_m + limit_m {
+                keep[lo + i] = false;
+                continue;
+            }
+            e.value[0] += e.chord.slope[0] * along;
+            e.value[1] += e.chord.slope[1] * along;
+        }
+        lo = hi;
+    }
+    let mut k = 0;
+    entries.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
 }
 
 /// Direction of travel of every sample of a track, from the points about 0.5 m before and
@@ -229,17 +360,28 @@ pub(crate) fn estimate(
             end += 1;
         }
         let n = (end - start) as f64;
+        let value = v.map(|vi| vi / n);
+        let chord = chord_of(
+            keyed[start..end].iter().map(|k| k.sample),
+            positions,
+            values,
+            value,
+        );
         entries.push(Entry {
             cell,
             track: key.2,
             first_sample: keyed[start].sample,
             weight: 1.0,
             x: x.map(|xi| xi / n),
-            value: v.map(|vi| vi / n),
+            value,
+            chord,
         });
         start = end;
     }
     let n_cells = cell + 1;
+    if let Some(limit_m) = config.max_lateral_m {
+        align_in_cells(&mut entries, limit_m);
+    }
 
     // Eligible tracks: enough cells shared with another track (a track's own entries of
     // other heading sectors do not count: one walk out and back along a line compares

@@ -364,6 +364,19 @@ proptest! {
             ..GridConfig::default()
         };
         let (map, _) = build_map(&tracks, &config).unwrap();
+        // With offsets compared at one point of each cell (`max_lateral_m`) the lines,
+        // 0.6 m or more apart, are never compared and the map is the same.
+        let aligned = GridConfig {
+            track_offsets: TrackOffsets {
+                enabled: true,
+                max_lateral_m: Some(0.25),
+                ..TrackOffsets::default()
+            },
+            ..config.clone()
+        };
+        let (map_aligned, report) = build_map(&tracks, &aligned).unwrap();
+        prop_assert_eq!(report.tracks_with_offset, 0);
+        prop_assert!(map_aligned == map);
         // A point well inside: 0.4 m from the line ends, 0.25 m inside the outer lines
         // (whose y at x is y0 + slope x, +- 0.035 m of wobble and jitter).
         let x = 0.4 + fx * (length - 0.8);

@@ -19,9 +19,15 @@
 //! weighted least-squares fit of its entries' values minus `f`, with a small ridge on
 //! `a, b` so that a track walked in one direction only gets no heading terms). Only
 //! cells with at least two entries take part. A track with fewer than
-//! [`TrackOffsets::min_shared_cells`] shared cells keeps zero parameters. The overall level
-//! is not observable: the gauge puts the median `o` of each connected group of tracks at
-//! zero, so a typical track keeps its level.
+//! [`TrackOffsets::min_shared_cells`] cells shared with *another* track keeps zero
+//! parameters: its own passes in other directions do not count, since the two passes of
+//! a line walked out and back lie side by side, and across a gradient they differ without
+//! any bias (on the synthetic surveys this alone fitted heading terms of up to 2.4 µT).
+//! The overall level is not observable: the gauge puts the median `o` of each connected
+//! group of tracks at zero, so a typical track keeps its level. Finally
+//! ([`TrackOffsets::shrinkage`]) every parameter is shrunk towards zero by what the data
+//! support: by `τ² / (τ² + s²)`, `s²` its variance from the track's residuals, `τ²` the
+//! spread of the parameters over all tracks beyond their errors.
 
 use serde::{Deserialize, Serialize};
 
@@ -30,14 +36,20 @@ use serde::{Deserialize, Serialize};
 #[serde(default, deny_unknown_fields)]
 pub struct TrackOffsets {
     /// Estimate one offset per track and channel and subtract it before gridding.
-    /// Default `false`.
+    /// Default `true` (with [`heading_terms`](Self::heading_terms) and
+    /// [`shrinkage`](Self::shrinkage)): on the 14 folds of `xtask cv` the MM/INS mean goes
+    /// ILC F1 6.07 → 5.63 m, F2 5.21 → 5.19, IPIN 2.06 → 2.06 (p75 2.99 → 2.91), the
+    /// false accepts 12 / 24 / 1 → 8 / 10 / 0; the synthetic maps do not change (their
+    /// tracks carry no offsets and get none). `docs/results.md`, `### Track offsets by
+    /// default`.
     pub enabled: bool,
     /// Also estimate heading terms `a cos ψ + b sin ψ` per track and channel (`ψ` the
-    /// direction of travel). Default `false`.
+    /// direction of travel). Default `true` (the map's agreement with the held-out IPIN
+    /// walks, `m_h` R² 0.15 → 0.35 with the offsets alone / with heading terms).
     pub heading_terms: bool,
     /// Side of the square cells in which tracks are compared, metres. Default 1.0.
     pub cell_m: f64,
-    /// A track needs at least this many cells shared with other entries to get
+    /// A track needs at least this many cells shared with other tracks to get
     /// parameters. Default 5.
     pub min_shared_cells: usize,
     /// Alternating least-squares sweeps. Default 200.
@@ -46,17 +58,38 @@ pub struct TrackOffsets {
     /// entries minus the cell field and its own parameters, both channels) exceeds this,
     /// µT. Default `None` (keep all).
     pub max_track_residual_ut: Option<f64>,
+    /// Shrink every estimated parameter towards zero by what the data support (an
+    /// empirical-Bayes estimate): each track's offset (and, separately, its heading terms)
+    /// is multiplied by `τ² / (τ² + s²)`, where `s²` is the parameter's variance from the
+    /// track's own fit residuals (corrected for the cell means the track itself takes part
+    /// in, and inflated for the residuals' correlation along the track) and `τ²` the
+    /// spread of the true parameters, estimated over all tracks as the mean square
+    /// estimate minus the mean `s²` (zero when the estimates are no larger than their
+    /// errors: then nothing is applied). Default `true`.
+    pub shrinkage: bool,
+    /// Compare a cell's entries at one point: each entry's value is carried along its own
+    /// piece of track (by the slope of its samples) to the point nearest to all the
+    /// entries' pieces, and entries passing farther than this from it are left out,
+    /// metres (`None`: compare the entries' plain means wherever they lie in the cell).
+    /// Without it, two walks side by side through a cell differ by the gradient across
+    /// them, which the fit takes for an offset (with 0.25 m the planar-field test of the
+    /// gridding passes with offsets on; without, it fails). Default `None`: on the 14 cv
+    /// folds 0.25 / 0.5 / 2 m gave an MM/INS Σ of 13.24 / 12.97 / 13.19 m against 12.89 m
+    /// without, and more false accepts (ILC F2 26 / 14 / 20 against 10).
+    pub max_lateral_m: Option<f64>,
 }
 
 impl Default for TrackOffsets {
     fn default() -> Self {
         Self {
-            enabled: false,
-            heading_terms: false,
+            enabled: true,
+            heading_terms: true,
             cell_m: 1.0,
             min_shared_cells: 5,
             iterations: 200,
             max_track_residual_ut: None,
+            shrinkage: true,
+            max_lateral_m: None,
         }
     }
 }
@@ -77,10 +110,132 @@ struct Keyed {
 struct Entry {
     cell: usize,
     track: usize,
+    /// Index of the entry's first sample (orders a track's entries in time).
+    first_sample: usize,
+    /// The entry's samples as a line through the cell.
+    chord: Chord,
     weight: f64,
     /// Regressors `[1, cos ψ, sin ψ]` (means over the entry's samples).
     x: [f64; 3],
     value: [f64; 2],
+}
+
+/// An entry's samples as a straight piece of track: centroid, unit direction (principal
+/// axis of the positions), half extent along it, and the values' slope along it per
+/// channel (µT/m).
+#[derive(Debug, Clone, Copy)]
+struct Chord {
+    centroid: [f64; 2],
+    dir: [f64; 2],
+    half_m: f64,
+    slope: [f64; 2],
+}
+
+fn chord_of(
+    samples: impl Iterator<Item = usize> + Clone,
+    positions: &[[f64; 2]],
+    values: &[[f64; 2]],
+    mean: [f64; 2],
+) -> Chord {
+    let (mut c, mut n) = ([0.0f64; 2], 0.0);
+    for k in samples.clone() {
+        c[0] += positions[k][0];
+        c[1] += positions[k][1];
+        n += 1.0;
+    }
+    c = c.map(|v| v / n);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for k in samples.clone() {
+        let (dx, dy) = (positions[k][0] - c[0], positions[k][1] - c[1]);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let dir = [angle.cos(), angle.sin()];
+    let (mut ss, mut half) = (0.0, 0.0f64);
+    let mut sv = [0.0f64; 2];
+    for k in samples {
+        let s = (positions[k][0] - c[0]) * dir[0] + (positions[k][1] - c[1]) * dir[1];
+        ss += s * s;
+        half = half.max(s.abs());
+        sv[0] += s * (values[k][0] - mean[0]);
+        sv[1] += s * (values[k][1] - mean[1]);
+    }
+    let slope = if ss > 1e-6 {
+        sv.map(|v| v / ss)
+    } else {
+        [0.0; 2]
+    };
+    Chord {
+        centroid: c,
+        dir,
+        half_m: half,
+        slope,
+    }
+}
+
+/// Brings the entries of every cell to one point (see [`TrackOffsets::max_lateral_m`]):
+/// the point nearest to all their chords in the least-squares sense (their centroids'
+/// mean when the chords are parallel); each entry's value is moved along its own chord to
+/// the foot of that point, by its slope; entries whose chord passes farther than
+/// `limit_m` from the point, or whose foot lies more than `limit_m` beyond the chord's
+/// ends, are dropped.
+fn align_in_cells(entries: &mut Vec<Entry>, limit_m: f64) {
+    let mut keep = vec![true; entries.len()];
+    let mut lo = 0;
+    while lo < entries.len() {
+        let mut hi = lo;
+        while hi < entries.len() && entries[hi].cell == entries[lo].cell {
+            hi += 1;
+        }
+        // Σ (I − u uᵀ) P = Σ (I − u uᵀ) c.
+        let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+        let mut mean = [0.0f64; 2];
+        for e in &entries[lo..hi] {
+            let (u, c) = (e.chord.dir, e.chord.centroid);
+            let m = [
+                [1.0 - u[0] * u[0], -u[0] * u[1]],
+                [-u[0] * u[1], 1.0 - u[1] * u[1]],
+            ];
+            for i in 0..2 {
+                for j in 0..2 {
+                    a[i][j] += m[i][j];
+                }
+                b[i] += m[i][0] * c[0] + m[i][1] * c[1];
+                mean[i] += c[i] / (hi - lo) as f64;
+            }
+        }
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let trace = a[0][0] + a[1][1];
+        // Well conditioned: the smaller eigenvalue is a fair share of the trace.
+        let p = if det > 0.05 * trace * trace {
+            [
+                (a[1][1] * b[0] - a[0][1] * b[1]) / det,
+                (a[0][0] * b[1] - a[1][0] * b[0]) / det,
+            ]
+        } else {
+            mean
+        };
+        for (i, e) in entries[lo..hi].iter_mut().enumerate() {
+            let (u, c) = (e.chord.dir, e.chord.centroid);
+            let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+            let along = dx * u[0] + dy * u[1];
+            let lateral = (dx * u[1] - dy * u[0]).abs();
+            if lateral > limit_m || along.abs() > e.chord.half_m + limit_m {
+                keep[lo + i] = false;
+                continue;
+            }
+            e.value[0] += e.chord.slope[0] * along;
+            e.value[1] += e.chord.slope[1] * along;
+        }
+        lo = hi;
+    }
+    let mut k = 0;
+    entries.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
 }
 
 /// Direction of travel of every sample of a track, from the points about 0.5 m before and
@@ -205,29 +360,49 @@ pub(crate) fn estimate(
             end += 1;
         }
         let n = (end - start) as f64;
+        let value = v.map(|vi| vi / n);
+        let chord = chord_of(
+            keyed[start..end].iter().map(|k| k.sample),
+            positions,
+            values,
+            value,
+        );
         entries.push(Entry {
             cell,
             track: key.2,
+            first_sample: keyed[start].sample,
             weight: 1.0,
             x: x.map(|xi| xi / n),
-            value: v.map(|vi| vi / n),
+            value,
+            chord,
         });
         start = end;
     }
     let n_cells = cell + 1;
+    if let Some(limit_m) = config.max_lateral_m {
+        align_in_cells(&mut entries, limit_m);
+    }
 
-    // Eligible tracks: enough cells shared with another entry; then only cells with two
-    // or more entries of eligible tracks.
-    let mut per_cell = vec![0usize; n_cells];
-    for e in &entries {
-        per_cell[e.cell] += 1;
+    // Eligible tracks: enough cells shared with another track (a track's own entries of
+    // other heading sectors do not count: one walk out and back along a line compares
+    // the line's two sides, not two walks); then only cells with two or more entries of
+    // eligible tracks.
+    let mut tracks_in_cell = vec![0usize; n_cells];
+    for (i, e) in entries.iter().enumerate() {
+        // Entries are sorted by cell, then track: count each track once per cell.
+        if i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track {
+            tracks_in_cell[e.cell] += 1;
+        }
     }
     let mut shared = vec![0usize; n_tracks];
-    for e in &entries {
-        if per_cell[e.cell] >= 2 {
+    for (i, e) in entries.iter().enumerate() {
+        let first_of_track_in_cell =
+            i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track;
+        if first_of_track_in_cell && tracks_in_cell[e.cell] >= 2 {
             shared[e.track] += 1;
         }
     }
+    let mut per_cell = vec![0usize; n_cells];
     let min_shared = config.min_shared_cells.max(1);
     entries.retain(|e| shared[e.track] >= min_shared);
     per_cell.iter_mut().for_each(|n| *n = 0);
@@ -301,6 +476,16 @@ pub(crate) fn estimate(
         })
         .collect();
 
+    let variances: Vec<Option<TrackParams>> = if config.shrinkage {
+        by_track
+            .iter()
+            .enumerate()
+            .map(|(t, idx)| param_variances(&entries, idx, &params[t], &f, &wsum, n_par))
+            .collect()
+    } else {
+        vec![None; n_tracks]
+    };
+
     // Gauge: median offset zero within each connected group of tracks.
     let mut parent: Vec<usize> = (0..n_tracks).collect();
     fn root(parent: &mut [usize], mut i: usize) -> usize {
@@ -345,10 +530,127 @@ pub(crate) fn estimate(
             *p = [[0.0; 3]; 2];
         }
     }
+    if config.shrinkage {
+        shrink(&mut params, &variances, n_par);
+    }
     Estimate {
         params,
         solved: solved.iter().filter(|s| **s).count(),
         residual_ut,
+    }
+}
+
+/// Variances `s²` of one track's parameters `[o, a, b]` per channel, µT² (`None` for a
+/// track without entries). From the track's residuals against the fit: each squared
+/// residual divided by `1 − w / W` (the share of its cell's mean the entry does not
+/// make itself, which the residual lacks), the variance inflated by `(1 + ρ) / (1 − ρ)`
+/// for the lag-one correlation `ρ` of the residuals in walking order (neighbouring cells
+/// of a walk share its position errors), times the diagonal of the inverse of the
+/// normal matrix built with the same `1 − w / W` weights and the fit's ridge.
+fn param_variances(
+    entries: &[Entry],
+    idx: &[usize],
+    p: &TrackParams,
+    f: &[[f64; 2]],
+    wsum: &[f64],
+    n_par: usize,
+) -> Option<TrackParams> {
+    if idx.is_empty() {
+        return None;
+    }
+    let mut order = idx.to_vec();
+    order.sort_by_key(|&i| entries[i].first_sample);
+    let keep = |e: &Entry| (1.0 - e.weight / wsum[e.cell]).max(0.05);
+    let mut nm = [[0.0f64; 3]; 3];
+    let mut wt = 0.0;
+    for &i in &order {
+        let e = &entries[i];
+        let k = keep(e);
+        wt += e.weight;
+        for (a, row) in nm.iter_mut().enumerate().take(n_par) {
+            for (b, nab) in row.iter_mut().enumerate().take(n_par) {
+                *nab += k * e.weight * e.x[a] * e.x[b];
+            }
+        }
+    }
+    for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
+        row[a] += 0.1 * wt;
+    }
+    let mut inv_diag = [0.0f64; 3];
+    for (j, d) in inv_diag.iter_mut().enumerate().take(n_par) {
+        let mut unit = [0.0f64; 3];
+        unit[j] = 1.0;
+        *d = solve(&nm, &unit, n_par)?[j];
+    }
+    let dof = (order.len() as f64 - n_par as f64).max(1.0);
+    let mut out: TrackParams = [[0.0; 3]; 2];
+    for (c, row) in out.iter_mut().enumerate() {
+        let r: Vec<f64> = order
+            .iter()
+            .map(|&i| {
+                let e = &entries[i];
+                e.value[c] - f[e.cell][c] - model(p, &e.x, c, n_par)
+            })
+            .collect();
+        let ss: f64 = r.iter().map(|x| x * x).sum();
+        let sigma2 = order
+            .iter()
+            .zip(&r)
+            .map(|(&i, x)| entries[i].weight * x * x / keep(&entries[i]))
+            .sum::<f64>()
+            / dof;
+        let lag1: f64 = r.windows(2).map(|w| w[0] * w[1]).sum();
+        let rho = if ss > 0.0 {
+            (lag1 / ss).clamp(0.0, 0.95)
+        } else {
+            0.0
+        };
+        let inflation = (1.0 + rho) / (1.0 - rho);
+        for j in 0..n_par {
+            row[j] = sigma2 * inflation * inv_diag[j];
+        }
+    }
+    Some(out)
+}
+
+/// Empirical-Bayes shrinkage of the solved tracks' parameters (see
+/// [`TrackOffsets::shrinkage`]): per channel, the offsets and the heading terms
+/// separately.
+fn shrink(params: &mut [TrackParams], variances: &[Option<TrackParams>], n_par: usize) {
+    let solved: Vec<usize> = (0..params.len())
+        .filter(|&t| variances[t].is_some())
+        .collect();
+    if solved.is_empty() {
+        return;
+    }
+    let groups: &[&[usize]] = if n_par > 1 { &[&[0], &[1, 2]] } else { &[&[0]] };
+    for c in 0..2 {
+        for js in groups {
+            // s² of track t for this group: the mean over its parameters.
+            let s2 = |t: usize| -> f64 {
+                let v = variances[t].map_or(0.0, |v| js.iter().map(|&j| v[c][j]).sum::<f64>());
+                v / js.len() as f64
+            };
+            let n = (solved.len() * js.len()) as f64;
+            let mean_sq: f64 = solved
+                .iter()
+                .map(|&t| js.iter().map(|&j| params[t][c][j].powi(2)).sum::<f64>())
+                .sum::<f64>()
+                / n;
+            let mean_s2: f64 = solved.iter().map(|&t| s2(t)).sum::<f64>() / solved.len() as f64;
+            let tau2 = (mean_sq - mean_s2).max(0.0);
+            for &t in &solved {
+                let s = s2(t);
+                let factor = if tau2 + s > 0.0 {
+                    tau2 / (tau2 + s)
+                } else {
+                    1.0
+                };
+                for &j in js.iter() {
+                    params[t][c][j] *= factor;
+                }
+            }
+        }
     }
 }
 
@@ -484,7 +786,11 @@ mod tests {
     fn disabled_gives_zeros() {
         let truth = [[[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]; 3];
         let (p, v, r) = setup(&truth);
-        let est = estimate(&p, &v, &r, &TrackOffsets::default());
+        let off = TrackOffsets {
+            enabled: false,
+            ..TrackOffsets::default()
+        };
+        let est = estimate(&p, &v, &r, &off);
         let (o, n) = (est.params, est.solved);
         assert_eq!(n, 0);
         assert!(o.iter().all(|x| *x == [[0.0; 3]; 2]));

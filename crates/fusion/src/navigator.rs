@@ -387,13 +387,14 @@ pub struct IntegrationConfig {
     /// walkable-area constraint ([`IntegrationConfig::coverage_sigma`]). The count
     /// starts afresh whenever the lock is lost. Saves matching work while the field
     /// updates keep the track; with them off the closed loop simply gets fewer fixes.
-    /// 1 = every trigger. Default 3, with
+    /// 1 = every trigger (default). 3 with
     /// [`IntegrationConfig::field_match_max_correction_m`] 0.05 m (measured in
     /// `docs/results.md`, "Fewer matches while field-locked": synthetic closed-loop
     /// matching work 13-19 % less (instructions), MM/INS RMS A / B / C 0.272 / 0.271 /
-    /// 0.204 → 0.269 / 0.269 / 0.206 m, the 14 cv folds and `xtask faults` unchanged;
-    /// 0.1 m saves 28-35 % but costs B 0.01 m and one fault's recovery; without the
-    /// correction limit B loses 0.16 m at 3 and 0.02 m at 2).
+    /// 0.204 → 0.269 / 0.269 / 0.206 m, `xtask faults` unchanged, the 14 cv folds within
+    /// noise (IPIN +0.02 ± 0.02 m) but the IPIN rep 4 split's p75 2.86 → 3.07 m, hence
+    /// not the default; 0.1 m saves 28-35 % but costs B 0.01 m and one fault's recovery;
+    /// without the correction limit B loses 0.16 m at 3 and 0.02 m at 2).
     pub field_match_every: usize,
     /// See [`IntegrationConfig::field_match_every`]: attempts are skipped only while the
     /// last accepted closed-loop match corrected the filter's position by at most this
@@ -486,7 +487,7 @@ impl Default for IntegrationConfig {
             field_max_sigma_m: 0.5,
             field_every_points: 2,
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
-            field_match_every: 3,
+            field_match_every: 1,
             field_match_max_correction_m: 0.05,
         }
     }

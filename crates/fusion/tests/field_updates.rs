@@ -37,13 +37,7 @@ fn walk(integration: IntegrationConfig) -> Outcome {
     // The walker's strides are 8 % longer than the PDR's step-length model says.
     config.pdr.step.weinberg_k *= 0.92;
     let init = common::square_loop_start(0.0);
-    let truth = |t_s: f64| {
-        let k = kin
-            .samples
-            .partition_point(|s| s.t_s < t_s)
-            .min(kin.samples.len() - 1);
-        kin.samples[k].pos_n_m
-    };
+    let truth = |t_s: f64| common::truth_at(&kin, t_s);
     let mut nav = Navigator::new(&map, config, init).unwrap();
     nav.set_matching(false);
     let (mut sum2, mut n, mut started) = (0.0, 0usize, false);

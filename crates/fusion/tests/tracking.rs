@@ -32,13 +32,7 @@ fn walk(tracking_after_accepted: usize) -> (Navigator, f64) {
     });
     let init = common::square_loop_start(0.0);
     let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
-    let truth = |t_s: f64| {
-        let k = kin
-            .samples
-            .partition_point(|s| s.t_s < t_s)
-            .min(kin.samples.len() - 1);
-        kin.samples[k].pos_n_m
-    };
+    let truth = |t_s: f64| common::truth_at(&kin, t_s);
     let mut sum2 = 0.0;
     let mut n = 0usize;
     for e in nav

@@ -8,56 +8,6 @@ mod common;
 
 use fusion::{IntegrationConfig, Solution};
 
-/// splitmix64 (no extra dev-dependency).
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
-
-/// A mid-latitude `[m_h, m_v]` plus Gaussian bumps 0.5-2.5 m wide over a 30 m square.
-struct Field {
-    bumps: Vec<([f64; 2], f64, [f64; 2])>,
-}
-
-impl Field {
-    fn new(seed: u64) -> Self {
-        let mut rng = Rng(seed);
-        let bumps = (0..400)
-            .map(|_| {
-                let w = rng.uniform(0.5, 2.5);
-                let a = 2.0 + 2.0 * w;
-                (
-                    [rng.uniform(-5.0, 35.0), rng.uniform(-5.0, 35.0)],
-                    1.0 / (2.0 * w * w),
-                    [a * rng.uniform(-1.0, 1.0), a * rng.uniform(-1.0, 1.0)],
-                )
-            })
-            .collect();
-        Self { bumps }
-    }
-
-    fn eval(&self, x: f64, y: f64) -> [f64; 2] {
-        let mut m = [25.0, -43.0];
-        for (c, k, a) in &self.bumps {
-            let d2 = (x - c[0]).powi(2) + (y - c[1]).powi(2);
-            if d2 * k < 12.0 {
-                let e = (-d2 * k).exp();
-                m[0] += a[0] * e;
-                m[1] += a[1] * e;
-            }
-        }
-        m
-    }
-}
-
 struct Outcome {
     accepted: usize,
     attempted: usize,
@@ -68,7 +18,7 @@ struct Outcome {
 /// Two laps of a 14 m x 14 m loop; the magnetometer reads the field plus `offset_v_ut`
 /// on its vertical (ENU up) component.
 fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
-    let field = Field::new(11);
+    let field = common::BumpField::new(11);
     let map = common::map_30m(|x, y| field.eval(x, y));
     let plan = common::square_loop(2);
     // ENU field whose [m_h, m_v] feature is the map's (horizontal part north), offset.

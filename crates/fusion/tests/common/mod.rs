@@ -137,3 +137,64 @@ pub fn run_navigator(
     }
     nav
 }
+
+/// The true position of `kin` at `t_s` (the first truth sample at or after it), metres.
+pub fn truth_at(kin: &Kinematics, t_s: f64) -> [f64; 3] {
+    let k = kin
+        .samples
+        .partition_point(|s| s.t_s < t_s)
+        .min(kin.samples.len() - 1);
+    kin.samples[k].pos_n_m
+}
+
+/// splitmix64 (no extra dev-dependency).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// A mid-latitude `[m_h, m_v]` plus 400 random Gaussian bumps 0.5-2.5 m wide over a
+/// 30 m square (seeded).
+pub struct BumpField {
+    bumps: Vec<([f64; 2], f64, [f64; 2])>,
+}
+
+impl BumpField {
+    pub fn new(seed: u64) -> Self {
+        let mut rng = Rng(seed);
+        let bumps = (0..400)
+            .map(|_| {
+                let w = rng.uniform(0.5, 2.5);
+                let a = 2.0 + 2.0 * w;
+                (
+                    [rng.uniform(-5.0, 35.0), rng.uniform(-5.0, 35.0)],
+                    1.0 / (2.0 * w * w),
+                    [a * rng.uniform(-1.0, 1.0), a * rng.uniform(-1.0, 1.0)],
+                )
+            })
+            .collect();
+        Self { bumps }
+    }
+
+    /// `[m_h, m_v]` at `(x, y)`, µT.
+    pub fn eval(&self, x: f64, y: f64) -> [f64; 2] {
+        let mut m = [25.0, -43.0];
+        for (c, k, a) in &self.bumps {
+            let d2 = (x - c[0]).powi(2) + (y - c[1]).powi(2);
+            if d2 * k < 12.0 {
+                let e = (-d2 * k).exp();
+                m[0] += a[0] * e;
+                m[1] += a[1] * e;
+            }
+        }
+        m
+    }
+}

@@ -8,22 +8,12 @@ mod common;
 
 use fusion::{IntegrationConfig, Navigator, Solution};
 
-/// The field of the test, ENU µT (features `[m_h, m_v]` vary on a 2-5 m scale).
-fn field_n(p: [f64; 3]) -> [f64; 3] {
-    let (x, y) = (p[0], p[1]);
-    [
-        0.0,
-        22.0 + 4.0 * (0.9 * x).sin() + 3.0 * (0.7 * y + 0.4 * x).cos(),
-        -40.0 + 5.0 * (0.6 * y).sin() * (0.5 * x).cos(),
-    ]
-}
-
 /// The navigator after the walk, and the RMS horizontal error of its closed-loop outputs.
 fn walk(tracking_after_accepted: usize) -> (Navigator, f64) {
     let plan = common::square_loop(2);
-    let (kin, inputs) = common::simulated_inputs(&plan, &field_n, 5);
+    let (kin, inputs) = common::simulated_inputs(&plan, &common::wavy_field_n, 5);
     let map = common::map_30m(|x, y| {
-        let f = field_n([x, y, 0.0]);
+        let f = common::wavy_field_n([x, y, 0.0]);
         [f[1], f[2]]
     });
     let config = common::with_integration(IntegrationConfig {

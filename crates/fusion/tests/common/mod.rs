@@ -198,3 +198,51 @@ impl BumpField {
         m
     }
 }
+
+/// A smooth test field, ENU µT (features `[m_h, m_v]` vary on a 2-5 m scale).
+pub fn wavy_field_n(p: [f64; 3]) -> [f64; 3] {
+    let (x, y) = (p[0], p[1]);
+    [
+        0.0,
+        22.0 + 4.0 * (0.9 * x).sin() + 3.0 * (0.7 * y + 0.4 * x).cos(),
+        -40.0 + 5.0 * (0.6 * y).sin() * (0.5 * x).cos(),
+    ]
+}
+
+/// Two laps of [`square_loop`] over [`wavy_field_n`] on its exact map, the walker's
+/// strides 8 % longer than the PDR's step-length model (so that the track drifts along
+/// between the matches), matching from 2 s: the navigator after the walk and the RMS
+/// horizontal error of its closed-loop output after the first accepted match, m.
+pub fn strided_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
+    let plan = square_loop(2);
+    let (kin, inputs) = simulated_inputs(&plan, &wavy_field_n, 5);
+    let map = map_30m(|x, y| {
+        let f = wavy_field_n([x, y, 0.0]);
+        [f[1], f[2]]
+    });
+    let mut config = with_integration(integration);
+    config.pdr.step.weinberg_k *= 0.92;
+    let init = square_loop_start(0.0);
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    nav.set_matching(false);
+    let (mut sum2, mut n, mut started) = (0.0, 0usize, false);
+    for input in &inputs {
+        if !started && input.t_s() >= 2.0 {
+            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
+            nav.set_matching(true);
+            started = true;
+        }
+        let out = nav.push(input).unwrap();
+        let first_fix = nav
+            .events()
+            .iter()
+            .any(|e| e.solution == fusion::Solution::MmIns && e.accepted);
+        if let (Some(o), true, NavInput::Imu(_)) = (out, first_fix, input) {
+            let q = truth_at(&kin, o.t_s);
+            sum2 += (o.mm_ins_m[0] - q[0]).powi(2) + (o.mm_ins_m[1] - q[1]).powi(2);
+            n += 1;
+        }
+    }
+    assert!(n > 1000, "{n} outputs after the first fix");
+    (nav, (sum2 / n as f64).sqrt())
+}

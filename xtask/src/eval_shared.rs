@@ -107,7 +107,14 @@ pub(crate) fn magloc_binary(root: &Path) -> Result<PathBuf> {
     if !status.success() {
         bail!("building magloc failed ({status})");
     }
-    Ok(root.join("target/release/magloc"))
+    // Where that build went: `CARGO_TARGET_DIR` when set (relative to the workspace
+    // root, as cargo takes it from there), else `target/` (a stale `target/release`
+    // binary was once run instead of the one just built).
+    let target = match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(dir) if !dir.is_empty() => root.join(PathBuf::from(dir)),
+        _ => root.join("target"),
+    };
+    Ok(target.join("release/magloc"))
 }
 
 /// Runs everything and rewrites the docs/results.md section.

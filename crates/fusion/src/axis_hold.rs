@@ -33,11 +33,12 @@ impl AxisHold {
         })
     }
 
-    /// A hold whose axes are given at each step ([`AxisHold::on_step_with`]): the local
-    /// axes of [`crate::IntegrationConfig::axis_local_radius_m`].
-    pub(crate) fn local() -> Self {
+    /// A hold whose axes are chosen at each step from the building's `axes_rad` (which
+    /// may be empty; [`AxisHold::on_step_with`]): the local axes of
+    /// [`crate::IntegrationConfig::axis_local_radius_m`].
+    pub(crate) fn local(axes_rad: Vec<f64>) -> Self {
         AxisHold {
-            axes_rad: Vec::new(),
+            axes_rad,
             recent_rad: VecDeque::new(),
         }
     }
@@ -57,16 +58,17 @@ impl AxisHold {
         hold_target(heading_rad, mean, &self.axes_rad, ic)
     }
 
-    /// [`AxisHold::on_step`] with the axes `axes` (e.g. where the walker is), not the
-    /// hold's own; `axes` is only asked for when the last steps were straight.
+    /// [`AxisHold::on_step`] with the axes `axes` returns from the hold's own (e.g. those
+    /// that fit where the walker is); `axes` is only asked when the last steps were
+    /// straight.
     pub(crate) fn on_step_with(
         &mut self,
         heading_rad: f64,
         ic: &IntegrationConfig,
-        axes: impl FnOnce() -> Vec<f64>,
+        axes: impl FnOnce(&[f64]) -> Vec<f64>,
     ) -> Option<f64> {
         let mean = self.straight_mean(heading_rad, ic)?;
-        hold_target(heading_rad, mean, &axes(), ic)
+        hold_target(heading_rad, mean, &axes(&self.axes_rad), ic)
     }
 
     /// Takes the heading at a step; the mean heading of the last
@@ -98,6 +100,12 @@ impl AxisHold {
     }
 }
 
+/// The offset of direction `dir_rad` from the nearest of `axis_rad + k·90°`, rad, in
+/// [-45°, 45°).
+pub(crate) fn axis_offset_rad(dir_rad: f64, axis_rad: f64) -> f64 {
+    (dir_rad - axis_rad + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0
+}
+
 /// The heading to hold after a straight run of mean heading `mean_rad` ending at
 /// `heading_rad`: turned by the mean's offset from the nearest direction of `axes_rad`,
 /// when that is within [`IntegrationConfig::axis_hold_capture_deg`].
@@ -109,7 +117,7 @@ fn hold_target(
 ) -> Option<f64> {
     let off = axes_rad
         .iter()
-        .map(|&a| (mean_rad - a + FRAC_PI_2 / 2.0).rem_euclid(FRAC_PI_2) - FRAC_PI_2 / 2.0)
+        .map(|&a| axis_offset_rad(mean_rad, a))
         .min_by(|a, b| a.abs().total_cmp(&b.abs()))?;
     (off.abs() < ic.axis_hold_capture_deg.to_radians()).then_some(heading_rad - off)
 }

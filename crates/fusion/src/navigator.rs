@@ -22,7 +22,7 @@ use mm_gn::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::axis_hold::AxisHold;
+use crate::axis_hold::{axis_offset_rad, AxisHold};
 use crate::field_update;
 use crate::walk_calib::WalkCalib;
 use crate::FusionError;
@@ -816,10 +816,8 @@ pub struct Navigator {
     /// [`IntegrationConfig::axis_hold_sigma_deg`] (`None` when off or the map has no
     /// axis) and its updates so far.
     axis_hold: Option<AxisHold>,
-    /// [`IntegrationConfig::axis_local_radius_m`]: the map's local axes, and the
-    /// building's.
+    /// [`IntegrationConfig::axis_local_radius_m`]: the map's local axes.
     local_axes: Option<LocalAxes>,
-    global_axes_rad: Vec<f64>,
     axis_hold_updates: u64,
     /// [`IntegrationConfig::field_sigma_ut`]: time of the newest sequence point seen,
     /// points seen, and updates applied.
@@ -871,11 +869,11 @@ impl Navigator {
             ic.axis_hold_sigma_deg > 0.0 && ic.axis_local_radius_m > 0.0 && ic.axis_deg.is_none();
         let (axis_hold, local_axes) = if local {
             (
-                Some(AxisHold::local()),
+                Some(AxisHold::local(global_axes_rad)),
                 Some(map.local_axes(ic.axis_local_radius_m)),
             )
         } else {
-            (AxisHold::new(global_axes_rad.clone()), None)
+            (AxisHold::new(global_axes_rad), None)
         };
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
@@ -934,7 +932,6 @@ impl Navigator {
             mag_clock: StreamClock::default(),
             axis_hold,
             local_axes,
-            global_axes_rad,
             axis_hold_updates: 0,
             field_last_t_s: None,
             field_points: 0,
@@ -1223,11 +1220,11 @@ impl Navigator {
             return Ok(());
         };
         let target = match (&self.local_axes, self.levels.first()) {
-            (Some(local), Some(map)) => hold.on_step_with(st.heading_rad, &ic, || {
+            (Some(local), Some(map)) => hold.on_step_with(st.heading_rad, &ic, |global_rad| {
                 let here = map
                     .nearest_covered(st.pos_n_m[0], st.pos_n_m[1], ic.coverage_radius_m)
                     .and_then(|q| local.at(q.0, q.1));
-                local_hold_axes(&ic, &self.global_axes_rad, here)
+                local_hold_axes(&ic, global_rad, here)
             }),
             _ => hold.on_step(st.heading_rad, &ic),
         };
@@ -1451,6 +1448,14 @@ impl Navigator {
         )
     }
 
+    /// Whether the closed loop is field-locked ([`IntegrationConfig::field_sigma_ut`]):
+    /// the heading not suspect and the last [`IntegrationConfig::field_after_accepted`]
+    /// closed-loop matches accepted.
+    fn field_locked(&self) -> bool {
+        !self.heading_suspect
+            && self.last_closed_accepted(self.config.integration.field_after_accepted.max(1))
+    }
+
     /// [`IntegrationConfig::field_match_every`]: whether this trigger skips its match
     /// attempt, the closed loop being field-locked and the trigger not the N-th.
     fn skip_locked_attempt(&mut self) -> bool {
@@ -1458,10 +1463,7 @@ impl Navigator {
         let every = ic.field_match_every.max(1) as u64;
         let small = !(ic.field_match_max_correction_m > 0.0)
             || self.last_correction_m <= ic.field_match_max_correction_m;
-        let locked = small
-            && !self.heading_suspect
-            && self.last_closed_accepted(ic.field_after_accepted.max(1));
-        if !locked {
+        if !(small && self.field_locked()) {
             self.locked_triggers = 0;
             return false;
         }
@@ -1514,8 +1516,6 @@ impl Navigator {
         Ok(m)
     }
 
-    /// Feeds the mean residual (raw feature − map, per channel, over the covered points)
-    /// of the closed-loop sequence laid on the map by `placement` to the walk offset.
     /// [`IntegrationConfig::field_sigma_ut`]: the newest sequence point, when it is new,
     /// due and the closed loop locked, as a measurement of the filter's position; the
     /// sequence follows the correction.
@@ -1532,10 +1532,7 @@ impl Navigator {
         }
         self.field_last_t_s = Some(q.t_s);
         self.field_points += 1;
-        if self.field_points % ic.field_every_points.max(1) as u64 != 0
-            || self.heading_suspect
-            || !self.last_closed_accepted(ic.field_after_accepted.max(1))
-        {
+        if self.field_points % ic.field_every_points.max(1) as u64 != 0 || !self.field_locked() {
             return Ok(());
         }
         let Some(before) = self.closed.state() else {
@@ -1583,6 +1580,8 @@ impl Navigator {
         Ok(())
     }
 
+    /// Feeds the mean residual (raw feature − map, per channel, over the covered points)
+    /// of the closed-loop sequence laid on the map by `placement` to the walk offset.
     fn observe_walk_offset(&mut self, placement: Rigid) {
         self.observe_walk_calib(placement);
         let Some(map) = self.levels.first() else {
@@ -2144,7 +2143,6 @@ impl Hypothesis {
     }
 }
 
-/// `dᵀ S⁻¹ d` for a symmetric 2 x 2 `s`; infinite when `s` is not positive definite.
 /// The axes the hold may use where the local axis is `here`
 /// ([`IntegrationConfig::axis_local_radius_m`]): the building's axes `global_rad` that
 /// agree with it, else the local axis itself when it is strong; none without a local
@@ -2161,10 +2159,7 @@ fn local_hold_axes(
     let kept: Vec<f64> = global_rad
         .iter()
         .copied()
-        .filter(|g| {
-            let d = (a.axis_rad - g).rem_euclid(std::f64::consts::FRAC_PI_2);
-            d.min(std::f64::consts::FRAC_PI_2 - d) <= agree
-        })
+        .filter(|&g| axis_offset_rad(a.axis_rad, g).abs() <= agree)
         .collect();
     if kept.is_empty() && a.strength >= ic.axis_local_own_strength {
         vec![a.axis_rad]
@@ -2173,6 +2168,7 @@ fn local_hold_axes(
     }
 }
 
+/// `dᵀ S⁻¹ d` for a symmetric 2 x 2 `s`; infinite when `s` is not positive definite.
 fn mahalanobis2(d: [f64; 2], s: [[f64; 2]; 2]) -> f64 {
     let off = 0.5 * (s[0][1] + s[1][0]);
     let det = s[0][0] * s[1][1] - off * off;

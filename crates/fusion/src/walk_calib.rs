@@ -63,9 +63,7 @@ pub(crate) struct WalkCalib {
 
 /// `∂[m_h, m_v]/∂m_b` of eq. 10 at the corrected body-frame field `m_b`.
 pub(crate) fn feature_jacobian(roll_rad: f64, pitch_rad: f64, m_b: &[f64; 3]) -> [[f64; 3]; 2] {
-    let (sp, cp) = pitch_rad.sin_cos();
-    let (sr, cr) = roll_rad.sin_cos();
-    let up = [-cp * sr, sp, cp * cr];
+    let up = ins_pdr::vertical_in_body(roll_rad, pitch_rad);
     let mv = up[0] * m_b[0] + up[1] * m_b[1] + up[2] * m_b[2];
     let h = [0, 1, 2].map(|k| m_b[k] - mv * up[k]);
     let mh = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();

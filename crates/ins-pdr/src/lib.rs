@@ -56,7 +56,8 @@ pub use ekf::{
 };
 pub use error::{InsPdrError, Result};
 pub use mag::{
-    field_feature, fit_hard_iron, fit_soft_iron, HardIronConfig, HardIronFit, SoftIronFit,
+    field_feature, fit_hard_iron, fit_soft_iron, vertical_in_body, HardIronConfig, HardIronFit,
+    SoftIronFit,
 };
 pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};

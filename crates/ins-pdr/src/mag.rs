@@ -15,14 +15,21 @@ use crate::error::{InsPdrError, Result};
 /// `m_v = −sin θ m_x + sin φ cos θ m_y + cos φ cos θ m_z`, is the same expression for
 /// its x-forward body axes). `m_h = sqrt(|m|² − m_v²)`.
 pub fn field_feature(roll_rad: f64, pitch_rad: f64, field_b_ut: &[f64; 3]) -> [f64; 2] {
-    let (sp, cp) = pitch_rad.sin_cos();
-    let (sr, cr) = roll_rad.sin_cos();
+    let up = vertical_in_body(roll_rad, pitch_rad);
     let [mx, my, mz] = *field_b_ut;
     // Eq. 10 (Android axes).
-    let m_v = -cp * sr * mx + sp * my + cp * cr * mz;
+    let m_v = up[0] * mx + up[1] * my + up[2] * mz;
     let m2 = mx * mx + my * my + mz * mz;
     let m_h = (m2 - m_v * m_v).max(0.0).sqrt();
     [m_h, m_v]
+}
+
+/// The n-frame vertical (up) in the body frame from roll and pitch, `up_b = (−cos θ sin φ,
+/// sin θ, cos θ cos φ)`: the third row of `c_nb` (see [`field_feature`]).
+pub fn vertical_in_body(roll_rad: f64, pitch_rad: f64) -> [f64; 3] {
+    let (sp, cp) = pitch_rad.sin_cos();
+    let (sr, cr) = roll_rad.sin_cos();
+    [-cp * sr, sp, cp * cr]
 }
 
 /// Settings of the hard-iron fit.

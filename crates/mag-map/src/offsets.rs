@@ -387,25 +387,25 @@ pub(crate) fn estimate(
     // other heading sectors do not count: one walk out and back along a line compares
     // the line's two sides, not two walks); then only cells with two or more entries of
     // eligible tracks.
+    // Entries are sorted by cell, then track: each track counts once per cell.
+    let first_of_track_in_cell = |i: usize| {
+        i == 0 || entries[i - 1].cell != entries[i].cell || entries[i - 1].track != entries[i].track
+    };
     let mut tracks_in_cell = vec![0usize; n_cells];
     for (i, e) in entries.iter().enumerate() {
-        // Entries are sorted by cell, then track: count each track once per cell.
-        if i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track {
+        if first_of_track_in_cell(i) {
             tracks_in_cell[e.cell] += 1;
         }
     }
     let mut shared = vec![0usize; n_tracks];
     for (i, e) in entries.iter().enumerate() {
-        let first_of_track_in_cell =
-            i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track;
-        if first_of_track_in_cell && tracks_in_cell[e.cell] >= 2 {
+        if first_of_track_in_cell(i) && tracks_in_cell[e.cell] >= 2 {
             shared[e.track] += 1;
         }
     }
-    let mut per_cell = vec![0usize; n_cells];
     let min_shared = config.min_shared_cells.max(1);
     entries.retain(|e| shared[e.track] >= min_shared);
-    per_cell.iter_mut().for_each(|n| *n = 0);
+    let mut per_cell = vec![0usize; n_cells];
     for e in &entries {
         per_cell[e.cell] += 1;
     }

@@ -214,6 +214,22 @@ pub fn survey_points(
     Ok(Ok((out, report)))
 }
 
+/// The start of a survey walk's PDR: at the first mark, heading towards the first mark
+/// elsewhere (only attitude and walked distance matter to the survey); `None` without
+/// marks.
+pub fn survey_start(marks: &[TrackPoint]) -> Option<PdrInit> {
+    let first = marks.first()?;
+    let heading = marks
+        .iter()
+        .find(|m| (m.x_m - first.x_m).hypot(m.y_m - first.y_m) > 0.5)
+        .map_or(0.0, |m| (m.y_m - first.y_m).atan2(m.x_m - first.x_m));
+    Some(PdrInit {
+        pos_n_m: [first.x_m, first.y_m, 0.0],
+        heading_rad: heading,
+        roll_pitch_rad: None,
+    })
+}
+
 /// Runs a PDR over the survey walk and returns the feature and walked distance at every
 /// magnetometer sample once aligned.
 fn features_along(
@@ -222,17 +238,8 @@ fn features_along(
     marks: &[TrackPoint],
     pdr_config: &PdrConfig,
 ) -> Result<Vec<FeatureSample>, FusionError> {
-    // Only attitude and walked distance matter: start at the first mark, heading towards
-    // the first mark elsewhere.
-    let first = marks[0];
-    let heading = marks
-        .iter()
-        .find(|m| (m.x_m - first.x_m).hypot(m.y_m - first.y_m) > 0.5)
-        .map_or(0.0, |m| (m.y_m - first.y_m).atan2(m.x_m - first.x_m));
-    let init = PdrInit {
-        pos_n_m: [first.x_m, first.y_m, 0.0],
-        heading_rad: heading,
-        roll_pitch_rad: None,
+    let Some(init) = survey_start(marks) else {
+        return Ok(Vec::new());
     };
     let mut pdr = Pdr::new(pdr_config.clone(), init)?;
     let mut out = Vec::with_capacity(mag.len());

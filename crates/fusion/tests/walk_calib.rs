@@ -6,7 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, NavInput, Solution};
+use fusion::{IntegrationConfig, Solution};
 
 struct Outcome {
     accepted: usize,
@@ -17,30 +17,7 @@ struct Outcome {
 /// Three laps of a 14 m x 14 m loop; the magnetometer reads the field plus `bias_b_ut`
 /// in the body frame.
 fn run(bias_b_ut: [f64; 3], integration: IntegrationConfig) -> Outcome {
-    let field = common::BumpField::new(11);
-    let map = common::map_30m(|x, y| field.eval(x, y));
-    let plan = common::square_loop(3);
-    // ENU field whose [m_h, m_v] feature is the map's (horizontal part north).
-    let field_n = |p: [f64; 3]| {
-        let m = field.eval(p[0], p[1]);
-        [0.0, m[0], m[1]]
-    };
-    let (_, mut inputs) = common::simulated_inputs(&plan, &field_n, 4);
-    for input in &mut inputs {
-        if let NavInput::Mag(m) = input {
-            for (v, b) in m.field_ut.iter_mut().zip(bias_b_ut) {
-                *v += b;
-            }
-        }
-    }
-    let init = common::square_loop_start(0.0);
-    // Every trigger matched (`field_match_every` 1): the accepted matches of two runs
-    // compare one to one.
-    let config = common::with_integration(IntegrationConfig {
-        field_match_every: 1,
-        ..integration
-    });
-    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
+    let nav = common::biased_bump_walk(3, 0.0, bias_b_ut, integration);
     let closed = nav
         .events()
         .iter()

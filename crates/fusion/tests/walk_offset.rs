@@ -18,23 +18,7 @@ struct Outcome {
 /// Two laps of a 14 m x 14 m loop; the magnetometer reads the field plus `offset_v_ut`
 /// on its vertical (ENU up) component.
 fn run(offset_v_ut: f64, integration: IntegrationConfig) -> Outcome {
-    let field = common::BumpField::new(11);
-    let map = common::map_30m(|x, y| field.eval(x, y));
-    let plan = common::square_loop(2);
-    // ENU field whose [m_h, m_v] feature is the map's (horizontal part north), offset.
-    let field_n = |p: [f64; 3]| {
-        let m = field.eval(p[0], p[1]);
-        [0.0, m[0], m[1] + offset_v_ut]
-    };
-    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 4);
-    let init = common::square_loop_start(0.0);
-    // Every trigger matched (`field_match_every` 1): the accepted matches of two runs
-    // compare one to one.
-    let config = common::with_integration(IntegrationConfig {
-        field_match_every: 1,
-        ..integration
-    });
-    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
+    let nav = common::biased_bump_walk(2, offset_v_ut, [0.0; 3], integration);
     let closed = nav
         .events()
         .iter()

@@ -34,9 +34,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use fusion::survey::survey_points;
+use fusion::survey::{survey_points, survey_start};
 use fusion::{merge_inputs, NavInput};
-use ins_pdr::{field_feature, Pdr, PdrInit};
+use ins_pdr::{field_feature, Pdr};
 use mag_map::MagMap;
 use magloc::dataset::{load_walk, survey_read_options, MagCalibrations};
 use magloc::pipeline::{build_survey_map, PipelineConfig};
@@ -106,17 +106,7 @@ fn placed_walk(
         Err(skip) => anyhow::bail!("{}: {skip}", walk.name),
     };
     // The same PDR run as survey_points' (same start), keeping field and attitude.
-    let first = walk.marks[0];
-    let heading = walk
-        .marks
-        .iter()
-        .find(|m| (m.x_m - first.x_m).hypot(m.y_m - first.y_m) > 0.5)
-        .map_or(0.0, |m| (m.y_m - first.y_m).atan2(m.x_m - first.x_m));
-    let init = PdrInit {
-        pos_n_m: [first.x_m, first.y_m, 0.0],
-        heading_rad: heading,
-        roll_pitch_rad: None,
-    };
+    let init = survey_start(&walk.marks).context("no marks")?;
     let mut pdr = Pdr::new(pdr_cfg, init)?;
     let mut samples = Vec::new();
     for input in merge_inputs(&walk.imu, &walk.mag) {

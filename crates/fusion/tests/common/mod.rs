@@ -246,3 +246,37 @@ pub fn strided_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
     assert!(n > 1000, "{n} outputs after the first fix");
     (nav, (sum2 / n as f64).sqrt())
 }
+
+/// `laps` of [`square_loop`] over a [`BumpField`] (seed 11) on its exact map, the
+/// magnetometer reading the field plus `up_offset_ut` on its ENU vertical and plus
+/// `bias_b_ut` in the body frame, run from 2 s with `integration` and every trigger
+/// matched (`field_match_every` 1, so that the accepted matches of two runs compare one
+/// to one).
+pub fn biased_bump_walk(
+    laps: usize,
+    up_offset_ut: f64,
+    bias_b_ut: [f64; 3],
+    integration: IntegrationConfig,
+) -> Navigator {
+    let field = BumpField::new(11);
+    let map = map_30m(|x, y| field.eval(x, y));
+    let plan = square_loop(laps);
+    // ENU field whose [m_h, m_v] feature is the map's (horizontal part north).
+    let field_n = |p: [f64; 3]| {
+        let m = field.eval(p[0], p[1]);
+        [0.0, m[0], m[1] + up_offset_ut]
+    };
+    let (_, mut inputs) = simulated_inputs(&plan, &field_n, 4);
+    for input in &mut inputs {
+        if let NavInput::Mag(m) = input {
+            for (v, b) in m.field_ut.iter_mut().zip(bias_b_ut) {
+                *v += b;
+            }
+        }
+    }
+    let config = with_integration(IntegrationConfig {
+        field_match_every: 1,
+        ..integration
+    });
+    run_navigator(&map, config, square_loop_start(0.0), &inputs, Some(2.0))
+}

@@ -345,8 +345,9 @@ pub struct IntegrationConfig {
     /// within [`IntegrationConfig::axis_local_agree_deg`], and where none does, the local
     /// axis itself if its strength reaches [`IntegrationConfig::axis_local_own_strength`]
     /// (a corridor that does not follow the building's axes). 0 = the building's axes
-    /// everywhere (as with an explicit [`IntegrationConfig::axis_deg`]). Default 5 (`docs/results.md`, "Local axes": 14 cv folds MM/INS mean
-    /// Σ 13.35 → 12.27 m with `gate_recovery_matches` 4).
+    /// everywhere (as with an explicit [`IntegrationConfig::axis_deg`]). Default 5
+    /// (`docs/results.md`, "Local axes" and the cv section's "Session 6": switched off,
+    /// with `gate_recovery_matches` 3, the 14 cv folds' MM/INS mean Σ 11.92 → 12.89 m).
     pub axis_local_radius_m: f64,
     /// See [`IntegrationConfig::axis_local_radius_m`], degrees. Default 10.
     pub axis_local_agree_deg: f64,
@@ -363,7 +364,7 @@ pub struct IntegrationConfig {
     /// by sigma points. This is the standard deviation of one point's feature about the
     /// map, µT (the nonlinearity's share is added to it); 0 = off. Default 2 (measured in
     /// `docs/results.md`, "Field updates while tracking": synthetic MM/INS RMS A / B / C
-    /// 0.38 / 0.27 / 0.23 → 0.27 / 0.27 / 0.20 m, the real sets unchanged within their
+    /// 0.39 / 0.27 / 0.23 m off → 0.27 / 0.27 / 0.20 m, the real sets unchanged within their
     /// noise, no false accept in the faults; 1-1.5 µT or every point make the filter
     /// over-confident, and building B worse).
     pub field_sigma_ut: f64,
@@ -392,7 +393,7 @@ pub struct IntegrationConfig {
     /// `docs/results.md`, "Fewer matches while field-locked": synthetic closed-loop
     /// matching work 13-19 % less (instructions), MM/INS RMS A / B / C 0.272 / 0.271 /
     /// 0.204 → 0.269 / 0.269 / 0.206 m, `xtask faults` unchanged, the 14 cv folds within
-    /// noise (IPIN +0.02 ± 0.02 m) but the IPIN rep 4 split's p75 2.86 → 3.07 m, hence
+    /// noise (IPIN +0.02 ± 0.02 m) but the IPIN rep 4 split's p75 2.84 → 3.07 m, hence
     /// not the default; 0.1 m saves 28-35 % but costs B 0.01 m and one fault's recovery;
     /// without the correction limit B loses 0.16 m at 3 and 0.02 m at 2).
     pub field_match_every: usize,

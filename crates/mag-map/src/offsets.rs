@@ -37,11 +37,11 @@ use serde::{Deserialize, Serialize};
 pub struct TrackOffsets {
     /// Estimate one offset per track and channel and subtract it before gridding.
     /// Default `true` (with [`heading_terms`](Self::heading_terms) and
-    /// [`shrinkage`](Self::shrinkage)): on the 14 folds of `xtask cv` the MM/INS mean goes
-    /// ILC F1 6.07 → 5.63 m, F2 5.21 → 5.19, IPIN 2.06 → 2.06 (p75 2.99 → 2.91), the
-    /// false accepts 12 / 24 / 1 → 8 / 10 / 0; the synthetic maps do not change (their
-    /// tracks carry no offsets and get none). `docs/results.md`, `### Track offsets by
-    /// default`.
+    /// [`shrinkage`](Self::shrinkage)): on the 14 folds of `xtask cv` with the session-6
+    /// defaults the MM/INS mean goes, off → on, ILC F1 5.64 → 5.34 m, F2 4.62 → 4.62,
+    /// IPIN 2.00 → 1.95 (p75 2.88 → 2.78), the false accepts 10 / 21 / 0 → 8 / 9 / 1; the
+    /// synthetic maps do not change (their tracks carry no offsets and get none).
+    /// `docs/results.md`, `## Track offsets by default` and the cv section's "Session 6".
     pub enabled: bool,
     /// Also estimate heading terms `a cos ψ + b sin ψ` per track and channel (`ψ` the
     /// direction of travel). Default `true` (the map's agreement with the held-out IPIN

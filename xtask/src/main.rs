@@ -8,7 +8,8 @@
 //!   Aalto magnetic data (simulated INS drift, no IMU in that set).
 //! - `cargo xtask bench`: every solution and baseline side by side (accuracy and cost),
 //!   tables into docs/results.md.
-//! - `cargo xtask proptest`: the whole test suite in release with `PROPTEST_CASES=4096`.
+//! - `cargo xtask proptest [--seed N]`: the whole test suite in release with
+//!   `PROPTEST_CASES=4096` and a fresh (printed) or given `PROPTEST_RNG_SEED`.
 //! - `cargo xtask fuzz --time S`: every cargo-fuzz target of `fuzz/` for S seconds each.
 //! - `cargo xtask faults [--results docs/results.md]`: fault injection on the synthetic
 //!   buildings through the real pipeline, the fault table.
@@ -85,11 +86,17 @@ enum Task {
     /// folds, IPIN 2023 floor 0 leave one repetition out; the defaults and every
     /// `--config` on every fold, markdown tables on stdout.
     Cv(cv::CvArgs),
-    /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096.
+    /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096 and a proptest
+    /// seed (`PROPTEST_RNG_SEED`), fresh unless given; `cargo test` alone uses each
+    /// test's fixed seed.
     Proptest {
         /// Number of proptest cases.
         #[arg(long, default_value_t = 4096)]
         cases: u32,
+        /// Proptest RNG seed; default: drawn from the clock and printed, so that a
+        /// failure can be re-run with `--seed`.
+        #[arg(long)]
+        seed: Option<u64>,
     },
 }
 
@@ -126,12 +133,19 @@ fn main() -> Result<()> {
         Task::Faults(args) => faults::run(&root, args),
         Task::Bench(args) => bench::run(&root, args),
         Task::Cv(args) => cv::run(&root, args),
-        Task::Proptest { cases } => {
+        Task::Proptest { cases, seed } => {
+            let seed = seed.unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(1, |d| d.as_secs())
+            });
+            eprintln!("proptest: {cases} cases, PROPTEST_RNG_SEED={seed} (re-run: --seed {seed})");
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let status = Command::new(cargo)
                 .current_dir(&root)
                 .args(["test", "--workspace", "--release"])
                 .env("PROPTEST_CASES", cases.to_string())
+                .env("PROPTEST_RNG_SEED", seed.to_string())
                 .status()
                 .context("running cargo test")?;
             if !status.success() {

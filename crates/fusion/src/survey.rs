@@ -55,6 +55,13 @@ pub struct SurveyConfig {
     /// straight mark-to-mark distance by more than this factor (either way) falls back to
     /// time interpolation. Default 2.0.
     pub max_distance_ratio: f64,
+    /// Under [`Interpolation::Distance`], the share `w` (0..=1) of a sample's position
+    /// between its two marks taken from the PDR-walked distance; the rest is from time
+    /// (eq. 11): `frac = w · frac_distance + (1 − w) · frac_time`. Default 1 (distance
+    /// alone). Measured in `docs/results.md` ("Survey interpolation between time and
+    /// distance"): 0.45-0.6 gain 0.1-0.3 m Σ over the 14 cv folds, within 1-1.5
+    /// standard errors and after a sweep of 7 values, so the default stays 1.
+    pub distance_share: f64,
 }
 
 impl Default for SurveyConfig {
@@ -65,6 +72,7 @@ impl Default for SurveyConfig {
             detour_min_m: 1.5,
             max_speed_m_s: 3.0,
             max_distance_ratio: 2.0,
+            distance_share: 1.0,
         }
     }
 }
@@ -196,12 +204,11 @@ pub fn survey_points(
             }
         };
         for f in seg {
-            let frac = if use_distance {
-                (f.distance_m - da) / walked
-            } else {
-                (f.t_s - a.t_s) / dt
-            }
-            .clamp(0.0, 1.0);
+            let frac = segment_fraction(
+                (f.t_s - a.t_s) / dt,
+                use_distance.then(|| (f.distance_m - da) / walked),
+                config.distance_share,
+            );
             out.push(SurveyPoint {
                 x_m: a.x_m + frac * (b.x_m - a.x_m),
                 y_m: a.y_m + frac * (b.y_m - a.y_m),
@@ -212,6 +219,18 @@ pub fn survey_points(
     }
     report.outside_marks += features.len() - k;
     Ok(Ok((out, report)))
+}
+
+/// Where a sample lies between its two marks, 0 at the first and 1 at the second:
+/// `frac_time` from time (eq. 11), `frac_distance` from the PDR-walked distance (when
+/// distance interpolation applies to the segment), mixed by
+/// [`SurveyConfig::distance_share`], clamped to the segment.
+fn segment_fraction(frac_time: f64, frac_distance: Option<f64>, distance_share: f64) -> f64 {
+    match frac_distance {
+        Some(fd) => distance_share * fd + (1.0 - distance_share) * frac_time,
+        None => frac_time,
+    }
+    .clamp(0.0, 1.0)
 }
 
 /// The start of a survey walk's PDR: at the first mark, heading towards the first mark
@@ -282,5 +301,21 @@ fn interp_distance(f: &[FeatureSample], t_s: f64) -> f64 {
         (Some(a), _) => a.distance_m,
         (None, Some(b)) => b.distance_m,
         (None, None) => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segment_fraction_mixes_time_and_distance() {
+        // A walker who stopped for the first half of the time: distance says 0.2, time 0.6.
+        assert_eq!(segment_fraction(0.6, Some(0.2), 1.0), 0.2);
+        assert_eq!(segment_fraction(0.6, Some(0.2), 0.0), 0.6);
+        assert!((segment_fraction(0.6, Some(0.2), 0.5) - 0.4).abs() < 1e-12);
+        // Without distance (time interpolation, or a fallback segment) time alone.
+        assert_eq!(segment_fraction(0.6, None, 0.5), 0.6);
+        assert_eq!(segment_fraction(1.3, Some(1.1), 0.5), 1.0);
     }
 }

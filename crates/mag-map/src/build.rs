@@ -41,6 +41,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::delaunay;
+use crate::gp::{self, GpConfig, GpPoint};
 use crate::grid::{MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};
 use crate::offsets::{self, TrackOffsets};
 use crate::{MagMap, MapError};
@@ -83,6 +84,14 @@ pub struct GridConfig {
     /// Per-track feature offsets estimated where tracks overlap and subtracted before
     /// gridding (on by default, with heading terms and shrinkage; see [`TrackOffsets`]).
     pub track_offsets: TrackOffsets,
+    /// Gaussian-process regression of the interpolated nodes' values from the survey
+    /// points (see [`GpConfig`]) instead of the triangles' linear interpolation (nodes
+    /// filled from their nearest sample keep it); `None` (default) = off. It needs
+    /// accurate survey positions: on the synthetic buildings MM/INS RMS 0.27 / 0.27 /
+    /// 0.20 → 0.24 / 0.22 / 0.18 m, on the real sets' cv folds +0.5-0.6 m Σ
+    /// (`docs/results.md`, "GP maps").
+    #[serde(default)]
+    pub gp: Option<GpConfig>,
 }
 
 impl Default for GridConfig {
@@ -95,6 +104,7 @@ impl Default for GridConfig {
             thinning_cell_m: 0.1,
             margin_m: 1.5,
             track_offsets: TrackOffsets::default(),
+            gp: None,
         }
     }
 }
@@ -117,7 +127,18 @@ impl GridConfig {
             ("margin_m", self.margin_m, 0.0, 1e3),
             ("track_offsets.cell_m", self.track_offsets.cell_m, 1e-3, 1e3),
         ];
-        for (name, value, lo, hi) in checks {
+        let gp_checks: Vec<(&str, f64, f64, f64)> = match &self.gp {
+            Some(g) => vec![
+                ("gp.length_m", g.length_m, 1e-3, 1e3),
+                ("gp.noise_ut", g.noise_ut, 1e-6, 1e3),
+                ("gp.tile_m", g.tile_m, 1e-3, 1e3),
+                ("gp.halo_m", g.halo_m, 0.0, 1e3),
+                ("gp.thin_m", g.thin_m, 1e-3, 1e3),
+                ("gp.max_points", g.max_points as f64, 3.0, 2000.0),
+            ],
+            None => Vec::new(),
+        };
+        for (name, value, lo, hi) in checks.into_iter().chain(gp_checks) {
             if !(value.is_finite() && value >= lo && value <= hi) {
                 return Err(MapError::InvalidInput(format!(
                     "grid config: {name} = {value} is outside [{lo}, {hi}]"
@@ -350,6 +371,27 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
         }
         let units = (f64::from(dist2[k]).sqrt() / SUPPORT_UNIT_M).round();
         support[k] = units.min(f64::from(SUPPORT_UNCOVERED - 1)) as u8;
+    }
+
+    // 6. Optionally, the GP posterior mean at every interpolated node.
+    if let Some(gp_cfg) = config.gp.as_ref() {
+        let pts: Vec<GpPoint> = thin(&samples, gp_cfg.thin_m, xmin, ymin)
+            .iter()
+            .map(|p| GpPoint {
+                x: p.x,
+                y: p.y,
+                v: p.v,
+            })
+            .collect();
+        gp::regress(
+            &pts,
+            gp_cfg,
+            grid.width,
+            grid.height,
+            |i, j| grid.node(i, j),
+            |k| support[k] != SUPPORT_UNCOVERED && interpolated[k],
+            &mut values,
+        );
     }
 
     let map = MagMap::from_parts(

@@ -435,3 +435,84 @@ fn benchmark_survey_report() {
         map.height()
     );
 }
+
+/// RMS error (both channels) between survey lines `spacing_m` apart, at held-out points
+/// strictly between them, of the map gridded with `config`.
+fn between_lines_rms(spacing_m: f64, config: &GridConfig) -> f64 {
+    let lines = (20.0 / spacing_m).floor() as usize + 1;
+    let tracks: Vec<Vec<SurveyPoint>> = lines_survey(lines, 24.0, 0.05)
+        .into_iter()
+        .map(|t| {
+            t.into_iter()
+                .map(|p| {
+                    let y_m = p.y_m * spacing_m;
+                    let v = synthetic_field(p.x_m, y_m);
+                    SurveyPoint {
+                        y_m,
+                        value_ut: [v[0] as f32, v[1] as f32],
+                        ..p
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let (map, _) = build_map(&tracks, config).unwrap();
+    let (mut sq, mut n) = (0.0f64, 0usize);
+    for gap in 0..lines - 1 {
+        for f in [0.25, 0.5, 0.75] {
+            for kx in 0..=200 {
+                let (x, y) = (2.0 + kx as f64 * 0.1 + 0.037, (gap as f64 + f) * spacing_m);
+                let s = map.sample(x, y).expect("covered between the lines");
+                let truth = synthetic_field(x, y);
+                for (v, t) in s.value.iter().zip(truth) {
+                    sq += (f64::from(*v) - t).powi(2);
+                    n += 1;
+                }
+            }
+        }
+    }
+    (sq / n as f64).sqrt()
+}
+
+#[test]
+fn gp_regression_beats_the_triangles_between_lines() {
+    let linear = GridConfig {
+        track_offsets: TrackOffsets {
+            enabled: false,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let gp = GridConfig {
+        gp: Some(mag_map::GpConfig::default()),
+        ..linear.clone()
+    };
+    // With the default 0.8 m length scale; at 2 m line spacing the two are alike.
+    for (spacing_m, ratio) in [(1.0, 0.6), (1.5, 0.9)] {
+        let (e_lin, e_gp) = (
+            between_lines_rms(spacing_m, &linear),
+            between_lines_rms(spacing_m, &gp),
+        );
+        println!("lines {spacing_m} m apart: RMS linear {e_lin:.3} µT, GP {e_gp:.3} µT");
+        assert!(
+            e_gp < ratio * e_lin,
+            "{spacing_m} m: GP {e_gp} vs linear {e_lin}"
+        );
+    }
+}
+
+#[test]
+fn gp_settings_out_of_range_are_errors() {
+    let tracks = lines_survey(3, 4.0, 0.1);
+    let bad = GridConfig {
+        gp: Some(mag_map::GpConfig {
+            length_m: 0.0,
+            ..mag_map::GpConfig::default()
+        }),
+        ..GridConfig::default()
+    };
+    match build_map(&tracks, &bad) {
+        Err(MapError::InvalidInput(msg)) => assert!(msg.contains("gp.length_m"), "{msg}"),
+        other => panic!("expected an input error, got {other:?}"),
+    }
+}

@@ -12,7 +12,7 @@ print("walk | per CSV: mm_ins mean before / after / all ; INS before / after (m)
 for log in sorted(runs[0]):
     posi = landmarks(log)
     k = stand_index(posi)
-    s = f"{log.replace("IPIN2023_T3_Training", ""):27s}"
+    s = f"{log.replace('IPIN2023_T3_Training', ''):27s}"
     for j, run in enumerate(runs):
         t = Track(run[log], posi)
         e = [t.value(p[0], "err") for p in posi[1:]]

@@ -29,7 +29,7 @@ for log, rows in sorted(tracks(sys.argv[1]).items()):
     jump["raw"] = raw
     for n in acc:
         acc[n].append(jump[n])
-    print(f"{log.replace("IPIN2023_T3_Training", ""):27s} {b0 - a1:6.1f} {wrap_deg(ha - hb):9.1f} {jump['ins']:8.1f} {jump['mm_ins']:10.1f} {raw:11.1f}")
+    print(f"{log.replace('IPIN2023_T3_Training', ''):27s} {b0 - a1:6.1f} {wrap_deg(ha - hb):9.1f} {jump['ins']:8.1f} {jump['mm_ins']:10.1f} {raw:11.1f}")
 for n, v in acc.items():
     if v:
         print(f"{n}: mean {sum(v) / len(v):.1f}, RMS {math.sqrt(sum(x * x for x in v) / len(v)):.1f} deg over {len(v)} stands")

@@ -54,13 +54,6 @@ pub struct IntegrationConfig {
     /// with the robustness start of evaluation.md (2 m, 15° off) 0.5 m let false
     /// matches through on building B.
     pub gate_floor_m: f64,
-    /// Also widen the closed loop's gate by the prior growth of
-    /// [`IntegrationConfig::prior_growth_per_m`] (the distance walked since the last
-    /// accepted match, capped at [`IntegrationConfig::prior_growth_max_m`]), added per
-    /// axis to the innovation covariance like `gate_floor_m`: the EKF's covariance does
-    /// not show a heading gone wrong at a stand, so after a run of rejections the gate
-    /// can refuse the one good match the widened search found. Default false.
-    pub gate_growth: bool,
     /// Feed the rotation of each accepted match to the EKF as a heading fix. Default on.
     pub heading_updates: bool,
     /// Lower bound on the standard deviation of such a heading fix, degrees. Default 5
@@ -440,7 +433,6 @@ impl Default for IntegrationConfig {
             match_cov_scale: 4.0,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
-            gate_growth: false,
             heading_updates: true,
             heading_sigma_floor_deg: 5.0,
             output_fix_share: 0.5,
@@ -1801,10 +1793,7 @@ impl Navigator {
             };
             let r = self.match_covariance(&m);
             let before = now;
-            let mut floor = self.config.integration.gate_floor_m.powi(2);
-            if ic.gate_growth {
-                floor += grown;
-            }
+            let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
             let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;

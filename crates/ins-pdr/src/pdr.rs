@@ -88,27 +88,6 @@ pub struct PdrConfig {
     pub stand_hold: bool,
     /// See `stand_hold`. Default 20°.
     pub stand_hold_turn_rad: f64,
-    /// Stand turn from the gyro (not in the paper; default false). Over an interval
-    /// without accepted steps (a stand), once it has lasted `stand_turn_min_s`, the
-    /// heading is set (every `static_update_interval_s`, and at the step that ends the
-    /// stand) to the heading at the last step plus the raw gyro rotation about the
-    /// vertical since then, with the gyro bias estimate of that step: the zero-rate
-    /// updates of a hand-held phone's still windows (which its fidgets bias) still teach
-    /// the bias for the walk after the stand, but they no longer turn the heading through
-    /// the bias–heading correlation. A direct rotation about the vertical, no covariance
-    /// change; external updates (position fixes, heading fixes, resets) during the stand
-    /// are kept.
-    pub stand_turn_from_gyro: bool,
-    /// See `stand_turn_from_gyro` and `stand_heading_sigma_rad`, s. Default 3.
-    pub stand_turn_min_s: f64,
-    /// Heading sigma added (in quadrature) at the step that ends a stand of at least
-    /// `stand_turn_min_s` without steps, rad; 0 = off (the default). The heading across a
-    /// hand-held stand is off by more than the filter's variance says (IPIN 2023 floor
-    /// 0: the walking direction jumps by −12° mean, 18° RMS across the turn-around stand).
-    pub stand_heading_sigma_rad: f64,
-    /// With `stand_turn_from_gyro`: take the filter's present gyro bias over the whole
-    /// stand instead of the bias of its start. Default false.
-    pub stand_turn_bias_now: bool,
     /// Magnetic heading hold at stands, sigma per update, rad; 0 = off (the default:
     /// not better on the real logs, see docs/results.md `## ins-pdr on real logs`). At a
     /// fixed position the field is fixed in the n-frame, so the change of the direction
@@ -287,10 +266,6 @@ impl Default for PdrConfig {
             zero_rate_max_rate_rad_s: 5.0f64.to_radians(),
             stand_hold: false,
             stand_hold_turn_rad: 20.0f64.to_radians(),
-            stand_turn_from_gyro: false,
-            stand_turn_min_s: 3.0,
-            stand_turn_bias_now: false,
-            stand_heading_sigma_rad: 0.0,
             mag_heading_hold_sigma_rad: 0.0,
             mag_heading_hold_interval_s: 0.5,
             mag_heading_hold_settle_s: 1.0,
@@ -446,8 +421,6 @@ impl PdrConfig {
             ("pos_noise_m_per_sqrt_m", self.pos_noise_m_per_sqrt_m),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
             ("stand_hold_turn_rad", self.stand_hold_turn_rad),
-            ("stand_turn_min_s", self.stand_turn_min_s),
-            ("stand_heading_sigma_rad", self.stand_heading_sigma_rad),
             ("stand_bias_min_s", self.stand_bias_min_s),
             ("stand_bias_skip_s", self.stand_bias_skip_s),
             ("stand_bias_max_rate_rad_s", self.stand_bias_max_rate_rad_s),
@@ -727,34 +700,6 @@ impl ClipEpisode {
     }
 }
 
-/// The gyro's turn since the last accepted step (`PdrConfig::stand_turn_from_gyro`).
-#[derive(Debug, Clone, Copy)]
-struct StandTurn {
-    /// Heading at the start, plus the external corrections since, rad.
-    heading0_rad: f64,
-    /// Gyro bias estimate at the start, rad/s.
-    bias0_rad_s: Vector3<f64>,
-    /// Raw rotation about the vertical since the start, minus the bias, rad.
-    turn_rad: f64,
-    /// `∫ up_b dt` since the start (the body up direction), s.
-    up_dt: Vector3<f64>,
-    start_s: f64,
-    last_update_s: f64,
-}
-
-impl StandTurn {
-    /// The heading the gyro gives now: with the start's bias, or with `bias_rad_s` (the
-    /// filter's present estimate) over the whole stand when `bias_now`.
-    fn target_rad(&self, bias_rad_s: Vector3<f64>, bias_now: bool) -> f64 {
-        let turn = if bias_now {
-            self.turn_rad - self.up_dt.dot(&(bias_rad_s - self.bias0_rad_s))
-        } else {
-            self.turn_rad
-        };
-        self.heading0_rad + turn
-    }
-}
-
 /// The stand heading hold in progress (`PdrConfig::stand_hold`).
 #[derive(Debug, Clone, Copy)]
 struct StandHold {
@@ -828,8 +773,6 @@ pub struct Pdr {
     last_step_any_s: f64,
     /// The stand heading hold in progress.
     stand_hold: Option<StandHold>,
-    /// The gyro's turn since the last accepted step.
-    stand_turn: Option<StandTurn>,
 }
 
 /// Sums over the epochs of a stand without steps, for the stand bias update: time, body
@@ -917,7 +860,6 @@ impl Pdr {
             stand_hold: None,
             stand_bias: None,
             last_step_any_s: f64::NEG_INFINITY,
-            stand_turn: None,
         };
         if let Some([r, p]) = init.roll_pitch_rad {
             check_finite("start roll/pitch", &[r, p])?;
@@ -1094,7 +1036,6 @@ impl Pdr {
             self.walk_axis.clear_stride();
             self.stand = None;
             self.stand_hold = None;
-            self.stand_turn = None;
             // The walker is taken to walk on through the gap (that is the bridge), so the
             // no-step timeout counts from its end.
             self.last_constraint_s = s.t_s;
@@ -1178,7 +1119,6 @@ impl Pdr {
             }
             self.stand = None;
             self.stand_hold = None;
-            self.stand_turn = None;
         }
         // A stride with clipped samples is fed to the velocity alone.
         self.stride_clipped |= self.accel_clip.is_some() || self.gyro_clip.is_some();
@@ -1295,26 +1235,6 @@ impl Pdr {
                 sb.newer = sb.now;
             }
         }
-        if cfg.stand_turn_from_gyro {
-            let st = self.stand_turn.get_or_insert(StandTurn {
-                heading0_rad: ins.heading_rad(),
-                bias0_rad_s: ins.bias_gyro_rad_s(),
-                turn_rad: 0.0,
-                up_dt: Vector3::zeros(),
-                start_s: s.t_s,
-                last_update_s: f64::NEG_INFINITY,
-            });
-            let up_b = ins.c_nb().transpose() * Vector3::z();
-            st.turn_rad += up_b.dot(&(Vector3::from(s.gyro_rad_s) - st.bias0_rad_s)) * dt;
-            st.up_dt += up_b * dt;
-            if s.t_s - st.start_s >= cfg.stand_turn_min_s
-                && s.t_s - st.last_update_s >= cfg.static_update_interval_s
-            {
-                st.last_update_s = s.t_s;
-                let target = st.target_rad(ins.bias_gyro_rad_s(), cfg.stand_turn_bias_now);
-                turn_heading_to(ins, &mut self.static_run, target);
-            }
-        }
         let mut step_out = None;
         if let Some(st) = step.filter(|_| !is_static) {
             let suppressed = self
@@ -1326,20 +1246,6 @@ impl Pdr {
             } else {
                 self.steps_accepted += 1;
                 self.stand_hold = None;
-                if let Some(turn) = self.stand_turn.take() {
-                    if st.t_peak_s - turn.start_s >= cfg.stand_turn_min_s {
-                        let target =
-                            turn.target_rad(ins.bias_gyro_rad_s(), cfg.stand_turn_bias_now);
-                        turn_heading_to(ins, &mut self.static_run, target);
-                    }
-                }
-                if cfg.stand_heading_sigma_rad > 0.0
-                    && st.t_peak_s - self.last_step_any_s >= cfg.stand_turn_min_s
-                    && self.last_step_any_s.is_finite()
-                {
-                    let var = heading_variance(ins, ekf) + cfg.stand_heading_sigma_rad.powi(2);
-                    restore_heading_variance(ins, ekf, var);
-                }
                 if st.t_peak_s - self.last_step_any_s >= cfg.walk_axis.restart_after_s {
                     // A pause: the phone may have been turned in the hand.
                     self.walk_axis.restart();
@@ -1599,9 +1505,6 @@ impl Pdr {
         // A new heading: the field direction stored at the stand's start no longer fits.
         self.stand = None;
         self.stand_hold = None;
-        if let Some(turn) = self.stand_turn.as_mut() {
-            turn.heading0_rad = heading_rad - turn.turn_rad;
-        }
         // The given heading is the walking direction: the misalignment starts afresh.
         self.walk_axis.reset();
         self.step_acc.set_walk_angle_rad(0.0);
@@ -1642,11 +1545,9 @@ impl Pdr {
 
     /// Horizontal position update (eqs. 25-27); returns the innovation's Mahalanobis².
     pub fn update_position_2d(&mut self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
-        let before = self.heading_now();
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position2(ins, ekf, pos_m, cov_m2)?;
         self.after_position_fix(&o.dx);
-        self.keep_external_turn(before);
         Ok(o.mahalanobis2)
     }
 
@@ -1663,14 +1564,12 @@ impl Pdr {
         cov: [[f64; 2]; 2],
         max_mahalanobis2: f64,
     ) -> Result<Option<f64>> {
-        let before = self.heading_now();
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let Some(o) = updates::position2_linear(ins, ekf, misclosure, g, cov, max_mahalanobis2)?
         else {
             return Ok(None);
         };
         self.after_position_fix(&o.dx);
-        self.keep_external_turn(before);
         Ok(Some(o.mahalanobis2))
     }
 
@@ -1717,56 +1616,21 @@ impl Pdr {
     /// innovation's Mahalanobis².
     pub fn update_heading(&mut self, heading_rad: f64, sigma_rad: f64) -> Result<f64> {
         check_finite("heading fix", &[heading_rad, sigma_rad])?;
-        let before = self.heading_now();
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::heading_hold(ins, ekf, heading_rad, sigma_rad.max(1e-6))?;
         self.step_acc.absorb(&o.dx);
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = ins.heading_rad();
         }
-        self.keep_external_turn(before);
         Ok(o.mahalanobis2)
     }
 
     /// 3-D position update (eqs. 25-27), `H = [I 0]`; returns the Mahalanobis².
     pub fn update_position_3d(&mut self, pos_m: [f64; 3], cov_m2: [[f64; 3]; 3]) -> Result<f64> {
-        let before = self.heading_now();
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position3(ins, ekf, pos_m, cov_m2)?;
         self.step_acc.absorb(&o.dx);
-        self.keep_external_turn(before);
         Ok(o.mahalanobis2)
-    }
-
-    /// The INS heading, rad (`NaN` before alignment).
-    fn heading_now(&self) -> f64 {
-        self.nav
-            .as_ref()
-            .map_or(f64::NAN, |(ins, _)| ins.heading_rad())
-    }
-
-    /// An external update turned the heading from `before_rad`: the stand turn in
-    /// progress keeps that turn (see [`PdrConfig::stand_turn_from_gyro`]).
-    fn keep_external_turn(&mut self, before_rad: f64) {
-        let now = self.heading_now();
-        if let Some(turn) = self.stand_turn.as_mut() {
-            let d = wrap_angle(now - before_rad);
-            if d.is_finite() {
-                turn.heading0_rad += d;
-            }
-        }
-    }
-}
-
-/// Rotates the INS about the vertical so that its heading is `target_rad` (a direct
-/// correction, no covariance change); a running gyro heading hold's store turns with it.
-fn turn_heading_to(ins: &mut Ins, static_run: &mut Option<StaticRun>, target_rad: f64) {
-    let off_rad = wrap_angle(ins.heading_rad() - target_rad);
-    let mut dx = crate::ekf::StateVec::zeros();
-    dx[ATT.start + 2] = -off_rad;
-    ins.correct(&dx);
-    if let Some(run) = static_run.as_mut() {
-        run.heading_store_rad = wrap_angle(run.heading_store_rad - off_rad);
     }
 }
 
@@ -1959,20 +1823,13 @@ mod tests {
     /// in 0.5 s, then a slow return at 1.25 °/s over 8 s. The phone ends where it
     /// began; returns the INS heading error at the end.
     fn heading_error_after_fidgety_stand(stand_hold: bool) -> f64 {
-        heading_error_after_fidgety_stand_with(
-            PdrConfig {
-                stand_hold,
-                ..PdrConfig::default()
-            },
-            0.5,
-        )
-    }
-
-    /// The same with the quick turn of −10° spread over `quick_s` seconds.
-    fn heading_error_after_fidgety_stand_with(cfg: PdrConfig, quick_s: f64) -> f64 {
         let heading0 = 0.3;
+        let cfg = PdrConfig {
+            stand_hold,
+            ..PdrConfig::default()
+        };
         let mut pdr = level_pdr(cfg, heading0);
-        let quick_rad_s = -10f64.to_radians() / quick_s;
+        let quick_rad_s = -20f64.to_radians();
         let slow_rad_s = 1.25f64.to_radians();
         let dt_s = 0.01;
         let mut t_s = 0.0;
@@ -1986,7 +1843,7 @@ mod tests {
         };
         push(0.0, 5.0, &mut t_s);
         for _ in 0..3 {
-            push(quick_rad_s, quick_s, &mut t_s);
+            push(quick_rad_s, 0.5, &mut t_s);
             push(slow_rad_s, 8.0, &mut t_s);
             push(0.0, 3.0, &mut t_s);
         }
@@ -2003,50 +1860,6 @@ mod tests {
             off.to_degrees()
         );
         assert!(on.abs() < 1f64.to_radians(), "with: {}°", on.to_degrees());
-    }
-
-    #[test]
-    fn the_stand_turn_from_the_gyro_keeps_the_heading_through_the_fidgets_of_a_stand() {
-        // The quick turns at 15 °/s (at 20 °/s constant the gyro would look clipped).
-        let quick_s = 10.0 / 15.0;
-        let off = heading_error_after_fidgety_stand_with(PdrConfig::default(), quick_s);
-        let on = heading_error_after_fidgety_stand_with(
-            PdrConfig {
-                stand_turn_from_gyro: true,
-                ..PdrConfig::default()
-            },
-            quick_s,
-        );
-        assert!(
-            off.abs() > 10f64.to_radians(),
-            "without: {}°",
-            off.to_degrees()
-        );
-        assert!(on.abs() < 1f64.to_radians(), "with: {}°", on.to_degrees());
-    }
-
-    #[test]
-    fn the_stand_turn_from_the_gyro_follows_a_turn_on_the_spot() {
-        // A still phone turned by 180° at 15 °/s in the middle of a 25 s stand: the
-        // gyro's turn is kept.
-        let heading0 = 0.3;
-        let mut pdr = level_pdr(
-            PdrConfig {
-                stand_turn_from_gyro: true,
-                ..PdrConfig::default()
-            },
-            heading0,
-        );
-        for k in 0..2500 {
-            let t_s = k as f64 * 0.01;
-            let mut s = still(t_s, 0.0);
-            if (6.0..18.0).contains(&t_s) {
-                s.gyro_rad_s[2] = 15f64.to_radians();
-            }
-            pdr.push_imu(&s).unwrap();
-        }
-        let err = wrap_angle(pdr.state().unwrap().heading_rad - heading0 - std::f64::consts::PI);
-        assert!(err.abs() < 1f64.to_radians(), "{}°", err.to_degrees());
     }
 
     #[test]

@@ -400,9 +400,11 @@ struct Eval<const P: usize> {
     g: SVector<f64, P>,
     /// Eq. 17 (robust when Huber), µT².
     cost: f64,
-    /// Plain sum of squared residuals, µT².
+    /// Plain sum of squared residuals, µT² (only from a full [`Matcher::evaluate`] with
+    /// Huber).
     ssr: f64,
-    /// Sum of squared deviations of the used measured features from their mean, µT².
+    /// Sum of squared deviations of the used measured features from their mean, µT²
+    /// (only from a full [`Matcher::evaluate`]).
     sst: f64,
     n_used: usize,
 }
@@ -654,7 +656,7 @@ impl Matcher {
         });
         let Some(Descent {
             xi,
-            eval: Some(fin),
+            eval: Some(_),
             converged,
             ..
         }) = best
@@ -663,6 +665,9 @@ impl Matcher {
             out.verdict = Verdict::Rejected(RejectReason::TooFewCoveredPoints);
             return out;
         };
+        // The winner's sums again with the fit statistics (the same points at the same
+        // parameters on the same level: the same numbers), not counted as an evaluation.
+        let fin = self.evaluate::<P, true>(&levels[0], centre, &xi);
         out.runner_up_cost_ratio = if n_starts > 1 {
             Some(runner_up_cost / fin.mean_cost())
         } else {
@@ -692,7 +697,7 @@ impl Matcher {
         for level in (0..=top).rev() {
             let map = &levels[level];
             let max_step_m = cfg.max_step_cells * map.resolution_m();
-            let mut cur = self.evaluate::<P>(map, centre, &xi);
+            let mut cur = self.evaluate::<P, false>(map, centre, &xi);
             out.evaluations += 1;
             if cur.n_used < needed {
                 if level == 0 {
@@ -736,7 +741,7 @@ impl Matcher {
                     step *= max_step_m / shift;
                 }
                 let cand = xi + step;
-                let next = self.evaluate::<P>(map, centre, &cand);
+                let next = self.evaluate::<P, false>(map, centre, &cand);
                 out.evaluations += 1;
                 if next.n_used >= needed && next.mean_cost() <= cur.mean_cost() {
                     xi = cand;
@@ -1078,8 +1083,10 @@ impl Matcher {
     }
 
     /// Residuals, `H` (eq. 23) and the right-hand side of eq. 22 at `xi`, over the points
-    /// on covered cells.
-    fn evaluate<const P: usize>(
+    /// on covered cells. Only with `FULL` the fit statistics `ssr` (without Huber it is
+    /// the cost, the same sum) and `sst`, which only the final result needs: a descent's
+    /// steps go without their sums.
+    fn evaluate<const P: usize, const FULL: bool>(
         &self,
         map: &MagMap,
         centre: [f64; 2],
@@ -1088,14 +1095,14 @@ impl Matcher {
         // Plain least squares compiled on its own: no per-residual branch, and the unit
         // weight multiplies vanish (`1.0 * x == x` exactly: the same sums).
         if self.config.huber_delta_ut.is_some() {
-            self.evaluate_loss::<P, true>(map, centre, xi)
+            self.evaluate_loss::<P, true, FULL>(map, centre, xi)
         } else {
-            self.evaluate_loss::<P, false>(map, centre, xi)
+            self.evaluate_loss::<P, false, FULL>(map, centre, xi)
         }
     }
 
     /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss.
-    fn evaluate_loss<const P: usize, const HUBER: bool>(
+    fn evaluate_loss<const P: usize, const HUBER: bool, const FULL: bool>(
         &self,
         map: &MagMap,
         centre: [f64; 2],
@@ -1169,15 +1176,23 @@ impl Matcher {
                         e.g[a] += wja * r;
                     }
                     e.cost += rho;
-                    e.ssr += r * r;
-                    sum_m[ch] += m[ch];
-                    sum_m2[ch] += m[ch] * m[ch];
+                    if FULL && HUBER {
+                        e.ssr += r * r;
+                    }
+                    if FULL {
+                        sum_m[ch] += m[ch];
+                        sum_m2[ch] += m[ch] * m[ch];
+                    }
                 }
                 e.n_used += 1;
             }
         }
         e.h.fill_upper_triangle_with_lower_triangle();
-        if e.n_used > 0 {
+        if !HUBER {
+            // r * r summed in the same order as the cost's rho = r * r.
+            e.ssr = e.cost;
+        }
+        if FULL && e.n_used > 0 {
             let k = e.n_used as f64;
             for ch in 0..2 {
                 e.sst += (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);

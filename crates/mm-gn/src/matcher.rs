@@ -59,6 +59,15 @@ pub struct MatcherConfig {
     /// be at least this multiple of the best one's, otherwise the match is
     /// [`RejectReason::Ambiguous`]. Default 2.
     pub min_runner_up_ratio: f64,
+    /// Merging of descents: a descent whose coarse levels end within this distance
+    /// (metres, and the same turn within [`MatcherConfig::step_tolerance_rad`]) of where
+    /// an earlier descent's coarse levels ended skips level 0 and counts as that descent
+    /// (the same minimum: it can be neither the best nor a distinct runner-up). Only
+    /// with the coarse search and coarse levels. `0` = off (default): every start
+    /// descends to the end. Measured on synthetic A's closed loop: 966 of 1468 descents
+    /// end their coarse levels within 1 cm of an earlier one, all but 4 of those then
+    /// end within 1 cm of it, and their level-0 passes are 36 % of all descent passes.
+    pub merge_descents_m: f64,
     /// Converged when a step moves the newest point by less than this, metres.
     /// Default 5e-3, well below the statistical uncertainty of a match (a few cm):
     /// measured against 1e-3, the same recovery with 5.1 instead of 6.7 evaluations.
@@ -159,6 +168,7 @@ impl Default for MatcherConfig {
             max_search_radius_m: 8.0,
             distinct_m: 2.0,
             min_runner_up_ratio: 2.0,
+            merge_descents_m: 0.0,
             step_tolerance_m: 5e-3,
             step_tolerance_rad: 5e-4,
             max_step_cells: 10.0,
@@ -204,6 +214,7 @@ impl MatcherConfig {
             || !(self.max_search_radius_m >= 0.0)
             || !(self.distinct_m >= 0.0)
             || !(self.min_runner_up_ratio >= 0.0)
+            || !(self.merge_descents_m >= 0.0)
         {
             return bad("search settings must be non-negative (search_step_m positive)");
         }
@@ -446,6 +457,10 @@ struct Descent<const P: usize> {
     converged: bool,
     iterations: usize,
     evaluations: usize,
+    /// Where the coarse levels ended (`None` without coarse levels).
+    coarse_end: Option<[f64; 3]>,
+    /// The earlier descent this one merged with ([`MatcherConfig::merge_descents_m`]).
+    merged_with: Option<usize>,
 }
 
 impl<const P: usize> Descent<P> {
@@ -623,6 +638,8 @@ impl Matcher {
         let mut best: Option<Descent<P>> = None;
         // End shift and final mean cost of every descent, for the distinctiveness check.
         let mut ends = [([0.0f64; 2], f64::INFINITY); MAX_STARTS];
+        // Where the coarse levels of the descents so far ended (merging).
+        let mut coarse_ends = [[f64::NAN; 3]; MAX_STARTS];
         for (k, &(shift, _)) in starts[..n_starts].iter().enumerate() {
             let mut xi0 = SVector::<f64, P>::zeros();
             xi0[0] = shift[0];
@@ -634,9 +651,17 @@ impl Matcher {
                 xi0[4] = b[1];
                 out.evaluations += 1;
             }
-            let d = self.descend::<P>(levels, top, centre, xi0, needed);
+            let d = self.descend::<P>(levels, top, centre, xi0, needed, &coarse_ends[..k]);
             out.iterations += d.iterations;
             out.evaluations += d.evaluations;
+            if let Some(c) = d.coarse_end {
+                coarse_ends[k] = c;
+            }
+            if let Some(j) = d.merged_with {
+                // The same minimum as descent j: neither better than it nor distinct.
+                ends[k] = ends[j];
+                continue;
+            }
             let cost = d.final_mean_cost(needed);
             ends[k] = ([d.xi[0], d.xi[1]], cost);
             if best
@@ -685,6 +710,7 @@ impl Matcher {
         centre: [f64; 2],
         mut xi: SVector<f64, P>,
         needed: usize,
+        earlier_coarse_ends: &[[f64; 3]],
     ) -> Descent<P> {
         let cfg = &self.config;
         let mut out = Descent {
@@ -693,8 +719,24 @@ impl Matcher {
             converged: false,
             iterations: 0,
             evaluations: 0,
+            coarse_end: None,
+            merged_with: None,
         };
         for level in (0..=top).rev() {
+            if level == 0 && top > 0 {
+                out.coarse_end = Some([xi[0], xi[1], xi[2]]);
+                let merge_m = cfg.merge_descents_m;
+                if merge_m > 0.0 {
+                    out.merged_with = earlier_coarse_ends.iter().position(|e| {
+                        (e[0] - xi[0]).hypot(e[1] - xi[1]) <= merge_m
+                            && (e[2] - xi[2]).abs() <= cfg.step_tolerance_rad
+                    });
+                    if out.merged_with.is_some() {
+                        out.xi = xi;
+                        return out;
+                    }
+                }
+            }
             let map = &levels[level];
             let max_step_m = cfg.max_step_cells * map.resolution_m();
             let mut cur = self.evaluate::<P, false>(map, centre, &xi);

@@ -646,7 +646,8 @@ impl Matcher {
             xi0[1] = shift[1];
             if P == 5 {
                 // Start the offsets at the mean residual (their least-squares value).
-                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift, 0.0, 1);
+                let (_, _, b) =
+                    self.mean_cost_at(&levels[top], centre, shift, 0.0, 1, f64::INFINITY);
                 xi0[3] = b[0];
                 xi0[4] = b[1];
                 out.evaluations += 1;
@@ -860,7 +861,14 @@ impl Matcher {
                 let shift = [ix as f64 * cfg.search_step_m, iy as f64 * cfg.search_step_m];
                 // Every other point: the coarse level is far smoother than the 0.1 m
                 // spacing of the points, and the grid only ranks starts.
-                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 0.0, 2);
+                // Once the list is full, a cell that cannot get below its last entry is
+                // abandoned early (the cost it would have had would be refused below).
+                let give_up = if kept == k {
+                    starts[k - 1].1
+                } else {
+                    f64::INFINITY
+                };
+                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 0.0, 2, give_up);
                 out.evaluations += 1;
                 if covered < cfg.min_covered_fraction || !cost.is_finite() {
                     continue;
@@ -887,7 +895,10 @@ impl Matcher {
     /// those points and the mean residual per channel. With
     /// [`MatcherConfig::estimate_offset`] the cost is taken about the mean residual (the
     /// best offset for that placement), so that a biased magnetometer does not mislead
-    /// the search.
+    /// the search. Without the offset, the pass stops early with an infinite cost once
+    /// the mean cost is bound to be at least `give_up_at` (the partial sum over all the
+    /// points visited already reaches it: the sum only grows, the count of covered
+    /// points cannot exceed the visited ones, and rounding is monotone).
     fn mean_cost_at(
         &self,
         map: &MagMap,
@@ -895,6 +906,7 @@ impl Matcher {
         shift: [f64; 2],
         phi_rad: f64,
         stride: usize,
+        give_up_at: f64,
     ) -> (f64, f64, [f64; 2]) {
         let (ox, oy) = (centre[0] + shift[0], centre[1] + shift[1]);
         let (sin, cos) = if phi_rad == 0.0 {
@@ -906,7 +918,13 @@ impl Matcher {
         let mut sum_r2 = 0.0;
         let mut used = 0usize;
         let mut visited = 0usize;
-        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride.max(1)) {
+        let stride = stride.max(1);
+        let to_visit = self.rel_m.len().div_ceil(stride) as f64;
+        let can_give_up = !self.config.estimate_offset && give_up_at < f64::INFINITY;
+        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride) {
+            if can_give_up && visited % 8 == 0 && sum_r2 / to_visit >= give_up_at {
+                return (f64::INFINITY, 0.0, [0.0; 2]);
+            }
             visited += 1;
             // Eq. 18 about the centre.
             let qx = cos * rel[0] - sin * rel[1] + ox;
@@ -952,7 +970,7 @@ impl Matcher {
                 xi[0] + cfg.contrast_radius_m * a.cos(),
                 xi[1] + cfg.contrast_radius_m * a.sin(),
             ];
-            let (cost, covered, _) = self.mean_cost_at(map, centre, shift, xi[2], 2);
+            let (cost, covered, _) = self.mean_cost_at(map, centre, shift, xi[2], 2, f64::INFINITY);
             if covered >= cfg.min_covered_fraction && cost.is_finite() {
                 costs[kept] = cost;
                 kept += 1;
@@ -1250,4 +1268,55 @@ fn max_eigenvalue_2x2(m: &Matrix2<f64>) -> f64 {
     let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
     let d = m[(1, 1)];
     0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth two-channel field with a few µT of structure per metre.
+    fn field_map() -> MagMap {
+        MagMap::from_fn(0.0, 0.0, 0.4, 60, 60, |x, y| {
+            [
+                (20.0 + 6.0 * (0.9 * x).sin() * (0.7 * y).cos()) as f32,
+                (-35.0 + 4.0 * (0.5 * x + 0.8 * y).sin()) as f32,
+            ]
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn early_exit_of_the_search_pass_only_drops_costs_at_or_above_the_bound() {
+        let map = field_map();
+        let mut matcher = Matcher::new(MatcherConfig::default()).unwrap();
+        // A 7 m curved track through the middle of the map, features from the field.
+        let centre = [12.0, 12.0];
+        for k in 0..71 {
+            let t = k as f64 * 0.1;
+            let p = [5.0 + t, 9.0 + 0.3 * t + 0.05 * t * t];
+            let f = map.sample(p[0], p[1]).unwrap().value;
+            matcher.push_point(centre, p, [f64::from(f[0]), f64::from(f[1])]);
+        }
+        let (mut dropped, mut kept) = (0, 0);
+        for iy in -6..=6 {
+            for ix in -6..=6 {
+                let shift = [0.5 * ix as f64 - 6.0, 0.5 * iy as f64 - 2.0];
+                let (full, covered, _) =
+                    matcher.mean_cost_at(&map, centre, shift, 0.0, 2, f64::INFINITY);
+                for bound in [0.0, 1.0, 5.0, 20.0, 80.0] {
+                    let (early, c, _) = matcher.mean_cost_at(&map, centre, shift, 0.0, 2, bound);
+                    if early.is_finite() {
+                        assert_eq!(early.to_bits(), full.to_bits());
+                        assert_eq!(c.to_bits(), covered.to_bits());
+                        kept += 1;
+                    } else {
+                        assert!(!(full < bound), "{full} < {bound} dropped at {shift:?}");
+                        dropped += 1;
+                    }
+                }
+            }
+        }
+        // Both branches were exercised.
+        assert!(dropped > 50 && kept > 50, "dropped {dropped}, kept {kept}");
+    }
 }

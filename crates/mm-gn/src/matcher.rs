@@ -652,7 +652,9 @@ impl Matcher {
                 xi0[4] = b[1];
                 out.evaluations += 1;
             }
-            let d = self.descend::<P>(levels, top, centre, xi0, needed, &coarse_ends[..k]);
+            // A lone descent is the winner: its passes carry the fit statistics.
+            let full = n_starts == 1;
+            let d = self.descend::<P>(levels, top, centre, xi0, needed, &coarse_ends[..k], full);
             out.iterations += d.iterations;
             out.evaluations += d.evaluations;
             if let Some(c) = d.coarse_end {
@@ -682,7 +684,7 @@ impl Matcher {
         });
         let Some(Descent {
             xi,
-            eval: Some(_),
+            eval: Some(last),
             converged,
             ..
         }) = best
@@ -691,9 +693,14 @@ impl Matcher {
             out.verdict = Verdict::Rejected(RejectReason::TooFewCoveredPoints);
             return out;
         };
-        // The winner's sums again with the fit statistics (the same points at the same
-        // parameters on the same level: the same numbers), not counted as an evaluation.
-        let fin = self.evaluate::<P, true>(&levels[0], centre, &xi);
+        // Of several descents, the winner's sums again with the fit statistics (the same
+        // points at the same parameters on the same level: the same numbers), not
+        // counted as an evaluation.
+        let fin = if n_starts == 1 {
+            last
+        } else {
+            self.evaluate::<P, true>(&levels[0], centre, &xi)
+        };
         out.runner_up_cost_ratio = if n_starts > 1 {
             Some(runner_up_cost / fin.mean_cost())
         } else {
@@ -703,7 +710,9 @@ impl Matcher {
         out
     }
 
-    /// Coarse-to-fine GN/LM from `xi` (levels `top` down to 0).
+    /// Coarse-to-fine GN/LM from `xi` (levels `top` down to 0); its passes with the fit
+    /// statistics when `full`.
+    #[allow(clippy::too_many_arguments)]
     fn descend<const P: usize>(
         &self,
         levels: &[MagMap],
@@ -712,6 +721,7 @@ impl Matcher {
         mut xi: SVector<f64, P>,
         needed: usize,
         earlier_coarse_ends: &[[f64; 3]],
+        full: bool,
     ) -> Descent<P> {
         let cfg = &self.config;
         let mut out = Descent {
@@ -740,7 +750,7 @@ impl Matcher {
             }
             let map = &levels[level];
             let max_step_m = cfg.max_step_cells * map.resolution_m();
-            let mut cur = self.evaluate::<P, false>(map, centre, &xi);
+            let mut cur = self.evaluate_full::<P>(map, centre, &xi, full);
             out.evaluations += 1;
             if cur.n_used < needed {
                 if level == 0 {
@@ -784,7 +794,7 @@ impl Matcher {
                     step *= max_step_m / shift;
                 }
                 let cand = xi + step;
-                let next = self.evaluate::<P, false>(map, centre, &cand);
+                let next = self.evaluate_full::<P>(map, centre, &cand, full);
                 out.evaluations += 1;
                 if next.n_used >= needed && next.mean_cost() <= cur.mean_cost() {
                     xi = cand;
@@ -1158,6 +1168,21 @@ impl Matcher {
             self.evaluate_loss::<P, true, FULL>(map, centre, xi)
         } else {
             self.evaluate_loss::<P, false, FULL>(map, centre, xi)
+        }
+    }
+
+    /// [`Matcher::evaluate`], with the fit statistics when `full`.
+    fn evaluate_full<const P: usize>(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: &SVector<f64, P>,
+        full: bool,
+    ) -> Eval<P> {
+        if full {
+            self.evaluate::<P, true>(map, centre, xi)
+        } else {
+            self.evaluate::<P, false>(map, centre, xi)
         }
     }
 

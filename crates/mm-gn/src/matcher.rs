@@ -59,6 +59,15 @@ pub struct MatcherConfig {
     /// be at least this multiple of the best one's, otherwise the match is
     /// [`RejectReason::Ambiguous`]. Default 2.
     pub min_runner_up_ratio: f64,
+    /// Merging of descents: a descent whose coarse levels end within this distance
+    /// (metres, and the same turn within [`MatcherConfig::step_tolerance_rad`]) of where
+    /// an earlier descent's coarse levels ended skips level 0 and counts as that descent
+    /// (the same minimum: it can be neither the best nor a distinct runner-up). Only
+    /// with the coarse search and coarse levels. `0` = off (default): every start
+    /// descends to the end. Measured on synthetic A's closed loop: 966 of 1468 descents
+    /// end their coarse levels within 1 cm of an earlier one, all but 4 of those then
+    /// end within 1 cm of it, and their level-0 passes are 36 % of all descent passes.
+    pub merge_descents_m: f64,
     /// Converged when a step moves the newest point by less than this, metres.
     /// Default 5e-3, well below the statistical uncertainty of a match (a few cm):
     /// measured against 1e-3, the same recovery with 5.1 instead of 6.7 evaluations.
@@ -159,6 +168,7 @@ impl Default for MatcherConfig {
             max_search_radius_m: 8.0,
             distinct_m: 2.0,
             min_runner_up_ratio: 2.0,
+            merge_descents_m: 0.0,
             step_tolerance_m: 5e-3,
             step_tolerance_rad: 5e-4,
             max_step_cells: 10.0,
@@ -204,6 +214,7 @@ impl MatcherConfig {
             || !(self.max_search_radius_m >= 0.0)
             || !(self.distinct_m >= 0.0)
             || !(self.min_runner_up_ratio >= 0.0)
+            || !(self.merge_descents_m >= 0.0)
         {
             return bad("search settings must be non-negative (search_step_m positive)");
         }
@@ -400,9 +411,11 @@ struct Eval<const P: usize> {
     g: SVector<f64, P>,
     /// Eq. 17 (robust when Huber), µT².
     cost: f64,
-    /// Plain sum of squared residuals, µT².
+    /// Plain sum of squared residuals, µT² (only from a full [`Matcher::evaluate`] with
+    /// Huber).
     ssr: f64,
-    /// Sum of squared deviations of the used measured features from their mean, µT².
+    /// Sum of squared deviations of the used measured features from their mean, µT²
+    /// (only from a full [`Matcher::evaluate`]).
     sst: f64,
     n_used: usize,
 }
@@ -444,6 +457,10 @@ struct Descent<const P: usize> {
     converged: bool,
     iterations: usize,
     evaluations: usize,
+    /// Where the coarse levels ended (`None` without coarse levels).
+    coarse_end: Option<[f64; 3]>,
+    /// The earlier descent this one merged with ([`MatcherConfig::merge_descents_m`]).
+    merged_with: Option<usize>,
 }
 
 impl<const P: usize> Descent<P> {
@@ -621,20 +638,33 @@ impl Matcher {
         let mut best: Option<Descent<P>> = None;
         // End shift and final mean cost of every descent, for the distinctiveness check.
         let mut ends = [([0.0f64; 2], f64::INFINITY); MAX_STARTS];
+        // Where the coarse levels of the descents so far ended (merging).
+        let mut coarse_ends = [[f64::NAN; 3]; MAX_STARTS];
         for (k, &(shift, _)) in starts[..n_starts].iter().enumerate() {
             let mut xi0 = SVector::<f64, P>::zeros();
             xi0[0] = shift[0];
             xi0[1] = shift[1];
             if P == 5 {
                 // Start the offsets at the mean residual (their least-squares value).
-                let (_, _, b) = self.mean_cost_at(&levels[top], centre, shift, 0.0, 1);
+                let (_, _, b) =
+                    self.mean_cost_at(&levels[top], centre, shift, 0.0, 1, f64::INFINITY);
                 xi0[3] = b[0];
                 xi0[4] = b[1];
                 out.evaluations += 1;
             }
-            let d = self.descend::<P>(levels, top, centre, xi0, needed);
+            // A lone descent is the winner: its passes carry the fit statistics.
+            let full = n_starts == 1;
+            let d = self.descend::<P>(levels, top, centre, xi0, needed, &coarse_ends[..k], full);
             out.iterations += d.iterations;
             out.evaluations += d.evaluations;
+            if let Some(c) = d.coarse_end {
+                coarse_ends[k] = c;
+            }
+            if let Some(j) = d.merged_with {
+                // The same minimum as descent j: neither better than it nor distinct.
+                ends[k] = ends[j];
+                continue;
+            }
             let cost = d.final_mean_cost(needed);
             ends[k] = ([d.xi[0], d.xi[1]], cost);
             if best
@@ -654,7 +684,7 @@ impl Matcher {
         });
         let Some(Descent {
             xi,
-            eval: Some(fin),
+            eval: Some(last),
             converged,
             ..
         }) = best
@@ -662,6 +692,14 @@ impl Matcher {
             // Level 0 is always evaluated, so this cannot happen; reject defensively.
             out.verdict = Verdict::Rejected(RejectReason::TooFewCoveredPoints);
             return out;
+        };
+        // Of several descents, the winner's sums again with the fit statistics (the same
+        // points at the same parameters on the same level: the same numbers), not
+        // counted as an evaluation.
+        let fin = if n_starts == 1 {
+            last
+        } else {
+            self.evaluate::<P, true>(&levels[0], centre, &xi)
         };
         out.runner_up_cost_ratio = if n_starts > 1 {
             Some(runner_up_cost / fin.mean_cost())
@@ -672,7 +710,9 @@ impl Matcher {
         out
     }
 
-    /// Coarse-to-fine GN/LM from `xi` (levels `top` down to 0).
+    /// Coarse-to-fine GN/LM from `xi` (levels `top` down to 0); its passes with the fit
+    /// statistics when `full`.
+    #[allow(clippy::too_many_arguments)]
     fn descend<const P: usize>(
         &self,
         levels: &[MagMap],
@@ -680,6 +720,8 @@ impl Matcher {
         centre: [f64; 2],
         mut xi: SVector<f64, P>,
         needed: usize,
+        earlier_coarse_ends: &[[f64; 3]],
+        full: bool,
     ) -> Descent<P> {
         let cfg = &self.config;
         let mut out = Descent {
@@ -688,11 +730,27 @@ impl Matcher {
             converged: false,
             iterations: 0,
             evaluations: 0,
+            coarse_end: None,
+            merged_with: None,
         };
         for level in (0..=top).rev() {
+            if level == 0 && top > 0 {
+                out.coarse_end = Some([xi[0], xi[1], xi[2]]);
+                let merge_m = cfg.merge_descents_m;
+                if merge_m > 0.0 {
+                    out.merged_with = earlier_coarse_ends.iter().position(|e| {
+                        (e[0] - xi[0]).hypot(e[1] - xi[1]) <= merge_m
+                            && (e[2] - xi[2]).abs() <= cfg.step_tolerance_rad
+                    });
+                    if out.merged_with.is_some() {
+                        out.xi = xi;
+                        return out;
+                    }
+                }
+            }
             let map = &levels[level];
             let max_step_m = cfg.max_step_cells * map.resolution_m();
-            let mut cur = self.evaluate::<P>(map, centre, &xi);
+            let mut cur = self.evaluate_full::<P>(map, centre, &xi, full);
             out.evaluations += 1;
             if cur.n_used < needed {
                 if level == 0 {
@@ -736,7 +794,7 @@ impl Matcher {
                     step *= max_step_m / shift;
                 }
                 let cand = xi + step;
-                let next = self.evaluate::<P>(map, centre, &cand);
+                let next = self.evaluate_full::<P>(map, centre, &cand, full);
                 out.evaluations += 1;
                 if next.n_used >= needed && next.mean_cost() <= cur.mean_cost() {
                     xi = cand;
@@ -813,7 +871,14 @@ impl Matcher {
                 let shift = [ix as f64 * cfg.search_step_m, iy as f64 * cfg.search_step_m];
                 // Every other point: the coarse level is far smoother than the 0.1 m
                 // spacing of the points, and the grid only ranks starts.
-                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 0.0, 2);
+                // Once the list is full, a cell that cannot get below its last entry is
+                // abandoned early (the cost it would have had would be refused below).
+                let give_up = if kept == k {
+                    starts[k - 1].1
+                } else {
+                    f64::INFINITY
+                };
+                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 0.0, 2, give_up);
                 out.evaluations += 1;
                 if covered < cfg.min_covered_fraction || !cost.is_finite() {
                     continue;
@@ -840,7 +905,10 @@ impl Matcher {
     /// those points and the mean residual per channel. With
     /// [`MatcherConfig::estimate_offset`] the cost is taken about the mean residual (the
     /// best offset for that placement), so that a biased magnetometer does not mislead
-    /// the search.
+    /// the search. Without the offset, the pass stops early with an infinite cost once
+    /// the mean cost is bound to be at least `give_up_at` (the partial sum over all the
+    /// points visited already reaches it: the sum only grows, the count of covered
+    /// points cannot exceed the visited ones, and rounding is monotone).
     fn mean_cost_at(
         &self,
         map: &MagMap,
@@ -848,6 +916,7 @@ impl Matcher {
         shift: [f64; 2],
         phi_rad: f64,
         stride: usize,
+        give_up_at: f64,
     ) -> (f64, f64, [f64; 2]) {
         let (ox, oy) = (centre[0] + shift[0], centre[1] + shift[1]);
         let (sin, cos) = if phi_rad == 0.0 {
@@ -859,7 +928,13 @@ impl Matcher {
         let mut sum_r2 = 0.0;
         let mut used = 0usize;
         let mut visited = 0usize;
-        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride.max(1)) {
+        let stride = stride.max(1);
+        let to_visit = self.rel_m.len().div_ceil(stride) as f64;
+        let can_give_up = !self.config.estimate_offset && give_up_at < f64::INFINITY;
+        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride) {
+            if can_give_up && visited % 8 == 0 && sum_r2 / to_visit >= give_up_at {
+                return (f64::INFINITY, 0.0, [0.0; 2]);
+            }
             visited += 1;
             // Eq. 18 about the centre.
             let qx = cos * rel[0] - sin * rel[1] + ox;
@@ -905,7 +980,7 @@ impl Matcher {
                 xi[0] + cfg.contrast_radius_m * a.cos(),
                 xi[1] + cfg.contrast_radius_m * a.sin(),
             ];
-            let (cost, covered, _) = self.mean_cost_at(map, centre, shift, xi[2], 2);
+            let (cost, covered, _) = self.mean_cost_at(map, centre, shift, xi[2], 2, f64::INFINITY);
             if covered >= cfg.min_covered_fraction && cost.is_finite() {
                 costs[kept] = cost;
                 kept += 1;
@@ -1078,8 +1153,10 @@ impl Matcher {
     }
 
     /// Residuals, `H` (eq. 23) and the right-hand side of eq. 22 at `xi`, over the points
-    /// on covered cells.
-    fn evaluate<const P: usize>(
+    /// on covered cells. Only with `FULL` the fit statistics `ssr` (without Huber it is
+    /// the cost, the same sum) and `sst`, which only the final result needs: a descent's
+    /// steps go without their sums.
+    fn evaluate<const P: usize, const FULL: bool>(
         &self,
         map: &MagMap,
         centre: [f64; 2],
@@ -1088,14 +1165,29 @@ impl Matcher {
         // Plain least squares compiled on its own: no per-residual branch, and the unit
         // weight multiplies vanish (`1.0 * x == x` exactly: the same sums).
         if self.config.huber_delta_ut.is_some() {
-            self.evaluate_loss::<P, true>(map, centre, xi)
+            self.evaluate_loss::<P, true, FULL>(map, centre, xi)
         } else {
-            self.evaluate_loss::<P, false>(map, centre, xi)
+            self.evaluate_loss::<P, false, FULL>(map, centre, xi)
+        }
+    }
+
+    /// [`Matcher::evaluate`], with the fit statistics when `full`.
+    fn evaluate_full<const P: usize>(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: &SVector<f64, P>,
+        full: bool,
+    ) -> Eval<P> {
+        if full {
+            self.evaluate::<P, true>(map, centre, xi)
+        } else {
+            self.evaluate::<P, false>(map, centre, xi)
         }
     }
 
     /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss.
-    fn evaluate_loss<const P: usize, const HUBER: bool>(
+    fn evaluate_loss<const P: usize, const HUBER: bool, const FULL: bool>(
         &self,
         map: &MagMap,
         centre: [f64; 2],
@@ -1169,15 +1261,23 @@ impl Matcher {
                         e.g[a] += wja * r;
                     }
                     e.cost += rho;
-                    e.ssr += r * r;
-                    sum_m[ch] += m[ch];
-                    sum_m2[ch] += m[ch] * m[ch];
+                    if FULL && HUBER {
+                        e.ssr += r * r;
+                    }
+                    if FULL {
+                        sum_m[ch] += m[ch];
+                        sum_m2[ch] += m[ch] * m[ch];
+                    }
                 }
                 e.n_used += 1;
             }
         }
         e.h.fill_upper_triangle_with_lower_triangle();
-        if e.n_used > 0 {
+        if !HUBER {
+            // r * r summed in the same order as the cost's rho = r * r.
+            e.ssr = e.cost;
+        }
+        if FULL && e.n_used > 0 {
             let k = e.n_used as f64;
             for ch in 0..2 {
                 e.sst += (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);
@@ -1193,4 +1293,55 @@ fn max_eigenvalue_2x2(m: &Matrix2<f64>) -> f64 {
     let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
     let d = m[(1, 1)];
     0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth two-channel field with a few µT of structure per metre.
+    fn field_map() -> MagMap {
+        MagMap::from_fn(0.0, 0.0, 0.4, 60, 60, |x, y| {
+            [
+                (20.0 + 6.0 * (0.9 * x).sin() * (0.7 * y).cos()) as f32,
+                (-35.0 + 4.0 * (0.5 * x + 0.8 * y).sin()) as f32,
+            ]
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn early_exit_of_the_search_pass_only_drops_costs_at_or_above_the_bound() {
+        let map = field_map();
+        let mut matcher = Matcher::new(MatcherConfig::default()).unwrap();
+        // A 7 m curved track through the middle of the map, features from the field.
+        let centre = [12.0, 12.0];
+        for k in 0..71 {
+            let t = k as f64 * 0.1;
+            let p = [5.0 + t, 9.0 + 0.3 * t + 0.05 * t * t];
+            let f = map.sample(p[0], p[1]).unwrap().value;
+            matcher.push_point(centre, p, [f64::from(f[0]), f64::from(f[1])]);
+        }
+        let (mut dropped, mut kept) = (0, 0);
+        for iy in -6..=6 {
+            for ix in -6..=6 {
+                let shift = [0.5 * ix as f64 - 6.0, 0.5 * iy as f64 - 2.0];
+                let (full, covered, _) =
+                    matcher.mean_cost_at(&map, centre, shift, 0.0, 2, f64::INFINITY);
+                for bound in [0.0, 1.0, 5.0, 20.0, 80.0] {
+                    let (early, c, _) = matcher.mean_cost_at(&map, centre, shift, 0.0, 2, bound);
+                    if early.is_finite() {
+                        assert_eq!(early.to_bits(), full.to_bits());
+                        assert_eq!(c.to_bits(), covered.to_bits());
+                        kept += 1;
+                    } else {
+                        assert!(!(full < bound), "{full} < {bound} dropped at {shift:?}");
+                        dropped += 1;
+                    }
+                }
+            }
+        }
+        // Both branches were exercised.
+        assert!(dropped > 50 && kept > 50, "dropped {dropped}, kept {kept}");
+    }
 }

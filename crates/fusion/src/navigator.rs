@@ -14,6 +14,8 @@
 //!   with a share of each fix's remaining correction added
 //!   ([`IntegrationConfig::output_fix_share`]), the output.
 
+use std::sync::Arc;
+
 use ins_pdr::ekf::POS;
 use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
 use mag_map::{LocalAxes, MagMap, MapPyramid};
@@ -741,7 +743,7 @@ struct OpenLoop {
 #[derive(Debug, Clone)]
 pub struct Navigator {
     config: NavigatorConfig,
-    levels: Vec<MagMap>,
+    levels: Arc<[MagMap]>,
     ins: Pdr,
     closed: Pdr,
     closed_sequence: Sequence,
@@ -818,7 +820,7 @@ pub struct Navigator {
     /// axis) and its updates so far.
     axis_hold: Option<AxisHold>,
     /// [`IntegrationConfig::axis_local_radius_m`]: the map's local axes.
-    local_axes: Option<LocalAxes>,
+    local_axes: Option<Arc<LocalAxes>>,
     axis_hold_updates: u64,
     /// [`IntegrationConfig::field_sigma_ut`]: time of the newest sequence point seen,
     /// points seen, and updates applied.
@@ -844,10 +846,94 @@ struct StreamClock {
     last_interval_s: f64,
 }
 
+/// What a navigator derives from its map alone, under the integration settings that
+/// shape it (the pyramid's levels, the heading hold's axes): built once per map with
+/// [`NavMap::new`] and shared by every walk on it ([`Navigator::on`], [`crate::run_on`]).
+#[derive(Debug, Clone)]
+pub struct NavMap {
+    levels: Arc<[MagMap]>,
+    held_axes_rad: Vec<f64>,
+    local_axes: Option<Arc<LocalAxes>>,
+    built_for: NavMapKey,
+}
+
+/// The settings a [`NavMap`] depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct NavMapKey {
+    pyramid_levels: usize,
+    axis_hold_sigma_deg: f64,
+    axis_deg: Option<f64>,
+    axis_hold_min_strength: f64,
+    axis_local_radius_m: f64,
+}
+
+impl NavMapKey {
+    fn of(ic: &IntegrationConfig) -> Self {
+        Self {
+            pyramid_levels: ic.pyramid_levels.max(1),
+            axis_hold_sigma_deg: ic.axis_hold_sigma_deg,
+            axis_deg: ic.axis_deg,
+            axis_hold_min_strength: ic.axis_hold_min_strength,
+            axis_local_radius_m: ic.axis_local_radius_m,
+        }
+    }
+
+    /// Whether the heading hold uses the map's local axes.
+    fn local(&self) -> bool {
+        self.axis_hold_sigma_deg > 0.0 && self.axis_local_radius_m > 0.0 && self.axis_deg.is_none()
+    }
+}
+
+impl NavMap {
+    /// The pyramid of [`IntegrationConfig::pyramid_levels`] levels on `map`, the axes
+    /// of the heading hold ([`IntegrationConfig::held_axes_rad`]) and, when it uses
+    /// them, the local axes of [`IntegrationConfig::axis_local_radius_m`].
+    pub fn new(map: &MagMap, ic: &IntegrationConfig) -> Self {
+        let built_for = NavMapKey::of(ic);
+        NavMap {
+            levels: MapPyramid::build(map, built_for.pyramid_levels)
+                .levels
+                .into(),
+            held_axes_rad: ic.held_axes_rad(map),
+            local_axes: built_for
+                .local()
+                .then(|| Arc::new(map.local_axes(ic.axis_local_radius_m))),
+            built_for,
+        }
+    }
+
+    /// The pyramid, full resolution first.
+    pub fn levels(&self) -> &[MagMap] {
+        &self.levels
+    }
+
+    /// Whether this was built under the same map-shaping settings as `ic` has.
+    pub fn fits(&self, ic: &IntegrationConfig) -> bool {
+        self.built_for == NavMapKey::of(ic)
+    }
+}
+
 impl Navigator {
-    /// A navigator on `map`, starting at `init`.
+    /// A navigator on `map`, starting at `init` (builds the map's [`NavMap`]; for many
+    /// walks on one map, build it once and use [`Navigator::on`]).
     pub fn new(map: &MagMap, config: NavigatorConfig, init: PdrInit) -> Result<Self, FusionError> {
-        let levels = MapPyramid::build(map, config.integration.pyramid_levels.max(1)).levels;
+        let nav_map = NavMap::new(map, &config.integration);
+        Self::on(&nav_map, config, init)
+    }
+
+    /// A navigator on a prepared map, starting at `init`. A `nav_map` built under other
+    /// map-shaping settings than `config`'s ([`NavMap::fits`]) is rebuilt from its full
+    /// resolution level.
+    pub fn on(
+        nav_map: &NavMap,
+        config: NavigatorConfig,
+        init: PdrInit,
+    ) -> Result<Self, FusionError> {
+        if !nav_map.fits(&config.integration) {
+            let rebuilt = NavMap::new(&nav_map.levels[0], &config.integration);
+            return Self::on(&rebuilt, config, init);
+        }
+        let levels = Arc::clone(&nav_map.levels);
         let mut pdr_cfg = config.pdr.clone();
         pdr_cfg.initial_sigmas.pos_m = config.integration.init_position_sigma_m;
         pdr_cfg.initial_sigmas.heading_rad = config.integration.init_heading_sigma_deg.to_radians();
@@ -864,17 +950,13 @@ impl Navigator {
         let open_recovery = config.integration.open_gate_recovery_matches;
         let walk_offset = WalkOffset::new(config.integration.walk_offset_sigma_ut);
         let walk_calib = WalkCalib::new(&config.integration);
-        let ic = config.integration;
-        let global_axes_rad = ic.held_axes_rad(map);
-        let local =
-            ic.axis_hold_sigma_deg > 0.0 && ic.axis_local_radius_m > 0.0 && ic.axis_deg.is_none();
-        let (axis_hold, local_axes) = if local {
-            (
+        let global_axes_rad = nav_map.held_axes_rad.clone();
+        let (axis_hold, local_axes) = match &nav_map.local_axes {
+            Some(local) => (
                 Some(AxisHold::local(global_axes_rad)),
-                Some(map.local_axes(ic.axis_local_radius_m)),
-            )
-        } else {
-            (AxisHold::new(global_axes_rad), None)
+                Some(Arc::clone(local)),
+            ),
+            None => (AxisHold::new(global_axes_rad), None),
         };
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,

@@ -11,7 +11,7 @@ use crate::metrics::{
     FALSE_ACCEPT_M,
 };
 use crate::navigator::{
-    AidReport, InputReport, MatchEvent, NavInput, Navigator, NavigatorConfig, Solution,
+    AidReport, InputReport, MatchEvent, NavInput, NavMap, Navigator, NavigatorConfig, Solution,
 };
 use crate::FusionError;
 
@@ -89,9 +89,26 @@ pub fn run(
     imu: &[ImuSample],
     mag: &[MagSample],
 ) -> Result<Trajectory, FusionError> {
+    let started = Instant::now();
+    let nav_map = NavMap::new(map, &config.integration);
+    let mut traj = run_on(&nav_map, config, init, start_s, imu, mag)?;
+    traj.processing_s = started.elapsed().as_secs_f64();
+    Ok(traj)
+}
+
+/// [`run`] on a prepared map ([`NavMap`], built once for all the walks on one map);
+/// [`Trajectory::processing_s`] then leaves its preparation out.
+pub fn run_on(
+    nav_map: &NavMap,
+    config: &NavigatorConfig,
+    init: PdrInit,
+    start_s: f64,
+    imu: &[ImuSample],
+    mag: &[MagSample],
+) -> Result<Trajectory, FusionError> {
     let inputs = merge_inputs(imu, mag);
     let started = Instant::now();
-    let mut nav = Navigator::new(map, config.clone(), init)?;
+    let mut nav = Navigator::on(nav_map, config.clone(), init)?;
     // At most one output per IMU sample: reserved once, not regrown along the walk.
     let mut traj = Trajectory {
         ins: Vec::with_capacity(imu.len()),

@@ -8,7 +8,9 @@ use sensor_log::{Format, ReadOptions};
 use serde::Serialize;
 
 use crate::dataset::{load_walk, MagCalibrations};
-use crate::pipeline::{build_survey_map, make_report, run_test, PipelineConfig, Report, TestRun};
+use crate::pipeline::{
+    build_survey_map, make_report, run_test_on, PipelineConfig, Report, TestRun,
+};
 use crate::progress::Progress;
 
 /// `{"buildings": {"A": <report>, ...}}`.
@@ -76,10 +78,11 @@ pub fn run_building(
     let map = build_survey_map(&survey, Format::Csv, &opts, calibrations, config, progress)?;
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
+    let nav_map = fusion::NavMap::new(&map.map, &config.navigator.integration);
     for path in &tests {
         match load_walk(path, Format::Csv, &opts).and_then(|w| {
             let cfg = map.config_for(&w, config);
-            run_test(w, &map.map, calibrations, &cfg)
+            run_test_on(w, &map.map, &nav_map, calibrations, &cfg)
         }) {
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(crate::pipeline::Skipped {

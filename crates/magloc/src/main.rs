@@ -12,7 +12,7 @@ use sensor_log::{Format, GeoReference, ReadOptions};
 
 use magloc::dataset::{expand_logs, load_walk, read_options, survey_read_options, MagCalibrations};
 use magloc::pipeline::{
-    self, build_survey_map, make_report, run_test, table, PipelineConfig, Skipped,
+    self, build_survey_map, make_report, run_test_on, table, PipelineConfig, Skipped,
 };
 use magloc::progress::Progress;
 use magloc::{demo, plot};
@@ -618,6 +618,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let bar = progress.bar(test_logs.len() as u64, "test");
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
+    let nav_map = fusion::NavMap::new(&survey.map, &config.navigator.integration);
     for path in &test_logs {
         bar.set_message(pipeline::file_name(path));
         let result = load_walk(path, format, &opts).and_then(|w| {
@@ -625,7 +626,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
                 bar.suspend(|| eprintln!("magloc: warning: {w}"));
             }
             let cfg = survey.config_for(&w, &config);
-            run_test(w, &survey.map, &calibrations, &cfg)
+            run_test_on(w, &survey.map, &nav_map, &calibrations, &cfg)
         });
         if let Ok(r) = &result {
             bar.suspend(|| warn_inputs(&r.walk.name, &r.trajectory.inputs));

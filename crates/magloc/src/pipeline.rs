@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use fusion::metrics::SolutionStats;
 use fusion::survey::{survey_points, SurveyConfig};
-use fusion::{initial_state, run, NavigatorConfig, RunErrors, Trajectory};
+use fusion::{initial_state, run_on, NavMap, NavigatorConfig, RunErrors, Trajectory};
 use mag_map::{build_map, BuildReport, GridConfig, MagMap};
 use sensor_log::{Format, ReadOptions};
 use serde::{Deserialize, Serialize};
@@ -287,8 +287,23 @@ pub struct TestRun {
 
 /// Runs one test walk on `map`.
 pub fn run_test(
+    walk: Walk,
+    map: &MagMap,
+    calibrations: &MagCalibrations,
+    config: &PipelineConfig,
+) -> Result<TestRun> {
+    let nav_map = NavMap::new(map, &config.navigator.integration);
+    run_test_on(walk, map, &nav_map, calibrations, config)
+}
+
+/// [`run_test`] with the navigator's [`NavMap`] of `map` prepared once for all the
+/// walks on it (the pyramid and the heading hold's axes; on a large map their
+/// preparation costs more than a short walk's matching). The trajectories'
+/// `processing_s` leave the preparation out.
+pub fn run_test_on(
     mut walk: Walk,
     map: &MagMap,
+    nav_map: &NavMap,
     calibrations: &MagCalibrations,
     config: &PipelineConfig,
 ) -> Result<TestRun> {
@@ -307,7 +322,7 @@ pub fn run_test(
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
     // Positioning starts at the first ground-truth instant; what comes before aligns.
     let t0 = walk.truth[0].t_s;
-    let trajectory = run(map, &nav_cfg, init, t0, &walk.imu, &walk.mag)
+    let trajectory = run_on(nav_map, &nav_cfg, init, t0, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", walk.name))?;
     let errors = RunErrors::of(&trajectory, &walk.truth);
     let baselines = if config.run_baselines {
@@ -331,7 +346,7 @@ pub fn run_test(
         let mut cfg = nav_cfg.clone();
         cfg.integration.open_loop = false;
         Some(
-            run(map, &cfg, init, t0, &walk.imu, &walk.mag)
+            run_on(nav_map, &cfg, init, t0, &walk.imu, &walk.mag)
                 .with_context(|| format!("{}: closed-loop-only pass failed", walk.name))?,
         )
     } else {

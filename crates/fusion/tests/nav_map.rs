@@ -6,12 +6,7 @@ mod common;
 use fusion::{IntegrationConfig, NavInput, NavMap, Navigator, NavigatorConfig};
 use ins_pdr::PdrInit;
 
-fn field(x: f64, y: f64) -> [f64; 2] {
-    [
-        25.0 + 4.0 * (0.9 * x).sin() * (0.7 * y).cos() + 2.0 * (0.37 * x + 0.53 * y).sin(),
-        -43.0 + 3.0 * (0.6 * y).sin() + 2.5 * (1.1 * x - 0.4 * y).cos(),
-    ]
-}
+use common::smooth_field as field;
 
 /// Every output of the walk, and the match events, as text (exact equality).
 fn trace(mut nav: Navigator, inputs: &[NavInput]) -> (Vec<String>, usize) {

@@ -17,43 +17,27 @@
 //!
 //! Used in `docs/results.md`, `### IPIN rep 4 Trial04 and the track offsets`.
 use std::io::Write;
-use std::path::PathBuf;
 
 use anyhow::Result;
 use fusion::metrics::track_position_at;
-use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
-use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
-use magloc::progress::Progress;
-use sensor_log::Format;
+use magloc::dataset::load_walk;
+use magloc::pipeline::run_test;
+
+#[path = "common/survey_test.rs"]
+mod survey_test;
+use survey_test::{survey_test, SurveyTest};
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.len() < 2 {
-        anyhow::bail!("usage: walk_diag FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]");
-    }
-    let format: Format = args[0].parse().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let out = PathBuf::from(&args[1]);
-    let (mut survey, mut test, mut cfg_path) = (Vec::new(), Vec::new(), None);
-    let mut mode = "";
-    for a in &args[2..] {
-        match a.as_str() {
-            "--survey" | "--test" | "--config" => mode = a,
-            _ => match mode {
-                "--survey" => survey.push(PathBuf::from(a)),
-                "--test" => test.push(PathBuf::from(a)),
-                _ => cfg_path = Some(PathBuf::from(a)),
-            },
-        }
-    }
-    let config = match cfg_path {
-        Some(p) => PipelineConfig::from_path(&p)?,
-        None => PipelineConfig::default(),
-    };
-    let survey = expand_logs(&survey, format)?;
-    let opts = read_options(format, survey.first().map(|p| p.as_path()))?;
-    let test = expand_logs(&test, format)?;
-    let cal = MagCalibrations::from_logs(&[], format, &opts)?;
-    let map = build_survey_map(&survey, format, &opts, &cal, &config, &Progress::new(false))?;
+    let SurveyTest {
+        format,
+        out,
+        config,
+        opts,
+        calibrations: cal,
+        map,
+        survey,
+        test,
+    } = survey_test("walk_diag FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]")?;
     let mut f = std::fs::File::create(out.with_extension("offsets.csv"))?;
     writeln!(f, "track,o_h,o_v,amp_h,amp_v,resid")?;
     let b = &map.build;

@@ -75,6 +75,14 @@ pub fn with_integration(integration: IntegrationConfig) -> NavigatorConfig {
     }
 }
 
+/// A smooth field `[m_h, m_v]` with structure at 1-4 m over a 30 m square.
+pub fn smooth_field(x: f64, y: f64) -> [f64; 2] {
+    [
+        25.0 + 4.0 * (0.9 * x).sin() * (0.7 * y).cos() + 2.0 * (0.37 * x + 0.53 * y).sin(),
+        -43.0 + 3.0 * (0.6 * y).sin() + 2.5 * (1.1 * x - 0.4 * y).cos(),
+    ]
+}
+
 /// A 0.1 m map of `[m_h, m_v]` = `field(x, y)` over the square (0, 0)-(30, 30) m.
 pub fn map_30m(field: impl Fn(f64, f64) -> [f64; 2]) -> MagMap {
     MagMap::from_fn(0.0, 0.0, 0.1, 301, 301, |x, y| {

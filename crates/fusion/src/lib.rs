@@ -12,6 +12,9 @@
 //! - [`run`]: a whole log offline, into a [`Trajectory`]; [`RunErrors`] measures it
 //!   against ground truth with [`metrics`] (mean, RMS, max, p50/p75/p95, matching
 //!   success rate, false accepts).
+//! - [`NavMap`]: what the navigator derives from its map (the pyramid, the heading
+//!   hold's axes), prepared once for many walks on one map ([`Navigator::on`],
+//!   [`run_on`]).
 //! - [`survey`]: survey walks to map samples (eq. 10 features, eq. 11 or distance
 //!   interpolation between marks), for `mag_map::build_map`.
 //! - [`NavigatorConfig`]: plain serde structs with the paper's defaults.

@@ -41,7 +41,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::delaunay;
-use crate::gp::{self, GpConfig, GpPoint};
+use crate::gp::{self, GpConfig};
 use crate::grid::{MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};
 use crate::offsets::{self, TrackOffsets};
 use crate::{MagMap, MapError};
@@ -195,10 +195,10 @@ pub struct BuildReport {
 
 /// A working point: position and feature in double precision.
 #[derive(Debug, Clone, Copy)]
-struct Pt {
-    x: f64,
-    y: f64,
-    v: [f64; 2],
+pub(crate) struct Pt {
+    pub(crate) x: f64,
+    pub(crate) y: f64,
+    pub(crate) v: [f64; 2],
 }
 
 const NO_SAMPLE: u32 = u32::MAX;
@@ -375,20 +375,10 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
 
     // 6. Optionally, the GP posterior mean at every interpolated node.
     if let Some(gp_cfg) = config.gp.as_ref() {
-        let pts: Vec<GpPoint> = thin(&samples, gp_cfg.thin_m, xmin, ymin)
-            .iter()
-            .map(|p| GpPoint {
-                x: p.x,
-                y: p.y,
-                v: p.v,
-            })
-            .collect();
         gp::regress(
-            &pts,
+            &thin(&samples, gp_cfg.thin_m, xmin, ymin),
             gp_cfg,
-            grid.width,
-            grid.height,
-            |i, j| grid.node(i, j),
+            &grid,
             |k| support[k] != SUPPORT_UNCOVERED && interpolated[k],
             &mut values,
         );
@@ -433,17 +423,17 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
 
 /// The node lattice being filled.
 #[derive(Debug, Clone, Copy)]
-struct Lattice {
+pub(crate) struct Lattice {
     origin_x_m: f64,
     origin_y_m: f64,
-    res: f64,
-    width: usize,
-    height: usize,
+    pub(crate) res: f64,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
 }
 
 impl Lattice {
     #[inline]
-    fn node(&self, i: usize, j: usize) -> (f64, f64) {
+    pub(crate) fn node(&self, i: usize, j: usize) -> (f64, f64) {
         (
             self.origin_x_m + i as f64 * self.res,
             self.origin_y_m + j as f64 * self.res,

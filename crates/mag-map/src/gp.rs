@@ -2,10 +2,13 @@
 //! [`crate::GridConfig::gp`]): the map is cut into square tiles; for each tile the survey
 //! points within the tile and a halo around it condition a zero-mean GP with a squared
 //! exponential kernel about their own mean (per channel), and every node of the tile
-//! that the triangles interpolate takes the posterior mean. Between survey lines this follows the field's
-//! along-line shape on both lines instead of the three vertices of a triangle.
+//! that the triangles interpolate takes the posterior mean. Between survey lines this
+//! follows the field's along-line shape on both lines instead of the three vertices of
+//! a triangle.
 
 use serde::{Deserialize, Serialize};
+
+use crate::build::{Lattice, Pt};
 
 /// Settings of the GP regression ([`crate::GridConfig::gp`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -36,14 +39,6 @@ impl Default for GpConfig {
             max_points: 200,
         }
     }
-}
-
-/// A survey point for the regression: position, metres, and value `[m_h, m_v]`, µT.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct GpPoint {
-    pub x: f64,
-    pub y: f64,
-    pub v: [f64; 2],
 }
 
 /// In-place Cholesky factor (lower) of the `n × n` row-major `a`; `false` if not
@@ -88,23 +83,20 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
-/// Replaces the value of every selected node by the GP posterior mean. `node_xy(i, j)`
-/// gives a node's position, `selected(k)` whether node `k = j · width + i` is to be
-/// regressed.
+/// Replaces the value of every selected node of `grid` by the GP posterior mean of the
+/// survey `points`; `selected(k)` says whether node `k = j · width + i` is regressed.
 pub(crate) fn regress(
-    points: &[GpPoint],
+    points: &[Pt],
     cfg: &GpConfig,
-    width: usize,
-    height: usize,
-    node_xy: impl Fn(usize, usize) -> (f64, f64),
+    grid: &Lattice,
     selected: impl Fn(usize) -> bool,
     values: &mut [[f32; 2]],
 ) {
+    let (width, height, res) = (grid.width, grid.height, grid.res);
     if points.is_empty() || width == 0 || height == 0 {
         return;
     }
-    let (x0, y0) = node_xy(0, 0);
-    let res = if width > 1 { node_xy(1, 0).0 - x0 } else { 1.0 };
+    let (x0, y0) = grid.node(0, 0);
     let tile_nodes = ((cfg.tile_m / res).round() as usize).max(1);
     let tiles_x = width.div_ceil(tile_nodes);
     let tiles_y = height.div_ceil(tile_nodes);
@@ -124,6 +116,7 @@ pub(crate) fn regress(
     let halo_tiles = (cfg.halo_m / (tile_nodes as f64 * res)).ceil() as usize;
     let inv2l2 = 1.0 / (2.0 * cfg.length_m * cfg.length_m);
     let mut near: Vec<(f64, u32)> = Vec::new();
+    let mut corr: Vec<f64> = Vec::new();
     let mut kmat: Vec<f64> = Vec::new();
     let mut alpha: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for ty in 0..tiles_y {
@@ -134,8 +127,8 @@ pub(crate) fn regress(
             if !any {
                 continue;
             }
-            let (cx0, cy0) = node_xy(i0, j0);
-            let (cx1, cy1) = node_xy(i1 - 1, j1 - 1);
+            let (cx0, cy0) = grid.node(i0, j0);
+            let (cx1, cy1) = grid.node(i1 - 1, j1 - 1);
             let (cx, cy) = (0.5 * (cx0 + cx1), 0.5 * (cy0 + cy1));
             near.clear();
             for by in ty.saturating_sub(halo_tiles)..(ty + halo_tiles + 1).min(tiles_y) {
@@ -179,20 +172,24 @@ pub(crate) fn regress(
                 (var[0] / n as f64).max(noise2),
                 (var[1] / n as f64).max(noise2),
             ];
+            // The kernel's correlation part is shared by the channels; each has its own
+            // signal variance, so the noise enters as a ratio on the diagonal.
+            corr.clear();
+            corr.resize(n * n, 0.0);
+            for a in 0..n {
+                let pa = points[near[a].1 as usize];
+                for b in 0..=a {
+                    let pb = points[near[b].1 as usize];
+                    let d2 = (pa.x - pb.x).powi(2) + (pa.y - pb.y).powi(2);
+                    let kv = (-d2 * inv2l2).exp();
+                    corr[a * n + b] = kv;
+                    corr[b * n + a] = kv;
+                }
+            }
             for c in 0..2 {
-                // The kernel's correlation part is shared; each channel has its own
-                // signal variance, so the noise enters as a ratio.
                 kmat.clear();
-                kmat.resize(n * n, 0.0);
+                kmat.extend_from_slice(&corr);
                 for a in 0..n {
-                    let pa = points[near[a].1 as usize];
-                    for b in 0..=a {
-                        let pb = points[near[b].1 as usize];
-                        let d2 = (pa.x - pb.x).powi(2) + (pa.y - pb.y).powi(2);
-                        let kv = (-d2 * inv2l2).exp();
-                        kmat[a * n + b] = kv;
-                        kmat[b * n + a] = kv;
-                    }
                     kmat[a * n + a] += noise2 / sf2[c];
                 }
                 if !cholesky(&mut kmat, n) {
@@ -212,7 +209,7 @@ pub(crate) fn regress(
                     if !selected(k) {
                         continue;
                     }
-                    let (x, y) = node_xy(i, j);
+                    let (x, y) = grid.node(i, j);
                     let mut s = [0.0f64; 2];
                     for (a, &(_, pk)) in near.iter().enumerate() {
                         let p = points[pk as usize];

@@ -907,6 +907,11 @@ impl NavMap {
         &self.levels
     }
 
+    /// The map it was built on (the pyramid's full-resolution level).
+    pub fn map(&self) -> &MagMap {
+        &self.levels[0]
+    }
+
     /// Whether this was built under the same map-shaping settings as `ic` has.
     pub fn fits(&self, ic: &IntegrationConfig) -> bool {
         self.built_for == NavMapKey::of(ic)
@@ -930,7 +935,7 @@ impl Navigator {
         init: PdrInit,
     ) -> Result<Self, FusionError> {
         if !nav_map.fits(&config.integration) {
-            let rebuilt = NavMap::new(&nav_map.levels[0], &config.integration);
+            let rebuilt = NavMap::new(nav_map.map(), &config.integration);
             return Self::on(&rebuilt, config, init);
         }
         let levels = Arc::clone(&nav_map.levels);

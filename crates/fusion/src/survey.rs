@@ -60,7 +60,7 @@ pub struct SurveyConfig {
     /// (eq. 11): `frac = w · frac_distance + (1 − w) · frac_time`. Default 1 (distance
     /// alone). Measured in `docs/results.md` ("Survey interpolation between time and
     /// distance"): 0.45-0.6 gain 0.1-0.3 m Σ over the 14 cv folds, within 1-1.5
-    /// standard errors and after a sweep of 7 values, so the default stays 1.
+    /// standard errors and the best of a sweep of 8 values, so the default stays 1.
     pub distance_share: f64,
 }
 

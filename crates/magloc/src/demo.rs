@@ -82,7 +82,7 @@ pub fn run_building(
     for path in &tests {
         match load_walk(path, Format::Csv, &opts).and_then(|w| {
             let cfg = map.config_for(&w, config);
-            run_test_on(w, &map.map, &nav_map, calibrations, &cfg)
+            run_test_on(w, &nav_map, calibrations, &cfg)
         }) {
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(crate::pipeline::Skipped {

@@ -626,7 +626,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
                 bar.suspend(|| eprintln!("magloc: warning: {w}"));
             }
             let cfg = survey.config_for(&w, &config);
-            run_test_on(w, &survey.map, &nav_map, &calibrations, &cfg)
+            run_test_on(w, &nav_map, &calibrations, &cfg)
         });
         if let Ok(r) = &result {
             bar.suspend(|| warn_inputs(&r.walk.name, &r.trajectory.inputs));

@@ -293,20 +293,20 @@ pub fn run_test(
     config: &PipelineConfig,
 ) -> Result<TestRun> {
     let nav_map = NavMap::new(map, &config.navigator.integration);
-    run_test_on(walk, map, &nav_map, calibrations, config)
+    run_test_on(walk, &nav_map, calibrations, config)
 }
 
-/// [`run_test`] with the navigator's [`NavMap`] of `map` prepared once for all the
+/// [`run_test`] on the navigator's [`NavMap`] of the map, prepared once for all the
 /// walks on it (the pyramid and the heading hold's axes; on a large map their
 /// preparation costs more than a short walk's matching). The trajectories'
 /// `processing_s` leave the preparation out.
 pub fn run_test_on(
     mut walk: Walk,
-    map: &MagMap,
     nav_map: &NavMap,
     calibrations: &MagCalibrations,
     config: &PipelineConfig,
 ) -> Result<TestRun> {
+    let map = nav_map.map();
     let (bias, mag_bias_source) = calibrations.bias_for(&walk);
     walk.remove_mag_bias(bias);
     let mut init = initial_state(&walk.truth, config.init_baseline_m).with_context(|| {

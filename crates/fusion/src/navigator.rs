@@ -404,6 +404,37 @@ pub struct IntegrationConfig {
     /// much, metres (the field updates kept the track between the matches); 0 = no
     /// limit. Default 0.05.
     pub field_match_max_correction_m: f64,
+    /// Reaching back into the covered area (beyond the paper): after this many
+    /// closed-loop attempts in a row whose plain match was refused for
+    /// `TooFewCoveredPoints` (the sequence the filter placed lies mostly off the survey's
+    /// coverage, where the matcher's coarse search around it finds no covered placement),
+    /// each such attempt also matches the sequence shifted onto the covered area: by the
+    /// mean offset of its uncovered points to their nearest covered map node (searched
+    /// within [`IntegrationConfig::reach_back_radius_m`]), lengthened by
+    /// [`IntegrationConfig::reach_back_margin_m`], and turned about its newest point by
+    /// multiples of [`IntegrationConfig::reacquire_step_deg`] out to
+    /// [`IntegrationConfig::reach_back_span_deg`]. The prior (the filter's), every fit
+    /// check, the runner-up test of re-acquisition and its confirmation
+    /// ([`IntegrationConfig::reacquire_confirmations`] consecutive agreeing hypotheses)
+    /// apply as for re-acquisition; a confirmed one resets the closed loop's pose as a
+    /// re-acquisition does (the EKF gate is not asked: the filter that placed the walker
+    /// off the covered area is the one that is wrong). 0 = off (default).
+    pub reach_back_after: usize,
+    /// See [`IntegrationConfig::reach_back_after`], metres. Default 8 (the matcher's
+    /// largest search half-width).
+    pub reach_back_radius_m: f64,
+    /// See [`IntegrationConfig::reach_back_after`], metres: how far past the nearest
+    /// covered node the sequence is moved (the covered area's edge is the survey tracks'
+    /// extrapolation; its middle lies further in). Default 1.
+    pub reach_back_margin_m: f64,
+    /// See [`IntegrationConfig::reach_back_after`], degrees; 0 = the shift alone.
+    /// Default 0.
+    pub reach_back_span_deg: f64,
+    /// See [`IntegrationConfig::reach_back_after`], metres: > 0, a rejected plain match
+    /// (for any reason) also counts towards the run when the sequence's uncovered points
+    /// lie on average at least this far from the covered area. 0 = only
+    /// `TooFewCoveredPoints` counts (default).
+    pub reach_back_min_m: f64,
 }
 
 impl IntegrationConfig {
@@ -492,6 +523,11 @@ impl Default for IntegrationConfig {
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
             field_match_every: 1,
             field_match_max_correction_m: 0.05,
+            reach_back_after: 0,
+            reach_back_radius_m: 8.0,
+            reach_back_margin_m: 1.0,
+            reach_back_span_deg: 0.0,
+            reach_back_min_m: 0.0,
         }
     }
 }
@@ -620,6 +656,10 @@ pub struct AidReport {
     /// Closed-loop triggers without a match attempt while field-locked
     /// ([`IntegrationConfig::field_match_every`]).
     pub field_skipped_attempts: u64,
+    /// Reach-back searches ([`IntegrationConfig::reach_back_after`]).
+    pub reach_back_searches: u64,
+    /// Confirmed reach-backs that reset the closed loop's pose.
+    pub reach_back_fixes: u64,
 }
 
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
@@ -833,6 +873,13 @@ pub struct Navigator {
     field_skipped_attempts: u64,
     /// Size of the last accepted closed-loop match's position correction, m.
     last_correction_m: f64,
+    /// [`IntegrationConfig::reach_back_after`]: closed-loop attempts in a row whose plain
+    /// match was `TooFewCoveredPoints`, unconfirmed reach-backs of the last attempts,
+    /// searches run and confirmed fixes.
+    off_cover_run: usize,
+    reach_pending: Vec<(Hypothesis, [f64; 2])>,
+    reach_back_searches: u64,
+    reach_back_fixes: u64,
 }
 
 /// Time bookkeeping of one input stream.
@@ -1027,6 +1074,10 @@ impl Navigator {
             locked_triggers: 0,
             field_skipped_attempts: 0,
             last_correction_m: 0.0,
+            off_cover_run: 0,
+            reach_pending: Vec::new(),
+            reach_back_searches: 0,
+            reach_back_fixes: 0,
         })
     }
 
@@ -1094,6 +1145,8 @@ impl Navigator {
         self.locked_triggers = 0;
         self.reacquire_run = 0;
         self.reacquire_pending.clear();
+        self.off_cover_run = 0;
+        self.reach_pending.clear();
         self.suspect_pending = None;
         self.matched_since_start = false;
         self.heading_suspect = false;
@@ -1375,6 +1428,8 @@ impl Navigator {
             tracking_attempts: self.tracking_attempts,
             field_updates: self.field_updates,
             field_skipped_attempts: self.field_skipped_attempts,
+            reach_back_searches: self.reach_back_searches,
+            reach_back_fixes: self.reach_back_fixes,
         }
     }
 
@@ -1466,21 +1521,98 @@ impl Navigator {
         if !(ic.reacquire_step_deg > 0.0) || !(span_deg >= ic.reacquire_step_deg) {
             return Ok(None);
         }
+        self.search_hypotheses(prior, span_deg, pivot_m, [0.0; 2])
+    }
+
+    /// The reach-back search of [`IntegrationConfig::reach_back_after`]: the closed-loop
+    /// sequence shifted onto the covered area ([`Navigator::reach_back_shift`]) and turned
+    /// about its newest point by each hypothesis angle, 0 included. `None` when the
+    /// sequence has no uncovered point with a covered node in reach, or no unambiguous
+    /// hypothesis was accepted.
+    fn reach_back(&mut self, prior: &Prior) -> Result<Option<(Hypothesis, Match)>, FusionError> {
+        let Some(shift_m) = self.reach_back_shift() else {
+            return Ok(None);
+        };
+        let span_deg = self.config.integration.reach_back_span_deg.max(0.0);
+        self.search_hypotheses(prior, span_deg, None, shift_m)
+    }
+
+    /// [`IntegrationConfig::reach_back_after`]: [`Navigator::coverage_offset`]
+    /// lengthened by the margin.
+    fn reach_back_shift(&self) -> Option<[f64; 2]> {
+        let d = self.coverage_offset()?;
+        let len = d[0].hypot(d[1]);
+        let scale = (len + self.config.integration.reach_back_margin_m.max(0.0)) / len;
+        Some([d[0] * scale, d[1] * scale])
+    }
+
+    /// The mean offset from the closed-loop sequence's uncovered points (every
+    /// [`REACH_BACK_STRIDE`]-th, and the newest) to their nearest covered nodes (within
+    /// [`IntegrationConfig::reach_back_radius_m`]); `None` when none of them is uncovered
+    /// with a covered node that close.
+    fn coverage_offset(&self) -> Option<[f64; 2]> {
+        let ic = &self.config.integration;
+        let map = self.levels.first()?;
+        let n = self.closed_sequence.len();
+        let (mut sum, mut k) = ([0.0f64; 2], 0usize);
+        for (i, q) in self.closed_sequence.iter().enumerate() {
+            if i % REACH_BACK_STRIDE != 0 && i + 1 != n {
+                continue;
+            }
+            let p = q.position_m;
+            if map.sample(p[0], p[1]).is_some() {
+                continue;
+            }
+            if let Some((x, y)) = map.nearest_covered(p[0], p[1], ic.reach_back_radius_m) {
+                sum[0] += x - p[0];
+                sum[1] += y - p[1];
+                k += 1;
+            }
+        }
+        if k == 0 {
+            return None;
+        }
+        let d = [sum[0] / k as f64, sum[1] / k as f64];
+        (d[0].hypot(d[1]) > 1e-6).then_some(d)
+    }
+
+    /// The closed-loop sequence turned about `pivot_m` (the newest point if `None`) by
+    /// each multiple of [`IntegrationConfig::reacquire_step_deg`] out to `span_deg`, then
+    /// shifted by `shift_m`, matched with `prior`; the unturned hypothesis only with a
+    /// shift (unshifted, it is the plain match that just failed). Returns the unambiguous
+    /// best accepted hypothesis and its match.
+    fn search_hypotheses(
+        &mut self,
+        prior: &Prior,
+        span_deg: f64,
+        pivot_m: Option<[f64; 2]>,
+        shift_m: [f64; 2],
+    ) -> Result<Option<(Hypothesis, Match)>, FusionError> {
+        let ic = self.config.integration;
         let Some(newest) = self.closed_sequence.newest().map(|q| q.position_m) else {
             return Ok(None);
         };
+        let shifted = shift_m != [0.0; 2];
         let centre_m = pivot_m.unwrap_or(newest);
         let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-        let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
+        let n = if ic.reacquire_step_deg > 0.0 {
+            (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64
+        } else {
+            0
+        };
         let mut best: Option<(Hypothesis, Match)> = None;
         self.hyp_found.clear();
-        for k in (-n..=n).filter(|&k| k != 0) {
+        for k in (-n..=n).filter(|&k| k != 0 || shifted) {
             let turn_rad = (k as f64 * ic.reacquire_step_deg).to_radians();
-            if k == n && turn_rad >= std::f64::consts::PI - 1e-9 {
+            if k == n && k != 0 && turn_rad >= std::f64::consts::PI - 1e-9 {
                 // +180° is the -180° hypothesis again.
                 continue;
             }
-            let h = Hypothesis { turn_rad, centre_m };
+            let h = Hypothesis {
+                turn_rad,
+                centre_m,
+                shift_m,
+            };
             let turn = h.rigid();
             self.hyp_points.clear();
             self.hyp_features.clear();
@@ -1511,6 +1643,30 @@ impl Navigator {
                 && *cost < ic.reacquire_ratio * m.cost
         });
         Ok(if rival { None } else { Some((h, m)) })
+    }
+
+    /// Records a reach-back candidate ([`IntegrationConfig::reach_back_after`]); true when
+    /// the last [`IntegrationConfig::reacquire_confirmations`] candidates agree: turns
+    /// within one step, corrections (match minus filter position) within
+    /// [`IntegrationConfig::gate_recovery_agree_m`] of their mean.
+    fn reach_confirmed(&mut self, h: Hypothesis, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let need = ic.reacquire_confirmations.max(1);
+        if self.reach_pending.len() >= need {
+            self.reach_pending.remove(0);
+        }
+        self.reach_pending.push((h, correction_m));
+        let step_rad = ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9;
+        let agree = self
+            .reach_pending
+            .iter()
+            .all(|(g, _)| (g.turn_rad - h.turn_rad).abs() <= step_rad);
+        self.reach_pending.len() >= need
+            && agree
+            && corrections_agree(
+                self.reach_pending.iter().map(|(_, c)| *c),
+                ic.gate_recovery_agree_m,
+            )
     }
 
     /// Records the correction of a match the EKF gate refused; true when the last
@@ -1807,6 +1963,14 @@ impl Navigator {
         let mut m = self.match_closed(&prior)?;
         self.attempts_since_match += 1;
         let ic = self.config.integration;
+        let off_cover = m.verdict == mm_gn::Verdict::Rejected(RejectReason::TooFewCoveredPoints)
+            || (ic.reach_back_after > 0
+                && ic.reach_back_min_m > 0.0
+                && !m.verdict.is_accepted()
+                && self
+                    .coverage_offset()
+                    .is_some_and(|d| d[0].hypot(d[1]) >= ic.reach_back_min_m));
+        self.off_cover_run = if off_cover { self.off_cover_run + 1 } else { 0 };
         // The hypothesis the sequence was matched under (re-acquisition).
         let mut reacquired_by: Option<Hypothesis> = None;
         if self.heading_suspect {
@@ -1865,6 +2029,28 @@ impl Navigator {
                 }
                 None => self.reacquire_pending.clear(),
             }
+        }
+        let reach_due = reacquired_by.is_none()
+            && !m.verdict.is_accepted()
+            && ic.reach_back_after > 0
+            && self.off_cover_run >= ic.reach_back_after;
+        if reach_due {
+            self.reach_back_searches += 1;
+            match self.reach_back(&prior)? {
+                Some((h, hm)) => {
+                    let now = [state.pos_n_m[0], state.pos_n_m[1]];
+                    let z = hm.transform(h.rigid().apply(now));
+                    let correction = [z[0] - now[0], z[1] - now[1]];
+                    if self.reach_confirmed(h, correction) {
+                        self.reach_back_fixes += 1;
+                        reacquired_by = Some(h);
+                        m = hm;
+                    }
+                }
+                None => self.reach_pending.clear(),
+            }
+        } else if !off_cover {
+            self.reach_pending.clear();
         }
         let predicted = self.closed_sequence.newest().map_or(p, |q| q.position_m);
         let mut event =
@@ -1925,6 +2111,8 @@ impl Navigator {
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
                 self.reacquire_pending.clear();
+                self.off_cover_run = 0;
+                self.reach_pending.clear();
                 self.heading_suspect = false;
                 if let Some(after) = self.closed.state() {
                     self.closed_sequence.transform(
@@ -2217,17 +2405,22 @@ impl WalkOffset {
     }
 }
 
-/// A re-acquisition hypothesis: the track turned by `turn_rad` about `centre_m`.
+/// A re-acquisition hypothesis: the track turned by `turn_rad` about `centre_m`, then
+/// shifted by `shift_m` (zero but for a reach-back, [`IntegrationConfig::reach_back_after`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Hypothesis {
     turn_rad: f64,
     centre_m: [f64; 2],
+    shift_m: [f64; 2],
 }
 
 impl Hypothesis {
-    /// The turn as a rigid transform (eq. 18 with no shift).
+    /// The turn and shift as a rigid transform (eq. 18).
     fn rigid(&self) -> Rigid {
-        Rigid::about([0.0, 0.0, self.turn_rad], self.centre_m)
+        Rigid::about(
+            [self.shift_m[0], self.shift_m[1], self.turn_rad],
+            self.centre_m,
+        )
     }
 }
 
@@ -2303,6 +2496,11 @@ fn reacquire_now(ic: &IntegrationConfig, run: usize, pending: bool) -> bool {
     let k = ic.reacquire_every.max(1);
     pending || run <= ic.reacquire_every_after || (run - ic.reacquire_every_after) % k == 0
 }
+
+/// Every how many sequence points the reach-back shift of
+/// [`IntegrationConfig::reach_back_after`] looks for the nearest covered node (0.1 m
+/// spacing: one per metre, about 7 of a 7 m sequence, and the newest).
+const REACH_BACK_STRIDE: usize = 10;
 
 /// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted
 /// again (re-acquisition then searches only within the filter's heading sigma).
@@ -2694,12 +2892,14 @@ mod tests {
         let h = Hypothesis {
             turn_rad: std::f64::consts::FRAC_PI_2,
             centre_m: [1.0, 1.0],
+            shift_m: [0.0; 2],
         };
         let p = h.rigid().apply([2.0, 1.0]);
         assert!((p[0] - 1.0).abs() < 1e-12 && (p[1] - 2.0).abs() < 1e-12);
         let h = Hypothesis {
             turn_rad: 1.0,
             centre_m: [3.0, 4.0],
+            shift_m: [0.0; 2],
         };
         let c = h.rigid().apply([3.0, 4.0]);
         assert!((c[0] - 3.0).abs() < 1e-12 && (c[1] - 4.0).abs() < 1e-12);

@@ -418,7 +418,12 @@ pub struct IntegrationConfig {
     /// ([`IntegrationConfig::reacquire_confirmations`] consecutive agreeing hypotheses)
     /// apply as for re-acquisition; a confirmed one resets the closed loop's pose as a
     /// re-acquisition does (the EKF gate is not asked: the filter that placed the walker
-    /// off the covered area is the one that is wrong). 0 = off (default).
+    /// off the covered area is the one that is wrong). 0 = off. Default 1, with
+    /// [`IntegrationConfig::reach_back_span_deg`] 30 (measured in `docs/results.md`,
+    /// "Reaching back into the covered area": over the 14 folds of `xtask cv` the one walk
+    /// it changes, IPIN rep 4 Trial04, MM/INS mean 2.80 → 1.26 m, Σ 11.92 → 11.84 m, no
+    /// other walk and no false accept changed; the synthetic buildings unchanged;
+    /// `xtask faults` without false accepts).
     pub reach_back_after: usize,
     /// See [`IntegrationConfig::reach_back_after`], metres. Default 8 (the matcher's
     /// largest search half-width).
@@ -428,7 +433,7 @@ pub struct IntegrationConfig {
     /// extrapolation; its middle lies further in). Default 1.
     pub reach_back_margin_m: f64,
     /// See [`IntegrationConfig::reach_back_after`], degrees; 0 = the shift alone.
-    /// Default 0.
+    /// Default 30 (0: that walk 1.65 m, 15°: 1.55 m; 45°: the runner-up test refuses it).
     pub reach_back_span_deg: f64,
     /// See [`IntegrationConfig::reach_back_after`], metres: > 0, a rejected plain match
     /// (for any reason) also counts towards the run when the sequence's uncovered points
@@ -523,10 +528,10 @@ impl Default for IntegrationConfig {
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
             field_match_every: 1,
             field_match_max_correction_m: 0.05,
-            reach_back_after: 0,
+            reach_back_after: 1,
             reach_back_radius_m: 8.0,
             reach_back_margin_m: 1.0,
-            reach_back_span_deg: 0.0,
+            reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
         }
     }

@@ -1,5 +1,5 @@
-//! Reaching back into the covered area (`IntegrationConfig::reach_back_after`, off by
-//! default): a straight 22 m walk east along a corridor (y = 10 m) over
+//! Reaching back into the covered area (`IntegrationConfig::reach_back_after`, on by
+//! default, 1): a straight 22 m walk east along a corridor (y = 10 m) over
 //! [`common::wavy_field_n`], on its exact map covered only within 1 m of the corridor's
 //! centre line, the navigator started 4 m north of the truth (beside the corridor). The
 //! matcher's coarse search is kept to 2 m, so a sequence placed 4 m off finds no covered

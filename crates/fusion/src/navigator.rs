@@ -433,7 +433,8 @@ pub struct IntegrationConfig {
     /// extrapolation; its middle lies further in). Default 1.
     pub reach_back_margin_m: f64,
     /// See [`IntegrationConfig::reach_back_after`], degrees; 0 = the shift alone.
-    /// Default 30 (0: that walk 1.65 m, 15°: 1.55 m; 45°: the runner-up test refuses it).
+    /// Default 30 (0: that walk 1.65 m, 15°: 1.55 m; with 45° no reach-back was
+    /// confirmed there).
     pub reach_back_span_deg: f64,
     /// See [`IntegrationConfig::reach_back_after`], metres: > 0, a rejected plain match
     /// (for any reason) also counts towards the run when the sequence's uncovered points

@@ -6,7 +6,9 @@
 //! placement (`TooFewCoveredPoints`) and the walkable-area constraint and the heading
 //! hold are off: without the reach-back nothing is ever matched and the closed loop
 //! stays off the corridor; with it, the sequence shifted onto the corridor is matched,
-//! confirmed and the walker found.
+//! confirmed and the walker found. And a walker who really walks 4 m beside the
+//! corridor (an unsurveyed parallel one) is not pulled onto it: the corridor's field is
+//! not the walk's.
 
 mod common;
 
@@ -19,16 +21,17 @@ use sim::{Leg, WalkPlan};
 /// The corridor's centre line, m.
 const CORRIDOR_Y_M: f64 = 10.0;
 
-/// The navigator after the walk and the distance of its closed-loop position from the
+/// The navigator after the walk along `walk_y_m` (the corridor's centre line or beside
+/// it), started at `start_y_m`, and the distance of its closed-loop position from the
 /// truth at the end, m.
-fn walk(reach_back_after: usize) -> (Navigator, f64) {
+fn walk(reach_back_after: usize, walk_y_m: f64, start_y_m: f64) -> (Navigator, f64) {
     let plan = WalkPlan {
-        start_m: [3.0, CORRIDOR_Y_M],
+        start_m: [3.0, walk_y_m],
         start_heading_rad: Some(0.0),
         legs: vec![
             Leg::Stand { duration_s: 3.0 },
             Leg::Walk {
-                to_m: [25.0, CORRIDOR_Y_M],
+                to_m: [25.0, walk_y_m],
             },
         ],
     };
@@ -53,7 +56,7 @@ fn walk(reach_back_after: usize) -> (Navigator, f64) {
     });
     config.matcher.max_search_radius_m = 2.0;
     let init = PdrInit {
-        pos_n_m: [3.0, CORRIDOR_Y_M + 4.0, 0.0],
+        pos_n_m: [3.0, start_y_m, 0.0],
         heading_rad: 0.0,
         roll_pitch_rad: None,
     };
@@ -66,7 +69,7 @@ fn walk(reach_back_after: usize) -> (Navigator, f64) {
 
 #[test]
 fn a_sequence_placed_beside_the_covered_area_is_reached_back_for() {
-    let (off, err_off) = walk(0);
+    let (off, err_off) = walk(0, CORRIDOR_Y_M, CORRIDOR_Y_M + 4.0);
     let closed_off: Vec<_> = off
         .events()
         .iter()
@@ -81,7 +84,7 @@ fn a_sequence_placed_beside_the_covered_area_is_reached_back_for() {
         .iter()
         .all(|e| e.reject == Some(RejectReason::TooFewCoveredPoints)));
     assert_eq!(off.aids().reach_back_searches, 0);
-    let (on, err_on) = walk(2);
+    let (on, err_on) = walk(2, CORRIDOR_Y_M, CORRIDOR_Y_M + 4.0);
     let aids = on.aids();
     eprintln!(
         "end error {err_off:.2} m without, {err_on:.2} m with the reach-back ({} searches, {} fixes)",
@@ -99,4 +102,23 @@ fn a_sequence_placed_beside_the_covered_area_is_reached_back_for() {
         .unwrap();
     assert!(first_fix >= 2, "fixed on attempt {first_fix}");
     assert!(err_on < 1.0, "the walker was not found: {err_on}");
+}
+
+#[test]
+fn a_walker_truly_beside_the_covered_area_is_not_pulled_onto_it() {
+    // The same walk 4 m north of the corridor, the navigator started right: every
+    // reach-back tries the sequence on the corridor, where the field is another one.
+    let (nav, err) = walk(1, CORRIDOR_Y_M + 4.0, CORRIDOR_Y_M + 4.0);
+    let aids = nav.aids();
+    eprintln!(
+        "end error {err:.2} m ({} searches, {} fixes)",
+        aids.reach_back_searches, aids.reach_back_fixes
+    );
+    assert!(aids.reach_back_searches > 10, "{aids:?}");
+    assert_eq!(aids.reach_back_fixes, 0);
+    assert!(nav
+        .events()
+        .iter()
+        .all(|e| !e.accepted || e.solution != Solution::MmIns));
+    assert!(err < 1.5, "{err}");
 }

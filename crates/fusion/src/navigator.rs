@@ -418,7 +418,9 @@ pub struct IntegrationConfig {
     /// ([`IntegrationConfig::reacquire_confirmations`] consecutive agreeing hypotheses)
     /// apply as for re-acquisition; a confirmed one resets the closed loop's pose as a
     /// re-acquisition does (the EKF gate is not asked: the filter that placed the walker
-    /// off the covered area is the one that is wrong). 0 = off. Default 1, with
+    /// off the covered area is the one that is wrong). A long run of such attempts is
+    /// searched as a long re-acquisition is ([`IntegrationConfig::reacquire_every`]).
+    /// 0 = off. Default 1, with
     /// [`IntegrationConfig::reach_back_span_deg`] 30 (measured in `docs/results.md`,
     /// "Reaching back into the covered area": over the 14 folds of `xtask cv` the one walk
     /// it changes, IPIN rep 4 Trial04, MM/INS mean 2.80 → 1.26 m, Σ 11.92 → 11.84 m, no
@@ -2036,10 +2038,17 @@ impl Navigator {
                 None => self.reacquire_pending.clear(),
             }
         }
+        // Throttled as a long re-acquisition is: the walker lost off the coverage for long
+        // (ILC) would otherwise search on every attempt.
         let reach_due = reacquired_by.is_none()
             && !m.verdict.is_accepted()
             && ic.reach_back_after > 0
-            && self.off_cover_run >= ic.reach_back_after;
+            && self.off_cover_run >= ic.reach_back_after
+            && reacquire_now(
+                &ic,
+                self.off_cover_run + 1 - ic.reach_back_after,
+                !self.reach_pending.is_empty(),
+            );
         if reach_due {
             self.reach_back_searches += 1;
             match self.reach_back(&prior)? {

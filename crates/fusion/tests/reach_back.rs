@@ -114,7 +114,19 @@ fn a_walker_truly_beside_the_covered_area_is_not_pulled_onto_it() {
         "end error {err:.2} m ({} searches, {} fixes)",
         aids.reach_back_searches, aids.reach_back_fixes
     );
-    assert!(aids.reach_back_searches > 10, "{aids:?}");
+    // Every attempt is `TooFewCoveredPoints`: the first `reacquire_every_after` (5)
+    // search, then every `reacquire_every`-th (4).
+    let closed = nav
+        .events()
+        .iter()
+        .filter(|e| e.solution == Solution::MmIns)
+        .count();
+    assert!(closed > 12, "{closed} attempts");
+    assert_eq!(
+        aids.reach_back_searches as usize,
+        5 + (closed - 5) / 4,
+        "{aids:?}"
+    );
     assert_eq!(aids.reach_back_fixes, 0);
     assert!(nav
         .events()

@@ -9,7 +9,12 @@
 //!   marks); [`Interpolation::Distance`] uses the fraction of the PDR-measured walked
 //!   distance instead, which follows a surveyor who slows down, stops or turns between
 //!   marks (the INS's own drift does not matter here: only the fraction of the
-//!   distance walked between two marks, a few seconds apart, is used).
+//!   distance walked between two marks, a few seconds apart, is used);
+//!   [`Interpolation::Track`] follows the PDR's own horizontal track between the marks,
+//!   mapped onto them by the 2-D similarity (rotation, uniform scale, translation) that
+//!   sends its positions at the two mark instants onto the two marks, so a surveyor who
+//!   rounds a corner or weaves between two marks stays on a curve, not on the chord
+//!   (over a few seconds the INS's shape error is small; the marks fix where it is).
 //!
 //! Two consecutive marks at the same place mean the surveyor stood there (samples kept at
 //! that place) or made an unmarked detour (the PDR walked more than
@@ -35,6 +40,11 @@ pub enum Interpolation {
     Time,
     /// Linear in the PDR-measured walked distance.
     Distance,
+    /// Along the PDR's horizontal track, mapped onto the two marks by a 2-D similarity
+    /// (rotation + uniform scale + translation); segments where that is not plausible
+    /// ([`SurveyConfig::track_min_m`], [`SurveyConfig::max_distance_ratio`]) use the
+    /// [`Interpolation::Distance`] rules.
+    Track,
 }
 
 /// Settings of the survey pipeline.
@@ -53,7 +63,9 @@ pub struct SurveyConfig {
     pub max_speed_m_s: f64,
     /// Under [`Interpolation::Distance`], a segment whose PDR distance differs from the
     /// straight mark-to-mark distance by more than this factor (either way) falls back to
-    /// time interpolation. Default 2.0.
+    /// time interpolation. Under [`Interpolation::Track`], a segment whose PDR
+    /// displacement (start to end) differs from the mark-to-mark distance by more than
+    /// this factor falls back to the distance rules. Default 2.0.
     pub max_distance_ratio: f64,
     /// Under [`Interpolation::Distance`], the share `w` (0..=1) of a sample's position
     /// between its two marks taken from the PDR-walked distance; the rest is from time
@@ -62,6 +74,19 @@ pub struct SurveyConfig {
     /// distance"): 0.45-0.6 gain 0.1-0.3 m Σ over the 14 cv folds, within 1-1.5
     /// standard errors and the best of a sweep of 8 values, so the default stays 1.
     pub distance_share: f64,
+    /// Under [`Interpolation::Track`], a segment whose PDR displacement between the two
+    /// mark instants is shorter than this falls back to the distance rules (the track's
+    /// direction is not known), metres. Default 0.5.
+    pub track_min_m: f64,
+    /// Under [`Interpolation::Track`], the share `w` (0..=1) of a sample's position taken
+    /// from the mapped PDR track; the rest is the straight-line position of the distance
+    /// rules: `p = w · p_track + (1 − w) · p_line`. Default 1 (the track alone).
+    pub track_share: f64,
+    /// Under [`Interpolation::Track`], a segment whose mapped track strays further from
+    /// the marks' chord than this share of the chord's length falls back to the distance
+    /// rules (a turn inside the segment more likely means a mistimed mark than a real
+    /// detour). Default 1.
+    pub track_max_off_chord: f64,
 }
 
 impl Default for SurveyConfig {
@@ -73,6 +98,9 @@ impl Default for SurveyConfig {
             max_speed_m_s: 3.0,
             max_distance_ratio: 2.0,
             distance_share: 1.0,
+            track_min_m: 0.5,
+            track_share: 1.0,
+            track_max_off_chord: 1.0,
         }
     }
 }
@@ -92,8 +120,41 @@ pub struct SurveyReport {
     pub bad_segments: usize,
     /// Segments that fell back from distance to time interpolation.
     pub distance_fallbacks: usize,
+    /// Segments that fell back from track to the distance rules.
+    pub track_fallbacks: usize,
     /// Segments where the surveyor stood at one place.
     pub standing_segments: usize,
+    /// The PDR track's shape on every interpolated segment (whatever the interpolation),
+    /// a diagnostic of how far the track strays from the marks' chord.
+    pub segments: Vec<SegmentShape>,
+}
+
+/// The PDR track against the marks on one interpolated segment (two marks at different
+/// places, plausible speed).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SegmentShape {
+    /// Time of the first mark, s.
+    pub t_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Mark-to-mark distance, metres.
+    pub chord_m: f64,
+    /// PDR displacement between the two mark instants, metres.
+    pub pdr_displacement_m: f64,
+    /// PDR walked distance between the two mark instants, metres.
+    pub pdr_walked_m: f64,
+    /// Rotation taking the PDR displacement onto the marks' direction, rad (−π..π).
+    pub rotation_rad: f64,
+    /// Largest distance of the PDR track, mapped onto the marks by the similarity of
+    /// [`Interpolation::Track`] (whether or not it is plausible), from the marks' chord,
+    /// metres; 0 without a PDR displacement.
+    pub max_off_chord_m: f64,
+    /// Largest distance between that mapped track and the distance rules' placement
+    /// of the same samples, metres.
+    pub max_track_vs_distance_m: f64,
+    /// Whether [`Interpolation::Track`] would use the mapped track here (scale,
+    /// [`SurveyConfig::track_min_m`], [`SurveyConfig::track_max_off_chord`]).
+    pub track_plausible: bool,
 }
 
 /// Why a survey walk cannot be used at all.
@@ -126,6 +187,8 @@ struct FeatureSample {
     feature_ut: [f32; 2],
     /// PDR travelled horizontal distance at this instant, metres.
     distance_m: f64,
+    /// PDR horizontal position at this instant (ENU x, y), metres.
+    pos_m: [f64; 2],
 }
 
 /// Map samples of one survey walk, or why the walk was skipped.
@@ -146,12 +209,71 @@ pub fn survey_points(
     if features.is_empty() {
         return Ok(Err(SurveySkip::NoAttitude));
     }
+    Ok(Ok(place_samples(&features, marks, config)))
+}
+
+/// A check of the interpolation against marks it did not see: for every interior mark
+/// `i` of a usable walk, the samples between marks `i − 1` and `i + 1` are placed as
+/// [`survey_points`] would place them without mark `i` (same rules and fallbacks), and
+/// the placed sample nearest in time to mark `i` is compared with it. Returns, per such
+/// mark, its index and the distance in metres; marks whose leave-one-out segment places
+/// no sample (same place, implausible speed) are left out; an unusable walk gives none.
+pub fn held_out_mark_errors(
+    imu: &[ImuSample],
+    mag: &[MagSample],
+    marks: &[TrackPoint],
+    pdr_config: &PdrConfig,
+    config: &SurveyConfig,
+) -> Result<Vec<(usize, f64)>, FusionError> {
+    if marks.len() < 3 || marks.windows(2).any(|w| !(w[1].t_s >= w[0].t_s)) {
+        return Ok(Vec::new());
+    }
+    let features = features_along(imu, mag, marks, pdr_config)?;
+    let mut out = Vec::new();
+    for i in 1..marks.len() - 1 {
+        let (a, m, b) = (marks[i - 1], marks[i], marks[i + 1]);
+        if (b.x_m - a.x_m).hypot(b.y_m - a.y_m) < config.same_place_m {
+            continue;
+        }
+        let lo = features.partition_point(|f| f.t_s < a.t_s);
+        let hi = features.partition_point(|f| f.t_s <= b.t_s);
+        // One sample either side so the PDR state at the two mark instants interpolates
+        // as in the full walk.
+        let seg = &features[lo.saturating_sub(1)..(hi + 1).min(features.len())];
+        let placed_times: Vec<f64> = seg
+            .iter()
+            .filter(|f| f.t_s >= a.t_s && f.t_s <= b.t_s)
+            .map(|f| f.t_s)
+            .collect();
+        let (points, _) = place_samples(seg, &[a, b], config);
+        if points.len() != placed_times.len() {
+            continue; // standing, detour or implausible speed: nothing placed
+        }
+        let nearest = placed_times
+            .iter()
+            .enumerate()
+            .min_by(|x, y| (x.1 - m.t_s).abs().total_cmp(&(y.1 - m.t_s).abs()))
+            .map(|(k, _)| k);
+        if let Some(k) = nearest {
+            let p = points[k];
+            out.push((i, (p.x_m - m.x_m).hypot(p.y_m - m.y_m)));
+        }
+    }
+    Ok(out)
+}
+
+/// Positions of the feature samples between the marks (valid marks: at least two, in
+/// time order).
+fn place_samples(
+    features: &[FeatureSample],
+    marks: &[TrackPoint],
+    config: &SurveyConfig,
+) -> (Vec<SurveyPoint>, SurveyReport) {
     let mut report = SurveyReport {
         samples: features.len(),
         ..SurveyReport::default()
     };
     let mut out = Vec::with_capacity(features.len());
-    let distance_at = |t: f64| -> f64 { interp_distance(&features, t) };
     let mut k = 0;
     // Skip samples before the first mark.
     while k < features.len() && features[k].t_s < marks[0].t_s {
@@ -170,7 +292,7 @@ pub fn survey_points(
         }
         let dt = b.t_s - a.t_s;
         let chord = (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
-        let (da, db) = (distance_at(a.t_s), distance_at(b.t_s));
+        let ((da, pa), (db, pb)) = (track_at(features, a.t_s), track_at(features, b.t_s));
         let walked = db - da;
         if chord < config.same_place_m {
             if walked > config.detour_min_m {
@@ -190,14 +312,47 @@ pub fn survey_points(
             report.bad_segments += seg.len();
             continue;
         }
+        let similarity = Similarity::onto(pa, pb, [a.x_m, a.y_m], [b.x_m, b.y_m]);
+        let (ux, uy) = ((b.x_m - a.x_m) / chord, (b.y_m - a.y_m) / chord);
+        // Largest distance of the mapped track from the chord.
+        let max_off_chord_m = similarity.map_or(0.0, |s| {
+            seg.iter()
+                .map(|f| {
+                    let p = s.apply(f.pos_m);
+                    ((p[0] - a.x_m) * uy - (p[1] - a.y_m) * ux).abs()
+                })
+                .fold(0.0, f64::max)
+        });
+        let plausible = similarity.is_some_and(|s| s.plausible(config))
+            && max_off_chord_m <= config.track_max_off_chord * chord;
+        let track = match config.interpolation {
+            Interpolation::Track => {
+                if !plausible {
+                    report.track_fallbacks += 1;
+                }
+                similarity.filter(|_| plausible)
+            }
+            Interpolation::Time | Interpolation::Distance => None,
+        };
+        let mut shape = SegmentShape {
+            t_s: a.t_s,
+            duration_s: dt,
+            chord_m: chord,
+            pdr_displacement_m: (pb[0] - pa[0]).hypot(pb[1] - pa[1]),
+            pdr_walked_m: walked,
+            rotation_rad: similarity.map_or(0.0, |s| s.k[1].atan2(s.k[0])),
+            track_plausible: plausible,
+            max_off_chord_m,
+            ..SegmentShape::default()
+        };
+        let track_share = config.track_share.clamp(0.0, 1.0);
+        // The straight-line position is needed unless the track alone places the samples.
+        let line_used = track.is_none() || track_share < 1.0;
         let use_distance = match config.interpolation {
             Interpolation::Time => false,
-            Interpolation::Distance => {
-                let ratio = walked / chord;
-                let ok = ratio.is_finite()
-                    && ratio <= config.max_distance_ratio
-                    && ratio >= 1.0 / config.max_distance_ratio;
-                if !ok {
+            Interpolation::Distance | Interpolation::Track => {
+                let ok = ratio_plausible(walked, chord, config.max_distance_ratio);
+                if !ok && line_used {
                     report.distance_fallbacks += 1;
                 }
                 ok
@@ -209,16 +364,97 @@ pub fn survey_points(
                 use_distance.then(|| (f.distance_m - da) / walked),
                 config.distance_share,
             );
+            let line = [
+                a.x_m + frac * (b.x_m - a.x_m),
+                a.y_m + frac * (b.y_m - a.y_m),
+            ];
+            if let Some(s) = &similarity {
+                let p = s.apply(f.pos_m);
+                shape.max_track_vs_distance_m = shape
+                    .max_track_vs_distance_m
+                    .max((p[0] - line[0]).hypot(p[1] - line[1]));
+            }
+            let [x_m, y_m] = match &track {
+                Some(s) => {
+                    let p = s.apply(f.pos_m);
+                    [
+                        track_share * p[0] + (1.0 - track_share) * line[0],
+                        track_share * p[1] + (1.0 - track_share) * line[1],
+                    ]
+                }
+                None => line,
+            };
             out.push(SurveyPoint {
-                x_m: a.x_m + frac * (b.x_m - a.x_m),
-                y_m: a.y_m + frac * (b.y_m - a.y_m),
+                x_m,
+                y_m,
                 value_ut: f.feature_ut,
             });
         }
         report.placed += seg.len();
+        report.segments.push(shape);
     }
     report.outside_marks += features.len() - k;
-    Ok(Ok((out, report)))
+    (out, report)
+}
+
+/// Whether a PDR length and the mark-to-mark distance agree within `max_ratio` (either
+/// way).
+fn ratio_plausible(pdr_m: f64, chord_m: f64, max_ratio: f64) -> bool {
+    let ratio = pdr_m / chord_m;
+    ratio.is_finite() && ratio <= max_ratio && ratio >= 1.0 / max_ratio
+}
+
+/// The 2-D similarity `z ↦ a + k · (z − p)` (complex numbers: `k` rotates and scales) that
+/// sends the PDR positions `p`, `q` at two mark instants onto the marks `a`, `b`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Similarity {
+    p: [f64; 2],
+    a: [f64; 2],
+    /// `k = (b − a) / (q − p)`, real and imaginary parts.
+    k: [f64; 2],
+    /// `|b − a|`, metres.
+    chord_m: f64,
+}
+
+impl Similarity {
+    /// Whether the similarity is plausible for a segment: the PDR displacement `q − p` is
+    /// at least [`SurveyConfig::track_min_m`] and its length agrees with `|b − a|` within
+    /// [`SurveyConfig::max_distance_ratio`].
+    fn plausible(&self, config: &SurveyConfig) -> bool {
+        let scale = self.k[0].hypot(self.k[1]);
+        let d_len = self.chord_m / scale;
+        d_len >= config.track_min_m
+            && ratio_plausible(d_len, self.chord_m, config.max_distance_ratio)
+    }
+
+    /// The similarity for one segment; `None` when the PDR did not move (`q = p`).
+    fn onto(p: [f64; 2], q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> Option<Self> {
+        let d = [q[0] - p[0], q[1] - p[1]];
+        let e = [b[0] - a[0], b[1] - a[1]];
+        let d2 = d[0] * d[0] + d[1] * d[1];
+        if !(d2 > 0.0) || !d2.is_finite() {
+            return None;
+        }
+        let k = [
+            (e[0] * d[0] + e[1] * d[1]) / d2,
+            (e[1] * d[0] - e[0] * d[1]) / d2,
+        ];
+        Some(Self {
+            p,
+            a,
+            k,
+            chord_m: e[0].hypot(e[1]),
+        })
+    }
+
+    /// The image of a PDR position.
+    fn apply(&self, z: [f64; 2]) -> [f64; 2] {
+        let (zx, zy) = (z[0] - self.p[0], z[1] - self.p[1]);
+        [
+            self.a[0] + self.k[0] * zx - self.k[1] * zy,
+            self.a[1] + self.k[1] * zx + self.k[0] * zy,
+        ]
+    }
 }
 
 /// Where a sample lies between its two marks, 0 at the first and 1 at the second:
@@ -282,6 +518,7 @@ fn features_along(
                             t_s: o.t_s,
                             feature_ut: [o.feature_ut[0] as f32, o.feature_ut[1] as f32],
                             distance_m: distance,
+                            pos_m: [o.pos_n_m[0], o.pos_n_m[1]],
                         });
                     }
                 }
@@ -291,16 +528,24 @@ fn features_along(
     Ok(out)
 }
 
-/// Walked distance at `t_s`, linear between the feature samples around it.
-fn interp_distance(f: &[FeatureSample], t_s: f64) -> f64 {
+/// Walked distance and horizontal PDR position at `t_s`, linear between the feature
+/// samples around it.
+fn track_at(f: &[FeatureSample], t_s: f64) -> (f64, [f64; 2]) {
     let i = f.partition_point(|s| s.t_s <= t_s);
     match (i.checked_sub(1).and_then(|k| f.get(k)), f.get(i)) {
         (Some(a), Some(b)) if b.t_s > a.t_s => {
-            a.distance_m + (t_s - a.t_s) / (b.t_s - a.t_s) * (b.distance_m - a.distance_m)
+            let u = (t_s - a.t_s) / (b.t_s - a.t_s);
+            (
+                a.distance_m + u * (b.distance_m - a.distance_m),
+                [
+                    a.pos_m[0] + u * (b.pos_m[0] - a.pos_m[0]),
+                    a.pos_m[1] + u * (b.pos_m[1] - a.pos_m[1]),
+                ],
+            )
         }
-        (Some(a), _) => a.distance_m,
-        (None, Some(b)) => b.distance_m,
-        (None, None) => 0.0,
+        (Some(a), _) => (a.distance_m, a.pos_m),
+        (None, Some(b)) => (b.distance_m, b.pos_m),
+        (None, None) => (0.0, [0.0; 2]),
     }
 }
 
@@ -317,5 +562,195 @@ mod tests {
         // Without distance (time interpolation, or a fallback segment) time alone.
         assert_eq!(segment_fraction(0.6, None, 0.5), 0.6);
         assert_eq!(segment_fraction(1.3, Some(1.1), 0.5), 1.0);
+    }
+
+    /// A mark at time `t_s`.
+    fn mark(t_s: f64, [x_m, y_m]: [f64; 2]) -> TrackPoint {
+        TrackPoint { t_s, x_m, y_m }
+    }
+
+    /// The PDR's view of a walk: the true positions `truth(t)` seen through a rotation by
+    /// 0.3 rad, a scale of 1.15 and a shift (a PDR whose heading, step length and start
+    /// are off), sampled at 50 Hz over `[0, t_end_s]`, with the walked distance summed
+    /// along the PDR positions. The feature carries the sample index.
+    fn pdr_view(truth: impl Fn(f64) -> [f64; 2], t_end_s: f64) -> Vec<FeatureSample> {
+        let (c, s, scale) = (0.3f64.cos(), 0.3f64.sin(), 1.15);
+        let n = (t_end_s * 50.0).round() as usize;
+        let mut out: Vec<FeatureSample> = Vec::with_capacity(n + 1);
+        for i in 0..=n {
+            let t_s = i as f64 / 50.0;
+            let [x, y] = truth(t_s);
+            let pos_m = [
+                7.0 + scale * (c * x - s * y),
+                -4.0 + scale * (s * x + c * y),
+            ];
+            let distance_m = out.last().map_or(0.0, |q| {
+                q.distance_m + (pos_m[0] - q.pos_m[0]).hypot(pos_m[1] - q.pos_m[1])
+            });
+            out.push(FeatureSample {
+                t_s,
+                feature_ut: [i as f32, 0.0],
+                distance_m,
+                pos_m,
+            });
+        }
+        out
+    }
+
+    fn config(interpolation: Interpolation) -> SurveyConfig {
+        SurveyConfig {
+            interpolation,
+            ..SurveyConfig::default()
+        }
+    }
+
+    /// Largest distance between placed samples and the truth at their instants.
+    fn max_error_m(
+        points: &[SurveyPoint],
+        f: &[FeatureSample],
+        truth: impl Fn(f64) -> [f64; 2],
+    ) -> f64 {
+        points
+            .iter()
+            .map(|p| {
+                let [x, y] = truth(f[p.value_ut[0] as usize].t_s);
+                (p.x_m - x).hypot(p.y_m - y)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// A walker rounding a corner on a quarter circle of radius 4 m in 6 s, slowing down
+    /// on the way (angle ∝ t²).
+    fn arc(t_s: f64) -> [f64; 2] {
+        let phi = std::f64::consts::FRAC_PI_2 * (t_s / 6.0).powi(2);
+        [4.0 * phi.sin(), 4.0 * (1.0 - phi.cos())]
+    }
+
+    #[test]
+    fn track_recovers_a_curved_segment_and_distance_does_not() {
+        let f = pdr_view(arc, 6.0);
+        let marks = [mark(0.0, arc(0.0)), mark(6.0, arc(6.0))];
+        let (track, report) = place_samples(&f, &marks, &config(Interpolation::Track));
+        assert_eq!(track.len(), f.len());
+        assert_eq!(report.track_fallbacks, 0);
+        // The diagnostic sees the 0.3 rad PDR rotation and the arc's 1.17 m bulge.
+        let shape = report.segments[0];
+        assert!((shape.rotation_rad + 0.3).abs() < 1e-9, "{shape:?}");
+        assert!((shape.max_off_chord_m - 4.0 * (1.0 - 0.5f64.sqrt())).abs() < 0.01);
+        assert!(shape.track_plausible);
+        let e_track = max_error_m(&track, &f, arc);
+        assert!(e_track < 1e-9, "track error {e_track} m");
+        let (line, _) = place_samples(&f, &marks, &config(Interpolation::Distance));
+        let e_line = max_error_m(&line, &f, arc);
+        // The chord is 4 (1 - cos 45°) = 1.17 m from the arc's middle.
+        assert!(e_line > 1.0, "distance error {e_line} m");
+        // Half and half: halfway between the two placements.
+        let half = SurveyConfig {
+            track_share: 0.5,
+            ..config(Interpolation::Track)
+        };
+        let (mixed, _) = place_samples(&f, &marks, &half);
+        for ((m, t), l) in mixed.iter().zip(&track).zip(&line) {
+            assert!((m.x_m - 0.5 * (t.x_m + l.x_m)).abs() < 1e-9);
+            assert!((m.y_m - 0.5 * (t.y_m + l.y_m)).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn track_on_a_straight_segment_is_distance_interpolation() {
+        // 6 m north-east in 5 s, standing still in the middle second.
+        let straight = |t_s: f64| {
+            let s_m = if t_s < 2.0 {
+                1.5 * t_s
+            } else if t_s < 3.0 {
+                3.0
+            } else {
+                3.0 + 1.5 * (t_s - 3.0)
+            };
+            [s_m * 0.6, s_m * 0.8]
+        };
+        let f = pdr_view(straight, 5.0);
+        let marks = [mark(0.0, straight(0.0)), mark(5.0, straight(5.0))];
+        let (track, _) = place_samples(&f, &marks, &config(Interpolation::Track));
+        let (line, _) = place_samples(&f, &marks, &config(Interpolation::Distance));
+        assert_eq!(track.len(), line.len());
+        for (t, l) in track.iter().zip(&line) {
+            assert!((t.x_m - l.x_m).abs() < 1e-9 && (t.y_m - l.y_m).abs() < 1e-9);
+        }
+        // Both are exact here; time interpolation is not (the stand).
+        assert!(max_error_m(&track, &f, straight) < 1e-9);
+        let (time, _) = place_samples(&f, &marks, &config(Interpolation::Time));
+        assert!(max_error_m(&time, &f, straight) > 0.5);
+    }
+
+    #[test]
+    fn implausible_tracks_fall_back_to_the_distance_rules() {
+        let f = pdr_view(arc, 6.0);
+        let track_cfg = config(Interpolation::Track);
+        // Marks 14 m apart, 2.15x the PDR displacement (scale beyond 2): distance rules.
+        let far = [mark(0.0, [0.0, 0.0]), mark(6.0, [14.0, 0.0])];
+        // The PDR displacement between t = 0 and 1 s is 0.20 m, under 0.5 m: distance
+        // rules, even with any scale allowed.
+        let short = [mark(0.0, [0.0, 0.0]), mark(1.0, [1.0, 0.0])];
+        let any_scale = |interpolation| SurveyConfig {
+            max_distance_ratio: 1e3,
+            ..config(interpolation)
+        };
+        for (marks, track_cfg, line_cfg) in [
+            (&far[..], track_cfg.clone(), config(Interpolation::Distance)),
+            (
+                &short[..],
+                any_scale(Interpolation::Track),
+                any_scale(Interpolation::Distance),
+            ),
+        ] {
+            let (track, report) = place_samples(&f, marks, &track_cfg);
+            let (line, _) = place_samples(&f, marks, &line_cfg);
+            assert_eq!(report.track_fallbacks, 1);
+            assert!(!track.is_empty());
+            assert_eq!(track, line);
+        }
+        // Allowed, the short one is mapped (5x scale).
+        let (short_track, report) = place_samples(
+            &f,
+            &short,
+            &SurveyConfig {
+                track_min_m: 0.1,
+                ..any_scale(Interpolation::Track)
+            },
+        );
+        assert_eq!(report.track_fallbacks, 0);
+        assert!(short_track.iter().any(|p| p.y_m.abs() > 1e-3));
+        // The arc bulges 0.21 chords off its chord: over a cap of 0.2 it is not mapped.
+        let arc_marks = [mark(0.0, arc(0.0)), mark(6.0, arc(6.0))];
+        for (cap, fallbacks) in [(0.2, 1), (0.22, 0)] {
+            let capped = SurveyConfig {
+                track_max_off_chord: cap,
+                ..config(Interpolation::Track)
+            };
+            let (_, report) = place_samples(&f, &arc_marks, &capped);
+            assert_eq!(report.track_fallbacks, fallbacks, "cap {cap}");
+        }
+        // Standing at a mark and an unmarked detour are handled as before.
+        let stand = [
+            mark(0.0, [1.0, 1.0]),
+            mark(0.3, [1.0, 1.0]),
+            mark(6.0, arc(6.0)),
+        ];
+        let detour = [mark(0.0, [1.0, 1.0]), mark(6.0, [1.0, 1.0])];
+        for marks in [&stand[..], &detour[..]] {
+            let (track, report_track) = place_samples(&f, marks, &track_cfg);
+            let (line, report_line) = place_samples(&f, marks, &config(Interpolation::Distance));
+            assert_eq!(
+                report_track.standing_segments,
+                report_line.standing_segments
+            );
+            assert_eq!(report_track.in_detours, report_line.in_detours);
+            let n_stand = f.iter().filter(|s| s.t_s <= 0.3).count();
+            assert_eq!(
+                track[..n_stand.min(track.len())],
+                line[..n_stand.min(line.len())]
+            );
+        }
     }
 }

@@ -43,7 +43,10 @@ pub enum Interpolation {
     /// Along the PDR's horizontal track, mapped onto the two marks by a 2-D similarity
     /// (rotation + uniform scale + translation); segments where that is not plausible
     /// ([`SurveyConfig::track_min_m`], [`SurveyConfig::max_distance_ratio`]) use the
-    /// [`Interpolation::Distance`] rules.
+    /// [`Interpolation::Distance`] rules. Not the default: on the 14 `xtask cv` folds the
+    /// MM/INS mean goes ILC F1 5.34 → 6.35 m, F2 4.62 → 6.24, IPIN 1.95 → 1.94 (the PDR's
+    /// shape between two ILC marks is less right than the chord; docs/results.md, "Survey
+    /// positions along the PDR track").
     Track,
 }
 
@@ -229,6 +232,16 @@ pub fn held_out_mark_errors(
         return Ok(Vec::new());
     }
     let features = features_along(imu, mag, marks, pdr_config)?;
+    Ok(held_out_errors(&features, marks, config))
+}
+
+/// [`held_out_mark_errors`] on the PDR's feature samples (marks: at least three, in time
+/// order).
+fn held_out_errors(
+    features: &[FeatureSample],
+    marks: &[TrackPoint],
+    config: &SurveyConfig,
+) -> Vec<(usize, f64)> {
     let mut out = Vec::new();
     for i in 1..marks.len() - 1 {
         let (a, m, b) = (marks[i - 1], marks[i], marks[i + 1]);
@@ -259,7 +272,7 @@ pub fn held_out_mark_errors(
             out.push((i, (p.x_m - m.x_m).hypot(p.y_m - m.y_m)));
         }
     }
-    Ok(out)
+    out
 }
 
 /// Positions of the feature samples between the marks (valid marks: at least two, in
@@ -654,6 +667,22 @@ mod tests {
             assert!((m.x_m - 0.5 * (t.x_m + l.x_m)).abs() < 1e-9);
             assert!((m.y_m - 0.5 * (t.y_m + l.y_m)).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn a_mark_left_out_on_the_arc_is_found_by_track_not_by_distance() {
+        let f = pdr_view(arc, 6.0);
+        let marks = [
+            mark(0.0, arc(0.0)),
+            mark(3.0, arc(3.0)),
+            mark(6.0, arc(6.0)),
+        ];
+        let track = held_out_errors(&f, &marks, &config(Interpolation::Track));
+        let line = held_out_errors(&f, &marks, &config(Interpolation::Distance));
+        assert_eq!(track.len(), 1);
+        assert_eq!(track[0].0, 1);
+        assert!(track[0].1 < 1e-9, "{track:?}");
+        assert!(line[0].1 > 0.5, "{line:?}");
     }
 
     #[test]

@@ -69,8 +69,9 @@ fn main() -> Result<()> {
         ("distance", Interpolation::Distance),
         ("track", Interpolation::Track),
     ];
-    // Per mark of every walk: error by time, distance, track.
-    let mut held_out: Vec<[f64; 3]> = Vec::new();
+    // Per mark of every walk: error by time, distance, track, and the turn at the mark
+    // (degrees, 0 = the three marks on a straight line).
+    let mut held_out: Vec<([f64; 3], f64)> = Vec::new();
     for path in &logs {
         let mut walk = match load_walk(path, format, &opts) {
             Ok(w) => w,
@@ -106,7 +107,13 @@ fn main() -> Result<()> {
         // The same marks are left out whatever the interpolation.
         for ((t, d), k) in per_mode[0].iter().zip(&per_mode[1]).zip(&per_mode[2]) {
             if t.0 == d.0 && d.0 == k.0 {
-                held_out.push([t.1, d.1, k.1]);
+                let m = &walk.marks;
+                let (a, b, c) = (m[t.0 - 1], m[t.0], m[t.0 + 1]);
+                let turn_deg = ((c.y_m - b.y_m).atan2(c.x_m - b.x_m)
+                    - (b.y_m - a.y_m).atan2(b.x_m - a.x_m))
+                .to_degrees();
+                let turn_deg = (turn_deg + 180.0).rem_euclid(360.0) - 180.0;
+                held_out.push(([t.1, d.1, k.1], turn_deg.abs()));
             }
         }
     }
@@ -153,14 +160,26 @@ fn main() -> Result<()> {
         "  (plausible only) off chord / chord: {}",
         quantiles(p.iter().map(|s| s.max_off_chord_m / s.chord_m).collect())
     );
-    println!("leave-one-mark-out error, {} marks:", held_out.len());
-    for (c, (name, _)) in modes.iter().enumerate() {
-        let v: Vec<f64> = held_out.iter().map(|e| e[c]).collect();
-        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        println!("  {name:9} m: {} (mean {mean:.2})", quantiles(v));
+    let classes: [(&str, f64, f64); 3] = [
+        ("all marks", 0.0, 181.0),
+        ("straight through the mark (turn < 20°)", 0.0, 20.0),
+        ("turning at the mark (turn ≥ 45°)", 45.0, 181.0),
+    ];
+    for (label, lo, hi) in classes {
+        let sel: Vec<[f64; 3]> = held_out
+            .iter()
+            .filter(|(_, turn)| *turn >= lo && *turn < hi)
+            .map(|(e, _)| *e)
+            .collect();
+        println!("leave-one-mark-out error, {label}, {} marks:", sel.len());
+        for (c, (name, _)) in modes.iter().enumerate() {
+            let v: Vec<f64> = sel.iter().map(|e| e[c]).collect();
+            let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+            println!("  {name:9} m: {} (mean {mean:.2})", quantiles(v));
+        }
+        let better = sel.iter().filter(|e| e[2] < e[1] - 0.1).count();
+        let worse = sel.iter().filter(|e| e[2] > e[1] + 0.1).count();
+        println!("  track vs distance: better by > 0.1 m on {better}, worse on {worse}");
     }
-    let better = held_out.iter().filter(|e| e[2] < e[1] - 0.1).count();
-    let worse = held_out.iter().filter(|e| e[2] > e[1] + 0.1).count();
-    println!("  track vs distance: better by > 0.1 m on {better}, worse on {worse}");
     Ok(())
 }

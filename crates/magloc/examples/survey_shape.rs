@@ -15,6 +15,10 @@
 //! predicted from its two neighbours by time, distance and track interpolation (the
 //! config's survey settings otherwise), p10 / p50 / p90 / p99 and mean of the error, and
 //! how often track beats distance by more than 0.1 m (and loses by more).
+//!
+//! `SURVEY_SHAPE_BUILD=1` also grids all the walks' samples (`mag_map::build_map` with the
+//! config's grid) and prints the track-offset estimator's per-walk offsets, heading
+//! amplitudes and residuals (`BuildReport`).
 
 use std::path::PathBuf;
 
@@ -72,6 +76,7 @@ fn main() -> Result<()> {
     // Per mark of every walk: error by time, distance, track, and the turn at the mark
     // (degrees, 0 = the three marks on a straight line).
     let mut held_out: Vec<([f64; 3], f64)> = Vec::new();
+    let mut tracks = Vec::new();
     for path in &logs {
         let mut walk = match load_walk(path, format, &opts) {
             Ok(w) => w,
@@ -85,7 +90,8 @@ fn main() -> Result<()> {
         let mut pdr = config.navigator.pdr.clone();
         pdr.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr, &config.survey)? {
-            Ok((_, report)) => {
+            Ok((points, report)) => {
+                tracks.push(points);
                 walks += 1;
                 fallbacks += report.track_fallbacks;
                 segments.extend(report.segments);
@@ -116,6 +122,15 @@ fn main() -> Result<()> {
                 held_out.push(([t.1, d.1, k.1], turn_deg.abs()));
             }
         }
+    }
+    if std::env::var_os("SURVEY_SHAPE_BUILD").is_some() {
+        let (_, build) = mag_map::build_map(&tracks, &config.grid)?;
+        println!("track offsets µT [m_h, m_v]: {:?}", build.track_offsets_ut);
+        println!(
+            "track heading amplitudes µT: {:?}",
+            build.track_heading_amplitude_ut
+        );
+        println!("track residuals µT: {:?}", build.track_residual_ut);
     }
     let col = |f: &dyn Fn(&SegmentShape) -> f64| quantiles(segments.iter().map(f).collect());
     let plausible = segments.iter().filter(|s| s.track_plausible).count();

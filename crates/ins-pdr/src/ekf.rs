@@ -25,7 +25,9 @@
 //! mechanization (`PdrConfig::cov_interval_s`); [`transition_matrix`] gives the dense `Φ`
 //! for checking. Updates use the Joseph form `(I − K H) P (I − K H)ᵀ + K R Kᵀ` and return the
 //! error estimate, which the caller injects into the [`crate::Ins`] and thereby resets
-//! (the filter itself keeps no error mean: it is zero between updates).
+//! (the filter itself keeps no error mean: it is zero between updates). `P Hᵀ` and the
+//! innovation covariance sum over the columns of `H` with a non-zero entry only (a
+//! position measurement touches 2-3 of the 15 states).
 
 use std::ops::Range;
 
@@ -275,14 +277,14 @@ impl Transition {
         }
         // Mirror the upper triangle (the diagonal blocks symmetrised through it).
         for j in 0..N_STATES {
-            for i in j + 1..N_STATES {
-                let v = if i / 3 == j / 3 {
-                    0.5 * (p[(i, j)] + p[(j, i)])
-                } else {
-                    p[(j, i)]
-                };
+            let block_end = (j / 3 + 1) * 3;
+            for i in j + 1..block_end {
+                let v = 0.5 * (p[(i, j)] + p[(j, i)]);
                 p[(i, j)] = v;
                 p[(j, i)] = v;
+            }
+            for i in block_end..N_STATES {
+                p[(i, j)] = p[(j, i)];
             }
         }
     }
@@ -411,8 +413,17 @@ impl ErrorEkf {
         h: &SMatrix<f64, M, N_STATES>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<f64> {
-        let p = self.current_covariance();
-        let s = h * p * h.transpose() + r;
+        let support = Support::of(h);
+        let pending;
+        let p = if self.pending.epochs > 0 {
+            pending = self.current_covariance();
+            &pending
+        } else {
+            &self.p
+        };
+        let (_, hpht) = innovation(p, h, &support);
+        // (H P) Hᵀ, the transpose of H (P Hᵀ) term by term.
+        let s = hpht.transpose() + r;
         let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation("gate"))?;
         Ok(z.dot(&chol.solve(z)))
     }
@@ -427,6 +438,29 @@ impl ErrorEkf {
         h: &SMatrix<f64, M, N_STATES>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<UpdateOutcome> {
+        self.update_gated(name, z, h, r, f64::INFINITY)?
+            .ok_or(InsPdrError::SingularInnovation(name))
+    }
+
+    /// [`ErrorEkf::update`] only if the innovation's squared Mahalanobis distance (as
+    /// [`ErrorEkf::mahalanobis2`] gives it) is at most `max_mahalanobis2`; `Ok(None)`
+    /// and the filter untouched (pending transitions still pending) otherwise. The gate
+    /// and the update share one propagation and one innovation covariance.
+    ///
+    /// Cost: `P Hᵀ` and `S` use only the columns of `H` with a non-zero entry (the
+    /// states the measurement touches: two for a horizontal position), `O(n·c·M)` for
+    /// `c` such columns instead of `O(n²·M)`; the covariance update is the rank-`M`
+    /// Joseph form on the upper triangle, `O(n²·M)`. A dense `H` is the case `c = n`.
+    /// Every sum adds the same terms in the same order as the dense matrix products
+    /// would (those add exact zeros besides), so the result is theirs.
+    pub fn update_gated<const M: usize>(
+        &mut self,
+        name: &'static str,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+        max_mahalanobis2: f64,
+    ) -> Result<Option<UpdateOutcome>> {
         if !z
             .iter()
             .chain(h.iter())
@@ -437,9 +471,20 @@ impl ErrorEkf {
                 "{name} update: measurement not finite"
             )));
         }
-        self.flush();
-        let pht = self.p * h.transpose();
-        let s = h * pht + r;
+        let support = Support::of(h);
+        // The flushed covariance, on a copy while the gate may still refuse: the same
+        // propagation as `flush` (the same numbers), done once for gate and update.
+        let mut p = self.current_covariance();
+        let (pht, hpht) = innovation(&p, h, &support);
+        if max_mahalanobis2 < f64::INFINITY {
+            // The gate's S as [`ErrorEkf::mahalanobis2`] sums it, (H P) Hᵀ + R.
+            let chol = Cholesky::new(hpht.transpose() + r)
+                .ok_or(InsPdrError::SingularInnovation("gate"))?;
+            if z.dot(&chol.solve(z)) > max_mahalanobis2 {
+                return Ok(None);
+            }
+        }
+        let s = hpht + r;
         let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation(name))?;
         // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P.
         let k = chol.solve(&pht.transpose()).transpose();
@@ -447,13 +492,97 @@ impl ErrorEkf {
         let mahalanobis2 = z.dot(&chol.solve(z));
         // Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ, expanded so that it costs O(n² M)
         // instead of two n×n×n products: P − K (HP) − (HP)ᵀ Kᵀ + K S Kᵀ, with
-        // HP = (P Hᵀ)ᵀ and S = H P Hᵀ + R (the same terms, summed in another order).
-        let kpht = k * pht.transpose();
-        let ksk = (k * s) * k.transpose();
-        let p = self.p - kpht - kpht.transpose() + ksk;
-        self.p = 0.5 * (p + p.transpose());
-        Ok(UpdateOutcome { dx, mahalanobis2 })
+        // HP = (P Hᵀ)ᵀ and S = H P Hᵀ + R, then symmetrised. Entry by entry on the upper
+        // triangle, each sum in the order of the dense matrix products.
+        let ks = k * s;
+        let dot = |x: &SMatrix<f64, N_STATES, M>, i: usize, y: &SMatrix<f64, N_STATES, M>, j| {
+            if M == 0 {
+                return 0.0;
+            }
+            let mut d = x[(i, 0)] * y[(j, 0)];
+            for m in 1..M {
+                d += x[(i, m)] * y[(j, m)];
+            }
+            d
+        };
+        for j in 0..N_STATES {
+            for i in 0..=j {
+                let (kpht_ij, kpht_ji) = (dot(&k, i, &pht, j), dot(&k, j, &pht, i));
+                let v_ij = p[(i, j)] - kpht_ij - kpht_ji + dot(&ks, i, &k, j);
+                let v_ji = p[(j, i)] - kpht_ji - kpht_ij + dot(&ks, j, &k, i);
+                let v = 0.5 * (v_ij + v_ji);
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        self.p = p;
+        self.pending = Transition::default();
+        Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
+}
+
+/// The states a measurement touches: the columns of its `H` with a non-zero entry, in
+/// increasing order.
+#[derive(Debug, Clone, Copy)]
+struct Support {
+    cols: [usize; N_STATES],
+    len: usize,
+}
+
+impl Support {
+    fn of<const M: usize>(h: &SMatrix<f64, M, N_STATES>) -> Self {
+        let mut out = Self {
+            cols: [0; N_STATES],
+            len: 0,
+        };
+        for j in 0..N_STATES {
+            if h.column(j).iter().any(|&v| v != 0.0) {
+                out.cols[out.len] = j;
+                out.len += 1;
+            }
+        }
+        out
+    }
+
+    fn cols(&self) -> &[usize] {
+        &self.cols[..self.len]
+    }
+}
+
+/// `P Hᵀ` and `H (P Hᵀ)` (the innovation covariance less `R`), summing over the support
+/// of `H` only, `O(n·c·M)`: the other columns of `H` are zero, so the sums are those of
+/// the dense products (which add the same terms in the same order, and exact zeros).
+fn innovation<const M: usize>(
+    p: &StateCov,
+    h: &SMatrix<f64, M, N_STATES>,
+    support: &Support,
+) -> (SMatrix<f64, N_STATES, M>, SMatrix<f64, M, M>) {
+    let cols = support.cols();
+    let mut pht = SMatrix::<f64, N_STATES, M>::zeros();
+    let mut hpht = SMatrix::<f64, M, M>::zeros();
+    let Some((&first, rest)) = cols.split_first() else {
+        return (pht, hpht);
+    };
+    for m in 0..M {
+        for i in 0..N_STATES {
+            pht[(i, m)] = p[(i, first)] * h[(m, first)];
+        }
+        for &j in rest {
+            let hmj = h[(m, j)];
+            for i in 0..N_STATES {
+                pht[(i, m)] += p[(i, j)] * hmj;
+            }
+        }
+    }
+    for b in 0..M {
+        for a in 0..M {
+            hpht[(a, b)] = h[(a, first)] * pht[(first, b)];
+            for &j in rest {
+                hpht[(a, b)] += h[(a, j)] * pht[(j, b)];
+            }
+        }
+    }
+    (pht, hpht)
 }
 
 #[cfg(test)]
@@ -561,6 +690,160 @@ mod tests {
         }
         // 4e-9 when written; the process noise of 5 epochs is what differs.
         assert!(worst < 1e-7, "worst relative difference {worst:e}");
+    }
+
+    /// A random symmetric positive definite covariance `L Lᵀ + ε I` with entries of
+    /// very different scales (like the filter's states).
+    fn random_p(rng: &mut impl rand::Rng) -> StateCov {
+        let scale = StateVec::from_fn(|_, _| 10f64.powf(rng.random_range(-3.0..1.0)));
+        let l = StateCov::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let d = StateCov::from_diagonal(&scale);
+        let p = d * (l * l.transpose() + StateCov::identity() * 1e-3) * d;
+        // Exactly symmetric, as the filter keeps it.
+        0.5 * (p + p.transpose())
+    }
+
+    /// The textbook Joseph form with dense products, as the reference.
+    fn dense_update<const M: usize>(
+        p: &StateCov,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+    ) -> (StateCov, StateVec, f64) {
+        let s = h * p * h.transpose() + r;
+        let s_inv = s.try_inverse().unwrap();
+        let k = p * h.transpose() * s_inv;
+        let ikh = StateCov::identity() - k * h;
+        let p1 = ikh * p * ikh.transpose() + k * r * k.transpose();
+        (p1, k * z, (z.transpose() * s_inv * z)[(0, 0)])
+    }
+
+    /// Largest difference of two covariances relative to each entry's scale
+    /// (`sqrt(P_ii P_jj)` of the reference).
+    fn rel_diff(a: &StateCov, b: &StateCov) -> f64 {
+        let mut worst: f64 = 0.0;
+        for i in 0..N_STATES {
+            for j in 0..N_STATES {
+                let s = (b[(i, i)] * b[(j, j)]).sqrt();
+                worst = worst.max((a[(i, j)] - b[(i, j)]).abs() / s);
+            }
+        }
+        worst
+    }
+
+    /// The update as dense nalgebra products (the implementation before the sparse one).
+    fn dense_products_update<const M: usize>(
+        p: &StateCov,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+    ) -> (StateCov, StateVec, f64, f64) {
+        let gate_s = h * p * h.transpose() + r;
+        let gate = z.dot(&Cholesky::new(gate_s).unwrap().solve(z));
+        let pht = p * h.transpose();
+        let s = h * pht + r;
+        let chol = Cholesky::new(s).unwrap();
+        let k = chol.solve(&pht.transpose()).transpose();
+        let kpht = k * pht.transpose();
+        let ksk = (k * s) * k.transpose();
+        let p1 = p - kpht - kpht.transpose() + ksk;
+        (
+            0.5 * (p1 + p1.transpose()),
+            k * z,
+            z.dot(&chol.solve(z)),
+            gate,
+        )
+    }
+
+    fn check_against_dense<const M: usize>(rng: &mut impl rand::Rng, cols: &[usize]) {
+        let p0 = random_p(rng);
+        let mut h = SMatrix::<f64, M, N_STATES>::zeros();
+        for m in 0..M {
+            for &j in cols {
+                h[(m, j)] = rng.random_range(-2.0..2.0) / p0[(j, j)].sqrt();
+            }
+        }
+        let z = SVector::<f64, M>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let a = SMatrix::<f64, M, M>::from_fn(|_, _| rng.random_range(-0.5..0.5));
+        let r = a * a.transpose() + SMatrix::<f64, M, M>::identity() * 0.1;
+        let (p1, dx, d2) = dense_update(&p0, &z, &h, &r);
+        let mut ekf = ErrorEkf::new(p0, ImuNoise::default()).unwrap();
+        assert_eq!(Support::of(&h).cols(), cols);
+        let out = ekf.update("test", &z, &h, &r).unwrap();
+        let e = rel_diff(ekf.covariance(), &p1);
+        assert!(e < 1e-12, "covariance, columns {cols:?}: {e:e}");
+        for i in 0..N_STATES {
+            let e = (out.dx[i] - dx[i]).abs() / p1[(i, i)].max(p0[(i, i)]).sqrt();
+            assert!(e < 1e-12, "dx[{i}], columns {cols:?}: {e:e}");
+        }
+        assert!((out.mahalanobis2 - d2).abs() <= 1e-12 * d2.max(1.0));
+        let sym = ekf.covariance() - ekf.covariance().transpose();
+        assert_eq!(sym.abs().max(), 0.0);
+        // The same numbers as the dense products, gate included.
+        let (p2, dx2, d2_2, gate) = dense_products_update(&p0, &z, &h, &r);
+        assert_eq!(*ekf.covariance(), p2, "columns {cols:?}");
+        assert_eq!(out.dx, dx2);
+        assert_eq!(out.mahalanobis2, d2_2);
+        let fresh = ErrorEkf::new(p0, ImuNoise::default()).unwrap();
+        assert_eq!(fresh.mahalanobis2(&z, &h, &r).unwrap(), gate);
+        let mut gated = fresh.clone();
+        assert!(gated
+            .update_gated("test", &z, &h, &r, gate)
+            .unwrap()
+            .is_some());
+        assert_eq!(*gated.covariance(), p2);
+        let mut refused = fresh.clone();
+        let below = gate - gate.abs() * 1e-15 - f64::MIN_POSITIVE;
+        assert!(refused
+            .update_gated("test", &z, &h, &r, below)
+            .unwrap()
+            .is_none());
+    }
+
+    #[test]
+    fn sparse_update_equals_the_dense_joseph_form() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let all: Vec<usize> = (0..N_STATES).collect();
+        for _ in 0..50 {
+            check_against_dense::<2>(&mut rng, &[0, 1]);
+            check_against_dense::<3>(&mut rng, &[3, 4, 5]);
+            check_against_dense::<3>(&mut rng, &[3, 4, 5, 6, 7, 8]);
+            check_against_dense::<1>(&mut rng, &[6, 7, 8]);
+            check_against_dense::<2>(&mut rng, &[1, 9, 14]);
+            check_against_dense::<3>(&mut rng, &all);
+        }
+    }
+
+    #[test]
+    fn gated_update_refuses_without_touching_the_filter() {
+        let c = c_nb_from_euler(0.1, 0.2, 0.3);
+        let f = Vector3::new(0.3, -0.2, 9.9);
+        let mut ekf = dense_p();
+        for _ in 0..4 {
+            ekf.accumulate(&c, &f, 0.01);
+        }
+        let before = ekf.clone();
+        let h = SMatrix::<f64, 2, N_STATES>::from_fn(|i, j| if i == j { 1.0 } else { 0.0 });
+        let r = nalgebra::Matrix2::identity() * 1e-2;
+        let z = nalgebra::Vector2::new(3.0, -2.0);
+        let d2 = ekf.mahalanobis2(&z, &h, &r).unwrap();
+        assert!(ekf
+            .update_gated("test", &z, &h, &r, d2 * 0.999)
+            .unwrap()
+            .is_none());
+        assert_eq!(ekf, before);
+        // Accepted: the same as flushing, then updating.
+        let out = ekf
+            .update_gated("test", &z, &h, &r, d2 * 1.001)
+            .unwrap()
+            .unwrap();
+        let mut flushed = before.clone();
+        flushed.flush();
+        let out2 = flushed.update("test", &z, &h, &r).unwrap();
+        assert_eq!(out, out2);
+        assert_eq!(ekf, flushed);
+        assert_eq!(ekf.pending_epochs(), 0);
     }
 
     #[test]

@@ -1604,11 +1604,12 @@ impl Pdr {
         cov_m2: [[f64; 2]; 2],
         max_mahalanobis2: f64,
     ) -> Result<Option<f64>> {
-        let d2 = self.position_mahalanobis2_2d(pos_m, cov_m2)?;
-        if d2 > max_mahalanobis2 {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let Some(o) = updates::position2_gated(ins, ekf, pos_m, cov_m2, max_mahalanobis2)? else {
             return Ok(None);
-        }
-        self.update_position_2d(pos_m, cov_m2).map(Some)
+        };
+        self.after_position_fix(&o.dx);
+        Ok(Some(o.mahalanobis2))
     }
 
     /// Heading measurement (an external fix of the walking direction, e.g. the rotation

@@ -496,6 +496,22 @@ pub fn position2(
     apply(ins, out)
 }
 
+/// [`position2`] only if the innovation's Mahalanobis² is at most `max_mahalanobis2`
+/// (`Ok(None)` otherwise, nothing changed).
+pub fn position2_gated(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+    max_mahalanobis2: f64,
+) -> Result<Option<UpdateOutcome>> {
+    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
+    match ekf.update_gated("position", &z, &h_pos2(), &r, max_mahalanobis2)? {
+        Some(out) => apply(ins, Ok(out)).map(Some),
+        None => Ok(None),
+    }
+}
+
 /// A measurement linear in the horizontal position error: misclosure
 /// `z = h(x̂) − z̃ ≈ G δr_xy + n`, `n ~ N(0, R)`, with `g[i] = [∂h_i/∂x, ∂h_i/∂y]`
 /// (e.g. a map value at the estimated position against the measured one, with the map's
@@ -516,11 +532,10 @@ pub fn position2_linear(
         .copy_from(&Matrix2::new(g[0][0], g[0][1], g[1][0], g[1][1]));
     let r = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
     let r = 0.5 * (r + r.transpose());
-    if ekf.mahalanobis2(&z, &h, &r)? > max_mahalanobis2 {
-        return Ok(None);
+    match ekf.update_gated("linear position", &z, &h, &r, max_mahalanobis2)? {
+        Some(out) => apply(ins, Ok(out)).map(Some),
+        None => Ok(None),
     }
-    let out = ekf.update("linear position", &z, &h, &r);
-    apply(ins, out).map(Some)
 }
 
 /// 3-D position update (eqs. 25-27), `H = [I 0]`.

@@ -274,6 +274,12 @@ pub struct IntegrationConfig {
     /// rep 1-3 → 4 MM/INS mean 2.68 → 2.87 m at 88b27fb (the search finds what the single start
     /// misses), so it stays off.
     pub tracking_after_accepted: usize,
+    /// Step tolerance of the tracking matcher ([`IntegrationConfig::tracking_after_accepted`]),
+    /// metres, in place of [`MatcherConfig::step_tolerance_m`]; 0 (default) = the same.
+    pub tracking_step_tolerance_m: f64,
+    /// The same for the turn, radians ([`MatcherConfig::step_tolerance_rad`]); 0
+    /// (default) = the same.
+    pub tracking_step_tolerance_rad: f64,
     /// Survey coverage as a walkable-area constraint (beyond the paper): at each
     /// closed-loop match trigger, a position on an uncovered map cell more than
     /// [`IntegrationConfig::coverage_min_m`] from the nearest covered node (searched within
@@ -471,6 +477,8 @@ impl Default for IntegrationConfig {
             restart_after_stand_s: 10.0,
             open_loop: true,
             tracking_after_accepted: 0,
+            tracking_step_tolerance_m: 0.0,
+            tracking_step_tolerance_rad: 0.0,
             coverage_sigma: 1.0,
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
@@ -945,9 +953,19 @@ impl Navigator {
         let ins = Pdr::new(pdr_cfg.clone(), init)?;
         let closed = Pdr::new(pdr_cfg, init)?;
         let matcher = Matcher::new(config.matcher)?;
+        let ic = &config.integration;
+        let or = |v: f64, default: f64| if v == 0.0 { default } else { v };
         let tracking_matcher = Matcher::new(MatcherConfig {
             search_starts: 1,
             levels_used: 1,
+            step_tolerance_m: or(
+                ic.tracking_step_tolerance_m,
+                config.matcher.step_tolerance_m,
+            ),
+            step_tolerance_rad: or(
+                ic.tracking_step_tolerance_rad,
+                config.matcher.step_tolerance_rad,
+            ),
             ..config.matcher
         })?;
         let capacity =

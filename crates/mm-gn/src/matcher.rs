@@ -68,6 +68,13 @@ pub struct MatcherConfig {
     /// end their coarse levels within 1 cm of an earlier one, all but 4 of those then
     /// end within 1 cm of it, and their level-0 passes are 36 % of all descent passes.
     pub merge_descents_m: f64,
+    /// Convergence on the predicted step: a level also ends, converged, when the
+    /// undamped Gauss-Newton step computed from the sums at the current parameters is
+    /// within the step tolerances, without evaluating it (the optimum is then within
+    /// the tolerance of the current parameters). Saves the last pass of each level;
+    /// the result moves by less than the tolerances. Default `false` (every step is
+    /// evaluated, and the level converges on an accepted step within the tolerances).
+    pub converge_on_predicted_step: bool,
     /// Converged when a step moves the newest point by less than this, metres.
     /// Default 5e-3, well below the statistical uncertainty of a match (a few cm):
     /// measured against 1e-3, the same recovery with 5.1 instead of 6.7 evaluations.
@@ -169,6 +176,7 @@ impl Default for MatcherConfig {
             distinct_m: 2.0,
             min_runner_up_ratio: 2.0,
             merge_descents_m: 0.0,
+            converge_on_predicted_step: false,
             step_tolerance_m: 5e-3,
             step_tolerance_rad: 5e-4,
             max_step_cells: 10.0,
@@ -790,6 +798,22 @@ impl Matcher {
                 if !shift.is_finite() || !step[2].is_finite() {
                     break;
                 }
+                // Coarse levels only need to bring the shift within a fraction of their
+                // cell; the final tolerance applies on level 0.
+                let tol_m = if level == 0 {
+                    cfg.step_tolerance_m
+                } else {
+                    cfg.step_tolerance_m
+                        .max(COARSE_TOLERANCE_CELLS * map.resolution_m())
+                };
+                let within = |step: &SVector<f64, P>| {
+                    step[0].hypot(step[1]) < tol_m
+                        && (level > 0 || step[2].abs() < cfg.step_tolerance_rad)
+                };
+                if cfg.converge_on_predicted_step && lambda == 0.0 && within(&step) {
+                    level_converged = true;
+                    break;
+                }
                 if shift > max_step_m {
                     step *= max_step_m / shift;
                 }
@@ -801,17 +825,7 @@ impl Matcher {
                     cur = next;
                     out.iterations += 1;
                     lambda = if lambda < 1e-6 { 0.0 } else { lambda * 0.1 };
-                    // Coarse levels only need to bring the shift within a fraction of
-                    // their cell; the final tolerance applies on level 0.
-                    let tol_m = if level == 0 {
-                        cfg.step_tolerance_m
-                    } else {
-                        cfg.step_tolerance_m
-                            .max(COARSE_TOLERANCE_CELLS * map.resolution_m())
-                    };
-                    if step[0].hypot(step[1]) < tol_m
-                        && (level > 0 || step[2].abs() < cfg.step_tolerance_rad)
-                    {
+                    if within(&step) {
                         level_converged = true;
                         break;
                     }

@@ -461,12 +461,8 @@ impl ErrorEkf {
         r: &SMatrix<f64, M, M>,
         max_mahalanobis2: f64,
     ) -> Result<Option<UpdateOutcome>> {
-        if !z
-            .iter()
-            .chain(h.iter())
-            .chain(r.iter())
-            .all(|v| v.is_finite())
-        {
+        let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
+        if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
             return Err(InsPdrError::InvalidInput(format!(
                 "{name} update: measurement not finite"
             )));
@@ -474,8 +470,8 @@ impl ErrorEkf {
         let support = Support::of(h);
         // The flushed covariance, on a copy while the gate may still refuse: the same
         // propagation as `flush` (the same numbers), done once for gate and update.
-        let mut p = self.current_covariance();
-        let (pht, hpht) = innovation(&p, h, &support);
+        let flushed = (self.pending.epochs > 0).then(|| self.current_covariance());
+        let (pht, hpht) = innovation(flushed.as_ref().unwrap_or(&self.p), h, &support);
         if max_mahalanobis2 < f64::INFINITY {
             // The gate's S as [`ErrorEkf::mahalanobis2`] sums it, (H P) Hᵀ + R.
             let chol = Cholesky::new(hpht.transpose() + r)
@@ -486,6 +482,11 @@ impl ErrorEkf {
         }
         let s = hpht + r;
         let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation(name))?;
+        if let Some(p) = flushed {
+            self.p = p;
+            self.pending = Transition::default();
+        }
+        let p = &mut self.p;
         // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P.
         let k = chol.solve(&pht.transpose()).transpose();
         let dx = k * z;
@@ -495,28 +496,33 @@ impl ErrorEkf {
         // HP = (P Hᵀ)ᵀ and S = H P Hᵀ + R, then symmetrised. Entry by entry on the upper
         // triangle, each sum in the order of the dense matrix products.
         let ks = k * s;
-        let dot = |x: &SMatrix<f64, N_STATES, M>, i: usize, y: &SMatrix<f64, N_STATES, M>, j| {
-            if M == 0 {
-                return 0.0;
+        // K (HP) and K S Kᵀ in full, column by column (each entry summed over m in order,
+        // as the dense products do), then combined on the upper triangle.
+        let mut kpht = StateCov::zeros();
+        let mut ksk = StateCov::zeros();
+        for j in 0..N_STATES {
+            for m in 0..M {
+                let (a, b) = (pht[(j, m)], k[(j, m)]);
+                for i in 0..N_STATES {
+                    if m == 0 {
+                        kpht[(i, j)] = k[(i, 0)] * a;
+                        ksk[(i, j)] = ks[(i, 0)] * b;
+                    } else {
+                        kpht[(i, j)] += k[(i, m)] * a;
+                        ksk[(i, j)] += ks[(i, m)] * b;
+                    }
+                }
             }
-            let mut d = x[(i, 0)] * y[(j, 0)];
-            for m in 1..M {
-                d += x[(i, m)] * y[(j, m)];
-            }
-            d
-        };
+        }
         for j in 0..N_STATES {
             for i in 0..=j {
-                let (kpht_ij, kpht_ji) = (dot(&k, i, &pht, j), dot(&k, j, &pht, i));
-                let v_ij = p[(i, j)] - kpht_ij - kpht_ji + dot(&ks, i, &k, j);
-                let v_ji = p[(j, i)] - kpht_ji - kpht_ij + dot(&ks, j, &k, i);
+                let v_ij = p[(i, j)] - kpht[(i, j)] - kpht[(j, i)] + ksk[(i, j)];
+                let v_ji = p[(j, i)] - kpht[(j, i)] - kpht[(i, j)] + ksk[(j, i)];
                 let v = 0.5 * (v_ij + v_ji);
                 p[(i, j)] = v;
                 p[(j, i)] = v;
             }
         }
-        self.p = p;
-        self.pending = Transition::default();
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
 }

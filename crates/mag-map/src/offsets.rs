@@ -18,7 +18,10 @@
 //! cell's `f` the mean of its entries' corrected values; each track's parameters a
 //! weighted least-squares fit of its entries' values minus `f`, with a small ridge on
 //! `a, b` so that a track walked in one direction only gets no heading terms). Only
-//! cells with at least two entries take part. A track with fewer than
+//! cells that two or more tracks pass through take part
+//! ([`TrackOffsets::shared_cells_only`]: a cell holding one track's entries only cannot
+//! tell its offset, and for its heading terms compares passes side by side). A track
+//! with fewer than
 //! [`TrackOffsets::min_shared_cells`] cells shared with *another* track keeps zero
 //! parameters: its own passes in other directions do not count, since the two passes of
 //! a line walked out and back lie side by side, and across a gradient they differ without
@@ -27,7 +30,10 @@
 //! group of tracks at zero, so a typical track keeps its level. Finally
 //! ([`TrackOffsets::shrinkage`]) every parameter is shrunk towards zero by what the data
 //! support: by `τ² / (τ² + s²)`, `s²` its variance from the track's residuals, `τ²` the
-//! spread of the parameters over all tracks beyond their errors.
+//! spread of the parameters over all tracks beyond their errors; optionally
+//! ([`TrackOffsets::gradient_allowance`]) `s²` also counts what the field's gradient
+//! inside the cells, times how far each entry lies from its cell's other entries, alone
+//! makes of the parameter.
 
 use serde::{Deserialize, Serialize};
 
@@ -77,6 +83,31 @@ pub struct TrackOffsets {
     /// folds 0.25 / 0.5 / 2 m gave an MM/INS Σ of 13.24 / 12.97 / 13.19 m against 12.89 m
     /// without, and more false accepts (ILC F2 26 / 14 / 20 against 10).
     pub max_lateral_m: Option<f64>,
+    /// Fit only in cells that two or more (eligible) tracks pass through. With `false`
+    /// (the behaviour before session 8) a cell holding one track's entries of two heading
+    /// sectors takes part too, though it says nothing of the track's offset (it cancels
+    /// against the cell's own mean) and compares, for the heading terms, two passes side
+    /// by side; its entries still counted in the parameters' variances `s²`, which came
+    /// out far too small, so that the shrinkage kept offsets fitted to the field's
+    /// variation across a cell (synthetic building B with the survey placed along the PDR
+    /// track: 5.0 and −2.0 µT on walks without any, `s²` 0.04 µT² from ~1000 entries per
+    /// walk of which ~70 were shared; with `true` `s²` is 8-17 µT² and both are shrunk to
+    /// zero). Default `true` (on the 14 cv folds MM/INS Σ 11.92 → 11.95 m, +0.03 ± 0.02;
+    /// false accepts 8 / 9 / 1 → 9 / 7 / 1: `docs/results.md`, `### Track offsets in a
+    /// strong gradient`).
+    pub shared_cells_only: bool,
+    /// With [`shrinkage`](Self::shrinkage), add to every parameter's variance `s²` the
+    /// square of what the field's variation inside the cells alone makes of it: each
+    /// entry differs from its cell's mean by `g · d` without any error (`g` the cell's
+    /// gradient from all tracks' samples there, each track about its own mean; `d` from
+    /// the cell's mean entry position to the entry's), which the fit turns into
+    /// `N⁻¹ Σ w x g · d`. For walks side by side in a strong gradient (test
+    /// `walks_side_by_side_in_a_strong_gradient_get_no_offsets`: heading terms 0.65 → 0.20
+    /// µT with [`shared_cells_only`](Self::shared_cells_only)). Default `false`: on the
+    /// 14 cv folds it loses on IPIN, MM/INS 1.95 → 2.03 m (+0.07 ± 0.02), Σ 11.95 →
+    /// 12.00 m, false accepts 9 / 7 / 1 → 13 / 17 / 0 (`docs/results.md`, `### Track
+    /// offsets in a strong gradient`).
+    pub gradient_allowance: bool,
 }
 
 impl Default for TrackOffsets {
@@ -90,6 +121,8 @@ impl Default for TrackOffsets {
             max_track_residual_ut: None,
             shrinkage: true,
             max_lateral_m: None,
+            shared_cells_only: true,
+            gradient_allowance: false,
         }
     }
 }
@@ -340,6 +373,11 @@ pub(crate) fn estimate(
         }
     }
     keyed.sort_unstable_by_key(|k| (k.key, k.sample));
+    let gradients = if config.gradient_allowance {
+        cell_gradients(&keyed, positions, values)
+    } else {
+        Vec::new()
+    };
     let mut entries: Vec<Entry> = Vec::new();
     let mut cell = 0usize;
     let mut start = 0;
@@ -385,8 +423,8 @@ pub(crate) fn estimate(
 
     // Eligible tracks: enough cells shared with another track (a track's own entries of
     // other heading sectors do not count: one walk out and back along a line compares
-    // the line's two sides, not two walks); then only cells with two or more entries of
-    // eligible tracks.
+    // the line's two sides, not two walks); then only cells with two or more eligible
+    // tracks (with `shared_cells_only`; else two or more entries of eligible tracks).
     // Entries are sorted by cell, then track: each track counts once per cell.
     let first_of_track_in_cell = |i: usize| {
         i == 0 || entries[i - 1].cell != entries[i].cell || entries[i - 1].track != entries[i].track
@@ -405,9 +443,13 @@ pub(crate) fn estimate(
     }
     let min_shared = config.min_shared_cells.max(1);
     entries.retain(|e| shared[e.track] >= min_shared);
+    // Entries per cell, or with `shared_cells_only` eligible tracks per cell.
     let mut per_cell = vec![0usize; n_cells];
-    for e in &entries {
-        per_cell[e.cell] += 1;
+    for (i, e) in entries.iter().enumerate() {
+        let new_track = i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track;
+        if new_track || !config.shared_cells_only {
+            per_cell[e.cell] += 1;
+        }
     }
     entries.retain(|e| per_cell[e.cell] >= 2);
     if entries.is_empty() {
@@ -477,10 +519,22 @@ pub(crate) fn estimate(
         .collect();
 
     let variances: Vec<Option<TrackParams>> = if config.shrinkage {
+        let centroids = (config.gradient_allowance).then(|| cell_centroids(&entries, n_cells));
         by_track
             .iter()
             .enumerate()
-            .map(|(t, idx)| param_variances(&entries, idx, &params[t], &f, &wsum, n_par))
+            .map(|(t, idx)| {
+                let mut v = param_variances(&entries, idx, &params[t], &f, &wsum, n_par)?;
+                if let Some(centroids) = &centroids {
+                    let e = explained(&entries, idx, &gradients, centroids, n_par)?;
+                    for (vc, ec) in v.iter_mut().zip(e) {
+                        for (vj, ej) in vc.iter_mut().zip(ec) {
+                            *vj += ej * ej;
+                        }
+                    }
+                }
+                Some(v)
+            })
             .collect()
     } else {
         vec![None; n_tracks]
@@ -609,6 +663,140 @@ fn param_variances(
         for j in 0..n_par {
             row[j] = sigma2 * inflation * inv_diag[j];
         }
+    }
+    Some(out)
+}
+
+/// Per cell (in the order the entries number them): the field's gradient per channel,
+/// `grad[c] = [dM_c/dx, dM_c/dy]`, the least-squares plane through all samples of all
+/// tracks in the cell, each track about its own mean (so that the tracks' offsets, which
+/// are what is sought, do not tilt it: it comes from how each track's own samples change
+/// across the cell, its passes of all headings together). When the samples lie nearly on one line only the gradient along it
+/// is taken (the one across is not observed, nor needed: the entries differ little
+/// across).
+fn cell_gradients(
+    keyed: &[Keyed],
+    positions: &[[f64; 2]],
+    values: &[[f64; 2]],
+) -> Vec<[[f64; 2]; 2]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < keyed.len() {
+        let (cx, cy) = (keyed[start].key.0, keyed[start].key.1);
+        let (mut cpp, mut cpv) = ([[0.0f64; 2]; 2], [[0.0f64; 2]; 2]);
+        // Each track about its own means: a track's offset does not tilt the plane.
+        while start < keyed.len() && (keyed[start].key.0, keyed[start].key.1) == (cx, cy) {
+            let t = keyed[start].key.2;
+            let mut end = start;
+            while end < keyed.len()
+                && keyed[end].key.0 == cx
+                && keyed[end].key.1 == cy
+                && keyed[end].key.2 == t
+            {
+                end += 1;
+            }
+            let n = (end - start) as f64;
+            let (mut mp, mut mv) = ([0.0f64; 2], [0.0f64; 2]);
+            for k in &keyed[start..end] {
+                let (p, v) = (positions[k.sample], values[k.sample]);
+                for i in 0..2 {
+                    mp[i] += p[i] / n;
+                    mv[i] += v[i] / n;
+                }
+            }
+            for k in &keyed[start..end] {
+                let (p, v) = (positions[k.sample], values[k.sample]);
+                let d = [p[0] - mp[0], p[1] - mp[1]];
+                for i in 0..2 {
+                    for j in 0..2 {
+                        cpp[i][j] += d[i] * d[j];
+                        // cpv[c][j]: channel c against coordinate j.
+                        cpv[i][j] += (v[i] - mv[i]) * d[j];
+                    }
+                }
+            }
+            start = end;
+        }
+        let det = cpp[0][0] * cpp[1][1] - cpp[0][1] * cpp[1][0];
+        let trace = cpp[0][0] + cpp[1][1];
+        let mut grad = [[0.0f64; 2]; 2];
+        if trace > 1e-9 {
+            if det > 1e-3 * trace * trace {
+                for (g, r) in grad.iter_mut().zip(&cpv) {
+                    g[0] = (cpp[1][1] * r[0] - cpp[0][1] * r[1]) / det;
+                    g[1] = (cpp[0][0] * r[1] - cpp[1][0] * r[0]) / det;
+                }
+            } else {
+                // Along the principal axis u only: g = u (u · r) / λ.
+                let angle = 0.5 * (2.0 * cpp[0][1]).atan2(cpp[0][0] - cpp[1][1]);
+                let u = [angle.cos(), angle.sin()];
+                let lambda = cpp[0][0] * u[0] * u[0]
+                    + 2.0 * cpp[0][1] * u[0] * u[1]
+                    + cpp[1][1] * u[1] * u[1];
+                for (g, r) in grad.iter_mut().zip(&cpv) {
+                    let along = (r[0] * u[0] + r[1] * u[1]) / lambda.max(1e-12);
+                    *g = [along * u[0], along * u[1]];
+                }
+            }
+        }
+        out.push(grad);
+    }
+    out
+}
+
+/// Per cell: the weighted mean of its entries' centroids.
+fn cell_centroids(entries: &[Entry], n_cells: usize) -> Vec<[f64; 2]> {
+    let mut acc = vec![([0.0f64; 2], 0.0f64); n_cells];
+    for e in entries {
+        let a = &mut acc[e.cell];
+        a.0[0] += e.weight * e.chord.centroid[0];
+        a.0[1] += e.weight * e.chord.centroid[1];
+        a.1 += e.weight;
+    }
+    acc.into_iter()
+        .map(|(c, w)| c.map(|v| v / w.max(1e-12)))
+        .collect()
+}
+
+/// What the field's variation inside the cells alone makes of one track's parameters,
+/// µT (`None` for a track without entries): an entry whose samples lie, on average, `d`
+/// from the mean of its cell's entries differs from the cell's mean by `g · d` (`g` the
+/// cell's gradient, [`cell_gradients`]) without any error, and the least-squares fit
+/// `θ = N⁻¹ Σ w x (v − f)` turns these differences into `N⁻¹ Σ_e w_e x_e g · d_e`.
+fn explained(
+    entries: &[Entry],
+    idx: &[usize],
+    gradients: &[[[f64; 2]; 2]],
+    centroids: &[[f64; 2]],
+    n_par: usize,
+) -> Option<TrackParams> {
+    if idx.is_empty() {
+        return None;
+    }
+    let mut nm = [[0.0f64; 3]; 3];
+    let mut rhs = [[0.0f64; 3]; 2];
+    let mut wt = 0.0;
+    for &i in idx {
+        let e = &entries[i];
+        wt += e.weight;
+        let c0 = centroids[e.cell];
+        let d = [e.chord.centroid[0] - c0[0], e.chord.centroid[1] - c0[1]];
+        let g = gradients.get(e.cell).copied().unwrap_or([[0.0; 2]; 2]);
+        for (a, row) in nm.iter_mut().enumerate().take(n_par) {
+            for (b, nab) in row.iter_mut().enumerate().take(n_par) {
+                *nab += e.weight * e.x[a] * e.x[b];
+            }
+            for (c, r) in rhs.iter_mut().enumerate() {
+                r[a] += e.weight * e.x[a] * (g[c][0] * d[0] + g[c][1] * d[1]);
+            }
+        }
+    }
+    for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
+        row[a] += 0.1 * wt;
+    }
+    let mut out: TrackParams = [[0.0; 3]; 2];
+    for (o, r) in out.iter_mut().zip(&rhs) {
+        *o = solve(&nm, r, n_par)?;
     }
     Some(out)
 }
@@ -843,11 +1031,15 @@ mod tests {
             })
             .collect();
         let (p, v, r) = setup(&truth);
+        // Each track's heading terms come from its own out and back passes 0.2 m apart
+        // (the field's gradient across them is small here), which `shared_cells_only`
+        // leaves out.
         let cfg = TrackOffsets {
             enabled: true,
             heading_terms: true,
             cell_m: 0.5,
             min_shared_cells: 1,
+            shared_cells_only: false,
             ..TrackOffsets::default()
         };
         let est = estimate(&p, &v, &r, &cfg);

@@ -441,3 +441,128 @@ fn a_track_compared_only_with_itself_gets_no_parameters() {
         .all(|a| *a == [0.0; 2]));
     assert_eq!(map_on, map_off);
 }
+
+/// Three survey walks without any error, each a serpentine of 20 m lines along x 0.6 m
+/// apart over its own band of the building, the bands overlapping by 2 m (there the lines
+/// of two walks run side by side, 0.3 m apart), in a field with a strong gradient across
+/// the lines (2.5 and −2 µT/m on top of the anomalies): like synthetic building B, where
+/// each walk meets itself in far more cells than it meets the others.
+fn serpentine_survey() -> Vec<Vec<SurveyPoint>> {
+    (0..3)
+        .map(|t| {
+            let y0 = 4.0 * t as f64 + 0.3 * (t % 2) as f64;
+            let mut pts = Vec::new();
+            for line in 0..10 {
+                let y_m = y0 + 0.6 * line as f64;
+                let (from, to) = if line % 2 == 0 {
+                    (0.0, 20.0)
+                } else {
+                    (20.0, 0.0)
+                };
+                for k in 0..=1000 {
+                    let x_m = from + (to - from) * k as f64 / 1000.0;
+                    let v = field(x_m, y_m);
+                    pts.push(SurveyPoint {
+                        x_m,
+                        y_m,
+                        value_ut: [(v[0] + 2.5 * y_m) as f32, (v[1] - 2.0 * y_m) as f32],
+                    });
+                }
+            }
+            pts
+        })
+        .collect()
+}
+
+#[test]
+fn walks_side_by_side_in_a_strong_gradient_get_no_offsets() {
+    // Fitted in the shared cells only (the default), the heading terms take the gradient
+    // between a walk's out and back lines for a bias (about 0.65 µT here); the gradient
+    // allowance counts it against them and the shrinkage removes it.
+    let tracks = serpentine_survey();
+    let cfg = |gradient_allowance: bool| GridConfig {
+        track_offsets: TrackOffsets {
+            gradient_allowance,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let worst_heading = |r: &mag_map::BuildReport| {
+        r.track_heading_amplitude_ut
+            .iter()
+            .flat_map(|a| a.iter().copied())
+            .fold(0.0f32, f32::max)
+    };
+    let (_, plain) = build_map(&tracks, &cfg(false)).unwrap();
+    let (_, report) = build_map(&tracks, &cfg(true)).unwrap();
+    assert!(report.tracks_with_offset >= 2, "the walks overlap");
+    eprintln!(
+        "side by side: worst |o| {} / {} µT, heading terms {} / {} µT (without / with the allowance)",
+        worst_offset(&plain),
+        worst_offset(&report),
+        worst_heading(&plain),
+        worst_heading(&report)
+    );
+    assert!(
+        worst_heading(&plain) > 0.3,
+        "the case should fit heading terms"
+    );
+    assert!(
+        worst_offset(&report) < 0.3 && worst_heading(&report) < 0.3,
+        "offsets up to {} µT, heading terms up to {} µT",
+        worst_offset(&report),
+        worst_heading(&report)
+    );
+}
+
+/// Synthetic building B's three survey walks (no offsets, no heading errors) placed along
+/// their PDR tracks (`{"survey":{"interpolation":"track"}}`), every fourth sample: CSV
+/// `track,x_m,y_m,m_h_ut,m_v_ut`, dumped from `examples/survey_shape` of `magloc`.
+fn building_b_survey() -> Vec<Vec<SurveyPoint>> {
+    use std::io::Read;
+    let gz = include_bytes!("fixtures/building-b-survey-track.csv.gz");
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(&gz[..])
+        .read_to_string(&mut text)
+        .unwrap();
+    let mut tracks: Vec<Vec<SurveyPoint>> = Vec::new();
+    for line in text.lines() {
+        let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        let t = f[0] as usize;
+        if tracks.len() <= t {
+            tracks.resize_with(t + 1, Vec::new);
+        }
+        tracks[t].push(SurveyPoint {
+            x_m: f[1],
+            y_m: f[2],
+            value_ut: [f[3] as f32, f[4] as f32],
+        });
+    }
+    tracks
+}
+
+#[test]
+fn building_b_walks_get_no_offsets() {
+    // Each walk meets itself in far more cells than the others, in a field that changes
+    // by 2-3 µT inside a cell; counting those cells (before `shared_cells_only`) made the
+    // offsets' variances tiny and kept offsets of up to 5.4 µT through the shrinkage.
+    let tracks = building_b_survey();
+    assert_eq!(tracks.len(), 3);
+    let cfg = |shared_cells_only: bool| GridConfig {
+        track_offsets: TrackOffsets {
+            shared_cells_only,
+            ..TrackOffsets::default()
+        },
+        ..GridConfig::default()
+    };
+    let (_, report) = build_map(&tracks, &cfg(true)).unwrap();
+    let (_, old) = build_map(&tracks, &cfg(false)).unwrap();
+    eprintln!(
+        "building B: worst |o| {} µT, {} µT before",
+        worst_offset(&report),
+        worst_offset(&old)
+    );
+    assert!(worst_offset(&old) > 1.0, "the old rule should fail here");
+    assert_eq!(report.tracks_with_offset, 3, "the walks overlap");
+    assert!(worst_offset(&report) < 0.3, "{:?}", report.track_offsets_ut);
+}

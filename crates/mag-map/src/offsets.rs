@@ -862,8 +862,6 @@ pub(crate) fn apply(
     }
 }
 
-/// Solves the leading `n x n` block of `a x = b` (symmetric, Cholesky); `None` when not
-/// positive definite.
 /// The track model `θ · x` of one channel (the first `n_par` regressors).
 fn model(p: &TrackParams, x: &[f64; 3], c: usize, n_par: usize) -> f64 {
     (0..n_par).map(|j| p[c][j] * x[j]).sum()
@@ -893,6 +891,8 @@ fn cell_means(
     }
 }
 
+/// Solves the leading `n x n` block of `a x = b` (symmetric, Cholesky); `None` when not
+/// positive definite.
 fn solve(a: &[[f64; 3]; 3], b: &[f64; 3], n: usize) -> Option<[f64; 3]> {
     let mut l = [[0.0f64; 3]; 3];
     for i in 0..n {

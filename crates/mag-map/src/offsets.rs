@@ -426,18 +426,15 @@ pub(crate) fn estimate(
     // the line's two sides, not two walks); then only cells with two or more eligible
     // tracks (with `shared_cells_only`; else two or more entries of eligible tracks).
     // Entries are sorted by cell, then track: each track counts once per cell.
-    let first_of_track_in_cell = |i: usize| {
-        i == 0 || entries[i - 1].cell != entries[i].cell || entries[i - 1].track != entries[i].track
-    };
     let mut tracks_in_cell = vec![0usize; n_cells];
     for (i, e) in entries.iter().enumerate() {
-        if first_of_track_in_cell(i) {
+        if first_of_track_in_cell(&entries, i) {
             tracks_in_cell[e.cell] += 1;
         }
     }
     let mut shared = vec![0usize; n_tracks];
     for (i, e) in entries.iter().enumerate() {
-        if first_of_track_in_cell(i) && tracks_in_cell[e.cell] >= 2 {
+        if first_of_track_in_cell(&entries, i) && tracks_in_cell[e.cell] >= 2 {
             shared[e.track] += 1;
         }
     }
@@ -446,8 +443,7 @@ pub(crate) fn estimate(
     // Entries per cell, or with `shared_cells_only` eligible tracks per cell.
     let mut per_cell = vec![0usize; n_cells];
     for (i, e) in entries.iter().enumerate() {
-        let new_track = i == 0 || entries[i - 1].cell != e.cell || entries[i - 1].track != e.track;
-        if new_track || !config.shared_cells_only {
+        if !config.shared_cells_only || first_of_track_in_cell(&entries, i) {
             per_cell[e.cell] += 1;
         }
     }
@@ -469,26 +465,8 @@ pub(crate) fn estimate(
             if idx.is_empty() {
                 continue;
             }
-            // Normal equations N θ = r per channel (N shared).
-            let mut nm = [[0.0f64; 3]; 3];
-            let mut rhs = [[0.0f64; 3]; 2];
-            let mut wt = 0.0;
-            for &i in idx {
-                let e = entries[i];
-                wt += e.weight;
-                for (a, row) in nm.iter_mut().enumerate().take(n_par) {
-                    for (b, nab) in row.iter_mut().enumerate().take(n_par) {
-                        *nab += e.weight * e.x[a] * e.x[b];
-                    }
-                    for (c, r) in rhs.iter_mut().enumerate() {
-                        r[a] += e.weight * e.x[a] * (e.value[c] - f[e.cell][c]);
-                    }
-                }
-            }
-            // Ridge on the heading terms: 10 % of the track's weight.
-            for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
-                row[a] += 0.1 * wt;
-            }
+            let (nm, rhs) =
+                normal_equations(&entries, idx, n_par, |e, c| e.value[c] - f[e.cell][c]);
             for c in 0..2 {
                 if let Some(sol) = solve(&nm, &rhs[c], n_par) {
                     params[t][c] = sol;
@@ -592,6 +570,43 @@ pub(crate) fn estimate(
         solved: solved.iter().filter(|s| **s).count(),
         residual_ut,
     }
+}
+
+/// Whether entry `i` is the first of its track in its cell (entries sorted by cell, then
+/// track).
+fn first_of_track_in_cell(entries: &[Entry], i: usize) -> bool {
+    i == 0 || entries[i - 1].cell != entries[i].cell || entries[i - 1].track != entries[i].track
+}
+
+/// The normal equations `N θ = r` of one track's weighted least-squares fit over its
+/// entries `idx` (per channel `r`, `N` shared), `target(e, c)` the value fitted for entry
+/// `e` and channel `c`; with the fit's ridge on the heading terms, 10 % of the track's
+/// weight.
+fn normal_equations(
+    entries: &[Entry],
+    idx: &[usize],
+    n_par: usize,
+    target: impl Fn(&Entry, usize) -> f64,
+) -> ([[f64; 3]; 3], [[f64; 3]; 2]) {
+    let mut nm = [[0.0f64; 3]; 3];
+    let mut rhs = [[0.0f64; 3]; 2];
+    let mut wt = 0.0;
+    for &i in idx {
+        let e = &entries[i];
+        wt += e.weight;
+        for (a, row) in nm.iter_mut().enumerate().take(n_par) {
+            for (b, nab) in row.iter_mut().enumerate().take(n_par) {
+                *nab += e.weight * e.x[a] * e.x[b];
+            }
+            for (c, r) in rhs.iter_mut().enumerate() {
+                r[a] += e.weight * e.x[a] * target(e, c);
+            }
+        }
+    }
+    for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
+        row[a] += 0.1 * wt;
+    }
+    (nm, rhs)
 }
 
 /// Variances `s²` of one track's parameters `[o, a, b]` per channel, µT² (`None` for a
@@ -773,27 +788,12 @@ fn explained(
     if idx.is_empty() {
         return None;
     }
-    let mut nm = [[0.0f64; 3]; 3];
-    let mut rhs = [[0.0f64; 3]; 2];
-    let mut wt = 0.0;
-    for &i in idx {
-        let e = &entries[i];
-        wt += e.weight;
+    let (nm, rhs) = normal_equations(entries, idx, n_par, |e, c| {
         let c0 = centroids[e.cell];
         let d = [e.chord.centroid[0] - c0[0], e.chord.centroid[1] - c0[1]];
-        let g = gradients.get(e.cell).copied().unwrap_or([[0.0; 2]; 2]);
-        for (a, row) in nm.iter_mut().enumerate().take(n_par) {
-            for (b, nab) in row.iter_mut().enumerate().take(n_par) {
-                *nab += e.weight * e.x[a] * e.x[b];
-            }
-            for (c, r) in rhs.iter_mut().enumerate() {
-                r[a] += e.weight * e.x[a] * (g[c][0] * d[0] + g[c][1] * d[1]);
-            }
-        }
-    }
-    for (a, row) in nm.iter_mut().enumerate().take(n_par).skip(1) {
-        row[a] += 0.1 * wt;
-    }
+        let g = gradients.get(e.cell).map_or([0.0; 2], |g| g[c]);
+        g[0] * d[0] + g[1] * d[1]
+    });
     let mut out: TrackParams = [[0.0; 3]; 2];
     for (o, r) in out.iter_mut().zip(&rhs) {
         *o = solve(&nm, r, n_par)?;

@@ -42,8 +42,9 @@ pub enum Interpolation {
     Distance,
     /// Along the PDR's horizontal track, mapped onto the two marks by a 2-D similarity
     /// (rotation + uniform scale + translation); segments where that is not plausible
-    /// ([`SurveyConfig::track_min_m`], [`SurveyConfig::max_distance_ratio`]) use the
-    /// [`Interpolation::Distance`] rules. Not the default: on the 14 `xtask cv` folds the
+    /// ([`SurveyConfig::track_min_m`], [`SurveyConfig::max_distance_ratio`],
+    /// [`SurveyConfig::track_max_off_chord`]) use the [`Interpolation::Distance`] rules.
+    /// Not the default: on the 14 `xtask cv` folds (session 7's defaults otherwise) the
     /// MM/INS mean goes ILC F1 5.34 → 6.35 m, F2 4.62 → 6.24, IPIN 1.95 → 1.94 (the PDR's
     /// shape between two ILC marks is less right than the chord; docs/results.md, "Survey
     /// positions along the PDR track").
@@ -152,8 +153,10 @@ pub struct SegmentShape {
     /// [`Interpolation::Track`] (whether or not it is plausible), from the marks' chord,
     /// metres; 0 without a PDR displacement.
     pub max_off_chord_m: f64,
-    /// Largest distance between that mapped track and the distance rules' placement
-    /// of the same samples, metres.
+    /// Largest distance between that mapped track and the straight-line placement of the
+    /// same samples (the distance rules under [`Interpolation::Distance`] and
+    /// [`Interpolation::Track`], time under [`Interpolation::Time`]), metres; 0 without a
+    /// PDR displacement.
     pub max_track_vs_distance_m: f64,
     /// Whether [`Interpolation::Track`] would use the mapped track here (scale,
     /// [`SurveyConfig::track_min_m`], [`SurveyConfig::track_max_off_chord`]).
@@ -243,7 +246,7 @@ fn held_out_errors(
     config: &SurveyConfig,
 ) -> Vec<(usize, f64)> {
     let mut out = Vec::new();
-    for i in 1..marks.len() - 1 {
+    for i in 1..marks.len().saturating_sub(1) {
         let (a, m, b) = (marks[i - 1], marks[i], marks[i + 1]);
         if (b.x_m - a.x_m).hypot(b.y_m - a.y_m) < config.same_place_m {
             continue;
@@ -683,6 +686,15 @@ mod tests {
         assert_eq!(track[0].0, 1);
         assert!(track[0].1 < 1e-9, "{track:?}");
         assert!(line[0].1 > 0.5, "{line:?}");
+    }
+
+    #[test]
+    fn held_out_errors_without_an_interior_mark_are_empty() {
+        let f = pdr_view(arc, 6.0);
+        let marks = [mark(0.0, arc(0.0)), mark(6.0, arc(6.0))];
+        for n in 0..=2 {
+            assert!(held_out_errors(&f, &marks[..n], &config(Interpolation::Track)).is_empty());
+        }
     }
 
     #[test]

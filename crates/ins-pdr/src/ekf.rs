@@ -444,13 +444,14 @@ impl ErrorEkf {
 
     /// [`ErrorEkf::update`] only if the innovation's squared Mahalanobis distance (as
     /// [`ErrorEkf::mahalanobis2`] gives it) is at most `max_mahalanobis2`; `Ok(None)`
-    /// and the filter untouched (pending transitions still pending) otherwise. The gate
-    /// and the update share one propagation and one innovation covariance.
+    /// and the filter untouched (pending transitions still pending) otherwise; `+∞` or
+    /// NaN: no gate. The gate and the update share one propagation and one `H P Hᵀ`.
     ///
     /// Cost: `P Hᵀ` and `S` use only the columns of `H` with a non-zero entry (the
     /// states the measurement touches: two for a horizontal position), `O(n·c·M)` for
     /// `c` such columns instead of `O(n²·M)`; the covariance update is the rank-`M`
-    /// Joseph form on the upper triangle, `O(n²·M)`. A dense `H` is the case `c = n`.
+    /// Joseph form, `O(n²·M)` (`K (H P)` and `K S Kᵀ` in full, combined and symmetrised
+    /// on the upper triangle). A dense `H` is the case `c = n`.
     /// Every sum adds the same terms in the same order as the dense matrix products
     /// would (those add exact zeros besides), so the result is theirs.
     pub fn update_gated<const M: usize>(
@@ -850,6 +851,14 @@ mod tests {
         assert_eq!(out, out2);
         assert_eq!(ekf, flushed);
         assert_eq!(ekf.pending_epochs(), 0);
+        // A NaN gate is no gate, as +∞.
+        let mut nan = before.clone();
+        let out3 = nan
+            .update_gated("test", &z, &h, &r, f64::NAN)
+            .unwrap()
+            .unwrap();
+        assert_eq!(out3, out2);
+        assert_eq!(nan, flushed);
     }
 
     #[test]

@@ -94,7 +94,7 @@ pub struct TrackOffsets {
     /// walk of which ~70 were shared; with `true` `s²` is 8-17 µT² and both are shrunk to
     /// zero). Default `true` (on the 14 cv folds MM/INS Σ 11.92 → 11.95 m, +0.03 ± 0.02;
     /// false accepts 8 / 9 / 1 → 9 / 7 / 1: `docs/results.md`, `### Track offsets in a
-    /// strong gradient`).
+    /// strong gradient`; with the reach-back on, Σ 11.84 → 11.87, `## Session 8 (lead)`).
     pub shared_cells_only: bool,
     /// With [`shrinkage`](Self::shrinkage), add to every parameter's variance `s²` the
     /// square of what the field's variation inside the cells alone makes of it: each
@@ -106,7 +106,8 @@ pub struct TrackOffsets {
     /// µT with [`shared_cells_only`](Self::shared_cells_only)). Default `false`: on the
     /// 14 cv folds it loses on IPIN, MM/INS 1.95 → 2.03 m (+0.07 ± 0.02), Σ 11.95 →
     /// 12.00 m, false accepts 9 / 7 / 1 → 13 / 17 / 0 (`docs/results.md`, `### Track
-    /// offsets in a strong gradient`).
+    /// offsets in a strong gradient`); with the reach-back on, IPIN 1.88 → 1.98 m
+    /// (+0.10 ± 0.05), Σ 11.87 → 11.95 m (`### Review of session 8's code`).
     pub gradient_allowance: bool,
 }
 

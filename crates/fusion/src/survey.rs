@@ -87,9 +87,10 @@ pub struct SurveyConfig {
     /// rules: `p = w · p_track + (1 − w) · p_line`. Default 1 (the track alone).
     pub track_share: f64,
     /// Under [`Interpolation::Track`], a segment whose mapped track strays further from
-    /// the marks' chord than this share of the chord's length falls back to the distance
-    /// rules (a turn inside the segment more likely means a mistimed mark than a real
-    /// detour). Default 1.
+    /// the line through the two marks (sideways only: an overshoot along it does not
+    /// count) than this share of the chord's length falls back to the distance rules (a
+    /// turn inside the segment more likely means a mistimed mark than a real detour).
+    /// Default 1.
     pub track_max_off_chord: f64,
 }
 
@@ -150,8 +151,8 @@ pub struct SegmentShape {
     /// Rotation taking the PDR displacement onto the marks' direction, rad (−π..π).
     pub rotation_rad: f64,
     /// Largest distance of the PDR track, mapped onto the marks by the similarity of
-    /// [`Interpolation::Track`] (whether or not it is plausible), from the marks' chord,
-    /// metres; 0 without a PDR displacement.
+    /// [`Interpolation::Track`] (whether or not it is plausible), from the line through
+    /// the two marks, metres; 0 without a PDR displacement.
     pub max_off_chord_m: f64,
     /// Largest distance between that mapped track and the straight-line placement of the
     /// same samples (the distance rules under [`Interpolation::Distance`] and
@@ -330,7 +331,7 @@ fn place_samples(
         }
         let similarity = Similarity::onto(pa, pb, [a.x_m, a.y_m], [b.x_m, b.y_m]);
         let (ux, uy) = ((b.x_m - a.x_m) / chord, (b.y_m - a.y_m) / chord);
-        // Largest distance of the mapped track from the chord.
+        // Largest distance of the mapped track from the line through the marks.
         let max_off_chord_m = similarity.map_or(0.0, |s| {
             seg.iter()
                 .map(|f| {

@@ -72,7 +72,8 @@ pub struct MatcherConfig {
     /// undamped Gauss-Newton step computed from the sums at the current parameters is
     /// within the step tolerances, without evaluating it (the optimum is then within
     /// the tolerance of the current parameters). Saves the last pass of each level;
-    /// the result moves by less than the tolerances. Default `false` (every step is
+    /// the result moves by about the tolerances (under 1 cm with the default 5 mm in
+    /// `tests/predicted_step.rs`). Default `false` (every step is
     /// evaluated, and the level converges on an accepted step within the tolerances).
     pub converge_on_predicted_step: bool,
     /// Converged when a step moves the newest point by less than this, metres.

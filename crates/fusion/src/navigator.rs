@@ -429,12 +429,14 @@ pub struct IntegrationConfig {
     /// 0 = off. Default 1, with
     /// [`IntegrationConfig::reach_back_span_deg`] 30 (measured in `docs/results.md`,
     /// "Reaching back into the covered area": over the 14 folds of `xtask cv` the one walk
-    /// it changes, IPIN rep 4 Trial04, MM/INS mean 2.80 → 1.26 m, Σ 11.92 → 11.84 m, no
-    /// other walk and no false accept changed; the synthetic buildings unchanged;
-    /// `xtask faults` without false accepts).
+    /// it changes, IPIN rep 4 Trial04, MM/INS mean 2.80 → 1.26 m, Σ 11.92 → 11.84 m with
+    /// session 7's other defaults, 11.95 → 11.87 m with session 8's; no other walk and no
+    /// false accept changed; the synthetic buildings unchanged; `xtask faults` without
+    /// false accepts).
     pub reach_back_after: usize,
-    /// See [`IntegrationConfig::reach_back_after`], metres. Default 8 (the matcher's
-    /// largest search half-width).
+    /// See [`IntegrationConfig::reach_back_after`], metres: the half-width of the square
+    /// searched for each point's nearest covered node ([`mag_map::MagMap::nearest_covered`]).
+    /// Default 8 (the matcher's largest search half-width).
     pub reach_back_radius_m: f64,
     /// See [`IntegrationConfig::reach_back_after`], metres: how far past the nearest
     /// covered node the sequence is moved (the covered area's edge is the survey tracks'
@@ -445,8 +447,9 @@ pub struct IntegrationConfig {
     /// confirmed there).
     pub reach_back_span_deg: f64,
     /// See [`IntegrationConfig::reach_back_after`], metres: > 0, a rejected plain match
-    /// (for any reason) also counts towards the run when the sequence's uncovered points
-    /// lie on average at least this far from the covered area. 0 = only
+    /// (for any reason) also counts towards the run when the mean of the offsets from the
+    /// sequence's uncovered points to their nearest covered nodes is at least this long
+    /// (offsets on opposite sides, a sequence across a narrow covered band, cancel). 0 = only
     /// `TooFewCoveredPoints` counts (default).
     pub reach_back_min_m: f64,
 }
@@ -2531,8 +2534,9 @@ fn reacquire_now(ic: &IntegrationConfig, run: usize, pending: bool) -> bool {
 }
 
 /// Every how many sequence points the reach-back shift of
-/// [`IntegrationConfig::reach_back_after`] looks for the nearest covered node (0.1 m
-/// spacing: one per metre, about 7 of a 7 m sequence, and the newest).
+/// [`IntegrationConfig::reach_back_after`] looks for the nearest covered node (at the
+/// default 0.1 m `sequence.spacing_m`: one per metre, about 7 of a 7 m sequence, and the
+/// newest; a coarser spacing samples fewer metres' worth).
 const REACH_BACK_STRIDE: usize = 10;
 
 /// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted

@@ -305,10 +305,14 @@ impl MagMap {
         covered as f64 / self.support.len() as f64
     }
 
-    /// The covered node nearest to `(x_m, y_m)` within `radius_m` (at most 1000 cells),
-    /// as its map-frame position; the point itself when [`MagMap::sample`] has a value
-    /// there; `None` when no covered node is that close. Searches square rings of nodes
-    /// outwards from the nearest node and stops once no farther ring can hold a closer one.
+    /// The covered node nearest to `(x_m, y_m)` within the square of half-width
+    /// `radius_m` about it (at most 1000 cells; a node in its corners can be up to
+    /// √2 · `radius_m` away), as its map-frame position; the point itself when
+    /// [`MagMap::sample`] has a value there; `None` when the square holds no covered
+    /// node. Searches square rings of nodes outwards from the nearest node and stops once
+    /// no farther ring can hold a closer one. (Clipping to the circle instead changes 33
+    /// of the 228 walks of the `xtask cv` folds through the walkable-area constraint,
+    /// with the same sum of MM/INS means, 11.87 m: measured in session 8, not adopted.)
     pub fn nearest_covered(&self, x_m: f64, y_m: f64, radius_m: f64) -> Option<(f64, f64)> {
         if self.sample(x_m, y_m).is_some() {
             return Some((x_m, y_m));

@@ -20,7 +20,8 @@ use ins_pdr::ekf::POS;
 use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
 use mag_map::{LocalAxes, MagMap, MapPyramid};
 use mm_gn::{
-    Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, Sequence, SequenceConfig,
+    Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, SeqPoint, Sequence,
+    SequenceConfig,
 };
 use serde::{Deserialize, Serialize};
 
@@ -410,6 +411,20 @@ pub struct IntegrationConfig {
     /// much, metres (the field updates kept the track between the matches); 0 = no
     /// limit. Default 0.05.
     pub field_match_max_correction_m: f64,
+    /// [`IntegrationConfig::field_sigma_ut`]: a due field update waits, when the PDR has
+    /// covariance propagation pending, for the PDR's own next propagation
+    /// ([`PdrConfig::cov_interval_s`], at most 0.05 s later) and is applied right after
+    /// it, so that it forces no propagation of its own (≈ 45 % of an update's cost). The
+    /// point's feature and sequence position are those it was recorded with (the
+    /// position as the sequence carries it by then); the error state it corrects is that
+    /// of the later instant. Off (default) = applied at once.
+    pub field_update_at_flush: bool,
+    /// With [`IntegrationConfig::tracking_after_accepted`]: after a tracking attempt is
+    /// rejected, this many further attempts in a row still track (one descent from the
+    /// INS placement) before the search and the pyramid come back, provided the
+    /// rejections follow `tracking_after_accepted` accepted matches and the heading is
+    /// not suspect. 0 (default) = the first rejection brings the search back.
+    pub tracking_retries_after_rejection: usize,
     /// Reaching back into the covered area (beyond the paper): after this many
     /// closed-loop attempts in a row whose plain match was refused for
     /// `TooFewCoveredPoints` (the sequence the filter placed lies mostly off the survey's
@@ -539,6 +554,8 @@ impl Default for IntegrationConfig {
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
             field_match_every: 1,
             field_match_max_correction_m: 0.05,
+            field_update_at_flush: false,
+            tracking_retries_after_rejection: 0,
             reach_back_after: 1,
             reach_back_radius_m: 8.0,
             reach_back_margin_m: 1.0,
@@ -882,6 +899,9 @@ pub struct Navigator {
     /// points seen, and updates applied.
     field_last_t_s: Option<f64>,
     field_points: u64,
+    /// [`IntegrationConfig::field_update_at_flush`]: time of the sequence point whose
+    /// field update waits for the PDR's next covariance propagation.
+    field_deferred_t_s: Option<f64>,
     field_updates: u64,
     /// [`IntegrationConfig::field_match_every`]: triggers since the closed loop became
     /// field-locked, and the triggers that skipped their attempt.
@@ -1096,6 +1116,7 @@ impl Navigator {
             axis_hold_updates: 0,
             field_last_t_s: None,
             field_points: 0,
+            field_deferred_t_s: None,
             field_updates: 0,
             locked_triggers: 0,
             field_skipped_attempts: 0,
@@ -1223,6 +1244,9 @@ impl Navigator {
                     None
                 };
                 let b = self.closed.push_imu(s)?;
+                if self.matching {
+                    self.deferred_field_update()?;
+                }
                 self.watch_gyro_clipping();
                 if b.as_ref().is_some_and(|b| b.step.is_some()) {
                     self.last_step_s = Some(s.t_s);
@@ -1758,7 +1782,20 @@ impl Navigator {
     /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
     fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
         let after = self.config.integration.tracking_after_accepted;
-        let tracking = after > 0 && !self.heading_suspect && self.last_closed_accepted(after);
+        let retries = self.config.integration.tracking_retries_after_rejection;
+        let tracking = after > 0
+            && !self.heading_suspect
+            && (self.last_closed_accepted(after)
+                || (retries > 0
+                    && accepted_before_rejections(
+                        self.events
+                            .iter()
+                            .rev()
+                            .filter(|e| e.solution == Solution::MmIns)
+                            .map(|e| e.accepted),
+                        after,
+                        retries,
+                    )));
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
         let matcher = if tracking {
@@ -1805,6 +1842,40 @@ impl Navigator {
         if self.field_points % ic.field_every_points.max(1) as u64 != 0 || !self.field_locked() {
             return Ok(());
         }
+        if ic.field_update_at_flush && self.closed.ekf().is_some_and(|e| e.pending_s() > 0.0) {
+            self.field_deferred_t_s = Some(q.t_s);
+            return Ok(());
+        }
+        self.field_deferred_t_s = None;
+        self.apply_field_update(q)
+    }
+
+    /// [`IntegrationConfig::field_update_at_flush`]: the deferred field update, once the
+    /// PDR has just propagated its covariance; dropped when its point has left the
+    /// sequence (cleared or restarted).
+    fn deferred_field_update(&mut self) -> Result<(), FusionError> {
+        let Some(t_s) = self.field_deferred_t_s else {
+            return Ok(());
+        };
+        if self.closed.ekf().is_some_and(|e| e.pending_s() > 0.0) {
+            return Ok(());
+        }
+        self.field_deferred_t_s = None;
+        let seq = &self.closed_sequence;
+        let found = (0..seq.len())
+            .rev()
+            .filter_map(|k| seq.get(k))
+            .find(|q| q.t_s == t_s)
+            .copied();
+        let Some(q) = found else {
+            return Ok(());
+        };
+        self.apply_field_update(q)
+    }
+
+    /// The field update of sequence point `q` (the checks of its turn passed).
+    fn apply_field_update(&mut self, q: SeqPoint) -> Result<(), FusionError> {
+        let ic = self.config.integration;
         let Some(before) = self.closed.state() else {
             return Ok(());
         };
@@ -2510,6 +2581,33 @@ where
         .all(|c| (c[0] - mean[0]).hypot(c[1] - mean[1]) <= agree_m)
 }
 
+/// [`IntegrationConfig::tracking_retries_after_rejection`]: whether the attempts'
+/// verdicts `accepted_newest_first` begin with 1 to `retries` rejections followed by `n`
+/// accepted ones.
+fn accepted_before_rejections<I>(accepted_newest_first: I, n: usize, retries: usize) -> bool
+where
+    I: IntoIterator<Item = bool>,
+{
+    let mut rejected = 0;
+    let mut accepted = 0;
+    for ok in accepted_newest_first {
+        if ok {
+            accepted += 1;
+            if accepted == n {
+                break;
+            }
+        } else if accepted > 0 {
+            return false;
+        } else {
+            rejected += 1;
+            if rejected > retries {
+                return false;
+            }
+        }
+    }
+    n > 0 && rejected > 0 && accepted == n
+}
+
 /// The closed loop's prior growth after `walked_m` metres without an accepted match
 /// ([`IntegrationConfig::prior_growth_per_m`], capped at
 /// [`IntegrationConfig::prior_growth_max_m`]), metres.
@@ -2855,6 +2953,24 @@ mod tests {
         assert_eq!(w.applied_ut(1.0), [-0.5, 1.0]);
         assert_eq!(w.applied_ut(0.0), [-1.0, 1.5]);
         assert_eq!(w.applied_ut(-3.0), [-1.0, 1.5]);
+    }
+
+    #[test]
+    fn tracking_retries_follow_accepted_matches_only() {
+        let f = |v: &[bool], n, r| accepted_before_rejections(v.iter().copied(), n, r);
+        // Newest first: one rejection after three accepted.
+        assert!(f(&[false, true, true, true], 3, 1));
+        assert!(f(&[false, true], 1, 1));
+        // Too many rejections, or too few accepted before them.
+        assert!(!f(&[false, false, true, true, true], 3, 1));
+        assert!(f(&[false, false, true, true, true], 3, 2));
+        assert!(!f(&[false, true, false, true], 3, 1));
+        assert!(!f(&[false, true, true], 3, 1));
+        // No rejection: the plain rule decides; nothing accepted yet.
+        assert!(!f(&[true, true, true], 3, 1));
+        assert!(!f(&[false], 1, 1));
+        assert!(!f(&[], 1, 1));
+        assert!(!f(&[false, true], 0, 1));
     }
 
     #[test]

@@ -69,3 +69,36 @@ fn field_updates_correct_the_track_between_matches() {
         off.accepted
     );
 }
+
+#[test]
+fn field_updates_deferred_to_the_pdr_propagation_still_correct_the_track() {
+    let off = walk(IntegrationConfig {
+        field_sigma_ut: 0.0,
+        ..IntegrationConfig::default()
+    });
+    let now = walk(IntegrationConfig::default());
+    let deferred = walk(IntegrationConfig {
+        field_update_at_flush: true,
+        ..IntegrationConfig::default()
+    });
+    let (n_now, n_deferred) = (
+        now.nav.aids().field_updates,
+        deferred.nav.aids().field_updates,
+    );
+    eprintln!(
+        "field updates at once {n_now} (RMS {:.5} m), deferred {n_deferred} (RMS {:.5} m), off RMS {:.3} m",
+        now.rms_m, deferred.rms_m, off.rms_m
+    );
+    // Every due update is applied, at most 0.05 s late.
+    assert!(
+        n_deferred * 10 >= n_now * 9 && n_deferred * 10 <= n_now * 11,
+        "{n_deferred} vs {n_now}"
+    );
+    assert!(deferred.rms_m < 0.9 * off.rms_m, "{:.3}", deferred.rms_m);
+    assert!(
+        (deferred.rms_m - now.rms_m).abs() < 0.1 * now.rms_m,
+        "deferred {:.3} vs at once {:.3}",
+        deferred.rms_m,
+        now.rms_m
+    );
+}

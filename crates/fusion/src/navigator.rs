@@ -417,13 +417,23 @@ pub struct IntegrationConfig {
     /// it, so that it forces no propagation of its own (≈ 45 % of an update's cost). The
     /// point's feature and sequence position are those it was recorded with (the
     /// position as the sequence carries it by then); the error state it corrects is that
-    /// of the later instant. Off (default) = applied at once.
+    /// of the later instant. Off (default) = applied at once. Measured (`docs/results.md`,
+    /// "Field-update and search cost options", instruction counts with the `t1p2`
+    /// tracking options): a field update 15.2 k → 10.2 k instructions, but the PDR's
+    /// periodic propagations then run where the forced ones had reset their clock, so
+    /// the cost ratio to the PF above the INS only gains 2-4 % (A / B / C 27.3 / 28.7 /
+    /// 26.8 → 27.8 / 29.9 / 28.0 ×), MM/INS RMS 0.278 / 0.277 / 0.208 → 0.279 / 0.274 /
+    /// 0.206 m.
     pub field_update_at_flush: bool,
     /// With [`IntegrationConfig::tracking_after_accepted`]: after a tracking attempt is
     /// rejected, this many further attempts in a row still track (one descent from the
     /// INS placement) before the search and the pyramid come back, provided the
     /// rejections follow `tracking_after_accepted` accepted matches and the heading is
-    /// not suspect. 0 (default) = the first rejection brings the search back.
+    /// not suspect. 0 (default) = the first rejection brings the search back. Measured
+    /// (`docs/results.md`, "Field-update and search cost options", with the `t1p2`
+    /// tracking options): 1 → cost ratio to the PF above the INS A / B / C 27.3 / 28.7 /
+    /// 26.8 → 28.9 / 30.1 / 28.4 ×, MM/INS RMS 0.278 / 0.277 / 0.208 → 0.280 / 0.273 /
+    /// 0.210 m; 2 → A 30.3 × at 0.288 m.
     pub tracking_retries_after_rejection: usize,
     /// Reaching back into the covered area (beyond the paper): after this many
     /// closed-loop attempts in a row whose plain match was refused for

@@ -772,6 +772,18 @@ impl Matcher {
             } else {
                 cfg.max_iterations_coarse
             };
+            // Coarse levels only need to bring the shift within a fraction of their cell;
+            // the final tolerance applies on level 0.
+            let tol_m = if level == 0 {
+                cfg.step_tolerance_m
+            } else {
+                cfg.step_tolerance_m
+                    .max(COARSE_TOLERANCE_CELLS * map.resolution_m())
+            };
+            let within = |step: &SVector<f64, P>| {
+                step[0].hypot(step[1]) < tol_m
+                    && (level > 0 || step[2].abs() < cfg.step_tolerance_rad)
+            };
             let mut lambda = 0.0f64;
             let mut level_converged = false;
             for _ in 0..max_it {
@@ -799,18 +811,6 @@ impl Matcher {
                 if !shift.is_finite() || !step[2].is_finite() {
                     break;
                 }
-                // Coarse levels only need to bring the shift within a fraction of their
-                // cell; the final tolerance applies on level 0.
-                let tol_m = if level == 0 {
-                    cfg.step_tolerance_m
-                } else {
-                    cfg.step_tolerance_m
-                        .max(COARSE_TOLERANCE_CELLS * map.resolution_m())
-                };
-                let within = |step: &SVector<f64, P>| {
-                    step[0].hypot(step[1]) < tol_m
-                        && (level > 0 || step[2].abs() < cfg.step_tolerance_rad)
-                };
                 if cfg.converge_on_predicted_step && lambda == 0.0 && within(&step) {
                     level_converged = true;
                     break;

@@ -1156,6 +1156,12 @@ impl Navigator {
         &self.events
     }
 
+    /// The closed loop's magnetic field sequence as it stands (for diagnostics: after an
+    /// attempt it is the sequence just matched, moved by the correction if accepted).
+    pub fn closed_sequence(&self) -> &Sequence {
+        &self.closed_sequence
+    }
+
     /// Re-acquisition searches run so far by the closed loop (each tries the turned
     /// hypotheses of [`IntegrationConfig::reacquire_after_rejections`]).
     pub fn reacquire_searches(&self) -> u64 {

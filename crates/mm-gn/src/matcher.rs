@@ -94,6 +94,24 @@ pub struct MatcherConfig {
     /// five parameters), so that a magnetometer reading a few µT off still matches.
     /// Default `false`.
     pub estimate_offset: bool,
+    /// Estimate an along-track scale of the sequence about its newest point jointly
+    /// with the transform: each point's offset from the newest point is multiplied by
+    /// `s = exp(u)` before the rotation, `P_k(ξ) = R(dphi) s (P_k - c) + c + [p_x0,
+    /// p_y0]`, for a PDR whose walked distance is a few per cent off over the window.
+    /// `u = ln s` is one more parameter (after the offsets when both are on), held by a
+    /// Gaussian prior of [`MatcherConfig::scale_prior_sigma`]; the coarse levels keep
+    /// `s` fixed, as they keep `dphi` (unless [`MatcherConfig::rotate_on_coarse`]).
+    /// The matched scale is [`Match::scale`]; [`Match::rigid`] stays the rigid part
+    /// (the newest point does not move with `s`). Default `false`.
+    pub estimate_scale: bool,
+    /// With [`MatcherConfig::estimate_scale`]: standard deviation of the prior on
+    /// `ln s`. Default 0.05.
+    pub scale_prior_sigma: f64,
+    /// With [`MatcherConfig::estimate_scale`]: the residual level (µT per channel) the
+    /// prior on `ln s` is weighed against, i.e. the prior adds
+    /// `(scale_prior_residual_ut / scale_prior_sigma)² (ln s)²` to eq. 17. Default 2.0
+    /// (the RMS residual at the true placement on the IPIN survey maps is 1.5-3.5 µT).
+    pub scale_prior_residual_ut: f64,
     /// Fewest usable (finite) points to attempt a match. Default 20.
     pub min_points: usize,
     /// Smallest fraction of the usable points that must fall on covered map cells at
@@ -183,6 +201,9 @@ impl Default for MatcherConfig {
             max_step_cells: 10.0,
             huber_delta_ut: None,
             estimate_offset: false,
+            estimate_scale: false,
+            scale_prior_sigma: 0.05,
+            scale_prior_residual_ut: 2.0,
             min_points: 20,
             min_covered_fraction: 0.8,
             min_profile_std_ut: 1.0,
@@ -250,6 +271,8 @@ impl MatcherConfig {
             || !self.max_cost_contrast.is_none_or(positive)
             || !positive(self.contrast_radius_m)
             || !positive(self.max_sigma_residual_ut_m)
+            || !positive(self.scale_prior_sigma)
+            || !positive(self.scale_prior_residual_ut)
         {
             return bad("thresholds must be finite and non-negative (limits positive)");
         }
@@ -362,6 +385,11 @@ pub struct Match {
     /// Estimated additive offset `[b_h, b_v]` of the measured features, µT (zero unless
     /// [`MatcherConfig::estimate_offset`]). The model is `M_k = M(P_k(ξ)) + b`.
     pub offset_ut: [f64; 2],
+    /// Estimated along-track scale `s` of the sequence about its newest point (1 unless
+    /// [`MatcherConfig::estimate_scale`]): the matched placement of point `P_k` is
+    /// `R(dphi) s (P_k - c) + c + [p_x0, p_y0]`.
+    #[serde(default = "unit_scale")]
+    pub scale: f64,
     /// Rotation centre: the newest INS point of the sequence, metres.
     pub centre_m: [f64; 2],
     /// The matched position of the newest point, `centre_m + [p_x0, p_y0]`, metres.
@@ -369,7 +397,8 @@ pub struct Match {
     /// Time of the newest point, seconds (from [`Matcher::match_sequence`]; `None` from
     /// [`Matcher::match_points`]).
     pub t_s: Option<f64>,
-    /// Eq. 17 at the optimum (Huber-weighted when enabled) over the covered points, µT².
+    /// Eq. 17 at the optimum (Huber-weighted when enabled) over the covered points, µT²
+    /// (plus the prior term of [`MatcherConfig::estimate_scale`] when it is on).
     pub cost: f64,
     /// RMS of the per-channel residuals at the optimum, µT.
     pub rms_residual_ut: f64,
@@ -378,7 +407,8 @@ pub struct Match {
     /// Passes over the sequence (cost evaluations, including refused LM trials).
     pub evaluations: usize,
     /// Covariance of `xi`, `σ² H⁻¹` with `σ²` from the residual (marginal over the
-    /// offsets when they are estimated). Units m², m·rad, rad².
+    /// offsets and the scale when they are estimated; `H` then holds the scale prior).
+    /// Units m², m·rad, rad².
     pub covariance: Matrix3<f64>,
     /// Covariance of [`Match::position_m`], m² (the shift block of `covariance`).
     pub position_covariance_m2: Matrix2<f64>,
@@ -401,6 +431,10 @@ pub struct Match {
     pub verdict: Verdict,
 }
 
+fn unit_scale() -> f64 {
+    1.0
+}
+
 impl Match {
     /// The matched transform (eq. 18 about [`Match::centre_m`]).
     pub fn rigid(&self) -> crate::Rigid2 {
@@ -418,7 +452,7 @@ impl Match {
 struct Eval<const P: usize> {
     h: SMatrix<f64, P, P>,
     g: SVector<f64, P>,
-    /// Eq. 17 (robust when Huber), µT².
+    /// Eq. 17 (robust when Huber), plus the scale prior, µT².
     cost: f64,
     /// Plain sum of squared residuals, µT² (only from a full [`Matcher::evaluate`] with
     /// Huber).
@@ -436,6 +470,21 @@ impl<const P: usize> Eval<P> {
         } else {
             self.cost / self.n_used as f64
         }
+    }
+}
+
+/// Whether a `P`-parameter vector carries the two channel offsets (`xi[3]`, `xi[4]`).
+const fn has_offset(p: usize) -> bool {
+    p == 5 || p == 6
+}
+
+/// Index of `u = ln s` ([`MatcherConfig::estimate_scale`]) in a `P`-parameter vector:
+/// after the transform and, when estimated, the offsets.
+const fn scale_index(p: usize) -> Option<usize> {
+    match p {
+        4 => Some(3),
+        6 => Some(5),
+        _ => None,
     }
 }
 
@@ -583,14 +632,18 @@ impl Matcher {
             Some(p) => Some((p.validate()?, p.heading_sigma_rad)),
             None => None,
         };
-        if self.config.estimate_offset {
-            Ok(self.run_p::<5>(levels, centre, prior))
-        } else {
-            Ok(self.run_p::<3>(levels, centre, prior))
-        }
+        Ok(
+            match (self.config.estimate_offset, self.config.estimate_scale) {
+                (false, false) => self.run_p::<3>(levels, centre, prior),
+                (false, true) => self.run_p::<4>(levels, centre, prior),
+                (true, false) => self.run_p::<5>(levels, centre, prior),
+                (true, true) => self.run_p::<6>(levels, centre, prior),
+            },
+        )
     }
 
-    /// Coarse-to-fine GN/LM with `P` parameters (3: transform; 5: transform + offsets).
+    /// Coarse-to-fine GN/LM with `P` parameters (3: transform; 4: transform + ln scale;
+    /// 5: transform + offsets; 6: transform + offsets + ln scale).
     fn run_p<const P: usize>(
         &self,
         levels: &[MagMap],
@@ -602,6 +655,7 @@ impl Matcher {
         let mut out = Match {
             xi: [0.0; 3],
             offset_ut: [0.0; 2],
+            scale: 1.0,
             centre_m: centre,
             position_m: centre,
             t_s: None,
@@ -653,10 +707,10 @@ impl Matcher {
             let mut xi0 = SVector::<f64, P>::zeros();
             xi0[0] = shift[0];
             xi0[1] = shift[1];
-            if P == 5 {
+            if has_offset(P) {
                 // Start the offsets at the mean residual (their least-squares value).
                 let (_, _, b) =
-                    self.mean_cost_at(&levels[top], centre, shift, 0.0, 1, f64::INFINITY);
+                    self.mean_cost_at(&levels[top], centre, shift, 0.0, 1.0, 1, f64::INFINITY);
                 xi0[3] = b[0];
                 xi0[4] = b[1];
                 out.evaluations += 1;
@@ -780,9 +834,12 @@ impl Matcher {
                 cfg.step_tolerance_m
                     .max(COARSE_TOLERANCE_CELLS * map.resolution_m())
             };
+            // A change of ln s moves the far end of the window about as a turn does.
             let within = |step: &SVector<f64, P>| {
                 step[0].hypot(step[1]) < tol_m
                     && (level > 0 || step[2].abs() < cfg.step_tolerance_rad)
+                    && scale_index(P)
+                        .is_none_or(|k| level > 0 || step[k].abs() < cfg.step_tolerance_rad)
             };
             let mut lambda = 0.0f64;
             let mut level_converged = false;
@@ -795,20 +852,25 @@ impl Matcher {
                     a[(i, i)] += lambda * cur.h[(i, i)].max(1e-12);
                 }
                 if level > 0 && !cfg.rotate_on_coarse {
-                    // Freeze dphi: decouple its row and column.
-                    for i in 0..P {
-                        a[(2, i)] = 0.0;
-                        a[(i, 2)] = 0.0;
+                    // Freeze dphi (and the scale): decouple its row and column.
+                    for k in std::iter::once(2).chain(scale_index(P)) {
+                        for i in 0..P {
+                            a[(k, i)] = 0.0;
+                            a[(i, k)] = 0.0;
+                        }
+                        a[(k, k)] = 1.0;
+                        g[k] = 0.0;
                     }
-                    a[(2, 2)] = 1.0;
-                    g[2] = 0.0;
                 }
                 let Some(chol) = a.cholesky() else {
                     break;
                 };
                 let mut step = chol.solve(&g);
                 let shift = step[0].hypot(step[1]);
-                if !shift.is_finite() || !step[2].is_finite() {
+                if !shift.is_finite()
+                    || !step[2].is_finite()
+                    || scale_index(P).is_some_and(|k| !step[k].is_finite())
+                {
                     break;
                 }
                 if cfg.converge_on_predicted_step && lambda == 0.0 && within(&step) {
@@ -893,7 +955,8 @@ impl Matcher {
                 } else {
                     f64::INFINITY
                 };
-                let (cost, covered, _) = self.mean_cost_at(coarse, centre, shift, 0.0, 2, give_up);
+                let (cost, covered, _) =
+                    self.mean_cost_at(coarse, centre, shift, 0.0, 1.0, 2, give_up);
                 out.evaluations += 1;
                 if covered < cfg.min_covered_fraction || !cost.is_finite() {
                     continue;
@@ -915,8 +978,8 @@ impl Matcher {
         kept.max(1)
     }
 
-    /// Mean plain eq. 17 cost per covered point (both channels) at a shift and a turn
-    /// `phi_rad` about the centre, over every `stride`-th point, the covered fraction of
+    /// Mean plain eq. 17 cost per covered point (both channels) at a shift, a turn
+    /// `phi_rad` and a scale `scale` ([`MatcherConfig::estimate_scale`]) about the centre, over every `stride`-th point, the covered fraction of
     /// those points and the mean residual per channel. With
     /// [`MatcherConfig::estimate_offset`] the cost is taken about the mean residual (the
     /// best offset for that placement), so that a biased magnetometer does not mislead
@@ -924,12 +987,14 @@ impl Matcher {
     /// the mean cost is bound to be at least `give_up_at` (the partial sum over all the
     /// points visited already reaches it: the sum only grows, the count of covered
     /// points cannot exceed the visited ones, and rounding is monotone).
+    #[allow(clippy::too_many_arguments)]
     fn mean_cost_at(
         &self,
         map: &MagMap,
         centre: [f64; 2],
         shift: [f64; 2],
         phi_rad: f64,
+        scale: f64,
         stride: usize,
         give_up_at: f64,
     ) -> (f64, f64, [f64; 2]) {
@@ -951,9 +1016,10 @@ impl Matcher {
                 return (f64::INFINITY, 0.0, [0.0; 2]);
             }
             visited += 1;
-            // Eq. 18 about the centre.
-            let qx = cos * rel[0] - sin * rel[1] + ox;
-            let qy = sin * rel[0] + cos * rel[1] + oy;
+            // Eq. 18 about the centre (`scale * x == x` exactly for a unit scale).
+            let (ux, uy) = (scale * rel[0], scale * rel[1]);
+            let qx = cos * ux - sin * uy + ox;
+            let qy = sin * ux + cos * uy + oy;
             if let Some(s) = map.sample(qx, qy) {
                 let r0 = m[0] - f64::from(s.value[0]);
                 let r1 = m[1] - f64::from(s.value[1]);
@@ -984,6 +1050,7 @@ impl Matcher {
         map: &MagMap,
         centre: [f64; 2],
         xi: [f64; 3],
+        scale: f64,
         best: f64,
     ) -> Option<f64> {
         let cfg = &self.config;
@@ -995,7 +1062,8 @@ impl Matcher {
                 xi[0] + cfg.contrast_radius_m * a.cos(),
                 xi[1] + cfg.contrast_radius_m * a.sin(),
             ];
-            let (cost, covered, _) = self.mean_cost_at(map, centre, shift, xi[2], 2, f64::INFINITY);
+            let (cost, covered, _) =
+                self.mean_cost_at(map, centre, shift, xi[2], scale, 2, f64::INFINITY);
             if covered >= cfg.min_covered_fraction && cost.is_finite() {
                 costs[kept] = cost;
                 kept += 1;
@@ -1031,8 +1099,11 @@ impl Matcher {
     ) {
         let cfg = &self.config;
         out.xi = [xi[0], xi[1], xi[2]];
-        if P == 5 {
+        if has_offset(P) {
             out.offset_ut = [xi[3], xi[4]];
+        }
+        if let Some(k) = scale_index(P) {
+            out.scale = xi[k].exp();
         }
         out.position_m = [out.centre_m[0] + xi[0], out.centre_m[1] + xi[1]];
         out.covered_fraction = fin.n_used as f64 / n as f64;
@@ -1102,7 +1173,7 @@ impl Matcher {
         if let Some(max_contrast) = cfg.max_cost_contrast {
             out.evaluations += CONTRAST_DIRECTIONS;
             let best = fin.ssr / fin.n_used as f64;
-            out.cost_contrast = self.cost_contrast(map0, out.centre_m, out.xi, best);
+            out.cost_contrast = self.cost_contrast(map0, out.centre_m, out.xi, out.scale, best);
             if out.cost_contrast.is_some_and(|c| !(c <= max_contrast)) {
                 return reject(out, RejectReason::LowContrast);
             }
@@ -1123,7 +1194,7 @@ impl Matcher {
         if !(pos_sigma_m * out.rms_residual_ut * prior_sigma_m <= cfg.max_sigma_residual_ut_m) {
             return reject(out, RejectReason::LowSignificance);
         }
-        if P == 5 && (xi[3].abs() > cfg.max_offset_ut || xi[4].abs() > cfg.max_offset_ut) {
+        if has_offset(P) && (xi[3].abs() > cfg.max_offset_ut || xi[4].abs() > cfg.max_offset_ut) {
             return reject(out, RejectReason::OffsetTooLarge);
         }
         if let Some((p_cov, heading_sigma)) = prior {
@@ -1209,6 +1280,8 @@ impl Matcher {
         xi: &SVector<f64, P>,
     ) -> Eval<P> {
         let (sin, cos) = xi[2].sin_cos();
+        // The scale of the offsets from the centre (`1.0 * x == x` exactly without it).
+        let es = scale_index(P).map_or(1.0, |k| xi[k].exp());
         // Shift plus centre: the transformed point in the map frame.
         let cx = xi[0] + centre[0];
         let cy = xi[1] + centre[1];
@@ -1235,31 +1308,37 @@ impl Matcher {
             .zip(self.feat_ut.chunks(EVAL_CHUNK))
         {
             for (rel, slot) in rels.iter().zip(samples.iter_mut()) {
-                // Eq. 18 about the centre (rel = P_k - centre).
-                let qx = cos * rel[0] - sin * rel[1] + cx;
-                let qy = sin * rel[0] + cos * rel[1] + cy;
+                // Eq. 18 about the centre (rel = P_k - centre), scaled by `es`.
+                let (ux, uy) = (es * rel[0], es * rel[1]);
+                let qx = cos * ux - sin * uy + cx;
+                let qy = sin * ux + cos * uy + cy;
                 *slot = map.sample(qx, qy);
             }
             for ((rel, m), s) in rels.iter().zip(feats).zip(&samples) {
                 let Some(s) = s else {
                     continue;
                 };
-                // Eq. 24: dP/d(dphi) of the rotated relative point.
-                let dpx_dphi = -sin * rel[0] - cos * rel[1];
-                let dpy_dphi = cos * rel[0] - sin * rel[1];
+                // Eq. 24: dP/d(dphi) of the rotated relative point; dP/du (u = ln s) is
+                // the rotated scaled relative point itself.
+                let (ux, uy) = (es * rel[0], es * rel[1]);
+                let dpx_dphi = -sin * ux - cos * uy;
+                let dpy_dphi = cos * ux - sin * uy;
                 for ch in 0..2 {
                     let gx = f64::from(s.grad[ch][0]);
                     let gy = f64::from(s.grad[ch][1]);
-                    let offset = if P == 5 { xi[3 + ch] } else { 0.0 };
+                    let offset = if has_offset(P) { xi[3 + ch] } else { 0.0 };
                     // Residual of eq. 17 (with the optional offset in the model).
                     let r = m[ch] - offset - f64::from(s.value[ch]);
                     // Row of ∇M_i · ∂P_k/∂ξ (eqs. 20-24), plus ∂/∂b_i = 1.
                     j[0] = gx;
                     j[1] = gy;
                     j[2] = gx * dpx_dphi + gy * dpy_dphi;
-                    if P == 5 {
+                    if has_offset(P) {
                         j[3] = if ch == 0 { 1.0 } else { 0.0 };
                         j[4] = if ch == 1 { 1.0 } else { 0.0 };
+                    }
+                    if let Some(k) = scale_index(P) {
+                        j[k] = gx * dpy_dphi - gy * dpx_dphi;
                     }
                     let (w, rho) = match huber {
                         Some(delta) if HUBER && r.abs() > delta => {
@@ -1291,6 +1370,15 @@ impl Matcher {
         if !HUBER {
             // r * r summed in the same order as the cost's rho = r * r.
             e.ssr = e.cost;
+        }
+        if let Some(k) = scale_index(P) {
+            // The Gaussian prior on u = ln s as one more residual, 0 - √w u (w in µT²):
+            // in the cost and H, not in the fit statistics.
+            let w = (self.config.scale_prior_residual_ut / self.config.scale_prior_sigma).powi(2);
+            let u = xi[k];
+            e.h[(k, k)] += w;
+            e.g[k] -= w * u;
+            e.cost += w * u * u;
         }
         if FULL && e.n_used > 0 {
             let k = e.n_used as f64;
@@ -1342,9 +1430,10 @@ mod tests {
             for ix in -6..=6 {
                 let shift = [0.5 * ix as f64 - 6.0, 0.5 * iy as f64 - 2.0];
                 let (full, covered, _) =
-                    matcher.mean_cost_at(&map, centre, shift, 0.0, 2, f64::INFINITY);
+                    matcher.mean_cost_at(&map, centre, shift, 0.0, 1.0, 2, f64::INFINITY);
                 for bound in [0.0, 1.0, 5.0, 20.0, 80.0] {
-                    let (early, c, _) = matcher.mean_cost_at(&map, centre, shift, 0.0, 2, bound);
+                    let (early, c, _) =
+                        matcher.mean_cost_at(&map, centre, shift, 0.0, 1.0, 2, bound);
                     if early.is_finite() {
                         assert_eq!(early.to_bits(), full.to_bits());
                         assert_eq!(c.to_bits(), covered.to_bits());

@@ -1,0 +1,265 @@
+//! Does an along-track scale of the field profile about its newest point make true
+//! placements fit better? (`docs/results.md`, `### Scale in the matcher`.)
+//!
+//! `cargo run --release -p magloc --example scale_diag -- FORMAT OUT --survey A B ..
+//! --test C D .. [--config FILE]` runs every test walk through the navigator (closed
+//! loop, as `magloc eval`) and, at every closed-loop attempt, takes the sequence just
+//! matched and
+//! - compares it with the truth (interpolated between the marks at each point's time):
+//!   `s_chord`, the truth's oldest-to-newest distance over the sequence's; `s_fit`, the
+//!   least-squares similarity (rotation + scale about the newest point, anchored at the
+//!   newest truth point) of the sequence onto the truth;
+//! - evaluates the explained fraction `1 - SSR/SST` at the truth placement, rigid (the
+//!   rotation of the similarity fit, no scale) and with the fitted scale;
+//! - matches it (the navigator's matcher settings, an isotropic prior of
+//!   `SCALE_DIAG_PRIOR_M`, default 1.5 m) at the filter's placement, with the profile
+//!   scaled about its newest point by `s` in 0.85..1.15 (step 0.025): the `s = 1` result
+//!   and the cheapest over `s`, each with its explained fraction, verdict and error of
+//!   the matched newest point against the truth.
+//!
+//! Writes `OUT.csv` (one row per attempt) and prints the distributions.
+use std::io::Write;
+
+use anyhow::Result;
+use fusion::metrics::track_position_at;
+use fusion::{initial_state, merge_inputs, NavMap, Navigator, Solution};
+use mag_map::MagMap;
+use magloc::dataset::load_walk;
+use mm_gn::{Matcher, Prior, Verdict};
+
+#[path = "common/survey_test.rs"]
+mod survey_test;
+use survey_test::{survey_test, SurveyTest};
+
+/// `1 - SSR / SST` of `feat` against the map at `pts` (covered points only) and the
+/// covered share.
+fn explained(map: &MagMap, pts: &[[f64; 2]], feat: &[[f64; 2]]) -> (f64, f64) {
+    let (mut ssr, mut s1, mut s2, mut n) = (0.0, [0.0f64; 2], [0.0f64; 2], 0usize);
+    for (p, f) in pts.iter().zip(feat) {
+        if let Some(s) = map.sample(p[0], p[1]) {
+            for c in 0..2 {
+                let r = f[c] - f64::from(s.value[c]);
+                ssr += r * r;
+                s1[c] += f[c];
+                s2[c] += f[c] * f[c];
+            }
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return (f64::NAN, 0.0);
+    }
+    let k = n as f64;
+    let sst: f64 = (0..2).map(|c| s2[c] - s1[c] * s1[c] / k).sum();
+    (1.0 - ssr / sst, k / pts.len() as f64)
+}
+
+fn pct(v: &mut Vec<f64>, q: f64) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() -> Result<()> {
+    let SurveyTest {
+        format,
+        out,
+        config,
+        opts,
+        calibrations: cal,
+        map,
+        test,
+        ..
+    } = survey_test("scale_diag FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]")?;
+    let prior_m: f64 = std::env::var("SCALE_DIAG_PRIOR_M")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1.5);
+    let nav_map = NavMap::new(&map.map, &config.navigator.integration);
+    let levels = nav_map.levels();
+    let mut matcher = Matcher::new(config.navigator.matcher)?;
+    let prior = Prior::isotropic(prior_m);
+    let scales: Vec<f64> = (0..=12).map(|k| 0.85 + 0.025 * k as f64).collect();
+    let mut f = std::fs::File::create(out.with_extension("csv"))?;
+    writeln!(
+        f,
+        "log,t_s,nav_reason,s_chord,s_fit,expl_true_rigid,expl_true_scaled,expl_s1,ok_s1,err_s1,best_s,expl_best,ok_best,err_best,reason_s1,reason_best"
+    )?;
+    // Distributions.
+    let (mut d_chord, mut d_fit, mut d_tr, mut d_ts) = (vec![], vec![], vec![], vec![]);
+    let (mut d_e1, mut d_eb, mut d_err1, mut d_errb, mut d_bs) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    let (mut n_att, mut ok1, mut okb, mut ok1_near, mut okb_near) = (0, 0, 0, 0, 0);
+    for path in &test {
+        let mut walk = load_walk(path, format, &opts)?;
+        let (bias, _) = cal.bias_for(&walk);
+        walk.remove_mag_bias(bias);
+        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
+            continue;
+        };
+        let mut nav_cfg = config.navigator.clone();
+        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
+        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
+        nav.set_matching(false);
+        let t0 = walk.truth[0].t_s;
+        let mut positioning = false;
+        let mut seen = 0usize;
+        for input in merge_inputs(&walk.imu, &walk.mag) {
+            if !positioning && input.t_s() >= t0 {
+                nav.reset_pose(init.pos_n_m, init.heading_rad)?;
+                nav.set_matching(true);
+                positioning = true;
+            }
+            nav.push(&input)?;
+            let events = nav.events();
+            if events.len() == seen {
+                continue;
+            }
+            let new: Vec<_> = events[seen..].to_vec();
+            seen = events.len();
+            let Some(ev) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
+                continue;
+            };
+            let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+            let seq = nav.closed_sequence();
+            let pts: Vec<[f64; 2]> = seq.iter().map(|q| q.position_m).collect();
+            let feat: Vec<[f64; 2]> = seq
+                .iter()
+                .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
+                .collect();
+            let truth: Option<Vec<[f64; 2]>> = seq
+                .iter()
+                .map(|q| track_position_at(&walk.truth, q.t_s))
+                .collect();
+            let (Some(truth), Some(&c)) = (truth, pts.last()) else {
+                continue;
+            };
+            let tc = truth[truth.len() - 1];
+            n_att += 1;
+            // Chord ratio and the similarity fit about the newest point (complex LS:
+            // z_true - t_c ≈ a (z_seq - c), a = s e^{iφ}).
+            let (dx, dy) = (pts[0][0] - c[0], pts[0][1] - c[1]);
+            let (tx, ty) = (truth[0][0] - tc[0], truth[0][1] - tc[1]);
+            let s_chord = tx.hypot(ty) / dx.hypot(dy);
+            let (mut re, mut im, mut nn) = (0.0f64, 0.0f64, 0.0f64);
+            for (p, t) in pts.iter().zip(&truth) {
+                let (ux, uy) = (p[0] - c[0], p[1] - c[1]);
+                let (vx, vy) = (t[0] - tc[0], t[1] - tc[1]);
+                re += ux * vx + uy * vy;
+                im += ux * vy - uy * vx;
+                nn += ux * ux + uy * uy;
+            }
+            let s_fit = re.hypot(im) / nn;
+            let phi = im.atan2(re);
+            let place = |s: f64| -> Vec<[f64; 2]> {
+                let (sn, cs) = phi.sin_cos();
+                pts.iter()
+                    .map(|p| {
+                        let (ux, uy) = (s * (p[0] - c[0]), s * (p[1] - c[1]));
+                        [cs * ux - sn * uy + tc[0], sn * ux + cs * uy + tc[1]]
+                    })
+                    .collect()
+            };
+            let (e_tr, _) = explained(&map.map, &place(1.0), &feat);
+            let (e_ts, _) = explained(&map.map, &place(s_fit), &feat);
+            // Matches at the filter's placement, scaled about the newest point.
+            let mut res = Vec::with_capacity(scales.len());
+            for &s in &scales {
+                let sp: Vec<[f64; 2]> = pts
+                    .iter()
+                    .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
+                    .collect();
+                let m = matcher.match_points(levels, &sp, &feat, Some(&prior))?;
+                let err = (m.position_m[0] - tc[0]).hypot(m.position_m[1] - tc[1]);
+                res.push((s, m, err));
+            }
+            let r1 = &res[6];
+            let rb = res
+                .iter()
+                .filter(|r| r.1.cost.is_finite() && r.1.covered_fraction > 0.0)
+                .min_by(|a, b| {
+                    let ca = a.1.cost / (a.1.covered_fraction);
+                    let cb = b.1.cost / (b.1.covered_fraction);
+                    ca.total_cmp(&cb)
+                })
+                .unwrap_or(r1);
+            let reason = |m: &mm_gn::Match| match m.verdict {
+                Verdict::Accepted => "-".to_string(),
+                Verdict::Rejected(r) => format!("{r:?}"),
+            };
+            let ok = |m: &mm_gn::Match| m.verdict.is_accepted() as u8;
+            writeln!(
+                f,
+                "{},{:.2},{},{:.4},{:.4},{:.3},{:.3},{:.3},{},{:.2},{:.3},{:.3},{},{:.2},{},{}",
+                walk.name,
+                ev.t_s,
+                ev.reject.map_or("-".to_string(), |r| format!("{r:?}")),
+                s_chord,
+                s_fit,
+                e_tr,
+                e_ts,
+                r1.1.explained_fraction,
+                ok(&r1.1),
+                r1.2,
+                rb.0,
+                rb.1.explained_fraction,
+                ok(&rb.1),
+                rb.2,
+                reason(&r1.1),
+                reason(&rb.1)
+            )?;
+            d_chord.push(s_chord);
+            d_fit.push(s_fit);
+            d_tr.push(e_tr);
+            d_ts.push(e_ts);
+            d_e1.push(r1.1.explained_fraction);
+            d_eb.push(rb.1.explained_fraction);
+            d_err1.push(r1.2);
+            d_errb.push(rb.2);
+            d_bs.push(rb.0);
+            ok1 += ok(&r1.1) as usize;
+            okb += ok(&rb.1) as usize;
+            ok1_near += (r1.1.verdict.is_accepted() && r1.2 < 1.5) as usize;
+            okb_near += (rb.1.verdict.is_accepted() && rb.2 < 1.5) as usize;
+        }
+    }
+    let row = |name: &str, v: &mut Vec<f64>| {
+        let mut w = v.clone();
+        println!(
+            "{name:<22} p10 {:7.3}  p25 {:7.3}  p50 {:7.3}  p75 {:7.3}  p90 {:7.3}",
+            pct(&mut w, 0.1),
+            pct(&mut w, 0.25),
+            pct(&mut w, 0.5),
+            pct(&mut w, 0.75),
+            pct(&mut w, 0.9)
+        );
+    };
+    println!("{n_att} closed-loop attempts with truth");
+    row("s_chord (truth/seq)", &mut d_chord);
+    row("s_fit (similarity)", &mut d_fit);
+    row("expl true rigid", &mut d_tr);
+    row("expl true scaled", &mut d_ts);
+    row("expl match s=1", &mut d_e1);
+    row("expl match best s", &mut d_eb);
+    row("best s", &mut d_bs);
+    row("err match s=1 (m)", &mut d_err1);
+    row("err match best s (m)", &mut d_errb);
+    let gain: Vec<f64> = d_ts.iter().zip(&d_tr).map(|(a, b)| a - b).collect();
+    row("expl true: scaled-rigid", &mut gain.clone());
+    let gainm: Vec<f64> = d_eb.iter().zip(&d_e1).map(|(a, b)| a - b).collect();
+    row("expl match: best-s1", &mut gainm.clone());
+    println!(
+        "accepted: s=1 {ok1} ({ok1_near} within 1.5 m of truth), best s {okb} ({okb_near} within 1.5 m)"
+    );
+    println!(
+        "expl >= 0.7: true rigid {}, true scaled {}, match s=1 {}, match best s {}",
+        d_tr.iter().filter(|&&e| e >= 0.7).count(),
+        d_ts.iter().filter(|&&e| e >= 0.7).count(),
+        d_e1.iter().filter(|&&e| e >= 0.7).count(),
+        d_eb.iter().filter(|&&e| e >= 0.7).count()
+    );
+    Ok(())
+}

@@ -59,6 +59,13 @@ pub struct IntegrationConfig {
     pub gate_floor_m: f64,
     /// Feed the rotation of each accepted match to the EKF as a heading fix. Default on.
     pub heading_updates: bool,
+    /// With `MatcherConfig::estimate_scale`: the step-length scale of the closed loop's
+    /// PDR is multiplied by `s^gain` after each accepted closed-loop match of scale `s`
+    /// (`Pdr::scale_steps`, within `PdrConfig::step_scale_limits`), so that a walked
+    /// distance the matches find a few per cent off is corrected for the next steps.
+    /// Consecutive windows overlap by 6 of their 7 m, so one scale error is seen by
+    /// about seven matches. 0 = off (default).
+    pub match_scale_gain: f64,
     /// Lower bound on the standard deviation of such a heading fix, degrees. Default 5
     /// (measured: 2° is best on the synthetic buildings, but on IPIN 2023 floor 0 a
     /// few accepted matches with a distorted INS contour then turned the track wrongly;
@@ -509,6 +516,7 @@ impl Default for IntegrationConfig {
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
             heading_updates: true,
+            match_scale_gain: 0.0,
             heading_sigma_floor_deg: 5.0,
             output_fix_share: 0.5,
             output_fix_hold_m: 2.0,
@@ -2269,6 +2277,10 @@ impl Navigator {
                 }
                 let heading_before = state.heading_rad;
                 self.closed.update_position_2d(z, r)?;
+                let gain = self.config.integration.match_scale_gain;
+                if gain > 0.0 && m.scale != 1.0 {
+                    self.closed.scale_steps(m.scale.powf(gain));
+                }
                 // The match's rotation as a heading fix (beyond the paper, which feeds
                 // back the position only): a phone pointing a few degrees off the walking
                 // direction otherwise keeps bending the track between fixes.

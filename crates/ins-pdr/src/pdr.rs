@@ -1596,6 +1596,16 @@ impl Pdr {
         self.step_scale
     }
 
+    /// Multiply the scale on the step-velocity speed by `factor` (an external estimate
+    /// of the walked distance's scale error), clamped to `PdrConfig::step_scale_limits`;
+    /// a factor that is not finite and positive is ignored.
+    pub fn scale_steps(&mut self, factor: f64) {
+        if factor.is_finite() && factor > 0.0 {
+            let [lo, hi] = self.cfg.step_scale_limits;
+            self.step_scale = (self.step_scale * factor).clamp(lo, hi);
+        }
+    }
+
     /// Horizontal position update only if its Mahalanobis² is at most `max_mahalanobis2`;
     /// returns `Ok(Some(d²))` when applied, `Ok(None)` when gated out.
     pub fn update_position_2d_gated(
@@ -1770,6 +1780,24 @@ mod tests {
             roll_pitch_rad: Some([0.0, 0.0]),
         };
         Pdr::new(cfg, init).unwrap()
+    }
+
+    #[test]
+    fn scale_steps_multiplies_within_the_limits_and_ignores_bad_factors() {
+        let mut pdr = level_pdr(PdrConfig::default(), 0.0);
+        assert_eq!(pdr.step_scale(), 1.0);
+        pdr.scale_steps(1.05);
+        pdr.scale_steps(1.02);
+        assert!((pdr.step_scale() - 1.05 * 1.02).abs() < 1e-12);
+        for bad in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
+            pdr.scale_steps(bad);
+            assert!((pdr.step_scale() - 1.05 * 1.02).abs() < 1e-12);
+        }
+        let [lo, hi] = PdrConfig::default().step_scale_limits;
+        pdr.scale_steps(10.0);
+        assert_eq!(pdr.step_scale(), hi);
+        pdr.scale_steps(1e-3);
+        assert_eq!(pdr.step_scale(), lo);
     }
 
     fn still(t_s: f64, accel_x_m_s2: f64) -> ImuSample {

@@ -15,7 +15,9 @@
 //!   `SCALE_DIAG_PRIOR_M`, default 1.5 m) at the filter's placement, with the profile
 //!   scaled about its newest point by `s` in 0.85..1.15 (step 0.025): the `s = 1` result
 //!   and the cheapest over `s`, each with its explained fraction, verdict and error of
-//!   the matched newest point against the truth.
+//!   the matched newest point against the truth;
+//! - matches it once more with `MatcherConfig::estimate_scale` on (its prior as
+//!   configured): explained fraction, verdict, error and the matched scale.
 //!
 //! Writes `OUT.csv` (one row per attempt) and prints the distributions.
 use std::io::Write;
@@ -81,18 +83,23 @@ fn main() -> Result<()> {
     let nav_map = NavMap::new(&map.map, &config.navigator.integration);
     let levels = nav_map.levels();
     let mut matcher = Matcher::new(config.navigator.matcher)?;
+    let mut scaled_matcher = Matcher::new(mm_gn::MatcherConfig {
+        estimate_scale: true,
+        ..config.navigator.matcher
+    })?;
     let prior = Prior::isotropic(prior_m);
     let scales: Vec<f64> = (0..=12).map(|k| 0.85 + 0.025 * k as f64).collect();
     let mut f = std::fs::File::create(out.with_extension("csv"))?;
     writeln!(
         f,
-        "log,t_s,nav_reason,s_chord,s_fit,expl_true_rigid,expl_true_scaled,expl_s1,ok_s1,err_s1,best_s,expl_best,ok_best,err_best,reason_s1,reason_best"
+        "log,t_s,nav_reason,s_chord,s_fit,expl_true_rigid,expl_true_scaled,expl_s1,ok_s1,err_s1,best_s,expl_best,ok_best,err_best,reason_s1,reason_best,expl_est,ok_est,err_est,s_est,reason_est"
     )?;
     // Distributions.
     let (mut d_chord, mut d_fit, mut d_tr, mut d_ts) = (vec![], vec![], vec![], vec![]);
     let (mut d_e1, mut d_eb, mut d_err1, mut d_errb, mut d_bs) =
         (vec![], vec![], vec![], vec![], vec![]);
     let (mut n_att, mut ok1, mut okb, mut ok1_near, mut okb_near) = (0, 0, 0, 0, 0);
+    let (mut d_ee, mut d_erre, mut d_se, mut oke, mut oke_near) = (vec![], vec![], vec![], 0, 0);
     for path in &test {
         let mut walk = load_walk(path, format, &opts)?;
         let (bias, _) = cal.bias_for(&walk);
@@ -176,6 +183,8 @@ fn main() -> Result<()> {
                 let err = (m.position_m[0] - tc[0]).hypot(m.position_m[1] - tc[1]);
                 res.push((s, m, err));
             }
+            let me = scaled_matcher.match_points(levels, &pts, &feat, Some(&prior))?;
+            let err_e = (me.position_m[0] - tc[0]).hypot(me.position_m[1] - tc[1]);
             let r1 = &res[6];
             let rb = res
                 .iter()
@@ -193,7 +202,7 @@ fn main() -> Result<()> {
             let ok = |m: &mm_gn::Match| m.verdict.is_accepted() as u8;
             writeln!(
                 f,
-                "{},{:.2},{},{:.4},{:.4},{:.3},{:.3},{:.3},{},{:.2},{:.3},{:.3},{},{:.2},{},{}",
+                "{},{:.2},{},{:.4},{:.4},{:.3},{:.3},{:.3},{},{:.2},{:.3},{:.3},{},{:.2},{},{},{:.3},{},{:.2},{:.4},{}",
                 walk.name,
                 ev.t_s,
                 ev.reject.map_or("-".to_string(), |r| format!("{r:?}")),
@@ -209,8 +218,18 @@ fn main() -> Result<()> {
                 ok(&rb.1),
                 rb.2,
                 reason(&r1.1),
-                reason(&rb.1)
+                reason(&rb.1),
+                me.explained_fraction,
+                ok(&me),
+                err_e,
+                me.scale,
+                reason(&me)
             )?;
+            d_ee.push(me.explained_fraction);
+            d_erre.push(err_e);
+            d_se.push(me.scale);
+            oke += ok(&me) as usize;
+            oke_near += (me.verdict.is_accepted() && err_e < 1.5) as usize;
             d_chord.push(s_chord);
             d_fit.push(s_fit);
             d_tr.push(e_tr);
@@ -247,19 +266,23 @@ fn main() -> Result<()> {
     row("best s", &mut d_bs);
     row("err match s=1 (m)", &mut d_err1);
     row("err match best s (m)", &mut d_errb);
+    row("expl estimate_scale", &mut d_ee);
+    row("scale estimate_scale", &mut d_se);
+    row("err estimate_scale (m)", &mut d_erre);
     let gain: Vec<f64> = d_ts.iter().zip(&d_tr).map(|(a, b)| a - b).collect();
     row("expl true: scaled-rigid", &mut gain.clone());
     let gainm: Vec<f64> = d_eb.iter().zip(&d_e1).map(|(a, b)| a - b).collect();
     row("expl match: best-s1", &mut gainm.clone());
     println!(
-        "accepted: s=1 {ok1} ({ok1_near} within 1.5 m of truth), best s {okb} ({okb_near} within 1.5 m)"
+        "accepted: s=1 {ok1} ({ok1_near} within 1.5 m of truth), best s {okb} ({okb_near} within 1.5 m), estimate_scale {oke} ({oke_near} within 1.5 m)"
     );
     println!(
-        "expl >= 0.7: true rigid {}, true scaled {}, match s=1 {}, match best s {}",
+        "expl >= 0.7: true rigid {}, true scaled {}, match s=1 {}, match best s {}, estimate_scale {}",
         d_tr.iter().filter(|&&e| e >= 0.7).count(),
         d_ts.iter().filter(|&&e| e >= 0.7).count(),
         d_e1.iter().filter(|&&e| e >= 0.7).count(),
-        d_eb.iter().filter(|&&e| e >= 0.7).count()
+        d_eb.iter().filter(|&&e| e >= 0.7).count(),
+        d_ee.iter().filter(|&&e| e >= 0.7).count()
     );
     Ok(())
 }

@@ -16,9 +16,11 @@
 //!   the cost. Map values and gradients come from [`mag_map::MagMap::sample`] only;
 //!   points on uncovered cells are left out. It runs coarse-to-fine over pyramid levels
 //!   (`&pyramid.levels` of a [`mag_map::MapPyramid`], level 0 = full resolution), as
-//!   Hector SLAM does. Optional: a Huber loss, and an additive offset per channel
+//!   Hector SLAM does. Optional: a Huber loss, an additive offset per channel
 //!   estimated jointly (`xi` then has five parameters) for a magnetometer that reads a
-//!   few µT off. Buffers are reused: after the first match of a given length nothing is
+//!   few µT off, and an along-track scale of the sequence about its newest point
+//!   ([`MatcherConfig::estimate_scale`], with a prior on `ln s`) for a walked distance a
+//!   few per cent off (measured: no gain on the real sets, docs/results.md). Buffers are reused: after the first match of a given length nothing is
 //!   allocated.
 //!
 //! ## Rotation centre: the newest point

@@ -34,6 +34,7 @@
 //! ```
 
 mod axis_hold;
+pub mod coreg;
 mod field_update;
 pub mod metrics;
 mod navigator;
@@ -60,4 +61,7 @@ pub enum FusionError {
     /// From the matcher or sequence.
     #[error("matching: {0}")]
     Matching(#[from] mm_gn::MmError),
+    /// From gridding a map (survey co-registration).
+    #[error("map: {0}")]
+    Map(#[from] mag_map::MapError),
 }

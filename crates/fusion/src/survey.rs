@@ -92,6 +92,9 @@ pub struct SurveyConfig {
     /// turn inside the segment more likely means a mistimed mark than a real detour).
     /// Default 1.
     pub track_max_off_chord: f64,
+    /// Co-registration of the survey walks against each other's map after placement
+    /// ([`crate::coreg`]); off by default.
+    pub coregistration: crate::coreg::CoregConfig,
 }
 
 impl Default for SurveyConfig {
@@ -106,6 +109,7 @@ impl Default for SurveyConfig {
             track_min_m: 0.5,
             track_share: 1.0,
             track_max_off_chord: 1.0,
+            coregistration: crate::coreg::CoregConfig::default(),
         }
     }
 }
@@ -132,6 +136,26 @@ pub struct SurveyReport {
     /// The PDR track's shape on every interpolated segment (whatever the interpolation),
     /// a diagnostic of how far the track strays from the marks' chord.
     pub segments: Vec<SegmentShape>,
+    /// Where each placed sample lies between its two marks, in the order of the placed
+    /// samples (what [`crate::coreg`] needs to move them along or across the chord).
+    pub placements: Vec<SamplePlacement>,
+}
+
+/// How one placed survey sample was placed: its instant, the two marks of its segment
+/// and its fraction between them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SamplePlacement {
+    /// Sample time, s.
+    pub t_s: f64,
+    /// Index of the segment's first mark in the walk's marks.
+    pub segment: usize,
+    /// The segment's first mark, map metres.
+    pub from_m: [f64; 2],
+    /// The segment's second mark, map metres (equal to `from_m` where the surveyor stood).
+    pub to_m: [f64; 2],
+    /// The sample's fraction between the marks, 0..=1 (time or distance, as placed; 0
+    /// where the surveyor stood).
+    pub frac: f64,
 }
 
 /// The PDR track against the marks on one interpolated segment (two marks at different
@@ -297,7 +321,7 @@ fn place_samples(
         k += 1;
     }
     report.outside_marks += k;
-    for w in marks.windows(2) {
+    for (segment, w) in marks.windows(2).enumerate() {
         let (a, b) = (w[0], w[1]);
         let start = k;
         while k < features.len() && features[k].t_s <= b.t_s {
@@ -321,6 +345,15 @@ fn place_samples(
                     y_m: a.y_m,
                     value_ut: f.feature_ut,
                 }));
+                report
+                    .placements
+                    .extend(seg.iter().map(|f| SamplePlacement {
+                        t_s: f.t_s,
+                        segment,
+                        from_m: [a.x_m, a.y_m],
+                        to_m: [a.x_m, a.y_m],
+                        frac: 0.0,
+                    }));
                 report.placed += seg.len();
             }
             continue;
@@ -405,6 +438,13 @@ fn place_samples(
                 x_m,
                 y_m,
                 value_ut: f.feature_ut,
+            });
+            report.placements.push(SamplePlacement {
+                t_s: f.t_s,
+                segment,
+                from_m: [a.x_m, a.y_m],
+                to_m: [b.x_m, b.y_m],
+                frac,
             });
         }
         report.placed += seg.len();

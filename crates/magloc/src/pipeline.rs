@@ -187,6 +187,7 @@ pub fn build_survey_map(
 ) -> Result<SurveyMap> {
     let bar = progress.bar(paths.len() as u64, "survey");
     let mut tracks = Vec::new();
+    let mut placements = Vec::new();
     let mut skipped = Vec::new();
     // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
     let mut step_walks: BTreeMap<String, Vec<StepWalk>> = BTreeMap::new();
@@ -211,8 +212,9 @@ pub fn build_survey_map(
         let mut pdr_cfg = config.navigator.pdr.clone();
         pdr_cfg.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
-            Ok((points, _report)) => {
+            Ok((points, report)) => {
                 tracks.push(points);
+                placements.push(report.placements);
                 if config.step_k_from_survey {
                     let marks = walk.marks.iter().map(|m| (m.t_s, [m.x_m, m.y_m])).collect();
                     step_walks
@@ -238,6 +240,17 @@ pub fn build_survey_map(
             why.join("; ")
         );
     }
+    if config.survey.coregistration.enabled {
+        let (moved, _) = fusion::coreg::coregister(
+            &tracks,
+            &placements,
+            &config.grid,
+            &config.survey.coregistration,
+        )
+        .context("co-registering the survey walks")?;
+        tracks = moved;
+    }
+    drop(placements);
     let (map, build) =
         build_map(&tracks, &config.grid).context("building the map from the survey walks")?;
     let step_k_by_phone = step_walks

@@ -23,7 +23,9 @@
 //! `|α|, |β| ≤ min(max_shift_m, max_shift_chord · chord)`, first along then across the
 //! chord. All groups are corrected against maps of the previous round's positions, for
 //! [`CoregConfig::iterations`] rounds; each round searches the total displacement from
-//! the original placement, so the prior holds it near the marks' interpolation.
+//! the original placement, so the prior holds it near the marks' interpolation. A segment
+//! moves only when that lowers `J` by [`CoregConfig::min_gain`] against not moving, and a
+//! walk only when the others' map explains [`CoregConfig::min_explained`] of its field.
 //!
 //! ```
 //! use fusion::coreg::{coregister, CoregConfig};
@@ -104,6 +106,10 @@ pub struct CoregConfig {
     /// ([`explained_fraction`]): where the walks disagree at their marks (the map
     /// explains little), the search would fit noise. Default 0.3.
     pub min_explained: f64,
+    /// A segment is moved only when the displacement lowers `J` by at least this much
+    /// against none (`J` is twice a negative log-likelihood, so 2 is Akaike's penalty
+    /// for one parameter): keeps walks that already agree where they are. Default 2.
+    pub min_gain: f64,
 }
 
 impl Default for CoregConfig {
@@ -121,6 +127,7 @@ impl Default for CoregConfig {
             min_covered: 0.6,
             min_samples: 10,
             min_explained: 0.3,
+            min_gain: 2.0,
         }
     }
 }
@@ -321,11 +328,17 @@ fn walk_shifts(
             } else {
                 0.0
             };
-            let (_, a) = search(b_start, true);
-            let b = if config.cross_track {
-                search(a, false).1
+            let (j_a, a) = search(b_start, true);
+            let (j_ab, b) = if config.cross_track {
+                search(a, false)
             } else {
-                0.0
+                (j_a, 0.0)
+            };
+            // A displacement must beat none by `min_gain` (a model-selection penalty).
+            let (a, b) = if objective(0.0, 0.0) - j_ab >= config.min_gain {
+                (a, b)
+            } else {
+                (0.0, 0.0)
             };
             let (c, _, _) = segment_cost(map, seg, points, placements, a, b);
             Some((a, b, if cost0 > 0.0 { c / cost0 } else { 1.0 }))
@@ -620,7 +633,7 @@ mod tests {
         assert!(report.searched >= 20, "{} searched", report.searched);
         let after = mean_error(&moved, &truth);
         // The found displacements point the right way where the distortion is large.
-        let (mut large, mut right_way) = (0, 0);
+        let (mut large, mut right_way, mut wrong_way) = (0, 0, 0);
         for s in &report.shifts {
             let k = s.segment * 120 + 60;
             let sign = if s.walk % 2 == 1 { -1.0 } else { 1.0 };
@@ -628,11 +641,12 @@ mod tests {
             if true_m.abs() > 0.5 {
                 large += 1;
                 right_way += usize::from(s.along_m * true_m > 0.0);
+                wrong_way += usize::from(s.along_m * true_m < 0.0);
             }
         }
         assert!(
-            large >= 10 && right_way * 10 >= large * 8,
-            "{right_way} of {large}"
+            large >= 10 && right_way * 10 >= large * 6 && wrong_way * 10 <= large,
+            "{right_way} right and {wrong_way} wrong of {large}"
         );
         assert!(after < 0.85 * before, "mean error {before} m → {after} m");
         // Values and order kept; samples stay on their chord (no cross-track search).

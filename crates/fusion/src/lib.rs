@@ -16,7 +16,9 @@
 //!   hold's axes), prepared once for many walks on one map ([`Navigator::on`],
 //!   [`run_on`]).
 //! - [`survey`]: survey walks to map samples (eq. 10 features, eq. 11 or distance
-//!   interpolation between marks), for `mag_map::build_map`.
+//!   interpolation between marks), for `mag_map::build_map`; [`coreg`]: those samples
+//!   moved between their marks to agree with the map of the other survey walks (an
+//!   option, off by default).
 //! - [`NavigatorConfig`]: plain serde structs with the paper's defaults.
 //! - Beyond the paper, aids of the closed loop, each a field of [`IntegrationConfig`]:
 //!   heading fixes from the matches' rotation, the walkable-area constraint

@@ -310,7 +310,7 @@ fn main() -> Result<()> {
     let tracks: Vec<Vec<SurveyPoint>> = walks.iter().map(|p| p.points.clone()).collect();
     let placements: Vec<Vec<SamplePlacement>> =
         walks.iter().map(|p| p.placements.clone()).collect();
-    let (_, report) = coregister(&tracks, &placements, &config.grid, &coreg)?;
+    let (moved, report) = coregister(&tracks, &placements, &config.grid, &coreg)?;
     println!(
         "coregister: {:.2} s, {} maps, {} of {} segments searched",
         t0.elapsed().as_secs_f64(),
@@ -318,6 +318,39 @@ fn main() -> Result<()> {
         report.searched,
         report.segments
     );
+    // Synthetic logs carry dense truth: the samples' position error before and after.
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for (w, p) in walks.iter().enumerate() {
+        let truth = &p.walk.truth;
+        if truth.len() < 5 * p.walk.marks.len().max(2) {
+            continue;
+        }
+        for (k, pl) in p.placements.iter().enumerate() {
+            let i = truth.partition_point(|t| t.t_s <= pl.t_s);
+            let (Some(a), Some(b)) = (i.checked_sub(1).and_then(|j| truth.get(j)), truth.get(i))
+            else {
+                continue;
+            };
+            let u = if b.t_s > a.t_s {
+                (pl.t_s - a.t_s) / (b.t_s - a.t_s)
+            } else {
+                0.0
+            };
+            let (x, y) = (a.x_m + u * (b.x_m - a.x_m), a.y_m + u * (b.y_m - a.y_m));
+            before.push((p.points[k].x_m - x).hypot(p.points[k].y_m - y));
+            after.push((moved[w][k].x_m - x).hypot(moved[w][k].y_m - y));
+        }
+    }
+    if !before.is_empty() {
+        println!(
+            "dense truth: sample position error m, placed:        {}",
+            quantiles(before)
+        );
+        println!(
+            "dense truth: sample position error m, co-registered: {}",
+            quantiles(after)
+        );
+    }
     Ok(())
 }
 

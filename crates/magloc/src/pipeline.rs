@@ -214,7 +214,9 @@ pub fn build_survey_map(
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
             Ok((points, report)) => {
                 tracks.push(points);
-                placements.push(report.placements);
+                if config.survey.coregistration.enabled {
+                    placements.push(report.placements);
+                }
                 if config.step_k_from_survey {
                     let marks = walk.marks.iter().map(|m| (m.t_s, [m.x_m, m.y_m])).collect();
                     step_walks

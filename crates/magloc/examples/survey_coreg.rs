@@ -112,16 +112,23 @@ fn main() -> Result<()> {
     let calibrations = MagCalibrations::default();
     let mut pdr = config.navigator.pdr.clone();
     pdr.mag_bias_ut = [0.0; 3];
-    let place = |walk: &Walk,
-                 marks: &[TrackPoint]|
+    let place_with = |walk: &Walk,
+                      marks: &[TrackPoint],
+                      survey: &fusion::survey::SurveyConfig|
      -> Result<Option<(Vec<SurveyPoint>, Vec<SamplePlacement>)>> {
         Ok(
-            match survey_points(&walk.imu, &walk.mag, marks, &pdr, &config.survey)? {
+            match survey_points(&walk.imu, &walk.mag, marks, &pdr, survey)? {
                 Ok((p, r)) => Some((p, r.placements)),
                 Err(_) => None,
             },
         )
     };
+    let place = |walk: &Walk, marks: &[TrackPoint]| place_with(walk, marks, &config.survey);
+    let mut track_survey = config.survey.clone();
+    track_survey.interpolation = fusion::survey::Interpolation::Track;
+    // Leave-one-mark-out, distance against track placement of the merged segment, and
+    // the one of the two the others' map prefers: (turn, distance, track, picked).
+    let mut lomo_pick: Vec<(f64, f64, f64, f64)> = Vec::new();
     let mut walks: Vec<Placed> = Vec::new();
     for path in &logs {
         let mut walk = match load_walk(path, format, &opts) {
@@ -211,6 +218,22 @@ fn main() -> Result<()> {
                 .to_degrees();
                 let turn = ((turn + 180.0).rem_euclid(360.0) - 180.0).abs();
                 lomo.push((turn, err(&pts[k]), err(&moved[k]), err(&moved_along[k])));
+                if let Some((tp, tpl)) = place_with(&p.walk, &without, &track_survey)? {
+                    if tp.len() == pts.len() {
+                        let seg_cost = |q: &[SurveyPoint]| {
+                            let (qs, ps): (Vec<SurveyPoint>, Vec<SamplePlacement>) = q
+                                .iter()
+                                .zip(&tpl)
+                                .filter(|(_, l)| l.segment == i - 1)
+                                .map(|(a, l)| (*a, *l))
+                                .unzip();
+                            demeaned_cost(&map, &qs, &ps).0
+                        };
+                        let (cd, ct) = (seg_cost(&pts), seg_cost(&tp));
+                        let (ed, et) = (err(&pts[k]), err(&tp[k]));
+                        lomo_pick.push((turn, ed, et, if ct < cd { et } else { ed }));
+                    }
+                }
             }
             // Mark time lag.
             let mut curve = Vec::new();
@@ -275,6 +298,25 @@ fn main() -> Result<()> {
         let better = sel.iter().filter(|e| e.3 < e.1 - 0.1).count();
         let worse = sel.iter().filter(|e| e.3 > e.1 + 0.1).count();
         println!("  along only better by > 0.1 m: {better}, worse: {worse}");
+    }
+    for (label, lo, hi) in [
+        ("straight through (turn < 20°)", 0.0, 20.0),
+        ("turning (≥ 45°)", 45.0, 181.0),
+    ] {
+        let sel: Vec<&(f64, f64, f64, f64)> =
+            lomo_pick.iter().filter(|e| e.0 >= lo && e.0 < hi).collect();
+        let mean = |f: &dyn Fn(&(f64, f64, f64, f64)) -> f64| {
+            sel.iter().map(|e| f(e)).sum::<f64>() / sel.len().max(1) as f64
+        };
+        println!(
+            "leave-one-mark-out, {label}, {} marks: mean error distance {:.2}, track {:.2}, \
+             the one the others' map prefers {:.2}, the better of the two {:.2}",
+            sel.len(),
+            mean(&|e| e.1),
+            mean(&|e| e.2),
+            mean(&|e| e.3),
+            mean(&|e| e.1.min(e.2))
+        );
     }
     // Lag: cost relative to τ = 0, pooled (median over walks) and per-walk best.
     let zero = lags.iter().position(|&t| t == 0.0).unwrap_or(0);

@@ -31,6 +31,9 @@ use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations, Wal
 use magloc::pipeline::PipelineConfig;
 use sensor_log::Format;
 
+/// Per left-out mark: the turn at it (degrees) and three errors, metres.
+type MarkErrors = (f64, f64, f64, f64);
+
 fn quantiles(mut v: Vec<f64>) -> String {
     v.retain(|x| x.is_finite());
     if v.is_empty() {
@@ -128,7 +131,7 @@ fn main() -> Result<()> {
     track_survey.interpolation = fusion::survey::Interpolation::Track;
     // Leave-one-mark-out, distance against track placement of the merged segment, and
     // the one of the two the others' map prefers: (turn, distance, track, picked).
-    let mut lomo_pick: Vec<(f64, f64, f64, f64)> = Vec::new();
+    let mut lomo_pick: Vec<MarkErrors> = Vec::new();
     let mut walks: Vec<Placed> = Vec::new();
     for path in &logs {
         let mut walk = match load_walk(path, format, &opts) {
@@ -156,7 +159,7 @@ fn main() -> Result<()> {
     println!("{n} walks, {groups} groups");
     let (mut along, mut cross, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
     // Leave-one-mark-out: (turn deg, error before, error after, error after along only).
-    let mut lomo: Vec<(f64, f64, f64, f64)> = Vec::new();
+    let mut lomo: Vec<MarkErrors> = Vec::new();
     let lags: Vec<f64> = (-8..=8).map(|k| k as f64 * 0.25).collect();
     let mut lag_curves: Vec<Vec<f64>> = Vec::new();
     let mut along_only = coreg.clone();
@@ -280,8 +283,7 @@ fn main() -> Result<()> {
         ("straight through (turn < 20°)", 0.0, 20.0),
         ("turning (≥ 45°)", 45.0, 181.0),
     ] {
-        let sel: Vec<&(f64, f64, f64, f64)> =
-            lomo.iter().filter(|e| e.0 >= lo && e.0 < hi).collect();
+        let sel: Vec<&MarkErrors> = lomo.iter().filter(|e| e.0 >= lo && e.0 < hi).collect();
         println!("leave-one-mark-out, {label}:");
         println!(
             "  placed:        {}",
@@ -303,9 +305,8 @@ fn main() -> Result<()> {
         ("straight through (turn < 20°)", 0.0, 20.0),
         ("turning (≥ 45°)", 45.0, 181.0),
     ] {
-        let sel: Vec<&(f64, f64, f64, f64)> =
-            lomo_pick.iter().filter(|e| e.0 >= lo && e.0 < hi).collect();
-        let mean = |f: &dyn Fn(&(f64, f64, f64, f64)) -> f64| {
+        let sel: Vec<&MarkErrors> = lomo_pick.iter().filter(|e| e.0 >= lo && e.0 < hi).collect();
+        let mean = |f: &dyn Fn(&MarkErrors) -> f64| {
             sel.iter().map(|e| f(e)).sum::<f64>() / sel.len().max(1) as f64
         };
         println!(

@@ -112,6 +112,19 @@ pub struct MatcherConfig {
     /// `(scale_prior_residual_ut / scale_prior_sigma)² (ln s)²` to eq. 17. Default 2.0
     /// (the RMS residual at the true placement on the IPIN survey maps is 1.5-3.5 µT).
     pub scale_prior_residual_ut: f64,
+    /// Relative weights `[w_h, w_v]` of the two feature channels. Normalised to mean 1
+    /// (`w_c' = 2 w_c / (w_h + w_v)`), they weigh each channel's squared residual in
+    /// eq. 17 and everything derived from it: `H` and the gradient (eqs. 22-23), the
+    /// coarse search's and the runner-up's mean costs, the contrast ring, `SSR = Σ w_c'
+    /// r_c²` and `SST = Σ_c w_c' SST_c` of the explained fraction, the RMS residual
+    /// `√(SSR / 2n)` (still µT: a weighted RMS), `σ² = SSR / (2n - P)` of the
+    /// covariance (weighted least squares: right when `w_c ∝ 1/σ_c²`), hence the
+    /// significance test, and the profile's RMS variation
+    /// ([`MatcherConfig::min_profile_std_ut`]). With Huber the threshold applies to the
+    /// raw residual and the loss is weighted. For a map whose m_h is less repeatable
+    /// than its m_v, `w_h < w_v`. Default `[1, 1]`: every channel alike (bit for bit
+    /// the unweighted matcher).
+    pub channel_weights: [f64; 2],
     /// Fewest usable (finite) points to attempt a match. Default 20.
     pub min_points: usize,
     /// Smallest fraction of the usable points that must fall on covered map cells at
@@ -204,6 +217,7 @@ impl Default for MatcherConfig {
             estimate_scale: false,
             scale_prior_sigma: 0.05,
             scale_prior_residual_ut: 2.0,
+            channel_weights: [1.0, 1.0],
             min_points: 20,
             min_covered_fraction: 0.8,
             min_profile_std_ut: 1.0,
@@ -258,6 +272,10 @@ impl MatcherConfig {
         }
         if !(0.0..=1.0).contains(&self.min_covered_fraction) {
             return bad("min_covered_fraction must be in [0, 1]");
+        }
+        let [wh, wv] = self.channel_weights;
+        if !(wh >= 0.0 && wv >= 0.0 && (wh + wv).is_finite() && wh + wv > 0.0) {
+            return bad("channel_weights must be finite, non-negative and not both zero");
         }
         if !(self.min_explained_fraction <= 1.0) {
             return bad("min_explained_fraction must be at most 1");
@@ -400,7 +418,8 @@ pub struct Match {
     /// Eq. 17 at the optimum (Huber-weighted when enabled) over the covered points, µT²
     /// (plus the prior term of [`MatcherConfig::estimate_scale`] when it is on).
     pub cost: f64,
-    /// RMS of the per-channel residuals at the optimum, µT.
+    /// RMS of the per-channel residuals at the optimum, µT (weighted by the normalised
+    /// [`MatcherConfig::channel_weights`]).
     pub rms_residual_ut: f64,
     /// Accepted GN/LM steps, all levels together.
     pub iterations: usize,
@@ -414,7 +433,8 @@ pub struct Match {
     pub position_covariance_m2: Matrix2<f64>,
     /// Fraction of the usable points on covered cells at the optimum.
     pub covered_fraction: f64,
-    /// `1 - SSR / SST` at the optimum.
+    /// `1 - SSR / SST` at the optimum (both sums channel-weighted,
+    /// [`MatcherConfig::channel_weights`]).
     pub explained_fraction: f64,
     /// RMS variation of the measured profile about its mean, µT.
     pub profile_std_ut: f64,
@@ -540,16 +560,21 @@ pub struct Matcher {
     rel_m: Vec<[f64; 2]>,
     /// Their features, µT.
     feat_ut: Vec<[f64; 2]>,
+    /// [`MatcherConfig::channel_weights`] normalised to mean 1.
+    weights: [f64; 2],
 }
 
 impl Matcher {
     /// A matcher; fails on an invalid configuration.
     pub fn new(config: MatcherConfig) -> Result<Self, MmError> {
         config.validate()?;
+        let [wh, wv] = config.channel_weights;
+        let norm = 2.0 / (wh + wv);
         Ok(Self {
             config,
             rel_m: Vec::new(),
             feat_ut: Vec::new(),
+            weights: [wh * norm, wv * norm],
         })
     }
 
@@ -1011,6 +1036,7 @@ impl Matcher {
         let stride = stride.max(1);
         let to_visit = self.rel_m.len().div_ceil(stride) as f64;
         let can_give_up = !self.config.estimate_offset && give_up_at < f64::INFINITY;
+        let w = self.weights;
         for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride) {
             if can_give_up && visited % 8 == 0 && sum_r2 / to_visit >= give_up_at {
                 return (f64::INFINITY, 0.0, [0.0; 2]);
@@ -1025,7 +1051,8 @@ impl Matcher {
                 let r1 = m[1] - f64::from(s.value[1]);
                 sum_r[0] += r0;
                 sum_r[1] += r1;
-                sum_r2 += r0 * r0 + r1 * r1;
+                // Channel weights (`1.0 * x == x` exactly with the default).
+                sum_r2 += w[0] * (r0 * r0) + w[1] * (r1 * r1);
                 used += 1;
             }
         }
@@ -1035,7 +1062,7 @@ impl Matcher {
         let k = used as f64;
         let mean_r = [sum_r[0] / k, sum_r[1] / k];
         let cost = if self.config.estimate_offset {
-            sum_r2 - k * (mean_r[0] * mean_r[0] + mean_r[1] * mean_r[1])
+            sum_r2 - k * (w[0] * (mean_r[0] * mean_r[0]) + w[1] * (mean_r[1] * mean_r[1]))
         } else {
             sum_r2
         };
@@ -1233,7 +1260,10 @@ impl Matcher {
         let ss: f64 = self
             .feat_ut
             .iter()
-            .map(|f| (f[0] - mean[0]).powi(2) + (f[1] - mean[1]).powi(2))
+            .map(|f| {
+                self.weights[0] * (f[0] - mean[0]).powi(2)
+                    + self.weights[1] * (f[1] - mean[1]).powi(2)
+            })
             .sum();
         (ss / (2 * n) as f64).sqrt()
     }
@@ -1286,6 +1316,7 @@ impl Matcher {
         let cx = xi[0] + centre[0];
         let cy = xi[1] + centre[1];
         let huber = self.config.huber_delta_ut;
+        let cw = self.weights;
         let mut e = Eval {
             h: SMatrix::<f64, P, P>::zeros(),
             g: SVector::<f64, P>::zeros(),
@@ -1346,6 +1377,9 @@ impl Matcher {
                         }
                         _ => (1.0, r * r),
                     };
+                    // The channel's weight (exact no-op at the default 1).
+                    let wc = cw[ch];
+                    let w = wc * w;
                     // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
                     for a in 0..P {
                         let wja = w * j[a];
@@ -1354,9 +1388,9 @@ impl Matcher {
                         }
                         e.g[a] += wja * r;
                     }
-                    e.cost += rho;
+                    e.cost += wc * rho;
                     if FULL && HUBER {
-                        e.ssr += r * r;
+                        e.ssr += wc * (r * r);
                     }
                     if FULL {
                         sum_m[ch] += m[ch];
@@ -1383,7 +1417,7 @@ impl Matcher {
         if FULL && e.n_used > 0 {
             let k = e.n_used as f64;
             for ch in 0..2 {
-                e.sst += (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);
+                e.sst += cw[ch] * (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);
             }
         }
         e

@@ -125,6 +125,15 @@ pub struct MatcherConfig {
     /// than its m_v, `w_h < w_v`. Default `[1, 1]`: every channel alike (bit for bit
     /// the unweighted matcher).
     pub channel_weights: [f64; 2],
+    /// Covariance from each channel's own residual variance: the sandwich
+    /// `A⁻¹ B A⁻¹` with `A = H = Σ_c w_c' H_c` and `B = Σ_c w_c'² s_c² H_c` (`H_c` the
+    /// channel's part of eq. 23 without its weight, `s_c² = 2 SSR_c / (2n - P)` its
+    /// residual variance; the scale prior's part of `H` enters `B` times the pooled
+    /// `σ²`), instead of `σ² H⁻¹` with one pooled `σ²`. Right whatever the weights (the
+    /// pooled form is only when `w_c ∝ 1/σ_c²`), and the same as the pooled form when
+    /// both channels fit equally well. Affects [`Match::covariance`] and everything
+    /// built on it (the `Uncertain`, significance and jump tests). Default `false`.
+    pub channel_sandwich_covariance: bool,
     /// Fewest usable (finite) points to attempt a match. Default 20.
     pub min_points: usize,
     /// Smallest fraction of the usable points that must fall on covered map cells at
@@ -218,6 +227,7 @@ impl Default for MatcherConfig {
             scale_prior_sigma: 0.05,
             scale_prior_residual_ut: 2.0,
             channel_weights: [1.0, 1.0],
+            channel_sandwich_covariance: false,
             min_points: 20,
             min_covered_fraction: 0.8,
             min_profile_std_ut: 1.0,
@@ -480,6 +490,11 @@ struct Eval<const P: usize> {
     /// Sum of squared deviations of the used measured features from their mean, µT²
     /// (only from a full [`Matcher::evaluate`]).
     sst: f64,
+    /// Per channel: plain sum of squared residuals and the unweighted part of `H`
+    /// (only from a full [`Matcher::evaluate`] with
+    /// [`MatcherConfig::channel_sandwich_covariance`]).
+    ssr_ch: [f64; 2],
+    h_ch: [SMatrix<f64, P, P>; 2],
     n_used: usize,
 }
 
@@ -1185,7 +1200,18 @@ impl Matcher {
         // σ² from the residual (plain SSR, also with Huber: conservative).
         let dof = n_res.saturating_sub(P).max(1);
         let sigma2 = fin.ssr / dof as f64;
-        let cov = h_inv * sigma2;
+        let cov = if cfg.channel_sandwich_covariance {
+            // A⁻¹ B A⁻¹ with per-channel residual variances (eq. 23 split by channel).
+            let w = self.weights;
+            let s2 = |c: usize| 2.0 * fin.ssr_ch[c] / dof as f64;
+            let data = fin.h_ch[0] * w[0] + fin.h_ch[1] * w[1];
+            let b = fin.h_ch[0] * (w[0] * w[0] * s2(0))
+                + fin.h_ch[1] * (w[1] * w[1] * s2(1))
+                + (fin.h - data) * sigma2;
+            h_inv * b * h_inv
+        } else {
+            h_inv * sigma2
+        };
         out.covariance = Matrix3::from_fn(|i, j| cov[(i, j)]);
         out.position_covariance_m2 = Matrix2::from_fn(|i, j| cov[(i, j)]);
         if !converged {
@@ -1317,12 +1343,15 @@ impl Matcher {
         let cy = xi[1] + centre[1];
         let huber = self.config.huber_delta_ut;
         let cw = self.weights;
+        let sandwich = self.config.channel_sandwich_covariance;
         let mut e = Eval {
             h: SMatrix::<f64, P, P>::zeros(),
             g: SVector::<f64, P>::zeros(),
             cost: 0.0,
             ssr: 0.0,
             sst: 0.0,
+            ssr_ch: [0.0; 2],
+            h_ch: [SMatrix::<f64, P, P>::zeros(); 2],
             n_used: 0,
         };
         let mut sum_m = [0.0; 2];
@@ -1379,6 +1408,7 @@ impl Matcher {
                     };
                     // The channel's weight (exact no-op at the default 1).
                     let wc = cw[ch];
+                    let w_huber = w;
                     let w = wc * w;
                     // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
                     for a in 0..P {
@@ -1387,6 +1417,15 @@ impl Matcher {
                             e.h[(a, b)] += wja * j[b];
                         }
                         e.g[a] += wja * r;
+                    }
+                    if FULL && sandwich {
+                        for a in 0..P {
+                            let wja = w_huber * j[a];
+                            for b in 0..=a {
+                                e.h_ch[ch][(a, b)] += wja * j[b];
+                            }
+                        }
+                        e.ssr_ch[ch] += r * r;
                     }
                     e.cost += wc * rho;
                     if FULL && HUBER {
@@ -1401,6 +1440,11 @@ impl Matcher {
             }
         }
         e.h.fill_upper_triangle_with_lower_triangle();
+        if FULL && sandwich {
+            for h in &mut e.h_ch {
+                h.fill_upper_triangle_with_lower_triangle();
+            }
+        }
         if !HUBER {
             // r * r summed in the same order as the cost's rho = r * r.
             e.ssr = e.cost;

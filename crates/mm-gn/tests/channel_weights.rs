@@ -180,3 +180,80 @@ fn invalid_weights_are_refused() {
     }
     assert!(Matcher::new(weighted([0.0, 3.0])).is_ok());
 }
+
+/// Mean squared Mahalanobis error of the matched newest point under the match's own
+/// position covariance, over cases on a map whose m_h carries strong gradients and is
+/// measured with 1 µT noise while m_v is weak and measured with 0.1 µT: the pooled `σ²`
+/// of both channels understates the noise of the channel that locates the sequence.
+fn calibration(sandwich: bool) -> f64 {
+    let field = Field::random(3200);
+    let res = 0.1;
+    let n = (common::MAP_SIZE_M / res).round() as usize + 1;
+    let value = |x: f64, y: f64| {
+        let m = field.eval(x, y);
+        [
+            common::BASE_UT[0] + 2.0 * (m[0] - common::BASE_UT[0]),
+            common::BASE_UT[1] + 0.3 * (m[1] - common::BASE_UT[1]),
+        ]
+    };
+    let map = MagMap::from_fn(0.0, 0.0, res, n, n, |x, y| {
+        let v = value(x, y);
+        [v[0] as f32, v[1] as f32]
+    })
+    .unwrap();
+    let levels = common::pyramid(&map, 5);
+    let mut matcher = Matcher::new(MatcherConfig {
+        channel_sandwich_covariance: sandwich,
+        max_rms_residual_ut: 10.0,
+        ..MatcherConfig::default()
+    })
+    .unwrap();
+    let mut rng = common::rng(31);
+    let noise = [
+        Normal::new(0.0, 1.0).unwrap(),
+        Normal::new(0.0, 0.1).unwrap(),
+    ];
+    let (mut sum, mut used) = (0.0, 0usize);
+    for _ in 0..common::cases(60) {
+        let track = common::walk(&mut rng, 7.0, 0.1, 10.0, common::MAP_SIZE_M - 10.0);
+        let q = *track.last().unwrap();
+        let shift = [rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)];
+        let (mut pts, mut feats) = (Vec::new(), Vec::new());
+        for p in &track {
+            let v = value(p[0], p[1]);
+            feats.push([
+                v[0] + noise[0].sample(&mut rng),
+                v[1] + noise[1].sample(&mut rng),
+            ]);
+            pts.push([p[0] - shift[0], p[1] - shift[1]]);
+        }
+        let m = matcher
+            .match_points(&levels, &pts, &feats, Some(&Prior::isotropic(1.0)))
+            .unwrap();
+        let e = nalgebra::Vector2::new(m.position_m[0] - q[0], m.position_m[1] - q[1]);
+        let Some(inv) = m.position_covariance_m2.try_inverse() else {
+            continue;
+        };
+        if e.norm() < 0.5 {
+            sum += (e.transpose() * inv * e)[(0, 0)];
+            used += 1;
+        }
+    }
+    assert!(used > common::cases(60) / 2, "{used} usable cases");
+    sum / used as f64
+}
+
+#[test]
+fn the_sandwich_covariance_follows_each_channels_own_noise() {
+    let (pooled, sandwich) = (calibration(false), calibration(true));
+    eprintln!("mean squared Mahalanobis error: pooled {pooled:.2}, sandwich {sandwich:.2}");
+    // Two position dimensions: a calibrated covariance gives about 2.
+    assert!(
+        (1.2..3.2).contains(&sandwich),
+        "sandwich {sandwich:.2} (pooled {pooled:.2})"
+    );
+    assert!(
+        pooled > 1.4 * sandwich,
+        "pooled {pooled:.2}, sandwich {sandwich:.2}"
+    );
+}

@@ -1,0 +1,257 @@
+//! Per-channel fit of the closed loop's sequences (`docs/results.md`, `### Channel
+//! weights in the matcher`).
+//!
+//! `cargo run --release -p magloc --example chw_diag -- FORMAT OUT --survey A B ..
+//! --test C D .. [--config FILE]` runs every test walk through the navigator (closed
+//! loop, as `magloc eval`) and, at every closed-loop attempt, takes the sequence just
+//! matched and
+//! - places it at the truth (newest point on the truth, the rotation of the least-squares
+//!   similarity fit onto the truth, no scale): explained fraction `1 - SSR_c/SST_c` and
+//!   RMS residual of each channel alone;
+//! - matches it (isotropic prior `CHW_DIAG_PRIOR_M`, default 1.5 m, at the filter's
+//!   placement) with `MatcherConfig::channel_weights` [1,1], [0.5,1], [0.25,1], [0,1],
+//!   [1,0.5], [1,0]: verdict, error of the newest point, explained fraction; and the
+//!   per-channel explained fractions at the [1,1] match.
+//!
+//! Writes `OUT.csv` (one row per attempt) and prints the distributions.
+use std::io::Write;
+
+use anyhow::Result;
+use fusion::metrics::track_position_at;
+use fusion::{initial_state, merge_inputs, NavMap, Navigator, Solution};
+use mag_map::MagMap;
+use magloc::dataset::load_walk;
+use mm_gn::{Matcher, Prior, Verdict};
+
+#[path = "common/survey_test.rs"]
+mod survey_test;
+use survey_test::{survey_test, SurveyTest};
+
+/// Per channel: `1 - SSR_c / SST_c` and the RMS residual (µT) of `feat` against the map
+/// at `pts` (covered points only).
+fn per_channel(map: &MagMap, pts: &[[f64; 2]], feat: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    let (mut ssr, mut s1, mut s2, mut n) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2], 0usize);
+    for (p, f) in pts.iter().zip(feat) {
+        if let Some(s) = map.sample(p[0], p[1]) {
+            for c in 0..2 {
+                let r = f[c] - f64::from(s.value[c]);
+                ssr[c] += r * r;
+                s1[c] += f[c];
+                s2[c] += f[c] * f[c];
+            }
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return ([f64::NAN; 2], [f64::NAN; 2]);
+    }
+    let k = n as f64;
+    let r2 = |c: usize| 1.0 - ssr[c] / (s2[c] - s1[c] * s1[c] / k);
+    let rms = |c: usize| (ssr[c] / k).sqrt();
+    ([r2(0), r2(1)], [rms(0), rms(1)])
+}
+
+fn pct(v: &mut Vec<f64>, q: f64) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() -> Result<()> {
+    let SurveyTest {
+        format,
+        out,
+        config,
+        opts,
+        calibrations: cal,
+        map,
+        test,
+        ..
+    } = survey_test("chw_diag FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]")?;
+    let prior_m: f64 = std::env::var("CHW_DIAG_PRIOR_M")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1.5);
+    let nav_map = NavMap::new(&map.map, &config.navigator.integration);
+    let levels = nav_map.levels();
+    let weights: [[f64; 2]; 6] = [
+        [1.0, 1.0],
+        [0.5, 1.0],
+        [0.25, 1.0],
+        [0.0, 1.0],
+        [1.0, 0.5],
+        [1.0, 0.0],
+    ];
+    let mut matchers = weights
+        .iter()
+        .map(|&w| {
+            Matcher::new(mm_gn::MatcherConfig {
+                channel_weights: w,
+                ..config.navigator.matcher
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let prior = Prior::isotropic(prior_m);
+    let mut f = std::fs::File::create(out.with_extension("csv"))?;
+    writeln!(
+        f,
+        "log,t_s,r2_h_true,r2_v_true,rms_h_true,rms_v_true,r2_h_match,r2_v_match{}",
+        weights
+            .iter()
+            .map(|w| format!(
+                ",ok_{0}_{1},err_{0}_{1},expl_{0}_{1},reason_{0}_{1}",
+                w[0], w[1]
+            ))
+            .collect::<String>()
+    )?;
+    let mut n_att = 0usize;
+    let (mut d_r2t, mut d_rmst, mut d_r2m) = ([vec![], vec![]], [vec![], vec![]], [vec![], vec![]]);
+    let mut ok = vec![0usize; weights.len()];
+    let mut ok_near = vec![0usize; weights.len()];
+    let mut poor = vec![0usize; weights.len()];
+    let mut d_expl = vec![vec![]; weights.len()];
+    let mut d_err_ok = vec![vec![]; weights.len()];
+    for path in &test {
+        let mut walk = load_walk(path, format, &opts)?;
+        let (bias, _) = cal.bias_for(&walk);
+        walk.remove_mag_bias(bias);
+        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
+            continue;
+        };
+        let mut nav_cfg = config.navigator.clone();
+        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
+        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
+        nav.set_matching(false);
+        let t0 = walk.truth[0].t_s;
+        let mut positioning = false;
+        let mut seen = 0usize;
+        for input in merge_inputs(&walk.imu, &walk.mag) {
+            if !positioning && input.t_s() >= t0 {
+                nav.reset_pose(init.pos_n_m, init.heading_rad)?;
+                nav.set_matching(true);
+                positioning = true;
+            }
+            nav.push(&input)?;
+            let events = nav.events();
+            if events.len() == seen {
+                continue;
+            }
+            let new: Vec<_> = events[seen..].to_vec();
+            seen = events.len();
+            let Some(ev) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
+                continue;
+            };
+            let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+            let seq = nav.closed_sequence();
+            let pts: Vec<[f64; 2]> = seq.iter().map(|q| q.position_m).collect();
+            let feat: Vec<[f64; 2]> = seq
+                .iter()
+                .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
+                .collect();
+            let truth: Option<Vec<[f64; 2]>> = seq
+                .iter()
+                .map(|q| track_position_at(&walk.truth, q.t_s))
+                .collect();
+            let (Some(truth), Some(&c)) = (truth, pts.last()) else {
+                continue;
+            };
+            let tc = truth[truth.len() - 1];
+            n_att += 1;
+            // Chord ratio and the similarity fit about the newest point (complex LS:
+            // z_true - t_c ≈ a (z_seq - c), a = s e^{iφ}).
+            let (dx, dy) = (pts[0][0] - c[0], pts[0][1] - c[1]);
+            let (tx, ty) = (truth[0][0] - tc[0], truth[0][1] - tc[1]);
+            let s_chord = tx.hypot(ty) / dx.hypot(dy);
+            let (mut re, mut im, mut nn) = (0.0f64, 0.0f64, 0.0f64);
+            for (p, t) in pts.iter().zip(&truth) {
+                let (ux, uy) = (p[0] - c[0], p[1] - c[1]);
+                let (vx, vy) = (t[0] - tc[0], t[1] - tc[1]);
+                re += ux * vx + uy * vy;
+                im += ux * vy - uy * vx;
+                nn += ux * ux + uy * uy;
+            }
+            let _ = s_chord;
+            let phi = im.atan2(re);
+            let (sn, cs) = phi.sin_cos();
+            let placed: Vec<[f64; 2]> = pts
+                .iter()
+                .map(|p| {
+                    let (ux, uy) = (p[0] - c[0], p[1] - c[1]);
+                    [cs * ux - sn * uy + tc[0], sn * ux + cs * uy + tc[1]]
+                })
+                .collect();
+            let _ = nn;
+            let (r2t, rmst) = per_channel(&map.map, &placed, &feat);
+            let mut row = String::new();
+            let mut r2m = [f64::NAN; 2];
+            for (i, m) in matchers.iter_mut().enumerate() {
+                let r = m.match_points(levels, &pts, &feat, Some(&prior))?;
+                let err = (r.position_m[0] - tc[0]).hypot(r.position_m[1] - tc[1]);
+                if i == 0 {
+                    let moved: Vec<[f64; 2]> = pts.iter().map(|p| r.transform(*p)).collect();
+                    r2m = per_channel(&map.map, &moved, &feat).0;
+                }
+                let acc = r.verdict.is_accepted();
+                ok[i] += acc as usize;
+                ok_near[i] += (acc && err < 1.5) as usize;
+                poor[i] += (r.verdict == Verdict::Rejected(mm_gn::RejectReason::PoorFit)) as usize;
+                d_expl[i].push(r.explained_fraction);
+                if acc {
+                    d_err_ok[i].push(err);
+                }
+                let reason = match r.verdict {
+                    Verdict::Accepted => "-".to_string(),
+                    Verdict::Rejected(x) => format!("{x:?}"),
+                };
+                row += &format!(
+                    ",{},{:.2},{:.3},{}",
+                    acc as u8, err, r.explained_fraction, reason
+                );
+            }
+            writeln!(
+                f,
+                "{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}{}",
+                walk.name, ev.t_s, r2t[0], r2t[1], rmst[0], rmst[1], r2m[0], r2m[1], row
+            )?;
+            for c in 0..2 {
+                d_r2t[c].push(r2t[c]);
+                d_rmst[c].push(rmst[c]);
+                d_r2m[c].push(r2m[c]);
+            }
+        }
+    }
+    let row = |name: &str, v: &[f64]| {
+        let mut w = v.to_vec();
+        println!(
+            "{name:<28} p10 {:7.3}  p25 {:7.3}  p50 {:7.3}  p75 {:7.3}  p90 {:7.3}",
+            pct(&mut w, 0.1),
+            pct(&mut w, 0.25),
+            pct(&mut w, 0.5),
+            pct(&mut w, 0.75),
+            pct(&mut w, 0.9)
+        );
+    };
+    println!("{n_att} closed-loop attempts with truth");
+    row("R2 m_h at truth", &d_r2t[0]);
+    row("R2 m_v at truth", &d_r2t[1]);
+    row("RMS m_h at truth (uT)", &d_rmst[0]);
+    row("RMS m_v at truth (uT)", &d_rmst[1]);
+    row("R2 m_h at the [1,1] match", &d_r2m[0]);
+    row("R2 m_v at the [1,1] match", &d_r2m[1]);
+    for (i, w) in weights.iter().enumerate() {
+        let mut e = d_err_ok[i].clone();
+        println!(
+            "w {:?}: accepted {} ({} within 1.5 m), PoorFit {}, error of accepted p50 {:.2} m",
+            w,
+            ok[i],
+            ok_near[i],
+            poor[i],
+            pct(&mut e, 0.5)
+        );
+        row("  explained", &d_expl[i]);
+    }
+    Ok(())
+}

@@ -490,12 +490,24 @@ struct Eval<const P: usize> {
     /// Sum of squared deviations of the used measured features from their mean, µT²
     /// (only from a full [`Matcher::evaluate`]).
     sst: f64,
-    /// Per channel: plain sum of squared residuals and the unweighted part of `H`
-    /// (only from a full [`Matcher::evaluate`] with
-    /// [`MatcherConfig::channel_sandwich_covariance`]).
-    ssr_ch: [f64; 2],
-    h_ch: [SMatrix<f64, P, P>; 2],
     n_used: usize,
+}
+
+/// Per channel: plain sum of squared residuals and the channel's part of `H` without its
+/// weight ([`MatcherConfig::channel_sandwich_covariance`]).
+#[derive(Debug, Clone, Copy)]
+struct ChannelSums<const P: usize> {
+    ssr: [f64; 2],
+    h: [SMatrix<f64, P, P>; 2],
+}
+
+impl<const P: usize> ChannelSums<P> {
+    fn zeros() -> Self {
+        Self {
+            ssr: [0.0; 2],
+            h: [SMatrix::<f64, P, P>::zeros(); 2],
+        }
+    }
 }
 
 impl<const P: usize> Eval<P> {
@@ -577,6 +589,9 @@ pub struct Matcher {
     feat_ut: Vec<[f64; 2]>,
     /// [`MatcherConfig::channel_weights`] normalised to mean 1.
     weights: [f64; 2],
+    /// Whether the weights or the per-channel sums are needed at all (otherwise the
+    /// sums are compiled without them: the unweighted matcher's code and cost).
+    weighted: bool,
 }
 
 impl Matcher {
@@ -590,6 +605,7 @@ impl Matcher {
             rel_m: Vec::new(),
             feat_ut: Vec::new(),
             weights: [wh * norm, wv * norm],
+            weighted: wh * norm != 1.0 || wv * norm != 1.0,
         })
     }
 
@@ -1203,10 +1219,11 @@ impl Matcher {
         let cov = if cfg.channel_sandwich_covariance {
             // A⁻¹ B A⁻¹ with per-channel residual variances (eq. 23 split by channel).
             let w = self.weights;
-            let s2 = |c: usize| 2.0 * fin.ssr_ch[c] / dof as f64;
-            let data = fin.h_ch[0] * w[0] + fin.h_ch[1] * w[1];
-            let b = fin.h_ch[0] * (w[0] * w[0] * s2(0))
-                + fin.h_ch[1] * (w[1] * w[1] * s2(1))
+            let cs = self.channel_sums::<P>(map0, out.centre_m, xi);
+            let s2 = |c: usize| 2.0 * cs.ssr[c] / dof as f64;
+            let data = cs.h[0] * w[0] + cs.h[1] * w[1];
+            let b = cs.h[0] * (w[0] * w[0] * s2(0))
+                + cs.h[1] * (w[1] * w[1] * s2(1))
                 + (fin.h - data) * sigma2;
             h_inv * b * h_inv
         } else {
@@ -1306,11 +1323,33 @@ impl Matcher {
     ) -> Eval<P> {
         // Plain least squares compiled on its own: no per-residual branch, and the unit
         // weight multiplies vanish (`1.0 * x == x` exactly: the same sums).
-        if self.config.huber_delta_ut.is_some() {
-            self.evaluate_loss::<P, true, FULL>(map, centre, xi)
-        } else {
-            self.evaluate_loss::<P, false, FULL>(map, centre, xi)
+        let mut none = ChannelSums::zeros();
+        let n = &mut none;
+        match (self.config.huber_delta_ut.is_some(), self.weighted) {
+            (true, true) => self.evaluate_loss::<P, true, FULL, true, false>(map, centre, xi, n),
+            (true, false) => self.evaluate_loss::<P, true, FULL, false, false>(map, centre, xi, n),
+            (false, true) => self.evaluate_loss::<P, false, FULL, true, false>(map, centre, xi, n),
+            (false, false) => {
+                self.evaluate_loss::<P, false, FULL, false, false>(map, centre, xi, n)
+            }
         }
+    }
+
+    /// The per-channel sums at `xi` on `map` (one more pass, only for
+    /// [`MatcherConfig::channel_sandwich_covariance`]).
+    fn channel_sums<const P: usize>(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: &SVector<f64, P>,
+    ) -> ChannelSums<P> {
+        let mut cs = ChannelSums::zeros();
+        if self.config.huber_delta_ut.is_some() {
+            self.evaluate_loss::<P, true, false, true, true>(map, centre, xi, &mut cs);
+        } else {
+            self.evaluate_loss::<P, false, false, true, true>(map, centre, xi, &mut cs);
+        }
+        cs
     }
 
     /// [`Matcher::evaluate`], with the fit statistics when `full`.
@@ -1328,12 +1367,21 @@ impl Matcher {
         }
     }
 
-    /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss.
-    fn evaluate_loss<const P: usize, const HUBER: bool, const FULL: bool>(
+    /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss, with (`WEIGHTED`) or
+    /// without the channel weights and per-channel sums.
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate_loss<
+        const P: usize,
+        const HUBER: bool,
+        const FULL: bool,
+        const WEIGHTED: bool,
+        const SPLIT: bool,
+    >(
         &self,
         map: &MagMap,
         centre: [f64; 2],
         xi: &SVector<f64, P>,
+        split: &mut ChannelSums<P>,
     ) -> Eval<P> {
         let (sin, cos) = xi[2].sin_cos();
         // The scale of the offsets from the centre (`1.0 * x == x` exactly without it).
@@ -1342,16 +1390,14 @@ impl Matcher {
         let cx = xi[0] + centre[0];
         let cy = xi[1] + centre[1];
         let huber = self.config.huber_delta_ut;
-        let cw = self.weights;
-        let sandwich = self.config.channel_sandwich_covariance;
+        // Unit weights compiled away without `WEIGHTED` (`1.0 * x == x` exactly).
+        let cw = if WEIGHTED { self.weights } else { [1.0; 2] };
         let mut e = Eval {
             h: SMatrix::<f64, P, P>::zeros(),
             g: SVector::<f64, P>::zeros(),
             cost: 0.0,
             ssr: 0.0,
             sst: 0.0,
-            ssr_ch: [0.0; 2],
-            h_ch: [SMatrix::<f64, P, P>::zeros(); 2],
             n_used: 0,
         };
         let mut sum_m = [0.0; 2];
@@ -1418,14 +1464,14 @@ impl Matcher {
                         }
                         e.g[a] += wja * r;
                     }
-                    if FULL && sandwich {
+                    if SPLIT {
                         for a in 0..P {
                             let wja = w_huber * j[a];
                             for b in 0..=a {
-                                e.h_ch[ch][(a, b)] += wja * j[b];
+                                split.h[ch][(a, b)] += wja * j[b];
                             }
                         }
-                        e.ssr_ch[ch] += r * r;
+                        split.ssr[ch] += r * r;
                     }
                     e.cost += wc * rho;
                     if FULL && HUBER {
@@ -1440,8 +1486,8 @@ impl Matcher {
             }
         }
         e.h.fill_upper_triangle_with_lower_triangle();
-        if FULL && sandwich {
-            for h in &mut e.h_ch {
+        if SPLIT {
+            for h in &mut split.h {
                 h.fill_upper_triangle_with_lower_triangle();
             }
         }

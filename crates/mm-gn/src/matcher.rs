@@ -436,7 +436,8 @@ pub struct Match {
     /// Passes over the sequence (cost evaluations, including refused LM trials).
     pub evaluations: usize,
     /// Covariance of `xi`, `σ² H⁻¹` with `σ²` from the residual (marginal over the
-    /// offsets and the scale when they are estimated; `H` then holds the scale prior).
+    /// offsets and the scale when they are estimated; `H` then holds the scale prior;
+    /// the sandwich of [`MatcherConfig::channel_sandwich_covariance`] when that is on).
     /// Units m², m·rad, rad².
     pub covariance: Matrix3<f64>,
     /// Covariance of [`Match::position_m`], m² (the shift block of `covariance`).

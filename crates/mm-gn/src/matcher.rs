@@ -112,6 +112,28 @@ pub struct MatcherConfig {
     /// `(scale_prior_residual_ut / scale_prior_sigma)² (ln s)²` to eq. 17. Default 2.0
     /// (the RMS residual at the true placement on the IPIN survey maps is 1.5-3.5 µT).
     pub scale_prior_residual_ut: f64,
+    /// Relative weights `[w_h, w_v]` of the two feature channels. Normalised to mean 1
+    /// (`w_c' = 2 w_c / (w_h + w_v)`), they weigh each channel's squared residual in
+    /// eq. 17 and everything derived from it: `H` and the gradient (eqs. 22-23), the
+    /// coarse search's and the runner-up's mean costs, the contrast ring, `SSR = Σ w_c'
+    /// r_c²` and `SST = Σ_c w_c' SST_c` of the explained fraction, the RMS residual
+    /// `√(SSR / 2n)` (still µT: a weighted RMS), `σ² = SSR / (2n - P)` of the
+    /// covariance (weighted least squares: right when `w_c ∝ 1/σ_c²`), hence the
+    /// significance test, and the profile's RMS variation
+    /// ([`MatcherConfig::min_profile_std_ut`]). With Huber the threshold applies to the
+    /// raw residual and the loss is weighted. For a map whose m_h is less repeatable
+    /// than its m_v, `w_h < w_v`. Default `[1, 1]`: every channel alike (bit for bit
+    /// the unweighted matcher).
+    pub channel_weights: [f64; 2],
+    /// Covariance from each channel's own residual variance: the sandwich
+    /// `A⁻¹ B A⁻¹` with `A = H = Σ_c w_c' H_c` and `B = Σ_c w_c'² s_c² H_c` (`H_c` the
+    /// channel's part of eq. 23 without its weight, `s_c² = 2 SSR_c / (2n - P)` its
+    /// residual variance; the scale prior's part of `H` enters `B` times the pooled
+    /// `σ²`), instead of `σ² H⁻¹` with one pooled `σ²`. Right whatever the weights (the
+    /// pooled form is only when `w_c ∝ 1/σ_c²`), and the same as the pooled form when
+    /// both channels fit equally well. Affects [`Match::covariance`] and everything
+    /// built on it (the `Uncertain`, significance and jump tests). Default `false`.
+    pub channel_sandwich_covariance: bool,
     /// Fewest usable (finite) points to attempt a match. Default 20.
     pub min_points: usize,
     /// Smallest fraction of the usable points that must fall on covered map cells at
@@ -204,6 +226,8 @@ impl Default for MatcherConfig {
             estimate_scale: false,
             scale_prior_sigma: 0.05,
             scale_prior_residual_ut: 2.0,
+            channel_weights: [1.0, 1.0],
+            channel_sandwich_covariance: false,
             min_points: 20,
             min_covered_fraction: 0.8,
             min_profile_std_ut: 1.0,
@@ -258,6 +282,10 @@ impl MatcherConfig {
         }
         if !(0.0..=1.0).contains(&self.min_covered_fraction) {
             return bad("min_covered_fraction must be in [0, 1]");
+        }
+        let [wh, wv] = self.channel_weights;
+        if !(wh >= 0.0 && wv >= 0.0 && (wh + wv).is_finite() && wh + wv > 0.0) {
+            return bad("channel_weights must be finite, non-negative and not both zero");
         }
         if !(self.min_explained_fraction <= 1.0) {
             return bad("min_explained_fraction must be at most 1");
@@ -400,21 +428,24 @@ pub struct Match {
     /// Eq. 17 at the optimum (Huber-weighted when enabled) over the covered points, µT²
     /// (plus the prior term of [`MatcherConfig::estimate_scale`] when it is on).
     pub cost: f64,
-    /// RMS of the per-channel residuals at the optimum, µT.
+    /// RMS of the per-channel residuals at the optimum, µT (weighted by the normalised
+    /// [`MatcherConfig::channel_weights`]).
     pub rms_residual_ut: f64,
     /// Accepted GN/LM steps, all levels together.
     pub iterations: usize,
     /// Passes over the sequence (cost evaluations, including refused LM trials).
     pub evaluations: usize,
     /// Covariance of `xi`, `σ² H⁻¹` with `σ²` from the residual (marginal over the
-    /// offsets and the scale when they are estimated; `H` then holds the scale prior).
+    /// offsets and the scale when they are estimated; `H` then holds the scale prior;
+    /// the sandwich of [`MatcherConfig::channel_sandwich_covariance`] when that is on).
     /// Units m², m·rad, rad².
     pub covariance: Matrix3<f64>,
     /// Covariance of [`Match::position_m`], m² (the shift block of `covariance`).
     pub position_covariance_m2: Matrix2<f64>,
     /// Fraction of the usable points on covered cells at the optimum.
     pub covered_fraction: f64,
-    /// `1 - SSR / SST` at the optimum.
+    /// `1 - SSR / SST` at the optimum (both sums channel-weighted,
+    /// [`MatcherConfig::channel_weights`]).
     pub explained_fraction: f64,
     /// RMS variation of the measured profile about its mean, µT.
     pub profile_std_ut: f64,
@@ -461,6 +492,23 @@ struct Eval<const P: usize> {
     /// (only from a full [`Matcher::evaluate`]).
     sst: f64,
     n_used: usize,
+}
+
+/// Per channel: plain sum of squared residuals and the channel's part of `H` without its
+/// weight ([`MatcherConfig::channel_sandwich_covariance`]).
+#[derive(Debug, Clone, Copy)]
+struct ChannelSums<const P: usize> {
+    ssr: [f64; 2],
+    h: [SMatrix<f64, P, P>; 2],
+}
+
+impl<const P: usize> ChannelSums<P> {
+    fn zeros() -> Self {
+        Self {
+            ssr: [0.0; 2],
+            h: [SMatrix::<f64, P, P>::zeros(); 2],
+        }
+    }
 }
 
 impl<const P: usize> Eval<P> {
@@ -540,16 +588,25 @@ pub struct Matcher {
     rel_m: Vec<[f64; 2]>,
     /// Their features, µT.
     feat_ut: Vec<[f64; 2]>,
+    /// [`MatcherConfig::channel_weights`] normalised to mean 1.
+    weights: [f64; 2],
+    /// Whether the weights or the per-channel sums are needed at all (otherwise the
+    /// sums are compiled without them: the unweighted matcher's code and cost).
+    weighted: bool,
 }
 
 impl Matcher {
     /// A matcher; fails on an invalid configuration.
     pub fn new(config: MatcherConfig) -> Result<Self, MmError> {
         config.validate()?;
+        let [wh, wv] = config.channel_weights;
+        let norm = 2.0 / (wh + wv);
         Ok(Self {
             config,
             rel_m: Vec::new(),
             feat_ut: Vec::new(),
+            weights: [wh * norm, wv * norm],
+            weighted: wh * norm != 1.0 || wv * norm != 1.0,
         })
     }
 
@@ -1011,6 +1068,7 @@ impl Matcher {
         let stride = stride.max(1);
         let to_visit = self.rel_m.len().div_ceil(stride) as f64;
         let can_give_up = !self.config.estimate_offset && give_up_at < f64::INFINITY;
+        let w = self.weights;
         for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride) {
             if can_give_up && visited % 8 == 0 && sum_r2 / to_visit >= give_up_at {
                 return (f64::INFINITY, 0.0, [0.0; 2]);
@@ -1025,7 +1083,8 @@ impl Matcher {
                 let r1 = m[1] - f64::from(s.value[1]);
                 sum_r[0] += r0;
                 sum_r[1] += r1;
-                sum_r2 += r0 * r0 + r1 * r1;
+                // Channel weights (`1.0 * x == x` exactly with the default).
+                sum_r2 += w[0] * (r0 * r0) + w[1] * (r1 * r1);
                 used += 1;
             }
         }
@@ -1035,7 +1094,7 @@ impl Matcher {
         let k = used as f64;
         let mean_r = [sum_r[0] / k, sum_r[1] / k];
         let cost = if self.config.estimate_offset {
-            sum_r2 - k * (mean_r[0] * mean_r[0] + mean_r[1] * mean_r[1])
+            sum_r2 - k * (w[0] * (mean_r[0] * mean_r[0]) + w[1] * (mean_r[1] * mean_r[1]))
         } else {
             sum_r2
         };
@@ -1158,7 +1217,19 @@ impl Matcher {
         // σ² from the residual (plain SSR, also with Huber: conservative).
         let dof = n_res.saturating_sub(P).max(1);
         let sigma2 = fin.ssr / dof as f64;
-        let cov = h_inv * sigma2;
+        let cov = if cfg.channel_sandwich_covariance {
+            // A⁻¹ B A⁻¹ with per-channel residual variances (eq. 23 split by channel).
+            let w = self.weights;
+            let cs = self.channel_sums::<P>(map0, out.centre_m, xi);
+            let s2 = |c: usize| 2.0 * cs.ssr[c] / dof as f64;
+            let data = cs.h[0] * w[0] + cs.h[1] * w[1];
+            let b = cs.h[0] * (w[0] * w[0] * s2(0))
+                + cs.h[1] * (w[1] * w[1] * s2(1))
+                + (fin.h - data) * sigma2;
+            h_inv * b * h_inv
+        } else {
+            h_inv * sigma2
+        };
         out.covariance = Matrix3::from_fn(|i, j| cov[(i, j)]);
         out.position_covariance_m2 = Matrix2::from_fn(|i, j| cov[(i, j)]);
         if !converged {
@@ -1233,7 +1304,10 @@ impl Matcher {
         let ss: f64 = self
             .feat_ut
             .iter()
-            .map(|f| (f[0] - mean[0]).powi(2) + (f[1] - mean[1]).powi(2))
+            .map(|f| {
+                self.weights[0] * (f[0] - mean[0]).powi(2)
+                    + self.weights[1] * (f[1] - mean[1]).powi(2)
+            })
             .sum();
         (ss / (2 * n) as f64).sqrt()
     }
@@ -1250,11 +1324,33 @@ impl Matcher {
     ) -> Eval<P> {
         // Plain least squares compiled on its own: no per-residual branch, and the unit
         // weight multiplies vanish (`1.0 * x == x` exactly: the same sums).
-        if self.config.huber_delta_ut.is_some() {
-            self.evaluate_loss::<P, true, FULL>(map, centre, xi)
-        } else {
-            self.evaluate_loss::<P, false, FULL>(map, centre, xi)
+        let mut none = ChannelSums::zeros();
+        let n = &mut none;
+        match (self.config.huber_delta_ut.is_some(), self.weighted) {
+            (true, true) => self.evaluate_loss::<P, true, FULL, true, false>(map, centre, xi, n),
+            (true, false) => self.evaluate_loss::<P, true, FULL, false, false>(map, centre, xi, n),
+            (false, true) => self.evaluate_loss::<P, false, FULL, true, false>(map, centre, xi, n),
+            (false, false) => {
+                self.evaluate_loss::<P, false, FULL, false, false>(map, centre, xi, n)
+            }
         }
+    }
+
+    /// The per-channel sums at `xi` on `map` (one more pass, only for
+    /// [`MatcherConfig::channel_sandwich_covariance`]).
+    fn channel_sums<const P: usize>(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        xi: &SVector<f64, P>,
+    ) -> ChannelSums<P> {
+        let mut cs = ChannelSums::zeros();
+        if self.config.huber_delta_ut.is_some() {
+            self.evaluate_loss::<P, true, false, true, true>(map, centre, xi, &mut cs);
+        } else {
+            self.evaluate_loss::<P, false, false, true, true>(map, centre, xi, &mut cs);
+        }
+        cs
     }
 
     /// [`Matcher::evaluate`], with the fit statistics when `full`.
@@ -1272,12 +1368,21 @@ impl Matcher {
         }
     }
 
-    /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss.
-    fn evaluate_loss<const P: usize, const HUBER: bool, const FULL: bool>(
+    /// [`Matcher::evaluate`] with (`HUBER`) or without the Huber loss, with (`WEIGHTED`) or
+    /// without the channel weights and per-channel sums.
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate_loss<
+        const P: usize,
+        const HUBER: bool,
+        const FULL: bool,
+        const WEIGHTED: bool,
+        const SPLIT: bool,
+    >(
         &self,
         map: &MagMap,
         centre: [f64; 2],
         xi: &SVector<f64, P>,
+        split: &mut ChannelSums<P>,
     ) -> Eval<P> {
         let (sin, cos) = xi[2].sin_cos();
         // The scale of the offsets from the centre (`1.0 * x == x` exactly without it).
@@ -1286,6 +1391,8 @@ impl Matcher {
         let cx = xi[0] + centre[0];
         let cy = xi[1] + centre[1];
         let huber = self.config.huber_delta_ut;
+        // Unit weights compiled away without `WEIGHTED` (`1.0 * x == x` exactly).
+        let cw = if WEIGHTED { self.weights } else { [1.0; 2] };
         let mut e = Eval {
             h: SMatrix::<f64, P, P>::zeros(),
             g: SVector::<f64, P>::zeros(),
@@ -1346,6 +1453,10 @@ impl Matcher {
                         }
                         _ => (1.0, r * r),
                     };
+                    // The channel's weight (exact no-op at the default 1).
+                    let wc = cw[ch];
+                    let w_huber = w;
+                    let w = wc * w;
                     // Eq. 23 and the sum of eq. 22 (IRLS weight w for Huber).
                     for a in 0..P {
                         let wja = w * j[a];
@@ -1354,9 +1465,18 @@ impl Matcher {
                         }
                         e.g[a] += wja * r;
                     }
-                    e.cost += rho;
+                    if SPLIT {
+                        for a in 0..P {
+                            let wja = w_huber * j[a];
+                            for b in 0..=a {
+                                split.h[ch][(a, b)] += wja * j[b];
+                            }
+                        }
+                        split.ssr[ch] += r * r;
+                    }
+                    e.cost += wc * rho;
                     if FULL && HUBER {
-                        e.ssr += r * r;
+                        e.ssr += wc * (r * r);
                     }
                     if FULL {
                         sum_m[ch] += m[ch];
@@ -1367,6 +1487,11 @@ impl Matcher {
             }
         }
         e.h.fill_upper_triangle_with_lower_triangle();
+        if SPLIT {
+            for h in &mut split.h {
+                h.fill_upper_triangle_with_lower_triangle();
+            }
+        }
         if !HUBER {
             // r * r summed in the same order as the cost's rho = r * r.
             e.ssr = e.cost;
@@ -1383,7 +1508,7 @@ impl Matcher {
         if FULL && e.n_used > 0 {
             let k = e.n_used as f64;
             for ch in 0..2 {
-                e.sst += (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);
+                e.sst += cw[ch] * (sum_m2[ch] - sum_m[ch] * sum_m[ch] / k).max(0.0);
             }
         }
         e

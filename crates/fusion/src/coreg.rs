@@ -75,7 +75,7 @@ pub struct CoregConfig {
     pub enabled: bool,
     /// Number of groups the walks are split into (walk index modulo this); each group is
     /// corrected against the map of the others. Capped at the number of walks (then
-    /// leave-one-walk-out). Default 5.
+    /// leave-one-walk-out); at least 2. Default 5.
     pub groups: usize,
     /// Rounds of correction (each rebuilds the groups' maps from the previous round's
     /// positions). Default 2.
@@ -86,7 +86,8 @@ pub struct CoregConfig {
     /// Largest displacement as a share of the chord (at most 1/π keeps the samples in
     /// order along it). Default 0.3.
     pub max_shift_chord: f64,
-    /// Grid step of the search, metres. Default 0.1.
+    /// Grid step of the search, metres (at least 1 mm, and at most 10 000 steps either
+    /// way). Default 0.1.
     pub step_m: f64,
     /// Prior standard deviation of the displacement halfway between marks, metres.
     /// Default 1.0.
@@ -107,8 +108,12 @@ pub struct CoregConfig {
     /// explains little), the search would fit noise. Default 0.3.
     pub min_explained: f64,
     /// A segment is moved only when the displacement lowers `J` by at least this much
-    /// against none (`J` is twice a negative log-likelihood, so 2 is Akaike's penalty
-    /// for one parameter): keeps walks that already agree where they are. Default 2.
+    /// against none (`J` is twice a negative log-likelihood if each correlation length
+    /// carries one residual of variance `c_ref`, so 2 is Akaike's penalty for one
+    /// parameter; `c` sums both channels, so with independent channels of `c_ref / 2`
+    /// each the data term is half of it; with [`CoregConfig::cross_track`] there are two
+    /// parameters but the same threshold): keeps walks that already agree where they
+    /// are. Default 2.
     pub min_gain: f64,
 }
 
@@ -161,6 +166,9 @@ pub struct CoregReport {
     /// The last round's displacement of every searched segment.
     pub shifts: Vec<SegmentShift>,
 }
+
+/// Most grid steps of the search on either side of zero (see [`CoregConfig::step_m`]).
+const MAX_GRID_STEPS: usize = 10_000;
 
 /// One mark-to-mark segment of a walk: a range of its samples.
 #[derive(Debug, Clone, Copy)]
@@ -297,7 +305,9 @@ fn walk_shifts(
                 .max_shift_m
                 .min(config.max_shift_chord * seg.chord_m)
                 .max(0.0);
-            let n_steps = (limit / step).floor() as i64;
+            // At most MAX_GRID_STEPS steps either way (a huge `max_shift_m` over a tiny
+            // `step_m` would otherwise search for ever).
+            let n_steps = (limit / step).floor().min(MAX_GRID_STEPS as f64) as i64;
             let objective = |a: f64, b: f64| {
                 let (c, _, n) = segment_cost(map, seg, points, placements, a, b);
                 if !searchable(seg, n) {
@@ -443,7 +453,8 @@ pub fn coregister_walk(
 /// Co-registers survey walks (`tracks[w]` placed as `placements[w]` says, e.g. from
 /// [`crate::survey::survey_points`]' report) against each other; returns the moved
 /// samples (same order and values) and what was done. Walks whose placements do not
-/// match their samples in number are left as they are. With [`CoregConfig::enabled`]
+/// match their samples in number are left as they are (still in the others' maps);
+/// walks beyond `placements` too (in every group's map). With [`CoregConfig::enabled`]
 /// false, or fewer than two walks, the samples are returned unchanged.
 pub fn coregister(
     tracks: &[Vec<SurveyPoint>],
@@ -477,8 +488,9 @@ pub fn coregister(
         report.searched = 0;
         for g in 0..groups {
             let members: Vec<usize> = (0..n).filter(|w| w % groups == g).collect();
-            let others: Vec<&[SurveyPoint]> = (0..n)
-                .filter(|w| w % groups != g)
+            // Walks beyond `placements` are in no group: in every group's map.
+            let others: Vec<&[SurveyPoint]> = (0..current.len())
+                .filter(|w| *w >= n || w % groups != g)
                 .map(|w| current[w].as_slice())
                 .filter(|t| !t.is_empty())
                 .collect();
@@ -699,6 +711,49 @@ mod tests {
             .flat_map(|(m, t)| m.iter().zip(t).map(|(a, b)| (a.x_m - b.x_m).abs()))
             .fold(0.0, f64::max);
         assert!(shift < 0.25, "largest move {shift} m");
+    }
+
+    #[test]
+    fn walks_without_placements_stay_but_are_in_the_maps() {
+        // Walk 0 is distorted; walk 1 lies far away; walk 2 (no placements) runs along
+        // walk 0: only its map can correct walk 0.
+        let mut k = 0;
+        let mut speed = || {
+            k += 1;
+            if k % 2 == 0 {
+                0.6
+            } else {
+                -0.6
+            }
+        };
+        let (a, pa, _) = walk(0.0, false, &mut speed);
+        let (b, pb, _) = walk(50.0, false, &mut speed);
+        let (c, _, _) = walk(0.25, true, &mut || 0.0);
+        let config = CoregConfig {
+            enabled: true,
+            ..CoregConfig::default()
+        };
+        let tracks = [a.clone(), b.clone(), c.clone()];
+        let (moved, report) =
+            coregister(&tracks, &[pa.clone(), pb], &GridConfig::default(), &config).unwrap();
+        assert_eq!(moved[2], c, "a walk without placements is not moved");
+        assert_eq!(moved[1], b, "nothing to agree with, nothing moves");
+        assert!(
+            report
+                .shifts
+                .iter()
+                .any(|s| s.walk == 0 && s.along_m != 0.0),
+            "walk 0 not corrected against walk 2: {report:?}"
+        );
+        // Placements that do not match the samples in number: the walk stays.
+        let (moved, _) = coregister(
+            &[a.clone(), c.clone()],
+            &[pa[1..].to_vec(), Vec::new()],
+            &GridConfig::default(),
+            &config,
+        )
+        .unwrap();
+        assert_eq!(moved[0], a);
     }
 
     #[test]

@@ -835,4 +835,62 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn placements_follow_the_placed_samples() {
+        // Walk along x, stand, then walk along y; samples before the first mark; a
+        // detour (same mark, a long walk) that places nothing.
+        let truth = |t: f64| {
+            if t < 4.0 {
+                [t, 0.0]
+            } else if t < 6.0 {
+                [4.0, 0.0]
+            } else if t < 10.0 {
+                [4.0, t - 6.0]
+            } else {
+                [
+                    4.0 + 2.0 * (std::f64::consts::PI * (t - 10.0) / 4.0).sin(),
+                    4.0,
+                ]
+            }
+        };
+        let f = pdr_view(truth, 14.0);
+        let marks = [
+            mark(0.5, truth(0.5)),
+            mark(4.0, truth(4.0)),
+            mark(6.0, truth(6.0)),
+            mark(10.0, truth(10.0)),
+            mark(14.0, truth(14.0)),
+        ];
+        for interpolation in [
+            Interpolation::Time,
+            Interpolation::Distance,
+            Interpolation::Track,
+        ] {
+            let cfg = config(interpolation);
+            let (points, report) = place_samples(&f, &marks, &cfg);
+            assert_eq!(report.standing_segments, 1);
+            assert!(report.in_detours > 0 && report.outside_marks > 0);
+            assert_eq!(report.placements.len(), points.len());
+            assert_eq!(points.len(), report.placed);
+            for (p, pl) in points.iter().zip(&report.placements) {
+                // The sample's own instant and its segment's marks.
+                assert_eq!(f[p.value_ut[0] as usize].t_s, pl.t_s);
+                let (a, b) = (marks[pl.segment], marks[pl.segment + 1]);
+                assert!(a.t_s <= pl.t_s && pl.t_s <= b.t_s, "{pl:?}");
+                assert_eq!((pl.from_m, pl.to_m), ([a.x_m, a.y_m], [b.x_m, b.y_m]));
+                assert!((0.0..=1.0).contains(&pl.frac));
+                if pl.segment == 1 {
+                    assert_eq!(pl.frac, 0.0);
+                }
+                if interpolation != Interpolation::Track {
+                    // On the chord at the recorded fraction.
+                    let x = pl.from_m[0] + pl.frac * (pl.to_m[0] - pl.from_m[0]);
+                    let y = pl.from_m[1] + pl.frac * (pl.to_m[1] - pl.from_m[1]);
+                    assert!((p.x_m - x).hypot(p.y_m - y) < 1e-9, "{p:?} {pl:?}");
+                }
+            }
+            assert!(report.placements.iter().all(|pl| pl.segment < 3));
+        }
+    }
 }

@@ -1591,7 +1591,8 @@ impl Pdr {
         self.dist_since_fix_m = 0.0;
     }
 
-    /// The scale on the step-velocity speed (1 unless `PdrConfig::step_scale_gain` > 0).
+    /// The scale on the step-velocity speed (1 unless `PdrConfig::step_scale_gain` > 0
+    /// or [`Pdr::scale_steps`] changed it).
     pub fn step_scale(&self) -> f64 {
         self.step_scale
     }

@@ -2,12 +2,18 @@
 //! samples are moved between marks, and does that move them towards the truth?
 //! (docs/results.md, `### Survey co-registration`.)
 //!
-//! `cargo run --release -p magloc --example survey_coreg -- FORMAT LOG... [--config FILE]`
+//! `cargo run --release -p magloc --example survey_coreg -- FORMAT LOG... [--config FILE]
+//! [--test PATTERN]`
+//!
+//! With `--test PATTERN` only the held-out check runs: the walks whose name contains
+//! `PATTERN` are compared with the map of the others built with and without
+//! co-registration.
 //!
 //! Every log is placed as `magloc eval` places survey samples
 //! (`fusion::survey::survey_points`, same calibration), the walks are split into the
 //! config's `survey.coregistration.groups` groups (index modulo), and each group is
-//! compared with the map of the others (`mag_map::build_map`, the config's grid). Printed:
+//! compared with the map of the others (`mag_map::build_map`, the config's grid).
+//! Printed (without `--test`):
 //! - the segment search of `fusion::coreg::coregister_walk` (p10 / p50 / p90 / p99 of the
 //!   along / cross displacement and of the cost ratio);
 //! - a leave-one-mark-out check with the marks as truth: each interior mark left out, the

@@ -20,8 +20,9 @@
 //!   estimated jointly (`xi` then has five parameters) for a magnetometer that reads a
 //!   few µT off, and an along-track scale of the sequence about its newest point
 //!   ([`MatcherConfig::estimate_scale`], with a prior on `ln s`) for a walked distance a
-//!   few per cent off (measured: no gain on the real sets, docs/results.md). Buffers are reused: after the first match of a given length nothing is
-//!   allocated.
+//!   few per cent off (`xi` then has four parameters, six with the offsets; measured:
+//!   no gain on the real sets, docs/results.md). Buffers are reused: after the first
+//!   match of a given length nothing is allocated.
 //!
 //! ## Rotation centre: the newest point
 //!

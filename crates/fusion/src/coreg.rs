@@ -2,7 +2,8 @@
 //! with a map of the other walks.
 //!
 //! [`crate::survey`] places a survey sample on the straight line between the two marks
-//! around it, at its fraction of the walked distance (or time). Between marks a few metres
+//! around it, at its fraction of the walked distance (or time; `"track"` interpolation
+//! places it on the PDR track instead, and the displacement below is added to that). Between marks a few metres
 //! apart that fraction is off by up to a metre or so (docs/results.md, "Survey positions
 //! along the PDR track": leave-one-mark-out errors 0.7-1.3 m where the walk goes straight
 //! through the left-out mark). Where walks overlap, the field itself says where a sample

@@ -154,7 +154,8 @@ pub struct SamplePlacement {
     /// The segment's second mark, map metres (equal to `from_m` where the surveyor stood).
     pub to_m: [f64; 2],
     /// The sample's fraction between the marks, 0..=1 (time or distance, as placed; 0
-    /// where the surveyor stood).
+    /// where the surveyor stood). With [`Interpolation::Track`] the sample lies on the
+    /// turned PDR track, not at this fraction of the chord.
     pub frac: f64,
 }
 

@@ -3,10 +3,10 @@
 //!
 //! [`crate::survey`] places a survey sample on the straight line between the two marks
 //! around it, at its fraction of the walked distance (or time; `"track"` interpolation
-//! places it on the PDR track instead, and the displacement below is added to that). Between marks a few metres
-//! apart that fraction is off by up to a metre or so (docs/results.md, "Survey positions
-//! along the PDR track": leave-one-mark-out errors 0.7-1.3 m where the walk goes straight
-//! through the left-out mark). Where walks overlap, the field itself says where a sample
+//! places it on the PDR track instead, and the displacement below is added to that).
+//! Between marks a few metres apart that fraction is off by up to a metre or so
+//! (docs/results.md, "Survey positions along the PDR track": leave-one-mark-out errors
+//! 0.7-1.3 m where the walk goes straight through the left-out mark). Where walks overlap, the field itself says where a sample
 //! was: [`coregister`] splits the walks into [`CoregConfig::groups`] groups, builds the
 //! map of all walks outside a group ([`mag_map::build_map`], the pipeline's grid) and, for
 //! every mark-to-mark segment of a walk in the group, searches a displacement

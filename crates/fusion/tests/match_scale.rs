@@ -1,8 +1,8 @@
 //! `IntegrationConfig::match_scale_gain` with `MatcherConfig::estimate_scale`, end to end:
 //! a simulated walk over an exact synthetic map with the PDR's step length 6 % short
-//! (Weinberg constant × 0.94), and with the right step length. Fed back, the accepted matches' scales lengthen the
-//! steps towards the true ones; without the feedback (and without the PDR's own
-//! adaptation from fixes) the step scale stays 1.
+//! (Weinberg constant × 0.94), and with the right step length. Fed back, the accepted
+//! matches' scales lengthen the steps towards the true ones; without the feedback (and
+//! without the PDR's own adaptation from fixes) the step scale stays 1.
 
 mod common;
 

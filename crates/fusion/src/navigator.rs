@@ -17,7 +17,7 @@
 use std::sync::Arc;
 
 use ins_pdr::ekf::POS;
-use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
+use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, Pdr, PdrConfig, PdrInit};
 use mag_map::{LocalAxes, MagMap, MapPyramid};
 use mm_gn::{
     Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, SeqPoint, Sequence,
@@ -842,8 +842,6 @@ pub struct Navigator {
     /// Position updates of [`IntegrationConfig::coverage_sigma`].
     coverage_updates: u64,
     events: Vec<MatchEvent>,
-    last_ins: Option<NavState>,
-    last_closed: Option<NavState>,
     matched_since_output: bool,
     /// Whether matches are attempted (off during an alignment phase before the start).
     matching: bool,
@@ -1093,8 +1091,6 @@ impl Navigator {
             tracking_attempts: 0,
             coverage_updates: 0,
             events: Vec::new(),
-            last_ins: None,
-            last_closed: None,
             matched_since_output: false,
             matching: true,
             walked_since_match_m: 0.0,
@@ -1270,7 +1266,6 @@ impl Navigator {
                 };
                 let (ins_m, mm_m) = match a {
                     Some(a) => {
-                        self.last_ins = Some(a.state);
                         let ins_m = [a.state.pos_n_m[0], a.state.pos_n_m[1]];
                         let mm_m = if self.open.placed {
                             self.open.placement.apply(ins_m)
@@ -1284,7 +1279,6 @@ impl Navigator {
                     None if open_loop => return Ok(None),
                     None => ([f64::NAN; 2], [f64::NAN; 2]),
                 };
-                self.last_closed = Some(b.state);
                 let matched = std::mem::take(&mut self.matched_since_output);
                 let ic = &self.config.integration;
                 let offset = if self.walked_since_match_m <= ic.output_fix_hold_m {
@@ -1420,20 +1414,22 @@ impl Navigator {
     /// [`IntegrationConfig::axis_hold_sigma_deg`] at a closed-loop step.
     fn axis_hold_step(&mut self) -> Result<(), FusionError> {
         let ic = self.config.integration;
-        let (Some(hold), Some(st)) = (self.axis_hold.as_mut(), self.closed.state()) else {
+        let (Some(hold), Some((pos_n_m, heading_rad))) =
+            (self.axis_hold.as_mut(), self.closed.pose())
+        else {
             return Ok(());
         };
         let target = match (&self.local_axes, self.levels.first()) {
-            (Some(local), Some(map)) => hold.on_step_with(st.heading_rad, &ic, |global_rad| {
+            (Some(local), Some(map)) => hold.on_step_with(heading_rad, &ic, |global_rad| {
                 let here = map
-                    .nearest_covered(st.pos_n_m[0], st.pos_n_m[1], ic.coverage_radius_m)
+                    .nearest_covered(pos_n_m[0], pos_n_m[1], ic.coverage_radius_m)
                     .and_then(|q| local.at(q.0, q.1));
                 local_hold_axes(&ic, global_rad, here)
             }),
-            _ => hold.on_step(st.heading_rad, &ic),
+            _ => hold.on_step(heading_rad, &ic),
         };
         if let Some(target_rad) = target {
-            let p = [st.pos_n_m[0], st.pos_n_m[1]];
+            let p = [pos_n_m[0], pos_n_m[1]];
             // Not before the start (matching off): the pose is not known yet.
             if self.matching
                 && self.walked_since_match_m >= ic.axis_hold_after_m
@@ -1889,10 +1885,12 @@ impl Navigator {
     /// The field update of sequence point `q` (the checks of its turn passed).
     fn apply_field_update(&mut self, q: SeqPoint) -> Result<(), FusionError> {
         let ic = self.config.integration;
-        let Some(before) = self.closed.state() else {
+        let (Some((pos_before, heading_before)), Some(cov3)) =
+            (self.closed.pose(), self.closed.position_covariance())
+        else {
             return Ok(());
         };
-        let cov = horizontal(&before.pos_cov_m2);
+        let cov = horizontal(&cov3);
         if !(cov[0][0] + cov[1][1] <= ic.field_max_sigma_m.powi(2)) {
             return Ok(());
         }
@@ -1922,13 +1920,13 @@ impl Navigator {
             return Ok(());
         }
         self.field_updates += 1;
-        if let Some(after) = self.closed.state() {
+        if let Some((pos_after, heading_after)) = self.closed.pose() {
             // Keep the sequence on the corrected track.
-            let now = [before.pos_n_m[0], before.pos_n_m[1]];
+            let now = [pos_before[0], pos_before[1]];
             self.closed_sequence.transform(
                 now,
-                after.heading_rad - before.heading_rad,
-                [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
+                heading_after - heading_before,
+                [pos_after[0] - now[0], pos_after[1] - now[1]],
             );
         }
         Ok(())
@@ -2030,11 +2028,11 @@ impl Navigator {
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
         if let Some(q) = self.last_closed_xy {
-            self.walked_since_match_m += (p[0] - q[0]).hypot(p[1] - q[1]);
-        }
-        if let (Some(q), Some(w)) = (self.last_closed_xy, self.walk_offset.as_mut()) {
-            let rw = self.config.integration.walk_offset_rw_ut_sqrt_m;
-            w.walk((p[0] - q[0]).hypot(p[1] - q[1]), rw);
+            let step_m = (p[0] - q[0]).hypot(p[1] - q[1]);
+            self.walked_since_match_m += step_m;
+            if let Some(w) = self.walk_offset.as_mut() {
+                w.walk(step_m, self.config.integration.walk_offset_rw_ut_sqrt_m);
+            }
         }
         self.last_closed_xy = Some(p);
         if self.standing(out.t_s) {
@@ -2231,11 +2229,11 @@ impl Navigator {
                 self.off_cover_run = 0;
                 self.reach_pending.clear();
                 self.heading_suspect = false;
-                if let Some(after) = self.closed.state() {
+                if let Some((pos_after, heading_after)) = self.closed.pose() {
                     self.closed_sequence.transform(
                         now,
-                        after.heading_rad - state.heading_rad,
-                        [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
+                        heading_after - state.heading_rad,
+                        [pos_after[0] - now[0], pos_after[1] - now[1]],
                     );
                 }
                 self.events.push(event);
@@ -2277,18 +2275,16 @@ impl Navigator {
                 event.accepted = true;
                 self.matched_since_start = true;
                 self.matched_since_output = true;
-                if let Some(after) = self.closed.state() {
+                if let Some((pos_after, heading_after)) = self.closed.pose() {
                     // The output takes more of the fix than the filter did.
                     let share = self.config.integration.output_fix_share;
-                    self.output_offset_m = [
-                        share * (z[0] - after.pos_n_m[0]),
-                        share * (z[1] - after.pos_n_m[1]),
-                    ];
+                    self.output_offset_m =
+                        [share * (z[0] - pos_after[0]), share * (z[1] - pos_after[1])];
                     // Keep the sequence on the corrected track.
                     self.closed_sequence.transform(
                         before,
-                        after.heading_rad - heading_before,
-                        [after.pos_n_m[0] - before[0], after.pos_n_m[1] - before[1]],
+                        heading_after - heading_before,
+                        [pos_after[0] - before[0], pos_after[1] - before[1]],
                     );
                 }
             } else {

@@ -955,9 +955,20 @@ impl Pdr {
         self.nav.as_ref().map(|(ins, ekf)| nav_state(ins, ekf))
     }
 
-    /// Position covariance, m² (`None` before alignment).
+    /// Position covariance, m² (`None` before alignment): [`NavState::pos_cov_m2`]
+    /// without the rest of the state.
     pub fn position_covariance(&self) -> Option<[[f64; 3]; 3]> {
-        self.state().map(|s| s.pos_cov_m2)
+        self.nav
+            .as_ref()
+            .map(|(_, ekf)| position_covariance_of(ekf))
+    }
+
+    /// Position (ENU m) and heading (rad): [`NavState::pos_n_m`] and
+    /// [`NavState::heading_rad`] without the rest of the state (`None` before alignment).
+    pub fn pose(&self) -> Option<([f64; 3], f64)> {
+        self.nav
+            .as_ref()
+            .map(|(ins, _)| (ins.pos_n_m().into(), ins.heading_rad()))
     }
 
     /// Adds a sample of either kind.
@@ -1729,13 +1740,25 @@ fn restore_heading_variance(ins: &Ins, ekf: &mut ErrorEkf, var_store_rad2: f64) 
     ekf.set_covariance(p);
 }
 
-fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
-    let p = ekf.covariance();
-    let pp: Matrix3<f64> = p.fixed_view::<3, 3>(POS.start, POS.start).into_owned();
+/// The position block of the filter's covariance as [`NavState::pos_cov_m2`] reports it.
+fn position_covariance_of(ekf: &ErrorEkf) -> [[f64; 3]; 3] {
+    let pp: Matrix3<f64> = ekf
+        .covariance()
+        .fixed_view::<3, 3>(POS.start, POS.start)
+        .into_owned();
     // Reported symmetric and with a relative 1e-9 diagonal jitter, so that a nearly
     // singular block (position error almost all along-track) is PSD after round-off.
     let jitter = 1e-9 * pp.diagonal().max().max(0.0);
     let pp = 0.5 * (pp + pp.transpose()) + Matrix3::identity() * jitter;
+    [
+        [pp[(0, 0)], pp[(0, 1)], pp[(0, 2)]],
+        [pp[(1, 0)], pp[(1, 1)], pp[(1, 2)]],
+        [pp[(2, 0)], pp[(2, 1)], pp[(2, 2)]],
+    ]
+}
+
+fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
+    let p = ekf.covariance();
     let c = ins.c_nb();
     let h = heading_jacobian(&c);
     let patt: Matrix3<f64> = p.fixed_view::<3, 3>(ATT.start, ATT.start).into_owned();
@@ -1747,11 +1770,7 @@ fn nav_state(ins: &Ins, ekf: &ErrorEkf) -> NavState {
         roll_rad: roll,
         pitch_rad: pitch,
         heading_rad: ins.heading_rad(),
-        pos_cov_m2: [
-            [pp[(0, 0)], pp[(0, 1)], pp[(0, 2)]],
-            [pp[(1, 0)], pp[(1, 1)], pp[(1, 2)]],
-            [pp[(2, 0)], pp[(2, 1)], pp[(2, 2)]],
-        ],
+        pos_cov_m2: position_covariance_of(ekf),
         heading_var_rad2: (h * patt * h.transpose())[(0, 0)],
         gyro_bias_rad_s: ins.bias_gyro_rad_s().into(),
         accel_bias_m_s2: ins.bias_accel_m_s2().into(),
@@ -1809,6 +1828,31 @@ mod tests {
             }
         }
         wrap_angle(pdr.state().unwrap().heading_rad - heading0).abs()
+    }
+
+    #[test]
+    fn pose_and_position_covariance_are_the_states_fields() {
+        let mut pdr = level_pdr(PdrConfig::default(), 0.7);
+        for k in 0..500 {
+            let t_s = k as f64 * 0.01;
+            let mut s = still(t_s, 0.3 * (0.2 * k as f64).sin());
+            s.gyro_rad_s = [0.01, -0.02, 0.05];
+            pdr.push_imu(&s).unwrap();
+            // A fix now and then makes the position block less trivial.
+            if k % 97 == 96 {
+                pdr.update_position_2d([0.1, -0.2], [[0.04, 0.01], [0.01, 0.09]])
+                    .unwrap();
+            }
+            let st = pdr.state().unwrap();
+            let (pos, heading) = pdr.pose().unwrap();
+            let cov = pdr.position_covariance().unwrap();
+            assert_eq!(pos.map(f64::to_bits), st.pos_n_m.map(f64::to_bits));
+            assert_eq!(heading.to_bits(), st.heading_rad.to_bits());
+            assert_eq!(
+                cov.map(|r| r.map(f64::to_bits)),
+                st.pos_cov_m2.map(|r| r.map(f64::to_bits))
+            );
+        }
     }
 
     #[test]

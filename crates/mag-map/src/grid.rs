@@ -365,8 +365,10 @@ impl MagMap {
         let inv_res = 1.0 / self.resolution_m;
         let fx = (x_m - self.origin_x_m) * inv_res;
         let fy = (y_m - self.origin_y_m) * inv_res;
-        let max_x = (self.width - 1) as f64;
-        let max_y = (self.height - 1) as f64;
+        // Sizes are below 2^28 (MAX_NODES): exact through i64, whose conversion to f64 is
+        // one instruction (usize's is not).
+        let max_x = (self.width as i64 - 1) as f64;
+        let max_y = (self.height as i64 - 1) as f64;
         // Also rejects NaN: every comparison with NaN is false. A point within
         // EDGE_TOLERANCE cells of the lattice's edge is inside (so the position of an edge
         // node, computed in floating point, always samples).
@@ -378,10 +380,10 @@ impl MagMap {
             return None;
         }
         // Cell indices; a tiny negative truncates to 0, and a point on the last node line
-        // uses the last cell. (Signed integers: their conversions to and from f64 are
-        // single instructions, unlike usize's.)
-        let i = (fx as i64).min(self.width as i64 - 2);
-        let j = (fy as i64).min(self.height as i64 - 2);
+        // uses the last cell. (u32, which holds every index below MAX_NODES: its
+        // saturating conversion from the range-checked f64 is shorter than i64's.)
+        let i = (fx as u32).min(self.width as u32 - 2);
+        let j = (fy as u32).min(self.height as u32 - 2);
         // u, v: position inside the cell in [0, 1] (x - x0)/(x1 - x0), (y - y0)/(y1 - y0).
         let u = (fx - i as f64) as f32;
         let v = (fy - j as f64) as f32;
@@ -407,7 +409,11 @@ impl MagMap {
             grad[c][0] = (dx0 + v * (dx1 - dx0)) * inv_res; // eq. 14
             grad[c][1] = dy * inv_res; // eq. 15
         }
-        if !(value[0].is_finite() && value[1].is_finite()) {
+        // Both finite exactly when both differences are zero (inf - inf and NaN give NaN);
+        // shorter than two `is_finite` tests.
+        #[allow(clippy::eq_op)]
+        let finite = (value[0] - value[0]) + (value[1] - value[1]) == 0.0;
+        if !finite {
             return None;
         }
         Some(Sample { value, grad })

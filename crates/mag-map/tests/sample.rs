@@ -198,3 +198,21 @@ fn nearest_covered_finds_the_closest_covered_node_within_the_radius() {
     assert_eq!(map.nearest_covered(1.0, 2.0, 2.0), None);
     assert_eq!(map.nearest_covered(1.0, 2.0, f64::NAN), None);
 }
+
+/// Finite nodes whose interpolation overflows f32 give `None`, in either channel, and the
+/// same cells with modest values sample (the result must be finite to be returned).
+#[test]
+fn an_interpolation_that_overflows_is_none() {
+    for ch in 0..2 {
+        let map = MagMap::from_fn(0.0, 0.0, 1.0, 3, 3, |x, _| {
+            let big = if x < 0.5 { -3.0e38f32 } else { 3.0e38 };
+            let mut v = [1.0f32, 2.0];
+            v[ch] = big;
+            v
+        })
+        .unwrap();
+        // Between the columns the x difference overflows (6e38 > f32::MAX).
+        assert_eq!(map.sample(0.5, 0.5), None, "channel {ch}");
+        assert!(map.sample(1.5, 0.5).is_some(), "channel {ch}");
+    }
+}

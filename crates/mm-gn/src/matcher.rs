@@ -439,8 +439,10 @@ impl<const P: usize> Eval<P> {
     }
 }
 
-/// Points sampled ahead of the sums in [`Matcher::evaluate`] (a stack buffer).
-const EVAL_CHUNK: usize = 32;
+/// Points sampled ahead of the sums in [`Matcher::evaluate`] (a stack buffer): the
+/// default 71-point sequence in one chunk (32 measured 1 M instructions more per
+/// closed-loop pass on building A, 16 about the same as 32).
+const EVAL_CHUNK: usize = 72;
 
 /// Step (in cells of the level) below which a coarse level counts as converged.
 const COARSE_TOLERANCE_CELLS: f64 = 0.05;

@@ -1230,22 +1230,24 @@ impl Navigator {
     /// skipped and counted in [`Navigator::inputs`] (`Ok(None)`), not errors.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
         let prev_imu_s = self.imu_clock.last_s;
-        let Some(admitted) = self.admit(input) else {
+        let Some(t_s) = self.admit(input) else {
             return Ok(None);
         };
-        if let (NavInput::Imu(s), Some(t0)) = (&admitted, prev_imu_s) {
-            if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
-                // The PDR bridges the gap at constant velocity: the track across it has
-                // no reliable shape, so both sequences start afresh after it.
-                self.closed_sequence.clear();
-                self.open.sequence.clear();
-                self.mark_heading_suspect();
-                // A gap is not a stand: the stand clock starts again at the next step.
-                self.last_step_s = None;
-            }
-        }
-        match &admitted {
-            NavInput::Imu(s) => {
+        match input {
+            NavInput::Imu(raw) => {
+                let s = &ImuSample { t_s, ..*raw };
+                if let Some(t0) = prev_imu_s {
+                    if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
+                        // The PDR bridges the gap at constant velocity: the track across
+                        // it has no reliable shape, so both sequences start afresh after it.
+                        self.closed_sequence.clear();
+                        self.open.sequence.clear();
+                        self.mark_heading_suspect();
+                        // A gap is not a stand: the stand clock starts again at the next
+                        // step.
+                        self.last_step_s = None;
+                    }
+                }
                 let open_loop = self.config.integration.open_loop;
                 let a = if open_loop {
                     self.ins.push_imu(s)?
@@ -1298,7 +1300,8 @@ impl Navigator {
                     matched,
                 }))
             }
-            NavInput::Mag(m) => {
+            NavInput::Mag(raw) => {
+                let m = &MagSample { t_s, ..*raw };
                 if self.config.integration.open_loop {
                     if let Some(out) = self.ins.push_mag(m)? {
                         if self.matching {
@@ -1317,9 +1320,9 @@ impl Navigator {
         }
     }
 
-    /// Counts the sample; `None` when it is to be skipped, else the sample with its time
-    /// on the navigator's clock (equal to the sample's unless the clock jumped back).
-    fn admit(&mut self, input: &NavInput) -> Option<NavInput> {
+    /// Counts the sample; `None` when it is to be skipped, else the sample's time on the
+    /// navigator's clock (equal to the sample's unless the clock jumped back).
+    fn admit(&mut self, input: &NavInput) -> Option<f64> {
         let r = &mut self.inputs;
         let (finite, t_raw, clock, non_finite, not_increasing, gaps, longest, jumps) = match input {
             NavInput::Imu(s) => {
@@ -1380,10 +1383,7 @@ impl Navigator {
             *longest = longest.max(gap);
         }
         clock.last_s = Some(t_s);
-        Some(match *input {
-            NavInput::Imu(s) => NavInput::Imu(ImuSample { t_s, ..s }),
-            NavInput::Mag(m) => NavInput::Mag(MagSample { t_s, ..m }),
-        })
+        Some(t_s)
     }
 
     /// A prior for the matcher's jump gate from a horizontal covariance, floored.

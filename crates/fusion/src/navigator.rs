@@ -2183,7 +2183,7 @@ impl Navigator {
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
-            let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
+            let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
             // The same for the first match after the start: the start's covariance is

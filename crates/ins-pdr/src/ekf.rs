@@ -133,6 +133,10 @@ pub struct ErrorEkf {
     noise: ImuNoise,
     /// Transitions accumulated since `p` was last propagated.
     pending: Transition,
+    /// `p` with `pending` applied, kept by [`ErrorEkf::mahalanobis2_keeping`] until `p`
+    /// or `pending` change: the propagation the next flush or update would compute
+    /// (the same numbers), used instead of computing it again.
+    flushed: Option<StateCov>,
 }
 
 /// Dense discrete transition matrix `Φ = I + F Δt` for attitude `c_nb` and
@@ -302,6 +306,7 @@ impl ErrorEkf {
             p: 0.5 * (p0 + p0.transpose()),
             noise,
             pending: Transition::default(),
+            flushed: None,
         })
     }
 
@@ -338,6 +343,7 @@ impl ErrorEkf {
     pub fn set_covariance(&mut self, p: StateCov) {
         self.p = 0.5 * (p + p.transpose());
         self.pending = Transition::default();
+        self.flushed = None;
     }
 
     /// The noise model.
@@ -361,6 +367,7 @@ impl ErrorEkf {
     /// `P ← Φ (P + a Q) Φᵀ + (1 − a) Q`. `N = 1` is the plain `Φ P Φᵀ + Q`.
     pub fn accumulate(&mut self, c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt_s: f64) {
         self.pending.push(c_nb, f_n, dt_s);
+        self.flushed = None;
     }
 
     /// Number of epochs accumulated since the covariance was last propagated.
@@ -378,7 +385,10 @@ impl ErrorEkf {
         if self.pending.epochs == 0 {
             return;
         }
-        self.pending.propagate(&mut self.p, &self.noise);
+        match self.flushed.take() {
+            Some(p) => self.p = p,
+            None => self.pending.propagate(&mut self.p, &self.noise),
+        }
         self.pending = Transition::default();
     }
 
@@ -397,6 +407,9 @@ impl ErrorEkf {
     /// The covariance with the pending transition applied (a copy; `covariance()` when
     /// nothing is pending).
     pub fn current_covariance(&self) -> StateCov {
+        if let Some(p) = self.flushed {
+            return p;
+        }
         let mut p = self.p;
         if self.pending.epochs > 0 {
             self.pending.propagate(&mut p, &self.noise);
@@ -413,19 +426,31 @@ impl ErrorEkf {
         h: &SMatrix<f64, M, N_STATES>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<f64> {
-        let support = Support::of(h);
         let pending;
-        let p = if self.pending.epochs > 0 {
-            pending = self.current_covariance();
-            &pending
-        } else {
-            &self.p
+        let p = match (&self.flushed, self.pending.epochs > 0) {
+            (Some(p), _) => p,
+            (None, true) => {
+                pending = self.current_covariance();
+                &pending
+            }
+            (None, false) => &self.p,
         };
-        let (_, hpht) = innovation(p, h, &support);
-        // (H P) Hᵀ, the transpose of H (P Hᵀ) term by term.
-        let s = hpht.transpose() + r;
-        let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation("gate"))?;
-        Ok(z.dot(&chol.solve(z)))
+        gate_statistic(p, z, h, r)
+    }
+
+    /// [`ErrorEkf::mahalanobis2`], keeping the propagated covariance it computes for the
+    /// next [`ErrorEkf::flush`] or update, as long as nothing changes the filter before
+    /// (the same numbers, computed once; for a gate followed by its update).
+    pub fn mahalanobis2_keeping<const M: usize>(
+        &mut self,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<f64> {
+        if self.pending.epochs > 0 && self.flushed.is_none() {
+            self.flushed = Some(self.current_covariance());
+        }
+        self.mahalanobis2(z, h, r)
     }
 
     /// Measurement update with misclosure `z = h(x̂) − z̃ ≈ H δx + n`, `n ~ N(0, R)`
@@ -471,7 +496,11 @@ impl ErrorEkf {
         let support = Support::of(h);
         // The flushed covariance, on a copy while the gate may still refuse: the same
         // propagation as `flush` (the same numbers), done once for gate and update.
-        let flushed = (self.pending.epochs > 0).then(|| self.current_covariance());
+        let flushed = (self.pending.epochs > 0).then(|| {
+            self.flushed
+                .take()
+                .unwrap_or_else(|| self.current_covariance())
+        });
         let (pht, hpht) = innovation(flushed.as_ref().unwrap_or(&self.p), h, &support);
         if max_mahalanobis2 < f64::INFINITY {
             // The gate's S as [`ErrorEkf::mahalanobis2`] sums it, (H P) Hᵀ + R.
@@ -487,6 +516,7 @@ impl ErrorEkf {
             self.p = p;
             self.pending = Transition::default();
         }
+        self.flushed = None;
         let p = &mut self.p;
         // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P.
         let k = chol.solve(&pht.transpose()).transpose();
@@ -526,6 +556,20 @@ impl ErrorEkf {
         }
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
+}
+
+/// `zᵀ S⁻¹ z` with the gate's `S = (H P) Hᵀ + R` (the transpose of `H (P Hᵀ)` term by term).
+fn gate_statistic<const M: usize>(
+    p: &StateCov,
+    z: &SVector<f64, M>,
+    h: &SMatrix<f64, M, N_STATES>,
+    r: &SMatrix<f64, M, M>,
+) -> Result<f64> {
+    let support = Support::of(h);
+    let (_, hpht) = innovation(p, h, &support);
+    let s = hpht.transpose() + r;
+    let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation("gate"))?;
+    Ok(z.dot(&chol.solve(z)))
 }
 
 /// The states a measurement touches: the columns of its `H` with a non-zero entry, in
@@ -859,6 +903,58 @@ mod tests {
             .unwrap();
         assert_eq!(out3, out2);
         assert_eq!(nan, flushed);
+    }
+
+    #[test]
+    fn a_kept_propagation_gives_the_numbers_of_propagating_again() {
+        let c = c_nb_from_euler(0.1, 0.2, 0.3);
+        let f = Vector3::new(0.3, -0.2, 9.9);
+        let mut plain = dense_p();
+        for _ in 0..4 {
+            plain.accumulate(&c, &f, 0.01);
+        }
+        let h = SMatrix::<f64, 2, N_STATES>::from_fn(|i, j| if i == j { 1.0 } else { 0.0 });
+        let r = nalgebra::Matrix2::identity() * 1e-2;
+        let z = nalgebra::Vector2::new(0.3, -0.2);
+        let bits = |e: &ErrorEkf| e.covariance().map(f64::to_bits);
+        // Gate then update: the same statistic and the same filter either way.
+        let mut kept = plain.clone();
+        let d2 = kept.mahalanobis2_keeping(&z, &h, &r).unwrap();
+        assert_eq!(
+            d2.to_bits(),
+            plain.mahalanobis2(&z, &h, &r).unwrap().to_bits()
+        );
+        assert_eq!(kept.current_covariance(), plain.current_covariance());
+        let mut updated = plain.clone();
+        let out = updated.update("test", &z, &h, &r).unwrap();
+        assert_eq!(kept.update("test", &z, &h, &r).unwrap(), out);
+        assert_eq!(bits(&kept), bits(&updated));
+        // Gate then flush.
+        let mut kept = plain.clone();
+        kept.mahalanobis2_keeping(&z, &h, &r).unwrap();
+        let mut flushed = plain.clone();
+        flushed.flush();
+        kept.flush();
+        assert_eq!(bits(&kept), bits(&flushed));
+        // A further epoch after the gate drops what was kept: the propagation then
+        // covers every pending epoch.
+        let mut kept = plain.clone();
+        kept.mahalanobis2_keeping(&z, &h, &r).unwrap();
+        kept.accumulate(&c, &f, 0.01);
+        let mut later = plain.clone();
+        later.accumulate(&c, &f, 0.01);
+        assert_eq!(kept.current_covariance(), later.current_covariance());
+        kept.flush();
+        later.flush();
+        assert_eq!(bits(&kept), bits(&later));
+        assert_ne!(bits(&kept), bits(&flushed));
+        // A replaced covariance drops it too.
+        let mut kept = plain.clone();
+        kept.mahalanobis2_keeping(&z, &h, &r).unwrap();
+        kept.set_covariance(*plain.covariance());
+        let mut set = plain.clone();
+        set.set_covariance(*plain.covariance());
+        assert_eq!(kept.current_covariance(), set.current_covariance());
     }
 
     #[test]

@@ -1554,6 +1554,18 @@ impl Pdr {
         updates::position2_mahalanobis2(ins, ekf, pos_m, cov_m2)
     }
 
+    /// [`Pdr::position_mahalanobis2_2d`] for a gate that an update may follow: the
+    /// covariance propagated to now is kept, and a position or other update before the
+    /// next IMU sample uses it instead of propagating again (the same numbers).
+    pub fn position_mahalanobis2_2d_keeping(
+        &mut self,
+        pos_m: [f64; 2],
+        cov_m2: [[f64; 2]; 2],
+    ) -> Result<f64> {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        updates::position2_mahalanobis2_keeping(ins, ekf, pos_m, cov_m2)
+    }
+
     /// Horizontal position update (eqs. 25-27); returns the innovation's Mahalanobis².
     pub fn update_position_2d(&mut self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;

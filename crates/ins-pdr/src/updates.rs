@@ -466,6 +466,18 @@ pub fn position2_mahalanobis2(
     ekf.mahalanobis2(&z, &h_pos2(), &r)
 }
 
+/// [`position2_mahalanobis2`] keeping the propagated covariance for the update that may
+/// follow ([`ErrorEkf::mahalanobis2_keeping`]).
+pub fn position2_mahalanobis2_keeping(
+    ins: &Ins,
+    ekf: &mut ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+) -> Result<f64> {
+    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
+    ekf.mahalanobis2_keeping(&z, &h_pos2(), &r)
+}
+
 fn pos2_misclosure(
     ins: &Ins,
     pos_m: [f64; 2],

@@ -1840,12 +1840,13 @@ impl Navigator {
         if !(ic.field_sigma_ut > 0.0) {
             return Ok(());
         }
-        let Some(q) = self.closed_sequence.newest().copied() else {
+        let Some(q) = self.closed_sequence.newest() else {
             return Ok(());
         };
         if self.field_last_t_s == Some(q.t_s) {
             return Ok(());
         }
+        let q = *q;
         self.field_last_t_s = Some(q.t_s);
         self.field_points += 1;
         if self.field_points % ic.field_every_points.max(1) as u64 != 0 || !self.field_locked() {
@@ -2673,9 +2674,10 @@ pub(crate) fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
 /// 1e300 in magnitude. Beyond that (never in practice) the state itself is checked.
 fn position_covariance_finite(pdr: &Pdr) -> Option<bool> {
     let p = pdr.ekf()?.covariance();
-    let bounded = POS
-        .into_iter()
-        .all(|i| POS.into_iter().all(|j| p[(i, j)].abs() <= 1e300));
+    // Every entry tested (no early exit): the nine compares combine without branches.
+    let bounded = POS.fold(true, |ok, i| {
+        POS.fold(ok, |ok, j| ok & (p[(i, j)].abs() <= 1e300))
+    });
     if bounded {
         return Some(true);
     }

@@ -398,7 +398,7 @@ impl Sequence {
             false
         } else {
             let seg = Segment {
-                prev,
+                prev: &prev,
                 t_s,
                 position_m,
                 feature_ut,
@@ -425,7 +425,7 @@ impl Sequence {
     /// Resample the segment from `seg.prev` to the new sample at the paper's points:
     /// every point whose travelled distance falls in `(prev.distance_m, end]`, feature
     /// interpolated at the mark.
-    fn interpolate_segment(&mut self, seg: &Segment) -> bool {
+    fn interpolate_segment(&mut self, seg: &Segment<'_>) -> bool {
         let spacing_m = self.config.spacing_m;
         let end_distance_m = seg.prev.distance_m + seg.step_m;
         let mut trigger = false;
@@ -441,7 +441,7 @@ impl Sequence {
     /// integrate the (linear) feature into the current bin, record the bin's point when
     /// the segment passes its mark, and emit the point with the bin's mean feature when
     /// the segment reaches the bin's end (possibly several bins on a long segment).
-    fn bin_mean_segment(&mut self, seg: &Segment) -> bool {
+    fn bin_mean_segment(&mut self, seg: &Segment<'_>) -> bool {
         let spacing_m = self.config.spacing_m;
         let end_distance_m = seg.prev.distance_m + seg.step_m;
         let mut done_m = seg.prev.distance_m;
@@ -541,8 +541,8 @@ const DISTANCE_EPS_M: f64 = 1e-9;
 
 /// One step of the INS track between two consecutive samples, along which position,
 /// time, feature and covariance are linear in travelled distance.
-struct Segment {
-    prev: RawSample,
+struct Segment<'a> {
+    prev: &'a RawSample,
     t_s: f64,
     position_m: [f64; 2],
     feature_ut: [f64; 2],
@@ -551,7 +551,7 @@ struct Segment {
     step_m: f64,
 }
 
-impl Segment {
+impl Segment<'_> {
     /// Fraction of the way along the segment at travelled distance `distance_m`.
     fn fraction(&self, distance_m: f64) -> f64 {
         ((distance_m - self.prev.distance_m) / self.step_m).clamp(0.0, 1.0)
@@ -567,7 +567,7 @@ impl Segment {
     fn point_at(&self, distance_m: f64) -> SeqPoint {
         let a = self.fraction(distance_m);
         let lerp = |u: f64, v: f64| u + a * (v - u);
-        let prev = &self.prev;
+        let prev = self.prev;
         SeqPoint {
             t_s: lerp(prev.t_s, self.t_s),
             position_m: [

@@ -17,7 +17,7 @@
 use std::sync::Arc;
 
 use ins_pdr::ekf::POS;
-use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, NavState, Pdr, PdrConfig, PdrInit};
+use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, Pdr, PdrConfig, PdrInit};
 use mag_map::{LocalAxes, MagMap, MapPyramid};
 use mm_gn::{
     Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, SeqPoint, Sequence,
@@ -850,8 +850,6 @@ pub struct Navigator {
     /// Position updates of [`IntegrationConfig::coverage_sigma`].
     coverage_updates: u64,
     events: Vec<MatchEvent>,
-    last_ins: Option<NavState>,
-    last_closed: Option<NavState>,
     matched_since_output: bool,
     /// Whether matches are attempted (off during an alignment phase before the start).
     matching: bool,
@@ -1101,8 +1099,6 @@ impl Navigator {
             tracking_attempts: 0,
             coverage_updates: 0,
             events: Vec::new(),
-            last_ins: None,
-            last_closed: None,
             matched_since_output: false,
             matching: true,
             walked_since_match_m: 0.0,
@@ -1248,22 +1244,24 @@ impl Navigator {
     /// skipped and counted in [`Navigator::inputs`] (`Ok(None)`), not errors.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
         let prev_imu_s = self.imu_clock.last_s;
-        let Some(admitted) = self.admit(input) else {
+        let Some(t_s) = self.admit(input) else {
             return Ok(None);
         };
-        if let (NavInput::Imu(s), Some(t0)) = (&admitted, prev_imu_s) {
-            if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
-                // The PDR bridges the gap at constant velocity: the track across it has
-                // no reliable shape, so both sequences start afresh after it.
-                self.closed_sequence.clear();
-                self.open.sequence.clear();
-                self.mark_heading_suspect();
-                // A gap is not a stand: the stand clock starts again at the next step.
-                self.last_step_s = None;
-            }
-        }
-        match &admitted {
-            NavInput::Imu(s) => {
+        match input {
+            NavInput::Imu(raw) => {
+                let s = &ImuSample { t_s, ..*raw };
+                if let Some(t0) = prev_imu_s {
+                    if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
+                        // The PDR bridges the gap at constant velocity: the track across
+                        // it has no reliable shape, so both sequences start afresh after it.
+                        self.closed_sequence.clear();
+                        self.open.sequence.clear();
+                        self.mark_heading_suspect();
+                        // A gap is not a stand: the stand clock starts again at the next
+                        // step.
+                        self.last_step_s = None;
+                    }
+                }
                 let open_loop = self.config.integration.open_loop;
                 let a = if open_loop {
                     self.ins.push_imu(s)?
@@ -1284,7 +1282,6 @@ impl Navigator {
                 };
                 let (ins_m, mm_m) = match a {
                     Some(a) => {
-                        self.last_ins = Some(a.state);
                         let ins_m = [a.state.pos_n_m[0], a.state.pos_n_m[1]];
                         let mm_m = if self.open.placed {
                             self.open.placement.apply(ins_m)
@@ -1298,7 +1295,6 @@ impl Navigator {
                     None if open_loop => return Ok(None),
                     None => ([f64::NAN; 2], [f64::NAN; 2]),
                 };
-                self.last_closed = Some(b.state);
                 let matched = std::mem::take(&mut self.matched_since_output);
                 let ic = &self.config.integration;
                 let offset = if self.walked_since_match_m <= ic.output_fix_hold_m {
@@ -1318,7 +1314,8 @@ impl Navigator {
                     matched,
                 }))
             }
-            NavInput::Mag(m) => {
+            NavInput::Mag(raw) => {
+                let m = &MagSample { t_s, ..*raw };
                 if self.config.integration.open_loop {
                     if let Some(out) = self.ins.push_mag(m)? {
                         if self.matching {
@@ -1337,9 +1334,9 @@ impl Navigator {
         }
     }
 
-    /// Counts the sample; `None` when it is to be skipped, else the sample with its time
-    /// on the navigator's clock (equal to the sample's unless the clock jumped back).
-    fn admit(&mut self, input: &NavInput) -> Option<NavInput> {
+    /// Counts the sample; `None` when it is to be skipped, else the sample's time on the
+    /// navigator's clock (equal to the sample's unless the clock jumped back).
+    fn admit(&mut self, input: &NavInput) -> Option<f64> {
         let r = &mut self.inputs;
         let (finite, t_raw, clock, non_finite, not_increasing, gaps, longest, jumps) = match input {
             NavInput::Imu(s) => {
@@ -1400,10 +1397,7 @@ impl Navigator {
             *longest = longest.max(gap);
         }
         clock.last_s = Some(t_s);
-        Some(match *input {
-            NavInput::Imu(s) => NavInput::Imu(ImuSample { t_s, ..s }),
-            NavInput::Mag(m) => NavInput::Mag(MagSample { t_s, ..m }),
-        })
+        Some(t_s)
     }
 
     /// A prior for the matcher's jump gate from a horizontal covariance, floored.
@@ -1434,20 +1428,22 @@ impl Navigator {
     /// [`IntegrationConfig::axis_hold_sigma_deg`] at a closed-loop step.
     fn axis_hold_step(&mut self) -> Result<(), FusionError> {
         let ic = self.config.integration;
-        let (Some(hold), Some(st)) = (self.axis_hold.as_mut(), self.closed.state()) else {
+        let (Some(hold), Some((pos_n_m, heading_rad))) =
+            (self.axis_hold.as_mut(), self.closed.pose())
+        else {
             return Ok(());
         };
         let target = match (&self.local_axes, self.levels.first()) {
-            (Some(local), Some(map)) => hold.on_step_with(st.heading_rad, &ic, |global_rad| {
+            (Some(local), Some(map)) => hold.on_step_with(heading_rad, &ic, |global_rad| {
                 let here = map
-                    .nearest_covered(st.pos_n_m[0], st.pos_n_m[1], ic.coverage_radius_m)
+                    .nearest_covered(pos_n_m[0], pos_n_m[1], ic.coverage_radius_m)
                     .and_then(|q| local.at(q.0, q.1));
                 local_hold_axes(&ic, global_rad, here)
             }),
-            _ => hold.on_step(st.heading_rad, &ic),
+            _ => hold.on_step(heading_rad, &ic),
         };
         if let Some(target_rad) = target {
-            let p = [st.pos_n_m[0], st.pos_n_m[1]];
+            let p = [pos_n_m[0], pos_n_m[1]];
             // Not before the start (matching off): the pose is not known yet.
             if self.matching
                 && self.walked_since_match_m >= ic.axis_hold_after_m
@@ -1858,12 +1854,13 @@ impl Navigator {
         if !(ic.field_sigma_ut > 0.0) {
             return Ok(());
         }
-        let Some(q) = self.closed_sequence.newest().copied() else {
+        let Some(q) = self.closed_sequence.newest() else {
             return Ok(());
         };
         if self.field_last_t_s == Some(q.t_s) {
             return Ok(());
         }
+        let q = *q;
         self.field_last_t_s = Some(q.t_s);
         self.field_points += 1;
         if self.field_points % ic.field_every_points.max(1) as u64 != 0 || !self.field_locked() {
@@ -1903,10 +1900,12 @@ impl Navigator {
     /// The field update of sequence point `q` (the checks of its turn passed).
     fn apply_field_update(&mut self, q: SeqPoint) -> Result<(), FusionError> {
         let ic = self.config.integration;
-        let Some(before) = self.closed.state() else {
+        let (Some((pos_before, heading_before)), Some(cov3)) =
+            (self.closed.pose(), self.closed.position_covariance())
+        else {
             return Ok(());
         };
-        let cov = horizontal(&before.pos_cov_m2);
+        let cov = horizontal(&cov3);
         if !(cov[0][0] + cov[1][1] <= ic.field_max_sigma_m.powi(2)) {
             return Ok(());
         }
@@ -1936,13 +1935,13 @@ impl Navigator {
             return Ok(());
         }
         self.field_updates += 1;
-        if let Some(after) = self.closed.state() {
+        if let Some((pos_after, heading_after)) = self.closed.pose() {
             // Keep the sequence on the corrected track.
-            let now = [before.pos_n_m[0], before.pos_n_m[1]];
+            let now = [pos_before[0], pos_before[1]];
             self.closed_sequence.transform(
                 now,
-                after.heading_rad - before.heading_rad,
-                [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
+                heading_after - heading_before,
+                [pos_after[0] - now[0], pos_after[1] - now[1]],
             );
         }
         Ok(())
@@ -2044,11 +2043,11 @@ impl Navigator {
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
         if let Some(q) = self.last_closed_xy {
-            self.walked_since_match_m += (p[0] - q[0]).hypot(p[1] - q[1]);
-        }
-        if let (Some(q), Some(w)) = (self.last_closed_xy, self.walk_offset.as_mut()) {
-            let rw = self.config.integration.walk_offset_rw_ut_sqrt_m;
-            w.walk((p[0] - q[0]).hypot(p[1] - q[1]), rw);
+            let step_m = (p[0] - q[0]).hypot(p[1] - q[1]);
+            self.walked_since_match_m += step_m;
+            if let Some(w) = self.walk_offset.as_mut() {
+                w.walk(step_m, self.config.integration.walk_offset_rw_ut_sqrt_m);
+            }
         }
         self.last_closed_xy = Some(p);
         if self.standing(out.t_s) {
@@ -2199,7 +2198,7 @@ impl Navigator {
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
-            let d2 = self.closed.position_mahalanobis2_2d(z, r_gate)?;
+            let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
             // The same for the first match after the start: the start's covariance is
@@ -2245,11 +2244,11 @@ impl Navigator {
                 self.off_cover_run = 0;
                 self.reach_pending.clear();
                 self.heading_suspect = false;
-                if let Some(after) = self.closed.state() {
+                if let Some((pos_after, heading_after)) = self.closed.pose() {
                     self.closed_sequence.transform(
                         now,
-                        after.heading_rad - state.heading_rad,
-                        [after.pos_n_m[0] - now[0], after.pos_n_m[1] - now[1]],
+                        heading_after - state.heading_rad,
+                        [pos_after[0] - now[0], pos_after[1] - now[1]],
                     );
                 }
                 self.events.push(event);
@@ -2295,18 +2294,16 @@ impl Navigator {
                 event.accepted = true;
                 self.matched_since_start = true;
                 self.matched_since_output = true;
-                if let Some(after) = self.closed.state() {
+                if let Some((pos_after, heading_after)) = self.closed.pose() {
                     // The output takes more of the fix than the filter did.
                     let share = self.config.integration.output_fix_share;
-                    self.output_offset_m = [
-                        share * (z[0] - after.pos_n_m[0]),
-                        share * (z[1] - after.pos_n_m[1]),
-                    ];
+                    self.output_offset_m =
+                        [share * (z[0] - pos_after[0]), share * (z[1] - pos_after[1])];
                     // Keep the sequence on the corrected track.
                     self.closed_sequence.transform(
                         before,
-                        after.heading_rad - heading_before,
-                        [after.pos_n_m[0] - before[0], after.pos_n_m[1] - before[1]],
+                        heading_after - heading_before,
+                        [pos_after[0] - before[0], pos_after[1] - before[1]],
                     );
                 }
             } else {
@@ -2695,9 +2692,10 @@ pub(crate) fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
 /// 1e300 in magnitude. Beyond that (never in practice) the state itself is checked.
 fn position_covariance_finite(pdr: &Pdr) -> Option<bool> {
     let p = pdr.ekf()?.covariance();
-    let bounded = POS
-        .into_iter()
-        .all(|i| POS.into_iter().all(|j| p[(i, j)].abs() <= 1e300));
+    // Every entry tested (no early exit): the nine compares combine without branches.
+    let bounded = POS.fold(true, |ok, i| {
+        POS.fold(ok, |ok, j| ok & (p[(i, j)].abs() <= 1e300))
+    });
     if bounded {
         return Some(true);
     }

@@ -17,15 +17,16 @@
 use std::io::Write;
 
 use anyhow::Result;
-use fusion::metrics::track_position_at;
-use fusion::{initial_state, merge_inputs, NavMap, Navigator, Solution};
+use fusion::NavMap;
 use mag_map::MagMap;
-use magloc::dataset::load_walk;
 use mm_gn::{Matcher, Prior, Verdict};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
 use survey_test::{survey_test, SurveyTest};
+#[path = "common/attempts.rs"]
+mod attempts;
+use attempts::for_each_attempt;
 
 /// Per channel: `1 - SSR_c / SST_c` and the RMS residual (µT) of `feat` against the map
 /// at `pts` (covered points only).
@@ -115,84 +116,21 @@ fn main() -> Result<()> {
     let mut d_expl = vec![vec![]; weights.len()];
     let mut d_err_ok = vec![vec![]; weights.len()];
     for path in &test {
-        let mut walk = load_walk(path, format, &opts)?;
-        let (bias, _) = cal.bias_for(&walk);
-        walk.remove_mag_bias(bias);
-        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
-            continue;
-        };
-        let mut nav_cfg = config.navigator.clone();
-        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
-        nav.set_matching(false);
-        let t0 = walk.truth[0].t_s;
-        let mut positioning = false;
-        let mut seen = 0usize;
-        for input in merge_inputs(&walk.imu, &walk.mag) {
-            if !positioning && input.t_s() >= t0 {
-                nav.reset_pose(init.pos_n_m, init.heading_rad)?;
-                nav.set_matching(true);
-                positioning = true;
-            }
-            nav.push(&input)?;
-            let events = nav.events();
-            if events.len() == seen {
-                continue;
-            }
-            let new: Vec<_> = events[seen..].to_vec();
-            seen = events.len();
-            let Some(ev) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
-                continue;
-            };
-            let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-            let seq = nav.closed_sequence();
-            let pts: Vec<[f64; 2]> = seq.iter().map(|q| q.position_m).collect();
-            let feat: Vec<[f64; 2]> = seq
-                .iter()
-                .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
-                .collect();
-            let truth: Option<Vec<[f64; 2]>> = seq
-                .iter()
-                .map(|q| track_position_at(&walk.truth, q.t_s))
-                .collect();
-            let (Some(truth), Some(&c)) = (truth, pts.last()) else {
-                continue;
-            };
-            let tc = truth[truth.len() - 1];
+        for_each_attempt(path, format, &opts, &cal, &config, &nav_map, |a| {
+            let (pts, feat) = (&a.pts, &a.feat);
+            let (_, tc) = a.newest();
             n_att += 1;
-            // Chord ratio and the similarity fit about the newest point (complex LS:
-            // z_true - t_c ≈ a (z_seq - c), a = s e^{iφ}).
-            let (dx, dy) = (pts[0][0] - c[0], pts[0][1] - c[1]);
-            let (tx, ty) = (truth[0][0] - tc[0], truth[0][1] - tc[1]);
-            let s_chord = tx.hypot(ty) / dx.hypot(dy);
-            let (mut re, mut im, mut nn) = (0.0f64, 0.0f64, 0.0f64);
-            for (p, t) in pts.iter().zip(&truth) {
-                let (ux, uy) = (p[0] - c[0], p[1] - c[1]);
-                let (vx, vy) = (t[0] - tc[0], t[1] - tc[1]);
-                re += ux * vx + uy * vy;
-                im += ux * vy - uy * vx;
-                nn += ux * ux + uy * uy;
-            }
-            let _ = s_chord;
-            let phi = im.atan2(re);
-            let (sn, cs) = phi.sin_cos();
-            let placed: Vec<[f64; 2]> = pts
-                .iter()
-                .map(|p| {
-                    let (ux, uy) = (p[0] - c[0], p[1] - c[1]);
-                    [cs * ux - sn * uy + tc[0], sn * ux + cs * uy + tc[1]]
-                })
-                .collect();
-            let _ = nn;
-            let (r2t, rmst) = per_channel(&map.map, &placed, &feat);
+            let (_, phi) = a.similarity_to_truth();
+            let placed = a.placed_on_truth(1.0, phi);
+            let (r2t, rmst) = per_channel(&map.map, &placed, feat);
             let mut row = String::new();
             let mut r2m = [f64::NAN; 2];
             for (i, m) in matchers.iter_mut().enumerate() {
-                let r = m.match_points(levels, &pts, &feat, Some(&prior))?;
+                let r = m.match_points(levels, pts, feat, Some(&prior))?;
                 let err = (r.position_m[0] - tc[0]).hypot(r.position_m[1] - tc[1]);
                 if i == 0 {
                     let moved: Vec<[f64; 2]> = pts.iter().map(|p| r.transform(*p)).collect();
-                    r2m = per_channel(&map.map, &moved, &feat).0;
+                    r2m = per_channel(&map.map, &moved, feat).0;
                 }
                 let acc = r.verdict.is_accepted();
                 ok[i] += acc as usize;
@@ -214,14 +152,15 @@ fn main() -> Result<()> {
             writeln!(
                 f,
                 "{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}{}",
-                walk.name, ev.t_s, r2t[0], r2t[1], rmst[0], rmst[1], r2m[0], r2m[1], row
+                a.walk_name, a.event.t_s, r2t[0], r2t[1], rmst[0], rmst[1], r2m[0], r2m[1], row
             )?;
             for c in 0..2 {
                 d_r2t[c].push(r2t[c]);
                 d_rmst[c].push(rmst[c]);
                 d_r2m[c].push(r2m[c]);
             }
-        }
+            Ok(())
+        })?;
     }
     let row = |name: &str, v: &[f64]| {
         let mut w = v.to_vec();

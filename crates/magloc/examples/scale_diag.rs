@@ -23,15 +23,16 @@
 use std::io::Write;
 
 use anyhow::Result;
-use fusion::metrics::track_position_at;
-use fusion::{initial_state, merge_inputs, NavMap, Navigator, Solution};
+use fusion::NavMap;
 use mag_map::MagMap;
-use magloc::dataset::load_walk;
 use mm_gn::{Matcher, Prior, Verdict};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
 use survey_test::{survey_test, SurveyTest};
+#[path = "common/attempts.rs"]
+mod attempts;
+use attempts::for_each_attempt;
 
 /// `1 - SSR / SST` of `feat` against the map at `pts` (covered points only) and the
 /// covered share.
@@ -101,77 +102,18 @@ fn main() -> Result<()> {
     let (mut n_att, mut ok1, mut okb, mut ok1_near, mut okb_near) = (0, 0, 0, 0, 0);
     let (mut d_ee, mut d_erre, mut d_se, mut oke, mut oke_near) = (vec![], vec![], vec![], 0, 0);
     for path in &test {
-        let mut walk = load_walk(path, format, &opts)?;
-        let (bias, _) = cal.bias_for(&walk);
-        walk.remove_mag_bias(bias);
-        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
-            continue;
-        };
-        let mut nav_cfg = config.navigator.clone();
-        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
-        nav.set_matching(false);
-        let t0 = walk.truth[0].t_s;
-        let mut positioning = false;
-        let mut seen = 0usize;
-        for input in merge_inputs(&walk.imu, &walk.mag) {
-            if !positioning && input.t_s() >= t0 {
-                nav.reset_pose(init.pos_n_m, init.heading_rad)?;
-                nav.set_matching(true);
-                positioning = true;
-            }
-            nav.push(&input)?;
-            let events = nav.events();
-            if events.len() == seen {
-                continue;
-            }
-            let new: Vec<_> = events[seen..].to_vec();
-            seen = events.len();
-            let Some(ev) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
-                continue;
-            };
-            let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-            let seq = nav.closed_sequence();
-            let pts: Vec<[f64; 2]> = seq.iter().map(|q| q.position_m).collect();
-            let feat: Vec<[f64; 2]> = seq
-                .iter()
-                .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
-                .collect();
-            let truth: Option<Vec<[f64; 2]>> = seq
-                .iter()
-                .map(|q| track_position_at(&walk.truth, q.t_s))
-                .collect();
-            let (Some(truth), Some(&c)) = (truth, pts.last()) else {
-                continue;
-            };
-            let tc = truth[truth.len() - 1];
+        for_each_attempt(path, format, &opts, &cal, &config, &nav_map, |a| {
+            let (pts, feat) = (&a.pts, &a.feat);
+            let (c, tc) = a.newest();
             n_att += 1;
-            // Chord ratio and the similarity fit about the newest point (complex LS:
-            // z_true - t_c ≈ a (z_seq - c), a = s e^{iφ}).
+            // Chord ratio, and the similarity fit about the newest point.
             let (dx, dy) = (pts[0][0] - c[0], pts[0][1] - c[1]);
-            let (tx, ty) = (truth[0][0] - tc[0], truth[0][1] - tc[1]);
+            let (tx, ty) = (a.truth[0][0] - tc[0], a.truth[0][1] - tc[1]);
             let s_chord = tx.hypot(ty) / dx.hypot(dy);
-            let (mut re, mut im, mut nn) = (0.0f64, 0.0f64, 0.0f64);
-            for (p, t) in pts.iter().zip(&truth) {
-                let (ux, uy) = (p[0] - c[0], p[1] - c[1]);
-                let (vx, vy) = (t[0] - tc[0], t[1] - tc[1]);
-                re += ux * vx + uy * vy;
-                im += ux * vy - uy * vx;
-                nn += ux * ux + uy * uy;
-            }
-            let s_fit = re.hypot(im) / nn;
-            let phi = im.atan2(re);
-            let place = |s: f64| -> Vec<[f64; 2]> {
-                let (sn, cs) = phi.sin_cos();
-                pts.iter()
-                    .map(|p| {
-                        let (ux, uy) = (s * (p[0] - c[0]), s * (p[1] - c[1]));
-                        [cs * ux - sn * uy + tc[0], sn * ux + cs * uy + tc[1]]
-                    })
-                    .collect()
-            };
-            let (e_tr, _) = explained(&map.map, &place(1.0), &feat);
-            let (e_ts, _) = explained(&map.map, &place(s_fit), &feat);
+            let (s_fit, phi) = a.similarity_to_truth();
+            let place = |s: f64| a.placed_on_truth(s, phi);
+            let (e_tr, _) = explained(&map.map, &place(1.0), feat);
+            let (e_ts, _) = explained(&map.map, &place(s_fit), feat);
             // Matches at the filter's placement, scaled about the newest point.
             let mut res = Vec::with_capacity(scales.len());
             for &s in &scales {
@@ -183,7 +125,7 @@ fn main() -> Result<()> {
                 let err = (m.position_m[0] - tc[0]).hypot(m.position_m[1] - tc[1]);
                 res.push((s, m, err));
             }
-            let me = scaled_matcher.match_points(levels, &pts, &feat, Some(&prior))?;
+            let me = scaled_matcher.match_points(levels, pts, feat, Some(&prior))?;
             let err_e = (me.position_m[0] - tc[0]).hypot(me.position_m[1] - tc[1]);
             let r1 = &res[6];
             let rb = res
@@ -203,9 +145,9 @@ fn main() -> Result<()> {
             writeln!(
                 f,
                 "{},{:.2},{},{:.4},{:.4},{:.3},{:.3},{:.3},{},{:.2},{:.3},{:.3},{},{:.2},{},{},{:.3},{},{:.2},{:.4},{}",
-                walk.name,
-                ev.t_s,
-                ev.reject.map_or("-".to_string(), |r| format!("{r:?}")),
+                a.walk_name,
+                a.event.t_s,
+                a.event.reject.map_or("-".to_string(), |r| format!("{r:?}")),
                 s_chord,
                 s_fit,
                 e_tr,
@@ -243,7 +185,8 @@ fn main() -> Result<()> {
             okb += ok(&rb.1) as usize;
             ok1_near += (r1.1.verdict.is_accepted() && r1.2 < 1.5) as usize;
             okb_near += (rb.1.verdict.is_accepted() && rb.2 < 1.5) as usize;
-        }
+            Ok(())
+        })?;
     }
     let row = |name: &str, v: &mut Vec<f64>| {
         let mut w = v.clone();

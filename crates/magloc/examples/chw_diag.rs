@@ -26,7 +26,7 @@ mod survey_test;
 use survey_test::{survey_test, SurveyTest};
 #[path = "common/attempts.rs"]
 mod attempts;
-use attempts::for_each_attempt;
+use attempts::{for_each_attempt, pct};
 
 /// Per channel: `1 - SSR_c / SST_c` and the RMS residual (µT) of `feat` against the map
 /// at `pts` (covered points only).
@@ -50,15 +50,6 @@ fn per_channel(map: &MagMap, pts: &[[f64; 2]], feat: &[[f64; 2]]) -> ([f64; 2], 
     let r2 = |c: usize| 1.0 - ssr[c] / (s2[c] - s1[c] * s1[c] / k);
     let rms = |c: usize| (ssr[c] / k).sqrt();
     ([r2(0), r2(1)], [rms(0), rms(1)])
-}
-
-fn pct(v: &mut Vec<f64>, q: f64) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 fn main() -> Result<()> {

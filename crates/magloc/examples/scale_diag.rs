@@ -32,7 +32,7 @@ mod survey_test;
 use survey_test::{survey_test, SurveyTest};
 #[path = "common/attempts.rs"]
 mod attempts;
-use attempts::for_each_attempt;
+use attempts::{for_each_attempt, pct};
 
 /// `1 - SSR / SST` of `feat` against the map at `pts` (covered points only) and the
 /// covered share.
@@ -55,15 +55,6 @@ fn explained(map: &MagMap, pts: &[[f64; 2]], feat: &[[f64; 2]]) -> (f64, f64) {
     let k = n as f64;
     let sst: f64 = (0..2).map(|c| s2[c] - s1[c] * s1[c] / k).sum();
     (1.0 - ssr / sst, k / pts.len() as f64)
-}
-
-fn pct(v: &mut Vec<f64>, q: f64) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 fn main() -> Result<()> {
@@ -121,7 +112,7 @@ fn main() -> Result<()> {
                     .iter()
                     .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
                     .collect();
-                let m = matcher.match_points(levels, &sp, &feat, Some(&prior))?;
+                let m = matcher.match_points(levels, &sp, feat, Some(&prior))?;
                 let err = (m.position_m[0] - tc[0]).hypot(m.position_m[1] - tc[1]);
                 res.push((s, m, err));
             }

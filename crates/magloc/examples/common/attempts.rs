@@ -133,3 +133,14 @@ pub fn for_each_attempt(
     }
     Ok(())
 }
+
+/// The `q` quantile (0-1, nearest rank) of the finite values of `v` (sorted in place);
+/// NaN when there are none.
+pub fn pct(v: &mut Vec<f64>, q: f64) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}

@@ -484,6 +484,23 @@ pub struct IntegrationConfig {
     /// (offsets on opposite sides, a sequence across a narrow covered band, cancel). 0 = only
     /// `TooFewCoveredPoints` counts (default).
     pub reach_back_min_m: f64,
+    /// Poor-fit consensus (session 9, branch `acc`; off = 0): when the closed loop's
+    /// matcher refuses an attempt only for its fit (`PoorFit`: the map explains under
+    /// `min_explained_fraction` of the profile's variance), the sequence is matched again
+    /// with that fraction lowered to `poor_fit_min_explained` (every later check of the
+    /// matcher still applies); when this many attempts in a row pass that way and agree on
+    /// the correction (`gate_recovery_agree_m`), the newest is used as an accepted match
+    /// (through the EKF gate). On IPIN the matcher refuses long runs of candidates within
+    /// 1 m of the truth while the filter is 2-5 m off (`docs/results.md`, "Why more
+    /// correct matches don't help the closed loop").
+    pub poor_fit_consensus: usize,
+    /// See [`IntegrationConfig::poor_fit_consensus`]: the explained fraction of the
+    /// re-match. Default 0.5.
+    pub poor_fit_min_explained: f64,
+    /// See [`IntegrationConfig::poor_fit_consensus`]: a consensus match the EKF gate
+    /// refuses is taken as the gate recovery's is (the position sigma raised to the
+    /// correction's size, then applied). Default false.
+    pub poor_fit_consensus_recovers: bool,
 }
 
 impl IntegrationConfig {
@@ -582,6 +599,9 @@ impl Default for IntegrationConfig {
             reach_back_margin_m: 1.0,
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
+            poor_fit_consensus: 0,
+            poor_fit_min_explained: 0.5,
+            poor_fit_consensus_recovers: false,
         }
     }
 }
@@ -860,6 +880,10 @@ pub struct Navigator {
     /// Corrections (match minus filter position, metres) of the gated matches since the
     /// last accepted one, newest last.
     gated_corrections: Vec<[f64; 2]>,
+    /// The re-matcher of [`IntegrationConfig::poor_fit_consensus`] (when on).
+    lenient_matcher: Option<Matcher>,
+    /// Corrections of the consecutive poor-fit attempts the re-matcher accepted.
+    poor_fit_pending: Vec<[f64; 2]>,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
     /// Offset of the `mm_ins` output from the filter's position
@@ -1062,6 +1086,14 @@ impl Navigator {
             ),
             ..config.matcher
         })?;
+        let lenient_matcher = if ic.poor_fit_consensus > 0 {
+            Some(Matcher::new(MatcherConfig {
+                min_explained_fraction: ic.poor_fit_min_explained,
+                ..config.matcher
+            })?)
+        } else {
+            None
+        };
         let capacity =
             (config.sequence.window_length_m / config.sequence.spacing_m).ceil() as usize + 2;
         let open_recovery = config.integration.open_gate_recovery_matches;
@@ -1104,6 +1136,8 @@ impl Navigator {
             walked_since_match_m: 0.0,
             last_closed_xy: None,
             gated_corrections: Vec::new(),
+            lenient_matcher,
+            poor_fit_pending: Vec::new(),
             output_offset_m: [0.0; 2],
             attempts_since_match: 0,
             reacquire_run: 0,
@@ -1801,9 +1835,49 @@ impl Navigator {
         recent.clone().count() == n && recent.all(|e| e.accepted)
     }
 
+    /// [`IntegrationConfig::poor_fit_consensus`]: for a closed-loop attempt `m` refused
+    /// for its fit, the re-match, when it and the poor-fit attempts right before it agree
+    /// on the correction of the filter position `now`.
+    fn poor_fit_consensus(
+        &mut self,
+        m: &Match,
+        prior: &Prior,
+        now: [f64; 2],
+    ) -> Result<Option<Match>, FusionError> {
+        let need = self.config.integration.poor_fit_consensus;
+        if need == 0 || m.verdict != mm_gn::Verdict::Rejected(RejectReason::PoorFit) {
+            self.poor_fit_pending.clear();
+            return Ok(None);
+        }
+        let lm = self.match_closed_with(prior, true)?;
+        if !lm.verdict.is_accepted() {
+            self.poor_fit_pending.clear();
+            return Ok(None);
+        }
+        let z = lm.transform(now);
+        if self.poor_fit_pending.len() >= need {
+            self.poor_fit_pending.remove(0);
+        }
+        self.poor_fit_pending.push([z[0] - now[0], z[1] - now[1]]);
+        let agree_m = self.config.integration.gate_recovery_agree_m;
+        if self.poor_fit_pending.len() >= need
+            && corrections_agree(self.poor_fit_pending.iter().copied(), agree_m)
+        {
+            self.poor_fit_pending.clear();
+            return Ok(Some(lm));
+        }
+        Ok(None)
+    }
+
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
     /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
     fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
+        self.match_closed_with(prior, false)
+    }
+
+    /// [`Self::match_closed`], with the re-matcher of
+    /// [`IntegrationConfig::poor_fit_consensus`] when `lenient` (and it exists).
+    fn match_closed_with(&mut self, prior: &Prior, lenient: bool) -> Result<Match, FusionError> {
         let after = self.config.integration.tracking_after_accepted;
         let retries = self.config.integration.tracking_retries_after_rejection;
         let tracking = after > 0
@@ -1821,10 +1895,10 @@ impl Navigator {
                     )));
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
-        let matcher = if tracking {
-            &mut self.tracking_matcher
-        } else {
-            &mut self.matcher
+        let matcher = match (lenient, self.lenient_matcher.as_mut()) {
+            (true, Some(l)) => l,
+            _ if tracking => &mut self.tracking_matcher,
+            _ => &mut self.matcher,
         };
         let Some(off) = offset else {
             return Ok(matcher.match_sequence(&self.levels, &self.closed_sequence, Some(prior))?);
@@ -2086,6 +2160,14 @@ impl Navigator {
         let mut m = self.match_closed(&prior)?;
         self.attempts_since_match += 1;
         let ic = self.config.integration;
+        let consensus =
+            match self.poor_fit_consensus(&m, &prior, [state.pos_n_m[0], state.pos_n_m[1]])? {
+                Some(lm) => {
+                    m = lm;
+                    true
+                }
+                None => false,
+            };
         let off_cover = m.verdict == mm_gn::Verdict::Rejected(RejectReason::TooFewCoveredPoints)
             || (ic.reach_back_after > 0
                 && ic.reach_back_min_m > 0.0
@@ -2222,7 +2304,11 @@ impl Navigator {
                     passed = false;
                 }
             }
-            let recovered = !passed && !reacquired && self.gate_recovery(correction);
+            // A poor-fit consensus is a run of agreeing matches as the gate recovery's is.
+            let recovered = !passed
+                && !reacquired
+                && ((consensus && ic.poor_fit_consensus_recovers)
+                    || self.gate_recovery(correction));
             if reacquired {
                 // Lost: start again from the re-acquired pose.
                 let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());

@@ -2009,16 +2009,25 @@ impl Navigator {
             return Ok(());
         }
         self.field_updates += 1;
-        if let Some((pos_after, heading_after)) = self.closed.pose() {
-            // Keep the sequence on the corrected track.
-            let now = [pos_before[0], pos_before[1]];
-            self.closed_sequence.transform(
-                now,
-                heading_after - heading_before,
-                [pos_after[0] - now[0], pos_after[1] - now[1]],
-            );
-        }
+        self.follow_correction([pos_before[0], pos_before[1]], heading_before);
         Ok(())
+    }
+
+    /// Keeps the closed-loop sequence on the corrected track: moves it by the filter's
+    /// correction from the pose (`before_m`, `heading_before_rad`) it had before an
+    /// update to the pose it has now. Returns that position (none without a pose).
+    fn follow_correction(
+        &mut self,
+        before_m: [f64; 2],
+        heading_before_rad: f64,
+    ) -> Option<[f64; 3]> {
+        let (pos_after, heading_after) = self.closed.pose()?;
+        self.closed_sequence.transform(
+            before_m,
+            heading_after - heading_before_rad,
+            [pos_after[0] - before_m[0], pos_after[1] - before_m[1]],
+        );
+        Some(pos_after)
     }
 
     /// Feeds the mean residual (raw feature − map, per channel, over the covered points)
@@ -2330,13 +2339,7 @@ impl Navigator {
                 self.off_cover_run = 0;
                 self.reach_pending.clear();
                 self.heading_suspect = false;
-                if let Some((pos_after, heading_after)) = self.closed.pose() {
-                    self.closed_sequence.transform(
-                        now,
-                        heading_after - state.heading_rad,
-                        [pos_after[0] - now[0], pos_after[1] - now[1]],
-                    );
-                }
+                self.follow_correction(now, state.heading_rad);
                 self.events.push(event);
                 return Ok(());
             }
@@ -2380,17 +2383,11 @@ impl Navigator {
                 event.accepted = true;
                 self.matched_since_start = true;
                 self.matched_since_output = true;
-                if let Some((pos_after, heading_after)) = self.closed.pose() {
+                if let Some(pos_after) = self.follow_correction(before, heading_before) {
                     // The output takes more of the fix than the filter did.
                     let share = self.config.integration.output_fix_share;
                     self.output_offset_m =
                         [share * (z[0] - pos_after[0]), share * (z[1] - pos_after[1])];
-                    // Keep the sequence on the corrected track.
-                    self.closed_sequence.transform(
-                        before,
-                        heading_after - heading_before,
-                        [pos_after[0] - before[0], pos_after[1] - before[1]],
-                    );
                 }
             } else {
                 event.gated = true;

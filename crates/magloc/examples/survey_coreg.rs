@@ -33,9 +33,13 @@ use fusion::coreg::{coregister, coregister_walk, explained_fraction};
 use fusion::metrics::TrackPoint;
 use fusion::survey::{survey_points, SamplePlacement};
 use mag_map::{build_map, MagMap, SurveyPoint};
-use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations, Walk};
+use magloc::dataset::{expand_logs, read_options, MagCalibrations, Walk};
 use magloc::pipeline::PipelineConfig;
 use sensor_log::Format;
+
+#[path = "common/marks.rs"]
+mod marks;
+use marks::{load_calibrated, turn_deg};
 
 /// Per left-out mark: the turn at it (degrees) and three errors, metres.
 type MarkErrors = (f64, f64, f64, f64);
@@ -140,15 +144,9 @@ fn main() -> Result<()> {
     let mut lomo_pick: Vec<MarkErrors> = Vec::new();
     let mut walks: Vec<Placed> = Vec::new();
     for path in &logs {
-        let mut walk = match load_walk(path, format, &opts) {
-            Ok(w) => w,
-            Err(e) => {
-                eprintln!("skipped {}: {e:#}", path.display());
-                continue;
-            }
+        let Some(walk) = load_calibrated(path, format, &opts, &calibrations) else {
+            continue;
         };
-        let (bias, _) = calibrations.bias_for(&walk);
-        walk.remove_mag_bias(bias);
         if let Some((points, placements)) = place(&walk, &walk.marks)? {
             walks.push(Placed {
                 walk,
@@ -222,10 +220,7 @@ fn main() -> Result<()> {
                 let err = |q: &SurveyPoint| (q.x_m - m.x_m).hypot(q.y_m - m.y_m);
                 let (moved, _) = coregister_walk(&map, &pts, &pl, &with_cross);
                 let (moved_along, _) = coregister_walk(&map, &pts, &pl, &along_only);
-                let turn = ((b.y_m - m.y_m).atan2(b.x_m - m.x_m)
-                    - (m.y_m - a.y_m).atan2(m.x_m - a.x_m))
-                .to_degrees();
-                let turn = ((turn + 180.0).rem_euclid(360.0) - 180.0).abs();
+                let turn = turn_deg(&a, &m, &b);
                 lomo.push((turn, err(&pts[k]), err(&moved[k]), err(&moved_along[k])));
                 if let Some((tp, tpl)) = place_with(&p.walk, &without, &track_survey)? {
                     if tp.len() == pts.len() {

@@ -24,9 +24,13 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use fusion::survey::{held_out_mark_errors, survey_points, Interpolation, SegmentShape};
-use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
+use magloc::dataset::{expand_logs, read_options, MagCalibrations};
 use magloc::pipeline::PipelineConfig;
 use sensor_log::Format;
+
+#[path = "common/marks.rs"]
+mod marks;
+use marks::{load_calibrated, turn_deg};
 
 fn quantiles(mut v: Vec<f64>) -> String {
     v.retain(|x| x.is_finite());
@@ -78,15 +82,9 @@ fn main() -> Result<()> {
     let mut held_out: Vec<([f64; 3], f64)> = Vec::new();
     let mut tracks = Vec::new();
     for path in &logs {
-        let mut walk = match load_walk(path, format, &opts) {
-            Ok(w) => w,
-            Err(e) => {
-                eprintln!("skipped {}: {e:#}", path.display());
-                continue;
-            }
+        let Some(walk) = load_calibrated(path, format, &opts, &calibrations) else {
+            continue;
         };
-        let (bias, _) = calibrations.bias_for(&walk);
-        walk.remove_mag_bias(bias);
         let mut pdr = config.navigator.pdr.clone();
         pdr.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr, &config.survey)? {
@@ -114,12 +112,8 @@ fn main() -> Result<()> {
         for ((t, d), k) in per_mode[0].iter().zip(&per_mode[1]).zip(&per_mode[2]) {
             if t.0 == d.0 && d.0 == k.0 {
                 let m = &walk.marks;
-                let (a, b, c) = (m[t.0 - 1], m[t.0], m[t.0 + 1]);
-                let turn_deg = ((c.y_m - b.y_m).atan2(c.x_m - b.x_m)
-                    - (b.y_m - a.y_m).atan2(b.x_m - a.x_m))
-                .to_degrees();
-                let turn_deg = (turn_deg + 180.0).rem_euclid(360.0) - 180.0;
-                held_out.push(([t.1, d.1, k.1], turn_deg.abs()));
+                let turn = turn_deg(&m[t.0 - 1], &m[t.0], &m[t.0 + 1]);
+                held_out.push(([t.1, d.1, k.1], turn));
             }
         }
     }

@@ -432,6 +432,11 @@ pub struct IntegrationConfig {
     /// 26.8 → 27.8 / 29.9 / 28.0 ×), MM/INS RMS 0.278 / 0.277 / 0.208 → 0.279 / 0.274 /
     /// 0.206 m.
     pub field_update_at_flush: bool,
+    /// [`IntegrationConfig::field_sigma_ut`]: the field update's covariance in the short
+    /// form `P − K S Kᵀ` ([`ins_pdr::ErrorEkf::update_gated_short`]) instead of the
+    /// Joseph form: equal up to rounding (so not bit-identical), about a quarter of the
+    /// update's cost. Off (default) = the Joseph form.
+    pub field_update_short_form: bool,
     /// With [`IntegrationConfig::tracking_after_accepted`]: after a tracking attempt is
     /// rejected, this many further attempts in a row still track (one descent from the
     /// INS placement) before the search and the pyramid come back, provided the
@@ -593,6 +598,7 @@ impl Default for IntegrationConfig {
             field_match_every: 1,
             field_match_max_correction_m: 0.05,
             field_update_at_flush: false,
+            field_update_short_form: false,
             tracking_retries_after_rejection: 0,
             reach_back_after: 1,
             reach_back_radius_m: 8.0,
@@ -1999,12 +2005,21 @@ impl Navigator {
         let var = ic.field_sigma_ut.powi(2);
         let n = lin.nonlinear_var_ut2;
         let r = [[var + n[0][0], n[0][1]], [n[1][0], var + n[1][1]]];
-        let applied = self.closed.update_position_linear_2d(
-            misclosure,
-            lin.jacobian,
-            r,
-            ic.field_gate_mahalanobis2,
-        )?;
+        let applied = if ic.field_update_short_form {
+            self.closed.update_position_linear_2d_short(
+                misclosure,
+                lin.jacobian,
+                r,
+                ic.field_gate_mahalanobis2,
+            )?
+        } else {
+            self.closed.update_position_linear_2d(
+                misclosure,
+                lin.jacobian,
+                r,
+                ic.field_gate_mahalanobis2,
+            )?
+        };
         if applied.is_none() {
             return Ok(());
         }

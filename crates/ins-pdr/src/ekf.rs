@@ -556,6 +556,85 @@ impl ErrorEkf {
         }
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
+
+    /// [`ErrorEkf::update_gated`] with the covariance update in the short form
+    /// `P − K S Kᵀ = P − W Wᵀ`, `W = P Hᵀ L⁻ᵀ` for `S = L Lᵀ` (Cholesky), on the upper
+    /// triangle and mirrored: `n(n+1)/2 · M` products instead of the Joseph form's
+    /// `2 n² M`. The same gate (the same statistic, the same refusals); the correction
+    /// `K z = W L⁻¹ z` and the covariance equal the Joseph form's up to rounding (test
+    /// `short_update_equals_the_joseph_form`). Unlike the Joseph form it does not keep `P`
+    /// positive semi-definite against rounding: for measurements of a few states whose
+    /// innovation covariance is well conditioned (a horizontal position, a map's field).
+    pub fn update_gated_short<const M: usize>(
+        &mut self,
+        name: &'static str,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+        max_mahalanobis2: f64,
+    ) -> Result<Option<UpdateOutcome>> {
+        let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
+        if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
+            return Err(InsPdrError::InvalidInput(format!(
+                "{name} update: measurement not finite"
+            )));
+        }
+        let support = Support::of(h);
+        let flushed = (self.pending.epochs > 0).then(|| {
+            self.flushed
+                .take()
+                .unwrap_or_else(|| self.current_covariance())
+        });
+        let (pht, hpht) = innovation(flushed.as_ref().unwrap_or(&self.p), h, &support);
+        if max_mahalanobis2 < f64::INFINITY {
+            let chol = Cholesky::new(hpht.transpose() + r)
+                .ok_or(InsPdrError::SingularInnovation("gate"))?;
+            if z.dot(&chol.solve(z)) > max_mahalanobis2 {
+                return Ok(None);
+            }
+        }
+        let chol = Cholesky::new(hpht + r).ok_or(InsPdrError::SingularInnovation(name))?;
+        if let Some(p) = flushed {
+            self.p = p;
+            self.pending = Transition::default();
+        }
+        self.flushed = None;
+        let l = chol.l();
+        // W = P Hᵀ L⁻ᵀ (row i of W: L⁻¹ times row i of P Hᵀ) and v = L⁻¹ z, by forward
+        // substitution; then K z = W v and zᵀ S⁻¹ z = |v|².
+        let mut w = SMatrix::<f64, N_STATES, M>::zeros();
+        let mut v = SVector::<f64, M>::zeros();
+        for m in 0..M {
+            let d = l[(m, m)];
+            for i in 0..N_STATES {
+                let mut acc = pht[(i, m)];
+                for q in 0..m {
+                    acc -= l[(m, q)] * w[(i, q)];
+                }
+                w[(i, m)] = acc / d;
+            }
+            let mut acc = z[m];
+            for q in 0..m {
+                acc -= l[(m, q)] * v[q];
+            }
+            v[m] = acc / d;
+        }
+        let dx = w * v;
+        let mahalanobis2 = v.dot(&v);
+        // P − W Wᵀ column by column. Entries (i, j) and (j, i) subtract the same products
+        // (w_im w_jm = w_jm w_im exactly) in the same order, so a symmetric P stays
+        // exactly symmetric (every other operation of the filter keeps it so).
+        let w = w.as_slice();
+        for (j, col) in self.p.as_mut_slice().chunks_exact_mut(N_STATES).enumerate() {
+            for w_m in w.chunks_exact(N_STATES) {
+                let wj = w_m[j];
+                for (pij, wim) in col.iter_mut().zip(w_m) {
+                    *pij -= wim * wj;
+                }
+            }
+        }
+        Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
+    }
 }
 
 /// `zᵀ S⁻¹ z` with the gate's `S = (H P) Hᵀ + R` (the transpose of `H (P Hᵀ)` term by term).
@@ -973,5 +1052,102 @@ mod tests {
         let r0 = Matrix3::zeros();
         let h0 = SMatrix::<f64, 3, N_STATES>::zeros();
         assert!(ekf.update("test", &z, &h0, &r0).is_err());
+    }
+
+    fn check_short_against_joseph<const M: usize>(rng: &mut impl rand::Rng, cols: &[usize]) {
+        let p0 = random_p(rng);
+        let mut h = SMatrix::<f64, M, N_STATES>::zeros();
+        for m in 0..M {
+            for &j in cols {
+                h[(m, j)] = rng.random_range(-2.0..2.0) / p0[(j, j)].sqrt();
+            }
+        }
+        let z = SVector::<f64, M>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let a = SMatrix::<f64, M, M>::from_fn(|_, _| rng.random_range(-0.5..0.5));
+        let r = a * a.transpose() + SMatrix::<f64, M, M>::identity() * 0.1;
+        let (p1, dx, d2) = dense_update(&p0, &z, &h, &r);
+        let mut short = ErrorEkf::new(p0, ImuNoise::default()).unwrap();
+        let out = short
+            .update_gated_short("test", &z, &h, &r, f64::INFINITY)
+            .unwrap()
+            .unwrap();
+        let e = rel_diff(short.covariance(), &p1);
+        assert!(e < 1e-12, "covariance, columns {cols:?}: {e:e}");
+        for i in 0..N_STATES {
+            let e = (out.dx[i] - dx[i]).abs() / p1[(i, i)].max(p0[(i, i)]).sqrt();
+            assert!(e < 1e-12, "dx[{i}], columns {cols:?}: {e:e}");
+        }
+        assert!((out.mahalanobis2 - d2).abs() <= 1e-12 * d2.max(1.0));
+        let sym = short.covariance() - short.covariance().transpose();
+        assert_eq!(sym.abs().max(), 0.0);
+        // The Joseph form of this filter agrees as closely.
+        let mut joseph = ErrorEkf::new(p0, ImuNoise::default()).unwrap();
+        joseph.update("test", &z, &h, &r).unwrap();
+        let e = rel_diff(short.covariance(), joseph.covariance());
+        assert!(e < 1e-12, "against update, columns {cols:?}: {e:e}");
+        // The same gate as `update_gated`: refused just below the statistic, untouched.
+        let fresh = ErrorEkf::new(p0, ImuNoise::default()).unwrap();
+        let gate = fresh.mahalanobis2(&z, &h, &r).unwrap();
+        let mut refused = fresh.clone();
+        let below = gate - gate.abs() * 1e-15 - f64::MIN_POSITIVE;
+        assert!(refused
+            .update_gated_short("test", &z, &h, &r, below)
+            .unwrap()
+            .is_none());
+        assert_eq!(refused, fresh);
+        let mut gated = fresh.clone();
+        assert!(gated
+            .update_gated_short("test", &z, &h, &r, gate)
+            .unwrap()
+            .is_some());
+        assert_eq!(gated, short);
+    }
+
+    #[test]
+    fn short_update_equals_the_joseph_form() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let all: Vec<usize> = (0..N_STATES).collect();
+        for _ in 0..50 {
+            check_short_against_joseph::<2>(&mut rng, &[0, 1]);
+            check_short_against_joseph::<3>(&mut rng, &[3, 4, 5]);
+            check_short_against_joseph::<1>(&mut rng, &[6, 7, 8]);
+            check_short_against_joseph::<2>(&mut rng, &[1, 9, 14]);
+            check_short_against_joseph::<3>(&mut rng, &all);
+        }
+    }
+
+    #[test]
+    fn short_update_flushes_pending_epochs_as_the_joseph_form() {
+        let c = c_nb_from_euler(0.1, 0.2, 0.3);
+        let f = Vector3::new(0.3, -0.2, 9.9);
+        let mut pending = dense_p();
+        for _ in 0..4 {
+            pending.accumulate(&c, &f, 0.01);
+        }
+        let h = SMatrix::<f64, 2, N_STATES>::from_fn(|i, j| if i == j { 1.0 } else { 0.0 });
+        let r = nalgebra::Matrix2::identity() * 1e-2;
+        let z = nalgebra::Vector2::new(0.3, -0.2);
+        let mut flushed = pending.clone();
+        flushed.flush();
+        let mut a = pending.clone();
+        let out_a = a
+            .update_gated_short("test", &z, &h, &r, f64::INFINITY)
+            .unwrap();
+        let out_b = flushed
+            .update_gated_short("test", &z, &h, &r, f64::INFINITY)
+            .unwrap();
+        assert_eq!(out_a, out_b);
+        assert_eq!(a, flushed);
+        assert_eq!(a.pending_epochs(), 0);
+        let mut joseph = pending.clone();
+        joseph.update("test", &z, &h, &r).unwrap();
+        assert!(rel_diff(a.covariance(), joseph.covariance()) < 1e-12);
+        // A singular innovation is an error, as for the Joseph form.
+        let h0 = SMatrix::<f64, 2, N_STATES>::zeros();
+        let r0 = nalgebra::Matrix2::zeros();
+        assert!(a
+            .update_gated_short("test", &z, &h0, &r0, f64::INFINITY)
+            .is_err());
     }
 }

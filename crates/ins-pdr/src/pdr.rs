@@ -1667,6 +1667,26 @@ impl Pdr {
         self.step_acc.absorb(&o.dx);
         Ok(o.mahalanobis2)
     }
+
+    /// [`Pdr::update_position_linear_2d`] with the short-form covariance update
+    /// ([`ErrorEkf::update_gated_short`]: `P − K S Kᵀ`, equal to the Joseph form up to
+    /// rounding, about a quarter of its cost).
+    pub fn update_position_linear_2d_short(
+        &mut self,
+        misclosure: [f64; 2],
+        g: [[f64; 2]; 2],
+        cov: [[f64; 2]; 2],
+        max_mahalanobis2: f64,
+    ) -> Result<Option<f64>> {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let Some(o) =
+            updates::position2_linear_short(ins, ekf, misclosure, g, cov, max_mahalanobis2)?
+        else {
+            return Ok(None);
+        };
+        self.after_position_fix(&o.dx);
+        Ok(Some(o.mahalanobis2))
+    }
 }
 
 /// Integration time of the first epoch after a bridged gap, s.

@@ -566,3 +566,26 @@ pub fn position3(
     let out = ekf.update("position", &z, &h_pos3(), &(0.5 * (r + r.transpose())));
     apply(ins, out)
 }
+
+/// [`position2_linear`] with the short-form covariance update
+/// ([`ErrorEkf::update_gated_short`]; equal up to rounding, cheaper).
+pub fn position2_linear_short(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    misclosure: [f64; 2],
+    g: [[f64; 2]; 2],
+    cov: [[f64; 2]; 2],
+    max_mahalanobis2: f64,
+) -> Result<Option<UpdateOutcome>> {
+    check_finite("linear position measurement", &misclosure)?;
+    let z = Vector2::new(misclosure[0], misclosure[1]);
+    let mut h = SMatrix::<f64, 2, N_STATES>::zeros();
+    h.fixed_view_mut::<2, 2>(0, POS.start)
+        .copy_from(&Matrix2::new(g[0][0], g[0][1], g[1][0], g[1][1]));
+    let r = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
+    let r = 0.5 * (r + r.transpose());
+    match ekf.update_gated_short("linear position", &z, &h, &r, max_mahalanobis2)? {
+        Some(out) => apply(ins, Ok(out)).map(Some),
+        None => Ok(None),
+    }
+}

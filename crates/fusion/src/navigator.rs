@@ -432,11 +432,13 @@ pub struct IntegrationConfig {
     /// 26.8 → 27.8 / 29.9 / 28.0 ×), MM/INS RMS 0.278 / 0.277 / 0.208 → 0.279 / 0.274 /
     /// 0.206 m.
     pub field_update_at_flush: bool,
-    /// [`IntegrationConfig::field_sigma_ut`]: the field update's covariance in the short
-    /// form `P − K S Kᵀ` ([`ins_pdr::ErrorEkf::update_gated_short`]) instead of the
-    /// Joseph form: equal up to rounding (so not bit-identical), about a quarter of the
-    /// update's cost. Off (default) = the Joseph form.
-    pub field_update_short_form: bool,
+    /// The closed loop's own EKF updates (the field updates of
+    /// [`IntegrationConfig::field_sigma_ut`] and an accepted match's position and heading
+    /// fixes) with the covariance in the short form `P − K S Kᵀ`
+    /// ([`ins_pdr::ErrorEkf::update_gated_short`]) instead of the Joseph form: equal up
+    /// to rounding (so not bit-identical), about a third of an update's cost. The PDR's
+    /// own updates (ZUPT, ...) keep the Joseph form. Off (default) = the Joseph form.
+    pub short_form_updates: bool,
     /// With [`IntegrationConfig::tracking_after_accepted`]: after a tracking attempt is
     /// rejected, this many further attempts in a row still track (one descent from the
     /// INS placement) before the search and the pyramid come back, provided the
@@ -598,7 +600,7 @@ impl Default for IntegrationConfig {
             field_match_every: 1,
             field_match_max_correction_m: 0.05,
             field_update_at_flush: false,
-            field_update_short_form: false,
+            short_form_updates: false,
             tracking_retries_after_rejection: 0,
             reach_back_after: 1,
             reach_back_radius_m: 8.0,
@@ -2005,7 +2007,7 @@ impl Navigator {
         let var = ic.field_sigma_ut.powi(2);
         let n = lin.nonlinear_var_ut2;
         let r = [[var + n[0][0], n[0][1]], [n[1][0], var + n[1][1]]];
-        let applied = if ic.field_update_short_form {
+        let applied = if ic.short_form_updates {
             self.closed.update_position_linear_2d_short(
                 misclosure,
                 lin.jacobian,
@@ -2379,7 +2381,11 @@ impl Navigator {
                     self.heading_suspect = false;
                 }
                 let heading_before = state.heading_rad;
-                self.closed.update_position_2d(z, r)?;
+                if self.config.integration.short_form_updates {
+                    self.closed.update_position_2d_short(z, r)?;
+                } else {
+                    self.closed.update_position_2d(z, r)?;
+                }
                 let gain = self.config.integration.match_scale_gain;
                 if gain > 0.0 && m.scale != 1.0 {
                     self.closed.scale_steps(m.scale.powf(gain));
@@ -2392,8 +2398,13 @@ impl Navigator {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
-                    self.closed
-                        .update_heading(heading_before + m.xi[2], sigma)?;
+                    if ic.short_form_updates {
+                        self.closed
+                            .update_heading_short(heading_before + m.xi[2], sigma)?;
+                    } else {
+                        self.closed
+                            .update_heading(heading_before + m.xi[2], sigma)?;
+                    }
                 }
                 event.accepted = true;
                 self.matched_since_start = true;

@@ -1687,6 +1687,32 @@ impl Pdr {
         self.after_position_fix(&o.dx);
         Ok(Some(o.mahalanobis2))
     }
+
+    /// [`Pdr::update_position_2d`] with the short-form covariance update
+    /// ([`ErrorEkf::update_gated_short`]).
+    pub fn update_position_2d_short(
+        &mut self,
+        pos_m: [f64; 2],
+        cov_m2: [[f64; 2]; 2],
+    ) -> Result<f64> {
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let o = updates::position2_short(ins, ekf, pos_m, cov_m2)?;
+        self.after_position_fix(&o.dx);
+        Ok(o.mahalanobis2)
+    }
+
+    /// [`Pdr::update_heading`] with the short-form covariance update
+    /// ([`ErrorEkf::update_gated_short`]).
+    pub fn update_heading_short(&mut self, heading_rad: f64, sigma_rad: f64) -> Result<f64> {
+        check_finite("heading fix", &[heading_rad, sigma_rad])?;
+        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
+        let o = updates::heading_hold_short(ins, ekf, heading_rad, sigma_rad.max(1e-6))?;
+        self.step_acc.absorb(&o.dx);
+        if let Some(run) = self.static_run.as_mut() {
+            run.heading_store_rad = ins.heading_rad();
+        }
+        Ok(o.mahalanobis2)
+    }
 }
 
 /// Integration time of the first epoch after a bridged gap, s.

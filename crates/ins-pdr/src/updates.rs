@@ -589,3 +589,38 @@ pub fn position2_linear_short(
         None => Ok(None),
     }
 }
+
+/// [`position2`] with the short-form covariance update
+/// ([`ErrorEkf::update_gated_short`]; equal up to rounding, cheaper).
+pub fn position2_short(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+) -> Result<UpdateOutcome> {
+    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
+    let out = ekf
+        .update_gated_short("position", &z, &h_pos2(), &r, f64::INFINITY)
+        .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("position")));
+    apply(ins, out)
+}
+
+/// [`heading_hold`] with the short-form covariance update
+/// ([`ErrorEkf::update_gated_short`]; equal up to rounding, cheaper).
+pub fn heading_hold_short(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    heading_store_rad: f64,
+    sigma_rad: f64,
+) -> Result<UpdateOutcome> {
+    let c = ins.c_nb();
+    let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
+    let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
+    h.fixed_view_mut::<1, 3>(0, ATT.start)
+        .copy_from(&heading_jacobian(&c));
+    let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
+    let out = ekf
+        .update_gated_short("heading hold", &z, &h, &r, f64::INFINITY)
+        .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("heading hold")));
+    apply(ins, out)
+}

@@ -980,6 +980,62 @@ struct StreamClock {
     last_interval_s: f64,
 }
 
+/// What [`StreamClock::step`] did with one sample's time.
+#[derive(Debug, Clone, Copy)]
+struct ClockStep {
+    /// The time on the navigator's clock; `None` when not after the last one (skipped).
+    t_s: Option<f64>,
+    /// Whether the clock jumped back and was rebased ([`CLOCK_JUMP_BACK_S`]).
+    jumped_back: bool,
+    /// Interval since the last accepted time, seconds (`-∞` when none or skipped; a
+    /// maximum ignores it).
+    gap_s: f64,
+    /// Whether that interval is longer than [`REPORTED_GAP_S`].
+    reported_gap: bool,
+}
+
+impl StreamClock {
+    /// One sample's raw time `t_raw` on this stream's clock: rebased after a backward
+    /// jump, refused when not after the last accepted time, else accepted.
+    fn step(&mut self, t_raw: f64) -> ClockStep {
+        let mut out = ClockStep {
+            t_s: None,
+            jumped_back: false,
+            gap_s: f64::NEG_INFINITY,
+            reported_gap: false,
+        };
+        let mut t_s = t_raw + self.offset_s;
+        if let Some(t0) = self.last_s {
+            if t_s < t0 - CLOCK_JUMP_BACK_S {
+                // The clock jumped back: continue from the last time, one interval on.
+                self.offset_s += t0 + self.last_interval_s - t_s;
+                t_s = t_raw + self.offset_s;
+                out.jumped_back = true;
+            }
+            if !(t_s > t0) {
+                return out;
+            }
+            let gap = t_s - t0;
+            if gap > REPORTED_GAP_S {
+                out.reported_gap = true;
+            } else {
+                self.last_interval_s = gap;
+            }
+            out.gap_s = gap;
+        }
+        self.last_s = Some(t_s);
+        out.t_s = Some(t_s);
+        out
+    }
+}
+
+/// Whether every value is finite: `v − v` is 0 for a finite `v` and NaN otherwise, and
+/// a sum of zeros cannot overflow.
+#[allow(clippy::eq_op)] // `v - v` is the test, not a mistake.
+fn all_finite<const N: usize>(values: [f64; N]) -> bool {
+    values.iter().fold(0.0, |acc, v| acc + (v - v)) == 0.0
+}
+
 /// What a navigator derives from its map alone, under the integration settings that
 /// shape it (the pyramid's levels, the heading hold's axes): built once per map with
 /// [`NavMap::new`] and shared by every walk on it ([`Navigator::on`], [`crate::run_on`]).
@@ -1380,66 +1436,37 @@ impl Navigator {
     /// navigator's clock (equal to the sample's unless the clock jumped back).
     fn admit(&mut self, input: &NavInput) -> Option<f64> {
         let r = &mut self.inputs;
-        let (finite, t_raw, clock, non_finite, not_increasing, gaps, longest, jumps) = match input {
+        match input {
             NavInput::Imu(s) => {
                 r.imu_samples += 1;
-                let finite = s.t_s.is_finite()
-                    && s.gyro_rad_s
-                        .iter()
-                        .chain(&s.accel_m_s2)
-                        .all(|v| v.is_finite());
-                (
-                    finite,
-                    s.t_s,
-                    &mut self.imu_clock,
-                    &mut r.imu_non_finite,
-                    &mut r.imu_time_not_increasing,
-                    &mut r.imu_gaps,
-                    &mut r.longest_imu_gap_s,
-                    &mut r.imu_clock_jumps_back,
-                )
+                let [g0, g1, g2] = s.gyro_rad_s;
+                let [a0, a1, a2] = s.accel_m_s2;
+                if !all_finite([s.t_s, g0, g1, g2, a0, a1, a2]) {
+                    r.imu_non_finite += 1;
+                    return None;
+                }
+                let step = self.imu_clock.step(s.t_s);
+                r.imu_clock_jumps_back += u64::from(step.jumped_back);
+                r.imu_time_not_increasing += u64::from(step.t_s.is_none());
+                r.imu_gaps += u64::from(step.reported_gap);
+                r.longest_imu_gap_s = r.longest_imu_gap_s.max(step.gap_s);
+                step.t_s
             }
             NavInput::Mag(m) => {
                 r.mag_samples += 1;
-                let finite = m.t_s.is_finite() && m.field_ut.iter().all(|v| v.is_finite());
-                (
-                    finite,
-                    m.t_s,
-                    &mut self.mag_clock,
-                    &mut r.mag_non_finite,
-                    &mut r.mag_time_not_increasing,
-                    &mut r.mag_gaps,
-                    &mut r.longest_mag_gap_s,
-                    &mut r.mag_clock_jumps_back,
-                )
+                let [f0, f1, f2] = m.field_ut;
+                if !all_finite([m.t_s, f0, f1, f2]) {
+                    r.mag_non_finite += 1;
+                    return None;
+                }
+                let step = self.mag_clock.step(m.t_s);
+                r.mag_clock_jumps_back += u64::from(step.jumped_back);
+                r.mag_time_not_increasing += u64::from(step.t_s.is_none());
+                r.mag_gaps += u64::from(step.reported_gap);
+                r.longest_mag_gap_s = r.longest_mag_gap_s.max(step.gap_s);
+                step.t_s
             }
-        };
-        if !finite {
-            *non_finite += 1;
-            return None;
         }
-        let mut t_s = t_raw + clock.offset_s;
-        if let Some(t0) = clock.last_s {
-            if t_s < t0 - CLOCK_JUMP_BACK_S {
-                // The clock jumped back: continue from the last time, one interval on.
-                clock.offset_s += t0 + clock.last_interval_s - t_s;
-                t_s = t_raw + clock.offset_s;
-                *jumps += 1;
-            }
-            if !(t_s > t0) {
-                *not_increasing += 1;
-                return None;
-            }
-            let gap = t_s - t0;
-            if gap > REPORTED_GAP_S {
-                *gaps += 1;
-            } else {
-                clock.last_interval_s = gap;
-            }
-            *longest = longest.max(gap);
-        }
-        clock.last_s = Some(t_s);
-        Some(t_s)
     }
 
     /// A prior for the matcher's jump gate from a horizontal covariance, floored.
@@ -2898,6 +2925,26 @@ mod tests {
         // Samples 0.01, 0.02, 1.03 and 1.04 were used (0.00 starts the INS).
         assert_eq!(outputs, 4);
         assert!(r.summary().contains("2 non-finite"));
+    }
+
+    #[test]
+    fn all_finite_is_every_value_finite() {
+        assert!(all_finite([
+            0.0,
+            -0.0,
+            1.0,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE
+        ]));
+        assert!(all_finite::<0>([]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            for k in 0..4 {
+                let mut v = [f64::MAX, 1.0, -3.0, f64::MIN];
+                v[k] = bad;
+                assert!(!all_finite(v), "{v:?}");
+            }
+        }
     }
 
     #[test]

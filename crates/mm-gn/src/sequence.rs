@@ -441,6 +441,7 @@ impl Sequence {
     /// integrate the (linear) feature into the current bin, record the bin's point when
     /// the segment passes its mark, and emit the point with the bin's mean feature when
     /// the segment reaches the bin's end (possibly several bins on a long segment).
+    #[inline(always)]
     fn bin_mean_segment(&mut self, seg: &Segment<'_>) -> bool {
         let spacing_m = self.config.spacing_m;
         let end_distance_m = seg.prev.distance_m + seg.step_m;

@@ -122,6 +122,72 @@ fn hold_target(
     (off.abs() < ic.axis_hold_capture_deg.to_radians()).then_some(heading_rad - off)
 }
 
+/// Spacing of the samples of [`corridor_along`], metres.
+const CORRIDOR_STEP_M: f64 = 0.25;
+
+/// How far the covered area reaches from a point along a unit direction, in samples of
+/// [`CORRIDOR_STEP_M`]: the first sample after the last covered one before a run of more
+/// than `gap_steps` uncovered samples (with `gap_steps` 0: the first uncovered sample);
+/// `None` when the covered samples reach `limit_steps`.
+fn reach_steps(
+    covered: &impl Fn(f64, f64) -> bool,
+    from: [f64; 2],
+    unit: [f64; 2],
+    limit_steps: usize,
+    gap_steps: usize,
+) -> Option<usize> {
+    let mut last = 0usize;
+    let mut k = 1usize;
+    loop {
+        let d = CORRIDOR_STEP_M * k as f64;
+        if covered(from[0] + d * unit[0], from[1] + d * unit[1]) {
+            last = k;
+            if last >= limit_steps {
+                return None;
+            }
+        } else if k - last > gap_steps {
+            return Some(last + 1);
+        }
+        k += 1;
+    }
+}
+
+/// Whether the covered area (`covered(x_m, y_m)`) at the covered point `q` is a corridor
+/// running along `dir_rad` (heading, CCW from east): the covered band across `dir_rad`
+/// through `q`, sampled every 0.25 m, is at most `max_width_m` wide, where uncovered runs
+/// of at most `gap_m` inside it (unsurveyed spots of the survey map) do not end it; and
+/// when `min_along_m` > 0, the covered line along `dir_rad` through `q` (with the same
+/// gaps) is at least `min_along_m` long ([`crate::IntegrationConfig::axis_hold_gap_m`],
+/// [`crate::IntegrationConfig::axis_hold_min_along_m`]). With `gap_m` and `min_along_m`
+/// 0, the band test alone, ended by the first uncovered sample.
+pub(crate) fn corridor_along(
+    covered: impl Fn(f64, f64) -> bool,
+    q: [f64; 2],
+    dir_rad: f64,
+    max_width_m: f64,
+    gap_m: f64,
+    min_along_m: f64,
+) -> bool {
+    let (s, c) = dir_rad.sin_cos();
+    let gap_steps = (gap_m.max(0.0) / CORRIDOR_STEP_M).round() as usize;
+    let steps = (max_width_m / CORRIDOR_STEP_M).ceil() as usize;
+    let across = |side: f64| reach_steps(&covered, q, [-side * s, side * c], steps, gap_steps);
+    let narrow = match (across(1.0), across(-1.0)) {
+        (Some(a), Some(b)) => ((a + b - 1) as f64) * CORRIDOR_STEP_M <= max_width_m,
+        _ => false,
+    };
+    if !narrow || !(min_along_m > 0.0) {
+        return narrow;
+    }
+    let along_steps = (min_along_m / CORRIDOR_STEP_M).ceil() as usize;
+    // Covered samples ahead and behind (the reach minus its first uncovered sample).
+    let along = |side: f64| {
+        reach_steps(&covered, q, [side * c, side * s], along_steps, gap_steps)
+            .map_or(along_steps, |k| k - 1)
+    };
+    along(1.0) + along(-1.0) + 1 >= along_steps
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,6 +223,69 @@ mod tests {
         let to_0 = steps(&mut hold, &[12.0; 5]).unwrap();
         assert!(to_0.abs() < 1e-9, "{to_0}");
         assert!(AxisHold::new(Vec::new()).is_none());
+    }
+
+    /// A 10 m wide hall along x (|y| ≤ 5) with an unsurveyed spot of 0.4 m at (0, 1).
+    fn hall_with_spot(x: f64, y: f64) -> bool {
+        y.abs() <= 5.0 && (x.hypot(y - 1.0) > 0.2)
+    }
+
+    #[test]
+    fn a_spot_missing_from_a_hall_does_not_make_it_a_corridor_with_a_gap() {
+        // Without the gap the band across the hall ends at the spot: 1 m up, 5 m down,
+        // within the 6 m of a corridor.
+        assert!(corridor_along(
+            hall_with_spot,
+            [0.0, 0.0],
+            0.0,
+            6.0,
+            0.0,
+            0.0
+        ));
+        // Bridged, the hall is 10 m wide.
+        assert!(!corridor_along(
+            hall_with_spot,
+            [0.0, 0.0],
+            0.0,
+            6.0,
+            1.0,
+            0.0
+        ));
+        // Away from the spot the hall was never a corridor.
+        assert!(!corridor_along(
+            hall_with_spot,
+            [3.0, 0.0],
+            0.0,
+            6.0,
+            0.0,
+            0.0
+        ));
+        // A 3 m corridor with the same spot stays one with the gap.
+        let corridor = |x: f64, y: f64| y.abs() <= 1.5 && x.hypot(y - 1.0) > 0.2;
+        assert!(corridor_along(corridor, [0.0, 0.0], 0.0, 6.0, 1.0, 0.0));
+        // A gap as wide as the wall between two 2 m corridors joins them: 4.5 m, still
+        // within 6 m; with 8 m, 2 m too.
+        let two = |_: f64, y: f64| (0.0..=2.0).contains(&y) || (2.5..=4.5).contains(&y);
+        assert!(corridor_along(two, [0.0, 1.0], 0.0, 6.0, 1.0, 0.0));
+        assert!(!corridor_along(two, [0.0, 1.0], 0.0, 3.0, 1.0, 0.0));
+        assert!(corridor_along(two, [0.0, 1.0], 0.0, 3.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn a_corridor_must_run_along_the_held_direction_with_a_length() {
+        // A 3 m corridor running north (|x| < 1.5; its edge x = 1.5 not sampled, as a
+        // map's edge node is not).
+        let north = |x: f64, _: f64| x.abs() < 1.5;
+        let (east, up) = (0.0, FRAC_PI_2);
+        // Walking north in it: a corridor, with or without the length test.
+        assert!(corridor_along(north, [1.0, 0.0], up, 6.0, 0.0, 0.0));
+        assert!(corridor_along(north, [1.0, 0.0], up, 6.0, 0.0, 6.0));
+        // At its edge heading east, across it: the band along the edge is one sample,
+        // a "corridor" unless it must run 6 m east.
+        assert!(corridor_along(north, [1.5, 0.0], east, 6.0, 0.0, 0.0));
+        assert!(!corridor_along(north, [1.5, 0.0], east, 6.0, 0.0, 6.0));
+        // 3 m across is enough for a length of 2.5 m (12 samples behind the edge).
+        assert!(corridor_along(north, [1.5, 0.0], east, 6.0, 0.0, 2.5));
     }
 
     #[test]

@@ -25,7 +25,7 @@ use mm_gn::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::axis_hold::{axis_offset_rad, AxisHold};
+use crate::axis_hold::{axis_offset_rad, corridor_along, AxisHold};
 use crate::field_update;
 use crate::walk_calib::WalkCalib;
 use crate::FusionError;
@@ -306,6 +306,14 @@ pub struct IntegrationConfig {
     pub coverage_min_m: f64,
     /// See [`IntegrationConfig::coverage_sigma`], metres. Default 5.
     pub coverage_radius_m: f64,
+    /// See [`IntegrationConfig::coverage_sigma`]: > 0, after this many updates in a row
+    /// (the closed loop off the covered area at that many consecutive sequence triggers,
+    /// about one per metre walked, although pulled back at each) the constraint pauses
+    /// until the closed loop is back on the covered area: a walker who stays off it is in
+    /// a room or corridor the survey missed, where pulling the track back onto the
+    /// covered area holds it at the door (session 10, branch ilcaid: `docs/results.md`,
+    /// "ILC walks the aids make worse"). 0 (default) = never.
+    pub coverage_release_after: usize,
     /// Heading hold on the building's axes (beyond the paper; heuristic drift
     /// elimination, Borenstein et al. 2009): at a closed-loop step, when the last
     /// [`IntegrationConfig::axis_hold_steps`] steps were straight (within
@@ -344,6 +352,22 @@ pub struct IntegrationConfig {
     /// cross open covered areas, got false accepts in `xtask faults`; 4-7 m all keep
     /// them out, and 5-7 m keep the real sets' gain (`docs/results.md`).
     pub axis_hold_max_width_m: f64,
+    /// See [`IntegrationConfig::axis_hold_max_width_m`], metres: uncovered runs of at most
+    /// this length inside the covered band (unsurveyed spots of a survey map) do not end
+    /// it. 0 (default): the band ends at its first uncovered sample, so a single
+    /// unsurveyed node in a wide hall makes it look like a corridor (session 10, branch
+    /// ilcaid: `docs/results.md`, "ILC walks the aids make worse").
+    pub axis_hold_gap_m: f64,
+    /// See [`IntegrationConfig::axis_hold_max_width_m`], metres: > 0, a corridor must also
+    /// run along the held direction: the covered line along it through the position (or
+    /// the covered node nearest to it), with the gaps of
+    /// [`IntegrationConfig::axis_hold_gap_m`], is at least this long. Off the covered
+    /// area the band is measured at its edge, where a walker heading across the edge
+    /// sees a band of one sample. 0 (default) = no such test.
+    pub axis_hold_min_along_m: f64,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`]: true, no hold while the closed
+    /// loop's position is off the covered area. Default false.
+    pub axis_hold_on_cover: bool,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`]: the smallest share of the covered
     /// area's edges within ±10° of an axis ([`mag_map::CoverageAxis::strength`] of
     /// [`mag_map::MagMap::coverage_axes`]). Default 0.3 (edges in every direction give
@@ -574,6 +598,7 @@ impl Default for IntegrationConfig {
             coverage_sigma: 1.0,
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
+            coverage_release_after: 0,
             axis_hold_sigma_deg: 5.0,
             axis_hold_capture_deg: 25.0,
             axis_hold_steps: 5,
@@ -581,6 +606,9 @@ impl Default for IntegrationConfig {
             axis_hold_after_m: 0.0,
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
+            axis_hold_gap_m: 0.0,
+            axis_hold_min_along_m: 0.0,
+            axis_hold_on_cover: false,
             axis_deg: None,
             axis_local_radius_m: 5.0,
             axis_local_agree_deg: 10.0,
@@ -956,6 +984,9 @@ pub struct Navigator {
     /// match was `TooFewCoveredPoints`, unconfirmed reach-backs of the last attempts,
     /// searches run and confirmed fixes.
     off_cover_run: usize,
+    /// [`IntegrationConfig::coverage_release_after`]: the walkable-area constraint's
+    /// updates in a row (the closed loop off the covered area at consecutive triggers).
+    coverage_run: usize,
     reach_pending: Vec<(Hypothesis, [f64; 2])>,
     reach_back_searches: u64,
     reach_back_fixes: u64,
@@ -1173,6 +1204,7 @@ impl Navigator {
             field_skipped_attempts: 0,
             last_correction_m: 0.0,
             off_cover_run: 0,
+            coverage_run: 0,
             reach_pending: Vec::new(),
             reach_back_searches: 0,
             reach_back_fixes: 0,
@@ -1250,6 +1282,7 @@ impl Navigator {
         self.reacquire_run = 0;
         self.reacquire_pending.clear();
         self.off_cover_run = 0;
+        self.coverage_run = 0;
         self.reach_pending.clear();
         self.suspect_pending = None;
         self.matched_since_start = false;
@@ -1484,6 +1517,11 @@ impl Navigator {
                 && !self.heading_suspect
                 && (ic.axis_hold_max_width_m <= 0.0
                     || self.in_corridor(p, target_rad, ic.axis_hold_max_width_m))
+                && (!ic.axis_hold_on_cover
+                    || self
+                        .levels
+                        .first()
+                        .is_some_and(|m| m.sample(p[0], p[1]).is_some()))
             {
                 self.closed
                     .update_heading(target_rad, ic.axis_hold_sigma_deg.to_radians())?;
@@ -1497,28 +1535,25 @@ impl Navigator {
     /// `p`, or at the covered node nearest to it (within
     /// [`IntegrationConfig::coverage_radius_m`]) when `p` is off the covered area, the
     /// covered band across `dir_rad` (sampled every 0.25 m) is at most `max_width_m`
-    /// wide. An open covered area (a surveyed lobby) is not a corridor, nor is a
-    /// position with no covered node near.
+    /// wide ([`corridor_along`], with [`IntegrationConfig::axis_hold_gap_m`] and
+    /// [`IntegrationConfig::axis_hold_min_along_m`]). An open covered area (a surveyed
+    /// lobby) is not a corridor, nor is a position with no covered node near.
     fn in_corridor(&self, p: [f64; 2], dir_rad: f64, max_width_m: f64) -> bool {
-        const STEP_M: f64 = 0.25;
+        let ic = &self.config.integration;
         let Some(map) = self.levels.first() else {
             return false;
         };
-        let Some(q) = map.nearest_covered(p[0], p[1], self.config.integration.coverage_radius_m)
-        else {
+        let Some(q) = map.nearest_covered(p[0], p[1], ic.coverage_radius_m) else {
             return false;
         };
-        let covered = |d: f64| {
-            map.sample(q.0 - d * dir_rad.sin(), q.1 + d * dir_rad.cos())
-                .is_some()
-        };
-        let steps = (max_width_m / STEP_M).ceil() as usize;
-        // Covered extent on each side of q, in steps; None when it reaches max_width.
-        let extent = |side: f64| (1..=steps).find(|&k| !covered(side * STEP_M * k as f64));
-        match (extent(1.0), extent(-1.0)) {
-            (Some(a), Some(b)) => ((a + b - 1) as f64) * STEP_M <= max_width_m,
-            _ => false,
-        }
+        corridor_along(
+            |x, y| map.sample(x, y).is_some(),
+            [q.0, q.1],
+            dir_rad,
+            max_width_m,
+            ic.axis_hold_gap_m,
+            ic.axis_hold_min_along_m,
+        )
     }
 
     /// Heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] so far.
@@ -1563,6 +1598,16 @@ impl Navigator {
         };
         let q = [q.0, q.1];
         let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+        if d <= ic.coverage_min_m {
+            self.coverage_run = 0;
+        } else if ic.coverage_release_after > 0 {
+            // Off the covered area for this many triggers in a row, although pulled back
+            // at each: the walker is in a part the survey missed, not drifting off it.
+            self.coverage_run += 1;
+            if self.coverage_run > ic.coverage_release_after {
+                return Ok(());
+            }
+        }
         if d > ic.coverage_min_m {
             let s2 = (ic.coverage_sigma * d.max(1.0)).powi(2);
             let mut cov = [[s2, 0.0], [0.0, s2]];

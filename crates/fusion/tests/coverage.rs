@@ -61,3 +61,69 @@ fn the_coverage_constraint_keeps_a_drifting_walker_near_the_surveyed_band() {
     );
     assert!(worst_on < 0.6 * worst_off, "{worst_on} vs {worst_off}");
 }
+
+/// The square walk, started on its heading, on a map covered only by a band 3-4.5 m inside
+/// the square (a surveyed corridor next to the unsurveyed one walked), with the
+/// constraint released after `release_after` updates in a row; the navigator and the
+/// mean distance of its closed-loop position from the square over the walk.
+fn walk_beside_the_survey(release_after: usize) -> (Navigator, f64) {
+    let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
+    let plan = common::square_loop(1);
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
+    let mut map = common::map_30m(|_, _| [20.0, -40.0]);
+    let inside = |x: f64, y: f64| x > 8.0 && x < 22.0 && y > 6.0 && y < 20.0;
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            let (x, y) = map.node_position(i, j);
+            let d = common::off_square_m([x, y]);
+            if !(inside(x, y) && (3.0..=4.5).contains(&d)) {
+                map.set_node(i, j, [0.0, 0.0], mag_map::SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    let config = common::with_integration(IntegrationConfig {
+        coverage_release_after: release_after,
+        axis_hold_sigma_deg: 0.0,
+        ..IntegrationConfig::default()
+    });
+    let mut nav = Navigator::new(&map, config, common::square_loop_start(0.0)).unwrap();
+    let (mut sum, mut n) = (0.0, 0usize);
+    for input in &inputs {
+        nav.push(input).unwrap();
+        if let Some(s) = nav.closed_loop().state() {
+            sum += common::off_square_m([s.pos_n_m[0], s.pos_n_m[1]]);
+            n += 1;
+        }
+    }
+    (nav, sum / n as f64)
+}
+
+#[test]
+fn a_walker_who_stays_off_the_covered_area_is_released_by_the_constraint() {
+    let (held, off_held) = walk_beside_the_survey(0);
+    let (released, off_released) = walk_beside_the_survey(3);
+    eprintln!(
+        "mean distance from the walked square: {off_held:.2} m held ({} updates), {off_released:.2} m released after 3 ({} updates)",
+        held.coverage_updates(),
+        released.coverage_updates()
+    );
+    assert!(
+        held.coverage_updates() > 10,
+        "{} updates",
+        held.coverage_updates()
+    );
+    assert!(
+        off_held > 1.0,
+        "held, the track is pulled towards the band: {off_held}"
+    );
+    // Released after 3 in a row; a later run needs the track back on the band first.
+    assert!(
+        released.coverage_updates() <= 10,
+        "{} updates",
+        released.coverage_updates()
+    );
+    assert!(
+        off_released < 0.5 * off_held,
+        "{off_released} vs {off_held}"
+    );
+}

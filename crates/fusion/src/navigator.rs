@@ -501,6 +501,39 @@ pub struct IntegrationConfig {
     /// refuses is taken as the gate recovery's is (the position sigma raised to the
     /// correction's size, then applied). Default false.
     pub poor_fit_consensus_recovers: bool,
+    /// Vote over refused candidates (session 10, branch `disc`; off = 0): the closed
+    /// loop's own candidates that its matcher refused for their fit statistics
+    /// (`PoorFit`, `FlatProfile`, `NotConverged`) and whose cost contrast
+    /// ([`mm_gn::Matcher::contrast_of`]: cost at the candidate over the median cost of
+    /// the window shifted 3 m in 16 directions) is at most `refused_vote_max_contrast`
+    /// are kept, with the correction (candidate minus filter position) they imply, over
+    /// the last `refused_vote_attempts` attempts (failures of any kind in between). When
+    /// this many of them, including the newest and at least `refused_vote_span` attempts
+    /// apart from oldest to newest (windows that share little data), agree on the
+    /// correction (all within `gate_recovery_agree_m` of their mean), the newest is used
+    /// as a match with an isotropic `refused_vote_sigma_m` (through the EKF gate; no
+    /// heading fix). Not while the heading is suspect. On IPIN the matcher refuses long
+    /// runs of candidates within 1.5 m of the truth while the filter drifts 2-5 m off;
+    /// their corrections stay put while wrong candidates scatter (`docs/results.md`, "A
+    /// discriminator for refused matches").
+    pub refused_vote_matches: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: how many attempts back a refused
+    /// candidate may vote. Default 15.
+    pub refused_vote_attempts: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: fewest attempts between the oldest
+    /// and the newest agreeing candidate. Default 7 (about a window length: an attempt
+    /// every metre, 7 m windows).
+    pub refused_vote_span: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest cost contrast of a voting
+    /// candidate. Default 0.25.
+    pub refused_vote_max_contrast: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: standard deviation of the voted
+    /// fix on each axis, metres. Default 1.0.
+    pub refused_vote_sigma_m: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: a voted fix the EKF gate refuses
+    /// is taken as the gate recovery's is (the position sigma raised to the correction's
+    /// size, then applied). Default false.
+    pub refused_vote_recovers: bool,
 }
 
 impl IntegrationConfig {
@@ -602,6 +635,12 @@ impl Default for IntegrationConfig {
             poor_fit_consensus: 0,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
+            refused_vote_matches: 0,
+            refused_vote_attempts: 15,
+            refused_vote_span: 7,
+            refused_vote_max_contrast: 0.25,
+            refused_vote_sigma_m: 1.0,
+            refused_vote_recovers: false,
         }
     }
 }
@@ -884,6 +923,16 @@ pub struct Navigator {
     lenient_matcher: Option<Matcher>,
     /// Corrections of the consecutive poor-fit attempts the re-matcher accepted.
     poor_fit_pending: Vec<[f64; 2]>,
+    /// The newest closed-loop attempt's own candidate and the filter position it was
+    /// matched from (diagnostics, [`Navigator::last_closed_candidate`]).
+    last_closed_candidate: Option<(Match, [f64; 2])>,
+    /// [`IntegrationConfig::refused_vote_matches`]: the voting candidates (attempt number,
+    /// correction), oldest first, since the last fix.
+    vote_pending: Vec<(u64, [f64; 2])>,
+    /// Closed-loop attempts so far.
+    closed_attempts: u64,
+    /// Voted fixes applied ([`IntegrationConfig::refused_vote_matches`]).
+    refused_vote_fixes: u64,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
     /// Offset of the `mm_ins` output from the filter's position
@@ -1138,6 +1187,10 @@ impl Navigator {
             gated_corrections: Vec::new(),
             lenient_matcher,
             poor_fit_pending: Vec::new(),
+            last_closed_candidate: None,
+            vote_pending: Vec::new(),
+            closed_attempts: 0,
+            refused_vote_fixes: 0,
             output_offset_m: [0.0; 2],
             attempts_since_match: 0,
             reacquire_run: 0,
@@ -1200,6 +1253,19 @@ impl Navigator {
         &self.closed_sequence
     }
 
+    /// The newest closed-loop attempt's candidate as the matcher returned it (before any
+    /// re-match, re-acquisition or reach-back replaced it) and the filter position it was
+    /// matched from, metres (for diagnostics; `None` before the first attempt).
+    pub fn last_closed_candidate(&self) -> Option<(&Match, [f64; 2])> {
+        self.last_closed_candidate.as_ref().map(|(m, p)| (m, *p))
+    }
+
+    /// Fixes the closed loop took from a vote of refused candidates
+    /// ([`IntegrationConfig::refused_vote_matches`]).
+    pub fn refused_vote_fixes(&self) -> u64 {
+        self.refused_vote_fixes
+    }
+
     /// Re-acquisition searches run so far by the closed loop (each tries the turned
     /// hypotheses of [`IntegrationConfig::reacquire_after_rejections`]).
     pub fn reacquire_searches(&self) -> u64 {
@@ -1244,6 +1310,7 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
+        self.vote_pending.clear();
         self.output_offset_m = [0.0; 2];
         self.attempts_since_match = 0;
         self.locked_triggers = 0;
@@ -1869,6 +1936,61 @@ impl Navigator {
         Ok(None)
     }
 
+    /// [`IntegrationConfig::refused_vote_matches`]: whether the refused candidate `m` of
+    /// this attempt, with the voting candidates before it, carries a fix for the filter
+    /// position `now`.
+    fn refused_vote(&mut self, m: &Match, now: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let need = ic.refused_vote_matches;
+        if need == 0 {
+            return false;
+        }
+        let attempt = self.closed_attempts;
+        let window = ic.refused_vote_attempts.max(1) as u64;
+        self.vote_pending.retain(|(k, _)| attempt - k < window);
+        let fit_reason = matches!(
+            m.verdict,
+            mm_gn::Verdict::Rejected(
+                RejectReason::PoorFit | RejectReason::FlatProfile | RejectReason::NotConverged
+            )
+        );
+        if !fit_reason || self.heading_suspect || !m.position_m.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        let Some(map0) = self.levels.first() else {
+            return false;
+        };
+        let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+        self.offset_points.clear();
+        self.offset_features.clear();
+        for q in self.closed_sequence.iter() {
+            self.offset_points.push(q.position_m);
+            self.offset_features
+                .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
+        }
+        let contrast =
+            self.matcher
+                .contrast_of(map0, &self.offset_points, &self.offset_features, m);
+        if !contrast.is_some_and(|c| c <= ic.refused_vote_max_contrast) {
+            return false;
+        }
+        let z = m.transform(now);
+        let c = [z[0] - now[0], z[1] - now[1]];
+        self.vote_pending.push((attempt, c));
+        let agree_m = ic.gate_recovery_agree_m;
+        // The candidates near the newest one's correction, then the check on their mean.
+        let near = || {
+            self.vote_pending
+                .iter()
+                .filter(move |(_, d)| (d[0] - c[0]).hypot(d[1] - c[1]) <= 2.0 * agree_m)
+        };
+        let count = near().count();
+        let oldest = near().map(|(k, _)| *k).min().unwrap_or(attempt);
+        count >= need
+            && attempt - oldest >= ic.refused_vote_span as u64
+            && corrections_agree(near().map(|(_, d)| *d), agree_m)
+    }
+
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
     /// ([`IntegrationConfig::walk_offset_sigma_ut`]) when that is tracked.
     fn match_closed(&mut self, prior: &Prior) -> Result<Match, FusionError> {
@@ -2167,7 +2289,9 @@ impl Navigator {
             [cov[1][0], cov[1][1] + grown],
         ]);
         let mut m = self.match_closed(&prior)?;
+        self.last_closed_candidate = Some((m, [state.pos_n_m[0], state.pos_n_m[1]]));
         self.attempts_since_match += 1;
+        self.closed_attempts += 1;
         let ic = self.config.integration;
         let consensus =
             match self.poor_fit_consensus(&m, &prior, [state.pos_n_m[0], state.pos_n_m[1]])? {
@@ -2177,6 +2301,11 @@ impl Navigator {
                 }
                 None => false,
             };
+        // A vote of refused candidates stands for an accepted match of the newest.
+        let voted = !consensus && self.refused_vote(&m, [state.pos_n_m[0], state.pos_n_m[1]]);
+        if voted {
+            m.verdict = mm_gn::Verdict::Accepted;
+        }
         let off_cover = m.verdict == mm_gn::Verdict::Rejected(RejectReason::TooFewCoveredPoints)
             || (ic.reach_back_after > 0
                 && ic.reach_back_min_m > 0.0
@@ -2285,7 +2414,12 @@ impl Navigator {
                 Some(h) => m.transform(h.rigid().apply(now)),
                 None => m.transform(now),
             };
-            let r = self.match_covariance(&m);
+            let r = if voted {
+                let v = ic.refused_vote_sigma_m.powi(2);
+                [[v, 0.0], [0.0, v]]
+            } else {
+                self.match_covariance(&m)
+            };
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
@@ -2317,7 +2451,8 @@ impl Navigator {
             let recovered = !passed
                 && !reacquired
                 && ((consensus && ic.poor_fit_consensus_recovers)
-                    || self.gate_recovery(correction));
+                    || (voted && ic.refused_vote_recovers)
+                    || (!voted && self.gate_recovery(correction)));
             if reacquired {
                 // Lost: start again from the re-acquired pose.
                 let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());
@@ -2332,6 +2467,7 @@ impl Navigator {
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 self.gated_corrections.clear();
+                self.vote_pending.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2353,6 +2489,7 @@ impl Navigator {
                 self.last_correction_m = correction[0].hypot(correction[1]);
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
+                self.vote_pending.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2373,7 +2510,7 @@ impl Navigator {
                 // back the position only): a phone pointing a few degrees off the walking
                 // direction otherwise keeps bending the track between fixes.
                 let ic = self.config.integration;
-                if ic.heading_updates {
+                if ic.heading_updates && !voted {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
@@ -2381,6 +2518,7 @@ impl Navigator {
                         .update_heading(heading_before + m.xi[2], sigma)?;
                 }
                 event.accepted = true;
+                self.refused_vote_fixes += u64::from(voted);
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 if let Some(pos_after) = self.follow_correction(before, heading_before) {

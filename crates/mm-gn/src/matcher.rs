@@ -670,6 +670,40 @@ impl Matcher {
         self.run(levels, centre, prior)
     }
 
+    /// The cost contrast of the placement `m` (a result of this matcher on these points:
+    /// its [`Match::centre_m`] is their newest finite point) on `map`, whatever its
+    /// verdict: the mean cost per covered point (plain eq. 17, every point) at `m`'s
+    /// transform over the median mean cost of the same points shifted by
+    /// [`MatcherConfig::contrast_radius_m`] in 16 directions (same turn), the ring cells
+    /// under [`MatcherConfig::min_covered_fraction`] left out, as
+    /// [`MatcherConfig::max_cost_contrast`] evaluates it. `None` with too few covered
+    /// ring cells, when the placement itself is too little covered, or on a length
+    /// mismatch.
+    pub fn contrast_of(
+        &mut self,
+        map: &MagMap,
+        points_m: &[[f64; 2]],
+        features_ut: &[[f64; 2]],
+        m: &Match,
+    ) -> Option<f64> {
+        if points_m.len() != features_ut.len() {
+            return None;
+        }
+        let centre = m.centre_m;
+        self.rel_m.clear();
+        self.feat_ut.clear();
+        for (p, f) in points_m.iter().zip(features_ut) {
+            self.push_point(centre, *p, *f);
+        }
+        let shift = [m.xi[0], m.xi[1]];
+        let (best, covered, _) =
+            self.mean_cost_at(map, centre, shift, m.xi[2], m.scale, 1, f64::INFINITY);
+        if !(covered >= self.config.min_covered_fraction && best.is_finite()) {
+            return None;
+        }
+        self.cost_contrast(map, centre, m.xi, m.scale, best)
+    }
+
     fn push_point(&mut self, centre: [f64; 2], p: [f64; 2], f: [f64; 2]) {
         let rel = [p[0] - centre[0], p[1] - centre[1]];
         if rel.iter().chain(f.iter()).all(|v| v.is_finite()) {

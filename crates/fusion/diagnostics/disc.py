@@ -1,0 +1,73 @@
+"""Discriminators of the closed loop's refused candidates: per feature of the
+`disc_diag` example's rows (refused attempts whose candidate is not TooFewCoveredPoints),
+its distribution over the candidates within 1.5 m of the truth ("good") and those more
+than 3 m off ("bad"), per set, and the share of each kept by a threshold.
+
+python3 disc.py TAG   (reads /tmp/disc/TAG_ipin{1..4}.csv, TAG_ilcF{1,2}_{0..4}.csv as
+written by /tmp/disc/run.sh; DISC_DIR overrides /tmp/disc). Used in docs/results.md,
+"A discriminator for refused matches".
+"""
+import csv
+import glob
+import math
+import os
+import sys
+
+D = os.environ.get("DISC_DIR", "/tmp/disc")
+GOOD, BAD = 1.5, 3.0
+
+
+def rows(tag, pat):
+    out = []
+    for p in sorted(glob.glob(f"{D}/{tag}_{pat}.csv")):
+        for r in csv.DictReader(open(p)):
+            r["fold"] = os.path.basename(p)
+            out.append(r)
+    return out
+
+
+def f(r, k):
+    try:
+        return float(r[k])
+    except ValueError:
+        return float("nan")
+
+
+def q(v, p):
+    v = sorted(x for x in v if math.isfinite(x))
+    if not v:
+        return float("nan")
+    return v[min(int(p * (len(v) - 1) + 0.5), len(v) - 1)]
+
+
+FEATS = ["expl", "pstd", "rms", "runner_up", "sigma_m", "contrast_15", "contrast_3",
+         "shape_contrast_3", "level_ut", "filter_ratio"]
+
+
+def main(tag):
+    sets = {"IPIN": rows(tag, "ipin*"), "ILC F1": rows(tag, "ilcF1_*"),
+            "ILC F2": rows(tag, "ilcF2_*")}
+    for name, rs in sets.items():
+        ref = [r for r in rs if r["accepted"] == "0" and r["gated"] == "0"
+               and r["reason"] not in ("TooFewCoveredPoints", "TooFewPoints", "-")]
+        good = [r for r in ref if f(r, "cand_err") < GOOD]
+        bad = [r for r in ref if f(r, "cand_err") > BAD]
+        acc = [r for r in rs if r["accepted"] == "1"]
+        accbad = [r for r in acc if f(r, "cand_err") > BAD]
+        print(f"== {name}: attempts {len(rs)}, accepted {len(acc)} (> 3 m {len(accbad)}), "
+              f"refused with a candidate {len(ref)}: good {len(good)}, bad {len(bad)}")
+        reasons = sorted(set(r["reason"] for r in ref))
+        for rs_ in reasons:
+            g = sum(1 for r in good if r["reason"] == rs_)
+            b = sum(1 for r in bad if r["reason"] == rs_)
+            print(f"   {rs_:<20} good {g:4d} bad {b:4d}")
+        print(f"   {'feature':<18} {'good p10/p50/p90':>26}   {'bad p10/p50/p90':>26}")
+        for k in FEATS:
+            gv = [f(r, k) for r in good]
+            bv = [f(r, k) for r in bad]
+            print(f"   {k:<18} {q(gv,.1):8.3f} {q(gv,.5):8.3f} {q(gv,.9):8.3f}   "
+                  f"{q(bv,.1):8.3f} {q(bv,.5):8.3f} {q(bv,.9):8.3f}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "def")

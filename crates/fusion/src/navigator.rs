@@ -525,8 +525,8 @@ pub struct IntegrationConfig {
     /// every metre, 7 m windows).
     pub refused_vote_span: usize,
     /// See [`IntegrationConfig::refused_vote_matches`]: largest cost contrast of a voting
-    /// candidate. Default 0.25.
-    pub refused_vote_max_contrast: f64,
+    /// candidate; `None` (default): not evaluated.
+    pub refused_vote_max_contrast: Option<f64>,
     /// See [`IntegrationConfig::refused_vote_matches`]: standard deviation of the voted
     /// fix on each axis, metres. Default 1.0.
     pub refused_vote_sigma_m: f64,
@@ -534,6 +534,16 @@ pub struct IntegrationConfig {
     /// is taken as the gate recovery's is (the position sigma raised to the correction's
     /// size, then applied). Default false.
     pub refused_vote_recovers: bool,
+    /// See [`IntegrationConfig::refused_vote_matches`]: the voted fix carries the mean
+    /// correction of the agreeing candidates instead of the newest one's. Default false.
+    pub refused_vote_mean: bool,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest turn (`|dphi|`) of a
+    /// voting candidate, degrees. Default 2.
+    pub refused_vote_max_turn_deg: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest position standard
+    /// deviation (larger diagonal element of the matcher's position covariance) of a
+    /// voting candidate, metres. Default 0.1.
+    pub refused_vote_max_sigma_m: f64,
 }
 
 impl IntegrationConfig {
@@ -638,9 +648,12 @@ impl Default for IntegrationConfig {
             refused_vote_matches: 0,
             refused_vote_attempts: 15,
             refused_vote_span: 7,
-            refused_vote_max_contrast: 0.25,
+            refused_vote_max_contrast: None,
             refused_vote_sigma_m: 1.0,
             refused_vote_recovers: false,
+            refused_vote_mean: false,
+            refused_vote_max_turn_deg: 2.0,
+            refused_vote_max_sigma_m: 0.1,
         }
     }
 }
@@ -1936,14 +1949,15 @@ impl Navigator {
         Ok(None)
     }
 
-    /// [`IntegrationConfig::refused_vote_matches`]: whether the refused candidate `m` of
+    /// [`IntegrationConfig::refused_vote_matches`]: when the refused candidate `m` of
     /// this attempt, with the voting candidates before it, carries a fix for the filter
-    /// position `now`.
-    fn refused_vote(&mut self, m: &Match, now: [f64; 2]) -> bool {
+    /// position `now`, the shift to add to `m`'s own
+    /// ([`IntegrationConfig::refused_vote_mean`]; zero without).
+    fn refused_vote(&mut self, m: &Match, now: [f64; 2]) -> Option<[f64; 2]> {
         let ic = self.config.integration;
         let need = ic.refused_vote_matches;
         if need == 0 {
-            return false;
+            return None;
         }
         let attempt = self.closed_attempts;
         let window = ic.refused_vote_attempts.max(1) as u64;
@@ -1955,40 +1969,58 @@ impl Navigator {
             )
         );
         if !fit_reason || self.heading_suspect || !m.position_m.iter().all(|v| v.is_finite()) {
-            return false;
+            return None;
         }
-        let Some(map0) = self.levels.first() else {
-            return false;
-        };
-        let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-        self.offset_points.clear();
-        self.offset_features.clear();
-        for q in self.closed_sequence.iter() {
-            self.offset_points.push(q.position_m);
-            self.offset_features
-                .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
+        // A sharp candidate that needs little turn: cheap checks before the contrast.
+        let c = m.position_covariance_m2;
+        let sigma_m = c[(0, 0)].max(c[(1, 1)]).sqrt();
+        if !(m.xi[2].abs().to_degrees() <= ic.refused_vote_max_turn_deg
+            && sigma_m <= ic.refused_vote_max_sigma_m)
+        {
+            return None;
         }
-        let contrast =
-            self.matcher
-                .contrast_of(map0, &self.offset_points, &self.offset_features, m);
-        if !contrast.is_some_and(|c| c <= ic.refused_vote_max_contrast) {
-            return false;
+        if let Some(max_contrast) = ic.refused_vote_max_contrast {
+            let map0 = self.levels.first()?;
+            let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+            self.offset_points.clear();
+            self.offset_features.clear();
+            for q in self.closed_sequence.iter() {
+                self.offset_points.push(q.position_m);
+                self.offset_features
+                    .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
+            }
+            let contrast =
+                self.matcher
+                    .contrast_of(map0, &self.offset_points, &self.offset_features, m);
+            if !contrast.is_some_and(|c| c <= max_contrast) {
+                return None;
+            }
         }
         let z = m.transform(now);
         let c = [z[0] - now[0], z[1] - now[1]];
         self.vote_pending.push((attempt, c));
         let agree_m = ic.gate_recovery_agree_m;
-        // The candidates near the newest one's correction, then the check on their mean.
+        // The candidates within `agree_m` of the newest one's correction, then the check
+        // on their mean.
         let near = || {
             self.vote_pending
                 .iter()
-                .filter(move |(_, d)| (d[0] - c[0]).hypot(d[1] - c[1]) <= 2.0 * agree_m)
+                .filter(move |(_, d)| (d[0] - c[0]).hypot(d[1] - c[1]) <= agree_m)
         };
         let count = near().count();
         let oldest = near().map(|(k, _)| *k).min().unwrap_or(attempt);
-        count >= need
+        let fires = count >= need
             && attempt - oldest >= ic.refused_vote_span as u64
-            && corrections_agree(near().map(|(_, d)| *d), agree_m)
+            && corrections_agree(near().map(|(_, d)| *d), agree_m);
+        if !fires {
+            return None;
+        }
+        if !ic.refused_vote_mean {
+            return Some([0.0; 2]);
+        }
+        let k = count as f64;
+        let mean = near().fold([0.0; 2], |a, (_, d)| [a[0] + d[0] / k, a[1] + d[1] / k]);
+        Some([mean[0] - c[0], mean[1] - c[1]])
     }
 
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
@@ -2302,9 +2334,17 @@ impl Navigator {
                 None => false,
             };
         // A vote of refused candidates stands for an accepted match of the newest.
-        let voted = !consensus && self.refused_vote(&m, [state.pos_n_m[0], state.pos_n_m[1]]);
-        if voted {
+        let vote = if consensus {
+            None
+        } else {
+            self.refused_vote(&m, [state.pos_n_m[0], state.pos_n_m[1]])
+        };
+        let voted = vote.is_some();
+        if let Some(d) = vote {
             m.verdict = mm_gn::Verdict::Accepted;
+            m.xi[0] += d[0];
+            m.xi[1] += d[1];
+            m.position_m = [m.position_m[0] + d[0], m.position_m[1] + d[1]];
         }
         let off_cover = m.verdict == mm_gn::Verdict::Rejected(RejectReason::TooFewCoveredPoints)
             || (ic.reach_back_after > 0

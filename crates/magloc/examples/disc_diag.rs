@@ -118,7 +118,7 @@ fn main() -> Result<()> {
     let mut f = std::fs::File::create(out.with_extension("csv"))?;
     writeln!(
         f,
-        "log,t_s,accepted,gated,recovered,reason,expl,pstd,rms,runner_up,sigma_m,\
+        "log,t_s,accepted,gated,recovered,voted,reason,expl,pstd,rms,runner_up,sigma_m,\
          cand_err,filt_err,corr_x,corr_y,turn_deg,cost,contrast_15,contrast_3,\
          shape_contrast_3,level_ut,filter_ratio"
     )?;
@@ -136,6 +136,7 @@ fn main() -> Result<()> {
         let t0 = walk.truth[0].t_s;
         let mut positioning = false;
         let mut seen = 0usize;
+        let mut votes = 0u64;
         for input in merge_inputs(&walk.imu, &walk.mag) {
             if !positioning && input.t_s() >= t0 {
                 nav.reset_pose(init.pos_n_m, init.heading_rad)?;
@@ -152,6 +153,8 @@ fn main() -> Result<()> {
             let Some(event) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
                 continue;
             };
+            let voted = nav.refused_vote_fixes() > votes;
+            votes = nav.refused_vote_fixes();
             let Some((m, filt)) = nav.last_closed_candidate() else {
                 continue;
             };
@@ -191,12 +194,13 @@ fn main() -> Result<()> {
             };
             writeln!(
                 f,
-                "{},{:.2},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.2},{:.3},{:.3},{:.2},{:.3},{:.4},{:.4},{:.4},{:.3},{:.4}",
+                "{},{:.2},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.2},{:.3},{:.3},{:.2},{:.3},{:.4},{:.4},{:.4},{:.3},{:.4}",
                 walk.name,
                 event.t_s,
                 event.accepted as u8,
                 event.gated as u8,
                 event.recovered as u8,
+                voted as u8,
                 reason,
                 m.explained_fraction,
                 m.profile_std_ut,

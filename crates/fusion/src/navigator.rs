@@ -530,10 +530,11 @@ pub struct IntegrationConfig {
     /// See [`IntegrationConfig::refused_vote_matches`]: standard deviation of the voted
     /// fix on each axis, metres. Default 1.0.
     pub refused_vote_sigma_m: f64,
-    /// See [`IntegrationConfig::refused_vote_matches`]: a voted fix the EKF gate refuses
-    /// is taken as the gate recovery's is (the position sigma raised to the correction's
-    /// size, then applied). Default false.
-    pub refused_vote_recovers: bool,
+    /// See [`IntegrationConfig::refused_vote_matches`]: when this many voted fixes in a
+    /// row were refused by the EKF gate and agree on the correction
+    /// (`gate_recovery_agree_m`), the newest is taken as the gate recovery's is (the
+    /// position sigma raised to the correction's size, then applied). 0 (default): never.
+    pub refused_vote_recovers: usize,
     /// See [`IntegrationConfig::refused_vote_matches`]: the voted fix carries the mean
     /// correction of the agreeing candidates instead of the newest one's. Default false.
     pub refused_vote_mean: bool,
@@ -650,7 +651,7 @@ impl Default for IntegrationConfig {
             refused_vote_span: 7,
             refused_vote_max_contrast: None,
             refused_vote_sigma_m: 1.0,
-            refused_vote_recovers: false,
+            refused_vote_recovers: 0,
             refused_vote_mean: false,
             refused_vote_max_turn_deg: 2.0,
             refused_vote_max_sigma_m: 0.1,
@@ -946,6 +947,9 @@ pub struct Navigator {
     closed_attempts: u64,
     /// Voted fixes applied ([`IntegrationConfig::refused_vote_matches`]).
     refused_vote_fixes: u64,
+    /// Corrections of the voted fixes the EKF gate refused since the last fix
+    /// ([`IntegrationConfig::refused_vote_recovers`]).
+    vote_gated: Vec<[f64; 2]>,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
     /// Offset of the `mm_ins` output from the filter's position
@@ -1204,6 +1208,7 @@ impl Navigator {
             vote_pending: Vec::new(),
             closed_attempts: 0,
             refused_vote_fixes: 0,
+            vote_gated: Vec::new(),
             output_offset_m: [0.0; 2],
             attempts_since_match: 0,
             reacquire_run: 0,
@@ -1324,6 +1329,7 @@ impl Navigator {
         self.last_closed_xy = None;
         self.gated_corrections.clear();
         self.vote_pending.clear();
+        self.vote_gated.clear();
         self.output_offset_m = [0.0; 2];
         self.attempts_since_match = 0;
         self.locked_triggers = 0;
@@ -1877,6 +1883,23 @@ impl Navigator {
             self.gated_corrections.iter().copied(),
             ic.gate_recovery_agree_m,
         )
+    }
+
+    /// [`IntegrationConfig::refused_vote_recovers`]: records the correction of a voted fix
+    /// the EKF gate refused; whether it and the gated voted fixes right before it are
+    /// enough and agree.
+    fn vote_recovery(&mut self, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let n = ic.refused_vote_recovers;
+        if n == 0 {
+            return false;
+        }
+        if self.vote_gated.len() >= n {
+            self.vote_gated.remove(0);
+        }
+        self.vote_gated.push(correction_m);
+        self.vote_gated.len() >= n
+            && corrections_agree(self.vote_gated.iter().copied(), ic.gate_recovery_agree_m)
     }
 
     /// Whether the closed loop is field-locked ([`IntegrationConfig::field_sigma_ut`]):
@@ -2491,7 +2514,7 @@ impl Navigator {
             let recovered = !passed
                 && !reacquired
                 && ((consensus && ic.poor_fit_consensus_recovers)
-                    || (voted && ic.refused_vote_recovers)
+                    || (voted && self.vote_recovery(correction))
                     || (!voted && self.gate_recovery(correction)));
             if reacquired {
                 // Lost: start again from the re-acquired pose.
@@ -2508,6 +2531,7 @@ impl Navigator {
                 self.matched_since_output = true;
                 self.gated_corrections.clear();
                 self.vote_pending.clear();
+                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2530,6 +2554,7 @@ impl Navigator {
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
                 self.vote_pending.clear();
+                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;

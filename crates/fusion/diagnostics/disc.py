@@ -41,7 +41,18 @@ def q(v, p):
 
 
 FEATS = ["expl", "pstd", "rms", "runner_up", "sigma_m", "contrast_15", "contrast_3",
-         "shape_contrast_3", "level_ut", "filter_ratio"]
+         "shape_contrast_3", "level_ut", "filter_ratio", "turn_deg"]
+FIT = ("PoorFit", "FlatProfile", "NotConverged")
+# Candidate filters: share of the good / bad refused fit-statistic candidates kept.
+FILTERS = {
+    "contrast_3 <= 0.25": lambda r: f(r, "contrast_3") <= 0.25,
+    "shape_contrast_3 <= 0.25": lambda r: f(r, "shape_contrast_3") <= 0.25,
+    "|turn| <= 2 deg": lambda r: abs(f(r, "turn_deg")) <= 2,
+    "sigma <= 0.1 m": lambda r: f(r, "sigma_m") <= 0.1,
+    "|turn| <= 2 & sigma <= 0.1": lambda r: abs(f(r, "turn_deg")) <= 2 and f(r, "sigma_m") <= 0.1,
+    "+ contrast_3 <= 0.25": lambda r: abs(f(r, "turn_deg")) <= 2 and f(r, "sigma_m") <= 0.1
+    and f(r, "contrast_3") <= 0.25,
+}
 
 
 def main(tag):
@@ -67,6 +78,15 @@ def main(tag):
             bv = [f(r, k) for r in bad]
             print(f"   {k:<18} {q(gv,.1):8.3f} {q(gv,.5):8.3f} {q(gv,.9):8.3f}   "
                   f"{q(bv,.1):8.3f} {q(bv,.5):8.3f} {q(bv,.9):8.3f}")
+        fg = [r for r in good if r["reason"] in FIT]
+        fb = [r for r in bad if r["reason"] in FIT]
+        print(f"   fit-statistic refusals (PoorFit, FlatProfile, NotConverged): good {len(fg)}, "
+              f"bad {len(fb)}; share kept by")
+        for k, keep in FILTERS.items():
+            kg = sum(1 for r in fg if keep(r))
+            kb = sum(1 for r in fb if keep(r))
+            print(f"     {k:<28} good {kg:4d} ({kg / max(len(fg), 1):.2f})  "
+                  f"bad {kb:4d} ({kb / max(len(fb), 1):.2f})")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ its distribution over the candidates within 1.5 m of the truth ("good") and thos
 than 3 m off ("bad"), per set, and the share of each kept by a threshold.
 
 python3 disc.py TAG   (reads /tmp/disc/TAG_ipin{1..4}.csv, TAG_ilcF{1,2}_{0..4}.csv as
-written by /tmp/disc/run.sh; DISC_DIR overrides /tmp/disc). Used in docs/results.md,
+written by disc_run.sh; DISC_DIR overrides /tmp/disc). Used in docs/results.md,
 "A discriminator for refused matches".
 """
 import csv

@@ -503,19 +503,22 @@ pub struct IntegrationConfig {
     pub poor_fit_consensus_recovers: bool,
     /// Vote over refused candidates (session 10, branch `disc`; off = 0): the closed
     /// loop's own candidates that its matcher refused for their fit statistics
-    /// (`PoorFit`, `FlatProfile`, `NotConverged`) and whose cost contrast
-    /// ([`mm_gn::Matcher::contrast_of`]: cost at the candidate over the median cost of
-    /// the window shifted 3 m in 16 directions) is at most `refused_vote_max_contrast`
-    /// are kept, with the correction (candidate minus filter position) they imply, over
-    /// the last `refused_vote_attempts` attempts (failures of any kind in between). When
-    /// this many of them, including the newest and at least `refused_vote_span` attempts
-    /// apart from oldest to newest (windows that share little data), agree on the
-    /// correction (all within `gate_recovery_agree_m` of their mean), the newest is used
-    /// as a match with an isotropic `refused_vote_sigma_m` (through the EKF gate; no
-    /// heading fix). Not while the heading is suspect. On IPIN the matcher refuses long
-    /// runs of candidates within 1.5 m of the truth while the filter drifts 2-5 m off;
-    /// their corrections stay put while wrong candidates scatter (`docs/results.md`, "A
-    /// discriminator for refused matches").
+    /// (`PoorFit`, `FlatProfile`, `NotConverged`) but that are sharp (position sigma at
+    /// most `refused_vote_max_sigma_m`) and need little turn (`|dphi|` at most
+    /// `refused_vote_max_turn_deg`), and, when `refused_vote_max_contrast` is set, whose
+    /// cost contrast ([`mm_gn::Matcher::contrast_of`]) is at most that, are kept with the
+    /// correction (candidate minus filter position) they imply over the last
+    /// `refused_vote_attempts` attempts (failures of any kind in between). When this many
+    /// of them, the newest included, lie within `gate_recovery_agree_m` of the newest
+    /// one's correction (and of their mean) and the oldest is at least
+    /// `refused_vote_span` attempts back (windows that share little data), the newest is
+    /// used as a match with an isotropic `refused_vote_sigma_m` (through the EKF gate; no
+    /// heading fix). Not while the heading is suspect; any fix clears the votes. On IPIN
+    /// the matcher refuses long runs of candidates within 1.5 m of the truth while the
+    /// filter drifts 2-5 m off; their corrections stay put, and the wrong candidates
+    /// that agree as well turn the track or fit loosely (`docs/results.md`, "A
+    /// discriminator for refused matches": 4 gives IPIN −0.13 ± 0.04 m over the 14 cv
+    /// folds, ILC and the synthetic buildings unchanged).
     pub refused_vote_matches: usize,
     /// See [`IntegrationConfig::refused_vote_matches`]: how many attempts back a refused
     /// candidate may vote. Default 15.

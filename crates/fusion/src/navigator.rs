@@ -525,6 +525,53 @@ pub struct IntegrationConfig {
     /// refuses is taken as the gate recovery's is (the position sigma raised to the
     /// correction's size, then applied). Default false.
     pub poor_fit_consensus_recovers: bool,
+    /// Vote over refused candidates (session 10, branch `disc`; off = 0): the closed
+    /// loop's own candidates that its matcher refused for their fit statistics
+    /// (`PoorFit`, `FlatProfile`, `NotConverged`) but that are sharp (position sigma at
+    /// most `refused_vote_max_sigma_m`) and need little turn (`|dphi|` at most
+    /// `refused_vote_max_turn_deg`), and, when `refused_vote_max_contrast` is set, whose
+    /// cost contrast ([`mm_gn::Matcher::contrast_of`]) is at most that, are kept with the
+    /// correction (candidate minus filter position) they imply over the last
+    /// `refused_vote_attempts` attempts (failures of any kind in between). When this many
+    /// of them, the newest included, lie within `gate_recovery_agree_m` of the newest
+    /// one's correction (and of their mean) and the oldest is at least
+    /// `refused_vote_span` attempts back (windows that share little data), the newest is
+    /// used as a match with an isotropic `refused_vote_sigma_m` (through the EKF gate; no
+    /// heading fix). Not while the heading is suspect; any fix clears the votes. On IPIN
+    /// the matcher refuses long runs of candidates within 1.5 m of the truth while the
+    /// filter drifts 2-5 m off; their corrections stay put, and the wrong candidates
+    /// that agree as well turn the track or fit loosely (`docs/results.md`, "A
+    /// discriminator for refused matches": 4 gives IPIN −0.13 ± 0.04 m over the 14 cv
+    /// folds, ILC and the synthetic buildings unchanged).
+    pub refused_vote_matches: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: how many attempts back a refused
+    /// candidate may vote. Default 15.
+    pub refused_vote_attempts: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: fewest attempts between the oldest
+    /// and the newest agreeing candidate. Default 7 (about a window length: an attempt
+    /// every metre, 7 m windows).
+    pub refused_vote_span: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest cost contrast of a voting
+    /// candidate; `None` (default): not evaluated.
+    pub refused_vote_max_contrast: Option<f64>,
+    /// See [`IntegrationConfig::refused_vote_matches`]: standard deviation of the voted
+    /// fix on each axis, metres. Default 1.0.
+    pub refused_vote_sigma_m: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: when this many voted fixes in a
+    /// row were refused by the EKF gate and agree on the correction
+    /// (`gate_recovery_agree_m`), the newest is taken as the gate recovery's is (the
+    /// position sigma raised to the correction's size, then applied). 0 (default): never.
+    pub refused_vote_recovers: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: the voted fix carries the mean
+    /// correction of the agreeing candidates instead of the newest one's. Default false.
+    pub refused_vote_mean: bool,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest turn (`|dphi|`) of a
+    /// voting candidate, degrees. Default 2.
+    pub refused_vote_max_turn_deg: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest position standard
+    /// deviation (larger diagonal element of the matcher's position covariance) of a
+    /// voting candidate, metres. Default 0.1.
+    pub refused_vote_max_sigma_m: f64,
 }
 
 impl IntegrationConfig {
@@ -630,6 +677,15 @@ impl Default for IntegrationConfig {
             poor_fit_consensus: 0,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
+            refused_vote_matches: 0,
+            refused_vote_attempts: 15,
+            refused_vote_span: 7,
+            refused_vote_max_contrast: None,
+            refused_vote_sigma_m: 1.0,
+            refused_vote_recovers: 0,
+            refused_vote_mean: false,
+            refused_vote_max_turn_deg: 2.0,
+            refused_vote_max_sigma_m: 0.1,
         }
     }
 }
@@ -912,6 +968,19 @@ pub struct Navigator {
     lenient_matcher: Option<Matcher>,
     /// Corrections of the consecutive poor-fit attempts the re-matcher accepted.
     poor_fit_pending: Vec<[f64; 2]>,
+    /// The newest closed-loop attempt's own candidate and the filter position it was
+    /// matched from (diagnostics, [`Navigator::last_closed_candidate`]).
+    last_closed_candidate: Option<(Match, [f64; 2])>,
+    /// [`IntegrationConfig::refused_vote_matches`]: the voting candidates (attempt number,
+    /// correction), oldest first, since the last fix.
+    vote_pending: Vec<(u64, [f64; 2])>,
+    /// Closed-loop attempts so far.
+    closed_attempts: u64,
+    /// Voted fixes applied ([`IntegrationConfig::refused_vote_matches`]).
+    refused_vote_fixes: u64,
+    /// Corrections of the voted fixes the EKF gate refused since the last fix
+    /// ([`IntegrationConfig::refused_vote_recovers`]).
+    vote_gated: Vec<[f64; 2]>,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
     /// Offset of the `mm_ins` output from the filter's position
@@ -1169,6 +1238,11 @@ impl Navigator {
             gated_corrections: Vec::new(),
             lenient_matcher,
             poor_fit_pending: Vec::new(),
+            last_closed_candidate: None,
+            vote_pending: Vec::new(),
+            closed_attempts: 0,
+            refused_vote_fixes: 0,
+            vote_gated: Vec::new(),
             output_offset_m: [0.0; 2],
             attempts_since_match: 0,
             reacquire_run: 0,
@@ -1232,6 +1306,19 @@ impl Navigator {
         &self.closed_sequence
     }
 
+    /// The newest closed-loop attempt's candidate as the matcher returned it (before any
+    /// re-match, re-acquisition or reach-back replaced it) and the filter position it was
+    /// matched from, metres (for diagnostics; `None` before the first attempt).
+    pub fn last_closed_candidate(&self) -> Option<(&Match, [f64; 2])> {
+        self.last_closed_candidate.as_ref().map(|(m, p)| (m, *p))
+    }
+
+    /// Fixes the closed loop took from a vote of refused candidates
+    /// ([`IntegrationConfig::refused_vote_matches`]).
+    pub fn refused_vote_fixes(&self) -> u64 {
+        self.refused_vote_fixes
+    }
+
     /// Re-acquisition searches run so far by the closed loop (each tries the turned
     /// hypotheses of [`IntegrationConfig::reacquire_after_rejections`]).
     pub fn reacquire_searches(&self) -> u64 {
@@ -1276,6 +1363,8 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
+        self.vote_pending.clear();
+        self.vote_gated.clear();
         self.output_offset_m = [0.0; 2];
         self.attempts_since_match = 0;
         self.locked_triggers = 0;
@@ -1844,6 +1933,23 @@ impl Navigator {
         )
     }
 
+    /// [`IntegrationConfig::refused_vote_recovers`]: records the correction of a voted fix
+    /// the EKF gate refused; whether it and the gated voted fixes right before it are
+    /// enough and agree.
+    fn vote_recovery(&mut self, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let n = ic.refused_vote_recovers;
+        if n == 0 {
+            return false;
+        }
+        if self.vote_gated.len() >= n {
+            self.vote_gated.remove(0);
+        }
+        self.vote_gated.push(correction_m);
+        self.vote_gated.len() >= n
+            && corrections_agree(self.vote_gated.iter().copied(), ic.gate_recovery_agree_m)
+    }
+
     /// Whether the closed loop is field-locked ([`IntegrationConfig::field_sigma_ut`]):
     /// the heading not suspect and the last [`IntegrationConfig::field_after_accepted`]
     /// closed-loop matches accepted.
@@ -1912,6 +2018,80 @@ impl Navigator {
             return Ok(Some(lm));
         }
         Ok(None)
+    }
+
+    /// [`IntegrationConfig::refused_vote_matches`]: when the refused candidate `m` of
+    /// this attempt, with the voting candidates before it, carries a fix for the filter
+    /// position `now`, the shift to add to `m`'s own
+    /// ([`IntegrationConfig::refused_vote_mean`]; zero without).
+    fn refused_vote(&mut self, m: &Match, now: [f64; 2]) -> Option<[f64; 2]> {
+        let ic = self.config.integration;
+        let need = ic.refused_vote_matches;
+        if need == 0 {
+            return None;
+        }
+        let attempt = self.closed_attempts;
+        let window = ic.refused_vote_attempts.max(1) as u64;
+        self.vote_pending.retain(|(k, _)| attempt - k < window);
+        let fit_reason = matches!(
+            m.verdict,
+            mm_gn::Verdict::Rejected(
+                RejectReason::PoorFit | RejectReason::FlatProfile | RejectReason::NotConverged
+            )
+        );
+        if !fit_reason || self.heading_suspect || !m.position_m.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        // A sharp candidate that needs little turn: cheap checks before the contrast.
+        let c = m.position_covariance_m2;
+        let sigma_m = c[(0, 0)].max(c[(1, 1)]).sqrt();
+        if !(m.xi[2].abs().to_degrees() <= ic.refused_vote_max_turn_deg
+            && sigma_m <= ic.refused_vote_max_sigma_m)
+        {
+            return None;
+        }
+        if let Some(max_contrast) = ic.refused_vote_max_contrast {
+            let map0 = self.levels.first()?;
+            let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+            self.offset_points.clear();
+            self.offset_features.clear();
+            for q in self.closed_sequence.iter() {
+                self.offset_points.push(q.position_m);
+                self.offset_features
+                    .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
+            }
+            let contrast =
+                self.matcher
+                    .contrast_of(map0, &self.offset_points, &self.offset_features, m);
+            if !contrast.is_some_and(|c| c <= max_contrast) {
+                return None;
+            }
+        }
+        let z = m.transform(now);
+        let c = [z[0] - now[0], z[1] - now[1]];
+        self.vote_pending.push((attempt, c));
+        let agree_m = ic.gate_recovery_agree_m;
+        // The candidates within `agree_m` of the newest one's correction, then the check
+        // on their mean.
+        let near = || {
+            self.vote_pending
+                .iter()
+                .filter(move |(_, d)| (d[0] - c[0]).hypot(d[1] - c[1]) <= agree_m)
+        };
+        let count = near().count();
+        let oldest = near().map(|(k, _)| *k).min().unwrap_or(attempt);
+        let fires = count >= need
+            && attempt - oldest >= ic.refused_vote_span as u64
+            && corrections_agree(near().map(|(_, d)| *d), agree_m);
+        if !fires {
+            return None;
+        }
+        if !ic.refused_vote_mean {
+            return Some([0.0; 2]);
+        }
+        let k = count as f64;
+        let mean = near().fold([0.0; 2], |a, (_, d)| [a[0] + d[0] / k, a[1] + d[1] / k]);
+        Some([mean[0] - c[0], mean[1] - c[1]])
     }
 
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
@@ -2212,7 +2392,9 @@ impl Navigator {
             [cov[1][0], cov[1][1] + grown],
         ]);
         let mut m = self.match_closed(&prior)?;
+        self.last_closed_candidate = Some((m, [state.pos_n_m[0], state.pos_n_m[1]]));
         self.attempts_since_match += 1;
+        self.closed_attempts += 1;
         let ic = self.config.integration;
         let consensus =
             match self.poor_fit_consensus(&m, &prior, [state.pos_n_m[0], state.pos_n_m[1]])? {
@@ -2222,6 +2404,19 @@ impl Navigator {
                 }
                 None => false,
             };
+        // A vote of refused candidates stands for an accepted match of the newest.
+        let vote = if consensus {
+            None
+        } else {
+            self.refused_vote(&m, [state.pos_n_m[0], state.pos_n_m[1]])
+        };
+        let voted = vote.is_some();
+        if let Some(d) = vote {
+            m.verdict = mm_gn::Verdict::Accepted;
+            m.xi[0] += d[0];
+            m.xi[1] += d[1];
+            m.position_m = [m.position_m[0] + d[0], m.position_m[1] + d[1]];
+        }
         let off_cover = m.verdict == mm_gn::Verdict::Rejected(RejectReason::TooFewCoveredPoints)
             || (ic.reach_back_after > 0
                 && ic.reach_back_min_m > 0.0
@@ -2330,7 +2525,12 @@ impl Navigator {
                 Some(h) => m.transform(h.rigid().apply(now)),
                 None => m.transform(now),
             };
-            let r = self.match_covariance(&m);
+            let r = if voted {
+                let v = ic.refused_vote_sigma_m.powi(2);
+                [[v, 0.0], [0.0, v]]
+            } else {
+                self.match_covariance(&m)
+            };
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
@@ -2362,7 +2562,8 @@ impl Navigator {
             let recovered = !passed
                 && !reacquired
                 && ((consensus && ic.poor_fit_consensus_recovers)
-                    || self.gate_recovery(correction));
+                    || (voted && self.vote_recovery(correction))
+                    || (!voted && self.gate_recovery(correction)));
             if reacquired {
                 // Lost: start again from the re-acquired pose.
                 let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());
@@ -2377,6 +2578,8 @@ impl Navigator {
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 self.gated_corrections.clear();
+                self.vote_pending.clear();
+                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2398,6 +2601,8 @@ impl Navigator {
                 self.last_correction_m = correction[0].hypot(correction[1]);
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
+                self.vote_pending.clear();
+                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2418,7 +2623,7 @@ impl Navigator {
                 // back the position only): a phone pointing a few degrees off the walking
                 // direction otherwise keeps bending the track between fixes.
                 let ic = self.config.integration;
-                if ic.heading_updates {
+                if ic.heading_updates && !voted {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
@@ -2426,6 +2631,7 @@ impl Navigator {
                         .update_heading(heading_before + m.xi[2], sigma)?;
                 }
                 event.accepted = true;
+                self.refused_vote_fixes += u64::from(voted);
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 if let Some(pos_after) = self.follow_correction(before, heading_before) {

@@ -525,7 +525,7 @@ pub struct IntegrationConfig {
     /// refuses is taken as the gate recovery's is (the position sigma raised to the
     /// correction's size, then applied). Default false.
     pub poor_fit_consensus_recovers: bool,
-    /// Vote over refused candidates (session 10, branch `disc`; off = 0): the closed
+    /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
     /// loop's own candidates that its matcher refused for their fit statistics
     /// (`PoorFit`, `FlatProfile`, `NotConverged`) but that are sharp (position sigma at
     /// most `refused_vote_max_sigma_m`) and need little turn (`|dphi|` at most
@@ -542,7 +542,9 @@ pub struct IntegrationConfig {
     /// filter drifts 2-5 m off; their corrections stay put, and the wrong candidates
     /// that agree as well turn the track or fit loosely (`docs/results.md`, "A
     /// discriminator for refused matches": 4 gives IPIN −0.13 ± 0.04 m over the 14 cv
-    /// folds, ILC and the synthetic buildings unchanged).
+    /// folds, ILC and the synthetic buildings unchanged). The 2° and 0.1 m limits were
+    /// chosen from the refused candidates of those same folds (all sets), before any
+    /// closed-loop run with them.
     pub refused_vote_matches: usize,
     /// See [`IntegrationConfig::refused_vote_matches`]: how many attempts back a refused
     /// candidate may vote. Default 15.
@@ -677,7 +679,7 @@ impl Default for IntegrationConfig {
             poor_fit_consensus: 0,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
-            refused_vote_matches: 0,
+            refused_vote_matches: 4,
             refused_vote_attempts: 15,
             refused_vote_span: 7,
             refused_vote_max_contrast: None,

@@ -1,4 +1,4 @@
-//! Vote over refused candidates (`IntegrationConfig::refused_vote_matches`, off by
+//! Vote over refused candidates (`IntegrationConfig::refused_vote_matches`, 4 by
 //! default): one lap of [`common::square_loop`] over [`common::wavy_field_n`] on its exact
 //! map, the navigator started 2 m off, the matcher's `min_explained_fraction` raised to
 //! `STRICT` so that it refuses every closed-loop attempt as `PoorFit` (the candidates
@@ -42,6 +42,7 @@ fn closed_accepted(nav: &Navigator) -> usize {
 #[test]
 fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
     let base = IntegrationConfig {
+        refused_vote_matches: 0,
         coverage_sigma: 0.0,
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()

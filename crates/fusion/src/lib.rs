@@ -23,7 +23,8 @@
 //! - Beyond the paper, aids of the closed loop, each a field of [`IntegrationConfig`]:
 //!   heading fixes from the matches' rotation, the walkable-area constraint
 //!   (`coverage_sigma`), a heading hold on the building's axes (`axis_hold_*`), and
-//!   point-wise field updates while tracking (`field_sigma_ut`).
+//!   point-wise field updates while tracking (`field_sigma_ut`), and a vote over the
+//!   candidates the matcher refused for their fit (`refused_vote_*`).
 //!
 //! ```no_run
 //! use fusion::{run, NavigatorConfig};

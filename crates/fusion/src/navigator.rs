@@ -25,7 +25,7 @@ use mm_gn::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::axis_hold::{axis_offset_rad, AxisHold};
+use crate::axis_hold::{axis_offset_rad, corridor_along, AxisHold};
 use crate::field_update;
 use crate::walk_calib::WalkCalib;
 use crate::FusionError;
@@ -306,6 +306,14 @@ pub struct IntegrationConfig {
     pub coverage_min_m: f64,
     /// See [`IntegrationConfig::coverage_sigma`], metres. Default 5.
     pub coverage_radius_m: f64,
+    /// See [`IntegrationConfig::coverage_sigma`]: > 0, after this many updates in a row
+    /// (the closed loop off the covered area at that many consecutive sequence triggers,
+    /// about one per metre walked, although pulled back at each) the constraint pauses
+    /// until the closed loop is back on the covered area: a walker who stays off it is in
+    /// a room or corridor the survey missed, where pulling the track back onto the
+    /// covered area holds it at the door (session 10, branch ilcaid: `docs/results.md`,
+    /// "ILC walks the aids make worse"). 0 (default) = never.
+    pub coverage_release_after: usize,
     /// Heading hold on the building's axes (beyond the paper; heuristic drift
     /// elimination, Borenstein et al. 2009): at a closed-loop step, when the last
     /// [`IntegrationConfig::axis_hold_steps`] steps were straight (within
@@ -344,6 +352,22 @@ pub struct IntegrationConfig {
     /// cross open covered areas, got false accepts in `xtask faults`; 4-7 m all keep
     /// them out, and 5-7 m keep the real sets' gain (`docs/results.md`).
     pub axis_hold_max_width_m: f64,
+    /// See [`IntegrationConfig::axis_hold_max_width_m`], metres: uncovered runs of at most
+    /// this length inside the covered band (unsurveyed spots of a survey map) do not end
+    /// it. 0 (default): the band ends at its first uncovered sample, so a single
+    /// unsurveyed node in a wide hall makes it look like a corridor (session 10, branch
+    /// ilcaid: `docs/results.md`, "ILC walks the aids make worse").
+    pub axis_hold_gap_m: f64,
+    /// See [`IntegrationConfig::axis_hold_max_width_m`], metres: > 0, a corridor must also
+    /// run along the held direction: the covered line along it through the position (or
+    /// the covered node nearest to it), with the gaps of
+    /// [`IntegrationConfig::axis_hold_gap_m`], is at least this long. Off the covered
+    /// area the band is measured at its edge, where a walker heading across the edge
+    /// sees a band of one sample. 0 (default) = no such test.
+    pub axis_hold_min_along_m: f64,
+    /// See [`IntegrationConfig::axis_hold_sigma_deg`]: true, no hold while the closed
+    /// loop's position is off the covered area. Default false.
+    pub axis_hold_on_cover: bool,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`]: the smallest share of the covered
     /// area's edges within ±10° of an axis ([`mag_map::CoverageAxis::strength`] of
     /// [`mag_map::MagMap::coverage_axes`]). Default 0.3 (edges in every direction give
@@ -508,6 +532,55 @@ pub struct IntegrationConfig {
     /// refuses is taken as the gate recovery's is (the position sigma raised to the
     /// correction's size, then applied). Default false.
     pub poor_fit_consensus_recovers: bool,
+    /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
+    /// loop's own candidates that its matcher refused for their fit statistics
+    /// (`PoorFit`, `FlatProfile`, `NotConverged`) but that are sharp (position sigma at
+    /// most `refused_vote_max_sigma_m`) and need little turn (`|dphi|` at most
+    /// `refused_vote_max_turn_deg`), and, when `refused_vote_max_contrast` is set, whose
+    /// cost contrast ([`mm_gn::Matcher::contrast_of`]) is at most that, are kept with the
+    /// correction (candidate minus filter position) they imply over the last
+    /// `refused_vote_attempts` attempts (failures of any kind in between). When this many
+    /// of them, the newest included, lie within `gate_recovery_agree_m` of the newest
+    /// one's correction (and of their mean) and the oldest is at least
+    /// `refused_vote_span` attempts back (windows that share little data), the newest is
+    /// used as a match with an isotropic `refused_vote_sigma_m` (through the EKF gate; no
+    /// heading fix). Not while the heading is suspect; any fix clears the votes. On IPIN
+    /// the matcher refuses long runs of candidates within 1.5 m of the truth while the
+    /// filter drifts 2-5 m off; their corrections stay put, and the wrong candidates
+    /// that agree as well turn the track or fit loosely (`docs/results.md`, "A
+    /// discriminator for refused matches": 4 gives IPIN −0.13 ± 0.04 m over the 14 cv
+    /// folds, ILC and the synthetic buildings unchanged). The 2° and 0.1 m limits were
+    /// chosen from the refused candidates of those same folds (all sets), before any
+    /// closed-loop run with them.
+    pub refused_vote_matches: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: how many attempts back a refused
+    /// candidate may vote. Default 15.
+    pub refused_vote_attempts: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: fewest attempts between the oldest
+    /// and the newest agreeing candidate. Default 7 (about a window length: an attempt
+    /// every metre, 7 m windows).
+    pub refused_vote_span: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest cost contrast of a voting
+    /// candidate; `None` (default): not evaluated.
+    pub refused_vote_max_contrast: Option<f64>,
+    /// See [`IntegrationConfig::refused_vote_matches`]: standard deviation of the voted
+    /// fix on each axis, metres. Default 1.0.
+    pub refused_vote_sigma_m: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: when this many voted fixes in a
+    /// row were refused by the EKF gate and agree on the correction
+    /// (`gate_recovery_agree_m`), the newest is taken as the gate recovery's is (the
+    /// position sigma raised to the correction's size, then applied). 0 (default): never.
+    pub refused_vote_recovers: usize,
+    /// See [`IntegrationConfig::refused_vote_matches`]: the voted fix carries the mean
+    /// correction of the agreeing candidates instead of the newest one's. Default false.
+    pub refused_vote_mean: bool,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest turn (`|dphi|`) of a
+    /// voting candidate, degrees. Default 2.
+    pub refused_vote_max_turn_deg: f64,
+    /// See [`IntegrationConfig::refused_vote_matches`]: largest position standard
+    /// deviation (larger diagonal element of the matcher's position covariance) of a
+    /// voting candidate, metres. Default 0.1.
+    pub refused_vote_max_sigma_m: f64,
 }
 
 impl IntegrationConfig {
@@ -581,6 +654,7 @@ impl Default for IntegrationConfig {
             coverage_sigma: 1.0,
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
+            coverage_release_after: 0,
             axis_hold_sigma_deg: 5.0,
             axis_hold_capture_deg: 25.0,
             axis_hold_steps: 5,
@@ -588,6 +662,9 @@ impl Default for IntegrationConfig {
             axis_hold_after_m: 0.0,
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
+            axis_hold_gap_m: 0.0,
+            axis_hold_min_along_m: 0.0,
+            axis_hold_on_cover: false,
             axis_deg: None,
             axis_local_radius_m: 5.0,
             axis_local_agree_deg: 10.0,
@@ -610,6 +687,15 @@ impl Default for IntegrationConfig {
             poor_fit_consensus: 0,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
+            refused_vote_matches: 4,
+            refused_vote_attempts: 15,
+            refused_vote_span: 7,
+            refused_vote_max_contrast: None,
+            refused_vote_sigma_m: 1.0,
+            refused_vote_recovers: 0,
+            refused_vote_mean: false,
+            refused_vote_max_turn_deg: 2.0,
+            refused_vote_max_sigma_m: 0.1,
         }
     }
 }
@@ -892,6 +978,19 @@ pub struct Navigator {
     lenient_matcher: Option<Matcher>,
     /// Corrections of the consecutive poor-fit attempts the re-matcher accepted.
     poor_fit_pending: Vec<[f64; 2]>,
+    /// The newest closed-loop attempt's own candidate and the filter position it was
+    /// matched from (diagnostics, [`Navigator::last_closed_candidate`]).
+    last_closed_candidate: Option<(Match, [f64; 2])>,
+    /// [`IntegrationConfig::refused_vote_matches`]: the voting candidates (attempt number,
+    /// correction), oldest first, since the last fix.
+    vote_pending: Vec<(u64, [f64; 2])>,
+    /// Closed-loop attempts so far.
+    closed_attempts: u64,
+    /// Voted fixes applied ([`IntegrationConfig::refused_vote_matches`]).
+    refused_vote_fixes: u64,
+    /// Corrections of the voted fixes the EKF gate refused since the last fix
+    /// ([`IntegrationConfig::refused_vote_recovers`]).
+    vote_gated: Vec<[f64; 2]>,
     /// Closed-loop match attempts since the last accepted one.
     attempts_since_match: usize,
     /// Offset of the `mm_ins` output from the filter's position
@@ -964,6 +1063,9 @@ pub struct Navigator {
     /// match was `TooFewCoveredPoints`, unconfirmed reach-backs of the last attempts,
     /// searches run and confirmed fixes.
     off_cover_run: usize,
+    /// [`IntegrationConfig::coverage_release_after`]: the walkable-area constraint's
+    /// updates in a row (the closed loop off the covered area at consecutive triggers).
+    coverage_run: usize,
     reach_pending: Vec<(Hypothesis, [f64; 2])>,
     reach_back_searches: u64,
     reach_back_fixes: u64,
@@ -1202,6 +1304,11 @@ impl Navigator {
             gated_corrections: Vec::new(),
             lenient_matcher,
             poor_fit_pending: Vec::new(),
+            last_closed_candidate: None,
+            vote_pending: Vec::new(),
+            closed_attempts: 0,
+            refused_vote_fixes: 0,
+            vote_gated: Vec::new(),
             output_offset_m: [0.0; 2],
             attempts_since_match: 0,
             reacquire_run: 0,
@@ -1237,6 +1344,7 @@ impl Navigator {
             field_skipped_attempts: 0,
             last_correction_m: 0.0,
             off_cover_run: 0,
+            coverage_run: 0,
             reach_pending: Vec::new(),
             reach_back_searches: 0,
             reach_back_fixes: 0,
@@ -1262,6 +1370,19 @@ impl Navigator {
     /// attempt it is the sequence just matched, moved by the correction if accepted).
     pub fn closed_sequence(&self) -> &Sequence {
         &self.closed_sequence
+    }
+
+    /// The newest closed-loop attempt's candidate as the matcher returned it (before any
+    /// re-match, re-acquisition or reach-back replaced it) and the filter position it was
+    /// matched from, metres (for diagnostics; `None` before the first attempt).
+    pub fn last_closed_candidate(&self) -> Option<(&Match, [f64; 2])> {
+        self.last_closed_candidate.as_ref().map(|(m, p)| (m, *p))
+    }
+
+    /// Fixes the closed loop took from a vote of refused candidates
+    /// ([`IntegrationConfig::refused_vote_matches`]).
+    pub fn refused_vote_fixes(&self) -> u64 {
+        self.refused_vote_fixes
     }
 
     /// Re-acquisition searches run so far by the closed loop (each tries the turned
@@ -1308,12 +1429,15 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
+        self.vote_pending.clear();
+        self.vote_gated.clear();
         self.output_offset_m = [0.0; 2];
         self.attempts_since_match = 0;
         self.locked_triggers = 0;
         self.reacquire_run = 0;
         self.reacquire_pending.clear();
         self.off_cover_run = 0;
+        self.coverage_run = 0;
         self.reach_pending.clear();
         self.suspect_pending = None;
         self.matched_since_start = false;
@@ -1519,6 +1643,11 @@ impl Navigator {
                 && !self.heading_suspect
                 && (ic.axis_hold_max_width_m <= 0.0
                     || self.in_corridor(p, target_rad, ic.axis_hold_max_width_m))
+                && (!ic.axis_hold_on_cover
+                    || self
+                        .levels
+                        .first()
+                        .is_some_and(|m| m.sample(p[0], p[1]).is_some()))
             {
                 self.closed
                     .update_heading(target_rad, ic.axis_hold_sigma_deg.to_radians())?;
@@ -1532,28 +1661,25 @@ impl Navigator {
     /// `p`, or at the covered node nearest to it (within
     /// [`IntegrationConfig::coverage_radius_m`]) when `p` is off the covered area, the
     /// covered band across `dir_rad` (sampled every 0.25 m) is at most `max_width_m`
-    /// wide. An open covered area (a surveyed lobby) is not a corridor, nor is a
-    /// position with no covered node near.
+    /// wide ([`corridor_along`], with [`IntegrationConfig::axis_hold_gap_m`] and
+    /// [`IntegrationConfig::axis_hold_min_along_m`]). An open covered area (a surveyed
+    /// lobby) is not a corridor, nor is a position with no covered node near.
     fn in_corridor(&self, p: [f64; 2], dir_rad: f64, max_width_m: f64) -> bool {
-        const STEP_M: f64 = 0.25;
+        let ic = &self.config.integration;
         let Some(map) = self.levels.first() else {
             return false;
         };
-        let Some(q) = map.nearest_covered(p[0], p[1], self.config.integration.coverage_radius_m)
-        else {
+        let Some(q) = map.nearest_covered(p[0], p[1], ic.coverage_radius_m) else {
             return false;
         };
-        let covered = |d: f64| {
-            map.sample(q.0 - d * dir_rad.sin(), q.1 + d * dir_rad.cos())
-                .is_some()
-        };
-        let steps = (max_width_m / STEP_M).ceil() as usize;
-        // Covered extent on each side of q, in steps; None when it reaches max_width.
-        let extent = |side: f64| (1..=steps).find(|&k| !covered(side * STEP_M * k as f64));
-        match (extent(1.0), extent(-1.0)) {
-            (Some(a), Some(b)) => ((a + b - 1) as f64) * STEP_M <= max_width_m,
-            _ => false,
-        }
+        corridor_along(
+            |x, y| map.sample(x, y).is_some(),
+            [q.0, q.1],
+            dir_rad,
+            max_width_m,
+            ic.axis_hold_gap_m,
+            ic.axis_hold_min_along_m,
+        )
     }
 
     /// Heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] so far.
@@ -1598,6 +1724,16 @@ impl Navigator {
         };
         let q = [q.0, q.1];
         let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+        if d <= ic.coverage_min_m {
+            self.coverage_run = 0;
+        } else if ic.coverage_release_after > 0 {
+            // Off the covered area for this many triggers in a row, although pulled back
+            // at each: the walker is in a part the survey missed, not drifting off it.
+            self.coverage_run += 1;
+            if self.coverage_run > ic.coverage_release_after {
+                return Ok(());
+            }
+        }
         if d > ic.coverage_min_m {
             let s2 = (ic.coverage_sigma * d.max(1.0)).powi(2);
             let mut cov = [[s2, 0.0], [0.0, s2]];
@@ -1834,6 +1970,23 @@ impl Navigator {
         )
     }
 
+    /// [`IntegrationConfig::refused_vote_recovers`]: records the correction of a voted fix
+    /// the EKF gate refused; whether it and the gated voted fixes right before it are
+    /// enough and agree.
+    fn vote_recovery(&mut self, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let n = ic.refused_vote_recovers;
+        if n == 0 {
+            return false;
+        }
+        if self.vote_gated.len() >= n {
+            self.vote_gated.remove(0);
+        }
+        self.vote_gated.push(correction_m);
+        self.vote_gated.len() >= n
+            && corrections_agree(self.vote_gated.iter().copied(), ic.gate_recovery_agree_m)
+    }
+
     /// Whether the closed loop is field-locked ([`IntegrationConfig::field_sigma_ut`]):
     /// the heading not suspect and the last [`IntegrationConfig::field_after_accepted`]
     /// closed-loop matches accepted.
@@ -1902,6 +2055,80 @@ impl Navigator {
             return Ok(Some(lm));
         }
         Ok(None)
+    }
+
+    /// [`IntegrationConfig::refused_vote_matches`]: when the refused candidate `m` of
+    /// this attempt, with the voting candidates before it, carries a fix for the filter
+    /// position `now`, the shift to add to `m`'s own
+    /// ([`IntegrationConfig::refused_vote_mean`]; zero without).
+    fn refused_vote(&mut self, m: &Match, now: [f64; 2]) -> Option<[f64; 2]> {
+        let ic = self.config.integration;
+        let need = ic.refused_vote_matches;
+        if need == 0 {
+            return None;
+        }
+        let attempt = self.closed_attempts;
+        let window = ic.refused_vote_attempts.max(1) as u64;
+        self.vote_pending.retain(|(k, _)| attempt - k < window);
+        let fit_reason = matches!(
+            m.verdict,
+            mm_gn::Verdict::Rejected(
+                RejectReason::PoorFit | RejectReason::FlatProfile | RejectReason::NotConverged
+            )
+        );
+        if !fit_reason || self.heading_suspect || !m.position_m.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        // A sharp candidate that needs little turn: cheap checks before the contrast.
+        let c = m.position_covariance_m2;
+        let sigma_m = c[(0, 0)].max(c[(1, 1)]).sqrt();
+        if !(m.xi[2].abs().to_degrees() <= ic.refused_vote_max_turn_deg
+            && sigma_m <= ic.refused_vote_max_sigma_m)
+        {
+            return None;
+        }
+        if let Some(max_contrast) = ic.refused_vote_max_contrast {
+            let map0 = self.levels.first()?;
+            let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+            self.offset_points.clear();
+            self.offset_features.clear();
+            for q in self.closed_sequence.iter() {
+                self.offset_points.push(q.position_m);
+                self.offset_features
+                    .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
+            }
+            let contrast =
+                self.matcher
+                    .contrast_of(map0, &self.offset_points, &self.offset_features, m);
+            if !contrast.is_some_and(|c| c <= max_contrast) {
+                return None;
+            }
+        }
+        let z = m.transform(now);
+        let c = [z[0] - now[0], z[1] - now[1]];
+        self.vote_pending.push((attempt, c));
+        let agree_m = ic.gate_recovery_agree_m;
+        // The candidates within `agree_m` of the newest one's correction, then the check
+        // on their mean.
+        let near = || {
+            self.vote_pending
+                .iter()
+                .filter(move |(_, d)| (d[0] - c[0]).hypot(d[1] - c[1]) <= agree_m)
+        };
+        let count = near().count();
+        let oldest = near().map(|(k, _)| *k).min().unwrap_or(attempt);
+        let fires = count >= need
+            && attempt - oldest >= ic.refused_vote_span as u64
+            && corrections_agree(near().map(|(_, d)| *d), agree_m);
+        if !fires {
+            return None;
+        }
+        if !ic.refused_vote_mean {
+            return Some([0.0; 2]);
+        }
+        let k = count as f64;
+        let mean = near().fold([0.0; 2], |a, (_, d)| [a[0] + d[0] / k, a[1] + d[1] / k]);
+        Some([mean[0] - c[0], mean[1] - c[1]])
     }
 
     /// The closed-loop sequence matched with `prior`, its features less the walk offset
@@ -2211,7 +2438,9 @@ impl Navigator {
             [cov[1][0], cov[1][1] + grown],
         ]);
         let mut m = self.match_closed(&prior)?;
+        self.last_closed_candidate = Some((m, [state.pos_n_m[0], state.pos_n_m[1]]));
         self.attempts_since_match += 1;
+        self.closed_attempts += 1;
         let ic = self.config.integration;
         let consensus =
             match self.poor_fit_consensus(&m, &prior, [state.pos_n_m[0], state.pos_n_m[1]])? {
@@ -2221,6 +2450,19 @@ impl Navigator {
                 }
                 None => false,
             };
+        // A vote of refused candidates stands for an accepted match of the newest.
+        let vote = if consensus {
+            None
+        } else {
+            self.refused_vote(&m, [state.pos_n_m[0], state.pos_n_m[1]])
+        };
+        let voted = vote.is_some();
+        if let Some(d) = vote {
+            m.verdict = mm_gn::Verdict::Accepted;
+            m.xi[0] += d[0];
+            m.xi[1] += d[1];
+            m.position_m = [m.position_m[0] + d[0], m.position_m[1] + d[1]];
+        }
         let off_cover = m.verdict == mm_gn::Verdict::Rejected(RejectReason::TooFewCoveredPoints)
             || (ic.reach_back_after > 0
                 && ic.reach_back_min_m > 0.0
@@ -2329,7 +2571,12 @@ impl Navigator {
                 Some(h) => m.transform(h.rigid().apply(now)),
                 None => m.transform(now),
             };
-            let r = self.match_covariance(&m);
+            let r = if voted {
+                let v = ic.refused_vote_sigma_m.powi(2);
+                [[v, 0.0], [0.0, v]]
+            } else {
+                self.match_covariance(&m)
+            };
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
@@ -2361,7 +2608,8 @@ impl Navigator {
             let recovered = !passed
                 && !reacquired
                 && ((consensus && ic.poor_fit_consensus_recovers)
-                    || self.gate_recovery(correction));
+                    || (voted && self.vote_recovery(correction))
+                    || (!voted && self.gate_recovery(correction)));
             if reacquired {
                 // Lost: start again from the re-acquired pose.
                 let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());
@@ -2376,6 +2624,8 @@ impl Navigator {
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 self.gated_corrections.clear();
+                self.vote_pending.clear();
+                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2397,6 +2647,8 @@ impl Navigator {
                 self.last_correction_m = correction[0].hypot(correction[1]);
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
+                self.vote_pending.clear();
+                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
@@ -2421,7 +2673,7 @@ impl Navigator {
                 // back the position only): a phone pointing a few degrees off the walking
                 // direction otherwise keeps bending the track between fixes.
                 let ic = self.config.integration;
-                if ic.heading_updates {
+                if ic.heading_updates && !voted {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
@@ -2434,6 +2686,7 @@ impl Navigator {
                     }
                 }
                 event.accepted = true;
+                self.refused_vote_fixes += u64::from(voted);
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 if let Some(pos_after) = self.follow_correction(before, heading_before) {

@@ -41,6 +41,8 @@ fn closed_accepted(nav: &Navigator) -> usize {
 #[test]
 fn agreeing_poor_fit_rematches_are_used_only_with_the_option() {
     let base = IntegrationConfig {
+        // The vote over refused candidates (on by default) would find the walker too.
+        refused_vote_matches: 0,
         coverage_sigma: 0.0,
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()

@@ -17,7 +17,7 @@
 use std::sync::Arc;
 
 use ins_pdr::ekf::POS;
-use ins_pdr::{chi2_99, ImuSample, MagOutput, MagSample, Pdr, PdrConfig, PdrInit};
+use ins_pdr::{chi2_99, CovarianceForm, ImuSample, MagOutput, MagSample, Pdr, PdrConfig, PdrInit};
 use mag_map::{LocalAxes, MagMap, MapPyramid};
 use mm_gn::{
     Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, SeqPoint, Sequence,
@@ -459,7 +459,7 @@ pub struct IntegrationConfig {
     /// The closed loop's own EKF updates (the field updates of
     /// [`IntegrationConfig::field_sigma_ut`] and an accepted match's position and heading
     /// fixes) with the covariance in the short form `P − K S Kᵀ`
-    /// ([`ins_pdr::ErrorEkf::update_gated_short`]) instead of the Joseph form: equal up
+    /// ([`ins_pdr::ErrorEkf::update_gated_short`], [`IntegrationConfig::covariance_form`]) instead of the Joseph form: equal up
     /// to rounding (so not bit-identical), about a third of an update's cost. The PDR's
     /// own updates (ZUPT, ...) keep the Joseph form. Off (default) = the Joseph form.
     pub short_form_updates: bool,
@@ -599,6 +599,16 @@ impl IntegrationConfig {
                 .filter(|a| a.strength >= self.axis_hold_min_strength)
                 .map(|a| a.axis_rad)
                 .collect(),
+        }
+    }
+
+    /// The covariance form of the closed loop's own updates
+    /// ([`IntegrationConfig::short_form_updates`]).
+    pub fn covariance_form(&self) -> CovarianceForm {
+        if self.short_form_updates {
+            CovarianceForm::Short
+        } else {
+            CovarianceForm::Joseph
         }
     }
 }
@@ -2261,21 +2271,13 @@ impl Navigator {
         let var = ic.field_sigma_ut.powi(2);
         let n = lin.nonlinear_var_ut2;
         let r = [[var + n[0][0], n[0][1]], [n[1][0], var + n[1][1]]];
-        let applied = if ic.short_form_updates {
-            self.closed.update_position_linear_2d_short(
-                misclosure,
-                lin.jacobian,
-                r,
-                ic.field_gate_mahalanobis2,
-            )?
-        } else {
-            self.closed.update_position_linear_2d(
-                misclosure,
-                lin.jacobian,
-                r,
-                ic.field_gate_mahalanobis2,
-            )?
-        };
+        let applied = self.closed.update_position_linear_2d_in(
+            ic.covariance_form(),
+            misclosure,
+            lin.jacobian,
+            r,
+            ic.field_gate_mahalanobis2,
+        )?;
         if applied.is_none() {
             return Ok(());
         }
@@ -2660,11 +2662,8 @@ impl Navigator {
                     self.heading_suspect = false;
                 }
                 let heading_before = state.heading_rad;
-                if self.config.integration.short_form_updates {
-                    self.closed.update_position_2d_short(z, r)?;
-                } else {
-                    self.closed.update_position_2d(z, r)?;
-                }
+                let form = self.config.integration.covariance_form();
+                self.closed.update_position_2d_in(form, z, r)?;
                 let gain = self.config.integration.match_scale_gain;
                 if gain > 0.0 && m.scale != 1.0 {
                     self.closed.scale_steps(m.scale.powf(gain));
@@ -2677,13 +2676,11 @@ impl Navigator {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
-                    if ic.short_form_updates {
-                        self.closed
-                            .update_heading_short(heading_before + m.xi[2], sigma)?;
-                    } else {
-                        self.closed
-                            .update_heading(heading_before + m.xi[2], sigma)?;
-                    }
+                    self.closed.update_heading_in(
+                        ic.covariance_form(),
+                        heading_before + m.xi[2],
+                        sigma,
+                    )?;
                 }
                 event.accepted = true;
                 self.refused_vote_fixes += u64::from(voted);

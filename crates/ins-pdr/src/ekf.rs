@@ -50,6 +50,18 @@ pub const BG: Range<usize> = 9..12;
 /// Accelerometer bias error block, body frame, m/s².
 pub const BA: Range<usize> = 12..15;
 
+/// How a measurement update computes the new covariance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum CovarianceForm {
+    /// The Joseph form `(I − KH) P (I − KH)ᵀ + K R Kᵀ` (the filter's default): keeps `P`
+    /// positive semi-definite against rounding.
+    #[default]
+    Joseph,
+    /// The short form `P − K S Kᵀ`: equal up to rounding, about a quarter of the cost
+    /// ([`ErrorEkf::update_gated_short`]).
+    Short,
+}
+
 /// Error state vector.
 pub type StateVec = SVector<f64, N_STATES>;
 /// Error state covariance.
@@ -487,6 +499,40 @@ impl ErrorEkf {
         r: &SMatrix<f64, M, M>,
         max_mahalanobis2: f64,
     ) -> Result<Option<UpdateOutcome>> {
+        self.update_gated_in(CovarianceForm::Joseph, name, z, h, r, max_mahalanobis2)
+    }
+
+    /// [`ErrorEkf::update_gated`] with the covariance update in the short form
+    /// `P − K S Kᵀ = P − W Wᵀ`, `W = P Hᵀ L⁻ᵀ` for `S = L Lᵀ` (Cholesky), on the upper
+    /// triangle and mirrored: `n(n+1)/2 · M` products instead of the Joseph form's
+    /// `2 n² M`. The same gate (the same statistic, the same refusals); the correction
+    /// `K z = W L⁻¹ z` and the covariance equal the Joseph form's up to rounding (test
+    /// `short_update_equals_the_joseph_form`). Unlike the Joseph form it does not keep `P`
+    /// positive semi-definite against rounding: for measurements of a few states whose
+    /// innovation covariance is well conditioned (a horizontal position, a map's field).
+    pub fn update_gated_short<const M: usize>(
+        &mut self,
+        name: &'static str,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+        max_mahalanobis2: f64,
+    ) -> Result<Option<UpdateOutcome>> {
+        self.update_gated_in(CovarianceForm::Short, name, z, h, r, max_mahalanobis2)
+    }
+
+    /// [`ErrorEkf::update_gated`] with the covariance update in `form`: the Joseph form
+    /// ([`ErrorEkf::update_gated`]) or the short form ([`ErrorEkf::update_gated_short`]).
+    /// Validation, propagation, gate and Cholesky factor are shared.
+    pub fn update_gated_in<const M: usize>(
+        &mut self,
+        form: CovarianceForm,
+        name: &'static str,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+        max_mahalanobis2: f64,
+    ) -> Result<Option<UpdateOutcome>> {
         let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
         if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
             return Err(InsPdrError::InvalidInput(format!(
@@ -517,124 +563,105 @@ impl ErrorEkf {
             self.pending = Transition::default();
         }
         self.flushed = None;
-        let p = &mut self.p;
-        // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P.
-        let k = chol.solve(&pht.transpose()).transpose();
-        let dx = k * z;
-        let mahalanobis2 = z.dot(&chol.solve(z));
-        // Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ, expanded so that it costs O(n² M)
-        // instead of two n×n×n products: P − K (HP) − (HP)ᵀ Kᵀ + K S Kᵀ, with
-        // HP = (P Hᵀ)ᵀ and S = H P Hᵀ + R, then symmetrised. Entry by entry on the upper
-        // triangle, each sum in the order of the dense matrix products.
-        let ks = k * s;
-        // K (HP) and K S Kᵀ in full, column by column (each entry summed over m in order,
-        // as the dense products do), then combined on the upper triangle.
-        let mut kpht = StateCov::zeros();
-        let mut ksk = StateCov::zeros();
-        for j in 0..N_STATES {
-            for m in 0..M {
-                let (a, b) = (pht[(j, m)], k[(j, m)]);
-                for i in 0..N_STATES {
-                    if m == 0 {
-                        kpht[(i, j)] = k[(i, 0)] * a;
-                        ksk[(i, j)] = ks[(i, 0)] * b;
-                    } else {
-                        kpht[(i, j)] += k[(i, m)] * a;
-                        ksk[(i, j)] += ks[(i, m)] * b;
-                    }
-                }
-            }
-        }
-        for j in 0..N_STATES {
-            for i in 0..=j {
-                let v_ij = p[(i, j)] - kpht[(i, j)] - kpht[(j, i)] + ksk[(i, j)];
-                let v_ji = p[(j, i)] - kpht[(j, i)] - kpht[(i, j)] + ksk[(j, i)];
-                let v = 0.5 * (v_ij + v_ji);
-                p[(i, j)] = v;
-                p[(j, i)] = v;
-            }
-        }
+        let (dx, mahalanobis2) = match form {
+            CovarianceForm::Joseph => joseph_update(&mut self.p, &pht, &chol, &s, z),
+            CovarianceForm::Short => short_update(&mut self.p, &pht, &chol, z),
+        };
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
+}
 
-    /// [`ErrorEkf::update_gated`] with the covariance update in the short form
-    /// `P − K S Kᵀ = P − W Wᵀ`, `W = P Hᵀ L⁻ᵀ` for `S = L Lᵀ` (Cholesky), on the upper
-    /// triangle and mirrored: `n(n+1)/2 · M` products instead of the Joseph form's
-    /// `2 n² M`. The same gate (the same statistic, the same refusals); the correction
-    /// `K z = W L⁻¹ z` and the covariance equal the Joseph form's up to rounding (test
-    /// `short_update_equals_the_joseph_form`). Unlike the Joseph form it does not keep `P`
-    /// positive semi-definite against rounding: for measurements of a few states whose
-    /// innovation covariance is well conditioned (a horizontal position, a map's field).
-    pub fn update_gated_short<const M: usize>(
-        &mut self,
-        name: &'static str,
-        z: &SVector<f64, M>,
-        h: &SMatrix<f64, M, N_STATES>,
-        r: &SMatrix<f64, M, M>,
-        max_mahalanobis2: f64,
-    ) -> Result<Option<UpdateOutcome>> {
-        let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
-        if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
-            return Err(InsPdrError::InvalidInput(format!(
-                "{name} update: measurement not finite"
-            )));
-        }
-        let support = Support::of(h);
-        let flushed = (self.pending.epochs > 0).then(|| {
-            self.flushed
-                .take()
-                .unwrap_or_else(|| self.current_covariance())
-        });
-        let (pht, hpht) = innovation(flushed.as_ref().unwrap_or(&self.p), h, &support);
-        if max_mahalanobis2 < f64::INFINITY {
-            let chol = Cholesky::new(hpht.transpose() + r)
-                .ok_or(InsPdrError::SingularInnovation("gate"))?;
-            if z.dot(&chol.solve(z)) > max_mahalanobis2 {
-                return Ok(None);
-            }
-        }
-        let chol = Cholesky::new(hpht + r).ok_or(InsPdrError::SingularInnovation(name))?;
-        if let Some(p) = flushed {
-            self.p = p;
-            self.pending = Transition::default();
-        }
-        self.flushed = None;
-        let l = chol.l();
-        // W = P Hᵀ L⁻ᵀ (row i of W: L⁻¹ times row i of P Hᵀ) and v = L⁻¹ z, by forward
-        // substitution; then K z = W v and zᵀ S⁻¹ z = |v|².
-        let mut w = SMatrix::<f64, N_STATES, M>::zeros();
-        let mut v = SVector::<f64, M>::zeros();
+/// The Joseph-form covariance update of [`ErrorEkf::update_gated`] on `p`, for the
+/// support-sparse `P Hᵀ` and the factor of `S`; returns `(K z, zᵀ S⁻¹ z)`.
+fn joseph_update<const M: usize>(
+    p: &mut StateCov,
+    pht: &SMatrix<f64, N_STATES, M>,
+    chol: &Cholesky<f64, nalgebra::Const<M>>,
+    s: &SMatrix<f64, M, M>,
+    z: &SVector<f64, M>,
+) -> (StateVec, f64) {
+    // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P.
+    let k = chol.solve(&pht.transpose()).transpose();
+    let dx = k * z;
+    let mahalanobis2 = z.dot(&chol.solve(z));
+    // Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ, expanded so that it costs O(n² M)
+    // instead of two n×n×n products: P − K (HP) − (HP)ᵀ Kᵀ + K S Kᵀ, with
+    // HP = (P Hᵀ)ᵀ and S = H P Hᵀ + R, then symmetrised. Entry by entry on the upper
+    // triangle, each sum in the order of the dense matrix products.
+    let ks = k * s;
+    // K (HP) and K S Kᵀ in full, column by column (each entry summed over m in order,
+    // as the dense products do), then combined on the upper triangle.
+    let mut kpht = StateCov::zeros();
+    let mut ksk = StateCov::zeros();
+    for j in 0..N_STATES {
         for m in 0..M {
-            let d = l[(m, m)];
+            let (a, b) = (pht[(j, m)], k[(j, m)]);
             for i in 0..N_STATES {
-                let mut acc = pht[(i, m)];
-                for q in 0..m {
-                    acc -= l[(m, q)] * w[(i, q)];
-                }
-                w[(i, m)] = acc / d;
-            }
-            let mut acc = z[m];
-            for q in 0..m {
-                acc -= l[(m, q)] * v[q];
-            }
-            v[m] = acc / d;
-        }
-        let dx = w * v;
-        let mahalanobis2 = v.dot(&v);
-        // P − W Wᵀ column by column. Entries (i, j) and (j, i) subtract the same products
-        // (w_im w_jm = w_jm w_im exactly) in the same order, so a symmetric P stays
-        // exactly symmetric (every other operation of the filter keeps it so).
-        let w = w.as_slice();
-        for (j, col) in self.p.as_mut_slice().chunks_exact_mut(N_STATES).enumerate() {
-            for w_m in w.chunks_exact(N_STATES) {
-                let wj = w_m[j];
-                for (pij, wim) in col.iter_mut().zip(w_m) {
-                    *pij -= wim * wj;
+                if m == 0 {
+                    kpht[(i, j)] = k[(i, 0)] * a;
+                    ksk[(i, j)] = ks[(i, 0)] * b;
+                } else {
+                    kpht[(i, j)] += k[(i, m)] * a;
+                    ksk[(i, j)] += ks[(i, m)] * b;
                 }
             }
         }
-        Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
+    for j in 0..N_STATES {
+        for i in 0..=j {
+            let v_ij = p[(i, j)] - kpht[(i, j)] - kpht[(j, i)] + ksk[(i, j)];
+            let v_ji = p[(j, i)] - kpht[(j, i)] - kpht[(i, j)] + ksk[(j, i)];
+            let v = 0.5 * (v_ij + v_ji);
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+    }
+    (dx, mahalanobis2)
+}
+
+/// The short-form covariance update of [`ErrorEkf::update_gated_short`] on `p`;
+/// returns `(K z, zᵀ S⁻¹ z)`.
+fn short_update<const M: usize>(
+    p: &mut StateCov,
+    pht: &SMatrix<f64, N_STATES, M>,
+    chol: &Cholesky<f64, nalgebra::Const<M>>,
+    z: &SVector<f64, M>,
+) -> (StateVec, f64) {
+    let l = chol.l();
+    // W = P Hᵀ L⁻ᵀ (row i of W: L⁻¹ times row i of P Hᵀ) and v = L⁻¹ z, by forward
+    // substitution; then K z = W v and zᵀ S⁻¹ z = |v|².
+    let mut w = SMatrix::<f64, N_STATES, M>::zeros();
+    let mut v = SVector::<f64, M>::zeros();
+    for m in 0..M {
+        let d = l[(m, m)];
+        for i in 0..N_STATES {
+            let mut acc = pht[(i, m)];
+            for q in 0..m {
+                acc -= l[(m, q)] * w[(i, q)];
+            }
+            w[(i, m)] = acc / d;
+        }
+        let mut acc = z[m];
+        for q in 0..m {
+            acc -= l[(m, q)] * v[q];
+        }
+        v[m] = acc / d;
+    }
+    let dx = w * v;
+    let mahalanobis2 = v.dot(&v);
+    // P − W Wᵀ column by column. Entries (i, j) and (j, i) subtract the same products
+    // (w_im w_jm = w_jm w_im exactly) in the same order, so a symmetric P stays
+    // exactly symmetric (every other operation of the filter keeps it so).
+    let w = w.as_slice();
+    for (j, col) in p.as_mut_slice().chunks_exact_mut(N_STATES).enumerate() {
+        for w_m in w.chunks_exact(N_STATES) {
+            let wj = w_m[j];
+            for (pij, wim) in col.iter_mut().zip(w_m) {
+                *pij -= wim * wj;
+            }
+        }
+    }
+    (dx, mahalanobis2)
 }
 
 /// `zᵀ S⁻¹ z` with the gate's `S = (H P) Hᵀ + R` (the transpose of `H (P Hᵀ)` term by term).

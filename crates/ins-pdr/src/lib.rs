@@ -52,7 +52,8 @@ pub use detect::{
     DetectedStep, StaticConfig, StaticDetector, StepConfig, StepDetector,
 };
 pub use ekf::{
-    ErrorEkf, ImuNoise, InitialSigmas, StateCov, StateVec, ATT, BA, BG, N_STATES, POS, VEL,
+    CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, StateCov, StateVec, ATT, BA, BG, N_STATES,
+    POS, VEL,
 };
 pub use error::{InsPdrError, Result};
 pub use mag::{

@@ -21,7 +21,7 @@ use crate::attitude::{
     heading_jacobian, roll_pitch_from_specific_force, wrap_angle, STANDARD_GRAVITY_M_S2,
 };
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
-use crate::ekf::{ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, POS, VEL};
+use crate::ekf::{CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mag::field_feature;
 use crate::mech::Ins;
@@ -1568,8 +1568,20 @@ impl Pdr {
 
     /// Horizontal position update (eqs. 25-27); returns the innovation's Mahalanobis².
     pub fn update_position_2d(&mut self, pos_m: [f64; 2], cov_m2: [[f64; 2]; 2]) -> Result<f64> {
+        self.update_position_2d_in(CovarianceForm::Joseph, pos_m, cov_m2)
+    }
+
+    /// [`Pdr::update_position_2d`] with the covariance update in `form`
+    /// ([`CovarianceForm::Short`]: `P − K S Kᵀ`, equal to the Joseph form up to rounding,
+    /// about a quarter of its cost).
+    pub fn update_position_2d_in(
+        &mut self,
+        form: CovarianceForm,
+        pos_m: [f64; 2],
+        cov_m2: [[f64; 2]; 2],
+    ) -> Result<f64> {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        let o = updates::position2(ins, ekf, pos_m, cov_m2)?;
+        let o = updates::position2_in(form, ins, ekf, pos_m, cov_m2)?;
         self.after_position_fix(&o.dx);
         Ok(o.mahalanobis2)
     }
@@ -1587,8 +1599,22 @@ impl Pdr {
         cov: [[f64; 2]; 2],
         max_mahalanobis2: f64,
     ) -> Result<Option<f64>> {
+        let form = CovarianceForm::Joseph;
+        self.update_position_linear_2d_in(form, misclosure, g, cov, max_mahalanobis2)
+    }
+
+    /// [`Pdr::update_position_linear_2d`] with the covariance update in `form`.
+    pub fn update_position_linear_2d_in(
+        &mut self,
+        form: CovarianceForm,
+        misclosure: [f64; 2],
+        g: [[f64; 2]; 2],
+        cov: [[f64; 2]; 2],
+        max_mahalanobis2: f64,
+    ) -> Result<Option<f64>> {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        let Some(o) = updates::position2_linear(ins, ekf, misclosure, g, cov, max_mahalanobis2)?
+        let Some(o) =
+            updates::position2_linear_in(form, ins, ekf, misclosure, g, cov, max_mahalanobis2)?
         else {
             return Ok(None);
         };
@@ -1650,9 +1676,19 @@ impl Pdr {
     /// of a magnetic match): the same design row as the heading hold (eq. 6); returns the
     /// innovation's Mahalanobis².
     pub fn update_heading(&mut self, heading_rad: f64, sigma_rad: f64) -> Result<f64> {
+        self.update_heading_in(CovarianceForm::Joseph, heading_rad, sigma_rad)
+    }
+
+    /// [`Pdr::update_heading`] with the covariance update in `form`.
+    pub fn update_heading_in(
+        &mut self,
+        form: CovarianceForm,
+        heading_rad: f64,
+        sigma_rad: f64,
+    ) -> Result<f64> {
         check_finite("heading fix", &[heading_rad, sigma_rad])?;
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        let o = updates::heading_hold(ins, ekf, heading_rad, sigma_rad.max(1e-6))?;
+        let o = updates::heading_hold_in(form, ins, ekf, heading_rad, sigma_rad.max(1e-6))?;
         self.step_acc.absorb(&o.dx);
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = ins.heading_rad();
@@ -1665,52 +1701,6 @@ impl Pdr {
         let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
         let o = updates::position3(ins, ekf, pos_m, cov_m2)?;
         self.step_acc.absorb(&o.dx);
-        Ok(o.mahalanobis2)
-    }
-
-    /// [`Pdr::update_position_linear_2d`] with the short-form covariance update
-    /// ([`ErrorEkf::update_gated_short`]: `P − K S Kᵀ`, equal to the Joseph form up to
-    /// rounding, about a quarter of its cost).
-    pub fn update_position_linear_2d_short(
-        &mut self,
-        misclosure: [f64; 2],
-        g: [[f64; 2]; 2],
-        cov: [[f64; 2]; 2],
-        max_mahalanobis2: f64,
-    ) -> Result<Option<f64>> {
-        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        let Some(o) =
-            updates::position2_linear_short(ins, ekf, misclosure, g, cov, max_mahalanobis2)?
-        else {
-            return Ok(None);
-        };
-        self.after_position_fix(&o.dx);
-        Ok(Some(o.mahalanobis2))
-    }
-
-    /// [`Pdr::update_position_2d`] with the short-form covariance update
-    /// ([`ErrorEkf::update_gated_short`]).
-    pub fn update_position_2d_short(
-        &mut self,
-        pos_m: [f64; 2],
-        cov_m2: [[f64; 2]; 2],
-    ) -> Result<f64> {
-        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        let o = updates::position2_short(ins, ekf, pos_m, cov_m2)?;
-        self.after_position_fix(&o.dx);
-        Ok(o.mahalanobis2)
-    }
-
-    /// [`Pdr::update_heading`] with the short-form covariance update
-    /// ([`ErrorEkf::update_gated_short`]).
-    pub fn update_heading_short(&mut self, heading_rad: f64, sigma_rad: f64) -> Result<f64> {
-        check_finite("heading fix", &[heading_rad, sigma_rad])?;
-        let (ins, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        let o = updates::heading_hold_short(ins, ekf, heading_rad, sigma_rad.max(1e-6))?;
-        self.step_acc.absorb(&o.dx);
-        if let Some(run) = self.static_run.as_mut() {
-            run.heading_store_rad = ins.heading_rad();
-        }
         Ok(o.mahalanobis2)
     }
 }

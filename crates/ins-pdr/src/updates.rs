@@ -7,7 +7,7 @@ use nalgebra::{Matrix2, Matrix3, RowVector3, SMatrix, SVector, Vector2, Vector3}
 use serde::{Deserialize, Serialize};
 
 use crate::attitude::{heading_jacobian, heading_of, skew, wrap_angle};
-use crate::ekf::{ErrorEkf, StateVec, UpdateOutcome, ATT, BG, N_STATES, POS, VEL};
+use crate::ekf::{CovarianceForm, ErrorEkf, StateVec, UpdateOutcome, ATT, BG, N_STATES, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mech::Ins;
 
@@ -36,13 +36,32 @@ pub fn heading_hold(
     heading_store_rad: f64,
     sigma_rad: f64,
 ) -> Result<UpdateOutcome> {
+    heading_hold_in(
+        CovarianceForm::Joseph,
+        ins,
+        ekf,
+        heading_store_rad,
+        sigma_rad,
+    )
+}
+
+/// [`heading_hold`] with the covariance update in `form`.
+pub fn heading_hold_in(
+    form: CovarianceForm,
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    heading_store_rad: f64,
+    sigma_rad: f64,
+) -> Result<UpdateOutcome> {
     let c = ins.c_nb();
     let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
     let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
     h.fixed_view_mut::<1, 3>(0, ATT.start)
         .copy_from(&heading_jacobian(&c));
     let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
-    let out = ekf.update("heading hold", &z, &h, &r);
+    let out = ekf
+        .update_gated_in(form, "heading hold", &z, &h, &r, f64::INFINITY)
+        .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("heading hold")));
     apply(ins, out)
 }
 
@@ -503,8 +522,21 @@ pub fn position2(
     pos_m: [f64; 2],
     cov_m2: [[f64; 2]; 2],
 ) -> Result<UpdateOutcome> {
+    position2_in(CovarianceForm::Joseph, ins, ekf, pos_m, cov_m2)
+}
+
+/// [`position2`] with the covariance update in `form`.
+pub fn position2_in(
+    form: CovarianceForm,
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+) -> Result<UpdateOutcome> {
     let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
-    let out = ekf.update("position", &z, &h_pos2(), &r);
+    let out = ekf
+        .update_gated_in(form, "position", &z, &h_pos2(), &r, f64::INFINITY)
+        .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("position")));
     apply(ins, out)
 }
 
@@ -537,6 +569,20 @@ pub fn position2_linear(
     cov: [[f64; 2]; 2],
     max_mahalanobis2: f64,
 ) -> Result<Option<UpdateOutcome>> {
+    let form = CovarianceForm::Joseph;
+    position2_linear_in(form, ins, ekf, misclosure, g, cov, max_mahalanobis2)
+}
+
+/// [`position2_linear`] with the covariance update in `form`.
+pub fn position2_linear_in(
+    form: CovarianceForm,
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    misclosure: [f64; 2],
+    g: [[f64; 2]; 2],
+    cov: [[f64; 2]; 2],
+    max_mahalanobis2: f64,
+) -> Result<Option<UpdateOutcome>> {
     check_finite("linear position measurement", &misclosure)?;
     let z = Vector2::new(misclosure[0], misclosure[1]);
     let mut h = SMatrix::<f64, 2, N_STATES>::zeros();
@@ -544,7 +590,7 @@ pub fn position2_linear(
         .copy_from(&Matrix2::new(g[0][0], g[0][1], g[1][0], g[1][1]));
     let r = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
     let r = 0.5 * (r + r.transpose());
-    match ekf.update_gated("linear position", &z, &h, &r, max_mahalanobis2)? {
+    match ekf.update_gated_in(form, "linear position", &z, &h, &r, max_mahalanobis2)? {
         Some(out) => apply(ins, Ok(out)).map(Some),
         None => Ok(None),
     }
@@ -564,63 +610,5 @@ pub fn position3(
     let z = ins.pos_n_m() - Vector3::from(pos_m);
     let r = Matrix3::from_fn(|i, j| cov_m2[i][j]);
     let out = ekf.update("position", &z, &h_pos3(), &(0.5 * (r + r.transpose())));
-    apply(ins, out)
-}
-
-/// [`position2_linear`] with the short-form covariance update
-/// ([`ErrorEkf::update_gated_short`]; equal up to rounding, cheaper).
-pub fn position2_linear_short(
-    ins: &mut Ins,
-    ekf: &mut ErrorEkf,
-    misclosure: [f64; 2],
-    g: [[f64; 2]; 2],
-    cov: [[f64; 2]; 2],
-    max_mahalanobis2: f64,
-) -> Result<Option<UpdateOutcome>> {
-    check_finite("linear position measurement", &misclosure)?;
-    let z = Vector2::new(misclosure[0], misclosure[1]);
-    let mut h = SMatrix::<f64, 2, N_STATES>::zeros();
-    h.fixed_view_mut::<2, 2>(0, POS.start)
-        .copy_from(&Matrix2::new(g[0][0], g[0][1], g[1][0], g[1][1]));
-    let r = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
-    let r = 0.5 * (r + r.transpose());
-    match ekf.update_gated_short("linear position", &z, &h, &r, max_mahalanobis2)? {
-        Some(out) => apply(ins, Ok(out)).map(Some),
-        None => Ok(None),
-    }
-}
-
-/// [`position2`] with the short-form covariance update
-/// ([`ErrorEkf::update_gated_short`]; equal up to rounding, cheaper).
-pub fn position2_short(
-    ins: &mut Ins,
-    ekf: &mut ErrorEkf,
-    pos_m: [f64; 2],
-    cov_m2: [[f64; 2]; 2],
-) -> Result<UpdateOutcome> {
-    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
-    let out = ekf
-        .update_gated_short("position", &z, &h_pos2(), &r, f64::INFINITY)
-        .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("position")));
-    apply(ins, out)
-}
-
-/// [`heading_hold`] with the short-form covariance update
-/// ([`ErrorEkf::update_gated_short`]; equal up to rounding, cheaper).
-pub fn heading_hold_short(
-    ins: &mut Ins,
-    ekf: &mut ErrorEkf,
-    heading_store_rad: f64,
-    sigma_rad: f64,
-) -> Result<UpdateOutcome> {
-    let c = ins.c_nb();
-    let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
-    let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
-    h.fixed_view_mut::<1, 3>(0, ATT.start)
-        .copy_from(&heading_jacobian(&c));
-    let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
-    let out = ekf
-        .update_gated_short("heading hold", &z, &h, &r, f64::INFINITY)
-        .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("heading hold")));
     apply(ins, out)
 }

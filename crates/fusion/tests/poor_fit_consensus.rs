@@ -1,42 +1,14 @@
 //! Poor-fit consensus (`IntegrationConfig::poor_fit_consensus`, off by default): one lap
 //! of [`common::square_loop`] over [`common::wavy_field_n`] on its exact map, the
 //! navigator started 2 m off, the matcher's `min_explained_fraction` raised to
-//! `STRICT` so that it refuses every closed-loop attempt as `PoorFit` and the
+//! 1 so that it refuses every closed-loop attempt as `PoorFit` and the
 //! start offset stays; with the consensus the re-matches (at the default fraction) that
 //! agree on the correction three in a row are used, and the walker is found.
 
 mod common;
 
-use fusion::{IntegrationConfig, Navigator, Solution};
+use fusion::{IntegrationConfig, Solution};
 use mm_gn::RejectReason;
-
-/// The primary matcher's `min_explained_fraction`.
-const STRICT: f64 = 1.0;
-
-/// The navigator after the walk and its closed-loop distance from the truth at the end, m.
-fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
-    let plan = common::square_loop(1);
-    let (kin, inputs) = common::simulated_inputs(&plan, &common::wavy_field_n, 7);
-    let map = common::map_30m(|x, y| {
-        let f = common::wavy_field_n([x, y, 0.0]);
-        [f[1], f[2]]
-    });
-    let mut init = common::square_loop_start(0.0);
-    init.pos_n_m[1] += 2.0;
-    let mut config = common::with_integration(integration);
-    config.matcher.min_explained_fraction = STRICT;
-    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
-    let end = nav.closed_loop().state().unwrap().pos_n_m;
-    let q = common::truth_at(&kin, kin.samples.last().unwrap().t_s);
-    (nav, (end[0] - q[0]).hypot(end[1] - q[1]))
-}
-
-fn closed_accepted(nav: &Navigator) -> usize {
-    nav.events()
-        .iter()
-        .filter(|e| e.solution == Solution::MmIns && e.accepted)
-        .count()
-}
 
 #[test]
 fn agreeing_poor_fit_rematches_are_used_only_with_the_option() {
@@ -47,13 +19,13 @@ fn agreeing_poor_fit_rematches_are_used_only_with_the_option() {
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     };
-    let (off, err_off) = walk(base);
+    let (off, err_off) = common::strict_square_walk(base);
     let poor = off
         .events()
         .iter()
         .filter(|e| e.solution == Solution::MmIns && e.reject == Some(RejectReason::PoorFit))
         .count();
-    let (on, err_on) = walk(IntegrationConfig {
+    let (on, err_on) = common::strict_square_walk(IntegrationConfig {
         poor_fit_consensus: 3,
         poor_fit_min_explained: 0.7,
         poor_fit_consensus_recovers: true,
@@ -61,13 +33,13 @@ fn agreeing_poor_fit_rematches_are_used_only_with_the_option() {
     });
     eprintln!(
         "off: {} accepted, {poor} poor fits, end error {err_off:.2} m; on: {} accepted, {err_on:.2} m",
-        closed_accepted(&off),
-        closed_accepted(&on)
+        common::closed_accepted(&off),
+        common::closed_accepted(&on)
     );
     assert!(poor > 10, "{poor} poor fits");
-    assert_eq!(closed_accepted(&off), 0);
+    assert_eq!(common::closed_accepted(&off), 0);
     assert!(err_off > 1.0, "the start offset should stay: {err_off}");
-    assert!(closed_accepted(&on) >= 1);
+    assert!(common::closed_accepted(&on) >= 1);
     // The first use needs three poor-fit attempts in a row.
     let first = on
         .events()

@@ -1,43 +1,15 @@
 //! Vote over refused candidates (`IntegrationConfig::refused_vote_matches`, 4 by
 //! default): one lap of [`common::square_loop`] over [`common::wavy_field_n`] on its exact
 //! map, the navigator started 2 m off, the matcher's `min_explained_fraction` raised to
-//! `STRICT` so that it refuses every closed-loop attempt as `PoorFit` (the candidates
+//! 1 so that it refuses every closed-loop attempt as `PoorFit` (the candidates
 //! themselves are right) and the start offset stays; with the vote, refused candidates
 //! over several attempts that agree on the correction give a fix and the walker is found.
 //! A voting filter no candidate passes (position sigma) keeps the offset.
 
 mod common;
 
-use fusion::{IntegrationConfig, Navigator, Solution};
+use fusion::{IntegrationConfig, Solution};
 use mm_gn::RejectReason;
-
-/// The matcher's `min_explained_fraction`: every attempt is refused for its fit.
-const STRICT: f64 = 1.0;
-
-/// The navigator after the walk and its closed-loop distance from the truth at the end, m.
-fn walk(integration: IntegrationConfig) -> (Navigator, f64) {
-    let plan = common::square_loop(1);
-    let (kin, inputs) = common::simulated_inputs(&plan, &common::wavy_field_n, 7);
-    let map = common::map_30m(|x, y| {
-        let f = common::wavy_field_n([x, y, 0.0]);
-        [f[1], f[2]]
-    });
-    let mut init = common::square_loop_start(0.0);
-    init.pos_n_m[1] += 2.0;
-    let mut config = common::with_integration(integration);
-    config.matcher.min_explained_fraction = STRICT;
-    let nav = common::run_navigator(&map, config, init, &inputs, Some(2.0));
-    let end = nav.closed_loop().state().unwrap().pos_n_m;
-    let q = common::truth_at(&kin, kin.samples.last().unwrap().t_s);
-    (nav, (end[0] - q[0]).hypot(end[1] - q[1]))
-}
-
-fn closed_accepted(nav: &Navigator) -> usize {
-    nav.events()
-        .iter()
-        .filter(|e| e.solution == Solution::MmIns && e.accepted)
-        .count()
-}
 
 #[test]
 fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
@@ -47,14 +19,14 @@ fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
     };
-    let (off, err_off) = walk(base);
+    let (off, err_off) = common::strict_square_walk(base);
     let poor = off
         .events()
         .iter()
         .filter(|e| e.solution == Solution::MmIns && e.reject == Some(RejectReason::PoorFit))
         .count();
     assert!(poor > 10, "{poor} poor fits");
-    assert_eq!(closed_accepted(&off), 0);
+    assert_eq!(common::closed_accepted(&off), 0);
     assert_eq!(off.refused_vote_fixes(), 0);
     assert!(err_off > 1.0, "the start offset should stay: {err_off}");
 
@@ -63,10 +35,10 @@ fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
         refused_vote_recovers: 1,
         ..base
     };
-    let (on, err_on) = walk(vote);
+    let (on, err_on) = common::strict_square_walk(vote);
     eprintln!(
         "off: {poor} poor fits, end error {err_off:.2} m; on: {} accepted ({} voted), {err_on:.2} m",
-        closed_accepted(&on),
+        common::closed_accepted(&on),
         on.refused_vote_fixes()
     );
     assert!(on.refused_vote_fixes() >= 1);
@@ -85,11 +57,11 @@ fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
     assert!(err_on < 0.6, "the walker was not found: {err_on}");
 
     // No candidate is that sharp: no vote.
-    let (strict, err_strict) = walk(IntegrationConfig {
+    let (strict, err_strict) = common::strict_square_walk(IntegrationConfig {
         refused_vote_max_sigma_m: 1e-6,
         ..vote
     });
     assert_eq!(strict.refused_vote_fixes(), 0);
-    assert_eq!(closed_accepted(&strict), 0);
+    assert_eq!(common::closed_accepted(&strict), 0);
     assert!(err_strict > 1.0, "{err_strict}");
 }

@@ -288,3 +288,33 @@ pub fn biased_bump_walk(
     });
     run_navigator(&map, config, square_loop_start(0.0), &inputs, Some(2.0))
 }
+
+/// One lap of [`square_loop`] over [`wavy_field_n`] on its exact map, the navigator
+/// started 2 m off, its matcher's `min_explained_fraction` set to 1 so that every
+/// closed-loop attempt is refused as `PoorFit` (the candidates themselves are right):
+/// the navigator after the walk and its closed-loop distance from the truth at the end,
+/// m. Shared by the tests of the aids that use refused candidates.
+pub fn strict_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
+    let plan = square_loop(1);
+    let (kin, inputs) = simulated_inputs(&plan, &wavy_field_n, 7);
+    let map = map_30m(|x, y| {
+        let f = wavy_field_n([x, y, 0.0]);
+        [f[1], f[2]]
+    });
+    let mut init = square_loop_start(0.0);
+    init.pos_n_m[1] += 2.0;
+    let mut config = with_integration(integration);
+    config.matcher.min_explained_fraction = 1.0;
+    let nav = run_navigator(&map, config, init, &inputs, Some(2.0));
+    let end = nav.closed_loop().state().unwrap().pos_n_m;
+    let q = truth_at(&kin, kin.samples.last().unwrap().t_s);
+    (nav, (end[0] - q[0]).hypot(end[1] - q[1]))
+}
+
+/// The closed-loop attempts `nav` accepted.
+pub fn closed_accepted(nav: &Navigator) -> usize {
+    nav.events()
+        .iter()
+        .filter(|e| e.solution == fusion::Solution::MmIns && e.accepted)
+        .count()
+}

@@ -1963,19 +1963,10 @@ impl Navigator {
     /// of their mean.
     fn gate_recovery(&mut self, correction_m: [f64; 2]) -> bool {
         let ic = self.config.integration;
-        let n = ic.gate_recovery_matches;
-        if n == 0 {
-            return false;
-        }
-        if self.gated_corrections.len() >= n {
-            self.gated_corrections.remove(0);
-        }
-        self.gated_corrections.push(correction_m);
-        if self.gated_corrections.len() < n {
-            return false;
-        }
-        corrections_agree(
-            self.gated_corrections.iter().copied(),
+        agreeing_run(
+            &mut self.gated_corrections,
+            ic.gate_recovery_matches,
+            correction_m,
             ic.gate_recovery_agree_m,
         )
     }
@@ -1985,16 +1976,12 @@ impl Navigator {
     /// enough and agree.
     fn vote_recovery(&mut self, correction_m: [f64; 2]) -> bool {
         let ic = self.config.integration;
-        let n = ic.refused_vote_recovers;
-        if n == 0 {
-            return false;
-        }
-        if self.vote_gated.len() >= n {
-            self.vote_gated.remove(0);
-        }
-        self.vote_gated.push(correction_m);
-        self.vote_gated.len() >= n
-            && corrections_agree(self.vote_gated.iter().copied(), ic.gate_recovery_agree_m)
+        agreeing_run(
+            &mut self.vote_gated,
+            ic.refused_vote_recovers,
+            correction_m,
+            ic.gate_recovery_agree_m,
+        )
     }
 
     /// Whether the closed loop is field-locked ([`IntegrationConfig::field_sigma_ut`]):
@@ -2975,6 +2962,20 @@ fn mahalanobis2(d: [f64; 2], s: [[f64; 2]; 2]) -> f64 {
         return f64::INFINITY;
     }
     (s[1][1] * d[0] * d[0] - 2.0 * off * d[0] * d[1] + s[0][0] * d[1] * d[1]) / det
+}
+
+/// Keeps the last `n` corrections in `run` (`correction_m` the newest); true when there
+/// are `n` and they all lie within `agree_m` of their mean. `n` = 0: never (and `run`
+/// untouched).
+fn agreeing_run(run: &mut Vec<[f64; 2]>, n: usize, correction_m: [f64; 2], agree_m: f64) -> bool {
+    if n == 0 {
+        return false;
+    }
+    if run.len() >= n {
+        run.remove(0);
+    }
+    run.push(correction_m);
+    run.len() >= n && corrections_agree(run.iter().copied(), agree_m)
 }
 
 /// Whether every correction lies within `agree_m` of their mean (false when empty).

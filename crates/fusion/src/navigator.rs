@@ -534,7 +534,8 @@ pub struct IntegrationConfig {
     pub poor_fit_consensus_recovers: bool,
     /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
     /// loop's own candidates that its matcher refused for their fit statistics
-    /// (`PoorFit`, `FlatProfile`, `NotConverged`) but that are sharp (position sigma at
+    /// (`PoorFit`, `NotConverged`; a `FlatProfile` refusal comes before the covariance, so
+    /// it is never sharp) but that are sharp (position sigma at
     /// most `refused_vote_max_sigma_m`) and need little turn (`|dphi|` at most
     /// `refused_vote_max_turn_deg`), and, when `refused_vote_max_contrast` is set, whose
     /// cost contrast ([`mm_gn::Matcher::contrast_of`]) is at most that, are kept with the
@@ -2067,11 +2068,10 @@ impl Navigator {
         let attempt = self.closed_attempts;
         let window = ic.refused_vote_attempts.max(1) as u64;
         self.vote_pending.retain(|(k, _)| attempt - k < window);
+        // (A `FlatProfile` refusal has no covariance yet: it could never be sharp.)
         let fit_reason = matches!(
             m.verdict,
-            mm_gn::Verdict::Rejected(
-                RejectReason::PoorFit | RejectReason::FlatProfile | RejectReason::NotConverged
-            )
+            mm_gn::Verdict::Rejected(RejectReason::PoorFit | RejectReason::NotConverged)
         );
         if !fit_reason || self.heading_suspect || !m.position_m.iter().all(|v| v.is_finite()) {
             return None;

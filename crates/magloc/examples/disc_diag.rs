@@ -22,10 +22,14 @@ use std::io::Write;
 
 use anyhow::Result;
 use fusion::metrics::track_position_at;
-use fusion::{initial_state, merge_inputs, NavMap, Navigator, Solution};
+use fusion::NavMap;
 use mag_map::MagMap;
-use magloc::dataset::load_walk;
 use mm_gn::Verdict;
+
+#[path = "common/attempts.rs"]
+#[allow(dead_code)]
+mod attempts;
+use attempts::{closed_window, for_each_closed_event};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
@@ -123,76 +127,49 @@ fn main() -> Result<()> {
          shape_contrast_3,level_ut,filter_ratio"
     )?;
     for path in &test {
-        let mut walk = load_walk(path, format, &opts)?;
-        let (bias, _) = cal.bias_for(&walk);
-        walk.remove_mag_bias(bias);
-        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
-            continue;
-        };
-        let mut nav_cfg = config.navigator.clone();
-        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
-        nav.set_matching(false);
-        let t0 = walk.truth[0].t_s;
-        let mut positioning = false;
-        let mut seen = 0usize;
         let mut votes = 0u64;
-        for input in merge_inputs(&walk.imu, &walk.mag) {
-            if !positioning && input.t_s() >= t0 {
-                nav.reset_pose(init.pos_n_m, init.heading_rad)?;
-                nav.set_matching(true);
-                positioning = true;
-            }
-            nav.push(&input)?;
-            let events = nav.events();
-            if events.len() == seen {
-                continue;
-            }
-            let new = &events[seen..];
-            seen = events.len();
-            let Some(event) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
-                continue;
-            };
-            let voted = nav.refused_vote_fixes() > votes;
-            votes = nav.refused_vote_fixes();
-            let Some((m, filt)) = nav.last_closed_candidate() else {
-                continue;
-            };
-            let Some(seq_t) = m.t_s else {
-                continue;
-            };
-            let (Some(tc), Some(tf)) = (
-                track_position_at(&walk.truth, seq_t),
-                track_position_at(&walk.truth, event.t_s),
-            ) else {
-                continue;
-            };
-            let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-            let seq = nav.closed_sequence();
-            let raw: Vec<[f64; 2]> = seq.iter().map(|q| q.position_m).collect();
-            let feat: Vec<[f64; 2]> = seq
-                .iter()
-                .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
-                .collect();
-            if raw.is_empty() {
-                continue;
-            }
-            let rigid = m.rigid();
-            let placed: Vec<[f64; 2]> = raw.iter().map(|p| rigid.apply(*p)).collect();
-            let (cost, _, mr) = cost_at(map0, &placed, &feat, [0.0; 2]);
-            let (cost_f, _, _) = cost_at(map0, &raw, &feat, [0.0; 2]);
-            let c15 = contrast(map0, &placed, &feat, 1.5, min_cov, false);
-            let c3 = contrast(map0, &placed, &feat, 3.0, min_cov, false);
-            let s3 = contrast(map0, &placed, &feat, 3.0, min_cov, true);
-            let z = m.transform(filt);
-            let sigma = m.position_covariance_m2[(0, 0)]
-                .max(m.position_covariance_m2[(1, 1)])
-                .sqrt();
-            let reason = match m.verdict {
-                Verdict::Accepted => "-".to_string(),
-                Verdict::Rejected(r) => format!("{r:?}"),
-            };
-            writeln!(
+        for_each_closed_event(
+            path,
+            format,
+            &opts,
+            &cal,
+            &config,
+            &nav_map,
+            |walk, nav, event| {
+                let voted = nav.refused_vote_fixes() > votes;
+                votes = nav.refused_vote_fixes();
+                let Some((m, filt)) = nav.last_closed_candidate() else {
+                    return Ok(());
+                };
+                let Some(seq_t) = m.t_s else {
+                    return Ok(());
+                };
+                let (Some(tc), Some(tf)) = (
+                    track_position_at(&walk.truth, seq_t),
+                    track_position_at(&walk.truth, event.t_s),
+                ) else {
+                    return Ok(());
+                };
+                let (raw, feat) = closed_window(nav);
+                if raw.is_empty() {
+                    return Ok(());
+                }
+                let rigid = m.rigid();
+                let placed: Vec<[f64; 2]> = raw.iter().map(|p| rigid.apply(*p)).collect();
+                let (cost, _, mr) = cost_at(map0, &placed, &feat, [0.0; 2]);
+                let (cost_f, _, _) = cost_at(map0, &raw, &feat, [0.0; 2]);
+                let c15 = contrast(map0, &placed, &feat, 1.5, min_cov, false);
+                let c3 = contrast(map0, &placed, &feat, 3.0, min_cov, false);
+                let s3 = contrast(map0, &placed, &feat, 3.0, min_cov, true);
+                let z = m.transform(filt);
+                let sigma = m.position_covariance_m2[(0, 0)]
+                    .max(m.position_covariance_m2[(1, 1)])
+                    .sqrt();
+                let reason = match m.verdict {
+                    Verdict::Accepted => "-".to_string(),
+                    Verdict::Rejected(r) => format!("{r:?}"),
+                };
+                writeln!(
                 f,
                 "{},{:.2},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.2},{:.3},{:.3},{:.2},{:.3},{:.4},{:.4},{:.4},{:.3},{:.4}",
                 walk.name,
@@ -219,7 +196,9 @@ fn main() -> Result<()> {
                 (0.5 * (mr[0] * mr[0] + mr[1] * mr[1])).sqrt(),
                 cost / cost_f
             )?;
-        }
+                Ok(())
+            },
+        )?;
     }
     Ok(())
 }

@@ -1,13 +1,13 @@
 //! The closed-loop match attempts of a test walk, each with the window the navigator
 //! matched and the truth at its points: shared by the diagnostic examples that re-match
-//! those windows (`scale_diag`, `chw_diag`).
+//! those windows (`scale_diag`, `chw_diag`; `disc_diag` uses the walk loop).
 
 use std::path::Path;
 
 use anyhow::Result;
 use fusion::metrics::track_position_at;
 use fusion::{initial_state, merge_inputs, MatchEvent, NavMap, Navigator, Solution};
-use magloc::dataset::{load_walk, MagCalibrations};
+use magloc::dataset::{load_walk, MagCalibrations, Walk};
 use magloc::pipeline::PipelineConfig;
 use sensor_log::{Format, ReadOptions};
 
@@ -65,17 +65,18 @@ impl Attempt<'_> {
 }
 
 /// Runs one test log through the navigator as `magloc eval` does (calibration, initial
-/// state from the truth, positioning from the first truth instant) and calls `each` at
-/// every closed-loop attempt whose window has the truth at all its points.
+/// state from the truth, positioning from the first truth instant) and calls `each` after
+/// every input that made a closed-loop attempt, with the walk, the navigator and the
+/// attempt's event (the newest closed-loop one of that input).
 #[allow(clippy::too_many_arguments)]
-pub fn for_each_attempt(
+pub fn for_each_closed_event(
     path: &Path,
     format: Format,
     opts: &ReadOptions,
     cal: &MagCalibrations,
     config: &PipelineConfig,
     nav_map: &NavMap,
-    mut each: impl FnMut(&Attempt) -> Result<()>,
+    mut each: impl FnMut(&Walk, &Navigator, &MatchEvent) -> Result<()>,
 ) -> Result<()> {
     let mut walk = load_walk(path, format, opts)?;
     let (bias, _) = cal.bias_for(&walk);
@@ -103,35 +104,67 @@ pub fn for_each_attempt(
         }
         let new = &events[seen..];
         seen = events.len();
-        let Some(event) = new.iter().rev().find(|e| e.solution == Solution::MmIns) else {
-            continue;
-        };
-        let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-        let seq = nav.closed_sequence();
-        let pts: Vec<[f64; 2]> = seq.iter().map(|q| q.position_m).collect();
-        let feat: Vec<[f64; 2]> = seq
-            .iter()
-            .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
-            .collect();
-        let truth: Option<Vec<[f64; 2]>> = seq
-            .iter()
-            .map(|q| track_position_at(&walk.truth, q.t_s))
-            .collect();
-        let Some(truth) = truth else {
-            continue;
-        };
-        if pts.is_empty() {
-            continue;
+        if let Some(event) = new.iter().rev().find(|e| e.solution == Solution::MmIns) {
+            each(&walk, &nav, event)?;
         }
-        each(&Attempt {
-            walk_name: &walk.name,
-            event,
-            pts,
-            feat,
-            truth,
-        })?;
     }
     Ok(())
+}
+
+/// The closed-loop window `nav` matched last: its points as placed, map frame, m, and
+/// their features `[m_h, m_v]` less the walk offset the closed loop applied, µT.
+pub fn closed_window(nav: &Navigator) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let off = nav.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+    let seq = nav.closed_sequence();
+    let pts = seq.iter().map(|q| q.position_m).collect();
+    let feat = seq
+        .iter()
+        .map(|q| [q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]])
+        .collect();
+    (pts, feat)
+}
+
+/// [`for_each_closed_event`], calling `each` at every closed-loop attempt whose window
+/// has the truth at all its points.
+#[allow(clippy::too_many_arguments)]
+pub fn for_each_attempt(
+    path: &Path,
+    format: Format,
+    opts: &ReadOptions,
+    cal: &MagCalibrations,
+    config: &PipelineConfig,
+    nav_map: &NavMap,
+    mut each: impl FnMut(&Attempt) -> Result<()>,
+) -> Result<()> {
+    for_each_closed_event(
+        path,
+        format,
+        opts,
+        cal,
+        config,
+        nav_map,
+        |walk, nav, event| {
+            let (pts, feat) = closed_window(nav);
+            let truth: Option<Vec<[f64; 2]>> = nav
+                .closed_sequence()
+                .iter()
+                .map(|q| track_position_at(&walk.truth, q.t_s))
+                .collect();
+            let Some(truth) = truth else {
+                return Ok(());
+            };
+            if pts.is_empty() {
+                return Ok(());
+            }
+            each(&Attempt {
+                walk_name: &walk.name,
+                event,
+                pts,
+                feat,
+                truth,
+            })
+        },
+    )
 }
 
 /// The `q` quantile (0-1, nearest rank) of the finite values of `v` (sorted in place);

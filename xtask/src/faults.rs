@@ -23,7 +23,7 @@ use fusion::metrics::{track_position_at, TrackPoint, FALSE_ACCEPT_M};
 use fusion::{InputReport, Solution, Trajectory};
 use mag_map::{MagMap, SUPPORT_UNCOVERED};
 use magloc::dataset::{load_walk, MagCalibrations};
-use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
+use magloc::pipeline::{build_survey_map, run_test_with, PipelineConfig};
 use magloc::progress::Progress;
 use sensor_log::{Format, ReadOptions};
 
@@ -214,6 +214,8 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
     }
     // Maps first: the wrong-map fault needs another building's.
     let mut maps = Vec::new();
+    // The maps of the horizontal field's direction (`field_heading` on only).
+    let mut dirs = Vec::new();
     for b in &args.buildings {
         let dir = fixtures.join(b);
         let survey = logs(&dir, "survey")?;
@@ -227,16 +229,23 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
         )
         .with_context(|| format!("building {b}: map"))?;
         maps.push(m.map);
+        dirs.push(m.direction);
     }
     let mut figures: Vec<RunFigures> = Vec::new();
     for (bi, b) in args.buildings.iter().enumerate() {
         let dir = fixtures.join(b);
         let map = &maps[bi];
         let other = &maps[(bi + 1) % maps.len()];
+        let own_dir = dirs[bi].as_ref();
+        // The wrong map's direction map, placed as the wrong map is.
+        let other_dir = match (&dirs[(bi + 1) % maps.len()], own_dir) {
+            (Some(d), Some(own)) => Some(relocated(d, own)?),
+            _ => None,
+        };
         for path in logs(&dir, "test")? {
             let walk = load_walk(&path, Format::Csv, &opts)?;
             let name = format!("{b}/{}", walk.name);
-            let clean = run_test(walk.clone(), map, &calibrations, &config)
+            let clean = run_test_with(walk.clone(), map, own_dir, &calibrations, &config)
                 .with_context(|| format!("{name}: fault-free run"))?;
             let t0 = walk.truth.first().map_or(0.0, |p| p.t_s);
             let t1 = walk.truth.last().map_or(0.0, |p| p.t_s);
@@ -381,6 +390,11 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
                     (ta, tb)
                 };
                 let use_map = fault_map.as_ref().unwrap_or(map);
+                let use_dir = if *fault == Fault::WrongMap {
+                    other_dir.as_ref()
+                } else {
+                    own_dir
+                };
                 let mut fig = RunFigures {
                     fault: fault.name(),
                     walk: name.clone(),
@@ -401,7 +415,7 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
                     after_m: distance_at(&walk.truth, f64::INFINITY)
                         - distance_at(&walk.truth, tb_f),
                 };
-                match run_test(w, use_map, &calibrations, &config) {
+                match run_test_with(w, use_map, use_dir, &calibrations, &config) {
                     Ok(r) => {
                         let mut traj = r.trajectory;
                         if let Some((at, j)) = time_shift {

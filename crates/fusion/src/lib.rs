@@ -38,6 +38,7 @@
 
 mod axis_hold;
 pub mod coreg;
+pub mod field_heading;
 mod field_update;
 pub mod metrics;
 mod navigator;

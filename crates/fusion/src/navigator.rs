@@ -582,6 +582,12 @@ pub struct IntegrationConfig {
     /// deviation (larger diagonal element of the matcher's position covariance) of a
     /// voting candidate, metres. Default 0.1.
     pub refused_vote_max_sigma_m: f64,
+    /// Heading observations from a map of the world-frame horizontal field vector
+    /// (`crate::field_heading`), built from the survey walks beside the feature map and
+    /// given to the navigator with [`NavMap::with_direction`]; off by default
+    /// (`sigma_deg` 0). Not a default: docs/results.md, `### A map of the horizontal
+    /// field's direction`.
+    pub field_heading: crate::field_heading::FieldHeadingConfig,
 }
 
 impl IntegrationConfig {
@@ -707,6 +713,7 @@ impl Default for IntegrationConfig {
             refused_vote_mean: false,
             refused_vote_max_turn_deg: 2.0,
             refused_vote_max_sigma_m: 0.1,
+            field_heading: crate::field_heading::FieldHeadingConfig::default(),
         }
     }
 }
@@ -1056,6 +1063,10 @@ pub struct Navigator {
     /// [`IntegrationConfig::axis_local_radius_m`]: the map's local axes.
     local_axes: Option<Arc<LocalAxes>>,
     axis_hold_updates: u64,
+    /// [`IntegrationConfig::field_heading`]: the running interval and the direction map.
+    field_heading: Option<(crate::field_heading::FieldHeading, Arc<MagMap>)>,
+    /// Field-direction heading observations applied and gated out.
+    field_heading_counts: (u64, u64),
     /// [`IntegrationConfig::field_sigma_ut`]: time of the newest sequence point seen,
     /// points seen, and updates applied.
     field_last_t_s: Option<f64>,
@@ -1157,6 +1168,9 @@ pub struct NavMap {
     levels: Arc<[MagMap]>,
     held_axes_rad: Vec<f64>,
     local_axes: Option<Arc<LocalAxes>>,
+    /// The map of the world-frame horizontal field `[b_E, b_N]`
+    /// ([`IntegrationConfig::field_heading`]), when given.
+    direction: Option<Arc<MagMap>>,
     built_for: NavMapKey,
 }
 
@@ -1201,8 +1215,17 @@ impl NavMap {
             local_axes: built_for
                 .local()
                 .then(|| Arc::new(map.local_axes(ic.axis_local_radius_m))),
+            direction: None,
             built_for,
         }
+    }
+
+    /// This with the map of the world-frame horizontal field `[b_E, b_N]`
+    /// (`crate::field_heading::build_direction_map`) for the heading observations of
+    /// [`IntegrationConfig::field_heading`].
+    pub fn with_direction(mut self, direction: MagMap) -> Self {
+        self.direction = Some(Arc::new(direction));
+        self
     }
 
     /// The pyramid, full resolution first.
@@ -1238,7 +1261,8 @@ impl Navigator {
         init: PdrInit,
     ) -> Result<Self, FusionError> {
         if !nav_map.fits(&config.integration) {
-            let rebuilt = NavMap::new(nav_map.map(), &config.integration);
+            let mut rebuilt = NavMap::new(nav_map.map(), &config.integration);
+            rebuilt.direction = nav_map.direction.clone();
             return Self::on(&rebuilt, config, init);
         }
         let levels = Arc::clone(&nav_map.levels);
@@ -1284,6 +1308,13 @@ impl Navigator {
             ),
             None => (AxisHold::new(global_axes_rad), None),
         };
+        let field_heading = config
+            .integration
+            .field_heading
+            .enabled()
+            .then(|| nav_map.direction.clone())
+            .flatten()
+            .map(|m| (crate::field_heading::FieldHeading::new(), m));
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -1347,6 +1378,8 @@ impl Navigator {
             axis_hold,
             local_axes,
             axis_hold_updates: 0,
+            field_heading,
+            field_heading_counts: (0, 0),
             field_last_t_s: None,
             field_points: 0,
             field_deferred_t_s: None,
@@ -1428,6 +1461,9 @@ impl Navigator {
     /// point after alignment): both PDRs are reset (keeping attitude and biases), the
     /// sequences restart and the open-loop placement is forgotten.
     pub fn reset_pose(&mut self, pos_n_m: [f64; 3], heading_rad: f64) -> Result<(), FusionError> {
+        if let Some((fh, _)) = self.field_heading.as_mut() {
+            fh.reset();
+        }
         self.ins.reset_pose(pos_n_m, heading_rad)?;
         self.closed.reset_pose(pos_n_m, heading_rad)?;
         self.closed_sequence.clear();
@@ -1559,6 +1595,7 @@ impl Navigator {
                 if let Some(out) = self.closed.push_mag(m)? {
                     self.record_walk_calib(&out);
                     if self.matching {
+                        self.field_heading_sample(&out)?;
                         self.closed_loop_mag(&out)?;
                     }
                 }
@@ -1691,6 +1728,48 @@ impl Navigator {
             ic.axis_hold_gap_m,
             ic.axis_hold_min_along_m,
         )
+    }
+
+    /// [`IntegrationConfig::field_heading`]: one closed-loop magnetometer sample into
+    /// the running interval; at its end, the heading observation, gated.
+    fn field_heading_sample(&mut self, out: &MagOutput) -> Result<(), FusionError> {
+        let ic = self.config.integration;
+        let Some((fh, map)) = self.field_heading.as_mut() else {
+            return Ok(());
+        };
+        let Some(ins) = self.closed.ins() else {
+            return Ok(());
+        };
+        let f = ins.c_nb() * nalgebra::Vector3::from(out.field_b_ut);
+        let heading_rad = ins.heading_rad();
+        let p = [out.pos_n_m[0], out.pos_n_m[1]];
+        let Some(error_rad) = fh.push(&ic.field_heading, map, p, [f.x, f.y]) else {
+            return Ok(());
+        };
+        if self.heading_suspect {
+            return Ok(());
+        }
+        let Some(state) = self.closed.state() else {
+            return Ok(());
+        };
+        if !crate::field_heading::passes_gate(&ic.field_heading, error_rad, state.heading_var_rad2)
+        {
+            self.field_heading_counts.1 += 1;
+            return Ok(());
+        }
+        self.closed.update_heading_in(
+            ic.covariance_form(),
+            heading_rad - error_rad,
+            ic.field_heading.sigma_deg.to_radians(),
+        )?;
+        self.field_heading_counts.0 += 1;
+        Ok(())
+    }
+
+    /// [`IntegrationConfig::field_heading`]: the heading observations applied and gated
+    /// out so far.
+    pub fn field_heading_counts(&self) -> (u64, u64) {
+        self.field_heading_counts
     }
 
     /// Heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] so far.

@@ -195,7 +195,7 @@ fn directions(
 }
 
 /// `(t_s, heading_rad)` at every closed-loop output, and the accepted fixes' times.
-type ClosedLoopHeadings = (Vec<(f64, f64)>, Vec<f64>);
+type ClosedLoopHeadings = (Vec<(f64, f64)>, Vec<f64>, (u64, u64));
 
 /// The closed loop's heading at every output and the times of its accepted fixes, the
 /// walk run as `magloc eval` runs it (initial state from the truth, positioning from the
@@ -206,7 +206,7 @@ fn closed_loop_headings(
     nav_map: &fusion::NavMap,
 ) -> Result<ClosedLoopHeadings> {
     let Some(init) = fusion::initial_state(&walk.truth, config.init_baseline_m) else {
-        return Ok((Vec::new(), Vec::new()));
+        return Ok((Vec::new(), Vec::new(), (0, 0)));
     };
     let mut nav_cfg = config.navigator.clone();
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
@@ -233,7 +233,7 @@ fn closed_loop_headings(
         .filter(|e| e.accepted && e.solution == fusion::Solution::MmIns)
         .map(|e| e.t_s)
         .collect();
-    Ok((out, fixes))
+    Ok((out, fixes, nav.field_heading_counts()))
 }
 
 /// The map's direction, strength and direction rate (rad/m) at `p`.
@@ -320,7 +320,8 @@ fn main() -> Result<()> {
     let mut ins_err: Vec<(f64, f64)> = Vec::new();
     // Closed-loop heading error: (time since the last accepted fix, |err| deg)
     let mut cl_err: Vec<(f64, f64)> = Vec::new();
-    let nav_map = fusion::NavMap::new(&st.map.map, &st.config.navigator.integration);
+    let nav_map = st.map.nav_map(&st.config);
+    let mut fh_counts = (0, 0);
     let mut names = Vec::new();
     let (mut samples, mut covered) = (0usize, 0usize);
     for path in &st.test {
@@ -331,7 +332,9 @@ fn main() -> Result<()> {
         let w = names.len();
         names.push(walk.name.clone());
         let t0 = d.first().map_or(0.0, |s| s.t_s);
-        let (cl, fixes) = closed_loop_headings(&walk, &st.config, &nav_map)?;
+        let (cl, fixes, counts) = closed_loop_headings(&walk, &st.config, &nav_map)?;
+        fh_counts.0 += counts.0;
+        fh_counts.1 += counts.1;
         let mut chunk: Option<(f64, [f64; 4])> = None;
         let mut last_err_t = f64::NEG_INFINITY;
         for s in &d {
@@ -469,6 +472,10 @@ fn main() -> Result<()> {
     println!(
         "  all:          {}",
         q3(cl_err.iter().map(|e| e.1).collect())
+    );
+    println!(
+        "  (field_heading observations applied / gated out: {} / {})",
+        fh_counts.0, fh_counts.1
     );
     println!("per walk (map |b_h| >= 10 µT): mean d / SD deg, n, median |d|");
     let mut walk_means = Vec::new();

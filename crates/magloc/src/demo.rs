@@ -78,7 +78,7 @@ pub fn run_building(
     let map = build_survey_map(&survey, Format::Csv, &opts, calibrations, config, progress)?;
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
-    let nav_map = fusion::NavMap::new(&map.map, &config.navigator.integration);
+    let nav_map = map.nav_map(config);
     for path in &tests {
         match load_walk(path, Format::Csv, &opts).and_then(|w| {
             let cfg = map.config_for(&w, config);

@@ -618,7 +618,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     let bar = progress.bar(test_logs.len() as u64, "test");
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
-    let nav_map = fusion::NavMap::new(&survey.map, &config.navigator.integration);
+    let nav_map = survey.nav_map(&config);
     for path in &test_logs {
         bar.set_message(pipeline::file_name(path));
         let result = load_walk(path, format, &opts).and_then(|w| {

@@ -157,6 +157,10 @@ pub struct SurveyMap {
     /// `(phone, source)`, the source as [`MagCalibrations::bias_for`] names it. See
     /// [`calibration_warning`].
     pub mag_bias: Vec<(String, &'static str)>,
+    /// The map of the world-frame horizontal field `[b_E, b_N]` of the same walks
+    /// (`fusion::field_heading`), built only when
+    /// `navigator.integration.field_heading` is on.
+    pub direction: Option<MagMap>,
 }
 
 impl SurveyMap {
@@ -170,6 +174,22 @@ impl SurveyMap {
             }
         }
         c
+    }
+
+    /// The navigator's [`NavMap`] of the map under `config`, with the direction map when
+    /// there is one.
+    pub fn nav_map(&self, config: &PipelineConfig) -> NavMap {
+        nav_map_with(&self.map, self.direction.as_ref(), config)
+    }
+}
+
+/// [`NavMap::new`] on `map`, with `direction` (the map of the horizontal field's
+/// direction) when given.
+pub fn nav_map_with(map: &MagMap, direction: Option<&MagMap>, config: &PipelineConfig) -> NavMap {
+    let nav_map = NavMap::new(map, &config.navigator.integration);
+    match direction {
+        Some(d) => nav_map.with_direction(d.clone()),
+        None => nav_map,
     }
 }
 
@@ -192,6 +212,8 @@ pub fn build_survey_map(
     // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
     let mut step_walks: BTreeMap<String, Vec<StepWalk>> = BTreeMap::new();
     let mut mag_bias = Vec::new();
+    let with_direction = config.navigator.integration.field_heading.enabled();
+    let mut direction_tracks = Vec::new();
     for path in paths {
         bar.set_message(file_name(path));
         let walk = match load_walk(path, format, opts) {
@@ -213,6 +235,17 @@ pub fn build_survey_map(
         pdr_cfg.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
             Ok((points, report)) => {
+                if with_direction {
+                    let d = fusion::field_heading::direction_points(
+                        &walk.imu,
+                        &walk.mag,
+                        &walk.marks,
+                        &points,
+                        &report,
+                        &pdr_cfg,
+                    )?;
+                    direction_tracks.push(d.points);
+                }
                 tracks.push(points);
                 if config.survey.coregistration.enabled {
                     placements.push(report.placements);
@@ -267,7 +300,16 @@ pub fn build_survey_map(
                 .map(|k| (phone.clone(), k))
         })
         .collect();
+    let direction = if with_direction {
+        Some(
+            fusion::field_heading::build_direction_map(&direction_tracks, &config.grid)
+                .context("building the direction map from the survey walks")?,
+        )
+    } else {
+        None
+    };
     Ok(SurveyMap {
+        direction,
         map,
         build,
         used: tracks.len(),
@@ -307,7 +349,19 @@ pub fn run_test(
     calibrations: &MagCalibrations,
     config: &PipelineConfig,
 ) -> Result<TestRun> {
-    let nav_map = NavMap::new(map, &config.navigator.integration);
+    run_test_with(walk, map, None, calibrations, config)
+}
+
+/// [`run_test`] with the map of the horizontal field's direction
+/// ([`SurveyMap::direction`]) when given.
+pub fn run_test_with(
+    walk: Walk,
+    map: &MagMap,
+    direction: Option<&MagMap>,
+    calibrations: &MagCalibrations,
+    config: &PipelineConfig,
+) -> Result<TestRun> {
+    let nav_map = nav_map_with(map, direction, config);
     run_test_on(walk, &nav_map, calibrations, config)
 }
 

@@ -56,6 +56,18 @@ pub struct FieldHeadingConfig {
     pub gate_sigmas: f64,
     /// Nor one whose innovation exceeds this, degrees. Default 30.
     pub max_innovation_deg: f64,
+    /// Nor one whose mean measured horizontal strength differs from the map's by more
+    /// than this factor (either way): a tilt error of the INS mixes the vertical field
+    /// into the horizontal, a disturbance adds to it. 0 = no check. Default 1.3.
+    pub max_strength_ratio: f64,
+    /// When > 0, the walk's mean heading error over its observations so far (a phone
+    /// held off the walking direction, which the map sees and the track does not) is
+    /// subtracted from each new one, and none is applied before this many were seen.
+    /// Default 0 (off).
+    pub debias_after: usize,
+    /// Observations are applied only while the INS heading standard deviation is at
+    /// least this, degrees (the observation then matters most). Default 0 (always).
+    pub min_heading_sigma_deg: f64,
 }
 
 impl Default for FieldHeadingConfig {
@@ -67,6 +79,9 @@ impl Default for FieldHeadingConfig {
             max_rate_deg_m: 20.0,
             gate_sigmas: 3.0,
             max_innovation_deg: 30.0,
+            max_strength_ratio: 1.3,
+            debias_after: 0,
+            min_heading_sigma_deg: 0.0,
         }
     }
 }
@@ -224,6 +239,9 @@ pub struct FieldHeading {
     walked_m: f64,
     usable: bool,
     last_xy: Option<[f64; 2]>,
+    /// Sum and count of this walk's observed heading errors ([`FieldHeadingConfig::debias_after`]).
+    bias_sum_rad: f64,
+    bias_n: usize,
 }
 
 impl FieldHeading {
@@ -241,15 +259,19 @@ impl FieldHeading {
     }
 
     /// Adds the measured n-frame horizontal field `measured_ut` at the INS position
-    /// `p_m`. Once the interval is walked, returns the heading error of its mean
+    /// `p_m`; `covered`: whether the feature map covers `p_m` too (an interval with a
+    /// sample off it is not used: the two maps are of the same walks, so a position
+    /// off one is off the survey). Once the interval is walked, returns the heading error of its mean
     /// vectors ([`direction_error_rad`]) when every sample was on the map, strong and
-    /// slowly turning enough, and starts the next interval.
+    /// slowly turning enough (less the walk's mean error under
+    /// [`FieldHeadingConfig::debias_after`]), and starts the next interval.
     pub fn push(
         &mut self,
         cfg: &FieldHeadingConfig,
         map: &MagMap,
         p_m: [f64; 2],
         measured_ut: [f64; 2],
+        covered: bool,
     ) -> Option<f64> {
         if let Some(q) = self.last_xy {
             self.walked_m += (p_m[0] - q[0]).hypot(p_m[1] - q[1]);
@@ -257,7 +279,8 @@ impl FieldHeading {
         self.last_xy = Some(p_m);
         match map_direction(map, p_m[0], p_m[1]) {
             Some((v, strength, rate))
-                if strength >= cfg.min_strength_ut
+                if covered
+                    && strength >= cfg.min_strength_ut
                     && rate <= cfg.max_rate_deg_m.to_radians()
                     && measured_ut.iter().all(|x| x.is_finite()) =>
             {
@@ -272,12 +295,27 @@ impl FieldHeading {
         if self.walked_m < cfg.interval_m {
             return None;
         }
-        let out = (self.usable && self.samples >= 3)
+        let ratio = self.sum_measured_ut[0].hypot(self.sum_measured_ut[1])
+            / self.sum_map_ut[0].hypot(self.sum_map_ut[1]);
+        let strength_ok = cfg.max_strength_ratio <= 0.0
+            || (ratio <= cfg.max_strength_ratio && ratio * cfg.max_strength_ratio >= 1.0);
+        let raw = (self.usable && self.samples >= 3 && strength_ok)
             .then(|| direction_error_rad(self.sum_measured_ut, self.sum_map_ut))
             .flatten();
-        let last = self.last_xy;
+        let mut out = raw;
+        if cfg.debias_after > 0 {
+            if let Some(e) = raw {
+                out = (self.bias_n >= cfg.debias_after)
+                    .then(|| wrap_angle(e - self.bias_sum_rad / self.bias_n as f64));
+                self.bias_sum_rad += e;
+                self.bias_n += 1;
+            }
+        }
+        let (last, bias_sum_rad, bias_n) = (self.last_xy, self.bias_sum_rad, self.bias_n);
         self.reset();
         self.last_xy = last;
+        self.bias_sum_rad = bias_sum_rad;
+        self.bias_n = bias_n;
         out
     }
 }
@@ -336,7 +374,7 @@ mod tests {
         let meas = [20.0 * 0.5f64.cos(), 20.0 * 0.5f64.sin()];
         let mut got = Vec::new();
         for k in 0..60 {
-            if let Some(e) = fh.push(&cfg, &map, [2.0 + 0.05 * k as f64, 2.0], meas) {
+            if let Some(e) = fh.push(&cfg, &map, [2.0 + 0.05 * k as f64, 2.0], meas, true) {
                 got.push(e);
             }
         }
@@ -348,16 +386,48 @@ mod tests {
         // Leaving the map (covered to 21.5 m: 1.5 m of extrapolation): nothing.
         let mut fh = FieldHeading::new();
         let n = (0..40)
-            .filter_map(|k| fh.push(&cfg, &map, [20.8 + 0.05 * k as f64, 2.0], meas))
+            .filter_map(|k| fh.push(&cfg, &map, [20.8 + 0.05 * k as f64, 2.0], meas, true))
             .count();
         assert_eq!(n, 0);
         // A direction turning at 1 rad/m (57°/m) is over the 20°/m limit.
         let turning = field_map(|x| x);
         let mut fh = FieldHeading::new();
         let n = (0..60)
-            .filter_map(|k| fh.push(&cfg, &turning, [2.0 + 0.05 * k as f64, 2.0], meas))
+            .filter_map(|k| fh.push(&cfg, &turning, [2.0 + 0.05 * k as f64, 2.0], meas, true))
             .count();
         assert_eq!(n, 0);
+        // Off the feature map's cover: nothing.
+        let mut fh = FieldHeading::new();
+        let n = (0..60)
+            .filter_map(|k| fh.push(&cfg, &map, [2.0 + 0.05 * k as f64, 2.0], meas, false))
+            .count();
+        assert_eq!(n, 0);
+        // A measured field 1.5x the map's (a tilt error, a disturbance): nothing.
+        let mut fh = FieldHeading::new();
+        let strong = [1.5 * meas[0], 1.5 * meas[1]];
+        let n = (0..60)
+            .filter_map(|k| fh.push(&cfg, &map, [2.0 + 0.05 * k as f64, 2.0], strong, true))
+            .count();
+        assert_eq!(n, 0);
+        // Debiased: nothing before 2 observations, then the change from their mean.
+        let debias = FieldHeadingConfig {
+            debias_after: 2,
+            ..cfg
+        };
+        let mut fh = FieldHeading::new();
+        let mut got = Vec::new();
+        for k in 0..100 {
+            let a = if k < 70 { 0.5 } else { 0.7 };
+            let m = [20.0 * f64::cos(a), 20.0 * f64::sin(a)];
+            if let Some(e) = fh.push(&debias, &map, [2.0 + 0.05 * k as f64, 2.0], m, true) {
+                got.push(e);
+            }
+        }
+        // Four 1 m intervals: the first two make the bias (0.1 rad), the third is 0 after
+        // it, the fourth has the 0.2 rad turn of the measured field from sample 70 on.
+        assert_eq!(got.len(), 2, "{got:?}");
+        assert!(got[0].abs() < 1e-4, "{got:?}");
+        assert!(got[1] > 0.1, "{got:?}");
         // Gates: 3 σ of sqrt(P + σ²) and the absolute cap.
         let s = (0.05f64.powi(2) + 5f64.to_radians().powi(2)).sqrt();
         assert!(passes_gate(&cfg, 2.9 * s, 0.05f64.powi(2)));

@@ -1743,15 +1743,26 @@ impl Navigator {
         let f = ins.c_nb() * nalgebra::Vector3::from(out.field_b_ut);
         let heading_rad = ins.heading_rad();
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
-        let Some(error_rad) = fh.push(&ic.field_heading, map, p, [f.x, f.y]) else {
+        let covered = self
+            .levels
+            .first()
+            .is_some_and(|m| m.sample(p[0], p[1]).is_some());
+        let Some(error_rad) = fh.push(&ic.field_heading, map, p, [f.x, f.y], covered) else {
             return Ok(());
         };
-        if self.heading_suspect {
+        // A clipped gyro (or a gap) leaves the attitude, and the field turned with it,
+        // suspect.
+        if self.heading_suspect || self.gyro_clipping {
             return Ok(());
         }
         let Some(state) = self.closed.state() else {
             return Ok(());
         };
+        if state.heading_var_rad2.max(0.0).sqrt()
+            < ic.field_heading.min_heading_sigma_deg.to_radians()
+        {
+            return Ok(());
+        }
         if !crate::field_heading::passes_gate(&ic.field_heading, error_rad, state.heading_var_rad2)
         {
             self.field_heading_counts.1 += 1;

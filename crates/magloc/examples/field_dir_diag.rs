@@ -194,8 +194,8 @@ fn directions(
     Ok(out)
 }
 
-/// `(t_s, heading_rad)` at every closed-loop output, and the accepted fixes' times.
-type ClosedLoopHeadings = (Vec<(f64, f64)>, Vec<f64>, (u64, u64));
+/// `(t_s, heading_rad, position_m)` at every closed-loop output, and the accepted fixes' times.
+type ClosedLoopHeadings = (Vec<(f64, f64, [f64; 2])>, Vec<f64>, (u64, u64));
 
 /// The closed loop's heading at every output and the times of its accepted fixes, the
 /// walk run as `magloc eval` runs it (initial state from the truth, positioning from the
@@ -223,7 +223,7 @@ fn closed_loop_headings(
         }
         if let Some(o) = nav.push(&input)? {
             if positioning {
-                out.push((o.t_s, o.heading_rad));
+                out.push((o.t_s, o.heading_rad, o.mm_ins_m));
             }
         }
     }
@@ -320,6 +320,8 @@ fn main() -> Result<()> {
     let mut ins_err: Vec<(f64, f64)> = Vec::new();
     // Closed-loop heading error: (time since the last accepted fix, |err| deg)
     let mut cl_err: Vec<(f64, f64)> = Vec::new();
+    // 1 Hz: (|d| at the closed-loop position, |d| at the truth, position error m)
+    let mut at_cl: Vec<(f64, f64, f64)> = Vec::new();
     let nav_map = st.map.nav_map(&st.config);
     let mut fh_counts = (0, 0);
     let mut names = Vec::new();
@@ -343,8 +345,19 @@ fn main() -> Result<()> {
                 last_err_t = s.t_s;
                 ins_err.push((s.t_s - t0, wrap_angle(s.heading_err_rad).abs().to_degrees()));
                 let i = cl.partition_point(|c| c.0 < s.t_s);
-                if let Some(&(tc, hc)) = cl.get(i) {
+                if let Some(&(tc, hc, pc)) = cl.get(i) {
                     if tc - s.t_s < 0.05 {
+                        // The truth-corrected vector against the map at the closed
+                        // loop's position (where the navigator looks it up) and at the
+                        // truth.
+                        if let (Some(a), Some(b)) = (map_dir(&map, pc), map_dir(&map, s.pos_m)) {
+                            let meas = s.b_h_ut[1].atan2(s.b_h_ut[0]);
+                            at_cl.push((
+                                wrap_angle(meas - a.0).abs().to_degrees(),
+                                wrap_angle(meas - b.0).abs().to_degrees(),
+                                (pc[0] - s.pos_m[0]).hypot(pc[1] - s.pos_m[1]),
+                            ));
+                        }
                         let k = fixes.partition_point(|&f| f <= s.t_s);
                         let since = k
                             .checked_sub(1)
@@ -472,6 +485,20 @@ fn main() -> Result<()> {
     println!(
         "  all:          {}",
         q3(cl_err.iter().map(|e| e.1).collect())
+    );
+    println!("|d| deg at the closed loop's position / at the truth, 1 Hz, both on the map:");
+    for (lo, hi) in [(0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, f64::INFINITY)] {
+        let sel: Vec<&(f64, f64, f64)> = at_cl.iter().filter(|r| r.2 >= lo && r.2 < hi).collect();
+        println!(
+            "  position error {lo:.0}-{hi:.0} m: {}  |  {}",
+            q3(sel.iter().map(|r| r.0).collect()),
+            q3(sel.iter().map(|r| r.1).collect())
+        );
+    }
+    println!(
+        "  all:            {}  |  {}",
+        q3(at_cl.iter().map(|r| r.0).collect()),
+        q3(at_cl.iter().map(|r| r.1).collect())
     );
     println!(
         "  (field_heading observations applied / gated out: {} / {})",

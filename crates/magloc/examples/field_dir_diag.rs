@@ -22,7 +22,8 @@
 //! `|b_h|` and of the map direction's spatial rate `|∇θ|`; the same for 1 s means (vector
 //! sums); per walk the circular mean and SD of `d`; and the INS heading error of the
 //! test walks (minus their heading correction) by time since the first mark, the error a
-//! map heading fix would have to beat. `OUT.csv` gets one row per test sample.
+//! map heading fix would have to beat. `OUT.csv` gets one row per test sample (with its
+//! truth-corrected heading, for fits of the residual against the heading).
 
 use std::io::Write as _;
 
@@ -310,7 +311,7 @@ fn main() -> Result<()> {
     let mut csv = std::io::BufWriter::new(std::fs::File::create(&st.out)?);
     writeln!(
         csv,
-        "walk,t_s,x_m,y_m,b_e_ut,b_n_ut,map_b_ut,map_rate_deg_m,d_deg,ins_err_deg"
+        "walk,t_s,x_m,y_m,b_e_ut,b_n_ut,map_b_ut,map_rate_deg_m,d_deg,ins_err_deg,heading_deg"
     )?;
     // Per sample: (|d|, |b_map|, rate deg/m, walk, d)
     let mut rows: Vec<(f64, f64, f64, usize, f64)> = Vec::new();
@@ -374,7 +375,7 @@ fn main() -> Result<()> {
             rows.push((dd.abs().to_degrees(), b_map, rate.to_degrees(), w, dd));
             writeln!(
                 csv,
-                "{},{:.3},{:.2},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2}",
+                "{},{:.3},{:.2},{:.2},{:.2},{:.2},{:.2},{:.1},{:.2},{:.2},{:.1}",
                 walk.name,
                 s.t_s,
                 s.pos_m[0],
@@ -384,7 +385,8 @@ fn main() -> Result<()> {
                 b_map,
                 rate.to_degrees(),
                 dd.to_degrees(),
-                s.heading_err_rad.to_degrees()
+                s.heading_err_rad.to_degrees(),
+                s.heading_rad.to_degrees()
             )?;
             // The map vector at the sample, to sum over the second.
             let m = [b_map * theta.cos(), b_map * theta.sin()];

@@ -68,6 +68,9 @@ pub struct FieldHeadingConfig {
     /// Observations are applied only while the INS heading standard deviation is at
     /// least this, degrees (the observation then matters most). Default 0 (always).
     pub min_heading_sigma_deg: f64,
+    /// Observations are applied only once the closed loop has walked this far since its
+    /// last accepted match, metres (the heading drifts between fixes). Default 0.
+    pub min_walked_since_match_m: f64,
 }
 
 impl Default for FieldHeadingConfig {
@@ -82,6 +85,7 @@ impl Default for FieldHeadingConfig {
             max_strength_ratio: 1.3,
             debias_after: 0,
             min_heading_sigma_deg: 0.0,
+            min_walked_since_match_m: 0.0,
         }
     }
 }

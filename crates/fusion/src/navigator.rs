@@ -1752,7 +1752,10 @@ impl Navigator {
         };
         // A clipped gyro (or a gap) leaves the attitude, and the field turned with it,
         // suspect.
-        if self.heading_suspect || self.gyro_clipping {
+        if self.heading_suspect
+            || self.gyro_clipping
+            || self.walked_since_match_m < ic.field_heading.min_walked_since_match_m
+        {
             return Ok(());
         }
         let Some(state) = self.closed.state() else {

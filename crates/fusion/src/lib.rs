@@ -19,6 +19,9 @@
 //!   interpolation between marks), for `mag_map::build_map`; [`coreg`]: those samples
 //!   moved between their marks to agree with the map of the other survey walks (an
 //!   option, off by default).
+//! - [`field_heading`]: a second map, of the world-frame horizontal field `[b_E, b_N]`,
+//!   from the same survey walks, and heading observations from it in the closed loop
+//!   (`IntegrationConfig::field_heading`, an option, off by default).
 //! - [`NavigatorConfig`]: plain serde structs with the paper's defaults.
 //! - Beyond the paper, aids of the closed loop, each a field of [`IntegrationConfig`]:
 //!   heading fixes from the matches' rotation, the walkable-area constraint

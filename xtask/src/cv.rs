@@ -63,6 +63,11 @@ pub struct CvArgs {
     /// Use this `magloc` binary instead of building `target/release/magloc`.
     #[arg(long)]
     magloc: Option<PathBuf>,
+    /// Also the offline smoothed closed loop (`magloc eval --smooth=MODE`, MODE
+    /// `translate` or `similarity`): a section `mm_ins_smoothed` after the tables, which
+    /// stay as they are. It uses later fixes: not the causal `mm_ins`.
+    #[arg(long, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    smooth: Option<String>,
 }
 
 /// One fold: indices into the set's sorted file list.
@@ -200,6 +205,8 @@ struct Walk {
     ins_mean_m: Option<f64>,
     mm_ins_mean_m: Option<f64>,
     mm_ins_false_accepts: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mm_ins_smoothed_mean_m: Option<f64>,
 }
 
 /// The figures of one `magloc eval` report.
@@ -216,6 +223,10 @@ struct FoldResult {
     mm_false_accepts: u64,
     skipped_logs: usize,
     walks: Vec<Walk>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mm_ins_smoothed_mean_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mm_ins_smoothed_p75_m: Option<f64>,
 }
 
 fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
@@ -232,6 +243,7 @@ fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
             mm_ins_false_accepts: t["solutions"]["mm_ins"]["false_accepts"]
                 .as_u64()
                 .unwrap_or(0),
+            mm_ins_smoothed_mean_m: t["solutions"]["mm_ins_smoothed"]["mean_m"].as_f64(),
         })
         .collect();
     FoldResult {
@@ -246,6 +258,8 @@ fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
         mm_false_accepts: sum["mm"]["false_accepts"].as_u64().unwrap_or(0),
         skipped_logs: report["skipped"].as_array().map_or(0, Vec::len),
         walks,
+        mm_ins_smoothed_mean_m: sum["mm_ins_smoothed"]["mean_m"].as_f64(),
+        mm_ins_smoothed_p75_m: sum["mm_ins_smoothed"]["p75_m"].as_f64(),
     }
 }
 
@@ -307,6 +321,65 @@ struct SetStats {
     mm_false_accepts: u64,
     skipped_logs: usize,
     folds: Vec<FoldResult>,
+    /// The offline smoothed closed loop (`--smooth`), when its figures are there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    smoothed: Option<SmoothedStats>,
+}
+
+/// The offline smoothed closed loop of one set under one configuration.
+#[derive(Debug, Clone, Serialize)]
+struct SmoothedStats {
+    /// Mean over folds of the fold's smoothed mean error.
+    mean_m: f64,
+    /// `mean_m / ins_mean_m`.
+    over_ins: f64,
+    /// Mean over folds of the fold's smoothed p75.
+    p75_m: f64,
+    /// The folds' smoothed means, in fold order.
+    fold_mean_m: Vec<Option<f64>>,
+    /// Mean over folds of (smoothed − MM/INS) mean, and the standard error of those
+    /// per-fold differences.
+    delta_to_mm_ins_m: f64,
+    delta_se_m: f64,
+    /// Mean over walks of the per-walk smoothed mean error.
+    pooled_walk_mean_m: f64,
+    /// Walks whose smoothed mean is more than 10 % better / worse than their MM/INS mean.
+    walks_better_than_mm_ins: usize,
+    walks_worse_than_mm_ins: usize,
+}
+
+fn smoothed_stats(folds: &[FoldResult], ins_mean_m: f64) -> Option<SmoothedStats> {
+    if folds.iter().all(|f| f.mm_ins_smoothed_mean_m.is_none()) {
+        return None;
+    }
+    let fold_mean_m: Vec<Option<f64>> = folds.iter().map(|f| f.mm_ins_smoothed_mean_m).collect();
+    let mean_m = mean(fold_mean_m.iter().copied());
+    let d: Vec<Option<f64>> = folds
+        .iter()
+        .map(|f| Some(f.mm_ins_smoothed_mean_m? - f.mm_ins_mean_m?))
+        .collect();
+    let walks: Vec<&Walk> = folds.iter().flat_map(|f| &f.walks).collect();
+    let count = |better: bool| {
+        walks
+            .iter()
+            .filter(|w| match (w.mm_ins_smoothed_mean_m, w.mm_ins_mean_m) {
+                (Some(s), Some(m)) if better => s < m * (1.0 - WORSE_FRACTION),
+                (Some(s), Some(m)) => s > m * (1.0 + WORSE_FRACTION),
+                _ => false,
+            })
+            .count()
+    };
+    Some(SmoothedStats {
+        mean_m,
+        over_ins: mean_m / ins_mean_m,
+        p75_m: mean(folds.iter().map(|f| f.mm_ins_smoothed_p75_m)),
+        delta_to_mm_ins_m: mean(d.iter().copied()),
+        delta_se_m: std_dev(&d) / (d.len() as f64).sqrt(),
+        fold_mean_m,
+        pooled_walk_mean_m: mean(walks.iter().map(|w| w.mm_ins_smoothed_mean_m)),
+        walks_better_than_mm_ins: count(true),
+        walks_worse_than_mm_ins: count(false),
+    })
 }
 
 fn set_stats(set: &str, config: &str, folds: Vec<FoldResult>) -> SetStats {
@@ -337,6 +410,7 @@ fn set_stats(set: &str, config: &str, folds: Vec<FoldResult>) -> SetStats {
         mm_ins_false_accepts: folds.iter().map(|f| f.mm_ins_false_accepts).sum(),
         mm_false_accepts: folds.iter().map(|f| f.mm_false_accepts).sum(),
         skipped_logs: folds.iter().map(|f| f.skipped_logs).sum(),
+        smoothed: smoothed_stats(&folds, ins),
         folds,
     }
 }
@@ -528,6 +602,57 @@ fn markdown(r: &CvReport) -> String {
             cell(t.delta_sum_se_m, 2)
         );
     }
+    md += &smoothed_markdown(r);
+    md
+}
+
+/// The section of the offline smoothed closed loop (empty without `--smooth`).
+fn smoothed_markdown(r: &CvReport) -> String {
+    let rows: Vec<(&String, &SetStats, &SmoothedStats)> = r
+        .sets
+        .iter()
+        .zip(&r.stats)
+        .flat_map(|(s, per_config)| {
+            per_config
+                .iter()
+                .filter_map(move |st| Some((s, st, st.smoothed.as_ref()?)))
+        })
+        .collect();
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "\n### mm_ins_smoothed (offline: uses later fixes, not the causal MM/INS)\n\n\
+         Δ = smoothed minus MM/INS mean ± the standard error of the per-fold paired \
+         differences; (b/w) = walks more than 10 % better / worse than their MM/INS.\n\n\
+         | set | config | INS mean | MM/INS mean | smoothed mean | MM/INS ÷ INS | smoothed ÷ INS | MM/INS p75 | smoothed p75 | Δ (b/w) | per-fold smoothed mean | walk-mean smoothed |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (set, st, sm) in rows {
+        let per_fold: Vec<String> = sm
+            .fold_mean_m
+            .iter()
+            .map(|x| cell(x.unwrap_or(f64::NAN), 2))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {set} | {} | {} | {} | {} | {} | {} | {} | {} | {} ± {} ({}/{}) | {} | {} |",
+            st.config,
+            cell(st.ins_mean_m, 2),
+            cell(st.mm_ins_mean_m, 2),
+            cell(sm.mean_m, 2),
+            cell(st.mm_ins_over_ins, 3),
+            cell(sm.over_ins, 3),
+            cell(st.mm_ins_p75_m, 2),
+            cell(sm.p75_m, 2),
+            signed(sm.delta_to_mm_ins_m),
+            cell(sm.delta_se_m, 2),
+            sm.walks_better_than_mm_ins,
+            sm.walks_worse_than_mm_ins,
+            per_fold.join(" / "),
+            cell(sm.pooled_walk_mean_m, 2),
+        );
+    }
     md
 }
 
@@ -544,6 +669,7 @@ fn run_one(
     set: &Set,
     fold: &Fold,
     config: Option<&Path>,
+    smooth: Option<&str>,
     json: &Path,
 ) -> Result<Value> {
     let mut cmd = Command::new(magloc);
@@ -553,6 +679,9 @@ fn run_one(
         .args(fold.test.iter().map(|&i| &set.files[i]));
     if let Some(c) = config {
         cmd.arg("--config").arg(c);
+    }
+    if let Some(mode) = smooth {
+        cmd.arg(format!("--smooth={mode}"));
     }
     cmd.arg("--json").arg(json);
     let out = cmd
@@ -645,10 +774,18 @@ pub fn run(root: &Path, args: CvArgs) -> Result<()> {
                 let (s, fold) = (&sets[t.set], &sets[t.set].folds[t.fold]);
                 let json = work.join(format!("{i}.json"));
                 let t0 = Instant::now();
-                let r = run_one(&magloc, s, fold, configs[t.config].as_deref(), &json)
-                    .with_context(|| {
-                        format!("{} fold {} config {}", s.name, fold.label, names[t.config])
-                    });
+                let smooth = args.smooth.as_deref();
+                let r = run_one(
+                    &magloc,
+                    s,
+                    fold,
+                    configs[t.config].as_deref(),
+                    smooth,
+                    &json,
+                )
+                .with_context(|| {
+                    format!("{} fold {} config {}", s.name, fold.label, names[t.config])
+                });
                 if r.is_err() {
                     failed.store(true, Ordering::Relaxed);
                 }
@@ -845,6 +982,7 @@ mod tests {
             folds: vec![FoldFamily::Ilc, FoldFamily::Ipin],
             jobs: 1,
             magloc: Some(PathBuf::from("/nonexistent/magloc")),
+            smooth: None,
         };
         assert!(run(Path::new("."), args).is_ok());
     }

@@ -143,6 +143,7 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
         data_arg.display()
     );
     let mut rows = String::new();
+    let mut smoothed_rows = String::new();
     for s in &splits {
         eprintln!(
             "eval-shared: {} ({} survey, {} test logs)",
@@ -155,14 +156,17 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
         let json = dir.join("report.json");
         let plots = dir.join("plots");
         let mut cmd = Command::new(&magloc);
-        cmd.args(["--quiet", "eval", "--format", s.format, "--json"])
-            .arg(&json)
-            .arg("--plots")
-            .arg(&plots)
-            .arg("--survey")
-            .args(&s.survey)
-            .arg("--test")
-            .args(&s.test);
+        // `--smooth` adds the offline `mm_ins_smoothed` row; the causal rows stay as they are.
+        cmd.args([
+            "--quiet", "eval", "--smooth", "--format", s.format, "--json",
+        ])
+        .arg(&json)
+        .arg("--plots")
+        .arg(&plots)
+        .arg("--survey")
+        .args(&s.survey)
+        .arg("--test")
+        .args(&s.test);
         let out = cmd
             .output()
             .with_context(|| format!("running magloc eval for {}", s.id))?;
@@ -216,6 +220,18 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
         }
         md += "\n";
         let sum = &report["summary"];
+        let sm = &sum["mm_ins_smoothed"];
+        if !sm.is_null() {
+            let _ = writeln!(
+                smoothed_rows,
+                "| {} | {} | {} | {} | {} |",
+                s.id,
+                f(&sum["mm_ins"]["mean_m"]),
+                f(&sm["mean_m"]),
+                f(&sum["mm_ins"]["p75_m"]),
+                f(&sm["p75_m"]),
+            );
+        }
         let _ = writeln!(
             rows,
             "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} |",
@@ -240,6 +256,14 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
         md += &aalto_section(&aalto, &work)?;
     }
     let _ = writeln!(md, "### Overview\n\n| split | INS mean | MM/INS mean | INS p75 | MM/INS p75 | p75 ratio | success | RT |\n|---|---|---|---|---|---|---|---|\n{rows}");
+    if !smoothed_rows.is_empty() {
+        let _ = writeln!(
+            md,
+            "Offline smoothed closed loop (`magloc eval --smooth`, row `mm_ins_smoothed` above: each \
+             stretch between two accepted fixes warped to end where the later fix put it; it uses later \
+             fixes, so it is not the causal MM/INS):\n\n| split | MM/INS mean | smoothed mean | MM/INS p75 | smoothed p75 |\n|---|---|---|---|---|\n{smoothed_rows}"
+        );
+    }
     let _ = writeln!(md, "{END}");
     let old = std::fs::read_to_string(results).unwrap_or_default();
     let new = match (old.find(BEGIN), old.find(END)) {
@@ -263,7 +287,15 @@ fn f(v: &Value) -> String {
 
 fn solution_table(report: &Value) -> String {
     let mut s = String::from("| solution | mean | RMS | p50 | p75 | p95 | max | points | success | matches | false acc. |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for key in ["ins", "mm", "mm_ins", "pf", "pdr_gait", "grid"] {
+    for key in [
+        "ins",
+        "mm",
+        "mm_ins",
+        "mm_ins_smoothed",
+        "pf",
+        "pdr_gait",
+        "grid",
+    ] {
         let v = &report["summary"][key];
         if v.is_null() {
             continue;

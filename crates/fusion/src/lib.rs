@@ -15,6 +15,9 @@
 //! - [`NavMap`]: what the navigator derives from its map (the pyramid, the heading
 //!   hold's axes), prepared once for many walks on one map ([`Navigator::on`],
 //!   [`run_on`]).
+//! - [`smoother`]: an offline fixed-interval smoother of a finished closed-loop track
+//!   ([`Trajectory::mm_ins_smoothed`]): each stretch between two accepted fixes is warped
+//!   to end where the later fix put it. Not causal: it uses later fixes.
 //! - [`survey`]: survey walks to map samples (eq. 10 features, eq. 11 or distance
 //!   interpolation between marks), for `mag_map::build_map`; [`coreg`]: those samples
 //!   moved between their marks to agree with the map of the other survey walks (an
@@ -42,6 +45,7 @@ mod field_update;
 pub mod metrics;
 mod navigator;
 mod runner;
+pub mod smoother;
 pub mod survey;
 mod walk_calib;
 

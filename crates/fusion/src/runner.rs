@@ -13,6 +13,7 @@ use crate::metrics::{
 use crate::navigator::{
     AidReport, InputReport, MatchEvent, NavInput, NavMap, Navigator, NavigatorConfig, Solution,
 };
+use crate::smoother::{smooth_track, SmoothMode, Smoothed};
 use crate::FusionError;
 
 /// The three solutions of one run, at every IMU epoch after alignment.
@@ -26,6 +27,10 @@ pub struct Trajectory {
     pub mm_ins: Vec<TrackPoint>,
     /// Closed-loop heading at each `mm_ins` point, rad.
     pub mm_ins_heading_rad: Vec<f64>,
+    /// Indices into `mm_ins` of the epochs at which an accepted closed-loop fix first
+    /// shows (ascending), for the offline [`crate::smoother`].
+    #[serde(default)]
+    pub mm_ins_fix_epochs: Vec<usize>,
     /// Every attempted match.
     pub events: Vec<MatchEvent>,
     /// Wall time of the whole pass (all three solutions, one thread), seconds.
@@ -38,6 +43,20 @@ pub struct Trajectory {
     /// How often the closed loop used each aid beyond the matches.
     #[serde(default)]
     pub aids: AidReport,
+}
+
+impl Trajectory {
+    /// The offline smoothed closed-loop track (`mm_ins_smoothed`, see
+    /// [`crate::smoother`]): `mm_ins` with each stretch between two accepted fixes warped
+    /// to end where the later fix put it. Uses later fixes: not causal.
+    pub fn mm_ins_smoothed(&self, mode: SmoothMode) -> Smoothed {
+        smooth_track(
+            &self.mm_ins,
+            &self.mm_ins_heading_rad,
+            &self.mm_ins_fix_epochs,
+            mode,
+        )
+    }
 }
 
 /// Start of the walk from the ground truth, as `shared/docs/evaluation.md` gives it:
@@ -137,6 +156,9 @@ pub fn run_on(
             traj.ins.push(point(out.ins_m));
             traj.mm.push(point(out.mm_m));
             traj.mm_ins.push(point(out.mm_ins_m));
+            if out.matched {
+                traj.mm_ins_fix_epochs.push(traj.mm_ins.len() - 1);
+            }
             traj.mm_ins_heading_rad.push(out.heading_rad);
         }
     }

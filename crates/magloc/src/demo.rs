@@ -66,6 +66,18 @@ pub fn run_building(
     config: &PipelineConfig,
     progress: &Progress,
 ) -> Result<BuildingRun> {
+    run_building_with(dir, calibrations, config, None, progress)
+}
+
+/// [`run_building`], with the offline smoothed closed loop `mm_ins_smoothed` of every
+/// test walk when `smooth` is given ([`TestRun::smooth`]).
+pub fn run_building_with(
+    dir: &Path,
+    calibrations: &MagCalibrations,
+    config: &PipelineConfig,
+    smooth: Option<fusion::smoother::SmoothMode>,
+    progress: &Progress,
+) -> Result<BuildingRun> {
     let survey = logs_with_prefix(dir, "survey")?;
     let tests = logs_with_prefix(dir, "test")?;
     if survey.is_empty() || tests.is_empty() {
@@ -82,7 +94,11 @@ pub fn run_building(
     for path in &tests {
         match load_walk(path, Format::Csv, &opts).and_then(|w| {
             let cfg = map.config_for(&w, config);
-            run_test_on(w, &nav_map, calibrations, &cfg)
+            let mut r = run_test_on(w, &nav_map, calibrations, &cfg)?;
+            if let Some(mode) = smooth {
+                r.smooth(mode);
+            }
+            Ok(r)
         }) {
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(crate::pipeline::Skipped {
@@ -138,10 +154,12 @@ pub fn table(runs: &[(String, Report)]) -> String {
         ("ins", "INS"),
         ("mm", "MM"),
         ("mm_ins", "MM/INS"),
+        (crate::pipeline::SMOOTHED_KEY, "smoothed"),
         ("pf", "PF"),
         ("pdr_gait", "gait PDR"),
         ("grid", "grid"),
     ] {
+        // The smoothed closed loop (`--smooth`) and the baselines have a row when run.
         let navigator = matches!(key, "ins" | "mm" | "mm_ins");
         if !navigator && !runs.iter().any(|(_, r)| r.summary.contains_key(key)) {
             continue;

@@ -107,6 +107,26 @@ impl From<FormatArg> for Format {
     }
 }
 
+/// How `--smooth` warps the closed-loop track between two fixes
+/// (`fusion::smoother::SmoothMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SmoothArg {
+    /// A translation growing with the distance walked since the last fix.
+    Translate,
+    /// A rotation and scale about the last fix (a heading and step-length error),
+    /// falling back to the translation on short or closed stretches.
+    Similarity,
+}
+
+impl From<SmoothArg> for fusion::smoother::SmoothMode {
+    fn from(a: SmoothArg) -> Self {
+        match a {
+            SmoothArg::Translate => Self::Translate,
+            SmoothArg::Similarity => Self::Similarity,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 struct CommonLogArgs {
     /// Format of the logs.
@@ -157,6 +177,13 @@ struct LocateArgs {
     /// Write all three solutions (ins, mm, mm_ins), not only mm_ins.
     #[arg(long)]
     all_solutions: bool,
+    /// Write the offline smoothed closed loop (solution `mm_ins_smoothed`) instead of
+    /// `mm_ins` (with --all-solutions: besides it), also to --geojson: each stretch
+    /// between two accepted fixes warped to end where the later fix put it. It uses later
+    /// fixes, so it is NOT the causal `mm_ins`. `--smooth=similarity` warps by a
+    /// rotation and scale instead of a translation.
+    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    smooth: Option<SmoothArg>,
     /// The log to position.
     #[arg(value_name = "LOG")]
     log: PathBuf,
@@ -179,6 +206,13 @@ struct DemoArgs {
     /// Also run the baselines (particle filter, gait PDR, grid search).
     #[arg(long)]
     baselines: bool,
+    /// Also the offline smoothed closed loop `mm_ins_smoothed` (a row `smoothed` in the
+    /// table, a solution in the report): each stretch between two accepted fixes warped
+    /// to end where the later fix put it. It uses later fixes, so it is NOT the causal
+    /// `mm_ins`. `--smooth=similarity` warps by a rotation and scale instead of a
+    /// translation.
+    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    smooth: Option<SmoothArg>,
 }
 
 #[derive(Debug, Args)]
@@ -200,6 +234,13 @@ struct EvalArgs {
     /// Also run the baselines (particle filter, gait PDR, grid search).
     #[arg(long)]
     baselines: bool,
+    /// Also the offline smoothed closed loop `mm_ins_smoothed` (a row `smoothed` in the
+    /// table, a solution in the report): each stretch between two accepted fixes warped
+    /// to end where the later fix put it. It uses later fixes, so it is NOT the causal
+    /// `mm_ins`. `--smooth=similarity` warps by a rotation and scale instead of a
+    /// translation.
+    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    smooth: Option<SmoothArg>,
 }
 
 fn main() -> ExitCode {
@@ -495,6 +536,12 @@ fn locate(a: LocateArgs) -> Result<()> {
     let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", a.log.display()))?;
     warn_inputs(&walk.name, &traj.inputs);
+    let smoothed = a.smooth.map(|m| traj.mm_ins_smoothed(m.into()));
+    // The main track: the smoothed one with --smooth, else the causal closed loop.
+    let (main_name, main_points, main_heading) = match &smoothed {
+        Some(s) => ("mm_ins_smoothed", &s.points, &s.heading_rad),
+        None => ("mm_ins", &traj.mm_ins, &traj.mm_ins_heading_rad),
+    };
     let file = std::fs::File::create(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let mut w = std::io::BufWriter::new(file);
@@ -506,22 +553,32 @@ fn locate(a: LocateArgs) -> Result<()> {
         .map(|e| e.t_s)
         .collect();
     let mut next_match = 0;
-    for (k, p) in traj.mm_ins.iter().enumerate() {
+    for (k, p) in main_points.iter().enumerate() {
         let mut matched = false;
         while next_match < matched_at.len() && matched_at[next_match] <= p.t_s {
             matched = true;
             next_match += 1;
         }
-        let h = traj.mm_ins_heading_rad[k].to_degrees();
+        let h = main_heading
+            .get(k)
+            .copied()
+            .unwrap_or(f64::NAN)
+            .to_degrees();
         writeln!(
             w,
-            "{:.3},{:.3},{:.3},{:.2},mm_ins,{}",
+            "{:.3},{:.3},{:.3},{:.2},{main_name},{}",
             p.t_s,
             p.x_m,
             p.y_m,
             h,
             u8::from(matched)
         )?;
+    }
+    if a.all_solutions && smoothed.is_some() {
+        for (k, p) in traj.mm_ins.iter().enumerate() {
+            let h = traj.mm_ins_heading_rad[k].to_degrees();
+            writeln!(w, "{:.3},{:.3},{:.3},{h:.2},mm_ins,0", p.t_s, p.x_m, p.y_m)?;
+        }
     }
     if a.all_solutions && !nav_cfg.integration.open_loop {
         eprintln!(
@@ -536,8 +593,7 @@ fn locate(a: LocateArgs) -> Result<()> {
     }
     w.flush()?;
     if let Some(path) = &a.geojson {
-        let coords: Vec<[f64; 2]> = traj
-            .mm_ins
+        let coords: Vec<[f64; 2]> = main_points
             .iter()
             .map(|p| match &walk.meta.geo_reference {
                 Some(g) => {
@@ -549,7 +605,7 @@ fn locate(a: LocateArgs) -> Result<()> {
             .collect();
         let gj = serde_json::json!({
             "type": "Feature",
-            "properties": {"solution": "mm_ins", "log": walk.name,
+            "properties": {"solution": main_name, "log": walk.name,
                            "frame": if walk.meta.geo_reference.is_some() { "WGS-84" } else { "map metres" }},
             "geometry": {"type": "LineString", "coordinates": coords},
         });
@@ -626,7 +682,11 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
                 bar.suspend(|| eprintln!("magloc: warning: {w}"));
             }
             let cfg = survey.config_for(&w, &config);
-            run_test_on(w, &nav_map, &calibrations, &cfg)
+            let mut r = run_test_on(w, &nav_map, &calibrations, &cfg)?;
+            if let Some(mode) = a.smooth {
+                r.smooth(mode.into());
+            }
+            Ok(r)
         });
         if let Ok(r) = &result {
             bar.suspend(|| warn_inputs(&r.walk.name, &r.trajectory.inputs));
@@ -697,7 +757,8 @@ fn run_demo(a: DemoArgs, progress: Progress) -> Result<()> {
     let mut reports = Vec::new();
     for b in &a.buildings {
         let dir = fixtures.join(b);
-        let run = demo::run_building(&dir, &calibrations, &config, &progress)?;
+        let smooth = a.smooth.map(Into::into);
+        let run = demo::run_building_with(&dir, &calibrations, &config, smooth, &progress)?;
         let title = format!("building {b}: {} test walks", run.runs.len());
         write_plots(&a.out, &run.map, &run.runs, &title, &format!("{b}-"))?;
         reports.push((b.clone(), run.report));

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use fusion::metrics::SolutionStats;
+use fusion::smoother::{SmoothMode, Smoothed};
 use fusion::survey::{survey_points, SurveyConfig};
 use fusion::{initial_state, run_on, NavMap, NavigatorConfig, RunErrors, Trajectory};
 use mag_map::{build_map, BuildReport, GridConfig, MagMap};
@@ -298,6 +299,38 @@ pub struct TestRun {
     /// (`integration.open_loop` off: one INS/PDR and its matcher, as each baseline has
     /// one INS/PDR), for the cost comparison; its trajectory's errors are not used.
     pub mm_ins_only: Option<fusion::Trajectory>,
+    /// The offline smoothed closed-loop track and its errors (`eval --smooth`, see
+    /// [`TestRun::smooth`]); `None` unless asked for.
+    pub smoothed: Option<SmoothedRun>,
+}
+
+/// The offline smoothed closed loop of one test walk (`mm_ins_smoothed`).
+#[derive(Debug, Clone)]
+pub struct SmoothedRun {
+    /// How the stretches between fixes were warped.
+    pub mode: SmoothMode,
+    /// The smoothed track.
+    pub track: Smoothed,
+    /// Its errors at the truth instants, metres (as [`RunErrors::mm_ins_m`]).
+    pub errors_m: Vec<f64>,
+}
+
+/// The report's key of the offline smoothed closed loop.
+pub const SMOOTHED_KEY: &str = "mm_ins_smoothed";
+
+impl TestRun {
+    /// Adds the offline smoothed closed loop ([`fusion::smoother`]) and its errors: the
+    /// report then has an `mm_ins_smoothed` solution. It uses the later fixes of the walk
+    /// and is not the causal `mm_ins`.
+    pub fn smooth(&mut self, mode: SmoothMode) {
+        let track = self.trajectory.mm_ins_smoothed(mode);
+        let errors_m = fusion::metrics::track_errors(&track.points, &self.walk.truth);
+        self.smoothed = Some(SmoothedRun {
+            mode,
+            track,
+            errors_m,
+        });
+    }
 }
 
 /// Runs one test walk on `map`.
@@ -375,6 +408,7 @@ pub fn run_test_on(
         errors,
         baselines,
         mm_ins_only,
+        smoothed: None,
     })
 }
 
@@ -541,6 +575,8 @@ pub fn make_report(
     // (seconds, duration, updates) per timed solution.
     let mut times: BTreeMap<String, (f64, f64, usize)> = BTreeMap::new();
     let mut tests = Vec::new();
+    // The smoothed closed loop's errors, pooled over the walks that have it.
+    let mut pooled_smoothed: Option<Vec<f64>> = None;
     for r in runs {
         pooled.extend(&r.errors);
         let t = times.entry("mm_ins".to_string()).or_default();
@@ -548,6 +584,15 @@ pub fn make_report(
         t.1 += r.trajectory.duration_s;
         t.2 += r.trajectory.events.len();
         let mut sol = solutions(&r.errors, r.open_loop);
+        if let Some(sm) = &r.smoothed {
+            pooled_smoothed
+                .get_or_insert_with(Vec::new)
+                .extend_from_slice(&sm.errors_m);
+            sol.insert(
+                SMOOTHED_KEY.to_string(),
+                smoothed_stats(&sm.errors_m, r.errors.mm_ins_matches),
+            );
+        }
         if let Some(only) = &r.mm_ins_only {
             let t = times.entry("mm_ins_only".to_string()).or_default();
             t.0 += only.processing_s;
@@ -602,6 +647,12 @@ pub fn make_report(
         })
         .collect();
     let mut summary = solutions(&pooled, open_loop);
+    if let Some(e) = &pooled_smoothed {
+        summary.insert(
+            SMOOTHED_KEY.to_string(),
+            smoothed_stats(e, pooled.mm_ins_matches),
+        );
+    }
     if let Some(e) = &pooled_baselines {
         summary.extend(e.metrics().map(|(k, v)| (k.to_string(), v)));
     }
@@ -666,6 +717,15 @@ fn rejections(t: &Trajectory) -> BTreeMap<String, usize> {
     out
 }
 
+/// The smoothed closed loop's statistics: its errors, and the matches of the closed
+/// loop it smoothed (the same fixes).
+fn smoothed_stats(errors_m: &[f64], matches: fusion::metrics::MatchStats) -> SolutionStats {
+    SolutionStats {
+        errors: fusion::metrics::ErrorStats::from_errors(errors_m),
+        matching: Some(matches),
+    }
+}
+
 /// `mm_ins`, and `ins` and `mm` when the open loop ran.
 fn solutions(e: &RunErrors, open_loop: bool) -> BTreeMap<String, SolutionStats> {
     let m = e.metrics();
@@ -679,13 +739,22 @@ fn solutions(e: &RunErrors, open_loop: bool) -> BTreeMap<String, SolutionStats> 
 
 /// The paper's Table 1 layout: Max / Mean / RMS per solution, plus p75 and matching.
 /// `INS`, `MM` and `MM/INS` always have a row, all `-` for a solution not run; the
-/// baselines' rows are there when they were run.
+/// offline smoothed closed loop's (`smoothed`, `eval --smooth`) and the baselines' rows
+/// are there when they were run.
 pub fn table(title: &str, summary: &BTreeMap<String, SolutionStats>) -> String {
     let mut s = format!(
         "{title}\n{:<8} {:>7} {:>7} {:>7} {:>7} {:>9} {:>8}\n",
         "", "Max", "Mean", "RMS", "p75", "success", "false+"
     );
-    for key in ["ins", "mm", "mm_ins", "pf", "pdr_gait", "grid"] {
+    for key in [
+        "ins",
+        "mm",
+        "mm_ins",
+        SMOOTHED_KEY,
+        "pf",
+        "pdr_gait",
+        "grid",
+    ] {
         let Some(v) = summary.get(key) else {
             if matches!(key, "ins" | "mm" | "mm_ins") {
                 s += &format!(
@@ -728,6 +797,7 @@ fn label(key: &str) -> &str {
         "ins" => "INS",
         "mm" => "MM",
         "mm_ins" => "MM/INS",
+        SMOOTHED_KEY => "smoothed",
         "pf" => "PF",
         "pdr_gait" => "PDR",
         "grid" => "grid",

@@ -31,11 +31,33 @@
 //! smoothed point uses fixes that come after it. The output has as many points as the
 //! input and one pass over it (memory: the two output vectors).
 //!
-//! A proper Rauch-Tung-Striebel smoother of the error-state EKF would keep the state,
-//! its covariance and the transition of every epoch (a 15-state filter at 100 Hz: some
-//! 3.6 kB an epoch, 200 MB for a 10-minute walk) and reach into the navigator's internals
-//! (its resets, the axis hold, the output offset); this warp needs the output track and
-//! the fix epochs only.
+//! ```
+//! use fusion::metrics::TrackPoint;
+//! use fusion::smoother::{smooth_track, SmoothMode};
+//! // Walking east; at epoch 10 a fix moves the walker 1 m north.
+//! let mut track: Vec<TrackPoint> = (0..=20)
+//!     .map(|k| TrackPoint { t_s: k as f64, x_m: k as f64, y_m: 0.0 })
+//!     .collect();
+//! for p in &mut track[10..] {
+//!     p.y_m = 1.0;
+//! }
+//! let s = smooth_track(&track, &[], &[10], SmoothMode::Translate);
+//! assert!((s.points[5].y_m - 0.5).abs() < 1e-9); // half-way: half the fix
+//! assert_eq!(s.points[10..], track[10..]); // from the last fix on: unchanged
+//! ```
+//!
+//! The start of the track counts as a fix (the walker was put at the given initial
+//! state): the first stretch's correction grows from zero there. With a start that is
+//! itself wrong (the robustness runs' ±15°, 2 m) that leaves the first stretch's start
+//! error in place.
+//!
+//! A proper Rauch-Tung-Striebel smoother of the error-state EKF is not done here: it needs
+//! the state, its covariance and the transition of every epoch kept for the backward pass
+//! (15 states: some 5 kB an epoch, about 300 MB for a 10-minute walk at 100 Hz), or, to
+//! keep memory bounded, the transitions composed inside the navigator between the
+//! epochs kept; and the navigator's steps outside the EKF (pose resets on re-acquisition,
+//! the gate recovery's inflation, the output offset, step-length scaling) have no
+//! transition to run backward. This warp needs the output track and the fix epochs only.
 
 use serde::{Deserialize, Serialize};
 

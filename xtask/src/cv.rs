@@ -64,9 +64,9 @@ pub struct CvArgs {
     #[arg(long)]
     magloc: Option<PathBuf>,
     /// Also the offline smoothed closed loop (`magloc eval --smooth=MODE`, MODE
-    /// `translate` or `similarity`): a section `mm_ins_smoothed` after the tables, which
+    /// `translate-sqrt` (the default), `translate` or `similarity`): a section `mm_ins_smoothed` after the tables, which
     /// stay as they are. It uses later fixes: not the causal `mm_ins`.
-    #[arg(long, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    #[arg(long, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<String>,
 }
 
@@ -1053,5 +1053,59 @@ mod tests {
         assert!(t[0].delta_to_defaults_m[0].abs() < 1e-12);
         assert!(t[0].delta_se_m[0].abs() < 1e-12);
         assert_eq!(t[0].walks_worse_than_defaults, vec![0]);
+    }
+
+    #[test]
+    fn smoothed_figures_only_with_smooth() {
+        let folds = modulo_folds(3, 2);
+        // Walk means (INS, MM/INS, smoothed).
+        let rep = |walks: &[(f64, f64, f64)]| {
+            let mut r = report(&walks.iter().map(|w| (w.0, w.1)).collect::<Vec<_>>(), 0);
+            let n = walks.len() as f64;
+            let sm = walks.iter().map(|w| w.2).sum::<f64>() / n;
+            r["summary"]["mm_ins_smoothed"] = serde_json::json!({"mean_m": sm, "p75_m": 2.0 * sm});
+            for (t, w) in r["tests"].as_array_mut().unwrap().iter_mut().zip(walks) {
+                t["solutions"]["mm_ins_smoothed"] = serde_json::json!({"mean_m": w.2});
+            }
+            r
+        };
+        let r0 = rep(&[(4.0, 2.0, 1.0), (2.0, 3.0, 3.0)]);
+        let r1 = rep(&[(6.0, 6.0, 7.0)]);
+        let st = set_stats(
+            "S",
+            "defaults",
+            vec![fold_result(&folds[0], &r0), fold_result(&folds[1], &r1)],
+        );
+        let sm = st.smoothed.as_ref().unwrap();
+        // Fold means 2 and 7 → 4.5; MM/INS 2.5 and 6 → 4.25; INS 3 and 6 → 4.5.
+        assert!((sm.mean_m - 4.5).abs() < 1e-12);
+        assert!((sm.over_ins - 1.0).abs() < 1e-12);
+        assert!((sm.p75_m - 9.0).abs() < 1e-12);
+        // Per-fold differences -0.5 and +1.0.
+        assert!((sm.delta_to_mm_ins_m - 0.25).abs() < 1e-12);
+        assert!((sm.delta_se_m - 0.75).abs() < 1e-12);
+        assert_eq!(
+            (sm.walks_better_than_mm_ins, sm.walks_worse_than_mm_ins),
+            (1, 1)
+        );
+        let cv = |stats: Vec<Vec<SetStats>>| CvReport {
+            data: String::new(),
+            configs: vec!["defaults".into()],
+            sets: vec!["S".into()],
+            totals: totals(&["S".to_string()], &["defaults".to_string()], &stats),
+            stats,
+        };
+        let with = markdown(&cv(vec![vec![st]]));
+        assert!(with.contains("### mm_ins_smoothed"), "{with}");
+        // Without the smoothed figures: no section, and the JSON has no smoothed field.
+        let plain = set_stats(
+            "S",
+            "defaults",
+            vec![fold_result(&folds[0], &report(&[(4.0, 2.0)], 0))],
+        );
+        assert!(plain.smoothed.is_none());
+        let json = serde_json::to_string(&plain).unwrap();
+        assert!(!json.contains("smoothed"), "{json}");
+        assert!(!markdown(&cv(vec![vec![plain]])).contains("smoothed"));
     }
 }

@@ -10,16 +10,18 @@
 //!
 //! - A stretch runs from one fix epoch `a` (or the start of the track, where the
 //!   walker was put at the given initial state) to the epoch `b` before the next fix.
-//!   Its correction is `Δ = p[b] − p̂[b]`, the jump of the fix: the point after the fix
-//!   minus the forward track extrapolated one epoch past the stretch at its last
-//!   velocity.
+//!   Its correction is `Δ = p[b] − p[b − 1]`, the jump of the fix: the point after the
+//!   fix minus the last one before it (one epoch of walking, a centimetre or two, is
+//!   in it too).
 //! - [`SmoothMode::Translate`]: `s[k] = p[k] + (d_k / D) Δ` with `d_k` the distance
 //!   walked along the forward track from `p[a]` and `D` the stretch's length (a
 //!   position error that grows linearly with distance, as a step-length error and a
 //!   constant heading error both make it along a straight walk). A stretch walked on the
 //!   spot (`D` ≈ 0) uses the time fraction instead.
+//! - [`SmoothMode::TranslateSqrt`]: the same with `sqrt(d_k / D)`: the error of the
+//!   real sets' forward track grows faster than linearly early in a stretch.
 //! - [`SmoothMode::Similarity`]: `s[k] = p[a] + q (p[k] − p[a])` with the rotation and
-//!   scale `q` (a complex factor) that takes the stretch's chord `p̂[b] − p[a]` onto
+//!   scale `q` (a complex factor) that takes the stretch's chord `p[b − 1] − p[a]` onto
 //!   `p[b] − p[a]`: exactly what a constant heading error and a step-length scale error
 //!   since the last fix produce, also on a turning walk. The heading turns by `arg q`.
 //!   Short or nearly closed chords determine no rotation: such a stretch, and one whose
@@ -34,16 +36,16 @@
 //! ```
 //! use fusion::metrics::TrackPoint;
 //! use fusion::smoother::{smooth_track, SmoothMode};
-//! // Walking east; at epoch 10 a fix moves the walker 1 m north.
-//! let mut track: Vec<TrackPoint> = (0..=20)
-//!     .map(|k| TrackPoint { t_s: k as f64, x_m: k as f64, y_m: 0.0 })
+//! // Walking east at 1 m/s, 10 Hz; at epoch 50 a fix moves the walker 1 m north.
+//! let mut track: Vec<TrackPoint> = (0..=100)
+//!     .map(|k| TrackPoint { t_s: 0.1 * k as f64, x_m: 0.1 * k as f64, y_m: 0.0 })
 //!     .collect();
-//! for p in &mut track[10..] {
+//! for p in &mut track[50..] {
 //!     p.y_m = 1.0;
 //! }
-//! let s = smooth_track(&track, &[], &[10], SmoothMode::Translate);
-//! assert!((s.points[5].y_m - 0.5).abs() < 1e-9); // half-way: half the fix
-//! assert_eq!(s.points[10..], track[10..]); // from the last fix on: unchanged
+//! let s = smooth_track(&track, &[], &[50], SmoothMode::Translate);
+//! assert!((s.points[25].y_m - 0.5).abs() < 0.02); // half-way: half the fix
+//! assert_eq!(s.points[50..], track[50..]); // from the last fix on: unchanged
 //! ```
 //!
 //! The start of the track counts as a fix (the walker was put at the given initial
@@ -68,8 +70,12 @@ use crate::metrics::TrackPoint;
 #[serde(rename_all = "snake_case")]
 pub enum SmoothMode {
     /// A translation growing linearly with the distance walked since the last fix.
-    #[default]
     Translate,
+    /// A translation growing with the square root of the distance walked since the last
+    /// fix: most of the correction early in the stretch (measured better on the real
+    /// sets, docs/results.md). The default.
+    #[default]
+    TranslateSqrt,
     /// A rotation and scale about the stretch's start point (a heading and step-length
     /// error since the last fix), falling back to [`SmoothMode::Translate`] where the
     /// stretch's chord determines no rotation.
@@ -119,34 +125,20 @@ pub fn smooth_track(
     out
 }
 
-/// Warps `out.points[a..b]` (and the headings) so that the stretch joins `points[b]`.
+/// Warps `out.points[a..b]` (and the headings) so that the stretch ends at `points[b]`.
 fn warp_stretch(points: &[TrackPoint], a: usize, b: usize, mode: SmoothMode, out: &mut Smoothed) {
     let xy = |k: usize| [points[k].x_m, points[k].y_m];
-    let last = xy(b - 1);
-    // Where the forward track would have been at b without the fix.
-    let predicted = if b >= a + 2 {
-        let (p0, t0, t1) = (xy(b - 2), points[b - 2].t_s, points[b - 1].t_s);
-        let dt = points[b].t_s - t1;
-        let r = if t1 > t0 && dt.is_finite() {
-            dt / (t1 - t0)
-        } else {
-            0.0
-        };
-        [
-            last[0] + r * (last[0] - p0[0]),
-            last[1] + r * (last[1] - p0[1]),
-        ]
-    } else {
-        last
-    };
+    // Where the forward track was just before the fix (an extrapolation one epoch on at
+    // the last velocity was measured worse: the last step of the forward track carries
+    // the filter's own small updates).
+    let predicted = xy(b - 1);
     let target = xy(b);
     let delta = [target[0] - predicted[0], target[1] - predicted[1]];
-    // Distance walked along the stretch, to the predicted point.
+    // Distance walked along the stretch.
     let mut walked_m = 0.0;
     for k in a + 1..b {
         walked_m += dist(xy(k - 1), xy(k));
     }
-    walked_m += dist(last, predicted);
     if mode == SmoothMode::Similarity {
         if let Some(q) = similarity(xy(a), predicted, target, walked_m) {
             let c = xy(a);
@@ -175,6 +167,8 @@ fn warp_stretch(points: &[TrackPoint], a: usize, b: usize, mode: SmoothMode, out
             } else {
                 0.0
             }
+        } else if mode == SmoothMode::TranslateSqrt {
+            (d_m / walked_m).sqrt()
         } else {
             d_m / walked_m
         };
@@ -227,11 +221,11 @@ fn wrap_pi(a: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// A walk east then north at 1 m/s, 10 Hz, 60 s; the truth.
+    /// A walk east then north at 1 m/s, 100 Hz, 60 s; the truth.
     fn truth() -> Vec<TrackPoint> {
-        (0..600)
+        (0..6000)
             .map(|k| {
-                let t_s = k as f64 * 0.1;
+                let t_s = k as f64 * 0.01;
                 let (x_m, y_m) = if t_s < 30.0 {
                     (t_s, 0.0)
                 } else {
@@ -281,13 +275,17 @@ mod tests {
     #[test]
     fn drift_before_exact_fixes_shrinks_and_the_tail_stays() {
         let truth = truth();
-        let fixes = [150, 300, 450];
+        let fixes = [1500, 3000, 4500];
         let fwd = drifting(&truth, &fixes, 0.08, 1.05);
         let heading = vec![0.3; fwd.len()];
-        for mode in [SmoothMode::Translate, SmoothMode::Similarity] {
+        for mode in [
+            SmoothMode::Translate,
+            SmoothMode::TranslateSqrt,
+            SmoothMode::Similarity,
+        ] {
             let s = smooth_track(&fwd, &heading, &fixes, mode);
             assert_eq!(s.points.len(), fwd.len());
-            for w in [0..150, 150..300, 300..450] {
+            for w in [0..1500, 1500..3000, 3000..4500] {
                 let before = mean_err(&fwd, &truth, w.clone());
                 let after = mean_err(&s.points, &truth, w.clone());
                 assert!(before > 0.4, "{mode:?} {w:?}: drift {before}");
@@ -295,17 +293,20 @@ mod tests {
             }
             // Continuous at the fixes: the point before a fix is next to the fix.
             for &b in &fixes {
-                assert!(err(&s.points[b - 1], &s.points[b]) < 0.2, "{mode:?} at {b}");
+                assert!(
+                    err(&s.points[b - 1], &s.points[b]) < 0.05,
+                    "{mode:?} at {b}"
+                );
             }
             // After the last fix: unchanged.
-            assert_eq!(&s.points[450..], &fwd[450..]);
-            assert_eq!(&s.heading_rad[450..], &heading[450..]);
+            assert_eq!(&s.points[4500..], &fwd[4500..]);
+            assert_eq!(&s.heading_rad[4500..], &heading[4500..]);
         }
         // A rotation about the fix point is what the similarity undoes exactly on the
         // straight stretches (the turn at 30 s lies inside the second stretch, still
         // exact: the error is a similarity of the whole stretch).
         let s = smooth_track(&fwd, &heading, &fixes, SmoothMode::Similarity);
-        assert!(mean_err(&s.points, &truth, 0..450) < 0.05);
+        assert!(mean_err(&s.points, &truth, 0..4500) < 0.05);
         // The heading error is turned back with it.
         assert!(
             (s.heading_rad[10] - (0.3 - 0.08)).abs() < 1e-9,
@@ -318,7 +319,11 @@ mod tests {
     fn no_fix_gives_the_same_track() {
         let truth = truth();
         let fwd = drifting(&truth, &[], 0.05, 1.0);
-        for mode in [SmoothMode::Translate, SmoothMode::Similarity] {
+        for mode in [
+            SmoothMode::Translate,
+            SmoothMode::TranslateSqrt,
+            SmoothMode::Similarity,
+        ] {
             let s = smooth_track(&fwd, &[], &[], mode);
             assert_eq!(s.points, fwd);
             assert!(s.heading_rad.is_empty());
@@ -353,5 +358,18 @@ mod tests {
             a.points[100].y_m
         );
         assert!(a.points.iter().all(|p| p.y_m.is_finite()));
+        // The square-root ramp: a quarter of the way, half the correction.
+        let r = smooth_track(&fwd, &[], &[200], SmoothMode::TranslateSqrt);
+        assert!(
+            (a.points[50].y_m - 0.5).abs() < 0.02,
+            "{}",
+            a.points[50].y_m
+        );
+        assert!(
+            (r.points[50].y_m - 1.0).abs() < 0.02,
+            "{}",
+            r.points[50].y_m
+        );
+        assert_eq!(r.points[200..], fwd[200..]);
     }
 }

@@ -6,6 +6,12 @@
 //!
 //! `cargo run --release -p magloc --example smooth_diag -- FORMAT OUT.csv --survey LOG..
 //! --test LOG.. [--config FILE]`; OUT.csv gets the per-instant rows, stdout a summary.
+//!
+//! Three variants measured beside the library's modes, each with its parameter from the
+//! environment: `err_toward_m` (`SMOOTH_DIAG_BETA`, default 0: the translate track moved
+//! further toward the matches), `err_power_m` (`SMOOTH_DIAG_POWER`, default 1: the
+//! translation with weights `(d / D)^POWER`), `err_chain_m` (`SMOOTH_DIAG_L` metres,
+//! default 0: a least-squares smoother over the fix epochs with noisy fixes).
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
@@ -25,7 +31,7 @@ fn main() -> Result<()> {
     let mut out = std::io::BufWriter::new(std::fs::File::create(&st.out)?);
     writeln!(
         out,
-        "log,t_s,where,since_fix_s,since_fix_m,err_fwd_m,err_translate_m,err_similarity_m,err_toward_m"
+        "log,t_s,where,since_fix_s,since_fix_m,err_fwd_m,err_translate_m,err_similarity_m,err_toward_m,err_power_m,err_chain_m"
     )?;
     let (mut jumps, mut full) = (0.0, 0.0);
     let mut n_stretch = 0usize;
@@ -115,6 +121,31 @@ fn main() -> Result<()> {
             p.x_m += ra[0];
             p.y_m += ra[1];
         }
+        // The translation with weights (d / D)^POWER instead of d / D (the fix's jump
+        // taken as p[b] − p[b − 1]).
+        let power: f64 = std::env::var("SMOOTH_DIAG_POWER")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1.0);
+        let mut powered = t.mm_ins.clone();
+        let mut a = 0usize;
+        for &b in fixes.iter().filter(|&&b| b > 0) {
+            if b <= a {
+                continue;
+            }
+            let jump = [
+                t.mm_ins[b].x_m - t.mm_ins[b - 1].x_m,
+                t.mm_ins[b].y_m - t.mm_ins[b - 1].y_m,
+            ];
+            let len = (cum_f[b - 1] - cum_f[a]).max(1e-9);
+            for k in a..b {
+                let w = ((cum_f[k] - cum_f[a]) / len).powf(power);
+                powered[k].x_m += w * jump[0];
+                powered[k].y_m += w * jump[1];
+            }
+            a = b;
+        }
+        let chain = chain_smooth(&t.mm_ins, fixes, &cum_f);
         for q in run.walk.truth.iter().skip(1) {
             let Some(k) = t.mm_ins.iter().position(|p| p.t_s >= q.t_s) else {
                 continue;
@@ -127,7 +158,7 @@ fn main() -> Result<()> {
             };
             writeln!(
                 out,
-                "{},{:.3},{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.3}",
+                "{},{:.3},{},{:.2},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
                 run.walk.name,
                 q.t_s,
                 if tail { "tail" } else { "stretch" },
@@ -136,7 +167,9 @@ fn main() -> Result<()> {
                 err(&t.mm_ins),
                 err(&tr.points),
                 err(&sim.points),
-                err(&toward)
+                err(&toward),
+                err(&powered),
+                err(&chain)
             )?;
         }
     }
@@ -144,4 +177,95 @@ fn main() -> Result<()> {
         "{n_stretch} stretches, {n_sim} warped by a similarity; fix jumps sum {jumps:.1} m vs the matches' full corrections {full:.1} m"
     );
     Ok(())
+}
+
+/// A smoother over the fix epochs: the smoothed positions `q_i` at the fixes minimise
+/// `Σ |q_i − q_{i−1} − u_i|² / D_i + Σ |q_i − m_i|² / L` (`u_i` the forward stretch's
+/// displacement, `D_i` its length, `m_i` the output after fix `i`, `L` =
+/// `SMOOTH_DIAG_L` metres: the fix's variance over the drift's per metre; the start
+/// fixed), a tridiagonal system per axis; between the fixes the correction is blended
+/// linearly in distance, after the last fix held.
+#[allow(clippy::needless_range_loop)] // index arithmetic over the fixes
+fn chain_smooth(
+    p: &[fusion::metrics::TrackPoint],
+    fixes: &[usize],
+    cum: &[f64],
+) -> Vec<fusion::metrics::TrackPoint> {
+    let l: f64 = std::env::var("SMOOTH_DIAG_L")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.0);
+    let f: Vec<usize> = fixes.iter().copied().filter(|&b| b > 0).collect();
+    let n = f.len();
+    let mut out = p.to_vec();
+    if n == 0 {
+        return out;
+    }
+    let starts: Vec<usize> = std::iter::once(0).chain(f.iter().copied()).collect();
+    let mut q = vec![[0.0f64; 2]; n + 1];
+    q[0] = [p[0].x_m, p[0].y_m];
+    for axis in 0..2 {
+        let get = |k: usize| if axis == 0 { p[k].x_m } else { p[k].y_m };
+        // Stretch i (1..=n): from starts[i-1] to f[i-1] - 1.
+        let a: Vec<f64> = (1..=n)
+            .map(|i| l / (cum[f[i - 1] - 1] - cum[starts[i - 1]]).max(0.1))
+            .collect();
+        let u: Vec<f64> = (1..=n)
+            .map(|i| get(f[i - 1] - 1) - get(starts[i - 1]))
+            .collect();
+        let m: Vec<f64> = (1..=n).map(|i| get(f[i - 1])).collect();
+        // Unknowns q_1..q_n (index j = i - 1).
+        let (mut lo, mut di, mut up, mut rhs) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for j in 0..n {
+            let ai = a[j];
+            let an = if j + 1 < n { a[j + 1] } else { 0.0 };
+            di[j] = ai + an + 1.0;
+            rhs[j] = ai * u[j] - if j + 1 < n { an * u[j + 1] } else { 0.0 } + m[j];
+            if j == 0 {
+                rhs[j] += ai * q[0][axis];
+            } else {
+                lo[j] = -ai;
+            }
+            if j + 1 < n {
+                up[j] = -an;
+            }
+        }
+        // Thomas.
+        for j in 1..n {
+            let w = lo[j] / di[j - 1];
+            di[j] -= w * up[j - 1];
+            rhs[j] -= w * rhs[j - 1];
+        }
+        let mut x = vec![0.0; n];
+        x[n - 1] = rhs[n - 1] / di[n - 1];
+        for j in (0..n - 1).rev() {
+            x[j] = (rhs[j] - up[j] * x[j + 1]) / di[j];
+        }
+        for j in 0..n {
+            q[j + 1][axis] = x[j];
+        }
+    }
+    for i in 1..=n {
+        let (s, b) = (starts[i - 1], f[i - 1]);
+        let c0 = [q[i - 1][0] - p[s].x_m, q[i - 1][1] - p[s].y_m];
+        let c1 = [q[i][0] - p[b - 1].x_m, q[i][1] - p[b - 1].y_m];
+        let len = (cum[b - 1] - cum[s]).max(1e-9);
+        for k in s..b {
+            let w = if b - 1 > s {
+                (cum[k] - cum[s]) / len
+            } else {
+                1.0
+            };
+            out[k].x_m += (1.0 - w) * c0[0] + w * c1[0];
+            out[k].y_m += (1.0 - w) * c0[1] + w * c1[1];
+        }
+    }
+    let last = f[n - 1];
+    let c = [q[n][0] - p[last].x_m, q[n][1] - p[last].y_m];
+    for o in &mut out[last..] {
+        o.x_m += c[0];
+        o.y_m += c[1];
+    }
+    out
 }

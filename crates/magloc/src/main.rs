@@ -113,6 +113,8 @@ impl From<FormatArg> for Format {
 enum SmoothArg {
     /// A translation growing with the distance walked since the last fix.
     Translate,
+    /// A translation growing with the square root of that distance.
+    TranslateSqrt,
     /// A rotation and scale about the last fix (a heading and step-length error),
     /// falling back to the translation on short or closed stretches.
     Similarity,
@@ -122,6 +124,7 @@ impl From<SmoothArg> for fusion::smoother::SmoothMode {
     fn from(a: SmoothArg) -> Self {
         match a {
             SmoothArg::Translate => Self::Translate,
+            SmoothArg::TranslateSqrt => Self::TranslateSqrt,
             SmoothArg::Similarity => Self::Similarity,
         }
     }
@@ -180,9 +183,8 @@ struct LocateArgs {
     /// Write the offline smoothed closed loop (solution `mm_ins_smoothed`) instead of
     /// `mm_ins` (with --all-solutions: besides it), also to --geojson: each stretch
     /// between two accepted fixes warped to end where the later fix put it. It uses later
-    /// fixes, so it is NOT the causal `mm_ins`. `--smooth=similarity` warps by a
-    /// rotation and scale instead of a translation.
-    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    /// fixes, so it is NOT the causal `mm_ins`. MODE as for `eval --smooth`.
+    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<SmoothArg>,
     /// The log to position.
     #[arg(value_name = "LOG")]
@@ -209,9 +211,10 @@ struct DemoArgs {
     /// Also the offline smoothed closed loop `mm_ins_smoothed` (a row `smoothed` in the
     /// table, a solution in the report): each stretch between two accepted fixes warped
     /// to end where the later fix put it. It uses later fixes, so it is NOT the causal
-    /// `mm_ins`. `--smooth=similarity` warps by a rotation and scale instead of a
-    /// translation.
-    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    /// `mm_ins`. MODE: `translate-sqrt` (the default: a translation growing with the
+    /// square root of the distance walked since the last fix), `translate` (linearly),
+    /// `similarity` (a rotation and scale).
+    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<SmoothArg>,
 }
 
@@ -237,9 +240,10 @@ struct EvalArgs {
     /// Also the offline smoothed closed loop `mm_ins_smoothed` (a row `smoothed` in the
     /// table, a solution in the report): each stretch between two accepted fixes warped
     /// to end where the later fix put it. It uses later fixes, so it is NOT the causal
-    /// `mm_ins`. `--smooth=similarity` warps by a rotation and scale instead of a
-    /// translation.
-    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate")]
+    /// `mm_ins`. MODE: `translate-sqrt` (the default: a translation growing with the
+    /// square root of the distance walked since the last fix), `translate` (linearly),
+    /// `similarity` (a rotation and scale).
+    #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<SmoothArg>,
 }
 

@@ -28,7 +28,9 @@ pub struct Trajectory {
     /// Closed-loop heading at each `mm_ins` point, rad.
     pub mm_ins_heading_rad: Vec<f64>,
     /// Indices into `mm_ins` of the epochs at which an accepted closed-loop fix first
-    /// shows (ascending), for the offline [`crate::smoother`].
+    /// shows (ascending; [`crate::NavOutput::matched`]), for the offline
+    /// [`crate::smoother`]. A [`MatchEvent`]'s `t_s` is its newest sequence point's, up to
+    /// 1.5 spacings before the epoch the fix is applied at.
     #[serde(default)]
     pub mm_ins_fix_epochs: Vec<usize>,
     /// Every attempted match.

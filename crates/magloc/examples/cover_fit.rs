@@ -20,7 +20,8 @@
 //! it. The oracle is the best (θ, s) on the truth (mean error at the truth instants).
 //! Knobs (environment): `COVER_SIGMA_M` (1), `COVER_CAP_M` (3), `COVER_CORR_M` (5),
 //! `COVER_STEP_M` (1), `COVER_PRIOR_DEG` (15), `COVER_PRIOR_SCALE` (0.1),
-//! `COVER_SCALE` (1: fit the scale; 0: rotation only).
+//! `COVER_SCALE` (1: fit the scale; 0: rotation only), `COVER_MAX_M` (∞: the fit frozen
+//! after this much track).
 //!
 //! Prints per floor, for all walks and walks ≥ 50 m of truth path, the mean over walks of
 //! the per-walk mean error and its ratio to the INS's; writes one CSV line per walk.
@@ -126,6 +127,8 @@ struct Fit {
     step_m: f64,
     prior_rad: f64,
     prior_scale: f64,
+    /// Track length after which no more points are scored (the fit frozen), metres.
+    max_m: f64,
 }
 
 impl Fit {
@@ -145,6 +148,7 @@ impl Fit {
             step_m: env_f64("COVER_STEP_M", 1.0),
             prior_rad: env_f64("COVER_PRIOR_DEG", 15.0).to_radians(),
             prior_scale: env_f64("COVER_PRIOR_SCALE", 0.1),
+            max_m: env_f64("COVER_MAX_M", f64::INFINITY),
         }
     }
 
@@ -166,6 +170,8 @@ struct Acc {
     n: usize,
     arc_m: f64,
     last: Option<[f64; 2]>,
+    /// The points scored, relative to the start.
+    pts: Vec<[f64; 2]>,
 }
 
 impl Acc {
@@ -175,6 +181,7 @@ impl Acc {
             n: 0,
             arc_m: 0.0,
             last: None,
+            pts: Vec::new(),
         }
     }
 
@@ -182,12 +189,13 @@ impl Acc {
     fn push(&mut self, fit: &Fit, df: &DistField, start: [f64; 2], p: [f64; 2]) {
         if let Some(q) = self.last {
             let d = (p[0] - q[0]).hypot(p[1] - q[1]);
-            if d < fit.step_m {
+            if d < fit.step_m || self.arc_m + d > fit.max_m {
                 return;
             }
             self.arc_m += d;
         }
         self.last = Some(p);
+        self.pts.push(p);
         self.n += 1;
         for k in 0..fit.n() {
             let (th, s) = fit.params(k);
@@ -240,6 +248,9 @@ struct TrackResult {
     inside_run: f64,
     inside_whole: f64,
     inside_oracle: f64,
+    /// Mean capped squared coverage distance of the scored points as run / fitted /
+    /// oracle-transformed, m².
+    cov: [f64; 3],
 }
 
 fn analyse(
@@ -326,6 +337,18 @@ fn analyse(
         inside_run: inside(0.0, 1.0),
         inside_whole: inside(whole_ts.0, whole_ts.1),
         inside_oracle: inside(oracle.1, oracle.2),
+        cov: [(0.0, 1.0), whole_ts, (oracle.1, oracle.2)].map(|(th, s)| {
+            let (c, sn) = (th.cos() * s, th.sin() * s);
+            acc.pts
+                .iter()
+                .map(|p| {
+                    let x = start[0] + c * p[0] - sn * p[1];
+                    let y = start[1] + sn * p[0] + c * p[1];
+                    df.at(x, y).min(fit.cap_m).powi(2)
+                })
+                .sum::<f64>()
+                / acc.pts.len().max(1) as f64
+        }),
     })
 }
 
@@ -335,6 +358,9 @@ struct Row {
     n: usize,
     ins: TrackResult,
     mm: TrackResult,
+    /// Truth polyline (every 0.5 m) on a covered node, fraction; its mean capped squared
+    /// coverage distance, m².
+    truth_cov: (f64, f64),
 }
 
 fn main() -> Result<()> {
@@ -427,6 +453,7 @@ fn main() -> Result<()> {
                     n,
                     ins,
                     mm,
+                    truth_cov: truth_coverage(truth, &df, &fit),
                 });
             }
         }
@@ -434,6 +461,28 @@ fn main() -> Result<()> {
     out.flush()?;
     summary(&rows);
     Ok(())
+}
+
+/// Coverage of the truth polyline sampled every 0.5 m: fraction on a covered node, mean
+/// capped squared distance.
+fn truth_coverage(truth: &[TrackPoint], df: &DistField, fit: &Fit) -> (f64, f64) {
+    let mut d = Vec::new();
+    for w in truth.windows(2) {
+        let len = (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m);
+        let n = (len / 0.5).ceil().max(1.0) as usize;
+        for k in 0..n {
+            let a = k as f64 / n as f64;
+            d.push(df.at(
+                w[0].x_m + a * (w[1].x_m - w[0].x_m),
+                w[0].y_m + a * (w[1].y_m - w[0].y_m),
+            ));
+        }
+    }
+    let n = d.len().max(1) as f64;
+    (
+        d.iter().filter(|&&v| v < 0.5 * df.res).count() as f64 / n,
+        d.iter().map(|v| v.min(fit.cap_m).powi(2)).sum::<f64>() / n,
+    )
 }
 
 /// A per-walk figure of a [`Row`].
@@ -510,6 +559,24 @@ fn summary(rows: &[Row]) {
     println!(
         "fraction of track points on a covered node (walk mean): {}",
         s.join(", ")
+    );
+    let wm = |g: &Col| rows.iter().map(g).sum::<f64>() / rows.len() as f64;
+    println!(
+        "truth on a covered node {:.3}; mean capped sq. coverage distance, m²: truth {:.2}, \
+         INS run / fit / oracle {:.2} / {:.2} / {:.2}, MM/INS {:.2} / {:.2} / {:.2}",
+        wm(&|r| r.truth_cov.0),
+        wm(&|r| r.truth_cov.1),
+        wm(&|r| r.ins.cov[0]),
+        wm(&|r| r.ins.cov[1]),
+        wm(&|r| r.ins.cov[2]),
+        wm(&|r| r.mm.cov[0]),
+        wm(&|r| r.mm.cov[1]),
+        wm(&|r| r.mm.cov[2]),
+    );
+    println!(
+        "walks whose oracle transform scores worse on coverage than the fitted one: INS {:.2}, MM/INS {:.2}",
+        wm(&|r| f64::from(u8::from(r.ins.cov[2] > r.ins.cov[1]))),
+        wm(&|r| f64::from(u8::from(r.mm.cov[2] > r.mm.cov[1]))),
     );
     let mut dth: Vec<f64> = rows
         .iter()

@@ -21,7 +21,8 @@
 //! Knobs (environment): `COVER_SIGMA_M` (1), `COVER_CAP_M` (3), `COVER_CORR_M` (5),
 //! `COVER_STEP_M` (1), `COVER_PRIOR_DEG` (15), `COVER_PRIOR_SCALE` (0.1),
 //! `COVER_SCALE` (1: fit the scale; 0: rotation only), `COVER_MAX_M` (∞: the fit frozen
-//! after this much track).
+//! after this much track), `COVER_GATE` (0: the fit is used only when its score `J` is
+//! this much below the identity's).
 //!
 //! Prints per floor, for all walks and walks ≥ 50 m of truth path, the mean over walks of
 //! the per-walk mean error and its ratio to the INS's; writes one CSV line per walk.
@@ -129,6 +130,8 @@ struct Fit {
     prior_scale: f64,
     /// Track length after which no more points are scored (the fit frozen), metres.
     max_m: f64,
+    /// The fit is used only when it scores this much below the identity.
+    gate: f64,
 }
 
 impl Fit {
@@ -149,6 +152,7 @@ impl Fit {
             prior_rad: env_f64("COVER_PRIOR_DEG", 15.0).to_radians(),
             prior_scale: env_f64("COVER_PRIOR_SCALE", 0.1),
             max_m: env_f64("COVER_MAX_M", f64::INFINITY),
+            gate: env_f64("COVER_GATE", 0.0),
         }
     }
 
@@ -213,14 +217,21 @@ impl Acc {
         }
         let n_eff = (self.arc_m / fit.corr_m).max(0.0);
         let mut best = (f64::INFINITY, 0.0, 1.0);
+        let mut j_identity = f64::INFINITY;
         for k in 0..fit.n() {
             let (th, s) = fit.params(k);
             let j = n_eff / fit.sigma_m.powi(2) * self.sum[k] / self.n as f64
                 + (th / fit.prior_rad).powi(2)
                 + ((s - 1.0) / fit.prior_scale).powi(2);
+            if th.abs() < 1e-9 && (s - 1.0).abs() < 1e-6 {
+                j_identity = j;
+            }
             if j < best.0 {
                 best = (j, th, s);
             }
+        }
+        if j_identity - best.0 < fit.gate {
+            return (0.0, 1.0);
         }
         (best.1, best.2)
     }

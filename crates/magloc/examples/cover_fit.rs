@@ -369,6 +369,8 @@ struct Row {
     n: usize,
     ins: TrackResult,
     mm: TrackResult,
+    /// The truth with the INS's rigid error ([`main`]).
+    rigid: TrackResult,
     /// Truth polyline (every 0.5 m) on a covered node, fraction; its mean capped squared
     /// coverage distance, m².
     truth_cov: (f64, f64),
@@ -434,6 +436,30 @@ fn main() -> Result<()> {
                 ) else {
                     continue;
                 };
+                // The truth itself, turned and scaled by the inverse of the INS's oracle
+                // transform at the INS track's and the truth's instants: a track whose error is all
+                // rigid.
+                let start = [truth[0].x_m, truth[0].y_m];
+                let (th_o, s_o) = ins.oracle_ts;
+                let mut instants: Vec<f64> = tr.ins.iter().map(|p| p.t_s).collect();
+                instants.extend(truth.iter().map(|p| p.t_s));
+                instants.sort_by(f64::total_cmp);
+                instants.dedup();
+                let rigid: Vec<TrackPoint> = instants
+                    .iter()
+                    .filter_map(|&t_s| {
+                        let q = track_position_at(truth, t_s)?;
+                        let q = transform(start, q, -th_o, 1.0 / s_o);
+                        Some(TrackPoint {
+                            t_s,
+                            x_m: q[0],
+                            y_m: q[1],
+                        })
+                    })
+                    .collect();
+                let Some(rigid) = analyse(&rigid, truth, &df, &fit) else {
+                    continue;
+                };
                 let n = truth.len() - 1;
                 let f = |r: &TrackResult| {
                     format!(
@@ -464,6 +490,7 @@ fn main() -> Result<()> {
                     n,
                     ins,
                     mm,
+                    rigid,
                     truth_cov: truth_coverage(truth, &df, &fit),
                 });
             }
@@ -572,6 +599,20 @@ fn summary(rows: &[Row]) {
         s.join(", ")
     );
     let wm = |g: &Col| rows.iter().map(g).sum::<f64>() / rows.len() as f64;
+    for floor in ["F1", "F2"] {
+        let sel: Vec<&Row> = rows.iter().filter(|r| r.floor == floor).collect();
+        let m = |g: &Col| sel.iter().map(|r| g(r)).sum::<f64>() / sel.len() as f64;
+        println!(
+            "{floor}: truth turned / scaled by the INS's rigid error: as made {:.2} m, fit whole {:.2}, causal {:.2}; \
+             on a covered node as made / fit / true {:.3} / {:.3} / {:.3}",
+            m(&|r| r.rigid.run),
+            m(&|r| r.rigid.whole),
+            m(&|r| r.rigid.causal),
+            m(&|r| r.rigid.inside_run),
+            m(&|r| r.rigid.inside_whole),
+            m(&|r| r.rigid.inside_oracle),
+        );
+    }
     println!(
         "truth on a covered node {:.3}; mean capped sq. coverage distance, m²: truth {:.2}, \
          INS run / fit / oracle {:.2} / {:.2} / {:.2}, MM/INS {:.2} / {:.2} / {:.2}",

@@ -24,6 +24,9 @@
 //! after this much track), `COVER_GATE` (0: the fit is used only when its score `J` is
 //! this much below the identity's).
 //!
+//! As a control, the truth itself turned and scaled about its start by the inverse of the
+//! INS's oracle transform (all of its error rigid) is fitted the same way.
+//!
 //! Prints per floor, for all walks and walks ≥ 50 m of truth path, the mean over walks of
 //! the per-walk mean error and its ratio to the INS's; writes one CSV line per walk.
 

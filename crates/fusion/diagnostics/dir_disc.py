@@ -113,3 +113,69 @@ for name, pat in SETS:
         vals.append(f"cand - filt {auc(dg, db):.2f}")
         out.append(f"{flt}: " + ", ".join(vals))
     print(f"  {name}: " + "; ".join(out))
+
+
+def wrap_deg(x):
+    return (x + 180.0) % 360.0 - 180.0
+
+
+def with_offsets(rs):
+    """Adds to each row `walk_off`: the circular mean of `filt_mean` (the window's mean
+    direction residual where the filter has it) over the walk's earlier attempts, a
+    causal estimate of the walk's offset (phone yaw, residual hard iron); NaN at first."""
+    by_walk = {}
+    for r in rs:
+        by_walk.setdefault(r["log"], []).append(r)
+    for ws in by_walk.values():
+        ws.sort(key=lambda r: fl(r, "t_s"))
+        s = c = 0.0
+        for r in ws:
+            r["walk_off"] = math.degrees(math.atan2(s, c)) if s or c else math.nan
+            m = fl(r, "filt_mean")
+            if not math.isnan(m):
+                s += math.sin(math.radians(m))
+                c += math.cos(math.radians(m))
+    return rs
+
+
+print(
+    "\n# Fit refusals with an offset removed: p25 / p50 / p75 good | bad, AUC; oracle columns"
+    "\n# (truth known): cand_omed (per-point, window's own mean at the truth removed),"
+    "\n# ideal_med (no measurement noise), |cand_mean - truth_mean|; causal: |cand_mean - walk_off|"
+)
+for name, pat in SETS:
+    rs = with_offsets(rows(pat))
+    fit = [r for r in rs if r["accepted"] == "0" and r["reason"] in FIT and fl(r, "cand_n") > 0]
+    for flt, fsel in [("all", lambda r: True), ("sharp", sharp)]:
+        sub = [r for r in fit if fsel(r)]
+        good = [r for r in sub if fl(r, "cand_err") < 1.5]
+        bad = [r for r in sub if fl(r, "cand_err") > 3.0]
+        feats = {
+            "cand_med": lambda r: fl(r, "cand_med"),
+            "cand_omed": lambda r: fl(r, "cand_omed"),
+            "ideal_med": lambda r: fl(r, "ideal_med"),
+            "|mean-truth|": lambda r: abs(wrap_deg(fl(r, "cand_mean") - fl(r, "truth_mean"))),
+            "|mean-walk|": lambda r: abs(wrap_deg(fl(r, "cand_mean") - r["walk_off"])),
+        }
+        print(f"  {name} {flt} (good {len(good)} / bad {len(bad)}):")
+        for k, fn in feats.items():
+            g = [fn(r) for r in good]
+            b = [fn(r) for r in bad]
+            pg = "/".join(f"{q(g, p):.1f}" for p in (0.25, 0.5, 0.75))
+            pb = "/".join(f"{q(b, p):.1f}" for p in (0.25, 0.5, 0.75))
+            print(f"    {k:13s} {pg} | {pb}  AUC {auc(g, b):.2f}")
+
+print("\n# Fit refusals kept by the causal |cand_mean - walk_off| <= T and cand_cov >= 0.8: good / bad")
+for name, pat in SETS:
+    rs = with_offsets(rows(pat))
+    fit = [r for r in rs if r["accepted"] == "0" and r["reason"] in FIT and fl(r, "cand_n") > 0]
+    for flt, fsel in [("all", lambda r: True), ("sharp", sharp)]:
+        sub = [r for r in fit if fsel(r) and fl(r, "cand_cov") >= 0.8]
+        good = [r for r in sub if fl(r, "cand_err") < 1.5]
+        bad = [r for r in sub if fl(r, "cand_err") > 3.0]
+        cells = []
+        for t in (2, 3, 5, 8):
+            g = sum(1 for r in good if abs(wrap_deg(fl(r, "cand_mean") - r["walk_off"])) <= t)
+            b = sum(1 for r in bad if abs(wrap_deg(fl(r, "cand_mean") - r["walk_off"])) <= t)
+            cells.append(f"<= {t}: {g} / {b}")
+        print(f"  {name} {flt} ({len(good)} / {len(bad)}): " + "; ".join(cells))

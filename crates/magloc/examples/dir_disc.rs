@@ -17,6 +17,12 @@
 //! - `truth_*`: at the truth positions, the field turned by the window's best rotation
 //!   onto the truth (what a right candidate could at best show).
 //!
+//! Two oracle columns (the truth known): `cand_omed`, the candidate's median |d| less
+//! the window's own mean d at the truth (`truth_mean`: what a perfect per-window debias
+//! would leave), and `ideal_med`, the candidate's residual without measurement noise
+//! (the map's direction at the truth against the map's at the placed points, with the
+//! candidate's turn against the window's rotation to the truth).
+//!
 //! Each gives `n` (points on the direction map), `cov` (their share), `med` (median
 //! |d|, °), `wmean` (mean |d| weighted by the map's strength, °), `mean` (the
 //! strength-weighted circular mean of d, °) and `spread` (median |d − mean|, °).
@@ -143,6 +149,50 @@ fn stats(dir: &MagMap, pts: &[[f64; 2]], fields: &[Option<[f64; 2]>]) -> Stats {
     }
 }
 
+/// The median |d − `offset_deg`| (°) of the fields `fields` at `pts` on `dir`: the
+/// residual with the window's own mean at the truth removed (an oracle debias).
+fn debiased_median(
+    dir: &MagMap,
+    pts: &[[f64; 2]],
+    fields: &[Option<[f64; 2]>],
+    offset_deg: f64,
+) -> f64 {
+    let off = offset_deg.to_radians();
+    let mut d: Vec<f64> = pts
+        .iter()
+        .zip(fields)
+        .filter_map(|(p, f)| {
+            let (m, _, _) = map_direction(dir, p[0], p[1])?;
+            let e = direction_error_rad((*f)?, m)? - off;
+            Some(e.sin().atan2(e.cos()).abs())
+        })
+        .collect();
+    median(&mut d).to_degrees()
+}
+
+/// The noise-free residual of a placement: the median over the points of
+/// |θ_map(truth) − θ_map(placed) + `dphi_rad` − `a_truth_rad`| (°), what the candidate's
+/// residual would be if the measured field were the map's at the truth turned by the
+/// window's rotation to the truth.
+fn ideal_median(
+    dir: &MagMap,
+    placed: &[[f64; 2]],
+    truth: &[[f64; 2]],
+    dphi_rad: f64,
+    a_truth_rad: f64,
+) -> f64 {
+    let angle = |p: &[f64; 2]| map_direction(dir, p[0], p[1]).map(|(m, _, _)| m[1].atan2(m[0]));
+    let mut d: Vec<f64> = placed
+        .iter()
+        .zip(truth)
+        .filter_map(|(p, t)| {
+            let e = angle(t)? - angle(p)? + dphi_rad - a_truth_rad;
+            Some(e.sin().atan2(e.cos()).abs())
+        })
+        .collect();
+    median(&mut d).to_degrees()
+}
+
 /// The least-squares rotation of `pts` onto `truth` (about their means), rad.
 fn rotation_to(pts: &[[f64; 2]], truth: &[[f64; 2]]) -> f64 {
     let n = pts.len() as f64;
@@ -188,7 +238,7 @@ fn main() -> Result<()> {
     };
     writeln!(
         f,
-        "log,t_s,accepted,reason,expl,sigma_m,cand_err,turn_deg,{},{},{}",
+        "log,t_s,accepted,reason,expl,sigma_m,cand_err,turn_deg,{},{},{},cand_omed,ideal_med",
         cols("cand"),
         cols("filt"),
         cols("truth")
@@ -270,14 +320,17 @@ fn main() -> Result<()> {
                         .iter()
                         .map(|w| track_position_at(&walk.truth, w.0))
                         .collect();
-                    let tr = match truth {
+                    let (tr, omed, ideal) = match truth {
                         Some(tp) if raw.len() >= 2 => {
                             let a = rotation_to(&raw, &tp);
                             let t_turned: Vec<Option<[f64; 2]>> =
                                 fields.iter().map(|v| v.map(|v| rotate(v, a))).collect();
-                            stats(dir, &tp, &t_turned)
+                            let tr = stats(dir, &tp, &t_turned);
+                            let omed = debiased_median(dir, &placed, &turned, tr.mean);
+                            let ideal = ideal_median(dir, &placed, &tp, dphi, a);
+                            (tr, omed, ideal)
                         }
-                        _ => Stats::nan(),
+                        _ => (Stats::nan(), f64::NAN, f64::NAN),
                     };
                     let sigma = m.position_covariance_m2[(0, 0)]
                         .max(m.position_covariance_m2[(1, 1)])
@@ -288,7 +341,7 @@ fn main() -> Result<()> {
                     };
                     writeln!(
                         f,
-                        "{},{:.2},{},{},{:.3},{:.3},{:.2},{:.2},{},{},{}",
+                        "{},{:.2},{},{},{:.3},{:.3},{:.2},{:.2},{},{},{},{:.2},{:.2}",
                         walk.name,
                         event.t_s,
                         event.accepted as u8,
@@ -299,7 +352,9 @@ fn main() -> Result<()> {
                         dphi.to_degrees(),
                         cand.row(),
                         filt.row(),
-                        tr.row()
+                        tr.row(),
+                        omed,
+                        ideal
                     )?;
                 }
             }

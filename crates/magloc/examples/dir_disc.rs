@@ -21,7 +21,7 @@
 //! the window's own mean d at the truth (`truth_mean`: what a perfect per-window debias
 //! would leave), and `ideal_med`, the candidate's residual without measurement noise
 //! (the map's direction at the truth against the map's at the placed points, with the
-//! candidate's turn against the window's rotation to the truth).
+//! candidate's turn against the window's rotation to the truth, `truth_turn_deg`).
 //!
 //! Each gives `n` (points on the direction map), `cov` (their share), `med` (median
 //! |d|, °), `wmean` (mean |d| weighted by the map's strength, °), `mean` (the
@@ -238,7 +238,7 @@ fn main() -> Result<()> {
     };
     writeln!(
         f,
-        "log,t_s,accepted,reason,expl,sigma_m,cand_err,turn_deg,{},{},{},cand_omed,ideal_med",
+        "log,t_s,accepted,reason,expl,sigma_m,cand_err,turn_deg,{},{},{},cand_omed,ideal_med,truth_turn_deg",
         cols("cand"),
         cols("filt"),
         cols("truth")
@@ -320,7 +320,7 @@ fn main() -> Result<()> {
                         .iter()
                         .map(|w| track_position_at(&walk.truth, w.0))
                         .collect();
-                    let (tr, omed, ideal) = match truth {
+                    let (tr, omed, ideal, a_truth) = match truth {
                         Some(tp) if raw.len() >= 2 => {
                             let a = rotation_to(&raw, &tp);
                             let t_turned: Vec<Option<[f64; 2]>> =
@@ -328,9 +328,9 @@ fn main() -> Result<()> {
                             let tr = stats(dir, &tp, &t_turned);
                             let omed = debiased_median(dir, &placed, &turned, tr.mean);
                             let ideal = ideal_median(dir, &placed, &tp, dphi, a);
-                            (tr, omed, ideal)
+                            (tr, omed, ideal, a)
                         }
-                        _ => (Stats::nan(), f64::NAN, f64::NAN),
+                        _ => (Stats::nan(), f64::NAN, f64::NAN, f64::NAN),
                     };
                     let sigma = m.position_covariance_m2[(0, 0)]
                         .max(m.position_covariance_m2[(1, 1)])
@@ -341,7 +341,7 @@ fn main() -> Result<()> {
                     };
                     writeln!(
                         f,
-                        "{},{:.2},{},{},{:.3},{:.3},{:.2},{:.2},{},{},{},{:.2},{:.2}",
+                        "{},{:.2},{},{},{:.3},{:.3},{:.2},{:.2},{},{},{},{:.2},{:.2},{:.2}",
                         walk.name,
                         event.t_s,
                         event.accepted as u8,
@@ -354,7 +354,8 @@ fn main() -> Result<()> {
                         filt.row(),
                         tr.row(),
                         omed,
-                        ideal
+                        ideal,
+                        a_truth.to_degrees()
                     )?;
                 }
             }

@@ -131,6 +131,26 @@ pub struct DirectionTrack {
     pub corrections: Vec<(f64, f64)>,
 }
 
+/// The survey PDR's heading corrections on one walk: per interpolated segment whose PDR
+/// displacement is at least 1 m and within 2× of its chord, `(start s, end s, rotation
+/// rad)` taking the PDR displacement onto the marks' direction
+/// ([`crate::survey::SegmentShape::rotation_rad`]), unwrapped along the walk.
+pub fn segment_rotations(report: &SurveyReport) -> Vec<(f64, f64, f64)> {
+    let mut rot: Vec<(f64, f64, f64)> = Vec::new();
+    for s in &report.segments {
+        let ratio = s.pdr_displacement_m / s.chord_m;
+        if s.pdr_displacement_m < 1.0 || !(0.5..=2.0).contains(&ratio) {
+            continue;
+        }
+        let r = match rot.last() {
+            Some(p) => p.2 + wrap_angle(s.rotation_rad - p.2),
+            None => s.rotation_rad,
+        };
+        rot.push((s.t_s, s.t_s + s.duration_s, r));
+    }
+    rot
+}
+
 /// The truth-corrected world-frame horizontal field `[b_E, b_N]` at the placed samples
 /// of one survey walk: `points` and `report` from [`crate::survey::survey_points`] on
 /// the same `imu`, `mag`, `marks` and `pdr_config`. Samples without a heading correction
@@ -144,19 +164,7 @@ pub fn direction_points(
     report: &SurveyReport,
     pdr_config: &PdrConfig,
 ) -> Result<DirectionTrack, FusionError> {
-    // Segment rotations, unwrapped along the walk: (start, end, rotation).
-    let mut rot: Vec<(f64, f64, f64)> = Vec::new();
-    for s in &report.segments {
-        let ratio = s.pdr_displacement_m / s.chord_m;
-        if s.pdr_displacement_m < 1.0 || !(0.5..=2.0).contains(&ratio) {
-            continue;
-        }
-        let r = match rot.last() {
-            Some(p) => p.2 + wrap_angle(s.rotation_rad - p.2),
-            None => s.rotation_rad,
-        };
-        rot.push((s.t_s, s.t_s + s.duration_s, r));
-    }
+    let rot = segment_rotations(report);
     let (Some(init), false) = (survey_start(marks), rot.is_empty()) else {
         return Ok(DirectionTrack::default());
     };

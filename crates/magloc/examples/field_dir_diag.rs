@@ -128,20 +128,8 @@ fn directions(
     else {
         return Ok(Vec::new());
     };
-    // Segment rotations, unwrapped along the walk; only segments whose PDR displacement
-    // is long enough and agrees with the chord within 2x.
-    let mut rot: Vec<(f64, f64, f64)> = Vec::new();
-    for s in &report.segments {
-        let ratio = s.pdr_displacement_m / s.chord_m;
-        if s.pdr_displacement_m < 1.0 || !(0.5..=2.0).contains(&ratio) {
-            continue;
-        }
-        let r = match rot.last() {
-            Some(p) => p.2 + wrap_angle(s.rotation_rad - p.2),
-            None => s.rotation_rad,
-        };
-        rot.push((s.t_s, s.t_s + s.duration_s, r));
-    }
+    // Segment rotations, unwrapped along the walk.
+    let rot = fusion::field_heading::segment_rotations(&report);
     // The same PDR run again for the attitude at every magnetometer sample.
     let Some(init) = fusion::survey::survey_start(&marks) else {
         return Ok(Vec::new());

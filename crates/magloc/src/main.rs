@@ -532,6 +532,14 @@ fn locate(a: LocateArgs) -> Result<()> {
     };
     let mut nav_cfg = config.navigator.clone();
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
+    if nav_cfg.integration.field_heading.enabled() {
+        eprintln!(
+            "magloc: warning: {}: a map file holds no map of the field's direction, so \
+             navigator.integration.field_heading has nothing to observe in `locate` (`eval` \
+             builds it from the survey walks)",
+            a.map.display()
+        );
+    }
     // With --init the walk starts with the log; else at its first waypoint.
     let start_s = match (&a.init, walk.truth.first()) {
         (None, Some(p)) => p.t_s,

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{cli, eval, map_build, synthetic_calibration_dir, synthetic_walks};
+use common::{cli, eval, locate, map_build, synthetic_calibration_dir, synthetic_walks};
 use magloc::dataset::{load_walk, MagCalibrations};
 use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
 use magloc::progress::Progress;
@@ -230,4 +230,43 @@ fn config_json(file: &std::path::Path) -> PipelineConfig {
         .without_quiet()
         .ok();
     serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn locate_warns_that_a_map_file_has_no_direction_map_for_field_heading() {
+    let (survey, test) = synthetic_walks("A", 3, 1);
+    let calibration = synthetic_calibration_dir();
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("a.magmap");
+    map_build("csv", &map)
+        .opt("--calibration", &calibration)
+        .args(&survey)
+        .ok();
+    let config = dir.path().join("fh.json");
+    std::fs::write(
+        &config,
+        r#"{"navigator":{"integration":{"field_heading":{"sigma_deg":10}}}}"#,
+    )
+    .unwrap();
+    let run = |with_option: bool| {
+        let out = dir.path().join("track.csv");
+        let mut c = locate("csv", &map, &out).opt("--calibration", &calibration);
+        if with_option {
+            c = c.opt("--config", &config);
+        }
+        let o = c.arg(&test[0]).ok();
+        (
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            std::fs::read_to_string(&out).unwrap(),
+        )
+    };
+    let (plain_err, plain_track) = run(false);
+    let (fh_err, fh_track) = run(true);
+    assert!(!plain_err.contains("field_heading"), "{plain_err}");
+    assert!(
+        fh_err.contains("no map of the field's direction"),
+        "{fh_err}"
+    );
+    // Nothing to observe: the track is the plain run's.
+    assert_eq!(plain_track, fh_track);
 }

@@ -797,18 +797,23 @@ fn write_plots(
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     for r in runs {
         let t = &r.trajectory;
+        // The offline smoothed closed loop (`--smooth`) is drawn when it was run.
+        let smoothed = r.smoothed.as_ref().map(|s| &s.track.points);
         let series: Vec<plot::Series> = [
-            ("truth", plot::TRUTH, &r.walk.truth, true),
-            ("INS", plot::INS, &t.ins, r.open_loop),
-            ("MM", plot::MM, &t.mm, r.open_loop),
-            ("MM/INS", plot::MM_INS, &t.mm_ins, true),
+            ("truth", plot::TRUTH, Some(&r.walk.truth), true),
+            ("INS", plot::INS, Some(&t.ins), r.open_loop),
+            ("MM", plot::MM, Some(&t.mm), r.open_loop),
+            ("MM/INS", plot::MM_INS, Some(&t.mm_ins), true),
+            ("MM/INS smoothed", plot::MM_INS_SMOOTHED, smoothed, true),
         ]
         .into_iter()
         .filter(|s| s.3)
-        .map(|(label, color, points, _)| plot::Series {
-            label,
-            color,
-            points,
+        .filter_map(|(label, color, points, _)| {
+            points.map(|points| plot::Series {
+                label,
+                color,
+                points,
+            })
         })
         .collect();
         let stem = Path::new(&r.walk.name)
@@ -823,15 +828,26 @@ fn write_plots(
         )?;
     }
     let mut pooled = fusion::RunErrors::default();
+    let mut pooled_smoothed: Vec<f64> = Vec::new();
     for r in runs {
         pooled.extend(&r.errors);
+        if let Some(s) = &r.smoothed {
+            pooled_smoothed.extend_from_slice(&s.errors_m);
+        }
     }
-    // Solutions that were not run (`open_loop` off) have no curve.
+    // Solutions that were not run (`open_loop` off, no `--smooth`) have no curve.
     let open_loop = runs.iter().all(|r| r.open_loop);
+    let smoothed = !runs.is_empty() && runs.iter().all(|r| r.smoothed.is_some());
     let curves: Vec<_> = [
         ("INS", plot::INS, &pooled.ins_m, open_loop),
         ("MM", plot::MM, &pooled.mm_m, open_loop),
         ("MM/INS", plot::MM_INS, &pooled.mm_ins_m, true),
+        (
+            "MM/INS smoothed",
+            plot::MM_INS_SMOOTHED,
+            &pooled_smoothed,
+            smoothed,
+        ),
     ]
     .into_iter()
     .filter(|c| c.3)

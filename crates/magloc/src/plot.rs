@@ -28,6 +28,8 @@ pub const INS: &str = "#1f77b4";
 pub const MM: &str = "#17becf";
 /// MM/INS colour.
 pub const MM_INS: &str = "#111111";
+/// Colour of the offline smoothed closed loop (`mm_ins_smoothed`, `--smooth`).
+pub const MM_INS_SMOOTHED: &str = "#2ca02c";
 
 /// Largest raster side for heat maps, pixels.
 const MAX_RASTER: usize = 1600;

@@ -123,3 +123,35 @@ fn locate_smooth_writes_the_smoothed_track() {
     assert_eq!(rows(&all, "mm_ins").len(), p.len());
     assert_eq!(rows(&all, "mm_ins_smoothed").len(), p.len());
 }
+
+#[test]
+fn eval_plots_draw_the_smoothed_track_only_with_smooth() {
+    let (survey, test) = synthetic_walks("A", 3, 1);
+    let calibration = synthetic_calibration_dir();
+    let dir = tempfile::tempdir().unwrap();
+    let svgs = |plots: &std::path::Path, smooth: bool| -> String {
+        let mut c = eval("csv")
+            .opt("--calibration", &calibration)
+            .opt("--plots", plots)
+            .opts("--survey", &survey)
+            .opts("--test", &test);
+        if smooth {
+            c = c.arg("--smooth");
+        }
+        c.ok();
+        let mut all = String::new();
+        for e in std::fs::read_dir(plots).unwrap() {
+            all += &std::fs::read_to_string(e.unwrap().path()).unwrap();
+        }
+        all
+    };
+    let plain = svgs(&dir.path().join("plain"), false);
+    let smooth = svgs(&dir.path().join("smooth"), true);
+    assert!(plain.contains("MM/INS") && !plain.contains("MM/INS smoothed"));
+    // The walk's track and the CEP curve.
+    assert!(
+        smooth.matches("MM/INS smoothed").count() >= 2,
+        "{}",
+        smooth.len()
+    );
+}

@@ -61,6 +61,7 @@
 //! the gate recovery's inflation, the output offset, step-length scaling) have no
 //! transition to run backward. This warp needs the output track and the fix epochs only.
 
+use ins_pdr::attitude::wrap_angle;
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::TrackPoint;
@@ -148,7 +149,7 @@ fn warp_stretch(points: &[TrackPoint], a: usize, b: usize, mode: SmoothMode, out
                 s.x_m = c[0] + q[0] * d[0] - q[1] * d[1];
                 s.y_m = c[1] + q[1] * d[0] + q[0] * d[1];
                 if let Some(h) = out.heading_rad.get_mut(a + k) {
-                    *h = wrap_pi(*h + turn_rad);
+                    *h = wrap_angle(*h + turn_rad);
                 }
             }
             return;
@@ -206,15 +207,6 @@ fn similarity(
 
 fn dist(p: [f64; 2], q: [f64; 2]) -> f64 {
     (p[0] - q[0]).hypot(p[1] - q[1])
-}
-
-fn wrap_pi(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w.is_finite() {
-        w
-    } else {
-        a
-    }
 }
 
 #[cfg(test)]

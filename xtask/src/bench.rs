@@ -41,6 +41,11 @@ pub struct BenchArgs {
     /// Buildings of the sweep.
     #[arg(long, value_delimiter = ',', default_value = "A,B")]
     sweep_buildings: Vec<String>,
+    /// Further PF seeds (`baselines.pf.seed`) run at 1000 particles on every synthetic
+    /// building beside the default seed, for the PF's spread against the deterministic
+    /// MM/INS; `--pf-seeds none` for none.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5")]
+    pf_seeds: Vec<String>,
     /// `integration.tracking_after_accepted` of the tracking variant (the paper's matcher
     /// after this many accepted matches in a row), run on every synthetic building beside
     /// the defaults; 0 = no variant.
@@ -371,6 +376,16 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
             );
         }
     }
+    let seeds: Vec<u64> = args
+        .pf_seeds
+        .iter()
+        .filter(|x| *x != "none")
+        .map(|x| {
+            x.parse()
+                .with_context(|| format!("--pf-seeds: {x:?} is not a seed"))
+        })
+        .collect::<Result<_>>()?;
+    let seed_rows = pf_seed_rows(&magloc, root, &work, &pf1000, &seeds)?;
     let mut md = String::from("## baselines and bench\n\n");
     md += &format!(
         "Figures below: `cargo xtask bench` with `magloc` built from {commit}. The section \
@@ -411,6 +426,20 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
     md += "| building | particles | PF mean m | PF RMS m | PF p75 m | MM/INS RMS m | PF s | MM/INS s | PF / MM/INS |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";
     md += &sweep_rows;
+    if !seed_rows.is_empty() {
+        let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+        md += &format!(
+            "\nThe PF's seed (`magloc demo --baselines --buildings X --config seedN.json` with \
+             `{{\"baselines\": {{\"pf\": {{\"seed\": N}}}}}}`, 1000 particles; the default seed \
+             (`magloc config`: `baselines.pf.seed`) is the main table's): PF RMS m per seed \
+             (the default, then {}), their mean and range, against MM/INS (deterministic); \
+             `PF better` = seeds whose RMS is below MM/INS's.\n\n",
+            list.join(", ")
+        );
+        md += "| building | PF RMS m, default seed | PF RMS m, other seeds | PF mean m | PF min-max m | MM/INS RMS m | PF better |\n";
+        md += "|---|---|---|---|---|---|---|\n";
+        md += &seed_rows;
+    }
     for n in &notes {
         md += &format!("\n{n}\n");
     }
@@ -420,6 +449,55 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
         eprintln!("bench: docs/results.md updated");
     }
     Ok(())
+}
+
+/// The PF-seed table's rows: per building of `runs` (the default seed's demo reports),
+/// the PF at each of `seeds` against MM/INS.
+fn pf_seed_rows(
+    magloc: &Path,
+    root: &Path,
+    work: &Path,
+    runs: &[(String, Value)],
+    seeds: &[u64],
+) -> Result<String> {
+    let mut rows = String::new();
+    if seeds.is_empty() {
+        return Ok(rows);
+    }
+    for (b, r) in runs {
+        let mut rms = vec![num(&r["summary"]["pf"]["rms_m"])];
+        for &seed in seeds {
+            eprintln!("bench: building {b}, PF seed {seed}");
+            let cfg = work.join(format!("seed{seed}.json"));
+            std::fs::write(
+                &cfg,
+                format!("{{\"baselines\": {{\"pf\": {{\"seed\": {seed}}}}}}}"),
+            )
+            .with_context(|| format!("{}: cannot write", cfg.display()))?;
+            let s = demo(magloc, root, work, b, Some(&cfg))?;
+            rms.push(num(&s["summary"]["pf"]["rms_m"]));
+        }
+        let mm_ins = num(&r["summary"]["mm_ins"]["rms_m"]);
+        let mean = rms.iter().sum::<f64>() / rms.len() as f64;
+        let (lo, hi) = rms
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+                (l.min(x), h.max(x))
+            });
+        let others: Vec<String> = rms[1..].iter().map(|&x| cell(x, 3)).collect();
+        rows += &format!(
+            "| {b} | {} | {} | {} | {}-{} | {} | {} of {} |\n",
+            cell(rms[0], 3),
+            others.join(" / "),
+            cell(mean, 3),
+            cell(lo, 3),
+            cell(hi, 3),
+            cell(mm_ins, 3),
+            rms.iter().filter(|&&x| x < mm_ins).count(),
+            rms.len()
+        );
+    }
+    Ok(rows)
 }
 
 /// Replaces the `## baselines and bench` section of `path` (up to the next `## ` heading)

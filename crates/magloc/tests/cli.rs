@@ -3,7 +3,9 @@
 
 mod common;
 
-use common::{cli, eval, locate, map_build, synthetic_calibration_dir, synthetic_walks};
+use common::{
+    cli, eval, locate, map_build, map_file_a, synthetic_calibration_dir, synthetic_walks,
+};
 use magloc::dataset::{load_walk, MagCalibrations};
 use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
 use magloc::progress::Progress;
@@ -234,14 +236,9 @@ fn config_json(file: &std::path::Path) -> PipelineConfig {
 
 #[test]
 fn locate_warns_that_a_map_file_has_no_direction_map_for_field_heading() {
-    let (survey, test) = synthetic_walks("A", 3, 1);
     let calibration = synthetic_calibration_dir();
     let dir = tempfile::tempdir().unwrap();
-    let map = dir.path().join("a.magmap");
-    map_build("csv", &map)
-        .opt("--calibration", &calibration)
-        .args(&survey)
-        .ok();
+    let (map, test) = map_file_a(dir.path());
     let config = dir.path().join("fh.json");
     std::fs::write(
         &config,
@@ -254,7 +251,7 @@ fn locate_warns_that_a_map_file_has_no_direction_map_for_field_heading() {
         if with_option {
             c = c.opt("--config", &config);
         }
-        let o = c.arg(&test[0]).ok();
+        let o = c.arg(&test).ok();
         (
             String::from_utf8_lossy(&o.stderr).into_owned(),
             std::fs::read_to_string(&out).unwrap(),

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{eval, locate, map_build, synthetic_calibration_dir, synthetic_walks};
+use common::{eval, locate, map_file_a, synthetic_calibration_dir, synthetic_walks};
 use serde_json::Value;
 
 fn keys(v: &Value) -> Vec<String> {
@@ -78,14 +78,9 @@ fn eval_smooth_adds_the_solution_and_changes_nothing_else() {
 
 #[test]
 fn locate_smooth_writes_the_smoothed_track() {
-    let (survey, test) = synthetic_walks("A", 3, 1);
     let calibration = synthetic_calibration_dir();
     let dir = tempfile::tempdir().unwrap();
-    let map = dir.path().join("a.magmap");
-    map_build("csv", &map)
-        .opt("--calibration", &calibration)
-        .args(&survey)
-        .ok();
+    let (map, test) = map_file_a(dir.path());
     let read = |smooth: Option<&str>, all: bool| {
         let out = dir.path().join("track.csv");
         let mut c = locate("csv", &map, &out).opt("--calibration", &calibration);
@@ -95,7 +90,7 @@ fn locate_smooth_writes_the_smoothed_track() {
         if all {
             c = c.arg("--all-solutions");
         }
-        c.arg(&test[0]).ok();
+        c.arg(&test).ok();
         std::fs::read_to_string(&out).unwrap()
     };
     let rows = |text: &str, solution: &str| -> Vec<Vec<String>> {

@@ -59,6 +59,18 @@ pub fn synthetic_walks(
     (survey, test)
 }
 
+/// `magloc map build` of synthetic building A's first three survey walks into
+/// `dir/a.magmap`: the map file and the building's first test walk.
+pub fn map_file_a(dir: &Path) -> (PathBuf, PathBuf) {
+    let (survey, test) = synthetic_walks("A", 3, 1);
+    let map = dir.join("a.magmap");
+    map_build("csv", &map)
+        .opt("--calibration", synthetic_calibration_dir())
+        .args(&survey)
+        .ok();
+    (map, test[0].clone())
+}
+
 /// A `magloc` command line, built option by option and run with `--quiet` (unless
 /// [`Cli::without_quiet`]).
 #[derive(Clone, Debug)]

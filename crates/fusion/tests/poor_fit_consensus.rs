@@ -8,23 +8,12 @@
 mod common;
 
 use fusion::{IntegrationConfig, Solution};
-use mm_gn::RejectReason;
 
 #[test]
 fn agreeing_poor_fit_rematches_are_used_only_with_the_option() {
-    let base = IntegrationConfig {
-        // The vote over refused candidates (on by default) would find the walker too.
-        refused_vote_matches: 0,
-        coverage_sigma: 0.0,
-        axis_hold_sigma_deg: 0.0,
-        ..IntegrationConfig::default()
-    };
+    let base = common::strict_square_base();
     let (off, err_off) = common::strict_square_walk(base);
-    let poor = off
-        .events()
-        .iter()
-        .filter(|e| e.solution == Solution::MmIns && e.reject == Some(RejectReason::PoorFit))
-        .count();
+    let poor = common::closed_poor_fits(&off);
     let (on, err_on) = common::strict_square_walk(IntegrationConfig {
         poor_fit_consensus: 3,
         poor_fit_min_explained: 0.7,

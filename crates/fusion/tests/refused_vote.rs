@@ -9,22 +9,12 @@
 mod common;
 
 use fusion::{IntegrationConfig, Solution};
-use mm_gn::RejectReason;
 
 #[test]
 fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
-    let base = IntegrationConfig {
-        refused_vote_matches: 0,
-        coverage_sigma: 0.0,
-        axis_hold_sigma_deg: 0.0,
-        ..IntegrationConfig::default()
-    };
+    let base = common::strict_square_base();
     let (off, err_off) = common::strict_square_walk(base);
-    let poor = off
-        .events()
-        .iter()
-        .filter(|e| e.solution == Solution::MmIns && e.reject == Some(RejectReason::PoorFit))
-        .count();
+    let poor = common::closed_poor_fits(&off);
     assert!(poor > 10, "{poor} poor fits");
     assert_eq!(common::closed_accepted(&off), 0);
     assert_eq!(off.refused_vote_fixes(), 0);

@@ -311,6 +311,28 @@ pub fn strict_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
     (nav, (end[0] - q[0]).hypot(end[1] - q[1]))
 }
 
+/// The closed loop of [`strict_square_walk`]'s tests before their aid: the vote over
+/// refused candidates (on by default; it would find the walker too), the walkable-area
+/// constraint and the heading hold off.
+pub fn strict_square_base() -> IntegrationConfig {
+    IntegrationConfig {
+        refused_vote_matches: 0,
+        coverage_sigma: 0.0,
+        axis_hold_sigma_deg: 0.0,
+        ..IntegrationConfig::default()
+    }
+}
+
+/// The closed-loop attempts of `nav` the matcher refused as `PoorFit`.
+pub fn closed_poor_fits(nav: &Navigator) -> usize {
+    nav.events()
+        .iter()
+        .filter(|e| {
+            e.solution == fusion::Solution::MmIns && e.reject == Some(mm_gn::RejectReason::PoorFit)
+        })
+        .count()
+}
+
 /// The closed-loop attempts `nav` accepted.
 pub fn closed_accepted(nav: &Navigator) -> usize {
     nav.events()

@@ -2170,8 +2170,7 @@ impl Navigator {
             return None;
         }
         // A sharp candidate that needs little turn: cheap checks before the contrast.
-        let c = m.position_covariance_m2;
-        let sigma_m = c[(0, 0)].max(c[(1, 1)]).sqrt();
+        let sigma_m = m.axis_sigma_max_m();
         if !(m.xi[2].abs().to_degrees() <= ic.refused_vote_max_turn_deg
             && sigma_m <= ic.refused_vote_max_sigma_m)
         {

@@ -26,7 +26,7 @@ mod survey_test;
 use survey_test::{survey_test, SurveyTest};
 #[path = "common/attempts.rs"]
 mod attempts;
-use attempts::{for_each_attempt, pct};
+use attempts::{for_each_attempt, pct, verdict_name};
 
 /// Per channel: `1 - SSR_c / SST_c` and the RMS residual (µT) of `feat` against the map
 /// at `pts` (covered points only).
@@ -131,10 +131,7 @@ fn main() -> Result<()> {
                 if acc {
                     d_err_ok[i].push(err);
                 }
-                let reason = match r.verdict {
-                    Verdict::Accepted => "-".to_string(),
-                    Verdict::Rejected(x) => format!("{x:?}"),
-                };
+                let reason = verdict_name(&r);
                 row += &format!(
                     ",{},{:.2},{:.3},{}",
                     acc as u8, err, r.explained_fraction, reason

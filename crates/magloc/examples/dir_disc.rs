@@ -37,7 +37,11 @@ use fusion::metrics::track_position_at;
 use fusion::{initial_state, merge_inputs, NavInput, NavMap, Navigator, Solution};
 use mag_map::MagMap;
 use magloc::dataset::load_walk;
-use mm_gn::Verdict;
+
+#[path = "common/attempts.rs"]
+#[allow(dead_code)]
+mod attempts;
+use attempts::verdict_name;
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
@@ -332,13 +336,8 @@ fn main() -> Result<()> {
                         }
                         _ => (Stats::nan(), f64::NAN, f64::NAN, f64::NAN),
                     };
-                    let sigma = m.position_covariance_m2[(0, 0)]
-                        .max(m.position_covariance_m2[(1, 1)])
-                        .sqrt();
-                    let reason = match m.verdict {
-                        Verdict::Accepted => "-".to_string(),
-                        Verdict::Rejected(r) => format!("{r:?}"),
-                    };
+                    let sigma = m.axis_sigma_max_m();
+                    let reason = verdict_name(m);
                     writeln!(
                         f,
                         "{},{:.2},{},{},{:.3},{:.3},{:.2},{:.2},{},{},{},{:.2},{:.2},{:.2}",

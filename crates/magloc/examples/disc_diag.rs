@@ -24,12 +24,11 @@ use anyhow::Result;
 use fusion::metrics::track_position_at;
 use fusion::NavMap;
 use mag_map::MagMap;
-use mm_gn::Verdict;
 
 #[path = "common/attempts.rs"]
 #[allow(dead_code)]
 mod attempts;
-use attempts::{closed_window, for_each_closed_event};
+use attempts::{closed_window, for_each_closed_event, verdict_name};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
@@ -162,13 +161,8 @@ fn main() -> Result<()> {
                 let c3 = contrast(map0, &placed, &feat, 3.0, min_cov, false);
                 let s3 = contrast(map0, &placed, &feat, 3.0, min_cov, true);
                 let z = m.transform(filt);
-                let sigma = m.position_covariance_m2[(0, 0)]
-                    .max(m.position_covariance_m2[(1, 1)])
-                    .sqrt();
-                let reason = match m.verdict {
-                    Verdict::Accepted => "-".to_string(),
-                    Verdict::Rejected(r) => format!("{r:?}"),
-                };
+                let sigma = m.axis_sigma_max_m();
+                let reason = verdict_name(m);
                 writeln!(
                 f,
                 "{},{:.2},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.2},{:.3},{:.3},{:.2},{:.3},{:.4},{:.4},{:.4},{:.3},{:.4}",

@@ -25,14 +25,14 @@ use std::io::Write;
 use anyhow::Result;
 use fusion::NavMap;
 use mag_map::MagMap;
-use mm_gn::{Matcher, Prior, Verdict};
+use mm_gn::{Matcher, Prior};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
 use survey_test::{survey_test, SurveyTest};
 #[path = "common/attempts.rs"]
 mod attempts;
-use attempts::{for_each_attempt, pct};
+use attempts::{for_each_attempt, pct, verdict_name};
 
 /// `1 - SSR / SST` of `feat` against the map at `pts` (covered points only) and the
 /// covered share.
@@ -128,10 +128,6 @@ fn main() -> Result<()> {
                     ca.total_cmp(&cb)
                 })
                 .unwrap_or(r1);
-            let reason = |m: &mm_gn::Match| match m.verdict {
-                Verdict::Accepted => "-".to_string(),
-                Verdict::Rejected(r) => format!("{r:?}"),
-            };
             let ok = |m: &mm_gn::Match| m.verdict.is_accepted() as u8;
             writeln!(
                 f,
@@ -150,13 +146,13 @@ fn main() -> Result<()> {
                 rb.1.explained_fraction,
                 ok(&rb.1),
                 rb.2,
-                reason(&r1.1),
-                reason(&rb.1),
+                verdict_name(&r1.1),
+                verdict_name(&rb.1),
                 me.explained_fraction,
                 ok(&me),
                 err_e,
                 me.scale,
-                reason(&me)
+                verdict_name(&me)
             )?;
             d_ee.push(me.explained_fraction);
             d_erre.push(err_e);

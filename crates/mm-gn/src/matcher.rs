@@ -476,6 +476,15 @@ impl Match {
     pub fn transform(&self, p_m: [f64; 2]) -> [f64; 2] {
         self.rigid().apply(p_m)
     }
+
+    /// The larger of the two axis standard deviations of the matched position (the root
+    /// of the larger diagonal element of [`Match::position_covariance_m2`]), metres;
+    /// infinite before a covariance is computed. (The matcher's own
+    /// [`MatcherConfig::max_position_sigma_m`] check uses the larger eigenvalue.)
+    pub fn axis_sigma_max_m(&self) -> f64 {
+        let c = self.position_covariance_m2;
+        c[(0, 0)].max(c[(1, 1)]).sqrt()
+    }
 }
 
 /// Sums over the sequence at one parameter vector.

@@ -1,6 +1,7 @@
 //! The closed-loop match attempts of a test walk, each with the window the navigator
 //! matched and the truth at its points: shared by the diagnostic examples that re-match
-//! those windows (`scale_diag`, `chw_diag`; `disc_diag` uses the walk loop).
+//! those windows (`scale_diag`, `chw_diag`; `disc_diag` uses the walk loop; `dir_disc`
+//! the verdict column).
 
 use std::path::Path;
 
@@ -176,4 +177,12 @@ pub fn pct(v: &mut Vec<f64>, q: f64) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// A match's verdict for a CSV column: `-` when accepted, else the refusal's name.
+pub fn verdict_name(m: &mm_gn::Match) -> String {
+    match m.verdict {
+        mm_gn::Verdict::Accepted => "-".to_string(),
+        mm_gn::Verdict::Rejected(r) => format!("{r:?}"),
+    }
 }

@@ -1733,6 +1733,10 @@ impl Navigator {
     /// [`IntegrationConfig::field_heading`]: one closed-loop magnetometer sample into
     /// the running interval; at its end, the heading observation, gated.
     fn field_heading_sample(&mut self, out: &MagOutput) -> Result<(), FusionError> {
+        // Off (the default): nothing per sample, not even the config copy.
+        if self.field_heading.is_none() {
+            return Ok(());
+        }
         let ic = self.config.integration;
         let Some((fh, map)) = self.field_heading.as_mut() else {
             return Ok(());

@@ -186,6 +186,11 @@ struct LocateArgs {
     /// fixes, so it is NOT the causal `mm_ins`. MODE as for `eval --smooth`.
     #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<SmoothArg>,
+    /// Also draw the written track over the map as an SVG, zoomed to it: the solution(s)
+    /// written to --out, the accepted closed-loop fixes as dots, and the log's own
+    /// waypoints (dots, red) when it has any.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
     /// The log to position.
     #[arg(value_name = "LOG")]
     log: PathBuf,
@@ -624,6 +629,69 @@ fn locate(a: LocateArgs) -> Result<()> {
         std::fs::write(path, serde_json::to_string(&gj)?)
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
+    if let Some(path) = &a.plot {
+        let fixes: Vec<fusion::metrics::TrackPoint> = traj
+            .events
+            .iter()
+            .filter(|e| e.accepted && e.solution == fusion::Solution::MmIns)
+            .map(|e| fusion::metrics::TrackPoint {
+                t_s: e.t_s,
+                x_m: e.position_m[0],
+                y_m: e.position_m[1],
+            })
+            .collect();
+        // INS and MM are written (and drawn) with --all-solutions when the open loop ran.
+        let ins_mm = a.all_solutions && nav_cfg.integration.open_loop;
+        let main_label = if smoothed.is_some() {
+            "MM/INS smoothed"
+        } else {
+            "MM/INS"
+        };
+        let main_color = if smoothed.is_some() {
+            plot::MM_INS_SMOOTHED
+        } else {
+            plot::MM_INS
+        };
+        // Sparse marks (ILC waypoints, GSD landmarks) as dots, a dense truth (the CSV's
+        // 10 Hz `T` rows) as a line.
+        let truth_len_m: f64 = walk
+            .truth
+            .windows(2)
+            .map(|w| (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m))
+            .sum();
+        let sparse_truth = truth_len_m > walk.truth.len() as f64;
+        let truth_label = if sparse_truth { "waypoints" } else { "truth" };
+        let series: Vec<plot::Series> = [
+            (
+                truth_label,
+                plot::TRUTH,
+                &walk.truth[..],
+                sparse_truth,
+                true,
+            ),
+            ("INS", plot::INS, &traj.ins[..], false, ins_mm),
+            ("MM", plot::MM, &traj.mm[..], false, ins_mm),
+            (
+                "MM/INS",
+                plot::MM_INS,
+                &traj.mm_ins[..],
+                false,
+                a.all_solutions && smoothed.is_some(),
+            ),
+            (main_label, main_color, &main_points[..], false, true),
+            ("accepted fixes", plot::FIX, &fixes[..], true, true),
+        ]
+        .into_iter()
+        .filter(|s| s.4 && !s.2.is_empty())
+        .map(|(label, color, points, dots, _)| plot::Series {
+            label,
+            color,
+            points,
+            dots,
+        })
+        .collect();
+        plot::map_svg(&map, &series, &walk.name, true, path)?;
+    }
     let accepted = matched_at.len();
     let attempted = traj
         .events
@@ -813,6 +881,7 @@ fn write_plots(
                 label,
                 color,
                 points,
+                dots: false,
             })
         })
         .collect();

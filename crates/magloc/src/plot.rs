@@ -17,6 +17,8 @@ pub struct Series<'a> {
     pub color: &'a str,
     /// The track.
     pub points: &'a [TrackPoint],
+    /// Drawn as separate dots (waypoints, accepted fixes) instead of a line.
+    pub dots: bool,
 }
 
 /// Colours of the solutions, as in the paper's figures: truth red, INS blue, MM cyan,
@@ -28,6 +30,8 @@ pub const INS: &str = "#1f77b4";
 pub const MM: &str = "#17becf";
 /// MM/INS colour.
 pub const MM_INS: &str = "#111111";
+/// Colour of the accepted closed-loop fixes (`locate --plot`).
+pub const FIX: &str = "#ff7f0e";
 /// Colour of the offline smoothed closed loop (`mm_ins_smoothed`, `--smooth`).
 pub const MM_INS_SMOOTHED: &str = "#2ca02c";
 
@@ -149,7 +153,7 @@ pub fn map_svg(
         (my1 - my0) * scale,
         base64(&png)
     );
-    for t in tracks {
+    for t in tracks.iter().filter(|t| !t.dots) {
         let mut d = String::new();
         let stride = (t.points.len() / 4000).max(1);
         for (k, p) in t.points.iter().step_by(stride).enumerate() {
@@ -166,6 +170,22 @@ pub fn map_svg(
             r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.6" stroke-linejoin="round"/>"#,
             t.color
         );
+    }
+    for t in tracks.iter().filter(|t| t.dots) {
+        let _ = write!(
+            s,
+            r#"<g fill="{}" stroke="white" stroke-width="0.6">"#,
+            t.color
+        );
+        for p in t.points {
+            let _ = write!(
+                s,
+                r#"<circle cx="{:.1}" cy="{:.1}" r="3.2"/>"#,
+                sx(p.x_m),
+                sy(p.y_m)
+            );
+        }
+        let _ = writeln!(s, "</g>");
     }
     let _ = writeln!(s, "</g>");
     let _ = writeln!(
@@ -189,11 +209,24 @@ pub fn map_svg(
     let lx = left + pw + 15.0;
     for (k, t) in tracks.iter().enumerate() {
         let y = top + 10.0 + 18.0 * k as f64;
+        if t.dots {
+            let _ = write!(
+                s,
+                r#"<circle cx="{}" cy="{y}" r="3.2" fill="{}"/>"#,
+                lx + 10.0,
+                t.color
+            );
+        } else {
+            let _ = write!(
+                s,
+                r#"<line x1="{lx}" y1="{y}" x2="{}" y2="{y}" stroke="{}" stroke-width="3"/>"#,
+                lx + 20.0,
+                t.color
+            );
+        }
         let _ = writeln!(
             s,
-            r#"<line x1="{lx}" y1="{y}" x2="{}" y2="{y}" stroke="{}" stroke-width="3"/><text x="{}" y="{}">{}</text>"#,
-            lx + 20.0,
-            t.color,
+            r#"<text x="{}" y="{}">{}</text>"#,
             lx + 26.0,
             y + 4.0,
             xml(t.label)

@@ -3,8 +3,10 @@
 
 mod common;
 
+use std::path::Path;
+
 use common::{
-    cli, eval, locate, map_build, map_file_a, synthetic_calibration_dir, synthetic_walks,
+    cli, eval, ipin_log, locate, map_build, map_file_a, synthetic_calibration_dir, synthetic_walks,
 };
 use magloc::dataset::{load_walk, MagCalibrations};
 use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
@@ -266,4 +268,75 @@ fn locate_warns_that_a_map_file_has_no_direction_map_for_field_heading() {
     );
     // Nothing to observe: the track is the plain run's.
     assert_eq!(plain_track, fh_track);
+}
+
+/// Circles (`<circle .../>`) inside the SVG group filled with `color`.
+fn dots_of_color(svg: &str, color: &str) -> usize {
+    let open = format!(r#"<g fill="{color}""#);
+    svg.split(&open)
+        .skip(1)
+        .map(|g| {
+            g.split("</g>")
+                .next()
+                .unwrap_or("")
+                .matches("<circle")
+                .count()
+        })
+        .sum()
+}
+
+#[test]
+fn locate_plot_draws_the_track_the_fixes_and_the_truth_without_changing_the_track() {
+    let calibration = synthetic_calibration_dir();
+    let dir = tempfile::tempdir().unwrap();
+    let (map, test) = map_file_a(dir.path());
+    let run = |plot: Option<&Path>| {
+        let out = dir.path().join("track.csv");
+        let mut c = locate("csv", &map, &out).opt("--calibration", &calibration);
+        if let Some(p) = plot {
+            c = c.opt("--plot", p);
+        }
+        let o = c.arg(&test).ok();
+        (
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            std::fs::read_to_string(&out).unwrap(),
+        )
+    };
+    let svg_path = dir.path().join("track.svg");
+    let (plain_out, plain_track) = run(None);
+    let (plot_out, plot_track) = run(Some(&svg_path));
+    assert_eq!(plain_track, plot_track, "--plot changes the written track");
+    assert_eq!(plain_out, plot_out);
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..svg.len().min(200)]);
+    for label in [">MM/INS<", ">accepted fixes<", ">truth<"] {
+        assert!(svg.contains(label), "no legend entry {label}");
+    }
+    // The synthetic log's 10 Hz truth is dense: drawn as a line, not as waypoint dots.
+    assert!(!svg.contains(">waypoints<"));
+    assert_eq!(dots_of_color(&svg, "#d62728"), 0);
+    // One dot per accepted fix, as many as `locate` reports.
+    let accepted: usize = plain_out
+        .split(" of ")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no accepted count in {plain_out:?}"));
+    assert!(accepted > 5, "{plain_out}");
+    assert_eq!(dots_of_color(&svg, "#ff7f0e"), accepted);
+}
+
+#[test]
+fn locate_plot_draws_sparse_landmarks_as_waypoint_dots() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("ipin.magmap");
+    map_build("gsd", &map).arg(ipin_log()).ok();
+    let svg_path = dir.path().join("ipin.svg");
+    locate("gsd", &map, dir.path().join("t.csv"))
+        .opt("--plot", &svg_path)
+        .arg(ipin_log())
+        .ok();
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    assert!(svg.contains(">waypoints<"));
+    assert!(dots_of_color(&svg, "#d62728") >= 2);
 }

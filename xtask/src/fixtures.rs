@@ -620,6 +620,122 @@ pub fn generate(progress: bool, test_scale: f64) -> Result<Generated> {
     Ok(Generated { files, summary })
 }
 
+/// Seed tag of the extra test walks (`--extra-tests`): the committed fixtures use 1
+/// (survey), 2 (test walks) and 3 (field statistics).
+const EXTRA_TEST_TAG: u64 = 5;
+
+/// `--extra-tests N`: `n` more test walks per building with other seeds, the same walker
+/// model as the committed test walks (`test_gait`, `Building::test_plan`, `landmarks`, the
+/// committed walks' lengths and phones in turn) and no survey of their own: they are to be
+/// run on the committed survey. Files `<building>/test-xNN-<phone>.csv.gz`, and a
+/// manifest `extra-manifest.json` of their seeds and lengths.
+pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Generated> {
+    let buildings = Building::all();
+    let phones = PhoneProfile::fixtures();
+    let bar = if progress {
+        ProgressBar::new((n * buildings.len()) as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut files = Vec::new();
+    let mut logs = Vec::new();
+    let mut summary = String::from("building | walk | phone | seed | m | s\n");
+    for b in &buildings {
+        let pattern = test_walks(&b.name);
+        for k in 0..n {
+            let (len, phone_ix) = pattern[k % pattern.len()];
+            let phone = &phones[phone_ix];
+            let seed = seed_of(&[b.seed, EXTRA_TEST_TAG, k as u64]);
+            let gait = test_gait(seed);
+            let TestPlan { plan, walk_start_s } = b.test_plan(len * test_scale, &gait, seed)?;
+            let name = format!("test-x{:02}", k + 1);
+            bar.set_message(format!("{} {name} ({})", b.name, phone.name));
+            let walk = Walk::new(&plan, &gait)?;
+            let waypoints = landmarks(&walk, walk_start_s, seed);
+            let (text, mut info) = walk_log(
+                b,
+                &name,
+                "test",
+                &plan,
+                &gait,
+                phone,
+                seed,
+                walk_start_s,
+                waypoints,
+            )?;
+            let rel = PathBuf::from(&b.name).join(format!("{name}-{}.csv.gz", phone.name));
+            info.file = rel.to_string_lossy().replace('\\', "/");
+            summary.push_str(&format!(
+                "{} | {name} | {} | {seed} | {:.0} | {:.0}\n",
+                b.name, phone.name, info.distance_m, info.duration_s
+            ));
+            logs.push(info);
+            files.push(OutFile {
+                rel_path: rel,
+                bytes: gzip(&text)?,
+            });
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    files.push(OutFile {
+        rel_path: PathBuf::from("extra-manifest.json"),
+        bytes: json(&serde_json::json!({
+            "generator": GENERATOR,
+            "note": "extra test walks (`cargo xtask fixtures --extra-tests N --out DIR`); \
+                     survey, calibration and building files are copies of the committed fixtures",
+            "logs": logs,
+        }))?,
+    });
+    Ok(Generated { files, summary })
+}
+
+/// Writes `n` extra test walks per building into `out` and copies the committed
+/// fixtures' survey walks, building files and calibration logs beside them (byte copies:
+/// the map is the committed survey's), so that `magloc demo --fixtures OUT` runs them.
+pub fn run_extra(root: &Path, out: &Path, n: usize, test_scale: f64) -> Result<()> {
+    let committed = root.join(FIXTURE_DIR);
+    if !(test_scale.is_finite() && test_scale > 0.0) {
+        bail!("--test-scale must be positive, not {test_scale}");
+    }
+    if out.exists() && out.canonicalize()? == committed.canonicalize()? {
+        bail!("--extra-tests writes elsewhere than the committed fixtures (give --out DIR)");
+    }
+    let start = std::time::Instant::now();
+    let gen = generate_extra(n, test_scale, true)?;
+    for rel in files_under(&committed)? {
+        let name = rel
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let in_building = rel.components().count() == 2 && !name.starts_with("test-");
+        let calibration = rel.starts_with("calibration");
+        if in_building || calibration {
+            let dst = out.join(&rel);
+            if let Some(parent) = dst.parent() {
+                std::fs::create_dir_all(parent)?;
+            }
+            std::fs::copy(committed.join(&rel), &dst)
+                .with_context(|| format!("copying {}", rel.display()))?;
+        }
+    }
+    for f in &gen.files {
+        let path = out.join(&f.rel_path);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)?;
+        }
+        std::fs::write(&path, &f.bytes).with_context(|| format!("writing {}", path.display()))?;
+    }
+    println!("{}", gen.summary);
+    println!(
+        "{} extra test walks per building into {} (with the committed survey), {:.1} s",
+        n,
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 /// All files currently under `dir`, relative paths, sorted.
 fn files_under(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
@@ -767,6 +883,48 @@ mod tests {
                 );
             }
             assert!(log.waypoints().count() > 10);
+        }
+    }
+
+    /// `--extra-tests`: one short walk per building, seeds other than the committed test
+    /// walks', the committed phone of the first test walk, landmarks on the floor plan,
+    /// and no survey or building file of its own (those are copied from the fixtures).
+    #[test]
+    fn extra_walks_are_new_test_walks_only() {
+        let gen = generate_extra(1, 0.05, false).unwrap();
+        let logs: Vec<&OutFile> = gen
+            .files
+            .iter()
+            .filter(|f| f.rel_path.to_string_lossy().ends_with(".csv.gz"))
+            .collect();
+        assert_eq!(logs.len(), Building::all().len());
+        for b in Building::all() {
+            let f = logs
+                .iter()
+                .find(|f| f.rel_path.starts_with(&b.name))
+                .unwrap();
+            let name = f.rel_path.file_name().unwrap().to_string_lossy();
+            assert_eq!(name, "test-x01-midrange-1.csv.gz");
+            let dir = std::env::temp_dir().join(format!("xtask-extra-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join(format!("{}-{name}", b.name));
+            std::fs::write(&path, &f.bytes).unwrap();
+            let log = sensor_log::Log::open(
+                &path,
+                sensor_log::Format::Csv,
+                sensor_log::ReadOptions::default(),
+            )
+            .unwrap();
+            std::fs::remove_file(&path).unwrap();
+            assert!(log.report.warnings.is_empty(), "{:?}", log.report.warnings);
+            assert_eq!(log.meta.get("role"), Some("test"));
+            let seed: u64 = log.meta.get("seed").unwrap().parse().unwrap();
+            for i in 0..test_walks(&b.name).len() {
+                assert_ne!(seed, seed_of(&[b.seed, 2, i as u64]));
+            }
+            for w in log.waypoints() {
+                assert!(b.walkable.contains([w.x_m, w.y_m]), "{}: {w:?}", b.name);
+            }
         }
     }
 

@@ -55,6 +55,12 @@ enum Task {
         /// fixtures use 1).
         #[arg(long, default_value_t = 1.0)]
         test_scale: f64,
+        /// Instead of the fixtures: N more test walks per building with other seeds (same
+        /// walker model, lengths and phones) into `--out DIR` (required), beside byte
+        /// copies of the committed survey, building and calibration files, for
+        /// `magloc demo --fixtures DIR`.
+        #[arg(long)]
+        extra_tests: Option<usize>,
     },
     /// Run every split of shared/docs/evaluation.md on the real data through `magloc
     /// eval` and rewrite the real-data section of docs/results.md (skips when the data
@@ -114,6 +120,18 @@ fn main() -> Result<()> {
             check,
             out,
             test_scale,
+            extra_tests: Some(n),
+        } => {
+            let Some(out) = out.filter(|_| !check) else {
+                bail!("--extra-tests needs --out DIR and no --check");
+            };
+            fixtures::run_extra(&root, &out, n, test_scale)
+        }
+        Task::Fixtures {
+            check,
+            out,
+            test_scale,
+            extra_tests: None,
         } => fixtures::run(&root, check, out, test_scale),
         Task::EvalShared { data, results } => {
             let full = if data.is_relative() {

@@ -639,6 +639,7 @@ pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Gener
     };
     let mut files = Vec::new();
     let mut logs = Vec::new();
+    let mut gaits = Vec::new();
     let mut summary = String::from("building | walk | phone | seed | m | s\n");
     for b in &buildings {
         let pattern = test_walks(&b.name);
@@ -665,6 +666,7 @@ pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Gener
             )?;
             let rel = PathBuf::from(&b.name).join(format!("{name}-{}.csv.gz", phone.name));
             info.file = rel.to_string_lossy().replace('\\', "/");
+            gaits.push(serde_json::json!({"file": info.file, "gait": gait}));
             summary.push_str(&format!(
                 "{} | {name} | {} | {seed} | {:.0} | {:.0}\n",
                 b.name, phone.name, info.distance_m, info.duration_s
@@ -685,6 +687,7 @@ pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Gener
             "note": "extra test walks (`cargo xtask fixtures --extra-tests N --out DIR`); \
                      survey, calibration and building files are copies of the committed fixtures",
             "logs": logs,
+            "gaits": gaits,
         }))?,
     });
     Ok(Generated { files, summary })

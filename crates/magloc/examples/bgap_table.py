@@ -38,13 +38,24 @@ for b in sorted(reps[seeds[0]]):
     pf = [st.mean(x) for x in pf_ws]
     d = [a - p for a, p in zip(mi, pf)]
     se = st.stdev(d) / math.sqrt(n) if n > 1 else float("nan")
-    sdw = st.mean([st.stdev(x) for x in pf_ws])
+    sdw = st.mean([st.stdev(x) for x in pf_ws]) if len(seeds) > 1 else float("nan")
     pp = [pooled(reps[s][b]["tests"], "pf") for s in seeds]
     sd = lambda x: st.stdev(x) if len(x) > 1 else float("nan")
     print(f"| {b} | {n} | {pooled(tests0, 'mm_ins'):.3f} | {' / '.join(f'{x:.3f}' for x in pp)} ({st.mean(pp):.3f}) | "
           f"{st.mean(mi):.3f} ± {sd(mi):.3f} | {st.mean(pf):.3f} ± {sd(pf):.3f} | {st.mean(d):+.3f} ± {se:.3f} | "
           f"{st.median(d):+.3f} | {sum(x > 0 for x in d)} of {n} | {sdw:.3f} |")
     rows[b] = (tests0, mi, pf_ws)
+print()
+print("Walks in consecutive pairs (as the committed fixtures' two walks per building): pooled RMS of the pair, MM/INS - PF (mean over seeds)")
+for b, (tests0, mi, pf_ws) in rows.items():
+    ds = []
+    for w in range(0, len(tests0) - 1, 2):
+        pair = [tests0[w], tests0[w + 1]]
+        pm = pooled(pair, "mm_ins")
+        pp = st.mean(pooled([reps[s][b]["tests"][w], reps[s][b]["tests"][w + 1]], "pf") for s in seeds)
+        ds.append(pm - pp)
+    if ds:
+        print(f"  {b}: {len(ds)} pairs, Δ {min(ds):+.3f} .. {max(ds):+.3f} (mean {st.mean(ds):+.3f}, sd {st.stdev(ds) if len(ds) > 1 else float('nan'):.3f}); PF better in {sum(d > 0 for d in ds)} of {len(ds)}")
 print()
 for b, (tests0, mi, pf_ws) in rows.items():
     print(f"{b} per walk (log, m, MM/INS RMS, PF RMS mean [min-max over seeds], Δ):")

@@ -5,7 +5,8 @@
 //! `cargo run --release -p magloc --example bgap_diag -- FIXTURES BUILDING OUT [CONFIG]`
 //! writes
 //! - `OUT.track.csv`: per truth instant of every test walk the truth, the `mm_ins`
-//!   position and the PF's (both interpolated in time, as the reports' errors are);
+//!   position, the PF's and the open-loop INS's (interpolated in time, as the reports'
+//!   errors are);
 //! - `OUT.events.csv`: every closed-loop match attempt (time, accepted, the matched and
 //!   the predicted newest point, the truth there).
 //!
@@ -41,7 +42,7 @@ fn main() -> Result<()> {
         &Progress::new(false),
     )?;
     let mut ft = std::fs::File::create(out.with_extension("track.csv"))?;
-    writeln!(ft, "log,t_s,tx,ty,mx,my,px,py")?;
+    writeln!(ft, "log,t_s,tx,ty,mx,my,px,py,ix,iy")?;
     let mut fe = std::fs::File::create(out.with_extension("events.csv"))?;
     writeln!(fe, "log,t_s,accepted,x,y,px,py,tx,ty")?;
     for r in &run.runs {
@@ -62,10 +63,12 @@ fn main() -> Result<()> {
             ) else {
                 continue;
             };
+            // The open-loop INS, where the navigator ran it.
+            let i = track_position_at(&r.trajectory.ins, p.t_s).unwrap_or([f64::NAN; 2]);
             writeln!(
                 ft,
-                "{name},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
-                p.t_s, p.x_m, p.y_m, m[0], m[1], q[0], q[1]
+                "{name},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+                p.t_s, p.x_m, p.y_m, m[0], m[1], q[0], q[1], i[0], i[1]
             )?;
         }
         for e in r

@@ -45,3 +45,34 @@ if gait:
         for i, lab in ((1, "Δ all"), (3, "Δ after 60 s")):
             y = [r[i] for r in rows]
             print(f"corr({name}, {lab}) = {st.correlation(x, y):+.2f}")
+
+# The open-loop INS's distance scale: |INS displacement| / |truth displacement| over 2 s
+# windows in which the truth moves 1.5 m or more (straight: the truth direction within
+# 10 deg over the window), per walk: mean, sd within the walk, and mean over straight
+# windows right after a stand or turn (first 3 s) against later ones.
+track = defaultdict(list)
+for r in csv.DictReader(open(out + ".track.csv")):
+    track[r["log"]].append([float(r[k]) for k in ("t_s", "tx", "ty", "ix", "iy")])
+print(f"\n{out}: INS distance scale over 2 s windows (truth >= 1.5 m): per walk mean, sd within the walk")
+means, sds, early_late = [], [], []
+for w, pts in sorted(track.items()):
+    if any(math.isnan(p[3]) for p in pts):
+        continue
+    ratios = []
+    for k in range(0, len(pts) - 20, 5):
+        a, b = pts[k], pts[k + 20]
+        dt = math.hypot(b[1] - a[1], b[2] - a[2])
+        if dt < 1.5:
+            continue
+        ratios.append(math.hypot(b[3] - a[3], b[4] - a[4]) / dt)
+    if len(ratios) > 2:
+        means.append(st.mean(ratios))
+        sds.append(st.stdev(ratios))
+        print(f"  {w:32s} scale mean {st.mean(ratios):.3f}, sd {st.stdev(ratios):.3f} ({len(ratios)} windows)")
+if means:
+    print(f"  over walks: mean of the per-walk mean {st.mean(means):.3f}, sd across walks {st.stdev(means):.3f}; mean within-walk sd {st.mean(sds):.3f}")
+    if gait:
+        x = [r[4]["bounce_m"] for r in rows]
+        print(f"  corr(bounce, per-walk scale) = {st.correlation(x, means):+.2f}")
+        print(f"  corr(|scale - 1|, Δ all) = {st.correlation([abs(m - 1) for m in means], [r[1] for r in rows]):+.2f}; "
+              f"corr(within-walk sd, Δ all) = {st.correlation(sds, [r[1] for r in rows]):+.2f}")

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Per-walk MM/INS vs PF table from `magloc demo --baselines` reports, one per PF seed.
 
-usage: bgap_table.py TAG [SEEDS]  (reads /work/bgap-data/runs/TAG-seedN/report.json,
-written by /work/bgap-data/run_seeds.sh; SEEDS default 7,1,2,3,4,5)
+usage: bgap_table.py TAG [SEEDS]  (reads $BGAP_RUNS/TAG-seedN/report.json, default
+/work/bgap-data/runs, written by bgap_run_seeds.sh; SEEDS default 7,1,2,3,4,5)
 
 Per building: pooled RMS (the demo's figure) of MM/INS and of the PF per seed; per walk
 RMS, mean and sd over walks; the paired per-walk difference MM/INS - PF (PF = mean of its
@@ -11,12 +11,14 @@ better. The PF's seed spread is shown as the per-walk sd over seeds.
 """
 import json
 import math
+import os
 import sys
 import statistics as st
 
 tag = sys.argv[1]
 seeds = [int(s) for s in (sys.argv[2] if len(sys.argv) > 2 else "7,1,2,3,4,5").split(",")]
-reps = {s: json.load(open(f"/work/bgap-data/runs/{tag}-seed{s}/report.json"))["buildings"] for s in seeds}
+runs = os.environ.get("BGAP_RUNS", "/work/bgap-data/runs")
+reps = {s: json.load(open(f"{runs}/{tag}-seed{s}/report.json"))["buildings"] for s in seeds}
 
 
 def pooled(tests, key):

@@ -13,6 +13,9 @@ Per OUT (pooled over its walks), at every truth instant (10 Hz):
 - the MM/INS distance walked (truth) since the last accepted closed-loop fix;
 - per class: share of time, RMS of MM/INS and PF, and the class's share of the mean
   square gap MS(MM/INS) - MS(PF);
+- the walking direction against the map's x axis (or BGAP_REF_DEG; the survey lines of
+  A and B run along x, B's joists too, A's along y);
+- map-frame x / y error RMS;
 - accepted matches: their error at the newest point against the track's at that instant.
 """
 import csv
@@ -37,7 +40,8 @@ def analyse(out):
             fixes[r["log"]].append(float(r["t_s"]))
             e = math.hypot(float(r["x"]) - float(r["tx"]), float(r["y"]) - float(r["ty"]))
             ep = math.hypot(float(r["px"]) - float(r["tx"]), float(r["py"]) - float(r["ty"]))
-            match.append((e, ep, r["log"], float(r["t_s"])))
+            ex, ey = float(r["x"]) - float(r["tx"]), float(r["y"]) - float(r["ty"])
+            match.append((e, ep, r["log"], float(r["t_s"]), ex, ey))
     rows = []  # (walk, class, dist since fix, m_along, m_cross, p_along, p_cross, m_err, p_err)
     for w, pts in walks.items():
         n = len(pts)
@@ -86,13 +90,16 @@ def analyse(out):
                 pa, pc = (px - tx) * ux + (py - ty) * uy, -(px - tx) * uy + (py - ty) * ux
             else:
                 ma = mc = pa = pc = None
-            rows.append((w, cls, ds, ma, mc, pa, pc, math.hypot(mx - tx, my - ty), math.hypot(px - tx, py - ty), t[k] - t[0]))
+            rows.append((w, cls, ds, ma, mc, pa, pc, math.hypot(mx - tx, my - ty), math.hypot(px - tx, py - ty), t[k] - t[0], dirs[k],
+                         mx - tx, my - ty, px - tx, py - ty))
     t_min = float(os.environ.get("BGAP_T_MIN", "0"))
     rows = [r for r in rows if r[9] >= t_min]
     N = len(rows)
     ms_gap = sum(r[7] ** 2 - r[8] ** 2 for r in rows) / N
     print(f"## {out}: {len(walks)} walks, {N} truth instants; RMS MM/INS {rms([r[7] for r in rows]):.3f}, PF {rms([r[8] for r in rows]):.3f}, MS gap {ms_gap:+.4f} m²")
     moving = [r for r in rows if r[3] is not None]
+    print(f"map frame: x (east) / y (north) RMS MM/INS {rms([r[11] for r in rows]):.3f} / {rms([r[12] for r in rows]):.3f}, "
+          f"PF {rms([r[13] for r in rows]):.3f} / {rms([r[14] for r in rows]):.3f}")
     print(f"moving: along-track RMS MM/INS {rms([r[3] for r in moving]):.3f} / PF {rms([r[5] for r in moving]):.3f}; "
           f"cross-track MM/INS {rms([r[4] for r in moving]):.3f} / PF {rms([r[6] for r in moving]):.3f}; "
           f"mean along MM/INS {sum(r[3] for r in moving) / len(moving):+.3f} / PF {sum(r[5] for r in moving) / len(moving):+.3f}; "
@@ -131,6 +138,16 @@ def analyse(out):
 
     table("distance since the last fix", dbin, ["before the first fix", "0-0.5 m", "0.5-1 m", "1-2 m", "2-5 m", "> 5 m"])
 
+    ref_deg = float(os.environ.get("BGAP_REF_DEG", "0"))
+
+    def abin(r):
+        if r[10] is None:
+            return "standing"
+        a = abs((math.degrees(r[10]) - ref_deg + 90) % 180 - 90)
+        return "along x (< 30 deg)" if a < 30 else ("oblique (30-60 deg)" if a < 60 else "along y (> 60 deg)")
+
+    table("walking direction from the x axis", abin, ["along x (< 30 deg)", "oblique (30-60 deg)", "along y (> 60 deg)", "standing"])
+
     def tbin(r):
         for lo, hi in ((0, 15), (15, 30), (30, 60)):
             if r[9] < hi:
@@ -140,9 +157,10 @@ def analyse(out):
     table("time since the walk start", tbin, ["0-15 s", "15-30 s", "30-60 s", ">= 60 s"])
     cls_at = defaultdict(dict)
     for r in rows:
-        cls_at[r[0]][round(r[9] + walks[r[0]][0][0], 1)] = (r[1], r[7])
+        cls_at[r[0]][round(r[9] + walks[r[0]][0][0], 1)] = (r[1], r[7], r[10], r[3], r[4])
     by = defaultdict(list)
-    for e, ep, w, tm in match:
+    m_along, m_cross, t_along, t_cross = [], [], [], []
+    for e, ep, w, tm, ex, ey in match:
         c = None
         for dt in (0.0, 0.1, -0.1, 0.05, -0.05):
             c = cls_at[w].get(round(tm + dt, 1))
@@ -150,6 +168,12 @@ def analyse(out):
                 break
         if c:
             by[c[0]].append((e, ep, c[1]))
+            if c[2] is not None:
+                ux, uy = math.cos(c[2]), math.sin(c[2])
+                m_along.append(ex * ux + ey * uy)
+                m_cross.append(-ex * uy + ey * ux)
+                t_along.append(c[3])
+                t_cross.append(c[4])
     if by:
         print("\n| accepted matches, motion at the newest point | n | match error RMS (p50) | predicted RMS | MM/INS output there RMS |")
         print("|---|---|---|---|---|")
@@ -158,6 +182,9 @@ def analyse(out):
             if m:
                 med = sorted(x[0] for x in m)[len(m) // 2]
                 print(f"| {g} | {len(m)} | {rms([x[0] for x in m]):.3f} ({med:.3f}) | {rms([x[1] for x in m]):.3f} | {rms([x[2] for x in m]):.3f} |")
+    if m_along:
+        print(f"\naccepted matches while moving: {len(m_along)}; match error along / cross RMS {rms(m_along):.3f} / {rms(m_cross):.3f}, "
+              f"the MM/INS output at the same instants {rms(t_along):.3f} / {rms(t_cross):.3f}")
     if match:
         print(f"\naccepted closed-loop matches: {len(match)}; error RMS {rms([m[0] for m in match]):.3f} (median "
               f"{sorted(m[0] for m in match)[len(match) // 2]:.3f}), the predicted point's (track before the fix) {rms([m[1] for m in match]):.3f}; "

@@ -1,7 +1,9 @@
 //! `cargo xtask <task>`: project tasks written in Rust.
 //!
 //! - `cargo xtask fixtures`: generate the synthetic buildings and their logs into
-//!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing.
+//!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing;
+//!   `--extra-tests N --out DIR`: N more test walks per building (other seeds) beside
+//!   copies of the committed survey, for `magloc demo --fixtures DIR`.
 //! - `cargo xtask eval-shared [--data DIR]`: every real-data split through `magloc eval`,
 //!   tables into docs/results.md.
 //! - `cargo xtask aalto --data DIR --sensor NAME [--json FILE]`: map and matcher on the

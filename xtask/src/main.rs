@@ -1,7 +1,9 @@
 //! `cargo xtask <task>`: project tasks written in Rust.
 //!
 //! - `cargo xtask fixtures`: generate the synthetic buildings and their logs into
-//!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing.
+//!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing;
+//!   `--extra-tests N --out DIR`: N more test walks per building (other seeds) beside
+//!   copies of the committed survey, for `magloc demo --fixtures DIR`.
 //! - `cargo xtask eval-shared [--data DIR]`: every real-data split through `magloc eval`,
 //!   tables into docs/results.md.
 //! - `cargo xtask aalto --data DIR --sensor NAME [--json FILE]`: map and matcher on the
@@ -55,6 +57,12 @@ enum Task {
         /// fixtures use 1).
         #[arg(long, default_value_t = 1.0)]
         test_scale: f64,
+        /// Instead of the fixtures: N more test walks per building with other seeds (same
+        /// walker model, lengths and phones) into `--out DIR` (required), beside byte
+        /// copies of the committed survey, building and calibration files, for
+        /// `magloc demo --fixtures DIR`.
+        #[arg(long)]
+        extra_tests: Option<usize>,
     },
     /// Run every split of shared/docs/evaluation.md on the real data through `magloc
     /// eval` and rewrite the real-data section of docs/results.md (skips when the data
@@ -114,6 +122,18 @@ fn main() -> Result<()> {
             check,
             out,
             test_scale,
+            extra_tests: Some(n),
+        } => {
+            let Some(out) = out.filter(|_| !check) else {
+                bail!("--extra-tests needs --out DIR and no --check");
+            };
+            fixtures::run_extra(&root, &out, n, test_scale)
+        }
+        Task::Fixtures {
+            check,
+            out,
+            test_scale,
+            extra_tests: None,
         } => fixtures::run(&root, check, out, test_scale),
         Task::EvalShared { data, results } => {
             let full = if data.is_relative() {

@@ -57,6 +57,30 @@ pub struct IntegrationConfig {
     /// with the robustness start of evaluation.md (2 m, 15° off) 0.5 m let false
     /// matches through on building B.
     pub gate_floor_m: f64,
+    /// Growth of the closed loop's EKF gate with the distance walked since the last
+    /// accepted closed-loop fix, metres per metre: `min(gate_growth_per_m · walked,
+    /// gate_growth_max_m)` is added in quadrature (per axis) to the gate's innovation
+    /// covariance, as [`IntegrationConfig::prior_growth_per_m`] widens the matcher's
+    /// prior, and a fix that passes only thanks to it first raises the filter's position
+    /// sigma to the size of its correction (as the gate recovery does), so that the
+    /// filter takes it. On IPIN the filter drifts 3-6 m off in long stretches without a
+    /// fix while its covariance stays near 1 m, and the gate refuses the few matches
+    /// (and refused-vote fixes) there, nearly all within 1.5 m of the truth
+    /// (`docs/results.md`, `### The IPIN tails without a fix`). 0 = off (default).
+    pub gate_growth_per_m: f64,
+    /// Cap on that growth, metres. Default 2.
+    pub gate_growth_max_m: f64,
+    /// With [`IntegrationConfig::gate_growth_per_m`]: only a sharp candidate that needs
+    /// little turn passes the widened gate, by the refused vote's checks
+    /// ([`IntegrationConfig::refused_vote_max_turn_deg`],
+    /// [`IntegrationConfig::refused_vote_max_sigma_m`]). Default off.
+    pub gate_growth_sharp: bool,
+    /// With [`IntegrationConfig::gate_growth_per_m`]: a fix passes the widened gate only
+    /// when it and the candidates the narrow gate refused right before it that the wide
+    /// one would pass, this many (the newest included, no accepted fix between them),
+    /// agree on the correction ([`IntegrationConfig::gate_recovery_agree_m`]). 0 and 1:
+    /// the newest alone. Default 1.
+    pub gate_growth_agree: usize,
     /// Feed the rotation of each accepted match to the EKF as a heading fix. Default on.
     pub heading_updates: bool,
     /// With `MatcherConfig::estimate_scale`: the step-length scale of the closed loop's
@@ -629,6 +653,10 @@ impl Default for IntegrationConfig {
             match_cov_scale: 4.0,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
+            gate_growth_per_m: 0.0,
+            gate_growth_max_m: 2.0,
+            gate_growth_sharp: false,
+            gate_growth_agree: 1,
             heading_updates: true,
             match_scale_gain: 0.0,
             heading_sigma_floor_deg: 5.0,
@@ -992,6 +1020,9 @@ pub struct Navigator {
     /// Corrections (match minus filter position, metres) of the gated matches since the
     /// last accepted one, newest last.
     gated_corrections: Vec<[f64; 2]>,
+    /// [`IntegrationConfig::gate_growth_agree`]: corrections of the candidates the widened
+    /// gate would pass since the last fix.
+    gate_growth_run: Vec<[f64; 2]>,
     /// The re-matcher of [`IntegrationConfig::poor_fit_consensus`] (when on).
     lenient_matcher: Option<Matcher>,
     /// Corrections of the consecutive poor-fit attempts the re-matcher accepted.
@@ -1344,6 +1375,7 @@ impl Navigator {
             walked_since_match_m: 0.0,
             last_closed_xy: None,
             gated_corrections: Vec::new(),
+            gate_growth_run: Vec::new(),
             lenient_matcher,
             poor_fit_pending: Vec::new(),
             last_closed_candidate: None,
@@ -1476,6 +1508,7 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
+        self.gate_growth_run.clear();
         self.vote_pending.clear();
         self.vote_gated.clear();
         self.output_offset_m = [0.0; 2];
@@ -2668,6 +2701,36 @@ impl Navigator {
             let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
+            // The gate widened with the distance walked since the last fix.
+            let widened = !passed
+                && !reacquired
+                && ic.gate_growth_per_m > 0.0
+                && self.walked_since_match_m > 0.0
+                && {
+                    let g = (ic.gate_growth_per_m * self.walked_since_match_m)
+                        .min(ic.gate_growth_max_m.max(0.0))
+                        .powi(2);
+                    let r_wide = [
+                        [r_gate[0][0] + g, r_gate[0][1]],
+                        [r_gate[1][0], r_gate[1][1] + g],
+                    ];
+                    self.closed.position_mahalanobis2_2d_keeping(z, r_wide)?
+                        <= self.config.integration.gate_mahalanobis2
+                };
+            let widened = widened
+                && (!ic.gate_growth_sharp
+                    || (m.xi[2].abs().to_degrees() <= ic.refused_vote_max_turn_deg
+                        && m.axis_sigma_max_m() <= ic.refused_vote_max_sigma_m))
+                && (ic.gate_growth_agree <= 1
+                    || agreeing_run(
+                        &mut self.gate_growth_run,
+                        ic.gate_growth_agree,
+                        correction,
+                        ic.gate_recovery_agree_m,
+                    ));
+            if widened {
+                passed = true;
+            }
             // The same for the first match after the start: the start's covariance is
             // wide too (measured: the one false accept of the `wrong-map` fault).
             let unconfirmed =
@@ -2709,6 +2772,7 @@ impl Navigator {
                 self.matched_since_start = true;
                 self.matched_since_output = true;
                 self.gated_corrections.clear();
+                self.gate_growth_run.clear();
                 self.vote_pending.clear();
                 self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
@@ -2722,16 +2786,17 @@ impl Navigator {
                 self.events.push(event);
                 return Ok(());
             }
-            if recovered {
+            if recovered || (widened && passed) {
                 // The filter was over-confident: let it take the correction.
                 let size = correction[0].hypot(correction[1]);
                 self.closed.inflate_position_sigma(size)?;
-                event.recovered = true;
+                event.recovered = recovered;
             }
             if passed || recovered {
                 self.last_correction_m = correction[0].hypot(correction[1]);
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
+                self.gate_growth_run.clear();
                 self.vote_pending.clear();
                 self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;

@@ -69,9 +69,10 @@ def main(tag, wd):
     tot = {"inner": {}, "tail": {}}
     dist = {"inner": {}, "tail": {}}
     nstr = {"inner": 0, "tail": 0}
-    lm_err = {"inner": [], "tail": [], "short": []}
+    lm_err = {"inner": [], "tail": [], "short": [], "after": []}
     walked = {"inner": 0.0, "tail": 0.0}
     ork = {"inner": {}, "tail": {}}
+    per_class = {"inner": {}, "tail": {}}
     for r in range(1, 5):
         att = {}
         orc = {}
@@ -116,6 +117,8 @@ def main(tag, wd):
                 dd = d_at(t1) - d_at(t0)
                 in_lm = [x for x in lms if t0 < x <= t1 or (k == 0 and x == t0)]
                 errs = [float(rows[min(bisect.bisect_left(ts, x), len(rows) - 1)]["err"]) for x in in_lm]
+                if kind == "tail":
+                    lm_err["after"] += errs
                 if dd < MIN_M:
                     lm_err["short"] += errs
                     continue
@@ -130,6 +133,11 @@ def main(tag, wd):
                     if o is not None and a["accepted"] == "0":
                         for oc in oracle_classes(a, o):
                             ork[kind][oc] = ork[kind].get(oc, 0) + 1
+                        pc = per_class[kind].setdefault(c, [0, 0, 0])
+                        pc[0] += 1
+                        pc[1] += o["truth_reason"] == "-"
+                        pc[2] += (int(o["wide_accepted"]) > 0 and float(o["wide_err"]) <= GOOD_M
+                                  and float(o["wide_rival_ratio"]) >= 1.5)
                 # distance without attempts
                 marks = [t0] + [float(a["t_s"]) for a in inside] + [t1]
                 for u, v in zip(marks, marks[1:]):
@@ -151,6 +159,9 @@ def main(tag, wd):
               f"{n} attempts, {len(e)} landmarks mean {sum(e) / max(len(e), 1):.2f} m")
         for c, v in sorted(tot[kind].items(), key=lambda x: -x[1]):
             print(f"   {c:36s} {v:5d} ({100.0 * v / max(n, 1):4.1f} %)")
+        for c, v in sorted(per_class[kind].items(), key=lambda x: -x[1][0]):
+            print(f"   per class: {c:34s} {v[0]:5d}, accepted at the truth {v[1]:4d}, "
+                  f"wide search right and unique {v[2]:4d}")
         no = ork[kind].get("refused or gated", 0)
         for c, v in sorted(ork[kind].items()):
             print(f"   oracle: {c:28s} {v:5d} ({100.0 * v / max(no, 1):4.1f} % of the refused / gated)")
@@ -158,6 +169,8 @@ def main(tag, wd):
             print(f"   {c:36s} {v:6.0f} m ({100.0 * v / max(walked[kind], 1):4.1f} % of the walked)")
     e = lm_err["short"]
     print(f"== landmarks in stretches < {MIN_M:.0f} m: {len(e)} mean {sum(e) / max(len(e), 1):.2f} m")
+    e = lm_err["after"]
+    print(f"== landmarks after the walk's last fix (any stretch): {len(e)} mean {sum(e) / max(len(e), 1):.2f} m")
 
 
 if __name__ == "__main__":

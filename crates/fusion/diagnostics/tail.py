@@ -2,9 +2,11 @@
 (docs/results.md, "The IPIN tails without a fix").
 
 python3 tail.py TAG [WD]   reads $DISC_DIR/TAG_ipin{1..4}.csv (`disc_run.sh TAG`: one row
-per closed-loop attempt with the navigator's candidate and its truth error) and
+per closed-loop attempt with the navigator's candidate and its truth error),
 WD_ipin{1..4}.track.csv (`walk_diag` on the same folds and config, default
-$DISC_DIR/wd; for the truth distance walked and the landmark errors); logs in $IPIN_DIR.
+$DISC_DIR/TAG_wd; for the truth distance walked and the landmark errors) and, when there,
+$DISC_DIR/TAG_oracle_ipin{1..4}.csv (`tail_diag`; `tail_run.sh TAG` writes both); logs
+in $IPIN_DIR.
 
 Stretches: from the walk's start or an accepted fix to the next accepted fix ("inner")
 or to the walk's end ("tail"); kept when the truth walks >= MIN_M (15 m) in them. Every
@@ -175,5 +177,5 @@ def main(tag, wd):
 
 if __name__ == "__main__":
     tag = sys.argv[1]
-    wd = sys.argv[2] if len(sys.argv) > 2 else os.environ.get("DISC_DIR", "/tmp/disc") + "/wd"
+    wd = sys.argv[2] if len(sys.argv) > 2 else os.environ.get("DISC_DIR", "/tmp/disc") + f"/{tag}_wd"
     main(tag, wd)

@@ -599,6 +599,13 @@ pub struct IntegrationConfig {
     /// See [`IntegrationConfig::refused_vote_matches`]: the voted fix carries the mean
     /// correction of the agreeing candidates instead of the newest one's. Default false.
     pub refused_vote_mean: bool,
+    /// See [`IntegrationConfig::refused_vote_matches`]: how close the voting candidates'
+    /// corrections must lie to the newest one's (and to their mean), metres; `None`
+    /// (default): [`IntegrationConfig::gate_recovery_agree_m`]. In the IPIN stretches
+    /// without a fix, runs of sharp candidates all within 1.5 m of the truth hop between
+    /// neighbouring minima about 1 m apart along the corridor, and their corrections
+    /// disagree by 1-2 m (`docs/results.md`, `### The IPIN tails without a fix`).
+    pub refused_vote_agree_m: Option<f64>,
     /// See [`IntegrationConfig::refused_vote_matches`]: largest turn (`|dphi|`) of a
     /// voting candidate, degrees. Default 2.
     pub refused_vote_max_turn_deg: f64,
@@ -739,6 +746,7 @@ impl Default for IntegrationConfig {
             refused_vote_sigma_m: 1.0,
             refused_vote_recovers: 0,
             refused_vote_mean: false,
+            refused_vote_agree_m: None,
             refused_vote_max_turn_deg: 2.0,
             refused_vote_max_sigma_m: 0.1,
             field_heading: crate::field_heading::FieldHeadingConfig::default(),
@@ -2233,7 +2241,7 @@ impl Navigator {
         let z = m.transform(now);
         let c = [z[0] - now[0], z[1] - now[1]];
         self.vote_pending.push((attempt, c));
-        let agree_m = ic.gate_recovery_agree_m;
+        let agree_m = ic.refused_vote_agree_m.unwrap_or(ic.gate_recovery_agree_m);
         // The candidates within `agree_m` of the newest one's correction, then the check
         // on their mean.
         let near = || {

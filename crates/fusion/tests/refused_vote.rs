@@ -55,3 +55,28 @@ fn agreeing_refused_candidates_give_fixes_only_with_the_option() {
     assert_eq!(common::closed_accepted(&strict), 0);
     assert!(err_strict > 1.0, "{err_strict}");
 }
+
+/// `IntegrationConfig::refused_vote_agree_m` sets the vote's agreement radius: far below
+/// the candidates' scatter no vote fires (the start offset stays), and a radius as wide
+/// as the default's (`gate_recovery_agree_m`) gives the default's walk exactly.
+#[test]
+fn the_vote_agreement_radius_is_its_own_key() {
+    let vote = IntegrationConfig {
+        refused_vote_matches: 4,
+        ..common::strict_square_base()
+    };
+    let (shared, err_shared) = common::strict_square_walk(vote);
+    assert!(shared.refused_vote_fixes() >= 1);
+    let (same, err_same) = common::strict_square_walk(IntegrationConfig {
+        refused_vote_agree_m: Some(vote.gate_recovery_agree_m),
+        ..vote
+    });
+    assert_eq!(same.refused_vote_fixes(), shared.refused_vote_fixes());
+    assert_eq!(err_same, err_shared);
+    let (tight, err_tight) = common::strict_square_walk(IntegrationConfig {
+        refused_vote_agree_m: Some(1e-4),
+        ..vote
+    });
+    assert_eq!(tight.refused_vote_fixes(), 0);
+    assert!(err_tight > 1.0, "{err_tight}");
+}

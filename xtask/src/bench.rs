@@ -126,14 +126,34 @@ fn demo(magloc: &Path, root: &Path, work: &Path, b: &str, config: Option<&Path>)
         ),
         None => b.to_string(),
     });
-    let mut args = vec![
-        "demo".to_string(),
-        "--baselines".into(),
+    demo_into(magloc, root, &out, b, config, None, true)
+}
+
+/// `magloc demo [--baselines] --buildings B [--fixtures DIR] [--config C] --out OUT`; the
+/// building's part of its report.
+pub(crate) fn demo_into(
+    magloc: &Path,
+    root: &Path,
+    out: &Path,
+    b: &str,
+    config: Option<&Path>,
+    fixtures: Option<&Path>,
+    baselines: bool,
+) -> Result<Value> {
+    let mut args = vec!["demo".to_string()];
+    if baselines {
+        args.push("--baselines".into());
+    }
+    args.extend([
         "--buildings".into(),
         b.into(),
         "--out".into(),
         out.display().to_string(),
-    ];
+    ]);
+    if let Some(f) = fixtures {
+        args.push("--fixtures".into());
+        args.push(f.display().to_string());
+    }
     if let Some(c) = config {
         args.push("--config".into());
         args.push(c.display().to_string());

@@ -15,8 +15,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -751,10 +750,7 @@ pub fn run(root: &Path, args: CvArgs) -> Result<()> {
         }
     }
     let n = tasks.len();
-    let results: Mutex<Vec<Option<Result<Value>>>> = Mutex::new((0..n).map(|_| None).collect());
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let failed = AtomicBool::new(false);
     let start = Instant::now();
     eprintln!(
         "cv: {n} runs ({} folds over {} sets, × {} configs), {} at once",
@@ -763,62 +759,36 @@ pub fn run(root: &Path, args: CvArgs) -> Result<()> {
         configs.len(),
         args.jobs.max(1)
     );
-    std::thread::scope(|scope| {
-        for _ in 0..args.jobs.max(1) {
-            scope.spawn(|| loop {
-                if failed.load(Ordering::Relaxed) {
-                    break;
-                }
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(t) = tasks.get(i) else { break };
-                let (s, fold) = (&sets[t.set], &sets[t.set].folds[t.fold]);
-                let json = work.join(format!("{i}.json"));
-                let t0 = Instant::now();
-                let smooth = args.smooth.as_deref();
-                let r = run_one(
-                    &magloc,
-                    s,
-                    fold,
-                    configs[t.config].as_deref(),
-                    smooth,
-                    &json,
-                )
-                .with_context(|| {
-                    format!("{} fold {} config {}", s.name, fold.label, names[t.config])
-                });
-                if r.is_err() {
-                    failed.store(true, Ordering::Relaxed);
-                }
-                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                eprintln!(
-                    "cv: [{k}/{n}] {} fold {}/{} ({}), config {}: {} ({:.1} s, {:.0} s total)",
-                    s.name,
-                    t.fold + 1,
-                    s.folds.len(),
-                    fold.label,
-                    names[t.config],
-                    if r.is_ok() { "ok" } else { "FAILED" },
-                    t0.elapsed().as_secs_f64(),
-                    start.elapsed().as_secs_f64()
-                );
-                if let Ok(mut v) = results.lock() {
-                    v[i] = Some(r);
-                }
-            });
-        }
+    let results = crate::pool::run_all(&tasks, args.jobs, |i, t| {
+        let (s, fold) = (&sets[t.set], &sets[t.set].folds[t.fold]);
+        let json = work.join(format!("{i}.json"));
+        let t0 = Instant::now();
+        let smooth = args.smooth.as_deref();
+        let r = run_one(
+            &magloc,
+            s,
+            fold,
+            configs[t.config].as_deref(),
+            smooth,
+            &json,
+        )
+        .with_context(|| format!("{} fold {} config {}", s.name, fold.label, names[t.config]));
+        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+        eprintln!(
+            "cv: [{k}/{n}] {} fold {}/{} ({}), config {}: {} ({:.1} s, {:.0} s total)",
+            s.name,
+            t.fold + 1,
+            s.folds.len(),
+            fold.label,
+            names[t.config],
+            if r.is_ok() { "ok" } else { "FAILED" },
+            t0.elapsed().as_secs_f64(),
+            start.elapsed().as_secs_f64()
+        );
+        r
     });
     let _ = std::fs::remove_dir(&work);
-    let results = results
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
-    let mut reports: Vec<Value> = Vec::with_capacity(n);
-    for r in results {
-        match r {
-            Some(Ok(v)) => reports.push(v),
-            Some(Err(e)) => return Err(e),
-            None => bail!("a run was not done (an earlier run failed)"),
-        }
-    }
+    let reports = results?;
 
     let mut stats = Vec::new();
     for (si, s) in sets.iter().enumerate() {

@@ -628,8 +628,15 @@ const EXTRA_TEST_TAG: u64 = 5;
 /// model as the committed test walks (`test_gait`, `Building::test_plan`, `landmarks`, the
 /// committed walks' lengths and phones in turn) and no survey of their own: they are to be
 /// run on the committed survey. Files `<building>/test-xNN-<phone>.csv.gz`, and a
-/// manifest `extra-manifest.json` of their seeds and lengths.
-pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Generated> {
+/// manifest `extra-manifest.json` of their seeds and lengths. The walks are numbered from
+/// `first` (1-based): walk `xNN` is the same whatever the range it is generated in, so
+/// `first` 21, `n` 20 gives a set disjoint from `first` 1, `n` 20.
+pub fn generate_extra(
+    first: usize,
+    n: usize,
+    test_scale: f64,
+    progress: bool,
+) -> Result<Generated> {
     let buildings = Building::all();
     let phones = PhoneProfile::fixtures();
     let bar = if progress {
@@ -643,7 +650,7 @@ pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Gener
     let mut summary = String::from("building | walk | phone | seed | m | s\n");
     for b in &buildings {
         let pattern = test_walks(&b.name);
-        for k in 0..n {
+        for k in first.max(1) - 1..first.max(1) - 1 + n {
             let (len, phone_ix) = pattern[k % pattern.len()];
             let phone = &phones[phone_ix];
             let seed = seed_of(&[b.seed, EXTRA_TEST_TAG, k as u64]);
@@ -693,10 +700,10 @@ pub fn generate_extra(n: usize, test_scale: f64, progress: bool) -> Result<Gener
     Ok(Generated { files, summary })
 }
 
-/// Writes `n` extra test walks per building into `out` and copies the committed
+/// Writes `n` extra test walks per building, numbered from `first`, into `out` and copies the committed
 /// fixtures' survey walks, building files and calibration logs beside them (byte copies:
 /// the map is the committed survey's), so that `magloc demo --fixtures OUT` runs them.
-pub fn run_extra(root: &Path, out: &Path, n: usize, test_scale: f64) -> Result<()> {
+pub fn run_extra(root: &Path, out: &Path, first: usize, n: usize, test_scale: f64) -> Result<()> {
     let committed = root.join(FIXTURE_DIR);
     if !(test_scale.is_finite() && test_scale > 0.0) {
         bail!("--test-scale must be positive, not {test_scale}");
@@ -705,7 +712,7 @@ pub fn run_extra(root: &Path, out: &Path, n: usize, test_scale: f64) -> Result<(
         bail!("--extra-tests writes elsewhere than the committed fixtures (give --out DIR)");
     }
     let start = std::time::Instant::now();
-    let gen = generate_extra(n, test_scale, true)?;
+    let gen = generate_extra(first, n, test_scale, true)?;
     for rel in files_under(&committed)? {
         let name = rel
             .file_name()
@@ -889,12 +896,32 @@ mod tests {
         }
     }
 
+    /// Walk x02 is the same generated alone (`first` 2) as after x01.
+    #[test]
+    fn an_extra_walk_does_not_depend_on_the_range_it_is_generated_in() {
+        let pair = generate_extra(1, 2, 0.05, false).unwrap();
+        let alone = generate_extra(2, 1, 0.05, false).unwrap();
+        let logs = |g: &Generated| -> Vec<(String, Vec<u8>)> {
+            g.files
+                .iter()
+                .filter(|f| f.rel_path.to_string_lossy().contains("test-x02"))
+                .map(|f| (f.rel_path.to_string_lossy().into_owned(), f.bytes.clone()))
+                .collect()
+        };
+        assert_eq!(logs(&alone).len(), Building::all().len());
+        assert_eq!(logs(&pair), logs(&alone));
+        assert!(!alone
+            .files
+            .iter()
+            .any(|f| f.rel_path.to_string_lossy().contains("test-x01")));
+    }
+
     /// `--extra-tests`: one short walk per building, seeds other than the committed test
     /// walks', the committed phone of the first test walk, landmarks on the floor plan,
     /// and no survey or building file of its own (those are copied from the fixtures).
     #[test]
     fn extra_walks_are_new_test_walks_only() {
-        let gen = generate_extra(1, 0.05, false).unwrap();
+        let gen = generate_extra(1, 1, 0.05, false).unwrap();
         let logs: Vec<&OutFile> = gen
             .files
             .iter()

@@ -17,6 +17,9 @@
 //!   buildings through the real pipeline, the fault table.
 //! - `cargo xtask cv [--config FILE]... [--jobs N]`: cross-validated evaluation of the
 //!   real shared sets (ILC F1/F2 5 folds, IPIN leave one repetition out), per config.
+//! - `cargo xtask synth [--walks N] [--first K] [--config FILE]... [--pf-seeds S,..]`: the
+//!   synthetic buildings on N generated test walks each (the committed survey's map),
+//!   per config and against the PF, with per-walk paired differences and their SE.
 
 mod aalto;
 mod bench;
@@ -26,6 +29,8 @@ mod eval_shared;
 mod faults;
 mod fixtures;
 mod fuzz;
+mod pool;
+mod synth;
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -63,6 +68,10 @@ enum Task {
         /// `magloc demo --fixtures DIR`.
         #[arg(long)]
         extra_tests: Option<usize>,
+        /// With `--extra-tests`: number of the first extra walk (1-based; walk `xNN` is
+        /// the same whatever the range, so 21 with 20 walks is disjoint from 1 with 20).
+        #[arg(long, default_value_t = 1, requires = "extra_tests")]
+        first_extra: usize,
     },
     /// Run every split of shared/docs/evaluation.md on the real data through `magloc
     /// eval` and rewrite the real-data section of docs/results.md (skips when the data
@@ -94,6 +103,10 @@ enum Task {
     /// folds, IPIN 2023 floor 0 leave one repetition out; the defaults and every
     /// `--config` on every fold, markdown tables on stdout.
     Cv(cv::CvArgs),
+    /// The synthetic buildings on many generated test walks (`fixtures --extra-tests`,
+    /// the committed survey's map): the defaults and every `--config`, and the PF per
+    /// seed, with per-walk paired differences and their standard errors.
+    Synth(synth::SynthArgs),
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096 and a proptest
     /// seed (`PROPTEST_RNG_SEED`), fresh unless given; `cargo test` alone uses each
     /// test's fixed seed.
@@ -123,17 +136,19 @@ fn main() -> Result<()> {
             out,
             test_scale,
             extra_tests: Some(n),
+            first_extra,
         } => {
             let Some(out) = out.filter(|_| !check) else {
                 bail!("--extra-tests needs --out DIR and no --check");
             };
-            fixtures::run_extra(&root, &out, n, test_scale)
+            fixtures::run_extra(&root, &out, first_extra, n, test_scale)
         }
         Task::Fixtures {
             check,
             out,
             test_scale,
             extra_tests: None,
+            ..
         } => fixtures::run(&root, check, out, test_scale),
         Task::EvalShared { data, results } => {
             let full = if data.is_relative() {
@@ -153,6 +168,7 @@ fn main() -> Result<()> {
         Task::Faults(args) => faults::run(&root, args),
         Task::Bench(args) => bench::run(&root, args),
         Task::Cv(args) => cv::run(&root, args),
+        Task::Synth(args) => synth::run(&root, args),
         Task::Proptest { cases, seed } => {
             let seed = seed.unwrap_or_else(|| {
                 std::time::SystemTime::now()

@@ -600,11 +600,13 @@ pub struct IntegrationConfig {
     /// correction of the agreeing candidates instead of the newest one's. Default false.
     pub refused_vote_mean: bool,
     /// See [`IntegrationConfig::refused_vote_matches`]: how close the voting candidates'
-    /// corrections must lie to the newest one's (and to their mean), metres; `None`
-    /// (default): [`IntegrationConfig::gate_recovery_agree_m`]. In the IPIN stretches
-    /// without a fix, runs of sharp candidates all within 1.5 m of the truth hop between
-    /// neighbouring minima about 1 m apart along the corridor, and their corrections
-    /// disagree by 1-2 m (`docs/results.md`, `### The IPIN tails without a fix`).
+    /// corrections must lie to the newest one's (and to their mean), metres; `None`:
+    /// [`IntegrationConfig::gate_recovery_agree_m`] (1 m, the default before session 12).
+    /// Default 1.5: in the IPIN stretches without a fix, runs of sharp candidates all
+    /// within 1.5 m of the truth hop between neighbouring minima about 1 m apart along the
+    /// corridor, and their corrections disagree by 1-2 m (`docs/results.md`, `### The IPIN
+    /// tails without a fix`); over the 14 cv folds 1.25 / 1.5 / 1.75 m give IPIN −0.13 /
+    /// −0.17 / −0.16 m (SE 0.09-0.11), ILC and the faults unchanged.
     pub refused_vote_agree_m: Option<f64>,
     /// See [`IntegrationConfig::refused_vote_matches`]: largest turn (`|dphi|`) of a
     /// voting candidate, degrees. Default 2.
@@ -746,7 +748,7 @@ impl Default for IntegrationConfig {
             refused_vote_sigma_m: 1.0,
             refused_vote_recovers: 0,
             refused_vote_mean: false,
-            refused_vote_agree_m: None,
+            refused_vote_agree_m: Some(1.5),
             refused_vote_max_turn_deg: 2.0,
             refused_vote_max_sigma_m: 0.1,
             field_heading: crate::field_heading::FieldHeadingConfig::default(),

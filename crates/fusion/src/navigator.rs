@@ -46,6 +46,22 @@ pub struct IntegrationConfig {
     /// Factor on the match covariance before it enters the EKF. Default 4.0 (the
     /// 70 resampled points of a 7 m sequence are far from independent).
     pub match_cov_scale: f64,
+    /// Shape of the match position noise given to the EKF. 0 = off (default): the
+    /// isotropic floor, `match_cov_scale · C + match_sigma_floor_m² · I` with `C` the
+    /// matcher's `σ² H⁻¹`, whose floor dominates (0.3 m against the matcher's 0.03-0.05
+    /// m), so the filter takes every match as equally good in all directions. γ > 0:
+    /// the noise keeps the matcher's axes; along its strong axis the variance is as
+    /// with the isotropic form (`match_cov_scale · λ_min + floor²`), along its weak
+    /// axis that standard deviation times `min((λ_max / λ_min)^(γ/2),`
+    /// [`IntegrationConfig::match_cov_shape_max_ratio`]`)`, i.e. the matcher's axis
+    /// ratio to the power γ, capped (accepted matches' errors along the weak / strong
+    /// axis on synthetic building B: ratio 1.3 at a matcher ratio of 1-1.5, 2.0 at 2-2.5,
+    /// 3.4 at ≥ 4). Only the closed loop's EKF update and gate; the heading fix and
+    /// the open loop's placement gate keep their forms.
+    pub match_cov_shape_gamma: f64,
+    /// Cap on the axis ratio of that shaped noise (weak over strong standard deviation;
+    /// values below 1 count as 1). Default 4.
+    pub match_cov_shape_max_ratio: f64,
     /// Lower bound on the prior position sigma given to the matcher's jump gate, metres.
     /// Default 1.0.
     pub prior_sigma_floor_m: f64,
@@ -627,6 +643,8 @@ impl Default for IntegrationConfig {
             gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
             match_sigma_floor_m: 0.3,
             match_cov_scale: 4.0,
+            match_cov_shape_gamma: 0.0,
+            match_cov_shape_max_ratio: 4.0,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
             heading_updates: true,
@@ -1666,6 +1684,27 @@ impl Navigator {
         ]
     }
 
+    /// R for the closed loop's EKF from a match: [`Navigator::match_covariance`], or
+    /// with [`IntegrationConfig::match_cov_shape_gamma`] floored with its shape kept (the
+    /// open loop's placement gate keeps the isotropic form).
+    fn closed_match_covariance(&self, m: &Match) -> [[f64; 2]; 2] {
+        let ic = &self.config.integration;
+        if ic.match_cov_shape_gamma > 0.0 {
+            let c = m.position_covariance_m2;
+            let shaped = shaped_match_covariance(
+                [[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]],
+                ic.match_cov_scale,
+                ic.match_sigma_floor_m.powi(2),
+                ic.match_cov_shape_gamma,
+                ic.match_cov_shape_max_ratio,
+            );
+            if let Some(r) = shaped {
+                return r;
+            }
+        }
+        self.match_covariance(m)
+    }
+
     /// [`IntegrationConfig::axis_hold_sigma_deg`] at a closed-loop step.
     fn axis_hold_step(&mut self) -> Result<(), FusionError> {
         let ic = self.config.integration;
@@ -2660,7 +2699,7 @@ impl Navigator {
                 let v = ic.refused_vote_sigma_m.powi(2);
                 [[v, 0.0], [0.0, v]]
             } else {
-                self.match_covariance(&m)
+                self.closed_match_covariance(&m)
             };
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
@@ -3168,6 +3207,47 @@ pub(crate) fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
     [[k * (a - lo), k * b], [k * b, k * (d - lo)]]
 }
 
+/// [`IntegrationConfig::match_cov_shape_gamma`]: the match noise with the axes of the
+/// matcher's covariance `c`, its strong axis at `scale · λ_min + floor2` and its weak axis
+/// at that times `min((λ_max / λ_min)^γ, max_ratio²)` (variances). `None` for a
+/// non-finite `c` or result (the caller then uses the isotropic form).
+pub(crate) fn shaped_match_covariance(
+    c: [[f64; 2]; 2],
+    scale: f64,
+    floor2: f64,
+    gamma: f64,
+    max_ratio: f64,
+) -> Option<[[f64; 2]; 2]> {
+    if !c.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    let c = psd_part(c);
+    let (a, d, b) = (c[0][0], c[1][1], 0.5 * (c[0][1] + c[1][0]));
+    let mean = 0.5 * (a + d);
+    let r = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+    let (hi, lo) = (mean + r, (mean - r).max(0.0));
+    let strong = scale * lo + floor2;
+    if !(r > 0.0) {
+        // Isotropic: no axis to keep.
+        return strong.is_finite().then_some([[strong, 0.0], [0.0, strong]]);
+    }
+    let cap2 = max_ratio.max(1.0).powi(2);
+    // (λ_max / λ_min)^γ, with λ_min = 0 (a rank-one covariance) at the cap.
+    let k2 = if lo > 0.0 {
+        (hi / lo).powf(gamma).min(cap2)
+    } else {
+        cap2
+    };
+    let w = strong * k2 - strong;
+    // The major eigenvector's projector v vᵀ = I/2 + [[a − d, 2b], [2b, d − a]] / (4r).
+    let (p, q) = ((a - d) / (4.0 * r), b / (2.0 * r));
+    let out = [
+        [strong + w * (0.5 + p), w * q],
+        [w * q, strong + w * (0.5 - p)],
+    ];
+    out.iter().flatten().all(|v| v.is_finite()).then_some(out)
+}
+
 /// Whether the horizontal position covariance of [`Pdr::state`] is finite (what a
 /// sequence point's covariance must be), mostly without forming the state; `None` before
 /// alignment. The state reports `(P + Pᵀ) / 2 + jitter · I`, `jitter = 1e-9 · max(diag, 0)`,
@@ -3615,6 +3695,129 @@ mod tests {
         for (got, want) in p.iter().flatten().zip([1.5, 1.5, 1.5, 1.5]) {
             assert!((got - want).abs() < 1e-12, "{p:?}");
         }
+    }
+
+    /// An accepted match at the origin with the position covariance `c` (m²).
+    fn a_match(c: [[f64; 2]; 2]) -> Match {
+        let pos = nalgebra::Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]);
+        let mut cov = nalgebra::Matrix3::from_diagonal_element(1e-4);
+        cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&pos);
+        Match {
+            xi: [0.0; 3],
+            offset_ut: [0.0; 2],
+            scale: 1.0,
+            centre_m: [0.0; 2],
+            position_m: [0.0; 2],
+            t_s: Some(1.0),
+            cost: 1.0,
+            rms_residual_ut: 1.0,
+            iterations: 3,
+            evaluations: 4,
+            covariance: cov,
+            position_covariance_m2: pos,
+            covered_fraction: 1.0,
+            explained_fraction: 0.9,
+            profile_std_ut: 2.0,
+            cost_contrast: None,
+            runner_up_cost_ratio: None,
+            mahalanobis2: None,
+            verdict: mm_gn::Verdict::Accepted,
+        }
+    }
+
+    /// A covariance with standard deviations `s_major` along `angle_rad` and `s_minor`
+    /// across it.
+    fn rotated_cov(s_major: f64, s_minor: f64, angle_rad: f64) -> [[f64; 2]; 2] {
+        let (sn, cs) = angle_rad.sin_cos();
+        let (a, b) = (s_major * s_major, s_minor * s_minor);
+        [
+            [a * cs * cs + b * sn * sn, (a - b) * cs * sn],
+            [(a - b) * cs * sn, a * sn * sn + b * cs * cs],
+        ]
+    }
+
+    /// Eigenvalues (larger first) and the larger one's unit eigenvector of a symmetric
+    /// 2 x 2 matrix.
+    fn eigen(m: [[f64; 2]; 2]) -> (f64, f64, [f64; 2]) {
+        let (a, b, d) = (m[0][0], m[0][1], m[1][1]);
+        let mean = 0.5 * (a + d);
+        let r = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+        let th = 0.5 * (2.0 * b).atan2(a - d);
+        (mean + r, mean - r, [th.cos(), th.sin()])
+    }
+
+    #[test]
+    fn match_noise_is_isotropically_floored_by_default() {
+        let nav = navigator_on_a_sine_map();
+        let c = rotated_cov(0.05, 0.02, 0.5);
+        let r = nav.closed_match_covariance(&a_match(c));
+        let ic = IntegrationConfig::default();
+        assert_eq!(ic.match_cov_shape_gamma, 0.0);
+        let f = ic.match_sigma_floor_m.powi(2);
+        let off = 0.5 * (c[0][1] + c[1][0]) * ic.match_cov_scale;
+        let want = [
+            [c[0][0] * ic.match_cov_scale + f, off],
+            [off, c[1][1] * ic.match_cov_scale + f],
+        ];
+        assert_eq!(r, want);
+    }
+
+    #[test]
+    fn shaped_match_noise_is_elongated_along_the_matchers_weak_axis() {
+        let mut nav = navigator_on_a_sine_map();
+        nav.config.integration.match_cov_shape_gamma = 1.0;
+        let ic = nav.config.integration;
+        let f = ic.match_sigma_floor_m.powi(2);
+        for angle_deg in [0.0f64, 30.0, 90.0, 135.0] {
+            let angle_rad = angle_deg.to_radians();
+            // The matcher's sigma ratio 2.5: below the cap of 4.
+            let c = rotated_cov(0.05, 0.02, angle_rad);
+            let r = nav.closed_match_covariance(&a_match(c));
+            let (hi, lo, v) = eigen(r);
+            let strong = ic.match_cov_scale * 0.02f64.powi(2) + f;
+            assert!((lo - strong).abs() < 1e-12, "{angle_deg}: {lo} vs {strong}");
+            assert!(
+                (hi / lo - 6.25).abs() < 1e-9,
+                "{angle_deg}: ratio² {}",
+                hi / lo
+            );
+            let along = v[0] * angle_rad.cos() + v[1] * angle_rad.sin();
+            assert!(along.abs() > 1.0 - 1e-9, "{angle_deg}: axis {v:?}");
+            // The isotropic form is (nearly) round: this one is not.
+            let iso = {
+                let mut n = navigator_on_a_sine_map();
+                n.config.integration.match_cov_shape_gamma = 0.0;
+                eigen(n.closed_match_covariance(&a_match(c)))
+            };
+            assert!(iso.0 / iso.1 < 1.1 && hi / lo > 6.0);
+        }
+        // The cap (sigma ratio 4) and the exponent.
+        let c = rotated_cov(0.2, 0.01, 0.3);
+        let (hi, lo, _) = eigen(nav.closed_match_covariance(&a_match(c)));
+        assert!((hi / lo - 16.0).abs() < 1e-9, "{}", hi / lo);
+        nav.config.integration.match_cov_shape_gamma = 0.5;
+        let c = rotated_cov(0.04, 0.01, 0.3);
+        let (hi, lo, _) = eigen(nav.closed_match_covariance(&a_match(c)));
+        assert!((hi / lo - 4.0).abs() < 1e-9, "{}", hi / lo);
+        // A rank-one covariance is at the cap; a round one stays round.
+        let (hi, lo, _) = eigen(nav.closed_match_covariance(&a_match(rotated_cov(0.1, 0.0, 1.0))));
+        assert!((hi / lo - 16.0).abs() < 1e-9 && (lo - f).abs() < 1e-12);
+        let r = nav.closed_match_covariance(&a_match(rotated_cov(0.03, 0.03, 0.0)));
+        assert_eq!(r[0][1], 0.0);
+        assert!((r[0][0] - r[1][1]).abs() < 1e-15);
+    }
+
+    #[test]
+    fn shaped_match_noise_of_a_non_finite_covariance_falls_back() {
+        let inf = f64::INFINITY;
+        assert_eq!(
+            shaped_match_covariance([[inf, 0.0], [0.0, inf]], 4.0, 0.09, 1.0, 4.0),
+            None
+        );
+        assert_eq!(
+            shaped_match_covariance([[f64::NAN, 0.0], [0.0, 1.0]], 4.0, 0.09, 1.0, 4.0),
+            None
+        );
     }
 
     #[test]

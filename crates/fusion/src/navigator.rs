@@ -56,12 +56,16 @@ pub struct IntegrationConfig {
     /// [`IntegrationConfig::match_cov_shape_max_ratio`]`)`, i.e. the matcher's axis
     /// ratio to the power γ, capped (accepted matches' errors along the weak / strong
     /// axis on synthetic building B: ratio 1.3 at a matcher ratio of 1-1.5, 2.0 at 2-2.5,
-    /// 3.4 at ≥ 4). Only the closed loop's EKF update and gate; the heading fix and
-    /// the open loop's placement gate keep their forms.
+    /// 3.4 at ≥ 4). Only the closed loop's EKF update (and with
+    /// [`IntegrationConfig::match_cov_shape_in_gate`] its gate); the heading fix and the
+    /// open loop's placement gate keep their forms.
     pub match_cov_shape_gamma: f64,
     /// Cap on the axis ratio of that shaped noise (weak over strong standard deviation;
     /// values below 1 count as 1). Default 4.
     pub match_cov_shape_max_ratio: f64,
+    /// Also gate the closed loop's matches with that shaped noise (a gate wider along
+    /// the matcher's weak axis). Default false: only the EKF update takes the shape.
+    pub match_cov_shape_in_gate: bool,
     /// Lower bound on the prior position sigma given to the matcher's jump gate, metres.
     /// Default 1.0.
     pub prior_sigma_floor_m: f64,
@@ -645,6 +649,7 @@ impl Default for IntegrationConfig {
             match_cov_scale: 4.0,
             match_cov_shape_gamma: 0.0,
             match_cov_shape_max_ratio: 4.0,
+            match_cov_shape_in_gate: false,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
             heading_updates: true,
@@ -2698,8 +2703,10 @@ impl Navigator {
             let r = if voted {
                 let v = ic.refused_vote_sigma_m.powi(2);
                 [[v, 0.0], [0.0, v]]
-            } else {
+            } else if ic.match_cov_shape_in_gate {
                 self.closed_match_covariance(&m)
+            } else {
+                self.match_covariance(&m)
             };
             let before = now;
             let floor = self.config.integration.gate_floor_m.powi(2);
@@ -2785,6 +2792,12 @@ impl Navigator {
                 }
                 let heading_before = state.heading_rad;
                 let form = self.config.integration.covariance_form();
+                // The update's noise may keep the match's shape (the gate's did not).
+                let r = if voted {
+                    r
+                } else {
+                    self.closed_match_covariance(&m)
+                };
                 self.closed.update_position_2d_in(form, z, r)?;
                 let gain = self.config.integration.match_scale_gain;
                 if gain > 0.0 && m.scale != 1.0 {

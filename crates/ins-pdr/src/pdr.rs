@@ -236,6 +236,15 @@ pub struct PdrConfig {
     pub step_scale_gain: f64,
     /// Bounds of that scale. Default [0.8, 1.25].
     pub step_scale_limits: [f64; 2],
+    /// Forgetting of that scale per metre walked: at each fix, before its update, the
+    /// scale's offset from 1 is multiplied by `exp(−rate · d)` (`d` as in
+    /// `step_scale_gain`), so an offset learnt from correlated fixes fades. 0 = off
+    /// (default).
+    pub step_scale_forget_per_m: f64,
+    /// Bound on a fix's relative along-track correction `c / d` in the scale's update
+    /// (`step_scale_gain`), so that one large correction (a recovery) cannot move the
+    /// scale by more than `gain · bound`. 0 = off (default).
+    pub step_scale_max_rel: f64,
     /// Horizontal position random walk per distance walked, m/√m: `σ² · d` is added to
     /// each horizontal position variance for a distance `d` travelled (at every
     /// covariance propagation), for the PDR errors the INS model leaves out (step length
@@ -299,6 +308,8 @@ impl Default for PdrConfig {
             cov_interval_s: 0.05,
             step_scale_gain: 0.03,
             step_scale_limits: [0.8, 1.25],
+            step_scale_forget_per_m: 0.0,
+            step_scale_max_rel: 0.0,
             pos_noise_m_per_sqrt_m: 0.2,
             walk_axis: WalkAxisConfig::default(),
         }
@@ -409,6 +420,8 @@ impl PdrConfig {
             ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
             ("cov_interval_s", self.cov_interval_s),
             ("step_scale_gain", self.step_scale_gain),
+            ("step_scale_forget_per_m", self.step_scale_forget_per_m),
+            ("step_scale_max_rel", self.step_scale_max_rel),
             (
                 "mag_heading_hold_sigma_rad",
                 self.mag_heading_hold_sigma_rad,
@@ -1633,7 +1646,16 @@ impl Pdr {
             // (body +y, heading CCW from east) it is positive when the track lagged.
             let h = ins.heading_rad() + self.step_acc.walk_angle_rad();
             let along_m = -(dx[POS.start] * h.cos() + dx[POS.start + 1] * h.sin());
-            let rel = along_m / self.dist_since_fix_m.max(0.5);
+            let mut rel = along_m / self.dist_since_fix_m.max(0.5);
+            let bound = self.cfg.step_scale_max_rel;
+            if bound > 0.0 {
+                rel = rel.clamp(-bound, bound);
+            }
+            let forget = self.cfg.step_scale_forget_per_m;
+            if forget > 0.0 {
+                let keep = (-forget * self.dist_since_fix_m).exp();
+                self.step_scale = 1.0 + (self.step_scale - 1.0) * keep;
+            }
             let [lo, hi] = self.cfg.step_scale_limits;
             self.step_scale = (self.step_scale * (1.0 + gain * rel)).clamp(lo, hi);
         }

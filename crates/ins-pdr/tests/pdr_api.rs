@@ -384,6 +384,55 @@ fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
     );
 }
 
+/// `PdrConfig::step_scale_max_rel` bounds each fix's step of the scale and
+/// `step_scale_forget_per_m` pulls it back toward 1: with the short step model of the
+/// test above, both leave the scale below the unbounded one, the bound by at most
+/// `(1 + gain · bound)` per fix.
+#[test]
+fn step_scale_bound_and_forgetting_hold_the_scale_back() {
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [90.0, 0.0] },
+        ],
+    );
+    let gait = GaitParams::default();
+    let kin = simulate_walk(&p, &gait, 100.0).unwrap();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 4), 4).unwrap());
+    let k = 0.85 * calibrate_k(&gait, 100.0, 5);
+    let gain = 0.1;
+    let run_with = |max_rel: f64, forget: f64| {
+        let mut cfg = config_with_k(k);
+        cfg.step_scale_gain = gain;
+        cfg.step_scale_max_rel = max_rel;
+        cfg.step_scale_forget_per_m = forget;
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        let mut fixes = 0;
+        for (i, s) in imu.iter().enumerate() {
+            pdr.push_imu(s).unwrap();
+            if i > 400 && i % 100 == 0 && pdr.state().is_some() {
+                let truth = kin.walk.state_at(s.t_s).pos_n_m;
+                pdr.update_position_2d([truth[0], truth[1]], [[0.04, 0.0], [0.0, 0.04]])
+                    .unwrap();
+                fixes += 1;
+            }
+        }
+        (pdr.step_scale(), fixes)
+    };
+    let (free, _) = run_with(0.0, 0.0);
+    let bound = 0.005;
+    let (bounded, fixes) = run_with(bound, 0.0);
+    let (forgotten, _) = run_with(0.0, 0.2);
+    assert!(free > 1.08, "scale {free}");
+    let most = (1.0 + gain * bound).powi(fixes);
+    assert!(bounded > 1.0 && bounded <= most + 1e-12 && bounded < free - 0.02);
+    assert!(
+        forgotten > 1.0 && forgotten < free - 0.02,
+        "{forgotten} vs {free}"
+    );
+}
+
 /// `PdrConfig::pos_noise_m_per_sqrt_m` adds `σ² d` to each horizontal position variance
 /// over a distance `d` walked, and nothing while standing.
 #[test]

@@ -396,15 +396,7 @@ pub fn run(root: &Path, args: BenchArgs) -> Result<()> {
             );
         }
     }
-    let seeds: Vec<u64> = args
-        .pf_seeds
-        .iter()
-        .filter(|x| *x != "none")
-        .map(|x| {
-            x.parse()
-                .with_context(|| format!("--pf-seeds: {x:?} is not a seed"))
-        })
-        .collect::<Result<_>>()?;
+    let seeds = crate::pool::parse_seeds(&args.pf_seeds)?;
     let seed_rows = pf_seed_rows(&magloc, root, &work, &pf1000, &seeds)?;
     let mut md = String::from("## baselines and bench\n\n");
     md += &format!(

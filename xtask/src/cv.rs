@@ -720,16 +720,7 @@ pub fn run(root: &Path, args: CvArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let mut configs: Vec<Option<PathBuf>> = vec![None];
-    for c in &args.config {
-        if !c.is_file() {
-            bail!("{}: no such config file", c.display());
-        }
-        configs.push(Some(std::path::absolute(c)?));
-    }
-    let names: Vec<String> = std::iter::once("defaults".to_string())
-        .chain(args.config.iter().map(|c| c.display().to_string()))
-        .collect();
+    let (configs, names) = crate::pool::configs_with_defaults(&args.config)?;
     let magloc = match &args.magloc {
         Some(m) => m.clone(),
         None => magloc_binary(root)?,
@@ -812,14 +803,13 @@ pub fn run(root: &Path, args: CvArgs) -> Result<()> {
         sets: set_names,
         stats,
     };
-    eprintln!("cv: done in {:.0} s", start.elapsed().as_secs_f64());
-    print!("{}", markdown(&report));
-    if let Some(out) = &args.json {
-        std::fs::write(out, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("{}: cannot write", out.display()))?;
-        eprintln!("cv: wrote {}", out.display());
-    }
-    Ok(())
+    crate::pool::finish(
+        "cv",
+        start,
+        &markdown(&report),
+        &report,
+        args.json.as_deref(),
+    )
 }
 
 #[cfg(test)]

@@ -1,10 +1,61 @@
 //! A fixed pool of worker threads over a task list, for the tasks that run many
 //! `magloc` processes (`cv`, `synth`).
 
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
+use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
+
+/// The configurations of a comparison: the defaults (`None`, named "defaults") first, then
+/// every `--config FILE` (made absolute, checked to exist), with their display names.
+pub(crate) fn configs_with_defaults(
+    files: &[PathBuf],
+) -> Result<(Vec<Option<PathBuf>>, Vec<String>)> {
+    let mut configs: Vec<Option<PathBuf>> = vec![None];
+    for c in files {
+        if !c.is_file() {
+            bail!("{}: no such config file", c.display());
+        }
+        configs.push(Some(std::path::absolute(c)?));
+    }
+    let names = std::iter::once("defaults".to_string())
+        .chain(files.iter().map(|c| c.display().to_string()))
+        .collect();
+    Ok((configs, names))
+}
+
+/// `--pf-seeds` values: seeds, or `none` for none.
+pub(crate) fn parse_seeds(values: &[String]) -> Result<Vec<u64>> {
+    values
+        .iter()
+        .filter(|x| *x != "none")
+        .map(|x| {
+            x.parse()
+                .with_context(|| format!("--pf-seeds: {x:?} is not a seed"))
+        })
+        .collect()
+}
+
+/// The end of a comparison: the time taken (stderr, prefixed `task`), the markdown on
+/// stdout, and the report as JSON into `json` when given.
+pub(crate) fn finish<T: serde::Serialize>(
+    task: &str,
+    start: Instant,
+    markdown: &str,
+    report: &T,
+    json: Option<&Path>,
+) -> Result<()> {
+    eprintln!("{task}: done in {:.0} s", start.elapsed().as_secs_f64());
+    print!("{markdown}");
+    if let Some(out) = json {
+        std::fs::write(out, serde_json::to_string_pretty(report)?)
+            .with_context(|| format!("{}: cannot write", out.display()))?;
+        eprintln!("{task}: wrote {}", out.display());
+    }
+    Ok(())
+}
 
 /// Runs `run(i, &tasks[i])` for every task on `jobs` threads (at least one), in task
 /// order as far as each thread takes the next one. After the first error no new task is

@@ -303,6 +303,9 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
             bail!("--buildings: no building {b:?} (A, B, C)");
         }
     }
+    // Bad arguments before the minute of generating walks.
+    let (configs, names) = crate::pool::configs_with_defaults(&args.config)?;
+    let seeds = crate::pool::parse_seeds(&args.pf_seeds)?;
     if !has_walks(&dir, &all, args.first, args.walks) {
         eprintln!(
             "synth: generating {} test walks per building into {}",
@@ -317,25 +320,6 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
     } else {
         eprintln!("synth: the walks in {} (reused)", dir.display());
     }
-    let mut configs: Vec<Option<PathBuf>> = vec![None];
-    for c in &args.config {
-        if !c.is_file() {
-            bail!("{}: no such config file", c.display());
-        }
-        configs.push(Some(std::path::absolute(c)?));
-    }
-    let names: Vec<String> = std::iter::once("defaults".to_string())
-        .chain(args.config.iter().map(|c| c.display().to_string()))
-        .collect();
-    let seeds: Vec<u64> = args
-        .pf_seeds
-        .iter()
-        .filter(|x| *x != "none")
-        .map(|x| {
-            x.parse()
-                .with_context(|| format!("--pf-seeds: {x:?} is not a seed"))
-        })
-        .collect::<Result<_>>()?;
     let magloc = match &args.magloc {
         Some(m) => m.clone(),
         None => magloc_binary(root)?,
@@ -458,14 +442,13 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
         walks: args.walks,
         buildings,
     };
-    eprintln!("synth: done in {:.0} s", start.elapsed().as_secs_f64());
-    print!("{}", markdown(&report));
-    if let Some(out) = &args.json {
-        std::fs::write(out, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("{}: cannot write", out.display()))?;
-        eprintln!("synth: wrote {}", out.display());
-    }
-    Ok(())
+    crate::pool::finish(
+        "synth",
+        start,
+        &markdown(&report),
+        &report,
+        args.json.as_deref(),
+    )
 }
 
 #[cfg(test)]

@@ -340,3 +340,23 @@ fn locate_plot_draws_sparse_landmarks_as_waypoint_dots() {
     assert!(svg.contains(">waypoints<"));
     assert!(dots_of_color(&svg, "#d62728") >= 2);
 }
+
+/// Every preset under docs/configs loads (no unknown or misspelt key: the loader refuses
+/// those) and changes something.
+#[test]
+fn the_documented_config_presets_load_and_differ_from_the_defaults() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/configs");
+    let presets: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json" || e == "toml"))
+        .collect();
+    assert!(!presets.is_empty(), "no preset in {}", dir.display());
+    for p in presets {
+        let cfg = config_json(&p);
+        assert_ne!(cfg, PipelineConfig::default(), "{} changes nothing", p.display());
+    }
+    let cost = config_json(&dir.join("cost50.json"));
+    assert_eq!(cost.navigator.integration.tracking_after_accepted, 1);
+    assert!(cost.navigator.integration.short_form_updates);
+}

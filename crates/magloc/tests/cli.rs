@@ -354,7 +354,12 @@ fn the_documented_config_presets_load_and_differ_from_the_defaults() {
     assert!(!presets.is_empty(), "no preset in {}", dir.display());
     for p in presets {
         let cfg = config_json(&p);
-        assert_ne!(cfg, PipelineConfig::default(), "{} changes nothing", p.display());
+        assert_ne!(
+            cfg,
+            PipelineConfig::default(),
+            "{} changes nothing",
+            p.display()
+        );
     }
     let cost = config_json(&dir.join("cost50.json"));
     assert_eq!(cost.navigator.integration.tracking_after_accepted, 1);

@@ -456,6 +456,16 @@ pub struct IntegrationConfig {
     /// that lock the closed loop. Default 3 (2 gave one false accept in the `map-hole`
     /// fault, through a gate recovery).
     pub field_after_accepted: usize,
+    /// See [`IntegrationConfig::field_sigma_ut`]: at the walk's start, until the closed
+    /// loop has been field-locked once, this many accepted closed-loop matches in a row
+    /// lock it instead of [`IntegrationConfig::field_after_accepted`] (the start's
+    /// position error then shrinks by the field from the first fix on, as the particle
+    /// filter's does from the first metre); once that first lock is lost, every later
+    /// lock needs [`IntegrationConfig::field_after_accepted`]. 0 = the same count
+    /// (default). Measured in `docs/results.md`, "The start's gap to the PF on building
+    /// A": 1 changes nothing beyond noise on the generated walks, adds false accepts on
+    /// the real folds.
+    pub field_first_after_accepted: usize,
     /// See [`IntegrationConfig::field_sigma_ut`]: largest horizontal position sigma
     /// (root of the trace of its covariance) for an update, metres. Default 0.5.
     pub field_max_sigma_m: f64,
@@ -748,6 +758,7 @@ impl Default for IntegrationConfig {
             axis_local_own_strength: 0.6,
             field_sigma_ut: 2.0,
             field_after_accepted: 3,
+            field_first_after_accepted: 0,
             field_max_sigma_m: 0.5,
             field_every_points: 2,
             field_gate_mahalanobis2: chi2_99(2).unwrap_or(9.21),
@@ -1143,6 +1154,10 @@ pub struct Navigator {
     /// field-locked, and the triggers that skipped their attempt.
     locked_triggers: u64,
     field_skipped_attempts: u64,
+    /// [`IntegrationConfig::field_first_after_accepted`]: whether the closed loop has
+    /// been field-locked at least once, and whether that first lock has been lost.
+    field_ever_locked: bool,
+    field_first_lock_lost: bool,
     /// Size of the last accepted closed-loop match's position correction, m.
     last_correction_m: f64,
     /// [`IntegrationConfig::reach_back_after`]: closed-loop attempts in a row whose plain
@@ -1451,6 +1466,8 @@ impl Navigator {
             field_updates: 0,
             locked_triggers: 0,
             field_skipped_attempts: 0,
+            field_ever_locked: false,
+            field_first_lock_lost: false,
             last_correction_m: 0.0,
             off_cover_run: 0,
             coverage_run: 0,
@@ -2171,10 +2188,19 @@ impl Navigator {
 
     /// Whether the closed loop is field-locked ([`IntegrationConfig::field_sigma_ut`]):
     /// the heading not suspect and the last [`IntegrationConfig::field_after_accepted`]
-    /// closed-loop matches accepted.
-    fn field_locked(&self) -> bool {
-        !self.heading_suspect
-            && self.last_closed_accepted(self.config.integration.field_after_accepted.max(1))
+    /// closed-loop matches accepted ([`IntegrationConfig::field_first_after_accepted`]
+    /// until the first lock).
+    fn field_locked(&mut self) -> bool {
+        let ic = self.config.integration;
+        let n = if self.field_first_lock_lost || ic.field_first_after_accepted == 0 {
+            ic.field_after_accepted
+        } else {
+            ic.field_first_after_accepted
+        };
+        let locked = !self.heading_suspect && self.last_closed_accepted(n.max(1));
+        self.field_first_lock_lost |= self.field_ever_locked && !locked;
+        self.field_ever_locked |= locked;
+        locked
     }
 
     /// [`IntegrationConfig::field_match_every`]: whether this trigger skips its match

@@ -336,11 +336,9 @@ fn reset_pose_moves_and_turns_the_walker_and_keeps_the_covariance_psd() {
     assert!(((last.pos_n_m[0] - 10.0).powi(2) + (last.pos_n_m[1] + 4.0).powi(2)).sqrt() > 3.0);
 }
 
-/// Step-scale adaptation (`PdrConfig::step_scale_gain`): with a Weinberg K 15 % short and
-/// truth fixes every ~1.2 m, the scale climbs toward the missing 15 % and the track lags
-/// the truth less between fixes; with the gain 0 the scale stays 1.
-#[test]
-fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
+/// The step-scale tests' walk: 90 m due east after a 3 s stand, its IMU samples, and a
+/// Weinberg K 15 % short of the walker's.
+fn east_walk_short_k() -> (sim::Kinematics, Vec<ImuSample>, f64) {
     let p = plan(
         [0.0, 0.0],
         vec![
@@ -352,26 +350,48 @@ fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
     let kin = simulate_walk(&p, &gait, 100.0).unwrap();
     let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 4), 4).unwrap());
     let k = 0.85 * calibrate_k(&gait, 100.0, 5);
+    (kin, imu, k)
+}
+
+/// `cfg` over the walk with a truth position fix (σ 0.2 m) every 100 IMU samples after
+/// the first 400; `before_fix(i, truth, estimate)` sees each one first. The PDR after it.
+fn run_with_truth_fixes(
+    cfg: PdrConfig,
+    kin: &sim::Kinematics,
+    imu: &[ImuSample],
+    mut before_fix: impl FnMut(usize, [f64; 3], [f64; 3]),
+) -> Pdr {
+    let mut pdr = Pdr::new(cfg, init_from(kin)).unwrap();
+    for (i, s) in imu.iter().enumerate() {
+        pdr.push_imu(s).unwrap();
+        if i > 400 && i % 100 == 0 && pdr.state().is_some() {
+            let truth = kin.walk.state_at(s.t_s).pos_n_m;
+            before_fix(i, truth, pdr.state().unwrap().pos_n_m);
+            pdr.update_position_2d([truth[0], truth[1]], [[0.04, 0.0], [0.0, 0.04]])
+                .unwrap();
+        }
+    }
+    pdr
+}
+
+/// Step-scale adaptation (`PdrConfig::step_scale_gain`): with a Weinberg K 15 % short and
+/// truth fixes every ~1.2 m, the scale climbs toward the missing 15 % and the track lags
+/// the truth less between fixes; with the gain 0 the scale stays 1.
+#[test]
+fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
+    let (kin, imu, k) = east_walk_short_k();
     let run_with = |gain: f64| {
         let mut cfg = config_with_k(k);
         cfg.step_scale_gain = gain;
-        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
         let mut lag_sum = 0.0;
         let mut n = 0;
-        for (i, s) in imu.iter().enumerate() {
-            pdr.push_imu(s).unwrap();
-            if i > 400 && i % 100 == 0 && pdr.state().is_some() {
-                let truth = kin.walk.state_at(s.t_s).pos_n_m;
-                let est = pdr.state().unwrap().pos_n_m;
-                // Along-track lag just before the fix (the walk is due east).
-                if i > imu.len() / 2 {
-                    lag_sum += truth[0] - est[0];
-                    n += 1;
-                }
-                pdr.update_position_2d([truth[0], truth[1]], [[0.04, 0.0], [0.0, 0.04]])
-                    .unwrap();
+        let pdr = run_with_truth_fixes(cfg, &kin, &imu, |i, truth, est| {
+            // Along-track lag just before the fix (the walk is due east).
+            if i > imu.len() / 2 {
+                lag_sum += truth[0] - est[0];
+                n += 1;
             }
-        }
+        });
         (pdr.step_scale(), lag_sum / n as f64)
     };
     let (scale0, lag0) = run_with(0.0);
@@ -390,34 +410,15 @@ fn step_scale_adapts_to_a_short_step_model_from_position_fixes() {
 /// `(1 + gain · bound)` per fix.
 #[test]
 fn step_scale_bound_and_forgetting_hold_the_scale_back() {
-    let p = plan(
-        [0.0, 0.0],
-        vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [90.0, 0.0] },
-        ],
-    );
-    let gait = GaitParams::default();
-    let kin = simulate_walk(&p, &gait, 100.0).unwrap();
-    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 4), 4).unwrap());
-    let k = 0.85 * calibrate_k(&gait, 100.0, 5);
+    let (kin, imu, k) = east_walk_short_k();
     let gain = 0.1;
     let run_with = |max_rel: f64, forget: f64| {
         let mut cfg = config_with_k(k);
         cfg.step_scale_gain = gain;
         cfg.step_scale_max_rel = max_rel;
         cfg.step_scale_forget_per_m = forget;
-        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
         let mut fixes = 0;
-        for (i, s) in imu.iter().enumerate() {
-            pdr.push_imu(s).unwrap();
-            if i > 400 && i % 100 == 0 && pdr.state().is_some() {
-                let truth = kin.walk.state_at(s.t_s).pos_n_m;
-                pdr.update_position_2d([truth[0], truth[1]], [[0.04, 0.0], [0.0, 0.04]])
-                    .unwrap();
-                fixes += 1;
-            }
-        }
+        let pdr = run_with_truth_fixes(cfg, &kin, &imu, |_, _, _| fixes += 1);
         (pdr.step_scale(), fixes)
     };
     let (free, _) = run_with(0.0, 0.0);

@@ -68,6 +68,7 @@ pub struct StaticDetector {
     len: usize,
     first_t_s: Option<f64>,
     last_statistic: f64,
+    last_accel_statistic: f64,
     /// Running sums over the window: `Σ f`, `Σ ω`, `Σ |f|²`, `Σ |ω|²` (recomputed from
     /// the window every `STATIC_WINDOW_CAPACITY` samples, so round-off cannot build up).
     sum_f: Vector3<f64>,
@@ -89,6 +90,7 @@ impl StaticDetector {
             len: 0,
             first_t_s: None,
             last_statistic: f64::INFINITY,
+            last_accel_statistic: f64::INFINITY,
             sum_f: Vector3::zeros(),
             sum_w: Vector3::zeros(),
             sum_f2: 0.0,
@@ -148,9 +150,11 @@ impl StaticDetector {
         }
         if s.t_s - first < self.cfg.window_s {
             self.last_statistic = f64::INFINITY;
+            self.last_accel_statistic = f64::INFINITY;
             return false;
         }
         self.last_statistic = self.statistic();
+        self.last_accel_statistic = self.accel_statistic();
         self.last_statistic < self.cfg.threshold
     }
 
@@ -169,6 +173,23 @@ impl StaticDetector {
         // Eq. 4.
         (sum_w2 / self.cfg.gyro_sigma_rad_s.powi(2) + sum_f2 / self.cfg.accel_sigma_m_s2.powi(2))
             / n
+    }
+
+    /// The accelerometer term of eq. 4 alone, `Σ |f_k − g_b|² / (σ_f² n)`.
+    fn accel_statistic(&self) -> f64 {
+        let nf = self.sum_f.norm();
+        if nf <= 0.0 {
+            return f64::INFINITY;
+        }
+        let g = self.cfg.gravity_m_s2;
+        let n = self.len as f64;
+        (self.sum_f2 - 2.0 * g * nf + n * g * g).max(0.0) / self.cfg.accel_sigma_m_s2.powi(2) / n
+    }
+
+    /// The accelerometer term of eq. 4 of the last sample (∞ until the window is full):
+    /// small for a phone that turns about the vertical without moving.
+    pub fn last_accel_statistic(&self) -> f64 {
+        self.last_accel_statistic
     }
 
     /// The statistic `T` of the last sample (∞ until the window is full).

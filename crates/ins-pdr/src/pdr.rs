@@ -255,6 +255,24 @@ pub struct PdrConfig {
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
+    /// Turn-on-the-spot zero-velocity update, threshold on the accelerometer part of
+    /// eq. 4 alone ([`crate::StaticDetector::last_accel_statistic`]); 0 = off (default).
+    /// A walker who stops and turns round rotates the phone at ~90 °/s, so the full
+    /// statistic (gyro term) never passes, no step is detected and the unaided INS
+    /// coasts with the velocity error of the walk's end (synthetic building A, walk x15:
+    /// 1.1 m in a 2.1 s turn; docs/results.md `### Turns on the spot`). While not static,
+    /// no step has been accepted for `turn_zupt_after_s` and the accelerometer window is
+    /// quiet (below this threshold), a ZUPT (eq. 5) with `turn_zupt_sigma_m_s` runs every
+    /// `static_update_interval_s`; no heading hold or zero-rate update (the phone turns).
+    pub turn_zupt_threshold: f64,
+    /// See `turn_zupt_threshold`, s. Default 0.7 (longer than a step interval).
+    pub turn_zupt_after_s: f64,
+    /// See `turn_zupt_threshold`, m/s. Default 0.05.
+    pub turn_zupt_sigma_m_s: f64,
+    /// Decorrelate the velocity before each turn ZUPT (as the no-step update), so that
+    /// it corrects the velocity alone and teaches no attitude, bias or position.
+    /// Default false.
+    pub turn_zupt_velocity_only: bool,
 }
 
 impl Default for PdrConfig {
@@ -312,6 +330,10 @@ impl Default for PdrConfig {
             step_scale_max_rel: 0.0,
             pos_noise_m_per_sqrt_m: 0.2,
             walk_axis: WalkAxisConfig::default(),
+            turn_zupt_threshold: 0.0,
+            turn_zupt_after_s: 0.7,
+            turn_zupt_sigma_m_s: 0.05,
+            turn_zupt_velocity_only: false,
         }
     }
 }
@@ -398,6 +420,7 @@ impl PdrConfig {
             ("clip_min_gyro_rad_s", self.clip_min_gyro_rad_s),
             ("clip_clear_s", self.clip_clear_s),
             ("gyro_clip_tilt_sigma_rad", self.gyro_clip_tilt_sigma_rad),
+            ("turn_zupt_sigma_m_s", self.turn_zupt_sigma_m_s),
             ("walk_axis.memory_strides", self.walk_axis.memory_strides),
             ("walk_axis.min_axis_ratio", self.walk_axis.min_axis_ratio),
             (
@@ -420,6 +443,8 @@ impl PdrConfig {
             ("mag_max_extrapolation_s", self.mag_max_extrapolation_s),
             ("cov_interval_s", self.cov_interval_s),
             ("step_scale_gain", self.step_scale_gain),
+            ("turn_zupt_threshold", self.turn_zupt_threshold),
+            ("turn_zupt_after_s", self.turn_zupt_after_s),
             ("step_scale_forget_per_m", self.step_scale_forget_per_m),
             ("step_scale_max_rel", self.step_scale_max_rel),
             (
@@ -713,6 +738,20 @@ impl ClipEpisode {
     }
 }
 
+/// Zeroes the velocity's covariances with the other states (after a flush), so that a
+/// zero-velocity pseudo-measurement corrects the velocity alone.
+fn decorrelate_velocity(ekf: &mut ErrorEkf) {
+    ekf.flush();
+    let mut p = *ekf.covariance();
+    for k in VEL.clone() {
+        let d = p[(k, k)];
+        p.row_mut(k).fill(0.0);
+        p.column_mut(k).fill(0.0);
+        p[(k, k)] = d;
+    }
+    ekf.set_covariance(p);
+}
+
 /// The stand heading hold in progress (`PdrConfig::stand_hold`).
 #[derive(Debug, Clone, Copy)]
 struct StandHold {
@@ -770,6 +809,8 @@ pub struct Pdr {
     last_constraint_s: f64,
     /// Last no-step pseudo-measurement, s.
     last_no_step_update_s: f64,
+    /// Last turn-on-the-spot ZUPT (`PdrConfig::turn_zupt_threshold`), s.
+    last_turn_zupt_s: f64,
     /// Scale on the step-velocity speed (see `PdrConfig::step_scale_gain`).
     step_scale: f64,
     /// Horizontal distance travelled since the last position fix, m.
@@ -860,6 +901,7 @@ impl Pdr {
             last_imu_t_s: None,
             last_constraint_s: f64::NEG_INFINITY,
             last_no_step_update_s: f64::NEG_INFINITY,
+            last_turn_zupt_s: f64::NEG_INFINITY,
             step_scale: 1.0,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
@@ -1377,6 +1419,23 @@ impl Pdr {
                 });
             }
         }
+        if cfg.turn_zupt_threshold > 0.0
+            && !is_static
+            && s.t_s - self.last_step_any_s >= cfg.turn_zupt_after_s
+            && self.static_det.last_accel_statistic() < cfg.turn_zupt_threshold
+            && s.t_s - self.last_turn_zupt_s >= cfg.static_update_interval_s
+        {
+            // Standing and turning: eq. 5 without the heading hold and the zero rate.
+            self.last_turn_zupt_s = s.t_s;
+            if cfg.turn_zupt_velocity_only {
+                decorrelate_velocity(ekf);
+            }
+            let o = updates::zupt(ins, ekf, cfg.turn_zupt_sigma_m_s)?;
+            self.step_acc.absorb(&o.dx);
+            self.last_step_peak_s = None;
+            self.last_step_speed_m_s = None;
+            self.last_constraint_s = s.t_s;
+        }
         if !is_static
             && s.t_s - self.last_constraint_s >= cfg.no_step_timeout_s
             && s.t_s - self.last_no_step_update_s >= cfg.no_step_update_interval_s
@@ -1387,15 +1446,7 @@ impl Pdr {
             // must not teach attitude or biases (during a twirl or fidgeting they would
             // absorb the hand's accelerations), so the velocity is decorrelated first and
             // only the velocity is corrected.
-            ekf.flush();
-            let mut p = *ekf.covariance();
-            for k in VEL.clone() {
-                let d = p[(k, k)];
-                p.row_mut(k).fill(0.0);
-                p.column_mut(k).fill(0.0);
-                p[(k, k)] = d;
-            }
-            ekf.set_covariance(p);
+            decorrelate_velocity(ekf);
             let o = updates::zupt(ins, ekf, cfg.no_step_sigma_m_s)?;
             self.step_acc.absorb(&o.dx);
         }
@@ -1927,6 +1978,42 @@ mod tests {
             }
         }
         wrap_angle(pdr.state().unwrap().heading_rad - heading0).abs()
+    }
+
+    /// A level phone that is pushed east (the INS gains a velocity the step updates
+    /// never see), then stands and turns on the spot at 90 °/s for 2.5 s: the distance
+    /// the INS moves during the turn, m.
+    fn distance_in_turn_on_the_spot(cfg: PdrConfig) -> f64 {
+        let mut pdr = level_pdr(cfg, 0.0);
+        let mut start = None;
+        for k in 0..350 {
+            let t_s = k as f64 * 0.01;
+            let mut s = still(t_s, 0.0);
+            if (0.5..1.0).contains(&t_s) {
+                s.accel_m_s2[0] = 4.0 * (t_s - 0.5);
+            } else if t_s >= 1.0 {
+                s.gyro_rad_s[2] = 90f64.to_radians();
+            }
+            pdr.push_imu(&s).unwrap();
+            if t_s >= 1.0 && start.is_none() {
+                start = pdr.state().map(|st| st.pos_n_m);
+            }
+        }
+        let (a, b) = (start.unwrap(), pdr.state().unwrap().pos_n_m);
+        (b[0] - a[0]).hypot(b[1] - a[1])
+    }
+
+    #[test]
+    fn the_turn_zupt_holds_a_walker_who_turns_on_the_spot() {
+        let off = distance_in_turn_on_the_spot(PdrConfig::default());
+        for velocity_only in [false, true] {
+            let on = distance_in_turn_on_the_spot(PdrConfig {
+                turn_zupt_threshold: 5.0,
+                turn_zupt_velocity_only: velocity_only,
+                ..PdrConfig::default()
+            });
+            assert!(off > 0.4 && on < 0.25 * off, "off {off} m, on {on} m");
+        }
     }
 
     #[test]

@@ -153,37 +153,28 @@ impl StaticDetector {
             self.last_accel_statistic = f64::INFINITY;
             return false;
         }
-        self.last_statistic = self.statistic();
-        self.last_accel_statistic = self.accel_statistic();
+        (self.last_statistic, self.last_accel_statistic) = self.statistics();
         self.last_statistic < self.cfg.threshold
     }
 
-    /// Eq. 4 from the running sums: with `g_b = g Σf / |Σf|`,
-    /// `Σ |f_k − g_b|² = Σ |f_k|² − 2 g |Σf| + n g²` (O(1) per sample instead of two
-    /// passes over the window).
-    fn statistic(&self) -> f64 {
+    /// Eq. 4 from the running sums, and its accelerometer term alone: with
+    /// `g_b = g Σf / |Σf|`, `Σ |f_k − g_b|² = Σ |f_k|² − 2 g |Σf| + n g²` (O(1) per sample
+    /// instead of two passes over the window).
+    fn statistics(&self) -> (f64, f64) {
         let nf = self.sum_f.norm();
         if nf <= 0.0 {
-            return f64::INFINITY;
+            return (f64::INFINITY, f64::INFINITY);
         }
         let g = self.cfg.gravity_m_s2;
         let n = self.len as f64;
         let sum_f2 = (self.sum_f2 - 2.0 * g * nf + n * g * g).max(0.0);
         let sum_w2 = self.sum_w2.max(0.0);
+        let accel = sum_f2 / self.cfg.accel_sigma_m_s2.powi(2);
         // Eq. 4.
-        (sum_w2 / self.cfg.gyro_sigma_rad_s.powi(2) + sum_f2 / self.cfg.accel_sigma_m_s2.powi(2))
-            / n
-    }
-
-    /// The accelerometer term of eq. 4 alone, `Σ |f_k − g_b|² / (σ_f² n)`.
-    fn accel_statistic(&self) -> f64 {
-        let nf = self.sum_f.norm();
-        if nf <= 0.0 {
-            return f64::INFINITY;
-        }
-        let g = self.cfg.gravity_m_s2;
-        let n = self.len as f64;
-        (self.sum_f2 - 2.0 * g * nf + n * g * g).max(0.0) / self.cfg.accel_sigma_m_s2.powi(2) / n
+        (
+            (sum_w2 / self.cfg.gyro_sigma_rad_s.powi(2) + accel) / n,
+            accel / n,
+        )
     }
 
     /// The accelerometer term of eq. 4 of the last sample (∞ until the window is full):

@@ -563,16 +563,21 @@ fn locate(a: LocateArgs) -> Result<()> {
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let mut w = std::io::BufWriter::new(file);
     writeln!(w, "t_s,x_m,y_m,heading_deg,solution,matched")?;
-    let matched_at: Vec<f64> = traj
+    // The accepted closed-loop fixes: the `matched` column, and the dots of `--plot`.
+    let fixes: Vec<fusion::metrics::TrackPoint> = traj
         .events
         .iter()
         .filter(|e| e.accepted && e.solution == fusion::Solution::MmIns)
-        .map(|e| e.t_s)
+        .map(|e| fusion::metrics::TrackPoint {
+            t_s: e.t_s,
+            x_m: e.position_m[0],
+            y_m: e.position_m[1],
+        })
         .collect();
     let mut next_match = 0;
     for (k, p) in main_points.iter().enumerate() {
         let mut matched = false;
-        while next_match < matched_at.len() && matched_at[next_match] <= p.t_s {
+        while next_match < fixes.len() && fixes[next_match].t_s <= p.t_s {
             matched = true;
             next_match += 1;
         }
@@ -630,16 +635,6 @@ fn locate(a: LocateArgs) -> Result<()> {
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if let Some(path) = &a.plot {
-        let fixes: Vec<fusion::metrics::TrackPoint> = traj
-            .events
-            .iter()
-            .filter(|e| e.accepted && e.solution == fusion::Solution::MmIns)
-            .map(|e| fusion::metrics::TrackPoint {
-                t_s: e.t_s,
-                x_m: e.position_m[0],
-                y_m: e.position_m[1],
-            })
-            .collect();
         // INS and MM are written (and drawn) with --all-solutions when the open loop ran.
         let ins_mm = a.all_solutions && nav_cfg.integration.open_loop;
         let main_label = if smoothed.is_some() {
@@ -692,7 +687,7 @@ fn locate(a: LocateArgs) -> Result<()> {
         .collect();
         plot::map_svg(&map, &series, &walk.name, true, path)?;
     }
-    let accepted = matched_at.len();
+    let accepted = fixes.len();
     let attempted = traj
         .events
         .iter()

@@ -595,7 +595,7 @@ pub struct IntegrationConfig {
     /// cost contrast ([`mm_gn::Matcher::contrast_of`]) is at most that, are kept with the
     /// correction (candidate minus filter position) they imply over the last
     /// `refused_vote_attempts` attempts (failures of any kind in between). When this many
-    /// of them, the newest included, lie within `gate_recovery_agree_m` of the newest
+    /// of them, the newest included, lie within `refused_vote_agree_m` of the newest
     /// one's correction (and of their mean) and the oldest is at least
     /// `refused_vote_span` attempts back (windows that share little data), the newest is
     /// used as a match with an isotropic `refused_vote_sigma_m` (through the EKF gate; no

@@ -60,7 +60,7 @@ pub use error::Error;
 pub use geo::GeoReference;
 pub use gsd::GsdReader;
 pub use ilc::IlcReader;
-pub use log::{list_logs, Log, LogReader};
+pub use log::{detect_format, list_logs, Log, LogReader};
 pub use record::{
     Format, LogMeta, MagCalibration, MagChoice, MagUncalibratedSample, PositionFix, PositionKind,
     ReadOptions, Record, RecordKind,

@@ -285,6 +285,50 @@ pub fn list_logs(path: &Path, format: Format) -> Result<Vec<PathBuf>, Error> {
     Ok(files)
 }
 
+/// Guesses the format of a log from its first 64 KiB (decompressed when it is gzip), by
+/// [`Format::detect`]: of the file itself, or, for a directory, of the first of its log
+/// files (`*.txt` or `*.csv`, also `.gz`, sorted by name; an ILC floor folder's
+/// `path_data_files/`). `Ok(None)` when nothing looks familiar (or the directory holds
+/// no log file); an error when the file cannot be read.
+pub fn detect_format(path: &Path) -> Result<Option<Format>, Error> {
+    let file = if path.is_dir() {
+        let mut files = logs_in(path, Format::Ilc)?;
+        files.extend(logs_in(path, Format::Csv)?);
+        let sub = path.join("path_data_files");
+        if files.is_empty() && sub.is_dir() {
+            files = logs_in(&sub, Format::Ilc)?;
+        }
+        files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+        match files.into_iter().next() {
+            Some(f) => f,
+            None => return Ok(None),
+        }
+    } else {
+        path.to_owned()
+    };
+    let io = |source| Error::Io {
+        path: file.clone(),
+        source,
+    };
+    let mut plain = BufReader::new(File::open(&file).map_err(io)?);
+    let gzip = plain.fill_buf().map_err(io)?.starts_with(&[0x1f, 0x8b]);
+    let mut head = Vec::new();
+    let limit = 64 << 10;
+    let read = if gzip {
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(flate2::read::MultiGzDecoder::new(plain), limit),
+            &mut head,
+        )
+    } else {
+        std::io::Read::read_to_end(&mut std::io::Read::take(plain, limit), &mut head)
+    };
+    // A gzip stream cut short still has a head to look at.
+    if read.is_err() && head.is_empty() {
+        read.map_err(io)?;
+    }
+    Ok(Format::detect(&head))
+}
+
 fn logs_in(dir: &Path, format: Format) -> Result<Vec<PathBuf>, Error> {
     let io = |source| Error::Io {
         path: dir.to_owned(),

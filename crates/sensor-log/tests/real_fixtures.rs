@@ -190,3 +190,41 @@ fn tiny_read_buffers_give_the_same_log() {
         }
     }
 }
+
+#[test]
+fn detect_format_reads_files_gzip_and_directories() {
+    use sensor_log::detect_format;
+    let synthetic = fixtures().join("../synthetic");
+    let cases = [
+        (fixtures().join("ilc-site1-F1"), Format::Ilc),
+        (
+            fixtures().join("ilc-site1-F1/path_data_files/5dd9e7abc5b77e0006b1732d.txt"),
+            Format::Ilc,
+        ),
+        (
+            fixtures()
+                .join("ipin2023-floor0/IPIN2023_T3_TrainingTrial01_repetition01_first100s.txt"),
+            Format::Gsd,
+        ),
+        (fixtures().join("ipin2023-floor0"), Format::Gsd),
+        (synthetic.join("A/survey-01.csv.gz"), Format::Csv),
+        (synthetic.join("A"), Format::Csv),
+    ];
+    for (path, format) in cases {
+        assert_eq!(
+            detect_format(&path).unwrap(),
+            Some(format),
+            "{}",
+            path.display()
+        );
+    }
+    let dir = std::env::temp_dir().join(format!("sensor-log-detect-{}", std::process::id()));
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let garbage = dir.join("x.txt");
+    std::fs::write(&garbage, [0u8, 159, 146, 150, 7, 1, 2]).unwrap();
+    assert_eq!(detect_format(&garbage).unwrap(), None);
+    assert!(detect_format(&dir.join("missing.txt")).is_err());
+    assert_eq!(detect_format(&empty).unwrap(), None);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -30,6 +30,23 @@ pub fn default_fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")
 }
 
+/// The buildings of a fixtures directory (its subdirectories holding survey walks),
+/// sorted; `["none"]` when there is none (or the directory cannot be listed).
+pub fn buildings_in(fixtures: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(fixtures)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| logs_with_prefix(&e.path(), "survey").is_ok_and(|l| !l.is_empty()))
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    if names.is_empty() {
+        names.push("none".into());
+    }
+    names
+}
+
 /// Files of `dir` whose names start with `prefix` (`"survey"`, `"test"`) and that are
 /// magloc CSV logs (plain or gzip), sorted: a synthetic building's walks.
 pub fn logs_with_prefix(dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
@@ -103,7 +120,7 @@ pub fn run_building_with(
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(crate::pipeline::Skipped {
                 log: path.display().to_string(),
-                reason: format!("{e:#}"),
+                reason: crate::error_line(&e),
             }),
         }
     }

@@ -132,9 +132,9 @@ impl From<SmoothArg> for fusion::smoother::SmoothMode {
 
 #[derive(Debug, Args)]
 struct CommonLogArgs {
-    /// Format of the logs.
+    /// Format of the logs [default: told from the first log's content].
     #[arg(long, value_enum)]
-    format: FormatArg,
+    format: Option<FormatArg>,
     /// Magnetometer calibration logs (the phone turned through many orientations),
     /// matched to logs by phone model; only needed for uncalibrated magnetometers.
     #[arg(long, value_name = "LOG")]
@@ -142,6 +142,23 @@ struct CommonLogArgs {
     /// Configuration file (TOML or JSON); every field has a default.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+}
+
+impl CommonLogArgs {
+    /// `--format`, else the format of `first` (the first log argument, a file or a
+    /// directory of logs) told from its content.
+    fn format(&self, first: &Path) -> Result<Format> {
+        if let Some(f) = self.format {
+            return Ok(f.into());
+        }
+        match sensor_log::detect_format(first)? {
+            Some(f) => Ok(f),
+            None => bail!(
+                "{}: cannot tell the log format from its content; give --format ilc, gsd or csv",
+                first.display()
+            ),
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -186,10 +203,11 @@ struct LocateArgs {
     /// fixes, so it is NOT the causal `mm_ins`. MODE as for `eval --smooth`.
     #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<SmoothArg>,
-    /// Also draw the written track over the map as an SVG, zoomed to it: the solution(s)
-    /// written to --out, the accepted closed-loop fixes as dots, and the log's own
-    /// waypoints (dots, red) when it has any.
-    #[arg(long, value_name = "FILE.svg")]
+    /// Also draw the written track over the map as an SVG (the name must end in .svg),
+    /// zoomed to it: the solution(s) written to --out, the accepted closed-loop fixes as
+    /// dots, and the log's own marks in red when it has any (waypoints and landmarks as
+    /// dots, a dense truth as a line).
+    #[arg(long, value_name = "FILE.svg", value_parser = parse_svg_path)]
     plot: Option<PathBuf>,
     /// The log to position.
     #[arg(value_name = "LOG")]
@@ -269,7 +287,7 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(|| dispatch(cli.command, progress)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
-            eprintln!("magloc: error: {e:#}");
+            eprintln!("magloc: error: {}", magloc::error_line(&e));
             ExitCode::from(1)
         }
         Err(_) => ExitCode::from(1),
@@ -307,13 +325,17 @@ fn load_config(path: &Option<PathBuf>) -> Result<PipelineConfig> {
 }
 
 fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
-    let format = a.common.format.into();
+    let format = a.common.format(&a.logs[0])?;
     let mut config = load_config(&a.common.config)?;
     // Given, --resolution wins over the configuration's `grid.resolution_m`.
     if let Some(r) = a.resolution {
         config.grid.resolution_m = r;
     }
     let logs = expand_logs(&a.logs, format)?;
+    let mut inputs: Vec<&Path> = logs.iter().map(PathBuf::as_path).collect();
+    inputs.extend(a.common.calibration.iter().map(PathBuf::as_path));
+    inputs.extend(a.common.config.as_deref());
+    check_outputs(&[("--out", &a.out)], &inputs)?;
     let opts = survey_read_options(format, &logs);
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
@@ -365,6 +387,22 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     Ok(())
 }
 
+/// Reads a map file; a file that is not a map but a log says so (`map build` makes a
+/// map from logs).
+fn load_map(path: &Path) -> Result<mag_map::file::MapFile> {
+    mag_map::file::MapFile::load_from_path(path).map_err(|e| {
+        let context = format!("{}: cannot read the map", path.display());
+        match (&e, sensor_log::detect_format(path)) {
+            (mag_map::MapError::BadMagic, Ok(Some(f))) => anyhow::anyhow!(
+                "{context}: {e}; this looks like {}: `magloc map build` makes a map from \
+                 survey logs",
+                f.long_name()
+            ),
+            _ => anyhow::Error::new(e).context(context),
+        }
+    })
+}
+
 /// The map file's form of a log reader's geodetic reference.
 fn geo_origin(g: GeoReference) -> mag_map::file::GeoOrigin {
     mag_map::file::GeoOrigin {
@@ -383,8 +421,7 @@ fn axis_display_deg(deg: f64) -> f64 {
 }
 
 fn map_info(path: &Path) -> Result<()> {
-    let file = mag_map::file::MapFile::load_from_path(path)
-        .with_context(|| format!("{}: cannot read the map", path.display()))?;
+    let file = load_map(path)?;
     let (map, meta) = (&file.map, &file.metadata);
     let (x0, y0, x1, y1) = map.extent_m();
     println!("map:        {}", path.display());
@@ -454,8 +491,9 @@ fn map_info(path: &Path) -> Result<()> {
 }
 
 fn map_render(path: &Path, out: &Path) -> Result<()> {
-    let (map, meta) = mag_map::file::load_from_path(path)
-        .with_context(|| format!("{}: cannot read the map", path.display()))?;
+    check_outputs(&[("--out", out)], &[path])?;
+    let file = load_map(path)?;
+    let (map, meta) = (file.map, file.metadata);
     let ext = out
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
@@ -466,6 +504,80 @@ fn map_render(path: &Path, out: &Path) -> Result<()> {
         _ => bail!("{}: the output must end in .svg or .png", out.display()),
     }
     println!("{}", out.display());
+    Ok(())
+}
+
+/// `--plot FILE.svg`, as a clap value parser: the track plot is an SVG, and a file
+/// named otherwise (`.png`) would hold SVG text under a misleading name.
+fn parse_svg_path(s: &str) -> std::result::Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg")) {
+        Ok(p)
+    } else {
+        Err("the track plot is SVG only: the file name must end in .svg".into())
+    }
+}
+
+/// The same file, when both exist (hard links and `./` spellings included).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Checks the files a command will write before it runs, so that a long run does not
+/// end in an error it could have given at once, and so that no input is overwritten:
+/// each `(option, path)` of `outputs` must not be an existing directory, its directory
+/// must exist, and it must not be one of `inputs` (a log, the map, a configuration) or
+/// another output.
+fn check_outputs(outputs: &[(&str, &Path)], inputs: &[&Path]) -> Result<()> {
+    for (k, (option, out)) in outputs.iter().enumerate() {
+        if out.is_dir() {
+            bail!(
+                "{}: is a directory ({option} takes a file name)",
+                out.display()
+            );
+        }
+        let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
+        if let Some(dir) = parent {
+            if !dir.is_dir() {
+                bail!(
+                    "{}: cannot create it ({option}): the directory {} does not exist",
+                    out.display(),
+                    dir.display()
+                );
+            }
+        }
+        if let Some(input) = inputs.iter().find(|i| same_file(out, i)) {
+            bail!(
+                "{}: {option} would overwrite the input {}; give another file name",
+                out.display(),
+                input.display()
+            );
+        }
+        if let Some((other, _)) = outputs[..k]
+            .iter()
+            .find(|(_, o)| o == out || same_file(out, o))
+        {
+            bail!(
+                "{}: given to both {other} and {option}; give each its own file",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Checks a directory a command will write into (`--plots`, `demo --out`): it must not
+/// be an existing file.
+fn check_output_dir(option: &str, dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!(
+            "{}: is a file, not a directory ({option} takes a directory)",
+            dir.display()
+        );
+    }
     Ok(())
 }
 
@@ -491,10 +603,16 @@ fn parse_init(s: &str) -> std::result::Result<ins_pdr::PdrInit, String> {
 }
 
 fn locate(a: LocateArgs) -> Result<()> {
-    let format: Format = a.common.format.into();
+    let format = a.common.format(&a.log)?;
     let config = load_config(&a.common.config)?;
-    let file = mag_map::file::MapFile::load_from_path(&a.map)
-        .with_context(|| format!("{}: cannot read the map", a.map.display()))?;
+    let mut inputs: Vec<&Path> = vec![&a.log, &a.map];
+    inputs.extend(a.common.calibration.iter().map(PathBuf::as_path));
+    inputs.extend(a.common.config.as_deref());
+    let mut outputs = vec![("--out", a.out.as_path())];
+    outputs.extend(a.geojson.as_deref().map(|p| ("--geojson", p)));
+    outputs.extend(a.plot.as_deref().map(|p| ("--plot", p)));
+    check_outputs(&outputs, &inputs)?;
+    let file = load_map(&a.map)?;
     let map = file.map;
     // GSD logs go into the frame the map's survey was placed in; a map without one
     // (format version 1, or built from ILC/CSV logs) leaves the log's own first POSI.
@@ -506,20 +624,25 @@ fn locate(a: LocateArgs) -> Result<()> {
             ),
             ..ReadOptions::default()
         },
-        (Format::Gsd, None) => {
-            eprintln!(
-                "magloc: warning: {}: the map has no geodetic origin (built before format \
-                 version 2, or from non-GSD logs); {} is placed with its own first POSI as \
-                 origin, which is right only if the survey started at the same point",
-                a.map.display(),
-                a.log.display()
-            );
-            read_options(format, Some(&a.log))?
-        }
+        // The log's own first POSI; a log that cannot be read that far is refused with
+        // its reason by `load_walk` below, and the warning comes only for a usable log.
+        (Format::Gsd, None) => ReadOptions {
+            geo_reference: GeoReference::from_first_posi(&a.log).ok().flatten(),
+            ..ReadOptions::default()
+        },
         _ => read_options(format, Some(&a.log))?,
     };
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let mut walk = load_walk(&a.log, format, &opts)?;
+    if format == Format::Gsd && file.geo_origin.is_none() {
+        eprintln!(
+            "magloc: warning: {}: the map has no geodetic origin (built before format \
+             version 2, or from non-GSD logs); {} is placed with its own first POSI as \
+             origin, which is right only if the survey started at the same point",
+            a.map.display(),
+            a.log.display()
+        );
+    }
     if let Some(w) = &walk.read_warnings {
         eprintln!("magloc: warning: {w}");
     }
@@ -530,7 +653,8 @@ fn locate(a: LocateArgs) -> Result<()> {
         Some(init) => init,
         None => fusion::initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
             format!(
-                "{}: no --init given and the log has no waypoints to start from",
+                "{}: no --init given and the log has no waypoints to start from (give the \
+                 start as --init x,y,heading_deg)",
                 a.log.display()
             )
         })?,
@@ -730,11 +854,24 @@ fn warn_skipped(skipped: &[Skipped]) {
 }
 
 fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
-    let format: Format = a.common.format.into();
+    let format = a.common.format(&a.survey[0])?;
     let mut config = load_config(&a.common.config)?;
     config.run_baselines |= a.baselines;
+    if let Some(dir) = &a.plots {
+        check_output_dir("--plots", dir)?;
+    }
     let survey_logs = expand_logs(&a.survey, format)?;
     let test_logs = expand_logs(&a.test, format)?;
+    let mut inputs: Vec<&Path> = survey_logs
+        .iter()
+        .chain(&test_logs)
+        .map(PathBuf::as_path)
+        .collect();
+    inputs.extend(a.common.calibration.iter().map(PathBuf::as_path));
+    inputs.extend(a.common.config.as_deref());
+    if let Some(json) = &a.json {
+        check_outputs(&[("--json", json)], &inputs)?;
+    }
     let opts = survey_read_options(format, &survey_logs);
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(
@@ -746,6 +883,15 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         &progress,
     )?;
     warn_skipped(&survey.skipped);
+    for t in &test_logs {
+        if survey_logs.iter().any(|s| same_file(s, t)) {
+            eprintln!(
+                "magloc: warning: {} is both a survey and a test log: its own field is in \
+                 the map, so its errors are optimistic",
+                t.display()
+            );
+        }
+    }
     let bar = progress.bar(test_logs.len() as u64, "test");
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
@@ -770,7 +916,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             Ok(r) => runs.push(r),
             Err(e) => skipped.push(Skipped {
                 log: path.display().to_string(),
-                reason: format!("{e:#}"),
+                reason: magloc::error_line(&e),
             }),
         }
         bar.inc(1);
@@ -826,6 +972,16 @@ fn run_demo(a: DemoArgs, progress: Progress) -> Result<()> {
     let fixtures = a.fixtures.clone().unwrap_or_else(demo::default_fixtures);
     let mut config = load_config(&a.config)?;
     config.run_baselines |= a.baselines;
+    for b in &a.buildings {
+        if !fixtures.join(b).is_dir() {
+            bail!(
+                "{}: no building {b:?} here (--buildings names directories of --fixtures: {})",
+                fixtures.display(),
+                demo::buildings_in(&fixtures).join(", ")
+            );
+        }
+    }
+    check_output_dir("--out", &a.out)?;
     let calibrations = demo::calibrations(&fixtures)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;

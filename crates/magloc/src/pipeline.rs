@@ -87,9 +87,22 @@ impl PipelineConfig {
                     toml_error_line(&e, &text)
                 )
             })
+        } else if text.trim().is_empty() {
+            // serde_json's "EOF while parsing a value at line 1 column 0" says less.
+            anyhow::bail!(
+                "{}: empty file (a JSON configuration with nothing to change is `{{}}`)",
+                path.display()
+            )
         } else {
-            serde_json::from_str(&text)
-                .with_context(|| format!("{}: bad JSON configuration", path.display()))
+            serde_json::from_str(&text).map_err(|e| {
+                // A TOML file under another name is read as JSON: say so.
+                let hint = if toml::from_str::<toml::Table>(&text).is_ok() {
+                    " (this file reads as TOML: files not named *.toml are read as JSON)"
+                } else {
+                    ""
+                };
+                anyhow::anyhow!("{}: bad JSON configuration: {e}{hint}", path.display())
+            })
         }
     }
 }
@@ -129,14 +142,14 @@ pub struct Skipped {
 }
 
 impl Skipped {
-    /// `LOG: reason`, naming the log once (a reader's error already starts with it).
+    /// `LOG: reason`, naming the log once: a reader's error already starts with it
+    /// (`LOG: empty file`, or `LOG:LINE: reason` with the line number), and is then
+    /// the line as it is.
     pub fn line(&self) -> String {
-        let reason = self
-            .reason
-            .strip_prefix(self.log.as_str())
-            .and_then(|r| r.strip_prefix(": "))
-            .unwrap_or(&self.reason);
-        format!("{}: {reason}", self.log)
+        match self.reason.strip_prefix(self.log.as_str()) {
+            Some(rest) if rest.starts_with(':') => self.reason.clone(),
+            _ => format!("{}: {}", self.log, self.reason),
+        }
     }
 }
 
@@ -222,7 +235,7 @@ pub fn build_survey_map(
             Err(e) => {
                 skipped.push(Skipped {
                     log: path.display().to_string(),
-                    reason: format!("{e:#}"),
+                    reason: crate::error_line(&e),
                 });
                 bar.inc(1);
                 continue;
@@ -865,4 +878,26 @@ pub fn file_name(p: &std::path::Path) -> String {
         || p.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     )
+}
+
+#[cfg(test)]
+mod skipped_tests {
+    use super::Skipped;
+
+    #[test]
+    fn a_skipped_log_is_named_once_also_with_a_line_number() {
+        let s = |reason: &str| {
+            Skipped {
+                log: "a/x.txt".into(),
+                reason: reason.into(),
+            }
+            .line()
+        };
+        assert_eq!(s("a/x.txt: empty file"), "a/x.txt: empty file");
+        assert_eq!(
+            s("a/x.txt:1001: not an ILC log"),
+            "a/x.txt:1001: not an ILC log"
+        );
+        assert_eq!(s("1 waypoint(s)"), "a/x.txt: 1 waypoint(s)");
+    }
 }

@@ -659,6 +659,21 @@ fn locate(a: LocateArgs) -> Result<()> {
             )
         })?,
     };
+    // A start far off the map (a walk may start a little beside the survey) is almost
+    // always a log of another building or frame.
+    const OFF_MAP_M: f64 = 10.0;
+    let (x0, y0, x1, y1) = map.extent_m();
+    let [sx, sy, _] = init.pos_n_m;
+    let off = (x0 - sx).max(sx - x1).max(y0 - sy).max(sy - y1);
+    if off > OFF_MAP_M {
+        eprintln!(
+            "magloc: warning: {}: the walk starts at ({sx:.1}, {sy:.1}) m, {off:.0} m outside \
+             the map {} (x {x0:.1} .. {x1:.1}, y {y0:.1} .. {y1:.1} m): a log of another \
+             building or frame, or a wrong --init? No match can be accepted off the map",
+            a.log.display(),
+            a.map.display()
+        );
+    }
     let mut nav_cfg = config.navigator.clone();
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
     if nav_cfg.integration.field_heading.enabled() {

@@ -264,3 +264,23 @@ fn a_log_given_as_the_map_is_named_as_a_log() {
     );
     assert!(line.contains("magloc map build"), "{line}");
 }
+
+#[test]
+fn locate_warns_about_a_start_off_the_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (map, test) = map_file_a(dir.path());
+    let cal = synthetic_calibration_dir();
+    let run = |init: Option<&str>| {
+        let mut c = locate("csv", &map, dir.path().join("t.csv")).opt("--calibration", &cal);
+        if let Some(i) = init {
+            c = c.opt("--init", i);
+        }
+        String::from_utf8_lossy(&c.arg(&test).ok().stderr).into_owned()
+    };
+    assert!(!run(None).contains("outside the map"));
+    let stderr = run(Some("500,500,0"));
+    assert!(stderr.contains("starts at (500.0, 500.0) m, "), "{stderr}");
+    assert!(stderr.contains("m outside the map"), "{stderr}");
+    // A few metres beside the map is a start, not a wrong frame.
+    assert!(!run(Some("-5,5,0")).contains("outside the map"));
+}

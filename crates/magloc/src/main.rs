@@ -254,7 +254,8 @@ struct EvalArgs {
     /// Write the JSON report here.
     #[arg(long, value_name = "REPORT")]
     json: Option<PathBuf>,
-    /// Write plots here (SVG).
+    /// Write plots here (SVG): one per test walk (its tracks over the map) and
+    /// `cep.svg` (the cumulative error curves); the directory is created if needed.
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
     /// Also run the baselines (particle filter, gait PDR, grid search).

@@ -899,12 +899,24 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         &progress,
     )?;
     warn_skipped(&survey.skipped);
+    // A test walk in the survey: the same file, or (a copy elsewhere, e.g. ILC's
+    // `original/` beside `path_data_files/`) a survey log of the same file name.
     for t in &test_logs {
         if survey_logs.iter().any(|s| same_file(s, t)) {
             eprintln!(
                 "magloc: warning: {} is both a survey and a test log: its own field is in \
                  the map, so its errors are optimistic",
                 t.display()
+            );
+        } else if let Some(s) = survey_logs
+            .iter()
+            .find(|s| s.file_name().is_some() && s.file_name() == t.file_name())
+        {
+            eprintln!(
+                "magloc: warning: test log {} has the file name of survey log {}: if it is \
+                 the same walk, its own field is in the map and its errors are optimistic",
+                t.display(),
+                s.display()
             );
         }
     }

@@ -183,6 +183,19 @@ fn eval_warns_about_a_test_log_that_is_also_a_survey_log() {
         stderr.contains("is both a survey and a test log"),
         "{stderr}"
     );
+    // A copy of it under the same name elsewhere.
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join(ipin_log().file_name().unwrap());
+    std::fs::copy(ipin_log(), &copy).unwrap();
+    let out = eval("gsd")
+        .opts("--survey", [ipin_log()])
+        .opts("--test", [&copy])
+        .ok();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("has the file name of survey log"),
+        "{stderr}"
+    );
 }
 
 #[test]

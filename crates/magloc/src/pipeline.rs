@@ -424,6 +424,14 @@ pub fn run_test_on(
     let map = nav_map.map();
     let (bias, mag_bias_source) = calibrations.bias_for(&walk);
     walk.remove_mag_bias(bias);
+    if walk.truth.is_empty() {
+        // Said as it is: no truth at all is not "a truth that never moves".
+        anyhow::bail!(
+            "{}: no ground truth (waypoints, landmarks or truth rows) to start from and to \
+             compare with",
+            walk.name
+        );
+    }
     let mut init = initial_state(&walk.truth, config.init_baseline_m).with_context(|| {
         format!(
             "{}: the ground truth never moves {} m from its first point; no initial heading",

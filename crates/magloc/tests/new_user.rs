@@ -297,3 +297,27 @@ fn locate_warns_about_a_start_off_the_map() {
     // A few metres beside the map is a start, not a wrong frame.
     assert!(!run(Some("-5,5,0")).contains("outside the map"));
 }
+
+#[test]
+fn eval_says_a_test_log_without_marks_has_no_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(ipin_log()).unwrap();
+    let no_posi: String = text
+        .lines()
+        .filter(|l| !l.starts_with("POSI;"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let test = dir.path().join("no-posi.txt");
+    std::fs::write(&test, no_posi).unwrap();
+    let out = eval("gsd")
+        .opts("--survey", [ipin_log()])
+        .opts("--test", [&test, &ipin_log()])
+        .ok();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let skipped = stderr
+        .lines()
+        .find(|l| l.contains("skipped") && l.contains("no-posi.txt"))
+        .unwrap_or_else(|| panic!("{stderr}"));
+    assert!(skipped.contains("no ground truth"), "{skipped}");
+    assert!(!skipped.contains("never moves"), "{skipped}");
+}

@@ -1042,6 +1042,9 @@ fn write_plots(
     prefix: &str,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    // One file per walk: a stem seen before (logs of one name from two directories), or
+    // `cep`'s, gets `-2`, `-3`, ... so that no plot overwrites another.
+    let mut used: std::collections::HashSet<String> = ["cep".to_string()].into();
     for r in runs {
         let t = &r.trajectory;
         // The offline smoothed closed loop (`--smooth`) is drawn when it was run.
@@ -1067,6 +1070,17 @@ fn write_plots(
         let stem = Path::new(&r.walk.name)
             .file_stem()
             .map_or_else(|| r.walk.name.clone(), |s| s.to_string_lossy().into_owned());
+        let stem = (1..)
+            .map(|k| {
+                if k == 1 {
+                    stem.clone()
+                } else {
+                    format!("{stem}-{k}")
+                }
+            })
+            .find(|s| !used.contains(s))
+            .unwrap_or(stem);
+        used.insert(stem.clone());
         plot::map_svg(
             map,
             &series,

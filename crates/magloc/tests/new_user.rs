@@ -4,6 +4,7 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::Output;
 
 use common::{cli, eval, ipin_log, locate, map_build, map_file_a, synthetic_calibration_dir};
@@ -320,4 +321,39 @@ fn eval_says_a_test_log_without_marks_has_no_ground_truth() {
         .unwrap_or_else(|| panic!("{stderr}"));
     assert!(skipped.contains("no ground truth"), "{skipped}");
     assert!(!skipped.contains("never moves"), "{skipped}");
+}
+
+#[test]
+fn eval_plots_of_test_logs_of_one_name_do_not_overwrite_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let name = ipin_log().file_name().unwrap().to_owned();
+    for d in [&a, &b] {
+        std::fs::create_dir(d).unwrap();
+        std::fs::copy(ipin_log(), d.join(&name)).unwrap();
+    }
+    // A test log named `cep` would otherwise replace the CEP curves.
+    std::fs::copy(ipin_log(), a.join("cep.txt")).unwrap();
+    let plots = dir.path().join("plots");
+    eval("gsd")
+        .opt("--plots", &plots)
+        .opts("--survey", [ipin_log()])
+        .opts("--test", [a.join(&name), b.join(&name), a.join("cep.txt")])
+        .ok();
+    let mut files: Vec<String> = std::fs::read_dir(&plots)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let stem = Path::new(&name).file_stem().unwrap().to_string_lossy();
+    let mut expected = vec![
+        "cep-2.svg".to_string(),
+        "cep.svg".to_string(),
+        format!("{stem}-2.svg"),
+        format!("{stem}.svg"),
+    ];
+    expected.sort();
+    assert_eq!(files, expected);
+    let cep = std::fs::read_to_string(plots.join("cep.svg")).unwrap();
+    assert!(cep.contains("MM/INS"), "cep.svg is the CEP curves");
 }

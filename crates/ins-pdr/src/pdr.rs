@@ -252,6 +252,20 @@ pub struct PdrConfig {
     /// position covariance to centimetres and the filter keeps listening to them. 0 =
     /// off. Default 0.2 (see `step_scale_gain`).
     pub pos_noise_m_per_sqrt_m: f64,
+    /// Heading random walk per distance walked, rad/√m: a turn of variance `σ² · d` the
+    /// INS did not see (heading and velocity turned together, as over an IMU gap) is
+    /// added for a distance `d` travelled (at every covariance propagation), for the
+    /// walking-direction errors the gyro model leaves out (the hand's rotations, the
+    /// stands' turns). Without it the heading holds, the axis hold and the zero-rate
+    /// updates leave the filter's heading sigma near 1° while the IPIN closed loop's
+    /// track runs 5-15° off between fixes, so the fixes hardly turn it
+    /// (docs/results.md, `### IPIN drift between fixes (session 13)`). 0 = off
+    /// (default).
+    pub heading_noise_rad_per_sqrt_m: f64,
+    /// With `heading_noise_rad_per_sqrt_m`: the noise is added only while the heading
+    /// sigma is below this, rad (a floor kept by the noise rather than a growth without
+    /// bound). 0 = no cap (default).
+    pub heading_noise_max_sigma_rad: f64,
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
@@ -329,6 +343,8 @@ impl Default for PdrConfig {
             step_scale_forget_per_m: 0.0,
             step_scale_max_rel: 0.0,
             pos_noise_m_per_sqrt_m: 0.2,
+            heading_noise_rad_per_sqrt_m: 0.0,
+            heading_noise_max_sigma_rad: 0.0,
             walk_axis: WalkAxisConfig::default(),
             turn_zupt_threshold: 0.0,
             turn_zupt_after_s: 0.7,
@@ -457,6 +473,14 @@ impl PdrConfig {
                 self.mag_heading_hold_min_horizontal_ut,
             ),
             ("pos_noise_m_per_sqrt_m", self.pos_noise_m_per_sqrt_m),
+            (
+                "heading_noise_rad_per_sqrt_m",
+                self.heading_noise_rad_per_sqrt_m,
+            ),
+            (
+                "heading_noise_max_sigma_rad",
+                self.heading_noise_max_sigma_rad,
+            ),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
             ("stand_hold_turn_rad", self.stand_hold_turn_rad),
             ("stand_bias_min_s", self.stand_bias_min_s),
@@ -1121,6 +1145,16 @@ impl Pdr {
             if cfg.pos_noise_m_per_sqrt_m > 0.0 {
                 let var = cfg.pos_noise_m_per_sqrt_m.powi(2) * self.dist_since_flush_m;
                 ekf.add_horizontal_position_variance(var);
+            }
+            let cap = cfg.heading_noise_max_sigma_rad;
+            if cfg.heading_noise_rad_per_sqrt_m > 0.0
+                && self.dist_since_flush_m > 0.0
+                && (cap <= 0.0 || heading_variance(ins, ekf) < cap * cap)
+            {
+                let sigma = cfg.heading_noise_rad_per_sqrt_m * self.dist_since_flush_m.sqrt();
+                let mut p = *ekf.covariance();
+                add_turn_variance(&mut p, &v, sigma);
+                ekf.set_covariance(p);
             }
             self.dist_since_flush_m = 0.0;
         }

@@ -470,3 +470,58 @@ fn position_noise_grows_the_variance_with_distance_walked() {
     // Standing adds (almost) nothing.
     assert!(noisy_later[0][0] - noisy[0][0] < 0.05 * expected);
 }
+
+/// `PdrConfig::heading_noise_rad_per_sqrt_m` makes the heading variance grow with the
+/// distance walked (off: the default's run exactly), and standing adds nothing to it.
+#[test]
+fn heading_noise_grows_the_heading_variance_with_distance_walked() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let run_capped = |s: f64, cap: f64| {
+        let cfg = PdrConfig {
+            heading_noise_rad_per_sqrt_m: s,
+            heading_noise_max_sigma_rad: cap,
+            ..PdrConfig::default()
+        };
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        // Most of the first leg (3 s stand, then walking), then on into the 4 s stand
+        // at its end.
+        let out = run(&mut pdr, &imu[..2700]);
+        let walked = out.last().unwrap().state.pos_n_m[0] - out[0].state.pos_n_m[0];
+        let walk = pdr.state().unwrap();
+        run(&mut pdr, &imu[2700..3200]);
+        (walked, walk, pdr.state().unwrap())
+    };
+    let run_with = |s: f64| run_capped(s, 0.0);
+    let (walked, base, base_later) = run_with(0.0);
+    let (_, off, off_later) = run_with(0.0);
+    assert_eq!(base, off);
+    assert_eq!(base_later, off_later);
+    let sigma = 0.02;
+    let (_, noisy, noisy_later) = run_with(sigma);
+    assert!(walked > 20.0, "walked {walked} m");
+    let expected = sigma * sigma * walked;
+    let added = noisy.heading_var_rad2 - base.heading_var_rad2;
+    // The step updates take some of it back (heading and velocity turned together, so
+    // the step velocity cannot see most of it).
+    assert!(
+        added > 0.2 * expected && added < 1.2 * expected,
+        "added {added} vs {expected}"
+    );
+    assert!(noisy.pos_cov_m2[1][1] > base.pos_cov_m2[1][1]);
+    // The few metres to the stand add a little, the stand's heading hold takes it
+    // back: standing adds nothing.
+    assert!(noisy_later.heading_var_rad2 <= noisy.heading_var_rad2 * 1.2);
+    // `heading_noise_max_sigma_rad`: the noise stops once the heading sigma reaches the
+    // cap (the gyro's own noise and bias may take it a little above).
+    let cap = 0.5 * noisy.heading_var_rad2.sqrt();
+    assert!(cap > base.heading_var_rad2.sqrt(), "cap {cap}");
+    let (_, capped, _) = run_capped(sigma, cap);
+    assert!(
+        capped.heading_var_rad2.sqrt() <= 1.15 * cap,
+        "{} vs {}",
+        capped.heading_var_rad2.sqrt(),
+        cap
+    );
+    assert!(capped.heading_var_rad2 > base.heading_var_rad2);
+}

@@ -527,6 +527,14 @@ pub struct IntegrationConfig {
     /// 26.8 → 28.9 / 30.1 / 28.4 ×, MM/INS RMS 0.278 / 0.277 / 0.208 → 0.280 / 0.273 /
     /// 0.210 m; 2 → A 30.3 × at 0.288 m.
     pub tracking_retries_after_rejection: usize,
+    /// With [`IntegrationConfig::tracking_after_accepted`]: tracking only while the newest
+    /// accepted closed-loop fix moved the filter's position by at most this (metres); after
+    /// a larger correction or a re-acquisition the next attempt searches as the defaults
+    /// do, until a fix within it. A large correction is a fix not yet confirmed by the
+    /// filter, and tracking (one descent from the INS placement, no runner-up check)
+    /// would accept the consecutive matches of a wrong lock. 0 (default) = off.
+    /// Measured in `docs/results.md`, "A cheap default? (session 13)".
+    pub tracking_max_correction_m: f64,
     /// Reaching back into the covered area (beyond the paper): after this many
     /// closed-loop attempts in a row whose plain match was refused for
     /// `TooFewCoveredPoints` (the sequence the filter placed lies mostly off the survey's
@@ -767,6 +775,7 @@ impl Default for IntegrationConfig {
             field_update_at_flush: false,
             short_form_updates: false,
             tracking_retries_after_rejection: 0,
+            tracking_max_correction_m: 0.0,
             reach_back_after: 1,
             reach_back_radius_m: 8.0,
             reach_back_margin_m: 1.0,
@@ -1160,6 +1169,9 @@ pub struct Navigator {
     field_first_lock_lost: bool,
     /// Size of the last accepted closed-loop match's position correction, m.
     last_correction_m: f64,
+    /// Whether the last accepted closed-loop fix was a re-acquisition
+    /// ([`IntegrationConfig::tracking_max_correction_m`]).
+    last_fix_reacquired: bool,
     /// [`IntegrationConfig::reach_back_after`]: closed-loop attempts in a row whose plain
     /// match was `TooFewCoveredPoints`, unconfirmed reach-backs of the last attempts,
     /// searches run and confirmed fixes.
@@ -1469,6 +1481,7 @@ impl Navigator {
             field_ever_locked: false,
             field_first_lock_lost: false,
             last_correction_m: 0.0,
+            last_fix_reacquired: false,
             off_cover_run: 0,
             coverage_run: 0,
             reach_pending: Vec::new(),
@@ -2348,8 +2361,11 @@ impl Navigator {
     fn match_closed_with(&mut self, prior: &Prior, lenient: bool) -> Result<Match, FusionError> {
         let after = self.config.integration.tracking_after_accepted;
         let retries = self.config.integration.tracking_retries_after_rejection;
+        let max_correction_m = self.config.integration.tracking_max_correction_m;
         let tracking = after > 0
             && !self.heading_suspect
+            && (max_correction_m <= 0.0
+                || (!self.last_fix_reacquired && self.last_correction_m <= max_correction_m))
             && (self.last_closed_accepted(after)
                 || (retries > 0
                     && accepted_before_rejections(
@@ -2864,6 +2880,7 @@ impl Navigator {
                 self.off_cover_run = 0;
                 self.reach_pending.clear();
                 self.heading_suspect = false;
+                self.last_fix_reacquired = true;
                 self.follow_correction(now, state.heading_rad);
                 self.events.push(event);
                 return Ok(());
@@ -2876,6 +2893,7 @@ impl Navigator {
             }
             if passed || recovered {
                 self.last_correction_m = correction[0].hypot(correction[1]);
+                self.last_fix_reacquired = false;
                 self.observe_walk_offset(m.rigid());
                 self.gated_corrections.clear();
                 self.gate_growth_run.clear();

@@ -358,6 +358,21 @@ pub struct IntegrationConfig {
     /// covered area holds it at the door (session 10, branch ilcaid: `docs/results.md`,
     /// "ILC walks the aids make worse"). 0 (default) = never.
     pub coverage_release_after: usize,
+    /// See [`IntegrationConfig::coverage_sigma`], metres: > 0, the walkable-area
+    /// constraint keeps pulling towards the part of the covered area the track left:
+    /// while the track stays off the covered area (farther than
+    /// [`IntegrationConfig::coverage_min_m`] at consecutive triggers), an update whose
+    /// nearest covered node is more than this from the previous update's is skipped (the
+    /// nearest node jumped across an uncovered gap to another part of the map: a track
+    /// drifting across the gap would be captured by the far side), until the track is back
+    /// on the covered area. 0 (default) = the nearest node, always (session 13, branch
+    /// ilc13: `docs/results.md`, "ILC F1's loss, session 13").
+    pub coverage_max_jump_m: f64,
+    /// See [`IntegrationConfig::coverage_max_jump_m`]: true, such an update is not
+    /// skipped but pulls towards the covered node nearest to the previous update's node
+    /// moved by the track's displacement since (the side of the gap the track left).
+    /// Default false.
+    pub coverage_jump_follow: bool,
     /// Heading hold on the building's axes (beyond the paper; heuristic drift
     /// elimination, Borenstein et al. 2009): at a closed-loop step, when the last
     /// [`IntegrationConfig::axis_hold_steps`] steps were straight (within
@@ -742,6 +757,8 @@ impl Default for IntegrationConfig {
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
             coverage_release_after: 0,
+            coverage_max_jump_m: 0.0,
+            coverage_jump_follow: false,
             axis_hold_sigma_deg: 5.0,
             axis_hold_capture_deg: 25.0,
             axis_hold_steps: 5,
@@ -1167,6 +1184,10 @@ pub struct Navigator {
     /// [`IntegrationConfig::coverage_release_after`]: the walkable-area constraint's
     /// updates in a row (the closed loop off the covered area at consecutive triggers).
     coverage_run: usize,
+    /// [`IntegrationConfig::coverage_max_jump_m`]: the covered node the constraint last
+    /// pulled towards in the current run off the covered area, and the track's position
+    /// then.
+    coverage_target_m: Option<([f64; 2], [f64; 2])>,
     reach_pending: Vec<(Hypothesis, [f64; 2])>,
     reach_back_searches: u64,
     reach_back_fixes: u64,
@@ -1471,6 +1492,7 @@ impl Navigator {
             last_correction_m: 0.0,
             off_cover_run: 0,
             coverage_run: 0,
+            coverage_target_m: None,
             reach_pending: Vec::new(),
             reach_back_searches: 0,
             reach_back_fixes: 0,
@@ -1568,6 +1590,7 @@ impl Navigator {
         self.reacquire_pending.clear();
         self.off_cover_run = 0;
         self.coverage_run = 0;
+        self.coverage_target_m = None;
         self.reach_pending.clear();
         self.suspect_pending = None;
         self.matched_since_start = false;
@@ -1934,10 +1957,11 @@ impl Navigator {
         else {
             return Ok(());
         };
-        let q = [q.0, q.1];
-        let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+        let mut q = [q.0, q.1];
+        let mut d = (q[0] - p[0]).hypot(q[1] - p[1]);
         if d <= ic.coverage_min_m {
             self.coverage_run = 0;
+            self.coverage_target_m = None;
         } else if ic.coverage_release_after > 0 {
             // Off the covered area for this many triggers in a row, although pulled back
             // at each: the walker is in a part the survey missed, not drifting off it.
@@ -1945,6 +1969,27 @@ impl Navigator {
             if self.coverage_run > ic.coverage_release_after {
                 return Ok(());
             }
+        }
+        if d > ic.coverage_min_m && ic.coverage_max_jump_m > 0.0 {
+            if let Some((r, rp)) = self.coverage_target_m {
+                if (q[0] - r[0]).hypot(q[1] - r[1]) > ic.coverage_max_jump_m {
+                    if !ic.coverage_jump_follow {
+                        return Ok(());
+                    }
+                    let moved = [r[0] + p[0] - rp[0], r[1] + p[1] - rp[1]];
+                    let Some(f) = self.levels.first().and_then(|map| {
+                        map.nearest_covered(moved[0], moved[1], ic.coverage_radius_m)
+                    }) else {
+                        return Ok(());
+                    };
+                    q = [f.0, f.1];
+                    d = (q[0] - p[0]).hypot(q[1] - p[1]);
+                    if d <= ic.coverage_min_m {
+                        return Ok(());
+                    }
+                }
+            }
+            self.coverage_target_m = Some((q, p));
         }
         if d > ic.coverage_min_m {
             let s2 = (ic.coverage_sigma * d.max(1.0)).powi(2);
@@ -2858,6 +2903,7 @@ impl Navigator {
                 self.vote_pending.clear();
                 self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
+                self.coverage_target_m = None;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
                 self.reacquire_pending.clear();
@@ -2882,6 +2928,7 @@ impl Navigator {
                 self.vote_pending.clear();
                 self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
+                self.coverage_target_m = None;
                 self.attempts_since_match = 0;
                 self.reacquire_run = 0;
                 self.reacquire_pending.clear();

@@ -127,3 +127,61 @@ fn a_walker_who_stays_off_the_covered_area_is_released_by_the_constraint() {
         "{off_released} vs {off_held}"
     );
 }
+
+/// One lap of the square started `heading_deg` off, on a flat map covered within 1 m of
+/// the square's sides and, with `decoy`, by a band 3.5-5 m outside its first side (y 1-2.5
+/// m, never walked), with `coverage_max_jump_m`; the navigator and its closed-loop
+/// position at the end.
+fn walk_past_a_decoy(heading_deg: f64, decoy: bool, max_jump_m: f64) -> (Navigator, [f64; 2]) {
+    let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
+    let plan = common::square_loop(1);
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
+    let mut map = common::map_30m(|_, _| [20.0, -40.0]);
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            let (x, y) = map.node_position(i, j);
+            let on_decoy = decoy && (6.0..=24.0).contains(&x) && (1.0..=2.5).contains(&y);
+            if common::off_square_m([x, y]) > 1.0 && !on_decoy {
+                map.set_node(i, j, [0.0, 0.0], mag_map::SUPPORT_UNCOVERED);
+            }
+        }
+    }
+    let config = common::with_integration(IntegrationConfig {
+        coverage_max_jump_m: max_jump_m,
+        axis_hold_sigma_deg: 0.0,
+        ..IntegrationConfig::default()
+    });
+    let init = common::square_loop_start(heading_deg.to_radians());
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    for input in &inputs {
+        nav.push(input).unwrap();
+    }
+    let s = nav.closed_loop().state().unwrap();
+    (nav, [s.pos_n_m[0], s.pos_n_m[1]])
+}
+
+#[test]
+fn a_track_drifting_across_a_gap_is_not_pulled_to_its_far_side() {
+    // On the band alone the nearest covered node never jumps: the option changes nothing.
+    let (a, end_a) = walk_past_a_decoy(-15.0, false, 0.0);
+    let (b, end_b) = walk_past_a_decoy(-15.0, false, 2.0);
+    assert_eq!(a.coverage_updates(), b.coverage_updates());
+    assert_eq!(end_a, end_b);
+    // Drifting south off the first side, the track comes nearer the decoy than the band:
+    // the nearest node jumps 1.5+ m across the gap, and those updates are skipped.
+    let (c, _) = walk_past_a_decoy(-20.0, true, 0.0);
+    let (d, _) = walk_past_a_decoy(-20.0, true, 1.0);
+    eprintln!(
+        "coverage updates: {} / {} on the band alone, {} nearest node / {} with the jump check past the decoy",
+        a.coverage_updates(),
+        b.coverage_updates(),
+        c.coverage_updates(),
+        d.coverage_updates()
+    );
+    assert!(
+        d.coverage_updates() < c.coverage_updates(),
+        "{} vs {}",
+        d.coverage_updates(),
+        c.coverage_updates()
+    );
+}

@@ -66,6 +66,35 @@ pub struct IntegrationConfig {
     /// Also gate the closed loop's matches with that shaped noise (a gate wider along
     /// the matcher's weak axis). Default false: only the EKF update takes the shape.
     pub match_cov_shape_in_gate: bool,
+    /// Step-length scale from fix-to-fix displacements, 0 = off (default): the closed
+    /// loop's accepted matches are chained into baselines of at least this many metres
+    /// walked (the PDR's dead-reckoned path, [`ins_pdr::Pdr::propagated_m`]), and on each
+    /// the ratio of the two fixes' displacement along the PDR's chord to that chord's
+    /// length is a measurement of the step-length scale's remaining error, taken by a
+    /// scalar Kalman filter (its variance grows by
+    /// [`IntegrationConfig::scale_chain_rw_per_sqrt_m`]² per metre) whose correction
+    /// multiplies the PDR's step-velocity scale (`Pdr::scale_steps`). The fixes' noise
+    /// along the chord is `scale_chain_cov_scale · uᵀCu + scale_chain_floor_m²` (`C` the
+    /// matcher's covariance, `u` the chord's direction), so a baseline along the field's
+    /// weak direction counts less. Windows 7 m apart share no data, unlike consecutive
+    /// fixes, whose correlated errors the per-fix integrator (`PdrConfig::step_scale_gain`)
+    /// takes.
+    pub scale_chain_baseline_m: f64,
+    /// Random walk of that scale per √m walked. Default 0.005 (the PF's).
+    pub scale_chain_rw_per_sqrt_m: f64,
+    /// Initial standard deviation of that scale. Default 0.03 (the PF's).
+    pub scale_chain_init_sigma: f64,
+    /// Factor on the matcher's covariance in a fix's noise along the chord. Default 25
+    /// (the matcher's σ is 4-6× smaller than the accepted matches' errors on building B).
+    pub scale_chain_cov_scale: f64,
+    /// Floor of a fix's standard deviation along the chord, m. Default 0.1.
+    pub scale_chain_floor_m: f64,
+    /// A baseline whose ratio is off 1 by more than this is skipped (the chain restarts
+    /// at its newest fix). Default 0.15.
+    pub scale_chain_max_rel: f64,
+    /// The chord must be at least this share of the baseline's path (a U-turn's chord
+    /// says little). Default 0.5.
+    pub scale_chain_min_straightness: f64,
     /// Lower bound on the prior position sigma given to the matcher's jump gate, metres.
     /// Default 1.0.
     pub prior_sigma_floor_m: f64,
@@ -693,6 +722,13 @@ impl Default for IntegrationConfig {
             match_cov_shape_gamma: 0.0,
             match_cov_shape_max_ratio: 4.0,
             match_cov_shape_in_gate: false,
+            scale_chain_baseline_m: 0.0,
+            scale_chain_rw_per_sqrt_m: 0.005,
+            scale_chain_init_sigma: 0.03,
+            scale_chain_cov_scale: 25.0,
+            scale_chain_floor_m: 0.1,
+            scale_chain_max_rel: 0.15,
+            scale_chain_min_straightness: 0.5,
             prior_sigma_floor_m: 1.0,
             gate_floor_m: 0.0,
             gate_growth_per_m: 0.0,
@@ -1013,6 +1049,18 @@ pub struct NavOutput {
     pub matched: bool,
 }
 
+/// An anchor of [`IntegrationConfig::scale_chain_baseline_m`]'s chain: an accepted fix
+/// and the PDR's propagated motion at its epoch.
+#[derive(Debug, Clone, Copy)]
+struct ScaleAnchor {
+    /// `Pdr::propagated_m` then: displacement east, north and path, m.
+    propagated_m: [f64; 3],
+    /// The fix, m.
+    fix_m: [f64; 2],
+    /// The matcher's covariance of the fix, m².
+    cov_m2: [[f64; 2]; 2],
+}
+
 /// Open-loop (`mm`) bookkeeping.
 #[derive(Debug, Clone)]
 struct OpenLoop {
@@ -1060,6 +1108,13 @@ pub struct Navigator {
     /// Distance walked (closed loop) since its last accepted match, metres, and the
     /// position it was last measured from.
     walked_since_match_m: f64,
+    /// [`IntegrationConfig::scale_chain_baseline_m`]: the chain's newest anchor (the
+    /// PDR's propagated displacement and path then, the fix, its noise along no
+    /// direction yet: the matcher's covariance) and the scale's variance.
+    scale_anchor: Option<ScaleAnchor>,
+    scale_var: f64,
+    /// Baselines taken by that scale filter, and skipped.
+    scale_chain_counts: (u64, u64),
     last_closed_xy: Option<[f64; 2]>,
     /// Corrections (match minus filter position, metres) of the gated matches since the
     /// last accepted one, newest last.
@@ -1394,6 +1449,7 @@ impl Navigator {
             .then(|| nav_map.direction.clone())
             .flatten()
             .map(|m| (crate::field_heading::FieldHeading::new(), m));
+        let scale_var0 = config.integration.scale_chain_init_sigma.powi(2);
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
             open: OpenLoop {
@@ -1421,6 +1477,9 @@ impl Navigator {
             matched_since_output: false,
             matching: true,
             walked_since_match_m: 0.0,
+            scale_anchor: None,
+            scale_var: scale_var0,
+            scale_chain_counts: (0, 0),
             last_closed_xy: None,
             gated_corrections: Vec::new(),
             gate_growth_run: Vec::new(),
@@ -1556,6 +1615,7 @@ impl Navigator {
         self.open.last_xy = None;
         self.open.gated_placements.clear();
         self.walked_since_match_m = 0.0;
+        self.scale_anchor = None;
         self.last_closed_xy = None;
         self.gated_corrections.clear();
         self.gate_growth_run.clear();
@@ -2848,6 +2908,7 @@ impl Navigator {
                 let heading = state.heading_rad + turn_rad + m.xi[2];
                 self.closed
                     .reset_pose([z[0], z[1], state.pos_n_m[2]], heading)?;
+                self.scale_anchor = None;
                 self.output_offset_m = [0.0; 2];
                 event.recovered = true;
                 event.accepted = true;
@@ -2900,6 +2961,15 @@ impl Navigator {
                     self.closed_match_covariance(&m)
                 };
                 self.closed.update_position_2d_in(form, z, r)?;
+                if self.config.integration.scale_chain_baseline_m > 0.0 {
+                    if voted || recovered || self.heading_suspect {
+                        self.scale_anchor = None;
+                    } else {
+                        let c = m.position_covariance_m2;
+                        let off = 0.5 * (c[(0, 1)] + c[(1, 0)]);
+                        self.scale_chain_fix(z, [[c[(0, 0)], off], [off, c[(1, 1)]]])?;
+                    }
+                }
                 let gain = self.config.integration.match_scale_gain;
                 if gain > 0.0 && m.scale != 1.0 {
                     self.closed.scale_steps(m.scale.powf(gain));
@@ -2934,6 +3004,43 @@ impl Navigator {
         }
         self.events.push(event);
         Ok(())
+    }
+
+    /// [`IntegrationConfig::scale_chain_baseline_m`]: an accepted closed-loop fix `z`
+    /// (matcher covariance `c`) ends the chain's baseline once it is long enough, and
+    /// starts the next.
+    fn scale_chain_fix(&mut self, z: [f64; 2], c: [[f64; 2]; 2]) -> Result<(), FusionError> {
+        let ic = self.config.integration;
+        let now = self.closed.propagated_m();
+        let here = ScaleAnchor {
+            propagated_m: now,
+            fix_m: z,
+            cov_m2: c,
+        };
+        let Some(a) = self.scale_anchor else {
+            self.scale_anchor = Some(here);
+            return Ok(());
+        };
+        match scale_chain_step(&ic, self.scale_var, &a, &here) {
+            ChainStep::Wait => {}
+            ChainStep::Skip { var } => {
+                self.scale_anchor = Some(here);
+                self.scale_var = var;
+                self.scale_chain_counts.1 += 1;
+            }
+            ChainStep::Update { factor, var } => {
+                self.scale_anchor = Some(here);
+                self.scale_var = var;
+                self.closed.scale_steps(factor);
+                self.scale_chain_counts.0 += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Baselines taken / skipped by [`IntegrationConfig::scale_chain_baseline_m`].
+    pub fn scale_chain_counts(&self) -> (u64, u64) {
+        self.scale_chain_counts
     }
 
     fn open_loop_mag(&mut self, out: &MagOutput) -> Result<(), FusionError> {
@@ -3304,6 +3411,57 @@ const SUSPECT_CLEARED_AFTER: usize = 5;
 
 /// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
 /// to zero).
+/// What an accepted fix does to [`IntegrationConfig::scale_chain_baseline_m`]'s chain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ChainStep {
+    /// The baseline is too short yet: the anchor stays.
+    Wait,
+    /// The baseline is refused (too curved, its ratio too far off 1 or not finite): the
+    /// chain restarts here, with the scale's variance `var` (grown by the walk).
+    Skip { var: f64 },
+    /// Multiply the step scale by `factor`; the scale's variance is `var`.
+    Update { factor: f64, var: f64 },
+}
+
+/// One baseline of the scale chain from anchor `a` to the fix `b`, with the scale's
+/// variance `var` before it.
+fn scale_chain_step(
+    ic: &IntegrationConfig,
+    var: f64,
+    a: &ScaleAnchor,
+    b: &ScaleAnchor,
+) -> ChainStep {
+    let path = b.propagated_m[2] - a.propagated_m[2];
+    if !(path >= ic.scale_chain_baseline_m) {
+        return ChainStep::Wait;
+    }
+    let var = var + ic.scale_chain_rw_per_sqrt_m.powi(2) * path;
+    let d = [
+        b.propagated_m[0] - a.propagated_m[0],
+        b.propagated_m[1] - a.propagated_m[1],
+    ];
+    let chord = d[0].hypot(d[1]);
+    if !(chord >= ic.scale_chain_min_straightness * path && chord > 0.0) {
+        return ChainStep::Skip { var };
+    }
+    let u = [d[0] / chord, d[1] / chord];
+    let dz = [b.fix_m[0] - a.fix_m[0], b.fix_m[1] - a.fix_m[1]];
+    let ratio = (dz[0] * u[0] + dz[1] * u[1]) / chord;
+    let along = |c: [[f64; 2]; 2]| {
+        let v = u[0] * (c[0][0] * u[0] + c[0][1] * u[1]) + u[1] * (c[1][0] * u[0] + c[1][1] * u[1]);
+        ic.scale_chain_cov_scale * v.max(0.0) + ic.scale_chain_floor_m.powi(2)
+    };
+    let r = (along(a.cov_m2) + along(b.cov_m2)) / chord.powi(2);
+    if !ratio.is_finite() || !r.is_finite() || (ratio - 1.0).abs() > ic.scale_chain_max_rel {
+        return ChainStep::Skip { var };
+    }
+    let k = var / (var + r);
+    ChainStep::Update {
+        factor: 1.0 + k * (ratio - 1.0),
+        var: var * (1.0 - k),
+    }
+}
+
 pub(crate) fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
     let (a, d) = (m[0][0], m[1][1]);
     let b = 0.5 * (m[0][1] + m[1][0]);
@@ -3931,6 +4089,57 @@ mod tests {
         assert_eq!(
             shaped_match_covariance([[f64::NAN, 0.0], [0.0, 1.0]], 4.0, 0.09, 1.0, 4.0),
             None
+        );
+    }
+
+    fn anchor(propagated_m: [f64; 3], fix_m: [f64; 2], c: [[f64; 2]; 2]) -> ScaleAnchor {
+        ScaleAnchor {
+            propagated_m,
+            fix_m,
+            cov_m2: c,
+        }
+    }
+
+    #[test]
+    fn the_scale_chain_takes_the_fixes_displacement_along_the_chord() {
+        let ic = IntegrationConfig {
+            scale_chain_baseline_m: 8.0,
+            ..IntegrationConfig::default()
+        };
+        let c = [[0.002, 0.0], [0.0, 0.002]];
+        let a = anchor([0.0, 0.0, 0.0], [1.0, 2.0], c);
+        let var = 0.03f64.powi(2);
+        // Too short: the anchor stays.
+        let short = anchor([7.0, 0.0, 7.0], [8.2, 2.0], c);
+        assert_eq!(scale_chain_step(&ic, var, &a, &short), ChainStep::Wait);
+        // 10 m walked east, the fixes 10.3 m apart along it (and 0.4 m across): ratio
+        // 1.03, taken with the Kalman gain of the chain's noise.
+        let b = anchor([10.0, 0.0, 10.0], [11.3, 2.4], c);
+        let ChainStep::Update { factor, var: after } = scale_chain_step(&ic, var, &a, &b) else {
+            panic!("not an update");
+        };
+        let v = var + 0.005f64.powi(2) * 10.0;
+        let r = 2.0 * (25.0 * 0.002 + 0.01) / 100.0;
+        let k = v / (v + r);
+        assert!((factor - (1.0 + k * 0.03)).abs() < 1e-12, "{factor}");
+        assert!((after - v * (1.0 - k)).abs() < 1e-15);
+        // A fix noisier along the chord counts less.
+        let weak = [[0.02, 0.0], [0.0, 0.002]];
+        let bw = anchor([10.0, 0.0, 10.0], [11.3, 2.4], weak);
+        let ChainStep::Update { factor: fw, .. } = scale_chain_step(&ic, var, &a, &bw) else {
+            panic!("not an update");
+        };
+        assert!(fw > 1.0 && fw < factor);
+        // A U-turn's chord, or a ratio 20 % off, restarts the chain.
+        let turn = anchor([2.0, 0.0, 10.0], [3.0, 2.0], c);
+        assert_eq!(
+            scale_chain_step(&ic, var, &a, &turn),
+            ChainStep::Skip { var: v }
+        );
+        let off = anchor([10.0, 0.0, 10.0], [13.0, 2.0], c);
+        assert_eq!(
+            scale_chain_step(&ic, var, &a, &off),
+            ChainStep::Skip { var: v }
         );
     }
 

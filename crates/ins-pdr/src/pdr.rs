@@ -817,6 +817,9 @@ pub struct Pdr {
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
     dist_since_flush_m: f64,
+    /// Horizontal displacement and path length integrated from the velocity since the
+    /// start (position fixes and pose resets excluded), m ([`Pdr::propagated_m`]).
+    propagated_m: [f64; 3],
     /// Gravity direction tracker (always running).
     gravity: Aligning,
     /// The stand in progress, for the magnetic heading hold.
@@ -905,6 +908,7 @@ impl Pdr {
             step_scale: 1.0,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
+            propagated_m: [0.0; 3],
             gravity: Aligning {
                 g_b: Vector3::zeros(),
                 t0_s: f64::NAN,
@@ -1115,6 +1119,9 @@ impl Pdr {
         let moved_m = v.x.hypot(v.y) * dt;
         self.dist_since_fix_m += moved_m;
         self.dist_since_flush_m += moved_m;
+        self.propagated_m[0] += v.x * dt;
+        self.propagated_m[1] += v.y * dt;
+        self.propagated_m[2] += moved_m;
         // Relative slack so that N epochs of dt reach an interval of N dt.
         if ekf.pending_s() >= cfg.cov_interval_s * (1.0 - 1e-6) {
             ekf.flush();
@@ -1713,6 +1720,14 @@ impl Pdr {
         self.dist_since_fix_m = 0.0;
     }
 
+    /// The horizontal displacement `[east, north]` and the path length integrated from
+    /// the velocity since the PDR was made, m: the dead-reckoned motion alone (position
+    /// fixes and pose resets move the position, not these), so that the difference
+    /// between two instants is what the PDR walked in between.
+    pub fn propagated_m(&self) -> [f64; 3] {
+        self.propagated_m
+    }
+
     /// The scale on the step-velocity speed (1 unless `PdrConfig::step_scale_gain` > 0
     /// or [`Pdr::scale_steps`] changed it).
     pub fn step_scale(&self) -> f64 {
@@ -1939,6 +1954,30 @@ mod tests {
         assert_eq!(pdr.step_scale(), hi);
         pdr.scale_steps(1e-3);
         assert_eq!(pdr.step_scale(), lo);
+    }
+
+    #[test]
+    fn a_position_fix_moves_the_position_not_the_propagated_motion() {
+        let mut pdr = level_pdr(PdrConfig::default(), 0.0);
+        // Pushed, then turning on the spot, as in `distance_in_turn_on_the_spot`: the
+        // INS moves.
+        for k in 0..250 {
+            let t_s = k as f64 * 0.01;
+            let mut s = still(t_s, 0.0);
+            if (0.5..1.0).contains(&t_s) {
+                s.accel_m_s2[0] = 4.0 * (t_s - 0.5);
+            } else if t_s >= 1.0 {
+                s.gyro_rad_s[2] = 90f64.to_radians();
+            }
+            pdr.push_imu(&s).unwrap();
+        }
+        let before = pdr.propagated_m();
+        assert!(before[2] > 0.1, "{before:?}");
+        assert!(before[0].hypot(before[1]) <= before[2] + 1e-12);
+        pdr.update_position_2d([5.0, 5.0], [[0.01, 0.0], [0.0, 0.01]])
+            .unwrap();
+        assert_eq!(pdr.propagated_m(), before);
+        assert!(pdr.state().unwrap().pos_n_m[0] > 1.0);
     }
 
     fn still(t_s: f64, accel_x_m_s2: f64) -> ImuSample {

@@ -69,6 +69,7 @@ pub struct StaticDetector {
     first_t_s: Option<f64>,
     last_statistic: f64,
     last_accel_statistic: f64,
+    last_accel_spread: f64,
     /// Running sums over the window: `Σ f`, `Σ ω`, `Σ |f|²`, `Σ |ω|²` (recomputed from
     /// the window every `STATIC_WINDOW_CAPACITY` samples, so round-off cannot build up).
     sum_f: Vector3<f64>,
@@ -91,6 +92,7 @@ impl StaticDetector {
             first_t_s: None,
             last_statistic: f64::INFINITY,
             last_accel_statistic: f64::INFINITY,
+            last_accel_spread: f64::INFINITY,
             sum_f: Vector3::zeros(),
             sum_w: Vector3::zeros(),
             sum_f2: 0.0,
@@ -151,29 +153,38 @@ impl StaticDetector {
         if s.t_s - first < self.cfg.window_s {
             self.last_statistic = f64::INFINITY;
             self.last_accel_statistic = f64::INFINITY;
+            self.last_accel_spread = f64::INFINITY;
             return false;
         }
-        (self.last_statistic, self.last_accel_statistic) = self.statistics();
+        (
+            self.last_statistic,
+            self.last_accel_statistic,
+            self.last_accel_spread,
+        ) = self.statistics();
         self.last_statistic < self.cfg.threshold
     }
 
     /// Eq. 4 from the running sums, and its accelerometer term alone: with
     /// `g_b = g Σf / |Σf|`, `Σ |f_k − g_b|² = Σ |f_k|² − 2 g |Σf| + n g²` (O(1) per sample
     /// instead of two passes over the window).
-    fn statistics(&self) -> (f64, f64) {
+    /// The third value is the accelerometer's spread about the window mean alone,
+    /// `Σ |f_k − f̄|² / (n σ_f²)` = the second less `n (|f̄| − g)² / (n σ_f²)`.
+    fn statistics(&self) -> (f64, f64, f64) {
         let nf = self.sum_f.norm();
         if nf <= 0.0 {
-            return (f64::INFINITY, f64::INFINITY);
+            return (f64::INFINITY, f64::INFINITY, f64::INFINITY);
         }
         let g = self.cfg.gravity_m_s2;
         let n = self.len as f64;
         let sum_f2 = (self.sum_f2 - 2.0 * g * nf + n * g * g).max(0.0);
         let sum_w2 = self.sum_w2.max(0.0);
         let accel = sum_f2 / self.cfg.accel_sigma_m_s2.powi(2);
+        let spread = (self.sum_f2 - nf * nf / n).max(0.0) / self.cfg.accel_sigma_m_s2.powi(2);
         // Eq. 4.
         (
             (sum_w2 / self.cfg.gyro_sigma_rad_s.powi(2) + accel) / n,
             accel / n,
+            spread / n,
         )
     }
 
@@ -181,6 +192,16 @@ impl StaticDetector {
     /// small for a phone that turns about the vertical without moving.
     pub fn last_accel_statistic(&self) -> f64 {
         self.last_accel_statistic
+    }
+
+    /// The accelerometer's spread about its window mean of the last sample,
+    /// `Σ |f_k − f̄|² / (n σ_f²)` (∞ until the window is full): the accelerometer term
+    /// without its `(|f̄| − g)²` part, which a phone's accelerometer offset or scale
+    /// error sets (0.06-0.1 m/s² on the ILC and IPIN phones, i.e. 1.4-3.6 in σ_f² units)
+    /// and which motion barely moves (a steady horizontal acceleration `a` changes |f̄|
+    /// by `a²/2g` only).
+    pub fn last_accel_spread(&self) -> f64 {
+        self.last_accel_spread
     }
 
     /// The statistic `T` of the last sample (∞ until the window is full).
@@ -497,6 +518,38 @@ mod tests {
             };
             assert!(!d.push(&s));
         }
+    }
+
+    #[test]
+    fn the_spread_ignores_an_accelerometer_offset_and_sees_motion() {
+        // A turning phone that does not translate, its accelerometer 0.15 m/s² off g:
+        // eq. 4's accelerometer term is (0.15 / 0.05)² = 9, its spread about the mean ~0.
+        let g = STANDARD_GRAVITY_M_S2;
+        let mut d = StaticDetector::new(StaticConfig::default());
+        for k in 0..200 {
+            d.push(&ImuSample {
+                t_s: k as f64 * 0.01,
+                gyro_rad_s: [0.0, 0.0, 1.5],
+                accel_m_s2: [0.0, 0.0, g + 0.15],
+            });
+        }
+        assert!((d.last_accel_statistic() - 9.0).abs() < 1e-6);
+        assert!(d.last_accel_spread() < 1e-6);
+        // A 0.5 m/s² sway: spread (0.5² / 2) / 0.05² = 50, the term as much more.
+        let mut d = StaticDetector::new(StaticConfig::default());
+        for k in 0..200 {
+            let t_s = k as f64 * 0.01;
+            d.push(&ImuSample {
+                t_s,
+                gyro_rad_s: [0.0, 0.0, 1.5],
+                accel_m_s2: [0.5 * (std::f64::consts::TAU * 2.0 * t_s).sin(), 0.0, g],
+            });
+        }
+        let (term, spread) = (d.last_accel_statistic(), d.last_accel_spread());
+        assert!(
+            (spread - 50.0).abs() < 5.0 && term >= spread - 1e-9,
+            "{term} {spread}"
+        );
     }
 
     #[test]

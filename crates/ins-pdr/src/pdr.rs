@@ -255,24 +255,47 @@ pub struct PdrConfig {
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
-    /// Turn-on-the-spot zero-velocity update, threshold on the accelerometer part of
-    /// eq. 4 alone ([`crate::StaticDetector::last_accel_statistic`]); 0 = off (default).
+    /// Turn-on-the-spot zero-velocity update: threshold on the accelerometer's spread
+    /// about its window mean in the static detector's window and σ_f units
+    /// ([`crate::StaticDetector::last_accel_spread`]; with `turn_zupt_spread_only`
+    /// false, eq. 4's accelerometer term alone,
+    /// [`crate::StaticDetector::last_accel_statistic`]); 0 = off. Default 5.
     /// A walker who stops and turns round rotates the phone at ~90 °/s, so the full
     /// statistic (gyro term) never passes, no step is detected and the unaided INS
     /// coasts with the velocity error of the walk's end (synthetic building A, walk x15:
     /// 1.1 m in a 2.1 s turn; docs/results.md `### Turns on the spot`). While not static,
-    /// no step has been accepted for `turn_zupt_after_s` and the accelerometer window is
-    /// quiet (below this threshold), a ZUPT (eq. 5) with `turn_zupt_sigma_m_s` runs every
-    /// `static_update_interval_s`; no heading hold or zero-rate update (the phone turns).
+    /// no step has been accepted for `turn_zupt_after_s` (nor an IMU gap bridged) and the
+    /// accelerometer window is quiet (below this threshold), a ZUPT (eq. 5) with
+    /// `turn_zupt_sigma_m_s` runs every `static_update_interval_s`; no heading hold or
+    /// zero-rate update (the phone turns). A rotation about the vertical leaves gravity's
+    /// body-frame components unchanged, so a phone turned without translating keeps its
+    /// specific force constant: 5 means an RMS spread below √5 · 0.05 ≈ 0.11 m/s²,
+    /// below what a hand-held phone shows even when its walker stands still (ILC and
+    /// IPIN 2023, three phones: 11-29 at the median of the static detector's static
+    /// epochs; real turns on the spot, whose lever arm and shuffling feet move the
+    /// phone, 95-126 at their 5th percentile; never below 10.4 where no step came for
+    /// 0.7 s and eq. 4 did not fire), so on real hand-held logs it does not fire and
+    /// changes nothing (the 14 cv folds identical); it fires in the simulator's turns
+    /// on the spot (spread ≈ 0.5): synthetic MM/INS A 0.360 → 0.222 m RMS over 20
+    /// walks (docs/results.md `### Turn ZUPT as a default (session 13)`).
     pub turn_zupt_threshold: f64,
     /// See `turn_zupt_threshold`, s. Default 0.7 (longer than a step interval).
     pub turn_zupt_after_s: f64,
-    /// See `turn_zupt_threshold`, m/s. Default 0.05.
+    /// See `turn_zupt_threshold`, m/s. Default 0.1 (0.05: equal on the synthetic walks,
+    /// single false accepts in `xtask faults`; 0.2: 0.01 m worse on building A).
     pub turn_zupt_sigma_m_s: f64,
     /// Decorrelate the velocity before each turn ZUPT (as the no-step update), so that
     /// it corrects the velocity alone and teaches no attitude, bias or position.
     /// Default false.
     pub turn_zupt_velocity_only: bool,
+    /// Test the accelerometer's spread about its window mean
+    /// ([`crate::StaticDetector::last_accel_spread`]) against `turn_zupt_threshold`;
+    /// false: eq. 4's accelerometer term, which also holds `(|f̄| − g)² / σ_f²`, set by
+    /// the phone's accelerometer offset, not by motion (1.4-3.6 on the ILC and IPIN
+    /// phones; a phone whose |f̄| is 0.11 m/s² off g never passes 5: synthetic walks
+    /// with 0.15 m/s² more offset lose the option's whole gain, A 0.83 against 0.25 m).
+    /// Default true.
+    pub turn_zupt_spread_only: bool,
 }
 
 impl Default for PdrConfig {
@@ -330,10 +353,11 @@ impl Default for PdrConfig {
             step_scale_max_rel: 0.0,
             pos_noise_m_per_sqrt_m: 0.2,
             walk_axis: WalkAxisConfig::default(),
-            turn_zupt_threshold: 0.0,
+            turn_zupt_threshold: 5.0,
             turn_zupt_after_s: 0.7,
-            turn_zupt_sigma_m_s: 0.05,
+            turn_zupt_sigma_m_s: 0.1,
             turn_zupt_velocity_only: false,
+            turn_zupt_spread_only: true,
         }
     }
 }
@@ -811,6 +835,10 @@ pub struct Pdr {
     last_no_step_update_s: f64,
     /// Last turn-on-the-spot ZUPT (`PdrConfig::turn_zupt_threshold`), s.
     last_turn_zupt_s: f64,
+    /// End of the last bridged IMU gap, s: the turn ZUPT waits `turn_zupt_after_s` from
+    /// it as from a step (the static detector's window restarts at the gap, and a
+    /// window of a few samples has almost no spread).
+    last_gap_end_s: f64,
     /// Scale on the step-velocity speed (see `PdrConfig::step_scale_gain`).
     step_scale: f64,
     /// Horizontal distance travelled since the last position fix, m.
@@ -902,6 +930,7 @@ impl Pdr {
             last_constraint_s: f64::NEG_INFINITY,
             last_no_step_update_s: f64::NEG_INFINITY,
             last_turn_zupt_s: f64::NEG_INFINITY,
+            last_gap_end_s: f64::NEG_INFINITY,
             step_scale: 1.0,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
@@ -1105,6 +1134,7 @@ impl Pdr {
             // The walker is taken to walk on through the gap (that is the bridge), so the
             // no-step timeout counts from its end.
             self.last_constraint_s = s.t_s;
+            self.last_gap_end_s = s.t_s;
         }
         if clipped.accel || clipped.gyro {
             self.clipped_samples += 1;
@@ -1421,8 +1451,12 @@ impl Pdr {
         }
         if cfg.turn_zupt_threshold > 0.0
             && !is_static
-            && s.t_s - self.last_step_any_s >= cfg.turn_zupt_after_s
-            && self.static_det.last_accel_statistic() < cfg.turn_zupt_threshold
+            && s.t_s - self.last_step_any_s.max(self.last_gap_end_s) >= cfg.turn_zupt_after_s
+            && (if cfg.turn_zupt_spread_only {
+                self.static_det.last_accel_spread()
+            } else {
+                self.static_det.last_accel_statistic()
+            }) < cfg.turn_zupt_threshold
             && s.t_s - self.last_turn_zupt_s >= cfg.static_update_interval_s
         {
             // Standing and turning: eq. 5 without the heading hold and the zero rate.
@@ -2005,10 +2039,12 @@ mod tests {
 
     #[test]
     fn the_turn_zupt_holds_a_walker_who_turns_on_the_spot() {
-        let off = distance_in_turn_on_the_spot(PdrConfig::default());
+        let off = distance_in_turn_on_the_spot(PdrConfig {
+            turn_zupt_threshold: 0.0,
+            ..PdrConfig::default()
+        });
         for velocity_only in [false, true] {
             let on = distance_in_turn_on_the_spot(PdrConfig {
-                turn_zupt_threshold: 5.0,
                 turn_zupt_velocity_only: velocity_only,
                 ..PdrConfig::default()
             });

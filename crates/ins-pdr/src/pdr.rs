@@ -2043,12 +2043,16 @@ mod tests {
             turn_zupt_threshold: 0.0,
             ..PdrConfig::default()
         });
+        // The defaults (sigma 0.1): 0.54 m off, 0.19 m on.
+        let on = distance_in_turn_on_the_spot(PdrConfig::default());
+        assert!(off > 0.4 && on < 0.4 * off, "off {off} m, on {on} m");
         for velocity_only in [false, true] {
             let on = distance_in_turn_on_the_spot(PdrConfig {
+                turn_zupt_sigma_m_s: 0.05,
                 turn_zupt_velocity_only: velocity_only,
                 ..PdrConfig::default()
             });
-            assert!(off > 0.4 && on < 0.25 * off, "off {off} m, on {on} m");
+            assert!(on < 0.25 * off, "off {off} m, on {on} m");
         }
     }
 

@@ -394,8 +394,10 @@ pub struct IntegrationConfig {
     /// nearest covered node is more than this from the previous update's is skipped (the
     /// nearest node jumped across an uncovered gap to another part of the map: a track
     /// drifting across the gap would be captured by the far side), until the track is back
-    /// on the covered area. 0 (default) = the nearest node, always (session 13, branch
-    /// ilc13: `docs/results.md`, "ILC F1's loss, session 13").
+    /// on the covered area. 0 = the nearest node, always. Default 8 (session 13, branch
+    /// ilc13: `docs/results.md`, "ILC F1's loss, session 13": every value from 2 to 12 m
+    /// lowers the 14 cv folds' sum, by 0.04-0.16 m, with the same false accepts; the
+    /// synthetic buildings and the faults are unchanged).
     pub coverage_max_jump_m: f64,
     /// See [`IntegrationConfig::coverage_max_jump_m`]: true, such an update is not
     /// skipped but pulls towards the covered node nearest to the previous update's node
@@ -801,7 +803,7 @@ impl Default for IntegrationConfig {
             coverage_min_m: 0.5,
             coverage_radius_m: 5.0,
             coverage_release_after: 0,
-            coverage_max_jump_m: 0.0,
+            coverage_max_jump_m: 8.0,
             coverage_jump_follow: false,
             axis_hold_sigma_deg: 5.0,
             axis_hold_capture_deg: 25.0,

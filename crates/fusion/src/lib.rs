@@ -54,8 +54,8 @@ pub mod survey;
 mod walk_calib;
 
 pub use navigator::{
-    AidReport, InputReport, IntegrationConfig, MatchEvent, NavInput, NavMap, NavOutput, Navigator,
-    NavigatorConfig, Solution, CLOCK_JUMP_BACK_S, REPORTED_GAP_S,
+    AidReport, AxisHoldCount, InputReport, IntegrationConfig, MatchEvent, NavInput, NavMap,
+    NavOutput, Navigator, NavigatorConfig, Solution, CLOCK_JUMP_BACK_S, REPORTED_GAP_S,
 };
 pub use runner::{
     initial_state, match_stats, merge_inputs, run, run_on, RunErrors, RunMetrics, Trajectory,

@@ -30,6 +30,38 @@ use crate::field_update;
 use crate::walk_calib::WalkCalib;
 use crate::FusionError;
 
+/// How the heading updates of [`IntegrationConfig::axis_hold_sigma_deg`] within one
+/// straight run count (`docs/results.md`, `### The axis hold counted once per run
+/// (session 13)`). A run is the consecutive steps that are held; it ends at a step that
+/// is not (a turn, a step off a corridor) or at a pose reset.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AxisHoldCount {
+    /// Every held step is an independent observation of sigma `σ` (the default): a run
+    /// of `n` steps shrinks the heading variance towards `σ²/n`.
+    #[default]
+    Step,
+    /// The heading variance is never taken below `σ²` by the hold: at each held step
+    /// with heading variance `P > σ²` the update's sigma is `σ·√(P/(P−σ²))`, which
+    /// leaves exactly `σ²`; with `P ≤ σ²` no update. An error shared by every
+    /// observation of the run cannot be averaged below its own variance.
+    Floor,
+    /// The run counts as one observation of sigma `σ`: with `P₀` the heading variance
+    /// before the run's first update, no update of the run takes the variance below
+    /// `B = P₀σ²/(P₀+σ²)` (the first one is the plain update, which leaves `B`; later
+    /// ones with `P > B` use the sigma that leaves `B`, the others none).
+    Run,
+    /// The `k`-th update of a run has sigma `σ·√k` (the information of a run grows as
+    /// `ln n` instead of `n`).
+    Sqrt,
+}
+
+/// The sigma of a heading update that takes a variance `p` to `bound` (`None` when `p`
+/// is not above it): `p·r²/(p+r²) = bound`.
+pub(crate) fn sigma_to_bound(p: f64, bound: f64) -> Option<f64> {
+    (p > bound && bound > 0.0).then(|| (p * bound / (p - bound)).sqrt())
+}
+
 /// Settings of the INS/MM integration itself (the PDR, sequence and matcher have theirs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -384,6 +416,11 @@ pub struct IntegrationConfig {
     pub axis_hold_steps: usize,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], degrees. Default 5.
     pub axis_hold_straight_deg: f64,
+    /// How the axis hold's updates within one straight run (the consecutive steps that
+    /// are held) count ([`AxisHoldCount`]). The hold's error (the walker's offset from
+    /// the corridor's direction, the phone's pointing offset) is the same at every step
+    /// of a run; [`AxisHoldCount::Step`] (default) counts each update as independent.
+    pub axis_hold_count: AxisHoldCount,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], metres. Default 0 (before the
     /// corridor test, 7 m, one sequence, kept the synthetic lobby B, whose test walkers
     /// cross open areas, from losing 0.1 m RMS; with it, 0 is as good there and better
@@ -746,6 +783,7 @@ impl Default for IntegrationConfig {
             axis_hold_capture_deg: 25.0,
             axis_hold_steps: 5,
             axis_hold_straight_deg: 5.0,
+            axis_hold_count: AxisHoldCount::Step,
             axis_hold_after_m: 0.0,
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
@@ -1138,6 +1176,9 @@ pub struct Navigator {
     /// [`IntegrationConfig::axis_local_radius_m`]: the map's local axes.
     local_axes: Option<Arc<LocalAxes>>,
     axis_hold_updates: u64,
+    /// [`IntegrationConfig::axis_hold_count`]: the held steps of the current run so
+    /// far and the run's variance bound, rad² (`None` between runs).
+    axis_run: Option<(u64, f64)>,
     /// [`IntegrationConfig::field_heading`]: the running interval and the direction map.
     field_heading: Option<(crate::field_heading::FieldHeading, Arc<MagMap>)>,
     /// Field-direction heading observations applied and gated out.
@@ -1458,6 +1499,7 @@ impl Navigator {
             axis_hold,
             local_axes,
             axis_hold_updates: 0,
+            axis_run: None,
             field_heading,
             field_heading_counts: (0, 0),
             field_last_t_s: None,
@@ -1575,6 +1617,7 @@ impl Navigator {
         if let Some(hold) = self.axis_hold.as_mut() {
             hold.clear();
         }
+        self.axis_run = None;
         Ok(())
     }
 
@@ -1801,11 +1844,31 @@ impl Navigator {
                         .first()
                         .is_some_and(|m| m.sample(p[0], p[1]).is_some()))
             {
-                self.closed
-                    .update_heading(target_rad, ic.axis_hold_sigma_deg.to_radians())?;
-                self.axis_hold_updates += 1;
+                let sigma = ic.axis_hold_sigma_deg.to_radians();
+                let p = match ic.axis_hold_count {
+                    AxisHoldCount::Step => 0.0,
+                    _ => self.closed.heading_variance_now().unwrap_or(0.0),
+                };
+                let (k, bound) = match self.axis_run {
+                    Some((k, b)) => (k + 1, b),
+                    None => (1, p * sigma * sigma / (p + sigma * sigma)),
+                };
+                self.axis_run = Some((k, bound));
+                let r = match ic.axis_hold_count {
+                    AxisHoldCount::Step => Some(sigma),
+                    AxisHoldCount::Sqrt => Some(sigma * (k as f64).sqrt()),
+                    AxisHoldCount::Floor => sigma_to_bound(p, sigma * sigma),
+                    AxisHoldCount::Run if k == 1 => Some(sigma),
+                    AxisHoldCount::Run => sigma_to_bound(p, bound),
+                };
+                if let Some(r) = r {
+                    self.closed.update_heading(target_rad, r)?;
+                    self.axis_hold_updates += 1;
+                }
+                return Ok(());
             }
         }
+        self.axis_run = None;
         Ok(())
     }
 

@@ -127,3 +127,79 @@ fn an_axis_outside_the_capture_changes_nothing() {
     let (_, worst_off) = walk(off, 1.0, true);
     assert_eq!(worst, worst_off);
 }
+
+/// The closed loop's heading sigma, degrees, at every IMU epoch of [`walk`]'s square
+/// (matching on, the walkable-area constraint off, a flat map: no fix), and the hold's
+/// updates.
+fn heading_sigmas(integration: IntegrationConfig) -> (Vec<f64>, u64) {
+    let field_n = |_: [f64; 3]| [0.0, 20.0, -40.0];
+    let plan = common::square_loop(2);
+    let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
+    let map = common::flat_band_map(1.0);
+    let config = common::with_integration(IntegrationConfig {
+        coverage_sigma: 0.0,
+        ..integration
+    });
+    let init = common::square_loop_start(15f64.to_radians());
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    nav.set_matching(true);
+    let mut sd = Vec::new();
+    for input in &inputs {
+        nav.push(input).unwrap();
+        if let Some(s) = nav.closed_loop().state() {
+            sd.push(s.heading_var_rad2.max(0.0).sqrt().to_degrees());
+        }
+    }
+    (sd, nav.axis_hold_updates())
+}
+
+#[test]
+fn counted_once_the_axis_hold_does_not_shrink_the_heading_sigma_below_its_own() {
+    use fusion::AxisHoldCount;
+    // A 1° hold: the square's own heading sigma (about 1-4° after the start's stand)
+    // is above it for most of the walk.
+    let sigma_deg = 1.0;
+    let with = |count| IntegrationConfig {
+        axis_hold_sigma_deg: sigma_deg,
+        axis_hold_count: count,
+        ..on()
+    };
+    let (off, _) = heading_sigmas(IntegrationConfig {
+        axis_hold_sigma_deg: 0.0,
+        ..on()
+    });
+    // The lowest ratio of a run's sigma to the bound at the same epoch: the hold's own
+    // sigma, or the sigma without the hold where that is lower (the start's stand).
+    let worst = |v: &[f64], bound_deg: f64| {
+        v.iter()
+            .zip(&off)
+            .map(|(s, o)| s / o.min(bound_deg))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (step, n_step) = heading_sigmas(with(AxisHoldCount::Step));
+    let (floor, n_floor) = heading_sigmas(with(AxisHoldCount::Floor));
+    let (run, n_run) = heading_sigmas(with(AxisHoldCount::Run));
+    let (sqrt, n_sqrt) = heading_sigmas(with(AxisHoldCount::Sqrt));
+    assert!(
+        n_step > 10 && n_floor > 10 && n_run > 10 && n_sqrt > 10,
+        "updates {n_step} {n_floor} {n_run} {n_sqrt}"
+    );
+    assert_eq!(off.len(), step.len());
+    // Every step an independent observation: the sigma falls far below the hold's.
+    let w_step = worst(&step, sigma_deg);
+    assert!(w_step < 0.5, "step: {w_step}");
+    // Never below the hold's own sigma (a hundredth for the propagation between the
+    // variance read and the update).
+    let w_floor = worst(&floor, sigma_deg);
+    assert!(w_floor > 0.99, "floor: {w_floor}");
+    // One observation per run (8 straight sides on two laps, each at most halving the
+    // variance at its start): below the hold's sigma, above the steps' (0.53 against
+    // 0.28 of the bound; the floor 0.999).
+    let w_run = worst(&run, sigma_deg);
+    assert!(
+        w_run < 1.0 && w_run > w_step,
+        "run: {w_run} vs step {w_step}"
+    );
+    let w_sqrt = worst(&sqrt, sigma_deg);
+    assert!(w_sqrt > w_step, "sqrt: {w_sqrt} vs step {w_step}");
+}

@@ -1034,6 +1034,16 @@ impl Pdr {
         self.nav.as_ref().map(|(ins, ekf)| nav_state(ins, ekf))
     }
 
+    /// The heading variance, rad², with the pending covariance propagation applied
+    /// first (as an update would); `None` before alignment. [`NavState::heading_var_rad2`]
+    /// of [`Pdr::state`] may lag it by the epochs since the last update.
+    pub fn heading_variance_now(&mut self) -> Option<f64> {
+        self.nav.as_mut().map(|(ins, ekf)| {
+            ekf.flush();
+            heading_variance(ins, ekf)
+        })
+    }
+
     /// Position covariance, m² (`None` before alignment): [`NavState::pos_cov_m2`]
     /// without the rest of the state.
     pub fn position_covariance(&self) -> Option<[[f64; 3]; 3]> {

@@ -266,6 +266,14 @@ pub struct PdrConfig {
     /// sigma is below this, rad (a floor kept by the noise rather than a growth without
     /// bound). 0 = no cap (default).
     pub heading_noise_max_sigma_rad: f64,
+    /// Heading random walk per angle turned, rad/√rad: a turn of variance `σ² · |Δψ|` is
+    /// added for the heading change `Δψ` the INS integrated (at every covariance
+    /// propagation; with `heading_noise_max_sigma_rad` capped as that), for the gyro's
+    /// scale-factor and the hand's errors in turns, which the 15-state model leaves out:
+    /// the IPIN heading error enters at the stands' turn-arounds (docs/results.md,
+    /// `### The axis hold counted once per run (session 13)`). 0.05 gives 5° for a 180°
+    /// turn. 0 = off (default).
+    pub heading_noise_rad_per_sqrt_rad: f64,
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
@@ -345,6 +353,7 @@ impl Default for PdrConfig {
             pos_noise_m_per_sqrt_m: 0.2,
             heading_noise_rad_per_sqrt_m: 0.0,
             heading_noise_max_sigma_rad: 0.0,
+            heading_noise_rad_per_sqrt_rad: 0.0,
             walk_axis: WalkAxisConfig::default(),
             turn_zupt_threshold: 0.0,
             turn_zupt_after_s: 0.7,
@@ -480,6 +489,10 @@ impl PdrConfig {
             (
                 "heading_noise_max_sigma_rad",
                 self.heading_noise_max_sigma_rad,
+            ),
+            (
+                "heading_noise_rad_per_sqrt_rad",
+                self.heading_noise_rad_per_sqrt_rad,
             ),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
             ("stand_hold_turn_rad", self.stand_hold_turn_rad),
@@ -841,6 +854,8 @@ pub struct Pdr {
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
     dist_since_flush_m: f64,
+    /// Heading change integrated since the last covariance propagation, rad (absolute).
+    turn_since_flush_rad: f64,
     /// Gravity direction tracker (always running).
     gravity: Aligning,
     /// The stand in progress, for the magnetic heading hold.
@@ -929,6 +944,7 @@ impl Pdr {
             step_scale: 1.0,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
+            turn_since_flush_rad: 0.0,
             gravity: Aligning {
                 g_b: Vector3::zeros(),
                 t0_s: f64::NAN,
@@ -1143,7 +1159,11 @@ impl Pdr {
         if clipped.accel || clipped.gyro {
             self.clipped_samples += 1;
         }
+        let heading_before = ins.heading_rad();
         let dt = ins.propagate(s)?;
+        if cfg.heading_noise_rad_per_sqrt_rad > 0.0 {
+            self.turn_since_flush_rad += wrap_angle(ins.heading_rad() - heading_before).abs();
+        }
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
         let v = ins.vel_n_m_s();
         let moved_m = v.x.hypot(v.y) * dt;
@@ -1166,7 +1186,17 @@ impl Pdr {
                 add_turn_variance(&mut p, &v, sigma);
                 ekf.set_covariance(p);
             }
+            if cfg.heading_noise_rad_per_sqrt_rad > 0.0
+                && self.turn_since_flush_rad > 0.0
+                && (cap <= 0.0 || heading_variance(ins, ekf) < cap * cap)
+            {
+                let sigma = cfg.heading_noise_rad_per_sqrt_rad * self.turn_since_flush_rad.sqrt();
+                let mut p = *ekf.covariance();
+                add_turn_variance(&mut p, &v, sigma);
+                ekf.set_covariance(p);
+            }
             self.dist_since_flush_m = 0.0;
+            self.turn_since_flush_rad = 0.0;
         }
         self.step_acc.add(ins, dt);
         if cfg.walk_axis.enabled {

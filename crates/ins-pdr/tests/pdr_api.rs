@@ -525,3 +525,45 @@ fn heading_noise_grows_the_heading_variance_with_distance_walked() {
     );
     assert!(capped.heading_var_rad2 > base.heading_var_rad2);
 }
+
+#[test]
+fn turn_noise_grows_the_heading_variance_with_the_angle_turned() {
+    // `walk_kin`: east, a stand, a 90° turn to the north.
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let run_with = |k: f64| {
+        let cfg = PdrConfig {
+            heading_noise_rad_per_sqrt_rad: k,
+            ..PdrConfig::default()
+        };
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        let out = run(&mut pdr, &imu);
+        // The heading change the INS integrated (the turn and the gait's sway).
+        let turned: f64 = out
+            .windows(2)
+            .map(|w| {
+                ins_pdr::attitude::wrap_angle(w[1].state.heading_rad - w[0].state.heading_rad).abs()
+            })
+            .sum();
+        // Walking north, 3.5 s before the end (the last 2 s stand's heading hold
+        // would hide the variance until the stand ends).
+        (out[out.len() - 350].state, turned)
+    };
+    let (base, turned) = run_with(0.0);
+    let (off, _) = run_with(0.0);
+    assert_eq!(base, off);
+    let k = 0.05;
+    let (noisy, _) = run_with(k);
+    let added = noisy.heading_var_rad2 - base.heading_var_rad2;
+    assert!(
+        turned > 0.9 * std::f64::consts::FRAC_PI_2,
+        "turned {turned}"
+    );
+    // At least a part of the 90° turn's k²·π/2 stays (the step updates and the stands
+    // take some back), at most all of it for every radian integrated.
+    let turn = k * k * std::f64::consts::FRAC_PI_2;
+    assert!(
+        added > 0.2 * turn && added < 1.2 * k * k * turned,
+        "added {added} vs {turn} ({turned} rad integrated)"
+    );
+}

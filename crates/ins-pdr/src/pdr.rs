@@ -266,6 +266,14 @@ pub struct PdrConfig {
     /// sigma is below this, rad (a floor kept by the noise rather than a growth without
     /// bound). 0 = no cap (default).
     pub heading_noise_max_sigma_rad: f64,
+    /// Heading random walk per angle turned, rad/√rad: a turn of variance `σ² · |Δψ|` is
+    /// added for the heading change `Δψ` the INS integrated (at every covariance
+    /// propagation; with `heading_noise_max_sigma_rad` capped as that), for the gyro's
+    /// scale-factor and the hand's errors in turns, which the 15-state model leaves out:
+    /// the IPIN heading error enters at the stands' turn-arounds (docs/results.md,
+    /// `### The axis hold counted once per run (session 13)`). 0.05 gives 5° for a 180°
+    /// turn. 0 = off (default).
+    pub heading_noise_rad_per_sqrt_rad: f64,
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
@@ -368,6 +376,7 @@ impl Default for PdrConfig {
             pos_noise_m_per_sqrt_m: 0.2,
             heading_noise_rad_per_sqrt_m: 0.0,
             heading_noise_max_sigma_rad: 0.0,
+            heading_noise_rad_per_sqrt_rad: 0.0,
             walk_axis: WalkAxisConfig::default(),
             turn_zupt_threshold: 5.0,
             turn_zupt_after_s: 0.7,
@@ -504,6 +513,10 @@ impl PdrConfig {
             (
                 "heading_noise_max_sigma_rad",
                 self.heading_noise_max_sigma_rad,
+            ),
+            (
+                "heading_noise_rad_per_sqrt_rad",
+                self.heading_noise_rad_per_sqrt_rad,
             ),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
             ("stand_hold_turn_rad", self.stand_hold_turn_rad),
@@ -872,6 +885,8 @@ pub struct Pdr {
     /// Horizontal displacement and path length integrated from the velocity since the
     /// start (position fixes and pose resets excluded), m ([`Pdr::propagated_m`]).
     propagated_m: [f64; 3],
+    /// Heading change integrated since the last covariance propagation, rad (absolute).
+    turn_since_flush_rad: f64,
     /// Gravity direction tracker (always running).
     gravity: Aligning,
     /// The stand in progress, for the magnetic heading hold.
@@ -962,6 +977,7 @@ impl Pdr {
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
             propagated_m: [0.0; 3],
+            turn_since_flush_rad: 0.0,
             gravity: Aligning {
                 g_b: Vector3::zeros(),
                 t0_s: f64::NAN,
@@ -1067,6 +1083,16 @@ impl Pdr {
         self.nav.as_ref().map(|(ins, ekf)| nav_state(ins, ekf))
     }
 
+    /// The heading variance, rad², with the pending covariance propagation applied
+    /// first (as an update would); `None` before alignment. [`NavState::heading_var_rad2`]
+    /// of [`Pdr::state`] may lag it by the epochs since the last update.
+    pub fn heading_variance_now(&mut self) -> Option<f64> {
+        self.nav.as_mut().map(|(ins, ekf)| {
+            ekf.flush();
+            heading_variance(ins, ekf)
+        })
+    }
+
     /// Position covariance, m² (`None` before alignment): [`NavState::pos_cov_m2`]
     /// without the rest of the state.
     pub fn position_covariance(&self) -> Option<[[f64; 3]; 3]> {
@@ -1167,7 +1193,11 @@ impl Pdr {
         if clipped.accel || clipped.gyro {
             self.clipped_samples += 1;
         }
+        let heading_before = ins.heading_rad();
         let dt = ins.propagate(s)?;
+        if cfg.heading_noise_rad_per_sqrt_rad > 0.0 {
+            self.turn_since_flush_rad += wrap_angle(ins.heading_rad() - heading_before).abs();
+        }
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
         let v = ins.vel_n_m_s();
         let moved_m = v.x.hypot(v.y) * dt;
@@ -1193,7 +1223,17 @@ impl Pdr {
                 add_turn_variance(&mut p, &v, sigma);
                 ekf.set_covariance(p);
             }
+            if cfg.heading_noise_rad_per_sqrt_rad > 0.0
+                && self.turn_since_flush_rad > 0.0
+                && (cap <= 0.0 || heading_variance(ins, ekf) < cap * cap)
+            {
+                let sigma = cfg.heading_noise_rad_per_sqrt_rad * self.turn_since_flush_rad.sqrt();
+                let mut p = *ekf.covariance();
+                add_turn_variance(&mut p, &v, sigma);
+                ekf.set_covariance(p);
+            }
             self.dist_since_flush_m = 0.0;
+            self.turn_since_flush_rad = 0.0;
         }
         self.step_acc.add(ins, dt);
         if cfg.walk_axis.enabled {

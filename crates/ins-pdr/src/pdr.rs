@@ -2071,13 +2071,7 @@ mod tests {
         // INS moves.
         for k in 0..250 {
             let t_s = k as f64 * 0.01;
-            let mut s = still(t_s, 0.0);
-            if (0.5..1.0).contains(&t_s) {
-                s.accel_m_s2[0] = 4.0 * (t_s - 0.5);
-            } else if t_s >= 1.0 {
-                s.gyro_rad_s[2] = 90f64.to_radians();
-            }
-            pdr.push_imu(&s).unwrap();
+            pdr.push_imu(&pushed_then_turning(t_s)).unwrap();
         }
         let before = pdr.propagated_m();
         assert!(before[2] > 0.1, "{before:?}");
@@ -2086,6 +2080,18 @@ mod tests {
             .unwrap();
         assert_eq!(pdr.propagated_m(), before);
         assert!(pdr.state().unwrap().pos_n_m[0] > 1.0);
+    }
+
+    /// A level phone pushed east for 0.5 s from 0.5 s, then turning on the spot at
+    /// 90 °/s from 1 s: its IMU sample at `t_s`.
+    fn pushed_then_turning(t_s: f64) -> ImuSample {
+        let mut s = still(t_s, 0.0);
+        if (0.5..1.0).contains(&t_s) {
+            s.accel_m_s2[0] = 4.0 * (t_s - 0.5);
+        } else if t_s >= 1.0 {
+            s.gyro_rad_s[2] = 90f64.to_radians();
+        }
+        s
     }
 
     fn still(t_s: f64, accel_x_m_s2: f64) -> ImuSample {
@@ -2135,13 +2141,7 @@ mod tests {
         let mut start = None;
         for k in 0..350 {
             let t_s = k as f64 * 0.01;
-            let mut s = still(t_s, 0.0);
-            if (0.5..1.0).contains(&t_s) {
-                s.accel_m_s2[0] = 4.0 * (t_s - 0.5);
-            } else if t_s >= 1.0 {
-                s.gyro_rad_s[2] = 90f64.to_radians();
-            }
-            pdr.push_imu(&s).unwrap();
+            pdr.push_imu(&pushed_then_turning(t_s)).unwrap();
             if t_s >= 1.0 && start.is_none() {
                 start = pdr.state().map(|st| st.pos_n_m);
             }

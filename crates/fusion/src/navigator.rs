@@ -270,6 +270,17 @@ pub struct IntegrationConfig {
     /// wide as well: the one false accept of the `wrong-map` fault was such a first
     /// match, 4 m off). 0 = off. Default 2.
     pub suspect_confirm_m: f64,
+    /// See [`IntegrationConfig::suspect_confirm_m`], metres walked: > 0, a large first
+    /// match (after the start, a bridged IMU gap or a clipped gyro) is confirmed only by
+    /// an agreeing held or gated match whose attempt lies at least this far back along
+    /// the walk, i.e. by a window sharing little of its data (consecutive windows share
+    /// most of their 7 m, so two false matches of the same wrong place agree as readily
+    /// as two right ones); and until that first match, a gate recovery also needs such
+    /// an agreeing match this far back. 0 = off (the previous match confirms). Default 0
+    /// (measured in `docs/results.md`, `### Wrong-map false accepts on 60 walks
+    /// (session 13)`: all the `wrong-map` false accepts of the 60 generated walks start
+    /// at such a first match).
+    pub suspect_confirm_span_m: f64,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
     /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
@@ -814,6 +825,7 @@ impl Default for IntegrationConfig {
             reacquire_ratio: 1.5,
             reacquire_confirmations: 2,
             suspect_confirm_m: 2.0,
+            suspect_confirm_span_m: 0.0,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
@@ -1232,6 +1244,11 @@ pub struct Navigator {
     /// Correction (m) of a large first match after a gap or clipping, waiting for a
     /// second one to confirm it ([`IntegrationConfig::suspect_confirm_m`]).
     suspect_pending: Option<[f64; 2]>,
+    /// [`IntegrationConfig::suspect_confirm_span_m`]: held and gated first matches
+    /// (odometer m, correction m), oldest first.
+    suspect_held: Vec<(f64, [f64; 2])>,
+    /// Distance walked by the closed loop since its start, m.
+    odometer_m: f64,
     /// Whether the closed loop accepted a match since the start (or the last pose reset
     /// from outside): until then the filter's position is only the given start's.
     matched_since_start: bool,
@@ -1573,6 +1590,8 @@ impl Navigator {
             reacquire_pending: Vec::new(),
             attempts_since_suspect: 0,
             suspect_pending: None,
+            suspect_held: Vec::new(),
+            odometer_m: 0.0,
             matched_since_start: false,
             last_step_s: None,
             heading_suspect: false,
@@ -1710,6 +1729,7 @@ impl Navigator {
         self.coverage_target_m = None;
         self.reach_pending.clear();
         self.suspect_pending = None;
+        self.suspect_held.clear();
         self.matched_since_start = false;
         self.heading_suspect = false;
         if let Some(hold) = self.axis_hold.as_mut() {
@@ -2162,6 +2182,7 @@ impl Navigator {
         self.heading_suspect = true;
         self.accepted_since_gap = 0;
         self.suspect_pending = None;
+        self.suspect_held.clear();
         self.attempts_since_suspect = 0;
         self.reacquire_run = 0;
     }
@@ -2340,6 +2361,24 @@ impl Navigator {
                 self.reach_pending.iter().map(|(_, c)| *c),
                 ic.gate_recovery_agree_m,
             )
+    }
+
+    /// [`IntegrationConfig::suspect_confirm_span_m`]: records the correction of a held or
+    /// gated first match; true when an earlier one at least `suspect_confirm_span_m`
+    /// walked back agrees with it within [`IntegrationConfig::gate_recovery_agree_m`].
+    fn held_confirms(&mut self, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let now = self.odometer_m;
+        // Entries far older than the span would confirm across a long stretch of drift.
+        let keep_m = 3.0 * ic.suspect_confirm_span_m;
+        self.suspect_held.retain(|(w, _)| now - w <= keep_m);
+        let confirmed = self.suspect_held.iter().any(|(w, c)| {
+            now - w >= ic.suspect_confirm_span_m
+                && (c[0] - correction_m[0]).hypot(c[1] - correction_m[1])
+                    <= ic.gate_recovery_agree_m
+        });
+        self.suspect_held.push((now, correction_m));
+        confirmed
     }
 
     /// Records the correction of a match the EKF gate refused; true when the last
@@ -2783,6 +2822,7 @@ impl Navigator {
         if let Some(q) = self.last_closed_xy {
             let step_m = (p[0] - q[0]).hypot(p[1] - q[1]);
             self.walked_since_match_m += step_m;
+            self.odometer_m += step_m;
             if let Some(w) = self.walk_offset.as_mut() {
                 w.walk(step_m, self.config.integration.walk_offset_rw_ut_sqrt_m);
             }
@@ -3012,9 +3052,14 @@ impl Navigator {
                 // The first match after a gap or clipping passes the gate easily (the
                 // bridged covariance is wide), so a large correction waits for a
                 // second match that agrees with it.
-                let confirmed = self.suspect_pending.is_some_and(|c| {
-                    (c[0] - correction[0]).hypot(c[1] - correction[1]) <= ic.gate_recovery_agree_m
-                });
+                let confirmed = if ic.suspect_confirm_span_m > 0.0 {
+                    self.held_confirms(correction)
+                } else {
+                    self.suspect_pending.is_some_and(|c| {
+                        (c[0] - correction[0]).hypot(c[1] - correction[1])
+                            <= ic.gate_recovery_agree_m
+                    })
+                };
                 if !confirmed {
                     self.suspect_pending = Some(correction);
                     passed = false;
@@ -3026,6 +3071,14 @@ impl Navigator {
                 && ((consensus && ic.poor_fit_consensus_recovers)
                     || (voted && self.vote_recovery(correction))
                     || (!voted && self.gate_recovery(correction)));
+            // Before the first fix, a recovery needs a match far enough back as well.
+            let recovered =
+                if !passed && !reacquired && unconfirmed && ic.suspect_confirm_span_m > 0.0 {
+                    let far = self.held_confirms(correction);
+                    recovered && far
+                } else {
+                    recovered
+                };
             if reacquired {
                 // Lost: start again from the re-acquired pose.
                 let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());
@@ -4067,6 +4120,27 @@ mod tests {
         };
         let c = h.rigid().apply([3.0, 4.0]);
         assert!((c[0] - 3.0).abs() < 1e-12 && (c[1] - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_held_first_match_is_confirmed_only_from_far_enough_back() {
+        let mut nav = navigator_on_a_sine_map();
+        nav.config.integration.suspect_confirm_span_m = 7.0;
+        nav.odometer_m = 0.0;
+        assert!(!nav.held_confirms([3.0, 0.0]));
+        // The next window shares most of its data: it does not confirm.
+        nav.odometer_m = 1.0;
+        assert!(!nav.held_confirms([3.1, 0.0]));
+        // A window 7.5 m on agrees with the first.
+        nav.odometer_m = 7.5;
+        assert!(nav.held_confirms([3.2, 0.2]));
+        // Far enough back but disagreeing.
+        nav.odometer_m = 9.0;
+        assert!(!nav.held_confirms([-2.0, 0.0]));
+        // Older than three spans: forgotten.
+        nav.odometer_m = 40.0;
+        assert!(!nav.held_confirms([3.0, 0.0]));
+        assert_eq!(nav.suspect_held.len(), 1);
     }
 
     #[test]

@@ -117,8 +117,15 @@ pub(crate) fn magloc_binary(root: &Path) -> Result<PathBuf> {
     Ok(target.join("release/magloc"))
 }
 
-/// Runs everything and rewrites the docs/results.md section.
-pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<()> {
+/// Runs everything and rewrites the docs/results.md section (`results`), with the plots in
+/// `figures/eval-shared/` beside it; `config`, when given, is passed to every `magloc eval`.
+pub fn run(
+    root: &Path,
+    data: &Path,
+    data_arg: &Path,
+    results: &Path,
+    config: Option<&Path>,
+) -> Result<()> {
     if !data.is_dir() {
         println!(
             "eval-shared: {} is absent; nothing to evaluate (skipped)",
@@ -129,18 +136,31 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
     let splits = splits(data)?;
     let magloc = magloc_binary(root)?;
     let work = root.join("target/eval-shared");
-    let figures = root.join("docs/figures/eval-shared");
+    if let Some(c) = config {
+        if !c.is_file() {
+            bail!("{}: no such configuration file", c.display());
+        }
+    }
+    let figures = results
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join("figures/eval-shared");
     std::fs::create_dir_all(&figures)?;
     let mut md = String::new();
     let _ = writeln!(md, "{BEGIN}\n");
     let _ = writeln!(md, "## Real data (`cargo xtask eval-shared`)\n");
     let _ = writeln!(
         md,
-        "Produced by `cargo xtask eval-shared --data {}` with the default configuration (one config for every set; \
+        "Produced by `cargo xtask eval-shared --data {}{}` with {} (one config for every set; \
          nothing tuned per file). Errors are horizontal, at the ground-truth instants after the first; \
          `success` = accepted / attempted closed-loop matches; `false acc.` = accepted matches more than 3 m from the truth; \
          RT = real-time factor of the whole pass (ins + mm + mm_ins, one thread).\n",
-        data_arg.display()
+        data_arg.display(),
+        config.map_or(String::new(), |c| format!(" --config {}", c.display())),
+        config.map_or("the default configuration".to_string(), |c| format!(
+            "the configuration `{}` (the Aalto rows: map and matcher alone, their defaults)",
+            c.display()
+        )),
     );
     let mut rows = String::new();
     let mut smoothed_rows = String::new();
@@ -157,16 +177,18 @@ pub fn run(root: &Path, data: &Path, data_arg: &Path, results: &Path) -> Result<
         let plots = dir.join("plots");
         let mut cmd = Command::new(&magloc);
         // `--smooth` adds the offline `mm_ins_smoothed` row; the causal rows stay as they are.
-        cmd.args([
-            "--quiet", "eval", "--smooth", "--format", s.format, "--json",
-        ])
-        .arg(&json)
-        .arg("--plots")
-        .arg(&plots)
-        .arg("--survey")
-        .args(&s.survey)
-        .arg("--test")
-        .args(&s.test);
+        cmd.args(["--quiet", "eval"]);
+        if let Some(c) = config {
+            cmd.arg("--config").arg(c);
+        }
+        cmd.args(["--smooth", "--format", s.format, "--json"])
+            .arg(&json)
+            .arg("--plots")
+            .arg(&plots)
+            .arg("--survey")
+            .args(&s.survey)
+            .arg("--test")
+            .args(&s.test);
         let out = cmd
             .output()
             .with_context(|| format!("running magloc eval for {}", s.id))?;

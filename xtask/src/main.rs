@@ -83,6 +83,11 @@ enum Task {
         /// The markdown file whose real-data section is rewritten.
         #[arg(long, default_value = "docs/results.md")]
         results: PathBuf,
+        /// A configuration file for every `magloc eval` run (TOML or JSON, as `magloc
+        /// --config`); default: the defaults. Give `--results` another file with it: the
+        /// plots go to `figures/eval-shared/` beside that file.
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Map from Aalto sequences 1-4, match sequence 5; sequences 6-9 (changed field)
     /// against a map of 1-5; over the Vicon track with a simulated INS drift.
@@ -150,7 +155,11 @@ fn main() -> Result<()> {
             extra_tests: None,
             ..
         } => fixtures::run(&root, check, out, test_scale),
-        Task::EvalShared { data, results } => {
+        Task::EvalShared {
+            data,
+            results,
+            config,
+        } => {
             let full = if data.is_relative() {
                 root.join(&data)
             } else {
@@ -161,7 +170,7 @@ fn main() -> Result<()> {
             } else {
                 results
             };
-            eval_shared::run(&root, &full, &data, &results)
+            eval_shared::run(&root, &full, &data, &results, config.as_deref())
         }
         Task::Aalto(args) => aalto::run(args),
         Task::Fuzz(args) => fuzz::run(&root, args),

@@ -1193,10 +1193,11 @@ impl Pdr {
         if clipped.accel || clipped.gyro {
             self.clipped_samples += 1;
         }
-        let heading_before = ins.heading_rad();
+        // The heading before the epoch only when the turn noise needs it.
+        let heading_before = (cfg.heading_noise_rad_per_sqrt_rad > 0.0).then(|| ins.heading_rad());
         let dt = ins.propagate(s)?;
-        if cfg.heading_noise_rad_per_sqrt_rad > 0.0 {
-            self.turn_since_flush_rad += wrap_angle(ins.heading_rad() - heading_before).abs();
+        if let Some(h0) = heading_before {
+            self.turn_since_flush_rad += wrap_angle(ins.heading_rad() - h0).abs();
         }
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
         let v = ins.vel_n_m_s();
@@ -1214,23 +1215,13 @@ impl Pdr {
                 ekf.add_horizontal_position_variance(var);
             }
             let cap = cfg.heading_noise_max_sigma_rad;
-            if cfg.heading_noise_rad_per_sqrt_m > 0.0
-                && self.dist_since_flush_m > 0.0
-                && (cap <= 0.0 || heading_variance(ins, ekf) < cap * cap)
-            {
+            if cfg.heading_noise_rad_per_sqrt_m > 0.0 && self.dist_since_flush_m > 0.0 {
                 let sigma = cfg.heading_noise_rad_per_sqrt_m * self.dist_since_flush_m.sqrt();
-                let mut p = *ekf.covariance();
-                add_turn_variance(&mut p, &v, sigma);
-                ekf.set_covariance(p);
+                add_capped_heading_noise(ins, ekf, &v, sigma, cap);
             }
-            if cfg.heading_noise_rad_per_sqrt_rad > 0.0
-                && self.turn_since_flush_rad > 0.0
-                && (cap <= 0.0 || heading_variance(ins, ekf) < cap * cap)
-            {
+            if cfg.heading_noise_rad_per_sqrt_rad > 0.0 && self.turn_since_flush_rad > 0.0 {
                 let sigma = cfg.heading_noise_rad_per_sqrt_rad * self.turn_since_flush_rad.sqrt();
-                let mut p = *ekf.covariance();
-                add_turn_variance(&mut p, &v, sigma);
-                ekf.set_covariance(p);
+                add_capped_heading_noise(ins, ekf, &v, sigma, cap);
             }
             self.dist_since_flush_m = 0.0;
             self.turn_since_flush_rad = 0.0;
@@ -1952,6 +1943,22 @@ fn add_turn_variance(p: &mut crate::ekf::StateCov, v_n_m_s: &Vector3<f64>, sigma
     j[VEL.start + 1] = v_n_m_s.x;
     j[ATT.start + 2] = -1.0;
     *p += j * j.transpose() * (sigma_rad * sigma_rad);
+}
+
+/// [`add_turn_variance`] of `sigma_rad` to the filter's covariance, unless `cap_rad` > 0 and
+/// the heading sigma has reached it ([`PdrConfig::heading_noise_max_sigma_rad`]).
+fn add_capped_heading_noise(
+    ins: &Ins,
+    ekf: &mut ErrorEkf,
+    v_n_m_s: &Vector3<f64>,
+    sigma_rad: f64,
+    cap_rad: f64,
+) {
+    if cap_rad <= 0.0 || heading_variance(ins, ekf) < cap_rad * cap_rad {
+        let mut p = *ekf.covariance();
+        add_turn_variance(&mut p, v_n_m_s, sigma_rad);
+        ekf.set_covariance(p);
+    }
 }
 
 /// Adds `sigma_rad²` to the roll and pitch (n-frame x, y attitude error) variances.

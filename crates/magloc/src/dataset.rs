@@ -1,11 +1,12 @@
 //! Logs on disk to the inputs of the pipeline: paired IMU, magnetometer, truth, marks.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use fusion::metrics::TrackPoint;
-use ins_pdr::{fit_hard_iron, pair_imu, HardIronConfig, ImuSample, MagSample};
+use ins_pdr::{fit_hard_iron, pair_imu, HardIronConfig, ImuSample, MagSample, Vec3Sample};
 use sensor_log::{
     list_logs, Format, GeoReference, Log, LogMeta, MagCalibration, PositionKind, ReadOptions,
 };
@@ -64,10 +65,50 @@ impl Walk {
     }
 }
 
+/// The first sample of each run of samples at the same time, and the number of the
+/// others. The reader sorts each stream by time and drops exact duplicates, but two
+/// different readings may share a time stamp (a coarse or jittery clock: 100 Hz samples
+/// stamped to 0.1 ms with a few ms of jitter); the pairing refuses a time that does not
+/// increase, which would refuse the whole walk. The navigator skips such a sample of a
+/// stream it is given (`InputReport::imu_time_not_increasing`); this does the same before
+/// the pairing. Borrowed (no copy) when there is none.
+fn first_at_each_time(v: &[Vec3Sample]) -> (Cow<'_, [Vec3Sample]>, usize) {
+    if v.windows(2).all(|w| w[1].t_s > w[0].t_s) {
+        return (Cow::Borrowed(v), 0);
+    }
+    let mut out: Vec<Vec3Sample> = Vec::with_capacity(v.len());
+    for s in v {
+        if out.last().is_none_or(|l| s.t_s > l.t_s) {
+            out.push(*s);
+        }
+    }
+    let dropped = v.len() - out.len();
+    (Cow::Owned(out), dropped)
+}
+
+/// The reader's summary when it skipped or repaired lines, and the IMU samples dropped
+/// for sharing the time of the sample before ([`first_at_each_time`]).
+fn read_warnings(log: &Log, path: &Path, gyro: usize, accel: usize) -> Option<String> {
+    let same_time = (gyro + accel > 0).then(|| {
+        format!(
+            "{}: {gyro} gyroscope and {accel} accelerometer samples at the time of the \
+             sample before dropped (the first of each time kept)",
+            path.display()
+        )
+    });
+    let reader = (log.report.skipped() > 0).then(|| log.report.summary());
+    match (reader, same_time) {
+        (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+        (a, b) => a.or(b),
+    }
+}
+
 /// Reads one log file.
 pub fn load_walk(path: &Path, format: Format, opts: &ReadOptions) -> Result<Walk> {
     let log = Log::open(path, format, opts.clone())?;
-    let imu = pair_imu(&log.gyro, &log.accel, MAX_PAIR_GAP_S)
+    let (gyro, gyro_same_time) = first_at_each_time(&log.gyro);
+    let (accel, accel_same_time) = first_at_each_time(&log.accel);
+    let imu = pair_imu(&gyro, &accel, MAX_PAIR_GAP_S)
         .with_context(|| format!("{}: pairing gyroscope and accelerometer", path.display()))?;
     if imu.is_empty() {
         bail!(
@@ -103,7 +144,7 @@ pub fn load_walk(path: &Path, format: Format, opts: &ReadOptions) -> Result<Walk
     );
     Ok(Walk {
         name,
-        read_warnings: (log.report.skipped() > 0).then(|| log.report.summary()),
+        read_warnings: read_warnings(&log, path, gyro_same_time, accel_same_time),
         meta: log.meta,
         imu,
         mag: log.mag,
@@ -186,4 +227,42 @@ pub fn survey_read_options(format: Format, survey_logs: &[PathBuf]) -> ReadOptio
             .find_map(|p| GeoReference::from_first_posi(p).ok().flatten());
     }
     opts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A gyro line repeated at its own time stamp with another reading: the walk is read
+    /// (not refused by the pairing), the first reading kept, and a warning says so.
+    #[test]
+    fn imu_samples_at_one_time_keep_the_first() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/real/ilc-site1-F1/path_data_files/5dd9e7abc5b77e0006b1732d.txt");
+        let text = std::fs::read_to_string(&src).unwrap();
+        let clean = load_walk(&src, Format::Ilc, &ReadOptions::default()).unwrap();
+        assert!(clean.read_warnings.is_none());
+        let mut out = String::new();
+        let mut done = false;
+        for line in text.lines() {
+            out.push_str(line);
+            out.push('\n');
+            if !done && line.contains("\tTYPE_GYROSCOPE\t") {
+                let f: Vec<&str> = line.split('\t').collect();
+                out.push_str(&format!("{}\tTYPE_GYROSCOPE\t9\t9\t9\t3\n", f[0]));
+                done = true;
+            }
+        }
+        let dir = std::env::temp_dir().join(format!("magloc-same-time-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("walk.txt");
+        std::fs::write(&path, out).unwrap();
+        let walk = load_walk(&path, Format::Ilc, &ReadOptions::default());
+        let _ = std::fs::remove_dir_all(&dir);
+        let walk = walk.unwrap();
+        assert_eq!(walk.imu.len(), clean.imu.len());
+        assert_eq!(walk.imu[0].gyro_rad_s, clean.imu[0].gyro_rad_s);
+        let w = walk.read_warnings.unwrap();
+        assert!(w.contains("1 gyroscope and 0 accelerometer samples"), "{w}");
+    }
 }

@@ -129,14 +129,14 @@ pub(crate) fn repetition_folds(names: &[String]) -> Vec<Fold> {
 
 /// One cross-validated set.
 #[derive(Debug)]
-struct Set {
-    name: &'static str,
-    format: &'static str,
-    files: Vec<PathBuf>,
-    folds: Vec<Fold>,
+pub(crate) struct Set {
+    pub(crate) name: &'static str,
+    pub(crate) format: &'static str,
+    pub(crate) files: Vec<PathBuf>,
+    pub(crate) folds: Vec<Fold>,
 }
 
-fn sets(data: &Path, families: &[FoldFamily]) -> Result<Vec<Set>> {
+pub(crate) fn sets(data: &Path, families: &[FoldFamily]) -> Result<Vec<Set>> {
     let mut out = Vec::new();
     if families.contains(&FoldFamily::Ilc) {
         for (name, floor) in [("ILC F1", "F1"), ("ILC F2", "F2")] {
@@ -198,7 +198,7 @@ fn sets(data: &Path, families: &[FoldFamily]) -> Result<Vec<Set>> {
 
 /// One test walk of one fold.
 #[derive(Debug, Clone, Serialize)]
-struct Walk {
+pub(crate) struct Walk {
     log: String,
     distance_m: Option<f64>,
     ins_mean_m: Option<f64>,
@@ -210,25 +210,25 @@ struct Walk {
 
 /// The figures of one `magloc eval` report.
 #[derive(Debug, Clone, Serialize)]
-struct FoldResult {
-    fold: String,
-    n_survey: usize,
-    n_test: usize,
-    ins_mean_m: Option<f64>,
-    ins_p75_m: Option<f64>,
-    mm_ins_mean_m: Option<f64>,
-    mm_ins_p75_m: Option<f64>,
-    mm_ins_false_accepts: u64,
-    mm_false_accepts: u64,
-    skipped_logs: usize,
-    walks: Vec<Walk>,
+pub(crate) struct FoldResult {
+    pub(crate) fold: String,
+    pub(crate) n_survey: usize,
+    pub(crate) n_test: usize,
+    pub(crate) ins_mean_m: Option<f64>,
+    pub(crate) ins_p75_m: Option<f64>,
+    pub(crate) mm_ins_mean_m: Option<f64>,
+    pub(crate) mm_ins_p75_m: Option<f64>,
+    pub(crate) mm_ins_false_accepts: u64,
+    pub(crate) mm_false_accepts: u64,
+    pub(crate) skipped_logs: usize,
+    pub(crate) walks: Vec<Walk>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    mm_ins_smoothed_mean_m: Option<f64>,
+    pub(crate) mm_ins_smoothed_mean_m: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     mm_ins_smoothed_p75_m: Option<f64>,
 }
 
-fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
+pub(crate) fn fold_result(fold: &Fold, report: &Value) -> FoldResult {
     let sum = &report["summary"];
     let walks = report["tests"]
         .as_array()
@@ -293,41 +293,41 @@ fn std_dev(xs: &[Option<f64>]) -> f64 {
 
 /// One set under one configuration, over all its folds.
 #[derive(Debug, Clone, Serialize)]
-struct SetStats {
-    set: String,
-    config: String,
+pub(crate) struct SetStats {
+    pub(crate) set: String,
+    pub(crate) config: String,
     /// Mean over folds of the fold's INS mean error.
-    ins_mean_m: f64,
+    pub(crate) ins_mean_m: f64,
     /// Mean over folds of the fold's MM/INS mean error.
-    mm_ins_mean_m: f64,
+    pub(crate) mm_ins_mean_m: f64,
     /// `mm_ins_mean_m / ins_mean_m`.
-    mm_ins_over_ins: f64,
+    pub(crate) mm_ins_over_ins: f64,
     /// Mean over folds of the fold's MM/INS p75.
-    mm_ins_p75_m: f64,
+    pub(crate) mm_ins_p75_m: f64,
     /// Sample standard deviation of the folds' MM/INS means.
-    mm_ins_mean_fold_sd_m: f64,
+    pub(crate) mm_ins_mean_fold_sd_m: f64,
     /// The folds' MM/INS means, in fold order.
-    fold_mm_ins_mean_m: Vec<Option<f64>>,
+    pub(crate) fold_mm_ins_mean_m: Vec<Option<f64>>,
     /// Test walks over all folds (each walk once).
-    walks: usize,
+    pub(crate) walks: usize,
     /// Mean over walks of the per-walk INS mean error.
-    pooled_ins_walk_mean_m: f64,
+    pub(crate) pooled_ins_walk_mean_m: f64,
     /// Mean over walks of the per-walk MM/INS mean error.
-    pooled_mm_ins_walk_mean_m: f64,
+    pub(crate) pooled_mm_ins_walk_mean_m: f64,
     /// Walks whose MM/INS mean exceeds their INS mean by more than 10 %.
-    walks_worse_than_ins: usize,
-    mm_ins_false_accepts: u64,
-    mm_false_accepts: u64,
-    skipped_logs: usize,
-    folds: Vec<FoldResult>,
+    pub(crate) walks_worse_than_ins: usize,
+    pub(crate) mm_ins_false_accepts: u64,
+    pub(crate) mm_false_accepts: u64,
+    pub(crate) skipped_logs: usize,
+    pub(crate) folds: Vec<FoldResult>,
     /// The offline smoothed closed loop (`--smooth`), when its figures are there.
     #[serde(skip_serializing_if = "Option::is_none")]
-    smoothed: Option<SmoothedStats>,
+    pub(crate) smoothed: Option<SmoothedStats>,
 }
 
 /// The offline smoothed closed loop of one set under one configuration.
 #[derive(Debug, Clone, Serialize)]
-struct SmoothedStats {
+pub(crate) struct SmoothedStats {
     /// Mean over folds of the fold's smoothed mean error.
     mean_m: f64,
     /// `mean_m / ins_mean_m`.
@@ -381,7 +381,7 @@ fn smoothed_stats(folds: &[FoldResult], ins_mean_m: f64) -> Option<SmoothedStats
     })
 }
 
-fn set_stats(set: &str, config: &str, folds: Vec<FoldResult>) -> SetStats {
+pub(crate) fn set_stats(set: &str, config: &str, folds: Vec<FoldResult>) -> SetStats {
     let fold_mm: Vec<Option<f64>> = folds.iter().map(|f| f.mm_ins_mean_m).collect();
     let ins = mean(folds.iter().map(|f| f.ins_mean_m));
     let mm_ins = mean(fold_mm.iter().copied());

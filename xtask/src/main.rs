@@ -17,6 +17,9 @@
 //!   buildings through the real pipeline, the fault table.
 //! - `cargo xtask cv [--config FILE]... [--jobs N]`: cross-validated evaluation of the
 //!   real shared sets (ILC F1/F2 5 folds, IPIN leave one repetition out), per config.
+//! - `cargo xtask real-faults [--only NAME,..] [--config FILE] [--jobs N]`: the cv folds
+//!   with their test logs perturbed as from another phone (offsets, scale, bias, rate,
+//!   jitter, rotation, gap), against the unperturbed run.
 //! - `cargo xtask synth [--walks N] [--first K] [--config FILE]... [--pf-seeds S,..]`: the
 //!   synthetic buildings on N generated test walks each (the committed survey's map),
 //!   per config and against the PF, with per-walk paired differences and their SE.
@@ -30,6 +33,7 @@ mod faults;
 mod fixtures;
 mod fuzz;
 mod pool;
+mod real_faults;
 mod synth;
 
 use std::path::PathBuf;
@@ -108,6 +112,11 @@ enum Task {
     /// folds, IPIN 2023 floor 0 leave one repetition out; the defaults and every
     /// `--config` on every fold, markdown tables on stdout.
     Cv(cv::CvArgs),
+    /// The real cross-validated folds of `cv` with every fold's test logs perturbed as
+    /// from another phone (magnetometer offset and scale, accelerometer offset, gyro
+    /// bias, a lower IMU rate, time stamp jitter, the phone turned, an IMU gap): per
+    /// perturbation INS and MM/INS against the unperturbed run, false accepts, success.
+    RealFaults(real_faults::RealFaultsArgs),
     /// The synthetic buildings on many generated test walks (`fixtures --extra-tests`,
     /// the committed survey's map): the defaults and every `--config`, and the PF per
     /// seed, with per-walk paired differences and their standard errors.
@@ -178,6 +187,7 @@ fn main() -> Result<()> {
         Task::Bench(args) => bench::run(&root, args),
         Task::Cv(args) => cv::run(&root, args),
         Task::Synth(args) => synth::run(&root, args),
+        Task::RealFaults(args) => real_faults::run(&root, args),
         Task::Proptest { cases, seed } => {
             let seed = seed.unwrap_or_else(|| {
                 std::time::SystemTime::now()

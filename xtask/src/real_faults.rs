@@ -406,22 +406,18 @@ pub(crate) fn perturb_text(
             }
             Perturbation::Jitter(half) => {
                 let d: f64 = rng.random_range(-half..=*half);
-                let mut f = line.fields.clone();
-                let (a, b);
+                let mut f: Vec<String> = line.fields.iter().map(|s| (*s).to_string()).collect();
                 match format {
                     Format::Ilc => {
+                        // Whole milliseconds, as the format has them.
                         let ms: i64 = f[0].trim().parse().unwrap_or_default();
-                        a = (ms + (d * 1000.0).round() as i64).to_string();
-                        f[0] = &a;
-                        b = String::new();
-                        let _ = &b;
+                        f[0] = (ms + (d * 1000.0).round() as i64).to_string();
                     }
                     _ => {
+                        // The app and the sensor time alike (0.1 ms, as the files).
                         let app: f64 = f[1].trim().parse().unwrap_or_default();
-                        a = format!("{:.4}", app + d);
-                        b = format!("{:.4}", line.t_sensor + d);
-                        f[1] = &a;
-                        f[2] = &b;
+                        f[1] = format!("{:.4}", app + d);
+                        f[2] = format!("{:.4}", line.t_sensor + d);
                     }
                 }
                 out.push_str(&f.join(sep(format)));

@@ -281,6 +281,22 @@ pub struct IntegrationConfig {
     /// (session 13)`: all the `wrong-map` false accepts of the 60 generated walks start
     /// at such a first match).
     pub suspect_confirm_span_m: f64,
+    /// With [`IntegrationConfig::suspect_confirm_span_m`] > 0: a held or gated first
+    /// match is also confirmed by a run of consecutive match attempts, none refused by the
+    /// matcher, whose corrections all lie within
+    /// [`IntegrationConfig::gate_recovery_agree_m`] of their mean and whose first lies at
+    /// least `suspect_confirm_span_m` walked back (the two ends of the run share no data,
+    /// as with the far match alone, while the run follows a correction that drifts with
+    /// the INS's heading error: two right matches 7 m apart on a real walk differ by more
+    /// than the agreement radius when the heading is 9° off). Default false.
+    pub suspect_confirm_run: bool,
+    /// With [`IntegrationConfig::suspect_confirm_span_m`] > 0: the span applies only
+    /// before the walk's first accepted match (the given start), not after a bridged IMU
+    /// gap or a clipped gyro, where the previous match confirms as without the span
+    /// (measured: every `wrong-map` false accept of the 60 generated walks starts at the
+    /// walk's first match, while the span delays the recovery after a clock jump).
+    /// Default false.
+    pub suspect_confirm_start_only: bool,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
     /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
@@ -826,6 +842,8 @@ impl Default for IntegrationConfig {
             reacquire_confirmations: 2,
             suspect_confirm_m: 2.0,
             suspect_confirm_span_m: 0.0,
+            suspect_confirm_run: false,
+            suspect_confirm_start_only: false,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
@@ -1247,6 +1265,9 @@ pub struct Navigator {
     /// [`IntegrationConfig::suspect_confirm_span_m`]: held and gated first matches
     /// (odometer m, correction m), oldest first.
     suspect_held: Vec<(f64, [f64; 2])>,
+    /// [`IntegrationConfig::suspect_confirm_run`]: the current run of agreeing held or
+    /// gated first matches (odometer m, correction m), oldest first.
+    suspect_run: Vec<(f64, [f64; 2])>,
     /// Distance walked by the closed loop since its start, m.
     odometer_m: f64,
     /// Whether the closed loop accepted a match since the start (or the last pose reset
@@ -1591,6 +1612,7 @@ impl Navigator {
             attempts_since_suspect: 0,
             suspect_pending: None,
             suspect_held: Vec::new(),
+            suspect_run: Vec::new(),
             odometer_m: 0.0,
             matched_since_start: false,
             last_step_s: None,
@@ -1730,6 +1752,7 @@ impl Navigator {
         self.reach_pending.clear();
         self.suspect_pending = None;
         self.suspect_held.clear();
+        self.suspect_run.clear();
         self.matched_since_start = false;
         self.heading_suspect = false;
         if let Some(hold) = self.axis_hold.as_mut() {
@@ -2183,6 +2206,7 @@ impl Navigator {
         self.accepted_since_gap = 0;
         self.suspect_pending = None;
         self.suspect_held.clear();
+        self.suspect_run.clear();
         self.attempts_since_suspect = 0;
         self.reacquire_run = 0;
     }
@@ -2379,6 +2403,50 @@ impl Navigator {
         });
         self.suspect_held.push((now, correction_m));
         confirmed
+    }
+
+    /// [`IntegrationConfig::suspect_confirm_run`]: extends the run of held or gated first
+    /// matches by `correction_m` (dropping its oldest members until all agree with their
+    /// mean; the same match seen twice, held then gated, counts once); true when the run
+    /// spans at least `suspect_confirm_span_m` walked.
+    fn run_confirms(&mut self, correction_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let now = self.odometer_m;
+        let seen = self
+            .suspect_run
+            .last()
+            .is_some_and(|(w, c)| *w == now && *c == correction_m);
+        if !seen {
+            self.suspect_run.push((now, correction_m));
+        }
+        while !corrections_agree(
+            self.suspect_run.iter().map(|(_, c)| *c),
+            ic.gate_recovery_agree_m,
+        ) {
+            self.suspect_run.remove(0);
+        }
+        self.suspect_run.len() >= 2
+            && self
+                .suspect_run
+                .first()
+                .is_some_and(|(w, _)| now - w >= ic.suspect_confirm_span_m)
+    }
+
+    /// Whether a held or gated first match needs [`IntegrationConfig::suspect_confirm_span_m`]
+    /// (with [`IntegrationConfig::suspect_confirm_start_only`], only before the first fix).
+    fn span_applies(&self) -> bool {
+        let ic = self.config.integration;
+        ic.suspect_confirm_span_m > 0.0
+            && (!ic.suspect_confirm_start_only || !self.matched_since_start)
+    }
+
+    /// [`IntegrationConfig::suspect_confirm_span_m`]: whether an earlier held or gated
+    /// first match confirms this one ([`Navigator::held_confirms`], and with
+    /// [`IntegrationConfig::suspect_confirm_run`] also [`Navigator::run_confirms`]).
+    fn span_confirms(&mut self, correction_m: [f64; 2]) -> bool {
+        let far = self.held_confirms(correction_m);
+        let run = self.config.integration.suspect_confirm_run && self.run_confirms(correction_m);
+        far || run
     }
 
     /// Records the correction of a match the EKF gate refused; true when the last
@@ -3052,8 +3120,8 @@ impl Navigator {
                 // The first match after a gap or clipping passes the gate easily (the
                 // bridged covariance is wide), so a large correction waits for a
                 // second match that agrees with it.
-                let confirmed = if ic.suspect_confirm_span_m > 0.0 {
-                    self.held_confirms(correction)
+                let confirmed = if self.span_applies() {
+                    self.span_confirms(correction)
                 } else {
                     self.suspect_pending.is_some_and(|c| {
                         (c[0] - correction[0]).hypot(c[1] - correction[1])
@@ -3072,13 +3140,12 @@ impl Navigator {
                     || (voted && self.vote_recovery(correction))
                     || (!voted && self.gate_recovery(correction)));
             // Before the first fix, a recovery needs a match far enough back as well.
-            let recovered =
-                if !passed && !reacquired && unconfirmed && ic.suspect_confirm_span_m > 0.0 {
-                    let far = self.held_confirms(correction);
-                    recovered && far
-                } else {
-                    recovered
-                };
+            let recovered = if !passed && !reacquired && unconfirmed && self.span_applies() {
+                let far = self.span_confirms(correction);
+                recovered && far
+            } else {
+                recovered
+            };
             if reacquired {
                 // Lost: start again from the re-acquired pose.
                 let turned = reacquired_by.map_or(Rigid::IDENTITY, |h| h.rigid());
@@ -3184,6 +3251,9 @@ impl Navigator {
             } else {
                 event.gated = true;
             }
+        } else {
+            // A refused attempt ends the run of agreeing first matches.
+            self.suspect_run.clear();
         }
         self.events.push(event);
         Ok(())
@@ -4141,6 +4211,54 @@ mod tests {
         nav.odometer_m = 40.0;
         assert!(!nav.held_confirms([3.0, 0.0]));
         assert_eq!(nav.suspect_held.len(), 1);
+    }
+
+    #[test]
+    fn a_run_of_agreeing_first_matches_confirms_once_it_spans_far_enough() {
+        let mut nav = navigator_on_a_sine_map();
+        nav.config.integration.suspect_confirm_span_m = 7.0;
+        nav.config.integration.suspect_confirm_run = true;
+        // Corrections drifting by 0.2 m per metre: the ends 7 m apart differ by 1.4 m,
+        // more than the agreement radius (1 m), so the far match alone never confirms.
+        let c = |w: f64| [3.0, 0.2 * w];
+        for w in 0..7 {
+            nav.odometer_m = f64::from(w);
+            assert!(!nav.span_confirms(c(f64::from(w))), "{w}");
+        }
+        nav.odometer_m = 7.0;
+        assert!(!nav.held_confirms(c(7.0)));
+        assert!(nav.run_confirms(c(7.0)));
+        // The same match seen again (held, then gated) counts once.
+        assert!(nav.run_confirms(c(7.0)));
+        assert_eq!(nav.suspect_run.len(), 8);
+        // A correction far from the run's mean starts it afresh.
+        nav.odometer_m = 8.0;
+        assert!(!nav.run_confirms([-3.0, 0.0]));
+        assert_eq!(nav.suspect_run.len(), 1);
+        // Without the option, only the far match confirms.
+        nav.config.integration.suspect_confirm_run = false;
+        nav.suspect_held.clear();
+        nav.suspect_run.clear();
+        for w in 0..=7 {
+            nav.odometer_m = f64::from(w);
+            assert!(!nav.span_confirms(c(f64::from(w))), "{w}");
+        }
+    }
+
+    #[test]
+    fn the_span_applies_after_a_gap_only_without_start_only() {
+        let mut nav = navigator_on_a_sine_map();
+        assert!(!nav.span_applies());
+        nav.config.integration.suspect_confirm_span_m = 7.0;
+        nav.matched_since_start = false;
+        assert!(nav.span_applies());
+        // After a first fix (a gap's first match), the span applies unless start-only.
+        nav.matched_since_start = true;
+        assert!(nav.span_applies());
+        nav.config.integration.suspect_confirm_start_only = true;
+        assert!(!nav.span_applies());
+        nav.matched_since_start = false;
+        assert!(nav.span_applies());
     }
 
     #[test]

@@ -478,6 +478,37 @@ pub struct IntegrationConfig {
     /// the corridor's direction, the phone's pointing offset) is the same at every step
     /// of a run; [`AxisHoldCount::Step`] (default) counts each update as independent.
     pub axis_hold_count: AxisHoldCount,
+    /// The matcher's prior (its search window and jump gate, and with it the
+    /// re-acquisition's, the reach-back's and the refused vote's candidates) and the
+    /// re-acquisition's turn span from the PDR's shadow covariance
+    /// ([`ins_pdr::PdrConfig::heading_noise_shadow`], turned on by any `shadow_*` key):
+    /// the covariance without the heading noise of `heading_noise_rad_per_sqrt_m` /
+    /// `heading_noise_rad_per_sqrt_rad` (or with it capped at
+    /// `heading_noise_shadow_max_sigma_rad`), so that the noise makes the filter's heading
+    /// honest without widening what the matcher looks at. Off (default).
+    pub shadow_prior: bool,
+    /// The closed loop's match gate (its Mahalanobis distance, and so what the gate
+    /// recovery, the vote's and the suspect confirmation see as refused) from the shadow
+    /// covariance ([`IntegrationConfig::shadow_prior`]). Off (default).
+    pub shadow_gate: bool,
+    /// The field updates' position-sigma limit, linearisation and gate
+    /// ([`IntegrationConfig::field_sigma_ut`]) from the shadow covariance
+    /// ([`IntegrationConfig::shadow_prior`]). Off (default).
+    pub shadow_field: bool,
+    /// The walkable-area constraint's updates ([`IntegrationConfig::coverage_sigma`])
+    /// with the gain of the shadow covariance ([`ins_pdr::ErrorEkf::set_shadow_gain`];
+    /// [`IntegrationConfig::shadow_prior`]): the constraint pulls the heading as much as
+    /// without the heading noise. Off (default).
+    pub shadow_gain_coverage: bool,
+    /// The axis hold's updates with the shadow's gain (as
+    /// [`IntegrationConfig::shadow_gain_coverage`]). Off (default).
+    pub shadow_gain_axis_hold: bool,
+    /// The field updates with the shadow's gain (as
+    /// [`IntegrationConfig::shadow_gain_coverage`]). Off (default).
+    pub shadow_gain_field: bool,
+    /// The match fixes (position and heading) with the shadow's gain (as
+    /// [`IntegrationConfig::shadow_gain_coverage`]). Off (default).
+    pub shadow_gain_fix: bool,
     /// See [`IntegrationConfig::axis_hold_sigma_deg`], metres. Default 0 (before the
     /// corridor test, 7 m, one sequence, kept the synthetic lobby B, whose test walkers
     /// cross open areas, from losing 0.1 m RMS; with it, 0 is as good there and better
@@ -859,6 +890,13 @@ impl Default for IntegrationConfig {
             axis_hold_steps: 5,
             axis_hold_straight_deg: 5.0,
             axis_hold_count: AxisHoldCount::Step,
+            shadow_prior: false,
+            shadow_gate: false,
+            shadow_field: false,
+            shadow_gain_coverage: false,
+            shadow_gain_axis_hold: false,
+            shadow_gain_field: false,
+            shadow_gain_fix: false,
             axis_hold_after_m: 0.0,
             axis_hold_min_strength: 0.3,
             axis_hold_max_width_m: 6.0,
@@ -1494,6 +1532,14 @@ impl Navigator {
         }
         let levels = Arc::clone(&nav_map.levels);
         let mut pdr_cfg = config.pdr.clone();
+        let ic0 = &config.integration;
+        pdr_cfg.heading_noise_shadow |= ic0.shadow_prior
+            || ic0.shadow_gate
+            || ic0.shadow_field
+            || ic0.shadow_gain_coverage
+            || ic0.shadow_gain_axis_hold
+            || ic0.shadow_gain_field
+            || ic0.shadow_gain_fix;
         pdr_cfg.initial_sigmas.pos_m = config.integration.init_position_sigma_m;
         pdr_cfg.initial_sigmas.heading_rad = config.integration.init_heading_sigma_deg.to_radians();
         let ins = Pdr::new(pdr_cfg.clone(), init)?;
@@ -1980,7 +2026,10 @@ impl Navigator {
                     AxisHoldCount::Run => sigma_to_bound(p, bound),
                 };
                 if let Some(r) = r {
-                    self.closed.update_heading(target_rad, r)?;
+                    self.closed.set_shadow_gain(Some(ic.shadow_gain_axis_hold));
+                    let done = self.closed.update_heading(target_rad, r);
+                    self.closed.set_shadow_gain(None);
+                    done?;
                     self.axis_hold_updates += 1;
                 }
                 return Ok(());
@@ -2168,7 +2217,10 @@ impl Navigator {
                 }
             }
             self.coverage_updates += 1;
-            self.closed.update_position_2d(q, cov)?;
+            self.closed.set_shadow_gain(Some(ic.shadow_gain_coverage));
+            let done = self.closed.update_position_2d(q, cov);
+            self.closed.set_shadow_gain(None);
+            done?;
         }
         Ok(())
     }
@@ -2673,6 +2725,14 @@ impl Navigator {
             return Ok(());
         };
         let cov = horizontal(&cov3);
+        let shadow = match ic.shadow_field {
+            true => self
+                .closed
+                .shadow_position_covariance()
+                .map(|c| horizontal(&c)),
+            false => None,
+        };
+        let cov = shadow.unwrap_or(cov);
         if !(cov[0][0] + cov[1][1] <= ic.field_max_sigma_m.powi(2)) {
             return Ok(());
         }
@@ -2692,13 +2752,35 @@ impl Navigator {
         let var = ic.field_sigma_ut.powi(2);
         let n = lin.nonlinear_var_ut2;
         let r = [[var + n[0][0], n[0][1]], [n[1][0], var + n[1][1]]];
+        let mut gate = ic.field_gate_mahalanobis2;
+        if shadow.is_some() {
+            // The gate against the shadow's position covariance: S = G P Gᵀ + R.
+            let g = lin.jacobian;
+            let mut s = r;
+            for i in 0..2 {
+                for j in 0..2 {
+                    for a in 0..2 {
+                        for b in 0..2 {
+                            s[i][j] += g[i][a] * cov[a][b] * g[j][b];
+                        }
+                    }
+                }
+            }
+            if !(mahalanobis2(misclosure, s) <= gate) {
+                return Ok(());
+            }
+            gate = f64::INFINITY;
+        }
+        self.closed.set_shadow_gain(Some(ic.shadow_gain_field));
         let applied = self.closed.update_position_linear_2d_in(
             ic.covariance_form(),
             misclosure,
             lin.jacobian,
             r,
-            ic.field_gate_mahalanobis2,
-        )?;
+            gate,
+        );
+        self.closed.set_shadow_gain(None);
+        let applied = applied?;
         if applied.is_none() {
             return Ok(());
         }
@@ -2852,6 +2934,13 @@ impl Navigator {
             return Ok(());
         };
         let cov = horizontal(&state.pos_cov_m2);
+        let cov = match self.config.integration.shadow_prior {
+            true => self
+                .closed
+                .shadow_position_covariance()
+                .map_or(cov, |c| horizontal(&c)),
+            false => cov,
+        };
         self.coverage_constraint(p)?;
         if self.skip_locked_attempt() {
             return Ok(());
@@ -2914,11 +3003,18 @@ impl Navigator {
             || reacquire_now(&ic, self.reacquire_run, !self.reacquire_pending.is_empty());
         if due && searching {
             self.reacquire_searches += 1;
+            let heading_var = match ic.shadow_prior {
+                true => self
+                    .closed
+                    .shadow_heading_variance()
+                    .unwrap_or(state.heading_var_rad2),
+                false => state.heading_var_rad2,
+            };
             let span_deg = if self.heading_suspect {
                 ic.reacquire_span_deg
             } else {
                 ic.reacquire_span_deg
-                    .min(3.0 * state.heading_var_rad2.max(0.0).sqrt().to_degrees())
+                    .min(3.0 * heading_var.max(0.0).sqrt().to_degrees())
             };
             // After a gap or clipping the heading went wrong where it happened: the
             // track since is turned about that point.
@@ -3007,6 +3103,13 @@ impl Navigator {
             let floor = self.config.integration.gate_floor_m.powi(2);
             let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
             let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
+            let d2 = match ic.shadow_gate {
+                true => self
+                    .closed
+                    .position_mahalanobis2_2d_shadow(z, r_gate)?
+                    .unwrap_or(d2),
+                false => d2,
+            };
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
             // The gate widened with the distance walked since the last fix.
@@ -3022,8 +3125,15 @@ impl Navigator {
                         [r_gate[0][0] + g, r_gate[0][1]],
                         [r_gate[1][0], r_gate[1][1] + g],
                     ];
-                    self.closed.position_mahalanobis2_2d_keeping(z, r_wide)?
-                        <= self.config.integration.gate_mahalanobis2
+                    let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_wide)?;
+                    let d2 = match ic.shadow_gate {
+                        true => self
+                            .closed
+                            .position_mahalanobis2_2d_shadow(z, r_wide)?
+                            .unwrap_or(d2),
+                        false => d2,
+                    };
+                    d2 <= self.config.integration.gate_mahalanobis2
                 };
             let widened = widened
                 && (!ic.gate_growth_sharp
@@ -3143,7 +3253,10 @@ impl Navigator {
                 } else {
                     self.closed_match_covariance(&m)
                 };
-                self.closed.update_position_2d_in(form, z, r)?;
+                self.closed.set_shadow_gain(Some(ic.shadow_gain_fix));
+                let done = self.closed.update_position_2d_in(form, z, r);
+                self.closed.set_shadow_gain(None);
+                done?;
                 if self.config.integration.scale_chain_baseline_m > 0.0 {
                     if voted || recovered || self.heading_suspect {
                         self.scale_anchor = None;
@@ -3165,11 +3278,14 @@ impl Navigator {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
-                    self.closed.update_heading_in(
+                    self.closed.set_shadow_gain(Some(ic.shadow_gain_fix));
+                    let done = self.closed.update_heading_in(
                         ic.covariance_form(),
                         heading_before + m.xi[2],
                         sigma,
-                    )?;
+                    );
+                    self.closed.set_shadow_gain(None);
+                    done?;
                 }
                 event.accepted = true;
                 self.refused_vote_fixes += u64::from(voted);

@@ -149,6 +149,14 @@ pub struct ErrorEkf {
     /// or `pending` change: the propagation the next flush or update would compute
     /// (the same numbers), used instead of computing it again.
     flushed: Option<StateCov>,
+    /// A second covariance that takes the same propagations and updates as `p` (the same
+    /// `H`, `R`, its own gain) but only the changes made through
+    /// [`ErrorEkf::modify_each`] that say so: the covariance without a process noise the
+    /// caller adds to `p` alone ([`ErrorEkf::enable_shadow`]). `None` (the default): off.
+    shadow: Option<Box<StateCov>>,
+    /// While set (and a shadow is kept), updates take their gain from the shadow
+    /// covariance ([`ErrorEkf::set_shadow_gain`]).
+    shadow_gain: bool,
 }
 
 /// Dense discrete transition matrix `Φ = I + F Δt` for attitude `c_nb` and
@@ -319,7 +327,73 @@ impl ErrorEkf {
             noise,
             pending: Transition::default(),
             flushed: None,
+            shadow: None,
+            shadow_gain: false,
         })
+    }
+
+    /// Starts the shadow covariance ([`ErrorEkf::shadow_covariance`]) as a copy of the
+    /// current one (after flushing).
+    pub fn enable_shadow(&mut self) {
+        self.flush();
+        self.shadow = Some(Box::new(self.p));
+    }
+
+    /// While `on` (and a shadow is kept), every update takes the gate and the gain
+    /// `K = P̃ Hᵀ (H P̃ Hᵀ + R)⁻¹` of the shadow covariance `P̃` instead of the
+    /// covariance's own: the update corrects the state as it would without the noise the
+    /// shadow leaves out. The covariance takes the Joseph form of that gain,
+    /// `(I − KH) P (I − KH)ᵀ + K R Kᵀ` (right for any gain), the shadow its own
+    /// (optimal) update. Off by default; without a shadow it changes nothing.
+    pub fn set_shadow_gain(&mut self, on: bool) {
+        self.shadow_gain = on;
+    }
+
+    /// Whether a shadow covariance is kept ([`ErrorEkf::enable_shadow`]).
+    pub fn has_shadow(&self) -> bool {
+        self.shadow.is_some()
+    }
+
+    /// The shadow covariance as of the last propagation (as [`ErrorEkf::covariance`]).
+    pub fn shadow(&self) -> Option<&StateCov> {
+        self.shadow.as_deref()
+    }
+
+    /// The shadow covariance with the pending transition applied (a copy), if enabled:
+    /// the covariance as it would be without the changes [`ErrorEkf::modify_each`] made
+    /// to the main one alone.
+    pub fn shadow_covariance(&self) -> Option<StateCov> {
+        let mut p = **self.shadow.as_ref()?;
+        if self.pending.epochs > 0 {
+            self.pending.propagate(&mut p, &self.noise);
+        }
+        Some(p)
+    }
+
+    /// [`ErrorEkf::mahalanobis2`] with the shadow covariance (`None` when off).
+    pub fn shadow_mahalanobis2<const M: usize>(
+        &self,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Option<Result<f64>> {
+        let p = self.shadow_covariance()?;
+        Some(gate_statistic(&p, z, h, r))
+    }
+
+    /// Applies `f(p, shadow)` to the covariance (`shadow` false) and, if enabled, to the
+    /// shadow covariance (`shadow` true), after flushing; both symmetrised.
+    pub fn modify_each(&mut self, mut f: impl FnMut(&mut StateCov, bool)) {
+        self.flush();
+        let mut p = self.p;
+        f(&mut p, false);
+        self.p = 0.5 * (p + p.transpose());
+        self.flushed = None;
+        if let Some(s) = self.shadow.as_mut() {
+            let mut q = **s;
+            f(&mut q, true);
+            **s = 0.5 * (q + q.transpose());
+        }
     }
 
     /// A filter with a diagonal initial covariance from standard deviations. The heading
@@ -352,8 +426,17 @@ impl ErrorEkf {
 
     /// Replaces the covariance (symmetrised) as the covariance *now*: a pending
     /// transition is dropped (flush before reading the covariance to modify it).
+    ///
+    /// A shadow covariance ([`ErrorEkf::enable_shadow`]) takes the same change
+    /// (`p − covariance()` added); for changes that are not additive use
+    /// [`ErrorEkf::modify_each`].
     pub fn set_covariance(&mut self, p: StateCov) {
-        self.p = 0.5 * (p + p.transpose());
+        let p = 0.5 * (p + p.transpose());
+        if let Some(s) = self.shadow.as_mut() {
+            let d = p - self.p;
+            **s += d;
+        }
+        self.p = p;
         self.pending = Transition::default();
         self.flushed = None;
     }
@@ -401,6 +484,9 @@ impl ErrorEkf {
             Some(p) => self.p = p,
             None => self.pending.propagate(&mut self.p, &self.noise),
         }
+        if let Some(s) = self.shadow.as_mut() {
+            self.pending.propagate(s, &self.noise);
+        }
         self.pending = Transition::default();
     }
 
@@ -413,6 +499,9 @@ impl ErrorEkf {
         self.flush();
         for k in POS.start..POS.start + 2 {
             self.p[(k, k)] += var_m2;
+            if let Some(s) = self.shadow.as_mut() {
+                s[(k, k)] += var_m2;
+            }
         }
     }
 
@@ -540,6 +629,9 @@ impl ErrorEkf {
             )));
         }
         let support = Support::of(h);
+        if self.shadow_gain && self.shadow.is_some() {
+            return self.update_with_shadow_gain(form, name, z, h, r, max_mahalanobis2, &support);
+        }
         // The flushed covariance, on a copy while the gate may still refuse: the same
         // propagation as `flush` (the same numbers), done once for gate and update.
         let flushed = (self.pending.epochs > 0).then(|| {
@@ -558,6 +650,24 @@ impl ErrorEkf {
         }
         let s = hpht + r;
         let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation(name))?;
+        if let Some(sh) = self.shadow.as_mut() {
+            // The same measurement on the shadow: its own propagation, gain and update.
+            if self.pending.epochs > 0 {
+                self.pending.propagate(sh, &self.noise);
+            }
+            let (spht, shpht) = innovation(sh, h, &support);
+            let ss = shpht + r;
+            if let Some(schol) = Cholesky::new(ss) {
+                match form {
+                    CovarianceForm::Joseph => {
+                        joseph_update(sh, &spht, &schol, &ss, z);
+                    }
+                    CovarianceForm::Short => {
+                        short_update(sh, &spht, &schol, z);
+                    }
+                }
+            }
+        }
         if let Some(p) = flushed {
             self.p = p;
             self.pending = Transition::default();
@@ -567,6 +677,46 @@ impl ErrorEkf {
             CovarianceForm::Joseph => joseph_update(&mut self.p, &pht, &chol, &s, z),
             CovarianceForm::Short => short_update(&mut self.p, &pht, &chol, z),
         };
+        Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
+    }
+}
+
+impl ErrorEkf {
+    /// [`ErrorEkf::update_gated_in`] with the shadow's gate and gain
+    /// ([`ErrorEkf::set_shadow_gain`]).
+    #[allow(clippy::too_many_arguments)]
+    fn update_with_shadow_gain<const M: usize>(
+        &mut self,
+        form: CovarianceForm,
+        name: &'static str,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+        max_mahalanobis2: f64,
+        support: &Support,
+    ) -> Result<Option<UpdateOutcome>> {
+        let Some(mut sh) = self.shadow_covariance() else {
+            return Ok(None);
+        };
+        let (spht, shpht) = innovation(&sh, h, support);
+        let ss = shpht + r;
+        let chol = Cholesky::new(ss).ok_or(InsPdrError::SingularInnovation(name))?;
+        if max_mahalanobis2 < f64::INFINITY && z.dot(&chol.solve(z)) > max_mahalanobis2 {
+            return Ok(None);
+        }
+        self.flush();
+        // The shadow's own update (its optimal gain): the same numbers as its plain one.
+        let (dx, mahalanobis2) = match form {
+            CovarianceForm::Joseph => joseph_update(&mut sh, &spht, &chol, &ss, z),
+            CovarianceForm::Short => short_update(&mut sh, &spht, &chol, z),
+        };
+        self.shadow = Some(Box::new(sh));
+        // The covariance: the Joseph form with the shadow's gain.
+        let k = chol.solve(&spht.transpose()).transpose();
+        let a = StateCov::identity() - k * h;
+        let p = a * self.p * a.transpose() + k * r * k.transpose();
+        self.p = 0.5 * (p + p.transpose());
+        self.flushed = None;
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
 }

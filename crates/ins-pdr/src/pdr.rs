@@ -274,6 +274,26 @@ pub struct PdrConfig {
     /// `### The axis hold counted once per run (session 13)`). 0.05 gives 5° for a 180°
     /// turn. 0 = off (default).
     pub heading_noise_rad_per_sqrt_rad: f64,
+    /// Keep a shadow covariance ([`ins_pdr::ErrorEkf::shadow_covariance`]): the same
+    /// propagations and updates, but the heading noise of `heading_noise_rad_per_sqrt_m`
+    /// and `heading_noise_rad_per_sqrt_rad` only up to `heading_noise_shadow_max_sigma_rad`
+    /// (0: none), so that an integration layer can gate with the covariance as it would be
+    /// without (or with less of) that noise ([`Pdr::shadow_position_covariance`],
+    /// [`Pdr::shadow_heading_variance`]). Off by default; the filter itself is unchanged.
+    pub heading_noise_shadow: bool,
+    /// See [`PdrConfig::heading_noise_shadow`], rad. Default 0 (the shadow takes none of
+    /// the heading noise).
+    pub heading_noise_shadow_max_sigma_rad: f64,
+    /// With [`PdrConfig::heading_noise_shadow`]: the PDR's own updates (step velocity,
+    /// ZUPT, the stands' holds, zero rate, …) and every update an integration layer makes
+    /// without saying otherwise ([`Pdr::set_shadow_gain`]) take the shadow's gain
+    /// ([`ErrorEkf::set_shadow_gain`]), so that the heading noise acts only through the
+    /// updates the integration layer lets see it. Off (default).
+    pub heading_noise_shadow_gain: bool,
+    /// With [`PdrConfig::heading_noise_shadow`]: the step velocity updates take the
+    /// shadow's gain (`Some(true)`) or the covariance's (`Some(false)`) whatever
+    /// [`PdrConfig::heading_noise_shadow_gain`] says; `None` (default): as it says.
+    pub heading_noise_shadow_gain_steps: Option<bool>,
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
@@ -377,6 +397,10 @@ impl Default for PdrConfig {
             heading_noise_rad_per_sqrt_m: 0.0,
             heading_noise_max_sigma_rad: 0.0,
             heading_noise_rad_per_sqrt_rad: 0.0,
+            heading_noise_shadow: false,
+            heading_noise_shadow_max_sigma_rad: 0.0,
+            heading_noise_shadow_gain: false,
+            heading_noise_shadow_gain_steps: None,
             walk_axis: WalkAxisConfig::default(),
             turn_zupt_threshold: 5.0,
             turn_zupt_after_s: 0.7,
@@ -517,6 +541,10 @@ impl PdrConfig {
             (
                 "heading_noise_rad_per_sqrt_rad",
                 self.heading_noise_rad_per_sqrt_rad,
+            ),
+            (
+                "heading_noise_shadow_max_sigma_rad",
+                self.heading_noise_shadow_max_sigma_rad,
             ),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
             ("stand_hold_turn_rad", self.stand_hold_turn_rad),
@@ -802,15 +830,14 @@ impl ClipEpisode {
 /// Zeroes the velocity's covariances with the other states (after a flush), so that a
 /// zero-velocity pseudo-measurement corrects the velocity alone.
 fn decorrelate_velocity(ekf: &mut ErrorEkf) {
-    ekf.flush();
-    let mut p = *ekf.covariance();
-    for k in VEL.clone() {
-        let d = p[(k, k)];
-        p.row_mut(k).fill(0.0);
-        p.column_mut(k).fill(0.0);
-        p[(k, k)] = d;
-    }
-    ekf.set_covariance(p);
+    ekf.modify_each(|p, _| {
+        for k in VEL.clone() {
+            let d = p[(k, k)];
+            p.row_mut(k).fill(0.0);
+            p.column_mut(k).fill(0.0);
+            p[(k, k)] = d;
+        }
+    });
 }
 
 /// The stand heading hold in progress (`PdrConfig::stand_hold`).
@@ -824,8 +851,8 @@ struct StandHold {
 struct StaticRun {
     start_s: f64,
     heading_store_rad: f64,
-    /// Heading variance when the heading was stored, rad².
-    heading_var_store_rad2: f64,
+    /// Heading variance when the heading was stored, rad² (and the shadow's).
+    heading_var_store_rad2: [f64; 2],
     last_update_s: f64,
 }
 
@@ -931,8 +958,9 @@ struct Stand {
     /// Direction of the horizontal n-frame field of reference, rad (`None` until the
     /// first magnetometer sample after `mag_heading_hold_settle_s`).
     field_dir_rad: Option<f64>,
-    /// Heading variance at the stand's start, rad² (restored at its end).
-    heading_var_rad2: f64,
+    /// Heading variance at the stand's start, rad² (restored at its end), and the
+    /// shadow's.
+    heading_var_rad2: [f64; 2],
     last_update_s: f64,
 }
 
@@ -1013,7 +1041,11 @@ impl Pdr {
             self.init.heading_rad,
         )?
         .with_gravity(self.cfg.gravity_m_s2);
-        let ekf = ErrorEkf::from_sigmas(&self.cfg.initial_sigmas, self.cfg.noise)?;
+        let mut ekf = ErrorEkf::from_sigmas(&self.cfg.initial_sigmas, self.cfg.noise)?;
+        if self.cfg.heading_noise_shadow {
+            ekf.enable_shadow();
+            ekf.set_shadow_gain(self.cfg.heading_noise_shadow_gain);
+        }
         self.nav = Some((ins, ekf));
         self.last_constraint_s = t_s;
         Ok(())
@@ -1099,6 +1131,44 @@ impl Pdr {
         self.nav
             .as_ref()
             .map(|(_, ekf)| position_covariance_of(ekf))
+    }
+
+    /// The position covariance of the shadow ([`PdrConfig::heading_noise_shadow`]) as
+    /// [`Pdr::position_covariance`] gives the filter's (as of the last propagation);
+    /// `None` before alignment or without a shadow.
+    pub fn shadow_position_covariance(&self) -> Option<[[f64; 3]; 3]> {
+        let (_, ekf) = self.nav.as_ref()?;
+        ekf.shadow().map(position_covariance_of_p)
+    }
+
+    /// The shadow's heading variance, rad², with the pending propagation applied (as
+    /// [`Pdr::heading_variance_now`]); `None` before alignment or without a shadow.
+    pub fn shadow_heading_variance(&self) -> Option<f64> {
+        let (ins, ekf) = self.nav.as_ref()?;
+        let p = ekf.shadow_covariance()?;
+        Some(heading_variance_of(&heading_jacobian(&ins.c_nb()), &p))
+    }
+
+    /// Updates until the next call take their gate and gain from the shadow covariance
+    /// (`Some(true)`), from the covariance (`Some(false)`), or as the PDR's own do
+    /// (`None`: [`PdrConfig::heading_noise_shadow_gain`]) ([`ErrorEkf::set_shadow_gain`];
+    /// nothing without a shadow or before alignment).
+    pub fn set_shadow_gain(&mut self, on: Option<bool>) {
+        let own = self.cfg.heading_noise_shadow_gain;
+        if let Some((_, ekf)) = self.nav.as_mut() {
+            ekf.set_shadow_gain(on.unwrap_or(own));
+        }
+    }
+
+    /// [`Pdr::position_mahalanobis2_2d`] against the shadow covariance; `Ok(None)`
+    /// without a shadow.
+    pub fn position_mahalanobis2_2d_shadow(
+        &self,
+        pos_m: [f64; 2],
+        cov_m2: [[f64; 2]; 2],
+    ) -> Result<Option<f64>> {
+        let (ins, ekf) = self.nav.as_ref().ok_or(InsPdrError::NotAligned)?;
+        updates::position2_mahalanobis2_shadow(ins, ekf, pos_m, cov_m2)
     }
 
     /// Position (ENU m) and heading (rad): [`NavState::pos_n_m`] and
@@ -1215,13 +1285,14 @@ impl Pdr {
                 ekf.add_horizontal_position_variance(var);
             }
             let cap = cfg.heading_noise_max_sigma_rad;
+            let shadow_cap = cfg.heading_noise_shadow_max_sigma_rad;
             if cfg.heading_noise_rad_per_sqrt_m > 0.0 && self.dist_since_flush_m > 0.0 {
                 let sigma = cfg.heading_noise_rad_per_sqrt_m * self.dist_since_flush_m.sqrt();
-                add_capped_heading_noise(ins, ekf, &v, sigma, cap);
+                add_capped_heading_noise(ins, ekf, &v, sigma, cap, shadow_cap);
             }
             if cfg.heading_noise_rad_per_sqrt_rad > 0.0 && self.turn_since_flush_rad > 0.0 {
                 let sigma = cfg.heading_noise_rad_per_sqrt_rad * self.turn_since_flush_rad.sqrt();
-                add_capped_heading_noise(ins, ekf, &v, sigma, cap);
+                add_capped_heading_noise(ins, ekf, &v, sigma, cap, shadow_cap);
             }
             self.dist_since_flush_m = 0.0;
             self.turn_since_flush_rad = 0.0;
@@ -1253,34 +1324,34 @@ impl Pdr {
                 self.step_acc.reset();
                 self.walk_axis.clear_stride();
             }
-            let mut p = *ekf.covariance();
-            if walking {
-                // A velocity from the steps alone: uncorrelated with the rest, as
-                // uncertain as the walking speed.
-                for k in VEL.clone() {
-                    let d = p[(k, k)];
-                    p.row_mut(k).fill(0.0);
-                    p.column_mut(k).fill(0.0);
-                    p[(k, k)] = if k < VEL.start + 2 {
-                        cfg.gap_speed_sigma_m_s.powi(2)
-                    } else {
-                        d
-                    };
+            let v_now = ins.vel_n_m_s();
+            ekf.modify_each(|p, _| {
+                if walking {
+                    // A velocity from the steps alone: uncorrelated with the rest, as
+                    // uncertain as the walking speed.
+                    for k in VEL.clone() {
+                        let d = p[(k, k)];
+                        p.row_mut(k).fill(0.0);
+                        p.column_mut(k).fill(0.0);
+                        p[(k, k)] = if k < VEL.start + 2 {
+                            cfg.gap_speed_sigma_m_s.powi(2)
+                        } else {
+                            d
+                        };
+                    }
                 }
-            }
-            if let Some(len_s) = accel_end {
-                grow_speed_variance(&mut p, len_s, cfg);
-                add_tilt_variance(&mut p, cfg.fault_tilt_sigma_rad);
-            }
-            if let Some(len_s) = gyro_end {
-                let v = ins.vel_n_m_s();
-                let sigma_rad = cfg.gap_turn_rate_sigma_rad_s * len_s;
-                add_turn_variance(&mut p, &v, sigma_rad);
-                // The clipped rates turned the INS about a wrong axis: its tilt may be
-                // off by a fraction of the missed turn.
-                add_tilt_variance(&mut p, cfg.gyro_clip_tilt_sigma_rad);
-            }
-            ekf.set_covariance(p);
+                if let Some(len_s) = accel_end {
+                    grow_speed_variance(p, len_s, cfg);
+                    add_tilt_variance(p, cfg.fault_tilt_sigma_rad);
+                }
+                if let Some(len_s) = gyro_end {
+                    let sigma_rad = cfg.gap_turn_rate_sigma_rad_s * len_s;
+                    add_turn_variance(p, &v_now, sigma_rad);
+                    // The clipped rates turned the INS about a wrong axis: its tilt may be
+                    // off by a fraction of the missed turn.
+                    add_tilt_variance(p, cfg.gyro_clip_tilt_sigma_rad);
+                }
+            });
             if self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s {
                 let o = updates::tilt(ins, ekf, &self.gravity.g_b, cfg.tilt_sigma_rad)?;
                 self.step_acc.absorb(&o.dx);
@@ -1312,14 +1383,14 @@ impl Pdr {
                     start_s: s.t_s,
                     pos_m: [p.x, p.y],
                     field_dir_rad: None,
-                    heading_var_rad2: heading_variance(ins, ekf),
+                    heading_var_rad2: heading_variances(ins, ekf),
                     last_update_s: f64::NEG_INFINITY,
                 });
             }
             let run = self.static_run.get_or_insert_with(|| StaticRun {
                 start_s: s.t_s,
                 heading_store_rad: ins.heading_rad(),
-                heading_var_store_rad2: heading_variance(ins, ekf),
+                heading_var_store_rad2: heading_variances(ins, ekf),
                 last_update_s: f64::NEG_INFINITY,
             });
             if s.t_s - run.last_update_s >= cfg.static_update_interval_s {
@@ -1481,14 +1552,22 @@ impl Pdr {
                                         .lateral_m_s
                                         .max(cfg.walk_axis.unsettled_lateral_sigma_m_s);
                                 }
-                                let (_, m2) = update(
+                                let steps_gain = cfg.heading_noise_shadow_gain_steps;
+                                if let Some(g) = steps_gain {
+                                    ekf.set_shadow_gain(g);
+                                }
+                                let done = update(
                                     ins,
                                     ekf,
                                     &self.step_acc,
                                     speed,
                                     &sigmas,
                                     cfg.step_gate_mahalanobis2,
-                                )?;
+                                );
+                                if steps_gain.is_some() {
+                                    ekf.set_shadow_gain(cfg.heading_noise_shadow_gain);
+                                }
+                                let (_, m2) = done?;
                                 d2 = Some(m2);
                                 if !clipping
                                     && self.gravity.t_last_s - self.gravity.t0_s
@@ -1657,32 +1736,31 @@ impl Pdr {
         *ins = Ins::new(ins.t_s(), pos_n_m, vel.into(), roll, pitch, heading_rad)?
             .with_gravity(self.cfg.gravity_m_s2)
             .with_biases(bg.into(), ba.into());
-        ekf.flush();
-        let mut p = *ekf.covariance();
         let sig = self.cfg.initial_sigmas;
         let heading_index = ATT.start + 2;
-        for k in POS.clone().chain(std::iter::once(heading_index)) {
-            p.row_mut(k).fill(0.0);
-            p.column_mut(k).fill(0.0);
-        }
-        for k in POS.clone() {
-            p[(k, k)] = sig.pos_m * sig.pos_m;
-        }
-        p[(heading_index, heading_index)] = sig.heading_rad * sig.heading_rad;
-        if relevel {
-            // Fresh tilt: its errors are the tracker's, uncorrelated with the rest.
-            for k in ATT.start..heading_index {
+        ekf.modify_each(|p, _| {
+            for k in POS.clone().chain(std::iter::once(heading_index)) {
                 p.row_mut(k).fill(0.0);
                 p.column_mut(k).fill(0.0);
-                p[(k, k)] = sig.roll_pitch_rad * sig.roll_pitch_rad;
             }
-            for k in BA.clone() {
-                p.row_mut(k).fill(0.0);
-                p.column_mut(k).fill(0.0);
-                p[(k, k)] = sig.accel_bias_m_s2 * sig.accel_bias_m_s2;
+            for k in POS.clone() {
+                p[(k, k)] = sig.pos_m * sig.pos_m;
             }
-        }
-        ekf.set_covariance(p);
+            p[(heading_index, heading_index)] = sig.heading_rad * sig.heading_rad;
+            if relevel {
+                // Fresh tilt: its errors are the tracker's, uncorrelated with the rest.
+                for k in ATT.start..heading_index {
+                    p.row_mut(k).fill(0.0);
+                    p.column_mut(k).fill(0.0);
+                    p[(k, k)] = sig.roll_pitch_rad * sig.roll_pitch_rad;
+                }
+                for k in BA.clone() {
+                    p.row_mut(k).fill(0.0);
+                    p.column_mut(k).fill(0.0);
+                    p[(k, k)] = sig.accel_bias_m_s2 * sig.accel_bias_m_s2;
+                }
+            }
+        });
         // A new heading: the field direction stored at the stand's start no longer fits.
         self.stand = None;
         self.stand_hold = None;
@@ -1691,7 +1769,7 @@ impl Pdr {
         self.step_acc.set_walk_angle_rad(0.0);
         if let Some(run) = self.static_run.as_mut() {
             run.heading_store_rad = heading_rad;
-            run.heading_var_store_rad2 = sig.heading_rad * sig.heading_rad;
+            run.heading_var_store_rad2 = [sig.heading_rad * sig.heading_rad; 2];
         }
         Ok(())
     }
@@ -1704,16 +1782,15 @@ impl Pdr {
     pub fn inflate_position_sigma(&mut self, sigma_m: f64) -> Result<()> {
         check_finite("position sigma", &[sigma_m])?;
         let (_, ekf) = self.nav.as_mut().ok_or(InsPdrError::NotAligned)?;
-        ekf.flush();
-        let mut p = *ekf.covariance();
         let target = sigma_m * sigma_m;
-        for k in POS.start..POS.start + 2 {
-            let add = target - p[(k, k)];
-            if add > 0.0 {
-                p[(k, k)] += add;
+        ekf.modify_each(|p, _| {
+            for k in POS.start..POS.start + 2 {
+                let add = target - p[(k, k)];
+                if add > 0.0 {
+                    p[(k, k)] += add;
+                }
             }
-        }
-        ekf.set_covariance(p);
+        });
         Ok(())
     }
 
@@ -1947,18 +2024,35 @@ fn add_turn_variance(p: &mut crate::ekf::StateCov, v_n_m_s: &Vector3<f64>, sigma
 
 /// [`add_turn_variance`] of `sigma_rad` to the filter's covariance, unless `cap_rad` > 0 and
 /// the heading sigma has reached it ([`PdrConfig::heading_noise_max_sigma_rad`]).
+///
+/// A shadow covariance ([`PdrConfig::heading_noise_shadow`]) takes the noise only below
+/// `shadow_cap_rad` (none when 0).
 fn add_capped_heading_noise(
     ins: &Ins,
     ekf: &mut ErrorEkf,
     v_n_m_s: &Vector3<f64>,
     sigma_rad: f64,
     cap_rad: f64,
+    shadow_cap_rad: f64,
 ) {
-    if cap_rad <= 0.0 || heading_variance(ins, ekf) < cap_rad * cap_rad {
-        let mut p = *ekf.covariance();
-        add_turn_variance(&mut p, v_n_m_s, sigma_rad);
-        ekf.set_covariance(p);
+    if !ekf.has_shadow() {
+        if cap_rad <= 0.0 || heading_variance(ins, ekf) < cap_rad * cap_rad {
+            let mut p = *ekf.covariance();
+            add_turn_variance(&mut p, v_n_m_s, sigma_rad);
+            ekf.set_covariance(p);
+        }
+        return;
     }
+    let h = heading_jacobian(&ins.c_nb());
+    ekf.modify_each(|p, shadow| {
+        let cap = if shadow { shadow_cap_rad } else { cap_rad };
+        if shadow && cap <= 0.0 {
+            return;
+        }
+        if cap <= 0.0 || heading_variance_of(&h, p) < cap * cap {
+            add_turn_variance(p, v_n_m_s, sigma_rad);
+        }
+    });
 }
 
 /// Adds `sigma_rad²` to the roll and pitch (n-frame x, y attitude error) variances.
@@ -1986,28 +2080,62 @@ fn heading_variance(ins: &Ins, ekf: &ErrorEkf) -> f64 {
 /// ends the heading variance is raised back to its value when the heading was stored,
 /// by adding `c v vᵀ` on the attitude block with `v = h_ψᵀ/|h_ψ|²` (a PSD addition that
 /// leaves the bias estimate and its variance in place).
-fn restore_heading_variance(ins: &Ins, ekf: &mut ErrorEkf, var_store_rad2: f64) {
+fn restore_heading_variance(ins: &Ins, ekf: &mut ErrorEkf, var_store_rad2: [f64; 2]) {
     let h = heading_jacobian(&ins.c_nb());
     let n2 = h.norm_squared();
-    let missing = var_store_rad2 - heading_variance(ins, ekf);
-    if n2 <= 0.0 || !(missing > 0.0) {
+    let missing = var_store_rad2[0] - heading_variance(ins, ekf);
+    if !ekf.has_shadow() {
+        if n2 <= 0.0 || !(missing > 0.0) {
+            return;
+        }
+        let v = h.transpose() / n2;
+        ekf.flush();
+        let mut p = *ekf.covariance();
+        let add = v * v.transpose() * missing;
+        let mut block = p.fixed_view_mut::<3, 3>(ATT.start, ATT.start);
+        block += add;
+        ekf.set_covariance(p);
+        return;
+    }
+    // Each covariance back to its own stored variance.
+    if n2 <= 0.0 {
         return;
     }
     let v = h.transpose() / n2;
-    ekf.flush();
-    let mut p = *ekf.covariance();
-    let add = v * v.transpose() * missing;
-    let mut block = p.fixed_view_mut::<3, 3>(ATT.start, ATT.start);
-    block += add;
-    ekf.set_covariance(p);
+    ekf.modify_each(|p, shadow| {
+        let missing = var_store_rad2[usize::from(shadow)] - heading_variance_of(&h, p);
+        if missing > 0.0 {
+            let add = v * v.transpose() * missing;
+            let mut block = p.fixed_view_mut::<3, 3>(ATT.start, ATT.start);
+            block += add;
+        }
+    });
+}
+
+/// [`heading_variance`] of a covariance `p` with the heading Jacobian `h`.
+fn heading_variance_of(h: &nalgebra::RowVector3<f64>, p: &crate::ekf::StateCov) -> f64 {
+    let patt: Matrix3<f64> = p.fixed_view::<3, 3>(ATT.start, ATT.start).into_owned();
+    (h * patt * h.transpose())[(0, 0)]
+}
+
+/// The heading variance of the covariance and of its shadow (the covariance's again
+/// when there is none), rad².
+fn heading_variances(ins: &Ins, ekf: &ErrorEkf) -> [f64; 2] {
+    let main = heading_variance(ins, ekf);
+    let shadow = ekf.shadow().map_or(main, |p| {
+        heading_variance_of(&heading_jacobian(&ins.c_nb()), p)
+    });
+    [main, shadow]
 }
 
 /// The position block of the filter's covariance as [`NavState::pos_cov_m2`] reports it.
 fn position_covariance_of(ekf: &ErrorEkf) -> [[f64; 3]; 3] {
-    let pp: Matrix3<f64> = ekf
-        .covariance()
-        .fixed_view::<3, 3>(POS.start, POS.start)
-        .into_owned();
+    position_covariance_of_p(ekf.covariance())
+}
+
+/// [`position_covariance_of`] of a covariance.
+fn position_covariance_of_p(p: &crate::ekf::StateCov) -> [[f64; 3]; 3] {
+    let pp: Matrix3<f64> = p.fixed_view::<3, 3>(POS.start, POS.start).into_owned();
     // Reported symmetric and with a relative 1e-9 diagonal jitter, so that a nearly
     // singular block (position error almost all along-track) is PSD after round-off.
     let jitter = 1e-9 * pp.diagonal().max().max(0.0);

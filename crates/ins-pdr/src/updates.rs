@@ -367,17 +367,16 @@ pub fn step_velocity_only(
 ) -> Result<(UpdateOutcome, f64)> {
     let (z, mut h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
     h.fixed_view_mut::<3, 3>(0, ATT.start).fill(0.0);
-    ekf.flush();
-    let mut p = *ekf.covariance();
-    for k in VEL.clone() {
-        for j in 0..N_STATES {
-            if !VEL.contains(&j) {
-                p[(k, j)] = 0.0;
-                p[(j, k)] = 0.0;
+    ekf.modify_each(|p, _| {
+        for k in VEL.clone() {
+            for j in 0..N_STATES {
+                if !VEL.contains(&j) {
+                    p[(k, j)] = 0.0;
+                    p[(j, k)] = 0.0;
+                }
             }
         }
-    }
-    ekf.set_covariance(p);
+    });
     let d2 = inflate_velocity_on_outlier(ekf, &z, &h, &r, max_mahalanobis2)?;
     let out = ekf.update("step velocity (velocity only)", &z, &h, &r);
     Ok((apply(ins, out)?, d2))
@@ -495,6 +494,18 @@ pub fn position2_mahalanobis2_keeping(
 ) -> Result<f64> {
     let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
     ekf.mahalanobis2_keeping(&z, &h_pos2(), &r)
+}
+
+/// [`position2_mahalanobis2`] with the shadow covariance
+/// ([`ErrorEkf::shadow_mahalanobis2`]); `None` when the filter keeps none.
+pub fn position2_mahalanobis2_shadow(
+    ins: &Ins,
+    ekf: &ErrorEkf,
+    pos_m: [f64; 2],
+    cov_m2: [[f64; 2]; 2],
+) -> Result<Option<f64>> {
+    let (z, r) = pos2_misclosure(ins, pos_m, cov_m2)?;
+    ekf.shadow_mahalanobis2(&z, &h_pos2(), &r).transpose()
 }
 
 fn pos2_misclosure(

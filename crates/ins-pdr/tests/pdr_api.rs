@@ -567,3 +567,101 @@ fn turn_noise_grows_the_heading_variance_with_the_angle_turned() {
         "added {added} vs {turn} ({turned} rad integrated)"
     );
 }
+
+/// `PdrConfig::heading_noise_shadow`: the filter is the same as without it (state and
+/// covariance), and the shadow covariance is the one of a run without the heading noise
+/// (`heading_noise_shadow_max_sigma_rad` 0) or with the noise capped there.
+#[test]
+#[allow(clippy::needless_range_loop)]
+fn the_shadow_covariance_is_the_covariance_without_the_heading_noise() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let k = 0.05;
+    let run_with = |k: f64, cap: f64, shadow: bool, shadow_cap: f64| {
+        let cfg = PdrConfig {
+            heading_noise_rad_per_sqrt_rad: k,
+            heading_noise_max_sigma_rad: cap,
+            heading_noise_shadow: shadow,
+            heading_noise_shadow_max_sigma_rad: shadow_cap,
+            ..PdrConfig::default()
+        };
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        let out = run(&mut pdr, &imu);
+        let at = out[out.len() - 350].state;
+        let end = (
+            pdr.state().unwrap(),
+            pdr.shadow_position_covariance(),
+            pdr.shadow_heading_variance(),
+            pdr.heading_variance_now().unwrap(),
+        );
+        (at, end)
+    };
+    let (plain_at, (plain, no_shadow, no_shadow_h, _)) = run_with(k, 0.0, false, 0.0);
+    assert!(no_shadow.is_none() && no_shadow_h.is_none());
+    // The shadow does not change the filter.
+    let (at, (end, shadow_pos, shadow_h, _)) = run_with(k, 0.0, true, 0.0);
+    assert_eq!(at, plain_at);
+    assert_eq!(end, plain);
+    // It is the covariance of the run without the noise (up to rounding: the same
+    // propagations and updates, on other numbers for the gains' inputs).
+    let (_, (quiet, _, _, quiet_h)) = run_with(0.0, 0.0, false, 0.0);
+    let (shadow_pos, shadow_h) = (shadow_pos.unwrap(), shadow_h.unwrap());
+    let (_, (_, _, _, noisy_h)) = run_with(k, 0.0, false, 0.0);
+    assert!(noisy_h > 1.5 * quiet_h, "noise {noisy_h} vs {quiet_h}");
+    assert!(
+        (shadow_h - quiet_h).abs() <= 0.02 * quiet_h,
+        "shadow {shadow_h} vs without the noise {quiet_h}"
+    );
+    for i in 0..2 {
+        let q = quiet.pos_cov_m2[i][i];
+        assert!(
+            (shadow_pos[i][i] - q).abs() <= 0.02 * q,
+            "{i}: {} vs {q}",
+            shadow_pos[i][i]
+        );
+        assert!(end.pos_cov_m2[i][i] >= shadow_pos[i][i]);
+    }
+    // With a shadow cap, the shadow takes the noise up to it: as a capped run.
+    let cap = 0.5 * noisy_h.sqrt();
+    let (_, (_, _, _, capped_h)) = run_with(k, cap, false, 0.0);
+    let (_, (_, _, shadow_capped_h, _)) = run_with(k, 0.0, true, cap);
+    let shadow_capped_h = shadow_capped_h.unwrap();
+    assert!(
+        (shadow_capped_h - capped_h).abs() <= 0.02 * capped_h,
+        "{shadow_capped_h} vs {capped_h}"
+    );
+}
+
+/// `PdrConfig::heading_noise_shadow_gain`: every update takes the shadow's gain, so the
+/// heading noise no longer moves the state: the run is the one without the noise (up to
+/// rounding), while the covariance still carries the noise. With
+/// `heading_noise_shadow_gain_steps` `Some(false)` the step updates see it again.
+#[test]
+fn with_the_shadow_gain_the_heading_noise_does_not_move_the_state() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let run_with = |k: f64, gain: bool, steps: Option<bool>| {
+        let cfg = PdrConfig {
+            heading_noise_rad_per_sqrt_rad: k,
+            heading_noise_shadow: true,
+            heading_noise_shadow_gain: gain,
+            heading_noise_shadow_gain_steps: steps,
+            ..PdrConfig::default()
+        };
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        let out = run(&mut pdr, &imu);
+        out[out.len() - 350].state
+    };
+    let quiet = run_with(0.0, false, None);
+    let shadowed = run_with(0.05, true, None);
+    let noisy = run_with(0.05, false, None);
+    let d = |a: &ins_pdr::NavState, b: &ins_pdr::NavState| {
+        (a.pos_n_m[0] - b.pos_n_m[0]).hypot(a.pos_n_m[1] - b.pos_n_m[1])
+            + (a.heading_rad - b.heading_rad).abs()
+    };
+    assert!(d(&shadowed, &quiet) < 1e-6, "{}", d(&shadowed, &quiet));
+    assert!(d(&noisy, &quiet) > 1e-4, "{}", d(&noisy, &quiet));
+    assert!(shadowed.heading_var_rad2 > 1.5 * quiet.heading_var_rad2);
+    let steps_see_it = run_with(0.05, true, Some(false));
+    assert!(d(&steps_see_it, &quiet) > 1e-4);
+}

@@ -281,6 +281,36 @@ pub struct IntegrationConfig {
     /// (session 13)`: all the `wrong-map` false accepts of the 60 generated walks start
     /// at such a first match).
     pub suspect_confirm_span_m: f64,
+    /// Metres walked: > 0, a re-acquisition while the heading is suspect (after a
+    /// bridged IMU gap or a clipped gyro) is used only when, besides the
+    /// [`IntegrationConfig::reacquire_confirmations`] consecutive agreeing searches, an
+    /// earlier search at least this far back along the walk found the same hypothesis:
+    /// a turn within one [`IntegrationConfig::reacquire_step_deg`] and a map pose that
+    /// puts the current INS position within
+    /// [`IntegrationConfig::reacquire_confirm_agree_m`] of the new one's (consecutive
+    /// windows share most of their 7 m of data, so two false hypotheses of the same
+    /// wrong place agree as readily as two right ones).
+    /// Found hypotheses are kept across failed searches, for at most three times this
+    /// span. With [`IntegrationConfig::reacquire_gap_sigmas`] on, only while that
+    /// widens the search (after a gap long enough to hide a turn beyond
+    /// [`IntegrationConfig::reacquire_span_deg`]: the heading is unknown, the position
+    /// sigma about 7 m after 5 s, so the search tries many places and turns). 0 = off
+    /// (default). Measured in `docs/results.md`, `### IMU-gap false
+    /// accepts on 60 walks (session 14, branch gap14)`.
+    pub reacquire_confirm_span_m: f64,
+    /// See [`IntegrationConfig::reacquire_confirm_span_m`], metres (the INS drifts
+    /// between the two searches); 0 = [`IntegrationConfig::gate_recovery_agree_m`].
+    /// Default 0.
+    pub reacquire_confirm_agree_m: f64,
+    /// Positive: after a bridged IMU gap, re-acquisition searches turns out to this many
+    /// standard deviations of the turn the gap may hide
+    /// ([`PdrConfig::gap_turn_rate_sigma_rad_s`] times the gap, in quadrature over the
+    /// gaps since the heading became suspect), at least
+    /// [`IntegrationConfig::reacquire_span_deg`] and at most 180°: a 5 s gap may hide a
+    /// U-turn (σ 86°), which a ±90° search cannot find. 0 = off (default:
+    /// `reacquire_span_deg` after any gap). Measured with
+    /// [`IntegrationConfig::reacquire_confirm_span_m`] (`docs/results.md`, same section).
+    pub reacquire_gap_sigmas: f64,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
     /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
@@ -826,6 +856,9 @@ impl Default for IntegrationConfig {
             reacquire_confirmations: 2,
             suspect_confirm_m: 2.0,
             suspect_confirm_span_m: 0.0,
+            reacquire_confirm_span_m: 0.0,
+            reacquire_confirm_agree_m: 0.0,
+            reacquire_gap_sigmas: 0.0,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
@@ -1247,6 +1280,13 @@ pub struct Navigator {
     /// [`IntegrationConfig::suspect_confirm_span_m`]: held and gated first matches
     /// (odometer m, correction m), oldest first.
     suspect_held: Vec<(f64, [f64; 2])>,
+    /// [`IntegrationConfig::reacquire_confirm_span_m`]: the hypotheses the searches found
+    /// while the heading is suspect (odometer m, turn rad, INS-to-map transform), oldest
+    /// first.
+    reacquire_found: Vec<(f64, f64, Rigid)>,
+    /// [`IntegrationConfig::reacquire_gap_sigmas`]: variance of the turn the IMU gaps
+    /// since the heading became suspect may hide, rad².
+    suspect_turn_var_rad2: f64,
     /// Distance walked by the closed loop since its start, m.
     odometer_m: f64,
     /// Whether the closed loop accepted a match since the start (or the last pose reset
@@ -1591,6 +1631,8 @@ impl Navigator {
             attempts_since_suspect: 0,
             suspect_pending: None,
             suspect_held: Vec::new(),
+            reacquire_found: Vec::new(),
+            suspect_turn_var_rad2: 0.0,
             odometer_m: 0.0,
             matched_since_start: false,
             last_step_s: None,
@@ -1770,6 +1812,9 @@ impl Navigator {
                         self.closed_sequence.clear();
                         self.open.sequence.clear();
                         self.mark_heading_suspect();
+                        let turn_sigma_rad =
+                            self.config.pdr.gap_turn_rate_sigma_rad_s * (s.t_s - t0);
+                        self.suspect_turn_var_rad2 += turn_sigma_rad * turn_sigma_rad;
                         // A gap is not a stand: the stand clock starts again at the next
                         // step.
                         self.last_step_s = None;
@@ -2178,11 +2223,13 @@ impl Navigator {
     fn mark_heading_suspect(&mut self) {
         if !self.heading_suspect {
             self.suspect_pivot_m = self.closed.state().map(|s| [s.pos_n_m[0], s.pos_n_m[1]]);
+            self.suspect_turn_var_rad2 = 0.0;
         }
         self.heading_suspect = true;
         self.accepted_since_gap = 0;
         self.suspect_pending = None;
         self.suspect_held.clear();
+        self.reacquire_found.clear();
         self.attempts_since_suspect = 0;
         self.reacquire_run = 0;
     }
@@ -2361,6 +2408,34 @@ impl Navigator {
                 self.reach_pending.iter().map(|(_, c)| *c),
                 ic.gate_recovery_agree_m,
             )
+    }
+
+    /// [`IntegrationConfig::reacquire_confirm_span_m`]: records the hypothesis `h` a
+    /// search found (matched as `hm`, the INS position now `now_m`); true when one found
+    /// at least the span walked back agrees with it (turn within one step, the current
+    /// INS position mapped within [`IntegrationConfig::reacquire_confirm_agree_m`]).
+    fn reacquire_found_far(&mut self, h: &Hypothesis, hm: &Match, now_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        let span = ic.reacquire_confirm_span_m;
+        let odo = self.odometer_m;
+        let t = hm.rigid().after(&h.rigid());
+        let z = t.apply(now_m);
+        let step_rad = ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9;
+        let agree_m = if ic.reacquire_confirm_agree_m > 0.0 {
+            ic.reacquire_confirm_agree_m
+        } else {
+            ic.gate_recovery_agree_m
+        };
+        self.reacquire_found
+            .retain(|(w, _, _)| odo - w <= 3.0 * span);
+        let confirmed = self.reacquire_found.iter().any(|(w, turn, old)| {
+            let q = old.apply(now_m);
+            odo - w >= span
+                && (turn - h.turn_rad).abs() <= step_rad
+                && (q[0] - z[0]).hypot(q[1] - z[1]) <= agree_m
+        });
+        self.reacquire_found.push((odo, h.turn_rad, t));
+        confirmed
     }
 
     /// [`IntegrationConfig::suspect_confirm_span_m`]: records the correction of a held or
@@ -2915,7 +2990,7 @@ impl Navigator {
         if due && searching {
             self.reacquire_searches += 1;
             let span_deg = if self.heading_suspect {
-                ic.reacquire_span_deg
+                suspect_span_deg(&ic, self.suspect_turn_var_rad2)
             } else {
                 ic.reacquire_span_deg
                     .min(3.0 * state.heading_var_rad2.max(0.0).sqrt().to_degrees())
@@ -2937,6 +3012,10 @@ impl Navigator {
                     }
                     self.reacquire_pending
                         .push((h, [z[0] - now[0], z[1] - now[1]]));
+                    let far = !self.heading_suspect
+                        || !(ic.reacquire_confirm_span_m > 0.0)
+                        || (ic.reacquire_gap_sigmas > 0.0 && !(span_deg > ic.reacquire_span_deg))
+                        || self.reacquire_found_far(&h, &hm, now);
                     let step_rad = ic.reacquire_step_deg.to_radians() + 1e-9;
                     let agree = self
                         .reacquire_pending
@@ -2946,6 +3025,7 @@ impl Navigator {
                     if self.reacquire_pending.len() >= need
                         && agree
                         && corrections_agree(corrections, ic.gate_recovery_agree_m)
+                        && far
                     {
                         reacquired_by = Some(h);
                         m = hm;
@@ -3587,6 +3667,18 @@ fn reacquire_now(ic: &IntegrationConfig, run: usize, pending: bool) -> bool {
 /// default 0.1 m `sequence.spacing_m`: one per metre, about 7 of a 7 m sequence, and the
 /// newest; a coarser spacing samples fewer metres' worth).
 const REACH_BACK_STRIDE: usize = 10;
+
+/// The re-acquisition span while the heading is suspect, degrees:
+/// [`IntegrationConfig::reacquire_span_deg`], widened by
+/// [`IntegrationConfig::reacquire_gap_sigmas`] standard deviations of the turn the IMU
+/// gaps may hide (variance `gap_turn_var_rad2`), at most 180°.
+fn suspect_span_deg(ic: &IntegrationConfig, gap_turn_var_rad2: f64) -> f64 {
+    if !(ic.reacquire_gap_sigmas > 0.0) {
+        return ic.reacquire_span_deg;
+    }
+    let wide = ic.reacquire_gap_sigmas * gap_turn_var_rad2.max(0.0).sqrt().to_degrees();
+    ic.reacquire_span_deg.max(wide).min(180.0)
+}
 
 /// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted
 /// again (re-acquisition then searches only within the filter's heading sigma).

@@ -1,0 +1,107 @@
+//! Re-acquisition after a long IMU gap (`IntegrationConfig::reacquire_gap_sigmas`,
+//! `reacquire_confirm_span_m`): a simulated walk over a bumpy field on its exact map
+//! whose 5 s IMU gap hides a U-turn. The bridge coasts on along the old heading, so the
+//! closed loop comes out of the gap 180° off; the default search (±90° about the point
+//! where the gap began) cannot find the walker, the search widened by the gap's possible
+//! turn (3σ of 0.3 rad/s × 5 s, i.e. the full circle) does, and the confirmation by a
+//! search 7 m back along the walk still lets it through.
+
+mod common;
+
+use fusion::{IntegrationConfig, NavInput, Navigator, Solution};
+use ins_pdr::PdrInit;
+use sim::{Leg, WalkPlan};
+
+/// The walk, run with `integration`: the navigator, its closed-loop distance from the
+/// truth at the end (m) and the gap's start (s).
+fn u_turn_in_a_gap(integration: IntegrationConfig) -> (Navigator, f64, f64) {
+    let field = common::BumpField::new(11);
+    let map = common::map_30m(|x, y| field.eval(x, y));
+    let field_n = |p: [f64; 3]| {
+        let m = field.eval(p[0], p[1]);
+        [0.0, m[0], m[1]]
+    };
+    let plan = WalkPlan {
+        start_m: [4.0, 6.0],
+        start_heading_rad: Some(0.0),
+        legs: vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [26.0, 6.0] },
+            Leg::Walk { to_m: [26.0, 9.0] },
+            Leg::Walk { to_m: [4.0, 9.0] },
+            Leg::Walk { to_m: [4.0, 16.0] },
+            Leg::Walk { to_m: [26.0, 16.0] },
+            Leg::Walk { to_m: [26.0, 24.0] },
+            Leg::Walk { to_m: [4.0, 24.0] },
+        ],
+    };
+    let (kin, inputs) = common::simulated_inputs(&plan, &field_n, 5);
+    // The gap starts as the walker reaches the first U-turn and ends after it.
+    let gap_start_s = kin
+        .samples
+        .iter()
+        .find(|s| s.pos_n_m[0] >= 24.0)
+        .map(|s| s.t_s)
+        .unwrap();
+    let inputs: Vec<NavInput> = inputs
+        .into_iter()
+        .filter(|i| {
+            !(matches!(i, NavInput::Imu(_))
+                && i.t_s() >= gap_start_s
+                && i.t_s() < gap_start_s + 5.0)
+        })
+        .collect();
+    let init = PdrInit {
+        pos_n_m: [4.0, 6.0, 0.0],
+        heading_rad: 0.0,
+        roll_pitch_rad: None,
+    };
+    let config = common::with_integration(integration);
+    let mut nav = Navigator::new(&map, config, init).unwrap();
+    nav.set_matching(false);
+    let mut started = false;
+    let mut last = None;
+    for input in &inputs {
+        if !started && input.t_s() >= 2.0 {
+            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
+            nav.set_matching(true);
+            started = true;
+        }
+        if let Some(out) = nav.push(input).unwrap() {
+            last = Some((out.t_s, out.mm_ins_m));
+        }
+    }
+    let (t_s, p) = last.unwrap();
+    let truth = common::truth_at(&kin, t_s);
+    (nav, (p[0] - truth[0]).hypot(p[1] - truth[1]), gap_start_s)
+}
+
+fn reacquisitions_after(nav: &Navigator, t_s: f64) -> usize {
+    nav.events()
+        .iter()
+        .filter(|e| e.solution == Solution::MmIns && e.recovered && e.accepted && e.t_s > t_s)
+        .count()
+}
+
+#[test]
+fn a_u_turn_hidden_in_an_imu_gap_is_found_by_the_widened_search() {
+    let (nav, end_m, gap_s) = u_turn_in_a_gap(IntegrationConfig::default());
+    eprintln!(
+        "defaults: end error {end_m:.2} m, {} re-acquisitions after the gap",
+        reacquisitions_after(&nav, gap_s)
+    );
+    assert!(
+        end_m > 3.0,
+        "the default ±90° search found the walker: {end_m:.2} m"
+    );
+    let wide = IntegrationConfig {
+        reacquire_gap_sigmas: 3.0,
+        reacquire_confirm_span_m: 7.0,
+        ..IntegrationConfig::default()
+    };
+    let (nav, end_m, gap_s) = u_turn_in_a_gap(wide);
+    let n = reacquisitions_after(&nav, gap_s);
+    eprintln!("widened: end error {end_m:.2} m, {n} re-acquisitions after the gap");
+    assert!(n >= 1, "no re-acquisition after the gap");
+    assert!(end_m < 1.0, "not recovered: {end_m:.2} m at the end");
+}

@@ -310,9 +310,12 @@ pub struct IntegrationConfig {
     /// span. With [`IntegrationConfig::reacquire_gap_sigmas`] on, only while that
     /// widens the search (after a gap long enough to hide a turn beyond
     /// [`IntegrationConfig::reacquire_span_deg`]: the heading is unknown, the position
-    /// sigma about 7 m after 5 s, so the search tries many places and turns). 0 = off
-    /// (default). Measured in `docs/results.md`, `### IMU-gap false
-    /// accepts on 60 walks (session 14, branch gap14)`.
+    /// sigma about 7 m after 5 s, so the search tries many places and turns). 0 = off.
+    /// Default 3.5 m (session 14; half the window: with `reacquire_gap_sigmas` 3 it
+    /// takes the `imu-gap-5s` and `clock-jump+10s` false accepts of the 60 generated
+    /// walks to 0 and changes nothing on the real logs, which have no IMU gap; 7 m does
+    /// the same with a slower recovery). Measured in `docs/results.md`, `### IMU-gap
+    /// false accepts on 60 walks (session 14, branch gap14)`.
     pub reacquire_confirm_span_m: f64,
     /// See [`IntegrationConfig::reacquire_confirm_span_m`], metres (the INS drifts
     /// between the two searches); 0 = [`IntegrationConfig::gate_recovery_agree_m`].
@@ -323,8 +326,9 @@ pub struct IntegrationConfig {
     /// ([`PdrConfig::gap_turn_rate_sigma_rad_s`] times the gap, in quadrature over the
     /// gaps since the heading became suspect), at least
     /// [`IntegrationConfig::reacquire_span_deg`] and at most 180°: a 5 s gap may hide a
-    /// U-turn (σ 86°), which a ±90° search cannot find. 0 = off (default:
-    /// `reacquire_span_deg` after any gap). Measured with
+    /// U-turn (σ 86°), which a ±90° search cannot find. 0 = off (`reacquire_span_deg`
+    /// after any gap). Default 3 (session 14: a 1 s gap keeps the ±90° search, a 5 s
+    /// gap searches the full circle). Measured with
     /// [`IntegrationConfig::reacquire_confirm_span_m`] (`docs/results.md`, same section).
     pub reacquire_gap_sigmas: f64,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
@@ -905,9 +909,9 @@ impl Default for IntegrationConfig {
             suspect_confirm_span_m: 0.0,
             suspect_confirm_run: false,
             suspect_confirm_start_only: false,
-            reacquire_confirm_span_m: 0.0,
+            reacquire_confirm_span_m: 3.5,
             reacquire_confirm_agree_m: 0.0,
-            reacquire_gap_sigmas: 0.0,
+            reacquire_gap_sigmas: 3.0,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,

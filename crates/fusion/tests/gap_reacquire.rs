@@ -1,10 +1,11 @@
 //! Re-acquisition after a long IMU gap (`IntegrationConfig::reacquire_gap_sigmas`,
 //! `reacquire_confirm_span_m`): a simulated walk over a bumpy field on its exact map
 //! whose 5 s IMU gap hides a U-turn. The bridge coasts on along the old heading, so the
-//! closed loop comes out of the gap 180° off; the default search (±90° about the point
-//! where the gap began) cannot find the walker, the search widened by the gap's possible
-//! turn (3σ of 0.3 rad/s × 5 s, i.e. the full circle) does, and the confirmation by a
-//! search 7 m back along the walk still lets it through.
+//! closed loop comes out of the gap 180° off; the search of the options off (±90° about
+//! the point where the gap began) cannot find the walker, the search widened by the
+//! gap's possible turn (3σ of 0.3 rad/s × 5 s, i.e. the full circle; the default) does,
+//! and the confirmation by a search 3.5 m (the default) or 7 m back along the walk still
+//! lets it through.
 
 mod common;
 
@@ -85,23 +86,35 @@ fn reacquisitions_after(nav: &Navigator, t_s: f64) -> usize {
 
 #[test]
 fn a_u_turn_hidden_in_an_imu_gap_is_found_by_the_widened_search() {
-    let (nav, end_m, gap_s) = u_turn_in_a_gap(IntegrationConfig::default());
+    let off = IntegrationConfig {
+        reacquire_gap_sigmas: 0.0,
+        reacquire_confirm_span_m: 0.0,
+        ..IntegrationConfig::default()
+    };
+    let (nav, end_m, gap_s) = u_turn_in_a_gap(off);
     eprintln!(
-        "defaults: end error {end_m:.2} m, {} re-acquisitions after the gap",
+        "options off: end error {end_m:.2} m, {} re-acquisitions after the gap",
         reacquisitions_after(&nav, gap_s)
     );
     assert!(
         end_m > 3.0,
-        "the default ±90° search found the walker: {end_m:.2} m"
+        "the ±90° search found the walker: {end_m:.2} m"
     );
-    let wide = IntegrationConfig {
-        reacquire_gap_sigmas: 3.0,
+    let strict = IntegrationConfig {
         reacquire_confirm_span_m: 7.0,
         ..IntegrationConfig::default()
     };
-    let (nav, end_m, gap_s) = u_turn_in_a_gap(wide);
-    let n = reacquisitions_after(&nav, gap_s);
-    eprintln!("widened: end error {end_m:.2} m, {n} re-acquisitions after the gap");
-    assert!(n >= 1, "no re-acquisition after the gap");
-    assert!(end_m < 1.0, "not recovered: {end_m:.2} m at the end");
+    for (name, integration) in [
+        ("defaults", IntegrationConfig::default()),
+        ("span 7 m", strict),
+    ] {
+        let (nav, end_m, gap_s) = u_turn_in_a_gap(integration);
+        let n = reacquisitions_after(&nav, gap_s);
+        eprintln!("{name}: end error {end_m:.2} m, {n} re-acquisitions after the gap");
+        assert!(n >= 1, "{name}: no re-acquisition after the gap");
+        assert!(
+            end_m < 1.0,
+            "{name}: not recovered: {end_m:.2} m at the end"
+        );
+    }
 }

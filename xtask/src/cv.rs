@@ -682,6 +682,12 @@ fn run_one(
     if let Some(mode) = smooth {
         cmd.arg(format!("--smooth={mode}"));
     }
+    run_eval_command(cmd, magloc, json)
+}
+
+/// Runs a `magloc eval` command built up to its options (`--json json` is added) and
+/// returns its report, removing the file; the error names the binary and says why.
+pub(crate) fn run_eval_command(mut cmd: Command, magloc: &Path, json: &Path) -> Result<Value> {
     cmd.arg("--json").arg(json);
     let out = cmd
         .output()

@@ -31,7 +31,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::cv::{self, FoldFamily};
-use crate::eval_shared::{magloc_binary, read_json};
+use crate::eval_shared::magloc_binary;
 
 /// Start of the IMU gap, as a fraction of the truth's time span (as `xtask faults`).
 const GAP_START_FRACTION: f64 = 0.4;
@@ -486,20 +486,7 @@ fn evaluate(
             if let Some(c) = config {
                 cmd.arg("--config").arg(c);
             }
-            cmd.arg("--json").arg(json);
-            let out = cmd
-                .output()
-                .with_context(|| format!("running {}", magloc.display()))?;
-            if !out.status.success() {
-                bail!(
-                    "magloc eval failed ({}): {}",
-                    out.status,
-                    String::from_utf8_lossy(&out.stderr).trim()
-                );
-            }
-            let report = read_json(json)?;
-            let _ = std::fs::remove_file(json);
-            Ok(report)
+            cv::run_eval_command(cmd, magloc, json)
         }
         Runner::InProcess => in_process(format, survey, test, config),
     }
@@ -1052,7 +1039,7 @@ mod tests {
             keep: false,
         };
         run(root.path(), args).unwrap();
-        let v = read_json(&json).unwrap();
+        let v = crate::eval_shared::read_json(&json).unwrap();
         let rows = v["rows"].as_array().unwrap();
         let names: Vec<&str> = rows
             .iter()

@@ -126,6 +126,17 @@ impl StaticDetector {
         }
     }
 
+    /// Turns every vector of the window (and the running sums) by `rot`, a rotation of
+    /// the body frame (e.g. [`crate::PdrConfig::upright_frame_pitch_deg`]'s): the window
+    /// then holds the samples as if they had come in the new frame.
+    pub fn turn_frame(&mut self, rot: impl Fn(Vector3<f64>) -> Vector3<f64>) {
+        for v in self.w.iter_mut().chain(self.f.iter_mut()) {
+            *v = rot(*v);
+        }
+        self.sum_f = rot(self.sum_f);
+        self.sum_w = rot(self.sum_w);
+    }
+
     /// Adds a sample; returns whether the window ending at it is static.
     pub fn push(&mut self, s: &ImuSample) -> bool {
         let cap = STATIC_WINDOW_CAPACITY;

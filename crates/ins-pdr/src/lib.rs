@@ -64,7 +64,7 @@ pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{
     chi2_99, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
-    StaticInterval, StepOutput,
+    StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
 };
 pub use types::{ImuSample, MagSample, Vec3Sample};
 pub use updates::{StepFrame, StepVelocityAccumulator, StepVelocitySigmas};

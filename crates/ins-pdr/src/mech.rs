@@ -76,6 +76,17 @@ impl Ins {
         self
     }
 
+    /// Changes the body frame to `v_new = r v_old` (`r` a rotation): the attitude becomes
+    /// `c_nb rᵀ` and the bias estimates and the previous raw sample turn with the frame;
+    /// position, velocity and the n-frame state are unchanged.
+    pub fn turn_body(&mut self, r: &Matrix3<f64>) {
+        let c = self.c_nb() * r.transpose();
+        self.q_nb = UnitQuaternion::from_matrix(&c);
+        self.bias_gyro_rad_s = r * self.bias_gyro_rad_s;
+        self.bias_accel_m_s2 = r * self.bias_accel_m_s2;
+        self.prev_raw = self.prev_raw.map(|(w, f)| (r * w, r * f));
+    }
+
     /// One mechanization epoch (eq. 1) up to the sample's time. Returns `Δt`, s.
     ///
     /// `Err` when the sample is not finite or not after the current time.
@@ -190,6 +201,40 @@ mod tests {
             t_s: t,
             gyro_rad_s: w,
             accel_m_s2: f,
+        }
+    }
+
+    #[test]
+    fn turning_the_body_frame_mid_run_keeps_the_navigation() {
+        // A tumbling, accelerating phone with biases; half way the body frame turns by
+        // `r` (−90° about x, then a general rotation) and the samples come turned.
+        let r0 = crate::pdr::UPRIGHT_FRAME;
+        let r1 = *nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).matrix();
+        for r in [r0, r1] {
+            let mut a = Ins::new(0.0, [1.0, 2.0, 0.0], [0.5, 0.0, 0.0], 0.2, 0.9, 0.4)
+                .unwrap()
+                .with_biases([0.01, -0.02, 0.005], [0.05, 0.0, -0.03]);
+            let mut b = a;
+            for k in 1..=400 {
+                let t = k as f64 * 0.01;
+                let w = [0.3 * (t * 2.0).sin(), 0.5 * t.cos(), -0.2];
+                let f = [0.4 * t.sin(), 9.0 + 0.3 * (3.0 * t).cos(), 3.0];
+                a.propagate(&imu(t, w, f)).unwrap();
+                if k > 200 {
+                    let rw: [f64; 3] = (r * Vector3::from(w)).into();
+                    let rf: [f64; 3] = (r * Vector3::from(f)).into();
+                    b.propagate(&imu(t, rw, rf)).unwrap();
+                } else {
+                    b.propagate(&imu(t, w, f)).unwrap();
+                }
+                if k == 200 {
+                    b.turn_body(&r);
+                }
+            }
+            assert!((a.pos_n_m() - b.pos_n_m()).norm() < 1e-9);
+            assert!((a.vel_n_m_s() - b.vel_n_m_s()).norm() < 1e-9);
+            assert!((a.c_nb() - b.c_nb() * r).norm() < 1e-9);
+            assert!((r * a.bias_gyro_rad_s() - b.bias_gyro_rad_s()).norm() < 1e-12);
         }
     }
 

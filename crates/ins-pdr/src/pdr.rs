@@ -18,10 +18,11 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::attitude::{
-    heading_jacobian, roll_pitch_from_specific_force, wrap_angle, STANDARD_GRAVITY_M_S2,
+    c_nb_from_euler, heading_jacobian, roll_pitch_from_specific_force, wrap_angle,
+    STANDARD_GRAVITY_M_S2,
 };
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
-use crate::ekf::{CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, POS, VEL};
+use crate::ekf::{CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, BG, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mag::field_feature;
 use crate::mech::Ins;
@@ -338,6 +339,60 @@ pub struct PdrConfig {
     /// with 0.15 m/s² more offset lose the option's whole gain, A 0.83 against 0.25 m).
     /// Default true.
     pub turn_zupt_spread_only: bool,
+    /// A virtual body frame for a phone held steeply or upright, deg; `None` = off (the
+    /// default). The walking direction of [`StepFrame::LevelHeading`] is the horizontal
+    /// projection of body +y ([`crate::attitude::heading_of`]), which vanishes for a
+    /// phone held upright and points backwards past it. With `Some(θ)`, when the
+    /// alignment's gravity (or the given start tilt) has an up-component of body +y above
+    /// `sin θ`, every later gyro, accelerometer and magnetometer sample is turned into a
+    /// virtual frame (`upright_frame_mode`; by default `(x, y, z)_v = (x, −z, y)_phone`,
+    /// the phone laid flat: virtual +y is the phone's −z, out of its back, virtual +z its
+    /// top; a signed permutation, exact), as are the alignment's gravity, the tilt
+    /// tracker and the static window (clipping is watched on the phone's axes). The
+    /// state, [`MagOutput::field_b_ut`] and the step frames are then of the virtual
+    /// frame, and the start heading is that of virtual +y (for a phone pitched below 90°
+    /// both point forward). The magnetic features `[m_h, m_v]` are frame-free; the
+    /// survey's PDR never switches (`fusion::survey`). `PdrConfig::mag_bias_ut` stays in
+    /// the phone frame. [`Pdr::upright_frame`] tells whether the frame is virtual now.
+    /// Real-log figures: docs/results.md `### A phone held upright (session 14, branch
+    /// fwd14)` (75 with `upright_frame_late`, release 55, τ 3 s: the cv folds, demo and
+    /// synthetic walks bit-identical; IPIN turned 30° towards upright 27.68 → 1.63 m).
+    pub upright_frame_pitch_deg: Option<f64>,
+    /// With `upright_frame_pitch_deg`: which virtual frame. Default
+    /// [`UprightFrameMode::Quarter`].
+    pub upright_frame_mode: UprightFrameMode,
+    /// With `upright_frame_pitch_deg`: also switch later in the walk (a phone raised
+    /// after the alignment), at the first epoch, once the tilt tracker has run
+    /// `tilt_tracker_tau_s`, at which the low-passed (`upright_frame_tau_s`) up-component
+    /// of the tracker's body +y exceeds `sin θ`: the INS attitude, its bias estimates and
+    /// their covariance turn with the frame ([`Ins::turn_body`]), the stride, heading
+    /// holds and stand in progress are dropped. Default false.
+    pub upright_frame_late: bool,
+    /// With `upright_frame_late`: back to the phone's frame (the same way) when the
+    /// low-passed up-component falls below `sin` of this, deg (hysteresis below
+    /// `upright_frame_pitch_deg`). `None` (default): the switch is for good.
+    pub upright_frame_release_deg: Option<f64>,
+    /// With `upright_frame_late`: time constant of the low-pass of the tracker's body +y
+    /// up-component that the late switches test, s. Default 0 (none: the IPIN phones'
+    /// tracker swings 80° → 60° in under a second, and switches then flicker).
+    pub upright_frame_tau_s: f64,
+}
+
+/// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UprightFrameMode {
+    /// `(x, y, z) → (x, −z, y)`: −90° about x, the phone laid flat (exact).
+    #[default]
+    Quarter,
+    /// −45° about x: virtual +y = (y − z)/√2, forward from −45° to 135° of pitch.
+    Half,
+    /// About x by minus the alignment's pitch (`atan2(g_y, g_z)`): the phone levelled
+    /// in pitch at the alignment, its roll kept.
+    Pitch,
+    /// Levelled at the alignment: virtual +z up, virtual +y along the horizontal part of
+    /// body `y − z`, virtual x = y × z.
+    Level,
 }
 
 impl Default for PdrConfig {
@@ -407,6 +462,11 @@ impl Default for PdrConfig {
             turn_zupt_sigma_m_s: 0.1,
             turn_zupt_velocity_only: false,
             turn_zupt_spread_only: true,
+            upright_frame_pitch_deg: None,
+            upright_frame_mode: UprightFrameMode::Quarter,
+            upright_frame_late: false,
+            upright_frame_release_deg: None,
+            upright_frame_tau_s: 0.0,
         }
     }
 }
@@ -583,6 +643,24 @@ impl PdrConfig {
                     "config step_frame forward axis is zero".into(),
                 ));
             }
+        }
+        for (name, d) in [
+            ("upright_frame_pitch_deg", self.upright_frame_pitch_deg),
+            ("upright_frame_release_deg", self.upright_frame_release_deg),
+        ] {
+            if let Some(d) = d {
+                if !(d.is_finite() && d > 0.0 && d < 90.0) {
+                    return Err(InsPdrError::InvalidInput(format!(
+                        "config {name} = {d} must be in (0, 90)"
+                    )));
+                }
+            }
+        }
+        if !(self.upright_frame_tau_s.is_finite() && self.upright_frame_tau_s >= 0.0) {
+            return Err(InsPdrError::InvalidInput(format!(
+                "config upright_frame_tau_s = {} must be finite and not negative",
+                self.upright_frame_tau_s
+            )));
         }
         Ok(())
     }
@@ -924,6 +1002,23 @@ pub struct Pdr {
     last_step_any_s: f64,
     /// The stand heading hold in progress.
     stand_hold: Option<StandHold>,
+    /// The virtual frame's rotation `v_virtual = R v_phone`
+    /// ([`PdrConfig::upright_frame_pitch_deg`]; `None` = the phone's frame).
+    frame: Option<Matrix3<f64>>,
+    /// Low-passed up-component of the phone's +y and its time (`upright_frame_tau_s`).
+    upright_lp: Option<(f64, f64)>,
+}
+
+/// The virtual upright frame of [`PdrConfig::upright_frame_pitch_deg`] (not levelled):
+/// `(x, y, z) → (x, −z, y)`, a rotation of −90° about x. Multiplying by it is exact (a
+/// signed permutation).
+pub const UPRIGHT_FRAME: Matrix3<f64> = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0);
+
+fn turn3(r: &Option<Matrix3<f64>>, v: [f64; 3]) -> [f64; 3] {
+    match r {
+        Some(r) => (r * Vector3::from(v)).into(),
+        None => v,
+    }
 }
 
 /// Sums over the epochs of a stand without steps, for the stand bias update: time, body
@@ -1016,6 +1111,8 @@ impl Pdr {
             stand_hold: None,
             stand_bias: None,
             last_step_any_s: f64::NEG_INFINITY,
+            frame: None,
+            upright_lp: None,
         };
         if let Some([r, p]) = init.roll_pitch_rad {
             check_finite("start roll/pitch", &[r, p])?;
@@ -1029,6 +1126,145 @@ impl Pdr {
             });
         }
         Ok(pdr)
+    }
+
+    /// [`PdrConfig::upright_frame_pitch_deg`]: given the specific force at rest `g_b`
+    /// (phone frame), switches to the virtual upright frame when the up-component of
+    /// body +y is above the threshold, turning the body-frame state kept so far; returns
+    /// `g_b` in the chosen frame.
+    fn choose_frame(&mut self, g_b: Vector3<f64>) -> Vector3<f64> {
+        let Some(deg) = self.cfg.upright_frame_pitch_deg else {
+            return g_b;
+        };
+        let n = g_b.norm();
+        if self.frame.is_some() || !(n > 0.0) || g_b.y / n <= deg.to_radians().sin() {
+            return g_b;
+        }
+        self.enter_frame(g_b)
+    }
+
+    /// Switches to the virtual frame of `upright_frame_mode` for the specific force at
+    /// rest `g_b` (phone frame), turning the tracker and the static window; returns
+    /// `g_b` in the new frame (unchanged if the frame is undefined).
+    fn enter_frame(&mut self, g_b: Vector3<f64>) -> Vector3<f64> {
+        let n = g_b.norm();
+        // The phone turned about x by −a: v_v = (x, c y − s z, s y + c z), (c, s) =
+        // (cos a, sin a); a = 90° is `UPRIGHT_FRAME`.
+        let about_x = |a: f64| {
+            let (s, c) = a.sin_cos();
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+        };
+        let r = match self.cfg.upright_frame_mode {
+            UprightFrameMode::Quarter => UPRIGHT_FRAME,
+            UprightFrameMode::Half => about_x(std::f64::consts::FRAC_PI_4),
+            UprightFrameMode::Pitch => about_x(g_b.y.atan2(g_b.z)),
+            UprightFrameMode::Level => {
+                // z_v up, y_v along the horizontal part of y_b − z_b (forward from flat
+                // to past upright), x_v = y_v × z_v; rows of R in phone coordinates.
+                let up = g_b / n;
+                let d = Vector3::new(0.0, 1.0, -1.0);
+                let h = d - up * up.dot(&d);
+                if !(h.norm() > 1e-6) {
+                    return g_b;
+                }
+                let y = h.normalize();
+                let x = y.cross(&up);
+                Matrix3::from_rows(&[x.transpose(), y.transpose(), up.transpose()])
+            }
+        };
+        self.frame = Some(r);
+        self.gravity.g_b = r * self.gravity.g_b;
+        self.static_det.turn_frame(|v| r * v);
+        r * g_b
+    }
+
+    /// [`PdrConfig::upright_frame_late`]: switches the frame in or out at this epoch
+    /// when the low-passed up-component of the phone's +y crosses the thresholds: the
+    /// INS attitude, biases and their covariance turn with it, and the stride, heading
+    /// holds and stand in progress are dropped. Returns this epoch's sample (`s`, in the
+    /// frame before) in the new frame when it switched.
+    fn turn_late(&mut self, s: &ImuSample) -> Option<ImuSample> {
+        if !self.cfg.upright_frame_late
+            || self.gravity.t_last_s - self.gravity.t0_s < self.cfg.tilt_tracker_tau_s
+        {
+            return None;
+        }
+        // The up-component of the phone's +y, low-passed (`upright_frame_tau_s`).
+        let g_phone = match self.frame {
+            Some(f) => f.transpose() * self.gravity.g_b,
+            None => self.gravity.g_b,
+        };
+        let n = g_phone.norm();
+        if !(n > 0.0) {
+            return None;
+        }
+        let y_up = g_phone.y / n;
+        let (lp, t_prev) = self.upright_lp.get_or_insert((y_up, s.t_s));
+        let dt = (s.t_s - *t_prev).clamp(0.0, self.cfg.max_imu_gap_s);
+        *lp += dt / (self.cfg.upright_frame_tau_s + dt).max(1e-9) * (y_up - *lp);
+        *t_prev = s.t_s;
+        let lp = *lp;
+        let r = match self.frame {
+            None => {
+                let on = self.cfg.upright_frame_pitch_deg?.to_radians().sin();
+                if lp <= on {
+                    return None;
+                }
+                // Turns the tracker and the static window.
+                self.enter_frame(g_phone);
+                self.frame?
+            }
+            Some(f) => {
+                let off = self.cfg.upright_frame_release_deg?;
+                let back = f.transpose();
+                let g = g_phone;
+                if lp >= off.to_radians().sin() {
+                    return None;
+                }
+                self.frame = None;
+                self.gravity.g_b = g;
+                self.static_det.turn_frame(|v| back * v);
+                back
+            }
+        };
+        if let Some((ins, ekf)) = self.nav.as_mut() {
+            ins.turn_body(&r);
+            let mut t = crate::ekf::StateCov::identity();
+            t.fixed_view_mut::<3, 3>(BG.start, BG.start).copy_from(&r);
+            t.fixed_view_mut::<3, 3>(BA.start, BA.start).copy_from(&r);
+            ekf.modify_each(|p, _| *p = t * *p * t.transpose());
+        }
+        self.step_acc.reset();
+        self.walk_axis.clear_stride();
+        self.last_step_peak_s = None;
+        self.stride = (0, 0.0, 0.0);
+        self.static_run = None;
+        self.stand = None;
+        self.stand_hold = None;
+        self.stand_bias = None;
+        Some(ImuSample {
+            t_s: s.t_s,
+            gyro_rad_s: (r * Vector3::from(s.gyro_rad_s)).into(),
+            accel_m_s2: (r * Vector3::from(s.accel_m_s2)).into(),
+        })
+    }
+
+    /// Whether the PDR runs in the virtual upright frame
+    /// ([`PdrConfig::upright_frame_pitch_deg`]; decided at the alignment).
+    pub fn upright_frame(&self) -> bool {
+        self.frame.is_some()
+    }
+
+    /// The virtual frame's rotation `v_virtual = R v_phone` (rows: the virtual axes in
+    /// phone coordinates), when [`Pdr::upright_frame`].
+    pub fn upright_frame_rotation(&self) -> Option<[[f64; 3]; 3]> {
+        self.frame.map(|r| {
+            [
+                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+                [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+            ]
+        })
     }
 
     fn start_nav(&mut self, t_s: f64, roll: f64, pitch: f64) -> Result<()> {
@@ -1201,9 +1437,21 @@ impl Pdr {
         check_finite("IMU sample", &s.gyro_rad_s)?;
         check_finite("IMU sample", &s.accel_m_s2)?;
         self.last_imu_t_s = Some(s.t_s);
+        // Clipping is per axis of the phone: watched before the virtual frame.
+        let clipped = self.clip_watch.push(s, &self.cfg);
+        let turned;
+        let s = if self.frame.is_some() {
+            turned = ImuSample {
+                t_s: s.t_s,
+                gyro_rad_s: turn3(&self.frame, s.gyro_rad_s),
+                accel_m_s2: turn3(&self.frame, s.accel_m_s2),
+            };
+            &turned
+        } else {
+            s
+        };
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);
-        let clipped = self.clip_watch.push(s, &self.cfg);
         self.last_clipped = clipped;
         self.gravity.push_holding(
             s,
@@ -1215,6 +1463,14 @@ impl Pdr {
         if self.nav.is_none() {
             match (self.aligning.as_mut(), self.init.roll_pitch_rad) {
                 (_, Some([r, p])) => {
+                    let (r, p) = if self.cfg.upright_frame_pitch_deg.is_some() {
+                        let c = c_nb_from_euler(r, p, self.init.heading_rad);
+                        let up_b = c.row(2).transpose() * self.cfg.gravity_m_s2;
+                        let g = self.choose_frame(up_b);
+                        roll_pitch_from_specific_force(&[g.x, g.y, g.z], self.cfg.gravity_m_s2)?
+                    } else {
+                        (r, p)
+                    };
                     self.start_nav(s.t_s, r, p)?;
                     return Ok(None);
                 }
@@ -1222,6 +1478,7 @@ impl Pdr {
                     a.push(s, self.cfg.align_window_s / 3.0, self.cfg.max_imu_gap_s);
                     if s.t_s - a.t0_s >= self.cfg.align_window_s {
                         let g = a.g_b;
+                        let g = self.choose_frame(g);
                         let (r, p) = roll_pitch_from_specific_force(
                             &[g.x, g.y, g.z],
                             self.cfg.gravity_m_s2,
@@ -1234,6 +1491,14 @@ impl Pdr {
                 (None, None) => return Err(InsPdrError::NotAligned),
             }
         }
+        let turned_late;
+        let s = match self.turn_late(s) {
+            Some(t) => {
+                turned_late = t;
+                &turned_late
+            }
+            None => s,
+        };
         let cfg = &self.cfg;
         let Some((ins, ekf)) = self.nav.as_mut() else {
             return Err(InsPdrError::NotAligned);
@@ -1658,6 +1923,7 @@ impl Pdr {
             m.field_ut[1] - b[1],
             m.field_ut[2] - b[2],
         ];
+        let field = turn3(&self.frame, field);
         if let Some(stand) = self.stand.as_mut() {
             let f_n = ins.c_nb() * Vector3::from(field);
             if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {

@@ -357,6 +357,7 @@ pub struct PdrConfig {
     /// Real-log figures: docs/results.md `### A phone held upright (session 14, branch
     /// fwd14)` (75 with `upright_frame_late`, release 55, τ 3 s: the cv folds, demo and
     /// synthetic walks bit-identical; IPIN turned 30° towards upright 27.68 → 1.63 m).
+    /// Default `Some(75.0)` (session 14); `None` = never.
     pub upright_frame_pitch_deg: Option<f64>,
     /// With `upright_frame_pitch_deg`: which virtual frame. Default
     /// [`UprightFrameMode::Quarter`].
@@ -366,15 +367,17 @@ pub struct PdrConfig {
     /// `tilt_tracker_tau_s`, at which the low-passed (`upright_frame_tau_s`) up-component
     /// of the tracker's body +y exceeds `sin θ`: the INS attitude, its bias estimates and
     /// their covariance turn with the frame ([`Ins::turn_body`]), the stride, heading
-    /// holds and stand in progress are dropped. Default false.
+    /// holds and stand in progress are dropped. Default true (session 14; false: the
+    /// alignment alone decides, which cannot tell the IPIN walkers, who raise the phone
+    /// after the start, from upright phones).
     pub upright_frame_late: bool,
     /// With `upright_frame_late`: back to the phone's frame (the same way) when the
     /// low-passed up-component falls below `sin` of this, deg (hysteresis below
-    /// `upright_frame_pitch_deg`). `None` (default): the switch is for good.
+    /// `upright_frame_pitch_deg`). `None`: the switch is for good. Default `Some(55.0)`.
     pub upright_frame_release_deg: Option<f64>,
     /// With `upright_frame_late`: time constant of the low-pass of the tracker's body +y
-    /// up-component that the late switches test, s. Default 0 (none: the IPIN phones'
-    /// tracker swings 80° → 60° in under a second, and switches then flicker).
+    /// up-component that the late switches test, s; 0 = none (the IPIN phones' tracker
+    /// swings 80° → 60° in under a second, and switches then flicker). Default 3.
     pub upright_frame_tau_s: f64,
 }
 
@@ -462,11 +465,11 @@ impl Default for PdrConfig {
             turn_zupt_sigma_m_s: 0.1,
             turn_zupt_velocity_only: false,
             turn_zupt_spread_only: true,
-            upright_frame_pitch_deg: None,
+            upright_frame_pitch_deg: Some(75.0),
             upright_frame_mode: UprightFrameMode::Quarter,
-            upright_frame_late: false,
-            upright_frame_release_deg: None,
-            upright_frame_tau_s: 0.0,
+            upright_frame_late: true,
+            upright_frame_release_deg: Some(55.0),
+            upright_frame_tau_s: 3.0,
         }
     }
 }

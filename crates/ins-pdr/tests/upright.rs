@@ -88,9 +88,22 @@ fn walk(turn: bool, cfg: PdrConfig, seed: u64) -> Walked {
     }
 }
 
+/// The phone's own frame always (the option off).
+fn off() -> PdrConfig {
+    PdrConfig {
+        upright_frame_pitch_deg: None,
+        upright_frame_late: false,
+        upright_frame_release_deg: None,
+        ..PdrConfig::default()
+    }
+}
+
 fn on() -> PdrConfig {
     PdrConfig {
         upright_frame_pitch_deg: Some(60.0),
+        upright_frame_late: false,
+        upright_frame_release_deg: None,
+        upright_frame_tau_s: 0.0,
         ..PdrConfig::default()
     }
 }
@@ -111,8 +124,8 @@ fn late() -> PdrConfig {
 #[test]
 fn a_phone_held_upright_walks_straight_in_the_upright_frame_and_not_without() {
     for seed in [21u64, 22] {
-        let flat = walk(false, PdrConfig::default(), seed);
-        let off = walk(true, PdrConfig::default(), seed);
+        let flat = walk(false, off(), seed);
+        let off = walk(true, off(), seed);
         let with = walk(true, on(), seed);
         let with_late = walk(true, late(), seed);
         diag(&format!(
@@ -154,8 +167,8 @@ fn a_phone_held_upright_walks_straight_in_the_upright_frame_and_not_without() {
 
 #[test]
 fn a_flat_phone_is_not_switched_and_runs_bit_identical() {
-    let flat = walk(false, PdrConfig::default(), 23);
-    for cfg in [on(), late()] {
+    let flat = walk(false, off(), 23);
+    for cfg in [on(), late(), PdrConfig::default()] {
         let with = walk(false, cfg, 23);
         assert!(!with.switched);
         assert_eq!(flat.out, with.out);

@@ -275,7 +275,7 @@ pub struct PdrConfig {
     /// `### The axis hold counted once per run (session 13)`). 0.05 gives 5° for a 180°
     /// turn. 0 = off (default).
     pub heading_noise_rad_per_sqrt_rad: f64,
-    /// Keep a shadow covariance ([`ins_pdr::ErrorEkf::shadow_covariance`]): the same
+    /// Keep a shadow covariance ([`crate::ErrorEkf::shadow_covariance`]): the same
     /// propagations and updates, but the heading noise of `heading_noise_rad_per_sqrt_m`
     /// and `heading_noise_rad_per_sqrt_rad` only up to `heading_noise_shadow_max_sigma_rad`
     /// (0: none), so that an integration layer can gate with the covariance as it would be

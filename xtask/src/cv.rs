@@ -704,20 +704,30 @@ pub(crate) fn run_eval_command(mut cmd: Command, magloc: &Path, json: &Path) -> 
     Ok(report)
 }
 
-/// Runs every fold of every set under every configuration; prints the tables.
-pub fn run(root: &Path, args: CvArgs) -> Result<()> {
-    let data = if args.data.is_relative() {
-        root.join(&args.data)
+/// The shared data folder (`data`, relative paths from the workspace root `root`), or
+/// `None` after saying that the task `task` is skipped because it is absent.
+pub(crate) fn data_dir(root: &Path, data: &Path, task: &str) -> Option<PathBuf> {
+    let data = if data.is_relative() {
+        root.join(data)
     } else {
-        args.data.clone()
+        data.to_path_buf()
     };
-    if !data.is_dir() {
+    if data.is_dir() {
+        Some(data)
+    } else {
         println!(
-            "cv: {} is absent; nothing to evaluate (skipped)",
+            "{task}: {} is absent; nothing to evaluate (skipped)",
             data.display()
         );
-        return Ok(());
+        None
     }
+}
+
+/// Runs every fold of every set under every configuration; prints the tables.
+pub fn run(root: &Path, args: CvArgs) -> Result<()> {
+    let Some(data) = data_dir(root, &args.data, "cv") else {
+        return Ok(());
+    };
     let sets = sets(&data, &args.folds)?;
     if sets.is_empty() {
         println!(

@@ -573,18 +573,9 @@ struct Report {
 
 /// Runs the task.
 pub fn run(root: &Path, args: RealFaultsArgs) -> Result<()> {
-    let data = if args.data.is_relative() {
-        root.join(&args.data)
-    } else {
-        args.data.clone()
-    };
-    if !data.is_dir() {
-        println!(
-            "real-faults: {} is absent; nothing to evaluate (skipped)",
-            data.display()
-        );
+    let Some(data) = cv::data_dir(root, &args.data, "real-faults") else {
         return Ok(());
-    }
+    };
     let sets = cv::sets(&data, &args.folds)?;
     if sets.is_empty() {
         println!(

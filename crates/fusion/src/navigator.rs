@@ -1125,6 +1125,9 @@ pub struct AidReport {
     pub reach_back_searches: u64,
     /// Confirmed reach-backs that reset the closed loop's pose.
     pub reach_back_fixes: u64,
+    /// Times the closed loop's PDR entered its virtual upright frame (a phone held
+    /// steeper than `PdrConfig::upright_frame_pitch_deg`).
+    pub upright_frame_switches: u64,
 }
 
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
@@ -2212,6 +2215,7 @@ impl Navigator {
             field_skipped_attempts: self.field_skipped_attempts,
             reach_back_searches: self.reach_back_searches,
             reach_back_fixes: self.reach_back_fixes,
+            upright_frame_switches: self.closed.upright_frame_switches(),
         }
     }
 

@@ -1010,6 +1010,8 @@ pub struct Pdr {
     frame: Option<Matrix3<f64>>,
     /// Low-passed up-component of the phone's +y and its time (`upright_frame_tau_s`).
     upright_lp: Option<(f64, f64)>,
+    /// [`Pdr::upright_frame_switches`].
+    upright_switches: u64,
 }
 
 /// The virtual upright frame of [`PdrConfig::upright_frame_pitch_deg`] (not levelled):
@@ -1115,6 +1117,7 @@ impl Pdr {
             stand_bias: None,
             last_step_any_s: f64::NEG_INFINITY,
             frame: None,
+            upright_switches: 0,
             upright_lp: None,
         };
         if let Some([r, p]) = init.roll_pitch_rad {
@@ -1176,6 +1179,7 @@ impl Pdr {
             }
         };
         self.frame = Some(r);
+        self.upright_switches += 1;
         self.gravity.g_b = r * self.gravity.g_b;
         self.static_det.turn_frame(|v| r * v);
         r * g_b
@@ -1256,6 +1260,12 @@ impl Pdr {
     /// ([`PdrConfig::upright_frame_pitch_deg`]; decided at the alignment).
     pub fn upright_frame(&self) -> bool {
         self.frame.is_some()
+    }
+
+    /// How many times the PDR has entered the virtual upright frame
+    /// ([`PdrConfig::upright_frame_pitch_deg`], at the alignment or later).
+    pub fn upright_frame_switches(&self) -> u64 {
+        self.upright_switches
     }
 
     /// The virtual frame's rotation `v_virtual = R v_phone` (rows: the virtual axes in

@@ -29,6 +29,8 @@ fn upright(v: [f64; 3]) -> [f64; 3] {
 struct Walked {
     out: Vec<ImuOutput>,
     switched: bool,
+    /// [`Pdr::upright_frame_switches`].
+    switches: u64,
     /// Direction error of the track from 10 m to 58 m, degrees.
     direction_error_deg: f64,
     /// Horizontal distance of the last state from the truth's end, m.
@@ -82,6 +84,7 @@ fn walk(turn: bool, cfg: PdrConfig, seed: u64) -> Walked {
     let last = out.last().unwrap().state.pos_n_m;
     Walked {
         switched: pdr.upright_frame(),
+        switches: pdr.upright_frame_switches(),
         direction_error_deg: wrap(e - std::f64::consts::FRAC_PI_4).to_degrees(),
         end_error_m: (last[0] - truth_end[0]).hypot(last[1] - truth_end[1]),
         out,
@@ -140,6 +143,8 @@ fn a_phone_held_upright_walks_straight_in_the_upright_frame_and_not_without() {
             with_late.end_error_m
         ));
         assert!(!flat.switched && !off.switched && with.switched && with_late.switched);
+        assert_eq!((flat.switches, off.switches), (0, 0));
+        assert!(with.switches >= 1 && with_late.switches >= 1);
         assert!(flat.direction_error_deg.abs() < 2.0 && flat.end_error_m < 3.0);
         // Without: the walking direction is body +y's horizontal projection, short and
         // pointing backwards for a phone past upright: the direction comes out right
@@ -171,6 +176,7 @@ fn a_flat_phone_is_not_switched_and_runs_bit_identical() {
     for cfg in [on(), late(), PdrConfig::default()] {
         let with = walk(false, cfg, 23);
         assert!(!with.switched);
+        assert_eq!(with.switches, 0);
         assert_eq!(flat.out, with.out);
     }
 }

@@ -2101,10 +2101,10 @@ impl Navigator {
                     AxisHoldCount::Run => sigma_to_bound(p, bound),
                 };
                 if let Some(r) = r {
-                    self.closed.set_shadow_gain(Some(ic.shadow_gain_axis_hold));
-                    let done = self.closed.update_heading(target_rad, r);
-                    self.closed.set_shadow_gain(None);
-                    done?;
+                    self.closed
+                        .with_shadow_gain(ic.shadow_gain_axis_hold, |p| {
+                            p.update_heading(target_rad, r)
+                        })?;
                     self.axis_hold_updates += 1;
                 }
                 return Ok(());
@@ -2293,10 +2293,8 @@ impl Navigator {
                 }
             }
             self.coverage_updates += 1;
-            self.closed.set_shadow_gain(Some(ic.shadow_gain_coverage));
-            let done = self.closed.update_position_2d(q, cov);
-            self.closed.set_shadow_gain(None);
-            done?;
+            self.closed
+                .with_shadow_gain(ic.shadow_gain_coverage, |p| p.update_position_2d(q, cov))?;
         }
         Ok(())
     }
@@ -2922,16 +2920,9 @@ impl Navigator {
             }
             gate = f64::INFINITY;
         }
-        self.closed.set_shadow_gain(Some(ic.shadow_gain_field));
-        let applied = self.closed.update_position_linear_2d_in(
-            ic.covariance_form(),
-            misclosure,
-            lin.jacobian,
-            r,
-            gate,
-        );
-        self.closed.set_shadow_gain(None);
-        let applied = applied?;
+        let applied = self.closed.with_shadow_gain(ic.shadow_gain_field, |p| {
+            p.update_position_linear_2d_in(ic.covariance_form(), misclosure, lin.jacobian, r, gate)
+        })?;
         if applied.is_none() {
             return Ok(());
         }
@@ -3408,10 +3399,9 @@ impl Navigator {
                 } else {
                     self.closed_match_covariance(&m)
                 };
-                self.closed.set_shadow_gain(Some(ic.shadow_gain_fix));
-                let done = self.closed.update_position_2d_in(form, z, r);
-                self.closed.set_shadow_gain(None);
-                done?;
+                self.closed.with_shadow_gain(ic.shadow_gain_fix, |p| {
+                    p.update_position_2d_in(form, z, r)
+                })?;
                 if self.config.integration.scale_chain_baseline_m > 0.0 {
                     if voted || recovered || self.heading_suspect {
                         self.scale_anchor = None;
@@ -3433,14 +3423,9 @@ impl Navigator {
                     let sigma = (m.covariance[(2, 2)].max(0.0) * ic.match_cov_scale)
                         .sqrt()
                         .max(ic.heading_sigma_floor_deg.to_radians());
-                    self.closed.set_shadow_gain(Some(ic.shadow_gain_fix));
-                    let done = self.closed.update_heading_in(
-                        ic.covariance_form(),
-                        heading_before + m.xi[2],
-                        sigma,
-                    );
-                    self.closed.set_shadow_gain(None);
-                    done?;
+                    self.closed.with_shadow_gain(ic.shadow_gain_fix, |p| {
+                        p.update_heading_in(ic.covariance_form(), heading_before + m.xi[2], sigma)
+                    })?;
                 }
                 event.accepted = true;
                 self.refused_vote_fixes += u64::from(voted);

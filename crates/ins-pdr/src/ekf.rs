@@ -658,14 +658,7 @@ impl ErrorEkf {
             let (spht, shpht) = innovation(sh, h, &support);
             let ss = shpht + r;
             if let Some(schol) = Cholesky::new(ss) {
-                match form {
-                    CovarianceForm::Joseph => {
-                        joseph_update(sh, &spht, &schol, &ss, z);
-                    }
-                    CovarianceForm::Short => {
-                        short_update(sh, &spht, &schol, z);
-                    }
-                }
+                covariance_update(form, sh, &spht, &schol, &ss, z);
             }
         }
         if let Some(p) = flushed {
@@ -673,10 +666,7 @@ impl ErrorEkf {
             self.pending = Transition::default();
         }
         self.flushed = None;
-        let (dx, mahalanobis2) = match form {
-            CovarianceForm::Joseph => joseph_update(&mut self.p, &pht, &chol, &s, z),
-            CovarianceForm::Short => short_update(&mut self.p, &pht, &chol, z),
-        };
+        let (dx, mahalanobis2) = covariance_update(form, &mut self.p, &pht, &chol, &s, z);
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
     }
 }
@@ -706,10 +696,7 @@ impl ErrorEkf {
         }
         self.flush();
         // The shadow's own update (its optimal gain): the same numbers as its plain one.
-        let (dx, mahalanobis2) = match form {
-            CovarianceForm::Joseph => joseph_update(&mut sh, &spht, &chol, &ss, z),
-            CovarianceForm::Short => short_update(&mut sh, &spht, &chol, z),
-        };
+        let (dx, mahalanobis2) = covariance_update(form, &mut sh, &spht, &chol, &ss, z);
         self.shadow = Some(Box::new(sh));
         // The covariance: the Joseph form with the shadow's gain.
         let k = chol.solve(&spht.transpose()).transpose();
@@ -718,6 +705,22 @@ impl ErrorEkf {
         self.p = 0.5 * (p + p.transpose());
         self.flushed = None;
         Ok(Some(UpdateOutcome { dx, mahalanobis2 }))
+    }
+}
+
+/// The covariance update of `form` on `p` ([`joseph_update`] or [`short_update`]);
+/// returns `(K z, zᵀ S⁻¹ z)`.
+fn covariance_update<const M: usize>(
+    form: CovarianceForm,
+    p: &mut StateCov,
+    pht: &SMatrix<f64, N_STATES, M>,
+    chol: &Cholesky<f64, nalgebra::Const<M>>,
+    s: &SMatrix<f64, M, M>,
+    z: &SVector<f64, M>,
+) -> (StateVec, f64) {
+    match form {
+        CovarianceForm::Joseph => joseph_update(p, pht, chol, s, z),
+        CovarianceForm::Short => short_update(p, pht, chol, z),
     }
 }
 

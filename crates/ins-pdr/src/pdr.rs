@@ -1026,6 +1026,15 @@ fn turn3(r: &Option<Matrix3<f64>>, v: [f64; 3]) -> [f64; 3] {
     }
 }
 
+/// The IMU sample `s` with its gyro and accelerometer vectors turned by `r`.
+fn turn_imu(r: &Matrix3<f64>, s: &ImuSample) -> ImuSample {
+    ImuSample {
+        t_s: s.t_s,
+        gyro_rad_s: (r * Vector3::from(s.gyro_rad_s)).into(),
+        accel_m_s2: (r * Vector3::from(s.accel_m_s2)).into(),
+    }
+}
+
 /// Sums over the epochs of a stand without steps, for the stand bias update: time, body
 /// up direction and raw vertical rate, with a snapshot `stand_bias_skip_s` old.
 #[derive(Debug, Clone, Copy, Default)]
@@ -1249,11 +1258,7 @@ impl Pdr {
         self.stand = None;
         self.stand_hold = None;
         self.stand_bias = None;
-        Some(ImuSample {
-            t_s: s.t_s,
-            gyro_rad_s: (r * Vector3::from(s.gyro_rad_s)).into(),
-            accel_m_s2: (r * Vector3::from(s.accel_m_s2)).into(),
-        })
+        Some(turn_imu(&r, s))
     }
 
     /// Whether the PDR runs in the virtual upright frame
@@ -1409,6 +1414,16 @@ impl Pdr {
         }
     }
 
+    /// Runs `f` on this PDR with the updates it makes taking their gate and gain from the
+    /// shadow covariance (`on`) or from the covariance, then goes back to the PDR's own
+    /// choice ([`Pdr::set_shadow_gain`] `Some(on)`, then `None`).
+    pub fn with_shadow_gain<T>(&mut self, on: bool, f: impl FnOnce(&mut Self) -> T) -> T {
+        self.set_shadow_gain(Some(on));
+        let out = f(self);
+        self.set_shadow_gain(None);
+        out
+    }
+
     /// [`Pdr::position_mahalanobis2_2d`] against the shadow covariance; `Ok(None)`
     /// without a shadow.
     pub fn position_mahalanobis2_2d_shadow(
@@ -1453,15 +1468,12 @@ impl Pdr {
         // Clipping is per axis of the phone: watched before the virtual frame.
         let clipped = self.clip_watch.push(s, &self.cfg);
         let turned;
-        let s = if self.frame.is_some() {
-            turned = ImuSample {
-                t_s: s.t_s,
-                gyro_rad_s: turn3(&self.frame, s.gyro_rad_s),
-                accel_m_s2: turn3(&self.frame, s.accel_m_s2),
-            };
-            &turned
-        } else {
-            s
+        let s = match &self.frame {
+            Some(r) => {
+                turned = turn_imu(r, s);
+                &turned
+            }
+            None => s,
         };
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);

@@ -1881,6 +1881,7 @@ impl Navigator {
         match input {
             NavInput::Imu(raw) => {
                 let s = &ImuSample { t_s, ..*raw };
+                let mut gap_s = None;
                 if let Some(t0) = prev_imu_s {
                     if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
                         // The PDR bridges the gap at constant velocity: the track across
@@ -1888,9 +1889,7 @@ impl Navigator {
                         self.closed_sequence.clear();
                         self.open.sequence.clear();
                         self.mark_heading_suspect();
-                        let turn_sigma_rad =
-                            self.config.pdr.gap_turn_rate_sigma_rad_s * (s.t_s - t0);
-                        self.suspect_turn_var_rad2 += turn_sigma_rad * turn_sigma_rad;
+                        gap_s = Some(s.t_s - t0);
                         // A gap is not a stand: the stand clock starts again at the next
                         // step.
                         self.last_step_s = None;
@@ -1902,7 +1901,18 @@ impl Navigator {
                 } else {
                     None
                 };
+                let bridged_before = self.closed.gaps_bridged();
                 let b = self.closed.push_imu(s)?;
+                if let Some(gap_s) = gap_s {
+                    // The turn the gap may hide, as the PDR bridged it (the gap's turn
+                    // rate times its length, or the magnetometer's turn across it).
+                    let turn_sigma_rad = if self.closed.gaps_bridged() > bridged_before {
+                        self.closed.last_gap_turn_sigma_rad()
+                    } else {
+                        self.config.pdr.gap_turn_rate_sigma_rad_s * gap_s
+                    };
+                    self.suspect_turn_var_rad2 += turn_sigma_rad * turn_sigma_rad;
+                }
                 if self.matching {
                     self.deferred_field_update()?;
                 }

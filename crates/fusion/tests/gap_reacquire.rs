@@ -5,17 +5,21 @@
 //! the point where the gap began) cannot find the walker, the search widened by the
 //! gap's possible turn (3σ of 0.3 rad/s × 5 s, i.e. the full circle; the default) does,
 //! and the confirmation by a search 3.5 m (the default) or 7 m back along the walk still
-//! lets it through.
+//! lets it through. These run with the PDR's magnetometer turn across the gap
+//! (`PdrConfig::gap_mag_turn`, a default since session 15) off, since it takes most of
+//! the U-turn from the magnetometer samples logged in the gap: with it on, the options
+//! off recover as well (the last test).
 
 mod common;
 
 use fusion::{IntegrationConfig, NavInput, Navigator, Solution};
-use ins_pdr::PdrInit;
+use ins_pdr::{GapMagTurnConfig, PdrInit};
 use sim::{Leg, WalkPlan};
 
-/// The walk, run with `integration`: the navigator, its closed-loop distance from the
-/// truth at the end (m) and the gap's start (s).
-fn u_turn_in_a_gap(integration: IntegrationConfig) -> (Navigator, f64, f64) {
+/// The walk, run with `integration` and the magnetometer turn across the gap on or off:
+/// the navigator, its closed-loop distance from the truth at the end (m) and the gap's
+/// start (s).
+fn u_turn_in_a_gap(integration: IntegrationConfig, mag_turn: bool) -> (Navigator, f64, f64) {
     let field = common::BumpField::new(11);
     let map = common::map_30m(|x, y| field.eval(x, y));
     let field_n = |p: [f64; 3]| {
@@ -57,7 +61,11 @@ fn u_turn_in_a_gap(integration: IntegrationConfig) -> (Navigator, f64, f64) {
         heading_rad: 0.0,
         roll_pitch_rad: None,
     };
-    let config = common::with_integration(integration);
+    let mut config = common::with_integration(integration);
+    config.pdr.gap_mag_turn = GapMagTurnConfig {
+        enabled: mag_turn,
+        ..GapMagTurnConfig::default()
+    };
     let mut nav = Navigator::new(&map, config, init).unwrap();
     nav.set_matching(false);
     let mut started = false;
@@ -91,7 +99,7 @@ fn a_u_turn_hidden_in_an_imu_gap_is_found_by_the_widened_search() {
         reacquire_confirm_span_m: 0.0,
         ..IntegrationConfig::default()
     };
-    let (nav, end_m, gap_s) = u_turn_in_a_gap(off);
+    let (nav, end_m, gap_s) = u_turn_in_a_gap(off, false);
     eprintln!(
         "options off: end error {end_m:.2} m, {} re-acquisitions after the gap",
         reacquisitions_after(&nav, gap_s)
@@ -108,10 +116,31 @@ fn a_u_turn_hidden_in_an_imu_gap_is_found_by_the_widened_search() {
         ("defaults", IntegrationConfig::default()),
         ("span 7 m", strict),
     ] {
-        let (nav, end_m, gap_s) = u_turn_in_a_gap(integration);
+        let (nav, end_m, gap_s) = u_turn_in_a_gap(integration, false);
         let n = reacquisitions_after(&nav, gap_s);
         eprintln!("{name}: end error {end_m:.2} m, {n} re-acquisitions after the gap");
         assert!(n >= 1, "{name}: no re-acquisition after the gap");
+        assert!(
+            end_m < 1.0,
+            "{name}: not recovered: {end_m:.2} m at the end"
+        );
+    }
+}
+
+#[test]
+fn the_magnetometer_turn_across_the_gap_finds_the_walker_without_the_widened_search() {
+    let off = IntegrationConfig {
+        reacquire_gap_sigmas: 0.0,
+        reacquire_confirm_span_m: 0.0,
+        ..IntegrationConfig::default()
+    };
+    for (name, integration) in [
+        ("re-acquisition options off", off),
+        ("defaults", IntegrationConfig::default()),
+    ] {
+        let (nav, end_m, _) = u_turn_in_a_gap(integration, true);
+        assert_eq!(nav.closed_loop().gap_mag_turns(), 1, "{name}");
+        eprintln!("{name}, magnetometer turn: end error {end_m:.2} m");
         assert!(
             end_m < 1.0,
             "{name}: not recovered: {end_m:.2} m at the end"

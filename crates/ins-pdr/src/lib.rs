@@ -12,7 +12,9 @@
 //! small function each), [`detect`] (static detector eq. 4, step detector, Weinberg step
 //! length), [`mag`] (hard-iron sphere fit, optional soft-iron ellipsoid fit, field
 //! feature) and [`pairing`] (gyro/accel
-//! streams to IMU epochs). [`Pdr`] runs them all over a sample stream.
+//! streams to IMU epochs). [`Pdr`] runs them all over a sample stream; two optional
+//! parts have their own modules: [`walk_axis`] (the walking direction relative to the
+//! phone) and [`gap_turn`] (the turn across an IMU gap from the magnetometer).
 //!
 //! Conventions: heading is the direction of body +y (the walking direction of a phone
 //! held in front), counter-clockwise from east; gravity is `[0, 0, -g]`; see
@@ -39,6 +41,7 @@ pub mod attitude;
 pub mod detect;
 pub mod ekf;
 mod error;
+pub mod gap_turn;
 pub mod mag;
 pub mod mech;
 pub mod pairing;
@@ -56,6 +59,7 @@ pub use ekf::{
     POS, VEL,
 };
 pub use error::{InsPdrError, Result};
+pub use gap_turn::{GapMagTurn, GapMagTurnConfig};
 pub use mag::{
     field_feature, fit_hard_iron, fit_soft_iron, vertical_in_body, HardIronConfig, HardIronFit,
     SoftIronFit,

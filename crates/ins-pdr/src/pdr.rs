@@ -24,6 +24,7 @@ use crate::attitude::{
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
 use crate::ekf::{CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, BG, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
+use crate::gap_turn::{GapMagTurn, GapMagTurnConfig};
 use crate::mag::field_feature;
 use crate::mech::Ins;
 use crate::types::{ImuSample, MagSample};
@@ -183,6 +184,11 @@ pub struct PdrConfig {
     pub gap_speed_sigma_m_s: f64,
     /// Turn-rate uncertainty over an IMU gap, rad/s. Default 0.3.
     pub gap_turn_rate_sigma_rad_s: f64,
+    /// The turn across an IMU gap from the magnetometer samples logged in it
+    /// ([`crate::gap_turn`]): the bridge turns the attitude and velocity by it, and the
+    /// heading variance grows by its sigma instead of `gap_turn_rate_sigma_rad_s` times
+    /// the gap when that is smaller. On by default (session 15).
+    pub gap_mag_turn: GapMagTurnConfig,
     /// Clipping detection: an accelerometer axis at `|a| ≥ clip_min_accel_m_s2` or a gyro
     /// axis at `|ω| ≥ clip_min_gyro_rad_s` repeating exactly the same value for this
     /// many consecutive samples is at its rail (a real signal that large varies from
@@ -440,6 +446,7 @@ impl Default for PdrConfig {
             max_imu_gap_s: 0.5,
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
+            gap_mag_turn: GapMagTurnConfig::default(),
             fault_tilt_sigma_rad: 3.0f64.to_radians(),
             clip_run: 10,
             clip_min_accel_m_s2: 1.1 * STANDARD_GRAVITY_M_S2,
@@ -551,6 +558,8 @@ impl PdrConfig {
             ("mag_heading_hold_radius_m", self.mag_heading_hold_radius_m),
             ("gap_speed_sigma_m_s", self.gap_speed_sigma_m_s),
             ("gap_turn_rate_sigma_rad_s", self.gap_turn_rate_sigma_rad_s),
+            ("gap_mag_turn.window_s", self.gap_mag_turn.window_s),
+            ("gap_mag_turn.sigma_rad", self.gap_mag_turn.sigma_rad),
             ("fault_tilt_sigma_rad", self.fault_tilt_sigma_rad),
             ("clip_min_accel_m_s2", self.clip_min_accel_m_s2),
             ("clip_min_gyro_rad_s", self.clip_min_gyro_rad_s),
@@ -582,6 +591,10 @@ impl PdrConfig {
             ("turn_zupt_threshold", self.turn_zupt_threshold),
             ("turn_zupt_after_s", self.turn_zupt_after_s),
             ("step_scale_forget_per_m", self.step_scale_forget_per_m),
+            (
+                "gap_mag_turn.sigma_rad_per_m",
+                self.gap_mag_turn.sigma_rad_per_m,
+            ),
             ("step_scale_max_rel", self.step_scale_max_rel),
             (
                 "mag_heading_hold_sigma_rad",
@@ -961,6 +974,13 @@ pub struct Pdr {
     steps_suppressed: usize,
     /// IMU gaps bridged (intervals over `max_imu_gap_s`).
     gaps_bridged: usize,
+    /// Recent field directions for the turn across a gap (`PdrConfig::gap_mag_turn`).
+    gap_mag: GapMagTurn,
+    /// Gaps whose turn came from the magnetometer.
+    gap_mag_turns: usize,
+    /// Standard deviation of the turn the last bridged gap may hide, rad
+    /// ([`Pdr::last_gap_turn_sigma_rad`]).
+    last_gap_turn_sigma_rad: f64,
     clip_watch: ClipWatch,
     /// Which sensors of the last IMU sample were flagged clipped.
     last_clipped: Clipped,
@@ -1098,6 +1118,9 @@ impl Pdr {
             steps_accepted: 0,
             steps_suppressed: 0,
             gaps_bridged: 0,
+            gap_mag: GapMagTurn::default(),
+            gap_mag_turns: 0,
+            last_gap_turn_sigma_rad: 0.0,
             clip_watch: ClipWatch::default(),
             last_clipped: Clipped::default(),
             accel_clip: None,
@@ -1327,6 +1350,19 @@ impl Pdr {
         self.gaps_bridged
     }
 
+    /// Number of bridged gaps whose turn came from the magnetometer
+    /// ([`PdrConfig::gap_mag_turn`]).
+    pub fn gap_mag_turns(&self) -> usize {
+        self.gap_mag_turns
+    }
+
+    /// Standard deviation of the turn the last bridged gap may hide after the bridge,
+    /// rad: `gap_turn_rate_sigma_rad_s` times the gap, or the magnetometer turn's
+    /// sigma where that was used; 0 before any gap.
+    pub fn last_gap_turn_sigma_rad(&self) -> f64 {
+        self.last_gap_turn_sigma_rad
+    }
+
     /// Number of IMU samples found clipped so far (see [`PdrConfig::clip_run`]).
     pub fn clipped_samples(&self) -> usize {
         self.clipped_samples
@@ -1530,7 +1566,22 @@ impl Pdr {
         };
         let gap_s = s.t_s - ins.t_s();
         if gap_s > cfg.max_imu_gap_s {
-            bridge_gap(ins, ekf, gap_s, cfg);
+            let mut turn_sigma_rad = cfg.gap_turn_rate_sigma_rad_s * gap_s;
+            let mut mag_turn = None;
+            if cfg.gap_mag_turn.enabled {
+                if let Some(turn) = self.gap_mag.turn_rad(ins.t_s(), s.t_s, &cfg.gap_mag_turn) {
+                    let v = ins.vel_n_m_s();
+                    let sigma = cfg.gap_mag_turn.sigma_after_rad(v.x.hypot(v.y) * gap_s);
+                    if sigma < turn_sigma_rad {
+                        mag_turn = Some(turn);
+                        turn_sigma_rad = sigma;
+                        self.gap_mag_turns += 1;
+                    }
+                }
+            }
+            self.gap_mag.clear();
+            self.last_gap_turn_sigma_rad = turn_sigma_rad;
+            bridge_gap(ins, ekf, gap_s, mag_turn, turn_sigma_rad, cfg);
             let tracker_ready = self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s;
             if tracker_ready {
                 // The INS kept the tilt of the gap's first instant, the tracker the mean
@@ -1949,6 +2000,13 @@ impl Pdr {
             m.field_ut[2] - b[2],
         ];
         let field = turn3(&self.frame, field);
+        if self.cfg.gap_mag_turn.enabled {
+            let f_n = ins.c_nb() * Vector3::from(field);
+            if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
+                let w = self.cfg.gap_mag_turn.window_s;
+                self.gap_mag.push(m.t_s, f_n.y.atan2(f_n.x), ins.t_s(), w);
+            }
+        }
         if let Some(stand) = self.stand.as_mut() {
             let f_n = ins.c_nb() * Vector3::from(field);
             if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
@@ -2055,6 +2113,7 @@ impl Pdr {
         // A new heading: the field direction stored at the stand's start no longer fits.
         self.stand = None;
         self.stand_hold = None;
+        self.gap_mag.clear();
         // The given heading is the walking direction: the misalignment starts afresh.
         self.walk_axis.reset();
         self.step_acc.set_walk_angle_rad(0.0);
@@ -2267,23 +2326,41 @@ const GAP_EPOCH_S: f64 = 0.01;
 /// horizontal velocity up to `GAP_EPOCH_S` before the new sample, whose own epoch is then
 /// integrated normally (from that sample alone); vertical velocity is zeroed, attitude
 /// kept (turning it by the mean of the two bracketing gyro samples was tried and is
-/// worse: the sway of two single samples, times seconds, is a large heading error).
-/// Horizontal position, velocity and heading variances grow by the walking-speed and
-/// turn-rate uncertainties over the gap.
-fn bridge_gap(ins: &mut Ins, ekf: &mut ErrorEkf, gap_s: f64, cfg: &PdrConfig) {
+/// worse: the sway of two single samples, times seconds, is a large heading error) or,
+/// with `mag_turn_rad` ([`PdrConfig::gap_mag_turn`]), turned with the velocity by that
+/// angle (the position then coasts with the mean of the two velocities). Horizontal
+/// position and velocity variances grow by the walking-speed uncertainty over the gap,
+/// the heading's by `turn_sigma_rad`.
+fn bridge_gap(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    gap_s: f64,
+    mag_turn_rad: Option<f64>,
+    turn_sigma_rad: f64,
+    cfg: &PdrConfig,
+) {
     let coast_s = gap_s - GAP_EPOCH_S;
-    let v = ins.vel_n_m_s();
+    let v0 = ins.vel_n_m_s();
+    let v1 = mag_turn_rad.map_or(v0, |a| {
+        nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), a) * v0
+    });
+    let v_coast = (v0 + v1) * 0.5;
     let mut dx = crate::ekf::StateVec::zeros();
     // `correct` subtracts the error: minus the displacement moves the state forward.
-    dx[POS.start] = -v.x * coast_s;
-    dx[POS.start + 1] = -v.y * coast_s;
-    dx[VEL.start + 2] = v.z;
+    dx[POS.start] = -v_coast.x * coast_s;
+    dx[POS.start + 1] = -v_coast.y * coast_s;
+    dx[VEL.start] = v0.x - v1.x;
+    dx[VEL.start + 1] = v0.y - v1.y;
+    dx[VEL.start + 2] = v0.z;
+    // `correct` turns the attitude by the attitude entries themselves (about n's up).
+    dx[ATT.start + 2] = mag_turn_rad.unwrap_or(0.0);
     ins.correct(&dx);
     ins.set_time(ins.t_s() + coast_s);
     ekf.flush();
+    let v = ins.vel_n_m_s();
     let mut p = *ekf.covariance();
     grow_speed_variance(&mut p, gap_s, cfg);
-    add_turn_variance(&mut p, &v, cfg.gap_turn_rate_sigma_rad_s * gap_s);
+    add_turn_variance(&mut p, &v, turn_sigma_rad);
     add_tilt_variance(&mut p, cfg.fault_tilt_sigma_rad);
     ekf.set_covariance(p);
 }

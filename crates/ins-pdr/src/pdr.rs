@@ -30,6 +30,80 @@ use crate::types::{ImuSample, MagSample};
 use crate::updates::{self, StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
 use crate::walk_axis::{WalkAxis, WalkAxisConfig};
 
+/// The adaptive gain of the step-length scale (`PdrConfig::step_scale_adapt_block_m`):
+/// the current block's summed along-track corrections and path, the previous block's
+/// relative misclosure, the gain, and counts of blocks judged and restarts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ScaleAdapt {
+    gain: f64,
+    along_m: f64,
+    dist_m: f64,
+    prev: Option<f64>,
+    /// Mean square of the blocks' misclosures (the spread rule), `None` until set.
+    ms: Option<f64>,
+    blocks: u64,
+    restarts: u64,
+}
+
+impl ScaleAdapt {
+    fn new(gain: f64) -> Self {
+        Self {
+            gain,
+            along_m: 0.0,
+            dist_m: 0.0,
+            prev: None,
+            ms: None,
+            blocks: 0,
+            restarts: 0,
+        }
+    }
+
+    /// Takes one fix's along-track correction `along_m` over `dist_m` walked since the
+    /// previous fix and returns the gain for this fix's scale update (the gain before
+    /// the block the fix closes is judged, so a fix never sets its own gain).
+    fn take(&mut self, cfg: &PdrConfig, along_m: f64, dist_m: f64) -> f64 {
+        let restart = cfg.step_scale_adapt_restart_m;
+        if restart > 0.0 && dist_m > restart {
+            self.gain = self.gain.max(cfg.step_scale_gain);
+            self.along_m = 0.0;
+            self.dist_m = 0.0;
+            self.prev = None;
+            self.ms = None;
+            self.restarts += 1;
+        }
+        let gain = self.gain;
+        self.along_m += along_m;
+        self.dist_m += dist_m;
+        if self.dist_m >= cfg.step_scale_adapt_block_m {
+            let b = self.along_m / self.dist_m;
+            let reference = cfg.step_scale_adapt_spread_ref;
+            if reference > 0.0 {
+                let ms = self.ms.unwrap_or(reference * reference);
+                let ms = ms + (b * b - ms) / cfg.step_scale_adapt_spread_blocks.max(1.0);
+                self.ms = Some(ms);
+                let [lo, hi] = cfg.step_scale_adapt_gain_limits;
+                self.gain = (cfg.step_scale_gain * ms.sqrt() / reference).clamp(lo, hi);
+            } else if let Some(p) = self.prev {
+                let agree = if b * p > 0.0 {
+                    1.0
+                } else if b * p < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                };
+                let [lo, hi] = cfg.step_scale_adapt_gain_limits;
+                let f = (cfg.step_scale_adapt_rate * (agree - cfg.step_scale_adapt_bias)).exp();
+                self.gain = (self.gain * f).clamp(lo, hi);
+            }
+            self.prev = Some(b);
+            self.blocks += 1;
+            self.along_m = 0.0;
+            self.dist_m = 0.0;
+        }
+        gain
+    }
+}
+
 /// Settings of [`Pdr`]; every field has a documented default (`PdrConfig::default()`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -246,6 +320,43 @@ pub struct PdrConfig {
     /// (`step_scale_gain`), so that one large correction (a recovery) cannot move the
     /// scale by more than `gain · bound`. 0 = off (default).
     pub step_scale_max_rel: f64,
+    /// Adaptive gain of the step-length scale (`step_scale_gain`), estimated online from
+    /// the fixes' own misclosures: the along-track corrections are summed over blocks of
+    /// at least this much path walked (m), `b = Σ c / Σ d` per block (the scale error
+    /// left over that block, plus the fixes' noise), and at each block's end the gain is
+    /// multiplied by `exp(rate · (sign(b · b_prev) − bias))`
+    /// (`step_scale_adapt_rate`, `step_scale_adapt_bias`) within
+    /// `step_scale_adapt_gain_limits`, starting from `step_scale_gain`: misclosures
+    /// that keep their sign from one block to the next (a scale still wrong or
+    /// drifting) make it faster, misclosures that change sign or do not persist (a
+    /// steady scale, only the fixes' noise left) make it slower (Kesten's rule). Blocks
+    /// should not share match windows (≥ the profile's 7 m). Needs `step_scale_gain` >
+    /// 0. 0 = off (default: the fixed gain).
+    pub step_scale_adapt_block_m: f64,
+    /// Log-rate of that adaptation per block. Default 0.25.
+    pub step_scale_adapt_rate: f64,
+    /// The sign agreement of successive blocks' misclosures (−1..1) at which the gain
+    /// holds; below it the gain decays, so uncorrelated misclosures slow the scale down.
+    /// Default 0.3.
+    pub step_scale_adapt_bias: f64,
+    /// Bounds of the adaptive gain. Default [0.005, 0.06].
+    pub step_scale_adapt_gain_limits: [f64; 2],
+    /// A fix after more than this much path without one (a map hole, a refused
+    /// stretch) restarts the adaptation: the gain back up to `step_scale_gain` if below
+    /// it, the block and the previous block's misclosure dropped (as a scale filter's
+    /// variance grows over a stretch without measurements). 0 = never. Default 5 m
+    /// (the fixes come every 0.2-1 m while tracking).
+    pub step_scale_adapt_restart_m: f64,
+    /// With the adaptive gain, set it from the misclosures' spread instead of their sign
+    /// agreement: `gain = step_scale_gain · rms(b) / ref` within
+    /// `step_scale_adapt_gain_limits`, `rms(b)` the blocks' relative misclosures
+    /// averaged (mean square) over about `step_scale_adapt_spread_blocks` blocks and
+    /// started at `ref` (a scale filter's gain growing with the square root of the
+    /// process noise that covariance matching estimates from the innovations). 0 = off
+    /// (default: the sign rule).
+    pub step_scale_adapt_spread_ref: f64,
+    /// Memory of that mean square, blocks. Default 5.
+    pub step_scale_adapt_spread_blocks: f64,
     /// Horizontal position random walk per distance walked, m/√m: `σ² · d` is added to
     /// each horizontal position variance for a distance `d` travelled (at every
     /// covariance propagation), for the PDR errors the INS model leaves out (step length
@@ -451,6 +562,13 @@ impl Default for PdrConfig {
             step_scale_limits: [0.8, 1.25],
             step_scale_forget_per_m: 0.0,
             step_scale_max_rel: 0.0,
+            step_scale_adapt_block_m: 0.0,
+            step_scale_adapt_rate: 0.25,
+            step_scale_adapt_bias: 0.3,
+            step_scale_adapt_gain_limits: [0.005, 0.06],
+            step_scale_adapt_restart_m: 5.0,
+            step_scale_adapt_spread_ref: 0.0,
+            step_scale_adapt_spread_blocks: 5.0,
             pos_noise_m_per_sqrt_m: 0.2,
             heading_noise_rad_per_sqrt_m: 0.0,
             heading_noise_max_sigma_rad: 0.0,
@@ -558,6 +676,10 @@ impl PdrConfig {
             ("gyro_clip_tilt_sigma_rad", self.gyro_clip_tilt_sigma_rad),
             ("turn_zupt_sigma_m_s", self.turn_zupt_sigma_m_s),
             ("walk_axis.memory_strides", self.walk_axis.memory_strides),
+            (
+                "step_scale_adapt_spread_blocks",
+                self.step_scale_adapt_spread_blocks,
+            ),
             ("walk_axis.min_axis_ratio", self.walk_axis.min_axis_ratio),
             (
                 "walk_axis.max_misalignment_rad",
@@ -583,6 +705,16 @@ impl PdrConfig {
             ("turn_zupt_after_s", self.turn_zupt_after_s),
             ("step_scale_forget_per_m", self.step_scale_forget_per_m),
             ("step_scale_max_rel", self.step_scale_max_rel),
+            ("step_scale_adapt_block_m", self.step_scale_adapt_block_m),
+            ("step_scale_adapt_rate", self.step_scale_adapt_rate),
+            (
+                "step_scale_adapt_restart_m",
+                self.step_scale_adapt_restart_m,
+            ),
+            (
+                "step_scale_adapt_spread_ref",
+                self.step_scale_adapt_spread_ref,
+            ),
             (
                 "mag_heading_hold_sigma_rad",
                 self.mag_heading_hold_sigma_rad,
@@ -633,6 +765,18 @@ impl PdrConfig {
             return Err(InsPdrError::InvalidInput(format!(
                 "config step_scale_limits = [{lo}, {hi}] must bracket 1 and be positive"
             )));
+        }
+        let [glo, ghi] = self.step_scale_adapt_gain_limits;
+        if !(glo.is_finite() && ghi.is_finite() && glo >= 0.0 && glo <= ghi) {
+            return Err(InsPdrError::InvalidInput(format!(
+                "config step_scale_adapt_gain_limits = [{glo}, {ghi}] must be finite, \
+                 non-negative and ordered"
+            )));
+        }
+        if !self.step_scale_adapt_bias.is_finite() {
+            return Err(InsPdrError::InvalidInput(
+                "config step_scale_adapt_bias must be finite".into(),
+            ));
         }
         if self.steps_per_update == 0 {
             return Err(InsPdrError::InvalidInput(
@@ -986,6 +1130,8 @@ pub struct Pdr {
     last_gap_end_s: f64,
     /// Scale on the step-velocity speed (see `PdrConfig::step_scale_gain`).
     step_scale: f64,
+    /// The adaptive scale gain's state (`PdrConfig::step_scale_adapt_block_m`).
+    scale_adapt: ScaleAdapt,
     /// Horizontal distance travelled since the last position fix, m.
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
@@ -1081,6 +1227,7 @@ impl Pdr {
         check_finite("start heading", &[init.heading_rad])?;
         let step_acc = StepVelocityAccumulator::new(cfg.step_frame);
         let walk_axis = WalkAxis::new(cfg.walk_axis);
+        let scale_adapt = ScaleAdapt::new(cfg.step_scale_gain);
         let mut pdr = Self {
             static_det: StaticDetector::new(cfg.static_detector),
             step_det: StepDetector::new(cfg.step),
@@ -1111,6 +1258,7 @@ impl Pdr {
             last_turn_zupt_s: f64::NEG_INFINITY,
             last_gap_end_s: f64::NEG_INFINITY,
             step_scale: 1.0,
+            scale_adapt,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
             propagated_m: [0.0; 3],
@@ -2165,7 +2313,7 @@ impl Pdr {
     /// along-track part over the distance walked since the previous fix.
     fn after_position_fix(&mut self, dx: &crate::ekf::StateVec) {
         self.step_acc.absorb(dx);
-        let gain = self.cfg.step_scale_gain;
+        let mut gain = self.cfg.step_scale_gain;
         if let (true, Some((ins, _))) = (gain > 0.0, self.nav.as_ref()) {
             // The correction is −δr (δr = estimate − truth); along the walking direction
             // (body +y, heading CCW from east) it is positive when the track lagged.
@@ -2175,6 +2323,11 @@ impl Pdr {
             let bound = self.cfg.step_scale_max_rel;
             if bound > 0.0 {
                 rel = rel.clamp(-bound, bound);
+            }
+            if self.cfg.step_scale_adapt_block_m > 0.0 {
+                gain = self
+                    .scale_adapt
+                    .take(&self.cfg, along_m, self.dist_since_fix_m);
             }
             let forget = self.cfg.step_scale_forget_per_m;
             if forget > 0.0 {
@@ -2193,6 +2346,16 @@ impl Pdr {
     /// between two instants is what the PDR walked in between.
     pub fn propagated_m(&self) -> [f64; 3] {
         self.propagated_m
+    }
+
+    /// The adaptive scale gain in use (`PdrConfig::step_scale_adapt_block_m`; the fixed
+    /// `step_scale_gain` when that is off) and the number of blocks it has taken.
+    pub fn step_scale_adapt_gain(&self) -> (f64, u64) {
+        if self.cfg.step_scale_adapt_block_m > 0.0 {
+            (self.scale_adapt.gain, self.scale_adapt.blocks)
+        } else {
+            (self.cfg.step_scale_gain, 0)
+        }
     }
 
     /// The scale on the step-velocity speed (1 unless `PdrConfig::step_scale_gain` > 0
@@ -2470,6 +2633,50 @@ mod tests {
             roll_pitch_rad: Some([0.0, 0.0]),
         };
         Pdr::new(cfg, init).unwrap()
+    }
+
+    /// The adaptive scale gain: fixes whose along-track corrections change sign from one
+    /// block to the next slow it to its lower bound, corrections of one sign speed it to
+    /// its upper bound, a fix returns the gain from before the block it closes, and
+    /// blocks are summed over the fixes in them.
+    #[test]
+    fn the_adaptive_scale_gain_follows_the_misclosures_sign_agreement() {
+        let cfg = PdrConfig {
+            step_scale_adapt_block_m: 8.0,
+            ..PdrConfig::default()
+        };
+        let [lo, hi] = cfg.step_scale_adapt_gain_limits;
+        let mut a = ScaleAdapt::new(cfg.step_scale_gain);
+        // Blocks of 8 fixes 1 m apart, alternating sign: the gain decays.
+        for blk in 0..40 {
+            let sign = if blk % 2 == 0 { 1.0 } else { -1.0 };
+            for _ in 0..8 {
+                let g = a.take(&cfg, sign * 0.05, 1.0);
+                assert!(g >= lo && g <= hi);
+            }
+        }
+        assert_eq!(a.blocks, 40);
+        assert!((a.gain - lo).abs() < 1e-12, "gain {}", a.gain);
+        // One sign throughout: it climbs; the first fix of the next block still gets the
+        // gain from before the last block was judged.
+        for _ in 0..40 * 8 {
+            a.take(&cfg, 0.05, 1.0);
+        }
+        assert!((a.gain - hi).abs() < 1e-12, "gain {}", a.gain);
+        // Uncorrelated signs with the default bias decay on the whole (a fixed pattern
+        // agreeing half the time).
+        let mut b = ScaleAdapt::new(cfg.step_scale_gain);
+        for blk in 0..40 {
+            let sign = if (blk / 2) % 2 == 0 { 1.0 } else { -1.0 };
+            for _ in 0..8 {
+                b.take(&cfg, sign * 0.05, 1.0);
+            }
+        }
+        assert!(b.gain < 0.5 * cfg.step_scale_gain, "gain {}", b.gain);
+        assert_eq!(b.restarts, 0);
+        // A fix after more than `step_scale_adapt_restart_m` without one restarts it.
+        let g = b.take(&cfg, 0.5, cfg.step_scale_adapt_restart_m + 1.0);
+        assert_eq!((g, b.restarts, b.prev), (cfg.step_scale_gain, 1, None));
     }
 
     #[test]

@@ -434,6 +434,33 @@ fn step_scale_bound_and_forgetting_hold_the_scale_back() {
     );
 }
 
+/// `PdrConfig::step_scale_adapt_block_m`: with the short step model above the fixes'
+/// along-track corrections keep their sign from one 8 m block to the next, so the
+/// adaptive gain climbs from `step_scale_gain` to its upper bound and the scale gets
+/// nearer the missing 15 % than with the fixed gain; off, the gain stays the fixed one.
+#[test]
+fn an_adaptive_scale_gain_speeds_up_on_persistent_misclosures() {
+    let (kin, imu, k) = east_walk_short_k();
+    let gain = 0.03;
+    let run_with = |block_m: f64| {
+        let mut cfg = config_with_k(k);
+        cfg.step_scale_gain = gain;
+        cfg.step_scale_adapt_block_m = block_m;
+        let pdr = run_with_truth_fixes(cfg, &kin, &imu, |_, _, _| {});
+        (pdr.step_scale(), pdr.step_scale_adapt_gain())
+    };
+    let (fixed, (g_off, blocks_off)) = run_with(0.0);
+    let (adapted, (g_on, blocks_on)) = run_with(8.0);
+    assert_eq!((g_off, blocks_off), (gain, 0));
+    let hi = PdrConfig::default().step_scale_adapt_gain_limits[1];
+    assert!(blocks_on >= 8, "{blocks_on} blocks");
+    assert!((g_on - hi).abs() < 1e-12, "gain {g_on}");
+    assert!(
+        fixed > 1.0 && adapted > fixed + 0.01 && adapted < 1.0 / 0.85,
+        "scale {adapted} vs {fixed} with the fixed gain"
+    );
+}
+
 /// `PdrConfig::pos_noise_m_per_sqrt_m` adds `σ² d` to each horizontal position variance
 /// over a distance `d` walked, and nothing while standing.
 #[test]

@@ -9,7 +9,8 @@
 //! position sigma (m, the larger axis), the vertical gyro bias (deg/s, body z), the
 //! step-length scale (`Pdr::step_scale`), the truth interpolated at that time, the
 //! count of accepted closed-loop fixes (matches, gate recoveries and refused-vote fixes)
-//! and of axis-hold heading updates so far.
+//! and of axis-hold heading updates so far, and the step-length scale's gain
+//! (`Pdr::step_scale_adapt_gain`: `step_scale_gain` unless `step_scale_adapt_block_m`).
 use std::io::Write;
 
 use anyhow::Result;
@@ -40,7 +41,7 @@ fn main() -> Result<()> {
     let mut f = std::fs::File::create(out.with_extension("csv"))?;
     writeln!(
         f,
-        "log,t_s,x,y,hdg_deg,hdg_sd_deg,pos_sd_m,bgz_deg_s,scale,tx,ty,fixes,axis_holds"
+        "log,t_s,x,y,hdg_deg,hdg_sd_deg,pos_sd_m,bgz_deg_s,scale,tx,ty,fixes,axis_holds,scale_gain"
     )?;
     for path in &test {
         let mut walk = load_walk(path, format, &opts)?;
@@ -92,7 +93,7 @@ fn main() -> Result<()> {
             let lmax = 0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt();
             writeln!(
                 f,
-                "{},{:.2},{:.3},{:.3},{:.2},{:.3},{:.3},{:.4},{:.4},{:.3},{:.3},{},{}",
+                "{},{:.2},{:.3},{:.3},{:.2},{:.3},{:.3},{:.4},{:.4},{:.3},{:.3},{},{},{:.4}",
                 walk.name,
                 s.t_s,
                 s.pos_n_m[0],
@@ -105,7 +106,8 @@ fn main() -> Result<()> {
                 tr[0],
                 tr[1],
                 fixes,
-                nav.aids().axis_hold_updates
+                nav.aids().axis_hold_updates,
+                pdr.step_scale_adapt_gain().0
             )?;
         }
     }

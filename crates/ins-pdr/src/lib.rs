@@ -63,7 +63,7 @@ pub use mag::{
 pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{
-    chi2_99, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
+    chi2_99, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample, StandTurn,
     StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
 };
 pub use types::{ImuSample, MagSample, Vec3Sample};

@@ -295,6 +295,43 @@ pub struct PdrConfig {
     /// shadow's gain (`Some(true)`) or the covariance's (`Some(false)`) whatever
     /// [`PdrConfig::heading_noise_shadow_gain`] says; `None` (default): as it says.
     pub heading_noise_shadow_gain_steps: Option<bool>,
+    /// Heading variance added at the first step after a stand (no accepted step for at
+    /// least `stand_turn_min_s`) around which the phone turned by at least
+    /// `stand_turn_min_rad` (the INS's heading change integrated, so a 360° twirl counts,
+    /// from `stand_turn_window_s` before the last step before the stand to this step: the
+    /// IPIN walkers mostly turn round in their last steps before the stand): a turn of
+    /// sigma
+    /// `stand_turn_sigma_rad + stand_turn_sigma_per_rad · |turn| +` (in quadrature)
+    /// `stand_turn_sigma_per_sqrt_s · √stand` the INS did not see (heading and velocity
+    /// turned together, as over an IMU gap). The IPIN heading error enters at the walks'
+    /// one turn-around stand (−12° mean, 18° RMS) while the filter's heading sigma stays
+    /// 1-1.5° (docs/results.md, `### The heading variance of the turn-around stands
+    /// (session 15, branch stand15)`). With [`PdrConfig::heading_noise_shadow`] the shadow
+    /// covariance does not get it. Every stand is counted ([`Pdr::stand_turns`]). 0 = off
+    /// (default), as are the two others.
+    pub stand_turn_sigma_rad: f64,
+    /// See [`PdrConfig::stand_turn_sigma_rad`], rad of sigma per rad turned. Default 0.
+    pub stand_turn_sigma_per_rad: f64,
+    /// See [`PdrConfig::stand_turn_sigma_rad`], rad/√s of stand. Default 0.
+    pub stand_turn_sigma_per_sqrt_s: f64,
+    /// See [`PdrConfig::stand_turn_sigma_rad`]: the shortest stand, s (time between the
+    /// two accepted steps). Default 3 (the ILC walks' stands are at most 12 s, the IPIN
+    /// turn-around stands 24-40 s).
+    pub stand_turn_min_s: f64,
+    /// See [`PdrConfig::stand_turn_sigma_rad`]: the walking before the stand whose turn
+    /// counts, s. Default 5.
+    pub stand_turn_window_s: f64,
+    /// See [`PdrConfig::stand_turn_sigma_rad`]: the smallest turn, rad. Default π/2.
+    pub stand_turn_min_rad: f64,
+    /// With [`PdrConfig::stand_turn_sigma_rad`]: the variance is added after this many
+    /// stride updates after the stand instead of at its first step (with the walking
+    /// velocity turned with the heading, so that the steps at a steady pace cannot read
+    /// it as a heading error). At the first step the first stride update, which starts
+    /// from rest, takes a 20° sigma back to about 0.6° (and the tilt update after it what
+    /// is left, with the stride's velocity alone): the stride-mean body velocity's
+    /// linearisation reads the heading as observed while the walker accelerates
+    /// (docs/results.md, same section). Default 0 (at the first step).
+    pub stand_turn_delay_strides: u32,
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
     pub walk_axis: WalkAxisConfig,
@@ -459,6 +496,13 @@ impl Default for PdrConfig {
             heading_noise_shadow_max_sigma_rad: 0.0,
             heading_noise_shadow_gain: false,
             heading_noise_shadow_gain_steps: None,
+            stand_turn_sigma_rad: 0.0,
+            stand_turn_sigma_per_rad: 0.0,
+            stand_turn_sigma_per_sqrt_s: 0.0,
+            stand_turn_min_s: 3.0,
+            stand_turn_window_s: 5.0,
+            stand_turn_min_rad: std::f64::consts::FRAC_PI_2,
+            stand_turn_delay_strides: 0,
             walk_axis: WalkAxisConfig::default(),
             turn_zupt_threshold: 5.0,
             turn_zupt_after_s: 0.7,
@@ -609,6 +653,15 @@ impl PdrConfig {
                 "heading_noise_shadow_max_sigma_rad",
                 self.heading_noise_shadow_max_sigma_rad,
             ),
+            ("stand_turn_sigma_rad", self.stand_turn_sigma_rad),
+            ("stand_turn_sigma_per_rad", self.stand_turn_sigma_per_rad),
+            (
+                "stand_turn_sigma_per_sqrt_s",
+                self.stand_turn_sigma_per_sqrt_s,
+            ),
+            ("stand_turn_min_s", self.stand_turn_min_s),
+            ("stand_turn_min_rad", self.stand_turn_min_rad),
+            ("stand_turn_window_s", self.stand_turn_window_s),
             ("stand_bias_sigma_rad_s", self.stand_bias_sigma_rad_s),
             ("stand_hold_turn_rad", self.stand_hold_turn_rad),
             ("stand_bias_min_s", self.stand_bias_min_s),
@@ -1003,6 +1056,16 @@ pub struct Pdr {
     stand_bias: Option<StandBias>,
     /// Last accepted step, s (any walk).
     last_step_any_s: f64,
+    /// The INS's heading change integrated since the start, rad (signed, unwrapped).
+    cum_turn_rad: f64,
+    /// `(t, cum_turn_rad)` at the accepted steps of the last `stand_turn_window_s` (and
+    /// the one before).
+    step_turns: std::collections::VecDeque<(f64, f64)>,
+    /// Every stand ended by a step ([`Pdr::stand_turns`]).
+    stand_turns: Vec<StandTurn>,
+    /// A stand turn's sigma (rad) waiting for its stride updates
+    /// ([`PdrConfig::stand_turn_delay_strides`]).
+    pending_turn: Option<(f64, u32)>,
     /// The stand heading hold in progress.
     stand_hold: Option<StandHold>,
     /// The virtual frame's rotation `v_virtual = R v_phone`
@@ -1125,6 +1188,10 @@ impl Pdr {
             stand_hold: None,
             stand_bias: None,
             last_step_any_s: f64::NEG_INFINITY,
+            cum_turn_rad: 0.0,
+            step_turns: std::collections::VecDeque::new(),
+            stand_turns: Vec::new(),
+            pending_turn: None,
             frame: None,
             upright_switches: 0,
             upright_lp: None,
@@ -1265,6 +1332,12 @@ impl Pdr {
     /// ([`PdrConfig::upright_frame_pitch_deg`]; decided at the alignment).
     pub fn upright_frame(&self) -> bool {
         self.frame.is_some()
+    }
+
+    /// Every stand of at least [`PdrConfig::stand_turn_min_s`] ended by an accepted step
+    /// (whether or not [`PdrConfig::stand_turn_sigma_rad`] is on), in order.
+    pub fn stand_turns(&self) -> &[StandTurn] {
+        &self.stand_turns
     }
 
     /// How many times the PDR has entered the virtual upright frame
@@ -1554,11 +1627,13 @@ impl Pdr {
             self.clipped_samples += 1;
         }
         // The heading before the epoch only when the turn noise needs it.
-        let heading_before = (cfg.heading_noise_rad_per_sqrt_rad > 0.0).then(|| ins.heading_rad());
+        let heading_before = ins.heading_rad();
         let dt = ins.propagate(s)?;
-        if let Some(h0) = heading_before {
-            self.turn_since_flush_rad += wrap_angle(ins.heading_rad() - h0).abs();
+        let turned_rad = wrap_angle(ins.heading_rad() - heading_before);
+        if cfg.heading_noise_rad_per_sqrt_rad > 0.0 {
+            self.turn_since_flush_rad += turned_rad.abs();
         }
+        self.cum_turn_rad += turned_rad;
         ekf.accumulate(&ins.c_nb(), &ins.f_n_m_s2(), dt);
         let v = ins.vel_n_m_s();
         let moved_m = v.x.hypot(v.y) * dt;
@@ -1775,6 +1850,44 @@ impl Pdr {
             } else {
                 self.steps_accepted += 1;
                 self.stand_hold = None;
+                let stand_s = st.t_peak_s - self.last_step_any_s;
+                let cum = self.cum_turn_rad;
+                if stand_s.is_finite() && stand_s >= cfg.stand_turn_min_s {
+                    let t_from = self.last_step_any_s - cfg.stand_turn_window_s;
+                    let base = self
+                        .step_turns
+                        .iter()
+                        .rev()
+                        .find(|(t, _)| *t <= t_from)
+                        .or(self.step_turns.front())
+                        .map_or(cum, |&(_, c)| c);
+                    let turn = cum - base;
+                    let mut sigma = 0.0;
+                    if turn.abs() >= cfg.stand_turn_min_rad {
+                        sigma = (cfg.stand_turn_sigma_rad
+                            + cfg.stand_turn_sigma_per_rad * turn.abs())
+                        .hypot(cfg.stand_turn_sigma_per_sqrt_s * stand_s.sqrt());
+                    }
+                    if sigma > 0.0 && cfg.stand_turn_delay_strides > 0 {
+                        self.pending_turn = Some((sigma, cfg.stand_turn_delay_strides));
+                    } else if sigma > 0.0 {
+                        ekf.flush();
+                        let v = ins.vel_n_m_s();
+                        // The shadow (`heading_noise_shadow`) does not get it.
+                        add_capped_heading_noise(ins, ekf, &v, sigma, 0.0, -1.0);
+                    }
+                    self.stand_turns.push(StandTurn {
+                        t_s: st.t_peak_s,
+                        stand_s,
+                        turn_rad: turn,
+                        sigma_rad: sigma,
+                    });
+                }
+                self.step_turns.push_back((st.t_peak_s, cum));
+                let keep_from = st.t_peak_s - cfg.stand_turn_window_s;
+                while self.step_turns.get(1).is_some_and(|&(t, _)| t <= keep_from) {
+                    self.step_turns.pop_front();
+                }
                 if st.t_peak_s - self.last_step_any_s >= cfg.walk_axis.restart_after_s {
                     // A pause: the phone may have been turned in the hand.
                     self.walk_axis.restart();
@@ -1870,6 +1983,16 @@ impl Pdr {
                                         cfg.tilt_sigma_rad,
                                     )?;
                                     self.step_acc.absorb(&o.dx);
+                                }
+                            }
+                            if let Some((sigma, left)) = self.pending_turn {
+                                if left <= 1 {
+                                    self.pending_turn = None;
+                                    ekf.flush();
+                                    let v = ins.vel_n_m_s();
+                                    add_capped_heading_noise(ins, ekf, &v, sigma, 0.0, -1.0);
+                                } else {
+                                    self.pending_turn = Some((sigma, left - 1));
                                 }
                             }
                             self.stride = (0, 0.0, 0.0);
@@ -2062,6 +2185,15 @@ impl Pdr {
             run.heading_store_rad = heading_rad;
             run.heading_var_store_rad2 = [sig.heading_rad * sig.heading_rad; 2];
         }
+        // The turns before a given heading do not count for the stand turn
+        // (`stand_turn_sigma_rad`; the IPIN walkers turn the phone before the start).
+        let t_s = self
+            .nav
+            .as_ref()
+            .map_or(f64::NEG_INFINITY, |(ins, _)| ins.t_s());
+        self.step_turns.clear();
+        self.step_turns.push_back((t_s, self.cum_turn_rad));
+        self.pending_turn = None;
         Ok(())
     }
 
@@ -2297,6 +2429,20 @@ fn grow_speed_variance(p: &mut crate::ekf::StateCov, len_s: f64, cfg: &PdrConfig
         p[(POS.start + k, POS.start + k)] += dp;
         p[(VEL.start + k, VEL.start + k)] += dv;
     }
+}
+
+/// A stand ended by an accepted step ([`Pdr::stand_turns`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StandTurn {
+    /// The step that ended it, s.
+    pub t_s: f64,
+    /// Time since the last accepted step before it, s.
+    pub stand_s: f64,
+    /// The INS's heading change from [`PdrConfig::stand_turn_window_s`] before that step
+    /// to this one, rad (signed, integrated).
+    pub turn_rad: f64,
+    /// The heading sigma added ([`PdrConfig::stand_turn_sigma_rad`]), rad; 0 if none.
+    pub sigma_rad: f64,
 }
 
 /// Adds the covariance of an unknown turn about the vertical of sigma `sigma_rad`: the

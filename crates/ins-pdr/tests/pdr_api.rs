@@ -665,3 +665,81 @@ fn with_the_shadow_gain_the_heading_noise_does_not_move_the_state() {
     let steps_see_it = run_with(0.05, true, Some(false));
     assert!(d(&steps_see_it, &quiet) > 1e-4);
 }
+
+/// `PdrConfig::stand_turn_sigma_rad`: `walk_kin`'s 4 s stand before the 90° turn to the
+/// north is counted with its turn; with the option the heading variance after it is
+/// raised (added at the first step after it or after two stride updates), the shadow
+/// does not get it, and
+/// a stand shorter than `stand_turn_min_s` or a turn below `stand_turn_min_rad` changes
+/// nothing.
+#[test]
+fn a_turn_around_stand_raises_the_heading_variance() {
+    let kin = walk_kin();
+    let imu = imu_samples(&simulate_imu(&kin, &phone(100.0, 3), 3).unwrap());
+    let run_with = |cfg: PdrConfig| {
+        let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
+        let out = run(&mut pdr, &imu);
+        // Walking north, 3.5 s before the end (as `turn_noise_…`).
+        let at = out[out.len() - 350].state;
+        let end = (
+            pdr.shadow_heading_variance(),
+            pdr.heading_variance_now().unwrap(),
+        );
+        (at, pdr.stand_turns().to_vec(), end)
+    };
+    let base_cfg = PdrConfig {
+        stand_turn_min_rad: std::f64::consts::FRAC_PI_4,
+        ..PdrConfig::default()
+    };
+    let (base, turns, (_, base_end)) = run_with(base_cfg.clone());
+    let (def, def_turns, _) = run_with(PdrConfig::default());
+    assert_eq!(base, def);
+    assert_eq!(turns, def_turns);
+    // The 4 s stand (the 3 s one at the start has no step before it), turning north.
+    assert_eq!(turns.len(), 1, "{turns:?}");
+    let t = turns[0];
+    assert!(t.stand_s > 3.5 && t.stand_s < 6.0, "{t:?}");
+    assert!(
+        (t.turn_rad - std::f64::consts::FRAC_PI_2).abs() < 0.2,
+        "{t:?}"
+    );
+    assert_eq!(t.sigma_rad, 0.0);
+    let sigma = 0.3;
+    let on = |delay: u32| PdrConfig {
+        stand_turn_sigma_rad: sigma,
+        stand_turn_delay_strides: delay,
+        ..base_cfg.clone()
+    };
+    let (delayed, turns_on, _) = run_with(on(2));
+    assert_eq!(turns_on.len(), 1);
+    assert_eq!(turns_on[0].sigma_rad, sigma);
+    let added = delayed.heading_var_rad2 - base.heading_var_rad2;
+    assert!(added > 0.3 * sigma * sigma, "added {added}");
+    // At the first step (on this clean walk the first stride update does not take it
+    // back as on the IPIN logs).
+    let (at_step, _, _) = run_with(on(0));
+    let added = at_step.heading_var_rad2 - base.heading_var_rad2;
+    assert!(added > 0.3 * sigma * sigma, "added {added}");
+    // The shadow covariance does not get it.
+    let (shadowed, _, (shadow_var, _)) = run_with(PdrConfig {
+        heading_noise_shadow: true,
+        ..on(2)
+    });
+    assert_eq!(shadowed, delayed);
+    let shadow_var = shadow_var.unwrap();
+    assert!(
+        (shadow_var - base_end).abs() < 0.05 * base_end,
+        "{shadow_var} vs {base_end}"
+    );
+    // Too short a stand or too small a turn: nothing.
+    let (short, _, _) = run_with(PdrConfig {
+        stand_turn_min_s: 8.0,
+        ..on(2)
+    });
+    assert_eq!(short, base);
+    let (small, _, _) = run_with(PdrConfig {
+        stand_turn_min_rad: 2.0,
+        ..on(2)
+    });
+    assert_eq!(small, base);
+}

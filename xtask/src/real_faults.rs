@@ -122,6 +122,10 @@ impl Perturbation {
                 axis: 2,
                 deg: 180.0,
             },
+            Perturbation::Rotate {
+                axis: 2,
+                deg: -90.0,
+            },
             Perturbation::Rotate { axis: 0, deg: 30.0 },
             Perturbation::Rotate {
                 axis: 0,

@@ -1128,6 +1128,9 @@ pub struct AidReport {
     /// Times the closed loop's PDR entered its virtual upright frame (a phone held
     /// steeper than `PdrConfig::upright_frame_pitch_deg`).
     pub upright_frame_switches: u64,
+    /// Times the closed loop's PDR turned its walking axis by a multiple of 90° about
+    /// the phone's z (`PdrConfig::axis_turn`: a phone held in landscape or upside down).
+    pub axis_turns: u64,
 }
 
 /// What the navigator saw of its input and what it skipped. A sample with a NaN or
@@ -1861,6 +1864,13 @@ impl Navigator {
     /// PDRs (e.g. during an alignment phase before the walker's start is known, when a
     /// match would place a track that is about to be reset); no match is attempted and
     /// the sequences restart when it is switched on again.
+    /// No walking-axis votes (`PdrConfig::axis_turn`) in either PDR until the next
+    /// [`Navigator::reset_pose`] ([`Pdr::hold_axis_votes`]).
+    pub fn hold_axis_votes(&mut self) {
+        self.ins.hold_axis_votes();
+        self.closed.hold_axis_votes();
+    }
+
     pub fn set_matching(&mut self, on: bool) {
         if on && !self.matching {
             self.closed_sequence.clear();
@@ -2216,6 +2226,7 @@ impl Navigator {
             reach_back_searches: self.reach_back_searches,
             reach_back_fixes: self.reach_back_fixes,
             upright_frame_switches: self.closed.upright_frame_switches(),
+            axis_turns: self.closed.axis_turns(),
         }
     }
 

@@ -141,6 +141,8 @@ pub fn run_on(
     let mut positioning = false;
     // Before the start the walker's position is unknown: no matching.
     nav.set_matching(false);
+    // Nor a walking direction: no walking-axis votes (`PdrConfig::axis_turn`).
+    nav.hold_axis_votes();
     for input in &inputs {
         if !positioning && input.t_s() >= start_s {
             nav.reset_pose(init.pos_n_m, init.heading_rad)?;

@@ -39,6 +39,7 @@ pub mod attitude;
 pub mod detect;
 pub mod ekf;
 mod error;
+pub mod gait_axis;
 pub mod mag;
 pub mod mech;
 pub mod pairing;
@@ -63,7 +64,7 @@ pub use mag::{
 pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{
-    chi2_99, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
+    chi2_99, quarter_turn, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
     StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
 };
 pub use types::{ImuSample, MagSample, Vec3Sample};

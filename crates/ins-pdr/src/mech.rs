@@ -87,6 +87,18 @@ impl Ins {
         self.prev_raw = self.prev_raw.map(|(w, f)| (r * w, r * f));
     }
 
+    /// Turns the navigation solution about the n-frame vertical by `angle_rad` (CCW):
+    /// attitude, velocity and the last specific force; position and the body-frame
+    /// state (biases, previous raw sample) are unchanged.
+    pub fn turn_about_vertical(&mut self, angle_rad: f64) {
+        let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle_rad);
+        let mut q_nb = q * self.q_nb;
+        q_nb.renormalize_fast();
+        self.q_nb = q_nb;
+        self.vel_n_m_s = q * self.vel_n_m_s;
+        self.f_n_m_s2 = q * self.f_n_m_s2;
+    }
+
     /// One mechanization epoch (eq. 1) up to the sample's time. Returns `Δt`, s.
     ///
     /// `Err` when the sample is not finite or not after the current time.

@@ -24,6 +24,7 @@ use crate::attitude::{
 use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
 use crate::ekf::{CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, BG, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
+use crate::gait_axis::GaitAxis;
 use crate::mag::field_feature;
 use crate::mech::Ins;
 use crate::types::{ImuSample, MagSample};
@@ -379,6 +380,58 @@ pub struct PdrConfig {
     /// up-component that the late switches test, s; 0 = none (the IPIN phones' tracker
     /// swings 80° → 60° in under a second, and switches then flicker). Default 3.
     pub upright_frame_tau_s: f64,
+    /// A phone held turned about its z axis (landscape, upside down): the walking axis
+    /// in the phone frame as a multiple of 90° about body z, with its sign, from the
+    /// gait; false = body +y always (the default). The step velocity update assumes the
+    /// walker walks along body +y's horizontal projection; a phone turned by 90° or 180°
+    /// in the hand walks along ±x or −y, and the step updates then fight the mechanised
+    /// accelerations and turn the attitude. At the step frequency the forward
+    /// acceleration leads the vertical one by a quarter cycle ([`crate::gait_axis`]; the
+    /// level frame from the gravity tracker, not the INS), so a stride's gait lead vector
+    /// points along the walking direction, sign included. At the first stride after the
+    /// start or a [`Pdr::reset_pose`] (and, unless `axis_turn_once`, at the first stride
+    /// of every walk), before its step update, a lead vector of at least
+    /// `axis_turn_min_lead`, coherence `axis_turn_min_coherence` and within
+    /// `axis_turn_max_off_deg` of a quarter `k · 90°` (CCW from body +y) is a vote
+    /// (`axis_turn_strides` agreeing strides); for `k ≠ 0` the PDR turns into a virtual
+    /// frame turned by `−k · 90°` about body z (an exact signed permutation of the
+    /// samples, as the upright frame's; the upright frame, when on, applies on top of it,
+    /// its test then on the walking axis), so that virtual +y is the walking axis, and
+    /// drops that stride's update. The first vote after the start or a reset keeps the
+    /// heading the walking direction had (the start heading is the direction of travel:
+    /// the INS attitude, velocity and their covariance turn about the vertical so that
+    /// the new +y has the old +y's heading; with `axis_turn_move_track` the vote's
+    /// strides' displacement too); later ones (a re-grip at a stand) keep the phone's
+    /// attitude, which the gyro tracked. A reset turns back to the phone's frame, and
+    /// [`Pdr::hold_axis_votes`] stops the votes until the next reset (the evaluation's
+    /// samples before the start: a calibration says nothing of the walking axis). No
+    /// vote while the upright frame is on or for a clipped stride. Real-log figures:
+    /// docs/results.md `### A phone turned about z (session 15, branch axis15)`.
+    /// [`Pdr::axis_quarters`], [`Pdr::axis_turns`], [`Pdr::axis_votes`].
+    pub axis_turn: bool,
+    /// See `axis_turn`, deg (below 45). Default 30.
+    pub axis_turn_max_off_deg: f64,
+    /// See `axis_turn`, (m/s²)²: the mean lead vector. Default 0.05.
+    pub axis_turn_min_lead: f64,
+    /// With `axis_turn`: consecutive strides that must vote for the same quarter `k ≠ 0`
+    /// before the frame turns (a vote for `k = 0`, none or another quarter ends it, and
+    /// nothing turns); the step updates of the strides before the last are skipped (they
+    /// would turn the attitude in a frame said to be wrong). Default 1 (2: worse on the
+    /// turned IPIN walks, docs/results.md `### A phone turned about z`).
+    pub axis_turn_strides: usize,
+    /// With `axis_turn`: smallest coherence of a stride's lead vector for a vote, its
+    /// length over its bound `|A_h| |A_v| / T²` (1: the forward acceleration leads the
+    /// vertical one by a quarter cycle, 0: no phase relation). Default 0.6.
+    pub axis_turn_min_coherence: f64,
+    /// With `axis_turn`: vote only at the first stride after the start or a reset.
+    /// Default true (the first strides of later walks vote wrong too often: the
+    /// unperturbed IPIN folds, 5 of 46).
+    pub axis_turn_once: bool,
+    /// With `axis_turn`: at the first vote after the start or a reset, also turn the
+    /// displacement of the vote's strides (from the reset, if later) about their start,
+    /// so that it runs along the walking direction's heading as the rest of the track.
+    /// Default true (false: turned IPIN walks 1.80 → 2.21 m MM/INS, an earlier variant).
+    pub axis_turn_move_track: bool,
 }
 
 /// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
@@ -470,6 +523,13 @@ impl Default for PdrConfig {
             upright_frame_late: true,
             upright_frame_release_deg: Some(55.0),
             upright_frame_tau_s: 3.0,
+            axis_turn: false,
+            axis_turn_max_off_deg: 30.0,
+            axis_turn_min_lead: 0.05,
+            axis_turn_strides: 1,
+            axis_turn_min_coherence: 0.6,
+            axis_turn_once: true,
+            axis_turn_move_track: true,
         }
     }
 }
@@ -557,6 +617,7 @@ impl PdrConfig {
             ("clip_clear_s", self.clip_clear_s),
             ("gyro_clip_tilt_sigma_rad", self.gyro_clip_tilt_sigma_rad),
             ("turn_zupt_sigma_m_s", self.turn_zupt_sigma_m_s),
+            ("axis_turn_max_off_deg", self.axis_turn_max_off_deg),
             ("walk_axis.memory_strides", self.walk_axis.memory_strides),
             ("walk_axis.min_axis_ratio", self.walk_axis.min_axis_ratio),
             (
@@ -580,6 +641,8 @@ impl PdrConfig {
             ("cov_interval_s", self.cov_interval_s),
             ("step_scale_gain", self.step_scale_gain),
             ("turn_zupt_threshold", self.turn_zupt_threshold),
+            ("axis_turn_min_lead", self.axis_turn_min_lead),
+            ("axis_turn_min_coherence", self.axis_turn_min_coherence),
             ("turn_zupt_after_s", self.turn_zupt_after_s),
             ("step_scale_forget_per_m", self.step_scale_forget_per_m),
             ("step_scale_max_rel", self.step_scale_max_rel),
@@ -634,6 +697,11 @@ impl PdrConfig {
                 "config step_scale_limits = [{lo}, {hi}] must bracket 1 and be positive"
             )));
         }
+        if self.axis_turn_strides == 0 {
+            return Err(InsPdrError::InvalidInput(
+                "config axis_turn_strides must be at least 1".into(),
+            ));
+        }
         if self.steps_per_update == 0 {
             return Err(InsPdrError::InvalidInput(
                 "config steps_per_update must be at least 1".into(),
@@ -658,6 +726,12 @@ impl PdrConfig {
                     )));
                 }
             }
+        }
+        if self.axis_turn_max_off_deg >= 45.0 {
+            return Err(InsPdrError::InvalidInput(format!(
+                "config axis_turn_max_off_deg = {} must be below 45",
+                self.axis_turn_max_off_deg
+            )));
         }
         if !(self.upright_frame_tau_s.is_finite() && self.upright_frame_tau_s >= 0.0) {
             return Err(InsPdrError::InvalidInput(format!(
@@ -953,6 +1027,8 @@ pub struct Pdr {
     step_acc: StepVelocityAccumulator,
     /// Walking direction relative to the phone (`PdrConfig::walk_axis`).
     walk_axis: WalkAxis,
+    /// The gait's lead vectors (`PdrConfig::axis_turn`).
+    gait: GaitAxis,
     /// Steps, summed length (m) and summed interval (s) of the current stride.
     stride: (usize, f64, f64),
     suppress: Vec<(f64, f64)>,
@@ -1005,9 +1081,32 @@ pub struct Pdr {
     last_step_any_s: f64,
     /// The stand heading hold in progress.
     stand_hold: Option<StandHold>,
-    /// The virtual frame's rotation `v_virtual = R v_phone`
-    /// ([`PdrConfig::upright_frame_pitch_deg`]; `None` = the phone's frame).
+    /// The virtual frame's rotation `v_virtual = R v_phone`: the upright frame's
+    /// (`upright`) after the walking axis's (`axis`); `None` = the phone's frame.
     frame: Option<Matrix3<f64>>,
+    /// The upright frame's rotation from the walking axis's frame
+    /// ([`PdrConfig::upright_frame_pitch_deg`]; `None` = off).
+    upright: Option<Matrix3<f64>>,
+    /// The walking axis's frame from the phone's ([`PdrConfig::axis_turn`]; `None` = the
+    /// phone's), and its quarter turns `k` (virtual +y = body +y turned by `k · 90°`).
+    axis: Option<Matrix3<f64>>,
+    axis_quarters: u8,
+    /// [`Pdr::axis_turns`].
+    axis_turns: u64,
+    /// Votes so far per quarter ([`Pdr::axis_votes`]).
+    axis_votes: [u64; 4],
+    /// Whether the heading is still the one given for the walking direction (start or
+    /// [`Pdr::reset_pose`]) with no axis vote since.
+    axis_heading_given: bool,
+    /// The stride in progress is the first of a walk.
+    axis_first_stride: bool,
+    /// The strides summed for the next vote (from the start or a [`Pdr::reset_pose`],
+    /// and from the first stride of a walk unless `axis_turn_once`).
+    axis_collect: Option<AxisCollect>,
+    /// No votes until the next [`Pdr::reset_pose`] ([`Pdr::hold_axis_votes`]).
+    axis_held: bool,
+    /// Horizontal position at the start of the stride or at the last reset, if later, m.
+    axis_anchor_m: [f64; 2],
     /// Low-passed up-component of the phone's +y and its time (`upright_frame_tau_s`).
     upright_lp: Option<(f64, f64)>,
     /// [`Pdr::upright_frame_switches`].
@@ -1024,6 +1123,96 @@ fn turn3(r: &Option<Matrix3<f64>>, v: [f64; 3]) -> [f64; 3] {
         Some(r) => (r * Vector3::from(v)).into(),
         None => v,
     }
+}
+
+/// The turn of the walking axis's frame ([`PdrConfig::axis_turn`]): `v_v = Rz(−k·90°) v`,
+/// so that body +y turned by `k · 90°` about z becomes virtual +y. A signed permutation.
+pub fn quarter_turn(k: u8) -> Matrix3<f64> {
+    match k % 4 {
+        0 => Matrix3::identity(),
+        1 => Matrix3::new(0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+        2 => Matrix3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0),
+        _ => Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    }
+}
+
+/// `a · b` of optional rotations (`None` = identity).
+fn compose(a: &Option<Matrix3<f64>>, b: &Option<Matrix3<f64>>) -> Option<Matrix3<f64>> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a * b),
+        (Some(r), None) | (None, Some(r)) => Some(*r),
+        (None, None) => None,
+    }
+}
+
+/// The body frame of the navigation turns by `r` (`v_new = r v_old`): the INS attitude,
+/// its bias estimates and their covariance blocks ([`Ins::turn_body`]). With
+/// `keep_heading`, the solution then turns about the vertical so that the new body +y
+/// has the old one's heading: attitude, velocity and their error blocks turn with it.
+/// Returns that turn, rad (0 without).
+fn turn_nav(ins: &mut Ins, ekf: &mut ErrorEkf, r: &Matrix3<f64>, keep_heading: bool) -> f64 {
+    let mut turn = 0.0;
+    let heading_before = ins.heading_rad();
+    ins.turn_body(r);
+    let mut t = crate::ekf::StateCov::identity();
+    t.fixed_view_mut::<3, 3>(BG.start, BG.start).copy_from(r);
+    t.fixed_view_mut::<3, 3>(BA.start, BA.start).copy_from(r);
+    if keep_heading {
+        let d = wrap_angle(heading_before - ins.heading_rad());
+        turn = d;
+        ins.turn_about_vertical(d);
+        let rz = *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), d).matrix();
+        t.fixed_view_mut::<3, 3>(VEL.start, VEL.start)
+            .copy_from(&rz);
+        t.fixed_view_mut::<3, 3>(ATT.start, ATT.start)
+            .copy_from(&rz);
+    }
+    ekf.modify_each(|p, _| *p = t * *p * t.transpose());
+    turn
+}
+
+/// The quarter `k` ([`PdrConfig::axis_turn`]) that a stride's gait lead vector
+/// `[right, forward]` ([`GaitAxis::end_stride`]) points along, CCW from forward, when it
+/// is at least `min_lead` long and within `max_off_rad` of it.
+fn axis_vote(lead: [f64; 2], min_lead: f64, max_off_rad: f64) -> Option<u8> {
+    let [r, f] = lead;
+    if !(r.hypot(f) >= min_lead) {
+        return None;
+    }
+    let alpha = (-r).atan2(f);
+    let q = (alpha / std::f64::consts::FRAC_PI_2).round();
+    if (alpha - q * std::f64::consts::FRAC_PI_2).abs() > max_off_rad {
+        return None;
+    }
+    Some((q as i64).rem_euclid(4) as u8)
+}
+
+/// A vote of [`PdrConfig::axis_turn`] in progress.
+#[derive(Debug, Clone, Copy, Default)]
+struct AxisCollect {
+    /// The quarter the strides so far voted for, and how many.
+    k: u8,
+    n: usize,
+    /// Horizontal position at the start of the first stride (or the reset, if later), m.
+    anchor_m: [f64; 2],
+}
+
+/// The parts of a [`Pdr`] that a turn of the body frame changes.
+struct TurnParts<'a> {
+    ins: &'a mut Ins,
+    ekf: &'a mut ErrorEkf,
+    gravity: &'a mut Aligning,
+    static_det: &'a mut StaticDetector,
+}
+
+/// Turns the running PDR's body frame by `r` ([`turn_nav`]), with the gravity tracker
+/// and the static window.
+/// Returns the turn about the vertical, rad (0 without `keep_heading`).
+fn turn_axis(p: TurnParts<'_>, r: &Matrix3<f64>, keep_heading: bool) -> f64 {
+    let d = turn_nav(p.ins, p.ekf, r, keep_heading);
+    p.gravity.g_b = r * p.gravity.g_b;
+    p.static_det.turn_frame(|v| r * v);
+    d
 }
 
 /// The IMU sample `s` with its gyro and accelerometer vectors turned by `r`.
@@ -1092,6 +1281,7 @@ impl Pdr {
             last_step_peak_s: None,
             step_acc,
             walk_axis,
+            gait: GaitAxis::new(),
             stride: (0, 0.0, 0.0),
             suppress: Vec::new(),
             step_updates: true,
@@ -1126,6 +1316,16 @@ impl Pdr {
             stand_bias: None,
             last_step_any_s: f64::NEG_INFINITY,
             frame: None,
+            upright: None,
+            axis: None,
+            axis_quarters: 0,
+            axis_turns: 0,
+            axis_votes: [0; 4],
+            axis_heading_given: true,
+            axis_first_stride: false,
+            axis_collect: Some(AxisCollect::default()),
+            axis_held: false,
+            axis_anchor_m: [init.pos_n_m[0], init.pos_n_m[1]],
             upright_switches: 0,
             upright_lp: None,
         };
@@ -1152,15 +1352,16 @@ impl Pdr {
             return g_b;
         };
         let n = g_b.norm();
-        if self.frame.is_some() || !(n > 0.0) || g_b.y / n <= deg.to_radians().sin() {
+        if self.upright.is_some() || !(n > 0.0) || g_b.y / n <= deg.to_radians().sin() {
             return g_b;
         }
         self.enter_frame(g_b)
     }
 
     /// Switches to the virtual frame of `upright_frame_mode` for the specific force at
-    /// rest `g_b` (phone frame), turning the tracker and the static window; returns
-    /// `g_b` in the new frame (unchanged if the frame is undefined).
+    /// rest `g_b` (the walking axis's frame, i.e. the phone's unless
+    /// [`PdrConfig::axis_turn`] turned it), turning the tracker and the static window;
+    /// returns `g_b` in the new frame (unchanged if the frame is undefined).
     fn enter_frame(&mut self, g_b: Vector3<f64>) -> Vector3<f64> {
         let n = g_b.norm();
         // The phone turned about x by −a: v_v = (x, c y − s z, s y + c z), (c, s) =
@@ -1187,7 +1388,8 @@ impl Pdr {
                 Matrix3::from_rows(&[x.transpose(), y.transpose(), up.transpose()])
             }
         };
-        self.frame = Some(r);
+        self.upright = Some(r);
+        self.frame = compose(&self.upright, &self.axis);
         self.upright_switches += 1;
         self.gravity.g_b = r * self.gravity.g_b;
         self.static_det.turn_frame(|v| r * v);
@@ -1205,8 +1407,9 @@ impl Pdr {
         {
             return None;
         }
-        // The up-component of the phone's +y, low-passed (`upright_frame_tau_s`).
-        let g_phone = match self.frame {
+        // The up-component of the phone's +y (the walking axis's, with `axis_turn`),
+        // low-passed (`upright_frame_tau_s`).
+        let g_phone = match self.upright {
             Some(f) => f.transpose() * self.gravity.g_b,
             None => self.gravity.g_b,
         };
@@ -1220,7 +1423,7 @@ impl Pdr {
         *lp += dt / (self.cfg.upright_frame_tau_s + dt).max(1e-9) * (y_up - *lp);
         *t_prev = s.t_s;
         let lp = *lp;
-        let r = match self.frame {
+        let r = match self.upright {
             None => {
                 let on = self.cfg.upright_frame_pitch_deg?.to_radians().sin();
                 if lp <= on {
@@ -1228,7 +1431,7 @@ impl Pdr {
                 }
                 // Turns the tracker and the static window.
                 self.enter_frame(g_phone);
-                self.frame?
+                self.upright?
             }
             Some(f) => {
                 let off = self.cfg.upright_frame_release_deg?;
@@ -1237,21 +1440,19 @@ impl Pdr {
                 if lp >= off.to_radians().sin() {
                     return None;
                 }
-                self.frame = None;
+                self.upright = None;
+                self.frame = self.axis;
                 self.gravity.g_b = g;
                 self.static_det.turn_frame(|v| back * v);
                 back
             }
         };
         if let Some((ins, ekf)) = self.nav.as_mut() {
-            ins.turn_body(&r);
-            let mut t = crate::ekf::StateCov::identity();
-            t.fixed_view_mut::<3, 3>(BG.start, BG.start).copy_from(&r);
-            t.fixed_view_mut::<3, 3>(BA.start, BA.start).copy_from(&r);
-            ekf.modify_each(|p, _| *p = t * *p * t.transpose());
+            turn_nav(ins, ekf, &r, false);
         }
         self.step_acc.reset();
         self.walk_axis.clear_stride();
+        self.gait.clear_stride();
         self.last_step_peak_s = None;
         self.stride = (0, 0.0, 0.0);
         self.static_run = None;
@@ -1264,7 +1465,31 @@ impl Pdr {
     /// Whether the PDR runs in the virtual upright frame
     /// ([`PdrConfig::upright_frame_pitch_deg`]; decided at the alignment).
     pub fn upright_frame(&self) -> bool {
-        self.frame.is_some()
+        self.upright.is_some()
+    }
+
+    /// The walking axis's quarter turns `k` ([`PdrConfig::axis_turn`]): the PDR walks
+    /// along body +y turned by `k · 90°` CCW about body z (0 = body +y).
+    pub fn axis_quarters(&self) -> u8 {
+        self.axis_quarters
+    }
+
+    /// No [`PdrConfig::axis_turn`] votes until the next [`Pdr::reset_pose`]: for samples
+    /// before the walk's start (an alignment phase, a calibration), whose walking
+    /// direction nobody gives.
+    pub fn hold_axis_votes(&mut self) {
+        self.axis_held = true;
+    }
+
+    /// How many times [`PdrConfig::axis_turn`] turned the walking axis.
+    pub fn axis_turns(&self) -> u64 {
+        self.axis_turns
+    }
+
+    /// The votes of [`PdrConfig::axis_turn`] so far, per quarter relative to the axis of
+    /// the moment (index 0: kept).
+    pub fn axis_votes(&self) -> [u64; 4] {
+        self.axis_votes
     }
 
     /// How many times the PDR has entered the virtual upright frame
@@ -1543,6 +1768,7 @@ impl Pdr {
             self.stride = (0, 0.0, 0.0);
             self.step_acc.reset();
             self.walk_axis.clear_stride();
+            self.gait.clear_stride();
             self.stand = None;
             self.stand_hold = None;
             // The walker is taken to walk on through the gap (that is the bridge), so the
@@ -1592,6 +1818,10 @@ impl Pdr {
             self.walk_axis
                 .add(s.t_s, dt, ins.heading_rad(), &ins.f_n_m_s2());
         }
+        if cfg.axis_turn {
+            self.gait
+                .add(s.t_s, dt, &Vector3::from(s.accel_m_s2), &self.gravity.g_b);
+        }
         let accel_end =
             ClipEpisode::track(&mut self.accel_clip, clipped.accel, s.t_s, cfg.clip_clear_s);
         let gyro_end =
@@ -1613,6 +1843,7 @@ impl Pdr {
                 // velocity since now.
                 self.step_acc.reset();
                 self.walk_axis.clear_stride();
+                self.gait.clear_stride();
             }
             let v_now = ins.vel_n_m_s();
             ekf.modify_each(|p, _| {
@@ -1811,6 +2042,12 @@ impl Pdr {
                         self.stride = (0, 0.0, 0.0);
                         self.step_acc.reset();
                         self.walk_axis.clear_stride();
+                        self.gait.clear_stride();
+                        self.axis_first_stride = true;
+                        if cfg.axis_turn {
+                            let p = ins.pos_n_m();
+                            self.axis_anchor_m = [p.x, p.y];
+                        }
                         self.stride_clipped = self.accel_clip.is_some() || self.gyro_clip.is_some();
                     }
                     Some(dt_step) => {
@@ -1818,9 +2055,104 @@ impl Pdr {
                         self.stride.1 += st.length_m;
                         self.stride.2 += dt_step;
                         if self.stride.0 >= cfg.steps_per_update.max(1) {
+                            let first_stride = std::mem::take(&mut self.axis_first_stride);
+                            let mut turned = false;
                             if self.step_updates && self.step_acc.duration_s() > 0.0 {
                                 let speed = self.step_scale * self.stride.1 / self.stride.2;
                                 self.last_step_speed_m_s = Some(speed);
+                            }
+                            if cfg.axis_turn {
+                                // The walking axis from the gait of the first strides after
+                                // a reset or of a walk (`axis_turn`).
+                                let lead = self.gait.end_stride(self.stride.0);
+                                if first_stride
+                                    && !cfg.axis_turn_once
+                                    && self.axis_collect.is_none()
+                                {
+                                    self.axis_collect = Some(AxisCollect::default());
+                                }
+                                let usable = !self.axis_held
+                                    && !clipping
+                                    && self.upright.is_none()
+                                    && self.step_updates
+                                    && cfg.step_frame == StepFrame::LevelHeading;
+                                let mut vote = None;
+                                if let Some(mut c) = self.axis_collect.take() {
+                                    let v = lead.filter(|_| usable).and_then(|(l, bound)| {
+                                        (l[0].hypot(l[1]) >= cfg.axis_turn_min_coherence * bound)
+                                            .then(|| {
+                                                axis_vote(
+                                                    l,
+                                                    cfg.axis_turn_min_lead,
+                                                    cfg.axis_turn_max_off_deg.to_radians(),
+                                                )
+                                            })
+                                            .flatten()
+                                    });
+                                    if c.n == 0 {
+                                        c.anchor_m = self.axis_anchor_m;
+                                    }
+                                    match v {
+                                        // No vote, or one against the strides before.
+                                        None => {}
+                                        Some(k) if c.n > 0 && k != c.k => {}
+                                        Some(0) => vote = Some((0, c.anchor_m)),
+                                        Some(k) if c.n + 1 >= cfg.axis_turn_strides => {
+                                            vote = Some((k, c.anchor_m))
+                                        }
+                                        Some(k) => {
+                                            // A turn to be confirmed: this stride's update,
+                                            // in a frame it says is wrong, is skipped.
+                                            c.k = k;
+                                            c.n += 1;
+                                            self.axis_collect = Some(c);
+                                            turned = true;
+                                        }
+                                    }
+                                }
+                                if let Some((k, _)) = vote {
+                                    self.axis_votes[k as usize] += 1;
+                                }
+                                let keep_heading = self.axis_heading_given;
+                                self.axis_heading_given &= vote.is_none();
+                                if let Some((k, anchor_m)) = vote.filter(|v| v.0 != 0) {
+                                    // Into the walking axis's frame; this stride, in the
+                                    // frame before, is dropped.
+                                    let r = quarter_turn(k);
+                                    let d = turn_axis(
+                                        TurnParts {
+                                            ins,
+                                            ekf,
+                                            gravity: &mut self.gravity,
+                                            static_det: &mut self.static_det,
+                                        },
+                                        &r,
+                                        keep_heading,
+                                    );
+                                    if keep_heading && cfg.axis_turn_move_track {
+                                        // The strides of the vote (no step update) walked
+                                        // along the walking axis, which the old frame put
+                                        // off the heading given.
+                                        let (sn, c) = d.sin_cos();
+                                        let p = ins.pos_n_m();
+                                        let (x, y) = (p.x - anchor_m[0], p.y - anchor_m[1]);
+                                        let mut dx = crate::ekf::StateVec::zeros();
+                                        dx[POS.start] = x - (c * x - sn * y);
+                                        dx[POS.start + 1] = y - (sn * x + c * y);
+                                        ins.correct(&dx);
+                                    }
+                                    self.axis = compose(&Some(r), &self.axis);
+                                    self.frame = compose(&self.upright, &self.axis);
+                                    self.stand = None;
+                                    self.stand_hold = None;
+                                    self.stand_bias = None;
+                                    self.axis_quarters = (self.axis_quarters + k) % 4;
+                                    self.axis_turns += 1;
+                                    turned = true;
+                                }
+                            }
+                            if !turned && self.step_updates && self.step_acc.duration_s() > 0.0 {
+                                let speed = self.step_scale * self.stride.1 / self.stride.2;
                                 // The stride's walking axis is summed before the update
                                 // (it is the stride's own), and the update teaches no
                                 // attitude until the axis is settled after a stand.
@@ -1875,7 +2207,12 @@ impl Pdr {
                             self.stride = (0, 0.0, 0.0);
                             self.step_acc.reset();
                             self.walk_axis.clear_stride();
+                            self.gait.clear_stride();
                             self.stride_clipped = false;
+                            if cfg.axis_turn {
+                                let p = ins.pos_n_m();
+                                self.axis_anchor_m = [p.x, p.y];
+                            }
                         }
                     }
                 }
@@ -2000,6 +2337,39 @@ impl Pdr {
     pub fn reset_pose(&mut self, pos_n_m: [f64; 3], heading_rad: f64) -> Result<()> {
         check_finite("reset position", &pos_n_m)?;
         check_finite("reset heading", &[heading_rad])?;
+        // The given heading is the walking direction's, of the phone's +y until a vote
+        // says otherwise (`axis_turn`): the walk before says nothing.
+        self.axis_heading_given = true;
+        self.axis_collect = Some(AxisCollect::default());
+        self.axis_held = false;
+        self.axis_anchor_m = [pos_n_m[0], pos_n_m[1]];
+        if let Some(a) = self.axis.take() {
+            // In the virtual frame: `U Aᵀ Uᵀ` under an upright frame `U`.
+            let back = match self.upright {
+                Some(u) => u * a.transpose() * u.transpose(),
+                None => a.transpose(),
+            };
+            self.frame = self.upright;
+            if let Some((ins, ekf)) = self.nav.as_mut() {
+                let _ = turn_axis(
+                    TurnParts {
+                        ins,
+                        ekf,
+                        gravity: &mut self.gravity,
+                        static_det: &mut self.static_det,
+                    },
+                    &back,
+                    false,
+                );
+            }
+            self.axis_quarters = 0;
+            self.step_acc.reset();
+            self.walk_axis.clear_stride();
+            self.gait.clear_stride();
+            self.last_step_peak_s = None;
+            self.stride = (0, 0.0, 0.0);
+        }
+
         let Some((ins, ekf)) = self.nav.as_mut() else {
             self.init.pos_n_m = pos_n_m;
             self.init.heading_rad = heading_rad;

@@ -40,12 +40,10 @@ impl GaitAxis {
         }
     }
 
-    /// Adds an epoch: its time, length, the body-frame specific force and the
-    /// direction of gravity in the body frame (the specific force at rest, e.g. the
-    /// gravity tracker's; any length). The level frame of body +y is taken from it, not
-    /// from the INS attitude, which the step updates turn when they assume the wrong
-    /// walking axis, and a pose reset re-levels. Nothing is added while body +y is
-    /// within 1° of the vertical.
+    /// Adds an epoch: its time, length, the body-frame specific force and the up
+    /// direction in the body frame (the INS attitude's, or the gravity tracker's specific
+    /// force at rest; any length), which gives the level frame of body +y. Nothing is
+    /// added while body +y is within 1° of the vertical.
     pub fn add(&mut self, t_s: f64, dt_s: f64, f_b: &Vector3<f64>, up_b: &Vector3<f64>) {
         if self.buf.len() >= STRIDE_CAPACITY {
             self.overflow = true;

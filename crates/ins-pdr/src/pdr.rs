@@ -387,7 +387,7 @@ pub struct PdrConfig {
     /// in the hand walks along ±x or −y, and the step updates then fight the mechanised
     /// accelerations and turn the attitude. At the step frequency the forward
     /// acceleration leads the vertical one by a quarter cycle ([`crate::gait_axis`]; the
-    /// level frame from the gravity tracker, not the INS), so a stride's gait lead vector
+    /// level frame of the INS attitude, `axis_turn_ins_level`), so a stride's lead vector
     /// points along the walking direction, sign included. At the first stride after the
     /// start or a [`Pdr::reset_pose`] (and, unless `axis_turn_once`, at the first stride
     /// of every walk), before its step update, a lead vector of at least
@@ -432,6 +432,11 @@ pub struct PdrConfig {
     /// so that it runs along the walking direction's heading as the rest of the track.
     /// Default true (false: turned IPIN walks 1.80 → 2.21 m MM/INS, an earlier variant).
     pub axis_turn_move_track: bool,
+    /// With `axis_turn`: the lead vector's level frame from the INS attitude (true, the
+    /// default: re-levelled at the reset, and the vote comes before any update in the
+    /// wrong frame) or from the gravity tracker (false: turned IPIN walks 1.80 / 1.84 /
+    /// 1.87 → 2.11 / 1.92 / 1.94 m MM/INS, 5 → 6 unperturbed ILC walks turned wrongly).
+    pub axis_turn_ins_level: bool,
 }
 
 /// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
@@ -530,6 +535,7 @@ impl Default for PdrConfig {
             axis_turn_min_coherence: 0.6,
             axis_turn_once: true,
             axis_turn_move_track: true,
+            axis_turn_ins_level: true,
         }
     }
 }
@@ -1819,8 +1825,13 @@ impl Pdr {
                 .add(s.t_s, dt, ins.heading_rad(), &ins.f_n_m_s2());
         }
         if cfg.axis_turn {
+            let up_b = if cfg.axis_turn_ins_level {
+                ins.c_nb().row(2).transpose()
+            } else {
+                self.gravity.g_b
+            };
             self.gait
-                .add(s.t_s, dt, &Vector3::from(s.accel_m_s2), &self.gravity.g_b);
+                .add(s.t_s, dt, &Vector3::from(s.accel_m_s2), &up_b);
         }
         let accel_end =
             ClipEpisode::track(&mut self.accel_clip, clipped.accel, s.t_s, cfg.clip_clear_s);

@@ -41,6 +41,7 @@ pub mod attitude;
 pub mod detect;
 pub mod ekf;
 mod error;
+pub mod gait_axis;
 pub mod gap_turn;
 pub mod mag;
 pub mod mech;
@@ -67,8 +68,8 @@ pub use mag::{
 pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{
-    chi2_99, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample, StandTurn,
-    StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
+    chi2_99, quarter_turn, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
+    StandTurn, StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
 };
 pub use types::{ImuSample, MagSample, Vec3Sample};
 pub use updates::{StepFrame, StepVelocityAccumulator, StepVelocitySigmas};

@@ -533,6 +533,16 @@ pub struct PdrConfig {
     /// up-component that the late switches test, s; 0 = none (the IPIN phones' tracker
     /// swings 80° → 60° in under a second, and switches then flicker). Default 3.
     pub upright_frame_tau_s: f64,
+    /// The step velocity update's design mapped to the error state at the update time
+    /// through the error model's transition over the stride
+    /// ([`StepVelocityAccumulator::set_transition`]) instead of taking the velocity and
+    /// attitude errors constant over it: a stride that accelerates (from a stand) then
+    /// teaches no heading. Default false.
+    pub step_update_transition: bool,
+    /// With `step_update_transition`: also the bias blocks of the transition
+    /// (`F[VEL,BA]`, `F[ATT,BG]`: the step update then teaches accelerometer and gyro
+    /// biases); false maps the attitude alone (`F[VEL,ATT]`). Default true.
+    pub step_update_transition_biases: bool,
 }
 
 /// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
@@ -639,6 +649,8 @@ impl Default for PdrConfig {
             upright_frame_late: true,
             upright_frame_release_deg: Some(55.0),
             upright_frame_tau_s: 3.0,
+            step_update_transition: false,
+            step_update_transition_biases: true,
         }
     }
 }
@@ -1308,7 +1320,9 @@ impl Pdr {
         cfg.validate()?;
         check_finite("start position", &init.pos_n_m)?;
         check_finite("start heading", &[init.heading_rad])?;
-        let step_acc = StepVelocityAccumulator::new(cfg.step_frame);
+        let mut step_acc = StepVelocityAccumulator::new(cfg.step_frame);
+        step_acc.set_transition(cfg.step_update_transition);
+        step_acc.set_transition_biases(cfg.step_update_transition_biases);
         let walk_axis = WalkAxis::new(cfg.walk_axis);
         let scale_adapt = ScaleAdapt::new(cfg.step_scale_gain);
         let mut pdr = Self {

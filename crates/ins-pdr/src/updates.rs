@@ -7,7 +7,9 @@ use nalgebra::{Matrix2, Matrix3, RowVector3, SMatrix, SVector, Vector2, Vector3}
 use serde::{Deserialize, Serialize};
 
 use crate::attitude::{heading_jacobian, heading_of, skew, wrap_angle};
-use crate::ekf::{CovarianceForm, ErrorEkf, StateVec, UpdateOutcome, ATT, BG, N_STATES, POS, VEL};
+use crate::ekf::{
+    CovarianceForm, ErrorEkf, StateVec, UpdateOutcome, ATT, BA, BG, N_STATES, POS, VEL,
+};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::mech::Ins;
 
@@ -186,6 +188,20 @@ impl Default for StepVelocitySigmas {
 /// surge, whose phase is locked to the step peaks. The errors `δv`, `ψ` are assumed
 /// constant over the step (they change slowly); corrections applied mid-step are removed
 /// from the running mean by [`StepVelocityAccumulator::absorb`].
+///
+/// With the transition ([`StepVelocityAccumulator::set_transition`]) the errors are not
+/// taken constant: each epoch's design block is mapped to the error state at the update
+/// time through the error model's transition, to first order in `F`:
+/// `δx(t_k) ≈ (I − ∫_{t_k}^{t_end} F dτ) δx(t_end)`, with the blocks of `F`
+/// (see [`crate::ekf::transition_matrix`]) `F[VEL,ATT] = (f_n×)`, `F[VEL,BA] = −c_nb`,
+/// `F[ATT,BG] = c_nb`. With `S(t) = ∫ f_n dτ` and `C(t) = ∫ c_nb dτ` since the stride's
+/// start, `H_v`, `H_ψ` an epoch's velocity and attitude columns:
+/// `H̄_ψ = ∫H_ψ − (∫H_v · (S_end×) − ∫H_v (S×))`, `H̄_ba = ∫H_v · C_end − ∫H_v C`,
+/// `H̄_bg = −(∫H_ψ · C_end − ∫H_ψ C)` (all over the stride, `dt`). While the walker
+/// accelerates (from a stand) the velocity error grows with the heading error as
+/// `δv̇ = f_n × ψ`, exactly so that the heading-frame velocity does not see the heading
+/// error; taken constant, the stride mean of `H_ψ ∝ v` differs from the `v_end` the
+/// error has grown to, and the update reads heading out of an acceleration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepVelocityAccumulator {
     frame: StepFrame,
@@ -195,6 +211,20 @@ pub struct StepVelocityAccumulator {
     t_int_s: f64,
     /// Walking direction relative to the frame's forward axis, rad CCW (0 = along it).
     walk_angle_rad: f64,
+    /// Whether the design is mapped to the update time (see above). Default false.
+    transition: bool,
+    /// With `transition`: also the bias columns (`F[VEL,BA]`, `F[ATT,BG]`). Default true.
+    transition_biases: bool,
+    /// `S(t) = ∫ f_n dt` since the stride's start.
+    s_int: Vector3<f64>,
+    /// `C(t) = ∫ c_nb dt` since the stride's start.
+    c_int: Matrix3<f64>,
+    /// `∫ H_v (S×) dt`.
+    hv_s: Matrix3<f64>,
+    /// `∫ H_v C dt`.
+    hv_c: Matrix3<f64>,
+    /// `∫ H_ψ C dt`.
+    hpsi_c: Matrix3<f64>,
 }
 
 impl StepVelocityAccumulator {
@@ -206,7 +236,31 @@ impl StepVelocityAccumulator {
             h_int: SMatrix::zeros(),
             t_int_s: 0.0,
             walk_angle_rad: 0.0,
+            transition: false,
+            transition_biases: true,
+            s_int: Vector3::zeros(),
+            c_int: Matrix3::zeros(),
+            hv_s: Matrix3::zeros(),
+            hv_c: Matrix3::zeros(),
+            hpsi_c: Matrix3::zeros(),
         }
+    }
+
+    /// Maps the design to the error state at the update time through the transition
+    /// (see the type's docs) instead of taking the errors constant over the stride.
+    pub fn set_transition(&mut self, on: bool) {
+        self.transition = on;
+    }
+
+    /// With the transition: whether the bias blocks of `F` are mapped too (the BA and BG
+    /// columns of the design); false keeps `F[VEL,ATT]` alone. Default true.
+    pub fn set_transition_biases(&mut self, on: bool) {
+        self.transition_biases = on;
+    }
+
+    /// See [`StepVelocityAccumulator::set_transition`].
+    pub fn transition(&self) -> bool {
+        self.transition
     }
 
     /// Sets the walking direction relative to the frame's forward axis, rad CCW about
@@ -230,10 +284,25 @@ impl StepVelocityAccumulator {
         self.v_int += v_c * dt_s;
         self.h_int += h * dt_s;
         self.t_int_s += dt_s;
+        if self.transition {
+            // The epoch's state is at its end: S and C include the epoch.
+            self.s_int += ins.f_n_m_s2() * dt_s;
+            self.c_int += c * dt_s;
+            let hv = h.fixed_columns::<3>(0).into_owned();
+            let hpsi = h.fixed_columns::<3>(3).into_owned();
+            self.hv_s += hv * skew(&self.s_int) * dt_s;
+            self.hv_c += hv * self.c_int * dt_s;
+            self.hpsi_c += hpsi * self.c_int * dt_s;
+        }
     }
 
     /// Removes an injected correction `dx` from the running mean.
     pub fn absorb(&mut self, dx: &StateVec) {
+        if self.transition {
+            // The epochs so far map to the state now through the transition so far.
+            self.v_int -= self.design_int() * dx;
+            return;
+        }
         let mut e = SVector::<f64, 6>::zeros();
         e.fixed_rows_mut::<3>(0)
             .copy_from(&dx.fixed_rows::<3>(VEL.start));
@@ -242,11 +311,40 @@ impl StepVelocityAccumulator {
         self.v_int -= self.h_int * e;
     }
 
+    /// `∫ H dt` over the stride so far against the full error state now (3 × 15): the
+    /// VEL and ATT columns, and with the transition the ATT columns mapped to now and
+    /// the BA and BG columns (see the type's docs).
+    pub fn design_int(&self) -> SMatrix<f64, 3, N_STATES> {
+        let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+        let hv = self.h_int.fixed_columns::<3>(0).into_owned();
+        let hpsi = self.h_int.fixed_columns::<3>(3).into_owned();
+        h.fixed_view_mut::<3, 3>(0, VEL.start).copy_from(&hv);
+        if self.transition {
+            let att = hpsi - (hv * skew(&self.s_int) - self.hv_s);
+            h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&att);
+        }
+        if self.transition && self.transition_biases {
+            h.fixed_view_mut::<3, 3>(0, BA.start)
+                .copy_from(&(hv * self.c_int - self.hv_c));
+            h.fixed_view_mut::<3, 3>(0, BG.start)
+                .copy_from(&(-(hpsi * self.c_int - self.hpsi_c)));
+        }
+        if !self.transition {
+            h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&hpsi);
+        }
+        h
+    }
+
     /// Starts a new step.
     pub fn reset(&mut self) {
         self.v_int = Vector3::zeros();
         self.h_int = SMatrix::zeros();
         self.t_int_s = 0.0;
+        self.s_int = Vector3::zeros();
+        self.c_int = Matrix3::zeros();
+        self.hv_s = Matrix3::zeros();
+        self.hv_c = Matrix3::zeros();
+        self.hpsi_c = Matrix3::zeros();
     }
 
     /// Time accumulated, s.
@@ -367,6 +465,8 @@ pub fn step_velocity_only(
 ) -> Result<(UpdateOutcome, f64)> {
     let (z, mut h, r) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
     h.fixed_view_mut::<3, 3>(0, ATT.start).fill(0.0);
+    h.fixed_view_mut::<3, 3>(0, BA.start).fill(0.0);
+    h.fixed_view_mut::<3, 3>(0, BG.start).fill(0.0);
     ekf.modify_each(|p, _| {
         for k in VEL.clone() {
             for j in 0..N_STATES {
@@ -418,12 +518,7 @@ fn step_velocity_misclosure(
             "step velocity: empty step".into(),
         ));
     }
-    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
-    let hm = acc.h_int / acc.t_int_s;
-    h.fixed_view_mut::<3, 3>(0, VEL.start)
-        .copy_from(&hm.fixed_columns::<3>(0));
-    h.fixed_view_mut::<3, 3>(0, ATT.start)
-        .copy_from(&hm.fixed_columns::<3>(3));
+    let h = acc.design_int() / acc.t_int_s;
     let v = acc.mean_velocity_m_s();
     let (z, r) = match acc.frame {
         // Eq. 9 with the walking direction turned by the misalignment (0 by default).
@@ -622,4 +717,149 @@ pub fn position3(
     let r = Matrix3::from_fn(|i, j| cov_m2[i][j]);
     let out = ekf.update("position", &z, &h_pos3(), &(0.5 * (r + r.transpose())));
     apply(ins, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ekf::{ImuNoise, InitialSigmas};
+    use crate::types::ImuSample;
+
+    const DT: f64 = 0.01;
+
+    /// A stride from rest: forward (body +y) acceleration `a` for `n` epochs, turning at
+    /// `w` rad/s about body z.
+    fn samples(n: usize, a: f64, w: f64) -> Vec<ImuSample> {
+        (1..=n)
+            .map(|k| ImuSample {
+                t_s: k as f64 * DT,
+                gyro_rad_s: [0.0, 0.0, w],
+                accel_m_s2: [0.0, a, 9.80665],
+            })
+            .collect()
+    }
+
+    /// The error state of `est` against `truth` (estimate minus truth, `ĉ = (I − ψ×) c`;
+    /// the truth's bias estimates are zero, the sensor's biases too).
+    fn error_state(est: &Ins, truth: &Ins) -> StateVec {
+        let mut dx = StateVec::zeros();
+        dx.fixed_rows_mut::<3>(POS.start)
+            .copy_from(&(est.pos_n_m() - truth.pos_n_m()));
+        dx.fixed_rows_mut::<3>(VEL.start)
+            .copy_from(&(est.vel_n_m_s() - truth.vel_n_m_s()));
+        let a = Matrix3::identity() - est.c_nb() * truth.c_nb().transpose();
+        let s = 0.5 * (a - a.transpose());
+        dx.fixed_rows_mut::<3>(ATT.start)
+            .copy_from(&Vector3::new(s[(2, 1)], s[(0, 2)], s[(1, 0)]));
+        dx.fixed_rows_mut::<3>(BG.start)
+            .copy_from(&est.bias_gyro_rad_s());
+        dx.fixed_rows_mut::<3>(BA.start)
+            .copy_from(&est.bias_accel_m_s2());
+        dx
+    }
+
+    /// The stride-mean velocity of `ins` in the level heading frame over `samples`, and
+    /// the accumulator.
+    fn stride(
+        mut ins: Ins,
+        samples: &[ImuSample],
+        transition: bool,
+    ) -> (Ins, StepVelocityAccumulator) {
+        let mut acc = StepVelocityAccumulator::new(StepFrame::LevelHeading);
+        acc.set_transition(transition);
+        for s in samples {
+            let dt = ins.propagate(s).unwrap();
+            acc.add(&ins, dt);
+        }
+        (ins, acc)
+    }
+
+    /// A heading error alone, from rest: the heading-frame velocity is the truth's
+    /// exactly (the INS integrates the same accelerations in a turned frame), so the
+    /// stride's misclosure is zero. The design mapped through the transition predicts
+    /// that (to second order); the constant-error design predicts `ψ (v_end − v̄)`.
+    #[test]
+    fn a_heading_error_from_rest_is_not_seen_with_the_transition() {
+        let s = samples(60, 2.0, 0.0);
+        let truth = Ins::new(0.0, [0.0; 3], [0.0; 3], 0.0, 0.0, 0.4).unwrap();
+        let est = Ins::new(0.0, [0.0; 3], [0.0; 3], 0.0, 0.0, 0.4 + 0.02).unwrap();
+        let (t_end, a_t) = stride(truth, &s, false);
+        for transition in [false, true] {
+            let (e_end, a_e) = stride(est, &s, transition);
+            let actual = a_e.mean_velocity_m_s() - a_t.mean_velocity_m_s();
+            assert!(actual.norm() < 1e-12, "{actual}");
+            let dx = error_state(&e_end, &t_end);
+            let pred = a_e.design_int() / a_e.duration_s() * dx;
+            if transition {
+                // Second order: v_end (1 − cos ψ) ≈ 2.4e-4 m/s.
+                assert!(pred.norm() < 3e-4, "{pred}");
+            } else {
+                // v_end 1.2, v̄ ≈ 0.6 m/s: ψ (v_end − v̄) ≈ 0.012 m/s.
+                assert!((pred.norm() - 0.012).abs() < 0.001, "{pred}");
+            }
+        }
+    }
+
+    /// Every error at once (velocity, tilt, heading, both biases) over a turning,
+    /// accelerating stride: the transition's design predicts the misclosure to a small
+    /// fraction of what the constant-error design misses.
+    #[test]
+    fn the_transition_predicts_the_misclosure_of_an_accelerating_stride() {
+        let s = samples(60, 2.0, 0.3);
+        let truth = Ins::new(0.0, [0.0; 3], [0.0; 3], 0.0, 0.0, 0.4).unwrap();
+        let est = Ins::new(0.0, [0.0; 3], [0.01, -0.02, 0.0], 0.004, -0.003, 0.41)
+            .unwrap()
+            .with_biases([0.002, -0.001, 0.003], [0.05, -0.04, 0.02]);
+        let (t_end, a_t) = stride(truth, &s, false);
+        let mut miss = [0.0; 2];
+        for (i, transition) in [false, true].into_iter().enumerate() {
+            let (e_end, a_e) = stride(est, &s, transition);
+            let actual = a_e.mean_velocity_m_s() - a_t.mean_velocity_m_s();
+            let dx = error_state(&e_end, &t_end);
+            let pred = a_e.design_int() / a_e.duration_s() * dx;
+            miss[i] = (pred - actual).norm();
+        }
+        assert!(miss[0] > 0.01, "{miss:?}");
+        assert!(miss[1] < 0.1 * miss[0], "{miss:?}");
+    }
+
+    /// A walker starting from rest with a heading sigma of 20° and a small velocity
+    /// sigma (after a stand's ZUPTs): the first stride update keeps the heading sigma
+    /// with the transition (20.0°); taken constant, the errors make the acceleration read
+    /// as a heading observation and the sigma falls (to 14.9° in this one 0.6 s stride).
+    #[test]
+    fn the_first_stride_from_rest_keeps_the_heading_variance_with_the_transition() {
+        let s = samples(60, 2.0, 0.0);
+        let sig = InitialSigmas {
+            heading_rad: 20f64.to_radians(),
+            vel_m_s: 0.02,
+            ..InitialSigmas::default()
+        };
+        let mut after = [0.0; 2];
+        for (i, transition) in [false, true].into_iter().enumerate() {
+            let mut ekf = ErrorEkf::from_sigmas(&sig, ImuNoise::default()).unwrap();
+            let mut ins = Ins::new(0.0, [0.0; 3], [0.0; 3], 0.0, 0.0, 0.4).unwrap();
+            let mut acc = StepVelocityAccumulator::new(StepFrame::LevelHeading);
+            acc.set_transition(transition);
+            for smp in &s {
+                let dt = ins.propagate(smp).unwrap();
+                ekf.predict(&ins.c_nb(), &ins.f_n_m_s2(), dt);
+                acc.add(&ins, dt);
+            }
+            let speed = acc.mean_velocity_m_s().y;
+            step_velocity(
+                &mut ins,
+                &mut ekf,
+                &acc,
+                speed,
+                &StepVelocitySigmas::default(),
+            )
+            .unwrap();
+            after[i] = ekf.covariance()[(ATT.start + 2, ATT.start + 2)]
+                .sqrt()
+                .to_degrees();
+        }
+        assert!(after[0] < 16.0, "{after:?}");
+        assert!(after[1] > 19.9, "{after:?}");
+    }
 }

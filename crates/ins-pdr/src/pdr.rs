@@ -543,6 +543,10 @@ pub struct PdrConfig {
     /// (`F[VEL,BA]`, `F[ATT,BG]`: the step update then teaches accelerometer and gyro
     /// biases); false maps the attitude alone (`F[VEL,ATT]`). Default true.
     pub step_update_transition_biases: bool,
+    /// With `step_update_transition`: the attitude columns mapped through `F[VEL,ATT]`;
+    /// false keeps them constant over the stride (with `_biases` the bias columns
+    /// alone: a diagnostic). Default true.
+    pub step_update_transition_attitude: bool,
 }
 
 /// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
@@ -651,6 +655,7 @@ impl Default for PdrConfig {
             upright_frame_tau_s: 3.0,
             step_update_transition: false,
             step_update_transition_biases: true,
+            step_update_transition_attitude: true,
         }
     }
 }
@@ -1323,6 +1328,7 @@ impl Pdr {
         let mut step_acc = StepVelocityAccumulator::new(cfg.step_frame);
         step_acc.set_transition(cfg.step_update_transition);
         step_acc.set_transition_biases(cfg.step_update_transition_biases);
+        step_acc.set_transition_attitude(cfg.step_update_transition_attitude);
         let walk_axis = WalkAxis::new(cfg.walk_axis);
         let scale_adapt = ScaleAdapt::new(cfg.step_scale_gain);
         let mut pdr = Self {

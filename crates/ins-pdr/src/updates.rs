@@ -215,6 +215,8 @@ pub struct StepVelocityAccumulator {
     transition: bool,
     /// With `transition`: also the bias columns (`F[VEL,BA]`, `F[ATT,BG]`). Default true.
     transition_biases: bool,
+    /// With `transition`: the attitude columns through `F[VEL,ATT]`. Default true.
+    transition_attitude: bool,
     /// `S(t) = ∫ f_n dt` since the stride's start.
     s_int: Vector3<f64>,
     /// `C(t) = ∫ c_nb dt` since the stride's start.
@@ -238,6 +240,7 @@ impl StepVelocityAccumulator {
             walk_angle_rad: 0.0,
             transition: false,
             transition_biases: true,
+            transition_attitude: true,
             s_int: Vector3::zeros(),
             c_int: Matrix3::zeros(),
             hv_s: Matrix3::zeros(),
@@ -256,6 +259,12 @@ impl StepVelocityAccumulator {
     /// columns of the design); false keeps `F[VEL,ATT]` alone. Default true.
     pub fn set_transition_biases(&mut self, on: bool) {
         self.transition_biases = on;
+    }
+
+    /// With the transition: whether the attitude columns are mapped (`F[VEL,ATT]`);
+    /// false keeps them as without the transition (a diagnostic). Default true.
+    pub fn set_transition_attitude(&mut self, on: bool) {
+        self.transition_attitude = on;
     }
 
     /// See [`StepVelocityAccumulator::set_transition`].
@@ -319,18 +328,17 @@ impl StepVelocityAccumulator {
         let hv = self.h_int.fixed_columns::<3>(0).into_owned();
         let hpsi = self.h_int.fixed_columns::<3>(3).into_owned();
         h.fixed_view_mut::<3, 3>(0, VEL.start).copy_from(&hv);
-        if self.transition {
+        if self.transition && self.transition_attitude {
             let att = hpsi - (hv * skew(&self.s_int) - self.hv_s);
             h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&att);
+        } else {
+            h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&hpsi);
         }
         if self.transition && self.transition_biases {
             h.fixed_view_mut::<3, 3>(0, BA.start)
                 .copy_from(&(hv * self.c_int - self.hv_c));
             h.fixed_view_mut::<3, 3>(0, BG.start)
                 .copy_from(&(-(hpsi * self.c_int - self.hpsi_c)));
-        }
-        if !self.transition {
-            h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&hpsi);
         }
         h
     }

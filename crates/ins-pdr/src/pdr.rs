@@ -594,6 +594,20 @@ pub struct PdrConfig {
     /// wrong frame) or from the gravity tracker (false: turned IPIN walks 1.80 / 1.84 /
     /// 1.87 → 2.11 / 1.92 / 1.94 m MM/INS, 5 → 6 unperturbed ILC walks turned wrongly).
     pub axis_turn_ins_level: bool,
+    /// The step velocity update's design mapped to the error state at the update time
+    /// through the error model's transition over the stride
+    /// ([`StepVelocityAccumulator::set_transition`]) instead of taking the velocity and
+    /// attitude errors constant over it: a stride that accelerates (from a stand) then
+    /// teaches no heading. Default false.
+    pub step_update_transition: bool,
+    /// With `step_update_transition`: also the bias blocks of the transition
+    /// (`F[VEL,BA]`, `F[ATT,BG]`: the step update then teaches accelerometer and gyro
+    /// biases); false maps the attitude alone (`F[VEL,ATT]`). Default true.
+    pub step_update_transition_biases: bool,
+    /// With `step_update_transition`: the attitude columns mapped through `F[VEL,ATT]`;
+    /// false keeps them constant over the stride (with `_biases` the bias columns
+    /// alone: a diagnostic). Default true.
+    pub step_update_transition_attitude: bool,
 }
 
 /// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
@@ -708,6 +722,9 @@ impl Default for PdrConfig {
             axis_turn_once: true,
             axis_turn_move_track: true,
             axis_turn_ins_level: true,
+            step_update_transition: false,
+            step_update_transition_biases: true,
+            step_update_transition_attitude: true,
         }
     }
 }
@@ -1506,7 +1523,10 @@ impl Pdr {
         cfg.validate()?;
         check_finite("start position", &init.pos_n_m)?;
         check_finite("start heading", &[init.heading_rad])?;
-        let step_acc = StepVelocityAccumulator::new(cfg.step_frame);
+        let mut step_acc = StepVelocityAccumulator::new(cfg.step_frame);
+        step_acc.set_transition(cfg.step_update_transition);
+        step_acc.set_transition_biases(cfg.step_update_transition_biases);
+        step_acc.set_transition_attitude(cfg.step_update_transition_attitude);
         let walk_axis = WalkAxis::new(cfg.walk_axis);
         let scale_adapt = ScaleAdapt::new(cfg.step_scale_gain);
         let mut pdr = Self {

@@ -39,8 +39,9 @@ pub struct GapMagTurnConfig {
     pub sigma_rad: f64,
     /// Growth of that standard deviation per metre coasted over the gap, rad/m (the
     /// field's direction changes along the walk). Default 5°/m (10°/m and 20°/m lose on
-    /// the ILC folds with a 2 s gap, 2.5°/m gains nothing: docs/results.md, `### The
-    /// turn across an IMU gap from the magnetometer (session 15)`).
+    /// the ILC folds with a 2 s gap; 2.5°/m is as good in the mean there but had 20 false
+    /// accepts on F1: docs/results.md, `### The turn across an IMU gap from the
+    /// magnetometer (session 15, lead)`).
     pub sigma_rad_per_m: f64,
 }
 

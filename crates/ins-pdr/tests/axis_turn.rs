@@ -8,7 +8,6 @@ mod common;
 
 use common::*;
 use ins_pdr::{ImuOutput, ImuSample, Pdr, PdrConfig};
-use sim::{simulate_imu_on, simulate_walk, GaitParams, Leg};
 
 const RATE_HZ: f64 = 100.0;
 
@@ -27,24 +26,15 @@ struct Walked {
 }
 
 fn walk(deg: f64, cfg: PdrConfig, seed: u64) -> Walked {
-    let p = plan(
-        [0.0, 0.0],
-        vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [42.0, 42.0] },
-            Leg::Stand { duration_s: 2.0 },
-        ],
-    );
-    let kin = simulate_walk(&p, &GaitParams::default(), RATE_HZ).unwrap();
-    let imu: Vec<ImuSample> =
-        imu_samples(&simulate_imu_on(&kin.walk, &phone(RATE_HZ, seed), seed).unwrap())
-            .iter()
-            .map(|s| ImuSample {
-                t_s: s.t_s,
-                gyro_rad_s: turned(deg, s.gyro_rad_s),
-                accel_m_s2: turned(deg, s.accel_m_s2),
-            })
-            .collect();
+    let (kin, imu) = diagonal_60m_walk(RATE_HZ, seed);
+    let imu: Vec<ImuSample> = imu
+        .iter()
+        .map(|s| ImuSample {
+            t_s: s.t_s,
+            gyro_rad_s: turned(deg, s.gyro_rad_s),
+            accel_m_s2: turned(deg, s.accel_m_s2),
+        })
+        .collect();
     let mut pdr = Pdr::new(cfg, init_from(&kin)).unwrap();
     let out = run(&mut pdr, &imu);
     let truth_end = kin.walk.state_at(kin.walk.duration_s()).pos_n_m;

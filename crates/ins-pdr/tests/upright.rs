@@ -8,7 +8,7 @@ mod common;
 
 use common::*;
 use ins_pdr::{ImuOutput, ImuSample, Pdr, PdrConfig, UPRIGHT_FRAME};
-use sim::{simulate_imu_on, simulate_walk, GaitParams, KinSample, Leg};
+use sim::KinSample;
 
 const RATE_HZ: f64 = 100.0;
 
@@ -38,16 +38,7 @@ struct Walked {
 }
 
 fn walk(turn: bool, cfg: PdrConfig, seed: u64) -> Walked {
-    let p = plan(
-        [0.0, 0.0],
-        vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [42.0, 42.0] },
-            Leg::Stand { duration_s: 2.0 },
-        ],
-    );
-    let kin = simulate_walk(&p, &GaitParams::default(), RATE_HZ).unwrap();
-    let mut imu = imu_samples(&simulate_imu_on(&kin.walk, &phone(RATE_HZ, seed), seed).unwrap());
+    let (kin, mut imu) = diagonal_60m_walk(RATE_HZ, seed);
     if turn {
         imu = imu
             .iter()
@@ -91,9 +82,11 @@ fn walk(turn: bool, cfg: PdrConfig, seed: u64) -> Walked {
     }
 }
 
-/// The phone's own frame always (the option off).
+/// The phone's own frame always (the option off; the axis turn too, which would
+/// otherwise find the upright phone's walking axis from its gait).
 fn off() -> PdrConfig {
     PdrConfig {
+        axis_turn: false,
         upright_frame_pitch_deg: None,
         upright_frame_late: false,
         upright_frame_release_deg: None,

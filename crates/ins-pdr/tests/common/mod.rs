@@ -95,6 +95,24 @@ pub fn plan(start: [f64; 2], legs: Vec<Leg>) -> WalkPlan {
     }
 }
 
+/// A straight 60 m walk to the north-east between two stands, at `rate_hz`, and its
+/// IMU samples from a mid-range phone of `seed` held normally (the phone-turning tests
+/// turn these samples).
+pub fn diagonal_60m_walk(rate_hz: f64, seed: u64) -> (Kinematics, Vec<ImuSample>) {
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [42.0, 42.0] },
+            Leg::Stand { duration_s: 2.0 },
+        ],
+    );
+    let kin = simulate_walk(&p, &GaitParams::default(), rate_hz).unwrap();
+    let streams = sim::simulate_imu_on(&kin.walk, &phone(rate_hz, seed), seed).unwrap();
+    let imu = imu_samples(&streams);
+    (kin, imu)
+}
+
 /// Calibrates the Weinberg K on a separate 30 m walk of the same walker (another path,
 /// another phone seed): K = known distance / Σ amplitude^¼.
 pub fn calibrate_k(gait: &GaitParams, rate_hz: f64, seed: u64) -> f64 {

@@ -1860,10 +1860,6 @@ impl Navigator {
         Ok(())
     }
 
-    /// Switches matching on or off (on by default). Off, the magnetometer only feeds the
-    /// PDRs (e.g. during an alignment phase before the walker's start is known, when a
-    /// match would place a track that is about to be reset); no match is attempted and
-    /// the sequences restart when it is switched on again.
     /// No walking-axis votes (`PdrConfig::axis_turn`) in either PDR until the next
     /// [`Navigator::reset_pose`] ([`Pdr::hold_axis_votes`]).
     pub fn hold_axis_votes(&mut self) {
@@ -1871,6 +1867,10 @@ impl Navigator {
         self.closed.hold_axis_votes();
     }
 
+    /// Switches matching on or off (on by default). Off, the magnetometer only feeds the
+    /// PDRs (e.g. during an alignment phase before the walker's start is known, when a
+    /// match would place a track that is about to be reset); no match is attempted and
+    /// the sequences restart when it is switched on again.
     pub fn set_matching(&mut self, on: bool) {
         if on && !self.matching {
             self.closed_sequence.clear();

@@ -556,10 +556,9 @@ fn features_along(
     };
     // The survey takes positions from its marks and only attitude and distance from the
     // PDR: the upright frame and the axis turn, which are about the walking direction,
-    // are not for it (and
-    // switching the survey phones moves the maps: IPIN `rotate-x-30deg`, whose test
-    // phones (about 20-25° pitch) hardly reach 45°, 1.65 → 1.66-1.89 m MM/INS at 45°,
-    // docs/results.md `### A phone held upright`).
+    // are not for it (and switching the survey phones moves the maps: IPIN
+    // `rotate-x-30deg`, whose test phones (about 20-25° pitch) hardly reach 45°, 1.65 →
+    // 1.66-1.89 m MM/INS at 45°, docs/results.md `### A phone held upright`).
     let mut cfg = pdr_config.clone();
     cfg.upright_frame_pitch_deg = None;
     cfg.axis_turn = false;

@@ -13,16 +13,13 @@
 
 use nalgebra::Vector3;
 
-/// Largest number of epochs in one stride's buffer (2 s at 2 kHz); a longer stride is
-/// not used.
-const STRIDE_CAPACITY: usize = 4096;
+use crate::stride_harmonic::StrideHarmonic;
 
 /// The lead vectors of the strides (see the module doc). Allocates its buffer once.
 #[derive(Debug, Clone)]
 pub struct GaitAxis {
-    /// `[t_s, right, forward, vertical, dt_s]` of the current stride.
-    buf: Vec<[f64; 5]>,
-    overflow: bool,
+    /// `[right, forward, vertical]` of the current stride.
+    stride: StrideHarmonic<3>,
 }
 
 impl Default for GaitAxis {
@@ -35,8 +32,7 @@ impl GaitAxis {
     /// An empty one.
     pub fn new() -> Self {
         Self {
-            buf: Vec::with_capacity(STRIDE_CAPACITY),
-            overflow: false,
+            stride: StrideHarmonic::new(),
         }
     }
 
@@ -45,8 +41,7 @@ impl GaitAxis {
     /// force at rest; any length), which gives the level frame of body +y. Nothing is
     /// added while body +y is within 1° of the vertical.
     pub fn add(&mut self, t_s: f64, dt_s: f64, f_b: &Vector3<f64>, up_b: &Vector3<f64>) {
-        if self.buf.len() >= STRIDE_CAPACITY {
-            self.overflow = true;
+        if !self.stride.has_room() {
             return;
         }
         let n = up_b.norm();
@@ -61,43 +56,26 @@ impl GaitAxis {
         }
         let fwd = fwd / m;
         let right = fwd.cross(&up);
-        self.buf
-            .push([t_s, f_b.dot(&right), f_b.dot(&fwd), f_b.dot(&up), dt_s]);
+        self.stride
+            .push(t_s, dt_s, [f_b.dot(&right), f_b.dot(&fwd), f_b.dot(&up)]);
     }
 
     /// Drops the stride in progress.
     pub fn clear_stride(&mut self) {
-        self.buf.clear();
-        self.overflow = false;
+        self.stride.clear();
     }
 
     /// Ends the stride in progress, of `steps` steps: its lead vector `[right, forward]`
     /// and the bound of its length, `|A_h| |A_v| / T²` (for a coherence), (m/s²)²
     /// (`None` for a stride too short or too long), and starts the next.
     pub fn end_stride(&mut self, steps: usize) -> Option<([f64; 2], f64)> {
-        let mut out = None;
-        if !self.overflow && steps > 0 && self.buf.len() >= 8 {
-            let t0 = self.buf[0][0] - self.buf[0][4];
-            let t1 = self.buf[self.buf.len() - 1][0];
-            let period = t1 - t0;
-            if period > 0.0 {
-                let w = std::f64::consts::TAU * steps as f64 / period;
-                let mut a = [[0.0f64; 2]; 3];
-                for e in &self.buf {
-                    // Mid-epoch phase.
-                    let (s, c) = (w * (e[0] - 0.5 * e[4] - t0)).sin_cos();
-                    for (k, ak) in a.iter_mut().enumerate() {
-                        ak[0] += e[k + 1] * c * e[4];
-                        ak[1] -= e[k + 1] * s * e[4];
-                    }
-                }
-                // Im(A_h conj(A_v)) = Im A_h Re A_v − Re A_h Im A_v.
-                let lead = |h: [f64; 2]| (h[1] * a[2][0] - h[0] * a[2][1]) / (period * period);
-                let m = |h: [f64; 2]| h[0].hypot(h[1]) / period;
-                let bound = m(a[0]).hypot(m(a[1])) * m(a[2]);
-                out = Some(([lead(a[0]), lead(a[1])], bound));
-            }
-        }
+        let out = self.stride.harmonic(steps).map(|(a, period)| {
+            // Im(A_h conj(A_v)) = Im A_h Re A_v − Re A_h Im A_v.
+            let lead = |h: [f64; 2]| (h[1] * a[2][0] - h[0] * a[2][1]) / (period * period);
+            let m = |h: [f64; 2]| h[0].hypot(h[1]) / period;
+            let bound = m(a[0]).hypot(m(a[1])) * m(a[2]);
+            ([lead(a[0]), lead(a[1])], bound)
+        });
         self.clear_stride();
         out
     }

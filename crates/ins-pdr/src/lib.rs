@@ -47,6 +47,7 @@ pub mod mag;
 pub mod mech;
 pub mod pairing;
 mod pdr;
+mod stride_harmonic;
 mod types;
 pub mod updates;
 pub mod walk_axis;

@@ -2080,7 +2080,7 @@ impl Pdr {
         if clipped.accel || clipped.gyro {
             self.clipped_samples += 1;
         }
-        // The heading before the epoch only when the turn noise needs it.
+        // The heading turned in the epoch: for the turn noise and the stands' turns.
         let heading_before = ins.heading_rad();
         let dt = ins.propagate(s)?;
         let turned_rad = wrap_angle(ins.heading_rad() - heading_before);
@@ -3043,19 +3043,16 @@ fn bridge_gap(
 ) {
     let coast_s = gap_s - GAP_EPOCH_S;
     let v0 = ins.vel_n_m_s();
-    let v1 = mag_turn_rad.map_or(v0, |a| {
-        nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), a) * v0
-    });
+    if let Some(a) = mag_turn_rad {
+        ins.turn_about_vertical(a);
+    }
+    let v1 = ins.vel_n_m_s();
     let v_coast = (v0 + v1) * 0.5;
     let mut dx = crate::ekf::StateVec::zeros();
     // `correct` subtracts the error: minus the displacement moves the state forward.
     dx[POS.start] = -v_coast.x * coast_s;
     dx[POS.start + 1] = -v_coast.y * coast_s;
-    dx[VEL.start] = v0.x - v1.x;
-    dx[VEL.start + 1] = v0.y - v1.y;
-    dx[VEL.start + 2] = v0.z;
-    // `correct` turns the attitude by the attitude entries themselves (about n's up).
-    dx[ATT.start + 2] = mag_turn_rad.unwrap_or(0.0);
+    dx[VEL.start + 2] = v1.z;
     ins.correct(&dx);
     ins.set_time(ins.t_s() + coast_s);
     ekf.flush();

@@ -16,6 +16,8 @@
 use nalgebra::{Matrix2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::stride_harmonic::StrideHarmonic;
+
 /// Settings of the walking-axis estimate ([`crate::PdrConfig::walk_axis`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -62,18 +64,12 @@ impl Default for WalkAxisConfig {
     }
 }
 
-/// Largest number of epochs in one stride's buffer (2 s at 2 kHz); a longer stride is
-/// not used.
-const STRIDE_CAPACITY: usize = 4096;
-
 /// The running estimate (see the module doc). Allocates its stride buffer once.
 #[derive(Debug, Clone)]
 pub struct WalkAxis {
     cfg: WalkAxisConfig,
-    /// `[t_s, right, forward]` horizontal specific force of the current stride, with the
-    /// epoch length as a fourth entry.
-    buf: Vec<[f64; 4]>,
-    overflow: bool,
+    /// `[right, forward]` horizontal specific force of the current stride.
+    stride: StrideHarmonic<2>,
     sum: Matrix2<f64>,
     strides: usize,
     /// Latest misalignment estimate (walking direction minus heading of body +y, CCW), rad.
@@ -87,8 +83,7 @@ impl WalkAxis {
     pub fn new(cfg: WalkAxisConfig) -> Self {
         Self {
             cfg,
-            buf: Vec::with_capacity(STRIDE_CAPACITY),
-            overflow: false,
+            stride: StrideHarmonic::new(),
             sum: Matrix2::zeros(),
             strides: 0,
             estimate_rad: None,
@@ -99,54 +94,34 @@ impl WalkAxis {
     /// Adds an epoch: its time, length, the INS heading of body +y and the n-frame
     /// specific force.
     pub fn add(&mut self, t_s: f64, dt_s: f64, heading_rad: f64, f_n_m_s2: &Vector3<f64>) {
-        if self.buf.len() >= STRIDE_CAPACITY {
-            self.overflow = true;
-            return;
-        }
         let (s, c) = heading_rad.sin_cos();
         let right = s * f_n_m_s2.x - c * f_n_m_s2.y;
         let forward = c * f_n_m_s2.x + s * f_n_m_s2.y;
-        self.buf.push([t_s, right, forward, dt_s]);
+        self.stride.push(t_s, dt_s, [right, forward]);
     }
 
     /// Drops the stride in progress.
     pub fn clear_stride(&mut self) {
-        self.buf.clear();
-        self.overflow = false;
+        self.stride.clear();
     }
 
     /// Ends the stride in progress, of `steps` steps, adds it to the estimate and starts
     /// the next.
     pub fn end_stride(&mut self, steps: usize) {
-        if !self.overflow && steps > 0 && self.buf.len() >= 8 {
-            let t0 = self.buf[0][0] - self.buf[0][3];
-            let t1 = self.buf[self.buf.len() - 1][0];
-            let period = t1 - t0;
-            if period > 0.0 {
-                let w = std::f64::consts::TAU * steps as f64 / period;
-                let (mut rr, mut ri, mut fr, mut fi) = (0.0, 0.0, 0.0, 0.0);
-                for e in &self.buf {
-                    // Mid-epoch phase.
-                    let (s, c) = (w * (e[0] - 0.5 * e[3] - t0)).sin_cos();
-                    rr += e[1] * c * e[3];
-                    ri -= e[1] * s * e[3];
-                    fr += e[2] * c * e[3];
-                    fi -= e[2] * s * e[3];
-                }
-                let n = 1.0 / (period * period);
-                let m = Matrix2::new(
-                    (rr * rr + ri * ri) * n,
-                    (rr * fr + ri * fi) * n,
-                    (rr * fr + ri * fi) * n,
-                    (fr * fr + fi * fi) * n,
-                );
-                let lambda = (-1.0 / self.cfg.memory_strides.max(1e-3)).exp();
-                self.sum = self.sum * lambda + m;
-                self.strides += 1;
-                if self.strides >= self.cfg.min_strides.max(1) {
-                    if let Some(a) = self.axis() {
-                        self.estimate_rad = Some(a);
-                    }
+        if let Some(([[rr, ri], [fr, fi]], period)) = self.stride.harmonic(steps) {
+            let n = 1.0 / (period * period);
+            let m = Matrix2::new(
+                (rr * rr + ri * ri) * n,
+                (rr * fr + ri * fi) * n,
+                (rr * fr + ri * fi) * n,
+                (fr * fr + fi * fi) * n,
+            );
+            let lambda = (-1.0 / self.cfg.memory_strides.max(1e-3)).exp();
+            self.sum = self.sum * lambda + m;
+            self.strides += 1;
+            if self.strides >= self.cfg.min_strides.max(1) {
+                if let Some(a) = self.axis() {
+                    self.estimate_rad = Some(a);
                 }
             }
         }

@@ -762,6 +762,15 @@ pub struct IntegrationConfig {
     /// 1 m of the truth while the filter is 2-5 m off (`docs/results.md`, "Why more
     /// correct matches don't help the closed loop").
     pub poor_fit_consensus: usize,
+    /// The matcher's trials-factor exponent
+    /// ([`mm_gn::MatcherConfig::significance_prior_exponent`]) while the closed loop's
+    /// heading is suspect (after an IMU gap, a clock jump or clipping, until a few
+    /// matches are accepted): the closed-loop attempts and the re-acquisition's use a
+    /// matcher with this exponent instead. `None` (default): the matcher's own exponent
+    /// throughout. Measured in `docs/results.md` (`### A heading term in the
+    /// significance test's trials factor`): with an exponent of 2, `Some(1.0)` keeps
+    /// the recovery after the faults, whose priors are 5-10 m wide.
+    pub suspect_significance_exponent: Option<f64>,
     /// See [`IntegrationConfig::poor_fit_consensus`]: the explained fraction of the
     /// re-match. Default 0.5.
     pub poor_fit_min_explained: f64,
@@ -980,6 +989,7 @@ impl Default for IntegrationConfig {
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
             poor_fit_consensus: 0,
+            suspect_significance_exponent: None,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
             refused_vote_matches: 4,
@@ -1301,6 +1311,9 @@ pub struct Navigator {
     gate_growth_run: Vec<[f64; 2]>,
     /// The re-matcher of [`IntegrationConfig::poor_fit_consensus`] (when on).
     lenient_matcher: Option<Matcher>,
+    /// The matcher while the heading is suspect
+    /// ([`IntegrationConfig::suspect_significance_exponent`], when set).
+    suspect_matcher: Option<Matcher>,
     /// Corrections of the consecutive poor-fit attempts the re-matcher accepted.
     poor_fit_pending: Vec<[f64; 2]>,
     /// The newest closed-loop attempt's own candidate and the filter position it was
@@ -1631,6 +1644,13 @@ impl Navigator {
             ),
             ..config.matcher
         })?;
+        let suspect_matcher = match ic.suspect_significance_exponent {
+            Some(a) => Some(Matcher::new(MatcherConfig {
+                significance_prior_exponent: a,
+                ..config.matcher
+            })?),
+            None => None,
+        };
         let lenient_matcher = if ic.poor_fit_consensus > 0 {
             Some(Matcher::new(MatcherConfig {
                 min_explained_fraction: ic.poor_fit_min_explained,
@@ -1694,6 +1714,7 @@ impl Navigator {
             gated_corrections: Vec::new(),
             gate_growth_run: Vec::new(),
             lenient_matcher,
+            suspect_matcher,
             poor_fit_pending: Vec::new(),
             last_closed_candidate: None,
             vote_pending: Vec::new(),
@@ -2036,6 +2057,7 @@ impl Navigator {
         Prior {
             position_cov_m2: [[cov_m2[0][0] + f, off], [off, cov_m2[1][1] + f]],
             heading_sigma_rad: None,
+            trials_heading_sigma_rad: None,
         }
     }
 
@@ -2465,7 +2487,11 @@ impl Navigator {
                 self.hyp_features
                     .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
             }
-            let m = self.matcher.match_points(
+            let matcher = match self.suspect_matcher.as_mut() {
+                Some(s) if self.heading_suspect => s,
+                _ => &mut self.matcher,
+            };
+            let m = matcher.match_points(
                 &self.levels,
                 &self.hyp_points,
                 &self.hyp_features,
@@ -2810,10 +2836,14 @@ impl Navigator {
                     )));
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
+        let suspect = self.heading_suspect;
         let matcher = match (lenient, self.lenient_matcher.as_mut()) {
             (true, Some(l)) => l,
             _ if tracking => &mut self.tracking_matcher,
-            _ => &mut self.matcher,
+            _ => match self.suspect_matcher.as_mut() {
+                Some(s) if suspect => s,
+                _ => &mut self.matcher,
+            },
         };
         let Some(off) = offset else {
             return Ok(matcher.match_sequence(&self.levels, &self.closed_sequence, Some(prior))?);
@@ -3109,10 +3139,22 @@ impl Navigator {
             return Ok(());
         }
         let grown = prior_growth_m(&self.config.integration, self.walked_since_match_m).powi(2);
-        let prior = self.prior_from([
+        let mut prior = self.prior_from([
             [cov[0][0] + grown, cov[0][1]],
             [cov[1][0], cov[1][1] + grown],
         ]);
+        if self.config.matcher.significance_heading {
+            // The heading the window may be turned by, for the matcher's trials factor
+            // (not gated: `heading_sigma_rad` stays `None`).
+            let var = match self.config.integration.shadow_prior {
+                true => self
+                    .closed
+                    .shadow_heading_variance()
+                    .unwrap_or(state.heading_var_rad2),
+                false => state.heading_var_rad2,
+            };
+            prior.trials_heading_sigma_rad = Some(var.max(0.0).sqrt());
+        }
         let mut m = self.match_closed(&prior)?;
         self.last_closed_candidate = Some((m, [state.pos_n_m[0], state.pos_n_m[1]]));
         self.attempts_since_match += 1;

@@ -191,6 +191,27 @@ pub struct MatcherConfig {
     /// navigator's MM/INS unchanged, but its open-loop MM on the weak-field synthetic
     /// buildings loses matches (wide priors after rejections). `1e9`: off.
     pub max_sigma_residual_ut_m: f64,
+    /// The significance test's trials factor with the heading prior as well: the
+    /// prior's width `s` of [`MatcherConfig::max_sigma_residual_ut_m`] becomes the RMS
+    /// displacement of the sequence's points under the prior,
+    /// `s = √(λ_max(P_pos) + (σ_ψ L)²)` (floored at 1 m as before), with `σ_ψ`
+    /// [`Prior::trials_heading_sigma_rad`] (else [`Prior::heading_sigma_rad`]; neither:
+    /// `s` unchanged) and `L` [`MatcherConfig::significance_heading_lever_m`]. A turn
+    /// `δψ` about the newest point moves point `k` by `δψ |r_k|`, so over the window by
+    /// `δψ L` RMS with `L = √(mean |r_k|²)`: a heading prior of `σ_ψ` spreads the
+    /// placements a chance fit can take as a position prior of `σ_ψ L` does. Default
+    /// `false` (measured in `docs/results.md`, `### A heading term in the significance
+    /// test's trials factor`).
+    pub significance_heading: bool,
+    /// With [`MatcherConfig::significance_heading`]: the lever arm `L` of the heading
+    /// prior, metres; `None` (default): the sequence's own RMS distance of its usable
+    /// points from the newest point (3.5-4 m for a 7 m window).
+    pub significance_heading_lever_m: Option<f64>,
+    /// Exponent `a` of the trials factor: the significance limit is divided by `s^a`
+    /// (`s` the prior's width of [`MatcherConfig::max_sigma_residual_ut_m`], at least 1
+    /// m). 1 (default): the limit as before; 2: by the searched area (the coarse search
+    /// tries `(2 search_sigmas s / search_step_m + 1)²` cells).
+    pub significance_prior_exponent: f64,
     /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.
     pub min_rcond: f64,
     /// Mahalanobis gate on the shift against the prior: squared distance
@@ -236,6 +257,9 @@ impl Default for MatcherConfig {
             max_cost_contrast: None,
             contrast_radius_m: 3.0,
             max_sigma_residual_ut_m: 0.24,
+            significance_heading: false,
+            significance_heading_lever_m: None,
+            significance_prior_exponent: 1.0,
             max_position_sigma_m: 0.3,
             min_rcond: 1e-6,
             gate_chi2: 13.82,
@@ -299,6 +323,11 @@ impl MatcherConfig {
             || !self.max_cost_contrast.is_none_or(positive)
             || !positive(self.contrast_radius_m)
             || !positive(self.max_sigma_residual_ut_m)
+            || !self
+                .significance_heading_lever_m
+                .is_none_or(|l| l.is_finite() && l >= 0.0)
+            || !(self.significance_prior_exponent.is_finite()
+                && self.significance_prior_exponent >= 0.0)
             || !positive(self.scale_prior_sigma)
             || !positive(self.scale_prior_residual_ut)
         {
@@ -316,6 +345,11 @@ pub struct Prior {
     pub position_cov_m2: [[f64; 2]; 2],
     /// Standard deviation of the INS heading error, radians; `None` = no gate on `dphi`.
     pub heading_sigma_rad: Option<f64>,
+    /// Standard deviation of the INS heading error for the significance test's trials
+    /// factor only ([`MatcherConfig::significance_heading`]), radians, without gating
+    /// `dphi`; `None`: [`Prior::heading_sigma_rad`] stands in.
+    #[serde(default)]
+    pub trials_heading_sigma_rad: Option<f64>,
 }
 
 impl Prior {
@@ -324,6 +358,7 @@ impl Prior {
         Self {
             position_cov_m2: [[sigma_m * sigma_m, 0.0], [0.0, sigma_m * sigma_m]],
             heading_sigma_rad: None,
+            trials_heading_sigma_rad: None,
         }
     }
 
@@ -348,6 +383,11 @@ impl Prior {
         if let Some(s) = self.heading_sigma_rad {
             if !(s.is_finite() && s > 0.0) {
                 return Err(MmError::InvalidPrior("heading sigma not positive"));
+            }
+        }
+        if let Some(s) = self.trials_heading_sigma_rad {
+            if !(s.is_finite() && s >= 0.0) {
+                return Err(MmError::InvalidPrior("trials heading sigma not finite"));
             }
         }
         Ok(Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]))
@@ -730,16 +770,17 @@ impl Matcher {
         if levels.is_empty() {
             return Err(MmError::NoMapLevels);
         }
+        let turn = prior.and_then(|p| p.trials_heading_sigma_rad.or(p.heading_sigma_rad));
         let prior = match prior {
             Some(p) => Some((p.validate()?, p.heading_sigma_rad)),
             None => None,
         };
         Ok(
             match (self.config.estimate_offset, self.config.estimate_scale) {
-                (false, false) => self.run_p::<3>(levels, centre, prior),
-                (false, true) => self.run_p::<4>(levels, centre, prior),
-                (true, false) => self.run_p::<5>(levels, centre, prior),
-                (true, true) => self.run_p::<6>(levels, centre, prior),
+                (false, false) => self.run_p::<3>(levels, centre, prior, turn),
+                (false, true) => self.run_p::<4>(levels, centre, prior, turn),
+                (true, false) => self.run_p::<5>(levels, centre, prior, turn),
+                (true, true) => self.run_p::<6>(levels, centre, prior, turn),
             },
         )
     }
@@ -751,6 +792,7 @@ impl Matcher {
         levels: &[MagMap],
         centre: [f64; 2],
         prior: Option<(Matrix2<f64>, Option<f64>)>,
+        trials_heading: Option<f64>,
     ) -> Match {
         let cfg = &self.config;
         let n = self.rel_m.len();
@@ -871,7 +913,16 @@ impl Matcher {
         } else {
             None
         };
-        self.fill_result(&mut out, &levels[0], &xi, &fin, n, converged, prior);
+        self.fill_result(
+            &mut out,
+            &levels[0],
+            &xi,
+            &fin,
+            n,
+            converged,
+            prior,
+            trials_heading,
+        );
         out
     }
 
@@ -1200,6 +1251,7 @@ impl Matcher {
         n: usize,
         converged: bool,
         prior: Option<(Matrix2<f64>, Option<f64>)>,
+        trials_heading: Option<f64>,
     ) {
         let cfg = &self.config;
         out.xi = [xi[0], xi[1], xi[2]];
@@ -1305,9 +1357,24 @@ impl Matcher {
         }
         // Trials factor: a prior wider than 1 m lets the search try more placements.
         let prior_sigma_m = prior.map_or(1.0, |(p_cov, _)| {
-            max_eigenvalue_2x2(&p_cov).max(0.0).sqrt().max(1.0)
+            let var = max_eigenvalue_2x2(&p_cov).max(0.0);
+            let turn = match trials_heading {
+                Some(sh) if cfg.significance_heading => {
+                    let lever = cfg
+                        .significance_heading_lever_m
+                        .unwrap_or_else(|| self.rms_lever_m());
+                    (sh * lever).powi(2)
+                }
+                _ => 0.0,
+            };
+            (var + turn).sqrt().max(1.0)
         });
-        if !(pos_sigma_m * out.rms_residual_ut * prior_sigma_m <= cfg.max_sigma_residual_ut_m) {
+        let trials = if cfg.significance_prior_exponent == 1.0 {
+            prior_sigma_m
+        } else {
+            prior_sigma_m.powf(cfg.significance_prior_exponent)
+        };
+        if !(pos_sigma_m * out.rms_residual_ut * trials <= cfg.max_sigma_residual_ut_m) {
             return reject(out, RejectReason::LowSignificance);
         }
         if has_offset(P) && (xi[3].abs() > cfg.max_offset_ut || xi[4].abs() > cfg.max_offset_ut) {
@@ -1331,6 +1398,17 @@ impl Matcher {
             }
         }
         out.verdict = Verdict::Accepted;
+    }
+
+    /// RMS distance of the usable points from the newest point (the centre of the
+    /// turn), metres: the lever arm of [`MatcherConfig::significance_heading`].
+    fn rms_lever_m(&self) -> f64 {
+        let n = self.rel_m.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let ss: f64 = self.rel_m.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum();
+        (ss / n as f64).sqrt()
     }
 
     /// RMS deviation of all usable features from their mean, both channels pooled, µT.

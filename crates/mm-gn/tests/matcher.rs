@@ -415,14 +415,17 @@ fn invalid_calls_are_errors() {
         Prior {
             position_cov_m2: [[-1.0, 0.0], [0.0, 1.0]],
             heading_sigma_rad: None,
+            trials_heading_sigma_rad: None,
         },
         Prior {
             position_cov_m2: [[1.0, 0.5], [0.2, 1.0]],
             heading_sigma_rad: None,
+            trials_heading_sigma_rad: None,
         },
         Prior {
             position_cov_m2: [[1.0, 2.0], [2.0, 1.0]],
             heading_sigma_rad: None,
+            trials_heading_sigma_rad: None,
         },
     ] {
         assert!(matches!(
@@ -560,6 +563,7 @@ fn heading_gate_rejects_turns_the_prior_does_not_allow() {
     let tight = Prior {
         position_cov_m2: [[1.0, 0.0], [0.0, 1.0]],
         heading_sigma_rad: Some(1f64.to_radians()),
+        trials_heading_sigma_rad: None,
     };
     let loose = Prior {
         heading_sigma_rad: Some(10f64.to_radians()),

@@ -63,6 +63,11 @@ fn main() {
         pre.len()
     );
     let mut pdr = Pdr::new(cfg, init).expect("pdr");
+    // `FEED_MAG=1`: the magnetometer samples (hard iron removed) go into the PDR too.
+    let feed_mag = std::env::var("FEED_MAG").is_ok();
+    if feed_mag {
+        pdr.set_mag_bias(hard_iron);
+    }
     let mut out = args
         .get(3)
         .map(|p| std::io::BufWriter::new(std::fs::File::create(p).expect("csv")));
@@ -186,6 +191,14 @@ fn main() {
         while mi < log.mag.len() && log.mag[mi].t_s <= st.t_s {
             let m = log.mag[mi];
             mi += 1;
+            // (Samples before the start arrive in one go at the first epoch after it.)
+            if feed_mag && m.t_s >= t0 {
+                let ms = ins_pdr::MagSample {
+                    t_s: m.t_s,
+                    field_ut: m.xyz,
+                };
+                pdr.push_mag(&ms).expect("mag");
+            }
             let Some(ins) = pdr.ins() else { continue };
             let f_n = ins.c_nb() * nalgebra::Vector3::from(m.xyz);
             let dir = f_n.y.atan2(f_n.x);
@@ -451,6 +464,16 @@ fn main() {
                 a.to_degrees()
             );
         }
+    }
+    for c in pdr.stand_mag_corrections() {
+        println!(
+            "STANDMAG t {:9.1} stand {:5.1} s field change {:6.1}° {:4.1} µT turn {:6.1}°",
+            c.t_s,
+            c.stand_s,
+            c.field_change_rad.to_degrees(),
+            c.field_change_ut,
+            c.turn_rad.to_degrees()
+        );
     }
     let n = errs.len().max(1) as f64;
     let mean = errs.iter().sum::<f64>() / n;

@@ -47,6 +47,7 @@ pub mod mag;
 pub mod mech;
 pub mod pairing;
 mod pdr;
+pub mod stand_mag;
 mod stride_harmonic;
 mod types;
 pub mod updates;
@@ -70,8 +71,9 @@ pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{
     chi2_99, quarter_turn, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
-    StandTurn, StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
+    StandMagCorrection, StandTurn, StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
 };
+pub use stand_mag::{StandMag, StandMagConfig};
 pub use types::{ImuSample, MagSample, Vec3Sample};
 pub use updates::{StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
 pub use walk_axis::{WalkAxis, WalkAxisConfig};

@@ -28,6 +28,7 @@ use crate::gait_axis::GaitAxis;
 use crate::gap_turn::{GapMagTurn, GapMagTurnConfig};
 use crate::mag::field_feature;
 use crate::mech::Ins;
+use crate::stand_mag::{StandMag, StandMagConfig};
 use crate::types::{ImuSample, MagSample};
 use crate::updates::{self, StepFrame, StepVelocityAccumulator, StepVelocitySigmas};
 use crate::walk_axis::{WalkAxis, WalkAxisConfig};
@@ -264,6 +265,11 @@ pub struct PdrConfig {
     /// heading variance grows by its sigma instead of `gap_turn_rate_sigma_rad_s` times
     /// the gap when that is smaller. On by default (session 15).
     pub gap_mag_turn: GapMagTurnConfig,
+    /// The heading drift over a stand from the magnetometer ([`crate::stand_mag`]): at
+    /// the first accepted step after a stand the heading (attitude and velocity) turns
+    /// back by the gain-weighted change of the field direction since the stand began.
+    /// Off by default.
+    pub stand_mag: StandMagConfig,
     /// Clipping detection: an accelerometer axis at `|a| ≥ clip_min_accel_m_s2` or a gyro
     /// axis at `|ω| ≥ clip_min_gyro_rad_s` repeating exactly the same value for this
     /// many consecutive samples is at its rail (a real signal that large varies from
@@ -670,6 +676,7 @@ impl Default for PdrConfig {
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
             gap_mag_turn: GapMagTurnConfig::default(),
+            stand_mag: StandMagConfig::default(),
             fault_tilt_sigma_rad: 3.0f64.to_radians(),
             clip_run: 10,
             clip_min_accel_m_s2: 1.1 * STANDARD_GRAVITY_M_S2,
@@ -808,6 +815,16 @@ impl PdrConfig {
             ("gap_turn_rate_sigma_rad_s", self.gap_turn_rate_sigma_rad_s),
             ("gap_mag_turn.window_s", self.gap_mag_turn.window_s),
             ("gap_mag_turn.sigma_rad", self.gap_mag_turn.sigma_rad),
+            ("stand_mag.window_s", self.stand_mag.window_s),
+            ("stand_mag.sigma_rad", self.stand_mag.sigma_rad),
+            (
+                "stand_mag.max_correction_rad",
+                self.stand_mag.max_correction_rad,
+            ),
+            (
+                "stand_mag.max_field_change_ut",
+                self.stand_mag.max_field_change_ut,
+            ),
             ("fault_tilt_sigma_rad", self.fault_tilt_sigma_rad),
             ("clip_min_accel_m_s2", self.clip_min_accel_m_s2),
             ("clip_min_gyro_rad_s", self.clip_min_gyro_rad_s),
@@ -850,6 +867,13 @@ impl PdrConfig {
                 "gap_mag_turn.sigma_rad_per_m",
                 self.gap_mag_turn.sigma_rad_per_m,
             ),
+            ("stand_mag.settle_s", self.stand_mag.settle_s),
+            ("stand_mag.end_guard_s", self.stand_mag.end_guard_s),
+            (
+                "stand_mag.gyro_sigma_rad_s",
+                self.stand_mag.gyro_sigma_rad_s,
+            ),
+            ("stand_mag.min_stand_s", self.stand_mag.min_stand_s),
             ("step_scale_max_rel", self.step_scale_max_rel),
             ("step_scale_adapt_block_m", self.step_scale_adapt_block_m),
             ("step_scale_adapt_rate", self.step_scale_adapt_rate),
@@ -1277,6 +1301,10 @@ pub struct Pdr {
     gap_mag: GapMagTurn,
     /// Gaps whose turn came from the magnetometer.
     gap_mag_turns: usize,
+    /// Field directions of the current stand (`PdrConfig::stand_mag`).
+    stand_mag: StandMag,
+    /// The corrections `stand_mag` made.
+    stand_mag_corrections: Vec<StandMagCorrection>,
     /// Standard deviation of the turn the last bridged gap may hide, rad
     /// ([`Pdr::last_gap_turn_sigma_rad`]).
     last_gap_turn_sigma_rad: f64,
@@ -1548,6 +1576,8 @@ impl Pdr {
             steps_suppressed: 0,
             gaps_bridged: 0,
             gap_mag: GapMagTurn::default(),
+            stand_mag: StandMag::default(),
+            stand_mag_corrections: Vec::new(),
             gap_mag_turns: 0,
             last_gap_turn_sigma_rad: 0.0,
             clip_watch: ClipWatch::default(),
@@ -1757,6 +1787,11 @@ impl Pdr {
     /// the moment (index 0: kept).
     pub fn axis_votes(&self) -> [u64; 4] {
         self.axis_votes
+    }
+
+    /// Every stand measured by [`PdrConfig::stand_mag`] and the turn it made.
+    pub fn stand_mag_corrections(&self) -> &[StandMagCorrection] {
+        &self.stand_mag_corrections
     }
 
     /// Every stand of at least [`PdrConfig::stand_turn_min_s`] ended by an accepted step
@@ -2055,6 +2090,7 @@ impl Pdr {
                 }
             }
             self.gap_mag.clear();
+            self.stand_mag.clear();
             self.last_gap_turn_sigma_rad = turn_sigma_rad;
             bridge_gap(ins, ekf, gap_s, mag_turn, turn_sigma_rad, cfg);
             let tracker_ready = self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s;
@@ -2315,6 +2351,33 @@ impl Pdr {
                 self.steps_accepted += 1;
                 self.stand_hold = None;
                 let stand_s = st.t_peak_s - self.last_step_any_s;
+                if cfg.stand_mag.enabled {
+                    let c =
+                        self.stand_mag
+                            .at_step(st.t_peak_s, self.last_step_any_s, &cfg.stand_mag);
+                    if let Some(c) = c {
+                        let gain = cfg.stand_mag.gain(c.span_s);
+                        let applied = c.delta_rad.abs() <= cfg.stand_mag.max_correction_rad
+                            && c.field_change_ut <= cfg.stand_mag.max_field_change_ut;
+                        // A heading error turns the computed field by the same angle.
+                        let turn_rad = if applied { -gain * c.delta_rad } else { 0.0 };
+                        if turn_rad != 0.0 {
+                            ekf.flush();
+                            ins.turn_about_vertical(turn_rad);
+                            if let Some(run) = self.static_run.as_mut() {
+                                run.heading_store_rad =
+                                    wrap_angle(run.heading_store_rad + turn_rad);
+                            }
+                        }
+                        self.stand_mag_corrections.push(StandMagCorrection {
+                            t_s: st.t_peak_s,
+                            stand_s,
+                            field_change_rad: c.delta_rad,
+                            field_change_ut: c.field_change_ut,
+                            turn_rad,
+                        });
+                    }
+                }
                 let cum = self.cum_turn_rad;
                 if stand_s.is_finite() && stand_s >= cfg.stand_turn_min_s {
                     let t_from = self.last_step_any_s - cfg.stand_turn_window_s;
@@ -2495,6 +2558,7 @@ impl Pdr {
                                     // The heading kept, the attitude turned: the field
                                     // directions kept for a gap's turn no longer fit.
                                     self.gap_mag.clear();
+                                    self.stand_mag.clear();
                                     self.axis_quarters = (self.axis_quarters + k) % 4;
                                     self.axis_turns += 1;
                                     turned = true;
@@ -2652,6 +2716,14 @@ impl Pdr {
                 self.gap_mag.push(m.t_s, f_n.y.atan2(f_n.x), ins.t_s(), w);
             }
         }
+        if self.cfg.stand_mag.enabled {
+            let f_n = ins.c_nb() * Vector3::from(field);
+            if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
+                let cfg = &self.cfg.stand_mag;
+                self.stand_mag
+                    .push(m.t_s, f_n.into(), self.last_step_any_s, cfg);
+            }
+        }
         if let Some(stand) = self.stand.as_mut() {
             let f_n = ins.c_nb() * Vector3::from(field);
             if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
@@ -2792,6 +2864,7 @@ impl Pdr {
         self.stand = None;
         self.stand_hold = None;
         self.gap_mag.clear();
+        self.stand_mag.clear();
         // The given heading is the walking direction: the misalignment starts afresh.
         self.walk_axis.reset();
         self.step_acc.set_walk_angle_rad(0.0);
@@ -3073,6 +3146,21 @@ fn grow_speed_variance(p: &mut crate::ekf::StateCov, len_s: f64, cfg: &PdrConfig
         p[(POS.start + k, POS.start + k)] += dp;
         p[(VEL.start + k, VEL.start + k)] += dv;
     }
+}
+
+/// A stand measured by [`PdrConfig::stand_mag`] ([`Pdr::stand_mag_corrections`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StandMagCorrection {
+    /// The first accepted step after the stand, s.
+    pub t_s: f64,
+    /// Time since the last accepted step before it, s.
+    pub stand_s: f64,
+    /// The field direction's change over the stand, rad.
+    pub field_change_rad: f64,
+    /// The change of the field's horizontal magnitude or vertical component, µT.
+    pub field_change_ut: f64,
+    /// The heading turn applied, rad (0 when the change exceeded the largest correction).
+    pub turn_rad: f64,
 }
 
 /// A stand ended by an accepted step ([`Pdr::stand_turns`]).

@@ -97,6 +97,12 @@ pub(crate) enum Perturbation {
     /// No accelerometer or gyroscope samples for this long, s, from 40 % of the truth's
     /// time span on.
     ImuGap(f64),
+    /// No sensor samples at all (accelerometer, gyroscope, magnetometer) for this long,
+    /// s, from 40 % of the truth's time span on (a paused app).
+    SensorGap(f64),
+    /// The gyroscope clipped: every axis limited to ±`rad_s` for `len_s`, from 40 % of
+    /// the truth's time span on (a fast turn past a low-range gyro's rail).
+    GyroClip { rad_s: f64, len_s: f64 },
 }
 
 impl Perturbation {
@@ -132,6 +138,11 @@ impl Perturbation {
                 deg: -30.0,
             },
             Perturbation::ImuGap(2.0),
+            Perturbation::SensorGap(2.0),
+            Perturbation::GyroClip {
+                rad_s: 0.5,
+                len_s: 3.0,
+            },
         ]
         .into_iter()
         .map(|p| (p.name(), p))
@@ -174,6 +185,8 @@ impl Perturbation {
                 format!("rotate-{}{deg}deg", ["x", "y", "z"][(*axis).min(2)])
             }
             Perturbation::ImuGap(s) => format!("imu-gap-{s}s"),
+            Perturbation::SensorGap(s) => format!("sensor-gap-{s}s"),
+            Perturbation::GyroClip { rad_s, len_s } => format!("gyro-clip-{rad_s}rads-{len_s}s"),
         }
     }
 }
@@ -325,6 +338,9 @@ fn transform(p: &Perturbation, kind: Kind, is_bias: bool, v: [f64; 3]) -> Option
         }
         (Perturbation::AccelOffset(b), Kind::Accel) => Some(add(b)),
         (Perturbation::GyroBias(b), Kind::Gyro) => Some(add(b)),
+        (Perturbation::GyroClip { rad_s, .. }, Kind::Gyro) => {
+            Some(v.map(|x| x.clamp(-rad_s, *rad_s)))
+        }
         (Perturbation::Rotate { axis, deg }, _) => Some(rotate_t(&rotation(*axis, *deg), v)),
         _ => None,
     }
@@ -343,8 +359,11 @@ pub(crate) fn perturb_text(
         Format::Gsd => gsd_line,
         Format::Csv => bail!("real-faults: only ilc and gsd logs"),
     };
+    // The interval of a gap or a clipping (truth clock).
     let gap = match p {
-        Perturbation::ImuGap(len) => {
+        Perturbation::ImuGap(len)
+        | Perturbation::SensorGap(len)
+        | Perturbation::GyroClip { len_s: len, .. } => {
             let t = truth_times(format, text);
             let (lo, hi) = t
                 .iter()
@@ -385,8 +404,8 @@ pub(crate) fn perturb_text(
                 out.push_str(raw);
                 continue;
             }
-            Perturbation::ImuGap(_) => {
-                if imu
+            Perturbation::ImuGap(_) | Perturbation::SensorGap(_) => {
+                if (imu || matches!(p, Perturbation::SensorGap(_)))
                     && gap.is_some_and(|(a, b)| line.t_truth_clock >= a && line.t_truth_clock < b)
                 {
                     counts.dropped += 1;
@@ -394,6 +413,14 @@ pub(crate) fn perturb_text(
                     out.push_str(raw);
                 }
                 continue;
+            }
+            Perturbation::GyroClip { .. } => {
+                let clipped = line.kind == Kind::Gyro
+                    && gap.is_some_and(|(a, b)| line.t_truth_clock >= a && line.t_truth_clock < b);
+                if !clipped {
+                    out.push_str(raw);
+                    continue;
+                }
             }
             Perturbation::ImuRate(hz) => {
                 if imu {
@@ -993,6 +1020,47 @@ mod tests {
                 longest(&gap.gyro)
             );
             assert!(longest(&orig.gyro) < 0.5);
+            let (sgap, c) = read_after(&path, format, &Perturbation::SensorGap(2.0));
+            assert!(c.dropped > 0);
+            let longest_mag = |v: &[ins_pdr::MagSample]| {
+                v.windows(2)
+                    .map(|w| w[1].t_s - w[0].t_s)
+                    .fold(0.0, f64::max)
+            };
+            for v in [&sgap.gyro, &sgap.accel] {
+                assert!((longest(v) - 2.0).abs() < 0.1, "{}", longest(v));
+            }
+            assert!((longest_mag(&sgap.mag) - 2.0).abs() < 0.1);
+            assert!(longest_mag(&gap.mag) < 0.5);
+            let clip = Perturbation::GyroClip {
+                rad_s: 0.5,
+                len_s: 3.0,
+            };
+            let (clipped, c) = read_after(&path, format, &clip);
+            assert!(c.changed > 0 && c.dropped == 0);
+            assert_eq!(clipped.gyro.len(), orig.gyro.len());
+            assert_eq!(clipped.accel.len(), orig.accel.len());
+            // Only the gyro, only within 3 s, only rates past the rail, set to it; the
+            // rail reached (the walker turns or sways faster somewhere in 3 s).
+            let mut at_rail = 0;
+            let (mut t_lo, mut t_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (a, b) in orig.gyro.iter().zip(&clipped.gyro) {
+                assert_eq!(a.t_s, b.t_s);
+                for k in 0..3 {
+                    if a.xyz[k] != b.xyz[k] {
+                        assert_eq!(b.xyz[k].abs(), 0.5);
+                        assert!(a.xyz[k].abs() > 0.5);
+                        at_rail += 1;
+                        t_lo = t_lo.min(a.t_s);
+                        t_hi = t_hi.max(a.t_s);
+                    }
+                }
+            }
+            assert!(at_rail > 0);
+            assert!(t_hi - t_lo <= 3.0, "{t_lo} {t_hi}");
+            for (a, b) in orig.accel.iter().zip(&clipped.accel) {
+                assert_eq!(a.xyz, b.xyz);
+            }
             let (jit, c) = read_after(&path, format, &Perturbation::Jitter(0.005));
             assert!(c.changed > 0);
             assert_eq!(jit.gyro.len(), orig.gyro.len());

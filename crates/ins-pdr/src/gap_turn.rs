@@ -16,6 +16,12 @@
 //! e.g. at a turn-around: its standard deviation is taken as
 //! `σ₀ ⊕ k · d` with `d` the distance the bridge coasts, and it is used only when that is
 //! smaller than the gap's own turn sigma.
+//!
+//! Two options off by default read the same directions for other faults:
+//! [`GapMagTurnConfig::deferred`], for a gap the magnetometer was silent over too (the
+//! direction "after" from the samples after the gap, applied once they are in), and
+//! [`GapMagTurnConfig::clipped_gyro`], for a gyro clipped at its rail (the INS turned
+//! too little, so the direction moved by minus the turn it missed).
 
 use std::collections::VecDeque;
 
@@ -43,6 +49,23 @@ pub struct GapMagTurnConfig {
     /// accepts on F1: docs/results.md, `### The turn across an IMU gap from the
     /// magnetometer (session 15, lead)`).
     pub sigma_rad_per_m: f64,
+    /// When the magnetometer is silent over the gap too (a forward clock jump moves
+    /// both streams' time stamps; a paused app stops both), take the direction "after"
+    /// from the first `window_s` of samples after the gap instead, once they are in
+    /// (the INS attitude then propagates again, so their direction holds the turn the
+    /// bridge missed as well), and correct the heading then: turned by the estimate,
+    /// then a heading update of sigma [`Self::sigma_after_rad`] of the distance coasted
+    /// (only when that is below the bridge's turn sigma). Default false.
+    pub deferred: bool,
+    /// Over a clipped gyroscope ([`crate::PdrConfig::clip_run`]), the turn the clipped
+    /// rates missed: the INS turned too little, so the field direction computed with
+    /// its attitude moved by minus the missed turn between the window before the first
+    /// clipped sample and the window before the clipping's end (`clip_clear_s` after
+    /// the last clipped sample). When the clipping ends the INS turns by it and the
+    /// heading variance grows by [`Self::sigma_after_rad`] of the distance walked since
+    /// the first clipped sample instead of `gap_turn_rate_sigma_rad_s` times the
+    /// clipping, when that is smaller. Default false.
+    pub clipped_gyro: bool,
 }
 
 impl Default for GapMagTurnConfig {
@@ -53,15 +76,40 @@ impl Default for GapMagTurnConfig {
             min_samples: 3,
             sigma_rad: 5f64.to_radians(),
             sigma_rad_per_m: 5f64.to_radians(),
+            deferred: false,
+            clipped_gyro: false,
         }
     }
 }
 
 impl GapMagTurnConfig {
+    /// Whether any of the estimates needs the field directions.
+    pub fn wants_directions(&self) -> bool {
+        self.enabled || self.deferred || self.clipped_gyro
+    }
+
     /// Standard deviation of the estimate after coasting `coast_m`, rad.
     pub fn sigma_after_rad(&self, coast_m: f64) -> f64 {
         self.sigma_rad.hypot(self.sigma_rad_per_m * coast_m)
     }
+}
+
+/// The turn the INS missed between two field directions read with its attitude,
+/// `before_rad` then `after_rad`: minus the change of the direction.
+pub fn turn_between(before_rad: f64, after_rad: f64) -> f64 {
+    -wrap_angle(after_rad - before_rad)
+}
+
+/// A turn across a gap still to be read from the directions after it
+/// ([`GapMagTurnConfig::deferred`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeferredTurn {
+    /// The gap's end (the first IMU epoch after it), s.
+    pub t1_s: f64,
+    /// The direction before the gap, rad.
+    pub before_rad: f64,
+    /// Standard deviation of the estimate, rad ([`GapMagTurnConfig::sigma_after_rad`]).
+    pub sigma_rad: f64,
 }
 
 /// Largest number of field directions kept (minutes of a 100 Hz magnetometer): an IMU
@@ -79,7 +127,8 @@ impl GapMagTurn {
     /// Adds the direction `dir_rad` of the horizontal field computed with the INS
     /// attitude at `t_s`, dropping what is older than `window_s` before the last IMU
     /// epoch `imu_t_s` (during a gap that epoch is the gap's start, so the gap's
-    /// samples are kept).
+    /// samples are kept; over a gyro clipping the caller passes the clipping's first
+    /// sample instead).
     pub fn push(&mut self, t_s: f64, dir_rad: f64, imu_t_s: f64, window_s: f64) {
         while self
             .dirs
@@ -97,9 +146,15 @@ impl GapMagTurn {
     /// The turn over the gap `(t0_s, t1_s)` (the heading change the INS missed, in the
     /// heading's sense), or `None` without `min_samples` directions in either window.
     pub fn turn_rad(&self, t0_s: f64, t1_s: f64, cfg: &GapMagTurnConfig) -> Option<f64> {
-        let before = self.dir_at(t0_s, cfg.window_s, cfg.min_samples)?;
-        let after = self.dir_at(t1_s, cfg.window_s, cfg.min_samples)?;
-        Some(-wrap_angle(after - before))
+        let before = self.dir_rad(t0_s, cfg)?;
+        let after = self.dir_rad(t1_s, cfg)?;
+        Some(turn_between(before, after))
+    }
+
+    /// The direction at `t_s` from the `cfg.window_s` of directions before it (see
+    /// [`Self::turn_rad`]), or `None` without `cfg.min_samples` of them.
+    pub fn dir_rad(&self, t_s: f64, cfg: &GapMagTurnConfig) -> Option<f64> {
+        self.dir_at(t_s, cfg.window_s, cfg.min_samples)
     }
 
     /// The direction at `t_s` from those of the `window_s` before it: a straight line

@@ -25,7 +25,7 @@ use crate::detect::{StaticConfig, StaticDetector, StepConfig, StepDetector};
 use crate::ekf::{CovarianceForm, ErrorEkf, ImuNoise, InitialSigmas, ATT, BA, BG, POS, VEL};
 use crate::error::{check_finite, InsPdrError, Result};
 use crate::gait_axis::GaitAxis;
-use crate::gap_turn::{GapMagTurn, GapMagTurnConfig};
+use crate::gap_turn::{turn_between, DeferredTurn, GapMagTurn, GapMagTurnConfig};
 use crate::mag::field_feature;
 use crate::mech::Ins;
 use crate::types::{ImuSample, MagSample};
@@ -262,7 +262,9 @@ pub struct PdrConfig {
     /// The turn across an IMU gap from the magnetometer samples logged in it
     /// ([`crate::gap_turn`]): the bridge turns the attitude and velocity by it, and the
     /// heading variance grows by its sigma instead of `gap_turn_rate_sigma_rad_s` times
-    /// the gap when that is smaller. On by default (session 15).
+    /// the gap when that is smaller. On by default (session 15). Its `deferred` and
+    /// `clipped_gyro` (off by default) take the turn from the samples after a gap the
+    /// magnetometer was silent over too, and over a clipped gyro.
     pub gap_mag_turn: GapMagTurnConfig,
     /// Clipping detection: an accelerometer axis at `|a| ≥ clip_min_accel_m_s2` or a gyro
     /// axis at `|ω| ≥ clip_min_gyro_rad_s` repeating exactly the same value for this
@@ -1158,6 +1160,8 @@ struct Clipped {
 struct ClipWatch {
     last: [f64; 6],
     run: [usize; 6],
+    /// Time of each run's first sample, s.
+    run_start_s: [f64; 6],
 }
 
 impl ClipWatch {
@@ -1175,6 +1179,7 @@ impl ClipWatch {
             self.run[k] = if v.abs() >= min && v == self.last[k] {
                 self.run[k] + 1
             } else {
+                self.run_start_s[k] = s.t_s;
                 1
             };
             self.last[k] = v;
@@ -1187,6 +1192,15 @@ impl ClipWatch {
             }
         }
         out
+    }
+
+    /// First sample of the earliest gyro run long enough to be clipping, s (infinite
+    /// without one).
+    fn gyro_run_start_s(&self, cfg: &PdrConfig) -> f64 {
+        (3..6)
+            .filter(|&k| self.run[k] >= cfg.clip_run)
+            .map(|k| self.run_start_s[k])
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -1277,6 +1291,15 @@ pub struct Pdr {
     gap_mag: GapMagTurn,
     /// Gaps whose turn came from the magnetometer.
     gap_mag_turns: usize,
+    /// A gap's turn still to be read after it (`GapMagTurnConfig::deferred`).
+    gap_mag_deferred: Option<DeferredTurn>,
+    /// Deferred turns applied.
+    gap_mag_deferred_turns: usize,
+    /// The gyro clipping in progress for `GapMagTurnConfig::clipped_gyro`: its first
+    /// clipped sample, s, and `propagated_m[2]` then.
+    clip_mag_from: Option<(f64, f64)>,
+    /// Gyro clippings whose missed turn came from the magnetometer.
+    clip_mag_turns: usize,
     /// Standard deviation of the turn the last bridged gap may hide, rad
     /// ([`Pdr::last_gap_turn_sigma_rad`]).
     last_gap_turn_sigma_rad: f64,
@@ -1549,6 +1572,10 @@ impl Pdr {
             gaps_bridged: 0,
             gap_mag: GapMagTurn::default(),
             gap_mag_turns: 0,
+            gap_mag_deferred: None,
+            gap_mag_deferred_turns: 0,
+            clip_mag_from: None,
+            clip_mag_turns: 0,
             last_gap_turn_sigma_rad: 0.0,
             clip_watch: ClipWatch::default(),
             last_clipped: Clipped::default(),
@@ -1831,6 +1858,18 @@ impl Pdr {
         self.gap_mag_turns
     }
 
+    /// Number of gaps whose turn came from the magnetometer samples after them
+    /// ([`GapMagTurnConfig::deferred`]).
+    pub fn gap_mag_deferred_turns(&self) -> usize {
+        self.gap_mag_deferred_turns
+    }
+
+    /// Number of gyro clippings whose missed turn came from the magnetometer
+    /// ([`GapMagTurnConfig::clipped_gyro`]).
+    pub fn clip_mag_turns(&self) -> usize {
+        self.clip_mag_turns
+    }
+
     /// Standard deviation of the turn the last bridged gap may hide after the bridge,
     /// rad: `gap_turn_rate_sigma_rad_s` times the gap, or the magnetometer turn's
     /// sigma where that was used; 0 before any gap.
@@ -2054,6 +2093,21 @@ impl Pdr {
                     }
                 }
             }
+            self.gap_mag_deferred = None;
+            if cfg.gap_mag_turn.deferred && mag_turn.is_none() {
+                let v = ins.vel_n_m_s();
+                let sigma_rad = cfg.gap_mag_turn.sigma_after_rad(v.x.hypot(v.y) * gap_s);
+                if sigma_rad < turn_sigma_rad {
+                    self.gap_mag_deferred =
+                        self.gap_mag
+                            .dir_rad(ins.t_s(), &cfg.gap_mag_turn)
+                            .map(|before_rad| DeferredTurn {
+                                t1_s: s.t_s,
+                                before_rad,
+                                sigma_rad,
+                            });
+                }
+            }
             self.gap_mag.clear();
             self.last_gap_turn_sigma_rad = turn_sigma_rad;
             bridge_gap(ins, ekf, gap_s, mag_turn, turn_sigma_rad, cfg);
@@ -2079,6 +2133,10 @@ impl Pdr {
         }
         if clipped.accel || clipped.gyro {
             self.clipped_samples += 1;
+        }
+        if cfg.gap_mag_turn.clipped_gyro && clipped.gyro && self.clip_mag_from.is_none() {
+            let t0 = self.clip_watch.gyro_run_start_s(cfg).min(s.t_s);
+            self.clip_mag_from = Some((t0, self.propagated_m[2]));
         }
         // The heading turned in the epoch: for the turn noise and the stands' turns.
         let heading_before = ins.heading_rad();
@@ -2136,6 +2194,24 @@ impl Pdr {
             ClipEpisode::track(&mut self.gyro_clip, clipped.gyro, s.t_s, cfg.clip_clear_s);
         if accel_end.is_some() || gyro_end.is_some() {
             ekf.flush();
+            // The turn the clipped gyro missed, from the magnetometer: turned before the
+            // velocity is re-aligned with the heading. (Read here, with the tilt the
+            // clipped rates left, rather than after the tilt update below re-levels the
+            // INS: that wait lost on the 60 generated walks and on IPIN, docs/results.md
+            // `### The turn a clipped gyro missed, from the magnetometer (session 16,
+            // branch gapturn16)`.)
+            let mut clip_turn_sigma_rad = None;
+            let clip_from = gyro_end.and_then(|_| self.clip_mag_from.take());
+            if let (Some(len_s), Some((t0, d0))) = (gyro_end, clip_from) {
+                if let Some(turn) = self.gap_mag.turn_rad(t0, s.t_s, &cfg.gap_mag_turn) {
+                    let sigma_rad = cfg.gap_mag_turn.sigma_after_rad(self.propagated_m[2] - d0);
+                    if sigma_rad < cfg.gap_turn_rate_sigma_rad_s * len_s {
+                        ins.turn_about_vertical(turn);
+                        clip_turn_sigma_rad = Some(sigma_rad);
+                        self.clip_mag_turns += 1;
+                    }
+                }
+            }
             let walking = self.last_step_speed_m_s.is_some();
             if let Some(speed) = self.last_step_speed_m_s {
                 // The velocity integrated through the clipping is not to be trusted, the
@@ -2174,7 +2250,8 @@ impl Pdr {
                     add_tilt_variance(p, cfg.fault_tilt_sigma_rad);
                 }
                 if let Some(len_s) = gyro_end {
-                    let sigma_rad = cfg.gap_turn_rate_sigma_rad_s * len_s;
+                    let sigma_rad =
+                        clip_turn_sigma_rad.unwrap_or(cfg.gap_turn_rate_sigma_rad_s * len_s);
                     add_turn_variance(p, &v_now, sigma_rad);
                     // The clipped rates turned the INS about a wrong axis: its tilt may be
                     // off by a fraction of the missed turn.
@@ -2495,6 +2572,8 @@ impl Pdr {
                                     // The heading kept, the attitude turned: the field
                                     // directions kept for a gap's turn no longer fit.
                                     self.gap_mag.clear();
+                                    self.gap_mag_deferred = None;
+                                    self.clip_mag_from = None;
                                     self.axis_quarters = (self.axis_quarters + k) % 4;
                                     self.axis_turns += 1;
                                     turned = true;
@@ -2645,11 +2724,42 @@ impl Pdr {
             m.field_ut[2] - b[2],
         ];
         let field = turn3(&self.frame, field);
-        if self.cfg.gap_mag_turn.enabled {
+        let gm = self.cfg.gap_mag_turn;
+        if gm.wants_directions() {
             let f_n = ins.c_nb() * Vector3::from(field);
             if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
-                let w = self.cfg.gap_mag_turn.window_s;
-                self.gap_mag.push(m.t_s, f_n.y.atan2(f_n.x), ins.t_s(), w);
+                // Over a gyro clipping, from its first clipped sample on; watching for
+                // one, from a second earlier (the run that flags it is `clip_run`
+                // samples long).
+                let keep_from_s = match self.clip_mag_from {
+                    Some((t0, _)) => t0.min(ins.t_s()),
+                    None if gm.clipped_gyro => ins.t_s() - 1.0,
+                    None => ins.t_s(),
+                };
+                self.gap_mag
+                    .push(m.t_s, f_n.y.atan2(f_n.x), keep_from_s, gm.window_s);
+            }
+        }
+        if let Some(d) = self.gap_mag_deferred {
+            if m.t_s >= d.t1_s + gm.window_s {
+                self.gap_mag_deferred = None;
+                if let Some(after) = self.gap_mag.dir_rad(m.t_s, &gm) {
+                    ins.turn_about_vertical(turn_between(d.before_rad, after));
+                    let h = ins.heading_rad();
+                    let o = updates::heading_hold(ins, ekf, h, d.sigma_rad)?;
+                    self.step_acc.absorb(&o.dx);
+                    // The stride so far and a stand's stored heading are of the old
+                    // heading.
+                    self.step_acc.reset();
+                    self.walk_axis.clear_stride();
+                    self.gait.clear_stride();
+                    self.stand = None;
+                    self.stand_hold = None;
+                    if let Some(run) = self.static_run.as_mut() {
+                        run.heading_store_rad = ins.heading_rad();
+                    }
+                    self.gap_mag_deferred_turns += 1;
+                }
             }
         }
         if let Some(stand) = self.stand.as_mut() {
@@ -2792,6 +2902,8 @@ impl Pdr {
         self.stand = None;
         self.stand_hold = None;
         self.gap_mag.clear();
+        self.gap_mag_deferred = None;
+        self.clip_mag_from = None;
         // The given heading is the walking direction: the misalignment starts afresh.
         self.walk_axis.reset();
         self.step_acc.set_walk_angle_rad(0.0);

@@ -50,8 +50,9 @@ pub struct GapMagTurnConfig {
     /// magnetometer (session 15, lead)`).
     pub sigma_rad_per_m: f64,
     /// When the magnetometer is silent over the gap too (a forward clock jump moves
-    /// both streams' time stamps; a paused app stops both), take the direction "after"
-    /// from the first `window_s` of samples after the gap instead, once they are in
+    /// both streams' time stamps; a paused app stops both), or `enabled` is false,
+    /// take the direction "after" from the first `window_s` of samples after the gap
+    /// instead, once they are in
     /// (the INS attitude then propagates again, so their direction holds the turn the
     /// bridge missed as well), and correct the heading then: turned by the estimate,
     /// then a heading update of sigma [`Self::sigma_after_rad`] of the distance coasted

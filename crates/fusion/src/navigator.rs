@@ -766,11 +766,16 @@ pub struct IntegrationConfig {
     /// ([`mm_gn::MatcherConfig::significance_prior_exponent`]) while the closed loop's
     /// heading is suspect (after an IMU gap, a clock jump or clipping, until a few
     /// matches are accepted): the closed-loop attempts and the re-acquisition's use a
-    /// matcher with this exponent instead. `None` (default): the matcher's own exponent
-    /// throughout. Measured in `docs/results.md` (`### A heading term in the
+    /// matcher with this exponent instead. Default `Some(1.0)` (session 16, with the
+    /// matcher's exponent 2); `None`: the matcher's own exponent throughout. Measured in `docs/results.md` (`### A heading term in the
     /// significance test's trials factor`): with an exponent of 2, `Some(1.0)` keeps
     /// the recovery after the faults, whose priors are 5-10 m wide.
     pub suspect_significance_exponent: Option<f64>,
+    /// With [`IntegrationConfig::suspect_significance_exponent`]: the closed loop also
+    /// uses that exponent once it has walked this far since its last accepted match,
+    /// metres (lost: its prior has grown, and the area factor would refuse every match
+    /// of a sparse map). `None`: only while the heading is suspect.
+    pub suspect_after_m: Option<f64>,
     /// See [`IntegrationConfig::poor_fit_consensus`]: the explained fraction of the
     /// re-match. Default 0.5.
     pub poor_fit_min_explained: f64,
@@ -989,7 +994,8 @@ impl Default for IntegrationConfig {
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
             poor_fit_consensus: 0,
-            suspect_significance_exponent: None,
+            suspect_significance_exponent: Some(1.0),
+            suspect_after_m: None,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
             refused_vote_matches: 4,
@@ -2344,6 +2350,14 @@ impl Navigator {
 
     /// The closed loop's heading may be wrong by more than its covariance says (a gap
     /// or clipping): re-acquisition may turn the track about where it happened.
+    /// Walked [`IntegrationConfig::suspect_after_m`] since the last accepted match.
+    fn lost(&self) -> bool {
+        self.config
+            .integration
+            .suspect_after_m
+            .is_some_and(|d| self.walked_since_match_m >= d)
+    }
+
     fn mark_heading_suspect(&mut self) {
         if !self.heading_suspect {
             self.suspect_pivot_m = self.closed.state().map(|s| [s.pos_n_m[0], s.pos_n_m[1]]);
@@ -2487,8 +2501,9 @@ impl Navigator {
                 self.hyp_features
                     .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
             }
+            let lost = self.lost();
             let matcher = match self.suspect_matcher.as_mut() {
-                Some(s) if self.heading_suspect => s,
+                Some(s) if self.heading_suspect || lost => s,
                 _ => &mut self.matcher,
             };
             let m = matcher.match_points(
@@ -2836,7 +2851,7 @@ impl Navigator {
                     )));
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
-        let suspect = self.heading_suspect;
+        let suspect = self.heading_suspect || self.lost();
         let matcher = match (lenient, self.lenient_matcher.as_mut()) {
             (true, Some(l)) => l,
             _ if tracking => &mut self.tracking_matcher,

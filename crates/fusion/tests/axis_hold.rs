@@ -136,10 +136,15 @@ fn heading_sigmas(integration: IntegrationConfig) -> (Vec<f64>, u64) {
     let plan = common::square_loop(2);
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 9);
     let map = common::flat_band_map(1.0);
-    let config = common::with_integration(IntegrationConfig {
+    let mut config = common::with_integration(IntegrationConfig {
         coverage_sigma: 0.0,
         ..integration
     });
+    // The constant step design: with the stride's transition the step updates also
+    // observe the gyro bias (`F[ATT,BG]`), and through it a little heading (the sigma
+    // then dips to 0.95 of the hold's floor), so the floor would no longer be the
+    // hold's alone.
+    config.pdr.step_update_transition = false;
     let init = common::square_loop_start(15f64.to_radians());
     let mut nav = Navigator::new(&map, config, init).unwrap();
     nav.set_matching(true);

@@ -32,7 +32,7 @@ fn offset_walk(integration: IntegrationConfig) -> (Navigator, Kinematics) {
     init.pos_n_m[1] += 3.0;
     let nav = common::run_navigator(
         &map,
-        common::with_integration(integration),
+        common::sessions_1_15(common::with_integration(integration)),
         init,
         &inputs,
         Some(2.0),

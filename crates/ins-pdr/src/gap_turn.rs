@@ -65,7 +65,9 @@ pub struct GapMagTurnConfig {
     /// the last clipped sample). When the clipping ends the INS turns by it and the
     /// heading variance grows by [`Self::sigma_after_rad`] of the distance walked since
     /// the first clipped sample instead of `gap_turn_rate_sigma_rad_s` times the
-    /// clipping, when that is smaller. Default false.
+    /// clipping, when that is smaller. Default true (session 16: the 60 generated walks'
+    /// `saturated-imu` after-fault RMS 2.47 → 0.57 m, the real logs' 3 s gyro clip IPIN
+    /// 2.87 → 2.21 m; nothing else changes).
     pub clipped_gyro: bool,
 }
 
@@ -78,7 +80,7 @@ impl Default for GapMagTurnConfig {
             sigma_rad: 5f64.to_radians(),
             sigma_rad_per_m: 5f64.to_radians(),
             deferred: false,
-            clipped_gyro: false,
+            clipped_gyro: true,
         }
     }
 }

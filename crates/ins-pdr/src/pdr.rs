@@ -270,7 +270,7 @@ pub struct PdrConfig {
     /// The heading drift over a stand from the magnetometer ([`crate::stand_mag`]): at
     /// the first accepted step after a stand the heading (attitude and velocity) turns
     /// back by the gain-weighted change of the field direction since the stand began.
-    /// Off by default.
+    /// On by default since session 16 (docs/results.md, `## Session 16 (lead)`).
     pub stand_mag: StandMagConfig,
     /// Clipping detection: an accelerometer axis at `|a| ≥ clip_min_accel_m_s2` or a gyro
     /// axis at `|ω| ≥ clip_min_gyro_rad_s` repeating exactly the same value for this
@@ -606,7 +606,10 @@ pub struct PdrConfig {
     /// through the error model's transition over the stride
     /// ([`StepVelocityAccumulator::set_transition`]) instead of taking the velocity and
     /// attitude errors constant over it: a stride that accelerates (from a stand) then
-    /// teaches no heading. Default false.
+    /// teaches no heading. Default true since session 16 (with the matcher's area trials
+    /// factor and the stand's magnetometer heading; docs/results.md, `## Session 16
+    /// (lead)`): the real folds' ILC INS 7.35 / 7.05 → 5.76 / 6.10 m; false gives the
+    /// constant design of sessions 1-15.
     pub step_update_transition: bool,
     /// With `step_update_transition`: also the bias blocks of the transition
     /// (`F[VEL,BA]`, `F[ATT,BG]`: the step update then teaches accelerometer and gyro
@@ -731,7 +734,7 @@ impl Default for PdrConfig {
             axis_turn_once: true,
             axis_turn_move_track: true,
             axis_turn_ins_level: true,
-            step_update_transition: false,
+            step_update_transition: true,
             step_update_transition_biases: true,
             step_update_transition_attitude: true,
         }

@@ -32,7 +32,7 @@ use crate::attitude::wrap_angle;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StandMagConfig {
-    /// Correct the heading at the end of each stand. Default false.
+    /// Correct the heading at the end of each stand. Default true (session 16).
     pub enabled: bool,
     /// The reference window starts this long after the last accepted step before the
     /// stand, s (the last step's swing and the walker coming to rest). Default 2.
@@ -73,7 +73,7 @@ pub struct StandMagConfig {
 impl Default for StandMagConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
+            enabled: true,
             settle_s: 2.0,
             window_s: 1.0,
             end_guard_s: 0.5,

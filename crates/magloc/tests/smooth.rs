@@ -22,7 +22,8 @@ fn untimed(mut v: Value) -> Value {
 
 #[test]
 fn eval_smooth_adds_the_solution_and_changes_nothing_else() {
-    let (survey, test) = synthetic_walks("A", 3, 1);
+    // Five survey walks: from three the map is too sparse for any fix (`map_file_a`).
+    let (survey, test) = synthetic_walks("A", 5, 1);
     let calibration = synthetic_calibration_dir();
     let dir = tempfile::tempdir().unwrap();
     let run = |json: &std::path::Path, smooth: Option<&str>| {

@@ -209,8 +209,11 @@ pub struct MatcherConfig {
     pub significance_heading_lever_m: Option<f64>,
     /// Exponent `a` of the trials factor: the significance limit is divided by `s^a`
     /// (`s` the prior's width of [`MatcherConfig::max_sigma_residual_ut_m`], at least 1
-    /// m). 1 (default): the limit as before; 2: by the searched area (the coarse search
-    /// tries `(2 search_sigmas s / search_step_m + 1)²` cells).
+    /// m). 2 (default since session 16): by the searched area (the coarse search tries
+    /// `(2 search_sigmas s / search_step_m + 1)²` cells); 1: by its width, as in sessions
+    /// 1-15 (measured in `docs/results.md`, `### A heading term in the significance
+    /// test's trials factor`: with the step update's transition the area factor takes the
+    /// real folds' false accepts 13 / 21 / 0 → 5 / 4 / 0).
     pub significance_prior_exponent: f64,
     /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.
     pub min_rcond: f64,
@@ -259,7 +262,7 @@ impl Default for MatcherConfig {
             max_sigma_residual_ut_m: 0.24,
             significance_heading: false,
             significance_heading_lever_m: None,
-            significance_prior_exponent: 1.0,
+            significance_prior_exponent: 2.0,
             max_position_sigma_m: 0.3,
             min_rcond: 1e-6,
             gate_chi2: 13.82,

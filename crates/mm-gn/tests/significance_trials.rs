@@ -168,10 +168,12 @@ fn the_prior_exponent_divides_the_limit_by_the_searched_area() {
             "seed {seed}: {:?}",
             free.verdict
         );
-        // s = 1.6 m: the default asks for p · 1.6 ≤ limit, the area for p · 2.56 ≤ limit.
+        // s = 1.6 m: the width (exponent 1, sessions 1-15) asks for p · 1.6 ≤ limit, the
+        // area (exponent 2, the default) for p · 2.56 ≤ limit.
         let limit = 2.0 * product(&free);
         let default = MatcherConfig {
             max_sigma_residual_ut_m: limit,
+            significance_prior_exponent: 1.0,
             ..MatcherConfig::default()
         };
         assert!(

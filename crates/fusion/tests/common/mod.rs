@@ -75,6 +75,19 @@ pub fn with_integration(integration: IntegrationConfig) -> NavigatorConfig {
     }
 }
 
+/// `config` with the design of sessions 1-15 that session 16's defaults replaced: the
+/// constant step design (`step_update_transition` false), no stand heading from the
+/// magnetometer, the significance test's trials factor by the prior's width (exponent
+/// 1, no suspect exponent). The walks of the tests that pin it were measured with that
+/// design (their thresholds sit on the matcher's acceptance of the first windows).
+pub fn sessions_1_15(mut config: NavigatorConfig) -> NavigatorConfig {
+    config.pdr.step_update_transition = false;
+    config.pdr.stand_mag.enabled = false;
+    config.matcher.significance_prior_exponent = 1.0;
+    config.integration.suspect_significance_exponent = None;
+    config
+}
+
 /// A smooth field `[m_h, m_v]` with structure at 1-4 m over a 30 m square.
 pub fn smooth_field(x: f64, y: f64) -> [f64; 2] {
     [
@@ -228,7 +241,7 @@ pub fn strided_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
         let f = wavy_field_n([x, y, 0.0]);
         [f[1], f[2]]
     });
-    let mut config = with_integration(integration);
+    let mut config = sessions_1_15(with_integration(integration));
     config.pdr.step.weinberg_k *= 0.92;
     let init = square_loop_start(0.0);
     let mut nav = Navigator::new(&map, config, init).unwrap();
@@ -282,10 +295,10 @@ pub fn biased_bump_walk(
             }
         }
     }
-    let config = with_integration(IntegrationConfig {
+    let config = sessions_1_15(with_integration(IntegrationConfig {
         field_match_every: 1,
         ..integration
-    });
+    }));
     run_navigator(&map, config, square_loop_start(0.0), &inputs, Some(2.0))
 }
 

@@ -62,7 +62,9 @@ pub fn synthetic_walks(
 /// `magloc map build` of synthetic building A's first three survey walks into
 /// `dir/a.magmap`: the map file and the building's first test walk.
 pub fn map_file_a(dir: &Path) -> (PathBuf, PathBuf) {
-    let (survey, test) = synthetic_walks("A", 3, 1);
+    // Five of the six survey walks: from three the map is too sparse for the matcher's
+    // significance test with the area trials factor (no fix accepted on test-01).
+    let (survey, test) = synthetic_walks("A", 5, 1);
     let map = dir.join("a.magmap");
     map_build("csv", &map)
         .opt("--calibration", synthetic_calibration_dir())

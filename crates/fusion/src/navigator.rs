@@ -1816,6 +1816,11 @@ impl Navigator {
         &self.closed
     }
 
+    /// The open-loop PDR of the INS solution (for its state and covariance).
+    pub fn open_loop(&self) -> &Pdr {
+        &self.ins
+    }
+
     /// Puts all solutions at a known position and heading (e.g. the first ground-truth
     /// point after alignment): both PDRs are reset (keeping attitude and biases), the
     /// sequences restart and the open-loop placement is forgotten.

@@ -608,6 +608,11 @@ pub struct PdrConfig {
     /// false keeps them constant over the stride (with `_biases` the bias columns
     /// alone: a diagnostic). Default true.
     pub step_update_transition_attitude: bool,
+    /// With `step_update_transition` (and its attitude and bias columns): the gyro-bias
+    /// columns also take the transition's second-order term, the gyro bias turning the
+    /// attitude that turns the velocity (`δb_g → ψ → δv`,
+    /// [`StepVelocityAccumulator::set_transition_second_order`]). Default false.
+    pub step_update_transition_second_order: bool,
 }
 
 /// The virtual frame of [`PdrConfig::upright_frame_pitch_deg`].
@@ -725,6 +730,7 @@ impl Default for PdrConfig {
             step_update_transition: false,
             step_update_transition_biases: true,
             step_update_transition_attitude: true,
+            step_update_transition_second_order: false,
         }
     }
 }
@@ -1527,6 +1533,7 @@ impl Pdr {
         step_acc.set_transition(cfg.step_update_transition);
         step_acc.set_transition_biases(cfg.step_update_transition_biases);
         step_acc.set_transition_attitude(cfg.step_update_transition_attitude);
+        step_acc.set_transition_second_order(cfg.step_update_transition_second_order);
         let walk_axis = WalkAxis::new(cfg.walk_axis);
         let scale_adapt = ScaleAdapt::new(cfg.step_scale_gain);
         let mut pdr = Self {

@@ -202,6 +202,13 @@ impl Default for StepVelocitySigmas {
 /// `δv̇ = f_n × ψ`, exactly so that the heading-frame velocity does not see the heading
 /// error; taken constant, the stride mean of `H_ψ ∝ v` differs from the `v_end` the
 /// error has grown to, and the update reads heading out of an acceleration.
+///
+/// With [`StepVelocityAccumulator::set_transition_second_order`] the BG columns also take
+/// the second-order term of the transition, the gyro bias reaching the velocity through
+/// the attitude (`δb_g → ψ → δv` by `F[ATT,BG]` then `F[VEL,ATT]`):
+/// `δv(t_k) ∋ M_k δb_g`, `M_k = ∫_{t_k}^{t_end} (f_n×) (C_end − C(τ)) dτ
+/// = (S_end − S_k)× C_end − (Q_end − Q_k)`, `Q(t) = ∫ (f_n×) C dτ`, so
+/// `H̄_bg += (∫H_v · (S_end×) − ∫H_v (S×)) C_end − ∫H_v · Q_end + ∫H_v Q`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepVelocityAccumulator {
     frame: StepFrame,
@@ -217,6 +224,9 @@ pub struct StepVelocityAccumulator {
     transition_biases: bool,
     /// With `transition`: the attitude columns through `F[VEL,ATT]`. Default true.
     transition_attitude: bool,
+    /// With `transition` (and its attitude and bias columns): the second-order term of
+    /// the BG columns (see the type's docs). Default false.
+    transition_second_order: bool,
     /// `S(t) = ∫ f_n dt` since the stride's start.
     s_int: Vector3<f64>,
     /// `C(t) = ∫ c_nb dt` since the stride's start.
@@ -227,6 +237,10 @@ pub struct StepVelocityAccumulator {
     hv_c: Matrix3<f64>,
     /// `∫ H_ψ C dt`.
     hpsi_c: Matrix3<f64>,
+    /// `Q(t) = ∫ (f_n×) C dt` since the stride's start.
+    q_int: Matrix3<f64>,
+    /// `∫ H_v Q dt`.
+    hv_q: Matrix3<f64>,
 }
 
 impl StepVelocityAccumulator {
@@ -241,11 +255,14 @@ impl StepVelocityAccumulator {
             transition: false,
             transition_biases: true,
             transition_attitude: true,
+            transition_second_order: false,
             s_int: Vector3::zeros(),
             c_int: Matrix3::zeros(),
             hv_s: Matrix3::zeros(),
             hv_c: Matrix3::zeros(),
             hpsi_c: Matrix3::zeros(),
+            q_int: Matrix3::zeros(),
+            hv_q: Matrix3::zeros(),
         }
     }
 
@@ -265,6 +282,12 @@ impl StepVelocityAccumulator {
     /// false keeps them as without the transition (a diagnostic). Default true.
     pub fn set_transition_attitude(&mut self, on: bool) {
         self.transition_attitude = on;
+    }
+
+    /// With the transition and its attitude and bias columns: also the second-order
+    /// term of the BG columns, `δb_g → ψ → δv` (see the type's docs). Default false.
+    pub fn set_transition_second_order(&mut self, on: bool) {
+        self.transition_second_order = on;
     }
 
     /// See [`StepVelocityAccumulator::set_transition`].
@@ -295,13 +318,18 @@ impl StepVelocityAccumulator {
         self.t_int_s += dt_s;
         if self.transition {
             // The epoch's state is at its end: S and C include the epoch.
-            self.s_int += ins.f_n_m_s2() * dt_s;
+            let f_n = ins.f_n_m_s2();
+            self.s_int += f_n * dt_s;
             self.c_int += c * dt_s;
             let hv = h.fixed_columns::<3>(0).into_owned();
             let hpsi = h.fixed_columns::<3>(3).into_owned();
             self.hv_s += hv * skew(&self.s_int) * dt_s;
             self.hv_c += hv * self.c_int * dt_s;
             self.hpsi_c += hpsi * self.c_int * dt_s;
+            if self.transition_second_order {
+                self.q_int += skew(&f_n) * self.c_int * dt_s;
+                self.hv_q += hv * self.q_int * dt_s;
+            }
         }
     }
 
@@ -337,8 +365,12 @@ impl StepVelocityAccumulator {
         if self.transition && self.transition_biases {
             h.fixed_view_mut::<3, 3>(0, BA.start)
                 .copy_from(&(hv * self.c_int - self.hv_c));
-            h.fixed_view_mut::<3, 3>(0, BG.start)
-                .copy_from(&(-(hpsi * self.c_int - self.hpsi_c)));
+            let mut bg = -(hpsi * self.c_int - self.hpsi_c);
+            if self.transition_second_order && self.transition_attitude {
+                bg +=
+                    (hv * skew(&self.s_int) - self.hv_s) * self.c_int - hv * self.q_int + self.hv_q;
+            }
+            h.fixed_view_mut::<3, 3>(0, BG.start).copy_from(&bg);
         }
         h
     }
@@ -353,6 +385,8 @@ impl StepVelocityAccumulator {
         self.hv_s = Matrix3::zeros();
         self.hv_c = Matrix3::zeros();
         self.hpsi_c = Matrix3::zeros();
+        self.q_int = Matrix3::zeros();
+        self.hv_q = Matrix3::zeros();
     }
 
     /// Time accumulated, s.
@@ -829,6 +863,40 @@ mod tests {
         }
         assert!(miss[0] > 0.01, "{miss:?}");
         assert!(miss[1] < 0.1 * miss[0], "{miss:?}");
+    }
+
+    /// Gyro bias errors alone over a turning, accelerating stride: they reach the
+    /// velocity only through the attitude they turn (`δb_g → ψ → δv`, second order in
+    /// the transition), so the first-order design misses that part of the misclosure;
+    /// with the second-order term the prediction is several times closer.
+    #[test]
+    fn the_second_order_term_predicts_a_gyro_bias_misclosure() {
+        let s = samples(100, 2.0, 0.3);
+        let truth = Ins::new(0.0, [0.0; 3], [0.0; 3], 0.0, 0.0, 0.4).unwrap();
+        let est = Ins::new(0.0, [0.0; 3], [0.0; 3], 0.0, 0.0, 0.4)
+            .unwrap()
+            .with_biases([0.02, -0.015, 0.01], [0.0; 3]);
+        let (t_end, a_t) = stride(truth, &s, false);
+        let mut miss = [0.0; 2];
+        for (i, second) in [false, true].into_iter().enumerate() {
+            let mut acc = StepVelocityAccumulator::new(StepFrame::LevelHeading);
+            acc.set_transition(true);
+            acc.set_transition_second_order(second);
+            let mut e = est;
+            for smp in &s {
+                let dt = e.propagate(smp).unwrap();
+                acc.add(&e, dt);
+            }
+            let actual = acc.mean_velocity_m_s() - a_t.mean_velocity_m_s();
+            let dx = error_state(&e, &t_end);
+            let pred = acc.design_int() / acc.duration_s() * dx;
+            miss[i] = (pred - actual).norm();
+            if second {
+                assert!(actual.norm() > 0.01, "{actual}");
+            }
+        }
+        assert!(miss[0] > 0.005, "{miss:?}");
+        assert!(miss[1] < 0.2 * miss[0], "{miss:?}");
     }
 
     /// A walker starting from rest with a heading sigma of 20° and a small velocity

@@ -8,7 +8,7 @@
 //! `cargo run --release -p magloc --example cov_diag -- FORMAT OUT --survey A B .. --test
 //! C D .. [--config FILE] [--calibration LOG..]` writes `OUT.csv`: `kind` (`attempt`,
 //! `closed`, `open`), the log, time, position, covariance `cxx, cxy, cyy` (m²), heading
-//! and its variance (rad, rad²), the truth position, and for attempts whether the match
+//! and its variance (rad, rad²), the body-z gyro bias estimate (rad/s), the truth position, and for attempts whether the match
 //! was accepted, gated, its rejection and the matched position.
 use std::io::Write;
 
@@ -26,7 +26,7 @@ fn row(f: &mut impl Write, kind: &str, log: &str, s: &NavState, tr: [f64; 2]) ->
     let c = s.pos_cov_m2;
     write!(
         f,
-        "{kind},{log},{:.3},{:.4},{:.4},{:.6e},{:.6e},{:.6e},{:.6},{:.6e},{:.4},{:.4}",
+        "{kind},{log},{:.3},{:.4},{:.4},{:.6e},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.4},{:.4}",
         s.t_s,
         s.pos_n_m[0],
         s.pos_n_m[1],
@@ -35,6 +35,7 @@ fn row(f: &mut impl Write, kind: &str, log: &str, s: &NavState, tr: [f64; 2]) ->
         c[1][1],
         s.heading_rad,
         s.heading_var_rad2,
+        s.gyro_bias_rad_s[2],
         tr[0],
         tr[1]
     )?;
@@ -60,7 +61,7 @@ fn main() -> Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(out.with_extension("csv"))?);
     writeln!(
         f,
-        "kind,log,t_s,x,y,cxx,cxy,cyy,hdg,hvar,tx,ty,accepted,gated,reject,mx,my"
+        "kind,log,t_s,x,y,cxx,cxy,cyy,hdg,hvar,bgz,tx,ty,accepted,gated,reject,mx,my"
     )?;
     for path in &test {
         let mut walk = load_walk(path, format, &opts)?;

@@ -13,7 +13,7 @@ mod common;
 
 use common::*;
 use ins_pdr::{GapMagTurnConfig, MagSample, Pdr, PdrConfig, Sample};
-use sim::{simulate_imu_on, simulate_mag, simulate_walk, GaitParams, Leg, MagErrors};
+use sim::{simulate_imu_on, simulate_mag, MagErrors};
 
 const RATE_HZ: f64 = 100.0;
 
@@ -43,25 +43,9 @@ struct Walked {
 }
 
 fn walk(cfg: PdrConfig, seed: u64, fault: Fault) -> Walked {
-    let p = plan(
-        [0.0, 0.0],
-        vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [20.0, 0.0] },
-            Leg::Stand { duration_s: 5.0 },
-            Leg::Walk { to_m: [0.0, 0.0] },
-            Leg::Stand { duration_s: 1.0 },
-        ],
-    );
-    let kin = simulate_walk(&p, &GaitParams::default(), RATE_HZ).unwrap();
     // The stand at the far end: the walker stops, turns and walks back.
-    let stand_t: Vec<f64> = kin
-        .samples
-        .iter()
-        .filter(|s| !s.walking && s.pos_n_m[0] > 10.0)
-        .map(|s| s.t_s)
-        .collect();
-    let (t0, t1) = (stand_t[0] + 0.5, stand_t[stand_t.len() - 1] - 0.5);
+    let (kin, s0, s1) = out_and_back_walk(5.0, RATE_HZ);
+    let (t0, t1) = (s0 + 0.5, s1 - 0.5);
     let mut imu = imu_samples(&simulate_imu_on(&kin.walk, &phone(RATE_HZ, seed), seed).unwrap());
     let in_fault = |t: f64| t > t0 && t < t1;
     let max_rate_rad_s = imu

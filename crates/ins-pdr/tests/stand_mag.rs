@@ -10,7 +10,7 @@ mod common;
 
 use common::*;
 use ins_pdr::{MagSample, Pdr, PdrConfig, Sample, StandMagConfig};
-use sim::{simulate_imu_on, simulate_mag, simulate_walk, GaitParams, Leg, MagErrors};
+use sim::{simulate_imu_on, simulate_mag, MagErrors};
 
 const RATE_HZ: f64 = 100.0;
 
@@ -22,24 +22,7 @@ struct Walked {
 }
 
 fn walk(cfg: PdrConfig, seed: u64, field_step_ut: f64) -> Walked {
-    let p = plan(
-        [0.0, 0.0],
-        vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [20.0, 0.0] },
-            Leg::Stand { duration_s: 30.0 },
-            Leg::Walk { to_m: [0.0, 0.0] },
-            Leg::Stand { duration_s: 1.0 },
-        ],
-    );
-    let kin = simulate_walk(&p, &GaitParams::default(), RATE_HZ).unwrap();
-    let stand_t: Vec<f64> = kin
-        .samples
-        .iter()
-        .filter(|s| !s.walking && s.pos_n_m[0] > 10.0)
-        .map(|s| s.t_s)
-        .collect();
-    let (s0, s1) = (stand_t[0], stand_t[stand_t.len() - 1]);
+    let (kin, s0, s1) = out_and_back_walk(30.0, RATE_HZ);
     // The false turn, in the middle of the stand, about the body axis nearest the
     // vertical (the phone is held level: body z).
     let (b0, b1) = (s0 + 12.0, s0 + 14.0);

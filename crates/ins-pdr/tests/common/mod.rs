@@ -113,6 +113,33 @@ pub fn diagonal_60m_walk(rate_hz: f64, seed: u64) -> (Kinematics, Vec<ImuSample>
     (kin, imu)
 }
 
+/// A walk east 20 m, a stand of `stand_s` at the far end (the walker stops, turns and
+/// walks back), the walk back west, at `rate_hz`: the kinematics and the first and last
+/// instants of the far stand.
+pub fn out_and_back_walk(stand_s: f64, rate_hz: f64) -> (Kinematics, f64, f64) {
+    let p = plan(
+        [0.0, 0.0],
+        vec![
+            Leg::Stand { duration_s: 3.0 },
+            Leg::Walk { to_m: [20.0, 0.0] },
+            Leg::Stand {
+                duration_s: stand_s,
+            },
+            Leg::Walk { to_m: [0.0, 0.0] },
+            Leg::Stand { duration_s: 1.0 },
+        ],
+    );
+    let kin = simulate_walk(&p, &GaitParams::default(), rate_hz).unwrap();
+    let stand_t: Vec<f64> = kin
+        .samples
+        .iter()
+        .filter(|s| !s.walking && s.pos_n_m[0] > 10.0)
+        .map(|s| s.t_s)
+        .collect();
+    let (s0, s1) = (stand_t[0], stand_t[stand_t.len() - 1]);
+    (kin, s0, s1)
+}
+
 /// Calibrates the Weinberg K on a separate 30 m walk of the same walker (another path,
 /// another phone seed): K = known distance / Σ amplitude^¼.
 pub fn calibrate_k(gait: &GaitParams, rate_hz: f64, seed: u64) -> f64 {

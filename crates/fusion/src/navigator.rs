@@ -767,9 +767,10 @@ pub struct IntegrationConfig {
     /// heading is suspect (after an IMU gap, a clock jump or clipping, until a few
     /// matches are accepted): the closed-loop attempts and the re-acquisition's use a
     /// matcher with this exponent instead. Default `Some(1.0)` (session 16, with the
-    /// matcher's exponent 2); `None`: the matcher's own exponent throughout. Measured in `docs/results.md` (`### A heading term in the
-    /// significance test's trials factor`): with an exponent of 2, `Some(1.0)` keeps
-    /// the recovery after the faults, whose priors are 5-10 m wide.
+    /// matcher's exponent 2); `None`: the matcher's own exponent throughout. Measured in
+    /// `docs/results.md` (`### A heading term in the significance test's trials
+    /// factor`): with an exponent of 2, `Some(1.0)` keeps the recovery after the faults,
+    /// whose priors are 5-10 m wide.
     pub suspect_significance_exponent: Option<f64>,
     /// With [`IntegrationConfig::suspect_significance_exponent`]: the closed loop also
     /// uses that exponent once it has walked this far since its last accepted match,
@@ -2355,12 +2356,16 @@ impl Navigator {
 
     /// The closed loop's heading may be wrong by more than its covariance says (a gap
     /// or clipping): re-acquisition may turn the track about where it happened.
-    /// Walked [`IntegrationConfig::suspect_after_m`] since the last accepted match.
-    fn lost(&self) -> bool {
-        self.config
-            .integration
-            .suspect_after_m
-            .is_some_and(|d| self.walked_since_match_m >= d)
+    /// The heading is suspect, or the closed loop has walked
+    /// [`IntegrationConfig::suspect_after_m`] since its last accepted match: the
+    /// suspect matcher's turn.
+    fn suspect_or_lost(&self) -> bool {
+        self.heading_suspect
+            || self
+                .config
+                .integration
+                .suspect_after_m
+                .is_some_and(|d| self.walked_since_match_m >= d)
     }
 
     fn mark_heading_suspect(&mut self) {
@@ -2506,9 +2511,9 @@ impl Navigator {
                 self.hyp_features
                     .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
             }
-            let lost = self.lost();
+            let suspect = self.suspect_or_lost();
             let matcher = match self.suspect_matcher.as_mut() {
-                Some(s) if self.heading_suspect || lost => s,
+                Some(s) if suspect => s,
                 _ => &mut self.matcher,
             };
             let m = matcher.match_points(
@@ -2856,7 +2861,7 @@ impl Navigator {
                     )));
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
-        let suspect = self.heading_suspect || self.lost();
+        let suspect = self.suspect_or_lost();
         let matcher = match (lenient, self.lenient_matcher.as_mut()) {
             (true, Some(l)) => l,
             _ if tracking => &mut self.tracking_matcher,

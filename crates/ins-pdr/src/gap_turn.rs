@@ -65,9 +65,10 @@ pub struct GapMagTurnConfig {
     /// the last clipped sample). When the clipping ends the INS turns by it and the
     /// heading variance grows by [`Self::sigma_after_rad`] of the distance walked since
     /// the first clipped sample instead of `gap_turn_rate_sigma_rad_s` times the
-    /// clipping, when that is smaller. Default true (session 16: the 60 generated walks'
-    /// `saturated-imu` after-fault RMS 2.47 → 0.57 m, the real logs' 3 s gyro clip IPIN
-    /// 2.87 → 2.21 m; nothing else changes).
+    /// clipping, when that is smaller. Default true (session 16; on its defaults the 60
+    /// generated walks' `saturated-imu` after-fault RMS 2.55 → 0.92 m, the committed
+    /// walks' 1.02 → 0.52 m, the real IPIN logs' 3 s gyro clip 2.95 → 2.29 m; nothing
+    /// changes where no gyro clips).
     pub clipped_gyro: bool,
 }
 

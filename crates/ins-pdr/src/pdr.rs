@@ -263,9 +263,9 @@ pub struct PdrConfig {
     /// The turn across an IMU gap from the magnetometer samples logged in it
     /// ([`crate::gap_turn`]): the bridge turns the attitude and velocity by it, and the
     /// heading variance grows by its sigma instead of `gap_turn_rate_sigma_rad_s` times
-    /// the gap when that is smaller. On by default (session 15). Its `deferred` and
-    /// `clipped_gyro` (off by default) take the turn from the samples after a gap the
-    /// magnetometer was silent over too, and over a clipped gyro.
+    /// the gap when that is smaller. On by default (session 15). Its `deferred` (off by
+    /// default) takes the turn from the samples after a gap the magnetometer was silent
+    /// over too, its `clipped_gyro` (on since session 16) the turn a clipped gyro missed.
     pub gap_mag_turn: GapMagTurnConfig,
     /// The heading drift over a stand from the magnetometer ([`crate::stand_mag`]): at
     /// the first accepted step after a stand the heading (attitude and velocity) turns
@@ -1328,7 +1328,6 @@ pub struct Pdr {
     stand_mag: StandMag,
     /// The corrections `stand_mag` made.
     stand_mag_corrections: Vec<StandMagCorrection>,
-
     /// A gap's turn still to be read after it (`GapMagTurnConfig::deferred`).
     gap_mag_deferred: Option<DeferredTurn>,
     /// Deferred turns applied.
@@ -2800,20 +2799,21 @@ impl Pdr {
         ];
         let field = turn3(&self.frame, field);
         let gm = self.cfg.gap_mag_turn;
-        if gm.wants_directions() {
-            let f_n = ins.c_nb() * Vector3::from(field);
-            if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
-                // Over a gyro clipping, from its first clipped sample on; watching for
-                // one, from a second earlier (the run that flags it is `clip_run`
-                // samples long).
-                let keep_from_s = match self.clip_mag_from {
-                    Some((t0, _)) => t0.min(ins.t_s()),
-                    None if gm.clipped_gyro => ins.t_s() - 1.0,
-                    None => ins.t_s(),
-                };
-                self.gap_mag
-                    .push(m.t_s, f_n.y.atan2(f_n.x), keep_from_s, gm.window_s);
-            }
+        let min_h_ut = self.cfg.mag_heading_hold_min_horizontal_ut;
+        // The field in the navigation frame with the INS attitude, for the gap and clip
+        // turns, the stand's field and the magnetic heading hold.
+        let mut f_n = ins.c_nb() * Vector3::from(field);
+        if gm.wants_directions() && f_n.x.hypot(f_n.y) >= min_h_ut {
+            // Over a gyro clipping, from its first clipped sample on; watching for
+            // one, from a second earlier (the run that flags it is `clip_run`
+            // samples long).
+            let keep_from_s = match self.clip_mag_from {
+                Some((t0, _)) => t0.min(ins.t_s()),
+                None if gm.clipped_gyro => ins.t_s() - 1.0,
+                None => ins.t_s(),
+            };
+            self.gap_mag
+                .push(m.t_s, f_n.y.atan2(f_n.x), keep_from_s, gm.window_s);
         }
         if let Some(d) = self.gap_mag_deferred {
             if m.t_s >= d.t1_s + gm.window_s {
@@ -2834,20 +2834,17 @@ impl Pdr {
                         run.heading_store_rad = ins.heading_rad();
                     }
                     self.gap_mag_deferred_turns += 1;
+                    f_n = ins.c_nb() * Vector3::from(field);
                 }
             }
         }
-        if self.cfg.stand_mag.enabled {
-            let f_n = ins.c_nb() * Vector3::from(field);
-            if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
-                let cfg = &self.cfg.stand_mag;
-                self.stand_mag
-                    .push(m.t_s, f_n.into(), self.last_step_any_s, cfg);
-            }
+        if self.cfg.stand_mag.enabled && f_n.x.hypot(f_n.y) >= min_h_ut {
+            let cfg = &self.cfg.stand_mag;
+            self.stand_mag
+                .push(m.t_s, f_n.into(), self.last_step_any_s, cfg);
         }
         if let Some(stand) = self.stand.as_mut() {
-            let f_n = ins.c_nb() * Vector3::from(field);
-            if f_n.x.hypot(f_n.y) >= self.cfg.mag_heading_hold_min_horizontal_ut {
+            if f_n.x.hypot(f_n.y) >= min_h_ut {
                 let dir = f_n.y.atan2(f_n.x);
                 match stand.field_dir_rad {
                     None if m.t_s - stand.start_s >= self.cfg.mag_heading_hold_settle_s => {
@@ -3282,7 +3279,8 @@ pub struct StandMagCorrection {
     pub field_change_rad: f64,
     /// The change of the field's horizontal magnitude or vertical component, µT.
     pub field_change_ut: f64,
-    /// The heading turn applied, rad (0 when the change exceeded the largest correction).
+    /// The heading turn applied, rad (0 when the change or the field's magnitude change
+    /// exceeded its limit).
     pub turn_rad: f64,
 }
 

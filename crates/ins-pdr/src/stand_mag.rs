@@ -167,6 +167,15 @@ pub struct StandFieldChange {
     pub field_change_ut: f64,
 }
 
+/// A stand's reference window.
+#[derive(Debug, Clone, Copy)]
+struct Reference {
+    /// Its start, s.
+    from_s: f64,
+    /// Its means (`None`: too few samples).
+    means: Option<Means>,
+}
+
 /// How long the field samples are kept, s: the reference window may be read only when
 /// the step detector has confirmed the last step, which can be seconds after its peak.
 const HISTORY_S: f64 = 12.0;
@@ -176,10 +185,8 @@ const HISTORY_S: f64 = 12.0;
 pub struct StandMag {
     /// The last accepted step the reference belongs to, s.
     stand_from_s: Option<f64>,
-    /// The reference window's means, once it is complete (`Some(None)`: too few samples).
-    reference: Option<Option<Means>>,
-    /// Start of the reference window, s.
-    reference_from_s: Option<f64>,
+    /// The reference window, once it is complete.
+    reference: Option<Reference>,
     /// `(t_s, field)` of the last [`HISTORY_S`], oldest first.
     recent: VecDeque<(f64, FieldN)>,
 }
@@ -195,13 +202,11 @@ impl StandMag {
             // A step the detector confirms late (its peak seconds ago, e.g. the last one
             // before a stand, confirmed by the first movement after it) keeps a reference
             // taken well after its peak.
-            let keep = self.reference.is_some()
-                && self
-                    .reference_from_s
-                    .is_some_and(|a0| a0 >= last_step_s + 0.5 * cfg.settle_s);
+            let keep = self
+                .reference
+                .is_some_and(|r| r.from_s >= last_step_s + 0.5 * cfg.settle_s);
             if !keep {
                 self.reference = None;
-                self.reference_from_s = None;
             }
             self.stand_from_s = Some(last_step_s);
         }
@@ -212,8 +217,10 @@ impl StandMag {
         self.recent.push_back((t_s, f_n));
         let a0 = last_step_s + cfg.settle_s;
         if self.reference.is_none() && t_s > a0 + cfg.window_s {
-            self.reference = Some(self.window_means(a0, a0 + cfg.window_s, cfg.min_samples));
-            self.reference_from_s = Some(a0);
+            self.reference = Some(Reference {
+                from_s: a0,
+                means: self.window_means(a0, a0 + cfg.window_s, cfg.min_samples),
+            });
         }
     }
 
@@ -232,12 +239,13 @@ impl StandMag {
         }
         let e1 = t_step_s - cfg.end_guard_s;
         let e0 = e1 - cfg.window_s;
-        if self.reference_from_s? + cfg.window_s > e0 {
+        let r = self.reference?;
+        if r.from_s + cfg.window_s > e0 {
             return None;
         }
-        let reference = self.reference.flatten()?;
+        let reference = r.means?;
         let end = self.window_means(e0, e1, cfg.min_samples)?;
-        let a_mid = self.reference_from_s? + 0.5 * cfg.window_s;
+        let a_mid = r.from_s + 0.5 * cfg.window_s;
         Some(StandFieldChange {
             delta_rad: wrap_angle(end.dir_rad - reference.dir_rad),
             span_s: 0.5 * (e0 + e1) - a_mid,
@@ -260,7 +268,6 @@ impl StandMag {
     pub fn clear(&mut self) {
         self.stand_from_s = None;
         self.reference = None;
-        self.reference_from_s = None;
         self.recent.clear();
     }
 }

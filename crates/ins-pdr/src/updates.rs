@@ -356,8 +356,10 @@ impl StepVelocityAccumulator {
         let hv = self.h_int.fixed_columns::<3>(0).into_owned();
         let hpsi = self.h_int.fixed_columns::<3>(3).into_owned();
         h.fixed_view_mut::<3, 3>(0, VEL.start).copy_from(&hv);
+        // `∫H_v · (S_end×) − ∫H_v (S×)`: the tilt's and heading's reach into the velocity.
+        let hv_sx = hv * skew(&self.s_int) - self.hv_s;
         if self.transition && self.transition_attitude {
-            let att = hpsi - (hv * skew(&self.s_int) - self.hv_s);
+            let att = hpsi - hv_sx;
             h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&att);
         } else {
             h.fixed_view_mut::<3, 3>(0, ATT.start).copy_from(&hpsi);
@@ -367,8 +369,7 @@ impl StepVelocityAccumulator {
                 .copy_from(&(hv * self.c_int - self.hv_c));
             let mut bg = -(hpsi * self.c_int - self.hpsi_c);
             if self.transition_second_order && self.transition_attitude {
-                bg +=
-                    (hv * skew(&self.s_int) - self.hv_s) * self.c_int - hv * self.q_int + self.hv_q;
+                bg += hv_sx * self.c_int - hv * self.q_int + self.hv_q;
             }
             h.fixed_view_mut::<3, 3>(0, BG.start).copy_from(&bg);
         }

@@ -14,13 +14,12 @@ use std::io::Write;
 
 use anyhow::Result;
 use fusion::metrics::track_position_at;
-use fusion::{initial_state, merge_inputs, NavMap, Navigator, Solution};
+use fusion::{merge_inputs, NavMap, Solution};
 use ins_pdr::NavState;
-use magloc::dataset::load_walk;
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
-use survey_test::{survey_test, SurveyTest};
+use survey_test::{survey_test, test_navigator, SurveyTest};
 
 fn row(f: &mut impl Write, kind: &str, log: &str, s: &NavState, tr: [f64; 2]) -> Result<()> {
     let c = s.pos_cov_m2;
@@ -64,16 +63,11 @@ fn main() -> Result<()> {
         "kind,log,t_s,x,y,cxx,cxy,cyy,hdg,hvar,bgz,tx,ty,accepted,gated,reject,mx,my"
     )?;
     for path in &test {
-        let mut walk = load_walk(path, format, &opts)?;
-        let (bias, _) = cal.bias_for(&walk);
-        walk.remove_mag_bias(bias);
-        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
+        let Some((walk, init, mut nav)) =
+            test_navigator(path, format, &opts, &cal, &config, &nav_map)?
+        else {
             continue;
         };
-        let mut nav_cfg = config.navigator.clone();
-        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
-        nav.set_matching(false);
         let t0 = walk.truth[0].t_s;
         let mut positioning = false;
         let mut seen = 0usize;

@@ -15,12 +15,11 @@ use std::io::Write;
 
 use anyhow::Result;
 use fusion::metrics::track_position_at;
-use fusion::{initial_state, merge_inputs, NavMap, Navigator};
-use magloc::dataset::load_walk;
+use fusion::{merge_inputs, NavMap};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
-use survey_test::{survey_test, SurveyTest};
+use survey_test::{survey_test, test_navigator, SurveyTest};
 
 fn main() -> Result<()> {
     let SurveyTest {
@@ -44,16 +43,11 @@ fn main() -> Result<()> {
         "log,t_s,x,y,hdg_deg,hdg_sd_deg,pos_sd_m,bgz_deg_s,scale,tx,ty,fixes,axis_holds,scale_gain"
     )?;
     for path in &test {
-        let mut walk = load_walk(path, format, &opts)?;
-        let (bias, _) = cal.bias_for(&walk);
-        walk.remove_mag_bias(bias);
-        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
+        let Some((walk, init, mut nav)) =
+            test_navigator(path, format, &opts, &cal, &config, &nav_map)?
+        else {
             continue;
         };
-        let mut nav_cfg = config.navigator.clone();
-        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
-        nav.set_matching(false);
         let t0 = walk.truth[0].t_s;
         let t_end = walk.truth.last().map_or(t0, |p| p.t_s);
         let mut positioning = false;

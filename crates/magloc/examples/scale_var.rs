@@ -11,12 +11,11 @@ use std::io::Write;
 
 use anyhow::Result;
 use fusion::metrics::track_position_at;
-use fusion::{initial_state, merge_inputs, NavMap, Navigator};
-use magloc::dataset::load_walk;
+use fusion::{merge_inputs, NavMap};
 
 #[path = "common/survey_test.rs"]
 mod survey_test;
-use survey_test::{survey_test, SurveyTest};
+use survey_test::{survey_test, test_navigator, SurveyTest};
 
 fn main() -> Result<()> {
     let SurveyTest {
@@ -37,16 +36,11 @@ fn main() -> Result<()> {
     let mut f = std::fs::File::create(out.with_extension("csv"))?;
     writeln!(f, "log,t_s,pdr_path_m,tx,ty,mark")?;
     for path in &test {
-        let mut walk = load_walk(path, format, &opts)?;
-        let (bias, _) = cal.bias_for(&walk);
-        walk.remove_mag_bias(bias);
-        let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
+        let Some((walk, init, mut nav)) =
+            test_navigator(path, format, &opts, &cal, &config, &nav_map)?
+        else {
             continue;
         };
-        let mut nav_cfg = config.navigator.clone();
-        nav_cfg.pdr.mag_bias_ut = [0.0; 3];
-        let mut nav = Navigator::on(&nav_map, nav_cfg, init)?;
-        nav.set_matching(false);
         let t0 = walk.truth[0].t_s;
         let t_end = walk.truth.last().map_or(t0, |p| p.t_s);
         let mut positioning = false;

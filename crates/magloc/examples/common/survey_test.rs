@@ -2,10 +2,12 @@
 //! run test logs on that map: `FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]
 //! [--calibration LOG..]`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use magloc::dataset::{expand_logs, read_options, MagCalibrations};
+use fusion::{initial_state, NavMap, Navigator};
+use ins_pdr::PdrInit;
+use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations, Walk};
 use magloc::pipeline::{build_survey_map, PipelineConfig, SurveyMap};
 use magloc::progress::Progress;
 use sensor_log::{Format, ReadOptions};
@@ -74,4 +76,30 @@ pub fn survey_test(usage: &str) -> Result<SurveyTest> {
         survey,
         test,
     })
+}
+
+/// A test log as the diagnostics run it (as `magloc eval`): read, its magnetometer bias
+/// removed with the calibrations, and a navigator on `nav_map` from the truth's initial
+/// state with matching off (the caller resets the pose, and switches matching on, at the
+/// first truth instant); `None` when the truth gives no initial state.
+#[allow(dead_code)]
+pub fn test_navigator(
+    path: &Path,
+    format: Format,
+    opts: &ReadOptions,
+    cal: &MagCalibrations,
+    config: &PipelineConfig,
+    nav_map: &NavMap,
+) -> Result<Option<(Walk, PdrInit, Navigator)>> {
+    let mut walk = load_walk(path, format, opts)?;
+    let (bias, _) = cal.bias_for(&walk);
+    walk.remove_mag_bias(bias);
+    let Some(init) = initial_state(&walk.truth, config.init_baseline_m) else {
+        return Ok(None);
+    };
+    let mut nav_cfg = config.navigator.clone();
+    nav_cfg.pdr.mag_bias_ut = [0.0; 3];
+    let mut nav = Navigator::on(nav_map, nav_cfg, init)?;
+    nav.set_matching(false);
+    Ok(Some((walk, init, nav)))
 }

@@ -126,6 +126,7 @@ fn main() {
     // Per magnetometer sample after the start: time and the direction of the
     // hard-iron-corrected horizontal field in the n-frame (INS attitude), rad.
     let mut mag_dirs: Vec<(f64, f64)> = Vec::new();
+    let mag_trace = std::env::var_os("MAG_TRACE").is_some();
     for s in &imu {
         if !started && s.t_s >= t0 {
             pdr.reset_pose(init.pos_n_m, heading).expect("reset");
@@ -206,6 +207,17 @@ fn main() {
                 ins.c_nb() * (nalgebra::Vector3::from(m.xyz) - nalgebra::Vector3::from(hard_iron));
             if fc.x.hypot(fc.y) >= 5.0 {
                 mag_dirs.push((m.t_s, fc.y.atan2(fc.x)));
+            }
+            if mag_trace {
+                // `MAG_TRACE=1`: every sample's n-frame field (hard iron removed, INS
+                // attitude): direction, horizontal magnitude, vertical component.
+                println!(
+                    "MAGN t {:.3} dir {:.2} h {:.2} v {:.2}",
+                    m.t_s,
+                    fc.y.atan2(fc.x).to_degrees(),
+                    fc.x.hypot(fc.y),
+                    fc.z
+                );
             }
             for (k, &(a, b)) in stands.iter().enumerate() {
                 if m.t_s >= a && m.t_s <= b {

@@ -672,6 +672,44 @@ impl ErrorEkf {
 }
 
 impl ErrorEkf {
+    /// A Joseph-form update that leaves the states in `consider` uncorrected (a
+    /// Schmidt "consider" update: their rows of the gain are zero, and the Joseph form,
+    /// valid for any gain, keeps `P` consistent with that). For a measurement that
+    /// relates the present to an earlier instant of the same state, e.g. the heading hold
+    /// of a static run (the heading now against the one stored at the run's start): the
+    /// heading error before the store, which the position shares through the distance
+    /// walked, is not observed by it. Ungated; the shadow (if any) gets the same update.
+    pub fn update_consider<const M: usize>(
+        &mut self,
+        name: &'static str,
+        z: &SVector<f64, M>,
+        h: &SMatrix<f64, M, N_STATES>,
+        r: &SMatrix<f64, M, M>,
+        consider: &[Range<usize>],
+    ) -> Result<UpdateOutcome> {
+        let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
+        if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
+            return Err(InsPdrError::InvalidInput(format!(
+                "{name} update: measurement not finite"
+            )));
+        }
+        self.flush();
+        self.flushed = None;
+        let support = Support::of(h);
+        if let Some(sh) = self.shadow.as_mut() {
+            let (spht, shpht) = innovation(sh, h, &support);
+            let ss = shpht + r;
+            if let Some(schol) = Cholesky::new(ss) {
+                joseph_update_masked(sh, &spht, &schol, &ss, z, consider);
+            }
+        }
+        let (pht, hpht) = innovation(&self.p, h, &support);
+        let s = hpht + r;
+        let chol = Cholesky::new(s).ok_or(InsPdrError::SingularInnovation(name))?;
+        let (dx, mahalanobis2) = joseph_update_masked(&mut self.p, &pht, &chol, &s, z, consider);
+        Ok(UpdateOutcome { dx, mahalanobis2 })
+    }
+
     /// [`ErrorEkf::update_gated_in`] with the shadow's gate and gain
     /// ([`ErrorEkf::set_shadow_gain`]).
     #[allow(clippy::too_many_arguments)]
@@ -733,8 +771,28 @@ fn joseph_update<const M: usize>(
     s: &SMatrix<f64, M, M>,
     z: &SVector<f64, M>,
 ) -> (StateVec, f64) {
+    joseph_update_masked(p, pht, chol, s, z, &[])
+}
+
+/// [`joseph_update`] with the gain's rows of the states in `consider` set to zero
+/// (none: the optimal gain, the same numbers).
+fn joseph_update_masked<const M: usize>(
+    p: &mut StateCov,
+    pht: &SMatrix<f64, N_STATES, M>,
+    chol: &Cholesky<f64, nalgebra::Const<M>>,
+    s: &SMatrix<f64, M, M>,
+    z: &SVector<f64, M>,
+    consider: &[Range<usize>],
+) -> (StateVec, f64) {
     // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P.
-    let k = chol.solve(&pht.transpose()).transpose();
+    let mut k = chol.solve(&pht.transpose()).transpose();
+    for r in consider {
+        for i in r.clone() {
+            for m in 0..M {
+                k[(i, m)] = 0.0;
+            }
+        }
+    }
     let dx = k * z;
     let mahalanobis2 = z.dot(&chol.solve(z));
     // Joseph form (I − KH) P (I − KH)ᵀ + K R Kᵀ, expanded so that it costs O(n² M)
@@ -940,6 +998,43 @@ mod tests {
             ekf.predict(&c, &Vector3::new(0.3, -0.2, 9.9), 0.01);
         }
         ekf
+    }
+
+    #[test]
+    fn a_consider_update_leaves_the_considered_states_and_their_covariance() {
+        // A heading measurement on a dense P (heading correlated with position).
+        let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
+        h[(0, ATT.start + 2)] = -1.0;
+        let z = SVector::<f64, 1>::new(0.02);
+        let r = SMatrix::<f64, 1, 1>::new(1e-6);
+        let mut full = dense_p();
+        let mut none = dense_p();
+        let mut cons = dense_p();
+        let a = full.update("heading", &z, &h, &r).unwrap();
+        let b = none.update_consider("heading", &z, &h, &r, &[]).unwrap();
+        let c = cons
+            .update_consider("heading", &z, &h, &r, &[POS, VEL])
+            .unwrap();
+        // No considered state: the optimal update, to the last bit.
+        assert_eq!(a.dx, b.dx);
+        assert_eq!(full.covariance(), none.covariance());
+        // The optimal gain moves the position; the consider update does not, and leaves
+        // the position and velocity block of P as it was.
+        assert!(a.dx.fixed_rows::<3>(POS.start).norm() > 0.0);
+        assert_eq!(c.dx.fixed_rows::<6>(POS.start).norm(), 0.0);
+        assert_eq!(a.dx[ATT.start + 2], c.dx[ATT.start + 2]);
+        let p0 = *dense_p().covariance();
+        let p1 = cons.covariance();
+        for i in 0..6 {
+            for j in 0..6 {
+                assert!((p1[(i, j)] - p0[(i, j)]).abs() <= 1e-12 * p0[(i, j)].abs().max(1e-12));
+            }
+        }
+        // The heading's own variance falls as with the optimal gain.
+        let k = ATT.start + 2;
+        assert!((p1[(k, k)] - full.covariance()[(k, k)]).abs() < 1e-9);
+        // P stays positive definite.
+        assert!(Cholesky::new(*p1).is_some());
     }
 
     /// Epoch `k` of a test sequence: attitude, specific force, interval.

@@ -133,6 +133,20 @@ pub struct PdrConfig {
     pub zupt_sigma_m_s: f64,
     /// ZARU heading-hold sigma, rad. Default 0.2°.
     pub heading_hold_sigma_rad: f64,
+    /// The static run's heading hold corrects neither position nor velocity (a Schmidt
+    /// "consider" update, [`crate::ErrorEkf::update_consider`]). The hold relates the
+    /// heading now to the one stored at the run's start; the optimal gain also moves the
+    /// position by its correlation with the heading error from before the store (the
+    /// distance walked since the last fix times the heading change): on the IPIN logs'
+    /// turn-around stands the open-loop INS moved 0.6-6 m while the walker stood
+    /// (docs/results.md, `### The heading across the turn-arounds (session 17, branch
+    /// turn17)`). Default false.
+    pub heading_hold_keeps_position: bool,
+    /// The static run's zero-rate update corrects neither position nor velocity (as
+    /// `heading_hold_keeps_position`): the gyro bias a hand-held phone's still moments
+    /// teach moves the position by its correlation with the bias over the walk. Default
+    /// false.
+    pub zero_rate_keeps_position: bool,
     /// The heading hold runs only while the static window's mean bias-compensated rate
     /// is below this, rad/s; otherwise the stored heading follows the gyro. Default
     /// 2 °/s: a standing walker's hand tremor (4-7 °/s rms, zero mean) averages to
@@ -655,6 +669,8 @@ impl Default for PdrConfig {
             steps_per_update: 2,
             zupt_sigma_m_s: 0.02,
             heading_hold_sigma_rad: 0.2f64.to_radians(),
+            heading_hold_keeps_position: false,
+            zero_rate_keeps_position: false,
             heading_hold_max_rate_rad_s: 2.0f64.to_radians(),
             zero_rate_update: true,
             zero_rate_sigma_rad_s: 0.005,
@@ -885,6 +901,14 @@ impl PdrConfig {
                 self.stand_mag.gyro_sigma_rad_s,
             ),
             ("stand_mag.min_stand_s", self.stand_mag.min_stand_s),
+            (
+                "stand_mag.turn_reference_max_change_ut",
+                self.stand_mag.turn_reference_max_change_ut,
+            ),
+            (
+                "stand_mag.turn_reference_s",
+                self.stand_mag.turn_reference_s.unwrap_or(0.0),
+            ),
             ("step_scale_max_rel", self.step_scale_max_rel),
             ("step_scale_adapt_block_m", self.step_scale_adapt_block_m),
             ("step_scale_adapt_rate", self.step_scale_adapt_rate),
@@ -2354,7 +2378,17 @@ impl Pdr {
                 // at a stand passes the static test through its tremor, but may turn.
                 let w = self.static_det.mean_gyro_rad_s() - ins.bias_gyro_rad_s();
                 if w.norm() <= cfg.heading_hold_max_rate_rad_s {
-                    let o = updates::heading_hold(ins, ekf, store, cfg.heading_hold_sigma_rad)?;
+                    let o = if cfg.heading_hold_keeps_position {
+                        updates::heading_hold_consider(
+                            ins,
+                            ekf,
+                            store,
+                            cfg.heading_hold_sigma_rad,
+                            &[POS, VEL],
+                        )?
+                    } else {
+                        updates::heading_hold(ins, ekf, store, cfg.heading_hold_sigma_rad)?
+                    };
                     self.step_acc.absorb(&o.dx);
                 } else {
                     run.heading_store_rad = ins.heading_rad();
@@ -2363,7 +2397,17 @@ impl Pdr {
                 if cfg.zero_rate_update
                     && (w - ins.bias_gyro_rad_s()).norm() <= cfg.zero_rate_max_rate_rad_s
                 {
-                    let o = updates::zero_rate(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?;
+                    let o = if cfg.zero_rate_keeps_position {
+                        updates::zero_rate_consider(
+                            ins,
+                            ekf,
+                            &w,
+                            cfg.zero_rate_sigma_rad_s,
+                            &[POS, VEL],
+                        )?
+                    } else {
+                        updates::zero_rate(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?
+                    };
                     self.step_acc.absorb(&o.dx);
                 }
             }

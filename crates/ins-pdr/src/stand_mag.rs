@@ -68,6 +68,20 @@ pub struct StandMagConfig {
     /// across the field's gradient). Neither depends on the heading. Default 3 (1.5
     /// refused corrections the truth's track directions confirm on the IPIN logs).
     pub max_field_change_ut: f64,
+    /// Reach back across the turn on arrival: a second reference window that starts this
+    /// long before the last accepted step's peak, s (`None`, the default: the settled
+    /// window only). On the IPIN logs the walker turns around on the spot in the last
+    /// 2-3 s of steps (half the turn done 1.3-2.4 s before the last step's peak), and the
+    /// field direction moves from the turn's end to the settled window by about as much
+    /// as the track's heading error jumps beyond the stand's own drift (docs/results.md,
+    /// `### The heading across the turn-arounds (session 17, branch turn17)`). It is used
+    /// instead of the settled window when its horizontal magnitude and vertical component
+    /// agree with the settled window's within `turn_reference_max_change_ut` (the phone
+    /// is at the stand's place already).
+    pub turn_reference_s: Option<f64>,
+    /// Largest change of the horizontal magnitude or the vertical component between the
+    /// early and the settled reference window, µT (see `turn_reference_s`). Default 1.5.
+    pub turn_reference_max_change_ut: f64,
 }
 
 impl Default for StandMagConfig {
@@ -83,6 +97,8 @@ impl Default for StandMagConfig {
             gyro_sigma_rad_s: 0.5f64.to_radians(),
             max_correction_rad: 45f64.to_radians(),
             max_field_change_ut: 3.0,
+            turn_reference_s: None,
+            turn_reference_max_change_ut: 1.5,
         }
     }
 }
@@ -174,6 +190,8 @@ struct Reference {
     from_s: f64,
     /// Its means (`None`: too few samples).
     means: Option<Means>,
+    /// The early window's start and means (`StandMagConfig::turn_reference_s`).
+    early: Option<(f64, Means)>,
 }
 
 /// How long the field samples are kept, s: the reference window may be read only when
@@ -210,16 +228,26 @@ impl StandMag {
             }
             self.stand_from_s = Some(last_step_s);
         }
-        let keep = HISTORY_S.max(cfg.settle_s + cfg.window_s + 2.0);
+        let keep =
+            HISTORY_S.max(cfg.settle_s + cfg.window_s + 2.0 + cfg.turn_reference_s.unwrap_or(0.0));
         while self.recent.front().is_some_and(|&(t, _)| t < t_s - keep) {
             self.recent.pop_front();
         }
         self.recent.push_back((t_s, f_n));
         let a0 = last_step_s + cfg.settle_s;
         if self.reference.is_none() && t_s > a0 + cfg.window_s {
+            let means = self.window_means(a0, a0 + cfg.window_s, cfg.min_samples);
+            let early = cfg.turn_reference_s.and_then(|x| {
+                let b0 = last_step_s - x;
+                let b = self.window_means(b0, b0 + cfg.window_s, cfg.min_samples)?;
+                let m = means?;
+                let change = (b.h_ut - m.h_ut).abs().max((b.v_ut - m.v_ut).abs());
+                (change <= cfg.turn_reference_max_change_ut).then_some((b0, b))
+            });
             self.reference = Some(Reference {
                 from_s: a0,
-                means: self.window_means(a0, a0 + cfg.window_s, cfg.min_samples),
+                means,
+                early,
             });
         }
     }
@@ -243,9 +271,12 @@ impl StandMag {
         if r.from_s + cfg.window_s > e0 {
             return None;
         }
-        let reference = r.means?;
+        let (from_s, reference) = match r.early {
+            Some((b0, b)) => (b0, b),
+            None => (r.from_s, r.means?),
+        };
         let end = self.window_means(e0, e1, cfg.min_samples)?;
-        let a_mid = r.from_s + 0.5 * cfg.window_s;
+        let a_mid = from_s + 0.5 * cfg.window_s;
         Some(StandFieldChange {
             delta_rad: wrap_angle(end.dir_rad - reference.dir_rad),
             span_s: 0.5 * (e0 + e1) - a_mid,

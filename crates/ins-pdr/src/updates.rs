@@ -67,6 +67,27 @@ pub fn heading_hold_in(
     apply(ins, out)
 }
 
+/// [`heading_hold`] that leaves the states in `consider` uncorrected
+/// ([`ErrorEkf::update_consider`]): the hold relates the heading now to the one stored
+/// at the static run's start, not to the heading error before it, which the position
+/// shares.
+pub fn heading_hold_consider(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    heading_store_rad: f64,
+    sigma_rad: f64,
+    consider: &[std::ops::Range<usize>],
+) -> Result<UpdateOutcome> {
+    let c = ins.c_nb();
+    let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
+    let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
+    h.fixed_view_mut::<1, 3>(0, ATT.start)
+        .copy_from(&heading_jacobian(&c));
+    let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
+    let out = ekf.update_consider("heading hold", &z, &h, &r, consider);
+    apply(ins, out)
+}
+
 type Vector1 = nalgebra::Vector1<f64>;
 
 /// Zero angular rate: while static the bias-compensated rate `ω̃ − b̂_g` should be zero,
@@ -84,6 +105,24 @@ pub fn zero_rate(
         .copy_from(&(-Matrix3::identity()));
     let r = Matrix3::identity() * sigma_rad_s * sigma_rad_s;
     let out = ekf.update("zero rate", &z, &h, &r);
+    apply(ins, out)
+}
+
+/// [`zero_rate`] that leaves the states in `consider` uncorrected
+/// ([`ErrorEkf::update_consider`]).
+pub fn zero_rate_consider(
+    ins: &mut Ins,
+    ekf: &mut ErrorEkf,
+    gyro_mean_rad_s: &Vector3<f64>,
+    sigma_rad_s: f64,
+    consider: &[std::ops::Range<usize>],
+) -> Result<UpdateOutcome> {
+    let z = gyro_mean_rad_s - ins.bias_gyro_rad_s();
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    h.fixed_view_mut::<3, 3>(0, BG.start)
+        .copy_from(&(-Matrix3::identity()));
+    let r = Matrix3::identity() * sigma_rad_s * sigma_rad_s;
+    let out = ekf.update_consider("zero rate", &z, &h, &r, consider);
     apply(ins, out)
 }
 

@@ -22,13 +22,25 @@ struct Walked {
 }
 
 fn walk(cfg: PdrConfig, seed: u64, field_step_ut: f64) -> Walked {
+    // The false turn, in the middle of the stand.
+    walk_with_false_turn(cfg, seed, field_step_ut, (12.0, 14.0), 10.0)
+}
+
+/// The walk with a false turn at `rate_deg_s` over `[s0 + from, s0 + to]`, s0 the
+/// stand's first instant.
+fn walk_with_false_turn(
+    cfg: PdrConfig,
+    seed: u64,
+    field_step_ut: f64,
+    (from, to): (f64, f64),
+    rate_deg_s: f64,
+) -> Walked {
     let (kin, s0, s1) = out_and_back_walk(30.0, RATE_HZ);
-    // The false turn, in the middle of the stand, about the body axis nearest the
-    // vertical (the phone is held level: body z).
-    let (b0, b1) = (s0 + 12.0, s0 + 14.0);
+    // About the body axis nearest the vertical (the phone is held level: body z).
+    let (b0, b1) = (s0 + from, s0 + to);
     let mut imu = imu_samples(&simulate_imu_on(&kin.walk, &phone(RATE_HZ, seed), seed).unwrap());
     for s in imu.iter_mut().filter(|s| s.t_s >= b0 && s.t_s < b1) {
-        s.gyro_rad_s[2] += 10f64.to_radians();
+        s.gyro_rad_s[2] += rate_deg_s.to_radians();
     }
     // A smooth field; `field_step_ut` is added to its vertical component in the second
     // half of the stand (as if the phone had been carried elsewhere).
@@ -138,6 +150,45 @@ fn a_false_turn_in_a_stand_is_taken_back_by_the_magnetometer() {
             "{} {:?}",
             moved.heading_error_deg,
             moved.corrections
+        );
+    }
+}
+
+/// `StandMagConfig::turn_reference_s`: a false turn of 17° as the walker comes to rest
+/// (12 °/s for 1.4 s from 0.2 s after the stand's first instant, i.e. before the settled
+/// reference window 2 s after the last step) is missed by the settled window and taken
+/// back through the early window 1 s before the last step.
+#[test]
+fn a_false_turn_as_the_walker_stops_is_taken_back_through_the_early_reference() {
+    let settled = StandMagConfig::default();
+    let early = StandMagConfig {
+        turn_reference_s: Some(1.0),
+        // The false turn about body z (the phone pitched a little) tilts the INS by a
+        // degree or two: 40 µT of vertical field then moves 1-2 µT into the horizontal.
+        turn_reference_max_change_ut: 3.0,
+        ..settled
+    };
+    for seed in [41u64, 42] {
+        let off = walk_with_false_turn(with(settled), seed, 0.0, (0.2, 1.6), 12.0);
+        let on = walk_with_false_turn(with(early), seed, 0.0, (0.2, 1.6), 12.0);
+        if std::env::var_os("STAND_MAG_DIAG").is_some() {
+            eprintln!(
+                "seed {seed}: settled {:.1}° {:?}, early {:.1}° {:?}",
+                off.heading_error_deg, off.corrections, on.heading_error_deg, on.corrections
+            );
+        }
+        assert!(
+            off.heading_error_deg > 12.0,
+            "the settled window misses the false turn: {} {:?}",
+            off.heading_error_deg,
+            off.corrections
+        );
+        assert!(
+            on.heading_error_deg.abs() < 0.5 * off.heading_error_deg,
+            "early {} {:?}, settled {}",
+            on.heading_error_deg,
+            on.corrections,
+            off.heading_error_deg
         );
     }
 }

@@ -276,8 +276,15 @@ def track_split():
             corr = sum(float(x.split("turn")[1].split("°")[0]) for x in sm
                        if tL < float(x.split()[2]) <= tF + 0.5)
             parts = (wrap(e_pre - e_in), wrap(e_post - e_pre), wrap(e_out - e_post))
-            acc.append((n, jump, wrap(e_out - e_in), parts, fst + corr))
+            acc.append((n, jump, wrap(e_out - e_in), parts, fst + corr, r["total_turn"]))
             print(f"{n:24} {jump:6.1f} {parts[0]:7.1f} {parts[1]:10.1f} {parts[2]:9.1f} {fst + corr:9.1f} {parts[1] - fst - corr:6.1f}  {t10 - tL:5.1f} {t90 - tL:5.1f}   (heading jump {wrap(e_out - e_in):6.1f})")
+    import statistics as st
+    found = [x for x in acc if abs(x[5]) > 90]
+    for nm, v in [("turn found", found), ("CCW", [x for x in found if x[5] > 0]),
+                  ("CW", [x for x in found if x[5] < 0])]:
+        f = lambda g: f"{st.mean(g(x) for x in v):6.2f} (median {st.median(g(x) for x in v):6.2f})"
+        print(f"SPLIT {nm} n {len(v)}: track jump {f(lambda x: x[1])} = stand {f(lambda x: x[4])} "
+              f"+ turn {f(lambda x: x[2] - x[4])} + track-heading {f(lambda x: x[1] - x[2])}")
     good = [x for x in acc if x[0] not in ("Trial01_repetition01", "Trial01_repetition03")]
     for nm, v in [("all", acc), ("hard iron ok", good)]:
         k = len(v)
@@ -290,3 +297,89 @@ def track_split():
 
 
 track_split()
+
+
+def turn_field():
+    """`TURN_SPLIT_TURNFIELD=1`: the field direction across the turn on the spot itself
+    (1 s before its 5 % point against 1 s after its 95 % point) against the gyro's turn,
+    by turn direction, and the INS roll / pitch change from the walk in to the walk out;
+    `TURN_SPLIT_CORNERS=1`: the jumps by turn direction and the corners' slope."""
+    import os
+    import statistics as st
+    d = Path(sys.argv[1])
+    names = sorted(p.stem for p in d.glob("*.out"))
+    bad = ("Trial01_repetition01", "Trial01_repetition03")
+    if os.environ.get("TURN_SPLIT_TURNFIELD"):
+        res = []
+        for n in names:
+            truth, mag, jump, rows, sm = load(d / f"{n}.out", d / f"{n}.csv")
+            for r in analyse(d, n):
+                tL = r["tL"]
+                tot = unwrapped_turn(rows, tL - 6, tL + 6)
+                acc, last, t05, t95 = 0.0, None, None, None
+                for row in rows:
+                    if tL - 6 <= row[0] <= tL + 6:
+                        if last is not None:
+                            acc += wrap(row[1] - last)
+                        last = row[1]
+                        if t05 is None and abs(acc) >= 0.05 * abs(tot):
+                            t05 = row[0]
+                        if t95 is None and abs(acc) >= 0.95 * abs(tot):
+                            t95 = row[0]
+                f0, f1 = field(mag, t05 - 1.0, t05), field(mag, t95, t95 + 1.0)
+                if not (f0 and f1):
+                    continue
+                turn = unwrapped_turn(rows, t05 - 0.5, t95 + 0.5)
+                dmu = max(abs(f1[1] - f0[1]), abs(f1[2] - f0[2]))
+                res.append((n, turn, wrap(f1[0] - f0[0]), dmu))
+                print(f"TURNFIELD {n:24} turn {turn:7.1f} field change {wrap(f1[0] - f0[0]):6.1f} dμT {dmu:4.1f}")
+        for gate in [99, 3, 1.5]:
+            r = [x for x in res if x[3] <= gate and abs(x[1]) > 120 and x[0] not in bad]
+            xs, ys = [x[1] for x in r], [x[2] for x in r]
+            if len(r) < 3:
+                continue
+            mx, my = st.mean(xs), st.mean(ys)
+            sxx = sum((x - mx) ** 2 for x in xs)
+            b = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sxx
+            e = [y - (my + b * (x - mx)) for x, y in zip(xs, ys)]
+            se = math.sqrt(sum(v * v for v in e) / (len(r) - 2) / sxx)
+            print(f"TURNFIELD gate {gate} µT: n {len(r)} slope {b:.4f} ± {se:.4f} intercept {my - b * mx:.2f}")
+        out = []
+        for n in names:
+            full = []
+            with open(d / f"{n}.csv") as fh:
+                next(fh)
+                for line in fh:
+                    v = line.split(",")
+                    full.append((float(v[0]), math.degrees(float(v[7])), math.degrees(float(v[8]))))
+            truth = load(d / f"{n}.out", d / f"{n}.csv")[0]
+            for r in analyse(d, n):
+                i = next(k for k, x in enumerate(truth) if x[0] == r["t"])
+                a, b, c, e = truth[i - 1], truth[i], truth[i + 1], truth[i + 2]
+                def m(t0, t1, k):
+                    w = [x[k] for x in full if t0 <= x[0] <= t1]
+                    return sum(w) / len(w)
+                out.append((m(c[0] + 1.5, e[0] - 0.5, 1) - m(a[0] + 0.5, b[0] - 1.5, 1),
+                            m(c[0] + 1.5, e[0] - 0.5, 2) - m(a[0] + 0.5, b[0] - 1.5, 2)))
+        print(f"TILT walk out - walk in: median roll {st.median(x[0] for x in out):.1f} pitch {st.median(x[1] for x in out):.1f}")
+    if os.environ.get("TURN_SPLIT_CORNERS"):
+        ccw, cw, corners = [], [], []
+        for n in names:
+            for line in open(d / f"{n}.out"):
+                if line.startswith("JUMP "):
+                    t = float(line.split("over the stand")[1].split("°")[0])
+                    j = float(line.split("jump")[-1].strip().rstrip("°"))
+                    (ccw if t > 90 else cw if t < -90 else []).append(j)
+                elif line.startswith("CORNER "):
+                    f = line.replace("°", "").split()
+                    corners.append((float(f[5]), float(f[-1])))
+        se = lambda v: st.stdev(v) / math.sqrt(len(v))
+        print(f"JUMPS CCW n {len(ccw)} mean {st.mean(ccw):.2f} ± {se(ccw):.2f}; CW n {len(cw)} mean {st.mean(cw):.2f} ± {se(cw):.2f}; "
+              f"common {(st.mean(ccw) + st.mean(cw)) / 2:.2f}, scale {(st.mean(ccw) - st.mean(cw)) / 360:.4f}")
+        xs, ys = [c[0] for c in corners], [c[1] for c in corners]
+        mx, my = st.mean(xs), st.mean(ys)
+        b = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+        print(f"CORNERS n {len(corners)} slope {b:.4f} intercept {my - b * mx:.2f}")
+
+
+turn_field()

@@ -777,6 +777,16 @@ pub struct IntegrationConfig {
     /// metres (lost: its prior has grown, and the area factor would refuse every match
     /// of a sparse map). `None`: only while the heading is suspect.
     pub suspect_after_m: Option<f64>,
+    /// The suspect matcher (while the heading is suspect, or lost by
+    /// [`IntegrationConfig::suspect_after_m`]) counts its trials factor from the covered
+    /// placements ([`mm_gn::MatcherConfig::significance_covered_trials`] set to this),
+    /// with [`IntegrationConfig::suspect_significance_exponent`] (else the matcher's
+    /// exponent) as its `a`; the other matchers keep the matcher's own factor. `None`
+    /// (default): the matcher's own setting throughout. Measured in `docs/results.md`
+    /// (`### A trials factor from the covered placements`): with `a` 2 clock-jump+10s
+    /// never recovers on 27 of the 60 faulted walks, with 1 it recovers but takes 12
+    /// false accepts; the real folds unchanged.
+    pub suspect_covered_trials: Option<mm_gn::CoveredTrials>,
     /// See [`IntegrationConfig::poor_fit_consensus`]: the explained fraction of the
     /// re-match. Default 0.5.
     pub poor_fit_min_explained: f64,
@@ -997,6 +1007,7 @@ impl Default for IntegrationConfig {
             poor_fit_consensus: 0,
             suspect_significance_exponent: Some(1.0),
             suspect_after_m: None,
+            suspect_covered_trials: None,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
             refused_vote_matches: 4,
@@ -1651,13 +1662,20 @@ impl Navigator {
             ),
             ..config.matcher
         })?;
-        let suspect_matcher = match ic.suspect_significance_exponent {
-            Some(a) => Some(Matcher::new(MatcherConfig {
-                significance_prior_exponent: a,
-                ..config.matcher
-            })?),
-            None => None,
-        };
+        let suspect_matcher =
+            if ic.suspect_significance_exponent.is_some() || ic.suspect_covered_trials.is_some() {
+                Some(Matcher::new(MatcherConfig {
+                    significance_prior_exponent: ic
+                        .suspect_significance_exponent
+                        .unwrap_or(config.matcher.significance_prior_exponent),
+                    significance_covered_trials: ic
+                        .suspect_covered_trials
+                        .or(config.matcher.significance_covered_trials),
+                    ..config.matcher
+                })?)
+            } else {
+                None
+            };
         let lenient_matcher = if ic.poor_fit_consensus > 0 {
             Some(Matcher::new(MatcherConfig {
                 min_explained_fraction: ic.poor_fit_min_explained,

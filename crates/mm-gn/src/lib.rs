@@ -133,6 +133,6 @@ mod rigid;
 mod sequence;
 
 pub use error::MmError;
-pub use matcher::{Match, Matcher, MatcherConfig, Prior, RejectReason, Verdict};
+pub use matcher::{CoveredTrials, Match, Matcher, MatcherConfig, Prior, RejectReason, Verdict};
 pub use rigid::Rigid2;
 pub use sequence::{FeatureFilter, SeqPoint, Sequence, SequenceConfig};

@@ -215,6 +215,26 @@ pub struct MatcherConfig {
     /// test's trials factor`: with the step update's transition the area factor takes the
     /// real folds' false accepts 13 / 21 / 0 → 5 / 4 / 0).
     pub significance_prior_exponent: f64,
+    /// The significance test's trials factor from the placements the map covers: `Some`
+    /// replaces the prior's width `s^a` of [`MatcherConfig::max_sigma_residual_ut_m`] by
+    /// `max(1, A / A_1)^(a/2)` ([`MatcherConfig::significance_prior_exponent`] `a`), with
+    /// `A` the covered part of the prior's search region: the number of placements (pure
+    /// shifts of the sequence, a grid of [`CoveredTrials::cell_m`] cells) within
+    /// `search_sigmas` prior standard deviations per axis (at most
+    /// `max_search_radius_m` with [`CoveredTrials::clip_to_search`]) at which at least
+    /// `min_covered_fraction` of the points fall on covered level-0 cells, times the
+    /// cell's area; `A_1 = (2 search_sigmas · 1 m)²` the region of the 1 m reference
+    /// prior. On a map covering the whole region `A / A_1 = σ_x σ_y / (1 m)²` (`s²` for
+    /// an isotropic prior: the area factor), along a corridor about `s` times the
+    /// corridor's width over `2 search_sigmas` m, and on a sparse map as many cells as
+    /// it has near the placement: a chance fit can only be accepted where the map
+    /// covers the sequence. Counted only for fits that pass every earlier check
+    /// (`significance_heading` is not used with it). `None` (default): `s^a`. Measured
+    /// in `docs/results.md` (`### A trials factor from the covered placements`): the
+    /// sparse map's fixes come back, but on the ILC corridors the count is about `s`
+    /// (the factor of sessions 1-15) and their false accepts return (5 / 4 → 17 / 33),
+    /// so off.
+    pub significance_covered_trials: Option<CoveredTrials>,
     /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.
     pub min_rcond: f64,
     /// Mahalanobis gate on the shift against the prior: squared distance
@@ -263,10 +283,34 @@ impl Default for MatcherConfig {
             significance_heading: false,
             significance_heading_lever_m: None,
             significance_prior_exponent: 2.0,
+            significance_covered_trials: None,
             max_position_sigma_m: 0.3,
             min_rcond: 1e-6,
             gate_chi2: 13.82,
             max_offset_ut: 15.0,
+        }
+    }
+}
+
+/// Settings of [`MatcherConfig::significance_covered_trials`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CoveredTrials {
+    /// Spacing of the counted placements, metres (coarsened so that at most
+    /// 2 · 64 cells lie across the region on either axis). Default 1.0 (the search's
+    /// step, about the correlation length of the survey fields).
+    pub cell_m: f64,
+    /// Count only the searched region (each half-width at most
+    /// [`MatcherConfig::max_search_radius_m`]); `false` (default): the prior's whole
+    /// `search_sigmas` region, as `s^a` does.
+    pub clip_to_search: bool,
+}
+
+impl Default for CoveredTrials {
+    fn default() -> Self {
+        Self {
+            cell_m: 1.0,
+            clip_to_search: false,
         }
     }
 }
@@ -333,6 +377,9 @@ impl MatcherConfig {
                 && self.significance_prior_exponent >= 0.0)
             || !positive(self.scale_prior_sigma)
             || !positive(self.scale_prior_residual_ut)
+            || !self
+                .significance_covered_trials
+                .is_none_or(|c| positive(c.cell_m) && positive(self.search_sigmas))
         {
             return bad("thresholds must be finite and non-negative (limits positive)");
         }
@@ -598,6 +645,10 @@ const COARSE_TOLERANCE_CELLS: f64 = 0.05;
 
 /// Most search cells on either side of the INS placement, per axis.
 const MAX_SEARCH_HALF_CELLS: i64 = 32;
+
+/// Most counted cells on either side of the INS placement, per axis, for
+/// [`MatcherConfig::significance_covered_trials`] (the cell grows beyond).
+const COVERED_TRIALS_HALF_CELLS: f64 = 64.0;
 
 /// Most starting points tried by the coarse search.
 const MAX_STARTS: usize = 8;
@@ -1359,23 +1410,16 @@ impl Matcher {
             return reject(out, RejectReason::Uncertain);
         }
         // Trials factor: a prior wider than 1 m lets the search try more placements.
-        let prior_sigma_m = prior.map_or(1.0, |(p_cov, _)| {
-            let var = max_eigenvalue_2x2(&p_cov).max(0.0);
-            let turn = match trials_heading {
-                Some(sh) if cfg.significance_heading => {
-                    let lever = cfg
-                        .significance_heading_lever_m
-                        .unwrap_or_else(|| self.rms_lever_m());
-                    (sh * lever).powi(2)
+        let trials = match (cfg.significance_covered_trials, prior) {
+            (Some(ct), Some((p_cov, _))) => {
+                let ratio = self.covered_trials_ratio(map0, out.centre_m, &p_cov, &ct);
+                if cfg.significance_prior_exponent == 2.0 {
+                    ratio
+                } else {
+                    ratio.powf(0.5 * cfg.significance_prior_exponent)
                 }
-                _ => 0.0,
-            };
-            (var + turn).sqrt().max(1.0)
-        });
-        let trials = if cfg.significance_prior_exponent == 1.0 {
-            prior_sigma_m
-        } else {
-            prior_sigma_m.powf(cfg.significance_prior_exponent)
+            }
+            _ => self.prior_width_trials(prior, trials_heading),
         };
         if !(pos_sigma_m * out.rms_residual_ut * trials <= cfg.max_sigma_residual_ut_m) {
             return reject(out, RejectReason::LowSignificance);
@@ -1401,6 +1445,96 @@ impl Matcher {
             }
         }
         out.verdict = Verdict::Accepted;
+    }
+
+    /// The trials factor `s^a` from the prior's width ([`MatcherConfig::max_sigma_residual_ut_m`]).
+    fn prior_width_trials(
+        &self,
+        prior: Option<(Matrix2<f64>, Option<f64>)>,
+        trials_heading: Option<f64>,
+    ) -> f64 {
+        let cfg = &self.config;
+        let prior_sigma_m = prior.map_or(1.0, |(p_cov, _)| {
+            let var = max_eigenvalue_2x2(&p_cov).max(0.0);
+            let turn = match trials_heading {
+                Some(sh) if cfg.significance_heading => {
+                    let lever = cfg
+                        .significance_heading_lever_m
+                        .unwrap_or_else(|| self.rms_lever_m());
+                    (sh * lever).powi(2)
+                }
+                _ => 0.0,
+            };
+            (var + turn).sqrt().max(1.0)
+        });
+        if cfg.significance_prior_exponent == 1.0 {
+            prior_sigma_m
+        } else {
+            prior_sigma_m.powf(cfg.significance_prior_exponent)
+        }
+    }
+
+    /// `max(1, A / A_1)` of [`MatcherConfig::significance_covered_trials`]: the covered
+    /// area of the prior's search region (placements of the sequence about `centre` on
+    /// a midpoint grid of cells, each counted when at least `min_covered_fraction` of
+    /// every other point falls on covered cells of `map`) over the region of the 1 m
+    /// reference prior.
+    fn covered_trials_ratio(
+        &self,
+        map: &MagMap,
+        centre: [f64; 2],
+        p_cov: &Matrix2<f64>,
+        ct: &CoveredTrials,
+    ) -> f64 {
+        let cfg = &self.config;
+        let k = cfg.search_sigmas;
+        let half = |var: f64| {
+            let h = k * var.max(0.0).sqrt();
+            if ct.clip_to_search {
+                h.min(cfg.max_search_radius_m)
+            } else {
+                h
+            }
+        };
+        let (hx, hy) = (half(p_cov[(0, 0)]), half(p_cov[(1, 1)]));
+        let cell = ct
+            .cell_m
+            .max(hx / COVERED_TRIALS_HALF_CELLS)
+            .max(hy / COVERED_TRIALS_HALF_CELLS);
+        // Midpoint grid: cell centres at (i + 1/2) cell within the half-widths, so that
+        // the count times the cell's area is the region's area to within a cell.
+        let cells = |h: f64| (h / cell + 0.5).floor() as i64;
+        let (nx, ny) = (cells(hx), cells(hy));
+        // Every other point, as the coarse search samples them.
+        let n = self.rel_m.len().div_ceil(2);
+        let need = (cfg.min_covered_fraction * n as f64).ceil() as usize;
+        let allowed_misses = n - need.min(n);
+        let mut covered_cells = 0usize;
+        for iy in -ny..ny {
+            for ix in -nx..nx {
+                let ox = centre[0] + (ix as f64 + 0.5) * cell;
+                let oy = centre[1] + (iy as f64 + 0.5) * cell;
+                let (mut hits, mut misses) = (0usize, 0usize);
+                for r in self.rel_m.iter().step_by(2) {
+                    if map.sample(ox + r[0], oy + r[1]).is_some() {
+                        hits += 1;
+                        if hits >= need {
+                            break;
+                        }
+                    } else {
+                        misses += 1;
+                        if misses > allowed_misses {
+                            break;
+                        }
+                    }
+                }
+                if hits >= need && misses <= allowed_misses {
+                    covered_cells += 1;
+                }
+            }
+        }
+        let area = covered_cells as f64 * cell * cell;
+        (area / (2.0 * k).powi(2)).max(1.0)
     }
 
     /// RMS distance of the usable points from the newest point (the centre of the
@@ -1698,5 +1832,117 @@ mod tests {
         }
         // Both branches were exercised.
         assert!(dropped > 50 && kept > 50, "dropped {dropped}, kept {kept}");
+    }
+
+    /// The field of [`field_map`] on a 40 m square, covered only on the strip
+    /// `18 m <= y <= 21 m` (a corridor) when `corridor`.
+    fn square_map(corridor: bool) -> MagMap {
+        MagMap::from_fn(0.0, 0.0, 0.2, 201, 201, |x, y| {
+            if !corridor || (18.0..=21.0).contains(&y) {
+                [
+                    (20.0 + 6.0 * (0.9 * x).sin() * (0.7 * y).cos()) as f32,
+                    (-35.0 + 4.0 * (0.5 * x + 0.8 * y).sin()) as f32,
+                ]
+            } else {
+                [f32::NAN; 2]
+            }
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn covered_trials_count_a_corridor_as_a_line_and_accept_what_the_area_factor_refuses() {
+        let map = square_map(true);
+        // A 7 m walk along the corridor, with a deterministic 0.5 µT disturbance.
+        let points: Vec<[f64; 2]> = (0..71).map(|k| [16.0 + 0.1 * k as f64, 19.5]).collect();
+        let features: Vec<[f64; 2]> = points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let v = map.sample(p[0], p[1]).unwrap().value;
+                let e = 0.5 * (1.7 * k as f64).sin();
+                [f64::from(v[0]) + e, f64::from(v[1]) - e]
+            })
+            .collect();
+        let prior = Prior::isotropic(3.0);
+        let levels = std::slice::from_ref(&map);
+        let off = MatcherConfig {
+            max_sigma_residual_ut_m: 1e9,
+            ..MatcherConfig::default()
+        };
+        let m = Matcher::new(off)
+            .unwrap()
+            .match_points(levels, &points, &features, Some(&prior))
+            .unwrap();
+        assert!(m.verdict.is_accepted(), "{:?}", m.verdict);
+        let product = max_eigenvalue_2x2(&m.position_covariance_m2).sqrt() * m.rms_residual_ut;
+        assert!(product > 0.0);
+        // The covered placements: 12 m along the corridor, about 3 m across it, over the
+        // 4 m x 4 m region of the 1 m prior (2.25), against the area factor's 9.
+        let covered = MatcherConfig {
+            significance_covered_trials: Some(CoveredTrials::default()),
+            ..off
+        };
+        let mut matcher = Matcher::new(covered).unwrap();
+        matcher
+            .match_points(levels, &points, &features, Some(&prior))
+            .unwrap();
+        let p_cov = Matrix2::new(9.0, 0.0, 0.0, 9.0);
+        let ratio = matcher.covered_trials_ratio(
+            &map,
+            *points.last().unwrap(),
+            &p_cov,
+            &CoveredTrials::default(),
+        );
+        assert!((1.5..=4.5).contains(&ratio), "covered ratio {ratio}");
+        // A limit between the two factors: the area factor refuses, the count accepts.
+        let limit = 6.0 * product;
+        let area = Matcher::new(MatcherConfig {
+            max_sigma_residual_ut_m: limit,
+            ..MatcherConfig::default()
+        })
+        .unwrap()
+        .match_points(levels, &points, &features, Some(&prior))
+        .unwrap();
+        assert_eq!(
+            area.verdict,
+            Verdict::Rejected(RejectReason::LowSignificance)
+        );
+        let count = Matcher::new(MatcherConfig {
+            max_sigma_residual_ut_m: limit,
+            ..covered
+        })
+        .unwrap()
+        .match_points(levels, &points, &features, Some(&prior))
+        .unwrap();
+        assert!(count.verdict.is_accepted(), "{:?}", count.verdict);
+        assert_eq!(count.xi, m.xi);
+        // The whole region covered (the uncut field): the count is the area again.
+        let open = square_map(false);
+        let mut on_open = Matcher::new(covered).unwrap();
+        on_open
+            .match_points(
+                std::slice::from_ref(&open),
+                &points,
+                &features,
+                Some(&prior),
+            )
+            .unwrap();
+        let full = on_open.covered_trials_ratio(
+            &open,
+            *points.last().unwrap(),
+            &p_cov,
+            &CoveredTrials::default(),
+        );
+        assert!((full - 9.0).abs() < 1e-9, "full-map ratio {full}");
+        // And an invalid cell is refused.
+        let bad = MatcherConfig {
+            significance_covered_trials: Some(CoveredTrials {
+                cell_m: 0.0,
+                ..CoveredTrials::default()
+            }),
+            ..MatcherConfig::default()
+        };
+        assert!(Matcher::new(bad).is_err());
     }
 }

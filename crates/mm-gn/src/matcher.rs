@@ -232,7 +232,7 @@ pub struct MatcherConfig {
     /// (`significance_heading` is not used with it). `None` (default): `s^a`. Measured
     /// in `docs/results.md` (`### A trials factor from the covered placements`): the
     /// sparse map's fixes come back, but on the ILC corridors the count is about `s`
-    /// (the factor of sessions 1-15) and their false accepts return (5 / 4 → 17 / 33),
+    /// (the factor of sessions 1-15) and their false accepts return (5 / 4 → 13 / 33),
     /// so off.
     pub significance_covered_trials: Option<CoveredTrials>,
     /// Smallest reciprocal condition number of the diagonally scaled `H`. Default 1e-6.

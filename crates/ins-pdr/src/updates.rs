@@ -55,12 +55,7 @@ pub fn heading_hold_in(
     heading_store_rad: f64,
     sigma_rad: f64,
 ) -> Result<UpdateOutcome> {
-    let c = ins.c_nb();
-    let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
-    let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
-    h.fixed_view_mut::<1, 3>(0, ATT.start)
-        .copy_from(&heading_jacobian(&c));
-    let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
+    let (z, h, r) = heading_hold_measurement(ins, heading_store_rad, sigma_rad);
     let out = ekf
         .update_gated_in(form, "heading hold", &z, &h, &r, f64::INFINITY)
         .and_then(|o| o.ok_or(InsPdrError::SingularInnovation("heading hold")));
@@ -78,14 +73,25 @@ pub fn heading_hold_consider(
     sigma_rad: f64,
     consider: &[std::ops::Range<usize>],
 ) -> Result<UpdateOutcome> {
+    let (z, h, r) = heading_hold_measurement(ins, heading_store_rad, sigma_rad);
+    let out = ekf.update_consider("heading hold", &z, &h, &r, consider);
+    apply(ins, out)
+}
+
+/// The heading hold's innovation, design and noise: `z = ψ − ψ_store`, `H` the heading's
+/// attitude Jacobian, `R = σ²`.
+fn heading_hold_measurement(
+    ins: &Ins,
+    heading_store_rad: f64,
+    sigma_rad: f64,
+) -> (Vector1, SMatrix<f64, 1, N_STATES>, SMatrix<f64, 1, 1>) {
     let c = ins.c_nb();
     let z = Vector1::new(wrap_angle(heading_of(&c) - heading_store_rad));
     let mut h = SMatrix::<f64, 1, N_STATES>::zeros();
     h.fixed_view_mut::<1, 3>(0, ATT.start)
         .copy_from(&heading_jacobian(&c));
     let r = SMatrix::<f64, 1, 1>::new(sigma_rad * sigma_rad);
-    let out = ekf.update_consider("heading hold", &z, &h, &r, consider);
-    apply(ins, out)
+    (z, h, r)
 }
 
 type Vector1 = nalgebra::Vector1<f64>;
@@ -99,13 +105,23 @@ pub fn zero_rate(
     gyro_mean_rad_s: &Vector3<f64>,
     sigma_rad_s: f64,
 ) -> Result<UpdateOutcome> {
+    let (z, h, r) = zero_rate_measurement(ins, gyro_mean_rad_s, sigma_rad_s);
+    let out = ekf.update("zero rate", &z, &h, &r);
+    apply(ins, out)
+}
+
+/// The zero-rate update's innovation, design and noise ([`zero_rate`]).
+fn zero_rate_measurement(
+    ins: &Ins,
+    gyro_mean_rad_s: &Vector3<f64>,
+    sigma_rad_s: f64,
+) -> (Vector3<f64>, SMatrix<f64, 3, N_STATES>, Matrix3<f64>) {
     let z = gyro_mean_rad_s - ins.bias_gyro_rad_s();
     let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
     h.fixed_view_mut::<3, 3>(0, BG.start)
         .copy_from(&(-Matrix3::identity()));
     let r = Matrix3::identity() * sigma_rad_s * sigma_rad_s;
-    let out = ekf.update("zero rate", &z, &h, &r);
-    apply(ins, out)
+    (z, h, r)
 }
 
 /// [`zero_rate`] that leaves the states in `consider` uncorrected
@@ -117,11 +133,7 @@ pub fn zero_rate_consider(
     sigma_rad_s: f64,
     consider: &[std::ops::Range<usize>],
 ) -> Result<UpdateOutcome> {
-    let z = gyro_mean_rad_s - ins.bias_gyro_rad_s();
-    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
-    h.fixed_view_mut::<3, 3>(0, BG.start)
-        .copy_from(&(-Matrix3::identity()));
-    let r = Matrix3::identity() * sigma_rad_s * sigma_rad_s;
+    let (z, h, r) = zero_rate_measurement(ins, gyro_mean_rad_s, sigma_rad_s);
     let out = ekf.update_consider("zero rate", &z, &h, &r, consider);
     apply(ins, out)
 }

@@ -752,6 +752,27 @@ pub struct IntegrationConfig {
     /// (offsets on opposite sides, a sequence across a narrow covered band, cancel). 0 = only
     /// `TooFewCoveredPoints` counts (default).
     pub reach_back_min_m: f64,
+    /// See [`IntegrationConfig::reach_back_after`], metres walked: > 0, a confirmed
+    /// reach-back whose correction the EKF gate refuses while the heading is not suspect
+    /// (the filter's own covariance says the walker is not where the reach-back puts it,
+    /// and no gap or clipping since its last fixes says the filter may be wrong; after
+    /// one the reach-back is taken as by default) is used only when a
+    /// reach-back search at least this far back along the walk found the same hypothesis
+    /// (turn within one [`IntegrationConfig::reacquire_step_deg`], the current INS
+    /// position mapped within [`IntegrationConfig::gate_recovery_agree_m`]), i.e. a
+    /// window sharing no data with it when the span is the window's length: a walker in
+    /// a hole of the map is off the covered area while the filter is right, and the
+    /// consecutive windows of the few attempts it takes to cross it confirm a wrong
+    /// shift onto the coverage as readily as a right one. Found hypotheses are kept for
+    /// three times the span. 0 = off (default). Measured in `docs/results.md`, `###
+    /// Session 16's fault regressions (session 17, branch robust17)`.
+    pub reach_back_confirm_span_m: f64,
+    /// The heading is marked suspect again when the PDR turns it by a clipped gyro's
+    /// missed turn at the clipping's end ([`ins_pdr::GapMagTurnConfig::clipped_gyro`]):
+    /// the matches accepted during the clipping were of the old heading, so the first one
+    /// after the turn counts as the first after the fault (a large correction waits for
+    /// an agreeing match, [`IntegrationConfig::suspect_confirm_m`]). Default false.
+    pub suspect_after_clip_turn: bool,
     /// Poor-fit consensus (session 9, branch `acc`; off = 0): when the closed loop's
     /// matcher refuses an attempt only for its fit (`PoorFit`: the map explains under
     /// `min_explained_fraction` of the profile's variance), the sequence is matched again
@@ -994,6 +1015,8 @@ impl Default for IntegrationConfig {
             reach_back_margin_m: 1.0,
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
+            reach_back_confirm_span_m: 0.0,
+            suspect_after_clip_turn: false,
             poor_fit_consensus: 0,
             suspect_significance_exponent: Some(1.0),
             suspect_after_m: None,
@@ -1350,6 +1373,9 @@ pub struct Navigator {
     /// IMU gap was bridged since its last accepted match (the turn during the gap is
     /// lost).
     heading_suspect: bool,
+    /// Whether the heading was suspect before the last IMU gap (restored when the gap
+    /// turns out still, `PdrConfig::gap_field_continuity_ut`).
+    suspect_before_gap: bool,
     /// Accepted closed-loop matches since the last bridged IMU gap.
     accepted_since_gap: usize,
     /// Closed-loop position where the heading became suspect.
@@ -1373,6 +1399,9 @@ pub struct Navigator {
     /// while the heading is suspect (odometer m, turn rad, INS-to-map transform), oldest
     /// first.
     reacquire_found: Vec<(f64, f64, Rigid)>,
+    /// [`IntegrationConfig::reach_back_confirm_span_m`]: the reach-back hypotheses found
+    /// (odometer, turn, transform), as `reacquire_found`.
+    reach_found: Vec<(f64, f64, Rigid)>,
     /// [`IntegrationConfig::reacquire_gap_sigmas`]: variance of the turn the IMU gaps
     /// since the heading became suspect may hide, rad².
     suspect_turn_var_rad2: f64,
@@ -1738,11 +1767,13 @@ impl Navigator {
             suspect_held: Vec::new(),
             suspect_run: Vec::new(),
             reacquire_found: Vec::new(),
+            reach_found: Vec::new(),
             suspect_turn_var_rad2: 0.0,
             odometer_m: 0.0,
             matched_since_start: false,
             last_step_s: None,
             heading_suspect: false,
+            suspect_before_gap: false,
             accepted_since_gap: 0,
             suspect_pivot_m: None,
             gyro_clipping: false,
@@ -1931,6 +1962,7 @@ impl Navigator {
                         // it has no reliable shape, so both sequences start afresh after it.
                         self.closed_sequence.clear();
                         self.open.sequence.clear();
+                        self.suspect_before_gap = self.heading_suspect;
                         self.mark_heading_suspect();
                         gap_s = Some(s.t_s - t0);
                         // A gap is not a stand: the stand clock starts again at the next
@@ -1945,8 +1977,19 @@ impl Navigator {
                     None
                 };
                 let bridged_before = self.closed.gaps_bridged();
+                let still_before = self.closed.still_gaps();
+                let clip_turns_before = self.closed.clip_mag_turns();
                 let b = self.closed.push_imu(s)?;
-                if let Some(gap_s) = gap_s {
+                if self.config.integration.suspect_after_clip_turn
+                    && self.closed.clip_mag_turns() > clip_turns_before
+                {
+                    self.mark_heading_suspect();
+                }
+                if self.closed.still_gaps() > still_before {
+                    // The field was continuous across a gap of both sensors: a clock
+                    // jump, no walk and no turn hidden (`PdrConfig::gap_field_continuity_ut`).
+                    self.heading_suspect = self.suspect_before_gap;
+                } else if let Some(gap_s) = gap_s {
                     // The turn the gap may hide, as the PDR bridged it (the gap's turn
                     // rate times its length, or the magnetometer's turn across it).
                     let turn_sigma_rad = if self.closed.gaps_bridged() > bridged_before {
@@ -2010,7 +2053,13 @@ impl Navigator {
                         }
                     }
                 }
-                if let Some(out) = self.closed.push_mag(m)? {
+                let still_before = self.closed.still_gaps();
+                let out = self.closed.push_mag(m)?;
+                if self.closed.still_gaps() > still_before {
+                    // As above, the magnetometer's sample after the gap came second.
+                    self.heading_suspect = self.suspect_before_gap;
+                }
+                if let Some(out) = out {
                     self.record_walk_calib(&out);
                     if self.matching {
                         self.field_heading_sample(&out)?;
@@ -2570,26 +2619,37 @@ impl Navigator {
     /// INS position mapped within [`IntegrationConfig::reacquire_confirm_agree_m`]).
     fn reacquire_found_far(&mut self, h: &Hypothesis, hm: &Match, now_m: [f64; 2]) -> bool {
         let ic = self.config.integration;
-        let span = ic.reacquire_confirm_span_m;
-        let odo = self.odometer_m;
-        let t = hm.rigid().after(&h.rigid());
-        let z = t.apply(now_m);
-        let step_rad = ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9;
         let agree_m = if ic.reacquire_confirm_agree_m > 0.0 {
             ic.reacquire_confirm_agree_m
         } else {
             ic.gate_recovery_agree_m
         };
-        self.reacquire_found
-            .retain(|(w, _, _)| odo - w <= 3.0 * span);
-        let confirmed = self.reacquire_found.iter().any(|(w, turn, old)| {
-            let q = old.apply(now_m);
-            odo - w >= span
-                && (turn - h.turn_rad).abs() <= step_rad
-                && (q[0] - z[0]).hypot(q[1] - z[1]) <= agree_m
-        });
-        self.reacquire_found.push((odo, h.turn_rad, t));
-        confirmed
+        found_far(
+            &mut self.reacquire_found,
+            self.odometer_m,
+            ic.reacquire_confirm_span_m,
+            agree_m,
+            ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
+            h,
+            hm,
+            now_m,
+        )
+    }
+
+    /// [`IntegrationConfig::reach_back_confirm_span_m`]: as
+    /// [`Navigator::reacquire_found_far`] for the reach-back's hypotheses.
+    fn reach_found_far(&mut self, h: &Hypothesis, hm: &Match, now_m: [f64; 2]) -> bool {
+        let ic = self.config.integration;
+        found_far(
+            &mut self.reach_found,
+            self.odometer_m,
+            ic.reach_back_confirm_span_m,
+            ic.gate_recovery_agree_m,
+            ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
+            h,
+            hm,
+            now_m,
+        )
     }
 
     /// [`IntegrationConfig::suspect_confirm_span_m`]: records the correction of a held or
@@ -3303,7 +3363,21 @@ impl Navigator {
                     let now = [state.pos_n_m[0], state.pos_n_m[1]];
                     let z = hm.transform(h.rigid().apply(now));
                     let correction = [z[0] - now[0], z[1] - now[1]];
-                    if self.reach_confirmed(h, correction) {
+                    // A shift the gate of a filter with no fault to blame refuses needs
+                    // a far confirmation.
+                    let far = !(ic.reach_back_confirm_span_m > 0.0) || self.heading_suspect || {
+                        let far = self.reach_found_far(&h, &hm, now);
+                        let r = if ic.match_cov_shape_in_gate {
+                            self.closed_match_covariance(&hm)
+                        } else {
+                            self.match_covariance(&hm)
+                        };
+                        let f = ic.gate_floor_m.powi(2);
+                        let r_gate = [[r[0][0] + f, r[0][1]], [r[1][0], r[1][1] + f]];
+                        let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
+                        far || d2 <= ic.gate_mahalanobis2
+                    };
+                    if self.reach_confirmed(h, correction) && far {
                         self.reach_back_fixes += 1;
                         reacquired_by = Some(h);
                         m = hm;
@@ -3950,6 +4024,34 @@ fn suspect_span_deg(ic: &IntegrationConfig, gap_turn_var_rad2: f64) -> f64 {
 /// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted
 /// again (re-acquisition then searches only within the filter's heading sigma).
 const SUSPECT_CLEARED_AFTER: usize = 5;
+
+/// Records the hypothesis `h` a search found (matched as `hm`, the INS position now
+/// `now_m`, at odometer `odo_m`) in `found`; true when one found at least `span_m` walked
+/// back agrees with it (turn within `step_rad`, the current INS position mapped within
+/// `agree_m`). Entries older than three spans are dropped.
+#[allow(clippy::too_many_arguments)]
+fn found_far(
+    found: &mut Vec<(f64, f64, Rigid)>,
+    odo_m: f64,
+    span_m: f64,
+    agree_m: f64,
+    step_rad: f64,
+    h: &Hypothesis,
+    hm: &Match,
+    now_m: [f64; 2],
+) -> bool {
+    let t = hm.rigid().after(&h.rigid());
+    let z = t.apply(now_m);
+    found.retain(|(w, _, _)| odo_m - w <= 3.0 * span_m);
+    let confirmed = found.iter().any(|(w, turn, old)| {
+        let q = old.apply(now_m);
+        odo_m - w >= span_m
+            && (turn - h.turn_rad).abs() <= step_rad
+            && (q[0] - z[0]).hypot(q[1] - z[1]) <= agree_m
+    });
+    found.push((odo_m, h.turn_rad, t));
+    confirmed
+}
 
 /// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
 /// to zero).

@@ -267,6 +267,31 @@ pub struct PdrConfig {
     /// default) takes the turn from the samples after a gap the magnetometer was silent
     /// over too, its `clipped_gyro` (on since session 16) the turn a clipped gyro missed.
     pub gap_mag_turn: GapMagTurnConfig,
+    /// A gap of the IMU and the magnetometer together (both clocks jumping forward, or
+    /// both sensors silent) across which the field is continuous: when the first
+    /// magnetometer sample after it (bias removed, body frame) differs from the last one
+    /// before it by at most this vector difference, µT, the walker is taken not to have
+    /// moved over it, and the bridge's coasting displacement and the variances it added
+    /// are undone (a clock jump hides no walking: the samples on either side are one
+    /// interval apart in true time, while a walk of metres across a real outage changes
+    /// the field by several µT). The two gaps must start and end within `max_imu_gap_s`
+    /// of each other; an IMU gap the magnetometer logged through is bridged as before.
+    /// `None` (default): every gap is bridged at the old velocity. Measured in
+    /// `docs/results.md`, `### Session 16's fault regressions (session 17, branch
+    /// robust17)`.
+    pub gap_field_continuity_ut: Option<f64>,
+    /// With [`PdrConfig::gap_field_continuity_ut`]: the accelerometer's first sample
+    /// after the gap must also differ from its last one before by at most this vector
+    /// difference, m/s² (the gait's waveform runs on across a clock jump, while across a
+    /// real outage the two samples fall at unrelated phases of the stride: a flat field,
+    /// as on IPIN, is continuous across metres of walking). `None` (default): not checked.
+    pub gap_accel_continuity_m_s2: Option<f64>,
+    /// With [`PdrConfig::gap_field_continuity_ut`]: only gaps at least this long, s
+    /// (default 0: any). A short bridge's error lies within the matcher's search, which
+    /// finds the walker either way, while a real short outage is continuous more often
+    /// (measured on the real logs with 2 s of both sensors dropped: 6 of 20 IPIN walks and
+    /// 4 of 106 ILC F1 walks pass both checks).
+    pub gap_continuity_min_s: f64,
     /// The heading drift over a stand from the magnetometer ([`crate::stand_mag`]): at
     /// the first accepted step after a stand the heading (attitude and velocity) turns
     /// back by the gain-weighted change of the field direction since the stand began.
@@ -686,6 +711,9 @@ impl Default for PdrConfig {
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
             gap_mag_turn: GapMagTurnConfig::default(),
+            gap_field_continuity_ut: None,
+            gap_accel_continuity_m_s2: None,
+            gap_continuity_min_s: 0.0,
             stand_mag: StandMagConfig::default(),
             fault_tilt_sigma_rad: 3.0f64.to_radians(),
             clip_run: 10,
@@ -861,7 +889,18 @@ impl PdrConfig {
                 )));
             }
         }
+        for (name, v) in [
+            ("gap_field_continuity_ut", self.gap_field_continuity_ut),
+            ("gap_accel_continuity_m_s2", self.gap_accel_continuity_m_s2),
+        ] {
+            if v.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
+                return Err(InsPdrError::InvalidInput(format!(
+                    "config {name} = {v:?} must be finite and non-negative"
+                )));
+            }
+        }
         let non_negative = [
+            ("gap_continuity_min_s", self.gap_continuity_min_s),
             ("step.min_peak_m_s2", sp.min_peak_m_s2),
             ("step.min_amplitude_m_s2", sp.min_amplitude_m_s2),
             ("static_update_interval_s", self.static_update_interval_s),
@@ -1332,6 +1371,16 @@ pub struct Pdr {
     gap_mag_deferred: Option<DeferredTurn>,
     /// Deferred turns applied.
     gap_mag_deferred_turns: usize,
+    /// [`PdrConfig::gap_field_continuity_ut`]: the last magnetometer sample (time, field
+    /// without bias in the body frame), a magnetometer gap whose IMU gap has not been seen
+    /// yet, the last bridge while its first magnetometer sample is awaited, and the gaps
+    /// found still.
+    last_mag: Option<(f64, [f64; 3])>,
+    mag_gap: Option<MagGapEnds>,
+    bridge_undo: Option<BridgeUndo>,
+    still_gaps: usize,
+    /// The last IMU sample's specific force (virtual frame), m/s².
+    last_accel_m_s2: [f64; 3],
     /// The gyro clipping in progress for `GapMagTurnConfig::clipped_gyro`: its first
     /// clipped sample, s, and `propagated_m[2]` then.
     clip_mag_from: Option<(f64, f64)>,
@@ -1614,6 +1663,11 @@ impl Pdr {
             gap_mag_turns: 0,
             gap_mag_deferred: None,
             gap_mag_deferred_turns: 0,
+            last_mag: None,
+            mag_gap: None,
+            bridge_undo: None,
+            still_gaps: 0,
+            last_accel_m_s2: [f64::NAN; 3],
             clip_mag_from: None,
             clip_mag_turns: 0,
             last_gap_turn_sigma_rad: 0.0,
@@ -1909,6 +1963,12 @@ impl Pdr {
         self.gap_mag_deferred_turns
     }
 
+    /// Gaps of the IMU and magnetometer together across which the field was continuous
+    /// and whose bridge was undone ([`PdrConfig::gap_field_continuity_ut`]).
+    pub fn still_gaps(&self) -> usize {
+        self.still_gaps
+    }
+
     /// Number of gyro clippings whose missed turn came from the magnetometer
     /// ([`GapMagTurnConfig::clipped_gyro`]).
     pub fn clip_mag_turns(&self) -> usize {
@@ -2070,6 +2130,7 @@ impl Pdr {
             }
             None => s,
         };
+        let accel_before_m_s2 = std::mem::replace(&mut self.last_accel_m_s2, s.accel_m_s2);
         let is_static = self.static_det.push(s);
         let step = self.step_det.push(s.t_s, &s.accel_m_s2);
         self.last_clipped = clipped;
@@ -2125,6 +2186,7 @@ impl Pdr {
         };
         let gap_s = s.t_s - ins.t_s();
         if gap_s > cfg.max_imu_gap_s {
+            let gap_t0_s = ins.t_s();
             let mut turn_sigma_rad = cfg.gap_turn_rate_sigma_rad_s * gap_s;
             let mut mag_turn = None;
             if cfg.gap_mag_turn.enabled {
@@ -2156,7 +2218,35 @@ impl Pdr {
             self.gap_mag.clear();
             self.stand_mag.clear();
             self.last_gap_turn_sigma_rad = turn_sigma_rad;
-            bridge_gap(ins, ekf, gap_s, mag_turn, turn_sigma_rad, cfg);
+            let bridged = bridge_gap(ins, ekf, gap_s, mag_turn, turn_sigma_rad, cfg);
+            let accel_jump_m_s2 = (0..3)
+                .map(|k| (s.accel_m_s2[k] - accel_before_m_s2[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let accel_continuous = cfg
+                .gap_accel_continuity_m_s2
+                .is_none_or(|tol| accel_jump_m_s2 <= tol);
+            if cfg.gap_field_continuity_ut.is_some()
+                && accel_continuous
+                && gap_s >= cfg.gap_continuity_min_s
+            {
+                let undo = BridgeUndo {
+                    t0_s: gap_t0_s,
+                    t1_s: s.t_s,
+                    ..bridged
+                };
+                // The magnetometer's first sample after the gap may have come first.
+                match self.mag_gap.take() {
+                    Some(g) if g.matches(&undo, cfg.max_imu_gap_s) => {
+                        if g.continuous(cfg.gap_field_continuity_ut) {
+                            undo_bridge(ins, ekf, &undo);
+                            self.still_gaps += 1;
+                            self.gap_mag_deferred = None;
+                        }
+                    }
+                    _ => self.bridge_undo = Some(undo),
+                }
+            }
             let tracker_ready = self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s;
             if tracker_ready {
                 // The INS kept the tilt of the gap's first instant, the tracker the mean
@@ -2798,6 +2888,36 @@ impl Pdr {
             m.field_ut[2] - b[2],
         ];
         let field = turn3(&self.frame, field);
+        if let Some(tol) = self.cfg.gap_field_continuity_ut {
+            let gap_max_s = self.cfg.max_imu_gap_s;
+            match self.last_mag {
+                Some((t0, f0)) if m.t_s - t0 > gap_max_s => {
+                    let g = MagGapEnds {
+                        t0_s: t0,
+                        f0_ut: f0,
+                        t1_s: m.t_s,
+                        f1_ut: field,
+                    };
+                    match self.bridge_undo.take() {
+                        Some(u) if g.matches(&u, gap_max_s) => {
+                            if g.continuous(Some(tol)) {
+                                undo_bridge(ins, ekf, &u);
+                                self.still_gaps += 1;
+                                self.gap_mag_deferred = None;
+                            }
+                        }
+                        // The IMU's gap may follow.
+                        _ => self.mag_gap = Some(g),
+                    }
+                }
+                // The magnetometer logged through the IMU's gap.
+                _ if self.bridge_undo.is_some_and(|u| m.t_s >= u.t1_s) => {
+                    self.bridge_undo = None;
+                }
+                _ => {}
+            }
+            self.last_mag = Some((m.t_s, field));
+        }
         let gm = self.cfg.gap_mag_turn;
         let min_h_ut = self.cfg.mag_heading_hold_min_horizontal_ut;
         // The field in the navigation frame with the INS attitude, for the gap and clip
@@ -3233,7 +3353,7 @@ fn bridge_gap(
     mag_turn_rad: Option<f64>,
     turn_sigma_rad: f64,
     cfg: &PdrConfig,
-) {
+) -> BridgeUndo {
     let coast_s = gap_s - GAP_EPOCH_S;
     let v0 = ins.vel_n_m_s();
     if let Some(a) = mag_turn_rad {
@@ -3250,11 +3370,67 @@ fn bridge_gap(
     ins.set_time(ins.t_s() + coast_s);
     ekf.flush();
     let v = ins.vel_n_m_s();
-    let mut p = *ekf.covariance();
+    let before = *ekf.covariance();
+    let mut p = before;
     grow_speed_variance(&mut p, gap_s, cfg);
     add_turn_variance(&mut p, &v, turn_sigma_rad);
     add_tilt_variance(&mut p, cfg.fault_tilt_sigma_rad);
     ekf.set_covariance(p);
+    BridgeUndo {
+        t0_s: f64::NAN,
+        t1_s: f64::NAN,
+        moved_m: [v_coast.x * coast_s, v_coast.y * coast_s],
+        cov_before: before,
+    }
+}
+
+/// A bridged gap ([`PdrConfig::gap_field_continuity_ut`]): its ends on the IMU clock,
+/// the coasting displacement and the covariance before the variances it added.
+#[derive(Debug, Clone, Copy)]
+struct BridgeUndo {
+    t0_s: f64,
+    t1_s: f64,
+    moved_m: [f64; 2],
+    cov_before: crate::ekf::StateCov,
+}
+
+/// A magnetometer gap ([`PdrConfig::gap_field_continuity_ut`]): the samples before and
+/// after it (time, field without bias in the body frame).
+#[derive(Debug, Clone, Copy)]
+struct MagGapEnds {
+    t0_s: f64,
+    f0_ut: [f64; 3],
+    t1_s: f64,
+    f1_ut: [f64; 3],
+}
+
+impl MagGapEnds {
+    /// Whether this gap is the bridged IMU gap's: both ends within `tol_s`.
+    fn matches(&self, b: &BridgeUndo, tol_s: f64) -> bool {
+        (self.t0_s - b.t0_s).abs() <= tol_s && (self.t1_s - b.t1_s).abs() <= tol_s
+    }
+
+    /// Whether the field on either side differs by at most `tol_ut` (vector difference).
+    fn continuous(&self, tol_ut: Option<f64>) -> bool {
+        let d = (0..3)
+            .map(|k| (self.f1_ut[k] - self.f0_ut[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        tol_ut.is_some_and(|t| d <= t)
+    }
+}
+
+/// Undoes a bridge ([`PdrConfig::gap_field_continuity_ut`]): the position back by the
+/// coasting displacement, the covariance as before the gap (dropping the few
+/// milliseconds of propagation since, which a gap of no time does not have).
+fn undo_bridge(ins: &mut Ins, ekf: &mut ErrorEkf, b: &BridgeUndo) {
+    let mut dx = crate::ekf::StateVec::zeros();
+    // `correct` subtracts the error: plus the displacement moves the state back.
+    dx[POS.start] = b.moved_m[0];
+    dx[POS.start + 1] = b.moved_m[1];
+    ins.correct(&dx);
+    ekf.flush();
+    ekf.set_covariance(b.cov_before);
 }
 
 /// Grows the horizontal position and velocity variances by the walking-speed

@@ -25,6 +25,16 @@ const CORRIDOR_Y_M: f64 = 10.0;
 /// it), started at `start_y_m`, and the distance of its closed-loop position from the
 /// truth at the end, m.
 fn walk(reach_back_after: usize, walk_y_m: f64, start_y_m: f64) -> (Navigator, f64) {
+    walk_with(reach_back_after, 0.0, walk_y_m, start_y_m)
+}
+
+/// [`walk`] with `IntegrationConfig::reach_back_confirm_span_m` `span_m`.
+fn walk_with(
+    reach_back_after: usize,
+    span_m: f64,
+    walk_y_m: f64,
+    start_y_m: f64,
+) -> (Navigator, f64) {
     let plan = WalkPlan {
         start_m: [3.0, walk_y_m],
         start_heading_rad: Some(0.0),
@@ -50,6 +60,7 @@ fn walk(reach_back_after: usize, walk_y_m: f64, start_y_m: f64) -> (Navigator, f
     }
     let mut config = common::with_integration(IntegrationConfig {
         reach_back_after,
+        reach_back_confirm_span_m: span_m,
         coverage_sigma: 0.0,
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()
@@ -133,4 +144,18 @@ fn a_walker_truly_beside_the_covered_area_is_not_pulled_onto_it() {
         .iter()
         .all(|e| !e.accepted || e.solution != Solution::MmIns));
     assert!(err < 1.5, "{err}");
+}
+
+#[test]
+fn the_far_confirmation_keeps_a_reach_back_the_gate_would_refuse_once_far_enough() {
+    // The start 4 m off with the start's covariance: the span's far confirmation (or the
+    // gate) still lets the reach-back find the walker along the 22 m corridor.
+    let (nav, err) = walk_with(2, 7.0, CORRIDOR_Y_M, CORRIDOR_Y_M + 4.0);
+    let aids = nav.aids();
+    eprintln!(
+        "span 7 m: end error {err:.2} m ({} searches, {} fixes)",
+        aids.reach_back_searches, aids.reach_back_fixes
+    );
+    assert!(aids.reach_back_fixes >= 1);
+    assert!(err < 1.0, "the walker was not found: {err}");
 }

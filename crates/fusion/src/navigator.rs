@@ -771,7 +771,10 @@ pub struct IntegrationConfig {
     /// missed turn at the clipping's end ([`ins_pdr::GapMagTurnConfig::clipped_gyro`]):
     /// the matches accepted during the clipping were of the old heading, so the first one
     /// after the turn counts as the first after the fault (a large correction waits for
-    /// an agreeing match, [`IntegrationConfig::suspect_confirm_m`]). Default false.
+    /// an agreeing match, [`IntegrationConfig::suspect_confirm_m`]). Default false
+    /// (measured in `docs/results.md`, `### Session 16's fault regressions (session 17,
+    /// branch robust17)`: `saturated-imu` false accepts 4 → 2 on the 60 faulted walks but
+    /// 4 → 5 on the hold-out walks; not recommended).
     pub suspect_after_clip_turn: bool,
     /// Poor-fit consensus (session 9, branch `acc`; off = 0): when the closed loop's
     /// matcher refuses an attempt only for its fit (`PoorFit`: the map explains under

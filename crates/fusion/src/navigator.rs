@@ -764,8 +764,9 @@ pub struct IntegrationConfig {
     /// a hole of the map is off the covered area while the filter is right, and the
     /// consecutive windows of the few attempts it takes to cross it confirm a wrong
     /// shift onto the coverage as readily as a right one. Found hypotheses are kept for
-    /// three times the span. 0 = off (default). Measured in `docs/results.md`, `###
-    /// Session 16's fault regressions (session 17, branch robust17)`.
+    /// three times the span. Default 7 m (since session 17: the window's length); 0 = off
+    /// (sessions 1-16). Measured in `docs/results.md`, `### Session 16's fault
+    /// regressions (session 17, branch robust17)`.
     pub reach_back_confirm_span_m: f64,
     /// The heading is marked suspect again when the PDR turns it by a clipped gyro's
     /// missed turn at the clipping's end ([`ins_pdr::GapMagTurnConfig::clipped_gyro`]):
@@ -1028,7 +1029,7 @@ impl Default for IntegrationConfig {
             reach_back_margin_m: 1.0,
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
-            reach_back_confirm_span_m: 0.0,
+            reach_back_confirm_span_m: 7.0,
             suspect_after_clip_turn: false,
             poor_fit_consensus: 0,
             suspect_significance_exponent: Some(1.0),

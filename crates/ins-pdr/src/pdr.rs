@@ -290,18 +290,21 @@ pub struct PdrConfig {
     /// interval apart in true time, while a walk of metres across a real outage changes
     /// the field by several µT). The two gaps must start and end within `max_imu_gap_s`
     /// of each other; an IMU gap the magnetometer logged through is bridged as before.
-    /// `None` (default): every gap is bridged at the old velocity. Measured in
-    /// `docs/results.md`, `### Session 16's fault regressions (session 17, branch
-    /// robust17)`.
+    /// Default 3 µT (since session 17; a clock jump changes the field by 0.2-2.1 µT on the
+    /// 60 generated walks, a 10 s outage while walking by 4.9-73 µT); `None`: every gap is
+    /// bridged at the old velocity (sessions 1-16). Measured in `docs/results.md`, `###
+    /// Session 16's fault regressions (session 17, branch robust17)`.
     pub gap_field_continuity_ut: Option<f64>,
     /// With [`PdrConfig::gap_field_continuity_ut`]: the accelerometer's first sample
     /// after the gap must also differ from its last one before by at most this vector
     /// difference, m/s² (the gait's waveform runs on across a clock jump, while across a
     /// real outage the two samples fall at unrelated phases of the stride: a flat field,
-    /// as on IPIN, is continuous across metres of walking). `None` (default): not checked.
+    /// as on IPIN, is continuous across metres of walking). Default 0.8 m/s² (a clock
+    /// jump: 0.03-0.56, a real outage: 1.1-7.7 on the 60 generated walks); `None`: not
+    /// checked.
     pub gap_accel_continuity_m_s2: Option<f64>,
     /// With [`PdrConfig::gap_field_continuity_ut`]: only gaps at least this long, s
-    /// (default 0: any). A short bridge's error lies within the matcher's search, which
+    /// (default 5; 0: any). A short bridge's error lies within the matcher's search, which
     /// finds the walker either way, while a real short outage is continuous more often
     /// (measured on the real logs with 2 s of both sensors dropped: 6 of 20 IPIN walks and
     /// 4 of 106 ILC F1 walks pass both checks).
@@ -727,9 +730,9 @@ impl Default for PdrConfig {
             gap_speed_sigma_m_s: 1.0,
             gap_turn_rate_sigma_rad_s: 0.3,
             gap_mag_turn: GapMagTurnConfig::default(),
-            gap_field_continuity_ut: None,
-            gap_accel_continuity_m_s2: None,
-            gap_continuity_min_s: 0.0,
+            gap_field_continuity_ut: Some(3.0),
+            gap_accel_continuity_m_s2: Some(0.8),
+            gap_continuity_min_s: 5.0,
             stand_mag: StandMagConfig::default(),
             fault_tilt_sigma_rad: 3.0f64.to_radians(),
             clip_run: 10,

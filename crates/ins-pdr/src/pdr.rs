@@ -475,11 +475,8 @@ pub struct PdrConfig {
     /// one turn-around stand (−12° mean, 18° RMS) while the filter's heading sigma stays
     /// 1-1.5° (docs/results.md, `### The heading variance of the turn-around stands
     /// (session 15, branch stand15)`). With [`PdrConfig::heading_noise_shadow`] the shadow
-    /// covariance does not get it. Every stand is counted ([`Pdr::stand_turns`]). Default
-    /// 5° (since session 17: with the step update's transition and the stand's field
-    /// heading the IPIN folds gain 0.17 m, and the gain holds on their test logs perturbed
-    /// as from another phone; docs/results.md, `## Session 17 (lead)`); 0 = off (sessions
-    /// 1-16), as the two others are by default.
+    /// covariance does not get it. Every stand is counted ([`Pdr::stand_turns`]). 0 = off
+    /// (default), as are the two others.
     pub stand_turn_sigma_rad: f64,
     /// See [`PdrConfig::stand_turn_sigma_rad`], rad of sigma per rad turned. Default 0.
     pub stand_turn_sigma_per_rad: f64,
@@ -763,7 +760,7 @@ impl Default for PdrConfig {
             heading_noise_shadow_max_sigma_rad: 0.0,
             heading_noise_shadow_gain: false,
             heading_noise_shadow_gain_steps: None,
-            stand_turn_sigma_rad: 5f64.to_radians(),
+            stand_turn_sigma_rad: 0.0,
             stand_turn_sigma_per_rad: 0.0,
             stand_turn_sigma_per_sqrt_s: 0.0,
             stand_turn_min_s: 3.0,

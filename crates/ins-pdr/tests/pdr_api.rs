@@ -714,18 +714,12 @@ fn a_turn_around_stand_raises_the_heading_variance() {
         );
         (at, pdr.stand_turns().to_vec(), end)
     };
-    // The variance off (5° by default since session 17): the stand's detection alone
-    // changes nothing.
-    let off = PdrConfig {
-        stand_turn_sigma_rad: 0.0,
-        ..PdrConfig::default()
-    };
     let base_cfg = PdrConfig {
         stand_turn_min_rad: std::f64::consts::FRAC_PI_4,
-        ..off.clone()
+        ..PdrConfig::default()
     };
     let (base, turns, (_, base_end)) = run_with(base_cfg.clone());
-    let (def, def_turns, _) = run_with(off);
+    let (def, def_turns, _) = run_with(PdrConfig::default());
     assert_eq!(base, def);
     assert_eq!(turns, def_turns);
     // The 4 s stand (the 3 s one at the start has no step before it), turning north.

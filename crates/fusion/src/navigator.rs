@@ -768,6 +768,16 @@ pub struct IntegrationConfig {
     /// (sessions 1-16). Measured in `docs/results.md`, `### Session 16's fault
     /// regressions (session 17, branch robust17)`.
     pub reach_back_confirm_span_m: f64,
+    /// The closed loop's PDR takes this [`PdrConfig::stand_turn_sigma_rad`] (the heading
+    /// variance at the first step after a turn-around stand) instead of the PDR
+    /// config's; the open-loop `ins` solution, and the baselines that run on the PDR
+    /// config, keep that one. The variance helps where fixes observe the heading (the
+    /// IPIN walkers' heading error jumps by 10-14° RMS across their turn-around stands,
+    /// while the filter's sigma stays 1°), but in the open loop it only lets the step
+    /// updates turn a heading that nothing observes: on the synthetic buildings the
+    /// open-loop INS and the particle filter on it lose (docs/results.md, `## Session 17
+    /// (lead)`). `None` (default): the PDR config's.
+    pub closed_loop_stand_turn_sigma_rad: Option<f64>,
     /// The heading is marked suspect again when the PDR turns it by a clipped gyro's
     /// missed turn at the clipping's end ([`ins_pdr::GapMagTurnConfig::clipped_gyro`]):
     /// the matches accepted during the clipping were of the old heading, so the first one
@@ -1030,6 +1040,7 @@ impl Default for IntegrationConfig {
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
             reach_back_confirm_span_m: 7.0,
+            closed_loop_stand_turn_sigma_rad: None,
             suspect_after_clip_turn: false,
             poor_fit_consensus: 0,
             suspect_significance_exponent: Some(1.0),
@@ -1678,6 +1689,9 @@ impl Navigator {
         pdr_cfg.initial_sigmas.pos_m = config.integration.init_position_sigma_m;
         pdr_cfg.initial_sigmas.heading_rad = config.integration.init_heading_sigma_deg.to_radians();
         let ins = Pdr::new(pdr_cfg.clone(), init)?;
+        if let Some(sigma_rad) = config.integration.closed_loop_stand_turn_sigma_rad {
+            pdr_cfg.stand_turn_sigma_rad = sigma_rad;
+        }
         let closed = Pdr::new(pdr_cfg, init)?;
         let matcher = Matcher::new(config.matcher)?;
         let ic = &config.integration;

@@ -297,6 +297,13 @@ pub struct IntegrationConfig {
     /// walk's first match, while the span delays the recovery after a clock jump).
     /// Default false.
     pub suspect_confirm_start_only: bool,
+    /// Metres walked: the span of [`IntegrationConfig::suspect_confirm_span_m`] for a
+    /// large first match after a bridged IMU gap or a clipped gyro (once the walk has
+    /// had a fix), in place of `suspect_confirm_span_m` and
+    /// [`IntegrationConfig::suspect_confirm_start_only`]; 0 = none there. `None`
+    /// (default) = as those say. Measured in `docs/results.md`, `### The ILC false
+    /// accepts after an IMU gap (session 17, branch gap17)`.
+    pub suspect_confirm_span_gap_m: Option<f64>,
     /// Metres walked: > 0, a re-acquisition while the heading is suspect (after a
     /// bridged IMU gap or a clipped gyro) is used only when, besides the
     /// [`IntegrationConfig::reacquire_confirmations`] consecutive agreeing searches, an
@@ -331,6 +338,20 @@ pub struct IntegrationConfig {
     /// gap searches the full circle). Measured with
     /// [`IntegrationConfig::reacquire_confirm_span_m`] (`docs/results.md`, same section).
     pub reacquire_gap_sigmas: f64,
+    /// Metres walked: with [`IntegrationConfig::reacquire_gap_sigmas`] on, a
+    /// re-acquisition while the heading is suspect after a bridged IMU gap (not a clipped
+    /// gyro) whose search the gap did not widen (a short gap:
+    /// ±[`IntegrationConfig::reacquire_span_deg`]) also needs an earlier
+    /// search at least this far back along the walk that found the same hypothesis, as
+    /// [`IntegrationConfig::reacquire_confirm_span_m`] asks of a widened one (without it
+    /// two consecutive searches, whose windows share most of their data, confirm).
+    /// `None` (default) = the consecutive searches confirm. Measured in
+    /// `docs/results.md`, `### The ILC false accepts after an IMU gap (session 17, branch
+    /// gap17)`.
+    pub reacquire_confirm_span_narrow_m: Option<f64>,
+    /// With [`IntegrationConfig::reacquire_confirm_span_narrow_m`]: only hypotheses that
+    /// turn the track by more than this, degrees, need the far search. Default 0 (all).
+    pub reacquire_confirm_span_narrow_turn_deg: f64,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
     /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
@@ -959,9 +980,12 @@ impl Default for IntegrationConfig {
             suspect_confirm_span_m: 0.0,
             suspect_confirm_run: false,
             suspect_confirm_start_only: false,
+            suspect_confirm_span_gap_m: None,
             reacquire_confirm_span_m: 3.5,
             reacquire_confirm_agree_m: 0.0,
             reacquire_gap_sigmas: 3.0,
+            reacquire_confirm_span_narrow_m: None,
+            reacquire_confirm_span_narrow_turn_deg: 0.0,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
@@ -2635,11 +2659,53 @@ impl Navigator {
             )
     }
 
+    /// Whether a confirmed re-acquisition hypothesis `h` (matched as `hm`, the INS
+    /// now at `now_m`, searched over ±`span_deg`) also has the far confirmation it
+    /// needs: none while the heading is not suspect; while suspect,
+    /// [`IntegrationConfig::reacquire_confirm_span_m`] when the gap widened the search
+    /// ([`IntegrationConfig::reacquire_gap_sigmas`]), else
+    /// [`IntegrationConfig::reacquire_confirm_span_narrow_m`] (for turns beyond
+    /// [`IntegrationConfig::reacquire_confirm_span_narrow_turn_deg`]).
+    fn reacquire_far(
+        &mut self,
+        h: &Hypothesis,
+        hm: &Match,
+        now_m: [f64; 2],
+        span_deg: f64,
+    ) -> bool {
+        let ic = self.config.integration;
+        if !self.heading_suspect {
+            return true;
+        }
+        let narrow = ic.reacquire_gap_sigmas > 0.0 && !(span_deg > ic.reacquire_span_deg);
+        if !narrow {
+            return !(ic.reacquire_confirm_span_m > 0.0)
+                || self.reacquire_found_far(h, hm, now_m, ic.reacquire_confirm_span_m);
+        }
+        match ic.reacquire_confirm_span_narrow_m {
+            // After a bridged gap (not a clipped gyro: no turn variance).
+            Some(span_m)
+                if self.suspect_turn_var_rad2 > 0.0
+                    && h.turn_rad.abs()
+                        > ic.reacquire_confirm_span_narrow_turn_deg.to_radians() + 1e-9 =>
+            {
+                self.reacquire_found_far(h, hm, now_m, span_m)
+            }
+            _ => true,
+        }
+    }
+
     /// [`IntegrationConfig::reacquire_confirm_span_m`]: records the hypothesis `h` a
     /// search found (matched as `hm`, the INS position now `now_m`); true when one found
     /// at least the span walked back agrees with it (turn within one step, the current
     /// INS position mapped within [`IntegrationConfig::reacquire_confirm_agree_m`]).
-    fn reacquire_found_far(&mut self, h: &Hypothesis, hm: &Match, now_m: [f64; 2]) -> bool {
+    fn reacquire_found_far(
+        &mut self,
+        h: &Hypothesis,
+        hm: &Match,
+        now_m: [f64; 2],
+        span_m: f64,
+    ) -> bool {
         let ic = self.config.integration;
         let agree_m = if ic.reacquire_confirm_agree_m > 0.0 {
             ic.reacquire_confirm_agree_m
@@ -2649,7 +2715,7 @@ impl Navigator {
         found_far(
             &mut self.reacquire_found,
             self.odometer_m,
-            ic.reacquire_confirm_span_m,
+            span_m,
             agree_m,
             ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
             h,
@@ -2681,10 +2747,11 @@ impl Navigator {
         let ic = self.config.integration;
         let now = self.odometer_m;
         // Entries far older than the span would confirm across a long stretch of drift.
-        let keep_m = 3.0 * ic.suspect_confirm_span_m;
+        let span_m = self.confirm_span_m();
+        let keep_m = 3.0 * span_m;
         self.suspect_held.retain(|(w, _)| now - w <= keep_m);
         let confirmed = self.suspect_held.iter().any(|(w, c)| {
-            now - w >= ic.suspect_confirm_span_m
+            now - w >= span_m
                 && (c[0] - correction_m[0]).hypot(c[1] - correction_m[1])
                     <= ic.gate_recovery_agree_m
         });
@@ -2698,6 +2765,7 @@ impl Navigator {
     /// spans at least `suspect_confirm_span_m` walked.
     fn run_confirms(&mut self, correction_m: [f64; 2]) -> bool {
         let ic = self.config.integration;
+        let span_m = self.confirm_span_m();
         let now = self.odometer_m;
         let seen = self
             .suspect_run
@@ -2716,15 +2784,30 @@ impl Navigator {
             && self
                 .suspect_run
                 .first()
-                .is_some_and(|(w, _)| now - w >= ic.suspect_confirm_span_m)
+                .is_some_and(|(w, _)| now - w >= span_m)
     }
 
     /// Whether a held or gated first match needs [`IntegrationConfig::suspect_confirm_span_m`]
     /// (with [`IntegrationConfig::suspect_confirm_start_only`], only before the first fix).
     fn span_applies(&self) -> bool {
+        self.confirm_span_m() > 0.0
+    }
+
+    /// The span a held or gated first match needs now (0 = none): after the walk's first
+    /// fix [`IntegrationConfig::suspect_confirm_span_gap_m`] when set, else
+    /// [`IntegrationConfig::suspect_confirm_span_m`] (with
+    /// [`IntegrationConfig::suspect_confirm_start_only`], only before the first fix).
+    fn confirm_span_m(&self) -> f64 {
         let ic = self.config.integration;
-        ic.suspect_confirm_span_m > 0.0
-            && (!ic.suspect_confirm_start_only || !self.matched_since_start)
+        if self.matched_since_start {
+            if let Some(span_m) = ic.suspect_confirm_span_gap_m {
+                return span_m;
+            }
+            if ic.suspect_confirm_start_only {
+                return 0.0;
+            }
+        }
+        ic.suspect_confirm_span_m
     }
 
     /// [`IntegrationConfig::suspect_confirm_span_m`]: whether an earlier held or gated
@@ -3345,10 +3428,7 @@ impl Navigator {
                     }
                     self.reacquire_pending
                         .push((h, [z[0] - now[0], z[1] - now[1]]));
-                    let far = !self.heading_suspect
-                        || !(ic.reacquire_confirm_span_m > 0.0)
-                        || (ic.reacquire_gap_sigmas > 0.0 && !(span_deg > ic.reacquire_span_deg))
-                        || self.reacquire_found_far(&h, &hm, now);
+                    let far = self.reacquire_far(&h, &hm, now, span_deg);
                     let step_rad = ic.reacquire_step_deg.to_radians() + 1e-9;
                     let agree = self
                         .reacquire_pending
@@ -4656,6 +4736,56 @@ mod tests {
             nav.odometer_m = f64::from(w);
             assert!(!nav.span_confirms(c(f64::from(w))), "{w}");
         }
+    }
+
+    #[test]
+    fn a_narrow_reacquisition_needs_a_far_search_only_with_the_option() {
+        let mut nav = navigator_on_a_sine_map();
+        nav.heading_suspect = true;
+        nav.suspect_turn_var_rad2 = 0.01;
+        let h = Hypothesis {
+            turn_rad: 30f64.to_radians(),
+            centre_m: [0.0; 2],
+            shift_m: [0.0; 2],
+        };
+        let m = a_match([[1.0, 0.0], [0.0, 1.0]]);
+        let span = nav.config.integration.reacquire_span_deg;
+        // Default: a search the gap did not widen is confirmed by the consecutive ones.
+        nav.odometer_m = 0.0;
+        assert!(nav.reacquire_far(&h, &m, [0.0; 2], span));
+        nav.config.integration.reacquire_confirm_span_narrow_m = Some(7.0);
+        nav.reacquire_found.clear();
+        assert!(!nav.reacquire_far(&h, &m, [0.0; 2], span));
+        // The next search shares most of the window: not far enough.
+        nav.odometer_m = 1.5;
+        assert!(!nav.reacquire_far(&h, &m, [0.0; 2], span));
+        // 7 m on, the same hypothesis confirms.
+        nav.odometer_m = 7.5;
+        assert!(nav.reacquire_far(&h, &m, [0.0; 2], span));
+        // A turn within the option's turn needs no far search; nor a sound heading.
+        nav.config
+            .integration
+            .reacquire_confirm_span_narrow_turn_deg = 30.0;
+        nav.reacquire_found.clear();
+        assert!(nav.reacquire_far(&h, &m, [0.0; 2], span));
+        nav.config
+            .integration
+            .reacquire_confirm_span_narrow_turn_deg = 0.0;
+        nav.heading_suspect = false;
+        assert!(nav.reacquire_far(&h, &m, [0.0; 2], span));
+    }
+
+    #[test]
+    fn the_gap_span_replaces_the_start_span_after_a_first_fix() {
+        let mut nav = navigator_on_a_sine_map();
+        nav.config.integration.suspect_confirm_span_m = 7.0;
+        nav.config.integration.suspect_confirm_start_only = true;
+        nav.matched_since_start = true;
+        assert!(!nav.span_applies());
+        nav.config.integration.suspect_confirm_span_gap_m = Some(5.0);
+        assert_eq!(nav.confirm_span_m(), 5.0);
+        nav.matched_since_start = false;
+        assert_eq!(nav.confirm_span_m(), 7.0);
     }
 
     #[test]

@@ -11,7 +11,6 @@ mod common;
 
 use fusion::{NavInput, Navigator, NavigatorConfig};
 use ins_pdr::PdrInit;
-use sim::{Leg, WalkPlan};
 
 const JUMP_S: f64 = 10.0;
 
@@ -20,24 +19,8 @@ const JUMP_S: f64 = 10.0;
 /// navigator and the closed loop's distance from the truth 1 s (true time) after the
 /// fault's end.
 fn walk(config: NavigatorConfig, clock_jump: bool) -> (Navigator, f64) {
-    let field = common::BumpField::new(11);
-    let map = common::map_30m(|x, y| field.eval(x, y));
-    let field_n = |p: [f64; 3]| {
-        let m = field.eval(p[0], p[1]);
-        [0.0, m[0], m[1]]
-    };
-    let plan = WalkPlan {
-        start_m: [4.0, 6.0],
-        start_heading_rad: Some(0.0),
-        legs: vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [26.0, 6.0] },
-            Leg::Walk { to_m: [26.0, 9.0] },
-            Leg::Walk { to_m: [4.0, 9.0] },
-            Leg::Walk { to_m: [4.0, 16.0] },
-        ],
-    };
-    let (kin, inputs) = common::simulated_inputs(&plan, &field_n, 5);
+    let (map, kin, inputs) =
+        common::bump_walk(&[[26.0, 6.0], [26.0, 9.0], [4.0, 9.0], [4.0, 16.0]]);
     let at_s = kin
         .samples
         .iter()

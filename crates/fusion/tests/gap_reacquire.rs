@@ -14,33 +14,20 @@ mod common;
 
 use fusion::{IntegrationConfig, NavInput, Navigator, Solution};
 use ins_pdr::{GapMagTurnConfig, PdrInit};
-use sim::{Leg, WalkPlan};
 
 /// The walk, run with `integration` and the magnetometer turn across the gap on or off:
 /// the navigator, its closed-loop distance from the truth at the end (m) and the gap's
 /// start (s).
 fn u_turn_in_a_gap(integration: IntegrationConfig, mag_turn: bool) -> (Navigator, f64, f64) {
-    let field = common::BumpField::new(11);
-    let map = common::map_30m(|x, y| field.eval(x, y));
-    let field_n = |p: [f64; 3]| {
-        let m = field.eval(p[0], p[1]);
-        [0.0, m[0], m[1]]
-    };
-    let plan = WalkPlan {
-        start_m: [4.0, 6.0],
-        start_heading_rad: Some(0.0),
-        legs: vec![
-            Leg::Stand { duration_s: 3.0 },
-            Leg::Walk { to_m: [26.0, 6.0] },
-            Leg::Walk { to_m: [26.0, 9.0] },
-            Leg::Walk { to_m: [4.0, 9.0] },
-            Leg::Walk { to_m: [4.0, 16.0] },
-            Leg::Walk { to_m: [26.0, 16.0] },
-            Leg::Walk { to_m: [26.0, 24.0] },
-            Leg::Walk { to_m: [4.0, 24.0] },
-        ],
-    };
-    let (kin, inputs) = common::simulated_inputs(&plan, &field_n, 5);
+    let (map, kin, inputs) = common::bump_walk(&[
+        [26.0, 6.0],
+        [26.0, 9.0],
+        [4.0, 9.0],
+        [4.0, 16.0],
+        [26.0, 16.0],
+        [26.0, 24.0],
+        [4.0, 24.0],
+    ]);
     // The gap starts as the walker reaches the first U-turn and ends after it.
     let gap_start_s = kin
         .samples

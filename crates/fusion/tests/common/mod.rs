@@ -268,6 +268,28 @@ pub fn strided_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
     (nav, (sum2 / n as f64).sqrt())
 }
 
+/// A walk over a [`BumpField`] (seed 11) on its exact map: from (4, 6) m heading east
+/// after a 3 s stand, through the points `to_m`, simulated with seed 5 and the
+/// magnetometer reading the field (horizontal part north). The map, the walk's truth
+/// and its inputs.
+pub fn bump_walk(to_m: &[[f64; 2]]) -> (MagMap, Kinematics, Vec<NavInput>) {
+    let field = BumpField::new(11);
+    let map = map_30m(|x, y| field.eval(x, y));
+    let field_n = |p: [f64; 3]| {
+        let m = field.eval(p[0], p[1]);
+        [0.0, m[0], m[1]]
+    };
+    let mut legs = vec![Leg::Stand { duration_s: 3.0 }];
+    legs.extend(to_m.iter().map(|&to_m| Leg::Walk { to_m }));
+    let plan = WalkPlan {
+        start_m: [4.0, 6.0],
+        start_heading_rad: Some(0.0),
+        legs,
+    };
+    let (kin, inputs) = simulated_inputs(&plan, &field_n, 5);
+    (map, kin, inputs)
+}
+
 /// `laps` of [`square_loop`] over a [`BumpField`] (seed 11) on its exact map, the
 /// magnetometer reading the field plus `up_offset_ut` on its ENU vertical and plus
 /// `bias_b_ut` in the body frame, run from 2 s with `integration` and every trigger

@@ -797,7 +797,9 @@ pub struct IntegrationConfig {
     /// while the filter's sigma stays 1°), but in the open loop it only lets the step
     /// updates turn a heading that nothing observes: on the synthetic buildings the
     /// open-loop INS and the particle filter on it lose (docs/results.md, `## Session 17
-    /// (lead)`). `None` (default): the PDR config's.
+    /// (lead)`). Default 5° (since session 17, with the PDR's `stand_turn_delay_strides`
+    /// 2: the IPIN folds 1.53 → 1.39 m, the particle filter and the INS unchanged);
+    /// `None`: the PDR config's (sessions 1-16).
     pub closed_loop_stand_turn_sigma_rad: Option<f64>,
     /// The heading is marked suspect again when the PDR turns it by a clipped gyro's
     /// missed turn at the clipping's end ([`ins_pdr::GapMagTurnConfig::clipped_gyro`]):
@@ -1064,7 +1066,7 @@ impl Default for IntegrationConfig {
             reach_back_span_deg: 30.0,
             reach_back_min_m: 0.0,
             reach_back_confirm_span_m: 7.0,
-            closed_loop_stand_turn_sigma_rad: None,
+            closed_loop_stand_turn_sigma_rad: Some(5f64.to_radians()),
             suspect_after_clip_turn: false,
             poor_fit_consensus: 0,
             suspect_significance_exponent: Some(1.0),

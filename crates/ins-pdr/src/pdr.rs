@@ -498,7 +498,10 @@ pub struct PdrConfig {
     /// from rest, takes a 20° sigma back to about 0.6° (and the tilt update after it what
     /// is left, with the stride's velocity alone): the stride-mean body velocity's
     /// linearisation reads the heading as observed while the walker accelerates
-    /// (docs/results.md, same section). Default 0 (at the first step).
+    /// (docs/results.md, same section). Default 2 (since session 17, with the closed
+    /// loop's `closed_loop_stand_turn_sigma_rad` in `fusion`: at the first step the
+    /// strides from rest turn the heading the variance frees; docs/results.md, `## Session
+    /// 17 (lead)`); 0: at the first step.
     pub stand_turn_delay_strides: u32,
     /// Walking direction relative to the phone from the accelerometer's surge axis,
     /// used to turn the step velocity of eq. 9 ([`crate::walk_axis`]). Off by default.
@@ -766,7 +769,7 @@ impl Default for PdrConfig {
             stand_turn_min_s: 3.0,
             stand_turn_window_s: 5.0,
             stand_turn_min_rad: std::f64::consts::FRAC_PI_2,
-            stand_turn_delay_strides: 0,
+            stand_turn_delay_strides: 2,
             walk_axis: WalkAxisConfig::default(),
             turn_zupt_threshold: 5.0,
             turn_zupt_after_s: 0.7,

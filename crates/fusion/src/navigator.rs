@@ -2217,6 +2217,19 @@ impl Navigator {
         self.match_covariance(m)
     }
 
+    /// The closed loop's gate noise of a match's position: its R (the shaped one with
+    /// [`IntegrationConfig::match_cov_shape_in_gate`]) plus the gate's floor
+    /// [`IntegrationConfig::gate_floor_m`].
+    fn gate_noise(&self, m: &Match) -> [[f64; 2]; 2] {
+        let ic = &self.config.integration;
+        let r = if ic.match_cov_shape_in_gate {
+            self.closed_match_covariance(m)
+        } else {
+            self.match_covariance(m)
+        };
+        floored_gate_noise(r, ic.gate_floor_m)
+    }
+
     /// [`IntegrationConfig::axis_hold_sigma_deg`] at a closed-loop step.
     fn axis_hold_step(&mut self) -> Result<(), FusionError> {
         let ic = self.config.integration;
@@ -3485,15 +3498,11 @@ impl Navigator {
                     // a far confirmation.
                     let far = !(ic.reach_back_confirm_span_m > 0.0) || self.heading_suspect || {
                         let far = self.reach_found_far(&h, &hm, now);
-                        let r = if ic.match_cov_shape_in_gate {
-                            self.closed_match_covariance(&hm)
-                        } else {
-                            self.match_covariance(&hm)
-                        };
-                        let f = ic.gate_floor_m.powi(2);
-                        let r_gate = [[r[0][0] + f, r[0][1]], [r[1][0], r[1][1] + f]];
-                        let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
-                        far || d2 <= ic.gate_mahalanobis2
+                        far || {
+                            let r_gate = self.gate_noise(&hm);
+                            let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
+                            d2 <= ic.gate_mahalanobis2
+                        }
                     };
                     if self.reach_confirmed(h, correction) && far {
                         self.reach_back_fixes += 1;
@@ -3518,17 +3527,16 @@ impl Navigator {
                 Some(h) => m.transform(h.rigid().apply(now)),
                 None => m.transform(now),
             };
-            let r = if voted {
+            // A voted fix's noise is the vote's own.
+            let vote_r = voted.then(|| {
                 let v = ic.refused_vote_sigma_m.powi(2);
                 [[v, 0.0], [0.0, v]]
-            } else if ic.match_cov_shape_in_gate {
-                self.closed_match_covariance(&m)
-            } else {
-                self.match_covariance(&m)
+            });
+            let r_gate = match vote_r {
+                Some(r) => floored_gate_noise(r, ic.gate_floor_m),
+                None => self.gate_noise(&m),
             };
             let before = now;
-            let floor = self.config.integration.gate_floor_m.powi(2);
-            let r_gate = [[r[0][0] + floor, r[0][1]], [r[1][0], r[1][1] + floor]];
             let d2 = self.closed.position_mahalanobis2_2d_keeping(z, r_gate)?;
             let d2 = match ic.shadow_gate {
                 true => self
@@ -3674,11 +3682,7 @@ impl Navigator {
                 let heading_before = state.heading_rad;
                 let form = self.config.integration.covariance_form();
                 // The update's noise may keep the match's shape (the gate's did not).
-                let r = if voted {
-                    r
-                } else {
-                    self.closed_match_covariance(&m)
-                };
+                let r = vote_r.unwrap_or_else(|| self.closed_match_covariance(&m));
                 self.closed.with_shadow_gain(ic.shadow_gain_fix, |p| {
                     p.update_position_2d_in(form, z, r)
                 })?;
@@ -4142,6 +4146,12 @@ fn suspect_span_deg(ic: &IntegrationConfig, gap_turn_var_rad2: f64) -> f64 {
 /// Accepted closed-loop matches after a bridged IMU gap before its heading is trusted
 /// again (re-acquisition then searches only within the filter's heading sigma).
 const SUSPECT_CLEARED_AFTER: usize = 5;
+
+/// A match's R plus the gate's floor `floor_m` on the diagonal.
+fn floored_gate_noise(r: [[f64; 2]; 2], floor_m: f64) -> [[f64; 2]; 2] {
+    let f = floor_m.powi(2);
+    [[r[0][0] + f, r[0][1]], [r[1][0], r[1][1] + f]]
+}
 
 /// Records the hypothesis `h` a search found (matched as `hm`, the INS position now
 /// `now_m`, at odometer `odo_m`) in `found`; true when one found at least `span_m` walked

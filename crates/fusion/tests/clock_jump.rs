@@ -10,7 +10,6 @@
 mod common;
 
 use fusion::{NavInput, Navigator, NavigatorConfig};
-use ins_pdr::PdrInit;
 
 const JUMP_S: f64 = 10.0;
 
@@ -21,12 +20,7 @@ const JUMP_S: f64 = 10.0;
 fn walk(config: NavigatorConfig, clock_jump: bool) -> (Navigator, f64) {
     let (map, kin, inputs) =
         common::bump_walk(&[[26.0, 6.0], [26.0, 9.0], [4.0, 9.0], [4.0, 16.0]]);
-    let at_s = kin
-        .samples
-        .iter()
-        .find(|s| s.pos_n_m[0] >= 12.0)
-        .map(|s| s.t_s)
-        .unwrap();
+    let at_s = common::time_reaching_x(&kin, 12.0);
     let inputs: Vec<NavInput> = inputs
         .into_iter()
         .filter_map(|i| match (clock_jump, i) {
@@ -42,11 +36,7 @@ fn walk(config: NavigatorConfig, clock_jump: bool) -> (Navigator, f64) {
             (_, i) => Some(i),
         })
         .collect();
-    let init = PdrInit {
-        pos_n_m: [4.0, 6.0, 0.0],
-        heading_rad: 0.0,
-        roll_pitch_rad: None,
-    };
+    let init = common::BUMP_WALK_INIT;
     let mut nav = Navigator::new(&map, config, init).unwrap();
     nav.set_matching(false);
     let mut started = false;

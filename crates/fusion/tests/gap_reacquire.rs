@@ -13,7 +13,7 @@
 mod common;
 
 use fusion::{IntegrationConfig, NavInput, Navigator, Solution};
-use ins_pdr::{GapMagTurnConfig, PdrInit};
+use ins_pdr::GapMagTurnConfig;
 
 /// The walk, run with `integration` and the magnetometer turn across the gap on or off:
 /// the navigator, its closed-loop distance from the truth at the end (m) and the gap's
@@ -29,12 +29,7 @@ fn u_turn_in_a_gap(integration: IntegrationConfig, mag_turn: bool) -> (Navigator
         [4.0, 24.0],
     ]);
     // The gap starts as the walker reaches the first U-turn and ends after it.
-    let gap_start_s = kin
-        .samples
-        .iter()
-        .find(|s| s.pos_n_m[0] >= 24.0)
-        .map(|s| s.t_s)
-        .unwrap();
+    let gap_start_s = common::time_reaching_x(&kin, 24.0);
     let inputs: Vec<NavInput> = inputs
         .into_iter()
         .filter(|i| {
@@ -43,11 +38,7 @@ fn u_turn_in_a_gap(integration: IntegrationConfig, mag_turn: bool) -> (Navigator
                 && i.t_s() < gap_start_s + 5.0)
         })
         .collect();
-    let init = PdrInit {
-        pos_n_m: [4.0, 6.0, 0.0],
-        heading_rad: 0.0,
-        roll_pitch_rad: None,
-    };
+    let init = common::BUMP_WALK_INIT;
     let mut config = common::with_integration(integration);
     config.pdr.gap_mag_turn = GapMagTurnConfig {
         enabled: mag_turn,

@@ -622,12 +622,7 @@ impl ErrorEkf {
         r: &SMatrix<f64, M, M>,
         max_mahalanobis2: f64,
     ) -> Result<Option<UpdateOutcome>> {
-        let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
-        if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
-            return Err(InsPdrError::InvalidInput(format!(
-                "{name} update: measurement not finite"
-            )));
-        }
+        check_measurement(name, z, h, r)?;
         let support = Support::of(h);
         if self.shadow_gain && self.shadow.is_some() {
             return self.update_with_shadow_gain(form, name, z, h, r, max_mahalanobis2, &support);
@@ -687,12 +682,7 @@ impl ErrorEkf {
         r: &SMatrix<f64, M, M>,
         consider: &[Range<usize>],
     ) -> Result<UpdateOutcome> {
-        let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
-        if !(finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice())) {
-            return Err(InsPdrError::InvalidInput(format!(
-                "{name} update: measurement not finite"
-            )));
-        }
+        check_measurement(name, z, h, r)?;
         self.flush();
         self.flushed = None;
         let support = Support::of(h);
@@ -759,6 +749,23 @@ fn covariance_update<const M: usize>(
     match form {
         CovarianceForm::Joseph => joseph_update(p, pht, chol, s, z),
         CovarianceForm::Short => short_update(p, pht, chol, z),
+    }
+}
+
+/// `Err(InvalidInput)` naming the update `name` unless `z`, `h` and `r` are finite.
+fn check_measurement<const M: usize>(
+    name: &str,
+    z: &SVector<f64, M>,
+    h: &SMatrix<f64, M, N_STATES>,
+    r: &SMatrix<f64, M, M>,
+) -> Result<()> {
+    let finite = |m: &[f64]| m.iter().all(|v| v.is_finite());
+    if finite(z.as_slice()) && finite(h.as_slice()) && finite(r.as_slice()) {
+        Ok(())
+    } else {
+        Err(InsPdrError::InvalidInput(format!(
+            "{name} update: measurement not finite"
+        )))
     }
 }
 

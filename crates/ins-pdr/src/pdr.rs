@@ -2249,10 +2249,8 @@ impl Pdr {
             self.stand_mag.clear();
             self.last_gap_turn_sigma_rad = turn_sigma_rad;
             let bridged = bridge_gap(ins, ekf, gap_s, mag_turn, turn_sigma_rad, cfg);
-            let accel_jump_m_s2 = (0..3)
-                .map(|k| (s.accel_m_s2[k] - accel_before_m_s2[k]).powi(2))
-                .sum::<f64>()
-                .sqrt();
+            let accel_jump_m_s2 =
+                (Vector3::from(s.accel_m_s2) - Vector3::from(accel_before_m_s2)).norm();
             let accel_continuous = cfg
                 .gap_accel_continuity_m_s2
                 .is_none_or(|tol| accel_jump_m_s2 <= tol);
@@ -3462,10 +3460,7 @@ impl MagGapEnds {
 
     /// Whether the field on either side differs by at most `tol_ut` (vector difference).
     fn continuous(&self, tol_ut: Option<f64>) -> bool {
-        let d = (0..3)
-            .map(|k| (self.f1_ut[k] - self.f0_ut[k]).powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let d = (Vector3::from(self.f1_ut) - Vector3::from(self.f0_ut)).norm();
         tol_ut.is_some_and(|t| d <= t)
     }
 }

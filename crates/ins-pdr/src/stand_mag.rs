@@ -145,6 +145,16 @@ struct Means {
     v_ut: f64,
 }
 
+impl Means {
+    /// The larger change of the horizontal magnitude and of the vertical component from
+    /// `other`, µT (neither depends on the heading).
+    fn change_ut(&self, other: &Means) -> f64 {
+        (self.h_ut - other.h_ut)
+            .abs()
+            .max((self.v_ut - other.v_ut).abs())
+    }
+}
+
 impl Window {
     fn add(&mut self, f: &FieldN) {
         let h = f[0].hypot(f[1]);
@@ -241,8 +251,7 @@ impl StandMag {
                 let b0 = last_step_s - x;
                 let b = self.window_means(b0, b0 + cfg.window_s, cfg.min_samples)?;
                 let m = means?;
-                let change = (b.h_ut - m.h_ut).abs().max((b.v_ut - m.v_ut).abs());
-                (change <= cfg.turn_reference_max_change_ut).then_some((b0, b))
+                (b.change_ut(&m) <= cfg.turn_reference_max_change_ut).then_some((b0, b))
             });
             self.reference = Some(Reference {
                 from_s: a0,
@@ -280,9 +289,7 @@ impl StandMag {
         Some(StandFieldChange {
             delta_rad: wrap_angle(end.dir_rad - reference.dir_rad),
             span_s: 0.5 * (e0 + e1) - a_mid,
-            field_change_ut: (end.h_ut - reference.h_ut)
-                .abs()
-                .max((end.v_ut - reference.v_ut).abs()),
+            field_change_ut: end.change_ut(&reference),
         })
     }
 

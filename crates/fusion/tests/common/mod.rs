@@ -268,7 +268,23 @@ pub fn strided_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
     (nav, (sum2 / n as f64).sqrt())
 }
 
-/// A walk over a [`BumpField`] (seed 11) on its exact map: from (4, 6) m heading east
+/// The start pose of [`bump_walk`]: (4, 6) m, heading east.
+pub const BUMP_WALK_INIT: PdrInit = PdrInit {
+    pos_n_m: [4.0, 6.0, 0.0],
+    heading_rad: 0.0,
+    roll_pitch_rad: None,
+};
+
+/// The first truth instant of `kin` at which the walker is at `x_m` or east of it, s.
+pub fn time_reaching_x(kin: &Kinematics, x_m: f64) -> f64 {
+    kin.samples
+        .iter()
+        .find(|s| s.pos_n_m[0] >= x_m)
+        .map(|s| s.t_s)
+        .unwrap()
+}
+
+/// A walk over a [`BumpField`] (seed 11) on its exact map: from [`BUMP_WALK_INIT`]
 /// after a 3 s stand, through the points `to_m`, simulated with seed 5 and the
 /// magnetometer reading the field (horizontal part north). The map, the walk's truth
 /// and its inputs.
@@ -281,9 +297,10 @@ pub fn bump_walk(to_m: &[[f64; 2]]) -> (MagMap, Kinematics, Vec<NavInput>) {
     };
     let mut legs = vec![Leg::Stand { duration_s: 3.0 }];
     legs.extend(to_m.iter().map(|&to_m| Leg::Walk { to_m }));
+    let p = BUMP_WALK_INIT.pos_n_m;
     let plan = WalkPlan {
-        start_m: [4.0, 6.0],
-        start_heading_rad: Some(0.0),
+        start_m: [p[0], p[1]],
+        start_heading_rad: Some(BUMP_WALK_INIT.heading_rad),
         legs,
     };
     let (kin, inputs) = simulated_inputs(&plan, &field_n, 5);

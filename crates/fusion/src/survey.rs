@@ -51,6 +51,29 @@ pub enum Interpolation {
     Track,
 }
 
+/// What measures the walked distance whose fraction places a sample between two marks
+/// under [`Interpolation::Distance`] (and the distance rules of [`Interpolation::Track`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DistanceSource {
+    /// The length of the PDR's horizontal path (every epoch's position increment, the
+    /// body's sway and the INS's noise included). The default.
+    #[default]
+    Path,
+    /// The count of the PDR's accepted steps (a surveyor keeps the length of the step
+    /// better than the speed or the PDR's per-step length), each step spread over the
+    /// time before its acceleration peak (its interval, at most
+    /// [`STEP_SPREAD_MAX_S`]).
+    Steps,
+    /// The sum of the accepted steps' Weinberg lengths, spread as [`DistanceSource::Steps`].
+    StepLengths,
+}
+
+/// [`DistanceSource::Steps`]: a step's share of the distance is spread over at most this
+/// long before its acceleration peak, seconds (a first step, or one after a stand, does
+/// not spread over the stand).
+pub const STEP_SPREAD_MAX_S: f64 = 0.7;
+
 /// Settings of the survey pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -78,6 +101,13 @@ pub struct SurveyConfig {
     /// distance"): 0.45-0.6 gain 0.1-0.3 m Σ over the 14 cv folds, within 1-1.5
     /// standard errors and the best of a sweep of 8 values, so the default stays 1.
     pub distance_share: f64,
+    /// What the distance of [`Interpolation::Distance`] is measured by: `"path"` (the
+    /// default: the PDR's path length), `"steps"` (the count of accepted steps) or
+    /// `"step_lengths"` (their Weinberg lengths). The plausibility checks
+    /// ([`SurveyConfig::max_distance_ratio`], [`SurveyConfig::detour_min_m`]) keep the path
+    /// length. Measured in docs/results.md (`### An error budget of the IPIN folds
+    /// (session 18, branch ipin18)`); off (`"path"`) by default.
+    pub distance_source: DistanceSource,
     /// Under [`Interpolation::Track`], a segment whose PDR displacement between the two
     /// mark instants is shorter than this falls back to the distance rules (the track's
     /// direction is not known), metres. Default 0.5.
@@ -106,6 +136,7 @@ impl Default for SurveyConfig {
             max_speed_m_s: 3.0,
             max_distance_ratio: 2.0,
             distance_share: 1.0,
+            distance_source: DistanceSource::Path,
             track_min_m: 0.5,
             track_share: 1.0,
             track_max_off_chord: 1.0,
@@ -219,6 +250,9 @@ struct FeatureSample {
     feature_ut: [f32; 2],
     /// PDR travelled horizontal distance at this instant, metres.
     distance_m: f64,
+    /// The distance of [`SurveyConfig::distance_source`] at this instant (metres, or
+    /// steps): `distance_m` for [`DistanceSource::Path`].
+    progress: f64,
     /// PDR horizontal position at this instant (ENU x, y), metres.
     pos_m: [f64; 2],
 }
@@ -237,7 +271,7 @@ pub fn survey_points(
     if let Some(i) = marks.windows(2).position(|w| !(w[1].t_s >= w[0].t_s)) {
         return Ok(Err(SurveySkip::TimeBackwards(i + 1)));
     }
-    let features = features_along(imu, mag, marks, pdr_config)?;
+    let features = features_along(imu, mag, marks, pdr_config, config.distance_source)?;
     if features.is_empty() {
         return Ok(Err(SurveySkip::NoAttitude));
     }
@@ -260,7 +294,7 @@ pub fn held_out_mark_errors(
     if marks.len() < 3 || marks.windows(2).any(|w| !(w[1].t_s >= w[0].t_s)) {
         return Ok(Vec::new());
     }
-    let features = features_along(imu, mag, marks, pdr_config)?;
+    let features = features_along(imu, mag, marks, pdr_config, config.distance_source)?;
     Ok(held_out_errors(&features, marks, config))
 }
 
@@ -336,6 +370,8 @@ fn place_samples(
         let chord = (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
         let ((da, pa), (db, pb)) = (track_at(features, a.t_s), track_at(features, b.t_s));
         let walked = db - da;
+        let (ga, gb) = (progress_at(features, a.t_s), progress_at(features, b.t_s));
+        let progressed = gb - ga;
         if chord < config.same_place_m {
             if walked > config.detour_min_m {
                 report.in_detours += seg.len();
@@ -402,7 +438,8 @@ fn place_samples(
         let use_distance = match config.interpolation {
             Interpolation::Time => false,
             Interpolation::Distance | Interpolation::Track => {
-                let ok = ratio_plausible(walked, chord, config.max_distance_ratio);
+                let ok = ratio_plausible(walked, chord, config.max_distance_ratio)
+                    && progressed > 0.0;
                 if !ok && line_used {
                     report.distance_fallbacks += 1;
                 }
@@ -412,7 +449,7 @@ fn place_samples(
         for f in seg {
             let frac = segment_fraction(
                 (f.t_s - a.t_s) / dt,
-                use_distance.then(|| (f.distance_m - da) / walked),
+                use_distance.then(|| (f.progress - ga) / progressed),
                 config.distance_share,
             );
             let line = [
@@ -550,6 +587,7 @@ fn features_along(
     mag: &[MagSample],
     marks: &[TrackPoint],
     pdr_config: &PdrConfig,
+    source: DistanceSource,
 ) -> Result<Vec<FeatureSample>, FusionError> {
     let Some(init) = survey_start(marks) else {
         return Ok(Vec::new());
@@ -566,10 +604,19 @@ fn features_along(
     let mut out = Vec::with_capacity(mag.len());
     let mut last_pos: Option<[f64; 2]> = None;
     let mut distance = 0.0;
+    // Accepted steps: (time of the peak, what it adds to the distance of `source`).
+    let mut steps: Vec<(f64, f64)> = Vec::new();
     for input in merge_inputs(imu, mag) {
         match input {
             NavInput::Imu(s) => {
                 if let Some(o) = pdr.push_imu(&s)? {
+                    if let Some(st) = o.step {
+                        let add = match source {
+                            DistanceSource::StepLengths => st.length_m,
+                            _ => 1.0,
+                        };
+                        steps.push((st.t_s, add));
+                    }
                     let p = [o.state.pos_n_m[0], o.state.pos_n_m[1]];
                     if let Some(q) = last_pos {
                         distance += (p[0] - q[0]).hypot(p[1] - q[1]);
@@ -584,6 +631,7 @@ fn features_along(
                             t_s: o.t_s,
                             feature_ut: [o.feature_ut[0] as f32, o.feature_ut[1] as f32],
                             distance_m: distance,
+                            progress: distance,
                             pos_m: [o.pos_n_m[0], o.pos_n_m[1]],
                         });
                     }
@@ -591,7 +639,51 @@ fn features_along(
             }
         }
     }
+    if source != DistanceSource::Path {
+        set_step_progress(&mut out, &steps);
+    }
     Ok(out)
+}
+
+/// [`DistanceSource::Steps`] / [`DistanceSource::StepLengths`]: each sample's `progress`
+/// from the accepted steps (time-ordered `(peak time, amount)`), each step's amount
+/// spread linearly over the time before its peak (its interval since the previous step,
+/// at most [`STEP_SPREAD_MAX_S`]).
+fn set_step_progress(samples: &mut [FeatureSample], steps: &[(f64, f64)]) {
+    let mut j = 0; // steps[..j] have their peak at or before the sample
+    let mut done = 0.0; // their summed amounts
+    for f in samples.iter_mut() {
+        while j < steps.len() && steps[j].0 <= f.t_s {
+            done += steps[j].1;
+            j += 1;
+        }
+        let mut p = done;
+        if let Some(&(t_next, add)) = steps.get(j) {
+            let prev = if j > 0 {
+                steps[j - 1].0
+            } else {
+                f64::NEG_INFINITY
+            };
+            let spread = (t_next - prev).min(STEP_SPREAD_MAX_S);
+            if spread > 0.0 {
+                p += add * ((f.t_s - (t_next - spread)) / spread).clamp(0.0, 1.0);
+            }
+        }
+        f.progress = p;
+    }
+}
+
+/// [`FeatureSample::progress`] at `t_s`, linear between the samples around it.
+fn progress_at(f: &[FeatureSample], t_s: f64) -> f64 {
+    let i = f.partition_point(|s| s.t_s <= t_s);
+    match (i.checked_sub(1).and_then(|k| f.get(k)), f.get(i)) {
+        (Some(a), Some(b)) if b.t_s > a.t_s => {
+            a.progress + (t_s - a.t_s) / (b.t_s - a.t_s) * (b.progress - a.progress)
+        }
+        (Some(a), _) => a.progress,
+        (None, Some(b)) => b.progress,
+        (None, None) => 0.0,
+    }
 }
 
 /// Walked distance and horizontal PDR position at `t_s`, linear between the feature
@@ -657,6 +749,7 @@ mod tests {
                 t_s,
                 feature_ut: [i as f32, 0.0],
                 distance_m,
+                progress: distance_m,
                 pos_m,
             });
         }
@@ -736,6 +829,45 @@ mod tests {
         assert_eq!(track[0].0, 1);
         assert!(track[0].1 < 1e-9, "{track:?}");
         assert!(line[0].1 > 0.5, "{line:?}");
+    }
+
+    /// A walker on a straight line at 1 m/s for 10 s with steps of 0.5 m every 0.5 s,
+    /// whose PDR sways sideways (0.3 m at 2 Hz) in the second half only: the PDR's path
+    /// is longer there, the step count is not.
+    #[test]
+    fn step_count_places_a_held_out_mark_the_swaying_path_misplaces() {
+        let line = |t_s: f64| [t_s, 0.0];
+        let mut f = pdr_view(line, 10.0);
+        for k in 1..f.len() {
+            let t = f[k].t_s;
+            if t > 5.0 {
+                f[k].pos_m[1] += 0.3 * (2.0 * std::f64::consts::TAU * t).sin();
+            }
+            let d = (f[k].pos_m[0] - f[k - 1].pos_m[0]).hypot(f[k].pos_m[1] - f[k - 1].pos_m[1]);
+            f[k].distance_m = f[k - 1].distance_m + d;
+            f[k].progress = f[k].distance_m;
+        }
+        let marks = [mark(0.0, line(0.0)), mark(5.0, line(5.0)), mark(10.0, line(10.0))];
+        let path = held_out_errors(&f, &marks, &config(Interpolation::Distance));
+        assert_eq!(path.len(), 1);
+        assert!(path[0].1 > 0.5, "{path:?}");
+        let steps: Vec<(f64, f64)> = (0..=20).map(|k| (k as f64 * 0.5, 1.0)).collect();
+        set_step_progress(&mut f, &steps);
+        let by_steps = SurveyConfig {
+            distance_source: DistanceSource::Steps,
+            ..config(Interpolation::Distance)
+        };
+        let counted = held_out_errors(&f, &marks, &by_steps);
+        assert_eq!(counted.len(), 1);
+        assert!(counted[0].1 < 0.05, "{counted:?}");
+        // A step's share is spread over its interval before the peak, at most 0.7 s.
+        assert!((progress_at(&f, 0.25) - 1.5).abs() < 1e-9);
+        assert!((progress_at(&f, 5.0) - 11.0).abs() < 1e-9);
+        let mut g = pdr_view(line, 4.0);
+        set_step_progress(&mut g, &[(3.0, 1.0)]);
+        assert_eq!(progress_at(&g, 2.0), 0.0);
+        assert!((progress_at(&g, 2.65) - 0.5).abs() < 1e-9);
+        assert_eq!(progress_at(&g, 3.5), 1.0);
     }
 
     #[test]

@@ -438,8 +438,8 @@ fn place_samples(
         let use_distance = match config.interpolation {
             Interpolation::Time => false,
             Interpolation::Distance | Interpolation::Track => {
-                let ok = ratio_plausible(walked, chord, config.max_distance_ratio)
-                    && progressed > 0.0;
+                let ok =
+                    ratio_plausible(walked, chord, config.max_distance_ratio) && progressed > 0.0;
                 if !ok && line_used {
                     report.distance_fallbacks += 1;
                 }
@@ -847,7 +847,11 @@ mod tests {
             f[k].distance_m = f[k - 1].distance_m + d;
             f[k].progress = f[k].distance_m;
         }
-        let marks = [mark(0.0, line(0.0)), mark(5.0, line(5.0)), mark(10.0, line(10.0))];
+        let marks = [
+            mark(0.0, line(0.0)),
+            mark(5.0, line(5.0)),
+            mark(10.0, line(10.0)),
+        ];
         let path = held_out_errors(&f, &marks, &config(Interpolation::Distance));
         assert_eq!(path.len(), 1);
         assert!(path[0].1 > 0.5, "{path:?}");

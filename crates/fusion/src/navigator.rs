@@ -352,6 +352,39 @@ pub struct IntegrationConfig {
     /// With [`IntegrationConfig::reacquire_confirm_span_narrow_m`]: only hypotheses that
     /// turn the track by more than this, degrees, need the far search. Default 0 (all).
     pub reacquire_confirm_span_narrow_turn_deg: f64,
+    /// Metres: after a fault (a bridged IMU gap, a clipped gyro, a magnetometer gap longer
+    /// than `PdrConfig::max_imu_gap_s`), a fix among the next five whose correction is at
+    /// least [`IntegrationConfig::fault_check_min_m`] starts a post-fault hypothesis check
+    /// (branch chain18): the closed loop before the fix (hypothesis A) and right after it
+    /// (B) are both propagated by the PDR alone (no fix, field update or hold) for this
+    /// many metres, and the field along each track is compared with the map (mean squared
+    /// residual of `[m_h, m_v]` over the points covered for both, one every 0.1 m). When
+    /// A's mean square is below [`IntegrationConfig::fault_check_ratio`] times B's, the
+    /// fix is undone: the closed loop becomes A (as propagated), its suspect state as it
+    /// was before the fix. The tracks are the PDR's own, so the matches that followed the
+    /// fix (which fit B by construction) do not vote. 0 (default) = off. Measured in
+    /// `docs/results.md`, `### A post-fault hypothesis check (session 18, branch chain18)`.
+    pub fault_check_m: f64,
+    /// See [`IntegrationConfig::fault_check_m`]: smallest correction of the fix that
+    /// starts a check, metres. Default 2.
+    pub fault_check_min_m: f64,
+    /// See [`IntegrationConfig::fault_check_m`]: A's mean squared residual must be below
+    /// this times B's for the fix to be undone. Default 0.5.
+    pub fault_check_ratio: f64,
+    /// See [`IntegrationConfig::fault_check_m`]: while a check runs, the closed loop's
+    /// matches are held (attempted and recorded, not applied), so a wrong fix's
+    /// follow-ups cannot chain before it is judged. Default false.
+    pub fault_check_hold: bool,
+    /// See [`IntegrationConfig::fault_check_m`]: after an undone fix, B goes on being
+    /// propagated for another check span and a fix that puts the walker within this many
+    /// metres of it is refused (the same wrong placement found again). 0 (default) = no
+    /// such refusal.
+    pub fault_check_ban_m: f64,
+    /// See [`IntegrationConfig::fault_check_m`]: the fix is also undone when B's own mean
+    /// squared residual over the span (its covered points, at least half the span's) is
+    /// above this, µT², whatever A's (after a long stretch without a fix A is usually off
+    /// the covered map). `None` (default) = only the comparison with A.
+    pub fault_check_max_mse_ut2: Option<f64>,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
     /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
@@ -998,6 +1031,12 @@ impl Default for IntegrationConfig {
             reacquire_gap_sigmas: 3.0,
             reacquire_confirm_span_narrow_m: None,
             reacquire_confirm_span_narrow_turn_deg: 0.0,
+            fault_check_m: 0.0,
+            fault_check_min_m: 2.0,
+            fault_check_ratio: 0.5,
+            fault_check_hold: false,
+            fault_check_ban_m: 0.0,
+            fault_check_max_mse_ut2: None,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
@@ -1528,6 +1567,40 @@ pub struct Navigator {
     reach_pending: Vec<(Hypothesis, [f64; 2])>,
     reach_back_searches: u64,
     reach_back_fixes: u64,
+    /// [`IntegrationConfig::fault_check_m`]: accepted fixes left that may start a check
+    /// (5 after a fault), the running check, the undone hypothesis while it bans
+    /// (its PDR, metres walked since it was undone, last position), and the counts of
+    /// checks started and fixes undone.
+    fault_armed: usize,
+    fault_check: Option<Box<FaultCheck>>,
+    fault_banned: Option<(Box<Pdr>, f64, Option<[f64; 2]>)>,
+    fault_check_counts: (u64, u64),
+}
+
+/// The running post-fault hypothesis check of [`IntegrationConfig::fault_check_m`].
+#[derive(Debug, Clone)]
+struct FaultCheck {
+    /// The closed loop before the fix (A) and right after it (B), PDR alone since.
+    before: Pdr,
+    after: Pdr,
+    /// Metres walked by B since the fix, and B's position at the last counted point.
+    walked_m: f64,
+    last_xy: Option<[f64; 2]>,
+    /// Sums of squared residuals (A, B) over the points covered for both, and their count;
+    /// points counted in all.
+    ssr: [f64; 2],
+    n: usize,
+    points: usize,
+    /// Points covered for A, for B, and the sum of B's squared residuals over its own.
+    covered: [usize; 2],
+    ssr_b: f64,
+    /// The navigator's state before the fix, restored when it is undone.
+    walked_since_match_m: f64,
+    heading_suspect: bool,
+    accepted_since_gap: usize,
+    suspect_pivot_m: Option<[f64; 2]>,
+    suspect_turn_var_rad2: f64,
+    matched_since_start: bool,
 }
 
 /// Time bookkeeping of one input stream.
@@ -1872,6 +1945,10 @@ impl Navigator {
             reach_pending: Vec::new(),
             reach_back_searches: 0,
             reach_back_fixes: 0,
+            fault_armed: 0,
+            fault_check: None,
+            fault_banned: None,
+            fault_check_counts: (0, 0),
         })
     }
 
@@ -2011,6 +2088,7 @@ impl Navigator {
     /// skipped and counted in [`Navigator::inputs`] (`Ok(None)`), not errors.
     pub fn push(&mut self, input: &NavInput) -> Result<Option<NavOutput>, FusionError> {
         let prev_imu_s = self.imu_clock.last_s;
+        let prev_mag_s = self.mag_clock.last_s;
         let Some(t_s) = self.admit(input) else {
             return Ok(None);
         };
@@ -2026,6 +2104,9 @@ impl Navigator {
                         self.open.sequence.clear();
                         self.suspect_before_gap = self.heading_suspect;
                         self.mark_heading_suspect();
+                        // A check does not span a second fault.
+                        self.fault_check = None;
+                        self.fault_banned = None;
                         gap_s = Some(s.t_s - t0);
                         // A gap is not a stand: the stand clock starts again at the next
                         // step.
@@ -2042,6 +2123,13 @@ impl Navigator {
                 let still_before = self.closed.still_gaps();
                 let clip_turns_before = self.closed.clip_mag_turns();
                 let b = self.closed.push_imu(s)?;
+                if let Some(fc) = self.fault_check.as_mut() {
+                    fc.before.push_imu(s)?;
+                    fc.after.push_imu(s)?;
+                }
+                if let Some((bp, _, _)) = self.fault_banned.as_mut() {
+                    bp.push_imu(s)?;
+                }
                 if self.config.integration.suspect_after_clip_turn
                     && self.closed.clip_mag_turns() > clip_turns_before
                 {
@@ -2115,8 +2203,18 @@ impl Navigator {
                         }
                     }
                 }
+                if self.config.integration.fault_check_m > 0.0
+                    && prev_mag_s.is_some_and(|t0| m.t_s - t0 > self.config.pdr.max_imu_gap_s)
+                {
+                    // A magnetometer gap: the fixes after it are checked as after an IMU
+                    // gap's (`IntegrationConfig::fault_check_m`).
+                    self.fault_armed = SUSPECT_CLEARED_AFTER;
+                    self.fault_check = None;
+                    self.fault_banned = None;
+                }
                 let still_before = self.closed.still_gaps();
                 let out = self.closed.push_mag(m)?;
+                self.fault_check_mag(m)?;
                 if self.closed.still_gaps() > still_before {
                     // As above, the magnetometer's sample after the gap came second.
                     self.heading_suspect = self.suspect_before_gap;
@@ -2492,6 +2590,176 @@ impl Navigator {
                 .is_some_and(|d| self.walked_since_match_m >= d)
     }
 
+    /// [`IntegrationConfig::fault_check_m`]: checks and undone fixes so far.
+    pub fn fault_check_counts(&self) -> (u64, u64) {
+        self.fault_check_counts
+    }
+
+    /// [`IntegrationConfig::fault_check_m`]: starts a check of the fix just applied, `saved`
+    /// the closed loop and the navigator's state before it.
+    fn start_fault_check(&mut self, mut saved: FaultCheck) {
+        self.fault_check_counts.0 += 1;
+        self.fault_banned = None;
+        saved.after = self.closed.clone();
+        self.fault_check = Some(Box::new(saved));
+    }
+
+    /// The state a check saves before a fix (B filled in by `start_fault_check`).
+    fn fault_check_saved(&self) -> FaultCheck {
+        FaultCheck {
+            before: self.closed.clone(),
+            after: self.closed.clone(),
+            walked_m: 0.0,
+            last_xy: None,
+            ssr: [0.0; 2],
+            n: 0,
+            points: 0,
+            covered: [0; 2],
+            ssr_b: 0.0,
+            walked_since_match_m: self.walked_since_match_m,
+            heading_suspect: self.heading_suspect,
+            accepted_since_gap: self.accepted_since_gap,
+            suspect_pivot_m: self.suspect_pivot_m,
+            suspect_turn_var_rad2: self.suspect_turn_var_rad2,
+            matched_since_start: self.matched_since_start,
+        }
+    }
+
+    /// [`IntegrationConfig::fault_check_m`]: feeds magnetometer sample `m` to the check's
+    /// two PDRs (and the banned one), scores the point, and decides at the span's end.
+    fn fault_check_mag(&mut self, m: &MagSample) -> Result<(), FusionError> {
+        let ic = self.config.integration;
+        if let Some((bp, walked, last)) = self.fault_banned.as_mut() {
+            if let Some(o) = bp.push_mag(m)? {
+                let p = [o.pos_n_m[0], o.pos_n_m[1]];
+                if let Some(q) = *last {
+                    *walked += (p[0] - q[0]).hypot(p[1] - q[1]);
+                }
+                *last = Some(p);
+            }
+            if *walked >= ic.fault_check_m {
+                self.fault_banned = None;
+            }
+        }
+        let Some(fc) = self.fault_check.as_mut() else {
+            return Ok(());
+        };
+        let oa = fc.before.push_mag(m)?;
+        let ob = fc.after.push_mag(m)?;
+        if let (Some(oa), Some(ob)) = (oa, ob) {
+            self.fault_check_point(&oa, &ob);
+        }
+        Ok(())
+    }
+
+    /// [`IntegrationConfig::fault_check_m`]: scores the point of A's output `oa` and B's
+    /// `ob` (one every 0.1 m B walks) and, at the span's end, undoes the fix if A explains
+    /// the field better.
+    fn fault_check_point(&mut self, oa: &MagOutput, ob: &MagOutput) {
+        let ic = self.config.integration;
+        if !(ic.fault_check_m > 0.0) {
+            self.fault_check = None;
+            return;
+        }
+        let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
+        let (Some(fc), Some(map)) = (self.fault_check.as_mut(), self.levels.first()) else {
+            return;
+        };
+        let pb = [ob.pos_n_m[0], ob.pos_n_m[1]];
+        if let Some(q) = fc.last_xy {
+            let step_m = (pb[0] - q[0]).hypot(pb[1] - q[1]);
+            if step_m < 0.1 {
+                return;
+            }
+            fc.walked_m += step_m;
+        }
+        fc.last_xy = Some(pb);
+        fc.points += 1;
+        // The squared residual of `[m_h, m_v]` against the map (`None` off the coverage).
+        let residual2 = |o: &MagOutput| {
+            map.sample(o.pos_n_m[0], o.pos_n_m[1]).map(|s| {
+                let r0 = f64::from(s.value[0]) - (o.feature_ut[0] - off[0]);
+                let r1 = f64::from(s.value[1]) - (o.feature_ut[1] - off[1]);
+                r0 * r0 + r1 * r1
+            })
+        };
+        let (ra, rb) = (residual2(oa), residual2(ob));
+        fc.covered[0] += usize::from(ra.is_some());
+        fc.covered[1] += usize::from(rb.is_some());
+        fc.ssr_b += rb.unwrap_or(0.0);
+        if let (Some(ra), Some(rb)) = (ra, rb) {
+            fc.ssr[0] += ra;
+            fc.ssr[1] += rb;
+            fc.n += 1;
+        }
+        if fc.walked_m < ic.fault_check_m {
+            return;
+        }
+        let Some(fc) = self.fault_check.take() else {
+            return;
+        };
+        // A verdict against A needs half the span's points covered for both.
+        let mse_b = fc.ssr_b / fc.covered[1].max(1) as f64;
+        let undo =
+            (2 * fc.n >= fc.points && fc.n > 0 && fc.ssr[0] < ic.fault_check_ratio * fc.ssr[1])
+                || ic
+                    .fault_check_max_mse_ut2
+                    .is_some_and(|x| 2 * fc.covered[1] >= fc.points && mse_b > x);
+        if undo {
+            self.undo_fix(*fc);
+        }
+    }
+
+    /// [`IntegrationConfig::fault_check_m`]: the check found the fix worse than the state
+    /// before it: the closed loop becomes that state as the PDR propagated it.
+    fn undo_fix(&mut self, fc: FaultCheck) {
+        self.fault_check_counts.1 += 1;
+        self.closed = fc.before;
+        if self.config.integration.fault_check_ban_m > 0.0 {
+            let last = fc.after.pose().map(|(p, _)| [p[0], p[1]]);
+            self.fault_banned = Some((Box::new(fc.after), 0.0, last));
+        }
+        self.closed_sequence.clear();
+        self.last_closed_xy = None;
+        self.walked_since_match_m = fc.walked_since_match_m + fc.walked_m;
+        self.heading_suspect = fc.heading_suspect;
+        self.accepted_since_gap = fc.accepted_since_gap;
+        self.suspect_pivot_m = fc.suspect_pivot_m;
+        self.suspect_turn_var_rad2 = fc.suspect_turn_var_rad2;
+        self.matched_since_start = fc.matched_since_start;
+        self.fault_armed = SUSPECT_CLEARED_AFTER;
+        self.scale_anchor = None;
+        self.output_offset_m = [0.0; 2];
+        self.matched_since_output = true;
+        self.gated_corrections.clear();
+        self.gate_growth_run.clear();
+        self.vote_pending.clear();
+        self.vote_gated.clear();
+        self.reacquire_pending.clear();
+        self.reacquire_found.clear();
+        self.reach_pending.clear();
+        self.reach_found.clear();
+        self.suspect_pending = None;
+        self.suspect_held.clear();
+        self.suspect_run.clear();
+        self.attempts_since_match = 0;
+        self.reacquire_run = 0;
+        self.off_cover_run = 0;
+        self.coverage_target_m = None;
+        self.field_deferred_t_s = None;
+        self.last_fix_reacquired = false;
+    }
+
+    /// [`IntegrationConfig::fault_check_ban_m`]: whether fix `z` puts the walker near the
+    /// undone hypothesis.
+    fn fault_banned_near(&self, z: [f64; 2]) -> bool {
+        let r = self.config.integration.fault_check_ban_m;
+        self.fault_banned.as_ref().is_some_and(|(bp, _, _)| {
+            bp.pose()
+                .is_some_and(|(p, _)| (p[0] - z[0]).hypot(p[1] - z[1]) <= r)
+        })
+    }
+
     fn mark_heading_suspect(&mut self) {
         if !self.heading_suspect {
             self.suspect_pivot_m = self.closed.state().map(|s| [s.pos_n_m[0], s.pos_n_m[1]]);
@@ -2499,6 +2767,7 @@ impl Navigator {
         }
         self.heading_suspect = true;
         self.accepted_since_gap = 0;
+        self.fault_armed = SUSPECT_CLEARED_AFTER;
         self.suspect_pending = None;
         self.suspect_held.clear();
         self.suspect_run.clear();
@@ -3547,6 +3816,22 @@ impl Navigator {
             };
             let mut passed = d2 <= self.config.integration.gate_mahalanobis2;
             let correction = [z[0] - now[0], z[1] - now[1]];
+            // A fix onto a hypothesis a post-fault check undid, or any while a check holds
+            // the matches (`IntegrationConfig::fault_check_m`), is recorded, not applied.
+            if self.fault_banned_near(z) || (ic.fault_check_hold && self.fault_check.is_some()) {
+                event.gated = true;
+                self.events.push(event);
+                return Ok(());
+            }
+            let large = correction[0].hypot(correction[1]) >= ic.fault_check_min_m;
+            let check_saved = (ic.fault_check_m > 0.0
+                && self.fault_armed > 0
+                && self.fault_check.is_none()
+                && large)
+                .then(|| self.fault_check_saved());
+            // A large fix while a check runs moves the filter off B by itself: the check
+            // ends without a verdict.
+            let ends_check = large && self.fault_check.is_some();
             // The gate widened with the distance walked since the last fix.
             let widened = !passed
                 && !reacquired
@@ -3651,6 +3936,13 @@ impl Navigator {
                 self.heading_suspect = false;
                 self.last_fix_reacquired = true;
                 self.follow_correction(now, state.heading_rad);
+                self.fault_armed = self.fault_armed.saturating_sub(1);
+                if ends_check {
+                    self.fault_check = None;
+                }
+                if let Some(saved) = check_saved {
+                    self.start_fault_check(saved);
+                }
                 self.events.push(event);
                 return Ok(());
             }
@@ -3720,6 +4012,13 @@ impl Navigator {
                     let share = self.config.integration.output_fix_share;
                     self.output_offset_m =
                         [share * (z[0] - pos_after[0]), share * (z[1] - pos_after[1])];
+                }
+                self.fault_armed = self.fault_armed.saturating_sub(1);
+                if ends_check {
+                    self.fault_check = None;
+                }
+                if let Some(saved) = check_saved {
+                    self.start_fault_check(saved);
                 }
             } else {
                 event.gated = true;
@@ -4761,6 +5060,50 @@ mod tests {
         for w in 0..=7 {
             nav.odometer_m = f64::from(w);
             assert!(!nav.span_confirms(c(f64::from(w))), "{w}");
+        }
+    }
+
+    #[test]
+    fn a_post_fault_check_undoes_a_fix_the_later_field_fits_worse_only_with_the_option() {
+        // The sine map's field; the walker walks east along y = 0 (A's track) while a fix
+        // put the closed loop 5 m north (B).
+        let field = |x: f64, y: f64| [20.0 + (0.3 * x).sin(), -40.0 + (0.2 * y).cos()];
+        let out = |x: f64, y: f64, f: [f64; 2]| MagOutput {
+            t_s: 0.0,
+            field_b_ut: [0.0; 3],
+            feature_ut: f,
+            pos_n_m: [x, y, 0.0],
+            heading_rad: 0.0,
+        };
+        for (on, walker_y) in [(false, 0.0), (true, 0.0), (true, 5.0)] {
+            let mut nav = navigator_on_a_sine_map();
+            nav.config.integration.fault_check_m = if on { 7.0 } else { 0.0 };
+            nav.heading_suspect = true;
+            nav.accepted_since_gap = 0;
+            let saved = nav.fault_check_saved();
+            nav.closed.reset_pose([0.0, 5.0, 0.0], 0.0).unwrap();
+            nav.heading_suspect = false;
+            nav.accepted_since_gap = 1;
+            nav.start_fault_check(saved);
+            for k in 0..80 {
+                let x = 0.1 * f64::from(k);
+                let f = field(x, walker_y);
+                nav.fault_check_point(&out(x, 0.0, f), &out(x, 5.0, f));
+            }
+            assert!(nav.fault_check.is_none());
+            let y = nav.closed.pose().unwrap().0[1];
+            if on && walker_y == 0.0 {
+                // A explains the field after the fix: the fix is undone, the fault open.
+                assert!(y.abs() < 1e-9, "{y}");
+                assert!(nav.heading_suspect);
+                assert_eq!(nav.accepted_since_gap, 0);
+                assert_eq!(nav.fault_check_counts(), (1, 1));
+            } else {
+                // Off, or B explains it: the fix stands.
+                assert!((y - 5.0).abs() < 1e-9, "{y}");
+                assert!(!nav.heading_suspect);
+                assert_eq!(nav.fault_check_counts(), (1, 0));
+            }
         }
     }
 

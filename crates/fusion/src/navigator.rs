@@ -375,6 +375,10 @@ pub struct IntegrationConfig {
     /// matches are held (attempted and recorded, not applied), so a wrong fix's
     /// follow-ups cannot chain before it is judged. Default false.
     pub fault_check_hold: bool,
+    /// See [`IntegrationConfig::fault_check_hold`]: hold only in checks a re-acquisition
+    /// or a reach-back started (the chains' first fixes on ILC; most of IPIN's right first
+    /// fixes after a gap are plain matches). Default false.
+    pub fault_check_hold_reacquired_only: bool,
     /// See [`IntegrationConfig::fault_check_m`]: after an undone fix, B goes on being
     /// propagated for another check span and a fix that puts the walker within this many
     /// metres of it is refused (the same wrong placement found again). 0 (default) = no
@@ -1035,6 +1039,7 @@ impl Default for IntegrationConfig {
             fault_check_min_m: 2.0,
             fault_check_ratio: 0.5,
             fault_check_hold: false,
+            fault_check_hold_reacquired_only: false,
             fault_check_ban_m: 0.0,
             fault_check_max_mse_ut2: None,
             reacquire_after_fault: 2,
@@ -1594,6 +1599,8 @@ struct FaultCheck {
     /// Points covered for A, for B, and the sum of B's squared residuals over its own.
     covered: [usize; 2],
     ssr_b: f64,
+    /// Whether a re-acquisition (or reach-back) started the check.
+    reacquired: bool,
     /// The navigator's state before the fix, restored when it is undone.
     walked_since_match_m: f64,
     heading_suspect: bool,
@@ -2616,6 +2623,7 @@ impl Navigator {
             points: 0,
             covered: [0; 2],
             ssr_b: 0.0,
+            reacquired: false,
             walked_since_match_m: self.walked_since_match_m,
             heading_suspect: self.heading_suspect,
             accepted_since_gap: self.accepted_since_gap,
@@ -3818,7 +3826,12 @@ impl Navigator {
             let correction = [z[0] - now[0], z[1] - now[1]];
             // A fix onto a hypothesis a post-fault check undid, or any while a check holds
             // the matches (`IntegrationConfig::fault_check_m`), is recorded, not applied.
-            if self.fault_banned_near(z) || (ic.fault_check_hold && self.fault_check.is_some()) {
+            let held = ic.fault_check_hold
+                && self
+                    .fault_check
+                    .as_ref()
+                    .is_some_and(|fc| fc.reacquired || !ic.fault_check_hold_reacquired_only);
+            if self.fault_banned_near(z) || held {
                 event.gated = true;
                 self.events.push(event);
                 return Ok(());
@@ -3940,7 +3953,8 @@ impl Navigator {
                 if ends_check {
                     self.fault_check = None;
                 }
-                if let Some(saved) = check_saved {
+                if let Some(mut saved) = check_saved {
+                    saved.reacquired = true;
                     self.start_fault_check(saved);
                 }
                 self.events.push(event);
@@ -5077,6 +5091,16 @@ mod tests {
         };
         for (on, walker_y) in [(false, 0.0), (true, 0.0), (true, 5.0)] {
             let mut nav = navigator_on_a_sine_map();
+            // Aligned at rest at the origin (A).
+            for k in 0..3 {
+                let s = ImuSample {
+                    t_s: 0.01 * f64::from(k),
+                    gyro_rad_s: [0.0; 3],
+                    accel_m_s2: [0.0, 0.0, 9.80665],
+                };
+                nav.push(&NavInput::Imu(s)).unwrap();
+            }
+            assert!(nav.closed.pose().is_some());
             nav.config.integration.fault_check_m = if on { 7.0 } else { 0.0 };
             nav.heading_suspect = true;
             nav.accepted_since_gap = 0;

@@ -362,22 +362,29 @@ pub struct IntegrationConfig {
     /// A's mean square is below [`IntegrationConfig::fault_check_ratio`] times B's, the
     /// fix is undone: the closed loop becomes A (as propagated), its suspect state as it
     /// was before the fix. The tracks are the PDR's own, so the matches that followed the
-    /// fix (which fit B by construction) do not vote. 0 (default) = off. Measured in
-    /// `docs/results.md`, `### A post-fault hypothesis check (session 18, branch chain18)`.
+    /// fix (which fit B by construction) do not vote. 0 = off. Default 7 (with
+    /// `fault_check_ratio` 0.7, `fault_check_hold` and `fault_check_hold_reacquired_only`;
+    /// session 18): on the real test logs with a 2 s IMU gap ILC F1 / F2's false accepts 12
+    /// / 39 → 11 / 14 with IPIN and every unperturbed judge identical. Measured in
+    /// `docs/results.md`, `### A post-fault hypothesis check (session 18, branch chain18)`
+    /// and `## Session 18 (lead)`.
     pub fault_check_m: f64,
     /// See [`IntegrationConfig::fault_check_m`]: smallest correction of the fix that
     /// starts a check, metres. Default 2.
     pub fault_check_min_m: f64,
     /// See [`IntegrationConfig::fault_check_m`]: A's mean squared residual must be below
-    /// this times B's for the fix to be undone. Default 0.5.
+    /// this times B's for the fix to be undone. Default 0.7 (both false fixes of the 60
+    /// faulted walks fit A better by 0.61).
     pub fault_check_ratio: f64,
     /// See [`IntegrationConfig::fault_check_m`]: while a check runs, the closed loop's
     /// matches are held (attempted and recorded, not applied), so a wrong fix's
-    /// follow-ups cannot chain before it is judged. Default false.
+    /// follow-ups cannot chain before it is judged. Default true (with
+    /// `fault_check_hold_reacquired_only`).
     pub fault_check_hold: bool,
     /// See [`IntegrationConfig::fault_check_hold`]: hold only in checks a re-acquisition
     /// or a reach-back started (the chains' first fixes on ILC; most of IPIN's right first
-    /// fixes after a gap are plain matches). Default false.
+    /// fixes after a gap are plain matches, and IPIN's walks stay identical with it).
+    /// Default true.
     pub fault_check_hold_reacquired_only: bool,
     /// See [`IntegrationConfig::fault_check_m`]: after an undone fix, B goes on being
     /// propagated for another check span and a fix that puts the walker within this many
@@ -1035,11 +1042,11 @@ impl Default for IntegrationConfig {
             reacquire_gap_sigmas: 3.0,
             reacquire_confirm_span_narrow_m: None,
             reacquire_confirm_span_narrow_turn_deg: 0.0,
-            fault_check_m: 0.0,
+            fault_check_m: 7.0,
             fault_check_min_m: 2.0,
-            fault_check_ratio: 0.5,
-            fault_check_hold: false,
-            fault_check_hold_reacquired_only: false,
+            fault_check_ratio: 0.7,
+            fault_check_hold: true,
+            fault_check_hold_reacquired_only: true,
             fault_check_ban_m: 0.0,
             fault_check_max_mse_ut2: None,
             reacquire_after_fault: 2,
@@ -2612,6 +2619,17 @@ impl Navigator {
     }
 
     /// The state a check saves before a fix (B filled in by `start_fault_check`).
+    /// [`IntegrationConfig::fault_check_hold`]: whether the running check (if any) holds
+    /// the closed loop's matches.
+    fn fault_check_holds(&self) -> bool {
+        let ic = &self.config.integration;
+        ic.fault_check_hold
+            && self
+                .fault_check
+                .as_ref()
+                .is_some_and(|fc| fc.reacquired || !ic.fault_check_hold_reacquired_only)
+    }
+
     fn fault_check_saved(&self) -> FaultCheck {
         FaultCheck {
             before: self.closed.clone(),
@@ -3826,12 +3844,7 @@ impl Navigator {
             let correction = [z[0] - now[0], z[1] - now[1]];
             // A fix onto a hypothesis a post-fault check undid, or any while a check holds
             // the matches (`IntegrationConfig::fault_check_m`), is recorded, not applied.
-            let held = ic.fault_check_hold
-                && self
-                    .fault_check
-                    .as_ref()
-                    .is_some_and(|fc| fc.reacquired || !ic.fault_check_hold_reacquired_only);
-            if self.fault_banned_near(z) || held {
+            if self.fault_banned_near(z) || self.fault_check_holds() {
                 event.gated = true;
                 self.events.push(event);
                 return Ok(());
@@ -5129,6 +5142,32 @@ mod tests {
                 assert_eq!(nav.fault_check_counts(), (1, 0));
             }
         }
+    }
+
+    #[test]
+    fn a_post_fault_check_holds_the_matches_only_after_a_reacquisition_by_default() {
+        let mut nav = navigator_on_a_sine_map();
+        assert!(!nav.fault_check_holds(), "no check, no hold");
+        for (hold, reacquired_only, reacquired, expect) in [
+            (true, true, true, true),
+            (true, true, false, false),
+            (true, false, false, true),
+            (false, false, true, false),
+        ] {
+            nav.config.integration.fault_check_hold = hold;
+            nav.config.integration.fault_check_hold_reacquired_only = reacquired_only;
+            let mut fc = nav.fault_check_saved();
+            fc.reacquired = reacquired;
+            nav.fault_check = Some(Box::new(fc));
+            assert_eq!(
+                nav.fault_check_holds(),
+                expect,
+                "hold {hold}, reacquired only {reacquired_only}, reacquired {reacquired}"
+            );
+        }
+        // The defaults: hold, after a re-acquisition only.
+        let d = IntegrationConfig::default();
+        assert!(d.fault_check_m > 0.0 && d.fault_check_hold && d.fault_check_hold_reacquired_only);
     }
 
     #[test]

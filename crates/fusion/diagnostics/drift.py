@@ -28,7 +28,7 @@ import math
 import os
 import sys
 
-from ipin_common import landmarks, tracks, Track, wrap_deg
+from ipin_common import landmarks, tracks, Track, wrap_deg, truth_distance_m
 
 BINS = [0, 5, 10, 20, 30, 50, 1e9]
 
@@ -55,13 +55,7 @@ def walk_rows(rows, fixes, posi):
     # the start (position and heading given from the truth) counts as a fix
     fixes = sorted(fixes + [posi[0][0] + t.offset_s])
     # cumulative truth distance along the track rows
-    cum, last = [0.0], None
-    for r in rows:
-        p = (float(r["tx"]), float(r["ty"]))
-        if last is not None:
-            cum.append(cum[-1] + math.hypot(p[0] - last[0], p[1] - last[1]))
-        last = p
-    cum = cum[: len(rows)]
+    cum = truth_distance_m(rows)
 
     def idx(tt):
         return min(bisect.bisect_left(t.t, tt), len(rows) - 1)

@@ -32,19 +32,9 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ipin_common import landmarks, tracks, Track, stand_index  # noqa: E402
+from ipin_common import landmarks, tracks, Track, stand_index, p75, truth_distance_m  # noqa: E402
 
 GOAL = 1.2
-
-
-def p75(xs):
-    s = sorted(xs)
-    if not s:
-        return float("nan")
-    r = 0.75 * (len(s) - 1)
-    lo = int(math.floor(r))
-    hi = min(lo + 1, len(s) - 1)
-    return s[lo] * (1 - (r - lo)) + s[hi] * (r - lo)
 
 
 def ang(a):
@@ -58,13 +48,7 @@ def walk(rows, fixes, posi, fold, log):
     ks = stand_index(posi)
     stand_t = lm[ks + 1] if ks is not None else None
     fixes = sorted(fixes)
-    cum, last = [0.0], None
-    for r in rows:
-        p = (float(r["tx"]), float(r["ty"]))
-        if last is not None:
-            cum.append(cum[-1] + math.hypot(p[0] - last[0], p[1] - last[1]))
-        last = p
-    cum = cum[: len(rows)]
+    cum = truth_distance_m(rows)
 
     def idx(tt):
         return min(bisect.bisect_left(ts, tt), len(rows) - 1)

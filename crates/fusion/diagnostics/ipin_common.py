@@ -27,6 +27,28 @@ def stand_index(posi):
     return None
 
 
+def p75(xs):
+    """75th percentile, interpolated linearly between order statistics (numpy's default)."""
+    s = sorted(xs)
+    if not s:
+        return float("nan")
+    r = 0.75 * (len(s) - 1)
+    lo = int(math.floor(r))
+    hi = min(lo + 1, len(s) - 1)
+    return s[lo] * (1 - (r - lo)) + s[hi] * (r - lo)
+
+
+def truth_distance_m(rows):
+    """Cumulative truth distance (`tx`, `ty`) along `walk_diag` track rows, metres."""
+    cum, last = [0.0], None
+    for r in rows:
+        p = (float(r["tx"]), float(r["ty"]))
+        if last is not None:
+            cum.append(cum[-1] + math.hypot(p[0] - last[0], p[1] - last[1]))
+        last = p
+    return cum[: len(rows)]
+
+
 def tracks(path):
     """`walk_diag` track rows grouped by log."""
     rows = {}

@@ -2618,7 +2618,6 @@ impl Navigator {
         self.fault_check = Some(Box::new(saved));
     }
 
-    /// The state a check saves before a fix (B filled in by `start_fault_check`).
     /// [`IntegrationConfig::fault_check_hold`]: whether the running check (if any) holds
     /// the closed loop's matches.
     fn fault_check_holds(&self) -> bool {
@@ -2630,6 +2629,7 @@ impl Navigator {
                 .is_some_and(|fc| fc.reacquired || !ic.fault_check_hold_reacquired_only)
     }
 
+    /// The state a check saves before a fix (B filled in by `start_fault_check`).
     fn fault_check_saved(&self) -> FaultCheck {
         FaultCheck {
             before: self.closed.clone(),

@@ -37,27 +37,17 @@ fn walk(config: NavigatorConfig, clock_jump: bool) -> (Navigator, f64) {
         })
         .collect();
     let init = common::BUMP_WALK_INIT;
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    nav.set_matching(false);
-    let mut started = false;
     // Input time and true time 1 s after the fault's end.
     let (probe_s, true_s) = match clock_jump {
         true => (at_s + JUMP_S + 1.0, at_s + 1.0),
         false => (at_s + JUMP_S + 1.0, at_s + JUMP_S + 1.0),
     };
     let mut probe = None;
-    for input in &inputs {
-        if !started && input.t_s() >= 2.0 {
-            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
-            nav.set_matching(true);
-            started = true;
+    let nav = common::run_navigator_with(&map, config, init, &inputs, Some(2.0), |out| {
+        if probe.is_none() && out.t_s >= probe_s {
+            probe = Some(out.mm_ins_m);
         }
-        if let Some(out) = nav.push(input).unwrap() {
-            if probe.is_none() && out.t_s >= probe_s {
-                probe = Some(out.mm_ins_m);
-            }
-        }
-    }
+    });
     let p = probe.unwrap();
     let truth = common::truth_at(&kin, true_s);
     (nav, (p[0] - truth[0]).hypot(p[1] - truth[1]))

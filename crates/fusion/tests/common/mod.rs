@@ -3,7 +3,7 @@
 
 #![allow(dead_code)]
 
-use fusion::{merge_inputs, IntegrationConfig, NavInput, Navigator, NavigatorConfig};
+use fusion::{merge_inputs, IntegrationConfig, NavInput, NavOutput, Navigator, NavigatorConfig};
 use ins_pdr::{ImuSample, MagSample, PdrInit};
 use mag_map::MagMap;
 use sim::{
@@ -145,6 +145,18 @@ pub fn run_navigator(
     inputs: &[NavInput],
     start_s: Option<f64>,
 ) -> Navigator {
+    run_navigator_with(map, config, init, inputs, start_s, |_| {})
+}
+
+/// [`run_navigator`], handing every output to `on_output`.
+pub fn run_navigator_with(
+    map: &MagMap,
+    config: NavigatorConfig,
+    init: PdrInit,
+    inputs: &[NavInput],
+    start_s: Option<f64>,
+    mut on_output: impl FnMut(&NavOutput),
+) -> Navigator {
     let mut nav = Navigator::new(map, config, init).unwrap();
     let mut started = start_s.is_none();
     nav.set_matching(started);
@@ -154,7 +166,9 @@ pub fn run_navigator(
             nav.set_matching(true);
             started = true;
         }
-        nav.push(input).unwrap();
+        if let Some(out) = nav.push(input).unwrap() {
+            on_output(&out);
+        }
     }
     nav
 }

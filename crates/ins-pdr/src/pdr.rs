@@ -1401,14 +1401,9 @@ pub struct Pdr {
     gap_mag_deferred: Option<DeferredTurn>,
     /// Deferred turns applied.
     gap_mag_deferred_turns: usize,
-    /// [`PdrConfig::gap_field_continuity_ut`]: the last magnetometer sample (time, field
-    /// without bias in the body frame), a magnetometer gap whose IMU gap has not been seen
-    /// yet, the last bridge while its first magnetometer sample is awaited, and the gaps
-    /// found still.
-    last_mag: Option<(f64, [f64; 3])>,
-    mag_gap: Option<MagGapEnds>,
-    bridge_undo: Option<BridgeUndo>,
-    still_gaps: usize,
+    /// [`PdrConfig::gap_field_continuity_ut`]: the gaps' ends seen and the gaps found
+    /// still.
+    still_gaps: StillGaps,
     /// The last IMU sample's specific force (virtual frame), m/s².
     last_accel_m_s2: [f64; 3],
     /// The gyro clipping in progress for `GapMagTurnConfig::clipped_gyro`: its first
@@ -1693,10 +1688,7 @@ impl Pdr {
             gap_mag_turns: 0,
             gap_mag_deferred: None,
             gap_mag_deferred_turns: 0,
-            last_mag: None,
-            mag_gap: None,
-            bridge_undo: None,
-            still_gaps: 0,
+            still_gaps: StillGaps::default(),
             last_accel_m_s2: [f64::NAN; 3],
             clip_mag_from: None,
             clip_mag_turns: 0,
@@ -1996,7 +1988,7 @@ impl Pdr {
     /// Gaps of the IMU and magnetometer together across which the field was continuous
     /// and whose bridge was undone ([`PdrConfig::gap_field_continuity_ut`]).
     pub fn still_gaps(&self) -> usize {
-        self.still_gaps
+        self.still_gaps.count
     }
 
     /// Number of gyro clippings whose missed turn came from the magnetometer
@@ -2263,16 +2255,8 @@ impl Pdr {
                     t1_s: s.t_s,
                     ..bridged
                 };
-                // The magnetometer's first sample after the gap may have come first.
-                match self.mag_gap.take() {
-                    Some(g) if g.matches(&undo, cfg.max_imu_gap_s) => {
-                        if g.continuous(cfg.gap_field_continuity_ut) {
-                            undo_bridge(ins, ekf, &undo);
-                            self.still_gaps += 1;
-                            self.gap_mag_deferred = None;
-                        }
-                    }
-                    _ => self.bridge_undo = Some(undo),
+                if self.still_gaps.imu_gap(ins, ekf, undo, cfg) {
+                    self.gap_mag_deferred = None;
                 }
             }
             let tracker_ready = self.gravity.t_last_s - self.gravity.t0_s >= cfg.tilt_tracker_tau_s;
@@ -2936,35 +2920,10 @@ impl Pdr {
             m.field_ut[2] - b[2],
         ];
         let field = turn3(&self.frame, field);
-        if let Some(tol) = self.cfg.gap_field_continuity_ut {
-            let gap_max_s = self.cfg.max_imu_gap_s;
-            match self.last_mag {
-                Some((t0, f0)) if m.t_s - t0 > gap_max_s => {
-                    let g = MagGapEnds {
-                        t0_s: t0,
-                        f0_ut: f0,
-                        t1_s: m.t_s,
-                        f1_ut: field,
-                    };
-                    match self.bridge_undo.take() {
-                        Some(u) if g.matches(&u, gap_max_s) => {
-                            if g.continuous(Some(tol)) {
-                                undo_bridge(ins, ekf, &u);
-                                self.still_gaps += 1;
-                                self.gap_mag_deferred = None;
-                            }
-                        }
-                        // The IMU's gap may follow.
-                        _ => self.mag_gap = Some(g),
-                    }
-                }
-                // The magnetometer logged through the IMU's gap.
-                _ if self.bridge_undo.is_some_and(|u| m.t_s >= u.t1_s) => {
-                    self.bridge_undo = None;
-                }
-                _ => {}
-            }
-            self.last_mag = Some((m.t_s, field));
+        if self.cfg.gap_field_continuity_ut.is_some()
+            && self.still_gaps.mag(ins, ekf, m.t_s, field, &self.cfg)
+        {
+            self.gap_mag_deferred = None;
         }
         let gm = self.cfg.gap_mag_turn;
         let min_h_ut = self.cfg.mag_heading_hold_min_horizontal_ut;
@@ -3450,6 +3409,102 @@ struct MagGapEnds {
     f0_ut: [f64; 3],
     t1_s: f64,
     f1_ut: [f64; 3],
+}
+
+/// [`PdrConfig::gap_field_continuity_ut`]: the ends of a gap of both sensors, met from
+/// whichever comes second (the IMU's bridge or the magnetometer's first sample after it).
+#[derive(Debug, Clone, Default)]
+struct StillGaps {
+    /// The last magnetometer sample (time, field without bias in the body frame).
+    last_mag: Option<(f64, [f64; 3])>,
+    /// A magnetometer gap whose IMU gap has not been seen yet.
+    mag_gap: Option<MagGapEnds>,
+    /// The last bridge while its first magnetometer sample is awaited.
+    bridge_undo: Option<BridgeUndo>,
+    /// The gaps found still (their bridges undone).
+    count: usize,
+}
+
+impl StillGaps {
+    /// A bridged IMU gap: undone (`true`) if its magnetometer gap came first and the field
+    /// was continuous across it; else kept for the magnetometer's sample after it.
+    fn imu_gap(
+        &mut self,
+        ins: &mut Ins,
+        ekf: &mut ErrorEkf,
+        undo: BridgeUndo,
+        cfg: &PdrConfig,
+    ) -> bool {
+        // The magnetometer's first sample after the gap may have come first.
+        let met = self
+            .mag_gap
+            .take()
+            .and_then(|g| self.meet(ins, ekf, &g, &undo, cfg));
+        if met.is_none() {
+            self.bridge_undo = Some(undo);
+        }
+        met == Some(true)
+    }
+
+    /// A magnetometer sample (time, field without bias in the body frame): `true` if it
+    /// ends a gap whose bridge came first and was undone.
+    fn mag(
+        &mut self,
+        ins: &mut Ins,
+        ekf: &mut ErrorEkf,
+        t_s: f64,
+        field_ut: [f64; 3],
+        cfg: &PdrConfig,
+    ) -> bool {
+        let mut undone = false;
+        match self.last_mag {
+            Some((t0, f0)) if t_s - t0 > cfg.max_imu_gap_s => {
+                let g = MagGapEnds {
+                    t0_s: t0,
+                    f0_ut: f0,
+                    t1_s: t_s,
+                    f1_ut: field_ut,
+                };
+                match self
+                    .bridge_undo
+                    .take()
+                    .and_then(|u| self.meet(ins, ekf, &g, &u, cfg))
+                {
+                    Some(still) => undone = still,
+                    // The IMU's gap may follow.
+                    None => self.mag_gap = Some(g),
+                }
+            }
+            // The magnetometer logged through the IMU's gap.
+            _ if self.bridge_undo.is_some_and(|u| t_s >= u.t1_s) => {
+                self.bridge_undo = None;
+            }
+            _ => {}
+        }
+        self.last_mag = Some((t_s, field_ut));
+        undone
+    }
+
+    /// The two ends of one gap: `None` if `g` and `u` are of different gaps, else whether
+    /// the field was continuous across it and the bridge undone.
+    fn meet(
+        &mut self,
+        ins: &mut Ins,
+        ekf: &mut ErrorEkf,
+        g: &MagGapEnds,
+        u: &BridgeUndo,
+        cfg: &PdrConfig,
+    ) -> Option<bool> {
+        if !g.matches(u, cfg.max_imu_gap_s) {
+            return None;
+        }
+        let still = g.continuous(cfg.gap_field_continuity_ut);
+        if still {
+            undo_bridge(ins, ekf, u);
+            self.count += 1;
+        }
+        Some(still)
+    }
 }
 
 impl MagGapEnds {

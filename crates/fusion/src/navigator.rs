@@ -3036,32 +3036,26 @@ impl Navigator {
         } else {
             ic.gate_recovery_agree_m
         };
-        found_far(
-            &mut self.reacquire_found,
-            self.odometer_m,
+        FarCheck {
+            odo_m: self.odometer_m,
             span_m,
             agree_m,
-            ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
-            h,
-            hm,
-            now_m,
-        )
+            step_rad: ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
+        }
+        .found_far(&mut self.reacquire_found, h, hm, now_m)
     }
 
     /// [`IntegrationConfig::reach_back_confirm_span_m`]: as
     /// [`Navigator::reacquire_found_far`] for the reach-back's hypotheses.
     fn reach_found_far(&mut self, h: &Hypothesis, hm: &Match, now_m: [f64; 2]) -> bool {
         let ic = self.config.integration;
-        found_far(
-            &mut self.reach_found,
-            self.odometer_m,
-            ic.reach_back_confirm_span_m,
-            ic.gate_recovery_agree_m,
-            ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
-            h,
-            hm,
-            now_m,
-        )
+        FarCheck {
+            odo_m: self.odometer_m,
+            span_m: ic.reach_back_confirm_span_m,
+            agree_m: ic.gate_recovery_agree_m,
+            step_rad: ic.reacquire_step_deg.max(0.0).to_radians() + 1e-9,
+        }
+        .found_far(&mut self.reach_found, h, hm, now_m)
     }
 
     /// [`IntegrationConfig::suspect_confirm_span_m`]: records the correction of a held or
@@ -4479,36 +4473,52 @@ fn floored_gate_noise(r: [[f64; 2]; 2], floor_m: f64) -> [[f64; 2]; 2] {
     [[r[0][0] + f, r[0][1]], [r[1][0], r[1][1] + f]]
 }
 
-/// Records the hypothesis `h` a search found (matched as `hm`, the INS position now
-/// `now_m`, at odometer `odo_m`) in `found`; true when one found at least `span_m` walked
-/// back agrees with it (turn within `step_rad`, the current INS position mapped within
-/// `agree_m`). Entries older than three spans are dropped.
-#[allow(clippy::too_many_arguments)]
-fn found_far(
-    found: &mut Vec<(f64, f64, Rigid)>,
+/// How a hypothesis found far back confirms one found now
+/// ([`Navigator::reacquire_found_far`], [`Navigator::reach_found_far`]).
+#[derive(Debug, Clone, Copy)]
+struct FarCheck {
+    /// The odometer now, m.
     odo_m: f64,
+    /// How far back the confirming hypothesis must have been found at least, m.
     span_m: f64,
+    /// How near the two must map the current INS position, m.
     agree_m: f64,
+    /// How near their turns must be, rad.
     step_rad: f64,
-    h: &Hypothesis,
-    hm: &Match,
-    now_m: [f64; 2],
-) -> bool {
-    let t = hm.rigid().after(&h.rigid());
-    let z = t.apply(now_m);
-    found.retain(|(w, _, _)| odo_m - w <= 3.0 * span_m);
-    let confirmed = found.iter().any(|(w, turn, old)| {
-        let q = old.apply(now_m);
-        odo_m - w >= span_m
-            && (turn - h.turn_rad).abs() <= step_rad
-            && (q[0] - z[0]).hypot(q[1] - z[1]) <= agree_m
-    });
-    found.push((odo_m, h.turn_rad, t));
-    confirmed
 }
 
-/// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
-/// to zero).
+impl FarCheck {
+    /// Records the hypothesis `h` a search found (matched as `hm`, the INS position now
+    /// `now_m`, at odometer `odo_m`) in `found`; true when one found at least `span_m`
+    /// walked back agrees with it (turn within `step_rad`, the current INS position mapped
+    /// within `agree_m`). Entries older than three spans are dropped.
+    fn found_far(
+        &self,
+        found: &mut Vec<(f64, f64, Rigid)>,
+        h: &Hypothesis,
+        hm: &Match,
+        now_m: [f64; 2],
+    ) -> bool {
+        let FarCheck {
+            odo_m,
+            span_m,
+            agree_m,
+            step_rad,
+        } = *self;
+        let t = hm.rigid().after(&h.rigid());
+        let z = t.apply(now_m);
+        found.retain(|(w, _, _)| odo_m - w <= 3.0 * span_m);
+        let confirmed = found.iter().any(|(w, turn, old)| {
+            let q = old.apply(now_m);
+            odo_m - w >= span_m
+                && (turn - h.turn_rad).abs() <= step_rad
+                && (q[0] - z[0]).hypot(q[1] - z[1]) <= agree_m
+        });
+        found.push((odo_m, h.turn_rad, t));
+        confirmed
+    }
+}
+
 /// What an accepted fix does to [`IntegrationConfig::scale_chain_baseline_m`]'s chain.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum ChainStep {
@@ -4560,6 +4570,8 @@ fn scale_chain_step(
     }
 }
 
+/// The positive semi-definite part of a symmetric 2 x 2 matrix (negative eigenvalues set
+/// to zero).
 pub(crate) fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
     let (a, d) = (m[0][0], m[1][1]);
     let b = 0.5 * (m[0][1] + m[1][0]);

@@ -1592,8 +1592,9 @@ pub struct Navigator {
 /// The running post-fault hypothesis check of [`IntegrationConfig::fault_check_m`].
 #[derive(Debug, Clone)]
 struct FaultCheck {
-    /// The closed loop before the fix (A) and right after it (B), PDR alone since.
-    before: Pdr,
+    /// The navigator before the fix, its closed loop (A) PDR alone since.
+    before: BeforeFix,
+    /// The closed loop right after the fix (B), PDR alone since.
     after: Pdr,
     /// Metres walked by B since the fix, and B's position at the last counted point.
     walked_m: f64,
@@ -1608,7 +1609,33 @@ struct FaultCheck {
     ssr_b: f64,
     /// Whether a re-acquisition (or reach-back) started the check.
     reacquired: bool,
-    /// The navigator's state before the fix, restored when it is undone.
+}
+
+impl FaultCheck {
+    /// A check starting now: `before` the state saved before the fix, `after` the closed
+    /// loop right after it.
+    fn new(before: BeforeFix, after: Pdr, reacquired: bool) -> Self {
+        FaultCheck {
+            before,
+            after,
+            walked_m: 0.0,
+            last_xy: None,
+            ssr: [0.0; 2],
+            n: 0,
+            points: 0,
+            covered: [0; 2],
+            ssr_b: 0.0,
+            reacquired,
+        }
+    }
+}
+
+/// The navigator's state a post-fault check saves before a fix
+/// ([`IntegrationConfig::fault_check_m`]), restored when the fix is undone.
+#[derive(Debug, Clone)]
+struct BeforeFix {
+    /// The closed loop (A).
+    closed: Pdr,
     walked_since_match_m: f64,
     heading_suspect: bool,
     accepted_since_gap: usize,
@@ -2138,7 +2165,7 @@ impl Navigator {
                 let clip_turns_before = self.closed.clip_mag_turns();
                 let b = self.closed.push_imu(s)?;
                 if let Some(fc) = self.fault_check.as_mut() {
-                    fc.before.push_imu(s)?;
+                    fc.before.closed.push_imu(s)?;
                     fc.after.push_imu(s)?;
                 }
                 if let Some((bp, _, _)) = self.fault_banned.as_mut() {
@@ -2610,12 +2637,13 @@ impl Navigator {
     }
 
     /// [`IntegrationConfig::fault_check_m`]: starts a check of the fix just applied, `saved`
-    /// the closed loop and the navigator's state before it.
-    fn start_fault_check(&mut self, mut saved: FaultCheck) {
+    /// the closed loop and the navigator's state before it, `reacquired` whether a
+    /// re-acquisition (or reach-back) made the fix.
+    fn start_fault_check(&mut self, saved: BeforeFix, reacquired: bool) {
         self.fault_check_counts.0 += 1;
         self.fault_banned = None;
-        saved.after = self.closed.clone();
-        self.fault_check = Some(Box::new(saved));
+        let fc = FaultCheck::new(saved, self.closed.clone(), reacquired);
+        self.fault_check = Some(Box::new(fc));
     }
 
     /// [`IntegrationConfig::fault_check_hold`]: whether the running check (if any) holds
@@ -2629,19 +2657,11 @@ impl Navigator {
                 .is_some_and(|fc| fc.reacquired || !ic.fault_check_hold_reacquired_only)
     }
 
-    /// The state a check saves before a fix (B filled in by `start_fault_check`).
-    fn fault_check_saved(&self) -> FaultCheck {
-        FaultCheck {
-            before: self.closed.clone(),
-            after: self.closed.clone(),
-            walked_m: 0.0,
-            last_xy: None,
-            ssr: [0.0; 2],
-            n: 0,
-            points: 0,
-            covered: [0; 2],
-            ssr_b: 0.0,
-            reacquired: false,
+    /// The state a check saves before a fix (B, the closed loop after it, taken by
+    /// `start_fault_check`).
+    fn fault_check_saved(&self) -> BeforeFix {
+        BeforeFix {
+            closed: self.closed.clone(),
             walked_since_match_m: self.walked_since_match_m,
             heading_suspect: self.heading_suspect,
             accepted_since_gap: self.accepted_since_gap,
@@ -2670,7 +2690,7 @@ impl Navigator {
         let Some(fc) = self.fault_check.as_mut() else {
             return Ok(());
         };
-        let oa = fc.before.push_mag(m)?;
+        let oa = fc.before.closed.push_mag(m)?;
         let ob = fc.after.push_mag(m)?;
         if let (Some(oa), Some(ob)) = (oa, ob) {
             self.fault_check_point(&oa, &ob);
@@ -2740,19 +2760,20 @@ impl Navigator {
     /// before it: the closed loop becomes that state as the PDR propagated it.
     fn undo_fix(&mut self, fc: FaultCheck) {
         self.fault_check_counts.1 += 1;
-        self.closed = fc.before;
+        let before = fc.before;
+        self.closed = before.closed;
         if self.config.integration.fault_check_ban_m > 0.0 {
             let last = fc.after.pose().map(|(p, _)| [p[0], p[1]]);
             self.fault_banned = Some((Box::new(fc.after), 0.0, last));
         }
         self.closed_sequence.clear();
         self.last_closed_xy = None;
-        self.walked_since_match_m = fc.walked_since_match_m + fc.walked_m;
-        self.heading_suspect = fc.heading_suspect;
-        self.accepted_since_gap = fc.accepted_since_gap;
-        self.suspect_pivot_m = fc.suspect_pivot_m;
-        self.suspect_turn_var_rad2 = fc.suspect_turn_var_rad2;
-        self.matched_since_start = fc.matched_since_start;
+        self.walked_since_match_m = before.walked_since_match_m + fc.walked_m;
+        self.heading_suspect = before.heading_suspect;
+        self.accepted_since_gap = before.accepted_since_gap;
+        self.suspect_pivot_m = before.suspect_pivot_m;
+        self.suspect_turn_var_rad2 = before.suspect_turn_var_rad2;
+        self.matched_since_start = before.matched_since_start;
         self.fault_armed = SUSPECT_CLEARED_AFTER;
         self.scale_anchor = None;
         self.output_offset_m = [0.0; 2];
@@ -3960,9 +3981,8 @@ impl Navigator {
                 if ends_check {
                     self.fault_check = None;
                 }
-                if let Some(mut saved) = check_saved {
-                    saved.reacquired = true;
-                    self.start_fault_check(saved);
+                if let Some(saved) = check_saved {
+                    self.start_fault_check(saved, true);
                 }
                 self.events.push(event);
                 return Ok(());
@@ -4039,7 +4059,7 @@ impl Navigator {
                     self.fault_check = None;
                 }
                 if let Some(saved) = check_saved {
-                    self.start_fault_check(saved);
+                    self.start_fault_check(saved, false);
                 }
             } else {
                 event.gated = true;
@@ -5133,7 +5153,7 @@ mod tests {
             nav.closed.reset_pose([0.0, 5.0, 0.0], 0.0).unwrap();
             nav.heading_suspect = false;
             nav.accepted_since_gap = 1;
-            nav.start_fault_check(saved);
+            nav.start_fault_check(saved, false);
             for k in 0..80 {
                 let x = 0.1 * f64::from(k);
                 let f = field(x, walker_y);
@@ -5168,8 +5188,7 @@ mod tests {
         ] {
             nav.config.integration.fault_check_hold = hold;
             nav.config.integration.fault_check_hold_reacquired_only = reacquired_only;
-            let mut fc = nav.fault_check_saved();
-            fc.reacquired = reacquired;
+            let fc = FaultCheck::new(nav.fault_check_saved(), nav.closed.clone(), reacquired);
             nav.fault_check = Some(Box::new(fc));
             assert_eq!(
                 nav.fault_check_holds(),

@@ -1219,16 +1219,12 @@ impl Matcher {
         let to_visit = self.rel_m.len().div_ceil(stride) as f64;
         let can_give_up = !self.config.estimate_offset && give_up_at < f64::INFINITY;
         let w = self.weights;
-        for (rel, m) in self.rel_m.iter().zip(&self.feat_ut).step_by(stride) {
+        for (m, s) in self.placed_samples(map, [ox, oy], (sin, cos), scale, stride) {
             if can_give_up && visited % 8 == 0 && sum_r2 / to_visit >= give_up_at {
                 return (f64::INFINITY, 0.0, [0.0; 2]);
             }
             visited += 1;
-            // Eq. 18 about the centre (`scale * x == x` exactly for a unit scale).
-            let (ux, uy) = (scale * rel[0], scale * rel[1]);
-            let qx = cos * ux - sin * uy + ox;
-            let qy = sin * ux + cos * uy + oy;
-            if let Some(s) = map.sample(qx, qy) {
+            if let Some(s) = s {
                 let r0 = m[0] - f64::from(s.value[0]);
                 let r1 = m[1] - f64::from(s.value[1]);
                 sum_r[0] += r0;
@@ -1249,6 +1245,33 @@ impl Matcher {
             sum_r2
         };
         (cost.max(0.0) / k, k / visited as f64, mean_r)
+    }
+
+    /// Every `stride`-th usable point placed by eq. 18 about the centre (scaled by
+    /// `scale`, turned by the angle of `(sin, cos)`, the centre moved to `o`), with its
+    /// feature and the map's sample there (`None` off the covered cells). The one
+    /// placement of [`Matcher::mean_cost_at`] and [`Matcher::covered_trials_ratio`]; a
+    /// unit scale and no turn place a point at exactly `o + rel`.
+    fn placed_samples<'a>(
+        &'a self,
+        map: &'a MagMap,
+        o: [f64; 2],
+        (sin, cos): (f64, f64),
+        scale: f64,
+        stride: usize,
+    ) -> impl Iterator<Item = (&'a [f64; 2], Option<Sample>)> + 'a {
+        let [ox, oy] = o;
+        self.rel_m
+            .iter()
+            .zip(&self.feat_ut)
+            .step_by(stride)
+            .map(move |(rel, m)| {
+                // `scale * x == x` exactly for a unit scale.
+                let (ux, uy) = (scale * rel[0], scale * rel[1]);
+                let qx = cos * ux - sin * uy + ox;
+                let qy = sin * ux + cos * uy + oy;
+                (m, map.sample(qx, qy))
+            })
     }
 
     /// Mean cost per point at `xi` over the median mean cost of the ring of placements
@@ -1515,8 +1538,8 @@ impl Matcher {
                 let ox = centre[0] + (ix as f64 + 0.5) * cell;
                 let oy = centre[1] + (iy as f64 + 0.5) * cell;
                 let (mut hits, mut misses) = (0usize, 0usize);
-                for r in self.rel_m.iter().step_by(2) {
-                    if map.sample(ox + r[0], oy + r[1]).is_some() {
+                for (_, s) in self.placed_samples(map, [ox, oy], (0.0, 1.0), 1.0, 2) {
+                    if s.is_some() {
                         hits += 1;
                         if hits >= need {
                             break;

@@ -44,20 +44,10 @@ fn u_turn_in_a_gap(integration: IntegrationConfig, mag_turn: bool) -> (Navigator
         enabled: mag_turn,
         ..GapMagTurnConfig::default()
     };
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    nav.set_matching(false);
-    let mut started = false;
     let mut last = None;
-    for input in &inputs {
-        if !started && input.t_s() >= 2.0 {
-            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
-            nav.set_matching(true);
-            started = true;
-        }
-        if let Some(out) = nav.push(input).unwrap() {
-            last = Some((out.t_s, out.mm_ins_m));
-        }
-    }
+    let nav = common::run_navigator_with(&map, config, init, &inputs, Some(2.0), |out| {
+        last = Some((out.t_s, out.mm_ins_m));
+    });
     let (t_s, p) = last.unwrap();
     let truth = common::truth_at(&kin, t_s);
     (nav, (p[0] - truth[0]).hypot(p[1] - truth[1]), gap_start_s)

@@ -6,7 +6,7 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, MatchEvent, NavOutput, Navigator, Solution};
+use fusion::{IntegrationConfig, MatchEvent, NavOutput, Solution};
 
 use common::smooth_field as field;
 
@@ -28,24 +28,16 @@ fn run(integration: IntegrationConfig) -> Run {
     let (_, inputs) = common::simulated_inputs(&plan, &field_n, 5);
     let init = common::square_loop_start(0.0);
     let config = common::with_integration(integration);
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    nav.set_matching(false);
-    let mut started = false;
     let mut outputs = Vec::new();
     let mut after_fix = Vec::new();
     let mut pending: Option<MatchEvent> = None;
     let mut seen = 0;
-    for input in &inputs {
-        if !started && input.t_s() >= 2.0 {
-            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
-            nav.set_matching(true);
-            started = true;
-        }
-        if let Some(out) = nav.push(input).unwrap() {
+    let nav = common::run_navigator_each(&map, config, init, &inputs, Some(2.0), |nav, out| {
+        if let Some(out) = out {
             if let Some(e) = pending.take() {
                 after_fix.push((outputs.len(), e));
             }
-            outputs.push(out);
+            outputs.push(*out);
         }
         let events = nav.events();
         for e in &events[seen..] {
@@ -54,7 +46,7 @@ fn run(integration: IntegrationConfig) -> Run {
             }
         }
         seen = events.len();
-    }
+    });
     Run {
         events: nav.events().to_vec(),
         outputs,

@@ -157,6 +157,23 @@ pub fn run_navigator_with(
     start_s: Option<f64>,
     mut on_output: impl FnMut(&NavOutput),
 ) -> Navigator {
+    run_navigator_each(map, config, init, inputs, start_s, |_, out| {
+        if let Some(out) = out {
+            on_output(out);
+        }
+    })
+}
+
+/// [`run_navigator`], handing the navigator and its output (if any) to `after_push`
+/// after every input.
+pub fn run_navigator_each(
+    map: &MagMap,
+    config: NavigatorConfig,
+    init: PdrInit,
+    inputs: &[NavInput],
+    start_s: Option<f64>,
+    mut after_push: impl FnMut(&Navigator, Option<&NavOutput>),
+) -> Navigator {
     let mut nav = Navigator::new(map, config, init).unwrap();
     let mut started = start_s.is_none();
     nav.set_matching(started);
@@ -166,9 +183,8 @@ pub fn run_navigator_with(
             nav.set_matching(true);
             started = true;
         }
-        if let Some(out) = nav.push(input).unwrap() {
-            on_output(&out);
-        }
+        let out = nav.push(input).unwrap();
+        after_push(&nav, out.as_ref());
     }
     nav
 }
@@ -258,26 +274,20 @@ pub fn strided_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
     let mut config = sessions_1_15(with_integration(integration));
     config.pdr.step.weinberg_k *= 0.92;
     let init = square_loop_start(0.0);
-    let mut nav = Navigator::new(&map, config, init).unwrap();
-    nav.set_matching(false);
-    let (mut sum2, mut n, mut started) = (0.0, 0usize, false);
-    for input in &inputs {
-        if !started && input.t_s() >= 2.0 {
-            nav.reset_pose(init.pos_n_m, init.heading_rad).unwrap();
-            nav.set_matching(true);
-            started = true;
-        }
-        let out = nav.push(input).unwrap();
-        let first_fix = nav
-            .events()
-            .iter()
-            .any(|e| e.solution == fusion::Solution::MmIns && e.accepted);
-        if let (Some(o), true, NavInput::Imu(_)) = (out, first_fix, input) {
+    let (mut sum2, mut n) = (0.0, 0usize);
+    // Outputs come at IMU epochs only.
+    let nav = run_navigator_each(&map, config, init, &inputs, Some(2.0), |nav, out| {
+        let first_fix = || {
+            nav.events()
+                .iter()
+                .any(|e| e.solution == fusion::Solution::MmIns && e.accepted)
+        };
+        if let Some(o) = out.filter(|_| first_fix()) {
             let q = truth_at(&kin, o.t_s);
             sum2 += (o.mm_ins_m[0] - q[0]).powi(2) + (o.mm_ins_m[1] - q[1]).powi(2);
             n += 1;
         }
-    }
+    });
     assert!(n > 1000, "{n} outputs after the first fix");
     (nav, (sum2 / n as f64).sqrt())
 }

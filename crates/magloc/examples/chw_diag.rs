@@ -27,6 +27,9 @@ use survey_test::{survey_test, SurveyTest};
 #[path = "common/attempts.rs"]
 mod attempts;
 use attempts::{for_each_attempt, pct, verdict_name};
+#[path = "common/env.rs"]
+mod env;
+use env::env_f64;
 
 /// Per channel: `1 - SSR_c / SST_c` and the RMS residual (µT) of `feat` against the map
 /// at `pts` (covered points only).
@@ -63,10 +66,7 @@ fn main() -> Result<()> {
         test,
         ..
     } = survey_test("chw_diag FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]")?;
-    let prior_m: f64 = std::env::var("CHW_DIAG_PRIOR_M")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(1.5);
+    let prior_m = env_f64("CHW_DIAG_PRIOR_M", 1.5);
     let nav_map = NavMap::new(&map.map, &config.navigator.integration);
     let levels = nav_map.levels();
     let weights: [[f64; 2]; 6] = [

@@ -20,6 +20,9 @@ use ins_pdr::NavState;
 #[path = "common/survey_test.rs"]
 mod survey_test;
 use survey_test::{survey_test, test_navigator, SurveyTest};
+#[path = "common/env.rs"]
+mod env;
+use env::env_f64;
 
 fn row(f: &mut impl Write, kind: &str, log: &str, s: &NavState, tr: [f64; 2]) -> Result<()> {
     let c = s.pos_cov_m2;
@@ -52,10 +55,7 @@ fn main() -> Result<()> {
         test,
         ..
     } = survey_test("cov_diag FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]")?;
-    let every = std::env::var("COV_DIAG_EVERY_S")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(1.0);
+    let every = env_f64("COV_DIAG_EVERY_S", 1.0);
     let nav_map = NavMap::new(&map.map, &config.navigator.integration);
     let mut f = std::io::BufWriter::new(std::fs::File::create(out.with_extension("csv"))?);
     writeln!(

@@ -40,16 +40,12 @@ use magloc::dataset::{expand_logs, load_walk, survey_read_options, MagCalibratio
 use magloc::pipeline::{build_survey_map, run_test, PipelineConfig};
 use magloc::progress::Progress;
 use sensor_log::Format;
+#[path = "common/env.rs"]
+mod env;
+use env::env_f64;
 
 const FOLDS: usize = 5;
 const LONG_M: f64 = 50.0;
-
-fn env_f64(name: &str, default: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// Distance of every map node to the nearest covered node, metres (two-pass chamfer with
 /// 1 / √2 steps: within 8 % of Euclidean).

@@ -16,6 +16,9 @@ use fusion::{merge_inputs, NavMap};
 #[path = "common/survey_test.rs"]
 mod survey_test;
 use survey_test::{survey_test, test_navigator, SurveyTest};
+#[path = "common/env.rs"]
+mod env;
+use env::env_f64;
 
 fn main() -> Result<()> {
     let SurveyTest {
@@ -28,10 +31,7 @@ fn main() -> Result<()> {
         test,
         ..
     } = survey_test("scale_var FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]")?;
-    let every = std::env::var("DRIFT_DIAG_EVERY_S")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0.25);
+    let every = env_f64("DRIFT_DIAG_EVERY_S", 0.25);
     let nav_map = NavMap::new(&map.map, &config.navigator.integration);
     let mut f = std::fs::File::create(out.with_extension("csv"))?;
     writeln!(f, "log,t_s,pdr_path_m,tx,ty,mark")?;

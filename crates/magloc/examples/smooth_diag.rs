@@ -13,8 +13,11 @@
 //! translation with weights `(d / D)^POWER`), `err_chain_m` (`SMOOTH_DIAG_L` metres,
 //! default 0: a least-squares smoother over the fix epochs with noisy fixes).
 
+#[path = "common/env.rs"]
+mod env;
 #[path = "common/survey_test.rs"]
 mod survey_test;
+use env::env_f64;
 
 use std::io::Write;
 
@@ -78,10 +81,7 @@ fn main() -> Result<()> {
         // The smoothed (translate) track moved further toward the matches: at each fix by
         // BETA of what the output left of the match's full correction, blended linearly
         // (in distance) between fixes and held after the last one.
-        let beta: f64 = std::env::var("SMOOTH_DIAG_BETA")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0.0);
+        let beta = env_f64("SMOOTH_DIAG_BETA", 0.0);
         let mut toward = tr.points.clone();
         let mut cum_f = vec![0.0; t.mm_ins.len()];
         for k in 1..t.mm_ins.len() {
@@ -123,10 +123,7 @@ fn main() -> Result<()> {
         }
         // The translation with weights (d / D)^POWER instead of d / D (the fix's jump
         // taken as p[b] − p[b − 1]).
-        let power: f64 = std::env::var("SMOOTH_DIAG_POWER")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1.0);
+        let power = env_f64("SMOOTH_DIAG_POWER", 1.0);
         let mut powered = t.mm_ins.clone();
         let mut a = 0usize;
         for &b in fixes.iter().filter(|&&b| b > 0) {
@@ -191,10 +188,7 @@ fn chain_smooth(
     fixes: &[usize],
     cum: &[f64],
 ) -> Vec<fusion::metrics::TrackPoint> {
-    let l: f64 = std::env::var("SMOOTH_DIAG_L")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0.0);
+    let l = env_f64("SMOOTH_DIAG_L", 0.0);
     let f: Vec<usize> = fixes.iter().copied().filter(|&b| b > 0).collect();
     let n = f.len();
     let mut out = p.to_vec();

@@ -21,6 +21,9 @@ use magloc::dataset::{expand_logs, load_walk, read_options, MagCalibrations};
 use magloc::pipeline::PipelineConfig;
 use sensor_log::Format;
 use std::path::PathBuf;
+#[path = "common/env.rs"]
+mod env;
+use env::env_f64;
 
 fn wrap_deg(a: f64) -> f64 {
     (a + 180.0).rem_euclid(360.0) - 180.0
@@ -46,10 +49,7 @@ fn main() -> Result<()> {
         Some(p) => PipelineConfig::from_path(&p)?,
         None => PipelineConfig::default(),
     };
-    let window_s: f64 = std::env::var("STAND_TURNS_WINDOW_S")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(5.0);
+    let window_s = env_f64("STAND_TURNS_WINDOW_S", 5.0);
     let logs = expand_logs(&logs, format)?;
     let opts = read_options(format, logs.first().map(|p| p.as_path()))?;
     let cal = MagCalibrations::default();

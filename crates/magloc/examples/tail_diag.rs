@@ -30,13 +30,9 @@ use survey_test::{survey_test, SurveyTest};
 #[allow(dead_code)]
 mod attempts;
 use attempts::{for_each_attempt, verdict_name};
-
-fn env_f64(key: &str, default: f64) -> f64 {
-    std::env::var(key)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+#[path = "common/env.rs"]
+mod env;
+use env::env_f64;
 
 /// `pts` turned by `phi_rad` about `c`.
 fn turned(pts: &[[f64; 2]], c: [f64; 2], phi_rad: f64) -> Vec<[f64; 2]> {

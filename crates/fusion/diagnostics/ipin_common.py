@@ -1,5 +1,7 @@
 """Shared by the ipin_*.py diagnostics: the IPIN 2023 logs' landmarks and gyro, and the
-`walk_diag` example's track CSV (`OUT.track.csv`)."""
+`walk_diag` example's track CSV (`OUT.track.csv`); angles in degrees also by the
+turn-around diagnostics `crates/ins-pdr/examples/turn_split.py` and
+`crates/magloc/examples/turn_closed.py`."""
 import bisect, csv, math, os
 
 IPIN_DIR = os.environ.get("IPIN_DIR", "../shared/data/ipin2023-floor0")
@@ -7,6 +9,13 @@ IPIN_DIR = os.environ.get("IPIN_DIR", "../shared/data/ipin2023-floor0")
 
 def wrap_deg(a):
     return (a + 180.0) % 360.0 - 180.0
+
+
+def circ_mean_deg(ds):
+    """Circular mean of angles in degrees, degrees."""
+    c = sum(math.cos(math.radians(d)) for d in ds)
+    s = sum(math.sin(math.radians(d)) for d in ds)
+    return math.degrees(math.atan2(s, c))
 
 
 def landmarks(log):

@@ -23,15 +23,9 @@ import math
 import sys
 from pathlib import Path
 
-
-def wrap(a):
-    return (a + 180.0) % 360.0 - 180.0
-
-
-def circ_mean(ds):
-    c = sum(math.cos(math.radians(d)) for d in ds)
-    s = sum(math.sin(math.radians(d)) for d in ds)
-    return math.degrees(math.atan2(s, c))
+# wrap_deg and circ_mean_deg are shared with the IPIN diagnostics (crates/fusion/diagnostics).
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "fusion" / "diagnostics"))
+from ipin_common import circ_mean_deg, wrap_deg  # noqa: E402
 
 
 def load(out, csv):
@@ -61,7 +55,7 @@ def load(out, csv):
 
 def heading_at(rows, t0, t1):
     """Mean INS heading over [t0, t1] (circular), deg."""
-    return circ_mean([r[1] for r in rows if t0 <= r[0] <= t1])
+    return circ_mean_deg([r[1] for r in rows if t0 <= r[0] <= t1])
 
 
 def unwrapped_turn(rows, t0, t1):
@@ -69,7 +63,7 @@ def unwrapped_turn(rows, t0, t1):
     for r in rows:
         if t0 <= r[0] <= t1:
             if last is not None:
-                tot += wrap(r[1] - last)
+                tot += wrap_deg(r[1] - last)
             last = r[1]
     return tot
 
@@ -79,7 +73,7 @@ def field(mag, t0, t1):
     if len(w) < 5:
         return None
     return (
-        circ_mean([m[1] for m in w]),
+        circ_mean_deg([m[1] for m in w]),
         sum(m[2] for m in w) / len(w),
         sum(m[3] for m in w) / len(w),
     )
@@ -101,7 +95,7 @@ def analyse(d, name):
         parts = []
         for k in range(3):
             if fs[k] and fs[k + 1]:
-                de = wrap(fs[k + 1][0] - fs[k][0])
+                de = wrap_deg(fs[k + 1][0] - fs[k][0])
                 dh = max(abs(fs[k + 1][1] - fs[k][1]), abs(fs[k + 1][2] - fs[k][2]))
             else:
                 de, dh = float("nan"), float("nan")
@@ -188,8 +182,8 @@ def extra():
                 dmu = max(abs(f2[1] - f1[1]), abs(f2[2] - f1[2]))
                 if dmu > 3.0:
                     continue
-                fb = wrap(f2[0] - f1[0])
-                fst = wrap(f3[0] - f2[0])
+                fb = wrap_deg(f2[0] - f1[0])
+                fst = wrap_deg(f3[0] - f2[0])
                 xs.append(fb)
                 ys.append(r["jump"] - fst)
                 rs.append((n, round(fb, 1), round(r["jump"] - fst, 1), round(dmu, 1)))
@@ -215,7 +209,7 @@ def extra():
             for row in rows:
                 if tL - 6 <= row[0] <= tL + 6:
                     if last is not None:
-                        acc += wrap(row[1] - last)
+                        acc += wrap_deg(row[1] - last)
                     last = row[1]
                     if t10 is None and abs(acc) >= 0.1 * abs(tot):
                         t10 = row[0] - tL
@@ -258,26 +252,26 @@ def track_split():
             for row in rows:
                 if tL - 6 <= row[0] <= tL + 6:
                     if last is not None:
-                        s_ += wrap(row[1] - last)
+                        s_ += wrap_deg(row[1] - last)
                     last = row[1]
                     if t10 is None and abs(s_) >= 0.1 * abs(tot):
                         t10 = row[0]
                     if t90 is None and abs(s_) >= 0.9 * abs(tot):
                         t90 = row[0]
             def off(t0, t1, dseg):
-                return wrap(heading_at(rows, t0, t1) - dseg)
+                return wrap_deg(heading_at(rows, t0, t1) - dseg)
             e_in = off(a[0] + 0.5, min(b[0], t10) - 0.5, din)
             e_pre = off(t10 - 1.5, t10 - 0.5, din)
             e_post = off(tF + 1.5, tF + 2.5, dout)
             e_out = off(c[0] + 1.5, e[0] - 0.5, dout)
             fs = field(mag, tL + 2, tL + 3)
             fe = field(mag, tF - 1.5, tF - 0.5)
-            fst = wrap(fe[0] - fs[0]) if fs and fe else float("nan")
+            fst = wrap_deg(fe[0] - fs[0]) if fs and fe else float("nan")
             corr = sum(float(x.split("turn")[1].split("°")[0]) for x in sm
                        if tL < float(x.split()[2]) <= tF + 0.5)
-            parts = (wrap(e_pre - e_in), wrap(e_post - e_pre), wrap(e_out - e_post))
-            acc.append((n, jump, wrap(e_out - e_in), parts, fst + corr, r["total_turn"]))
-            print(f"{n:24} {jump:6.1f} {parts[0]:7.1f} {parts[1]:10.1f} {parts[2]:9.1f} {fst + corr:9.1f} {parts[1] - fst - corr:6.1f}  {t10 - tL:5.1f} {t90 - tL:5.1f}   (heading jump {wrap(e_out - e_in):6.1f})")
+            parts = (wrap_deg(e_pre - e_in), wrap_deg(e_post - e_pre), wrap_deg(e_out - e_post))
+            acc.append((n, jump, wrap_deg(e_out - e_in), parts, fst + corr, r["total_turn"]))
+            print(f"{n:24} {jump:6.1f} {parts[0]:7.1f} {parts[1]:10.1f} {parts[2]:9.1f} {fst + corr:9.1f} {parts[1] - fst - corr:6.1f}  {t10 - tL:5.1f} {t90 - tL:5.1f}   (heading jump {wrap_deg(e_out - e_in):6.1f})")
     import statistics as st
     found = [x for x in acc if abs(x[5]) > 90]
     for nm, v in [("turn found", found), ("CCW", [x for x in found if x[5] > 0]),
@@ -320,7 +314,7 @@ def turn_field():
                 for row in rows:
                     if tL - 6 <= row[0] <= tL + 6:
                         if last is not None:
-                            acc += wrap(row[1] - last)
+                            acc += wrap_deg(row[1] - last)
                         last = row[1]
                         if t05 is None and abs(acc) >= 0.05 * abs(tot):
                             t05 = row[0]
@@ -331,8 +325,8 @@ def turn_field():
                     continue
                 turn = unwrapped_turn(rows, t05 - 0.5, t95 + 0.5)
                 dmu = max(abs(f1[1] - f0[1]), abs(f1[2] - f0[2]))
-                res.append((n, turn, wrap(f1[0] - f0[0]), dmu))
-                print(f"TURNFIELD {n:24} turn {turn:7.1f} field change {wrap(f1[0] - f0[0]):6.1f} dμT {dmu:4.1f}")
+                res.append((n, turn, wrap_deg(f1[0] - f0[0]), dmu))
+                print(f"TURNFIELD {n:24} turn {turn:7.1f} field change {wrap_deg(f1[0] - f0[0]):6.1f} dμT {dmu:4.1f}")
         for gate in [99, 3, 1.5]:
             r = [x for x in res if x[3] <= gate and abs(x[1]) > 120 and x[0] not in bad]
             xs, ys = [x[1] for x in r], [x[2] for x in r]

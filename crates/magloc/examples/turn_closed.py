@@ -14,16 +14,11 @@ import csv
 import math
 import statistics as st
 import sys
+from pathlib import Path
 
-
-def wrap(a):
-    return (a + 180.0) % 360.0 - 180.0
-
-
-def circ_mean(ds):
-    c = sum(math.cos(math.radians(d)) for d in ds)
-    s = sum(math.sin(math.radians(d)) for d in ds)
-    return math.degrees(math.atan2(s, c))
+# wrap_deg and circ_mean_deg are shared with the IPIN diagnostics (crates/fusion/diagnostics).
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "fusion" / "diagnostics"))
+from ipin_common import circ_mean_deg, wrap_deg  # noqa: E402
 
 
 rows = {}
@@ -53,7 +48,7 @@ for log, v in sorted(rows.items()):
                     d = math.degrees(math.atan2((b[4] - a[4]) * step, (b[3] - a[3]) * step))
                     if d0 is None:
                         d0 = d
-                    elif abs(wrap(d - d0)) > 2.0:
+                    elif abs(wrap_deg(d - d0)) > 2.0:
                         break
                     i += step
                 return i, d0
@@ -63,12 +58,12 @@ for log, v in sorted(rows.items()):
             w_in = [x for x in v if t_in0 + 0.5 <= x[0] <= t_arr - 2.5]
             w_out = [x for x in v if t_dep + 1.5 <= x[0] <= t_out1 - 0.5]
             if len(w_in) >= 4 and len(w_out) >= 4 and d_in is not None and d_out is not None:
-                e_in = circ_mean([wrap(x[1] - d_in) for x in w_in])
-                e_out = circ_mean([wrap(x[1] - d_out) for x in w_out])
+                e_in = circ_mean_deg([wrap_deg(x[1] - d_in) for x in w_in])
+                e_out = circ_mean_deg([wrap_deg(x[1] - d_out) for x in w_out])
                 sd_after = w_out[0][2]
                 fixes = w_out[-1][5] - w_out[0][5]
-                jumps.append((log, wrap(e_out - e_in), sd_after, fixes, e_in, e_out))
-                print(f"{log[19:-4]:28} heading error walk in {e_in:6.1f} walk out {e_out:6.1f} jump {wrap(e_out - e_in):6.1f}° "
+                jumps.append((log, wrap_deg(e_out - e_in), sd_after, fixes, e_in, e_out))
+                print(f"{log[19:-4]:28} heading error walk in {e_in:6.1f} walk out {e_out:6.1f} jump {wrap_deg(e_out - e_in):6.1f}° "
                       f"(sigma after {sd_after:4.1f}°, fixes over the walk out {fixes})")
         k = j + 1
 j = [x[1] for x in jumps]

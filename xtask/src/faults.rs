@@ -79,6 +79,20 @@ enum Fault {
     WrongMap,
 }
 
+/// The faults `--only` names (all of them when it is empty); a name that is not a fault is
+/// an error listing the names, rather than a run of the others.
+fn select_faults(only: &[String]) -> Result<Vec<Fault>> {
+    let all = Fault::all();
+    let known: Vec<String> = all.iter().map(Fault::name).collect();
+    if let Some(o) = only.iter().find(|o| !known.contains(o)) {
+        bail!("--only {o}: no such fault (one of {})", known.join(", "));
+    }
+    Ok(all
+        .into_iter()
+        .filter(|f| only.is_empty() || only.contains(&f.name()))
+        .collect())
+}
+
 impl Fault {
     fn all() -> Vec<Fault> {
         vec![
@@ -205,13 +219,7 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
     let opts = ReadOptions::default();
     let calibrations =
         MagCalibrations::from_logs(&[fixtures.join("calibration")], Format::Csv, &opts)?;
-    let faults: Vec<Fault> = Fault::all()
-        .into_iter()
-        .filter(|f| args.only.is_empty() || args.only.contains(&f.name()))
-        .collect();
-    if faults.is_empty() {
-        bail!("no fault selected by --only");
-    }
+    let faults = select_faults(&args.only)?;
     // Maps first: the wrong-map fault needs another building's.
     let mut maps = Vec::new();
     // The maps of the horizontal field's direction (`field_heading` on only).
@@ -837,6 +845,18 @@ mod tests {
             gyro_rad_s: [0.0; 3],
             accel_m_s2: [0.0; 3],
         }
+    }
+
+    #[test]
+    fn only_refuses_a_name_that_is_no_fault() {
+        let err = select_faults(&["imu-gap-2s".to_string()]).unwrap_err();
+        assert!(
+            err.to_string().contains("--only imu-gap-2s: no such fault"),
+            "{err}"
+        );
+        let some = select_faults(&["mag-gap-5s".to_string(), "saturated-imu".to_string()]).unwrap();
+        assert_eq!(some.len(), 2);
+        assert_eq!(select_faults(&[]).unwrap().len(), Fault::all().len());
     }
 
     #[test]

@@ -17,6 +17,8 @@ pub(crate) struct LineReader<R> {
     line_no: u64,
     max: usize,
     head: Vec<u8>,
+    /// The line in the buffer was ended by the end of input, not by `\n`.
+    unterminated: bool,
 }
 
 /// Result of one [`LineReader::next_line`].
@@ -37,6 +39,7 @@ impl<R: BufRead> LineReader<R> {
             line_no: 0,
             max,
             head: Vec::new(),
+            unterminated: false,
         }
     }
 
@@ -64,6 +67,13 @@ impl<R: BufRead> LineReader<R> {
         &self.head
     }
 
+    /// Whether the last line read was ended by the end of input rather than a line
+    /// break (a file cut off mid-line, or one whose writer left out the final `\n`);
+    /// still so after the [`Line::Eof`] that follows it.
+    pub(crate) fn unterminated(&self) -> bool {
+        self.unterminated
+    }
+
     pub(crate) fn next_line(&mut self) -> std::io::Result<Line> {
         self.buf.clear();
         let mut got_any = false;
@@ -77,6 +87,7 @@ impl<R: BufRead> LineReader<R> {
                 if !got_any {
                     return Ok(Line::Eof);
                 }
+                self.unterminated = true;
                 break;
             }
             got_any = true;
@@ -92,6 +103,7 @@ impl<R: BufRead> LineReader<R> {
                     }
                     self.buf.extend_from_slice(&avail[..i]);
                     self.inner.consume(i + 1);
+                    self.unterminated = false;
                     break;
                 }
                 None => {
@@ -129,6 +141,8 @@ pub(crate) struct Core<R> {
     pub leading_bad: u64,
     pub delivered: u64,
     last_t: [f64; 6],
+    /// Line number of the last line skipped (0: none).
+    last_skipped_line: u64,
 }
 
 /// Result of reading one line through [`Core::read_line`].
@@ -153,6 +167,7 @@ impl<R: BufRead> Core<R> {
             leading_bad: 0,
             delivered: 0,
             last_t: [f64::NEG_INFINITY; 6],
+            last_skipped_line: 0,
         }
     }
 
@@ -198,7 +213,17 @@ impl<R: BufRead> Core<R> {
 
     pub(crate) fn skip(&mut self, reason: SkipReason, detail: &str) {
         let line = self.lines.line_no();
+        self.last_skipped_line = line;
         self.report.skip(line, reason, detail);
+    }
+
+    /// At the end of input: a last line that was skipped and had no line break is
+    /// noted as the file's cut-off end ([`ReadReport::cut_last_line`]).
+    pub(crate) fn note_cut_last_line(&mut self) {
+        let line = self.lines.line_no();
+        if line > 0 && self.lines.unterminated() && self.last_skipped_line == line {
+            self.report.cut_last_line = Some(line);
+        }
     }
 
     /// Queues a record for delivery, counting it and noting time going backwards.
@@ -380,6 +405,7 @@ pub(crate) fn step<R: BufRead, F: LineFormat<R>>(r: &mut F) -> Result<bool, Erro
     if !std::mem::take(r.line_pending()) {
         match r.core().read_line()? {
             Next::Eof => {
+                r.core().note_cut_last_line();
                 r.at_eof();
                 return Ok(false);
             }

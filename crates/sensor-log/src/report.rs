@@ -129,6 +129,10 @@ pub struct ReadReport {
     pub duplicates_dropped: u64,
     /// GSD: range of the sensor-minus-app clock offsets applied to `POSI` times, s.
     pub posi_clock_offset_s: Option<[f64; 2]>,
+    /// The number of the file's last line when it was skipped and had no line break:
+    /// the file was most likely cut off there (a copy or a recording interrupted).
+    #[serde(default)]
+    pub cut_last_line: Option<u64>,
     /// Most warnings listed (from the reader's options).
     #[serde(skip)]
     max_warnings: usize,
@@ -150,6 +154,7 @@ impl ReadReport {
             time_backwards: KindCounts::default(),
             duplicates_dropped: 0,
             posi_clock_offset_s: None,
+            cut_last_line: None,
             max_warnings,
         }
     }
@@ -226,6 +231,12 @@ impl ReadReport {
                     }
                 );
             }
+        }
+        if let Some(line) = self.cut_last_line {
+            let _ = write!(
+                s,
+                "; the last line ({line}) stops without a line break: the file looks cut off there"
+            );
         }
         if self.time_backwards.total() > 0 {
             let _ = write!(

@@ -64,6 +64,35 @@ fn malformed_lines_are_reported_with_line_numbers() {
     );
 }
 
+/// A file cut off mid-line (a copy or a recording interrupted): its last line is
+/// skipped as any malformed line, and the report says that the file looks cut off there
+/// (session 19: before, only "wrong number of fields ×1 (lines 5)"). A last line without
+/// a line break that parses, or a malformed last line with one, is no cut.
+#[test]
+fn a_file_cut_off_mid_line_is_reported_as_such() {
+    let head = "# magloc-csv 1\nA,0,1,2,3\nG,0,1,2,3\nM,0,20,0,-40\n";
+    let read =
+        |text: String| Log::read(text.as_bytes(), Format::Csv, ReadOptions::default()).unwrap();
+    let cut = read(format!("{head}A,0.01,1,2"));
+    assert_eq!(cut.report.cut_last_line, Some(5));
+    assert_eq!(cut.report.skipped(), 1);
+    let summary = cut.report.summary();
+    assert!(
+        summary
+            .contains("the last line (5) stops without a line break: the file looks cut off there"),
+        "{summary}"
+    );
+    for whole in [
+        format!("{head}A,0.01,1,2,3"),
+        format!("{head}A,0.01,1,2\n"),
+        head.to_string(),
+    ] {
+        let log = read(whole);
+        assert_eq!(log.report.cut_last_line, None);
+        assert!(!log.report.summary().contains("cut off"));
+    }
+}
+
 #[test]
 fn header_errors() {
     let e = Log::read(&b""[..], Format::Csv, ReadOptions::default()).unwrap_err();

@@ -166,7 +166,7 @@ struct MapBuildArgs {
     #[command(flatten)]
     common: CommonLogArgs,
     /// Grid resolution, metres [default: `grid.resolution_m` of --config, else 0.1].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = parse_resolution)]
     resolution: Option<f64>,
     /// Output map file.
     #[arg(long, value_name = "MAP")]
@@ -580,6 +580,29 @@ fn check_output_dir(option: &str, dir: &Path) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `--resolution M`, as a clap value parser: a value the gridding refuses
+/// (`mag_map::GridConfig::validate`: not a number, zero, negative, out of its range) is a
+/// usage error, before any log is read.
+fn parse_resolution(s: &str) -> std::result::Result<f64, String> {
+    let r: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a grid node spacing in metres ({s:?} is not a number)"))?;
+    let grid = mag_map::GridConfig {
+        resolution_m: r,
+        ..mag_map::GridConfig::default()
+    };
+    match grid.validate() {
+        Ok(()) => Ok(r),
+        Err(e) => {
+            let e = e.to_string();
+            let reason = e.strip_prefix("invalid input: ").unwrap_or(&e);
+            let reason = reason.strip_prefix("grid config: ").unwrap_or(reason);
+            Err(reason.to_string())
+        }
+    }
 }
 
 /// `--init x,y,heading_deg`, as a clap value parser: a bad value is a usage error.

@@ -70,8 +70,76 @@ impl Default for PipelineConfig {
 }
 
 impl PipelineConfig {
-    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file.
+    /// Checks the values before anything runs: what the run would refuse later (the
+    /// INS/PDR's, the sequence's and the matcher's ranges, the navigator's own, the
+    /// gridding's and the baselines'), with the section it is in, and the fields of this
+    /// struct (`init_baseline_m` a positive length, `init_error` finite). A configuration
+    /// the run accepts is accepted here; a run would fail on one refused, or (for
+    /// `init_baseline_m` ≤ 0, whose start heading would be `atan2(0, 0)`) be nonsense.
+    pub fn validate(&self) -> Result<()> {
+        // `SECTION: reason`, without the inner errors' own "invalid configuration: " /
+        // "invalid input: " prefixes, which the caller's line already says.
+        fn anyhow(section: &str, e: impl std::fmt::Display) -> anyhow::Error {
+            let text = e.to_string();
+            let mut reason = text.as_str();
+            for prefix in [
+                "invalid configuration: ",
+                "invalid input: ",
+                "grid config: ",
+            ] {
+                reason = reason.strip_prefix(prefix).unwrap_or(reason);
+            }
+            anyhow::anyhow!("{section}: {reason}")
+        }
+        if !(self.init_baseline_m.is_finite() && self.init_baseline_m > 0.0) {
+            anyhow::bail!(
+                "init_baseline_m = {} must be a positive length in metres",
+                self.init_baseline_m
+            );
+        }
+        let e = &self.init_error;
+        if !(e.position_m.iter().all(|v| v.is_finite()) && e.heading_deg.is_finite()) {
+            anyhow::bail!("init_error: position_m and heading_deg must be finite numbers");
+        }
+        let nav = &self.navigator;
+        nav.pdr.validate().map_err(|e| anyhow("navigator.pdr", e))?;
+        mm_gn::Sequence::new(nav.sequence).map_err(|e| anyhow("navigator.sequence", e))?;
+        mm_gn::Matcher::new(nav.matcher).map_err(|e| anyhow("navigator.matcher", e))?;
+        self.grid.validate().map_err(|e| anyhow("grid", e))?;
+        self.baselines
+            .pf
+            .validate()
+            .map_err(|e| anyhow("baselines.pf", e))?;
+        self.baselines
+            .grid
+            .validate()
+            .map_err(|e| anyhow("baselines.grid", e))?;
+        // The rest of what the navigator checks when a walk starts (its matchers and
+        // PDRs under the integration's settings): start one on a small map.
+        let map = MagMap::from_fn(0.0, 0.0, 1.0, 4, 4, |_, _| [20.0, -40.0])
+            .map_err(|e| anyhow("a map to check the navigator's settings on", e))?;
+        let init = ins_pdr::PdrInit {
+            pos_n_m: [1.5, 1.5, 0.0],
+            heading_rad: 0.0,
+            roll_pitch_rad: None,
+        };
+        fusion::Navigator::new(&map, nav.clone(), init).map_err(|e| anyhow("navigator", e))?;
+        Ok(())
+    }
+
+    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file, and checks its
+    /// values ([`PipelineConfig::validate`]): a value out of range is an error naming the
+    /// file and the key.
     pub fn from_path(path: &std::path::Path) -> Result<Self> {
+        let config = Self::parse_path(path)?;
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("{}: invalid configuration: {e}", path.display()))?;
+        Ok(config)
+    }
+
+    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file.
+    fn parse_path(path: &std::path::Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("{}: cannot read the configuration", path.display()))?;
         let is_toml = path

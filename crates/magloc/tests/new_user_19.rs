@@ -1,0 +1,182 @@
+//! What a new user's audit (session 19) found wrong with bad input: configuration values
+//! out of range refused only when a walk started (or never), logs whose marks and sensors
+//! do not overlap positioned to nothing and scored 0.00 m, a survey log of that kind failing
+//! the whole map without its name, survey logs of two buildings gridded into one map without
+//! a word, and a few misleading messages. Each case: one `magloc: error:` line naming the
+//! file and the reason (exit 1; 2 for a bad option value), or a `magloc: warning:` naming
+//! the log, and no panic.
+
+mod common;
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use common::{
+    cli, eval, ipin_log, locate, map_build, map_file_a, synthetic_calibration_dir, synthetic_dir,
+};
+
+/// The run's stderr; the run must have exited with `code` and without a panic.
+fn exits(out: &Output, code: i32) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(code), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+/// The one `magloc: error:` line of a run that failed with exit 1.
+fn error_line(out: &Output) -> String {
+    let stderr = exits(out, 1);
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("magloc: error: "))
+        .collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    errors[0].to_string()
+}
+
+fn gunzip(path: &Path) -> String {
+    let mut out = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(path).unwrap())
+        .read_to_string(&mut out)
+        .unwrap();
+    out
+}
+
+/// Building A's first test walk as plain CSV, without its dense truth (`T` rows), its
+/// waypoints (`W` rows) moved by `shift_s` on the clock: marks and sensors on two clocks.
+fn shifted_marks(dir: &Path, name: &str, shift_s: f64) -> PathBuf {
+    let text = gunzip(&synthetic_dir().join("A/test-01-midrange-1.csv.gz"));
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.starts_with("T,") {
+            continue;
+        }
+        if let Some(rest) = line.strip_prefix("W,") {
+            let (t, xy) = rest.split_once(',').unwrap();
+            let t: f64 = t.parse().unwrap();
+            out.push_str(&format!("W,{},{xy}\n", t + shift_s));
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// A value out of range is refused when the file is read, naming the file and the key
+/// (before: `window_length_m` -1 or NaN failed each walk as "navigation failed" after the
+/// map was built; `init_baseline_m` -1 ran with the heading `atan2(0, 0)`; `grid` values
+/// failed after every survey log was read, without the file's name).
+#[test]
+fn config_values_out_of_range_are_refused_naming_the_file_and_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "wl.json",
+            r#"{"navigator":{"sequence":{"window_length_m":-1}}}"#,
+            "navigator.sequence: window_length_m",
+        ),
+        (
+            "wl.toml",
+            "[navigator.sequence]\nwindow_length_m = nan\n",
+            "navigator.sequence: window_length_m",
+        ),
+        (
+            "rms.json",
+            r#"{"navigator":{"matcher":{"max_rms_residual_ut":-3}}}"#,
+            "navigator.matcher: ",
+        ),
+        (
+            "zupt.json",
+            r#"{"navigator":{"pdr":{"zupt_sigma_m_s":-1}}}"#,
+            "navigator.pdr: config zupt_sigma_m_s = -1",
+        ),
+        (
+            "res.json",
+            r#"{"grid":{"resolution_m":0}}"#,
+            "grid: resolution_m = 0",
+        ),
+        (
+            "base.json",
+            r#"{"init_baseline_m":-1}"#,
+            "init_baseline_m = -1",
+        ),
+        (
+            "base0.json",
+            r#"{"init_baseline_m":0}"#,
+            "init_baseline_m = 0",
+        ),
+    ];
+    let (survey, test) = common::synthetic_walks("A", 1, 1);
+    for (name, text, key) in cases {
+        let file = dir.path().join(name);
+        std::fs::write(&file, text).unwrap();
+        let line = error_line(&cli(&["config"]).opt("--config", &file).output());
+        assert!(
+            line.contains(&format!("{name}: invalid configuration: {key}")),
+            "{line}"
+        );
+        // `eval` refuses it before reading a log: a missing survey log is not reached.
+        let line = error_line(
+            &eval("csv")
+                .opt("--config", &file)
+                .opts("--survey", [dir.path().join("missing.csv")])
+                .opts("--test", &test)
+                .output(),
+        );
+        assert!(line.contains(name) && line.contains(key), "{line}");
+        let line = error_line(
+            &locate(
+                "csv",
+                dir.path().join("missing.magmap"),
+                dir.path().join("t.csv"),
+            )
+            .opt("--config", &file)
+            .arg(&survey[0])
+            .output(),
+        );
+        assert!(line.contains(name) && line.contains(key), "{line}");
+    }
+}
+
+/// The validation refuses nothing that runs: the committed configurations pass.
+#[test]
+fn committed_configs_pass_the_validation() {
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/configs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&configs).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json") {
+            cli(&["config"]).opt("--config", &path).ok();
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "{n} configurations in {}", configs.display());
+}
+
+/// `map build --resolution` out of the gridding's range is a usage error before any log is
+/// read (before: exit 1 after reading every survey log; `-1` was clap's "unexpected
+/// argument" with a `-- -1` tip).
+#[test]
+fn map_build_resolution_out_of_range_is_a_usage_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.magmap");
+    for value in ["0", "-1", "nan", "abc"] {
+        let stderr = exits(
+            &map_build("csv", &out)
+                .opt("--resolution", value)
+                .arg(dir.path().join("missing.csv"))
+                .output(),
+            2,
+        );
+        assert!(stderr.contains("--resolution"), "{stderr}");
+        assert!(
+            stderr.contains("outside") || stderr.contains("not a number"),
+            "{stderr}"
+        );
+    }
+    assert!(!out.exists());
+}

@@ -683,6 +683,21 @@ fn locate(a: LocateArgs) -> Result<()> {
             )
         })?,
     };
+    // Marks that all come before the sensor samples (another clock): the start is taken
+    // from them all the same.
+    if let (None, Some(last), Some(first_imu)) = (&a.init, walk.truth.last(), walk.imu.first()) {
+        if last.t_s < first_imu.t_s {
+            eprintln!(
+                "magloc: warning: {}: every mark (t = {:.2} .. {:.2} s) is before the first IMU \
+                 sample (t = {:.2} s): the start is taken from marks of another time (marks and \
+                 sensors on different clocks?)",
+                a.log.display(),
+                walk.truth[0].t_s,
+                last.t_s,
+                first_imu.t_s
+            );
+        }
+    }
     // A start far off the map (a walk may start a little beside the survey) is almost
     // always a log of another building or frame.
     const OFF_MAP_M: f64 = 10.0;
@@ -715,6 +730,9 @@ fn locate(a: LocateArgs) -> Result<()> {
     };
     let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", a.log.display()))?;
+    if let Some(why) = pipeline::no_positions(&walk, &traj, start_s) {
+        bail!("{why}");
+    }
     warn_inputs(&walk.name, &traj.inputs);
     let smoothed = a.smooth.map(|m| traj.mm_ins_smoothed(m.into()));
     // The main track: the smoothed one with --smooth, else the causal closed loop.

@@ -316,6 +316,21 @@ pub fn build_survey_map(
         let mut pdr_cfg = config.navigator.pdr.clone();
         pdr_cfg.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
+            // Gridded with the others, its nothing would fail the whole map as "no usable
+            // survey samples" without naming it.
+            Ok((points, _)) if points.is_empty() => {
+                let (a, b) = time_span(walk.marks.iter().map(|p| p.t_s));
+                let (c, d) = time_span(walk.mag.iter().map(|m| m.t_s));
+                skipped.push(Skipped {
+                    log: path.display().to_string(),
+                    reason: format!(
+                        "no survey sample between its marks (marks at {a:.2} .. {b:.2} s, \
+                         {} magnetometer samples at {c:.2} .. {d:.2} s): marks and sensors \
+                         on different clocks?",
+                        walk.mag.len()
+                    ),
+                });
+            }
             Ok((points, report)) => {
                 if with_direction {
                     let d = fusion::field_heading::direction_points(
@@ -456,6 +471,34 @@ impl TestRun {
     }
 }
 
+/// First and last of some times (NaN, NaN for none).
+fn time_span(t: impl Iterator<Item = f64>) -> (f64, f64) {
+    t.fold((f64::NAN, f64::NAN), |(a, b), t| (a.min(t), b.max(t)))
+}
+
+/// Why `trajectory`, started at `t0_s` (the first mark, or the log's start with
+/// `locate --init`), holds no position at all, or `None` when it holds some: a log whose
+/// IMU samples end before the start (its marks on another clock than its sensors, or the
+/// log cut short) or that has too few of them. Written out, such a run is an empty track
+/// and "0 of 0 matches accepted"; evaluated, errors of 0.00 m.
+pub fn no_positions(walk: &Walk, trajectory: &Trajectory, t0_s: f64) -> Option<String> {
+    if !trajectory.mm_ins.is_empty() {
+        return None;
+    }
+    let (a, b) = time_span(walk.imu.iter().map(|s| s.t_s));
+    let start = if t0_s.is_finite() {
+        format!("positioning starts at the first mark, t = {t0_s:.2} s, and ")
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "{}: no position computed: {start}the {} IMU samples run {a:.2} .. {b:.2} s \
+         (marks and sensors on different clocks, or the log cut short?)",
+        walk.name,
+        walk.imu.len()
+    ))
+}
+
 /// Runs one test walk on `map`.
 pub fn run_test(
     walk: Walk,
@@ -515,7 +558,20 @@ pub fn run_test_on(
     let t0 = walk.truth[0].t_s;
     let trajectory = run_on(nav_map, &nav_cfg, init, t0, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", walk.name))?;
+    if let Some(why) = no_positions(&walk, &trajectory, t0) {
+        anyhow::bail!("{why}");
+    }
     let errors = RunErrors::of(&trajectory, &walk.truth);
+    if errors.mm_ins_m.is_empty() {
+        // Scored on nothing, the walk would show errors of 0.00 m.
+        let (a, b) = time_span(trajectory.mm_ins.iter().map(|p| p.t_s));
+        let (c, d) = time_span(walk.truth.iter().map(|p| p.t_s));
+        anyhow::bail!(
+            "{}: no ground-truth point within the positioned stretch ({a:.2} .. {b:.2} s; \
+             the truth runs {c:.2} .. {d:.2} s): nothing to compare with",
+            walk.name
+        );
+    }
     let baselines = if config.run_baselines {
         let b = baselines::run_baselines(
             map,

@@ -180,3 +180,88 @@ fn map_build_resolution_out_of_range_is_a_usage_error() {
     }
     assert!(!out.exists());
 }
+
+/// A test log whose marks are on another clock than its sensors: `locate` refused it with
+/// "0 points, 0 of 0 matches accepted" and an empty track (exit 0), `eval` scored it at
+/// 0.00 m. Now `locate` fails naming it and the two time spans; `eval` skips it with the
+/// reason and evaluates the others.
+#[test]
+fn a_test_log_positioned_nowhere_is_refused_not_scored_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let (map, good) = map_file_a(dir.path());
+    let cal = synthetic_calibration_dir();
+    let after = shifted_marks(dir.path(), "after.csv", 1000.0);
+    let before = shifted_marks(dir.path(), "before.csv", -1000.0);
+    let track = dir.path().join("t.csv");
+    let line = error_line(
+        &locate("csv", &map, &track)
+            .opt("--calibration", &cal)
+            .arg(&after)
+            .output(),
+    );
+    assert!(line.contains("after.csv: no position computed"), "{line}");
+    assert!(line.contains("t = 1010.75 s"), "{line}");
+    // Marks before the sensors: a track from the first sample, with a warning.
+    let out = locate("csv", &map, &track)
+        .opt("--calibration", &cal)
+        .arg(&before)
+        .ok();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("before.csv: every mark") && stderr.contains("different clocks"),
+        "{stderr}"
+    );
+    let (survey, _) = common::synthetic_walks("A", 5, 0);
+    let line = error_line(
+        &eval("csv")
+            .opt("--calibration", &cal)
+            .opts("--survey", &survey)
+            .opts("--test", [&after, &before])
+            .output(),
+    );
+    assert!(line.contains("none of the 2 test logs"), "{line}");
+    let out = eval("csv")
+        .opt("--calibration", &cal)
+        .opts("--survey", &survey)
+        .opts("--test", [&after, &before, &good])
+        .ok();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("skipped") && stderr.contains("after.csv: no position computed"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("before.csv: no ground-truth point within the positioned stretch"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("+ 1 test logs"), "{stdout}");
+}
+
+/// A survey log whose marks are on another clock than its sensors gives no survey
+/// sample: alone it failed the map as "no usable survey samples (empty input or all
+/// non-finite)" without a name; beside good ones it is now skipped by name.
+#[test]
+fn a_survey_log_without_samples_between_its_marks_is_skipped_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let after = shifted_marks(dir.path(), "after.csv", 1000.0);
+    let out = dir.path().join("m.magmap");
+    let line = error_line(&map_build("csv", &out).arg(&after).output());
+    assert!(
+        line.contains("after.csv: no survey sample between its marks"),
+        "{line}"
+    );
+    let (survey, _) = common::synthetic_walks("A", 2, 0);
+    let run = map_build("csv", &out)
+        .opt("--calibration", synthetic_calibration_dir())
+        .arg(&after)
+        .args(&survey)
+        .ok();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("skipped") && stderr.contains("after.csv: no survey sample"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("from 2 of 3 survey walks"), "{stdout}");
+}

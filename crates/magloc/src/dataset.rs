@@ -31,12 +31,23 @@ pub struct Walk {
     pub marks: Vec<TrackPoint>,
     /// The reader's summary when it skipped or repaired lines (file, lines, reasons).
     pub read_warnings: Option<String>,
+    /// Where the log says it was recorded: its site or building and floor (ILC
+    /// `SiteName` / `FloorName`, CSV `building=` / `floor=`; GSD: the floor IDs of its
+    /// `POSI` landmarks), `None` when it says nothing. See [`Walk::place`].
+    pub place: Option<String>,
 }
 
 impl Walk {
     /// Phone model, or "unknown".
     pub fn phone(&self) -> &str {
         self.meta.model.as_deref().unwrap_or("unknown")
+    }
+
+    /// Where the log was recorded, as a label (`site / floor`, `building A`, `floor 0`):
+    /// two walks of different labels are of different floors or buildings, whose fields
+    /// one map cannot hold.
+    pub fn place(&self) -> Option<&str> {
+        self.place.as_deref()
     }
 
     /// Time span of the truth, seconds.
@@ -138,6 +149,7 @@ pub fn load_walk(path: &Path, format: Format, opts: &ReadOptions) -> Result<Walk
     } else {
         marks.clone()
     };
+    let place = place_of(&log);
     let name = path.file_name().map_or_else(
         || path.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
@@ -146,11 +158,42 @@ pub fn load_walk(path: &Path, format: Format, opts: &ReadOptions) -> Result<Walk
         name,
         read_warnings: read_warnings(&log, path, gyro_same_time, accel_same_time),
         meta: log.meta,
+        place,
         imu,
         mag: log.mag,
         truth,
         marks,
     })
+}
+
+/// [`Walk::place`] of a log: `site / floor` from its header, else the floor numbers of
+/// its landmarks (GSD `POSI`), else `None`.
+fn place_of(log: &Log) -> Option<String> {
+    let meta = &log.meta;
+    let header: Vec<String> = [
+        meta.site.as_deref().map(|s| match meta.format {
+            Format::Csv => format!("building {s}"),
+            _ => s.to_string(),
+        }),
+        meta.floor.as_deref().map(|f| match meta.format {
+            Format::Csv => format!("floor {f}"),
+            _ => f.to_string(),
+        }),
+    ]
+    .into_iter()
+    .flatten()
+    .filter(|s| !s.trim().is_empty())
+    .collect();
+    if !header.is_empty() {
+        return Some(header.join(" / "));
+    }
+    let floors: std::collections::BTreeSet<i32> =
+        log.positions.iter().filter_map(|p| p.floor).collect();
+    if floors.is_empty() {
+        return None;
+    }
+    let floors: Vec<String> = floors.iter().map(i32::to_string).collect();
+    Some(format!("floor {}", floors.join(", ")))
 }
 
 /// Expands file and directory arguments into the sorted list of log files.

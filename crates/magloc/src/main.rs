@@ -341,6 +341,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
     warn_skipped(&survey.skipped);
+    warn(survey.places_warning());
     warn(pipeline::calibration_warning(&survey, &[]));
     let metadata = mag_map::file::MapMetadata {
         name: a
@@ -940,6 +941,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         &progress,
     )?;
     warn_skipped(&survey.skipped);
+    warn(survey.places_warning());
     // A test walk in the survey: the same file, or (a copy elsewhere, e.g. ILC's
     // `original/` beside `path_data_files/`) a survey log of the same file name.
     for t in &test_logs {
@@ -971,6 +973,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             if let Some(w) = &w.read_warnings {
                 bar.suspend(|| eprintln!("magloc: warning: {w}"));
             }
+            bar.suspend(|| warn(survey.place_warning(&w)));
             let cfg = survey.config_for(&w, &config);
             let mut r = run_test_on(w, &nav_map, &calibrations, &cfg)?;
             if let Some(mode) = a.smooth {

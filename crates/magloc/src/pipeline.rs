@@ -243,9 +243,49 @@ pub struct SurveyMap {
     /// (`fusion::field_heading`), built only when
     /// `navigator.integration.field_heading` is on.
     pub direction: Option<MagMap>,
+    /// The survey walks gridded, by where their logs say they were recorded
+    /// ([`Walk::place`]; walks whose logs say nothing are left out): more than one
+    /// place is a map of several floors or buildings laid over each other
+    /// ([`SurveyMap::places_warning`]).
+    pub places: BTreeMap<String, Vec<String>>,
 }
 
 impl SurveyMap {
+    /// A warning when the survey walks are of more than one floor or building (their
+    /// logs' [`Walk::place`]): one map frame cannot hold several floors' fields.
+    pub fn places_warning(&self) -> Option<String> {
+        if self.places.len() < 2 {
+            return None;
+        }
+        let parts: Vec<String> = self
+            .places
+            .iter()
+            .map(|(place, logs)| format!("{place}: {}", logs.join(", ")))
+            .collect();
+        Some(format!(
+            "the survey logs are of {} floors or buildings ({}), gridded into one map over \
+             each other; build one map per floor",
+            self.places.len(),
+            parts.join("; ")
+        ))
+    }
+
+    /// A warning when `walk` (a test walk) is of another floor or building than every
+    /// survey walk (both logs say where they were recorded).
+    pub fn place_warning(&self, walk: &Walk) -> Option<String> {
+        let place = walk.place()?;
+        if self.places.is_empty() || self.places.contains_key(place) {
+            return None;
+        }
+        let survey: Vec<&str> = self.places.keys().map(String::as_str).collect();
+        Some(format!(
+            "{}: the test log is of {place}, the survey logs of {}: positioned on a map of \
+             another floor or building",
+            walk.name,
+            survey.join(", ")
+        ))
+    }
+
     /// The configuration for a test walk: `config`, with the survey's Weinberg K for the
     /// walk's phone model when [`PipelineConfig::step_k_from_survey`] is on.
     pub fn config_for(&self, walk: &Walk, config: &PipelineConfig) -> PipelineConfig {
@@ -296,6 +336,7 @@ pub fn build_survey_map(
     let mut mag_bias = Vec::new();
     let with_direction = config.navigator.integration.field_heading.enabled();
     let mut direction_tracks = Vec::new();
+    let mut places: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for path in paths {
         bar.set_message(file_name(path));
         let walk = match load_walk(path, format, opts) {
@@ -332,6 +373,12 @@ pub fn build_survey_map(
                 });
             }
             Ok((points, report)) => {
+                if let Some(place) = walk.place() {
+                    places
+                        .entry(place.to_string())
+                        .or_default()
+                        .push(walk.name.clone());
+                }
                 if with_direction {
                     let d = fusion::field_heading::direction_points(
                         &walk.imu,
@@ -406,6 +453,7 @@ pub fn build_survey_map(
         None
     };
     Ok(SurveyMap {
+        places,
         direction,
         map,
         build,

@@ -265,3 +265,42 @@ fn a_survey_log_without_samples_between_its_marks_is_skipped_by_name() {
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(stdout.contains("from 2 of 3 survey walks"), "{stdout}");
 }
+
+/// Survey logs that say they are of two buildings (or floors) are gridded into one map
+/// over each other: a warning now says so, and `eval` warns about a test log of a floor
+/// or building the survey does not have. One building: no warning.
+#[test]
+fn survey_logs_of_two_buildings_warn() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.magmap");
+    let cal = synthetic_calibration_dir();
+    let a = synthetic_dir().join("A/survey-01.csv.gz");
+    let b = synthetic_dir().join("B/survey-01.csv.gz");
+    let run = map_build("csv", &out)
+        .opt("--calibration", &cal)
+        .args([&a, &b])
+        .ok();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("the survey logs are of 2 floors or buildings (building A: survey-01.csv.gz; building B: survey-01.csv.gz)"),
+        "{stderr}"
+    );
+    let (survey, _) = common::synthetic_walks("A", 2, 0);
+    let run = map_build("csv", &out)
+        .opt("--calibration", &cal)
+        .args(&survey)
+        .ok();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!stderr.contains("floors or buildings"), "{stderr}");
+    let test_b = synthetic_dir().join("B/test-01-midrange-1.csv.gz");
+    let run = eval("csv")
+        .opt("--calibration", &cal)
+        .opts("--survey", &survey)
+        .opts("--test", [&test_b])
+        .ok();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("test-01-midrange-1.csv.gz: the test log is of building B, the survey logs of building A"),
+        "{stderr}"
+    );
+}

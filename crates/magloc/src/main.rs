@@ -392,6 +392,17 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
 /// Reads a map file; a file that is not a map but a log says so (`map build` makes a
 /// map from logs).
 fn load_map(path: &Path) -> Result<mag_map::file::MapFile> {
+    // Said as the log readers say it, rather than "map file I/O: Is a directory" and
+    // "map file is truncated" (of a file with no byte at all).
+    if path.is_dir() {
+        bail!("{}: is a directory, not a map file", path.display());
+    }
+    if std::fs::metadata(path).is_ok_and(|m| m.len() == 0) {
+        bail!(
+            "{}: empty file, not a map (`magloc map build` writes one)",
+            path.display()
+        );
+    }
     mag_map::file::MapFile::load_from_path(path).map_err(|e| {
         let context = format!("{}: cannot read the map", path.display());
         match (&e, sensor_log::detect_format(path)) {
@@ -659,7 +670,8 @@ fn locate(a: LocateArgs) -> Result<()> {
     };
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let mut walk = load_walk(&a.log, format, &opts)?;
-    if format == Format::Gsd && file.geo_origin.is_none() {
+    // A log without any POSI has nothing to place: no warning about placing it.
+    if format == Format::Gsd && file.geo_origin.is_none() && opts.geo_reference.is_some() {
         eprintln!(
             "magloc: warning: {}: the map has no geodetic origin (built before format \
              version 2, or from non-GSD logs); {} is placed with its own first POSI as \

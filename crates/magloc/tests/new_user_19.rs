@@ -304,3 +304,52 @@ fn survey_logs_of_two_buildings_warn() {
         "{stderr}"
     );
 }
+
+/// A GSD log without any `POSI` on a map without a geodetic origin: the warning that the
+/// log "is placed with its own first POSI as origin" was printed for a log that has none;
+/// now only the error about the missing start.
+#[test]
+fn a_gsd_log_without_posi_gets_no_warning_about_its_first_posi() {
+    let dir = tempfile::tempdir().unwrap();
+    let (map, _) = map_file_a(dir.path());
+    let text = std::fs::read_to_string(ipin_log()).unwrap();
+    let log = dir.path().join("noposi.txt");
+    let kept: String = text
+        .lines()
+        .filter(|l| !l.starts_with("POSI"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&log, kept).unwrap();
+    let out = locate("gsd", &map, dir.path().join("t.csv"))
+        .arg(&log)
+        .output();
+    let line = error_line(&out);
+    assert!(line.contains("noposi.txt: no --init given"), "{line}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("first POSI"), "{stderr}");
+}
+
+/// An empty file or a directory given as the map: said as such (before: "map file is
+/// truncated", "map file I/O: Is a directory (os error 21)").
+#[test]
+fn an_empty_file_or_a_directory_as_the_map_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.magmap");
+    std::fs::write(&empty, "").unwrap();
+    let sub = dir.path().join("maps");
+    std::fs::create_dir(&sub).unwrap();
+    let log = common::synthetic_walks("A", 0, 1).1.remove(0);
+    for (map, says) in [
+        (&empty, "empty.magmap: empty file"),
+        (&sub, "maps: is a directory, not a map file"),
+    ] {
+        let line = error_line(&cli(&["map", "info"]).arg(map).output());
+        assert!(line.contains(says), "{line}");
+        let line = error_line(
+            &locate("csv", map, dir.path().join("t.csv"))
+                .arg(&log)
+                .output(),
+        );
+        assert!(line.contains(says), "{line}");
+    }
+}

@@ -1110,8 +1110,22 @@ mod tests {
             .collect();
         assert_eq!(names, ["none", "rotate-z90deg", "imu-gap-2s"]);
         for r in rows {
-            assert!(r["failed"].as_array().unwrap().is_empty(), "{r}");
-            assert_eq!(r["stats"]["walks"].as_u64(), Some(6), "{r}");
+            // The 2 s gap leaves fold k=1's only test walk (about 3 s long) 40 IMU samples
+            // in its first second: no position, which `magloc` refuses (session 19; before,
+            // the walk was counted, scored on nothing), so that fold fails and 5 walks are
+            // left.
+            let (failed, walks) = if r["perturbation"] == "imu-gap-2s" {
+                (1, 5)
+            } else {
+                (0, 6)
+            };
+            let f = r["failed"].as_array().unwrap();
+            assert_eq!(f.len(), failed, "{r}");
+            assert!(
+                f.iter().all(|f| f.as_str().unwrap().starts_with("k=1:")),
+                "{r}"
+            );
+            assert_eq!(r["stats"]["walks"].as_u64(), Some(walks), "{r}");
             assert!(r["stats"]["ins_mean_m"].as_f64().unwrap().is_finite());
         }
         assert!(rows[2]["rewrite"]["dropped"].as_u64().unwrap() > 0);

@@ -166,7 +166,7 @@ struct MapBuildArgs {
     #[command(flatten)]
     common: CommonLogArgs,
     /// Grid resolution, metres [default: `grid.resolution_m` of --config, else 0.1].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true, value_parser = parse_resolution)]
     resolution: Option<f64>,
     /// Output map file.
     #[arg(long, value_name = "MAP")]
@@ -341,6 +341,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
     warn_skipped(&survey.skipped);
+    warn(survey.places_warning());
     warn(pipeline::calibration_warning(&survey, &[]));
     let metadata = mag_map::file::MapMetadata {
         name: a
@@ -391,6 +392,17 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
 /// Reads a map file; a file that is not a map but a log says so (`map build` makes a
 /// map from logs).
 fn load_map(path: &Path) -> Result<mag_map::file::MapFile> {
+    // Said as the log readers say it, rather than "map file I/O: Is a directory" and
+    // "map file is truncated" (of a file with no byte at all).
+    if path.is_dir() {
+        bail!("{}: is a directory, not a map file", path.display());
+    }
+    if std::fs::metadata(path).is_ok_and(|m| m.len() == 0) {
+        bail!(
+            "{}: empty file, not a map (`magloc map build` writes one)",
+            path.display()
+        );
+    }
     mag_map::file::MapFile::load_from_path(path).map_err(|e| {
         let context = format!("{}: cannot read the map", path.display());
         match (&e, sensor_log::detect_format(path)) {
@@ -582,6 +594,29 @@ fn check_output_dir(option: &str, dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// `--resolution M`, as a clap value parser: a value the gridding refuses
+/// (`mag_map::GridConfig::validate`: not a number, zero, negative, out of its range) is a
+/// usage error, before any log is read.
+fn parse_resolution(s: &str) -> std::result::Result<f64, String> {
+    let r: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a grid node spacing in metres ({s:?} is not a number)"))?;
+    let grid = mag_map::GridConfig {
+        resolution_m: r,
+        ..mag_map::GridConfig::default()
+    };
+    match grid.validate() {
+        Ok(()) => Ok(r),
+        Err(e) => {
+            let e = e.to_string();
+            let reason = e.strip_prefix("invalid input: ").unwrap_or(&e);
+            let reason = reason.strip_prefix("grid config: ").unwrap_or(reason);
+            Err(reason.to_string())
+        }
+    }
+}
+
 /// `--init x,y,heading_deg`, as a clap value parser: a bad value is a usage error.
 fn parse_init(s: &str) -> std::result::Result<ins_pdr::PdrInit, String> {
     const EXPECTED: &str = "expected three finite numbers x,y,heading_deg";
@@ -635,7 +670,8 @@ fn locate(a: LocateArgs) -> Result<()> {
     };
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
     let mut walk = load_walk(&a.log, format, &opts)?;
-    if format == Format::Gsd && file.geo_origin.is_none() {
+    // A log without any POSI has nothing to place: no warning about placing it.
+    if format == Format::Gsd && file.geo_origin.is_none() && opts.geo_reference.is_some() {
         eprintln!(
             "magloc: warning: {}: the map has no geodetic origin (built before format \
              version 2, or from non-GSD logs); {} is placed with its own first POSI as \
@@ -660,6 +696,21 @@ fn locate(a: LocateArgs) -> Result<()> {
             )
         })?,
     };
+    // Marks that all come before the sensor samples (another clock): the start is taken
+    // from them all the same.
+    if let (None, Some(last), Some(first_imu)) = (&a.init, walk.truth.last(), walk.imu.first()) {
+        if last.t_s < first_imu.t_s {
+            eprintln!(
+                "magloc: warning: {}: every mark (t = {:.2} .. {:.2} s) is before the first IMU \
+                 sample (t = {:.2} s): the start is taken from marks of another time (marks and \
+                 sensors on different clocks?)",
+                a.log.display(),
+                walk.truth[0].t_s,
+                last.t_s,
+                first_imu.t_s
+            );
+        }
+    }
     // A start far off the map (a walk may start a little beside the survey) is almost
     // always a log of another building or frame.
     const OFF_MAP_M: f64 = 10.0;
@@ -692,6 +743,9 @@ fn locate(a: LocateArgs) -> Result<()> {
     };
     let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", a.log.display()))?;
+    if let Some(why) = pipeline::no_positions(&walk, &traj, start_s) {
+        bail!("{why}");
+    }
     warn_inputs(&walk.name, &traj.inputs);
     let smoothed = a.smooth.map(|m| traj.mm_ins_smoothed(m.into()));
     // The main track: the smoothed one with --smooth, else the causal closed loop.
@@ -899,6 +953,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         &progress,
     )?;
     warn_skipped(&survey.skipped);
+    warn(survey.places_warning());
     // A test walk in the survey: the same file, or (a copy elsewhere, e.g. ILC's
     // `original/` beside `path_data_files/`) a survey log of the same file name.
     for t in &test_logs {
@@ -930,6 +985,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
             if let Some(w) = &w.read_warnings {
                 bar.suspend(|| eprintln!("magloc: warning: {w}"));
             }
+            bar.suspend(|| warn(survey.place_warning(&w)));
             let cfg = survey.config_for(&w, &config);
             let mut r = run_test_on(w, &nav_map, &calibrations, &cfg)?;
             if let Some(mode) = a.smooth {

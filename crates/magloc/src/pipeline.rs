@@ -70,8 +70,76 @@ impl Default for PipelineConfig {
 }
 
 impl PipelineConfig {
-    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file.
+    /// Checks the values before anything runs: what the run would refuse later (the
+    /// INS/PDR's, the sequence's and the matcher's ranges, the navigator's own, the
+    /// gridding's and the baselines'), with the section it is in, and the fields of this
+    /// struct (`init_baseline_m` a positive length, `init_error` finite). A configuration
+    /// the run accepts is accepted here; a run would fail on one refused, or (for
+    /// `init_baseline_m` ≤ 0, whose start heading would be `atan2(0, 0)`) be nonsense.
+    pub fn validate(&self) -> Result<()> {
+        // `SECTION: reason`, without the inner errors' own "invalid configuration: " /
+        // "invalid input: " prefixes, which the caller's line already says.
+        fn anyhow(section: &str, e: impl std::fmt::Display) -> anyhow::Error {
+            let text = e.to_string();
+            let mut reason = text.as_str();
+            for prefix in [
+                "invalid configuration: ",
+                "invalid input: ",
+                "grid config: ",
+            ] {
+                reason = reason.strip_prefix(prefix).unwrap_or(reason);
+            }
+            anyhow::anyhow!("{section}: {reason}")
+        }
+        if !(self.init_baseline_m.is_finite() && self.init_baseline_m > 0.0) {
+            anyhow::bail!(
+                "init_baseline_m = {} must be a positive length in metres",
+                self.init_baseline_m
+            );
+        }
+        let e = &self.init_error;
+        if !(e.position_m.iter().all(|v| v.is_finite()) && e.heading_deg.is_finite()) {
+            anyhow::bail!("init_error: position_m and heading_deg must be finite numbers");
+        }
+        let nav = &self.navigator;
+        nav.pdr.validate().map_err(|e| anyhow("navigator.pdr", e))?;
+        mm_gn::Sequence::new(nav.sequence).map_err(|e| anyhow("navigator.sequence", e))?;
+        mm_gn::Matcher::new(nav.matcher).map_err(|e| anyhow("navigator.matcher", e))?;
+        self.grid.validate().map_err(|e| anyhow("grid", e))?;
+        self.baselines
+            .pf
+            .validate()
+            .map_err(|e| anyhow("baselines.pf", e))?;
+        self.baselines
+            .grid
+            .validate()
+            .map_err(|e| anyhow("baselines.grid", e))?;
+        // The rest of what the navigator checks when a walk starts (its matchers and
+        // PDRs under the integration's settings): start one on a small map.
+        let map = MagMap::from_fn(0.0, 0.0, 1.0, 4, 4, |_, _| [20.0, -40.0])
+            .map_err(|e| anyhow("a map to check the navigator's settings on", e))?;
+        let init = ins_pdr::PdrInit {
+            pos_n_m: [1.5, 1.5, 0.0],
+            heading_rad: 0.0,
+            roll_pitch_rad: None,
+        };
+        fusion::Navigator::new(&map, nav.clone(), init).map_err(|e| anyhow("navigator", e))?;
+        Ok(())
+    }
+
+    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file, and checks its
+    /// values ([`PipelineConfig::validate`]): a value out of range is an error naming the
+    /// file and the key.
     pub fn from_path(path: &std::path::Path) -> Result<Self> {
+        let config = Self::parse_path(path)?;
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("{}: invalid configuration: {e}", path.display()))?;
+        Ok(config)
+    }
+
+    /// Reads a TOML (`.toml`) or JSON (anything else) configuration file.
+    fn parse_path(path: &std::path::Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("{}: cannot read the configuration", path.display()))?;
         let is_toml = path
@@ -175,9 +243,49 @@ pub struct SurveyMap {
     /// (`fusion::field_heading`), built only when
     /// `navigator.integration.field_heading` is on.
     pub direction: Option<MagMap>,
+    /// The survey walks gridded, by where their logs say they were recorded
+    /// ([`Walk::place`]; walks whose logs say nothing are left out): more than one
+    /// place is a map of several floors or buildings laid over each other
+    /// ([`SurveyMap::places_warning`]).
+    pub places: BTreeMap<String, Vec<String>>,
 }
 
 impl SurveyMap {
+    /// A warning when the survey walks are of more than one floor or building (their
+    /// logs' [`Walk::place`]): one map frame cannot hold several floors' fields.
+    pub fn places_warning(&self) -> Option<String> {
+        if self.places.len() < 2 {
+            return None;
+        }
+        let parts: Vec<String> = self
+            .places
+            .iter()
+            .map(|(place, logs)| format!("{place}: {}", logs.join(", ")))
+            .collect();
+        Some(format!(
+            "the survey logs are of {} floors or buildings ({}), gridded into one map over \
+             each other; build one map per floor",
+            self.places.len(),
+            parts.join("; ")
+        ))
+    }
+
+    /// A warning when `walk` (a test walk) is of another floor or building than every
+    /// survey walk (both logs say where they were recorded).
+    pub fn place_warning(&self, walk: &Walk) -> Option<String> {
+        let place = walk.place()?;
+        if self.places.is_empty() || self.places.contains_key(place) {
+            return None;
+        }
+        let survey: Vec<&str> = self.places.keys().map(String::as_str).collect();
+        Some(format!(
+            "{}: the test log is of {place}, the survey logs of {}: positioned on a map of \
+             another floor or building",
+            walk.name,
+            survey.join(", ")
+        ))
+    }
+
     /// The configuration for a test walk: `config`, with the survey's Weinberg K for the
     /// walk's phone model when [`PipelineConfig::step_k_from_survey`] is on.
     pub fn config_for(&self, walk: &Walk, config: &PipelineConfig) -> PipelineConfig {
@@ -228,6 +336,7 @@ pub fn build_survey_map(
     let mut mag_bias = Vec::new();
     let with_direction = config.navigator.integration.field_heading.enabled();
     let mut direction_tracks = Vec::new();
+    let mut places: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for path in paths {
         bar.set_message(file_name(path));
         let walk = match load_walk(path, format, opts) {
@@ -248,7 +357,28 @@ pub fn build_survey_map(
         let mut pdr_cfg = config.navigator.pdr.clone();
         pdr_cfg.mag_bias_ut = [0.0; 3];
         match survey_points(&walk.imu, &walk.mag, &walk.marks, &pdr_cfg, &config.survey)? {
+            // Gridded with the others, its nothing would fail the whole map as "no usable
+            // survey samples" without naming it.
+            Ok((points, _)) if points.is_empty() => {
+                let (a, b) = time_span(walk.marks.iter().map(|p| p.t_s));
+                let (c, d) = time_span(walk.mag.iter().map(|m| m.t_s));
+                skipped.push(Skipped {
+                    log: path.display().to_string(),
+                    reason: format!(
+                        "no survey sample between its marks (marks at {a:.2} .. {b:.2} s, \
+                         {} magnetometer samples at {c:.2} .. {d:.2} s): marks and sensors \
+                         on different clocks?",
+                        walk.mag.len()
+                    ),
+                });
+            }
             Ok((points, report)) => {
+                if let Some(place) = walk.place() {
+                    places
+                        .entry(place.to_string())
+                        .or_default()
+                        .push(walk.name.clone());
+                }
                 if with_direction {
                     let d = fusion::field_heading::direction_points(
                         &walk.imu,
@@ -323,6 +453,7 @@ pub fn build_survey_map(
         None
     };
     Ok(SurveyMap {
+        places,
         direction,
         map,
         build,
@@ -388,6 +519,34 @@ impl TestRun {
     }
 }
 
+/// First and last of some times (NaN, NaN for none).
+fn time_span(t: impl Iterator<Item = f64>) -> (f64, f64) {
+    t.fold((f64::NAN, f64::NAN), |(a, b), t| (a.min(t), b.max(t)))
+}
+
+/// Why `trajectory`, started at `t0_s` (the first mark, or the log's start with
+/// `locate --init`), holds no position at all, or `None` when it holds some: a log whose
+/// IMU samples end before the start (its marks on another clock than its sensors, or the
+/// log cut short) or that has too few of them. Written out, such a run is an empty track
+/// and "0 of 0 matches accepted"; evaluated, errors of 0.00 m.
+pub fn no_positions(walk: &Walk, trajectory: &Trajectory, t0_s: f64) -> Option<String> {
+    if !trajectory.mm_ins.is_empty() {
+        return None;
+    }
+    let (a, b) = time_span(walk.imu.iter().map(|s| s.t_s));
+    let start = if t0_s.is_finite() {
+        format!("positioning starts at the first mark, t = {t0_s:.2} s, and ")
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "{}: no position computed: {start}the {} IMU samples run {a:.2} .. {b:.2} s \
+         (marks and sensors on different clocks, or the log cut short?)",
+        walk.name,
+        walk.imu.len()
+    ))
+}
+
 /// Runs one test walk on `map`.
 pub fn run_test(
     walk: Walk,
@@ -447,7 +606,20 @@ pub fn run_test_on(
     let t0 = walk.truth[0].t_s;
     let trajectory = run_on(nav_map, &nav_cfg, init, t0, &walk.imu, &walk.mag)
         .with_context(|| format!("{}: navigation failed", walk.name))?;
+    if let Some(why) = no_positions(&walk, &trajectory, t0) {
+        anyhow::bail!("{why}");
+    }
     let errors = RunErrors::of(&trajectory, &walk.truth);
+    if errors.mm_ins_m.is_empty() {
+        // Scored on nothing, the walk would show errors of 0.00 m.
+        let (a, b) = time_span(trajectory.mm_ins.iter().map(|p| p.t_s));
+        let (c, d) = time_span(walk.truth.iter().map(|p| p.t_s));
+        anyhow::bail!(
+            "{}: no ground-truth point within the positioned stretch ({a:.2} .. {b:.2} s; \
+             the truth runs {c:.2} .. {d:.2} s): nothing to compare with",
+            walk.name
+        );
+    }
     let baselines = if config.run_baselines {
         let b = baselines::run_baselines(
             map,

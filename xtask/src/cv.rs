@@ -44,7 +44,7 @@ pub enum FoldFamily {
 #[derive(Debug, clap::Args)]
 pub struct CvArgs {
     /// The shared data folder (relative paths are taken from the workspace root).
-    #[arg(long, default_value = "../shared/data")]
+    #[arg(long, default_value = DEFAULT_DATA)]
     data: PathBuf,
     /// A configuration file for `magloc eval --config` (repeatable); the defaults are
     /// always run too, as the first column.
@@ -704,28 +704,35 @@ pub(crate) fn run_eval_command(mut cmd: Command, magloc: &Path, json: &Path) -> 
     Ok(report)
 }
 
+/// Where the shared data sets are looked for when `--data` is not given.
+pub(crate) const DEFAULT_DATA: &str = "../shared/data";
+
 /// The shared data folder (`data`, relative paths from the workspace root `root`), or
-/// `None` after saying that the task `task` is skipped because it is absent.
-pub(crate) fn data_dir(root: &Path, data: &Path, task: &str) -> Option<PathBuf> {
-    let data = if data.is_relative() {
+/// `None` after saying that the task `task` is skipped because the default folder
+/// ([`DEFAULT_DATA`]) is absent. A folder named with `--data` that is not there is an
+/// error: a mistyped path must not pass as a skipped run.
+pub(crate) fn data_dir(root: &Path, data: &Path, task: &str) -> Result<Option<PathBuf>> {
+    let full = if data.is_relative() {
         root.join(data)
     } else {
         data.to_path_buf()
     };
-    if data.is_dir() {
-        Some(data)
-    } else {
+    if full.is_dir() {
+        Ok(Some(full))
+    } else if data == Path::new(DEFAULT_DATA) {
         println!(
             "{task}: {} is absent; nothing to evaluate (skipped)",
-            data.display()
+            full.display()
         );
-        None
+        Ok(None)
+    } else {
+        bail!("{task}: --data {}: no such directory", full.display())
     }
 }
 
 /// Runs every fold of every set under every configuration; prints the tables.
 pub fn run(root: &Path, args: CvArgs) -> Result<()> {
-    let Some(data) = data_dir(root, &args.data, "cv") else {
+    let Some(data) = data_dir(root, &args.data, "cv")? else {
         return Ok(());
     };
     let sets = sets(&data, &args.folds)?;
@@ -949,18 +956,29 @@ mod tests {
         assert_eq!(only_ipin.len(), 1);
     }
 
-    #[test]
-    fn absent_data_is_skipped() {
-        let args = CvArgs {
-            data: PathBuf::from("/nonexistent/magloc-shared-data"),
+    fn cv_args(data: &str) -> CvArgs {
+        CvArgs {
+            data: PathBuf::from(data),
             config: Vec::new(),
             json: None,
             folds: vec![FoldFamily::Ilc, FoldFamily::Ipin],
             jobs: 1,
             magloc: Some(PathBuf::from("/nonexistent/magloc")),
             smooth: None,
-        };
-        assert!(run(Path::new("."), args).is_ok());
+        }
+    }
+
+    #[test]
+    fn absent_default_data_is_skipped() {
+        // The root's ../shared/data does not exist: skipped, not an error.
+        let root = Path::new("/nonexistent/magloc-root");
+        assert!(run(root, cv_args(DEFAULT_DATA)).is_ok());
+    }
+
+    #[test]
+    fn a_data_folder_named_but_absent_is_an_error() {
+        let err = run(Path::new("."), cv_args("/nonexistent/magloc-shared-data")).unwrap_err();
+        assert!(err.to_string().contains("no such directory"), "{err}");
     }
 
     fn report(walks: &[(f64, f64)], fa: u64) -> Value {

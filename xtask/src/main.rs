@@ -81,8 +81,9 @@ enum Task {
     /// eval` and rewrite the real-data section of docs/results.md (skips when the data
     /// is absent).
     EvalShared {
-        /// The shared data folder.
-        #[arg(long, default_value = "../shared/data")]
+        /// The shared data folder (skipped with a message when the default is absent;
+        /// a folder named here must exist).
+        #[arg(long, default_value = cv::DEFAULT_DATA)]
         data: PathBuf,
         /// The markdown file whose real-data section is rewritten.
         #[arg(long, default_value = "docs/results.md")]
@@ -169,10 +170,8 @@ fn main() -> Result<()> {
             results,
             config,
         } => {
-            let full = if data.is_relative() {
-                root.join(&data)
-            } else {
-                data.clone()
+            let Some(full) = cv::data_dir(&root, &data, "eval-shared")? else {
+                return Ok(());
             };
             let results = if results.is_relative() {
                 root.join(results)

@@ -40,7 +40,7 @@ const GAP_START_FRACTION: f64 = 0.4;
 #[derive(Debug, clap::Args)]
 pub struct RealFaultsArgs {
     /// The shared data folder (relative paths are taken from the workspace root).
-    #[arg(long, default_value = "../shared/data")]
+    #[arg(long, default_value = cv::DEFAULT_DATA)]
     data: PathBuf,
     /// A configuration file for every `magloc eval --config` (one; default: the
     /// defaults).
@@ -604,7 +604,7 @@ struct Report {
 
 /// Runs the task.
 pub fn run(root: &Path, args: RealFaultsArgs) -> Result<()> {
-    let Some(data) = cv::data_dir(root, &args.data, "real-faults") else {
+    let Some(data) = cv::data_dir(root, &args.data, "real-faults")? else {
         return Ok(());
     };
     let sets = cv::sets(&data, &args.folds)?;

@@ -88,6 +88,9 @@ struct BuildingJson<'a> {
     name: &'a str,
     description: &'a str,
     seed: u64,
+    /// `--field-seed` (absent for the committed buildings, field seed 0).
+    #[serde(skip_serializing_if = "is_zero")]
+    field_seed: u64,
     extent: sim::building::Rect,
     extent_area_m2: f64,
     walkable: &'a sim::building::WalkableArea,
@@ -106,6 +109,10 @@ struct BuildingJson<'a> {
     stats: FieldStats,
 }
 
+fn is_zero(x: &u64) -> bool {
+    *x == 0
+}
+
 #[derive(Debug, Serialize)]
 struct SourceCounts {
     dipoles: usize,
@@ -119,6 +126,9 @@ m in A m^2, q = moment_per_m_a in A, positions in map metres (z up from the floo
 #[derive(Debug, Serialize)]
 struct Manifest<'a> {
     generator: &'a str,
+    /// `--field-seed` (absent for the committed fixtures, field seed 0).
+    #[serde(skip_serializing_if = "is_zero")]
+    field_seed: u64,
     truth_rate_hz: f64,
     phones: &'a [PhoneProfile],
     buildings: BTreeMap<String, BuildingSummary>,
@@ -342,9 +352,13 @@ fn json<T: Serialize>(v: &T) -> Result<Vec<u8>> {
     Ok(s.into_bytes())
 }
 
-/// Generates every fixture in memory, test walks `test_scale` times their nominal length.
-pub fn generate(progress: bool, test_scale: f64) -> Result<Generated> {
-    let buildings = Building::all();
+/// Generates every fixture in memory, test walks `test_scale` times their nominal length,
+/// for the buildings re-seeded with `field_seed` (0: the committed buildings and
+/// fixtures; another seed: a new steel layout, so a new field, and, since every walk's
+/// seed derives from the building's, new sensor noise on the same survey lines and new
+/// test walks).
+pub fn generate(progress: bool, test_scale: f64, field_seed: u64) -> Result<Generated> {
+    let buildings = Building::all_with_field_seed(field_seed);
     let phones = PhoneProfile::fixtures();
     let mut files = Vec::new();
     let mut logs = Vec::new();
@@ -530,6 +544,7 @@ pub fn generate(progress: bool, test_scale: f64) -> Result<Generated> {
                 name: &b.name,
                 description: &b.description,
                 seed: b.seed,
+                field_seed,
                 extent: b.extent,
                 extent_area_m2: extent,
                 walkable: &b.walkable,
@@ -610,6 +625,7 @@ pub fn generate(progress: bool, test_scale: f64) -> Result<Generated> {
         rel_path: PathBuf::from("manifest.json"),
         bytes: json(&Manifest {
             generator: GENERATOR,
+            field_seed,
             truth_rate_hz: TRUTH_RATE_HZ,
             phones: &phones,
             buildings: summaries,
@@ -636,8 +652,9 @@ pub fn generate_extra(
     n: usize,
     test_scale: f64,
     progress: bool,
+    field_seed: u64,
 ) -> Result<Generated> {
-    let buildings = Building::all();
+    let buildings = Building::all_with_field_seed(field_seed);
     let phones = PhoneProfile::fixtures();
     let bar = if progress {
         ProgressBar::new((n * buildings.len()) as u64)
@@ -687,15 +704,26 @@ pub fn generate_extra(
         }
     }
     bar.finish_and_clear();
+    let mut manifest = serde_json::json!({
+        "generator": GENERATOR,
+        "note": "extra test walks (`cargo xtask fixtures --extra-tests N --out DIR`); \
+                 survey, calibration and building files are copies of the committed fixtures",
+        "logs": logs,
+        "gaits": gaits,
+    });
+    if field_seed != 0 {
+        manifest["field_seed"] = field_seed.into();
+        manifest["note"] = format!(
+            "extra test walks (`cargo xtask fixtures --extra-tests N --field-seed {field_seed} \
+             --out DIR`) in the buildings re-seeded with field seed {field_seed}; survey, \
+             calibration and building files are those of `cargo xtask fixtures --field-seed \
+             {field_seed}`"
+        )
+        .into();
+    }
     files.push(OutFile {
         rel_path: PathBuf::from("extra-manifest.json"),
-        bytes: json(&serde_json::json!({
-            "generator": GENERATOR,
-            "note": "extra test walks (`cargo xtask fixtures --extra-tests N --out DIR`); \
-                     survey, calibration and building files are copies of the committed fixtures",
-            "logs": logs,
-            "gaits": gaits,
-        }))?,
+        bytes: json(&manifest)?,
     });
     Ok(Generated { files, summary })
 }
@@ -703,7 +731,16 @@ pub fn generate_extra(
 /// Writes `n` extra test walks per building, numbered from `first`, into `out` and copies the committed
 /// fixtures' survey walks, building files and calibration logs beside them (byte copies:
 /// the map is the committed survey's), so that `magloc demo --fixtures OUT` runs them.
-pub fn run_extra(root: &Path, out: &Path, first: usize, n: usize, test_scale: f64) -> Result<()> {
+/// With a `field_seed` other than 0 the buildings are re-seeded ([`generate`]) and the
+/// survey, building and calibration files beside the walks are generated for them.
+pub fn run_extra(
+    root: &Path,
+    out: &Path,
+    first: usize,
+    n: usize,
+    test_scale: f64,
+    field_seed: u64,
+) -> Result<()> {
     let committed = root.join(FIXTURE_DIR);
     if !(test_scale.is_finite() && test_scale > 0.0) {
         bail!("--test-scale must be positive, not {test_scale}");
@@ -712,21 +749,33 @@ pub fn run_extra(root: &Path, out: &Path, first: usize, n: usize, test_scale: f6
         bail!("--extra-tests writes elsewhere than the committed fixtures (give --out DIR)");
     }
     let start = std::time::Instant::now();
-    let gen = generate_extra(first, n, test_scale, true)?;
-    for rel in files_under(&committed)? {
+    let gen = generate_extra(first, n, test_scale, true, field_seed)?;
+    let beside = |rel: &Path| {
         let name = rel
             .file_name()
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default();
         let in_building = rel.components().count() == 2 && !name.starts_with("test-");
-        let calibration = rel.starts_with("calibration");
-        if in_building || calibration {
+        in_building || rel.starts_with("calibration")
+    };
+    if field_seed == 0 {
+        for rel in files_under(&committed)?.into_iter().filter(|r| beside(r)) {
             let dst = out.join(&rel);
             if let Some(parent) = dst.parent() {
                 std::fs::create_dir_all(parent)?;
             }
             std::fs::copy(committed.join(&rel), &dst)
                 .with_context(|| format!("copying {}", rel.display()))?;
+        }
+    } else {
+        eprintln!("the survey of the buildings re-seeded with field seed {field_seed}");
+        let base = generate(true, 1.0, field_seed)?;
+        for f in base.files.iter().filter(|f| beside(&f.rel_path)) {
+            let dst = out.join(&f.rel_path);
+            if let Some(parent) = dst.parent() {
+                std::fs::create_dir_all(parent)?;
+            }
+            std::fs::write(&dst, &f.bytes).with_context(|| format!("writing {}", dst.display()))?;
         }
     }
     for f in &gen.files {
@@ -737,8 +786,13 @@ pub fn run_extra(root: &Path, out: &Path, first: usize, n: usize, test_scale: f6
         std::fs::write(&path, &f.bytes).with_context(|| format!("writing {}", path.display()))?;
     }
     println!("{}", gen.summary);
+    let survey = if field_seed == 0 {
+        "the committed survey".to_string()
+    } else {
+        format!("the survey of field seed {field_seed}")
+    };
     println!(
-        "{} extra test walks per building into {} (with the committed survey), {:.1} s",
+        "{} extra test walks per building into {} (with {survey}), {:.1} s",
         n,
         out.display(),
         start.elapsed().as_secs_f64()
@@ -767,13 +821,22 @@ fn files_under(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// `cargo xtask fixtures [--check] [--out DIR] [--test-scale F]`.
-pub fn run(root: &Path, check: bool, out: Option<PathBuf>, test_scale: f64) -> Result<()> {
+/// `cargo xtask fixtures [--check] [--out DIR] [--test-scale F] [--field-seed N]`.
+pub fn run(
+    root: &Path,
+    check: bool,
+    out: Option<PathBuf>,
+    test_scale: f64,
+    field_seed: u64,
+) -> Result<()> {
     if !(test_scale.is_finite() && test_scale > 0.0) {
         bail!("--test-scale must be positive, not {test_scale}");
     }
+    if field_seed != 0 && out.is_none() {
+        bail!("--field-seed {field_seed} writes elsewhere than the committed fixtures (give --out DIR)");
+    }
     let start = std::time::Instant::now();
-    let gen = generate(true, test_scale)?;
+    let gen = generate(true, test_scale, field_seed)?;
     let default_dir = out.is_none();
     let dir = out.unwrap_or_else(|| root.join(FIXTURE_DIR));
     let total: usize = gen.files.iter().map(|f| f.bytes.len()).sum();
@@ -899,8 +962,8 @@ mod tests {
     /// Walk x02 is the same generated alone (`first` 2) as after x01.
     #[test]
     fn an_extra_walk_does_not_depend_on_the_range_it_is_generated_in() {
-        let pair = generate_extra(1, 2, 0.05, false).unwrap();
-        let alone = generate_extra(2, 1, 0.05, false).unwrap();
+        let pair = generate_extra(1, 2, 0.05, false, 0).unwrap();
+        let alone = generate_extra(2, 1, 0.05, false, 0).unwrap();
         let logs = |g: &Generated| -> Vec<(String, Vec<u8>)> {
             g.files
                 .iter()
@@ -921,7 +984,7 @@ mod tests {
     /// and no survey or building file of its own (those are copied from the fixtures).
     #[test]
     fn extra_walks_are_new_test_walks_only() {
-        let gen = generate_extra(1, 1, 0.05, false).unwrap();
+        let gen = generate_extra(1, 1, 0.05, false, 0).unwrap();
         let logs: Vec<&OutFile> = gen
             .files
             .iter()
@@ -958,6 +1021,49 @@ mod tests {
         }
     }
 
+    /// RMS of `| m - hard_iron |` (the header's hard iron) against `|B|` of `building`'s
+    /// field model at the truth position (linearly interpolated `T`, z = phone height),
+    /// the number of samples, and the spread of `|B|` over the walk.
+    fn mag_against_model(log: &sensor_log::Log, building: &Building) -> (f64, usize, f64) {
+        let hi: Vec<f64> = log
+            .meta
+            .get("truth_hard_iron_ut")
+            .unwrap()
+            .split(',')
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let truth: Vec<_> = log
+            .positions
+            .iter()
+            .filter(|p| p.kind == sensor_log::PositionKind::Truth)
+            .collect();
+        let (mut sum2, mut n, mut spread) = (0.0, 0usize, 0.0f64);
+        let mut k = 0;
+        for m in &log.mag {
+            while k + 1 < truth.len() && truth[k + 1].t_s <= m.t_s {
+                k += 1;
+            }
+            if k + 1 >= truth.len() || m.t_s < truth[k].t_s {
+                continue;
+            }
+            let (a, b) = (truth[k], truth[k + 1]);
+            let u = (m.t_s - a.t_s) / (b.t_s - a.t_s);
+            let p = [
+                a.x_m + u * (b.x_m - a.x_m),
+                a.y_m + u * (b.y_m - a.y_m),
+                PHONE_HEIGHT_M,
+            ];
+            let f = building.field_enu_ut(p);
+            let model = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+            let v = [0, 1, 2].map(|i| m.field_ut[i] - hi[i]);
+            let measured = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            sum2 += (measured - model).powi(2);
+            spread = spread.max((model - 43.8).abs());
+            n += 1;
+        }
+        ((sum2 / n.max(1) as f64).sqrt(), n, spread)
+    }
+
     /// The magnetometer in the committed logs is the true field of the building at the
     /// true position plus the header's hard iron: `| m - hard_iron |` against `|B|` of
     /// the field model at the truth position (linearly interpolated `T`, z = phone
@@ -976,48 +1082,90 @@ mod tests {
                 sensor_log::ReadOptions::default(),
             )
             .unwrap();
-            let hi: Vec<f64> = log
-                .meta
-                .get("truth_hard_iron_ut")
-                .unwrap()
-                .split(',')
-                .map(|x| x.parse().unwrap())
-                .collect();
-            let truth: Vec<_> = log
-                .positions
-                .iter()
-                .filter(|p| p.kind == sensor_log::PositionKind::Truth)
-                .collect();
-            let (mut sum2, mut n, mut spread) = (0.0, 0usize, 0.0f64);
-            let mut k = 0;
-            for m in &log.mag {
-                while k + 1 < truth.len() && truth[k + 1].t_s <= m.t_s {
-                    k += 1;
-                }
-                if k + 1 >= truth.len() || m.t_s < truth[k].t_s {
-                    continue;
-                }
-                let (a, b) = (truth[k], truth[k + 1]);
-                let u = (m.t_s - a.t_s) / (b.t_s - a.t_s);
-                let p = [
-                    a.x_m + u * (b.x_m - a.x_m),
-                    a.y_m + u * (b.y_m - a.y_m),
-                    PHONE_HEIGHT_M,
-                ];
-                let f = building.field_enu_ut(p);
-                let model = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-                let v = [0, 1, 2].map(|i| m.field_ut[i] - hi[i]);
-                let measured = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                sum2 += (measured - model).powi(2);
-                spread = spread.max((model - 43.8).abs());
-                n += 1;
-            }
-            let rms = (sum2 / n as f64).sqrt();
+            let (rms, n, spread) = mag_against_model(&log, &building);
             assert!(
                 n > 1000 && spread > 10.0,
                 "{name}: {n} samples, spread {spread}"
             );
             assert!(rms < 0.8, "{name}: |m| - |B| RMS {rms} uT over {n} samples");
+        }
+    }
+
+    /// `--field-seed`: field seed 0 is the committed field (`field.json.gz` of every
+    /// building, byte for byte) and the committed extra walks; another field seed gives
+    /// another field file, other walk seeds, a manifest that says so, and walks whose
+    /// magnetometer follows the re-seeded building's field, not the committed one.
+    #[test]
+    fn a_field_seed_gives_another_field_and_zero_the_committed_one() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(FIXTURE_DIR);
+        for (b0, b1) in Building::all_with_field_seed(0)
+            .iter()
+            .zip(Building::all_with_field_seed(1))
+        {
+            let committed = std::fs::read(dir.join(&b0.name).join("field.json.gz")).unwrap();
+            let field = |b: &Building| {
+                let mut f = serde_json::to_string(&b.field).unwrap();
+                f.push('\n');
+                gzip(f.as_bytes()).unwrap()
+            };
+            assert_eq!(field(b0), committed, "{}", b0.name);
+            assert_ne!(field(&b1), committed, "{}", b0.name);
+        }
+        let zero = generate_extra(1, 1, 0.05, false, 0).unwrap();
+        let one = generate_extra(1, 1, 0.05, false, 1).unwrap();
+        let manifest = |g: &Generated| -> serde_json::Value {
+            let f = g
+                .files
+                .iter()
+                .find(|f| f.rel_path == Path::new("extra-manifest.json"))
+                .unwrap();
+            serde_json::from_slice(&f.bytes).unwrap()
+        };
+        assert!(manifest(&zero).get("field_seed").is_none());
+        assert_eq!(manifest(&one)["field_seed"], 1);
+        let reseeded = Building::all_with_field_seed(1);
+        for (b0, b1) in Building::all().iter().zip(&reseeded) {
+            let log_of = |g: &Generated| {
+                let f = g
+                    .files
+                    .iter()
+                    .find(|f| {
+                        f.rel_path.starts_with(&b0.name)
+                            && f.rel_path.to_string_lossy().ends_with(".csv.gz")
+                    })
+                    .unwrap();
+                let path = std::env::temp_dir().join(format!(
+                    "xtask-fieldseed-{}-{}.csv.gz",
+                    std::process::id(),
+                    b0.name
+                ));
+                std::fs::write(&path, &f.bytes).unwrap();
+                let log = sensor_log::Log::open(
+                    &path,
+                    sensor_log::Format::Csv,
+                    sensor_log::ReadOptions::default(),
+                )
+                .unwrap();
+                std::fs::remove_file(&path).unwrap();
+                log
+            };
+            let (l0, l1) = (log_of(&zero), log_of(&one));
+            assert_ne!(l0.meta.get("seed"), l1.meta.get("seed"), "{}", b0.name);
+            let (own, n, _) = mag_against_model(&l1, b1);
+            let (other, _, _) = mag_against_model(&l1, b0);
+            assert!(n > 200, "{}: {n} samples", b0.name);
+            assert!(
+                own < 0.8,
+                "{}: |m| - |B| RMS {own} uT, re-seeded field",
+                b0.name
+            );
+            assert!(
+                other > 1.5,
+                "{}: |m| - |B| RMS {other} uT, committed field",
+                b0.name
+            );
         }
     }
 }

@@ -3,7 +3,8 @@
 //! - `cargo xtask fixtures`: generate the synthetic buildings and their logs into
 //!   `fixtures/synthetic/` (deterministic); `--check` compares instead of writing;
 //!   `--extra-tests N --out DIR`: N more test walks per building (other seeds) beside
-//!   copies of the committed survey, for `magloc demo --fixtures DIR`.
+//!   copies of the committed survey, for `magloc demo --fixtures DIR`; `--field-seed N
+//!   --out DIR`: the whole set for the buildings re-seeded with N (new steel layouts).
 //! - `cargo xtask eval-shared [--data DIR]`: every real-data split through `magloc eval`,
 //!   tables into docs/results.md.
 //! - `cargo xtask aalto --data DIR --sensor NAME [--json FILE]`: map and matcher on the
@@ -22,7 +23,8 @@
 //!   jitter, rotation, gap), against the unperturbed run.
 //! - `cargo xtask synth [--walks N] [--first K] [--config FILE]... [--pf-seeds S,..]`: the
 //!   synthetic buildings on N generated test walks each (the committed survey's map),
-//!   per config and against the PF, with per-walk paired differences and their SE.
+//!   per config and against the PF, with per-walk paired differences and their SE;
+//!   `--field-seed N`: in the re-seeded buildings, on their own survey's map.
 
 mod aalto;
 mod bench;
@@ -76,6 +78,12 @@ enum Task {
         /// the same whatever the range, so 21 with 20 walks is disjoint from 1 with 20).
         #[arg(long, default_value_t = 1, requires = "extra_tests")]
         first_extra: usize,
+        /// Re-seed the buildings: the same plans and structure specs with the steel laid
+        /// out anew from this seed (a new field, new survey and test walks); 0, the
+        /// default, is the committed buildings. Needs `--out DIR` (also with
+        /// `--extra-tests`, which then writes the re-seeded survey beside the walks).
+        #[arg(long, default_value_t = 0)]
+        field_seed: u64,
     },
     /// Run every split of shared/docs/evaluation.md on the real data through `magloc
     /// eval` and rewrite the real-data section of docs/results.md (skips when the data
@@ -151,19 +159,21 @@ fn main() -> Result<()> {
             test_scale,
             extra_tests: Some(n),
             first_extra,
+            field_seed,
         } => {
             let Some(out) = out.filter(|_| !check) else {
                 bail!("--extra-tests needs --out DIR and no --check");
             };
-            fixtures::run_extra(&root, &out, first_extra, n, test_scale)
+            fixtures::run_extra(&root, &out, first_extra, n, test_scale, field_seed)
         }
         Task::Fixtures {
             check,
             out,
             test_scale,
             extra_tests: None,
+            field_seed,
             ..
-        } => fixtures::run(&root, check, out, test_scale),
+        } => fixtures::run(&root, check, out, test_scale, field_seed),
         Task::EvalShared {
             data,
             results,

@@ -10,7 +10,10 @@
 //! the per-walk paired differences (against the defaults and against the PF's mean over
 //! its seeds) with their standard errors. `--first K` numbers the walks from K, so that
 //! `--first 21` gives a set disjoint from the default one (for a hold-out check of a
-//! setting chosen on the first).
+//! setting chosen on the first). `--field-seed N` does all this in the buildings re-seeded
+//! with N (`xtask fixtures --field-seed N`: the same plans and structure, a new steel
+//! layout, so a new field, survey and map), walks and survey in
+//! `target/synth/fN-xFIRST-xLAST`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -44,9 +47,14 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = 1)]
     first: usize,
     /// Where the walks are (generated there when absent); default
-    /// `target/synth/xFIRST-xLAST`.
+    /// `target/synth/xFIRST-xLAST` (`target/synth/fN-xFIRST-xLAST` with `--field-seed N`).
     #[arg(long)]
     dir: Option<PathBuf>,
+    /// Run the buildings re-seeded with this seed (`xtask fixtures --field-seed`: a new
+    /// field on the same plan, its own survey and map); 0, the default, is the committed
+    /// buildings and survey.
+    #[arg(long, default_value_t = 0)]
+    field_seed: u64,
     /// A configuration file for `magloc demo --config` (repeatable); the defaults are
     /// always run too, as the first row.
     #[arg(long)]
@@ -94,6 +102,15 @@ struct RunFigures {
     pooled_rms_m: f64,
     /// Accepted closed-loop matches more than 3 m off (MM/INS runs).
     false_accepts: u64,
+    /// Pooled RMS of the INS alone and of MM (the open loop), m.
+    ins_rms_m: f64,
+    mm_rms_m: f64,
+    /// MM/INS match attempts and accepted matches over the building's walks.
+    attempted: u64,
+    matches: u64,
+    /// MM's success rate (accepted / attempted) and false accepts.
+    mm_success: f64,
+    mm_false_accepts: u64,
 }
 
 /// One building's figures.
@@ -109,6 +126,7 @@ struct BuildingFigures {
 #[derive(Debug, Serialize)]
 struct SynthReport {
     dir: String,
+    field_seed: u64,
     first: usize,
     walks: usize,
     buildings: Vec<BuildingFigures>,
@@ -130,11 +148,19 @@ fn figures(building: &Value, solution: &str) -> Result<RunFigures> {
         );
     }
     let summary = &building["summary"][solution];
+    let all = &building["summary"];
+    let nan = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
     Ok(RunFigures {
         walks,
         rms_m,
-        pooled_rms_m: summary["rms_m"].as_f64().unwrap_or(f64::NAN),
+        pooled_rms_m: nan(&summary["rms_m"]),
         false_accepts: summary["false_accepts"].as_u64().unwrap_or(0),
+        ins_rms_m: nan(&all["ins"]["rms_m"]),
+        mm_rms_m: nan(&all["mm"]["rms_m"]),
+        attempted: all["mm_ins"]["attempted"].as_u64().unwrap_or(0),
+        matches: all["mm_ins"]["matches"].as_u64().unwrap_or(0),
+        mm_success: nan(&all["mm"]["match_success_rate"]),
+        mm_false_accepts: all["mm"]["false_accepts"].as_u64().unwrap_or(0),
     })
 }
 
@@ -182,10 +208,15 @@ fn cell(x: f64, digits: usize) -> String {
 fn markdown(r: &SynthReport) -> String {
     let mut md = String::new();
     let last = r.first + r.walks - 1;
+    let seeded = if r.field_seed == 0 {
+        String::new()
+    } else {
+        format!(", field seed {}", r.field_seed)
+    };
     for b in &r.buildings {
         let _ = writeln!(
             md,
-            "### Building {} ({} generated test walks, x{:02}-x{last:02})\n",
+            "### Building {}{seeded} ({} generated test walks, x{:02}-x{last:02})\n",
             b.building, r.walks, r.first
         );
         md += "Δ = per-walk RMS minus the defaults' (or the PF's, averaged over its seeds), mean ± SE over the walks; (b/w) = walks more than 10 % better / worse than the defaults; PF better = walks where the PF's mean RMS is lower.\n\n";
@@ -254,16 +285,42 @@ fn markdown(r: &SynthReport) -> String {
                 cell(walk_mean, 3),
             );
         }
+        md += "\nTable 1 (pooled over the walks): INS, MM (open loop) and MM/INS, the closed loop's match attempts and accepted matches.\n\n";
+        md += "| solution | INS RMS m | MM success / RMS m / false acc. | MM/INS attempts | accepted | success | false acc. | MM/INS RMS m |\n";
+        md += "|---|---|---|---|---|---|---|---|\n";
+        for (name, f) in &b.configs {
+            let success = if f.attempted > 0 {
+                format!("{:.1} %", 100.0 * f.matches as f64 / f.attempted as f64)
+            } else {
+                "–".into()
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} % / {} / {} | {} | {} | {success} | {} | {} |",
+                cell(f.ins_rms_m, 2),
+                cell(100.0 * f.mm_success, 1),
+                cell(f.mm_rms_m, 3),
+                f.mm_false_accepts,
+                f.attempted,
+                f.matches,
+                f.false_accepts,
+                cell(f.pooled_rms_m, 3),
+            );
+        }
         md += "\n";
     }
     md
 }
 
-/// Whether `dir` holds exactly the extra walks `first..first+n` of every building.
-fn has_walks(dir: &Path, buildings: &[String], first: usize, n: usize) -> bool {
+/// Whether `dir` holds exactly the extra walks `first..first+n` of every building, in the
+/// buildings of `field_seed`.
+fn has_walks(dir: &Path, buildings: &[String], first: usize, n: usize, field_seed: u64) -> bool {
     let Ok(manifest) = read_json(&dir.join("extra-manifest.json")) else {
         return false;
     };
+    if manifest["field_seed"].as_u64().unwrap_or(0) != field_seed {
+        return false;
+    }
     let files: Vec<&str> = manifest["logs"]
         .as_array()
         .map(|l| l.iter().filter_map(|x| x["file"].as_str()).collect())
@@ -290,12 +347,17 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
         bail!("--walks and --first must be at least 1");
     }
     let last = args.first + args.walks - 1;
+    let seed_prefix = if args.field_seed == 0 {
+        String::new()
+    } else {
+        format!("f{}-", args.field_seed)
+    };
     let dir = match &args.dir {
         Some(d) if d.is_relative() => root.join(d),
         Some(d) => d.clone(),
         None => root
             .join("target/synth")
-            .join(format!("x{:02}-x{last:02}", args.first)),
+            .join(format!("{seed_prefix}x{:02}-x{last:02}", args.first)),
     };
     let all: Vec<String> = ["A", "B", "C"].iter().map(|s| s.to_string()).collect();
     for b in &args.buildings {
@@ -306,7 +368,7 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
     // Bad arguments before the minute of generating walks.
     let (configs, names) = crate::pool::configs_with_defaults(&args.config)?;
     let seeds = crate::pool::parse_seeds(&args.pf_seeds)?;
-    if !has_walks(&dir, &all, args.first, args.walks) {
+    if !has_walks(&dir, &all, args.first, args.walks, args.field_seed) {
         eprintln!(
             "synth: generating {} test walks per building into {}",
             args.walks,
@@ -316,7 +378,7 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
             std::fs::remove_dir_all(&dir)
                 .with_context(|| format!("{}: cannot clear", dir.display()))?;
         }
-        crate::fixtures::run_extra(root, &dir, args.first, args.walks, 1.0)?;
+        crate::fixtures::run_extra(root, &dir, args.first, args.walks, 1.0, args.field_seed)?;
     } else {
         eprintln!("synth: the walks in {} (reused)", dir.display());
     }
@@ -438,6 +500,7 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
     }
     let report = SynthReport {
         dir: dir.display().to_string(),
+        field_seed: args.field_seed,
         first: args.first,
         walks: args.walks,
         buildings,
@@ -461,6 +524,12 @@ mod tests {
             rms_m: rms.to_vec(),
             pooled_rms_m: rms.iter().sum::<f64>() / rms.len() as f64,
             false_accepts: 0,
+            ins_rms_m: 3.0,
+            mm_rms_m: 0.5,
+            attempted: 200,
+            matches: 190,
+            mm_success: 0.9,
+            mm_false_accepts: 1,
         }
     }
 
@@ -478,6 +547,7 @@ mod tests {
     fn tables_pair_walks_against_the_defaults_and_the_pf_mean() {
         let report = SynthReport {
             dir: "d".into(),
+            field_seed: 0,
             first: 1,
             walks: 3,
             buildings: vec![BuildingFigures {
@@ -512,19 +582,33 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("x01-x03"));
+        assert!(
+            md.contains(
+                "| defaults | 3.00 | 90.0 % / 0.500 / 1 | 200 | 190 | 95.0 % | 0 | 0.300 |"
+            ),
+            "{md}"
+        );
     }
 
     #[test]
     fn the_walk_check_wants_exactly_the_range() {
         let dir = tempfile::tempdir().unwrap();
         let bs = vec!["A".to_string()];
-        assert!(!has_walks(dir.path(), &bs, 1, 2), "no manifest");
-        let manifest = serde_json::json!({"logs": [
+        assert!(!has_walks(dir.path(), &bs, 1, 2, 0), "no manifest");
+        let mut manifest = serde_json::json!({"logs": [
             {"file": "A/test-x01-midrange-1.csv.gz"}, {"file": "A/test-x02-midrange-2.csv.gz"}]});
         std::fs::write(dir.path().join("extra-manifest.json"), manifest.to_string()).unwrap();
-        assert!(has_walks(dir.path(), &bs, 1, 2));
-        assert!(!has_walks(dir.path(), &bs, 1, 3), "too few");
-        assert!(!has_walks(dir.path(), &bs, 2, 2), "other range");
-        assert!(!has_walks(dir.path(), &bs, 1, 1), "more than asked");
+        assert!(has_walks(dir.path(), &bs, 1, 2, 0));
+        assert!(!has_walks(dir.path(), &bs, 1, 3, 0), "too few");
+        assert!(!has_walks(dir.path(), &bs, 2, 2, 0), "other range");
+        assert!(!has_walks(dir.path(), &bs, 1, 1, 0), "more than asked");
+        assert!(!has_walks(dir.path(), &bs, 1, 2, 3), "other field seed");
+        manifest["field_seed"] = 3.into();
+        std::fs::write(dir.path().join("extra-manifest.json"), manifest.to_string()).unwrap();
+        assert!(has_walks(dir.path(), &bs, 1, 2, 3));
+        assert!(
+            !has_walks(dir.path(), &bs, 1, 2, 0),
+            "the committed buildings'"
+        );
     }
 }

@@ -380,6 +380,13 @@ pub struct Building {
     pub field: FieldModel,
 }
 
+/// The seed of a building whose committed seed is `base`, re-seeded with `field_seed`:
+/// `base` itself for field seed 0, else `base` with `field_seed` in the upper 32 bits (a
+/// different seed for every field seed below 2³², none of them another building's).
+pub fn reseeded(base: u64, field_seed: u64) -> u64 {
+    base ^ (field_seed << 32)
+}
+
 /// Clearance from walls kept by walks, metres.
 pub const WALL_MARGIN_M: f64 = 0.3;
 
@@ -439,6 +446,12 @@ impl Building {
     /// slab steel and joists across the corridor every 1.2 m. Steep gradients (anomaly
     /// std ~8-10 µT).
     pub fn office_a() -> Self {
+        Self::office_a_with_field_seed(0)
+    }
+
+    /// Building A with another layout of its steel: the same plan and structure spec,
+    /// the seed [`reseeded`]`(0xA, field_seed)` (field seed 0 is the committed building).
+    pub fn office_a_with_field_seed(field_seed: u64) -> Self {
         let rects = vec![
             Rect::new(0.0, 5.0, 30.0, 7.0), // corridor
             Rect::new(0.3, 0.3, 9.8, 4.8),
@@ -498,7 +511,7 @@ impl Building {
         Self::new(
             "A",
             "office: 30 m x 12 m floor, 2 m corridor with five rooms, columns in the corridor walls",
-            0xA,
+            reseeded(0xA, field_seed),
             Rect::new(0.0, 0.0, 30.0, 12.0),
             3.0,
             WalkableArea {
@@ -514,6 +527,12 @@ impl Building {
     /// Building B: a 40 m x 20 m lobby, one open hall with three free-standing columns,
     /// east-west joists every 1.5 m under the slab; gentler field (anomaly std ~5-6 µT).
     pub fn lobby_b() -> Self {
+        Self::lobby_b_with_field_seed(0)
+    }
+
+    /// Building B with another layout of its steel: the same plan and structure spec,
+    /// the seed [`reseeded`]`(0xB, field_seed)` (field seed 0 is the committed building).
+    pub fn lobby_b_with_field_seed(field_seed: u64) -> Self {
         let structure = StructureSpec {
             grid_x_m: vec![0.0, 10.0, 20.0, 30.0, 40.0],
             grid_y_m: vec![0.0, 10.0, 20.0],
@@ -546,7 +565,7 @@ impl Building {
         Self::new(
             "B",
             "lobby: 40 m x 20 m open hall, three free-standing columns",
-            0xB,
+            reseeded(0xB, field_seed),
             Rect::new(0.0, 0.0, 40.0, 20.0),
             4.5,
             WalkableArea {
@@ -566,6 +585,12 @@ impl Building {
     /// 6 m north-south concourses and a central atrium between shops; deep slab steel,
     /// gentlest field (anomaly std ~3-4 µT).
     pub fn mall_c() -> Self {
+        Self::mall_c_with_field_seed(0)
+    }
+
+    /// Building C with another layout of its steel: the same plan and structure spec,
+    /// the seed [`reseeded`]`(0xC, field_seed)` (field seed 0 is the committed building).
+    pub fn mall_c_with_field_seed(field_seed: u64) -> Self {
         let rects = vec![
             Rect::new(0.5, 21.0, 75.5, 29.0), // east-west concourse
             Rect::new(12.0, 0.5, 18.0, 21.0),
@@ -609,7 +634,7 @@ impl Building {
         Self::new(
             "C",
             "shopping mall: 76 m x 50 m floor, 8 m concourse, two 6 m cross concourses, central atrium",
-            0xC,
+            reseeded(0xC, field_seed),
             Rect::new(0.0, 0.0, 76.0, 50.0),
             5.0,
             WalkableArea {
@@ -627,7 +652,18 @@ impl Building {
 
     /// The three buildings, A, B, C.
     pub fn all() -> Vec<Building> {
-        vec![Self::office_a(), Self::lobby_b(), Self::mall_c()]
+        Self::all_with_field_seed(0)
+    }
+
+    /// The three buildings re-seeded with `field_seed` (0: [`Building::all`]): new steel
+    /// layouts, hence new fields, on the same plans and structure specs (the calibrated
+    /// `moment_scale` included).
+    pub fn all_with_field_seed(field_seed: u64) -> Vec<Building> {
+        vec![
+            Self::office_a_with_field_seed(field_seed),
+            Self::lobby_b_with_field_seed(field_seed),
+            Self::mall_c_with_field_seed(field_seed),
+        ]
     }
 
     /// True field at `p_m`, ENU µT.
@@ -1592,6 +1628,48 @@ mod tests {
                     s.corr_length_m
                 );
             }
+        }
+    }
+
+    /// Field seed 0 is the committed building; another field seed keeps the plan, the
+    /// structure spec and the source counts and lays the sources out anew (another field),
+    /// and two field seeds give two fields.
+    #[test]
+    fn a_field_seed_relays_the_sources_on_the_same_plan() {
+        assert_eq!(Building::all_with_field_seed(0), Building::all());
+        assert_eq!(Building::lobby_b_with_field_seed(0), Building::lobby_b());
+        assert_eq!(reseeded(0xB, 0), 0xB);
+        for (b0, b1) in Building::all().iter().zip(Building::all_with_field_seed(1)) {
+            let b2 = Building::all_with_field_seed(2)
+                .into_iter()
+                .find(|b| b.name == b0.name)
+                .unwrap();
+            assert_eq!(b1.name, b0.name);
+            assert_ne!(b1.seed, b0.seed);
+            assert_eq!(
+                (&b1.walkable, &b1.structure, &b1.portals_m, b1.extent),
+                (&b0.walkable, &b0.structure, &b0.portals_m, b0.extent)
+            );
+            assert_eq!(b1.field.earth, b0.field.earth);
+            assert_eq!(b1.field.dipoles.len(), b0.field.dipoles.len());
+            assert_eq!(b1.field.rods.len(), b0.field.rods.len());
+            // Another field at phone height: the anomalies differ by several µT.
+            let diff = |x: &Building, y: &Building| {
+                let pts = x.walkable.grid_points(2.0);
+                let d2: f64 = pts
+                    .iter()
+                    .map(|p| {
+                        let (fa, fb) = (
+                            x.field_enu_ut([p[0], p[1], 1.2]),
+                            y.field_enu_ut([p[0], p[1], 1.2]),
+                        );
+                        (0..3).map(|k| (fa[k] - fb[k]).powi(2)).sum::<f64>()
+                    })
+                    .sum();
+                (d2 / pts.len() as f64).sqrt()
+            };
+            assert!(diff(b0, &b1) > 2.0, "{}: {}", b0.name, diff(b0, &b1));
+            assert!(diff(&b1, &b2) > 2.0, "{}: {}", b0.name, diff(&b1, &b2));
         }
     }
 

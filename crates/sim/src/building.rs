@@ -1632,7 +1632,7 @@ mod tests {
     }
 
     /// Field seed 0 is the committed building; another field seed keeps the plan, the
-    /// structure spec and the source counts and lays the sources out anew (another field),
+    /// structure spec and (within 2 %) the source counts and lays the sources out anew (another field),
     /// and two field seeds give two fields.
     #[test]
     fn a_field_seed_relays_the_sources_on_the_same_plan() {
@@ -1651,8 +1651,11 @@ mod tests {
                 (&b0.walkable, &b0.structure, &b0.portals_m, b0.extent)
             );
             assert_eq!(b1.field.earth, b0.field.earth);
-            assert_eq!(b1.field.dipoles.len(), b0.field.dipoles.len());
-            assert_eq!(b1.field.rods.len(), b0.field.rods.len());
+            // The same structure: about as many sources (the slab grid's jitter and the
+            // members' random dipole chains move a few in or out).
+            let near = |a: usize, b: usize| (a as f64 - b as f64).abs() <= 0.02 * b as f64;
+            assert!(near(b1.field.dipoles.len(), b0.field.dipoles.len()));
+            assert!(near(b1.field.rods.len(), b0.field.rods.len()));
             // Another field at phone height: the anomalies differ by several µT.
             let diff = |x: &Building, y: &Building| {
                 let pts = x.walkable.grid_points(2.0);

@@ -234,7 +234,10 @@ pub enum SurveySkip {
 impl std::fmt::Display for SurveySkip {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            SurveySkip::TooFewMarks(n) => write!(f, "{n} waypoint(s); at least 2 needed"),
+            SurveySkip::TooFewMarks(n) => write!(
+                f,
+                "{n} ground-truth mark(s) (waypoints or landmarks); at least 2 needed"
+            ),
             SurveySkip::TimeBackwards(i) => {
                 write!(f, "waypoint {i} is earlier than the one before")
             }

@@ -104,7 +104,12 @@ pub fn run_building_with(
         );
     }
     let opts = ReadOptions::default();
-    let map = build_survey_map(&survey, Format::Csv, &opts, calibrations, config, progress)?;
+    let name = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let progress = progress.labelled(&name);
+    let map = build_survey_map(&survey, Format::Csv, &opts, calibrations, config, &progress)?;
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
     let nav_map = map.nav_map(config);

@@ -4,15 +4,28 @@
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Makes progress bars, or hidden ones.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Progress {
     enabled: bool,
+    /// Put before every bar's own label (e.g. the building of a demo run).
+    label: Option<String>,
 }
 
 impl Progress {
     /// Progress shown when `enabled` (and stderr is a terminal).
     pub fn new(enabled: bool) -> Self {
-        Self { enabled }
+        Self {
+            enabled,
+            label: None,
+        }
+    }
+
+    /// The same, with `label` before every bar's own label (`A survey`).
+    pub fn labelled(&self, label: &str) -> Self {
+        Self {
+            enabled: self.enabled,
+            label: Some(label.to_string()),
+        }
     }
 
     /// A bar of `len` steps labelled `prefix`.
@@ -21,11 +34,14 @@ impl Progress {
             return ProgressBar::hidden();
         }
         let bar = ProgressBar::new(len);
-        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg}")
+        let style = ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> ");
         bar.set_style(style);
-        bar.set_prefix(prefix.to_string());
+        bar.set_prefix(match &self.label {
+            Some(l) => format!("{l} {prefix}"),
+            None => prefix.to_string(),
+        });
         bar
     }
 }

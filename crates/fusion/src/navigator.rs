@@ -396,6 +396,17 @@ pub struct IntegrationConfig {
     /// above this, µT², whatever A's (after a long stretch without a fix A is usually off
     /// the covered map). `None` (default) = only the comparison with A.
     pub fault_check_max_mse_ut2: Option<f64>,
+    /// See [`IntegrationConfig::fault_check_m`]: when the heading was suspect before the
+    /// fix (a bridged IMU gap or a clipped gyro), the check also keeps the fault's pivot
+    /// hypotheses (session 19, branch pivot19): the state before the fix (A) turned about
+    /// the point where the heading became suspect by each multiple of
+    /// [`IntegrationConfig::reacquire_step_deg`] the re-acquisition searches there
+    /// (±[`IntegrationConfig::reacquire_span_deg`], widened by
+    /// [`IntegrationConfig::reacquire_gap_sigmas`]), each propagated by the PDR alone as
+    /// A is. At the span's end the fix is undone to the best of A and these (lowest mean
+    /// square against B's over their common covered points) when it is below
+    /// `fault_check_ratio` times B's. false (default) = A alone.
+    pub fault_check_pivot: bool,
     /// After a bridged IMU gap or a clipped gyro, re-acquisition starts after this many
     /// failed attempts since the fault instead of
     /// [`IntegrationConfig::reacquire_after_rejections`] (the INS drifts fastest then,
@@ -1049,6 +1060,7 @@ impl Default for IntegrationConfig {
             fault_check_hold_reacquired_only: true,
             fault_check_ban_m: 0.0,
             fault_check_max_mse_ut2: None,
+            fault_check_pivot: false,
             reacquire_after_fault: 2,
             init_position_sigma_m: 1.0,
             init_heading_sigma_deg: 10.0,
@@ -1587,6 +1599,8 @@ pub struct Navigator {
     fault_check: Option<Box<FaultCheck>>,
     fault_banned: Option<(Box<Pdr>, f64, Option<[f64; 2]>)>,
     fault_check_counts: (u64, u64),
+    /// [`IntegrationConfig::fault_check_pivot`]: fixes undone to a pivot hypothesis.
+    fault_pivot_undos: u64,
 }
 
 /// The running post-fault hypothesis check of [`IntegrationConfig::fault_check_m`].
@@ -1609,6 +1623,11 @@ struct FaultCheck {
     ssr_b: f64,
     /// Whether a re-acquisition (or reach-back) started the check.
     reacquired: bool,
+    /// [`IntegrationConfig::fault_check_pivot`]: the pivot hypotheses (A turned about the
+    /// fault's pivot), PDR alone since, and per hypothesis the sums of squared residuals
+    /// (it, B) over the points covered for both and their count.
+    pivots: Vec<Pdr>,
+    pivot_ssr: Vec<([f64; 2], usize)>,
 }
 
 impl FaultCheck {
@@ -1626,6 +1645,8 @@ impl FaultCheck {
             covered: [0; 2],
             ssr_b: 0.0,
             reacquired,
+            pivots: Vec::new(),
+            pivot_ssr: Vec::new(),
         }
     }
 }
@@ -1990,6 +2011,7 @@ impl Navigator {
             fault_check: None,
             fault_banned: None,
             fault_check_counts: (0, 0),
+            fault_pivot_undos: 0,
         })
     }
 
@@ -2167,6 +2189,9 @@ impl Navigator {
                 if let Some(fc) = self.fault_check.as_mut() {
                     fc.before.closed.push_imu(s)?;
                     fc.after.push_imu(s)?;
+                    for p in fc.pivots.iter_mut() {
+                        p.push_imu(s)?;
+                    }
                 }
                 if let Some((bp, _, _)) = self.fault_banned.as_mut() {
                     bp.push_imu(s)?;
@@ -2636,14 +2661,62 @@ impl Navigator {
         self.fault_check_counts
     }
 
+    /// [`IntegrationConfig::fault_check_pivot`]: of the undone fixes, those undone to a
+    /// pivot hypothesis (not A).
+    pub fn fault_pivot_undos(&self) -> u64 {
+        self.fault_pivot_undos
+    }
+
     /// [`IntegrationConfig::fault_check_m`]: starts a check of the fix just applied, `saved`
     /// the closed loop and the navigator's state before it, `reacquired` whether a
     /// re-acquisition (or reach-back) made the fix.
     fn start_fault_check(&mut self, saved: BeforeFix, reacquired: bool) {
         self.fault_check_counts.0 += 1;
         self.fault_banned = None;
-        let fc = FaultCheck::new(saved, self.closed.clone(), reacquired);
+        let mut fc = FaultCheck::new(saved, self.closed.clone(), reacquired);
+        fc.pivots = self.fault_pivots(&fc.before);
+        fc.pivot_ssr = vec![([0.0; 2], 0); fc.pivots.len()];
         self.fault_check = Some(Box::new(fc));
+    }
+
+    /// [`IntegrationConfig::fault_check_pivot`]: the closed loop before the fix turned
+    /// about the fault's pivot by each turn the re-acquisition searches there (0
+    /// excluded: that is A); none when off or the heading was not suspect.
+    fn fault_pivots(&self, before: &BeforeFix) -> Vec<Pdr> {
+        let ic = self.config.integration;
+        let (true, true, Some(centre), Some((pos, heading))) = (
+            ic.fault_check_pivot,
+            before.heading_suspect,
+            before.suspect_pivot_m,
+            before.closed.pose(),
+        ) else {
+            return Vec::new();
+        };
+        if !(ic.reacquire_step_deg > 0.0) {
+            return Vec::new();
+        }
+        let span_deg = suspect_span_deg(&ic, before.suspect_turn_var_rad2);
+        let n = (span_deg.min(180.0) / ic.reacquire_step_deg).floor() as i64;
+        let mut out = Vec::new();
+        for k in (-n..=n).filter(|&k| k != 0) {
+            let turn_rad = (k as f64 * ic.reacquire_step_deg).to_radians();
+            if k == n && turn_rad >= std::f64::consts::PI - 1e-9 {
+                continue;
+            }
+            let h = Hypothesis {
+                turn_rad,
+                centre_m: centre,
+                shift_m: [0.0; 2],
+            };
+            let p = h.rigid().apply([pos[0], pos[1]]);
+            let mut c = before.closed.clone();
+            if c.reset_pose([p[0], p[1], pos[2]], heading + turn_rad)
+                .is_ok()
+            {
+                out.push(c);
+            }
+        }
+        out
     }
 
     /// [`IntegrationConfig::fault_check_hold`]: whether the running check (if any) holds
@@ -2692,16 +2765,21 @@ impl Navigator {
         };
         let oa = fc.before.closed.push_mag(m)?;
         let ob = fc.after.push_mag(m)?;
+        let mut oc = Vec::with_capacity(fc.pivots.len());
+        for p in fc.pivots.iter_mut() {
+            oc.push(p.push_mag(m)?);
+        }
         if let (Some(oa), Some(ob)) = (oa, ob) {
-            self.fault_check_point(&oa, &ob);
+            self.fault_check_point(&oa, &ob, &oc);
         }
         Ok(())
     }
 
     /// [`IntegrationConfig::fault_check_m`]: scores the point of A's output `oa` and B's
     /// `ob` (one every 0.1 m B walks) and, at the span's end, undoes the fix if A explains
-    /// the field better.
-    fn fault_check_point(&mut self, oa: &MagOutput, ob: &MagOutput) {
+    /// the field better (or, with [`IntegrationConfig::fault_check_pivot`], to the best of
+    /// A and the pivot hypotheses, whose outputs are `oc`).
+    fn fault_check_point(&mut self, oa: &MagOutput, ob: &MagOutput, oc: &[Option<MagOutput>]) {
         let ic = self.config.integration;
         if !(ic.fault_check_m > 0.0) {
             self.fault_check = None;
@@ -2738,19 +2816,53 @@ impl Navigator {
             fc.ssr[1] += rb;
             fc.n += 1;
         }
+        if let Some(rb) = rb {
+            for (s, o) in fc.pivot_ssr.iter_mut().zip(oc) {
+                if let Some(rc) = o.as_ref().and_then(|o| residual2(o)) {
+                    s.0[0] += rc;
+                    s.0[1] += rb;
+                    s.1 += 1;
+                }
+            }
+        }
         if fc.walked_m < ic.fault_check_m {
             return;
         }
-        let Some(fc) = self.fault_check.take() else {
+        let Some(mut fc) = self.fault_check.take() else {
             return;
         };
         // A verdict against A needs half the span's points covered for both.
         let mse_b = fc.ssr_b / fc.covered[1].max(1) as f64;
-        let undo =
-            (2 * fc.n >= fc.points && fc.n > 0 && fc.ssr[0] < ic.fault_check_ratio * fc.ssr[1])
-                || ic
-                    .fault_check_max_mse_ut2
-                    .is_some_and(|x| 2 * fc.covered[1] >= fc.points && mse_b > x);
+        let a_wins =
+            2 * fc.n >= fc.points && fc.n > 0 && fc.ssr[0] < ic.fault_check_ratio * fc.ssr[1];
+        // The pivot hypotheses beating B by the ratio, the best by its ratio to B (A's
+        // ratio as the one to beat when A wins).
+        let ratio = |(s, n): ([f64; 2], usize)| {
+            (2 * n >= fc.points && n > 0 && s[0] < ic.fault_check_ratio * s[1])
+                .then(|| s[0] / s[1].max(1e-12))
+        };
+        let mut best: Option<(usize, f64)> = None;
+        for (i, s) in fc.pivot_ssr.iter().enumerate() {
+            if let Some(r) = ratio(*s) {
+                if best.is_none_or(|(_, b)| r < b) {
+                    best = Some((i, r));
+                }
+            }
+        }
+        let a_ratio = a_wins.then(|| fc.ssr[0] / fc.ssr[1].max(1e-12));
+        if let Some((i, r)) = best {
+            if a_ratio.is_none_or(|a| r < a) {
+                // The pivot hypothesis takes A's place.
+                fc.before.closed = fc.pivots.swap_remove(i);
+                self.fault_pivot_undos += 1;
+                self.undo_fix(*fc);
+                return;
+            }
+        }
+        let undo = a_wins
+            || ic
+                .fault_check_max_mse_ut2
+                .is_some_and(|x| 2 * fc.covered[1] >= fc.points && mse_b > x);
         if undo {
             self.undo_fix(*fc);
         }
@@ -5157,7 +5269,7 @@ mod tests {
             for k in 0..80 {
                 let x = 0.1 * f64::from(k);
                 let f = field(x, walker_y);
-                nav.fault_check_point(&out(x, 0.0, f), &out(x, 5.0, f));
+                nav.fault_check_point(&out(x, 0.0, f), &out(x, 5.0, f), &[]);
             }
             assert!(nav.fault_check.is_none());
             let y = nav.closed.pose().unwrap().0[1];
@@ -5174,6 +5286,84 @@ mod tests {
                 assert_eq!(nav.fault_check_counts(), (1, 0));
             }
         }
+    }
+
+    #[test]
+    fn a_post_fault_check_undoes_to_the_faults_pivot_only_with_the_option() {
+        // The walker walks east along y = 10; the state before the fix (A) says y = 0,
+        // the fix (B) y = 5, and the pivot hypothesis turned +90° about the fault's pivot
+        // is the walker's track. A fits worse than B, so only the pivot can undo the fix.
+        let field = |x: f64, y: f64| [20.0 + (0.3 * x).sin(), -40.0 + (0.2 * y).cos()];
+        let out = |x: f64, y: f64, f: [f64; 2]| MagOutput {
+            t_s: 0.0,
+            field_b_ut: [0.0; 3],
+            feature_ut: f,
+            pos_n_m: [x, y, 0.0],
+            heading_rad: 0.0,
+        };
+        for on in [false, true] {
+            let mut nav = navigator_on_a_sine_map();
+            for k in 0..3 {
+                let s = ImuSample {
+                    t_s: 0.01 * f64::from(k),
+                    gyro_rad_s: [0.0; 3],
+                    accel_m_s2: [0.0, 0.0, 9.80665],
+                };
+                nav.push(&NavInput::Imu(s)).unwrap();
+            }
+            nav.config.integration.fault_check_pivot = on;
+            nav.heading_suspect = true;
+            nav.accepted_since_gap = 0;
+            nav.suspect_pivot_m = Some([-3.0, 0.0]);
+            nav.suspect_turn_var_rad2 = 0.0;
+            let saved = nav.fault_check_saved();
+            nav.closed.reset_pose([0.0, 5.0, 0.0], 0.0).unwrap();
+            nav.heading_suspect = false;
+            nav.accepted_since_gap = 1;
+            nav.start_fault_check(saved, true);
+            let fc = nav.fault_check.as_ref().unwrap();
+            // ±90° in 15° steps, 0 excluded; the last is +90°.
+            assert_eq!(fc.pivots.len(), if on { 12 } else { 0 });
+            let pivot_pose = fc.pivots.last().and_then(|p| p.pose());
+            if let Some((p, h)) = pivot_pose {
+                // A (the origin, heading 0) turned +90° about (-3, 0).
+                assert!(
+                    (p[0] + 3.0).abs() < 1e-9 && (p[1] - 3.0).abs() < 1e-9,
+                    "{p:?}"
+                );
+                assert!((h - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{h}");
+            }
+            for k in 0..80 {
+                let x = 0.1 * f64::from(k);
+                let f = field(x, 10.0);
+                let mut oc = vec![None; fc_len(&nav)];
+                if let Some(last) = oc.last_mut() {
+                    *last = Some(out(x, 10.0, f));
+                }
+                nav.fault_check_point(&out(x, 0.0, f), &out(x, 5.0, f), &oc);
+            }
+            assert!(nav.fault_check.is_none());
+            let (p, _) = nav.closed.pose().unwrap();
+            if on {
+                let (q, _) = pivot_pose.unwrap();
+                assert!(
+                    (p[0] - q[0]).abs() < 1e-9 && (p[1] - q[1]).abs() < 1e-9,
+                    "{p:?}"
+                );
+                assert!(nav.heading_suspect);
+                assert_eq!(nav.fault_check_counts(), (1, 1));
+                assert_eq!(nav.fault_pivot_undos(), 1);
+            } else {
+                assert!((p[1] - 5.0).abs() < 1e-9, "{p:?}");
+                assert_eq!(nav.fault_check_counts(), (1, 0));
+                assert_eq!(nav.fault_pivot_undos(), 0);
+            }
+        }
+    }
+
+    /// The running check's pivot hypotheses, 0 without a check.
+    fn fc_len(nav: &Navigator) -> usize {
+        nav.fault_check.as_ref().map_or(0, |fc| fc.pivots.len())
     }
 
     #[test]

@@ -2818,7 +2818,7 @@ impl Navigator {
         }
         if let Some(rb) = rb {
             for (s, o) in fc.pivot_ssr.iter_mut().zip(oc) {
-                if let Some(rc) = o.as_ref().and_then(|o| residual2(o)) {
+                if let Some(rc) = o.as_ref().and_then(&residual2) {
                     s.0[0] += rc;
                     s.0[1] += rb;
                     s.1 += 1;

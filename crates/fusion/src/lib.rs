@@ -75,4 +75,7 @@ pub enum FusionError {
     /// From gridding a map (survey co-registration).
     #[error("map: {0}")]
     Map(#[from] mag_map::MapError),
+    /// A setting out of its range.
+    #[error("invalid configuration: {0}")]
+    Config(String),
 }

@@ -1152,6 +1152,147 @@ impl Default for IntegrationConfig {
     }
 }
 
+impl IntegrationConfig {
+    /// Checks that every number is finite and every length, sigma, angle, ratio, gain
+    /// and threshold is at least 0 (all but `poor_fit_min_explained`, an explained
+    /// fraction that may be negative, and `axis_deg`, an angle); [`Navigator::on`] calls it.
+    pub fn validate(&self) -> Result<(), FusionError> {
+        fn bad(key: &str, v: f64, what: &str) -> FusionError {
+            FusionError::Config(format!("integration.{key} = {v} must be {what}"))
+        }
+        macro_rules! check {
+            (non_negative: $($k:ident),* $(,)?) => {
+                $(if !(self.$k.is_finite() && self.$k >= 0.0) {
+                    return Err(bad(stringify!($k), self.$k, "a finite number, at least 0"));
+                })*
+            };
+            (finite: $($k:ident),* $(,)?) => {
+                $(if !self.$k.is_finite() {
+                    return Err(bad(stringify!($k), self.$k, "a finite number"));
+                })*
+            };
+            (non_negative_or_none: $($k:ident),* $(,)?) => {
+                $(if let Some(v) = self.$k {
+                    if !(v.is_finite() && v >= 0.0) {
+                        return Err(bad(stringify!($k), v, "a finite number, at least 0 (or absent)"));
+                    }
+                })*
+            };
+            (finite_or_none: $($k:ident),* $(,)?) => {
+                $(if let Some(v) = self.$k {
+                    if !v.is_finite() {
+                        return Err(bad(stringify!($k), v, "a finite number (or absent)"));
+                    }
+                })*
+            };
+        }
+        check!(non_negative:
+            gate_mahalanobis2,
+            match_sigma_floor_m,
+            match_cov_scale,
+            match_cov_shape_gamma,
+            match_cov_shape_max_ratio,
+            scale_chain_baseline_m,
+            scale_chain_rw_per_sqrt_m,
+            scale_chain_init_sigma,
+            scale_chain_cov_scale,
+            scale_chain_floor_m,
+            scale_chain_max_rel,
+            scale_chain_min_straightness,
+            prior_sigma_floor_m,
+            gate_floor_m,
+            gate_growth_per_m,
+            gate_growth_max_m,
+            match_scale_gain,
+            heading_sigma_floor_deg,
+            output_fix_share,
+            output_fix_hold_m,
+            prior_growth_per_m,
+            prior_growth_max_m,
+            gate_recovery_agree_m,
+            reacquire_step_deg,
+            reacquire_span_deg,
+            reacquire_ratio,
+            suspect_confirm_m,
+            suspect_confirm_span_m,
+            reacquire_confirm_span_m,
+            reacquire_confirm_agree_m,
+            reacquire_gap_sigmas,
+            reacquire_confirm_span_narrow_turn_deg,
+            fault_check_m,
+            fault_check_min_m,
+            fault_check_ratio,
+            fault_check_ban_m,
+            init_position_sigma_m,
+            init_heading_sigma_deg,
+            open_prior_growth_per_m,
+            walk_offset_rw_ut_sqrt_m,
+            walk_offset_obs_sigma_ut,
+            walk_offset_dead_zone_sigmas,
+            walk_calib_sigma_ut,
+            walk_calib_rw_ut_sqrt_m,
+            walk_calib_obs_sigma_ut,
+            walk_calib_corr_m,
+            walk_calib_max_ut,
+            walk_calib_dead_zone_sigmas,
+            walk_calib_gate_chi2,
+            restart_after_stand_s,
+            tracking_step_tolerance_m,
+            tracking_step_tolerance_rad,
+            coverage_sigma,
+            coverage_min_m,
+            coverage_radius_m,
+            coverage_max_jump_m,
+            axis_hold_sigma_deg,
+            axis_hold_capture_deg,
+            axis_hold_straight_deg,
+            axis_hold_after_m,
+            axis_hold_max_width_m,
+            axis_hold_gap_m,
+            axis_hold_min_along_m,
+            axis_hold_min_strength,
+            axis_local_radius_m,
+            axis_local_agree_deg,
+            axis_local_own_strength,
+            field_sigma_ut,
+            field_max_sigma_m,
+            field_gate_mahalanobis2,
+            field_match_max_correction_m,
+            tracking_max_correction_m,
+            reach_back_radius_m,
+            reach_back_margin_m,
+            reach_back_span_deg,
+            reach_back_min_m,
+            reach_back_confirm_span_m,
+            refused_vote_sigma_m,
+            refused_vote_max_turn_deg,
+            refused_vote_max_sigma_m,
+        );
+        check!(finite: poor_fit_min_explained);
+        check!(non_negative_or_none:
+            suspect_confirm_span_gap_m,
+            reacquire_confirm_span_narrow_m,
+            fault_check_max_mse_ut2,
+            closed_loop_stand_turn_sigma_rad,
+            suspect_significance_exponent,
+            suspect_after_m,
+            refused_vote_max_contrast,
+            refused_vote_agree_m,
+        );
+        check!(finite_or_none: axis_deg);
+        for v in self.walk_offset_sigma_ut {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(
+                    "walk_offset_sigma_ut",
+                    v,
+                    "two finite numbers, at least 0",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Everything the navigator needs to know, with the paper's defaults.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -1832,6 +1973,7 @@ impl Navigator {
         config: NavigatorConfig,
         init: PdrInit,
     ) -> Result<Self, FusionError> {
+        config.integration.validate()?;
         if !nav_map.fits(&config.integration) {
             let mut rebuilt = NavMap::new(nav_map.map(), &config.integration);
             rebuilt.direction = nav_map.direction.clone();

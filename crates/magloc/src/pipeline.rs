@@ -152,7 +152,7 @@ impl PipelineConfig {
                 anyhow::anyhow!(
                     "{}: bad TOML configuration: {}",
                     path.display(),
-                    toml_error_line(&e, &text)
+                    shorten_unknown_field(&toml_error_line(&e, &text))
                 )
             })
         } else if text.trim().is_empty() {
@@ -169,7 +169,11 @@ impl PipelineConfig {
                 } else {
                     ""
                 };
-                anyhow::anyhow!("{}: bad JSON configuration: {e}{hint}", path.display())
+                anyhow::anyhow!(
+                    "{}: bad JSON configuration: {}{hint}",
+                    path.display(),
+                    shorten_unknown_field(&e.to_string())
+                )
             })
         }
     }
@@ -1058,6 +1062,60 @@ pub fn file_name(p: &std::path::Path) -> String {
         || p.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     )
+}
+
+/// serde's "unknown field `x`, expected one of `a`, `b`, ..." lists every key of the
+/// section (over a hundred in `navigator.integration`): past 12 keys, keep the line to one
+/// screen by naming the closest key instead (`magloc config` prints them all).
+fn shorten_unknown_field(message: &str) -> String {
+    let Some(start) = message.find("expected one of ") else {
+        return message.to_string();
+    };
+    let (head, rest) = message.split_at(start);
+    let list = &rest["expected one of ".len()..];
+    // The list is `a`, `b`, ..., `z` followed by what serde or the parser appends.
+    let mut keys = Vec::new();
+    let mut tail = list;
+    while let Some(r) = tail.strip_prefix('`') {
+        let Some(end) = r.find('`') else { break };
+        keys.push(&r[..end]);
+        tail = &r[end + 1..];
+        match tail.strip_prefix(", ") {
+            Some(t) => tail = t,
+            None => break,
+        }
+    }
+    if keys.len() <= 12 {
+        return message.to_string();
+    }
+    let unknown = head.split('`').nth(1).unwrap_or_default();
+    let Some(best) = keys.iter().min_by_key(|k| edit_distance(unknown, k)) else {
+        return message.to_string();
+    };
+    format!(
+        "{head}did you mean `{best}`? (`magloc config` lists every key){tail}",
+        tail = if tail.is_empty() {
+            String::new()
+        } else {
+            format!(";{tail}")
+        }
+    )
+}
+
+/// Levenshtein distance of two keys.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 #[cfg(test)]

@@ -109,6 +109,21 @@ fn config_values_out_of_range_are_refused_naming_the_file_and_the_key() {
             r#"{"init_baseline_m":0}"#,
             "init_baseline_m = 0",
         ),
+        (
+            "cov.json",
+            r#"{"navigator":{"integration":{"coverage_sigma":-1}}}"#,
+            "navigator: integration.coverage_sigma = -1 must be",
+        ),
+        (
+            "fs.toml",
+            "[navigator.integration]\nfield_sigma_ut = nan\n",
+            "navigator: integration.field_sigma_ut = NaN must be",
+        ),
+        (
+            "wo.json",
+            r#"{"navigator":{"integration":{"walk_offset_sigma_ut":[1,-1]}}}"#,
+            "navigator: integration.walk_offset_sigma_ut = -1 must be",
+        ),
     ];
     let (survey, test) = common::synthetic_walks("A", 1, 1);
     for (name, text, key) in cases {
@@ -351,5 +366,34 @@ fn an_empty_file_or_a_directory_as_the_map_says_so() {
                 .output(),
         );
         assert!(line.contains(says), "{line}");
+    }
+}
+
+/// A key that is not one names the closest key, not the section's hundred-odd keys (before:
+/// serde's "expected one of" list of every `navigator.integration` key, some 6 kB on one line).
+#[test]
+fn an_unknown_key_names_the_closest_one() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text) in [
+        (
+            "k.json",
+            r#"{"navigator":{"integration":{"fault_check_rato":0.5}}}"#,
+        ),
+        (
+            "k.toml",
+            "[navigator.integration]\nfault_check_rato = 0.5\n",
+        ),
+    ] {
+        let file = dir.path().join(name);
+        std::fs::write(&file, text).unwrap();
+        let line = error_line(&cli(&["config"]).opt("--config", &file).output());
+        assert!(
+            line.contains("unknown field `fault_check_rato`, did you mean `fault_check_ratio`?"),
+            "{line}"
+        );
+        assert!(
+            !line.contains("expected one of") && line.len() < 300,
+            "{line}"
+        );
     }
 }

@@ -901,6 +901,21 @@ mod tests {
     /// The committed logs of building A and the calibration logs read back cleanly with
     /// `sensor-log`: no warnings, the streams the format promises, truth starting at
     /// `truth_start_s`, waypoints on the floor plan.
+    /// A generated CSV log (`bytes`, gzipped) read back through a temporary file named
+    /// `xtask-PID-name` (removed again).
+    fn open_generated_log(bytes: &[u8], name: &str) -> sensor_log::Log {
+        let path = std::env::temp_dir().join(format!("xtask-{}-{name}", std::process::id()));
+        std::fs::write(&path, bytes).unwrap();
+        let log = sensor_log::Log::open(
+            &path,
+            sensor_log::Format::Csv,
+            sensor_log::ReadOptions::default(),
+        )
+        .unwrap();
+        std::fs::remove_file(&path).unwrap();
+        log
+    }
+
     #[test]
     fn committed_logs_read_back_cleanly() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -998,17 +1013,7 @@ mod tests {
                 .unwrap();
             let name = f.rel_path.file_name().unwrap().to_string_lossy();
             assert_eq!(name, "test-x01-midrange-1.csv.gz");
-            let dir = std::env::temp_dir().join(format!("xtask-extra-{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            let path = dir.join(format!("{}-{name}", b.name));
-            std::fs::write(&path, &f.bytes).unwrap();
-            let log = sensor_log::Log::open(
-                &path,
-                sensor_log::Format::Csv,
-                sensor_log::ReadOptions::default(),
-            )
-            .unwrap();
-            std::fs::remove_file(&path).unwrap();
+            let log = open_generated_log(&f.bytes, &format!("extra-{}-{name}", b.name));
             assert!(log.report.warnings.is_empty(), "{:?}", log.report.warnings);
             assert_eq!(log.meta.get("role"), Some("test"));
             let seed: u64 = log.meta.get("seed").unwrap().parse().unwrap();
@@ -1136,20 +1141,7 @@ mod tests {
                             && f.rel_path.to_string_lossy().ends_with(".csv.gz")
                     })
                     .unwrap();
-                let path = std::env::temp_dir().join(format!(
-                    "xtask-fieldseed-{}-{}.csv.gz",
-                    std::process::id(),
-                    b0.name
-                ));
-                std::fs::write(&path, &f.bytes).unwrap();
-                let log = sensor_log::Log::open(
-                    &path,
-                    sensor_log::Format::Csv,
-                    sensor_log::ReadOptions::default(),
-                )
-                .unwrap();
-                std::fs::remove_file(&path).unwrap();
-                log
+                open_generated_log(&f.bytes, &format!("fieldseed-{}.csv.gz", b0.name))
             };
             let (l0, l1) = (log_of(&zero), log_of(&one));
             assert_ne!(l0.meta.get("seed"), l1.meta.get("seed"), "{}", b0.name);

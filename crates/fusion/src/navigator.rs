@@ -5376,18 +5376,28 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_post_fault_check_undoes_a_fix_the_later_field_fits_worse_only_with_the_option() {
-        // The sine map's field; the walker walks east along y = 0 (A's track) while a fix
-        // put the closed loop 5 m north (B).
-        let field = |x: f64, y: f64| [20.0 + (0.3 * x).sin(), -40.0 + (0.2 * y).cos()];
-        let out = |x: f64, y: f64, f: [f64; 2]| MagOutput {
+    /// The field of [`navigator_on_a_sine_map`]'s map at `(x, y)`, µT.
+    fn sine_map_field_ut(x: f64, y: f64) -> [f64; 2] {
+        [20.0 + (0.3 * x).sin(), -40.0 + (0.2 * y).cos()]
+    }
+
+    /// A magnetometer output with feature `f` at `(x, y)`, heading 0, time 0.
+    fn mag_output_at(x: f64, y: f64, f: [f64; 2]) -> MagOutput {
+        MagOutput {
             t_s: 0.0,
             field_b_ut: [0.0; 3],
             feature_ut: f,
             pos_n_m: [x, y, 0.0],
             heading_rad: 0.0,
-        };
+        }
+    }
+
+    #[test]
+    fn a_post_fault_check_undoes_a_fix_the_later_field_fits_worse_only_with_the_option() {
+        // The sine map's field; the walker walks east along y = 0 (A's track) while a fix
+        // put the closed loop 5 m north (B).
+        let field = sine_map_field_ut;
+        let out = mag_output_at;
         for (on, walker_y) in [(false, 0.0), (true, 0.0), (true, 5.0)] {
             let mut nav = navigator_on_a_sine_map();
             // Aligned at rest at the origin (A).
@@ -5435,14 +5445,8 @@ mod tests {
         // The walker walks east along y = 10; the state before the fix (A) says y = 0,
         // the fix (B) y = 5, and the pivot hypothesis turned +90° about the fault's pivot
         // is the walker's track. A fits worse than B, so only the pivot can undo the fix.
-        let field = |x: f64, y: f64| [20.0 + (0.3 * x).sin(), -40.0 + (0.2 * y).cos()];
-        let out = |x: f64, y: f64, f: [f64; 2]| MagOutput {
-            t_s: 0.0,
-            field_b_ut: [0.0; 3],
-            feature_ut: f,
-            pos_n_m: [x, y, 0.0],
-            heading_rad: 0.0,
-        };
+        let field = sine_map_field_ut;
+        let out = mag_output_at;
         for on in [false, true] {
             let mut nav = navigator_on_a_sine_map();
             for k in 0..3 {

@@ -5,28 +5,11 @@
 mod common;
 
 use std::path::Path;
-use std::process::Output;
 
-use common::{cli, eval, ipin_log, locate, map_build, map_file_a, synthetic_calibration_dir};
-
-/// The run's stderr; the run must have failed with `code` and without a panic.
-fn fails(out: &Output, code: i32) -> String {
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(code), "{stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    stderr
-}
-
-/// The `magloc: error:` line of a failed run (there must be exactly one).
-fn error_line(out: &Output) -> String {
-    let stderr = fails(out, 1);
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("magloc: error: "))
-        .collect();
-    assert_eq!(errors.len(), 1, "{stderr}");
-    errors[0].to_string()
-}
+use common::{
+    cli, error_line, eval, fails, ipin_log, locate, map_build, map_file_a,
+    synthetic_calibration_dir,
+};
 
 #[test]
 fn outputs_never_overwrite_an_input() {

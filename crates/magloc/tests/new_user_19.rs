@@ -10,30 +10,11 @@ mod common;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Output;
 
 use common::{
-    cli, eval, ipin_log, locate, map_build, map_file_a, synthetic_calibration_dir, synthetic_dir,
+    cli, error_line, eval, fails, ipin_log, locate, map_build, map_file_a,
+    synthetic_calibration_dir, synthetic_dir,
 };
-
-/// The run's stderr; the run must have exited with `code` and without a panic.
-fn exits(out: &Output, code: i32) -> String {
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(code), "{stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    stderr
-}
-
-/// The one `magloc: error:` line of a run that failed with exit 1.
-fn error_line(out: &Output) -> String {
-    let stderr = exits(out, 1);
-    let errors: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("magloc: error: "))
-        .collect();
-    assert_eq!(errors.len(), 1, "{stderr}");
-    errors[0].to_string()
-}
 
 fn gunzip(path: &Path) -> String {
     let mut out = String::new();
@@ -180,7 +161,7 @@ fn map_build_resolution_out_of_range_is_a_usage_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("m.magmap");
     for value in ["0", "-1", "nan", "abc"] {
-        let stderr = exits(
+        let stderr = fails(
             &map_build("csv", &out)
                 .opt("--resolution", value)
                 .arg(dir.path().join("missing.csv"))

@@ -17,6 +17,25 @@ use magloc::pipeline::{build_survey_map, PipelineConfig};
 use magloc::progress::Progress;
 use sensor_log::{Format, ReadOptions};
 
+/// The run's stderr; the run must have exited with `code` and without a panic.
+pub fn fails(out: &Output, code: i32) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(code), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+/// The `magloc: error:` line of a run that failed with exit 1 (there must be exactly one).
+pub fn error_line(out: &Output) -> String {
+    let stderr = fails(out, 1);
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("magloc: error: "))
+        .collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    errors[0].to_string()
+}
+
 /// `fixtures/synthetic`: the synthetic buildings `A`, `B`, `C` and `calibration`.
 pub fn synthetic_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/synthetic")

@@ -5376,6 +5376,18 @@ mod tests {
         }
     }
 
+    /// Three IMU samples at rest: the navigator aligns where it stands.
+    fn align_at_rest(nav: &mut Navigator) {
+        for k in 0..3 {
+            let s = ImuSample {
+                t_s: 0.01 * f64::from(k),
+                gyro_rad_s: [0.0; 3],
+                accel_m_s2: [0.0, 0.0, 9.80665],
+            };
+            nav.push(&NavInput::Imu(s)).unwrap();
+        }
+    }
+
     /// The field of [`navigator_on_a_sine_map`]'s map at `(x, y)`, µT.
     fn sine_map_field_ut(x: f64, y: f64) -> [f64; 2] {
         [20.0 + (0.3 * x).sin(), -40.0 + (0.2 * y).cos()]
@@ -5401,14 +5413,7 @@ mod tests {
         for (on, walker_y) in [(false, 0.0), (true, 0.0), (true, 5.0)] {
             let mut nav = navigator_on_a_sine_map();
             // Aligned at rest at the origin (A).
-            for k in 0..3 {
-                let s = ImuSample {
-                    t_s: 0.01 * f64::from(k),
-                    gyro_rad_s: [0.0; 3],
-                    accel_m_s2: [0.0, 0.0, 9.80665],
-                };
-                nav.push(&NavInput::Imu(s)).unwrap();
-            }
+            align_at_rest(&mut nav);
             assert!(nav.closed.pose().is_some());
             nav.config.integration.fault_check_m = if on { 7.0 } else { 0.0 };
             nav.heading_suspect = true;
@@ -5449,14 +5454,7 @@ mod tests {
         let out = mag_output_at;
         for on in [false, true] {
             let mut nav = navigator_on_a_sine_map();
-            for k in 0..3 {
-                let s = ImuSample {
-                    t_s: 0.01 * f64::from(k),
-                    gyro_rad_s: [0.0; 3],
-                    accel_m_s2: [0.0, 0.0, 9.80665],
-                };
-                nav.push(&NavInput::Imu(s)).unwrap();
-            }
+            align_at_rest(&mut nav);
             nav.config.integration.fault_check_pivot = on;
             nav.heading_suspect = true;
             nav.accepted_since_gap = 0;

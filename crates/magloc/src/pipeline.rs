@@ -702,7 +702,7 @@ pub fn uncalibrated_warning<'a>(
         .map(|(&source, n)| {
             let what = match source {
                 "self-fit" => "hard-iron bias fitted on the walk itself",
-                "none" => "no hard-iron bias removed, the walk's orientations allowing no fit,",
+                "none" => "no hard-iron bias removed as the walk's orientations allow no fit",
                 other => other,
             };
             format!("{what} ({source}) for {n}")

@@ -239,7 +239,8 @@ pub struct SurveyMap {
     /// Weinberg K fitted per phone model on the survey walks (models with steps and a
     /// marked distance only).
     pub step_k_by_phone: BTreeMap<String, f64>,
-    /// Where each read survey walk's hard-iron bias came from, with its phone model:
+    /// Where each gridded survey walk's hard-iron bias came from (a skipped walk is not
+    /// counted), with its phone model:
     /// `(phone, source)`, the source as [`MagCalibrations::bias_for`] names it. See
     /// [`calibration_warning`].
     pub mag_bias: Vec<(String, &'static str)>,
@@ -356,7 +357,6 @@ pub fn build_survey_map(
         };
         let mut walk = walk;
         let (bias, source) = calibrations.bias_for(&walk);
-        mag_bias.push((walk.phone().to_string(), source));
         walk.remove_mag_bias(bias);
         let mut pdr_cfg = config.navigator.pdr.clone();
         pdr_cfg.mag_bias_ut = [0.0; 3];
@@ -377,6 +377,7 @@ pub fn build_survey_map(
                 });
             }
             Ok((points, report)) => {
+                mag_bias.push((walk.phone().to_string(), source));
                 if let Some(place) = walk.place() {
                     places
                         .entry(place.to_string())

@@ -260,6 +260,14 @@ fn a_survey_log_without_samples_between_its_marks_is_skipped_by_name() {
     );
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(stdout.contains("from 2 of 3 survey walks"), "{stdout}");
+    // Without a calibration log, the uncalibrated warning counts the 2 walks gridded, not
+    // the skipped one.
+    let run = map_build("csv", &out).arg(&after).args(&survey).ok();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("2 of 2 walks: uncalibrated magnetometer"),
+        "{stderr}"
+    );
 }
 
 /// Survey logs that say they are of two buildings (or floors) are gridded into one map

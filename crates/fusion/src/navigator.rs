@@ -2309,9 +2309,7 @@ impl Navigator {
                         self.open.sequence.clear();
                         self.suspect_before_gap = self.heading_suspect;
                         self.mark_heading_suspect();
-                        // A check does not span a second fault.
-                        self.fault_check = None;
-                        self.fault_banned = None;
+                        self.fault_seen();
                         gap_s = Some(s.t_s - t0);
                         // A gap is not a stand: the stand clock starts again at the next
                         // step.
@@ -2416,9 +2414,7 @@ impl Navigator {
                 {
                     // A magnetometer gap: the fixes after it are checked as after an IMU
                     // gap's (`IntegrationConfig::fault_check_m`).
-                    self.fault_armed = SUSPECT_CLEARED_AFTER;
-                    self.fault_check = None;
-                    self.fault_banned = None;
+                    self.fault_seen();
                 }
                 let still_before = self.closed.still_gaps();
                 let out = self.closed.push_mag(m)?;
@@ -2807,6 +2803,33 @@ impl Navigator {
     /// pivot hypothesis (not A).
     pub fn fault_pivot_undos(&self) -> u64 {
         self.fault_pivot_undos
+    }
+
+    /// [`IntegrationConfig::fault_check_m`]: a fault (an IMU or magnetometer gap): the
+    /// next fixes may start a check, and a check or ban running does not span it.
+    fn fault_seen(&mut self) {
+        self.fault_armed = SUSPECT_CLEARED_AFTER;
+        self.fault_check = None;
+        self.fault_banned = None;
+    }
+
+    /// [`IntegrationConfig::fault_check_m`]: after a fix is applied, one fewer may start a
+    /// check; a large one ends the running check (`ends_check`), and `saved` (the state
+    /// before it, when it may start one) starts a check, `reacquired` whether a
+    /// re-acquisition or reach-back made the fix.
+    fn fault_check_after_fix(
+        &mut self,
+        ends_check: bool,
+        saved: Option<BeforeFix>,
+        reacquired: bool,
+    ) {
+        self.fault_armed = self.fault_armed.saturating_sub(1);
+        if ends_check {
+            self.fault_check = None;
+        }
+        if let Some(saved) = saved {
+            self.start_fault_check(saved, reacquired);
+        }
     }
 
     /// [`IntegrationConfig::fault_check_m`]: starts a check of the fix just applied, `saved`
@@ -4231,13 +4254,7 @@ impl Navigator {
                 self.heading_suspect = false;
                 self.last_fix_reacquired = true;
                 self.follow_correction(now, state.heading_rad);
-                self.fault_armed = self.fault_armed.saturating_sub(1);
-                if ends_check {
-                    self.fault_check = None;
-                }
-                if let Some(saved) = check_saved {
-                    self.start_fault_check(saved, true);
-                }
+                self.fault_check_after_fix(ends_check, check_saved, true);
                 self.events.push(event);
                 return Ok(());
             }
@@ -4308,13 +4325,7 @@ impl Navigator {
                     self.output_offset_m =
                         [share * (z[0] - pos_after[0]), share * (z[1] - pos_after[1])];
                 }
-                self.fault_armed = self.fault_armed.saturating_sub(1);
-                if ends_check {
-                    self.fault_check = None;
-                }
-                if let Some(saved) = check_saved {
-                    self.start_fault_check(saved, false);
-                }
+                self.fault_check_after_fix(ends_check, check_saved, false);
             } else {
                 event.gated = true;
             }

@@ -371,9 +371,8 @@ fn place_samples(
         }
         let dt = b.t_s - a.t_s;
         let chord = (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
-        let ((da, pa), (db, pb)) = (track_at(features, a.t_s), track_at(features, b.t_s));
+        let ((da, ga, pa), (db, gb, pb)) = (track_at(features, a.t_s), track_at(features, b.t_s));
         let walked = db - da;
-        let (ga, gb) = (progress_at(features, a.t_s), progress_at(features, b.t_s));
         let progressed = gb - ga;
         if chord < config.same_place_m {
             if walked > config.detour_min_m {
@@ -676,43 +675,36 @@ fn set_step_progress(samples: &mut [FeatureSample], steps: &[(f64, f64)]) {
     }
 }
 
-/// [`FeatureSample::progress`] at `t_s`, linear between the samples around it.
-fn progress_at(f: &[FeatureSample], t_s: f64) -> f64 {
-    let i = f.partition_point(|s| s.t_s <= t_s);
-    match (i.checked_sub(1).and_then(|k| f.get(k)), f.get(i)) {
-        (Some(a), Some(b)) if b.t_s > a.t_s => {
-            a.progress + (t_s - a.t_s) / (b.t_s - a.t_s) * (b.progress - a.progress)
-        }
-        (Some(a), _) => a.progress,
-        (None, Some(b)) => b.progress,
-        (None, None) => 0.0,
-    }
-}
-
-/// Walked distance and horizontal PDR position at `t_s`, linear between the feature
-/// samples around it.
-fn track_at(f: &[FeatureSample], t_s: f64) -> (f64, [f64; 2]) {
+/// Walked distance, [`FeatureSample::progress`] and horizontal PDR position at `t_s`,
+/// linear between the feature samples around it.
+fn track_at(f: &[FeatureSample], t_s: f64) -> (f64, f64, [f64; 2]) {
     let i = f.partition_point(|s| s.t_s <= t_s);
     match (i.checked_sub(1).and_then(|k| f.get(k)), f.get(i)) {
         (Some(a), Some(b)) if b.t_s > a.t_s => {
             let u = (t_s - a.t_s) / (b.t_s - a.t_s);
             (
                 a.distance_m + u * (b.distance_m - a.distance_m),
+                a.progress + u * (b.progress - a.progress),
                 [
                     a.pos_m[0] + u * (b.pos_m[0] - a.pos_m[0]),
                     a.pos_m[1] + u * (b.pos_m[1] - a.pos_m[1]),
                 ],
             )
         }
-        (Some(a), _) => (a.distance_m, a.pos_m),
-        (None, Some(b)) => (b.distance_m, b.pos_m),
-        (None, None) => (0.0, [0.0; 2]),
+        (Some(a), _) => (a.distance_m, a.progress, a.pos_m),
+        (None, Some(b)) => (b.distance_m, b.progress, b.pos_m),
+        (None, None) => (0.0, 0.0, [0.0; 2]),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`FeatureSample::progress`] at `t_s` ([`track_at`]).
+    fn progress_at(f: &[FeatureSample], t_s: f64) -> f64 {
+        track_at(f, t_s).1
+    }
 
     #[test]
     fn segment_fraction_mixes_time_and_distance() {

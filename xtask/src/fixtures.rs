@@ -770,21 +770,9 @@ pub fn run_extra(
     } else {
         eprintln!("the survey of the buildings re-seeded with field seed {field_seed}");
         let base = generate(true, 1.0, field_seed)?;
-        for f in base.files.iter().filter(|f| beside(&f.rel_path)) {
-            let dst = out.join(&f.rel_path);
-            if let Some(parent) = dst.parent() {
-                std::fs::create_dir_all(parent)?;
-            }
-            std::fs::write(&dst, &f.bytes).with_context(|| format!("writing {}", dst.display()))?;
-        }
+        write_files(out, base.files.iter().filter(|f| beside(&f.rel_path)))?;
     }
-    for f in &gen.files {
-        let path = out.join(&f.rel_path);
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent)?;
-        }
-        std::fs::write(&path, &f.bytes).with_context(|| format!("writing {}", path.display()))?;
-    }
+    write_files(out, &gen.files)?;
     println!("{}", gen.summary);
     let survey = if field_seed == 0 {
         "the committed survey".to_string()
@@ -797,6 +785,18 @@ pub fn run_extra(
         out.display(),
         start.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// Writes `files` under `dir`, making their folders.
+fn write_files<'a>(dir: &Path, files: impl IntoIterator<Item = &'a OutFile>) -> Result<()> {
+    for f in files {
+        let path = dir.join(&f.rel_path);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)?;
+        }
+        std::fs::write(&path, &f.bytes).with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
 }
 
@@ -898,9 +898,6 @@ pub fn run(
 mod tests {
     use super::*;
 
-    /// The committed logs of building A and the calibration logs read back cleanly with
-    /// `sensor-log`: no warnings, the streams the format promises, truth starting at
-    /// `truth_start_s`, waypoints on the floor plan.
     /// A generated CSV log (`bytes`, gzipped) read back through a temporary file named
     /// `xtask-PID-name` (removed again).
     fn open_generated_log(bytes: &[u8], name: &str) -> sensor_log::Log {
@@ -916,6 +913,9 @@ mod tests {
         log
     }
 
+    /// The committed logs of building A and the calibration logs read back cleanly with
+    /// `sensor-log`: no warnings, the streams the format promises, truth starting at
+    /// `truth_start_s`, waypoints on the floor plan.
     #[test]
     fn committed_logs_read_back_cleanly() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR"))

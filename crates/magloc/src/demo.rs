@@ -104,11 +104,7 @@ pub fn run_building_with(
         );
     }
     let opts = ReadOptions::default();
-    let name = dir.file_name().map_or_else(
-        || dir.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
-    let progress = progress.labelled(&name);
+    let progress = progress.labelled(&crate::pipeline::file_name(dir));
     let map = build_survey_map(&survey, Format::Csv, &opts, calibrations, config, &progress)?;
     let mut runs = Vec::new();
     let mut skipped = Vec::new();

@@ -606,15 +606,9 @@ fn parse_resolution(s: &str) -> std::result::Result<f64, String> {
         resolution_m: r,
         ..mag_map::GridConfig::default()
     };
-    match grid.validate() {
-        Ok(()) => Ok(r),
-        Err(e) => {
-            let e = e.to_string();
-            let reason = e.strip_prefix("invalid input: ").unwrap_or(&e);
-            let reason = reason.strip_prefix("grid config: ").unwrap_or(reason);
-            Err(reason.to_string())
-        }
-    }
+    grid.validate()
+        .map(|()| r)
+        .map_err(|e| pipeline::setting_error_reason(&e))
 }
 
 /// `--init x,y,heading_deg`, as a clap value parser: a bad value is a usage error.

@@ -77,19 +77,10 @@ impl PipelineConfig {
     /// the run accepts is accepted here; a run would fail on one refused, or (for
     /// `init_baseline_m` ≤ 0, whose start heading would be `atan2(0, 0)`) be nonsense.
     pub fn validate(&self) -> Result<()> {
-        // `SECTION: reason`, without the inner errors' own "invalid configuration: " /
-        // "invalid input: " prefixes, which the caller's line already says.
+        // `SECTION: reason`, without the inner errors' own prefixes, which the caller's
+        // line already says.
         fn anyhow(section: &str, e: impl std::fmt::Display) -> anyhow::Error {
-            let text = e.to_string();
-            let mut reason = text.as_str();
-            for prefix in [
-                "invalid configuration: ",
-                "invalid input: ",
-                "grid config: ",
-            ] {
-                reason = reason.strip_prefix(prefix).unwrap_or(reason);
-            }
-            anyhow::anyhow!("{section}: {reason}")
+            anyhow::anyhow!("{section}: {}", setting_error_reason(&e))
         }
         if !(self.init_baseline_m.is_finite() && self.init_baseline_m > 0.0) {
             anyhow::bail!(
@@ -1063,6 +1054,21 @@ pub fn file_name(p: &std::path::Path) -> String {
         || p.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     )
+}
+
+/// A settings check's error without its own "invalid configuration: " / "invalid input: "
+/// / "grid config: " prefixes (the line it goes into says which setting and file).
+pub fn setting_error_reason(e: &impl std::fmt::Display) -> String {
+    let text = e.to_string();
+    let mut reason = text.as_str();
+    for prefix in [
+        "invalid configuration: ",
+        "invalid input: ",
+        "grid config: ",
+    ] {
+        reason = reason.strip_prefix(prefix).unwrap_or(reason);
+    }
+    reason.to_string()
 }
 
 /// serde's "unknown field `x`, expected one of `a`, `b`, ..." lists every key of the

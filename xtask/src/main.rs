@@ -25,9 +25,12 @@
 //!   synthetic buildings on N generated test walks each (the committed survey's map),
 //!   per config and against the PF, with per-walk paired differences and their SE;
 //!   `--field-seed N`: in the re-seeded buildings, on their own survey's map.
+//! - `cargo xtask config-doc [--check]`: docs/config.md, every configuration key with its
+//!   default and meaning, from the code.
 
 mod aalto;
 mod bench;
+mod config_doc;
 mod csvlog;
 mod cv;
 mod eval_shared;
@@ -130,6 +133,13 @@ enum Task {
     /// the committed survey's map): the defaults and every `--config`, and the PF per
     /// seed, with per-walk paired differences and their standard errors.
     Synth(synth::SynthArgs),
+    /// Write docs/config.md: every configuration key with its default and the doc
+    /// comment of its field, from the code; `--check` compares instead of writing.
+    ConfigDoc {
+        /// Compare with the committed page; exit non-zero if it differs.
+        #[arg(long)]
+        check: bool,
+    },
     /// Run `cargo test --workspace --release` with PROPTEST_CASES=4096 and a proptest
     /// seed (`PROPTEST_RNG_SEED`), fresh unless given; `cargo test` alone uses each
     /// test's fixed seed.
@@ -197,6 +207,7 @@ fn main() -> Result<()> {
         Task::Cv(args) => cv::run(&root, args),
         Task::Synth(args) => synth::run(&root, args),
         Task::RealFaults(args) => real_faults::run(&root, args),
+        Task::ConfigDoc { check } => config_doc::run(&root, check),
         Task::Proptest { cases, seed } => {
             let seed = seed.unwrap_or_else(|| {
                 std::time::SystemTime::now()

@@ -17,6 +17,8 @@ use ins_pdr::{ImuSample, InsPdrError, PdrInit, StepConfig, StepDetector};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::BaselineError;
+
 /// Settings of [`GaitPdr`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -42,6 +44,51 @@ impl Default for GaitPdrConfig {
             tilt_gate_m_s2: 1.5,
             gravity_m_s2: ins_pdr::attitude::STANDARD_GRAVITY_M_S2,
         }
+    }
+}
+
+impl GaitPdrConfig {
+    /// Checks the settings: the step detector's rates, intervals, Weinberg K, gravity and
+    /// the alignment window finite and positive, its thresholds and the tilt gain and
+    /// gate finite and not negative. The pipeline calls it when a configuration is read.
+    pub fn validate(&self) -> Result<(), BaselineError> {
+        let s = &self.step;
+        let positive = [
+            ("step.lowpass_hz", s.lowpass_hz),
+            ("step.min_interval_s", s.min_interval_s),
+            ("step.max_interval_s", s.max_interval_s),
+            ("step.weinberg_k", s.weinberg_k),
+            ("step.gravity_m_s2", s.gravity_m_s2),
+            ("align_window_s", self.align_window_s),
+            ("gravity_m_s2", self.gravity_m_s2),
+        ];
+        for (name, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(BaselineError::InvalidConfig(format!(
+                    "gait.{name} must be positive, got {v}"
+                )));
+            }
+        }
+        let non_negative = [
+            ("step.min_peak_m_s2", s.min_peak_m_s2),
+            ("step.min_amplitude_m_s2", s.min_amplitude_m_s2),
+            ("tilt_gain_per_s", self.tilt_gain_per_s),
+            ("tilt_gate_m_s2", self.tilt_gate_m_s2),
+        ];
+        for (name, v) in non_negative {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(BaselineError::InvalidConfig(format!(
+                    "gait.{name} must be non-negative, got {v}"
+                )));
+            }
+        }
+        if s.max_interval_s < s.min_interval_s {
+            return Err(BaselineError::InvalidConfig(format!(
+                "gait.step.max_interval_s ({}) must be at least min_interval_s ({})",
+                s.max_interval_s, s.min_interval_s
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -233,6 +280,25 @@ impl GaitPdr {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_settings_pass_and_bad_ones_are_refused_by_name() {
+        GaitPdrConfig::default().validate().unwrap();
+        let mut c = GaitPdrConfig::default();
+        c.step.weinberg_k = -0.45;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("gait.step.weinberg_k must be positive"), "{e}");
+        let mut c = GaitPdrConfig::default();
+        c.tilt_gate_m_s2 = f64::NAN;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("gait.tilt_gate_m_s2 must be non-negative"),
+            "{e}"
+        );
+        let mut c = GaitPdrConfig::default();
+        c.step.max_interval_s = 0.2;
+        assert!(c.validate().is_err());
+    }
 
     #[test]
     fn still_phone_does_not_move_and_rejects_bad_time() {

@@ -73,6 +73,36 @@ pub struct FieldHeadingConfig {
     pub min_walked_since_match_m: f64,
 }
 
+impl FieldHeadingConfig {
+    /// Checks that every number is finite and not negative, the interval positive. The
+    /// pipeline calls it when a configuration file is read.
+    pub fn validate(&self) -> Result<(), crate::FusionError> {
+        if !(self.interval_m.is_finite() && self.interval_m > 0.0) {
+            return Err(crate::FusionError::Config(format!(
+                "field_heading.interval_m = {} must be a positive length, metres",
+                self.interval_m
+            )));
+        }
+        for (key, v) in [
+            ("sigma_deg", self.sigma_deg),
+            ("min_strength_ut", self.min_strength_ut),
+            ("max_rate_deg_m", self.max_rate_deg_m),
+            ("gate_sigmas", self.gate_sigmas),
+            ("max_innovation_deg", self.max_innovation_deg),
+            ("max_strength_ratio", self.max_strength_ratio),
+            ("min_heading_sigma_deg", self.min_heading_sigma_deg),
+            ("min_walked_since_match_m", self.min_walked_since_match_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(crate::FusionError::Config(format!(
+                    "field_heading.{key} = {v} must be a finite number, at least 0"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for FieldHeadingConfig {
     fn default() -> Self {
         Self {
@@ -343,6 +373,26 @@ pub fn passes_gate(cfg: &FieldHeadingConfig, error_rad: f64, heading_var_rad2: f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_defaults_pass_and_a_bad_setting_is_refused_by_name() {
+        FieldHeadingConfig::default().validate().unwrap();
+        let c = FieldHeadingConfig {
+            interval_m: 0.0,
+            ..FieldHeadingConfig::default()
+        };
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("interval_m = 0"));
+        let c = FieldHeadingConfig {
+            max_innovation_deg: f64::NAN,
+            ..FieldHeadingConfig::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("max_innovation_deg = NaN must be"), "{e}");
+    }
 
     #[test]
     fn direction_error_is_the_angle_from_map_to_measured() {

@@ -1,6 +1,7 @@
 //! `IntegrationConfig::validate`: the defaults pass, a negative or NaN setting is refused
-//! by name, and a navigator does not start on it.
+//! by name, and a navigator does not start on it; `SurveyConfig::validate` alike.
 
+use fusion::survey::SurveyConfig;
 use fusion::{IntegrationConfig, Navigator, NavigatorConfig};
 use ins_pdr::PdrInit;
 use mag_map::MagMap;
@@ -44,4 +45,35 @@ fn the_defaults_pass_and_a_setting_out_of_range_is_refused_by_name() {
         roll_pitch_rad: None,
     };
     assert!(Navigator::new(&map, config, init).is_err());
+}
+
+#[test]
+fn the_survey_defaults_pass_and_a_setting_out_of_range_is_refused_by_name() {
+    SurveyConfig::default().validate().unwrap();
+    type SurveyCase = (&'static str, fn(&mut SurveyConfig));
+    let cases: [SurveyCase; 6] = [
+        ("same_place_m = -1", |c| c.same_place_m = -1.0),
+        ("detour_min_m = NaN", |c| c.detour_min_m = f64::NAN),
+        ("max_speed_m_s = 0", |c| c.max_speed_m_s = 0.0),
+        ("max_distance_ratio = 0.5", |c| c.max_distance_ratio = 0.5),
+        ("distance_share = 1.5", |c| c.distance_share = 1.5),
+        ("coregistration.prior_sigma_m = 0", |c| {
+            c.coregistration.prior_sigma_m = 0.0
+        }),
+    ];
+    for (key, set) in cases {
+        let mut c = SurveyConfig::default();
+        set(&mut c);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(&format!("{key} must be")), "{e}");
+    }
+    // The ends of the ranges are valid.
+    let c = SurveyConfig {
+        same_place_m: 0.0,
+        distance_share: 0.0,
+        track_share: 1.0,
+        max_distance_ratio: 1.0,
+        ..SurveyConfig::default()
+    };
+    c.validate().unwrap();
 }

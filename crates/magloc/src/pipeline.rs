@@ -97,6 +97,11 @@ impl PipelineConfig {
         mm_gn::Sequence::new(nav.sequence).map_err(|e| anyhow("navigator.sequence", e))?;
         mm_gn::Matcher::new(nav.matcher).map_err(|e| anyhow("navigator.matcher", e))?;
         self.grid.validate().map_err(|e| anyhow("grid", e))?;
+        self.survey.validate().map_err(|e| anyhow("survey", e))?;
+        nav.integration
+            .field_heading
+            .validate()
+            .map_err(|e| anyhow("navigator.integration", e))?;
         self.baselines
             .pf
             .validate()
@@ -105,6 +110,10 @@ impl PipelineConfig {
             .grid
             .validate()
             .map_err(|e| anyhow("baselines.grid", e))?;
+        self.baselines
+            .gait
+            .validate()
+            .map_err(|e| anyhow("baselines.gait", e))?;
         // The rest of what the navigator checks when a walk starts (its matchers and
         // PDRs under the integration's settings): start one on a small map.
         let map = MagMap::from_fn(0.0, 0.0, 1.0, 4, 4, |_, _| [20.0, -40.0])

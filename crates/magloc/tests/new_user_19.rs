@@ -105,6 +105,26 @@ fn config_values_out_of_range_are_refused_naming_the_file_and_the_key() {
             r#"{"navigator":{"integration":{"walk_offset_sigma_ut":[1,-1]}}}"#,
             "navigator: integration.walk_offset_sigma_ut = -1 must be",
         ),
+        (
+            "same.json",
+            r#"{"survey":{"same_place_m":-1}}"#,
+            "survey: same_place_m = -1 must be",
+        ),
+        (
+            "share.toml",
+            "[survey]\ndistance_share = 1.5\n",
+            "survey: distance_share = 1.5 must be",
+        ),
+        (
+            "gait.json",
+            r#"{"baselines":{"gait":{"step":{"weinberg_k":-1}}}}"#,
+            "baselines.gait: gait.step.weinberg_k must be positive",
+        ),
+        (
+            "fh.json",
+            r#"{"navigator":{"integration":{"field_heading":{"gate_sigmas":-3}}}}"#,
+            "navigator.integration: field_heading.gate_sigmas = -3 must be",
+        ),
     ];
     let (survey, test) = common::synthetic_walks("A", 1, 1);
     for (name, text, key) in cases {

@@ -288,8 +288,10 @@ mod tests {
         c.step.weinberg_k = -0.45;
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("gait.step.weinberg_k must be positive"), "{e}");
-        let mut c = GaitPdrConfig::default();
-        c.tilt_gate_m_s2 = f64::NAN;
+        let c = GaitPdrConfig {
+            tilt_gate_m_s2: f64::NAN,
+            ..GaitPdrConfig::default()
+        };
         let e = c.validate().unwrap_err().to_string();
         assert!(
             e.contains("gait.tilt_gate_m_s2 must be non-negative"),

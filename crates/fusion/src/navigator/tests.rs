@@ -1,5 +1,7 @@
 //! The navigator's unit tests.
 
+use mm_gn::SequenceConfig;
+
 use super::*;
 
 /// A default navigator at the origin, heading east, on a smooth 100 m map.

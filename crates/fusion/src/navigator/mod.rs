@@ -18,237 +18,30 @@ use std::sync::Arc;
 
 use ins_pdr::ekf::POS;
 use ins_pdr::{ImuSample, MagOutput, MagSample, Pdr, PdrInit};
-use mag_map::{LocalAxes, MagMap, MapPyramid};
+use mag_map::{LocalAxes, MagMap};
 use mm_gn::{
     Match, Matcher, MatcherConfig, Prior, RejectReason, Rigid2 as Rigid, SeqPoint, Sequence,
 };
-use serde::{Deserialize, Serialize};
 
 use crate::axis_hold::{axis_offset_rad, corridor_along, AxisHold};
 use crate::field_update;
 use crate::walk_calib::WalkCalib;
 use crate::FusionError;
 
+mod clock;
 mod config;
 mod defaults;
+mod nav_map;
+mod report;
 
+use clock::StreamClock;
 pub(crate) use config::sigma_to_bound;
 pub use config::{AxisHoldCount, IntegrationConfig, NavigatorConfig};
-
-/// One input sample, in time order.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum NavInput {
-    /// Paired gyro and accelerometer.
-    Imu(ImuSample),
-    /// Magnetometer (calibrated or not: the PDR config's hard-iron bias is removed).
-    Mag(MagSample),
-}
-
-impl NavInput {
-    /// Time of the sample, seconds.
-    pub fn t_s(&self) -> f64 {
-        match self {
-            NavInput::Imu(s) => s.t_s,
-            NavInput::Mag(s) => s.t_s,
-        }
-    }
-}
-
-/// Which solution a match belongs to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Solution {
-    /// INS alone.
-    Ins,
-    /// Open-loop matching.
-    Mm,
-    /// Closed-loop INS/MM.
-    MmIns,
-}
-
-/// What became of one attempted match.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct MatchEvent {
-    /// Time of the newest sequence point, seconds.
-    pub t_s: f64,
-    /// Solution whose sequence was matched (`Mm` or `MmIns`).
-    pub solution: Solution,
-    /// Matched position of the newest point, metres.
-    pub position_m: [f64; 2],
-    /// Where the solution had the newest point before the match, metres.
-    pub predicted_m: [f64; 2],
-    /// Whether the match was used.
-    pub accepted: bool,
-    /// The matcher's rejection, if any.
-    pub reject: Option<RejectReason>,
-    /// Rejected by the EKF gate (closed loop) or the placement gate (open loop, see
-    /// [`IntegrationConfig::open_loop_gate`]; there also a match the matcher refused
-    /// only for its jump, `reject` then `JumpTooLarge`) although the matcher accepted it.
-    pub gated: bool,
-    /// Accepted by the gate recovery: it failed the gate, but it and the gated matches
-    /// before it agreed on the correction (closed loop) or on the placement (open loop).
-    #[serde(default)]
-    pub recovered: bool,
-    /// Gauss-Newton iterations.
-    pub iterations: usize,
-    /// RMS residual, µT.
-    pub rms_residual_ut: f64,
-}
-
-impl MatchEvent {
-    /// The attempt of `solution` that ended in `m`, not (yet) used: accepted, gated and
-    /// recovered are set by the loop that decides.
-    fn attempt(t_s: f64, solution: Solution, m: &Match, predicted_m: [f64; 2]) -> Self {
-        Self {
-            t_s,
-            solution,
-            position_m: m.position_m,
-            predicted_m,
-            accepted: false,
-            reject: match m.verdict {
-                mm_gn::Verdict::Accepted => None,
-                mm_gn::Verdict::Rejected(r) => Some(r),
-            },
-            gated: false,
-            recovered: false,
-            iterations: m.iterations,
-            rms_residual_ut: m.rms_residual_ut,
-        }
-    }
-}
-
-/// A sample more than this before the previous accepted one of its stream means the
-/// clock jumped back (a reset or resynchronisation), seconds: the stream continues one
-/// sample interval after the previous time instead of losing every sample until the
-/// clock catches up. Smaller steps back are skipped as out of order.
-pub const CLOCK_JUMP_BACK_S: f64 = 1.0;
-
-/// Intervals between two accepted samples of one stream longer than this are counted as
-/// gaps in [`InputReport`], seconds.
-pub const REPORTED_GAP_S: f64 = 0.5;
-
-/// How often the closed loop used each aid beyond the paper's matches.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct AidReport {
-    /// Position updates of the walkable-area constraint
-    /// ([`IntegrationConfig::coverage_sigma`]).
-    pub coverage_updates: u64,
-    /// Heading updates of the axis hold ([`IntegrationConfig::axis_hold_sigma_deg`]).
-    pub axis_hold_updates: u64,
-    /// Re-acquisition searches.
-    pub reacquire_searches: u64,
-    /// Attempts with the tracking matcher
-    /// ([`IntegrationConfig::tracking_after_accepted`]).
-    pub tracking_attempts: u64,
-    /// Field updates while tracking ([`IntegrationConfig::field_sigma_ut`]).
-    pub field_updates: u64,
-    /// Closed-loop triggers without a match attempt while field-locked
-    /// ([`IntegrationConfig::field_match_every`]).
-    pub field_skipped_attempts: u64,
-    /// Reach-back searches ([`IntegrationConfig::reach_back_after`]).
-    pub reach_back_searches: u64,
-    /// Confirmed reach-backs that reset the closed loop's pose.
-    pub reach_back_fixes: u64,
-    /// Times the closed loop's PDR entered its virtual upright frame (a phone held
-    /// steeper than `PdrConfig::upright_frame_pitch_deg`).
-    pub upright_frame_switches: u64,
-    /// Times the closed loop's PDR turned its walking axis by a multiple of 90° about
-    /// the phone's z (`PdrConfig::axis_turn`: a phone held in landscape or upside down).
-    pub axis_turns: u64,
-}
-
-/// What the navigator saw of its input and what it skipped. A sample with a NaN or
-/// infinite time or value, or whose time is not after the previous accepted sample of
-/// its stream (duplicated or reversed), is skipped and counted; the run goes on. Gaps
-/// are counted, not skipped; backward clock jumps are counted and re-based.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct InputReport {
-    /// IMU samples given.
-    pub imu_samples: u64,
-    /// Magnetometer samples given.
-    pub mag_samples: u64,
-    /// IMU samples skipped: NaN or infinite time, gyro or accelerometer value.
-    pub imu_non_finite: u64,
-    /// IMU samples skipped: time not after the previous accepted IMU sample.
-    pub imu_time_not_increasing: u64,
-    /// Magnetometer samples skipped: NaN or infinite time or value.
-    pub mag_non_finite: u64,
-    /// Magnetometer samples skipped: time not after the previous accepted one.
-    pub mag_time_not_increasing: u64,
-    /// IMU intervals longer than [`REPORTED_GAP_S`].
-    pub imu_gaps: u64,
-    /// Longest IMU interval, seconds.
-    pub longest_imu_gap_s: f64,
-    /// Magnetometer intervals longer than [`REPORTED_GAP_S`].
-    pub mag_gaps: u64,
-    /// Longest magnetometer interval, seconds.
-    pub longest_mag_gap_s: f64,
-    /// Backward IMU clock jumps (more than [`CLOCK_JUMP_BACK_S`]): the stream's later
-    /// times are shifted to continue from the last one.
-    pub imu_clock_jumps_back: u64,
-    /// Backward magnetometer clock jumps.
-    pub mag_clock_jumps_back: u64,
-    /// IMU samples in runs of a gyro axis repeating exactly the same large rate (the
-    /// closed loop's PDR flags them: `PdrConfig::clip_min_gyro_rad_s` for
-    /// `PdrConfig::clip_run` samples; the run's first samples count too): a clipped gyro.
-    /// The samples are used (the clipped rate is the best there is), but the turn is
-    /// under-measured, so the closed loop's heading is treated as suspect (as after an
-    /// IMU gap) until matches confirm it.
-    pub gyro_clipped_samples: u64,
-}
-
-impl InputReport {
-    /// Samples skipped, both streams.
-    pub fn skipped(&self) -> u64 {
-        self.imu_non_finite
-            + self.imu_time_not_increasing
-            + self.mag_non_finite
-            + self.mag_time_not_increasing
-    }
-
-    /// One line: what was seen, skipped and which gaps there were.
-    pub fn summary(&self) -> String {
-        format!(
-            "IMU {} samples ({} non-finite, {} out of time order skipped; {} gaps > {} s, \
-             longest {:.2} s; {} clock jumps back; {} clipped gyro), magnetometer {} samples \
-             ({} non-finite, {} out of time order skipped; {} gaps, longest {:.2} s; {} clock \
-             jumps back)",
-            self.imu_samples,
-            self.imu_non_finite,
-            self.imu_time_not_increasing,
-            self.imu_gaps,
-            REPORTED_GAP_S,
-            self.longest_imu_gap_s,
-            self.imu_clock_jumps_back,
-            self.gyro_clipped_samples,
-            self.mag_samples,
-            self.mag_non_finite,
-            self.mag_time_not_increasing,
-            self.mag_gaps,
-            self.longest_mag_gap_s,
-            self.mag_clock_jumps_back
-        )
-    }
-}
-
-/// The three solutions at one IMU epoch.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct NavOutput {
-    /// Time, seconds.
-    pub t_s: f64,
-    /// INS-only position, metres.
-    pub ins_m: [f64; 2],
-    /// Open-loop matched position, metres (equals `ins_m` before the first accepted match).
-    pub mm_m: [f64; 2],
-    /// Closed-loop position, metres: the filter's, plus
-    /// [`IntegrationConfig::output_fix_share`] of the last fix's remaining correction.
-    pub mm_ins_m: [f64; 2],
-    /// Closed-loop heading, rad (ENU, counter-clockwise from east).
-    pub heading_rad: f64,
-    /// Whether a match was accepted into the closed loop at this epoch.
-    pub matched: bool,
-}
+pub use nav_map::NavMap;
+pub use report::{
+    AidReport, InputReport, MatchEvent, NavInput, NavOutput, Solution, CLOCK_JUMP_BACK_S,
+    REPORTED_GAP_S,
+};
 
 /// An anchor of [`IntegrationConfig::scale_chain_baseline_m`]'s chain: an accepted fix
 /// and the PDR's propagated motion at its epoch.
@@ -532,157 +325,6 @@ struct BeforeFix {
     suspect_pivot_m: Option<[f64; 2]>,
     suspect_turn_var_rad2: f64,
     matched_since_start: bool,
-}
-
-/// Time bookkeeping of one input stream.
-#[derive(Debug, Clone, Copy, Default)]
-struct StreamClock {
-    /// Last accepted time, navigator clock, seconds.
-    last_s: Option<f64>,
-    /// Added to the stream's times after backward clock jumps, seconds.
-    offset_s: f64,
-    /// Last interval that was not a gap, seconds.
-    last_interval_s: f64,
-}
-
-/// What [`StreamClock::step`] did with one sample's time.
-#[derive(Debug, Clone, Copy)]
-struct ClockStep {
-    /// The time on the navigator's clock; `None` when not after the last one (skipped).
-    t_s: Option<f64>,
-    /// Whether the clock jumped back and was rebased ([`CLOCK_JUMP_BACK_S`]).
-    jumped_back: bool,
-    /// Interval since the last accepted time, seconds (`-∞` when none or skipped; a
-    /// maximum ignores it).
-    gap_s: f64,
-    /// Whether that interval is longer than [`REPORTED_GAP_S`].
-    reported_gap: bool,
-}
-
-impl StreamClock {
-    /// One sample's raw time `t_raw` on this stream's clock: rebased after a backward
-    /// jump, refused when not after the last accepted time, else accepted.
-    fn step(&mut self, t_raw: f64) -> ClockStep {
-        let mut out = ClockStep {
-            t_s: None,
-            jumped_back: false,
-            gap_s: f64::NEG_INFINITY,
-            reported_gap: false,
-        };
-        let mut t_s = t_raw + self.offset_s;
-        if let Some(t0) = self.last_s {
-            if t_s < t0 - CLOCK_JUMP_BACK_S {
-                // The clock jumped back: continue from the last time, one interval on.
-                self.offset_s += t0 + self.last_interval_s - t_s;
-                t_s = t_raw + self.offset_s;
-                out.jumped_back = true;
-            }
-            if !(t_s > t0) {
-                return out;
-            }
-            let gap = t_s - t0;
-            if gap > REPORTED_GAP_S {
-                out.reported_gap = true;
-            } else {
-                self.last_interval_s = gap;
-            }
-            out.gap_s = gap;
-        }
-        self.last_s = Some(t_s);
-        out.t_s = Some(t_s);
-        out
-    }
-}
-
-/// Whether every value is finite: `v − v` is 0 for a finite `v` and NaN otherwise, and
-/// a sum of zeros cannot overflow.
-#[allow(clippy::eq_op)] // `v - v` is the test, not a mistake.
-fn all_finite<const N: usize>(values: [f64; N]) -> bool {
-    values.iter().fold(0.0, |acc, v| acc + (v - v)) == 0.0
-}
-
-/// What a navigator derives from its map alone, under the integration settings that
-/// shape it (the pyramid's levels, the heading hold's axes): built once per map with
-/// [`NavMap::new`] and shared by every walk on it ([`Navigator::on`], [`crate::run_on`]).
-#[derive(Debug, Clone)]
-pub struct NavMap {
-    levels: Arc<[MagMap]>,
-    held_axes_rad: Vec<f64>,
-    local_axes: Option<Arc<LocalAxes>>,
-    /// The map of the world-frame horizontal field `[b_E, b_N]`
-    /// ([`IntegrationConfig::field_heading`]), when given.
-    direction: Option<Arc<MagMap>>,
-    built_for: NavMapKey,
-}
-
-/// The settings a [`NavMap`] depends on.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct NavMapKey {
-    pyramid_levels: usize,
-    axis_hold_sigma_deg: f64,
-    axis_deg: Option<f64>,
-    axis_hold_min_strength: f64,
-    axis_local_radius_m: f64,
-}
-
-impl NavMapKey {
-    fn of(ic: &IntegrationConfig) -> Self {
-        Self {
-            pyramid_levels: ic.pyramid_levels.max(1),
-            axis_hold_sigma_deg: ic.axis_hold_sigma_deg,
-            axis_deg: ic.axis_deg,
-            axis_hold_min_strength: ic.axis_hold_min_strength,
-            axis_local_radius_m: ic.axis_local_radius_m,
-        }
-    }
-
-    /// Whether the heading hold uses the map's local axes.
-    fn local(&self) -> bool {
-        self.axis_hold_sigma_deg > 0.0 && self.axis_local_radius_m > 0.0 && self.axis_deg.is_none()
-    }
-}
-
-impl NavMap {
-    /// The pyramid of [`IntegrationConfig::pyramid_levels`] levels on `map`, the axes
-    /// of the heading hold ([`IntegrationConfig::held_axes_rad`]) and, when it uses
-    /// them, the local axes of [`IntegrationConfig::axis_local_radius_m`].
-    pub fn new(map: &MagMap, ic: &IntegrationConfig) -> Self {
-        let built_for = NavMapKey::of(ic);
-        NavMap {
-            levels: MapPyramid::build(map, built_for.pyramid_levels)
-                .levels
-                .into(),
-            held_axes_rad: ic.held_axes_rad(map),
-            local_axes: built_for
-                .local()
-                .then(|| Arc::new(map.local_axes(ic.axis_local_radius_m))),
-            direction: None,
-            built_for,
-        }
-    }
-
-    /// This with the map of the world-frame horizontal field `[b_E, b_N]`
-    /// (`crate::field_heading::build_direction_map`) for the heading observations of
-    /// [`IntegrationConfig::field_heading`].
-    pub fn with_direction(mut self, direction: MagMap) -> Self {
-        self.direction = Some(Arc::new(direction));
-        self
-    }
-
-    /// The pyramid, full resolution first.
-    pub fn levels(&self) -> &[MagMap] {
-        &self.levels
-    }
-
-    /// The map it was built on (the pyramid's full-resolution level).
-    pub fn map(&self) -> &MagMap {
-        &self.levels[0]
-    }
-
-    /// Whether this was built under the same map-shaping settings as `ic` has.
-    pub fn fits(&self, ic: &IntegrationConfig) -> bool {
-        self.built_for == NavMapKey::of(ic)
-    }
 }
 
 impl Navigator {
@@ -1159,43 +801,6 @@ impl Navigator {
                     }
                 }
                 Ok(None)
-            }
-        }
-    }
-
-    /// Counts the sample; `None` when it is to be skipped, else the sample's time on the
-    /// navigator's clock (equal to the sample's unless the clock jumped back).
-    fn admit(&mut self, input: &NavInput) -> Option<f64> {
-        let r = &mut self.inputs;
-        match input {
-            NavInput::Imu(s) => {
-                r.imu_samples += 1;
-                let [g0, g1, g2] = s.gyro_rad_s;
-                let [a0, a1, a2] = s.accel_m_s2;
-                if !all_finite([s.t_s, g0, g1, g2, a0, a1, a2]) {
-                    r.imu_non_finite += 1;
-                    return None;
-                }
-                let step = self.imu_clock.step(s.t_s);
-                r.imu_clock_jumps_back += u64::from(step.jumped_back);
-                r.imu_time_not_increasing += u64::from(step.t_s.is_none());
-                r.imu_gaps += u64::from(step.reported_gap);
-                r.longest_imu_gap_s = r.longest_imu_gap_s.max(step.gap_s);
-                step.t_s
-            }
-            NavInput::Mag(m) => {
-                r.mag_samples += 1;
-                let [f0, f1, f2] = m.field_ut;
-                if !all_finite([m.t_s, f0, f1, f2]) {
-                    r.mag_non_finite += 1;
-                    return None;
-                }
-                let step = self.mag_clock.step(m.t_s);
-                r.mag_clock_jumps_back += u64::from(step.jumped_back);
-                r.mag_time_not_increasing += u64::from(step.t_s.is_none());
-                r.mag_gaps += u64::from(step.reported_gap);
-                r.longest_mag_gap_s = r.longest_mag_gap_s.max(step.gap_s);
-                step.t_s
             }
         }
     }

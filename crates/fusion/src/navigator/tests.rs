@@ -2,6 +2,7 @@
 
 use mm_gn::SequenceConfig;
 
+use super::clock::all_finite;
 use super::*;
 
 /// A default navigator at the origin, heading east, on a smooth 100 m map.

@@ -1,8 +1,17 @@
 //! The navigator's unit tests.
 
+use ins_pdr::MagOutput;
 use mm_gn::SequenceConfig;
 
+use super::aids::local_hold_axes;
 use super::clock::all_finite;
+use super::closed_loop::{scale_chain_step, ChainStep};
+use super::matching::{
+    accepted_before_rejections, corrections_agree, mahalanobis2, prior_growth_m,
+    shaped_match_covariance,
+};
+use super::open_loop::OpenGate;
+use super::reacquire::reacquire_now;
 use super::*;
 
 /// A default navigator at the origin, heading east, on a smooth 100 m map.

@@ -74,32 +74,34 @@ pub struct FieldHeadingConfig {
 }
 
 impl FieldHeadingConfig {
-    /// Checks that every number is finite and not negative, the interval positive. The
-    /// pipeline calls it when a configuration file is read.
+    /// Checks that every number is finite and not negative, the interval positive.
+    /// [`crate::IntegrationConfig::validate`] calls it.
     pub fn validate(&self) -> Result<(), crate::FusionError> {
-        if !(self.interval_m.is_finite() && self.interval_m > 0.0) {
-            return Err(crate::FusionError::Config(format!(
-                "field_heading.interval_m = {} must be a positive length, metres",
-                self.interval_m
-            )));
-        }
-        for (key, v) in [
-            ("sigma_deg", self.sigma_deg),
-            ("min_strength_ut", self.min_strength_ut),
-            ("max_rate_deg_m", self.max_rate_deg_m),
-            ("gate_sigmas", self.gate_sigmas),
-            ("max_innovation_deg", self.max_innovation_deg),
-            ("max_strength_ratio", self.max_strength_ratio),
-            ("min_heading_sigma_deg", self.min_heading_sigma_deg),
-            ("min_walked_since_match_m", self.min_walked_since_match_m),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(crate::FusionError::Config(format!(
-                    "field_heading.{key} = {v} must be a finite number, at least 0"
-                )));
-            }
-        }
-        Ok(())
+        crate::check_settings(
+            &[("field_heading.interval_m", self.interval_m)],
+            |v| v.is_finite() && v > 0.0,
+            "a positive length, metres",
+        )?;
+        crate::check_settings(
+            &[
+                ("field_heading.sigma_deg", self.sigma_deg),
+                ("field_heading.min_strength_ut", self.min_strength_ut),
+                ("field_heading.max_rate_deg_m", self.max_rate_deg_m),
+                ("field_heading.gate_sigmas", self.gate_sigmas),
+                ("field_heading.max_innovation_deg", self.max_innovation_deg),
+                ("field_heading.max_strength_ratio", self.max_strength_ratio),
+                (
+                    "field_heading.min_heading_sigma_deg",
+                    self.min_heading_sigma_deg,
+                ),
+                (
+                    "field_heading.min_walked_since_match_m",
+                    self.min_walked_since_match_m,
+                ),
+            ],
+            crate::non_negative,
+            "a finite number, at least 0",
+        )
     }
 }
 

@@ -63,6 +63,24 @@ pub use runner::{
 
 use thiserror::Error;
 
+/// The first of `values` (key, value) outside `ok`, as a configuration error
+/// `KEY = V must be WHAT`: the settings checks of the survey and the field heading.
+pub(crate) fn check_settings(
+    values: &[(&str, f64)],
+    ok: impl Fn(f64) -> bool,
+    what: &str,
+) -> Result<(), FusionError> {
+    match values.iter().find(|(_, v)| !ok(*v)) {
+        Some((key, v)) => Err(FusionError::Config(format!("{key} = {v} must be {what}"))),
+        None => Ok(()),
+    }
+}
+
+/// `v` is finite and at least 0.
+pub(crate) fn non_negative(v: f64) -> bool {
+    v.is_finite() && v >= 0.0
+}
+
 /// Why the navigator stopped.
 #[derive(Debug, Error)]
 pub enum FusionError {

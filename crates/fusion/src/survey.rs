@@ -30,7 +30,7 @@ use mag_map::SurveyPoint;
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::TrackPoint;
-use crate::{merge_inputs, FusionError, NavInput};
+use crate::{check_settings, merge_inputs, non_negative, FusionError, NavInput};
 
 /// How survey sample positions are interpolated between two marks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -152,62 +152,49 @@ impl SurveyConfig {
     /// finite (its prior and correlation lengths positive). The pipeline calls it when a
     /// configuration file is read, so that a bad value fails before any log is.
     pub fn validate(&self) -> Result<(), FusionError> {
-        let bad = |key: &str, v: f64, what: &str| {
-            Err(FusionError::Config(format!("{key} = {v} must be {what}")))
-        };
-        let non_negative = [
-            ("same_place_m", self.same_place_m),
-            ("detour_min_m", self.detour_min_m),
-            ("track_min_m", self.track_min_m),
-            ("track_max_off_chord", self.track_max_off_chord),
-        ];
-        for (key, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(key, v, "a finite number, at least 0");
-            }
-        }
-        for (key, v) in [
-            ("distance_share", self.distance_share),
-            ("track_share", self.track_share),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return bad(key, v, "a share from 0 to 1");
-            }
-        }
-        if !(self.max_speed_m_s.is_finite() && self.max_speed_m_s > 0.0) {
-            return bad("max_speed_m_s", self.max_speed_m_s, "a positive speed, m/s");
-        }
-        if !(self.max_distance_ratio.is_finite() && self.max_distance_ratio >= 1.0) {
-            return bad(
-                "max_distance_ratio",
-                self.max_distance_ratio,
-                "a finite factor of at least 1",
-            );
-        }
         let c = &self.coregistration;
-        for (key, v) in [
-            ("coregistration.max_shift_m", c.max_shift_m),
-            ("coregistration.max_shift_chord", c.max_shift_chord),
-            ("coregistration.step_m", c.step_m),
-            ("coregistration.min_covered", c.min_covered),
-            ("coregistration.min_explained", c.min_explained),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(key, v, "a finite number, at least 0");
-            }
-        }
-        for (key, v) in [
-            ("coregistration.prior_sigma_m", c.prior_sigma_m),
-            ("coregistration.correlation_m", c.correlation_m),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(key, v, "a positive length, metres");
-            }
-        }
-        if !c.min_gain.is_finite() {
-            return bad("coregistration.min_gain", c.min_gain, "a finite number");
-        }
-        Ok(())
+        check_settings(
+            &[
+                ("same_place_m", self.same_place_m),
+                ("detour_min_m", self.detour_min_m),
+                ("track_min_m", self.track_min_m),
+                ("track_max_off_chord", self.track_max_off_chord),
+                ("coregistration.max_shift_m", c.max_shift_m),
+                ("coregistration.max_shift_chord", c.max_shift_chord),
+                ("coregistration.step_m", c.step_m),
+                ("coregistration.min_covered", c.min_covered),
+                ("coregistration.min_explained", c.min_explained),
+            ],
+            non_negative,
+            "a finite number, at least 0",
+        )?;
+        check_settings(
+            &[
+                ("distance_share", self.distance_share),
+                ("track_share", self.track_share),
+            ],
+            |v| (0.0..=1.0).contains(&v),
+            "a share from 0 to 1",
+        )?;
+        check_settings(
+            &[
+                ("max_speed_m_s", self.max_speed_m_s),
+                ("coregistration.prior_sigma_m", c.prior_sigma_m),
+                ("coregistration.correlation_m", c.correlation_m),
+            ],
+            |v| v.is_finite() && v > 0.0,
+            "a finite number above 0",
+        )?;
+        check_settings(
+            &[("max_distance_ratio", self.max_distance_ratio)],
+            |v| v.is_finite() && v >= 1.0,
+            "a finite factor of at least 1",
+        )?;
+        check_settings(
+            &[("coregistration.min_gain", c.min_gain)],
+            f64::is_finite,
+            "a finite number",
+        )
     }
 }
 

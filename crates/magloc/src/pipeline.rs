@@ -98,10 +98,6 @@ impl PipelineConfig {
         mm_gn::Matcher::new(nav.matcher).map_err(|e| anyhow("navigator.matcher", e))?;
         self.grid.validate().map_err(|e| anyhow("grid", e))?;
         self.survey.validate().map_err(|e| anyhow("survey", e))?;
-        nav.integration
-            .field_heading
-            .validate()
-            .map_err(|e| anyhow("navigator.integration", e))?;
         self.baselines
             .pf
             .validate()

@@ -123,7 +123,7 @@ fn config_values_out_of_range_are_refused_naming_the_file_and_the_key() {
         (
             "fh.json",
             r#"{"navigator":{"integration":{"field_heading":{"gate_sigmas":-3}}}}"#,
-            "navigator.integration: field_heading.gate_sigmas = -3 must be",
+            "navigator: integration.field_heading.gate_sigmas = -3 must be",
         ),
     ];
     let (survey, test) = common::synthetic_walks("A", 1, 1);

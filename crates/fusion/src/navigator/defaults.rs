@@ -160,7 +160,9 @@ impl Default for IntegrationConfig {
 impl IntegrationConfig {
     /// Checks that every number is finite and every length, sigma, angle, ratio, gain
     /// and threshold is at least 0 (all but `poor_fit_min_explained`, an explained
-    /// fraction that may be negative, and `axis_deg`, an angle); [`Navigator::on`] calls it.
+    /// fraction that may be negative, and `axis_deg`, an angle), and `field_heading`'s
+    /// settings ([`crate::field_heading::FieldHeadingConfig::validate`]); [`Navigator::on`]
+    /// calls it.
     pub fn validate(&self) -> Result<(), FusionError> {
         fn bad(key: &str, v: f64, what: &str) -> FusionError {
             FusionError::Config(format!("integration.{key} = {v} must be {what}"))
@@ -285,6 +287,10 @@ impl IntegrationConfig {
             refused_vote_agree_m,
         );
         check!(finite_or_none: axis_deg);
+        self.field_heading.validate().map_err(|e| match e {
+            FusionError::Config(m) => FusionError::Config(format!("integration.{m}")),
+            other => other,
+        })?;
         for v in self.walk_offset_sigma_ut {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(bad(

@@ -255,7 +255,7 @@ impl Navigator {
         .found_far(&mut self.reacquire_found, h, hm, now_m)
     }
 
-    /// [`IntegrationConfig::reach_back_confirm_span_m`]: as
+    /// The confirmation of [`IntegrationConfig::reach_back_confirm_span_m`], as
     /// [`Navigator::reacquire_found_far`] for the reach-back's hypotheses.
     pub(super) fn reach_found_far(&mut self, h: &Hypothesis, hm: &Match, now_m: [f64; 2]) -> bool {
         let ic = self.config.integration;

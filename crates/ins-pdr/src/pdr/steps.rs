@@ -1,0 +1,163 @@
+//! Steps in [`Pdr`]: suppressed or accepted, summed into strides, and the stride's step
+//! velocity update (eqs. 7-9; [`PdrConfig::steps_per_update`] steps a stride).
+
+use crate::detect::DetectedStep;
+use crate::error::{InsPdrError, Result};
+use crate::updates;
+
+use super::covariance::add_capped_heading_noise;
+use super::outputs::StepOutput;
+use super::Pdr;
+
+#[cfg(doc)]
+use super::PdrConfig;
+
+impl Pdr {
+    /// Drops every step whose peak falls in `[t0_s, t1_s]` as if the detector had missed
+    /// it (the paper's step-detection-failure experiment). May be called any number of
+    /// times; intervals accumulate.
+    pub fn suppress_steps(&mut self, t0_s: f64, t1_s: f64) {
+        self.suppress.push((t0_s, t1_s));
+    }
+
+    /// Enables or disables step-velocity updates (steps are still reported).
+    pub fn set_step_updates(&mut self, enabled: bool) {
+        self.step_updates = enabled;
+    }
+
+    /// An accepted step `st` (`clipping`: the stride has clipped samples): the stand it
+    /// ends, the stride it adds to and, at the stride's end, its update.
+    pub(super) fn accept_step(&mut self, st: &DetectedStep, clipping: bool) -> Result<StepOutput> {
+        self.steps_accepted += 1;
+        self.stand_hold = None;
+        self.end_stand(st)?;
+        let cfg = &self.cfg;
+        let Some((ins, _)) = self.nav.as_ref() else {
+            return Err(InsPdrError::NotAligned);
+        };
+        let interval = self
+            .last_step_peak_s
+            .map(|t| st.t_peak_s - t)
+            .filter(|dt| *dt > 0.0 && *dt <= cfg.step.max_interval_s);
+        let mut d2 = None;
+        match interval {
+            // First step of a walk (or after a gap): start a new stride.
+            None => {
+                self.stride = (0, 0.0, 0.0);
+                self.step_acc.reset();
+                self.walk_axis.clear_stride();
+                self.gait.clear_stride();
+                self.axis_first_stride = true;
+                if cfg.axis_turn {
+                    let p = ins.pos_n_m();
+                    self.axis_anchor_m = [p.x, p.y];
+                }
+                self.stride_clipped = self.accel_clip.is_some() || self.gyro_clip.is_some();
+            }
+            Some(dt_step) => {
+                self.stride.0 += 1;
+                self.stride.1 += st.length_m;
+                self.stride.2 += dt_step;
+                if self.stride.0 >= cfg.steps_per_update.max(1) {
+                    d2 = self.end_stride(clipping)?;
+                }
+            }
+        }
+        self.last_step_peak_s = Some(st.t_peak_s);
+        self.last_constraint_s = self.last_constraint_s.max(st.t_peak_s);
+        Ok(StepOutput {
+            t_s: st.t_peak_s,
+            length_m: st.length_m,
+            amplitude_m_s2: st.amplitude_m_s2,
+            interval_s: interval,
+            update_mahalanobis2: d2,
+        })
+    }
+
+    /// The end of a stride: the walking axis's vote ([`PdrConfig::axis_turn`]), the step
+    /// velocity update (eqs. 7-9) and the tilt update after it, a stand turn's delayed
+    /// variance ([`PdrConfig::stand_turn_delay_strides`]), and a new stride; returns the
+    /// update's Mahalanobis² when one ran.
+    fn end_stride(&mut self, clipping: bool) -> Result<Option<f64>> {
+        let first_stride = std::mem::take(&mut self.axis_first_stride);
+        let mut turned = false;
+        if self.step_updates && self.step_acc.duration_s() > 0.0 {
+            let speed = self.step_scale * self.stride.1 / self.stride.2;
+            self.last_step_speed_m_s = Some(speed);
+        }
+        if self.cfg.axis_turn {
+            turned = self.vote_axis(first_stride, clipping)?;
+        }
+        let mut d2 = None;
+        let cfg = &self.cfg;
+        let Some((ins, ekf)) = self.nav.as_mut() else {
+            return Err(InsPdrError::NotAligned);
+        };
+        if !turned && self.step_updates && self.step_acc.duration_s() > 0.0 {
+            let speed = self.step_scale * self.stride.1 / self.stride.2;
+            // The stride's walking axis is summed before the update
+            // (it is the stride's own), and the update teaches no
+            // attitude until the axis is settled after a stand.
+            let mut axis_unsettled = false;
+            if cfg.walk_axis.enabled && !clipping {
+                self.walk_axis.end_stride(self.stride.0);
+                self.step_acc
+                    .set_walk_angle_rad(self.walk_axis.misalignment_rad());
+                axis_unsettled = !self.walk_axis.settled();
+            }
+            let update = if clipping {
+                updates::step_velocity_only
+            } else {
+                updates::step_velocity_robust
+            };
+            let mut sigmas = cfg.step_sigmas;
+            if axis_unsettled {
+                sigmas.lateral_m_s = sigmas
+                    .lateral_m_s
+                    .max(cfg.walk_axis.unsettled_lateral_sigma_m_s);
+            }
+            let steps_gain = cfg.heading_noise_shadow_gain_steps;
+            if let Some(g) = steps_gain {
+                ekf.set_shadow_gain(g);
+            }
+            let done = update(
+                ins,
+                ekf,
+                &self.step_acc,
+                speed,
+                &sigmas,
+                cfg.step_gate_mahalanobis2,
+            );
+            if steps_gain.is_some() {
+                ekf.set_shadow_gain(cfg.heading_noise_shadow_gain);
+            }
+            let (_, m2) = done?;
+            d2 = Some(m2);
+            if !clipping && self.gravity.t_last_s - self.gravity.t0_s >= self.cfg.tilt_tracker_tau_s
+            {
+                let o = updates::tilt(ins, ekf, &self.gravity.g_b, cfg.tilt_sigma_rad)?;
+                self.step_acc.absorb(&o.dx);
+            }
+        }
+        if let Some((sigma, left)) = self.pending_turn {
+            if left <= 1 {
+                self.pending_turn = None;
+                ekf.flush();
+                let v = ins.vel_n_m_s();
+                add_capped_heading_noise(ins, ekf, &v, sigma, 0.0, -1.0);
+            } else {
+                self.pending_turn = Some((sigma, left - 1));
+            }
+        }
+        self.stride = (0, 0.0, 0.0);
+        self.step_acc.reset();
+        self.walk_axis.clear_stride();
+        self.gait.clear_stride();
+        self.stride_clipped = false;
+        if cfg.axis_turn {
+            let p = ins.pos_n_m();
+            self.axis_anchor_m = [p.x, p.y];
+        }
+        Ok(d2)
+    }
+}

@@ -1,0 +1,306 @@
+//! Unit tests of [`Pdr`](super::Pdr).
+
+use nalgebra::Vector3;
+
+use crate::attitude::{wrap_angle, STANDARD_GRAVITY_M_S2};
+use crate::types::{ImuSample, MagSample};
+
+use super::fixes::ScaleAdapt;
+use super::*;
+
+/// A level PDR at the origin, heading `heading_rad`, with `cfg`.
+fn level_pdr(cfg: PdrConfig, heading_rad: f64) -> Pdr {
+    let init = PdrInit {
+        pos_n_m: [0.0; 3],
+        heading_rad,
+        roll_pitch_rad: Some([0.0, 0.0]),
+    };
+    Pdr::new(cfg, init).unwrap()
+}
+
+/// The adaptive scale gain: fixes whose along-track corrections change sign from one
+/// block to the next slow it to its lower bound, corrections of one sign speed it to
+/// its upper bound, a fix returns the gain from before the block it closes, and
+/// blocks are summed over the fixes in them.
+#[test]
+fn the_adaptive_scale_gain_follows_the_misclosures_sign_agreement() {
+    let cfg = PdrConfig {
+        step_scale_adapt_block_m: 8.0,
+        ..PdrConfig::default()
+    };
+    let [lo, hi] = cfg.step_scale_adapt_gain_limits;
+    let mut a = ScaleAdapt::new(cfg.step_scale_gain);
+    // Blocks of 8 fixes 1 m apart, alternating sign: the gain decays.
+    for blk in 0..40 {
+        let sign = if blk % 2 == 0 { 1.0 } else { -1.0 };
+        for _ in 0..8 {
+            let g = a.take(&cfg, sign * 0.05, 1.0);
+            assert!(g >= lo && g <= hi);
+        }
+    }
+    assert_eq!(a.blocks, 40);
+    assert!((a.gain - lo).abs() < 1e-12, "gain {}", a.gain);
+    // One sign throughout: it climbs; the first fix of the next block still gets the
+    // gain from before the last block was judged.
+    for _ in 0..40 * 8 {
+        a.take(&cfg, 0.05, 1.0);
+    }
+    assert!((a.gain - hi).abs() < 1e-12, "gain {}", a.gain);
+    // Uncorrelated signs with the default bias decay on the whole (a fixed pattern
+    // agreeing half the time).
+    let mut b = ScaleAdapt::new(cfg.step_scale_gain);
+    for blk in 0..40 {
+        let sign = if (blk / 2) % 2 == 0 { 1.0 } else { -1.0 };
+        for _ in 0..8 {
+            b.take(&cfg, sign * 0.05, 1.0);
+        }
+    }
+    assert!(b.gain < 0.5 * cfg.step_scale_gain, "gain {}", b.gain);
+    assert_eq!(b.restarts, 0);
+    // A fix after more than `step_scale_adapt_restart_m` without one restarts it.
+    let g = b.take(&cfg, 0.5, cfg.step_scale_adapt_restart_m + 1.0);
+    assert_eq!((g, b.restarts, b.prev), (cfg.step_scale_gain, 1, None));
+}
+
+#[test]
+fn scale_steps_multiplies_within_the_limits_and_ignores_bad_factors() {
+    let mut pdr = level_pdr(PdrConfig::default(), 0.0);
+    assert_eq!(pdr.step_scale(), 1.0);
+    pdr.scale_steps(1.05);
+    pdr.scale_steps(1.02);
+    assert!((pdr.step_scale() - 1.05 * 1.02).abs() < 1e-12);
+    for bad in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
+        pdr.scale_steps(bad);
+        assert!((pdr.step_scale() - 1.05 * 1.02).abs() < 1e-12);
+    }
+    let [lo, hi] = PdrConfig::default().step_scale_limits;
+    pdr.scale_steps(10.0);
+    assert_eq!(pdr.step_scale(), hi);
+    pdr.scale_steps(1e-3);
+    assert_eq!(pdr.step_scale(), lo);
+}
+
+#[test]
+fn a_position_fix_moves_the_position_not_the_propagated_motion() {
+    let mut pdr = level_pdr(PdrConfig::default(), 0.0);
+    // Pushed, then turning on the spot, as in `distance_in_turn_on_the_spot`: the
+    // INS moves.
+    for k in 0..250 {
+        let t_s = k as f64 * 0.01;
+        pdr.push_imu(&pushed_then_turning(t_s)).unwrap();
+    }
+    let before = pdr.propagated_m();
+    assert!(before[2] > 0.1, "{before:?}");
+    assert!(before[0].hypot(before[1]) <= before[2] + 1e-12);
+    pdr.update_position_2d([5.0, 5.0], [[0.01, 0.0], [0.0, 0.01]])
+        .unwrap();
+    assert_eq!(pdr.propagated_m(), before);
+    assert!(pdr.state().unwrap().pos_n_m[0] > 1.0);
+}
+
+/// A level phone pushed east for 0.5 s from 0.5 s, then turning on the spot at
+/// 90 °/s from 1 s: its IMU sample at `t_s`.
+fn pushed_then_turning(t_s: f64) -> ImuSample {
+    let mut s = still(t_s, 0.0);
+    if (0.5..1.0).contains(&t_s) {
+        s.accel_m_s2[0] = 4.0 * (t_s - 0.5);
+    } else if t_s >= 1.0 {
+        s.gyro_rad_s[2] = 90f64.to_radians();
+    }
+    s
+}
+
+fn still(t_s: f64, accel_x_m_s2: f64) -> ImuSample {
+    ImuSample {
+        t_s,
+        gyro_rad_s: [0.0; 3],
+        accel_m_s2: [accel_x_m_s2, 0.0, STANDARD_GRAVITY_M_S2],
+    }
+}
+
+/// A still, level phone whose gyro has a z bias the filter does not know (no
+/// zero-rate update, no gyro heading hold): the heading drifts unless the magnetic
+/// heading hold sees that the field has not turned.
+fn heading_error_after_biased_stand(mag_sigma_rad: f64) -> f64 {
+    let heading0 = 0.3;
+    let cfg = PdrConfig {
+        zero_rate_update: false,
+        heading_hold_sigma_rad: 100.0,
+        mag_heading_hold_sigma_rad: mag_sigma_rad,
+        ..PdrConfig::default()
+    };
+    let mut pdr = level_pdr(cfg, heading0);
+    let c_nb = crate::attitude::c_nb_from_euler(0.0, 0.0, heading0);
+    let field_b: [f64; 3] = (c_nb.transpose() * Vector3::new(20.0, 5.0, -40.0)).into();
+    let bias_z_rad_s = 0.5f64.to_radians();
+    for k in 0..3000 {
+        let t_s = k as f64 * 0.01;
+        let mut s = still(t_s, 0.0);
+        s.gyro_rad_s[2] = bias_z_rad_s;
+        pdr.push_imu(&s).unwrap();
+        if k % 2 == 1 {
+            pdr.push_mag(&MagSample {
+                t_s: t_s + 0.005,
+                field_ut: field_b,
+            })
+            .unwrap();
+        }
+    }
+    wrap_angle(pdr.state().unwrap().heading_rad - heading0).abs()
+}
+
+/// A level phone that is pushed east (the INS gains a velocity the step updates
+/// never see), then stands and turns on the spot at 90 °/s for 2.5 s: the distance
+/// the INS moves during the turn, m.
+fn distance_in_turn_on_the_spot(cfg: PdrConfig) -> f64 {
+    let mut pdr = level_pdr(cfg, 0.0);
+    let mut start = None;
+    for k in 0..350 {
+        let t_s = k as f64 * 0.01;
+        pdr.push_imu(&pushed_then_turning(t_s)).unwrap();
+        if t_s >= 1.0 && start.is_none() {
+            start = pdr.state().map(|st| st.pos_n_m);
+        }
+    }
+    let (a, b) = (start.unwrap(), pdr.state().unwrap().pos_n_m);
+    (b[0] - a[0]).hypot(b[1] - a[1])
+}
+
+#[test]
+fn the_turn_zupt_holds_a_walker_who_turns_on_the_spot() {
+    let off = distance_in_turn_on_the_spot(PdrConfig {
+        turn_zupt_threshold: 0.0,
+        ..PdrConfig::default()
+    });
+    // The defaults (sigma 0.1): 0.54 m off, 0.19 m on.
+    let on = distance_in_turn_on_the_spot(PdrConfig::default());
+    assert!(off > 0.4 && on < 0.4 * off, "off {off} m, on {on} m");
+    for velocity_only in [false, true] {
+        let on = distance_in_turn_on_the_spot(PdrConfig {
+            turn_zupt_sigma_m_s: 0.05,
+            turn_zupt_velocity_only: velocity_only,
+            ..PdrConfig::default()
+        });
+        assert!(on < 0.25 * off, "off {off} m, on {on} m");
+    }
+}
+
+#[test]
+fn pose_and_position_covariance_are_the_states_fields() {
+    let mut pdr = level_pdr(PdrConfig::default(), 0.7);
+    for k in 0..500 {
+        let t_s = k as f64 * 0.01;
+        let mut s = still(t_s, 0.3 * (0.2 * k as f64).sin());
+        s.gyro_rad_s = [0.01, -0.02, 0.05];
+        pdr.push_imu(&s).unwrap();
+        // A fix now and then makes the position block less trivial.
+        if k % 97 == 96 {
+            pdr.update_position_2d([0.1, -0.2], [[0.04, 0.01], [0.01, 0.09]])
+                .unwrap();
+        }
+        let st = pdr.state().unwrap();
+        let (pos, heading) = pdr.pose().unwrap();
+        let cov = pdr.position_covariance().unwrap();
+        assert_eq!(pos.map(f64::to_bits), st.pos_n_m.map(f64::to_bits));
+        assert_eq!(heading.to_bits(), st.heading_rad.to_bits());
+        assert_eq!(
+            cov.map(|r| r.map(f64::to_bits)),
+            st.pos_cov_m2.map(|r| r.map(f64::to_bits))
+        );
+    }
+}
+
+#[test]
+fn the_magnetic_heading_hold_keeps_the_heading_of_a_stand() {
+    let off = heading_error_after_biased_stand(0.0);
+    let on = heading_error_after_biased_stand(0.05);
+    // 0.5 °/s for 30 s: ~15° without the hold.
+    assert!(off > 10f64.to_radians(), "without: {}°", off.to_degrees());
+    assert!(on < 1f64.to_radians(), "with: {}°", on.to_degrees());
+}
+
+/// A still, level phone in a hand that fidgets three times: a quick turn of −10°
+/// in 0.5 s, then a slow return at 1.25 °/s over 8 s. The phone ends where it
+/// began; returns the INS heading error at the end.
+fn heading_error_after_fidgety_stand(stand_hold: bool) -> f64 {
+    let heading0 = 0.3;
+    let cfg = PdrConfig {
+        stand_hold,
+        ..PdrConfig::default()
+    };
+    let mut pdr = level_pdr(cfg, heading0);
+    let quick_rad_s = -20f64.to_radians();
+    let slow_rad_s = 1.25f64.to_radians();
+    let dt_s = 0.01;
+    let mut t_s = 0.0;
+    let mut push = |rate_rad_s: f64, dur_s: f64, t_s: &mut f64| {
+        for _ in 0..(dur_s / dt_s).round() as usize {
+            let mut s = still(*t_s, 0.0);
+            s.gyro_rad_s[2] = rate_rad_s;
+            pdr.push_imu(&s).unwrap();
+            *t_s += dt_s;
+        }
+    };
+    push(0.0, 5.0, &mut t_s);
+    for _ in 0..3 {
+        push(quick_rad_s, 0.5, &mut t_s);
+        push(slow_rad_s, 8.0, &mut t_s);
+        push(0.0, 3.0, &mut t_s);
+    }
+    wrap_angle(pdr.state().unwrap().heading_rad - heading0)
+}
+
+#[test]
+fn the_stand_hold_keeps_the_heading_through_the_fidgets_of_a_stand() {
+    let off = heading_error_after_fidgety_stand(false);
+    let on = heading_error_after_fidgety_stand(true);
+    assert!(
+        off.abs() > 10f64.to_radians(),
+        "without: {}°",
+        off.to_degrees()
+    );
+    assert!(on.abs() < 1f64.to_radians(), "with: {}°", on.to_degrees());
+}
+
+#[test]
+fn an_imu_gap_is_bridged_not_integrated() {
+    let mut pdr = level_pdr(PdrConfig::default(), 0.0);
+    for k in 0..200 {
+        pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+    }
+    let before = pdr.state().unwrap();
+    // 3 s without samples, then one with a large acceleration: integrated as one
+    // epoch it would carry the walker ~11 m.
+    let out = pdr.push_imu(&still(1.99 + 3.0, 5.0)).unwrap().unwrap();
+    assert_eq!(pdr.gaps_bridged(), 1);
+    let moved = (out.state.pos_n_m[0] - before.pos_n_m[0]).hypot(out.state.pos_n_m[1]);
+    assert!(moved < 0.05, "moved {moved} m over the gap");
+    let grown = out.state.pos_cov_m2[0][0] - before.pos_cov_m2[0][0];
+    assert!(grown >= 0.9 * 9.0, "position variance grew by {grown} m²");
+    assert!(out.state.heading_var_rad2 > before.heading_var_rad2 + 0.5);
+    // Normal intervals are not gaps.
+    pdr.push_imu(&still(5.0, 0.0)).unwrap();
+    assert_eq!(pdr.gaps_bridged(), 1);
+}
+
+#[test]
+fn inflating_the_position_sigma_raises_only_smaller_variances() {
+    let mut pdr = level_pdr(PdrConfig::default(), 0.0);
+    assert!(pdr.inflate_position_sigma(1.0).is_err(), "not aligned yet");
+    for k in 0..200 {
+        pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+    }
+    let before = pdr.state().unwrap().pos_cov_m2;
+    pdr.inflate_position_sigma(2.0).unwrap();
+    let after = pdr.state().unwrap().pos_cov_m2;
+    assert!((after[0][0] - 4.0).abs() < 1e-6 && (after[1][1] - 4.0).abs() < 1e-6);
+    assert!(
+        (after[2][2] - before[2][2]).abs() < 1e-6,
+        "vertical untouched"
+    );
+    // A smaller target changes nothing.
+    pdr.inflate_position_sigma(0.5).unwrap();
+    let again = pdr.state().unwrap().pos_cov_m2;
+    assert!((again[0][0] - after[0][0]).abs() < 1e-6);
+    assert!(pdr.inflate_position_sigma(f64::NAN).is_err());
+}

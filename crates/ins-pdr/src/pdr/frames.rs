@@ -268,8 +268,8 @@ impl Pdr {
             return Err(InsPdrError::NotAligned);
         };
         let mut turned = false;
-        // The walking axis from the gait of the first strides after
-        // a reset or of a walk (`axis_turn`).
+        // The walking axis from the gait of the first strides after a reset or of a walk
+        // (`axis_turn`).
         let lead = self.gait.end_stride(self.stride.0);
         if first_stride && !cfg.axis_turn_once && self.axis_collect.is_none() {
             self.axis_collect = Some(AxisCollect::default());
@@ -302,8 +302,8 @@ impl Pdr {
                 Some(0) => vote = Some((0, c.anchor_m)),
                 Some(k) if c.n + 1 >= cfg.axis_turn_strides => vote = Some((k, c.anchor_m)),
                 Some(k) => {
-                    // A turn to be confirmed: this stride's update,
-                    // in a frame it says is wrong, is skipped.
+                    // A turn to be confirmed: this stride's update, in a frame it says is
+                    // wrong, is skipped.
                     c.k = k;
                     c.n += 1;
                     self.axis_collect = Some(c);
@@ -317,8 +317,7 @@ impl Pdr {
         let keep_heading = self.axis_heading_given;
         self.axis_heading_given &= vote.is_none();
         if let Some((k, anchor_m)) = vote.filter(|v| v.0 != 0) {
-            // Into the walking axis's frame; this stride, in the
-            // frame before, is dropped.
+            // Into the walking axis's frame; this stride, in the frame before, is dropped.
             let r = quarter_turn(k);
             let d = turn_axis(
                 TurnParts {
@@ -331,9 +330,8 @@ impl Pdr {
                 keep_heading,
             );
             if keep_heading && cfg.axis_turn_move_track {
-                // The strides of the vote (no step update) walked
-                // along the walking axis, which the old frame put
-                // off the heading given.
+                // The strides of the vote (no step update) walked along the walking axis,
+                // which the old frame put off the heading given.
                 let (sn, c) = d.sin_cos();
                 let p = ins.pos_n_m();
                 let (x, y) = (p.x - anchor_m[0], p.y - anchor_m[1]);
@@ -347,8 +345,8 @@ impl Pdr {
             self.stand = None;
             self.stand_hold = None;
             self.stand_bias = None;
-            // The heading kept, the attitude turned: the field
-            // directions kept for a gap's turn no longer fit.
+            // The heading kept, the attitude turned: the field directions kept for a gap's
+            // turn no longer fit.
             self.gap_mag.clear();
             self.stand_mag.clear();
             self.gap_mag_deferred = None;

@@ -14,19 +14,20 @@
 //! constant horizontal velocity with grown variances (not integrated). Magnetometer
 //! samples are interleaved in time order.
 
-mod clipping;
-mod config;
-mod covariance;
-mod fixes;
-mod frames;
-mod gaps;
-mod outputs;
-mod push;
-mod stands;
-mod steps;
+// The parts of `Pdr` by role; each file's `//!` line says what it holds.
+mod clipping; // clipped samples: runs, episodes, the repair at an episode's end
+mod config; // `PdrConfig`, its defaults, `UprightFrameMode`
+mod covariance; // the covariance edits and reads the parts share
+mod fixes; // position and heading fixes, `reset_pose`, the step-length scale
+mod frames; // the upright frame and the walking axis's frame
+mod gaps; // IMU gaps: the bridge and its undo (`StillGaps`)
+mod outputs; // the output types, `chi2_99`, the read accessors
+mod push; // `push_imu` and `push_mag`, the gravity tracker
+mod stands; // static run, turn ZUPT, no-step update, stand holds, bias and turns
+mod steps; // steps, strides and the step velocity update
 #[cfg(test)]
 mod tests;
-mod validate;
+mod validate; // `PdrConfig::validate`
 
 pub use config::{PdrConfig, UprightFrameMode};
 pub use frames::{quarter_turn, UPRIGHT_FRAME};

@@ -95,9 +95,9 @@ impl Pdr {
         };
         if !turned && self.step_updates && self.step_acc.duration_s() > 0.0 {
             let speed = self.step_scale * self.stride.1 / self.stride.2;
-            // The stride's walking axis is summed before the update
-            // (it is the stride's own), and the update teaches no
-            // attitude until the axis is settled after a stand.
+            // The stride's walking axis is summed before the update (it is the stride's
+            // own), and the update teaches no attitude until the axis is settled after a
+            // stand.
             let mut axis_unsettled = false;
             if cfg.walk_axis.enabled && !clipping {
                 self.walk_axis.end_stride(self.stride.0);

@@ -1,4 +1,4 @@
-//! [`PdrConfig`]: the settings of [`Pdr`](super::Pdr), their documented defaults and
+//! [`PdrConfig`]: the settings of [`Pdr`], their documented defaults and
 //! [`UprightFrameMode`]; the checks are in `validate.rs`.
 
 use serde::{Deserialize, Serialize};
@@ -12,7 +12,11 @@ use crate::updates::{StepFrame, StepVelocitySigmas};
 use crate::walk_axis::WalkAxisConfig;
 
 #[cfg(doc)]
-use super::Pdr;
+use super::{MagOutput, NavState, Pdr};
+#[cfg(doc)]
+use crate::ekf::ErrorEkf;
+#[cfg(doc)]
+use crate::mech::Ins;
 #[cfg(doc)]
 use crate::updates::{self, StepVelocityAccumulator};
 

@@ -15,6 +15,8 @@ use super::{Pdr, PdrConfig};
 
 #[cfg(doc)]
 use super::chi2_99;
+#[cfg(doc)]
+use crate::ekf::ErrorEkf;
 
 /// The adaptive gain of the step-length scale (`PdrConfig::step_scale_adapt_block_m`):
 /// the current block's summed along-track corrections and path, the previous block's

@@ -13,6 +13,9 @@ use crate::walk_axis::WalkAxis;
 use super::covariance::{heading_variance, heading_variance_of};
 use super::{Pdr, PdrConfig};
 
+#[cfg(doc)]
+use crate::gap_turn::GapMagTurnConfig;
+
 /// Where and how the walk starts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PdrInit {

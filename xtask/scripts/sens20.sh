@@ -4,6 +4,8 @@
 #        sens20.sh cv   T OUT NAME..   $T/xtask cv on the real folds, the defaults + the named configs
 #        sens20.sh synth T OUT SEED NAME..  $T/xtask synth (no PF) on field seed SEED (0 = committed layout),
 #                                       walks in $PWD/target/synth/x01-x20 (SEED 0) or fSEED-x01-x20 (generated when absent)
+#        [ONLY=f,g] sens20.sh faults T OUT NAME..   $T/xtask faults on the 60 walks x01-x20, one run per
+#                                       name (`defaults` = no --config), OUT-NAME.md / .json
 # T = a folder with release `magloc` and `xtask`; run from the worktree root (target/synth/x01-x20).
 set -e
 MK="python3 /work/tools/mk.py"
@@ -87,7 +89,8 @@ faults)
   T=$2; OUT=$3; shift 3
   for n in "$@"; do
     c=(); [ "$n" = defaults ] || c=(--config /work/cfg/sens20_$n.json)
-    "$T/xtask" faults --fixtures "$PWD/target/synth/x01-x20" "${c[@]}" --json "$OUT-$n.json" > "$OUT-$n.md"
+    o=(); [ -z "$ONLY" ] || o=(--only "$ONLY")
+    "$T/xtask" faults --fixtures "$PWD/target/synth/x01-x20" "${o[@]}" "${c[@]}" --json "$OUT-$n.json" > "$OUT-$n.md"
   done
   ;;
 esac

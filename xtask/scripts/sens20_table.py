@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""sens20_table.py CV.json [SYN0.json [SYN3.json]]: per config the cv paired deltas (Σ, ILC F1, F2,
+"""sens20_table.py CV.json[,CV2.json] [SYN0.json[,..] [SYN3.json[,..]]]: per config the cv paired deltas (Σ, ILC F1, F2,
 IPIN mean, IPIN p75 pooled and per-fold paired), false accepts, and the synthetic per-walk
 paired MM/INS RMS deltas (A/B/C) against the defaults' row of the same run."""
 import json, math, sys
@@ -11,10 +11,33 @@ def se(xs):
     m = sum(xs) / n
     return math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n)
 
+STEP = {'lo': 0, 'm1': 1, 'off': 2, 'p1': 3, 'p2': 4, 'hi': 5}
+
+def leaf(k):
+    """the one value a config sets (/work/cfg/sens20_K.json), for ordering and the table"""
+    try:
+        v = json.load(open(f'/work/cfg/sens20_{k}.json'))
+    except OSError:
+        return None
+    while isinstance(v, dict):
+        v = next(iter(v.values()))
+    return v
+
+def order(k):
+    key, _, step = k.rpartition('_')
+    v = leaf(k)
+    return (key, float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else STEP.get(step, 9))
+
 def name(c):
     return c.rsplit('/', 1)[-1].replace('sens20_', '').replace('.json', '')
 
-def cv_rows(path):
+def cv_rows(paths):
+    out = {}
+    for path in paths.split(','):
+        out.update(cv_one(path))
+    return out
+
+def cv_one(path):
     d = json.load(open(path))
     out = {}
     for tot in d['totals']:
@@ -42,7 +65,13 @@ if __name__ == '__main__':
         d = ' | '.join(f"{x:+.2f} ± {e:.2f}" for x, e in zip(r['d'], r['d_se']))
         print(f"| {k} | {r['sum']:.2f} | {r['dsum']:+.2f} ± {r['dsum_se']:.2f} | {d} | {r['p75']:.2f} ({r['dp75']:+.2f}; {r['dp75_fold']:+.2f} ± {r['dp75_fold_se']:.2f}) | {'/'.join(map(str, r['fa']))} |")
 
-def syn_rows(path):
+def syn_rows(paths):
+    out = {}
+    for path in paths.split(','):
+        out.update(syn_one(path))
+    return out
+
+def syn_one(path):
     """per config: per building (mean Δ per-walk RMS, SE, false accepts)"""
     d = json.load(open(path))
     out = {}
@@ -62,13 +91,13 @@ def combined(cvp, s0p, s3p):
     cv = cv_rows(cvp)
     s0 = syn_rows(s0p)
     s3 = syn_rows(s3p) if s3p else {}
-    print('| config | cv Σ Δ | ILC F1 Δ | ILC F2 Δ | IPIN Δ | IPIN p75 Δ (per-fold ± SE) | FA F1/F2/IPIN | synth Δ A / B / C (committed) | synth Δ A / B / C (field seed 3) |')
+    print('| config | cv Σ Δ | ILC F1 Δ | ILC F2 Δ | IPIN Δ | IPIN p75 Δ pooled (per-fold paired ± SE) | FA F1/F2/IPIN | synth Δ A / B / C (committed) | synth Δ A / B / C (field seed 3) |')
     print('|---|---|---|---|---|---|---|---|---|')
-    for k, r in cv.items():
+    for k, r in sorted(cv.items(), key=lambda kv: order(kv[0])):
         if k == 'defaults':
             continue
         d = ' | '.join(f"{x:+.2f} ± {e:.2f}" for x, e in zip(r['d'], r['d_se']))
-        print(f"| {k} | {r['dsum']:+.2f} ± {r['dsum_se']:.2f} | {d} | {r['dp75']:+.2f} ({r['dp75_fold']:+.2f} ± {r['dp75_fold_se']:.2f}) | {'/'.join(map(str, r['fa']))} | {syn_cell(s0.get(k))} | {syn_cell(s3.get(k))} |")
+        print(f"| {k} = {leaf(k)} | {r['dsum']:+.2f} ± {r['dsum_se']:.2f} | {d} | {r['dp75']:+.2f} ({r['dp75_fold']:+.2f} ± {r['dp75_fold_se']:.2f}) | {'/'.join(map(str, r['fa']))} | {syn_cell(s0.get(k))} | {syn_cell(s3.get(k))} |")
 
 if __name__ == '__main__' and len(sys.argv) > 2:
     print()
@@ -88,14 +117,14 @@ def flags(cvp, s0p, s3p, cvfloor=0.03, synfloor=0.005):
     s3 = syn_rows(s3p) if s3p else {}
     print('| config | F1 F2 IPIN p75 | A B C (committed) | A B C (seed 3) | FA cv | FA synth |')
     print('|---|---|---|---|---|---|')
-    for k, r in cv.items():
+    for k, r in sorted(cv.items(), key=lambda kv: order(kv[0])):
         if k == 'defaults':
             continue
         c = [flag(x, e, cvfloor) for x, e in zip(r['d'], r['d_se'])] + [flag(r['dp75_fold'], r['dp75_fold_se'], cvfloor)]
         a = [flag(s0[k][b][0], s0[k][b][1], synfloor) for b in 'ABC'] if k in s0 else ['·'] * 3
         b3 = [flag(s3[k][b][0], s3[k][b][1], synfloor) for b in 'ABC'] if k in s3 else ['·'] * 3
         fs = (sum(s0[k][b][2] for b in 'ABC') if k in s0 else 0) + (sum(s3[k][b][2] for b in 'ABC') if k in s3 else 0)
-        print(f"| {k} | {' '.join(c)} | {' '.join(a)} | {' '.join(b3)} | {'/'.join(map(str, r['fa']))} | {fs} |")
+        print(f"| {k} = {leaf(k)} | {' '.join(c)} | {' '.join(a)} | {' '.join(b3)} | {'/'.join(map(str, r['fa']))} | {fs} |")
 
 if __name__ == '__main__' and len(sys.argv) > 2:
     print()

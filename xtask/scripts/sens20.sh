@@ -1,14 +1,34 @@
 #!/bin/bash
 # Sensitivity of measured defaults to their own values (session 20, branch sens20).
-# usage: sens20.sh configs            write /work/cfg/sens20_*.json (one key each, merged over the defaults)
+# usage: sens20.sh configs            write $CFG/sens20_*.json (one key each, merged over the defaults;
+#                                       CFG default target/sens20-cfg)
 #        sens20.sh cv   T OUT NAME..   $T/xtask cv on the real folds, the defaults + the named configs
 #        sens20.sh synth T OUT SEED NAME..  $T/xtask synth (no PF) on field seed SEED (0 = committed layout),
 #                                       walks in $PWD/target/synth/x01-x20 (SEED 0) or fSEED-x01-x20 (generated when absent)
 #        [ONLY=f,g] sens20.sh faults T OUT NAME..   $T/xtask faults on the 60 walks x01-x20, one run per
 #                                       name (`defaults` = no --config), OUT-NAME.md / .json
-# T = a folder with release `magloc` and `xtask`; run from the worktree root (target/synth/x01-x20).
+# T = a folder with release `magloc` and `xtask` (e.g. target/release); run from the workspace
+# root (target/synth/x01-x20: `cargo xtask synth` generates it); DATA = the shared real data
+# (default ../shared/data).
 set -e
-MK="python3 /work/tools/mk.py"
+CFG=${CFG:-target/sens20-cfg}
+DATA=${DATA:-../shared/data}
+mkdir -p "$CFG"
+# mk NAME a.b.c=VALUE: a one-key config (VALUE as JSON) in $CFG/NAME.json.
+mk() {
+  python3 - "$CFG" "$@" <<'PY'
+import json, sys
+cfg_dir, name, kv = sys.argv[1:4]
+key, value = kv.split("=", 1)
+cfg = d = {}
+parts = key.split(".")
+for p in parts[:-1]:
+    d = d.setdefault(p, {})
+d[parts[-1]] = json.loads(value)
+json.dump(cfg, open(f"{cfg_dir}/{name}.json", "w"), indent=2)
+PY
+}
+MK=mk
 case "$1" in
 configs)
   # key (default): the value x0.5 and x2 (integers / bounded ones: a step down and up)
@@ -72,23 +92,23 @@ configs)
   $MK sens20_cmj_p1  navigator.integration.coverage_max_jump_m=12.0
   $MK sens20_cmj_p2  navigator.integration.coverage_max_jump_m=24.0
   $MK sens20_mef_p1  navigator.matcher.min_explained_fraction=0.78
-  for f in /work/cfg/sens20_*.json; do "${T:-/work/bin-sens20}/magloc" config --config "$f" >/dev/null || echo "BAD $f"; done
+  for f in "$CFG"/sens20_*.json; do "${T:-target/release}/magloc" config --config "$f" >/dev/null || echo "BAD $f"; done
   ;;
 cv)
   T=$2; OUT=$3; shift 3
-  args=(); for n in "$@"; do args+=(--config /work/cfg/sens20_$n.json); done
-  "$T/xtask" cv --data /work/shared/data --jobs 2 --magloc "$T/magloc" "${args[@]}" --json "$OUT.json" > "$OUT.md"
+  args=(); for n in "$@"; do args+=(--config $CFG/sens20_$n.json); done
+  "$T/xtask" cv --data "$DATA" --jobs 2 --magloc "$T/magloc" "${args[@]}" --json "$OUT.json" > "$OUT.md"
   ;;
 synth)
   T=$2; OUT=$3; SEED=$4; shift 4
-  args=(); for n in "$@"; do args+=(--config /work/cfg/sens20_$n.json); done
+  args=(); for n in "$@"; do args+=(--config $CFG/sens20_$n.json); done
   if [ "$SEED" = 0 ]; then DIR=$PWD/target/synth/x01-x20; else DIR=$PWD/target/synth/f$SEED-x01-x20; fi
   "$T/xtask" synth --jobs 2 --magloc "$T/magloc" --pf-seeds none --field-seed "$SEED" --dir "$DIR" "${args[@]}" --json "$OUT.json" > "$OUT.md"
   ;;
 faults)
   T=$2; OUT=$3; shift 3
   for n in "$@"; do
-    c=(); [ "$n" = defaults ] || c=(--config /work/cfg/sens20_$n.json)
+    c=(); [ "$n" = defaults ] || c=(--config $CFG/sens20_$n.json)
     o=(); [ -z "$ONLY" ] || o=(--only "$ONLY")
     "$T/xtask" faults --fixtures "$PWD/target/synth/x01-x20" "${o[@]}" "${c[@]}" --json "$OUT-$n.json" > "$OUT-$n.md"
   done

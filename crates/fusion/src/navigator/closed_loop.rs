@@ -367,15 +367,8 @@ impl Navigator {
                 event.accepted = true;
                 self.matched_since_start = true;
                 self.matched_since_output = true;
-                self.gated_corrections.clear();
-                self.gate_growth_run.clear();
-                self.vote_pending.clear();
-                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
-                self.coverage_target_m = None;
-                self.attempts_since_match = 0;
-                self.reacquire_run = 0;
-                self.reacquire_pending.clear();
+                self.forget_match_runs();
                 self.off_cover_run = 0;
                 self.reach_pending.clear();
                 self.heading_suspect = false;
@@ -395,15 +388,8 @@ impl Navigator {
                 self.last_correction_m = correction[0].hypot(correction[1]);
                 self.last_fix_reacquired = false;
                 self.observe_walk_offset(m.rigid());
-                self.gated_corrections.clear();
-                self.gate_growth_run.clear();
-                self.vote_pending.clear();
-                self.vote_gated.clear();
                 self.walked_since_match_m = 0.0;
-                self.coverage_target_m = None;
-                self.attempts_since_match = 0;
-                self.reacquire_run = 0;
-                self.reacquire_pending.clear();
+                self.forget_match_runs();
                 // Matches right after a gap may be false ones that fit the wrongly
                 // turned track locally: the heading stays suspect for a few.
                 self.accepted_since_gap += 1;

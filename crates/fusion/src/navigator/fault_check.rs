@@ -340,21 +340,14 @@ impl Navigator {
         self.scale_anchor = None;
         self.output_offset_m = [0.0; 2];
         self.matched_since_output = true;
-        self.gated_corrections.clear();
-        self.gate_growth_run.clear();
-        self.vote_pending.clear();
-        self.vote_gated.clear();
-        self.reacquire_pending.clear();
+        self.forget_match_runs();
         self.reacquire_found.clear();
         self.reach_pending.clear();
         self.reach_found.clear();
         self.suspect_pending = None;
         self.suspect_held.clear();
         self.suspect_run.clear();
-        self.attempts_since_match = 0;
-        self.reacquire_run = 0;
         self.off_cover_run = 0;
-        self.coverage_target_m = None;
         self.field_deferred_t_s = None;
         self.last_fix_reacquired = false;
     }

@@ -2,7 +2,7 @@
 //! noise and the gate's, the gate recoveries, the poor-fit consensus, the vote of refused
 //! candidates, and the 2 x 2 helpers they share.
 
-use mm_gn::{Match, Prior, RejectReason};
+use mm_gn::{Match, Prior, RejectReason, Sequence};
 
 use super::{IntegrationConfig, Navigator, Solution};
 use crate::FusionError;
@@ -171,13 +171,12 @@ impl Navigator {
         if let Some(max_contrast) = ic.refused_vote_max_contrast {
             let map0 = self.levels.first()?;
             let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
-            self.offset_points.clear();
-            self.offset_features.clear();
-            for q in self.closed_sequence.iter() {
-                self.offset_points.push(q.position_m);
-                self.offset_features
-                    .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
-            }
+            offset_points_into(
+                &self.closed_sequence,
+                off,
+                &mut self.offset_points,
+                &mut self.offset_features,
+            );
             let contrast =
                 self.matcher
                     .contrast_of(map0, &self.offset_points, &self.offset_features, m);
@@ -253,13 +252,12 @@ impl Navigator {
         let Some(off) = offset else {
             return Ok(matcher.match_sequence(&self.levels, &self.closed_sequence, Some(prior))?);
         };
-        self.offset_points.clear();
-        self.offset_features.clear();
-        for q in self.closed_sequence.iter() {
-            self.offset_points.push(q.position_m);
-            self.offset_features
-                .push([q.feature_ut[0] - off[0], q.feature_ut[1] - off[1]]);
-        }
+        offset_points_into(
+            &self.closed_sequence,
+            off,
+            &mut self.offset_points,
+            &mut self.offset_features,
+        );
         let mut m = matcher.match_points(
             &self.levels,
             &self.offset_points,
@@ -425,4 +423,20 @@ pub(crate) fn shaped_match_covariance(
         [w * q, strong + w * (0.5 - p)],
     ];
     out.iter().flatten().all(|v| v.is_finite()).then_some(out)
+}
+
+/// The sequence's points and features less the walk offset `off_ut`, into the reused
+/// buffers `points` / `features`.
+fn offset_points_into(
+    seq: &Sequence,
+    off_ut: [f64; 2],
+    points: &mut Vec<[f64; 2]>,
+    features: &mut Vec<[f64; 2]>,
+) {
+    points.clear();
+    features.clear();
+    for q in seq.iter() {
+        points.push(q.position_m);
+        features.push([q.feature_ut[0] - off_ut[0], q.feature_ut[1] - off_ut[1]]);
+    }
 }

@@ -513,6 +513,7 @@ impl Navigator {
         }
         self.ins.reset_pose(pos_n_m, heading_rad)?;
         self.closed.reset_pose(pos_n_m, heading_rad)?;
+        self.forget_match_runs();
         self.closed_sequence.clear();
         self.open.sequence.clear();
         self.open.placement = Rigid::IDENTITY;
@@ -523,18 +524,10 @@ impl Navigator {
         self.walked_since_match_m = 0.0;
         self.scale_anchor = None;
         self.last_closed_xy = None;
-        self.gated_corrections.clear();
-        self.gate_growth_run.clear();
-        self.vote_pending.clear();
-        self.vote_gated.clear();
         self.output_offset_m = [0.0; 2];
-        self.attempts_since_match = 0;
         self.locked_triggers = 0;
-        self.reacquire_run = 0;
-        self.reacquire_pending.clear();
         self.off_cover_run = 0;
         self.coverage_run = 0;
-        self.coverage_target_m = None;
         self.reach_pending.clear();
         self.suspect_pending = None;
         self.suspect_held.clear();
@@ -546,6 +539,21 @@ impl Navigator {
         }
         self.axis_run = None;
         Ok(())
+    }
+
+    /// Forgets the runs that count towards the next fix (gated corrections and their
+    /// growth, the refused vote, the re-acquisition's run and candidates, the attempts
+    /// since the last match and the coverage target): after an accepted fix, an undone
+    /// one and a pose reset.
+    fn forget_match_runs(&mut self) {
+        self.gated_corrections.clear();
+        self.gate_growth_run.clear();
+        self.vote_pending.clear();
+        self.vote_gated.clear();
+        self.attempts_since_match = 0;
+        self.reacquire_run = 0;
+        self.reacquire_pending.clear();
+        self.coverage_target_m = None;
     }
 
     /// No walking-axis votes (`PdrConfig::axis_turn`) in either PDR until the next

@@ -79,14 +79,15 @@ pub fn render(root: &Path) -> Result<String> {
     out.push_str("Sections:");
     for (i, s) in sections.iter().enumerate() {
         let sep = if i == 0 { " " } else { ", " };
-        let _ = write!(out, "{sep}[`{}`](#{})", s.0, anchor(&s.0));
+        let _ = write!(out, "{sep}[{}](#{})", heading(&s.0), anchor(&s.0));
     }
     out.push_str(".\n");
     for (path, body) in sections {
         let _ = write!(
             out,
-            "\n<a id=\"{}\"></a>\n\n## `{path}`\n\n{body}",
-            anchor(&path)
+            "\n<a id=\"{}\"></a>\n\n## {}\n\n{body}",
+            anchor(&path),
+            heading(&path)
         );
     }
     Ok(out)
@@ -101,8 +102,17 @@ fn anchor(path: &str) -> String {
     }
 }
 
-/// The heading of the top-level keys.
+/// The section name of the top-level keys.
 const TOP: &str = "(top level)";
+
+/// A section's heading: its path as code, or "Top-level keys".
+fn heading(path: &str) -> String {
+    if path.is_empty() || path == TOP {
+        "Top-level keys".to_string()
+    } else {
+        format!("`{path}`")
+    }
+}
 
 /// Appends the section of `value` (an object whose struct is `type_name`) and then,
 /// depth first, its subsections.

@@ -54,6 +54,9 @@ enum Command {
     Eval(EvalArgs),
     /// Print the configuration every command runs with (all fields, defaults filled in),
     /// as TOML or JSON: a starting point for `--config FILE`.
+    ///
+    /// What every key means, with its unit and default: docs/config.md of the source
+    /// repository (generated from the code by `cargo xtask config-doc`).
     Config(ConfigArgs),
 }
 

@@ -599,6 +599,52 @@ fn inflate_velocity_on_outlier<const M: usize>(
     Ok(d2)
 }
 
+/// The step velocity update's innovation split by axis, before the update: per axis
+/// (forward, lateral) the innovation's square `ν²` and the filter's share of its
+/// variance `H P Hᵀ`, each per degree of freedom (the lateral axis of a
+/// [`StepFrame::Body`] has two), with the current covariance (pending transitions
+/// included). Their expectation under the model is `ν² = H P Hᵀ + σ²`, so
+/// `ν² − H P Hᵀ` estimates the axis's measurement variance (covariance matching; the
+/// adaptive step sigma of `PdrConfig::step_sigma_adapt_strides`).
+pub fn step_velocity_axis_moments(
+    ekf: &ErrorEkf,
+    acc: &StepVelocityAccumulator,
+    speed_m_s: f64,
+    sigmas: &StepVelocitySigmas,
+) -> Result<[StepAxisMoment; 2]> {
+    let (z, h, _) = step_velocity_misclosure(acc, speed_m_s, sigmas)?;
+    let p = ekf.current_covariance();
+    let hph = h * p * h.transpose();
+    let (sa, ca) = acc.walk_angle_rad.sin_cos();
+    let (fwd, lat, dof_lat) = match acc.frame {
+        StepFrame::LevelHeading => {
+            let d = Vector3::new(-sa, ca, 0.0);
+            let l = Vector3::new(ca, sa, 0.0);
+            (d * d.transpose(), l * l.transpose(), 1.0)
+        }
+        StepFrame::Body { forward_b } => {
+            let u = Vector3::from(forward_b).normalize();
+            let u = Vector3::new(ca * u.x - sa * u.y, sa * u.x + ca * u.y, u.z);
+            let pf = u * u.transpose();
+            (pf, Matrix3::identity() - pf, 2.0)
+        }
+    };
+    let moment = |proj: &Matrix3<f64>, dof: f64| StepAxisMoment {
+        innovation2: (z.transpose() * proj * z)[(0, 0)] / dof,
+        filter_var: (proj * hph * proj).trace() / dof,
+    };
+    Ok([moment(&fwd, 1.0), moment(&lat, dof_lat)])
+}
+
+/// One axis of [`step_velocity_axis_moments`], per degree of freedom, (m/s)².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepAxisMoment {
+    /// The innovation's square along the axis.
+    pub innovation2: f64,
+    /// `H P Hᵀ` along the axis.
+    pub filter_var: f64,
+}
+
 /// `z`, `H`, `R` of the step velocity update (see [`step_velocity`]).
 fn step_velocity_misclosure(
     acc: &StepVelocityAccumulator,

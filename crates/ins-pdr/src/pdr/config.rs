@@ -148,6 +148,28 @@ pub struct PdrConfig {
     /// velocity is taken to be worse than its covariance says and `P_vel` is inflated
     /// before the update (see [`updates::step_velocity_robust`]). Default 16.3 (χ² 99.9 %).
     pub step_gate_mahalanobis2: f64,
+    /// Adaptive step-update noise: the memory, in stride updates, of a running estimate
+    /// of the step velocity's noise per axis (forward, lateral) from the updates' own
+    /// innovations (covariance matching): per axis the mean of `(ν² − H P Hᵀ) / σ²`
+    /// (`ν` the innovation along the axis, `H P Hᵀ` the filter's share of its variance,
+    /// `σ` the configured [`PdrConfig::step_sigmas`] sigma; expectation 1 when the sigma
+    /// is right) is kept as an exponentially weighted mean with weight `1 / N` per
+    /// update, started at 1 at the start and at every [`Pdr::reset_pose`], and the
+    /// axis's sigma of the next updates is the configured one times its square root
+    /// within [`PdrConfig::step_sigma_adapt_limits`] (forward) or
+    /// [`PdrConfig::step_sigma_adapt_lateral_limits`] (lateral). Counted: the full (not the clipped
+    /// velocity-only) updates whose Mahalanobis² is within
+    /// [`PdrConfig::step_gate_mahalanobis2`] (outliers inflate `P_vel` and are not
+    /// counted), the lateral axis only once the walking axis is settled. The vertical
+    /// sigma is not adapted. 0 = off (default: the configured sigmas throughout).
+    pub step_sigma_adapt_strides: f64,
+    /// Bounds of the adaptive factor on the forward step sigma
+    /// ([`PdrConfig::step_sigma_adapt_strides`]), dimensionless (on the sigma, not the
+    /// variance); each must hold 1 (lower ≤ 1 ≤ upper). Default [0.5, 2].
+    pub step_sigma_adapt_limits: [f64; 2],
+    /// The same bounds for the lateral step sigma; [1, 1] adapts the forward sigma alone.
+    /// Default [0.5, 2].
+    pub step_sigma_adapt_lateral_limits: [f64; 2],
     /// When the phone is neither static nor stepping for this long, s, the walker is
     /// taken to stand or shuffle and a zero-velocity pseudo-measurement with sigma
     /// `no_step_sigma_m_s` is applied every `no_step_update_interval_s`, so that the
@@ -633,6 +655,9 @@ impl Default for PdrConfig {
             stand_bias_max_rate_rad_s: 1.0f64.to_radians(),
             align_window_s: 1.0,
             step_gate_mahalanobis2: 16.27,
+            step_sigma_adapt_strides: 0.0,
+            step_sigma_adapt_limits: [0.5, 2.0],
+            step_sigma_adapt_lateral_limits: [0.5, 2.0],
             no_step_timeout_s: 4.0,
             no_step_sigma_m_s: 0.3,
             tilt_tracker_tau_s: 1.5,

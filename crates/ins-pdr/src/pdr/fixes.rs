@@ -129,7 +129,8 @@ impl Pdr {
     /// point after an alignment phase), keeping roll, pitch, the bias estimates and
     /// their covariance. The velocity turns with the heading; the position and heading
     /// blocks of the covariance restart from [`PdrConfig::initial_sigmas`] with their
-    /// cross-covariances cleared; a running heading hold restarts at the new heading.
+    /// cross-covariances cleared; a running heading hold restarts at the new heading, and
+    /// the adaptive step sigmas ([`PdrConfig::step_sigma_adapt_strides`]) restart at 1.
     /// Before alignment, it changes the start instead.
     pub fn reset_pose(&mut self, pos_n_m: [f64; 3], heading_rad: f64) -> Result<()> {
         check_finite("reset position", &pos_n_m)?;
@@ -137,6 +138,8 @@ impl Pdr {
         // The given heading is the walking direction's, of the phone's +y until a vote
         // says otherwise (`axis_turn`): the walk before says nothing.
         self.axis_heading_given = true;
+        // The step sigmas adapt afresh from the reset (`step_sigma_adapt_strides`).
+        self.step_sigma_adapt = Default::default();
         self.axis_collect = Some(AxisCollect::default());
         self.axis_held = false;
         self.axis_anchor_m = [pos_n_m[0], pos_n_m[1]];

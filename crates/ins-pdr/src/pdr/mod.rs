@@ -54,6 +54,7 @@ use frames::AxisCollect;
 use gaps::StillGaps;
 use push::Aligning;
 use stands::{Stand, StandBias, StandHold, StaticRun};
+use steps::StepSigmaAdapt;
 
 /// The INS-based PDR: an [`Ins`], an [`ErrorEkf`], a [`StaticDetector`] and a
 /// [`StepDetector`] run over time-ordered samples. Allocation-free per sample.
@@ -133,6 +134,8 @@ pub struct Pdr {
     step_scale: f64,
     /// The adaptive scale gain's state (`PdrConfig::step_scale_adapt_block_m`).
     scale_adapt: ScaleAdapt,
+    /// The adaptive step sigmas' state (`PdrConfig::step_sigma_adapt_strides`).
+    step_sigma_adapt: StepSigmaAdapt,
     /// Horizontal distance travelled since the last position fix, m.
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
@@ -250,6 +253,7 @@ impl Pdr {
             last_gap_end_s: f64::NEG_INFINITY,
             step_scale: 1.0,
             scale_adapt,
+            step_sigma_adapt: StepSigmaAdapt::default(),
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
             propagated_m: [0.0; 3],

@@ -7,12 +7,77 @@ use crate::updates;
 
 use super::covariance::add_capped_heading_noise;
 use super::outputs::StepOutput;
-use super::Pdr;
+use super::{Pdr, PdrConfig};
 
-#[cfg(doc)]
-use super::PdrConfig;
+/// The adaptive step sigmas' state ([`PdrConfig::step_sigma_adapt_strides`]): per axis
+/// (forward, lateral) the running mean of `(ν² − H P Hᵀ) / σ²` (1 at the start) and the
+/// updates counted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct StepSigmaAdapt {
+    pub(super) ratio: [f64; 2],
+    pub(super) counted: [u64; 2],
+}
+
+impl Default for StepSigmaAdapt {
+    fn default() -> Self {
+        Self {
+            ratio: [1.0; 2],
+            counted: [0; 2],
+        }
+    }
+}
+
+impl StepSigmaAdapt {
+    /// The factors on the forward and lateral sigmas: the square roots of the variance
+    /// ratios within their limits (1 when off).
+    pub(super) fn factors(&self, cfg: &PdrConfig) -> [f64; 2] {
+        if !(cfg.step_sigma_adapt_strides > 0.0) {
+            return [1.0; 2];
+        }
+        let limits = [
+            cfg.step_sigma_adapt_limits,
+            cfg.step_sigma_adapt_lateral_limits,
+        ];
+        [0, 1].map(|k| {
+            let [lo, hi] = limits[k];
+            self.ratio[k].max(0.0).sqrt().clamp(lo, hi)
+        })
+    }
+
+    /// Takes one update's moments: `lateral` whether the lateral axis counts.
+    pub(super) fn take(
+        &mut self,
+        cfg: &PdrConfig,
+        moments: &[updates::StepAxisMoment; 2],
+        lateral: bool,
+    ) {
+        let sigma = [cfg.step_sigmas.forward_m_s, cfg.step_sigmas.lateral_m_s];
+        let w = 1.0 / cfg.step_sigma_adapt_strides.max(1.0);
+        for k in 0..2 {
+            if k == 1 && !lateral {
+                continue;
+            }
+            let m = &moments[k];
+            let sample = (m.innovation2 - m.filter_var) / (sigma[k] * sigma[k]);
+            if sample.is_finite() {
+                self.ratio[k] += w * (sample - self.ratio[k]);
+                self.counted[k] += 1;
+            }
+        }
+    }
+}
 
 impl Pdr {
+    /// The adaptive factors on the forward and lateral step sigmas in use and the step
+    /// updates counted per axis ([`PdrConfig::step_sigma_adapt_strides`]; `[1, 1]` when
+    /// off).
+    pub fn step_sigma_factors(&self) -> ([f64; 2], [u64; 2]) {
+        (
+            self.step_sigma_adapt.factors(&self.cfg),
+            self.step_sigma_adapt.counted,
+        )
+    }
+
     /// Drops every step whose peak falls in `[t0_s, t1_s]` as if the detector had missed
     /// it (the paper's step-detection-failure experiment). May be called any number of
     /// times; intervals accumulate.
@@ -111,6 +176,12 @@ impl Pdr {
                 updates::step_velocity_robust
             };
             let mut sigmas = cfg.step_sigmas;
+            let adapt = cfg.step_sigma_adapt_strides > 0.0;
+            if adapt {
+                let [ff, fl] = self.step_sigma_adapt.factors(cfg);
+                sigmas.forward_m_s *= ff;
+                sigmas.lateral_m_s *= fl;
+            }
             if axis_unsettled {
                 sigmas.lateral_m_s = sigmas
                     .lateral_m_s
@@ -120,6 +191,17 @@ impl Pdr {
             if let Some(g) = steps_gain {
                 ekf.set_shadow_gain(g);
             }
+            // The innovation's moments before the update, for the next updates' sigmas.
+            let moments = if adapt && !clipping {
+                Some(updates::step_velocity_axis_moments(
+                    ekf,
+                    &self.step_acc,
+                    speed,
+                    &sigmas,
+                )?)
+            } else {
+                None
+            };
             let done = update(
                 ins,
                 ekf,
@@ -133,6 +215,9 @@ impl Pdr {
             }
             let (_, m2) = done?;
             d2 = Some(m2);
+            if let Some(m) = moments.filter(|_| m2 <= cfg.step_gate_mahalanobis2) {
+                self.step_sigma_adapt.take(cfg, &m, !axis_unsettled);
+            }
             if !clipping && self.gravity.t_last_s - self.gravity.t0_s >= self.cfg.tilt_tracker_tau_s
             {
                 let o = updates::tilt(ins, ekf, &self.gravity.g_b, cfg.tilt_sigma_rad)?;

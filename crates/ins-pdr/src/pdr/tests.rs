@@ -6,7 +6,9 @@ use crate::attitude::{wrap_angle, STANDARD_GRAVITY_M_S2};
 use crate::types::{ImuSample, MagSample};
 
 use super::fixes::ScaleAdapt;
+use super::steps::StepSigmaAdapt;
 use super::*;
+use crate::updates;
 
 /// A level PDR at the origin, heading `heading_rad`, with `cfg`.
 fn level_pdr(cfg: PdrConfig, heading_rad: f64) -> Pdr {
@@ -303,4 +305,107 @@ fn inflating_the_position_sigma_raises_only_smaller_variances() {
     let again = pdr.state().unwrap().pos_cov_m2;
     assert!((again[0][0] - after[0][0]).abs() < 1e-6);
     assert!(pdr.inflate_position_sigma(f64::NAN).is_err());
+}
+
+/// The adaptive step sigmas' estimator (`PdrConfig::step_sigma_adapt_strides`): fed
+/// innovations whose measurement noise is 3× (or 0.5×) the configured sigma on top of
+/// the filter's share, the factors converge to 3 (0.5) within the limits, start at 1,
+/// and stay 1 when off.
+#[test]
+fn the_adaptive_step_sigmas_converge_to_the_innovations_noise() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let cfg = PdrConfig {
+        step_sigma_adapt_strides: 30.0,
+        step_sigma_adapt_limits: [0.2, 5.0],
+        step_sigma_adapt_lateral_limits: [0.2, 5.0],
+        ..PdrConfig::default()
+    };
+    let sig = [cfg.step_sigmas.forward_m_s, cfg.step_sigmas.lateral_m_s];
+    let filter_var = 0.05f64.powi(2);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20);
+    for (truth, tol) in [(3.0, 0.5), (0.5, 0.12), (1.0, 0.2)] {
+        let mut a = StepSigmaAdapt::default();
+        assert_eq!(a.factors(&cfg), [1.0, 1.0]);
+        let mut mean = [0.0; 2];
+        let n = 600;
+        for i in 0..n {
+            let m = [0, 1].map(|k| {
+                let s = (filter_var + (truth * sig[k]).powi(2)).sqrt();
+                let v: f64 = Normal::new(0.0, s).unwrap().sample(&mut rng);
+                updates::StepAxisMoment {
+                    innovation2: v * v,
+                    filter_var,
+                }
+            });
+            a.take(&cfg, &m, true);
+            if i >= 100 {
+                let f = a.factors(&cfg);
+                mean[0] += f[0] / (n - 100) as f64;
+                mean[1] += f[1] / (n - 100) as f64;
+            }
+        }
+        for f in mean {
+            assert!((f - truth).abs() < tol, "truth {truth}: factors {mean:?}");
+        }
+        assert_eq!(a.counted, [n as u64; 2]);
+        // The default limits clamp the factor on the sigma to [0.5, 2].
+        let d = PdrConfig {
+            step_sigma_adapt_strides: 30.0,
+            ..PdrConfig::default()
+        };
+        for f in a.factors(&d) {
+            assert!((0.5..=2.0).contains(&f));
+        }
+        // The lateral limits apart: [1, 1] holds the lateral sigma.
+        let fwd_only = PdrConfig {
+            step_sigma_adapt_lateral_limits: [1.0, 1.0],
+            ..cfg
+        };
+        let f = a.factors(&fwd_only);
+        assert_eq!(f[0], a.factors(&cfg)[0]);
+        assert_eq!(f[1], 1.0);
+        // Off: 1 whatever the state.
+        assert_eq!(a.factors(&PdrConfig::default()), [1.0, 1.0]);
+    }
+    // The lateral axis is skipped while the walking axis is unsettled.
+    let mut a = StepSigmaAdapt::default();
+    let m = updates::StepAxisMoment {
+        innovation2: 1.0,
+        filter_var: 0.0,
+    };
+    a.take(&cfg, &[m, m], false);
+    assert_eq!(a.counted, [1, 0]);
+    assert_eq!(a.ratio[1], 1.0);
+    assert!(a.ratio[0] > 1.0);
+}
+
+/// `step_sigma_adapt_strides` is checked: 0 or at least 1, and limits that hold 1.
+#[test]
+fn the_adaptive_step_sigmas_settings_are_checked() {
+    for (n, lim, ok) in [
+        (0.0, [0.5, 2.0], true),
+        (10.0, [0.5, 2.0], true),
+        (1.0, [1.0, 1.0], true),
+        (0.5, [0.5, 2.0], false),
+        (-1.0, [0.5, 2.0], false),
+        (f64::NAN, [0.5, 2.0], false),
+        (10.0, [0.0, 2.0], false),
+        (10.0, [1.2, 2.0], false),
+        (10.0, [0.5, 0.9], false),
+        (10.0, [0.5, f64::INFINITY], false),
+    ] {
+        let cfg = PdrConfig {
+            step_sigma_adapt_strides: n,
+            step_sigma_adapt_limits: lim,
+            ..PdrConfig::default()
+        };
+        assert_eq!(cfg.validate().is_ok(), ok, "{n} {lim:?}");
+        let lat = PdrConfig {
+            step_sigma_adapt_lateral_limits: lim,
+            ..PdrConfig::default()
+        };
+        let lim_ok = ok || lim == [0.5, 2.0];
+        assert_eq!(lat.validate().is_ok(), lim_ok, "lateral {lim:?}");
+    }
 }

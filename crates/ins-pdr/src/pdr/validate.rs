@@ -227,6 +227,26 @@ impl PdrConfig {
                  non-negative and ordered"
             )));
         }
+        let n_adapt = self.step_sigma_adapt_strides;
+        if !(n_adapt.is_finite() && (n_adapt == 0.0 || n_adapt >= 1.0)) {
+            return Err(InsPdrError::InvalidInput(format!(
+                "config step_sigma_adapt_strides = {n_adapt} must be 0 (off) or at least 1"
+            )));
+        }
+        for (name, [flo, fhi]) in [
+            ("step_sigma_adapt_limits", self.step_sigma_adapt_limits),
+            (
+                "step_sigma_adapt_lateral_limits",
+                self.step_sigma_adapt_lateral_limits,
+            ),
+        ] {
+            if !(flo.is_finite() && fhi.is_finite() && flo > 0.0 && flo <= 1.0 && fhi >= 1.0) {
+                return Err(InsPdrError::InvalidInput(format!(
+                    "config {name} = [{flo}, {fhi}] must be finite, positive and hold 1 \
+                     (lower ≤ 1 ≤ upper)"
+                )));
+            }
+        }
         if !self.step_scale_adapt_bias.is_finite() {
             return Err(InsPdrError::InvalidInput(
                 "config step_scale_adapt_bias must be finite".into(),

@@ -53,35 +53,24 @@ impl GaitPdrConfig {
     /// gate finite and not negative. The pipeline calls it when a configuration is read.
     pub fn validate(&self) -> Result<(), BaselineError> {
         let s = &self.step;
-        let positive = [
-            ("step.lowpass_hz", s.lowpass_hz),
-            ("step.min_interval_s", s.min_interval_s),
-            ("step.max_interval_s", s.max_interval_s),
-            ("step.weinberg_k", s.weinberg_k),
-            ("step.gravity_m_s2", s.gravity_m_s2),
-            ("align_window_s", self.align_window_s),
-            ("gravity_m_s2", self.gravity_m_s2),
-        ];
-        for (name, v) in positive {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(BaselineError::InvalidConfig(format!(
-                    "gait.{name} must be positive, got {v}"
-                )));
-            }
-        }
-        let non_negative = [
-            ("step.min_peak_m_s2", s.min_peak_m_s2),
-            ("step.min_amplitude_m_s2", s.min_amplitude_m_s2),
-            ("tilt_gain_per_s", self.tilt_gain_per_s),
-            ("tilt_gate_m_s2", self.tilt_gate_m_s2),
-        ];
-        for (name, v) in non_negative {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(BaselineError::InvalidConfig(format!(
-                    "gait.{name} must be non-negative, got {v}"
-                )));
-            }
-        }
+        crate::check_settings(
+            "gait",
+            &[
+                ("step.lowpass_hz", s.lowpass_hz),
+                ("step.min_interval_s", s.min_interval_s),
+                ("step.max_interval_s", s.max_interval_s),
+                ("step.weinberg_k", s.weinberg_k),
+                ("step.gravity_m_s2", s.gravity_m_s2),
+                ("align_window_s", self.align_window_s),
+                ("gravity_m_s2", self.gravity_m_s2),
+            ],
+            &[
+                ("step.min_peak_m_s2", s.min_peak_m_s2),
+                ("step.min_amplitude_m_s2", s.min_amplitude_m_s2),
+                ("tilt_gain_per_s", self.tilt_gain_per_s),
+                ("tilt_gate_m_s2", self.tilt_gate_m_s2),
+            ],
+        )?;
         if s.max_interval_s < s.min_interval_s {
             return Err(BaselineError::InvalidConfig(format!(
                 "gait.step.max_interval_s ({}) must be at least min_interval_s ({})",

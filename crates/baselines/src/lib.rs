@@ -54,6 +54,32 @@ pub use runner::{
 
 use thiserror::Error;
 
+/// The settings checks of the baselines: every `(name, value)` of `positive` finite and
+/// above 0, of `non_negative` finite and at least 0, else `SECTION.NAME must be positive
+/// (non-negative), got V`.
+pub(crate) fn check_settings(
+    section: &str,
+    positive: &[(&str, f64)],
+    non_negative: &[(&str, f64)],
+) -> Result<(), BaselineError> {
+    let bad = |name: &str, v: f64, what: &str| {
+        Err(BaselineError::InvalidConfig(format!(
+            "{section}.{name} must be {what}, got {v}"
+        )))
+    };
+    for &(name, v) in positive {
+        if !(v > 0.0 && v.is_finite()) {
+            return bad(name, v, "positive");
+        }
+    }
+    for &(name, v) in non_negative {
+        if !(v >= 0.0 && v.is_finite()) {
+            return bad(name, v, "non-negative");
+        }
+    }
+    Ok(())
+}
+
 /// Why a baseline could not run.
 #[derive(Debug, Error)]
 pub enum BaselineError {

@@ -85,33 +85,22 @@ impl Default for PfConfig {
 impl PfConfig {
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), BaselineError> {
-        let positive = [
-            ("update_every_m", self.update_every_m),
-            ("sigma_ut", self.sigma_ut),
-        ];
-        for (name, v) in positive {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(BaselineError::InvalidConfig(format!(
-                    "pf.{name} must be positive, got {v}"
-                )));
-            }
-        }
-        let non_negative = [
-            ("uncovered_chi2", self.uncovered_chi2),
-            ("pos_noise_frac", self.pos_noise_frac),
-            ("heading_rw_rad_per_sqrt_m", self.heading_rw_rad_per_sqrt_m),
-            ("scale_rw_per_sqrt_m", self.scale_rw_per_sqrt_m),
-            ("init_pos_sigma_m", self.init_pos_sigma_m),
-            ("init_heading_sigma_rad", self.init_heading_sigma_rad),
-            ("init_scale_sigma", self.init_scale_sigma),
-        ];
-        for (name, v) in non_negative {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(BaselineError::InvalidConfig(format!(
-                    "pf.{name} must be non-negative, got {v}"
-                )));
-            }
-        }
+        crate::check_settings(
+            "pf",
+            &[
+                ("update_every_m", self.update_every_m),
+                ("sigma_ut", self.sigma_ut),
+            ],
+            &[
+                ("uncovered_chi2", self.uncovered_chi2),
+                ("pos_noise_frac", self.pos_noise_frac),
+                ("heading_rw_rad_per_sqrt_m", self.heading_rw_rad_per_sqrt_m),
+                ("scale_rw_per_sqrt_m", self.scale_rw_per_sqrt_m),
+                ("init_pos_sigma_m", self.init_pos_sigma_m),
+                ("init_heading_sigma_rad", self.init_heading_sigma_rad),
+                ("init_scale_sigma", self.init_scale_sigma),
+            ],
+        )?;
         if self.particles == 0 {
             return Err(BaselineError::InvalidConfig(
                 "pf.particles must be at least 1".into(),

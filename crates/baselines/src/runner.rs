@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use fusion::metrics::{track_errors, ErrorStats, MatchStats, SolutionStats, TrackPoint};
-use fusion::{match_stats, merge_inputs, MatchEvent, NavInput, Solution};
+use fusion::{inputs_duration_s, match_stats, merged_inputs, MatchEvent, NavInput, Solution};
 use ins_pdr::{ImuSample, MagSample, Pdr, PdrConfig, PdrInit};
 use mag_map::MagMap;
 use mm_gn::{Sequence, SequenceConfig};
@@ -130,13 +130,6 @@ impl BaselineErrors {
     }
 }
 
-fn duration_from(inputs: &[NavInput], start_s: f64) -> f64 {
-    match (inputs.first(), inputs.last()) {
-        (Some(a), Some(b)) => b.t_s() - a.t_s().max(start_s),
-        _ => 0.0,
-    }
-}
-
 fn point(t_s: f64, p: [f64; 2]) -> TrackPoint {
     TrackPoint {
         t_s,
@@ -158,7 +151,6 @@ pub fn run_pf(
     imu: &[ImuSample],
     mag: &[MagSample],
 ) -> Result<BaselineTrack, BaselineError> {
-    let inputs = merge_inputs(imu, mag);
     let started = Instant::now();
     let mut ins = Pdr::new(pdr.clone(), init)?;
     let start_xy = [init.pos_n_m[0], init.pos_n_m[1]];
@@ -170,21 +162,21 @@ pub fn run_pf(
     let mut anchor = start_xy;
     let mut prev = start_xy;
     let mut travel_m = 0.0;
-    for input in &inputs {
+    for input in merged_inputs(imu, mag) {
         if !positioning && input.t_s() >= start_s {
             ins.reset_pose(init.pos_n_m, init.heading_rad)?;
             positioning = true;
         }
         match input {
             NavInput::Imu(s) => {
-                if let (Some(out), true) = (ins.push_imu(s)?, positioning) {
+                if let (Some(out), true) = (ins.push_imu(&s)?, positioning) {
                     let p = [out.state.pos_n_m[0], out.state.pos_n_m[1]];
                     let e = pf.carry([p[0] - anchor[0], p[1] - anchor[1]]);
                     track.points.push(point(s.t_s, e));
                 }
             }
             NavInput::Mag(m) => {
-                let Some(out) = ins.push_mag(m)? else {
+                let Some(out) = ins.push_mag(&m)? else {
                     continue;
                 };
                 if !positioning {
@@ -205,7 +197,7 @@ pub fn run_pf(
         }
     }
     track.processing_s = started.elapsed().as_secs_f64();
-    track.duration_s = duration_from(&inputs, start_s);
+    track.duration_s = inputs_duration_s(imu, mag, start_s);
     Ok(track)
 }
 
@@ -218,33 +210,32 @@ pub fn run_pdr(
     imu: &[ImuSample],
     mag: &[MagSample],
 ) -> Result<BaselineTrack, BaselineError> {
-    let inputs = merge_inputs(imu, mag);
     let started = Instant::now();
     let mut ins = Pdr::new(pdr.clone(), init)?;
     let mut track = BaselineTrack::default();
     let mut positioning = false;
-    for input in &inputs {
+    for input in merged_inputs(imu, mag) {
         if !positioning && input.t_s() >= start_s {
             ins.reset_pose(init.pos_n_m, init.heading_rad)?;
             positioning = true;
         }
         match input {
             NavInput::Imu(s) => {
-                if let (Some(out), true) = (ins.push_imu(s)?, positioning) {
+                if let (Some(out), true) = (ins.push_imu(&s)?, positioning) {
                     track
                         .points
                         .push(point(s.t_s, [out.state.pos_n_m[0], out.state.pos_n_m[1]]));
                 }
             }
             NavInput::Mag(m) => {
-                if ins.push_mag(m)?.is_some() && positioning {
+                if ins.push_mag(&m)?.is_some() && positioning {
                     track.updates += 1;
                 }
             }
         }
     }
     track.processing_s = started.elapsed().as_secs_f64();
-    track.duration_s = duration_from(&inputs, start_s);
+    track.duration_s = inputs_duration_s(imu, mag, start_s);
     Ok(track)
 }
 
@@ -297,7 +288,6 @@ pub fn run_grid(
     mag: &[MagSample],
 ) -> Result<BaselineTrack, BaselineError> {
     cfg.validate()?;
-    let inputs = merge_inputs(imu, mag);
     let started = Instant::now();
     let mut ins = Pdr::new(pdr.clone(), init)?;
     let mut seq = Sequence::new(*sequence)?;
@@ -308,7 +298,7 @@ pub fn run_grid(
     let mut feats = Vec::with_capacity(cap);
     let mut track = BaselineTrack::default();
     let mut positioning = false;
-    for input in &inputs {
+    for input in merged_inputs(imu, mag) {
         if !positioning && input.t_s() >= start_s {
             ins.reset_pose(init.pos_n_m, init.heading_rad)?;
             seq.clear();
@@ -316,13 +306,13 @@ pub fn run_grid(
         }
         match input {
             NavInput::Imu(s) => {
-                if let (Some(out), true) = (ins.push_imu(s)?, positioning) {
+                if let (Some(out), true) = (ins.push_imu(&s)?, positioning) {
                     let p = [out.state.pos_n_m[0], out.state.pos_n_m[1]];
                     track.points.push(point(s.t_s, placement.apply(p)));
                 }
             }
             NavInput::Mag(m) => {
-                let Some(out) = ins.push_mag(m)? else {
+                let Some(out) = ins.push_mag(&m)? else {
                     continue;
                 };
                 if !positioning {
@@ -368,7 +358,7 @@ pub fn run_grid(
         }
     }
     track.processing_s = started.elapsed().as_secs_f64();
-    track.duration_s = duration_from(&inputs, start_s);
+    track.duration_s = inputs_duration_s(imu, mag, start_s);
     Ok(track)
 }
 

@@ -58,7 +58,8 @@ pub use navigator::{
     NavOutput, Navigator, NavigatorConfig, Solution, CLOCK_JUMP_BACK_S, REPORTED_GAP_S,
 };
 pub use runner::{
-    initial_state, match_stats, merge_inputs, run, run_on, RunErrors, RunMetrics, Trajectory,
+    initial_state, inputs_duration_s, match_stats, merge_inputs, merged_inputs, run, run_observed,
+    run_on, MergedInputs, RunErrors, RunMetrics, Trajectory, PROGRESS_EVERY,
 };
 
 use thiserror::Error;

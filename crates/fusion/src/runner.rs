@@ -78,25 +78,68 @@ pub fn initial_state(truth: &[TrackPoint], min_baseline_m: f64) -> Option<PdrIni
 }
 
 /// Merges time-sorted IMU and magnetometer samples into one time-ordered input stream
-/// (an IMU sample goes first on equal times).
+/// (an IMU sample goes first on equal times). Collects [`merged_inputs`].
 pub fn merge_inputs(imu: &[ImuSample], mag: &[MagSample]) -> Vec<NavInput> {
-    let mut out = Vec::with_capacity(imu.len() + mag.len());
-    let (mut i, mut j) = (0, 0);
-    while i < imu.len() || j < mag.len() {
-        let take_imu = match (imu.get(i), mag.get(j)) {
+    merged_inputs(imu, mag).collect()
+}
+
+/// The stream of [`merge_inputs`] as an iterator: nothing is copied up front, so a long
+/// log's run holds the samples once (an input is 64 bytes: collected, the merged copy of
+/// an hour's log at 200 Hz took more memory than the samples themselves).
+pub fn merged_inputs<'a>(imu: &'a [ImuSample], mag: &'a [MagSample]) -> MergedInputs<'a> {
+    MergedInputs {
+        imu,
+        mag,
+        i: 0,
+        j: 0,
+    }
+}
+
+/// Iterator of [`merged_inputs`].
+#[derive(Debug, Clone)]
+pub struct MergedInputs<'a> {
+    imu: &'a [ImuSample],
+    mag: &'a [MagSample],
+    i: usize,
+    j: usize,
+}
+
+impl Iterator for MergedInputs<'_> {
+    type Item = NavInput;
+
+    fn next(&mut self) -> Option<NavInput> {
+        let take_imu = match (self.imu.get(self.i), self.mag.get(self.j)) {
             (Some(a), Some(b)) => a.t_s <= b.t_s,
             (Some(_), None) => true,
-            _ => false,
+            (None, Some(_)) => false,
+            (None, None) => return None,
         };
-        if take_imu {
-            out.push(NavInput::Imu(imu[i]));
-            i += 1;
+        Some(if take_imu {
+            self.i += 1;
+            NavInput::Imu(self.imu[self.i - 1])
         } else {
-            out.push(NavInput::Mag(mag[j]));
-            j += 1;
-        }
+            self.j += 1;
+            NavInput::Mag(self.mag[self.j - 1])
+        })
     }
-    out
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = self.imu.len() - self.i + self.mag.len() - self.j;
+        (left, Some(left))
+    }
+}
+
+impl ExactSizeIterator for MergedInputs<'_> {}
+
+/// Time from `start_s` (or the first sample, if later) to the last sample of the merged
+/// stream, seconds: [`Trajectory::duration_s`]. 0 without samples.
+pub fn inputs_duration_s(imu: &[ImuSample], mag: &[MagSample], start_s: f64) -> f64 {
+    let mut inputs = merged_inputs(imu, mag);
+    let first = inputs.next();
+    match (first, inputs.last().or(first)) {
+        (Some(a), Some(b)) => b.t_s() - a.t_s().max(start_s),
+        _ => 0.0,
+    }
 }
 
 /// Runs the navigator over a whole log (samples sorted by time). Samples before
@@ -110,12 +153,29 @@ pub fn run(
     imu: &[ImuSample],
     mag: &[MagSample],
 ) -> Result<Trajectory, FusionError> {
+    run_observed(map, config, init, start_s, imu, mag, &mut |_| {})
+}
+
+/// [`run`], telling `progress` every [`PROGRESS_EVERY`] inputs how many of the
+/// `imu.len() + mag.len()` it has pushed (a progress bar for a long log).
+pub fn run_observed(
+    map: &MagMap,
+    config: &NavigatorConfig,
+    init: PdrInit,
+    start_s: f64,
+    imu: &[ImuSample],
+    mag: &[MagSample],
+    progress: &mut dyn FnMut(usize),
+) -> Result<Trajectory, FusionError> {
     let started = Instant::now();
     let nav_map = NavMap::new(map, &config.integration);
-    let mut traj = run_on(&nav_map, config, init, start_s, imu, mag)?;
+    let mut traj = run_on_observed(&nav_map, config, init, start_s, imu, mag, progress)?;
     traj.processing_s = started.elapsed().as_secs_f64();
     Ok(traj)
 }
+
+/// How many inputs [`run_observed`] pushes between two calls of its `progress`.
+pub const PROGRESS_EVERY: usize = 8192;
 
 /// [`run`] on a prepared map ([`NavMap`], built once for all the walks on one map);
 /// [`Trajectory::processing_s`] then leaves its preparation out.
@@ -127,7 +187,18 @@ pub fn run_on(
     imu: &[ImuSample],
     mag: &[MagSample],
 ) -> Result<Trajectory, FusionError> {
-    let inputs = merge_inputs(imu, mag);
+    run_on_observed(nav_map, config, init, start_s, imu, mag, &mut |_| {})
+}
+
+fn run_on_observed(
+    nav_map: &NavMap,
+    config: &NavigatorConfig,
+    init: PdrInit,
+    start_s: f64,
+    imu: &[ImuSample],
+    mag: &[MagSample],
+    progress: &mut dyn FnMut(usize),
+) -> Result<Trajectory, FusionError> {
     let started = Instant::now();
     let mut nav = Navigator::on(nav_map, config.clone(), init)?;
     // At most one output per IMU sample: reserved once, not regrown along the walk.
@@ -143,13 +214,16 @@ pub fn run_on(
     nav.set_matching(false);
     // Nor a walking direction: no walking-axis votes (`PdrConfig::axis_turn`).
     nav.hold_axis_votes();
-    for input in &inputs {
+    for (k, input) in merged_inputs(imu, mag).enumerate() {
+        if k % PROGRESS_EVERY == 0 {
+            progress(k);
+        }
         if !positioning && input.t_s() >= start_s {
             nav.reset_pose(init.pos_n_m, init.heading_rad)?;
             nav.set_matching(true);
             positioning = true;
         }
-        let out = nav.push(input)?;
+        let out = nav.push(&input)?;
         if let (true, Some(out)) = (positioning, out) {
             let t_s = out.t_s;
             let point = |p: [f64; 2]| TrackPoint {
@@ -166,14 +240,12 @@ pub fn run_on(
             traj.mm_ins_heading_rad.push(out.heading_rad);
         }
     }
+    progress(imu.len() + mag.len());
     traj.processing_s = started.elapsed().as_secs_f64();
     traj.events = nav.events().to_vec();
     traj.inputs = *nav.inputs();
     traj.aids = nav.aids();
-    traj.duration_s = match (inputs.first(), inputs.last()) {
-        (Some(a), Some(b)) => b.t_s() - a.t_s().max(start_s),
-        _ => 0.0,
-    };
+    traj.duration_s = inputs_duration_s(imu, mag, start_s);
     Ok(traj)
 }
 
@@ -285,6 +357,16 @@ mod tests {
         let m = merge_inputs(&imu, &mag);
         assert_eq!(m.len(), 8);
         assert!(m.windows(2).all(|w| w[0].t_s() <= w[1].t_s()));
+        // The iterator knows how many are left, and the span is first to last.
+        let mut it = merged_inputs(&imu, &mag);
+        assert_eq!(it.len(), 8);
+        it.next();
+        assert_eq!(it.len(), 7);
+        let span = |start_s| inputs_duration_s(&imu, &mag, start_s);
+        assert!((span(f64::NEG_INFINITY) - 0.045).abs() < 1e-12);
+        assert!((span(0.01) - 0.035).abs() < 1e-12);
+        assert_eq!(inputs_duration_s(&imu[..1], &[], 0.0), 0.0);
+        assert_eq!(inputs_duration_s(&[], &[], 0.0), 0.0);
     }
 
     #[test]

@@ -304,7 +304,7 @@ fn dispatch(command: Command, progress: Progress) -> Result<()> {
         Command::Map(MapCommand::Build(a)) => map_build(a, progress),
         Command::Map(MapCommand::Info { map }) => map_info(&map),
         Command::Map(MapCommand::Render { map, out }) => map_render(&map, &out),
-        Command::Locate(a) => locate(a),
+        Command::Locate(a) => locate(a, progress),
         Command::Eval(a) => eval(a, progress),
         Command::Config(a) => print_config(a),
     }
@@ -635,7 +635,7 @@ fn parse_init(s: &str) -> std::result::Result<ins_pdr::PdrInit, String> {
     }
 }
 
-fn locate(a: LocateArgs) -> Result<()> {
+fn locate(a: LocateArgs, progress: Progress) -> Result<()> {
     let format = a.common.format(&a.log)?;
     let config = load_config(&a.common.config)?;
     let mut inputs: Vec<&Path> = vec![&a.log, &a.map];
@@ -666,7 +666,11 @@ fn locate(a: LocateArgs) -> Result<()> {
         _ => read_options(format, Some(&a.log))?,
     };
     let calibrations = MagCalibrations::from_logs(&a.common.calibration, format, &opts)?;
-    let mut walk = load_walk(&a.log, format, &opts)?;
+    let reading = progress.spinner("read");
+    reading.set_message(a.log.display().to_string());
+    let walk = load_walk(&a.log, format, &opts);
+    reading.finish_and_clear();
+    let mut walk = walk?;
     // A log without any POSI has nothing to place: no warning about placing it.
     if format == Format::Gsd && file.geo_origin.is_none() && opts.geo_reference.is_some() {
         eprintln!(
@@ -738,8 +742,19 @@ fn locate(a: LocateArgs) -> Result<()> {
         (None, Some(p)) => p.t_s,
         _ => f64::NEG_INFINITY,
     };
-    let traj = fusion::run(&map, &nav_cfg, init, start_s, &walk.imu, &walk.mag)
-        .with_context(|| format!("{}: navigation failed", a.log.display()))?;
+    let bar = progress.bar((walk.imu.len() + walk.mag.len()) as u64, "locate");
+    bar.set_message("samples");
+    let traj = fusion::run_observed(
+        &map,
+        &nav_cfg,
+        init,
+        start_s,
+        &walk.imu,
+        &walk.mag,
+        &mut |n| bar.set_position(n as u64),
+    );
+    bar.finish_and_clear();
+    let traj = traj.with_context(|| format!("{}: navigation failed", a.log.display()))?;
     if let Some(why) = pipeline::no_positions(&walk, &traj, start_s) {
         bail!("{why}");
     }

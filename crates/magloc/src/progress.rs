@@ -28,6 +28,21 @@ impl Progress {
         }
     }
 
+    /// A spinner labelled `prefix`, ticking on its own, for a step of unknown length
+    /// (reading a log).
+    pub fn spinner(&self, prefix: &str) -> ProgressBar {
+        if !self.enabled {
+            return ProgressBar::hidden();
+        }
+        let bar = ProgressBar::new_spinner();
+        let style = ProgressStyle::with_template("{prefix:>10} {spinner} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner());
+        bar.set_style(style);
+        bar.set_prefix(prefix.to_string());
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+        bar
+    }
+
     /// A bar of `len` steps labelled `prefix`.
     pub fn bar(&self, len: u64, prefix: &str) -> ProgressBar {
         if !self.enabled {

@@ -11,20 +11,13 @@ use ins_pdr::{ImuSample, MagSample};
 fn run_observed_reports_progress_and_runs_as_run_does() {
     let plan = common::square_loop(3);
     let (_, inputs) = common::simulated_inputs(&plan, &common::wavy_field_n, 5);
-    let imu: Vec<ImuSample> = inputs
-        .iter()
-        .filter_map(|i| match i {
-            NavInput::Imu(s) => Some(*s),
-            NavInput::Mag(_) => None,
-        })
-        .collect();
-    let mag: Vec<MagSample> = inputs
-        .iter()
-        .filter_map(|i| match i {
-            NavInput::Mag(m) => Some(*m),
-            NavInput::Imu(_) => None,
-        })
-        .collect();
+    let (mut imu, mut mag) = (Vec::<ImuSample>::new(), Vec::<MagSample>::new());
+    for input in &inputs {
+        match input {
+            NavInput::Imu(s) => imu.push(*s),
+            NavInput::Mag(m) => mag.push(*m),
+        }
+    }
     let map = common::map_30m(|x, y| {
         let f = common::wavy_field_n([x, y, 0.0]);
         [f[1], f[2]]
@@ -34,9 +27,10 @@ fn run_observed_reports_progress_and_runs_as_run_does() {
     let start_s = 2.0;
     let plain = fusion::run(&map, &config, init, start_s, &imu, &mag).unwrap();
     let mut seen = Vec::new();
-    let observed =
-        fusion::run_observed(&map, &config, init, start_s, &imu, &mag, &mut |n| seen.push(n))
-            .unwrap();
+    let observed = fusion::run_observed(&map, &config, init, start_s, &imu, &mag, &mut |n| {
+        seen.push(n)
+    })
+    .unwrap();
     assert_eq!(plain.mm_ins, observed.mm_ins);
     assert_eq!(plain.events.len(), observed.events.len());
     assert!(!plain.mm_ins.is_empty());

@@ -224,6 +224,9 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
     let mut maps = Vec::new();
     // The maps of the horizontal field's direction (`field_heading` on only).
     let mut dirs = Vec::new();
+    // The surveys, for each test walk's configuration (`SurveyMap::config_for`: the
+    // survey's per-phone step settings when an option asks for them).
+    let mut surveys = Vec::new();
     for b in &args.buildings {
         let dir = fixtures.join(b);
         let survey = logs(&dir, "survey")?;
@@ -236,8 +239,9 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
             &Progress::new(false),
         )
         .with_context(|| format!("building {b}: map"))?;
-        maps.push(m.map);
-        dirs.push(m.direction);
+        maps.push(m.map.clone());
+        dirs.push(m.direction.clone());
+        surveys.push(m);
     }
     let mut figures: Vec<RunFigures> = Vec::new();
     for (bi, b) in args.buildings.iter().enumerate() {
@@ -253,6 +257,7 @@ pub fn run(root: &Path, args: FaultsArgs) -> Result<()> {
         for path in logs(&dir, "test")? {
             let walk = load_walk(&path, Format::Csv, &opts)?;
             let name = format!("{b}/{}", walk.name);
+            let config = surveys[bi].config_for(&walk, &config);
             let clean = run_test_with(walk.clone(), map, own_dir, &calibrations, &config)
                 .with_context(|| format!("{name}: fault-free run"))?;
             let t0 = walk.truth.first().map_or(0.0, |p| p.t_s);

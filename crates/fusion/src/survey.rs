@@ -635,6 +635,61 @@ pub fn survey_start(marks: &[TrackPoint]) -> Option<PdrInit> {
     })
 }
 
+/// The step velocity update's noise seen on one survey walk: a PDR under `pdr_config`
+/// (the test walks' closed loop's settings) from [`survey_start`] over the whole log,
+/// started as a test walk is (axis votes held until the first mark, a pose reset
+/// there), with the
+/// adaptive step sigmas' samples collected and no update changed
+/// ([`ins_pdr::Pdr::step_sigma_ratio_sums`]: `step_sigma_adapt_strides` 1, both limits
+/// `[1, 1]`), returning their sums and counts per axis (forward, lateral). With
+/// `mark_sigma_m` > 0 every mark is a position fix of that sigma at the first IMU
+/// sample at or after it (as the closed loop's matches aid a test walk); 0 leaves the
+/// PDR unaided. A walk without marks gives zeros.
+pub fn step_noise_ratio_sums(
+    imu: &[ImuSample],
+    mag: &[MagSample],
+    marks: &[TrackPoint],
+    pdr_config: &PdrConfig,
+    mark_sigma_m: f64,
+) -> Result<([f64; 2], [u64; 2]), FusionError> {
+    let Some(init) = survey_start(marks) else {
+        return Ok(([0.0; 2], [0; 2]));
+    };
+    let mut cfg = pdr_config.clone();
+    cfg.step_sigma_adapt_strides = 1.0;
+    cfg.step_sigma_adapt_limits = [1.0, 1.0];
+    cfg.step_sigma_adapt_lateral_limits = [1.0, 1.0];
+    let mut pdr = Pdr::new(cfg, init)?;
+    // Started as the navigator starts a test walk (`crate::run_on`): no walking-axis
+    // votes before the start, and there a pose reset (which re-levels the attitude).
+    pdr.hold_axis_votes();
+    let mut started = false;
+    let var = mark_sigma_m * mark_sigma_m;
+    let mut next_mark = 0;
+    for input in merge_inputs(imu, mag) {
+        if !started && input.t_s() >= marks[0].t_s {
+            pdr.reset_pose(init.pos_n_m, init.heading_rad)?;
+            started = true;
+        }
+        match input {
+            NavInput::Imu(s) => {
+                pdr.push_imu(&s)?;
+                while next_mark < marks.len() && marks[next_mark].t_s <= s.t_s {
+                    let m = marks[next_mark];
+                    next_mark += 1;
+                    if var > 0.0 && pdr.pose().is_some() {
+                        pdr.update_position_2d([m.x_m, m.y_m], [[var, 0.0], [0.0, var]])?;
+                    }
+                }
+            }
+            NavInput::Mag(m) => {
+                pdr.push_mag(&m)?;
+            }
+        }
+    }
+    Ok(pdr.step_sigma_ratio_sums())
+}
+
 /// Runs a PDR over the survey walk and returns the feature and walked distance at every
 /// magnetometer sample once aligned.
 fn features_along(

@@ -76,3 +76,44 @@ fn the_adapted_step_sigmas_move_towards_the_walks_own_noise() {
         }
     }
 }
+
+/// `Pdr::step_sigma_ratio_sums` (the whole walk's samples, for
+/// `step_sigma_from_survey` in the pipeline): with limits of `[1, 1]` the updates are
+/// those of the defaults while the samples are summed, and a pose reset restarts the
+/// adaptive mean's count but not the walk's sums.
+#[test]
+fn the_walks_step_sigma_samples_are_summed_without_changing_an_update() {
+    let (kin, imu) = walk();
+    let mut pdr = Pdr::new(PdrConfig::default(), init_from(&kin)).unwrap();
+    let out0 = run(&mut pdr, &imu);
+    assert_eq!(pdr.step_sigma_ratio_sums(), ([0.0; 2], [0; 2]));
+    let collect = PdrConfig {
+        step_sigma_adapt_strides: 1.0,
+        step_sigma_adapt_limits: [1.0, 1.0],
+        step_sigma_adapt_lateral_limits: [1.0, 1.0],
+        ..PdrConfig::default()
+    };
+    let mut pdr = Pdr::new(collect.clone(), init_from(&kin)).unwrap();
+    let out1 = run(&mut pdr, &imu);
+    assert_eq!(format!("{out0:?}"), format!("{out1:?}"));
+    let (sum, n) = pdr.step_sigma_ratio_sums();
+    assert!(n[0] > 60 && n[1] > 60, "{n:?}");
+    // The simulated walker's innovations are below the configured noise.
+    assert!(sum[0] / (n[0] as f64) < 0.5, "{sum:?} {n:?}");
+    // Split by a pose reset (to the pose the PDR has): the sums go on, the adaptive
+    // mean's count restarts.
+    let half = imu.len() / 2;
+    let mut pdr = Pdr::new(collect, init_from(&kin)).unwrap();
+    run(&mut pdr, &imu[..half]);
+    let (_, before) = pdr.step_sigma_ratio_sums();
+    let (pos, heading) = pdr.pose().unwrap();
+    pdr.reset_pose(pos, heading).unwrap();
+    assert_eq!(pdr.step_sigma_factors().1, [0, 0]);
+    run(&mut pdr, &imu[half..]);
+    let (_, after) = pdr.step_sigma_ratio_sums();
+    assert!(
+        after[0] > before[0] && before[0] > 20,
+        "{before:?} {after:?}"
+    );
+    assert!(pdr.step_sigma_factors().1[0] < after[0]);
+}

@@ -42,7 +42,32 @@ pub struct PipelineConfig {
     /// and use it for test walks of the same model; walks of a model the survey does not
     /// have keep `navigator.pdr.step.weinberg_k`. Default off (see docs/results.md).
     pub step_k_from_survey: bool,
+    /// Estimate the step velocity update's noise per phone model on the survey walks and
+    /// use it, fixed, on test walks of the same model: each survey walk's PDR (unaided,
+    /// under the test walks' closed-loop settings, with the survey's Weinberg K when
+    /// `step_k_from_survey` is on) collects the adaptive step sigmas' samples
+    /// `(ν² − H P Hᵀ) / σ²` of its stride updates without changing them
+    /// (`fusion::survey::step_noise_ratio_sums`); per phone model the samples of all its
+    /// survey walks are pooled, and the square root of their mean, clamped to
+    /// `step_sigma_from_survey_limits` (forward) and
+    /// `step_sigma_from_survey_lateral_limits` (lateral), multiplies
+    /// `navigator.pdr.step_sigmas` for that model's test walks. A model with fewer than
+    /// 20 counted strides ([`STEP_SIGMA_MIN_STRIDES`]), or not in the survey, keeps the
+    /// configured sigmas. The report's `map.step_sigma_by_phone` gives the factors.
+    /// Default off (see docs/results.md, `### Step sigma from the survey walks`).
+    pub step_sigma_from_survey: bool,
+    /// Bounds of the survey's factor on the forward step sigma
+    /// (`step_sigma_from_survey`), dimensionless (on the sigma); lower ≤ 1 ≤ upper.
+    /// Default [0.5, 2].
+    pub step_sigma_from_survey_limits: [f64; 2],
+    /// The same bounds for the lateral step sigma; [1, 1] (the default) leaves the lateral
+    /// sigma as configured.
+    pub step_sigma_from_survey_lateral_limits: [f64; 2],
 }
+
+/// [`PipelineConfig::step_sigma_from_survey`]: a phone model needs at least this many
+/// counted stride updates on its survey walks for its own factor.
+pub const STEP_SIGMA_MIN_STRIDES: u64 = 20;
 
 /// A deliberate error on the initial position and heading.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -65,6 +90,9 @@ impl Default for PipelineConfig {
             baselines: baselines::BaselinesConfig::default(),
             init_error: InitError::default(),
             step_k_from_survey: false,
+            step_sigma_from_survey: false,
+            step_sigma_from_survey_limits: [0.5, 2.0],
+            step_sigma_from_survey_lateral_limits: [1.0, 1.0],
         }
     }
 }
@@ -87,6 +115,22 @@ impl PipelineConfig {
                 "init_baseline_m = {} must be a positive length in metres",
                 self.init_baseline_m
             );
+        }
+        for (name, [lo, hi]) in [
+            (
+                "step_sigma_from_survey_limits",
+                self.step_sigma_from_survey_limits,
+            ),
+            (
+                "step_sigma_from_survey_lateral_limits",
+                self.step_sigma_from_survey_lateral_limits,
+            ),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= 1.0 && hi >= 1.0) {
+                anyhow::bail!(
+                    "{name} = [{lo}, {hi}] must be finite factors with 0 < lower <= 1 <= upper"
+                );
+            }
         }
         let e = &self.init_error;
         if !(e.position_m.iter().all(|v| v.is_finite()) && e.heading_deg.is_finite()) {
@@ -235,6 +279,10 @@ pub struct SurveyMap {
     /// Weinberg K fitted per phone model on the survey walks (models with steps and a
     /// marked distance only).
     pub step_k_by_phone: BTreeMap<String, f64>,
+    /// The factors (forward, lateral) on `navigator.pdr.step_sigmas` estimated per phone
+    /// model on the survey walks ([`PipelineConfig::step_sigma_from_survey`]; models with
+    /// enough counted strides only).
+    pub step_sigma_by_phone: BTreeMap<String, [f64; 2]>,
     /// Where each gridded survey walk's hard-iron bias came from (a skipped walk is not
     /// counted), with its phone model:
     /// `(phone, source)`, the source as [`MagCalibrations::bias_for`] names it. See
@@ -288,12 +336,20 @@ impl SurveyMap {
     }
 
     /// The configuration for a test walk: `config`, with the survey's Weinberg K for the
-    /// walk's phone model when [`PipelineConfig::step_k_from_survey`] is on.
+    /// walk's phone model when [`PipelineConfig::step_k_from_survey`] is on, and its step
+    /// sigmas scaled by the survey's factors when
+    /// [`PipelineConfig::step_sigma_from_survey`] is.
     pub fn config_for(&self, walk: &Walk, config: &PipelineConfig) -> PipelineConfig {
         let mut c = config.clone();
         if config.step_k_from_survey {
             if let Some(&k) = self.step_k_by_phone.get(walk.phone()) {
                 c.navigator.pdr.step.weinberg_k = k;
+            }
+        }
+        if config.step_sigma_from_survey {
+            if let Some(&[f, l]) = self.step_sigma_by_phone.get(walk.phone()) {
+                c.navigator.pdr.step_sigmas.forward_m_s *= f;
+                c.navigator.pdr.step_sigmas.lateral_m_s *= l;
             }
         }
         c
@@ -319,6 +375,67 @@ pub fn nav_map_with(map: &MagMap, direction: Option<&MagMap>, config: &PipelineC
 /// IMU samples and marks `(t_s, [x_m, y_m])` of one survey walk.
 type StepWalk = (Vec<ins_pdr::ImuSample>, Vec<(f64, [f64; 2])>);
 
+/// IMU and magnetometer samples (bias removed) and marks of one survey walk, for
+/// [`PipelineConfig::step_sigma_from_survey`].
+type SigmaWalk = (
+    Vec<ins_pdr::ImuSample>,
+    Vec<ins_pdr::MagSample>,
+    Vec<fusion::metrics::TrackPoint>,
+);
+
+/// [`PipelineConfig::step_sigma_from_survey`]'s factors (forward, lateral) per phone model
+/// from its survey walks (`walks`), each walk's PDR under `config.navigator.pdr` with the
+/// model's Weinberg K from `step_k_by_phone` when `step_k_from_survey` is on.
+fn step_sigma_factors(
+    walks: &BTreeMap<String, Vec<SigmaWalk>>,
+    step_k_by_phone: &BTreeMap<String, f64>,
+    config: &PipelineConfig,
+) -> Result<BTreeMap<String, [f64; 2]>> {
+    let mut out = BTreeMap::new();
+    for (phone, walks) in walks {
+        // The closed loop's PDR settings (`fusion::Navigator::on`).
+        let mut pdr_cfg = config.navigator.pdr.clone();
+        pdr_cfg.mag_bias_ut = [0.0; 3];
+        let ic = &config.navigator.integration;
+        pdr_cfg.initial_sigmas.pos_m = ic.init_position_sigma_m;
+        pdr_cfg.initial_sigmas.heading_rad = ic.init_heading_sigma_deg.to_radians();
+        if let Some(sigma_rad) = ic.closed_loop_stand_turn_sigma_rad {
+            pdr_cfg.stand_turn_sigma_rad = sigma_rad;
+        }
+        if config.step_k_from_survey {
+            if let Some(&k) = step_k_by_phone.get(phone) {
+                pdr_cfg.step.weinberg_k = k;
+            }
+        }
+        let (mut sum, mut counted) = ([0.0; 2], [0u64; 2]);
+        for (imu, mag, marks) in walks {
+            // Unaided: the marks as position fixes change the forward factor by at most
+            // 0.05 (docs/results.md, `### Step sigma from the survey walks`).
+            let (s, n) = fusion::survey::step_noise_ratio_sums(imu, mag, marks, &pdr_cfg, 0.0)
+                .with_context(|| format!("{phone}: the survey walks' step noise"))?;
+            for k in 0..2 {
+                sum[k] += s[k];
+                counted[k] += n[k];
+            }
+        }
+        let limits = [
+            config.step_sigma_from_survey_limits,
+            config.step_sigma_from_survey_lateral_limits,
+        ];
+        let factors = [0, 1].map(|k| {
+            let [lo, hi] = limits[k];
+            if counted[k] < STEP_SIGMA_MIN_STRIDES {
+                return 1.0;
+            }
+            (sum[k] / counted[k] as f64).max(0.0).sqrt().clamp(lo, hi)
+        });
+        if counted[0] >= STEP_SIGMA_MIN_STRIDES {
+            out.insert(phone.clone(), factors);
+        }
+    }
+    Ok(out)
+}
+
 /// Reads survey logs and grids them into a map.
 pub fn build_survey_map(
     paths: &[PathBuf],
@@ -334,6 +451,8 @@ pub fn build_survey_map(
     let mut skipped = Vec::new();
     // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
     let mut step_walks: BTreeMap<String, Vec<StepWalk>> = BTreeMap::new();
+    // Per phone model: the survey walks for the step sigmas' factors.
+    let mut sigma_walks: BTreeMap<String, Vec<SigmaWalk>> = BTreeMap::new();
     let mut mag_bias = Vec::new();
     let with_direction = config.navigator.integration.field_heading.enabled();
     let mut direction_tracks = Vec::new();
@@ -395,6 +514,12 @@ pub fn build_survey_map(
                 if config.survey.coregistration.enabled {
                     placements.push(report.placements);
                 }
+                if config.step_sigma_from_survey {
+                    sigma_walks
+                        .entry(walk.phone().to_string())
+                        .or_default()
+                        .push((walk.imu.clone(), walk.mag.clone(), walk.marks.clone()));
+                }
                 if config.step_k_from_survey {
                     let marks = walk.marks.iter().map(|m| (m.t_s, [m.x_m, m.y_m])).collect();
                     step_walks
@@ -445,6 +570,12 @@ pub fn build_survey_map(
                 .map(|k| (phone.clone(), k))
         })
         .collect();
+    let step_sigma_by_phone = if config.step_sigma_from_survey {
+        step_sigma_factors(&sigma_walks, &step_k_by_phone, config)?
+    } else {
+        BTreeMap::new()
+    };
+    drop(sigma_walks);
     let direction = if with_direction {
         Some(
             fusion::field_heading::build_direction_map(&direction_tracks, &config.grid)
@@ -461,6 +592,7 @@ pub fn build_survey_map(
         used: tracks.len(),
         skipped,
         step_k_by_phone,
+        step_sigma_by_phone,
         mag_bias,
     })
 }
@@ -728,6 +860,10 @@ pub struct MapSummary {
     /// `step_k_from_survey` is on (absent otherwise).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub step_k_by_phone: BTreeMap<String, f64>,
+    /// The factors (forward, lateral) on `navigator.pdr.step_sigmas` estimated per phone
+    /// model on the survey walks, when `step_sigma_from_survey` is on (absent otherwise).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub step_sigma_by_phone: BTreeMap<String, [f64; 2]>,
     /// The covered area's axes ([`mag_map::MagMap::coverage_axes`]), strongest first
     /// (added to the fixed format).
     #[serde(default)]
@@ -915,6 +1051,7 @@ pub fn make_report(
             covered_fraction: map.map.covered_fraction(),
             resolution_m: map.map.resolution_m(),
             step_k_by_phone: map.step_k_by_phone.clone(),
+            step_sigma_by_phone: map.step_sigma_by_phone.clone(),
             axes: map
                 .map
                 .coverage_axes()

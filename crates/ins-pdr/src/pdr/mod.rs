@@ -54,7 +54,7 @@ use frames::AxisCollect;
 use gaps::StillGaps;
 use push::Aligning;
 use stands::{Stand, StandBias, StandHold, StaticRun};
-use steps::StepSigmaAdapt;
+use steps::{StepSigmaAdapt, StepSigmaWalk};
 
 /// The INS-based PDR: an [`Ins`], an [`ErrorEkf`], a [`StaticDetector`] and a
 /// [`StepDetector`] run over time-ordered samples. Allocation-free per sample.
@@ -136,6 +136,9 @@ pub struct Pdr {
     scale_adapt: ScaleAdapt,
     /// The adaptive step sigmas' state (`PdrConfig::step_sigma_adapt_strides`).
     step_sigma_adapt: StepSigmaAdapt,
+    /// The same samples summed over the whole walk, not restarted by a pose reset
+    /// ([`Pdr::step_sigma_ratio_sums`]).
+    step_sigma_walk: StepSigmaWalk,
     /// Horizontal distance travelled since the last position fix, m.
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
@@ -254,6 +257,7 @@ impl Pdr {
             step_scale: 1.0,
             scale_adapt,
             step_sigma_adapt: StepSigmaAdapt::default(),
+            step_sigma_walk: StepSigmaWalk::default(),
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
             propagated_m: [0.0; 3],

@@ -27,6 +27,14 @@ impl Default for StepSigmaAdapt {
     }
 }
 
+/// The adaptive step sigmas' samples `(ν² − H P Hᵀ) / σ²` summed per axis over the whole
+/// walk, with their count ([`Pdr::step_sigma_ratio_sums`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct StepSigmaWalk {
+    pub(super) sum: [f64; 2],
+    pub(super) counted: [u64; 2],
+}
+
 impl StepSigmaAdapt {
     /// The factors on the forward and lateral sigmas: the square roots of the variance
     /// ratios within their limits (1 when off).
@@ -44,15 +52,17 @@ impl StepSigmaAdapt {
         })
     }
 
-    /// Takes one update's moments: `lateral` whether the lateral axis counts.
+    /// Takes one update's moments: `lateral` whether the lateral axis counts. Returns
+    /// the samples counted per axis.
     pub(super) fn take(
         &mut self,
         cfg: &PdrConfig,
         moments: &[updates::StepAxisMoment; 2],
         lateral: bool,
-    ) {
+    ) -> [Option<f64>; 2] {
         let sigma = [cfg.step_sigmas.forward_m_s, cfg.step_sigmas.lateral_m_s];
         let w = 1.0 / cfg.step_sigma_adapt_strides.max(1.0);
+        let mut taken = [None; 2];
         for k in 0..2 {
             if k == 1 && !lateral {
                 continue;
@@ -62,8 +72,10 @@ impl StepSigmaAdapt {
             if sample.is_finite() {
                 self.ratio[k] += w * (sample - self.ratio[k]);
                 self.counted[k] += 1;
+                taken[k] = Some(sample);
             }
         }
+        taken
     }
 }
 
@@ -76,6 +88,16 @@ impl Pdr {
             self.step_sigma_adapt.factors(&self.cfg),
             self.step_sigma_adapt.counted,
         )
+    }
+
+    /// The samples `(ν² − H P Hᵀ) / σ²` of the adaptive step sigmas
+    /// ([`PdrConfig::step_sigma_adapt_strides`]) summed per axis (forward, lateral) over
+    /// the whole walk, pose resets included, and their count: `sum / count` is the
+    /// walk's mean ratio of the innovations' noise to the configured variance (1 when
+    /// the configured sigma is right). Zero when the adaptation is off. Limits of `[1, 1]`
+    /// on both axes collect them without changing any update.
+    pub fn step_sigma_ratio_sums(&self) -> ([f64; 2], [u64; 2]) {
+        (self.step_sigma_walk.sum, self.step_sigma_walk.counted)
     }
 
     /// Drops every step whose peak falls in `[t0_s, t1_s]` as if the detector had missed
@@ -216,7 +238,13 @@ impl Pdr {
             let (_, m2) = done?;
             d2 = Some(m2);
             if let Some(m) = moments.filter(|_| m2 <= cfg.step_gate_mahalanobis2) {
-                self.step_sigma_adapt.take(cfg, &m, !axis_unsettled);
+                let taken = self.step_sigma_adapt.take(cfg, &m, !axis_unsettled);
+                for (k, sample) in taken.into_iter().enumerate() {
+                    if let Some(v) = sample {
+                        self.step_sigma_walk.sum[k] += v;
+                        self.step_sigma_walk.counted[k] += 1;
+                    }
+                }
             }
             if !clipping && self.gravity.t_last_s - self.gravity.t0_s >= self.cfg.tilt_tracker_tau_s
             {

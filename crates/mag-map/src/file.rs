@@ -5,7 +5,7 @@
 //! | offset | size | field |
 //! |-------:|-----:|-------|
 //! | 0  | 8 | magic `b"MAGLOCMP"` |
-//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]; version 1 is still read) |
+//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]; versions 1 and 2 are still read) |
 //! | 12 | 4 | flags, `u32`, must be 0 (reserved) |
 //! | 16 | 8 | `origin_x_m`, `f64` |
 //! | 24 | 8 | `origin_y_m`, `f64` |
@@ -14,12 +14,15 @@
 //! | 44 | 4 | height (nodes), `u32` |
 //! | 48 | 8 | payload length in bytes, `u64` |
 //! | 56 | 8 | FNV-1a 64 checksum of bytes 0..56 followed by the payload |
-//! | 64 | payload length | bincode 2 (standard configuration) of metadata, geodetic origin (version 2 only), node values, support bytes |
+//! | 64 | payload length | bincode 2 (standard configuration) of metadata, geodetic origin (version 2 on), phone calibrations (version 3 on), node values, support bytes |
 //!
 //! Version 2 added the optional [`GeoOrigin`]: the latitude/longitude of the origin of
 //! the local East-North frame the survey was placed in (surveys recorded in WGS-84, such
 //! as GetSensorData logs), so that logs located on the map later can be put in the same
 //! frame. Version 1 files have no such field and load with `geo_origin: None`.
+//! Version 3 added [`MapFile::phones`]: what the survey measured of each phone model
+//! that recorded it ([`PhoneCalibration`]), for later logs of the same model. Files of
+//! versions 1 and 2 load with no phones.
 //!
 //! The file ends with the payload; trailing bytes are an error. Loading validates, in
 //! order: magic, version, flags, geometry (against [`crate::MAX_NODES`]),
@@ -41,6 +44,7 @@
 //! assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
 //! ```
 
+use std::collections::BTreeMap;
 use std::io::{self, Read, Write};
 use std::path::Path;
 
@@ -53,7 +57,7 @@ use crate::{MagMap, MapError};
 pub const MAGIC: [u8; 8] = *b"MAGLOCMP";
 /// The format version this crate writes. It reads this one and every one back to
 /// [`OLDEST_FORMAT_VERSION`].
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// The oldest format version this crate reads (version 1: no [`GeoOrigin`]).
 pub const OLDEST_FORMAT_VERSION: u32 = 1;
 /// Size of the fixed header, bytes.
@@ -63,10 +67,13 @@ pub const MAX_METADATA_BYTES: usize = 64 * 1024;
 
 /// Largest encoded [`GeoOrigin`] field: the `Option` tag and two `f64`.
 const MAX_GEO_ORIGIN_BYTES: usize = 1 + 2 * 8;
+/// Largest encoded [`MapFile::phones`], bytes.
+pub const MAX_PHONES_BYTES: usize = 64 * 1024;
 
 /// Bytes a payload can have beyond 9 per node: metadata, geodetic origin, and the two
 /// arrays' length prefixes (and slack).
-const MAX_PAYLOAD_EXTRA_BYTES: usize = MAX_METADATA_BYTES + MAX_GEO_ORIGIN_BYTES + 64;
+const MAX_PAYLOAD_EXTRA_BYTES: usize =
+    MAX_METADATA_BYTES + MAX_GEO_ORIGIN_BYTES + MAX_PHONES_BYTES + 64;
 
 /// Largest payload any valid file can have: values and support of `MAX_NODES` nodes,
 /// metadata, geodetic origin and the length prefixes.
@@ -117,6 +124,35 @@ impl GeoOrigin {
     }
 }
 
+/// What a map's survey measured of one phone model (and its walkers), for logs of the
+/// same model positioned on the map later (`magloc locate`), as `magloc eval` uses it for
+/// its test walks. This crate only stores the numbers (each, when present, finite and
+/// positive); the PDR gives them their meaning (docs/config.md: `step_k_from_survey`,
+/// `step_sigma_from_survey`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhoneCalibration {
+    /// Weinberg step-length constant fitted on the model's survey walks.
+    pub step_k: Option<f64>,
+    /// Factors `[forward, lateral]` on the step velocity update's sigmas, from the
+    /// model's survey walks' innovations.
+    pub step_sigma_factors: Option<[f64; 2]>,
+}
+
+impl PhoneCalibration {
+    fn check(&self, model: &str) -> Result<(), String> {
+        let values = self
+            .step_k
+            .into_iter()
+            .chain(self.step_sigma_factors.into_iter().flatten());
+        match values.into_iter().find(|v| !(v.is_finite() && *v > 0.0)) {
+            Some(v) => Err(format!(
+                "phone calibration of {model:?}: {v} is not a finite positive number"
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Everything a map file holds: the map, its metadata and, for surveys placed from
 /// latitude/longitude, the geodetic origin of the map frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -127,6 +163,9 @@ pub struct MapFile {
     pub metadata: MapMetadata,
     /// Origin of the map frame on the WGS-84 ellipsoid, when the survey had one.
     pub geo_origin: Option<GeoOrigin>,
+    /// Per phone model (as the logs name it), what the survey measured of it; empty
+    /// for files before version 3 and when nothing was measured.
+    pub phones: BTreeMap<String, PhoneCalibration>,
 }
 
 impl MapFile {
@@ -136,15 +175,23 @@ impl MapFile {
             map,
             metadata: MapMetadata::default(),
             geo_origin: None,
+            phones: BTreeMap::new(),
         }
     }
 
     /// Writes the file (format [`FORMAT_VERSION`]). Fails with
     /// [`MapError::InvalidInput`] if the metadata encodes to more than
-    /// [`MAX_METADATA_BYTES`] or the geodetic origin is out of range, and with
-    /// [`MapError::Io`] on write errors.
+    /// [`MAX_METADATA_BYTES`], the phones to more than [`MAX_PHONES_BYTES`], the
+    /// geodetic origin is out of range or a phone's number is not finite and positive,
+    /// and with [`MapError::Io`] on write errors.
     pub fn save(&self, writer: impl Write) -> Result<(), MapError> {
-        write_file(&self.map, &self.metadata, self.geo_origin.as_ref(), writer)
+        write_file(
+            &self.map,
+            &self.metadata,
+            self.geo_origin.as_ref(),
+            &self.phones,
+            writer,
+        )
     }
 
     /// Reads a file of any supported version; the reader must end where the file ends.
@@ -165,11 +212,12 @@ impl MapFile {
     }
 }
 
-/// The version 2 payload, as written (bincode writes a struct as its fields in order).
+/// The version 3 payload, as written (bincode writes a struct as its fields in order).
 #[derive(Serialize)]
 struct PayloadRef<'a> {
     metadata: &'a MapMetadata,
     geo_origin: Option<&'a GeoOrigin>,
+    phones: &'a BTreeMap<String, PhoneCalibration>,
     values_ut: &'a [[f32; 2]],
     support: &'a [u8],
 }
@@ -178,6 +226,7 @@ struct PayloadRef<'a> {
 struct Payload {
     metadata: MapMetadata,
     geo_origin: Option<GeoOrigin>,
+    phones: BTreeMap<String, PhoneCalibration>,
     values_ut: Vec<[f32; 2]>,
     support: Vec<u8>,
 }
@@ -212,17 +261,21 @@ pub fn save_with_metadata(
     metadata: &MapMetadata,
     writer: impl Write,
 ) -> Result<(), MapError> {
-    write_file(map, metadata, None, writer)
+    write_file(map, metadata, None, &BTreeMap::new(), writer)
 }
 
 fn write_file(
     map: &MagMap,
     metadata: &MapMetadata,
     geo_origin: Option<&GeoOrigin>,
+    phones: &BTreeMap<String, PhoneCalibration>,
     mut writer: impl Write,
 ) -> Result<(), MapError> {
     if let Some(g) = geo_origin {
         g.check().map_err(MapError::InvalidInput)?;
+    }
+    for (model, c) in phones {
+        c.check(model).map_err(MapError::InvalidInput)?;
     }
     let encode_err =
         |e: bincode::error::EncodeError| MapError::InvalidInput(format!("cannot encode map: {e}"));
@@ -234,10 +287,19 @@ fn write_file(
             "metadata encodes to {meta_len} bytes, more than {MAX_METADATA_BYTES}"
         )));
     }
+    let phones_len = bincode::serde::encode_to_vec(phones, bincode_config())
+        .map_err(encode_err)?
+        .len();
+    if phones_len > MAX_PHONES_BYTES {
+        return Err(MapError::InvalidInput(format!(
+            "phone calibrations encode to {phones_len} bytes, more than {MAX_PHONES_BYTES}"
+        )));
+    }
     let payload = bincode::serde::encode_to_vec(
         PayloadRef {
             metadata,
             geo_origin,
+            phones,
             values_ut: map.values_ut(),
             support: map.support(),
         },
@@ -371,6 +433,7 @@ fn read_file(mut reader: impl Read) -> Result<MapFile, MapError> {
         map,
         metadata: decoded.metadata,
         geo_origin: decoded.geo_origin,
+        phones: decoded.phones,
     })
 }
 
@@ -379,7 +442,7 @@ fn read_file(mut reader: impl Read) -> Result<MapFile, MapError> {
 /// that are there: the metadata is decoded with a [`MAX_METADATA_BYTES`] limit, and each
 /// array's length prefix must equal the header's node count before the array is decoded
 /// (the payload length check guarantees the bytes for that many nodes were read).
-/// Version 1 payloads have no geodetic origin field.
+/// Version 1 payloads have no geodetic origin field, versions 1 and 2 no phones.
 fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload, MapError> {
     let corrupt = |what: &str, e: bincode::error::DecodeError| {
         MapError::Corrupt(format!("payload {what}: {e}"))
@@ -401,6 +464,20 @@ fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload,
         geo
     } else {
         None
+    };
+    let phones = if version >= 3 {
+        let phones_config = bincode::config::standard().with_limit::<MAX_PHONES_BYTES>();
+        let (phones, used): (BTreeMap<String, PhoneCalibration>, usize) =
+            bincode::serde::decode_from_slice(&payload[at..], phones_config)
+                .map_err(|e| corrupt("phone calibrations", e))?;
+        for (model, c) in &phones {
+            c.check(model)
+                .map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
+        }
+        at += used;
+        phones
+    } else {
+        BTreeMap::new()
     };
     let array_len = |at: usize, what: &str| -> Result<(), MapError> {
         let (len, _): (u64, usize) =
@@ -432,6 +509,7 @@ fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload,
     Ok(Payload {
         metadata,
         geo_origin,
+        phones,
         values_ut,
         support,
     })
@@ -597,8 +675,8 @@ mod tests {
         // A values array claiming more nodes than the header has.
         let mut more = bytes.clone();
         // name (5 bytes), description (2), source (1), created (1: None), geodetic
-        // origin (1: None).
-        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1 + 1;
+        // origin (1: None), phones (1: none).
+        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1 + 1 + 1;
         assert_eq!(usize::from(more[values_len_at]), 7 * 5);
         more[values_len_at] = 7 * 5 + 1;
         fix_checksum(&mut more);
@@ -619,10 +697,14 @@ mod tests {
                 ..MapMetadata::default()
             },
             geo_origin: Some(GeoOrigin::new(49.461_316_433_032, 11.110_964_442_58).unwrap()),
+            phones: BTreeMap::new(),
         };
         let mut bytes = Vec::new();
         file.save(&mut bytes).unwrap();
-        assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 2);
+        assert_eq!(
+            u32::from_le_bytes(bytes[8..12].try_into().unwrap()),
+            FORMAT_VERSION
+        );
         let back = MapFile::load(bytes.as_slice()).unwrap();
         assert_eq!(back, file);
         // Bit-exact: the frame origin must not move through a save.
@@ -711,19 +793,97 @@ mod tests {
             Err(MapError::Corrupt(_))
         ));
 
-        // Saved again, it becomes a version 2 file with the same content.
+        // Saved again, it becomes a current file with the same content.
         let mut bytes = Vec::new();
         file.save(&mut bytes).unwrap();
-        assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 2);
-        assert_eq!(bytes.len(), V1_FILE.len() + 1, "one byte: origin None");
+        assert_eq!(
+            u32::from_le_bytes(bytes[8..12].try_into().unwrap()),
+            FORMAT_VERSION
+        );
+        assert_eq!(
+            bytes.len(),
+            V1_FILE.len() + 2,
+            "one byte each: origin None, no phones"
+        );
         assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
 
-        // A version 2 payload under a version 1 header is corrupt, not misread.
+        // A current payload under a version 1 header is corrupt, not misread.
         let mut relabelled = bytes.clone();
         relabelled[8..12].copy_from_slice(&1u32.to_le_bytes());
         fix_checksum(&mut relabelled);
         assert!(matches!(
             load(relabelled.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+    }
+
+    /// `tests/data/v2-ipin.magmap` was written by the format version 2 writer (`magloc
+    /// map build --resolution 1.0` of session 20 on `fixtures/real/ipin2023-floor0`): a
+    /// geodetic origin, no phones.
+    const V2_FILE: &[u8] = include_bytes!("../tests/data/v2-ipin.magmap");
+
+    #[test]
+    fn version_2_files_are_still_read_with_no_phones() {
+        assert_eq!(u32::from_le_bytes(V2_FILE[8..12].try_into().unwrap()), 2);
+        let file = MapFile::load(V2_FILE).unwrap();
+        assert_eq!((file.map.width(), file.map.height()), (17, 18));
+        assert_eq!(file.metadata.name, "v2-ipin");
+        let g = file.geo_origin.unwrap();
+        assert!((g.lat_deg - 49.461_316_433).abs() < 1e-9, "{g:?}");
+        assert!(file.phones.is_empty());
+        // Saved again: a current file, one byte longer (no phones), the same content.
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        assert_eq!(bytes.len(), V2_FILE.len() + 1);
+        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
+        // The current payload under a version 2 header is corrupt, not misread.
+        let mut relabelled = bytes.clone();
+        relabelled[8..12].copy_from_slice(&2u32.to_le_bytes());
+        fix_checksum(&mut relabelled);
+        assert!(matches!(
+            load(relabelled.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+    }
+
+    #[test]
+    fn phone_calibrations_round_trip_and_are_checked() {
+        let mut file = MapFile::new(small_map());
+        file.phones.insert(
+            "SM-G930F".into(),
+            PhoneCalibration {
+                step_k: Some(0.48),
+                step_sigma_factors: Some([0.87, 1.0]),
+            },
+        );
+        file.phones
+            .insert("midrange-1".into(), PhoneCalibration::default());
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        let back = MapFile::load(bytes.as_slice()).unwrap();
+        assert_eq!(back, file);
+        assert_eq!(
+            back.phones["SM-G930F"].step_sigma_factors.unwrap()[0].to_bits(),
+            0.87f64.to_bits()
+        );
+        // Refused on save: a factor that is not finite and positive.
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let mut f = file.clone();
+            f.phones.get_mut("SM-G930F").unwrap().step_sigma_factors = Some([1.0, bad]);
+            assert!(
+                matches!(f.save(&mut Vec::new()), Err(MapError::InvalidInput(_))),
+                "{bad}"
+            );
+        }
+        // And on load, with a valid checksum: the step K 0.48 stored as -0.48.
+        let at = bytes
+            .windows(8)
+            .position(|w| w == 0.48f64.to_le_bytes())
+            .unwrap();
+        bytes[at..at + 8].copy_from_slice(&(-0.48f64).to_le_bytes());
+        fix_checksum(&mut bytes);
+        assert!(matches!(
+            MapFile::load(bytes.as_slice()),
             Err(MapError::Corrupt(_))
         ));
     }

@@ -1,6 +1,8 @@
 //! Map files: bit-for-bit round trips, and every kind of byte-level damage is an `Err`.
 
-use mag_map::file::{self, GeoOrigin, MapFile, MapMetadata};
+use std::collections::BTreeMap;
+
+use mag_map::file::{self, GeoOrigin, MapFile, MapMetadata, PhoneCalibration};
 use mag_map::{MagMap, MapError, SUPPORT_UNCOVERED};
 use proptest::prelude::*;
 
@@ -73,6 +75,19 @@ fn arb_geo_origin() -> impl Strategy<Value = Option<GeoOrigin>> {
         (-90.0f64..=90.0, -180.0f64..=180.0)
             .prop_map(|(lat_deg, lon_deg)| GeoOrigin::new(lat_deg, lon_deg).unwrap()),
     )
+}
+
+fn arb_phones() -> impl Strategy<Value = BTreeMap<String, PhoneCalibration>> {
+    let factor = 0.01f64..100.0;
+    let calibration = (
+        proptest::option::of(factor.clone()),
+        proptest::option::of((factor.clone(), factor)),
+    )
+        .prop_map(|(step_k, f)| PhoneCalibration {
+            step_k,
+            step_sigma_factors: f.map(|(a, b)| [a, b]),
+        });
+    prop::collection::btree_map("[ -~]{0,12}", calibration, 0..4)
 }
 
 fn saved_file(file: &MapFile) -> Vec<u8> {
@@ -158,18 +173,21 @@ proptest! {
         }
     }
 
-    /// The same with a geodetic origin (format version 2): it comes back bit for bit.
+    /// The same with a geodetic origin (format version 2) and phone calibrations
+    /// (version 3): they come back bit for bit.
     #[test]
     fn geo_origin_round_trips_bit_for_bit(
         map in arb_map(),
         meta in arb_metadata(),
         geo_origin in arb_geo_origin(),
+        phones in arb_phones(),
     ) {
-        let file = MapFile { map, metadata: meta, geo_origin };
+        let file = MapFile { map, metadata: meta, geo_origin, phones };
         let bytes = saved_file(&file);
         let back = MapFile::load(bytes.as_slice()).unwrap();
         prop_assert_eq!(&back.metadata, &file.metadata);
         prop_assert_eq!(back.geo_origin, file.geo_origin);
+        prop_assert_eq!(&back.phones, &file.phones);
         prop_assert_eq!(saved_file(&back), bytes);
     }
 
@@ -180,9 +198,10 @@ proptest! {
         map in arb_map(),
         meta in arb_metadata(),
         geo_origin in arb_geo_origin(),
+        phones in arb_phones(),
         damages in prop::collection::vec(arb_damage(), 1..4),
     ) {
-        let original = saved_file(&MapFile { map, metadata: meta, geo_origin });
+        let original = saved_file(&MapFile { map, metadata: meta, geo_origin, phones });
         let mut bytes = original.clone();
         for d in &damages {
             if let Some(b) = apply(&bytes, d) {

@@ -369,12 +369,16 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
             .map(|d| d.as_secs()),
     };
     let used = survey.used;
+    // What the survey measured per phone model (with `step_k_from_survey` /
+    // `step_sigma_from_survey`), for `locate` to use on logs of the same model.
+    let phones = survey.phone_calibrations();
     // The frame the survey was placed in (GSD: the first survey log's first POSI), so
     // that `locate` can put its log in the same frame.
     let file = mag_map::file::MapFile {
         map: survey.map,
         metadata,
         geo_origin: opts.geo_reference.map(geo_origin),
+        phones,
     };
     file.save_to_path(&a.out)
         .with_context(|| format!("{}: cannot write the map", a.out.display()))?;
@@ -390,6 +394,34 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
         logs.len()
     );
     Ok(())
+}
+
+/// The warning of `locate` when an option asks for what the map's survey measured of
+/// the log's phone model and the map file does not hold it (no survey walk of that
+/// model, or a map written before format version 3).
+fn phone_calibration_warning(
+    config: &PipelineConfig,
+    phone: &mag_map::file::PhoneCalibration,
+    model: &str,
+    map: &Path,
+) -> Option<String> {
+    let missing: Vec<&str> = [
+        (config.step_k_from_survey && phone.step_k.is_none()).then_some("step_k_from_survey"),
+        (config.step_sigma_from_survey && phone.step_sigma_factors.is_none())
+            .then_some("step_sigma_from_survey"),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    (!missing.is_empty()).then(|| {
+        format!(
+            "{}: the map holds nothing its survey measured of phone model {model} for {} \
+             (no survey walk of that model, or a map built before format version 3): the \
+             configured values are used",
+            map.display(),
+            missing.join(" and ")
+        )
+    })
 }
 
 /// Reads a map file; a file that is not a map but a log says so (`map build` makes a
@@ -481,6 +513,17 @@ fn map_info(path: &Path) -> Result<()> {
             g.lat_deg, g.lon_deg
         ),
         None => println!("geo origin: none (map coordinates)"),
+    }
+    for (model, c) in &file.phones {
+        let k = c.step_k.map(|k| format!(", Weinberg K {k:.3}"));
+        let sigmas = c
+            .step_sigma_factors
+            .map(|[f, l]| format!(", step sigmas x {f:.2} forward, x {l:.2} lateral"));
+        println!(
+            "phone:      {model}{}{} (from its survey walks)",
+            k.unwrap_or_default(),
+            sigmas.unwrap_or_default()
+        );
     }
     let covered: Vec<[f32; 2]> = map
         .values_ut()
@@ -727,7 +770,12 @@ fn locate(a: LocateArgs, progress: Progress) -> Result<()> {
             a.map.display()
         );
     }
-    let mut nav_cfg = config.navigator.clone();
+    // What the map's survey measured of this phone model, as `eval` uses it.
+    let phone = file.phones.get(walk.phone()).copied().unwrap_or_default();
+    if let Some(w) = phone_calibration_warning(&config, &phone, walk.phone(), &a.map) {
+        eprintln!("magloc: warning: {w}");
+    }
+    let mut nav_cfg = pipeline::with_phone_calibration(&config, &phone).navigator;
     nav_cfg.pdr.mag_bias_ut = [0.0; 3];
     if nav_cfg.integration.field_heading.enabled() {
         eprintln!(

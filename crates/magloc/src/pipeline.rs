@@ -8,6 +8,7 @@ use fusion::metrics::SolutionStats;
 use fusion::smoother::{SmoothMode, Smoothed};
 use fusion::survey::{survey_points, SurveyConfig};
 use fusion::{initial_state, run_on, NavMap, NavigatorConfig, RunErrors, Trajectory};
+use mag_map::file::PhoneCalibration;
 use mag_map::{build_map, BuildReport, GridConfig, MagMap};
 use sensor_log::{Format, ReadOptions};
 use serde::{Deserialize, Serialize};
@@ -340,19 +341,25 @@ impl SurveyMap {
     /// sigmas scaled by the survey's factors when
     /// [`PipelineConfig::step_sigma_from_survey`] is.
     pub fn config_for(&self, walk: &Walk, config: &PipelineConfig) -> PipelineConfig {
-        let mut c = config.clone();
-        if config.step_k_from_survey {
-            if let Some(&k) = self.step_k_by_phone.get(walk.phone()) {
-                c.navigator.pdr.step.weinberg_k = k;
-            }
+        with_phone_calibration(config, &self.phone_calibration(walk.phone()))
+    }
+
+    /// What the survey measured of phone model `phone` (nothing for a model it has no
+    /// walks of, or with the options off): what a map file keeps for `locate`.
+    pub fn phone_calibration(&self, phone: &str) -> PhoneCalibration {
+        PhoneCalibration {
+            step_k: self.step_k_by_phone.get(phone).copied(),
+            step_sigma_factors: self.step_sigma_by_phone.get(phone).copied(),
         }
-        if config.step_sigma_from_survey {
-            if let Some(&[f, l]) = self.step_sigma_by_phone.get(walk.phone()) {
-                c.navigator.pdr.step_sigmas.forward_m_s *= f;
-                c.navigator.pdr.step_sigmas.lateral_m_s *= l;
-            }
-        }
-        c
+    }
+
+    /// [`SurveyMap::phone_calibration`] of every model the survey measured.
+    pub fn phone_calibrations(&self) -> BTreeMap<String, PhoneCalibration> {
+        self.step_k_by_phone
+            .keys()
+            .chain(self.step_sigma_by_phone.keys())
+            .map(|phone| (phone.clone(), self.phone_calibration(phone)))
+            .collect()
     }
 
     /// The navigator's [`NavMap`] of the map under `config`, with the direction map when
@@ -360,6 +367,23 @@ impl SurveyMap {
     pub fn nav_map(&self, config: &PipelineConfig) -> NavMap {
         nav_map_with(&self.map, self.direction.as_ref(), config)
     }
+}
+
+/// `config` for a walk of a phone of which the survey measured `c`
+/// ([`SurveyMap::config_for`], and `locate` from a map file's
+/// [`mag_map::file::MapFile::phones`]): its Weinberg K with
+/// [`PipelineConfig::step_k_from_survey`], its step sigmas scaled with
+/// [`PipelineConfig::step_sigma_from_survey`]; what `c` lacks keeps the configured value.
+pub fn with_phone_calibration(config: &PipelineConfig, c: &PhoneCalibration) -> PipelineConfig {
+    let mut out = config.clone();
+    if let (true, Some(k)) = (config.step_k_from_survey, c.step_k) {
+        out.navigator.pdr.step.weinberg_k = k;
+    }
+    if let (true, Some([f, l])) = (config.step_sigma_from_survey, c.step_sigma_factors) {
+        out.navigator.pdr.step_sigmas.forward_m_s *= f;
+        out.navigator.pdr.step_sigmas.lateral_m_s *= l;
+    }
+    out
 }
 
 /// [`NavMap::new`] on `map`, with `direction` (the map of the horizontal field's

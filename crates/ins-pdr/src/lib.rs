@@ -71,7 +71,8 @@ pub use mech::Ins;
 pub use pairing::{pair_imu, ImuPairer};
 pub use pdr::{
     chi2_99, quarter_turn, ImuOutput, MagOutput, NavState, Output, Pdr, PdrConfig, PdrInit, Sample,
-    StandMagCorrection, StandTurn, StaticInterval, StepOutput, UprightFrameMode, UPRIGHT_FRAME,
+    StandMagCorrection, StandTurn, StaticInterval, StepOutput, StepSigmaSample, UprightFrameMode,
+    UPRIGHT_FRAME,
 };
 pub use stand_mag::{StandMag, StandMagConfig};
 pub use types::{ImuSample, MagSample, Vec3Sample};

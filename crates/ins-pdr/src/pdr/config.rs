@@ -161,8 +161,52 @@ pub struct PdrConfig {
     /// velocity-only) updates whose Mahalanobis² is within
     /// [`PdrConfig::step_gate_mahalanobis2`] (outliers inflate `P_vel` and are not
     /// counted), the lateral axis only once the walking axis is settled. The vertical
-    /// sigma is not adapted. 0 = off (default: the configured sigmas throughout).
+    /// sigma is not adapted. 0 = off (default: the configured sigmas throughout) unless
+    /// [`PdrConfig::step_sigma_adapt_memory_m`] sets the memory in metres instead.
     pub step_sigma_adapt_strides: f64,
+    /// The adaptive step noise's memory in metres walked instead of stride updates
+    /// ([`PdrConfig::step_sigma_adapt_strides`]): each counted update weighs
+    /// `min(1, d / M)`, `d` the stride's length (its step-velocity speed times its
+    /// duration), so a walker with short strides takes as many metres as one with long
+    /// ones to move the estimate. Turns the adaptation on by itself. 0 = off (default:
+    /// the memory is `step_sigma_adapt_strides` updates).
+    pub step_sigma_adapt_memory_m: f64,
+    /// Whether the adaptive step noise's estimate ([`PdrConfig::step_sigma_adapt_strides`])
+    /// is carried across [`Pdr::reset_pose`] (e.g. the closed loop's re-acquisition) instead
+    /// of restarting at 1: the walker and the phone are the same after a reset. Default
+    /// false (restart at 1).
+    pub step_sigma_adapt_keep_on_reset: bool,
+    /// The number of stride updates after an IMU gap bridged over
+    /// [`PdrConfig::max_imu_gap_s`] whose innovations the adaptive step noise
+    /// ([`PdrConfig::step_sigma_adapt_strides`]) does not count (the bridge's velocity
+    /// error, not the walker's step noise, fills them); the updates still run with the
+    /// adapted sigmas. 0 = off (default: every update counts).
+    pub step_sigma_adapt_skip_after_gap: u32,
+    /// The same window after a [`Pdr::reset_pose`] (the start of a walk, a
+    /// re-acquisition). 0 = off (default).
+    pub step_sigma_adapt_skip_after_reset: u32,
+    /// The same window after a horizontal position fix (a closed loop's match, a
+    /// coverage update: every update that feeds [`PdrConfig::step_scale_gain`]).
+    /// 0 = off (default).
+    pub step_sigma_adapt_skip_after_fix: u32,
+    /// The adaptive step noise ([`PdrConfig::step_sigma_adapt_strides`]) counts an
+    /// axis's innovation only when the filter's share of its variance `H P Hᵀ` is at
+    /// most this many times the axis's configured `σ²`: after a gap, a reset or a
+    /// turn the filter's share dominates `ν²` and `ν² − H P Hᵀ` says little about the
+    /// step noise, whatever the event was. 0 = off (default: every update counts).
+    pub step_sigma_adapt_max_filter_share: f64,
+    /// Once the walker has gone this far, m, since the last horizontal position fix (a
+    /// match, a coverage update), the adaptive step noise's factors
+    /// ([`PdrConfig::step_sigma_adapt_strides`]) in use are at least 1: the sigma may
+    /// grow above the configured one but not shrink below it while the track is dead
+    /// reckoned, so that its covariance still covers what a long stretch without fixes
+    /// gathers (a closed loop's gate and re-acquisition read it). The estimate itself
+    /// goes on. 0 = off (default).
+    pub step_sigma_adapt_floor_after_m: f64,
+    /// From a bridged IMU gap ([`PdrConfig::max_imu_gap_s`]) to the next horizontal
+    /// position fix, the adaptive step noise's factors in use are at least 1 (as
+    /// [`PdrConfig::step_sigma_adapt_floor_after_m`]). Default false.
+    pub step_sigma_adapt_floor_after_gap: bool,
     /// Bounds of the adaptive factor on the forward step sigma
     /// ([`PdrConfig::step_sigma_adapt_strides`]), dimensionless (on the sigma, not the
     /// variance); each must hold 1 (lower ≤ 1 ≤ upper). Default [0.5, 2].
@@ -656,6 +700,14 @@ impl Default for PdrConfig {
             align_window_s: 1.0,
             step_gate_mahalanobis2: 16.27,
             step_sigma_adapt_strides: 0.0,
+            step_sigma_adapt_memory_m: 0.0,
+            step_sigma_adapt_keep_on_reset: false,
+            step_sigma_adapt_skip_after_gap: 0,
+            step_sigma_adapt_skip_after_reset: 0,
+            step_sigma_adapt_skip_after_fix: 0,
+            step_sigma_adapt_max_filter_share: 0.0,
+            step_sigma_adapt_floor_after_m: 0.0,
+            step_sigma_adapt_floor_after_gap: false,
             step_sigma_adapt_limits: [0.5, 2.0],
             step_sigma_adapt_lateral_limits: [0.5, 2.0],
             no_step_timeout_s: 4.0,

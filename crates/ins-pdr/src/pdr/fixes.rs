@@ -130,7 +130,8 @@ impl Pdr {
     /// their covariance. The velocity turns with the heading; the position and heading
     /// blocks of the covariance restart from [`PdrConfig::initial_sigmas`] with their
     /// cross-covariances cleared; a running heading hold restarts at the new heading, and
-    /// the adaptive step sigmas ([`PdrConfig::step_sigma_adapt_strides`]) restart at 1.
+    /// the adaptive step sigmas ([`PdrConfig::step_sigma_adapt_strides`]) restart at 1
+    /// (unless [`PdrConfig::step_sigma_adapt_keep_on_reset`]).
     /// Before alignment, it changes the start instead.
     pub fn reset_pose(&mut self, pos_n_m: [f64; 3], heading_rad: f64) -> Result<()> {
         check_finite("reset position", &pos_n_m)?;
@@ -138,8 +139,10 @@ impl Pdr {
         // The given heading is the walking direction's, of the phone's +y until a vote
         // says otherwise (`axis_turn`): the walk before says nothing.
         self.axis_heading_given = true;
-        // The step sigmas adapt afresh from the reset (`step_sigma_adapt_strides`).
-        self.step_sigma_adapt = Default::default();
+        // The step sigmas adapt afresh from the reset (`step_sigma_adapt_strides`) unless
+        // kept (`step_sigma_adapt_keep_on_reset`).
+        self.step_sigma_adapt.reset(&self.cfg);
+        self.pose_resets += 1;
         self.axis_collect = Some(AxisCollect::default());
         self.axis_held = false;
         self.axis_anchor_m = [pos_n_m[0], pos_n_m[1]];
@@ -373,6 +376,11 @@ impl Pdr {
             self.step_scale = (self.step_scale * (1.0 + gain * rel)).clamp(lo, hi);
         }
         self.dist_since_fix_m = 0.0;
+        // The adaptive step sigmas' windows and floors (`step_sigma_adapt_skip_after_fix`,
+        // `step_sigma_adapt_floor_after_gap`).
+        let window = self.cfg.step_sigma_adapt_skip_after_fix;
+        self.step_sigma_adapt.skip_next(window);
+        self.step_sigma_adapt.floor_gap = false;
     }
 
     /// The adaptive scale gain in use (`PdrConfig::step_scale_adapt_block_m`; the fixed

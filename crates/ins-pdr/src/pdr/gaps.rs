@@ -89,6 +89,9 @@ impl Pdr {
                 updates::tilt(ins, ekf, &self.gravity.g_b, cfg.tilt_sigma_rad)?;
             }
             self.gaps_bridged += 1;
+            let window = cfg.step_sigma_adapt_skip_after_gap;
+            self.step_sigma_adapt.skip_next(window);
+            self.step_sigma_adapt.floor_gap |= cfg.step_sigma_adapt_floor_after_gap;
             // The stride in progress is lost: the next step starts a new one.
             self.last_step_peak_s = None;
             self.stride = (0, 0.0, 0.0);

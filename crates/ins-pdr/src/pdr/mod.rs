@@ -35,6 +35,7 @@ pub use outputs::{
     chi2_99, ImuOutput, MagOutput, NavState, Output, PdrInit, Sample, StandMagCorrection,
     StandTurn, StaticInterval, StepOutput,
 };
+pub use steps::StepSigmaSample;
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -136,6 +137,8 @@ pub struct Pdr {
     scale_adapt: ScaleAdapt,
     /// The adaptive step sigmas' state (`PdrConfig::step_sigma_adapt_strides`).
     step_sigma_adapt: StepSigmaAdapt,
+    /// [`Pdr::reset_pose`] calls so far.
+    pose_resets: u64,
     /// Horizontal distance travelled since the last position fix, m.
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
@@ -254,6 +257,7 @@ impl Pdr {
             step_scale: 1.0,
             scale_adapt,
             step_sigma_adapt: StepSigmaAdapt::default(),
+            pose_resets: 0,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
             propagated_m: [0.0; 3],

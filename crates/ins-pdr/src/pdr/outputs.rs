@@ -225,6 +225,11 @@ impl Pdr {
         (self.steps_accepted, self.steps_suppressed)
     }
 
+    /// Number of [`Pdr::reset_pose`] calls so far (the start of a walk, re-acquisitions).
+    pub fn pose_resets(&self) -> u64 {
+        self.pose_resets
+    }
+
     /// Number of IMU gaps (intervals over [`PdrConfig::max_imu_gap_s`]) bridged so far.
     pub fn gaps_bridged(&self) -> usize {
         self.gaps_bridged

@@ -11,11 +11,30 @@ use super::{Pdr, PdrConfig};
 
 /// The adaptive step sigmas' state ([`PdrConfig::step_sigma_adapt_strides`]): per axis
 /// (forward, lateral) the running mean of `(ν² − H P Hᵀ) / σ²` (1 at the start) and the
-/// updates counted.
+/// updates counted; the stride updates still to leave uncounted after an event
+/// ([`PdrConfig::step_sigma_adapt_skip_after_gap`] and its siblings); the last update's
+/// sample and filter share per axis, for diagnostics; whether a gap's floor holds
+/// ([`PdrConfig::step_sigma_adapt_floor_after_gap`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct StepSigmaAdapt {
     pub(super) ratio: [f64; 2],
     pub(super) counted: [u64; 2],
+    pub(super) skip: u32,
+    pub(super) floor_gap: bool,
+    pub(super) last: StepSigmaSample,
+}
+
+/// The last stride update seen by the adaptive step sigmas ([`Pdr::step_sigma_last`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepSigmaSample {
+    /// Per axis (forward, lateral) `(ν² − H P Hᵀ) / σ²` (σ the configured sigma).
+    pub sample: [f64; 2],
+    /// Per axis the filter's share `H P Hᵀ / σ²`.
+    pub filter_share: [f64; 2],
+    /// Per axis whether the sample entered the mean.
+    pub counted: [bool; 2],
+    /// The weight it had (`1 / N` or `min(1, d / M)`).
+    pub weight: f64,
 }
 
 impl Default for StepSigmaAdapt {
@@ -23,7 +42,18 @@ impl Default for StepSigmaAdapt {
         Self {
             ratio: [1.0; 2],
             counted: [0; 2],
+            skip: 0,
+            floor_gap: false,
+            last: StepSigmaSample::default(),
         }
+    }
+}
+
+impl PdrConfig {
+    /// Whether the adaptive step sigmas run ([`PdrConfig::step_sigma_adapt_strides`] or
+    /// [`PdrConfig::step_sigma_adapt_memory_m`] above 0).
+    pub fn step_sigma_adapt_on(&self) -> bool {
+        self.step_sigma_adapt_strides > 0.0 || self.step_sigma_adapt_memory_m > 0.0
     }
 }
 
@@ -31,7 +61,7 @@ impl StepSigmaAdapt {
     /// The factors on the forward and lateral sigmas: the square roots of the variance
     /// ratios within their limits (1 when off).
     pub(super) fn factors(&self, cfg: &PdrConfig) -> [f64; 2] {
-        if !(cfg.step_sigma_adapt_strides > 0.0) {
+        if !cfg.step_sigma_adapt_on() {
             return [1.0; 2];
         }
         let limits = [
@@ -44,26 +74,65 @@ impl StepSigmaAdapt {
         })
     }
 
-    /// Takes one update's moments: `lateral` whether the lateral axis counts.
+    /// An event after which the next `strides` stride updates are not counted (a longer
+    /// window already running is kept).
+    pub(super) fn skip_next(&mut self, strides: u32) {
+        self.skip = self.skip.max(strides);
+    }
+
+    /// A reset ([`Pdr::reset_pose`]): the estimate restarts at 1 unless
+    /// [`PdrConfig::step_sigma_adapt_keep_on_reset`], and the reset's window starts.
+    pub(super) fn reset(&mut self, cfg: &PdrConfig) {
+        if !cfg.step_sigma_adapt_keep_on_reset {
+            *self = Self::default();
+        }
+        self.skip_next(cfg.step_sigma_adapt_skip_after_reset);
+    }
+
+    /// Takes one update's moments (`None`: the update is not counted, a clipped stride or
+    /// an outlier): `lateral` whether the lateral axis counts, `stride_m` the stride's
+    /// length.
     pub(super) fn take(
         &mut self,
         cfg: &PdrConfig,
-        moments: &[updates::StepAxisMoment; 2],
+        moments: Option<&[updates::StepAxisMoment; 2]>,
         lateral: bool,
+        stride_m: f64,
     ) {
+        let in_window = self.skip > 0;
+        self.skip = self.skip.saturating_sub(1);
+        let Some(moments) = moments else {
+            self.last = StepSigmaSample::default();
+            return;
+        };
         let sigma = [cfg.step_sigmas.forward_m_s, cfg.step_sigmas.lateral_m_s];
-        let w = 1.0 / cfg.step_sigma_adapt_strides.max(1.0);
+        let w = if cfg.step_sigma_adapt_memory_m > 0.0 {
+            (stride_m.max(0.0) / cfg.step_sigma_adapt_memory_m).min(1.0)
+        } else {
+            1.0 / cfg.step_sigma_adapt_strides.max(1.0)
+        };
+        let share_max = cfg.step_sigma_adapt_max_filter_share;
+        let mut last = StepSigmaSample {
+            weight: w,
+            ..Default::default()
+        };
         for k in 0..2 {
-            if k == 1 && !lateral {
+            let m = &moments[k];
+            let s2 = sigma[k] * sigma[k];
+            let sample = (m.innovation2 - m.filter_var) / s2;
+            let share = m.filter_var / s2;
+            last.sample[k] = sample;
+            last.filter_share[k] = share;
+            if (k == 1 && !lateral) || in_window || (share_max > 0.0 && share > share_max) {
                 continue;
             }
-            let m = &moments[k];
-            let sample = (m.innovation2 - m.filter_var) / (sigma[k] * sigma[k]);
             if sample.is_finite() {
                 self.ratio[k] += w * (sample - self.ratio[k]);
                 self.counted[k] += 1;
+                last.counted[k] = true;
             }
         }
+        self.last = last;
     }
 }
 
@@ -73,9 +142,31 @@ impl Pdr {
     /// off).
     pub fn step_sigma_factors(&self) -> ([f64; 2], [u64; 2]) {
         (
-            self.step_sigma_adapt.factors(&self.cfg),
+            self.step_sigma_factors_in_use(),
             self.step_sigma_adapt.counted,
         )
+    }
+
+    /// The factors the next update uses: the adapted ones, at least 1 while a floor holds
+    /// ([`PdrConfig::step_sigma_adapt_floor_after_m`],
+    /// [`PdrConfig::step_sigma_adapt_floor_after_gap`]).
+    fn step_sigma_factors_in_use(&self) -> [f64; 2] {
+        let cfg = &self.cfg;
+        let f = self.step_sigma_adapt.factors(cfg);
+        let far = cfg.step_sigma_adapt_floor_after_m > 0.0
+            && self.dist_since_fix_m > cfg.step_sigma_adapt_floor_after_m;
+        if far || self.step_sigma_adapt.floor_gap {
+            f.map(|x| x.max(1.0))
+        } else {
+            f
+        }
+    }
+
+    /// The last stride update as the adaptive step sigmas saw it (samples, filter shares,
+    /// whether counted; all zero before the first or after an uncounted one), for
+    /// diagnostics.
+    pub fn step_sigma_last(&self) -> StepSigmaSample {
+        self.step_sigma_adapt.last
     }
 
     /// Drops every step whose peak falls in `[t0_s, t1_s]` as if the detector had missed
@@ -154,6 +245,7 @@ impl Pdr {
             turned = self.vote_axis(first_stride, clipping)?;
         }
         let mut d2 = None;
+        let in_use = self.step_sigma_factors_in_use();
         let cfg = &self.cfg;
         let Some((ins, ekf)) = self.nav.as_mut() else {
             return Err(InsPdrError::NotAligned);
@@ -176,9 +268,9 @@ impl Pdr {
                 updates::step_velocity_robust
             };
             let mut sigmas = cfg.step_sigmas;
-            let adapt = cfg.step_sigma_adapt_strides > 0.0;
+            let adapt = cfg.step_sigma_adapt_on();
             if adapt {
-                let [ff, fl] = self.step_sigma_adapt.factors(cfg);
+                let [ff, fl] = in_use;
                 sigmas.forward_m_s *= ff;
                 sigmas.lateral_m_s *= fl;
             }
@@ -215,8 +307,11 @@ impl Pdr {
             }
             let (_, m2) = done?;
             d2 = Some(m2);
-            if let Some(m) = moments.filter(|_| m2 <= cfg.step_gate_mahalanobis2) {
-                self.step_sigma_adapt.take(cfg, &m, !axis_unsettled);
+            if adapt {
+                let m = moments.filter(|_| m2 <= cfg.step_gate_mahalanobis2);
+                let stride_m = self.step_scale * self.stride.1;
+                self.step_sigma_adapt
+                    .take(cfg, m.as_ref(), !axis_unsettled, stride_m);
             }
             if !clipping && self.gravity.t_last_s - self.gravity.t0_s >= self.cfg.tilt_tracker_tau_s
             {

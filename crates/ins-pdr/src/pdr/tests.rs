@@ -338,7 +338,7 @@ fn the_adaptive_step_sigmas_converge_to_the_innovations_noise() {
                     filter_var,
                 }
             });
-            a.take(&cfg, &m, true);
+            a.take(&cfg, Some(&m), true, 1.0);
             if i >= 100 {
                 let f = a.factors(&cfg);
                 mean[0] += f[0] / (n - 100) as f64;
@@ -374,7 +374,7 @@ fn the_adaptive_step_sigmas_converge_to_the_innovations_noise() {
         innovation2: 1.0,
         filter_var: 0.0,
     };
-    a.take(&cfg, &[m, m], false);
+    a.take(&cfg, Some(&[m, m]), false, 1.0);
     assert_eq!(a.counted, [1, 0]);
     assert_eq!(a.ratio[1], 1.0);
     assert!(a.ratio[0] > 1.0);
@@ -407,5 +407,229 @@ fn the_adaptive_step_sigmas_settings_are_checked() {
         };
         let lim_ok = ok || lim == [0.5, 2.0];
         assert_eq!(lat.validate().is_ok(), lim_ok, "lateral {lim:?}");
+    }
+}
+
+/// The adaptive step sigmas' options across events: the memory in metres
+/// (`step_sigma_adapt_memory_m`: each update weighs its stride's length over the memory),
+/// the filter-share gate (`step_sigma_adapt_max_filter_share`), the windows after an IMU
+/// gap, a fix and a reset (`step_sigma_adapt_skip_after_*`: the next updates run but are
+/// not counted) and the estimate kept across `reset_pose`
+/// (`step_sigma_adapt_keep_on_reset`).
+#[test]
+fn the_adaptive_step_sigmas_options_across_events() {
+    let base = PdrConfig {
+        step_sigma_adapt_strides: 10.0,
+        step_sigma_adapt_limits: [0.2, 5.0],
+        ..PdrConfig::default()
+    };
+    let sig = base.step_sigmas.forward_m_s;
+    // One sample of 4 σ² (ratio sample 4) from a ratio of 1.
+    let m = updates::StepAxisMoment {
+        innovation2: 4.0 * sig * sig,
+        filter_var: 0.0,
+    };
+    let after = |cfg: &PdrConfig, stride_m: f64| {
+        let mut a = StepSigmaAdapt::default();
+        a.take(cfg, Some(&[m, m]), true, stride_m);
+        a.ratio[0]
+    };
+    // Strides: weight 1/10 whatever the stride's length.
+    assert!((after(&base, 2.0) - 1.3).abs() < 1e-12);
+    // Metres: a 2 m stride of a 10 m memory weighs 0.2, a 0.5 m one 0.05; on by itself.
+    let metres = PdrConfig {
+        step_sigma_adapt_strides: 0.0,
+        step_sigma_adapt_memory_m: 10.0,
+        ..base.clone()
+    };
+    assert!(metres.step_sigma_adapt_on());
+    assert!((after(&metres, 2.0) - 1.6).abs() < 1e-12);
+    assert!((after(&metres, 0.5) - 1.15).abs() < 1e-12);
+    assert!(
+        (after(&metres, 50.0) - 4.0).abs() < 1e-12,
+        "weight at most 1"
+    );
+    // The filter-share gate: a sample whose filter share is over the bound is not
+    // counted.
+    let gated = PdrConfig {
+        step_sigma_adapt_max_filter_share: 2.0,
+        ..base.clone()
+    };
+    let wide = updates::StepAxisMoment {
+        innovation2: 10.0 * sig * sig,
+        filter_var: 3.0 * sig * sig,
+    };
+    let mut a = StepSigmaAdapt::default();
+    a.take(&gated, Some(&[wide, wide]), true, 1.0);
+    assert_eq!((a.ratio[0], a.counted[0]), (1.0, 0));
+    assert!(!a.last.counted[0] && (a.last.filter_share[0] - 3.0).abs() < 1e-12);
+    a.take(&base, Some(&[wide, wide]), true, 1.0);
+    assert_eq!(a.counted[0], 1);
+    // The windows, in a PDR: a gap, a fix, a reset each leave the next updates
+    // uncounted.
+    for (which, cfg) in [
+        (
+            "gap",
+            PdrConfig {
+                step_sigma_adapt_skip_after_gap: 3,
+                ..base.clone()
+            },
+        ),
+        (
+            "fix",
+            PdrConfig {
+                step_sigma_adapt_skip_after_fix: 3,
+                ..base.clone()
+            },
+        ),
+        (
+            "reset",
+            PdrConfig {
+                step_sigma_adapt_skip_after_reset: 3,
+                ..base.clone()
+            },
+        ),
+    ] {
+        let mut pdr = level_pdr(cfg.clone(), 0.0);
+        for k in 0..200 {
+            pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+        }
+        assert_eq!(pdr.step_sigma_adapt.skip, 0, "{which}");
+        match which {
+            "gap" => {
+                pdr.push_imu(&still(1.99 + 3.0, 0.0)).unwrap();
+                assert_eq!(pdr.gaps_bridged(), 1);
+            }
+            "fix" => {
+                pdr.update_position_2d([0.5, 0.0], [[0.01, 0.0], [0.0, 0.01]])
+                    .unwrap();
+            }
+            _ => pdr.reset_pose([0.0; 3], 0.0).unwrap(),
+        }
+        assert_eq!(pdr.step_sigma_adapt.skip, 3, "{which}");
+        // Three updates pass uncounted, the fourth counts.
+        for k in 0..4 {
+            pdr.step_sigma_adapt.take(&cfg, Some(&[m, m]), true, 1.0);
+            assert_eq!(
+                pdr.step_sigma_adapt.counted[0],
+                u64::from(k == 3),
+                "{which} {k}"
+            );
+        }
+        // Without the window the first counts.
+        let mut off = level_pdr(base.clone(), 0.0);
+        off.reset_pose([0.0; 3], 0.0).unwrap();
+        off.update_position_2d([0.5, 0.0], [[0.01, 0.0], [0.0, 0.01]])
+            .unwrap();
+        off.step_sigma_adapt.take(&base, Some(&[m, m]), true, 1.0);
+        assert_eq!(off.step_sigma_adapt.counted[0], 1);
+    }
+    // A reset restarts the estimate at 1 unless it is kept.
+    for keep in [false, true] {
+        let cfg = PdrConfig {
+            step_sigma_adapt_keep_on_reset: keep,
+            ..base.clone()
+        };
+        let mut pdr = level_pdr(cfg.clone(), 0.0);
+        pdr.step_sigma_adapt.take(&cfg, Some(&[m, m]), true, 1.0);
+        let f = pdr.step_sigma_factors();
+        assert!(f.0[0] > 1.1);
+        pdr.reset_pose([1.0, 2.0, 0.0], 0.5).unwrap();
+        assert_eq!(pdr.pose_resets(), 1);
+        let g = pdr.step_sigma_factors();
+        if keep {
+            assert_eq!(g, f);
+        } else {
+            assert_eq!(g, ([1.0, 1.0], [0, 0]));
+        }
+    }
+}
+
+/// The new settings of the adaptive step sigmas are checked.
+#[test]
+fn the_adaptive_step_sigmas_event_settings_are_checked() {
+    for v in [-1.0, f64::NAN, f64::INFINITY] {
+        let a = PdrConfig {
+            step_sigma_adapt_memory_m: v,
+            ..PdrConfig::default()
+        };
+        assert!(a.validate().is_err(), "memory {v}");
+        let b = PdrConfig {
+            step_sigma_adapt_max_filter_share: v,
+            ..PdrConfig::default()
+        };
+        assert!(b.validate().is_err(), "share {v}");
+    }
+    for v in [-1.0, f64::NAN] {
+        let c = PdrConfig {
+            step_sigma_adapt_floor_after_m: v,
+            ..PdrConfig::default()
+        };
+        assert!(c.validate().is_err(), "floor {v}");
+    }
+    let ok = PdrConfig {
+        step_sigma_adapt_floor_after_m: 20.0,
+        step_sigma_adapt_memory_m: 150.0,
+        step_sigma_adapt_max_filter_share: 4.0,
+        ..PdrConfig::default()
+    };
+    assert!(ok.validate().is_ok());
+}
+
+/// The floors on the adaptive step sigmas' factors: from a bridged IMU gap to the next
+/// position fix (`step_sigma_adapt_floor_after_gap`) and once the walk has gone
+/// `step_sigma_adapt_floor_after_m` since the last fix, the factors in use are at least
+/// 1; a factor above 1 is left alone, and the estimate itself is unchanged.
+#[test]
+fn the_adaptive_step_sigmas_floors_hold_the_configured_sigma_without_fixes() {
+    let base = PdrConfig {
+        step_sigma_adapt_strides: 10.0,
+        step_sigma_adapt_limits: [0.2, 5.0],
+        step_sigma_adapt_lateral_limits: [1.0, 1.0],
+        ..PdrConfig::default()
+    };
+    let fix = |p: &mut Pdr| {
+        p.update_position_2d([0.0, 0.0], [[0.01, 0.0], [0.0, 0.01]])
+            .unwrap();
+    };
+    // After a gap.
+    for on in [false, true] {
+        let cfg = PdrConfig {
+            step_sigma_adapt_floor_after_gap: on,
+            ..base.clone()
+        };
+        let mut pdr = level_pdr(cfg, 0.0);
+        for k in 0..200 {
+            pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+        }
+        pdr.step_sigma_adapt.ratio = [0.25, 1.0];
+        assert_eq!(pdr.step_sigma_factors().0, [0.5, 1.0]);
+        pdr.push_imu(&still(1.99 + 3.0, 0.0)).unwrap();
+        assert_eq!(pdr.gaps_bridged(), 1);
+        let expect = if on { 1.0 } else { 0.5 };
+        assert_eq!(pdr.step_sigma_factors().0, [expect, 1.0], "gap floor {on}");
+        assert_eq!(pdr.step_sigma_adapt.ratio, [0.25, 1.0]);
+        fix(&mut pdr);
+        assert_eq!(pdr.step_sigma_factors().0, [0.5, 1.0], "after the fix");
+    }
+    // Far from the last fix.
+    for floor_m in [0.0, 15.0] {
+        let cfg = PdrConfig {
+            step_sigma_adapt_floor_after_m: floor_m,
+            ..base.clone()
+        };
+        let mut pdr = level_pdr(cfg, 0.0);
+        pdr.step_sigma_adapt.ratio = [0.25, 1.0];
+        pdr.dist_since_fix_m = 10.0;
+        assert_eq!(pdr.step_sigma_factors().0[0], 0.5);
+        pdr.dist_since_fix_m = 20.0;
+        let expect = if floor_m > 0.0 { 1.0 } else { 0.5 };
+        assert_eq!(pdr.step_sigma_factors().0[0], expect, "floor {floor_m}");
+        // A factor over 1 is not lowered.
+        pdr.step_sigma_adapt.ratio = [4.0, 1.0];
+        assert_eq!(pdr.step_sigma_factors().0[0], 2.0);
+        pdr.step_sigma_adapt.ratio = [0.25, 1.0];
+        fix(&mut pdr);
+        assert_eq!(pdr.step_sigma_factors().0[0], 0.5);
     }
 }

@@ -233,6 +233,23 @@ impl PdrConfig {
                 "config step_sigma_adapt_strides = {n_adapt} must be 0 (off) or at least 1"
             )));
         }
+        for (name, v) in [
+            ("step_sigma_adapt_memory_m", self.step_sigma_adapt_memory_m),
+            (
+                "step_sigma_adapt_max_filter_share",
+                self.step_sigma_adapt_max_filter_share,
+            ),
+            (
+                "step_sigma_adapt_floor_after_m",
+                self.step_sigma_adapt_floor_after_m,
+            ),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(InsPdrError::InvalidInput(format!(
+                    "config {name} = {v} must be finite and non-negative (0 = off)"
+                )));
+            }
+        }
         for (name, [flo, fhi]) in [
             ("step_sigma_adapt_limits", self.step_sigma_adapt_limits),
             (

@@ -518,6 +518,9 @@ fn the_adaptive_step_sigmas_options_across_events() {
         }
         // Without the window the first counts.
         let mut off = level_pdr(base.clone(), 0.0);
+        for k in 0..200 {
+            off.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+        }
         off.reset_pose([0.0; 3], 0.0).unwrap();
         off.update_position_2d([0.5, 0.0], [[0.01, 0.0], [0.0, 0.01]])
             .unwrap();
@@ -619,6 +622,9 @@ fn the_adaptive_step_sigmas_floors_hold_the_configured_sigma_without_fixes() {
             ..base.clone()
         };
         let mut pdr = level_pdr(cfg, 0.0);
+        for k in 0..200 {
+            pdr.push_imu(&still(k as f64 * 0.01, 0.0)).unwrap();
+        }
         pdr.step_sigma_adapt.ratio = [0.25, 1.0];
         pdr.dist_since_fix_m = 10.0;
         assert_eq!(pdr.step_sigma_factors().0[0], 0.5);

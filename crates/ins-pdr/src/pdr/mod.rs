@@ -35,6 +35,7 @@ pub use outputs::{
     chi2_99, ImuOutput, MagOutput, NavState, Output, PdrInit, Sample, StandMagCorrection,
     StandTurn, StaticInterval, StepOutput,
 };
+pub use steps::StepSigmaSample;
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -139,6 +140,9 @@ pub struct Pdr {
     /// The same samples summed over the whole walk, not restarted by a pose reset
     /// ([`Pdr::step_sigma_ratio_sums`]).
     step_sigma_walk: StepSigmaWalk,
+
+    /// [`Pdr::reset_pose`] calls so far.
+    pose_resets: u64,
     /// Horizontal distance travelled since the last position fix, m.
     dist_since_fix_m: f64,
     /// Horizontal distance travelled since the last covariance propagation, m.
@@ -258,6 +262,8 @@ impl Pdr {
             scale_adapt,
             step_sigma_adapt: StepSigmaAdapt::default(),
             step_sigma_walk: StepSigmaWalk::default(),
+
+            pose_resets: 0,
             dist_since_fix_m: 0.0,
             dist_since_flush_m: 0.0,
             propagated_m: [0.0; 3],

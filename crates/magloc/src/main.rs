@@ -285,6 +285,17 @@ fn main() -> ExitCode {
     };
     // Safety net only: every error path returns a `Result`.
     std::panic::set_hook(Box::new(|info| {
+        // Output piped into a reader that stopped (`magloc demo | head`): print's
+        // panic, not a bug; leave quietly with the status of a process killed by SIGPIPE.
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(141);
+        }
         eprintln!("magloc: internal error: {info}");
     }));
     let progress = Progress::new(!cli.quiet);

@@ -54,8 +54,10 @@ pub struct PipelineConfig {
     /// `step_sigma_from_survey_lateral_limits` (lateral), multiplies
     /// `navigator.pdr.step_sigmas` for that model's test walks. A model with fewer than
     /// 20 counted strides ([`STEP_SIGMA_MIN_STRIDES`]), or not in the survey, keeps the
-    /// configured sigmas. The report's `map.step_sigma_by_phone` gives the factors.
-    /// Default off (see docs/results.md, `### Step sigma from the survey walks`).
+    /// configured sigmas. The report's `map.step_sigma_by_phone` gives the factors, and
+    /// `magloc map build` stores them in the map file for `locate`. Default on since
+    /// session 21 (docs/results.md, `### Step sigma from the survey walks` and `## Session
+    /// 21 (lead)`: the real folds' Σ 9.38 → 8.79 m, their false accepts 9 → 1).
     pub step_sigma_from_survey: bool,
     /// Bounds of the survey's factor on the forward step sigma
     /// (`step_sigma_from_survey`), dimensionless (on the sigma); lower ≤ 1 ≤ upper.
@@ -91,7 +93,7 @@ impl Default for PipelineConfig {
             baselines: baselines::BaselinesConfig::default(),
             init_error: InitError::default(),
             step_k_from_survey: false,
-            step_sigma_from_survey: false,
+            step_sigma_from_survey: true,
             step_sigma_from_survey_limits: [0.5, 2.0],
             step_sigma_from_survey_lateral_limits: [1.0, 1.0],
         }
@@ -704,7 +706,9 @@ pub fn no_positions(walk: &Walk, trajectory: &Trajectory, t0_s: f64) -> Option<S
     ))
 }
 
-/// Runs one test walk on `map`.
+/// Runs one test walk on `map` under `config` as given: what a survey measured of the
+/// walk's phone model is not applied here (`magloc eval` runs each walk under
+/// [`SurveyMap::config_for`]).
 pub fn run_test(
     walk: Walk,
     map: &MagMap,

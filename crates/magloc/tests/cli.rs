@@ -89,7 +89,9 @@ fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
     .unwrap();
     assert_eq!(report["map"]["cells"], map.map.width() * map.map.height());
     let walk = load_walk(&test[0], Format::Csv, &opts).unwrap();
-    let run = run_test(walk, &map.map, &cal, &config).unwrap();
+    // Under what the survey measured of the walk's phone model, as `eval` runs it.
+    let walk_config = map.config_for(&walk, &config);
+    let run = run_test(walk, &map.map, &cal, &walk_config).unwrap();
     let lib = run.errors.metrics();
     let close = |json: &Value, lib: f64, what: &str| {
         let j = json.as_f64().unwrap();
@@ -364,4 +366,22 @@ fn the_documented_config_presets_load_and_differ_from_the_defaults() {
     let cost = config_json(&dir.join("cost50.json"));
     assert_eq!(cost.navigator.integration.tracking_after_accepted, 1);
     assert!(cost.navigator.integration.short_form_updates);
+}
+
+/// Output piped into a reader that stopped (`magloc config | head -1`) ends quietly with
+/// the status of a process killed by SIGPIPE, not as an internal error.
+#[cfg(unix)]
+#[test]
+fn a_closed_output_pipe_is_not_an_internal_error() {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_magloc"))
+        .arg("config")
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("internal error"), "{stderr}");
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
 }

@@ -30,13 +30,16 @@ fn the_survey_walks_set_the_test_walks_step_sigmas_per_phone_model() {
     assert_eq!(same.phone(), "midrange-1");
     assert_eq!(other.phone(), "midrange-2");
 
-    // Off (the default): no factors, the test walks keep the configured sigmas.
-    let off = PipelineConfig::default();
+    // Off: no factors, the test walks keep the configured sigmas.
+    let off = PipelineConfig {
+        step_sigma_from_survey: false,
+        ..PipelineConfig::default()
+    };
     let m = map_with(&off);
     assert!(m.step_sigma_by_phone.is_empty());
     assert_eq!(m.config_for(&same, &off), off);
 
-    // On: the survey walks (all of phone model midrange-1) give a factor. The simulated
+    // On (the default since session 21): the survey walks (all of phone model midrange-1) give a factor. The simulated
     // walker's step velocity is almost exact, so the forward factor is at the lower
     // limit; the lateral sigma is left as configured ([1, 1]).
     let on = PipelineConfig {

@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::metrics::TrackPoint;
 use crate::survey::{survey_start, SurveyReport};
-use crate::{merge_inputs, FusionError, NavInput};
+use crate::{merged_inputs, FusionError, NavInput};
 
 /// Settings of the closed loop's heading observations from the direction map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -204,7 +204,7 @@ pub fn direction_points(
     let mut pdr = Pdr::new(pdr_config.clone(), init)?;
     let mut roll_pitch = (0.0, 0.0);
     let mut field_n: Vec<(f64, [f64; 2])> = Vec::with_capacity(mag.len());
-    for input in merge_inputs(imu, mag) {
+    for input in merged_inputs(imu, mag) {
         match input {
             NavInput::Imu(s) => {
                 if let Some(o) = pdr.push_imu(&s)? {

@@ -30,7 +30,7 @@ use mag_map::SurveyPoint;
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::TrackPoint;
-use crate::{check_settings, merge_inputs, non_negative, FusionError, NavInput};
+use crate::{check_settings, merged_inputs, non_negative, FusionError, NavInput};
 
 /// How survey sample positions are interpolated between two marks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -666,7 +666,7 @@ pub fn step_noise_ratio_sums(
     let mut started = false;
     let var = mark_sigma_m * mark_sigma_m;
     let mut next_mark = 0;
-    for input in merge_inputs(imu, mag) {
+    for input in merged_inputs(imu, mag) {
         if !started && input.t_s() >= marks[0].t_s {
             pdr.reset_pose(init.pos_n_m, init.heading_rad)?;
             started = true;
@@ -716,7 +716,7 @@ fn features_along(
     let mut distance = 0.0;
     // Accepted steps: (time of the peak, what it adds to the distance of `source`).
     let mut steps: Vec<(f64, f64)> = Vec::new();
-    for input in merge_inputs(imu, mag) {
+    for input in merged_inputs(imu, mag) {
         match input {
             NavInput::Imu(s) => {
                 if let Some(o) = pdr.push_imu(&s)? {

@@ -140,11 +140,11 @@ pub struct PhoneCalibration {
 
 impl PhoneCalibration {
     fn check(&self, model: &str) -> Result<(), String> {
-        let values = self
+        let mut values = self
             .step_k
             .into_iter()
             .chain(self.step_sigma_factors.into_iter().flatten());
-        match values.into_iter().find(|v| !(v.is_finite() && *v > 0.0)) {
+        match values.find(|v| !(v.is_finite() && *v > 0.0)) {
             Some(v) => Err(format!(
                 "phone calibration of {model:?}: {v} is not a finite positive number"
             )),

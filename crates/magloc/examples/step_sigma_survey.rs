@@ -54,15 +54,9 @@ fn main() -> Result<()> {
         "step_sigma_survey FORMAT OUT --survey LOG.. --test LOG.. [--config FILE]",
     )?;
     let mut pool = Pool::new();
-    // The closed loop's PDR settings (`fusion::Navigator::on`).
-    let mut pdr_cfg = st.config.navigator.pdr.clone();
+    // The closed loop's PDR settings; the samples' bias is already removed.
+    let mut pdr_cfg = st.config.navigator.closed_loop_pdr_config();
     pdr_cfg.mag_bias_ut = [0.0; 3];
-    let ic = &st.config.navigator.integration;
-    pdr_cfg.initial_sigmas.pos_m = ic.init_position_sigma_m;
-    pdr_cfg.initial_sigmas.heading_rad = ic.init_heading_sigma_deg.to_radians();
-    if let Some(sigma_rad) = ic.closed_loop_stand_turn_sigma_rad {
-        pdr_cfg.stand_turn_sigma_rad = sigma_rad;
-    }
     for path in &st.survey {
         let mut walk = load_walk(path, st.format, &st.opts)?;
         let (bias, _) = st.calibrations.bias_for(&walk);

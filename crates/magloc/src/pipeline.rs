@@ -401,65 +401,75 @@ pub fn nav_map_with(map: &MagMap, direction: Option<&MagMap>, config: &PipelineC
 /// IMU samples and marks `(t_s, [x_m, y_m])` of one survey walk.
 type StepWalk = (Vec<ins_pdr::ImuSample>, Vec<(f64, [f64; 2])>);
 
-/// IMU and magnetometer samples (bias removed) and marks of one survey walk, for
-/// [`PipelineConfig::step_sigma_from_survey`].
+/// IMU and magnetometer samples (bias removed) and marks of one survey walk, kept for
+/// [`PipelineConfig::step_sigma_from_survey`] when its PDR needs the model's Weinberg K
+/// (`step_k_from_survey`), which is fitted on all the model's walks first.
 type SigmaWalk = (
     Vec<ins_pdr::ImuSample>,
     Vec<ins_pdr::MagSample>,
     Vec<fusion::metrics::TrackPoint>,
 );
 
-/// [`PipelineConfig::step_sigma_from_survey`]'s factors (forward, lateral) per phone model
-/// from its survey walks (`walks`), each walk's PDR under `config.navigator.pdr` with the
-/// model's Weinberg K from `step_k_by_phone` when `step_k_from_survey` is on.
-fn step_sigma_factors(
-    walks: &BTreeMap<String, Vec<SigmaWalk>>,
-    step_k_by_phone: &BTreeMap<String, f64>,
-    config: &PipelineConfig,
-) -> Result<BTreeMap<String, [f64; 2]>> {
-    let mut out = BTreeMap::new();
-    for (phone, walks) in walks {
-        // The closed loop's PDR settings (`fusion::Navigator::on`).
-        let mut pdr_cfg = config.navigator.pdr.clone();
-        pdr_cfg.mag_bias_ut = [0.0; 3];
-        let ic = &config.navigator.integration;
-        pdr_cfg.initial_sigmas.pos_m = ic.init_position_sigma_m;
-        pdr_cfg.initial_sigmas.heading_rad = ic.init_heading_sigma_deg.to_radians();
-        if let Some(sigma_rad) = ic.closed_loop_stand_turn_sigma_rad {
-            pdr_cfg.stand_turn_sigma_rad = sigma_rad;
-        }
-        if config.step_k_from_survey {
-            if let Some(&k) = step_k_by_phone.get(phone) {
-                pdr_cfg.step.weinberg_k = k;
-            }
-        }
-        let (mut sum, mut counted) = ([0.0; 2], [0u64; 2]);
-        for (imu, mag, marks) in walks {
-            // Unaided: the marks as position fixes change the forward factor by at most
-            // 0.05 (docs/results.md, `### Step sigma from the survey walks`).
-            let (s, n) = fusion::survey::step_noise_ratio_sums(imu, mag, marks, &pdr_cfg, 0.0)
-                .with_context(|| format!("{phone}: the survey walks' step noise"))?;
-            for k in 0..2 {
-                sum[k] += s[k];
-                counted[k] += n[k];
-            }
-        }
-        let limits = [
-            config.step_sigma_from_survey_limits,
-            config.step_sigma_from_survey_lateral_limits,
-        ];
-        let factors = [0, 1].map(|k| {
-            let [lo, hi] = limits[k];
-            if counted[k] < STEP_SIGMA_MIN_STRIDES {
-                return 1.0;
-            }
-            (sum[k] / counted[k] as f64).max(0.0).sqrt().clamp(lo, hi)
-        });
-        if counted[0] >= STEP_SIGMA_MIN_STRIDES {
-            out.insert(phone.clone(), factors);
-        }
+/// Per phone model, the survey walks' step-noise samples summed per axis (forward,
+/// lateral) and their counts ([`fusion::survey::step_noise_ratio_sums`]).
+type NoiseSums = BTreeMap<String, ([f64; 2], [u64; 2])>;
+
+/// The PDR settings of [`PipelineConfig::step_sigma_from_survey`]'s survey pass: the
+/// closed loop's, with the model's Weinberg K `step_k` when given.
+fn step_noise_pdr(config: &PipelineConfig, step_k: Option<f64>) -> ins_pdr::PdrConfig {
+    // The samples' bias is already removed.
+    let mut pdr = config.navigator.closed_loop_pdr_config();
+    pdr.mag_bias_ut = [0.0; 3];
+    if let Some(k) = step_k {
+        pdr.step.weinberg_k = k;
     }
-    Ok(out)
+    pdr
+}
+
+/// Adds one survey walk's step-noise samples to its phone model's sums, its PDR unaided
+/// under `pdr` (the marks as position fixes change the forward factor by at most 0.05:
+/// docs/results.md, `### Step sigma from the survey walks`).
+fn add_step_noise(
+    sums: &mut NoiseSums,
+    phone: &str,
+    (imu, mag, marks): (
+        &[ins_pdr::ImuSample],
+        &[ins_pdr::MagSample],
+        &[fusion::metrics::TrackPoint],
+    ),
+    pdr: &ins_pdr::PdrConfig,
+) -> Result<()> {
+    let (s, n) = fusion::survey::step_noise_ratio_sums(imu, mag, marks, pdr, 0.0)
+        .with_context(|| format!("{phone}: the survey walks' step noise"))?;
+    let (sum, counted) = sums.entry(phone.to_string()).or_default();
+    for k in 0..2 {
+        sum[k] += s[k];
+        counted[k] += n[k];
+    }
+    Ok(())
+}
+
+/// [`PipelineConfig::step_sigma_from_survey`]'s factors (forward, lateral) per phone model
+/// from its summed samples: the square root of their mean within the limits, for models
+/// with [`STEP_SIGMA_MIN_STRIDES`] counted forward samples (an axis with fewer: 1).
+fn step_sigma_factors(sums: &NoiseSums, config: &PipelineConfig) -> BTreeMap<String, [f64; 2]> {
+    let limits = [
+        config.step_sigma_from_survey_limits,
+        config.step_sigma_from_survey_lateral_limits,
+    ];
+    sums.iter()
+        .filter(|(_, (_, counted))| counted[0] >= STEP_SIGMA_MIN_STRIDES)
+        .map(|(phone, (sum, counted))| {
+            let factors = [0, 1].map(|k| {
+                let [lo, hi] = limits[k];
+                if counted[k] < STEP_SIGMA_MIN_STRIDES {
+                    return 1.0;
+                }
+                (sum[k] / counted[k] as f64).max(0.0).sqrt().clamp(lo, hi)
+            });
+            (phone.clone(), factors)
+        })
+        .collect()
 }
 
 /// Reads survey logs and grids them into a map.
@@ -477,8 +487,11 @@ pub fn build_survey_map(
     let mut skipped = Vec::new();
     // Per phone model: (IMU samples, marks) of the survey walks, for the step constant.
     let mut step_walks: BTreeMap<String, Vec<StepWalk>> = BTreeMap::new();
-    // Per phone model: the survey walks for the step sigmas' factors.
+    // Per phone model: the step sigmas' samples, and the survey walks kept for them when
+    // the model's Weinberg K comes first.
+    let mut noise_sums = NoiseSums::new();
     let mut sigma_walks: BTreeMap<String, Vec<SigmaWalk>> = BTreeMap::new();
+    let noise_pdr = step_noise_pdr(config, None);
     let mut mag_bias = Vec::new();
     let with_direction = config.navigator.integration.field_heading.enabled();
     let mut direction_tracks = Vec::new();
@@ -540,11 +553,14 @@ pub fn build_survey_map(
                 if config.survey.coregistration.enabled {
                     placements.push(report.placements);
                 }
-                if config.step_sigma_from_survey {
+                if config.step_sigma_from_survey && config.step_k_from_survey {
                     sigma_walks
                         .entry(walk.phone().to_string())
                         .or_default()
                         .push((walk.imu.clone(), walk.mag.clone(), walk.marks.clone()));
+                } else if config.step_sigma_from_survey {
+                    let samples = (&walk.imu[..], &walk.mag[..], &walk.marks[..]);
+                    add_step_noise(&mut noise_sums, walk.phone(), samples, &noise_pdr)?;
                 }
                 if config.step_k_from_survey {
                     let marks = walk.marks.iter().map(|m| (m.t_s, [m.x_m, m.y_m])).collect();
@@ -584,7 +600,7 @@ pub fn build_survey_map(
     drop(placements);
     let (map, build) =
         build_map(&tracks, &config.grid).context("building the map from the survey walks")?;
-    let step_k_by_phone = step_walks
+    let step_k_by_phone: BTreeMap<String, f64> = step_walks
         .iter()
         .filter_map(|(phone, walks)| {
             let cw: Vec<ins_pdr::CalibrationWalk<'_>> = walks
@@ -596,12 +612,13 @@ pub fn build_survey_map(
                 .map(|k| (phone.clone(), k))
         })
         .collect();
-    let step_sigma_by_phone = if config.step_sigma_from_survey {
-        step_sigma_factors(&sigma_walks, &step_k_by_phone, config)?
-    } else {
-        BTreeMap::new()
-    };
-    drop(sigma_walks);
+    for (phone, walks) in sigma_walks {
+        let pdr = step_noise_pdr(config, step_k_by_phone.get(&phone).copied());
+        for (imu, mag, marks) in &walks {
+            add_step_noise(&mut noise_sums, &phone, (imu, mag, marks), &pdr)?;
+        }
+    }
+    let step_sigma_by_phone = step_sigma_factors(&noise_sums, config);
     let direction = if with_direction {
         Some(
             fusion::field_heading::build_direction_map(&direction_tracks, &config.grid)

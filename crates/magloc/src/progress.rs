@@ -38,9 +38,17 @@ impl Progress {
         let style = ProgressStyle::with_template("{prefix:>10} {spinner} {msg} ({elapsed})")
             .unwrap_or_else(|_| ProgressStyle::default_spinner());
         bar.set_style(style);
-        bar.set_prefix(prefix.to_string());
+        bar.set_prefix(self.prefix(prefix));
         bar.enable_steady_tick(std::time::Duration::from_millis(200));
         bar
+    }
+
+    /// `prefix` after the label, if any.
+    fn prefix(&self, prefix: &str) -> String {
+        match &self.label {
+            Some(l) => format!("{l} {prefix}"),
+            None => prefix.to_string(),
+        }
     }
 
     /// A bar of `len` steps labelled `prefix`.
@@ -53,10 +61,7 @@ impl Progress {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> ");
         bar.set_style(style);
-        bar.set_prefix(match &self.label {
-            Some(l) => format!("{l} {prefix}"),
-            None => prefix.to_string(),
-        });
+        bar.set_prefix(self.prefix(prefix));
         bar
     }
 }

@@ -997,3 +997,34 @@ pub struct NavigatorConfig {
     /// How matches enter the filter.
     pub integration: IntegrationConfig,
 }
+
+impl NavigatorConfig {
+    /// The settings of the navigator's INS-only PDR: `pdr` with the initial sigmas of
+    /// `integration` and the heading-noise shadow that any `integration.shadow_*` option
+    /// needs.
+    pub fn ins_pdr_config(&self) -> PdrConfig {
+        let ic = &self.integration;
+        let mut pdr = self.pdr.clone();
+        pdr.heading_noise_shadow |= ic.shadow_prior
+            || ic.shadow_gate
+            || ic.shadow_field
+            || ic.shadow_gain_coverage
+            || ic.shadow_gain_axis_hold
+            || ic.shadow_gain_field
+            || ic.shadow_gain_fix;
+        pdr.initial_sigmas.pos_m = ic.init_position_sigma_m;
+        pdr.initial_sigmas.heading_rad = ic.init_heading_sigma_deg.to_radians();
+        pdr
+    }
+
+    /// The settings of the closed loop's PDR: [`NavigatorConfig::ins_pdr_config`] with
+    /// `integration.closed_loop_stand_turn_sigma_rad` when set (what a survey pass that
+    /// stands in for a test walk's closed loop runs under, too).
+    pub fn closed_loop_pdr_config(&self) -> PdrConfig {
+        let mut pdr = self.ins_pdr_config();
+        if let Some(sigma_rad) = self.integration.closed_loop_stand_turn_sigma_rad {
+            pdr.stand_turn_sigma_rad = sigma_rad;
+        }
+        pdr
+    }
+}

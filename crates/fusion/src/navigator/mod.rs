@@ -260,22 +260,8 @@ impl Navigator {
             return Self::on(&rebuilt, config, init);
         }
         let levels = Arc::clone(&nav_map.levels);
-        let mut pdr_cfg = config.pdr.clone();
-        let ic0 = &config.integration;
-        pdr_cfg.heading_noise_shadow |= ic0.shadow_prior
-            || ic0.shadow_gate
-            || ic0.shadow_field
-            || ic0.shadow_gain_coverage
-            || ic0.shadow_gain_axis_hold
-            || ic0.shadow_gain_field
-            || ic0.shadow_gain_fix;
-        pdr_cfg.initial_sigmas.pos_m = config.integration.init_position_sigma_m;
-        pdr_cfg.initial_sigmas.heading_rad = config.integration.init_heading_sigma_deg.to_radians();
-        let ins = Pdr::new(pdr_cfg.clone(), init)?;
-        if let Some(sigma_rad) = config.integration.closed_loop_stand_turn_sigma_rad {
-            pdr_cfg.stand_turn_sigma_rad = sigma_rad;
-        }
-        let closed = Pdr::new(pdr_cfg, init)?;
+        let ins = Pdr::new(config.ins_pdr_config(), init)?;
+        let closed = Pdr::new(config.closed_loop_pdr_config(), init)?;
         let matcher = Matcher::new(config.matcher)?;
         let ic = &config.integration;
         let or = |v: f64, default: f64| if v == 0.0 { default } else { v };

@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use fusion::metrics::{track_errors, ErrorStats, MatchStats, SolutionStats, TrackPoint};
-use fusion::{inputs_duration_s, match_stats, merged_inputs, MatchEvent, NavInput, Solution};
+use fusion::{match_stats, merged_inputs, MatchEvent, NavInput, Solution};
 use ins_pdr::{ImuSample, MagSample, Pdr, PdrConfig, PdrInit};
 use mag_map::MagMap;
 use mm_gn::{Sequence, SequenceConfig};
@@ -162,7 +162,8 @@ pub fn run_pf(
     let mut anchor = start_xy;
     let mut prev = start_xy;
     let mut travel_m = 0.0;
-    for input in merged_inputs(imu, mag) {
+    let mut inputs = merged_inputs(imu, mag);
+    for input in inputs.by_ref() {
         if !positioning && input.t_s() >= start_s {
             ins.reset_pose(init.pos_n_m, init.heading_rad)?;
             positioning = true;
@@ -197,7 +198,7 @@ pub fn run_pf(
         }
     }
     track.processing_s = started.elapsed().as_secs_f64();
-    track.duration_s = inputs_duration_s(imu, mag, start_s);
+    track.duration_s = inputs.duration_s(start_s);
     Ok(track)
 }
 
@@ -214,7 +215,8 @@ pub fn run_pdr(
     let mut ins = Pdr::new(pdr.clone(), init)?;
     let mut track = BaselineTrack::default();
     let mut positioning = false;
-    for input in merged_inputs(imu, mag) {
+    let mut inputs = merged_inputs(imu, mag);
+    for input in inputs.by_ref() {
         if !positioning && input.t_s() >= start_s {
             ins.reset_pose(init.pos_n_m, init.heading_rad)?;
             positioning = true;
@@ -235,7 +237,7 @@ pub fn run_pdr(
         }
     }
     track.processing_s = started.elapsed().as_secs_f64();
-    track.duration_s = inputs_duration_s(imu, mag, start_s);
+    track.duration_s = inputs.duration_s(start_s);
     Ok(track)
 }
 
@@ -298,7 +300,8 @@ pub fn run_grid(
     let mut feats = Vec::with_capacity(cap);
     let mut track = BaselineTrack::default();
     let mut positioning = false;
-    for input in merged_inputs(imu, mag) {
+    let mut inputs = merged_inputs(imu, mag);
+    for input in inputs.by_ref() {
         if !positioning && input.t_s() >= start_s {
             ins.reset_pose(init.pos_n_m, init.heading_rad)?;
             seq.clear();
@@ -358,7 +361,7 @@ pub fn run_grid(
         }
     }
     track.processing_s = started.elapsed().as_secs_f64();
-    track.duration_s = inputs_duration_s(imu, mag, start_s);
+    track.duration_s = inputs.duration_s(start_s);
     Ok(track)
 }
 

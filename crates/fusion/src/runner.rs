@@ -92,6 +92,7 @@ pub fn merged_inputs<'a>(imu: &'a [ImuSample], mag: &'a [MagSample]) -> MergedIn
         mag,
         i: 0,
         j: 0,
+        last_t_s: f64::NAN,
     }
 }
 
@@ -102,25 +103,44 @@ pub struct MergedInputs<'a> {
     mag: &'a [MagSample],
     i: usize,
     j: usize,
+    /// Time of the latest input given out (NaN before the first).
+    last_t_s: f64,
+}
+
+impl MergedInputs<'_> {
+    /// Time from `start_s` (or the first input, if later) to the latest input given out
+    /// so far, seconds ([`inputs_duration_s`] once the stream is exhausted); 0 before the
+    /// first. A run that walks the stream gets its duration without a second pass.
+    pub fn duration_s(&self, start_s: f64) -> f64 {
+        if self.i + self.j == 0 {
+            return 0.0;
+        }
+        let first = merged_inputs(self.imu, self.mag).next();
+        first.map_or(0.0, |a| self.last_t_s - a.t_s().max(start_s))
+    }
 }
 
 impl Iterator for MergedInputs<'_> {
     type Item = NavInput;
 
     fn next(&mut self) -> Option<NavInput> {
-        let take_imu = match (self.imu.get(self.i), self.mag.get(self.j)) {
-            (Some(a), Some(b)) => a.t_s <= b.t_s,
-            (Some(_), None) => true,
-            (None, Some(_)) => false,
+        let input = match (self.imu.get(self.i), self.mag.get(self.j)) {
+            (Some(a), Some(b)) if a.t_s <= b.t_s => {
+                self.i += 1;
+                NavInput::Imu(*a)
+            }
+            (Some(a), None) => {
+                self.i += 1;
+                NavInput::Imu(*a)
+            }
+            (_, Some(b)) => {
+                self.j += 1;
+                NavInput::Mag(*b)
+            }
             (None, None) => return None,
         };
-        Some(if take_imu {
-            self.i += 1;
-            NavInput::Imu(self.imu[self.i - 1])
-        } else {
-            self.j += 1;
-            NavInput::Mag(self.mag[self.j - 1])
-        })
+        self.last_t_s = input.t_s();
+        Some(input)
     }
 
     fn size_hint(&self) -> (usize, Option<usize>) {
@@ -135,11 +155,8 @@ impl ExactSizeIterator for MergedInputs<'_> {}
 /// stream, seconds: [`Trajectory::duration_s`]. 0 without samples.
 pub fn inputs_duration_s(imu: &[ImuSample], mag: &[MagSample], start_s: f64) -> f64 {
     let mut inputs = merged_inputs(imu, mag);
-    let first = inputs.next();
-    match (first, inputs.last().or(first)) {
-        (Some(a), Some(b)) => b.t_s() - a.t_s().max(start_s),
-        _ => 0.0,
-    }
+    inputs.by_ref().for_each(drop);
+    inputs.duration_s(start_s)
 }
 
 /// Runs the navigator over a whole log (samples sorted by time). Samples before
@@ -214,7 +231,8 @@ fn run_on_observed(
     nav.set_matching(false);
     // Nor a walking direction: no walking-axis votes (`PdrConfig::axis_turn`).
     nav.hold_axis_votes();
-    for (k, input) in merged_inputs(imu, mag).enumerate() {
+    let mut inputs = merged_inputs(imu, mag);
+    for (k, input) in inputs.by_ref().enumerate() {
         if k % PROGRESS_EVERY == 0 {
             progress(k);
         }
@@ -245,7 +263,7 @@ fn run_on_observed(
     traj.events = nav.events().to_vec();
     traj.inputs = *nav.inputs();
     traj.aids = nav.aids();
-    traj.duration_s = inputs_duration_s(imu, mag, start_s);
+    traj.duration_s = inputs.duration_s(start_s);
     Ok(traj)
 }
 
@@ -367,6 +385,14 @@ mod tests {
         assert!((span(0.01) - 0.035).abs() < 1e-12);
         assert_eq!(inputs_duration_s(&imu[..1], &[], 0.0), 0.0);
         assert_eq!(inputs_duration_s(&[], &[], 0.0), 0.0);
+        // A run's own pass gives the span so far: nothing before the first input, then
+        // the first input to the latest, the whole span once exhausted.
+        let mut it = merged_inputs(&imu, &mag);
+        assert_eq!(it.duration_s(f64::NEG_INFINITY), 0.0);
+        it.by_ref().take(3).for_each(drop);
+        assert!((it.duration_s(f64::NEG_INFINITY) - 0.01).abs() < 1e-12);
+        it.by_ref().for_each(drop);
+        assert_eq!(it.duration_s(0.01), span(0.01));
     }
 
     #[test]

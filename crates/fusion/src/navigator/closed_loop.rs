@@ -54,6 +54,16 @@ impl Navigator {
         if !trigger {
             return Ok(());
         }
+        self.closed_loop_attempt(out, p)
+    }
+
+    /// The match attempt of [`Navigator::closed_loop_mag`] at a trigger, `out` the
+    /// magnetometer output that completed the sequence and `p` its horizontal position.
+    /// Kept out of line: the attempt's frame holds whole PDRs (the state a post-fault
+    /// check saves), and inlined into the per-sample path it made every sample probe
+    /// 40 KiB of stack.
+    #[inline(never)]
+    fn closed_loop_attempt(&mut self, out: &MagOutput, p: [f64; 2]) -> Result<(), FusionError> {
         // Only a field update has changed the PDR since the sample (and then the
         // sequence followed it): the state of that instant.
         let Some(state) = self.closed.state() else {

@@ -192,7 +192,19 @@ impl Navigator {
     /// [`IntegrationConfig::fault_check_m`]: feeds magnetometer sample `m` to the check's
     /// two PDRs (and the banned one), scores the point, and decides at the span's end.
     pub(super) fn fault_check_mag(&mut self, m: &MagSample) -> Result<(), FusionError> {
-        let ic = self.config.integration;
+        if self.fault_banned.is_none() && self.fault_check.is_none() {
+            return Ok(());
+        }
+        self.fault_check_mag_running(m)
+    }
+
+    /// [`Navigator::fault_check_mag`] while a check or a ban runs. Kept out of line: an
+    /// undone fix moves whole PDRs, and inlined into [`Navigator::push`] that made every
+    /// sample probe 76 KiB of stack.
+    #[inline(never)]
+    fn fault_check_mag_running(&mut self, m: &MagSample) -> Result<(), FusionError> {
+        let ic = &self.config.integration;
+        let check_m = ic.fault_check_m;
         if let Some((bp, walked, last)) = self.fault_banned.as_mut() {
             if let Some(o) = bp.push_mag(m)? {
                 let p = [o.pos_n_m[0], o.pos_n_m[1]];
@@ -201,7 +213,7 @@ impl Navigator {
                 }
                 *last = Some(p);
             }
-            if *walked >= ic.fault_check_m {
+            if *walked >= check_m {
                 self.fault_banned = None;
             }
         }

@@ -21,7 +21,8 @@ for l in open(sys.argv[1]):
     m=re.match(r'\s*([\d,]+) \(.*?\)\s+\S*?:(\S+) \[',l)
     if m:
         d.setdefault(m.group(2),int(m.group(1).replace(',','')))
-run=d['fusion::runner::run_on']/2; pf=d['baselines::runner::run_pf']; pdr=d['baselines::runner::run_pdr']
+run=d.get('fusion::runner::run_on', d.get('fusion::runner::run_on_observed', 0))/2;  # run_on is inlined under LTO
+pf=d['baselines::runner::run_pf']; pdr=d['baselines::runner::run_pdr']
 r=json.load(open(sys.argv[4]))['buildings'][sys.argv[3]]
 att=r['timing']['mm_ins_only']['updates']
 print(f"{sys.argv[2]} {sys.argv[3]}: instr M: pf {pf/1e6:.0f} pdr {pdr/1e6:.0f} mm_ins_only {run/1e6:.0f} | above-INS ratio {(pf-pdr)/(run-pdr):.2f} | MM above INS {(run-pdr)/att/1e3:.0f} k instr/attempt ({att} attempts) | match_closed {d.get('fusion::navigator::Navigator::match_closed',0)/2/att/1e3:.0f} k/attempt | rms mm_ins {r['summary']['mm_ins']['rms_m']:.3f} pf {r['summary']['pf']['rms_m']:.3f}")

@@ -100,11 +100,18 @@ impl Navigator {
 
     /// [`IntegrationConfig::field_heading`]: one closed-loop magnetometer sample into
     /// the running interval; at its end, the heading observation, gated.
+    #[inline]
     pub(super) fn field_heading_sample(&mut self, out: &MagOutput) -> Result<(), FusionError> {
-        // Off (the default): nothing per sample, not even the config copy.
+        // Off (the default): nothing per sample, not even a call.
         if self.field_heading.is_none() {
             return Ok(());
         }
+        self.field_heading_sample_on(out)
+    }
+
+    /// [`Navigator::field_heading_sample`] with the option on.
+    #[inline(never)]
+    fn field_heading_sample_on(&mut self, out: &MagOutput) -> Result<(), FusionError> {
         let ic = self.config.integration;
         let Some((fh, map)) = self.field_heading.as_mut() else {
             return Ok(());

@@ -566,6 +566,7 @@ pub(super) fn scale_chain_step(
 /// alignment. The state reports `(P + Pᵀ) / 2 + jitter · I`, `jitter = 1e-9 · max(diag, 0)`,
 /// of the filter's 3 x 3 position block `P`: finite whenever every entry of `P` is at most
 /// 1e300 in magnitude. Beyond that (never in practice) the state itself is checked.
+#[inline]
 fn position_covariance_finite(pdr: &Pdr) -> Option<bool> {
     let p = pdr.ekf()?.covariance();
     // Every entry tested (no early exit): the nine compares combine without branches.

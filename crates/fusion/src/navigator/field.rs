@@ -80,10 +80,18 @@ impl Navigator {
     /// [`IntegrationConfig::field_update_at_flush`]: the deferred field update, once the
     /// PDR has just propagated its covariance; dropped when its point has left the
     /// sequence (cleared or restarted).
+    #[inline]
     pub(super) fn deferred_field_update(&mut self) -> Result<(), FusionError> {
-        let Some(t_s) = self.field_deferred_t_s else {
-            return Ok(());
-        };
+        match self.field_deferred_t_s {
+            Some(t_s) => self.deferred_field_update_at(t_s),
+            None => Ok(()),
+        }
+    }
+
+    /// [`Navigator::deferred_field_update`] with an update waiting, of the point at
+    /// `t_s` (out of line: the check above runs on every IMU sample).
+    #[inline(never)]
+    fn deferred_field_update_at(&mut self, t_s: f64) -> Result<(), FusionError> {
         if self.closed.ekf().is_some_and(|e| e.pending_s() > 0.0) {
             return Ok(());
         }

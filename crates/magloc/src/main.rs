@@ -272,6 +272,10 @@ struct EvalArgs {
     /// `similarity` (a rotation and scale).
     #[arg(long, value_enum, value_name = "MODE", num_args = 0..=1, require_equals = true, default_missing_value = "translate-sqrt")]
     smooth: Option<SmoothArg>,
+    /// Also one line per test walk after the table: its length, INS and MM/INS mean
+    /// errors, accepted / attempted matches, false accepts and most frequent refusals.
+    #[arg(long)]
+    walks: bool,
 }
 
 fn main() -> ExitCode {
@@ -1113,6 +1117,9 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
         }
     );
     print!("{}", table(&title, &report.summary));
+    if a.walks {
+        print!("\n{}", pipeline::walk_table(&report));
+    }
     if let Some(path) = &a.json {
         std::fs::write(path, serde_json::to_string_pretty(&report)?)
             .with_context(|| format!("{}: cannot write the report", path.display()))?;

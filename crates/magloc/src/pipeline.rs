@@ -1222,6 +1222,65 @@ pub fn table(title: &str, summary: &BTreeMap<String, SolutionStats>) -> String {
     s
 }
 
+/// One line per test walk of `report` (`magloc eval --walks`): its length, marks, INS and
+/// MM/INS mean errors and their ratio, the closed loop's accepted / attempted matches and
+/// false accepts, and its most frequent refusals: which walks hold a set's figures, and
+/// why (docs/results.md found ILC F1's long walks and IPIN's split each held by one walk).
+pub fn walk_table(report: &Report) -> String {
+    let width = report
+        .tests
+        .iter()
+        .map(|t| t.log.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(4);
+    let mut s = format!(
+        "{:<width$} {:>7} {:>5} {:>7} {:>7} {:>6} {:>10} {:>6}  refusals (most frequent)\n",
+        "walk", "m", "marks", "INS", "MM/INS", "ratio", "accepted", "false+"
+    );
+    for t in &report.tests {
+        let mean = |key: &str| t.solutions.get(key).map(|v| v.errors.mean_m);
+        let (ins, mm_ins) = (mean("ins"), mean("mm_ins"));
+        let cell = |v: Option<f64>, digits: usize| match v {
+            Some(x) if x.is_finite() => format!("{x:.digits$}"),
+            _ => String::from("-"),
+        };
+        let ratio = match (ins, mm_ins) {
+            (Some(i), Some(m)) if i > 0.0 => Some(m / i),
+            _ => None,
+        };
+        let closed = t.solutions.get("mm_ins");
+        let matching = closed.and_then(|v| v.matching);
+        let accepted = matching.map_or_else(
+            || String::from("-"),
+            |m| format!("{}/{}", m.matches, m.attempted),
+        );
+        let false_accepts =
+            matching.map_or_else(|| String::from("-"), |m| m.false_accepts.to_string());
+        let mut refusals: Vec<(&String, &usize)> = t.rejections.iter().collect();
+        // Most frequent first; equal counts by name (the map's order).
+        refusals.sort_by(|a, b| b.1.cmp(a.1));
+        let refusals: Vec<String> = refusals
+            .iter()
+            .take(3)
+            .map(|(reason, n)| format!("{reason} {n}"))
+            .collect();
+        s += &format!(
+            "{:<width$} {:>7.0} {:>5} {:>7} {:>7} {:>6} {:>10} {:>6}  {}\n",
+            t.log,
+            t.distance_m,
+            closed.map_or(0, |v| v.errors.n_points),
+            cell(ins, 2),
+            cell(mm_ins, 2),
+            cell(ratio, 2),
+            accepted,
+            false_accepts,
+            refusals.join(", ")
+        );
+    }
+    s
+}
+
 fn label(key: &str) -> &str {
     match key {
         "ins" => "INS",

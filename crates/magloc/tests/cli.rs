@@ -385,3 +385,54 @@ fn a_closed_output_pipe_is_not_an_internal_error() {
     assert!(!stderr.contains("internal error"), "{stderr}");
     assert_eq!(out.status.code(), Some(141), "{stderr}");
 }
+
+#[test]
+fn eval_walks_prints_one_line_per_test_walk_with_the_reports_figures() {
+    let (survey, test) = synthetic_walks("A", 3, 2);
+    let calibration = synthetic_calibration_dir();
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("report.json");
+    let out = eval("csv")
+        .opt("--calibration", &calibration)
+        .opt("--json", &json)
+        .opts("--survey", &survey)
+        .opts("--test", &test)
+        .arg("--walks")
+        .ok();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let header = stdout
+        .lines()
+        .position(|l| l.starts_with("walk "))
+        .unwrap_or_else(|| panic!("no walk table: {stdout}"));
+    let rows: Vec<&str> = stdout.lines().skip(header + 1).collect();
+    let tests = report["tests"].as_array().unwrap();
+    assert_eq!(rows.len(), tests.len(), "{stdout}");
+    assert_eq!(tests.len(), 2);
+    for (row, t) in rows.iter().zip(tests) {
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(cells[0], t["log"].as_str().unwrap(), "{row}");
+        let closed = &t["solutions"]["mm_ins"];
+        let mean = |sol: &str| format!("{:.2}", t["solutions"][sol]["mean_m"].as_f64().unwrap());
+        assert_eq!(cells[3], mean("ins"), "{row}");
+        assert_eq!(cells[4], mean("mm_ins"), "{row}");
+        assert_eq!(cells[2], closed["n_points"].to_string(), "{row}");
+        let accepted = format!("{}/{}", closed["matches"], closed["attempted"]);
+        assert_eq!(cells[6], accepted, "{row}");
+        assert_eq!(cells[7], closed["false_accepts"].to_string(), "{row}");
+        // The most frequent refusal comes first.
+        let rejections = t["rejections"].as_object().unwrap();
+        if let Some(top) = rejections.values().filter_map(Value::as_u64).max() {
+            assert_eq!(cells[9].trim_end_matches(','), top.to_string(), "{row}");
+        }
+    }
+    // Without the flag, only the summary table.
+    let plain = eval("csv")
+        .opt("--calibration", &calibration)
+        .opts("--survey", &survey)
+        .opts("--test", &test)
+        .ok();
+    assert!(!String::from_utf8_lossy(&plain.stdout)
+        .lines()
+        .any(|l| l.starts_with("walk ")));
+}

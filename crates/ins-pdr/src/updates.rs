@@ -110,6 +110,18 @@ pub fn zero_rate(
     apply(ins, out)
 }
 
+/// The squared Mahalanobis distance of the zero-rate update's innovation (χ², 3 dof),
+/// with the propagated covariance kept for the update that follows.
+pub fn zero_rate_mahalanobis2(
+    ins: &Ins,
+    ekf: &mut ErrorEkf,
+    gyro_mean_rad_s: &Vector3<f64>,
+    sigma_rad_s: f64,
+) -> Result<f64> {
+    let (z, h, r) = zero_rate_measurement(ins, gyro_mean_rad_s, sigma_rad_s);
+    ekf.mahalanobis2_keeping(&z, &h, &r)
+}
+
 /// The zero-rate update's innovation, design and noise ([`zero_rate`]).
 fn zero_rate_measurement(
     ins: &Ins,

@@ -44,6 +44,14 @@ pub struct PdrConfig {
     pub steps_per_update: usize,
     /// ZUPT velocity sigma, m/s. Default 0.02.
     pub zupt_sigma_m_s: f64,
+    /// Gate of the static run's zero-rate update, Mahalanobis² (3 dof): a window-mean
+    /// rate this far from the filter's gyro bias, given the bias covariance and
+    /// `zero_rate_sigma_rad_s`, is a phone turning slowly in a still hand (eq. 4 passes
+    /// a steady 5 °/s), not a bias, and teaches none. `None` (the default) = only
+    /// `zero_rate_max_rate_rad_s`. On ILC F1's walk 5dd9e7bf the zero-rate updates of
+    /// one stop took the vertical bias to 2.9 °/s against its 0.3 °/s prior
+    /// (docs/results.md, session 22).
+    pub zero_rate_gate_mahalanobis2: Option<f64>,
     /// ZARU heading-hold sigma, rad. Default 0.2°.
     pub heading_hold_sigma_rad: f64,
     /// The static run's heading hold corrects neither position nor velocity (a Schmidt
@@ -678,6 +686,7 @@ impl Default for PdrConfig {
             step_sigmas: StepVelocitySigmas::default(),
             steps_per_update: 2,
             zupt_sigma_m_s: 0.02,
+            zero_rate_gate_mahalanobis2: None,
             heading_hold_sigma_rad: 0.2f64.to_radians(),
             heading_hold_keeps_position: false,
             zero_rate_keeps_position: false,

@@ -639,3 +639,36 @@ fn the_adaptive_step_sigmas_floors_hold_the_configured_sigma_without_fixes() {
         assert_eq!(pdr.step_sigma_factors().0[0], 0.5);
     }
 }
+
+/// A still, level phone turned about the vertical at a steady `rate_deg_s` for 4 s (a
+/// hand turning it slowly: eq. 4 calls that static); returns the filter's vertical gyro
+/// bias at the end, °/s.
+fn vertical_bias_after_slow_turn(rate_deg_s: f64, gate: Option<f64>) -> f64 {
+    let cfg = PdrConfig {
+        zero_rate_gate_mahalanobis2: gate,
+        ..PdrConfig::default()
+    };
+    let mut pdr = level_pdr(cfg, 0.3);
+    for k in 0..400 {
+        let mut s = still(k as f64 * 0.01, 0.0);
+        s.gyro_rad_s = [0.0, 0.0, rate_deg_s.to_radians()];
+        let out = pdr.push_imu(&s).unwrap();
+        if k > 100 {
+            assert!(out.is_some_and(|o| o.is_static), "static at sample {k}");
+        }
+    }
+    pdr.state().unwrap().gyro_bias_rad_s[2].to_degrees()
+}
+
+#[test]
+fn the_zero_rate_gate_keeps_a_slow_turn_out_of_the_gyro_bias_only_with_the_option() {
+    // 4 °/s passes `zero_rate_max_rate_rad_s` (5 °/s): without the gate the zero-rate
+    // updates take most of it into the bias (its prior is 0.3 °/s).
+    let off = vertical_bias_after_slow_turn(4.0, None);
+    let on = vertical_bias_after_slow_turn(4.0, Some(11.34));
+    assert!(off > 2.0, "without the gate: {off} °/s");
+    assert!(on.abs() < 0.3, "with the gate: {on} °/s");
+    // A bias within its prior is still learned through the gate.
+    let small = vertical_bias_after_slow_turn(0.3, Some(11.34));
+    assert!(small > 0.15, "a 0.3 °/s bias through the gate: {small} °/s");
+}

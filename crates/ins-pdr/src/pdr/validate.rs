@@ -106,6 +106,13 @@ impl PdrConfig {
                 )));
             }
         }
+        if let Some(v) = self.zero_rate_gate_mahalanobis2 {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(InsPdrError::InvalidInput(format!(
+                    "config zero_rate_gate_mahalanobis2 = {v} must be finite and positive"
+                )));
+            }
+        }
         for (name, v) in [
             ("gap_field_continuity_ut", self.gap_field_continuity_ut),
             ("gap_accel_continuity_m_s2", self.gap_accel_continuity_m_s2),

@@ -213,6 +213,14 @@ pub fn run(
         md += &solution_table(&report);
         // Long and short walks separately (ILC walks are short; the first 7 m carry no match).
         md += &length_split_table(&report, 50.0);
+        // Walk by walk (`magloc eval --walks`): which walks hold the split's figures.
+        if let Ok(r) = serde_json::from_value::<magloc::pipeline::Report>(report.clone()) {
+            let _ = writeln!(
+                md,
+                "<details><summary>Walk by walk (<code>magloc eval --walks</code>)</summary>\n\n```\n{}```\n\n</details>\n",
+                magloc::pipeline::walk_table(&r)
+            );
+        }
         // Plots: CEP plus the first test walks.
         let fig = figures.join(&s.id);
         std::fs::create_dir_all(&fig)?;

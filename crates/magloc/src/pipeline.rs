@@ -1265,8 +1265,8 @@ pub fn walk_table(report: &Report) -> String {
             .take(3)
             .map(|(reason, n)| format!("{reason} {n}"))
             .collect();
-        s += &format!(
-            "{:<width$} {:>7.0} {:>5} {:>7} {:>7} {:>6} {:>10} {:>6}  {}\n",
+        let row = format!(
+            "{:<width$} {:>7.0} {:>5} {:>7} {:>7} {:>6} {:>10} {:>6}  {}",
             t.log,
             t.distance_m,
             closed.map_or(0, |v| v.errors.n_points),
@@ -1277,6 +1277,9 @@ pub fn walk_table(report: &Report) -> String {
             false_accepts,
             refusals.join(", ")
         );
+        // No refusals: no trailing blanks.
+        s += row.trim_end();
+        s.push('\n');
     }
     s
 }

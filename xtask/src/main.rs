@@ -31,6 +31,7 @@
 mod aalto;
 mod bench;
 mod config_doc;
+mod cost;
 mod csvlog;
 mod cv;
 mod eval_shared;
@@ -120,6 +121,11 @@ enum Task {
     /// 0 both splits): accuracy and cost in one table, PF particle
     /// sweep; rewrites the `## baselines and bench` section of docs/results.md.
     Bench(bench::BenchArgs),
+    /// Issue 7's cost ratio in instructions (valgrind's callgrind): per synthetic
+    /// building, the particle filter's instructions above the INS/PDR over the closed
+    /// loop's, under a configuration (e.g. docs/configs/cost50.json); skips without
+    /// valgrind.
+    Cost(cost::CostArgs),
     /// Cross-validated evaluation of the real shared sets: ILC site 1 F1 and F2 in 5
     /// folds, IPIN 2023 floor 0 leave one repetition out; the defaults and every
     /// `--config` on every fold, markdown tables on stdout.
@@ -204,6 +210,7 @@ fn main() -> Result<()> {
         Task::Fuzz(args) => fuzz::run(&root, args),
         Task::Faults(args) => faults::run(&root, args),
         Task::Bench(args) => bench::run(&root, args),
+        Task::Cost(args) => cost::run(&root, args),
         Task::Cv(args) => cv::run(&root, args),
         Task::Synth(args) => synth::run(&root, args),
         Task::RealFaults(args) => real_faults::run(&root, args),

@@ -1,6 +1,8 @@
 #!/bin/bash
 # usage: cgratio.sh BIN TAG BUILDING [extra json merged]; instruction-count ratio PF above PDR / MM/INS-only above PDR
 # Needs valgrind (callgrind_annotate). BIN = a release `magloc`; TAG names the /tmp outputs; BUILDING = A, B or C.
+# `cargo xtask cost --config FILE` is the same measurement as a command (all buildings, a config file); this
+# script stays for the figures of docs/results.md that cite it (an extra JSON merged on the defaults, k instr/attempt).
 BIN=$1; TAG=$2; B=$3; EXTRA=${4:-'{}'}
 python3 - "$EXTRA" > /tmp/cgratio-$TAG-$B.json <<'PY'
 import json,sys

@@ -203,8 +203,7 @@ impl Navigator {
     /// sample probe 76 KiB of stack.
     #[inline(never)]
     fn fault_check_mag_running(&mut self, m: &MagSample) -> Result<(), FusionError> {
-        let ic = &self.config.integration;
-        let check_m = ic.fault_check_m;
+        let check_m = self.config.integration.fault_check_m;
         if let Some((bp, walked, last)) = self.fault_banned.as_mut() {
             if let Some(o) = bp.push_mag(m)? {
                 let p = [o.pos_n_m[0], o.pos_n_m[1]];

@@ -99,15 +99,16 @@ pub fn read_ilc(text: &str) -> Log {
         let t = ms * 1e-3;
         let v: Vec<f64> = f[2..].iter().filter_map(|s| s.parse().ok()).collect();
         match f[1] {
-            "TYPE_ACCELEROMETER" | "TYPE_GYROSCOPE" if v.len() >= 3 => {
+            "TYPE_ACCELEROMETER" | "TYPE_GYROSCOPE" | "TYPE_MAGNETIC_FIELD" if v.len() >= 3 => {
                 let s = Vec3Sample {
                     t_s: t,
                     xyz: [v[0], v[1], v[2]],
                 };
-                let dst = if f[1] == "TYPE_ACCELEROMETER" {
-                    &mut log.accel
-                } else {
-                    &mut log.gyro
+                let dst = match f[1] {
+                    "TYPE_ACCELEROMETER" => &mut log.accel,
+                    "TYPE_GYROSCOPE" => &mut log.gyro,
+                    // The phone's calibrated field (the ILC logs' hard iron is removed).
+                    _ => &mut log.mag,
                 };
                 if dst.last().is_none_or(|p| p.t_s < s.t_s) {
                     dst.push(s);

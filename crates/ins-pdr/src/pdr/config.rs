@@ -52,6 +52,19 @@ pub struct PdrConfig {
     /// one stop took the vertical bias to 2.9 °/s against its 0.3 °/s prior
     /// (docs/results.md, session 22).
     pub zero_rate_gate_mahalanobis2: Option<f64>,
+    /// While the static run is younger than this, s, the zero-rate update takes only
+    /// windows whose bias-compensated rate is at most `zero_rate_early_max_rate_rad_s`
+    /// (0: the run's first window is as any other). A walker's short stop between two
+    /// steps may be a hand turning the phone slowly (eq. 4 passes a few degrees per
+    /// second), which the update would learn as gyro bias: on ILC F1's walk 5dd9e7bf a
+    /// 0.4 s stop turning at 4-5 °/s set a 2.4 °/s bias that turned the rest of the
+    /// walk. Default 0.5 (the static detector's window: the phone has then been still
+    /// for a second); docs/results.md, `## Session 23 (lead)`.
+    pub zero_rate_min_run_s: f64,
+    /// Largest bias-compensated rate of the zero-rate update in a static run younger than
+    /// `zero_rate_min_run_s`, rad/s. Default 2.5 °/s (half `zero_rate_max_rate_rad_s`;
+    /// 0: no update in a young run).
+    pub zero_rate_early_max_rate_rad_s: f64,
     /// ZARU heading-hold sigma, rad. Default 0.2°.
     pub heading_hold_sigma_rad: f64,
     /// The static run's heading hold corrects neither position nor velocity (a Schmidt
@@ -687,6 +700,8 @@ impl Default for PdrConfig {
             steps_per_update: 2,
             zupt_sigma_m_s: 0.02,
             zero_rate_gate_mahalanobis2: None,
+            zero_rate_min_run_s: 0.5,
+            zero_rate_early_max_rate_rad_s: 2.5f64.to_radians(),
             heading_hold_sigma_rad: 0.2f64.to_radians(),
             heading_hold_keeps_position: false,
             zero_rate_keeps_position: false,

@@ -154,8 +154,14 @@ impl Pdr {
                     run.heading_store_rad = ins.heading_rad();
                 }
                 let w = self.static_det.mean_gyro_rad_s();
-                let mut zero_rate = cfg.zero_rate_update
-                    && (w - ins.bias_gyro_rad_s()).norm() <= cfg.zero_rate_max_rate_rad_s;
+                // A young run takes only the slower rates (`zero_rate_min_run_s`).
+                let max_rate_rad_s = if s.t_s - run.start_s >= cfg.zero_rate_min_run_s {
+                    cfg.zero_rate_max_rate_rad_s
+                } else {
+                    cfg.zero_rate_early_max_rate_rad_s
+                };
+                let mut zero_rate =
+                    cfg.zero_rate_update && (w - ins.bias_gyro_rad_s()).norm() <= max_rate_rad_s;
                 if let (true, Some(gate)) = (zero_rate, cfg.zero_rate_gate_mahalanobis2) {
                     let d2 =
                         updates::zero_rate_mahalanobis2(ins, ekf, &w, cfg.zero_rate_sigma_rad_s)?;

@@ -672,3 +672,44 @@ fn the_zero_rate_gate_keeps_a_slow_turn_out_of_the_gyro_bias_only_with_the_optio
     let small = vertical_bias_after_slow_turn(0.3, Some(11.34));
     assert!(small > 0.15, "a 0.3 °/s bias through the gate: {small} °/s");
 }
+
+/// A still, level phone reading `rate_deg_s` about the vertical (a hand turning it
+/// slowly at a stop) for the first `run_s` of its static run; returns the filter's
+/// vertical gyro bias then, °/s.
+fn vertical_bias_after_stop(rate_deg_s: f64, run_s: f64, min_run_s: f64, early_deg_s: f64) -> f64 {
+    let cfg = PdrConfig {
+        zero_rate_min_run_s: min_run_s,
+        zero_rate_early_max_rate_rad_s: early_deg_s.to_radians(),
+        ..PdrConfig::default()
+    };
+    let mut pdr = level_pdr(cfg, 0.3);
+    let mut run_start_s = None;
+    for k in 0..1000 {
+        let mut s = still(k as f64 * 0.01, 0.0);
+        s.gyro_rad_s = [0.0, 0.0, rate_deg_s.to_radians()];
+        let out = pdr.push_imu(&s).unwrap();
+        if out.is_some_and(|o| o.is_static) {
+            run_start_s.get_or_insert(s.t_s);
+        }
+        if run_start_s.is_some_and(|t0| s.t_s - t0 >= run_s) {
+            return pdr.state().unwrap().gyro_bias_rad_s[2].to_degrees();
+        }
+    }
+    panic!("no static run of {run_s} s");
+}
+
+#[test]
+fn a_young_static_run_takes_only_slow_rates_into_the_gyro_bias() {
+    // A 0.4 s stop turning at 4 °/s: every window is taken without the option, none
+    // with it.
+    let off = vertical_bias_after_stop(4.0, 0.4, 0.0, 0.0);
+    let on = vertical_bias_after_stop(4.0, 0.4, 0.5, 2.5);
+    assert!(off > 1.0, "without the option: {off} °/s");
+    assert!(on.abs() < 0.05, "with the option: {on} °/s");
+    // A bias within the early limit is learned in the young run too.
+    let slow = vertical_bias_after_stop(0.3, 0.4, 0.5, 2.5);
+    assert!(slow > 0.1, "0.3 °/s in a young run: {slow} °/s");
+    // An older run takes the faster rate as before.
+    let older = vertical_bias_after_stop(4.0, 1.5, 0.5, 2.5);
+    assert!(older > 1.0, "after the young run: {older} °/s");
+}

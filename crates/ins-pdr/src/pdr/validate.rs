@@ -125,6 +125,11 @@ impl PdrConfig {
         }
         let non_negative = [
             ("gap_continuity_min_s", self.gap_continuity_min_s),
+            ("zero_rate_min_run_s", self.zero_rate_min_run_s),
+            (
+                "zero_rate_early_max_rate_rad_s",
+                self.zero_rate_early_max_rate_rad_s,
+            ),
             ("step.min_peak_m_s2", sp.min_peak_m_s2),
             ("step.min_amplitude_m_s2", sp.min_amplitude_m_s2),
             ("static_update_interval_s", self.static_update_interval_s),

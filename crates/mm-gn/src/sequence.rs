@@ -386,7 +386,9 @@ impl Sequence {
         }
         let dx = position_m[0] - prev.position_m[0];
         let dy = position_m[1] - prev.position_m[1];
-        let step_m = dx.hypot(dy);
+        // `sqrt` of the squares, not `hypot` (a libm call of ~50 instructions per sample;
+        // metre-scale steps cannot overflow).
+        let step_m = (dx * dx + dy * dy).sqrt();
         if step_m > self.config.max_step_m {
             self.clear();
             self.start_at(t_s, position_m, feature_ut, cov);

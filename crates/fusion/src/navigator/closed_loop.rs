@@ -28,7 +28,10 @@ impl Navigator {
         };
         let p = [out.pos_n_m[0], out.pos_n_m[1]];
         if let Some(q) = self.last_closed_xy {
-            let step_m = (p[0] - q[0]).hypot(p[1] - q[1]);
+            // Per magnetometer sample: `sqrt` of the squares, not `hypot` (a libm call
+            // of ~50 instructions; metre-scale steps cannot overflow).
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            let step_m = (dx * dx + dy * dy).sqrt();
             self.walked_since_match_m += step_m;
             self.odometer_m += step_m;
             if let Some(w) = self.walk_offset.as_mut() {

@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use common::{
     cli, eval, ipin_log, locate, map_build, map_file_a, synthetic_calibration_dir, synthetic_walks,
@@ -14,25 +14,51 @@ use magloc::progress::Progress;
 use sensor_log::{Format, ReadOptions};
 use serde_json::Value;
 
-#[test]
-fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
-    // Three survey walks and one test walk (checked by `synthetic_walks`).
-    let (survey, test) = synthetic_walks("A", 3, 1);
+/// `magloc eval --format csv` on building A's synthetic walks (three survey walks and
+/// `n_test` test walks, checked by `synthetic_walks`) with the calibration directory and
+/// `extra` arguments; it must succeed without panicking (checked by `ok`).
+struct SyntheticEval {
+    survey: Vec<PathBuf>,
+    test: Vec<PathBuf>,
+    calibration: PathBuf,
+    stdout: String,
+    report: Value,
+}
+
+fn eval_synthetic_a(n_test: usize, extra: &[&str]) -> SyntheticEval {
+    let (survey, test) = synthetic_walks("A", 3, n_test);
     let calibration = synthetic_calibration_dir();
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("report.json");
-
-    // Succeeds without panicking (checked by `ok`).
     let out = eval("csv")
         .opt("--calibration", &calibration)
         .opt("--json", &json)
         .opts("--survey", &survey)
         .opts("--test", &test)
+        .args(extra)
         .ok();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let report = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    SyntheticEval {
+        survey,
+        test,
+        calibration,
+        stdout,
+        report,
+    }
+}
+
+#[test]
+fn eval_report_has_the_fixed_layout_and_matches_a_library_run() {
+    let SyntheticEval {
+        survey,
+        test,
+        calibration,
+        stdout,
+        report,
+    } = eval_synthetic_a(1, &[]);
     assert!(stdout.contains("MM/INS"), "no table printed: {stdout}");
 
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(report["format"], "csv");
     assert_eq!(report["survey_logs"], 3);
     assert_eq!(report["test_logs"], 1);
@@ -388,19 +414,7 @@ fn a_closed_output_pipe_is_not_an_internal_error() {
 
 #[test]
 fn eval_walks_prints_one_line_per_test_walk_with_the_reports_figures() {
-    let (survey, test) = synthetic_walks("A", 3, 2);
-    let calibration = synthetic_calibration_dir();
-    let dir = tempfile::tempdir().unwrap();
-    let json = dir.path().join("report.json");
-    let out = eval("csv")
-        .opt("--calibration", &calibration)
-        .opt("--json", &json)
-        .opts("--survey", &survey)
-        .opts("--test", &test)
-        .arg("--walks")
-        .ok();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let SyntheticEval { stdout, report, .. } = eval_synthetic_a(2, &["--walks"]);
     let header = stdout
         .lines()
         .position(|l| l.starts_with("walk "))
@@ -427,12 +441,6 @@ fn eval_walks_prints_one_line_per_test_walk_with_the_reports_figures() {
         }
     }
     // Without the flag, only the summary table.
-    let plain = eval("csv")
-        .opt("--calibration", &calibration)
-        .opts("--survey", &survey)
-        .opts("--test", &test)
-        .ok();
-    assert!(!String::from_utf8_lossy(&plain.stdout)
-        .lines()
-        .any(|l| l.starts_with("walk ")));
+    let plain = eval_synthetic_a(2, &[]);
+    assert!(!plain.stdout.lines().any(|l| l.starts_with("walk ")));
 }

@@ -887,6 +887,19 @@ pub struct IntegrationConfig {
     /// refuses is taken as the gate recovery's is (the position sigma raised to the
     /// correction's size, then applied). Default false.
     pub poor_fit_consensus_recovers: bool,
+    /// See [`IntegrationConfig::poor_fit_consensus`]: the re-match also estimates an
+    /// additive offset per feature channel ([`mm_gn::MatcherConfig::estimate_offset`],
+    /// bounded by its `max_offset_ut`), and it is tried for a `ResidualTooHigh` refusal
+    /// as well as a `PoorFit` one: a walk whose field level differs from the map's by a
+    /// few µT over the window (a phone's residual calibration, a changed floor) is
+    /// refused by both tests; only a consensus of such re-matches is used, and only
+    /// through the EKF gate (a gated one never counts towards the gate recovery, even
+    /// with `poor_fit_consensus_recovers`). Default false.
+    pub poor_fit_offset: bool,
+    /// See [`IntegrationConfig::poor_fit_consensus`]: the re-match's smallest fraction
+    /// of points on covered cells ([`mm_gn::MatcherConfig::min_covered_fraction`]);
+    /// `None` (default): the matcher's.
+    pub poor_fit_min_covered: Option<f64>,
     /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
     /// loop's own candidates that its matcher refused for their fit statistics
     /// (`PoorFit`, `NotConverged`; a `FlatProfile` refusal comes before the covariance, so

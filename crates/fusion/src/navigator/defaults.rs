@@ -142,6 +142,8 @@ impl Default for IntegrationConfig {
             suspect_covered_trials: None,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
+            poor_fit_offset: false,
+            poor_fit_min_covered: None,
             refused_vote_matches: 4,
             refused_vote_attempts: 15,
             refused_vote_span: 7,
@@ -285,6 +287,7 @@ impl IntegrationConfig {
             suspect_after_m,
             refused_vote_max_contrast,
             refused_vote_agree_m,
+            poor_fit_min_covered,
         );
         check!(finite_or_none: axis_deg);
         self.field_heading.validate().map_err(|e| match e {

@@ -116,7 +116,14 @@ impl Navigator {
         now: [f64; 2],
     ) -> Result<Option<Match>, FusionError> {
         let need = self.config.integration.poor_fit_consensus;
-        if need == 0 || m.verdict != mm_gn::Verdict::Rejected(RejectReason::PoorFit) {
+        let refused_for_fit = match m.verdict {
+            mm_gn::Verdict::Rejected(RejectReason::PoorFit) => true,
+            mm_gn::Verdict::Rejected(RejectReason::ResidualTooHigh) => {
+                self.config.integration.poor_fit_offset
+            }
+            _ => false,
+        };
+        if need == 0 || !refused_for_fit {
             self.poor_fit_pending.clear();
             return Ok(None);
         }

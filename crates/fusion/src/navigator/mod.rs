@@ -295,6 +295,10 @@ impl Navigator {
         let lenient_matcher = if ic.poor_fit_consensus > 0 {
             Some(Matcher::new(MatcherConfig {
                 min_explained_fraction: ic.poor_fit_min_explained,
+                estimate_offset: config.matcher.estimate_offset || ic.poor_fit_offset,
+                min_covered_fraction: ic
+                    .poor_fit_min_covered
+                    .unwrap_or(config.matcher.min_covered_fraction),
                 ..config.matcher
             })?)
         } else {

@@ -342,8 +342,20 @@ pub fn biased_bump_walk(
     bias_b_ut: [f64; 3],
     integration: IntegrationConfig,
 ) -> Navigator {
+    biased_bump_walk_on(laps, up_offset_ut, bias_b_ut, integration, |_| {})
+}
+
+/// [`biased_bump_walk`] on its map as `edit` leaves it (e.g. with nodes uncovered).
+pub fn biased_bump_walk_on(
+    laps: usize,
+    up_offset_ut: f64,
+    bias_b_ut: [f64; 3],
+    integration: IntegrationConfig,
+    edit: impl FnOnce(&mut MagMap),
+) -> Navigator {
     let field = BumpField::new(11);
-    let map = map_30m(|x, y| field.eval(x, y));
+    let mut map = map_30m(|x, y| field.eval(x, y));
+    edit(&mut map);
     let plan = square_loop(laps);
     // ENU field whose [m_h, m_v] feature is the map's (horizontal part north).
     let field_n = |p: [f64; 3]| {

@@ -1,4 +1,5 @@
-//! Poor-fit consensus (`IntegrationConfig::poor_fit_consensus`, off by default): one lap
+//! Poor-fit consensus (`IntegrationConfig::poor_fit_consensus`; a default since session 24
+//! with the offset re-match of `poor_fit_offset`, here in its session-9 form without it): one lap
 //! of [`common::square_loop`] over [`common::wavy_field_n`] on its exact map, the
 //! navigator started 2 m off, the matcher's `min_explained_fraction` raised to
 //! 1 so that it refuses every closed-loop attempt as `PoorFit` and the
@@ -18,6 +19,8 @@ fn agreeing_poor_fit_rematches_are_used_only_with_the_option() {
         poor_fit_consensus: 3,
         poor_fit_min_explained: 0.7,
         poor_fit_consensus_recovers: true,
+        poor_fit_offset: false,
+        poor_fit_min_covered: None,
         ..base
     });
     eprintln!(

@@ -26,6 +26,7 @@ fn consensus(offset: bool) -> IntegrationConfig {
         poor_fit_consensus: 2,
         poor_fit_min_explained: 0.7,
         poor_fit_offset: offset,
+        poor_fit_min_covered: None,
         ..IntegrationConfig::default()
     }
 }

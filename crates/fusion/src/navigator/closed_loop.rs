@@ -353,14 +353,15 @@ impl Navigator {
                     passed = false;
                 }
             }
-            // A poor-fit consensus is a run of agreeing matches as the gate recovery's is.
+            // A poor-fit consensus is a run of agreeing matches as the gate recovery's is;
+            // one of re-matches with the offset free goes through the gate only.
+            let offset_consensus = consensus && ic.poor_fit_offset;
             let recovered = !passed
                 && !reacquired
-                && ((consensus && ic.poor_fit_consensus_recovers && !ic.poor_fit_offset)
+                && !offset_consensus
+                && ((consensus && ic.poor_fit_consensus_recovers)
                     || (voted && self.vote_recovery(correction))
-                    || (!voted
-                        && !(consensus && ic.poor_fit_offset)
-                        && self.gate_recovery(correction)));
+                    || (!voted && self.gate_recovery(correction)));
             // Before the first fix, a recovery needs a match far enough back as well.
             let recovered = if !passed && !reacquired && unconfirmed && self.span_applies() {
                 let far = self.span_confirms(correction);

@@ -853,7 +853,11 @@ pub struct IntegrationConfig {
     /// the correction (`gate_recovery_agree_m`), the newest is used as an accepted match
     /// (through the EKF gate). On IPIN the matcher refuses long runs of candidates within
     /// 1 m of the truth while the filter is 2-5 m off (`docs/results.md`, "Why more
-    /// correct matches don't help the closed loop").
+    /// correct matches don't help the closed loop"). 0 = off. Default 2 (session 24,
+    /// with [`IntegrationConfig::poor_fit_offset`] and
+    /// [`IntegrationConfig::poor_fit_min_covered`] 1: the real folds' IPIN MM/INS 1.36 →
+    /// 0.97 m, p75 1.82 → 1.30 m, ILC within ±0.02 m; `docs/results.md`, `## Session 24
+    /// (lead)`; alone, without the offset, it changes nothing there).
     pub poor_fit_consensus: usize,
     /// The matcher's trials-factor exponent
     /// ([`mm_gn::MatcherConfig::significance_prior_exponent`]) while the closed loop's
@@ -894,11 +898,15 @@ pub struct IntegrationConfig {
     /// few µT over the window (a phone's residual calibration, a changed floor) is
     /// refused by both tests; only a consensus of such re-matches is used, and only
     /// through the EKF gate (a gated one never counts towards the gate recovery, even
-    /// with `poor_fit_consensus_recovers`). Default false.
+    /// with `poor_fit_consensus_recovers`). Default true (session 24).
     pub poor_fit_offset: bool,
     /// See [`IntegrationConfig::poor_fit_consensus`]: the re-match's smallest fraction
     /// of points on covered cells ([`mm_gn::MatcherConfig::min_covered_fraction`]);
-    /// `None` (default): the matcher's.
+    /// `None`: the matcher's (0.8). Default `Some(1.0)` (session 24: a window partly off
+    /// the covered area, where the walker or the filter has left the surveyed routes,
+    /// fits wrong places more readily with the offset free; at the matcher's 0.8 the
+    /// IPIN folds gain half as much and the map-hole fault gets 5 false accepts on the 60
+    /// generated walks instead of 2).
     pub poor_fit_min_covered: Option<f64>,
     /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
     /// loop's own candidates that its matcher refused for their fit statistics

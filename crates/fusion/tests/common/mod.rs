@@ -400,11 +400,12 @@ pub fn strict_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
 }
 
 /// The closed loop of [`strict_square_walk`]'s tests before their aid: the vote over
-/// refused candidates (on by default; it would find the walker too), the walkable-area
-/// constraint and the heading hold off.
+/// refused candidates and the poor-fit consensus (on by default; either would find the
+/// walker too), the walkable-area constraint and the heading hold off.
 pub fn strict_square_base() -> IntegrationConfig {
     IntegrationConfig {
         refused_vote_matches: 0,
+        poor_fit_consensus: 0,
         coverage_sigma: 0.0,
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()

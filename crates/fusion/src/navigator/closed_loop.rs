@@ -353,9 +353,12 @@ impl Navigator {
                     passed = false;
                 }
             }
-            // A poor-fit consensus is a run of agreeing matches as the gate recovery's is.
+            // A poor-fit consensus is a run of agreeing matches as the gate recovery's is;
+            // one of re-matches with the offset free goes through the gate only.
+            let offset_consensus = consensus && ic.poor_fit_offset;
             let recovered = !passed
                 && !reacquired
+                && !offset_consensus
                 && ((consensus && ic.poor_fit_consensus_recovers)
                     || (voted && self.vote_recovery(correction))
                     || (!voted && self.gate_recovery(correction)));

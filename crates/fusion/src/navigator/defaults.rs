@@ -136,12 +136,14 @@ impl Default for IntegrationConfig {
             reach_back_confirm_span_m: 7.0,
             closed_loop_stand_turn_sigma_rad: Some(5f64.to_radians()),
             suspect_after_clip_turn: false,
-            poor_fit_consensus: 0,
+            poor_fit_consensus: 2,
             suspect_significance_exponent: Some(1.0),
             suspect_after_m: None,
             suspect_covered_trials: None,
             poor_fit_min_explained: 0.5,
             poor_fit_consensus_recovers: false,
+            poor_fit_offset: true,
+            poor_fit_min_covered: Some(1.0),
             refused_vote_matches: 4,
             refused_vote_attempts: 15,
             refused_vote_span: 7,
@@ -285,6 +287,7 @@ impl IntegrationConfig {
             suspect_after_m,
             refused_vote_max_contrast,
             refused_vote_agree_m,
+            poor_fit_min_covered,
         );
         check!(finite_or_none: axis_deg);
         self.field_heading.validate().map_err(|e| match e {

@@ -342,8 +342,20 @@ pub fn biased_bump_walk(
     bias_b_ut: [f64; 3],
     integration: IntegrationConfig,
 ) -> Navigator {
+    biased_bump_walk_on(laps, up_offset_ut, bias_b_ut, integration, |_| {})
+}
+
+/// [`biased_bump_walk`] on its map as `edit` leaves it (e.g. with nodes uncovered).
+pub fn biased_bump_walk_on(
+    laps: usize,
+    up_offset_ut: f64,
+    bias_b_ut: [f64; 3],
+    integration: IntegrationConfig,
+    edit: impl FnOnce(&mut MagMap),
+) -> Navigator {
     let field = BumpField::new(11);
-    let map = map_30m(|x, y| field.eval(x, y));
+    let mut map = map_30m(|x, y| field.eval(x, y));
+    edit(&mut map);
     let plan = square_loop(laps);
     // ENU field whose [m_h, m_v] feature is the map's (horizontal part north).
     let field_n = |p: [f64; 3]| {
@@ -388,11 +400,12 @@ pub fn strict_square_walk(integration: IntegrationConfig) -> (Navigator, f64) {
 }
 
 /// The closed loop of [`strict_square_walk`]'s tests before their aid: the vote over
-/// refused candidates (on by default; it would find the walker too), the walkable-area
-/// constraint and the heading hold off.
+/// refused candidates and the poor-fit consensus (on by default; either would find the
+/// walker too), the walkable-area constraint and the heading hold off.
 pub fn strict_square_base() -> IntegrationConfig {
     IntegrationConfig {
         refused_vote_matches: 0,
+        poor_fit_consensus: 0,
         coverage_sigma: 0.0,
         axis_hold_sigma_deg: 0.0,
         ..IntegrationConfig::default()

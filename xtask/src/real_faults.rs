@@ -97,6 +97,11 @@ pub(crate) enum Perturbation {
     /// No accelerometer or gyroscope samples for this long, s, from 40 % of the truth's
     /// time span on.
     ImuGap(f64),
+    /// [`Perturbation::ImuGap`] of `len_s` from `start_percent` % of the truth's time
+    /// span on (not in the default table, [`Perturbation::extra`]: a check that a change
+    /// is not specific to the 40 % placement, which on IPIN often falls at a turn-around
+    /// stand).
+    ImuGapAt { len_s: f64, start_percent: u32 },
     /// No sensor samples at all (accelerometer, gyroscope, magnetometer) for this long,
     /// s, from 40 % of the truth's time span on (a paused app).
     SensorGap(f64),
@@ -149,6 +154,19 @@ impl Perturbation {
         .collect()
     }
 
+    /// Perturbations `--only` may name that the default table leaves out: the 2 s IMU
+    /// gap at 25 % and at 60 % of the truth's span.
+    pub(crate) fn extra() -> Vec<(String, Perturbation)> {
+        [25, 60]
+            .into_iter()
+            .map(|start_percent| Perturbation::ImuGapAt {
+                len_s: 2.0,
+                start_percent,
+            })
+            .map(|p| (p.name(), p))
+            .collect()
+    }
+
     pub(crate) fn name(&self) -> String {
         let axis = |v: &[f64; 3]| -> String {
             v.iter()
@@ -185,6 +203,10 @@ impl Perturbation {
                 format!("rotate-{}{deg}deg", ["x", "y", "z"][(*axis).min(2)])
             }
             Perturbation::ImuGap(s) => format!("imu-gap-{s}s"),
+            Perturbation::ImuGapAt {
+                len_s,
+                start_percent,
+            } => format!("imu-gap-{len_s}s-at{start_percent}pct"),
             Perturbation::SensorGap(s) => format!("sensor-gap-{s}s"),
             Perturbation::GyroClip { rad_s, len_s } => format!("gyro-clip-{rad_s}rads-{len_s}s"),
         }
@@ -362,8 +384,13 @@ pub(crate) fn perturb_text(
     // The interval of a gap or a clipping (truth clock).
     let gap = match p {
         Perturbation::ImuGap(len)
+        | Perturbation::ImuGapAt { len_s: len, .. }
         | Perturbation::SensorGap(len)
         | Perturbation::GyroClip { len_s: len, .. } => {
+            let start_fraction = match p {
+                Perturbation::ImuGapAt { start_percent, .. } => f64::from(*start_percent) / 100.0,
+                _ => GAP_START_FRACTION,
+            };
             let t = truth_times(format, text);
             let (lo, hi) = t
                 .iter()
@@ -371,7 +398,7 @@ pub(crate) fn perturb_text(
                     (a.min(x), b.max(x))
                 });
             if lo.is_finite() && hi > lo {
-                let a = lo + GAP_START_FRACTION * (hi - lo);
+                let a = lo + start_fraction * (hi - lo);
                 Some((a, a + len))
             } else {
                 None
@@ -404,7 +431,9 @@ pub(crate) fn perturb_text(
                 out.push_str(raw);
                 continue;
             }
-            Perturbation::ImuGap(_) | Perturbation::SensorGap(_) => {
+            Perturbation::ImuGap(_)
+            | Perturbation::ImuGapAt { .. }
+            | Perturbation::SensorGap(_) => {
                 if (imu || matches!(p, Perturbation::SensorGap(_)))
                     && gap.is_some_and(|(a, b)| line.t_truth_clock >= a && line.t_truth_clock < b)
                 {
@@ -616,7 +645,11 @@ pub fn run(root: &Path, args: RealFaultsArgs) -> Result<()> {
         return Ok(());
     }
     let mut perts = Perturbation::all();
-    let known: Vec<String> = perts.iter().map(|p| p.0.clone()).collect();
+    let known: Vec<String> = perts
+        .iter()
+        .chain(&Perturbation::extra())
+        .map(|p| p.0.clone())
+        .collect();
     for o in &args.only {
         if !known.contains(o) {
             bail!(
@@ -626,6 +659,7 @@ pub fn run(root: &Path, args: RealFaultsArgs) -> Result<()> {
         }
     }
     if !args.only.is_empty() {
+        perts.extend(Perturbation::extra());
         perts.retain(|(n, _)| n == "none" || args.only.contains(n));
     }
     let config = match &args.config {
@@ -1020,6 +1054,20 @@ mod tests {
                 longest(&gap.gyro)
             );
             assert!(longest(&orig.gyro) < 0.5);
+            // The extra placements: the same gap, earlier and later.
+            let start = |v: &[ins_pdr::Vec3Sample]| {
+                v.windows(2)
+                    .max_by(|a, b| (a[1].t_s - a[0].t_s).total_cmp(&(b[1].t_s - b[0].t_s)))
+                    .map_or(f64::NAN, |w| w[0].t_s)
+            };
+            let mut starts = vec![];
+            for (name, p) in Perturbation::extra() {
+                let (g, c) = read_after(&path, format, &p);
+                assert!(c.dropped > 0, "{name}");
+                assert!((longest(&g.gyro) - 2.0).abs() < 0.1, "{name}");
+                starts.push(start(&g.gyro));
+            }
+            assert!(starts[0] < start(&gap.gyro) && start(&gap.gyro) < starts[1], "{starts:?}");
             let (sgap, c) = read_after(&path, format, &Perturbation::SensorGap(2.0));
             assert!(c.dropped > 0);
             let longest_mag = |v: &[ins_pdr::MagSample]| {

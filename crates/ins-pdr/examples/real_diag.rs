@@ -1,6 +1,8 @@
 //! Diagnostic: runs the INS-based PDR alone over a real log and prints the error at each
 //! ground-truth point. `cargo run --release -p ins-pdr --example real_diag -- gsd|ilc FILE [CSV_OUT]`;
 //! `WALK_AXIS_TRACE=1` prints the walking-axis estimate at every step update (AXIS lines).
+//! `MAG_FIRST=1` (with `FEED_MAG=1`) feeds each magnetometer sample before the IMU sample after it, as
+//! `fusion` does (the samples logged in an IMU gap then reach `gap_mag_turn`).
 //! `PDR_CONFIG=cfg.json` replaces `PdrConfig::default()` (JSON, every field optional).
 //! Minimal readers (the project's readers are in `sensor-log`, which depends on this
 //! crate); positioning starts at the first truth point, heading towards the first truth
@@ -127,6 +129,9 @@ fn main() {
     // hard-iron-corrected horizontal field in the n-frame (INS attitude), rad.
     let mut mag_dirs: Vec<(f64, f64)> = Vec::new();
     let mag_trace = std::env::var_os("MAG_TRACE").is_some();
+    let mag_first = std::env::var_os("MAG_FIRST").is_some();
+    // Magnetometer samples already fed before their IMU epoch (`MAG_FIRST`).
+    let mut mf = 0;
     for s in &imu {
         if !started && s.t_s >= t0 {
             pdr.reset_pose(init.pos_n_m, heading).expect("reset");
@@ -140,6 +145,22 @@ fn main() {
                     st.roll_rad.to_degrees(),
                     st.pitch_rad.to_degrees()
                 );
+            }
+        }
+        // `MAG_FIRST=1` (with `FEED_MAG=1`): the magnetometer samples logged before this
+        // IMU sample go into the PDR first, in time order as `fusion` merges them (so a
+        // bridged IMU gap sees the samples logged in it, for `gap_mag_turn`).
+        if feed_mag && mag_first && started {
+            while mf < log.mag.len() && log.mag[mf].t_s < s.t_s {
+                let m = log.mag[mf];
+                mf += 1;
+                if m.t_s >= t0 {
+                    let ms = ins_pdr::MagSample {
+                        t_s: m.t_s,
+                        field_ut: m.xyz,
+                    };
+                    pdr.push_mag(&ms).expect("mag");
+                }
             }
         }
         let Some(o) = pdr.push_imu(s).expect("push") else {
@@ -193,7 +214,7 @@ fn main() {
             let m = log.mag[mi];
             mi += 1;
             // (Samples before the start arrive in one go at the first epoch after it.)
-            if feed_mag && m.t_s >= t0 {
+            if feed_mag && m.t_s >= t0 && mi > mf {
                 let ms = ins_pdr::MagSample {
                     t_s: m.t_s,
                     field_ut: m.xyz,

@@ -162,7 +162,10 @@ impl Navigator {
                 false => state.heading_var_rad2,
             };
             let span_deg = if self.heading_suspect {
-                suspect_span_deg(&ic, self.suspect_turn_var_rad2)
+                match self.mag_read_span_deg() {
+                    Some(span) => span,
+                    None => suspect_span_deg(&ic, self.suspect_turn_var_rad2),
+                }
             } else {
                 ic.reacquire_span_deg
                     .min(3.0 * heading_var.max(0.0).sqrt().to_degrees())

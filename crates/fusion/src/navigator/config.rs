@@ -318,6 +318,18 @@ pub struct IntegrationConfig {
     /// gap searches the full circle). Measured with
     /// [`IntegrationConfig::reacquire_confirm_span_m`] (`docs/results.md`, same section).
     pub reacquire_gap_sigmas: f64,
+    /// Positive: while the heading is suspect only through bridged IMU gaps whose turns
+    /// the magnetometer read ([`PdrConfig::gap_mag_turn`]; no gap without that estimate
+    /// and no clipped gyro since the heading became suspect), re-acquisition searches
+    /// turns out to this many standard deviations of those estimates (in quadrature over
+    /// the gaps, at least one [`IntegrationConfig::reacquire_step_deg`], at most
+    /// [`IntegrationConfig::reacquire_span_deg`]) instead of the ±`reacquire_span_deg`
+    /// (or wider, [`IntegrationConfig::reacquire_gap_sigmas`]) of a gap whose turn is
+    /// unknown: the search then tries the turns the estimate leaves open, as for a sound
+    /// heading (3 of the filter's own sigmas), not a ±90° it has reason to exclude (each
+    /// extra hypothesis is a chance of a false re-acquisition; a standing walker's gap
+    /// has a sigma of about 6°). 0 (default) = off.
+    pub reacquire_mag_gap_sigmas: f64,
     /// Metres walked: with [`IntegrationConfig::reacquire_gap_sigmas`] on, a
     /// re-acquisition while the heading is suspect after a bridged IMU gap (not a clipped
     /// gyro) whose search the gap did not widen (a short gap:

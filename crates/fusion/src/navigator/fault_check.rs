@@ -70,6 +70,7 @@ pub(super) struct BeforeFix {
     accepted_since_gap: usize,
     suspect_pivot_m: Option<[f64; 2]>,
     suspect_turn_var_rad2: f64,
+    suspect_turn_unread: bool,
     matched_since_start: bool,
 }
 
@@ -185,6 +186,7 @@ impl Navigator {
             accepted_since_gap: self.accepted_since_gap,
             suspect_pivot_m: self.suspect_pivot_m,
             suspect_turn_var_rad2: self.suspect_turn_var_rad2,
+            suspect_turn_unread: self.suspect_turn_unread,
             matched_since_start: self.matched_since_start,
         }
     }
@@ -346,6 +348,7 @@ impl Navigator {
         self.accepted_since_gap = before.accepted_since_gap;
         self.suspect_pivot_m = before.suspect_pivot_m;
         self.suspect_turn_var_rad2 = before.suspect_turn_var_rad2;
+        self.suspect_turn_unread = before.suspect_turn_unread;
         self.matched_since_start = before.matched_since_start;
         self.fault_armed = SUSPECT_CLEARED_AFTER;
         self.scale_anchor = None;
@@ -377,6 +380,7 @@ impl Navigator {
         if !self.heading_suspect {
             self.suspect_pivot_m = self.closed.state().map(|s| [s.pos_n_m[0], s.pos_n_m[1]]);
             self.suspect_turn_var_rad2 = 0.0;
+            self.suspect_turn_unread = false;
         }
         self.heading_suspect = true;
         self.accepted_since_gap = 0;
@@ -397,6 +401,7 @@ impl Navigator {
             // The run's first samples count too.
             self.inputs.gyro_clipped_samples += self.config.pdr.clip_run as u64;
             self.mark_heading_suspect();
+            self.suspect_turn_unread = true;
         } else if clipped {
             self.inputs.gyro_clipped_samples += 1;
         }

@@ -154,6 +154,10 @@ pub struct Navigator {
     /// [`IntegrationConfig::reacquire_gap_sigmas`]: variance of the turn the IMU gaps
     /// since the heading became suspect may hide, rad².
     suspect_turn_var_rad2: f64,
+    /// [`IntegrationConfig::reacquire_mag_gap_sigmas`]: whether a gap whose turn the
+    /// magnetometer did not read, or a clipped gyro, made the heading suspect since it
+    /// became so.
+    suspect_turn_unread: bool,
     /// Distance walked by the closed loop since its start, m.
     odometer_m: f64,
     /// Whether the closed loop accepted a match since the start (or the last pose reset
@@ -374,6 +378,7 @@ impl Navigator {
             reacquire_found: Vec::new(),
             reach_found: Vec::new(),
             suspect_turn_var_rad2: 0.0,
+            suspect_turn_unread: false,
             odometer_m: 0.0,
             matched_since_start: false,
             last_step_s: None,
@@ -597,6 +602,7 @@ impl Navigator {
                     None
                 };
                 let bridged_before = self.closed.gaps_bridged();
+                let mag_turns_before = self.closed.gap_mag_turns();
                 let still_before = self.closed.still_gaps();
                 let clip_turns_before = self.closed.clip_mag_turns();
                 let b = self.closed.push_imu(s)?;
@@ -622,11 +628,15 @@ impl Navigator {
                 } else if let Some(gap_s) = gap_s {
                     // The turn the gap may hide, as the PDR bridged it (the gap's turn
                     // rate times its length, or the magnetometer's turn across it).
-                    let turn_sigma_rad = if self.closed.gaps_bridged() > bridged_before {
+                    let bridged = self.closed.gaps_bridged() > bridged_before;
+                    let turn_sigma_rad = if bridged {
                         self.closed.last_gap_turn_sigma_rad()
                     } else {
                         self.config.pdr.gap_turn_rate_sigma_rad_s * gap_s
                     };
+                    if !(bridged && self.closed.gap_mag_turns() > mag_turns_before) {
+                        self.suspect_turn_unread = true;
+                    }
                     self.suspect_turn_var_rad2 += turn_sigma_rad * turn_sigma_rad;
                 }
                 if self.matching {

@@ -393,6 +393,23 @@ pub(super) fn suspect_span_deg(ic: &IntegrationConfig, gap_turn_var_rad2: f64) -
     ic.reacquire_span_deg.max(wide).min(180.0)
 }
 
+impl Navigator {
+    /// [`IntegrationConfig::reacquire_mag_gap_sigmas`]: the re-acquisition span while the
+    /// heading is suspect only through gaps whose turns the magnetometer read, degrees;
+    /// `None` when off or another fault made it suspect.
+    pub(super) fn mag_read_span_deg(&self) -> Option<f64> {
+        let ic = &self.config.integration;
+        if !(ic.reacquire_mag_gap_sigmas > 0.0)
+            || self.suspect_turn_unread
+            || !(self.suspect_turn_var_rad2 > 0.0)
+        {
+            return None;
+        }
+        let span = ic.reacquire_mag_gap_sigmas * self.suspect_turn_var_rad2.sqrt().to_degrees();
+        Some(span.max(ic.reacquire_step_deg).min(ic.reacquire_span_deg))
+    }
+}
+
 /// How a hypothesis found far back confirms one found now
 /// ([`Navigator::reacquire_found_far`], [`Navigator::reach_found_far`]).
 #[derive(Debug, Clone, Copy)]

@@ -11,7 +11,7 @@ use super::matching::{
     shaped_match_covariance,
 };
 use super::open_loop::OpenGate;
-use super::reacquire::reacquire_now;
+use super::reacquire::{reacquire_now, suspect_span_deg};
 use super::*;
 
 /// A default navigator at the origin, heading east, on a smooth 100 m map.
@@ -891,4 +891,57 @@ fn rigid_composition_matches_sequential_application() {
     let seq = b.apply(a.apply(p));
     let comp = b.after(&a).apply(p);
     assert!((seq[0] - comp[0]).abs() < 1e-12 && (seq[1] - comp[1]).abs() < 1e-12);
+}
+
+/// A navigator at rest for 1 s (IMU and magnetometer at 100 Hz, the field fixed in the
+/// body frame), then an IMU gap of 2 s (the magnetometer logging through it when
+/// `mag_in_gap`), then 0.1 s more of both.
+fn navigator_across_a_gap(mag_in_gap: bool, mag_sigmas: f64) -> Navigator {
+    let mut nav = navigator_on_a_sine_map();
+    nav.config.integration.reacquire_mag_gap_sigmas = mag_sigmas;
+    let field = MagSample {
+        t_s: 0.0,
+        field_ut: [20.0, 0.0, -40.0],
+    };
+    let imu = |t_s: f64| {
+        NavInput::Imu(ImuSample {
+            t_s,
+            gyro_rad_s: [0.0; 3],
+            accel_m_s2: [0.0, 0.0, 9.80665],
+        })
+    };
+    for k in 0..=310 {
+        let t = 0.01 * f64::from(k);
+        let in_gap = t > 1.0 && t < 3.0;
+        if !in_gap || mag_in_gap {
+            nav.push(&NavInput::Mag(MagSample { t_s: t, ..field }))
+                .unwrap();
+        }
+        if !in_gap {
+            nav.push(&imu(t + 0.005)).unwrap();
+        }
+    }
+    nav
+}
+
+#[test]
+fn a_gap_whose_turn_the_magnetometer_read_narrows_the_search_only_with_the_option() {
+    let span = IntegrationConfig::default().reacquire_span_deg;
+    // The magnetometer logged through the gap: its turn was read (sigma about 5°).
+    let nav = navigator_across_a_gap(true, 3.0);
+    assert_eq!(nav.closed.gaps_bridged(), 1);
+    assert_eq!(nav.closed.gap_mag_turns(), 1);
+    assert!(nav.heading_suspect && !nav.suspect_turn_unread);
+    let narrow = nav.mag_read_span_deg().unwrap();
+    let step = nav.config.integration.reacquire_step_deg;
+    assert!(narrow >= step && narrow < 30.0, "{narrow}");
+    // Off (the default): the span of a gap whose turn is unknown.
+    let nav = navigator_across_a_gap(true, 0.0);
+    assert!(nav.heading_suspect && nav.mag_read_span_deg().is_none());
+    assert!(suspect_span_deg(&nav.config.integration, nav.suspect_turn_var_rad2) >= span);
+    // A gap the magnetometer was silent over too: its turn is unread, the wide search.
+    let nav = navigator_across_a_gap(false, 3.0);
+    assert_eq!(nav.closed.gap_mag_turns(), 0);
+    assert!(nav.heading_suspect && nav.suspect_turn_unread);
+    assert!(nav.mag_read_span_deg().is_none());
 }

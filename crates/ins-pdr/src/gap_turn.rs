@@ -70,11 +70,6 @@ pub struct GapMagTurnConfig {
     /// walks' 1.02 → 0.52 m, the real IPIN logs' 3 s gyro clip 2.95 → 2.29 m; nothing
     /// changes where no gyro clips).
     pub clipped_gyro: bool,
-    /// Growth of the in-gap estimate's standard deviation with the turn it reads,
-    /// rad/rad (in quadrature with [`Self::sigma_after_rad`]): the samples in the gap are
-    /// levelled with the attitude of the gap's start, so a turn, during which the phone's
-    /// tilt changes, mixes the vertical field into the horizontal one. Default 0 (off).
-    pub sigma_per_turn: f64,
 }
 
 impl Default for GapMagTurnConfig {
@@ -87,7 +82,6 @@ impl Default for GapMagTurnConfig {
             sigma_rad_per_m: 5f64.to_radians(),
             deferred: false,
             clipped_gyro: true,
-            sigma_per_turn: 0.0,
         }
     }
 }
@@ -101,13 +95,6 @@ impl GapMagTurnConfig {
     /// Standard deviation of the estimate after coasting `coast_m`, rad.
     pub fn sigma_after_rad(&self, coast_m: f64) -> f64 {
         self.sigma_rad.hypot(self.sigma_rad_per_m * coast_m)
-    }
-
-    /// [`Self::sigma_after_rad`] of an in-gap estimate that read the turn `turn_rad`
-    /// ([`Self::sigma_per_turn`]).
-    pub fn sigma_after_turn_rad(&self, coast_m: f64, turn_rad: f64) -> f64 {
-        self.sigma_after_rad(coast_m)
-            .hypot(self.sigma_per_turn * turn_rad.abs())
     }
 }
 

@@ -272,21 +272,6 @@ pub struct PdrConfig {
     pub max_imu_gap_s: f64,
     /// Walking-speed uncertainty over an IMU gap, m/s. Default 1.0.
     pub gap_speed_sigma_m_s: f64,
-    /// The bridge over an IMU gap propagates the covariance through its coast: the
-    /// position error grows by the coast's length times the velocity error (the
-    /// transition `δp += T δv` of the constant velocity it coasts at), so the velocity's
-    /// correlations before the gap carry over into the position, as the filter's own
-    /// propagation would carry them. Default false: the variances are added alone (the
-    /// velocity error of the gap's start says nothing about the coasted position).
-    pub gap_coast_transition: bool,
-    /// Correlation between the position and velocity parts of the walking-speed
-    /// uncertainty the bridge adds (`gap_speed_sigma_m_s`, `gap_speed_sigma_m_s` times
-    /// the gap): the walker's speed change in the gap moved the position too (a walker who
-    /// stopped in it was not where the coast put them), so the first zero-velocity
-    /// update after the gap corrects the coasted position, not the velocity alone. 0.5 is
-    /// a speed change spread evenly over the gap (a ramp: half of the end's speed error
-    /// over the whole gap). Default 0 (uncorrelated); at most 1.
-    pub gap_speed_pos_vel_corr: f64,
     /// Turn-rate uncertainty over an IMU gap, rad/s. Default 0.3.
     pub gap_turn_rate_sigma_rad_s: f64,
     /// The turn across an IMU gap from the magnetometer samples logged in it
@@ -760,8 +745,6 @@ impl Default for PdrConfig {
             mag_max_extrapolation_s: 0.1,
             max_imu_gap_s: 0.5,
             gap_speed_sigma_m_s: 1.0,
-            gap_coast_transition: false,
-            gap_speed_pos_vel_corr: 0.0,
             gap_turn_rate_sigma_rad_s: 0.3,
             gap_mag_turn: GapMagTurnConfig::default(),
             gap_field_continuity_ut: Some(3.0),

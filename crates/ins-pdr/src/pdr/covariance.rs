@@ -28,25 +28,10 @@ pub(super) fn decorrelate_velocity(ekf: &mut ErrorEkf) {
 pub(super) fn grow_speed_variance(p: &mut crate::ekf::StateCov, len_s: f64, cfg: &PdrConfig) {
     let dp = (cfg.gap_speed_sigma_m_s * len_s).powi(2);
     let dv = cfg.gap_speed_sigma_m_s.powi(2);
-    // `gap_speed_pos_vel_corr`: the cross-covariance of the same speed change.
-    let dpv = cfg.gap_speed_pos_vel_corr.clamp(0.0, 1.0) * (dp * dv).sqrt();
     for k in 0..2 {
         p[(POS.start + k, POS.start + k)] += dp;
         p[(VEL.start + k, VEL.start + k)] += dv;
-        p[(POS.start + k, VEL.start + k)] += dpv;
-        p[(VEL.start + k, POS.start + k)] += dpv;
     }
-}
-
-/// Propagates `p` through `len_s` of coasting at constant horizontal velocity
-/// ([`PdrConfig::gap_coast_transition`]): `δp += len_s · δv` for the horizontal axes,
-/// `P ← Φ P Φᵀ`.
-pub(super) fn coast_transition(p: &mut crate::ekf::StateCov, len_s: f64) {
-    let mut phi = crate::ekf::StateCov::identity();
-    for k in 0..2 {
-        phi[(POS.start + k, VEL.start + k)] = len_s;
-    }
-    *p = phi * *p * phi.transpose();
 }
 
 /// Adds the covariance of an unknown turn about the vertical of sigma `sigma_rad`: the

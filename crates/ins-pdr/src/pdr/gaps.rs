@@ -11,9 +11,7 @@ use crate::mech::Ins;
 use crate::types::ImuSample;
 use crate::updates;
 
-use super::covariance::{
-    add_tilt_variance, add_turn_variance, coast_transition, grow_speed_variance,
-};
+use super::covariance::{add_tilt_variance, add_turn_variance, grow_speed_variance};
 use super::{Pdr, PdrConfig};
 
 impl Pdr {
@@ -39,9 +37,7 @@ impl Pdr {
             if cfg.gap_mag_turn.enabled {
                 if let Some(turn) = self.gap_mag.turn_rad(ins.t_s(), s.t_s, &cfg.gap_mag_turn) {
                     let v = ins.vel_n_m_s();
-                    let sigma = cfg
-                        .gap_mag_turn
-                        .sigma_after_turn_rad(v.x.hypot(v.y) * gap_s, turn);
+                    let sigma = cfg.gap_mag_turn.sigma_after_rad(v.x.hypot(v.y) * gap_s);
                     if sigma < turn_sigma_rad {
                         mag_turn = Some(turn);
                         turn_sigma_rad = sigma;
@@ -151,9 +147,6 @@ fn bridge_gap(
     let v = ins.vel_n_m_s();
     let before = *ekf.covariance();
     let mut p = before;
-    if cfg.gap_coast_transition {
-        coast_transition(&mut p, coast_s);
-    }
     grow_speed_variance(&mut p, gap_s, cfg);
     add_turn_variance(&mut p, &v, turn_sigma_rad);
     add_tilt_variance(&mut p, cfg.fault_tilt_sigma_rad);

@@ -125,8 +125,6 @@ impl PdrConfig {
         }
         let non_negative = [
             ("gap_continuity_min_s", self.gap_continuity_min_s),
-            ("gap_speed_pos_vel_corr", self.gap_speed_pos_vel_corr),
-            ("gap_mag_turn.sigma_per_turn", self.gap_mag_turn.sigma_per_turn),
             ("zero_rate_min_run_s", self.zero_rate_min_run_s),
             (
                 "zero_rate_early_max_rate_rad_s",

@@ -1067,7 +1067,10 @@ mod tests {
                 assert!((longest(&g.gyro) - 2.0).abs() < 0.1, "{name}");
                 starts.push(start(&g.gyro));
             }
-            assert!(starts[0] < start(&gap.gyro) && start(&gap.gyro) < starts[1], "{starts:?}");
+            assert!(
+                starts[0] < start(&gap.gyro) && start(&gap.gyro) < starts[1],
+                "{starts:?}"
+            );
             let (sgap, c) = read_after(&path, format, &Perturbation::SensorGap(2.0));
             assert!(c.dropped > 0);
             let longest_mag = |v: &[ins_pdr::MagSample]| {

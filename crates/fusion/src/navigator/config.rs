@@ -328,7 +328,9 @@ pub struct IntegrationConfig {
     /// unknown: the search then tries the turns the estimate leaves open, as for a sound
     /// heading (3 of the filter's own sigmas), not a ±90° it has reason to exclude (each
     /// extra hypothesis is a chance of a false re-acquisition; a standing walker's gap
-    /// has a sigma of about 6°). 0 (default) = off.
+    /// has a sigma of about 6°). 0 = off. Default 3 (session 24, branch gap24: the real
+    /// IPIN logs with a 2 s IMU gap 2.52 → 2.38 m, no false accept; every run without a
+    /// gap is unchanged; `docs/results.md`, `### The 2 s IMU gap on IPIN`).
     pub reacquire_mag_gap_sigmas: f64,
     /// Metres walked: with [`IntegrationConfig::reacquire_gap_sigmas`] on, a
     /// re-acquisition while the heading is suspect after a bridged IMU gap (not a clipped

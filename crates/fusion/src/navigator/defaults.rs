@@ -56,7 +56,7 @@ impl Default for IntegrationConfig {
             reacquire_confirm_span_m: 3.5,
             reacquire_confirm_agree_m: 0.0,
             reacquire_gap_sigmas: 3.0,
-            reacquire_mag_gap_sigmas: 0.0,
+            reacquire_mag_gap_sigmas: 3.0,
             reacquire_confirm_span_narrow_m: None,
             reacquire_confirm_span_narrow_turn_deg: 0.0,
             fault_check_m: 7.0,

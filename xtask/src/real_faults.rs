@@ -33,8 +33,9 @@ use serde_json::Value;
 use crate::cv::{self, FoldFamily};
 use crate::eval_shared::magloc_binary;
 
-/// Start of the IMU gap, as a fraction of the truth's time span (as `xtask faults`).
-const GAP_START_FRACTION: f64 = 0.4;
+/// Start of the gaps and the clipping of the default table, percent of the truth's time
+/// span (as `xtask faults`).
+const GAP_START_PERCENT: u32 = 40;
 
 /// `cargo xtask real-faults` arguments.
 #[derive(Debug, clap::Args)]
@@ -94,14 +95,11 @@ pub(crate) enum Perturbation {
     /// magnetometer) expressed in a body frame turned by this rotation (`v' = Rᵀ v`),
     /// axis 0/1/2 = x/y/z, degrees.
     Rotate { axis: usize, deg: f64 },
-    /// No accelerometer or gyroscope samples for this long, s, from 40 % of the truth's
-    /// time span on.
-    ImuGap(f64),
-    /// [`Perturbation::ImuGap`] of `len_s` from `start_percent` % of the truth's time
-    /// span on (not in the default table, [`Perturbation::extra`]: a check that a change
-    /// is not specific to the 40 % placement, which on IPIN often falls at a turn-around
-    /// stand).
-    ImuGapAt { len_s: f64, start_percent: u32 },
+    /// No accelerometer or gyroscope samples for `len_s`, from `start_percent` % of the
+    /// truth's time span on: 40 % ([`GAP_START_PERCENT`]) in the default table; 25 % and
+    /// 60 % only when named ([`Perturbation::extra`]: a check that a change is not
+    /// specific to the 40 % placement, which on IPIN often falls at a turn-around stand).
+    ImuGap { len_s: f64, start_percent: u32 },
     /// No sensor samples at all (accelerometer, gyroscope, magnetometer) for this long,
     /// s, from 40 % of the truth's time span on (a paused app).
     SensorGap(f64),
@@ -142,7 +140,10 @@ impl Perturbation {
                 axis: 0,
                 deg: -30.0,
             },
-            Perturbation::ImuGap(2.0),
+            Perturbation::ImuGap {
+                len_s: 2.0,
+                start_percent: GAP_START_PERCENT,
+            },
             Perturbation::SensorGap(2.0),
             Perturbation::GyroClip {
                 rad_s: 0.5,
@@ -159,7 +160,7 @@ impl Perturbation {
     pub(crate) fn extra() -> Vec<(String, Perturbation)> {
         [25, 60]
             .into_iter()
-            .map(|start_percent| Perturbation::ImuGapAt {
+            .map(|start_percent| Perturbation::ImuGap {
                 len_s: 2.0,
                 start_percent,
             })
@@ -202,11 +203,13 @@ impl Perturbation {
             Perturbation::Rotate { axis, deg } => {
                 format!("rotate-{}{deg}deg", ["x", "y", "z"][(*axis).min(2)])
             }
-            Perturbation::ImuGap(s) => format!("imu-gap-{s}s"),
-            Perturbation::ImuGapAt {
+            Perturbation::ImuGap {
                 len_s,
                 start_percent,
-            } => format!("imu-gap-{len_s}s-at{start_percent}pct"),
+            } => match *start_percent {
+                GAP_START_PERCENT => format!("imu-gap-{len_s}s"),
+                pct => format!("imu-gap-{len_s}s-at{pct}pct"),
+            },
             Perturbation::SensorGap(s) => format!("sensor-gap-{s}s"),
             Perturbation::GyroClip { rad_s, len_s } => format!("gyro-clip-{rad_s}rads-{len_s}s"),
         }
@@ -383,14 +386,14 @@ pub(crate) fn perturb_text(
     };
     // The interval of a gap or a clipping (truth clock).
     let gap = match p {
-        Perturbation::ImuGap(len)
-        | Perturbation::ImuGapAt { len_s: len, .. }
+        Perturbation::ImuGap { len_s: len, .. }
         | Perturbation::SensorGap(len)
         | Perturbation::GyroClip { len_s: len, .. } => {
-            let start_fraction = match p {
-                Perturbation::ImuGapAt { start_percent, .. } => f64::from(*start_percent) / 100.0,
-                _ => GAP_START_FRACTION,
+            let start_percent = match p {
+                Perturbation::ImuGap { start_percent, .. } => *start_percent,
+                _ => GAP_START_PERCENT,
             };
+            let start_fraction = f64::from(start_percent) / 100.0;
             let t = truth_times(format, text);
             let (lo, hi) = t
                 .iter()
@@ -431,9 +434,7 @@ pub(crate) fn perturb_text(
                 out.push_str(raw);
                 continue;
             }
-            Perturbation::ImuGap(_)
-            | Perturbation::ImuGapAt { .. }
-            | Perturbation::SensorGap(_) => {
+            Perturbation::ImuGap { .. } | Perturbation::SensorGap(_) => {
                 if (imu || matches!(p, Perturbation::SensorGap(_)))
                     && gap.is_some_and(|(a, b)| line.t_truth_clock >= a && line.t_truth_clock < b)
                 {
@@ -1041,7 +1042,14 @@ mod tests {
             );
             assert!(rate(&orig.gyro) > 45.0);
             assert_eq!(slow.mag.len(), orig.mag.len());
-            let (gap, c) = read_after(&path, format, &Perturbation::ImuGap(2.0));
+            let (gap, c) = read_after(
+                &path,
+                format,
+                &Perturbation::ImuGap {
+                    len_s: 2.0,
+                    start_percent: GAP_START_PERCENT,
+                },
+            );
             assert!(c.dropped > 0);
             let longest = |v: &[ins_pdr::Vec3Sample]| {
                 v.windows(2)

@@ -155,11 +155,7 @@ fn main() {
                 let m = log.mag[mf];
                 mf += 1;
                 if m.t_s >= t0 {
-                    let ms = ins_pdr::MagSample {
-                        t_s: m.t_s,
-                        field_ut: m.xyz,
-                    };
-                    pdr.push_mag(&ms).expect("mag");
+                    push_mag(&mut pdr, m);
                 }
             }
         }
@@ -215,11 +211,7 @@ fn main() {
             mi += 1;
             // (Samples before the start arrive in one go at the first epoch after it.)
             if feed_mag && m.t_s >= t0 && mi > mf {
-                let ms = ins_pdr::MagSample {
-                    t_s: m.t_s,
-                    field_ut: m.xyz,
-                };
-                pdr.push_mag(&ms).expect("mag");
+                push_mag(&mut pdr, m);
             }
             let Some(ins) = pdr.ins() else { continue };
             let f_n = ins.c_nb() * nalgebra::Vector3::from(m.xyz);
@@ -518,4 +510,13 @@ fn main() {
         errs.iter().cloned().fold(0.0, f64::max),
         k_fit.unwrap_or(f64::NAN)
     );
+}
+
+/// One magnetometer sample of the log into the PDR.
+fn push_mag(pdr: &mut Pdr, m: ins_pdr::Vec3Sample) {
+    let ms = ins_pdr::MagSample {
+        t_s: m.t_s,
+        field_ut: m.xyz,
+    };
+    pdr.push_mag(&ms).expect("mag");
 }

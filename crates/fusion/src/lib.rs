@@ -59,7 +59,7 @@ pub use navigator::{
 };
 pub use runner::{
     initial_state, inputs_duration_s, match_stats, merge_inputs, merged_inputs, run, run_observed,
-    run_on, MergedInputs, RunErrors, RunMetrics, Trajectory, PROGRESS_EVERY,
+    run_on, run_on_observed, MergedInputs, RunErrors, RunMetrics, Trajectory, PROGRESS_EVERY,
 };
 
 use thiserror::Error;

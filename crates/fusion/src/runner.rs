@@ -207,7 +207,8 @@ pub fn run_on(
     run_on_observed(nav_map, config, init, start_s, imu, mag, &mut |_| {})
 }
 
-fn run_on_observed(
+/// [`run_on`] with `progress` called as [`run_observed`] calls it.
+pub fn run_on_observed(
     nav_map: &NavMap,
     config: &NavigatorConfig,
     init: PdrInit,

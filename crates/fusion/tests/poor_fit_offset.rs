@@ -97,3 +97,35 @@ fn the_rematch_can_be_held_to_fully_covered_windows() {
     assert!(a_loose > 3, "{a_loose} of {n_loose}");
     assert!(a_strict * 4 < a_loose * 3, "{a_strict} vs {a_loose}");
 }
+
+#[test]
+fn the_rematch_waits_for_a_map_whose_survey_repeats_itself() {
+    let offset_ut = 6.0;
+    let held = IntegrationConfig {
+        poor_fit_min_repeatability: Some(0.5),
+        ..consensus(true)
+    };
+    let run = |r: Option<f64>| {
+        let nav = common::biased_bump_walk_rated(2, offset_ut, [0.0; 3], held, |_| {}, r);
+        accepted(&nav)
+    };
+    let (a_poor, n_poor) = run(Some(0.2));
+    let (a_good, n_good) = run(Some(0.9));
+    let (a_unknown, _) = run(None);
+    let (a_free, _) = accepted(&common::biased_bump_walk(
+        2,
+        offset_ut,
+        [0.0; 3],
+        consensus(true),
+    ));
+    eprintln!(
+        "accepted: survey r 0.2 {a_poor} of {n_poor}, r 0.9 {a_good} of {n_good}, \
+         unknown {a_unknown}, no condition {a_free}"
+    );
+    // Below the condition the walk is back to the plain matcher's few fixes.
+    assert!(a_poor * 10 < n_poor, "{a_poor} of {n_poor}");
+    assert!(a_good > 3 * a_poor.max(1), "{a_good} vs {a_poor}");
+    // A map that repeats, or one without a figure, is not held back.
+    assert_eq!(a_good, a_free);
+    assert_eq!(a_unknown, a_free);
+}

@@ -44,6 +44,7 @@ use crate::delaunay;
 use crate::gp::{self, GpConfig};
 use crate::grid::{MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};
 use crate::offsets::{self, TrackOffsets};
+use crate::repeat::{survey_repeatability, Repeatability};
 use crate::{MagMap, MapError};
 
 /// One survey sample: map-frame position and the `[m_h, m_v]` feature (eq. 10).
@@ -191,7 +192,14 @@ pub struct BuildReport {
     /// Tracks left out for a residual above [`TrackOffsets::max_track_residual_ut`].
     #[serde(default)]
     pub tracks_dropped: usize,
+    /// How well the survey tracks agree where they pass the same place
+    /// ([`survey_repeatability`] at [`REPEAT_RADIUS_M`], on the samples as given).
+    #[serde(default)]
+    pub repeatability: Option<Repeatability>,
 }
+
+/// The pairing radius of the map build's [`survey_repeatability`], metres.
+pub const REPEAT_RADIUS_M: f64 = 0.3;
 
 /// A working point: position and feature in double precision.
 #[derive(Debug, Clone, Copy)]
@@ -417,6 +425,7 @@ pub fn build_map<T: AsRef<[SurveyPoint]>>(
         tracks_with_offset,
         track_residual_ut: residuals.iter().map(|r| r.map(|x| x as f32)).collect(),
         tracks_dropped,
+        repeatability: Some(survey_repeatability(tracks, REPEAT_RADIUS_M)),
     };
     Ok((map, report))
 }

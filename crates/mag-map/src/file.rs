@@ -5,7 +5,7 @@
 //! | offset | size | field |
 //! |-------:|-----:|-------|
 //! | 0  | 8 | magic `b"MAGLOCMP"` |
-//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]; versions 1 and 2 are still read) |
+//! | 8  | 4 | format version, `u32` ([`FORMAT_VERSION`]; versions 1 to 3 are still read) |
 //! | 12 | 4 | flags, `u32`, must be 0 (reserved) |
 //! | 16 | 8 | `origin_x_m`, `f64` |
 //! | 24 | 8 | `origin_y_m`, `f64` |
@@ -14,7 +14,7 @@
 //! | 44 | 4 | height (nodes), `u32` |
 //! | 48 | 8 | payload length in bytes, `u64` |
 //! | 56 | 8 | FNV-1a 64 checksum of bytes 0..56 followed by the payload |
-//! | 64 | payload length | bincode 2 (standard configuration) of metadata, geodetic origin (version 2 on), phone calibrations (version 3 on), node values, support bytes |
+//! | 64 | payload length | bincode 2 (standard configuration) of metadata, geodetic origin (version 2 on), phone calibrations (version 3 on), survey repeatability (version 4 on), node values, support bytes |
 //!
 //! Version 2 added the optional [`GeoOrigin`]: the latitude/longitude of the origin of
 //! the local East-North frame the survey was placed in (surveys recorded in WGS-84, such
@@ -23,6 +23,9 @@
 //! Version 3 added [`MapFile::phones`]: what the survey measured of each phone model
 //! that recorded it ([`PhoneCalibration`]), for later logs of the same model. Files of
 //! versions 1 and 2 load with no phones.
+//! Version 4 added [`MapFile::survey_repeatability`]: how well the survey walks repeated
+//! each other ([`crate::Repeatability::r`]), which tells a later walk how far the map can
+//! be trusted. Older files load with `None`.
 //!
 //! The file ends with the payload; trailing bytes are an error. Loading validates, in
 //! order: magic, version, flags, geometry (against [`crate::MAX_NODES`]),
@@ -57,7 +60,7 @@ use crate::{MagMap, MapError};
 pub const MAGIC: [u8; 8] = *b"MAGLOCMP";
 /// The format version this crate writes. It reads this one and every one back to
 /// [`OLDEST_FORMAT_VERSION`].
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// The oldest format version this crate reads (version 1: no [`GeoOrigin`]).
 pub const OLDEST_FORMAT_VERSION: u32 = 1;
 /// Size of the fixed header, bytes.
@@ -67,13 +70,15 @@ pub const MAX_METADATA_BYTES: usize = 64 * 1024;
 
 /// Largest encoded [`GeoOrigin`] field: the `Option` tag and two `f64`.
 const MAX_GEO_ORIGIN_BYTES: usize = 1 + 2 * 8;
+/// Largest encoded [`MapFile::survey_repeatability`]: the `Option` tag and an `f64`.
+const MAX_REPEATABILITY_BYTES: usize = 1 + 8;
 /// Largest encoded [`MapFile::phones`], bytes.
 pub const MAX_PHONES_BYTES: usize = 64 * 1024;
 
 /// Bytes a payload can have beyond 9 per node: metadata, geodetic origin, and the two
 /// arrays' length prefixes (and slack).
 const MAX_PAYLOAD_EXTRA_BYTES: usize =
-    MAX_METADATA_BYTES + MAX_GEO_ORIGIN_BYTES + MAX_PHONES_BYTES + 64;
+    MAX_METADATA_BYTES + MAX_GEO_ORIGIN_BYTES + MAX_PHONES_BYTES + MAX_REPEATABILITY_BYTES + 64;
 
 /// Largest payload any valid file can have: values and support of `MAX_NODES` nodes,
 /// metadata, geodetic origin and the length prefixes.
@@ -166,6 +171,10 @@ pub struct MapFile {
     /// Per phone model (as the logs name it), what the survey measured of it; empty
     /// for files before version 3 and when nothing was measured.
     pub phones: BTreeMap<String, PhoneCalibration>,
+    /// The survey walks' repeatability ([`crate::Repeatability::r`] of the build), in
+    /// [-1, 1]; `None` for files before version 4, maps not built from walks, and
+    /// surveys whose walks never meet.
+    pub survey_repeatability: Option<f64>,
 }
 
 impl MapFile {
@@ -176,6 +185,7 @@ impl MapFile {
             metadata: MapMetadata::default(),
             geo_origin: None,
             phones: BTreeMap::new(),
+            survey_repeatability: None,
         }
     }
 
@@ -190,6 +200,7 @@ impl MapFile {
             &self.metadata,
             self.geo_origin.as_ref(),
             &self.phones,
+            self.survey_repeatability,
             writer,
         )
     }
@@ -212,12 +223,13 @@ impl MapFile {
     }
 }
 
-/// The version 3 payload, as written (bincode writes a struct as its fields in order).
+/// The version 4 payload, as written (bincode writes a struct as its fields in order).
 #[derive(Serialize)]
 struct PayloadRef<'a> {
     metadata: &'a MapMetadata,
     geo_origin: Option<&'a GeoOrigin>,
     phones: &'a BTreeMap<String, PhoneCalibration>,
+    survey_repeatability: Option<f64>,
     values_ut: &'a [[f32; 2]],
     support: &'a [u8],
 }
@@ -227,6 +239,7 @@ struct Payload {
     metadata: MapMetadata,
     geo_origin: Option<GeoOrigin>,
     phones: BTreeMap<String, PhoneCalibration>,
+    survey_repeatability: Option<f64>,
     values_ut: Vec<[f32; 2]>,
     support: Vec<u8>,
 }
@@ -261,7 +274,7 @@ pub fn save_with_metadata(
     metadata: &MapMetadata,
     writer: impl Write,
 ) -> Result<(), MapError> {
-    write_file(map, metadata, None, &BTreeMap::new(), writer)
+    write_file(map, metadata, None, &BTreeMap::new(), None, writer)
 }
 
 fn write_file(
@@ -269,11 +282,13 @@ fn write_file(
     metadata: &MapMetadata,
     geo_origin: Option<&GeoOrigin>,
     phones: &BTreeMap<String, PhoneCalibration>,
+    survey_repeatability: Option<f64>,
     mut writer: impl Write,
 ) -> Result<(), MapError> {
     if let Some(g) = geo_origin {
         g.check().map_err(MapError::InvalidInput)?;
     }
+    check_repeatability(survey_repeatability).map_err(MapError::InvalidInput)?;
     for (model, c) in phones {
         c.check(model).map_err(MapError::InvalidInput)?;
     }
@@ -300,6 +315,7 @@ fn write_file(
             metadata,
             geo_origin,
             phones,
+            survey_repeatability,
             values_ut: map.values_ut(),
             support: map.support(),
         },
@@ -434,7 +450,18 @@ fn read_file(mut reader: impl Read) -> Result<MapFile, MapError> {
         metadata: decoded.metadata,
         geo_origin: decoded.geo_origin,
         phones: decoded.phones,
+        survey_repeatability: decoded.survey_repeatability,
     })
+}
+
+/// A repeatability is a correlation: finite, in [-1, 1].
+fn check_repeatability(r: Option<f64>) -> Result<(), String> {
+    match r {
+        Some(v) if !(v.is_finite() && (-1.0..=1.0).contains(&v)) => Err(format!(
+            "survey repeatability {v} is not a correlation in [-1, 1]"
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// Decodes the payload field by field (bincode writes a struct as its fields in order),
@@ -442,7 +469,8 @@ fn read_file(mut reader: impl Read) -> Result<MapFile, MapError> {
 /// that are there: the metadata is decoded with a [`MAX_METADATA_BYTES`] limit, and each
 /// array's length prefix must equal the header's node count before the array is decoded
 /// (the payload length check guarantees the bytes for that many nodes were read).
-/// Version 1 payloads have no geodetic origin field, versions 1 and 2 no phones.
+/// Version 1 payloads have no geodetic origin field, versions 1 and 2 no phones,
+/// versions 1 to 3 no survey repeatability.
 fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload, MapError> {
     let corrupt = |what: &str, e: bincode::error::DecodeError| {
         MapError::Corrupt(format!("payload {what}: {e}"))
@@ -479,6 +507,17 @@ fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload,
     } else {
         BTreeMap::new()
     };
+    let survey_repeatability = if version >= 4 {
+        let config = bincode::config::standard().with_limit::<MAX_REPEATABILITY_BYTES>();
+        let (r, used): (Option<f64>, usize) =
+            bincode::serde::decode_from_slice(&payload[at..], config)
+                .map_err(|e| corrupt("survey repeatability", e))?;
+        check_repeatability(r).map_err(|e| MapError::Corrupt(format!("payload: {e}")))?;
+        at += used;
+        r
+    } else {
+        None
+    };
     let array_len = |at: usize, what: &str| -> Result<(), MapError> {
         let (len, _): (u64, usize) =
             bincode::serde::decode_from_slice(&payload[at..], bincode_config())
@@ -510,6 +549,7 @@ fn decode_payload(payload: &[u8], nodes: usize, version: u32) -> Result<Payload,
         metadata,
         geo_origin,
         phones,
+        survey_repeatability,
         values_ut,
         support,
     })
@@ -675,8 +715,8 @@ mod tests {
         // A values array claiming more nodes than the header has.
         let mut more = bytes.clone();
         // name (5 bytes), description (2), source (1), created (1: None), geodetic
-        // origin (1: None), phones (1: none).
-        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1 + 1 + 1;
+        // origin (1: None), phones (1: none), repeatability (1: None).
+        let values_len_at = HEADER_LEN + 5 + 2 + 1 + 1 + 1 + 1 + 1;
         assert_eq!(usize::from(more[values_len_at]), 7 * 5);
         more[values_len_at] = 7 * 5 + 1;
         fix_checksum(&mut more);
@@ -698,6 +738,7 @@ mod tests {
             },
             geo_origin: Some(GeoOrigin::new(49.461_316_433_032, 11.110_964_442_58).unwrap()),
             phones: BTreeMap::new(),
+            survey_repeatability: None,
         };
         let mut bytes = Vec::new();
         file.save(&mut bytes).unwrap();
@@ -802,8 +843,8 @@ mod tests {
         );
         assert_eq!(
             bytes.len(),
-            V1_FILE.len() + 2,
-            "one byte each: origin None, no phones"
+            V1_FILE.len() + 3,
+            "one byte each: origin None, no phones, repeatability None"
         );
         assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
 
@@ -831,10 +872,11 @@ mod tests {
         let g = file.geo_origin.unwrap();
         assert!((g.lat_deg - 49.461_316_433).abs() < 1e-9, "{g:?}");
         assert!(file.phones.is_empty());
-        // Saved again: a current file, one byte longer (no phones), the same content.
+        // Saved again: a current file, two bytes longer (no phones, repeatability
+        // None), the same content.
         let mut bytes = Vec::new();
         file.save(&mut bytes).unwrap();
-        assert_eq!(bytes.len(), V2_FILE.len() + 1);
+        assert_eq!(bytes.len(), V2_FILE.len() + 2);
         assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
         // The current payload under a version 2 header is corrupt, not misread.
         let mut relabelled = bytes.clone();
@@ -842,6 +884,63 @@ mod tests {
         fix_checksum(&mut relabelled);
         assert!(matches!(
             load(relabelled.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+    }
+
+    /// `tests/data/v3-ipin.magmap` was written by the format version 3 writer (`magloc
+    /// map build --resolution 1.0` of session 24 on `fixtures/real/ipin2023-floor0`): a
+    /// geodetic origin, no phones, no survey repeatability.
+    const V3_FILE: &[u8] = include_bytes!("../tests/data/v3-ipin.magmap");
+
+    #[test]
+    fn version_3_files_are_still_read_with_no_repeatability() {
+        assert_eq!(u32::from_le_bytes(V3_FILE[8..12].try_into().unwrap()), 3);
+        let file = MapFile::load(V3_FILE).unwrap();
+        assert_eq!((file.map.width(), file.map.height()), (17, 18));
+        assert_eq!(file.metadata.name, "v3-ipin");
+        assert!(file.geo_origin.is_some());
+        assert_eq!(file.survey_repeatability, None);
+        // Saved again: a current file, one byte longer (repeatability None).
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        assert_eq!(bytes.len(), V3_FILE.len() + 1);
+        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
+        // The current payload under a version 3 header is corrupt, not misread.
+        let mut relabelled = bytes.clone();
+        relabelled[8..12].copy_from_slice(&3u32.to_le_bytes());
+        fix_checksum(&mut relabelled);
+        assert!(matches!(
+            load(relabelled.as_slice()),
+            Err(MapError::Corrupt(_))
+        ));
+    }
+
+    #[test]
+    fn survey_repeatability_round_trips_and_is_checked() {
+        let mut file = MapFile::new(small_map());
+        file.survey_repeatability = Some(0.917);
+        let mut bytes = Vec::new();
+        file.save(&mut bytes).unwrap();
+        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
+        // Refused on save: not a correlation.
+        for bad in [1.5, -1.01, f64::NAN] {
+            let mut f = file.clone();
+            f.survey_repeatability = Some(bad);
+            assert!(
+                matches!(f.save(&mut Vec::new()), Err(MapError::InvalidInput(_))),
+                "{bad}"
+            );
+        }
+        // And on load, with a valid checksum: 0.917 stored as 1.917.
+        let at = bytes
+            .windows(8)
+            .position(|w| w == 0.917f64.to_le_bytes())
+            .unwrap();
+        bytes[at..at + 8].copy_from_slice(&1.917f64.to_le_bytes());
+        fix_checksum(&mut bytes);
+        assert!(matches!(
+            MapFile::load(bytes.as_slice()),
             Err(MapError::Corrupt(_))
         ));
     }

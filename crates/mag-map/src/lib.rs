@@ -14,6 +14,9 @@
 //!   track) into a map: along-track low-pass, piecewise-linear interpolation over a
 //!   Delaunay triangulation between survey lines, and nothing farther than
 //!   [`GridConfig::max_extrapolation_m`] from real samples.
+//! - [`survey_repeatability`] measures how well the survey walks agree with each other
+//!   where they pass the same place (the build reports it, a map file keeps it): a map
+//!   is only as trustworthy as its survey's positions.
 //! - [`MapPyramid`] holds the map at halved resolutions for coarse-to-fine matching.
 //! - [`mod@file`] reads and writes map files (magic, version, header, checksum).
 //!
@@ -65,14 +68,16 @@ mod gp;
 mod grid;
 mod offsets;
 mod pyramid;
+mod repeat;
 
 pub use axis::{CoverageAxis, LocalAxes};
-pub use build::{build_map, BuildReport, GridConfig, SurveyPoint};
+pub use build::{build_map, BuildReport, GridConfig, SurveyPoint, REPEAT_RADIUS_M};
 pub use error::MapError;
 pub use gp::GpConfig;
 pub use grid::{MagMap, Sample, MAX_NODES, SUPPORT_UNCOVERED, SUPPORT_UNIT_M};
 pub use offsets::TrackOffsets;
 pub use pyramid::MapPyramid;
+pub use repeat::{survey_repeatability, Repeatability, REPEAT_MIN_PAIRS, REPEAT_SPACING_M};
 
 /// Number of feature channels stored per node: `m_h` and `m_v`.
 pub const CHANNELS: usize = 2;

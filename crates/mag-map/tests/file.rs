@@ -173,21 +173,23 @@ proptest! {
         }
     }
 
-    /// The same with a geodetic origin (format version 2) and phone calibrations
-    /// (version 3): they come back bit for bit.
+    /// The same with a geodetic origin (format version 2), phone calibrations
+    /// (version 3) and a survey repeatability (version 4): they come back bit for bit.
     #[test]
     fn geo_origin_round_trips_bit_for_bit(
         map in arb_map(),
         meta in arb_metadata(),
         geo_origin in arb_geo_origin(),
         phones in arb_phones(),
+        survey_repeatability in prop::option::of(-1.0f64..=1.0),
     ) {
-        let file = MapFile { map, metadata: meta, geo_origin, phones };
+        let file = MapFile { map, metadata: meta, geo_origin, phones, survey_repeatability };
         let bytes = saved_file(&file);
         let back = MapFile::load(bytes.as_slice()).unwrap();
         prop_assert_eq!(&back.metadata, &file.metadata);
         prop_assert_eq!(back.geo_origin, file.geo_origin);
         prop_assert_eq!(&back.phones, &file.phones);
+        prop_assert_eq!(back.survey_repeatability, file.survey_repeatability);
         prop_assert_eq!(saved_file(&back), bytes);
     }
 
@@ -199,9 +201,11 @@ proptest! {
         meta in arb_metadata(),
         geo_origin in arb_geo_origin(),
         phones in arb_phones(),
+        survey_repeatability in prop::option::of(-1.0f64..=1.0),
         damages in prop::collection::vec(arb_damage(), 1..4),
     ) {
-        let original = saved_file(&MapFile { map, metadata: meta, geo_origin, phones });
+        let file = MapFile { map, metadata: meta, geo_origin, phones, survey_repeatability };
+        let original = saved_file(&file);
         let mut bytes = original.clone();
         for d in &damages {
             if let Some(b) = apply(&bytes, d) {

@@ -125,6 +125,7 @@ fn main() -> Result<()> {
             build.track_heading_amplitude_ut
         );
         println!("track residuals µT: {:?}", build.track_residual_ut);
+        println!("survey repeatability: {:?}", build.repeatability);
     }
     let col = |f: &dyn Fn(&SegmentShape) -> f64| quantiles(segments.iter().map(f).collect());
     let plausible = segments.iter().filter(|s| s.track_plausible).count();

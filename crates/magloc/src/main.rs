@@ -387,6 +387,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     // What the survey measured per phone model (with `step_k_from_survey` /
     // `step_sigma_from_survey`), for `locate` to use on logs of the same model.
     let phones = survey.phone_calibrations();
+    let survey_repeatability = survey.repeatability();
     // The frame the survey was placed in (GSD: the first survey log's first POSI), so
     // that `locate` can put its log in the same frame.
     let file = mag_map::file::MapFile {
@@ -394,6 +395,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
         metadata,
         geo_origin: opts.geo_reference.map(geo_origin),
         phones,
+        survey_repeatability,
     };
     file.save_to_path(&a.out)
         .with_context(|| format!("{}: cannot write the map", a.out.display()))?;
@@ -528,6 +530,13 @@ fn map_info(path: &Path) -> Result<()> {
             g.lat_deg, g.lon_deg
         ),
         None => println!("geo origin: none (map coordinates)"),
+    }
+    match file.survey_repeatability {
+        Some(r) => println!(
+            "survey:     walks repeat each other at r {r:.2} (|m| of samples ≤ {} m apart)",
+            mag_map::REPEAT_RADIUS_M
+        ),
+        None => println!("survey:     no repeatability (walks that never meet, or an older file)"),
     }
     for (model, c) in &file.phones {
         let k = c.step_k.map(|k| format!(", Weinberg K {k:.3}"));
@@ -705,6 +714,7 @@ fn locate(a: LocateArgs, progress: Progress) -> Result<()> {
     check_outputs(&outputs, &inputs)?;
     let file = load_map(&a.map)?;
     let map = file.map;
+    let survey_repeatability = file.survey_repeatability;
     // GSD logs go into the frame the map's survey was placed in; a map without one
     // (format version 1, or built from ILC/CSV logs) leaves the log's own first POSI.
     let opts = match (format, &file.geo_origin) {
@@ -807,15 +817,22 @@ fn locate(a: LocateArgs, progress: Progress) -> Result<()> {
     };
     let bar = progress.bar((walk.imu.len() + walk.mag.len()) as u64, "locate");
     bar.set_message("samples");
-    let traj = fusion::run_observed(
-        &map,
+    let started = std::time::Instant::now();
+    let nav_map = fusion::NavMap::new(&map, &nav_cfg.integration)
+        .with_survey_repeatability(survey_repeatability);
+    let traj = fusion::run_on_observed(
+        &nav_map,
         &nav_cfg,
         init,
         start_s,
         &walk.imu,
         &walk.mag,
         &mut |n| bar.set_position(n as u64),
-    );
+    )
+    .map(|mut t| {
+        t.processing_s = started.elapsed().as_secs_f64();
+        t
+    });
     bar.finish_and_clear();
     let traj = traj.with_context(|| format!("{}: navigation failed", a.log.display()))?;
     if let Some(why) = pipeline::no_positions(&walk, &traj, start_s) {

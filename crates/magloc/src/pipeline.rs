@@ -365,9 +365,16 @@ impl SurveyMap {
     }
 
     /// The navigator's [`NavMap`] of the map under `config`, with the direction map when
-    /// there is one.
+    /// there is one and the survey's [`SurveyMap::repeatability`].
     pub fn nav_map(&self, config: &PipelineConfig) -> NavMap {
         nav_map_with(&self.map, self.direction.as_ref(), config)
+            .with_survey_repeatability(self.repeatability())
+    }
+
+    /// How well the survey walks repeat each other where they meet
+    /// ([`mag_map::Repeatability::r`] of the build); `None` when they never meet.
+    pub fn repeatability(&self) -> Option<f64> {
+        self.build.repeatability.and_then(|r| r.r)
     }
 }
 
@@ -913,6 +920,11 @@ pub struct MapSummary {
     /// (added to the fixed format).
     #[serde(default)]
     pub axes: Vec<MapAxis>,
+    /// How well the survey walks repeat each other where they meet
+    /// ([`SurveyMap::repeatability`]; absent when they never meet; added to the fixed
+    /// format).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub survey_repeatability: Option<f64>,
 }
 
 /// One axis of the covered area in the report.
@@ -1106,6 +1118,7 @@ pub fn make_report(
                     edge_share: a.strength,
                 })
                 .collect(),
+            survey_repeatability: map.repeatability(),
         },
         summary,
         timing,

@@ -922,6 +922,21 @@ pub struct IntegrationConfig {
     /// IPIN folds gain half as much and the map-hole fault gets 5 false accepts on the 60
     /// generated walks instead of 2).
     pub poor_fit_min_covered: Option<f64>,
+    /// See [`IntegrationConfig::poor_fit_consensus`]: the consensus runs only on a map
+    /// whose survey walks repeat each other at least this well
+    /// ([`crate::NavMap::survey_repeatability`], the pooled correlation of `|m|` between
+    /// samples of different survey walks within 0.3 m, [`mag_map::survey_repeatability`]).
+    /// The re-match frees the field's level and accepts half the explained variance, so
+    /// it needs a map that a walk can be matched to at all: on a survey whose labelled
+    /// positions carry little of the field (ILC site 1: 0.13-0.23, against IPIN's 0.92)
+    /// its fixes are mostly wrong. A map with no such figure (walks that never meet, or a
+    /// map not built from walks or read from a file older than format version 4) is not
+    /// held back. `None`: no condition. Default `Some(0.5)` (session 25: on the real
+    /// folds ILC's false accepts 2 / 2 → 1 / 0 and under the real-log perturbations
+    /// 69 / 133 → 36 / 74, the session-23 level, at ±0.02 m; IPIN (0.92) and the synthetic
+    /// buildings (C 0.82; A and B's survey lines never meet) are not touched;
+    /// `docs/results.md`, `## Session 25 (lead)`).
+    pub poor_fit_min_repeatability: Option<f64>,
     /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
     /// loop's own candidates that its matcher refused for their fit statistics
     /// (`PoorFit`, `NotConverged`; a `FlatProfile` refusal comes before the covariance, so

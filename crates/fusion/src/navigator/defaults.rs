@@ -145,6 +145,7 @@ impl Default for IntegrationConfig {
             poor_fit_consensus_recovers: false,
             poor_fit_offset: true,
             poor_fit_min_covered: Some(1.0),
+            poor_fit_min_repeatability: Some(0.5),
             refused_vote_matches: 4,
             refused_vote_attempts: 15,
             refused_vote_span: 7,
@@ -291,7 +292,7 @@ impl IntegrationConfig {
             refused_vote_agree_m,
             poor_fit_min_covered,
         );
-        check!(finite_or_none: axis_deg);
+        check!(finite_or_none: axis_deg, poor_fit_min_repeatability);
         self.field_heading.validate().map_err(|e| match e {
             FusionError::Config(m) => FusionError::Config(format!("integration.{m}")),
             other => other,

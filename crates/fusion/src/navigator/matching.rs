@@ -123,7 +123,7 @@ impl Navigator {
             }
             _ => false,
         };
-        if need == 0 || !refused_for_fit {
+        if need == 0 || self.lenient_matcher.is_none() || !refused_for_fit {
             self.poor_fit_pending.clear();
             return Ok(None);
         }

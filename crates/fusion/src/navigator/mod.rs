@@ -261,6 +261,7 @@ impl Navigator {
         if !nav_map.fits(&config.integration) {
             let mut rebuilt = NavMap::new(nav_map.map(), &config.integration);
             rebuilt.direction = nav_map.direction.clone();
+            rebuilt.survey_repeatability = nav_map.survey_repeatability;
             return Self::on(&rebuilt, config, init);
         }
         let levels = Arc::clone(&nav_map.levels);
@@ -296,7 +297,11 @@ impl Navigator {
             } else {
                 None
             };
-        let lenient_matcher = if ic.poor_fit_consensus > 0 {
+        let repeats = match (ic.poor_fit_min_repeatability, nav_map.survey_repeatability) {
+            (Some(min), Some(r)) => r >= min,
+            _ => true,
+        };
+        let lenient_matcher = if ic.poor_fit_consensus > 0 && repeats {
             Some(Matcher::new(MatcherConfig {
                 min_explained_fraction: ic.poor_fit_min_explained,
                 estimate_offset: config.matcher.estimate_offset || ic.poor_fit_offset,

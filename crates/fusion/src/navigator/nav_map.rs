@@ -21,6 +21,9 @@ pub struct NavMap {
     /// The map of the world-frame horizontal field `[b_E, b_N]`
     /// ([`IntegrationConfig::field_heading`]), when given.
     pub(super) direction: Option<Arc<MagMap>>,
+    /// How well the map's survey walks repeat each other
+    /// ([`NavMap::with_survey_repeatability`]).
+    pub(super) survey_repeatability: Option<f64>,
     built_for: NavMapKey,
 }
 
@@ -66,8 +69,24 @@ impl NavMap {
                 .local()
                 .then(|| Arc::new(map.local_axes(ic.axis_local_radius_m))),
             direction: None,
+            survey_repeatability: None,
             built_for,
         }
+    }
+
+    /// This with the survey's repeatability: the pooled correlation of `|m|` between
+    /// samples of different survey walks near each other
+    /// ([`mag_map::Repeatability::r`], as [`mag_map::build_map`] reports it and a map
+    /// file keeps it), read by [`IntegrationConfig::poor_fit_min_repeatability`].
+    pub fn with_survey_repeatability(mut self, r: Option<f64>) -> Self {
+        self.survey_repeatability = r;
+        self
+    }
+
+    /// The survey's repeatability ([`NavMap::with_survey_repeatability`]); `None` when
+    /// not given.
+    pub fn survey_repeatability(&self) -> Option<f64> {
+        self.survey_repeatability
     }
 
     /// This with the map of the world-frame horizontal field `[b_E, b_N]`

@@ -3,7 +3,9 @@
 
 #![allow(dead_code)]
 
-use fusion::{merge_inputs, IntegrationConfig, NavInput, NavOutput, Navigator, NavigatorConfig};
+use fusion::{
+    merge_inputs, IntegrationConfig, NavInput, NavMap, NavOutput, Navigator, NavigatorConfig,
+};
 use ins_pdr::{ImuSample, MagSample, PdrInit};
 use mag_map::MagMap;
 use sim::{
@@ -172,9 +174,22 @@ pub fn run_navigator_each(
     init: PdrInit,
     inputs: &[NavInput],
     start_s: Option<f64>,
+    after_push: impl FnMut(&Navigator, Option<&NavOutput>),
+) -> Navigator {
+    let nav_map = NavMap::new(map, &config.integration);
+    run_navigator_on_each(&nav_map, config, init, inputs, start_s, after_push)
+}
+
+/// [`run_navigator_each`] on a prepared [`NavMap`].
+pub fn run_navigator_on_each(
+    nav_map: &NavMap,
+    config: NavigatorConfig,
+    init: PdrInit,
+    inputs: &[NavInput],
+    start_s: Option<f64>,
     mut after_push: impl FnMut(&Navigator, Option<&NavOutput>),
 ) -> Navigator {
-    let mut nav = Navigator::new(map, config, init).unwrap();
+    let mut nav = Navigator::on(nav_map, config, init).unwrap();
     let mut started = start_s.is_none();
     nav.set_matching(started);
     for input in inputs {
@@ -353,6 +368,19 @@ pub fn biased_bump_walk_on(
     integration: IntegrationConfig,
     edit: impl FnOnce(&mut MagMap),
 ) -> Navigator {
+    biased_bump_walk_rated(laps, up_offset_ut, bias_b_ut, integration, edit, None)
+}
+
+/// [`biased_bump_walk_on`] on a map whose survey is said to have repeated itself at
+/// `survey_repeatability` ([`NavMap::with_survey_repeatability`]).
+pub fn biased_bump_walk_rated(
+    laps: usize,
+    up_offset_ut: f64,
+    bias_b_ut: [f64; 3],
+    integration: IntegrationConfig,
+    edit: impl FnOnce(&mut MagMap),
+    survey_repeatability: Option<f64>,
+) -> Navigator {
     let field = BumpField::new(11);
     let mut map = map_30m(|x, y| field.eval(x, y));
     edit(&mut map);
@@ -374,7 +402,10 @@ pub fn biased_bump_walk_on(
         field_match_every: 1,
         ..integration
     }));
-    run_navigator(&map, config, square_loop_start(0.0), &inputs, Some(2.0))
+    let nav_map =
+        NavMap::new(&map, &config.integration).with_survey_repeatability(survey_repeatability);
+    let start = square_loop_start(0.0);
+    run_navigator_on_each(&nav_map, config, start, &inputs, Some(2.0), |_, _| {})
 }
 
 /// One lap of [`square_loop`] over [`wavy_field_n`] on its exact map, the navigator

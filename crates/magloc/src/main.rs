@@ -360,6 +360,7 @@ fn map_build(a: MapBuildArgs, progress: Progress) -> Result<()> {
     let survey = build_survey_map(&logs, format, &opts, &calibrations, &config, &progress)?;
     warn_skipped(&survey.skipped);
     warn(survey.places_warning());
+    warn(survey.repeatability_warning(&config));
     warn(pipeline::calibration_warning(&survey, &[]));
     let metadata = mag_map::file::MapMetadata {
         name: a
@@ -1046,6 +1047,7 @@ fn eval(a: EvalArgs, progress: Progress) -> Result<()> {
     )?;
     warn_skipped(&survey.skipped);
     warn(survey.places_warning());
+    warn(survey.repeatability_warning(&config));
     // A test walk in the survey: the same file, or (a copy elsewhere, e.g. ILC's
     // `original/` beside `path_data_files/`) a survey log of the same file name.
     for t in &test_logs {

@@ -322,6 +322,11 @@ impl SurveyMap {
         ))
     }
 
+    /// [`repeatability_warning`] of this survey.
+    pub fn repeatability_warning(&self, config: &PipelineConfig) -> Option<String> {
+        repeatability_warning(self.repeatability(), config)
+    }
+
     /// A warning when `walk` (a test walk) is of another floor or building than every
     /// survey walk (both logs say where they were recorded).
     pub fn place_warning(&self, walk: &Walk) -> Option<String> {
@@ -376,6 +381,29 @@ impl SurveyMap {
     pub fn repeatability(&self) -> Option<f64> {
         self.build.repeatability.and_then(|r| r.r)
     }
+}
+
+/// A warning when the survey walks agree with each other where they meet (`r`,
+/// [`SurveyMap::repeatability`]) less than `config`'s
+/// `navigator.integration.poor_fit_min_repeatability` asks for (0.5 when that is off):
+/// the labelled positions carry little of the field, so the map will explain little of a
+/// later walk (and the re-match of refused windows is held back).
+pub fn repeatability_warning(r: Option<f64>, config: &PipelineConfig) -> Option<String> {
+    let r = r?;
+    let min = config
+        .navigator
+        .integration
+        .poor_fit_min_repeatability
+        .unwrap_or(0.5);
+    (r < min).then(|| {
+        format!(
+            "the survey walks repeat each other at r {r:.2} where they meet (|m| of samples \
+             within {} m; below {min}): their marks place the field poorly, so the map will \
+             explain little of a later walk and few matches will be accepted \
+             (docs/results.md, `## ILC map quality`)",
+            mag_map::REPEAT_RADIUS_M
+        )
+    })
 }
 
 /// `config` for a walk of a phone of which the survey measured `c`
@@ -1406,5 +1434,25 @@ mod skipped_tests {
             "a/x.txt:1001: not an ILC log"
         );
         assert_eq!(s("1 waypoint(s)"), "a/x.txt: 1 waypoint(s)");
+    }
+}
+
+#[cfg(test)]
+mod repeatability_tests {
+    use super::{repeatability_warning, PipelineConfig};
+
+    #[test]
+    fn a_survey_that_does_not_repeat_itself_is_named() {
+        let config = PipelineConfig::default();
+        let w = repeatability_warning(Some(0.13), &config).unwrap();
+        assert!(w.contains("repeat each other at r 0.13"), "{w}");
+        assert!(w.contains("below 0.5"), "{w}");
+        assert_eq!(repeatability_warning(Some(0.92), &config), None);
+        // Walks that never meet tell nothing, so nothing is said.
+        assert_eq!(repeatability_warning(None, &config), None);
+        // The warning follows the configured condition.
+        let mut strict = config.clone();
+        strict.navigator.integration.poor_fit_min_repeatability = Some(0.95);
+        assert!(repeatability_warning(Some(0.92), &strict).is_some());
     }
 }

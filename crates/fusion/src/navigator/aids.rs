@@ -177,6 +177,7 @@ impl Navigator {
             axis_hold_updates: self.axis_hold_updates,
             reacquire_searches: self.reacquire_searches,
             tracking_attempts: self.tracking_attempts,
+            locked_window_attempts: self.locked_window_attempts,
             field_updates: self.field_updates,
             field_skipped_attempts: self.field_skipped_attempts,
             reach_back_searches: self.reach_back_searches,

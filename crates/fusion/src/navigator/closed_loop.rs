@@ -41,7 +41,7 @@ impl Navigator {
         self.last_closed_xy = Some(p);
         if self.standing(out.t_s) {
             // The walker stands: the sequence starts afresh at the next step.
-            self.closed_sequence.clear();
+            self.clear_closed_sequence();
             return Ok(());
         }
         // A sample the sequence cannot take (a non-finite feature or position covariance)
@@ -53,6 +53,10 @@ impl Navigator {
             Ok(t) => t,
             Err(_) => return Ok(()),
         };
+        if let Some(long) = self.closed_long.as_mut() {
+            // The same sample the window took (it cannot fail where that did not).
+            let _ = long.push(out.t_s, p, out.feature_ut);
+        }
         self.field_update()?;
         if !trigger {
             return Ok(());

@@ -146,6 +146,8 @@ impl Default for IntegrationConfig {
             poor_fit_offset: true,
             poor_fit_min_covered: Some(1.0),
             poor_fit_min_repeatability: Some(0.5),
+            locked_window_m: Some(10.5),
+            locked_window_after_accepted: 10,
             refused_vote_matches: 4,
             refused_vote_attempts: 15,
             refused_vote_span: 7,
@@ -293,6 +295,7 @@ impl IntegrationConfig {
             poor_fit_min_covered,
         );
         check!(finite_or_none: axis_deg, poor_fit_min_repeatability);
+        check!(non_negative_or_none: locked_window_m);
         self.field_heading.validate().map_err(|e| match e {
             FusionError::Config(m) => FusionError::Config(format!("integration.{m}")),
             other => other,

@@ -183,11 +183,14 @@ impl Navigator {
         heading_before_rad: f64,
     ) -> Option<[f64; 3]> {
         let (pos_after, heading_after) = self.closed.pose()?;
-        self.closed_sequence.transform(
-            before_m,
+        let (angle, shift) = (
             heading_after - heading_before_rad,
             [pos_after[0] - before_m[0], pos_after[1] - before_m[1]],
         );
+        self.closed_sequence.transform(before_m, angle, shift);
+        if let Some(long) = self.closed_long.as_mut() {
+            long.transform(before_m, angle, shift);
+        }
         Some(pos_after)
     }
 

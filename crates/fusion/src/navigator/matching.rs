@@ -95,6 +95,25 @@ impl Navigator {
         )
     }
 
+    /// Empties the closed loop's sequence (and its longer window): the next match waits
+    /// for a full window of new points.
+    pub(super) fn clear_closed_sequence(&mut self) {
+        self.closed_sequence.clear();
+        if let Some(long) = self.closed_long.as_mut() {
+            long.clear();
+        }
+    }
+
+    /// Whether the closed loop's attempt matches the longer window
+    /// ([`IntegrationConfig::locked_window_m`]): it is full, the heading is not suspect and
+    /// the last [`IntegrationConfig::locked_window_after_accepted`] attempts were accepted.
+    fn locked_window(&self) -> bool {
+        let after = self.config.integration.locked_window_after_accepted;
+        self.closed_long.as_ref().is_some_and(Sequence::is_full)
+            && !self.heading_suspect
+            && self.last_closed_accepted(after)
+    }
+
     /// Whether the last `n` closed-loop attempts were all accepted.
     pub(super) fn last_closed_accepted(&self, n: usize) -> bool {
         let mut recent = self
@@ -248,6 +267,8 @@ impl Navigator {
         let offset = self.applied_walk_offset_ut();
         self.tracking_attempts += u64::from(tracking);
         let suspect = self.suspect_or_lost();
+        let locked = !lenient && self.locked_window();
+        self.locked_window_attempts += u64::from(locked);
         let matcher = match (lenient, self.lenient_matcher.as_mut()) {
             (true, Some(l)) => l,
             _ if tracking => &mut self.tracking_matcher,
@@ -256,22 +277,21 @@ impl Navigator {
                 _ => &mut self.matcher,
             },
         };
-        let Some(off) = offset else {
-            return Ok(matcher.match_sequence(&self.levels, &self.closed_sequence, Some(prior))?);
+        let seq = match self.closed_long.as_ref() {
+            Some(l) if locked => l,
+            _ => &self.closed_sequence,
         };
-        offset_points_into(
-            &self.closed_sequence,
-            off,
-            &mut self.offset_points,
-            &mut self.offset_features,
-        );
+        let Some(off) = offset else {
+            return Ok(matcher.match_sequence(&self.levels, seq, Some(prior))?);
+        };
+        offset_points_into(seq, off, &mut self.offset_points, &mut self.offset_features);
         let mut m = matcher.match_points(
             &self.levels,
             &self.offset_points,
             &self.offset_features,
             Some(prior),
         )?;
-        m.t_s = self.closed_sequence.newest().map(|q| q.t_s);
+        m.t_s = seq.newest().map(|q| q.t_s);
         Ok(m)
     }
 }

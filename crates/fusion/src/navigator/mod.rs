@@ -59,12 +59,17 @@ pub struct Navigator {
     ins: Pdr,
     closed: Pdr,
     closed_sequence: Sequence,
+    /// The closed loop's longer window ([`IntegrationConfig::locked_window_m`]), fed and
+    /// moved with [`Navigator::closed_sequence`]; `None` when off.
+    closed_long: Option<Sequence>,
     open: OpenLoop,
     matcher: Matcher,
     /// The paper's matcher, for tracking ([`IntegrationConfig::tracking_after_accepted`]).
     tracking_matcher: Matcher,
     /// Closed-loop attempts made with `tracking_matcher`.
     tracking_attempts: u64,
+    /// [`AidReport::locked_window_attempts`].
+    locked_window_attempts: u64,
     /// Position updates of [`IntegrationConfig::coverage_sigma`].
     coverage_updates: u64,
     events: Vec<MatchEvent>,
@@ -334,8 +339,18 @@ impl Navigator {
             .flatten()
             .map(|m| (crate::field_heading::FieldHeading::new(), m));
         let scale_var0 = config.integration.scale_chain_init_sigma.powi(2);
+        let closed_long = match config.integration.locked_window_m {
+            Some(len) if len > config.sequence.window_length_m => {
+                Some(Sequence::new(mm_gn::SequenceConfig {
+                    window_length_m: len,
+                    ..config.sequence
+                })?)
+            }
+            _ => None,
+        };
         Ok(Self {
             closed_sequence: Sequence::new(config.sequence)?,
+            closed_long,
             open: OpenLoop {
                 sequence: Sequence::new(config.sequence)?,
                 placement: Rigid::IDENTITY,
@@ -356,6 +371,7 @@ impl Navigator {
             matcher,
             tracking_matcher,
             tracking_attempts: 0,
+            locked_window_attempts: 0,
             coverage_updates: 0,
             events: Vec::new(),
             matched_since_output: false,
@@ -514,7 +530,7 @@ impl Navigator {
         self.ins.reset_pose(pos_n_m, heading_rad)?;
         self.closed.reset_pose(pos_n_m, heading_rad)?;
         self.forget_match_runs();
-        self.closed_sequence.clear();
+        self.clear_closed_sequence();
         self.open.sequence.clear();
         self.open.placement = Rigid::IDENTITY;
         self.open.placed = false;
@@ -569,7 +585,7 @@ impl Navigator {
     /// the sequences restart when it is switched on again.
     pub fn set_matching(&mut self, on: bool) {
         if on && !self.matching {
-            self.closed_sequence.clear();
+            self.clear_closed_sequence();
             self.open.sequence.clear();
         }
         self.matching = on;
@@ -593,7 +609,7 @@ impl Navigator {
                     if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
                         // The PDR bridges the gap at constant velocity: the track across
                         // it has no reliable shape, so both sequences start afresh after it.
-                        self.closed_sequence.clear();
+                        self.clear_closed_sequence();
                         self.open.sequence.clear();
                         self.suspect_before_gap = self.heading_suspect;
                         self.mark_heading_suspect();

@@ -114,6 +114,9 @@ pub struct AidReport {
     /// Attempts with the tracking matcher
     /// ([`IntegrationConfig::tracking_after_accepted`]).
     pub tracking_attempts: u64,
+    /// Closed-loop attempts that matched the longer window
+    /// ([`IntegrationConfig::locked_window_m`]).
+    pub locked_window_attempts: u64,
     /// Field updates while tracking ([`IntegrationConfig::field_sigma_ut`]).
     pub field_updates: u64,
     /// Closed-loop triggers without a match attempt while field-locked

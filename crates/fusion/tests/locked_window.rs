@@ -6,18 +6,8 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, Navigator, Solution};
-
-fn accepted(nav: &Navigator) -> (usize, usize) {
-    let closed = nav
-        .events()
-        .iter()
-        .filter(|e| e.solution == Solution::MmIns);
-    (
-        closed.clone().filter(|e| e.accepted).count(),
-        closed.count(),
-    )
-}
+use common::closed_loop_accepted as accepted;
+use fusion::{IntegrationConfig, Navigator};
 
 fn walk(locked_window_m: Option<f64>, after: usize) -> Navigator {
     let integration = IntegrationConfig {

@@ -8,18 +8,8 @@
 
 mod common;
 
-use fusion::{IntegrationConfig, Navigator, Solution};
-
-fn accepted(nav: &Navigator) -> (usize, usize) {
-    let closed = nav
-        .events()
-        .iter()
-        .filter(|e| e.solution == Solution::MmIns);
-    (
-        closed.clone().filter(|e| e.accepted).count(),
-        closed.count(),
-    )
-}
+use common::closed_loop_accepted as accepted;
+use fusion::IntegrationConfig;
 
 fn consensus(offset: bool) -> IntegrationConfig {
     IntegrationConfig {

@@ -5,6 +5,7 @@
 
 use fusion::{
     merge_inputs, IntegrationConfig, NavInput, NavMap, NavOutput, Navigator, NavigatorConfig,
+    Solution,
 };
 use ins_pdr::{ImuSample, MagSample, PdrInit};
 use mag_map::MagMap;
@@ -202,6 +203,18 @@ pub fn run_navigator_on_each(
         after_push(&nav, out.as_ref());
     }
     nav
+}
+
+/// The closed loop's (`mm_ins`) accepted and attempted matches of `nav` so far.
+pub fn closed_loop_accepted(nav: &Navigator) -> (usize, usize) {
+    let closed = nav
+        .events()
+        .iter()
+        .filter(|e| e.solution == Solution::MmIns);
+    (
+        closed.clone().filter(|e| e.accepted).count(),
+        closed.count(),
+    )
 }
 
 /// The true position of `kin` at `t_s` (the first truth sample at or after it), metres.

@@ -22,6 +22,12 @@ use crate::SurveyPoint;
 pub const REPEAT_SPACING_M: f64 = 0.1;
 /// Fewest pairs for which [`survey_repeatability`] gives a correlation.
 pub const REPEAT_MIN_PAIRS: usize = 100;
+/// At most this many samples are paired ([`survey_repeatability`] takes every k-th of a
+/// larger survey), so that a survey of many long walks costs a bounded time.
+pub const REPEAT_MAX_QUERIES: usize = 50_000;
+/// Candidates one sample is compared with at most (a corridor that hundreds of walks
+/// pass is sampled, not scanned whole).
+const REPEAT_MAX_CANDIDATES: usize = 4_000;
 
 /// The survey walks' agreement with each other ([`survey_repeatability`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -37,7 +43,10 @@ pub struct Repeatability {
 }
 
 /// The survey's [`Repeatability`] at pairing radius `radius_m` (a positive number;
-/// 0.3 m in the map build). Non-finite samples are skipped.
+/// 0.3 m in the map build). Non-finite samples are skipped. Of more than
+/// [`REPEAT_MAX_QUERIES`] samples every k-th is paired, each with the nearest sample of
+/// every other walk among the first few thousand candidates around it: the cost stays
+/// bounded (about 10⁸ distance checks) however large the survey.
 pub fn survey_repeatability<T: AsRef<[SurveyPoint]>>(tracks: &[T], radius_m: f64) -> Repeatability {
     // One sample per REPEAT_SPACING_M of path, |m| about the track's mean.
     let mut pts: Vec<(u32, f64, f64, f64)> = Vec::new();
@@ -73,33 +82,47 @@ pub fn survey_repeatability<T: AsRef<[SurveyPoint]>>(tracks: &[T], radius_m: f64
     }
     let r2 = radius_m * radius_m;
     let (mut n, mut sxx, mut sxy, mut sx) = (0usize, 0.0f64, 0.0f64, 0.0f64);
-    // Nearest sample of each other track: (track, value, squared distance).
+    // Nearest sample of each other track: (track, value, squared distance), and where
+    // each track's entry is (`slot[track]` = index + 1, 0 = none yet for this query).
     let mut nearest: Vec<(u32, f64, f64)> = Vec::new();
-    for p in pts.iter().filter(|_| ok) {
-        nearest.clear();
+    let mut slot: Vec<u32> = vec![0; tracks.len()];
+    let stride = pts.len().div_ceil(REPEAT_MAX_QUERIES).max(1);
+    for p in pts.iter().step_by(stride).filter(|_| ok) {
+        for e in nearest.drain(..) {
+            slot[e.0 as usize] = 0;
+        }
         let (ci, cj) = cell(p.1, p.2);
+        let mut scanned = 0usize;
         for di in -1..=1 {
             for dj in -1..=1 {
                 let Some(list) = cells.get(&(ci + di, cj + dj)) else {
                     continue;
                 };
-                for &k in list {
+                let room = REPEAT_MAX_CANDIDATES.saturating_sub(scanned);
+                scanned += list.len().min(room);
+                for &k in list.iter().take(room) {
                     let q = pts[k as usize];
                     let d2 = (q.1 - p.1).powi(2) + (q.2 - p.2).powi(2);
                     if q.0 == p.0 || d2 > r2 {
                         continue;
                     }
-                    match nearest.iter_mut().find(|e| e.0 == q.0) {
-                        Some(e) if d2 < e.2 => *e = (q.0, q.3, d2),
-                        Some(_) => {}
-                        None => nearest.push((q.0, q.3, d2)),
+                    match slot[q.0 as usize] {
+                        0 => {
+                            nearest.push((q.0, q.3, d2));
+                            slot[q.0 as usize] = nearest.len() as u32;
+                        }
+                        i => {
+                            let e = &mut nearest[i as usize - 1];
+                            if d2 < e.2 {
+                                *e = (q.0, q.3, d2);
+                            }
+                        }
                     }
                 }
             }
         }
         for &(_, v, _) in &nearest {
-            // Both orders of the pair enter (from p here, from q at its turn), so the
-            // two variances are one.
+            // Each pair enters in both orders, so the two variances are one.
             n += 1;
             sx += p.3 + v;
             sxx += p.3 * p.3 + v * v;
@@ -163,6 +186,22 @@ mod tests {
         ];
         let rep = survey_repeatability(&other, 0.3);
         assert!(rep.r.unwrap().abs() < 0.3, "{rep:?}");
+    }
+
+    #[test]
+    fn a_corridor_walked_by_hundreds_is_sampled_not_scanned_whole() {
+        let field = |x: f64| 20.0 + 8.0 * (1.3 * x).sin() + 3.0 * (3.1 * x).cos();
+        // 800 passes of one 10 m corridor within 0.2 m, 84 samples kept of each: more
+        // than REPEAT_MAX_QUERIES, and about 20 000 candidates around each.
+        let walks: Vec<Vec<SurveyPoint>> = (0..800)
+            .map(|k| line(0.001 * f64::from(k % 200), field, f64::from(k % 7)))
+            .collect();
+        let rep = survey_repeatability(&walks, 0.3);
+        // Every query finds its candidates' nearest per walk, capped: the pairs stay
+        // below queries × walks met.
+        assert!(rep.pairs > 100_000, "{rep:?}");
+        assert!(rep.pairs <= REPEAT_MAX_QUERIES * 800, "{rep:?}");
+        assert!(rep.r.unwrap() > 0.95, "{rep:?}");
     }
 
     #[test]

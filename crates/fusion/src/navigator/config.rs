@@ -944,15 +944,16 @@ pub struct IntegrationConfig {
     /// longer than that). Acquisition, re-acquisition and the poor-fit re-match keep the
     /// window. A longer window holds more of the field, and while locked its track has been
     /// corrected all along, so it bends little. Default `Some(10.5)` with
-    /// `locked_window_after_accepted` 10 (session 25): on 20 generated walks a building
-    /// MM/INS A −0.003 ± 0.006, B −0.028 ± 0.004, C −0.005 ± 0.004 m (the hold-out walks
-    /// x21-x40 +0.008 ± 0.004 / −0.019 ± 0.004 / −0.006 ± 0.002, field seed 3 −0.001 /
-    /// −0.027 / −0.007); the real folds identical (their walks seldom get ten accepted
-    /// matches in a row; after 3 or 6 IPIN loses 0.04 ± 0.02 m). It costs: `cost50` keeps
-    /// it off. `docs/results.md`, `## Session 25 (lead)`.
+    /// `locked_window_after_accepted` 20 (session 25): on 20 generated walks a building
+    /// MM/INS A −0.003 ± 0.005, B −0.024 ± 0.004, C −0.007 ± 0.003 m (the hold-out walks
+    /// x21-x40 +0.006 ± 0.004 / −0.014 ± 0.003 / −0.005 ± 0.002, field seed 3 −0.004 /
+    /// −0.026 / −0.007); the real folds identical (their walks seldom get twenty accepted
+    /// matches in a row; after 3 or 6 IPIN loses 0.04 ± 0.02 m, after 10 a perturbed run
+    /// holds a wrong lock longer). It costs: `cost50` keeps it off. `docs/results.md`,
+    /// `## Session 25 (lead)`.
     pub locked_window_m: Option<f64>,
     /// See [`IntegrationConfig::locked_window_m`]: accepted attempts in a row before the
-    /// longer window is used. Default 10.
+    /// longer window is used. Default 20.
     pub locked_window_after_accepted: usize,
     /// Vote over refused candidates (session 10, branch `disc`; 0 = off; default 4): the closed
     /// loop's own candidates that its matcher refused for their fit statistics

@@ -147,7 +147,7 @@ impl Default for IntegrationConfig {
             poor_fit_min_covered: Some(1.0),
             poor_fit_min_repeatability: Some(0.5),
             locked_window_m: Some(10.5),
-            locked_window_after_accepted: 10,
+            locked_window_after_accepted: 20,
             refused_vote_matches: 4,
             refused_vote_attempts: 15,
             refused_vote_span: 7,

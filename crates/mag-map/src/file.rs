@@ -834,23 +834,25 @@ mod tests {
             Err(MapError::Corrupt(_))
         ));
 
-        // Saved again, it becomes a current file with the same content.
+        // One byte each: origin None, no phones, repeatability None.
+        resaves_as_current(&file, V1_FILE, 3);
+    }
+
+    /// `file`, read from `old` (a file of an older version), saved again: a current file
+    /// `extra` bytes longer (the fields that version lacks, each empty) with the same
+    /// content; and the current payload under `old`'s version header is corrupt, not
+    /// misread.
+    fn resaves_as_current(file: &MapFile, old: &[u8], extra: usize) {
         let mut bytes = Vec::new();
         file.save(&mut bytes).unwrap();
         assert_eq!(
             u32::from_le_bytes(bytes[8..12].try_into().unwrap()),
             FORMAT_VERSION
         );
-        assert_eq!(
-            bytes.len(),
-            V1_FILE.len() + 3,
-            "one byte each: origin None, no phones, repeatability None"
-        );
-        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
-
-        // A current payload under a version 1 header is corrupt, not misread.
-        let mut relabelled = bytes.clone();
-        relabelled[8..12].copy_from_slice(&1u32.to_le_bytes());
+        assert_eq!(bytes.len(), old.len() + extra);
+        assert_eq!(&MapFile::load(bytes.as_slice()).unwrap(), file);
+        let mut relabelled = bytes;
+        relabelled[8..12].copy_from_slice(&old[8..12]);
         fix_checksum(&mut relabelled);
         assert!(matches!(
             load(relabelled.as_slice()),
@@ -872,20 +874,8 @@ mod tests {
         let g = file.geo_origin.unwrap();
         assert!((g.lat_deg - 49.461_316_433).abs() < 1e-9, "{g:?}");
         assert!(file.phones.is_empty());
-        // Saved again: a current file, two bytes longer (no phones, repeatability
-        // None), the same content.
-        let mut bytes = Vec::new();
-        file.save(&mut bytes).unwrap();
-        assert_eq!(bytes.len(), V2_FILE.len() + 2);
-        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
-        // The current payload under a version 2 header is corrupt, not misread.
-        let mut relabelled = bytes.clone();
-        relabelled[8..12].copy_from_slice(&2u32.to_le_bytes());
-        fix_checksum(&mut relabelled);
-        assert!(matches!(
-            load(relabelled.as_slice()),
-            Err(MapError::Corrupt(_))
-        ));
+        // No phones, repeatability None.
+        resaves_as_current(&file, V2_FILE, 2);
     }
 
     /// `tests/data/v3-ipin.magmap` was written by the format version 3 writer (`magloc
@@ -901,19 +891,8 @@ mod tests {
         assert_eq!(file.metadata.name, "v3-ipin");
         assert!(file.geo_origin.is_some());
         assert_eq!(file.survey_repeatability, None);
-        // Saved again: a current file, one byte longer (repeatability None).
-        let mut bytes = Vec::new();
-        file.save(&mut bytes).unwrap();
-        assert_eq!(bytes.len(), V3_FILE.len() + 1);
-        assert_eq!(MapFile::load(bytes.as_slice()).unwrap(), file);
-        // The current payload under a version 3 header is corrupt, not misread.
-        let mut relabelled = bytes.clone();
-        relabelled[8..12].copy_from_slice(&3u32.to_le_bytes());
-        fix_checksum(&mut relabelled);
-        assert!(matches!(
-            load(relabelled.as_slice()),
-            Err(MapError::Corrupt(_))
-        ));
+        // Repeatability None.
+        resaves_as_current(&file, V3_FILE, 1);
     }
 
     #[test]
@@ -933,11 +912,17 @@ mod tests {
             );
         }
         // And on load, with a valid checksum: 0.917 stored as 1.917.
+        assert_corrupt_when_stored_as(bytes, 0.917, 1.917);
+    }
+
+    /// `bytes` (a saved file holding the `f64` `good`) with `good` replaced by `bad` and
+    /// the checksum fixed: loading finds it corrupt.
+    fn assert_corrupt_when_stored_as(mut bytes: Vec<u8>, good: f64, bad: f64) {
         let at = bytes
             .windows(8)
-            .position(|w| w == 0.917f64.to_le_bytes())
+            .position(|w| w == good.to_le_bytes())
             .unwrap();
-        bytes[at..at + 8].copy_from_slice(&1.917f64.to_le_bytes());
+        bytes[at..at + 8].copy_from_slice(&bad.to_le_bytes());
         fix_checksum(&mut bytes);
         assert!(matches!(
             MapFile::load(bytes.as_slice()),
@@ -975,16 +960,7 @@ mod tests {
             );
         }
         // And on load, with a valid checksum: the step K 0.48 stored as -0.48.
-        let at = bytes
-            .windows(8)
-            .position(|w| w == 0.48f64.to_le_bytes())
-            .unwrap();
-        bytes[at..at + 8].copy_from_slice(&(-0.48f64).to_le_bytes());
-        fix_checksum(&mut bytes);
-        assert!(matches!(
-            MapFile::load(bytes.as_slice()),
-            Err(MapError::Corrupt(_))
-        ));
+        assert_corrupt_when_stored_as(bytes, 0.48, -0.48);
     }
 
     #[test]

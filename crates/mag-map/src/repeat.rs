@@ -48,6 +48,14 @@ pub struct Repeatability {
 /// every other walk among the first few thousand candidates around it: the cost stays
 /// bounded (about 10⁸ distance checks) however large the survey.
 pub fn survey_repeatability<T: AsRef<[SurveyPoint]>>(tracks: &[T], radius_m: f64) -> Repeatability {
+    let none = Repeatability {
+        r: None,
+        pairs: 0,
+        radius_m,
+    };
+    if !(radius_m.is_finite() && radius_m > 0.0) {
+        return none;
+    }
     // One sample per REPEAT_SPACING_M of path, |m| about the track's mean.
     let mut pts: Vec<(u32, f64, f64, f64)> = Vec::new();
     for (t, track) in tracks.iter().enumerate() {
@@ -72,13 +80,10 @@ pub fn survey_repeatability<T: AsRef<[SurveyPoint]>>(tracks: &[T], radius_m: f64
             }
         }
     }
-    let ok = radius_m.is_finite() && radius_m > 0.0;
     let cell = |x: f64, y: f64| ((x / radius_m).floor() as i64, (y / radius_m).floor() as i64);
     let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-    if ok {
-        for (i, p) in pts.iter().enumerate() {
-            cells.entry(cell(p.1, p.2)).or_default().push(i as u32);
-        }
+    for (i, p) in pts.iter().enumerate() {
+        cells.entry(cell(p.1, p.2)).or_default().push(i as u32);
     }
     let r2 = radius_m * radius_m;
     let (mut n, mut sxx, mut sxy, mut sx) = (0usize, 0.0f64, 0.0f64, 0.0f64);
@@ -87,7 +92,7 @@ pub fn survey_repeatability<T: AsRef<[SurveyPoint]>>(tracks: &[T], radius_m: f64
     let mut nearest: Vec<(u32, f64, f64)> = Vec::new();
     let mut slot: Vec<u32> = vec![0; tracks.len()];
     let stride = pts.len().div_ceil(REPEAT_MAX_QUERIES).max(1);
-    for p in pts.iter().step_by(stride).filter(|_| ok) {
+    for p in pts.iter().step_by(stride) {
         for e in nearest.drain(..) {
             slot[e.0 as usize] = 0;
         }
@@ -143,7 +148,7 @@ pub fn survey_repeatability<T: AsRef<[SurveyPoint]>>(tracks: &[T], radius_m: f64
     Repeatability {
         r,
         pairs: n,
-        radius_m,
+        ..none
     }
 }
 

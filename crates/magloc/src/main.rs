@@ -818,7 +818,6 @@ fn locate(a: LocateArgs, progress: Progress) -> Result<()> {
     };
     let bar = progress.bar((walk.imu.len() + walk.mag.len()) as u64, "locate");
     bar.set_message("samples");
-    let started = std::time::Instant::now();
     let nav_map = fusion::NavMap::new(&map, &nav_cfg.integration)
         .with_survey_repeatability(survey_repeatability);
     let traj = fusion::run_on_observed(
@@ -829,11 +828,7 @@ fn locate(a: LocateArgs, progress: Progress) -> Result<()> {
         &walk.imu,
         &walk.mag,
         &mut |n| bar.set_position(n as u64),
-    )
-    .map(|mut t| {
-        t.processing_s = started.elapsed().as_secs_f64();
-        t
-    });
+    );
     bar.finish_and_clear();
     let traj = traj.with_context(|| format!("{}: navigation failed", a.log.display()))?;
     if let Some(why) = pipeline::no_positions(&walk, &traj, start_s) {

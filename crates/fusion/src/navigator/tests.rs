@@ -935,7 +935,7 @@ fn a_gap_whose_turn_the_magnetometer_read_narrows_the_search_only_with_the_optio
     let narrow = nav.mag_read_span_deg().unwrap();
     let step = nav.config.integration.reacquire_step_deg;
     assert!(narrow >= step && narrow < 30.0, "{narrow}");
-    // Off (the default): the span of a gap whose turn is unknown.
+    // Off (0): the span of a gap whose turn is unknown.
     let nav = navigator_across_a_gap(true, 0.0);
     assert!(nav.heading_suspect && nav.mag_read_span_deg().is_none());
     assert!(suspect_span_deg(&nav.config.integration, nav.suspect_turn_var_rad2) >= span);

@@ -385,7 +385,8 @@ impl SurveyMap {
 
 /// A warning when the survey walks agree with each other where they meet (`r`,
 /// [`SurveyMap::repeatability`]) less than `config`'s
-/// `navigator.integration.poor_fit_min_repeatability` asks for (0.5 when that is off):
+/// `navigator.integration.poor_fit_min_repeatability` asks for (its default's level when
+/// that is off):
 /// the labelled positions carry little of the field, so the map will explain little of a
 /// later walk (and the re-match of refused windows is held back).
 pub fn repeatability_warning(r: Option<f64>, config: &PipelineConfig) -> Option<String> {
@@ -394,7 +395,8 @@ pub fn repeatability_warning(r: Option<f64>, config: &PipelineConfig) -> Option<
         .navigator
         .integration
         .poor_fit_min_repeatability
-        .unwrap_or(0.5);
+        // With the rule off, the level its default would hold the re-match back at.
+        .or(fusion::IntegrationConfig::default().poor_fit_min_repeatability)?;
     (r < min).then(|| {
         format!(
             "the survey walks repeat each other at r {r:.2} where they meet (|m| of samples \
@@ -1454,5 +1456,10 @@ mod repeatability_tests {
         let mut strict = config.clone();
         strict.navigator.integration.poor_fit_min_repeatability = Some(0.95);
         assert!(repeatability_warning(Some(0.92), &strict).is_some());
+        // With the rule off, the default's level still names a poor survey.
+        let mut off = config.clone();
+        off.navigator.integration.poor_fit_min_repeatability = None;
+        assert!(repeatability_warning(Some(0.13), &off).is_some());
+        assert_eq!(repeatability_warning(Some(0.92), &off), None);
     }
 }

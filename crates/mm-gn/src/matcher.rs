@@ -4,7 +4,7 @@ use mag_map::{MagMap, Sample};
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-use crate::{MmError, Sequence};
+use crate::{MmError, SeqPoint, Sequence};
 
 /// Settings of a [`Matcher`], with defaults chosen by the measurements in
 /// `docs/results.md`: section `mm-gn` (synthetic fields with 0.4 µT noise) and, for the
@@ -729,16 +729,38 @@ impl Matcher {
         sequence: &Sequence,
         prior: Option<&Prior>,
     ) -> Result<Match, MmError> {
-        let centre = sequence.newest().map_or([0.0; 2], |p| p.position_m);
+        self.match_seq_points(levels, sequence.newest(), sequence.iter(), prior)
+    }
+
+    /// [`Matcher::match_sequence`] on the sequence's whole history
+    /// ([`Sequence::with_history`]) instead of its window.
+    pub fn match_history(
+        &mut self,
+        levels: &[MagMap],
+        sequence: &Sequence,
+        prior: Option<&Prior>,
+    ) -> Result<Match, MmError> {
+        self.match_seq_points(levels, sequence.newest(), sequence.history_iter(), prior)
+    }
+
+    /// `points` (oldest first, `newest` their last) matched as a sequence.
+    fn match_seq_points<'a>(
+        &mut self,
+        levels: &[MagMap],
+        newest: Option<&SeqPoint>,
+        points: impl ExactSizeIterator<Item = &'a SeqPoint>,
+        prior: Option<&Prior>,
+    ) -> Result<Match, MmError> {
+        let centre = newest.map_or([0.0; 2], |p| p.position_m);
         self.rel_m.clear();
         self.feat_ut.clear();
-        self.rel_m.reserve(sequence.len());
-        self.feat_ut.reserve(sequence.len());
-        for p in sequence.iter() {
+        self.rel_m.reserve(points.len());
+        self.feat_ut.reserve(points.len());
+        for p in points {
             self.push_point(centre, p.position_m, p.feature_ut);
         }
         let mut m = self.run(levels, centre, prior)?;
-        m.t_s = sequence.newest().map(|p| p.t_s);
+        m.t_s = newest.map(|p| p.t_s);
         Ok(m)
     }
 

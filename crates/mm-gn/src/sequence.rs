@@ -169,12 +169,20 @@ impl Bin {
 ///
 /// [`Sequence::push`] returns `true` when a match should run: the first time the window is
 /// full, then every [`SequenceConfig::trigger_every_m`].
+///
+/// A sequence made with [`Sequence::with_history`] keeps a longer track than its window
+/// ([`Sequence::history_iter`]); the window ([`Sequence::iter`], [`Sequence::len`],
+/// [`Sequence::get`], ...) and the trigger are those of its configuration all the same.
 #[derive(Debug, Clone)]
 pub struct Sequence {
     config: SequenceConfig,
+    /// The ring of the history (the window when there is none).
     points: Vec<SeqPoint>,
+    /// Points of a full window (at most `points.len()`).
+    window: usize,
     /// Index of the oldest point in `points`.
     head: usize,
+    /// Points held in the ring (the history), at most `points.len()`.
     len: usize,
     trigger_period: usize,
     /// Points added since the last trigger (or since the window filled).
@@ -191,7 +199,24 @@ pub struct Sequence {
 impl Sequence {
     /// An empty sequence; fails on an invalid configuration.
     pub fn new(config: SequenceConfig) -> Result<Self, MmError> {
-        let (capacity, trigger_period) = config.validate()?;
+        Self::with_history(config, config.window_length_m)
+    }
+
+    /// An empty sequence that also keeps the last `history_length_m` of travelled
+    /// distance ([`Sequence::history_iter`]; at least the window). Fails on an invalid
+    /// configuration or a history that is not finite.
+    pub fn with_history(config: SequenceConfig, history_length_m: f64) -> Result<Self, MmError> {
+        let (window, trigger_period) = config.validate()?;
+        if !history_length_m.is_finite() {
+            return Err(MmError::InvalidConfig(format!(
+                "history length must be finite, got {history_length_m}"
+            )));
+        }
+        let long = SequenceConfig {
+            window_length_m: history_length_m.max(config.window_length_m),
+            ..config
+        };
+        let (capacity, _) = long.validate()?;
         let empty = SeqPoint {
             t_s: 0.0,
             position_m: [0.0; 2],
@@ -200,7 +225,8 @@ impl Sequence {
         };
         Ok(Self {
             config,
-            points: vec![empty; capacity],
+            points: vec![empty; capacity.max(window)],
+            window,
             head: 0,
             len: 0,
             trigger_period,
@@ -219,12 +245,12 @@ impl Sequence {
 
     /// Number of points a full window holds.
     pub fn capacity(&self) -> usize {
-        self.points.len()
+        self.window
     }
 
-    /// Number of points held now.
+    /// Number of points in the window now.
     pub fn len(&self) -> usize {
-        self.len
+        self.len.min(self.window)
     }
 
     /// Whether no point is held.
@@ -234,21 +260,43 @@ impl Sequence {
 
     /// Whether the window holds its full length.
     pub fn is_full(&self) -> bool {
-        self.len == self.points.len()
+        self.len >= self.window
     }
 
-    /// Point `k`, counted from the oldest (0) to the newest (`len() - 1`).
+    /// Point `k` of the window, counted from the oldest (0) to the newest (`len() - 1`).
     pub fn get(&self, k: usize) -> Option<&SeqPoint> {
-        if k < self.len {
-            Some(&self.points[(self.head + k) % self.points.len()])
+        let n = self.len();
+        if k < n {
+            Some(&self.points[(self.head + (self.len - n) + k) % self.points.len()])
         } else {
             None
         }
     }
 
+    /// Number of points a full history holds ([`Sequence::with_history`]; the window's
+    /// without one).
+    pub fn history_capacity(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Number of points in the history now.
+    pub fn history_len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the history holds its full length.
+    pub fn history_is_full(&self) -> bool {
+        self.len == self.points.len()
+    }
+
+    /// The history's points from the oldest to the newest (the window's last).
+    pub fn history_iter(&self) -> impl ExactSizeIterator<Item = &SeqPoint> + '_ {
+        (0..self.len).map(move |k| &self.points[(self.head + k) % self.points.len()])
+    }
+
     /// The newest point.
     pub fn newest(&self) -> Option<&SeqPoint> {
-        self.len.checked_sub(1).and_then(|k| self.get(k))
+        self.len().checked_sub(1).and_then(|k| self.get(k))
     }
 
     /// The oldest point.
@@ -256,9 +304,10 @@ impl Sequence {
         self.get(0)
     }
 
-    /// Points from the oldest to the newest.
+    /// The window's points from the oldest to the newest.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = &SeqPoint> + '_ {
-        (0..self.len).map(move |k| &self.points[(self.head + k) % self.points.len()])
+        let skip = self.len - self.len();
+        (skip..self.len).map(move |k| &self.points[(self.head + k) % self.points.len()])
     }
 
     /// Time from the oldest to the newest point, seconds (0 when fewer than two points).
@@ -521,7 +570,7 @@ impl Sequence {
             self.points[self.head] = point;
             self.head = (self.head + 1) % cap;
         }
-        if self.len < cap {
+        if self.len < self.window {
             return false;
         }
         if !self.triggered_once {

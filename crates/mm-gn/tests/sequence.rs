@@ -100,6 +100,62 @@ fn window_holds_seven_metres_and_triggers_every_metre() {
 }
 
 #[test]
+fn a_history_keeps_a_longer_track_behind_the_same_window_and_trigger() {
+    for filter in FILTERS {
+        let config = SequenceConfig {
+            feature_filter: filter,
+            ..Default::default()
+        };
+        let mut plain = Sequence::new(config).unwrap();
+        let mut long = Sequence::with_history(config, 10.5).unwrap();
+        assert_eq!(long.capacity(), 71);
+        assert_eq!(long.history_capacity(), 106);
+        // The same walk, every sample a trigger or not alike.
+        let dt = 0.02;
+        for k in 0..=350 {
+            let t = k as f64 * dt;
+            let x = 1.2 * t;
+            let (a, b) = (
+                plain.push(t, [x, 1.0], [x, 2.0 * x]).unwrap(),
+                long.push(t, [x, 1.0], [x, 2.0 * x]).unwrap(),
+            );
+            assert_eq!(a, b, "{filter:?} trigger at {t} s");
+            // The window is the plain sequence's, point for point.
+            assert_eq!(long.len(), plain.len());
+            assert_eq!(long.is_full(), plain.is_full());
+            assert!(long.iter().eq(plain.iter()), "{filter:?} at {t} s");
+            assert_eq!(long.newest(), plain.newest());
+            assert_eq!(long.oldest(), plain.oldest());
+            assert_eq!(long.get(3), plain.get(3));
+            // The history ends with the window.
+            let n = long.history_len();
+            assert!(long.history_iter().skip(n - long.len()).eq(long.iter()));
+        }
+        // 8.4 m walked: the window holds 7 m, the history all of it (not yet 10.5 m).
+        assert!(long.is_full() && !long.history_is_full());
+        let first = long.history_iter().next().unwrap().position_m[0];
+        assert!(first.abs() < 1e-9, "{first}");
+        // Moved and cleared as one.
+        long.shift([1.0, 0.0]);
+        let first = long.history_iter().next().unwrap().position_m[0];
+        assert!((first - 1.0).abs() < 1e-9, "{first}");
+        long.clear();
+        assert_eq!((long.len(), long.history_len()), (0, 0));
+    }
+    // After 12 m the history holds its 10.5 m.
+    let mut long = Sequence::with_history(SequenceConfig::default(), 10.5).unwrap();
+    straight(&mut long, 12.0, 1.2);
+    assert!(long.history_is_full());
+    let span =
+        long.newest().unwrap().position_m[0] - long.history_iter().next().unwrap().position_m[0];
+    assert!((span - 10.5).abs() < 1e-9, "span {span}");
+    // A history shorter than the window is the window; a non-finite one an error.
+    let short = Sequence::with_history(SequenceConfig::default(), 3.0).unwrap();
+    assert_eq!(short.history_capacity(), short.capacity());
+    assert!(Sequence::with_history(SequenceConfig::default(), f64::NAN).is_err());
+}
+
+#[test]
 fn standing_still_adds_no_points_and_refreshes_the_bracket() {
     for filter in FILTERS {
         let mut s = seq_with(filter);

@@ -53,10 +53,6 @@ impl Navigator {
             Ok(t) => t,
             Err(_) => return Ok(()),
         };
-        if let Some(long) = self.closed_long.as_mut() {
-            // The same sample the window took (it cannot fail where that did not).
-            let _ = long.push(out.t_s, p, out.feature_ut);
-        }
         self.field_update()?;
         if !trigger {
             return Ok(());

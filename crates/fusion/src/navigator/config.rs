@@ -942,8 +942,10 @@ pub struct IntegrationConfig {
     /// accepted (and the heading is not suspect), the closed loop matches the last this
     /// many metres of its track instead of `sequence.window_length_m`, metres (used when
     /// longer than that). Acquisition, re-acquisition and the poor-fit re-match keep the
-    /// window. A longer window holds more of the field, and while locked its track has been
-    /// corrected all along, so it bends little. Default `Some(10.5)` with
+    /// window; the closed loop's sequence keeps the longer track behind its window
+    /// (`mm_gn::Sequence::with_history`). A longer window holds more of the field, and
+    /// while locked its track has been corrected all along, so it bends little. Default
+    /// `Some(10.5)` with
     /// `locked_window_after_accepted` 20 (session 25): on 20 generated walks a building
     /// MM/INS A −0.003 ± 0.005, B −0.024 ± 0.004, C −0.007 ± 0.003 m (the hold-out walks
     /// x21-x40 +0.006 ± 0.004 / −0.014 ± 0.003 / −0.005 ± 0.002, field seed 3 −0.004 /

@@ -188,9 +188,6 @@ impl Navigator {
             [pos_after[0] - before_m[0], pos_after[1] - before_m[1]],
         );
         self.closed_sequence.transform(before_m, angle, shift);
-        if let Some(long) = self.closed_long.as_mut() {
-            long.transform(before_m, angle, shift);
-        }
         Some(pos_after)
     }
 

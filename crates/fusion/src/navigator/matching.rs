@@ -2,7 +2,7 @@
 //! noise and the gate's, the gate recoveries, the poor-fit consensus, the vote of refused
 //! candidates, and the 2 x 2 helpers they share.
 
-use mm_gn::{Match, Prior, RejectReason, Sequence};
+use mm_gn::{Match, Prior, RejectReason, SeqPoint};
 
 use super::{IntegrationConfig, Navigator, Solution};
 use crate::FusionError;
@@ -95,13 +95,10 @@ impl Navigator {
         )
     }
 
-    /// Empties the closed loop's sequence (and its longer window): the next match waits
-    /// for a full window of new points.
+    /// Empties the closed loop's sequence (and its history, the longer window): the next
+    /// match waits for a full window of new points.
     pub(super) fn clear_closed_sequence(&mut self) {
         self.closed_sequence.clear();
-        if let Some(long) = self.closed_long.as_mut() {
-            long.clear();
-        }
     }
 
     /// Whether the closed loop's attempt matches the longer window
@@ -109,7 +106,9 @@ impl Navigator {
     /// the last [`IntegrationConfig::locked_window_after_accepted`] attempts were accepted.
     fn locked_window(&self) -> bool {
         let after = self.config.integration.locked_window_after_accepted;
-        self.closed_long.as_ref().is_some_and(Sequence::is_full)
+        let seq = &self.closed_sequence;
+        seq.history_capacity() > seq.capacity()
+            && seq.history_is_full()
             && !self.heading_suspect
             && self.last_closed_accepted(after)
     }
@@ -198,7 +197,7 @@ impl Navigator {
             let map0 = self.levels.first()?;
             let off = self.applied_walk_offset_ut().unwrap_or([0.0; 2]);
             offset_points_into(
-                &self.closed_sequence,
+                self.closed_sequence.iter(),
                 off,
                 &mut self.offset_points,
                 &mut self.offset_features,
@@ -277,14 +276,18 @@ impl Navigator {
                 _ => &mut self.matcher,
             },
         };
-        let seq = match self.closed_long.as_ref() {
-            Some(l) if locked => l,
-            _ => &self.closed_sequence,
-        };
+        let seq = &self.closed_sequence;
         let Some(off) = offset else {
-            return Ok(matcher.match_sequence(&self.levels, seq, Some(prior))?);
+            return Ok(match locked {
+                true => matcher.match_history(&self.levels, seq, Some(prior))?,
+                false => matcher.match_sequence(&self.levels, seq, Some(prior))?,
+            });
         };
-        offset_points_into(seq, off, &mut self.offset_points, &mut self.offset_features);
+        let (points, features) = (&mut self.offset_points, &mut self.offset_features);
+        match locked {
+            true => offset_points_into(seq.history_iter(), off, points, features),
+            false => offset_points_into(seq.iter(), off, points, features),
+        }
         let mut m = matcher.match_points(
             &self.levels,
             &self.offset_points,
@@ -452,17 +455,17 @@ pub(crate) fn shaped_match_covariance(
     out.iter().flatten().all(|v| v.is_finite()).then_some(out)
 }
 
-/// The sequence's points and features less the walk offset `off_ut`, into the reused
+/// The points' positions and features less the walk offset `off_ut`, into the reused
 /// buffers `points` / `features`.
-fn offset_points_into(
-    seq: &Sequence,
+fn offset_points_into<'a>(
+    seq: impl Iterator<Item = &'a SeqPoint>,
     off_ut: [f64; 2],
     points: &mut Vec<[f64; 2]>,
     features: &mut Vec<[f64; 2]>,
 ) {
     points.clear();
     features.clear();
-    for q in seq.iter() {
+    for q in seq {
         points.push(q.position_m);
         features.push([q.feature_ut[0] - off_ut[0], q.feature_ut[1] - off_ut[1]]);
     }

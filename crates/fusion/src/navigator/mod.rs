@@ -59,9 +59,6 @@ pub struct Navigator {
     ins: Pdr,
     closed: Pdr,
     closed_sequence: Sequence,
-    /// The closed loop's longer window ([`IntegrationConfig::locked_window_m`]), fed and
-    /// moved with [`Navigator::closed_sequence`]; `None` when off.
-    closed_long: Option<Sequence>,
     open: OpenLoop,
     matcher: Matcher,
     /// The paper's matcher, for tracking ([`IntegrationConfig::tracking_after_accepted`]).
@@ -339,18 +336,16 @@ impl Navigator {
             .flatten()
             .map(|m| (crate::field_heading::FieldHeading::new(), m));
         let scale_var0 = config.integration.scale_chain_init_sigma.powi(2);
-        let closed_long = match config.integration.locked_window_m {
+        // The locked window ([`IntegrationConfig::locked_window_m`]) is the closed loop
+        // sequence's history.
+        let closed_sequence = match config.integration.locked_window_m {
             Some(len) if len > config.sequence.window_length_m => {
-                Some(Sequence::new(mm_gn::SequenceConfig {
-                    window_length_m: len,
-                    ..config.sequence
-                })?)
+                Sequence::with_history(config.sequence, len)?
             }
-            _ => None,
+            _ => Sequence::new(config.sequence)?,
         };
         Ok(Self {
-            closed_sequence: Sequence::new(config.sequence)?,
-            closed_long,
+            closed_sequence,
             open: OpenLoop {
                 sequence: Sequence::new(config.sequence)?,
                 placement: Rigid::IDENTITY,

@@ -11,6 +11,8 @@
 //!   the paper, [`FeatureFilter::Interpolate`]; standing still adds nothing), a sliding
 //!   7 m window in a ring buffer allocated once, and returns `true`
 //!   from [`Sequence::push`] when a match is due (window full, then every metre).
+//!   [`Sequence::with_history`] also keeps a longer track behind the window, for
+//!   [`Matcher::match_history`].
 //! * [`Matcher`] minimises eq. 17 by Gauss-Newton (eqs. 19-24) from the INS's own
 //!   placement (`xi = 0`), with Levenberg-Marquardt damping whenever a step would raise
 //!   the cost. Map values and gradients come from [`mag_map::MagMap::sample`] only;

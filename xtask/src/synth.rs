@@ -5,7 +5,8 @@
 //! This task generates `--walks N` more per building (`xtask fixtures --extra-tests`,
 //! other seeds, the same walker model, the committed survey, so the map is the committed
 //! one; reused when already there), runs `magloc demo --fixtures DIR` on them with the
-//! defaults and every `--config FILE`, and the particle filter (1000 particles) once per
+//! defaults and every `--config FILE`, and the particle filter (1000 particles, or
+//! `--pf-particles`) once per
 //! `--pf-seeds` seed, and prints per building the pooled MM/INS RMS of each config and
 //! the per-walk paired differences (against the defaults and against the PF's mean over
 //! its seeds) with their standard errors. `--first K` numbers the walks from K, so that
@@ -59,10 +60,14 @@ pub struct SynthArgs {
     /// always run too, as the first row.
     #[arg(long)]
     config: Vec<PathBuf>,
-    /// Seeds of the particle filter (`baselines.pf.seed`, 1000 particles, the defaults'
-    /// navigator); `none` for no PF.
+    /// Seeds of the particle filter (`baselines.pf.seed`, `--pf-particles` particles, the
+    /// defaults' navigator); `none` for no PF.
     #[arg(long, value_delimiter = ',', default_value = "7")]
     pf_seeds: Vec<String>,
+    /// Particles of the particle filter (`baselines.pf.particles`): the count needed to
+    /// match MM/INS is one of issue 7's figures.
+    #[arg(long, default_value_t = 1000)]
+    pf_particles: usize,
     /// Buildings to run.
     #[arg(long, value_delimiter = ',', default_value = "A,B,C")]
     buildings: Vec<String>,
@@ -129,6 +134,8 @@ struct SynthReport {
     field_seed: u64,
     first: usize,
     walks: usize,
+    /// Particles of the PF runs.
+    pf_particles: usize,
     buildings: Vec<BuildingFigures>,
 }
 
@@ -277,7 +284,8 @@ fn markdown(r: &SynthReport) -> String {
             let (walk_mean, _) = mean_se(p);
             let _ = writeln!(
                 md,
-                "| PF (1000), seeds {} | {} ({}-{}) | {} | | | | |",
+                "| PF ({}), seeds {} | {} ({}-{}) | {} | | | | |",
+                r.pf_particles,
                 seeds.join(", "),
                 cell(pooled.iter().sum::<f64>() / pooled.len() as f64, 3),
                 cell(lo, 3),
@@ -394,7 +402,10 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
         let cfg = work.join(format!("pf-seed{seed}.json"));
         std::fs::write(
             &cfg,
-            format!("{{\"baselines\": {{\"pf\": {{\"seed\": {seed}}}, {CHEAP_GRID}}}}}"),
+            format!(
+                "{{\"baselines\": {{\"pf\": {{\"seed\": {seed}, \"particles\": {}}}, {CHEAP_GRID}}}}}",
+                args.pf_particles
+            ),
         )
         .with_context(|| format!("{}: cannot write", cfg.display()))?;
     }
@@ -503,6 +514,7 @@ pub fn run(root: &Path, args: SynthArgs) -> Result<()> {
         field_seed: args.field_seed,
         first: args.first,
         walks: args.walks,
+        pf_particles: args.pf_particles,
         buildings,
     };
     crate::pool::finish(
@@ -550,6 +562,7 @@ mod tests {
             field_seed: 0,
             first: 1,
             walks: 3,
+            pf_particles: 1000,
             buildings: vec![BuildingFigures {
                 building: "B".into(),
                 configs: vec![

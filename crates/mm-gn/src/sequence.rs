@@ -225,7 +225,7 @@ impl Sequence {
         };
         Ok(Self {
             config,
-            points: vec![empty; capacity.max(window)],
+            points: vec![empty; capacity],
             window,
             head: 0,
             len: 0,

@@ -41,7 +41,7 @@ impl Navigator {
         self.last_closed_xy = Some(p);
         if self.standing(out.t_s) {
             // The walker stands: the sequence starts afresh at the next step.
-            self.clear_closed_sequence();
+            self.closed_sequence.clear();
             return Ok(());
         }
         // A sample the sequence cannot take (a non-finite feature or position covariance)

@@ -341,7 +341,7 @@ impl Navigator {
             let last = fc.after.pose().map(|(p, _)| [p[0], p[1]]);
             self.fault_banned = Some((Box::new(fc.after), 0.0, last));
         }
-        self.clear_closed_sequence();
+        self.closed_sequence.clear();
         self.last_closed_xy = None;
         self.walked_since_match_m = before.walked_since_match_m + fc.walked_m;
         self.heading_suspect = before.heading_suspect;

@@ -183,11 +183,11 @@ impl Navigator {
         heading_before_rad: f64,
     ) -> Option<[f64; 3]> {
         let (pos_after, heading_after) = self.closed.pose()?;
-        let (angle, shift) = (
+        self.closed_sequence.transform(
+            before_m,
             heading_after - heading_before_rad,
             [pos_after[0] - before_m[0], pos_after[1] - before_m[1]],
         );
-        self.closed_sequence.transform(before_m, angle, shift);
         Some(pos_after)
     }
 

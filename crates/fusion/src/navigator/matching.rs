@@ -95,12 +95,6 @@ impl Navigator {
         )
     }
 
-    /// Empties the closed loop's sequence (and its history, the longer window): the next
-    /// match waits for a full window of new points.
-    pub(super) fn clear_closed_sequence(&mut self) {
-        self.closed_sequence.clear();
-    }
-
     /// Whether the closed loop's attempt matches the longer window
     /// ([`IntegrationConfig::locked_window_m`]): it is full, the heading is not suspect and
     /// the last [`IntegrationConfig::locked_window_after_accepted`] attempts were accepted.

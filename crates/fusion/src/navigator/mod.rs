@@ -525,7 +525,7 @@ impl Navigator {
         self.ins.reset_pose(pos_n_m, heading_rad)?;
         self.closed.reset_pose(pos_n_m, heading_rad)?;
         self.forget_match_runs();
-        self.clear_closed_sequence();
+        self.closed_sequence.clear();
         self.open.sequence.clear();
         self.open.placement = Rigid::IDENTITY;
         self.open.placed = false;
@@ -580,7 +580,7 @@ impl Navigator {
     /// the sequences restart when it is switched on again.
     pub fn set_matching(&mut self, on: bool) {
         if on && !self.matching {
-            self.clear_closed_sequence();
+            self.closed_sequence.clear();
             self.open.sequence.clear();
         }
         self.matching = on;
@@ -604,7 +604,7 @@ impl Navigator {
                     if s.t_s - t0 > self.config.pdr.max_imu_gap_s {
                         // The PDR bridges the gap at constant velocity: the track across
                         // it has no reliable shape, so both sequences start afresh after it.
-                        self.clear_closed_sequence();
+                        self.closed_sequence.clear();
                         self.open.sequence.clear();
                         self.suspect_before_gap = self.heading_suspect;
                         self.mark_heading_suspect();
